@@ -1,0 +1,25 @@
+//! Rigid-body algorithms for one arm. Each reads `&Model`, writes `&mut Data` and allocates
+//! nothing. Inputs are slices of length `model.dof()`; a wrong length is a caller bug and
+//! panics with a message naming the argument and both sizes.
+
+pub mod crba;
+pub mod dynamics;
+pub mod energy;
+pub mod jacobian;
+pub mod kinematics;
+pub mod rnea;
+
+pub use crba::crba;
+pub use dynamics::{forward_dynamics, op_space};
+pub use energy::{kinetic_energy, potential_energy};
+pub use jacobian::{jdot_qdot, jdot_qdot_spatial, tool_jacobian};
+pub use kinematics::{forward_kinematics, frame_placements};
+pub use rnea::{gravity_torques, nonlinear_effects, rnea};
+
+#[track_caller]
+#[inline]
+pub(crate) fn check_len(what: &str, expected: usize, got: usize) {
+    if expected != got {
+        panic!("{what}: expected length {expected}, got {got}");
+    }
+}

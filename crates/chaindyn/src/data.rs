@@ -1,0 +1,95 @@
+//! Per-call workspace of the arm algorithms (Pinocchio's `Data`).
+//!
+//! Made once from a [`Model`]; every algorithm writes its results here and allocates nothing.
+//! Spatial quantities are Plücker coordinates with world axes at the world origin.
+
+use crate::model::Model;
+use crate::spatial::{SpatialInertia, Vec6, SE3};
+use faer::dyn_stack::{MemBuffer, StackReq};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
+
+/// Results and scratch space for one [`Model`].
+pub struct Data {
+    /// World pose of each moving body (joint frame).
+    pub omi: Vec<SE3>,
+    /// World pose of every frame of [`Model::frames`].
+    pub frame_poses: Vec<SE3>,
+    /// World pose of the tool frame.
+    pub tool_pose: SE3,
+    /// Joint motion subspace `Sᵢ` in world Plücker coordinates.
+    pub s: Vec<Vec6>,
+    /// Body spatial velocities `vᵢ`, accelerations `aᵢ` and forces `fᵢ`.
+    pub v: Vec<Vec6>,
+    pub a: Vec<Vec6>,
+    pub f: Vec<Vec6>,
+    /// Body spatial inertias in world coordinates at the world origin.
+    pub inertia: Vec<SpatialInertia>,
+    /// Composite inertias (CRBA).
+    pub composite: Vec<SpatialInertia>,
+    /// World centre of mass of each body.
+    pub com: Vec<Vector3<f64>>,
+    /// RNEA output τ.
+    pub tau: DVector<f64>,
+    /// Nonlinear effects `C(q, q̇)` (Coriolis, centrifugal, gravity).
+    pub nle: DVector<f64>,
+    /// Gravity torques.
+    pub g: DVector<f64>,
+    /// Joint-space mass matrix `D(q)`, full and symmetric.
+    pub mass: DMatrix<f64>,
+    /// Forward-dynamics output q̈.
+    pub qdd: DVector<f64>,
+    /// Tool Jacobian, world-aligned at the tool origin, 6 × n.
+    pub jacobian: DMatrix<f64>,
+    /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ and bias b at the tool (MODEL.md §6).
+    pub phi: Matrix6<f64>,
+    pub b: Vec6,
+    /// Cholesky factor of `mass` (lower triangle), valid after a factorisation.
+    pub llt: DMatrix<f64>,
+    /// Scratch: `L⁻¹ Jᵀ` (n × 6) and an n-vector.
+    pub(crate) w: DMatrix<f64>,
+    pub(crate) y: DVector<f64>,
+    pub(crate) mem: MemBuffer,
+}
+
+impl Data {
+    pub fn new(model: &Model) -> Data {
+        let n = model.dof();
+        let z = Vec6::zeros();
+        let req: StackReq = faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
+            n,
+            faer::Par::Seq,
+            Default::default(),
+        )
+        .or(faer::linalg::cholesky::llt::solve::solve_in_place_scratch::<f64>(n, 6, faer::Par::Seq));
+        Data {
+            omi: vec![SE3::identity(); n],
+            frame_poses: vec![SE3::identity(); model.frames().len()],
+            tool_pose: SE3::identity(),
+            s: vec![z; n],
+            v: vec![z; n],
+            a: vec![z; n],
+            f: vec![z; n],
+            inertia: vec![SpatialInertia::zero(); n],
+            composite: vec![SpatialInertia::zero(); n],
+            com: vec![Vector3::zeros(); n],
+            tau: DVector::zeros(n),
+            nle: DVector::zeros(n),
+            g: DVector::zeros(n),
+            mass: DMatrix::zeros(n, n),
+            qdd: DVector::zeros(n),
+            jacobian: DMatrix::zeros(6, n),
+            phi: Matrix6::zeros(),
+            b: z,
+            llt: DMatrix::zeros(n, n),
+            w: DMatrix::zeros(n, 6),
+            y: DVector::zeros(n),
+            mem: MemBuffer::new(req),
+        }
+    }
+}
+
+impl std::fmt::Debug for Data {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Data").field("dof", &self.tau.len()).field("tool_pose", &self.tool_pose).finish_non_exhaustive()
+    }
+}

@@ -1,0 +1,59 @@
+//! Typed errors. Each names the offending element so that a CLI can show it as one line.
+
+use crate::spatial::PoseError;
+
+/// Why an arm model could not be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error("cannot read URDF file '{path}': {message}")]
+    Io { path: String, message: String },
+    #[error("URDF does not parse: {message}")]
+    Parse { message: String },
+    #[error("URDF has no root link (every link is a child of a joint)")]
+    NoRoot,
+    #[error("URDF has several root links: {names:?}")]
+    SeveralRoots { names: Vec<String> },
+    #[error("link '{name}' appears more than once")]
+    DuplicateLink { name: String },
+    #[error("joint '{joint}' refers to unknown link '{link}'")]
+    DanglingJoint { joint: String, link: String },
+    #[error("unknown {role} link '{name}'")]
+    UnknownLink { role: &'static str, name: String },
+    #[error("unknown joint '{name}' given in locked joints")]
+    UnknownJoint { name: String },
+    #[error("joint '{name}' is {kind} and cannot be locked (only revolute, continuous and prismatic joints can)")]
+    NotLockable { name: String, kind: String },
+    #[error("locked value {value} of joint '{name}' is not finite")]
+    NonFiniteLockedValue { name: String, value: f64 },
+    #[error("tip link '{tip}' is not below base link '{base}'")]
+    TipNotBelowBase { tip: String, base: String },
+    #[error("joint '{name}' is {kind}, which chaindyn does not support inside an arm")]
+    UnsupportedJoint { name: String, kind: String },
+    #[error("movable joints hang from moving bodies of the chain and are not locked: {}", names.join(", "))]
+    UnlockedBranch { names: Vec<String> },
+    #[error("joint '{name}' has a zero axis")]
+    ZeroAxis { name: String },
+    #[error("link '{link}': {what} is not finite")]
+    NonFinite { link: String, what: &'static str },
+    #[error("link '{link}' has negative mass {mass}")]
+    NegativeMass { link: String, mass: f64 },
+    #[error("link '{link}': rotational inertia is not positive semi-definite (principal moments {moments:?})")]
+    InertiaNotPositive { link: String, moments: [f64; 3] },
+    #[error("link '{link}': principal moments {moments:?} violate the triangle inequality")]
+    TriangleInequality { link: String, moments: [f64; 3] },
+    #[error("the chain from '{base}' to '{tip}' has no movable joint")]
+    NoJoints { base: String, tip: String },
+    #[error("the mass matrix is singular: joint '{joint}' moves no mass (a massless chain?)")]
+    SingularMassMatrix { joint: String },
+    #[error("{what} is not a rigid transform: {source}")]
+    BadPose { what: &'static str, source: PoseError },
+    #[error("gravity is not finite")]
+    NonFiniteGravity,
+}
+
+/// A numerical failure of a dynamics algorithm at a given state.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    #[error("mass matrix not positive definite at joint '{joint}' (pivot {index})")]
+    SingularMassMatrix { joint: String, index: usize },
+}

@@ -1,0 +1,173 @@
+//! The arm model: an immutable description of a serial chain (Pinocchio's `Model`).
+//!
+//! Bodies are numbered from the base outwards: body `i` moves with joint `i` and its frame is
+//! joint `i`'s frame (the URDF child-link frame). Body `i`'s parent is body `i − 1`, or the fixed
+//! base for `i = 0`, so every recursive pass is a plain forward or reverse loop. Everything
+//! rigidly attached to a body (fixed joints, locked joints, a hand below the tip) is folded into
+//! it; frames of the folded links are kept so that every link's pose can be computed.
+
+mod urdf;
+
+pub use urdf::ArmOptions;
+
+use crate::error::ModelError;
+use crate::spatial::{Inertia, SE3};
+use nalgebra::Vector3;
+
+/// The motion a joint allows. Continuous joints are revolute joints without limits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+}
+
+/// One degree of freedom of the chain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// True for a URDF `continuous` joint (revolute without position limits).
+    pub continuous: bool,
+    /// Unit axis in the joint frame.
+    pub axis: Vector3<f64>,
+    /// Pose of the joint frame at `q = 0` in the parent body's frame (the base for joint 0).
+    pub placement: SE3,
+    /// Position limits (−∞, ∞ when absent or continuous).
+    pub lower: f64,
+    pub upper: f64,
+    /// Velocity and effort limits (∞ when absent).
+    pub velocity_limit: f64,
+    pub effort_limit: f64,
+    /// Viscous damping and Coulomb friction from URDF `<dynamics>` (0 when absent).
+    pub damping: f64,
+    pub friction: f64,
+}
+
+impl Joint {
+    /// Joint transform `X_J(q)`: pose of the moved frame in the joint frame at `q = 0`.
+    #[inline]
+    pub fn motion(&self, q: f64) -> SE3 {
+        match self.kind {
+            JointKind::Revolute => SE3::new(crate::spatial::axis_angle(&self.axis, q), Vector3::zeros()),
+            JointKind::Prismatic => SE3::from_translation(self.axis * q),
+        }
+    }
+}
+
+/// Which body a frame is fixed to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyRef {
+    /// The fixed base (its pose in the world is the model's base pose).
+    Base,
+    /// Moving body `i` (the body of joint `i`).
+    Body(usize),
+}
+
+/// A named frame rigidly attached to a body: every URDF link the arm carries has one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub name: String,
+    pub body: BodyRef,
+    /// Pose of the frame in the body's frame.
+    pub placement: SE3,
+}
+
+/// An immutable serial-chain model; build it once, then make a [`crate::Data`] from it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    joints: Vec<Joint>,
+    /// Inertia of each moving body in its own frame (all folded links combined exactly).
+    inertias: Vec<Inertia>,
+    frames: Vec<Frame>,
+    /// Tool frame: its pose in the last body's frame.
+    tool: SE3,
+    /// Pose of the tip link in the last body's frame (tool = tip ∘ tool offset).
+    tip_placement: SE3,
+    tool_offset: SE3,
+    base_pose: SE3,
+    gravity: Vector3<f64>,
+    base_link: String,
+    tip_link: String,
+    joint_names: Vec<String>,
+}
+
+impl Model {
+    /// Number of degrees of freedom (`nq = nv`).
+    #[inline]
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+    #[inline]
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+    /// Inertia of body `i` in its own frame.
+    #[inline]
+    pub fn inertias(&self) -> &[Inertia] {
+        &self.inertias
+    }
+    /// Every frame the arm carries: the base's links, then each body's links in chain order.
+    pub fn frames(&self) -> &[Frame] {
+        &self.frames
+    }
+    pub fn frame_index(&self, name: &str) -> Option<usize> {
+        self.frames.iter().position(|f| f.name == name)
+    }
+    /// Tool frame pose in the last body's frame.
+    #[inline]
+    pub fn tool_placement(&self) -> &SE3 {
+        &self.tool
+    }
+    /// The tool offset on the tip link given when the model was built.
+    pub fn tool_pose(&self) -> &SE3 {
+        &self.tool_offset
+    }
+    /// Pose of the base link in the world.
+    #[inline]
+    pub fn base_pose(&self) -> &SE3 {
+        &self.base_pose
+    }
+    #[inline]
+    pub fn gravity(&self) -> &Vector3<f64> {
+        &self.gravity
+    }
+    pub fn base_link(&self) -> &str {
+        &self.base_link
+    }
+    pub fn tip_link(&self) -> &str {
+        &self.tip_link
+    }
+    /// Total mass of the moving bodies.
+    pub fn mass(&self) -> f64 {
+        self.inertias.iter().map(|i| i.mass).sum()
+    }
+
+    /// The same arm with another base pose.
+    pub fn with_base_pose(&self, base_pose: SE3) -> Model {
+        Model { base_pose, ..self.clone() }
+    }
+
+    /// The same arm with another tool offset on the tip link.
+    pub fn with_tool_pose(&self, tool_pose: SE3) -> Model {
+        Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() }
+    }
+
+    /// The same arm under another gravity vector.
+    pub fn with_gravity(&self, gravity: Vector3<f64>) -> Result<Model, ModelError> {
+        if !gravity.iter().all(|g| g.is_finite()) {
+            return Err(ModelError::NonFiniteGravity);
+        }
+        Ok(Model { gravity, ..self.clone() })
+    }
+
+    /// A configuration inside the joint limits, close to zero: `clamp(0, lower, upper)`.
+    pub fn neutral(&self) -> Vec<f64> {
+        self.joints
+            .iter()
+            .map(|j| if j.lower <= j.upper { 0f64.clamp(j.lower, j.upper) } else { 0.0 })
+            .collect()
+    }
+}

@@ -1,0 +1,329 @@
+//! Spatial algebra on fixed-size nalgebra types.
+//!
+//! Every 6-vector is ordered **[linear; angular]** (MODEL.md §1): a motion vector (twist) is
+//! `[v; ω]`, a force vector (wrench) is `[f; n]`. Unless stated otherwise, spatial vectors in the
+//! algorithms are Plücker coordinates with world-aligned axes at the world origin.
+
+use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+
+/// A 6-vector: twist `[v; ω]`, acceleration, or wrench `[f; n]`.
+pub type Vec6 = Vector6<f64>;
+
+/// The skew matrix `S(r)` with `S(r) x = r × x`.
+#[inline]
+pub fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0)
+}
+
+/// Linear part `[0..3]` of a 6-vector.
+#[inline]
+pub fn lin(x: &Vec6) -> Vector3<f64> {
+    Vector3::new(x[0], x[1], x[2])
+}
+
+/// Angular part `[3..6]` of a 6-vector.
+#[inline]
+pub fn ang(x: &Vec6) -> Vector3<f64> {
+    Vector3::new(x[3], x[4], x[5])
+}
+
+/// Assemble `[l; a]`.
+#[inline]
+pub fn vec6(l: &Vector3<f64>, a: &Vector3<f64>) -> Vec6 {
+    Vec6::new(l.x, l.y, l.z, a.x, a.y, a.z)
+}
+
+/// Motion cross product `v ×ₘ m` for `v = [v; ω]`, `m = [m_v; m_ω]`:
+/// `[ω × m_v + v × m_ω; ω × m_ω]`.
+#[inline]
+pub fn cross_motion(v: &Vec6, m: &Vec6) -> Vec6 {
+    let (vl, va) = (lin(v), ang(v));
+    let (ml, ma) = (lin(m), ang(m));
+    vec6(&(va.cross(&ml) + vl.cross(&ma)), &va.cross(&ma))
+}
+
+/// Force cross product `v ×_f f` for `v = [v; ω]`, `f = [f; n]`:
+/// `[ω × f; ω × n + v × f]`.
+#[inline]
+pub fn cross_force(v: &Vec6, f: &Vec6) -> Vec6 {
+    let (vl, va) = (lin(v), ang(v));
+    let (fl, fa) = (lin(f), ang(f));
+    vec6(&va.cross(&fl), &(va.cross(&fa) + vl.cross(&fl)))
+}
+
+/// A rigid transform `x ↦ R x + p`, stored as a rotation matrix and a translation
+/// (Pinocchio's `SE3`). As a pose `oMb` it maps body coordinates to world coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SE3 {
+    pub rotation: Matrix3<f64>,
+    pub translation: Vector3<f64>,
+}
+
+impl Default for SE3 {
+    fn default() -> Self {
+        Self::identity()
+    }
+}
+
+/// Why a 4×4 matrix is not a rigid transform.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PoseError {
+    #[error("contains a non-finite entry")]
+    NonFinite,
+    #[error("last row is not [0, 0, 0, 1]")]
+    BadLastRow,
+    #[error("rotation block is not orthonormal (‖RᵀR − I‖ = {0:.3e})")]
+    NotOrthonormal(f64),
+    #[error("rotation block has determinant {0:.6} (a reflection, not a rotation)")]
+    Reflection(f64),
+}
+
+impl SE3 {
+    /// Tolerance for accepting a user-given rotation block as orthonormal.
+    pub const ORTHONORMAL_TOL: f64 = 1e-9;
+
+    #[inline]
+    pub fn identity() -> Self {
+        Self { rotation: Matrix3::identity(), translation: Vector3::zeros() }
+    }
+
+    #[inline]
+    pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
+        Self { rotation, translation }
+    }
+
+    /// URDF `<origin xyz rpy>`: `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+    pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
+        let r = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+        Self { rotation: *r.matrix(), translation: Vector3::from(xyz) }
+    }
+
+    pub fn from_translation(p: Vector3<f64>) -> Self {
+        Self { rotation: Matrix3::identity(), translation: p }
+    }
+
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        Self { rotation: *iso.rotation.to_rotation_matrix().matrix(), translation: iso.translation.vector }
+    }
+
+    pub fn to_isometry(&self) -> Isometry3<f64> {
+        let rot = UnitQuaternion::from_matrix(&self.rotation);
+        Isometry3::from_parts(Translation3::from(self.translation), rot)
+    }
+
+    /// Validate and convert a 4×4 homogeneous matrix. The rotation block must be orthonormal
+    /// with determinant +1 to [`SE3::ORTHONORMAL_TOL`]; it is then used as given.
+    pub fn from_homogeneous(m: &Matrix4<f64>) -> Result<Self, PoseError> {
+        if m.iter().any(|x| !x.is_finite()) {
+            return Err(PoseError::NonFinite);
+        }
+        if m[(3, 0)] != 0.0 || m[(3, 1)] != 0.0 || m[(3, 2)] != 0.0 || m[(3, 3)] != 1.0 {
+            return Err(PoseError::BadLastRow);
+        }
+        let r: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+        let err = (r.transpose() * r - Matrix3::identity()).norm();
+        if err > Self::ORTHONORMAL_TOL {
+            return Err(PoseError::NotOrthonormal(err));
+        }
+        let det = r.determinant();
+        if det < 0.0 {
+            return Err(PoseError::Reflection(det));
+        }
+        Ok(Self { rotation: r, translation: m.fixed_view::<3, 1>(0, 3).into_owned() })
+    }
+
+    pub fn to_homogeneous(&self) -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotation);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.translation);
+        m
+    }
+
+    /// `self ∘ other`: `(R₁R₂, R₁p₂ + p₁)`.
+    #[inline]
+    pub fn compose(&self, other: &SE3) -> SE3 {
+        SE3 {
+            rotation: self.rotation * other.rotation,
+            translation: self.rotation * other.translation + self.translation,
+        }
+    }
+
+    #[inline]
+    pub fn inverse(&self) -> SE3 {
+        let rt = self.rotation.transpose();
+        SE3 { rotation: rt, translation: -(rt * self.translation) }
+    }
+
+    /// Map a point: `R x + p`.
+    #[inline]
+    pub fn act_point(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation * x + self.translation
+    }
+}
+
+impl std::ops::Mul for SE3 {
+    type Output = SE3;
+    #[inline]
+    fn mul(self, rhs: SE3) -> SE3 {
+        self.compose(&rhs)
+    }
+}
+
+/// Rotation by `angle` about the unit axis `a` (Rodrigues).
+#[inline]
+pub fn axis_angle(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    let t = 1.0 - c;
+    let (x, y, z) = (a.x, a.y, a.z);
+    Matrix3::new(
+        t * x * x + c,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        t * y * y + c,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        t * z * z + c,
+    )
+}
+
+/// Rigid-body inertia: mass `m`, centre of mass `c` and rotational inertia `I_c` about the
+/// centre of mass, all in one frame's coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertia {
+    pub mass: f64,
+    pub com: Vector3<f64>,
+    pub inertia_com: Matrix3<f64>,
+}
+
+impl Inertia {
+    pub fn zero() -> Self {
+        Self { mass: 0.0, com: Vector3::zeros(), inertia_com: Matrix3::zeros() }
+    }
+
+    /// The same body seen from a frame in which the current frame has pose `x`.
+    pub fn transformed(&self, x: &SE3) -> Inertia {
+        Inertia {
+            mass: self.mass,
+            com: x.act_point(&self.com),
+            inertia_com: x.rotation * self.inertia_com * x.rotation.transpose(),
+        }
+    }
+
+    /// Exact combination of two rigid bodies expressed in the same frame (parallel-axis theorem).
+    pub fn combined(&self, other: &Inertia) -> Inertia {
+        let m = self.mass + other.mass;
+        if m == 0.0 {
+            return Inertia { mass: 0.0, com: Vector3::zeros(), inertia_com: self.inertia_com + other.inertia_com };
+        }
+        let c = (self.com * self.mass + other.com * other.mass) / m;
+        let shift = |i: &Inertia| {
+            let d = i.com - c;
+            i.inertia_com + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * i.mass
+        };
+        Inertia { mass: m, com: c, inertia_com: shift(self) + shift(other) }
+    }
+
+    /// The spatial inertia about the origin of this frame.
+    pub fn spatial(&self) -> SpatialInertia {
+        let h = self.com * self.mass;
+        let ibar = self.inertia_com
+            + (Matrix3::identity() * self.com.norm_squared() - self.com * self.com.transpose()) * self.mass;
+        SpatialInertia { mass: self.mass, h, ibar }
+    }
+}
+
+/// Spatial inertia about a frame's origin in compact form: mass `m`, first moment `h = m c`, and
+/// rotational inertia about the origin `Ī = I_c − m S(c) S(c)`. As a 6×6 matrix acting on
+/// `[v; ω]` it is `[[m 1, −S(h)], [S(h), Ī]]`. Sums of these are sums of bodies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpatialInertia {
+    pub mass: f64,
+    pub h: Vector3<f64>,
+    pub ibar: Matrix3<f64>,
+}
+
+impl SpatialInertia {
+    pub fn zero() -> Self {
+        Self { mass: 0.0, h: Vector3::zeros(), ibar: Matrix3::zeros() }
+    }
+
+    /// `I v` for a motion vector `v = [v; ω]`: `[m v − h × ω; h × v + Ī ω]`.
+    #[inline]
+    pub fn mul_motion(&self, v: &Vec6) -> Vec6 {
+        let (vl, va) = (lin(v), ang(v));
+        vec6(&(vl * self.mass - self.h.cross(&va)), &(self.h.cross(&vl) + self.ibar * va))
+    }
+
+    #[inline]
+    pub fn add_assign(&mut self, o: &SpatialInertia) {
+        self.mass += o.mass;
+        self.h += o.h;
+        self.ibar += o.ibar;
+    }
+
+    /// The 6×6 matrix.
+    pub fn matrix(&self) -> nalgebra::Matrix6<f64> {
+        let mut m = nalgebra::Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.mass));
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&self.h)));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&self.h));
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.ibar);
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cross_products_are_dual() {
+        // (v ×ₘ m)ᵀ f = −mᵀ (v ×_f f)
+        let v = Vec6::new(0.3, -1.0, 0.2, 0.7, 0.1, -0.4);
+        let m = Vec6::new(-0.5, 0.8, 1.1, 0.2, -0.3, 0.9);
+        let f = Vec6::new(1.5, 0.4, -0.6, -0.2, 0.5, 0.3);
+        let lhs = cross_motion(&v, &m).dot(&f);
+        let rhs = -m.dot(&cross_force(&v, &f));
+        assert!((lhs - rhs).abs() < 1e-14);
+    }
+
+    #[test]
+    fn rodrigues_is_rotation() {
+        let a = Vector3::new(1.0, 2.0, -0.5).normalize();
+        let r = axis_angle(&a, 0.7);
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
+        assert!((r * a - a).norm() < 1e-14);
+        let r2 = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), 0.7);
+        assert!((r - r2.matrix()).norm() < 1e-14);
+    }
+
+    #[test]
+    fn combined_inertia_matches_spatial_sum() {
+        let a = Inertia { mass: 2.0, com: Vector3::new(0.1, 0.2, 0.3), inertia_com: Matrix3::from_diagonal(&Vector3::new(0.1, 0.2, 0.25)) };
+        let x = SE3::from_xyz_rpy([0.3, -0.2, 0.5], [0.4, -0.3, 1.2]);
+        let b = Inertia { mass: 0.5, com: Vector3::new(-0.2, 0.0, 0.1), inertia_com: Matrix3::from_diagonal(&Vector3::new(0.01, 0.02, 0.02)) }.transformed(&x);
+        let c = a.combined(&b);
+        let mut s = a.spatial();
+        s.add_assign(&b.spatial());
+        assert!((c.spatial().matrix() - s.matrix()).norm() < 1e-13);
+    }
+
+    #[test]
+    fn homogeneous_roundtrip_and_rejection() {
+        let x = SE3::from_xyz_rpy([0.3, -0.2, 0.5], [0.4, -0.3, 1.2]);
+        let y = SE3::from_homogeneous(&x.to_homogeneous()).unwrap();
+        assert!((x.rotation - y.rotation).norm() < 1e-15);
+        let mut bad = x.to_homogeneous();
+        bad[(0, 0)] *= 1.01;
+        assert!(matches!(SE3::from_homogeneous(&bad), Err(PoseError::NotOrthonormal(_))));
+        let mut refl = x.to_homogeneous();
+        for j in 0..3 {
+            refl[(0, j)] = -refl[(0, j)];
+        }
+        assert!(matches!(SE3::from_homogeneous(&refl), Err(PoseError::Reflection(_))));
+        let iso = x.to_isometry();
+        assert!((SE3::from_isometry(&iso).rotation - x.rotation).norm() < 1e-14);
+    }
+}
