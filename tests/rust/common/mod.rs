@@ -1,0 +1,124 @@
+//! Shared test helpers: seeded random URDF chains and states.
+#![allow(dead_code)]
+
+use chaindyn::{ArmOptions, Data, Model, SE3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write;
+
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+fn v3(r: &mut ChaCha8Rng, s: f64) -> [f64; 3] {
+    [r.random_range(-s..s), r.random_range(-s..s), r.random_range(-s..s)]
+}
+
+fn fmt3(a: [f64; 3]) -> String {
+    format!("{:.17e} {:.17e} {:.17e}", a[0], a[1], a[2])
+}
+
+/// A physically valid random inertial block (principal moments satisfying the triangle
+/// inequality, rotated by a random rpy, centre of mass off the origin).
+fn inertial(r: &mut ChaCha8Rng) -> String {
+    let m: f64 = r.random_range(0.2..3.0);
+    let a: f64 = r.random_range(0.005..0.05);
+    let b: f64 = r.random_range(0.005..0.05);
+    let c: f64 = r.random_range((a - b).abs() + 1e-3..a + b);
+    let rot = SE3::from_xyz_rpy([0.0; 3], v3(r, 3.0)).rotation;
+    let i = rot * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(a, b, c)) * rot.transpose();
+    format!(
+        "<inertial><origin xyz=\"{}\" rpy=\"0 0 0\"/><mass value=\"{m:.17e}\"/><inertia ixx=\"{:.17e}\" ixy=\"{:.17e}\" ixz=\"{:.17e}\" iyy=\"{:.17e}\" iyz=\"{:.17e}\" izz=\"{:.17e}\"/></inertial>",
+        fmt3(v3(r, 0.1)),
+        i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)], i[(1, 2)], i[(2, 2)]
+    )
+}
+
+/// What a random chain holds besides its movable joints.
+pub struct RandomChain {
+    pub urdf: String,
+    /// Names of the movable joints in chain order (excluding the locked side branch).
+    pub joints: Vec<String>,
+    /// A joint on a side branch hanging from a moving body, that must be locked.
+    pub branch_joint: String,
+    pub tip: String,
+}
+
+/// A random serial chain of `n` movable joints (revolute, continuous, prismatic, random axes and
+/// origins), fixed joints between some of them, some massless links, a fixed tool link at the
+/// end and a side branch with one movable joint hanging from a middle body.
+pub fn random_chain(r: &mut ChaCha8Rng, n: usize) -> RandomChain {
+    let mut s = String::from("<robot name=\"random\">\n<link name=\"base\"/>\n");
+    let mut parent = "base".to_string();
+    let mut joints = Vec::new();
+    let mut branch_joint = String::new();
+    let mut k = 0;
+    for i in 0..n {
+        // Sometimes a fixed joint and an intermediate (possibly massless) link first.
+        if r.random_bool(0.3) {
+            let l = format!("fixed_link{i}");
+            let inert = if r.random_bool(0.5) { inertial(r) } else { String::new() };
+            writeln!(s, "<link name=\"{l}\">{inert}</link>").unwrap();
+            writeln!(s, "<joint name=\"fixed{i}\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"{l}\"/><origin xyz=\"{}\" rpy=\"{}\"/></joint>", fmt3(v3(r, 0.2)), fmt3(v3(r, 1.5))).unwrap();
+            parent = l;
+        }
+        let kind = match r.random_range(0..10) {
+            0..=5 => "revolute",
+            6..=7 => "continuous",
+            _ => "prismatic",
+        };
+        let l = format!("link{i}");
+        writeln!(s, "<link name=\"{l}\">{}</link>", inertial(r)).unwrap();
+        let name = format!("joint{i}");
+        let limit = if kind == "continuous" { String::new() } else { "<limit lower=\"-3\" upper=\"3\" effort=\"100\" velocity=\"5\"/>".into() };
+        writeln!(
+            s,
+            "<joint name=\"{name}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{l}\"/><origin xyz=\"{}\" rpy=\"{}\"/><axis xyz=\"{}\"/>{limit}</joint>",
+            fmt3(v3(r, 0.3)),
+            fmt3(v3(r, 1.5)),
+            fmt3(v3(r, 1.0))
+        )
+        .unwrap();
+        joints.push(name);
+        if i == n / 2 {
+            let b = format!("branch{k}");
+            k += 1;
+            writeln!(s, "<link name=\"{b}\">{}</link>", inertial(r)).unwrap();
+            branch_joint = format!("{b}_joint");
+            writeln!(s, "<joint name=\"{branch_joint}\" type=\"revolute\"><parent link=\"{l}\"/><child link=\"{b}\"/><origin xyz=\"{}\" rpy=\"{}\"/><axis xyz=\"0 1 0\"/><limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint>", fmt3(v3(r, 0.2)), fmt3(v3(r, 1.0))).unwrap();
+        }
+        parent = l;
+    }
+    writeln!(s, "<link name=\"tool_link\">{}</link>", inertial(r)).unwrap();
+    writeln!(s, "<joint name=\"tool_joint\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"tool_link\"/><origin xyz=\"{}\" rpy=\"{}\"/></joint>", fmt3(v3(r, 0.1)), fmt3(v3(r, 1.0))).unwrap();
+    s.push_str("</robot>\n");
+    RandomChain { urdf: s, joints, branch_joint, tip: "tool_link".into() }
+}
+
+/// A random chain loaded as a model with a random base pose, tool offset and gravity.
+pub fn random_model(r: &mut ChaCha8Rng, n: usize) -> (Model, RandomChain) {
+    let chain = random_chain(r, n);
+    let opts = ArmOptions::new(chain.tip.clone())
+        .base_pose(SE3::from_xyz_rpy(v3(r, 0.5), v3(r, 3.0)))
+        .tool_pose(SE3::from_xyz_rpy(v3(r, 0.1), v3(r, 3.0)))
+        .lock(chain.branch_joint.clone(), r.random_range(-1.0..1.0))
+        .gravity(nalgebra::Vector3::new(0.3, -0.2, -9.81));
+    (Model::from_urdf_str(&chain.urdf, &opts).expect("random chain loads"), chain)
+}
+
+pub fn random_vec(r: &mut ChaCha8Rng, n: usize, s: f64) -> Vec<f64> {
+    (0..n).map(|_| r.random_range(-s..s)).collect()
+}
+
+/// Relative-or-absolute closeness for matrices and vectors: ‖a − b‖∞ ≤ tol · max(1, ‖b‖∞).
+#[track_caller]
+pub fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths differ");
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(err <= tol * scale, "{what}: error {err:.3e} exceeds {tol:.1e} × {scale:.3e}");
+}
+
+pub fn data(model: &Model) -> Data {
+    Data::new(model)
+}
