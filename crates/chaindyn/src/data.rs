@@ -40,6 +40,8 @@ pub struct Data {
     pub qdd: DVector<f64>,
     /// Tool Jacobian, world-aligned at the tool origin, 6 × n.
     pub jacobian: DMatrix<f64>,
+    /// Classical acceleration bias `J̇q̇` of the tool origin (after [`crate::algorithms::compute_all_terms`]).
+    pub tool_bias: Vec6,
     /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ and bias b at the tool (MODEL.md §6).
     pub phi: Matrix6<f64>,
     pub b: Vec6,
@@ -78,6 +80,7 @@ impl Data {
             mass: DMatrix::zeros(n, n),
             qdd: DVector::zeros(n),
             jacobian: DMatrix::zeros(6, n),
+            tool_bias: z,
             phi: Matrix6::zeros(),
             b: z,
             llt: DMatrix::zeros(n, n),

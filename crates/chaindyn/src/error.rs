@@ -57,3 +57,28 @@ pub enum DynamicsError {
     #[error("mass matrix not positive definite at joint '{joint}' (pivot {index})")]
     SingularMassMatrix { joint: String, index: usize },
 }
+
+/// Why a two-arm closed chain cannot be built or evaluated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ClosedChainError {
+    #[error("object mass must be positive and finite, got {mass}")]
+    ObjectMass { mass: f64 },
+    #[error("object inertia is not symmetric positive definite (eigenvalues {eigenvalues:?})")]
+    ObjectInertiaNotSpd { eigenvalues: [f64; 3] },
+    #[error("object inertia is not symmetric (asymmetry {asymmetry:.3e})")]
+    ObjectInertiaAsymmetric { asymmetry: f64 },
+    #[error("object principal moments {moments:?} violate the triangle inequality")]
+    ObjectTriangleInequality { moments: [f64; 3] },
+    #[error("grasp pose {index} is not a rigid transform: {source}")]
+    GraspPose { index: usize, source: PoseError },
+    #[error("load distribution c1 must lie in [0, 1], got {c1}")]
+    LoadDistribution { c1: f64 },
+    #[error("the internal-force matrix A* has rank {rank} < 6 (an arm is at a singularity)")]
+    RankDeficient { rank: usize },
+    #[error("arm {arm}: {source}")]
+    Arm { arm: usize, source: DynamicsError },
+    #[error("reduction: {message}")]
+    Reduction { message: String },
+    #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
+    ProjectionFailed { error: f64, iterations: usize },
+}

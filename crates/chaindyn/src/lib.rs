@@ -20,12 +20,14 @@
 //! ```
 
 pub mod algorithms;
+pub mod closed_chain;
 pub mod data;
 pub mod error;
 pub mod model;
 pub mod spatial;
 
 pub use data::Data;
-pub use error::{DynamicsError, ModelError};
+pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
+pub use error::{ClosedChainError, DynamicsError, ModelError};
 pub use model::{ArmOptions, BodyRef, Frame, Joint, JointKind, Model};
 pub use spatial::{Inertia, SpatialInertia, Vec6, SE3};

@@ -188,6 +188,32 @@ pub fn axis_angle(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     )
 }
 
+/// Rotation vector `θ a` of a rotation matrix (the SO(3) logarithm), accurate at small angles
+/// (no `acos` of a number near 1) and near π.
+pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
+    let vee = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let s = 0.5 * vee.norm(); // sin θ
+    let c = 0.5 * (r.trace() - 1.0); // cos θ
+    let theta = s.atan2(c);
+    if theta < 1e-4 {
+        // θ / sin θ = 1 + θ²/6 + …
+        return vee * (0.5 * (1.0 + theta * theta / 6.0));
+    }
+    if theta < std::f64::consts::PI - 1e-4 {
+        return vee * (0.5 * theta / s);
+    }
+    // Near π: (R + Rᵀ)/2 = cos θ 1 + (1 − cos θ) a aᵀ; take the axis from the largest diagonal
+    // entry of a aᵀ, and its sign from the antisymmetric part.
+    let b = ((r + r.transpose()) * 0.5 - Matrix3::identity() * c) / (1.0 - c);
+    let k = (0..3).max_by(|&i, &j| b[(i, i)].partial_cmp(&b[(j, j)]).unwrap()).unwrap();
+    let mut a = Vector3::new(b[(0, k)], b[(1, k)], b[(2, k)]) / b[(k, k)].max(0.0).sqrt();
+    a.normalize_mut();
+    if a.dot(&vee) < 0.0 {
+        a = -a;
+    }
+    a * theta
+}
+
 /// Rigid-body inertia: mass `m`, centre of mass `c` and rotational inertia `I_c` about the
 /// centre of mass, all in one frame's coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -287,6 +313,15 @@ mod tests {
         let lhs = cross_motion(&v, &m).dot(&f);
         let rhs = -m.dot(&cross_force(&v, &f));
         assert!((lhs - rhs).abs() < 1e-14);
+    }
+
+    #[test]
+    fn log3_inverts_rodrigues() {
+        let a = Vector3::new(0.3, -2.0, 0.7).normalize();
+        for theta in [0.0, 1e-9, 1e-5, 1e-3, 0.5, 2.0, 3.1, std::f64::consts::PI - 1e-6, std::f64::consts::PI - 1e-3] {
+            let w = log3(&axis_angle(&a, theta));
+            assert!((w - a * theta).norm() < 1e-12 * theta.max(1.0) + 1e-15, "θ = {theta}: {w:?}");
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! in place, allocation-free).
 
 use super::crba::crba_from_kinematics;
-use super::jacobian::{jacobian_from_kinematics, spatial_bias_from_kinematics};
+use super::jacobian::{classical_bias_from_kinematics, jacobian_from_kinematics, spatial_bias_from_kinematics};
 use super::kinematics::{body_inertias, forward_kinematics};
 use super::rnea::nonlinear_effects_from_kinematics;
 use crate::data::Data;
@@ -120,4 +120,18 @@ pub fn op_space<'d>(
         data.b[r] = bias[r] - data.w.column(r).dot(&data.y);
     }
     Ok((&data.phi, &data.b))
+}
+
+/// Everything a model-based controller or a closed-chain model needs from one arm at `(q, q̇)`,
+/// sharing one kinematics pass (Pinocchio's `computeAllTerms`): `data.tool_pose`,
+/// `data.jacobian`, `data.tool_bias` (classical `J̇q̇`), `data.mass` (D) and `data.nle` (C).
+/// Allocates nothing.
+#[track_caller]
+pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) {
+    forward_kinematics(model, data, q);
+    body_inertias(model, data);
+    crba_from_kinematics(model, data);
+    nonlinear_effects_from_kinematics(model, data, qd);
+    jacobian_from_kinematics(model, data);
+    data.tool_bias = classical_bias_from_kinematics(model, data, qd);
 }

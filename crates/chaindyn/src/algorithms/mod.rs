@@ -10,7 +10,7 @@ pub mod kinematics;
 pub mod rnea;
 
 pub use crba::crba;
-pub use dynamics::{forward_dynamics, op_space};
+pub use dynamics::{compute_all_terms, forward_dynamics, op_space};
 pub use energy::{kinetic_energy, potential_energy};
 pub use jacobian::{jdot_qdot, jdot_qdot_spatial, tool_jacobian};
 pub use kinematics::{forward_kinematics, frame_placements};

@@ -1,0 +1,340 @@
+//! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
+//! (the core `Data`).
+
+use crate::convert::{out_matrix, out_pose, out_vector, pose, vector};
+use crate::errors::{guard, guard_ok};
+use chaindyn::algorithms as alg;
+use chaindyn::{ArmOptions, Data, Model};
+use nalgebra::Vector3;
+use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyMapping, PyType};
+use std::path::PathBuf;
+
+type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+type Mat2<'py> = Bound<'py, PyArray2<f64>>;
+
+/// A robot arm: a serial chain from a base link to a tip link of a URDF, with a base pose in
+/// the world, a tool frame on the tip link and gravity. See `Arm.from_urdf`.
+#[pyclass(module = "chaindyn")]
+pub struct Arm {
+    model: Model,
+    data: Data,
+}
+
+/// Build the core options from the Python keyword arguments.
+fn options(
+    tip_link: String,
+    base_link: Option<String>,
+    base_pose: Option<&Bound<'_, PyAny>>,
+    tool_pose: Option<&Bound<'_, PyAny>>,
+    locked: Option<&Bound<'_, PyAny>>,
+    gravity: Option<&Bound<'_, PyAny>>,
+) -> PyResult<ArmOptions> {
+    let mut opts = ArmOptions::new(tip_link);
+    opts.base_link = base_link;
+    if let Some(p) = base_pose {
+        opts.base_pose = pose(p, "base_pose")?;
+    }
+    if let Some(p) = tool_pose {
+        opts.tool_pose = pose(p, "tool_pose")?;
+    }
+    if let Some(g) = gravity {
+        let g = vector(g, "gravity", 3)?;
+        opts.gravity = Vector3::new(g[0], g[1], g[2]);
+    }
+    if let Some(locked) = locked {
+        let map = locked.cast::<PyMapping>().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "locked: expected a mapping of joint names to values, got {}",
+                locked.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ))
+        })?;
+        for item in map.items()?.iter() {
+            let (name, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+            let name: String = name
+                .extract()
+                .map_err(|_| PyTypeError::new_err("locked: joint names must be strings"))?;
+            let value: f64 = value.extract().map_err(|_| {
+                PyTypeError::new_err(format!("locked['{name}']: expected a float"))
+            })?;
+            if !value.is_finite() {
+                return Err(PyValueError::new_err(format!(
+                    "locked['{name}'] is not finite ({value})"
+                )));
+            }
+            opts.locked.push((name, value));
+        }
+    }
+    Ok(opts)
+}
+
+impl Arm {
+    fn new(model: Model) -> Arm {
+        let data = Data::new(&model);
+        Arm { model, data }
+    }
+
+    fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        vector(q, "q", self.model.dof())
+    }
+
+    fn v(&self, v: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+        vector(v, name, self.model.dof())
+    }
+}
+
+#[pymethods]
+impl Arm {
+    /// Load an arm from a URDF file.
+    #[classmethod]
+    #[pyo3(signature = (path, tip_link, base_link=None, base_pose=None, tool_pose=None, locked=None, gravity=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_urdf(
+        _cls: &Bound<'_, PyType>,
+        py: Python<'_>,
+        path: PathBuf,
+        tip_link: String,
+        base_link: Option<String>,
+        base_pose: Option<&Bound<'_, PyAny>>,
+        tool_pose: Option<&Bound<'_, PyAny>>,
+        locked: Option<&Bound<'_, PyAny>>,
+        gravity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Arm> {
+        let opts = options(tip_link, base_link, base_pose, tool_pose, locked, gravity)?;
+        let model = guard(py, || Model::from_urdf_file(&path, &opts))?;
+        Ok(Arm::new(model))
+    }
+
+    /// Load an arm from URDF text.
+    #[classmethod]
+    #[pyo3(signature = (xml, tip_link, base_link=None, base_pose=None, tool_pose=None, locked=None, gravity=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_urdf_string(
+        _cls: &Bound<'_, PyType>,
+        py: Python<'_>,
+        xml: &str,
+        tip_link: String,
+        base_link: Option<String>,
+        base_pose: Option<&Bound<'_, PyAny>>,
+        tool_pose: Option<&Bound<'_, PyAny>>,
+        locked: Option<&Bound<'_, PyAny>>,
+        gravity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Arm> {
+        let opts = options(tip_link, base_link, base_pose, tool_pose, locked, gravity)?;
+        let model = guard(py, || Model::from_urdf_str(xml, &opts))?;
+        Ok(Arm::new(model))
+    }
+
+    /// Number of degrees of freedom n.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// Names of the n movable joints, base to tip (the order of q).
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        self.model.joint_names().to_vec()
+    }
+
+    /// Names of every URDF link the arm carries (the keys of `link_poses`).
+    #[getter]
+    fn link_names(&self) -> Vec<String> {
+        self.model.frames().iter().map(|f| f.name.clone()).collect()
+    }
+
+    /// Position limits (lower (n,), upper (n,)); ±inf where the URDF gives none.
+    #[getter]
+    fn joint_limits<'py>(&self, py: Python<'py>) -> (Vec1<'py>, Vec1<'py>) {
+        let lower: Vec<f64> = self.model.joints().iter().map(|j| j.lower).collect();
+        let upper: Vec<f64> = self.model.joints().iter().map(|j| j.upper).collect();
+        (out_vector(py, &lower), out_vector(py, &upper))
+    }
+
+    #[getter]
+    fn base_link(&self) -> String {
+        self.model.base_link().to_string()
+    }
+
+    #[getter]
+    fn tip_link(&self) -> String {
+        self.model.tip_link().to_string()
+    }
+
+    /// Pose of the base link in the world (4, 4).
+    #[getter]
+    fn base_pose<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_pose(py, self.model.base_pose())
+    }
+
+    /// Pose of the tool frame in the tip link's frame (4, 4).
+    #[getter]
+    fn tool_pose<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_pose(py, self.model.tool_pose())
+    }
+
+    /// Gravity in the world frame (3,).
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.model.gravity().as_slice())
+    }
+
+    /// Tool pose in the world (4, 4).
+    fn fk<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || alg::forward_kinematics(m, d, &q))?;
+        Ok(out_pose(py, &self.data.tool_pose))
+    }
+
+    /// World pose (4, 4) of every link the arm carries, by name.
+    fn link_poses<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::forward_kinematics(m, d, &q);
+            alg::frame_placements(m, d);
+        })?;
+        let out = PyDict::new(py);
+        for (frame, x) in self.model.frames().iter().zip(&self.data.frame_poses) {
+            out.set_item(&frame.name, out_pose(py, x))?;
+        }
+        Ok(out)
+    }
+
+    /// World pose (4, 4) of one link.
+    fn link_pose<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, name: &str) -> PyResult<Mat2<'py>> {
+        let q = self.q(q)?;
+        let k = self
+            .model
+            .frame_index(name)
+            .ok_or_else(|| PyValueError::new_err(format!("unknown link '{name}' (not carried by this arm)")))?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::forward_kinematics(m, d, &q);
+            alg::frame_placements(m, d);
+        })?;
+        Ok(out_pose(py, &self.data.frame_poses[k]))
+    }
+
+    /// Tool Jacobian (6, n), world-aligned at the tool origin, [linear; angular].
+    fn jacobian<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        let j = guard_ok(py, || alg::tool_jacobian(m, d, &q).clone_owned())?;
+        Ok(out_matrix(py, &j))
+    }
+
+    /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
+    fn jdot_qdot<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        let a = guard_ok(py, || alg::jdot_qdot(m, d, &q, &qd))?;
+        Ok(out_vector(py, a.as_slice()))
+    }
+
+    /// Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
+    /// for q̈ = 0 (MODEL.md §6).
+    fn jdot_qdot_spatial<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        let a = guard_ok(py, || alg::jdot_qdot_spatial(m, d, &q, &qd))?;
+        Ok(out_vector(py, a.as_slice()))
+    }
+
+    /// Inverse dynamics τ = D(q) q̈ + C(q, q̇) (n,).
+    fn rnea<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
+    ) -> PyResult<Vec1<'py>> {
+        let (q, qd, qdd) = (self.q(q)?, self.v(qd, "qd")?, self.v(qdd, "qdd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::rnea(m, d, &q, &qd, &qdd);
+        })?;
+        Ok(out_vector(py, self.data.tau.as_slice()))
+    }
+
+    /// Joint-space mass matrix D(q) (n, n), full and symmetric.
+    fn mass_matrix<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::crba(m, d, &q);
+        })?;
+        Ok(out_matrix(py, &self.data.mass))
+    }
+
+    /// Nonlinear effects C(q, q̇) = RNEA(q, q̇, 0) (n,): Coriolis, centrifugal and gravity.
+    fn nonlinear_effects<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::nonlinear_effects(m, d, &q, &qd);
+        })?;
+        Ok(out_vector(py, self.data.nle.as_slice()))
+    }
+
+    /// Gravity torques G(q) = RNEA(q, 0, 0) (n,).
+    fn gravity_torques<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || {
+            alg::gravity_torques(m, d, &q);
+        })?;
+        Ok(out_vector(py, self.data.g.as_slice()))
+    }
+
+    /// Forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (n,). Raises DynamicsError if D is singular.
+    fn forward_dynamics<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Vec1<'py>> {
+        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard(py, || alg::forward_dynamics(m, d, &q, &qd, &tau).map(|_| ()))?;
+        Ok(out_vector(py, self.data.qdd.as_slice()))
+    }
+
+    /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ (6, 6) and bias
+    /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (MODEL.md §6, spatial,
+    /// world-aligned). Raises DynamicsError if D is singular.
+    fn op_space<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        let (phi, b) = guard(py, || alg::op_space(m, d, &q, &qd).map(|(phi, b)| (*phi, *b)))?;
+        Ok((out_matrix(py, &phi), out_vector(py, b.as_slice())))
+    }
+
+    /// Kinetic energy ½ q̇ᵀ D q̇ (float).
+    fn kinetic_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || alg::kinetic_energy(m, d, &q, &qd))
+    }
+
+    /// Potential energy −Σ mᵢ gᵀ cᵢ of the moving bodies (float), zero at the world origin.
+    fn potential_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || alg::potential_energy(m, d, &q))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Arm(base_link='{}', tip_link='{}', dof={}, joint_names={:?})",
+            self.model.base_link(),
+            self.model.tip_link(),
+            self.model.dof(),
+            self.model.joint_names()
+        )
+    }
+}

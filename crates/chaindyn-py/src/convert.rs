@@ -1,0 +1,98 @@
+//! Conversion and checking of arguments and results.
+//!
+//! Inputs are any float64-convertible array-like (lists, tuples, float32 or integer arrays,
+//! strided views). A wrong shape or length, or a non-finite entry, is a `ValueError` that
+//! names the argument: `q: expected length 7, got 6`, `qd contains a non-finite value (nan
+//! at index 3)`. Outputs are fresh C-ordered float64 numpy arrays.
+
+use chaindyn::SE3;
+use nalgebra::{Dim, Matrix, Matrix4, Storage};
+use numpy::ndarray::Array2;
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [] => "() (a scalar)".to_string(),
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// Any array-like as a float64 array, or an error naming the argument.
+fn array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
+    obj.extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>().map_err(|e| {
+        let py = obj.py();
+        let msg = format!("{name}: expected an array of floats ({})", e.value(py));
+        if e.is_instance_of::<PyValueError>(py) {
+            PyValueError::new_err(msg)
+        } else {
+            PyTypeError::new_err(msg)
+        }
+    })
+}
+
+fn check_finite(values: &[f64], name: &str) -> PyResult<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(PyValueError::new_err(format!(
+            "{name} contains a non-finite value ({} at index {i})",
+            values[i]
+        ))),
+    }
+}
+
+/// A 1-D array of length `n` with finite entries.
+pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
+    let a = array(obj, name)?;
+    let shape = a.shape();
+    if shape.len() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a 1-D array of length {n}, got shape {}",
+            shape_text(shape)
+        )));
+    }
+    if shape[0] != n {
+        return Err(PyValueError::new_err(format!("{name}: expected length {n}, got {}", shape[0])));
+    }
+    let v: Vec<f64> = a.as_array().iter().copied().collect();
+    check_finite(&v, name)?;
+    Ok(v)
+}
+
+/// A 4×4 homogeneous matrix that is a rigid transform (orthonormal rotation with
+/// determinant +1 to 1e-9, last row `[0, 0, 0, 1]`).
+pub fn pose(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<SE3> {
+    let a = array(obj, name)?;
+    let shape = a.shape();
+    if shape != [4, 4] {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a 4x4 homogeneous matrix, got shape {}",
+            shape_text(shape)
+        )));
+    }
+    let view = a.as_array();
+    let m = Matrix4::from_fn(|i, j| view[[i, j]]);
+    check_finite(m.as_slice(), name)?;
+    SE3::from_homogeneous(&m)
+        .map_err(|e| PyValueError::new_err(format!("{name}: not a rigid transform: {e}")))
+}
+
+/// A 1-D float64 numpy array.
+pub fn out_vector<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v)
+}
+
+/// A C-ordered 2-D float64 numpy array.
+pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
+    py: Python<'py>,
+    m: &Matrix<f64, R, C, S>,
+) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+/// A pose as a 4×4 homogeneous matrix.
+pub fn out_pose<'py>(py: Python<'py>, x: &SE3) -> Bound<'py, PyArray2<f64>> {
+    out_matrix(py, &x.to_homogeneous())
+}

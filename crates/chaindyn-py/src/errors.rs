@@ -1,0 +1,121 @@
+//! The exception types and the one place where core errors and panics become Python
+//! exceptions.
+//!
+//! - `ChaindynError(Exception)`: base of every chaindyn error;
+//! - `ModelError(ChaindynError, ValueError)`: a URDF or model option that cannot be honoured;
+//! - `DynamicsError(ChaindynError)`: a numerical failure at a given state (singular mass matrix).
+//!
+//! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
+//! are made with Python's `type(name, bases, namespace)` when the module is initialised.
+
+use chaindyn::{DynamicsError, ModelError};
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+static CHAINDYN_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static MODEL_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+fn new_class<'py>(
+    py: Python<'py>,
+    name: &str,
+    bases: Bound<'py, PyTuple>,
+    doc: &str,
+) -> PyResult<Py<PyType>> {
+    let ns = PyDict::new(py);
+    ns.set_item("__module__", "chaindyn")?;
+    ns.set_item("__doc__", doc)?;
+    let ty = py.get_type::<PyType>().call1((name, bases, ns))?;
+    Ok(ty.cast_into::<PyType>()?.unbind())
+}
+
+/// Create the exception classes and add them to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    let base = CHAINDYN_ERROR.get_or_try_init(py, || {
+        new_class(py, "ChaindynError", PyTuple::new(py, [py.get_type::<PyException>()])?,
+                  "Base class of every error raised by chaindyn.")
+    })?;
+    let model = MODEL_ERROR.get_or_try_init(py, || {
+        let bases = PyTuple::new(py, [base.bind(py).clone(), py.get_type::<PyValueError>()])?;
+        new_class(py, "ModelError", bases,
+                  "A URDF or a model option that cannot be honoured (unknown link or joint, \
+                   non-physical inertia, unlocked branch, singular mass matrix, unreadable \
+                   file, ...). Also a ValueError.")
+    })?;
+    let dynamics = DYNAMICS_ERROR.get_or_try_init(py, || {
+        new_class(py, "DynamicsError", PyTuple::new(py, [base.bind(py).clone()])?,
+                  "A numerical failure of a dynamics algorithm at a given state \
+                   (e.g. a mass matrix that is not positive definite).")
+    })?;
+    m.add("ChaindynError", base.clone_ref(py))?;
+    m.add("ModelError", model.clone_ref(py))?;
+    m.add("DynamicsError", dynamics.clone_ref(py))?;
+    Ok(())
+}
+
+fn raise(py: Python<'_>, cell: &PyOnceLock<Py<PyType>>, message: String) -> PyErr {
+    match cell.get(py) {
+        Some(ty) => PyErr::from_type(ty.bind(py).clone(), message),
+        None => PyException::new_err(message), // unreachable once the module is initialised
+    }
+}
+
+/// The core's model error as `chaindyn.ModelError`, with the core's message.
+pub fn model_error(py: Python<'_>, e: ModelError) -> PyErr {
+    raise(py, &MODEL_ERROR, e.to_string())
+}
+
+/// The core's dynamics error as `chaindyn.DynamicsError`, with the core's message.
+pub fn dynamics_error(py: Python<'_>, e: DynamicsError) -> PyErr {
+    raise(py, &DYNAMICS_ERROR, e.to_string())
+}
+
+/// Errors the core can return, mapped to their Python exception.
+pub trait IntoPyErr {
+    fn into_py_err(self, py: Python<'_>) -> PyErr;
+}
+
+impl IntoPyErr for ModelError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        model_error(py, self)
+    }
+}
+
+impl IntoPyErr for DynamicsError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        dynamics_error(py, self)
+    }
+}
+
+impl IntoPyErr for PyErr {
+    fn into_py_err(self, _py: Python<'_>) -> PyErr {
+        self
+    }
+}
+
+/// Run a core call. Arguments are checked before every call, so the core does not panic; if
+/// it did anyway (a bug), the panic becomes a `ChaindynError` rather than crossing into Python
+/// as `PanicException`.
+pub fn guard<T, E: IntoPyErr>(py: Python<'_>, f: impl FnOnce() -> Result<T, E>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(e.into_py_err(py)),
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .or_else(|| payload.downcast_ref::<&str>().copied())
+                .unwrap_or("unknown panic");
+            Err(raise(py, &CHAINDYN_ERROR, format!("internal error in chaindyn (please report): {msg}")))
+        }
+    }
+}
+
+/// [`guard`] for core calls that cannot fail.
+pub fn guard_ok<T>(py: Python<'_>, f: impl FnOnce() -> T) -> PyResult<T> {
+    guard::<T, PyErr>(py, || Ok(f()))
+}

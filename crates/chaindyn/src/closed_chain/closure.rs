@@ -1,0 +1,103 @@
+//! Closure of the chain (MODEL.md §7): the closure error, Newton projection of a configuration
+//! onto the constraint manifold and projection of velocities onto `A* q̇ = 0`.
+
+use super::dynamics::rank_of_a_star;
+use super::model::{DualArmData, DualArmModel};
+use super::terms::kinematic_terms;
+use crate::algorithms::{check_len, forward_kinematics};
+use crate::error::ClosedChainError;
+use crate::spatial::{ang, lin, log3, vec6, Vec6};
+use nalgebra::Matrix6;
+
+/// Closure error: arm 2's tool pose against its grasp frame on the object carried by arm 1,
+/// `X_d = X_E1 G₁⁻¹ G₂`: `e = [p_E2 − p_d; log(R_E2 R_dᵀ)]` (world coordinates). Zero on the
+/// closed chain. Allocates nothing.
+#[track_caller]
+pub fn closure_error(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) -> Vec6 {
+    check_len("q", model.dof(), q.len());
+    forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
+    forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
+    let obj = model.object();
+    let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(1);
+    let x2 = data.arms[1].tool_pose;
+    vec6(&(x2.translation - xd.translation), &log3(&(x2.rotation * xd.rotation.transpose())))
+}
+
+/// `A* A*ᵀ`, Cholesky-factored, or the rank of A*.
+fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
+    let mut m = Matrix6::zeros();
+    for r in 0..6 {
+        for c in 0..6 {
+            m[(r, c)] = data.a_star.row(r).dot(&data.a_star.row(c));
+        }
+    }
+    let scale = m.diagonal().max();
+    match nalgebra::Cholesky::new(m) {
+        Some(ch) if (0..6).all(|k| ch.l_dirty()[(k, k)].powi(2) > 1e-12 * scale) => Ok(ch),
+        _ => Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) }),
+    }
+}
+
+/// Newton projection of `q` onto the closed chain: `Δq = −A*ᵀ (A* A*ᵀ)⁻¹ L̃ e` with
+/// `L̃ e = [e_lin + r₂ × e_ang; e_ang]` (the closure error moved to the object's centre of
+/// mass), the minimum-norm step, until `‖e‖ ≤ tol`. Returns the iterations used. Allocates
+/// nothing.
+#[track_caller]
+pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    let n = model.dof();
+    check_len("q", n, q.len());
+    let zero = [0.0; 0];
+    let _ = zero;
+    for it in 0..=max_iterations {
+        let e = closure_error(model, data, q);
+        let norm = e.norm();
+        if !norm.is_finite() {
+            return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
+        }
+        if norm <= tol {
+            return Ok(it);
+        }
+        if it == max_iterations {
+            return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
+        }
+        jacobian_terms(model, data, q);
+        let ch = aat(data)?;
+        let r2 = data.r[1];
+        let el = vec6(&(lin(&e) + r2.cross(&ang(&e))), &ang(&e));
+        let y = ch.solve(&el);
+        for j in 0..n {
+            q[j] -= data.a_star.column(j).dot(&y);
+        }
+    }
+    unreachable!()
+}
+
+/// `A*` at `q` (kinematics only; velocities zero).
+fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) {
+    // kinematic_terms needs a velocity; the zero velocity makes it compute only what A* needs
+    // plus cheap extras. Use a stack buffer sized for any practical arm pair.
+    const MAX: usize = 64;
+    let n = model.dof();
+    assert!(n <= MAX, "at most {MAX} joints in a closed chain");
+    let zeros = [0.0; MAX];
+    kinematic_terms(model, data, q, &zeros[..n]);
+}
+
+/// Minimum-norm projection of `q̇` onto `A* q̇ = 0` at `q`: `q̇ ← q̇ − A*ᵀ (A* A*ᵀ)⁻¹ A* q̇`.
+/// Allocates nothing.
+#[track_caller]
+pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &mut [f64]) -> Result<(), ClosedChainError> {
+    let n = model.dof();
+    check_len("qd", n, qd.len());
+    jacobian_terms(model, data, q);
+    let ch = aat(data)?;
+    let mut aq = Vec6::zeros();
+    for j in 0..n {
+        aq += data.a_star.column(j) * qd[j];
+    }
+    let y = ch.solve(&aq);
+    for j in 0..n {
+        qd[j] -= data.a_star.column(j).dot(&y);
+    }
+    Ok(())
+}

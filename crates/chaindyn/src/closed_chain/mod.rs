@@ -1,0 +1,23 @@
+//! Two arms rigidly holding one rigid object: Unseren's closed-chain model (MODEL.md §2–§4,
+//! Unseren Part 2).
+//!
+//! - [`object`]: the held object and its grasp frames;
+//! - [`model`]: the description ([`DualArmModel`]) and its workspace ([`DualArmData`]);
+//! - [`terms`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
+//! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
+//! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
+//! - [`closure`]: closure error and projection onto the constraint manifold (MODEL.md §7).
+
+pub mod closure;
+pub mod dynamics;
+pub mod model;
+pub mod object;
+pub mod reduction;
+pub mod terms;
+
+pub use closure::{closure_error, project_configuration, project_velocity};
+pub use dynamics::forward_dynamics;
+pub use model::{DualArmData, DualArmModel};
+pub use object::RigidObject;
+pub use reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};
+pub use terms::{inertia_matrix_general, kinematic_terms, terms};

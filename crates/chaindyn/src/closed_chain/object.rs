@@ -1,0 +1,70 @@
+//! The rigid object held by both arms.
+
+use crate::error::ClosedChainError;
+use crate::spatial::SE3;
+use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
+
+/// A rigid object: mass `m_c`, rotational inertia `K` about its centre of mass in the object
+/// frame (whose origin is the centre of mass), and the pose of each grasp frame in the object
+/// frame. Arm i's tool frame coincides with grasp frame i.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigidObject {
+    mass: f64,
+    inertia: Matrix3<f64>,
+    grasps: [SE3; 2],
+}
+
+impl RigidObject {
+    /// Check and build. The mass must be positive; the inertia symmetric positive definite and
+    /// physical (principal moments satisfy the triangle inequality).
+    pub fn new(mass: f64, inertia: Matrix3<f64>, grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(ClosedChainError::ObjectMass { mass });
+        }
+        let scale = inertia.abs().max();
+        let asymmetry = (inertia - inertia.transpose()).abs().max();
+        if !scale.is_finite() || asymmetry > 1e-12 * scale {
+            return Err(ClosedChainError::ObjectInertiaAsymmetric { asymmetry });
+        }
+        let mut ev = SymmetricEigen::new(inertia).eigenvalues;
+        ev.as_mut_slice().sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let moments = [ev[0], ev[1], ev[2]];
+        if !(ev[0] > 1e-12 * ev[2].abs()) {
+            return Err(ClosedChainError::ObjectInertiaNotSpd { eigenvalues: moments });
+        }
+        if ev[0] + ev[1] < ev[2] * (1.0 - 1e-9) {
+            return Err(ClosedChainError::ObjectTriangleInequality { moments });
+        }
+        Ok(Self { mass, inertia, grasps })
+    }
+
+    /// As [`RigidObject::new`], with the grasp poses as 4×4 homogeneous matrices (checked).
+    pub fn from_homogeneous(mass: f64, inertia: Matrix3<f64>, grasps: [Matrix4<f64>; 2]) -> Result<Self, ClosedChainError> {
+        let pose = |index: usize| {
+            SE3::from_homogeneous(&grasps[index]).map_err(|source| ClosedChainError::GraspPose { index: index + 1, source })
+        };
+        Self::new(mass, inertia, [pose(0)?, pose(1)?])
+    }
+
+    /// A solid box of the given mass and side lengths, grasped at the given poses.
+    pub fn solid_box(mass: f64, size: [f64; 3], grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+        let [a, b, c] = size;
+        let k = mass / 12.0;
+        Self::new(mass, Matrix3::from_diagonal(&nalgebra::Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))), grasps)
+    }
+
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+    /// Rotational inertia about the centre of mass, object frame.
+    pub fn inertia(&self) -> &Matrix3<f64> {
+        &self.inertia
+    }
+    /// Pose of grasp frame `i` (0 or 1) in the object frame.
+    pub fn grasp(&self, i: usize) -> &SE3 {
+        &self.grasps[i]
+    }
+    pub fn grasps(&self) -> &[SE3; 2] {
+        &self.grasps
+    }
+}

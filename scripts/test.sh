@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The whole test suite (Rust + Python) on a fresh machine:
+#   1. a venv at .venv (created if missing) with numpy, pytest, maturin and the
+#      Pinocchio oracle (pin, example-robot-data);
+#   2. cargo test --release -p chaindyn (the core crate's tests);
+#   3. pip install . (maturin, release) and pytest tests/python.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+ROOT="$(pwd)"
+
+VENV="$ROOT/.venv"
+if [[ ! -x "$VENV/bin/python" ]]; then
+    echo "== creating venv at $VENV"
+    python3 -m venv "$VENV"
+fi
+PY="$VENV/bin/python"
+export PATH="$VENV/bin:$PATH"
+export PYO3_PYTHON="$PY"
+export VIRTUAL_ENV="$VENV"
+
+echo "== installing Python test dependencies"
+"$PY" -m pip install --quiet --disable-pip-version-check \
+    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*"
+
+echo "== cargo test --release -p chaindyn"
+cargo test --release -p chaindyn
+
+echo "== pip install . (maturin, release)"
+"$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .
+
+echo "== pytest tests/python"
+# Run from tests/python's parent with the installed package (not ./python) on the path.
+set +e
+"$PY" -m pytest tests/python -q -p no:cacheprovider
+rc=$?
+set -e
+if [[ $rc -eq 5 ]]; then
+    echo "pytest collected no tests: failing" >&2
+    exit 1
+fi
+exit $rc

@@ -1,0 +1,170 @@
+"""Pinocchio (PyPI ``pin``) as an independent reference for chaindyn's single-arm outputs.
+
+:class:`PinArm` builds, from the same URDF text and the same options as
+``chaindyn.Arm.from_urdf_string``, a Pinocchio model of exactly that arm:
+
+- continuous joints are rewritten as revolute with wide limits (Pinocchio gives a
+  continuous joint two coordinates, cos and sin);
+- every joint that is not on the base→tip path is locked with ``buildReducedModel``: the
+  ones the caller locks at their given value, the others (hanging from the fixed base, or
+  above the base link) at 0, where they have no effect on the arm;
+- the base link is put at ``base_pose``: every joint attached to the universe after the
+  reduction gets its placement left-multiplied by ``base_pose · (pose of base_link)⁻¹``;
+- a tool frame ``tip_link · tool_pose`` is added as an operational frame;
+- gravity is set on the model.
+
+Every method mirrors the chaindyn method of the same name and returns numpy arrays in
+the same conventions (MODEL.md §1 and §6: [linear; angular], world-aligned axes at the
+tool origin, classical J̇q̇; spatial J̇q̇ for ``op_space``).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def continuous_to_revolute(xml: str) -> str:
+    """Rewrite every continuous joint as a revolute joint with wide limits."""
+    root = ET.fromstring(xml)
+    for joint in root.findall("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            for lim in joint.findall("limit"):
+                joint.remove(lim)
+            ET.SubElement(joint, "limit", lower="-100", upper="100", effort="100", velocity="100")
+    return ET.tostring(root, encoding="unicode")
+
+
+def urdf_root_link(xml: str) -> str:
+    root = ET.fromstring(xml)
+    links = [l.get("name") for l in root.findall("link")]
+    children = {j.find("child").get("link") for j in root.findall("joint")}
+    roots = [l for l in links if l not in children]
+    assert len(roots) == 1, roots
+    return roots[0]
+
+
+class PinArm:
+    def __init__(self, xml: str, tip_link: str, base_link: Optional[str] = None,
+                 base_pose: Optional[np.ndarray] = None, tool_pose: Optional[np.ndarray] = None,
+                 locked: Optional[Dict[str, float]] = None,
+                 gravity: Sequence[float] = (0.0, 0.0, -9.81)):
+        locked = dict(locked or {})
+        base_link = base_link if base_link is not None else urdf_root_link(xml)
+        base_pose = np.eye(4) if base_pose is None else np.asarray(base_pose, dtype=float)
+        tool_pose = np.eye(4) if tool_pose is None else np.asarray(tool_pose, dtype=float)
+
+        full = pin.buildModelFromXML(continuous_to_revolute(xml))
+        tip_joint = full.frames[full.getFrameId(tip_link, pin.FrameType.BODY)].parentJoint
+        base_joint = full.frames[full.getFrameId(base_link, pin.FrameType.BODY)].parentJoint
+        above = set(full.supports[base_joint])
+        if base_joint not in set(full.supports[tip_joint]):
+            raise ValueError(f"tip {tip_link} is not below base {base_link}")
+        chain = [j for j in full.supports[tip_joint] if j not in above]
+        for name in locked:
+            assert full.existJointName(name), name
+        q_ref = pin.neutral(full)
+        lock_ids = []
+        for j in range(1, full.njoints):
+            if j in chain and full.names[j] not in locked:
+                continue
+            lock_ids.append(j)
+            name = full.names[j]
+            if name in locked:
+                assert full.joints[j].nq == 1, name
+                q_ref[full.joints[j].idx_q] = locked[name]
+        model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
+
+        # Base pose: the base link (now attached to the universe) goes to base_pose.
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        o_M_base = data.oMf[model.getFrameId(base_link, pin.FrameType.BODY)]
+        shift = pin.SE3(base_pose) * o_M_base.inverse()
+        for j in range(1, model.njoints):
+            if model.parents[j] == 0:
+                model.jointPlacements[j] = shift * model.jointPlacements[j]
+        for f in range(1, len(model.frames)):
+            if model.frames[f].parentJoint == 0:  # frames fixed to the world move with the base
+                model.frames[f].placement = shift * model.frames[f].placement
+
+        # Tool frame.
+        tip_fid = model.getFrameId(tip_link, pin.FrameType.BODY)
+        tip_frame = model.frames[tip_fid]
+        self.tool_fid = model.addFrame(pin.Frame("chaindyn_tool", tip_frame.parentJoint, tip_fid,
+                                                 tip_frame.placement * pin.SE3(tool_pose),
+                                                 pin.FrameType.OP_FRAME))
+        model.gravity.linear = np.asarray(gravity, dtype=float)
+
+        assert model.nq == model.nv, "unexpected multi-coordinate joint"
+        self.model = model
+        self.data = model.createData()
+        self.joint_names: List[str] = [model.names[j] for j in range(1, model.njoints)]
+        self.dof = model.nv
+        self.lower = np.array(model.lowerPositionLimit)
+        self.upper = np.array(model.upperPositionLimit)
+
+    # Kinematics ---------------------------------------------------------------------
+    def fk(self, q):
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.tool_fid].homogeneous.copy()
+
+    def link_pose(self, q, name):
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.model.getFrameId(name, pin.FrameType.BODY)].homogeneous.copy()
+
+    def has_link(self, name):
+        return self.model.existFrame(name, pin.FrameType.BODY)
+
+    def jacobian(self, q):
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        J = pin.getFrameJacobian(self.model, self.data, self.tool_fid, LWA)
+        return np.array(J).reshape(6, self.dof)  # eigenpy returns a 6×1 matrix as (6,)
+
+    def jdot_qdot(self, q, qd):
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.dof))
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, self.tool_fid, LWA).vector.copy()
+
+    def jdot_qdot_spatial(self, q, qd):
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.dof))
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameAcceleration(self.model, self.data, self.tool_fid, LWA).vector.copy()
+
+    # Dynamics -----------------------------------------------------------------------
+    def rnea(self, q, qd, qdd):
+        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+
+    def mass_matrix(self, q):
+        M = np.array(pin.crba(self.model, self.data, q)).reshape(self.dof, self.dof)
+        return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle only
+
+    def nonlinear_effects(self, q, qd):
+        return pin.nonLinearEffects(self.model, self.data, q, qd).copy()
+
+    def gravity_torques(self, q):
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def forward_dynamics(self, q, qd, tau):
+        return pin.aba(self.model, self.data, q, qd, tau).copy()
+
+    def op_space(self, q, qd):
+        J = self.jacobian(q)
+        M = self.mass_matrix(q)
+        h = self.nonlinear_effects(q, qd)
+        MinvJt = np.linalg.solve(M, J.T)
+        phi = J @ MinvJt
+        b = self.jdot_qdot_spatial(q, qd) - J @ np.linalg.solve(M, h)
+        return 0.5 * (phi + phi.T), b
+
+    def kinetic_energy(self, q, qd):
+        return float(pin.computeKineticEnergy(self.model, self.data, q, qd))
+
+    def potential_energy(self, q):
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
