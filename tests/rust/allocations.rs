@@ -48,17 +48,17 @@ fn arm_algorithms_allocate_nothing() {
         let cases: Vec<(&str, Box<dyn Fn(&mut Data)>)> = vec![
             ("forward_kinematics", Box::new(|d| forward_kinematics(&model, d, &q))),
             ("frame_placements", Box::new(|d| frame_placements(&model, d))),
-            ("tool_jacobian", Box::new(|d| drop(tool_jacobian(&model, d, &q)))),
-            ("jdot_qdot", Box::new(|d| drop(jdot_qdot(&model, d, &q, &qd)))),
-            ("jdot_qdot_spatial", Box::new(|d| drop(jdot_qdot_spatial(&model, d, &q, &qd)))),
-            ("rnea", Box::new(|d| drop(rnea(&model, d, &q, &qd, &qdd)))),
-            ("nonlinear_effects", Box::new(|d| drop(nonlinear_effects(&model, d, &q, &qd)))),
-            ("gravity_torques", Box::new(|d| drop(gravity_torques(&model, d, &q)))),
-            ("crba", Box::new(|d| drop(crba(&model, d, &q)))),
-            ("forward_dynamics", Box::new(|d| drop(forward_dynamics(&model, d, &q, &qd, &qdd).unwrap()))),
-            ("op_space", Box::new(|d| drop(op_space(&model, d, &q, &qd).unwrap()))),
-            ("kinetic_energy", Box::new(|d| drop(kinetic_energy(&model, d, &q, &qd)))),
-            ("potential_energy", Box::new(|d| drop(potential_energy(&model, d, &q)))),
+            ("tool_jacobian", Box::new(|d| { let _ = tool_jacobian(&model, d, &q); })),
+            ("jdot_qdot", Box::new(|d| { let _ = jdot_qdot(&model, d, &q, &qd); })),
+            ("jdot_qdot_spatial", Box::new(|d| { let _ = jdot_qdot_spatial(&model, d, &q, &qd); })),
+            ("rnea", Box::new(|d| { let _ = rnea(&model, d, &q, &qd, &qdd); })),
+            ("nonlinear_effects", Box::new(|d| { let _ = nonlinear_effects(&model, d, &q, &qd); })),
+            ("gravity_torques", Box::new(|d| { let _ = gravity_torques(&model, d, &q); })),
+            ("crba", Box::new(|d| { let _ = crba(&model, d, &q); })),
+            ("forward_dynamics", Box::new(|d| { let _ = forward_dynamics(&model, d, &q, &qd, &qdd).unwrap(); })),
+            ("op_space", Box::new(|d| { let _ = op_space(&model, d, &q, &qd).unwrap(); })),
+            ("kinetic_energy", Box::new(|d| { let _ = kinetic_energy(&model, d, &q, &qd); })),
+            ("potential_energy", Box::new(|d| { let _ = potential_energy(&model, d, &q); })),
         ];
         for (name, f) in &cases {
             f(&mut d); // warm-up
@@ -68,4 +68,42 @@ fn arm_algorithms_allocate_nothing() {
     }
     // The counter itself works.
     assert!(allocations(|| drop(vec![1.0f64; 4])) > 0);
+}
+
+#[test]
+fn closed_chain_algorithms_allocate_nothing() {
+    use chaindyn::closed_chain::*;
+    let (model, q0) = dual("panda", 0.4);
+    let mut data = DualArmData::new(&model);
+    let mut r = rng(4);
+    let (q, qd) = closed_state(&model, &mut data, &q0, &mut r);
+    let tau = random_vec(&mut r, model.dof(), 10.0);
+    let mut red = Reduction::new(&model);
+    let object = BChoice::Object(None);
+    reduce(&model, &mut data, &q, &qd, &object, &mut red).unwrap();
+    let fixed_object = red.choice();
+    reduce(&model, &mut data, &q, &qd, &BChoice::Joints(None), &mut red).unwrap();
+    let fixed_joints = red.choice();
+    let mut qp = q.clone();
+    let mut qdp = qd.clone();
+    let cases: Vec<(&str, Box<dyn Fn(&mut DualArmData, &mut Reduction, &mut [f64], &mut [f64])>)> = vec![
+        ("kinematic_terms", Box::new(|d, _, _, _| kinematic_terms(&model, d, &q, &qd))),
+        ("terms", Box::new(|d, _, _, _| terms(&model, d, &q, &qd))),
+        ("forward_dynamics", Box::new(|d, _, _, _| forward_dynamics(&model, d, &q, &qd, &tau).unwrap())),
+        ("reduce(object, fixed)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &fixed_object, red).unwrap())),
+        ("reduce(joints, fixed)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &fixed_joints, red).unwrap())),
+        ("reduce(joints, picked)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &BChoice::Joints(None), red).unwrap())),
+        ("reduced_forward_dynamics", Box::new(|d, red, _, _| {
+            reduce(&model, d, &q, &qd, &fixed_object, red).unwrap();
+            reduced_forward_dynamics(&model, d, &tau, red).unwrap()
+        })),
+        ("closure_error", Box::new(|d, _, _, _| { let _ = closure_error(&model, d, &q); })),
+        ("project_configuration", Box::new(|d, _, qp, _| { project_configuration(&model, d, qp, 1e-12, 20).unwrap(); })),
+        ("project_velocity", Box::new(|d, _, _, qdp| project_velocity(&model, d, &q, qdp).unwrap())),
+    ];
+    for (name, f) in &cases {
+        f(&mut data, &mut red, &mut qp, &mut qdp);
+        let count = allocations(|| f(&mut data, &mut red, &mut qp, &mut qdp));
+        assert_eq!(count, 0, "{name} allocated {count} times");
+    }
 }

@@ -122,3 +122,56 @@ pub fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
 pub fn data(model: &Model) -> Data {
     Data::new(model)
 }
+
+pub fn models_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+}
+
+/// The shipped Panda with fingers locked, at a base pose, with a 10 cm tool offset.
+pub fn panda(base: SE3) -> Model {
+    let opts = ArmOptions::new("panda_hand")
+        .lock("panda_finger_joint1", 0.02)
+        .lock("panda_finger_joint2", 0.02)
+        .base_pose(base)
+        .tool_pose(SE3::from_xyz_rpy([0.0, 0.0, 0.1], [0.0, 0.0, 0.0]));
+    Model::from_urdf_file(models_dir().join("panda.urdf"), &opts).unwrap()
+}
+
+/// The shipped UR5 (tip `tool0`) at a base pose.
+pub fn ur5(base: SE3) -> Model {
+    let opts = ArmOptions::new("tool0").base_pose(base).tool_pose(SE3::from_xyz_rpy([0.0, 0.0, 0.05], [0.0, 0.0, 0.3]));
+    Model::from_urdf_file(models_dir().join("ur5.urdf"), &opts).unwrap()
+}
+
+use chaindyn::closed_chain::{DualArmData, DualArmModel, RigidObject};
+
+/// Two arms facing each other across a 0.3 m box of 2 kg held between their tools, an
+/// off-centre centre of mass and a tilted grasp on arm 2.
+pub fn dual(kind: &str, c1: f64) -> (DualArmModel, Vec<f64>) {
+    let base1 = SE3::from_xyz_rpy([0.0, -0.55, 0.0], [0.0, 0.0, std::f64::consts::FRAC_PI_2]);
+    let base2 = SE3::from_xyz_rpy([0.02, 0.55, 0.0], [0.0, 0.0, -std::f64::consts::FRAC_PI_2]);
+    let q_panda = [0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785];
+    let (arm2, q2): (Model, Vec<f64>) = match kind {
+        "panda" => (panda(base2), q_panda.to_vec()),
+        "ur5" => (ur5(base2), vec![std::f64::consts::FRAC_PI_2, -1.9, 2.0, -1.6, -1.57, 0.0]),
+        _ => panic!("unknown kind"),
+    };
+    let g1 = SE3::from_xyz_rpy([0.01, -0.15, 0.02], [-std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
+    let g2 = SE3::from_xyz_rpy([0.0, 0.15, -0.01], [std::f64::consts::FRAC_PI_2, 0.1, 0.2]);
+    let obj = RigidObject::solid_box(2.0, [0.2, 0.3, 0.15], [g1, g2]).unwrap();
+    let model = DualArmModel::new(panda(base1), arm2, obj, c1).unwrap();
+    let mut q = q_panda.to_vec();
+    q.extend(q2);
+    (model, q)
+}
+
+/// A consistent random state near `q0`: configuration projected onto the closed chain,
+/// velocity projected onto `A* q̇ = 0`.
+pub fn closed_state(model: &DualArmModel, data: &mut DualArmData, q0: &[f64], r: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>) {
+    let n = model.dof();
+    let mut q: Vec<f64> = q0.iter().map(|x| x + r.random_range(-0.15..0.15)).collect();
+    chaindyn::closed_chain::project_configuration(model, data, &mut q, 1e-13, 100).expect("closes");
+    let mut qd = random_vec(r, n, 1.0);
+    chaindyn::closed_chain::project_velocity(model, data, &q, &mut qd).unwrap();
+    (q, qd)
+}

@@ -38,16 +38,18 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
     }
 }
 
+/// Largest joint change of one projection step.
+const MAX_STEP: f64 = 0.3;
+
 /// Newton projection of `q` onto the closed chain: `Δq = −A*ᵀ (A* A*ᵀ)⁻¹ L̃ e` with
 /// `L̃ e = [e_lin + r₂ × e_ang; e_ang]` (the closure error moved to the object's centre of
-/// mass), the minimum-norm step, until `‖e‖ ≤ tol`. Returns the iterations used. Allocates
+/// mass), the minimum-norm step (shortened to at most 0.3 per joint far from the manifold),
+/// until `‖e‖ ≤ tol`. Returns the iterations used. Allocates
 /// nothing.
 #[track_caller]
 pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
     let n = model.dof();
     check_len("q", n, q.len());
-    let zero = [0.0; 0];
-    let _ = zero;
     for it in 0..=max_iterations {
         let e = closure_error(model, data, q);
         let norm = e.norm();
@@ -65,22 +67,21 @@ pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &m
         let r2 = data.r[1];
         let el = vec6(&(lin(&e) + r2.cross(&ang(&e))), &ang(&e));
         let y = ch.solve(&el);
+        // Newton step, shortened to at most MAX_STEP (rad or m) per joint far from the manifold.
+        let largest = (0..n).map(|j| data.a_star.column(j).dot(&y).abs()).fold(0.0, f64::max);
+        let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
         for j in 0..n {
-            q[j] -= data.a_star.column(j).dot(&y);
+            q[j] -= scale * data.a_star.column(j).dot(&y);
         }
     }
     unreachable!()
 }
 
-/// `A*` at `q` (kinematics only; velocities zero).
+/// `A*` at `q` (the terms at zero velocity).
 fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) {
-    // kinematic_terms needs a velocity; the zero velocity makes it compute only what A* needs
-    // plus cheap extras. Use a stack buffer sized for any practical arm pair.
-    const MAX: usize = 64;
-    let n = model.dof();
-    assert!(n <= MAX, "at most {MAX} joints in a closed chain");
-    let zeros = [0.0; MAX];
-    kinematic_terms(model, data, q, &zeros[..n]);
+    let zero = std::mem::take(&mut data.zero);
+    kinematic_terms(model, data, q, zero.as_slice());
+    data.zero = zero;
 }
 
 /// Minimum-norm projection of `q̇` onto `A* q̇ = 0` at `q`: `q̇ ← q̇ − A*ᵀ (A* A*ᵀ)⁻¹ A* q̇`.
@@ -93,7 +94,7 @@ pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
     let ch = aat(data)?;
     let mut aq = Vec6::zeros();
     for j in 0..n {
-        aq += data.a_star.column(j) * qd[j];
+        aq += data.a_star.fixed_view::<6, 1>(0, j) * qd[j];
     }
     let y = ch.solve(&aq);
     for j in 0..n {

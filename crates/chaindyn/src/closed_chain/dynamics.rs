@@ -83,13 +83,13 @@ pub fn forward_dynamics(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
         }
         solve_in_place(ad, u);
         for k in 0..ni {
-            u[k] -= c[i] * x.row(k).transpose().dot(&wbar);
+            u[k] -= c[i] * x.row(k).dot(&wbar.transpose());
         }
         for r in 0..6 {
             let jr = data.j_prime[i].row(r);
-            a[i][r] = jr.transpose().dot(u);
+            a[i][r] = jr.tr_dot(u);
             for s in 0..6 {
-                p[i][(r, s)] = jr.transpose().dot(&x.column(s));
+                p[i][(r, s)] = jr.tr_dot(&x.column(s));
             }
         }
     }
@@ -121,7 +121,7 @@ pub fn forward_dynamics(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
         let range = model.range(i);
         let combo = eps * sign[i] + z * c[i];
         for k in 0..model.arm(i).dof() {
-            data.qdd[range.start + k] = data.u[i][k] - data.x[i].row(k).transpose().dot(&combo);
+            data.qdd[range.start + k] = data.u[i][k] - data.x[i].row(k).dot(&combo.transpose());
         }
     }
     // Object acceleration through arm 1, Y, and the contact wrenches.

@@ -124,6 +124,7 @@ pub struct DualArmData {
     pub(crate) rhs: DVector<f64>,
     pub(crate) d_llt: DMatrix<f64>,
     pub(crate) w: DMatrix<f64>,
+    pub(crate) zero: DVector<f64>,
     pub(crate) mem: MemBuffer,
 }
 
@@ -161,6 +162,7 @@ impl DualArmData {
             rhs: DVector::zeros(n),
             d_llt: DMatrix::zeros(n, n),
             w: DMatrix::zeros(n, 6),
+            zero: DVector::zeros(n),
             mem: MemBuffer::new(req),
         }
     }

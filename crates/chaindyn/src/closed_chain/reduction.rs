@@ -98,6 +98,15 @@ impl Reduction {
             mem: MemBuffer::new(req),
         }
     }
+    /// The choice this reduction was evaluated with, with its selection fixed (for evaluating
+    /// the same pseudovelocities at another state).
+    pub fn choice(&self) -> BChoice {
+        match self.kind {
+            ReductionKind::Joints => BChoice::Joints(Some(self.selection.clone())),
+            ReductionKind::Object => BChoice::Object(Some(self.selection.clone())),
+            ReductionKind::Given => BChoice::Given { b: self.b.clone(), b_dot_qd: self.b_dot_qd.clone() },
+        }
+    }
     /// `Π` (N12 × 6).
     pub fn pi(&self) -> DMatrixView<'_, f64> {
         self.t_inv.columns(0, 6)
@@ -260,7 +269,7 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
     red.t.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
     red.t.view_mut((6, 0), (k, n)).copy_from(&red.b);
     red.lu.copy_from(&red.t);
-    let scale = red.t.abs().max();
+    let scale = red.t.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     {
         let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
         let (_, perm) = plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
@@ -298,14 +307,26 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
     // (20): rhs = Σᵀ {r + D* (Π Ȧ* q̇ + Σ Ḃ q̇)}.
     let sigma = red.t_inv.columns(6, k);
     let pi = red.t_inv.columns(0, 6);
+    // (Explicit loops: nalgebra's dynamic products go through matrixmultiply, which allocates
+    // packing buffers.)
     let v = &mut red.vec_n2;
-    pi.mul_to(&data.a_star_dot_qd, v);
-    v.gemv(1.0, &sigma, &red.b_dot_qd, 1.0);
-    data.rhs.copy_from(r);
-    data.rhs.gemv(1.0, &data.d_star, v, 1.0);
-    data.d_star.mul_to(&sigma, &mut red.d_sigma);
-    sigma.tr_mul_to(&red.d_sigma, &mut red.m_red);
-    sigma.tr_mul_to(&data.rhs, &mut red.nu_dot);
+    for i in 0..n {
+        v[i] = pi.row(i).dot(&data.a_star_dot_qd.transpose()) + sigma.row(i).tr_dot(&red.b_dot_qd);
+    }
+    for i in 0..n {
+        data.rhs[i] = r[i] + data.d_star.row(i).tr_dot(v);
+    }
+    for j in 0..k {
+        for i in 0..n {
+            red.d_sigma[(i, j)] = data.d_star.row(i).tr_dot(&sigma.column(j));
+        }
+    }
+    for j in 0..k {
+        for i in 0..k {
+            red.m_red[(i, j)] = sigma.column(i).dot(&red.d_sigma.column(j));
+        }
+        red.nu_dot[j] = sigma.column(j).dot(&data.rhs);
+    }
     {
         let m = MatMut::from_column_major_slice_mut(red.m_red.as_mut_slice(), k, k);
         llt::factor::cholesky_in_place(m, Default::default(), Par::Seq, MemStack::new(&mut red.mem), Default::default())
@@ -320,7 +341,7 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
         llt::factor::cholesky_in_place(l, Default::default(), Par::Seq, MemStack::new(&mut data.mem), Default::default())
             .map_err(|_| err("D* is not positive definite"))?;
     }
-    data.w.copy_from(&data.a_star.transpose());
+    data.a_star.transpose_to(&mut data.w);
     data.rhs.copy_from(&red.vec_n);
     {
         let l = MatRef::from_column_major_slice(data.d_llt.as_slice(), n, n);
@@ -331,9 +352,9 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
     let mut rhs6 = data.a_star_dot_qd;
     for a in 0..6 {
         for b in 0..6 {
-            s[(a, b)] = data.a_star.row(a).transpose().dot(&data.w.column(b));
+            s[(a, b)] = data.a_star.row(a).tr_dot(&data.w.column(b));
         }
-        rhs6[a] += data.a_star.row(a).transpose().dot(&data.rhs);
+        rhs6[a] += data.a_star.row(a).tr_dot(&data.rhs);
     }
     let s_ch = spd6((s + s.transpose()) * 0.5, data)?;
     red.eps = s_ch.solve(&rhs6);
