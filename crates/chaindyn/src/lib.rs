@@ -21,9 +21,11 @@
 
 pub mod algorithms;
 pub mod closed_chain;
+pub mod control;
 pub mod data;
 pub mod error;
 pub mod model;
+pub mod sim;
 pub mod spatial;
 
 pub use data::Data;

@@ -107,6 +107,10 @@ impl Reduction {
             ReductionKind::Given => BChoice::Given { b: self.b.clone(), b_dot_qd: self.b_dot_qd.clone() },
         }
     }
+    /// `Π Ȧ* q̇ + Σ Ḃ q̇` from the last [`pseudo_bias`] call.
+    pub(crate) fn pseudo_bias_vector(&self) -> &DVector<f64> {
+        &self.vec_n2
+    }
     /// `Π` (N12 × 6).
     pub fn pi(&self) -> DMatrixView<'_, f64> {
         self.t_inv.columns(0, 6)
@@ -291,6 +295,15 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
     Ok(())
 }
 
+/// `Π Ȧ* q̇ + Σ Ḃ q̇` (the acceleration offset of eq. (19)) into `red.vec_n2`.
+pub(crate) fn pseudo_bias(data: &DualArmData, red: &mut Reduction) {
+    let n = red.t_inv.nrows();
+    let (pi, sigma) = (red.t_inv.columns(0, 6), red.t_inv.columns(6, n - 6));
+    for i in 0..n {
+        red.vec_n2[i] = pi.row(i).dot(&data.a_star_dot_qd.transpose()) + sigma.row(i).tr_dot(&red.b_dot_qd);
+    }
+}
+
 /// The reduced-order forward dynamics at the state of the last [`reduce`] call: `ν̇` from
 /// eq. (20) (Cholesky of `Σᵀ D* Σ`) and `ε` from eq. (21) (Cholesky of `D*` and of the 6 × 6
 /// `A* D*⁻¹ A*ᵀ`), into `red.nu_dot`, `red.eps`. Allocates nothing.
@@ -299,6 +312,7 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
     let n = model.dof();
     let k = n - 6;
     check_len("tau", n, tau.len());
+    pseudo_bias(data, red);
     // r = τ − C − H_A* − H_B* q̇.
     let r = &mut red.vec_n;
     for i in 0..n {
@@ -306,13 +320,9 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
     }
     // (20): rhs = Σᵀ {r + D* (Π Ȧ* q̇ + Σ Ḃ q̇)}.
     let sigma = red.t_inv.columns(6, k);
-    let pi = red.t_inv.columns(0, 6);
     // (Explicit loops: nalgebra's dynamic products go through matrixmultiply, which allocates
     // packing buffers.)
-    let v = &mut red.vec_n2;
-    for i in 0..n {
-        v[i] = pi.row(i).dot(&data.a_star_dot_qd.transpose()) + sigma.row(i).tr_dot(&red.b_dot_qd);
-    }
+    let v = &red.vec_n2;
     for i in 0..n {
         data.rhs[i] = r[i] + data.d_star.row(i).tr_dot(v);
     }

@@ -1,0 +1,329 @@
+//! Simulation of the controlled two-arm closed chain.
+
+use super::record::Record;
+use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
+use crate::control::DecoupledController;
+use crate::error::ClosedChainError;
+use crate::spatial::Vec6;
+use nalgebra::DVector;
+
+/// Fixed-step integrators.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta, torque held over the step.
+    Rk4,
+    /// `q̇ += h q̈; q += h q̇`.
+    SemiImplicitEuler,
+}
+
+/// Simulation settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimOptions {
+    pub dt: f64,
+    pub integrator: Integrator,
+    /// Viscous joint damping (N12); `None` takes each joint's URDF `<dynamics damping>`.
+    pub damping: Option<Vec<f64>>,
+    /// Clip commanded torques to the URDF effort limits.
+    pub torque_limits: bool,
+    /// Closure tolerance of the projection after each step.
+    pub projection_tol: f64,
+    /// A closure error (before projection) above this means the run diverged.
+    pub max_closure_error: f64,
+    /// Record every k-th step (1 = every step).
+    pub record_every: usize,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            dt: 1e-3,
+            integrator: Integrator::Rk4,
+            damping: None,
+            torque_limits: true,
+            projection_tol: 1e-12,
+            max_closure_error: 1e-3,
+            record_every: 1,
+        }
+    }
+}
+
+/// Why a run stopped early. The record up to the failing step is kept.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("simulation diverged at t = {time:.4} s: {reason}")]
+    Diverged { time: f64, reason: String },
+    #[error("at t = {time:.4} s: {source}")]
+    ClosedChain { time: f64, source: ClosedChainError },
+    #[error("invalid simulation option: {0}")]
+    Options(String),
+}
+
+/// Joint torques for the closed chain from the state and the wrist sensors.
+pub trait Controller {
+    /// τ (N12) at time `t`. `sensors` are the wrenches the tools exerted on the object at the
+    /// previous step (what wrist force/torque sensors report), `None` at the first step.
+    fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError>;
+    /// The load distribution the controller uses at `t`, so that the recorded ε means what
+    /// the controller regulates. `None`: keep the plant's.
+    fn c1(&self, _t: f64) -> Option<f64> {
+        None
+    }
+    /// The internal-wrench reference (world) and pose error of the last call, for the record.
+    fn report(&self) -> (Vec6, Vec6) {
+        (Vec6::zeros(), Vec6::zeros())
+    }
+}
+
+impl Controller for DecoupledController {
+    fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
+        DecoupledController::torque(self, t, q, qd, sensors)
+    }
+    fn c1(&self, t: f64) -> Option<f64> {
+        Some(self.c1.sample(t))
+    }
+    fn report(&self) -> (Vec6, Vec6) {
+        self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
+    }
+}
+
+/// No torque at all (free motion; with zero gravity and damping the energy is conserved).
+#[derive(Debug)]
+pub struct ZeroTorque(pub DVector<f64>);
+
+impl ZeroTorque {
+    pub fn new(dof: usize) -> Self {
+        ZeroTorque(DVector::zeros(dof))
+    }
+}
+
+impl Controller for ZeroTorque {
+    fn torque(&mut self, _: f64, _: &[f64], _: &[f64], _: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
+        Ok(&self.0)
+    }
+}
+
+/// A controlled closed-chain simulation: the plant's true model, a controller, the state.
+pub struct Simulation<C: Controller> {
+    plant: DualArmModel,
+    data: DualArmData,
+    pub controller: C,
+    pub options: SimOptions,
+    t: f64,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    damping: Vec<f64>,
+    effort: Vec<f64>,
+    tau: Vec<f64>,
+    tau_applied: Vec<f64>,
+    sensors: Option<[Vec6; 2]>,
+    /// Closure error the last projection removed.
+    closure: Vec6,
+    steps: usize,
+    record: Record,
+    // RK4 stages: positions, velocities and accelerations.
+    k_q: [Vec<f64>; 4],
+    k_v: [Vec<f64>; 4],
+    x_q: Vec<f64>,
+    x_v: Vec<f64>,
+}
+
+impl<C: Controller> Simulation<C> {
+    /// Start from `(q, q̇)`, projected onto the closed chain first (a configuration that
+    /// cannot be closed is an error).
+    pub fn new(plant: DualArmModel, controller: C, options: SimOptions, q: &[f64], qd: &[f64]) -> Result<Self, SimError> {
+        let n = plant.dof();
+        if q.len() != n || qd.len() != n {
+            return Err(SimError::Options(format!("initial state: expected {n} joints, got q {} and qd {}", q.len(), qd.len())));
+        }
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return Err(SimError::Options(format!("dt must be positive, got {}", options.dt)));
+        }
+        if options.record_every == 0 {
+            return Err(SimError::Options("record_every must be at least 1".into()));
+        }
+        let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
+        let damping = match &options.damping {
+            Some(d) if d.len() != n => return Err(SimError::Options(format!("damping: expected {n} values, got {}", d.len()))),
+            Some(d) if d.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => return Err(SimError::Options("damping must be finite and non-negative".into())),
+            Some(d) => d.clone(),
+            None => joints().map(|j| j.damping).collect(),
+        };
+        let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
+        let mut data = DualArmData::new(&plant);
+        let mut q = q.to_vec();
+        let mut qd = qd.to_vec();
+        project_configuration(&plant, &mut data, &mut q, options.projection_tol, 50)
+            .map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
+        project_velocity(&plant, &mut data, &q, &mut qd).map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
+        let z = vec![0.0; n];
+        Ok(Self {
+            data,
+            controller,
+            options,
+            t: 0.0,
+            q,
+            qd,
+            damping,
+            effort,
+            tau: z.clone(),
+            tau_applied: z.clone(),
+            sensors: None,
+            closure: Vec6::zeros(),
+            steps: 0,
+            record: Record::new(n),
+            k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
+            k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
+            x_q: z.clone(),
+            x_v: z,
+            plant,
+        })
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+    pub fn qd(&self) -> &[f64] {
+        &self.qd
+    }
+    pub fn plant(&self) -> &DualArmModel {
+        &self.plant
+    }
+    /// The plant's closed-chain data at the start of the last step (contact wrenches, ε, …).
+    pub fn plant_data(&self) -> &DualArmData {
+        &self.data
+    }
+    pub fn record(&self) -> &Record {
+        &self.record
+    }
+    pub fn take_record(&mut self) -> Record {
+        std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
+    }
+
+    /// Total energy of arms and object: kinetic + potential (zero at the world origin).
+    fn energy(&mut self) -> f64 {
+        let mut e = 0.0;
+        for i in 0..2 {
+            let r = self.plant.range(i);
+            let arm = self.plant.arm(i);
+            e += crate::algorithms::kinetic_energy(arm, &mut self.data.arms[i], &self.q[r.clone()], &self.qd[r.clone()]);
+            e += crate::algorithms::potential_energy(arm, &mut self.data.arms[i], &self.q[r]);
+        }
+        // The object's share, from the terms of the last forward-dynamics call at this state.
+        let v = self.data.object_twist;
+        let lambda = self.data.lambda;
+        e + 0.5 * v.dot(&(lambda * v)) - self.plant.object().mass() * self.plant.gravity().dot(&self.data.object_pose.translation)
+    }
+
+    /// q̈ at `(q, q̇)` for the held torque (minus damping), into `acc`.
+    fn acceleration(&mut self, stage: usize, from_x: bool) -> Result<(), ClosedChainError> {
+        let n = self.plant.dof();
+        let (q, qd) = if from_x { (&self.x_q, &self.x_v) } else { (&self.q, &self.qd) };
+        for i in 0..n {
+            self.tau_applied[i] = self.tau[i] - self.damping[i] * qd[i];
+        }
+        forward_dynamics(&self.plant, &mut self.data, q, qd, &self.tau_applied)?;
+        self.k_v[stage].copy_from_slice(self.data.qdd.as_slice());
+        self.k_q[stage].copy_from_slice(qd);
+        Ok(())
+    }
+
+    /// One step of `options.dt`. Allocates nothing once the record has room
+    /// ([`Record::reserve`]).
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let n = self.plant.dof();
+        let (t, h) = (self.t, self.options.dt);
+        let at = |source| SimError::ClosedChain { time: t, source };
+        if let Some(c1) = self.controller.c1(t) {
+            self.plant.set_c1(c1).map_err(at)?;
+        }
+        let sensors = self.sensors;
+        let tau = self.controller.torque(t, &self.q, &self.qd, sensors.as_ref()).map_err(at)?;
+        let mut saturated = 0u32;
+        for i in 0..n {
+            let lim = self.effort[i];
+            let v = tau[i];
+            if !v.is_finite() {
+                return Err(SimError::Diverged { time: t, reason: format!("controller torque {i} is not finite") });
+            }
+            self.tau[i] = v.clamp(-lim, lim);
+            if self.tau[i] != v {
+                saturated += 1;
+            }
+        }
+        // Stage 1 at the current state: also the sensor reading and the record.
+        self.acceleration(0, false).map_err(at)?;
+        self.sensors = Some(self.data.f);
+        if self.steps % self.options.record_every == 0 {
+            let energy = self.energy();
+            let (eps_ref, pose_error) = self.controller.report();
+            let r = &mut self.record;
+            r.t.push(t);
+            r.q.extend_from_slice(&self.q);
+            r.qd.extend_from_slice(&self.qd);
+            r.tau.extend_from_slice(&self.tau_applied);
+            let m = self.data.object_pose.to_homogeneous();
+            r.object_pose.extend(m.transpose().iter());
+            r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
+            r.eps.extend_from_slice(self.data.eps.as_slice());
+            r.eps_ref.extend_from_slice(eps_ref.as_slice());
+            r.f1.extend_from_slice(self.data.f[0].as_slice());
+            r.f2.extend_from_slice(self.data.f[1].as_slice());
+            r.y.extend_from_slice(self.data.y.as_slice());
+            r.c1.push(self.plant.c1());
+            r.energy.push(energy);
+            r.pose_error.extend_from_slice(pose_error.as_slice());
+            r.closure_error.extend_from_slice(self.closure.as_slice());
+            r.saturated.push(saturated);
+        }
+        match self.options.integrator {
+            Integrator::SemiImplicitEuler => {
+                for i in 0..n {
+                    self.qd[i] += h * self.k_v[0][i];
+                    self.q[i] += h * self.qd[i];
+                }
+            }
+            Integrator::Rk4 => {
+                for (stage, frac) in [(1usize, 0.5), (2, 0.5), (3, 1.0)] {
+                    for i in 0..n {
+                        self.x_q[i] = self.q[i] + frac * h * self.k_q[stage - 1][i];
+                        self.x_v[i] = self.qd[i] + frac * h * self.k_v[stage - 1][i];
+                    }
+                    self.acceleration(stage, true).map_err(at)?;
+                }
+                for i in 0..n {
+                    self.q[i] += h / 6.0 * (self.k_q[0][i] + 2.0 * self.k_q[1][i] + 2.0 * self.k_q[2][i] + self.k_q[3][i]);
+                    self.qd[i] += h / 6.0 * (self.k_v[0][i] + 2.0 * self.k_v[1][i] + 2.0 * self.k_v[2][i] + self.k_v[3][i]);
+                }
+            }
+        }
+        let t1 = t + h;
+        if self.q.iter().chain(self.qd.iter()).any(|x| !x.is_finite()) {
+            return Err(SimError::Diverged { time: t1, reason: "the state is not finite".into() });
+        }
+        let e = closure_error(&self.plant, &mut self.data, &self.q);
+        self.closure = e;
+        if !(e.norm() <= self.options.max_closure_error) {
+            return Err(SimError::Diverged { time: t1, reason: format!("closure error {:.3e} exceeds {:.1e}", e.norm(), self.options.max_closure_error) });
+        }
+        let at1 = |source| SimError::ClosedChain { time: t1, source };
+        project_configuration(&self.plant, &mut self.data, &mut self.q, self.options.projection_tol, 20).map_err(at1)?;
+        project_velocity(&self.plant, &mut self.data, &self.q, &mut self.qd).map_err(at1)?;
+        self.t = t1;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Run for `duration` seconds (rounded to whole steps). On failure the record keeps every
+    /// step up to the failing one.
+    pub fn run(&mut self, duration: f64) -> Result<(), SimError> {
+        let steps = (duration / self.options.dt).round() as usize;
+        self.record.reserve(steps / self.options.record_every + 1);
+        for _ in 0..steps {
+            self.step()?;
+        }
+        Ok(())
+    }
+}

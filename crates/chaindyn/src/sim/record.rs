@@ -1,0 +1,66 @@
+//! What a simulation records per step: flat row-major channels, one row per recorded step.
+
+/// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Record {
+    /// Joint count N12.
+    pub dof: usize,
+    /// Simulated time.
+    pub t: Vec<f64>,
+    /// Joint positions, velocities and applied torques (after saturation and damping), N12 wide.
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub tau: Vec<f64>,
+    /// Object pose as a row-major 4 × 4 matrix (16 wide) and twist `[ṗ_c; ω_c]` (6 wide).
+    pub object_pose: Vec<f64>,
+    pub object_twist: Vec<f64>,
+    /// Internal wrench ε (plant, with the controller's load distribution) and its reference,
+    /// world coordinates at the centre of mass.
+    pub eps: Vec<f64>,
+    pub eps_ref: Vec<f64>,
+    /// Wrench each arm's tool exerts on the object, at the tool origin, world.
+    pub f1: Vec<f64>,
+    pub f2: Vec<f64>,
+    /// The object's required wrench `Y` (6 wide) and the load distribution `c₁` in force.
+    pub y: Vec<f64>,
+    pub c1: Vec<f64>,
+    /// Closure error that the projection at the end of the previous step removed (6 wide; zero
+    /// at the first step) and total energy (kinetic + potential).
+    pub closure_error: Vec<f64>,
+    pub energy: Vec<f64>,
+    /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros without one).
+    pub pose_error: Vec<f64>,
+    /// Number of joints whose command was saturated at that step.
+    pub saturated: Vec<u32>,
+}
+
+impl Record {
+    pub fn new(dof: usize) -> Self {
+        Record { dof, ..Default::default() }
+    }
+    /// Number of recorded steps.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// Reserve room for `steps` more rows, so that recording allocates nothing.
+    pub fn reserve(&mut self, steps: usize) {
+        let n = self.dof;
+        self.t.reserve(steps);
+        for (v, w) in [(&mut self.q, n), (&mut self.qd, n), (&mut self.tau, n), (&mut self.object_pose, 16)] {
+            v.reserve(steps * w);
+        }
+        for v in [&mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.closure_error, &mut self.pose_error] {
+            v.reserve(steps * 6);
+        }
+        self.c1.reserve(steps);
+        self.energy.reserve(steps);
+        self.saturated.reserve(steps);
+    }
+    /// Row `k` of a 6-wide channel.
+    pub fn row6(channel: &[f64], k: usize) -> &[f64] {
+        &channel[6 * k..6 * k + 6]
+    }
+}
