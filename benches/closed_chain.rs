@@ -50,6 +50,61 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+    controlled(c);
+}
+
+/// The lift scenario: two Pandas 1.5 m apart holding a 2 kg box at 0.7 m, tools horizontal.
+fn controlled(c: &mut Criterion) {
+    use chaindyn::control::*;
+    use chaindyn::sim::*;
+    let col = |x: [f64; 3], y: [f64; 3], z: [f64; 3]| nalgebra::Matrix3::from_columns(&[x.into(), y.into(), z.into()]);
+    let g1 = SE3::new(col([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), nalgebra::Vector3::new(0.0, -0.15, 0.0));
+    let g2 = SE3::new(col([0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]), nalgebra::Vector3::new(0.0, 0.15, 0.0));
+    let obj = RigidObject::solid_box(2.0, [0.2, 0.3, 0.15], [g1, g2]).unwrap();
+    let model = DualArmModel::new(
+        panda(SE3::from_xyz_rpy([0.0, -0.75, 0.0], [0.0, 0.0, FRAC_PI_2])),
+        panda(SE3::from_xyz_rpy([0.0, 0.75, 0.0], [0.0, 0.0, -FRAC_PI_2])),
+        obj,
+        0.5,
+    )
+    .unwrap();
+    let mut q: Vec<f64> = [0.0004, -0.2458, -0.0002, -2.1496, 0.0005, 3.4747, 0.7849].repeat(2);
+    project_configuration(&model, &mut DualArmData::new(&model), &mut q, 1e-12, 50).unwrap();
+    let qd = vec![0.0; 14];
+    let make = || {
+        let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
+        let start = ctrl.data().object_pose;
+        let to = SE3::new(chaindyn::spatial::axis_angle(&nalgebra::Vector3::z(), 0.5236) * start.rotation, start.translation + nalgebra::Vector3::new(0.0, 0.0, 0.2));
+        ctrl.pose = PoseReference::MinimumJerk { from: start, to, start: 0.0, duration: 2.0 };
+        ctrl.eps = WrenchReference::Constant(chaindyn::Vec6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0));
+        ctrl
+    };
+    let mut g = c.benchmark_group("two_pandas_controlled");
+    let mut ctrl = make();
+    let f = [chaindyn::Vec6::zeros(); 2];
+    g.bench_function("controller_torque", |b| b.iter(|| ctrl.torque(0.5, black_box(&q), black_box(&qd), Some(&f)).unwrap()[0]));
+    let mut sim = Simulation::new(model.clone(), make(), SimOptions::default(), &q, &qd).unwrap();
+    g.bench_function("rk4_step", |b| {
+        b.iter_custom(|iters| {
+            sim.reserve(iters as usize);
+            let start = std::time::Instant::now();
+            for _ in 0..iters {
+                sim.step().unwrap();
+            }
+            let el = start.elapsed();
+            sim.take_record();
+            el
+        })
+    });
+    g.sample_size(10);
+    g.bench_function("run_10s_at_1kHz", |b| {
+        b.iter(|| {
+            let mut sim = Simulation::new(model.clone(), make(), SimOptions::default(), &q, &qd).unwrap();
+            sim.run(10.0).unwrap();
+            sim.record().len()
+        })
+    });
+    g.finish();
 }
 
 criterion_group!(benches, bench);

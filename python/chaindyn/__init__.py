@@ -8,8 +8,37 @@ acceleration bias unless a name says "spatial". Arrays are float64 numpy arrays;
 >>> arm = chaindyn.Arm.from_urdf("panda.urdf", "panda_hand",
 ...                              locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
 >>> arm.mass_matrix(q)          # (7, 7)
+
+Two arms holding one rigid object (a closed chain, MODEL.md §2–§4):
+
+>>> obj = chaindyn.RigidObject(2.0, np.diag([0.02, 0.03, 0.03]), [G1, G2])
+>>> sys = chaindyn.DualArm(arm1, arm2, obj, c1=0.5)
+>>> q = sys.project(q); qd = sys.project_velocity(q, qd)
+>>> r = sys.forward_dynamics(q, qd, tau)   # r.qdd, r.eps, r.Y, r.f1, r.f2
 """
 
-from ._chaindyn import Arm, ChaindynError, DynamicsError, ModelError, __version__
+from ._chaindyn import (
+    Arm,
+    ChaindynError,
+    DualArm,
+    DualArmDynamics,
+    DualArmReduction,
+    DualArmTerms,
+    DynamicsError,
+    ModelError,
+    RigidObject,
+    __version__,
+)
 
-__all__ = ["Arm", "ChaindynError", "ModelError", "DynamicsError", "__version__"]
+__all__ = [
+    "Arm",
+    "RigidObject",
+    "DualArm",
+    "DualArmTerms",
+    "DualArmDynamics",
+    "DualArmReduction",
+    "ChaindynError",
+    "ModelError",
+    "DynamicsError",
+    "__version__",
+]

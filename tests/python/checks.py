@@ -25,8 +25,9 @@ def _record(qty: str, abs_err: float, rel_err: float, where: str) -> None:
         MAX_ERRORS[qty] = (abs_err, rel_err, where)
 
 
-def close(qty: str, got, ref, where: str) -> str:
-    """'' if ``got`` matches ``ref`` within tolerance, else a description of the mismatch."""
+def close(qty: str, got, ref, where: str, rtol: float = RTOL, atol: float = ATOL) -> str:
+    """'' if ``got`` matches ``ref`` within tolerance (max abs error ≤ max(rtol ‖ref‖, atol)),
+    else a description of the mismatch."""
     got = np.asarray(got, dtype=float)
     ref = np.asarray(ref, dtype=float)
     if got.shape != ref.shape:
@@ -35,12 +36,12 @@ def close(qty: str, got, ref, where: str) -> str:
         return f"{qty} at {where}: non-finite output {got}"
     err = float(np.max(np.abs(got - ref))) if got.size else 0.0
     scale = float(np.linalg.norm(ref))
-    tol = max(RTOL * scale, ATOL)
+    tol = max(rtol * scale, atol)
     _record(qty, err, err / tol, where)
     if err <= tol:
         return ""
     return (f"{qty} at {where}: max abs error {err:.3e} (reference norm {scale:.3e}, "
-            f"tolerance {max(RTOL * scale, ATOL):.1e})\n  got {got.tolist()}\n  ref {ref.tolist()}")
+            f"tolerance {tol:.1e})\n  got {got.tolist()}\n  ref {ref.tolist()}")
 
 
 def random_states(rng: np.random.Generator, lower, upper, n: int):

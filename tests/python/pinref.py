@@ -168,3 +168,87 @@ class PinArm:
 
     def potential_energy(self, q):
         return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+
+class PinDualArm:
+    """Two arms (each a :class:`PinArm`) holding a rigid object, in one Pinocchio model: the
+    joints of arm 1, then arm 2, then the object as a free-flyer body (its frame at the
+    centre of mass) welded to each arm's tool frame by a ``CONTACT_6D``
+    ``RigidConstraintModel`` (joint1 = the arm's tool joint with the tool placement, joint2 =
+    the object with the grasp pose, ``LOCAL`` reference frame). Solved by
+    ``constraintDynamics`` with tight proximal settings, so that the solution is exact.
+
+    Pinocchio's free-flyer configuration is [p; quaternion x, y, z, w]; its velocity is the
+    object's twist in its own frame, [Rᵀ ṗ_c; Rᵀ ω_c]."""
+
+    def __init__(self, arm1: PinArm, arm2: PinArm, mass: float, inertia, grasp_poses):
+        model = pin.Model()
+        model.gravity = pin.Motion(arm1.model.gravity.vector.copy())
+        assert np.array_equal(arm1.model.gravity.vector, arm2.model.gravity.vector)
+        self.tool_joints, self.tool_placements = [], []
+        for k, arm in enumerate((arm1, arm2)):
+            m = arm.model
+            ids = {0: 0}
+            for j in range(1, m.njoints):
+                jid = model.addJoint(ids[m.parents[j]], m.joints[j], m.jointPlacements[j],
+                                     f"arm{k + 1}_{m.names[j]}")
+                model.appendBodyToJoint(jid, m.inertias[j], pin.SE3.Identity())
+                ids[j] = jid
+            tool = m.frames[arm.tool_fid]
+            self.tool_joints.append(ids[tool.parentJoint])
+            self.tool_placements.append(pin.SE3(tool.placement))
+        self.n = arm1.dof + arm2.dof
+        assert model.nv == self.n
+        self.ff = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "object")
+        model.appendBodyToJoint(self.ff, pin.Inertia(float(mass), np.zeros(3),
+                                                     np.asarray(inertia, dtype=float)),
+                                pin.SE3.Identity())
+        self.model = model
+        self.data = model.createData()
+        self.cms = pin.StdVec_RigidConstraintModel()
+        for i in range(2):
+            self.cms.append(pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_6D, model, self.tool_joints[i], self.tool_placements[i],
+                self.ff, pin.SE3(np.asarray(grasp_poses[i], dtype=float)),
+                pin.ReferenceFrame.LOCAL))
+        self.cds = pin.StdVec_RigidConstraintData()
+        for cm in self.cms:
+            self.cds.append(cm.createData())
+        pin.initConstraintDynamics(self.model, self.data, self.cms, self.cds)
+        self.prox = pin.ProximalSettings(1e-14, 1e-12, 50)
+
+    @staticmethod
+    def free_flyer_state(object_pose, object_twist):
+        """Pinocchio's free-flyer (q (7,), v (6,)) from a pose (4, 4) and the world twist
+        [ṗ_c; ω_c] of the centre of mass."""
+        T = np.asarray(object_pose, dtype=float)
+        R = T[:3, :3]
+        qf = np.concatenate([T[:3, 3], pin.Quaternion(R).coeffs()])
+        vf = np.concatenate([R.T @ object_twist[:3], R.T @ object_twist[3:]])
+        return qf, vf
+
+    def forward_dynamics(self, q, qd, tau, object_pose, object_twist):
+        """(q̈ (N12,), object acceleration [p̈_c; ω̇_c] (6,) world, [λ1, λ2], [R_E1, R_E2],
+        closure residuals): λ_i = ``cds[i].contact_force`` (6,) as Pinocchio gives it, and
+        R_Ei the tool frames' rotations."""
+        qf, vf = self.free_flyer_state(object_pose, object_twist)
+        qq = np.concatenate([q, qf])
+        vv = np.concatenate([qd, vf])
+        tt = np.concatenate([tau, np.zeros(6)])
+        a = pin.constraintDynamics(self.model, self.data, qq, vv, tt, self.cms, self.cds,
+                                   self.prox)
+        a = np.array(a)
+        R = np.asarray(object_pose)[:3, :3]
+        vb, wb = vf[:3], vf[3:]
+        af = a[self.n:]
+        obj_acc = np.concatenate([R @ (af[:3] + np.cross(wb, vb)), R @ af[3:]])
+        lambdas = [np.array(cd.contact_force.vector) for cd in self.cds]
+        pin.forwardKinematics(self.model, self.data, qq)
+        rotations = []
+        residual = 0.0
+        for i in range(2):
+            oMc1 = self.data.oMi[self.tool_joints[i]] * self.tool_placements[i]
+            oMc2 = self.data.oMi[self.ff] * self.cms[i].joint2_placement
+            residual = max(residual, float(np.max(np.abs(oMc1.homogeneous - oMc2.homogeneous))))
+            rotations.append(oMc1.rotation.copy())
+        return a[:self.n], obj_acc, lambdas, rotations, residual

@@ -107,3 +107,28 @@ fn closed_chain_algorithms_allocate_nothing() {
         assert_eq!(count, 0, "{name} allocated {count} times");
     }
 }
+
+#[test]
+fn controller_and_simulation_step_allocate_nothing() {
+    use chaindyn::control::*;
+    use chaindyn::sim::*;
+    let (model, q) = two_pandas_box(0.5);
+    let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
+    ctrl.eps = WrenchReference::Constant(chaindyn::Vec6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0));
+    let qd = vec![0.0; 14];
+    let f = [chaindyn::Vec6::zeros(); 2];
+    ctrl.torque(0.0, &q, &qd, Some(&f)).unwrap();
+    assert_eq!(allocations(|| { ctrl.torque(0.001, &q, &qd, Some(&f)).unwrap(); }), 0, "controller torque");
+    for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        let opts = SimOptions { integrator, ..SimOptions::default() };
+        let mut sim = Simulation::new(model.clone(), DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap(), opts, &q, &qd).unwrap();
+        sim.run(0.01).unwrap();
+        sim.reserve(10);
+        let count = allocations(|| {
+            for _ in 0..5 {
+                sim.step().unwrap();
+            }
+        });
+        assert_eq!(count, 0, "{integrator:?} step");
+    }
+}

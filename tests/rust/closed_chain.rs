@@ -253,39 +253,34 @@ fn reduced_model_reproduces_the_kkt_solution() {
     }
 }
 
-fn small_arm_pair() -> DualArmModel {
-    let mut r = rng(9);
-    let (a, _) = random_model(&mut r, 2);
-    let (b, _) = random_model(&mut r, 2);
-    let b = b.with_gravity(*a.gravity()).unwrap();
-    let obj = RigidObject::solid_box(1.0, [0.1, 0.1, 0.1], [chaindyn::SE3::identity(), chaindyn::SE3::from_xyz_rpy([0.0, 0.1, 0.0], [0.0; 3])]).unwrap();
-    DualArmModel::new(a, b, obj, 0.5).unwrap()
-}
-
 #[test]
 fn rank_deficient_a_star_is_a_typed_error_not_nan() {
-    // Two 2-joint arms: A* is 6 × 4, rank 4.
-    let model = small_arm_pair();
-    let mut data = DualArmData::new(&model);
-    let q = [0.3, -0.2, 0.5, 0.1];
-    let e = forward_dynamics(&model, &mut data, &q, &[0.0; 4], &[0.0; 4]).unwrap_err();
-    assert_eq!(e, ClosedChainError::RankDeficient { rank: 4 });
-    assert!(e.to_string().contains("rank 4"));
-    let mut qd = [0.1; 4];
-    assert_eq!(project_velocity(&model, &mut data, &q, &mut qd).unwrap_err(), ClosedChainError::RankDeficient { rank: 4 });
-    // Two Pandas stretched straight up side by side at q = 0, with every twist direction they
-    // share: the chain is at a singularity only if A* loses rank; report whatever rank it has.
-    let (pair, _) = dual("panda", 0.5);
+    // Two Pandas stretched straight up at q = 0 with bases at yaw ±π/2: neither arm can turn its
+    // tool about the world y axis, so A* has rank 5.
+    let (pair, _) = two_pandas_box(0.5);
     let mut data = DualArmData::new(&pair);
     let q0 = vec![0.0; 14];
-    kinematic_terms(&pair, &mut data, &q0, &[0.0; 14]);
+    let zero = vec![0.0; 14];
+    kinematic_terms(&pair, &mut data, &q0, &zero);
     let sv = data.a_star.clone().svd(false, false).singular_values;
-    let full = sv.min() > 1e-6 * sv.max();
-    match forward_dynamics(&pair, &mut data, &q0, &[0.0; 14], &[0.0; 14]) {
-        Ok(()) => assert!(full && data.qdd.iter().all(|x| x.is_finite())),
-        Err(ClosedChainError::RankDeficient { rank }) => assert!(!full && rank < 6),
-        Err(e) => panic!("unexpected {e}"),
+    assert!(sv.min() < 1e-9 * sv.max(), "A* should be singular here: {sv}");
+    let expect = ClosedChainError::RankDeficient { rank: 5 };
+    assert_eq!(forward_dynamics(&pair, &mut data, &q0, &zero, &zero).unwrap_err(), expect);
+    assert!(expect.to_string().contains("rank 5"));
+    let mut qd = vec![0.1; 14];
+    assert_eq!(project_velocity(&pair, &mut data, &q0, &mut qd).unwrap_err(), expect);
+    let mut red = Reduction::new(&pair);
+    for choice in [BChoice::Joints(None), BChoice::Object(None)] {
+        assert_eq!(reduce(&pair, &mut data, &q0, &zero, &choice, &mut red).unwrap_err(), expect, "{choice:?}");
     }
+    assert!(data.a_star.iter().all(|x| x.is_finite()));
+    // Arms with fewer than six joints between them cannot hold an object.
+    let mut r = rng(9);
+    let (a, _) = random_model(&mut r, 2);
+    let (b, _) = random_model(&mut r, 3);
+    let b = b.with_gravity(*a.gravity()).unwrap();
+    let obj = RigidObject::solid_box(1.0, [0.1, 0.1, 0.1], [chaindyn::SE3::identity(); 2]).unwrap();
+    assert_eq!(DualArmModel::new(a, b, obj, 0.5).unwrap_err(), ClosedChainError::TooFewJoints { dof: 5 });
 }
 
 #[test]

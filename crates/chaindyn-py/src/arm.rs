@@ -76,6 +76,11 @@ impl Arm {
         Arm { model, data }
     }
 
+    /// The core model (copied into a `DualArm`).
+    pub(crate) fn model(&self) -> &Model {
+        &self.model
+    }
+
     fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         vector(q, "q", self.model.dof())
     }

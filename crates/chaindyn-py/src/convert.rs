@@ -6,7 +6,7 @@
 //! at index 3)`. Outputs are fresh C-ordered float64 numpy arrays.
 
 use chaindyn::SE3;
-use nalgebra::{Dim, Matrix, Matrix4, Storage};
+use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -59,6 +59,41 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>
     let v: Vec<f64> = a.as_array().iter().copied().collect();
     check_finite(&v, name)?;
     Ok(v)
+}
+
+/// A 2-D array of shape `(rows, cols)` with finite entries.
+pub fn matrix(obj: &Bound<'_, PyAny>, name: &str, rows: usize, cols: usize) -> PyResult<DMatrix<f64>> {
+    let a = array(obj, name)?;
+    let shape = a.shape();
+    if shape != [rows, cols] {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape ({rows}, {cols}), got {}",
+            shape_text(shape)
+        )));
+    }
+    let view = a.as_array();
+    let m = DMatrix::from_fn(rows, cols, |i, j| view[[i, j]]);
+    check_finite(m.as_slice(), name)?;
+    Ok(m)
+}
+
+/// Non-negative integer indices (any iterable of ints, e.g. a list or an integer array).
+pub fn indices(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<usize>> {
+    let iter = obj.try_iter().map_err(|_| {
+        PyTypeError::new_err(format!("{name}: expected a sequence of joint indices"))
+    })?;
+    let mut out = Vec::new();
+    for item in iter {
+        let item = item?;
+        let k: i64 = item
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("{name}: joint indices must be integers")))?;
+        if k < 0 {
+            return Err(PyValueError::new_err(format!("{name}: joint index {k} is negative")));
+        }
+        out.push(k as usize);
+    }
+    Ok(out)
 }
 
 /// A 4×4 homogeneous matrix that is a rigid transform (orthonormal rotation with

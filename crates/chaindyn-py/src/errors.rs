@@ -3,12 +3,15 @@
 //!
 //! - `ChaindynError(Exception)`: base of every chaindyn error;
 //! - `ModelError(ChaindynError, ValueError)`: a URDF or model option that cannot be honoured;
-//! - `DynamicsError(ChaindynError)`: a numerical failure at a given state (singular mass matrix).
+//!   also the closed chain's input errors (object mass or inertia, grasp pose, `c1`, a choice
+//!   of pseudovelocities B that does not complement A*);
+//! - `DynamicsError(ChaindynError)`: a numerical failure at a given state (singular mass
+//!   matrix; a rank-deficient A*; a projection onto the closed chain that does not converge).
 //!
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
-use chaindyn::{DynamicsError, ModelError};
+use chaindyn::{ClosedChainError, DynamicsError, ModelError};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -44,12 +47,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         new_class(py, "ModelError", bases,
                   "A URDF or a model option that cannot be honoured (unknown link or joint, \
                    non-physical inertia, unlocked branch, singular mass matrix, unreadable \
-                   file, ...). Also a ValueError.")
+                   file, ...), or a closed-chain input that cannot be honoured (object mass or \
+                   inertia, grasp pose, load distribution c1, pseudovelocities B that do not \
+                   complement A*). Also a ValueError.")
     })?;
     let dynamics = DYNAMICS_ERROR.get_or_try_init(py, || {
         new_class(py, "DynamicsError", PyTuple::new(py, [base.bind(py).clone()])?,
                   "A numerical failure of a dynamics algorithm at a given state \
-                   (e.g. a mass matrix that is not positive definite).")
+                   (a mass matrix that is not positive definite, a closed chain whose \
+                   constraint matrix A* loses rank, a projection that does not converge).")
     })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
@@ -88,6 +94,27 @@ impl IntoPyErr for ModelError {
 impl IntoPyErr for DynamicsError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         dynamics_error(py, self)
+    }
+}
+
+/// Closed-chain errors: a bad description or argument is a `ModelError` (a `ValueError`); a
+/// failure at the given state is a `DynamicsError`.
+impl IntoPyErr for ClosedChainError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        use ClosedChainError as E;
+        match self {
+            E::RankDeficient { .. } | E::Arm { .. } | E::ProjectionFailed { .. } => {
+                raise(py, &DYNAMICS_ERROR, self.to_string())
+            }
+            E::ObjectMass { .. }
+            | E::ObjectInertiaNotSpd { .. }
+            | E::ObjectInertiaAsymmetric { .. }
+            | E::ObjectTriangleInequality { .. }
+            | E::GraspPose { .. }
+            | E::LoadDistribution { .. }
+            | E::TooFewJoints { .. }
+            | E::Reduction { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+        }
     }
 }
 

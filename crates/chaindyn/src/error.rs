@@ -73,6 +73,8 @@ pub enum ClosedChainError {
     GraspPose { index: usize, source: PoseError },
     #[error("load distribution c1 must lie in [0, 1], got {c1}")]
     LoadDistribution { c1: f64 },
+    #[error("a closed chain needs at least 6 joints in its two arms, these have {dof}")]
+    TooFewJoints { dof: usize },
     #[error("the internal-force matrix A* has rank {rank} < 6 (an arm is at a singularity)")]
     RankDeficient { rank: usize },
     #[error("arm {arm}: {source}")]

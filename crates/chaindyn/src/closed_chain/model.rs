@@ -28,9 +28,14 @@ fn check_c1(c1: f64) -> Result<(), ClosedChainError> {
 }
 
 impl DualArmModel {
-    /// Both arms must live under the same gravity (the object's weight uses it).
+    /// Both arms must live under the same gravity (the object's weight uses it), and together
+    /// have at least the 6 joints that holding the object takes.
     pub fn new(arm1: Model, arm2: Model, object: RigidObject, c1: f64) -> Result<Self, ClosedChainError> {
         check_c1(c1)?;
+        let n = arm1.dof() + arm2.dof();
+        if n < 6 {
+            return Err(ClosedChainError::TooFewJoints { dof: n });
+        }
         if arm1.gravity() != arm2.gravity() {
             return Err(ClosedChainError::Reduction { message: "the two arms have different gravity vectors".into() });
         }

@@ -236,8 +236,9 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
                     red.qr.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
                     red.qr.view_mut((6, 0), (6, n)).copy_from(&data.g);
                     pivot_columns(&mut red.qr, 12, &mut red.pivots).map_err(|rank| {
-                        if rank < 6 {
-                            ClosedChainError::RankDeficient { rank }
+                        let a_rank = super::dynamics::rank_of_a_star(data);
+                        if a_rank < 6 {
+                            ClosedChainError::RankDeficient { rank: a_rank }
                         } else {
                             err(format!("[A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)"))
                         }

@@ -198,6 +198,10 @@ impl<C: Controller> Simulation<C> {
     pub fn record(&self) -> &Record {
         &self.record
     }
+    /// Make room in the record for `steps` more steps, so that stepping allocates nothing.
+    pub fn reserve(&mut self, steps: usize) {
+        self.record.reserve(steps / self.options.record_every + 1);
+    }
     pub fn take_record(&mut self) -> Record {
         std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
     }
@@ -320,7 +324,7 @@ impl<C: Controller> Simulation<C> {
     /// step up to the failing one.
     pub fn run(&mut self, duration: f64) -> Result<(), SimError> {
         let steps = (duration / self.options.dt).round() as usize;
-        self.record.reserve(steps / self.options.record_every + 1);
+        self.reserve(steps);
         for _ in 0..steps {
             self.step()?;
         }

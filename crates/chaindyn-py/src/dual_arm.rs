@@ -1,0 +1,581 @@
+//! `chaindyn.RigidObject` and `chaindyn.DualArm`: two arms rigidly holding one object (the
+//! core `closed_chain` module, MODEL.md §2–§4 and §7), and the frozen result classes of its
+//! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
+
+use crate::arm::Arm;
+use crate::convert::{indices, matrix, out_matrix, out_pose, out_vector, vector};
+use crate::errors::{guard, guard_ok};
+use chaindyn::closed_chain::reduction::ReductionKind;
+use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
+use chaindyn::{DualArmData, DualArmModel};
+use nalgebra::{DVector, Matrix3, Matrix4};
+use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+
+type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+type Arr1 = Py<PyArray1<f64>>;
+type Arr2 = Py<PyArray2<f64>>;
+
+/// `Name(field=..., ...)`: 1-D arrays by value (4 significant digits), larger arrays by shape,
+/// lists of arrays element-wise.
+fn repr_fields(py: Python<'_>, class: &str, fields: &[(&str, Bound<'_, PyAny>)]) -> PyResult<String> {
+    let np = py.import("numpy")?;
+    let show = |a: &Bound<'_, PyAny>| -> PyResult<String> {
+        if let Ok(arr) = a.cast::<PyArray1<f64>>() {
+            let kwargs = pyo3::types::PyDict::new(py);
+            kwargs.set_item("precision", 4)?;
+            kwargs.set_item("separator", ", ")?;
+            kwargs.set_item("max_line_width", 1_000_000)?;
+            return np.call_method("array2string", (arr,), Some(&kwargs))?.extract();
+        }
+        if let Ok(arr) = a.cast::<PyArray2<f64>>() {
+            let s = arr.shape();
+            return Ok(format!("<array {}x{}>", s[0], s[1]));
+        }
+        Ok(a.repr()?.to_string())
+    };
+    let mut parts = Vec::with_capacity(fields.len());
+    for (name, value) in fields {
+        let text = if let Ok(list) = value.cast::<PyList>() {
+            let items: PyResult<Vec<String>> = list.iter().map(|x| show(&x)).collect();
+            format!("[{}]", items?.join(", "))
+        } else {
+            show(value)?
+        };
+        parts.push(format!("{name}={text}"));
+    }
+    Ok(format!("{class}({})", parts.join(", ")))
+}
+
+// --- the object -------------------------------------------------------------------------
+
+/// A rigid object held by two arms: mass, rotational inertia (3, 3) about its centre of mass
+/// in the object frame (whose origin is the centre of mass), and the poses (4, 4) of the two
+/// grasp frames in the object frame. Arm i's tool frame coincides with grasp frame i.
+#[pyclass(module = "chaindyn", frozen)]
+pub struct RigidObject {
+    inner: chaindyn::RigidObject,
+}
+
+/// The two grasp poses: a sequence of two (4, 4) finite arrays (rigidity is checked by the core).
+fn grasp_matrices(obj: &Bound<'_, PyAny>) -> PyResult<[Matrix4<f64>; 2]> {
+    let name = "grasp_poses";
+    let n = obj.len().map_err(|_| {
+        PyTypeError::new_err(format!("{name}: expected a sequence of two (4, 4) poses"))
+    })?;
+    if n != 2 {
+        return Err(PyValueError::new_err(format!("{name}: expected 2 poses, got {n}")));
+    }
+    let one = |i: usize| -> PyResult<Matrix4<f64>> {
+        let m = matrix(&obj.get_item(i)?, &format!("{name}[{i}]"), 4, 4)?;
+        Ok(Matrix4::from_fn(|r, c| m[(r, c)]))
+    };
+    Ok([one(0)?, one(1)?])
+}
+
+#[pymethods]
+impl RigidObject {
+    #[new]
+    fn new(py: Python<'_>, mass: f64, inertia: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let k = matrix(inertia, "inertia", 3, 3)?;
+        let k = Matrix3::from_fn(|r, c| k[(r, c)]);
+        let grasps = grasp_matrices(grasp_poses)?;
+        let inner = guard(py, || chaindyn::RigidObject::from_homogeneous(mass, k, grasps))?;
+        Ok(RigidObject { inner })
+    }
+
+    /// Mass (kg).
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass()
+    }
+
+    /// Rotational inertia (3, 3) about the centre of mass, object frame.
+    #[getter]
+    fn inertia<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        out_matrix(py, self.inner.inertia())
+    }
+
+    /// The two grasp poses (4, 4) in the object frame.
+    #[getter]
+    fn grasp_poses<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.inner.grasps().iter().map(|g| out_pose(py, g)).collect()
+    }
+
+    fn __repr__(&self) -> String {
+        let k = self.inner.inertia();
+        let p = |i: usize| {
+            let t = self.inner.grasp(i).translation;
+            format!("[{:.4}, {:.4}, {:.4}]", t[0], t[1], t[2])
+        };
+        format!(
+            "RigidObject(mass={:?}, inertia=[[{:.4e}, {:.4e}, {:.4e}], [{:.4e}, {:.4e}, {:.4e}], [{:.4e}, {:.4e}, {:.4e}]], grasp_positions=[{}, {}])",
+            self.inner.mass(),
+            k[(0, 0)], k[(0, 1)], k[(0, 2)], k[(1, 0)], k[(1, 1)], k[(1, 2)], k[(2, 0)], k[(2, 1)], k[(2, 2)],
+            p(0),
+            p(1)
+        )
+    }
+}
+
+// --- result classes ---------------------------------------------------------------------
+
+/// The terms of the closed-chain model at a state (MODEL.md §2–§3), world coordinates,
+/// 6-vectors [linear; angular], object quantities about its centre of mass.
+#[pyclass(module = "chaindyn", frozen)]
+pub struct DualArmTerms {
+    #[pyo3(get, name = "D_star")]
+    d_star: Arr2,
+    #[pyo3(get, name = "A_star")]
+    a_star: Arr2,
+    #[pyo3(get, name = "C")]
+    c: Arr1,
+    #[pyo3(get, name = "H_A")]
+    h_a: Arr1,
+    #[pyo3(get, name = "H_B_qd")]
+    h_b_qd: Arr1,
+    #[pyo3(get, name = "A_star_dot_qd")]
+    a_star_dot_qd: Arr1,
+    #[pyo3(get, name = "G")]
+    g: Arr2,
+    #[pyo3(get, name = "Lambda")]
+    lambda: Arr2,
+    #[pyo3(get)]
+    object_pose: Arr2,
+    #[pyo3(get)]
+    object_twist: Arr1,
+    l: [Arr2; 2],
+    j_prime: [Arr2; 2],
+    beta: [Arr1; 2],
+    r: [Arr1; 2],
+    #[pyo3(get)]
+    h_c: Arr1,
+}
+
+fn pair<'py, T>(py: Python<'py>, x: &[Py<T>; 2]) -> Vec<Bound<'py, T>> {
+    x.iter().map(|a| a.bind(py).clone()).collect()
+}
+
+impl DualArmTerms {
+    fn from_data(py: Python<'_>, d: &DualArmData) -> Self {
+        let m = |x: &nalgebra::DMatrix<f64>| out_matrix(py, x).unbind();
+        let v = |x: &[f64]| out_vector(py, x).unbind();
+        DualArmTerms {
+            d_star: m(&d.d_star),
+            a_star: m(&d.a_star),
+            c: v(d.c.as_slice()),
+            h_a: v(d.h_a.as_slice()),
+            h_b_qd: v(d.h_b_qd.as_slice()),
+            a_star_dot_qd: v(d.a_star_dot_qd.as_slice()),
+            g: m(&d.g),
+            lambda: out_matrix(py, &d.lambda).unbind(),
+            object_pose: out_pose(py, &d.object_pose).unbind(),
+            object_twist: v(d.object_twist.as_slice()),
+            l: [out_matrix(py, &d.l[0]).unbind(), out_matrix(py, &d.l[1]).unbind()],
+            j_prime: [m(&d.j_prime[0]), m(&d.j_prime[1])],
+            beta: [v(d.beta[0].as_slice()), v(d.beta[1].as_slice())],
+            r: [v(d.r[0].as_slice()), v(d.r[1].as_slice())],
+            h_c: v(d.h_c.as_slice()),
+        }
+    }
+}
+
+#[pymethods]
+impl DualArmTerms {
+    /// `[L₁, L₂]`, each (6, 6): `L_i = [[I, 0], [S(r_i), I]]`.
+    #[getter(L)]
+    fn get_l<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        pair(py, &self.l)
+    }
+    /// `[J'₁, J'₂]`, (6, N₁) and (6, N₂): the object Jacobian through each arm.
+    #[getter(J_prime)]
+    fn get_j_prime<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        pair(py, &self.j_prime)
+    }
+    /// `[β₁, β₂]`, each (6,): `β_i = J̇'_i q̇_i`.
+    #[getter]
+    fn beta<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        pair(py, &self.beta)
+    }
+    /// `[r₁, r₂]`, each (3,): `r_i = p_Ei − p_c`.
+    #[getter]
+    fn r<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        pair(py, &self.r)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let b = |a: &Arr2| a.bind(py).clone().into_any();
+        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let l2 = |x: &[Arr2; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
+        let l1 = |x: &[Arr1; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
+        repr_fields(py, "DualArmTerms", &[
+            ("D_star", b(&self.d_star)),
+            ("A_star", b(&self.a_star)),
+            ("C", v(&self.c)),
+            ("H_A", v(&self.h_a)),
+            ("H_B_qd", v(&self.h_b_qd)),
+            ("A_star_dot_qd", v(&self.a_star_dot_qd)),
+            ("G", b(&self.g)),
+            ("Lambda", b(&self.lambda)),
+            ("object_pose", b(&self.object_pose)),
+            ("object_twist", v(&self.object_twist)),
+            ("L", l2(&self.l)?),
+            ("J_prime", l2(&self.j_prime)?),
+            ("beta", l1(&self.beta)?),
+            ("r", l1(&self.r)?),
+            ("h_c", v(&self.h_c)),
+        ])
+    }
+}
+
+/// Closed-chain forward dynamics at a state (MODEL.md §3).
+#[pyclass(module = "chaindyn", frozen)]
+pub struct DualArmDynamics {
+    /// Joint accelerations (N12,).
+    #[pyo3(get)]
+    qdd: Arr1,
+    /// Internal wrench ε (6,) at the centre of mass.
+    #[pyo3(get)]
+    eps: Arr1,
+    /// Object wrench Y = Λ v̇_c + h_c (6,).
+    #[pyo3(get, name = "Y")]
+    y: Arr1,
+    /// Wrench (6,) arm 1's tool exerts on the object at its origin, world coordinates.
+    #[pyo3(get)]
+    f1: Arr1,
+    /// Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates.
+    #[pyo3(get)]
+    f2: Arr1,
+}
+
+#[pymethods]
+impl DualArmDynamics {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        repr_fields(py, "DualArmDynamics", &[
+            ("qdd", v(&self.qdd)),
+            ("eps", v(&self.eps)),
+            ("Y", v(&self.y)),
+            ("f1", v(&self.f1)),
+            ("f2", v(&self.f2)),
+        ])
+    }
+}
+
+/// A choice of pseudovelocities ν = B q̇ evaluated at a state (MODEL.md §4).
+#[pyclass(module = "chaindyn", frozen)]
+pub struct DualArmReduction {
+    #[pyo3(get, name = "Pi")]
+    pi: Arr2,
+    #[pyo3(get, name = "Sigma")]
+    sigma: Arr2,
+    #[pyo3(get, name = "B")]
+    b: Arr2,
+    #[pyo3(get, name = "B_dot_qd")]
+    b_dot_qd: Arr1,
+    #[pyo3(get)]
+    nu: Arr1,
+    #[pyo3(get, name = "T")]
+    t: Arr2,
+    /// "joints", "object" or "given".
+    #[pyo3(get)]
+    kind: &'static str,
+    selection: Vec<usize>,
+    /// The choice, with its selection fixed, for `DualArm.reduced_forward_dynamics`.
+    choice: BChoice,
+}
+
+impl DualArmReduction {
+    fn from_core(py: Python<'_>, red: &Reduction) -> Self {
+        DualArmReduction {
+            pi: out_matrix(py, &red.pi()).unbind(),
+            sigma: out_matrix(py, &red.sigma()).unbind(),
+            b: out_matrix(py, &red.b).unbind(),
+            b_dot_qd: out_vector(py, red.b_dot_qd.as_slice()).unbind(),
+            nu: out_vector(py, red.nu.as_slice()).unbind(),
+            t: out_matrix(py, &red.t).unbind(),
+            kind: match red.kind {
+                ReductionKind::Joints => "joints",
+                ReductionKind::Object => "object",
+                ReductionKind::Given => "given",
+            },
+            selection: red.selection.clone(),
+            choice: red.choice(),
+        }
+    }
+}
+
+#[pymethods]
+impl DualArmReduction {
+    /// Joint indices B selects: the N12 − 6 independent joints ("joints"), the N12 − 12
+    /// redundancy joints R ("object"), none ("given").
+    #[getter]
+    fn selection(&self) -> Vec<usize> {
+        self.selection.clone()
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let b = |a: &Arr2| a.bind(py).clone().into_any();
+        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        repr_fields(py, "DualArmReduction", &[
+            ("kind", self.kind.into_pyobject(py)?.into_any()),
+            ("selection", PyList::new(py, &self.selection)?.into_any()),
+            ("nu", v(&self.nu)),
+            ("B_dot_qd", v(&self.b_dot_qd)),
+            ("B", b(&self.b)),
+            ("T", b(&self.t)),
+            ("Pi", b(&self.pi)),
+            ("Sigma", b(&self.sigma)),
+        ])
+    }
+}
+
+// --- the closed chain -------------------------------------------------------------------
+
+/// Two arms rigidly holding one rigid object (Unseren's closed chain), with the load
+/// distribution c1 (c2 = 1 − c1). Holds copies of the arms' models and of the object, and its
+/// workspace; methods are not re-entrant.
+#[pyclass(module = "chaindyn")]
+pub struct DualArm {
+    model: DualArmModel,
+    data: DualArmData,
+    red: Reduction,
+}
+
+impl DualArm {
+    fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        vector(q, "q", self.model.dof())
+    }
+
+    fn v(&self, v: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+        vector(v, name, self.model.dof())
+    }
+
+    /// The choice of B from the keyword arguments of `reduction`.
+    fn choice(
+        &self,
+        kind: Option<&str>,
+        b: Option<&Bound<'_, PyAny>>,
+        b_dot_qd: Option<&Bound<'_, PyAny>>,
+        selection: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<BChoice> {
+        let n = self.model.dof();
+        let k = n.saturating_sub(6);
+        let kind = kind.unwrap_or(if b.is_some() { "given" } else { "object" });
+        let selection = selection.map(|s| indices(s, "selection")).transpose()?;
+        match kind {
+            "joints" | "object" => {
+                if b.is_some() {
+                    return Err(PyValueError::new_err(format!("B: given with kind='{kind}' (pass B alone, or kind='given')")));
+                }
+                if b_dot_qd.is_some() {
+                    return Err(PyValueError::new_err("B_dot_qd: given without B"));
+                }
+                Ok(if kind == "joints" { BChoice::Joints(selection) } else { BChoice::Object(selection) })
+            }
+            "given" => {
+                let b = b.ok_or_else(|| PyValueError::new_err("B: kind='given' needs B"))?;
+                if selection.is_some() {
+                    return Err(PyValueError::new_err("selection: not used with a given B"));
+                }
+                let b = matrix(b, "B", k, n)?;
+                let b_dot_qd = match b_dot_qd {
+                    Some(x) => DVector::from_vec(vector(x, "B_dot_qd", k)?),
+                    None => DVector::zeros(k),
+                };
+                Ok(BChoice::Given { b, b_dot_qd })
+            }
+            other => Err(PyValueError::new_err(format!("kind: expected 'joints', 'object' or 'given', got '{other}'"))),
+        }
+    }
+}
+
+#[pymethods]
+impl DualArm {
+    #[new]
+    #[pyo3(signature = (arm1, arm2, obj, c1=0.5))]
+    fn new(py: Python<'_>, arm1: PyRef<'_, Arm>, arm2: PyRef<'_, Arm>, obj: PyRef<'_, RigidObject>, c1: f64) -> PyResult<Self> {
+        let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
+        let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
+        let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
+        Ok(DualArm { model, data, red })
+    }
+
+    /// N12 = arm1.dof + arm2.dof (the length of q).
+    #[getter]
+    fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// Degrees of freedom of the closed chain, N12 − 6.
+    #[getter]
+    fn chain_dof(&self) -> usize {
+        self.model.chain_dof()
+    }
+
+    /// Load distribution c1 ∈ [0, 1] (arm 1's share of the object wrench).
+    #[getter]
+    fn c1(&self) -> f64 {
+        self.model.c1()
+    }
+
+    #[setter]
+    fn set_c1(&mut self, py: Python<'_>, c1: f64) -> PyResult<()> {
+        let model = &mut self.model;
+        guard(py, || model.set_c1(c1))
+    }
+
+    /// c2 = 1 − c1.
+    #[getter]
+    fn c2(&self) -> f64 {
+        self.model.c()[1]
+    }
+
+    /// The held object (a copy).
+    #[getter]
+    fn object(&self) -> RigidObject {
+        RigidObject { inner: self.model.object().clone() }
+    }
+
+    /// All terms of eq. (7) at (q, q̇).
+    fn terms(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<DualArmTerms> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard_ok(py, || cc::terms(m, d, &q, &qd))?;
+        Ok(DualArmTerms::from_data(py, &self.data))
+    }
+
+    /// Eq. (8)'s inertia matrix (N12, N12) for weights d = (d1, d2).
+    #[pyo3(signature = (q, qd, d=None))]
+    fn inertia_matrix<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let w = match d {
+            Some(d) => {
+                let d = vector(d, "d", 2)?;
+                [d[0], d[1]]
+            }
+            None => [1.0, 0.0],
+        };
+        let (m, data) = (&self.model, &mut self.data);
+        let dm = guard_ok(py, || {
+            cc::kinematic_terms(m, data, &q, &qd);
+            cc::inertia_matrix_general(m, data, w)
+        })?;
+        Ok(out_matrix(py, &dm))
+    }
+
+    /// Closed-chain forward dynamics: q̈, ε, Y, f1, f2.
+    fn forward_dynamics(
+        &mut self,
+        py: Python<'_>,
+        q: &Bound<'_, PyAny>,
+        qd: &Bound<'_, PyAny>,
+        tau: &Bound<'_, PyAny>,
+    ) -> PyResult<DualArmDynamics> {
+        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard(py, || cc::forward_dynamics(m, d, &q, &qd, &tau))?;
+        let d = &self.data;
+        let v = |x: &[f64]| out_vector(py, x).unbind();
+        Ok(DualArmDynamics {
+            qdd: v(d.qdd.as_slice()),
+            eps: v(d.eps.as_slice()),
+            y: v(d.y.as_slice()),
+            f1: v(d.f[0].as_slice()),
+            f2: v(d.f[1].as_slice()),
+        })
+    }
+
+    /// Pseudovelocities ν = B q̇ at (q, q̇): T = [A*; B], Π, Σ, Ḃq̇.
+    #[pyo3(signature = (q, qd, kind=None, B=None, B_dot_qd=None, selection=None))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
+    fn reduction(
+        &mut self,
+        py: Python<'_>,
+        q: &Bound<'_, PyAny>,
+        qd: &Bound<'_, PyAny>,
+        kind: Option<&str>,
+        B: Option<&Bound<'_, PyAny>>,
+        B_dot_qd: Option<&Bound<'_, PyAny>>,
+        selection: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<DualArmReduction> {
+        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let choice = self.choice(kind, B, B_dot_qd, selection)?;
+        let (m, d, r) = (&self.model, &mut self.data, &mut self.red);
+        guard(py, || cc::reduce(m, d, &q, &qd, &choice, r))?;
+        Ok(DualArmReduction::from_core(py, &self.red))
+    }
+
+    /// Reduced-order forward dynamics at (q, q̇) with `red`'s choice of B: (ν̇, ε).
+    fn reduced_forward_dynamics<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        red: PyRef<'py, DualArmReduction>,
+    ) -> PyResult<(Vec1<'py>, Vec1<'py>)> {
+        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        let (m, d, r) = (&self.model, &mut self.data, &mut self.red);
+        guard(py, || {
+            cc::reduce(m, d, &q, &qd, &red.choice, r)?;
+            cc::reduced_forward_dynamics(m, d, &tau, r)
+        })?;
+        Ok((out_vector(py, self.red.nu_dot.as_slice()), out_vector(py, self.red.eps.as_slice())))
+    }
+
+    /// Closure error (6,): arm 2's tool pose against its grasp frame on the object carried by
+    /// arm 1, [position; rotation vector], world coordinates.
+    fn closure_error<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let q = self.q(q)?;
+        let (m, d) = (&self.model, &mut self.data);
+        let e = guard_ok(py, || cc::closure_error(m, d, &q))?;
+        Ok(out_vector(py, e.as_slice()))
+    }
+
+    /// Newton projection of q onto the closed chain (a new array).
+    #[pyo3(signature = (q, tol=1e-12, max_iterations=50))]
+    fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: i64) -> PyResult<Vec1<'py>> {
+        let mut q = self.q(q)?;
+        if !(tol.is_finite() && tol >= 0.0) {
+            return Err(PyValueError::new_err(format!("tol: expected a finite value ≥ 0, got {tol}")));
+        }
+        if max_iterations < 0 {
+            return Err(PyValueError::new_err(format!("max_iterations: expected a value ≥ 0, got {max_iterations}")));
+        }
+        let (m, d) = (&self.model, &mut self.data);
+        guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations as usize))?;
+        Ok(out_vector(py, &q))
+    }
+
+    /// Minimum-norm projection of q̇ onto A* q̇ = 0 at q (a new array).
+    fn project_velocity<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let (q, mut qd) = (self.q(q)?, self.v(qd, "qd")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard(py, || cc::project_velocity(m, d, &q, &mut qd))?;
+        Ok(out_vector(py, &qd))
+    }
+
+    fn __repr__(&self) -> String {
+        let a = self.model.arms();
+        format!(
+            "DualArm(arm1='{}'→'{}' ({} dof), arm2='{}'→'{}' ({} dof), object mass={:?}, c1={:?})",
+            a[0].base_link(),
+            a[0].tip_link(),
+            a[0].dof(),
+            a[1].base_link(),
+            a[1].tip_link(),
+            a[1].dof(),
+            self.model.object().mass(),
+            self.model.c1()
+        )
+    }
+}
