@@ -88,6 +88,39 @@ pub struct DecoupledController {
     pub last: Option<Diagnostics>,
 }
 
+impl Clone for DecoupledController {
+    /// The same controller (model, pseudovelocity choice, gains, references, posture targets and
+    /// integral state) with fresh workspaces.
+    fn clone(&self) -> Self {
+        let n = self.model.dof();
+        Self {
+            model: self.model.clone(),
+            data: DualArmData::new(&self.model),
+            red: {
+                let mut red = Reduction::new(&self.model);
+                red.kind = self.red.kind;
+                red.selection = self.red.selection.clone();
+                red
+            },
+            choice: self.choice.clone(),
+            kind: self.kind,
+            gains: self.gains.clone(),
+            pose: self.pose.clone(),
+            eps: self.eps.clone(),
+            c1: self.c1.clone(),
+            posture: self.posture.clone(),
+            integral: self.integral,
+            last_time: self.last_time,
+            tau_p: DVector::zeros(n),
+            tau_s: DVector::zeros(n),
+            tau: DVector::zeros(n),
+            tau2s: DVector::zeros(n - 6),
+            sigma_tau2s: DVector::zeros(n),
+            last: self.last.clone(),
+        }
+    }
+}
+
 impl DecoupledController {
     /// A controller for the closed chain `model` (its own model of the plant), with the
     /// pseudovelocities picked at the configuration `q0` and kept fixed. By default it holds
