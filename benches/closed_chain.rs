@@ -53,32 +53,13 @@ fn bench(c: &mut Criterion) {
     controlled(c);
 }
 
-/// The lift scenario: two Pandas 1.5 m apart holding a 2 kg box at 0.7 m, tools horizontal.
+/// The default lift scenario (`chaindyn::scenarios`).
 fn controlled(c: &mut Criterion) {
-    use chaindyn::control::*;
     use chaindyn::sim::*;
-    let col = |x: [f64; 3], y: [f64; 3], z: [f64; 3]| nalgebra::Matrix3::from_columns(&[x.into(), y.into(), z.into()]);
-    let g1 = SE3::new(col([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), nalgebra::Vector3::new(0.0, -0.15, 0.0));
-    let g2 = SE3::new(col([0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]), nalgebra::Vector3::new(0.0, 0.15, 0.0));
-    let obj = RigidObject::solid_box(2.0, [0.2, 0.3, 0.15], [g1, g2]).unwrap();
-    let model = DualArmModel::new(
-        panda(SE3::from_xyz_rpy([0.0, -0.75, 0.0], [0.0, 0.0, FRAC_PI_2])),
-        panda(SE3::from_xyz_rpy([0.0, 0.75, 0.0], [0.0, 0.0, -FRAC_PI_2])),
-        obj,
-        0.5,
-    )
-    .unwrap();
-    let mut q: Vec<f64> = [0.0004, -0.2458, -0.0002, -2.1496, 0.0005, 3.4747, 0.7849].repeat(2);
-    project_configuration(&model, &mut DualArmData::new(&model), &mut q, 1e-12, 50).unwrap();
+    let urdf = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/panda.urdf")).unwrap();
+    let (model, q) = chaindyn::scenarios::two_pandas_box(&urdf, 0.5).unwrap();
     let qd = vec![0.0; 14];
-    let make = || {
-        let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
-        let start = ctrl.data().object_pose;
-        let to = SE3::new(chaindyn::spatial::axis_angle(&nalgebra::Vector3::z(), 0.5236) * start.rotation, start.translation + nalgebra::Vector3::new(0.0, 0.0, 0.2));
-        ctrl.pose = PoseReference::MinimumJerk { from: start, to, start: 0.0, duration: 2.0 };
-        ctrl.eps = WrenchReference::Constant(chaindyn::Vec6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0));
-        ctrl
-    };
+    let make = || chaindyn::scenarios::lift_controller(&model, &q).unwrap();
     let mut g = c.benchmark_group("two_pandas_controlled");
     let mut ctrl = make();
     let f = [chaindyn::Vec6::zeros(); 2];

@@ -25,6 +25,20 @@ fn squeeze(model: &DualArmModel, newtons: f64) -> Vec6 {
 }
 
 #[test]
+fn the_shipped_scenario_holds_the_box_level_between_the_bases() {
+    let (model, q, x) = setup(0.5);
+    assert!((x.translation - Vector3::new(0.0, 0.0, 0.7)).norm() < 1e-5, "{:?}", x.translation);
+    assert!((x.rotation - nalgebra::Matrix3::identity()).norm() < 1e-5);
+    // Both arms at the same joint angles (the setup is symmetric), inside their limits.
+    for i in 0..7 {
+        assert!((q[i] - q[7 + i]).abs() < 1e-5);
+    }
+    for (j, v) in model.arm(0).joints().iter().zip(&q) {
+        assert!(*v > j.lower && *v < j.upper);
+    }
+}
+
+#[test]
 fn perfect_model_decouples_the_channels() {
     // ν̇ = τ₂ˢ (24) and ε = τ₁ˢ (25) for arbitrary τ₁ˢ, τ₂ˢ at random consistent states.
     let (model, q0, _) = setup(0.4);

@@ -25,6 +25,7 @@ pub mod control;
 pub mod data;
 pub mod error;
 pub mod model;
+pub mod scenarios;
 pub mod sim;
 pub mod spatial;
 

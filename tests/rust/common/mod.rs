@@ -176,45 +176,8 @@ pub fn closed_state(model: &DualArmModel, data: &mut DualArmData, q0: &[f64], r:
     (q, qd)
 }
 
-/// Damped least-squares inverse kinematics of one arm's tool pose (tests only).
-pub fn ik(model: &Model, target: &SE3, q0: &[f64]) -> Vec<f64> {
-    let mut d = Data::new(model);
-    let mut q = q0.to_vec();
-    let mut last = f64::NAN;
-    for _ in 0..2000 {
-        chaindyn::algorithms::forward_kinematics(model, &mut d, &q);
-        let x = d.tool_pose;
-        let e = chaindyn::spatial::vec6(&(target.translation - x.translation), &chaindyn::spatial::log3(&(target.rotation * x.rotation.transpose())));
-        last = e.norm();
-        if last < 1e-13 {
-            return q;
-        }
-        let j = chaindyn::algorithms::tool_jacobian(model, &mut d, &q).clone();
-        let jjt = &j * j.transpose() + nalgebra::DMatrix::<f64>::identity(6, 6) * 1e-6;
-        let dq = j.transpose() * jjt.cholesky().unwrap().solve(&nalgebra::DMatrix::from_column_slice(6, 1, e.as_slice()));
-        let s = (0.2 / dq.abs().max()).min(1.0);
-        for (i, j) in model.joints().iter().enumerate() {
-            q[i] = (q[i] + s * dq[i]).clamp(j.lower + 0.05, j.upper - 0.05);
-        }
-    }
-    panic!("ik did not converge: error {last:.3e} at {q:?}");
-}
-
-/// Two Pandas 1.1 m apart facing each other, holding a 2 kg, 0.3 m wide box level between
-/// their horizontal hands, its centre 0.45 m above the floor between the bases.
+/// The shipped scenario of two Pandas holding a box (see `chaindyn::scenarios`).
 pub fn two_pandas_box(c1: f64) -> (DualArmModel, Vec<f64>) {
-    use std::f64::consts::FRAC_PI_2;
-    let base1 = SE3::from_xyz_rpy([0.0, -0.75, 0.0], [0.0, 0.0, FRAC_PI_2]);
-    let base2 = SE3::from_xyz_rpy([0.0, 0.75, 0.0], [0.0, 0.0, -FRAC_PI_2]);
-    let (a1, a2) = (panda(base1), panda(base2));
-    // Tool z into the box, tool x up.
-    let col = |x: [f64; 3], y: [f64; 3], z: [f64; 3]| nalgebra::Matrix3::from_columns(&[x.into(), y.into(), z.into()]);
-    let g1 = SE3::new(col([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), nalgebra::Vector3::new(0.0, -0.15, 0.0));
-    let g2 = SE3::new(col([0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]), nalgebra::Vector3::new(0.0, 0.15, 0.0));
-    let obj = RigidObject::solid_box(2.0, [0.2, 0.3, 0.15], [g1, g2]).unwrap();
-    let xc = SE3::from_xyz_rpy([0.0, 0.0, 0.7], [0.0, 0.0, 0.0]);
-    let guess = [0.0, 0.0, 0.0, -2.0, 0.0, 3.0, 0.785];
-    let mut q = ik(&a1, &(xc * g1), &guess);
-    q.extend(ik(&a2, &(xc * g2), &guess));
-    (DualArmModel::new(a1, a2, obj, c1).unwrap(), q)
+    let urdf = std::fs::read_to_string(models_dir().join("panda.urdf")).unwrap();
+    chaindyn::scenarios::two_pandas_box(&urdf, c1).unwrap()
 }
