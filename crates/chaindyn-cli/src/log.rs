@@ -1,0 +1,316 @@
+//! MCAP logs of a run: JSON messages with `jsonschema` schemas, log time = simulated time.
+//! Foxglove's well-known schemas (`foxglove.FrameTransforms`, `foxglove.SceneUpdate`,
+//! `foxglove.PoseInFrame`) make the run viewable in Foxglove's 3D panel without anything else.
+
+use chaindyn::algorithms::{forward_kinematics, frame_placements};
+use chaindyn::closed_chain::DualArmModel;
+use chaindyn::sim::Record;
+use chaindyn::{BodyRef, Data, Model, SE3};
+use mcap::records::{MessageHeader, Metadata};
+use mcap::write::Writer;
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+fn time(t: f64) -> Value {
+    let ns = (t * 1e9).round().max(0.0) as u64;
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn nanos(t: f64) -> u64 {
+    (t * 1e9).round().max(0.0) as u64
+}
+
+fn v3(v: &[f64]) -> Value {
+    json!({"x": v[0], "y": v[1], "z": v[2]})
+}
+
+fn quat(r: &nalgebra::Matrix3<f64>) -> Value {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    json!({"x": q.i, "y": q.j, "z": q.k, "w": q.w})
+}
+
+fn pose(x: &SE3) -> Value {
+    json!({"position": v3(x.translation.as_slice()), "orientation": quat(&x.rotation)})
+}
+
+// JSON schemas (draft 2020-12 subset, as Foxglove reads them).
+fn s_time() -> Value {
+    json!({"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}})
+}
+fn s_vec3() -> Value {
+    json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}})
+}
+fn s_quat() -> Value {
+    json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}})
+}
+fn s_pose() -> Value {
+    json!({"type": "object", "properties": {"position": s_vec3(), "orientation": s_quat()}})
+}
+fn s_color() -> Value {
+    json!({"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}})
+}
+fn object_schema(title: &str, description: &str, props: Vec<(&str, Value)>) -> Value {
+    let mut p = serde_json::Map::new();
+    for (k, v) in props {
+        p.insert(k.to_string(), v);
+    }
+    json!({"title": title, "description": description, "type": "object", "properties": Value::Object(p)})
+}
+fn s_array(items: Value) -> Value {
+    json!({"type": "array", "items": items})
+}
+fn s_num() -> Value {
+    json!({"type": "number"})
+}
+fn s_str() -> Value {
+    json!({"type": "string"})
+}
+
+/// The schema of every topic, by schema name.
+fn schemas() -> Vec<(&'static str, Value)> {
+    let transform = object_schema(
+        "foxglove.FrameTransform",
+        "A transform between two reference frames in 3D space",
+        vec![("timestamp", s_time()), ("parent_frame_id", s_str()), ("child_frame_id", s_str()), ("translation", s_vec3()), ("rotation", s_quat())],
+    );
+    let cube = object_schema("foxglove.CubePrimitive", "A primitive representing a cube or rectangular prism", vec![("pose", s_pose()), ("size", s_vec3()), ("color", s_color())]);
+    let sphere = object_schema("foxglove.SpherePrimitive", "A primitive representing a sphere or ellipsoid", vec![("pose", s_pose()), ("size", s_vec3()), ("color", s_color())]);
+    let cylinder = object_schema(
+        "foxglove.CylinderPrimitive",
+        "A primitive representing a cylinder, elliptic cylinder, or truncated cone",
+        vec![("pose", s_pose()), ("size", s_vec3()), ("bottom_scale", s_num()), ("top_scale", s_num()), ("color", s_color())],
+    );
+    let empty = s_array(json!({"type": "object"}));
+    let entity = object_schema(
+        "foxglove.SceneEntity",
+        "A visual element in a 3D scene",
+        vec![
+            ("timestamp", s_time()),
+            ("frame_id", s_str()),
+            ("id", s_str()),
+            ("lifetime", json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}})),
+            ("frame_locked", json!({"type": "boolean"})),
+            ("metadata", s_array(json!({"type": "object", "properties": {"key": s_str(), "value": s_str()}}))),
+            ("arrows", empty.clone()),
+            ("cubes", s_array(cube)),
+            ("spheres", s_array(sphere)),
+            ("cylinders", s_array(cylinder)),
+            ("lines", empty.clone()),
+            ("triangles", empty.clone()),
+            ("texts", empty.clone()),
+            ("models", empty),
+        ],
+    );
+    let wrench = |title: &'static str, d: &'static str| object_schema(title, d, vec![("timestamp", s_time()), ("frame_id", s_str()), ("force", s_vec3()), ("torque", s_vec3())]);
+    vec![
+        ("foxglove.FrameTransforms", object_schema("foxglove.FrameTransforms", "An array of FrameTransform messages", vec![("transforms", s_array(transform))])),
+        (
+            "foxglove.SceneUpdate",
+            object_schema("foxglove.SceneUpdate", "An update to the entities displayed in a 3D scene", vec![("deletions", s_array(json!({"type": "object"}))), ("entities", s_array(entity))]),
+        ),
+        ("foxglove.PoseInFrame", object_schema("foxglove.PoseInFrame", "A timestamped pose for an object or reference frame in 3D space", vec![("timestamp", s_time()), ("frame_id", s_str()), ("pose", s_pose())])),
+        (
+            "sensor_msgs/JointState",
+            object_schema(
+                "sensor_msgs/JointState",
+                "Joint positions (rad or m), velocities and applied efforts (N·m or N), as ROS's sensor_msgs/JointState",
+                vec![
+                    ("header", json!({"type": "object", "properties": {"stamp": s_time(), "frame_id": s_str()}})),
+                    ("name", s_array(s_str())),
+                    ("position", s_array(s_num())),
+                    ("velocity", s_array(s_num())),
+                    ("effort", s_array(s_num())),
+                ],
+            ),
+        ),
+        (
+            "chaindyn.Twist",
+            object_schema("chaindyn.Twist", "Object twist: velocity of its centre of mass and angular velocity, world frame", vec![("timestamp", s_time()), ("frame_id", s_str()), ("linear", s_vec3()), ("angular", s_vec3())]),
+        ),
+        ("chaindyn.Wrench", wrench("chaindyn.Wrench", "Wrench a tool exerts on the held object, at the tool origin, world frame")),
+        (
+            "chaindyn.InternalWrench",
+            object_schema(
+                "chaindyn.InternalWrench",
+                "Internal wrench ε about the object's centre of mass (world frame) and its reference, with the load distribution c1",
+                vec![("timestamp", s_time()), ("frame_id", s_str()), ("force", s_vec3()), ("torque", s_vec3()), ("force_ref", s_vec3()), ("torque_ref", s_vec3()), ("c1", s_num())],
+            ),
+        ),
+        (
+            "chaindyn.ClosureError",
+            object_schema(
+                "chaindyn.ClosureError",
+                "Closure error removed by the projection after a step: arm 2's tool against its grasp frame on the object carried by arm 1 (m, rad)",
+                vec![("timestamp", s_time()), ("linear", s_vec3()), ("angular", s_vec3()), ("norm", s_num())],
+            ),
+        ),
+        ("chaindyn.Energy", object_schema("chaindyn.Energy", "Total mechanical energy of arms and object (J)", vec![("timestamp", s_time()), ("total", s_num())])),
+        (
+            "chaindyn.TrackingError",
+            object_schema(
+                "chaindyn.TrackingError",
+                "Object pose error: reference minus actual position (m) and rotation vector log(R_d Rᵀ) (rad), world frame",
+                vec![("timestamp", s_time()), ("position", s_vec3()), ("rotation", s_vec3()), ("position_norm", s_num()), ("angle_deg", s_num())],
+            ),
+        ),
+    ]
+}
+
+/// Topics and their schemas.
+pub const TOPICS: &[(&str, &str)] = &[
+    ("/tf", "foxglove.FrameTransforms"),
+    ("/scene", "foxglove.SceneUpdate"),
+    ("/arm1/joint_states", "sensor_msgs/JointState"),
+    ("/arm2/joint_states", "sensor_msgs/JointState"),
+    ("/object/pose", "foxglove.PoseInFrame"),
+    ("/object/twist", "chaindyn.Twist"),
+    ("/internal_wrench", "chaindyn.InternalWrench"),
+    ("/contact_wrench/arm1", "chaindyn.Wrench"),
+    ("/contact_wrench/arm2", "chaindyn.Wrench"),
+    ("/closure_error", "chaindyn.ClosureError"),
+    ("/energy", "chaindyn.Energy"),
+    ("/tracking_error", "chaindyn.TrackingError"),
+];
+
+/// An open log of one closed-chain run.
+pub struct RunLog {
+    writer: Writer<BufWriter<File>>,
+    channels: BTreeMap<&'static str, u16>,
+    names: [String; 2],
+    arms: [Model; 2],
+    data: [Data; 2],
+    box_size: [f64; 3],
+    sequence: u32,
+}
+
+/// Name of body `i`'s frame: the link at its joint (placement identity).
+fn body_frame(model: &Model, i: usize) -> &str {
+    model.frames().iter().find(|f| f.body == BodyRef::Body(i)).map(|f| f.name.as_str()).unwrap_or("?")
+}
+
+impl RunLog {
+    /// Create the file and write the metadata record.
+    pub fn create(path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
+        let mut writer = Writer::new(BufWriter::new(file)).map_err(|e| e.to_string())?;
+        let mut schema_ids = BTreeMap::new();
+        for (name, schema) in schemas() {
+            let id = writer.add_schema(name, "jsonschema", schema.to_string().as_bytes()).map_err(|e| e.to_string())?;
+            schema_ids.insert(name, id);
+        }
+        let mut channels = BTreeMap::new();
+        for (topic, schema) in TOPICS {
+            let id = writer.add_channel(schema_ids[schema], topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())?;
+            channels.insert(*topic, id);
+        }
+        writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(|e| e.to_string())?;
+        let arms = [plant.arm(0).clone(), plant.arm(1).clone()];
+        let data = [Data::new(&arms[0]), Data::new(&arms[1])];
+        let size = box_size.unwrap_or([0.1, 0.1, 0.1]);
+        Ok(Self { writer, channels, names: names.clone(), arms, data, box_size: size, sequence: 0 })
+    }
+
+    fn write(&mut self, topic: &str, t: f64, msg: &Value) -> Result<(), String> {
+        let header = MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(|e| e.to_string())
+    }
+
+    /// The scene: each body drawn as a cylinder from its joint to the next (frame-locked to the
+    /// body's frame), joints as spheres, the object as a box. Written once.
+    pub fn scene(&mut self, t: f64) -> Result<(), String> {
+        let mut entities = Vec::new();
+        let grey = json!({"r": 0.75, "g": 0.75, "b": 0.78, "a": 1.0});
+        let orange = json!({"r": 0.95, "g": 0.55, "b": 0.15, "a": 1.0});
+        let segment = |frame: String, id: String, to: Vector3<f64>| -> Value {
+            let len = to.norm();
+            let mut cylinders = Vec::new();
+            if len > 1e-6 {
+                let z = Vector3::z();
+                let rot = UnitQuaternion::rotation_between(&z, &(to / len)).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+                let mid = to * 0.5;
+                cylinders.push(json!({"pose": {"position": v3(mid.as_slice()), "orientation": {"x": rot.i, "y": rot.j, "z": rot.k, "w": rot.w}},
+                    "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": grey}));
+            }
+            let sphere = json!({"pose": {"position": v3(&[0.0, 0.0, 0.0]), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": {"x": 0.08, "y": 0.08, "z": 0.08}, "color": orange});
+            json!({"timestamp": time(t), "frame_id": frame, "id": id, "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+                   "arrows": [], "cubes": [], "spheres": [sphere], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []})
+        };
+        for (a, model) in self.arms.iter().enumerate() {
+            let name = &self.names[a];
+            let n = model.dof();
+            // The base: from the base link to the first joint.
+            entities.push(segment(format!("{name}/{}", model.base_link()), format!("{name}/base"), model.joints()[0].placement.translation));
+            for i in 0..n {
+                let to = if i + 1 < n { model.joints()[i + 1].placement.translation } else { model.tool_placement().translation };
+                entities.push(segment(format!("{name}/{}", body_frame(model, i)), format!("{name}/body{i}"), to));
+            }
+        }
+        let s = self.box_size;
+        entities.push(json!({"timestamp": time(t), "frame_id": "object", "id": "object", "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+            "arrows": [], "cubes": [{"pose": {"position": v3(&[0.0, 0.0, 0.0]), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": v3(&s), "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}],
+            "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []}));
+        self.write("/scene", t, &json!({"deletions": [], "entities": entities}))
+    }
+
+    /// Every channel for row `k` of the record.
+    pub fn row(&mut self, rec: &Record, k: usize) -> Result<(), String> {
+        let t = rec.t[k];
+        let n = rec.dof;
+        let q = &rec.q[n * k..n * (k + 1)];
+        let qd = &rec.qd[n * k..n * (k + 1)];
+        let tau = &rec.tau[n * k..n * (k + 1)];
+        let m = &rec.object_pose[16 * k..16 * (k + 1)];
+        let xc = SE3::new(nalgebra::Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]), Vector3::new(m[3], m[7], m[11]));
+        // Frames.
+        let mut transforms = Vec::new();
+        let tf = |parent: &str, child: String, x: &SE3| json!({"timestamp": time(t), "parent_frame_id": parent, "child_frame_id": child, "translation": v3(x.translation.as_slice()), "rotation": quat(&x.rotation)});
+        let mut offset = 0;
+        for a in 0..2 {
+            let model = &self.arms[a];
+            let na = model.dof();
+            let qa = &q[offset..offset + na];
+            forward_kinematics(model, &mut self.data[a], qa);
+            frame_placements(model, &mut self.data[a]);
+            for (f, x) in model.frames().iter().zip(&self.data[a].frame_poses) {
+                transforms.push(tf("world", format!("{}/{}", self.names[a], f.name), x));
+            }
+            transforms.push(tf("world", format!("{}/tool", self.names[a]), &self.data[a].tool_pose));
+            let js = json!({"header": {"stamp": time(t), "frame_id": ""}, "name": model.joint_names(), "position": qa, "velocity": &qd[offset..offset + na], "effort": &tau[offset..offset + na]});
+            self.write(if a == 0 { "/arm1/joint_states" } else { "/arm2/joint_states" }, t, &js)?;
+            offset += na;
+        }
+        transforms.push(tf("world", "object".into(), &xc));
+        self.write("/tf", t, &json!({"transforms": transforms}))?;
+        self.write("/object/pose", t, &json!({"timestamp": time(t), "frame_id": "world", "pose": pose(&xc)}))?;
+        let r6 = |ch: &[f64]| ch[6 * k..6 * k + 6].to_vec();
+        let tw = r6(&rec.object_twist);
+        self.write("/object/twist", t, &json!({"timestamp": time(t), "frame_id": "world", "linear": v3(&tw[..3]), "angular": v3(&tw[3..])}))?;
+        let (e, er) = (r6(&rec.eps), r6(&rec.eps_ref));
+        self.write(
+            "/internal_wrench",
+            t,
+            &json!({"timestamp": time(t), "frame_id": "world", "force": v3(&e[..3]), "torque": v3(&e[3..]), "force_ref": v3(&er[..3]), "torque_ref": v3(&er[3..]), "c1": rec.c1[k]}),
+        )?;
+        for (topic, ch) in [("/contact_wrench/arm1", &rec.f1), ("/contact_wrench/arm2", &rec.f2)] {
+            let f = r6(ch);
+            self.write(topic, t, &json!({"timestamp": time(t), "frame_id": "world", "force": v3(&f[..3]), "torque": v3(&f[3..])}))?;
+        }
+        let c = r6(&rec.closure_error);
+        let cn = c.iter().map(|x| x * x).sum::<f64>().sqrt();
+        self.write("/closure_error", t, &json!({"timestamp": time(t), "linear": v3(&c[..3]), "angular": v3(&c[3..]), "norm": cn}))?;
+        self.write("/energy", t, &json!({"timestamp": time(t), "total": rec.energy[k]}))?;
+        let pe = r6(&rec.pose_error);
+        let (pn, an) = (Vector3::new(pe[0], pe[1], pe[2]).norm(), Vector3::new(pe[3], pe[4], pe[5]).norm());
+        self.write("/tracking_error", t, &json!({"timestamp": time(t), "position": v3(&pe[..3]), "rotation": v3(&pe[3..]), "position_norm": pn, "angle_deg": an.to_degrees()}))
+    }
+
+    /// Write the summary and index: the file is complete and valid after this.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.writer.finish().map(|_| ()).map_err(|e| e.to_string())
+    }
+}
