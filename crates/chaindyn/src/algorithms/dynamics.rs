@@ -75,7 +75,7 @@ pub fn forward_dynamics<'d>(
 
 /// Operational-space inverse inertia and bias at the tool origin P (MODEL.md §6, spatial,
 /// world-aligned at P): `Φ = J D⁻¹ Jᵀ`, `b = (J̇q̇)_spatial − J D⁻¹ C`, so that the tool's
-/// spatial acceleration under a wrench `f` at P is `a = Φ f + b` (for `τ = C + Jᵀ f`).
+/// spatial acceleration under a wrench `f` at P is `a = Φ f + b` (for `τ = Jᵀ f`: C is left uncompensated, its effect is in b).
 ///
 /// With `D = L Lᵀ` and `W = L⁻¹ Jᵀ`: `Φ = Wᵀ W` (exactly symmetric), `J D⁻¹ C = Wᵀ (L⁻¹ C)`.
 /// Writes `data.jacobian`, `data.mass`, `data.nle`, `data.phi`, `data.b`. Allocates nothing.
