@@ -82,3 +82,36 @@ pub enum ClosedChainError {
     #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
     ProjectionFailed { error: f64, iterations: usize },
 }
+
+/// Why a contact computation (Featherstone's model, MODEL.md §6) cannot be done or continued.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ContactError {
+    #[error("Φʳ is not positive definite (Cholesky pivot {index}): the robot body has fewer than 6 degrees of motion freedom at the contact point, or is at a singularity; the change of basis does not apply")]
+    NotSpd { index: usize },
+    #[error("Φʳ is not symmetric (asymmetry {asymmetry:.3e})")]
+    NotSymmetric { asymmetry: f64 },
+    #[error("the columns of {what} are linearly dependent (pivot {index})")]
+    SubspaceRankDeficient { what: &'static str, index: usize },
+    #[error("T₂ has {got} columns, expected 6 − (columns of Sᶜ) = {expected}")]
+    WrongT2Size { expected: usize, got: usize },
+    #[error("T₂ is not reciprocal to Sᶜ: max |T₂ᵀ Sᶜ| = {residual:.3e}")]
+    NotReciprocal { residual: f64 },
+    #[error("Φ₂₂ʳ + Φ₂₂ᵉ is singular (pivot {index})")]
+    ContactSingular { index: usize },
+    #[error("unilateral index {index} out of range for a contact with {d} constraints")]
+    BadUnilateralIndex { index: usize, d: usize },
+    #[error("robot: {0}")]
+    Robot(DynamicsError),
+    #[error("environment: {0}")]
+    Environment(DynamicsError),
+    #[error("environment option '{what}' has length {got}, expected {expected} (one per joint)")]
+    OptionLength { what: &'static str, expected: usize, got: usize },
+    #[error("free body: mass must be positive and finite, got {mass}")]
+    BodyMass { mass: f64 },
+    #[error("free body: rotational inertia is not symmetric positive definite")]
+    BodyInertia,
+    #[error("projection onto the contact did not converge: constraint error {error:.3e} after {iterations} iterations")]
+    ProjectionFailed { error: f64, iterations: usize },
+    #[error("contact separates at t = {time:.6} s (step {step}): the normal contact force would be {force:.6e} N, so the robot would have to pull on the surface")]
+    Separation { time: f64, step: usize, force: f64 },
+}

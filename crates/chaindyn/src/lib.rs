@@ -21,6 +21,7 @@
 
 pub mod algorithms;
 pub mod closed_chain;
+pub mod contact;
 pub mod data;
 pub mod error;
 pub mod model;
@@ -28,6 +29,6 @@ pub mod spatial;
 
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
-pub use error::{ClosedChainError, DynamicsError, ModelError};
+pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError};
 pub use model::{ArmOptions, BodyRef, Frame, Joint, JointKind, Model};
 pub use spatial::{Inertia, SpatialInertia, Vec6, SE3};

@@ -175,3 +175,18 @@ pub fn closed_state(model: &DualArmModel, data: &mut DualArmData, q0: &[f64], r:
     chaindyn::closed_chain::project_velocity(model, data, &q, &mut qd).unwrap();
     (q, qd)
 }
+
+/// The shipped spring-mounted plate (models/spring_plate.urdf), its base at `base`, with the
+/// plate link's mass and rotational inertia scaled by `mass_scale`. Its tool frame is the
+/// plate's top surface (z up).
+pub fn spring_plate(base: SE3, mass_scale: f64) -> Model {
+    let xml = std::fs::read_to_string(models_dir().join("spring_plate.urdf")).unwrap();
+    let old = "<mass value=\"1.0\"/><inertia ixx=\"0.007533\" ixy=\"0\" ixz=\"0\" iyy=\"0.007533\" iyz=\"0\" izz=\"0.015\"/>";
+    assert!(xml.contains(old), "plate inertial block not found");
+    let new = format!(
+        "<mass value=\"{:.17e}\"/><inertia ixx=\"{:.17e}\" ixy=\"0\" ixz=\"0\" iyy=\"{:.17e}\" iyz=\"0\" izz=\"{:.17e}\"/>",
+        mass_scale, 0.007533 * mass_scale, 0.007533 * mass_scale, 0.015 * mass_scale
+    );
+    let xml = xml.replace(old, &new);
+    Model::from_urdf_str(&xml, &ArmOptions::new("plate_surface").base_pose(base)).unwrap()
+}

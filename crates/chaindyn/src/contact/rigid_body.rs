@@ -1,0 +1,87 @@
+//! One free rigid body's articulated-body equation at a point P (Featherstone eq. (1)/(2) for
+//! a single body): used for the free-body environment and for the compliant wrist's end
+//! effector.
+//!
+//! State: body frame B with world pose `(R, o)`, twist `[ȯ; ω]` (classical velocity of B's
+//! origin, world). At P (world-aligned, spatial):
+//! ```text
+//! v_P = [ȯ + ω × (P − o); ω]
+//! I_P = spatial inertia about P          (mass m, centre c, I_c = R I_body Rᵀ)
+//! Φ = I_P⁻¹,   b = I_P⁻¹ (f_g − v_P ×_f I_P v_P),   f_g = [m g; m (c − P) × g]
+//! ```
+//! so that the body's spatial acceleration at P under a wrench `f` at P is `a = Φ f + b`.
+//! Back to the state: `ω̇ = a_ang`, `ö = a_lin + ω̇ × (o − P) + ω × ȯ` (spatial → classical).
+
+use crate::error::ContactError;
+use crate::spatial::{ang, cross_force, lin, vec6, Inertia, Vec6, SE3};
+use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3};
+
+/// A rigid body: mass, centre of mass and rotational inertia about it, in the body frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidBody {
+    inertia: Inertia,
+}
+
+/// `Φ`, `b` and the twist of a rigid body at a point P.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyAtPoint {
+    pub phi: Matrix6<f64>,
+    pub b: Vec6,
+    pub v: Vec6,
+}
+
+impl RigidBody {
+    /// Checked: positive mass, symmetric positive definite rotational inertia.
+    pub fn new(mass: f64, com: Vector3<f64>, inertia_com: Matrix3<f64>) -> Result<Self, ContactError> {
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(ContactError::BodyMass { mass });
+        }
+        let sym = (inertia_com - inertia_com.transpose()).abs().max();
+        let ev = SymmetricEigen::new(inertia_com).eigenvalues;
+        if !(sym <= 1e-12 * inertia_com.abs().max()) || !(ev.min() > 0.0) || !com.iter().all(|x| x.is_finite()) {
+            return Err(ContactError::BodyInertia);
+        }
+        Ok(Self { inertia: Inertia { mass, com, inertia_com } })
+    }
+    /// A solid box of the given mass and side lengths, centred on the body frame.
+    pub fn solid_box(mass: f64, size: [f64; 3]) -> Result<Self, ContactError> {
+        let [a, b, c] = size;
+        let k = mass / 12.0;
+        Self::new(mass, Vector3::zeros(), Matrix3::from_diagonal(&Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))))
+    }
+    pub fn inertia(&self) -> &Inertia {
+        &self.inertia
+    }
+    /// The same body with its mass and inertia scaled by `factor`.
+    pub fn scaled(&self, factor: f64) -> Result<Self, ContactError> {
+        Self::new(self.inertia.mass * factor, self.inertia.com, self.inertia.inertia_com * factor)
+    }
+
+    /// Spatial inertia about P, world-aligned (6 × 6).
+    pub fn inertia_at(&self, pose: &SE3, p: &Vector3<f64>) -> Matrix6<f64> {
+        let world = self.inertia.transformed(pose);
+        Inertia { com: world.com - p, ..world }.spatial().matrix()
+    }
+
+    /// `Φ`, `b` (gravity `g`) and `v_P` at P for the body at `pose` with twist `[ȯ; ω]`.
+    /// Allocates nothing.
+    pub fn at_point(&self, pose: &SE3, twist: &Vec6, p: &Vector3<f64>, g: &Vector3<f64>) -> BodyAtPoint {
+        let world = self.inertia.transformed(pose);
+        let w = ang(twist);
+        let v = vec6(&(lin(twist) + w.cross(&(p - pose.translation))), &w);
+        let ip = Inertia { com: world.com - p, ..world }.spatial();
+        let m = ip.matrix();
+        let phi = m.cholesky().expect("a rigid body's spatial inertia is SPD").inverse();
+        let phi = (phi + phi.transpose()) * 0.5;
+        let h = ip.h;
+        let fg = vec6(&(g * world.mass), &h.cross(g));
+        let b = phi * (fg - cross_force(&v, &ip.mul_motion(&v)));
+        BodyAtPoint { phi, b, v }
+    }
+
+    /// The state's time derivative `[ö; ω̇]` from the body's spatial acceleration `a` at P.
+    pub fn twist_rate(pose: &SE3, twist: &Vec6, p: &Vector3<f64>, a: &Vec6) -> Vec6 {
+        let (odot, w, alpha) = (lin(twist), ang(twist), ang(a));
+        vec6(&(lin(a) + alpha.cross(&(pose.translation - p)) + w.cross(&odot)), &alpha)
+    }
+}
