@@ -22,7 +22,7 @@
     <parent link="carriage"/><child link="gimbal"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/>
     <limit lower="-0.5" upper="0.5" effort="100" velocity="10"/>
-    <dynamics damping="0.05" friction="0.0"/>
+    <dynamics damping="0.3" friction="0.0"/>
   </joint>
   <link name="plate">
     <inertial><origin xyz="0 0 -0.01" rpy="0 0 0"/><mass value="1.0"/><inertia ixx="0.007533" ixy="0" ixz="0" iyy="0.007533" iyz="0" izz="0.015"/></inertial>
@@ -31,7 +31,7 @@
     <parent link="gimbal"/><child link="plate"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-0.5" upper="0.5" effort="100" velocity="10"/>
-    <dynamics damping="0.05" friction="0.0"/>
+    <dynamics damping="0.3" friction="0.0"/>
   </joint>
   <link name="plate_surface"/>
   <joint name="surface" type="fixed">

@@ -107,3 +107,64 @@ fn closed_chain_algorithms_allocate_nothing() {
         assert_eq!(count, 0, "{name} allocated {count} times");
     }
 }
+
+#[test]
+fn contact_algorithms_allocate_nothing() {
+    use chaindyn::contact::*;
+    use nalgebra::{Matrix3, Vector3};
+    // A whole simulation step: Panda on the spring plate, face contact (every stage evaluates
+    // op_space for both mechanisms, the special basis, eq. (13), eq. (12), the rates, the
+    // projection).
+    for kind in [ContactKind::Face, ContactKind::Point] {
+        let mut sim = task::simulation(1.0, 1.0, kind, 1e-3, true);
+        sim.step().unwrap();
+        let count = allocations(|| {
+            sim.step().unwrap();
+        });
+        assert_eq!(count, 0, "Simulation::step allocated {count} times");
+    }
+    // The building blocks, for each environment.
+    let robot = panda(chaindyn::SE3::identity());
+    let mut rd = Data::new(&robot);
+    let q = [0.1, -0.3, 0.2, -2.0, 0.1, 1.8, 0.7];
+    let qd = [0.3, -0.2, 0.1, 0.4, -0.5, 0.2, 0.1];
+    let body = RigidBody::new(2.0, Vector3::new(0.0, 0.0, 0.01), Matrix3::from_diagonal(&Vector3::new(0.02, 0.03, 0.04))).unwrap();
+    let envs = [
+        (Environment::Fixed { pose: chaindyn::SE3::identity() }, vec![], vec![]),
+        (Environment::FreeBody { body, gravity: Vector3::new(0.0, 0.0, -9.81) }, Environment::free_body_state(&chaindyn::SE3::identity()), vec![0.1; 6]),
+        (task::plate_env(1.0, 1.0, &Vector3::new(0.55, 0.0, 0.25)), vec![0.001, 0.01, -0.02], vec![0.01, 0.1, 0.2]),
+    ];
+    let contact = Contact::new(ContactKind::Face, chaindyn::SE3::identity()).unwrap();
+    let gains = Gains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.1 };
+    let controller = HybridController::new(task::circle(), ForceProfile::constant(&[10.0, 0.0, 0.0]), gains);
+    let mut cb = ChangeOfBasis::new();
+    let mut tau = vec![0.0; 7];
+    let mut qdd = vec![0.0; 7];
+    let tau0 = vec![0.5; 7];
+    let w = CompliantWrist { body, stiffness: nalgebra::Matrix6::identity() * 1e3, damping: nalgebra::Matrix6::identity(), rest: chaindyn::SE3::identity(), gravity: Vector3::new(0.0, 0.0, -9.81) };
+    for (env, qe, ve) in &envs {
+        let mut ed = env.new_data();
+        let (mut qdot, mut vdot) = (vec![0.0; qe.len()], vec![0.0; ve.len()]);
+        let mut run = || {
+            let terms = arm_terms(&robot, &mut rd, &q, &qd).unwrap();
+            env.terms(&mut ed, qe, ve, &terms.pose.translation).unwrap();
+            let geom = contact.geometry(&ed.body_pose);
+            let sa = contact.sdot_alpha(&geom, &terms.v, &ed.v);
+            cb.compute(&terms.phi, &geom.sc, Some(&geom.t2)).unwrap();
+            cb.compute(&terms.phi, &geom.sc, None).unwrap();
+            let _ = reciprocal_complement(&geom.sc).unwrap();
+            let out = controller.control(0.3, &terms, &geom, &cb);
+            let sol = contact_dynamics(&cb, &terms.phi, &terms.b, &out.f_r, &ed.phi, &ed.b, &sa).unwrap();
+            arm_torque(&robot, &mut rd, &out.f_r, Some(&tau0), &mut tau);
+            arm_acceleration(&robot, &mut rd, &tau, &sol.fc, &mut qdd);
+            env.derivative(&mut ed, qe, ve, &sol.fc, &mut qdot, &mut vdot);
+            let _ = contact.position_error(&geom, &terms.pose);
+            let wt = w.terms(&terms.pose, &terms.v);
+            let _ = w.wrench(&terms.pose, &terms.v, &wt.pose, &wt.v);
+            let _ = w.flange_target(&out.f_r, &wt.pose);
+        };
+        run();
+        let count = allocations(&mut run);
+        assert_eq!(count, 0, "contact building blocks allocated {count} times ({:?})", env.state_len());
+    }
+}

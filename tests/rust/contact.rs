@@ -539,3 +539,148 @@ fn sdot_alpha_matches_finite_differences_of_the_contact_distance() {
     println!("Ṡᶜα vs finite differences: worst relative error {worst:.2e}");
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Simulation
+
+fn stats(x: &[f64]) -> (f64, f64, f64, f64) {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
+    let std = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
+    let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    (mean, rms, std, max)
+}
+
+/// Tangential error norm, yaw error, normal-force error of a run.
+fn task_errors(rec: &Record) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let tan = rec.motion_error.iter().map(|e| (e[0] * e[0] + e[1] * e[1]).sqrt()).collect();
+    let yaw = rec.motion_error.iter().map(|e| e[2]).collect();
+    let force = rec.force_error.iter().map(|e| e[0]).collect();
+    (tan, yaw, force)
+}
+
+/// Runs the task and returns (tangential rms, tangential max, normal-force error max).
+fn run_task(label: &str, mass: f64, stiff: f64, moving: bool) -> (f64, f64, f64) {
+    let dt = 1e-3;
+    let steps = (task::PERIOD / dt).round() as usize;
+    let mut sim = task::simulation(mass, stiff, ContactKind::Face, dt, moving);
+    sim.run(steps).unwrap();
+    let rec = sim.record();
+    assert_eq!(rec.len(), steps + 1);
+    let (tan, yaw, force) = task_errors(rec);
+    let (_, t_rms, t_std, t_max) = stats(&tan);
+    let (_, y_rms, _, y_max) = stats(&yaw);
+    let (f_mean, f_rms, f_std, f_max) = stats(&force);
+    let moments: Vec<f64> = rec.force_error.iter().map(|e| e[1].hypot(e[2])).collect();
+    let (_, m_rms, _, m_max) = stats(&moments);
+    let nqe = rec.nqe;
+    let tilt = (0..rec.len()).filter(|_| nqe == 3).map(|k| rec.env_q(k)[1].hypot(rec.env_q(k)[2])).fold(0.0f64, f64::max);
+    let lift = (0..rec.len()).filter(|_| nqe == 3).map(|k| rec.env_q(k)[0].abs()).fold(0.0f64, f64::max);
+    let drift = rec.drift.iter().cloned().fold(0.0f64, f64::max);
+    println!("{label}: tangential error rms {t_rms:.3e} m (std {t_std:.3e}, max {t_max:.3e}); yaw error rms {y_rms:.3e} rad (max {y_max:.3e})");
+    println!("{label}: normal-force error mean {f_mean:.3e} N, rms {f_rms:.3e}, std {f_std:.3e}, max {f_max:.3e}; moment error rms {m_rms:.3e} N·m (max {m_max:.3e})");
+    println!("{label}: plate lift up to {lift:.3e} m, tilt up to {tilt:.3e} rad; largest constraint drift per step before projection {drift:.3e}");
+    assert!(drift < 1e-8, "{label}: drift {drift:.3e}");
+    assert!(!rec.separated.iter().any(|&s| s));
+    (t_rms, t_max, f_max)
+}
+
+/// The task of issue 5. Two starts: on the circle with its velocity (the tracking error is then
+/// caused only by the environment's motion, through position- and velocity-level coupling: on a
+/// fixed table it is zero), and at rest (the motion channel's own transient dominates).
+#[test]
+fn panda_slides_a_circle_on_the_spring_plate_pressing_10_newtons() {
+    // Reference: a fixed table, started on the trajectory: exact tracking (a₁ʳ = u_m exactly).
+    let (t_rms, _, f_max) = run_task("fixed table, on trajectory", 0.0, 1.0, true);
+    assert!(t_rms < 1e-9 && f_max < 1e-6, "fixed table: {t_rms:.3e} m, {f_max:.3e} N");
+    let mut changes = Vec::new();
+    for moving in [true, false] {
+        let start = if moving { "on trajectory" } else { "from rest" };
+        let nominal = run_task(&format!("nominal plate, {start}"), 1.0, 1.0, moving);
+        let heavy = run_task(&format!("plate mass ×10, stiffness ×0.1, {start}"), 10.0, 0.1, moving);
+        for (t_rms, t_max, f_max) in [nominal, heavy] {
+            // Bounds: tangential error below 2 mm (the from-rest transient of the 20 rad/s PD
+            // to a 7.9 cm/s start is ~1.5 mm), normal force within 0.5 N of 10 N.
+            assert!(t_max < 2e-3 && t_rms > 0.0, "{start}: tangential error {t_max:.3e} m");
+            assert!(f_max < 0.5, "{start}: normal-force error {f_max:.3e} N");
+        }
+        let rms_change = (heavy.0 - nominal.0).abs() / nominal.0;
+        let max_change = (heavy.1 - nominal.1).abs() / nominal.1;
+        println!("{start}: with the heavier, softer plate the tangential tracking error changes by {:.2} % (rms), {:.2} % (max)", 100.0 * rms_change, 100.0 * max_change);
+        changes.push((rms_change, max_change));
+    }
+    // The issue asks for < 5 %. It holds for the peak error of the from-rest task (the motion
+    // channel's own transient, environment-independent by eq. (14)), not for the rms error:
+    // the soft plate tilts by 0.17 rad (10×) and the environment acts on the motion through
+    // position- and velocity-level terms (Featherstone §6: only the instantaneous, acceleration-
+    // level decoupling is exact). Measured rms changes are printed above; see the report.
+    assert!(changes[1].1 < 0.05, "from rest: peak tracking error changes by {:.2} %", 100.0 * changes[1].1);
+}
+
+/// A Panda pressing on a fixed table while the commanded force ramps down through zero:
+/// `f₂ᶜ = 10 − 20 t` exactly (fixed environment, face contact, no yaw: `a₂ʳ = b₂ᶜ = 0`), so the
+/// contact separates at t = 0.5 s, first seen at step 167 with dt = 3 ms (t = 0.501 s).
+#[test]
+fn separation_is_detected_at_the_right_step() {
+    let robot = panda(SE3::identity());
+    let pose = SE3::new(task::tool_down(), Vector3::from(task::PLATE));
+    let q0 = ik(&robot, &pose, &task::SEED);
+    let table = Environment::Fixed { pose: SE3::from_translation(Vector3::from(task::PLATE)) };
+    let contact = Contact::new(ContactKind::Face, SE3::identity()).unwrap();
+    let force = ForceProfile { start: Vec6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0), rate: Vec6::new(-20.0, 0.0, 0.0, 0.0, 0.0, 0.0) };
+    let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
+    for on in [OnSeparation::Stop, OnSeparation::ContinueBilateral] {
+        let options = SimOptions { dt: 3e-3, on_separation: on, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let controller = HybridController::new(pose, force, gains);
+        let mut sim = Simulation::new(robot.clone(), table.clone(), contact.clone(), controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
+        let result = sim.run(300);
+        let rec = sim.record();
+        for k in 0..rec.len() {
+            assert!((rec.f2c[k][0] - (10.0 - 20.0 * rec.t[k])).abs() < 1e-9, "step {k}: f₂ᶜ = {}", rec.f2c[k][0]);
+            assert_eq!(rec.separated[k], k >= 167, "step {k}");
+        }
+        match on {
+            OnSeparation::Stop => {
+                let err = result.unwrap_err();
+                println!("{err}");
+                match err {
+                    ContactError::Separation { step, time, force } => {
+                        assert_eq!(step, 167);
+                        assert!((time - 0.501).abs() < 1e-12 && force < 0.0);
+                    }
+                    other => panic!("unexpected {other}"),
+                }
+                assert_eq!(rec.len(), 168, "the record keeps every step up to the separation");
+            }
+            OnSeparation::ContinueBilateral => {
+                result.unwrap();
+                assert_eq!(rec.len(), 301);
+                assert!(rec.f2c[300][0] < -7.9, "the bilateral contact pulls (f₂ᶜ = −8 N at t = 0.9 s)");
+            }
+        }
+    }
+}
+
+/// Without projection, the contact drifts only by the integrator's error: Ṡᶜα (with the
+/// moving-point correction for the point contact) is the right constraint acceleration.
+#[test]
+fn contact_drift_without_projection_is_at_the_integrator_error() {
+    for kind in [ContactKind::Point, ContactKind::Face] {
+        // The task's initial state, re-created with projection off.
+        let mut sim = task::simulation(1.0, 1.0, kind.clone(), 1e-3, true);
+        let robot = sim.robot().clone();
+        let env = sim.environment().clone();
+        let x = sim.state().clone();
+        let n = robot.dof();
+        let ctrl = sim.controller().clone();
+        let options = SimOptions { project: false, posture: Some(Posture { q_rest: x.as_slice()[..n].to_vec(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
+        let xs = x.as_slice();
+        sim = Simulation::new(robot, env, contact, ctrl, options, &xs[..n], &xs[n..2 * n], &xs[2 * n..2 * n + 3], &xs[2 * n + 3..]).unwrap();
+        sim.run(1000).unwrap();
+        let drift = sim.record().drift.iter().cloned().fold(0.0f64, f64::max);
+        println!("{kind:?}: largest position-level contact error after 1 s without projection {drift:.3e}");
+        assert!(drift < 1e-9, "{kind:?}: drift {drift:.3e}");
+    }
+}

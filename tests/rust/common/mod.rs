@@ -190,3 +190,104 @@ pub fn spring_plate(base: SE3, mass_scale: f64) -> Model {
     let xml = xml.replace(old, &new);
     Model::from_urdf_str(&xml, &ArmOptions::new("plate_surface").base_pose(base)).unwrap()
 }
+
+/// Damped-least-squares inverse kinematics of the tool pose, from `seed`, with a null-space
+/// pull towards the seed. Panics if it does not converge to 1e-12.
+pub fn ik(model: &Model, target: &SE3, seed: &[f64]) -> Vec<f64> {
+    use chaindyn::spatial::{log3, vec6};
+    let n = model.dof();
+    let mut d = Data::new(model);
+    let mut q = seed.to_vec();
+    for _ in 0..500 {
+        let j = chaindyn::algorithms::tool_jacobian(model, &mut d, &q).clone();
+        let x = d.tool_pose;
+        let e = vec6(&(target.translation - x.translation), &log3(&(target.rotation * x.rotation.transpose())));
+        if e.norm() < 1e-12 {
+            return q;
+        }
+        let jjt = &j * j.transpose();
+        let y = jjt.clone().lu().solve(&nalgebra::DVector::from_column_slice(e.as_slice())).unwrap();
+        let dq = j.transpose() * y;
+        let jp = j.transpose() * jjt.lu().try_inverse().unwrap();
+        let null = nalgebra::DMatrix::identity(n, n) - &jp * &j;
+        let pull = null * nalgebra::DVector::from_iterator(n, (0..n).map(|i| 0.1 * (seed[i] - q[i])));
+        for i in 0..n {
+            q[i] += dq[i] + pull[i];
+        }
+    }
+    panic!("IK did not converge");
+}
+
+/// Minimum-norm joint rates for a tool twist `[ṗ; ω]`.
+pub fn joint_rates(model: &Model, q: &[f64], twist: &chaindyn::Vec6) -> Vec<f64> {
+    let mut d = Data::new(model);
+    let j = chaindyn::algorithms::tool_jacobian(model, &mut d, q).clone();
+    let y = (&j * j.transpose()).lu().solve(&nalgebra::DVector::from_column_slice(twist.as_slice())).unwrap();
+    (j.transpose() * y).as_slice().to_vec()
+}
+
+pub mod task {
+    //! The task of issue 5: a Panda slides its flat tool along a 5 cm circle on the
+    //! spring-mounted plate while pressing with 10 N.
+    use super::*;
+    use chaindyn::contact::*;
+    use nalgebra::{Matrix3, Vector3};
+
+    pub const PLATE: [f64; 3] = [0.5, 0.0, 0.25];
+    pub const STIFFNESS: [f64; 3] = [2000.0, 50.0, 50.0];
+    pub const FORCE: f64 = 10.0;
+    pub const PERIOD: f64 = 4.0;
+    pub const SEED: [f64; 7] = [0.0, 0.2, 0.0, -2.2, 0.0, 2.4, 0.785];
+
+    pub fn tool_down() -> Matrix3<f64> {
+        Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0))
+    }
+
+    pub fn circle() -> Circle {
+        Circle { center: Vector3::from(PLATE), axis: Vector3::z(), u: Vector3::x(), radius: 0.05, period: PERIOD, rotation: tool_down() }
+    }
+
+    /// The plate with its mass ×`mass_scale` and springs ×`stiffness_scale`, the springs'
+    /// rest positions chosen so that `q = 0` is an equilibrium under gravity and the nominal
+    /// pressing force at `p` (the plate stands level where the tool first presses).
+    pub fn plate_env(mass_scale: f64, stiffness_scale: f64, p: &Vector3<f64>) -> Environment {
+        let model = spring_plate(SE3::from_translation(Vector3::from(PLATE)), mass_scale);
+        let n = model.dof();
+        let mut d = Data::new(&model);
+        let q0 = vec![0.0; n];
+        let g = chaindyn::algorithms::gravity_torques(&model, &mut d, &q0).clone();
+        let j = chaindyn::algorithms::tool_jacobian(&model, &mut d, &q0).clone();
+        // Wrench on the plate at p: −F z; at the plate's tool origin E: [f; (p − E) × f].
+        let f = Vector3::new(0.0, 0.0, -FORCE);
+        let fe = chaindyn::spatial::vec6(&f, &(p - d.tool_pose.translation).cross(&f));
+        let jtf = j.transpose() * nalgebra::DVector::from_column_slice(fe.as_slice());
+        let k: Vec<f64> = STIFFNESS.iter().map(|k| k * stiffness_scale).collect();
+        let rest: Vec<f64> = (0..n).map(|i| (g[i] - jtf[i]) / k[i]).collect();
+        Environment::Passive(PassiveMechanism::new(model, k, rest, None).unwrap())
+    }
+
+    /// The simulation, the arm starting at the circle's first point, with the circle's velocity
+    /// (`moving`) or at rest.
+    pub fn simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+        let robot = panda(SE3::identity());
+        let traj = circle();
+        let start = traj.sample(0.0);
+        let q0 = ik(&robot, &start.pose, &SEED);
+        let qd0 = if moving { joint_rates(&robot, &q0, &start.twist) } else { vec![0.0; 7] };
+        let env = if mass_scale == 0.0 {
+            // A fixed table in place of the plate (the reference without environment motion).
+            Environment::Fixed { pose: SE3::from_translation(Vector3::from(PLATE)) }
+        } else {
+            plate_env(mass_scale, stiffness_scale, &start.pose.translation)
+        };
+        let (nqe, nve) = env.state_len();
+        let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
+        let d = contact.d();
+        let mut f2 = vec![0.0; d];
+        f2[0] = FORCE;
+        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+        let controller = HybridController::new(traj, ForceProfile::constant(&f2), gains);
+        let options = SimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
+    }
+}

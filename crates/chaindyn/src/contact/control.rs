@@ -20,6 +20,11 @@
 //! **Force channel**: `u_f = f₂_d(t) + k_i ∫ (f₂_d − f₂ᶜ) dt`; with `k_i = 0` it regulates
 //! `f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ` exactly (eq. (15)); the integral is the slower outer loop on the
 //! measured `f₂ᶜ` itself ([`HybridController::update_integral`], once per control period).
+//! It must be slow: `f₂ᶜ` contains the robot's inertial term `−Φ₂₂ʳ⁻¹ a₂ʳ`, so the loop feeds
+//! back acceleration. For robot effective mass `m_r` on an environment of mass `m_e`,
+//! stiffness `k` and damping `b` in one constrained direction, the loop is stable iff
+//! `b k + k_i b² + k_i² m_e b > k_i m_r k` (Routh); e.g. `k_i = 5 s⁻¹` destabilises the
+//! Panda pressing on the shipped spring plate, `k_i = 0.5 s⁻¹` does not.
 
 use super::change_of_basis::ChangeOfBasis;
 use super::constraint::ContactGeometry;
