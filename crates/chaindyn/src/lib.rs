@@ -22,6 +22,7 @@
 pub mod algorithms;
 pub mod closed_chain;
 pub mod control;
+pub mod contact;
 pub mod data;
 pub mod error;
 pub mod model;
@@ -31,6 +32,6 @@ pub mod spatial;
 
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
-pub use error::{ClosedChainError, DynamicsError, ModelError};
+pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError};
 pub use model::{ArmOptions, BodyRef, Frame, Joint, JointKind, Model};
 pub use spatial::{Inertia, SpatialInertia, Vec6, SE3};
