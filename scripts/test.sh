@@ -22,8 +22,8 @@ echo "== installing Python test dependencies"
 "$PY" -m pip install --quiet --disable-pip-version-check \
     "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*"
 
-echo "== cargo test --release -p chaindyn"
-cargo test --release -p chaindyn
+echo "== cargo test --release -p chaindyn -p chaindyn-cli"
+cargo test --release -p chaindyn -p chaindyn-cli
 
 echo "== pip install . (maturin, release)"
 "$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .

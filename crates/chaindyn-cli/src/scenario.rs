@@ -223,6 +223,9 @@ pub struct SqueezeSpec {
     pub at: Option<f64>,
 }
 
+/// The largest joint change (rad or m) accepted when closing the chain from the given `q0`.
+pub const MAX_CLOSING_MOVE: f64 = 0.05;
+
 /// Everything needed to run.
 pub struct Built {
     pub names: [String; 2],
@@ -251,22 +254,34 @@ pub fn load_file(path: &Path) -> Result<Built, ScenarioError> {
     load(&text, &file, &dir)
 }
 
-/// `line:column: key: message` from a TOML error.
+/// `line L, column C: key `table.key`: message` from a TOML error.
 fn toml_message(text: &str, e: &toml::de::Error) -> String {
     let msg = e.message().trim().replace('\n', " ");
-    match e.span() {
-        Some(span) => {
-            let before = &text[..span.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let col = before.len() - before.rfind('\n').map(|i| i + 1).unwrap_or(0) + 1;
-            let key = text[span.clone()].lines().next().unwrap_or("").trim();
-            if key.is_empty() || key.len() > 40 {
-                format!("line {line}, column {col}: {msg}")
-            } else {
-                format!("line {line}, column {col}: `{key}`: {msg}")
-            }
+    let Some(span) = e.span() else { return msg };
+    let start = span.start.min(text.len());
+    let before = &text[..start];
+    let line_no = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let col = start - line_start + 1;
+    let line = text[line_start..].lines().next().unwrap_or("");
+    // The key on this line (if the error is at or after its `=`), inside the table it is in.
+    let key = line.split_once('=').map(|(k, _)| k.trim().trim_matches('"').to_string()).filter(|k| !k.is_empty() && !k.starts_with('['));
+    let mut table = String::new();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    for l in text[..line_start].lines() {
+        let l = l.trim();
+        if let Some(name) = l.strip_prefix("[[").and_then(|r| r.split_once("]]")).map(|(n, _)| n.trim().to_string()) {
+            let c = counts.entry(name.clone()).or_insert(0);
+            table = format!("{name}[{c}]");
+            *c += 1;
+        } else if let Some(name) = l.strip_prefix('[').and_then(|r| r.split_once(']')).map(|(n, _)| n.trim().to_string()) {
+            table = name;
         }
-        None => msg,
+    }
+    match key {
+        Some(k) if table.is_empty() => format!("line {line_no}, column {col}: key `{k}`: {msg}"),
+        Some(k) => format!("line {line_no}, column {col}: key `{table}.{k}`: {msg}"),
+        None => format!("line {line_no}, column {col}: {msg}"),
     }
 }
 
@@ -381,8 +396,17 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let plant = DualArmModel::new(a1, a2, obj.clone(), c1.sample(0.0)).map_err(|e| format!("arm: {e}"))?;
     let n = plant.dof();
     let mut q0: Vec<f64> = s.arm[0].q0.iter().chain(&s.arm[1].q0).copied().collect();
+    let given = q0.clone();
     project_configuration(&plant, &mut DualArmData::new(&plant), &mut q0, 1e-12, 100)
         .map_err(|e| format!("arm.q0: the initial configuration cannot be closed onto the chain holding the object ({e})"))?;
+    // Closing may move the joints a little (rounded figures); a large move means q0 was not a
+    // grasp of the object at all.
+    let moved = q0.iter().zip(&given).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    if moved > MAX_CLOSING_MOVE {
+        return Err(format!(
+            "arm.q0: the initial configuration cannot be closed onto the chain holding the object near where it is given (closing it moves a joint by {moved:.3} rad > {MAX_CLOSING_MOVE}); give q0 with the tools at the grasp frames"
+        ));
+    }
     let damping = match &sim.damping {
         Some(d) if d.len() != n => return Err(format!("simulation.damping: expected {n} values, got {}", d.len())),
         Some(d) if d.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => return Err("simulation.damping: expected finite non-negative values".into()),
