@@ -15,18 +15,35 @@ Two arms holding one rigid object (a closed chain, MODEL.md §2–§4):
 >>> sys = chaindyn.DualArm(arm1, arm2, obj, c1=0.5)
 >>> q = sys.project(q); qd = sys.project_velocity(q, qd)
 >>> r = sys.forward_dynamics(q, qd, tau)   # r.qdd, r.eps, r.Y, r.f1, r.f2
+
+Decoupled position / internal-force control (MODEL.md §5) and simulation (§7):
+
+>>> ctrl = chaindyn.DecoupledController(sys, "object", q0=q,
+...     pose=chaindyn.PoseReference.minimum_jerk(X0, X1, start=0.0, duration=2.0),
+...     eps=chaindyn.WrenchReference.squeeze(p1, p2, 20.0))
+>>> sim = chaindyn.Simulation(sys, ctrl, dt=1e-3)   # the simulation runs its own copy of ctrl
+>>> rec = sim.run(3.0)                              # rec.t (K,), rec.q (K, N12), rec.eps (K, 6), ...
 """
 
 from ._chaindyn import (
     Arm,
     ChaindynError,
+    ControllerDiagnostics,
+    DecoupledController,
     DualArm,
     DualArmDynamics,
     DualArmReduction,
     DualArmTerms,
     DynamicsError,
     ModelError,
+    PoseReference,
     RigidObject,
+    Schedule,
+    Simulation,
+    SimulationError,
+    SimulationRecord,
+    WrenchReference,
+    ZeroTorque,
     __version__,
 )
 
@@ -37,8 +54,17 @@ __all__ = [
     "DualArmTerms",
     "DualArmDynamics",
     "DualArmReduction",
+    "DecoupledController",
+    "ControllerDiagnostics",
+    "PoseReference",
+    "WrenchReference",
+    "Schedule",
+    "ZeroTorque",
+    "Simulation",
+    "SimulationRecord",
     "ChaindynError",
     "ModelError",
     "DynamicsError",
+    "SimulationError",
     "__version__",
 ]

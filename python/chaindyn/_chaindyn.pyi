@@ -41,6 +41,18 @@ class DynamicsError(ChaindynError):
     singular in a common direction) or a projection onto the closed chain that does not
     converge (the message gives the closure error and the iterations)."""
 
+class SimulationError(ChaindynError):
+    """A simulation run that stopped (``Simulation.run`` / ``step``): the state became
+    non-finite, the closure error before projection exceeded ``max_closure_error``, or a
+    closed-chain computation failed on the way (A* lost rank, the projection did not
+    converge; then ``__cause__`` is that DynamicsError). The message is the core's and names
+    the time (``"simulation diverged at t = 0.0100 s: closure error 3.3e0 exceeds 1.0e-3"``)."""
+
+    record: "SimulationRecord"
+    """Everything recorded up to (and including) the failing step."""
+    time: float
+    """The time the core names (s)."""
+
 class Arm:
     """A serial chain from a base link to a tip link of a URDF: revolute, continuous and
     prismatic joints; fixed and locked joints folded into their parent body; everything
@@ -317,3 +329,318 @@ class DualArm:
     def project_velocity(self, q: _Vec, qd: _Vec) -> _F64:
         """(N12,) minimum-norm projection of q̇ onto A* q̇ = 0 at q; a new array. Raises
         DynamicsError if A* has rank < 6."""
+
+
+# --- decoupled control and simulation (MODEL.md §5, §7) -----------------------------------
+
+class PoseReference:
+    """An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
+    [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
+    constructors. Poses must be rigid transforms (else ValueError naming the argument)."""
+
+    @staticmethod
+    def hold(pose: _Pose) -> "PoseReference":
+        """Stay at ``pose`` (4, 4)."""
+    @staticmethod
+    def minimum_jerk(from_pose: _Pose, to_pose: _Pose, start: float, duration: float) -> "PoseReference":
+        """Minimum-jerk move (s(τ) = 10τ³ − 15τ⁴ + 6τ⁵) from ``from_pose`` to ``to_pose`` (4, 4)
+        over [start, start + duration] (duration > 0), then hold: the position along the
+        straight line, the orientation about the fixed axis of R_fromᵀ R_to."""
+    @staticmethod
+    def sinusoid(center: _Pose, amplitude: _Vec, frequency: float, phase: float = 0.0) -> "PoseReference":
+        """p = p₀ + a_lin sin(2π f t + φ), R = exp(S(a_ang) sin(2π f t + φ)) R₀ with
+        ``amplitude`` = [a_lin; a_ang] (6,) (m; rad, about the fixed world axis a_ang)."""
+    @property
+    def kind(self) -> str:
+        """"hold", "minimum_jerk" or "sinusoid"."""
+    def sample(self, t: float) -> Tuple[_F64, _F64, _F64]:
+        """(pose (4, 4), twist (6,), accel (6,)) at time t."""
+
+class WrenchReference:
+    """An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
+    mass, in the **object frame** (the controller turns it with the object). Frozen."""
+
+    @staticmethod
+    def constant(wrench: _Vec) -> "WrenchReference":
+        """Always ``wrench`` (6,)."""
+    @staticmethod
+    def step(before: _Vec, after: _Vec, at: float) -> "WrenchReference":
+        """``before`` (6,) for t < at, then ``after`` (6,)."""
+    @staticmethod
+    def squeeze(grasp1: _Vec, grasp2: _Vec, newtons: float) -> _F64:
+        """The (6,) internal wrench of a squeeze of ``newtons`` along the line from grasp
+        point 2 towards grasp point 1 (each (3,), object frame, e.g.
+        ``obj.grasp_poses[i][:3, 3]``): each arm pushes towards the other by that much beyond
+        its load share. A vector, not a reference: pass it to ``constant``, ``step`` or a
+        controller's ``eps`` directly. ValueError if the points coincide."""
+    @property
+    def kind(self) -> str:
+        """"constant" or "step"."""
+    def sample(self, t: float) -> _F64:
+        """ε_d (6,) at time t, object frame."""
+
+class Schedule:
+    """A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
+    range-checked here; a controller rejects a schedule that leaves [0, 1]."""
+
+    @staticmethod
+    def constant(value: float) -> "Schedule": ...
+    @staticmethod
+    def step(before: float, after: float, at: float) -> "Schedule":
+        """``before`` for t < at, then ``after``."""
+    @staticmethod
+    def ramp(from_value: float, to_value: float, start: float, duration: float) -> "Schedule":
+        """Linear from ``from_value`` to ``to_value`` over [start, start + duration]
+        (duration > 0), constant outside."""
+    @property
+    def kind(self) -> str:
+        """"constant", "step" or "ramp"."""
+    def sample(self, t: float) -> float: ...
+
+class ControllerDiagnostics:
+    """What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
+    coordinates, 6-vectors [linear; angular]."""
+
+    time: float
+    c1: float
+    """The load distribution in force (the schedule at ``time``)."""
+    reference_pose: _F64
+    """(4, 4) the pose reference at ``time``."""
+    reference_twist: _F64
+    """(6,)"""
+    reference_accel: _F64
+    """(6,)"""
+    object_pose: _F64
+    """(4, 4) the object pose from the controller's model at the given q."""
+    pose_error: _F64
+    """(6,) e = [p_d − p; log(R_d Rᵀ)]."""
+    eps_desired: _F64
+    """(6,) ε_d turned into the world."""
+    eps_measured: Optional[_F64]
+    """(6,) ε_m = c1 L2 f2 − c2 L1 f1 from the measured wrenches; None without them."""
+    integral: _F64
+    """(6,) ∫ (ε_d − ε_m) dt so far."""
+
+class DecoupledController:
+    """Unseren's decoupled position / internal-force controller (MODEL.md §5, eqs.
+    (22)–(25)): τ = τᵖ + τˢ with τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ, so that with a perfect model
+    ν̇ = τ₂ˢ and ε = τ₁ˢ. Everything is computed from the controller's **own** copy of
+    ``model``, which may differ from a simulated plant (e.g. a DualArm built with a heavier
+    RigidObject).
+
+    - motion channel: τ₂ˢ = [a_d + K_d (v_d − v_c) + K_p e; K_p,q (q_ref − q_R) − K_d,q q̇_R]
+      ("object") or the posture term alone on the independent joints ("joints");
+    - force channel: τ₁ˢ = ε_d + K_i ∫ (ε_d − ε_m) dt.
+
+    Holds state (the integral, the last call) and workspaces; methods are not re-entrant.
+    ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
+    same configuration and state. A ``Simulation`` runs its own copy."""
+
+    def __init__(
+        self,
+        model: DualArm,
+        reduction: str = "object",
+        *,
+        q0: _Vec,
+        kp: Union[float, _Vec, None] = None,
+        kd: Union[float, _Vec, None] = None,
+        ki: Union[float, _Vec, None] = None,
+        posture_kp: Optional[float] = None,
+        posture_kd: Optional[float] = None,
+        pose: Optional[PoseReference] = None,
+        eps: Union[WrenchReference, _Vec, None] = None,
+        c1: Union[float, Schedule, None] = None,
+    ) -> None:
+        """model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
+        N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
+        velocities). q0 (N12,), required: the configuration at which the pseudovelocities
+        (the selection) are picked, kept fixed afterwards, and the default posture targets
+        and pose reference; it should be on the closed chain (``DualArm.project``).
+
+        kp, kd, ki: a float (all axes) or (6,) [linear; angular], ≥ 0; defaults 100, 20, 5.
+        posture_kp, posture_kd: floats ≥ 0; defaults 25, 10.
+        pose: default ``PoseReference.hold`` of the object pose at q0.
+        eps: a WrenchReference or a (6,) vector (constant), object frame; default zero.
+        c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
+        [0, 1], else ModelError (a ValueError).
+
+        ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0."""
+    @property
+    def dof(self) -> int:
+        """N12."""
+    @property
+    def kind(self) -> str:
+        """"object" or "joints"."""
+    @property
+    def selection(self) -> List[int]:
+        """The joints whose velocities complete ν: N12 − 12 redundancy joints ("object") or
+        N12 − 6 independent joints ("joints"). Pass to ``DualArm.reduction(...,
+        kind=ctrl.kind, selection=ctrl.selection)`` for the same ν."""
+    @property
+    def q0(self) -> _F64:
+        """(N12,) as given (a simulation's default start)."""
+    @property
+    def model(self) -> DualArm:
+        """A copy of the controller's model (its c1 is the last one ``torque`` applied)."""
+    kp: _F64
+    """(6,) pose gain; settable with a float or (6,)."""
+    kd: _F64
+    """(6,) twist gain; settable with a float or (6,)."""
+    ki: _F64
+    """(6,) internal-wrench integral gain; settable with a float or (6,)."""
+    posture_kp: float
+    posture_kd: float
+    posture: _F64
+    """(len(selection),) posture targets of the selected joints; q0's values by default.
+    Settable."""
+    pose: PoseReference
+    """Settable."""
+    eps: WrenchReference
+    """Settable with a WrenchReference or a (6,) vector."""
+    c1: Schedule
+    """Settable with a float or a Schedule (values in [0, 1], else ModelError)."""
+    @property
+    def last(self) -> Optional[ControllerDiagnostics]:
+        """The last ``torque`` call's diagnostics; None before the first or after ``reset``."""
+
+    def reset(self) -> None:
+        """Forget the internal-wrench integral and the last call."""
+    def tau_p(self, q: _Vec, qd: _Vec) -> _F64:
+        """(N12,) τᵖ = −D* (Π Ȧ*q̇ + Σ Ḃq̇) + H_B*q̇ + C + H_A* (eq. (22)) at (q (N12,), q̇ (N12,)),
+        with the load distribution of the controller's model (``model.c1``: the DualArm's, or
+        the last one ``torque`` applied)."""
+    def tau_s(self, q: _Vec, qd: _Vec, tau1s: _Vec, tau2s: _Vec) -> _F64:
+        """(N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,). With a
+        perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ and ε = τ₁ˢ."""
+    def torque(self, q: _Vec, qd: _Vec, t: float, f: Optional[Sequence[_Vec]] = None) -> _F64:
+        """(N12,) the full law at time t: c1 from its schedule, τ₂ˢ from the pose reference and
+        the gains, τ₁ˢ from the wrench reference and the integral. f = (f1, f2): the measured
+        wrist wrenches (each (6,), exerted on the object at the tool origin, world; or a
+        (2, 6) array); without them the integral is not updated. Updates ``last``."""
+    def copy(self) -> "DecoupledController": ...
+    def __copy__(self) -> "DecoupledController": ...
+    def __deepcopy__(self, memo: object) -> "DecoupledController": ...
+
+class ZeroTorque:
+    """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
+    DecoupledController is not one: it still compensates the dynamics)."""
+
+    def __init__(self, dof: int) -> None:
+        """dof: N12 of the plant (≥ 1)."""
+    @property
+    def dof(self) -> int: ...
+
+class SimulationRecord:
+    """What a simulation recorded: one row per recorded step (K rows), the state at the
+    **start** of that step and what was applied during it. Frozen; world coordinates,
+    6-vectors [linear; angular], float64 arrays except ``saturated``."""
+
+    dof: int
+    """N12."""
+    t: _F64
+    """(K,) time (s)."""
+    q: _F64
+    """(K, N12) joint positions."""
+    qd: _F64
+    """(K, N12) joint velocities."""
+    tau: _F64
+    """(K, N12) applied torque: the command after saturation, minus joint damping."""
+    object_pose: _F64
+    """(K, 4, 4) object (centre-of-mass frame) pose."""
+    object_twist: _F64
+    """(K, 6) [ṗ_c; ω_c]."""
+    eps: _F64
+    """(K, 6) internal wrench ε of the plant with the controller's load distribution."""
+    eps_ref: _F64
+    """(K, 6) the controller's ε_d (world); zeros with ZeroTorque."""
+    f1: _F64
+    """(K, 6) wrench arm 1's tool exerts on the object, at the tool origin."""
+    f2: _F64
+    """(K, 6) the same for arm 2."""
+    y: _F64
+    """(K, 6) the object's wrench Y = L1 f1 + L2 f2."""
+    c1: _F64
+    """(K,) load distribution in force."""
+    closure_error: _F64
+    """(K, 6) closure error the projection at the end of the previous step removed (zero
+    at the first step)."""
+    energy: _F64
+    """(K,) kinetic + potential energy of arms and object (J)."""
+    pose_error: _F64
+    """(K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    ZeroTorque."""
+    saturated: npt.NDArray[np.int64]
+    """(K,) number of joints whose command was clipped to its effort limit."""
+    def __len__(self) -> int:
+        """K."""
+    def to_dict(self) -> Dict[str, np.ndarray]:
+        """Every channel by name (e.g. for ``numpy.savez(path, **rec.to_dict())``)."""
+
+class Simulation:
+    """Two arms holding an object (``plant``, the true model) driven by a controller,
+    integrated at a fixed step dt; after every step the state is projected back onto the
+    closed chain (MODEL.md §7). The controller's measured wrenches are the plant's contact
+    wrenches of the previous step.
+
+    The simulation takes a **copy** of the controller at construction (and of the plant):
+    changing ``controller`` afterwards does not affect it; ``sim.controller`` gives a copy of
+    the simulation's own (its integral, its ``last`` diagnostics) and setting
+    ``sim.controller = c`` installs a copy of ``c`` from the next step on.
+
+    ``run`` releases the GIL, so other Python threads run meanwhile; touching the same
+    Simulation from another thread during a run raises RuntimeError ("Already borrowed")."""
+
+    def __init__(
+        self,
+        plant: DualArm,
+        controller: Union[DecoupledController, ZeroTorque],
+        dt: float = 1e-3,
+        integrator: str = "rk4",
+        q0: Optional[_Vec] = None,
+        qd0: Optional[_Vec] = None,
+        damping: Optional[_Vec] = None,
+        torque_limits: bool = True,
+        record_every: int = 1,
+        max_closure_error: float = 1e-3,
+        projection_tol: float = 1e-12,
+    ) -> None:
+        """dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
+        "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
+        (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
+        closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
+        ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
+        record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
+        projection above this stops the run. projection_tol: closure tolerance of the
+        projection.
+
+        ValueError naming the argument for a bad option or a controller for another number of
+        joints; DynamicsError if q0 cannot be brought onto the closed chain."""
+    def run(self, duration: float) -> SimulationRecord:
+        """Advance by round(duration / dt) steps, with the GIL released; returns the whole
+        record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
+        everything up to the failing step, if the run diverges; the simulation should then be
+        discarded."""
+    def step(self) -> None:
+        """One step of dt (SimulationError as ``run``)."""
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+    @property
+    def q(self) -> _F64:
+        """(N12,) current joint positions."""
+    @property
+    def qd(self) -> _F64:
+        """(N12,) current joint velocities."""
+    @property
+    def record(self) -> SimulationRecord:
+        """The record so far (copied out on each access)."""
+    controller: Union[DecoupledController, ZeroTorque]
+    """A copy of the simulation's controller; setting installs a copy."""
+    @property
+    def plant(self) -> DualArm:
+        """A copy of the plant's model."""
+    @property
+    def dt(self) -> float: ...
+    @property
+    def integrator(self) -> str:
+        """"rk4" or "euler"."""

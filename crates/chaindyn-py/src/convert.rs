@@ -5,8 +5,8 @@
 //! names the argument: `q: expected length 7, got 6`, `qd contains a non-finite value (nan
 //! at index 3)`. Outputs are fresh C-ordered float64 numpy arrays.
 
-use chaindyn::SE3;
-use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage};
+use chaindyn::{Vec6, SE3};
+use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -59,6 +59,43 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>
     let v: Vec<f64> = a.as_array().iter().copied().collect();
     check_finite(&v, name)?;
     Ok(v)
+}
+
+/// A (6,) vector ([linear; angular]) with finite entries.
+pub fn vec6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec6> {
+    Ok(Vec6::from_column_slice(&vector(obj, name, 6)?))
+}
+
+/// A (3,) vector with finite entries.
+pub fn vec3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector3<f64>> {
+    Ok(Vector3::from_column_slice(&vector(obj, name, 3)?))
+}
+
+/// A finite scalar.
+pub fn finite(x: f64, name: &str) -> PyResult<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(PyValueError::new_err(format!("{name}: expected a finite value, got {x}")))
+    }
+}
+
+/// A finite scalar > 0.
+pub fn positive(x: f64, name: &str) -> PyResult<f64> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(PyValueError::new_err(format!("{name}: expected a finite value > 0, got {x}")))
+    }
+}
+
+/// A finite scalar ≥ 0.
+pub fn non_negative(x: f64, name: &str) -> PyResult<f64> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(PyValueError::new_err(format!("{name}: expected a finite value ≥ 0, got {x}")))
+    }
 }
 
 /// A 2-D array of shape `(rows, cols)` with finite entries.

@@ -345,6 +345,17 @@ pub struct DualArm {
 }
 
 impl DualArm {
+    /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
+    pub(crate) fn from_model(model: DualArmModel) -> Self {
+        let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
+        DualArm { model, data, red }
+    }
+
+    /// The core model (copied into a controller or a simulation).
+    pub(crate) fn model(&self) -> &DualArmModel {
+        &self.model
+    }
+
     fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         vector(q, "q", self.model.dof())
     }

@@ -7,30 +7,40 @@
 //!   of pseudovelocities B that does not complement A*);
 //! - `DynamicsError(ChaindynError)`: a numerical failure at a given state (singular mass
 //!   matrix; a rank-deficient A*; a projection onto the closed chain that does not converge).
+//! - `SimulationError(ChaindynError)`: a simulation run that stopped (diverged, or a
+//!   closed-chain failure on the way); `.record` holds the record up to the failing step,
+//!   `.time` the time the core names, `__cause__` the closed-chain error if there was one.
 //!
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
+use chaindyn::sim::SimError;
 use chaindyn::{ClosedChainError, DynamicsError, ModelError};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
+use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 static CHAINDYN_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static MODEL_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn new_class<'py>(
     py: Python<'py>,
     name: &str,
     bases: Bound<'py, PyTuple>,
     doc: &str,
+    attributes: &[&str],
 ) -> PyResult<Py<PyType>> {
     let ns = PyDict::new(py);
     ns.set_item("__module__", "chaindyn")?;
     ns.set_item("__doc__", doc)?;
+    for a in attributes {
+        ns.set_item(*a, py.None())?;
+    }
     let ty = py.get_type::<PyType>().call1((name, bases, ns))?;
     Ok(ty.cast_into::<PyType>()?.unbind())
 }
@@ -40,7 +50,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let base = CHAINDYN_ERROR.get_or_try_init(py, || {
         new_class(py, "ChaindynError", PyTuple::new(py, [py.get_type::<PyException>()])?,
-                  "Base class of every error raised by chaindyn.")
+                  "Base class of every error raised by chaindyn.", &[])
     })?;
     let model = MODEL_ERROR.get_or_try_init(py, || {
         let bases = PyTuple::new(py, [base.bind(py).clone(), py.get_type::<PyValueError>()])?;
@@ -49,17 +59,26 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                    non-physical inertia, unlocked branch, singular mass matrix, unreadable \
                    file, ...), or a closed-chain input that cannot be honoured (object mass or \
                    inertia, grasp pose, load distribution c1, pseudovelocities B that do not \
-                   complement A*). Also a ValueError.")
+                   complement A*). Also a ValueError.", &[])
     })?;
     let dynamics = DYNAMICS_ERROR.get_or_try_init(py, || {
         new_class(py, "DynamicsError", PyTuple::new(py, [base.bind(py).clone()])?,
                   "A numerical failure of a dynamics algorithm at a given state \
                    (a mass matrix that is not positive definite, a closed chain whose \
-                   constraint matrix A* loses rank, a projection that does not converge).")
+                   constraint matrix A* loses rank, a projection that does not converge).", &[])
+    })?;
+    let simulation = SIMULATION_ERROR.get_or_try_init(py, || {
+        new_class(py, "SimulationError", PyTuple::new(py, [base.bind(py).clone()])?,
+                  "A simulation run that stopped: the state became non-finite, the closure \
+                   error exceeded its threshold, or a closed-chain computation failed on the \
+                   way (then __cause__ is that DynamicsError). The message names the time. \
+                   Attributes: record (SimulationRecord up to the failing step), time (float).",
+                  &["record", "time"])
     })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
     m.add("DynamicsError", dynamics.clone_ref(py))?;
+    m.add("SimulationError", simulation.clone_ref(py))?;
     Ok(())
 }
 
@@ -118,6 +137,38 @@ impl IntoPyErr for ClosedChainError {
     }
 }
 
+/// A simulation that cannot be set up: a bad option is a `ValueError` (the binding checks the
+/// options first, so this is a fallback), an initial state that cannot be closed is the
+/// closed-chain error.
+impl IntoPyErr for SimError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        match self {
+            SimError::Options(_) => PyValueError::new_err(self.to_string()),
+            SimError::ClosedChain { source, .. } => source.into_py_err(py),
+            SimError::Diverged { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+        }
+    }
+}
+
+/// A run that stopped: `chaindyn.SimulationError` with the core's message (which names the
+/// time), `.record` and `.time`; a closed-chain failure on the way becomes its `__cause__`.
+pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -> PyErr {
+    let time = match &e {
+        SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } => *time,
+        SimError::Options(_) => return e.into_py_err(py),
+    };
+    let err = raise(py, &SIMULATION_ERROR, e.to_string());
+    let value = err.value(py);
+    if let (Ok(()), Ok(())) = (value.setattr("record", record), value.setattr("time", time)) {
+        if let SimError::ClosedChain { source, .. } = e {
+            err.set_cause(py, Some(source.into_py_err(py)));
+        }
+        err
+    } else {
+        raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into())
+    }
+}
+
 impl IntoPyErr for PyErr {
     fn into_py_err(self, _py: Python<'_>) -> PyErr {
         self
@@ -131,15 +182,24 @@ pub fn guard<T, E: IntoPyErr>(py: Python<'_>, f: impl FnOnce() -> Result<T, E>) 
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(e.into_py_err(py)),
-        Err(payload) => {
-            let msg = payload
-                .downcast_ref::<String>()
-                .map(String::as_str)
-                .or_else(|| payload.downcast_ref::<&str>().copied())
-                .unwrap_or("unknown panic");
-            Err(raise(py, &CHAINDYN_ERROR, format!("internal error in chaindyn (please report): {msg}")))
-        }
+        Err(payload) => Err(panic_error(py, payload)),
     }
+}
+
+fn panic_error(py: Python<'_>, payload: Box<dyn Any + Send>) -> PyErr {
+    let msg = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied())
+        .unwrap_or("unknown panic");
+    raise(py, &CHAINDYN_ERROR, format!("internal error in chaindyn (please report): {msg}"))
+}
+
+/// Run a long core call with the GIL released (other Python threads run meanwhile). A panic
+/// becomes a `ChaindynError` as in [`guard`]; the call's own result is returned for the caller
+/// to map (a simulation error needs the record).
+pub fn detached<T: Send>(py: Python<'_>, f: impl Send + FnOnce() -> T) -> PyResult<T> {
+    py.detach(|| catch_unwind(AssertUnwindSafe(f))).map_err(|payload| panic_error(py, payload))
 }
 
 /// [`guard`] for core calls that cannot fail.

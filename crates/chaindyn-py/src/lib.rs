@@ -3,12 +3,17 @@
 //! ([`errors`]). No algorithm lives here.
 //!
 //! - [`arm`]: `Arm`, one serial arm;
-//! - [`dual_arm`]: `RigidObject` and `DualArm`, two arms holding one object (closed chain).
+//! - [`dual_arm`]: `RigidObject` and `DualArm`, two arms holding one object (closed chain);
+//! - [`control`]: `DecoupledController` with its references (`PoseReference`,
+//!   `WrenchReference`, `Schedule`), and `ZeroTorque`;
+//! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`.
 
 mod arm;
+mod control;
 mod convert;
 mod dual_arm;
 mod errors;
+mod sim;
 
 use pyo3::prelude::*;
 
@@ -21,6 +26,14 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<dual_arm::DualArmTerms>()?;
     m.add_class::<dual_arm::DualArmDynamics>()?;
     m.add_class::<dual_arm::DualArmReduction>()?;
+    m.add_class::<control::PoseReference>()?;
+    m.add_class::<control::WrenchReference>()?;
+    m.add_class::<control::Schedule>()?;
+    m.add_class::<control::DecoupledController>()?;
+    m.add_class::<control::ControllerDiagnostics>()?;
+    m.add_class::<control::ZeroTorque>()?;
+    m.add_class::<sim::Simulation>()?;
+    m.add_class::<sim::SimulationRecord>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

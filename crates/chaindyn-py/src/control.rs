@@ -1,0 +1,677 @@
+//! `chaindyn.DecoupledController`: Unseren's decoupled position / internal-force controller of
+//! the two-arm closed chain (the core `control` module, MODEL.md §5, eqs. (22)–(25)); its
+//! references `PoseReference`, `WrenchReference` and `Schedule`; its diagnostics
+//! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
+
+use crate::convert::{finite, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
+use crate::dual_arm::DualArm;
+use crate::errors::{guard, guard_ok};
+use chaindyn::control::{self as ctl, Gains, MotionReduction};
+use chaindyn::{ClosedChainError, Vec6};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+
+type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+type Mat2<'py> = Bound<'py, PyArray2<f64>>;
+type Arr1 = Py<PyArray1<f64>>;
+type Arr2 = Py<PyArray2<f64>>;
+
+fn fmt6(v: &Vec6) -> String {
+    format!("[{}]", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "))
+}
+
+fn fmt_xyz(x: &chaindyn::SE3) -> String {
+    let p = x.translation;
+    format!("[{:.4}, {:.4}, {:.4}]", p[0], p[1], p[2])
+}
+
+// --- references -------------------------------------------------------------------------
+
+/// An object pose trajectory (world frame): pose, twist [ṗ; ω] and classical acceleration
+/// [p̈; ω̇] at each time. Frozen; made by `hold`, `minimum_jerk` or `sinusoid`.
+#[pyclass(module = "chaindyn", frozen)]
+#[derive(Clone)]
+pub struct PoseReference {
+    pub(crate) inner: ctl::PoseReference,
+}
+
+#[pymethods]
+impl PoseReference {
+    /// Stay at `pose` (4, 4).
+    #[staticmethod]
+    fn hold(pose: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(PoseReference { inner: ctl::PoseReference::Hold(pose_arg(pose, "pose")?) })
+    }
+
+    /// Minimum-jerk move from `from_pose` to `to_pose` (4, 4) over `[start, start + duration]`,
+    /// then hold.
+    #[staticmethod]
+    fn minimum_jerk(from_pose: &Bound<'_, PyAny>, to_pose: &Bound<'_, PyAny>, start: f64, duration: f64) -> PyResult<Self> {
+        Ok(PoseReference {
+            inner: ctl::PoseReference::MinimumJerk {
+                from: pose_arg(from_pose, "from_pose")?,
+                to: pose_arg(to_pose, "to_pose")?,
+                start: finite(start, "start")?,
+                duration: positive(duration, "duration")?,
+            },
+        })
+    }
+
+    /// `center` (4, 4) moved by `amplitude` (6,) · sin(2π frequency t + phase).
+    #[staticmethod]
+    #[pyo3(signature = (center, amplitude, frequency, phase=0.0))]
+    fn sinusoid(center: &Bound<'_, PyAny>, amplitude: &Bound<'_, PyAny>, frequency: f64, phase: f64) -> PyResult<Self> {
+        Ok(PoseReference {
+            inner: ctl::PoseReference::Sinusoid {
+                center: pose_arg(center, "center")?,
+                amplitude: vec6(amplitude, "amplitude")?,
+                frequency: finite(frequency, "frequency")?,
+                phase: finite(phase, "phase")?,
+            },
+        })
+    }
+
+    /// "hold", "minimum_jerk" or "sinusoid".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner {
+            ctl::PoseReference::Hold(_) => "hold",
+            ctl::PoseReference::MinimumJerk { .. } => "minimum_jerk",
+            ctl::PoseReference::Sinusoid { .. } => "sinusoid",
+        }
+    }
+
+    /// (pose (4, 4), twist (6,), accel (6,)) at time t.
+    fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
+        let t = finite(t, "t")?;
+        let s = guard_ok(py, || self.inner.sample(t))?;
+        Ok((out_pose(py, &s.pose), out_vector(py, s.twist.as_slice()), out_vector(py, s.accel.as_slice())))
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.inner {
+            ctl::PoseReference::Hold(x) => format!("PoseReference.hold(position={})", fmt_xyz(x)),
+            ctl::PoseReference::MinimumJerk { from, to, start, duration } => format!(
+                "PoseReference.minimum_jerk(from_position={}, to_position={}, start={start:?}, duration={duration:?})",
+                fmt_xyz(from),
+                fmt_xyz(to)
+            ),
+            ctl::PoseReference::Sinusoid { center, amplitude, frequency, phase } => format!(
+                "PoseReference.sinusoid(center_position={}, amplitude={}, frequency={frequency:?}, phase={phase:?})",
+                fmt_xyz(center),
+                fmt6(amplitude)
+            ),
+        }
+    }
+}
+
+/// An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of mass,
+/// in the object frame (it turns with the object). Frozen; made by `constant` or `step`.
+#[pyclass(module = "chaindyn", frozen)]
+#[derive(Clone)]
+pub struct WrenchReference {
+    pub(crate) inner: ctl::WrenchReference,
+}
+
+#[pymethods]
+impl WrenchReference {
+    /// Always `wrench` (6,).
+    #[staticmethod]
+    fn constant(wrench: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(WrenchReference { inner: ctl::WrenchReference::Constant(vec6(wrench, "wrench")?) })
+    }
+
+    /// `before` (6,) until `at`, then `after` (6,).
+    #[staticmethod]
+    fn step(before: &Bound<'_, PyAny>, after: &Bound<'_, PyAny>, at: f64) -> PyResult<Self> {
+        Ok(WrenchReference {
+            inner: ctl::WrenchReference::Step { before: vec6(before, "before")?, after: vec6(after, "after")?, at: finite(at, "at")? },
+        })
+    }
+
+    /// The internal wrench (6,) of a squeeze of `newtons` along the line between the grasp
+    /// points `grasp1`, `grasp2` (3,) (object frame): a vector, for `constant`, `step` or a
+    /// controller's `eps`.
+    #[staticmethod]
+    fn squeeze<'py>(py: Python<'py>, grasp1: &Bound<'py, PyAny>, grasp2: &Bound<'py, PyAny>, newtons: f64) -> PyResult<Vec1<'py>> {
+        let (g1, g2) = (vec3(grasp1, "grasp1")?, vec3(grasp2, "grasp2")?);
+        let newtons = finite(newtons, "newtons")?;
+        if g1 == g2 {
+            return Err(PyValueError::new_err("grasp1, grasp2: the grasp points coincide (no squeeze direction)"));
+        }
+        let w = guard_ok(py, || ctl::WrenchReference::squeeze(&g1, &g2, newtons))?;
+        Ok(out_vector(py, w.as_slice()))
+    }
+
+    /// "constant" or "step".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner {
+            ctl::WrenchReference::Constant(_) => "constant",
+            ctl::WrenchReference::Step { .. } => "step",
+        }
+    }
+
+    /// ε_d (6,) at time t, object frame.
+    fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Vec1<'py>> {
+        let t = finite(t, "t")?;
+        Ok(out_vector(py, self.inner.sample(t).as_slice()))
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.inner {
+            ctl::WrenchReference::Constant(w) => format!("WrenchReference.constant({})", fmt6(w)),
+            ctl::WrenchReference::Step { before, after, at } => {
+                format!("WrenchReference.step(before={}, after={}, at={at:?})", fmt6(before), fmt6(after))
+            }
+        }
+    }
+}
+
+/// A scalar over time (the load distribution c1). Frozen; made by `constant`, `step` or `ramp`.
+#[pyclass(module = "chaindyn", frozen)]
+#[derive(Clone)]
+pub struct Schedule {
+    pub(crate) inner: ctl::Schedule,
+}
+
+#[pymethods]
+impl Schedule {
+    #[staticmethod]
+    fn constant(value: f64) -> PyResult<Self> {
+        Ok(Schedule { inner: ctl::Schedule::Constant(finite(value, "value")?) })
+    }
+
+    /// `before` until `at`, then `after`.
+    #[staticmethod]
+    fn step(before: f64, after: f64, at: f64) -> PyResult<Self> {
+        Ok(Schedule { inner: ctl::Schedule::Step { before: finite(before, "before")?, after: finite(after, "after")?, at: finite(at, "at")? } })
+    }
+
+    /// Linear from `from_value` to `to_value` over `[start, start + duration]`, constant
+    /// outside.
+    #[staticmethod]
+    fn ramp(from_value: f64, to_value: f64, start: f64, duration: f64) -> PyResult<Self> {
+        Ok(Schedule {
+            inner: ctl::Schedule::Ramp {
+                from: finite(from_value, "from_value")?,
+                to: finite(to_value, "to_value")?,
+                start: finite(start, "start")?,
+                duration: positive(duration, "duration")?,
+            },
+        })
+    }
+
+    /// "constant", "step" or "ramp".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner {
+            ctl::Schedule::Constant(_) => "constant",
+            ctl::Schedule::Step { .. } => "step",
+            ctl::Schedule::Ramp { .. } => "ramp",
+        }
+    }
+
+    /// The value at time t.
+    fn sample(&self, t: f64) -> PyResult<f64> {
+        Ok(self.inner.sample(finite(t, "t")?))
+    }
+
+    fn __repr__(&self) -> String {
+        match self.inner {
+            ctl::Schedule::Constant(c) => format!("Schedule.constant({c:?})"),
+            ctl::Schedule::Step { before, after, at } => format!("Schedule.step(before={before:?}, after={after:?}, at={at:?})"),
+            ctl::Schedule::Ramp { from, to, start, duration } => {
+                format!("Schedule.ramp(from_value={from:?}, to_value={to:?}, start={start:?}, duration={duration:?})")
+            }
+        }
+    }
+}
+
+/// A load-distribution schedule from a float (constant) or a `Schedule`; every value it takes
+/// must lie in [0, 1] (else the core's `LoadDistribution` error, a `ModelError`).
+fn c1_schedule(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<ctl::Schedule> {
+    let s = if let Ok(s) = obj.cast::<Schedule>() {
+        s.get().inner.clone()
+    } else if let Ok(c) = obj.extract::<f64>() {
+        ctl::Schedule::Constant(finite(c, "c1")?)
+    } else {
+        return Err(PyTypeError::new_err("c1: expected a float or a chaindyn.Schedule"));
+    };
+    let values = match s {
+        ctl::Schedule::Constant(c) => [c, c],
+        ctl::Schedule::Step { before, after, .. } => [before, after],
+        ctl::Schedule::Ramp { from, to, .. } => [from, to],
+    };
+    match values.into_iter().find(|c| !(0.0..=1.0).contains(c)) {
+        Some(c1) => guard(py, || Err(ClosedChainError::LoadDistribution { c1 })),
+        None => Ok(s),
+    }
+}
+
+/// An internal-wrench reference from a `WrenchReference` or a (6,) array-like (constant).
+fn eps_reference(obj: &Bound<'_, PyAny>) -> PyResult<ctl::WrenchReference> {
+    match obj.cast::<WrenchReference>() {
+        Ok(w) => Ok(w.get().inner.clone()),
+        Err(_) => Ok(ctl::WrenchReference::Constant(vec6(obj, "eps")?)),
+    }
+}
+
+fn pose_reference(obj: &Bound<'_, PyAny>) -> PyResult<ctl::PoseReference> {
+    obj.cast::<PoseReference>()
+        .map(|p| p.get().inner.clone())
+        .map_err(|_| PyTypeError::new_err("pose: expected a chaindyn.PoseReference"))
+}
+
+/// A gain: a float (the same on all six axes) or a (6,) array, [linear; angular], ≥ 0.
+fn gain6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec6> {
+    let g = match obj.extract::<f64>() {
+        Ok(k) => Vec6::repeat(k),
+        Err(_) => vec6(obj, name)?,
+    };
+    match g.iter().position(|k| !(k.is_finite() && *k >= 0.0)) {
+        None => Ok(g),
+        Some(i) => Err(PyValueError::new_err(format!("{name}: gains must be finite and ≥ 0, got {} at index {i}", g[i]))),
+    }
+}
+
+// --- diagnostics ------------------------------------------------------------------------
+
+/// What the last `DecoupledController.torque` call saw and commanded. Frozen; world
+/// coordinates, 6-vectors [linear; angular].
+#[pyclass(module = "chaindyn", frozen)]
+pub struct ControllerDiagnostics {
+    #[pyo3(get)]
+    time: f64,
+    #[pyo3(get)]
+    c1: f64,
+    #[pyo3(get)]
+    reference_pose: Arr2,
+    #[pyo3(get)]
+    reference_twist: Arr1,
+    #[pyo3(get)]
+    reference_accel: Arr1,
+    #[pyo3(get)]
+    object_pose: Arr2,
+    #[pyo3(get)]
+    pose_error: Arr1,
+    #[pyo3(get)]
+    eps_desired: Arr1,
+    #[pyo3(get)]
+    eps_measured: Option<Arr1>,
+    #[pyo3(get)]
+    integral: Arr1,
+}
+
+impl ControllerDiagnostics {
+    fn from_core(py: Python<'_>, d: &ctl::decoupled::Diagnostics) -> Self {
+        let v = |x: &Vec6| out_vector(py, x.as_slice()).unbind();
+        ControllerDiagnostics {
+            time: d.time,
+            c1: d.c1,
+            reference_pose: out_pose(py, &d.reference.pose).unbind(),
+            reference_twist: v(&d.reference.twist),
+            reference_accel: v(&d.reference.accel),
+            object_pose: out_pose(py, &d.object_pose).unbind(),
+            pose_error: v(&d.pose_error),
+            eps_desired: v(&d.eps_desired),
+            eps_measured: d.eps_measured.as_ref().map(v),
+            integral: v(&d.integral),
+        }
+    }
+}
+
+#[pymethods]
+impl ControllerDiagnostics {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let s = |a: &Arr1| a.bind(py).to_vec().map(|v| fmt6(&Vec6::from_column_slice(&v))).unwrap_or_default();
+        format!(
+            "ControllerDiagnostics(time={:?}, c1={:?}, pose_error={}, eps_desired={}, eps_measured={}, integral={})",
+            self.time,
+            self.c1,
+            s(&self.pose_error),
+            s(&self.eps_desired),
+            self.eps_measured.as_ref().map(s).unwrap_or_else(|| "None".into()),
+            s(&self.integral)
+        )
+    }
+}
+
+// --- the controllers --------------------------------------------------------------------
+
+/// Unseren's decoupled controller τ = τᵖ + τˢ (eqs. (22)–(23)) for a `DualArm`, computed from
+/// its own copy of the model (which may differ from a simulated plant).
+#[pyclass(module = "chaindyn")]
+pub struct DecoupledController {
+    pub(crate) inner: ctl::DecoupledController,
+    /// The configuration the pseudovelocities were picked at (a simulation's default start).
+    pub(crate) q0: Vec<f64>,
+}
+
+impl Clone for DecoupledController {
+    fn clone(&self) -> Self {
+        DecoupledController { inner: self.inner.clone(), q0: self.q0.clone() }
+    }
+}
+
+impl DecoupledController {
+    fn n(&self) -> usize {
+        self.inner.model().dof()
+    }
+
+    fn state(&self, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<f64>)> {
+        let n = self.n();
+        Ok((vector(q, "q", n)?, vector(qd, "qd", n)?))
+    }
+}
+
+/// The measured wrist wrenches `(f1, f2)`, each (6,) (a pair, or a (2, 6) array).
+fn wrenches(obj: &Bound<'_, PyAny>) -> PyResult<[Vec6; 2]> {
+    let n = obj.len().map_err(|_| PyTypeError::new_err("f: expected a pair (f1, f2) of (6,) wrenches"))?;
+    if n != 2 {
+        return Err(PyValueError::new_err(format!("f: expected a pair (f1, f2) of (6,) wrenches, got {n} items")));
+    }
+    Ok([vec6(&obj.get_item(0)?, "f1")?, vec6(&obj.get_item(1)?, "f2")?])
+}
+
+#[pymethods]
+impl DecoupledController {
+    #[new]
+    #[pyo3(signature = (model, reduction="object", *, q0, kp=None, kd=None, ki=None, posture_kp=None, posture_kd=None, pose=None, eps=None, c1=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        model: PyRef<'_, DualArm>,
+        reduction: &str,
+        q0: &Bound<'_, PyAny>,
+        kp: Option<&Bound<'_, PyAny>>,
+        kd: Option<&Bound<'_, PyAny>>,
+        ki: Option<&Bound<'_, PyAny>>,
+        posture_kp: Option<f64>,
+        posture_kd: Option<f64>,
+        pose: Option<&Bound<'_, PyAny>>,
+        eps: Option<&Bound<'_, PyAny>>,
+        c1: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let kind = match reduction {
+            "object" => MotionReduction::Object,
+            "joints" => MotionReduction::Joints,
+            other => return Err(PyValueError::new_err(format!("reduction: expected 'object' or 'joints', got '{other}'"))),
+        };
+        let m = model.model().clone();
+        let q0 = vector(q0, "q0", m.dof())?;
+        let mut gains = Gains::default();
+        if let Some(k) = kp {
+            gains.kp = gain6(k, "kp")?;
+        }
+        if let Some(k) = kd {
+            gains.kd = gain6(k, "kd")?;
+        }
+        if let Some(k) = ki {
+            gains.ki = gain6(k, "ki")?;
+        }
+        if let Some(k) = posture_kp {
+            gains.posture_kp = non_negative(k, "posture_kp")?;
+        }
+        if let Some(k) = posture_kd {
+            gains.posture_kd = non_negative(k, "posture_kd")?;
+        }
+        let pose = pose.map(pose_reference).transpose()?;
+        let eps = eps.map(eps_reference).transpose()?;
+        let c1 = c1.map(|c| c1_schedule(py, c)).transpose()?;
+        let mut inner = guard(py, || ctl::DecoupledController::new(m, kind, &q0))?;
+        inner.gains = gains;
+        if let Some(p) = pose {
+            inner.pose = p;
+        }
+        if let Some(e) = eps {
+            inner.eps = e;
+        }
+        if let Some(c) = c1 {
+            inner.c1 = c;
+        }
+        Ok(DecoupledController { inner, q0 })
+    }
+
+    /// N12, the length of q and of τ.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.n()
+    }
+
+    /// "object" or "joints".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner.kind() {
+            MotionReduction::Object => "object",
+            MotionReduction::Joints => "joints",
+        }
+    }
+
+    /// The joints whose velocities complete ν: the N12 − 12 redundancy joints ("object"), the
+    /// N12 − 6 independent joints ("joints"). Fixed at construction.
+    #[getter]
+    fn selection(&self) -> Vec<usize> {
+        self.inner.selection().to_vec()
+    }
+
+    /// The configuration (N12,) given at construction.
+    #[getter]
+    fn q0<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, &self.q0)
+    }
+
+    /// The controller's own model (a copy).
+    #[getter]
+    fn model(&self) -> DualArm {
+        DualArm::from_model(self.inner.model().clone())
+    }
+
+    /// Pose gain (6,), [linear; angular]. Set with a float or a (6,) array.
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.gains.kp.as_slice())
+    }
+    #[setter]
+    fn set_kp(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.gains.kp = gain6(k, "kp")?;
+        Ok(())
+    }
+
+    /// Twist gain (6,).
+    #[getter]
+    fn kd<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.gains.kd.as_slice())
+    }
+    #[setter]
+    fn set_kd(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.gains.kd = gain6(k, "kd")?;
+        Ok(())
+    }
+
+    /// Internal-wrench integral gain (6,).
+    #[getter]
+    fn ki<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.gains.ki.as_slice())
+    }
+    #[setter]
+    fn set_ki(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.gains.ki = gain6(k, "ki")?;
+        Ok(())
+    }
+
+    #[getter]
+    fn posture_kp(&self) -> f64 {
+        self.inner.gains.posture_kp
+    }
+    #[setter]
+    fn set_posture_kp(&mut self, k: f64) -> PyResult<()> {
+        self.inner.gains.posture_kp = non_negative(k, "posture_kp")?;
+        Ok(())
+    }
+
+    #[getter]
+    fn posture_kd(&self) -> f64 {
+        self.inner.gains.posture_kd
+    }
+    #[setter]
+    fn set_posture_kd(&mut self, k: f64) -> PyResult<()> {
+        self.inner.gains.posture_kd = non_negative(k, "posture_kd")?;
+        Ok(())
+    }
+
+    /// Targets (len(selection),) of the selected joints; their q0 values by default.
+    #[getter]
+    fn posture<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, &self.inner.posture)
+    }
+    #[setter]
+    fn set_posture(&mut self, p: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.posture = vector(p, "posture", self.inner.posture.len())?;
+        Ok(())
+    }
+
+    /// The object pose reference.
+    #[getter]
+    fn pose(&self) -> PoseReference {
+        PoseReference { inner: self.inner.pose.clone() }
+    }
+    #[setter]
+    fn set_pose(&mut self, p: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.pose = pose_reference(p)?;
+        Ok(())
+    }
+
+    /// The internal-wrench reference (object frame). Set with a `WrenchReference` or a (6,)
+    /// array (constant).
+    #[getter]
+    fn eps(&self) -> WrenchReference {
+        WrenchReference { inner: self.inner.eps.clone() }
+    }
+    #[setter]
+    fn set_eps(&mut self, e: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.eps = eps_reference(e)?;
+        Ok(())
+    }
+
+    /// The load-distribution schedule. Set with a float (constant) or a `Schedule`, every
+    /// value in [0, 1] (else ModelError).
+    #[getter]
+    fn c1(&self) -> Schedule {
+        Schedule { inner: self.inner.c1.clone() }
+    }
+    #[setter]
+    fn set_c1(&mut self, py: Python<'_>, c: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.c1 = c1_schedule(py, c)?;
+        Ok(())
+    }
+
+    /// What the last `torque` call saw and commanded; None before the first (or after
+    /// `reset`).
+    #[getter]
+    fn last(&self, py: Python<'_>) -> Option<ControllerDiagnostics> {
+        self.inner.last.as_ref().map(|d| ControllerDiagnostics::from_core(py, d))
+    }
+
+    /// Forget the internal-wrench integral and the last call.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// τᵖ (N12,), eq. (22), at (q, q̇).
+    fn tau_p<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let (q, qd) = self.state(q, qd)?;
+        let c = &mut self.inner;
+        let tau = guard(py, || c.tau_p(&q, &qd).cloned())?;
+        Ok(out_vector(py, tau.as_slice()))
+    }
+
+    /// τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (N12,), eq. (23), at (q, q̇); tau1s (6,), tau2s (N12 − 6,).
+    fn tau_s<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau1s: &Bound<'py, PyAny>,
+        tau2s: &Bound<'py, PyAny>,
+    ) -> PyResult<Vec1<'py>> {
+        let (q, qd) = self.state(q, qd)?;
+        let tau1s = vec6(tau1s, "tau1s")?;
+        let tau2s = vector(tau2s, "tau2s", self.n() - 6)?;
+        let c = &mut self.inner;
+        let tau = guard(py, || c.tau_s(&q, &qd, &tau1s, &tau2s).cloned())?;
+        Ok(out_vector(py, tau.as_slice()))
+    }
+
+    /// The full law τ (N12,) at time t, with the references, gains and c1 schedule; f = (f1,
+    /// f2) the measured wrist wrenches (each (6,), exerted on the object at the tool, world):
+    /// without them the internal-wrench integral is not updated.
+    #[pyo3(signature = (q, qd, t, f=None))]
+    fn torque<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        t: f64,
+        f: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Vec1<'py>> {
+        let (q, qd) = self.state(q, qd)?;
+        let t = finite(t, "t")?;
+        let f = f.map(wrenches).transpose()?;
+        let c = &mut self.inner;
+        let tau = guard(py, || c.torque(t, &q, &qd, f.as_ref()).cloned())?;
+        Ok(out_vector(py, tau.as_slice()))
+    }
+
+    /// A copy with the same model, choice of ν, gains, references and integral state.
+    fn copy(&self) -> Self {
+        self.clone()
+    }
+
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "DecoupledController(kind='{}', dof={}, selection={:?}, pose={}, eps={}, c1={})",
+            self.kind(),
+            self.n(),
+            self.inner.selection(),
+            self.pose().__repr__(),
+            self.eps().__repr__(),
+            self.c1().__repr__()
+        )
+    }
+}
+
+/// No torque at all, for a simulation of the free closed chain.
+#[pyclass(module = "chaindyn", frozen)]
+pub struct ZeroTorque {
+    pub(crate) dof: usize,
+}
+
+#[pymethods]
+impl ZeroTorque {
+    #[new]
+    fn new(dof: i64) -> PyResult<Self> {
+        if dof < 1 {
+            return Err(PyValueError::new_err(format!("dof: expected a value ≥ 1, got {dof}")));
+        }
+        Ok(ZeroTorque { dof: dof as usize })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.dof
+    }
+
+    fn __repr__(&self) -> String {
+        format!("ZeroTorque(dof={})", self.dof)
+    }
+}
