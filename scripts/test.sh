@@ -20,7 +20,7 @@ export VIRTUAL_ENV="$VENV"
 
 echo "== installing Python test dependencies"
 "$PY" -m pip install --quiet --disable-pip-version-check \
-    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*"
+    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4"
 
 echo "== cargo test --release -p chaindyn -p chaindyn-cli"
 cargo test --release -p chaindyn -p chaindyn-cli

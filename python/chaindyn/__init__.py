@@ -23,6 +23,11 @@ Decoupled position / internal-force control (MODEL.md §5) and simulation (§7):
 ...     eps=chaindyn.WrenchReference.squeeze(p1, p2, 20.0))
 >>> sim = chaindyn.Simulation(sys, ctrl, dt=1e-3)   # the simulation runs its own copy of ctrl
 >>> rec = sim.run(3.0)                              # rec.t (K,), rec.q (K, N12), rec.eps (K, 6), ...
+
+Logs of the command-line simulator (``chaindyn simulate … --out run.mcap``):
+
+>>> log = chaindyn.read_log("run.mcap")
+>>> log["/internal_wrench"]["force"]                # (K, 3)
 """
 
 from ._chaindyn import (
@@ -46,6 +51,7 @@ from ._chaindyn import (
     ZeroTorque,
     __version__,
 )
+from .log import Log, read_log
 
 __all__ = [
     "Arm",
@@ -66,5 +72,7 @@ __all__ = [
     "ModelError",
     "DynamicsError",
     "SimulationError",
+    "Log",
+    "read_log",
     "__version__",
 ]

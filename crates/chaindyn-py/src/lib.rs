@@ -6,9 +6,11 @@
 //! - [`dual_arm`]: `RigidObject` and `DualArm`, two arms holding one object (closed chain);
 //! - [`control`]: `DecoupledController` with its references (`PoseReference`,
 //!   `WrenchReference`, `Schedule`), and `ZeroTorque`;
-//! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`.
+//! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`;
+//! - [`cli`]: the `chaindyn` command line and the MCAP log reader.
 
 mod arm;
+mod cli;
 mod control;
 mod convert;
 mod dual_arm;
@@ -34,6 +36,8 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<control::ZeroTorque>()?;
     m.add_class::<sim::Simulation>()?;
     m.add_class::<sim::SimulationRecord>()?;
+    m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
