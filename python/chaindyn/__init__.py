@@ -76,3 +76,38 @@ __all__ = [
     "read_log",
     "__version__",
 ]
+
+# Contact with an environment of unknown dynamics (MODEL.md §6, Featherstone).
+from ._chaindyn import (  # noqa: E402
+    ChangeOfBasis,
+    ContactSolution,
+    reciprocal_complement,
+    contact_dynamics,
+    contact_force,
+    hybrid_force,
+    Contact,
+    Environment,
+    CompliantWrist,
+    Circle,
+    HybridController,
+    ContactSimulation,
+    ContactRecord,
+    SeparationError,
+)
+
+__all__ += [
+    "ChangeOfBasis",
+    "ContactSolution",
+    "reciprocal_complement",
+    "contact_dynamics",
+    "contact_force",
+    "hybrid_force",
+    "Contact",
+    "Environment",
+    "CompliantWrist",
+    "Circle",
+    "HybridController",
+    "ContactSimulation",
+    "ContactRecord",
+    "SeparationError",
+]

@@ -655,3 +655,323 @@ def cli_main(argv: List[str]) -> int:
 def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]]]:
     """Raw reader behind :func:`chaindyn.read_log`."""
     ...
+
+# --- Contact with an environment of unknown dynamics (MODEL.md §6, Featherstone) ----------
+#
+# All 6-vectors are spatial (Plücker), world-aligned at the contact point P, ordered
+# [linear; angular]; the scalar product of a motion and a force is mᵀ f. A basis is a (6, k)
+# array of columns. d is the number of constraints (columns of T2), 6 − d the motion freedoms
+# (columns of S_c).
+#
+# The fixed rule for T2 (used whenever T2 is None, everywhere: ChangeOfBasis, contact_force,
+# contact_dynamics, hybrid_force, HybridController.control, Contact.custom), so that u_f always
+# means the same coordinates: form the orthogonal projector P = I − S_c (S_cᵀS_c)⁻¹ S_cᵀ onto
+# {f : S_cᵀ f = 0} (in plain [linear; angular] coordinates), then run column-pivoted
+# Gram–Schmidt on P's columns: at each step take the remaining column of largest norm (the
+# lowest index among norms within 1e-9 relative of the largest), normalise it, remove it from
+# the others. T2 has orthonormal columns, depends only on span(S_c), and each column is
+# positive at its pivot index. Example: S_c = [[x;0], [y;0], [0;z]] gives T2 = [[z;0], [0;x],
+# [0;y]]. The point and face contacts have their own documented T2 (see Contact).
+
+class SeparationError(SimulationError):
+    """A contact simulation stopped because the unilateral contact separates: the f₂ᶜ
+    coordinate that must stay ≥ 0 (the normal force) became negative, so the robot would have
+    to pull on the surface. The message names the time and the step.
+
+    Attributes: record (ContactRecord up to and including that step), time (float, s),
+    step (int), force (float, the negative force coordinate)."""
+    record: "ContactRecord"
+    time: float
+    step: int
+    force: float
+
+class ChangeOfBasis:
+    """Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥
+    (given, or by the fixed rule), T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹, S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹;
+    then [S1 S2]ᵀ [T1 T2] = I and [T1 T2]ᵀ Φʳ [T1 T2] = diag(Phi11, Phi22). Motion coordinates
+    [a1; a2] = Xm a, force coordinates [f1; f2] = Xf f."""
+
+    def __init__(self, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> None:
+        """Phi_r (6, 6) symmetric positive definite; S_c (6, 6 − d) with independent columns;
+        T2 (6, d) with T2ᵀ S_c = 0 (relative 1e-9), or None for the fixed rule.
+
+        DynamicsError if Φʳ is not positive definite (the robot body has fewer than 6 DMF at P,
+        or is at a singularity: the method does not apply); ModelError (a ValueError) if Φʳ is
+        not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
+        ValueError for a wrong shape or a non-finite entry."""
+    @property
+    def d(self) -> int: ...
+    @property
+    def S1(self) -> _F64:
+        """(6, 6 − d) = S_c."""
+    @property
+    def S2(self) -> _F64:
+        """(6, d)."""
+    @property
+    def T1(self) -> _F64:
+        """(6, 6 − d)."""
+    @property
+    def T2(self) -> _F64:
+        """(6, d)."""
+    @property
+    def Phi11(self) -> _F64:
+        """(6 − d, 6 − d) = T1ᵀ Φʳ T1 = (S1ᵀ Φʳ⁻¹ S1)⁻¹."""
+    @property
+    def Phi22(self) -> _F64:
+        """(d, d) = T2ᵀ Φʳ T2."""
+    @property
+    def Xm(self) -> _F64:
+        """(6, 6) = [T1 T2]ᵀ (inverse [S1 S2])."""
+    @property
+    def Xf(self) -> _F64:
+        """(6, 6) = [S1 S2]ᵀ (inverse [T1 T2])."""
+    def motion_coords(self, a: _Vec) -> _F64:
+        """(6,) [a1; a2] = Xm a."""
+    def force_coords(self, f: _Vec) -> _F64:
+        """(6,) [f1; f2] = Xf f."""
+
+def reciprocal_complement(S_c: _Vec) -> _F64:
+    """(6, 6 − k): the basis of (S_c)^⊥ by the fixed rule above, for S_c (6, k).
+    ModelError if S_c's columns are dependent."""
+
+class ContactSolution:
+    """Eq. (12) and eqs. (1)–(2) at one instant."""
+    @property
+    def f2c(self) -> _F64:
+        """(d,) f₂ᶜ, the contact force in the coordinates of T2."""
+    @property
+    def fc(self) -> _F64:
+        """(6,) fᶜ = T2 f₂ᶜ, the wrench the robot body exerts on the environment body at P."""
+    @property
+    def a_r(self) -> _F64:
+        """(6,) aʳ = Φʳ (fʳ − fᶜ) + bʳ."""
+    @property
+    def a_e(self) -> _F64:
+        """(6,) aᵉ = Φᵉ fᶜ + bᵉ."""
+
+def contact_dynamics(Phi_r: _Vec, b_r: _Vec, f_r: _Vec, Phi_e: _Vec, b_e: _Vec, S_c: _Vec,
+                     sdot_alpha: _Vec, T2: Optional[_Vec] = None) -> ContactSolution:
+    """Eq. (12): f₂ᶜ = (Φ₂₂ʳ + Φ₂₂ᵉ)⁻¹ (Φ₂₂ʳ f₂ʳ + b₂ʳ − b₂ᵉ − b₂ᶜ), b₂ᶜ = T2ᵀ (Ṡᶜα), fᶜ = T2 f₂ᶜ,
+    and both accelerations. Phi_r (6, 6) SPD, b_r (6,), f_r (6,), Phi_e (6, 6) SPSD (zero for a
+    fixed environment), b_e (6,), S_c (6, 6 − d), sdot_alpha (6,) = Ṡᶜα (see
+    Contact.sdot_alpha), T2 (6, d) or None (fixed rule). Errors as ChangeOfBasis."""
+
+def contact_force(Phi_r: _Vec, b_r: _Vec, f_r: _Vec, Phi_e: _Vec, b_e: _Vec, S_c: _Vec,
+                  sdot_alpha: _Vec, T2: Optional[_Vec] = None) -> _F64:
+    """(6,) fᶜ = T2 f₂ᶜ by eq. (12) (see contact_dynamics); independent of the choice of T2."""
+
+def hybrid_force(Phi_r: _Vec, b_r: _Vec, S_c: _Vec, u_m: _Vec, u_f: _Vec, T2: Optional[_Vec] = None) -> _F64:
+    """(6,) eq. (13): fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f, with u_m (6 − d,) and u_f (d,) (u_f in
+    the coordinates of T2: given, or by the fixed rule). In closed loop, for any environment:
+    a₁ʳ = u_m (14) and f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ = u_f (15)."""
+
+class Contact:
+    """A contact between the robot body's point P and the environment's contact body. The
+    contact frame C (``surface``: its pose in the contact body) has its origin on the surface
+    and its z-axis n along the outward normal (towards the robot); t1, t2 are its x, y axes.
+
+    ============  ===  ==================================  ========================
+    kind          d    S_c (freedoms)                      T2 (constraint wrenches)
+    ============  ===  ==================================  ========================
+    point         1    [t1;0] [t2;0] [0;t1] [0;t2] [0;n]   [−n;0]
+    face          3    [t1;0] [t2;0] [0;n]                 [−n;0] [0;t1] [0;t2]
+    custom        d    the user's, orthonormalised, C axes the user's or the fixed rule
+    ============  ===  ==================================  ========================
+
+    For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
+    holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts."""
+
+    @staticmethod
+    def point(surface: Optional[_Pose] = None) -> "Contact": ...
+    @staticmethod
+    def face(surface: Optional[_Pose] = None) -> "Contact": ...
+    @staticmethod
+    def custom(S_c: _Vec, T2: Optional[_Vec] = None, unilateral: Optional[int] = None,
+               surface: Optional[_Pose] = None) -> "Contact":
+        """S_c (6, k) in C's axes (orthonormalised, column order kept), T2 (6, 6 − k) or None;
+        unilateral: index of the f₂ᶜ coordinate that must stay ≥ 0 (None: bilateral). A custom
+        contact is kept by velocity projection only in a simulation."""
+    @property
+    def kind(self) -> str: ...
+    @property
+    def d(self) -> int: ...
+    @property
+    def unilateral_index(self) -> Optional[int]: ...
+    @property
+    def surface(self) -> _F64:
+        """(4, 4) pose of C in the contact body."""
+    def geometry(self, body_pose: _Pose) -> Tuple[_F64, _F64, _F64]:
+        """(frame (4, 4), S_c (6, 6 − d), T2 (6, d)) in world axes for the contact body at
+        body_pose."""
+    def sdot_alpha(self, body_pose: _Pose, v_r: _Vec, v_e: _Vec) -> _F64:
+        """(6,) Ṡᶜα = vᵉ ×ₘ (Sᶜα) + [u × (Sᶜα)_ang; 0], α = Sᶜᵀ(vʳ − vᵉ), u = (vʳ − vᵉ)_lin,
+        from the twists v_r, v_e (6,) of the two bodies at P (spatial)."""
+    def position_error(self, body_pose: _Pose, tool_pose: _Pose) -> Optional[_F64]:
+        """(d,) T2ᵀ [p − p_C; (−n) × z_tool], zero on the contact; None for custom."""
+
+class Environment:
+    """An environment body with its true dynamics aᵉ = Φᵉ fᶜ + bᵉ at P (the simulator's
+    knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
+    z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates."""
+
+    @staticmethod
+    def fixed(pose: _Pose) -> "Environment":
+        """A fixed body at pose (4, 4): Φᵉ = 0, bᵉ = 0."""
+    @staticmethod
+    def free_body(mass: float, com: _Vec, inertia: _Vec, gravity: Optional[_Vec] = None) -> "Environment":
+        """One free rigid body: mass > 0, com (3,) and inertia (3, 3) SPD about the centre of
+        mass (body frame), gravity (3,) (default [0, 0, −9.81]). ModelError for a bad body."""
+    @staticmethod
+    def passive(arm: Arm, stiffness: _Vec, rest: _Vec, damping: Optional[_Vec] = None) -> "Environment":
+        """A passive URDF mechanism (its tool frame is the contact body) with joint springs
+        τ = −K (q − rest) − B q̇: stiffness (n,) ≥ 0, rest (n,), damping (n,) ≥ 0 (default the
+        URDF's <dynamics damping>). Φᵉ = X Jₑ Dₑ⁻¹ Jₑᵀ Xᵀ at P."""
+    @staticmethod
+    def free_body_state(pose: _Pose) -> _F64:
+        """(7,) [o; w, x, y, z] for a pose (4, 4)."""
+    @property
+    def kind(self) -> str:
+        """"fixed", "free_body" or "passive"."""
+    @property
+    def nq(self) -> int: ...
+    @property
+    def nv(self) -> int: ...
+    def body_pose(self, q: Optional[_Vec] = None) -> _F64:
+        """(4, 4) world pose of the contact body at position state q."""
+    def terms(self, q: _Vec, v: _Vec, p: _Vec) -> Tuple[_F64, _F64, _F64, _F64]:
+        """(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4)) at state (q, v) and point p (3,)."""
+    def derivative(self, q: _Vec, v: _Vec, p: _Vec, fc: _Vec) -> Tuple[_F64, _F64]:
+        """(q̇ (nq,), v̇ (nv,)) under the wrench fc (6,) the robot exerts at p (3,)."""
+
+class CompliantWrist:
+    """An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): the robot body is
+    the end effector alone (frame E, P = E's origin), joined to the arm's flange F by a
+    spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest."""
+
+    def __init__(self, mass: float, com: _Vec, inertia: _Vec, stiffness: _Vec, damping: _Vec,
+                 rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> None:
+        """mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
+        damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame."""
+    def terms(self, pose: _Pose, twist: _Vec) -> Tuple[_F64, _F64]:
+        """(Phi_r (6, 6) = I_E⁻¹, b_r (6,)) of the end effector at pose with twist [ṗ_E; ω]."""
+    def wrench(self, flange: _Pose, flange_twist: _Vec, ee: _Pose, ee_twist: _Vec) -> _F64:
+        """(6,) the spring-damper wrench on the end effector at E."""
+    def flange_target(self, f_cmd: _Vec, ee: _Pose) -> _F64:
+        """(4, 4) the flange pose at which the spring alone transmits f_cmd (6,) to the end
+        effector at ee."""
+
+class Circle:
+    """Constant speed along a circle of `radius` about `center` (3,) in the plane normal to
+    `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
+    positively about axis, period (s); a fixed orientation `rotation` (3, 3)."""
+    def __init__(self, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
+                 axis: Optional[_Vec] = None, u: Optional[_Vec] = None) -> None: ...
+    def sample(self, t: float) -> Tuple[_F64, _F64, _F64]:
+        """(pose (4, 4), twist [ṗ; ω] (6,), classical acceleration [p̈; ω̇] (6,))."""
+
+class HybridController:
+    """The hybrid controller, eq. (13), using only the robot's model and the contact geometry.
+    Motion channel: a_des = [p̈_d + kd ė + kp e − ω × ṗ; ω̇_d + kd_rot ė_ω + kp_rot e_ω] from the
+    pose error e = [p_d − p; log(R_d Rᵀ)], u_m = S_cᵀ a_des (errors in the constrained
+    directions are left to the contact). Force channel: u_f = f2_d(t) + ki_force ∫ (f2_d − f₂ᶜ) dt
+    with f2_d(t) = force + force_rate t (d,); ki_force = 0 regulates f₂ᶜ + Φ₂₂ʳ⁻¹a₂ʳ exactly
+    (eq. (15)); the integral is the optional slow outer loop on f₂ᶜ (must be slow: see the core's
+    stability bound)."""
+
+    def __init__(self, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
+                 kp_rot: Optional[float] = None, kd_rot: Optional[float] = None, ki_force: float = 0.0,
+                 force_rate: Optional[_Vec] = None) -> None:
+        """trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
+        f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd)."""
+    @property
+    def d(self) -> int: ...
+    @property
+    def integral(self) -> _F64:
+        """(d,) the outer loop's integral."""
+    @property
+    def gains(self) -> Dict[str, float]: ...
+    def force_reference(self, t: float) -> _F64:
+        """(d,) f2_d(t)."""
+    def control(self, t: float, Phi_r: _Vec, b_r: _Vec, pose: _Pose, twist: _Vec, S_c: _Vec,
+                T2: Optional[_Vec] = None) -> Dict[str, _F64]:
+        """Eq. (13) for the robot body's Φʳ (6, 6), bʳ (6,), pose (4, 4) and twist (6,) at P and
+        the world S_c (6, 6 − d), T2 (6, d) or None: {"u_m": (6 − d,), "u_f": (d,), "f_r": (6,),
+        "motion_error": (6 − d,)}."""
+    def update_integral(self, t: float, dt: float, f2c: _Vec) -> None:
+        """∫ += dt (f2_d(t) − f2c) for a measured f2c (d,)."""
+
+class ContactRecord:
+    """What a ContactSimulation recorded, one row per step (K rows; row 0 the initial state)."""
+    @property
+    def d(self) -> int: ...
+    @property
+    def t(self) -> _F64:
+        """(K,)"""
+    @property
+    def q(self) -> _F64:
+        """(K, n)"""
+    @property
+    def qd(self) -> _F64:
+        """(K, n)"""
+    @property
+    def env_q(self) -> _F64:
+        """(K, nq_e)"""
+    @property
+    def env_v(self) -> _F64:
+        """(K, nv_e)"""
+    @property
+    def fc(self) -> _F64:
+        """(K, 6) fᶜ, the wrench of the robot on the environment at P (world)."""
+    @property
+    def f2c(self) -> _F64:
+        """(K, d)"""
+    @property
+    def motion_error(self) -> _F64:
+        """(K, 6 − d) the pose error within the freedoms, S_cᵀ e."""
+    @property
+    def force_error(self) -> _F64:
+        """(K, d) f₂ᶜ − f2_d."""
+    @property
+    def drift(self) -> _F64:
+        """(K,) norm of the position-level contact error before each step's projection."""
+    @property
+    def separated(self) -> npt.NDArray[np.bool_]:
+        """(K,) the unilateral condition fails at this step."""
+    def __len__(self) -> int: ...
+    def to_dict(self) -> Dict[str, npt.NDArray]: ...
+
+class ContactSimulation:
+    """A rigid arm (its tool origin is P) in contact with an environment under a hybrid
+    controller: fixed-step RK4 on [q; q̇; q_e; v_e], the arm projected back onto the contact
+    after each step (positions by Newton steps for point/face contacts, velocities always).
+    The simulation runs its own copy of the controller."""
+
+    def __init__(self, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
+                 q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
+                 dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
+                 posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
+                 projection_iterations: int = 10) -> None:
+        """q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
+        on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
+        steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
+        naming the argument; DynamicsError if the initial state cannot be projected."""
+    def run(self, duration: float) -> ContactRecord:
+        """Advance round(duration / dt) steps with the GIL released; returns the whole record.
+        SeparationError (with .record, .time, .step, .force) when the contact separates;
+        SimulationError (with .record, .time, the cause chained) on another failure."""
+    def evaluate(self) -> Dict[str, _F64]:
+        """The current state's f2c, fc, a_r, a_e, u_m, u_f, f_r, motion_error, force_error."""
+    @property
+    def time(self) -> float: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def state(self) -> _F64:
+        """(2n + nq_e + nv_e,) [q; q̇; q_e; v_e]."""
+    @property
+    def record(self) -> ContactRecord: ...
+    @property
+    def controller(self) -> HybridController:
+        """A copy of the simulation's controller (with its integral)."""

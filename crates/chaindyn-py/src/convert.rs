@@ -168,3 +168,20 @@ pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
 pub fn out_pose<'py>(py: Python<'py>, x: &SE3) -> Bound<'py, PyArray2<f64>> {
     out_matrix(py, &x.to_homogeneous())
 }
+
+/// A 2-D array of shape `(rows, k)` with `k ≤ max_cols` and finite entries (a basis of columns,
+/// e.g. `S_c` (6, k)).
+pub fn columns(obj: &Bound<'_, PyAny>, name: &str, rows: usize, max_cols: usize) -> PyResult<DMatrix<f64>> {
+    let a = array(obj, name)?;
+    let shape = a.shape();
+    if shape.len() != 2 || shape[0] != rows || shape[1] > max_cols {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape ({rows}, k) with k ≤ {max_cols}, got {}",
+            shape_text(shape)
+        )));
+    }
+    let view = a.as_array();
+    let m = DMatrix::from_fn(rows, shape[1], |i, j| view[[i, j]]);
+    check_finite(m.as_slice(), name)?;
+    Ok(m)
+}

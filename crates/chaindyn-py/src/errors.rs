@@ -11,11 +11,14 @@
 //!   closed-chain failure on the way); `.record` holds the record up to the failing step,
 //!   `.time` the time the core names, `__cause__` the closed-chain error if there was one.
 //!
+//! - `SeparationError(SimulationError)`: a contact simulation stopped because the unilateral
+//!   contact separates (the robot would have to pull); `.record`, `.time`, `.step`, `.force`.
+//!
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
 use chaindyn::sim::SimError;
-use chaindyn::{ClosedChainError, DynamicsError, ModelError};
+use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -27,6 +30,7 @@ static CHAINDYN_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static MODEL_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static SEPARATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn new_class<'py>(
     py: Python<'py>,
@@ -75,10 +79,20 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                    Attributes: record (SimulationRecord up to the failing step), time (float).",
                   &["record", "time"])
     })?;
+    let separation = SEPARATION_ERROR.get_or_try_init(py, || {
+        new_class(py, "SeparationError", PyTuple::new(py, [simulation.bind(py).clone()])?,
+                  "A contact simulation stopped because the unilateral contact separates: the \
+                   contact force coordinate that must stay >= 0 became negative (the robot \
+                   would have to pull on the surface). The message names the time and step. \
+                   Attributes: record (ContactRecord up to and including that step), time \
+                   (float), step (int), force (float, the negative force coordinate).",
+                  &["record", "time", "step", "force"])
+    })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
     m.add("DynamicsError", dynamics.clone_ref(py))?;
     m.add("SimulationError", simulation.clone_ref(py))?;
+    m.add("SeparationError", separation.clone_ref(py))?;
     Ok(())
 }
 
@@ -166,6 +180,56 @@ pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -
         err
     } else {
         raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into())
+    }
+}
+
+/// Contact errors: a bad description or argument (a basis with dependent columns, a T₂ that is
+/// not reciprocal, an asymmetric Φʳ, a bad body or option) is a `ModelError` (a `ValueError`);
+/// a failure at the given state (Φʳ not positive definite, a singular contact problem, a
+/// robot or environment dynamics failure, a projection that does not converge) is a
+/// `DynamicsError`; a separation outside a run is a `SeparationError` without a record.
+impl IntoPyErr for ContactError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        use ContactError as E;
+        match self {
+            E::NotSpd { .. } | E::ContactSingular { .. } | E::Robot(_) | E::Environment(_) | E::ProjectionFailed { .. } => {
+                raise(py, &DYNAMICS_ERROR, self.to_string())
+            }
+            E::NotSymmetric { .. }
+            | E::SubspaceRankDeficient { .. }
+            | E::WrongT2Size { .. }
+            | E::NotReciprocal { .. }
+            | E::BadUnilateralIndex { .. }
+            | E::OptionLength { .. }
+            | E::BodyMass { .. }
+            | E::BodyInertia => raise(py, &MODEL_ERROR, self.to_string()),
+            E::Separation { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
+        }
+    }
+}
+
+/// A contact run that stopped at time `time`: a separation is a `chaindyn.SeparationError`
+/// (`.record`, `.time`, `.step`, `.force`); any other contact error is a
+/// `chaindyn.SimulationError` (`.record`, `.time`) whose `__cause__` is the mapped error.
+pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAny>, time: f64) -> PyErr {
+    let (err, ok) = match e {
+        ContactError::Separation { time, step, force } => {
+            let err = raise(py, &SEPARATION_ERROR, e.to_string());
+            let v = err.value(py);
+            let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force));
+            (err, ok)
+        }
+        other => {
+            let err = raise(py, &SIMULATION_ERROR, format!("contact simulation stopped at t = {time:.6} s: {other}"));
+            let v = err.value(py);
+            let ok = v.setattr("record", record).and(v.setattr("time", time));
+            err.set_cause(py, Some(other.into_py_err(py)));
+            (err, ok)
+        }
+    };
+    match ok {
+        Ok(()) => err,
+        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
     }
 }
 

@@ -7,10 +7,14 @@
 //! - [`control`]: `DecoupledController` with its references (`PoseReference`,
 //!   `WrenchReference`, `Schedule`), and `ZeroTorque`;
 //! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`;
+//! - [`contact`]: Featherstone's contact model and hybrid control (`ChangeOfBasis`,
+//!   `contact_force`, `hybrid_force`, `Contact`, `Environment`, `HybridController`,
+//!   `ContactSimulation`, ...);
 //! - [`cli`]: the `chaindyn` command line and the MCAP log reader.
 
 mod arm;
 mod cli;
+mod contact;
 mod control;
 mod convert;
 mod dual_arm;
@@ -38,6 +42,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::SimulationRecord>()?;
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
+    contact::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

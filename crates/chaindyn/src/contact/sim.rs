@@ -242,6 +242,9 @@ impl<T: Trajectory> Simulation<T> {
     pub fn environment(&self) -> &Environment {
         &self.plant.env
     }
+    pub fn options(&self) -> &SimOptions {
+        &self.plant.options
+    }
 
     /// Evaluate the current state without stepping (contact force, control, errors).
     /// Allocates nothing.
