@@ -3,6 +3,8 @@
 //! Kept out of the core crate so that `cargo add chaindyn` users compile no CLI or logging
 //! dependencies. The Python package exposes [`main`] as its `chaindyn` console command.
 
+pub mod contact_log;
+pub mod contact_scenario;
 pub mod log;
 pub mod read;
 pub mod scenario;
@@ -85,44 +87,88 @@ fn partial_path(out: &Path) -> PathBuf {
     out.with_file_name(name)
 }
 
-fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32, String> {
-    let built = match scenario_path {
-        Some(p) => scenario::load_file(p),
-        None => scenario::load(scenario::DEFAULT_SCENARIO, "<default scenario>", Path::new(".")),
+/// A contact scenario has a `[robot]` table; a two-arm scenario has `[[arm]]` tables.
+fn is_contact_scenario(text: &str) -> bool {
+    toml::from_str::<toml::Table>(text).map(|t| t.contains_key("robot")).unwrap_or(false)
+}
+
+fn metadata(text: &str, scenario_path: Option<&Path>) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("scenario".to_string(), text.to_string());
+    m.insert("scenario_file".to_string(), scenario_path.map(|p| p.display().to_string()).unwrap_or_else(|| "<default>".into()));
+    m.insert("chaindyn_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+    m.insert("git_revision".to_string(), env!("CHAINDYN_GIT_REVISION").to_string());
+    m
+}
+
+/// Progress on a terminal: simulated time, steps per second, ETA.
+fn progress(steps: usize, quiet: bool) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
     }
-    .map_err(|e| e.to_string())?;
-    let n = built.plant.dof();
-    let names = built.names.clone();
-    let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
-    let mut metadata = BTreeMap::new();
-    metadata.insert("scenario".to_string(), built.text.clone());
-    metadata.insert("scenario_file".to_string(), scenario_path.map(|p| p.display().to_string()).unwrap_or_else(|| "<default>".into()));
-    metadata.insert("chaindyn_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-    metadata.insert("git_revision".to_string(), env!("CHAINDYN_GIT_REVISION").to_string());
-    let tmp = partial_path(out);
-    let mut log = log::RunLog::create(&tmp, &built.plant, &names, built.box_size, metadata)?;
+    let bar = indicatif::ProgressBar::new(steps as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} t = {msg} [{bar:30}] {per_sec} steps/s, ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    Some(bar)
+}
+
+/// How a run ended.
+enum Outcome {
+    Done,
+    Failed(String),
+    Interrupted,
+}
+
+fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32, String> {
+    let (text, file, dir) = match scenario_path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
+            (text, p.display().to_string(), p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(".")))
+        }
+        None => (scenario::DEFAULT_SCENARIO.to_string(), "<default scenario>".to_string(), PathBuf::from(".")),
+    };
     install_interrupt_handler();
     INTERRUPTED.store(false, Ordering::SeqCst);
+    let tmp = partial_path(out);
+    let wall = Instant::now();
+    let (outcome, line, t_end) = if is_contact_scenario(&text) {
+        let built = contact_scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
+        run_contact(built, &tmp, metadata(&text, scenario_path), quiet)?
+    } else {
+        let built = scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
+        run_dual(built, &tmp, metadata(&text, scenario_path), quiet)?
+    };
+    let wall = wall.elapsed().as_secs_f64();
+    std::fs::rename(&tmp, out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
+    if !quiet {
+        println!("simulated {t_end:.3} s in {wall:.2} s ({:.0}× real time): {line}; log: {}", t_end / wall.max(1e-9), out.display());
+    }
+    match outcome {
+        Outcome::Done => Ok(0),
+        Outcome::Failed(e) => {
+            eprintln!("error: {e} (the log holds every step up to it)");
+            Ok(1)
+        }
+        Outcome::Interrupted => {
+            eprintln!("interrupted at t = {t_end:.3} s; the log holds every step up to it");
+            Ok(130)
+        }
+    }
+}
+
+/// Run a two-arm scenario into the log at `tmp` (finished on every path).
+fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+    let n = built.plant.dof();
+    let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
+    let mut log = log::RunLog::create(tmp, &built.plant, &built.names, built.box_size, meta)?;
     let steps = (built.duration / built.options.dt).round() as usize;
     sim.reserve(steps);
-    let progress = if !quiet && std::io::stderr().is_terminal() {
-        let bar = indicatif::ProgressBar::new(steps as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} t = {msg} [{bar:30}] {per_sec} steps/s, ETA {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Some(bar)
-    } else {
-        None
-    };
-    let wall = Instant::now();
+    let bar = progress(steps, quiet);
     let mut logged = 0usize;
-    let mut failure = None;
-    let mut interrupted = false;
+    let mut outcome = Outcome::Done;
     let mut result = log.scene(0.0);
     for k in 0..steps {
         if INTERRUPTED.load(Ordering::SeqCst) {
-            interrupted = true;
+            outcome = Outcome::Interrupted;
             break;
         }
         let step = sim.step();
@@ -131,45 +177,96 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
             logged += 1;
         }
         if let Err(e) = step {
-            failure = Some(e);
+            outcome = Outcome::Failed(e.to_string());
             break;
         }
         if result.is_err() {
             break;
         }
-        if let Some(bar) = &progress {
+        if let Some(bar) = &bar {
             if k % 50 == 0 {
                 bar.set_position(k as u64);
                 bar.set_message(format!("{:.3} s", sim.time()));
             }
         }
     }
-    if let Some(bar) = &progress {
+    if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    let wall = wall.elapsed().as_secs_f64();
-    // Finish the file on every path, then move it into place.
     let finished = log.finish();
     result?;
     finished?;
-    std::fs::rename(&tmp, out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
-    if !quiet {
-        println!("{}", summary(sim.record(), sim.time(), wall, out));
-    }
-    if let Some(e) = failure {
-        eprintln!("error: {e} (the log holds every step up to it)");
-        return Ok(1);
-    }
-    if interrupted {
-        eprintln!("interrupted at t = {:.3} s; the log holds every step up to it", sim.time());
-        return Ok(130);
-    }
-    Ok(0)
+    Ok((outcome, summary(sim.record()), sim.time()))
 }
 
-fn summary(rec: &Record, t: f64, wall: f64, out: &Path) -> String {
+/// Run a contact scenario into the log at `tmp` (finished on every path).
+fn run_contact(mut built: contact_scenario::BuiltContact, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+    let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, meta)?;
+    let steps = (built.duration / built.dt).round() as usize;
+    let bar = progress(steps, quiet);
+    let mut outcome = Outcome::Done;
+    let mut result = log.scene(&built.sim, 0.0);
+    let mut logged = 0usize;
+    for k in 0..steps {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            outcome = Outcome::Interrupted;
+            break;
+        }
+        let step = built.sim.run(1);
+        // Log every `log_every`-th recorded row (row 0 is the initial state).
+        let rows = built.sim.record().len();
+        while result.is_ok() && logged < rows {
+            if logged % built.log_every == 0 {
+                result = log.row(&built.sim, logged, &built.f2_ref);
+            }
+            logged += 1;
+        }
+        if let Err(e) = step {
+            outcome = Outcome::Failed(e.to_string());
+            break;
+        }
+        if result.is_err() {
+            break;
+        }
+        if let Some(bar) = &bar {
+            if k % 50 == 0 {
+                bar.set_position(k as u64);
+                bar.set_message(format!("{:.3} s", built.sim.time()));
+            }
+        }
+    }
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let finished = log.finish();
+    result?;
+    finished?;
+    let rec = built.sim.record();
+    let d = rec.d;
+    let (mut worst_motion, mut worst_force) = (0.0f64, 0.0f64);
+    for k in 0..rec.len() {
+        worst_motion = worst_motion.max(rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt());
+        worst_force = worst_force.max(rec.force_error[k].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max));
+    }
+    let last = rec.len().saturating_sub(1);
+    let line = if rec.is_empty() {
+        "no step simulated".to_string()
+    } else {
+        format!(
+            "final motion error {:.2e}, force error {:.2e} N (largest {:.2e}, {:.2e} N); max contact drift {:.1e}",
+            rec.motion_error[last].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt(),
+            rec.force_error[last].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max),
+            worst_motion,
+            worst_force,
+            rec.drift.iter().copied().fold(0.0, f64::max)
+        )
+    };
+    Ok((outcome, line, built.sim.time()))
+}
+
+fn summary(rec: &Record) -> String {
     if rec.is_empty() {
-        return format!("no step simulated; log written to {}", out.display());
+        return "no step simulated".to_string();
     }
     let k = rec.len() - 1;
     let row = |ch: &[f64], k: usize| Vec6::from_column_slice(Record::row6(ch, k));
@@ -177,12 +274,10 @@ fn summary(rec: &Record, t: f64, wall: f64, out: &Path) -> String {
     let eps_err = (row(&rec.eps, k) - row(&rec.eps_ref, k)).norm();
     let closure = (0..rec.len()).map(|k| row(&rec.closure_error, k).norm()).fold(0.0, f64::max);
     format!(
-        "simulated {t:.3} s in {wall:.2} s ({:.0}× real time): final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e}; max closure error {:.1e}; log: {}",
-        t / wall.max(1e-9),
+        "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e}; max closure error {:.1e}",
         e.fixed_rows::<3>(0).norm(),
         e.fixed_rows::<3>(3).norm().to_degrees(),
         eps_err,
         closure,
-        out.display()
     )
 }

@@ -15,33 +15,33 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
-fn time(t: f64) -> Value {
+pub(crate) fn time(t: f64) -> Value {
     let ns = (t * 1e9).round().max(0.0) as u64;
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
-fn nanos(t: f64) -> u64 {
+pub(crate) fn nanos(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
-fn v3(v: &[f64]) -> Value {
+pub(crate) fn v3(v: &[f64]) -> Value {
     json!({"x": v[0], "y": v[1], "z": v[2]})
 }
 
-fn quat(r: &nalgebra::Matrix3<f64>) -> Value {
+pub(crate) fn quat(r: &nalgebra::Matrix3<f64>) -> Value {
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
     json!({"x": q.i, "y": q.j, "z": q.k, "w": q.w})
 }
 
-fn pose(x: &SE3) -> Value {
+pub(crate) fn pose(x: &SE3) -> Value {
     json!({"position": v3(x.translation.as_slice()), "orientation": quat(&x.rotation)})
 }
 
 // JSON schemas (draft 2020-12 subset, as Foxglove reads them).
-fn s_time() -> Value {
+pub(crate) fn s_time() -> Value {
     json!({"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}})
 }
-fn s_vec3() -> Value {
+pub(crate) fn s_vec3() -> Value {
     json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}})
 }
 fn s_quat() -> Value {
@@ -53,25 +53,25 @@ fn s_pose() -> Value {
 fn s_color() -> Value {
     json!({"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}})
 }
-fn object_schema(title: &str, description: &str, props: Vec<(&str, Value)>) -> Value {
+pub(crate) fn object_schema(title: &str, description: &str, props: Vec<(&str, Value)>) -> Value {
     let mut p = serde_json::Map::new();
     for (k, v) in props {
         p.insert(k.to_string(), v);
     }
     json!({"title": title, "description": description, "type": "object", "properties": Value::Object(p)})
 }
-fn s_array(items: Value) -> Value {
+pub(crate) fn s_array(items: Value) -> Value {
     json!({"type": "array", "items": items})
 }
-fn s_num() -> Value {
+pub(crate) fn s_num() -> Value {
     json!({"type": "number"})
 }
-fn s_str() -> Value {
+pub(crate) fn s_str() -> Value {
     json!({"type": "string"})
 }
 
 /// The schema of every topic, by schema name.
-fn schemas() -> Vec<(&'static str, Value)> {
+pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
     let transform = object_schema(
         "foxglove.FrameTransform",
         "A transform between two reference frames in 3D space",
@@ -148,6 +148,22 @@ fn schemas() -> Vec<(&'static str, Value)> {
                 vec![("timestamp", s_time()), ("linear", s_vec3()), ("angular", s_vec3()), ("norm", s_num())],
             ),
         ),
+        (
+            "chaindyn.ContactForce",
+            object_schema(
+                "chaindyn.ContactForce",
+                "Contact wrench fᶜ of the robot on the environment at the contact point P (world), its constraint coordinates f₂ᶜ and their reference, and whether the unilateral condition failed",
+                vec![("timestamp", s_time()), ("frame_id", s_str()), ("force", s_vec3()), ("torque", s_vec3()), ("f2c", s_array(s_num())), ("f2c_ref", s_array(s_num())), ("separated", json!({"type": "boolean"}))],
+            ),
+        ),
+        (
+            "chaindyn.ContactErrors",
+            object_schema(
+                "chaindyn.ContactErrors",
+                "Hybrid control errors: pose error within the contact's freedoms S₁ᵀe, force error f₂ᶜ − f₂_d, and the contact drift removed by the projection",
+                vec![("timestamp", s_time()), ("motion_error", s_array(s_num())), ("force_error", s_array(s_num())), ("motion_error_norm", s_num()), ("drift", s_num())],
+            ),
+        ),
         ("chaindyn.Energy", object_schema("chaindyn.Energy", "Total mechanical energy of arms and object (J)", vec![("timestamp", s_time()), ("total", s_num())])),
         (
             "chaindyn.TrackingError",
@@ -176,84 +192,137 @@ pub const TOPICS: &[(&str, &str)] = &[
     ("/tracking_error", "chaindyn.TrackingError"),
 ];
 
-/// An open log of one closed-chain run.
-pub struct RunLog {
+/// A frame-locked scene entity in `frame`: a sphere at its origin and a cylinder from there to
+/// `to` (the next joint), in the frame's coordinates.
+pub(crate) fn segment_entity(t: f64, frame: String, id: String, to: Vector3<f64>) -> Value {
+    let grey = json!({"r": 0.75, "g": 0.75, "b": 0.78, "a": 1.0});
+    let orange = json!({"r": 0.95, "g": 0.55, "b": 0.15, "a": 1.0});
+    let len = to.norm();
+    let mut cylinders = Vec::new();
+    if len > 1e-6 {
+        let rot = UnitQuaternion::rotation_between(&Vector3::z(), &(to / len)).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+        let mid = to * 0.5;
+        cylinders.push(json!({"pose": {"position": v3(mid.as_slice()), "orientation": {"x": rot.i, "y": rot.j, "z": rot.k, "w": rot.w}},
+            "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": grey}));
+    }
+    let sphere = json!({"pose": {"position": v3(&[0.0, 0.0, 0.0]), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": {"x": 0.08, "y": 0.08, "z": 0.08}, "color": orange});
+    json!({"timestamp": time(t), "frame_id": frame, "id": id, "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+           "arrows": [], "cubes": [], "spheres": [sphere], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []})
+}
+
+/// A frame-locked box of `size` centred at `center` in `frame`.
+pub(crate) fn box_entity(t: f64, frame: &str, id: &str, center: [f64; 3], size: [f64; 3], color: Value) -> Value {
+    json!({"timestamp": time(t), "frame_id": frame, "id": id, "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+        "arrows": [], "cubes": [{"pose": {"position": v3(&center), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": v3(&size), "color": color}],
+        "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []})
+}
+
+/// The segments of an arm named `name` (frames `name/<link>`): base to first joint, each body to
+/// the next joint, the last body to the tool.
+pub(crate) fn arm_entities(t: f64, model: &Model, name: &str) -> Vec<Value> {
+    let n = model.dof();
+    let mut entities = vec![segment_entity(t, format!("{name}/{}", model.base_link()), format!("{name}/base"), model.joints()[0].placement.translation)];
+    for i in 0..n {
+        let to = if i + 1 < n { model.joints()[i + 1].placement.translation } else { model.tool_placement().translation };
+        entities.push(segment_entity(t, format!("{name}/{}", body_frame(model, i)), format!("{name}/body{i}"), to));
+    }
+    entities
+}
+
+/// Name of body `i`'s frame: the link at its joint (placement identity).
+pub(crate) fn body_frame(model: &Model, i: usize) -> &str {
+    model.frames().iter().find(|f| f.body == BodyRef::Body(i)).map(|f| f.name.as_str()).unwrap_or("?")
+}
+
+/// One `/tf` transform from `world`.
+pub(crate) fn transform(t: f64, child: String, x: &SE3) -> Value {
+    json!({"timestamp": time(t), "parent_frame_id": "world", "child_frame_id": child, "translation": v3(x.translation.as_slice()), "rotation": quat(&x.rotation)})
+}
+
+/// The world transforms of every frame of an arm at `q` (frames `name/<link>` and `name/tool`).
+pub(crate) fn arm_transforms(t: f64, model: &Model, data: &mut Data, name: &str, q: &[f64], out: &mut Vec<Value>) {
+    forward_kinematics(model, data, q);
+    frame_placements(model, data);
+    for (f, x) in model.frames().iter().zip(&data.frame_poses) {
+        out.push(transform(t, format!("{name}/{}", f.name), x));
+    }
+    out.push(transform(t, format!("{name}/tool"), &data.tool_pose));
+}
+
+/// An MCAP file being written: schemas and channels registered up front, JSON messages.
+pub struct LogWriter {
     writer: Writer<BufWriter<File>>,
     channels: BTreeMap<&'static str, u16>,
+    sequence: u32,
+}
+
+impl LogWriter {
+    /// Create the file with the given topics (topic, schema name from [`schemas`]) and write the
+    /// metadata record.
+    pub fn create(path: &Path, topics: &[(&'static str, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
+        let mut writer = Writer::new(BufWriter::new(file)).map_err(|e| e.to_string())?;
+        let all = schemas();
+        let mut schema_ids = BTreeMap::new();
+        let mut channels = BTreeMap::new();
+        for (topic, schema) in topics {
+            let id = match schema_ids.get(schema) {
+                Some(id) => *id,
+                None => {
+                    let body = &all.iter().find(|(n, _)| n == schema).ok_or_else(|| format!("no schema {schema}"))?.1;
+                    let id = writer.add_schema(schema, "jsonschema", body.to_string().as_bytes()).map_err(|e| e.to_string())?;
+                    schema_ids.insert(*schema, id);
+                    id
+                }
+            };
+            channels.insert(*topic, writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())?);
+        }
+        writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(|e| e.to_string())?;
+        Ok(Self { writer, channels, sequence: 0 })
+    }
+
+    pub fn write(&mut self, topic: &str, t: f64, msg: &Value) -> Result<(), String> {
+        let header = MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(|e| e.to_string())
+    }
+
+    /// Write the summary and index: the file is complete and valid after this.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.writer.finish().map(|_| ()).map_err(|e| e.to_string())
+    }
+}
+
+/// An open log of one closed-chain run.
+pub struct RunLog {
+    log: LogWriter,
     names: [String; 2],
     arms: [Model; 2],
     data: [Data; 2],
     box_size: [f64; 3],
-    sequence: u32,
-}
-
-/// Name of body `i`'s frame: the link at its joint (placement identity).
-fn body_frame(model: &Model, i: usize) -> &str {
-    model.frames().iter().find(|f| f.body == BodyRef::Body(i)).map(|f| f.name.as_str()).unwrap_or("?")
 }
 
 impl RunLog {
     /// Create the file and write the metadata record.
     pub fn create(path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
-        let mut writer = Writer::new(BufWriter::new(file)).map_err(|e| e.to_string())?;
-        let mut schema_ids = BTreeMap::new();
-        for (name, schema) in schemas() {
-            let id = writer.add_schema(name, "jsonschema", schema.to_string().as_bytes()).map_err(|e| e.to_string())?;
-            schema_ids.insert(name, id);
-        }
-        let mut channels = BTreeMap::new();
-        for (topic, schema) in TOPICS {
-            let id = writer.add_channel(schema_ids[schema], topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())?;
-            channels.insert(*topic, id);
-        }
-        writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(|e| e.to_string())?;
+        let log = LogWriter::create(path, TOPICS, metadata)?;
         let arms = [plant.arm(0).clone(), plant.arm(1).clone()];
         let data = [Data::new(&arms[0]), Data::new(&arms[1])];
-        let size = box_size.unwrap_or([0.1, 0.1, 0.1]);
-        Ok(Self { writer, channels, names: names.clone(), arms, data, box_size: size, sequence: 0 })
+        Ok(Self { log, names: names.clone(), arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) })
     }
 
     fn write(&mut self, topic: &str, t: f64, msg: &Value) -> Result<(), String> {
-        let header = MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
-        self.sequence = self.sequence.wrapping_add(1);
-        self.writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(|e| e.to_string())
+        self.log.write(topic, t, msg)
     }
 
     /// The scene: each body drawn as a cylinder from its joint to the next (frame-locked to the
     /// body's frame), joints as spheres, the object as a box. Written once.
     pub fn scene(&mut self, t: f64) -> Result<(), String> {
         let mut entities = Vec::new();
-        let grey = json!({"r": 0.75, "g": 0.75, "b": 0.78, "a": 1.0});
-        let orange = json!({"r": 0.95, "g": 0.55, "b": 0.15, "a": 1.0});
-        let segment = |frame: String, id: String, to: Vector3<f64>| -> Value {
-            let len = to.norm();
-            let mut cylinders = Vec::new();
-            if len > 1e-6 {
-                let z = Vector3::z();
-                let rot = UnitQuaternion::rotation_between(&z, &(to / len)).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-                let mid = to * 0.5;
-                cylinders.push(json!({"pose": {"position": v3(mid.as_slice()), "orientation": {"x": rot.i, "y": rot.j, "z": rot.k, "w": rot.w}},
-                    "size": {"x": 0.06, "y": 0.06, "z": len}, "bottom_scale": 1.0, "top_scale": 1.0, "color": grey}));
-            }
-            let sphere = json!({"pose": {"position": v3(&[0.0, 0.0, 0.0]), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": {"x": 0.08, "y": 0.08, "z": 0.08}, "color": orange});
-            json!({"timestamp": time(t), "frame_id": frame, "id": id, "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
-                   "arrows": [], "cubes": [], "spheres": [sphere], "cylinders": cylinders, "lines": [], "triangles": [], "texts": [], "models": []})
-        };
         for (a, model) in self.arms.iter().enumerate() {
-            let name = &self.names[a];
-            let n = model.dof();
-            // The base: from the base link to the first joint.
-            entities.push(segment(format!("{name}/{}", model.base_link()), format!("{name}/base"), model.joints()[0].placement.translation));
-            for i in 0..n {
-                let to = if i + 1 < n { model.joints()[i + 1].placement.translation } else { model.tool_placement().translation };
-                entities.push(segment(format!("{name}/{}", body_frame(model, i)), format!("{name}/body{i}"), to));
-            }
+            entities.extend(arm_entities(t, model, &self.names[a]));
         }
-        let s = self.box_size;
-        entities.push(json!({"timestamp": time(t), "frame_id": "object", "id": "object", "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
-            "arrows": [], "cubes": [{"pose": {"position": v3(&[0.0, 0.0, 0.0]), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}, "size": v3(&s), "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9}}],
-            "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []}));
+        entities.push(box_entity(t, "object", "object", [0.0; 3], self.box_size, json!({"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9})));
         self.write("/scene", t, &json!({"deletions": [], "entities": entities}))
     }
 
@@ -268,23 +337,17 @@ impl RunLog {
         let xc = SE3::new(nalgebra::Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]), Vector3::new(m[3], m[7], m[11]));
         // Frames.
         let mut transforms = Vec::new();
-        let tf = |parent: &str, child: String, x: &SE3| json!({"timestamp": time(t), "parent_frame_id": parent, "child_frame_id": child, "translation": v3(x.translation.as_slice()), "rotation": quat(&x.rotation)});
         let mut offset = 0;
         for a in 0..2 {
             let model = &self.arms[a];
             let na = model.dof();
             let qa = &q[offset..offset + na];
-            forward_kinematics(model, &mut self.data[a], qa);
-            frame_placements(model, &mut self.data[a]);
-            for (f, x) in model.frames().iter().zip(&self.data[a].frame_poses) {
-                transforms.push(tf("world", format!("{}/{}", self.names[a], f.name), x));
-            }
-            transforms.push(tf("world", format!("{}/tool", self.names[a]), &self.data[a].tool_pose));
+            arm_transforms(t, model, &mut self.data[a], &self.names[a], qa, &mut transforms);
             let js = json!({"header": {"stamp": time(t), "frame_id": ""}, "name": model.joint_names(), "position": qa, "velocity": &qd[offset..offset + na], "effort": &tau[offset..offset + na]});
             self.write(if a == 0 { "/arm1/joint_states" } else { "/arm2/joint_states" }, t, &js)?;
             offset += na;
         }
-        transforms.push(tf("world", "object".into(), &xc));
+        transforms.push(transform(t, "object".into(), &xc));
         self.write("/tf", t, &json!({"transforms": transforms}))?;
         self.write("/object/pose", t, &json!({"timestamp": time(t), "frame_id": "world", "pose": pose(&xc)}))?;
         let r6 = |ch: &[f64]| ch[6 * k..6 * k + 6].to_vec();
@@ -310,7 +373,7 @@ impl RunLog {
     }
 
     /// Write the summary and index: the file is complete and valid after this.
-    pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map(|_| ()).map_err(|e| e.to_string())
+    pub fn finish(self) -> Result<(), String> {
+        self.log.finish()
     }
 }

@@ -255,7 +255,7 @@ pub fn load_file(path: &Path) -> Result<Built, ScenarioError> {
 }
 
 /// `line L, column C: key `table.key`: message` from a TOML error.
-fn toml_message(text: &str, e: &toml::de::Error) -> String {
+pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
     let msg = e.message().trim().replace('\n', " ");
     let Some(span) = e.span() else { return msg };
     let start = span.start.min(text.len());

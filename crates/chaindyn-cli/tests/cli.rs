@@ -72,8 +72,40 @@ fn every_example_scenario_runs() {
         assert!(o.status.success(), "{}: {}", path.display(), stderr(&o));
         assert!(o.stdout.is_empty(), "--quiet prints nothing");
         let log = read_log(&out).unwrap();
-        assert!(log.topics["/closure_error"]["norm"].data.iter().all(|&c| c < 1e-6), "{}", path.display());
+        if log.topics.contains_key("/contact/force") {
+            // Contact: the tool stays on the surface, pressing with the commanded force.
+            assert!(log.topics["/contact/errors"]["drift"].data.iter().all(|&c| c < 1e-6), "{}", path.display());
+            let fe = &log.topics["/contact/errors"]["force_error"];
+            assert!(fe.data.chunks(fe.width).all(|r| r[0].abs() < 0.1), "{}: normal force error", path.display());
+            for topic in ["/tf", "/scene", "/robot/joint_states", "/contact/errors"] {
+                assert!(log.topics.contains_key(topic), "{topic}");
+            }
+        } else {
+            assert!(log.topics["/closure_error"]["norm"].data.iter().all(|&c| c < 1e-6), "{}", path.display());
+        }
     }
+}
+
+#[test]
+fn a_contact_that_would_pull_stops_with_the_time_and_keeps_its_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(examples().join("plate_circle.toml")).unwrap();
+    // Pulling with 5 N on a unilateral contact: separation at the first step.
+    let file = dir.path().join("pull.toml");
+    std::fs::write(&file, text.replace("newtons = 10.0", "newtons = -5.0")).unwrap();
+    let out = dir.path().join("run.mcap");
+    let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("t ="), "{}", stderr(&o));
+    let log = read_log(&out).unwrap();
+    assert_eq!(log.topics["/contact/force"]["separated"].data.last(), Some(&1.0));
+    // Bilateral: the same run goes on, marking the steps.
+    std::fs::write(&file, text.replace("newtons = 10.0", "newtons = -5.0").replace("on_separation = \"stop\"", "on_separation = \"bilateral\"").replace("duration = 4.0", "duration = 0.2")).unwrap();
+    let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sep = &read_log(&out).unwrap().topics["/contact/force"]["separated"].data;
+    assert_eq!(sep.len(), 21, "the initial state and every 10th of 200 steps");
+    assert!(sep.iter().all(|&s| s == 1.0), "{sep:?}");
 }
 
 /// Write `text` as a scenario, run it, and expect one error line containing every `needle`,
@@ -114,6 +146,11 @@ fn bad_scenarios_give_one_clear_line_and_no_log() {
     rejects("one_arm", &DEFAULT_SCENARIO.replacen("[[arm]]\nname = \"arm2\"", "[[ignored]]\nname = \"arm2\"", 1), &["ignored"]);
     rejects("negative_dt", &DEFAULT_SCENARIO.replace("dt = 0.001", "dt = -0.001"), &["simulation.dt"]);
     rejects("not_toml", "[simulation\nduration = 1", &["line 1"]);
+    let plate = std::fs::read_to_string(examples().join("plate_circle.toml")).unwrap();
+    rejects("bad_environment", &plate.replace("kind = \"passive\"", "kind = \"water\""), &["environment.kind", "water"]);
+    rejects("bad_contact", &plate.replace("kind = \"face\"", "kind = \"glue\""), &["contact.kind", "glue"]);
+    rejects("plate_stiffness", &plate.replace("stiffness = [2000.0, 50.0, 50.0]", "stiffness = [2000.0]"), &["environment.stiffness", "expected 3"]);
+    rejects("contact_unknown_key", &plate.replace("period = 4.0", "period = 4.0\nwobble = 1"), &["reference.motion.wobble"]);
     // A scenario file that does not exist.
     let o = run(&["simulate", "/no/such/scenario.toml", "--out", "/tmp/never.mcap"]);
     assert_eq!(o.status.code(), Some(1));

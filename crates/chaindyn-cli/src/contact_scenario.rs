@@ -1,0 +1,308 @@
+//! Contact scenarios (Featherstone's hybrid control): one arm's tool touches an environment
+//! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
+//! is a contact scenario; see `examples/plate_circle.toml`.
+
+use crate::scenario::{PoseSpec, ScenarioError, SHIPPED_MODELS};
+use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
+use chaindyn::{ArmOptions, Data, Model, SE3};
+use nalgebra::{Matrix3, Vector3};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Shipped environment models, by name.
+pub const SHIPPED_ENVIRONMENTS: &[(&str, &str)] = &[("spring_plate", include_str!("../../../models/spring_plate.urdf"))];
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactScenario {
+    pub simulation: ContactSimulationSpec,
+    pub robot: RobotSpec,
+    pub environment: EnvironmentSpec,
+    pub contact: ContactSpec,
+    #[serde(default)]
+    pub controller: HybridGainsSpec,
+    pub reference: ContactReferenceSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSimulationSpec {
+    pub duration: f64,
+    #[serde(default = "dt")]
+    pub dt: f64,
+    #[serde(default = "log_rate")]
+    pub log_rate: f64,
+    /// `"stop"` (default): stop with an error when the robot would have to pull; `"bilateral"`:
+    /// report it and continue as a bilateral contact.
+    #[serde(default = "stop")]
+    pub on_separation: String,
+}
+
+fn dt() -> f64 {
+    1e-3
+}
+fn log_rate() -> f64 {
+    100.0
+}
+fn stop() -> String {
+    "stop".into()
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    #[serde(default)]
+    pub model: Option<String>,
+    #[serde(default)]
+    pub urdf: Option<String>,
+    pub tip: String,
+    #[serde(default)]
+    pub base: Option<String>,
+    #[serde(default)]
+    pub base_pose: PoseSpec,
+    #[serde(default)]
+    pub tool_pose: PoseSpec,
+    #[serde(default)]
+    pub locked: BTreeMap<String, f64>,
+    pub q0: Vec<f64>,
+    /// Null-space posture gains (redundant arms); the posture is `q0`.
+    #[serde(default)]
+    pub posture_kp: Option<f64>,
+    #[serde(default)]
+    pub posture_kd: Option<f64>,
+}
+
+/// `kind = "fixed" | "free_body" | "passive"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSpec {
+    pub kind: String,
+    /// fixed: the contact body's pose; free_body: its initial pose; passive: the mechanism's base.
+    #[serde(default)]
+    pub pose: PoseSpec,
+    // free body
+    pub mass: Option<f64>,
+    pub size: Option<[f64; 3]>,
+    pub inertia: Option<[[f64; 3]; 3]>,
+    // passive mechanism
+    pub model: Option<String>,
+    pub urdf: Option<String>,
+    pub tip: Option<String>,
+    pub stiffness: Option<Vec<f64>>,
+    /// Spring rest positions; default: the springs hold the mechanism at q = 0 under gravity
+    /// and the nominal pressing force at the robot's initial tool position.
+    pub rest: Option<Vec<f64>>,
+    pub damping: Option<Vec<f64>>,
+}
+
+/// `kind = "point" | "face"`; `surface`: the contact frame on the environment body (z: the
+/// surface normal, out of the body).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    pub kind: String,
+    #[serde(default)]
+    pub surface: PoseSpec,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HybridGainsSpec {
+    pub kp: Option<f64>,
+    pub kd: Option<f64>,
+    pub kp_rot: Option<f64>,
+    pub kd_rot: Option<f64>,
+    /// Integral gain of the slower outer loop on f₂ᶜ (0: off).
+    pub ki_force: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactReferenceSpec {
+    pub motion: CircleSpec,
+    pub force: ForceSpec,
+}
+
+/// The tool slides around a circle (world): `center`, `radius`, `period`, in the plane normal
+/// to `axis` starting along `u`, keeping the orientation `rpy`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CircleSpec {
+    pub kind: String,
+    pub center: [f64; 3],
+    pub radius: f64,
+    pub period: f64,
+    #[serde(default = "z")]
+    pub axis: [f64; 3],
+    #[serde(default = "x")]
+    pub u: [f64; 3],
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+fn z() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+fn x() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+
+/// The pressing force (N): `newtons` for the first constraint coordinate (the normal force).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceSpec {
+    pub newtons: f64,
+}
+
+/// A contact scenario ready to run.
+pub struct BuiltContact {
+    pub sim: Simulation<Circle>,
+    pub duration: f64,
+    pub dt: f64,
+    pub log_every: usize,
+    /// The commanded constraint force coordinates f₂ (d entries) and the contact frame on the
+    /// environment body.
+    pub f2_ref: Vec<f64>,
+    pub surface: SE3,
+    pub text: String,
+}
+
+fn arm_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[(&str, &str)]) -> Result<Model, String> {
+    match (model, urdf) {
+        (Some(m), None) => {
+            let text = shipped.iter().find(|(n, _)| n == m).map(|(_, u)| *u).ok_or_else(|| {
+                format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
+            })?;
+            Model::from_urdf_str(text, opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))
+        }
+        (None, Some(p)) => Model::from_urdf_file(dir.join(p), opts).map_err(|e| format!("{what}.urdf: {e}")),
+        _ => Err(format!("{what}: expected exactly one of `model` (a shipped model name) or `urdf` (a file)")),
+    }
+}
+
+fn positive(v: f64, what: &str) -> Result<f64, String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{what}: expected a positive number, got {v}"))
+    }
+}
+
+/// Parse and build a contact scenario.
+pub fn load(text: &str, file: &str, dir: &Path) -> Result<BuiltContact, ScenarioError> {
+    let err = |message: String| ScenarioError { file: file.to_string(), message };
+    let s: ContactScenario = toml::from_str(text).map_err(|e| err(crate::scenario::toml_message(text, &e)))?;
+    build(s, text, dir).map_err(err)
+}
+
+fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, String> {
+    let duration = positive(s.simulation.duration, "simulation.duration")?;
+    let dt = positive(s.simulation.dt, "simulation.dt")?;
+    let log_rate = positive(s.simulation.log_rate, "simulation.log_rate")?;
+    let on_separation = match s.simulation.on_separation.as_str() {
+        "stop" => OnSeparation::Stop,
+        "bilateral" => OnSeparation::ContinueBilateral,
+        k => return Err(format!("simulation.on_separation: expected \"stop\" or \"bilateral\", got \"{k}\"")),
+    };
+    let r = &s.robot;
+    let mut opts = ArmOptions::new(r.tip.clone()).base_pose(r.base_pose.se3()).tool_pose(r.tool_pose.se3());
+    opts.base_link = r.base.clone();
+    opts.locked = r.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    let robot = arm_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
+    if r.q0.len() != robot.dof() {
+        return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), r.q0.len()));
+    }
+    let e = &s.environment;
+    let env = match e.kind.as_str() {
+        "fixed" => Environment::Fixed { pose: e.pose.se3() },
+        "free_body" => {
+            let mass = positive(e.mass.ok_or("environment.mass: missing, expected a number")?, "environment.mass")?;
+            let inertia = match (e.size, e.inertia) {
+                (Some([a, b, c]), None) => Matrix3::from_diagonal(&Vector3::new(b * b + c * c, a * a + c * c, a * a + b * b)) * (mass / 12.0),
+                (None, Some(i)) => Matrix3::from_fn(|r, c| i[r][c]),
+                _ => return Err("environment: a free body needs `size` (a solid box) or `inertia`".into()),
+            };
+            let body = RigidBody::new(mass, Vector3::zeros(), inertia).map_err(|e| format!("environment: {e}"))?;
+            Environment::FreeBody { body, gravity: *robot.gravity() }
+        }
+        "passive" => {
+            let tip = e.tip.clone().ok_or("environment.tip: missing, expected the contact link's name")?;
+            let m = arm_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(e.pose.se3()), dir, "environment", SHIPPED_ENVIRONMENTS)?;
+            let n = m.dof();
+            let k = e.stiffness.clone().ok_or("environment.stiffness: missing, expected one spring stiffness per joint")?;
+            if k.len() != n || k.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(format!("environment.stiffness: expected {n} non-negative values ({}), got {}", m.joint_names().join(", "), k.len()));
+            }
+            let rest = match &e.rest {
+                Some(r) => r.clone(),
+                None => {
+                    // Springs that hold the mechanism at q = 0 under gravity and the nominal
+                    // pressing force, applied along the surface normal at the robot's initial
+                    // tool position: the run starts in equilibrium.
+                    let mut md = Data::new(&m);
+                    let zero = vec![0.0; n];
+                    let g = chaindyn::algorithms::gravity_torques(&m, &mut md, &zero).clone();
+                    let j = chaindyn::algorithms::tool_jacobian(&m, &mut md, &zero).clone();
+                    let surface = md.tool_pose * s.contact.surface.se3();
+                    let mut rd = Data::new(&robot);
+                    chaindyn::algorithms::forward_kinematics(&robot, &mut rd, &r.q0);
+                    let p = rd.tool_pose.translation;
+                    let f = surface.rotation.column(2) * (-s.reference.force.newtons);
+                    let wrench = chaindyn::spatial::vec6(&f, &(p - md.tool_pose.translation).cross(&f));
+                    let jtf = j.transpose() * nalgebra::DVector::from_column_slice(wrench.as_slice());
+                    (0..n).map(|i| if k[i] > 0.0 { (g[i] - jtf[i]) / k[i] } else { 0.0 }).collect()
+                }
+            };
+            Environment::Passive(PassiveMechanism::new(m, k, rest, e.damping.clone()).map_err(|e| format!("environment: {e}"))?)
+        }
+        k => return Err(format!("environment.kind: expected \"fixed\", \"free_body\" or \"passive\", got \"{k}\"")),
+    };
+    let kind = match s.contact.kind.as_str() {
+        "point" => ContactKind::Point,
+        "face" => ContactKind::Face,
+        k => return Err(format!("contact.kind: expected \"point\" or \"face\", got \"{k}\"")),
+    };
+    let surface = s.contact.surface.se3();
+    let contact = Contact::new(kind, surface).map_err(|e| format!("contact: {e}"))?;
+    let m = &s.reference.motion;
+    if m.kind != "circle" {
+        return Err(format!("reference.motion.kind: expected \"circle\", got \"{}\"", m.kind));
+    }
+    let axis = Vector3::from(m.axis);
+    let u = Vector3::from(m.u);
+    if axis.norm() < 1e-9 || u.norm() < 1e-9 || axis.normalize().cross(&u.normalize()).norm() < 1e-6 {
+        return Err("reference.motion: `axis` and `u` must be non-zero and not parallel".into());
+    }
+    let (axis, u) = (axis.normalize(), (u - axis.normalize() * axis.normalize().dot(&u)).normalize());
+    let circle = Circle {
+        center: Vector3::from(m.center),
+        axis,
+        u,
+        radius: positive(m.radius, "reference.motion.radius")?,
+        period: positive(m.period, "reference.motion.period")?,
+        rotation: SE3::from_xyz_rpy([0.0; 3], m.rpy).rotation,
+    };
+    let d = contact.d();
+    let mut f2 = vec![0.0; d];
+    f2[0] = s.reference.force.newtons;
+    if !s.reference.force.newtons.is_finite() {
+        return Err("reference.force.newtons: expected a finite number".into());
+    }
+    let g = &s.controller;
+    let gains = Gains { kp: g.kp.unwrap_or(400.0), kd: g.kd.unwrap_or(40.0), kp_rot: g.kp_rot.unwrap_or(400.0), kd_rot: g.kd_rot.unwrap_or(40.0), ki_force: g.ki_force.unwrap_or(0.5) };
+    let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains);
+    let f2_ref = f2.clone();
+    let posture = Some(Posture { q_rest: r.q0.clone(), kp: r.posture_kp.unwrap_or(20.0), kd: r.posture_kd.unwrap_or(5.0) });
+    let options = SimOptions { dt, on_separation, posture, ..SimOptions::default() };
+    let (nqe, nve) = env.state_len();
+    let qe = match &env {
+        Environment::FreeBody { .. } => Environment::free_body_state(&e.pose.se3()),
+        _ => vec![0.0; nqe],
+    };
+    let nq = robot.dof();
+    let sim = Simulation::new(robot, env, contact, controller, options, &r.q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
+        .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e})"))?;
+    let log_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
+    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string() })
+}
