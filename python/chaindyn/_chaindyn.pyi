@@ -676,14 +676,18 @@ def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]],
 class SeparationError(SimulationError):
     """A contact simulation stopped because the unilateral contact separates: the f₂ᶜ
     coordinate that must stay ≥ 0 (the normal force) became negative, so the robot would have
-    to pull on the surface. The message names the time and the step.
+    to pull on the surface, or a face with half-extents tips over (its centre of pressure
+    leaves the face). The message names the time and the step.
 
     Attributes: record (ContactRecord up to and including that step), time (float, s),
-    step (int), force (float, the negative force coordinate)."""
+    step (int), force (float, the negative force coordinate; None when tipping), tipping
+    (bool), center_of_pressure ((x, y) in the face's axes, m; tipping only)."""
     record: "ContactRecord"
     time: float
     step: int
-    force: float
+    force: Optional[float]
+    tipping: bool
+    center_of_pressure: Tuple[float, float]
 
 class ChangeOfBasis:
     """Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥
@@ -784,13 +788,22 @@ class Contact:
     @staticmethod
     def point(surface: Optional[_Pose] = None) -> "Contact": ...
     @staticmethod
-    def face(surface: Optional[_Pose] = None) -> "Contact": ...
+    def face(surface: Optional[_Pose] = None, half_extents: Optional[_Vec] = None) -> "Contact":
+        """half_extents (2,): the robot face's half-sizes along its x, y axes (centred on P);
+        the contact then also fails when the centre of pressure r = (m₂ t1 − m₁ t2) / N leaves
+        the face (tipping over)."""
     @staticmethod
     def custom(S_c: _Vec, T2: Optional[_Vec] = None, unilateral: Optional[int] = None,
-               surface: Optional[_Pose] = None) -> "Contact":
+               surface: Optional[_Pose] = None, reference: Optional[_Pose] = None) -> "Contact":
         """S_c (6, k) in C's axes (orthonormalised, column order kept), T2 (6, 6 − k) or None;
-        unilateral: index of the f₂ᶜ coordinate that must stay ≥ 0 (None: bilateral). A custom
-        contact is kept by velocity projection only in a simulation."""
+        unilateral: index of the f₂ᶜ coordinate that must stay ≥ 0 (None: bilateral);
+        reference (4, 4): the robot body's pose in C where the position-level error
+        T2ᵀ [p − p_ref; log(R R_refᵀ)] vanishes (a simulation projects positions onto it; None:
+        the simulation takes the initial relative pose)."""
+    @property
+    def half_extents(self) -> Optional[_F64]: ...
+    @property
+    def reference(self) -> Optional[_F64]: ...
     @property
     def kind(self) -> str: ...
     @property
@@ -936,22 +949,41 @@ class ContactRecord:
         """(K,) norm of the position-level contact error before each step's projection."""
     @property
     def separated(self) -> npt.NDArray[np.bool_]:
-        """(K,) the unilateral condition fails at this step."""
+        """(K,) the unilateral condition fails at this step (pulls or tips)."""
+    @property
+    def tipped(self) -> npt.NDArray[np.bool_]:
+        """(K,) a face with half-extents tips over at this step."""
+    @property
+    def ee_q(self) -> _F64:
+        """(K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise)."""
+    @property
+    def ee_v(self) -> _F64:
+        """(K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise)."""
+    @property
+    def f_r(self) -> _F64:
+        """(K, 6) the commanded fʳ (eq. (13))."""
+    @property
+    def applied(self) -> _F64:
+        """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
+        spring-damper wrench for the compliant wrist."""
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, npt.NDArray]: ...
 
 class ContactSimulation:
-    """A rigid arm (its tool origin is P) in contact with an environment under a hybrid
-    controller: fixed-step RK4 on [q; q̇; q_e; v_e], the arm projected back onto the contact
-    after each step (positions by Newton steps for point/face contacts, velocities always).
+    """A rigid arm (its tool origin is P), or with `with_wrist` an arm carrying an end effector
+    on a compliant wrist, in contact with an environment under a hybrid controller:
+    fixed-step RK4 (or semi-implicit Euler) on [q; q̇; q_e; v_e], the robot body projected back
+    onto the contact after each step (positions by Newton steps for point/face contacts and
+    custom ones with a reference, velocities always).
     The simulation runs its own copy of the controller."""
 
     def __init__(self, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
                  dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
                  posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                 projection_iterations: int = 10) -> None:
+                 projection_iterations: int = 10, integrator: str = "rk4") -> None:
         """q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
+        integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
         on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
         steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
         naming the argument; DynamicsError if the initial state cannot be projected."""
@@ -960,7 +992,31 @@ class ContactSimulation:
         SeparationError (with .record, .time, .step, .force) when the contact separates;
         SimulationError (with .record, .time, the cause chained) on another failure."""
     def evaluate(self) -> Dict[str, _F64]:
-        """The current state's f2c, fc, a_r, a_e, u_m, u_f, f_r, motion_error, force_error."""
+        """The current state's f2c, fc, a_r, a_e, u_m, u_f, f_r, applied, motion_error, force_error."""
+    @staticmethod
+    def with_wrist(arm: Arm, wrist: CompliantWrist, environment: Environment, contact: Contact,
+                   controller: HybridController, q0: _Vec, ee_pose: _Pose, qd0: Optional[_Vec] = None,
+                   ee_twist: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
+                   flange_bandwidth: float = 100.0, flange_gains: Optional[_Vec] = None, dt: float = 1e-3,
+                   on_separation: str = "stop", project: bool = True,
+                   posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
+                   projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
+        """The compliant-wrist robot: `arm`'s tool frame is the flange F; the end effector (pose
+        ee_pose (4, 4), twist ee_twist [ṗ_E; ω_E]) is the contacting body (P = its origin). The
+        hybrid law commands the wrench on the end effector; the arm tracks the wrist's flange
+        target of it with an operational-space controller (critically damped at
+        flange_bandwidth rad/s, or flange_gains (kp, kd, kp_rot, kd_rot)) that measures the wrist
+        wrench. State [q; q̇; p_E; quaternion; v_E; q_e; v_e]; the end effector (not the arm) is
+        projected onto the contact. Start the arm at flange_reference() with set_arm_state()."""
+    def flange_reference(self) -> Optional[Tuple[_F64, _F64, _F64]]:
+        """(pose (4, 4), twist (6,), classical acceleration (6,)) the flange tracks now; None for a
+        rigid arm."""
+    def set_arm_state(self, q: _Vec, qd: Optional[_Vec] = None) -> None:
+        """Replace the arm's q, q̇ (n,) (a rigid arm is projected onto the contact); records nothing."""
+    @property
+    def integrator(self) -> str: ...
+    @property
+    def has_wrist(self) -> bool: ...
     @property
     def time(self) -> float: ...
     @property
@@ -969,7 +1025,8 @@ class ContactSimulation:
     def dt(self) -> float: ...
     @property
     def state(self) -> _F64:
-        """(2n + nq_e + nv_e,) [q; q̇; q_e; v_e]."""
+        """(2n + nq_e + nv_e,) [q; q̇; q_e; v_e]; with a wrist (2n + 13 + nq_e + nv_e,)
+        [q; q̇; p_E; quaternion; v_E; q_e; v_e]."""
     @property
     def record(self) -> ContactRecord: ...
     @property

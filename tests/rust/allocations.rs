@@ -193,3 +193,45 @@ fn contact_algorithms_allocate_nothing() {
         assert_eq!(count, 0, "contact building blocks allocated {count} times ({:?})", env.state_len());
     }
 }
+
+#[test]
+fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
+    use chaindyn::contact::*;
+    // The compliant-wrist robot (arm op space at the flange, end effector, wrist, flange
+    // controller, end-effector projection), for RK4 and semi-implicit Euler, and the rigid arm
+    // with semi-implicit Euler and a tipping-aware face.
+    for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        let mut sim = task::wrist_simulation(1.0, 1.0, ContactKind::Face, 1e-3, true);
+        sim.set_integrator(integrator);
+        sim.step().unwrap();
+        let count = allocations(|| {
+            sim.step().unwrap();
+        });
+        assert_eq!(count, 0, "wrist Simulation::step ({integrator:?}) allocated {count} times");
+        let count = allocations(|| {
+            sim.flange_reference().unwrap();
+        });
+        assert_eq!(count, 0, "flange_reference allocated {count} times");
+        let mut sim = task::simulation(1.0, 1.0, ContactKind::Face, 1e-3, true);
+        sim.set_integrator(integrator);
+        sim.step().unwrap();
+        let count = allocations(|| {
+            sim.step().unwrap();
+        });
+        assert_eq!(count, 0, "Simulation::step ({integrator:?}) allocated {count} times");
+    }
+    // A custom contact (position projection with its reference).
+    let face = Contact::new(ContactKind::Face, chaindyn::SE3::identity()).unwrap();
+    let g = face.geometry(&chaindyn::SE3::identity());
+    let mut sim = task::simulation(1.0, 1.0, ContactKind::Custom { sc: g.sc, t2: None, unilateral: Some(0) }, 1e-3, true);
+    sim.step().unwrap();
+    let count = allocations(|| {
+        sim.step().unwrap();
+    });
+    assert_eq!(count, 0, "custom-contact Simulation::step allocated {count} times");
+    let contact = face.with_face_extent([0.02, 0.03]).unwrap();
+    let count = allocations(|| {
+        let _ = contact.unilateral_state(&g, &chaindyn::spatial::Vec6::new(10.0, 0.1, 0.2, 0.0, 0.0, 0.0), &nalgebra::Matrix3::identity());
+    });
+    assert_eq!(count, 0);
+}

@@ -299,22 +299,56 @@ impl PyContact {
         let s = surface_arg(surface)?;
         Ok(Self { inner: guard(py, || ct::Contact::new(ct::ContactKind::Point, s))? })
     }
-    /// A flat face on a plane (d = 3).
+    /// A flat face on a plane (d = 3); `half_extents` (2,): the robot face's half-sizes along
+    /// its x, y axes (then the contact also separates by tipping over when the centre of
+    /// pressure leaves the face).
     #[staticmethod]
-    #[pyo3(signature = (surface=None))]
-    fn face(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (surface=None, half_extents=None))]
+    fn face(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>, half_extents: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let s = surface_arg(surface)?;
-        Ok(Self { inner: guard(py, || ct::Contact::new(ct::ContactKind::Face, s))? })
+        let half = half_extents.filter(|h| !h.is_none()).map(|h| vector(h, "half_extents", 2)).transpose()?;
+        let c = guard(py, || ct::Contact::new(ct::ContactKind::Face, s))?;
+        let inner = match half {
+            Some(h) => guard(py, || c.with_face_extent([h[0], h[1]]))?,
+            None => c,
+        };
+        Ok(Self { inner })
     }
     /// User-given freedoms `S_c` (6, k) in C's axes, optional `T2` (6, 6 − k), and the index
-    /// of the `f₂ᶜ` coordinate that must stay ≥ 0 (`unilateral`, None: bilateral).
+    /// of the `f₂ᶜ` coordinate that must stay ≥ 0 (`unilateral`, None: bilateral);
+    /// `reference` (4, 4): the robot body's pose in C at which the position-level error
+    /// `T2ᵀ [p − p_ref; log(R R_refᵀ)]` vanishes (a simulation takes the initial relative pose
+    /// when it is None).
     #[staticmethod]
-    #[pyo3(signature = (S_c, T2=None, unilateral=None, surface=None))]
+    #[pyo3(signature = (S_c, T2=None, unilateral=None, surface=None, reference=None))]
     #[allow(non_snake_case)]
-    fn custom(py: Python<'_>, S_c: &Bound<'_, PyAny>, T2: Option<&Bound<'_, PyAny>>, unilateral: Option<usize>, surface: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn custom(
+        py: Python<'_>,
+        S_c: &Bound<'_, PyAny>,
+        T2: Option<&Bound<'_, PyAny>>,
+        unilateral: Option<usize>,
+        surface: Option<&Bound<'_, PyAny>>,
+        reference: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         let (sc, t2) = sc_t2(S_c, T2)?;
         let s = surface_arg(surface)?;
-        Ok(Self { inner: guard(py, || ct::Contact::new(ct::ContactKind::Custom { sc, t2, unilateral }, s))? })
+        let reference = reference.filter(|r| !r.is_none()).map(|r| pose_arg(r, "reference")).transpose()?;
+        let c = guard(py, || ct::Contact::new(ct::ContactKind::Custom { sc, t2, unilateral }, s))?;
+        let inner = match reference {
+            Some(r) => guard(py, || c.with_reference(r))?,
+            None => c,
+        };
+        Ok(Self { inner })
+    }
+    /// The face's half-extents (2,), or None.
+    #[getter]
+    fn half_extents<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
+        self.inner.face_extent().map(|h| out_vector(py, &h))
+    }
+    /// A custom contact's position reference (4, 4), or None.
+    #[getter]
+    fn reference<'py>(&self, py: Python<'py>) -> Option<Mat2<'py>> {
+        self.inner.reference().map(|r| out_pose(py, r))
     }
     /// "point", "face" or "custom".
     #[getter]
@@ -773,9 +807,20 @@ pub struct ContactRecord {
     drift: Arr1,
     #[pyo3(get)]
     separated: Py<PyArray1<bool>>,
+    #[pyo3(get)]
+    ee_q: Arr2,
+    #[pyo3(get)]
+    ee_v: Arr2,
+    #[pyo3(get)]
+    f_r: Arr2,
+    #[pyo3(get)]
+    applied: Arr2,
+    #[pyo3(get)]
+    tipped: Py<PyArray1<bool>>,
 }
 
-const CONTACT_CHANNELS: [&str; 11] = ["t", "q", "qd", "env_q", "env_v", "fc", "f2c", "motion_error", "force_error", "drift", "separated"];
+const CONTACT_CHANNELS: [&str; 16] =
+    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
 
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &ct::Record) -> PyResult<Self> {
@@ -799,6 +844,11 @@ impl ContactRecord {
             force_error: six(&r.force_error, 0, d)?,
             drift: out_vector(py, &r.drift).unbind(),
             separated: PyArray1::from_slice(py, &r.separated).unbind(),
+            ee_q: rows(&r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
+            ee_v: rows(&r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
+            f_r: six(&r.f_r, 0, 6)?,
+            applied: six(&r.applied, 0, 6)?,
+            tipped: PyArray1::from_slice(py, &r.tipped).unbind(),
         })
     }
 }
@@ -836,10 +886,54 @@ impl ContactSimulation {
     }
 }
 
+/// The simulation options and the environment's initial state, checked.
+#[allow(clippy::too_many_arguments)]
+fn sim_setup(
+    n: usize,
+    env: &ct::Environment,
+    env_q0: Option<&Bound<'_, PyAny>>,
+    env_v0: Option<&Bound<'_, PyAny>>,
+    dt: f64,
+    on_separation: &str,
+    project: bool,
+    posture: Option<&Bound<'_, PyAny>>,
+    projection_tol: f64,
+    projection_iterations: usize,
+    integrator: &str,
+) -> PyResult<(ct::SimOptions, Vec<f64>, Vec<f64>)> {
+    let (nqe, nve) = env.state_len();
+    let qe0 = match env_q0 {
+        Some(v) => vector(v, "env_q0", nqe)?,
+        None if matches!(env, ct::Environment::FreeBody { .. }) => return Err(PyValueError::new_err("env_q0: required for a free-body environment")),
+        None => vec![0.0; nqe],
+    };
+    let ve0 = env_v0.map(|v| vector(v, "env_v0", nve)).transpose()?.unwrap_or(vec![0.0; nve]);
+    let on_separation = match on_separation {
+        "stop" => ct::OnSeparation::Stop,
+        "bilateral" => ct::OnSeparation::ContinueBilateral,
+        other => return Err(PyValueError::new_err(format!("on_separation: expected 'stop' or 'bilateral', got '{other}'"))),
+    };
+    let integrator = match integrator {
+        "rk4" => ct::Integrator::Rk4,
+        "euler" => ct::Integrator::SemiImplicitEuler,
+        other => return Err(PyValueError::new_err(format!("integrator: expected 'rk4' or 'euler' (semi-implicit), got '{other}'"))),
+    };
+    let posture = match posture {
+        None => None,
+        Some(p) => {
+            let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) =
+                p.extract().map_err(|_| PyTypeError::new_err("posture: expected a tuple (q_rest (n,), kp, kd)"))?;
+            Some(ct::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
+        }
+    };
+    let options = ct::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    Ok((options, qe0, ve0))
+}
+
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10))]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -857,41 +951,115 @@ impl ContactSimulation {
         posture: Option<&Bound<'_, PyAny>>,
         projection_tol: f64,
         projection_iterations: usize,
+        integrator: &str,
     ) -> PyResult<Self> {
         let model = arm.model().clone();
         let n = model.dof();
         let env = environment.inner.clone();
-        let (nqe, nve) = env.state_len();
         let d = contact.inner.d();
         if controller.d != d {
             return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
         }
         let q0 = vector(q0, "q0", n)?;
         let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
-        let qe0 = match env_q0 {
-            Some(v) => vector(v, "env_q0", nqe)?,
-            None if matches!(env, ct::Environment::FreeBody { .. }) => return Err(PyValueError::new_err("env_q0: required for a free-body environment")),
-            None => vec![0.0; nqe],
-        };
-        let ve0 = env_v0.map(|v| vector(v, "env_v0", nve)).transpose()?.unwrap_or(vec![0.0; nve]);
-        let on_separation = match on_separation {
-            "stop" => ct::OnSeparation::Stop,
-            "bilateral" => ct::OnSeparation::ContinueBilateral,
-            other => return Err(PyValueError::new_err(format!("on_separation: expected 'stop' or 'bilateral', got '{other}'"))),
-        };
-        let posture = match posture {
-            None => None,
-            Some(p) => {
-                let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) =
-                    p.extract().map_err(|_| PyTypeError::new_err("posture: expected a tuple (q_rest (n,), kp, kd)"))?;
-                Some(ct::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
-            }
-        };
-        let options = ct::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture };
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
         let inner = guard(py, || ct::Simulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
         Ok(Self { inner, d })
+    }
+
+    /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
+    /// `wrist`; the end effector (pose `ee_pose` (4, 4), twist `ee_twist` [ṗ_E; ω_E] (6,)) is
+    /// the contacting body. The hybrid law commands the wrench on the end effector; the arm
+    /// produces it with an operational-space controller of its flange tracking the wrist's
+    /// flange target (critically damped, bandwidth `flange_bandwidth` rad/s, or
+    /// `flange_gains` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
+    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at `q0`, `qd0`; use `flange_reference()` and `set_arm_state()` to start it at the flange
+    /// target. Other arguments as for the rigid arm.
+    #[staticmethod]
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[allow(clippy::too_many_arguments)]
+    fn with_wrist(
+        py: Python<'_>,
+        arm: PyRef<'_, Arm>,
+        wrist: PyRef<'_, PyCompliantWrist>,
+        environment: PyRef<'_, PyEnvironment>,
+        contact: PyRef<'_, PyContact>,
+        controller: PyRef<'_, PyHybridController>,
+        q0: &Bound<'_, PyAny>,
+        ee_pose: &Bound<'_, PyAny>,
+        qd0: Option<&Bound<'_, PyAny>>,
+        ee_twist: Option<&Bound<'_, PyAny>>,
+        env_q0: Option<&Bound<'_, PyAny>>,
+        env_v0: Option<&Bound<'_, PyAny>>,
+        flange_bandwidth: f64,
+        flange_gains: Option<&Bound<'_, PyAny>>,
+        dt: f64,
+        on_separation: &str,
+        project: bool,
+        posture: Option<&Bound<'_, PyAny>>,
+        projection_tol: f64,
+        projection_iterations: usize,
+        integrator: &str,
+    ) -> PyResult<Self> {
+        let model = arm.model().clone();
+        let n = model.dof();
+        let env = environment.inner.clone();
+        let d = contact.inner.d();
+        if controller.d != d {
+            return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
+        }
+        let q0 = vector(q0, "q0", n)?;
+        let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let ee = pose_arg(ee_pose, "ee_pose")?;
+        let ee_v = ee_twist.filter(|v| !v.is_none()).map(|v| vec6(v, "ee_twist")).transpose()?.unwrap_or_else(Vec6::zeros);
+        let gains = match flange_gains.filter(|g| !g.is_none()) {
+            Some(g) => {
+                let g = vector(g, "flange_gains", 4)?;
+                ct::FlangeGains { kp: non_negative(g[0], "flange_gains kp")?, kd: non_negative(g[1], "flange_gains kd")?, kp_rot: non_negative(g[2], "flange_gains kp_rot")?, kd_rot: non_negative(g[3], "flange_gains kd_rot")? }
+            }
+            None => ct::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
+        };
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let robot = ct::WristRobot { wrist: wrist.inner.clone(), gains };
+        let ctrl = controller.inner.clone();
+        let contact = contact.inner.clone();
+        let inner = guard(py, || ct::Simulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
+        Ok(Self { inner, d })
+    }
+
+    /// The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
+    /// twist [ṗ; ω] (6,), classical acceleration (6,)); None for a rigid arm.
+    fn flange_reference<'py>(&mut self, py: Python<'py>) -> PyResult<Option<(Mat2<'py>, Vec1<'py>, Vec1<'py>)>> {
+        let sim = &mut self.inner;
+        let r = guard(py, || sim.flange_reference())?;
+        Ok(r.map(|m| (out_pose(py, &m.pose), out_vector(py, m.twist.as_slice()), out_vector(py, m.acc.as_slice()))))
+    }
+
+    /// Replace the arm's q (n,) and q̇ (n,, default zero); records nothing.
+    #[pyo3(signature = (q, qd=None))]
+    fn set_arm_state(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let n = self.inner.robot().dof();
+        let q = vector(q, "q", n)?;
+        let qd = qd.filter(|v| !v.is_none()).map(|v| vector(v, "qd", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let sim = &mut self.inner;
+        guard(py, || sim.set_arm_state(&q, &qd))
+    }
+
+    /// "rk4" or "euler" (semi-implicit).
+    #[getter]
+    fn integrator(&self) -> &'static str {
+        match self.inner.options().integrator {
+            ct::Integrator::Rk4 => "rk4",
+            ct::Integrator::SemiImplicitEuler => "euler",
+        }
+    }
+
+    /// True for the compliant-wrist robot.
+    #[getter]
+    fn has_wrist(&self) -> bool {
+        self.inner.wrist().is_some()
     }
 
     /// Run round(duration / dt) steps with the GIL released (the initial state is recorded
@@ -926,6 +1094,7 @@ impl ContactSimulation {
         out.set_item("f_r", out_vector(py, info.control.f_r.as_slice()))?;
         out.set_item("motion_error", out_vector(py, head(&info.control.motion_error, k)))?;
         out.set_item("force_error", out_vector(py, head(&info.force_error, d)))?;
+        out.set_item("applied", out_vector(py, info.applied.as_slice()))?;
         Ok(out)
     }
 

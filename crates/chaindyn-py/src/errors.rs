@@ -192,7 +192,7 @@ impl IntoPyErr for ContactError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         use ContactError as E;
         match self {
-            E::NotSpd { .. } | E::ContactSingular { .. } | E::Robot(_) | E::Environment(_) | E::ProjectionFailed { .. } => {
+            E::NotSpd { .. } | E::FlangeNotSpd { .. } | E::ContactSingular { .. } | E::Robot(_) | E::Environment(_) | E::ProjectionFailed { .. } => {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::NotSymmetric { .. }
@@ -202,8 +202,10 @@ impl IntoPyErr for ContactError {
             | E::BadUnilateralIndex { .. }
             | E::OptionLength { .. }
             | E::BodyMass { .. }
-            | E::BodyInertia => raise(py, &MODEL_ERROR, self.to_string()),
-            E::Separation { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
+            | E::BodyInertia
+            | E::BadFaceExtent { .. }
+            | E::WrongContactKind { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            E::Separation { .. } | E::Tipping { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
         }
     }
 }
@@ -216,7 +218,19 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
         ContactError::Separation { time, step, force } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
-            let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force));
+            let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force)).and(v.setattr("tipping", false));
+            (err, ok)
+        }
+        ContactError::Tipping { time, step, cop_x, cop_y, .. } => {
+            let err = raise(py, &SEPARATION_ERROR, e.to_string());
+            let v = err.value(py);
+            let ok = v
+                .setattr("record", record)
+                .and(v.setattr("time", time))
+                .and(v.setattr("step", step))
+                .and(v.setattr("force", py.None()))
+                .and(v.setattr("tipping", true))
+                .and(v.setattr("center_of_pressure", (cop_x, cop_y)));
             (err, ok)
         }
         other => {

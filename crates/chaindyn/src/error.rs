@@ -116,4 +116,12 @@ pub enum ContactError {
     ProjectionFailed { error: f64, iterations: usize },
     #[error("contact separates at t = {time:.6} s (step {step}): the normal contact force would be {force:.6e} N, so the robot would have to pull on the surface")]
     Separation { time: f64, step: usize, force: f64 },
+    #[error("contact tips over at t = {time:.6} s (step {step}): the centre of pressure ({cop_x:.6e}, {cop_y:.6e}) m in the face's axes leaves the face (half-extents {half_x:.6e}, {half_y:.6e}) m")]
+    Tipping { time: f64, step: usize, cop_x: f64, cop_y: f64, half_x: f64, half_y: f64 },
+    #[error("the arm's flange operational-space inverse inertia Φ_F is not positive definite (Cholesky pivot {index}): the arm behind the wrist has fewer than 6 degrees of freedom at its flange, or is at a singularity")]
+    FlangeNotSpd { index: usize },
+    #[error("face half-extents must be positive and finite, got ({x}, {y})")]
+    BadFaceExtent { x: f64, y: f64 },
+    #[error("{what} applies to {expected} contacts only")]
+    WrongContactKind { what: &'static str, expected: &'static str },
 }

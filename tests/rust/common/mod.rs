@@ -296,4 +296,64 @@ pub mod task {
         let options = SimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
         Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
     }
+
+    /// The compliant-wrist robot of issue 5, item 0 (b): the Panda with its tool frame at a
+    /// flange 5 cm beyond the hand, carrying a 0.8 kg end effector on a 6-axis spring-damper
+    /// whose rest frame is 5 cm further along the flange's z-axis (so that, undeflected, the end
+    /// effector's face is where the rigid arm's tool is). Each axis of the wrist is damped at
+    /// ζ ≈ 0.7 for the end effector's own mass.
+    pub fn panda_flange() -> Model {
+        let opts = ArmOptions::new("panda_hand")
+            .lock("panda_finger_joint1", 0.02)
+            .lock("panda_finger_joint2", 0.02)
+            .tool_pose(SE3::from_xyz_rpy([0.0, 0.0, 0.05], [0.0, 0.0, 0.0]));
+        Model::from_urdf_file(models_dir().join("panda.urdf"), &opts).unwrap()
+    }
+
+    pub const FLANGE_BANDWIDTH: f64 = 100.0;
+
+    pub fn wrist() -> WristRobot {
+        use chaindyn::spatial::Vec6;
+        // A 6 × 6 × 4 cm box whose centre is 2 cm behind the face (towards the flange).
+        let (m, a, c) = (0.8, 0.06, 0.04);
+        let i = Matrix3::from_diagonal(&Vector3::new(m / 12.0 * (a * a + c * c), m / 12.0 * (a * a + c * c), m / 12.0 * (2.0 * a * a)));
+        let body = RigidBody::new(m, Vector3::new(0.0, 0.0, -0.02), i).unwrap();
+        let k = nalgebra::Matrix6::from_diagonal(&Vec6::new(2e4, 2e4, 3e4, 100.0, 100.0, 80.0));
+        let b = nalgebra::Matrix6::from_diagonal(&Vec6::new(180.0, 180.0, 220.0, 0.36, 0.36, 0.3));
+        let wrist = CompliantWrist { body, stiffness: k, damping: b, rest: SE3::from_xyz_rpy([0.0, 0.0, 0.05], [0.0; 3]), gravity: Vector3::new(0.0, 0.0, -9.81) };
+        WristRobot { wrist, gains: FlangeGains::critical(FLANGE_BANDWIDTH) }
+    }
+
+    /// The task with the compliant-wrist robot: the end effector starts at the circle's first
+    /// point (with the circle's velocity if `moving`), the arm at the flange target of the
+    /// initial commanded wrench, moving rigidly with the end effector. Same controller, gains
+    /// and plate as [`simulation`].
+    pub fn wrist_simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+        let robot = panda_flange();
+        let wr = wrist();
+        let traj = circle();
+        let start = traj.sample(0.0);
+        let ee_twist = if moving { start.twist } else { chaindyn::spatial::Vec6::zeros() };
+        let env = if mass_scale == 0.0 {
+            Environment::Fixed { pose: SE3::from_translation(Vector3::from(PLATE)) }
+        } else {
+            plate_env(mass_scale, stiffness_scale, &start.pose.translation)
+        };
+        let (nqe, nve) = env.state_len();
+        let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
+        let d = contact.d();
+        let mut f2 = vec![0.0; d];
+        f2[0] = FORCE;
+        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+        let controller = HybridController::new(traj, ForceProfile::constant(&f2), gains);
+        // A first guess of the arm at the undeflected flange, then the flange target.
+        let q_guess = ik(&robot, &(start.pose * wr.wrist.rest.inverse()), &SEED);
+        let options = SimOptions { dt, posture: Some(Posture { q_rest: q_guess.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let mut sim = Simulation::with_wrist(robot.clone(), wr, env, contact, controller, options, &q_guess, &[0.0; 7], &start.pose, &ee_twist, &vec![0.0; nqe], &vec![0.0; nve]).unwrap();
+        let flange = sim.flange_reference().unwrap().unwrap();
+        let q0 = ik(&robot, &flange.pose, &q_guess);
+        let qd0 = joint_rates(&robot, &q0, &flange.twist);
+        sim.set_arm_state(&q0, &qd0).unwrap();
+        sim
+    }
 }

@@ -35,8 +35,8 @@
 use super::change_of_basis::reciprocal_complement;
 use super::subspace::Subspace;
 use crate::error::ContactError;
-use crate::spatial::{ang, cross_motion, lin, vec6, Vec6, SE3};
-use nalgebra::{Matrix6, Vector3};
+use crate::spatial::{ang, cross_motion, lin, log3, skew, vec6, Vec6, SE3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// Which relative motions the contact allows.
 #[derive(Clone, Debug, PartialEq)]
@@ -48,7 +48,8 @@ pub enum ContactKind {
     Face,
     /// User-given freedoms `sc` (6 × k, in the contact frame's axes at P) and optionally the
     /// constraint basis `t2` (6 × (6 − k)); `unilateral`: the index of the `f₂ᶜ` coordinate
-    /// that must stay ≥ 0, if the contact is unilateral. No position-level projection.
+    /// that must stay ≥ 0, if the contact is unilateral. Position-level constraint (and
+    /// projection) only with a [reference](Contact::with_reference).
     Custom { sc: Subspace, t2: Option<Subspace>, unilateral: Option<usize> },
 }
 
@@ -61,6 +62,22 @@ pub struct Contact {
     sc_local: Subspace,
     t2_local: Subspace,
     unilateral: Option<usize>,
+    /// Face contact: half-extents of the robot's face along its x- and y-axes (None: unbounded).
+    face_extent: Option<[f64; 2]>,
+    /// Custom contact: the robot body's pose in C at which the position error is zero.
+    reference: Option<SE3>,
+}
+
+/// Whether the unilateral contact holds at one instant ([`Contact::unilateral_state`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum UnilateralState {
+    /// Bilateral contact, or the unilateral condition holds.
+    #[default]
+    Holds,
+    /// The normal force `f₂ᶜ[i]` is negative: the robot would have to pull.
+    Pulls { force: f64 },
+    /// Face contact: the centre of pressure `cop` (face axes, m) lies outside the face.
+    Tips { cop: [f64; 2] },
 }
 
 /// The contact's geometry at one instant, world-aligned at P.
@@ -136,7 +153,65 @@ impl Contact {
                 (sc, t2, *unilateral)
             }
         };
-        Ok(Self { kind, surface, sc_local, t2_local, unilateral })
+        Ok(Self { kind, surface, sc_local, t2_local, unilateral, face_extent: None, reference: None })
+    }
+
+    /// The same face contact with a rectangular face of half-extents `half` (along the robot
+    /// face's x- and y-axes, centred on P): it then tips over when the centre of pressure leaves
+    /// the face ([`Contact::unilateral_state`]). Error for other kinds or non-positive sizes.
+    pub fn with_face_extent(mut self, half: [f64; 2]) -> Result<Self, ContactError> {
+        if self.kind != ContactKind::Face {
+            return Err(ContactError::WrongContactKind { what: "a face extent", expected: "face" });
+        }
+        if !half.iter().all(|h| h.is_finite() && *h > 0.0) {
+            return Err(ContactError::BadFaceExtent { x: half[0], y: half[1] });
+        }
+        self.face_extent = Some(half);
+        Ok(self)
+    }
+    /// The face's half-extents, if given.
+    pub fn face_extent(&self) -> Option<[f64; 2]> {
+        self.face_extent
+    }
+
+    /// The same custom contact with a position-level constraint: `reference` is the robot
+    /// body's pose in the contact frame C at which the constraint error is zero (see
+    /// [`Contact::position_error`]). Error for other kinds.
+    pub fn with_reference(mut self, reference: SE3) -> Result<Self, ContactError> {
+        if !matches!(self.kind, ContactKind::Custom { .. }) {
+            return Err(ContactError::WrongContactKind { what: "a position reference", expected: "custom" });
+        }
+        self.reference = Some(reference);
+        Ok(self)
+    }
+    /// The custom contact's position reference, if given.
+    pub fn reference(&self) -> Option<&SE3> {
+        self.reference.as_ref()
+    }
+
+    /// The unilateral condition at `f₂ᶜ` (first d entries) for the robot body's rotation
+    /// `tool` (world): the normal force must be ≥ 0, and for a face with an extent the centre
+    /// of pressure must lie on the face. The robot's wrench on the environment is `−N n` with
+    /// moments `m₁ t₁ + m₂ t₂` at P (`N = f₂ᶜ[0]`, `mᵢ = f₂ᶜ[i]`), i.e. `−N n` acting at
+    /// `P + r` with `r = (m₂ t₁ − m₁ t₂) / N`; its components along the face's axes `x, y`
+    /// must satisfy `|r_x| ≤ h_x`, `|r_y| ≤ h_y`. Allocates nothing.
+    pub fn unilateral_state(&self, geom: &ContactGeometry, f2c: &Vec6, tool: &nalgebra::Matrix3<f64>) -> UnilateralState {
+        let Some(i) = self.unilateral else { return UnilateralState::Holds };
+        let force = f2c[i];
+        if force < 0.0 {
+            return UnilateralState::Pulls { force };
+        }
+        if let Some([hx, hy]) = self.face_extent {
+            let (t1, t2) = (geom.frame.rotation.column(0).into_owned(), geom.frame.rotation.column(1).into_owned());
+            let moment_arm = t1 * f2c[2] - t2 * f2c[1];
+            let (rx, ry) = (tool.column(0).dot(&moment_arm), tool.column(1).dot(&moment_arm));
+            // |r| ≤ h ⇔ |N r| ≤ N h (N ≥ 0): no division by a vanishing normal force.
+            if rx.abs() > hx * force || ry.abs() > hy * force {
+                let cop = if force > 0.0 { [rx / force, ry / force] } else { [f64::INFINITY * rx.signum(), f64::INFINITY * ry.signum()] };
+                return UnilateralState::Tips { cop };
+            }
+        }
+        UnilateralState::Holds
     }
 
     pub fn kind(&self) -> &ContactKind {
@@ -175,14 +250,40 @@ impl Contact {
     /// Position-level constraint error `c` (d entries, first d of the result), zero on the
     /// contact: `c = T₂ᵀ [p − p_C; θ]` with `p` the robot's contact point, `p_C` C's origin and
     /// `θ = (−n) × z_tool` (the tilt of the robot's face normal `z_tool` away from `−n`; only
-    /// its components along `t₁, t₂` enter, for the face). `None` for custom contacts.
+    /// its components along `t₁, t₂` enter, for the face).
+    ///
+    /// Custom contacts with a [reference](Contact::with_reference) `X_ref` (robot pose in C):
+    /// `c = T₂ᵀ [p − p_ref; log(R R_refᵀ)]`, `(R_ref, p_ref)` = world pose of `C ∘ X_ref`. It
+    /// vanishes along finite motions within the freedoms when they are translations and
+    /// rotations about axes through P (to first order otherwise); `None` without a reference.
     /// Allocates nothing.
     pub fn position_error(&self, geom: &ContactGeometry, tool: &SE3) -> Option<Vec6> {
-        let n = geom.normal();
-        let delta = vec6(&(tool.translation - geom.frame.translation), &(-n).cross(&tool.rotation.column(2).into_owned()));
-        match self.kind {
-            ContactKind::Custom { .. } => None,
-            _ => Some(geom.t2.padded().tr_mul(&delta)),
-        }
+        let delta = match (&self.kind, &self.reference) {
+            (ContactKind::Custom { .. }, None) => return None,
+            (ContactKind::Custom { .. }, Some(x_ref)) => {
+                let r = geom.frame * *x_ref;
+                vec6(&(tool.translation - r.translation), &log3(&(tool.rotation * r.rotation.transpose())))
+            }
+            _ => {
+                let n = geom.normal();
+                vec6(&(tool.translation - geom.frame.translation), &(-n).cross(&tool.rotation.column(2).into_owned()))
+            }
+        };
+        Some(geom.t2.padded().tr_mul(&delta))
+    }
+
+    /// `M` in `ċ = T₂ᵀ [ṗ; M ω]` (the rate of the rotational part of the position error) as
+    /// the Newton projection uses it: the identity for point and face contacts (exact on the
+    /// contact, where `(−n) × z_tool = 0`), and the inverse left Jacobian of SO(3) at
+    /// `θ = log(R R_refᵀ)` for custom contacts, `J_l⁻¹(θ) = 1 − ½ S(θ) + (1/θ² − (1 + cos θ) /
+    /// (2 θ sin θ)) S(θ)²`, exact everywhere. Allocates nothing.
+    pub fn rotation_error_rate(&self, geom: &ContactGeometry, tool: &SE3) -> Matrix3<f64> {
+        let (ContactKind::Custom { .. }, Some(x_ref)) = (&self.kind, &self.reference) else { return Matrix3::identity() };
+        let r = geom.frame * *x_ref;
+        let th = log3(&(tool.rotation * r.rotation.transpose()));
+        let a = th.norm();
+        let s = skew(&th);
+        let k = if a < 1e-4 { 1.0 / 12.0 + a * a / 720.0 } else { 1.0 / (a * a) - (1.0 + a.cos()) / (2.0 * a * a.sin()) };
+        Matrix3::identity() - s * 0.5 + s * s * k
     }
 }

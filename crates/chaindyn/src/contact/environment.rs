@@ -254,6 +254,18 @@ impl Environment {
         }
     }
 
+    /// Position-state rates `q̇` for velocities `v` (kinematics only: `q̇ = v` for a mechanism,
+    /// `[ȯ; ½ [0; ω] ⊗ quaternion]` for a free body). Allocates nothing.
+    #[track_caller]
+    pub fn position_rate(&self, q: &[f64], v: &[f64], qdot: &mut [f64]) {
+        self.check(q, Some(v));
+        match self {
+            Environment::Fixed { .. } => {}
+            Environment::FreeBody { .. } => RigidBody::position_rate(q, v, qdot),
+            Environment::Passive(_) => qdot.copy_from_slice(v),
+        }
+    }
+
     /// Renormalise the free body's quaternion after an integration step.
     pub fn normalize(&self, q: &mut [f64]) {
         if let Environment::FreeBody { .. } = self {

@@ -12,7 +12,9 @@
 //! - [`environment`]: fixed, free-body and passive-mechanism environments (true dynamics);
 //! - [`robot`]: rigid arm and compliant-wrist robot bodies;
 //! - [`control`]: the hybrid law eq. (13) and its motion and force channels;
-//! - [`sim`]: RK4 simulation with projection and separation detection.
+//! - [`wrist`]: the arm behind a compliant wrist (operational-space flange tracking);
+//! - [`sim`]: RK4 / semi-implicit Euler simulation of a rigid arm or a compliant-wrist robot,
+//!   with projection and separation and tipping detection.
 
 pub mod change_of_basis;
 pub mod constraint;
@@ -24,13 +26,15 @@ pub mod rigid_body;
 pub mod robot;
 pub mod sim;
 pub mod subspace;
+pub mod wrist;
 
 pub use change_of_basis::{reciprocal_complement, ChangeOfBasis};
-pub use constraint::{Contact, ContactGeometry, ContactKind};
+pub use constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
 pub use control::{hybrid_force, Circle, ControlOutput, ForceProfile, Gains, HybridController, MotionTarget, Posture, Trajectory};
 pub use dynamics::{contact_dynamics, ContactSolution};
 pub use environment::{Environment, EnvironmentData, PassiveMechanism};
 pub use rigid_body::{BodyAtPoint, RigidBody};
 pub use robot::{arm_acceleration, arm_terms, arm_torque, CompliantWrist, RobotTerms};
-pub use sim::{OnSeparation, Record, SimOptions, Simulation, StepInfo};
+pub use sim::{Integrator, OnSeparation, Record, SimOptions, Simulation, StepInfo};
 pub use subspace::{BasisView, Subspace};
+pub use wrist::{wrench_at, FlangeGains, WristRobot};

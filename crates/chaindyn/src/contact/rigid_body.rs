@@ -79,6 +79,29 @@ impl RigidBody {
         BodyAtPoint { phi, b, v }
     }
 
+    /// World pose of a position state `[o; w, x, y, z]` (unit quaternion). Allocates nothing.
+    pub fn pose_of_state(q: &[f64]) -> SE3 {
+        let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[4], q[5], q[6]));
+        SE3::new(*r.to_rotation_matrix().matrix(), Vector3::new(q[0], q[1], q[2]))
+    }
+
+    /// Rate of the position state `[o; w, x, y, z]` for the twist `v = [ȯ; ω]` (world):
+    /// `ȯ`, and `½ [0; ω] ⊗ q` for the quaternion. Allocates nothing.
+    pub fn position_rate(q: &[f64], v: &[f64], qdot: &mut [f64]) {
+        qdot[..3].copy_from_slice(&v[..3]);
+        let w = nalgebra::Quaternion::new(0.0, v[3], v[4], v[5]);
+        let dq = w * nalgebra::Quaternion::new(q[3], q[4], q[5], q[6]) * 0.5;
+        qdot[3..7].copy_from_slice(&[dq.w, dq.i, dq.j, dq.k]);
+    }
+
+    /// Renormalise the quaternion of a position state `[o; w, x, y, z]`.
+    pub fn normalize_state(q: &mut [f64]) {
+        let n = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
+        for x in &mut q[3..7] {
+            *x /= n;
+        }
+    }
+
     /// The state's time derivative `[ö; ω̇]` from the body's spatial acceleration `a` at P.
     pub fn twist_rate(pose: &SE3, twist: &Vec6, p: &Vector3<f64>, a: &Vec6) -> Vec6 {
         let (odot, w, alpha) = (lin(twist), ang(twist), ang(a));

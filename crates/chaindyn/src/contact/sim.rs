@@ -1,44 +1,74 @@
-//! Simulation of a rigid arm in contact with an environment (MODEL.md §6–§7): fixed-step RK4
-//! on `x = [q; q̇; qₑ; vₑ]`, the contact kept by projection after each step, and a record of
-//! every step.
+//! Simulation of a robot in contact with an environment (MODEL.md §6–§7): fixed-step RK4 (or
+//! semi-implicit Euler), the contact kept by projection after each step, and a record of every
+//! step. Two robot bodies (Featherstone Fig. 3):
 //!
-//! At every RK4 stage: the arm's `Φʳ, bʳ` at its tool origin P ([`arm_terms`]); the
-//! environment's true `Φᵉ, bᵉ, vᵉ` at P; the contact geometry and `Ṡᶜα`; the special basis;
-//! the controller's `fʳ` (eq. (13), robot model only); `f₂ᶜ` by eq. (12); then
-//! `q̈ = D⁻¹(Jᵀ fʳ + N τ₀ − C − Jᵀ fᶜ)` and the environment's rates under `fᶜ`. The outer force
-//! loop's integral is updated once per step (zero-order hold).
+//! - a **rigid arm** ([`Simulation::new`]) whose tool is the contacting body, state
+//!   `x = [q; q̇; qₑ; vₑ]`;
+//! - an **end effector on a compliant wrist** ([`Simulation::with_wrist`]), state
+//!   `x = [q; q̇; x_E; v_E; qₑ; vₑ]` with `x_E = [p_E; quaternion (w, x, y, z)]` and
+//!   `v_E = [ṗ_E; ω_E]` (world); the arm's tool frame is the flange.
 //!
-//! After each step the arm alone is projected back onto the contact: positions by Newton
-//! steps `Δq = −Aᵀ (A Aᵀ)⁻¹ c` on the position error `c` of
+//! At every stage: the robot body's `Φʳ, bʳ` at P (the arm's tool origin via [`arm_terms`], or
+//! the end effector's via [`CompliantWrist::terms`]); the environment's true `Φᵉ, bᵉ, vᵉ` at P;
+//! the contact geometry and `Ṡᶜα`; the special basis; the controller's `fʳ` (eq. (13), robot
+//! model only); `f₂ᶜ` by eq. (12) for the wrench that actually acts on the robot body; then
+//!
+//! - rigid arm: `q̈ = D⁻¹(Jᵀ fʳ + N τ₀ − C − Jᵀ fᶜ)` (the commanded `fʳ` acts exactly);
+//! - wrist: the spring-damper wrench `f_w` acts on the end effector,
+//!   `aʳ = Φʳ (f_w − fᶜ) + bʳ`, and the arm tracks the flange target of the commanded `fʳ`
+//!   ([`super::wrist`]): `q̈ = D⁻¹(τ − C − Jᵀ f_w@F)`.
+//!
+//! and the environment's rates under `fᶜ`. The outer force loop's integral is updated once per
+//! step (zero-order hold).
+//!
+//! After each step the robot body is projected back onto the contact: for the rigid arm,
+//! positions by Newton steps `Δq = −Aᵀ (A Aᵀ)⁻¹ c` on the position error `c` of
 //! [`Contact::position_error`] with `A = T₂ᵀ J`, velocities by
-//! `q̇ ← q̇ − Aᵀ (A Aᵀ)⁻¹ T₂ᵀ (J q̇ − vᵉ)`.
+//! `q̇ ← q̇ − Aᵀ (A Aᵀ)⁻¹ T₂ᵀ (J q̇ − vᵉ)`; for the wrist, the end effector alone, the same with
+//! `J = 1` on `[δp; δφ]` (`p ← p + δp`, `R ← exp(δφ) R`). Custom contacts are projected on
+//! positions only when they have a reference ([`Contact::with_reference`]); without one,
+//! [`Simulation::new`] takes the initial relative pose as the reference.
 //!
-//! Unilateral contact: when the recorded `f₂ᶜ` coordinate of
-//! [`Contact::unilateral_index`] is negative (the robot would have to pull),
-//! [`Simulation::run`] stops with [`ContactError::Separation`] naming the time and step (the
-//! record keeps every step up to and including that one), or, with
-//! [`OnSeparation::ContinueBilateral`], goes on treating the contact as bilateral and marks
-//! the steps.
+//! Unilateral contact ([`Contact::unilateral_state`]): when the recorded normal force is
+//! negative (the robot would have to pull), [`Simulation::run`] stops with
+//! [`ContactError::Separation`] naming the time and step; when a face with an extent tips over
+//! (the centre of pressure leaves the face), with [`ContactError::Tipping`]. The record keeps
+//! every step up to and including that one. With [`OnSeparation::ContinueBilateral`] it goes on
+//! treating the contact as bilateral and marks the steps.
 
 use super::change_of_basis::ChangeOfBasis;
-use super::constraint::{Contact, ContactGeometry};
-use super::control::{ControlOutput, HybridController, Posture, Trajectory};
+use super::constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
+use super::control::{ControlOutput, HybridController, MotionTarget, Posture, Trajectory};
 use super::dynamics::{contact_dynamics, ContactSolution};
 use super::environment::{Environment, EnvironmentData};
 use super::linalg::{cholesky, solve_vec};
+use super::rigid_body::RigidBody;
 use super::robot::{arm_acceleration, arm_terms, arm_torque};
+use super::wrist::{wrench_at, WristRobot};
 use crate::algorithms::tool_jacobian;
 use crate::data::Data;
 use crate::error::ContactError;
 use crate::model::Model;
-use crate::spatial::Vec6;
-use nalgebra::{DMatrix, DVector, Matrix6};
+use crate::spatial::{ang, lin, vec6, Vec6, SE3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, UnitQuaternion};
+use std::ops::Range;
 
 /// What to do when the unilateral condition fails.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OnSeparation {
     Stop,
     ContinueBilateral,
+}
+
+/// Fixed-step integrators of the contact simulation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta.
+    #[default]
+    Rk4,
+    /// Velocities first, then positions from the new velocities: `v += h v̇(x)`,
+    /// `q += h q̇(q, v_new)` (one evaluation per step).
+    SemiImplicitEuler,
 }
 
 /// Simulation options.
@@ -54,15 +84,16 @@ pub struct SimOptions {
     pub projection_iterations: usize,
     /// Null-space posture task (redundant arms).
     pub posture: Option<Posture>,
+    pub integrator: Integrator,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
-        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None }
+        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4 }
     }
 }
 
-/// The state of the arm and the environment after one step, and what happened in it.
+/// The state of the robot and the environment after one step, and what happened in it.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepInfo {
     pub step: usize,
@@ -70,11 +101,16 @@ pub struct StepInfo {
     pub geometry: ContactGeometry,
     pub solution: ContactSolution,
     pub control: ControlOutput,
+    /// The wrench that acts on the robot body at P: the commanded `fʳ` for the rigid arm, the
+    /// wrist's spring-damper wrench for the compliant wrist.
+    pub applied: Vec6,
     /// `f₂ᶜ − f₂_d(t)` (first d entries).
     pub force_error: Vec6,
     /// Norm of the position-level constraint error before the projection.
     pub drift: f64,
-    /// The unilateral condition fails at this state.
+    /// The unilateral condition at this state.
+    pub unilateral: UnilateralState,
+    /// The unilateral condition fails at this state (pulls or tips).
     pub separated: bool,
 }
 
@@ -91,16 +127,26 @@ pub struct Record {
     pub qd: Vec<f64>,
     pub env_q: Vec<f64>,
     pub env_v: Vec<f64>,
+    /// Compliant wrist only (empty otherwise): the end effector's `[p_E; w, x, y, z]` (7 per
+    /// step) and twist `[ṗ_E; ω_E]` (6 per step).
+    pub ee_q: Vec<f64>,
+    pub ee_v: Vec<f64>,
     /// `fᶜ` (wrench of the robot on the environment at P, world).
     pub fc: Vec<Vec6>,
     /// `f₂ᶜ` (first d entries).
     pub f2c: Vec<Vec6>,
+    /// The commanded `fʳ` (eq. (13)) and the wrench that acts on the robot body (equal for the
+    /// rigid arm; the wrist's spring-damper wrench for the compliant wrist).
+    pub f_r: Vec<Vec6>,
+    pub applied: Vec<Vec6>,
     /// Pose error within the freedoms `S₁ᵀ e` (first 6 − d entries).
     pub motion_error: Vec<Vec6>,
     /// `f₂ᶜ − f₂_d`.
     pub force_error: Vec<Vec6>,
     pub drift: Vec<f64>,
+    /// The unilateral condition fails (pulls or tips); `tipped`: a face tips over.
     pub separated: Vec<bool>,
+    pub tipped: Vec<bool>,
 }
 
 impl Record {
@@ -116,27 +162,78 @@ impl Record {
     pub fn env_q(&self, k: usize) -> &[f64] {
         &self.env_q[k * self.nqe..(k + 1) * self.nqe]
     }
-    fn reserve(&mut self, steps: usize) {
+    /// The end effector's pose at step k (compliant wrist only).
+    pub fn ee_pose(&self, k: usize) -> SE3 {
+        RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
+    }
+    fn reserve(&mut self, steps: usize, wrist: bool) {
         self.t.reserve(steps);
         self.q.reserve(steps * self.n);
         self.qd.reserve(steps * self.n);
         self.env_q.reserve(steps * self.nqe);
         self.env_v.reserve(steps * self.nve);
-        for v in [&mut self.fc, &mut self.f2c, &mut self.motion_error, &mut self.force_error] {
+        if wrist {
+            self.ee_q.reserve(steps * 7);
+            self.ee_v.reserve(steps * 6);
+        }
+        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
             v.reserve(steps);
         }
         self.drift.reserve(steps);
         self.separated.reserve(steps);
+        self.tipped.reserve(steps);
     }
 }
 
-/// The arm, the environment, the contact and the controller (read-only during a stage).
+/// Where each part of the state lives.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    n: usize,
+    /// 13 with a compliant wrist (`x_E`, `v_E`), else 0.
+    ne: usize,
+    nqe: usize,
+    nve: usize,
+}
+
+impl Layout {
+    fn len(&self) -> usize {
+        2 * self.n + self.ne + self.nqe + self.nve
+    }
+    fn q(&self) -> Range<usize> {
+        0..self.n
+    }
+    fn qd(&self) -> Range<usize> {
+        self.n..2 * self.n
+    }
+    fn ee_q(&self) -> Range<usize> {
+        2 * self.n..2 * self.n + 7
+    }
+    fn ee_v(&self) -> Range<usize> {
+        2 * self.n + 7..2 * self.n + 13
+    }
+    fn env_q(&self) -> Range<usize> {
+        let s = 2 * self.n + self.ne;
+        s..s + self.nqe
+    }
+    fn env_v(&self) -> Range<usize> {
+        let s = 2 * self.n + self.ne + self.nqe;
+        s..s + self.nve
+    }
+    /// The end effector's pose and twist in `x` (wrist only).
+    fn ee(&self, x: &[f64]) -> (SE3, Vec6) {
+        (RigidBody::pose_of_state(&x[self.ee_q()]), Vec6::from_column_slice(&x[self.ee_v()]))
+    }
+}
+
+/// The robot, the environment, the contact and the controller (read-only during a stage).
 struct Plant<T: Trajectory> {
     robot: Model,
+    wrist: Option<WristRobot>,
     env: Environment,
     contact: Contact,
     controller: HybridController<T>,
     options: SimOptions,
+    layout: Layout,
 }
 
 /// Per-stage workspace.
@@ -150,11 +247,25 @@ struct Work {
     a: DMatrix<f64>,
 }
 
-/// A rigid arm in contact with an environment, under a hybrid controller.
+/// What one stage computed besides the state derivative.
+#[derive(Clone, Copy, Debug)]
+struct Stage {
+    geometry: ContactGeometry,
+    solution: ContactSolution,
+    control: ControlOutput,
+    applied: Vec6,
+    /// The robot body's pose at P.
+    body: SE3,
+    /// The flange reference (wrist only).
+    flange: Option<MotionTarget>,
+}
+
+/// A robot (rigid arm or arm with a compliant wrist) in contact with an environment, under a
+/// hybrid controller.
 pub struct Simulation<T: Trajectory> {
     plant: Plant<T>,
     work: Work,
-    /// Time, step count and state `x = [q; q̇; qₑ; vₑ]`.
+    /// Time, step count and state (module notes).
     t: f64,
     step: usize,
     x: DVector<f64>,
@@ -164,8 +275,10 @@ pub struct Simulation<T: Trajectory> {
 }
 
 impl<T: Trajectory> Simulation<T> {
-    /// A simulation from `(q, q̇)` of the arm and `(qₑ, vₑ)` of the environment, which should be
-    /// consistent with the contact (it is projected onto it if `options.project`). Allocates.
+    /// A rigid arm: a simulation from `(q, q̇)` of the arm and `(qₑ, vₑ)` of the environment,
+    /// which should be consistent with the contact (it is projected onto it if
+    /// `options.project`). A custom contact without a reference gets the initial relative pose
+    /// as its reference. Allocates.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         robot: Model,
@@ -178,6 +291,47 @@ impl<T: Trajectory> Simulation<T> {
         qe: &[f64],
         ve: &[f64],
     ) -> Result<Self, ContactError> {
+        Self::build(robot, None, env, contact, controller, options, q, qd, None, qe, ve)
+    }
+
+    /// An arm whose flange carries an end effector on a compliant wrist (the end effector is the
+    /// contacting body, P its frame's origin): from `(q, q̇)` of the arm, the end effector's
+    /// pose `ee` and twist `[ṗ_E; ω_E]`, and `(qₑ, vₑ)` of the environment. `robot`'s tool
+    /// frame is the flange. The end effector is projected onto the contact if
+    /// `options.project`; the arm is not (see [`Simulation::flange_reference`] and
+    /// [`Simulation::set_arm_state`] to start it at the flange target). Allocates.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_wrist(
+        robot: Model,
+        wrist: WristRobot,
+        env: Environment,
+        contact: Contact,
+        controller: HybridController<T>,
+        options: SimOptions,
+        q: &[f64],
+        qd: &[f64],
+        ee: &SE3,
+        ee_twist: &Vec6,
+        qe: &[f64],
+        ve: &[f64],
+    ) -> Result<Self, ContactError> {
+        Self::build(robot, Some(wrist), env, contact, controller, options, q, qd, Some((ee, ee_twist)), qe, ve)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        robot: Model,
+        wrist: Option<WristRobot>,
+        env: Environment,
+        mut contact: Contact,
+        controller: HybridController<T>,
+        options: SimOptions,
+        q: &[f64],
+        qd: &[f64],
+        ee: Option<(&SE3, &Vec6)>,
+        qe: &[f64],
+        ve: &[f64],
+    ) -> Result<Self, ContactError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
         crate::algorithms::check_len("q", n, q.len());
@@ -187,13 +341,20 @@ impl<T: Trajectory> Simulation<T> {
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());
         }
-        let len = 2 * n + nqe + nve;
+        let layout = Layout { n, ne: if wrist.is_some() { 13 } else { 0 }, nqe, nve };
+        let len = layout.len();
         let mut x = DVector::zeros(len);
-        x.as_mut_slice()[..n].copy_from_slice(q);
-        x.as_mut_slice()[n..2 * n].copy_from_slice(qd);
-        x.as_mut_slice()[2 * n..2 * n + nqe].copy_from_slice(qe);
-        x.as_mut_slice()[2 * n + nqe..].copy_from_slice(ve);
-        let work = Work {
+        x.as_mut_slice()[layout.q()].copy_from_slice(q);
+        x.as_mut_slice()[layout.qd()].copy_from_slice(qd);
+        if let Some((pose, twist)) = ee {
+            let r = UnitQuaternion::from_matrix(&pose.rotation);
+            let t = pose.translation;
+            x.as_mut_slice()[layout.ee_q()].copy_from_slice(&[t.x, t.y, t.z, r.w, r.i, r.j, r.k]);
+            x.as_mut_slice()[layout.ee_v()].copy_from_slice(twist.as_slice());
+        }
+        x.as_mut_slice()[layout.env_q()].copy_from_slice(qe);
+        x.as_mut_slice()[layout.env_v()].copy_from_slice(ve);
+        let mut work = Work {
             robot: Data::new(&robot),
             env: env.new_data(),
             cb: ChangeOfBasis::new(),
@@ -202,10 +363,22 @@ impl<T: Trajectory> Simulation<T> {
             qdd: DVector::zeros(n),
             a: DMatrix::zeros(6, n),
         };
+        if matches!(contact.kind(), ContactKind::Custom { .. }) && contact.reference().is_none() {
+            // The initial relative pose of the robot body in C.
+            let body = match ee {
+                Some((pose, _)) => *pose,
+                None => {
+                    tool_jacobian(&robot, &mut work.robot, q);
+                    work.robot.tool_pose
+                }
+            };
+            let frame = (env.body_pose(&mut work.env, qe) * *contact.surface()).inverse();
+            contact = contact.with_reference(frame * body)?;
+        }
         let d = contact.d();
         let record = Record { n, nqe, nve, d, ..Default::default() };
         let mut sim = Self {
-            plant: Plant { robot, env, contact, controller, options },
+            plant: Plant { robot, wrist, env, contact, controller, options, layout },
             work,
             t: 0.0,
             step: 0,
@@ -226,7 +399,7 @@ impl<T: Trajectory> Simulation<T> {
     pub fn steps(&self) -> usize {
         self.step
     }
-    /// The state `[q; q̇; qₑ; vₑ]`.
+    /// The state (module notes: `[q; q̇; qₑ; vₑ]`, or `[q; q̇; x_E; v_E; qₑ; vₑ]` with a wrist).
     pub fn state(&self) -> &DVector<f64> {
         &self.x
     }
@@ -239,42 +412,104 @@ impl<T: Trajectory> Simulation<T> {
     pub fn robot(&self) -> &Model {
         &self.plant.robot
     }
+    /// The compliant wrist and its flange controller, if any.
+    pub fn wrist(&self) -> Option<&WristRobot> {
+        self.plant.wrist.as_ref()
+    }
     pub fn environment(&self) -> &Environment {
         &self.plant.env
+    }
+    pub fn contact(&self) -> &Contact {
+        &self.plant.contact
     }
     pub fn options(&self) -> &SimOptions {
         &self.plant.options
     }
 
+    /// Switch the integrator for the following steps.
+    pub fn set_integrator(&mut self, integrator: Integrator) {
+        self.plant.options.integrator = integrator;
+    }
+
+    /// Replace the arm's `(q, q̇)` (e.g. to start it at [`Simulation::flange_reference`]);
+    /// the rigid arm is projected onto the contact if `options.project`. Records nothing.
+    #[track_caller]
+    pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactError> {
+        let l = self.plant.layout;
+        crate::algorithms::check_len("q", l.n, q.len());
+        crate::algorithms::check_len("qd", l.n, qd.len());
+        self.x.as_mut_slice()[l.q()].copy_from_slice(q);
+        self.x.as_mut_slice()[l.qd()].copy_from_slice(qd);
+        if self.plant.options.project && self.plant.wrist.is_none() {
+            project(&self.plant, &mut self.work, &mut self.x)?;
+        }
+        Ok(())
+    }
+
+    /// The flange reference (pose, twist, classical acceleration) that the arm behind the wrist
+    /// tracks at the current state; `None` for a rigid arm. Allocates nothing.
+    pub fn flange_reference(&mut self) -> Result<Option<MotionTarget>, ContactError> {
+        Ok(eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?.flange)
+    }
+
     /// Evaluate the current state without stepping (contact force, control, errors).
     /// Allocates nothing.
     pub fn evaluate(&mut self) -> Result<StepInfo, ContactError> {
-        let info = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
-        Ok(self.info(info, 0.0))
+        let stage = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
+        Ok(self.info(&stage, 0.0))
     }
 
-    fn info(&self, (geometry, solution, control): (ContactGeometry, ContactSolution, ControlOutput), drift: f64) -> StepInfo {
-        let d = solution.d;
-        let mut force_error = solution.f2c - self.plant.controller.force.at(self.t);
+    fn info(&self, s: &Stage, drift: f64) -> StepInfo {
+        let d = s.solution.d;
+        let mut force_error = s.solution.f2c - self.plant.controller.force.at(self.t);
         for i in d..6 {
             force_error[i] = 0.0;
         }
-        let separated = self.plant.contact.unilateral_index().is_some_and(|i| solution.f2c[i] < 0.0);
-        StepInfo { step: self.step, t: self.t, geometry, solution, control, force_error, drift, separated }
+        let unilateral = self.plant.contact.unilateral_state(&s.geometry, &s.solution.f2c, &s.body.rotation);
+        StepInfo {
+            step: self.step,
+            t: self.t,
+            geometry: s.geometry,
+            solution: s.solution,
+            control: s.control,
+            applied: s.applied,
+            force_error,
+            drift,
+            unilateral,
+            separated: unilateral != UnilateralState::Holds,
+        }
     }
 
-    /// One RK4 step, the projection, the evaluation of the new state and the outer-loop update.
-    /// Does not record. Allocates nothing.
+    /// One integrator step, the projection, the evaluation of the new state and the outer-loop
+    /// update. Does not record. Allocates nothing.
     pub fn step(&mut self) -> Result<StepInfo, ContactError> {
         let h = self.plant.options.dt;
         let t = self.t;
-        let len = self.x.len();
+        match self.plant.options.integrator {
+            Integrator::Rk4 => self.rk4(t, h)?,
+            Integrator::SemiImplicitEuler => self.semi_implicit_euler(t, h)?,
+        }
+        let l = self.plant.layout;
+        self.plant.env.normalize(&mut self.x.as_mut_slice()[l.env_q()]);
+        if self.plant.wrist.is_some() {
+            RigidBody::normalize_state(&mut self.x.as_mut_slice()[l.ee_q()]);
+        }
+        self.t = t + h;
+        self.step += 1;
+        let drift = if self.plant.options.project { project(&self.plant, &mut self.work, &mut self.x)? } else { position_error_norm(&self.plant, &mut self.work, &self.x) };
+        let stage = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
+        let info = self.info(&stage, drift);
+        let d = info.solution.d;
+        self.plant.controller.update_integral(self.t, h, &info.solution.f2c, d);
+        Ok(info)
+    }
+
+    fn rk4(&mut self, t: f64, h: f64) -> Result<(), ContactError> {
         let c = [0.0, 0.5, 0.5, 1.0];
         for s in 0..4 {
             self.xs.copy_from(&self.x);
             if s > 0 {
-                let (prev, rest) = self.k.split_at_mut(s);
-                let _ = rest;
+                let (prev, _) = self.k.split_at_mut(s);
                 self.xs.axpy(c[s] * h, &prev[s - 1], 1.0);
             }
             let xs = std::mem::take(&mut self.xs);
@@ -282,52 +517,85 @@ impl<T: Trajectory> Simulation<T> {
             self.xs = xs;
             r?;
         }
-        for i in 0..len {
+        for i in 0..self.x.len() {
             self.x[i] += h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
         }
-        let n = self.plant.robot.dof();
-        let nqe = self.plant.env.state_len().0;
-        self.plant.env.normalize(&mut self.x.as_mut_slice()[2 * n..2 * n + nqe]);
-        self.t = t + h;
-        self.step += 1;
-        let drift = if self.plant.options.project { project(&self.plant, &mut self.work, &mut self.x)? } else { position_error_norm(&self.plant, &mut self.work, &self.x) };
-        let raw = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
-        let info = self.info(raw, drift);
-        let d = info.solution.d;
-        self.plant.controller.update_integral(self.t, h, &info.solution.f2c, d);
-        Ok(info)
+        Ok(())
+    }
+
+    /// `v += h v̇(x)`, then `q += h q̇(q, v)` with the new velocities.
+    fn semi_implicit_euler(&mut self, t: f64, h: f64) -> Result<(), ContactError> {
+        let l = self.plant.layout;
+        eval(&self.plant, &mut self.work, t, &self.x, &mut self.k[0])?;
+        let mut ranges = [l.qd(), l.env_v(), 0..0];
+        if self.plant.wrist.is_some() {
+            ranges[2] = l.ee_v();
+        }
+        for r in ranges {
+            for i in r {
+                self.x[i] += h * self.k[0][i];
+            }
+        }
+        let (x, k) = (self.x.as_slice(), self.k[0].as_mut_slice());
+        k[l.q()].copy_from_slice(&x[l.qd()]);
+        if self.plant.wrist.is_some() {
+            RigidBody::position_rate(&x[l.ee_q()], &x[l.ee_v()], &mut k[l.ee_q()]);
+        }
+        self.plant.env.position_rate(&x[l.env_q()], &x[l.env_v()], &mut k[l.env_q()]);
+        let mut ranges = [l.q(), l.env_q(), 0..0];
+        if self.plant.wrist.is_some() {
+            ranges[2] = l.ee_q();
+        }
+        for r in ranges {
+            for i in r {
+                self.x[i] += h * self.k[0][i];
+            }
+        }
+        Ok(())
     }
 
     fn push(&mut self, info: &StepInfo) {
-        let n = self.plant.robot.dof();
-        let (nqe, nve) = self.plant.env.state_len();
+        let l = self.plant.layout;
         let x = self.x.as_slice();
         let r = &mut self.record;
         r.t.push(info.t);
-        r.q.extend_from_slice(&x[..n]);
-        r.qd.extend_from_slice(&x[n..2 * n]);
-        r.env_q.extend_from_slice(&x[2 * n..2 * n + nqe]);
-        r.env_v.extend_from_slice(&x[2 * n + nqe..2 * n + nqe + nve]);
+        r.q.extend_from_slice(&x[l.q()]);
+        r.qd.extend_from_slice(&x[l.qd()]);
+        r.env_q.extend_from_slice(&x[l.env_q()]);
+        r.env_v.extend_from_slice(&x[l.env_v()]);
+        if self.plant.wrist.is_some() {
+            r.ee_q.extend_from_slice(&x[l.ee_q()]);
+            r.ee_v.extend_from_slice(&x[l.ee_v()]);
+        }
         r.fc.push(info.solution.fc);
         r.f2c.push(info.solution.f2c);
+        r.f_r.push(info.control.f_r);
+        r.applied.push(info.applied);
         r.motion_error.push(info.control.motion_error);
         r.force_error.push(info.force_error);
         r.drift.push(info.drift);
         r.separated.push(info.separated);
+        r.tipped.push(matches!(info.unilateral, UnilateralState::Tips { .. }));
     }
 
     fn check_separation(&self, info: &StepInfo) -> Result<(), ContactError> {
-        if info.separated && self.plant.options.on_separation == OnSeparation::Stop {
-            let i = self.plant.contact.unilateral_index().expect("separated implies unilateral");
-            return Err(ContactError::Separation { time: info.t, step: info.step, force: info.solution.f2c[i] });
+        if self.plant.options.on_separation == OnSeparation::ContinueBilateral {
+            return Ok(());
         }
-        Ok(())
+        match info.unilateral {
+            UnilateralState::Holds => Ok(()),
+            UnilateralState::Pulls { force } => Err(ContactError::Separation { time: info.t, step: info.step, force }),
+            UnilateralState::Tips { cop } => {
+                let [half_x, half_y] = self.plant.contact.face_extent().expect("tipping implies a face extent");
+                Err(ContactError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
+            }
+        }
     }
 
     /// Run `steps` steps, recording the initial state first if the record is empty. Stops at a
     /// separation (see the module notes) or any other error; the record keeps what was done.
     pub fn run(&mut self, steps: usize) -> Result<(), ContactError> {
-        self.record.reserve(steps + 1);
+        self.record.reserve(steps + 1, self.plant.wrist.is_some());
         if self.record.is_empty() {
             let info = self.evaluate()?;
             self.push(&info);
@@ -343,19 +611,27 @@ impl<T: Trajectory> Simulation<T> {
 }
 
 /// One stage: the state derivative `dx` at `(t, x)`.
-fn eval<T: Trajectory>(p: &Plant<T>, w: &mut Work, t: f64, x: &DVector<f64>, dx: &mut DVector<f64>) -> Result<(ContactGeometry, ContactSolution, ControlOutput), ContactError> {
-    let n = p.robot.dof();
-    let (nqe, nve) = p.env.state_len();
+fn eval<T: Trajectory>(p: &Plant<T>, w: &mut Work, t: f64, x: &DVector<f64>, dx: &mut DVector<f64>) -> Result<Stage, ContactError> {
+    let l = p.layout;
     let xs = x.as_slice();
-    let (q, qd) = (&xs[..n], &xs[n..2 * n]);
-    let (qe, ve) = (&xs[2 * n..2 * n + nqe], &xs[2 * n + nqe..]);
-    let robot = arm_terms(&p.robot, &mut w.robot, q, qd)?;
-    p.env.terms(&mut w.env, qe, ve, &robot.pose.translation)?;
+    let (q, qd) = (&xs[l.q()], &xs[l.qd()]);
+    let (qe, ve) = (&xs[l.env_q()], &xs[l.env_v()]);
+    let arm = arm_terms(&p.robot, &mut w.robot, q, qd)?;
+    // The robot body at P and the wrench acting on it (the wrist's; the commanded one below).
+    let (body, f_wrist) = match &p.wrist {
+        None => (arm, None),
+        Some(wr) => {
+            let (pose, twist) = l.ee(xs);
+            (wr.wrist.terms(&pose, &twist), Some(wr.wrist.wrench(&arm.pose, &arm.v, &pose, &twist)))
+        }
+    };
+    p.env.terms(&mut w.env, qe, ve, &body.pose.translation)?;
     let geom = p.contact.geometry(&w.env.body_pose);
-    let sdot_alpha = p.contact.sdot_alpha(&geom, &robot.v, &w.env.v);
-    w.cb.compute(&robot.phi, &geom.sc, Some(&geom.t2))?;
-    let out = p.controller.control(t, &robot, &geom, &w.cb);
-    let sol = contact_dynamics(&w.cb, &robot.phi, &robot.b, &out.f_r, &w.env.phi, &w.env.b, &sdot_alpha)?;
+    let sdot_alpha = p.contact.sdot_alpha(&geom, &body.v, &w.env.v);
+    w.cb.compute(&body.phi, &geom.sc, Some(&geom.t2))?;
+    let out = p.controller.control(t, &body, &geom, &w.cb);
+    let applied = f_wrist.unwrap_or(out.f_r);
+    let sol = contact_dynamics(&w.cb, &body.phi, &body.b, &applied, &w.env.phi, &w.env.b, &sdot_alpha)?;
     let tau0 = match &p.options.posture {
         Some(post) => {
             post.torque(q, qd, w.tau0.as_mut_slice());
@@ -363,22 +639,49 @@ fn eval<T: Trajectory>(p: &Plant<T>, w: &mut Work, t: f64, x: &DVector<f64>, dx:
         }
         None => None,
     };
-    arm_torque(&p.robot, &mut w.robot, &out.f_r, tau0, w.tau.as_mut_slice());
-    arm_acceleration(&p.robot, &mut w.robot, w.tau.as_slice(), &sol.fc, w.qdd.as_mut_slice());
     let d = dx.as_mut_slice();
-    d[..n].copy_from_slice(qd);
-    d[n..2 * n].copy_from_slice(w.qdd.as_slice());
-    let (de_q, de_v) = d[2 * n..].split_at_mut(nqe);
-    p.env.derivative(&mut w.env, qe, ve, &sol.fc, de_q, &mut de_v[..nve]);
-    Ok((geom, sol, out))
+    let mut flange = None;
+    match &p.wrist {
+        None => {
+            arm_torque(&p.robot, &mut w.robot, &out.f_r, tau0, w.tau.as_mut_slice());
+            arm_acceleration(&p.robot, &mut w.robot, w.tau.as_slice(), &sol.fc, w.qdd.as_mut_slice());
+        }
+        Some(wr) => {
+            // The arm tracks the flange target of the commanded fʳ (super::wrist), with the
+            // motion channel's S₁ u_m as the end effector's feedforward acceleration.
+            let mut a_ff = Vec6::zeros();
+            for j in 0..w.cb.freedoms() {
+                a_ff += w.cb.s1().column(j) * out.u_m[j];
+            }
+            let reference = wr.flange_reference(&out.f_r, &body.pose, &body.v, &a_ff);
+            let f_at_flange = wrench_at(&applied, &body.pose.translation, &arm.pose.translation);
+            let g = wr.flange_wrench(&arm, &reference, &f_at_flange)?;
+            arm_torque(&p.robot, &mut w.robot, &g, tau0, w.tau.as_mut_slice());
+            arm_acceleration(&p.robot, &mut w.robot, w.tau.as_slice(), &f_at_flange, w.qdd.as_mut_slice());
+            let ee_q = &xs[l.ee_q()];
+            RigidBody::position_rate(ee_q, &xs[l.ee_v()], &mut d[l.ee_q()]);
+            let rate = RigidBody::twist_rate(&body.pose, &body.v, &body.pose.translation, &sol.a_r);
+            d[l.ee_v()].copy_from_slice(rate.as_slice());
+            flange = Some(reference);
+        }
+    }
+    d[l.q()].copy_from_slice(qd);
+    d[l.qd()].copy_from_slice(w.qdd.as_slice());
+    let (eq, ev) = (l.env_q(), l.env_v());
+    let (de_q, de_v) = d[eq.start..].split_at_mut(eq.len());
+    p.env.derivative(&mut w.env, qe, ve, &sol.fc, de_q, &mut de_v[..ev.len()]);
+    Ok(Stage { geometry: geom, solution: sol, control: out, applied, body: body.pose, flange })
 }
 
-/// `A = T₂ᵀ J` into `w.a` (rows 0..d) and the Cholesky factor of `A Aᵀ`, after `tool_jacobian`.
-fn constraint_jacobian(w: &mut Work, geom: &ContactGeometry, n: usize) -> Result<(Matrix6<f64>, usize), ContactError> {
+/// `A = T₂ᵀ E J` into `w.a` (rows 0..d), `E = diag(1, M)` with `M` the rotation-error rate
+/// ([`Contact::rotation_error_rate`]; 1 for the velocity constraint), and the Cholesky factor
+/// of `A Aᵀ`, after `tool_jacobian`.
+fn constraint_jacobian(w: &mut Work, geom: &ContactGeometry, m: &Matrix3<f64>, n: usize) -> Result<(Matrix6<f64>, usize), ContactError> {
     let d = geom.t2.cols();
     let t2 = geom.t2.padded();
     for j in 0..n {
-        let col = t2.tr_mul(&w.robot.jacobian.fixed_view::<6, 1>(0, j).into_owned());
+        let jj = w.robot.jacobian.fixed_view::<6, 1>(0, j).into_owned();
+        let col = t2.tr_mul(&vec6(&lin(&jj), &(m * ang(&jj))));
         w.a.set_column(j, &col);
     }
     let mut aat = Matrix6::zeros();
@@ -391,27 +694,37 @@ fn constraint_jacobian(w: &mut Work, geom: &ContactGeometry, n: usize) -> Result
     Ok((l, d))
 }
 
-fn position_error_norm<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &DVector<f64>) -> f64 {
-    let n = p.robot.dof();
-    let nqe = p.env.state_len().0;
-    tool_jacobian(&p.robot, &mut w.robot, &x.as_slice()[..n]);
-    let body = p.env.body_pose(&mut w.env, &x.as_slice()[2 * n..2 * n + nqe]);
-    let geom = p.contact.geometry(&body);
-    p.contact.position_error(&geom, &w.robot.tool_pose).map_or(0.0, |c| c.norm())
+/// The robot body's pose at P in state `x` (the arm's tool via forward kinematics, or the end
+/// effector) and the environment's contact geometry. Leaves `w.robot.jacobian` at `q`.
+fn body_and_geometry<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &[f64]) -> (SE3, ContactGeometry) {
+    let l = p.layout;
+    let body = match &p.wrist {
+        None => {
+            tool_jacobian(&p.robot, &mut w.robot, &x[l.q()]);
+            w.robot.tool_pose
+        }
+        Some(_) => l.ee(x).0,
+    };
+    let env_pose = p.env.body_pose(&mut w.env, &x[l.env_q()]);
+    (body, p.contact.geometry(&env_pose))
 }
 
-/// Project the arm onto the contact (module notes). Returns the position error norm before.
+fn position_error_norm<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &DVector<f64>) -> f64 {
+    let (body, geom) = body_and_geometry(p, w, x.as_slice());
+    p.contact.position_error(&geom, &body).map_or(0.0, |c| c.norm())
+}
+
+/// Project the robot body onto the contact (module notes). Returns the position error norm
+/// before.
 fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> Result<f64, ContactError> {
-    let n = p.robot.dof();
-    let (nqe, nve) = p.env.state_len();
+    let l = p.layout;
+    let n = l.n;
+    let wrist = p.wrist.is_some();
     let mut first = None;
     let iterations = p.options.projection_iterations;
     for it in 0..=iterations {
-        let xs = x.as_slice();
-        tool_jacobian(&p.robot, &mut w.robot, &xs[..n]);
-        let body = p.env.body_pose(&mut w.env, &xs[2 * n..2 * n + nqe]);
-        let geom = p.contact.geometry(&body);
-        let Some(c) = p.contact.position_error(&geom, &w.robot.tool_pose) else { break };
+        let (body, geom) = body_and_geometry(p, w, x.as_slice());
+        let Some(c) = p.contact.position_error(&geom, &body) else { break };
         let norm = c.norm();
         first.get_or_insert(norm);
         if norm <= p.options.projection_tol {
@@ -420,9 +733,24 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
         if it == iterations || !norm.is_finite() {
             return Err(ContactError::ProjectionFailed { error: norm, iterations: it });
         }
-        let (l, d) = constraint_jacobian(w, &geom, n)?;
+        let m = p.contact.rotation_error_rate(&geom, &body);
+        if wrist {
+            // J = 1 on [δp; δφ]: δ = −Aᵀ (A Aᵀ)⁻¹ c, A = T₂ᵀ E.
+            let mut e = Matrix6::identity();
+            e.fixed_view_mut::<3, 3>(3, 3).copy_from(&m);
+            let delta = -pinv_t(&(geom.t2.padded().transpose() * e), geom.t2.cols(), &c)?;
+            let xs = x.as_mut_slice();
+            for i in 0..3 {
+                xs[l.ee_q().start + i] += delta[i];
+            }
+            let qq = &mut xs[l.ee_q()][3..7];
+            let r = UnitQuaternion::from_scaled_axis(ang(&delta)) * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qq[0], qq[1], qq[2], qq[3]));
+            qq.copy_from_slice(&[r.w, r.i, r.j, r.k]);
+            continue;
+        }
+        let (lf, d) = constraint_jacobian(w, &geom, &m, n)?;
         let mut y = c;
-        solve_vec(&l, d, &mut y);
+        solve_vec(&lf, d, &mut y);
         for j in 0..n {
             let mut s = 0.0;
             for r in 0..d {
@@ -431,25 +759,35 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
             x[j] -= s;
         }
     }
-    // Velocities: T₂ᵀ (J q̇ − vᵉ) = 0 at the projected configuration.
+    // Velocities: T₂ᵀ (vʳ − vᵉ) = 0 at the projected configuration.
     let xs = x.as_slice();
-    let (q, qd) = (&xs[..n], &xs[n..2 * n]);
-    tool_jacobian(&p.robot, &mut w.robot, q);
-    let mut v_r = Vec6::zeros();
-    for j in 0..n {
-        v_r += w.robot.jacobian.fixed_view::<6, 1>(0, j) * qd[j];
-    }
-    let (qe, ve) = (&xs[2 * n..2 * n + nqe], &xs[2 * n + nqe..2 * n + nqe + nve]);
-    let pt = w.robot.tool_pose.translation;
-    p.env.terms(&mut w.env, qe, ve, &pt)?;
+    let (body, v_r) = match &p.wrist {
+        None => {
+            let qd = &xs[l.qd()];
+            tool_jacobian(&p.robot, &mut w.robot, &xs[l.q()]);
+            let mut v_r = Vec6::zeros();
+            for j in 0..n {
+                v_r += w.robot.jacobian.fixed_view::<6, 1>(0, j) * qd[j];
+            }
+            (w.robot.tool_pose, v_r)
+        }
+        Some(_) => l.ee(xs),
+    };
+    p.env.terms(&mut w.env, &xs[l.env_q()], &xs[l.env_v()], &body.translation)?;
     let geom = p.contact.geometry(&w.env.body_pose);
-    tool_jacobian(&p.robot, &mut w.robot, q);
-    let (l, d) = constraint_jacobian(w, &geom, n)?;
     let mut y = geom.t2.padded().tr_mul(&(v_r - w.env.v));
-    for i in d..6 {
+    for i in geom.t2.cols()..6 {
         y[i] = 0.0;
     }
-    solve_vec(&l, d, &mut y);
+    if wrist {
+        let dv = pinv_t(&geom.t2.padded().transpose(), geom.t2.cols(), &y)?;
+        for (i, k) in l.ee_v().enumerate() {
+            x[k] -= dv[i];
+        }
+        return Ok(first.unwrap_or(0.0));
+    }
+    let (lf, d) = constraint_jacobian(w, &geom, &Matrix3::identity(), n)?;
+    solve_vec(&lf, d, &mut y);
     for j in 0..n {
         let mut s = 0.0;
         for r in 0..d {
@@ -458,4 +796,19 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
         x[n + j] -= s;
     }
     Ok(first.unwrap_or(0.0))
+}
+
+/// `Aᵀ (A Aᵀ)⁻¹ c` for the first d rows of `a` and entries of `c`.
+fn pinv_t(a: &Matrix6<f64>, d: usize, c: &Vec6) -> Result<Vec6, ContactError> {
+    let mut a = *a;
+    for r in d..6 {
+        a.row_mut(r).fill(0.0);
+    }
+    let lf = cholesky(&(a * a.transpose()), d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂", index })?;
+    let mut y = *c;
+    for i in d..6 {
+        y[i] = 0.0;
+    }
+    solve_vec(&lf, d, &mut y);
+    Ok(a.tr_mul(&y))
 }
