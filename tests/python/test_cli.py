@@ -138,6 +138,9 @@ def test_read_log_matches_the_mcap_package(default_log):
         chaindyn.read_log(out.parent / "missing.mcap")
 
 
+CONTACT_PER_STEP = ["/tf", "/robot/joint_states", "/environment/joint_states", "/contact/force", "/contact/errors"]
+
+
 @pytest.mark.parametrize("scenario", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_scenario(tmp_path, scenario):
     r, out = simulate(tmp_path, scenario, ["--quiet"])
@@ -145,10 +148,13 @@ def test_every_example_scenario(tmp_path, scenario):
     assert r.stdout == ""
     topics, metadata, _ = read_with_mcap(out)
     assert metadata["chaindyn"]["scenario"] == scenario.read_text()
+    log = chaindyn.read_log(out)
+    if "/contact/force" in topics:
+        check_contact(topics, log)
+        return
     counts = {len(topics[t]["messages"]) for t in PER_STEP}
     assert len(counts) == 1 and counts.pop() > 10
     assert max(m["norm"] for _, m in topics["/closure_error"]["messages"]) < 1e-6
-    log = chaindyn.read_log(out)
     eps, ref = log["/internal_wrench"]["force"], log["/internal_wrench"]["force_ref"]
     t = log["/internal_wrench"]["log_time"]
     last = t >= t[-1] - 0.2
@@ -164,6 +170,25 @@ def test_every_example_scenario(tmp_path, scenario):
     if scenario.stem == "squeeze_step":
         p = log["/object/pose"]["pose.position"]
         assert np.max(np.linalg.norm(p - p[0], axis=1)) < 1e-4
+
+
+def check_contact(topics, log):
+    """The Panda-on-plate example: every channel, the pressing force held, the contact kept."""
+    counts = {len(topics[t]["messages"]) for t in CONTACT_PER_STEP}
+    assert len(counts) == 1 and counts.pop() > 10
+    assert len(topics["/scene"]["messages"]) == 1
+    assert topics["/contact/force"]["schema"] == "chaindyn.ContactForce"
+    assert topics["/contact/errors"]["schema"] == "chaindyn.ContactErrors"
+    frames = {tr["child_frame_id"] for tr in topics["/tf"]["messages"][0][1]["transforms"]}
+    assert {"robot/panda_link4", "robot/tool", "environment/plate", "contact"} <= frames
+    f2c, ref = log["/contact/force"]["f2c"], log["/contact/force"]["f2c_ref"]
+    assert np.all(ref[:, 0] == 10.0)
+    assert np.max(np.abs(f2c[:, 0] - 10.0)) < 0.1          # normal force within 0.1 N throughout
+    assert not log["/contact/force"]["separated"].any()
+    assert np.max(log["/contact/errors"]["drift"]) < 1e-9  # the tool stays on the surface
+    # The tool circles the plate: its positions span the 10 cm diameter.
+    p = log["/tf"]["transforms.robot/tool.translation"]
+    assert 0.09 < np.ptp(p[:, 0]) < 0.11 and 0.09 < np.ptp(p[:, 1]) < 0.11
 
 
 @pytest.mark.parametrize(
