@@ -1,7 +1,7 @@
 //! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
 //! (the core `Data`).
 
-use crate::convert::{out_matrix, out_pose, out_vector, pose, vector};
+use crate::convert::{out_matrix, out_pose, out_vector, pose, vector, vector_into};
 use crate::errors::{guard, guard_ok};
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
@@ -21,6 +21,9 @@ type Mat2<'py> = Bound<'py, PyArray2<f64>>;
 pub struct Arm {
     model: Model,
     data: Data,
+    /// The checked arguments of the current call (q, then the velocity-like ones), reused
+    /// so that a call allocates nothing but its outputs.
+    args: [Vec<f64>; 3],
 }
 
 /// Build the core options from the Python keyword arguments.
@@ -73,7 +76,8 @@ fn options(
 impl Arm {
     fn new(model: Model) -> Arm {
         let data = Data::new(&model);
-        Arm { model, data }
+        let n = model.dof();
+        Arm { model, data, args: [vec![0.0; n], vec![0.0; n], vec![0.0; n]] }
     }
 
     /// The core model (copied into a `DualArm`).
@@ -81,12 +85,13 @@ impl Arm {
         &self.model
     }
 
-    fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-        vector(q, "q", self.model.dof())
-    }
-
-    fn v(&self, v: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
-        vector(v, name, self.model.dof())
+    /// Check and convert the arguments `(object, name)` of a call into `self.args[..K]`
+    /// (each of length n), in order.
+    fn load<const K: usize>(&mut self, objs: [(&Bound<'_, PyAny>, &str); K]) -> PyResult<()> {
+        for (buf, (obj, name)) in self.args.iter_mut().zip(objs) {
+            vector_into(obj, name, buf)?;
+        }
+        Ok(())
     }
 }
 
@@ -188,7 +193,8 @@ impl Arm {
 
     /// Tool pose in the world (4, 4).
     fn fk<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || alg::forward_kinematics(m, d, &q))?;
         Ok(out_pose(py, &self.data.tool_pose))
@@ -196,7 +202,8 @@ impl Arm {
 
     /// World pose (4, 4) of every link the arm carries, by name.
     fn link_poses<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || {
             alg::forward_kinematics(m, d, &q);
@@ -211,7 +218,8 @@ impl Arm {
 
     /// World pose (4, 4) of one link.
     fn link_pose<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, name: &str) -> PyResult<Mat2<'py>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let k = self
             .model
             .frame_index(name)
@@ -226,7 +234,8 @@ impl Arm {
 
     /// Tool Jacobian (6, n), world-aligned at the tool origin, [linear; angular].
     fn jacobian<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         let j = guard_ok(py, || alg::tool_jacobian(m, d, &q).clone_owned())?;
         Ok(out_matrix(py, &j))
@@ -234,7 +243,8 @@ impl Arm {
 
     /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
     fn jdot_qdot<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        self.load([(q, "q"), (qd, "qd")])?;
+        let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let a = guard_ok(py, || alg::jdot_qdot(m, d, &q, &qd))?;
         Ok(out_vector(py, a.as_slice()))
@@ -243,7 +253,8 @@ impl Arm {
     /// Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
     /// for q̈ = 0 (MODEL.md §6).
     fn jdot_qdot_spatial<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        self.load([(q, "q"), (qd, "qd")])?;
+        let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let a = guard_ok(py, || alg::jdot_qdot_spatial(m, d, &q, &qd))?;
         Ok(out_vector(py, a.as_slice()))
@@ -257,7 +268,8 @@ impl Arm {
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Vec1<'py>> {
-        let (q, qd, qdd) = (self.q(q)?, self.v(qd, "qd")?, self.v(qdd, "qdd")?);
+        self.load([(q, "q"), (qd, "qd"), (qdd, "qdd")])?;
+        let [q, qd, qdd] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || {
             alg::rnea(m, d, &q, &qd, &qdd);
@@ -267,7 +279,8 @@ impl Arm {
 
     /// Joint-space mass matrix D(q) (n, n), full and symmetric.
     fn mass_matrix<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || {
             alg::crba(m, d, &q);
@@ -277,7 +290,8 @@ impl Arm {
 
     /// Nonlinear effects C(q, q̇) = RNEA(q, q̇, 0) (n,): Coriolis, centrifugal and gravity.
     fn nonlinear_effects<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        self.load([(q, "q"), (qd, "qd")])?;
+        let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || {
             alg::nonlinear_effects(m, d, &q, &qd);
@@ -287,7 +301,8 @@ impl Arm {
 
     /// Gravity torques G(q) = RNEA(q, 0, 0) (n,).
     fn gravity_torques<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || {
             alg::gravity_torques(m, d, &q);
@@ -303,7 +318,8 @@ impl Arm {
         qd: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
     ) -> PyResult<Vec1<'py>> {
-        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        self.load([(q, "q"), (qd, "qd"), (tau, "tau")])?;
+        let [q, qd, tau] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || alg::forward_dynamics(m, d, &q, &qd, &tau).map(|_| ()))?;
         Ok(out_vector(py, self.data.qdd.as_slice()))
@@ -313,7 +329,8 @@ impl Arm {
     /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (MODEL.md §6, spatial,
     /// world-aligned). Raises DynamicsError if D is singular.
     fn op_space<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
-        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        self.load([(q, "q"), (qd, "qd")])?;
+        let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let (phi, b) = guard(py, || alg::op_space(m, d, &q, &qd).map(|(phi, b)| (*phi, *b)))?;
         Ok((out_matrix(py, &phi), out_vector(py, b.as_slice())))
@@ -321,14 +338,16 @@ impl Arm {
 
     /// Kinetic energy ½ q̇ᵀ D q̇ (float).
     fn kinetic_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
+        self.load([(q, "q"), (qd, "qd")])?;
+        let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || alg::kinetic_energy(m, d, &q, &qd))
     }
 
     /// Potential energy −Σ mᵢ gᵀ cᵢ of the moving bodies (float), zero at the world origin.
     fn potential_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let q = self.q(q)?;
+        self.load([(q, "q")])?;
+        let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || alg::potential_energy(m, d, &q))
     }

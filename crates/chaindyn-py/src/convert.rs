@@ -8,7 +8,10 @@
 use chaindyn::{Vec6, SE3};
 use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -43,8 +46,56 @@ fn check_finite(values: &[f64], name: &str) -> PyResult<()> {
     }
 }
 
+/// `NPY_DOUBLE`, numpy's type number of float64.
+const NPY_DOUBLE: std::os::raw::c_int = 12;
+
+/// The fast path of [`vector_into`]: `obj` is a 1-D native-endian float64 ndarray (any
+/// strides) of length `out.len()`; its entries are copied into `out`. Returns `false` (and
+/// leaves `out` alone) for anything else, which the generic conversion then handles (and
+/// reports). No numpy borrow is taken: the entries are read once under the GIL, before any
+/// Python code can run, and never aliased.
+fn copy_float64_array(obj: &Bound<'_, PyAny>, out: &mut [f64]) -> bool {
+    let Ok(a) = obj.cast::<PyUntypedArray>() else {
+        return false;
+    };
+    if a.ndim() != 1 || a.shape()[0] != out.len() {
+        return false;
+    }
+    let dtype = a.dtype();
+    if dtype.num() != NPY_DOUBLE || dtype.is_native_byteorder() == Some(false) {
+        return false;
+    }
+    let stride = a.strides()[0];
+    // SAFETY: a 1-D float64 array of `out.len()` entries at byte stride `stride` from its data
+    // pointer (numpy's layout); unaligned reads since numpy allows unaligned arrays.
+    unsafe {
+        let data = (*a.as_array_ptr()).fields.data as *const u8;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = std::ptr::read_unaligned(data.offset(i as isize * stride) as *const f64);
+        }
+    }
+    true
+}
+
+/// A 1-D array of length `out.len()` with finite entries, written into `out` (no allocation
+/// for a float64 ndarray of the right length).
+pub fn vector_into(obj: &Bound<'_, PyAny>, name: &str, out: &mut [f64]) -> PyResult<()> {
+    if !copy_float64_array(obj, out) {
+        let v = vector_generic(obj, name, out.len())?;
+        out.copy_from_slice(&v);
+    }
+    check_finite(out, name)
+}
+
 /// A 1-D array of length `n` with finite entries.
 pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
+    let mut v = vec![0.0; n];
+    vector_into(obj, name, &mut v)?;
+    Ok(v)
+}
+
+/// [`vector`] through numpy's generic conversion (any array-like), finiteness not checked.
+fn vector_generic(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
     let a = array(obj, name)?;
     let shape = a.shape();
     if shape.len() != 1 {
@@ -56,9 +107,7 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>
     if shape[0] != n {
         return Err(PyValueError::new_err(format!("{name}: expected length {n}, got {}", shape[0])));
     }
-    let v: Vec<f64> = a.as_array().iter().copied().collect();
-    check_finite(&v, name)?;
-    Ok(v)
+    Ok(a.as_array().iter().copied().collect())
 }
 
 /// A (6,) vector ([linear; angular]) with finite entries.

@@ -2,7 +2,7 @@
 //! in place, allocation-free).
 
 use super::crba::crba_from_kinematics;
-use super::jacobian::{classical_bias_from_kinematics, jacobian_from_kinematics, spatial_bias_from_kinematics};
+use super::jacobian::{classical_bias_from_motion, jacobian_from_kinematics, spatial_bias_from_motion, tool_motion_after_nle};
 use super::kinematics::{body_inertias, forward_kinematics};
 use super::rnea::nonlinear_effects_from_kinematics;
 use crate::data::Data;
@@ -17,18 +17,142 @@ use nalgebra::{DVector, Matrix6};
 /// Relative size below which a Cholesky pivot `L_kk² / D_kk` counts as zero.
 const PIVOT_TOL: f64 = 1e-12;
 
+/// Up to this size the dense Cholesky kernels are the hand-written loops below rather than
+/// faer's: for a 7 × 7 mass matrix faer's per-call dispatch costs ~2 000 instructions per
+/// factorization or solve (measured with callgrind), about 5–10× the arithmetic itself.
+/// Larger systems go to faer's in-place routines.
+pub(crate) const SMALL: usize = 12;
+
+/// Calls `$f::<N>($args)` for the runtime size `$n` in `1..=SMALL` (the kernels are
+/// monomorphised per size so that their loops unroll and lose their bounds checks).
+macro_rules! by_size {
+    ($n:expr, $f:ident ( $($arg:expr),* )) => {
+        match $n {
+            1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            5 => $f::<5>($($arg),*),
+            6 => $f::<6>($($arg),*),
+            7 => $f::<7>($($arg),*),
+            8 => $f::<8>($($arg),*),
+            9 => $f::<9>($($arg),*),
+            10 => $f::<10>($($arg),*),
+            11 => $f::<11>($($arg),*),
+            12 => $f::<12>($($arg),*),
+            _ => unreachable!("by_size: n = {} is not in 1..=SMALL", $n),
+        }
+    };
+}
+
+/// In-place lower Cholesky of the column-major N × N `a` (the lower triangle is overwritten
+/// by L, the strict upper triangle is left alone). Returns the index of the first
+/// non-positive (or NaN) pivot, as faer's `NonPositivePivot`.
+fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize> {
+    let a = &mut a[..N * N];
+    for j in 0..N {
+        // Left-looking: column j of L.
+        let mut d = a[j * N + j];
+        for k in 0..j {
+            let l = a[k * N + j];
+            d -= l * l;
+        }
+        if !(d > 0.0) {
+            return Err(j);
+        }
+        let ljj = d.sqrt();
+        a[j * N + j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..N {
+            let mut v = a[j * N + i];
+            for k in 0..j {
+                v -= a[k * N + i] * a[k * N + j];
+            }
+            a[j * N + i] = v * inv;
+        }
+    }
+    Ok(())
+}
+
+/// `L Y = X` in place (forward substitution) for the N × N lower factor `l` (column-major)
+/// and every column of the column-major `x` (N × k).
+fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
+    let l = &l[..N * N];
+    for col in x.chunks_exact_mut(N) {
+        let col: &mut [f64; N] = col.try_into().expect("chunk of N");
+        for j in 0..N {
+            let v = col[j] / l[j * N + j];
+            col[j] = v;
+            for i in j + 1..N {
+                col[i] -= l[j * N + i] * v;
+            }
+        }
+    }
+}
+
+/// `L Lᵀ X = B` in place for every column of the column-major `x` (N × k).
+fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
+    small_lower::<N>(l, x);
+    let l = &l[..N * N];
+    for col in x.chunks_exact_mut(N) {
+        let col: &mut [f64; N] = col.try_into().expect("chunk of N");
+        for j in (0..N).rev() {
+            let mut v = col[j];
+            for i in j + 1..N {
+                v -= l[j * N + i] * col[i];
+            }
+            col[j] = v / l[j * N + j];
+        }
+    }
+}
+
+/// Solve `L Lᵀ X = B` in place for the n × k column-major `x` (`l` from
+/// [`factor_mass_matrix`]); faer above [`SMALL`]. Allocates nothing.
+pub(crate) fn llt_solve_in_place(l: &[f64], n: usize, x: &mut [f64], mem: &mut faer::dyn_stack::MemBuffer) {
+    if (1..=SMALL).contains(&n) {
+        by_size!(n, small_llt_solve(l, x));
+    } else {
+        let k = x.len() / n.max(1);
+        llt::solve::solve_in_place(
+            MatRef::from_column_major_slice(l, n, n),
+            MatMut::from_column_major_slice_mut(x, n, k),
+            Par::Seq,
+            MemStack::new(mem),
+        );
+    }
+}
+
+/// Solve `L y = B` in place (forward substitution only) for the n × k column-major `x`;
+/// faer above [`SMALL`].
+pub(crate) fn lower_solve_in_place(l: &[f64], n: usize, x: &mut [f64]) {
+    if (1..=SMALL).contains(&n) {
+        by_size!(n, small_lower(l, x));
+    } else {
+        let k = x.len() / n.max(1);
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+            MatRef::from_column_major_slice(l, n, n),
+            MatMut::from_column_major_slice_mut(x, n, k),
+            Par::Seq,
+        );
+    }
+}
+
 /// Cholesky-factor `data.mass` into `data.llt` (lower triangle). A non-positive or vanishing
 /// pivot is [`DynamicsError::SingularMassMatrix`] naming its joint. Allocates nothing.
 pub fn factor_mass_matrix(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
     let n = model.dof();
     data.llt.copy_from(&data.mass);
-    let l = MatMut::from_column_major_slice_mut(data.llt.as_mut_slice(), n, n);
-    let stack = MemStack::new(&mut data.mem);
     let singular = |index: usize| DynamicsError::SingularMassMatrix { joint: model.joint_names()[index].clone(), index };
-    if let Err(llt::factor::LltError::NonPositivePivot { index }) =
-        llt::factor::cholesky_in_place(l, Default::default(), Par::Seq, stack, Default::default())
-    {
-        return Err(singular(index));
+    if (1..=SMALL).contains(&n) {
+        by_size!(n, small_cholesky(data.llt.as_mut_slice())).map_err(singular)?;
+    } else {
+        let l = MatMut::from_column_major_slice_mut(data.llt.as_mut_slice(), n, n);
+        let stack = MemStack::new(&mut data.mem);
+        if let Err(llt::factor::LltError::NonPositivePivot { index }) =
+            llt::factor::cholesky_in_place(l, Default::default(), Par::Seq, stack, Default::default())
+        {
+            return Err(singular(index));
+        }
     }
     for k in 0..n {
         let lkk = data.llt[(k, k)];
@@ -42,9 +166,7 @@ pub fn factor_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Dynamics
 /// Solve `D x = rhs` in place with the factor from [`factor_mass_matrix`].
 pub(crate) fn solve_in_place(data: &mut Data, rhs: &mut DVector<f64>) {
     let n = rhs.len();
-    let l = MatRef::from_column_major_slice(data.llt.as_slice(), n, n);
-    let x = MatMut::from_column_major_slice_mut(rhs.as_mut_slice(), n, 1);
-    llt::solve::solve_in_place(l, x, Par::Seq, MemStack::new(&mut data.mem));
+    llt_solve_in_place(data.llt.as_slice(), n, rhs.as_mut_slice(), &mut data.mem);
 }
 
 /// Forward dynamics `q̈ = D⁻¹ (τ − C(q, q̇))`. Writes `data.mass`, `data.nle`, `data.llt` and
@@ -93,24 +215,16 @@ pub fn op_space<'d>(
     nonlinear_effects_from_kinematics(model, data, qd);
     factor_mass_matrix(model, data)?;
     jacobian_from_kinematics(model, data);
-    let bias = spatial_bias_from_kinematics(model, data, qd);
+    let (_, a_tip) = tool_motion_after_nle(model, data);
+    let bias = spatial_bias_from_motion(data, &a_tip);
     for i in 0..n {
         for k in 0..6 {
             data.w[(i, k)] = data.jacobian[(k, i)];
         }
     }
     data.y.copy_from(&data.nle);
-    let l = MatRef::from_column_major_slice(data.llt.as_slice(), n, n);
-    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-        l,
-        MatMut::from_column_major_slice_mut(data.w.as_mut_slice(), n, 6),
-        Par::Seq,
-    );
-    faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-        l,
-        MatMut::from_column_major_slice_mut(data.y.as_mut_slice(), n, 1),
-        Par::Seq,
-    );
+    lower_solve_in_place(data.llt.as_slice(), n, data.w.as_mut_slice());
+    lower_solve_in_place(data.llt.as_slice(), n, data.y.as_mut_slice());
     for r in 0..6 {
         for c in r..6 {
             let v = data.w.column(r).dot(&data.w.column(c));
@@ -133,5 +247,6 @@ pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) 
     crba_from_kinematics(model, data);
     nonlinear_effects_from_kinematics(model, data, qd);
     jacobian_from_kinematics(model, data);
-    data.tool_bias = classical_bias_from_kinematics(model, data, qd);
+    let (v_tip, a_tip) = tool_motion_after_nle(model, data);
+    data.tool_bias = classical_bias_from_motion(data, &v_tip, &a_tip);
 }

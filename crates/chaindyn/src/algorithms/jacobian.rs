@@ -46,11 +46,27 @@ pub fn jdot_qdot(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Vec6 
 }
 
 pub(crate) fn classical_bias_from_kinematics(model: &Model, data: &mut Data, qd: &[f64]) -> Vec6 {
-    let p = data.tool_pose.translation;
     let (v, a) = tool_motion(model, data, qd);
-    let (w, alpha) = (ang(&v), ang(&a));
-    let pdot = lin(&v) + w.cross(&p);
-    vec6(&(lin(&a) + alpha.cross(&p) + w.cross(&pdot)), &alpha)
+    classical_bias_from_motion(data, &v, &a)
+}
+
+/// The tip body's velocity and its acceleration for q̈ = 0 *without gravity*, read from the
+/// buffers of a gravity-including q̈ = 0 pass (the nonlinear effects): in world coordinates
+/// the base acceleration `[−g; 0]` is added once and carried unchanged to every body, so
+/// `a_i(no gravity) = a_i(gravity) − [−g; 0]`. Saves a second velocity/acceleration pass.
+pub(crate) fn tool_motion_after_nle(model: &Model, data: &Data) -> (Vec6, Vec6) {
+    let n = model.dof();
+    let a_base = vec6(&-*model.gravity(), &nalgebra::Vector3::zeros());
+    (data.v[n - 1], data.a[n - 1] - a_base)
+}
+
+/// [`classical_bias_from_kinematics`] from the tip body's velocity `v` and q̈ = 0
+/// acceleration `a` (no gravity), both at the world origin.
+pub(crate) fn classical_bias_from_motion(data: &Data, v: &Vec6, a: &Vec6) -> Vec6 {
+    let p = data.tool_pose.translation;
+    let (w, alpha) = (ang(v), ang(a));
+    let pdot = lin(v) + w.cross(&p);
+    vec6(&(lin(a) + alpha.cross(&p) + w.cross(&pdot)), &alpha)
 }
 
 /// Spatial acceleration bias at the tool origin p, world-aligned (MODEL.md §6):
@@ -62,8 +78,14 @@ pub fn jdot_qdot_spatial(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) 
 }
 
 pub(crate) fn spatial_bias_from_kinematics(model: &Model, data: &mut Data, qd: &[f64]) -> Vec6 {
-    let p = data.tool_pose.translation;
     let (_, a) = tool_motion(model, data, qd);
-    let alpha = ang(&a);
-    vec6(&(lin(&a) + alpha.cross(&p)), &alpha)
+    spatial_bias_from_motion(data, &a)
+}
+
+/// [`spatial_bias_from_kinematics`] from the tip body's q̈ = 0 acceleration `a` (no gravity)
+/// at the world origin.
+pub(crate) fn spatial_bias_from_motion(data: &Data, a: &Vec6) -> Vec6 {
+    let p = data.tool_pose.translation;
+    let alpha = ang(a);
+    vec6(&(lin(a) + alpha.cross(&p)), &alpha)
 }

@@ -3,7 +3,7 @@
 use super::check_len;
 use crate::data::Data;
 use crate::model::{BodyRef, JointKind, Model};
-use crate::spatial::{cross_motion, vec6, Vec6};
+use crate::spatial::{cross_motion, vec6, Vec6, SE3};
 
 /// Poses of every body and the tool, and each joint's motion subspace in world coordinates:
 ///
@@ -17,7 +17,22 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     check_len("q", n, q.len());
     let mut parent = *model.base_pose();
     for (i, joint) in model.joints().iter().enumerate() {
-        let omi = parent * joint.placement * joint.motion(q[i]);
+        let pp = parent * joint.placement;
+        let omi = match joint.kind {
+            // A revolute joint about the joint frame's z axis (most URDFs): rotate the first
+            // two columns in place instead of composing with the full Rodrigues matrix.
+            JointKind::Revolute if joint.axis == nalgebra::Vector3::z() => {
+                let (s, c) = q[i].sin_cos();
+                let (c0, c1) = (pp.rotation.column(0).into_owned(), pp.rotation.column(1).into_owned());
+                let mut r = pp.rotation;
+                r.set_column(0, &(c0 * c + c1 * s));
+                r.set_column(1, &(c1 * c - c0 * s));
+                SE3::new(r, pp.translation)
+            }
+            // No translation in a revolute joint's motion: the translation is the parent's.
+            JointKind::Revolute => SE3::new(pp.rotation * joint.motion(q[i]).rotation, pp.translation),
+            JointKind::Prismatic => pp * joint.motion(q[i]),
+        };
         let z = omi.rotation * joint.axis;
         data.s[i] = match joint.kind {
             JointKind::Revolute => vec6(&omi.translation.cross(&z), &z),

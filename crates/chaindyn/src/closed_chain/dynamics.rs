@@ -11,12 +11,9 @@
 use super::model::{DualArmData, DualArmModel};
 use super::terms::kinematic_terms;
 use crate::algorithms::check_len;
-use crate::algorithms::dynamics::{factor_mass_matrix, solve_in_place};
+use crate::algorithms::dynamics::{factor_mass_matrix, llt_solve_in_place, solve_in_place};
 use crate::error::ClosedChainError;
 use crate::spatial::{ang, lin, vec6, Vec6};
-use faer::dyn_stack::MemStack;
-use faer::linalg::cholesky::llt;
-use faer::{MatMut, MatRef, Par};
 use nalgebra::{Matrix6, SymmetricEigen};
 
 /// Relative pivot size below which the 6 × 6 Schur complement counts as singular.
@@ -74,8 +71,7 @@ pub fn forward_dynamics(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
                 x[(k, r)] = data.j_prime[i][(r, k)];
             }
         }
-        let l = MatRef::from_column_major_slice(ad.llt.as_slice(), ni, ni);
-        llt::solve::solve_in_place(l, MatMut::from_column_major_slice_mut(x.as_mut_slice(), ni, 6), Par::Seq, MemStack::new(&mut data.mem));
+        llt_solve_in_place(ad.llt.as_slice(), ni, &mut x.as_mut_slice()[..ni * 6], &mut data.mem);
         // u_i = D_i⁻¹ (τ_i − C_i) − c_i X_i w̄.
         let u = &mut data.u[i];
         for k in 0..ni {
