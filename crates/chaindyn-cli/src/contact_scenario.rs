@@ -2,9 +2,9 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{PoseSpec, ScenarioError, SHIPPED_MODELS};
+use crate::scenario::{load_model, positive, PoseSpec, ScenarioError, SHIPPED_MODELS};
 use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
-use chaindyn::{ArmOptions, Data, Model, SE3};
+use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -168,27 +168,6 @@ pub struct BuiltContact {
     pub text: String,
 }
 
-fn arm_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[(&str, &str)]) -> Result<Model, String> {
-    match (model, urdf) {
-        (Some(m), None) => {
-            let text = shipped.iter().find(|(n, _)| n == m).map(|(_, u)| *u).ok_or_else(|| {
-                format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
-            })?;
-            Model::from_urdf_str(text, opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))
-        }
-        (None, Some(p)) => Model::from_urdf_file(dir.join(p), opts).map_err(|e| format!("{what}.urdf: {e}")),
-        _ => Err(format!("{what}: expected exactly one of `model` (a shipped model name) or `urdf` (a file)")),
-    }
-}
-
-fn positive(v: f64, what: &str) -> Result<f64, String> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("{what}: expected a positive number, got {v}"))
-    }
-}
-
 /// Parse and build a contact scenario.
 pub fn load(text: &str, file: &str, dir: &Path) -> Result<BuiltContact, ScenarioError> {
     let err = |message: String| ScenarioError { file: file.to_string(), message };
@@ -209,7 +188,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let mut opts = ArmOptions::new(r.tip.clone()).base_pose(r.base_pose.se3()).tool_pose(r.tool_pose.se3());
     opts.base_link = r.base.clone();
     opts.locked = r.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-    let robot = arm_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
+    let robot = load_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
     if r.q0.len() != robot.dof() {
         return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), r.q0.len()));
     }
@@ -228,7 +207,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         }
         "passive" => {
             let tip = e.tip.clone().ok_or("environment.tip: missing, expected the contact link's name")?;
-            let m = arm_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(e.pose.se3()), dir, "environment", SHIPPED_ENVIRONMENTS)?;
+            let m = load_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(e.pose.se3()), dir, "environment", SHIPPED_ENVIRONMENTS)?;
             let n = m.dof();
             let k = e.stiffness.clone().ok_or("environment.stiffness: missing, expected one spring stiffness per joint")?;
             if k.len() != n || k.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {

@@ -155,6 +155,39 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     }
 }
 
+/// Step a run `steps` times with progress until it ends, fails, is interrupted, or a log write
+/// fails. `step` advances one step and logs what it recorded, returning the step's result, the
+/// logging result and the simulated time.
+fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String>, Result<(), String>, f64)) -> Result<Outcome, String> {
+    let bar = progress(steps, quiet);
+    let mut outcome = Ok(Outcome::Done);
+    for k in 0..steps {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            outcome = Ok(Outcome::Interrupted);
+            break;
+        }
+        let (stepped, logged, t) = step();
+        if let Err(e) = logged {
+            outcome = Err(e);
+            break;
+        }
+        if let Err(e) = stepped {
+            outcome = Ok(Outcome::Failed(e));
+            break;
+        }
+        if let Some(bar) = &bar {
+            if k % 50 == 0 {
+                bar.set_position(k as u64);
+                bar.set_message(format!("{t:.3} s"));
+            }
+        }
+    }
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    outcome
+}
+
 /// Run a two-arm scenario into the log at `tmp` (finished on every path).
 fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let n = built.plant.dof();
@@ -162,39 +195,20 @@ fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, 
     let mut log = log::RunLog::create(tmp, &built.plant, &built.names, built.box_size, meta)?;
     let steps = (built.duration / built.options.dt).round() as usize;
     sim.reserve(steps);
-    let bar = progress(steps, quiet);
     let mut logged = 0usize;
-    let mut outcome = Outcome::Done;
-    let mut result = log.scene(0.0);
-    for k in 0..steps {
-        if INTERRUPTED.load(Ordering::SeqCst) {
-            outcome = Outcome::Interrupted;
-            break;
-        }
-        let step = sim.step();
-        while result.is_ok() && logged < sim.record().len() {
-            result = log.row(sim.record(), logged);
-            logged += 1;
-        }
-        if let Err(e) = step {
-            outcome = Outcome::Failed(e.to_string());
-            break;
-        }
-        if result.is_err() {
-            break;
-        }
-        if let Some(bar) = &bar {
-            if k % 50 == 0 {
-                bar.set_position(k as u64);
-                bar.set_message(format!("{:.3} s", sim.time()));
+    let outcome = log.scene(0.0).and_then(|_| {
+        drive(steps, quiet, || {
+            let stepped = sim.step().map_err(|e| e.to_string());
+            let mut written = Ok(());
+            while written.is_ok() && logged < sim.record().len() {
+                written = log.row(sim.record(), logged);
+                logged += 1;
             }
-        }
-    }
-    if let Some(bar) = &bar {
-        bar.finish_and_clear();
-    }
+            (stepped, written, sim.time())
+        })
+    });
     let finished = log.finish();
-    result?;
+    let outcome = outcome?;
     finished?;
     Ok((outcome, summary(sim.record()), sim.time()))
 }
@@ -203,43 +217,24 @@ fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, 
 fn run_contact(mut built: contact_scenario::BuiltContact, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, meta)?;
     let steps = (built.duration / built.dt).round() as usize;
-    let bar = progress(steps, quiet);
-    let mut outcome = Outcome::Done;
-    let mut result = log.scene(&built.sim, 0.0);
     let mut logged = 0usize;
-    for k in 0..steps {
-        if INTERRUPTED.load(Ordering::SeqCst) {
-            outcome = Outcome::Interrupted;
-            break;
-        }
-        let step = built.sim.run(1);
-        // Log every `log_every`-th recorded row (row 0 is the initial state).
-        let rows = built.sim.record().len();
-        while result.is_ok() && logged < rows {
-            if logged % built.log_every == 0 {
-                result = log.row(&built.sim, logged, &built.f2_ref);
+    let (sim, log_every, f2_ref) = (&mut built.sim, built.log_every, &built.f2_ref);
+    let outcome = log.scene(sim, 0.0).and_then(|_| {
+        drive(steps, quiet, || {
+            let stepped = sim.run(1).map_err(|e| e.to_string());
+            // Log every `log_every`-th recorded row (row 0 is the initial state).
+            let mut written = Ok(());
+            while written.is_ok() && logged < sim.record().len() {
+                if logged % log_every == 0 {
+                    written = log.row(sim, logged, f2_ref);
+                }
+                logged += 1;
             }
-            logged += 1;
-        }
-        if let Err(e) = step {
-            outcome = Outcome::Failed(e.to_string());
-            break;
-        }
-        if result.is_err() {
-            break;
-        }
-        if let Some(bar) = &bar {
-            if k % 50 == 0 {
-                bar.set_position(k as u64);
-                bar.set_message(format!("{:.3} s", built.sim.time()));
-            }
-        }
-    }
-    if let Some(bar) = &bar {
-        bar.finish_and_clear();
-    }
+            (stepped, written, sim.time())
+        })
+    });
     let finished = log.finish();
-    result?;
+    let outcome = outcome?;
     finished?;
     let rec = built.sim.record();
     let d = rec.d;

@@ -297,7 +297,7 @@ fn finite(v: f64, what: &str) -> Result<f64, String> {
     }
 }
 
-fn positive(v: f64, what: &str) -> Result<f64, String> {
+pub(crate) fn positive(v: f64, what: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -340,27 +340,28 @@ fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
     r.map_err(|e| format!("{what}: {e}"))
 }
 
+/// A model from a shipped description (`model = "name"`) or a URDF file relative to the
+/// scenario (`urdf = "path"`), exactly one of the two; `what` names the table in errors.
+pub(crate) fn load_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[(&str, &str)]) -> Result<Model, String> {
+    match (model, urdf) {
+        (Some(m), None) => {
+            let text = shipped.iter().find(|(n, _)| n == m).map(|(_, u)| *u).ok_or_else(|| {
+                format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
+            })?;
+            Model::from_urdf_str(text, opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))
+        }
+        (None, Some(p)) => Model::from_urdf_file(dir.join(p), opts).map_err(|e| format!("{what}.urdf: {e}")),
+        _ => Err(format!("{what}: expected exactly one of `model` (a shipped model name) or `urdf` (a file)")),
+    }
+}
+
 fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), String> {
     let what = format!("arm[{index}]");
     let name = spec.name.clone().unwrap_or_else(|| format!("arm{}", index + 1));
     let mut opts = ArmOptions::new(spec.tip.clone()).base_pose(spec.base_pose.se3()).tool_pose(spec.tool_pose.se3());
     opts.base_link = spec.base.clone();
     opts.locked = spec.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-    let model = match (&spec.model, &spec.urdf) {
-        (Some(m), None) => {
-            let urdf = SHIPPED_MODELS
-                .iter()
-                .find(|(n, _)| n == m)
-                .map(|(_, u)| *u)
-                .ok_or_else(|| format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", SHIPPED_MODELS.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", ")))?;
-            Model::from_urdf_str(urdf, &opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))?
-        }
-        (None, Some(path)) => {
-            let p = dir.join(path);
-            Model::from_urdf_file(&p, &opts).map_err(|e| format!("{what}.urdf: {e}"))?
-        }
-        _ => return Err(format!("{what}: expected exactly one of `model` (a shipped model name) or `urdf` (a file)")),
-    };
+    let model = load_model(&spec.model, &spec.urdf, &opts, dir, &what, SHIPPED_MODELS)?;
     if spec.q0.len() != model.dof() {
         return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), spec.q0.len()));
     }
