@@ -561,10 +561,11 @@ fn task_errors(rec: &Record) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 }
 
 /// Runs the task and returns (tangential rms, tangential max, normal-force error max).
-fn run_task(label: &str, mass: f64, stiff: f64, moving: bool) -> (f64, f64, f64) {
+fn run_task(motion: Motion, label: &str, mass: f64, stiff: f64, moving: bool) -> (f64, f64, f64) {
     let dt = 1e-3;
     let steps = (task::PERIOD / dt).round() as usize;
-    let mut sim = task::simulation(mass, stiff, ContactKind::Face, dt, moving);
+    let label = &format!("{label} ({})", motion.name());
+    let mut sim = task::simulation_in(motion.0, motion.1, mass, stiff, ContactKind::Face, dt, moving);
     sim.run(steps).unwrap();
     let rec = sim.record();
     assert_eq!(rec.len(), steps + 1);
@@ -586,36 +587,71 @@ fn run_task(label: &str, mass: f64, stiff: f64, moving: bool) -> (f64, f64, f64)
     (t_rms, t_max, f_max)
 }
 
-/// The task of issue 5. Two starts: on the circle with its velocity (the tracking error is then
-/// caused only by the environment's motion, through position- and velocity-level coupling: on a
-/// fixed table it is zero), and at rest (the motion channel's own transient dominates).
+/// How the task's circle is tracked: its frame, and the constraint-motion feedforward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Motion(MotionFrame, bool);
+
+impl Motion {
+    const ON_PLATE: Motion = Motion(MotionFrame::Surface, true);
+    const ON_PLATE_NO_FF: Motion = Motion(MotionFrame::Surface, false);
+    const IN_WORLD: Motion = Motion(MotionFrame::World, false);
+    fn name(&self) -> &'static str {
+        match (self.0, self.1) {
+            (MotionFrame::Surface, true) => "circle on the plate, constraint-motion feedforward",
+            (MotionFrame::Surface, false) => "circle on the plate, no feedforward",
+            _ => "circle fixed in the world",
+        }
+    }
+}
+
+/// The task of issue 5: the circle drawn on the plate (the trajectory in the contact frame)
+/// tracked with the constraint-motion feedforward, and for comparison without it and with the
+/// circle fixed in the world. Two starts: on the circle with its velocity (the tracking error is
+/// then caused only by the environment's motion: on a fixed table it is zero), and at rest (the
+/// motion channel's own transient dominates).
 #[test]
 fn panda_slides_a_circle_on_the_spring_plate_pressing_10_newtons() {
-    // Reference: a fixed table, started on the trajectory: exact tracking (a₁ʳ = u_m exactly).
-    let (t_rms, _, f_max) = run_task("fixed table, on trajectory", 0.0, 1.0, true);
-    assert!(t_rms < 1e-9 && f_max < 1e-6, "fixed table: {t_rms:.3e} m, {f_max:.3e} N");
-    let mut changes = Vec::new();
-    for moving in [true, false] {
-        let start = if moving { "on trajectory" } else { "from rest" };
-        let nominal = run_task(&format!("nominal plate, {start}"), 1.0, 1.0, moving);
-        let heavy = run_task(&format!("plate mass ×10, stiffness ×0.1, {start}"), 10.0, 0.1, moving);
-        for (t_rms, t_max, f_max) in [nominal, heavy] {
-            // Bounds: tangential error below 2 mm (the from-rest transient of the 20 rad/s PD
-            // to a 7.9 cm/s start is ~1.5 mm), normal force within 0.5 N of 10 N.
-            assert!(t_max < 2e-3 && t_rms > 0.0, "{start}: tangential error {t_max:.3e} m");
-            assert!(f_max < 0.5, "{start}: normal-force error {f_max:.3e} N");
-        }
-        let rms_change = (heavy.0 - nominal.0).abs() / nominal.0;
-        let max_change = (heavy.1 - nominal.1).abs() / nominal.1;
-        println!("{start}: with the heavier, softer plate the tangential tracking error changes by {:.2} % (rms), {:.2} % (max)", 100.0 * rms_change, 100.0 * max_change);
-        changes.push((rms_change, max_change));
+    let all = [Motion::ON_PLATE, Motion::ON_PLATE_NO_FF, Motion::IN_WORLD];
+    for motion in all {
+        // A fixed table, started on the trajectory: exact tracking (a₁ʳ = u_m exactly).
+        let (t_rms, _, f_max) = run_task(motion, "fixed table, on trajectory", 0.0, 1.0, true);
+        assert!(t_rms < 1e-9 && f_max < 1e-6, "fixed table: {t_rms:.3e} m, {f_max:.3e} N");
     }
-    // The issue asks for < 5 %. It holds for the peak error of the from-rest task (the motion
-    // channel's own transient, environment-independent by eq. (14)), not for the rms error:
-    // the soft plate tilts by 0.17 rad (10×) and the environment acts on the motion through
-    // position- and velocity-level terms (Featherstone §6: only the instantaneous, acceleration-
-    // level decoupling is exact). Measured rms changes are printed above; see the report.
-    assert!(changes[1].1 < 0.05, "from rest: peak tracking error changes by {:.2} %", 100.0 * changes[1].1);
+    let mut runs = Vec::new();
+    for motion in all {
+        for moving in [true, false] {
+            let start = if moving { "on trajectory" } else { "from rest" };
+            let nominal = run_task(motion, &format!("nominal plate, {start}"), 1.0, 1.0, moving);
+            let heavy = run_task(motion, &format!("plate mass ×10, stiffness ×0.1, {start}"), 10.0, 0.1, moving);
+            for (t_rms, t_max, f_max) in [nominal, heavy] {
+                // Bounds: tangential error below 2 mm (the from-rest transient of the 20 rad/s
+                // PD to a 7.9 cm/s start is ~1.5 mm), normal force within 0.5 N of 10 N.
+                assert!(t_max < 2e-3 && t_rms > 0.0, "{start}: tangential error {t_max:.3e} m");
+                assert!(f_max < 0.5, "{start}: normal-force error {f_max:.3e} N");
+            }
+            let rms_change = (heavy.0 - nominal.0).abs() / nominal.0;
+            let max_change = (heavy.1 - nominal.1).abs() / nominal.1;
+            println!(
+                "{}, {start}: with the heavier, softer plate the tangential tracking error changes by {:.2} % (rms), {:.2} % (max); rms {:.3e} → {:.3e} m",
+                motion.name(),
+                100.0 * rms_change,
+                100.0 * max_change,
+                nominal.0,
+                heavy.0
+            );
+            runs.push((motion, moving, rms_change, max_change, nominal, heavy));
+        }
+    }
+    let find = |m: Motion, moving: bool| *runs.iter().find(|r| r.0 == m && r.1 == moving).unwrap();
+    // The issue's check (< 5 %): the circle on the plate, from rest, rms and peak.
+    let (_, _, rms, max, ..) = find(Motion::ON_PLATE, false);
+    assert!(rms < 0.05 && max < 0.05, "circle on the plate, from rest: tracking error changes by {:.2} % (rms), {:.2} % (max)", 100.0 * rms, 100.0 * max);
+    // Started on the circle the error is all environment-made: the feedforward removes most of
+    // it, and either way the circle on the plate beats the world-fixed one.
+    let on = find(Motion::ON_PLATE, true);
+    let no_ff = find(Motion::ON_PLATE_NO_FF, true);
+    let world = find(Motion::IN_WORLD, true);
+    assert!(on.5 .0 < 0.2 * no_ff.5 .0 && no_ff.5 .0 < world.5 .0, "environment-made rms error, heavy plate: {:.3e} (feedforward) / {:.3e} / {:.3e} (world)", on.5 .0, no_ff.5 .0, world.5 .0);
 }
 
 /// A Panda pressing on a fixed table while the commanded force ramps down through zero:

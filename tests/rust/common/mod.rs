@@ -253,6 +253,20 @@ pub mod task {
         Circle { center: Vector3::from(PLATE), axis: Vector3::z(), u: Vector3::x(), radius: 0.05, period: PERIOD, rotation: tool_down() }
     }
 
+    /// The same circle drawn on the plate: in the contact frame C (the plate's surface, whose
+    /// origin is the gimbal pivot at `PLATE`, level at rest), for [`MotionFrame::Surface`].
+    pub fn circle_on_plate() -> Circle {
+        Circle { center: Vector3::zeros(), ..circle() }
+    }
+
+    /// The circle for a controller whose trajectory is expressed in `frame`.
+    pub fn circle_in(frame: MotionFrame) -> Circle {
+        match frame {
+            MotionFrame::World => circle(),
+            MotionFrame::Surface => circle_on_plate(),
+        }
+    }
+
     /// The plate with its mass ×`mass_scale` and springs ×`stiffness_scale`, the springs'
     /// rest positions chosen so that `q = 0` is an equilibrium under gravity and the nominal
     /// pressing force at `p` (the plate stands level where the tool first presses).
@@ -275,6 +289,13 @@ pub mod task {
     /// The simulation, the arm starting at the circle's first point, with the circle's velocity
     /// (`moving`) or at rest.
     pub fn simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+        simulation_in(MotionFrame::World, false, mass_scale, stiffness_scale, kind, dt, moving)
+    }
+
+    /// [`simulation`] with the circle expressed in `frame`, with or without the constraint-motion
+    /// feedforward (the same start: the plate is level
+    /// and at rest at t = 0, so C is the world-aligned frame at `PLATE`).
+    pub fn simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
         let robot = panda(SE3::identity());
         let traj = circle();
         let start = traj.sample(0.0);
@@ -292,7 +313,7 @@ pub mod task {
         let mut f2 = vec![0.0; d];
         f2[0] = FORCE;
         let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
-        let controller = HybridController::new(traj, ForceProfile::constant(&f2), gains);
+        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
         let options = SimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
         Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
     }
@@ -329,6 +350,11 @@ pub mod task {
     /// initial commanded wrench, moving rigidly with the end effector. Same controller, gains
     /// and plate as [`simulation`].
     pub fn wrist_simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+        wrist_simulation_in(MotionFrame::World, false, mass_scale, stiffness_scale, kind, dt, moving)
+    }
+
+    /// [`wrist_simulation`] with the circle expressed in `frame`.
+    pub fn wrist_simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
         let robot = panda_flange();
         let wr = wrist();
         let traj = circle();
@@ -345,7 +371,7 @@ pub mod task {
         let mut f2 = vec![0.0; d];
         f2[0] = FORCE;
         let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
-        let controller = HybridController::new(traj, ForceProfile::constant(&f2), gains);
+        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
         // A first guess of the arm at the undeflected flange, then the flange target.
         let q_guess = ik(&robot, &(start.pose * wr.wrist.rest.inverse()), &SEED);
         let options = SimOptions { dt, posture: Some(Posture { q_rest: q_guess.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };

@@ -17,6 +17,35 @@
 //! `a_des` within the freedoms (S₁ has orthonormal columns), since `T₁ᵀ S₁ = 1`. Errors in the
 //! constrained directions are ignored (the contact decides them).
 //!
+//! **Motion frame.** With [`MotionFrame::World`] the trajectory is a motion of the robot body
+//! in the world, as above. A world-fixed path on a moving surface asks the robot, in the
+//! constrained directions, for what the contact decides instead; as the surface turns, its
+//! freedoms turn with it and mix that constrained error into the tracked one. With
+//! [`MotionFrame::Surface`] the trajectory is the robot body's pose *relative to the contact
+//! frame C* (fixed in the environment body: "a circle drawn on the plate"), which a contact
+//! keeps within the freedoms. For C's pose `(R_s, o_s)` and the environment's twist
+//! `vᵉ = [u_e; ω_s]` at P (measured kinematics, not dynamics):
+//! `p_rel = R_sᵀ (p − o_s)`, `R_rel = R_sᵀ R`, `v_rel = R_sᵀ [ṗ − u_e; ω − ω_s]`, the PD gives
+//! the desired relative classical acceleration `ā` (C's axes), and with
+//! `c = [ω × ṗ − ω_s × u_e − 2 ω_s × (ṗ − u_e); −ω_s × ω]` (so that `[R_s ā] = aʳ − aᵉ + c`
+//! for the spatial accelerations at P; exact for point and face contacts, whose relative
+//! acceleration in C lies in the freedoms):
+//! `u_m = S₁ᵀ [R_s ā] − T₁ᵀ c`. The relative motion then obeys `α̇ = α̇_des − T₁ᵀ aᵉ`
+//! (`α̇ = S₁ᵀ (aʳ − aᵉ + c)`, the rates of the relative coordinates within the freedoms).
+//!
+//! **Constraint-motion feedforward** (Surface frame, optional). `T₁ᵀ aᵉ` is not small when the
+//! surface itself accelerates in the constrained directions (a plate tilting under the tool):
+//! the special basis is oblique, `S₂ = Φʳ T₂ (…)`, so the robot, made to follow the surface by
+//! `a₂ʳ`, also slides relative to it. Splitting `aᵉ` orthogonally, `aᵉ = S₁ S₁ᵀ aᵉ + T₂ G⁻¹
+//! T₂ᵀ aᵉ` (`G = T₂ᵀ T₂`, span T₂ = span S₁^⊥), the constrained part is known from the robot
+//! alone: the contact gives `T₂ᵀ aᵉ = a₂ʳ + T₂ᵀ c`, and eq. (15) gives `a₂ʳ = Φ₂₂ʳ (u_f − f₂ᶜ)`
+//! from the measured contact force (the wrist sensor, sampled once per control period by
+//! [`HybridController::update_integral`]). Adding `T₁ᵀ T₂ G⁻¹ (a₂ʳ + T₂ᵀ c)` to `u_m` leaves
+//! `α̇ = α̇_des − S₁ᵀ aᵉ`: only the environment's own acceleration *within* the freedoms
+//! (the surface sliding or spinning under the tool, second order for a tilting plate) remains.
+//! Since `f₂ᶜ` does not depend on `u_m` (eq. (12) with (13)), there is no algebraic loop; with
+//! the force of the previous sample the error is the change of `a₂ʳ` over one period.
+//!
 //! **Force channel**: `u_f = f₂_d(t) + k_i ∫ (f₂_d − f₂ᶜ) dt`; with `k_i = 0` it regulates
 //! `f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ` exactly (eq. (15)); the integral is the slower outer loop on the
 //! measured `f₂ᶜ` itself ([`HybridController::update_integral`], once per control period).
@@ -28,9 +57,10 @@
 
 use super::change_of_basis::ChangeOfBasis;
 use super::constraint::ContactGeometry;
+use super::linalg::{cholesky, solve_vec};
 use super::robot::RobotTerms;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// Eq. (13): `fʳ = Φʳ⁻¹ (S₁ u_m − bʳ) + T₂ u_f` (`u_m`: first 6 − d entries used, `u_f`: first d).
 /// Allocates nothing.
@@ -46,6 +76,41 @@ pub fn hybrid_force(cb: &ChangeOfBasis, b_r: &Vec6, u_m: &Vec6, u_f: &Vec6) -> V
         f += cb.t2().column(j) * u_f[j];
     }
     f
+}
+
+/// `c` of the module notes: for the robot body's twist `v_r = [ṗ; ω]` and the environment
+/// body's twist `v_e = [u_e; ω_s]` at P (world), `[R_s ā] = aʳ − aᵉ + c`, where `ā` is the
+/// classical acceleration of the robot's point P and frame relative to a frame fixed in the
+/// environment body (in that frame's axes) and `aʳ, aᵉ` the spatial accelerations at P:
+/// `c = [ω × ṗ − ω_s × u_e − 2 ω_s × (ṗ − u_e); −ω_s × ω]`. Allocates nothing.
+pub fn relative_acceleration_bias(v_r: &Vec6, v_e: &Vec6) -> Vec6 {
+    let (pd, w, ue, ws) = (lin(v_r), ang(v_r), lin(v_e), ang(v_e));
+    vec6(&(w.cross(&pd) - ws.cross(&ue) - ws.cross(&(pd - ue)) * 2.0), &(-ws.cross(&w)))
+}
+
+/// The environment's acceleration at P orthogonal to the freedoms, `T₂ G⁻¹ (a₂ʳ + T₂ᵀ c)`
+/// with `a₂ʳ = Φ₂₂ʳ du`, `du = u_f − f₂ᶜ` (first d entries), `G = T₂ᵀ T₂` (module notes).
+fn constrained_part(cb: &ChangeOfBasis, du: &Vec6, c: &Vec6) -> Vec6 {
+    let d = cb.d();
+    let t2 = cb.t2();
+    let phi22 = cb.phi22();
+    let mut y = Vec6::zeros();
+    let mut gram = Matrix6::zeros();
+    for i in 0..d {
+        y[i] = t2.column(i).dot(c);
+        for j in 0..d {
+            y[i] += phi22[(i, j)] * du[j];
+            gram[(i, j)] = t2.column(i).dot(&t2.column(j));
+        }
+    }
+    // T₂ has full column rank (ChangeOfBasis checked it), so G is SPD.
+    let l = cholesky(&gram, d).expect("T₂ of a change of basis has full column rank");
+    solve_vec(&l, d, &mut y);
+    let mut out = Vec6::zeros();
+    for i in 0..d {
+        out += t2.column(i) * y[i];
+    }
+    out
 }
 
 /// A desired pose, twist `[ṗ; ω]` and classical acceleration `[p̈; ω̇]`, world.
@@ -113,6 +178,16 @@ impl ForceProfile {
     }
 }
 
+/// Where a [`Trajectory`] is expressed (module notes).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MotionFrame {
+    /// The robot body's motion in the world.
+    #[default]
+    World,
+    /// The robot body's motion relative to the contact frame C, in C's coordinates.
+    Surface,
+}
+
 /// Gains of [`HybridController`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
@@ -144,37 +219,92 @@ pub struct HybridController<T: Trajectory> {
     pub gains: Gains,
     /// `∫ (f₂_d − f₂ᶜ) dt` (first d entries).
     pub integral: Vec6,
+    /// Where the trajectory is expressed (default: the world).
+    pub frame: MotionFrame,
+    /// Constraint-motion feedforward (module notes; Surface frame only, default off).
+    pub constraint_feedforward: bool,
+    /// The last measured `f₂ᶜ` (first d entries), from [`update_integral`](Self::update_integral).
+    pub measured_f2c: Option<Vec6>,
 }
 
 impl<T: Trajectory> HybridController<T> {
     pub fn new(trajectory: T, force: ForceProfile, gains: Gains) -> Self {
-        Self { trajectory, force, gains, integral: Vec6::zeros() }
+        Self { trajectory, force, gains, integral: Vec6::zeros(), frame: MotionFrame::World, constraint_feedforward: false, measured_f2c: None }
+    }
+
+    /// The same controller with the constraint-motion feedforward on or off (module notes).
+    pub fn with_constraint_feedforward(mut self, on: bool) -> Self {
+        self.constraint_feedforward = on;
+        self
+    }
+
+    /// The same controller with the trajectory expressed in `frame`.
+    pub fn in_frame(mut self, frame: MotionFrame) -> Self {
+        self.frame = frame;
+        self
     }
 
     /// `u_m`, `u_f` and `fʳ` (eq. (13)) at time `t` for the robot body's `robot` terms, the
-    /// contact geometry and the special basis `cb` of `(Φʳ, Sᶜ)`. Allocates nothing.
+    /// contact geometry and the special basis `cb` of `(Φʳ, Sᶜ)`, for an environment at rest
+    /// at P (see [`control_moving`](Self::control_moving)). Allocates nothing.
     pub fn control(&self, t: f64, robot: &RobotTerms, geom: &ContactGeometry, cb: &ChangeOfBasis) -> ControlOutput {
+        self.control_moving(t, robot, geom, &Vec6::zeros(), cb)
+    }
+
+    /// [`control`](Self::control) for an environment whose body moves with twist `v_e`
+    /// (world-aligned at P, `[u_e; ω_s]`); `v_e` enters only with [`MotionFrame::Surface`].
+    /// Allocates nothing.
+    pub fn control_moving(&self, t: f64, robot: &RobotTerms, geom: &ContactGeometry, v_e: &Vec6, cb: &ChangeOfBasis) -> ControlOutput {
         let g = &self.gains;
         let target = self.trajectory.sample(t);
         let (p, r) = (robot.pose.translation, robot.pose.rotation);
-        let e = vec6(&(target.pose.translation - p), &log3(&(target.pose.rotation * r.transpose())));
-        let ed = target.twist - robot.v;
-        let w = ang(&robot.v);
-        let a_lin = lin(&target.acc) + lin(&ed) * g.kd + lin(&e) * g.kp - w.cross(&lin(&robot.v));
-        let a_ang = ang(&target.acc) + ang(&ed) * g.kd_rot + ang(&e) * g.kp_rot;
-        let a_des = vec6(&a_lin, &a_ang);
+        let (pd, w) = (lin(&robot.v), ang(&robot.v));
         let s1 = geom.sc.padded();
-        let u_m = s1.tr_mul(&a_des);
+        let pd_gains = |e: &Vec6, ed: &Vec6| vec6(&(lin(e) * g.kp + lin(ed) * g.kd), &(ang(e) * g.kp_rot + ang(ed) * g.kd_rot));
         let mut u_f = self.force.at(t) + self.integral * g.ki_force;
         for i in cb.d()..6 {
             u_f[i] = 0.0;
         }
+        let (u_m, e_world) = match self.frame {
+            MotionFrame::World => {
+                let e = vec6(&(target.pose.translation - p), &log3(&(target.pose.rotation * r.transpose())));
+                let ed = target.twist - robot.v;
+                let a_des = target.acc + pd_gains(&e, &ed) - vec6(&w.cross(&pd), &Vector3::zeros());
+                (s1.tr_mul(&a_des), e)
+            }
+            MotionFrame::Surface => {
+                let rs = geom.frame.rotation;
+                let (ue, ws) = (lin(v_e), ang(v_e));
+                let slip = pd - ue;
+                let p_rel = rs.tr_mul(&(p - geom.frame.translation));
+                let r_rel = rs.tr_mul(&r);
+                let v_rel = vec6(&rs.tr_mul(&slip), &rs.tr_mul(&(w - ws)));
+                let e = vec6(&(target.pose.translation - p_rel), &log3(&(target.pose.rotation * r_rel.transpose())));
+                let a_rel = target.acc + pd_gains(&e, &(target.twist - v_rel));
+                let a_world = vec6(&(rs * lin(&a_rel)), &(rs * ang(&a_rel)));
+                let c = relative_acceleration_bias(&robot.v, v_e);
+                let mut u_m = s1.tr_mul(&a_world);
+                // −T₁ᵀ c, and the feedforward T₁ᵀ T₂ G⁻¹ (a₂ʳ + T₂ᵀ c) with a₂ʳ = Φ₂₂ (u_f − f₂ᶜ).
+                let mut corr = -c;
+                if let (true, Some(f2c)) = (self.constraint_feedforward, self.measured_f2c.as_ref()) {
+                    corr += constrained_part(cb, &(u_f - f2c), &c);
+                }
+                for j in 0..cb.freedoms() {
+                    u_m[j] += cb.t1().column(j).dot(&corr);
+                }
+                (u_m, vec6(&(rs * lin(&e)), &(rs * ang(&e))))
+            }
+        };
         let f_r = hybrid_force(cb, &robot.b, &u_m, &u_f);
-        ControlOutput { u_m, u_f, f_r, motion_error: s1.tr_mul(&e) }
+        ControlOutput { u_m, u_f, f_r, motion_error: s1.tr_mul(&e_world) }
     }
 
-    /// Outer loop: `∫ += dt (f₂_d(t) − f₂ᶜ)` for a measured `f₂ᶜ` (first d entries).
+    /// Once per control period, for a measured `f₂ᶜ` (first d entries): the outer loop's
+    /// `∫ += dt (f₂_d(t) − f₂ᶜ)`, and `f₂ᶜ` kept for the constraint-motion feedforward.
     pub fn update_integral(&mut self, t: f64, dt: f64, f2c: &Vec6, d: usize) {
+        let mut m = Vec6::zeros();
+        m.rows_mut(0, d).copy_from(&f2c.rows(0, d));
+        self.measured_f2c = Some(m);
         let fd = self.force.at(t);
         for i in 0..d {
             self.integral[i] += dt * (fd[i] - f2c[i]);

@@ -30,7 +30,7 @@ pub mod wrist;
 
 pub use change_of_basis::{reciprocal_complement, ChangeOfBasis};
 pub use constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
-pub use control::{hybrid_force, Circle, ControlOutput, ForceProfile, Gains, HybridController, MotionTarget, Posture, Trajectory};
+pub use control::{hybrid_force, Circle, ControlOutput, ForceProfile, Gains, HybridController, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use dynamics::{contact_dynamics, ContactSolution};
 pub use environment::{Environment, EnvironmentData, PassiveMechanism};
 pub use rigid_body::{BodyAtPoint, RigidBody};

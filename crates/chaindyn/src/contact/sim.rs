@@ -629,7 +629,7 @@ fn eval<T: Trajectory>(p: &Plant<T>, w: &mut Work, t: f64, x: &DVector<f64>, dx:
     let geom = p.contact.geometry(&w.env.body_pose);
     let sdot_alpha = p.contact.sdot_alpha(&geom, &body.v, &w.env.v);
     w.cb.compute(&body.phi, &geom.sc, Some(&geom.t2))?;
-    let out = p.controller.control(t, &body, &geom, &w.cb);
+    let out = p.controller.control_moving(t, &body, &geom, &w.env.v, &w.cb);
     let applied = f_wrist.unwrap_or(out.f_r);
     let sol = contact_dynamics(&w.cb, &body.phi, &body.b, &applied, &w.env.phi, &w.env.b, &sdot_alpha)?;
     let tau0 = match &p.options.posture {
