@@ -141,12 +141,15 @@ fn contact_algorithms_allocate_nothing() {
     // op_space for both mechanisms, the special basis, eq. (13), eq. (12), the rates, the
     // projection).
     for kind in [ContactKind::Face, ContactKind::Point] {
-        let mut sim = task::simulation(1.0, 1.0, kind, 1e-3, true);
-        sim.step().unwrap();
-        let count = allocations(|| {
+        // World-fixed trajectory, and the trajectory on the surface with the feedforward.
+        for (frame, ff) in [(MotionFrame::World, false), (MotionFrame::Surface, true)] {
+            let mut sim = task::simulation_in(frame, ff, 1.0, 1.0, kind.clone(), 1e-3, true);
             sim.step().unwrap();
-        });
-        assert_eq!(count, 0, "Simulation::step allocated {count} times");
+            let count = allocations(|| {
+                sim.step().unwrap();
+            });
+            assert_eq!(count, 0, "Simulation::step ({frame:?}) allocated {count} times");
+        }
     }
     // The building blocks, for each environment.
     let robot = panda(chaindyn::SE3::identity());
@@ -201,7 +204,7 @@ fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
     // controller, end-effector projection), for RK4 and semi-implicit Euler, and the rigid arm
     // with semi-implicit Euler and a tipping-aware face.
     for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
-        let mut sim = task::wrist_simulation(1.0, 1.0, ContactKind::Face, 1e-3, true);
+        let mut sim = task::wrist_simulation_in(MotionFrame::Surface, true, 1.0, 1.0, ContactKind::Face, 1e-3, true);
         sim.set_integrator(integrator);
         sim.step().unwrap();
         let count = allocations(|| {

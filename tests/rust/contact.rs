@@ -541,6 +541,143 @@ fn sdot_alpha_matches_finite_differences_of_the_contact_distance() {
 
 
 // ---------------------------------------------------------------------------------------------
+// Trajectories on the surface (MotionFrame::Surface) and the constraint-motion feedforward
+
+/// `c = relative_acceleration_bias(vʳ, vᵉ)`: `R_s p̈_rel = lin(aʳ − aᵉ + c)` and
+/// `R_s ω̇_rel = ang(aʳ − aᵉ + c)` for the robot's point and frame relative to a frame fixed in
+/// the environment body, by finite differences along `q(t) = q + q̇ t + ½ q̈ t²` (both
+/// mechanisms, any velocities: a kinematic identity), on a fixed frame and a passive mechanism.
+#[test]
+fn relative_acceleration_bias_matches_finite_differences() {
+    let mut r = rng(43);
+    let mut worst = 0.0f64;
+    for arm in arms(&mut r) {
+        let n = arm.model.dof();
+        let mut d0 = Data::new(&arm.model);
+        tool_jacobian(&arm.model, &mut d0, &arm.q);
+        let p0 = d0.tool_pose.translation;
+        // (The free body's configuration is a quaternion: q(t) would not be its motion.)
+        for (name, env, qe, ve) in environments(&mut r, &p0).into_iter().filter(|e| e.0 != "free body") {
+            let ne = qe.len();
+            let frame_in_body = rand_pose(&mut r);
+            let (qdd, qdde) = (random_vec(&mut r, n, 2.0), random_vec(&mut r, ne, 2.0));
+            // Robot and environment at time t: pose/frame and twists at the robot's point.
+            let at = |t: f64| {
+                let q: Vec<f64> = (0..n).map(|i| arm.q[i] + arm.qd[i] * t + 0.5 * qdd[i] * t * t).collect();
+                let qd: Vec<f64> = (0..n).map(|i| arm.qd[i] + qdd[i] * t).collect();
+                let qe_t: Vec<f64> = (0..ne).map(|i| qe[i] + ve[i] * t + 0.5 * qdde[i] * t * t).collect();
+                let ve_t: Vec<f64> = (0..ne).map(|i| ve[i] + qdde[i] * t).collect();
+                let mut d = Data::new(&arm.model);
+                tool_jacobian(&arm.model, &mut d, &q);
+                let v_r = Vec6::from_column_slice((&d.jacobian * DVector::from_column_slice(&qd)).as_slice());
+                let mut ed = env.new_data();
+                let body = env.body_pose(&mut ed, &qe_t);
+                let s = body * frame_in_body;
+                let eb = env_joint_space(&env, &qe_t, &ve_t, &d.tool_pose.translation);
+                let v_e = Vec6::from_column_slice((&eb.j * DVector::from_column_slice(&ve_t)).as_slice());
+                (d.tool_pose, v_r, s, v_e, q, qd, qe_t, ve_t)
+            };
+            let (pose, v_r, s, v_e, ..) = at(0.0);
+            let rs = s.rotation;
+            let p_rel = |t: f64| {
+                let (pose, _, s, ..) = at(t);
+                s.rotation.transpose() * (pose.translation - s.translation)
+            };
+            let w_rel = |t: f64| {
+                let (_, v_r, s, v_e, ..) = at(t);
+                s.rotation.transpose() * (Vector3::new(v_r[3], v_r[4], v_r[5]) - Vector3::new(v_e[3], v_e[4], v_e[5]))
+            };
+            let h = 1e-4;
+            let pdd = (p_rel(h) - p_rel(0.0) * 2.0 + p_rel(-h)) / (h * h);
+            let wd = (w_rel(h) - w_rel(-h)) / (2.0 * h);
+            let fd = vec6(&(rs * pdd), &(rs * wd));
+            // Spatial accelerations at P.
+            let a_r = Vec6::from_column_slice((&d0.jacobian * DVector::from_column_slice(&qdd)).as_slice()) + jdot_qdot_spatial(&arm.model, &mut Data::new(&arm.model), &arm.q, &arm.qd);
+            let eb = env_joint_space(&env, &qe, &ve, &pose.translation);
+            let a_e = Vec6::from_column_slice((&eb.j * DVector::from_column_slice(&qdde)).as_slice()) + eb.bias;
+            let predicted = a_r - a_e + relative_acceleration_bias(&v_r, &v_e);
+            let err = (fd - predicted).abs().max() / predicted.abs().max().max(1.0);
+            worst = worst.max(err);
+            assert!(err < 1e-6, "{name}: relative acceleration by finite differences {fd:?} vs {predicted:?}");
+        }
+    }
+    println!("relative acceleration bias c vs finite differences: worst relative error {worst:.2e}");
+}
+
+/// The Surface-frame motion channel at consistent random states, for three environments and
+/// both contact kinds: with the constraint-motion feedforward fed the true `f₂ᶜ` (which does not
+/// depend on `u_m`: the same with and without it), the relative motion within the freedoms is
+/// `α̇ = S₁ᵀ (aʳ − aᵉ + c) = α̇_des − S₁ᵀ aᵉ` to 1e-9, `α̇_des` the PD of the trajectory on the
+/// surface; without the feedforward the residual is `T₁ᵀ aᵉ`, which is not.
+#[test]
+fn surface_frame_motion_with_the_feedforward_leaves_only_the_environments_own_freedom_motion() {
+    let mut r = rng(47);
+    let (mut worst, mut worst_no_ff_residual) = (0.0f64, 0.0f64);
+    for mut arm in arms(&mut r) {
+        let p0 = arm_terms(&arm.model, &mut arm.data, &arm.q, &arm.qd).unwrap().pose.translation;
+        for (name, env, qe, ve) in environments(&mut r, &p0) {
+            for kind in [ContactKind::Point, ContactKind::Face] {
+                let (contact, terms) = consistent(&mut arm, &env, &qe, &ve, kind.clone(), &mut r);
+                let mut ed = env.new_data();
+                env.terms(&mut ed, &qe, &ve, &terms.pose.translation).unwrap();
+                let geom = contact.geometry(&ed.body_pose);
+                let sa = contact.sdot_alpha(&geom, &terms.v, &ed.v);
+                let cb = ChangeOfBasis::from(&terms.phi, &geom.sc, Some(&geom.t2)).unwrap();
+                let (k, d) = (cb.freedoms(), cb.d());
+                // A circle on the surface through a point near P, at a random phase.
+                let rel = geom.frame.inverse() * terms.pose;
+                let circle = Circle { center: rel.translation + Vector3::new(0.01, -0.02, 0.0), axis: Vector3::z(), u: Vector3::x(), radius: 0.03, period: 2.0, rotation: SE3::from_xyz_rpy([0.0; 3], [0.0, 0.0, 0.2]).rotation * rel.rotation };
+                let gains = Gains { kp: 300.0, kd: 35.0, kp_rot: 200.0, kd_rot: 28.0, ki_force: 0.0 };
+                let f2 = [10.0, 0.3, -0.2];
+                let t = 0.37;
+                let plain = HybridController::new(circle, ForceProfile::constant(&f2[..d]), gains).in_frame(MotionFrame::Surface);
+                let out0 = plain.control_moving(t, &terms, &geom, &ed.v, &cb);
+                let sol0 = contact_dynamics(&cb, &terms.phi, &terms.b, &out0.f_r, &ed.phi, &ed.b, &sa).unwrap();
+                let mut ff = plain.clone().with_constraint_feedforward(true);
+                ff.update_integral(t, 0.0, &sol0.f2c, d);
+                let out = ff.control_moving(t, &terms, &geom, &ed.v, &cb);
+                let sol = contact_dynamics(&cb, &terms.phi, &terms.b, &out.f_r, &ed.phi, &ed.b, &sa).unwrap();
+                let what = format!("{name}, {kind:?}");
+                let df2 = (sol.f2c - sol0.f2c).abs().max();
+                assert!(df2 < 1e-9 * sol0.f2c.abs().max().max(1.0), "{what}: f₂ᶜ changed with u_m by {df2:.3e}");
+                // α̇_des from the spec: the PD on the pose relative to C, in C's axes.
+                let target = circle.sample(t);
+                let rs = geom.frame.rotation;
+                let (p_rel, r_rel) = (rel.translation, rel.rotation);
+                let dv = terms.v - ed.v;
+                let v_rel = vec6(&(rs.transpose() * Vector3::new(dv[0], dv[1], dv[2])), &(rs.transpose() * Vector3::new(dv[3], dv[4], dv[5])));
+                let e = vec6(&(target.pose.translation - p_rel), &chaindyn::spatial::log3(&(target.pose.rotation * r_rel.transpose())));
+                let ed_ = target.twist - v_rel;
+                let a = target.acc + vec6(&(Vector3::new(e[0], e[1], e[2]) * gains.kp + Vector3::new(ed_[0], ed_[1], ed_[2]) * gains.kd), &(Vector3::new(e[3], e[4], e[5]) * gains.kp_rot + Vector3::new(ed_[3], ed_[4], ed_[5]) * gains.kd_rot));
+                let a_w = vec6(&(rs * Vector3::new(a[0], a[1], a[2])), &(rs * Vector3::new(a[3], a[4], a[5])));
+                let s1 = geom.sc.padded();
+                let alpha_dot_des = s1.tr_mul(&a_w);
+                let c = relative_acceleration_bias(&terms.v, &ed.v);
+                let alpha_dot = s1.tr_mul(&(sol.a_r - sol.a_e + c));
+                // The relative acceleration lies within the freedoms (the contact keeps it there).
+                let off = geom.t2.padded().tr_mul(&(sol.a_r - sol.a_e + c)).abs().max();
+                let scale = alpha_dot_des.abs().max().max(1.0);
+                assert!(off < 1e-9 * scale, "{what}: T₂ᵀ(aʳ − aᵉ + c) = {off:.3e}");
+                let residual = (alpha_dot + s1.tr_mul(&sol.a_e) - alpha_dot_des).rows(0, k).abs().max() / scale;
+                worst = worst.max(residual);
+                assert!(residual < 1e-9, "{what}: α̇ + S₁ᵀaᵉ − α̇_des = {residual:.3e}");
+                // Without the feedforward: α̇ = α̇_des − T₁ᵀ aᵉ.
+                let alpha_dot0 = s1.tr_mul(&(sol0.a_r - sol0.a_e + c));
+                let t1ae = cb.t1().tr_mul(&sol0.a_e);
+                let r0 = (0..k).map(|j| (alpha_dot0[j] + t1ae[j] - alpha_dot_des[j]).abs()).fold(0.0, f64::max) / scale;
+                assert!(r0 < 1e-9, "{what}: without the feedforward α̇ + T₁ᵀaᵉ − α̇_des = {r0:.3e}");
+                if name != "fixed" {
+                    let diff = (0..k).map(|j| (t1ae[j] - s1.column(j).dot(&sol0.a_e)).abs()).fold(0.0, f64::max);
+                    worst_no_ff_residual = worst_no_ff_residual.max(diff / scale);
+                }
+            }
+        }
+    }
+    assert!(worst_no_ff_residual > 1e-3, "the feedforward changes the relative motion (T₁ᵀaᵉ ≠ S₁ᵀaᵉ): {worst_no_ff_residual:.3e}");
+    println!("Surface frame: worst relative residual with the feedforward {worst:.2e}; |T₁ᵀaᵉ − S₁ᵀaᵉ| up to {worst_no_ff_residual:.2e} of α̇_des");
+}
+
+// ---------------------------------------------------------------------------------------------
 // Simulation
 
 fn stats(x: &[f64]) -> (f64, f64, f64, f64) {

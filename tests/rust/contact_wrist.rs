@@ -46,10 +46,16 @@ fn report(label: &str, rec: &Record, drift_bound: f64) -> TaskErrors {
     TaskErrors { t_rms, t_max, f_max, transmission: tr_max }
 }
 
-fn run_wrist_task(label: &str, mass: f64, stiff: f64, moving: bool) -> TaskErrors {
+fn run_wrist_task(on_plate: bool, label: &str, mass: f64, stiff: f64, moving: bool) -> TaskErrors {
     let dt = 1e-3;
     let steps = (task::PERIOD / dt).round() as usize;
-    let mut sim = task::wrist_simulation(mass, stiff, ContactKind::Face, dt, moving);
+    let (frame, label) = if on_plate {
+        (MotionFrame::Surface, format!("{label} (circle on the plate, constraint-motion feedforward)"))
+    } else {
+        (MotionFrame::World, format!("{label} (circle fixed in the world)"))
+    };
+    let label = &label;
+    let mut sim = task::wrist_simulation_in(frame, on_plate, mass, stiff, ContactKind::Face, dt, moving);
     sim.run(steps).unwrap();
     let rec = sim.record();
     assert_eq!(rec.len(), steps + 1);
@@ -93,32 +99,46 @@ fn wrist_closed_loop_in_the_simulator_is_eqs_14_15_plus_the_transmission_error()
 }
 
 /// The task of issue 5 with the compliant-wrist robot, and the same comparison as for the rigid
-/// arm: plate mass ×10 and stiffness ×0.1.
+/// arm (tests/rust/contact.rs): plate mass ×10 and stiffness ×0.1, the circle drawn on the
+/// plate with the constraint-motion feedforward, and for comparison fixed in the world.
 #[test]
 fn wrist_robot_slides_a_circle_on_the_spring_plate_pressing_10_newtons() {
-    // A fixed table, started on the trajectory: the only error is the wrist's transmission
-    // error (on the rigid arm, exactly zero).
-    let fixed = run_wrist_task("wrist, fixed table, on trajectory", 0.0, 1.0, true);
-    assert!(fixed.t_rms < 1e-5 && fixed.f_max < 0.05, "fixed table: {:.3e} m, {:.3e} N", fixed.t_rms, fixed.f_max);
-    let mut changes = Vec::new();
-    for moving in [true, false] {
-        let start = if moving { "on trajectory" } else { "from rest" };
-        let nominal = run_wrist_task(&format!("wrist, nominal plate, {start}"), 1.0, 1.0, moving);
-        let heavy = run_wrist_task(&format!("wrist, plate mass ×10, stiffness ×0.1, {start}"), 10.0, 0.1, moving);
-        for e in [&nominal, &heavy] {
-            // The rigid arm's bounds.
-            assert!(e.t_max < 2e-3 && e.t_rms > 0.0, "{start}: tangential error {:.3e} m", e.t_max);
-            assert!(e.f_max < 0.5, "{start}: normal-force error {:.3e} N", e.f_max);
-            assert!(e.transmission < 0.5, "{start}: transmission error {:.3e} N", e.transmission);
+    let mut runs = Vec::new();
+    for on_plate in [true, false] {
+        // A fixed table, started on the trajectory: the only error is the wrist's transmission
+        // error (on the rigid arm, exactly zero).
+        let fixed = run_wrist_task(on_plate, "wrist, fixed table, on trajectory", 0.0, 1.0, true);
+        assert!(fixed.t_rms < 1e-5 && fixed.f_max < 0.05, "fixed table: {:.3e} m, {:.3e} N", fixed.t_rms, fixed.f_max);
+        for moving in [true, false] {
+            let start = if moving { "on trajectory" } else { "from rest" };
+            let nominal = run_wrist_task(on_plate, &format!("wrist, nominal plate, {start}"), 1.0, 1.0, moving);
+            let heavy = run_wrist_task(on_plate, &format!("wrist, plate mass ×10, stiffness ×0.1, {start}"), 10.0, 0.1, moving);
+            for e in [&nominal, &heavy] {
+                // The rigid arm's bounds.
+                assert!(e.t_max < 2e-3 && e.t_rms > 0.0, "{start}: tangential error {:.3e} m", e.t_max);
+                assert!(e.f_max < 0.5, "{start}: normal-force error {:.3e} N", e.f_max);
+                assert!(e.transmission < 0.5, "{start}: transmission error {:.3e} N", e.transmission);
+            }
+            let rms_change = (heavy.t_rms - nominal.t_rms).abs() / nominal.t_rms;
+            let max_change = (heavy.t_max - nominal.t_max).abs() / nominal.t_max;
+            let what = if on_plate { "on the plate" } else { "in the world" };
+            println!(
+                "wrist, circle {what}, {start}: with the heavier, softer plate the tangential tracking error changes by {:.2} % (rms), {:.2} % (max); rms {:.3e} → {:.3e} m",
+                100.0 * rms_change,
+                100.0 * max_change,
+                nominal.t_rms,
+                heavy.t_rms
+            );
+            runs.push((on_plate, moving, rms_change, max_change, heavy.t_rms));
         }
-        let rms_change = (heavy.t_rms - nominal.t_rms).abs() / nominal.t_rms;
-        let max_change = (heavy.t_max - nominal.t_max).abs() / nominal.t_max;
-        println!("wrist, {start}: with the heavier, softer plate the tangential tracking error changes by {:.2} % (rms), {:.2} % (max)", 100.0 * rms_change, 100.0 * max_change);
-        changes.push((rms_change, max_change));
     }
-    // As for the rigid arm: the peak error of the from-rest task (the motion channel's own
-    // transient) is environment-independent within 5 %.
-    assert!(changes[1].1 < 0.05, "from rest: peak tracking error changes by {:.2} %", 100.0 * changes[1].1);
+    // The issue's check (< 5 %) for the circle on the plate, from rest: rms and peak.
+    let (_, _, rms, max, _) = runs[1];
+    assert!(rms < 0.05 && max < 0.05, "wrist, from rest: tracking error changes by {:.2} % (rms), {:.2} % (max)", 100.0 * rms, 100.0 * max);
+    // Started on the circle, the environment-made error on the heavy plate is well below the
+    // world-fixed circle's (what remains is mostly the flange loop's lag: the feedforward uses
+    // the transmission error of the previous sample).
+    assert!(runs[0].4 < 0.3 * runs[2].4, "wrist, environment-made rms error: {:.3e} on the plate vs {:.3e} in the world", runs[0].4, runs[2].4);
 }
 
 /// A Panda holding its face on a fixed table at 10 N while a commanded moment ramps up: on a

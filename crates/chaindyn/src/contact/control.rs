@@ -44,7 +44,10 @@
 //! `α̇ = α̇_des − S₁ᵀ aᵉ`: only the environment's own acceleration *within* the freedoms
 //! (the surface sliding or spinning under the tool, second order for a tilting plate) remains.
 //! Since `f₂ᶜ` does not depend on `u_m` (eq. (12) with (13)), there is no algebraic loop; with
-//! the force of the previous sample the error is the change of `a₂ʳ` over one period.
+//! the force of the previous sample the error is the change of `a₂ʳ` over one period. When
+//! the wrench applied to the robot body is not exactly `fʳ` (the compliant wrist transmits
+//! `f_w`), eq. (15) reads `f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ = u_f + S₂ᵀ (f_w − fʳ)`, and the measured
+//! transmission error ([`HybridController::measured_transmission`]) enters likewise.
 //!
 //! **Force channel**: `u_f = f₂_d(t) + k_i ∫ (f₂_d − f₂ᶜ) dt`; with `k_i = 0` it regulates
 //! `f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ` exactly (eq. (15)); the integral is the slower outer loop on the
@@ -225,11 +228,14 @@ pub struct HybridController<T: Trajectory> {
     pub constraint_feedforward: bool,
     /// The last measured `f₂ᶜ` (first d entries), from [`update_integral`](Self::update_integral).
     pub measured_f2c: Option<Vec6>,
+    /// The last measured `f_w − fʳ`, the wrench applied to the robot body minus the commanded
+    /// one (zero for a rigid arm; the wrist's force sensor for a compliant wrist).
+    pub measured_transmission: Vec6,
 }
 
 impl<T: Trajectory> HybridController<T> {
     pub fn new(trajectory: T, force: ForceProfile, gains: Gains) -> Self {
-        Self { trajectory, force, gains, integral: Vec6::zeros(), frame: MotionFrame::World, constraint_feedforward: false, measured_f2c: None }
+        Self { trajectory, force, gains, integral: Vec6::zeros(), frame: MotionFrame::World, constraint_feedforward: false, measured_f2c: None, measured_transmission: Vec6::zeros() }
     }
 
     /// The same controller with the constraint-motion feedforward on or off (module notes).
@@ -287,7 +293,11 @@ impl<T: Trajectory> HybridController<T> {
                 // −T₁ᵀ c, and the feedforward T₁ᵀ T₂ G⁻¹ (a₂ʳ + T₂ᵀ c) with a₂ʳ = Φ₂₂ (u_f − f₂ᶜ).
                 let mut corr = -c;
                 if let (true, Some(f2c)) = (self.constraint_feedforward, self.measured_f2c.as_ref()) {
-                    corr += constrained_part(cb, &(u_f - f2c), &c);
+                    let mut du = u_f - f2c;
+                    for i in 0..cb.d() {
+                        du[i] += cb.s2().column(i).dot(&self.measured_transmission);
+                    }
+                    corr += constrained_part(cb, &du, &c);
                 }
                 for j in 0..cb.freedoms() {
                     u_m[j] += cb.t1().column(j).dot(&corr);

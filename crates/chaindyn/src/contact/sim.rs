@@ -501,6 +501,7 @@ impl<T: Trajectory> Simulation<T> {
         let info = self.info(&stage, drift);
         let d = info.solution.d;
         self.plant.controller.update_integral(self.t, h, &info.solution.f2c, d);
+        self.plant.controller.measured_transmission = info.applied - info.control.f_r;
         Ok(info)
     }
 
