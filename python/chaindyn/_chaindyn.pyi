@@ -889,13 +889,34 @@ class HybridController:
     directions are left to the contact). Force channel: u_f = f2_d(t) + ki_force ∫ (f2_d − f₂ᶜ) dt
     with f2_d(t) = force + force_rate t (d,); ki_force = 0 regulates f₂ᶜ + Φ₂₂ʳ⁻¹a₂ʳ exactly
     (eq. (15)); the integral is the optional slow outer loop on f₂ᶜ (must be slow: see the core's
-    stability bound)."""
+    stability bound).
+
+    frame="surface": the trajectory is the robot body's pose relative to the contact frame C
+    (fixed in the environment body, e.g. a circle drawn on a plate), tracked in C's coordinates;
+    with constraint_feedforward=True the robot's constrained acceleration a₂ʳ = Φ₂₂ʳ(u_f − f₂ᶜ),
+    from the f₂ᶜ measured by update_integral, is fed forward so that the relative motion obeys
+    α̇ = α̇_des − S₁ᵀaᵉ (only the environment's own motion within the freedoms remains)."""
 
     def __init__(self, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
                  kp_rot: Optional[float] = None, kd_rot: Optional[float] = None, ki_force: float = 0.0,
-                 force_rate: Optional[_Vec] = None) -> None:
+                 force_rate: Optional[_Vec] = None, frame: str = "world",
+                 constraint_feedforward: bool = False) -> None:
         """trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
-        f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd)."""
+        f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
+        "world" or "surface"; constraint_feedforward needs frame="surface"."""
+    @property
+    def frame(self) -> str: ...
+    @property
+    def constraint_feedforward(self) -> bool: ...
+    @property
+    def measured_f2c(self) -> Optional[_F64]:
+        """(d,) the last f₂ᶜ given to update_integral, or None."""
+    @property
+    def measured_transmission(self) -> _F64:
+        """(6,) the last measured f_w − fʳ (zero for a rigid arm; the simulator sets it for a
+        compliant wrist)."""
+    @measured_transmission.setter
+    def measured_transmission(self, value: _Vec) -> None: ...
     @property
     def d(self) -> int: ...
     @property
@@ -906,12 +927,15 @@ class HybridController:
     def force_reference(self, t: float) -> _F64:
         """(d,) f2_d(t)."""
     def control(self, t: float, Phi_r: _Vec, b_r: _Vec, pose: _Pose, twist: _Vec, S_c: _Vec,
-                T2: Optional[_Vec] = None) -> Dict[str, _F64]:
+                T2: Optional[_Vec] = None, contact_frame: Optional[_Pose] = None,
+                v_e: Optional[_Vec] = None) -> Dict[str, _F64]:
         """Eq. (13) for the robot body's Φʳ (6, 6), bʳ (6,), pose (4, 4) and twist (6,) at P and
-        the world S_c (6, 6 − d), T2 (6, d) or None: {"u_m": (6 − d,), "u_f": (d,), "f_r": (6,),
-        "motion_error": (6 − d,)}."""
+        the world S_c (6, 6 − d), T2 (6, d) or None; for frame="surface" the contact frame's
+        world pose (4, 4; default identity) and the environment body's twist v_e (6,) at P
+        (default zero): {"u_m": (6 − d,), "u_f": (d,), "f_r": (6,), "motion_error": (6 − d,)}."""
     def update_integral(self, t: float, dt: float, f2c: _Vec) -> None:
-        """∫ += dt (f2_d(t) − f2c) for a measured f2c (d,)."""
+        """∫ += dt (f2_d(t) − f2c) for a measured f2c (d,), which is also kept for the
+        constraint-motion feedforward."""
 
 class ContactRecord:
     """What a ContactSimulation recorded, one row per step (K rows; row 0 the initial state)."""

@@ -58,14 +58,21 @@ def plate_env(p, mass_scale=1.0, stiffness_scale=1.0):
     return chaindyn.Environment.passive(plate, K, (g - jtf) / K)
 
 
-def task(env_kind="plate", moving=True, dt=1e-3, **plate):
+def task(env_kind="plate", moving=True, dt=1e-3, on_plate=False, **plate):
+    """on_plate: the circle drawn on the plate (frame="surface", relative to the contact frame,
+    whose origin is the gimbal pivot at PLATE, level at t = 0) with the constraint-motion
+    feedforward; otherwise the same circle fixed in the world."""
     arm = panda()
     circle = chaindyn.Circle(PLATE, 0.05, 4.0, rotation=TOOL_DOWN)
     X0, v0, _ = circle.sample(0.0)
     q0 = ik(arm, X0, SEED)
     qd0 = np.linalg.pinv(arm.jacobian(q0)) @ v0 if moving else np.zeros(7)
     env = chaindyn.Environment.fixed(homogeneous(p=PLATE)) if env_kind == "fixed" else plate_env(X0[:3, 3], **plate)
-    ctrl = chaindyn.HybridController(circle, [FORCE, 0.0, 0.0], kp=400.0, kd=40.0, ki_force=0.5)
+    if on_plate:
+        ctrl = chaindyn.HybridController(chaindyn.Circle(np.zeros(3), 0.05, 4.0, rotation=TOOL_DOWN), [FORCE, 0.0, 0.0],
+                                         kp=400.0, kd=40.0, ki_force=0.5, frame="surface", constraint_feedforward=True)
+    else:
+        ctrl = chaindyn.HybridController(circle, [FORCE, 0.0, 0.0], kp=400.0, kd=40.0, ki_force=0.5)
     return chaindyn.ContactSimulation(arm, env, chaindyn.Contact.face(), ctrl, q0, qd0, dt=dt, posture=(q0, 20.0, 5.0))
 
 
@@ -98,6 +105,42 @@ def test_panda_slides_on_the_spring_plate():
     now = sim.evaluate()
     assert np.allclose(now["f2c"], rec.f2c[-1], atol=1e-4)
     assert now["u_m"].shape == (3,) and now["f_r"].shape == (6,)
+
+
+def test_circle_on_the_plate_is_tracked_independently_of_the_plate():
+    """The issue's check: plate mass ×10 and stiffness ×0.1 change the tracking error by < 5 %
+    (from rest, 4 s: rms and peak), with the circle drawn on the plate and the constraint-motion
+    feedforward; started on the circle (all error made by the plate's motion) it stays far below
+    the world-fixed circle's."""
+    def tangential(**kw):
+        rec = task(dt=1e-3, **kw).run(4.0)
+        e = np.hypot(rec.motion_error[:, 0], rec.motion_error[:, 1])
+        return np.sqrt(np.mean(e**2)), e.max()
+    nominal = tangential(moving=False, on_plate=True)
+    heavy = tangential(moving=False, on_plate=True, mass_scale=10.0, stiffness_scale=0.1)
+    change = [abs(h - n) / n for n, h in zip(nominal, heavy)]
+    print(f"circle on the plate, from rest: rms {nominal[0]:.3e} -> {heavy[0]:.3e} m ({100 * change[0]:.2f} %), "
+          f"max {nominal[1]:.3e} -> {heavy[1]:.3e} m ({100 * change[1]:.2f} %)")
+    assert max(change) < 0.05
+    on_plate = tangential(on_plate=True, mass_scale=10.0, stiffness_scale=0.1)
+    in_world = tangential(mass_scale=10.0, stiffness_scale=0.1)
+    print(f"heavy plate, started on the circle: rms {on_plate[0]:.3e} m on the plate vs {in_world[0]:.3e} m in the world")
+    assert on_plate[0] < 0.1 * in_world[0]
+
+
+def test_hybrid_controller_frame_arguments():
+    circle = chaindyn.Circle(np.zeros(3), 0.05, 4.0, rotation=TOOL_DOWN)
+    c = chaindyn.HybridController(circle, [FORCE, 0.0, 0.0], kp=400.0, kd=40.0, frame="surface", constraint_feedforward=True)
+    assert c.frame == "surface" and c.constraint_feedforward and c.measured_f2c is None
+    c.update_integral(0.0, 1e-3, [9.0, 0.1, 0.2])
+    assert np.allclose(c.measured_f2c, [9.0, 0.1, 0.2])
+    c.measured_transmission = np.arange(6.0)
+    assert np.allclose(c.measured_transmission, np.arange(6.0))
+    with pytest.raises(ValueError, match="frame"):
+        chaindyn.HybridController(circle, [FORCE], kp=1.0, kd=1.0, frame="plate")
+    with pytest.raises(ValueError, match="constraint_feedforward"):
+        chaindyn.HybridController(circle, [FORCE], kp=1.0, kd=1.0, constraint_feedforward=True)
+    assert chaindyn.HybridController(circle, [FORCE], kp=1.0, kd=1.0).frame == "world"
 
 
 def test_separation_is_reported_at_the_right_step():

@@ -3,7 +3,7 @@
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
 use crate::scenario::{load_model, positive, PoseSpec, ScenarioError, SHIPPED_MODELS};
-use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
+use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
@@ -115,6 +115,9 @@ pub struct HybridGainsSpec {
     pub kd_rot: Option<f64>,
     /// Integral gain of the slower outer loop on f₂ᶜ (0: off).
     pub ki_force: Option<f64>,
+    /// The constraint-motion feedforward (needs `reference.motion.frame = "surface"`).
+    #[serde(default)]
+    pub constraint_feedforward: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -124,12 +127,15 @@ pub struct ContactReferenceSpec {
     pub force: ForceSpec,
 }
 
-/// The tool slides around a circle (world): `center`, `radius`, `period`, in the plane normal
-/// to `axis` starting along `u`, keeping the orientation `rpy`.
+/// The tool slides around a circle: `center`, `radius`, `period`, in the plane normal to `axis`
+/// starting along `u`, keeping the orientation `rpy`, all in the world (`frame = "world"`, the
+/// default) or in the contact frame (`frame = "surface"`: a circle drawn on the surface).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CircleSpec {
     pub kind: String,
+    #[serde(default = "world")]
+    pub frame: String,
     pub center: [f64; 3],
     pub radius: f64,
     pub period: f64,
@@ -141,6 +147,9 @@ pub struct CircleSpec {
     pub rpy: [f64; 3],
 }
 
+fn world() -> String {
+    "world".into()
+}
 fn z() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
@@ -270,7 +279,15 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     }
     let g = &s.controller;
     let gains = Gains { kp: g.kp.unwrap_or(400.0), kd: g.kd.unwrap_or(40.0), kp_rot: g.kp_rot.unwrap_or(400.0), kd_rot: g.kd_rot.unwrap_or(40.0), ki_force: g.ki_force.unwrap_or(0.5) };
-    let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains);
+    let frame = match m.frame.as_str() {
+        "world" => MotionFrame::World,
+        "surface" => MotionFrame::Surface,
+        f => return Err(format!("reference.motion.frame: expected \"world\" or \"surface\", got \"{f}\"")),
+    };
+    if g.constraint_feedforward && frame != MotionFrame::Surface {
+        return Err("controller.constraint_feedforward: needs reference.motion.frame = \"surface\" (the circle relative to the contact frame)".into());
+    }
+    let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(g.constraint_feedforward);
     let f2_ref = f2.clone();
     let posture = Some(Posture { q_rest: r.q0.clone(), kp: r.posture_kp.unwrap_or(20.0), kd: r.posture_kd.unwrap_or(5.0) });
     let options = SimOptions { dt, on_separation, posture, ..SimOptions::default() };

@@ -151,6 +151,8 @@ fn bad_scenarios_give_one_clear_line_and_no_log() {
     rejects("bad_contact", &plate.replace("kind = \"face\"", "kind = \"glue\""), &["contact.kind", "glue"]);
     rejects("plate_stiffness", &plate.replace("stiffness = [2000.0, 50.0, 50.0]", "stiffness = [2000.0]"), &["environment.stiffness", "expected 3"]);
     rejects("contact_unknown_key", &plate.replace("period = 4.0", "period = 4.0\nwobble = 1"), &["reference.motion.wobble"]);
+    rejects("bad_motion_frame", &plate.replace("frame = \"surface\"", "frame = \"plate\""), &["reference.motion.frame", "plate"]);
+    rejects("feedforward_in_world", &plate.replace("frame = \"surface\"", "frame = \"world\""), &["controller.constraint_feedforward", "surface"]);
     // A scenario file that does not exist.
     let o = run(&["simulate", "/no/such/scenario.toml", "--out", "/tmp/never.mcap"]);
     assert_eq!(o.status.code(), Some(1));

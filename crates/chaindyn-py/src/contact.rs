@@ -662,6 +662,8 @@ fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
 /// The hybrid controller (eq. (13)): PD motion tracking within the contact's freedoms and the
 /// force channel `u_f = f2_d + force_rate t + ki_force ∫ (f2_d − f₂ᶜ) dt` (eq. (15), with the
 /// optional slow outer loop on `f₂ᶜ`). Uses only the robot's model and the contact geometry.
+/// `frame="surface"`: the trajectory relative to the contact frame; `constraint_feedforward`:
+/// the robot's constrained acceleration from eq. (15) and the measured f₂ᶜ fed forward.
 #[pyclass(module = "chaindyn", name = "HybridController")]
 #[derive(Clone)]
 pub struct PyHybridController {
@@ -673,7 +675,7 @@ pub struct PyHybridController {
 #[pymethods]
 impl PyHybridController {
     #[new]
-    #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None))]
+    #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame="world", constraint_feedforward=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         trajectory: &Bound<'_, PyAny>,
@@ -684,7 +686,17 @@ impl PyHybridController {
         kd_rot: Option<f64>,
         ki_force: f64,
         force_rate: Option<&Bound<'_, PyAny>>,
+        frame: &str,
+        constraint_feedforward: bool,
     ) -> PyResult<Self> {
+        let frame = match frame {
+            "world" => ct::MotionFrame::World,
+            "surface" => ct::MotionFrame::Surface,
+            other => return Err(PyValueError::new_err(format!("frame: expected \"world\" or \"surface\", got {other:?}"))),
+        };
+        if constraint_feedforward && frame != ct::MotionFrame::Surface {
+            return Err(PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"));
+        }
         let traj = trajectory_arg(trajectory)?;
         let f: Vec<f64> = {
             let n = force.len().map_err(|_| PyTypeError::new_err("force: expected a 1-D array of length d"))?;
@@ -705,7 +717,36 @@ impl PyHybridController {
             kd_rot: non_negative(kd_rot.unwrap_or(kd), "kd_rot")?,
             ki_force: non_negative(ki_force, "ki_force")?,
         };
-        Ok(Self { inner: ct::HybridController::new(traj, profile, gains), d })
+        Ok(Self { inner: ct::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward), d })
+    }
+    /// "world" or "surface": where the trajectory is expressed.
+    #[getter]
+    fn frame(&self) -> &'static str {
+        match self.inner.frame {
+            ct::MotionFrame::World => "world",
+            ct::MotionFrame::Surface => "surface",
+        }
+    }
+    /// Whether the constraint-motion feedforward is on.
+    #[getter]
+    fn constraint_feedforward(&self) -> bool {
+        self.inner.constraint_feedforward
+    }
+    /// The last measured f₂ᶜ (d,) given to `update_integral`, or None.
+    #[getter]
+    fn measured_f2c<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
+        self.inner.measured_f2c.as_ref().map(|f| out_vector(py, head(f, self.d)))
+    }
+    /// The last measured transmission error `f_w − fʳ` (6,) (zero for a rigid arm).
+    #[getter]
+    fn measured_transmission<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.measured_transmission.as_slice())
+    }
+    /// Sets the measured transmission error `f_w − fʳ` (6,) used by the feedforward.
+    #[setter]
+    fn set_measured_transmission(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.measured_transmission = vec6(value, "measured_transmission")?;
+        Ok(())
     }
     /// d, the number of force coordinates it regulates.
     #[getter]
@@ -733,8 +774,10 @@ impl PyHybridController {
     }
     /// Eq. (13) at time `t` for the robot body's `Phi_r` (6, 6), `b_r` (6,), `pose` (4, 4) and
     /// twist `[ṗ; ω]` (6,) at P, and the contact's world `S_c` (6, 6 − d) and `T2` (6, d) (default:
-    /// the fixed rule). Returns a dict: u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,).
-    #[pyo3(signature = (t, Phi_r, b_r, pose, twist, S_c, T2=None))]
+    /// the fixed rule). For frame="surface": the contact frame's world pose `contact_frame`
+    /// (4, 4, default identity) and the environment body's twist `v_e` (6,) at P (default 0).
+    /// Returns a dict: u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,).
+    #[pyo3(signature = (t, Phi_r, b_r, pose, twist, S_c, T2=None, contact_frame=None, v_e=None))]
     #[allow(clippy::too_many_arguments, non_snake_case)]
     fn control<'py>(
         &self,
@@ -746,6 +789,8 @@ impl PyHybridController {
         twist: &Bound<'py, PyAny>,
         S_c: &Bound<'py, PyAny>,
         T2: Option<&Bound<'py, PyAny>>,
+        contact_frame: Option<&Bound<'py, PyAny>>,
+        v_e: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = finite(t, "t")?;
         let phi = mat6(Phi_r, "Phi_r")?;
@@ -755,8 +800,16 @@ impl PyHybridController {
             return Err(PyValueError::new_err(format!("S_c: the controller regulates d = {} force coordinates, S_c has {} columns (expected {})", self.d, sc.cols(), 6 - self.d)));
         }
         let cb = change_of_basis(py, &phi, &sc, t2.as_ref())?;
-        let geom = ct::ContactGeometry { frame: SE3::identity(), sc, t2: ct::Subspace::from_column_major(cb.t2().clone_owned().as_slice()) };
-        let out = guard_ok(py, || self.inner.control(t, &robot, &geom, &cb))?;
+        let frame = match contact_frame {
+            Some(x) => pose_arg(x, "contact_frame")?,
+            None => SE3::identity(),
+        };
+        let v_e = match v_e {
+            Some(v) => vec6(v, "v_e")?,
+            None => Vec6::zeros(),
+        };
+        let geom = ct::ContactGeometry { frame, sc, t2: ct::Subspace::from_column_major(cb.t2().clone_owned().as_slice()) };
+        let out = guard_ok(py, || self.inner.control_moving(t, &robot, &geom, &v_e, &cb))?;
         let k = 6 - self.d;
         let d = PyDict::new(py);
         d.set_item("u_m", out_vector(py, head(&out.u_m, k)))?;
