@@ -7,9 +7,8 @@
 
 use chaindyn::{Vec6, SE3};
 use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
-use numpy::ndarray::Array2;
 use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
+    AllowTypeChange, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
     PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -210,7 +209,18 @@ pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
     py: Python<'py>,
     m: &Matrix<f64, R, C, S>,
 ) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+    let (rows, cols) = (m.nrows(), m.ncols());
+    // A fresh C-ordered array filled in place (no intermediate Rust buffer).
+    // SAFETY: a new C-ordered (rows, cols) float64 array: `rows · cols` contiguous values that
+    // nothing else refers to yet; every one is written below before the array is returned.
+    let out = unsafe { PyArray2::<f64>::new(py, [rows, cols], false) };
+    let dst = unsafe { std::slice::from_raw_parts_mut(numpy::PyArrayMethods::data(&out), rows * cols) };
+    for i in 0..rows {
+        for j in 0..cols {
+            dst[i * cols + j] = m[(i, j)];
+        }
+    }
+    out
 }
 
 /// A pose as a 4×4 homogeneous matrix.
