@@ -54,8 +54,21 @@ const NPY_DOUBLE: std::os::raw::c_int = 12;
 /// reports). No numpy borrow is taken: the entries are read once under the GIL, before any
 /// Python code can run, and never aliased.
 fn copy_float64_array(obj: &Bound<'_, PyAny>, out: &mut [f64]) -> bool {
-    let Ok(a) = obj.cast::<PyUntypedArray>() else {
-        return false;
+    // Exactly numpy.ndarray: one pointer comparison with the type object looked up once
+    // (the generic check goes through numpy's API table on every call); subclasses take the
+    // checked path.
+    static NDARRAY: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    let ndarray = *NDARRAY.get_or_init(|| <PyUntypedArray as pyo3::type_object::PyTypeInfo>::type_object_raw(obj.py()) as usize);
+    // SAFETY: `obj` is a live object; reading its type pointer is always valid.
+    let exact = unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) } as usize == ndarray;
+    let a = if exact {
+        // SAFETY: its type is exactly numpy.ndarray.
+        unsafe { obj.cast_unchecked::<PyUntypedArray>() }
+    } else {
+        match obj.cast::<PyUntypedArray>() {
+            Ok(a) => a,
+            Err(_) => return false,
+        }
     };
     if a.ndim() != 1 || a.shape()[0] != out.len() {
         return false;
@@ -215,9 +228,10 @@ pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
     // nothing else refers to yet; every one is written below before the array is returned.
     let out = unsafe { PyArray2::<f64>::new(py, [rows, cols], false) };
     let dst = unsafe { std::slice::from_raw_parts_mut(numpy::PyArrayMethods::data(&out), rows * cols) };
-    for i in 0..rows {
-        for j in 0..cols {
-            dst[i * cols + j] = m[(i, j)];
+    for j in 0..cols {
+        for i in 0..rows {
+            // SAFETY: i < rows, j < cols for both the source and the (rows, cols) destination.
+            unsafe { *dst.get_unchecked_mut(i * cols + j) = *m.get_unchecked((i, j)) };
         }
     }
     out

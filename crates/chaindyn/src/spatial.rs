@@ -251,6 +251,28 @@ impl Inertia {
         Inertia { mass: m, com: c, inertia_com: shift(self) + shift(other) }
     }
 
+    /// The body moved by `x` (its world centre of mass) and its spatial inertia about the world
+    /// origin: `[transformed(x).com, transformed(x).spatial()]` in one pass, using the symmetry
+    /// of `R I_c Rᵀ` (6 of its 9 entries computed). Allocates nothing.
+    #[inline]
+    pub fn spatial_moved(&self, x: &SE3) -> (Vector3<f64>, SpatialInertia) {
+        let r = &x.rotation;
+        let c = r * self.com + x.translation;
+        let a = r * self.inertia_com;
+        let m = self.mass;
+        let cc = c.norm_squared();
+        let mut ibar = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let rot = a[(i, 0)] * r[(j, 0)] + a[(i, 1)] * r[(j, 1)] + a[(i, 2)] * r[(j, 2)];
+                let v = rot - m * c[i] * c[j] + if i == j { m * cc } else { 0.0 };
+                ibar[(i, j)] = v;
+                ibar[(j, i)] = v;
+            }
+        }
+        (c, SpatialInertia { mass: m, h: c * m, ibar })
+    }
+
     /// The spatial inertia about the origin of this frame.
     pub fn spatial(&self) -> SpatialInertia {
         let h = self.com * self.mass;

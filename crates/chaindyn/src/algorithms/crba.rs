@@ -21,14 +21,16 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64
 pub(crate) fn crba_from_kinematics(model: &Model, data: &mut Data) {
     let n = model.dof();
     let mut composite = crate::spatial::SpatialInertia::zero();
+    // D is n × n column-major: entry (i, j) at j n + i.
+    let mass = data.mass.as_mut_slice();
     for j in (0..n).rev() {
         composite.add_assign(&data.inertia[j]);
         data.composite[j] = composite;
         let f = composite.mul_motion(&data.s[j]);
-        for i in 0..=j {
-            let dij = data.s[i].dot(&f);
-            data.mass[(i, j)] = dij;
-            data.mass[(j, i)] = dij;
+        for (i, s) in data.s[..=j].iter().enumerate() {
+            let dij = s.dot(&f);
+            mass[j * n + i] = dij;
+            mass[i * n + j] = dij;
         }
     }
 }

@@ -60,9 +60,7 @@ pub fn frame_placements(model: &Model, data: &mut Data) {
 /// [`forward_kinematics`]. Writes `data.com`, `data.inertia`.
 pub(crate) fn body_inertias(model: &Model, data: &mut Data) {
     for (i, inertia) in model.inertias().iter().enumerate() {
-        let world = inertia.transformed(&data.omi[i]);
-        data.com[i] = world.com;
-        data.inertia[i] = world.spatial();
+        (data.com[i], data.inertia[i]) = inertia.spatial_moved(&data.omi[i]);
     }
 }
 
