@@ -10,16 +10,22 @@
 //! Φ = I_P⁻¹,   b = I_P⁻¹ (f_g − v_P ×_f I_P v_P),   f_g = [m g; m (c − P) × g]
 //! ```
 //! so that the body's spatial acceleration at P under a wrench `f` at P is `a = Φ f + b`.
+//! `Φ` in closed form (no factorisation, so it exists at every finite state): with
+//! `r = c − P`, `v_P = X v_C`, `X = [[1, S(r)], [0, 1]]`, and `Φ = X Φ_C Xᵀ`,
+//! `Φ_C = diag(1/m, I_c⁻¹)`:
+//! `Φ = [[1/m + S(r) I_c⁻¹ S(r)ᵀ, S(r) I_c⁻¹], [I_c⁻¹ S(r)ᵀ, I_c⁻¹]]`.
 //! Back to the state: `ω̇ = a_ang`, `ö = a_lin + ω̇ × (o − P) + ω × ȯ` (spatial → classical).
 
 use crate::error::ContactError;
-use crate::spatial::{ang, cross_force, lin, vec6, Inertia, Vec6, SE3};
+use crate::spatial::{ang, cross_force, lin, skew, vec6, Inertia, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3};
 
 /// A rigid body: mass, centre of mass and rotational inertia about it, in the body frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigidBody {
     inertia: Inertia,
+    /// `I_body⁻¹` (about the centre of mass, body axes).
+    inv_inertia_com: Matrix3<f64>,
 }
 
 /// `Φ`, `b` and the twist of a rigid body at a point P.
@@ -41,7 +47,8 @@ impl RigidBody {
         if !(sym <= 1e-12 * inertia_com.abs().max()) || !(ev.min() > 0.0) || !com.iter().all(|x| x.is_finite()) {
             return Err(ContactError::BodyInertia);
         }
-        Ok(Self { inertia: Inertia { mass, com, inertia_com } })
+        let inv_inertia_com = inertia_com.try_inverse().ok_or(ContactError::BodyInertia)?;
+        Ok(Self { inertia: Inertia { mass, com, inertia_com }, inv_inertia_com: (inv_inertia_com + inv_inertia_com.transpose()) * 0.5 })
     }
     /// A solid box of the given mass and side lengths, centred on the body frame.
     pub fn solid_box(mass: f64, size: [f64; 3]) -> Result<Self, ContactError> {
@@ -70,8 +77,15 @@ impl RigidBody {
         let w = ang(twist);
         let v = vec6(&(lin(twist) + w.cross(&(p - pose.translation))), &w);
         let ip = Inertia { com: world.com - p, ..world }.spatial();
-        let m = ip.matrix();
-        let phi = m.cholesky().expect("a rigid body's spatial inertia is SPD").inverse();
+        let rot = &pose.rotation;
+        let ic_inv = rot * self.inv_inertia_com * rot.transpose();
+        let sr = skew(&(world.com - p));
+        let upper = sr * ic_inv;
+        let mut phi = Matrix6::zeros();
+        phi.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() / world.mass + upper * sr.transpose()));
+        phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&upper);
+        phi.fixed_view_mut::<3, 3>(3, 0).copy_from(&upper.transpose());
+        phi.fixed_view_mut::<3, 3>(3, 3).copy_from(&ic_inv);
         let phi = (phi + phi.transpose()) * 0.5;
         let h = ip.h;
         let fg = vec6(&(g * world.mass), &h.cross(g));
@@ -106,5 +120,25 @@ impl RigidBody {
     pub fn twist_rate(pose: &SE3, twist: &Vec6, p: &Vector3<f64>, a: &Vec6) -> Vec6 {
         let (odot, w, alpha) = (lin(twist), ang(twist), ang(a));
         vec6(&(lin(a) + alpha.cross(&(pose.translation - p)) + w.cross(&odot)), &alpha)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed-form `Φ` is the inverse of the spatial inertia at P.
+    #[test]
+    fn closed_form_phi_inverts_the_spatial_inertia() {
+        let body = RigidBody::new(1.7, Vector3::new(0.03, -0.02, 0.05), Matrix3::new(0.04, 0.003, -0.002, 0.003, 0.05, 0.001, -0.002, 0.001, 0.03)).unwrap();
+        let twist = Vec6::new(0.1, -0.2, 0.3, 0.5, -0.4, 0.2);
+        let g = Vector3::new(0.0, 0.0, -9.81);
+        for (k, p) in [Vector3::zeros(), Vector3::new(0.4, -0.3, 0.2), Vector3::new(-2.0, 1.0, 3.0)].iter().enumerate() {
+            let pose = SE3::from_xyz_rpy([0.1 * k as f64, 0.2, -0.1], [0.3, -0.2 + k as f64, 0.5]);
+            let at = body.at_point(&pose, &twist, p, &g);
+            let err = (at.phi * body.inertia_at(&pose, p) - Matrix6::identity()).abs().max();
+            assert!(err < 1e-12, "Φ I_P − 1 = {err:.3e}");
+            assert!((at.phi - at.phi.transpose()).abs().max() == 0.0);
+        }
     }
 }
