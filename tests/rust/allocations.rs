@@ -119,6 +119,13 @@ fn controller_and_simulation_step_allocate_nothing() {
     let f = [chaindyn::Vec6::zeros(); 2];
     ctrl.torque(0.0, &q, &qd, Some(&f)).unwrap();
     assert_eq!(allocations(|| { ctrl.torque(0.001, &q, &qd, Some(&f)).unwrap(); }), 0, "controller torque");
+    // Same arms: `same_dynamics` (checked every step) allocates nothing.
+    assert_eq!(allocations(|| assert!(model.arm(0).same_dynamics(model.arm(0)))), 0, "same_dynamics");
+    // Without a controller model (no arm terms to reuse), every stage evaluates its own.
+    let mut free = Simulation::new(model.clone(), ZeroTorque::new(14), SimOptions::default(), &q, &qd).unwrap();
+    free.run(0.005).unwrap();
+    free.reserve(10);
+    assert_eq!(allocations(|| free.step().unwrap()), 0, "ZeroTorque step");
     for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
         let opts = SimOptions { integrator, ..SimOptions::default() };
         let mut sim = Simulation::new(model.clone(), DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap(), opts, &q, &qd).unwrap();

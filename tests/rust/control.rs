@@ -276,3 +276,44 @@ fn a_diverging_run_stops_with_an_error_and_keeps_its_record() {
     assert_eq!(rec.closure_error.len(), 6 * rec.len());
     assert!(rec.q.iter().all(|x| x.is_finite()));
 }
+
+/// The controller without [`Controller::arm_terms`]: the simulation evaluates every RK4 stage
+/// itself.
+struct NoReuse(DecoupledController);
+
+impl Controller for NoReuse {
+    fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>) -> Result<&nalgebra::DVector<f64>, chaindyn::ClosedChainError> {
+        self.0.torque(t, q, qd, sensors)
+    }
+    fn c1(&self, t: f64) -> Option<f64> {
+        Controller::c1(&self.0, t)
+    }
+    fn report(&self) -> (Vec6, Vec6) {
+        Controller::report(&self.0)
+    }
+}
+
+#[test]
+fn reusing_the_controllers_arm_terms_for_the_first_rk4_stage_changes_nothing() {
+    // The first RK4 stage takes the arms' terms from the controller's evaluation at the same
+    // state (same arms, here with a wrong object mass in the controller's model): the record
+    // must be bit for bit that of a run that evaluates them itself.
+    let (model, q, start) = setup(0.5);
+    let o = model.object();
+    let wrong = model.with_object(RigidObject::new(o.mass() * 1.25, *o.inertia(), *o.grasps()).unwrap());
+    let make = || {
+        let mut ctrl = DecoupledController::new(wrong.clone(), MotionReduction::Object, &q).unwrap();
+        ctrl.pose = lift(&start);
+        ctrl.eps = WrenchReference::Constant(squeeze(&model, 20.0));
+        ctrl
+    };
+    let mut reuse = Simulation::new(model.clone(), make(), SimOptions::default(), &q, &vec![0.0; 14]).unwrap();
+    let mut own = Simulation::new(model.clone(), NoReuse(make()), SimOptions::default(), &q, &vec![0.0; 14]).unwrap();
+    reuse.run(0.2).unwrap();
+    own.run(0.2).unwrap();
+    assert_eq!(reuse.record(), own.record());
+    // A controller of other arms is not reused.
+    assert!(!model.arm(0).same_dynamics(&model.arm(0).with_gravity(nalgebra::Vector3::new(0.0, 0.0, -9.7)).unwrap()));
+    assert!(!model.arm(0).same_dynamics(model.arm(1)), "the arms stand at different bases");
+    assert!(model.arm(0).same_dynamics(&model.arm(0).clone()));
+}

@@ -91,6 +91,27 @@ impl Data {
     }
 }
 
+impl Data {
+    /// Copy the results of [`crate::algorithms::compute_all_terms`] (kinematics, body
+    /// velocities, accelerations and inertias, `D`, `C`, `J`, `J̇q̇`) from another workspace of a
+    /// model with the same dynamics ([`Model::same_dynamics`]). Allocates nothing.
+    #[track_caller]
+    pub(crate) fn copy_terms_from(&mut self, other: &Data) {
+        self.omi.copy_from_slice(&other.omi);
+        self.tool_pose = other.tool_pose;
+        self.s.copy_from_slice(&other.s);
+        self.v.copy_from_slice(&other.v);
+        self.a.copy_from_slice(&other.a);
+        self.inertia.copy_from_slice(&other.inertia);
+        self.composite.copy_from_slice(&other.composite);
+        self.com.copy_from_slice(&other.com);
+        self.nle.copy_from(&other.nle);
+        self.mass.copy_from(&other.mass);
+        self.jacobian.copy_from(&other.jacobian);
+        self.tool_bias = other.tool_bias;
+    }
+}
+
 impl std::fmt::Debug for Data {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Data").field("dof", &self.tau.len()).field("tool_pose", &self.tool_pose).finish_non_exhaustive()

@@ -44,11 +44,12 @@ macro_rules! by_size {
         }
     };
 }
+pub(crate) use by_size;
 
 /// In-place lower Cholesky of the column-major N × N `a` (the lower triangle is overwritten
 /// by L, the strict upper triangle is left alone). Returns the index of the first
 /// non-positive (or NaN) pivot, as faer's `NonPositivePivot`.
-fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize> {
+pub(crate) fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize> {
     let a = &mut a[..N * N];
     for j in 0..N {
         // Left-looking: column j of L.
@@ -91,7 +92,7 @@ fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
 }
 
 /// `L Lᵀ X = B` in place for every column of the column-major `x` (N × k).
-fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
+pub(crate) fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
     small_lower::<N>(l, x);
     let l = &l[..N * N];
     for col in x.chunks_exact_mut(N) {

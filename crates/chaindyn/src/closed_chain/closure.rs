@@ -3,7 +3,8 @@
 
 use super::dynamics::rank_of_a_star;
 use super::model::{DualArmData, DualArmModel};
-use super::terms::kinematic_terms;
+use super::terms::constraint_jacobians;
+use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
 use crate::error::ClosedChainError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
@@ -17,6 +18,11 @@ pub fn closure_error(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) ->
     check_len("q", model.dof(), q.len());
     forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
     forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
+    closure_error_from_kinematics(model, data)
+}
+
+/// [`closure_error`] from the arms' current tool poses.
+fn closure_error_from_kinematics(model: &DualArmModel, data: &DualArmData) -> Vec6 {
     let obj = model.object();
     let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(1);
     let x2 = data.arms[1].tool_pose;
@@ -48,10 +54,20 @@ const MAX_STEP: f64 = 0.3;
 /// nothing.
 #[track_caller]
 pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    let e = closure_error(model, data, q);
+    project_configuration_from(model, data, q, e, tol, max_iterations)
+}
+
+/// [`project_configuration`] when the arms' kinematics in `data` are at `q` and `e` is the
+/// closure error there (as after [`closure_error`]). On success the kinematics in `data` are
+/// at the projected `q`.
+pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], mut e: Vec6, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
     let n = model.dof();
     check_len("q", n, q.len());
     for it in 0..=max_iterations {
-        let e = closure_error(model, data, q);
+        if it > 0 {
+            e = closure_error(model, data, q);
+        }
         let norm = e.norm();
         if !norm.is_finite() {
             return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
@@ -62,7 +78,7 @@ pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &m
         if it == max_iterations {
             return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
         }
-        jacobian_terms(model, data, q);
+        jacobian_terms(model, data);
         let ch = aat(data)?;
         let r2 = data.r[1];
         let el = vec6(&(lin(&e) + r2.cross(&ang(&e))), &ang(&e));
@@ -77,20 +93,31 @@ pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &m
     unreachable!()
 }
 
-/// `A*` at `q` (the terms at zero velocity).
-fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) {
-    let zero = std::mem::take(&mut data.zero);
-    kinematic_terms(model, data, q, zero.as_slice());
-    data.zero = zero;
+/// `A*` (with `r_i`, `J'_i`, `G`) from the arms' current kinematics: only the Jacobians, no
+/// dynamics terms.
+fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData) {
+    for i in 0..2 {
+        jacobian_from_kinematics(model.arm(i), &mut data.arms[i]);
+    }
+    constraint_jacobians(model, data);
 }
 
 /// Minimum-norm projection of `q̇` onto `A* q̇ = 0` at `q`: `q̇ ← q̇ − A*ᵀ (A* A*ᵀ)⁻¹ A* q̇`.
 /// Allocates nothing.
 #[track_caller]
 pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &mut [f64]) -> Result<(), ClosedChainError> {
+    check_len("q", model.dof(), q.len());
+    forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
+    forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
+    project_velocity_from_kinematics(model, data, qd)
+}
+
+/// [`project_velocity`] when the arms' kinematics in `data` are current (as after
+/// [`project_configuration_from`]).
+pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut DualArmData, qd: &mut [f64]) -> Result<(), ClosedChainError> {
     let n = model.dof();
     check_len("qd", n, qd.len());
-    jacobian_terms(model, data, q);
+    jacobian_terms(model, data);
     let ch = aat(data)?;
     let mut aq = Vec6::zeros();
     for j in 0..n {

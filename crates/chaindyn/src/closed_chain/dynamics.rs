@@ -4,17 +4,23 @@
 //! `[[D*, A*ᵀ], [A*, 0]] [q̈; ε] = [τ − C − H_A* − H_B* q̇; −Ȧ* q̇]`,
 //! is solved by the Schur complement `A* D*⁻¹ A*ᵀ ε = A* D*⁻¹ r + Ȧ* q̇` (eq. (21)) without ever
 //! forming or factoring the N12 × N12 matrix `D*`: with `D_d = diag(D₁, D₂)` (each arm
-//! Cholesky-factored by faer) and `D* = D_d + Gᵀ Λ G`, Woodbury's identity gives
+//! Cholesky-factored, `D_i = L_i L_iᵀ`) and `D* = D_d + Gᵀ Λ G`, Woodbury's identity gives
 //! `D*⁻¹ = D_d⁻¹ − D_d⁻¹ Gᵀ M⁻¹ G D_d⁻¹`, `M = Λ⁻¹ + G D_d⁻¹ Gᵀ`, and every remaining
-//! product is a 6 × 6 matrix built from `P_i = J'_i D_i⁻¹ J'_iᵀ`.
+//! product is a 6 × 6 matrix built from `P_i = J'_i D_i⁻¹ J'_iᵀ = W_iᵀ W_i`, `W_i = L_i⁻¹ J'_iᵀ`.
+//!
+//! Per arm the work is one forward substitution of the 6 rows of `J'_i` and of `τ_i − C_i`
+//! together (row k of `W_i` is a 6-vector), the rank-one sums `P_i = Σ_k w_k w_kᵀ`,
+//! `b_i = Σ_k w_k y_k`, and one backward substitution for `q̈_i` at the end; the kernels are
+//! monomorphised per arm size up to [`SMALL`] joints (fixed trip counts, no bounds checks),
+//! with the same code at run-time size above.
 
 use super::model::{DualArmData, DualArmModel};
-use super::terms::kinematic_terms;
+use super::terms::{kinematic_terms, object_terms};
 use crate::algorithms::check_len;
-use crate::algorithms::dynamics::{factor_mass_matrix, llt_solve_in_place, solve_in_place};
+use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve, SMALL};
 use crate::error::ClosedChainError;
 use crate::spatial::{ang, lin, vec6, Vec6};
-use nalgebra::{Matrix6, SymmetricEigen};
+use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
 
 /// Relative pivot size below which the 6 × 6 Schur complement counts as singular.
 const SCHUR_TOL: f64 = 1e-12;
@@ -35,12 +41,106 @@ pub(crate) fn rank_of_a_star(data: &DualArmData) -> usize {
     ev.iter().filter(|&&e| e > 1e-12 * max).count()
 }
 
+/// Lower Cholesky factor of a symmetric positive definite 6 × 6 matrix (only its lower
+/// triangle is read; the strict upper triangle keeps the matrix's), by the hand-written kernel
+/// of the arm mass matrices. `None` if a pivot is not positive or `L_kk² ≤ tol ·
+/// max diag`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Llt6(Matrix6<f64>);
+
+impl Llt6 {
+    pub(crate) fn new(mut m: Matrix6<f64>, tol: f64) -> Option<Self> {
+        let scale = m.diagonal().max();
+        small_cholesky::<6>(m.as_mut_slice()).ok()?;
+        (0..6).all(|k| m[(k, k)] * m[(k, k)] > tol * scale).then_some(Llt6(m))
+    }
+    /// `x ← M⁻¹ x`.
+    #[inline]
+    pub(crate) fn solve_mut(&self, x: &mut Vec6) {
+        small_llt_solve::<6>(self.0.as_slice(), x.as_mut_slice());
+    }
+    #[inline]
+    pub(crate) fn solve(&self, x: &Vec6) -> Vec6 {
+        let mut y = *x;
+        self.solve_mut(&mut y);
+        y
+    }
+    /// `M⁻¹ X` for six right-hand sides.
+    #[inline]
+    pub(crate) fn solve_matrix(&self, x: &Matrix6<f64>) -> Matrix6<f64> {
+        let mut y = *x;
+        small_llt_solve::<6>(self.0.as_slice(), y.as_mut_slice());
+        y
+    }
+}
+
 /// Cholesky of a 6 × 6 SPD matrix, or `RankDeficient` if it is (numerically) singular.
-pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
-    let scale = m.diagonal().max();
-    match nalgebra::Cholesky::new(m) {
-        Some(ch) if (0..6).all(|k| ch.l_dirty()[(k, k)].powi(2) > SCHUR_TOL * scale) => Ok(ch),
-        _ => Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) }),
+pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<Llt6, ClosedChainError> {
+    Llt6::new(m, SCHUR_TOL).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
+}
+
+/// The forward substitution of one arm: with `D_i = L Lᵀ` (`l`, column-major n × n, lower),
+/// `w_k` = row k of `W = L⁻¹ J'ᵀ` (`jp`: J' column-major, 6 × n) and `y = L⁻¹ rhs`; returns
+/// `P = Wᵀ W = J' D⁻¹ J'ᵀ` and `b = Wᵀ y = J' D⁻¹ rhs`. Inlined into a fixed-size copy per
+/// arm size by [`arm_factors`].
+#[inline(always)]
+fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
+    let (l, jp, rhs, w, y) = (&l[..n * n], &jp[..6 * n], &rhs[..n], &mut w[..n], &mut y[..n]);
+    let mut p = Matrix6::zeros();
+    let mut b = Vec6::zeros();
+    for j in 0..n {
+        let mut wj = Vec6::from_column_slice(&jp[6 * j..6 * j + 6]);
+        let mut yj = rhs[j];
+        for k in 0..j {
+            let ljk = l[k * n + j];
+            wj -= w[k] * ljk;
+            yj -= y[k] * ljk;
+        }
+        let inv = 1.0 / l[j * n + j];
+        wj *= inv;
+        yj *= inv;
+        w[j] = wj;
+        y[j] = yj;
+        p.ger(1.0, &wj, &wj, 1.0);
+        b += wj * yj;
+    }
+    (p, b)
+}
+
+fn arm_factors_fixed<const N: usize>(l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
+    arm_factors_n(N, l, jp, rhs, w, y)
+}
+
+fn arm_factors(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
+    if (1..=SMALL).contains(&n) {
+        by_size!(n, arm_factors_fixed(l, jp, rhs, w, y))
+    } else {
+        arm_factors_n(n, l, jp, rhs, w, y)
+    }
+}
+
+/// `q̈ = L⁻ᵀ (y − W φ)` (backward substitution) into `out`, for the factors of [`arm_factors`].
+#[inline(always)]
+fn arm_solve_n(n: usize, l: &[f64], w: &[Vec6], y: &[f64], phi: &Vec6, out: &mut [f64]) {
+    let (l, w, y, out) = (&l[..n * n], &w[..n], &y[..n], &mut out[..n]);
+    for j in (0..n).rev() {
+        let mut v = y[j] - w[j].dot(phi);
+        for i in j + 1..n {
+            v -= l[j * n + i] * out[i];
+        }
+        out[j] = v / l[j * n + j];
+    }
+}
+
+fn arm_solve_fixed<const N: usize>(l: &[f64], w: &[Vec6], y: &[f64], phi: &Vec6, out: &mut [f64]) {
+    arm_solve_n(N, l, w, y, phi, out)
+}
+
+fn arm_solve(n: usize, l: &[f64], w: &[Vec6], y: &[f64], phi: &Vec6, out: &mut [f64]) {
+    if (1..=SMALL).contains(&n) {
+        by_size!(n, arm_solve_fixed(l, w, y, phi, out))
+    } else {
+        arm_solve_n(n, l, w, y, phi, out)
     }
 }
 
@@ -52,10 +152,25 @@ pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<nalgebra::Chol
 pub fn forward_dynamics(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: &[f64]) -> Result<(), ClosedChainError> {
     check_len("tau", model.dof(), tau.len());
     kinematic_terms(model, data, q, qd);
+    solve_kkt(model, data, tau)
+}
+
+/// [`forward_dynamics`] when each arm's own terms (`compute_all_terms` at its part of the
+/// state) are already in `data.arms` (e.g. copied from a controller's model of the same arms).
+pub(crate) fn forward_dynamics_from_arm_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f64], tau: &[f64]) -> Result<(), ClosedChainError> {
+    check_len("qd", model.dof(), qd.len());
+    check_len("tau", model.dof(), tau.len());
+    object_terms(model, data, qd);
+    solve_kkt(model, data, tau)
+}
+
+/// [`forward_dynamics`] after [`kinematic_terms`] at the state.
+pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64]) -> Result<(), ClosedChainError> {
     let c = model.c();
     let sign = [-1.0, 1.0];
     // w̄ = h_c + Λ (c₁β₁ + c₂β₂): r = τ − C − Gᵀ w̄.
     let wbar = data.h_c + data.lambda * (data.beta[0] * c[0] + data.beta[1] * c[1]);
+    // Per arm: P_i = J'_i D_i⁻¹ J'_iᵀ, b_i = J'_i D_i⁻¹ (τ_i − C_i), a_i = J'_i D_i⁻¹ r_i = b_i − c_i P_i w̄.
     let mut p = [Matrix6::zeros(); 2];
     let mut a = [Vec6::zeros(); 2];
     for i in 0..2 {
@@ -64,67 +179,50 @@ pub fn forward_dynamics(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
         let ad = &mut data.arms[i];
         factor_mass_matrix(arm, ad).map_err(|source| ClosedChainError::Arm { arm: i + 1, source })?;
         let ni = arm.dof();
-        // X_i = D_i⁻¹ J'_iᵀ.
-        let x = &mut data.x[i];
+        let rhs = &mut data.u[i];
         for k in 0..ni {
-            for r in 0..6 {
-                x[(k, r)] = data.j_prime[i][(r, k)];
-            }
+            rhs[k] = tau[range.start + k] - ad.nle[k];
         }
-        llt_solve_in_place(ad.llt.as_slice(), ni, &mut x.as_mut_slice()[..ni * 6], &mut data.mem);
-        // u_i = D_i⁻¹ (τ_i − C_i) − c_i X_i w̄.
-        let u = &mut data.u[i];
-        for k in 0..ni {
-            u[k] = tau[range.start + k] - ad.nle[k];
-        }
-        solve_in_place(ad, u);
-        for k in 0..ni {
-            u[k] -= c[i] * x.row(k).dot(&wbar.transpose());
-        }
-        for r in 0..6 {
-            let jr = data.j_prime[i].row(r);
-            a[i][r] = jr.tr_dot(u);
-            for s in 0..6 {
-                p[i][(r, s)] = jr.tr_dot(&x.column(s));
-            }
-        }
+        let (pi, bi) = arm_factors(ni, ad.llt.as_slice(), data.j_prime[i].as_slice(), rhs.as_slice(), &mut data.w_arm[i], data.y_arm[i].as_mut_slice());
+        p[i] = pi;
+        a[i] = bi - pi * wbar * c[i];
     }
     // M = Λ⁻¹ + c₁² P₁ + c₂² P₂; Q = A* D_d⁻¹ Gᵀ = −c₁P₁ + c₂P₂.
-    let mut lambda_inv = Matrix6::zeros();
     let m = model.object().mass();
-    for k in 0..3 {
-        lambda_inv[(k, k)] = 1.0 / m;
-    }
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
-    let kc_inv = kc.cholesky().expect("object inertia is SPD by construction").inverse();
-    lambda_inv.fixed_view_mut::<3, 3>(3, 3).copy_from(&kc_inv);
-    let mm = lambda_inv + p[0] * (c[0] * c[0]) + p[1] * (c[1] * c[1]);
-    let mm = (mm + mm.transpose()) * 0.5;
-    let m_ch = nalgebra::Cholesky::new(mm).expect("Λ⁻¹ + G D_d⁻¹ Gᵀ is SPD");
+    let kc_inv: Matrix3<f64> = kc.try_inverse().expect("object inertia is SPD by construction");
+    let mut mm = p[0] * (c[0] * c[0]) + p[1] * (c[1] * c[1]);
+    for k in 0..3 {
+        mm[(k, k)] += 1.0 / m;
+    }
+    for r in 0..3 {
+        for s in 0..3 {
+            mm[(3 + r, 3 + s)] += kc_inv[(r, s)];
+        }
+    }
+    let m_ch = Llt6::new(mm, 0.0).expect("Λ⁻¹ + G D_d⁻¹ Gᵀ is SPD");
     let qm = p[0] * (-c[0]) + p[1] * c[1];
-    // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ.
-    let s = p[0] + p[1] - qm * m_ch.solve(&qm.transpose());
+    // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric).
+    let s = p[0] + p[1] - qm * m_ch.solve_matrix(&qm);
     let s_ch = spd6((s + s.transpose()) * 0.5, data)?;
     // A* D*⁻¹ r + Ȧ* q̇, with A* D_d⁻¹ r = a₂ − a₁ and G D_d⁻¹ r = c₁a₁ + c₂a₂.
     let a_dd_r = a[1] - a[0];
     let g_dd_r = a[0] * c[0] + a[1] * c[1];
     let rhs = a_dd_r - qm * m_ch.solve(&g_dd_r) + data.a_star_dot_qd;
     let eps = s_ch.solve(&rhs);
-    // q̈ = D*⁻¹ (r − A*ᵀ ε): y_i = u_i − s_i X_i ε, then q̈_i = y_i − c_i X_i M⁻¹ (G y).
+    // q̈ = D*⁻¹ (r − A*ᵀ ε): with z = M⁻¹ G D_d⁻¹ (r − A*ᵀ ε),
+    // q̈_i = D_i⁻¹ (τ_i − C_i − J'_iᵀ φ_i), φ_i = c_i w̄ + s_i ε + c_i z.
     let gy = (0..2).fold(Vec6::zeros(), |acc, i| acc + (a[i] - p[i] * eps * sign[i]) * c[i]);
     let z = m_ch.solve(&gy);
     for i in 0..2 {
         let range = model.range(i);
-        let combo = eps * sign[i] + z * c[i];
-        for k in 0..model.arm(i).dof() {
-            data.qdd[range.start + k] = data.u[i][k] - data.x[i].row(k).dot(&combo.transpose());
-        }
+        let phi = wbar * c[i] + eps * sign[i] + z * c[i];
+        arm_solve(range.len(), data.arms[i].llt.as_slice(), &data.w_arm[i], data.y_arm[i].as_slice(), &phi, &mut data.qdd.as_mut_slice()[range]);
     }
     // Object acceleration through arm 1, Y, and the contact wrenches.
-    let r1 = model.range(0);
     let mut acc = data.beta[0];
-    for k in 0..r1.len() {
-        acc += data.j_prime[0].fixed_view::<6, 1>(0, k) * data.qdd[k];
+    for (k, col) in data.j_prime[0].as_slice().chunks_exact(6).enumerate() {
+        acc += Vec6::from_column_slice(col) * data.qdd[k];
     }
     let y = data.lambda * acc + data.h_c;
     data.eps = eps;

@@ -124,12 +124,16 @@ pub struct DualArmData {
     pub y: Vec6,
     pub f: [Vec6; 2],
     // Scratch.
-    pub(crate) x: [DMatrix<f64>; 2],
+    /// Forward dynamics, per arm: `τ_i − C_i`, the rows `w_k` of `W_i = L_i⁻¹ J'_iᵀ` and
+    /// `y_i = L_i⁻¹ (τ_i − C_i)`.
     pub(crate) u: [DVector<f64>; 2],
+    pub(crate) w_arm: [Vec<Vec6>; 2],
+    /// `Λ G`, column by column (for `D*`).
+    pub(crate) lambda_g: Vec<Vec6>,
+    pub(crate) y_arm: [DVector<f64>; 2],
     pub(crate) rhs: DVector<f64>,
     pub(crate) d_llt: DMatrix<f64>,
     pub(crate) w: DMatrix<f64>,
-    pub(crate) zero: DVector<f64>,
     pub(crate) mem: MemBuffer,
 }
 
@@ -162,12 +166,13 @@ impl DualArmData {
             eps: Vec6::zeros(),
             y: Vec6::zeros(),
             f: [Vec6::zeros(); 2],
-            x: [DMatrix::zeros(ns[0], 6), DMatrix::zeros(ns[1], 6)],
             u: [DVector::zeros(ns[0]), DVector::zeros(ns[1])],
+            w_arm: [vec![Vec6::zeros(); ns[0]], vec![Vec6::zeros(); ns[1]]],
+            lambda_g: vec![Vec6::zeros(); n],
+            y_arm: [DVector::zeros(ns[0]), DVector::zeros(ns[1])],
             rhs: DVector::zeros(n),
             d_llt: DMatrix::zeros(n, n),
             w: DMatrix::zeros(n, 6),
-            zero: DVector::zeros(n),
             mem: MemBuffer::new(req),
         }
     }

@@ -193,15 +193,16 @@ fn check_selection(sel: &[usize], n: usize, expected: usize, what: &str) -> Resu
 }
 
 /// Evaluate a choice of B at `(q, q̇)`: all closed-chain terms ([`terms`]), then B, `Ḃ q̇`,
-/// `T`, `T⁻¹ = [Π, Σ]` (faer LU) and `ν = B q̇` into `red`. Automatic selections are picked
-/// here; pass them back (`red.selection`) to keep them fixed. Allocation-free when the choice
-/// holds its selection or B.
+/// `T`, `T⁻¹ = [Π, Σ]` and `ν = B q̇` into `red`. For the joint-selection and object-twist
+/// choices T⁻¹ comes from one 6 × 6 or 12 × 12 LU ([`structured_inverse`]), for a given B from
+/// a faer LU of T. Automatic selections are picked here; pass them back (`red.selection`) to
+/// keep them fixed. Allocation-free when the choice holds its selection or B.
 pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], choice: &BChoice, red: &mut Reduction) -> Result<(), ClosedChainError> {
     let n = model.dof();
     terms(model, data, q, qd);
     let k = n - 6;
-    red.b.fill(0.0);
-    red.b_dot_qd.fill(0.0);
+    red.b.as_mut_slice().fill(0.0);
+    red.b_dot_qd.as_mut_slice().fill(0.0);
     match choice {
         BChoice::Joints(sel) => {
             red.kind = crate::closed_chain::reduction::ReductionKind::Joints;
@@ -271,37 +272,165 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
         }
     }
     // T = [A*; B] and its inverse.
-    red.t.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
-    red.t.view_mut((6, 0), (k, n)).copy_from(&red.b);
-    red.lu.copy_from(&red.t);
-    let scale = red.t.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     {
-        let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
-        let (_, perm) = plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
-        let lu = MatRef::from_column_major_slice(red.lu.as_slice(), n, n);
-        let min_pivot = (0..n).map(|i| red.lu[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-        if !(min_pivot > 1e-10 * scale) {
-            let rank = super::dynamics::rank_of_a_star(data);
-            if rank < 6 {
-                return Err(ClosedChainError::RankDeficient { rank });
-            }
-            return Err(err(format!("T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")));
+        let (t, a, b) = (red.t.as_mut_slice(), data.a_star.as_slice(), red.b.as_slice());
+        for j in 0..n {
+            t[j * n..j * n + 6].copy_from_slice(&a[j * 6..j * 6 + 6]);
+            t[j * n + 6..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
         }
-        red.t_inv.fill_with_identity();
-        plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(red.t_inv.as_mut_slice(), n, n), Par::Seq, MemStack::new(&mut red.mem));
     }
-    for r in 0..k {
-        red.nu[r] = red.b.row(r).iter().zip(qd).map(|(a, b)| a * b).sum();
+    let scale = red.t.as_slice().iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let inverted = match red.kind {
+        ReductionKind::Joints => structured_inverse::<6>(red, scale),
+        ReductionKind::Object => structured_inverse::<12>(red, scale),
+        ReductionKind::Given => general_inverse(red, scale),
+    };
+    if let Err(min_pivot) = inverted {
+        let rank = super::dynamics::rank_of_a_star(data);
+        if rank < 6 {
+            return Err(ClosedChainError::RankDeficient { rank });
+        }
+        return Err(err(format!("T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")));
+    }
+    let nu = red.nu.as_mut_slice();
+    nu.fill(0.0);
+    for (col, &v) in red.b.as_slice().chunks_exact(k).zip(qd) {
+        for (x, &b) in nu.iter_mut().zip(col) {
+            *x += b * v;
+        }
     }
     Ok(())
+}
+
+/// `T⁻¹` by faer's LU of the whole N12 × N12 `T`; `Err(smallest pivot)` if T is singular.
+fn general_inverse(red: &mut Reduction, scale: f64) -> Result<(), f64> {
+    let n = red.t.nrows();
+    red.lu.copy_from(&red.t);
+    let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
+    let (_, perm) = plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
+    let lu = MatRef::from_column_major_slice(red.lu.as_slice(), n, n);
+    let min_pivot = (0..n).map(|i| red.lu[(i, i)].abs()).fold(f64::INFINITY, f64::min);
+    if !(min_pivot > 1e-10 * scale) {
+        return Err(min_pivot);
+    }
+    red.t_inv.fill_with_identity();
+    plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(red.t_inv.as_mut_slice(), n, n), Par::Seq, MemStack::new(&mut red.mem));
+    Ok(())
+}
+
+/// `T⁻¹` when `T = [M; E]` with `M` its first `M` rows (`A*` for joint selection, `[A*; G]`
+/// for object twist) and `E` the unit rows that select the joints `S = red.selection`.
+/// With `F` the other `m` joints and `M_F`, `M_S` the columns of `M` at F and S, `T x = [a; r]`
+/// reads `x_S = r`, `M_F x_F = a − M_S r`, so
+/// `T⁻¹ = [[M_F⁻¹, −M_F⁻¹ M_S], [0, 1]]` (rows F, then S): one m × m LU (partial pivoting,
+/// on the stack) instead of the N12 × N12 one. `Err(smallest pivot)` if `M_F` (hence T) is
+/// singular.
+fn structured_inverse<const M: usize>(red: &mut Reduction, scale: f64) -> Result<(), f64> {
+    let n = red.t.nrows();
+    assert_eq!(red.selection.len(), n - M, "structured_inverse: selection size");
+    complement(n, &red.selection, &mut red.pivots);
+    let free = &red.pivots;
+    let t = red.t.as_slice();
+    let mut lu = [[0.0; M]; M];
+    for (f, &j) in free.iter().enumerate() {
+        lu[f].copy_from_slice(&t[j * n..j * n + M]);
+    }
+    let mut perm = [0usize; M];
+    let min_pivot = lu_factor(&mut lu, &mut perm);
+    if !(min_pivot > 1e-10 * scale) {
+        return Err(min_pivot);
+    }
+    red.t_inv.fill(0.0);
+    let t_inv = red.t_inv.as_mut_slice();
+    for c in 0..n {
+        // Column c of T⁻¹: T x = e_c.
+        let mut x = [0.0; M];
+        if c < M {
+            x[c] = 1.0;
+        } else {
+            let s = red.selection[c - M];
+            for (xr, tr) in x.iter_mut().zip(&t[s * n..s * n + M]) {
+                *xr = -tr;
+            }
+            t_inv[c * n + s] = 1.0;
+        }
+        lu_solve(&lu, &perm, &mut x);
+        for (&xf, &j) in x.iter().zip(free.iter()) {
+            t_inv[c * n + j] = xf;
+        }
+    }
+    Ok(())
+}
+
+/// In-place LU with partial pivoting of the M × M `a` (`a[c]` is column c; `P a = L U`, unit L
+/// below the diagonal, U on and above); `perm[k]` is the row swapped with row k at step k.
+/// Returns the smallest |pivot| (0 as soon as a column has no nonzero pivot).
+fn lu_factor<const M: usize>(a: &mut [[f64; M]; M], perm: &mut [usize; M]) -> f64 {
+    let mut min_pivot = f64::INFINITY;
+    for k in 0..M {
+        let mut p = k;
+        for r in k + 1..M {
+            if a[k][r].abs() > a[k][p].abs() {
+                p = r;
+            }
+        }
+        perm[k] = p;
+        let pivot = a[k][p].abs();
+        min_pivot = min_pivot.min(pivot);
+        if !(pivot > 0.0) {
+            return 0.0;
+        }
+        if p != k {
+            for col in a.iter_mut() {
+                col.swap(k, p);
+            }
+        }
+        let inv = 1.0 / a[k][k];
+        let (done, rest) = a.split_at_mut(k + 1);
+        let lk = &mut done[k];
+        for r in k + 1..M {
+            lk[r] *= inv;
+        }
+        for col in rest.iter_mut() {
+            let akc = col[k];
+            for r in k + 1..M {
+                col[r] -= lk[r] * akc;
+            }
+        }
+    }
+    min_pivot
+}
+
+/// `x ← (P⁻¹ L U)⁻¹ x` with the factors of [`lu_factor`].
+fn lu_solve<const M: usize>(lu: &[[f64; M]; M], perm: &[usize; M], x: &mut [f64; M]) {
+    for k in 0..M {
+        x.swap(k, perm[k]);
+    }
+    for k in 0..M {
+        let v = x[k];
+        for r in k + 1..M {
+            x[r] -= lu[k][r] * v;
+        }
+    }
+    for k in (0..M).rev() {
+        let v = x[k] / lu[k][k];
+        x[k] = v;
+        for r in 0..k {
+            x[r] -= lu[k][r] * v;
+        }
+    }
 }
 
 /// `Π Ȧ* q̇ + Σ Ḃ q̇` (the acceleration offset of eq. (19)) into `red.vec_n2`.
 pub(crate) fn pseudo_bias(data: &DualArmData, red: &mut Reduction) {
     let n = red.t_inv.nrows();
-    let (pi, sigma) = (red.t_inv.columns(0, 6), red.t_inv.columns(6, n - 6));
-    for i in 0..n {
-        red.vec_n2[i] = pi.row(i).dot(&data.a_star_dot_qd.transpose()) + sigma.row(i).tr_dot(&red.b_dot_qd);
+    let out = red.vec_n2.as_mut_slice();
+    out.fill(0.0);
+    let rhs = data.a_star_dot_qd.iter().chain(red.b_dot_qd.iter());
+    for (col, &v) in red.t_inv.as_slice().chunks_exact(n).zip(rhs) {
+        for (x, &t) in out.iter_mut().zip(col) {
+            *x += t * v;
+        }
     }
 }
 

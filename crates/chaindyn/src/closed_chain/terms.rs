@@ -4,7 +4,7 @@
 use super::model::{DualArmData, DualArmModel};
 use crate::algorithms::{check_len, compute_all_terms};
 use crate::spatial::{ang, lin, skew, vec6, Vec6};
-use nalgebra::{DMatrix, Matrix6};
+use nalgebra::{DMatrix, Matrix6, Vector3};
 
 /// Per-arm terms and the object's kinematics and inertia:
 ///
@@ -19,13 +19,21 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
     let n = model.dof();
     check_len("q", n, q.len());
     check_len("qd", n, qd.len());
-    let c = model.c();
-    let mut omega = nalgebra::Vector3::zeros();
     for i in 0..2 {
         let range = model.range(i);
-        let arm = model.arm(i);
-        let ad = &mut data.arms[i];
-        compute_all_terms(arm, ad, &q[range.clone()], &qd[range.clone()]);
+        compute_all_terms(model.arm(i), &mut data.arms[i], &q[range.clone()], &qd[range]);
+    }
+    object_terms(model, data, qd);
+}
+
+/// `r_i`, `L_i`, `J'_i`, `A*` and `G` from the arms' tool poses and Jacobians (after their
+/// kinematics and [`crate::algorithms::jacobian::jacobian_from_kinematics`]).
+pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData) {
+    let c = model.c();
+    let sign = [-1.0, 1.0];
+    for i in 0..2 {
+        let start = model.range(i).start;
+        let ad = &data.arms[i];
         let grasp = model.object().grasp(i);
         let r = ad.tool_pose.rotation * grasp.rotation.transpose() * grasp.translation;
         data.r[i] = r;
@@ -33,19 +41,35 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
         l.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&r));
         data.l[i] = l;
         // J'_i = L_i⁻ᵀ J_i: linear rows gain r × (angular rows).
-        let jp = &mut data.j_prime[i];
-        for k in 0..arm.dof() {
-            let col = ad.jacobian.fixed_view::<6, 1>(0, k).into_owned();
-            let (v, w) = (lin(&col), ang(&col));
-            jp.fixed_view_mut::<6, 1>(0, k).copy_from(&vec6(&(v + r.cross(&w)), &w));
-            data.a_star.fixed_view_mut::<6, 1>(0, range.start + k).copy_from(&(jp.fixed_view::<6, 1>(0, k) * if i == 0 { -1.0 } else { 1.0 }));
-            data.g.fixed_view_mut::<6, 1>(0, range.start + k).copy_from(&(jp.fixed_view::<6, 1>(0, k) * c[i]));
+        let jp = data.j_prime[i].as_mut_slice().chunks_exact_mut(6);
+        let a_star = data.a_star.as_mut_slice()[6 * start..].chunks_exact_mut(6);
+        let g = data.g.as_mut_slice()[6 * start..].chunks_exact_mut(6);
+        for (((col, jp), a), g) in ad.jacobian.as_slice().chunks_exact(6).zip(jp).zip(a_star).zip(g) {
+            let w = Vector3::new(col[3], col[4], col[5]);
+            let v = Vector3::new(col[0], col[1], col[2]) + r.cross(&w);
+            let jcol = [v.x, v.y, v.z, w.x, w.y, w.z];
+            for k in 0..6 {
+                jp[k] = jcol[k];
+                a[k] = sign[i] * jcol[k];
+                g[k] = c[i] * jcol[k];
+            }
         }
-        // Arm i's tool twist and β_i.
-        let qdi = &qd[range];
-        let mut w_i = nalgebra::Vector3::zeros();
-        for (k, &qk) in qdi.iter().enumerate() {
-            w_i += ad.jacobian.fixed_view::<3, 1>(3, k) * qk;
+    }
+}
+
+/// Everything of [`kinematic_terms`] after the arms' own terms ([`compute_all_terms`]).
+pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f64]) {
+    constraint_jacobians(model, data);
+    let c = model.c();
+    let mut omega = Vector3::zeros();
+    for i in 0..2 {
+        let range = model.range(i);
+        let ad = &data.arms[i];
+        let r = data.r[i];
+        // Arm i's tool angular velocity and β_i.
+        let mut w_i = Vector3::zeros();
+        for (col, &qk) in ad.jacobian.as_slice().chunks_exact(6).zip(&qd[range]) {
+            w_i += Vector3::new(col[3], col[4], col[5]) * qk;
         }
         let bias = ad.tool_bias;
         let (bl, ba) = (lin(&bias), ang(&bias));
@@ -57,8 +81,8 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
     let xc = x1 * model.object().grasp(0).inverse();
     data.object_pose = xc;
     let mut twist = Vec6::zeros();
-    for (k, &qk) in qd[model.range(0)].iter().enumerate() {
-        twist += data.j_prime[0].fixed_view::<6, 1>(0, k) * qk;
+    for (col, &qk) in data.j_prime[0].as_slice().chunks_exact(6).zip(&qd[model.range(0)]) {
+        twist += Vec6::from_column_slice(col) * qk;
     }
     data.object_twist = twist;
     let m = model.object().mass();
@@ -77,18 +101,48 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
 #[track_caller]
 pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
     kinematic_terms(model, data, q, qd);
-    inertia_matrix_general_into(model, data, model.c());
+    inertia_matrix_into(model, data);
     let c = model.c();
     let wb = data.lambda * (data.beta[0] * c[0] + data.beta[1] * c[1]);
     for i in 0..2 {
         let range = model.range(i);
-        data.c.rows_mut(range.start, range.len()).copy_from(&data.arms[i].nle);
+        data.c.as_mut_slice()[range].copy_from_slice(data.arms[i].nle.as_slice());
     }
-    let n = model.dof();
-    for k in 0..n {
-        let gk = data.g.fixed_view::<6, 1>(0, k);
+    for (k, gk) in data.g.as_slice().chunks_exact(6).enumerate() {
+        let gk = Vec6::from_column_slice(gk);
         data.h_a[k] = gk.dot(&data.h_c);
         data.h_b_qd[k] = gk.dot(&wb);
+    }
+}
+
+/// `D* = diag(D₁, D₂) + Gᵀ (Λ G)` (eq. (8), `d = c`) into `data.d_star`, exactly symmetric:
+/// `Λ G` column by column from the block structure `Λ = diag(m_c 1, K_c)`, then one 6-vector
+/// dot product per entry of the lower triangle.
+fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) {
+    let n = model.dof();
+    let m = model.object().mass();
+    let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
+    let g = data.g.as_slice();
+    for (u, gb) in data.lambda_g.iter_mut().zip(g.chunks_exact(6)) {
+        let gb = Vec6::from_column_slice(gb);
+        *u = vec6(&(lin(&gb) * m), &(kc * ang(&gb)));
+    }
+    let ds = data.d_star.as_mut_slice();
+    for i in 0..2 {
+        let range = model.range(i);
+        let d = data.arms[i].mass.as_slice();
+        let ni = range.len();
+        for b in range.clone() {
+            let u = &data.lambda_g[b];
+            for a in b..n {
+                let mut v = Vec6::from_column_slice(&g[6 * a..6 * a + 6]).dot(u);
+                if a < range.end {
+                    v += d[(b - range.start) * ni + (a - range.start)];
+                }
+                ds[b * n + a] = v;
+                ds[a * n + b] = v;
+            }
+        }
     }
 }
 

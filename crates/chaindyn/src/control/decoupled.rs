@@ -86,6 +86,8 @@ pub struct DecoupledController {
     tau2s: DVector<f64>,
     sigma_tau2s: DVector<f64>,
     pub last: Option<Diagnostics>,
+    /// `data` holds the terms at the state of the last `torque` call (not of `tau_p`/`tau_s`).
+    torque_terms: bool,
 }
 
 impl Clone for DecoupledController {
@@ -117,6 +119,7 @@ impl Clone for DecoupledController {
             tau2s: DVector::zeros(n - 6),
             sigma_tau2s: DVector::zeros(n),
             last: self.last.clone(),
+            torque_terms: false,
         }
     }
 }
@@ -157,6 +160,7 @@ impl DecoupledController {
             tau2s: DVector::zeros(n - 6),
             sigma_tau2s: DVector::zeros(n),
             last: None,
+            torque_terms: false,
             model,
         })
     }
@@ -180,6 +184,11 @@ impl DecoupledController {
     pub fn data(&self) -> &DualArmData {
         &self.data
     }
+    /// [`Self::data`] if it holds the terms at the state of the last [`Self::torque`] call
+    /// (no `tau_p`/`tau_s` call since, not a fresh clone).
+    pub(crate) fn torque_data(&self) -> Option<&DualArmData> {
+        self.torque_terms.then_some(&self.data)
+    }
     /// Forget the integral of the internal-wrench error.
     pub fn reset(&mut self) {
         self.integral = Vec6::zeros();
@@ -197,8 +206,9 @@ impl DecoupledController {
         let n = self.model.dof();
         let d = &self.data;
         let v = self.red.pseudo_bias_vector();
+        // D* is exactly symmetric: row i is column i (contiguous).
         for i in 0..n {
-            self.tau_p[i] = -d.d_star.row(i).tr_dot(v) + d.h_b_qd[i] + d.c[i] + d.h_a[i];
+            self.tau_p[i] = -d.d_star.column(i).dot(v) + d.h_b_qd[i] + d.c[i] + d.h_a[i];
         }
     }
 
@@ -206,18 +216,24 @@ impl DecoupledController {
     fn secondary(&mut self, tau1s: &Vec6) {
         let n = self.model.dof();
         let k = n - 6;
-        let sigma = self.red.t_inv.columns(6, k);
-        // Σ τ₂ˢ, then D* (Σ τ₂ˢ) + A*ᵀ τ₁ˢ.
-        for i in 0..n {
-            self.sigma_tau2s[i] = sigma.row(i).tr_dot(&self.tau2s);
+        // Σ τ₂ˢ (column by column), then D* (Σ τ₂ˢ) + A*ᵀ τ₁ˢ (D* symmetric: row i = column i).
+        let sigma = &self.red.t_inv.as_slice()[6 * n..];
+        let st = self.sigma_tau2s.as_mut_slice();
+        st.fill(0.0);
+        for (col, &v) in sigma.chunks_exact(n).zip(self.tau2s.iter()) {
+            for (x, &s) in st.iter_mut().zip(col) {
+                *x += s * v;
+            }
         }
+        debug_assert_eq!(self.tau2s.len(), k);
         for i in 0..n {
-            self.tau_s[i] = self.data.d_star.row(i).tr_dot(&self.sigma_tau2s) + self.data.a_star.fixed_view::<6, 1>(0, i).dot(tau1s);
+            self.tau_s[i] = self.data.d_star.column(i).dot(&self.sigma_tau2s) + self.data.a_star.fixed_view::<6, 1>(0, i).dot(tau1s);
         }
     }
 
     /// `τᵖ` (eq. (22)) at `(q, q̇)`. Allocates nothing.
     pub fn tau_p(&mut self, q: &[f64], qd: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
+        self.torque_terms = false;
         self.evaluate(q, qd)?;
         self.primary();
         Ok(&self.tau_p)
@@ -228,6 +244,7 @@ impl DecoupledController {
     #[track_caller]
     pub fn tau_s(&mut self, q: &[f64], qd: &[f64], tau1s: &Vec6, tau2s: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
         crate::algorithms::check_len("tau2s", self.model.dof() - 6, tau2s.len());
+        self.torque_terms = false;
         self.evaluate(q, qd)?;
         self.tau2s.copy_from_slice(tau2s);
         self.secondary(tau1s);
@@ -240,7 +257,9 @@ impl DecoupledController {
     pub fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
         let c1 = self.c1.sample(t);
         self.model.set_c1(c1)?;
+        self.torque_terms = false;
         self.evaluate(q, qd)?;
+        self.torque_terms = true;
         self.primary();
         let n = self.model.dof();
         let reference = self.pose.sample(t);

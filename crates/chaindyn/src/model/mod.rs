@@ -92,6 +92,17 @@ pub struct Model {
 }
 
 impl Model {
+    /// True if `compute_all_terms` gives the same results for both models at every state: same
+    /// joints (kind, axis, placement), body inertias, tool placement, base pose and gravity
+    /// (names, limits and frames may differ). Allocates nothing.
+    pub fn same_dynamics(&self, other: &Model) -> bool {
+        self.joints.len() == other.joints.len()
+            && self.joints.iter().zip(&other.joints).all(|(a, b)| a.kind == b.kind && a.axis == b.axis && a.placement == b.placement)
+            && self.inertias == other.inertias
+            && self.tool == other.tool
+            && self.base_pose == other.base_pose
+            && self.gravity == other.gravity
+    }
     /// Number of degrees of freedom (`nq = nv`).
     #[inline]
     pub fn dof(&self) -> usize {

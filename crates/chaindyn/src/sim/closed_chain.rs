@@ -1,6 +1,9 @@
 //! Simulation of the controlled two-arm closed chain.
 
 use super::record::Record;
+use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
+use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
+use crate::closed_chain::dynamics::forward_dynamics_from_arm_terms;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::error::ClosedChainError;
@@ -72,6 +75,13 @@ pub trait Controller {
     fn report(&self) -> (Vec6, Vec6) {
         (Vec6::zeros(), Vec6::zeros())
     }
+    /// The controller's closed-chain model and workspace, if its arms' terms in it
+    /// (`compute_all_terms` of each arm) are those at the `(q, q̇)` of the last `torque` call.
+    /// The simulation then reuses them for its first RK4 stage (same state) when the arms have
+    /// the plant's dynamics ([`crate::Model::same_dynamics`]); the object may differ.
+    fn arm_terms(&self) -> Option<(&DualArmModel, &DualArmData)> {
+        None
+    }
 }
 
 impl Controller for DecoupledController {
@@ -83,6 +93,9 @@ impl Controller for DecoupledController {
     }
     fn report(&self) -> (Vec6, Vec6) {
         self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
+    }
+    fn arm_terms(&self) -> Option<(&DualArmModel, &DualArmData)> {
+        self.torque_data().map(|d| (self.model(), d))
     }
 }
 
@@ -191,7 +204,9 @@ impl<C: Controller> Simulation<C> {
     pub fn plant(&self) -> &DualArmModel {
         &self.plant
     }
-    /// The plant's closed-chain data at the start of the last step (contact wrenches, ε, …).
+    /// The plant's closed-chain workspace: after a step, the arms' kinematics are at the
+    /// projected state and the dynamics results (contact wrenches, ε, …) those of the last RK4
+    /// stage.
     pub fn plant_data(&self) -> &DualArmData {
         &self.data
     }
@@ -206,29 +221,34 @@ impl<C: Controller> Simulation<C> {
         std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
     }
 
-    /// Total energy of arms and object: kinetic + potential (zero at the world origin).
-    fn energy(&mut self) -> f64 {
+    /// Total energy of arms and object: kinetic + potential (zero at the world origin), from
+    /// the terms of the last forward-dynamics call (at the current state).
+    fn energy(&self) -> f64 {
         let mut e = 0.0;
         for i in 0..2 {
-            let r = self.plant.range(i);
-            let arm = self.plant.arm(i);
-            e += crate::algorithms::kinetic_energy(arm, &mut self.data.arms[i], &self.q[r.clone()], &self.qd[r.clone()]);
-            e += crate::algorithms::potential_energy(arm, &mut self.data.arms[i], &self.q[r]);
+            let (arm, ad) = (self.plant.arm(i), &self.data.arms[i]);
+            e += kinetic_energy_from_kinematics(arm, ad);
+            e += potential_energy_from_kinematics(arm, ad);
         }
-        // The object's share, from the terms of the last forward-dynamics call at this state.
+        // The object's share.
         let v = self.data.object_twist;
         let lambda = self.data.lambda;
         e + 0.5 * v.dot(&(lambda * v)) - self.plant.object().mass() * self.plant.gravity().dot(&self.data.object_pose.translation)
     }
 
     /// q̈ at `(q, q̇)` for the held torque (minus damping), into `acc`.
-    fn acceleration(&mut self, stage: usize, from_x: bool) -> Result<(), ClosedChainError> {
+    /// `arm_terms`: the arms' own terms at the state are already in `self.data`.
+    fn acceleration(&mut self, stage: usize, from_x: bool, arm_terms: bool) -> Result<(), ClosedChainError> {
         let n = self.plant.dof();
         let (q, qd) = if from_x { (&self.x_q, &self.x_v) } else { (&self.q, &self.qd) };
         for i in 0..n {
             self.tau_applied[i] = self.tau[i] - self.damping[i] * qd[i];
         }
-        forward_dynamics(&self.plant, &mut self.data, q, qd, &self.tau_applied)?;
+        if arm_terms {
+            forward_dynamics_from_arm_terms(&self.plant, &mut self.data, qd, &self.tau_applied)?;
+        } else {
+            forward_dynamics(&self.plant, &mut self.data, q, qd, &self.tau_applied)?;
+        }
         self.k_v[stage].copy_from_slice(self.data.qdd.as_slice());
         self.k_q[stage].copy_from_slice(qd);
         Ok(())
@@ -257,8 +277,18 @@ impl<C: Controller> Simulation<C> {
                 saturated += 1;
             }
         }
-        // Stage 1 at the current state: also the sensor reading and the record.
-        self.acceleration(0, false).map_err(at)?;
+        // Stage 1 at the current state: also the sensor reading and the record. The controller
+        // has just evaluated its model there; its arms' terms serve if its arms are the plant's.
+        let reused = match self.controller.arm_terms() {
+            Some((m, d)) if (0..2).all(|i| m.arm(i).same_dynamics(self.plant.arm(i))) => {
+                for i in 0..2 {
+                    self.data.arms[i].copy_terms_from(&d.arms[i]);
+                }
+                true
+            }
+            _ => false,
+        };
+        self.acceleration(0, false, reused).map_err(at)?;
         self.sensors = Some(self.data.f);
         if self.steps % self.options.record_every == 0 {
             let energy = self.energy();
@@ -295,7 +325,7 @@ impl<C: Controller> Simulation<C> {
                         self.x_q[i] = self.q[i] + frac * h * self.k_q[stage - 1][i];
                         self.x_v[i] = self.qd[i] + frac * h * self.k_v[stage - 1][i];
                     }
-                    self.acceleration(stage, true).map_err(at)?;
+                    self.acceleration(stage, true, false).map_err(at)?;
                 }
                 for i in 0..n {
                     self.q[i] += h / 6.0 * (self.k_q[0][i] + 2.0 * self.k_q[1][i] + 2.0 * self.k_q[2][i] + self.k_q[3][i]);
@@ -313,8 +343,9 @@ impl<C: Controller> Simulation<C> {
             return Err(SimError::Diverged { time: t1, reason: format!("closure error {:.3e} exceeds {:.1e}", e.norm(), self.options.max_closure_error) });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
-        project_configuration(&self.plant, &mut self.data, &mut self.q, self.options.projection_tol, 20).map_err(at1)?;
-        project_velocity(&self.plant, &mut self.data, &self.q, &mut self.qd).map_err(at1)?;
+        // The kinematics of the closure error are reused by the projections.
+        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, 20).map_err(at1)?;
+        project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
         self.t = t1;
         self.steps += 1;
         Ok(())
