@@ -9,6 +9,7 @@ use chaindyn::{BodyRef, Data, Model, SE3};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::Writer;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -24,18 +25,159 @@ pub(crate) fn nanos(t: f64) -> u64 {
     (t * 1e9).round().max(0.0) as u64
 }
 
+// --- per-row messages, serialised straight from these structs (no JSON tree per message) ---
+
+/// `{sec, nsec}` of simulated time `t`.
+#[derive(Serialize, Clone, Copy)]
+pub(crate) struct Time {
+    sec: u64,
+    nsec: u64,
+}
+
+pub(crate) fn stamp(t: f64) -> Time {
+    let ns = nanos(t);
+    Time { sec: ns / 1_000_000_000, nsec: ns % 1_000_000_000 }
+}
+
+#[derive(Serialize, Clone, Copy)]
+pub(crate) struct V3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+impl V3 {
+    pub(crate) fn of(v: &[f64]) -> Self {
+        Self { x: v[0], y: v[1], z: v[2] }
+    }
+}
+
+#[derive(Serialize, Clone, Copy)]
+pub(crate) struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+impl Quat {
+    pub(crate) fn of(r: &nalgebra::Matrix3<f64>) -> Self {
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+        Self { x: q.i, y: q.j, z: q.k, w: q.w }
+    }
+}
+
+#[derive(Serialize)]
+struct PoseMsg {
+    position: V3,
+    orientation: Quat,
+}
+
+/// One `foxglove.FrameTransform` (from the world).
+#[derive(Serialize)]
+pub(crate) struct Tf<'a> {
+    timestamp: Time,
+    parent_frame_id: &'static str,
+    child_frame_id: &'a str,
+    translation: V3,
+    rotation: Quat,
+}
+
+impl<'a> Tf<'a> {
+    pub(crate) fn new(t: f64, child: &'a str, x: &SE3) -> Self {
+        Tf { timestamp: stamp(t), parent_frame_id: "world", child_frame_id: child, translation: V3::of(x.translation.as_slice()), rotation: Quat::of(&x.rotation) }
+    }
+}
+
+#[derive(Serialize)]
+pub(crate) struct Transforms<'a> {
+    pub transforms: &'a [Tf<'a>],
+}
+
+#[derive(Serialize)]
+struct Header<'a> {
+    stamp: Time,
+    frame_id: &'a str,
+}
+
+/// `sensor_msgs/JointState`.
+#[derive(Serialize)]
+pub(crate) struct JointStateMsg<'a> {
+    header: Header<'a>,
+    name: &'a [String],
+    position: &'a [f64],
+    velocity: &'a [f64],
+    effort: &'a [f64],
+}
+
+impl<'a> JointStateMsg<'a> {
+    pub(crate) fn new(t: f64, name: &'a [String], position: &'a [f64], velocity: &'a [f64], effort: &'a [f64]) -> Self {
+        Self { header: Header { stamp: stamp(t), frame_id: "" }, name, position, velocity, effort }
+    }
+}
+
+#[derive(Serialize)]
+struct PoseInFrame {
+    timestamp: Time,
+    frame_id: &'static str,
+    pose: PoseMsg,
+}
+
+#[derive(Serialize)]
+struct TwistMsg {
+    timestamp: Time,
+    frame_id: &'static str,
+    linear: V3,
+    angular: V3,
+}
+
+#[derive(Serialize)]
+struct InternalWrenchMsg {
+    timestamp: Time,
+    frame_id: &'static str,
+    force: V3,
+    torque: V3,
+    force_ref: V3,
+    torque_ref: V3,
+    c1: f64,
+}
+
+#[derive(Serialize)]
+struct WrenchMsg {
+    timestamp: Time,
+    frame_id: &'static str,
+    force: V3,
+    torque: V3,
+}
+
+#[derive(Serialize)]
+struct ClosureErrorMsg {
+    timestamp: Time,
+    linear: V3,
+    angular: V3,
+    norm: f64,
+}
+
+#[derive(Serialize)]
+struct EnergyMsg {
+    timestamp: Time,
+    total: f64,
+}
+
+#[derive(Serialize)]
+struct TrackingErrorMsg {
+    timestamp: Time,
+    position: V3,
+    rotation: V3,
+    position_norm: f64,
+    angle_deg: f64,
+}
+
 pub(crate) fn v3(v: &[f64]) -> Value {
     json!({"x": v[0], "y": v[1], "z": v[2]})
 }
 
-pub(crate) fn quat(r: &nalgebra::Matrix3<f64>) -> Value {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    json!({"x": q.i, "y": q.j, "z": q.k, "w": q.w})
-}
 
-pub(crate) fn pose(x: &SE3) -> Value {
-    json!({"position": v3(x.translation.as_slice()), "orientation": quat(&x.rotation)})
-}
 
 // JSON schemas (draft 2020-12 subset, as Foxglove reads them).
 pub(crate) fn s_time() -> Value {
@@ -235,18 +377,19 @@ pub(crate) fn body_frame(model: &Model, i: usize) -> &str {
 }
 
 /// One `/tf` transform from `world`.
-pub(crate) fn transform(t: f64, child: String, x: &SE3) -> Value {
-    json!({"timestamp": time(t), "parent_frame_id": "world", "child_frame_id": child, "translation": v3(x.translation.as_slice()), "rotation": quat(&x.rotation)})
+
+/// The frame names of an arm on `/tf`: `name/<link>` for each of its frames, then `name/tool`.
+pub(crate) fn frame_names(model: &Model, name: &str) -> Vec<String> {
+    model.frames().iter().map(|f| format!("{name}/{}", f.name)).chain(std::iter::once(format!("{name}/tool"))).collect()
 }
 
-/// The world transforms of every frame of an arm at `q` (frames `name/<link>` and `name/tool`).
-pub(crate) fn arm_transforms(t: f64, model: &Model, data: &mut Data, name: &str, q: &[f64], out: &mut Vec<Value>) {
+/// The world transforms of every frame of an arm at `q`, named by [`frame_names`].
+pub(crate) fn arm_transforms<'a>(t: f64, model: &Model, data: &mut Data, names: &'a [String], q: &[f64], out: &mut Vec<Tf<'a>>) {
     forward_kinematics(model, data, q);
     frame_placements(model, data);
-    for (f, x) in model.frames().iter().zip(&data.frame_poses) {
-        out.push(transform(t, format!("{name}/{}", f.name), x));
+    for (name, x) in names.iter().zip(data.frame_poses.iter().chain(std::iter::once(&data.tool_pose))) {
+        out.push(Tf::new(t, name, x));
     }
-    out.push(transform(t, format!("{name}/tool"), &data.tool_pose));
 }
 
 /// An MCAP file being written: schemas and channels registered up front, JSON messages.
@@ -254,6 +397,8 @@ pub struct LogWriter {
     writer: Writer<BufWriter<File>>,
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
+    /// The message being serialised (reused).
+    buf: Vec<u8>,
 }
 
 impl LogWriter {
@@ -261,7 +406,8 @@ impl LogWriter {
     /// metadata record.
     pub fn create(path: &Path, topics: &[(&'static str, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
-        let mut writer = Writer::new(BufWriter::new(file)).map_err(|e| e.to_string())?;
+        // zstd at level 1: the log is written as fast as the run (level 3 cost ~10 % of a run).
+        let mut writer = mcap::WriteOptions::new().compression_level(1).create(BufWriter::new(file)).map_err(|e| e.to_string())?;
         let all = schemas();
         let mut schema_ids = BTreeMap::new();
         let mut channels = BTreeMap::new();
@@ -278,13 +424,16 @@ impl LogWriter {
             channels.insert(*topic, writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())?);
         }
         writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(|e| e.to_string())?;
-        Ok(Self { writer, channels, sequence: 0 })
+        Ok(Self { writer, channels, sequence: 0, buf: Vec::with_capacity(4096) })
     }
 
-    pub fn write(&mut self, topic: &str, t: f64, msg: &Value) -> Result<(), String> {
+    /// One JSON message on `topic` at log time `t` (non-finite numbers become `null`).
+    pub fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
         let header = MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
         self.sequence = self.sequence.wrapping_add(1);
-        self.writer.write_to_known_channel(&header, msg.to_string().as_bytes()).map_err(|e| e.to_string())
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(|e| e.to_string())?;
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| e.to_string())
     }
 
     /// Write the summary and index: the file is complete and valid after this.
@@ -297,6 +446,7 @@ impl LogWriter {
 pub struct RunLog {
     log: LogWriter,
     names: [String; 2],
+    frames: [Vec<String>; 2],
     arms: [Model; 2],
     data: [Data; 2],
     box_size: [f64; 3],
@@ -308,10 +458,11 @@ impl RunLog {
         let log = LogWriter::create(path, TOPICS, metadata)?;
         let arms = [plant.arm(0).clone(), plant.arm(1).clone()];
         let data = [Data::new(&arms[0]), Data::new(&arms[1])];
-        Ok(Self { log, names: names.clone(), arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) })
+        let frames = [frame_names(&arms[0], &names[0]), frame_names(&arms[1], &names[1])];
+        Ok(Self { log, names: names.clone(), frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) })
     }
 
-    fn write(&mut self, topic: &str, t: f64, msg: &Value) -> Result<(), String> {
+    fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
         self.log.write(topic, t, msg)
     }
 
@@ -336,40 +487,43 @@ impl RunLog {
         let m = &rec.object_pose[16 * k..16 * (k + 1)];
         let xc = SE3::new(nalgebra::Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]), Vector3::new(m[3], m[7], m[11]));
         // Frames.
-        let mut transforms = Vec::new();
+        let mut transforms = Vec::with_capacity(self.frames[0].len() + self.frames[1].len() + 1);
         let mut offset = 0;
         for a in 0..2 {
             let model = &self.arms[a];
             let na = model.dof();
             let qa = &q[offset..offset + na];
-            arm_transforms(t, model, &mut self.data[a], &self.names[a], qa, &mut transforms);
-            let js = json!({"header": {"stamp": time(t), "frame_id": ""}, "name": model.joint_names(), "position": qa, "velocity": &qd[offset..offset + na], "effort": &tau[offset..offset + na]});
-            self.write(if a == 0 { "/arm1/joint_states" } else { "/arm2/joint_states" }, t, &js)?;
+            arm_transforms(t, model, &mut self.data[a], &self.frames[a], qa, &mut transforms);
+            let js = JointStateMsg::new(t, model.joint_names(), qa, &qd[offset..offset + na], &tau[offset..offset + na]);
+            self.log.write(if a == 0 { "/arm1/joint_states" } else { "/arm2/joint_states" }, t, &js)?;
             offset += na;
         }
-        transforms.push(transform(t, "object".into(), &xc));
-        self.write("/tf", t, &json!({"transforms": transforms}))?;
-        self.write("/object/pose", t, &json!({"timestamp": time(t), "frame_id": "world", "pose": pose(&xc)}))?;
-        let r6 = |ch: &[f64]| ch[6 * k..6 * k + 6].to_vec();
+        transforms.push(Tf::new(t, "object", &xc));
+        self.log.write("/tf", t, &Transforms { transforms: &transforms })?;
+        let ts = stamp(t);
+        let pose = PoseMsg { position: V3::of(xc.translation.as_slice()), orientation: Quat::of(&xc.rotation) };
+        self.log.write("/object/pose", t, &PoseInFrame { timestamp: ts, frame_id: "world", pose })?;
+        let r6 = |ch: &[f64]| -> [f64; 6] {
+            let mut a = [0.0; 6];
+            a.copy_from_slice(&ch[6 * k..6 * k + 6]);
+            a
+        };
         let tw = r6(&rec.object_twist);
-        self.write("/object/twist", t, &json!({"timestamp": time(t), "frame_id": "world", "linear": v3(&tw[..3]), "angular": v3(&tw[3..])}))?;
+        self.log.write("/object/twist", t, &TwistMsg { timestamp: ts, frame_id: "world", linear: V3::of(&tw[..3]), angular: V3::of(&tw[3..]) })?;
         let (e, er) = (r6(&rec.eps), r6(&rec.eps_ref));
-        self.write(
-            "/internal_wrench",
-            t,
-            &json!({"timestamp": time(t), "frame_id": "world", "force": v3(&e[..3]), "torque": v3(&e[3..]), "force_ref": v3(&er[..3]), "torque_ref": v3(&er[3..]), "c1": rec.c1[k]}),
-        )?;
+        let iw = InternalWrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&e[..3]), torque: V3::of(&e[3..]), force_ref: V3::of(&er[..3]), torque_ref: V3::of(&er[3..]), c1: rec.c1[k] };
+        self.log.write("/internal_wrench", t, &iw)?;
         for (topic, ch) in [("/contact_wrench/arm1", &rec.f1), ("/contact_wrench/arm2", &rec.f2)] {
             let f = r6(ch);
-            self.write(topic, t, &json!({"timestamp": time(t), "frame_id": "world", "force": v3(&f[..3]), "torque": v3(&f[3..])}))?;
+            self.log.write(topic, t, &WrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&f[..3]), torque: V3::of(&f[3..]) })?;
         }
         let c = r6(&rec.closure_error);
         let cn = c.iter().map(|x| x * x).sum::<f64>().sqrt();
-        self.write("/closure_error", t, &json!({"timestamp": time(t), "linear": v3(&c[..3]), "angular": v3(&c[3..]), "norm": cn}))?;
-        self.write("/energy", t, &json!({"timestamp": time(t), "total": rec.energy[k]}))?;
+        self.log.write("/closure_error", t, &ClosureErrorMsg { timestamp: ts, linear: V3::of(&c[..3]), angular: V3::of(&c[3..]), norm: cn })?;
+        self.log.write("/energy", t, &EnergyMsg { timestamp: ts, total: rec.energy[k] })?;
         let pe = r6(&rec.pose_error);
         let (pn, an) = (Vector3::new(pe[0], pe[1], pe[2]).norm(), Vector3::new(pe[3], pe[4], pe[5]).norm());
-        self.write("/tracking_error", t, &json!({"timestamp": time(t), "position": v3(&pe[..3]), "rotation": v3(&pe[3..]), "position_norm": pn, "angle_deg": an.to_degrees()}))
+        self.log.write("/tracking_error", t, &TrackingErrorMsg { timestamp: ts, position: V3::of(&pe[..3]), rotation: V3::of(&pe[3..]), position_norm: pn, angle_deg: an.to_degrees() })
     }
 
     /// Write the summary and index: the file is complete and valid after this.
