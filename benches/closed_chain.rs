@@ -1,4 +1,6 @@
-//! The two-Panda closed chain: terms, constrained forward dynamics, reduced model.
+//! The two-Panda closed chain: terms, constrained forward dynamics, reduced model; the batch
+//! API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s, by a loop
+//! against `chaindyn::batch` on every core).
 //! Run with `cargo bench -p chaindyn --bench closed_chain`.
 
 use chaindyn::closed_chain::*;
@@ -50,7 +52,46 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.finish();
+    batches(c, &model, &q, &qd, &tau);
     controlled(c);
+}
+
+/// B = 256 states near `(q, q̇)` (projected onto the chain): constrained forward dynamics by a
+/// loop of single calls against `chaindyn::batch::dual_arm_forward_dynamics` on every core.
+fn batches(c: &mut Criterion, model: &DualArmModel, q: &[f64], qd: &[f64], tau: &[f64]) {
+    use chaindyn::batch;
+    const B: usize = 256;
+    let n = model.dof();
+    let mut data = DualArmData::new(model);
+    let (mut qs, mut qds, mut taus) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..B {
+        let mut qk: Vec<f64> = q.iter().enumerate().map(|(i, x)| x + 0.05 * ((k * 7 + i) as f64).sin()).collect();
+        project_configuration(model, &mut data, &mut qk, 1e-12, 50).unwrap();
+        let mut qdk = qd.to_vec();
+        project_velocity(model, &mut data, &qk, &mut qdk).unwrap();
+        qs.extend(qk);
+        qds.extend(qdk);
+        taus.extend_from_slice(tau);
+    }
+    let mut out = vec![0.0; B * n];
+    let mut g = c.benchmark_group(format!("two_pandas_batch_{B}"));
+    g.bench_function("forward_dynamics_loop", |b| {
+        b.iter(|| {
+            for i in 0..B {
+                let r = i * n..(i + 1) * n;
+                forward_dynamics(model, &mut data, &qs[r.clone()], &qds[r.clone()], &taus[r.clone()]).unwrap();
+                out[r].copy_from_slice(data.qdd.as_slice());
+            }
+            black_box(out[0])
+        })
+    });
+    g.bench_function(format!("forward_dynamics_batch_{}_threads", batch::current_threads()), |b| {
+        b.iter(|| {
+            batch::dual_arm_forward_dynamics(model, black_box(&qs), &qds, &taus, batch::DualArmOut { qdd: &mut out, ..Default::default() }).unwrap();
+            black_box(out[0])
+        })
+    });
+    g.finish();
 }
 
 /// The default lift scenario (`chaindyn::scenarios`).
@@ -84,6 +125,14 @@ fn controlled(c: &mut Criterion) {
             sim.run(10.0).unwrap();
             sim.record().len()
         })
+    });
+    // Eight runs of 0.5 s: one after the other, and `batch::run_simulations` on every core.
+    let sims = || (0..8).map(|_| Simulation::new(model.clone(), make(), SimOptions::default(), &q, &qd).unwrap()).collect::<Vec<_>>();
+    g.bench_function("eight_runs_of_0.5s_loop", |b| {
+        b.iter_batched(sims, |mut s| s.iter_mut().map(|s| s.run(0.5).unwrap()).count(), criterion::BatchSize::PerIteration)
+    });
+    g.bench_function(format!("eight_runs_of_0.5s_batch_{}_threads", chaindyn::batch::current_threads()), |b| {
+        b.iter_batched(sims, |mut s| chaindyn::batch::run_simulations(&mut s, 0.5).into_iter().map(Result::unwrap).count(), criterion::BatchSize::PerIteration)
     });
     g.finish();
 }

@@ -24,6 +24,13 @@ Decoupled position / internal-force control (MODEL.md §5) and simulation (§7):
 >>> sim = chaindyn.Simulation(sys, ctrl, dt=1e-3)   # the simulation runs its own copy of ctrl
 >>> rec = sim.run(3.0)                              # rec.t (K,), rec.q (K, N12), rec.eps (K, 6), ...
 
+Batches for sweeps, in parallel over the cores with the GIL released (``threads=None``: all):
+
+>>> arm.forward_dynamics_batch(Q, QD, TAU)          # (B, n) each → q̈ (B, n); also rnea_batch, mass_matrix_batch
+>>> sys.forward_dynamics_batch(Q, QD, TAU).qdd      # (B, N12); .eps, .Y, .f1, .f2 (B, 6)
+>>> sim.run_batch(Q0, 3.0)["q"]                     # B copies of sim from Q0 (B, N12): (B, K, N12)
+>>> chaindyn.run_simulations([sim_a, sim_b, contact_sim], 3.0)   # each as .run(3.0): its record
+
 Logs of the command-line simulator (``chaindyn simulate … --out run.mcap``):
 
 >>> log = chaindyn.read_log("run.mcap")
@@ -50,6 +57,7 @@ from ._chaindyn import (
     WrenchReference,
     ZeroTorque,
     __version__,
+    run_simulations,
 )
 from .log import Log, read_log
 
@@ -68,6 +76,7 @@ __all__ = [
     "ZeroTorque",
     "Simulation",
     "SimulationRecord",
+    "run_simulations",
     "ChaindynError",
     "ModelError",
     "DynamicsError",

@@ -5,6 +5,15 @@ n is ``Arm.dof``; for a ``DualArm``, N12 = N1 + N2 is ``DualArm.dof`` and k = N1
 tuples, float32 or integer arrays); a wrong shape or length, or a non-finite entry, raises
 ``ValueError`` naming the argument (``"q: expected length 7, got 6"``). Results are fresh
 float64 numpy arrays.
+
+Batches (``*_batch``, ``Simulation.run_batch``, ``run_simulations``) take B states as (B, n)
+arrays (any B ≥ 0, any layout or dtype; B rows alike in every argument) and return (B, ...)
+arrays. They run over ``threads`` threads (``None``: rayon's global pool, one thread per
+core; an integer ≥ 1: a pool of that size, started at its first use and kept) with the GIL
+released, and each row is bit for bit the single-state call. A non-finite entry is a
+``ValueError`` naming its row and column; a row that fails numerically raises the
+single-state call's exception for the first failing row, its message prefixed ``"row b: "``
+and its ``row`` attribute b.
 """
 
 from os import PathLike
@@ -41,6 +50,8 @@ class DynamicsError(ChaindynError):
     singular in a common direction) or a projection onto the closed chain that does not
     converge (the message gives the closure error and the iterations)."""
 
+_Threads = Optional[int]
+
 class SimulationError(ChaindynError):
     """A simulation run that stopped (``Simulation.run`` / ``step``): the state became
     non-finite, the closure error before projection exceeded ``max_closure_error``, or a
@@ -52,6 +63,9 @@ class SimulationError(ChaindynError):
     """Everything recorded up to (and including) the failing step."""
     time: float
     """The time the core names (s)."""
+    index: int
+    """From ``Simulation.run_batch`` / ``run_simulations`` only: which run stopped (the
+    message then starts with ``"run i: "``)."""
 
 class Arm:
     """A serial chain from a base link to a tip link of a URDF: revolute, continuous and
@@ -144,6 +158,14 @@ class Arm:
         """(n,) gravity torques RNEA(q, 0, 0)."""
     def forward_dynamics(self, q: _Vec, qd: _Vec, tau: _Vec) -> _F64:
         """(n,) q̈ = D⁻¹ (τ − C(q, q̇)). Raises DynamicsError if D is singular."""
+    def forward_dynamics_batch(self, q: _Vec, qd: _Vec, tau: _Vec, threads: _Threads = None) -> _F64:
+        """(B, n) q̈ of B states, q, qd, tau (B, n): row b is ``forward_dynamics(q[b], qd[b],
+        tau[b])`` exactly. In parallel, GIL released (module notes). DynamicsError (``row``)
+        for the first row whose D is singular."""
+    def rnea_batch(self, q: _Vec, qd: _Vec, qdd: _Vec, threads: _Threads = None) -> _F64:
+        """(B, n) τ of B states, q, qd, qdd (B, n): row b is ``rnea(q[b], qd[b], qdd[b])``."""
+    def mass_matrix_batch(self, q: _Vec, threads: _Threads = None) -> npt.NDArray[np.float64]:
+        """(B, n, n) D(q[b]) of B configurations q (B, n), each full and symmetric."""
     def op_space(self, q: _Vec, qd: _Vec) -> Tuple[_F64, _F64]:
         """Operational space at the tool origin (MODEL.md §6, spatial, world-aligned):
         Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
@@ -214,7 +236,9 @@ class DualArmTerms:
     """(6,) [−m g; ω_c × K_c ω_c]."""
 
 class DualArmDynamics:
-    """Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen."""
+    """Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
+    ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
+    axis (qdd (B, N12), the wrenches (B, 6))."""
 
     qdd: _F64
     """(N12,) joint accelerations."""
@@ -292,6 +316,11 @@ class DualArm:
         """Given τ (N12,), q̈ and ε from the KKT system of MODEL.md §3 (Schur complement), and
         Y, f1, f2. The state should be consistent (closed chain, A* q̇ = 0). Raises
         DynamicsError if A* has rank < 6 or an arm's mass matrix is singular."""
+    def forward_dynamics_batch(self, q: _Vec, qd: _Vec, tau: _Vec, threads: _Threads = None) -> DualArmDynamics:
+        """``forward_dynamics`` of B consistent states, q, qd, tau (B, N12): a DualArmDynamics
+        of qdd (B, N12), eps, Y, f1, f2 (B, 6), row b exactly ``forward_dynamics(q[b], qd[b],
+        tau[b])``. In parallel, GIL released (module notes). DynamicsError (``row``) for the
+        first failing row."""
     def reduction(
         self,
         q: _Vec,
@@ -620,6 +649,20 @@ class Simulation:
         record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
         everything up to the failing step, if the run diverges; the simulation should then be
         discarded."""
+    def run_batch(self, q0: _Vec, duration: float, qd0: Optional[_Vec] = None, threads: _Threads = None) -> Dict[str, np.ndarray]:
+        """B copies of this simulation started from q0 (B, N12) (and qd0 (B, N12), default
+        zeros; projected onto the closed chain like ``q0``), run for ``duration`` seconds in
+        parallel with the GIL released. Each copy has this simulation's plant and options and
+        a fresh copy of the controller it was given (at construction, or the last one set
+        through ``controller``), and starts at t = 0: run b is exactly ``Simulation(plant,
+        controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
+
+        Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
+        ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
+        (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
+        ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+        starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
+        ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
         """One step of dt (SimulationError as ``run``)."""
     @property
@@ -644,6 +687,23 @@ class Simulation:
     @property
     def integrator(self) -> str:
         """"rk4" or "euler"."""
+
+
+def run_simulations(
+    simulations: Sequence[Union[Simulation, "ContactSimulation"]],
+    duration: float,
+    threads: _Threads = None,
+    on_error: str = "raise",
+) -> List[Union[SimulationRecord, "ContactRecord", SimulationError]]:
+    """Run every simulation (closed-chain and contact ones, mixed as needed: other scenarios,
+    gains, masses, initial states) for ``duration`` seconds, in parallel over ``threads``
+    threads with the GIL released; each advances exactly as ``sim.run(duration)`` would and
+    its record comes back in the input order. A run that stops: ``on_error="raise"`` raises
+    the first failing run's exception (as its ``run`` raises it, message prefixed
+    ``"run i: "``, attribute ``index``) after every run is done; ``on_error="return"`` puts
+    that exception object in the run's place. ValueError if a simulation is listed twice
+    (or is running in another thread); TypeError for anything else than a simulation."""
+    ...
 
 
 # --- command line and logs -------------------------------------------------------------

@@ -235,3 +235,42 @@ fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
     });
     assert_eq!(count, 0);
 }
+
+/// The batch functions build one workspace per block and then allocate nothing per row: in a
+/// one-thread pool (one block, run on the thread that counts), a batch of 200 rows allocates
+/// exactly as often as a batch of one row.
+#[test]
+fn batch_rows_allocate_nothing_after_the_workspace() {
+    use chaindyn::batch;
+    use chaindyn::closed_chain::DualArmData;
+    let model = panda(chaindyn::SE3::identity());
+    let n = model.dof();
+    let (dual, q0) = dual("panda", 0.4);
+    let n12 = dual.dof();
+    let mut r = rng(5);
+    let mut d = DualArmData::new(&dual);
+    let (q12, qd12) = closed_state(&dual, &mut d, &q0, &mut r);
+    let tau12 = random_vec(&mut r, n12, 10.0);
+    let mut counts = |b: usize| {
+        let (q, qd, u) = (random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 5.0));
+        let (q12, qd12, tau12) = (q12.repeat(b), qd12.repeat(b), tau12.repeat(b));
+        let (mut out, mut mass, mut qdd12, mut f1) = (vec![0.0; b * n], vec![0.0; b * n * n], vec![0.0; b * n12], vec![0.0; b * 6]);
+        batch::with_threads(std::num::NonZeroUsize::new(1), || {
+            [
+                allocations(|| batch::forward_dynamics(&model, &q, &qd, &u, &mut out).unwrap()),
+                allocations(|| batch::rnea(&model, &q, &qd, &u, &mut out)),
+                allocations(|| batch::crba(&model, &q, &mut mass)),
+                allocations(|| {
+                    let out = batch::DualArmOut { qdd: &mut qdd12, f1: Some(&mut f1), ..Default::default() };
+                    batch::dual_arm_forward_dynamics(&dual, &q12, &qd12, &tau12, out).unwrap()
+                }),
+            ]
+        })
+        .unwrap()
+    };
+    let (one, many) = (counts(1), counts(200));
+    for (name, (a, b)) in ["forward_dynamics", "rnea", "crba", "dual_arm_forward_dynamics"].iter().zip(one.iter().zip(&many)) {
+        assert!(*a > 0, "{name}: the workspace is built inside the batch");
+        assert_eq!(a, b, "{name}: a batch of 200 rows allocated {b} times, one row {a} times");
+    }
+}

@@ -1,16 +1,18 @@
 //! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
 //! (the core `Data`).
 
-use crate::convert::{out_matrix, out_pose, out_vector, pose, vector, vector_into};
-use crate::errors::{guard, guard_ok};
+use crate::convert::{batch_rows, out_matrix, out_pose, out_rows, out_vector, pose, vector, vector_into};
+use crate::errors::{batch, guard, guard_ok};
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
 use nalgebra::Vector3;
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping, PyType};
+use std::convert::Infallible;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 type Vec1<'py> = Bound<'py, PyArray1<f64>>;
 type Mat2<'py> = Bound<'py, PyArray2<f64>>;
@@ -19,7 +21,8 @@ type Mat2<'py> = Bound<'py, PyArray2<f64>>;
 /// the world, a tool frame on the tip link and gravity. See `Arm.from_urdf`.
 #[pyclass(module = "chaindyn")]
 pub struct Arm {
-    model: Model,
+    /// Shared with the batch calls in flight, which run without a borrow of the `Arm`.
+    model: Arc<Model>,
     data: Data,
     /// The checked arguments of the current call (q, then the velocity-like ones), reused
     /// so that a call allocates nothing but its outputs.
@@ -77,7 +80,7 @@ impl Arm {
     fn new(model: Model) -> Arm {
         let data = Data::new(&model);
         let n = model.dof();
-        Arm { model, data, args: [vec![0.0; n], vec![0.0; n], vec![0.0; n]] }
+        Arm { model: Arc::new(model), data, args: [vec![0.0; n], vec![0.0; n], vec![0.0; n]] }
     }
 
     /// The core model (copied into a `DualArm`).
@@ -350,6 +353,67 @@ impl Arm {
         let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || alg::potential_energy(m, d, &q))
+    }
+
+    /// Forward dynamics of B states: q, qd, tau (B, n) → q̈ (B, n); row b is exactly
+    /// `forward_dynamics(q[b], qd[b], tau[b])`. Runs over `threads` threads (None: every
+    /// core) with the GIL released. Raises ValueError for a bad shape or a non-finite entry
+    /// (naming its row), DynamicsError naming the first row whose mass matrix is singular
+    /// (message `row b: ...`, attribute `.row`).
+    #[pyo3(signature = (q, qd, tau, threads=None))]
+    fn forward_dynamics_batch<'py>(
+        slf: &Bound<'py, Self>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        threads: Option<i64>,
+    ) -> PyResult<Mat2<'py>> {
+        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let n = model.dof();
+        let threads = crate::convert::threads(threads)?;
+        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
+        let mut qdd = vec![0.0; b * n];
+        batch(py, threads, || chaindyn::batch::forward_dynamics(&model, &q, &qd, &tau, &mut qdd))?;
+        out_rows(py, qdd, [b, n])
+    }
+
+    /// Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
+    /// `rnea(q[b], qd[b], qdd[b])`. Threads and errors as for `forward_dynamics_batch`.
+    #[pyo3(signature = (q, qd, qdd, threads=None))]
+    fn rnea_batch<'py>(
+        slf: &Bound<'py, Self>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
+        threads: Option<i64>,
+    ) -> PyResult<Mat2<'py>> {
+        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let n = model.dof();
+        let threads = crate::convert::threads(threads)?;
+        let (b, [q, qd, qdd]) = batch_rows([(q, "q"), (qd, "qd"), (qdd, "qdd")], n)?;
+        let mut tau = vec![0.0; b * n];
+        batch(py, threads, || {
+            chaindyn::batch::rnea(&model, &q, &qd, &qdd, &mut tau);
+            Ok::<_, Infallible>(())
+        })?;
+        out_rows(py, tau, [b, n])
+    }
+
+    /// Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
+    /// `D[b]` is exactly `mass_matrix(q[b])`. Threads and errors as for
+    /// `forward_dynamics_batch`.
+    #[pyo3(signature = (q, threads=None))]
+    fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<i64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let n = model.dof();
+        let threads = crate::convert::threads(threads)?;
+        let (b, [q]) = batch_rows([(q, "q")], n)?;
+        let mut mass = vec![0.0; b * n * n];
+        batch(py, threads, || {
+            chaindyn::batch::crba(&model, &q, &mut mass);
+            Ok::<_, Infallible>(())
+        })?;
+        out_rows(py, mass, [b, n, n])
     }
 
     fn __repr__(&self) -> String {

@@ -876,12 +876,12 @@ impl ContactRecord {
 /// every step. The simulation owns a copy of the controller.
 #[pyclass(module = "chaindyn")]
 pub struct ContactSimulation {
-    inner: ct::Simulation<Traj>,
+    pub(crate) inner: ct::Simulation<Traj>,
     d: usize,
 }
 
 impl ContactSimulation {
-    fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
+    pub(crate) fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
         Bound::new(py, ContactRecord::from_core(py, self.inner.record())?)
     }
 }
@@ -1133,7 +1133,7 @@ impl ContactSimulation {
 }
 
 impl ContactSimulation {
-    fn inner_dt(&self) -> f64 {
+    pub(crate) fn inner_dt(&self) -> f64 {
         self.inner.options().dt
     }
 }

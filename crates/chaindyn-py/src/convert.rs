@@ -234,3 +234,66 @@ pub fn columns(obj: &Bound<'_, PyAny>, name: &str, rows: usize, max_cols: usize)
     check_finite(m.as_slice(), name)?;
     Ok(m)
 }
+
+// --- batches ----------------------------------------------------------------------------
+
+/// A 2-D array of shape `(B, n)` (any B ≥ 0, any layout, any float64-convertible array-like)
+/// with finite entries, copied into B·n row-major values; returns `(B, values)`. A non-finite
+/// entry is a `ValueError` naming its row and column.
+pub fn rows(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(usize, Vec<f64>)> {
+    let a = array(obj, name)?;
+    let shape = a.shape();
+    if shape.len() != 2 || shape[1] != n {
+        return Err(PyValueError::new_err(format!("{name}: expected shape (B, {n}), got {}", shape_text(shape))));
+    }
+    let view = a.as_array();
+    let values: Vec<f64> = match view.as_slice() {
+        Some(s) => s.to_vec(),
+        None => view.iter().copied().collect(),
+    };
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok((shape[0], values)),
+        Some(i) => Err(PyValueError::new_err(format!(
+            "{name} contains a non-finite value ({} at row {}, column {})",
+            values[i],
+            i / n,
+            i % n
+        ))),
+    }
+}
+
+/// [`rows`] for the `K` arguments of one batch call, which must all have the same B.
+pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize) -> PyResult<(usize, [Vec<f64>; K])> {
+    let mut b = None;
+    let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::new());
+    for (k, (obj, name)) in args.into_iter().enumerate() {
+        let (rows_k, values) = rows(obj, name, n)?;
+        match b {
+            None => b = Some((rows_k, name)),
+            Some((b0, first)) if b0 != rows_k => {
+                return Err(PyValueError::new_err(format!("{name}: expected {b0} rows like {first}, got {rows_k}")));
+            }
+            Some(_) => {}
+        }
+        out[k] = values;
+    }
+    Ok((b.map_or(0, |(b, _)| b), out))
+}
+
+/// The `threads` argument of a batch: `None` (every core) or an integer ≥ 1.
+pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>> {
+    match threads {
+        None => Ok(None),
+        Some(k) => usize::try_from(k)
+            .ok()
+            .and_then(std::num::NonZeroUsize::new)
+            .map(Some)
+            .ok_or_else(|| PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
+    }
+}
+
+/// Row-major values as a C-ordered float64 array of `shape` (the values are moved, not copied).
+pub fn out_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, values: Vec<f64>, shape: D) -> PyResult<Bound<'py, numpy::PyArray<f64, D::Dim>>> {
+    use numpy::PyArrayMethods;
+    numpy::PyArray1::from_vec(py, values).reshape(shape)
+}

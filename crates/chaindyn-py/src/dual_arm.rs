@@ -3,20 +3,22 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{indices, matrix, out_matrix, out_pose, out_vector, vector};
-use crate::errors::{guard, guard_ok};
+use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, out_rows, out_vector, vector};
+use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
 use chaindyn::{DualArmData, DualArmModel};
 use nalgebra::{DVector, Matrix3, Matrix4};
-use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
+use std::sync::Arc;
 
 type Vec1<'py> = Bound<'py, PyArray1<f64>>;
 type Arr1 = Py<PyArray1<f64>>;
 type Arr2 = Py<PyArray2<f64>>;
+type ArrD = Py<PyArrayDyn<f64>>;
 
 /// `Name(field=..., ...)`: 1-D arrays by value (4 significant digits), larger arrays by shape,
 /// lists of arrays element-wise.
@@ -230,30 +232,31 @@ impl DualArmTerms {
     }
 }
 
-/// Closed-chain forward dynamics at a state (MODEL.md §3).
+/// Closed-chain forward dynamics at a state (MODEL.md §3); from `forward_dynamics_batch`, of
+/// B states (every array with a leading batch axis).
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmDynamics {
     /// Joint accelerations (N12,).
     #[pyo3(get)]
-    qdd: Arr1,
+    qdd: ArrD,
     /// Internal wrench ε (6,) at the centre of mass.
     #[pyo3(get)]
-    eps: Arr1,
+    eps: ArrD,
     /// Object wrench Y = Λ v̇_c + h_c (6,).
     #[pyo3(get, name = "Y")]
-    y: Arr1,
+    y: ArrD,
     /// Wrench (6,) arm 1's tool exerts on the object at its origin, world coordinates.
     #[pyo3(get)]
-    f1: Arr1,
+    f1: ArrD,
     /// Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates.
     #[pyo3(get)]
-    f2: Arr1,
+    f2: ArrD,
 }
 
 #[pymethods]
 impl DualArmDynamics {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let v = |a: &ArrD| a.bind(py).clone().into_any();
         repr_fields(py, "DualArmDynamics", &[
             ("qdd", v(&self.qdd)),
             ("eps", v(&self.eps)),
@@ -339,7 +342,8 @@ impl DualArmReduction {
 /// workspace; methods are not re-entrant.
 #[pyclass(module = "chaindyn")]
 pub struct DualArm {
-    model: DualArmModel,
+    /// Shared with the batch calls in flight, which run without a borrow of the `DualArm`.
+    model: Arc<DualArmModel>,
     data: DualArmData,
     red: Reduction,
 }
@@ -348,7 +352,7 @@ impl DualArm {
     /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
     pub(crate) fn from_model(model: DualArmModel) -> Self {
         let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
-        DualArm { model, data, red }
+        DualArm { model: Arc::new(model), data, red }
     }
 
     /// The core model (copied into a controller or a simulation).
@@ -411,7 +415,7 @@ impl DualArm {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
         let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
-        Ok(DualArm { model, data, red })
+        Ok(DualArm { model: Arc::new(model), data, red })
     }
 
     /// N12 = arm1.dof + arm2.dof (the length of q).
@@ -434,7 +438,7 @@ impl DualArm {
 
     #[setter]
     fn set_c1(&mut self, py: Python<'_>, c1: f64) -> PyResult<()> {
-        let model = &mut self.model;
+        let model = Arc::make_mut(&mut self.model);
         guard(py, || model.set_c1(c1))
     }
 
@@ -495,7 +499,7 @@ impl DualArm {
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || cc::forward_dynamics(m, d, &q, &qd, &tau))?;
         let d = &self.data;
-        let v = |x: &[f64]| out_vector(py, x).unbind();
+        let v = |x: &[f64]| out_vector(py, x).to_dyn().clone().unbind();
         Ok(DualArmDynamics {
             qdd: v(d.qdd.as_slice()),
             eps: v(d.eps.as_slice()),
@@ -503,6 +507,33 @@ impl DualArm {
             f1: v(d.f[0].as_slice()),
             f2: v(d.f[1].as_slice()),
         })
+    }
+
+    /// Closed-chain forward dynamics of B states: q, qd, tau (B, N12) (states on the closed
+    /// chain, as for `forward_dynamics`) → a DualArmDynamics whose qdd is (B, N12) and eps,
+    /// Y, f1, f2 are (B, 6); row b is exactly `forward_dynamics(q[b], qd[b], tau[b])`. Runs
+    /// over `threads` threads (None: every core) with the GIL released. Raises ValueError
+    /// for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
+    /// failing row (message `row b: ...`, attribute `.row`).
+    #[pyo3(signature = (q, qd, tau, threads=None))]
+    fn forward_dynamics_batch<'py>(
+        slf: &Bound<'py, Self>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        threads: Option<i64>,
+    ) -> PyResult<DualArmDynamics> {
+        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let n = model.dof();
+        let threads = crate::convert::threads(threads)?;
+        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
+        let (mut qdd, mut eps, mut y, mut f1, mut f2) = (vec![0.0; b * n], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6]);
+        batch(py, threads, || {
+            let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };
+            chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &qd, &tau, out)
+        })?;
+        let v = |x: Vec<f64>, w: usize| -> PyResult<ArrD> { Ok(out_rows(py, x, [b, w])?.to_dyn().clone().unbind()) };
+        Ok(DualArmDynamics { qdd: v(qdd, n)?, eps: v(eps, 6)?, y: v(y, 6)?, f1: v(f1, 6)?, f2: v(f2, 6)? })
     }
 
     /// Pseudovelocities ν = B q̇ at (q, q̇): T = [A*; B], Π, Σ, Ḃq̇.

@@ -17,13 +17,16 @@
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
+use chaindyn::batch::{BatchError, PoolError};
 use chaindyn::sim::SimError;
 use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError};
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
 use std::any::Any;
+use std::convert::Infallible;
+use std::num::NonZeroUsize;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 static CHAINDYN_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -245,6 +248,48 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
         Ok(()) => err,
         Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
     }
+}
+
+/// `err` with its message prefixed by `{label} {index}: ` and the attribute `{attr}` set to
+/// `index` (which row of a batch, which run of a list of simulations).
+pub fn indexed(py: Python<'_>, err: PyErr, label: &str, attr: &str, index: usize) -> PyErr {
+    let value = err.value(py);
+    let message = value.str().map(|s| s.to_string()).unwrap_or_default();
+    match value.setattr("args", (format!("{label} {index}: {message}"),)).and(value.setattr(attr, index)) {
+        Ok(()) => err,
+        Err(_) => raise(py, &CHAINDYN_ERROR, format!("internal error in chaindyn: cannot name {label} {index}")),
+    }
+}
+
+/// A failed row of a batch: the exception of the row's own error (as the single-state call
+/// raises it), its message prefixed by `row {row}: `, with the attribute `row`.
+impl<E: IntoPyErr + std::error::Error + 'static> IntoPyErr for BatchError<E> {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        let row = self.row;
+        indexed(py, self.source.into_py_err(py), "row", "row", row)
+    }
+}
+
+impl IntoPyErr for Infallible {
+    fn into_py_err(self, _py: Python<'_>) -> PyErr {
+        match self {}
+    }
+}
+
+/// Run a batch with the GIL released, in a pool of `threads` (`None`: the global pool, every
+/// core). A panic becomes a `ChaindynError` as in [`guard`], a pool that cannot start a
+/// `RuntimeError`; the batch's own error is mapped.
+pub fn batch<T: Send, E: IntoPyErr + Send>(py: Python<'_>, threads: Option<NonZeroUsize>, f: impl Send + FnOnce() -> Result<T, E>) -> PyResult<T> {
+    match detached(py, || chaindyn::batch::with_threads(threads, f))? {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(e.into_py_err(py)),
+        Err(e) => Err(pool_error(e)),
+    }
+}
+
+/// A thread pool that cannot start, as a `RuntimeError`.
+pub fn pool_error(e: PoolError) -> PyErr {
+    PyRuntimeError::new_err(e.to_string())
 }
 
 impl IntoPyErr for PyErr {

@@ -6,7 +6,8 @@
 //! - [`dual_arm`]: `RigidObject` and `DualArm`, two arms holding one object (closed chain);
 //! - [`control`]: `DecoupledController` with its references (`PoseReference`,
 //!   `WrenchReference`, `Schedule`), and `ZeroTorque`;
-//! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`;
+//! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`, and
+//!   `run_simulations` (many simulations in parallel);
 //! - [`contact`]: Featherstone's contact model and hybrid control (`ChangeOfBasis`,
 //!   `contact_force`, `hybrid_force`, `Contact`, `Environment`, `HybridController`,
 //!   `ContactSimulation`, ...);
@@ -40,6 +41,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<control::ZeroTorque>()?;
     m.add_class::<sim::Simulation>()?;
     m.add_class::<sim::SimulationRecord>()?;
+    m.add_function(wrap_pyfunction!(sim::run_simulations, m)?)?;
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
     contact::register(m)?;

@@ -4,11 +4,14 @@
 //! The simulation owns a copy of the controller it was given (the core's `Simulation<C>` owns
 //! `C`); `Simulation.controller` reads and replaces that copy. A run releases the GIL.
 
+use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{non_negative, out_vector, positive, vector};
+use crate::convert::{batch_rows, non_negative, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
-use crate::errors::{detached, guard, simulation_error};
-use chaindyn::ClosedChainError;
+use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, simulation_error, IntoPyErr};
+use chaindyn::batch;
+use chaindyn::contact as ct;
+use chaindyn::{ClosedChainError, ContactError, DualArmModel};
 use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
@@ -16,7 +19,7 @@ use nalgebra::DVector;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 type Arr1 = Py<PyArray1<f64>>;
 type Arr2 = Py<PyArray2<f64>>;
@@ -27,6 +30,15 @@ type Arr2 = Py<PyArray2<f64>>;
 pub(crate) enum Ctrl {
     Decoupled(CoreDecoupled),
     Zero(sim::ZeroTorque),
+}
+
+impl Clone for Ctrl {
+    fn clone(&self) -> Self {
+        match self {
+            Ctrl::Decoupled(c) => Ctrl::Decoupled(c.clone()),
+            Ctrl::Zero(z) => Ctrl::Zero(sim::ZeroTorque(z.0.clone())),
+        }
+    }
 }
 
 impl Controller for Ctrl {
@@ -176,6 +188,8 @@ pub struct Simulation {
     inner: sim::Simulation<Ctrl>,
     /// q0 of the simulation's decoupled controller, for the `controller` getter.
     ctrl_q0: Option<Vec<f64>>,
+    /// The plant and the controller as given (before any step), for `run_batch`.
+    start: (DualArmModel, Ctrl),
 }
 
 impl Simulation {
@@ -236,8 +250,9 @@ impl Simulation {
             Some(v) => vector(v, "qd0", n)?,
             None => vec![0.0; n],
         };
+        let start = (model.clone(), ctrl.clone());
         let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
-        Ok(Simulation { inner, ctrl_q0 })
+        Ok(Simulation { inner, ctrl_q0, start })
     }
 
     /// Run for `duration` seconds (round(duration / dt) steps) with the GIL released; returns
@@ -251,6 +266,68 @@ impl Simulation {
             Ok(()) => Ok(record),
             Err(e) => Err(simulation_error(py, e, record.into_any())),
         }
+    }
+
+    /// Run B copies of this simulation, one from each initial state q0[b] (qd0[b], default
+    /// zero), for `duration` seconds, in parallel over `threads` threads (None: every core)
+    /// with the GIL released. Each copy starts at t = 0 with this simulation's plant, options
+    /// and a fresh copy of the controller it was given (the constructor's, or the last one set
+    /// through `controller`), so run b is exactly
+    /// `Simulation(plant, controller, q0=q0[b], qd0=qd0[b], ...).run(duration)`; this
+    /// simulation itself does not move. Returns every channel of `SimulationRecord`, stacked:
+    /// `t` (B, K), `q` (B, K, N12), `object_pose` (B, K, 4, 4), `eps` (B, K, 6), ...
+    /// Raises ValueError for bad shapes, ChaindynError subclasses for the first failing run
+    /// (its message starts with `run b: `, attribute `.index`; a diverged run is a
+    /// SimulationError with that run's `.record`).
+    #[pyo3(signature = (q0, duration, qd0=None, threads=None))]
+    fn run_batch<'py>(
+        slf: &Bound<'py, Self>,
+        q0: &Bound<'py, PyAny>,
+        duration: f64,
+        qd0: Option<&Bound<'py, PyAny>>,
+        threads: Option<i64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let ((plant, ctrl), options) = {
+            let s = slf.borrow();
+            (s.start.clone(), s.inner.options.clone())
+        };
+        let n = plant.dof();
+        let duration = non_negative(duration, "duration")?;
+        let threads = crate::convert::threads(threads)?;
+        let (b, q0, qd0) = match qd0 {
+            Some(qd0) => {
+                let (b, [q0, qd0]) = batch_rows([(q0, "q0"), (qd0, "qd0")], n)?;
+                (b, q0, qd0)
+            }
+            None => {
+                let (b, [q0]) = batch_rows([(q0, "q0")], n)?;
+                (b, q0, vec![0.0; b * n])
+            }
+        };
+        let runs: Vec<usize> = (0..b).collect();
+        // A failed run: its error and its record (none if it could not start).
+        let run = |&i: &usize| -> Result<Record, Box<(sim::SimError, Option<Record>)>> {
+            let r = i * n..(i + 1) * n;
+            let mut s = sim::Simulation::new(plant.clone(), ctrl.clone(), options.clone(), &q0[r.clone()], &qd0[r]).map_err(|e| Box::new((e, None)))?;
+            match s.run(duration) {
+                Ok(()) => Ok(s.take_record()),
+                Err(e) => Err(Box::new((e, Some(s.take_record())))),
+            }
+        };
+        let results = detached(py, || batch::with_threads(threads, || batch::map(&runs, run)))?.map_err(pool_error)?;
+        let mut records = Vec::with_capacity(b);
+        for (i, result) in results.into_iter().enumerate() {
+            match result.map_err(|e| *e) {
+                Ok(record) => records.push(record),
+                Err((e, None)) => return Err(indexed(py, e.into_py_err(py), "run", "index", i)),
+                Err((e, Some(record))) => {
+                    let record = Bound::new(py, SimulationRecord::from_core(py, &record)?)?;
+                    return Err(indexed(py, simulation_error(py, e, record.into_any()), "run", "index", i));
+                }
+            }
+        }
+        stacked(py, &records, n)
     }
 
     /// One step of dt. Raises SimulationError (with `.record`) if it diverges.
@@ -305,6 +382,7 @@ impl Simulation {
     #[setter]
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
         let (ctrl, q0) = controller_arg(controller, self.inner.plant().dof())?;
+        self.start.1 = ctrl.clone();
         self.inner.controller = ctrl;
         self.ctrl_q0 = q0;
         Ok(())
@@ -344,4 +422,145 @@ impl Simulation {
             self.inner.record().len()
         )
     }
+}
+
+/// A channel of a record.
+type Channel = fn(&Record) -> &Vec<f64>;
+
+/// The channels of `records` (B runs of K recorded steps each) stacked along a leading batch
+/// axis, by the names of `SimulationRecord`.
+fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound<'py, PyDict>> {
+    let (b, k) = (records.len(), records.first().map_or(0, Record::len));
+    let cat = |f: Channel| -> Vec<f64> { records.iter().flat_map(|r| f(r).iter().copied()).collect() };
+    let d = PyDict::new(py);
+    for (name, f) in [("t", (|r| &r.t) as Channel), ("c1", |r| &r.c1), ("energy", |r| &r.energy)] {
+        d.set_item(name, out_rows(py, cat(f), [b, k])?)?;
+    }
+    for (name, f) in [("q", (|r| &r.q) as Channel), ("qd", |r| &r.qd), ("tau", |r| &r.tau)] {
+        d.set_item(name, out_rows(py, cat(f), [b, k, n])?)?;
+    }
+    d.set_item("object_pose", out_rows(py, cat(|r| &r.object_pose), [b, k, 4, 4])?)?;
+    let six: [(&str, Channel); 8] = [
+        ("object_twist", |r| &r.object_twist),
+        ("eps", |r| &r.eps),
+        ("eps_ref", |r| &r.eps_ref),
+        ("f1", |r| &r.f1),
+        ("f2", |r| &r.f2),
+        ("y", |r| &r.y),
+        ("closure_error", |r| &r.closure_error),
+        ("pose_error", |r| &r.pose_error),
+    ];
+    for (name, f) in six {
+        d.set_item(name, out_rows(py, cat(f), [b, k, 6])?)?;
+    }
+    let saturated = PyArray1::from_iter(py, records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s))));
+    d.set_item("saturated", saturated.reshape([b, k])?)?;
+    Ok(d)
+}
+
+// --- many simulations at once -------------------------------------------------------------
+
+/// A simulation of the list given to `run_simulations`, borrowed for the run.
+enum Job<'a> {
+    Chain(&'a mut sim::Simulation<Ctrl>),
+    Contact(&'a mut ct::Simulation<crate::contact::Traj>, usize),
+}
+
+enum Held<'py> {
+    Chain(PyRefMut<'py, Simulation>),
+    Contact(PyRefMut<'py, ContactSimulation>),
+}
+
+enum RunError {
+    Chain(sim::SimError),
+    Contact(ContactError),
+}
+
+/// Run every simulation of `simulations` (chaindyn.Simulation and chaindyn.ContactSimulation
+/// objects, mixed as needed: runs of different scenarios, gains, masses or initial states)
+/// for `duration` seconds, in parallel over `threads` threads (None: every core) with the
+/// GIL released. Each simulation advances exactly as `sim.run(duration)` would; returns the
+/// records (SimulationRecord / ContactRecord) in the input order. A run that stops: with
+/// `on_error="raise"` (default) the first failing run's exception is raised once all runs are
+/// done (as `sim.run` raises it, its message starting with `run i: `, attribute `.index`);
+/// with `on_error="return"` that exception object takes the run's place in the list.
+#[pyfunction]
+#[pyo3(signature = (simulations, duration, threads=None, on_error="raise"))]
+pub fn run_simulations<'py>(
+    py: Python<'py>,
+    simulations: &Bound<'py, PyAny>,
+    duration: f64,
+    threads: Option<i64>,
+    on_error: &str,
+) -> PyResult<Bound<'py, PyList>> {
+    let duration = non_negative(duration, "duration")?;
+    let threads = crate::convert::threads(threads)?;
+    let raise = match on_error {
+        "raise" => true,
+        "return" => false,
+        other => return Err(PyValueError::new_err(format!("on_error: expected 'raise' or 'return', got '{other}'"))),
+    };
+    let items = simulations
+        .try_iter()
+        .map_err(|_| PyTypeError::new_err("simulations: expected a sequence of chaindyn.Simulation or chaindyn.ContactSimulation"))?;
+    let mut held = Vec::new();
+    for (i, item) in items.enumerate() {
+        let item = item?;
+        let busy = || PyValueError::new_err(format!("simulations[{i}]: already in use (listed twice, or running in another thread)"));
+        if let Ok(s) = item.cast::<Simulation>() {
+            held.push(Held::Chain(s.try_borrow_mut().map_err(|_| busy())?));
+        } else if let Ok(s) = item.cast::<ContactSimulation>() {
+            held.push(Held::Contact(s.try_borrow_mut().map_err(|_| busy())?));
+        } else {
+            let kind = item.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+            return Err(PyTypeError::new_err(format!("simulations[{i}]: expected a chaindyn.Simulation or chaindyn.ContactSimulation, got {kind}")));
+        }
+    }
+    let mut jobs: Vec<Job<'_>> = held
+        .iter_mut()
+        .map(|h| match h {
+            Held::Chain(s) => Job::Chain(&mut s.inner),
+            Held::Contact(s) => {
+                let steps = (duration / s.inner_dt()).round() as usize;
+                Job::Contact(&mut s.inner, steps)
+            }
+        })
+        .collect();
+    let results = detached(py, || {
+        batch::with_threads(threads, || {
+            batch::map_mut(&mut jobs, |job| match job {
+                Job::Chain(s) => s.run(duration).map_err(RunError::Chain),
+                Job::Contact(s, steps) => s.run(*steps).map_err(RunError::Contact),
+            })
+        })
+    })?
+    .map_err(pool_error)?;
+    drop(jobs);
+    let out = PyList::empty(py);
+    for (i, (h, result)) in held.iter().zip(results).enumerate() {
+        let (record, err) = match h {
+            Held::Chain(s) => {
+                let record = s.record_object(py)?.into_any();
+                let err = match result {
+                    Err(RunError::Chain(e)) => Some(simulation_error(py, e, record.clone())),
+                    _ => None,
+                };
+                (record, err)
+            }
+            Held::Contact(s) => {
+                let record = s.record_object(py)?.into_any();
+                let err = match result {
+                    Err(RunError::Contact(e)) => Some(contact_run_error(py, e, record.clone(), s.inner.time())),
+                    _ => None,
+                };
+                (record, err)
+            }
+        };
+        match err {
+            None => out.append(record)?,
+            Some(e) if raise => return Err(indexed(py, e, "run", "index", i)),
+            Some(e) => out.append(indexed(py, e, "run", "index", i).value(py))?,
+        }
+    }
+    Ok(out)
 }

@@ -20,6 +20,7 @@
 //! ```
 
 pub mod algorithms;
+pub mod batch;
 pub mod closed_chain;
 pub mod control;
 pub mod contact;

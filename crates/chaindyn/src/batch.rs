@@ -1,0 +1,385 @@
+//! Batches for sweeps: the same computation on B states, or B simulations, spread over the
+//! cores (rayon's thread pool, with the default-on `parallel` feature; without it everything
+//! here runs serially on the calling thread, with the same results).
+//!
+//! - Row batches ([`forward_dynamics`], [`rnea`], [`crba`], [`dual_arm_forward_dynamics`]):
+//!   inputs and outputs are row-major slices of B rows (`q[b*n..(b+1)*n]` is row b). The rows
+//!   are cut into contiguous blocks that the pool's threads share out; each thread builds its
+//!   workspace (`Data`, `DualArmData`) once, at its first block, and runs the single-state
+//!   algorithm on the rows of its blocks in order, allocating nothing more. Each row is exactly
+//!   the single-state call, so the results are bit-identical to a loop, for any number of
+//!   threads.
+//! - Run batches ([`map`], [`map_mut`], [`run_simulations`], [`run_contact_simulations`]):
+//!   one task per item, results in the input order.
+//!
+//! Every function runs in the current rayon pool (the global one, by default all cores, or the
+//! pool of an enclosing `ThreadPool::install`); [`with_threads`] runs a closure in a pool of a
+//! given size (started once, then kept). A wrong slice length is a caller bug and panics naming the argument; a numerical
+//! failure is a [`BatchError`] naming the first failing row (on error, the output rows of that
+//! row's block from that row on are left as they were).
+
+use crate::algorithms as alg;
+use crate::closed_chain::{self as cc, DualArmData, DualArmModel};
+use crate::contact::sim::Simulation as ContactSimulation;
+use crate::contact::Trajectory;
+use crate::data::Data;
+use crate::error::{ClosedChainError, ContactError, DynamicsError};
+use crate::model::Model;
+use crate::sim::{Controller, SimError, Simulation};
+use std::convert::Infallible;
+use std::num::NonZeroUsize;
+
+/// Row `row` of a batch failed with `source`; the lowest failing row is reported.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("row {row}: {source}")]
+pub struct BatchError<E: std::error::Error + 'static> {
+    pub row: usize,
+    #[source]
+    pub source: E,
+}
+
+/// A thread pool of the requested size could not be started.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("cannot start a pool of {threads} threads: {message}")]
+pub struct PoolError {
+    pub threads: usize,
+    pub message: String,
+}
+
+/// Run `f` with `threads` pool threads: `None` runs it in the current pool (by default
+/// rayon's global pool of one thread per core), `Some(k)` in chaindyn's pool of `k` threads,
+/// started at the first call that asks for `k` and kept for later ones. Without the
+/// `parallel` feature `f` runs on the calling thread either way.
+pub fn with_threads<R: Send>(threads: Option<NonZeroUsize>, f: impl FnOnce() -> R + Send) -> Result<R, PoolError> {
+    #[cfg(feature = "parallel")]
+    if let Some(k) = threads {
+        return Ok(pool(k)?.install(f));
+    }
+    #[cfg(not(feature = "parallel"))]
+    let _ = threads;
+    Ok(f())
+}
+
+/// The kept pool of `k` threads (started on first use).
+#[cfg(feature = "parallel")]
+fn pool(k: NonZeroUsize) -> Result<std::sync::Arc<rayon::ThreadPool>, PoolError> {
+    use std::sync::{Arc, Mutex, OnceLock, PoisonError};
+    static POOLS: OnceLock<Mutex<Vec<(NonZeroUsize, Arc<rayon::ThreadPool>)>>> = OnceLock::new();
+    let mut pools = POOLS.get_or_init(Default::default).lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == k) {
+        return Ok(Arc::clone(p));
+    }
+    let p = rayon::ThreadPoolBuilder::new()
+        .num_threads(k.get())
+        .thread_name(move |i| format!("chaindyn-{k}-{i}"))
+        .build()
+        .map_err(|e| PoolError { threads: k.get(), message: e.to_string() })?;
+    let p = Arc::new(p);
+    pools.push((k, Arc::clone(&p)));
+    Ok(p)
+}
+
+/// Threads of the current pool (1 without the `parallel` feature).
+pub fn current_threads() -> usize {
+    #[cfg(feature = "parallel")]
+    return rayon::current_num_threads();
+    #[cfg(not(feature = "parallel"))]
+    1
+}
+
+// --- row batches -----------------------------------------------------------------------
+
+/// Number of rows of a batch argument of `width` values per row, or a panic naming it.
+#[track_caller]
+fn rows_of(what: &str, width: usize, len: usize) -> usize {
+    if width == 0 || len % width != 0 {
+        panic!("{what}: expected whole rows of {width} values, got {len} values");
+    }
+    len / width
+}
+
+/// Check that a batch argument has `rows` rows of `width` values.
+#[track_caller]
+fn check_rows(what: &str, rows: usize, width: usize, len: usize) {
+    if len != rows * width {
+        panic!("{what}: expected {rows} rows of {width} values ({} values), got {len}", rows * width);
+    }
+}
+
+/// `K` row-major output buffers of a block of rows, buffer k holding `widths[k]` values per
+/// row (an unwanted output is an empty buffer of width 0).
+struct Rows<'a, const K: usize> {
+    bufs: [&'a mut [f64]; K],
+    widths: [usize; K],
+}
+
+impl<'a, const K: usize> Rows<'a, K> {
+    /// The first `r` rows and the rest.
+    #[cfg(feature = "parallel")]
+    fn split(self, r: usize) -> (Self, Self) {
+        let mut lo: [&'a mut [f64]; K] = std::array::from_fn(|_| Default::default());
+        let mut hi: [&'a mut [f64]; K] = std::array::from_fn(|_| Default::default());
+        for (k, buf) in self.bufs.into_iter().enumerate() {
+            let (a, b) = buf.split_at_mut(r * self.widths[k]);
+            lo[k] = a;
+            hi[k] = b;
+        }
+        (Rows { bufs: lo, widths: self.widths }, Rows { bufs: hi, widths: self.widths })
+    }
+    /// Row `i` (within the block) of every buffer.
+    fn row(&mut self, i: usize) -> [&mut [f64]; K] {
+        let mut k = 0;
+        self.bufs.each_mut().map(|b| {
+            let w = self.widths[k];
+            k += 1;
+            &mut b[i * w..(i + 1) * w]
+        })
+    }
+}
+
+/// Blocks of rows per pool thread: enough for an idle thread to take over the blocks of a
+/// busy one (another program, another batch), few enough to cost nothing (a block is a
+/// `rayon::join` and an uncontended lock).
+#[cfg(feature = "parallel")]
+const BLOCKS_PER_THREAD: usize = 8;
+
+/// Run `row(workspace, b, outputs of row b)` for the `rows` rows, in order within contiguous
+/// blocks of rows that the pool's threads share out (about [`BLOCKS_PER_THREAD`] per thread,
+/// one block on the calling thread if the pool has one thread or there is one row). Each
+/// thread builds one workspace with `init`, at its first block, and keeps it for its later
+/// blocks. A block stops at its first error; the error of the lowest block, hence of the
+/// lowest failing row, is returned.
+fn for_rows<const K: usize, W, E, I, F>(rows: usize, out: Rows<'_, K>, init: I, row: F) -> Result<(), BatchError<E>>
+where
+    W: Send,
+    E: std::error::Error + Send + 'static,
+    I: Fn() -> W + Sync,
+    F: Fn(&mut W, usize, [&mut [f64]; K]) -> Result<(), E> + Sync,
+{
+    let run = |work: &mut W, start: usize, len: usize, mut out: Rows<'_, K>| -> Result<(), BatchError<E>> {
+        for i in 0..len {
+            row(work, start + i, out.row(i)).map_err(|source| BatchError { row: start + i, source })?;
+        }
+        Ok(())
+    };
+    #[cfg(feature = "parallel")]
+    {
+        let threads = current_threads();
+        if threads > 1 && rows > 1 {
+            // One workspace slot per pool thread. A block holds its thread's slot only while it
+            // runs its rows, which call no rayon function, so a thread never waits for itself.
+            let slots: Vec<std::sync::Mutex<Option<W>>> = (0..threads).map(|_| Default::default()).collect();
+            let block = |start: usize, len: usize, out: Rows<'_, K>| {
+                let slot = &slots[rayon::current_thread_index().unwrap_or(0) % threads];
+                let mut work = slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                run(work.get_or_insert_with(&init), start, len, out)
+            };
+            return split_blocks(0, rows, out, (threads * BLOCKS_PER_THREAD).min(rows), &block);
+        }
+    }
+    if rows == 0 {
+        return Ok(());
+    }
+    run(&mut init(), 0, rows, out)
+}
+
+/// `block(start, len, out)` for `blocks` contiguous blocks of the `len` rows from `start`,
+/// by recursive halving with `rayon::join`; the lower half's error first.
+#[cfg(feature = "parallel")]
+fn split_blocks<const K: usize, E, B>(start: usize, len: usize, out: Rows<'_, K>, blocks: usize, block: &B) -> Result<(), BatchError<E>>
+where
+    E: std::error::Error + Send + 'static,
+    B: Fn(usize, usize, Rows<'_, K>) -> Result<(), BatchError<E>> + Sync,
+{
+    if blocks <= 1 {
+        return block(start, len, out);
+    }
+    let left = blocks / 2;
+    let mid = len * left / blocks;
+    let (lo, hi) = out.split(mid);
+    let (a, b) = rayon::join(|| split_blocks(start, mid, lo, left, block), || split_blocks(start + mid, len - mid, hi, blocks - left, block));
+    a.and(b)
+}
+
+/// A row batch that cannot fail.
+fn infallible(r: Result<(), BatchError<Infallible>>) {
+    if let Err(e) = r {
+        match e.source {}
+    }
+}
+
+/// Forward dynamics `q̈ = D⁻¹ (τ − C(q, q̇))` ([`alg::forward_dynamics`]) of B states:
+/// `q`, `qd`, `tau` and `qdd` are B × n row-major (`n = model.dof()`), `qdd` is written. One
+/// [`Data`] per thread; allocates nothing per row. A singular mass matrix is a [`BatchError`]
+/// naming the first such row.
+#[track_caller]
+pub fn forward_dynamics(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], qdd: &mut [f64]) -> Result<(), BatchError<DynamicsError>> {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    check_rows("qdd", b, n, qdd.len());
+    let r = |i: usize| i * n..(i + 1) * n;
+    for_rows(b, Rows { bufs: [qdd], widths: [n] }, || Data::new(model), |data, i, [out]| {
+        out.copy_from_slice(alg::forward_dynamics(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)])?.as_slice());
+        Ok(())
+    })
+}
+
+/// Inverse dynamics `τ = D(q) q̈ + C(q, q̇)` ([`alg::rnea`]) of B states: `q`, `qd`, `qdd`,
+/// `tau` are B × n row-major, `tau` is written. One [`Data`] per thread; allocates nothing per
+/// row.
+#[track_caller]
+pub fn rnea(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("qdd", b, n, qdd.len());
+    check_rows("tau", b, n, tau.len());
+    let r = |i: usize| i * n..(i + 1) * n;
+    infallible(for_rows(b, Rows { bufs: [tau], widths: [n] }, || Data::new(model), |data, i, [out]| {
+        out.copy_from_slice(alg::rnea(model, data, &q[r(i)], &qd[r(i)], &qdd[r(i)]).as_slice());
+        Ok(())
+    }))
+}
+
+/// Mass matrices `D(q)` ([`alg::crba`]) of B configurations: `q` is B × n row-major, `mass`
+/// is B × n × n (row b is `D(q_b)`, symmetric, so row- and column-major alike) and is
+/// written. One [`Data`] per thread; allocates nothing per row.
+#[track_caller]
+pub fn crba(model: &Model, q: &[f64], mass: &mut [f64]) {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("mass", b, n * n, mass.len());
+    infallible(for_rows(b, Rows { bufs: [mass], widths: [n * n] }, || Data::new(model), |data, i, [out]| {
+        out.copy_from_slice(alg::crba(model, data, &q[i * n..(i + 1) * n]).as_slice());
+        Ok(())
+    }))
+}
+
+/// An optional output of `rows` rows of `*width` values: the buffer, or an empty one of width 0.
+#[track_caller]
+fn optional_rows<'a>(what: &str, buf: Option<&'a mut [f64]>, rows: usize, width: &mut usize) -> &'a mut [f64] {
+    match buf {
+        Some(buf) => {
+            check_rows(what, rows, *width, buf.len());
+            buf
+        }
+        None => {
+            *width = 0;
+            Default::default()
+        }
+    }
+}
+
+/// Where [`dual_arm_forward_dynamics`] writes, row-major: `qdd` (B × N12) and, where given,
+/// the internal wrench ε, the object wrench Y and the wrenches f₁, f₂ the tools exert on the
+/// object (B × 6 each; see [`cc::forward_dynamics`]).
+#[derive(Debug, Default)]
+pub struct DualArmOut<'a> {
+    pub qdd: &'a mut [f64],
+    pub eps: Option<&'a mut [f64]>,
+    pub y: Option<&'a mut [f64]>,
+    pub f1: Option<&'a mut [f64]>,
+    pub f2: Option<&'a mut [f64]>,
+}
+
+/// Closed-chain forward dynamics ([`cc::forward_dynamics`]) of B states: `q`, `qd`, `tau` are
+/// B × N12 row-major (states on the constraint manifold, as for the single-state call);
+/// results go to `out`. One [`DualArmData`] per thread; allocates nothing per row. A failure
+/// (an arm's singular mass matrix, a rank-deficient A*) is a [`BatchError`] naming the first
+/// failing row.
+#[track_caller]
+pub fn dual_arm_forward_dynamics(model: &DualArmModel, q: &[f64], qd: &[f64], tau: &[f64], out: DualArmOut<'_>) -> Result<(), BatchError<ClosedChainError>> {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    check_rows("qdd", b, n, out.qdd.len());
+    let mut widths = [n, 6, 6, 6, 6];
+    let eps = optional_rows("eps", out.eps, b, &mut widths[1]);
+    let y = optional_rows("y", out.y, b, &mut widths[2]);
+    let f1 = optional_rows("f1", out.f1, b, &mut widths[3]);
+    let f2 = optional_rows("f2", out.f2, b, &mut widths[4]);
+    let bufs = [out.qdd, eps, y, f1, f2];
+    let r = |i: usize| i * n..(i + 1) * n;
+    for_rows(b, Rows { bufs, widths }, || DualArmData::new(model), |data, i, [qdd, eps, y, f1, f2]| {
+        cc::forward_dynamics(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)])?;
+        qdd.copy_from_slice(data.qdd.as_slice());
+        for (o, v) in [(eps, &data.eps), (y, &data.y), (f1, &data.f[0]), (f2, &data.f[1])] {
+            if !o.is_empty() {
+                o.copy_from_slice(v.as_slice());
+            }
+        }
+        Ok(())
+    })
+}
+
+// --- run batches -----------------------------------------------------------------------
+
+/// `f` of every item, in parallel (one task per item), results in the input order. For
+/// sweeps whose items build their own runs (e.g. a simulation per initial state).
+pub fn map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter().with_max_len(1).map(&f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter().map(f).collect()
+}
+
+/// `f` of every item, mutably, in parallel (one task per item), results in the input order.
+pub fn map_mut<T: Send, R: Send>(items: &mut [T], f: impl Fn(&mut T) -> R + Sync) -> Vec<R> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        items.par_iter_mut().with_max_len(1).map(&f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    items.iter_mut().map(f).collect()
+}
+
+/// Run every closed-chain simulation for `duration` seconds ([`Simulation::run`]), in
+/// parallel; each keeps its record and state as if run alone. Returns each run's result in
+/// the input order (a failed run keeps its record up to the failing step).
+pub fn run_simulations<C: Controller + Send>(sims: &mut [Simulation<C>], duration: f64) -> Vec<Result<(), SimError>> {
+    map_mut(sims, |s| s.run(duration))
+}
+
+/// Run every contact simulation for `steps` steps ([`ContactSimulation::run`]), in parallel;
+/// each keeps its record and state as if run alone. Returns each run's result in the input
+/// order.
+pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], steps: usize) -> Vec<Result<(), ContactError>> {
+    map_mut(sims, |s| s.run(steps))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// Each pool thread builds at most one workspace, however many blocks it runs; rows are
+    /// written in place.
+    #[test]
+    fn one_workspace_per_thread() {
+        for threads in [1, 2, 3, 5] {
+            for rows in [0, 1, 2, 7, 1000] {
+                let built = AtomicUsize::new(0);
+                let mut out = vec![0.0; rows * 2];
+                with_threads(NonZeroUsize::new(threads), || {
+                    for_rows(rows, Rows { bufs: [&mut out[..]], widths: [2] }, || built.fetch_add(1, Ordering::Relaxed), |_, b, [o]| {
+                        o.copy_from_slice(&[b as f64, -(b as f64)]);
+                        Ok::<(), Infallible>(())
+                    })
+                })
+                .unwrap()
+                .unwrap();
+                let n = built.load(Ordering::Relaxed);
+                let most = if cfg!(feature = "parallel") { threads.min(rows) } else { rows.min(1) };
+                assert!(n <= most && (n > 0) == (rows > 0), "{threads} threads, {rows} rows: {n} workspaces");
+                assert!(out.chunks(2).enumerate().all(|(b, o)| o == [b as f64, -(b as f64)]));
+            }
+        }
+    }
+}
