@@ -486,6 +486,9 @@ def _pin_arm_like_twopandas(base_y, yaw):
                          tool_pose=twopandas.homogeneous(p=(0.0, 0.0, 0.1)))
 
 
+PIN_PROX_TIMED = pin.ProximalSettings(1e-12, 0.0, 1)
+
+
 class Dual:
     """The two-Panda box in the three libraries (chaindyn's own scenario; g = 9.81)."""
 
@@ -581,7 +584,10 @@ class Dual:
         if lib == "pinocchio":
             p = self.pin
             qq, vv, tt = self.pin_args(q, qd, tau)
-            return functools.partial(pin.constraintDynamics, p.model, p.data, qq, vv, tt, p.cms, p.cds, p.prox)
+            # Timed with Pinocchio's fastest exact setting: no proximal regularisation (μ = 0),
+            # one iteration (the agreement check uses the tight settings of tests/python/pinref.py;
+            # both agree to 1e-15).
+            return functools.partial(pin.constraintDynamics, p.model, p.data, qq, vv, tt, p.cms, p.cds, PIN_PROX_TIMED)
         if lib == "mujoco" and self.mj is not None:
             self.mj_set(q, qd, tau)
             return functools.partial(mujoco.mj_forward, self.mj, self.mjd)
@@ -989,7 +995,7 @@ def main(argv=None):
         "MuJoCo single-arm rows run the smallest pipeline for the quantity (RNEA: mj_kinematics, mj_comPos, "
         "mj_comVel, mj_rne; CRBA: + mj_makeM, mj_fullM; Jacobian: mj_jacSite; FD: mj_forward); closed chain: "
         "mj_forward with two welds (soft: its accelerations are not the exact ones, see the agreement table).",
-        "Pinocchio constrained FD: constraintDynamics with ProximalSettings(1e-14, 1e-12, 50) and two CONTACT_6D "
+        "Pinocchio constrained FD: constraintDynamics with ProximalSettings(1e-12, 0, 1) (μ = 0, one iteration: its fastest exact setting) and two CONTACT_6D "
         "constraints (exact); chaindyn: DualArm.forward_dynamics.",
         "dynibo has no closed chains and no operational-space call: those cells are n/a.",
         "Native columns are not interleaved with the Python runs: criterion medians come from the last "

@@ -139,7 +139,8 @@ static void run_dual(std::istream &in) {
   }
   for (auto &cm : cms) cds.emplace_back(cm);
   pin::initConstraintDynamics(model, data, cms, cds);
-  pin::ProximalSettings prox(1e-14, 1e-12, 50);
+  // Pinocchio's fastest exact setting: no proximal regularisation (mu = 0), one iteration.
+  pin::ProximalSettings prox(1e-12, 0.0, 1);
   VectorXd a = pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox);
   time_op(label, "constraint_dynamics",
           [&] { g_sink += pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox)[0]; }, a);
