@@ -142,10 +142,7 @@ impl SE3 {
     /// `self ∘ other`: `(R₁R₂, R₁p₂ + p₁)`.
     #[inline]
     pub fn compose(&self, other: &SE3) -> SE3 {
-        SE3 {
-            rotation: self.rotation * other.rotation,
-            translation: self.rotation * other.translation + self.translation,
-        }
+        SE3 { rotation: mul3(&self.rotation, &other.rotation), translation: mul3v(&self.rotation, &other.translation) + self.translation }
     }
 
     #[inline]
@@ -167,6 +164,28 @@ impl std::ops::Mul for SE3 {
     fn mul(self, rhs: SE3) -> SE3 {
         self.compose(&rhs)
     }
+}
+
+/// `a b` for 3 × 3 matrices, written out (column j of the product is `a b_j`): the generic
+/// product costs about twice the instructions on this hot path (forward kinematics).
+#[inline(always)]
+pub fn mul3(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let mut out = [0.0; 9];
+    for j in 0..3 {
+        let (b0, b1, b2) = (b[3 * j], b[3 * j + 1], b[3 * j + 2]);
+        for i in 0..3 {
+            out[3 * j + i] = a[i] * b0 + a[3 + i] * b1 + a[6 + i] * b2;
+        }
+    }
+    Matrix3::from_column_slice(&out)
+}
+
+/// `a v` for a 3 × 3 matrix, written out.
+#[inline(always)]
+pub fn mul3v(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    let a = a.as_slice();
+    Vector3::new(a[0] * v[0] + a[3] * v[1] + a[6] * v[2], a[1] * v[0] + a[4] * v[1] + a[7] * v[2], a[2] * v[0] + a[5] * v[1] + a[8] * v[2])
 }
 
 /// Rotation by `angle` about the unit axis `a` (Rodrigues).
