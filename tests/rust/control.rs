@@ -277,7 +277,7 @@ fn a_diverging_run_stops_with_an_error_and_keeps_its_record() {
     assert!(rec.q.iter().all(|x| x.is_finite()));
 }
 
-/// The controller without [`Controller::arm_terms`]: the simulation evaluates every RK4 stage
+/// The controller without [`Controller::torque_given_arm_terms`]: it computes the arms' terms
 /// itself.
 struct NoReuse(DecoupledController);
 
@@ -294,10 +294,10 @@ impl Controller for NoReuse {
 }
 
 #[test]
-fn reusing_the_controllers_arm_terms_for_the_first_rk4_stage_changes_nothing() {
-    // The first RK4 stage takes the arms' terms from the controller's evaluation at the same
-    // state (same arms, here with a wrong object mass in the controller's model): the record
-    // must be bit for bit that of a run that evaluates them itself.
+fn reusing_the_plants_arm_terms_in_the_controller_changes_nothing() {
+    // The controller takes the arms' terms from the plant's evaluation at the same state (same
+    // arms, here with a wrong object mass in the controller's model): the record must be bit
+    // for bit that of a run whose controller evaluates them itself.
     let (model, q, start) = setup(0.5);
     let o = model.object();
     let wrong = model.with_object(RigidObject::new(o.mass() * 1.25, *o.inertia(), *o.grasps()).unwrap());

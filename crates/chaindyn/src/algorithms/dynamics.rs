@@ -77,7 +77,7 @@ pub(crate) fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize>
 
 /// `L Y = X` in place (forward substitution) for the N × N lower factor `l` (column-major)
 /// and every column of the column-major `x` (N × k).
-fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
+pub(crate) fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
     let l = &l[..N * N];
     for col in x.chunks_exact_mut(N) {
         let col: &mut [f64; N] = col.try_into().expect("chunk of N");
@@ -244,10 +244,17 @@ pub fn op_space<'d>(
 #[track_caller]
 pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) {
     forward_kinematics(model, data, q);
+    jacobian_from_kinematics(model, data);
+    terms_after_jacobian(model, data, qd);
+}
+
+/// The rest of [`compute_all_terms`] when `data` already holds the kinematics and the tool
+/// Jacobian at the state ([`forward_kinematics`], [`jacobian_from_kinematics`]): body inertias,
+/// D, C and `J̇q̇` (the same operations, bit for bit). Allocates nothing.
+pub(crate) fn terms_after_jacobian(model: &Model, data: &mut Data, qd: &[f64]) {
     body_inertias(model, data);
     crba_from_kinematics(model, data);
     nonlinear_effects_from_kinematics(model, data, qd);
-    jacobian_from_kinematics(model, data);
     let (v_tip, a_tip) = tool_motion_after_nle(model, data);
     data.tool_bias = classical_bias_from_motion(data, &v_tip, &a_tip);
 }

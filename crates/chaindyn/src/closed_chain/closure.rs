@@ -29,12 +29,20 @@ fn closure_error_from_kinematics(model: &DualArmModel, data: &DualArmData) -> Ve
     vec6(&(x2.translation - xd.translation), &log3(&(x2.rotation * xd.rotation.transpose())))
 }
 
-/// `A* A*ᵀ`, Cholesky-factored, or the rank of A*.
+/// `A* A*ᵀ`, Cholesky-factored, or the rank of A*. `A* A*ᵀ = Σ_j a_j a_jᵀ` over the
+/// (contiguous) columns of A*, lower triangle only, then mirrored.
 fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
-    let mut m = Matrix6::zeros();
-    for r in 0..6 {
+    let mut m = Matrix6::<f64>::zeros();
+    for a in data.a_star.as_slice().chunks_exact(6) {
         for c in 0..6 {
-            m[(r, c)] = data.a_star.row(r).dot(&data.a_star.row(c));
+            for r in c..6 {
+                m[(r, c)] += a[r] * a[c];
+            }
+        }
+    }
+    for c in 0..6 {
+        for r in c + 1..6 {
+            m[(c, r)] = m[(r, c)];
         }
     }
     let scale = m.diagonal().max();

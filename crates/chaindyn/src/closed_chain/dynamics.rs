@@ -17,7 +17,7 @@
 use super::model::{DualArmData, DualArmModel};
 use super::terms::{kinematic_terms, object_terms};
 use crate::algorithms::check_len;
-use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve, SMALL};
+use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve, small_lower, SMALL};
 use crate::error::ClosedChainError;
 use crate::spatial::{ang, lin, vec6, Vec6};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
@@ -65,11 +65,12 @@ impl Llt6 {
         self.solve_mut(&mut y);
         y
     }
-    /// `M⁻¹ X` for six right-hand sides.
+    /// `L⁻¹ X` (forward substitution only) for six right-hand sides, so that
+    /// `Xᵀ M⁻¹ X = (L⁻¹X)ᵀ (L⁻¹X)`.
     #[inline]
-    pub(crate) fn solve_matrix(&self, x: &Matrix6<f64>) -> Matrix6<f64> {
+    pub(crate) fn half_solve_matrix(&self, x: &Matrix6<f64>) -> Matrix6<f64> {
         let mut y = *x;
-        small_llt_solve::<6>(self.0.as_slice(), y.as_mut_slice());
+        small_lower::<6>(self.0.as_slice(), y.as_mut_slice());
         y
     }
 }
@@ -101,8 +102,18 @@ fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y
         yj *= inv;
         w[j] = wj;
         y[j] = yj;
-        p.ger(1.0, &wj, &wj, 1.0);
+        // Lower triangle of w wᵀ only; mirrored below.
+        for c in 0..6 {
+            for r in c..6 {
+                p[(r, c)] += wj[r] * wj[c];
+            }
+        }
         b += wj * yj;
+    }
+    for c in 0..6 {
+        for r in c + 1..6 {
+            p[(c, r)] = p[(r, c)];
+        }
     }
     (p, b)
 }
@@ -202,9 +213,11 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
     }
     let m_ch = Llt6::new(mm, 0.0).expect("Λ⁻¹ + G D_d⁻¹ Gᵀ is SPD");
     let qm = p[0] * (-c[0]) + p[1] * c[1];
-    // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric).
-    let s = p[0] + p[1] - qm * m_ch.solve_matrix(&qm);
-    let s_ch = spd6((s + s.transpose()) * 0.5, data)?;
+    // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric), with
+    // Q M⁻¹ Q = Xᵀ X, X = L_M⁻¹ Q: exactly symmetric, as P₁ + P₂ (sums of w wᵀ) are.
+    let x = m_ch.half_solve_matrix(&qm);
+    let s = p[0] + p[1] - x.tr_mul(&x);
+    let s_ch = spd6(s, data)?;
     // A* D*⁻¹ r + Ȧ* q̇, with A* D_d⁻¹ r = a₂ − a₁ and G D_d⁻¹ r = c₁a₁ + c₂a₂.
     let a_dd_r = a[1] - a[0];
     let g_dd_r = a[0] * c[0] + a[1] * c[1];

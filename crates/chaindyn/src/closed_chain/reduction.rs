@@ -41,6 +41,10 @@ pub enum ReductionKind {
 }
 
 /// A choice of pseudovelocities evaluated at a state, and the reduced model's workspace.
+///
+/// After [`reduce`] every field is current, `T⁻¹` included. (Crate-internal callers that only
+/// need products with `T⁻¹`, such as the decoupled controller, may stop at T's factorisation
+/// and form `T⁻¹` only when it is asked for.)
 pub struct Reduction {
     pub kind: ReductionKind,
     /// Joint indices B selects: the independent joints (`Joints`) or R's joints (`Object`).
@@ -54,6 +58,16 @@ pub struct Reduction {
     /// Results of [`reduced_forward_dynamics`]: `ν̇` and `ε`.
     pub nu_dot: DVector<f64>,
     pub eps: Vec6,
+    /// `t_inv` holds `T⁻¹` at the state of the factorisation below.
+    inverse: bool,
+    /// T's factorisation: the `M_F` LU of [`structured_factor`] (joints: 6 × 6, object: the two
+    /// 6 × 6 blocks of [`ArmBlocks`] when six joints of each arm are free, else 12 × 12;
+    /// the free joints in `pivots`), or faer's LU of the whole T in `lu`, `perm`, `perm_inv`.
+    lu6: SmallLu<6>,
+    lu12: SmallLu<12>,
+    arm_blocks: ArmBlocks,
+    /// The object choice is factored by `arm_blocks` (not `lu12`).
+    split: bool,
     lu: DMatrix<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -86,6 +100,11 @@ impl Reduction {
             nu: DVector::zeros(k),
             nu_dot: DVector::zeros(k),
             eps: Vec6::zeros(),
+            inverse: false,
+            lu6: SmallLu::default(),
+            lu12: SmallLu::default(),
+            arm_blocks: ArmBlocks::default(),
+            split: false,
             lu: DMatrix::zeros(n, n),
             perm: vec![0; n],
             perm_inv: vec![0; n],
@@ -107,15 +126,11 @@ impl Reduction {
             ReductionKind::Given => BChoice::Given { b: self.b.clone(), b_dot_qd: self.b_dot_qd.clone() },
         }
     }
-    /// `Π Ȧ* q̇ + Σ Ḃ q̇` from the last [`pseudo_bias`] call.
-    pub(crate) fn pseudo_bias_vector(&self) -> &DVector<f64> {
-        &self.vec_n2
-    }
-    /// `Π` (N12 × 6).
+    /// `Π` (N12 × 6), as of the last [`reduce`].
     pub fn pi(&self) -> DMatrixView<'_, f64> {
         self.t_inv.columns(0, 6)
     }
-    /// `Σ` (N12 × (N12 − 6)).
+    /// `Σ` (N12 × (N12 − 6)), as of the last [`reduce`].
     pub fn sigma(&self) -> DMatrixView<'_, f64> {
         let n = self.t_inv.ncols();
         self.t_inv.columns(6, n - 6)
@@ -193,14 +208,24 @@ fn check_selection(sel: &[usize], n: usize, expected: usize, what: &str) -> Resu
 }
 
 /// Evaluate a choice of B at `(q, q̇)`: all closed-chain terms ([`terms`]), then B, `Ḃ q̇`,
-/// `T`, `T⁻¹ = [Π, Σ]` and `ν = B q̇` into `red`. For the joint-selection and object-twist
-/// choices T⁻¹ comes from one 6 × 6 or 12 × 12 LU ([`structured_inverse`]), for a given B from
-/// a faer LU of T. Automatic selections are picked here; pass them back (`red.selection`) to
+/// `T`, `T⁻¹ = [Π, Σ]` and `ν = B q̇` into `red`. T⁻¹ comes from a 6 × 6 LU for the
+/// joint-selection choice and from two 6 × 6 LUs of the arms' `J'ᵢ` at the free joints for the
+/// object-twist choice (`structured_factor`, `ArmBlocks`), from a faer LU of T for a given B. Automatic selections are picked here; pass them back (`red.selection`) to
 /// keep them fixed. Allocation-free when the choice holds its selection or B.
 pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], choice: &BChoice, red: &mut Reduction) -> Result<(), ClosedChainError> {
-    let n = model.dof();
     terms(model, data, q, qd);
+    reduce_after_terms(model, data, qd, choice, red)?;
+    red.form_inverse();
+    Ok(())
+}
+
+/// [`reduce`] after [`terms`] at the state, without forming `T⁻¹`: B, `Ḃ q̇`, T, T's
+/// factorisation and ν. Products with `T⁻¹` then come from [`Reduction::solve`];
+/// [`Reduction::form_inverse`] completes the reduction.
+pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &[f64], choice: &BChoice, red: &mut Reduction) -> Result<(), ClosedChainError> {
+    let n = model.dof();
     let k = n - 6;
+    red.inverse = false;
     red.b.as_mut_slice().fill(0.0);
     red.b_dot_qd.as_mut_slice().fill(0.0);
     match choice {
@@ -271,7 +296,7 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
             red.b_dot_qd.copy_from(b_dot_qd);
         }
     }
-    // T = [A*; B] and its inverse.
+    // T = [A*; B] and its factorisation.
     {
         let (t, a, b) = (red.t.as_mut_slice(), data.a_star.as_slice(), red.b.as_slice());
         for j in 0..n {
@@ -279,13 +304,23 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
             t[j * n + 6..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
         }
     }
-    let scale = red.t.as_slice().iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let inverted = match red.kind {
-        ReductionKind::Joints => structured_inverse::<6>(red, scale),
-        ReductionKind::Object => structured_inverse::<12>(red, scale),
-        ReductionKind::Given => general_inverse(red, scale),
+    // max |T_ij| (NaN entries are skipped, as by f64::max; this form vectorises).
+    let scale = red.t.as_slice().iter().fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m });
+    let factored = match red.kind {
+        ReductionKind::Joints => structured_factor(&red.t, &red.selection, &mut red.pivots, &mut red.lu6, scale),
+        ReductionKind::Object => {
+            complement(n, &red.selection, &mut red.pivots);
+            let n1 = model.arm(0).dof();
+            red.split = red.pivots.len() == 12 && red.pivots[5] < n1 && red.pivots[6] >= n1;
+            if red.split {
+                red.arm_blocks.factor(&red.t, n1, &red.pivots, model.c(), scale)
+            } else {
+                structured_factor(&red.t, &red.selection, &mut red.pivots, &mut red.lu12, scale)
+            }
+        }
+        ReductionKind::Given => general_factor(red, scale),
     };
-    if let Err(min_pivot) = inverted {
+    if let Err(min_pivot) = factored {
         let rank = super::dynamics::rank_of_a_star(data);
         if rank < 6 {
             return Err(ClosedChainError::RankDeficient { rank });
@@ -302,64 +337,200 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
     Ok(())
 }
 
-/// `T⁻¹` by faer's LU of the whole N12 × N12 `T`; `Err(smallest pivot)` if T is singular.
-fn general_inverse(red: &mut Reduction, scale: f64) -> Result<(), f64> {
+impl Reduction {
+    /// `x = T⁻¹ rhs` (both N12) from T's factorisation (no `T⁻¹` needed): for the joint and
+    /// object choices the small solves of [`structured_solve`], for a given B faer's LU solve.
+    /// Allocates nothing.
+    pub(crate) fn solve(&mut self, rhs: &[f64], x: &mut [f64]) {
+        let n = self.t.nrows();
+        match self.kind {
+            ReductionKind::Joints => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu6, rhs, x),
+            ReductionKind::Object if self.split => structured_solve(&self.t, &self.selection, &self.pivots, &self.arm_blocks, rhs, x),
+            ReductionKind::Object => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu12, rhs, x),
+            ReductionKind::Given => {
+                x.copy_from_slice(rhs);
+                let lu = MatRef::from_column_major_slice(self.lu.as_slice(), n, n);
+                let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
+                plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(x, n, 1), Par::Seq, MemStack::new(&mut self.mem));
+            }
+        }
+    }
+
+    /// `T⁻¹ = [Π, Σ]` into `t_inv` from T's factorisation (column c solves `T x = e_c`),
+    /// unless it is already there. Allocates nothing.
+    pub(crate) fn form_inverse(&mut self) {
+        if self.inverse {
+            return;
+        }
+        let n = self.t.nrows();
+        match self.kind {
+            ReductionKind::Joints => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu6, &mut self.t_inv),
+            ReductionKind::Object if self.split => structured_inverse(&self.t, &self.selection, &self.pivots, &self.arm_blocks, &mut self.t_inv),
+            ReductionKind::Object => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu12, &mut self.t_inv),
+            ReductionKind::Given => {
+                self.t_inv.fill_with_identity();
+                let lu = MatRef::from_column_major_slice(self.lu.as_slice(), n, n);
+                let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
+                plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(self.t_inv.as_mut_slice(), n, n), Par::Seq, MemStack::new(&mut self.mem));
+            }
+        }
+        self.inverse = true;
+    }
+}
+
+/// faer's LU of the whole N12 × N12 `T` into `red.lu`; `Err(smallest pivot)` if T is singular.
+fn general_factor(red: &mut Reduction, scale: f64) -> Result<(), f64> {
     let n = red.t.nrows();
     red.lu.copy_from(&red.t);
     let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
-    let (_, perm) = plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
-    let lu = MatRef::from_column_major_slice(red.lu.as_slice(), n, n);
+    plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
     let min_pivot = (0..n).map(|i| red.lu[(i, i)].abs()).fold(f64::INFINITY, f64::min);
     if !(min_pivot > 1e-10 * scale) {
         return Err(min_pivot);
     }
-    red.t_inv.fill_with_identity();
-    plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(red.t_inv.as_mut_slice(), n, n), Par::Seq, MemStack::new(&mut red.mem));
     Ok(())
 }
 
-/// `T⁻¹` when `T = [M; E]` with `M` its first `M` rows (`A*` for joint selection, `[A*; G]`
-/// for object twist) and `E` the unit rows that select the joints `S = red.selection`.
-/// With `F` the other `m` joints and `M_F`, `M_S` the columns of `M` at F and S, `T x = [a; r]`
-/// reads `x_S = r`, `M_F x_F = a − M_S r`, so
-/// `T⁻¹ = [[M_F⁻¹, −M_F⁻¹ M_S], [0, 1]]` (rows F, then S): one m × m LU (partial pivoting,
-/// on the stack) instead of the N12 × N12 one. `Err(smallest pivot)` if `M_F` (hence T) is
-/// singular.
-fn structured_inverse<const M: usize>(red: &mut Reduction, scale: f64) -> Result<(), f64> {
-    let n = red.t.nrows();
-    assert_eq!(red.selection.len(), n - M, "structured_inverse: selection size");
-    complement(n, &red.selection, &mut red.pivots);
-    let free = &red.pivots;
-    let t = red.t.as_slice();
-    let mut lu = [[0.0; M]; M];
-    for (f, &j) in free.iter().enumerate() {
-        lu[f].copy_from_slice(&t[j * n..j * n + M]);
+/// LU factors of an M × M matrix (partial pivoting, on the stack): [`lu_factor`], [`lu_solve`].
+#[derive(Clone, Copy, Debug)]
+struct SmallLu<const M: usize> {
+    a: [[f64; M]; M],
+    perm: [usize; M],
+}
+
+impl<const M: usize> Default for SmallLu<M> {
+    fn default() -> Self {
+        SmallLu { a: [[0.0; M]; M], perm: [0; M] }
     }
-    let mut perm = [0usize; M];
-    let min_pivot = lu_factor(&mut lu, &mut perm);
+}
+
+/// `y ← M_F⁻¹ y` from a factorisation of the m × m `M_F` of [`structured_factor`].
+trait SolveFree<const M: usize> {
+    fn solve_free(&self, y: &mut [f64; M]);
+}
+
+impl<const M: usize> SolveFree<M> for SmallLu<M> {
+    fn solve_free(&self, y: &mut [f64; M]) {
+        lu_solve(&self.a, &self.perm, y);
+    }
+}
+
+/// The object choice's `M_F = [A*; G]` at the free joints when six joints of each arm are free
+/// (`F₁`, `F₂`): `M_F = [[−J'₁F, J'₂F], [c₁J'₁F, c₂J'₂F]]`. With `uᵢ = J'ᵢF xᵢ`,
+/// `M_F x = [a; g]` reads `u₂ − u₁ = a`, `c₁u₁ + c₂u₂ = g`, so (c₁ + c₂ = 1)
+/// `u₁ = g − c₂ a`, `u₂ = g + c₁ a`: two 6 × 6 LUs of the arms' own `J'ᵢF` instead of one
+/// 12 × 12. (Both `uᵢ` are arbitrary, so T is nonsingular only if each arm has six free joints:
+/// the 12 × 12 LU is left for reporting a singular T.)
+#[derive(Clone, Copy, Debug, Default)]
+struct ArmBlocks {
+    lu: [SmallLu<6>; 2],
+    c: [f64; 2],
+}
+
+impl ArmBlocks {
+    /// Factor `J'₁F = −A*` and `J'₂F = A*` at the free joints `free` (ascending, six below `n1`,
+    /// six from `n1`), read from T's first six rows. `Err(smallest pivot)` if one is singular.
+    fn factor(&mut self, t: &DMatrix<f64>, n1: usize, free: &[usize], c: [f64; 2], scale: f64) -> Result<(), f64> {
+        let n = t.nrows();
+        let t = t.as_slice();
+        self.c = c;
+        let mut min_pivot = f64::INFINITY;
+        for (arm, cols) in free.chunks_exact(6).enumerate() {
+            let lu = &mut self.lu[arm];
+            for (col, &j) in lu.a.iter_mut().zip(cols) {
+                let sign = if j < n1 { -1.0 } else { 1.0 };
+                for (x, &tj) in col.iter_mut().zip(&t[j * n..j * n + 6]) {
+                    *x = sign * tj;
+                }
+            }
+            min_pivot = min_pivot.min(lu_factor(&mut lu.a, &mut lu.perm));
+        }
+        if !(min_pivot > 1e-10 * scale) {
+            return Err(min_pivot);
+        }
+        Ok(())
+    }
+}
+
+impl SolveFree<12> for ArmBlocks {
+    fn solve_free(&self, y: &mut [f64; 12]) {
+        let [c1, c2] = self.c;
+        let mut u = [[0.0; 6]; 2];
+        for k in 0..6 {
+            let (a, g) = (y[k], y[6 + k]);
+            u[0][k] = g - c2 * a;
+            u[1][k] = g + c1 * a;
+        }
+        for (arm, u) in u.iter_mut().enumerate() {
+            lu_solve(&self.lu[arm].a, &self.lu[arm].perm, u);
+            y[6 * arm..6 * arm + 6].copy_from_slice(u);
+        }
+    }
+}
+
+/// `T = [M; E]` with `M` its first `M` rows (`A*` for joint selection, `[A*; G]` for object
+/// twist) and `E` the unit rows that select the joints `S = selection`. With `F` the other `m`
+/// joints (into `free`, ascending) and `M_F`, `M_S` the columns of `M` at F and S, `T x = [a; r]`
+/// reads `x_S = r`, `M_F x_F = a − M_S r`, so only the m × m `M_F` is factored (into `lu`),
+/// not the N12 × N12 T. `Err(smallest pivot)` if `M_F` (hence T) is singular.
+fn structured_factor<const M: usize>(t: &DMatrix<f64>, selection: &[usize], free: &mut Vec<usize>, lu: &mut SmallLu<M>, scale: f64) -> Result<(), f64> {
+    let n = t.nrows();
+    assert_eq!(selection.len(), n - M, "structured_factor: selection size");
+    complement(n, selection, free);
+    let t = t.as_slice();
+    for (f, &j) in free.iter().enumerate() {
+        lu.a[f].copy_from_slice(&t[j * n..j * n + M]);
+    }
+    let min_pivot = lu_factor(&mut lu.a, &mut lu.perm);
     if !(min_pivot > 1e-10 * scale) {
         return Err(min_pivot);
     }
-    red.t_inv.fill(0.0);
-    let t_inv = red.t_inv.as_mut_slice();
+    Ok(())
+}
+
+/// `x = T⁻¹ rhs` with the factors of [`structured_factor`]: `x_S = rhs_S`,
+/// `x_F = M_F⁻¹ (rhs_M − M_S rhs_S)`.
+fn structured_solve<const M: usize>(t: &DMatrix<f64>, selection: &[usize], free: &[usize], lu: &impl SolveFree<M>, rhs: &[f64], x: &mut [f64]) {
+    let n = t.nrows();
+    let t = t.as_slice();
+    let mut y = [0.0; M];
+    y.copy_from_slice(&rhs[..M]);
+    for (&s, &r) in selection.iter().zip(&rhs[M..]) {
+        x[s] = r;
+        for (yk, tk) in y.iter_mut().zip(&t[s * n..s * n + M]) {
+            *yk -= tk * r;
+        }
+    }
+    lu.solve_free(&mut y);
+    for (&yf, &j) in y.iter().zip(free) {
+        x[j] = yf;
+    }
+}
+
+/// `T⁻¹ = [[M_F⁻¹, −M_F⁻¹ M_S], [0, 1]]` (rows F, then S) into `t_inv`, with the factors of
+/// [`structured_factor`]: one m × m solve per column.
+fn structured_inverse<const M: usize>(t: &DMatrix<f64>, selection: &[usize], free: &[usize], lu: &impl SolveFree<M>, t_inv: &mut DMatrix<f64>) {
+    let n = t.nrows();
+    let t = t.as_slice();
+    let t_inv = t_inv.as_mut_slice();
+    t_inv.fill(0.0);
     for c in 0..n {
         // Column c of T⁻¹: T x = e_c.
         let mut x = [0.0; M];
         if c < M {
             x[c] = 1.0;
         } else {
-            let s = red.selection[c - M];
+            let s = selection[c - M];
             for (xr, tr) in x.iter_mut().zip(&t[s * n..s * n + M]) {
                 *xr = -tr;
             }
             t_inv[c * n + s] = 1.0;
         }
-        lu_solve(&lu, &perm, &mut x);
-        for (&xf, &j) in x.iter().zip(free.iter()) {
+        lu.solve_free(&mut x);
+        for (&xf, &j) in x.iter().zip(free) {
             t_inv[c * n + j] = xf;
         }
     }
-    Ok(())
 }
 
 /// In-place LU with partial pivoting of the M × M `a` (`a[c]` is column c; `P a = L U`, unit L
@@ -422,7 +593,8 @@ fn lu_solve<const M: usize>(lu: &[[f64; M]; M], perm: &[usize; M], x: &mut [f64;
 }
 
 /// `Π Ȧ* q̇ + Σ Ḃ q̇` (the acceleration offset of eq. (19)) into `red.vec_n2`.
-pub(crate) fn pseudo_bias(data: &DualArmData, red: &mut Reduction) {
+fn pseudo_bias(data: &DualArmData, red: &mut Reduction) {
+    debug_assert!(red.inverse, "pseudo_bias needs T⁻¹");
     let n = red.t_inv.nrows();
     let out = red.vec_n2.as_mut_slice();
     out.fill(0.0);

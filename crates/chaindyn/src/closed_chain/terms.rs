@@ -101,7 +101,18 @@ pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f
 #[track_caller]
 pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
     kinematic_terms(model, data, q, qd);
+    joint_space_terms(model, data);
+}
+
+/// `D*`, `C`, `H_A*`, `H_B* q̇` after [`kinematic_terms`].
+fn joint_space_terms(model: &DualArmModel, data: &mut DualArmData) {
     inertia_matrix_into(model, data);
+    bias_terms(model, data);
+}
+
+/// `C = [C₁; C₂]`, `H_A* = Gᵀ h_c` (10) and `H_B* q̇ = Gᵀ Λ (c₁β₁ + c₂β₂)` (11) after
+/// [`kinematic_terms`]: everything of [`terms`] but `D*`. Allocates nothing.
+pub(crate) fn bias_terms(model: &DualArmModel, data: &mut DualArmData) {
     let c = model.c();
     let wb = data.lambda * (data.beta[0] * c[0] + data.beta[1] * c[1]);
     for i in 0..2 {
@@ -115,10 +126,35 @@ pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]
     }
 }
 
+/// `out = D* u` (N12) from the blocks of eq. (8), `D_i u_i + Gᵀ Λ (G u)`, after
+/// [`kinematic_terms`] — without forming `D*`. Allocates nothing.
+pub(crate) fn d_star_mul(model: &DualArmModel, data: &DualArmData, u: &[f64], out: &mut [f64]) {
+    let n = model.dof();
+    let g = data.g.as_slice();
+    let mut gu = Vec6::zeros();
+    for (gj, &uj) in g.chunks_exact(6).zip(u) {
+        gu += Vec6::from_column_slice(gj) * uj;
+    }
+    let w = data.lambda * gu;
+    for i in 0..2 {
+        let range = model.range(i);
+        let ni = range.len();
+        let (d, ui) = (data.arms[i].mass.as_slice(), &u[range.clone()]);
+        // D_i is symmetric: row k is column k (contiguous).
+        for (k, o) in out[range].iter_mut().enumerate() {
+            let col = &d[k * ni..(k + 1) * ni];
+            *o = col.iter().zip(ui).map(|(a, b)| a * b).sum::<f64>();
+        }
+    }
+    for (o, gk) in out[..n].iter_mut().zip(g.chunks_exact(6)) {
+        *o += Vec6::from_column_slice(gk).dot(&w);
+    }
+}
+
 /// `D* = diag(D₁, D₂) + Gᵀ (Λ G)` (eq. (8), `d = c`) into `data.d_star`, exactly symmetric:
 /// `Λ G` column by column from the block structure `Λ = diag(m_c 1, K_c)`, then one 6-vector
 /// dot product per entry of the lower triangle.
-fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) {
+pub(crate) fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) {
     let n = model.dof();
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();

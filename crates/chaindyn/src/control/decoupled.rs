@@ -8,8 +8,10 @@
 //! the controller's own [`DualArmModel`], which may differ from the simulated plant.
 
 use super::reference::{PoseReference, PoseSample, Schedule, WrenchReference};
-use crate::closed_chain::reduction::pseudo_bias;
-use crate::closed_chain::{reduce, BChoice, DualArmData, DualArmModel, Reduction};
+use crate::closed_chain::reduction::reduce_after_terms;
+use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, object_terms};
+use crate::data::Data;
+use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArmModel, Reduction};
 use crate::error::ClosedChainError;
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
@@ -84,10 +86,13 @@ pub struct DecoupledController {
     tau_s: DVector<f64>,
     tau: DVector<f64>,
     tau2s: DVector<f64>,
-    sigma_tau2s: DVector<f64>,
+    /// `[a; b]` (N12) and `T⁻¹ [a; b]`: the law needs only products with T⁻¹, never Π, Σ.
+    t_rhs: DVector<f64>,
+    t_sol: DVector<f64>,
     pub last: Option<Diagnostics>,
-    /// `data` holds the terms at the state of the last `torque` call (not of `tau_p`/`tau_s`).
-    torque_terms: bool,
+    /// `data.d_star` is at the last evaluated state (the law itself only multiplies by D*,
+    /// blockwise).
+    d_star: bool,
 }
 
 impl Clone for DecoupledController {
@@ -117,9 +122,10 @@ impl Clone for DecoupledController {
             tau_s: DVector::zeros(n),
             tau: DVector::zeros(n),
             tau2s: DVector::zeros(n - 6),
-            sigma_tau2s: DVector::zeros(n),
+            t_rhs: DVector::zeros(n),
+            t_sol: DVector::zeros(n),
             last: self.last.clone(),
-            torque_terms: false,
+            d_star: false,
         }
     }
 }
@@ -158,9 +164,10 @@ impl DecoupledController {
             tau_s: DVector::zeros(n),
             tau: DVector::zeros(n),
             tau2s: DVector::zeros(n - 6),
-            sigma_tau2s: DVector::zeros(n),
+            t_rhs: DVector::zeros(n),
+            t_sol: DVector::zeros(n),
             last: None,
-            torque_terms: false,
+            d_star: true,
             model,
         })
     }
@@ -176,18 +183,22 @@ impl DecoupledController {
     pub fn selection(&self) -> &[usize] {
         &self.red.selection
     }
-    /// The reduction at the last evaluated state.
-    pub fn reduction(&self) -> &Reduction {
+    /// The reduction at the last evaluated state: B, `Ḃ q̇`, T, ν and `T⁻¹ = [Π, Σ]`. The control
+    /// law itself only solves with T's factorisation; `T⁻¹` is formed here, on the first request
+    /// after each evaluation (hence `&mut self`).
+    pub fn reduction(&mut self) -> &Reduction {
+        self.red.form_inverse();
         &self.red
     }
-    /// The controller's closed-chain terms at the last evaluated state.
-    pub fn data(&self) -> &DualArmData {
+    /// The controller's closed-chain terms at the last evaluated state. The law only multiplies
+    /// by `D*` (blockwise, eq. (8)); `D*` itself is formed here, on the first request after each
+    /// evaluation (hence `&mut self`).
+    pub fn data(&mut self) -> &DualArmData {
+        if !self.d_star {
+            inertia_matrix_into(&self.model, &mut self.data);
+            self.d_star = true;
+        }
         &self.data
-    }
-    /// [`Self::data`] if it holds the terms at the state of the last [`Self::torque`] call
-    /// (no `tau_p`/`tau_s` call since, not a fresh clone).
-    pub(crate) fn torque_data(&self) -> Option<&DualArmData> {
-        self.torque_terms.then_some(&self.data)
     }
     /// Forget the integral of the internal-wrench error.
     pub fn reset(&mut self) {
@@ -196,44 +207,59 @@ impl DecoupledController {
         self.last = None;
     }
 
+    /// The terms and the factored reduction at `(q, q̇)` (no `T⁻¹`).
     fn evaluate(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ClosedChainError> {
-        reduce(&self.model, &mut self.data, q, qd, &self.choice, &mut self.red)
+        kinematic_terms(&self.model, &mut self.data, q, qd);
+        self.after_kinematic_terms(qd)
     }
 
-    /// τᵖ of eq. (22) into `self.tau_p`, after [`Self::evaluate`].
-    fn primary(&mut self) {
-        pseudo_bias(&self.data, &mut self.red);
-        let n = self.model.dof();
-        let d = &self.data;
-        let v = self.red.pseudo_bias_vector();
-        // D* is exactly symmetric: row i is column i (contiguous).
-        for i in 0..n {
-            self.tau_p[i] = -d.d_star.column(i).dot(v) + d.h_b_qd[i] + d.c[i] + d.h_a[i];
-        }
+    /// [`Self::evaluate`] after [`kinematic_terms`]: C, `H_A*`, `H_B* q̇` (not `D*`), then B, T,
+    /// T's factorisation and ν.
+    fn after_kinematic_terms(&mut self, qd: &[f64]) -> Result<(), ClosedChainError> {
+        bias_terms(&self.model, &mut self.data);
+        self.d_star = false;
+        reduce_after_terms(&self.model, &self.data, qd, &self.choice, &mut self.red)
     }
 
-    /// τˢ of eq. (23) into `self.tau_s`, after [`Self::evaluate`].
-    fn secondary(&mut self, tau1s: &Vec6) {
-        let n = self.model.dof();
-        let k = n - 6;
-        // Σ τ₂ˢ (column by column), then D* (Σ τ₂ˢ) + A*ᵀ τ₁ˢ (D* symmetric: row i = column i).
-        let sigma = &self.red.t_inv.as_slice()[6 * n..];
-        let st = self.sigma_tau2s.as_mut_slice();
-        st.fill(0.0);
-        for (col, &v) in sigma.chunks_exact(n).zip(self.tau2s.iter()) {
-            for (x, &s) in st.iter_mut().zip(col) {
-                *x += s * v;
+    /// `t_sol = T⁻¹ [a; b]` for `a = t_rhs[..6]`, `b = t_rhs[6..]`.
+    fn solve_t(&mut self) {
+        self.red.solve(self.t_rhs.as_slice(), self.t_sol.as_mut_slice());
+    }
+
+    /// `D* u + C + H_A* + H_B* q̇ + A*ᵀ τ₁ˢ` into `out` (`D* u` blockwise, [`d_star_mul`]). With `u = T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇]` this is
+    /// the whole law `τᵖ + τˢ`; with `τ₁ˢ = 0` and `u = −(Π Ȧ* q̇ + Σ Ḃ q̇)` it is τᵖ.
+    fn law(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &Vec6, out: &mut DVector<f64>) {
+        d_star_mul(model, data, u.as_slice(), out.as_mut_slice());
+        for (i, (x, a)) in out.iter_mut().zip(data.a_star.as_slice().chunks_exact(6)).enumerate() {
+            *x += Vec6::from_column_slice(a).dot(tau1s);
+            if bias {
+                *x += data.h_b_qd[i] + data.c[i] + data.h_a[i];
             }
         }
-        debug_assert_eq!(self.tau2s.len(), k);
-        for i in 0..n {
-            self.tau_s[i] = self.data.d_star.column(i).dot(&self.sigma_tau2s) + self.data.a_star.fixed_view::<6, 1>(0, i).dot(tau1s);
+    }
+
+    /// τᵖ of eq. (22) into `self.tau_p`, after [`Self::evaluate`]:
+    /// `−D* T⁻¹ [Ȧ* q̇; Ḃ q̇] + H_B* q̇ + C + H_A*`.
+    fn primary(&mut self) {
+        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        for (x, b) in self.t_rhs.as_mut_slice()[6..].iter_mut().zip(self.red.b_dot_qd.iter()) {
+            *x = -b;
         }
+        self.solve_t();
+        Self::law(&self.model, &self.data, &self.t_sol, true, &Vec6::zeros(), &mut self.tau_p);
+    }
+
+    /// τˢ of eq. (23) into `self.tau_s`, after [`Self::evaluate`]: `Σ τ₂ˢ = T⁻¹ [0; τ₂ˢ]`, then
+    /// `D* (Σ τ₂ˢ) + A*ᵀ τ₁ˢ`.
+    fn secondary(&mut self, tau1s: &Vec6) {
+        self.t_rhs.rows_mut(0, 6).fill(0.0);
+        self.t_rhs.rows_mut(6, self.tau2s.len()).copy_from(&self.tau2s);
+        self.solve_t();
+        Self::law(&self.model, &self.data, &self.t_sol, false, tau1s, &mut self.tau_s);
     }
 
     /// `τᵖ` (eq. (22)) at `(q, q̇)`. Allocates nothing.
     pub fn tau_p(&mut self, q: &[f64], qd: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
-        self.torque_terms = false;
         self.evaluate(q, qd)?;
         self.primary();
         Ok(&self.tau_p)
@@ -244,7 +270,6 @@ impl DecoupledController {
     #[track_caller]
     pub fn tau_s(&mut self, q: &[f64], qd: &[f64], tau1s: &Vec6, tau2s: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
         crate::algorithms::check_len("tau2s", self.model.dof() - 6, tau2s.len());
-        self.torque_terms = false;
         self.evaluate(q, qd)?;
         self.tau2s.copy_from_slice(tau2s);
         self.secondary(tau1s);
@@ -255,12 +280,31 @@ impl DecoupledController {
     /// arms' wrist sensors report (`f_i`, exerted on the object at the tool, world); without
     /// them the internal-force integral is not updated. Allocates nothing.
     pub fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
+        self.control_law(t, q, qd, measured, None)
+    }
+
+    /// [`Self::torque`] with each arm's own terms at `(q, q̇)` ([`crate::algorithms::compute_all_terms`])
+    /// taken from `arms` instead of recomputed: the caller guarantees that they are those of arms
+    /// with this model's dynamics ([`crate::Model::same_dynamics`]). The same torque, bit for bit.
+    pub(crate) fn torque_from_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+        self.control_law(t, q, qd, measured, Some(arms))
+    }
+
+    fn control_law(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: Option<&[Data; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
         let c1 = self.c1.sample(t);
         self.model.set_c1(c1)?;
-        self.torque_terms = false;
-        self.evaluate(q, qd)?;
-        self.torque_terms = true;
-        self.primary();
+        match arms {
+            Some(arms) => {
+                crate::algorithms::check_len("q", self.model.dof(), q.len());
+                crate::algorithms::check_len("qd", self.model.dof(), qd.len());
+                for (own, given) in self.data.arms.iter_mut().zip(arms) {
+                    own.copy_terms_from(given);
+                }
+                object_terms(&self.model, &mut self.data, qd);
+                self.after_kinematic_terms(qd)?;
+            }
+            None => self.evaluate(q, qd)?,
+        }
         let n = self.model.dof();
         let reference = self.pose.sample(t);
         let x = self.data.object_pose;
@@ -290,10 +334,14 @@ impl DecoupledController {
             self.last_time = Some(t);
         }
         let tau1s = eps_desired + g.ki.component_mul(&self.integral);
-        self.secondary(&tau1s);
-        for i in 0..n {
-            self.tau[i] = self.tau_p[i] + self.tau_s[i];
+        // τᵖ + τˢ in one solve with T and one product with D*:
+        // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
+        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        for k in 0..n - 6 {
+            self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }
+        self.solve_t();
+        Self::law(&self.model, &self.data, &self.t_sol, true, &tau1s, &mut self.tau);
         self.last = Some(Diagnostics {
             time: t,
             c1,

@@ -4,8 +4,12 @@ use super::record::Record;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
 use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
 use crate::closed_chain::dynamics::forward_dynamics_from_arm_terms;
+use crate::algorithms::dynamics::terms_after_jacobian;
+use crate::algorithms::forward_kinematics;
+use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
+use crate::data::Data;
 use crate::error::ClosedChainError;
 use crate::spatial::Vec6;
 use nalgebra::DVector;
@@ -75,12 +79,14 @@ pub trait Controller {
     fn report(&self) -> (Vec6, Vec6) {
         (Vec6::zeros(), Vec6::zeros())
     }
-    /// The controller's closed-chain model and workspace, if its arms' terms in it
-    /// (`compute_all_terms` of each arm) are those at the `(q, q̇)` of the last `torque` call.
-    /// The simulation then reuses them for its first RK4 stage (same state) when the arms have
-    /// the plant's dynamics ([`crate::Model::same_dynamics`]); the object may differ.
-    fn arm_terms(&self) -> Option<(&DualArmModel, &DualArmData)> {
-        None
+    /// [`Self::torque`] when the plant's arms' own terms at `(q, q̇)` are at hand: `arms[i]` holds
+    /// [`crate::algorithms::compute_all_terms`] of `plant.arm(i)` at its part of the state. A
+    /// model-based controller whose arms have the plant's dynamics
+    /// ([`crate::Model::same_dynamics`]; its object may differ) may use them instead of computing
+    /// them again; the torque must be the one [`Self::torque`] returns. The simulation calls this.
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+        let _ = (plant, arms);
+        self.torque(t, q, qd, sensors)
     }
 }
 
@@ -94,8 +100,12 @@ impl Controller for DecoupledController {
     fn report(&self) -> (Vec6, Vec6) {
         self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
     }
-    fn arm_terms(&self) -> Option<(&DualArmModel, &DualArmData)> {
-        self.torque_data().map(|d| (self.model(), d))
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+        if (0..2).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
+            self.torque_from_arm_terms(t, q, qd, sensors, arms)
+        } else {
+            DecoupledController::torque(self, t, q, qd, sensors)
+        }
     }
 }
 
@@ -131,6 +141,8 @@ pub struct Simulation<C: Controller> {
     sensors: Option<[Vec6; 2]>,
     /// Closure error the last projection removed.
     closure: Vec6,
+    /// The arms' kinematics and tool Jacobians in `data` are at `q` (as the projection leaves them).
+    kinematics_at_q: bool,
     steps: usize,
     record: Record,
     // RK4 stages: positions, velocities and accelerations.
@@ -182,6 +194,7 @@ impl<C: Controller> Simulation<C> {
             tau_applied: z.clone(),
             sensors: None,
             closure: Vec6::zeros(),
+            kinematics_at_q: true,
             steps: 0,
             record: Record::new(n),
             k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
@@ -263,8 +276,19 @@ impl<C: Controller> Simulation<C> {
         if let Some(c1) = self.controller.c1(t) {
             self.plant.set_c1(c1).map_err(at)?;
         }
+        // The arms' own terms at the current state, from the kinematics the projection left:
+        // the controller may take them (same arms), and they serve the first RK4 stage.
+        for i in 0..2 {
+            let (arm, ad) = (self.plant.arm(i), &mut self.data.arms[i]);
+            if !self.kinematics_at_q {
+                forward_kinematics(arm, ad, &self.q[self.plant.range(i)]);
+                jacobian_from_kinematics(arm, ad);
+            }
+            terms_after_jacobian(arm, ad, &self.qd[self.plant.range(i)]);
+        }
+        self.kinematics_at_q = false;
         let sensors = self.sensors;
-        let tau = self.controller.torque(t, &self.q, &self.qd, sensors.as_ref()).map_err(at)?;
+        let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors.as_ref(), &self.plant, &self.data.arms).map_err(at)?;
         let mut saturated = 0u32;
         for i in 0..n {
             let lim = self.effort[i];
@@ -277,18 +301,8 @@ impl<C: Controller> Simulation<C> {
                 saturated += 1;
             }
         }
-        // Stage 1 at the current state: also the sensor reading and the record. The controller
-        // has just evaluated its model there; its arms' terms serve if its arms are the plant's.
-        let reused = match self.controller.arm_terms() {
-            Some((m, d)) if (0..2).all(|i| m.arm(i).same_dynamics(self.plant.arm(i))) => {
-                for i in 0..2 {
-                    self.data.arms[i].copy_terms_from(&d.arms[i]);
-                }
-                true
-            }
-            _ => false,
-        };
-        self.acceleration(0, false, reused).map_err(at)?;
+        // Stage 1 at the current state: also the sensor reading and the record.
+        self.acceleration(0, false, true).map_err(at)?;
         self.sensors = Some(self.data.f);
         if self.steps % self.options.record_every == 0 {
             let energy = self.energy();
@@ -346,6 +360,7 @@ impl<C: Controller> Simulation<C> {
         // The kinematics of the closure error are reused by the projections.
         project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, 20).map_err(at1)?;
         project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
+        self.kinematics_at_q = true;
         self.t = t1;
         self.steps += 1;
         Ok(())

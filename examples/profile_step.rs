@@ -1,0 +1,61 @@
+//! Callgrind harness for the controlled two-Panda simulation (the default lift scenario):
+//! `K` controller evaluations and constrained forward dynamics at one state, then `2K` RK4
+//! steps, each behind an `#[inline(never)]` function so that its instructions can be counted:
+//!
+//!     cargo build --release --example profile_step
+//!     valgrind --tool=callgrind --toggle-collect='profile_step::step*' \
+//!         target/release/examples/profile_step 1000      # divide by 2000 steps
+//!     # 'profile_step::controller*' and 'profile_step::fd*': divide by 1000 calls
+//!
+//! Without valgrind it prints the wall time per step of the last K steps.
+
+use chaindyn::closed_chain::*;
+use chaindyn::control::DecoupledController;
+use chaindyn::sim::{Controller, SimOptions, Simulation};
+use chaindyn::{scenarios, Vec6};
+use std::hint::black_box;
+
+const PANDA: &str = include_str!("../models/panda.urdf");
+
+#[inline(never)]
+fn controller(ctrl: &mut DecoupledController, q: &[f64], qd: &[f64], f: &[Vec6; 2]) -> f64 {
+    ctrl.torque(0.5, black_box(q), black_box(qd), Some(f)).unwrap()[0]
+}
+
+#[inline(never)]
+fn fd(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: &[f64]) {
+    forward_dynamics(model, data, black_box(q), black_box(qd), black_box(tau)).unwrap()
+}
+
+#[inline(never)]
+fn step<C: Controller>(sim: &mut Simulation<C>) {
+    sim.step().unwrap()
+}
+
+fn main() {
+    let k: usize = std::env::args().nth(1).map(|s| s.parse().expect("K: a number of calls")).unwrap_or(1000);
+    let (model, q) = scenarios::two_pandas_box(PANDA, 0.5).unwrap();
+    let mut data = DualArmData::new(&model);
+    let mut qd: Vec<f64> = (0..14).map(|i| 0.3 * ((i as f64) * 0.7).sin()).collect();
+    project_velocity(&model, &mut data, &q, &mut qd).unwrap();
+    let tau: Vec<f64> = (0..14).map(|i| 5.0 * ((i as f64) * 1.3).cos()).collect();
+    let mut ctrl = scenarios::lift_controller(&model, &q).unwrap();
+    let f = [Vec6::zeros(); 2];
+    let mut sum = 0.0;
+    for _ in 0..k {
+        sum += controller(&mut ctrl, &q, &qd, &f);
+        fd(&model, &mut data, &q, &qd, &tau);
+    }
+    let ctrl = scenarios::lift_controller(&model, &q).unwrap();
+    let mut sim = Simulation::new(model, ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
+    sim.reserve(2 * k);
+    for _ in 0..k {
+        step(&mut sim);
+    }
+    let start = std::time::Instant::now();
+    for _ in 0..k {
+        step(&mut sim);
+    }
+    let per_step = start.elapsed().as_secs_f64() / k as f64;
+    println!("{:.2} µs per RK4 step (checksums {sum:.6e}, {:.6e})", per_step * 1e6, data.qdd[0] + sim.q()[0]);
+}
