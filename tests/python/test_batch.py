@@ -14,6 +14,7 @@ import pytest
 
 import chaindyn
 import twopandas
+from test_contact_sim import task as contact_task
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 N = 14
@@ -283,36 +284,6 @@ def test_a_diverging_run_of_a_batch_names_the_run():
     assert isinstance(info.value.record, chaindyn.SimulationRecord) and len(info.value.record) == 1
 
 
-def _ik(arm, target, seed):
-    q = np.array(seed, dtype=float)
-    for _ in range(500):
-        X = arm.fk(q)
-        dR = target[:3, :3] @ X[:3, :3].T
-        angle = np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))
-        axis = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
-        w = axis * (angle / (2 * np.sin(angle))) if angle > 1e-12 else 0.5 * axis
-        e = np.r_[target[:3, 3] - X[:3, 3], w]
-        if np.linalg.norm(e) < 1e-12:
-            return q
-        J = arm.jacobian(q)
-        Jp = np.linalg.pinv(J)
-        q = q + Jp @ e + (np.eye(len(q)) - Jp @ J) @ (0.1 * (seed - q))
-    raise AssertionError("IK did not converge")
-
-
-def _table_contact(force=10.0):
-    """A Panda pressing its flat tool on a fixed table while sliding along a 5 cm circle."""
-    arm = chaindyn.Arm.from_urdf(MODELS / "panda.urdf", "panda_hand", locked=twopandas.LOCKED,
-                                 tool_pose=twopandas.homogeneous(p=(0.0, 0.0, 0.1)))
-    plate = np.array([0.5, 0.0, 0.25])
-    circle = chaindyn.Circle(plate, 0.05, 4.0, rotation=np.diag([1.0, -1.0, -1.0]))
-    X0, v0, _ = circle.sample(0.0)
-    q0 = _ik(arm, X0, [0.0, 0.2, 0.0, -2.2, 0.0, 2.4, 0.785])
-    ctrl = chaindyn.HybridController(circle, [force, 0.0, 0.0], kp=400.0, kd=40.0, ki_force=0.5)
-    return chaindyn.ContactSimulation(arm, chaindyn.Environment.fixed(twopandas.homogeneous(p=plate)), chaindyn.Contact.face(), ctrl,
-                                      q0, np.linalg.pinv(arm.jacobian(q0)) @ v0, posture=(q0, 20.0, 5.0))
-
-
 def _scenarios():
     """Two closed-chain runs (box of 2 kg and 3 kg in the plant, the controller's model 2 kg),
     one that diverges at once, and a contact run."""
@@ -321,7 +292,7 @@ def _scenarios():
         chaindyn.Simulation(twopandas.system(0.5), _lift_controller(), q0=Q0[0]),
         chaindyn.Simulation(twopandas.system(0.5, mass=3.0), _lift_controller(), q0=Q0[1]),
         chaindyn.Simulation(twopandas.system(0.5), _lift_controller(), max_closure_error=1e-300),
-        _table_contact(),
+        contact_task("fixed"),  # a Panda pressing its flat tool on a fixed table, sliding along a 5 cm circle
     ]
 
 

@@ -680,14 +680,6 @@ fn surface_frame_motion_with_the_feedforward_leaves_only_the_environments_own_fr
 // ---------------------------------------------------------------------------------------------
 // Simulation
 
-fn stats(x: &[f64]) -> (f64, f64, f64, f64) {
-    let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
-    let std = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
-    let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    (mean, rms, std, max)
-}
 
 /// Tangential error norm, yaw error, normal-force error of a run.
 fn task_errors(rec: &Record) -> (Vec<f64>, Vec<f64>, Vec<f64>) {

@@ -10,14 +10,6 @@ use chaindyn::{ContactError, SE3};
 use common::*;
 use nalgebra::Vector3;
 
-fn stats(x: &[f64]) -> (f64, f64, f64, f64) {
-    let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
-    let std = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
-    let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    (mean, rms, std, max)
-}
 
 /// Tangential error rms and max, normal-force error max, transmission error max of a run.
 struct TaskErrors {

@@ -6,6 +6,16 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;
 
+/// `(mean, rms, std, max |x|)` of a series.
+pub fn stats(x: &[f64]) -> (f64, f64, f64, f64) {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
+    let std = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
+    let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    (mean, rms, std, max)
+}
+
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
@@ -286,6 +296,20 @@ pub mod task {
         Environment::Passive(PassiveMechanism::new(model, k, rest, None).unwrap())
     }
 
+    /// The environment (the plate with its mass ×`mass_scale` and springs ×`stiffness_scale`, or
+    /// for `mass_scale = 0` a fixed table in its place: the reference without environment
+    /// motion), the contact of `kind` on its surface and the task's controller (10 N, the
+    /// circle in `frame`), for the robot body starting at `p`.
+    pub fn task_plant(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, p: &Vector3<f64>) -> (Environment, Contact, HybridController<Circle>) {
+        let env = if mass_scale == 0.0 { Environment::Fixed { pose: SE3::from_translation(Vector3::from(PLATE)) } } else { plate_env(mass_scale, stiffness_scale, p) };
+        let contact = Contact::new(kind, SE3::identity()).unwrap();
+        let mut f2 = vec![0.0; contact.d()];
+        f2[0] = FORCE;
+        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
+        (env, contact, controller)
+    }
+
     /// The simulation, the arm starting at the circle's first point, with the circle's velocity
     /// (`moving`) or at rest.
     pub fn simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
@@ -301,19 +325,8 @@ pub mod task {
         let start = traj.sample(0.0);
         let q0 = ik(&robot, &start.pose, &SEED);
         let qd0 = if moving { joint_rates(&robot, &q0, &start.twist) } else { vec![0.0; 7] };
-        let env = if mass_scale == 0.0 {
-            // A fixed table in place of the plate (the reference without environment motion).
-            Environment::Fixed { pose: SE3::from_translation(Vector3::from(PLATE)) }
-        } else {
-            plate_env(mass_scale, stiffness_scale, &start.pose.translation)
-        };
+        let (env, contact, controller) = task_plant(frame, feedforward, mass_scale, stiffness_scale, kind, &start.pose.translation);
         let (nqe, nve) = env.state_len();
-        let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
-        let d = contact.d();
-        let mut f2 = vec![0.0; d];
-        f2[0] = FORCE;
-        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
-        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
         let options = SimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
         Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
     }
@@ -360,18 +373,8 @@ pub mod task {
         let traj = circle();
         let start = traj.sample(0.0);
         let ee_twist = if moving { start.twist } else { chaindyn::spatial::Vec6::zeros() };
-        let env = if mass_scale == 0.0 {
-            Environment::Fixed { pose: SE3::from_translation(Vector3::from(PLATE)) }
-        } else {
-            plate_env(mass_scale, stiffness_scale, &start.pose.translation)
-        };
+        let (env, contact, controller) = task_plant(frame, feedforward, mass_scale, stiffness_scale, kind, &start.pose.translation);
         let (nqe, nve) = env.state_len();
-        let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
-        let d = contact.d();
-        let mut f2 = vec![0.0; d];
-        f2[0] = FORCE;
-        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
-        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
         // A first guess of the arm at the undeflected flange, then the flange target.
         let q_guess = ik(&robot, &(start.pose * wr.wrist.rest.inverse()), &SEED);
         let options = SimOptions { dt, posture: Some(Posture { q_rest: q_guess.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
