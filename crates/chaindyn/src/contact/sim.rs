@@ -528,31 +528,23 @@ impl<T: Trajectory> Simulation<T> {
     fn semi_implicit_euler(&mut self, t: f64, h: f64) -> Result<(), ContactError> {
         let l = self.plant.layout;
         eval(&self.plant, &mut self.work, t, &self.x, &mut self.k[0])?;
-        let mut ranges = [l.qd(), l.env_v(), 0..0];
-        if self.plant.wrist.is_some() {
-            ranges[2] = l.ee_v();
-        }
-        for r in ranges {
-            for i in r {
-                self.x[i] += h * self.k[0][i];
-            }
-        }
+        self.advance(h, [l.qd(), l.env_v()], l.ee_v());
         let (x, k) = (self.x.as_slice(), self.k[0].as_mut_slice());
         k[l.q()].copy_from_slice(&x[l.qd()]);
         if self.plant.wrist.is_some() {
             RigidBody::position_rate(&x[l.ee_q()], &x[l.ee_v()], &mut k[l.ee_q()]);
         }
         self.plant.env.position_rate(&x[l.env_q()], &x[l.env_v()], &mut k[l.env_q()]);
-        let mut ranges = [l.q(), l.env_q(), 0..0];
-        if self.plant.wrist.is_some() {
-            ranges[2] = l.ee_q();
-        }
-        for r in ranges {
-            for i in r {
-                self.x[i] += h * self.k[0][i];
-            }
-        }
+        self.advance(h, [l.q(), l.env_q()], l.ee_q());
         Ok(())
+    }
+
+    /// `x += h k₀` over `ranges`, and over `ee` with a compliant wrist.
+    fn advance(&mut self, h: f64, ranges: [Range<usize>; 2], ee: Range<usize>) {
+        let ee = if self.plant.wrist.is_some() { ee } else { 0..0 };
+        for i in ranges.into_iter().chain(std::iter::once(ee)).flatten() {
+            self.x[i] += h * self.k[0][i];
+        }
     }
 
     fn push(&mut self, info: &StepInfo) {
