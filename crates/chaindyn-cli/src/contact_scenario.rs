@@ -279,11 +279,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     }
     let g = &s.controller;
     let gains = Gains { kp: g.kp.unwrap_or(400.0), kd: g.kd.unwrap_or(40.0), kp_rot: g.kp_rot.unwrap_or(400.0), kd_rot: g.kd_rot.unwrap_or(40.0), ki_force: g.ki_force.unwrap_or(0.5) };
-    let frame = match m.frame.as_str() {
-        "world" => MotionFrame::World,
-        "surface" => MotionFrame::Surface,
-        f => return Err(format!("reference.motion.frame: expected \"world\" or \"surface\", got \"{f}\"")),
-    };
+    let frame = MotionFrame::from_name(&m.frame).ok_or_else(|| format!("reference.motion.frame: expected \"world\" or \"surface\", got \"{}\"", m.frame))?;
     if g.constraint_feedforward && frame != MotionFrame::Surface {
         return Err("controller.constraint_feedforward: needs reference.motion.frame = \"surface\" (the circle relative to the contact frame)".into());
     }

@@ -689,11 +689,7 @@ impl PyHybridController {
         frame: &str,
         constraint_feedforward: bool,
     ) -> PyResult<Self> {
-        let frame = match frame {
-            "world" => ct::MotionFrame::World,
-            "surface" => ct::MotionFrame::Surface,
-            other => return Err(PyValueError::new_err(format!("frame: expected \"world\" or \"surface\", got {other:?}"))),
-        };
+        let frame = ct::MotionFrame::from_name(frame).ok_or_else(|| PyValueError::new_err(format!("frame: expected \"world\" or \"surface\", got {frame:?}")))?;
         if constraint_feedforward && frame != ct::MotionFrame::Surface {
             return Err(PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"));
         }
@@ -722,10 +718,7 @@ impl PyHybridController {
     /// "world" or "surface": where the trajectory is expressed.
     #[getter]
     fn frame(&self) -> &'static str {
-        match self.inner.frame {
-            ct::MotionFrame::World => "world",
-            ct::MotionFrame::Surface => "surface",
-        }
+        self.inner.frame.name()
     }
     /// Whether the constraint-motion feedforward is on.
     #[getter]

@@ -191,6 +191,21 @@ pub enum MotionFrame {
     Surface,
 }
 
+impl MotionFrame {
+    /// The name front ends use: `"world"` or `"surface"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotionFrame::World => "world",
+            MotionFrame::Surface => "surface",
+        }
+    }
+
+    /// The frame of that [`name`](Self::name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [MotionFrame::World, MotionFrame::Surface].into_iter().find(|f| f.name() == name)
+    }
+}
+
 /// Gains of [`HybridController`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
