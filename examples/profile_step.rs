@@ -5,7 +5,8 @@
 //!     cargo build --release --example profile_step
 //!     valgrind --tool=callgrind --toggle-collect='profile_step::step*' \
 //!         target/release/examples/profile_step 1000      # divide by 2000 steps
-//!     # 'profile_step::controller*' and 'profile_step::fd*': divide by 1000 calls
+//!     # 'profile_step::controller*', 'profile_step::fd*' (constrained forward dynamics) and
+//!     # 'profile_step::crba*', 'profile_step::rnea*' (one Panda): divide by 1000 calls
 //!
 //! Without valgrind it prints the wall time per step of the last K steps.
 
@@ -28,6 +29,16 @@ fn fd(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: 
 }
 
 #[inline(never)]
+fn crba(model: &chaindyn::Model, data: &mut chaindyn::Data, q: &[f64]) -> f64 {
+    chaindyn::algorithms::crba(model, data, black_box(q))[(0, 0)]
+}
+
+#[inline(never)]
+fn rnea(model: &chaindyn::Model, data: &mut chaindyn::Data, q: &[f64], qd: &[f64], qdd: &[f64]) -> f64 {
+    chaindyn::algorithms::rnea(model, data, black_box(q), black_box(qd), black_box(qdd))[0]
+}
+
+#[inline(never)]
 fn step<C: Controller>(sim: &mut Simulation<C>) {
     sim.step().unwrap()
 }
@@ -46,6 +57,30 @@ fn main() {
         sum += controller(&mut ctrl, &q, &qd, &f);
         fd(&model, &mut data, &q, &qd, &tau);
     }
+    // One Panda: CRBA and RNEA at the first arm's state.
+    let arm = model.arm(0);
+    let mut arm_data = chaindyn::Data::new(arm);
+    let n = arm.dof();
+    for _ in 0..k {
+        sum += crba(arm, &mut arm_data, &q[..n]);
+        sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]);
+    }
+    // Wall time per call: the minimum over batches (robust to other load on the machine).
+    let best = |f: &mut dyn FnMut()| {
+        (0..30)
+            .map(|_| {
+                let start = std::time::Instant::now();
+                for _ in 0..k {
+                    f();
+                }
+                start.elapsed().as_secs_f64() / k as f64
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let t_crba = best(&mut || sum += crba(arm, &mut arm_data, &q[..n]));
+    let t_rnea = best(&mut || sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
+    let t_fd = best(&mut || fd(&model, &mut data, &q, &qd, &tau));
+    println!("Panda crba {:.1} ns, rnea {:.1} ns; two-Panda constrained FD {:.1} ns (best of 30 × {k})", t_crba * 1e9, t_rnea * 1e9, t_fd * 1e9);
     let ctrl = scenarios::lift_controller(&model, &q).unwrap();
     let mut sim = Simulation::new(model, ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
     sim.reserve(2 * k);

@@ -30,6 +30,7 @@ pub mod model;
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;
+mod trig;
 
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};

@@ -166,6 +166,61 @@ impl std::ops::Mul for SE3 {
     }
 }
 
+/// The shape of a constant rotation (a joint placement's), read from its exact zeros once so
+/// that composing with it costs 12 instead of 45 flops. Most URDF placements are the identity
+/// or a rotation about one coordinate axis (`rpy` with one non-zero angle).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RotationShape {
+    Identity,
+    /// Column/row `k` is the unit vector `e_k`: a rotation about axis `k` (0 = x, 1 = y, 2 = z).
+    About(usize),
+    General,
+}
+
+impl RotationShape {
+    pub fn of(r: &Matrix3<f64>) -> Self {
+        if *r == Matrix3::identity() {
+            return RotationShape::Identity;
+        }
+        for k in 0..3 {
+            let unit = (0..3).all(|i| r[(i, k)] == if i == k { 1.0 } else { 0.0 } && r[(k, i)] == if i == k { 1.0 } else { 0.0 });
+            if unit {
+                return RotationShape::About(k);
+            }
+        }
+        RotationShape::General
+    }
+}
+
+/// `a b` where `b` has the given shape. The same floating-point operations as [`mul3`] minus
+/// the products with the exact zeros and ones of `b`, so the same result.
+#[inline(always)]
+pub fn mul3_shaped(a: &Matrix3<f64>, b: &Matrix3<f64>, shape: RotationShape) -> Matrix3<f64> {
+    match shape {
+        RotationShape::Identity => *a,
+        RotationShape::About(0) => mul3_about::<1, 2>(a, b),
+        RotationShape::About(1) => mul3_about::<0, 2>(a, b),
+        RotationShape::About(2) => mul3_about::<0, 1>(a, b),
+        _ => mul3(a, b),
+    }
+}
+
+/// `a b` for `b` a rotation about the axis other than `I < J`: columns `I`, `J` of the product
+/// mix columns `I`, `J` of `a` (summed in [`mul3`]'s order), the third is `a`'s.
+#[inline(always)]
+fn mul3_about<const I: usize, const J: usize>(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let mut out = [0.0; 9];
+    out.copy_from_slice(a);
+    for m in [I, J] {
+        let (bi, bj) = (b[3 * m + I], b[3 * m + J]);
+        for r in 0..3 {
+            out[3 * m + r] = a[3 * I + r] * bi + a[3 * J + r] * bj;
+        }
+    }
+    Matrix3::from_column_slice(&out)
+}
+
 /// `a b` for 3 × 3 matrices, written out (column j of the product is `a b_j`): the generic
 /// product costs about twice the instructions on this hot path (forward kinematics).
 #[inline(always)]
@@ -191,7 +246,7 @@ pub fn mul3v(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 /// Rotation by `angle` about the unit axis `a` (Rodrigues).
 #[inline]
 pub fn axis_angle(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
-    let (s, c) = angle.sin_cos();
+    let (s, c) = crate::trig::sin_cos(angle);
     let t = 1.0 - c;
     let (x, y, z) = (a.x, a.y, a.z);
     Matrix3::new(
@@ -276,8 +331,8 @@ impl Inertia {
     #[inline]
     pub fn spatial_moved(&self, x: &SE3) -> (Vector3<f64>, SpatialInertia) {
         let r = &x.rotation;
-        let c = r * self.com + x.translation;
-        let a = r * self.inertia_com;
+        let c = mul3v(r, &self.com) + x.translation;
+        let a = mul3(r, &self.inertia_com);
         let m = self.mass;
         let cc = c.norm_squared();
         let mut ibar = Matrix3::zeros();
@@ -344,6 +399,36 @@ impl SpatialInertia {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shaped_products_are_the_general_product_bit_for_bit() {
+        let a = axis_angle(&Vector3::new(0.3, -0.5, 0.8).normalize(), 1.1);
+        for angle in [0.7, -2.4, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            // URDF-style single-axis rotations: exact zeros and ones off the rotated block.
+            for (k, r) in [rot_x(angle), rot_y(angle), rot_z(angle)].into_iter().enumerate() {
+                assert_eq!(RotationShape::of(&r), RotationShape::About(k));
+                let (x, y) = (mul3_shaped(&a, &r, RotationShape::of(&r)), mul3(&a, &r));
+                assert!(x.iter().zip(y.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "axis {k}, angle {angle}");
+            }
+        }
+        assert_eq!(RotationShape::of(&Matrix3::identity()), RotationShape::Identity);
+        assert_eq!(mul3_shaped(&a, &Matrix3::identity(), RotationShape::Identity), mul3(&a, &Matrix3::identity()));
+        let general = axis_angle(&Vector3::new(1.0, 1.0, 0.0).normalize(), 0.4);
+        assert_eq!(RotationShape::of(&general), RotationShape::General);
+    }
+
+    fn rot_x(t: f64) -> Matrix3<f64> {
+        let (s, c) = t.sin_cos();
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+    }
+    fn rot_y(t: f64) -> Matrix3<f64> {
+        let (s, c) = t.sin_cos();
+        Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    }
+    fn rot_z(t: f64) -> Matrix3<f64> {
+        let (s, c) = t.sin_cos();
+        Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    }
 
     #[test]
     fn cross_products_are_dual() {

@@ -3,7 +3,8 @@
 use super::check_len;
 use crate::data::Data;
 use crate::model::{BodyRef, JointKind, Model};
-use crate::spatial::{cross_motion, vec6, Vec6, SE3};
+use crate::spatial::{cross_motion, mul3_shaped, mul3v, vec6, Vec6, SE3};
+use nalgebra::{Matrix3, Vector3};
 
 /// Poses of every body and the tool, and each joint's motion subspace in world coordinates:
 ///
@@ -16,29 +17,51 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.dof();
     check_len("q", n, q.len());
     let mut parent = *model.base_pose();
-    for (i, joint) in model.joints().iter().enumerate() {
-        let pp = parent * joint.placement;
-        let omi = match joint.kind {
+    let joints = model.joints().iter().zip(model.placement_shapes());
+    for ((((joint, &shape), &qi), omi_out), s_out) in joints.zip(q).zip(data.omi.iter_mut()).zip(data.s.iter_mut()) {
+        // parent ∘ placement (the same numbers as `parent * joint.placement`).
+        let pp = SE3::new(
+            mul3_shaped(&parent.rotation, &joint.placement.rotation, shape),
+            mul3v(&parent.rotation, &joint.placement.translation) + parent.translation,
+        );
+        let (omi, z) = match joint.kind {
             // A revolute joint about the joint frame's z axis (most URDFs): rotate the first
-            // two columns in place instead of composing with the full Rodrigues matrix.
+            // two columns in place instead of composing with the full Rodrigues matrix; the
+            // world axis is the unchanged third column.
             JointKind::Revolute if joint.axis == nalgebra::Vector3::z() => {
-                let (s, c) = q[i].sin_cos();
-                let (c0, c1) = (pp.rotation.column(0).into_owned(), pp.rotation.column(1).into_owned());
-                let mut r = pp.rotation;
-                r.set_column(0, &(c0 * c + c1 * s));
-                r.set_column(1, &(c1 * c - c0 * s));
-                SE3::new(r, pp.translation)
+                let (s, c) = crate::trig::sin_cos(qi);
+                let r = pp.rotation.as_slice();
+                let z = Vector3::new(r[6], r[7], r[8]);
+                let rot = Matrix3::new(
+                    r[0] * c + r[3] * s,
+                    r[3] * c - r[0] * s,
+                    r[6],
+                    r[1] * c + r[4] * s,
+                    r[4] * c - r[1] * s,
+                    r[7],
+                    r[2] * c + r[5] * s,
+                    r[5] * c - r[2] * s,
+                    r[8],
+                );
+                (SE3::new(rot, pp.translation), z)
             }
             // No translation in a revolute joint's motion: the translation is the parent's.
-            JointKind::Revolute => SE3::new(pp.rotation * joint.motion(q[i]).rotation, pp.translation),
-            JointKind::Prismatic => pp * joint.motion(q[i]),
+            JointKind::Revolute => {
+                let omi = SE3::new(pp.rotation * joint.motion(qi).rotation, pp.translation);
+                let z = omi.rotation * joint.axis;
+                (omi, z)
+            }
+            JointKind::Prismatic => {
+                let omi = pp * joint.motion(qi);
+                let z = omi.rotation * joint.axis;
+                (omi, z)
+            }
         };
-        let z = omi.rotation * joint.axis;
-        data.s[i] = match joint.kind {
+        *s_out = match joint.kind {
             JointKind::Revolute => vec6(&omi.translation.cross(&z), &z),
-            JointKind::Prismatic => vec6(&z, &nalgebra::Vector3::zeros()),
+            JointKind::Prismatic => vec6(&z, &Vector3::zeros()),
         };
-        data.omi[i] = omi;
+        *omi_out = omi;
         parent = omi;
     }
     data.tool_pose = data.omi[n - 1] * *model.tool_placement();
@@ -59,8 +82,9 @@ pub fn frame_placements(model: &Model, data: &mut Data) {
 /// World centre of mass and spatial inertia (at the world origin) of every body, after
 /// [`forward_kinematics`]. Writes `data.com`, `data.inertia`.
 pub(crate) fn body_inertias(model: &Model, data: &mut Data) {
-    for (i, inertia) in model.inertias().iter().enumerate() {
-        (data.com[i], data.inertia[i]) = inertia.spatial_moved(&data.omi[i]);
+    let outs = data.com.iter_mut().zip(data.inertia.iter_mut());
+    for ((inertia, omi), (com, out)) in model.inertias().iter().zip(&data.omi).zip(outs) {
+        (*com, *out) = inertia.spatial_moved(omi);
     }
 }
 

@@ -11,7 +11,7 @@ mod urdf;
 pub use urdf::ArmOptions;
 
 use crate::error::ModelError;
-use crate::spatial::{Inertia, SE3};
+use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::Vector3;
 
 /// The motion a joint allows. Continuous joints are revolute joints without limits.
@@ -89,6 +89,8 @@ pub struct Model {
     base_link: String,
     tip_link: String,
     joint_names: Vec<String>,
+    /// Shape of each joint placement's rotation (forward kinematics skips its exact zeros).
+    placement_shapes: Vec<RotationShape>,
 }
 
 impl Model {
@@ -111,6 +113,11 @@ impl Model {
     #[inline]
     pub fn joints(&self) -> &[Joint] {
         &self.joints
+    }
+    /// Shape of each joint placement's rotation, in joint order.
+    #[inline]
+    pub(crate) fn placement_shapes(&self) -> &[RotationShape] {
+        &self.placement_shapes
     }
     pub fn joint_names(&self) -> &[String] {
         &self.joint_names
@@ -180,5 +187,22 @@ impl Model {
             .iter()
             .map(|j| if j.lower <= j.upper { 0f64.clamp(j.lower, j.upper) } else { 0.0 })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spatial::RotationShape::{About, Identity};
+
+    /// The shipped arms' placements are the identity or single-axis rotations (URDF `rpy` with
+    /// one angle), so forward kinematics takes the short products for every joint.
+    #[test]
+    fn shipped_placements_have_short_shapes() {
+        let panda = ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.0).lock("panda_finger_joint2", 0.0);
+        let m = Model::from_urdf_str(include_str!("../../../../models/panda.urdf"), &panda).unwrap();
+        assert_eq!(m.placement_shapes(), &[Identity, About(0), About(0), About(0), About(0), About(0), About(0)]);
+        let m = Model::from_urdf_str(include_str!("../../../../models/ur5.urdf"), &ArmOptions::new("ee_link")).unwrap();
+        assert_eq!(m.placement_shapes(), &[Identity, About(1), Identity, About(1), Identity, Identity]);
     }
 }

@@ -12,7 +12,7 @@
 
 use super::{BodyRef, Frame, Joint, JointKind, Model};
 use crate::error::ModelError;
-use crate::spatial::{Inertia, SE3};
+use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
 use std::path::Path;
@@ -373,6 +373,7 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
     }
     let tip_placement = placement;
     let joint_names = b.joints.iter().map(|j| j.name.clone()).collect();
+    let placement_shapes = b.joints.iter().map(|j| RotationShape::of(&j.placement.rotation)).collect();
     let model = Model {
         joints: b.joints,
         inertias: b.inertias,
@@ -385,6 +386,7 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         base_link: robot.links[base].name.clone(),
         tip_link: opts.tip_link.clone(),
         joint_names,
+        placement_shapes,
     };
     check_mass_matrix(&model)?;
     Ok(model)
