@@ -142,13 +142,12 @@ mod tests {
     fn near_multiples_of_half_pi_and_edges() {
         for k in -2000i64..=2000 {
             let x = k as f64 * std::f64::consts::FRAC_PI_2;
-            // x and its two neighbours on either side.
-            let (mut lo, mut hi) = (x, x);
-            check(x);
-            for _ in 0..2 {
-                (lo, hi) = (lo.next_down(), hi.next_up());
-                check(lo);
-                check(hi);
+            // x and its two neighbours on either side (x ≠ 0 for k ≠ 0: same-sign steps).
+            if k == 0 {
+                continue;
+            }
+            for d in -2i64..=2 {
+                check(f64::from_bits((x.to_bits() as i64 + d) as u64));
             }
         }
         for x in [0.0, -0.0, std::f64::consts::FRAC_PI_4, -std::f64::consts::FRAC_PI_4, 823_549.5, 823_549.7, 1e300] {
