@@ -92,22 +92,16 @@ impl Data {
 }
 
 impl Data {
-    /// Copy the results of [`crate::algorithms::compute_all_terms`] (kinematics, body
-    /// velocities, accelerations and inertias, `D`, `C`, `J`, `J̇q̇`) from another workspace of a
-    /// model with the same dynamics ([`Model::same_dynamics`]). Allocates nothing.
+    /// Copy the results of [`crate::algorithms::compute_all_terms`] (tool pose, `J`, `J̇q̇`,
+    /// `D`, `C`) from another workspace of a model with the same dynamics
+    /// ([`Model::same_dynamics`]); the per-body buffers it passed through (poses, velocities,
+    /// inertias) are not copied. Allocates nothing.
     #[track_caller]
     pub(crate) fn copy_terms_from(&mut self, other: &Data) {
-        self.omi.copy_from_slice(&other.omi);
         self.tool_pose = other.tool_pose;
-        self.s.copy_from_slice(&other.s);
-        self.v.copy_from_slice(&other.v);
-        self.a.copy_from_slice(&other.a);
-        self.inertia.copy_from_slice(&other.inertia);
-        self.composite.copy_from_slice(&other.composite);
-        self.com.copy_from_slice(&other.com);
-        self.nle.copy_from(&other.nle);
-        self.mass.copy_from(&other.mass);
-        self.jacobian.copy_from(&other.jacobian);
+        self.nle.copy_from_slice(other.nle.as_slice());
+        self.mass.as_mut_slice().copy_from_slice(other.mass.as_slice());
+        self.jacobian.as_mut_slice().copy_from_slice(other.jacobian.as_slice());
         self.tool_bias = other.tool_bias;
     }
 }

@@ -142,7 +142,7 @@ pub(crate) fn lower_solve_in_place(l: &[f64], n: usize, x: &mut [f64]) {
 /// pivot is [`DynamicsError::SingularMassMatrix`] naming its joint. Allocates nothing.
 pub fn factor_mass_matrix(model: &Model, data: &mut Data) -> Result<(), DynamicsError> {
     let n = model.dof();
-    data.llt.copy_from(&data.mass);
+    data.llt.as_mut_slice().copy_from_slice(data.mass.as_slice());
     let singular = |index: usize| DynamicsError::SingularMassMatrix { joint: model.joint_names()[index].clone(), index };
     if (1..=SMALL).contains(&n) {
         by_size!(n, small_cholesky(data.llt.as_mut_slice())).map_err(singular)?;
@@ -155,9 +155,10 @@ pub fn factor_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Dynamics
             return Err(singular(index));
         }
     }
+    let (l, d) = (data.llt.as_slice(), data.mass.as_slice());
     for k in 0..n {
-        let lkk = data.llt[(k, k)];
-        if !(lkk * lkk > PIVOT_TOL * data.mass[(k, k)].abs()) || !lkk.is_finite() {
+        let lkk = l[k * n + k];
+        if !(lkk * lkk > PIVOT_TOL * d[k * n + k].abs()) || !lkk.is_finite() {
             return Err(singular(k));
         }
     }
