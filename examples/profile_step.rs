@@ -17,6 +17,7 @@ use chaindyn::{scenarios, Vec6};
 use std::hint::black_box;
 
 const PANDA: &str = include_str!("../models/panda.urdf");
+const UR5: &str = include_str!("../models/ur5.urdf");
 
 #[inline(never)]
 fn controller(ctrl: &mut DecoupledController, q: &[f64], qd: &[f64], f: &[Vec6; 2]) -> f64 {
@@ -78,9 +79,18 @@ fn main() {
             .fold(f64::INFINITY, f64::min)
     };
     let t_crba = best(&mut || sum += crba(arm, &mut arm_data, &q[..n]));
+    let ur5 = chaindyn::Model::from_urdf_str(UR5, &chaindyn::ArmOptions::new("tool0")).unwrap();
+    let mut ur5_data = chaindyn::Data::new(&ur5);
+    let t_crba_ur5 = best(&mut || sum += crba(&ur5, &mut ur5_data, &q[..6]));
     let t_rnea = best(&mut || sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
     let t_fd = best(&mut || fd(&model, &mut data, &q, &qd, &tau));
-    println!("Panda crba {:.1} ns, rnea {:.1} ns; two-Panda constrained FD {:.1} ns (best of 30 × {k})", t_crba * 1e9, t_rnea * 1e9, t_fd * 1e9);
+    println!(
+        "Panda crba {:.1} ns, rnea {:.1} ns; UR5 crba {:.1} ns; two-Panda constrained FD {:.1} ns (best of 30 × {k})",
+        t_crba * 1e9,
+        t_rnea * 1e9,
+        t_crba_ur5 * 1e9,
+        t_fd * 1e9
+    );
     let ctrl = scenarios::lift_controller(&model, &q).unwrap();
     let mut sim = Simulation::new(model, ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
     sim.reserve(2 * k);
