@@ -1,10 +1,11 @@
 //! MCAP logs of a contact run: the robot, the environment and the contact frame on `/tf`, a
 //! scene, joint states, `/contact/force` and `/contact/errors`.
 
-use crate::log::{arm_entities, arm_transforms, box_entity, frame_names, stamp, JointStateMsg, LogWriter, Tf, Time, Transforms, V3};
-use serde::Serialize;
-use chaindyn::contact::{Circle, Environment, Simulation};
+use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, stamp, JointStateMsg, LogWriter, Tf, Time, Transforms, V3};
+use crate::pipe::RowSink;
+use chaindyn::contact::{Circle, Environment, Record, Simulation};
 use chaindyn::{Data, Model};
+use serde::Serialize;
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -18,15 +19,54 @@ pub const CONTACT_TOPICS: &[(&str, &str)] = &[
     ("/contact/errors", "chaindyn.ContactErrors"),
 ];
 
+/// One recorded row of a contact run, copied out of the [`Record`] for the writer thread
+/// (buffers reused from row to row).
+#[derive(Default)]
+pub struct ContactRow {
+    t: f64,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    env_q: Vec<f64>,
+    env_v: Vec<f64>,
+    fc: [f64; 6],
+    f2c: [f64; 6],
+    motion_error: [f64; 6],
+    force_error: [f64; 6],
+    drift: f64,
+    separated: bool,
+}
+
+impl ContactRow {
+    /// Copy row `k` of `rec`.
+    pub fn copy_from(&mut self, rec: &Record, k: usize) {
+        let (n, nqe, nve) = (rec.n, rec.nqe, rec.nve);
+        self.t = rec.t[k];
+        copy_into(&mut self.q, &rec.q[n * k..n * (k + 1)]);
+        copy_into(&mut self.qd, &rec.qd[n * k..n * (k + 1)]);
+        copy_into(&mut self.env_q, &rec.env_q[nqe * k..nqe * (k + 1)]);
+        copy_into(&mut self.env_v, &rec.env_v[nve * k..nve * (k + 1)]);
+        self.fc.copy_from_slice(rec.fc[k].as_slice());
+        self.f2c.copy_from_slice(rec.f2c[k].as_slice());
+        self.motion_error.copy_from_slice(rec.motion_error[k].as_slice());
+        self.force_error.copy_from_slice(rec.force_error[k].as_slice());
+        self.drift = rec.drift[k];
+        self.separated = rec.separated[k];
+    }
+}
+
 pub struct ContactLog {
     log: LogWriter,
     robot: Model,
     robot_data: Data,
+    environment: Environment,
     env_data: Option<Data>,
     surface: chaindyn::SE3,
     /// `/tf` frame names of the robot and of a passive environment.
     robot_frames: Vec<String>,
     env_frames: Vec<String>,
+    /// Constraint directions d and the commanded f₂ᶜ.
+    d: usize,
+    f2_ref: Vec<f64>,
 }
 
 #[derive(Serialize)]
@@ -50,44 +90,38 @@ struct ContactErrorsMsg<'a> {
 }
 
 impl ContactLog {
-    pub fn create(path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, metadata: BTreeMap<String, String>) -> Result<Self, String> {
+    /// Create the file and write the metadata record; `f2_ref` is the commanded f₂ᶜ.
+    pub fn create(path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let log = LogWriter::create(path, CONTACT_TOPICS, metadata)?;
         let robot = sim.robot().clone();
         let robot_data = Data::new(&robot);
-        let env_data = match sim.environment() {
-            Environment::Passive(m) => Some(Data::new(m.model())),
-            _ => None,
+        let environment = sim.environment().clone();
+        let (env_data, env_frames) = match &environment {
+            Environment::Passive(m) => (Some(Data::new(m.model())), frame_names(m.model(), "environment")),
+            _ => (None, Vec::new()),
         };
         let robot_frames = frame_names(&robot, "robot");
-        let env_frames = match sim.environment() {
-            Environment::Passive(m) => frame_names(m.model(), "environment"),
-            _ => Vec::new(),
-        };
-        Ok(Self { log, robot, robot_data, env_data, surface, robot_frames, env_frames })
+        let d = sim.record().d;
+        Ok(Self { log, robot, robot_data, environment, env_data, surface, robot_frames, env_frames, d, f2_ref: f2_ref.to_vec() })
     }
 
     /// The scene (once): the robot's and a passive mechanism's links, the surface as a slab.
-    pub fn scene(&mut self, sim: &Simulation<Circle>, t: f64) -> Result<(), String> {
+    pub fn scene(&mut self, t: f64) -> Result<(), String> {
         let mut entities = arm_entities(t, &self.robot, "robot");
-        if let Environment::Passive(m) = sim.environment() {
+        if let Environment::Passive(m) = &self.environment {
             entities.extend(arm_entities(t, m.model(), "environment"));
         }
         entities.push(box_entity(t, "contact", "surface", [0.0, 0.0, -0.005], [0.3, 0.3, 0.01], json!({"r": 0.3, "g": 0.7, "b": 0.4, "a": 0.8})));
         self.log.write("/scene", t, &json!({"deletions": [], "entities": entities}))
     }
 
-    /// Every channel for row `k` of the simulation's record; `f2_ref` is the commanded f₂ᶜ.
-    pub fn row(&mut self, sim: &Simulation<Circle>, k: usize, f2_ref: &[f64]) -> Result<(), String> {
-        let rec = sim.record();
-        let t = rec.t[k];
-        let (n, nqe, nve, d) = (rec.n, rec.nqe, rec.nve, rec.d);
-        let q = &rec.q[n * k..n * (k + 1)];
-        let qd = &rec.qd[n * k..n * (k + 1)];
-        let qe = &rec.env_q[nqe * k..nqe * (k + 1)];
-        let ve = &rec.env_v[nve * k..nve * (k + 1)];
+    /// Every channel for one recorded row.
+    pub fn row(&mut self, r: &ContactRow) -> Result<(), String> {
+        let (t, d) = (r.t, self.d);
+        let (q, qd, qe, ve) = (&r.q[..], &r.qd[..], &r.env_q[..], &r.env_v[..]);
         let mut transforms = Vec::with_capacity(self.robot_frames.len() + self.env_frames.len() + 2);
         arm_transforms(t, &self.robot, &mut self.robot_data, &self.robot_frames, q, &mut transforms);
-        let env = sim.environment();
+        let env = &self.environment;
         let body = match (env, &mut self.env_data) {
             (Environment::Passive(m), Some(data)) => {
                 arm_transforms(t, m.model(), data, &self.env_frames, qe, &mut transforms);
@@ -106,25 +140,35 @@ impl ContactLog {
         if let Environment::Passive(m) = env {
             self.log.write("/environment/joint_states", t, &JointStateMsg::new(t, m.model().joint_names(), qe, ve, &[]))?;
         }
-        let fc = rec.fc[k];
+        let fc = &r.fc;
         let ts = stamp(t);
         let force = ContactForceMsg {
             timestamp: ts,
             frame_id: "world",
-            force: V3::of(&fc.as_slice()[..3]),
-            torque: V3::of(&fc.as_slice()[3..]),
-            f2c: &rec.f2c[k].as_slice()[..d],
-            f2c_ref: &f2_ref[..d],
-            separated: rec.separated[k],
+            force: V3::of(&fc[..3]),
+            torque: V3::of(&fc[3..]),
+            f2c: &r.f2c[..d],
+            f2c_ref: &self.f2_ref[..d],
+            separated: r.separated,
         };
         self.log.write("/contact/force", t, &force)?;
-        let me = &rec.motion_error[k].as_slice()[..6 - d];
+        let me = &r.motion_error[..6 - d];
         let norm = me.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let errors = ContactErrorsMsg { timestamp: ts, motion_error: me, force_error: &rec.force_error[k].as_slice()[..d], motion_error_norm: norm, drift: rec.drift[k] };
+        let errors = ContactErrorsMsg { timestamp: ts, motion_error: me, force_error: &r.force_error[..d], motion_error_norm: norm, drift: r.drift };
         self.log.write("/contact/errors", t, &errors)
     }
 
     pub fn finish(self) -> Result<(), String> {
         self.log.finish()
+    }
+}
+
+impl RowSink for ContactLog {
+    type Row = ContactRow;
+    fn write_row(&mut self, row: &ContactRow) -> Result<(), String> {
+        self.row(row)
+    }
+    fn finish(self) -> Result<(), String> {
+        ContactLog::finish(self)
     }
 }

@@ -6,6 +6,7 @@
 pub mod contact_log;
 pub mod contact_scenario;
 pub mod log;
+pub mod pipe;
 pub mod read;
 pub mod scenario;
 
@@ -188,20 +189,23 @@ fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String
     outcome
 }
 
-/// Run a two-arm scenario into the log at `tmp` (finished on every path).
+/// Run a two-arm scenario into the log at `tmp` (finished on every path). The log is written
+/// on its own thread ([`pipe::Pipeline`]): the simulation only copies out each recorded row.
 fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let n = built.plant.dof();
     let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let mut log = log::RunLog::create(tmp, &built.plant, &built.names, built.box_size, meta)?;
     let steps = (built.duration / built.options.dt).round() as usize;
     sim.reserve(steps);
+    let scene = log.scene(0.0);
+    let mut log = pipe::Pipeline::spawn(log)?;
     let mut logged = 0usize;
-    let outcome = log.scene(0.0).and_then(|_| {
+    let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
             let stepped = sim.step().map_err(|e| e.to_string());
             let mut written = Ok(());
             while written.is_ok() && logged < sim.record().len() {
-                written = log.row(sim.record(), logged);
+                written = log.send(|row| row.copy_from(sim.record(), logged));
                 logged += 1;
             }
             (stepped, written, sim.time())
@@ -213,20 +217,23 @@ fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, 
     Ok((outcome, summary(sim.record()), sim.time()))
 }
 
-/// Run a contact scenario into the log at `tmp` (finished on every path).
+/// Run a contact scenario into the log at `tmp` (finished on every path), written on its own
+/// thread as in [`run_dual`].
 fn run_contact(mut built: contact_scenario::BuiltContact, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
-    let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, meta)?;
+    let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, &built.f2_ref, meta)?;
     let steps = (built.duration / built.dt).round() as usize;
+    let scene = log.scene(0.0);
+    let mut log = pipe::Pipeline::spawn(log)?;
     let mut logged = 0usize;
-    let (sim, log_every, f2_ref) = (&mut built.sim, built.log_every, &built.f2_ref);
-    let outcome = log.scene(sim, 0.0).and_then(|_| {
+    let (sim, log_every) = (&mut built.sim, built.log_every);
+    let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
             let stepped = sim.run(1).map_err(|e| e.to_string());
             // Log every `log_every`-th recorded row (row 0 is the initial state).
             let mut written = Ok(());
             while written.is_ok() && logged < sim.record().len() {
                 if logged % log_every == 0 {
-                    written = log.row(sim, logged, f2_ref);
+                    written = log.send(|row| row.copy_from(sim.record(), logged));
                 }
                 logged += 1;
             }

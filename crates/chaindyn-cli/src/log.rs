@@ -2,6 +2,7 @@
 //! Foxglove's well-known schemas (`foxglove.FrameTransforms`, `foxglove.SceneUpdate`,
 //! `foxglove.PoseInFrame`) make the run viewable in Foxglove's 3D panel without anything else.
 
+use crate::pipe::RowSink;
 use chaindyn::algorithms::{forward_kinematics, frame_placements};
 use chaindyn::closed_chain::DualArmModel;
 use chaindyn::sim::Record;
@@ -376,8 +377,6 @@ pub(crate) fn body_frame(model: &Model, i: usize) -> &str {
     model.frames().iter().find(|f| f.body == BodyRef::Body(i)).map(|f| f.name.as_str()).unwrap_or("?")
 }
 
-/// One `/tf` transform from `world`.
-
 /// The frame names of an arm on `/tf`: `name/<link>` for each of its frames, then `name/tool`.
 pub(crate) fn frame_names(model: &Model, name: &str) -> Vec<String> {
     model.frames().iter().map(|f| format!("{name}/{}", f.name)).chain(std::iter::once(format!("{name}/tool"))).collect()
@@ -406,8 +405,10 @@ impl LogWriter {
     /// metadata record.
     pub fn create(path: &Path, topics: &[(&'static str, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
-        // zstd at level 1: the log is written as fast as the run (level 3 cost ~10 % of a run).
-        let mut writer = mcap::WriteOptions::new().compression_level(1).create(BufWriter::new(file)).map_err(|e| e.to_string())?;
+        // zstd at level 1 (level 3 cost ~10 % of a run), compressed on the calling thread — the
+        // log's writer thread (see `pipe`): zstd's own worker pool only added hand-overs (the
+        // caller waited for each chunk's job) and threads on a two-core machine.
+        let mut writer = mcap::WriteOptions::new().compression_level(1).compression_threads(0).create(BufWriter::new(file)).map_err(|e| e.to_string())?;
         let all = schemas();
         let mut schema_ids = BTreeMap::new();
         let mut channels = BTreeMap::new();
@@ -439,6 +440,58 @@ impl LogWriter {
     /// Write the summary and index: the file is complete and valid after this.
     pub fn finish(mut self) -> Result<(), String> {
         self.writer.finish().map(|_| ()).map_err(|e| e.to_string())
+    }
+}
+
+/// One recorded row of a closed-chain run, copied out of the [`Record`] for the writer thread
+/// (buffers reused from row to row).
+#[derive(Default)]
+pub struct DualRow {
+    t: f64,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau: Vec<f64>,
+    /// Row-major 4 × 4.
+    object_pose: [f64; 16],
+    object_twist: [f64; 6],
+    eps: [f64; 6],
+    eps_ref: [f64; 6],
+    f1: [f64; 6],
+    f2: [f64; 6],
+    c1: f64,
+    closure_error: [f64; 6],
+    energy: f64,
+    pose_error: [f64; 6],
+}
+
+/// `dst` = `src` without reallocating once `dst` has grown to its length.
+pub(crate) fn copy_into(dst: &mut Vec<f64>, src: &[f64]) {
+    dst.clear();
+    dst.extend_from_slice(src);
+}
+
+impl DualRow {
+    /// Copy row `k` of `rec`.
+    pub fn copy_from(&mut self, rec: &Record, k: usize) {
+        let n = rec.dof;
+        self.t = rec.t[k];
+        copy_into(&mut self.q, &rec.q[n * k..n * (k + 1)]);
+        copy_into(&mut self.qd, &rec.qd[n * k..n * (k + 1)]);
+        copy_into(&mut self.tau, &rec.tau[n * k..n * (k + 1)]);
+        self.object_pose.copy_from_slice(&rec.object_pose[16 * k..16 * (k + 1)]);
+        for (dst, src) in [
+            (&mut self.object_twist, &rec.object_twist),
+            (&mut self.eps, &rec.eps),
+            (&mut self.eps_ref, &rec.eps_ref),
+            (&mut self.f1, &rec.f1),
+            (&mut self.f2, &rec.f2),
+            (&mut self.closure_error, &rec.closure_error),
+            (&mut self.pose_error, &rec.pose_error),
+        ] {
+            dst.copy_from_slice(Record::row6(src, k));
+        }
+        self.c1 = rec.c1[k];
+        self.energy = rec.energy[k];
     }
 }
 
@@ -477,14 +530,11 @@ impl RunLog {
         self.write("/scene", t, &json!({"deletions": [], "entities": entities}))
     }
 
-    /// Every channel for row `k` of the record.
-    pub fn row(&mut self, rec: &Record, k: usize) -> Result<(), String> {
-        let t = rec.t[k];
-        let n = rec.dof;
-        let q = &rec.q[n * k..n * (k + 1)];
-        let qd = &rec.qd[n * k..n * (k + 1)];
-        let tau = &rec.tau[n * k..n * (k + 1)];
-        let m = &rec.object_pose[16 * k..16 * (k + 1)];
+    /// Every channel for one recorded row.
+    pub fn row(&mut self, r: &DualRow) -> Result<(), String> {
+        let t = r.t;
+        let (q, qd, tau) = (&r.q[..], &r.qd[..], &r.tau[..]);
+        let m = &r.object_pose;
         let xc = SE3::new(nalgebra::Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]), Vector3::new(m[3], m[7], m[11]));
         // Frames.
         let mut transforms = Vec::with_capacity(self.frames[0].len() + self.frames[1].len() + 1);
@@ -503,25 +553,19 @@ impl RunLog {
         let ts = stamp(t);
         let pose = PoseMsg { position: V3::of(xc.translation.as_slice()), orientation: Quat::of(&xc.rotation) };
         self.log.write("/object/pose", t, &PoseInFrame { timestamp: ts, frame_id: "world", pose })?;
-        let r6 = |ch: &[f64]| -> [f64; 6] {
-            let mut a = [0.0; 6];
-            a.copy_from_slice(&ch[6 * k..6 * k + 6]);
-            a
-        };
-        let tw = r6(&rec.object_twist);
+        let tw = &r.object_twist;
         self.log.write("/object/twist", t, &TwistMsg { timestamp: ts, frame_id: "world", linear: V3::of(&tw[..3]), angular: V3::of(&tw[3..]) })?;
-        let (e, er) = (r6(&rec.eps), r6(&rec.eps_ref));
-        let iw = InternalWrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&e[..3]), torque: V3::of(&e[3..]), force_ref: V3::of(&er[..3]), torque_ref: V3::of(&er[3..]), c1: rec.c1[k] };
+        let (e, er) = (&r.eps, &r.eps_ref);
+        let iw = InternalWrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&e[..3]), torque: V3::of(&e[3..]), force_ref: V3::of(&er[..3]), torque_ref: V3::of(&er[3..]), c1: r.c1 };
         self.log.write("/internal_wrench", t, &iw)?;
-        for (topic, ch) in [("/contact_wrench/arm1", &rec.f1), ("/contact_wrench/arm2", &rec.f2)] {
-            let f = r6(ch);
+        for (topic, f) in [("/contact_wrench/arm1", &r.f1), ("/contact_wrench/arm2", &r.f2)] {
             self.log.write(topic, t, &WrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&f[..3]), torque: V3::of(&f[3..]) })?;
         }
-        let c = r6(&rec.closure_error);
+        let c = &r.closure_error;
         let cn = c.iter().map(|x| x * x).sum::<f64>().sqrt();
         self.log.write("/closure_error", t, &ClosureErrorMsg { timestamp: ts, linear: V3::of(&c[..3]), angular: V3::of(&c[3..]), norm: cn })?;
-        self.log.write("/energy", t, &EnergyMsg { timestamp: ts, total: rec.energy[k] })?;
-        let pe = r6(&rec.pose_error);
+        self.log.write("/energy", t, &EnergyMsg { timestamp: ts, total: r.energy })?;
+        let pe = &r.pose_error;
         let (pn, an) = (Vector3::new(pe[0], pe[1], pe[2]).norm(), Vector3::new(pe[3], pe[4], pe[5]).norm());
         self.log.write("/tracking_error", t, &TrackingErrorMsg { timestamp: ts, position: V3::of(&pe[..3]), rotation: V3::of(&pe[3..]), position_norm: pn, angle_deg: an.to_degrees() })
     }
@@ -529,5 +573,15 @@ impl RunLog {
     /// Write the summary and index: the file is complete and valid after this.
     pub fn finish(self) -> Result<(), String> {
         self.log.finish()
+    }
+}
+
+impl RowSink for RunLog {
+    type Row = DualRow;
+    fn write_row(&mut self, row: &DualRow) -> Result<(), String> {
+        self.row(row)
+    }
+    fn finish(self) -> Result<(), String> {
+        RunLog::finish(self)
     }
 }
