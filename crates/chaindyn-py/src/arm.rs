@@ -91,7 +91,7 @@ impl Arm {
     /// Check and convert the arguments `(object, name)` of a call into `self.args[..K]`
     /// (each of length n), in order.
     fn load<const K: usize>(&mut self, objs: [(&Bound<'_, PyAny>, &str); K]) -> PyResult<()> {
-        for (buf, (obj, name)) in self.args.iter_mut().zip(objs) {
+        for (buf, (obj, name)) in self.args.iter_mut().zip(&objs) {
             vector_into(obj, name, buf)?;
         }
         Ok(())
@@ -240,8 +240,10 @@ impl Arm {
         self.load([(q, "q")])?;
         let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
-        let j = guard_ok(py, || alg::tool_jacobian(m, d, &q).clone_owned())?;
-        Ok(out_matrix(py, &j))
+        guard_ok(py, || {
+            alg::tool_jacobian(m, d, &q);
+        })?;
+        Ok(out_matrix(py, &self.data.jacobian))
     }
 
     /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.

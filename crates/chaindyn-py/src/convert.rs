@@ -7,12 +7,11 @@
 
 use chaindyn::{Vec6, SE3};
 use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
-use numpy::{
-    AllowTypeChange, PyArray1, PyArray2, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray,
-    PyUntypedArrayMethods,
-};
+use numpy::npyffi::{npy_intp, PyArrayObject, PyArray_Descr, NPY_BYTEORDER_CHAR, NPY_TYPES, PY_ARRAY_API};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayDescr, PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 
 fn shape_text(shape: &[usize]) -> String {
     match shape {
@@ -45,54 +44,131 @@ fn check_finite(values: &[f64], name: &str) -> PyResult<()> {
     }
 }
 
-/// `NPY_DOUBLE`, numpy's type number of float64.
-const NPY_DOUBLE: std::os::raw::c_int = 12;
+/// What the fast paths need of numpy, looked up once: the type object `numpy.ndarray` and the
+/// float64 descriptor (the generic routes go through numpy's API table, and for the descriptor
+/// through `PyArray_DescrFromType`, on every call).
+struct Numpy {
+    /// `numpy.ndarray` (`PyArray_Type`), a static type object of numpy's extension module.
+    ndarray: usize,
+    /// The float64 descriptor: a strong reference held for the lifetime of the process.
+    float64: Py<PyArrayDescr>,
+}
+
+static NUMPY: PyOnceLock<Numpy> = PyOnceLock::new();
+
+fn numpy_cache(py: Python<'_>) -> &'static Numpy {
+    NUMPY.get_or_init(py, || Numpy {
+        ndarray: <PyUntypedArray as pyo3::type_object::PyTypeInfo>::type_object_raw(py) as usize,
+        float64: numpy::dtype::<f64>(py).unbind(),
+    })
+}
 
 /// The fast path of [`vector_into`]: `obj` is a 1-D native-endian float64 ndarray (any
-/// strides) of length `out.len()`; its entries are copied into `out`. Returns `false` (and
-/// leaves `out` alone) for anything else, which the generic conversion then handles (and
-/// reports). No numpy borrow is taken: the entries are read once under the GIL, before any
-/// Python code can run, and never aliased.
-fn copy_float64_array(obj: &Bound<'_, PyAny>, out: &mut [f64]) -> bool {
-    // Exactly numpy.ndarray: one pointer comparison with the type object looked up once
-    // (the generic check goes through numpy's API table on every call); subclasses take the
-    // checked path.
-    static NDARRAY: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    let ndarray = *NDARRAY.get_or_init(|| <PyUntypedArray as pyo3::type_object::PyTypeInfo>::type_object_raw(obj.py()) as usize);
+/// strides) of length `out.len()`; its entries are copied into `out` and the result is whether
+/// they are all finite. `None` (and `out` left alone) for anything else, which the generic
+/// conversion then handles (and reports). No numpy borrow is taken: the entries are read once
+/// under the GIL, before any Python code can run, and never aliased.
+#[inline(always)]
+fn copy_float64_array(obj: &Bound<'_, PyAny>, out: &mut [f64]) -> Option<bool> {
+    let np = numpy_cache(obj.py());
+    // Exactly numpy.ndarray: one pointer comparison; subclasses take the checked path.
     // SAFETY: `obj` is a live object; reading its type pointer is always valid.
-    let exact = unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) } as usize == ndarray;
-    let a = if exact {
-        // SAFETY: its type is exactly numpy.ndarray.
-        unsafe { obj.cast_unchecked::<PyUntypedArray>() }
-    } else {
-        match obj.cast::<PyUntypedArray>() {
-            Ok(a) => a,
-            Err(_) => return false,
+    let exact = unsafe { pyo3::ffi::Py_TYPE(obj.as_ptr()) } as usize == np.ndarray;
+    if !exact && obj.cast::<PyUntypedArray>().is_err() {
+        return None;
+    }
+    let a = obj.as_ptr() as *const PyArrayObject;
+    // SAFETY: `obj` is a numpy array (checked above), so it is laid out as a `PyArrayObject`
+    // whose `dimensions` and `strides` hold `nd` entries each and whose `descr` is a live
+    // descriptor; `type_num` and `byteorder` sit at the same place in numpy 1.x and 2.x
+    // descriptors (the common prefix `PyArray_Descr_fields` describes).
+    let (data, stride) = unsafe {
+        let f = &(*a).fields;
+        if f.nd != 1 || *f.dimensions != out.len() as npy_intp {
+            return None;
         }
+        let d = &(*f.descr).fields;
+        // Native byte order: '=' or the native character ('|', not applicable, cannot occur
+        // for float64 but is accepted as numpy's `PyArray_ISNBO` does).
+        let native = matches!(d.byteorder as u8, b'=' | b'|') || d.byteorder as u8 == NPY_BYTEORDER_CHAR::NPY_NATBYTE as u8;
+        if d.type_num != NPY_TYPES::NPY_DOUBLE as std::os::raw::c_int || !native {
+            return None;
+        }
+        (f.data as *const u8, *f.strides)
     };
-    if a.ndim() != 1 || a.shape()[0] != out.len() {
-        return false;
-    }
-    let dtype = a.dtype();
-    if dtype.num() != NPY_DOUBLE || dtype.is_native_byteorder() == Some(false) {
-        return false;
-    }
-    let stride = a.strides()[0];
-    // SAFETY: a 1-D float64 array of `out.len()` entries at byte stride `stride` from its data
-    // pointer (numpy's layout); unaligned reads since numpy allows unaligned arrays.
-    unsafe {
-        let data = (*a.as_array_ptr()).fields.data as *const u8;
+    // The finiteness of every entry is folded into the copy (no branch per entry).
+    let mut finite = true;
+    if stride == std::mem::size_of::<f64>() as npy_intp {
+        // Contiguous (the usual case): a plain copy the compiler can unroll.
+        let src = data as *const f64;
         for (i, o) in out.iter_mut().enumerate() {
-            *o = std::ptr::read_unaligned(data.offset(i as isize * stride) as *const f64);
+            // SAFETY: a contiguous 1-D float64 array of `out.len()` entries from its data
+            // pointer; unaligned reads since numpy allows unaligned arrays.
+            let v = unsafe { std::ptr::read_unaligned(src.add(i)) };
+            finite &= v.is_finite();
+            *o = v;
+        }
+    } else {
+        for (i, o) in out.iter_mut().enumerate() {
+            // SAFETY: a 1-D float64 array of `out.len()` entries at byte stride `stride` from
+            // its data pointer (numpy's layout); unaligned reads as above.
+            let v = unsafe { std::ptr::read_unaligned(data.offset(i as isize * stride) as *const f64) };
+            finite &= v.is_finite();
+            *o = v;
         }
     }
-    true
+    Some(finite)
+}
+
+/// A fresh, C-ordered, uninitialised float64 array of shape `dims` and a pointer to its
+/// `dims.iter().product()` contiguous values, which the caller must all write before the
+/// array is handed to Python code.
+///
+/// Panics (as numpy's own constructors in `numpy` do) only if numpy cannot allocate it.
+fn new_float64<'py>(py: Python<'py>, dims: &mut [npy_intp]) -> (Bound<'py, PyAny>, *mut f64) {
+    let np = numpy_cache(py);
+    let descr = np.float64.as_ptr() as *mut PyArray_Descr;
+    // SAFETY: numpy's `PyArray_NewFromDescr` with the cached `numpy.ndarray` type object, the
+    // cached float64 descriptor, `dims.len()` dimensions read from `dims` (numpy copies them),
+    // no strides, data or flags (a fresh C-ordered array that owns its data) and no base object.
+    // It steals a reference to the descriptor (also on failure), hence the `Py_INCREF`: the
+    // cache keeps its own. The result is a new reference or NULL with an exception set, for
+    // which `from_owned_ptr` panics.
+    unsafe {
+        pyo3::ffi::Py_INCREF(descr as *mut pyo3::ffi::PyObject);
+        let ptr = PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            np.ndarray as *mut pyo3::ffi::PyTypeObject,
+            descr,
+            dims.len() as std::os::raw::c_int,
+            dims.as_mut_ptr(),
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            0,
+            std::ptr::null_mut(),
+        );
+        let out = Bound::from_owned_ptr(py, ptr);
+        let data = (*(ptr as *const PyArrayObject)).fields.data as *mut f64;
+        (out, data)
+    }
 }
 
 /// A 1-D array of length `out.len()` with finite entries, written into `out` (no allocation
 /// for a float64 ndarray of the right length).
+#[inline]
 pub fn vector_into(obj: &Bound<'_, PyAny>, name: &str, out: &mut [f64]) -> PyResult<()> {
-    if !copy_float64_array(obj, out) {
+    match copy_float64_array(obj, out) {
+        Some(true) => Ok(()),
+        _ => vector_into_slow(obj, name, out),
+    }
+}
+
+/// [`vector_into`] for anything but a finite float64 ndarray of the right length: the generic
+/// conversion, or only the message of the non-finite entry the fast path copied.
+#[cold]
+#[inline(never)]
+fn vector_into_slow(obj: &Bound<'_, PyAny>, name: &str, out: &mut [f64]) -> PyResult<()> {
+    if copy_float64_array(obj, out).is_none() {
         let v = vector_generic(obj, name, out.len())?;
         out.copy_from_slice(&v);
     }
@@ -214,7 +290,13 @@ pub fn pose(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<SE3> {
 
 /// A 1-D float64 numpy array.
 pub fn out_vector<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    PyArray1::from_slice(py, v)
+    let (out, data) = new_float64(py, &mut [v.len() as npy_intp]);
+    // SAFETY: `data` points to the `v.len()` values of the new array, which nothing else
+    // refers to yet; all are written here. The array is a float64 ndarray of one dimension.
+    unsafe {
+        std::ptr::copy_nonoverlapping(v.as_ptr(), data, v.len());
+        out.cast_into_unchecked()
+    }
 }
 
 /// A C-ordered 2-D float64 numpy array.
@@ -224,17 +306,34 @@ pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
 ) -> Bound<'py, PyArray2<f64>> {
     let (rows, cols) = (m.nrows(), m.ncols());
     // A fresh C-ordered array filled in place (no intermediate Rust buffer).
-    // SAFETY: a new C-ordered (rows, cols) float64 array: `rows · cols` contiguous values that
-    // nothing else refers to yet; every one is written below before the array is returned.
-    let out = unsafe { PyArray2::<f64>::new(py, [rows, cols], false) };
-    let dst = unsafe { std::slice::from_raw_parts_mut(numpy::PyArrayMethods::data(&out), rows * cols) };
-    for j in 0..cols {
-        for i in 0..rows {
-            // SAFETY: i < rows, j < cols for both the source and the (rows, cols) destination.
-            unsafe { *dst.get_unchecked_mut(i * cols + j) = *m.get_unchecked((i, j)) };
+    let (out, data) = new_float64(py, &mut [rows as npy_intp, cols as npy_intp]);
+    // Two rows at a time, each written in order, the source read at its column stride
+    // (element (i, j) of any nalgebra storage is at `i · rstride + j · cstride` from its start).
+    let (rstride, cstride) = m.strides();
+    let src = m.as_ptr();
+    // SAFETY: every read is of an element (i, j) with i < rows and j < cols of `m`; every write
+    // is of value i · cols + j of the `rows · cols` contiguous values of the new C-ordered
+    // (rows, cols) array, which nothing else refers to yet; each of them is written once here.
+    unsafe {
+        let mut i = 0;
+        while i + 1 < rows {
+            let (s, d) = (src.add(i * rstride), data.add(i * cols));
+            for j in 0..cols {
+                let k = j * cstride;
+                *d.add(j) = *s.add(k);
+                *d.add(cols + j) = *s.add(rstride + k);
+            }
+            i += 2;
+        }
+        if i < rows {
+            let (s, d) = (src.add(i * rstride), data.add(i * cols));
+            for j in 0..cols {
+                *d.add(j) = *s.add(j * cstride);
+            }
         }
     }
-    out
+    // SAFETY: a float64 ndarray of two dimensions.
+    unsafe { out.cast_into_unchecked() }
 }
 
 /// A pose as a 4×4 homogeneous matrix.
