@@ -48,16 +48,18 @@ pub(crate) use by_size;
 
 /// In-place lower Cholesky of the column-major N × N `a` (the lower triangle is overwritten
 /// by L, the strict upper triangle is left alone). Returns the index of the first
-/// non-positive (or NaN) pivot, as faer's `NonPositivePivot`.
+/// non-positive (or NaN) pivot, as faer's `NonPositivePivot` (the lower triangle is then
+/// partly updated).
+///
+/// Right-looking: column j is scaled by `1 / L_jj`, then its outer product is subtracted
+/// from the trailing lower triangle, column by column (contiguous inner loops). Every entry
+/// receives the same subtractions in the same order (k = 0, 1, …) as in the left-looking
+/// dot-product form, so the factor is bit for bit the same, at about a third of the
+/// instructions for N = 7 (the triangular loops unroll into straight-line code).
 pub(crate) fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize> {
     let a = &mut a[..N * N];
     for j in 0..N {
-        // Left-looking: column j of L.
-        let mut d = a[j * N + j];
-        for k in 0..j {
-            let l = a[k * N + j];
-            d -= l * l;
-        }
+        let d = a[j * N + j];
         if !(d > 0.0) {
             return Err(j);
         }
@@ -65,46 +67,67 @@ pub(crate) fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize>
         a[j * N + j] = ljj;
         let inv = 1.0 / ljj;
         for i in j + 1..N {
-            let mut v = a[j * N + i];
-            for k in 0..j {
-                v -= a[k * N + i] * a[k * N + j];
+            a[j * N + i] *= inv;
+        }
+        for c in j + 1..N {
+            let lcj = a[j * N + c];
+            for i in c..N {
+                a[c * N + i] -= a[j * N + i] * lcj;
             }
-            a[j * N + i] = v * inv;
         }
     }
     Ok(())
 }
 
-/// `L Y = X` in place (forward substitution) for the N × N lower factor `l` (column-major)
-/// and every column of the column-major `x` (N × k).
-pub(crate) fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
+/// `L y = x` in place for one column (forward substitution).
+#[inline(always)]
+fn lower_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
     let l = &l[..N * N];
-    for col in x.chunks_exact_mut(N) {
-        let col: &mut [f64; N] = col.try_into().expect("chunk of N");
-        for j in 0..N {
-            let v = col[j] / l[j * N + j];
-            col[j] = v;
-            for i in j + 1..N {
-                col[i] -= l[j * N + i] * v;
-            }
+    for j in 0..N {
+        let v = col[j] / l[j * N + j];
+        col[j] = v;
+        for i in j + 1..N {
+            col[i] -= l[j * N + i] * v;
         }
     }
 }
 
-/// `L Lᵀ X = B` in place for every column of the column-major `x` (N × k).
-pub(crate) fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
-    small_lower::<N>(l, x);
+/// `Lᵀ y = x` in place for one column (backward substitution).
+#[inline(always)]
+fn upper_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
     let l = &l[..N * N];
+    for j in (0..N).rev() {
+        let mut v = col[j];
+        for i in j + 1..N {
+            v -= l[j * N + i] * col[i];
+        }
+        col[j] = v / l[j * N + j];
+    }
+}
+
+/// `L Y = X` in place (forward substitution) for the N × N lower factor `l` (column-major)
+/// and every column of the column-major `x` (N × k).
+pub(crate) fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
+    for col in x.chunks_exact_mut(N) {
+        lower_col::<N>(l, col.try_into().expect("chunk of N"));
+    }
+}
+
+/// `L Lᵀ X = B` in place for every column of the column-major `x` (N × k), one column at a
+/// time (forward then backward substitution).
+pub(crate) fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
     for col in x.chunks_exact_mut(N) {
         let col: &mut [f64; N] = col.try_into().expect("chunk of N");
-        for j in (0..N).rev() {
-            let mut v = col[j];
-            for i in j + 1..N {
-                v -= l[j * N + i] * col[i];
-            }
-            col[j] = v / l[j * N + j];
-        }
+        lower_col::<N>(l, col);
+        upper_col::<N>(l, col);
     }
+}
+
+/// `L Lᵀ x = b` in place for one column of exactly N entries (as [`small_llt_solve`]).
+#[inline]
+pub(crate) fn small_llt_solve_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
+    lower_col::<N>(l, col);
+    upper_col::<N>(l, col);
 }
 
 /// Solve `L Lᵀ X = B` in place for the n × k column-major `x` (`l` from

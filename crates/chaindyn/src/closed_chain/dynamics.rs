@@ -17,7 +17,7 @@
 use super::model::{DualArmData, DualArmModel};
 use super::terms::{kinematic_terms, object_terms};
 use crate::algorithms::check_len;
-use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve, small_lower, SMALL};
+use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve_col, small_lower, SMALL};
 use crate::error::ClosedChainError;
 use crate::spatial::{ang, lin, vec6, Vec6};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
@@ -57,7 +57,7 @@ impl Llt6 {
     /// `x ← M⁻¹ x`.
     #[inline]
     pub(crate) fn solve_mut(&self, x: &mut Vec6) {
-        small_llt_solve::<6>(self.0.as_slice(), x.as_mut_slice());
+        small_llt_solve_col::<6>(self.0.as_slice(), &mut x.data.0[0]);
     }
     #[inline]
     pub(crate) fn solve(&self, x: &Vec6) -> Vec6 {
@@ -87,7 +87,10 @@ pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<Llt6, ClosedCh
 #[inline(always)]
 fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
     let (l, jp, rhs, w, y) = (&l[..n * n], &jp[..6 * n], &rhs[..n], &mut w[..n], &mut y[..n]);
-    let mut p = Matrix6::zeros();
+    // Column c of the lower triangle of Σ w wᵀ from row `c & !1` (an even row, so that each
+    // column is whole pairs of rows: 12 two-lane accumulators; the extra entries above the
+    // diagonal are products of the same two numbers, so equal to their mirror images).
+    let mut acc = [[0.0f64; 6]; 6];
     let mut b = Vec6::zeros();
     for j in 0..n {
         let mut wj = Vec6::from_column_slice(&jp[6 * j..6 * j + 6]);
@@ -102,17 +105,19 @@ fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y
         yj *= inv;
         w[j] = wj;
         y[j] = yj;
-        // Lower triangle of w wᵀ only; mirrored below.
         for c in 0..6 {
-            for r in c..6 {
-                p[(r, c)] += wj[r] * wj[c];
+            let wc = wj[c];
+            for r in (c & !1)..6 {
+                acc[c][r] += wj[r] * wc;
             }
         }
         b += wj * yj;
     }
+    let mut p = Matrix6::zeros();
     for c in 0..6 {
-        for r in c + 1..6 {
-            p[(c, r)] = p[(r, c)];
+        for r in c..6 {
+            p[(r, c)] = acc[c][r];
+            p[(c, r)] = acc[c][r];
         }
     }
     (p, b)
@@ -191,8 +196,8 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
         factor_mass_matrix(arm, ad).map_err(|source| ClosedChainError::Arm { arm: i + 1, source })?;
         let ni = arm.dof();
         let rhs = &mut data.u[i];
-        for k in 0..ni {
-            rhs[k] = tau[range.start + k] - ad.nle[k];
+        for ((r, &t), &c) in rhs.as_mut_slice()[..ni].iter_mut().zip(&tau[range]).zip(ad.nle.as_slice()) {
+            *r = t - c;
         }
         let (pi, bi) = arm_factors(ni, ad.llt.as_slice(), data.j_prime[i].as_slice(), rhs.as_slice(), &mut data.w_arm[i], data.y_arm[i].as_mut_slice());
         p[i] = pi;
@@ -202,21 +207,45 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
     let kc_inv: Matrix3<f64> = kc.try_inverse().expect("object inertia is SPD by construction");
-    let mut mm = p[0] * (c[0] * c[0]) + p[1] * (c[1] * c[1]);
+    // Lower triangles only where only they are read (Llt6::new); Q in full (it is the
+    // right-hand side of the forward substitution), mirrored from its exact lower triangle.
+    let (c00, c11) = (c[0] * c[0], c[1] * c[1]);
+    let mut mm = Matrix6::zeros();
+    let mut qm = Matrix6::zeros();
+    for col in 0..6 {
+        for r in col..6 {
+            let (p0, p1) = (p[0][(r, col)], p[1][(r, col)]);
+            mm[(r, col)] = p0 * c00 + p1 * c11;
+            let q = p0 * (-c[0]) + p1 * c[1];
+            qm[(r, col)] = q;
+            qm[(col, r)] = q;
+        }
+    }
     for k in 0..3 {
         mm[(k, k)] += 1.0 / m;
     }
     for r in 0..3 {
-        for s in 0..3 {
+        for s in 0..=r {
             mm[(3 + r, 3 + s)] += kc_inv[(r, s)];
         }
     }
     let m_ch = Llt6::new(mm, 0.0).expect("Λ⁻¹ + G D_d⁻¹ Gᵀ is SPD");
-    let qm = p[0] * (-c[0]) + p[1] * c[1];
     // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric), with
-    // Q M⁻¹ Q = Xᵀ X, X = L_M⁻¹ Q: exactly symmetric, as P₁ + P₂ (sums of w wᵀ) are.
+    // Q M⁻¹ Q = Xᵀ X, X = L_M⁻¹ Q: exactly symmetric, as P₁ + P₂ (sums of w wᵀ) are; its lower
+    // triangle only.
     let x = m_ch.half_solve_matrix(&qm);
-    let s = p[0] + p[1] - x.tr_mul(&x);
+    let mut s = Matrix6::zeros();
+    for col in 0..6 {
+        let xc = x.column(col);
+        for r in col..6 {
+            let xr = x.column(r);
+            let mut d = 0.0;
+            for k in 0..6 {
+                d += xr[k] * xc[k];
+            }
+            s[(r, col)] = (p[0][(r, col)] + p[1][(r, col)]) - d;
+        }
+    }
     let s_ch = spd6(s, data)?;
     // A* D*⁻¹ r + Ȧ* q̇, with A* D_d⁻¹ r = a₂ − a₁ and G D_d⁻¹ r = c₁a₁ + c₂a₂.
     let a_dd_r = a[1] - a[0];

@@ -13,6 +13,7 @@ pub use urdf::ArmOptions;
 use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::Vector3;
+use std::sync::Arc;
 
 /// The motion a joint allows. Continuous joints are revolute joints without limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,9 +76,12 @@ pub struct Frame {
 /// An immutable serial-chain model; build it once, then make a [`crate::Data`] from it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
-    joints: Vec<Joint>,
-    /// Inertia of each moving body in its own frame (all folded links combined exactly).
-    inertias: Vec<Inertia>,
+    /// Shared (immutable) between clones, so that [`Model::same_dynamics`] of a model and its
+    /// clone is a pointer comparison.
+    joints: Arc<[Joint]>,
+    /// Inertia of each moving body in its own frame (all folded links combined exactly);
+    /// shared between clones as `joints`.
+    inertias: Arc<[Inertia]>,
     frames: Vec<Frame>,
     /// Tool frame: its pose in the last body's frame.
     tool: SE3,
@@ -98,9 +102,11 @@ impl Model {
     /// joints (kind, axis, placement), body inertias, tool placement, base pose and gravity
     /// (names, limits and frames may differ). Allocates nothing.
     pub fn same_dynamics(&self, other: &Model) -> bool {
-        self.joints.len() == other.joints.len()
-            && self.joints.iter().zip(&other.joints).all(|(a, b)| a.kind == b.kind && a.axis == b.axis && a.placement == b.placement)
-            && self.inertias == other.inertias
+        // Clones share `joints` and `inertias` (immutable): the same allocation, the same values.
+        (Arc::ptr_eq(&self.joints, &other.joints)
+            || (self.joints.len() == other.joints.len()
+                && self.joints.iter().zip(other.joints.iter()).all(|(a, b)| a.kind == b.kind && a.axis == b.axis && a.placement == b.placement)))
+            && (Arc::ptr_eq(&self.inertias, &other.inertias) || self.inertias == other.inertias)
             && self.tool == other.tool
             && self.base_pose == other.base_pose
             && self.gravity == other.gravity

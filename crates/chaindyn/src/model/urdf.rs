@@ -375,8 +375,8 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
     let joint_names = b.joints.iter().map(|j| j.name.clone()).collect();
     let placement_shapes = b.joints.iter().map(|j| RotationShape::of(&j.placement.rotation)).collect();
     let model = Model {
-        joints: b.joints,
-        inertias: b.inertias,
+        joints: b.joints.into(),
+        inertias: b.inertias.into(),
         frames: b.frames,
         tool: tip_placement * opts.tool_pose,
         tip_placement,
