@@ -912,7 +912,11 @@ def main(argv=None):
     dkey = f"{DUAL_ROW[0]}/{DUAL_ROW[1]}"
     rows.append((dkey, f"{DUAL_ROW[0]}, {DUAL_ROW[2]}"))
     timings[dkey] = time_interleaved(funcs, samples, target_ns)
-    loop = time_interleaved({"noop": functools.partial(int)}, samples, target_ns)["noop"]
+    # The harness's own cost: a no-op builtin call, and one with the three array arguments of the
+    # Panda RNEA row forwarded through the same partial (slice() only stores its arguments).
+    pq, pqd, pqdd, _ = libs["Panda"]["timing_state"]
+    noops = time_interleaved({"noop": functools.partial(int), "noop3": functools.partial(slice, pq, pqd, pqdd)}, samples, target_ns)
+    loop, loop3 = noops["noop"], noops["noop3"]
 
     # ---- native
     native = {"criterion": criterion_medians(args.criterion), "pinocchio": {}, "pinocchio_skip": None}
@@ -1005,8 +1009,10 @@ def main(argv=None):
     ]
     crit = native["criterion"].get("Panda/rnea")
     if crit:
-        notes.append(f"chaindyn Python call overhead, Panda RNEA: {us(timings['Panda/rnea']['chaindyn']['median_ns'] - crit['median_ns'])} µs "
-                     f"(Python median − criterion median, harness loop included).")
+        above = timings['Panda/rnea']['chaindyn']['median_ns'] - crit['median_ns']
+        notes.append(f"chaindyn Python call overhead, Panda RNEA: {us(above - loop3['median_ns'])} µs above the native time "
+                     f"(Python median − criterion median − the harness calling a no-op builtin with the same three "
+                     f"arguments, {us(loop3['median_ns'])} µs); {us(above)} µs with the harness included.")
     if native["pinocchio_skip"]:
         notes.append(f"Pinocchio C++ not measured: {native['pinocchio_skip']}.")
     if not native["criterion"]:
@@ -1022,7 +1028,7 @@ def main(argv=None):
             "machine": info, "versions": versions, "quick": args.quick, "tolerance": TOL,
             "agreement": agreement, "failures": failures, "skipped": skipped,
             "rows": [k for k, _ in rows], "row_labels": dict(rows), "timings": timings,
-            "native": native, "loop_overhead_ns": loop["median_ns"], "table": table, "notes": notes,
+            "native": native, "loop_overhead_ns": loop["median_ns"], "loop3_overhead_ns": loop3["median_ns"], "table": table, "notes": notes,
         }, indent=2))
 
     if failures:
