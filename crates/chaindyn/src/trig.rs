@@ -9,7 +9,12 @@
 //! coefficients are msun's. Error: below one ulp, like the C library; `|x| ≥ 2¹⁹ π/2` and
 //! non-finite inputs go to the standard library.
 
-const INV_PIO2: f64 = 6.36619772367581382433e-01;
+// The constants are written as msun publishes them (more digits than a double keeps; each
+// literal rounds to the intended double).
+#![allow(clippy::excessive_precision)]
+
+/// 2/π (msun's `invpio2`, the same double).
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 /// π/2 = PIO2_1 + PIO2_1T; PIO2_1T = PIO2_2 + PIO2_2T; PIO2_2T = PIO2_3 + PIO2_3T (33 bits each).
 const PIO2_1: f64 = 1.57079632673412561417e+00;
 const PIO2_1T: f64 = 6.07710050650619224932e-11;
@@ -68,6 +73,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if ax <= std::f64::consts::FRAC_PI_4 {
         return (kernel_sin(x, 0.0), kernel_cos(x, 0.0));
     }
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must take this branch too
     if !(ax < 823_549.6) {
         // |x| ≥ 2¹⁹ π/2, or NaN/∞: the general reduction.
         return x.sin_cos();
