@@ -18,11 +18,6 @@ pub fn closure_error(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) ->
     check_len("q", model.dof(), q.len());
     forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
     forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
-    closure_error_from_kinematics(model, data)
-}
-
-/// [`closure_error`] from the arms' current tool poses.
-fn closure_error_from_kinematics(model: &DualArmModel, data: &DualArmData) -> Vec6 {
     let obj = model.object();
     let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(1);
     let x2 = data.arms[1].tool_pose;

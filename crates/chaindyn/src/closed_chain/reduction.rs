@@ -378,6 +378,15 @@ impl Reduction {
     }
 }
 
+/// `Err(min_pivot)` unless the smallest LU pivot exceeds `1e-10 · max |T_ij|` (T singular).
+fn pivot_check(min_pivot: f64, scale: f64) -> Result<(), f64> {
+    if min_pivot > 1e-10 * scale {
+        Ok(())
+    } else {
+        Err(min_pivot)
+    }
+}
+
 /// faer's LU of the whole N12 × N12 `T` into `red.lu`; `Err(smallest pivot)` if T is singular.
 fn general_factor(red: &mut Reduction, scale: f64) -> Result<(), f64> {
     let n = red.t.nrows();
@@ -385,10 +394,7 @@ fn general_factor(red: &mut Reduction, scale: f64) -> Result<(), f64> {
     let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
     plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
     let min_pivot = (0..n).map(|i| red.lu[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-    if !(min_pivot > 1e-10 * scale) {
-        return Err(min_pivot);
-    }
-    Ok(())
+    pivot_check(min_pivot, scale)
 }
 
 /// LU factors of an M × M matrix (partial pivoting, on the stack): [`lu_factor`], [`lu_solve`].
@@ -445,10 +451,7 @@ impl ArmBlocks {
             }
             min_pivot = min_pivot.min(lu_factor(&mut lu.a, &mut lu.perm));
         }
-        if !(min_pivot > 1e-10 * scale) {
-            return Err(min_pivot);
-        }
-        Ok(())
+        pivot_check(min_pivot, scale)
     }
 }
 
@@ -482,10 +485,7 @@ fn structured_factor<const M: usize>(t: &DMatrix<f64>, selection: &[usize], free
         lu.a[f].copy_from_slice(&t[j * n..j * n + M]);
     }
     let min_pivot = lu_factor(&mut lu.a, &mut lu.perm);
-    if !(min_pivot > 1e-10 * scale) {
-        return Err(min_pivot);
-    }
-    Ok(())
+    pivot_check(min_pivot, scale)
 }
 
 /// `x = T⁻¹ rhs` with the factors of [`structured_factor`]: `x_S = rhs_S`,

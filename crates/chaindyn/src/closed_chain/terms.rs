@@ -101,11 +101,6 @@ pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f
 #[track_caller]
 pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
     kinematic_terms(model, data, q, qd);
-    joint_space_terms(model, data);
-}
-
-/// `D*`, `C`, `H_A*`, `H_B* q̇` after [`kinematic_terms`].
-fn joint_space_terms(model: &DualArmModel, data: &mut DualArmData) {
     inertia_matrix_into(model, data);
     bias_terms(model, data);
 }
