@@ -81,6 +81,8 @@ pub enum ClosedChainError {
     Arm { arm: usize, source: DynamicsError },
     #[error("reduction: {message}")]
     Reduction { message: String },
+    #[error("{what} is not positive definite at this state (non-finite numbers?)")]
+    NotSpd { what: &'static str },
     #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
     ProjectionFailed { error: f64, iterations: usize },
 }

@@ -109,6 +109,7 @@ fn upper_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
 /// and every column of the column-major `x` (N × k).
 pub(crate) fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
     for col in x.chunks_exact_mut(N) {
+        // invariant: chunks_exact_mut(N) yields slices of exactly N entries.
         lower_col::<N>(l, col.try_into().expect("chunk of N"));
     }
 }
@@ -117,6 +118,7 @@ pub(crate) fn small_lower<const N: usize>(l: &[f64], x: &mut [f64]) {
 /// time (forward then backward substitution).
 pub(crate) fn small_llt_solve<const N: usize>(l: &[f64], x: &mut [f64]) {
     for col in x.chunks_exact_mut(N) {
+        // invariant: chunks_exact_mut(N) yields slices of exactly N entries.
         let col: &mut [f64; N] = col.try_into().expect("chunk of N");
         lower_col::<N>(l, col);
         upper_col::<N>(l, col);

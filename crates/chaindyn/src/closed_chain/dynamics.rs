@@ -206,7 +206,7 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
     // M = Λ⁻¹ + c₁² P₁ + c₂² P₂; Q = A* D_d⁻¹ Gᵀ = −c₁P₁ + c₂P₂.
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
-    let kc_inv: Matrix3<f64> = kc.try_inverse().expect("object inertia is SPD by construction");
+    let kc_inv: Matrix3<f64> = kc.try_inverse().ok_or(ClosedChainError::NotSpd { what: "the object's rotational inertia in the world frame" })?;
     // Lower triangles only where only they are read (Llt6::new); Q in full (it is the
     // right-hand side of the forward substitution), mirrored from its exact lower triangle.
     let (c00, c11) = (c[0] * c[0], c[1] * c[1]);
@@ -229,7 +229,8 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
             mm[(3 + r, 3 + s)] += kc_inv[(r, s)];
         }
     }
-    let m_ch = Llt6::new(mm, 0.0).expect("Λ⁻¹ + G D_d⁻¹ Gᵀ is SPD");
+    // SPD for any finite state (Λ⁻¹ is, the P_i are Gram matrices); only non-finite numbers fail.
+    let m_ch = Llt6::new(mm, 0.0).ok_or(ClosedChainError::NotSpd { what: "Λ⁻¹ + c₁² P₁ + c₂² P₂" })?;
     // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric), with
     // Q M⁻¹ Q = Xᵀ X, X = L_M⁻¹ Q: exactly symmetric, as P₁ + P₂ (sums of w wᵀ) are; its lower
     // triangle only.

@@ -53,7 +53,8 @@ pub fn reciprocal_complement(sc: &Subspace) -> Result<Subspace, ContactError> {
     for j in 0..d {
         let norms: [f64; 6] = std::array::from_fn(|c| if used[c] { -1.0 } else { p.column(c).norm() });
         let max = norms.iter().cloned().fold(0.0, f64::max);
-        let pivot = (0..6).find(|&c| !used[c] && norms[c] >= max * (1.0 - 1e-9)).expect("a column remains");
+        // A column always remains for finite P; non-finite norms leave none.
+        let pivot = (0..6).find(|&c| !used[c] && norms[c] >= max * (1.0 - 1e-9)).ok_or(ContactError::SubspaceRankDeficient { what: "T₂", index: j })?;
         used[pivot] = true;
         let t: Vec6 = p.column(pivot) / norms[pivot];
         for c in 0..6 {

@@ -106,8 +106,11 @@ fn constrained_part(cb: &ChangeOfBasis, du: &Vec6, c: &Vec6) -> Vec6 {
             gram[(i, j)] = t2.column(i).dot(&t2.column(j));
         }
     }
-    // T₂ has full column rank (ChangeOfBasis checked it), so G is SPD.
-    let l = cholesky(&gram, d).expect("T₂ of a change of basis has full column rank");
+    // T₂ has full column rank (ChangeOfBasis checked it), so G is SPD for finite numbers;
+    // non-finite ones give NaN, which the simulator reports as a divergence.
+    let Ok(l) = cholesky(&gram, d) else {
+        return Vec6::repeat(f64::NAN);
+    };
     solve_vec(&l, d, &mut y);
     let mut out = Vec6::zeros();
     for i in 0..d {

@@ -150,6 +150,7 @@ impl Environment {
             Environment::Fixed { pose } => *pose,
             Environment::FreeBody { .. } => SE3::new(*quat(q).to_rotation_matrix().matrix(), Vector3::new(q[0], q[1], q[2])),
             Environment::Passive(m) => {
+                // invariant: `Environment::data` gives a passive mechanism its arm data.
                 let d = data.arm.as_mut().expect("passive data");
                 crate::algorithms::forward_kinematics(&m.model, d, q);
                 d.tool_pose
@@ -188,6 +189,7 @@ impl Environment {
             }
             Environment::Passive(m) => {
                 let n = m.model.dof();
+                // invariant: `Environment::data` gives a passive mechanism its arm data.
                 let d = data.arm.as_mut().expect("passive data");
                 op_space(&m.model, d, q, v).map_err(ContactError::Environment)?;
                 // bᵉ at E += J D⁻¹ τ_p = Wᵀ (L⁻¹ τ_p), W = L⁻¹ Jᵀ from op_space.
@@ -240,6 +242,7 @@ impl Environment {
             Environment::Passive(m) => {
                 // q̈ = D⁻¹ (τ_p − C + Jₑᵀ f_E), f_E = [f; n + (P − E) × f].
                 let n = m.model.dof();
+                // invariant: `Environment::data` gives a passive mechanism its arm data.
                 let d = data.arm.as_mut().expect("passive data");
                 let r = data.p - d.tool_pose.translation;
                 let f_e = vec6(&lin(fc), &(ang(fc) + r.cross(&lin(fc))));

@@ -127,7 +127,12 @@ impl CompliantWrist {
     /// flange `= R ∘ rest⁻¹`. The arm tracks it (e.g. by operational-space control of the
     /// flange). Allocates nothing.
     pub fn flange_target(&self, f_cmd: &Vec6, ee: &SE3) -> SE3 {
-        let e = self.stiffness.cholesky().expect("wrist stiffness is SPD").solve(f_cmd);
+        // A stiffness that is not SPD (a field set by hand) gives NaN, reported downstream as a
+        // divergence rather than a panic.
+        let e = match self.stiffness.cholesky() {
+            Some(k) => k.solve(f_cmd),
+            None => Vec6::repeat(f64::NAN),
+        };
         let th = ang(&e);
         let angle = th.norm();
         let rot = if angle > 0.0 { crate::spatial::axis_angle(&(th / angle), angle) } else { nalgebra::Matrix3::identity() };

@@ -579,6 +579,7 @@ impl<T: Trajectory> Simulation<T> {
             UnilateralState::Holds => Ok(()),
             UnilateralState::Pulls { force } => Err(ContactError::Separation { time: info.t, step: info.step, force }),
             UnilateralState::Tips { cop } => {
+                // invariant: the tipping state is only computed for faces with an extent.
                 let [half_x, half_y] = self.plant.contact.face_extent().expect("tipping implies a face extent");
                 Err(ContactError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
             }
