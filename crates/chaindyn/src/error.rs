@@ -33,8 +33,25 @@ pub enum ModelError {
     UnlockedBranch { names: Vec<String> },
     #[error("joint '{name}' has a zero axis")]
     ZeroAxis { name: String },
-    #[error("link '{link}': {what} is not finite")]
-    NonFinite { link: String, what: &'static str },
+    #[error("URDF text is {bytes} bytes long, more than the limit of {limit} bytes")]
+    TooLarge { bytes: u64, limit: u64 },
+    #[error("URDF elements nest deeper than {limit} levels (line {line})")]
+    TooDeep { limit: usize, line: usize },
+    #[error("URDF has more than {limit} elements (line {line})")]
+    TooManyElements { limit: usize, line: usize },
+    #[error("{element}: {what} \"{value}\" (line {line}): {reason}")]
+    BadVector { element: String, what: String, value: String, reason: String, line: usize },
+    #[error("joint '{name}' appears more than once")]
+    DuplicateJoint { name: String },
+    #[error("link '{link}' is the child of several joints: {}", joints.join(", "))]
+    SeveralParents { link: String, joints: Vec<String> },
+    #[error("link '{link}' is its own ancestor: {} (the links of a URDF must form a tree)", path.join(" → "))]
+    Cycle { link: String, path: Vec<String> },
+    /// A number outside the load-time rule (see the model module's documentation).
+    #[error("{element}: {what} = {value:?} {rule}")]
+    BadNumber { element: String, what: String, value: f64, rule: String },
+    #[error("joint '{name}': lower position limit {lower:?} is above the upper limit {upper:?}")]
+    LimitsReversed { name: String, lower: f64, upper: f64 },
     #[error("link '{link}' has negative mass {mass}")]
     NegativeMass { link: String, mass: f64 },
     #[error("link '{link}': rotational inertia is not positive semi-definite (principal moments {moments:?})")]

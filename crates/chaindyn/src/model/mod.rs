@@ -6,9 +6,21 @@
 //! rigidly attached to a body (fixed joints, locked joints, a hand below the tip) is folded into
 //! it; frames of the folded links are kept so that every link's pose can be computed.
 
+mod file;
+mod scan;
 mod urdf;
 
+pub use file::{read_text_file, ReadError};
+pub use scan::{MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS};
 pub use urdf::ArmOptions;
+
+/// The magnitude rule of URDF loading: every number chaindyn reads from a URDF (origins,
+/// axes, masses, inertia entries, damping, friction, quaternion components) and every pose
+/// translation, locked value and gravity component in [`ArmOptions`] is finite and at most
+/// this in absolute value (SI units: 1e12 m, kg, kg m²).
+pub const MAX_MAGNITUDE: f64 = 1e12;
+/// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
+pub const MIN_MASS: f64 = 1e-12;
 
 use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};

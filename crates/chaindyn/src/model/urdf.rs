@@ -9,8 +9,14 @@
 //!   and every movable joint there must be locked;
 //! - links without `<inertial>` are massless; inertias are checked for physical validity;
 //! - the mass matrix at the neutral configuration must be positive definite.
+//!
+//! Before the tree is walked, the text passes the pre-scan of [`super::scan`] (size, depth,
+//! well-formedness, one root element, quaternions), the links and joints must form a tree
+//! (unique names, one parent per link, no cycle: each checked with a message naming the
+//! links), and every number chaindyn reads passes the magnitude rule of [`check_numbers`].
+//! Every traversal is a loop over explicit stacks, linear in the number of links.
 
-use super::{BodyRef, Frame, Joint, JointKind, Model};
+use super::{BodyRef, Frame, Joint, JointKind, Model, MAX_MAGNITUDE, MIN_MASS};
 use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -69,15 +75,22 @@ impl ArmOptions {
 
 impl Model {
     /// Read a URDF file and cut the arm described by `opts` out of it.
+    ///
+    /// The file is read by [`super::read_text_file`]: a regular file of at most
+    /// [`super::MAX_URDF_BYTES`] bytes of UTF-8 text (directories, devices, FIFOs and sockets
+    /// are refused by name).
     pub fn from_urdf_file(path: impl AsRef<Path>, opts: &ArmOptions) -> Result<Model, ModelError> {
         let path = path.as_ref();
-        let xml = std::fs::read_to_string(path)
-            .map_err(|e| ModelError::Io { path: path.display().to_string(), message: e.to_string() })?;
+        let xml = super::read_text_file(path, "URDF file", super::MAX_URDF_BYTES)
+            .map_err(|e| ModelError::Io { path: e.path, message: e.reason })?;
         Self::from_urdf_str(&xml, opts)
     }
 
     /// Parse URDF text and cut the arm described by `opts` out of it.
+    ///
+    /// Total: any text gives a model or one error, in time and memory linear in its length.
     pub fn from_urdf_str(xml: &str, opts: &ArmOptions) -> Result<Model, ModelError> {
+        super::scan::prescan(xml)?;
         // urdf-rs rejects an empty `<texture/>` element, which some published URDFs carry.
         let cleaned = xml.replace("<texture/>", "").replace("<texture />", "");
         let robot = urdf_rs::read_from_string(&cleaned).map_err(|e| ModelError::Parse { message: e.to_string() })?;
@@ -107,26 +120,104 @@ fn pose_of(p: &urdf_rs::Pose) -> SE3 {
     SE3::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
 
-/// The link's inertia in its own frame, checked for physical validity.
+fn out_of_range(element: &dyn Fn() -> String, what: &str, value: f64, rule: String) -> ModelError {
+    ModelError::BadNumber { element: element(), what: what.to_string(), value, rule }
+}
+
+/// The magnitude rule: finite, and at most [`MAX_MAGNITUDE`] in absolute value.
+fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
+    if !value.is_finite() {
+        return Err(out_of_range(element, what, value, "is not finite".into()));
+    }
+    if value.abs() > MAX_MAGNITUDE {
+        return Err(out_of_range(element, what, value, format!("exceeds {MAX_MAGNITUDE:e} in magnitude")));
+    }
+    Ok(())
+}
+
+fn bounded_all(element: &dyn Fn() -> String, what: &str, values: &[f64]) -> Result<(), ModelError> {
+    for (k, &v) in values.iter().enumerate() {
+        bounded(element, &format!("{what}[{k}]"), v)?;
+    }
+    Ok(())
+}
+
+fn pose_numbers(element: &dyn Fn() -> String, what: &str, p: &urdf_rs::Pose) -> Result<(), ModelError> {
+    bounded_all(element, &format!("{what} xyz"), &p.xyz.0)?;
+    bounded_all(element, &format!("{what} rpy"), &p.rpy.0)
+}
+
+/// A value that must not be negative (and passes the magnitude rule).
+fn non_negative(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
+    bounded(element, what, value)?;
+    if value < 0.0 {
+        return Err(out_of_range(element, what, value, "is negative".into()));
+    }
+    Ok(())
+}
+
+/// The load-time rule for every number chaindyn reads from a URDF, applied to every link and
+/// joint of the file (used by the arm or not):
+/// - every number is finite and at most [`MAX_MAGNITUDE`] (1e12, SI units) in magnitude:
+///   origins (m, rad), axes, inertia entries (kg m²), damping and friction;
+/// - a mass is 0 (a massless link, as a link without `<inertial>`) or in
+///   [[`MIN_MASS`], [`MAX_MAGNITUDE`]] kg; a negative mass is its own error;
+/// - damping and friction are not negative;
+/// - joint limits are not NaN; an infinite limit means no limit (as URDF 1.2's defaults);
+///   effort and velocity limits are not negative.
+fn check_numbers(robot: &urdf_rs::Robot) -> Result<(), ModelError> {
+    for link in &robot.links {
+        let el = || format!("link '{}'", link.name);
+        let i = &link.inertial;
+        let m = i.mass.value;
+        bounded(&el, "mass", m)?;
+        if m < 0.0 {
+            return Err(ModelError::NegativeMass { link: link.name.clone(), mass: m });
+        }
+        if m != 0.0 && m < MIN_MASS {
+            return Err(out_of_range(&el, "mass", m, format!("is below {MIN_MASS:e} kg (use 0 for a massless link)")));
+        }
+        let t = &i.inertia;
+        for (what, v) in [("ixx", t.ixx), ("ixy", t.ixy), ("ixz", t.ixz), ("iyy", t.iyy), ("iyz", t.iyz), ("izz", t.izz)] {
+            bounded(&el, &format!("inertia {what}"), v)?;
+        }
+        pose_numbers(&el, "inertial origin", &i.origin)?;
+    }
+    for j in &robot.joints {
+        let el = || format!("joint '{}'", j.name);
+        pose_numbers(&el, "origin", &j.origin)?;
+        bounded_all(&el, "axis", &j.axis.xyz.0)?;
+        let lim = &j.limit;
+        for (what, v) in [("limit lower", lim.lower), ("limit upper", lim.upper), ("limit effort", lim.effort), ("limit velocity", lim.velocity)] {
+            if v.is_nan() {
+                return Err(out_of_range(&el, what, v, "is not a number".into()));
+            }
+        }
+        for (what, v) in [("limit effort", lim.effort), ("limit velocity", lim.velocity)] {
+            if v < 0.0 {
+                return Err(out_of_range(&el, what, v, "is negative".into()));
+            }
+        }
+        if let Some(d) = &j.dynamics {
+            non_negative(&el, "dynamics damping", d.damping)?;
+            non_negative(&el, "dynamics friction", d.friction)?;
+        }
+    }
+    Ok(())
+}
+
+/// The link's inertia in its own frame, checked for physical validity. Its numbers have passed
+/// [`check_numbers`], so nothing below overflows.
 fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
     let i = &link.inertial;
     let name = || link.name.clone();
     let m = i.mass.value;
     let t = &i.inertia;
-    let vals = [m, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
-    if vals.iter().any(|v| !v.is_finite()) {
-        return Err(ModelError::NonFinite { link: name(), what: "inertial" });
-    }
     let o = &i.origin;
-    if o.xyz.0.iter().chain(o.rpy.0.iter()).any(|v| !v.is_finite()) {
-        return Err(ModelError::NonFinite { link: name(), what: "inertial origin" });
-    }
-    if m < 0.0 {
-        return Err(ModelError::NegativeMass { link: name(), mass: m });
-    }
     let ic = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
     let mut ev = SymmetricEigen::new(ic).eigenvalues;
-    ev.as_mut_slice().sort_by(|a, b| a.partial_cmp(b).unwrap());
+    // The entries are finite, so are the eigenvalues; `Equal` for NaN only keeps sort total.
+    ev.as_mut_slice().sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
     let moments = [ev[0], ev[1], ev[2]];
     // Relative tolerance for rounding in published figures.
     let tol = 1e-9 * (ev[2].abs() + f64::MIN_POSITIVE);
@@ -143,6 +234,9 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
 struct Tree<'a> {
     robot: &'a urdf_rs::Robot,
     link_index: HashMap<&'a str, usize>,
+    /// Parent and child link of each joint.
+    joint_parent: Vec<usize>,
+    joint_child: Vec<usize>,
     /// Joint whose child is link `l`.
     parent_joint: Vec<Option<usize>>,
     /// Joints whose parent is link `l`.
@@ -150,16 +244,26 @@ struct Tree<'a> {
 }
 
 impl<'a> Tree<'a> {
+    /// Index the links and joints and check that they form a tree: unique link and joint
+    /// names, joints between known links, one parent per link, no cycle.
     fn new(robot: &'a urdf_rs::Robot) -> Result<Self, ModelError> {
-        let mut link_index = HashMap::new();
+        let mut link_index = HashMap::with_capacity(robot.links.len());
         for (k, l) in robot.links.iter().enumerate() {
             if link_index.insert(l.name.as_str(), k).is_some() {
                 return Err(ModelError::DuplicateLink { name: l.name.clone() });
             }
         }
+        let mut joint_names = std::collections::HashSet::with_capacity(robot.joints.len());
+        for j in &robot.joints {
+            if !joint_names.insert(j.name.as_str()) {
+                return Err(ModelError::DuplicateJoint { name: j.name.clone() });
+            }
+        }
         let n = robot.links.len();
-        let mut parent_joint = vec![None; n];
+        let mut parent_joint: Vec<Option<usize>> = vec![None; n];
         let mut child_joints = vec![Vec::new(); n];
+        let mut joint_parent = Vec::with_capacity(robot.joints.len());
+        let mut joint_child = Vec::with_capacity(robot.joints.len());
         for (k, j) in robot.joints.iter().enumerate() {
             let get = |name: &str| {
                 link_index
@@ -168,10 +272,55 @@ impl<'a> Tree<'a> {
                     .ok_or_else(|| ModelError::DanglingJoint { joint: j.name.clone(), link: name.to_string() })
             };
             let (p, c) = (get(&j.parent.link)?, get(&j.child.link)?);
+            if let Some(other) = parent_joint[c] {
+                return Err(ModelError::SeveralParents { link: j.child.link.clone(), joints: vec![robot.joints[other].name.clone(), j.name.clone()] });
+            }
             parent_joint[c] = Some(k);
             child_joints[p].push(k);
+            joint_parent.push(p);
+            joint_child.push(c);
         }
-        Ok(Self { robot, link_index, parent_joint, child_joints })
+        let tree = Self { robot, link_index, joint_parent, joint_child, parent_joint, child_joints };
+        tree.check_acyclic()?;
+        Ok(tree)
+    }
+
+    /// Follow every link's parents up to a root, each link once (linear time): a walk that
+    /// meets a link of its own walk has found a cycle, which the error lists parent first.
+    fn check_acyclic(&self) -> Result<(), ModelError> {
+        const UNSEEN: u8 = 0;
+        const ON_WALK: u8 = 1;
+        const DONE: u8 = 2;
+        let mut state = vec![UNSEEN; self.robot.links.len()];
+        let mut walk: Vec<usize> = Vec::new();
+        for start in 0..state.len() {
+            walk.clear();
+            let mut l = start;
+            loop {
+                match state[l] {
+                    DONE => break,
+                    ON_WALK => {
+                        // `l` was pushed on this walk; the cycle is the walk from there.
+                        let from = walk.iter().position(|&w| w == l).unwrap_or(0);
+                        let mut path: Vec<String> = walk[from..].iter().rev().map(|&w| self.robot.links[w].name.clone()).collect();
+                        let name = self.robot.links[l].name.clone();
+                        path.insert(0, name.clone());
+                        return Err(ModelError::Cycle { link: name, path });
+                    }
+                    _ => {}
+                }
+                state[l] = ON_WALK;
+                walk.push(l);
+                match self.parent_joint[l] {
+                    Some(j) => l = self.joint_parent[j],
+                    None => break,
+                }
+            }
+            for &w in &walk {
+                state[w] = DONE;
+            }
+        }
+        Ok(())
     }
 
     fn link(&self, role: &'static str, name: &str) -> Result<usize, ModelError> {
@@ -185,10 +334,6 @@ impl<'a> Tree<'a> {
             1 => Ok(roots[0]),
             _ => Err(ModelError::SeveralRoots { names: roots.iter().map(|&l| self.robot.links[l].name.clone()).collect() }),
         }
-    }
-
-    fn child_link(&self, joint: usize) -> usize {
-        self.link_index[self.robot.joints[joint].child.link.as_str()]
     }
 }
 
@@ -230,27 +375,27 @@ impl<'a> Builder<'a> {
         }
     }
 
-    /// Fold the subtree hanging from link `l` by joint `jk` (not on the path) into `body`.
+    /// Fold the subtree hanging from a link by joint `jk` (not on the path) into `body`: a
+    /// depth-first walk over an explicit stack, in the order of the joints in the file (the
+    /// order of the frames and of the inertia sums).
     fn fold_subtree(&mut self, jk: usize, body: BodyRef, parent_placement: SE3) -> Result<(), ModelError> {
-        let j = &self.tree.robot.joints[jk];
-        let x = match self.rigid_transform(jk)? {
-            Some(x) => x,
-            None => {
-                match body {
+        let tree = self.tree;
+        let mut stack = vec![(jk, parent_placement)];
+        while let Some((jk, parent_placement)) = stack.pop() {
+            let x = match self.rigid_transform(jk)? {
+                Some(x) => x,
+                None => {
                     // Movable joints hanging from the fixed base are not part of the arm.
-                    BodyRef::Base => return Ok(()),
-                    BodyRef::Body(_) => {
-                        self.unlocked_branch.push(j.name.clone());
-                        return Ok(());
+                    if let BodyRef::Body(_) = body {
+                        self.unlocked_branch.push(tree.robot.joints[jk].name.clone());
                     }
+                    continue;
                 }
-            }
-        };
-        let child = self.tree.child_link(jk);
-        let placement = parent_placement * x;
-        self.add_link(child, body, placement)?;
-        for &c in &self.tree.child_joints[child] {
-            self.fold_subtree(c, body, placement)?;
+            };
+            let child = tree.joint_child[jk];
+            let placement = parent_placement * x;
+            self.add_link(child, body, placement)?;
+            stack.extend(tree.child_joints[child].iter().rev().map(|&c| (c, placement)));
         }
         Ok(())
     }
@@ -263,16 +408,17 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
         Prismatic => JointKind::Prismatic,
         ref t => return Err(ModelError::UnsupportedJoint { name: j.name.clone(), kind: kind_name(t).into() }),
     };
+    // The axis components passed `check_numbers` (finite, at most 1e12), so the norm is finite.
     let a = Vector3::from(j.axis.xyz.0);
     let norm = a.norm();
     if !(norm.is_finite() && norm > 1e-12) {
         return Err(ModelError::ZeroAxis { name: j.name.clone() });
     }
-    if j.origin.xyz.0.iter().chain(j.origin.rpy.0.iter()).any(|v| !v.is_finite()) {
-        return Err(ModelError::NonFinite { link: j.child.link.clone(), what: "joint origin" });
-    }
     let continuous = j.joint_type == Continuous;
     let lim = &j.limit;
+    if !continuous && lim.lower > lim.upper {
+        return Err(ModelError::LimitsReversed { name: j.name.clone(), lower: lim.lower, upper: lim.upper });
+    }
     let (lower, upper) = if continuous || !(lim.lower < lim.upper) || (lim.lower == 0.0 && lim.upper == 0.0) {
         (f64::NEG_INFINITY, f64::INFINITY)
     } else {
@@ -295,11 +441,21 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
     })
 }
 
+/// `base_pose` and `tool_pose` are rigid transforms whose translations pass the magnitude rule.
+fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
+    SE3::from_homogeneous(&pose.to_homogeneous()).map_err(|source| ModelError::BadPose { what, source })?;
+    bounded_all(&|| format!("ArmOptions {what}"), "translation", pose.translation.as_slice())
+}
+
 fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError> {
     let tree = Tree::new(robot)?;
+    check_numbers(robot)?;
     if !opts.gravity.iter().all(|g| g.is_finite()) {
         return Err(ModelError::NonFiniteGravity);
     }
+    bounded_all(&|| "ArmOptions".to_string(), "gravity", opts.gravity.as_slice())?;
+    check_pose("base_pose", &opts.base_pose)?;
+    check_pose("tool_pose", &opts.tool_pose)?;
     let tip = tree.link("tip", &opts.tip_link)?;
     let base = match &opts.base_link {
         Some(name) => tree.link("base", name)?,
@@ -318,23 +474,26 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         if !value.is_finite() {
             return Err(ModelError::NonFiniteLockedValue { name: name.clone(), value: *value });
         }
+        bounded(&|| format!("locked joint '{name}'"), "value", *value)?;
         locked.insert(j.name.as_str(), *value);
     }
 
-    // The path of joints from base to tip, base first.
+    // The path of joints from base to tip, base first. The tree has no cycle, so the walk up
+    // from the tip reaches a root within as many steps as there are links.
     let mut path = Vec::new();
+    let mut on_path = vec![false; robot.joints.len()];
     let mut l = tip;
     while l != base {
         match tree.parent_joint[l] {
-            Some(jk) => {
+            Some(jk) if path.len() < robot.links.len() => {
                 path.push(jk);
-                l = tree.link_index[robot.joints[jk].parent.link.as_str()];
+                on_path[jk] = true;
+                l = tree.joint_parent[jk];
             }
-            None => return Err(ModelError::TipNotBelowBase { tip: opts.tip_link.clone(), base: robot.links[base].name.clone() }),
+            _ => return Err(ModelError::TipNotBelowBase { tip: opts.tip_link.clone(), base: robot.links[base].name.clone() }),
         }
     }
     path.reverse();
-    let on_path: Vec<usize> = path.clone();
 
     let mut b = Builder { tree: &tree, locked, joints: Vec::new(), inertias: Vec::new(), frames: Vec::new(), unlocked_branch: Vec::new() };
     // Walk down the path, keeping the body the current link is fixed to and its placement there.
@@ -345,7 +504,7 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         b.add_link(link, body, placement)?;
         let next = path.get(step).copied();
         for &c in &tree.child_joints[link] {
-            if Some(c) != next && !on_path.contains(&c) {
+            if Some(c) != next && !on_path[c] {
                 b.fold_subtree(c, body, placement)?;
             }
         }
@@ -362,7 +521,7 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
                 placement = SE3::identity();
             }
         }
-        link = tree.child_link(jk);
+        link = tree.joint_child[jk];
     }
     if !b.unlocked_branch.is_empty() {
         return Err(ModelError::UnlockedBranch { names: b.unlocked_branch });
