@@ -162,3 +162,218 @@ fn links_without_inertial_are_massless_and_a_tool_offset_moves_only_the_tool() {
     assert_eq!(a.inertias(), b.inertias());
     assert_ne!(a.tool_placement(), b.tool_placement());
 }
+
+// ---- Totality: every reproducer of a crash, hang or silent nonsense is a typed error. ----
+
+/// Run `f` on a thread with a small stack (256 KiB), so that any recursion whose depth grows
+/// with the input shows up as a crash here rather than only on huge inputs.
+fn on_small_stack<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+    std::thread::Builder::new().stack_size(256 << 10).spawn(f).unwrap().join().unwrap()
+}
+
+/// base — j1 (revolute) — l1, plus `extra` inserted before `</robot>`.
+fn one_joint(extra: &str) -> String {
+    let mut s = String::from("<robot name=\"t\">\n");
+    s += &link("base", "");
+    s += &link("l1", GOOD);
+    s += &joint("j1", "revolute", "base", "l1");
+    s += extra;
+    s += "</robot>";
+    s
+}
+
+#[test]
+fn a_cycle_on_the_path_is_named_not_looped() {
+    // A fixed joint from b to b: b has a parent (itself) and is its own ancestor.
+    let mut s = one_joint(&link("b", GOOD));
+    s = s.replace("</robot>", &(joint("loop", "fixed", "b", "b") + "</robot>"));
+    let e = on_small_stack(move || Model::from_urdf_str(&s, &ArmOptions::new("b")).unwrap_err());
+    assert_eq!(e, ModelError::Cycle { link: "b".into(), path: vec!["b".into(), "b".into()] });
+    assert_eq!(e.to_string(), "link 'b' is its own ancestor: b → b (the links of a URDF must form a tree)");
+    // A longer cycle a → c → d → a, tip on it.
+    let extra = link("a", GOOD) + &link("c", GOOD) + &link("d", GOOD) + &joint("ja", "fixed", "a", "c") + &joint("jc", "revolute", "c", "d") + &joint("jd", "fixed", "d", "a");
+    let s = one_joint(&extra);
+    let e = on_small_stack(move || Model::from_urdf_str(&s, &ArmOptions::new("d")).unwrap_err());
+    match &e {
+        ModelError::Cycle { path, .. } => {
+            assert_eq!(path.len(), 4, "{e}");
+            assert_eq!(path.first(), path.last());
+        }
+        other => panic!("expected a cycle, got {other}"),
+    }
+}
+
+#[test]
+fn a_cycle_off_the_chain_and_a_link_with_two_parents() {
+    // A cycle hanging off l1 through a fixed joint: x → y → x, and l1 → x makes x two-parented.
+    let extra = link("x", GOOD) + &link("y", GOOD) + &joint("to_x", "fixed", "l1", "x") + &joint("xy", "fixed", "x", "y") + &joint("yx", "fixed", "y", "x");
+    let s = one_joint(&extra);
+    let e = on_small_stack(move || Model::from_urdf_str(&s, &ArmOptions::new("l1")).unwrap_err());
+    assert_eq!(e, ModelError::SeveralParents { link: "x".into(), joints: vec!["to_x".into(), "yx".into()] });
+    assert!(e.to_string().contains("'x'") && e.to_string().contains("to_x, yx"));
+    // A detached cycle (no joint from the arm) is refused as well: the links must form a tree.
+    let extra = link("x", GOOD) + &link("y", GOOD) + &joint("xy", "fixed", "x", "y") + &joint("yx", "fixed", "y", "x");
+    let e = err(&one_joint(&extra), &ArmOptions::new("l1"));
+    assert!(matches!(&e, ModelError::Cycle { link, .. } if link == "x" || link == "y"), "{e}");
+}
+
+/// A fixed side branch of `n` links hanging from l1, each the child of the previous.
+fn long_branch(n: usize) -> String {
+    let mut extra = String::with_capacity(n * 120);
+    let mut parent = "l1".to_string();
+    for k in 0..n {
+        let name = format!("s{k}");
+        extra += &format!("<link name=\"{name}\"/>\n<joint name=\"f{k}\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"{name}\"/><origin xyz=\"0 0 0.001\"/></joint>\n");
+        parent = name;
+    }
+    one_joint(&extra)
+}
+
+#[test]
+fn a_side_branch_of_100k_links_loads_on_a_small_stack() {
+    let s = long_branch(100_000);
+    let m = on_small_stack(move || Model::from_urdf_str(&s, &ArmOptions::new("l1")).unwrap());
+    assert_eq!(m.dof(), 1);
+    assert_eq!(m.frames().len(), 2 + 100_000);
+    let last = m.frame_index("s99999").unwrap();
+    assert!((m.frames()[last].placement.translation.z - 100.0).abs() < 1e-9);
+}
+
+#[test]
+fn deep_xml_nesting_is_refused_before_parsing() {
+    let deep = format!("<robot name=\"r\">{}{}</robot>", "<a>".repeat(15_000), "</a>".repeat(15_000));
+    let e = on_small_stack(move || Model::from_urdf_str(&deep, &opts()).unwrap_err());
+    assert_eq!(e, ModelError::TooDeep { limit: chaindyn::model::MAX_URDF_DEPTH, line: 1 });
+    // At the limit the parser runs (and finds no arm), on the small stack too.
+    let d = chaindyn::model::MAX_URDF_DEPTH;
+    let ok = one_joint(&format!("<gazebo>{}{}</gazebo>", "<a>".repeat(d - 2), "</a>".repeat(d - 2)));
+    let m = on_small_stack(move || Model::from_urdf_str(&ok, &ArmOptions::new("l1")));
+    assert!(m.is_ok(), "{m:?}");
+    let deeper = one_joint(&format!("<gazebo>{}{}</gazebo>", "<a>".repeat(d - 1), "</a>".repeat(d - 1)));
+    assert!(matches!(err(&deeper, &ArmOptions::new("l1")), ModelError::TooDeep { .. }));
+}
+
+#[test]
+fn text_larger_than_the_limit_is_refused() {
+    let big = one_joint(&" ".repeat(chaindyn::model::MAX_URDF_BYTES as usize));
+    let e = err(&big, &ArmOptions::new("l1"));
+    assert!(matches!(e, ModelError::TooLarge { limit, .. } if limit == chaindyn::model::MAX_URDF_BYTES));
+}
+
+fn bad_number(e: &ModelError) -> (&str, &str, f64, &str) {
+    match e {
+        ModelError::BadNumber { element, what, value, rule } => (element, what, *value, rule),
+        other => panic!("expected a bad number, got {other:?}: {other}"),
+    }
+}
+
+#[test]
+fn absurd_masses_and_inertias_are_refused() {
+    let e = err(&arm(&inertial(1e308, 0.1, 0.1, 0.1, 0.0), "revolute"), &opts());
+    assert_eq!(bad_number(&e), ("link 'l2'", "mass", 1e308, "exceeds 1e12 in magnitude"));
+    let e = err(&arm(&inertial(1e-320, 0.1, 0.1, 0.1, 0.0), "revolute"), &opts());
+    assert!(bad_number(&e).3.contains("below 1e-12 kg"), "{e}");
+    // Six entries of 1e308 (the validity tolerance used to overflow to inf).
+    let six = "<inertial><mass value=\"1\"/><inertia ixx=\"1e308\" ixy=\"1e308\" ixz=\"1e308\" iyy=\"1e308\" iyz=\"1e308\" izz=\"1e308\"/></inertial>";
+    let e = err(&arm(six, "revolute"), &opts());
+    assert_eq!(bad_number(&e).0, "link 'l2'");
+    assert_eq!(bad_number(&e).1, "inertia ixx");
+    let e = err(&arm(&inertial(f64::NAN, 0.1, 0.1, 0.1, 0.0), "revolute"), &opts());
+    assert_eq!(bad_number(&e).3, "is not finite");
+    // Zero mass stays a massless link; the bounds themselves are accepted.
+    Model::from_urdf_str(&arm(&inertial(0.0, 0.0, 0.0, 0.0, 0.0), "revolute"), &opts()).unwrap();
+    Model::from_urdf_str(&arm(&inertial(1e12, 1e12, 1e12, 1e12, 0.0), "revolute"), &opts()).unwrap();
+}
+
+#[test]
+fn damping_friction_and_limits() {
+    let with = |dyn_: &str| arm(GOOD, "revolute").replace("<axis xyz=\"0 1 0\"/>", &format!("<axis xyz=\"0 1 0\"/>{dyn_}"));
+    for (attr, value) in [("damping", "nan"), ("damping", "-5"), ("friction", "inf"), ("friction", "-1e-3")] {
+        let e = err(&with(&format!("<dynamics {attr}=\"{value}\"/>")), &opts());
+        let (element, what, _, rule) = bad_number(&e);
+        assert_eq!(what, format!("dynamics {attr}"), "{e}");
+        assert!(element.starts_with("joint '"), "{e}");
+        assert!(rule == "is not finite" || rule == "is negative", "{e}");
+    }
+    let m = Model::from_urdf_str(&with("<dynamics damping=\"0.5\" friction=\"0.1\"/>"), &opts()).unwrap();
+    assert_eq!((m.joints()[0].damping, m.joints()[0].friction), (0.5, 0.1));
+    let e = err(&arm(GOOD, "revolute").replace("lower=\"-2\"", "lower=\"nan\""), &opts());
+    assert_eq!(bad_number(&e).1, "limit lower");
+    let e = err(&arm(GOOD, "revolute").replace("velocity=\"2\"", "velocity=\"-2\""), &opts());
+    assert_eq!(bad_number(&e).1, "limit velocity");
+    let e = err(&arm(GOOD, "revolute").replace("lower=\"-2\" upper=\"2\"", "lower=\"2\" upper=\"-2\""), &opts());
+    assert_eq!(e, ModelError::LimitsReversed { name: "j1".into(), lower: 2.0, upper: -2.0 });
+}
+
+#[test]
+fn duplicate_names_and_two_root_elements() {
+    let dup = arm(GOOD, "revolute").replace("name=\"j2\"", "name=\"j1\"");
+    assert_eq!(err(&dup, &opts()), ModelError::DuplicateJoint { name: "j1".into() });
+    let dup = arm(GOOD, "revolute").replace("<link name=\"tool\">", "<link name=\"l1\">");
+    assert_eq!(err(&dup, &opts()), ModelError::DuplicateLink { name: "l1".into() });
+    let two = arm(GOOD, "revolute") + "\n<robot name=\"other\"><link name=\"x\"/></robot>";
+    let e = err(&two, &opts());
+    assert!(matches!(&e, ModelError::Parse { message } if message.contains("second root element <robot") && message.contains("line ")), "{e}");
+}
+
+#[test]
+fn quaternions_are_checked_not_made_the_identity() {
+    let v11 = |q: &str| {
+        arm(GOOD, "revolute")
+            .replace("<robot name=\"t\">", "<robot name=\"t\" version=\"1.1\">")
+            .replacen("<origin xyz=\"0 0 0.2\" rpy=\"0 0 0\"/>", &format!("<origin xyz=\"0 0 0.2\" quat_xyzw=\"{q}\"/>"), 1)
+    };
+    Model::from_urdf_str(&v11("0 0 0 1"), &opts()).unwrap();
+    for q in ["nan 0 0 1", "0 0 0 0", "1e200 0 0 1", "0 0 inf 1", "0 0 1"] {
+        let e = err(&v11(q), &opts());
+        match &e {
+            ModelError::BadVector { element, what, .. } => {
+                assert_eq!((element.as_str(), what.as_str()), ("joint 'j1'", "origin quat_xyzw"), "{e}");
+            }
+            other => panic!("{q}: expected a bad quaternion, got {other}"),
+        }
+    }
+    // A vector token that is not a number is not skipped.
+    let e = err(&arm(GOOD, "revolute").replacen("xyz=\"0 0 0.2\"", "xyz=\"0 x 0 0.2\"", 1), &opts());
+    assert!(matches!(e, ModelError::BadVector { .. }), "{e}");
+}
+
+#[test]
+fn non_finite_origins_are_not_massless_chains() {
+    // A fixed joint's origin (it used to surface as a singular mass matrix).
+    let fixed_origin = |v: &str| {
+        let s = arm(GOOD, "revolute");
+        let at = s.find("<joint name=\"tool_joint\"").unwrap();
+        let (head, tail) = s.split_at(at);
+        format!("{head}{}", tail.replacen("xyz=\"0 0 0.2\"", &format!("xyz=\"0 {v} 0.2\""), 1))
+    };
+    for v in ["nan", "inf", "1e200"] {
+        let e = err(&fixed_origin(v), &opts());
+        let (element, what, _, rule) = bad_number(&e);
+        assert_eq!((element, what), ("joint 'tool_joint'", "origin xyz[1]"), "{e}");
+        assert!(!e.to_string().contains("massless"));
+        assert!(rule == "is not finite" || rule.contains("exceeds"), "{e}");
+    }
+    // The same values in the options.
+    let e = err(&arm(GOOD, "revolute"), &opts().base_pose(SE3::from_xyz_rpy([f64::NAN, 0.0, 0.0], [0.0; 3])));
+    assert!(matches!(e, ModelError::BadPose { what: "base_pose", .. }), "{e}");
+    let e = err(&arm(GOOD, "revolute"), &opts().base_pose(SE3::from_xyz_rpy([1e200, 0.0, 0.0], [0.0; 3])));
+    assert_eq!(bad_number(&e).0, "ArmOptions base_pose");
+    let e = err(&arm(GOOD, "revolute"), &opts().tool_pose(SE3::from_xyz_rpy([0.0; 3], [f64::INFINITY, 0.0, 0.0])));
+    assert!(matches!(e, ModelError::BadPose { what: "tool_pose", .. }), "{e}");
+    let e = err(&arm(GOOD, "revolute"), &opts().lock("j1", 1e200));
+    assert_eq!(bad_number(&e).0, "locked joint 'j1'");
+    let e = err(&arm(GOOD, "revolute").replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 1e200 0\"/>"), &opts());
+    assert_eq!(bad_number(&e).1, "axis[1]");
+}
+
+#[test]
+fn special_files_are_refused_by_name() {
+    let e = Model::from_urdf_file("/", &opts()).unwrap_err();
+    assert!(matches!(&e, ModelError::Io { path, message } if path == "/" && message.contains("directory")), "{e}");
+    #[cfg(unix)]
+    {
+        let e = Model::from_urdf_file("/dev/zero", &opts()).unwrap_err();
+        assert!(matches!(&e, ModelError::Io { message, .. } if message.contains("character device")), "{e}");
+    }
+}
