@@ -22,8 +22,10 @@ pub const MAX_URDF_BYTES: u64 = 64 << 20;
 /// The deepest element nesting accepted (the root element is depth 1). Real URDFs nest about
 /// six deep (`robot/link/visual/geometry/mesh`); Gazebo extensions add a few levels.
 pub const MAX_URDF_DEPTH: usize = 100;
-/// The most elements accepted in one URDF (the parser's tree takes a few hundred bytes each).
-pub const MAX_URDF_ELEMENTS: usize = 4_000_000;
+/// The most elements accepted in one URDF: the parser's tree takes about 600 bytes per
+/// element, so this bounds its memory near 600 MiB. A 100,000-link chain with an inertial on
+/// every link takes about 1,000,000 elements.
+pub const MAX_URDF_ELEMENTS: usize = 1_000_000;
 
 fn is_ws(c: u8) -> bool {
     matches!(c, b' ' | b'\t' | b'\r' | b'\n')
