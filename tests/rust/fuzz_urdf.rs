@@ -26,7 +26,7 @@ use std::sync::atomic::{AtomicBool, AtomicIsize, Ordering::SeqCst};
 use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
-const DEFAULT_CASES: u32 = 6000;
+const DEFAULT_CASES: u32 = 10_000;
 const TIMEOUT: Duration = Duration::from_secs(5);
 const MEMORY_CAP: isize = 512 << 20;
 

@@ -377,3 +377,20 @@ fn special_files_are_refused_by_name() {
         assert!(matches!(&e, ModelError::Io { message, .. } if message.contains("character device")), "{e}");
     }
 }
+
+#[test]
+fn every_error_is_one_line_even_when_it_quotes_the_input() {
+    // A newline inside a joint type (parser error quoting it), a name, a vector and the tip.
+    let cases = [
+        (arm(GOOD, "revolute").replacen("type=\"revolute\"", "type=\"revo\nlute\"", 1), opts()),
+        (arm(GOOD, "revolute").replace("name=\"head\"", "name=\"he\nad\""), opts()),
+        (arm(GOOD, "revolute").replacen("xyz=\"0 0 0.2\"", "xyz=\"0 x\n0 0.2\"", 1), opts()),
+        (arm(GOOD, "revolute"), ArmOptions::new("to\nol").lock("finger", 0.0)),
+    ];
+    for (xml, o) in cases {
+        let e = err(&xml, &o);
+        assert!(!e.to_string().contains('\n'), "{e:?}");
+    }
+    let e = err(&arm(GOOD, "revolute").replace("name=\"head\"", "name=\"he\nad\""), &opts());
+    assert_eq!(e, ModelError::BadName { kind: "link", name: "he\\nad".into() });
+}

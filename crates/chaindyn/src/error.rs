@@ -43,6 +43,8 @@ pub enum ModelError {
     BadVector { element: String, what: String, value: String, reason: String, line: usize },
     #[error("joint '{name}' appears more than once")]
     DuplicateJoint { name: String },
+    #[error("{kind} name '{name}' contains a control character")]
+    BadName { kind: &'static str, name: String },
     #[error("link '{link}' is the child of several joints: {}", joints.join(", "))]
     SeveralParents { link: String, joints: Vec<String> },
     #[error("link '{link}' is its own ancestor: {} (the links of a URDF must form a tree)", path.join(" → "))]

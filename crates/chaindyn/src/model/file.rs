@@ -50,7 +50,7 @@ fn special_kind(t: std::fs::FileType) -> Option<&'static str> {
 /// ("URDF file", "scenario file").
 pub fn read_text_file(path: impl AsRef<Path>, what: &str, limit: u64) -> Result<String, ReadError> {
     let path = path.as_ref();
-    let fail = |reason: String| ReadError { what: what.to_string(), path: path.display().to_string(), reason };
+    let fail = |reason: String| ReadError { what: super::printable(what), path: super::printable(&path.display().to_string()), reason };
     let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?;
     if let Some(kind) = special_kind(meta.file_type()) {
         return Err(fail(kind.to_string()));

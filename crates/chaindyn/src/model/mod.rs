@@ -19,6 +19,15 @@ pub use urdf::ArmOptions;
 /// translation, locked value and gravity component in [`ArmOptions`] is finite and at most
 /// this in absolute value (SI units: 1e12 m, kg, kg m²).
 pub const MAX_MAGNITUDE: f64 = 1e12;
+/// `s` with its control characters (newlines, tabs, escapes, …) written as Rust escapes, so
+/// that an error message quoting it stays on one line.
+pub(crate) fn printable(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars().map(|c| if c.is_control() { c.escape_default().collect() } else { c.to_string() }).collect()
+}
+
 /// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
 pub const MIN_MASS: f64 = 1e-12;
 

@@ -56,7 +56,7 @@ impl<'a> Scanner<'a> {
 
     fn malformed(&self, at: usize, message: &str) -> ModelError {
         let (line, column) = self.position(at);
-        ModelError::Parse { message: format!("line {line}, column {column}: {message}") }
+        ModelError::Parse { message: format!("line {line}, column {column}: {}", super::printable(message)) }
     }
 
     /// Index of the first occurrence of `pat` at or after `from`.
@@ -78,7 +78,7 @@ impl<'a> Scanner<'a> {
             if o.name == b"link" || o.name == b"joint" {
                 let kind = String::from_utf8_lossy(o.name);
                 return match o.label {
-                    Some(l) => format!("{kind} '{l}'"),
+                    Some(l) => format!("{kind} '{}'", super::printable(l)),
                     None => format!("a {kind} without a name"),
                 };
             }
@@ -290,7 +290,7 @@ impl<'a> Scanner<'a> {
             let bad = |reason: String| ModelError::BadVector {
                 element: self.context(),
                 what: format!("{elem} {k}"),
-                value: v.to_string(),
+                value: super::printable(v),
                 reason,
                 line: self.position(start).0,
             };

@@ -93,7 +93,7 @@ impl Model {
         super::scan::prescan(xml)?;
         // urdf-rs rejects an empty `<texture/>` element, which some published URDFs carry.
         let cleaned = xml.replace("<texture/>", "").replace("<texture />", "");
-        let robot = urdf_rs::read_from_string(&cleaned).map_err(|e| ModelError::Parse { message: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(&cleaned).map_err(|e| ModelError::Parse { message: super::printable(&e.to_string()) })?;
         build(&robot, opts)
     }
 }
@@ -247,6 +247,15 @@ impl<'a> Tree<'a> {
     /// Index the links and joints and check that they form a tree: unique link and joint
     /// names, joints between known links, one parent per link, no cycle.
     fn new(robot: &'a urdf_rs::Robot) -> Result<Self, ModelError> {
+        // Names are quoted by every later error: none may hold a control character.
+        let names = robot.links.iter().map(|l| ("link", &l.name)).chain(robot.joints.iter().flat_map(|j| {
+            [("joint", &j.name), ("parent link of a joint", &j.parent.link), ("child link of a joint", &j.child.link)]
+        }));
+        for (kind, name) in names {
+            if name.chars().any(char::is_control) {
+                return Err(ModelError::BadName { kind, name: super::printable(name) });
+            }
+        }
         let mut link_index = HashMap::with_capacity(robot.links.len());
         for (k, l) in robot.links.iter().enumerate() {
             if link_index.insert(l.name.as_str(), k).is_some() {
@@ -324,7 +333,7 @@ impl<'a> Tree<'a> {
     }
 
     fn link(&self, role: &'static str, name: &str) -> Result<usize, ModelError> {
-        self.link_index.get(name).copied().ok_or_else(|| ModelError::UnknownLink { role, name: name.to_string() })
+        self.link_index.get(name).copied().ok_or_else(|| ModelError::UnknownLink { role, name: super::printable(name) })
     }
 
     fn root(&self) -> Result<usize, ModelError> {
@@ -467,7 +476,7 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
             .joints
             .iter()
             .find(|j| &j.name == name)
-            .ok_or_else(|| ModelError::UnknownJoint { name: name.clone() })?;
+            .ok_or_else(|| ModelError::UnknownJoint { name: super::printable(name) })?;
         if !is_movable(&j.joint_type) {
             return Err(ModelError::NotLockable { name: name.clone(), kind: kind_name(&j.joint_type).into() });
         }
