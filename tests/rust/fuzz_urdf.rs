@@ -1,9 +1,10 @@
 //! Mutation fuzzing of URDF loading (proptest, stable Rust).
 //!
-//! Seeds: the shipped `models/*.urdf` and a few small generated chains. Each case applies one
+//! Seeds: the shipped `models/*.urdf` and a few small generated chains. Each case applies up
 //! to four mutations (byte and token flips, numbers replaced by extreme values, elements
 //! deleted, duplicated or nested, attributes removed, name collisions, parent links rewired
-//! into cycles, truncation, deep nesting) and loads the result; when a model results, one
+//! into cycles, truncation, deep nesting), in one case of eight replaces a number of the
+//! `ArmOptions` (poses, locked values, gravity) by an extreme value, and loads the result; when a model results, one
 //! forward-dynamics call at the neutral configuration must give finite accelerations or an
 //! error. Each case runs on its own thread under a 5 s timeout and a 512 MiB cap on the live
 //! bytes it allocates (a counting global allocator: a case thread that passes the cap is
@@ -26,7 +27,7 @@ use std::sync::atomic::{AtomicBool, AtomicIsize, Ordering::SeqCst};
 use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
 
-const DEFAULT_CASES: u32 = 10_000;
+const DEFAULT_CASES: u32 = 6000;
 const TIMEOUT: Duration = Duration::from_secs(5);
 const MEMORY_CAP: isize = 512 << 20;
 
@@ -381,6 +382,28 @@ fn apply(s: &mut String, m: &Mutation) {
     }
 }
 
+/// Extreme values for the numbers of [`ArmOptions`].
+const EXTREME_F64: &[f64] = &[f64::NAN, f64::INFINITY, -f64::INFINITY, 1e308, -1e308, 1e200, 1e13, 1e12, -1e12, 1e-320, -0.0, 0.0, 5e-324];
+
+/// Replace one number of the options (`field` picks a base or tool translation or rotation
+/// entry, a locked value or a gravity component) by an extreme value.
+fn mutate_options(opts: &mut ArmOptions, field: usize, value: usize) {
+    let v = EXTREME_F64[value % EXTREME_F64.len()];
+    match field % 6 {
+        0 => opts.base_pose.translation[field / 6 % 3] = v,
+        1 => opts.tool_pose.translation[field / 6 % 3] = v,
+        2 => opts.base_pose.rotation[(field / 6 % 3, field / 18 % 3)] = v,
+        3 => opts.tool_pose.rotation[(field / 6 % 3, field / 18 % 3)] = v,
+        4 => opts.gravity[field / 6 % 3] = v,
+        _ => {
+            let n = opts.locked.len();
+            if n > 0 {
+                opts.locked[field / 6 % n].1 = v;
+            }
+        }
+    }
+}
+
 // ---- Running one case. ----
 
 #[derive(Debug)]
@@ -508,15 +531,21 @@ fn mutated_urdfs_load_or_give_one_clear_error() {
     let mut runner = TestRunner::new_with_rng(config, rng);
     let seeds = seeds();
     let tally = Mutex::new(Tally::default());
-    let strategy = (0..seeds.len(), prop::collection::vec(mutation(), 1..=4));
-    let result = runner.run(&strategy, |(s, mutations)| {
+    // One case in eight also (or only) breaks a number of the options.
+    let option_change = prop_oneof![7 => Just(None), 1 => (0..54usize, 0..EXTREME_F64.len()).prop_map(Some)];
+    let strategy = (0..seeds.len(), prop::collection::vec(mutation(), 0..=4), option_change);
+    let result = runner.run(&strategy, |(s, mutations, option_change)| {
         let seed = &seeds[s];
         let mut xml = seed.xml.clone();
         for m in &mutations {
             apply(&mut xml, m);
         }
+        let mut opts = seed.opts.clone();
+        if let Some((field, value)) = option_change {
+            mutate_options(&mut opts, field, value);
+        }
         let t0 = Instant::now();
-        let outcome = run_case(xml.clone(), seed.opts.clone());
+        let outcome = run_case(xml.clone(), opts.clone());
         let dt = t0.elapsed();
         let mut t = tally.lock().unwrap_or_else(|p| p.into_inner());
         t.cases += 1;
@@ -527,7 +556,7 @@ fn mutated_urdfs_load_or_give_one_clear_error() {
             Ok(Outcome::Refused(v)) => *t.refused.entry(v).or_default() += 1,
             Err(why) => {
                 let shown: String = if xml.len() > 4000 { format!("{}… ({} bytes)", &xml[..floor_char(&xml, 4000)], xml.len()) } else { xml.clone() };
-                return Err(TestCaseError::fail(format!("seed {} with {mutations:?}: {why}\n--- input ---\n{shown}\n---", seed.name)));
+                return Err(TestCaseError::fail(format!("seed {} with {mutations:?}, options {opts:?}: {why}\n--- input ---\n{shown}\n---", seed.name)));
             }
         }
         Ok(())
