@@ -2,7 +2,7 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{load_model, positive, PoseSpec, ScenarioError, SHIPPED_MODELS};
+use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, positive, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
 use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
@@ -37,6 +37,11 @@ pub struct ContactSimulationSpec {
     /// report it and continue as a bilateral contact.
     #[serde(default = "stop")]
     pub on_separation: String,
+    /// As in two-arm scenarios: the largest number of steps and of logged messages per channel.
+    #[serde(default)]
+    pub max_steps: Option<u64>,
+    #[serde(default)]
+    pub max_log_messages: Option<u64>,
 }
 
 fn dt() -> f64 {
@@ -175,40 +180,57 @@ pub struct BuiltContact {
     pub f2_ref: Vec<f64>,
     pub surface: SE3,
     pub text: String,
+    /// The number of steps of the run (`duration / dt`, within `simulation.max_steps`).
+    pub steps: usize,
+    /// Doubts about the scenario that do not stop it (e.g. a step too large for the gains).
+    pub warnings: Vec<String>,
 }
 
 /// Parse and build a contact scenario.
 pub fn load(text: &str, file: &str, dir: &Path) -> Result<BuiltContact, ScenarioError> {
     let err = |message: String| ScenarioError { file: file.to_string(), message };
+    check_text(text).map_err(err)?;
     let s: ContactScenario = toml::from_str(text).map_err(|e| err(crate::scenario::toml_message(text, &e)))?;
     build(s, text, dir).map_err(err)
 }
 
 fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, String> {
-    let duration = positive(s.simulation.duration, "simulation.duration")?;
-    let dt = positive(s.simulation.dt, "simulation.dt")?;
-    let log_rate = positive(s.simulation.log_rate, "simulation.log_rate")?;
+    let sim = &s.simulation;
+    let (steps, log_every) = run_length(sim.duration, sim.dt, sim.log_rate, sim.max_steps, sim.max_log_messages)?;
+    let (duration, dt) = (sim.duration, sim.dt);
+    let mut warnings = Vec::new();
     let on_separation = match s.simulation.on_separation.as_str() {
         "stop" => OnSeparation::Stop,
         "bilateral" => OnSeparation::ContinueBilateral,
         k => return Err(format!("simulation.on_separation: expected \"stop\" or \"bilateral\", got \"{k}\"")),
     };
     let r = &s.robot;
-    let mut opts = ArmOptions::new(r.tip.clone()).base_pose(r.base_pose.se3()).tool_pose(r.tool_pose.se3());
+    let mut opts = ArmOptions::new(r.tip.clone()).base_pose(pose(&r.base_pose, "robot.base_pose")?).tool_pose(pose(&r.tool_pose, "robot.tool_pose")?);
     opts.base_link = r.base.clone();
+    for (k, v) in &r.locked {
+        bounded(*v, &format!("robot.locked.{k}"))?;
+    }
     opts.locked = r.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
     let robot = load_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
     if r.q0.len() != robot.dof() {
         return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), r.q0.len()));
     }
+    for (k, v) in r.q0.iter().enumerate() {
+        bounded(*v, &format!("robot.q0[{k}]"))?;
+    }
     let e = &s.environment;
+    let env_pose = pose(&e.pose, "environment.pose")?;
     let env = match e.kind.as_str() {
-        "fixed" => Environment::Fixed { pose: e.pose.se3() },
+        "fixed" => Environment::Fixed { pose: env_pose },
         "free_body" => {
-            let mass = positive(e.mass.ok_or("environment.mass: missing, expected a number")?, "environment.mass")?;
+            let mass = physical(e.mass.ok_or("environment.mass: missing, expected a number")?, "environment.mass")?;
             let inertia = match (e.size, e.inertia) {
-                (Some([a, b, c]), None) => Matrix3::from_diagonal(&Vector3::new(b * b + c * c, a * a + c * c, a * a + b * b)) * (mass / 12.0),
-                (None, Some(i)) => Matrix3::from_fn(|r, c| i[r][c]),
+                (Some(size), None) => {
+                    box_size(&size, "environment.size")?;
+                    let [a, b, c] = size;
+                    Matrix3::from_diagonal(&Vector3::new(b * b + c * c, a * a + c * c, a * a + b * b)) * (mass / 12.0)
+                }
+                (None, Some(i)) => inertia_matrix(&i, "environment.inertia")?,
                 _ => return Err("environment: a free body needs `size` (a solid box) or `inertia`".into()),
             };
             let body = RigidBody::new(mass, Vector3::zeros(), inertia).map_err(|e| format!("environment: {e}"))?;
@@ -216,14 +238,34 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         }
         "passive" => {
             let tip = e.tip.clone().ok_or("environment.tip: missing, expected the contact link's name")?;
-            let m = load_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(e.pose.se3()), dir, "environment", SHIPPED_ENVIRONMENTS)?;
+            let m = load_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(env_pose), dir, "environment", SHIPPED_ENVIRONMENTS)?;
             let n = m.dof();
+            let joints = m.joint_names().join(", ");
             let k = e.stiffness.clone().ok_or("environment.stiffness: missing, expected one spring stiffness per joint")?;
-            if k.len() != n || k.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                return Err(format!("environment.stiffness: expected {n} non-negative values ({}), got {}", m.joint_names().join(", "), k.len()));
+            if k.len() != n {
+                return Err(format!("environment.stiffness: expected {n} values ({joints}), got {}", k.len()));
+            }
+            for (i, x) in k.iter().enumerate() {
+                non_negative(*x, &format!("environment.stiffness[{i}] ({})", m.joint_names()[i]))?;
+            }
+            if let Some(d) = &e.damping {
+                if d.len() != n {
+                    return Err(format!("environment.damping: expected {n} values ({joints}), got {}", d.len()));
+                }
+                for (i, x) in d.iter().enumerate() {
+                    non_negative(*x, &format!("environment.damping[{i}] ({})", m.joint_names()[i]))?;
+                }
             }
             let rest = match &e.rest {
-                Some(r) => r.clone(),
+                Some(r) => {
+                    if r.len() != n {
+                        return Err(format!("environment.rest: expected {n} values ({joints}), got {}", r.len()));
+                    }
+                    for (i, x) in r.iter().enumerate() {
+                        bounded(*x, &format!("environment.rest[{i}] ({})", m.joint_names()[i]))?;
+                    }
+                    r.clone()
+                }
                 None => {
                     // Springs that hold the mechanism at q = 0 under gravity and the nominal
                     // pressing force, applied along the surface normal at the robot's initial
@@ -239,7 +281,11 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
                     let f = surface.rotation.column(2) * (-s.reference.force.newtons);
                     let wrench = chaindyn::spatial::vec6(&f, &(p - md.tool_pose.translation).cross(&f));
                     let jtf = j.transpose() * nalgebra::DVector::from_column_slice(wrench.as_slice());
-                    (0..n).map(|i| if k[i] > 0.0 { (g[i] - jtf[i]) / k[i] } else { 0.0 }).collect()
+                    let rest: Vec<f64> = (0..n).map(|i| if k[i] > 0.0 { (g[i] - jtf[i]) / k[i] } else { 0.0 }).collect();
+                    for (i, x) in rest.iter().enumerate() {
+                        bounded(*x, &format!("environment.rest[{i}] ({}, the default from the stiffness and the pressing force)", m.joint_names()[i]))?;
+                    }
+                    rest
                 }
             };
             Environment::Passive(PassiveMechanism::new(m, k, rest, e.damping.clone()).map_err(|e| format!("environment: {e}"))?)
@@ -251,11 +297,17 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         "face" => ContactKind::Face,
         k => return Err(format!("contact.kind: expected \"point\" or \"face\", got \"{k}\"")),
     };
-    let surface = s.contact.surface.se3();
+    let surface = pose(&s.contact.surface, "contact.surface")?;
     let contact = Contact::new(kind, surface).map_err(|e| format!("contact: {e}"))?;
     let m = &s.reference.motion;
     if m.kind != "circle" {
         return Err(format!("reference.motion.kind: expected \"circle\", got \"{}\"", m.kind));
+    }
+    for k in 0..3 {
+        bounded(m.center[k], &format!("reference.motion.center[{k}]"))?;
+        bounded(m.axis[k], &format!("reference.motion.axis[{k}]"))?;
+        bounded(m.u[k], &format!("reference.motion.u[{k}]"))?;
+        bounded(m.rpy[k], &format!("reference.motion.rpy[{k}]"))?;
     }
     let axis = Vector3::from(m.axis);
     let u = Vector3::from(m.u);
@@ -267,34 +319,36 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         center: Vector3::from(m.center),
         axis,
         u,
-        radius: positive(m.radius, "reference.motion.radius")?,
-        period: positive(m.period, "reference.motion.period")?,
+        radius: positive(bounded(m.radius, "reference.motion.radius")?, "reference.motion.radius")?,
+        period: positive(bounded(m.period, "reference.motion.period")?, "reference.motion.period")?,
         rotation: SE3::from_xyz_rpy([0.0; 3], m.rpy).rotation,
     };
     let d = contact.d();
     let mut f2 = vec![0.0; d];
-    f2[0] = s.reference.force.newtons;
-    if !s.reference.force.newtons.is_finite() {
-        return Err("reference.force.newtons: expected a finite number".into());
-    }
+    f2[0] = bounded(s.reference.force.newtons, "reference.force.newtons")?;
     let g = &s.controller;
-    let gains = Gains { kp: g.kp.unwrap_or(400.0), kd: g.kd.unwrap_or(40.0), kp_rot: g.kp_rot.unwrap_or(400.0), kd_rot: g.kd_rot.unwrap_or(40.0), ki_force: g.ki_force.unwrap_or(0.5) };
+    let gain = |v: Option<f64>, default: f64, key: &str| non_negative(v.unwrap_or(default), &format!("controller.{key}"));
+    let gains = Gains { kp: gain(g.kp, 400.0, "kp")?, kd: gain(g.kd, 40.0, "kd")?, kp_rot: gain(g.kp_rot, 400.0, "kp_rot")?, kd_rot: gain(g.kd_rot, 40.0, "kd_rot")?, ki_force: gain(g.ki_force, 0.5, "ki_force")? };
+    warnings.extend(gain_warning(dt, gains.kp, gains.kd, "controller.kp/kd"));
+    warnings.extend(gain_warning(dt, gains.kp_rot, gains.kd_rot, "controller.kp_rot/kd_rot"));
     let frame = MotionFrame::from_name(&m.frame).ok_or_else(|| format!("reference.motion.frame: expected \"world\" or \"surface\", got \"{}\"", m.frame))?;
     if g.constraint_feedforward && frame != MotionFrame::Surface {
         return Err("controller.constraint_feedforward: needs reference.motion.frame = \"surface\" (the circle relative to the contact frame)".into());
     }
     let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(g.constraint_feedforward);
     let f2_ref = f2.clone();
-    let posture = Some(Posture { q_rest: r.q0.clone(), kp: r.posture_kp.unwrap_or(20.0), kd: r.posture_kd.unwrap_or(5.0) });
+    let posture_kp = non_negative(r.posture_kp.unwrap_or(20.0), "robot.posture_kp")?;
+    let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;
+    warnings.extend(gain_warning(dt, posture_kp, posture_kd, "robot.posture_kp/posture_kd"));
+    let posture = Some(Posture { q_rest: r.q0.clone(), kp: posture_kp, kd: posture_kd });
     let options = SimOptions { dt, on_separation, posture, ..SimOptions::default() };
     let (nqe, nve) = env.state_len();
     let qe = match &env {
-        Environment::FreeBody { .. } => Environment::free_body_state(&e.pose.se3()),
+        Environment::FreeBody { .. } => Environment::free_body_state(&env_pose),
         _ => vec![0.0; nqe],
     };
     let nq = robot.dof();
     let sim = Simulation::new(robot, env, contact, controller, options, &r.q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
         .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e})"))?;
-    let log_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
-    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string() })
+    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings })
 }

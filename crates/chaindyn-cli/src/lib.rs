@@ -133,9 +133,11 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     let wall = Instant::now();
     let (outcome, line, t_end) = if is_contact_scenario(&text) {
         let built = contact_scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
+        warn(&file, &built.warnings, quiet);
         run_contact(built, &tmp, metadata(&text, scenario_path), quiet)?
     } else {
         let built = scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
+        warn(&file, &built.warnings, quiet);
         run_dual(built, &tmp, metadata(&text, scenario_path), quiet)?
     };
     let wall = wall.elapsed().as_secs_f64();
@@ -152,6 +154,15 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
         Outcome::Interrupted => {
             eprintln!("interrupted at t = {t_end:.3} s; the log holds every step up to it");
             Ok(130)
+        }
+    }
+}
+
+/// The scenario's warnings, one `warning: ...` line each on stderr (none with --quiet).
+fn warn(file: &str, warnings: &[String], quiet: bool) {
+    if !quiet {
+        for w in warnings {
+            eprintln!("warning: {file}: {w}");
         }
     }
 }
@@ -195,7 +206,7 @@ fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, 
     let n = built.plant.dof();
     let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let mut log = log::RunLog::create(tmp, &built.plant, &built.names, built.box_size, meta)?;
-    let steps = (built.duration / built.options.dt).round() as usize;
+    let steps = built.steps;
     sim.reserve(steps);
     let scene = log.scene(0.0);
     let mut log = pipe::Pipeline::spawn(log)?;
@@ -221,7 +232,7 @@ fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, 
 /// thread as in [`run_dual`].
 fn run_contact(mut built: contact_scenario::BuiltContact, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, &built.f2_ref, meta)?;
-    let steps = (built.duration / built.dt).round() as usize;
+    let steps = built.steps;
     let scene = log.scene(0.0);
     let mut log = pipe::Pipeline::spawn(log)?;
     let mut logged = 0usize;

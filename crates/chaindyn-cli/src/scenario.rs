@@ -53,6 +53,13 @@ pub struct SimulationSpec {
     pub torque_limits: bool,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
+    /// The largest number of steps `duration / dt` accepted (default [`DEFAULT_MAX_STEPS`]).
+    #[serde(default)]
+    pub max_steps: Option<u64>,
+    /// The largest number of logged messages per channel accepted (default
+    /// [`DEFAULT_MAX_LOG_MESSAGES`]).
+    #[serde(default)]
+    pub max_log_messages: Option<u64>,
 }
 
 fn default_dt() -> f64 {
@@ -237,11 +244,16 @@ pub struct Built {
     pub log_rate: f64,
     pub box_size: Option<[f64; 3]>,
     pub text: String,
+    /// The number of steps of the run (`duration / dt`, within `simulation.max_steps`).
+    pub steps: usize,
+    /// Doubts about the scenario that do not stop it (e.g. a step too large for the gains).
+    pub warnings: Vec<String>,
 }
 
 /// Parse and build a scenario. `file` names it in errors; `dir` resolves relative URDF paths.
 pub fn load(text: &str, file: &str, dir: &Path) -> Result<Built, ScenarioError> {
     let err = |message: String| ScenarioError { file: file.to_string(), message };
+    check_text(text).map_err(err)?;
     let scenario: Scenario = toml::from_str(text).map_err(|e| err(toml_message(text, &e)))?;
     build(scenario, text, dir).map_err(err)
 }
@@ -285,16 +297,211 @@ pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
-fn need(v: Option<f64>, what: &str) -> Result<f64, String> {
-    v.ok_or_else(|| format!("{what}: missing, expected a number"))
+/// The largest magnitude accepted for any number of a scenario (SI units; the URDF loader's
+/// rule): anything larger, and any NaN or infinity, is refused at load.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+/// The range of masses, lengths of a box and principal inertias given in a scenario (SI).
+pub const MIN_POSITIVE: f64 = 1e-12;
+/// The default largest number of steps (`duration / dt`) of a run; `simulation.max_steps`
+/// overrides it.
+pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
+/// The default largest number of logged messages per channel of a run;
+/// `simulation.max_log_messages` overrides it.
+pub const DEFAULT_MAX_LOG_MESSAGES: u64 = 10_000_000;
+/// The longest name (in characters) of an arm.
+pub const MAX_NAME_LEN: usize = 64;
+/// A step is reported as too large for a gain pair when `dt · ω` exceeds this, `ω` the
+/// fastest closed-loop pole `|s|` of `s² + kd s + kp` (see [`gain_warning`]).
+pub const MAX_DT_OMEGA: f64 = 1.0;
+
+/// The documented length of an array under this key, wherever it appears: positions and
+/// rotations have 3 numbers, a box 3 sides, an inertia 3 rows (of 3), grasps 2 poses, a wrench
+/// 6 numbers, per-axis gains 6.
+fn fixed_len(key: &str) -> Option<(usize, &'static str)> {
+    match key {
+        "xyz" | "rpy" | "size" | "translation" | "rotation" | "center" | "axis" | "u" => Some((3, "numbers")),
+        "inertia" => Some((3, "rows of 3 numbers")),
+        "grasps" => Some((2, "poses")),
+        "wrench" => Some((6, "numbers")),
+        "kp" | "kd" | "ki" => Some((6, "numbers [x, y, z, rx, ry, rz] (or one number)")),
+        _ => None,
+    }
 }
 
-fn finite(v: f64, what: &str) -> Result<f64, String> {
-    if v.is_finite() {
+/// Checks of the whole document before it is read into the scenario's types: every number
+/// finite and at most [`MAX_MAGNITUDE`] in magnitude, and every fixed-size array of exactly its
+/// documented length. Errors name the full key, e.g. `object.grasps[1].rpy[0]`.
+pub(crate) fn check_text(text: &str) -> Result<(), String> {
+    // A document that does not parse is reported by the typed read, with line and column.
+    match toml::from_str::<toml::Table>(text) {
+        Ok(table) => check_table(&table, ""),
+        Err(_) => Ok(()),
+    }
+}
+
+fn check_table(t: &toml::Table, path: &str) -> Result<(), String> {
+    for (k, v) in t {
+        let key = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+        if let (toml::Value::Array(a), Some((n, what))) = (v, fixed_len(k)) {
+            if a.len() != n {
+                return Err(format!("{key}: expected {n} {what}, got {}", a.len()));
+            }
+            if k == "inertia" {
+                for (i, row) in a.iter().enumerate() {
+                    if let toml::Value::Array(r) = row {
+                        if r.len() != 3 {
+                            return Err(format!("{key}[{i}]: expected 3 numbers, got {}", r.len()));
+                        }
+                    }
+                }
+            }
+        }
+        check_value(v, &key)?;
+    }
+    Ok(())
+}
+
+fn check_value(v: &toml::Value, key: &str) -> Result<(), String> {
+    match v {
+        toml::Value::Float(x) => bounded(*x, key).map(|_| ()),
+        toml::Value::Integer(i) if i.unsigned_abs() as f64 > MAX_MAGNITUDE => Err(format!("{key}: expected a number of magnitude at most {MAX_MAGNITUDE:e}, got {i}")),
+        toml::Value::Array(a) => a.iter().enumerate().try_for_each(|(i, x)| check_value(x, &format!("{key}[{i}]"))),
+        toml::Value::Table(t) => check_table(t, key),
+        _ => Ok(()),
+    }
+}
+
+/// `v` if finite and at most [`MAX_MAGNITUDE`] in magnitude.
+pub(crate) fn bounded(v: f64, what: &str) -> Result<f64, String> {
+    if !v.is_finite() {
+        Err(format!("{what}: expected a finite number, got {v}"))
+    } else if v.abs() > MAX_MAGNITUDE {
+        Err(format!("{what}: expected a number of magnitude at most {MAX_MAGNITUDE:e}, got {v:e}"))
+    } else {
+        Ok(v)
+    }
+}
+
+/// `v` if a non-negative finite number (a gain, a damping, a stiffness).
+pub(crate) fn non_negative(v: f64, what: &str) -> Result<f64, String> {
+    if bounded(v, what)? >= 0.0 {
         Ok(v)
     } else {
-        Err(format!("{what}: expected a finite number, got {v}"))
+        Err(format!("{what}: expected a non-negative number, got {v}"))
     }
+}
+
+/// `v` if within [[`MIN_POSITIVE`], [`MAX_MAGNITUDE`]] (a mass, a length, a principal inertia).
+pub(crate) fn physical(v: f64, what: &str) -> Result<f64, String> {
+    if bounded(v, what)? >= MIN_POSITIVE {
+        Ok(v)
+    } else {
+        Err(format!("{what}: expected a positive number within [{MIN_POSITIVE:e}, {MAX_MAGNITUDE:e}], got {v:e}"))
+    }
+}
+
+/// `t` if a time within the run, `[0, duration]`.
+pub(crate) fn within_run(t: f64, duration: f64, what: &str) -> Result<f64, String> {
+    if (0.0..=duration).contains(&bounded(t, what)?) {
+        Ok(t)
+    } else {
+        Err(format!("{what}: expected a time within the run [0, {duration}] s, got {t}"))
+    }
+}
+
+/// A name that becomes a frame id and a topic prefix: non-empty, at most [`MAX_NAME_LEN`]
+/// characters, no leading or trailing whitespace, no whitespace but plain spaces, no control or
+/// invisible formatting characters (bidirectional overrides, zero-width characters), no `/`, and
+/// neither `.` nor `..`. `what` names the key in the error.
+pub fn check_name(name: &str, what: &str) -> Result<(), String> {
+    let shown = name.escape_debug();
+    if name.trim().is_empty() {
+        return Err(format!("{what}: expected a non-empty name, got \"{shown}\""));
+    }
+    if name.chars().count() > MAX_NAME_LEN {
+        return Err(format!("{what}: expected a name of at most {MAX_NAME_LEN} characters, got {}", name.chars().count()));
+    }
+    if name.trim() != name {
+        return Err(format!("{what}: the name \"{shown}\" starts or ends with whitespace"));
+    }
+    if name == "." || name == ".." {
+        return Err(format!("{what}: \"{name}\" is not a name"));
+    }
+    if let Some(c) = name.chars().find(|&c| c == '/' || c.is_control() || (c.is_whitespace() && c != ' ') || is_format_char(c)) {
+        return Err(format!("{what}: the name \"{shown}\" contains {}, expected no '/', control, invisible or layout characters", describe_char(c)));
+    }
+    Ok(())
+}
+
+fn describe_char(c: char) -> String {
+    if c == '/' {
+        "'/'".to_string()
+    } else {
+        format!("U+{:04X}", c as u32)
+    }
+}
+
+/// Unicode's format characters (category Cf: bidirectional controls, zero-width characters,
+/// invisible operators, tags …) and the line and paragraph separators.
+fn is_format_char(c: char) -> bool {
+    matches!(c as u32,
+        0x00AD | 0x0600..=0x0605 | 0x061C | 0x06DD | 0x070F | 0x0890..=0x0891 | 0x08E2 | 0x180E
+        | 0x200B..=0x200F | 0x2028..=0x202E | 0x2060..=0x2064 | 0x2066..=0x206F | 0xFEFF | 0xFFF9..=0xFFFB
+        | 0x110BD | 0x110CD | 0x13430..=0x1343F | 0x1BCA0..=0x1BCA3 | 0x1D173..=0x1D17A | 0xE0001 | 0xE0020..=0xE007F)
+}
+
+/// The length of a run: `duration` and `dt` positive with `dt ≤ duration`, at most
+/// `max_steps` steps (default [`DEFAULT_MAX_STEPS`]) and at most `max_log` logged messages per
+/// channel (default [`DEFAULT_MAX_LOG_MESSAGES`]). Returns the number of steps and the steps
+/// between logged rows.
+pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Option<u64>, max_log: Option<u64>) -> Result<(usize, usize), String> {
+    let duration = positive(bounded(duration, "simulation.duration")?, "simulation.duration")?;
+    let dt = positive(bounded(dt, "simulation.dt")?, "simulation.dt")?;
+    let log_rate = positive(bounded(log_rate, "simulation.log_rate")?, "simulation.log_rate")?;
+    if dt > duration {
+        return Err(format!("simulation.dt: expected at most simulation.duration = {duration} s, got {dt}"));
+    }
+    let max_steps = max_steps.unwrap_or(DEFAULT_MAX_STEPS);
+    let max_log = max_log.unwrap_or(DEFAULT_MAX_LOG_MESSAGES);
+    if max_steps == 0 {
+        return Err("simulation.max_steps: expected at least 1".into());
+    }
+    if max_log == 0 {
+        return Err("simulation.max_log_messages: expected at least 1".into());
+    }
+    let steps = (duration / dt).round();
+    if steps > max_steps as f64 {
+        return Err(format!(
+            "simulation.duration / simulation.dt: {duration} s in steps of {dt} s is {steps:.3e} steps, more than the maximum {max_steps} (set simulation.max_steps to allow more)"
+        ));
+    }
+    // Both are at most max_steps ≤ 1e12 here (checked magnitudes), so the casts are exact.
+    let steps = steps.max(1.0) as usize;
+    let record_every = ((1.0 / log_rate) / dt).round().clamp(1.0, steps as f64) as usize;
+    let messages = steps / record_every + 1;
+    if messages as u64 > max_log {
+        return Err(format!(
+            "simulation.log_rate: {log_rate} Hz over {duration} s logs {messages} messages per channel, more than the maximum {max_log} (lower the rate or set simulation.max_log_messages)"
+        ));
+    }
+    Ok((steps, record_every))
+}
+
+/// A warning when `dt` is too large for the gain pair `(kp, kd)`: the error dynamics
+/// `ë + kd ė + kp e = 0` have the poles `s = (−kd ± √(kd² − 4 kp)) / 2`, the fastest of magnitude
+/// `ω = √kp` (complex pair) or `(kd + √(kd² − 4 kp)) / 2` (real). Semi-implicit Euler loses
+/// stability at `dt · ω = 2` and RK4 near `dt · ω = 2.8`, and both are inaccurate well before; the
+/// warning is given past `dt · ω =` [`MAX_DT_OMEGA`] (half the smaller limit).
+pub fn gain_warning(dt: f64, kp: f64, kd: f64, what: &str) -> Option<String> {
+    let disc = kd * kd - 4.0 * kp;
+    let omega = if disc >= 0.0 { 0.5 * (kd + disc.sqrt()) } else { kp.sqrt() };
+    (dt * omega > MAX_DT_OMEGA).then(|| {
+        format!("{what}: dt = {dt} s is large for these gains (fastest closed-loop pole {omega:.3e} rad/s, dt·ω = {:.2} > {MAX_DT_OMEGA}); the run may be inaccurate or diverge — use dt ≤ {:.3e} s", dt * omega, MAX_DT_OMEGA / omega)
+    })
+}
+
+fn need(v: Option<f64>, what: &str) -> Result<f64, String> {
+    v.ok_or_else(|| format!("{what}: missing, expected a number"))
 }
 
 pub(crate) fn positive(v: f64, what: &str) -> Result<f64, String> {
@@ -305,15 +512,17 @@ pub(crate) fn positive(v: f64, what: &str) -> Result<f64, String> {
     }
 }
 
-fn schedule(s: &ScheduleSpec, what: &str) -> Result<Schedule, String> {
+fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> {
+    let key = |k: &str| format!("{what}.{k}");
+    let num = |v: Option<f64>, k: &str| -> Result<f64, String> { bounded(need(v, &key(k))?, &key(k)) };
     let sch = match s.kind.as_str() {
-        "constant" => Schedule::Constant(need(s.c1, &format!("{what}.c1"))?),
-        "step" => Schedule::Step { before: need(s.before, &format!("{what}.before"))?, after: need(s.after, &format!("{what}.after"))?, at: need(s.at, &format!("{what}.at"))? },
+        "constant" => Schedule::Constant(num(s.c1, "c1")?),
+        "step" => Schedule::Step { before: num(s.before, "before")?, after: num(s.after, "after")?, at: within_run(need(s.at, &key("at"))?, run, &key("at"))? },
         "ramp" => Schedule::Ramp {
-            from: need(s.from, &format!("{what}.from"))?,
-            to: need(s.to, &format!("{what}.to"))?,
-            start: need(s.start, &format!("{what}.start"))?,
-            duration: positive(need(s.duration, &format!("{what}.duration"))?, &format!("{what}.duration"))?,
+            from: num(s.from, "from")?,
+            to: num(s.to, "to")?,
+            start: within_run(need(s.start, &key("start"))?, run, &key("start"))?,
+            duration: positive(num(s.duration, "duration")?, &key("duration"))?,
         },
         k => return Err(format!("{what}.kind: expected \"constant\", \"step\" or \"ramp\", got \"{k}\"")),
     };
@@ -323,17 +532,48 @@ fn schedule(s: &ScheduleSpec, what: &str) -> Result<Schedule, String> {
     Ok(sch)
 }
 
+/// Each number of a pose finite and bounded.
+pub(crate) fn pose(p: &PoseSpec, what: &str) -> Result<SE3, String> {
+    for (k, v) in p.xyz.iter().enumerate() {
+        bounded(*v, &format!("{what}.xyz[{k}]"))?;
+    }
+    for (k, v) in p.rpy.iter().enumerate() {
+        bounded(*v, &format!("{what}.rpy[{k}]"))?;
+    }
+    Ok(p.se3())
+}
+
+/// A rotational inertia given as rows: finite, bounded, its diagonal within the physical range.
+pub(crate) fn inertia_matrix(i: &[[f64; 3]; 3], what: &str) -> Result<Matrix3<f64>, String> {
+    for (r, row) in i.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            if r == c {
+                physical(*v, &format!("{what}[{r}][{c}]"))?;
+            } else {
+                bounded(*v, &format!("{what}[{r}][{c}]"))?;
+            }
+        }
+    }
+    Ok(Matrix3::from_fn(|r, c| i[r][c]))
+}
+
+/// The sides of a box, each within the physical range.
+pub(crate) fn box_size(size: &[f64; 3], what: &str) -> Result<(), String> {
+    for (k, s) in size.iter().enumerate() {
+        physical(*s, &format!("{what}[{k}]"))?;
+    }
+    Ok(())
+}
+
 fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
-    let grasps = [o.grasps[0].se3(), o.grasps[1].se3()];
-    positive(o.mass, &format!("{what}.mass"))?;
+    let grasps = [pose(&o.grasps[0], &format!("{what}.grasps[0]"))?, pose(&o.grasps[1], &format!("{what}.grasps[1]"))?];
+    physical(o.mass, &format!("{what}.mass"))?;
     let r = match (o.size, o.inertia) {
         (Some(size), None) => {
-            for (k, s) in size.iter().enumerate() {
-                positive(*s, &format!("{what}.size[{k}]"))?;
-            }
+            box_size(&size, &format!("{what}.size"))?;
             RigidObject::solid_box(o.mass, size, grasps)
         }
-        (None, Some(i)) => RigidObject::new(o.mass, Matrix3::from_fn(|r, c| i[r][c]), grasps),
+        (None, Some(i)) => RigidObject::new(o.mass, inertia_matrix(&i, &format!("{what}.inertia"))?, grasps),
         (None, None) => return Err(format!("{what}: expected `size` (a solid box) or `inertia`")),
         (Some(_), Some(_)) => return Err(format!("{what}: give `size` or `inertia`, not both")),
     };
@@ -358,24 +598,28 @@ pub(crate) fn load_model(model: &Option<String>, urdf: &Option<String>, opts: &A
 fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), String> {
     let what = format!("arm[{index}]");
     let name = spec.name.clone().unwrap_or_else(|| format!("arm{}", index + 1));
-    let mut opts = ArmOptions::new(spec.tip.clone()).base_pose(spec.base_pose.se3()).tool_pose(spec.tool_pose.se3());
+    check_name(&name, &format!("{what}.name"))?;
+    let mut opts = ArmOptions::new(spec.tip.clone()).base_pose(pose(&spec.base_pose, &format!("{what}.base_pose"))?).tool_pose(pose(&spec.tool_pose, &format!("{what}.tool_pose"))?);
     opts.base_link = spec.base.clone();
+    for (k, v) in &spec.locked {
+        bounded(*v, &format!("{what}.locked.{k}"))?;
+    }
     opts.locked = spec.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
     let model = load_model(&spec.model, &spec.urdf, &opts, dir, &what, SHIPPED_MODELS)?;
     if spec.q0.len() != model.dof() {
         return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), spec.q0.len()));
     }
     for (k, v) in spec.q0.iter().enumerate() {
-        finite(*v, &format!("{what}.q0[{k}]"))?;
+        bounded(*v, &format!("{what}.q0[{k}]"))?;
     }
     Ok((name, model))
 }
 
 fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let sim = &s.simulation;
-    let duration = positive(sim.duration, "simulation.duration")?;
-    let dt = positive(sim.dt, "simulation.dt")?;
-    let log_rate = positive(sim.log_rate, "simulation.log_rate")?;
+    let (steps, record_every) = run_length(sim.duration, sim.dt, sim.log_rate, sim.max_steps, sim.max_log_messages)?;
+    let (duration, dt, log_rate) = (sim.duration, sim.dt, sim.log_rate);
+    let mut warnings = Vec::new();
     let integrator = match sim.integrator.as_str() {
         "rk4" => Integrator::Rk4,
         "euler" => Integrator::SemiImplicitEuler,
@@ -391,7 +635,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     }
     let obj = object(&s.object, "object")?;
     let c1 = match &s.load_distribution {
-        Some(spec) => schedule(spec, "load_distribution")?,
+        Some(spec) => schedule(spec, "load_distribution", duration)?,
         None => Schedule::Constant(0.5),
     };
     let plant = DualArmModel::new(a1, a2, obj.clone(), c1.sample(0.0)).map_err(|e| format!("arm: {e}"))?;
@@ -410,10 +654,14 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     }
     let damping = match &sim.damping {
         Some(d) if d.len() != n => return Err(format!("simulation.damping: expected {n} values, got {}", d.len())),
-        Some(d) if d.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => return Err("simulation.damping: expected finite non-negative values".into()),
-        d => d.clone(),
+        Some(d) => {
+            for (k, x) in d.iter().enumerate() {
+                non_negative(*x, &format!("simulation.damping[{k}]"))?;
+            }
+            Some(d.clone())
+        }
+        None => None,
     };
-    let record_every = ((1.0 / log_rate) / dt).round().max(1.0) as usize;
     let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, ..SimOptions::default() };
 
     // The controller, with its own model of the object.
@@ -444,14 +692,33 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         posture_kp: c.posture_kp.unwrap_or(d.posture_kp),
         posture_kd: c.posture_kd.unwrap_or(d.posture_kd),
     };
-    for (name, g) in [("kp", ctrl.gains.kp), ("kd", ctrl.gains.kd), ("ki", ctrl.gains.ki)] {
-        if g.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-            return Err(format!("controller.{name}: expected non-negative gains"));
+    for (name, g, given) in [("kp", ctrl.gains.kp, &c.kp), ("kd", ctrl.gains.kd, &c.kd), ("ki", ctrl.gains.ki, &c.ki)] {
+        for (k, x) in g.iter().enumerate() {
+            let key = match given {
+                Some(Gain6::Each(_)) => format!("controller.{name}[{k}]"),
+                _ => format!("controller.{name}"),
+            };
+            non_negative(*x, &key)?;
         }
     }
+    non_negative(ctrl.gains.posture_kp, "controller.posture_kp")?;
+    non_negative(ctrl.gains.posture_kd, "controller.posture_kd")?;
+    const AXES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+    for (k, axis) in AXES.iter().enumerate() {
+        if let Some(w) = gain_warning(dt, ctrl.gains.kp[k], ctrl.gains.kd[k], &format!("controller.kp/kd ({axis})")) {
+            warnings.push(w);
+            break;
+        }
+    }
+    warnings.extend(gain_warning(dt, ctrl.gains.posture_kp, ctrl.gains.posture_kd, "controller.posture_kp/posture_kd"));
     ctrl.c1 = c1;
     let start = ctrl.data().object_pose;
     if let Some(p) = &s.reference.pose {
+        for k in 0..3 {
+            bounded(p.translation[k], &format!("reference.pose.translation[{k}]"))?;
+            bounded(p.rotation[k], &format!("reference.pose.rotation[{k}]"))?;
+        }
+        bounded(p.phase, "reference.pose.phase")?;
         let tr = Vector3::from(p.translation);
         let rv = Vector3::from(p.rotation) * std::f64::consts::PI / 180.0;
         let rot = if rv.norm() > 0.0 { axis_angle(&rv.normalize(), rv.norm()) } else { Matrix3::identity() };
@@ -460,32 +727,40 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
             "minimum_jerk" => PoseReference::MinimumJerk {
                 from: start,
                 to: SE3::new(rot * start.rotation, start.translation + tr),
-                start: finite(p.start.unwrap_or(0.0), "reference.pose.start")?,
-                duration: positive(need(p.duration, "reference.pose.duration")?, "reference.pose.duration")?,
+                start: within_run(p.start.unwrap_or(0.0), duration, "reference.pose.start")?,
+                duration: positive(bounded(need(p.duration, "reference.pose.duration")?, "reference.pose.duration")?, "reference.pose.duration")?,
             },
             "sinusoid" => {
                 let mut amp = Vec6::zeros();
                 amp.fixed_rows_mut::<3>(0).copy_from(&tr);
                 amp.fixed_rows_mut::<3>(3).copy_from(&rv);
-                PoseReference::Sinusoid { center: start, amplitude: amp, frequency: positive(need(p.frequency, "reference.pose.frequency")?, "reference.pose.frequency")?, phase: p.phase }
+                PoseReference::Sinusoid { center: start, amplitude: amp, frequency: positive(bounded(need(p.frequency, "reference.pose.frequency")?, "reference.pose.frequency")?, "reference.pose.frequency")?, phase: p.phase }
             }
             k => return Err(format!("reference.pose.kind: expected \"hold\", \"minimum_jerk\" or \"sinusoid\", got \"{k}\"")),
         };
     }
     if let Some(sq) = &s.reference.squeeze {
         let g = plant.object().grasps();
+        if sq.wrench.is_none() && (g[0].translation - g[1].translation).norm() < 1e-9 {
+            return Err("reference.squeeze: the grasps are at one point, so there is no line between them to squeeze along; give `wrench` instead of `newtons`".into());
+        }
         let along = |newtons: f64| WrenchReference::squeeze(&g[0].translation, &g[1].translation, newtons);
-        let level = |v: Option<f64>, key: &str| -> Result<Vec6, String> { Ok(along(finite(need(v, key)?, key)?)) };
+        let level = |v: Option<f64>, key: &str| -> Result<Vec6, String> { Ok(along(bounded(need(v, key)?, key)?)) };
         ctrl.eps = match sq.kind.as_str() {
             "constant" => match (sq.newtons, sq.wrench) {
-                (Some(n), None) => WrenchReference::Constant(along(finite(n, "reference.squeeze.newtons")?)),
-                (None, Some(w)) => WrenchReference::Constant(Vec6::from_column_slice(&w)),
+                (Some(n), None) => WrenchReference::Constant(along(bounded(n, "reference.squeeze.newtons")?)),
+                (None, Some(w)) => {
+                    for (k, v) in w.iter().enumerate() {
+                        bounded(*v, &format!("reference.squeeze.wrench[{k}]"))?;
+                    }
+                    WrenchReference::Constant(Vec6::from_column_slice(&w))
+                }
                 _ => return Err("reference.squeeze: expected `newtons` (along the grasp line) or `wrench` (6 numbers, object frame)".into()),
             },
             "step" => WrenchReference::Step {
                 before: level(sq.before, "reference.squeeze.before")?,
                 after: level(sq.after, "reference.squeeze.after")?,
-                at: finite(need(sq.at, "reference.squeeze.at")?, "reference.squeeze.at")?,
+                at: within_run(need(sq.at, "reference.squeeze.at")?, duration, "reference.squeeze.at")?,
             },
             k => return Err(format!("reference.squeeze.kind: expected \"constant\" or \"step\", got \"{k}\"")),
         };
@@ -500,5 +775,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         log_rate,
         box_size: s.object.size,
         text: text.to_string(),
+        steps,
+        warnings,
     })
 }

@@ -144,6 +144,7 @@ impl IntoPyErr for ClosedChainError {
             }
             E::ObjectMass { .. }
             | E::ObjectInertiaNotSpd { .. }
+            | E::ObjectInertiaNotFinite
             | E::ObjectInertiaAsymmetric { .. }
             | E::ObjectTriangleInequality { .. }
             | E::GraspPose { .. }

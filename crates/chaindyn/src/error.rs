@@ -65,6 +65,8 @@ pub enum ClosedChainError {
     ObjectMass { mass: f64 },
     #[error("object inertia is not symmetric positive definite (eigenvalues {eigenvalues:?})")]
     ObjectInertiaNotSpd { eigenvalues: [f64; 3] },
+    #[error("object inertia has a non-finite entry (NaN or infinite)")]
+    ObjectInertiaNotFinite,
     #[error("object inertia is not symmetric (asymmetry {asymmetry:.3e})")]
     ObjectInertiaAsymmetric { asymmetry: f64 },
     #[error("object principal moments {moments:?} violate the triangle inequality")]

@@ -279,7 +279,9 @@ pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
     // Near π: (R + Rᵀ)/2 = cos θ 1 + (1 − cos θ) a aᵀ; take the axis from the largest diagonal
     // entry of a aᵀ, and its sign from the antisymmetric part.
     let b = ((r + r.transpose()) * 0.5 - Matrix3::identity() * c) / (1.0 - c);
-    let k = (0..3).max_by(|&i, &j| b[(i, i)].partial_cmp(&b[(j, j)]).unwrap()).unwrap();
+    // A NaN entry (a non-finite input rotation) compares equal, so that the result is NaN
+    // rather than a panic; finite entries are ordered as before.
+    let k = (0..3).max_by(|&i, &j| b[(i, i)].partial_cmp(&b[(j, j)]).unwrap_or(std::cmp::Ordering::Equal)).unwrap_or(0);
     let mut a = Vector3::new(b[(0, k)], b[(1, k)], b[(2, k)]) / b[(k, k)].max(0.0).sqrt();
     a.normalize_mut();
     if a.dot(&vee) < 0.0 {

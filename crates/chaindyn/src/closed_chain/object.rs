@@ -21,13 +21,17 @@ impl RigidObject {
         if !(mass.is_finite() && mass > 0.0) {
             return Err(ClosedChainError::ObjectMass { mass });
         }
+        if inertia.iter().any(|x| !x.is_finite()) {
+            return Err(ClosedChainError::ObjectInertiaNotFinite);
+        }
         let scale = inertia.abs().max();
         let asymmetry = (inertia - inertia.transpose()).abs().max();
         if !scale.is_finite() || asymmetry > 1e-12 * scale {
             return Err(ClosedChainError::ObjectInertiaAsymmetric { asymmetry });
         }
         let mut ev = SymmetricEigen::new(inertia).eigenvalues;
-        ev.as_mut_slice().sort_by(|a, b| a.partial_cmp(b).unwrap());
+        // The entries are finite (checked above), so are the eigenvalues; a NaN would compare equal.
+        ev.as_mut_slice().sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
         let moments = [ev[0], ev[1], ev[2]];
         if !(ev[0] > 1e-12 * ev[2].abs()) {
             return Err(ClosedChainError::ObjectInertiaNotSpd { eigenvalues: moments });
