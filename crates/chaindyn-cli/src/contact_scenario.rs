@@ -188,7 +188,7 @@ pub struct BuiltContact {
 
 /// Parse and build a contact scenario.
 pub fn load(text: &str, file: &str, dir: &Path) -> Result<BuiltContact, ScenarioError> {
-    let err = |message: String| ScenarioError { file: file.to_string(), message };
+    let err = |message: String| ScenarioError::new(file, message);
     check_text(text).map_err(err)?;
     let s: ContactScenario = toml::from_str(text).map_err(|e| err(crate::scenario::toml_message(text, &e)))?;
     build(s, text, dir).map_err(err)

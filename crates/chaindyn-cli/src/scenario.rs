@@ -250,9 +250,25 @@ pub struct Built {
     pub warnings: Vec<String>,
 }
 
+impl ScenarioError {
+    /// An error of `file`, on one line: control and invisible formatting characters that a
+    /// scenario's own strings bring into the message (a name, a kind, a path) are escaped.
+    pub fn new(file: &str, message: String) -> Self {
+        ScenarioError { file: one_line(file), message: one_line(&message) }
+    }
+}
+
+/// `s` with control and format characters escaped (`\n`, `\u{202e}`), everything else kept.
+pub fn one_line(s: &str) -> String {
+    if !s.chars().any(|c| c.is_control() || is_format_char(c)) {
+        return s.to_string();
+    }
+    s.chars().map(|c| if c.is_control() || is_format_char(c) { c.escape_default().to_string() } else { c.to_string() }).collect()
+}
+
 /// Parse and build a scenario. `file` names it in errors; `dir` resolves relative URDF paths.
 pub fn load(text: &str, file: &str, dir: &Path) -> Result<Built, ScenarioError> {
-    let err = |message: String| ScenarioError { file: file.to_string(), message };
+    let err = |message: String| ScenarioError::new(file, message);
     check_text(text).map_err(err)?;
     let scenario: Scenario = toml::from_str(text).map_err(|e| err(toml_message(text, &e)))?;
     build(scenario, text, dir).map_err(err)
@@ -261,7 +277,7 @@ pub fn load(text: &str, file: &str, dir: &Path) -> Result<Built, ScenarioError> 
 /// Read a scenario file.
 pub fn load_file(path: &Path) -> Result<Built, ScenarioError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError { file: file.clone(), message: format!("cannot read: {e}") })?;
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::new(&file, format!("cannot read: {e}")))?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
     load(&text, &file, &dir)
 }

@@ -336,3 +336,14 @@ fn arm_names_are_checked() {
     assert!(check_name("gauche", "k").is_ok());
     assert!(check_name("é\u{2066}", "k").unwrap_err().contains("U+2066"));
 }
+
+#[test]
+fn strings_echoed_in_errors_stay_on_one_line() {
+    // Found by the fuzzer: a kind or a model name holding a newline broke the one-line error.
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "kind = \"minimum_jerk\"", "kind = \"a\\nb\""));
+    has(&e, &["reference.pose.kind", "a\\nb"]);
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "model = \"panda\"", "model = \"\"\"\na\nb\u{202E}\"\"\""));
+    has(&e, &["arm[0].model", "a\\nb\\u{202e}"]);
+    let e = contact_err(&edit(&plate(), "kind = \"face\"", "kind = \"fa\\rce\""));
+    has(&e, &["contact.kind", "fa\\rce"]);
+}
