@@ -1,7 +1,7 @@
 //! MCAP logs of a contact run: the robot, the environment and the contact frame on `/tf`, a
 //! scene, joint states, `/contact/force` and `/contact/errors`.
 
-use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, stamp, JointStateMsg, LogWriter, Tf, Time, Transforms, V3};
+use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, stamp, JointStateMsg, LogSink, LogWriter, Tf, Time, Transforms, V3};
 use crate::pipe::RowSink;
 use chaindyn::contact::{Circle, Environment, Record, Simulation};
 use chaindyn::{Data, Model};
@@ -10,7 +10,7 @@ use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-pub const CONTACT_TOPICS: &[(&str, &str)] = &[
+pub const CONTACT_TOPICS: &[(&str, &'static str)] = &[
     ("/tf", "foxglove.FrameTransforms"),
     ("/scene", "foxglove.SceneUpdate"),
     ("/robot/joint_states", "sensor_msgs/JointState"),
@@ -18,6 +18,10 @@ pub const CONTACT_TOPICS: &[(&str, &str)] = &[
     ("/contact/force", "chaindyn.ContactForce"),
     ("/contact/errors", "chaindyn.ContactErrors"),
 ];
+
+fn contact_topics() -> Vec<(String, &'static str)> {
+    CONTACT_TOPICS.iter().map(|&(t, s)| (t.to_string(), s)).collect()
+}
 
 /// One recorded row of a contact run, copied out of the [`Record`] for the writer thread
 /// (buffers reused from row to row).
@@ -92,7 +96,17 @@ struct ContactErrorsMsg<'a> {
 impl ContactLog {
     /// Create the file and write the metadata record; `f2_ref` is the commanded f₂ᶜ.
     pub fn create(path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let log = LogWriter::create(path, CONTACT_TOPICS, metadata)?;
+        let log = LogWriter::create(path, &contact_topics(), metadata)?;
+        Ok(Self::with_writer(log, sim, surface, f2_ref))
+    }
+
+    /// The same on any sink; `path` names it in errors.
+    pub fn on(sink: Box<dyn LogSink>, path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let log = LogWriter::on(sink, path, &contact_topics(), metadata)?;
+        Ok(Self::with_writer(log, sim, surface, f2_ref))
+    }
+
+    fn with_writer(log: LogWriter, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64]) -> Self {
         let robot = sim.robot().clone();
         let robot_data = Data::new(&robot);
         let environment = sim.environment().clone();
@@ -102,7 +116,7 @@ impl ContactLog {
         };
         let robot_frames = frame_names(&robot, "robot");
         let d = sim.record().d;
-        Ok(Self { log, robot, robot_data, environment, env_data, surface, robot_frames, env_frames, d, f2_ref: f2_ref.to_vec() })
+        Self { log, robot, robot_data, environment, env_data, surface, robot_frames, env_frames, d, f2_ref: f2_ref.to_vec() }
     }
 
     /// The scene (once): the robot's and a passive mechanism's links, the surface as a slab.

@@ -41,16 +41,149 @@ enum Command {
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
+    /// Turn an unfinished log (a killed run's `.partial`) into a finished, indexed MCAP file
+    /// holding every message of its complete chunks.
+    Recover {
+        /// The unfinished log, e.g. `run.mcap.partial`.
+        partial: PathBuf,
+        /// Output MCAP file (default: the input without `.partial`, else `<input>.recovered.mcap`).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
+/// SIGINT, SIGTERM and SIGHUP (ctrlc's `termination` feature) all stop a run gracefully: the
+/// log is finished and renamed, exit 130.
 fn install_interrupt_handler() {
     static INSTALLED: AtomicBool = AtomicBool::new(false);
     if !INSTALLED.swap(true, Ordering::SeqCst) {
-        // Failing to install (another handler owns SIGINT) only loses the graceful stop.
+        // Failing to install (another handler owns the signals) only loses the graceful stop.
         let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
     }
+}
+
+/// Largest scenario file read (bytes): a scenario is a few kilobytes.
+pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
+/// What a path is, for errors: "a directory", "a FIFO", ….
+fn kind_of(ft: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_char_device() {
+            return "a character device";
+        }
+        if ft.is_block_device() {
+            return "a block device";
+        }
+        if ft.is_fifo() {
+            return "a FIFO";
+        }
+        if ft.is_socket() {
+            return "a socket";
+        }
+    }
+    if ft.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Read a scenario file: a regular file (directories, devices, FIFOs and sockets are refused
+/// by name, before and after opening) of at most [`MAX_SCENARIO_BYTES`], as UTF-8.
+pub fn read_scenario(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let name = path.display();
+    let meta = std::fs::metadata(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err(format!("{name}: cannot read: {} is {}, not a scenario file", name, kind_of(&meta.file_type())));
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    let meta = file.metadata().map_err(|e| format!("{name}: cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err(format!("{name}: cannot read: {} is {}, not a scenario file", name, kind_of(&meta.file_type())));
+    }
+    let too_big = || format!("{name}: the scenario file is larger than {MAX_SCENARIO_BYTES} bytes");
+    if meta.len() > MAX_SCENARIO_BYTES {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    if bytes.len() as u64 > MAX_SCENARIO_BYTES {
+        return Err(too_big());
+    }
+    String::from_utf8(bytes).map_err(|e| format!("{name}: cannot read: not UTF-8 text ({e})"))
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
+}
+
+/// Check an output path before anything runs: not ending in a separator, in an existing
+/// directory, and — where it or its `.partial` exists — a regular file that is none of
+/// `inputs` (the scenario and the URDF files it names). Nothing is written.
+pub fn check_output(out: &Path, inputs: &[PathBuf]) -> Result<(), String> {
+    let name = out.display();
+    let text = out.as_os_str().to_string_lossy();
+    if text.is_empty() {
+        return Err("--out: an empty path".to_string());
+    }
+    if text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) || out.file_name().is_none() {
+        return Err(format!("--out '{name}': a directory path, not a file name"));
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    match std::fs::metadata(&parent) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => return Err(format!("--out '{name}': '{}' is not a directory", parent.display())),
+        Err(e) => return Err(format!("--out '{name}': cannot use the directory '{}': {e}", parent.display())),
+    }
+    let inputs: Vec<std::fs::Metadata> = inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).collect();
+    for (path, what) in [(out.to_path_buf(), "--out"), (partial_path(out), "the temporary log")] {
+        let Ok(meta) = std::fs::metadata(&path) else { continue };
+        if !meta.is_file() {
+            return Err(format!("{what} '{}' is {}, not a log file", path.display(), kind_of(&meta.file_type())));
+        }
+        if inputs.iter().any(|i| same_file(i, &meta)) {
+            return Err(format!("{what} '{}' is an input of the run (the scenario or a URDF it names); choose another output", path.display()));
+        }
+    }
+    Ok(())
+}
+
+/// The files a scenario reads: every string under a `urdf` key, relative to `dir`.
+fn urdf_paths(text: &str, dir: &Path) -> Vec<PathBuf> {
+    fn walk(v: &toml::Value, dir: &Path, out: &mut Vec<PathBuf>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    match x {
+                        toml::Value::String(s) if k == "urdf" => out.push(dir.join(s)),
+                        _ => walk(x, dir, out),
+                    }
+                }
+            }
+            toml::Value::Array(a) => a.iter().for_each(|x| walk(x, dir, out)),
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    if let Ok(t) = toml::from_str::<toml::Table>(text) {
+        walk(&toml::Value::Table(t), dir, &mut out);
+    }
+    out
 }
 
 /// Run the command line `args` (including the program name); returns the exit code.
@@ -79,7 +212,48 @@ where
                 1
             }
         },
+        Command::Recover { partial, out } => match recover(&partial, out.as_deref()) {
+            Ok(()) => 0,
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
     }
+}
+
+/// `chaindyn recover`: the finished file beside the unfinished one.
+fn recover(partial: &Path, out: Option<&Path>) -> Result<(), String> {
+    let out = match out {
+        Some(o) => o.to_path_buf(),
+        None => match partial.to_str().and_then(|s| s.strip_suffix(".partial")) {
+            Some(stem) if !stem.is_empty() && !stem.ends_with('/') => PathBuf::from(stem),
+            _ => {
+                let mut name = partial.as_os_str().to_os_string();
+                name.push(".recovered.mcap");
+                PathBuf::from(name)
+            }
+        },
+    };
+    let meta = std::fs::metadata(partial).map_err(|e| format!("cannot read '{}': {e}", partial.display()))?;
+    if !meta.is_file() {
+        return Err(format!("'{}' is {}, not a log file", partial.display(), kind_of(&meta.file_type())));
+    }
+    check_output(&out, &[partial.to_path_buf()])?;
+    let tmp = partial_path(&out);
+    let done = read::recover(partial, &tmp);
+    let done = match done {
+        Ok(d) => d,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    std::fs::rename(&tmp, &out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
+    let until = done.last_time.map(|t| format!(" up to t = {t:.3} s")).unwrap_or_default();
+    let state = if done.truncated.is_some() { "recovered" } else { "copied (the input was complete)" };
+    println!("{state} {} messages{until} from '{}' into '{}'", done.messages, partial.display(), out.display());
+    Ok(())
 }
 
 fn partial_path(out: &Path) -> PathBuf {
@@ -121,22 +295,24 @@ enum Outcome {
 
 fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32, String> {
     let (text, file, dir) = match scenario_path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
-            (text, p.display().to_string(), p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(".")))
-        }
+        Some(p) => (read_scenario(p)?, p.display().to_string(), p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))),
         None => (scenario::DEFAULT_SCENARIO.to_string(), "<default scenario>".to_string(), PathBuf::from(".")),
     };
+    let mut inputs: Vec<PathBuf> = scenario_path.map(Path::to_path_buf).into_iter().collect();
+    inputs.extend(urdf_paths(&text, &dir));
+    check_output(out, &inputs)?;
     install_interrupt_handler();
     INTERRUPTED.store(false, Ordering::SeqCst);
     let tmp = partial_path(out);
     let wall = Instant::now();
-    let (outcome, line, t_end) = if is_contact_scenario(&text) {
-        let built = contact_scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
-        run_contact(built, &tmp, metadata(&text, scenario_path), quiet)?
-    } else {
-        let built = scenario::load(&text, &file, &dir).map_err(|e| e.to_string())?;
-        run_dual(built, &tmp, metadata(&text, scenario_path), quiet)?
+    let ran = run_scenario(&text, &file, &dir, Target::File(&tmp), metadata(&text, scenario_path), quiet);
+    let (outcome, line, t_end) = match ran {
+        Ok(r) => r,
+        Err(e) => {
+            // A failed write (a full disk …) or a refused scenario: no log is left behind.
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
     };
     let wall = wall.elapsed().as_secs_f64();
     std::fs::rename(&tmp, out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
@@ -156,11 +332,60 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     }
 }
 
+/// Where a run's log goes.
+enum Target<'a> {
+    /// A file created at this path.
+    File(&'a Path),
+    /// An open sink, named by the path in errors.
+    Sink(Box<dyn log::LogSink>, &'a Path),
+}
+
+/// Run the scenario `text` quietly with its log written to `sink` (`name` names it in
+/// errors), as `chaindyn simulate` does to its file: the exit code of the run, or the one-line
+/// error (a failed write names `name` and its cause). For tests of write failures and for
+/// embedding.
+pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Result<i32, String> {
+    let (outcome, _, _) = run_scenario(text, "<scenario>", Path::new("."), Target::Sink(sink, name), metadata(text, None), true)?;
+    Ok(match outcome {
+        Outcome::Done => 0,
+        Outcome::Failed(_) => 1,
+        Outcome::Interrupted => 130,
+    })
+}
+
+fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+    if is_contact_scenario(text) {
+        let built = contact_scenario::load(text, file, dir).map_err(|e| e.to_string())?;
+        run_contact(built, target, meta, quiet)
+    } else {
+        let built = scenario::load(text, file, dir).map_err(|e| e.to_string())?;
+        run_dual(built, target, meta, quiet)
+    }
+}
+
+/// Set `CHAINDYN_PROGRESS_LINES=1` for plain `t = … s` progress lines on stderr when it is
+/// not a terminal (scripts and tests that watch a run).
+fn progress_lines() -> bool {
+    std::env::var_os("CHAINDYN_PROGRESS_LINES").is_some_and(|v| v == "1")
+}
+
+/// Rows queued to the log writer at most: [`log::CHUNK_PERIOD`] of simulated time at the log
+/// interval `every` (s), so that a killed run loses little more than a second.
+fn queue_rows(every: f64) -> usize {
+    let rows = log::CHUNK_PERIOD / every;
+    if rows.is_finite() && rows >= 1.0 {
+        (rows as usize).min(1 << 16)
+    } else {
+        1
+    }
+}
+
 /// Step a run `steps` times with progress until it ends, fails, is interrupted, or a log write
 /// fails. `step` advances one step and logs what it recorded, returning the step's result, the
 /// logging result and the simulated time.
 fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String>, Result<(), String>, f64)) -> Result<Outcome, String> {
     let bar = progress(steps, quiet);
+    let lines = bar.is_none() && progress_lines();
     let mut outcome = Ok(Outcome::Done);
     for k in 0..steps {
         if INTERRUPTED.load(Ordering::SeqCst) {
@@ -176,10 +401,12 @@ fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String
             outcome = Ok(Outcome::Failed(e));
             break;
         }
-        if let Some(bar) = &bar {
-            if k % 50 == 0 {
+        if k % 50 == 0 {
+            if let Some(bar) = &bar {
                 bar.set_position(k as u64);
                 bar.set_message(format!("{t:.3} s"));
+            } else if lines {
+                eprintln!("t = {t:.3} s");
             }
         }
     }
@@ -189,97 +416,166 @@ fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String
     outcome
 }
 
-/// Run a two-arm scenario into the log at `tmp` (finished on every path). The log is written
-/// on its own thread ([`pipe::Pipeline`]): the simulation only copies out each recorded row.
-fn run_dual(built: scenario::Built, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+/// Hands rows to a [`pipe::Pipeline`] and, every [`log::CHUNK_PERIOD`] of simulated time,
+/// the partly filled batch too (so that rows never wait long on the simulation's side).
+struct Feed<R> {
+    pipe: pipe::Pipeline<R>,
+    next: f64,
+}
+
+impl<R: Default + Send + 'static> Feed<R> {
+    fn new(pipe: pipe::Pipeline<R>) -> Self {
+        Feed { pipe, next: log::CHUNK_PERIOD }
+    }
+    fn send(&mut self, t: f64, fill: impl FnOnce(&mut R)) -> Result<(), String> {
+        self.pipe.send(fill)?;
+        if t >= self.next {
+            self.next = t + log::CHUNK_PERIOD;
+            self.pipe.hand_over_partial()?;
+        }
+        Ok(())
+    }
+}
+
+/// The summary of a two-arm run, kept row by row as the rows stream out.
+#[derive(Default)]
+struct DualStats {
+    rows: usize,
+    pose_error: Vec6,
+    eps: Vec6,
+    eps_ref: Vec6,
+    closure: f64,
+}
+
+impl DualStats {
+    fn add(&mut self, rec: &Record, k: usize) {
+        let row = |ch: &[f64]| Vec6::from_column_slice(Record::row6(ch, k));
+        self.rows += 1;
+        self.pose_error = row(&rec.pose_error);
+        self.eps = row(&rec.eps);
+        self.eps_ref = row(&rec.eps_ref);
+        self.closure = f64::max(self.closure, row(&rec.closure_error).norm());
+    }
+
+    fn line(&self) -> String {
+        if self.rows == 0 {
+            return "no step simulated".to_string();
+        }
+        let e = &self.pose_error;
+        format!(
+            "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e}; max closure error {:.1e}",
+            e.fixed_rows::<3>(0).norm(),
+            e.fixed_rows::<3>(3).norm().to_degrees(),
+            (self.eps - self.eps_ref).norm(),
+            self.closure,
+        )
+    }
+}
+
+/// Run a two-arm scenario into the log at `target` (finished on every path). The log is
+/// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
+/// and drops it, so that memory stays the same however long the run.
+fn run_dual(built: scenario::Built, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let n = built.plant.dof();
     let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
-    let mut log = log::RunLog::create(tmp, &built.plant, &built.names, built.box_size, meta)?;
+    let mut log = match target {
+        Target::File(path) => log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?,
+        Target::Sink(sink, name) => log::RunLog::on(sink, name, &built.plant, &built.names, built.box_size, meta)?,
+    };
     let steps = (built.duration / built.options.dt).round() as usize;
-    sim.reserve(steps);
+    // Room for one row: the record is emptied after each step.
+    sim.reserve(1);
     let scene = log.scene(0.0);
-    let mut log = pipe::Pipeline::spawn(log)?;
-    let mut logged = 0usize;
+    let every = built.options.dt * built.options.record_every as f64;
+    let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
+    let mut stats = DualStats::default();
     let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
             let stepped = sim.step().map_err(|e| e.to_string());
+            let rec = sim.record();
             let mut written = Ok(());
-            while written.is_ok() && logged < sim.record().len() {
-                written = log.send(|row| row.copy_from(sim.record(), logged));
-                logged += 1;
+            for k in 0..rec.len() {
+                stats.add(rec, k);
+                if written.is_ok() {
+                    written = log.send(rec.t[k], |row| row.copy_from(rec, k));
+                }
             }
+            sim.clear_record();
             (stepped, written, sim.time())
         })
     });
-    let finished = log.finish();
+    let finished = log.pipe.finish();
     let outcome = outcome?;
     finished?;
-    Ok((outcome, summary(sim.record()), sim.time()))
+    Ok((outcome, stats.line(), sim.time()))
 }
 
-/// Run a contact scenario into the log at `tmp` (finished on every path), written on its own
-/// thread as in [`run_dual`].
-fn run_contact(mut built: contact_scenario::BuiltContact, tmp: &Path, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
-    let mut log = contact_log::ContactLog::create(tmp, &built.sim, built.surface, &built.f2_ref, meta)?;
+/// The summary of a contact run, kept row by row.
+#[derive(Default)]
+struct ContactStats {
+    rows: usize,
+    motion: f64,
+    force: f64,
+    worst_motion: f64,
+    worst_force: f64,
+    drift: f64,
+}
+
+impl ContactStats {
+    fn add(&mut self, rec: &chaindyn::contact::Record, k: usize) {
+        let d = rec.d;
+        self.rows += 1;
+        self.motion = rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt();
+        self.force = rec.force_error[k].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max);
+        self.worst_motion = self.worst_motion.max(self.motion);
+        self.worst_force = self.worst_force.max(self.force);
+        self.drift = f64::max(self.drift, rec.drift[k]);
+    }
+
+    fn line(&self) -> String {
+        if self.rows == 0 {
+            return "no step simulated".to_string();
+        }
+        format!(
+            "final motion error {:.2e}, force error {:.2e} N (largest {:.2e}, {:.2e} N); max contact drift {:.1e}",
+            self.motion, self.force, self.worst_motion, self.worst_force, self.drift
+        )
+    }
+}
+
+/// Run a contact scenario into the log at `target` (finished on every path), written on its
+/// own thread and streamed as in [`run_dual`].
+fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+    let mut log = match target {
+        Target::File(path) => contact_log::ContactLog::create(path, &built.sim, built.surface, &built.f2_ref, meta)?,
+        Target::Sink(sink, name) => contact_log::ContactLog::on(sink, name, &built.sim, built.surface, &built.f2_ref, meta)?,
+    };
     let steps = (built.duration / built.dt).round() as usize;
     let scene = log.scene(0.0);
-    let mut log = pipe::Pipeline::spawn(log)?;
-    let mut logged = 0usize;
+    let every = built.dt * built.log_every as f64;
+    let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
+    let mut stats = ContactStats::default();
+    let mut recorded = 0usize;
     let (sim, log_every) = (&mut built.sim, built.log_every);
     let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
             let stepped = sim.run(1).map_err(|e| e.to_string());
             // Log every `log_every`-th recorded row (row 0 is the initial state).
+            let rec = sim.record();
             let mut written = Ok(());
-            while written.is_ok() && logged < sim.record().len() {
-                if logged % log_every == 0 {
-                    written = log.send(|row| row.copy_from(sim.record(), logged));
+            for k in 0..rec.len() {
+                stats.add(rec, k);
+                if written.is_ok() && recorded % log_every == 0 {
+                    written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
-                logged += 1;
+                recorded += 1;
             }
+            sim.clear_record();
             (stepped, written, sim.time())
         })
     });
-    let finished = log.finish();
+    let finished = log.pipe.finish();
     let outcome = outcome?;
     finished?;
-    let rec = built.sim.record();
-    let d = rec.d;
-    let (mut worst_motion, mut worst_force) = (0.0f64, 0.0f64);
-    for k in 0..rec.len() {
-        worst_motion = worst_motion.max(rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt());
-        worst_force = worst_force.max(rec.force_error[k].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max));
-    }
-    let last = rec.len().saturating_sub(1);
-    let line = if rec.is_empty() {
-        "no step simulated".to_string()
-    } else {
-        format!(
-            "final motion error {:.2e}, force error {:.2e} N (largest {:.2e}, {:.2e} N); max contact drift {:.1e}",
-            rec.motion_error[last].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt(),
-            rec.force_error[last].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max),
-            worst_motion,
-            worst_force,
-            rec.drift.iter().copied().fold(0.0, f64::max)
-        )
-    };
-    Ok((outcome, line, built.sim.time()))
-}
-
-fn summary(rec: &Record) -> String {
-    if rec.is_empty() {
-        return "no step simulated".to_string();
-    }
-    let k = rec.len() - 1;
-    let row = |ch: &[f64], k: usize| Vec6::from_column_slice(Record::row6(ch, k));
-    let e = row(&rec.pose_error, k);
-    let eps_err = (row(&rec.eps, k) - row(&rec.eps_ref, k)).norm();
-    let closure = (0..rec.len()).map(|k| row(&rec.closure_error, k).norm()).fold(0.0, f64::max);
-    format!(
-        "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e}; max closure error {:.1e}",
-        e.fixed_rows::<3>(0).norm(),
-        e.fixed_rows::<3>(3).norm().to_degrees(),
-        eps_err,
-        closure,
-    )
+    Ok((outcome, stats.line(), built.sim.time()))
 }

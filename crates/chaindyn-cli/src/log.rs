@@ -14,8 +14,8 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
-use std::path::Path;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
 
 pub(crate) fn time(t: f64) -> Value {
     let ns = (t * 1e9).round().max(0.0) as u64;
@@ -319,7 +319,8 @@ pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
     ]
 }
 
-/// Topics and their schemas.
+/// Topics and their schemas for arms named `arm1` and `arm2` (the default scenario's names);
+/// see [`topics`] for other names.
 pub const TOPICS: &[(&str, &str)] = &[
     ("/tf", "foxglove.FrameTransforms"),
     ("/scene", "foxglove.SceneUpdate"),
@@ -334,6 +335,24 @@ pub const TOPICS: &[(&str, &str)] = &[
     ("/energy", "chaindyn.Energy"),
     ("/tracking_error", "chaindyn.TrackingError"),
 ];
+
+/// Topics and their schemas for arms named `names`: `/<name>/joint_states` and
+/// `/contact_wrench/<name>` ([`TOPICS`] for the names `arm1` and `arm2`).
+pub fn topics(names: &[String; 2]) -> Vec<(String, &'static str)> {
+    TOPICS
+        .iter()
+        .map(|&(topic, schema)| {
+            let topic = match topic {
+                "/arm1/joint_states" => format!("/{}/joint_states", names[0]),
+                "/arm2/joint_states" => format!("/{}/joint_states", names[1]),
+                "/contact_wrench/arm1" => format!("/contact_wrench/{}", names[0]),
+                "/contact_wrench/arm2" => format!("/contact_wrench/{}", names[1]),
+                other => other.to_string(),
+            };
+            (topic, schema)
+        })
+        .collect()
+}
 
 /// A frame-locked scene entity in `frame`: a sphere at its origin and a cylinder from there to
 /// `to` (the next joint), in the frame's coordinates.
@@ -391,24 +410,66 @@ pub(crate) fn arm_transforms<'a>(t: f64, model: &Model, data: &mut Data, names: 
     }
 }
 
+/// Where a log's bytes go: a file, or (in tests) any seekable writer.
+pub trait LogSink: Write + Seek + Send {}
+impl<W: Write + Seek + Send> LogSink for W {}
+
+/// Simulated time between two closed chunks: each chunk is finished and flushed to the file
+/// once a row at least this much later than the last closed one is logged, so that a process
+/// killed outright loses at most this much of the log plus what is queued to the writer.
+pub const CHUNK_PERIOD: f64 = 0.25;
+
+/// One line for a failed write to the log at `path`, with the operating system's cause
+/// ("no space left on device" for a full disk).
+pub fn write_error(path: &Path, e: &std::io::Error) -> String {
+    let full = e.kind() == std::io::ErrorKind::StorageFull || e.raw_os_error() == Some(28);
+    let quota = e.kind() == std::io::ErrorKind::QuotaExceeded;
+    let cause = if full {
+        "no space left on device".to_string()
+    } else if quota {
+        "disk quota exceeded".to_string()
+    } else {
+        e.to_string()
+    };
+    format!("cannot write the log '{}': {cause}", path.display())
+}
+
+/// [`write_error`] for an error of the MCAP writer (its I/O error dug out).
+pub fn mcap_error(path: &Path, e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => write_error(path, io),
+        other => format!("cannot write the log '{}': {other}", path.display()),
+    }
+}
+
 /// An MCAP file being written: schemas and channels registered up front, JSON messages.
 pub struct LogWriter {
-    writer: Writer<BufWriter<File>>,
-    channels: BTreeMap<&'static str, u16>,
+    writer: Writer<BufWriter<Box<dyn LogSink>>>,
+    /// The file's name in errors.
+    path: PathBuf,
+    channels: BTreeMap<String, u16>,
     sequence: u32,
     /// The message being serialised (reused).
     buf: Vec<u8>,
+    /// Log time from which the next message first closes the open chunk.
+    next_chunk: f64,
 }
 
 impl LogWriter {
     /// Create the file with the given topics (topic, schema name from [`schemas`]) and write the
     /// metadata record.
-    pub fn create(path: &Path, topics: &[(&'static str, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+    pub fn create(path: &Path, topics: &[(String, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let file = File::create(path).map_err(|e| format!("cannot create '{}': {e}", path.display()))?;
+        Self::on(Box::new(file), path, topics, metadata)
+    }
+
+    /// The same on any sink; `path` names it in errors.
+    pub fn on(sink: Box<dyn LogSink>, path: &Path, topics: &[(String, &'static str)], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let err = |e: mcap::McapError| mcap_error(path, &e);
         // zstd at level 1 (level 3 cost ~10 % of a run), compressed on the calling thread — the
         // log's writer thread (see `pipe`): zstd's own worker pool only added hand-overs (the
         // caller waited for each chunk's job) and threads on a two-core machine.
-        let mut writer = mcap::WriteOptions::new().compression_level(1).compression_threads(0).create(BufWriter::new(file)).map_err(|e| e.to_string())?;
+        let mut writer = mcap::WriteOptions::new().compression_level(1).compression_threads(0).create(BufWriter::new(sink)).map_err(err)?;
         let all = schemas();
         let mut schema_ids = BTreeMap::new();
         let mut channels = BTreeMap::new();
@@ -417,29 +478,38 @@ impl LogWriter {
                 Some(id) => *id,
                 None => {
                     let body = &all.iter().find(|(n, _)| n == schema).ok_or_else(|| format!("no schema {schema}"))?.1;
-                    let id = writer.add_schema(schema, "jsonschema", body.to_string().as_bytes()).map_err(|e| e.to_string())?;
+                    let id = writer.add_schema(schema, "jsonschema", body.to_string().as_bytes()).map_err(err)?;
                     schema_ids.insert(*schema, id);
                     id
                 }
             };
-            channels.insert(*topic, writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(|e| e.to_string())?);
+            channels.insert(topic.clone(), writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(err)?);
         }
-        writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(|e| e.to_string())?;
-        Ok(Self { writer, channels, sequence: 0, buf: Vec::with_capacity(4096) })
+        writer.write_metadata(&Metadata { name: "chaindyn".into(), metadata }).map_err(err)?;
+        Ok(Self { writer, path: path.to_path_buf(), channels, sequence: 0, buf: Vec::with_capacity(4096), next_chunk: CHUNK_PERIOD })
     }
 
-    /// One JSON message on `topic` at log time `t` (non-finite numbers become `null`).
+    /// One JSON message on `topic` at log time `t` (non-finite numbers become `null`). The
+    /// first message at or past the next chunk time closes the open chunk and flushes it to
+    /// the file first (see [`CHUNK_PERIOD`]).
     pub fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
-        let header = MessageHeader { channel_id: self.channels[topic], sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
+        let channel_id = *self.channels.get(topic).ok_or_else(|| format!("no channel {topic} in the log"))?;
+        if t >= self.next_chunk {
+            self.writer.flush().map_err(|e| mcap_error(&self.path, &e))?;
+            self.next_chunk = t + CHUNK_PERIOD;
+        }
+        let header = MessageHeader { channel_id, sequence: self.sequence, log_time: nanos(t), publish_time: nanos(t) };
         self.sequence = self.sequence.wrapping_add(1);
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, msg).map_err(|e| e.to_string())?;
-        self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| e.to_string())
+        self.writer.write_to_known_channel(&header, &self.buf).map_err(|e| mcap_error(&self.path, &e))
     }
 
-    /// Write the summary and index: the file is complete and valid after this.
+    /// Write the summary and index and flush: the file is complete and valid after this.
     pub fn finish(mut self) -> Result<(), String> {
-        self.writer.finish().map(|_| ()).map_err(|e| e.to_string())
+        self.writer.finish().map_err(|e| mcap_error(&self.path, &e))?;
+        let path = self.path;
+        self.writer.into_inner().flush().map_err(|e| write_error(&path, &e))
     }
 }
 
@@ -499,6 +569,9 @@ impl DualRow {
 pub struct RunLog {
     log: LogWriter,
     names: [String; 2],
+    /// `/<name>/joint_states` and `/contact_wrench/<name>` of each arm.
+    joint_topics: [String; 2],
+    wrench_topics: [String; 2],
     frames: [Vec<String>; 2],
     arms: [Model; 2],
     data: [Data; 2],
@@ -508,11 +581,23 @@ pub struct RunLog {
 impl RunLog {
     /// Create the file and write the metadata record.
     pub fn create(path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let log = LogWriter::create(path, TOPICS, metadata)?;
+        let log = LogWriter::create(path, &topics(names), metadata)?;
+        Ok(Self::with_writer(log, plant, names, box_size))
+    }
+
+    /// The same on any sink; `path` names it in errors.
+    pub fn on(sink: Box<dyn LogSink>, path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
+        let log = LogWriter::on(sink, path, &topics(names), metadata)?;
+        Ok(Self::with_writer(log, plant, names, box_size))
+    }
+
+    fn with_writer(log: LogWriter, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>) -> Self {
         let arms = [plant.arm(0).clone(), plant.arm(1).clone()];
         let data = [Data::new(&arms[0]), Data::new(&arms[1])];
         let frames = [frame_names(&arms[0], &names[0]), frame_names(&arms[1], &names[1])];
-        Ok(Self { log, names: names.clone(), frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) })
+        let joint_topics = [format!("/{}/joint_states", names[0]), format!("/{}/joint_states", names[1])];
+        let wrench_topics = [format!("/contact_wrench/{}", names[0]), format!("/contact_wrench/{}", names[1])];
+        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) }
     }
 
     fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
@@ -545,7 +630,7 @@ impl RunLog {
             let qa = &q[offset..offset + na];
             arm_transforms(t, model, &mut self.data[a], &self.frames[a], qa, &mut transforms);
             let js = JointStateMsg::new(t, model.joint_names(), qa, &qd[offset..offset + na], &tau[offset..offset + na]);
-            self.log.write(if a == 0 { "/arm1/joint_states" } else { "/arm2/joint_states" }, t, &js)?;
+            self.log.write(&self.joint_topics[a], t, &js)?;
             offset += na;
         }
         transforms.push(Tf::new(t, "object", &xc));
@@ -558,7 +643,7 @@ impl RunLog {
         let (e, er) = (&r.eps, &r.eps_ref);
         let iw = InternalWrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&e[..3]), torque: V3::of(&e[3..]), force_ref: V3::of(&er[..3]), torque_ref: V3::of(&er[3..]), c1: r.c1 };
         self.log.write("/internal_wrench", t, &iw)?;
-        for (topic, f) in [("/contact_wrench/arm1", &r.f1), ("/contact_wrench/arm2", &r.f2)] {
+        for (topic, f) in [(&self.wrench_topics[0], &r.f1), (&self.wrench_topics[1], &r.f2)] {
             self.log.write(topic, t, &WrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&f[..3]), torque: V3::of(&f[3..]) })?;
         }
         let c = &r.closure_error;

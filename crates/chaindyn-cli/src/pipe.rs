@@ -11,10 +11,7 @@ use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
 /// Rows handed over at once: the writer wakes once per batch, not once per row.
-const BATCH: usize = 16;
-/// Batches in flight between the simulation and the writer (rows of a few hundred bytes):
-/// enough to ride out the writer's chunk compressions without the simulation waiting.
-const DEPTH: usize = 16;
+pub const BATCH: usize = 16;
 
 /// What the writer thread does with the rows of type `Row` (a plain copy of one recorded row).
 pub trait RowSink: Send + 'static {
@@ -50,9 +47,11 @@ pub struct Pipeline<R> {
 }
 
 impl<R: Default + Send + 'static> Pipeline<R> {
-    /// Start the writer thread on `sink`.
-    pub fn spawn<S: RowSink<Row = R>>(mut sink: S) -> Result<Self, String> {
-        let (batches, incoming) = sync_channel::<Batch<R>>(DEPTH);
+    /// Start the writer thread on `sink`, with at most about `queued` rows waiting for it
+    /// (whole batches, at least one): the rows a killed process can lose besides the open
+    /// chunk, and the simulation waits when the writer is that far behind.
+    pub fn spawn<S: RowSink<Row = R>>(mut sink: S, queued: usize) -> Result<Self, String> {
+        let (batches, incoming) = sync_channel::<Batch<R>>((queued / BATCH).max(1));
         let (give_back, spare) = channel::<Batch<R>>();
         let writer = std::thread::Builder::new()
             .name("chaindyn-log".into())
@@ -79,7 +78,7 @@ impl<R: Default + Send + 'static> Pipeline<R> {
 
     /// Hand one row to the writer: `fill` copies it into a buffer (a reused one once the writer
     /// has given its batch back, so that a run allocates only the buffers in flight). Waits only
-    /// when the writer is [`DEPTH`] batches behind; fails with the writer's error once it has
+    /// when the writer is the queue's length behind; fails with the writer's error once it has
     /// stopped (noticed at the next hand-over of a batch).
     pub fn send(&mut self, fill: impl FnOnce(&mut R)) -> Result<(), String> {
         if let Some(e) = &self.error {
@@ -92,6 +91,17 @@ impl<R: Default + Send + 'static> Pipeline<R> {
         fill(&mut b.rows[b.len]);
         b.len += 1;
         if b.len < BATCH {
+            return Ok(());
+        }
+        self.hand_over()
+    }
+
+    /// Hand over the rows sent so far without waiting for a full batch (none: nothing to do).
+    pub fn hand_over_partial(&mut self) -> Result<(), String> {
+        if let Some(e) = &self.error {
+            return Err(e.clone());
+        }
+        if self.batch.len == 0 {
             return Ok(());
         }
         self.hand_over()
@@ -175,7 +185,7 @@ mod tests {
     #[test]
     fn every_row_is_written_in_order_and_the_sink_finished() {
         let (s, seen, finished) = sink(u64::MAX);
-        let mut p = Pipeline::spawn(s).unwrap();
+        let mut p = Pipeline::spawn(s, 256).unwrap();
         for k in 0..1000u64 {
             p.send(|r| *r = k).unwrap();
         }
@@ -187,7 +197,7 @@ mod tests {
     #[test]
     fn a_write_error_stops_the_sender_and_the_sink_is_still_finished() {
         let (s, seen, finished) = sink(10);
-        let mut p = Pipeline::spawn(s).unwrap();
+        let mut p = Pipeline::spawn(s, 256).unwrap();
         let mut error = None;
         for k in 0..100_000u64 {
             if let Err(e) = p.send(|r| *r = k) {
@@ -205,7 +215,7 @@ mod tests {
     #[test]
     fn dropping_the_pipeline_finishes_the_sink() {
         let (s, seen, finished) = sink(u64::MAX);
-        let mut p = Pipeline::spawn(s).unwrap();
+        let mut p = Pipeline::spawn(s, 256).unwrap();
         p.send(|r| *r = 7).unwrap();
         drop(p);
         assert_eq!(*seen.lock().unwrap(), vec![7]);

@@ -1,7 +1,10 @@
 //! Reading a chaindyn MCAP log back as numeric columns (for `chaindyn.read_log` in Python).
 
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::{MessageHeader, Metadata, Record};
 use serde_json::Value;
 use std::collections::BTreeMap;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// One numeric field of a topic: `rows` messages of `width` numbers each, row-major.
@@ -18,6 +21,9 @@ pub struct Log {
     pub topics: BTreeMap<String, BTreeMap<String, Column>>,
     pub schemas: BTreeMap<String, String>,
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// `Some(why)` when the file was unfinished (no summary or footer: a killed run's
+    /// `.partial`) and read up to its last complete chunk.
+    pub recovered: Option<String>,
 }
 
 /// Flatten a JSON message into (path, numbers): `{x, y, z[, w]}` objects become vectors,
@@ -39,7 +45,7 @@ fn flatten(v: &Value, path: &str, out: &mut Vec<(String, Vec<f64>)>) {
             let keys: Vec<&str> = m.keys().map(String::as_str).collect();
             let vector: &[&str] = if keys.len() == 4 { &["x", "y", "z", "w"] } else { &["x", "y", "z"] };
             if (keys.len() == 3 || keys.len() == 4) && vector.iter().all(|k| num(k).is_some()) {
-                out.push((path.to_string(), vector.iter().map(|k| num(k).unwrap()).collect()));
+                out.push((path.to_string(), vector.iter().map(|k| num(k).unwrap_or(f64::NAN)).collect()));
                 return;
             }
             for (k, x) in m {
@@ -57,35 +63,142 @@ fn flatten(v: &Value, path: &str, out: &mut Vec<(String, Vec<f64>)>) {
     }
 }
 
+/// What a linear pass over a log found besides its messages.
+#[derive(Clone, Debug, Default)]
+pub struct Scan {
+    /// Schemas by id: name, encoding, data.
+    pub schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    /// Channels by id: schema id, topic, message encoding, metadata.
+    pub channels: BTreeMap<u16, (u16, String, String, BTreeMap<String, String>)>,
+    pub metadata: Vec<Metadata>,
+    /// Messages read.
+    pub messages: usize,
+    /// The largest log time read (ns).
+    pub last_time: Option<u64>,
+    /// Why the pass stopped before the end of the data section (an unfinished file: a run
+    /// that was killed, or a full disk); `None` for a complete file.
+    pub truncated: Option<String>,
+}
+
+/// Read the records of the MCAP file `bytes` front to back, without its summary or footer,
+/// calling `message` for each message (with its channel's topic and the channel's schema
+/// name). Stops at the end of the data section, or at the first record that is cut off or
+/// damaged (an unfinished file), keeping everything before it: every closed chunk.
+pub fn scan(bytes: &[u8], path: &Path, mut message: impl FnMut(&Scan, &MessageHeader, &[u8]) -> Result<(), String>) -> Result<Scan, String> {
+    let mut out = Scan::default();
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(format!("'{}' is not an MCAP file (no MCAP magic at its start)", path.display()));
+    }
+    let reader = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into()).map_err(|e| format!("'{}' is not a valid MCAP file: {e}", path.display()))?;
+    let mut complete = false;
+    for record in reader {
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => {
+                out.truncated = Some(e.to_string());
+                break;
+            }
+        };
+        match record {
+            Record::Schema { header, data } => {
+                out.schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                out.channels.insert(c.id, (c.schema_id, c.topic, c.message_encoding, c.metadata));
+            }
+            Record::Metadata(m) => out.metadata.push(m),
+            Record::Message { header, data } => {
+                if !out.channels.contains_key(&header.channel_id) {
+                    out.truncated = Some(format!("message {} on unknown channel {}", header.sequence, header.channel_id));
+                    break;
+                }
+                message(&out, &header, &data)?;
+                out.messages += 1;
+                out.last_time = Some(out.last_time.map_or(header.log_time, |t| t.max(header.log_time)));
+            }
+            Record::DataEnd(_) | Record::Footer(_) => {
+                complete = true;
+                break;
+            }
+            _ => {}
+        }
+    }
+    if !complete && out.truncated.is_none() {
+        out.truncated = Some("the file ends before its data end record".to_string());
+    }
+    Ok(out)
+}
+
 /// Read every message of a log into columns. Fields whose width changes between messages
-/// keep their first width and skip the rest.
+/// keep their first width and skip the rest. An unfinished log (a `.partial` left by a killed
+/// run) is read up to its last complete chunk, with `recovered` saying so.
 pub fn read_log(path: &Path) -> Result<Log, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
     let mut log = Log::default();
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| format!("'{}' is not a valid MCAP file: {e}", path.display()))?;
-    for msg in stream {
-        let msg = msg.map_err(|e| format!("'{}': {e}", path.display()))?;
-        let topic = msg.channel.topic.clone();
-        if let Some(s) = &msg.channel.schema {
-            log.schemas.entry(topic.clone()).or_insert_with(|| s.name.clone());
+    let scan = scan(&bytes, path, |scan, header, data| {
+        let (schema_id, topic, _, _) = &scan.channels[&header.channel_id];
+        if let Some((name, _, _)) = scan.schemas.get(schema_id) {
+            log.schemas.entry(topic.clone()).or_insert_with(|| name.clone());
         }
-        let value: Value = serde_json::from_slice(&msg.data).map_err(|e| format!("'{}': message on {topic} is not JSON: {e}", path.display()))?;
-        let mut fields = vec![("log_time".to_string(), vec![msg.log_time as f64 * 1e-9])];
+        let value: Value = serde_json::from_slice(data).map_err(|e| format!("'{}': message on {topic} is not JSON: {e}", path.display()))?;
+        let mut fields = vec![("log_time".to_string(), vec![header.log_time as f64 * 1e-9])];
         flatten(&value, "", &mut fields);
-        let cols = log.topics.entry(topic).or_default();
+        let cols = log.topics.entry(topic.clone()).or_default();
         for (k, v) in fields {
             let col = cols.entry(k).or_insert_with(|| Column { width: v.len(), data: Vec::new() });
             if col.width == v.len() {
                 col.data.extend(v);
             }
         }
+        Ok(())
+    })?;
+    for m in scan.metadata {
+        log.metadata.insert(m.name, m.metadata);
     }
-    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
-        for index in &summary.metadata_indexes {
-            if let Ok(m) = mcap::read::metadata(&bytes, index) {
-                log.metadata.insert(m.name, m.metadata);
-            }
-        }
-    }
+    log.recovered = scan.truncated;
     Ok(log)
+}
+
+/// What [`recover`] wrote.
+#[derive(Clone, Debug)]
+pub struct Recovered {
+    pub messages: usize,
+    /// Log time of the last message recovered (s).
+    pub last_time: Option<f64>,
+    /// Why the input stopped (`None`: it was a complete file, copied).
+    pub truncated: Option<String>,
+}
+
+/// Write the messages of the MCAP log `input` — complete or unfinished, read as [`read_log`]
+/// does — as a finished, indexed MCAP file at `out`: its schemas, channels, metadata and
+/// every message that could be read.
+pub fn recover(input: &Path, out: &Path) -> Result<Recovered, String> {
+    let bytes = std::fs::read(input).map_err(|e| format!("cannot read '{}': {e}", input.display()))?;
+    // Schemas, channels and metadata first (the data section of a chaindyn log starts with
+    // them), then the messages in file order.
+    let head = scan(&bytes, input, |_, _, _| Ok(()))?;
+    let file = std::fs::File::create(out).map_err(|e| format!("cannot create '{}': {e}", out.display()))?;
+    let err = |e: mcap::McapError| crate::log::mcap_error(out, &e);
+    let mut writer = mcap::WriteOptions::new().compression_level(1).compression_threads(0).create(BufWriter::new(file)).map_err(err)?;
+    let mut schema_ids = BTreeMap::new();
+    for (id, (name, encoding, data)) in &head.schemas {
+        schema_ids.insert(*id, writer.add_schema(name, encoding, data).map_err(err)?);
+    }
+    let mut channel_ids = BTreeMap::new();
+    for (id, (schema_id, topic, encoding, metadata)) in &head.channels {
+        // A channel without a schema (id 0) or with one missing from the file keeps none.
+        let schema = schema_ids.get(schema_id).copied().unwrap_or(0);
+        channel_ids.insert(*id, writer.add_channel(schema, topic, encoding, metadata).map_err(err)?);
+    }
+    for m in &head.metadata {
+        writer.write_metadata(m).map_err(err)?;
+    }
+    let scanned = scan(&bytes, input, |_, header, data| {
+        let channel_id = *channel_ids.get(&header.channel_id).ok_or_else(|| format!("'{}': message on unknown channel {}", input.display(), header.channel_id))?;
+        let header = MessageHeader { channel_id, ..*header };
+        writer.write_to_known_channel(&header, data).map_err(err)
+    })?;
+    writer.finish().map_err(err)?;
+    writer.into_inner().flush().map_err(|e| crate::log::write_error(out, &e))?;
+    Ok(Recovered { messages: scanned.messages, last_time: scanned.last_time.map(|t| t as f64 * 1e-9), truncated: scanned.truncated })
 }

@@ -166,6 +166,17 @@ impl Record {
     pub fn ee_pose(&self, k: usize) -> SE3 {
         RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
     }
+    /// Drop every row, keeping the capacity.
+    fn clear(&mut self) {
+        for v in [&mut self.t, &mut self.q, &mut self.qd, &mut self.env_q, &mut self.env_v, &mut self.ee_q, &mut self.ee_v, &mut self.drift] {
+            v.clear();
+        }
+        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
+            v.clear();
+        }
+        self.separated.clear();
+        self.tipped.clear();
+    }
     fn reserve(&mut self, steps: usize, wrist: bool) {
         self.t.reserve(steps);
         self.q.reserve(steps * self.n);
@@ -272,6 +283,8 @@ pub struct Simulation<T: Trajectory> {
     k: [DVector<f64>; 4],
     xs: DVector<f64>,
     record: Record,
+    /// The initial state has been recorded (rows may have been cleared since).
+    record_started: bool,
 }
 
 impl<T: Trajectory> Simulation<T> {
@@ -386,6 +399,7 @@ impl<T: Trajectory> Simulation<T> {
             k: std::array::from_fn(|_| DVector::zeros(len)),
             xs: DVector::zeros(len),
             record,
+            record_started: false,
         };
         if sim.plant.options.project {
             project(&sim.plant, &mut sim.work, &mut sim.x)?;
@@ -405,6 +419,12 @@ impl<T: Trajectory> Simulation<T> {
     }
     pub fn record(&self) -> &Record {
         &self.record
+    }
+    /// Drop the recorded rows, keeping their capacity (a caller streaming the rows out keeps
+    /// the record at a few rows). The initial state is not recorded again by [`Self::run`].
+    pub fn clear_record(&mut self) {
+        self.record.clear();
+        self.record_started = true;
     }
     pub fn controller(&self) -> &HybridController<T> {
         &self.plant.controller
@@ -589,7 +609,7 @@ impl<T: Trajectory> Simulation<T> {
     /// separation (see the module notes) or any other error; the record keeps what was done.
     pub fn run(&mut self, steps: usize) -> Result<(), ContactError> {
         self.record.reserve(steps + 1, self.plant.wrist.is_some());
-        if self.record.is_empty() {
+        if self.record.is_empty() && !self.record_started {
             let info = self.evaluate()?;
             self.push(&info);
             self.check_separation(&info)?;

@@ -230,6 +230,11 @@ impl<C: Controller> Simulation<C> {
     pub fn reserve(&mut self, steps: usize) {
         self.record.reserve(steps / self.options.record_every + 1);
     }
+    /// Drop the recorded rows, keeping their capacity: a caller that streams the rows out
+    /// (the CLI's log) keeps the record at a few rows however long the run.
+    pub fn clear_record(&mut self) {
+        self.record.clear();
+    }
     pub fn take_record(&mut self) -> Record {
         std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
     }

@@ -59,6 +59,13 @@ impl Record {
         self.energy.reserve(steps);
         self.saturated.reserve(steps);
     }
+    /// Drop every row, keeping the channels' capacity (so that recording on allocates nothing).
+    pub fn clear(&mut self) {
+        for v in [&mut self.t, &mut self.q, &mut self.qd, &mut self.tau, &mut self.object_pose, &mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.c1, &mut self.closure_error, &mut self.energy, &mut self.pose_error] {
+            v.clear();
+        }
+        self.saturated.clear();
+    }
     /// Row `k` of a 6-wide channel.
     pub fn row6(channel: &[f64], k: usize) -> &[f64] {
         &channel[6 * k..6 * k + 6]
