@@ -712,7 +712,7 @@ def cli_main(argv: List[str]) -> int:
     """Run ``chaindyn …`` with ``argv`` (including the program name); returns the exit code."""
     ...
 
-def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]]]:
+def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:
     """Raw reader behind :func:`chaindyn.read_log`."""
     ...
 

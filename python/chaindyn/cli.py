@@ -1,6 +1,7 @@
 """The ``chaindyn`` console command (installed by ``pip install .``).
 
     chaindyn simulate [SCENARIO.toml] --out run.mcap [--quiet]
+    chaindyn recover run.mcap.partial [--out run.mcap]
     chaindyn default-scenario
 
 It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli -- …``).

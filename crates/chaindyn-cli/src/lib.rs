@@ -130,9 +130,10 @@ fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
 }
 
 /// Check an output path before anything runs: not ending in a separator, in an existing
-/// directory, and — where it or its `.partial` exists — a regular file that is none of
-/// `inputs` (the scenario and the URDF files it names). Nothing is written.
-pub fn check_output(out: &Path, inputs: &[PathBuf]) -> Result<(), String> {
+/// directory, and — where it or the temporary file `tmp` exists — a regular file that is none
+/// of `inputs` (for a run: the scenario and the URDF files it names, `inputs_are` says so in
+/// the error). Nothing is written.
+pub fn check_output(out: &Path, tmp: &Path, inputs: &[PathBuf], inputs_are: &str) -> Result<(), String> {
     let name = out.display();
     let text = out.as_os_str().to_string_lossy();
     if text.is_empty() {
@@ -151,13 +152,13 @@ pub fn check_output(out: &Path, inputs: &[PathBuf]) -> Result<(), String> {
         Err(e) => return Err(format!("--out '{name}': cannot use the directory '{}': {e}", parent.display())),
     }
     let inputs: Vec<std::fs::Metadata> = inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).collect();
-    for (path, what) in [(out.to_path_buf(), "--out"), (partial_path(out), "the temporary log")] {
+    for (path, what) in [(out, "--out"), (tmp, "the temporary log")] {
         let Ok(meta) = std::fs::metadata(&path) else { continue };
         if !meta.is_file() {
             return Err(format!("{what} '{}' is {}, not a log file", path.display(), kind_of(&meta.file_type())));
         }
         if inputs.iter().any(|i| same_file(i, &meta)) {
-            return Err(format!("{what} '{}' is an input of the run (the scenario or a URDF it names); choose another output", path.display()));
+            return Err(format!("{what} '{}' is {inputs_are}; choose another output", path.display()));
         }
     }
     Ok(())
@@ -239,8 +240,10 @@ fn recover(partial: &Path, out: Option<&Path>) -> Result<(), String> {
     if !meta.is_file() {
         return Err(format!("'{}' is {}, not a log file", partial.display(), kind_of(&meta.file_type())));
     }
-    check_output(&out, &[partial.to_path_buf()])?;
-    let tmp = partial_path(&out);
+    let mut tmp = out.as_os_str().to_os_string();
+    tmp.push(".recovering");
+    let tmp = PathBuf::from(tmp);
+    check_output(&out, &tmp, &[partial.to_path_buf()], "the log being recovered")?;
     let done = read::recover(partial, &tmp);
     let done = match done {
         Ok(d) => d,
@@ -300,7 +303,7 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     };
     let mut inputs: Vec<PathBuf> = scenario_path.map(Path::to_path_buf).into_iter().collect();
     inputs.extend(urdf_paths(&text, &dir));
-    check_output(out, &inputs)?;
+    check_output(out, &partial_path(out), &inputs, "an input of the run (the scenario or a URDF it names)")?;
     install_interrupt_handler();
     INTERRUPTED.store(false, Ordering::SeqCst);
     let tmp = partial_path(out);

@@ -13,12 +13,14 @@ pub fn cli_main(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {
     crate::errors::detached(py, move || chaindyn_cli::main(argv))
 }
 
-/// `(topics, schemas, metadata)`: per topic a dict of field → float64 array of shape `(K,)` or
-/// `(K, width)`, `log_time` (s) included; per topic its schema name; per metadata record its
-/// string map.
+/// `(topics, schemas, metadata, recovered)`: per topic a dict of field → float64 array of shape
+/// `(K,)` or `(K, width)`, `log_time` (s) included; per topic its schema name; per metadata
+/// record its string map; for an unfinished log read up to its last complete chunk, why it
+/// stopped (else `None`).
 #[pyfunction]
 #[pyo3(name = "_read_log")]
-pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+#[allow(clippy::type_complexity)]
+pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>, Option<String>)> {
     let log = crate::errors::detached(py, move || chaindyn_cli::read::read_log(&path))?.map_err(PyValueError::new_err)?;
     let topics = PyDict::new(py);
     for (topic, fields) in &log.topics {
@@ -46,5 +48,5 @@ pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bou
         }
         metadata.set_item(name, d)?;
     }
-    Ok((topics, schemas, metadata))
+    Ok((topics, schemas, metadata, log.recovered))
 }

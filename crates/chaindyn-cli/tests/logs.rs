@@ -1,0 +1,352 @@
+//! Logs that survive every ending, and output paths that cannot destroy a file: the output
+//! checks made before a run, write failures (full disk), special scenario files, SIGTERM and
+//! SIGKILL mid-run, `chaindyn recover`, topics named after the arms, memory that does not grow
+//! with the duration.
+
+use chaindyn_cli::read::read_log;
+use chaindyn_cli::scenario::DEFAULT_SCENARIO;
+use std::io::{Cursor, Seek, SeekFrom, Write};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_chaindyn"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// One error line containing every needle, exit 1, nothing on stdout.
+fn one_line_error(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line expected: {err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+    assert!(o.stdout.is_empty(), "nothing ran: {}", String::from_utf8_lossy(&o.stdout));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn out_equal_to_the_scenario_is_refused_and_the_scenario_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("same.toml");
+    std::fs::write(&file, DEFAULT_SCENARIO).unwrap();
+    one_line_error(&run(&["simulate", s(&file), "--out", s(&file)]), &["same.toml", "input"]);
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), DEFAULT_SCENARIO);
+    // The same file by another name: a relative path from inside the directory, and a hard link.
+    let o = bin().current_dir(dir.path()).args(["simulate", s(&file), "--out", "./same.toml"]).output().unwrap();
+    one_line_error(&o, &["same.toml"]);
+    let link = dir.path().join("link.mcap");
+    std::fs::hard_link(&file, &link).unwrap();
+    one_line_error(&run(&["simulate", s(&file), "--out", s(&link)]), &["link.mcap", "input"]);
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), DEFAULT_SCENARIO);
+    assert!(!dir.path().join("same.toml.partial").exists());
+}
+
+#[test]
+fn out_equal_to_a_urdf_of_the_scenario_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = dir.path().join("robot.urdf");
+    std::fs::write(&urdf, "<robot name=\"keep\"/>").unwrap();
+    let file = dir.path().join("s.toml");
+    std::fs::write(&file, DEFAULT_SCENARIO.replacen("model = \"panda\"", "urdf = \"robot.urdf\"", 1)).unwrap();
+    one_line_error(&run(&["simulate", s(&file), "--out", s(&urdf)]), &["robot.urdf", "input"]);
+    assert_eq!(std::fs::read_to_string(&urdf).unwrap(), "<robot name=\"keep\"/>");
+}
+
+#[test]
+fn out_as_a_directory_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d1 = dir.path().join("d1");
+    std::fs::create_dir(&d1).unwrap();
+    let start = Instant::now();
+    one_line_error(&run(&["simulate", "--out", s(&d1)]), &["d1", "directory"]);
+    assert!(start.elapsed() < Duration::from_secs(2), "refused before simulating");
+    assert!(!dir.path().join("d1.partial").exists());
+    let slash = format!("{}/run.mcap/", dir.path().display());
+    one_line_error(&run(&["simulate", "--out", &slash]), &["run.mcap/", "directory"]);
+    assert!(!dir.path().join("run.mcap").exists() && !dir.path().join("run.mcap.partial").exists());
+    // A directory in the way of the temporary file, and a missing parent directory.
+    std::fs::create_dir(dir.path().join("x.mcap.partial")).unwrap();
+    one_line_error(&run(&["simulate", "--out", s(&dir.path().join("x.mcap"))]), &["x.mcap.partial", "directory"]);
+    one_line_error(&run(&["simulate", "--out", s(&dir.path().join("no/such/run.mcap"))]), &["no/such"]);
+}
+
+#[cfg(unix)]
+#[test]
+fn out_dev_null_is_refused_and_stays_a_device() {
+    use std::os::unix::fs::FileTypeExt;
+    if !Path::new("/dev/null").exists() {
+        return;
+    }
+    one_line_error(&run(&["simulate", "--out", "/dev/null"]), &["/dev/null", "character device"]);
+    let meta = std::fs::metadata("/dev/null").unwrap();
+    assert!(meta.file_type().is_char_device(), "/dev/null is still a character device");
+    assert!(!Path::new("/dev/null.partial").exists());
+}
+
+#[cfg(unix)]
+#[test]
+fn special_scenario_files_are_refused_quickly_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.mcap");
+    if Path::new("/dev/zero").exists() {
+        let start = Instant::now();
+        one_line_error(&run(&["simulate", "/dev/zero", "--out", s(&out)]), &["/dev/zero", "character device"]);
+        assert!(start.elapsed() < Duration::from_secs(2));
+    }
+    let fifo = dir.path().join("fifo.toml");
+    if Command::new("mkfifo").arg(&fifo).status().map(|st| st.success()).unwrap_or(false) {
+        let start = Instant::now();
+        one_line_error(&run(&["simulate", s(&fifo), "--out", s(&out)]), &["fifo.toml", "FIFO"]);
+        assert!(start.elapsed() < Duration::from_secs(2), "a FIFO is not opened (which would block)");
+    }
+    one_line_error(&run(&["simulate", s(dir.path()), "--out", s(&out)]), &["directory"]);
+    // Too large: a sparse file beyond the limit.
+    let big = dir.path().join("big.toml");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(chaindyn_cli::MAX_SCENARIO_BYTES + 1).unwrap();
+    one_line_error(&run(&["simulate", s(&big), "--out", s(&out)]), &["big.toml", "larger than"]);
+    assert!(!out.exists() && !dir.path().join("run.mcap.partial").exists());
+}
+
+/// A seekable in-memory file that fails like a full disk once `limit` bytes would be exceeded.
+struct FullAfter {
+    inner: Cursor<Vec<u8>>,
+    limit: u64,
+}
+
+impl Write for FullAfter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.inner.position() + buf.len() as u64 > self.limit {
+            return Err(std::io::Error::from(std::io::ErrorKind::StorageFull));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for FullAfter {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn a_full_disk_is_one_error_naming_the_path() {
+    // Full at the start (the header), in the middle of the run and at the summary.
+    for limit in [100u64, 200_000, 800_000] {
+        let sink = FullAfter { inner: Cursor::new(Vec::new()), limit };
+        let e = chaindyn_cli::simulate_to(DEFAULT_SCENARIO, Box::new(sink), Path::new("/virtual/run.mcap")).unwrap_err();
+        assert!(e.contains("no space left on device") && e.contains("/virtual/run.mcap"), "{limit}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+    // Enough room: the run completes.
+    let sink = FullAfter { inner: Cursor::new(Vec::new()), limit: 1 << 30 };
+    assert_eq!(chaindyn_cli::simulate_to(DEFAULT_SCENARIO, Box::new(sink), Path::new("mem")), Ok(0));
+}
+
+#[test]
+fn dev_full_as_the_sink_says_no_space_left() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else { return };
+    let e = chaindyn_cli::simulate_to(DEFAULT_SCENARIO, Box::new(full), Path::new("/dev/full")).unwrap_err();
+    assert!(e.contains("no space left on device") && e.contains("/dev/full"), "{e}");
+}
+
+/// Through the command: a write failure (here the file-size limit, `ulimit -f`, with SIGXFSZ
+/// ignored so that the write fails instead of killing the process) is one line naming the
+/// path, and no `.partial` is left behind.
+#[cfg(unix)]
+#[test]
+fn a_failed_write_removes_the_partial_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.mcap");
+    let script = format!("trap '' XFSZ; ulimit -f 64; exec '{}' simulate --out '{}'", env!("CARGO_BIN_EXE_chaindyn"), out.display());
+    let Ok(o) = Command::new("sh").args(["-c", &script]).output() else { return };
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("run.mcap.partial") && err.contains("cannot write the log"), "{err}");
+    assert!(!out.exists() && !dir.path().join("run.mcap.partial").exists(), "no log left behind");
+}
+
+fn long_scenario(dir: &Path) -> std::path::PathBuf {
+    let file = dir.join("long.toml");
+    std::fs::write(&file, DEFAULT_SCENARIO.replace("duration = 4.0", "duration = 600.0")).unwrap();
+    file
+}
+
+/// Start a long run printing progress lines; return it once it has passed `t` s of simulated time.
+fn start_long(file: &Path, out: &Path) -> Child {
+    bin().args(["simulate", s(file), "--out", s(out)]).env("CHAINDYN_PROGRESS_LINES", "1").stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+}
+
+/// Read progress lines until simulated time `t` has passed; the time of the last line read.
+fn wait_for(child: &mut Child, t: f64) -> f64 {
+    use std::io::BufRead;
+    let err = child.stderr.as_mut().unwrap();
+    let mut lines = std::io::BufReader::new(err).lines();
+    let start = Instant::now();
+    loop {
+        let line = lines.next().expect("progress line").unwrap();
+        let now: f64 = line.trim_start_matches("t = ").trim_end_matches(" s").parse().unwrap_or_else(|_| panic!("not a progress line: {line}"));
+        if now >= t {
+            return now;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "the run is too slow");
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    assert!(Command::new("kill").args([&format!("-{sig}"), &child.id().to_string()]).status().unwrap().success());
+}
+
+#[cfg(unix)]
+#[test]
+fn sigterm_finishes_and_renames_the_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.mcap");
+    let mut child = start_long(&long_scenario(dir.path()), &out);
+    let t = wait_for(&mut child, 1.0);
+    signal(&child, "TERM");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted at t ="), "{}", stderr(&o));
+    assert!(!dir.path().join("run.mcap.partial").exists());
+    let log = read_log(&out).unwrap();
+    assert_eq!(log.recovered, None, "a finished log");
+    let times = &log.topics["/tf"]["log_time"].data;
+    assert!(*times.last().unwrap() >= t - 0.011, "logged up to the stop: {} < {t}", times.last().unwrap());
+    for (topic, _) in chaindyn_cli::log::TOPICS.iter().filter(|(t, _)| *t != "/scene") {
+        assert_eq!(log.topics[*topic]["log_time"].data.len(), times.len(), "{topic}");
+    }
+}
+
+/// SIGKILL: the `.partial` has no summary or footer; its complete chunks hold every step up
+/// to within 1 s of simulated time of the last progress line printed before the kill, and
+/// `chaindyn recover` makes a finished log of them.
+#[cfg(unix)]
+#[test]
+fn sigkill_loses_at_most_a_second_and_the_partial_is_recovered() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.mcap");
+    let partial = dir.path().join("run.mcap.partial");
+    let mut child = start_long(&long_scenario(dir.path()), &out);
+    wait_for(&mut child, 3.0);
+    // Stop it, read the last progress line it printed, then kill it.
+    signal(&child, "STOP");
+    std::thread::sleep(Duration::from_millis(200));
+    signal(&child, "KILL");
+    let o = child.wait_with_output().unwrap();
+    let last = String::from_utf8_lossy(&o.stderr).lines().filter_map(|l| l.trim_start_matches("t = ").trim_end_matches(" s").parse::<f64>().ok()).last();
+    let last = last.expect("progress after the wait");
+    assert!(!out.exists() && partial.exists());
+    let bytes = std::fs::read(&partial).unwrap();
+    assert!(mcap::Summary::read(&bytes).is_err() || mcap::Summary::read(&bytes).unwrap().is_none(), "no summary");
+    let log = read_log(&partial).unwrap();
+    assert!(log.recovered.is_some(), "read as recovered");
+    let times = &log.topics["/tf"]["log_time"].data;
+    let end = *times.last().unwrap();
+    assert!(end >= last - 1.0, "recovered up to t = {end}, last progress t = {last}");
+    assert_eq!(log.metadata["chaindyn"]["scenario"], std::fs::read_to_string(dir.path().join("long.toml")).unwrap());
+    // Complete rows only: every per-step channel ends at the same message.
+    let counts: Vec<usize> = chaindyn_cli::log::TOPICS.iter().filter(|(t, _)| *t != "/scene").map(|(t, _)| log.topics[*t]["log_time"].data.len()).collect();
+    assert!(counts.iter().all(|&c| c == counts[0]), "{counts:?}");
+
+    let o = run(&["recover", s(&partial)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("recovered"));
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(!summary.chunk_indexes.is_empty() && !summary.metadata_indexes.is_empty());
+    let fixed = read_log(&out).unwrap();
+    assert_eq!(fixed.recovered, None);
+    assert_eq!(fixed.topics, log.topics);
+    assert_eq!(fixed.schemas, log.schemas);
+    assert_eq!(fixed.metadata, log.metadata);
+    // The finished file is indexed: the summary's message count is every message.
+    let n: usize = log.topics.values().map(|c| c["log_time"].data.len()).sum();
+    assert_eq!(summary.stats.unwrap().message_count as usize, n);
+    // Recovering again refuses to overwrite the input, and a missing input is one line.
+    one_line_error(&run(&["recover", s(&out), "--out", s(&out)]), &["run.mcap"]);
+    one_line_error(&run(&["recover", s(&dir.path().join("missing.partial"))]), &["missing.partial"]);
+}
+
+#[test]
+fn recover_refuses_a_file_that_is_not_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.mcap.partial");
+    std::fs::write(&junk, b"not an mcap file at all").unwrap();
+    one_line_error(&run(&["recover", s(&junk)]), &["junk.mcap.partial", "not an MCAP file"]);
+    assert!(!dir.path().join("junk.mcap").exists() && !dir.path().join("junk.mcap.recovering").exists());
+}
+
+#[test]
+fn topics_use_the_arm_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("named.toml");
+    let text = DEFAULT_SCENARIO.replacen("name = \"arm1\"", "name = \"left\"", 1).replacen("name = \"arm2\"", "name = \"right\"", 1).replace("duration = 4.0", "duration = 0.1");
+    assert_ne!(text, DEFAULT_SCENARIO.replace("duration = 4.0", "duration = 0.1"), "the names are in the default scenario");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.path().join("run.mcap");
+    let o = run(&["simulate", s(&file), "--out", s(&out), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = read_log(&out).unwrap();
+    for topic in ["/left/joint_states", "/right/joint_states", "/contact_wrench/left", "/contact_wrench/right"] {
+        assert_eq!(log.topics[topic]["log_time"].data.len(), 10, "{topic}");
+    }
+    for topic in ["/arm1/joint_states", "/arm2/joint_states", "/contact_wrench/arm1", "/contact_wrench/arm2"] {
+        assert!(!log.topics.contains_key(topic), "{topic}");
+    }
+    assert!(log.topics["/tf"].contains_key("transforms.left/panda_link3.translation"));
+    assert_eq!(chaindyn_cli::log::topics(&["arm1".into(), "arm2".into()]).iter().map(|(t, s)| (t.as_str(), *s)).collect::<Vec<_>>(), chaindyn_cli::log::TOPICS);
+}
+
+/// Peak resident memory (kB) of a run of `duration` s at dt = 0.01 and 100 Hz, polled from
+/// /proc while it runs.
+#[cfg(target_os = "linux")]
+fn peak_kb(dir: &Path, duration: f64) -> u64 {
+    let file = dir.join(format!("d{duration}.toml"));
+    std::fs::write(&file, DEFAULT_SCENARIO.replace("duration = 4.0", &format!("duration = {duration:.1}")).replace("dt = 0.001", "dt = 0.01")).unwrap();
+    let out = dir.join(format!("d{duration}.mcap"));
+    let mut child = bin().args(["simulate", s(&file), "--out", s(&out), "--quiet"]).spawn().unwrap();
+    let mut peak = 0;
+    loop {
+        if let Ok(status) = std::fs::read_to_string(format!("/proc/{}/status", child.id())) {
+            if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok()) {
+                peak = peak.max(kb);
+            }
+        }
+        if let Some(st) = child.try_wait().unwrap() {
+            assert!(st.success());
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    peak
+}
+
+/// The CLI keeps no full record: 200 s at 100 Hz (20,000 rows, about 15 MB as a record) peaks
+/// at the memory of a 20 s run.
+#[cfg(target_os = "linux")]
+#[test]
+fn memory_does_not_grow_with_the_duration() {
+    let dir = tempfile::tempdir().unwrap();
+    let short = peak_kb(dir.path(), 20.0);
+    let long = peak_kb(dir.path(), 200.0);
+    assert!(short > 0 && long > 0);
+    assert!(long < short + 6 * 1024, "peak {long} kB for 200 s against {short} kB for 20 s");
+}
