@@ -219,3 +219,40 @@ def test_plot_run_writes_pngs(default_log, tmp_path):
     for name in ["object_error.png", "internal_wrench.png", "contact_wrenches.png", "closure_error.png"]:
         png = tmp_path / name
         assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_output_paths_are_checked_before_the_run(tmp_path):
+    scenario = tmp_path / "same.toml"
+    text = subprocess.run([chaindyn_cmd(), "default-scenario"], capture_output=True, text=True, check=True).stdout
+    scenario.write_text(text)
+    (tmp_path / "d1").mkdir()
+    for out, needle in [(scenario, "input"), (tmp_path / "d1", "directory"), (str(tmp_path / "run.mcap") + "/", "directory"), ("/dev/null", "character device")]:
+        r = subprocess.run([chaindyn_cmd(), "simulate", str(scenario), "--out", str(out)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 1 and r.stdout == ""
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert scenario.read_text() == text
+    assert not (tmp_path / "d1.partial").exists() and not (tmp_path / "run.mcap").exists()
+    import stat
+
+    assert stat.S_ISCHR(Path("/dev/null").stat().st_mode)
+
+
+def test_special_scenario_files_are_refused(tmp_path):
+    r = subprocess.run([chaindyn_cmd(), "simulate", "/dev/zero", "--out", str(tmp_path / "run.mcap")], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 1 and "/dev/zero" in r.stderr and "character device" in r.stderr
+    r = subprocess.run([chaindyn_cmd(), "simulate", str(tmp_path), "--out", str(tmp_path / "run.mcap")], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 1 and "directory" in r.stderr
+    assert not (tmp_path / "run.mcap").exists()
+
+
+def test_topics_use_the_arm_names(tmp_path):
+    text = subprocess.run([chaindyn_cmd(), "default-scenario"], capture_output=True, text=True, check=True).stdout
+    named = tmp_path / "named.toml"
+    named.write_text(text.replace('name = "arm1"', 'name = "left"', 1).replace('name = "arm2"', 'name = "right"', 1).replace("duration = 4.0", "duration = 0.1"))
+    r, out = simulate(tmp_path, named, ["--quiet"])
+    assert r.returncode == 0, r.stderr
+    topics, _, _ = read_with_mcap(out)
+    assert {"/left/joint_states", "/right/joint_states", "/contact_wrench/left", "/contact_wrench/right"} <= set(topics)
+    assert not {"/arm1/joint_states", "/contact_wrench/arm2"} & set(topics)
+    assert len(topics["/left/joint_states"]["messages"]) == 10

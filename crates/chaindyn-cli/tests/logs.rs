@@ -189,7 +189,7 @@ fn long_scenario(dir: &Path) -> std::path::PathBuf {
     file
 }
 
-/// Start a long run printing progress lines; return it once it has passed `t` s of simulated time.
+/// Start a long run printing progress lines.
 fn start_long(file: &Path, out: &Path) -> Child {
     bin().args(["simulate", s(file), "--out", s(out)]).env("CHAINDYN_PROGRESS_LINES", "1").stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
 }
@@ -245,14 +245,15 @@ fn sigkill_loses_at_most_a_second_and_the_partial_is_recovered() {
     let out = dir.path().join("run.mcap");
     let partial = dir.path().join("run.mcap.partial");
     let mut child = start_long(&long_scenario(dir.path()), &out);
-    wait_for(&mut child, 3.0);
+    let seen = wait_for(&mut child, 3.0);
     // Stop it, read the last progress line it printed, then kill it.
     signal(&child, "STOP");
     std::thread::sleep(Duration::from_millis(200));
     signal(&child, "KILL");
     let o = child.wait_with_output().unwrap();
-    let last = String::from_utf8_lossy(&o.stderr).lines().filter_map(|l| l.trim_start_matches("t = ").trim_end_matches(" s").parse::<f64>().ok()).last();
-    let last = last.expect("progress after the wait");
+    // The last progress line: the one waited for, or a later one.
+    let later = String::from_utf8_lossy(&o.stderr).lines().filter_map(|l| l.trim_start_matches("t = ").trim_end_matches(" s").parse::<f64>().ok()).last();
+    let last = later.map_or(seen, |t| t.max(seen));
     assert!(!out.exists() && partial.exists());
     let bytes = std::fs::read(&partial).unwrap();
     assert!(mcap::Summary::read(&bytes).is_err() || mcap::Summary::read(&bytes).unwrap().is_none(), "no summary");
