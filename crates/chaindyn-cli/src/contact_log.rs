@@ -10,7 +10,7 @@ use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-pub const CONTACT_TOPICS: &[(&str, &'static str)] = &[
+pub const CONTACT_TOPICS: &[(&str, &str)] = &[
     ("/tf", "foxglove.FrameTransforms"),
     ("/scene", "foxglove.SceneUpdate"),
     ("/robot/joint_states", "sensor_msgs/JointState"),

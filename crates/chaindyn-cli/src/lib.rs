@@ -153,7 +153,7 @@ pub fn check_output(out: &Path, tmp: &Path, inputs: &[PathBuf], inputs_are: &str
     }
     let inputs: Vec<std::fs::Metadata> = inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).collect();
     for (path, what) in [(out, "--out"), (tmp, "the temporary log")] {
-        let Ok(meta) = std::fs::metadata(&path) else { continue };
+        let Ok(meta) = std::fs::metadata(path) else { continue };
         if !meta.is_file() {
             return Err(format!("{what} '{}' is {}, not a log file", path.display(), kind_of(&meta.file_type())));
         }
@@ -568,7 +568,7 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, me
             let mut written = Ok(());
             for k in 0..rec.len() {
                 stats.add(rec, k);
-                if written.is_ok() && recorded % log_every == 0 {
+                if written.is_ok() && recorded.is_multiple_of(log_every) {
                     written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
                 recorded += 1;

@@ -136,6 +136,7 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
     let mut log = Log::default();
     let scan = scan(&bytes, path, |scan, header, data| {
+        // invariant: `scan` calls back only for messages whose channel it has read.
         let (schema_id, topic, _, _) = &scan.channels[&header.channel_id];
         if let Some((name, _, _)) = scan.schemas.get(schema_id) {
             log.schemas.entry(topic.clone()).or_insert_with(|| name.clone());

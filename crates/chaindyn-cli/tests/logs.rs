@@ -252,7 +252,7 @@ fn sigkill_loses_at_most_a_second_and_the_partial_is_recovered() {
     signal(&child, "KILL");
     let o = child.wait_with_output().unwrap();
     // The last progress line: the one waited for, or a later one.
-    let later = String::from_utf8_lossy(&o.stderr).lines().filter_map(|l| l.trim_start_matches("t = ").trim_end_matches(" s").parse::<f64>().ok()).last();
+    let later = String::from_utf8_lossy(&o.stderr).lines().filter_map(|l| l.trim_start_matches("t = ").trim_end_matches(" s").parse::<f64>().ok()).next_back();
     let last = later.map_or(seen, |t| t.max(seen));
     assert!(!out.exists() && partial.exists());
     let bytes = std::fs::read(&partial).unwrap();
