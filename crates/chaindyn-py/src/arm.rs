@@ -370,7 +370,7 @@ impl Arm {
         tau: &Bound<'py, PyAny>,
         threads: Option<i64>,
     ) -> PyResult<Mat2<'py>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let threads = crate::convert::threads(threads)?;
         let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
@@ -389,7 +389,7 @@ impl Arm {
         qdd: &Bound<'py, PyAny>,
         threads: Option<i64>,
     ) -> PyResult<Mat2<'py>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let threads = crate::convert::threads(threads)?;
         let (b, [q, qd, qdd]) = batch_rows([(q, "q"), (qd, "qd"), (qdd, "qdd")], n)?;
@@ -406,7 +406,7 @@ impl Arm {
     /// `forward_dynamics_batch`.
     #[pyo3(signature = (q, threads=None))]
     fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<i64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let threads = crate::convert::threads(threads)?;
         let (b, [q]) = batch_rows([(q, "q")], n)?;

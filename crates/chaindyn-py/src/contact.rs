@@ -12,9 +12,9 @@
 use crate::arm::Arm;
 use crate::control::PoseReference;
 use crate::convert::{columns, finite, matrix, non_negative, out_matrix, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
-use crate::errors::{contact_run_error, detached, guard, guard_ok};
+use crate::errors::{contact_run_error, detached, guard, guard_ok, run_length_error};
 use chaindyn::contact::{self as ct, Trajectory};
-use chaindyn::{ContactError, Vec6, SE3};
+use chaindyn::{ContactError, RunLengthError, Vec6, SE3};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -415,6 +415,7 @@ impl PyEnvironment {
     fn state(&self, q: &Bound<'_, PyAny>, v: Option<&Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, Vec<f64>)> {
         let (nq, nv) = self.inner.state_len();
         let q = vector(q, "q", nq)?;
+        self.inner.check_state("q", &q).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let v = match v {
             Some(v) => vector(v, "v", nv)?,
             None => vec![0.0; nv],
@@ -452,8 +453,8 @@ impl PyEnvironment {
         let rest = vector(rest, "rest", n)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
         for (name, v) in [("stiffness", Some(&stiffness)), ("damping", damping.as_ref())] {
-            if let Some(i) = v.and_then(|v| v.iter().position(|&x| x < 0.0)) {
-                return Err(PyValueError::new_err(format!("{name}: expected values ≥ 0, got {} at index {i}", v.unwrap()[i])));
+            if let Some((i, x)) = v.and_then(|v| v.iter().enumerate().find(|(_, &x)| x < 0.0)) {
+                return Err(PyValueError::new_err(format!("{name}: expected values ≥ 0, got {x} at index {i}")));
             }
         }
         let mech = guard(py, || ct::PassiveMechanism::new(model, stiffness, rest, damping))?;
@@ -949,7 +950,11 @@ fn sim_setup(
 ) -> PyResult<(ct::SimOptions, Vec<f64>, Vec<f64>)> {
     let (nqe, nve) = env.state_len();
     let qe0 = match env_q0 {
-        Some(v) => vector(v, "env_q0", nqe)?,
+        Some(v) => {
+            let q = vector(v, "env_q0", nqe)?;
+            env.check_state("env_q0", &q).map_err(|e| PyValueError::new_err(e.to_string()))?;
+            q
+        }
         None if matches!(env, ct::Environment::FreeBody { .. }) => return Err(PyValueError::new_err("env_q0: required for a free-body environment")),
         None => vec![0.0; nqe],
     };
@@ -1113,8 +1118,7 @@ impl ContactSimulation {
     /// `.step`, `.force`) when the unilateral contact separates (on_separation="stop"), or
     /// SimulationError (with `.record`, `.time`, the cause chained) on another failure.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, ContactRecord>> {
-        let duration = non_negative(duration, "duration")?;
-        let steps = (duration / self.inner_dt()).round() as usize;
+        let steps = RunLengthError::steps(duration, self.inner_dt()).map_err(run_length_error)?;
         let sim = &mut self.inner;
         let result = detached(py, || sim.run(steps))?;
         let record = self.record_object(py)?;

@@ -8,7 +8,7 @@
 use chaindyn::{Vec6, SE3};
 use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
 use numpy::npyffi::{npy_intp, PyArrayObject, PyArray_Descr, NPY_BYTEORDER_CHAR, NPY_TYPES, PY_ARRAY_API};
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayDescr, PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayDescr, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -21,8 +21,53 @@ fn shape_text(shape: &[usize]) -> String {
     }
 }
 
-/// Any array-like as a float64 array, or an error naming the argument.
+/// Refuse a numpy array whose dtype cannot stand for real numbers: complex (numpy's cast
+/// would silently keep the real part), object (arbitrary Python objects), strings, bytes,
+/// dates and structured records. Booleans, integers and floats of any width pass (they
+/// convert exactly or by rounding to float64).
+fn check_real_dtype(a: &Bound<'_, PyUntypedArray>, name: &str) -> PyResult<()> {
+    let dtype = a.dtype();
+    let kind = dtype.kind();
+    if matches!(kind, b'b' | b'i' | b'u' | b'f') {
+        return Ok(());
+    }
+    let what = match kind {
+        b'c' => "complex",
+        b'O' => "object",
+        _ => "non-numeric",
+    };
+    let text = dtype.str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
+    Err(PyTypeError::new_err(format!("{name}: expected an array of real numbers, got a {what} array (dtype {text})")))
+}
+
+static ASARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+/// Any array-like as a float64 array, or an error naming the argument. An array-like that is
+/// not an ndarray goes through `numpy.asarray` first, so that its dtype is checked as an
+/// ndarray's is (a list of complex numbers is refused like a complex array).
 fn array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
+    let py = obj.py();
+    let converted;
+    let obj = match obj.cast::<PyUntypedArray>() {
+        Ok(a) => {
+            check_real_dtype(a, name)?;
+            obj
+        }
+        Err(_) => {
+            let asarray = ASARRAY.get_or_try_init(py, || -> PyResult<Py<PyAny>> { Ok(py.import("numpy")?.getattr("asarray")?.unbind()) })?;
+            converted = asarray.bind(py).call1((obj,)).map_err(|e| {
+                let msg = format!("{name}: expected an array of floats ({})", e.value(py));
+                if e.is_instance_of::<PyTypeError>(py) {
+                    PyTypeError::new_err(msg)
+                } else {
+                    PyValueError::new_err(msg)
+                }
+            })?;
+            let a = converted.cast::<PyUntypedArray>().map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of floats")))?;
+            check_real_dtype(a, name)?;
+            &converted
+        }
+    };
     obj.extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>().map_err(|e| {
         let py = obj.py();
         let msg = format!("{name}: expected an array of floats ({})", e.value(py));
@@ -403,15 +448,17 @@ pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize
     Ok((b.map_or(0, |(b, _)| b), out))
 }
 
-/// The `threads` argument of a batch: `None` (every core) or an integer ≥ 1.
+/// The `threads` argument of a batch: `None` (every core) or an integer from 1 to
+/// `chaindyn::batch::max_threads()` (4 × the available cores).
 pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>> {
-    match threads {
-        None => Ok(None),
-        Some(k) => usize::try_from(k)
-            .ok()
-            .and_then(std::num::NonZeroUsize::new)
-            .map(Some)
-            .ok_or_else(|| PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
+    let Some(k) = threads else { return Ok(None) };
+    let cap = chaindyn::batch::max_threads();
+    match usize::try_from(k).ok().and_then(std::num::NonZeroUsize::new) {
+        Some(n) if n.get() <= cap => Ok(Some(n)),
+        _ => Err(PyValueError::new_err(format!(
+            "threads: expected None or an integer from 1 to {cap} ({} per available core), got {k}",
+            chaindyn::batch::THREADS_PER_CORE
+        ))),
     }
 }
 

@@ -523,7 +523,7 @@ impl DualArm {
         tau: &Bound<'py, PyAny>,
         threads: Option<i64>,
     ) -> PyResult<DualArmDynamics> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.borrow().model));
+        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let threads = crate::convert::threads(threads)?;
         let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;

@@ -19,8 +19,8 @@
 
 use chaindyn::batch::{BatchError, PoolError};
 use chaindyn::sim::SimError;
-use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError};
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError};
+use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
@@ -163,6 +163,7 @@ impl IntoPyErr for SimError {
             SimError::Options(_) => PyValueError::new_err(self.to_string()),
             SimError::ClosedChain { source, .. } => source.into_py_err(py),
             SimError::Diverged { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+            SimError::RunLength(e) => run_length_error(e),
         }
     }
 }
@@ -172,7 +173,7 @@ impl IntoPyErr for SimError {
 pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -> PyErr {
     let time = match &e {
         SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } => *time,
-        SimError::Options(_) => return e.into_py_err(py),
+        SimError::Options(_) | SimError::RunLength(_) => return e.into_py_err(py),
     };
     let err = raise(py, &SIMULATION_ERROR, e.to_string());
     let value = err.value(py);
@@ -207,8 +208,10 @@ impl IntoPyErr for ContactError {
             | E::BodyMass { .. }
             | E::BodyInertia
             | E::BadFaceExtent { .. }
-            | E::WrongContactKind { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            | E::WrongContactKind { .. }
+            | E::BadQuaternion { .. } => raise(py, &MODEL_ERROR, self.to_string()),
             E::Separation { .. } | E::Tipping { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
+            E::RunLength(e) => run_length_error(e),
         }
     }
 }
@@ -218,6 +221,8 @@ impl IntoPyErr for ContactError {
 /// `chaindyn.SimulationError` (`.record`, `.time`) whose `__cause__` is the mapped error.
 pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAny>, time: f64) -> PyErr {
     let (err, ok) = match e {
+        // Refused before it started: nothing to attach.
+        ContactError::RunLength(e) => return run_length_error(e),
         ContactError::Separation { time, step, force } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
@@ -247,6 +252,15 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
     match ok {
         Ok(()) => err,
         Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
+    }
+}
+
+/// A run refused for its length: a record that does not fit is a `MemoryError` (naming its
+/// rows and bytes), a bad duration or too many steps a `ValueError`.
+pub fn run_length_error(e: RunLengthError) -> PyErr {
+    match e {
+        RunLengthError::RecordTooLarge { .. } | RunLengthError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
+        RunLengthError::Duration { .. } | RunLengthError::TooManySteps { .. } => PyValueError::new_err(e.to_string()),
     }
 }
 

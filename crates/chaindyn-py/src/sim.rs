@@ -8,10 +8,10 @@ use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
 use crate::convert::{batch_rows, non_negative, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
-use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, simulation_error, IntoPyErr};
+use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
 use chaindyn::contact as ct;
-use chaindyn::{ClosedChainError, ContactError, DualArmModel};
+use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
 use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
@@ -65,10 +65,14 @@ impl Controller for Ctrl {
 /// A copy of a Python controller for a simulation of `dof` joints, and its q0 (if it has one).
 fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<Vec<f64>>)> {
     let (ctrl, q0, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
-        let c = c.borrow();
+        let c = c.try_borrow()?;
         (Ctrl::Decoupled(c.inner.clone()), Some(c.q0.clone()), c.inner.model().dof())
     } else if let Ok(z) = obj.cast::<ZeroTorque>() {
+        // Its size is checked before anything of that size is allocated.
         let n = z.get().dof;
+        if n != dof {
+            return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
+        }
         (Ctrl::Zero(sim::ZeroTorque::new(n)), None, n)
     } else {
         return Err(PyTypeError::new_err("controller: expected a chaindyn.DecoupledController or a chaindyn.ZeroTorque"));
@@ -229,8 +233,8 @@ impl Simulation {
             return Err(PyValueError::new_err(format!("record_every: expected a value ≥ 1, got {record_every}")));
         }
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
-        if let Some(i) = damping.as_ref().and_then(|d| d.iter().position(|&x| x < 0.0)) {
-            return Err(PyValueError::new_err(format!("damping: expected values ≥ 0, got {} at index {i}", damping.as_ref().unwrap()[i])));
+        if let Some((i, x)) = damping.as_ref().and_then(|d| d.iter().enumerate().find(|(_, &x)| x < 0.0)) {
+            return Err(PyValueError::new_err(format!("damping: expected values ≥ 0, got {x} at index {i}")));
         }
         let options = SimOptions {
             dt: positive(dt, "dt")?,
@@ -258,9 +262,11 @@ impl Simulation {
     /// Run for `duration` seconds (round(duration / dt) steps) with the GIL released; returns
     /// the whole record so far. Raises SimulationError (with `.record`) if the run diverges.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, SimulationRecord>> {
-        let duration = non_negative(duration, "duration")?;
         let sim = &mut self.inner;
         let result = detached(py, || sim.run(duration))?;
+        if let Err(sim::SimError::RunLength(e)) = result {
+            return Err(run_length_error(e));
+        }
         let record = self.record_object(py)?;
         match result {
             Ok(()) => Ok(record),
@@ -289,11 +295,11 @@ impl Simulation {
     ) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let ((plant, ctrl), options) = {
-            let s = slf.borrow();
+            let s = slf.try_borrow()?;
             (s.start.clone(), s.inner.options.clone())
         };
         let n = plant.dof();
-        let duration = non_negative(duration, "duration")?;
+        let steps = RunLengthError::steps(duration, options.dt).map_err(run_length_error)?;
         let threads = crate::convert::threads(threads)?;
         let (b, q0, qd0) = match qd0 {
             Some(qd0) => {
@@ -305,6 +311,9 @@ impl Simulation {
                 (b, q0, vec![0.0; b * n])
             }
         };
+        // The B records, held at once and stacked, must fit together.
+        let rows = (steps / options.record_every + 1).saturating_mul(b);
+        RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(run_length_error)?;
         let runs: Vec<usize> = (0..b).collect();
         // A failed run: its error and its record (none if it could not start).
         let run = |&i: &usize| -> Result<Record, Box<(sim::SimError, Option<Record>)>> {
@@ -493,7 +502,9 @@ pub fn run_simulations<'py>(
     threads: Option<i64>,
     on_error: &str,
 ) -> PyResult<Bound<'py, PyList>> {
-    let duration = non_negative(duration, "duration")?;
+    if !(duration.is_finite() && duration >= 0.0) {
+        return Err(run_length_error(RunLengthError::Duration { duration }));
+    }
     let threads = crate::convert::threads(threads)?;
     let raise = match on_error {
         "raise" => true,
@@ -519,13 +530,13 @@ pub fn run_simulations<'py>(
     let mut jobs: Vec<Job<'_>> = held
         .iter_mut()
         .map(|h| match h {
-            Held::Chain(s) => Job::Chain(&mut s.inner),
+            Held::Chain(s) => Ok(Job::Chain(&mut s.inner)),
             Held::Contact(s) => {
-                let steps = (duration / s.inner_dt()).round() as usize;
-                Job::Contact(&mut s.inner, steps)
+                let steps = RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
+                Ok(Job::Contact(&mut s.inner, steps))
             }
         })
-        .collect();
+        .collect::<PyResult<_>>()?;
     let results = detached(py, || {
         batch::with_threads(threads, || {
             batch::map_mut(&mut jobs, |job| match job {

@@ -14,7 +14,7 @@
 //!
 //! Every function runs in the current rayon pool (the global one, by default all cores, or the
 //! pool of an enclosing `ThreadPool::install`); [`with_threads`] runs a closure in a pool of a
-//! given size (started once, then kept). A wrong slice length is a caller bug and panics naming the argument; a numerical
+//! given size (shared; the last few sizes kept). A wrong slice length is a caller bug and panics naming the argument; a numerical
 //! failure is a [`BatchError`] naming the first failing row (on error, the output rows of that
 //! row's block from that row on are left as they were).
 
@@ -38,7 +38,8 @@ pub struct BatchError<E: std::error::Error + 'static> {
     pub source: E,
 }
 
-/// A thread pool of the requested size could not be started.
+/// A thread pool of the requested size could not be started (more threads than
+/// [`max_threads`], or the system refused them).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("cannot start a pool of {threads} threads: {message}")]
 pub struct PoolError {
@@ -46,36 +47,78 @@ pub struct PoolError {
     pub message: String,
 }
 
+/// Pool threads per available core that a batch may ask for ([`max_threads`]).
+pub const THREADS_PER_CORE: usize = 4;
+
+/// Pools of distinct sizes kept for later batches. The least recently used one beyond these
+/// is released (its threads end once no batch runs on it any more).
+pub const KEPT_POOLS: usize = 4;
+
+/// The largest pool a batch may ask for: [`THREADS_PER_CORE`] × the cores available to the
+/// process (`std::thread::available_parallelism`, 1 if unknown).
+pub fn max_threads() -> usize {
+    THREADS_PER_CORE * std::thread::available_parallelism().map_or(1, NonZeroUsize::get)
+}
+
 /// Run `f` with `threads` pool threads: `None` runs it in the current pool (by default
-/// rayon's global pool of one thread per core), `Some(k)` in chaindyn's pool of `k` threads,
-/// started at the first call that asks for `k` and kept for later ones. Without the
-/// `parallel` feature `f` runs on the calling thread either way.
+/// rayon's global pool of one thread per core), `Some(k)` in chaindyn's pool of `k` threads
+/// (`k ≤` [`max_threads`], else a [`PoolError`]). Pools are shared: at most one pool of each
+/// size is alive at a time, and the [`KEPT_POOLS`] most recently used sizes are kept between
+/// calls. Without the `parallel` feature `f` runs on the calling thread either way (the size
+/// is still checked).
 pub fn with_threads<R: Send>(threads: Option<NonZeroUsize>, f: impl FnOnce() -> R + Send) -> Result<R, PoolError> {
-    #[cfg(feature = "parallel")]
     if let Some(k) = threads {
+        let cap = max_threads();
+        if k.get() > cap {
+            return Err(PoolError {
+                threads: k.get(),
+                message: format!("at most {cap} threads ({THREADS_PER_CORE} per available core) may be asked for"),
+            });
+        }
+        #[cfg(feature = "parallel")]
         return Ok(pool(k)?.install(f));
     }
-    #[cfg(not(feature = "parallel"))]
-    let _ = threads;
     Ok(f())
 }
 
-/// The kept pool of `k` threads (started on first use).
+/// The pools of chaindyn: the kept ones, least recently used first, and the released ones
+/// that batches may still be running on.
+#[cfg(feature = "parallel")]
+#[derive(Default)]
+struct Pools {
+    kept: Vec<(NonZeroUsize, std::sync::Arc<rayon::ThreadPool>)>,
+    released: Vec<(NonZeroUsize, std::sync::Weak<rayon::ThreadPool>)>,
+}
+
+/// The pool of `k` threads: the kept or still running one of that size, else a new one.
 #[cfg(feature = "parallel")]
 fn pool(k: NonZeroUsize) -> Result<std::sync::Arc<rayon::ThreadPool>, PoolError> {
     use std::sync::{Arc, Mutex, OnceLock, PoisonError};
-    static POOLS: OnceLock<Mutex<Vec<(NonZeroUsize, Arc<rayon::ThreadPool>)>>> = OnceLock::new();
+    static POOLS: OnceLock<Mutex<Pools>> = OnceLock::new();
     let mut pools = POOLS.get_or_init(Default::default).lock().unwrap_or_else(PoisonError::into_inner);
-    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == k) {
-        return Ok(Arc::clone(p));
+    let pools = &mut *pools;
+    pools.released.retain(|(_, w)| w.strong_count() > 0);
+    let p = if let Some(i) = pools.kept.iter().position(|(n, _)| *n == k) {
+        pools.kept.remove(i).1
+    } else if let Some(p) = pools.released.iter().find(|(n, _)| *n == k).and_then(|(_, w)| w.upgrade()) {
+        pools.released.retain(|(n, _)| *n != k);
+        p
+    } else {
+        let p = rayon::ThreadPoolBuilder::new()
+            .num_threads(k.get())
+            .thread_name(move |i| format!("chaindyn-{k}-{i}"))
+            .build()
+            .map_err(|e| PoolError { threads: k.get(), message: e.to_string() })?;
+        Arc::new(p)
+    };
+    pools.kept.push((k, Arc::clone(&p)));
+    if pools.kept.len() > KEPT_POOLS {
+        let (n, old) = pools.kept.remove(0);
+        if Arc::strong_count(&old) > 1 {
+            // A batch still runs on it: remember it so that its size is not started twice.
+            pools.released.push((n, Arc::downgrade(&old)));
+        }
     }
-    let p = rayon::ThreadPoolBuilder::new()
-        .num_threads(k.get())
-        .thread_name(move |i| format!("chaindyn-{k}-{i}"))
-        .build()
-        .map_err(|e| PoolError { threads: k.get(), message: e.to_string() })?;
-    let p = Arc::new(p);
-    pools.push((k, Arc::clone(&p)));
     Ok(p)
 }
 

@@ -124,4 +124,56 @@ pub enum ContactError {
     BadFaceExtent { x: f64, y: f64 },
     #[error("{what} applies to {expected} contacts only")]
     WrongContactKind { what: &'static str, expected: &'static str },
+    #[error("{what}: the quaternion (w, x, y, z) = ({w}, {x}, {y}, {z}) is not a rotation (it must be finite with a norm of at least 1e-6; it is normalised on use)")]
+    BadQuaternion { what: &'static str, w: f64, x: f64, y: f64, z: f64 },
+    #[error("{0}")]
+    RunLength(#[from] RunLengthError),
+}
+
+/// The most a simulation's in-memory record may take (8 GiB). A run whose record would grow
+/// past it is refused before it starts, with a [`RunLengthError::RecordTooLarge`]; record
+/// every k-th step (`record_every`) or run in shorter pieces and keep what is needed.
+pub const MAX_RECORD_BYTES: usize = 8 << 30;
+
+/// The most steps one run may take (10¹², days of computing at a few µs per step).
+pub const MAX_RUN_STEPS: u64 = 1_000_000_000_000;
+
+/// A run that is refused before it starts, because of its length.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RunLengthError {
+    #[error("duration must be finite and ≥ 0, got {duration}")]
+    Duration { duration: f64 },
+    #[error("duration {duration} s at dt = {dt} s is {steps:.3e} steps, more than the maximum of {max} steps per run")]
+    TooManySteps { duration: f64, dt: f64, steps: f64, max: u64 },
+    #[error("the record would hold {rows} rows of {row_bytes} bytes ({bytes} bytes in all), more than the maximum of {max} bytes: record every k-th step (record_every) or run in shorter pieces")]
+    RecordTooLarge { rows: u128, row_bytes: usize, bytes: u128, max: usize },
+    #[error("cannot allocate the record of {rows} rows ({bytes} bytes): out of memory")]
+    OutOfMemory { rows: usize, bytes: usize },
+}
+
+impl RunLengthError {
+    /// The number of steps of a run of `duration` seconds at time step `dt` (rounded to whole
+    /// steps), or why it is refused: a non-finite or negative duration, more than
+    /// [`MAX_RUN_STEPS`] steps.
+    pub fn steps(duration: f64, dt: f64) -> Result<usize, RunLengthError> {
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(RunLengthError::Duration { duration });
+        }
+        let steps = (duration / dt).round();
+        if !(steps <= MAX_RUN_STEPS as f64) {
+            return Err(RunLengthError::TooManySteps { duration, dt, steps, max: MAX_RUN_STEPS });
+        }
+        Ok(steps as usize)
+    }
+
+    /// Check that a record of `len` rows can take `more` rows of `row_bytes` bytes within
+    /// [`MAX_RECORD_BYTES`].
+    pub fn check_record(len: usize, more: usize, row_bytes: usize) -> Result<(), RunLengthError> {
+        let rows = len as u128 + more as u128;
+        let bytes = rows * row_bytes as u128;
+        if bytes > MAX_RECORD_BYTES as u128 {
+            return Err(RunLengthError::RecordTooLarge { rows, row_bytes, bytes, max: MAX_RECORD_BYTES });
+        }
+        Ok(())
+    }
 }

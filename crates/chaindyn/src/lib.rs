@@ -34,6 +34,6 @@ mod trig;
 
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
-pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError};
+pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};
 pub use model::{ArmOptions, BodyRef, Frame, Joint, JointKind, Model};
 pub use spatial::{Inertia, SpatialInertia, Vec6, SE3};

@@ -119,6 +119,16 @@ impl Environment {
         }
     }
 
+    /// Check a position state `q` given from outside (its length is the caller's to check):
+    /// a free body's quaternion must be finite and nonzero ([`RigidBody::check_quaternion`]);
+    /// `what` names the state in the error. For boundaries; the algorithms do not check.
+    pub fn check_state(&self, what: &'static str, q: &[f64]) -> Result<(), ContactError> {
+        match self {
+            Environment::FreeBody { .. } => RigidBody::check_quaternion(what, q.get(3..7).unwrap_or(&[])),
+            _ => Ok(()),
+        }
+    }
+
     /// Position state of a free body at `pose` (`[o; w, x, y, z]`).
     pub fn free_body_state(pose: &SE3) -> Vec<f64> {
         let r = UnitQuaternion::from_matrix(&pose.rotation);

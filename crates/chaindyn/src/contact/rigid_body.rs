@@ -93,6 +93,22 @@ impl RigidBody {
         BodyAtPoint { phi, b, v }
     }
 
+    /// Check the quaternion `[w, x, y, z]` of a position state given from outside: finite and
+    /// of norm ≥ 1e-6 (it is normalised on use, so its scale does not matter, but a zero or
+    /// non-finite one is no rotation). `what` names it in the error.
+    pub fn check_quaternion(what: &'static str, wxyz: &[f64]) -> Result<(), crate::error::ContactError> {
+        let (w, x, y, z) = match wxyz {
+            &[w, x, y, z] => (w, x, y, z),
+            _ => (f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+        };
+        let norm = (w * w + x * x + y * y + z * z).sqrt();
+        if norm.is_finite() && norm >= 1e-6 {
+            Ok(())
+        } else {
+            Err(crate::error::ContactError::BadQuaternion { what, w, x, y, z })
+        }
+    }
+
     /// World pose of a position state `[o; w, x, y, z]` (unit quaternion). Allocates nothing.
     pub fn pose_of_state(q: &[f64]) -> SE3 {
         let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[4], q[5], q[6]));

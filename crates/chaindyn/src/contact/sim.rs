@@ -47,7 +47,7 @@ use super::robot::{arm_acceleration, arm_terms, arm_torque};
 use super::wrist::{wrench_at, WristRobot};
 use crate::algorithms::tool_jacobian;
 use crate::data::Data;
-use crate::error::ContactError;
+use crate::error::{ContactError, RunLengthError};
 use crate::model::Model;
 use crate::spatial::{ang, lin, vec6, Vec6, SE3};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, UnitQuaternion};
@@ -166,22 +166,34 @@ impl Record {
     pub fn ee_pose(&self, k: usize) -> SE3 {
         RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
     }
-    fn reserve(&mut self, steps: usize, wrist: bool) {
-        self.t.reserve(steps);
-        self.q.reserve(steps * self.n);
-        self.qd.reserve(steps * self.n);
-        self.env_q.reserve(steps * self.nqe);
-        self.env_v.reserve(steps * self.nve);
+    /// Bytes of one row of every channel.
+    fn row_bytes(&self, wrist: bool) -> usize {
+        let floats = 1 + 2 * self.n + self.nqe + self.nve + if wrist { 13 } else { 0 } + 1;
+        floats * std::mem::size_of::<f64>() + 6 * std::mem::size_of::<Vec6>() + 2 * std::mem::size_of::<bool>()
+    }
+    /// Make room for `steps` more rows, so that recording allocates nothing; refused (before
+    /// anything is allocated) if the record would grow past [`crate::error::MAX_RECORD_BYTES`],
+    /// or if the memory cannot be had.
+    fn try_reserve(&mut self, steps: usize, wrist: bool) -> Result<(), RunLengthError> {
+        let row_bytes = self.row_bytes(wrist);
+        RunLengthError::check_record(self.len(), steps, row_bytes)?;
+        let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
+        self.t.try_reserve(steps).map_err(oom)?;
+        self.q.try_reserve(steps * self.n).map_err(oom)?;
+        self.qd.try_reserve(steps * self.n).map_err(oom)?;
+        self.env_q.try_reserve(steps * self.nqe).map_err(oom)?;
+        self.env_v.try_reserve(steps * self.nve).map_err(oom)?;
         if wrist {
-            self.ee_q.reserve(steps * 7);
-            self.ee_v.reserve(steps * 6);
+            self.ee_q.try_reserve(steps * 7).map_err(oom)?;
+            self.ee_v.try_reserve(steps * 6).map_err(oom)?;
         }
         for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
-            v.reserve(steps);
+            v.try_reserve(steps).map_err(oom)?;
         }
-        self.drift.reserve(steps);
-        self.separated.reserve(steps);
-        self.tipped.reserve(steps);
+        self.drift.try_reserve(steps).map_err(oom)?;
+        self.separated.try_reserve(steps).map_err(oom)?;
+        self.tipped.try_reserve(steps).map_err(oom)?;
+        Ok(())
     }
 }
 
@@ -587,8 +599,16 @@ impl<T: Trajectory> Simulation<T> {
 
     /// Run `steps` steps, recording the initial state first if the record is empty. Stops at a
     /// separation (see the module notes) or any other error; the record keeps what was done.
+    ///
+    /// Refused before any step ([`ContactError::RunLength`]): more than
+    /// [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past
+    /// [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
     pub fn run(&mut self, steps: usize) -> Result<(), ContactError> {
-        self.record.reserve(steps + 1, self.plant.wrist.is_some());
+        if steps as u64 > crate::error::MAX_RUN_STEPS {
+            let dt = self.plant.options.dt;
+            return Err(RunLengthError::TooManySteps { duration: steps as f64 * dt, dt, steps: steps as f64, max: crate::error::MAX_RUN_STEPS }.into());
+        }
+        self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
         if self.record.is_empty() {
             let info = self.evaluate()?;
             self.push(&info);

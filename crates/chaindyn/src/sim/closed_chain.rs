@@ -10,7 +10,7 @@ use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::data::Data;
-use crate::error::ClosedChainError;
+use crate::error::{ClosedChainError, RunLengthError};
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
@@ -63,6 +63,9 @@ pub enum SimError {
     ClosedChain { time: f64, source: ClosedChainError },
     #[error("invalid simulation option: {0}")]
     Options(String),
+    /// A run refused before it starts: a bad duration, too many steps, a record too large.
+    #[error("{0}")]
+    RunLength(#[from] RunLengthError),
 }
 
 /// Joint torques for the closed chain from the state and the wrist sensors.
@@ -368,9 +371,13 @@ impl<C: Controller> Simulation<C> {
 
     /// Run for `duration` seconds (rounded to whole steps). On failure the record keeps every
     /// step up to the failing one.
+    ///
+    /// Refused before any step ([`SimError::RunLength`]): a non-finite or negative duration,
+    /// more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past
+    /// [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
     pub fn run(&mut self, duration: f64) -> Result<(), SimError> {
-        let steps = (duration / self.options.dt).round() as usize;
-        self.reserve(steps);
+        let steps = RunLengthError::steps(duration, self.options.dt)?;
+        self.record.try_reserve(steps / self.options.record_every + 1)?;
         for _ in 0..steps {
             self.step()?;
         }

@@ -59,6 +59,31 @@ impl Record {
         self.energy.reserve(steps);
         self.saturated.reserve(steps);
     }
+    /// Bytes of one row of every channel (`dof` joints).
+    pub fn row_bytes(dof: usize) -> usize {
+        // t, c1, energy; q, qd, tau; the pose; eight 6-wide channels; and the saturation count.
+        (3 + 3 * dof + 16 + 8 * 6) * std::mem::size_of::<f64>() + std::mem::size_of::<u32>()
+    }
+    /// [`Self::reserve`], refused (before anything is allocated) if the record would grow
+    /// past [`crate::error::MAX_RECORD_BYTES`], or if the memory cannot be had.
+    pub fn try_reserve(&mut self, steps: usize) -> Result<(), crate::error::RunLengthError> {
+        use crate::error::RunLengthError;
+        let row_bytes = Self::row_bytes(self.dof);
+        RunLengthError::check_record(self.len(), steps, row_bytes)?;
+        let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
+        let n = self.dof;
+        self.t.try_reserve(steps).map_err(oom)?;
+        for (v, w) in [(&mut self.q, n), (&mut self.qd, n), (&mut self.tau, n), (&mut self.object_pose, 16)] {
+            v.try_reserve(steps * w).map_err(oom)?;
+        }
+        for v in [&mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.closure_error, &mut self.pose_error] {
+            v.try_reserve(steps * 6).map_err(oom)?;
+        }
+        self.c1.try_reserve(steps).map_err(oom)?;
+        self.energy.try_reserve(steps).map_err(oom)?;
+        self.saturated.try_reserve(steps).map_err(oom)?;
+        Ok(())
+    }
     /// Row `k` of a 6-wide channel.
     pub fn row6(channel: &[f64], k: usize) -> &[f64] {
         &channel[6 * k..6 * k + 6]
