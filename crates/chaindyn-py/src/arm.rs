@@ -1,7 +1,8 @@
 //! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
 //! (the core `Data`).
 
-use crate::convert::{batch_rows, out_matrix, out_pose, out_rows, out_vector, pose, vector, vector_into};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
+use crate::convert::{batch_rows, out_pose, out_vector, pose, vector, vector_into};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
@@ -200,7 +201,7 @@ impl Arm {
         let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || alg::forward_kinematics(m, d, &q))?;
-        Ok(out_pose(py, &self.data.tool_pose))
+        checked_pose(py, "tool_pose", &self.data.tool_pose)
     }
 
     /// World pose (4, 4) of every link the arm carries, by name.
@@ -232,7 +233,7 @@ impl Arm {
             alg::forward_kinematics(m, d, &q);
             alg::frame_placements(m, d);
         })?;
-        Ok(out_pose(py, &self.data.frame_poses[k]))
+        checked_pose(py, "link pose", &self.data.frame_poses[k])
     }
 
     /// Tool Jacobian (6, n), world-aligned at the tool origin, [linear; angular].
@@ -243,7 +244,7 @@ impl Arm {
         guard_ok(py, || {
             alg::tool_jacobian(m, d, &q);
         })?;
-        Ok(out_matrix(py, &self.data.jacobian))
+        checked_matrix(py, "jacobian", &self.data.jacobian)
     }
 
     /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
@@ -252,7 +253,7 @@ impl Arm {
         let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let a = guard_ok(py, || alg::jdot_qdot(m, d, &q, &qd))?;
-        Ok(out_vector(py, a.as_slice()))
+        checked_vector(py, "jdot_qdot", a.as_slice())
     }
 
     /// Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
@@ -262,7 +263,7 @@ impl Arm {
         let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let a = guard_ok(py, || alg::jdot_qdot_spatial(m, d, &q, &qd))?;
-        Ok(out_vector(py, a.as_slice()))
+        checked_vector(py, "jdot_qdot_spatial", a.as_slice())
     }
 
     /// Inverse dynamics τ = D(q) q̈ + C(q, q̇) (n,).
@@ -279,7 +280,7 @@ impl Arm {
         guard_ok(py, || {
             alg::rnea(m, d, &q, &qd, &qdd);
         })?;
-        Ok(out_vector(py, self.data.tau.as_slice()))
+        checked_vector(py, "tau", self.data.tau.as_slice())
     }
 
     /// Joint-space mass matrix D(q) (n, n), full and symmetric.
@@ -290,7 +291,7 @@ impl Arm {
         guard_ok(py, || {
             alg::crba(m, d, &q);
         })?;
-        Ok(out_matrix(py, &self.data.mass))
+        checked_matrix(py, "mass_matrix", &self.data.mass)
     }
 
     /// Nonlinear effects C(q, q̇) = RNEA(q, q̇, 0) (n,): Coriolis, centrifugal and gravity.
@@ -301,7 +302,7 @@ impl Arm {
         guard_ok(py, || {
             alg::nonlinear_effects(m, d, &q, &qd);
         })?;
-        Ok(out_vector(py, self.data.nle.as_slice()))
+        checked_vector(py, "nonlinear_effects", self.data.nle.as_slice())
     }
 
     /// Gravity torques G(q) = RNEA(q, 0, 0) (n,).
@@ -312,7 +313,7 @@ impl Arm {
         guard_ok(py, || {
             alg::gravity_torques(m, d, &q);
         })?;
-        Ok(out_vector(py, self.data.g.as_slice()))
+        checked_vector(py, "gravity_torques", self.data.g.as_slice())
     }
 
     /// Forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (n,). Raises DynamicsError if D is singular.
@@ -327,7 +328,7 @@ impl Arm {
         let [q, qd, tau] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || alg::forward_dynamics(m, d, &q, &qd, &tau).map(|_| ()))?;
-        Ok(out_vector(py, self.data.qdd.as_slice()))
+        checked_vector(py, "qdd", self.data.qdd.as_slice())
     }
 
     /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ (6, 6) and bias
@@ -338,7 +339,7 @@ impl Arm {
         let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
         let (phi, b) = guard(py, || alg::op_space(m, d, &q, &qd).map(|(phi, b)| (*phi, *b)))?;
-        Ok((out_matrix(py, &phi), out_vector(py, b.as_slice())))
+        Ok((checked_matrix(py, "phi", &phi)?, checked_vector(py, "b", b.as_slice())?))
     }
 
     /// Kinetic energy ½ q̇ᵀ D q̇ (float).
@@ -346,7 +347,7 @@ impl Arm {
         self.load([(q, "q"), (qd, "qd")])?;
         let [q, qd, _] = &self.args;
         let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || alg::kinetic_energy(m, d, &q, &qd))
+        checked_scalar(py, "kinetic_energy", guard_ok(py, || alg::kinetic_energy(m, d, &q, &qd))?)
     }
 
     /// Potential energy −Σ mᵢ gᵀ cᵢ of the moving bodies (float), zero at the world origin.
@@ -354,7 +355,7 @@ impl Arm {
         self.load([(q, "q")])?;
         let q = &self.args[0];
         let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || alg::potential_energy(m, d, &q))
+        checked_scalar(py, "potential_energy", guard_ok(py, || alg::potential_energy(m, d, &q))?)
     }
 
     /// Forward dynamics of B states: q, qd, tau (B, n) → q̈ (B, n); row b is exactly
@@ -376,7 +377,7 @@ impl Arm {
         let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
         let mut qdd = vec![0.0; b * n];
         batch(py, threads, || chaindyn::batch::forward_dynamics(&model, &q, &qd, &tau, &mut qdd))?;
-        out_rows(py, qdd, [b, n])
+        checked_rows(py, "qdd", qdd, b, [b, n])
     }
 
     /// Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
@@ -398,7 +399,7 @@ impl Arm {
             chaindyn::batch::rnea(&model, &q, &qd, &qdd, &mut tau);
             Ok::<_, Infallible>(())
         })?;
-        out_rows(py, tau, [b, n])
+        checked_rows(py, "tau", tau, b, [b, n])
     }
 
     /// Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
@@ -415,7 +416,7 @@ impl Arm {
             chaindyn::batch::crba(&model, &q, &mut mass);
             Ok::<_, Infallible>(())
         })?;
-        out_rows(py, mass, [b, n, n])
+        checked_rows(py, "mass_matrix", mass, b, [b, n, n])
     }
 
     fn __repr__(&self) -> String {

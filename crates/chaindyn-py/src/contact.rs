@@ -11,6 +11,7 @@
 
 use crate::arm::Arm;
 use crate::control::PoseReference;
+use crate::convert::{checked_matrix, checked_pose, checked_vector};
 use crate::convert::{columns, finite, matrix, non_negative, out_matrix, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::errors::{contact_run_error, detached, guard, guard_ok, run_length_error};
 use chaindyn::contact::{self as ct, Trajectory};
@@ -144,11 +145,11 @@ impl PyChangeOfBasis {
     }
     /// `[a1; a2] = X_m a` (6,).
     fn motion_coords<'py>(&self, py: Python<'py>, a: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        Ok(out_vector(py, self.inner.motion_coords(&vec6(a, "a")?).as_slice()))
+        checked_vector(py, "motion_coords", self.inner.motion_coords(&vec6(a, "a")?).as_slice())
     }
     /// `[f1; f2] = X_f f` (6,).
     fn force_coords<'py>(&self, py: Python<'py>, f: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        Ok(out_vector(py, self.inner.force_coords(&vec6(f, "f")?).as_slice()))
+        checked_vector(py, "force_coords", self.inner.force_coords(&vec6(f, "f")?).as_slice())
     }
     fn __repr__(&self) -> String {
         format!("ChangeOfBasis(d={})", self.inner.d())
@@ -161,7 +162,7 @@ impl PyChangeOfBasis {
 pub fn reciprocal_complement<'py>(py: Python<'py>, S_c: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
     let sc = basis(S_c, "S_c")?;
     let t2 = guard(py, || ct::reciprocal_complement(&sc))?;
-    Ok(out_matrix(py, &t2.matrix()))
+    checked_matrix(py, "t2", &t2.matrix())
 }
 
 /// The contact problem's solution at one instant: `f2c` (d,), `fc` (6,), `a_r` (6,), `a_e` (6,).
@@ -223,10 +224,10 @@ pub fn contact_dynamics(
 ) -> PyResult<ContactSolution> {
     let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
     Ok(ContactSolution {
-        f2c: out_vector(py, head(&s.f2c, s.d)).unbind(),
-        fc: out_vector(py, s.fc.as_slice()).unbind(),
-        a_r: out_vector(py, s.a_r.as_slice()).unbind(),
-        a_e: out_vector(py, s.a_e.as_slice()).unbind(),
+        f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
+        fc: checked_vector(py, "fc", s.fc.as_slice())?.unbind(),
+        a_r: checked_vector(py, "a_r", s.a_r.as_slice())?.unbind(),
+        a_e: checked_vector(py, "a_e", s.a_e.as_slice())?.unbind(),
     })
 }
 
@@ -246,7 +247,7 @@ pub fn contact_force<'py>(
     T2: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Vec1<'py>> {
     let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
-    Ok(out_vector(py, s.fc.as_slice()))
+    checked_vector(py, "fc", s.fc.as_slice())
 }
 
 /// Eq. (13): `fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f` (6,), `u_m` (6 − d,), `u_f` (d,).
@@ -269,7 +270,7 @@ pub fn hybrid_force<'py>(
     let (u_m, u_f) = (padded(u_m, "u_m", k)?, padded(u_f, "u_f", 6 - k)?);
     let cb = change_of_basis(py, &phi_r, &sc, t2.as_ref())?;
     let f = guard_ok(py, || ct::hybrid_force(&cb, &b_r, &u_m, &u_f))?;
-    Ok(out_vector(py, f.as_slice()))
+    checked_vector(py, "hybrid_force", f.as_slice())
 }
 
 // --- contact types ----------------------------------------------------------------------
@@ -376,13 +377,13 @@ impl PyContact {
     /// `body_pose`.
     fn geometry<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Mat2<'py>, Mat2<'py>)> {
         let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
-        Ok((out_pose(py, &g.frame), out_matrix(py, &g.sc.matrix()), out_matrix(py, &g.t2.matrix())))
+        Ok((checked_pose(py, "frame", &g.frame)?, checked_matrix(py, "sc", &g.sc.matrix())?, checked_matrix(py, "t2", &g.t2.matrix())?))
     }
     /// `Ṡᶜ α` (6,) from the robot body's and the contact body's twists at P (spatial).
     fn sdot_alpha<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>, v_r: &Bound<'py, PyAny>, v_e: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
         let (v_r, v_e) = (vec6(v_r, "v_r")?, vec6(v_e, "v_e")?);
-        Ok(out_vector(py, self.inner.sdot_alpha(&g, &v_r, &v_e).as_slice()))
+        checked_vector(py, "sdot_alpha", self.inner.sdot_alpha(&g, &v_r, &v_e).as_slice())
     }
     /// Position-level constraint error (d,) of the robot body at `tool_pose` (zero on the
     /// contact); None for a custom contact.
@@ -463,7 +464,7 @@ impl PyEnvironment {
     /// The free body's position state (7,) `[o; w, x, y, z]` for a pose (4, 4).
     #[staticmethod]
     fn free_body_state<'py>(py: Python<'py>, pose: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        Ok(out_vector(py, &ct::Environment::free_body_state(&pose_arg(pose, "pose")?)))
+        checked_vector(py, "state", &ct::Environment::free_body_state(&pose_arg(pose, "pose")?))
     }
     /// "fixed", "free_body" or "passive".
     #[getter]
@@ -493,7 +494,7 @@ impl PyEnvironment {
         };
         let (e, d) = (&self.inner, &mut self.data);
         let x = guard_ok(py, || e.body_pose(d, &q))?;
-        Ok(out_pose(py, &x))
+        checked_pose(py, "body_pose", &x)
     }
     /// `(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4))` at state `(q, v)` and the point
     /// `p` (3,): `aᵉ = Φᵉ fᶜ + bᵉ` at P, `vᵉ` the contact body's twist at P.
@@ -503,7 +504,7 @@ impl PyEnvironment {
         let (e, d) = (&self.inner, &mut self.data);
         guard(py, || e.terms(d, &q, &v, &p))?;
         let d = &self.data;
-        Ok((out_matrix(py, &d.phi), out_vector(py, d.b.as_slice()), out_vector(py, d.v.as_slice()), out_pose(py, &d.body_pose)))
+        Ok((checked_matrix(py, "phi", &d.phi)?, checked_vector(py, "b", d.b.as_slice())?, checked_vector(py, "v", d.v.as_slice())?, checked_pose(py, "body_pose", &d.body_pose)?))
     }
     /// State rates `(q̇ (nq,), v̇ (nv,))` under the wrench `fc` (6,) that the robot exerts at
     /// the point `p` (3,).
@@ -518,7 +519,7 @@ impl PyEnvironment {
             e.derivative(d, &q, &v, &fc, &mut qdot, &mut vdot);
             Ok::<(), ContactError>(())
         })?;
-        Ok((out_vector(py, &qdot), out_vector(py, &vdot)))
+        Ok((checked_vector(py, "qdot", &qdot)?, checked_vector(py, "vdot", &vdot)?))
     }
     fn __repr__(&self) -> String {
         let (nq, nv) = self.inner.state_len();
@@ -570,18 +571,18 @@ impl PyCompliantWrist {
     /// `(Phi_r (6, 6), b_r (6,))` of the end effector at `pose` (4, 4) with twist `[ṗ_E; ω]`.
     fn terms<'py>(&self, py: Python<'py>, pose: &Bound<'py, PyAny>, twist: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
         let t = self.inner.terms(&pose_arg(pose, "pose")?, &vec6(twist, "twist")?);
-        Ok((out_matrix(py, &t.phi), out_vector(py, t.b.as_slice())))
+        Ok((checked_matrix(py, "phi", &t.phi)?, checked_vector(py, "b", t.b.as_slice())?))
     }
     /// The spring-damper wrench (6,) on the end effector at E.
     fn wrench<'py>(&self, py: Python<'py>, flange: &Bound<'py, PyAny>, flange_twist: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>, ee_twist: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let f = self.inner.wrench(&pose_arg(flange, "flange")?, &vec6(flange_twist, "flange_twist")?, &pose_arg(ee, "ee")?, &vec6(ee_twist, "ee_twist")?);
-        Ok(out_vector(py, f.as_slice()))
+        checked_vector(py, "wrench", f.as_slice())
     }
     /// The flange pose (4, 4) at which the spring alone transmits `f_cmd` (6,) to the end
     /// effector at `ee` (4, 4).
     fn flange_target<'py>(&self, py: Python<'py>, f_cmd: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
         let x = self.inner.flange_target(&vec6(f_cmd, "f_cmd")?, &pose_arg(ee, "ee")?);
-        Ok(out_pose(py, &x))
+        checked_pose(py, "flange_target", &x)
     }
 }
 
@@ -624,7 +625,7 @@ impl PyCircle {
     /// `(pose (4, 4), twist (6,), acc (6,))` at time `t`: twist `[ṗ; ω]`, classical `[p̈; ω̇]`.
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
         let s = self.inner.sample(finite(t, "t")?);
-        Ok((out_pose(py, &s.pose), out_vector(py, s.twist.as_slice()), out_vector(py, s.acc.as_slice())))
+        Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "acc", s.acc.as_slice())?))
     }
 }
 
@@ -764,7 +765,7 @@ impl PyHybridController {
     }
     /// The desired f₂ᶜ at time t (d,).
     fn force_reference<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Vec1<'py>> {
-        Ok(out_vector(py, head(&self.inner.force.at(finite(t, "t")?), self.d)))
+        checked_vector(py, "force", head(&self.inner.force.at(finite(t, "t")?), self.d))
     }
     /// Eq. (13) at time `t` for the robot body's `Phi_r` (6, 6), `b_r` (6,), `pose` (4, 4) and
     /// twist `[ṗ; ω]` (6,) at P, and the contact's world `S_c` (6, 6 − d) and `T2` (6, d) (default:
@@ -806,10 +807,10 @@ impl PyHybridController {
         let out = guard_ok(py, || self.inner.control_moving(t, &robot, &geom, &v_e, &cb))?;
         let k = 6 - self.d;
         let d = PyDict::new(py);
-        d.set_item("u_m", out_vector(py, head(&out.u_m, k)))?;
-        d.set_item("u_f", out_vector(py, head(&out.u_f, self.d)))?;
-        d.set_item("f_r", out_vector(py, out.f_r.as_slice()))?;
-        d.set_item("motion_error", out_vector(py, head(&out.motion_error, k)))?;
+        d.set_item("u_m", checked_vector(py, "u_m", head(&out.u_m, k))?)?;
+        d.set_item("u_f", checked_vector(py, "u_f", head(&out.u_f, self.d))?)?;
+        d.set_item("f_r", checked_vector(py, "f_r", out.f_r.as_slice())?)?;
+        d.set_item("motion_error", checked_vector(py, "motion_error", head(&out.motion_error, k))?)?;
         Ok(d)
     }
     /// Outer loop: `∫ += dt (f2_d(t) − f2c)` for a measured `f2c` (d,).
@@ -1135,16 +1136,16 @@ impl ContactSimulation {
         let info = guard(py, || sim.evaluate())?;
         let (d, k) = (self.d, 6 - self.d);
         let out = PyDict::new(py);
-        out.set_item("f2c", out_vector(py, head(&info.solution.f2c, d)))?;
-        out.set_item("fc", out_vector(py, info.solution.fc.as_slice()))?;
-        out.set_item("a_r", out_vector(py, info.solution.a_r.as_slice()))?;
-        out.set_item("a_e", out_vector(py, info.solution.a_e.as_slice()))?;
-        out.set_item("u_m", out_vector(py, head(&info.control.u_m, k)))?;
-        out.set_item("u_f", out_vector(py, head(&info.control.u_f, d)))?;
-        out.set_item("f_r", out_vector(py, info.control.f_r.as_slice()))?;
-        out.set_item("motion_error", out_vector(py, head(&info.control.motion_error, k)))?;
-        out.set_item("force_error", out_vector(py, head(&info.force_error, d)))?;
-        out.set_item("applied", out_vector(py, info.applied.as_slice()))?;
+        out.set_item("f2c", checked_vector(py, "f2c", head(&info.solution.f2c, d))?)?;
+        out.set_item("fc", checked_vector(py, "fc", info.solution.fc.as_slice())?)?;
+        out.set_item("a_r", checked_vector(py, "a_r", info.solution.a_r.as_slice())?)?;
+        out.set_item("a_e", checked_vector(py, "a_e", info.solution.a_e.as_slice())?)?;
+        out.set_item("u_m", checked_vector(py, "u_m", head(&info.control.u_m, k))?)?;
+        out.set_item("u_f", checked_vector(py, "u_f", head(&info.control.u_f, d))?)?;
+        out.set_item("f_r", checked_vector(py, "f_r", info.control.f_r.as_slice())?)?;
+        out.set_item("motion_error", checked_vector(py, "motion_error", head(&info.control.motion_error, k))?)?;
+        out.set_item("force_error", checked_vector(py, "force_error", head(&info.force_error, d))?)?;
+        out.set_item("applied", checked_vector(py, "applied", info.applied.as_slice())?)?;
         Ok(out)
     }
 

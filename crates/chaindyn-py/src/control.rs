@@ -3,6 +3,7 @@
 //! references `PoseReference`, `WrenchReference` and `Schedule`; its diagnostics
 //! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
 
+use crate::convert::{checked_pose, checked_vector};
 use crate::convert::{finite, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
@@ -86,7 +87,7 @@ impl PoseReference {
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
         let t = finite(t, "t")?;
         let s = guard_ok(py, || self.inner.sample(t))?;
-        Ok((out_pose(py, &s.pose), out_vector(py, s.twist.as_slice()), out_vector(py, s.accel.as_slice())))
+        Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "accel", s.accel.as_slice())?))
     }
 
     fn __repr__(&self) -> String {
@@ -141,7 +142,7 @@ impl WrenchReference {
             return Err(PyValueError::new_err("grasp1, grasp2: the grasp points coincide (no squeeze direction)"));
         }
         let w = guard_ok(py, || ctl::WrenchReference::squeeze(&g1, &g2, newtons))?;
-        Ok(out_vector(py, w.as_slice()))
+        checked_vector(py, "squeeze", w.as_slice())
     }
 
     /// "constant" or "step".
@@ -156,7 +157,7 @@ impl WrenchReference {
     /// ε_d (6,) at time t, object frame.
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Vec1<'py>> {
         let t = finite(t, "t")?;
-        Ok(out_vector(py, self.inner.sample(t).as_slice()))
+        checked_vector(py, "sample", self.inner.sample(t).as_slice())
     }
 
     fn __repr__(&self) -> String {
@@ -584,7 +585,7 @@ impl DecoupledController {
         let (q, qd) = self.state(q, qd)?;
         let c = &mut self.inner;
         let tau = guard(py, || c.tau_p(&q, &qd).cloned())?;
-        Ok(out_vector(py, tau.as_slice()))
+        checked_vector(py, "tau", tau.as_slice())
     }
 
     /// τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (N12,), eq. (23), at (q, q̇); tau1s (6,), tau2s (N12 − 6,).
@@ -601,7 +602,7 @@ impl DecoupledController {
         let tau2s = vector(tau2s, "tau2s", self.n() - 6)?;
         let c = &mut self.inner;
         let tau = guard(py, || c.tau_s(&q, &qd, &tau1s, &tau2s).cloned())?;
-        Ok(out_vector(py, tau.as_slice()))
+        checked_vector(py, "tau", tau.as_slice())
     }
 
     /// The full law τ (N12,) at time t, with the references, gains and c1 schedule; f = (f1,
@@ -621,7 +622,7 @@ impl DecoupledController {
         let f = f.map(wrenches).transpose()?;
         let c = &mut self.inner;
         let tau = guard(py, || c.torque(t, &q, &qd, f.as_ref()).cloned())?;
-        Ok(out_vector(py, tau.as_slice()))
+        checked_vector(py, "tau", tau.as_slice())
     }
 
     /// A copy with the same model, choice of ν, gains, references and integral state.

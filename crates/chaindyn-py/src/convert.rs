@@ -344,6 +344,60 @@ pub fn out_vector<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> 
     }
 }
 
+/// The first non-finite value of `values` and its index, if any. One pass that the compiler
+/// vectorises; for the (n,) and (6, n) outputs of a call it costs a few nanoseconds.
+#[inline]
+fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
+    if values.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        None
+    } else {
+        values.iter().copied().enumerate().find(|(_, v)| !v.is_finite())
+    }
+}
+
+/// An output that overflowed (finite inputs whose result is not finite, e.g. velocities of
+/// 1e200): a `chaindyn.DynamicsError` naming the quantity and where.
+#[cold]
+fn non_finite_output(py: Python<'_>, name: &str, value: f64, at: String) -> PyErr {
+    crate::errors::dynamics_message(py, format!("{name}: the result is not finite ({value} at {at}); the inputs are too large for double precision"))
+}
+
+/// [`out_vector`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+#[inline]
+pub fn checked_vector<'py>(py: Python<'py>, name: &str, v: &[f64]) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    match first_non_finite(v) {
+        None => Ok(out_vector(py, v)),
+        Some((i, x)) => Err(non_finite_output(py, name, x, format!("index {i}"))),
+    }
+}
+
+/// A computed scalar: a `DynamicsError` naming `name` if it is not finite.
+#[inline]
+pub fn checked_scalar(py: Python<'_>, name: &str, x: f64) -> PyResult<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(non_finite_output(py, name, x, "the value".into()))
+    }
+}
+
+/// [`out_matrix`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+#[inline]
+pub fn checked_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(py: Python<'py>, name: &str, m: &Matrix<f64, R, C, S>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if let Some((i, j)) = (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| (i, j))).find(|&(i, j)| !m[(i, j)].is_finite()) {
+        return Err(non_finite_output(py, name, m[(i, j)], format!("({i}, {j})")));
+    }
+    Ok(out_matrix(py, m))
+}
+
+/// [`out_pose`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+pub fn checked_pose<'py>(py: Python<'py>, name: &str, x: &SE3) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    checked_matrix(py, name, &x.to_homogeneous())
+}
+
 /// A C-ordered 2-D float64 numpy array.
 pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
     py: Python<'py>,
@@ -460,6 +514,18 @@ pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>>
             chaindyn::batch::THREADS_PER_CORE
         ))),
     }
+}
+
+/// [`out_rows`] of computed batch results: a `DynamicsError` naming `name` and the row
+/// (attribute `.row`) of the first entry that is not finite.
+pub fn checked_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, name: &str, values: Vec<f64>, rows: usize, shape: D) -> PyResult<Bound<'py, numpy::PyArray<f64, D::Dim>>> {
+    if let Some((i, x)) = first_non_finite(&values) {
+        let width = values.len() / rows.max(1);
+        let row = i / width.max(1);
+        let err = non_finite_output(py, name, x, format!("entry {}", i % width.max(1)));
+        return Err(crate::errors::indexed(py, err, "row", "row", row));
+    }
+    out_rows(py, values, shape)
 }
 
 /// Row-major values as a C-ordered float64 array of `shape` (the values are moved, not copied).

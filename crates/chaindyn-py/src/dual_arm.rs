@@ -3,7 +3,8 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, out_rows, out_vector, vector};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
+use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, out_vector, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -161,26 +162,28 @@ fn pair<'py, T>(py: Python<'py>, x: &[Py<T>; 2]) -> Vec<Bound<'py, T>> {
 }
 
 impl DualArmTerms {
-    fn from_data(py: Python<'_>, d: &DualArmData) -> Self {
-        let m = |x: &nalgebra::DMatrix<f64>| out_matrix(py, x).unbind();
-        let v = |x: &[f64]| out_vector(py, x).unbind();
-        DualArmTerms {
-            d_star: m(&d.d_star),
-            a_star: m(&d.a_star),
-            c: v(d.c.as_slice()),
-            h_a: v(d.h_a.as_slice()),
-            h_b_qd: v(d.h_b_qd.as_slice()),
-            a_star_dot_qd: v(d.a_star_dot_qd.as_slice()),
-            g: m(&d.g),
-            lambda: out_matrix(py, &d.lambda).unbind(),
-            object_pose: out_pose(py, &d.object_pose).unbind(),
-            object_twist: v(d.object_twist.as_slice()),
-            l: [out_matrix(py, &d.l[0]).unbind(), out_matrix(py, &d.l[1]).unbind()],
-            j_prime: [m(&d.j_prime[0]), m(&d.j_prime[1])],
-            beta: [v(d.beta[0].as_slice()), v(d.beta[1].as_slice())],
-            r: [v(d.r[0].as_slice()), v(d.r[1].as_slice())],
-            h_c: v(d.h_c.as_slice()),
-        }
+    /// The terms as arrays; a term that is not finite is a `DynamicsError` naming it.
+    fn from_data(py: Python<'_>, d: &DualArmData) -> PyResult<Self> {
+        let m = |name: &str, x: &nalgebra::DMatrix<f64>| -> PyResult<_> { Ok(checked_matrix(py, name, x)?.unbind()) };
+        let m6 = |name: &str, x: &nalgebra::Matrix6<f64>| -> PyResult<_> { Ok(checked_matrix(py, name, x)?.unbind()) };
+        let v = |name: &str, x: &[f64]| -> PyResult<_> { Ok(checked_vector(py, name, x)?.unbind()) };
+        Ok(DualArmTerms {
+            d_star: m("d_star", &d.d_star)?,
+            a_star: m("a_star", &d.a_star)?,
+            c: v("c", d.c.as_slice())?,
+            h_a: v("h_a", d.h_a.as_slice())?,
+            h_b_qd: v("h_b_qd", d.h_b_qd.as_slice())?,
+            a_star_dot_qd: v("a_star_dot_qd", d.a_star_dot_qd.as_slice())?,
+            g: m("g", &d.g)?,
+            lambda: m6("lambda", &d.lambda)?,
+            object_pose: checked_pose(py, "object_pose", &d.object_pose)?.unbind(),
+            object_twist: v("object_twist", d.object_twist.as_slice())?,
+            l: [m6("l[0]", &d.l[0])?, m6("l[1]", &d.l[1])?],
+            j_prime: [m("j_prime[0]", &d.j_prime[0])?, m("j_prime[1]", &d.j_prime[1])?],
+            beta: [v("beta[0]", d.beta[0].as_slice())?, v("beta[1]", d.beta[1].as_slice())?],
+            r: [v("r[0]", d.r[0].as_slice())?, v("r[1]", d.r[1].as_slice())?],
+            h_c: v("h_c", d.h_c.as_slice())?,
+        })
     }
 }
 
@@ -459,7 +462,7 @@ impl DualArm {
         let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || cc::terms(m, d, &q, &qd))?;
-        Ok(DualArmTerms::from_data(py, &self.data))
+        DualArmTerms::from_data(py, &self.data)
     }
 
     /// Eq. (8)'s inertia matrix (N12, N12) for weights d = (d1, d2).
@@ -484,7 +487,7 @@ impl DualArm {
             cc::kinematic_terms(m, data, &q, &qd);
             cc::inertia_matrix_general(m, data, w)
         })?;
-        Ok(out_matrix(py, &dm))
+        checked_matrix(py, "mass_matrix", &dm)
     }
 
     /// Closed-chain forward dynamics: q̈, ε, Y, f1, f2.
@@ -499,13 +502,13 @@ impl DualArm {
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || cc::forward_dynamics(m, d, &q, &qd, &tau))?;
         let d = &self.data;
-        let v = |x: &[f64]| out_vector(py, x).to_dyn().clone().unbind();
+        let v = |name: &str, x: &[f64]| -> PyResult<ArrD> { Ok(checked_vector(py, name, x)?.to_dyn().clone().unbind()) };
         Ok(DualArmDynamics {
-            qdd: v(d.qdd.as_slice()),
-            eps: v(d.eps.as_slice()),
-            y: v(d.y.as_slice()),
-            f1: v(d.f[0].as_slice()),
-            f2: v(d.f[1].as_slice()),
+            qdd: v("qdd", d.qdd.as_slice())?,
+            eps: v("eps", d.eps.as_slice())?,
+            y: v("y", d.y.as_slice())?,
+            f1: v("f1", d.f[0].as_slice())?,
+            f2: v("f2", d.f[1].as_slice())?,
         })
     }
 
@@ -532,8 +535,8 @@ impl DualArm {
             let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };
             chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &qd, &tau, out)
         })?;
-        let v = |x: Vec<f64>, w: usize| -> PyResult<ArrD> { Ok(out_rows(py, x, [b, w])?.to_dyn().clone().unbind()) };
-        Ok(DualArmDynamics { qdd: v(qdd, n)?, eps: v(eps, 6)?, y: v(y, 6)?, f1: v(f1, 6)?, f2: v(f2, 6)? })
+        let v = |name: &str, x: Vec<f64>, w: usize| -> PyResult<ArrD> { Ok(checked_rows(py, name, x, b, [b, w])?.to_dyn().clone().unbind()) };
+        Ok(DualArmDynamics { qdd: v("qdd", qdd, n)?, eps: v("eps", eps, 6)?, y: v("y", y, 6)?, f1: v("f1", f1, 6)?, f2: v("f2", f2, 6)? })
     }
 
     /// Pseudovelocities ν = B q̇ at (q, q̇): T = [A*; B], Π, Σ, Ḃq̇.
@@ -571,7 +574,7 @@ impl DualArm {
             cc::reduce(m, d, &q, &qd, &red.choice, r)?;
             cc::reduced_forward_dynamics(m, d, &tau, r)
         })?;
-        Ok((out_vector(py, self.red.nu_dot.as_slice()), out_vector(py, self.red.eps.as_slice())))
+        Ok((checked_vector(py, "nu_dot", self.red.nu_dot.as_slice())?, checked_vector(py, "eps", self.red.eps.as_slice())?))
     }
 
     /// Closure error (6,): arm 2's tool pose against its grasp frame on the object carried by
@@ -580,7 +583,7 @@ impl DualArm {
         let q = self.q(q)?;
         let (m, d) = (&self.model, &mut self.data);
         let e = guard_ok(py, || cc::closure_error(m, d, &q))?;
-        Ok(out_vector(py, e.as_slice()))
+        checked_vector(py, "closure_error", e.as_slice())
     }
 
     /// Newton projection of q onto the closed chain (a new array).
@@ -595,7 +598,7 @@ impl DualArm {
         }
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations as usize))?;
-        Ok(out_vector(py, &q))
+        checked_vector(py, "q", &q)
     }
 
     /// Minimum-norm projection of q̇ onto A* q̇ = 0 at q (a new array).
@@ -603,7 +606,7 @@ impl DualArm {
         let (q, mut qd) = (self.q(q)?, self.v(qd, "qd")?);
         let (m, d) = (&self.model, &mut self.data);
         guard(py, || cc::project_velocity(m, d, &q, &mut qd))?;
-        Ok(out_vector(py, &qd))
+        checked_vector(py, "qd", &qd)
     }
 
     fn __repr__(&self) -> String {

@@ -116,6 +116,12 @@ pub fn dynamics_error(py: Python<'_>, e: DynamicsError) -> PyErr {
     raise(py, &DYNAMICS_ERROR, e.to_string())
 }
 
+/// A `chaindyn.DynamicsError` with a message of the bindings' own (a result that is not
+/// finite).
+pub fn dynamics_message(py: Python<'_>, message: String) -> PyErr {
+    raise(py, &DYNAMICS_ERROR, message)
+}
+
 /// Errors the core can return, mapped to their Python exception.
 pub trait IntoPyErr {
     fn into_py_err(self, py: Python<'_>) -> PyErr;
