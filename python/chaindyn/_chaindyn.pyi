@@ -2,14 +2,24 @@
 
 n is ``Arm.dof``; for a ``DualArm``, N12 = N1 + N2 is ``DualArm.dof`` and k = N12 − 6 its
 ``chain_dof``. Every array argument accepts any float64-convertible array-like (lists,
-tuples, float32 or integer arrays); a wrong shape or length, or a non-finite entry, raises
-``ValueError`` naming the argument (``"q: expected length 7, got 6"``). Results are fresh
-float64 numpy arrays.
+tuples, bool, integer or float32 arrays); a wrong shape or length, or a non-finite entry, raises
+``ValueError`` naming the argument (``"q: expected length 7, got 6"``); a complex, object,
+string or other non-numeric array (or a list of complex numbers) raises ``TypeError`` naming
+the argument (it is never cut to its real part). Results are fresh float64 numpy arrays; a
+computed result that is not finite (finite inputs too large for double precision, e.g.
+velocities of 1e200) raises ``DynamicsError`` naming the quantity
+(``"tau: the result is not finite (inf at index 2); ..."``), in a batch prefixed ``"row b: "``
+with the ``row`` attribute.
+
+Concurrent use of one object from several threads (e.g. ``sim.run_batch`` while
+``sim.run`` runs in another thread) raises ``RuntimeError``; no call raises
+``PanicException``. A free body's quaternion that is zero or not finite is a ``ValueError``.
 
 Batches (``*_batch``, ``Simulation.run_batch``, ``run_simulations``) take B states as (B, n)
 arrays (any B ≥ 0, any layout or dtype; B rows alike in every argument) and return (B, ...)
 arrays. They run over ``threads`` threads (``None``: rayon's global pool, one thread per
-core; an integer ≥ 1: a pool of that size, started at its first use and kept) with the GIL
+core; an integer from 1 to 4 × the available cores, else ``ValueError`` naming the cap: a
+pool of that size, shared by every batch asking for it, the last four sizes kept) with the GIL
 released, and each row is bit for bit the single-state call. A non-finite entry is a
 ``ValueError`` naming its row and column; a row that fails numerically raises the
 single-state call's exception for the first failing row, its message prefixed ``"row b: "``
@@ -48,7 +58,8 @@ class DynamicsError(ChaindynError):
     """A numerical failure at a given state: a mass matrix that is not positive definite; for
     a ``DualArm``, a constraint matrix A* of rank < 6 (the message names the rank; both arms
     singular in a common direction) or a projection onto the closed chain that does not
-    converge (the message gives the closure error and the iterations)."""
+    converge (the message gives the closure error and the iterations); a result that is not
+    finite (the message names the quantity, e.g. ``"qdd: the result is not finite ..."``)."""
 
 _Threads = Optional[int]
 
@@ -617,7 +628,8 @@ class Simulation:
     ``sim.controller = c`` installs a copy of ``c`` from the next step on.
 
     ``run`` releases the GIL, so other Python threads run meanwhile; touching the same
-    Simulation from another thread during a run raises RuntimeError ("Already borrowed")."""
+    Simulation from another thread during a run (any method, ``run_batch`` included) raises
+    RuntimeError ("Already borrowed")."""
 
     def __init__(
         self,
@@ -648,7 +660,10 @@ class Simulation:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
         record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
         everything up to the failing step, if the run diverges; the simulation should then be
-        discarded."""
+        discarded. Refused before any step: ValueError for a duration that is not finite or
+        is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
+        record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
+        — pass ``record_every`` to the constructor or run in shorter pieces."""
     def run_batch(self, q0: _Vec, duration: float, qd0: Optional[_Vec] = None, threads: _Threads = None) -> Dict[str, np.ndarray]:
         """B copies of this simulation started from q0 (B, N12) (and qd0 (B, N12), default
         zeros; projected onto the closed chain like ``q0``), run for ``duration`` seconds in
@@ -701,8 +716,9 @@ def run_simulations(
     its record comes back in the input order. A run that stops: ``on_error="raise"`` raises
     the first failing run's exception (as its ``run`` raises it, message prefixed
     ``"run i: "``, attribute ``index``) after every run is done; ``on_error="return"`` puts
-    that exception object in the run's place. ValueError if a simulation is listed twice
-    (or is running in another thread); TypeError for anything else than a simulation."""
+    that exception object in the run's place. ValueError if a simulation is listed twice,
+    RuntimeError if one is running in another thread; TypeError for anything else than a
+    simulation. Durations and record sizes are refused as ``Simulation.run`` refuses them."""
     ...
 
 
@@ -1074,7 +1090,10 @@ class ContactSimulation:
     def run(self, duration: float) -> ContactRecord:
         """Advance round(duration / dt) steps with the GIL released; returns the whole record.
         SeparationError (with .record, .time, .step, .force) when the contact separates;
-        SimulationError (with .record, .time, the cause chained) on another failure."""
+        SimulationError (with .record, .time, the cause chained) on another failure. Refused
+        before any step as ``Simulation.run`` refuses it: ValueError for a bad duration or
+        more than 10¹² steps, MemoryError if the record would pass 8 GiB (run in shorter
+        pieces, keeping what is needed of each record)."""
     def evaluate(self) -> Dict[str, _F64]:
         """The current state's f2c, fc, a_r, a_e, u_m, u_f, f_r, applied, motion_error, force_error."""
     @staticmethod

@@ -17,7 +17,7 @@ use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
 use nalgebra::DVector;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -515,9 +515,21 @@ pub fn run_simulations<'py>(
         .try_iter()
         .map_err(|_| PyTypeError::new_err("simulations: expected a sequence of chaindyn.Simulation or chaindyn.ContactSimulation"))?;
     let mut held = Vec::new();
+    let mut seen: Vec<usize> = Vec::new();
     for (i, item) in items.enumerate() {
         let item = item?;
-        let busy = || PyValueError::new_err(format!("simulations[{i}]: already in use (listed twice, or running in another thread)"));
+        let ptr = item.as_ptr() as usize;
+        let twice = seen.contains(&ptr);
+        seen.push(ptr);
+        // Listed twice: the caller's mistake (ValueError); borrowed elsewhere: a run or another
+        // call in progress in another thread (RuntimeError, as for the methods themselves).
+        let busy = || {
+            if twice {
+                PyValueError::new_err(format!("simulations[{i}]: already in use (listed twice)"))
+            } else {
+                PyRuntimeError::new_err(format!("simulations[{i}]: already in use (running in another thread)"))
+            }
+        };
         if let Ok(s) = item.cast::<Simulation>() {
             held.push(Held::Chain(s.try_borrow_mut().map_err(|_| busy())?));
         } else if let Ok(s) = item.cast::<ContactSimulation>() {

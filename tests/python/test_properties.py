@@ -1,0 +1,151 @@
+"""Properties of the Python API over random inputs (Hypothesis, derandomized: every run tries
+the same examples; no example database is written).
+
+- the mass matrix is symmetric positive definite;
+- inverse dynamics undoes forward dynamics: rnea(q, q̇, fd(q, q̇, τ)) = τ;
+- a batch row is exactly the single call;
+- finite inputs of any magnitude give finite outputs or a chaindyn error, never a crash or a
+  silent inf/NaN;
+- arrays of a wrong shape or dtype raise TypeError or ValueError naming the argument;
+- a free body's state derivative is finite for any nonzero quaternion, and a zero one is a
+  ValueError.
+
+The budget (examples per property) keeps the file to about half a minute."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import chaindyn
+import twopandas
+
+SETTINGS = settings(derandomize=True, database=None, deadline=None, max_examples=300,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+N = 7
+
+ARM = twopandas.panda(0.0, 0.0)
+
+
+def vectors(n=N, lo=-3.0, hi=3.0):
+    return hnp.arrays(np.float64, n, elements=st.floats(lo, hi, allow_nan=False, allow_infinity=False))
+
+
+# Any finite double, from tiny to 1e308, of either sign.
+ANY_FINITE = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@SETTINGS
+@given(q=vectors())
+def test_mass_matrix_is_symmetric_positive_definite(q):
+    M = ARM.mass_matrix(q)
+    assert np.array_equal(M, M.T)
+    assert np.linalg.eigvalsh(M).min() > 0.0
+
+
+@SETTINGS
+@given(q=vectors(), qd=vectors(), tau=vectors(lo=-50.0, hi=50.0))
+def test_rnea_undoes_forward_dynamics(q, qd, tau):
+    qdd = ARM.forward_dynamics(q, qd, tau)
+    back = ARM.rnea(q, qd, qdd)
+    scale = 1.0 + np.abs(tau).max() + np.abs(ARM.nonlinear_effects(q, qd)).max()
+    np.testing.assert_allclose(back, tau, atol=1e-9 * scale, rtol=0.0)
+
+
+@SETTINGS
+@given(rows=st.integers(0, 5).flatmap(lambda b: st.tuples(*[hnp.arrays(np.float64, (b, N), elements=st.floats(-3, 3))] * 3)),
+       threads=st.one_of(st.none(), st.integers(1, 4)))
+def test_batch_rows_equal_single_calls(rows, threads):
+    Q, V, U = rows
+    qdd = ARM.forward_dynamics_batch(Q, V, U, threads=threads)
+    tau = ARM.rnea_batch(Q, V, U, threads=threads)
+    M = ARM.mass_matrix_batch(Q, threads=threads)
+    for i in range(Q.shape[0]):
+        assert np.array_equal(qdd[i], ARM.forward_dynamics(Q[i], V[i], U[i]))
+        assert np.array_equal(tau[i], ARM.rnea(Q[i], V[i], U[i]))
+        assert np.array_equal(M[i], ARM.mass_matrix(Q[i]))
+
+
+METHODS = {
+    "fk": 1, "jacobian": 1, "mass_matrix": 1, "gravity_torques": 1, "potential_energy": 1,
+    "jdot_qdot": 2, "jdot_qdot_spatial": 2, "nonlinear_effects": 2, "op_space": 2, "kinetic_energy": 2,
+    "rnea": 3, "forward_dynamics": 3,
+}
+
+
+def _all_finite(x):
+    if isinstance(x, tuple):
+        return all(_all_finite(y) for y in x)
+    if isinstance(x, dict):
+        return all(_all_finite(y) for y in x.values())
+    return bool(np.all(np.isfinite(x)))
+
+
+@SETTINGS
+@given(method=st.sampled_from(sorted(METHODS)),
+       args=st.lists(hnp.arrays(np.float64, N, elements=ANY_FINITE), min_size=3, max_size=3))
+def test_finite_inputs_give_finite_outputs_or_a_chaindyn_error(method, args):
+    try:
+        out = getattr(ARM, method)(*args[:METHODS[method]])
+    except chaindyn.ChaindynError:
+        return
+    assert _all_finite(out), f"{method} returned a non-finite value without an error"
+
+
+@SETTINGS
+@given(q=hnp.arrays(np.float64, (4, N), elements=ANY_FINITE), qd=hnp.arrays(np.float64, (4, N), elements=ANY_FINITE))
+def test_finite_batch_inputs_give_finite_outputs_or_an_error_naming_the_row(q, qd):
+    try:
+        out = ARM.rnea_batch(q, qd, np.zeros_like(q))
+    except chaindyn.DynamicsError as e:
+        assert 0 <= e.row < 4 and str(e).startswith(f"row {e.row}: ")
+        with pytest.raises(chaindyn.DynamicsError):
+            ARM.rnea(q[e.row], qd[e.row], np.zeros(N))
+        return
+    assert np.all(np.isfinite(out))
+
+
+BAD_DTYPES = st.sampled_from([np.complex128, np.complex64, object, np.str_, "datetime64[s]"])
+
+
+@SETTINGS
+@given(method=st.sampled_from(sorted(METHODS)), which=st.integers(0, 2),
+       shape=st.one_of(st.just(()), hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=9)))
+def test_wrong_shapes_are_a_value_error_naming_the_argument(method, which, shape):
+    k = METHODS[method]
+    which = which % k
+    if shape == (N,):
+        return
+    args = [np.zeros(N) for _ in range(k)]
+    args[which] = np.zeros(shape)
+    names = ["q", "qd", "qdd" if method == "rnea" else "tau"]
+    with pytest.raises(ValueError, match=rf"^{names[which]}\b"):
+        getattr(ARM, method)(*args)
+
+
+@SETTINGS
+@given(method=st.sampled_from(sorted(METHODS)), which=st.integers(0, 2), dtype=BAD_DTYPES)
+def test_wrong_dtypes_are_a_type_error_naming_the_argument(method, which, dtype):
+    k = METHODS[method]
+    which = which % k
+    args = [np.zeros(N) for _ in range(k)]
+    args[which] = np.zeros(N).astype(dtype)
+    names = ["q", "qd", "qdd" if method == "rnea" else "tau"]
+    with pytest.raises(TypeError, match=rf"^{names[which]}\b"):
+        getattr(ARM, method)(*args)
+
+
+FREE = chaindyn.Environment.free_body(1.0, np.zeros(3), np.eye(3) * 0.01)
+
+
+@SETTINGS
+@given(quat=hnp.arrays(np.float64, 4, elements=st.floats(-10, 10)), v=vectors(6, -10, 10), fc=vectors(6, -100, 100))
+def test_free_body_derivative_for_any_quaternion(quat, v, fc):
+    q = np.concatenate([np.zeros(3), quat])
+    if np.linalg.norm(quat) < 1e-6:
+        with pytest.raises(ValueError, match="quaternion"):
+            FREE.derivative(q, v, np.zeros(3), fc)
+        return
+    qdot, vdot = FREE.derivative(q, v, np.zeros(3), fc)
+    assert np.all(np.isfinite(qdot)) and np.all(np.isfinite(vdot))
