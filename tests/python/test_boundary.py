@@ -334,7 +334,80 @@ def _table():
         stiffness=np.ones(7), rest=q, damping=np.ones(7))
     add("Circle", "__init__", chaindyn.Circle, center=np.zeros(3), radius=0.1, period=1.0,
         axis=np.array([0.0, 0.0, 1.0]), u=np.array([1.0, 0.0, 0.0]))
+    _more(add)
     return t
+
+
+def _more(add):
+    """The controllers, references, wrist, object and simulations."""
+    import test_contact_sim as tcs
+    import test_contact_wrist as tcw
+
+    grasps = np.stack(twopandas.grasps())
+    add("RigidObject", "__init__", chaindyn.RigidObject, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
+    add("PoseReference", "hold", chaindyn.PoseReference.hold, pose=_pose())
+    add("PoseReference", "minimum_jerk", chaindyn.PoseReference.minimum_jerk, from_pose=_pose(), to_pose=_pose((0.1, 0, 0)),
+        start=0.0, duration=1.0)
+    add("PoseReference", "sinusoid", chaindyn.PoseReference.sinusoid, center=_pose(), amplitude=np.full(6, 0.01), frequency=1.0)
+    add("WrenchReference", "constant", chaindyn.WrenchReference.constant, wrench=np.ones(6))
+    add("WrenchReference", "step", chaindyn.WrenchReference.step, before=np.zeros(6), after=np.ones(6), at=1.0)
+    add("WrenchReference", "squeeze", chaindyn.WrenchReference.squeeze, grasp1=grasps[0][:3, 3], grasp2=grasps[1][:3, 3],
+        newtons=10.0)
+    plant = twopandas.system()
+    q0 = twopandas.q0()
+    qd0 = np.zeros(N)
+    ctrl = chaindyn.DecoupledController(plant, q0=q0)
+    add("DecoupledController", "__init__", lambda q0, kp, kd, ki, eps: chaindyn.DecoupledController(plant, q0=q0, kp=kp, kd=kd, ki=ki, eps=eps),
+        q0=q0, kp=np.full(6, 100.0), kd=np.full(6, 20.0), ki=np.full(6, 5.0), eps=np.zeros(6))
+    add("DecoupledController", "tau_p", ctrl.tau_p, q=q0, qd=qd0)
+    add("DecoupledController", "tau_s", ctrl.tau_s, q=q0, qd=qd0, tau1s=np.zeros(6), tau2s=np.zeros(N - 6))
+    add("DecoupledController", "torque", lambda q, qd, f: ctrl.torque(q, qd, 0.0, f), q=q0, qd=qd0, f=np.zeros((2, 6)))
+    add("Simulation", "__init__", lambda q0, qd0, damping: chaindyn.Simulation(plant, ctrl, q0=q0, qd0=qd0, damping=damping),
+        q0=q0, qd0=qd0, damping=np.zeros(N))
+    sim = chaindyn.Simulation(plant, ctrl)
+    add("Simulation", "run_batch", lambda q0, qd0: sim.run_batch(q0, 0.001, qd0=qd0), q0=q0[None], qd0=qd0[None])
+    w = tcw.wrist()
+    flange, ee = _pose((0.5, 0.0, 0.3)), _pose((0.5, 0.0, 0.35))
+    add("CompliantWrist", "__init__", lambda com, inertia, stiffness, damping, rest, gravity:
+        chaindyn.CompliantWrist(0.3, com, inertia, stiffness, damping, rest=rest, gravity=gravity),
+        com=np.zeros(3), inertia=np.eye(3) * 1e-3, stiffness=np.eye(6) * 100.0, damping=np.eye(6), rest=_pose((0, 0, 0.05)),
+        gravity=np.array([0.0, 0.0, -9.81]))
+    add("CompliantWrist", "terms", w.terms, pose=ee, twist=np.zeros(6))
+    add("CompliantWrist", "wrench", w.wrench, flange=flange, flange_twist=np.zeros(6), ee=ee, ee_twist=np.zeros(6))
+    add("CompliantWrist", "flange_target", w.flange_target, f_cmd=np.zeros(6), ee=ee)
+    hc = chaindyn.HybridController(_pose((0.5, 0.0, 0.3)), [1.0, 0.0, 0.0], kp=10.0, kd=1.0)
+    add("HybridController", "__init__", lambda trajectory, force, force_rate:
+        chaindyn.HybridController(trajectory, force, kp=10.0, kd=1.0, force_rate=force_rate),
+        trajectory=_pose((0.5, 0.0, 0.3)), force=np.array([1.0, 0.0, 0.0]), force_rate=np.zeros(3))
+    add("HybridController", "measured_transmission", lambda measured_transmission: setattr(hc, "measured_transmission", measured_transmission),
+        measured_transmission=np.zeros(6))
+    add("HybridController", "update_integral", lambda f2c: hc.update_integral(0.0, 1e-3, f2c), f2c=np.zeros(3))
+    sc = np.eye(6)[:, :3]
+    add("HybridController", "control", lambda Phi_r, b_r, pose, twist, S_c, T2, contact_frame, v_e:
+        hc.control(0.0, Phi_r, b_r, pose, twist, S_c, T2=T2, contact_frame=contact_frame, v_e=v_e),
+        Phi_r=np.eye(6), b_r=np.zeros(6), pose=_pose((0.5, 0.0, 0.3)), twist=np.zeros(6), S_c=sc, T2=np.eye(6)[:, 3:],
+        contact_frame=_pose(), v_e=np.zeros(6))
+    arm = tcs.panda()
+    circle = chaindyn.Circle(tcs.PLATE, 0.05, 4.0, rotation=tcs.TOOL_DOWN)
+    X0, _, _ = circle.sample(0.0)
+    cq0 = tcs.ik(arm, X0, tcs.SEED)
+    env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
+    cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
+    add("ContactSimulation", "__init__", lambda q0, qd0, env_q0, env_v0, posture:
+        chaindyn.ContactSimulation(arm, env, chaindyn.Contact.face(), cctrl, q0, qd0, env_q0=env_q0, env_v0=env_v0,
+                                   posture=(posture, 20.0, 5.0)),
+        q0=cq0, qd0=np.zeros(7), env_q0=np.zeros(0), env_v0=np.zeros(0), posture=cq0)
+    csim = chaindyn.ContactSimulation(arm, env, chaindyn.Contact.face(), cctrl, cq0)
+    add("ContactSimulation", "set_arm_state", csim.set_arm_state, q=cq0, qd=np.zeros(7))
+    farm = tcw.panda_flange()
+    rest_inv = np.linalg.inv(tcs.homogeneous(p=(0.0, 0.0, 0.05)))
+    fq0 = tcs.ik(farm, X0 @ rest_inv, tcs.SEED)
+    add("ContactSimulation", "with_wrist", lambda q0, ee_pose, qd0, ee_twist, flange_gains, env_q0, env_v0, posture:
+        chaindyn.ContactSimulation.with_wrist(farm, w, env, chaindyn.Contact.face(), cctrl, q0, ee_pose, qd0=qd0,
+                                              ee_twist=ee_twist, flange_gains=flange_gains, env_q0=env_q0, env_v0=env_v0,
+                                              posture=(posture, 20.0, 5.0)),
+        q0=fq0, ee_pose=X0, qd0=np.zeros(7), ee_twist=np.zeros(6), flange_gains=np.array([100.0, 20.0, 100.0, 20.0]),
+        env_q0=np.zeros(0), env_v0=np.zeros(0), posture=fq0)
 
 
 def _entries():
@@ -346,22 +419,21 @@ def table():
     return _table()
 
 
+SETTERS = {("HybridController", "measured_transmission")}
+
+
 def test_the_table_covers_the_stubs(table):
     stubs = _stub_array_params()
     covered = {(o, n) for o, n, _, _ in table}
     for (owner, name), params in stubs.items():
         if (owner, name) in covered:
             entry = next(e for e in table if (e[0], e[1]) == (owner, name))
-            missing = [p for p in params if p not in entry[3] and p not in ("T2", "rotation", "gravity")]
+            # A property setter's argument is named after the property.
+            names = [name if (owner, name) in SETTERS else p for p in params]
+            missing = [p for p in names if p not in entry[3] and p not in ("T2", "rotation", "gravity")]
             assert not missing, f"{owner}.{name}: array arguments {missing} not in the table"
-    # The classes of the table are covered whole.
-    for owner in {o for o, _, _, _ in table}:
-        names = {n for (o, n) in stubs if o == owner}
-        assert names <= covered_names(table, owner), (owner, sorted(names - covered_names(table, owner)))
-
-
-def covered_names(table, owner):
-    return {n for o, n, _, _ in table if o == owner}
+    # Every callable of the stubs with an array argument is in the table.
+    assert set(stubs) <= covered, sorted(set(stubs) - covered, key=str)
 
 
 @pytest.mark.parametrize("i", _entries())
@@ -370,8 +442,8 @@ def test_complex_and_object_arrays_are_a_type_error(table, i, bad):
     owner, name, f, args = table[i]
     f(**args)  # the valid call succeeds
     for arg, value in args.items():
-        if not isinstance(value, np.ndarray):
-            continue
+        if not isinstance(value, np.ndarray) or (bad == "complex list" and value.size == 0):
+            continue  # an empty list is an empty array of floats
         if bad == "complex":
             wrong = value.astype(np.complex128) + 1e-3j
         elif bad == "object":
@@ -380,7 +452,8 @@ def test_complex_and_object_arrays_are_a_type_error(table, i, bad):
             wrong = (value.astype(np.complex128) + 1e-3j).tolist()
         else:
             wrong = value.astype(str)
-        with pytest.raises(TypeError, match=rf"^{arg}\b"):
+        # The message names the argument (or its item: f1, f2 of f).
+        with pytest.raises(TypeError, match=rf"^{arg}(\b|\d|\[)"):
             f(**{**args, arg: wrong})
 
 
