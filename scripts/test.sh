@@ -20,7 +20,7 @@ export VIRTUAL_ENV="$VENV"
 
 echo "== installing Python test dependencies"
 "$PY" -m pip install --quiet --disable-pip-version-check \
-    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4"
+    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7"
 # Peers of the performance comparison (benches/compare.py skips, and says so, any that is missing).
 "$PY" -m pip install --quiet --disable-pip-version-check "mujoco==4.0.*" "dynibo==0.5.*" "cmeel-eigen==3.4.*" \
     || echo "warning: a comparison peer (mujoco, dynibo, cmeel-eigen) did not install; benches/compare.py will skip it"

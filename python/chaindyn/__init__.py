@@ -58,6 +58,9 @@ from ._chaindyn import (
     ZeroTorque,
     __version__,
     run_simulations,
+    MAX_RECORD_BYTES,
+    MAX_RUN_STEPS,
+    MAX_THREADS,
 )
 from .log import Log, read_log
 
@@ -84,6 +87,9 @@ __all__ = [
     "Log",
     "read_log",
     "__version__",
+    "MAX_RECORD_BYTES",
+    "MAX_RUN_STEPS",
+    "MAX_THREADS",
 ]
 
 # Contact with an environment of unknown dynamics (MODEL.md §6, Featherstone).

@@ -4,8 +4,9 @@ n is ``Arm.dof``; for a ``DualArm``, N12 = N1 + N2 is ``DualArm.dof`` and k = N1
 ``chain_dof``. Every array argument accepts any float64-convertible array-like (lists,
 tuples, bool, integer or float32 arrays); a wrong shape or length, or a non-finite entry, raises
 ``ValueError`` naming the argument (``"q: expected length 7, got 6"``); a complex, object,
-string or other non-numeric array (or a list of complex numbers) raises ``TypeError`` naming
-the argument (it is never cut to its real part). Results are fresh float64 numpy arrays; a
+datetime or structured array (or a list of complex numbers) raises ``TypeError`` naming the
+argument (it is never cut to its real part); strings are parsed as numbers or refused with
+``ValueError``. Results are fresh float64 numpy arrays; a
 computed result that is not finite (finite inputs too large for double precision, e.g.
 velocities of 1e200) raises ``DynamicsError`` naming the quantity
 (``"tau: the result is not finite (inf at index 2); ..."``), in a batch prefixed ``"row b: "``
@@ -33,6 +34,14 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+
+MAX_RECORD_BYTES: int
+"""The most a simulation's record may take (8 GiB): a run whose record would grow past it is
+refused with MemoryError before it starts (use ``record_every`` or shorter runs)."""
+MAX_RUN_STEPS: int
+"""The most steps one run may take (10¹²); more is a ValueError."""
+MAX_THREADS: int
+"""The largest ``threads`` a batch accepts: 4 × the cores available to the process."""
 
 _Vec = npt.ArrayLike
 _Pose = npt.ArrayLike

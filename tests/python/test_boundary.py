@@ -182,14 +182,18 @@ def test_threads_are_capped():
     arm = twopandas.panda(0.0, 0.0)
     cap = 4 * os.cpu_count() if not hasattr(os, "sched_getaffinity") else 4 * len(os.sched_getaffinity(0))
     Q = np.zeros((2, 7))
-    for bad in [0, -1, cap + 1, 5000, 10**6]:
-        with pytest.raises(ValueError, match=rf"^threads: expected None or an integer from 1 to {cap}\b"):
+    for bad in [0, -1]:
+        with pytest.raises(ValueError, match=r"^threads: expected an integer ≥ 1 or None, got"):
             arm.rnea_batch(Q, Q, Q, threads=bad)
+    for bad in [cap + 1, 5000, 10**6]:
+        with pytest.raises(ValueError, match=rf"^threads: expected at most {cap} \(4 per available core\), got {bad}$"):
+            arm.rnea_batch(Q, Q, Q, threads=bad)
+    assert chaindyn.MAX_THREADS == cap
     arm.rnea_batch(Q, Q, Q, threads=cap)
     sim, q0 = _chain_sim()
-    with pytest.raises(ValueError, match=f"from 1 to {cap}"):
+    with pytest.raises(ValueError, match=f"at most {cap}"):
         sim.run_batch(q0[None, :], 0.001, threads=10**6)
-    with pytest.raises(ValueError, match=f"from 1 to {cap}"):
+    with pytest.raises(ValueError, match=f"at most {cap}"):
         chaindyn.run_simulations([sim], 0.001, threads=cap + 1)
 
 
@@ -437,7 +441,7 @@ def test_the_table_covers_the_stubs(table):
 
 
 @pytest.mark.parametrize("i", _entries())
-@pytest.mark.parametrize("bad", ["complex", "object", "complex list", "string"])
+@pytest.mark.parametrize("bad", ["complex", "object", "complex list", "datetime"])
 def test_complex_and_object_arrays_are_a_type_error(table, i, bad):
     owner, name, f, args = table[i]
     f(**args)  # the valid call succeeds
@@ -451,7 +455,7 @@ def test_complex_and_object_arrays_are_a_type_error(table, i, bad):
         elif bad == "complex list":
             wrong = (value.astype(np.complex128) + 1e-3j).tolist()
         else:
-            wrong = value.astype(str)
+            wrong = value.astype(np.int64).astype("datetime64[s]")
         # The message names the argument (or its item: f1, f2 of f).
         with pytest.raises(TypeError, match=rf"^{arg}(\b|\d|\[)"):
             f(**{**args, arg: wrong})

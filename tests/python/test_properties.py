@@ -106,7 +106,7 @@ def test_finite_batch_inputs_give_finite_outputs_or_an_error_naming_the_row(q, q
     assert np.all(np.isfinite(out))
 
 
-BAD_DTYPES = st.sampled_from([np.complex128, np.complex64, object, np.str_, "datetime64[s]"])
+BAD_DTYPES = st.sampled_from([np.complex128, np.complex64, object, "datetime64[s]", "timedelta64[ms]"])
 
 
 @SETTINGS
@@ -130,7 +130,7 @@ def test_wrong_dtypes_are_a_type_error_naming_the_argument(method, which, dtype)
     k = METHODS[method]
     which = which % k
     args = [np.zeros(N) for _ in range(k)]
-    args[which] = np.zeros(N).astype(dtype)
+    args[which] = np.zeros(N, dtype=np.int64).astype(dtype)
     names = ["q", "qd", "qdd" if method == "rnea" else "tau"]
     with pytest.raises(TypeError, match=rf"^{names[which]}\b"):
         getattr(ARM, method)(*args)

@@ -22,13 +22,14 @@ fn shape_text(shape: &[usize]) -> String {
 }
 
 /// Refuse a numpy array whose dtype cannot stand for real numbers: complex (numpy's cast
-/// would silently keep the real part), object (arbitrary Python objects), strings, bytes,
-/// dates and structured records. Booleans, integers and floats of any width pass (they
-/// convert exactly or by rounding to float64).
+/// would silently keep the real part), object (arbitrary Python objects), dates, durations
+/// and structured records. Booleans, integers and floats of any width pass (they convert
+/// exactly or by rounding to float64), and so do strings, which numpy's conversion parses as
+/// numbers or refuses with a `ValueError`.
 fn check_real_dtype(a: &Bound<'_, PyUntypedArray>, name: &str) -> PyResult<()> {
     let dtype = a.dtype();
     let kind = dtype.kind();
-    if matches!(kind, b'b' | b'i' | b'u' | b'f') {
+    if matches!(kind, b'b' | b'i' | b'u' | b'f' | b'U' | b'S') {
         return Ok(());
     }
     let what = match kind {
@@ -509,10 +510,11 @@ pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>>
     let cap = chaindyn::batch::max_threads();
     match usize::try_from(k).ok().and_then(std::num::NonZeroUsize::new) {
         Some(n) if n.get() <= cap => Ok(Some(n)),
-        _ => Err(PyValueError::new_err(format!(
-            "threads: expected None or an integer from 1 to {cap} ({} per available core), got {k}",
+        Some(_) => Err(PyValueError::new_err(format!(
+            "threads: expected at most {cap} ({} per available core), got {k}",
             chaindyn::batch::THREADS_PER_CORE
         ))),
+        None => Err(PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
     }
 }
 

@@ -46,5 +46,8 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
     contact::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_RECORD_BYTES", chaindyn::MAX_RECORD_BYTES)?;
+    m.add("MAX_RUN_STEPS", chaindyn::MAX_RUN_STEPS)?;
+    m.add("MAX_THREADS", chaindyn::batch::max_threads())?;
     Ok(())
 }

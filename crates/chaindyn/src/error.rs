@@ -141,7 +141,7 @@ pub const MAX_RUN_STEPS: u64 = 1_000_000_000_000;
 /// A run that is refused before it starts, because of its length.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RunLengthError {
-    #[error("duration must be finite and ≥ 0, got {duration}")]
+    #[error("duration: expected a finite value ≥ 0, got {duration}")]
     Duration { duration: f64 },
     #[error("duration {duration} s at dt = {dt} s is {steps:.3e} steps, more than the maximum of {max} steps per run")]
     TooManySteps { duration: f64, dt: f64, steps: f64, max: u64 },

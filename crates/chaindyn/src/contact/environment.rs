@@ -160,6 +160,7 @@ impl Environment {
             Environment::Fixed { pose } => *pose,
             Environment::FreeBody { .. } => SE3::new(*quat(q).to_rotation_matrix().matrix(), Vector3::new(q[0], q[1], q[2])),
             Environment::Passive(m) => {
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 crate::algorithms::forward_kinematics(&m.model, d, q);
                 d.tool_pose
@@ -198,6 +199,7 @@ impl Environment {
             }
             Environment::Passive(m) => {
                 let n = m.model.dof();
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 op_space(&m.model, d, q, v).map_err(ContactError::Environment)?;
                 // bᵉ at E += J D⁻¹ τ_p = Wᵀ (L⁻¹ τ_p), W = L⁻¹ Jᵀ from op_space.
@@ -250,6 +252,7 @@ impl Environment {
             Environment::Passive(m) => {
                 // q̈ = D⁻¹ (τ_p − C + Jₑᵀ f_E), f_E = [f; n + (P − E) × f].
                 let n = m.model.dof();
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 let r = data.p - d.tool_pose.translation;
                 let f_e = vec6(&lin(fc), &(ang(fc) + r.cross(&lin(fc))));
