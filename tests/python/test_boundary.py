@@ -201,7 +201,7 @@ def test_pools_are_shared_and_bounded():
     out = run_isolated("""
         import os, time, numpy as np, chaindyn, twopandas
         arm = twopandas.panda(0.0, 0.0)
-        cap = 4 * len(os.sched_getaffinity(0))
+        cap = min(4 * len(os.sched_getaffinity(0)), 16)  # bounded on many-core machines
         Q = np.zeros((64, 7))
         arm.rnea_batch(Q, Q, Q)  # the global pool
         def count():

@@ -402,6 +402,28 @@ mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
+    /// A size asked for again gets the same pool; only the last [`KEPT_POOLS`] sizes are kept;
+    /// a pool still in use when it is released is handed out again rather than doubled; more
+    /// than [`max_threads`] is refused.
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn pools_are_shared_and_bounded() {
+        let k = |n| NonZeroUsize::new(n).unwrap();
+        let a = pool(k(2)).unwrap();
+        assert!(std::sync::Arc::ptr_eq(&a, &pool(k(2)).unwrap()));
+        // Four other sizes push size 2 out of the kept ones, but `a` still holds it: the same
+        // pool comes back.
+        for n in 3..3 + KEPT_POOLS {
+            pool(k(n)).unwrap();
+        }
+        assert!(std::sync::Arc::ptr_eq(&a, &pool(k(2)).unwrap()));
+        drop(a);
+        let too_many = max_threads() + 1;
+        let err = with_threads(NonZeroUsize::new(too_many), || ()).unwrap_err();
+        assert_eq!(err.threads, too_many);
+        assert!(err.message.contains("at most"), "{err}");
+    }
+
     /// Each pool thread builds at most one workspace, however many blocks it runs; rows are
     /// written in place.
     #[test]

@@ -177,3 +177,23 @@ impl RunLengthError {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod run_length_tests {
+    use super::*;
+
+    #[test]
+    fn durations_and_record_sizes_are_checked() {
+        assert_eq!(RunLengthError::steps(1.0, 1e-3), Ok(1000));
+        assert_eq!(RunLengthError::steps(0.0, 1e-3), Ok(0));
+        for bad in [f64::NAN, f64::INFINITY, -1.0, -0.0 - 1e-300] {
+            assert!(matches!(RunLengthError::steps(bad, 1e-3), Err(RunLengthError::Duration { .. })), "{bad}");
+        }
+        assert!(matches!(RunLengthError::steps(1e308, 1e-3), Err(RunLengthError::TooManySteps { .. })));
+        assert!(matches!(RunLengthError::steps(1e10, 1e-3), Err(RunLengthError::TooManySteps { .. })));
+        assert!(RunLengthError::check_record(0, 1000, 1000).is_ok());
+        let e = RunLengthError::check_record(10, usize::MAX, 1000).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("rows") && text.contains("bytes") && text.contains("record_every"), "{text}");
+    }
+}

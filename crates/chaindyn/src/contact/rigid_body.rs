@@ -143,6 +143,22 @@ impl RigidBody {
 mod tests {
     use super::*;
 
+    /// A quaternion given from outside: any finite scale passes, zero or non-finite does not.
+    #[test]
+    fn quaternions_from_outside_are_checked() {
+        for (q, ok) in [
+            ([1.0, 0.0, 0.0, 0.0], true),
+            ([0.0, 0.0, 0.0, 2.0], true),
+            ([0.0; 4], false),
+            ([f64::NAN, 0.0, 0.0, 1.0], false),
+            ([1e-9, 0.0, 0.0, 0.0], false),
+            ([f64::INFINITY, 0.0, 0.0, 0.0], false),
+        ] {
+            assert_eq!(RigidBody::check_quaternion("q", &q).is_ok(), ok, "{q:?}");
+        }
+        assert!(RigidBody::check_quaternion("q", &[1.0, 0.0]).is_err());
+    }
+
     /// The closed-form `Φ` is the inverse of the spatial inertia at P.
     #[test]
     fn closed_form_phi_inverts_the_spatial_inertia() {
