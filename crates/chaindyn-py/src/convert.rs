@@ -8,7 +8,7 @@
 use chaindyn::{Vec6, SE3};
 use nalgebra::{DMatrix, Dim, Matrix, Matrix4, Storage, Vector3};
 use numpy::npyffi::{npy_intp, PyArrayObject, PyArray_Descr, NPY_BYTEORDER_CHAR, NPY_TYPES, PY_ARRAY_API};
-use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayDescr, PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayDescr, PyArrayDescrMethods, PyArrayLikeDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -21,8 +21,54 @@ fn shape_text(shape: &[usize]) -> String {
     }
 }
 
-/// Any array-like as a float64 array, or an error naming the argument.
+/// Refuse a numpy array whose dtype cannot stand for real numbers: complex (numpy's cast
+/// would silently keep the real part), object (arbitrary Python objects), dates, durations
+/// and structured records. Booleans, integers and floats of any width pass (they convert
+/// exactly or by rounding to float64), and so do strings, which numpy's conversion parses as
+/// numbers or refuses with a `ValueError`.
+fn check_real_dtype(a: &Bound<'_, PyUntypedArray>, name: &str) -> PyResult<()> {
+    let dtype = a.dtype();
+    let kind = dtype.kind();
+    if matches!(kind, b'b' | b'i' | b'u' | b'f' | b'U' | b'S') {
+        return Ok(());
+    }
+    let what = match kind {
+        b'c' => "complex",
+        b'O' => "object",
+        _ => "non-numeric",
+    };
+    let text = dtype.str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
+    Err(PyTypeError::new_err(format!("{name}: expected an array of real numbers, got a {what} array (dtype {text})")))
+}
+
+static ASARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+/// Any array-like as a float64 array, or an error naming the argument. An array-like that is
+/// not an ndarray goes through `numpy.asarray` first, so that its dtype is checked as an
+/// ndarray's is (a list of complex numbers is refused like a complex array).
 fn array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
+    let py = obj.py();
+    let converted;
+    let obj = match obj.cast::<PyUntypedArray>() {
+        Ok(a) => {
+            check_real_dtype(a, name)?;
+            obj
+        }
+        Err(_) => {
+            let asarray = ASARRAY.get_or_try_init(py, || -> PyResult<Py<PyAny>> { Ok(py.import("numpy")?.getattr("asarray")?.unbind()) })?;
+            converted = asarray.bind(py).call1((obj,)).map_err(|e| {
+                let msg = format!("{name}: expected an array of floats ({})", e.value(py));
+                if e.is_instance_of::<PyTypeError>(py) {
+                    PyTypeError::new_err(msg)
+                } else {
+                    PyValueError::new_err(msg)
+                }
+            })?;
+            let a = converted.cast::<PyUntypedArray>().map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of floats")))?;
+            check_real_dtype(a, name)?;
+            &converted
+        }
+    };
     obj.extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>().map_err(|e| {
         let py = obj.py();
         let msg = format!("{name}: expected an array of floats ({})", e.value(py));
@@ -299,6 +345,60 @@ pub fn out_vector<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> 
     }
 }
 
+/// The first non-finite value of `values` and its index, if any. One pass that the compiler
+/// vectorises; for the (n,) and (6, n) outputs of a call it costs a few nanoseconds.
+#[inline]
+fn first_non_finite(values: &[f64]) -> Option<(usize, f64)> {
+    if values.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        None
+    } else {
+        values.iter().copied().enumerate().find(|(_, v)| !v.is_finite())
+    }
+}
+
+/// An output that overflowed (finite inputs whose result is not finite, e.g. velocities of
+/// 1e200): a `chaindyn.DynamicsError` naming the quantity and where.
+#[cold]
+fn non_finite_output(py: Python<'_>, name: &str, value: f64, at: String) -> PyErr {
+    crate::errors::dynamics_message(py, format!("{name}: the result is not finite ({value} at {at}); the inputs are too large for double precision"))
+}
+
+/// [`out_vector`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+#[inline]
+pub fn checked_vector<'py>(py: Python<'py>, name: &str, v: &[f64]) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    match first_non_finite(v) {
+        None => Ok(out_vector(py, v)),
+        Some((i, x)) => Err(non_finite_output(py, name, x, format!("index {i}"))),
+    }
+}
+
+/// A computed scalar: a `DynamicsError` naming `name` if it is not finite.
+#[inline]
+pub fn checked_scalar(py: Python<'_>, name: &str, x: f64) -> PyResult<f64> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(non_finite_output(py, name, x, "the value".into()))
+    }
+}
+
+/// [`out_matrix`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+#[inline]
+pub fn checked_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(py: Python<'py>, name: &str, m: &Matrix<f64, R, C, S>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if let Some((i, j)) = (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| (i, j))).find(|&(i, j)| !m[(i, j)].is_finite()) {
+        return Err(non_finite_output(py, name, m[(i, j)], format!("({i}, {j})")));
+    }
+    Ok(out_matrix(py, m))
+}
+
+/// [`out_pose`] of a computed result: a `DynamicsError` naming `name` if an entry is not
+/// finite.
+pub fn checked_pose<'py>(py: Python<'py>, name: &str, x: &SE3) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    checked_matrix(py, name, &x.to_homogeneous())
+}
+
 /// A C-ordered 2-D float64 numpy array.
 pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
     py: Python<'py>,
@@ -403,16 +503,31 @@ pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize
     Ok((b.map_or(0, |(b, _)| b), out))
 }
 
-/// The `threads` argument of a batch: `None` (every core) or an integer ≥ 1.
+/// The `threads` argument of a batch: `None` (every core) or an integer from 1 to
+/// `chaindyn::batch::max_threads()` (4 × the available cores).
 pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>> {
-    match threads {
-        None => Ok(None),
-        Some(k) => usize::try_from(k)
-            .ok()
-            .and_then(std::num::NonZeroUsize::new)
-            .map(Some)
-            .ok_or_else(|| PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
+    let Some(k) = threads else { return Ok(None) };
+    let cap = chaindyn::batch::max_threads();
+    match usize::try_from(k).ok().and_then(std::num::NonZeroUsize::new) {
+        Some(n) if n.get() <= cap => Ok(Some(n)),
+        Some(_) => Err(PyValueError::new_err(format!(
+            "threads: expected at most {cap} ({} per available core), got {k}",
+            chaindyn::batch::THREADS_PER_CORE
+        ))),
+        None => Err(PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
     }
+}
+
+/// [`out_rows`] of computed batch results: a `DynamicsError` naming `name` and the row
+/// (attribute `.row`) of the first entry that is not finite.
+pub fn checked_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, name: &str, values: Vec<f64>, rows: usize, shape: D) -> PyResult<Bound<'py, numpy::PyArray<f64, D::Dim>>> {
+    if let Some((i, x)) = first_non_finite(&values) {
+        let width = values.len() / rows.max(1);
+        let row = i / width.max(1);
+        let err = non_finite_output(py, name, x, format!("entry {}", i % width.max(1)));
+        return Err(crate::errors::indexed(py, err, "row", "row", row));
+    }
+    out_rows(py, values, shape)
 }
 
 /// Row-major values as a C-ordered float64 array of `shape` (the values are moved, not copied).

@@ -119,6 +119,16 @@ impl Environment {
         }
     }
 
+    /// Check a position state `q` given from outside (its length is the caller's to check):
+    /// a free body's quaternion must be finite and nonzero ([`RigidBody::check_quaternion`]);
+    /// `what` names the state in the error. For boundaries; the algorithms do not check.
+    pub fn check_state(&self, what: &'static str, q: &[f64]) -> Result<(), ContactError> {
+        match self {
+            Environment::FreeBody { .. } => RigidBody::check_quaternion(what, q.get(3..7).unwrap_or(&[])),
+            _ => Ok(()),
+        }
+    }
+
     /// Position state of a free body at `pose` (`[o; w, x, y, z]`).
     pub fn free_body_state(pose: &SE3) -> Vec<f64> {
         let r = UnitQuaternion::from_matrix(&pose.rotation);
@@ -150,7 +160,7 @@ impl Environment {
             Environment::Fixed { pose } => *pose,
             Environment::FreeBody { .. } => SE3::new(*quat(q).to_rotation_matrix().matrix(), Vector3::new(q[0], q[1], q[2])),
             Environment::Passive(m) => {
-                // invariant: `Environment::data` gives a passive mechanism its arm data.
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 crate::algorithms::forward_kinematics(&m.model, d, q);
                 d.tool_pose
@@ -189,7 +199,7 @@ impl Environment {
             }
             Environment::Passive(m) => {
                 let n = m.model.dof();
-                // invariant: `Environment::data` gives a passive mechanism its arm data.
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 op_space(&m.model, d, q, v).map_err(ContactError::Environment)?;
                 // bᵉ at E += J D⁻¹ τ_p = Wᵀ (L⁻¹ τ_p), W = L⁻¹ Jᵀ from op_space.
@@ -242,7 +252,7 @@ impl Environment {
             Environment::Passive(m) => {
                 // q̈ = D⁻¹ (τ_p − C + Jₑᵀ f_E), f_E = [f; n + (P − E) × f].
                 let n = m.model.dof();
-                // invariant: `Environment::data` gives a passive mechanism its arm data.
+                // invariant: `data` is `self.new_data()` (the documented precondition), which holds the arm workspace of a passive environment.
                 let d = data.arm.as_mut().expect("passive data");
                 let r = data.p - d.tool_pose.translation;
                 let f_e = vec6(&lin(fc), &(ang(fc) + r.cross(&lin(fc))));
