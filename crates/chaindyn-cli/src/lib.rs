@@ -151,13 +151,15 @@ pub fn check_output(out: &Path, tmp: &Path, inputs: &[PathBuf], inputs_are: &str
         Ok(_) => return Err(format!("--out '{name}': '{}' is not a directory", parent.display())),
         Err(e) => return Err(format!("--out '{name}': cannot use the directory '{}': {e}", parent.display())),
     }
-    let inputs: Vec<std::fs::Metadata> = inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).collect();
+    // The same file by device and inode (any path, symbolic or hard link), or by canonical path.
+    let inputs: Vec<(std::fs::Metadata, Option<PathBuf>)> = inputs.iter().filter_map(|p| Some((std::fs::metadata(p).ok()?, std::fs::canonicalize(p).ok()))).collect();
     for (path, what) in [(out, "--out"), (tmp, "the temporary log")] {
         let Ok(meta) = std::fs::metadata(path) else { continue };
         if !meta.is_file() {
             return Err(format!("{what} '{}' is {}, not a log file", path.display(), kind_of(&meta.file_type())));
         }
-        if inputs.iter().any(|i| same_file(i, &meta)) {
+        let canonical = std::fs::canonicalize(path).ok();
+        if inputs.iter().any(|(m, c)| same_file(m, &meta) || (c.is_some() && *c == canonical)) {
             return Err(format!("{what} '{}' is {inputs_are}; choose another output", path.display()));
         }
     }

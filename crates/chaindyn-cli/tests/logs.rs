@@ -44,12 +44,19 @@ fn out_equal_to_the_scenario_is_refused_and_the_scenario_kept() {
     std::fs::write(&file, DEFAULT_SCENARIO).unwrap();
     one_line_error(&run(&["simulate", s(&file), "--out", s(&file)]), &["same.toml", "input"]);
     assert_eq!(std::fs::read_to_string(&file).unwrap(), DEFAULT_SCENARIO);
-    // The same file by another name: a relative path from inside the directory, and a hard link.
+    // The same file by another name: a relative path from inside the directory, a hard link
+    // and a symbolic link.
     let o = bin().current_dir(dir.path()).args(["simulate", s(&file), "--out", "./same.toml"]).output().unwrap();
     one_line_error(&o, &["same.toml"]);
     let link = dir.path().join("link.mcap");
     std::fs::hard_link(&file, &link).unwrap();
     one_line_error(&run(&["simulate", s(&file), "--out", s(&link)]), &["link.mcap", "input"]);
+    #[cfg(unix)]
+    {
+        let sym = dir.path().join("sym.mcap");
+        std::os::unix::fs::symlink(&file, &sym).unwrap();
+        one_line_error(&run(&["simulate", s(&file), "--out", s(&sym)]), &["sym.mcap", "input"]);
+    }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), DEFAULT_SCENARIO);
     assert!(!dir.path().join("same.toml.partial").exists());
 }
