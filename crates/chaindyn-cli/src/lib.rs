@@ -92,30 +92,11 @@ fn kind_of(ft: &std::fs::FileType) -> &'static str {
     }
 }
 
-/// Read a scenario file: a regular file (directories, devices, FIFOs and sockets are refused
-/// by name, before and after opening) of at most [`MAX_SCENARIO_BYTES`], as UTF-8.
+/// Read a scenario file with the core's bounded reader: a regular file (directories,
+/// devices, FIFOs and sockets are refused by name, before and after opening) of at most
+/// [`MAX_SCENARIO_BYTES`], as UTF-8.
 pub fn read_scenario(path: &Path) -> Result<String, String> {
-    use std::io::Read;
-    let name = path.display();
-    let meta = std::fs::metadata(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
-    if !meta.is_file() {
-        return Err(format!("{name}: cannot read: {} is {}, not a scenario file", name, kind_of(&meta.file_type())));
-    }
-    let file = std::fs::File::open(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
-    let meta = file.metadata().map_err(|e| format!("{name}: cannot read: {e}"))?;
-    if !meta.is_file() {
-        return Err(format!("{name}: cannot read: {} is {}, not a scenario file", name, kind_of(&meta.file_type())));
-    }
-    let too_big = || format!("{name}: the scenario file is larger than {MAX_SCENARIO_BYTES} bytes");
-    if meta.len() > MAX_SCENARIO_BYTES {
-        return Err(too_big());
-    }
-    let mut bytes = Vec::new();
-    file.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("{name}: cannot read: {e}"))?;
-    if bytes.len() as u64 > MAX_SCENARIO_BYTES {
-        return Err(too_big());
-    }
-    String::from_utf8(bytes).map_err(|e| format!("{name}: cannot read: not UTF-8 text ({e})"))
+    chaindyn::model::read_text_file(path, "scenario file", MAX_SCENARIO_BYTES).map_err(|e| e.to_string())
 }
 
 #[cfg(unix)]
