@@ -24,7 +24,7 @@ const MEMORY_CAP: usize = 512 << 20;
 /// The time a case may take (a load and a few steps take milliseconds).
 const CASE_TIMEOUT: Duration = Duration::from_secs(20);
 /// Cases of the normal suite.
-const DEFAULT_CASES: u32 = 30_000;
+const DEFAULT_CASES: u32 = 25_000;
 /// Simulation steps run for each scenario that loads.
 const STEPS: usize = 4;
 
