@@ -394,3 +394,15 @@ fn every_error_is_one_line_even_when_it_quotes_the_input() {
     let e = err(&arm(GOOD, "revolute").replace("name=\"head\"", "name=\"he\nad\""), &opts());
     assert_eq!(e, ModelError::BadName { kind: "link", name: "he\\nad".into() });
 }
+
+#[test]
+fn with_base_and_tool_pose_are_checked() {
+    let m = Model::from_urdf_str(&arm(GOOD, "revolute"), &opts()).unwrap();
+    let ok = SE3::from_xyz_rpy([0.1, 0.0, 0.0], [0.0, 0.0, 0.5]);
+    assert_eq!(m.with_base_pose(ok).unwrap().base_pose(), &ok);
+    assert_eq!(m.with_tool_pose(ok).unwrap().tool_pose(), &ok);
+    let nan = SE3::from_xyz_rpy([f64::NAN, 0.0, 0.0], [0.0; 3]);
+    assert!(matches!(m.with_base_pose(nan), Err(ModelError::BadPose { what: "base_pose", .. })));
+    let far = SE3::from_xyz_rpy([0.0, 0.0, 1e13], [0.0; 3]);
+    assert_eq!(bad_number(&m.with_tool_pose(far).unwrap_err()).0, "ArmOptions tool_pose");
+}

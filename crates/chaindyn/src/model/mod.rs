@@ -190,14 +190,18 @@ impl Model {
         self.inertias.iter().map(|i| i.mass).sum()
     }
 
-    /// The same arm with another base pose.
-    pub fn with_base_pose(&self, base_pose: SE3) -> Model {
-        Model { base_pose, ..self.clone() }
+    /// The same arm with another base pose (checked as [`ArmOptions::base_pose`]: a rigid
+    /// transform whose translation passes the magnitude rule).
+    pub fn with_base_pose(&self, base_pose: SE3) -> Result<Model, ModelError> {
+        urdf::check_pose("base_pose", &base_pose)?;
+        Ok(Model { base_pose, ..self.clone() })
     }
 
-    /// The same arm with another tool offset on the tip link.
-    pub fn with_tool_pose(&self, tool_pose: SE3) -> Model {
-        Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() }
+    /// The same arm with another tool offset on the tip link (checked as
+    /// [`ArmOptions::tool_pose`]).
+    pub fn with_tool_pose(&self, tool_pose: SE3) -> Result<Model, ModelError> {
+        urdf::check_pose("tool_pose", &tool_pose)?;
+        Ok(Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() })
     }
 
     /// The same arm under another gravity vector.

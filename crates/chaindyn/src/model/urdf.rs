@@ -451,7 +451,7 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
 }
 
 /// `base_pose` and `tool_pose` are rigid transforms whose translations pass the magnitude rule.
-fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
+pub(super) fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
     SE3::from_homogeneous(&pose.to_homogeneous()).map_err(|source| ModelError::BadPose { what, source })?;
     bounded_all(&|| format!("ArmOptions {what}"), "translation", pose.translation.as_slice())
 }
