@@ -406,3 +406,23 @@ fn with_base_and_tool_pose_are_checked() {
     let far = SE3::from_xyz_rpy([0.0, 0.0, 1e13], [0.0; 3]);
     assert_eq!(bad_number(&m.with_tool_pose(far).unwrap_err()).0, "ArmOptions tool_pose");
 }
+
+/// A serial chain of `n` revolute joints from `base` to `c{n}`.
+fn long_chain(n: usize) -> String {
+    let mut s = String::from("<robot name=\"long\"><link name=\"c0\"/>\n");
+    for k in 1..=n {
+        s += &link(&format!("c{k}"), GOOD);
+        s += &joint(&format!("q{k}"), "revolute", &format!("c{}", k - 1), &format!("c{k}"));
+    }
+    s + "</robot>"
+}
+
+#[test]
+fn a_chain_of_thousands_of_joints_is_refused_before_its_dense_matrices_exist() {
+    let limit = chaindyn::model::MAX_DOF;
+    let xml = long_chain(20_000);
+    let e = on_small_stack(move || Model::from_urdf_str(&xml, &ArmOptions::new("c20000")).unwrap_err());
+    assert_eq!(e, ModelError::TooManyJoints { dof: 20_000, limit });
+    let m = Model::from_urdf_str(&long_chain(limit), &ArmOptions::new(format!("c{limit}"))).unwrap();
+    assert_eq!(m.dof(), limit);
+}

@@ -60,6 +60,8 @@ pub enum ModelError {
     InertiaNotPositive { link: String, moments: [f64; 3] },
     #[error("link '{link}': principal moments {moments:?} violate the triangle inequality")]
     TriangleInequality { link: String, moments: [f64; 3] },
+    #[error("the chain has {dof} degrees of freedom, more than the limit of {limit}")]
+    TooManyJoints { dof: usize, limit: usize },
     #[error("the chain from '{base}' to '{tip}' has no movable joint")]
     NoJoints { base: String, tip: String },
     #[error("the mass matrix is singular: joint '{joint}' moves no mass (a massless chain?)")]

@@ -28,6 +28,10 @@ pub(crate) fn printable(s: &str) -> String {
     s.chars().map(|c| if c.is_control() { c.escape_default().collect() } else { c.to_string() }).collect()
 }
 
+/// The most degrees of freedom an arm may have: its `Data` holds dense n × n matrices (8 MB
+/// each at this size), so a URDF chain of many thousand joints is refused at load.
+pub const MAX_DOF: usize = 1000;
+
 /// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
 pub const MIN_MASS: f64 = 1e-12;
 

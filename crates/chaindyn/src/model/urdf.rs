@@ -536,6 +536,10 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         return Err(ModelError::UnlockedBranch { names: b.unlocked_branch });
     }
     let n = b.joints.len();
+    if n > super::MAX_DOF {
+        // `Data` holds dense n × n matrices: refuse before allocating them.
+        return Err(ModelError::TooManyJoints { dof: n, limit: super::MAX_DOF });
+    }
     if n == 0 {
         return Err(ModelError::NoJoints { base: robot.links[base].name.clone(), tip: opts.tip_link.clone() });
     }
