@@ -28,6 +28,10 @@ pub(crate) fn printable(s: &str) -> String {
     s.chars().map(|c| if c.is_control() { c.escape_default().collect() } else { c.to_string() }).collect()
 }
 
+/// The most degrees of freedom an arm may have: its `Data` holds dense n × n matrices (8 MB
+/// each at this size), so a URDF chain of many thousand joints is refused at load.
+pub const MAX_DOF: usize = 1000;
+
 /// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
 pub const MIN_MASS: f64 = 1e-12;
 
@@ -190,14 +194,18 @@ impl Model {
         self.inertias.iter().map(|i| i.mass).sum()
     }
 
-    /// The same arm with another base pose.
-    pub fn with_base_pose(&self, base_pose: SE3) -> Model {
-        Model { base_pose, ..self.clone() }
+    /// The same arm with another base pose (checked as [`ArmOptions::base_pose`]: a rigid
+    /// transform whose translation passes the magnitude rule).
+    pub fn with_base_pose(&self, base_pose: SE3) -> Result<Model, ModelError> {
+        urdf::check_pose("base_pose", &base_pose)?;
+        Ok(Model { base_pose, ..self.clone() })
     }
 
-    /// The same arm with another tool offset on the tip link.
-    pub fn with_tool_pose(&self, tool_pose: SE3) -> Model {
-        Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() }
+    /// The same arm with another tool offset on the tip link (checked as
+    /// [`ArmOptions::tool_pose`]).
+    pub fn with_tool_pose(&self, tool_pose: SE3) -> Result<Model, ModelError> {
+        urdf::check_pose("tool_pose", &tool_pose)?;
+        Ok(Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() })
     }
 
     /// The same arm under another gravity vector.

@@ -451,7 +451,7 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
 }
 
 /// `base_pose` and `tool_pose` are rigid transforms whose translations pass the magnitude rule.
-fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
+pub(super) fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
     SE3::from_homogeneous(&pose.to_homogeneous()).map_err(|source| ModelError::BadPose { what, source })?;
     bounded_all(&|| format!("ArmOptions {what}"), "translation", pose.translation.as_slice())
 }
@@ -536,6 +536,10 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         return Err(ModelError::UnlockedBranch { names: b.unlocked_branch });
     }
     let n = b.joints.len();
+    if n > super::MAX_DOF {
+        // `Data` holds dense n × n matrices: refuse before allocating them.
+        return Err(ModelError::TooManyJoints { dof: n, limit: super::MAX_DOF });
+    }
     if n == 0 {
         return Err(ModelError::NoJoints { base: robot.links[base].name.clone(), tip: opts.tip_link.clone() });
     }
