@@ -188,6 +188,12 @@ def test_threads_are_capped():
     for bad in [cap + 1, 5000, 10**6]:
         with pytest.raises(ValueError, match=rf"^threads: expected at most {cap} \(4 per available core\), got {bad}$"):
             arm.rnea_batch(Q, Q, Q, threads=bad)
+    with pytest.raises(ValueError, match=rf"^threads: expected at most {cap} .*, got {10**30}$"):
+        arm.rnea_batch(Q, Q, Q, threads=10**30)
+    with pytest.raises(ValueError, match=r"^threads: expected an integer ≥ 1 or None, got -1000000000000000000000000000000$"):
+        arm.rnea_batch(Q, Q, Q, threads=-10**30)
+    with pytest.raises(TypeError, match=r"^threads: expected an integer or None, got float"):
+        arm.rnea_batch(Q, Q, Q, threads=2.0)
     assert chaindyn.MAX_THREADS == cap
     arm.rnea_batch(Q, Q, Q, threads=cap)
     sim, q0 = _chain_sim()

@@ -369,7 +369,7 @@ impl Arm {
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
-        threads: Option<i64>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Mat2<'py>> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
@@ -388,7 +388,7 @@ impl Arm {
         q: &Bound<'py, PyAny>,
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
-        threads: Option<i64>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Mat2<'py>> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
@@ -406,7 +406,7 @@ impl Arm {
     /// `D[b]` is exactly `mass_matrix(q[b])`. Threads and errors as for
     /// `forward_dynamics_batch`.
     #[pyo3(signature = (q, threads=None))]
-    fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<i64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let threads = crate::convert::threads(threads)?;

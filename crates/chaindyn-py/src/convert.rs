@@ -504,16 +504,33 @@ pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize
 }
 
 /// The `threads` argument of a batch: `None` (every core) or an integer from 1 to
-/// `chaindyn::batch::max_threads()` (4 × the available cores).
-pub fn threads(threads: Option<i64>) -> PyResult<Option<std::num::NonZeroUsize>> {
-    let Some(k) = threads else { return Ok(None) };
+/// `chaindyn::batch::max_threads()` (4 × the available cores); an integer too large for 64
+/// bits is refused like any other beyond the cap.
+pub fn threads(threads: Option<&Bound<'_, PyAny>>) -> PyResult<Option<std::num::NonZeroUsize>> {
+    let Some(obj) = threads else { return Ok(None) };
+    if obj.is_none() {
+        return Ok(None);
+    }
     let cap = chaindyn::batch::max_threads();
+    let too_many = |k: &dyn std::fmt::Display| {
+        PyValueError::new_err(format!("threads: expected at most {cap} ({} per available core), got {k}", chaindyn::batch::THREADS_PER_CORE))
+    };
+    let k: i64 = match obj.extract() {
+        Ok(k) => k,
+        // An int beyond 64 bits: its sign decides which bound it breaks.
+        Err(_) if obj.cast::<pyo3::types::PyInt>().is_ok() => {
+            let negative = obj.lt(0).unwrap_or(false);
+            let text = obj.str().map(|s| s.to_string()).unwrap_or_default();
+            return Err(if negative { PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {text}")) } else { too_many(&text) });
+        }
+        Err(_) => {
+            let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+            return Err(PyTypeError::new_err(format!("threads: expected an integer or None, got {kind}")));
+        }
+    };
     match usize::try_from(k).ok().and_then(std::num::NonZeroUsize::new) {
         Some(n) if n.get() <= cap => Ok(Some(n)),
-        Some(_) => Err(PyValueError::new_err(format!(
-            "threads: expected at most {cap} ({} per available core), got {k}",
-            chaindyn::batch::THREADS_PER_CORE
-        ))),
+        Some(_) => Err(too_many(&k)),
         None => Err(PyValueError::new_err(format!("threads: expected an integer ≥ 1 or None, got {k}"))),
     }
 }

@@ -291,7 +291,7 @@ impl Simulation {
         q0: &Bound<'py, PyAny>,
         duration: f64,
         qd0: Option<&Bound<'py, PyAny>>,
-        threads: Option<i64>,
+        threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let ((plant, ctrl), options) = {
@@ -499,7 +499,7 @@ pub fn run_simulations<'py>(
     py: Python<'py>,
     simulations: &Bound<'py, PyAny>,
     duration: f64,
-    threads: Option<i64>,
+    threads: Option<&Bound<'_, PyAny>>,
     on_error: &str,
 ) -> PyResult<Bound<'py, PyList>> {
     if !(duration.is_finite() && duration >= 0.0) {
