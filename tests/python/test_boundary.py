@@ -518,6 +518,17 @@ def test_overflowing_results_are_a_dynamics_error_naming_the_quantity():
     arm.rnea(q, np.full(7, 1.0), q)
 
 
+def test_overflowing_closed_chain_results_are_a_dynamics_error():
+    case = dualcase.setup("panda+panda")
+    dual = case.system()
+    q = case.q0.copy()
+    big = np.full(dual.dof, 1e200)
+    for call in [lambda: dual.forward_dynamics(q, big, np.zeros(dual.dof)), lambda: dual.terms(q, big),
+                 lambda: dual.reduction(q, big)]:
+        with pytest.raises(chaindyn.DynamicsError, match=r"the result is not finite"):
+            call()
+
+
 def test_overflowing_batch_rows_are_named():
     arm = twopandas.panda(0.0, 0.0)
     Q = np.zeros((4, 7))

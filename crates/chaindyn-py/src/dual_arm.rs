@@ -4,7 +4,7 @@
 
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
-use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, out_vector, vector};
+use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -294,14 +294,15 @@ pub struct DualArmReduction {
 }
 
 impl DualArmReduction {
-    fn from_core(py: Python<'_>, red: &Reduction) -> Self {
-        DualArmReduction {
-            pi: out_matrix(py, &red.pi()).unbind(),
-            sigma: out_matrix(py, &red.sigma()).unbind(),
-            b: out_matrix(py, &red.b).unbind(),
-            b_dot_qd: out_vector(py, red.b_dot_qd.as_slice()).unbind(),
-            nu: out_vector(py, red.nu.as_slice()).unbind(),
-            t: out_matrix(py, &red.t).unbind(),
+    /// The reduction as arrays; a term that is not finite is a `DynamicsError` naming it.
+    fn from_core(py: Python<'_>, red: &Reduction) -> PyResult<Self> {
+        Ok(DualArmReduction {
+            pi: checked_matrix(py, "Pi", &red.pi())?.unbind(),
+            sigma: checked_matrix(py, "Sigma", &red.sigma())?.unbind(),
+            b: checked_matrix(py, "B", &red.b)?.unbind(),
+            b_dot_qd: checked_vector(py, "B_dot_qd", red.b_dot_qd.as_slice())?.unbind(),
+            nu: checked_vector(py, "nu", red.nu.as_slice())?.unbind(),
+            t: checked_matrix(py, "T", &red.t)?.unbind(),
             kind: match red.kind {
                 ReductionKind::Joints => "joints",
                 ReductionKind::Object => "object",
@@ -309,7 +310,7 @@ impl DualArmReduction {
             },
             selection: red.selection.clone(),
             choice: red.choice(),
-        }
+        })
     }
 }
 
@@ -556,7 +557,7 @@ impl DualArm {
         let choice = self.choice(kind, B, B_dot_qd, selection)?;
         let (m, d, r) = (&self.model, &mut self.data, &mut self.red);
         guard(py, || cc::reduce(m, d, &q, &qd, &choice, r))?;
-        Ok(DualArmReduction::from_core(py, &self.red))
+        DualArmReduction::from_core(py, &self.red)
     }
 
     /// Reduced-order forward dynamics at (q, q̇) with `red`'s choice of B: (ν̇, ε).
