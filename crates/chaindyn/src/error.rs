@@ -160,7 +160,7 @@ impl RunLengthError {
             return Err(RunLengthError::Duration { duration });
         }
         let steps = (duration / dt).round();
-        if !(steps <= MAX_RUN_STEPS as f64) {
+        if !steps.is_finite() || steps > MAX_RUN_STEPS as f64 {
             return Err(RunLengthError::TooManySteps { duration, dt, steps, max: MAX_RUN_STEPS });
         }
         Ok(steps as usize)
