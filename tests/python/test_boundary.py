@@ -188,6 +188,12 @@ def test_threads_are_capped():
     for bad in [cap + 1, 5000, 10**6]:
         with pytest.raises(ValueError, match=rf"^threads: expected at most {cap} \(4 per available core\), got {bad}$"):
             arm.rnea_batch(Q, Q, Q, threads=bad)
+    with pytest.raises(ValueError, match=rf"^threads: expected at most {cap} .*, got {10**30}$"):
+        arm.rnea_batch(Q, Q, Q, threads=10**30)
+    with pytest.raises(ValueError, match=r"^threads: expected an integer ≥ 1 or None, got -1000000000000000000000000000000$"):
+        arm.rnea_batch(Q, Q, Q, threads=-10**30)
+    with pytest.raises(TypeError, match=r"^threads: expected an integer or None, got float"):
+        arm.rnea_batch(Q, Q, Q, threads=2.0)
     assert chaindyn.MAX_THREADS == cap
     arm.rnea_batch(Q, Q, Q, threads=cap)
     sim, q0 = _chain_sim()
@@ -510,6 +516,17 @@ def test_overflowing_results_are_a_dynamics_error_naming_the_quantity():
             call()
     # The same inputs at a sane scale are fine.
     arm.rnea(q, np.full(7, 1.0), q)
+
+
+def test_overflowing_closed_chain_results_are_a_dynamics_error():
+    case = dualcase.setup("panda+panda")
+    dual = case.system()
+    q = case.q0.copy()
+    big = np.full(dual.dof, 1e200)
+    for call in [lambda: dual.forward_dynamics(q, big, np.zeros(dual.dof)), lambda: dual.terms(q, big),
+                 lambda: dual.reduction(q, big)]:
+        with pytest.raises(chaindyn.DynamicsError, match=r"the result is not finite"):
+            call()
 
 
 def test_overflowing_batch_rows_are_named():
