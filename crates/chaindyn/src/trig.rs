@@ -1,3 +1,16 @@
+// The argument reduction and the two kernels below are a translation of FreeBSD msun's
+// `e_rem_pio2.c` (optimized by Bruce D. Evans), `k_sin.c` and `k_cos.c`, which carry this
+// notice:
+//
+// ====================================================
+// Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+//
+// Developed at SunSoft, a Sun Microsystems, Inc. business.
+// Permission to use, copy, modify, and distribute this
+// software is freely granted, provided that this notice
+// is preserved.
+// ====================================================
+
 //! `sin` and `cos` of one angle together, inline, for joint angles.
 //!
 //! Forward kinematics needs `(sin qᵢ, cos qᵢ)` of every joint on every call; the C library's
@@ -8,6 +21,14 @@
 //! minimax polynomials on `[−π/4, π/4]` for the reduced argument and its tail. The polynomial
 //! coefficients are msun's. Error: below one ulp, like the C library; `|x| ≥ 2¹⁹ π/2` and
 //! non-finite inputs go to the standard library.
+//!
+//! Why not the `libm` crate (a port of the same code, called out of line): measured with
+//! `scripts/callgrind.sh` (instructions per call) on 2026-12-16, against this file
+//! in the same run, `libm::sincos` costs +2.3 % on one RK4 step of the default two-Panda task,
+//! +2.6 % on the controller, +2.7 % on the constrained forward dynamics, +0.1 % on the Panda
+//! CRBA and +5.9 % on the Panda RNEA; with thin LTO in the release profile +2.0 %, +1.7 %,
+//! +2.6 %, −0.02 % and +5.7 %. Thin LTO with this file gains at most 0.7 % (−0.2 %, −0.7 %,
+//! −0.1 %, −0.1 %, −0.2 %), so the profile stays without it.
 
 // The constants are written as msun publishes them (more digits than a double keeps; each
 // literal rounds to the intended double).
