@@ -11,12 +11,13 @@ the table says why.
    ``models/panda.urdf`` (fingers locked at 2 cm, tool frame 10 cm beyond the hand) and
    ``models/ur5.urdf`` (tool 10 cm beyond ``tool0``), both with g = 9.80665 m/s² (dynibo's
    fixed value), and the two-Panda box of ``tests/python/twopandas.py`` — and each pair is
-   compared on a few random states: RNEA, CRBA (symmetrised), forward dynamics (ABA),
+   compared on a few random states: RNEA, CRBA (symmetrised), forward dynamics (each
+   library's own method: chaindyn CRBA + Cholesky, Pinocchio ABA, MuJoCo ``mj_forward``),
    the tool Jacobian (world-aligned at the tool origin), ``J M⁻¹ Jᵀ`` at the tool, and the
    constrained forward dynamics of the closed chain (joint accelerations). chaindyn must
    match Pinocchio to 1e-8 (relative, ‖a − b‖∞ / ‖b‖∞): otherwise the exit status is 1.
    MuJoCo and dynibo are reported only; MuJoCo's welds are soft, so its closed-chain
-   accelerations are not the exact ones (see /work/shared/STACK.md).
+   accelerations are not the exact ones (see the comparison notes in README.md).
 2. **Timing from Python**, interleaved in one process: in every round each library runs a
    batch of N calls of the operation (the order rotating from round to round), timed with
    ``time.perf_counter_ns``; one sample = batch time / N. Reported: min / median / max per
@@ -88,7 +89,7 @@ ARMS = {
 ARM_OPS = [
     ("rnea", "RNEA"),
     ("crba", "CRBA"),
-    ("fd", "forward dynamics (ABA)"),
+    ("fd", "forward dynamics"),
     ("jacobian", "tool Jacobian"),
     ("jminvjt", "`J M⁻¹ Jᵀ` at the tool"),
 ]
@@ -346,8 +347,7 @@ class PinArmLib:
 
     def delassus(self, q):
         """J M⁻¹ Jᵀ at the tool in the tool frame: Pinocchio's Delassus matrix of one
-        CONTACT_6D constraint on the tool frame (single body: exact, unlike the two-body
-        case of STACK.md)."""
+        CONTACT_6D constraint on the tool frame (exact for a single body)."""
         return pin.computeDelassusMatrix(self.model, self.ddata, q, self.dcms, self.dcds, 0.0)
 
     def jminvjt(self, q, qd=None):

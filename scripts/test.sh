@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # The whole test suite (Rust + Python) on a fresh machine:
-#   1. a venv at .venv (created if missing) with numpy, pytest, maturin and the
-#      Pinocchio oracle (pin, example-robot-data);
-#   2. cargo test --release -p chaindyn (the core crate's tests);
-#   3. pip install . (maturin, release) and pytest tests/python.
+#   1. a venv at .venv (created if missing) with the Python test dependencies: numpy,
+#      pytest, maturin, the Pinocchio oracle (pin, example-robot-data), mcap, matplotlib and
+#      hypothesis; then, best effort, the performance-comparison peers (mujoco, dynibo,
+#      cmeel-eigen), whose absence only warns;
+#   2. cargo test --release -p chaindyn -p chaindyn-cli (the core crate's unit, integration
+#      and doc tests, including the check that every file of tests/rust/ is registered, and
+#      the CLI's tests);
+#   3. pip install . (the chaindyn-py bindings through maturin, release) and pytest
+#      tests/python; a run that collects no test fails.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT="$(pwd)"

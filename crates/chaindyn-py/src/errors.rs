@@ -12,7 +12,11 @@
 //!   `.time` the time the core names, `__cause__` the closed-chain error if there was one.
 //!
 //! - `SeparationError(SimulationError)`: a contact simulation stopped because the unilateral
-//!   contact separates (the robot would have to pull); `.record`, `.time`, `.step`, `.force`.
+//!   contact separates: the robot would have to pull (`.tipping` is `False`, `.force` the
+//!   negative force coordinate), or a face contact tips over because its centre of pressure
+//!   leaves the face (`.tipping` is `True`, `.force` is `None`, `.center_of_pressure` the
+//!   `(x, y)` point in the face's axes, m, set only in this case); always `.record`, `.time`,
+//!   `.step`.
 //!
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
@@ -86,9 +90,12 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         new_class(py, "SeparationError", PyTuple::new(py, [simulation.bind(py).clone()])?,
                   "A contact simulation stopped because the unilateral contact separates: the \
                    contact force coordinate that must stay >= 0 became negative (the robot \
-                   would have to pull on the surface). The message names the time and step. \
+                   would have to pull on the surface), or a face contact tips over (its centre \
+                   of pressure leaves the face). The message names the time and step. \
                    Attributes: record (ContactRecord up to and including that step), time \
-                   (float), step (int), force (float, the negative force coordinate).",
+                   (float), step (int), force (float, the negative force coordinate; None when \
+                   tipping), tipping (bool), center_of_pressure ((x, y) in the face's axes, m; \
+                   set only when tipping).",
                   &["record", "time", "step", "force"])
     })?;
     m.add("ChaindynError", base.clone_ref(py))?;
@@ -223,8 +230,9 @@ impl IntoPyErr for ContactError {
     }
 }
 
-/// A contact run that stopped at time `time`: a separation is a `chaindyn.SeparationError`
-/// (`.record`, `.time`, `.step`, `.force`); any other contact error is a
+/// A contact run that stopped at time `time`: a separation or a tipping-over is a
+/// `chaindyn.SeparationError` (`.record`, `.time`, `.step`, `.force`, `.tipping`, and
+/// `.center_of_pressure` when tipping); any other contact error is a
 /// `chaindyn.SimulationError` (`.record`, `.time`) whose `__cause__` is the mapped error.
 pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAny>, time: f64) -> PyErr {
     let (err, ok) = match e {

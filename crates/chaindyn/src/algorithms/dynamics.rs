@@ -1,5 +1,6 @@
-//! Forward dynamics and the operational-space inverse inertia, by Cholesky of `D` (faer,
-//! in place, allocation-free).
+//! Forward dynamics and the operational-space inverse inertia, by Cholesky of `D` (in place,
+//! allocation-free): the hand-written per-size kernels below up to [`SMALL`] degrees of
+//! freedom (every arm shipped), faer's in-place routines above.
 
 use super::crba::crba_from_kinematics;
 use super::jacobian::{classical_bias_from_motion, jacobian_from_kinematics, spatial_bias_from_motion, tool_motion_after_nle};
