@@ -36,7 +36,9 @@ for rev in "${revs[@]}"; do
     fi
     # Each source tree gets its own target dir, seeded from this checkout's so that the
     # dependencies are not rebuilt (cargo keys them by version, not by path).
-    tgt="$OUT/target-$tag"
+    # CALLGRIND_TARGET: one target dir for every revision (the dependencies are built once;
+    # each revision's binary is measured right after it is built).
+    tgt="${CALLGRIND_TARGET:-$OUT/target-$tag}"
     if [[ ! -d "$tgt" && -d "$ROOT/target/release" ]]; then
         mkdir -p "$tgt" && cp -r "$ROOT/target/release" "$tgt/release"
     fi
