@@ -26,6 +26,7 @@ pub mod control;
 pub mod contact;
 pub mod data;
 pub mod error;
+mod linalg;
 pub mod model;
 pub mod scenarios;
 pub mod sim;

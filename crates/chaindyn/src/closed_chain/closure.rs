@@ -7,6 +7,7 @@ use super::terms::constraint_jacobians;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
 use crate::error::ClosedChainError;
+use crate::linalg::llt::gram6;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
 use nalgebra::Matrix6;
 
@@ -40,11 +41,7 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
             m[(c, r)] = m[(r, c)];
         }
     }
-    let scale = m.diagonal().max();
-    match nalgebra::Cholesky::new(m) {
-        Some(ch) if (0..6).all(|k| ch.l_dirty()[(k, k)].powi(2) > 1e-12 * scale) => Ok(ch),
-        _ => Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) }),
-    }
+    gram6(m).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
 }
 
 /// Largest joint change of one projection step.

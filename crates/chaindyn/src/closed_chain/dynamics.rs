@@ -17,13 +17,12 @@
 use super::model::{DualArmData, DualArmModel};
 use super::terms::{kinematic_terms, object_terms};
 use crate::algorithms::check_len;
-use crate::algorithms::dynamics::{by_size, factor_mass_matrix, small_cholesky, small_llt_solve_col, small_lower, SMALL};
+use crate::algorithms::dynamics::factor_mass_matrix;
 use crate::error::ClosedChainError;
+use crate::linalg::llt::Llt6;
+use crate::linalg::{by_size, RANK_EIGEN_TOL, SCHUR_PIVOT_TOL, SMALL};
 use crate::spatial::{ang, lin, vec6, Vec6};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
-
-/// Relative pivot size below which the 6 × 6 Schur complement counts as singular.
-const SCHUR_TOL: f64 = 1e-12;
 
 /// Rank of `A*` (singular values above `1e-6 σ_max`), for error reports.
 pub(crate) fn rank_of_a_star(data: &DualArmData) -> usize {
@@ -38,46 +37,12 @@ pub(crate) fn rank_of_a_star(data: &DualArmData) -> usize {
     };
     let ev = SymmetricEigen::new(aat).eigenvalues;
     let max = ev.max().max(0.0);
-    ev.iter().filter(|&&e| e > 1e-12 * max).count()
-}
-
-/// Lower Cholesky factor of a symmetric positive definite 6 × 6 matrix (only its lower
-/// triangle is read; the strict upper triangle keeps the matrix's), by the hand-written kernel
-/// of the arm mass matrices. `None` if a pivot is not positive or `L_kk² ≤ tol ·
-/// max diag`.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Llt6(Matrix6<f64>);
-
-impl Llt6 {
-    pub(crate) fn new(mut m: Matrix6<f64>, tol: f64) -> Option<Self> {
-        let scale = m.diagonal().max();
-        small_cholesky::<6>(m.as_mut_slice()).ok()?;
-        (0..6).all(|k| m[(k, k)] * m[(k, k)] > tol * scale).then_some(Llt6(m))
-    }
-    /// `x ← M⁻¹ x`.
-    #[inline]
-    pub(crate) fn solve_mut(&self, x: &mut Vec6) {
-        small_llt_solve_col::<6>(self.0.as_slice(), &mut x.data.0[0]);
-    }
-    #[inline]
-    pub(crate) fn solve(&self, x: &Vec6) -> Vec6 {
-        let mut y = *x;
-        self.solve_mut(&mut y);
-        y
-    }
-    /// `L⁻¹ X` (forward substitution only) for six right-hand sides, so that
-    /// `Xᵀ M⁻¹ X = (L⁻¹X)ᵀ (L⁻¹X)`.
-    #[inline]
-    pub(crate) fn half_solve_matrix(&self, x: &Matrix6<f64>) -> Matrix6<f64> {
-        let mut y = *x;
-        small_lower::<6>(self.0.as_slice(), y.as_mut_slice());
-        y
-    }
+    ev.iter().filter(|&&e| e > RANK_EIGEN_TOL * max).count()
 }
 
 /// Cholesky of a 6 × 6 SPD matrix, or `RankDeficient` if it is (numerically) singular.
 pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<Llt6, ClosedChainError> {
-    Llt6::new(m, SCHUR_TOL).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
+    Llt6::new(m, SCHUR_PIVOT_TOL).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
 }
 
 /// The forward substitution of one arm: with `D_i = L Lᵀ` (`l`, column-major n × n, lower),

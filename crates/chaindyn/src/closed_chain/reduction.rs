@@ -11,10 +11,10 @@ use super::terms::terms;
 use crate::algorithms::check_len;
 use crate::error::ClosedChainError;
 use crate::spatial::Vec6;
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::llt;
-use faer::linalg::lu::partial_pivoting as plu;
-use faer::{MatMut, MatRef, Par};
+use crate::linalg::llt::{dense_factor, dense_scratch, dense_solve};
+use crate::linalg::lu::{pivot_check, DenseLu, SmallLu};
+use crate::linalg::qr::pivot_columns;
+use faer::dyn_stack::{MemBuffer, StackReq};
 use nalgebra::{DMatrix, DMatrixView, DVector, Matrix6};
 
 /// How B is chosen.
@@ -62,15 +62,13 @@ pub struct Reduction {
     inverse: bool,
     /// T's factorisation: the `M_F` LU of [`structured_factor`] (joints: 6 × 6, object: the two
     /// 6 × 6 blocks of [`ArmBlocks`] when six joints of each arm are free, else 12 × 12;
-    /// the free joints in `pivots`), or faer's LU of the whole T in `lu`, `perm`, `perm_inv`.
+    /// the free joints in `pivots`), or faer's LU of the whole T in `dense_lu`.
     lu6: SmallLu<6>,
     lu12: SmallLu<12>,
     arm_blocks: ArmBlocks,
     /// The object choice is factored by `arm_blocks` (not `lu12`).
     split: bool,
-    lu: DMatrix<f64>,
-    perm: Vec<usize>,
-    perm_inv: Vec<usize>,
+    dense_lu: DenseLu,
     qr: DMatrix<f64>,
     pivots: Vec<usize>,
     m_red: DMatrix<f64>,
@@ -85,10 +83,8 @@ impl Reduction {
         let n = model.dof();
         let k = n - 6;
         let req = StackReq::any_of(&[
-            plu::factor::lu_in_place_scratch::<usize, f64>(n, n, Par::Seq, Default::default()),
-            plu::solve::solve_in_place_scratch::<usize, f64>(n, n, Par::Seq),
-            llt::factor::cholesky_in_place_scratch::<f64>(n, Par::Seq, Default::default()),
-            llt::solve::solve_in_place_scratch::<f64>(n, 6, Par::Seq),
+            DenseLu::scratch(n),
+            dense_scratch(n, 6),
         ]);
         Self {
             kind: ReductionKind::Joints,
@@ -105,9 +101,7 @@ impl Reduction {
             lu12: SmallLu::default(),
             arm_blocks: ArmBlocks::default(),
             split: false,
-            lu: DMatrix::zeros(n, n),
-            perm: vec![0; n],
-            perm_inv: vec![0; n],
+            dense_lu: DenseLu::new(n),
             qr: DMatrix::zeros(12, n),
             pivots: Vec::with_capacity(n),
             m_red: DMatrix::zeros(k, k),
@@ -145,45 +139,6 @@ impl std::fmt::Debug for Reduction {
 
 fn err(message: impl Into<String>) -> ClosedChainError {
     ClosedChainError::Reduction { message: message.into() }
-}
-
-/// Column-pivoted Householder QR of the `rows × n` matrix in `a` (overwritten): the first
-/// `rows` pivot columns go to `pivots`. Fails with the numerical rank if a pivot column is
-/// (relatively) zero.
-fn pivot_columns(a: &mut DMatrix<f64>, rows: usize, pivots: &mut Vec<usize>) -> Result<(), usize> {
-    let n = a.ncols();
-    pivots.clear();
-    pivots.extend(0..n);
-    let scale = (0..n).map(|j| a.view((0, j), (rows, 1)).norm()).fold(0.0, f64::max);
-    for k in 0..rows {
-        // Pick the remaining column with the largest norm below row k.
-        let (best, norm) = (k..n).map(|j| (j, a.view((k, j), (rows - k, 1)).norm())).fold((k, -1.0), |m, x| if x.1 > m.1 { x } else { m });
-        if !(norm > 1e-9 * scale) {
-            return Err(k);
-        }
-        a.swap_columns(k, best);
-        pivots.swap(k, best);
-        // Householder reflector on column k, rows k..rows.
-        let alpha = if a[(k, k)] > 0.0 { -norm } else { norm };
-        a[(k, k)] -= alpha;
-        let vnorm2: f64 = (k..rows).map(|r| a[(r, k)] * a[(r, k)]).sum();
-        if vnorm2 > 0.0 {
-            for j in k + 1..n {
-                let dot: f64 = (k..rows).map(|r| a[(r, k)] * a[(r, j)]).sum();
-                let s = 2.0 * dot / vnorm2;
-                for r in k..rows {
-                    let v = a[(r, k)];
-                    a[(r, j)] -= s * v;
-                }
-            }
-        }
-        a[(k, k)] = alpha;
-        for r in k + 1..rows {
-            a[(r, k)] = 0.0;
-        }
-    }
-    pivots.truncate(rows);
-    Ok(())
 }
 
 /// The joints not among `pivots`, ascending, into `out`.
@@ -342,16 +297,13 @@ impl Reduction {
     /// object choices the small solves of [`structured_solve`], for a given B faer's LU solve.
     /// Allocates nothing.
     pub(crate) fn solve(&mut self, rhs: &[f64], x: &mut [f64]) {
-        let n = self.t.nrows();
         match self.kind {
             ReductionKind::Joints => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu6, rhs, x),
             ReductionKind::Object if self.split => structured_solve(&self.t, &self.selection, &self.pivots, &self.arm_blocks, rhs, x),
             ReductionKind::Object => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu12, rhs, x),
             ReductionKind::Given => {
                 x.copy_from_slice(rhs);
-                let lu = MatRef::from_column_major_slice(self.lu.as_slice(), n, n);
-                let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
-                plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(x, n, 1), Par::Seq, MemStack::new(&mut self.mem));
+                self.dense_lu.solve(x, 1, &mut self.mem);
             }
         }
     }
@@ -369,45 +321,16 @@ impl Reduction {
             ReductionKind::Object => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu12, &mut self.t_inv),
             ReductionKind::Given => {
                 self.t_inv.fill_with_identity();
-                let lu = MatRef::from_column_major_slice(self.lu.as_slice(), n, n);
-                let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
-                plu::solve::solve_in_place(lu, lu, perm, MatMut::from_column_major_slice_mut(self.t_inv.as_mut_slice(), n, n), Par::Seq, MemStack::new(&mut self.mem));
+                self.dense_lu.solve(self.t_inv.as_mut_slice(), n, &mut self.mem);
             }
         }
         self.inverse = true;
     }
 }
 
-/// `Err(min_pivot)` unless the smallest LU pivot exceeds `1e-10 · max |T_ij|` (T singular).
-fn pivot_check(min_pivot: f64, scale: f64) -> Result<(), f64> {
-    if min_pivot > 1e-10 * scale {
-        Ok(())
-    } else {
-        Err(min_pivot)
-    }
-}
-
-/// faer's LU of the whole N12 × N12 `T` into `red.lu`; `Err(smallest pivot)` if T is singular.
+/// faer's LU of the whole N12 × N12 `T` into `red.dense_lu`; `Err(smallest pivot)` if T is singular.
 fn general_factor(red: &mut Reduction, scale: f64) -> Result<(), f64> {
-    let n = red.t.nrows();
-    red.lu.copy_from(&red.t);
-    let lu = MatMut::from_column_major_slice_mut(red.lu.as_mut_slice(), n, n);
-    plu::factor::lu_in_place(lu, &mut red.perm, &mut red.perm_inv, Par::Seq, MemStack::new(&mut red.mem), Default::default());
-    let min_pivot = (0..n).map(|i| red.lu[(i, i)].abs()).fold(f64::INFINITY, f64::min);
-    pivot_check(min_pivot, scale)
-}
-
-/// LU factors of an M × M matrix (partial pivoting, on the stack): [`lu_factor`], [`lu_solve`].
-#[derive(Clone, Copy, Debug)]
-struct SmallLu<const M: usize> {
-    a: [[f64; M]; M],
-    perm: [usize; M],
-}
-
-impl<const M: usize> Default for SmallLu<M> {
-    fn default() -> Self {
-        SmallLu { a: [[0.0; M]; M], perm: [0; M] }
-    }
+    red.dense_lu.factor(&red.t, scale, &mut red.mem)
 }
 
 /// `y ← M_F⁻¹ y` from a factorisation of the m × m `M_F` of [`structured_factor`].
@@ -417,7 +340,7 @@ trait SolveFree<const M: usize> {
 
 impl<const M: usize> SolveFree<M> for SmallLu<M> {
     fn solve_free(&self, y: &mut [f64; M]) {
-        lu_solve(&self.a, &self.perm, y);
+        self.solve(y);
     }
 }
 
@@ -449,7 +372,7 @@ impl ArmBlocks {
                     *x = sign * tj;
                 }
             }
-            min_pivot = min_pivot.min(lu_factor(&mut lu.a, &mut lu.perm));
+            min_pivot = min_pivot.min(lu.factor());
         }
         pivot_check(min_pivot, scale)
     }
@@ -465,7 +388,7 @@ impl SolveFree<12> for ArmBlocks {
             u[1][k] = g + c1 * a;
         }
         for (arm, u) in u.iter_mut().enumerate() {
-            lu_solve(&self.lu[arm].a, &self.lu[arm].perm, u);
+            self.lu[arm].solve(u);
             y[6 * arm..6 * arm + 6].copy_from_slice(u);
         }
     }
@@ -484,7 +407,7 @@ fn structured_factor<const M: usize>(t: &DMatrix<f64>, selection: &[usize], free
     for (f, &j) in free.iter().enumerate() {
         lu.a[f].copy_from_slice(&t[j * n..j * n + M]);
     }
-    let min_pivot = lu_factor(&mut lu.a, &mut lu.perm);
+    let min_pivot = lu.factor();
     pivot_check(min_pivot, scale)
 }
 
@@ -529,65 +452,6 @@ fn structured_inverse<const M: usize>(t: &DMatrix<f64>, selection: &[usize], fre
         lu.solve_free(&mut x);
         for (&xf, &j) in x.iter().zip(free) {
             t_inv[c * n + j] = xf;
-        }
-    }
-}
-
-/// In-place LU with partial pivoting of the M × M `a` (`a[c]` is column c; `P a = L U`, unit L
-/// below the diagonal, U on and above); `perm[k]` is the row swapped with row k at step k.
-/// Returns the smallest |pivot| (0 as soon as a column has no nonzero pivot).
-fn lu_factor<const M: usize>(a: &mut [[f64; M]; M], perm: &mut [usize; M]) -> f64 {
-    let mut min_pivot = f64::INFINITY;
-    for k in 0..M {
-        let mut p = k;
-        for r in k + 1..M {
-            if a[k][r].abs() > a[k][p].abs() {
-                p = r;
-            }
-        }
-        perm[k] = p;
-        let pivot = a[k][p].abs();
-        min_pivot = min_pivot.min(pivot);
-        if !(pivot > 0.0) {
-            return 0.0;
-        }
-        if p != k {
-            for col in a.iter_mut() {
-                col.swap(k, p);
-            }
-        }
-        let inv = 1.0 / a[k][k];
-        let (done, rest) = a.split_at_mut(k + 1);
-        let lk = &mut done[k];
-        for r in k + 1..M {
-            lk[r] *= inv;
-        }
-        for col in rest.iter_mut() {
-            let akc = col[k];
-            for r in k + 1..M {
-                col[r] -= lk[r] * akc;
-            }
-        }
-    }
-    min_pivot
-}
-
-/// `x ← (P⁻¹ L U)⁻¹ x` with the factors of [`lu_factor`].
-fn lu_solve<const M: usize>(lu: &[[f64; M]; M], perm: &[usize; M], x: &mut [f64; M]) {
-    for k in 0..M {
-        x.swap(k, perm[k]);
-    }
-    for k in 0..M {
-        let v = x[k];
-        for r in k + 1..M {
-            x[r] -= lu[k][r] * v;
-        }
-    }
-    for k in (0..M).rev() {
-        let v = x[k] / lu[k][k];
-        x[k] = v;
-        for r in 0..k {
-            x[r] -= lu[k][r] * v;
         }
     }
 }
@@ -639,27 +503,15 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
         }
         red.nu_dot[j] = sigma.column(j).dot(&data.rhs);
     }
-    {
-        let m = MatMut::from_column_major_slice_mut(red.m_red.as_mut_slice(), k, k);
-        llt::factor::cholesky_in_place(m, Default::default(), Par::Seq, MemStack::new(&mut red.mem), Default::default())
-            .map_err(|_| err("Σᵀ D* Σ is not positive definite"))?;
-        let l = MatRef::from_column_major_slice(red.m_red.as_slice(), k, k);
-        llt::solve::solve_in_place(l, MatMut::from_column_major_slice_mut(red.nu_dot.as_mut_slice(), k, 1), Par::Seq, MemStack::new(&mut red.mem));
-    }
+    dense_factor(red.m_red.as_mut_slice(), k, &mut red.mem).map_err(|()| err("Σᵀ D* Σ is not positive definite"))?;
+    dense_solve(red.m_red.as_slice(), k, red.nu_dot.as_mut_slice(), 1, &mut red.mem);
     // (21): S ε = A* D*⁻¹ r + Ȧ* q̇, S = A* D*⁻¹ A*ᵀ.
     data.d_llt.copy_from(&data.d_star);
-    {
-        let l = MatMut::from_column_major_slice_mut(data.d_llt.as_mut_slice(), n, n);
-        llt::factor::cholesky_in_place(l, Default::default(), Par::Seq, MemStack::new(&mut data.mem), Default::default())
-            .map_err(|_| err("D* is not positive definite"))?;
-    }
+    dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| err("D* is not positive definite"))?;
     data.a_star.transpose_to(&mut data.w);
     data.rhs.copy_from(&red.vec_n);
-    {
-        let l = MatRef::from_column_major_slice(data.d_llt.as_slice(), n, n);
-        llt::solve::solve_in_place(l, MatMut::from_column_major_slice_mut(data.w.as_mut_slice(), n, 6), Par::Seq, MemStack::new(&mut data.mem));
-        llt::solve::solve_in_place(l, MatMut::from_column_major_slice_mut(data.rhs.as_mut_slice(), n, 1), Par::Seq, MemStack::new(&mut data.mem));
-    }
+    dense_solve(data.d_llt.as_slice(), n, data.w.as_mut_slice(), 6, &mut data.mem);
+    dense_solve(data.d_llt.as_slice(), n, data.rhs.as_mut_slice(), 1, &mut data.mem);
     let mut s = Matrix6::zeros();
     let mut rhs6 = data.a_star_dot_qd;
     for a in 0..6 {

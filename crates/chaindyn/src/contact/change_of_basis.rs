@@ -15,7 +15,7 @@
 //! Sizes: `k = 6 − d` freedoms (columns of S₁, T₁), `d` constraints (columns of S₂, T₂),
 //! `0 ≤ d ≤ 6`.
 
-use super::linalg::{cholesky, solve_cols};
+use crate::linalg::llt::{block_cholesky, block_solve_cols, block_solve_vec};
 use super::subspace::{BasisView, Subspace};
 use crate::error::ContactError;
 use crate::spatial::Vec6;
@@ -42,10 +42,10 @@ pub fn reciprocal_complement(sc: &Subspace) -> Result<Subspace, ContactError> {
     let k = sc.cols();
     let s = sc.padded();
     let g = s.transpose() * s;
-    let l = cholesky(&g, k).map_err(|index| ContactError::SubspaceRankDeficient { what: "Sᶜ", index })?;
+    let l = block_cholesky(&g, k).map_err(|index| ContactError::SubspaceRankDeficient { what: "Sᶜ", index })?;
     // P = 1 − S G⁻¹ Sᵀ.
     let mut gis = s.transpose(); // rows 0..k hold Sᵀ
-    solve_cols(&l, k, &mut gis, 6);
+    block_solve_cols(&l, k, &mut gis, 6);
     let mut p = Matrix6::identity() - s * gis;
     let d = 6 - k;
     let mut out = Matrix6::zeros();
@@ -125,7 +125,7 @@ impl ChangeOfBasis {
         if !scale.is_finite() || asymmetry > RECIPROCITY_TOL * scale {
             return Err(ContactError::NotSymmetric { asymmetry });
         }
-        let phi_llt = cholesky(phi_r, 6).map_err(|index| ContactError::NotSpd { index })?;
+        let phi_llt = block_cholesky(phi_r, 6).map_err(|index| ContactError::NotSpd { index })?;
         let k = sc.cols();
         let d = 6 - k;
         let t2 = match t2 {
@@ -146,20 +146,20 @@ impl ChangeOfBasis {
         let t2m = t2.padded();
         // T₁ = Y M⁻¹ with Y = Φʳ⁻¹ S₁, M = S₁ᵀ Y  (so Φ₁₁ʳ = T₁ᵀ Φʳ T₁ = M⁻¹).
         let mut y = *s1;
-        solve_cols(&phi_llt, 6, &mut y, k);
+        block_solve_cols(&phi_llt, 6, &mut y, k);
         let m = s1.transpose() * y;
-        let m_llt = cholesky(&m, k).map_err(|index| ContactError::SubspaceRankDeficient { what: "Sᶜ", index })?;
+        let m_llt = block_cholesky(&m, k).map_err(|index| ContactError::SubspaceRankDeficient { what: "Sᶜ", index })?;
         let mut t1t = y.transpose(); // rows 0..k: Yᵀ, solve M T₁ᵀ = Yᵀ
-        solve_cols(&m_llt, k, &mut t1t, 6);
+        block_solve_cols(&m_llt, k, &mut t1t, 6);
         let mut phi11 = Matrix6::identity();
         phi11.view_mut((k, k), (d, d)).fill(0.0);
-        solve_cols(&m_llt, k, &mut phi11, k);
+        block_solve_cols(&m_llt, k, &mut phi11, k);
         // S₂ = Z N⁻¹ with Z = Φʳ T₂, N = T₂ᵀ Z = Φ₂₂ʳ.
         let z = phi_r * t2m;
         let n = t2m.transpose() * z;
-        let n_llt = cholesky(&n, d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂", index })?;
+        let n_llt = block_cholesky(&n, d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂", index })?;
         let mut s2t = z.transpose();
-        solve_cols(&n_llt, d, &mut s2t, 6);
+        block_solve_cols(&n_llt, d, &mut s2t, 6);
         for j in 0..k {
             self.s.set_column(j, &s1.column(j));
             for r in 0..6 {
@@ -246,7 +246,7 @@ impl ChangeOfBasis {
     /// `Φʳ⁻¹ x` with the stored factor.
     pub fn phi_r_solve(&self, x: &Vec6) -> Vec6 {
         let mut y = *x;
-        super::linalg::solve_vec(&self.phi_llt, 6, &mut y);
+        block_solve_vec(&self.phi_llt, 6, &mut y);
         y
     }
     /// `Φ₂₂ʳ⁻¹ x` on the first d entries of `x` (the rest is returned as zero).
@@ -256,7 +256,7 @@ impl ChangeOfBasis {
         for i in d..6 {
             y[i] = 0.0;
         }
-        super::linalg::solve_vec(&self.phi22_llt, d, &mut y);
+        block_solve_vec(&self.phi22_llt, d, &mut y);
         y
     }
 }

@@ -60,7 +60,7 @@
 
 use super::change_of_basis::ChangeOfBasis;
 use super::constraint::ContactGeometry;
-use super::linalg::{cholesky, solve_vec};
+use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use super::robot::RobotTerms;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};
@@ -108,10 +108,10 @@ fn constrained_part(cb: &ChangeOfBasis, du: &Vec6, c: &Vec6) -> Vec6 {
     }
     // T₂ has full column rank (ChangeOfBasis checked it), so G is SPD for finite numbers;
     // non-finite ones give NaN, which the simulator reports as a divergence.
-    let Ok(l) = cholesky(&gram, d) else {
+    let Ok(l) = block_cholesky(&gram, d) else {
         return Vec6::repeat(f64::NAN);
     };
-    solve_vec(&l, d, &mut y);
+    block_solve_vec(&l, d, &mut y);
     let mut out = Vec6::zeros();
     for i in 0..d {
         out += t2.column(i) * y[i];

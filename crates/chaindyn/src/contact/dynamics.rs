@@ -13,7 +13,7 @@
 //! All 6-vectors are spatial, world-aligned at the contact point P, `[linear; angular]`.
 
 use super::change_of_basis::ChangeOfBasis;
-use super::linalg::{cholesky, solve_vec};
+use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use crate::error::ContactError;
 use crate::spatial::Vec6;
 use nalgebra::Matrix6;
@@ -80,8 +80,8 @@ pub fn contact_dynamics(
             a[(i, j)] = phi22[(i, j)] + phi_e_ij;
         }
     }
-    let l = cholesky(&a, d).map_err(|index| ContactError::ContactSingular { index })?;
-    solve_vec(&l, d, &mut rhs);
+    let l = block_cholesky(&a, d).map_err(|index| ContactError::ContactSingular { index })?;
+    block_solve_vec(&l, d, &mut rhs);
     let mut fc = Vec6::zeros();
     for i in 0..d {
         fc += t.column(k + i) * rhs[i];

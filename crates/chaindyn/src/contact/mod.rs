@@ -21,7 +21,6 @@ pub mod constraint;
 pub mod control;
 pub mod dynamics;
 pub mod environment;
-mod linalg;
 pub mod rigid_body;
 pub mod robot;
 pub mod sim;

@@ -41,7 +41,7 @@ use super::constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
 use super::control::{ControlOutput, HybridController, MotionTarget, Posture, Trajectory};
 use super::dynamics::{contact_dynamics, ContactSolution};
 use super::environment::{Environment, EnvironmentData};
-use super::linalg::{cholesky, solve_vec};
+use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use super::rigid_body::RigidBody;
 use super::robot::{arm_acceleration, arm_terms, arm_torque};
 use super::wrist::{wrench_at, WristRobot};
@@ -724,7 +724,7 @@ fn constraint_jacobian(w: &mut Work, geom: &ContactGeometry, m: &Matrix3<f64>, n
             aat[(r, c)] = w.a.row(r).dot(&w.a.row(c));
         }
     }
-    let l = cholesky(&aat, d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂ᵀ J (the arm cannot move against the constraint)", index })?;
+    let l = block_cholesky(&aat, d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂ᵀ J (the arm cannot move against the constraint)", index })?;
     Ok((l, d))
 }
 
@@ -784,7 +784,7 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
         }
         let (lf, d) = constraint_jacobian(w, &geom, &m, n)?;
         let mut y = c;
-        solve_vec(&lf, d, &mut y);
+        block_solve_vec(&lf, d, &mut y);
         for j in 0..n {
             let mut s = 0.0;
             for r in 0..d {
@@ -821,7 +821,7 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
         return Ok(first.unwrap_or(0.0));
     }
     let (lf, d) = constraint_jacobian(w, &geom, &Matrix3::identity(), n)?;
-    solve_vec(&lf, d, &mut y);
+    block_solve_vec(&lf, d, &mut y);
     for j in 0..n {
         let mut s = 0.0;
         for r in 0..d {
@@ -838,11 +838,11 @@ fn pinv_t(a: &Matrix6<f64>, d: usize, c: &Vec6) -> Result<Vec6, ContactError> {
     for r in d..6 {
         a.row_mut(r).fill(0.0);
     }
-    let lf = cholesky(&(a * a.transpose()), d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂", index })?;
+    let lf = block_cholesky(&(a * a.transpose()), d).map_err(|index| ContactError::SubspaceRankDeficient { what: "T₂", index })?;
     let mut y = *c;
     for i in d..6 {
         y[i] = 0.0;
     }
-    solve_vec(&lf, d, &mut y);
+    block_solve_vec(&lf, d, &mut y);
     Ok(a.tr_mul(&y))
 }

@@ -22,7 +22,7 @@
 //! flange loop (`K_p`, `K_d`) is what remains.
 
 use super::control::MotionTarget;
-use super::linalg::{cholesky, solve_vec};
+use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use super::robot::{CompliantWrist, RobotTerms};
 use crate::error::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
@@ -80,9 +80,9 @@ impl WristRobot {
         let ed = reference.twist - flange.v;
         let a_lin = lin(&reference.acc) + lin(&ed) * g.kd + lin(&e) * g.kp - ang(&flange.v).cross(&lin(&flange.v));
         let a_ang = ang(&reference.acc) + ang(&ed) * g.kd_rot + ang(&e) * g.kp_rot;
-        let l = cholesky(&flange.phi, 6).map_err(|index| ContactError::FlangeNotSpd { index })?;
+        let l = block_cholesky(&flange.phi, 6).map_err(|index| ContactError::FlangeNotSpd { index })?;
         let mut y = vec6(&a_lin, &a_ang) - flange.b;
-        solve_vec(&l, 6, &mut y);
+        block_solve_vec(&l, 6, &mut y);
         Ok(y + f_w_at_f)
     }
 }
