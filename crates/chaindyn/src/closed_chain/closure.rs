@@ -90,6 +90,7 @@ pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualAr
             q[j] -= scale * data.a_star.column(j).dot(&y);
         }
     }
+    // invariant: the loop returns at `it == max_iterations` at the latest.
     unreachable!()
 }
 

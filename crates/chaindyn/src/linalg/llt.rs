@@ -218,8 +218,9 @@ impl Llt6 {
 
 /// nalgebra's Cholesky of the symmetric 6 × 6 `m` (the closure projections' `A* A*ᵀ`), or
 /// `None` unless every `L_kk² > GRAM_PIVOT_TOL · max diag`. nalgebra's, not [`Llt6`]: its
-/// factor differs from [`small_cholesky`]'s in the last bits, which would move the projected
-/// configurations; the projections run a few times per step, so speed does not decide.
+/// factor differs from [`small_cholesky`]'s in the last bits (it divides by `L_kk` where that
+/// multiplies by `1 / L_kk`), which can move the projected configurations; the projections
+/// run a few times per step, so speed does not decide.
 pub(crate) fn gram6(m: Matrix6<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra::U6>> {
     let scale = m.diagonal().max();
     match nalgebra::Cholesky::new(m) {
@@ -232,11 +233,14 @@ pub(crate) fn gram6(m: Matrix6<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra:
 /// run-time size); entries outside the block are zero. `Err(j)` when pivot `j` is not
 /// positive relative to `a_jj` ([`CONTACT_PIVOT_TOL`]).
 ///
-/// Hand-written (left-looking, dividing by `L_jj`), not a library call: nalgebra's and faer's
-/// need the block as a dynamically sized matrix (a heap allocation per call on the contact hot
-/// path, or a dispatch per size), and their factors differ from this one in the last bits,
-/// which the contact simulator's logged outputs would show. It is not [`small_cholesky`]
-/// either: that multiplies by `1 / L_jj` and tests `L_jj²` against a different scale.
+/// Hand-written (left-looking, dividing by `L_jj`), not a library call: the block size is a
+/// run-time `n`, and nalgebra's and faer's factorisations of a run-time size need a heap
+/// matrix (an allocation per call on the contact hot path). nalgebra's fixed-size Cholesky
+/// (0.35's `new_unchecked`) does the same operations in the same order, but it only rejects
+/// non-positive pivots, not a reduced pivot below `CONTACT_PIVOT_TOL · a_jj`, which needs
+/// `d_j` before its square root; moving to it (a per-size dispatch, a copy in and out of the
+/// padded 6 × 6) has not been measured. It is not [`small_cholesky`] either: that multiplies by
+/// `1 / L_jj`, which changes the last bits.
 pub(crate) fn block_cholesky(a: &Matrix6<f64>, n: usize) -> Result<Matrix6<f64>, usize> {
     let mut l = Matrix6::zeros();
     for j in 0..n {

@@ -3,8 +3,9 @@
 //! - [`SmallLu`]: M × M on the stack (M = 6, 12), hand-written. It factors the pseudovelocity
 //!   matrix's 6 × 6 / 12 × 12 free block on every reduced-model evaluation (the decoupled
 //!   controller's per-step path); its results (`T⁻¹`, hence `Π`, `Σ`, ν̇) are part of the tested
-//!   and logged outputs, so a library LU (faer's blocked, differently ordered updates) would
-//!   change bits, and faer's per-call dispatch would cost more than the arithmetic at this size.
+//!   and logged outputs, which a library LU would keep only if it did the same operations in the
+//!   same order; faer's per-call dispatch is, as for the Cholesky, several times the arithmetic
+//!   at this size. (Replacing it was not measured.)
 //! - [`DenseLu`]: faer's, at any size (a user-given B: whole `T`).
 
 use super::LU_PIVOT_TOL;
