@@ -633,7 +633,7 @@ fn surface_frame_motion_with_the_feedforward_leaves_only_the_environments_own_fr
                 let plain = HybridController::new(circle, ForceProfile::constant(&f2[..d]), gains).in_frame(MotionFrame::Surface);
                 let out0 = plain.control_moving(t, &terms, &geom, &ed.v, &cb);
                 let sol0 = contact_dynamics(&cb, &terms.phi, &terms.b, &out0.f_r, &ed.phi, &ed.b, &sa).unwrap();
-                let mut ff = plain.clone().with_constraint_feedforward(true);
+                let mut ff = plain.clone().with_constraint_feedforward(true).unwrap();
                 ff.update_integral(t, 0.0, &sol0.f2c, d);
                 let out = ff.control_moving(t, &terms, &geom, &ed.v, &cb);
                 let sol = contact_dynamics(&cb, &terms.phi, &terms.b, &out.f_r, &ed.phi, &ed.b, &sa).unwrap();
@@ -848,4 +848,95 @@ fn contact_drift_without_projection_is_at_the_integrator_error() {
         println!("{kind:?}: largest position-level contact error after 1 s without projection {drift:.3e}");
         assert!(drift < 1e-9, "{kind:?}: drift {drift:.3e}");
     }
+}
+
+/// The checks the front ends used to make themselves now live in the core constructors.
+#[test]
+fn constructors_refuse_bad_descriptions() {
+    let (c, z, x, rot) = (Vector3::zeros(), Vector3::z(), Vector3::x(), Matrix3::identity());
+    let ok = Circle::new(c, z * 2.0, x * 3.0, 0.05, 4.0, rot).unwrap();
+    assert_eq!((ok.axis, ok.u), (z, x), "axis and u are normalised");
+    for (radius, period, what) in [(0.0, 4.0, "radius"), (-1.0, 4.0, "radius"), (f64::NAN, 4.0, "radius"), (0.05, 0.0, "period"), (0.05, f64::INFINITY, "period")] {
+        let e = Circle::new(c, z, x, radius, period, rot).unwrap_err();
+        assert!(matches!(e, ContactError::NotPositive { what: w, .. } if w == what), "{e}");
+        assert!(e.to_string().starts_with(&format!("{what}: expected a finite value > 0")), "{e}");
+    }
+    assert!(matches!(Circle::new(c, z, z, 0.05, 4.0, rot), Err(ContactError::CircleAxes { .. })));
+    assert!(matches!(Circle::new(c, Vector3::zeros(), x, 0.05, 4.0, rot), Err(ContactError::CircleAxes { .. })));
+    assert!(matches!(Circle::new(c, z, x + z * 1e-6, 0.05, 4.0, rot), Err(ContactError::CircleAxes { .. })));
+    assert!(matches!(Circle::new(c, z, x, 0.05, 4.0, rot * 2.0), Err(ContactError::NotRotation { what: "rotation" })));
+    assert!(matches!(Circle::new(c, z, x, 0.05, 4.0, -rot), Err(ContactError::NotRotation { .. })));
+    assert!(matches!(Circle::new(Vector3::new(0.0, f64::NAN, 0.0), z, x, 0.05, 4.0, rot), Err(ContactError::NotFinite { what: "center", index: 1, .. })));
+
+    // Compliant wrist: stiffness SPD, damping symmetric PSD, gravity finite.
+    let body = RigidBody::new(0.8, Vector3::zeros(), Matrix3::identity() * 1e-3).unwrap();
+    let (k, b, g) = (Matrix6::identity() * 1e3, Matrix6::identity(), Vector3::new(0.0, 0.0, -9.81));
+    assert!(CompliantWrist::new(body.clone(), k, b, SE3::identity(), g).is_ok());
+    assert!(CompliantWrist::new(body.clone(), k, Matrix6::zeros(), SE3::identity(), g).is_ok(), "zero damping is allowed");
+    let mut asym = k;
+    asym[(0, 1)] = 1.0;
+    let mut indefinite = b;
+    indefinite[(2, 2)] = -0.5;
+    for (stiffness, damping, what) in [(asym, b, "stiffness"), (-k, b, "stiffness"), (Matrix6::zeros(), b, "stiffness"), (k, asym, "damping"), (k, indefinite, "damping")] {
+        let e = CompliantWrist::new(body.clone(), stiffness, damping, SE3::identity(), g).unwrap_err();
+        assert!(matches!(e, ContactError::WristMatrix { what: w, .. } if w == what), "{e}");
+    }
+    assert!(matches!(CompliantWrist::new(body, k, b, SE3::identity(), Vector3::new(0.0, f64::NAN, 0.0)), Err(ContactError::NotFinite { what: "gravity", .. })));
+
+    // Passive mechanism: stiffness and damping finite and ≥ 0, rest finite.
+    let plate = spring_plate(SE3::identity(), 1.0);
+    let n = plate.dof();
+    let e = PassiveMechanism::new(plate.clone(), vec![-1.0; n], vec![0.0; n], None).unwrap_err();
+    assert_eq!(e, ContactError::Negative { what: "stiffness", index: 0, value: -1.0 });
+    assert_eq!(e.to_string(), "stiffness[0]: expected a finite value ≥ 0, got -1");
+    let mut d = vec![1.0; n];
+    d[n - 1] = f64::NAN;
+    assert!(matches!(PassiveMechanism::new(plate.clone(), vec![1.0; n], vec![0.0; n], Some(d)), Err(ContactError::Negative { what: "damping", .. })));
+    assert!(matches!(PassiveMechanism::new(plate.clone(), vec![1.0; n], vec![f64::INFINITY; n], None), Err(ContactError::NotFinite { what: "rest", index: 0, .. })));
+    assert!(PassiveMechanism::new(plate, vec![0.0; n], vec![0.0; n], Some(vec![0.0; n])).is_ok());
+
+    // The constraint-motion feedforward needs the surface frame.
+    let gains = Gains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.0 };
+    let ctrl = HybridController::new(ok, ForceProfile::constant(&[1.0]), gains);
+    assert_eq!(ctrl.clone().with_constraint_feedforward(true).unwrap_err(), ContactError::FeedforwardNeedsSurfaceFrame);
+    assert!(!ctrl.clone().with_constraint_feedforward(false).unwrap().constraint_feedforward);
+    assert!(ctrl.in_frame(MotionFrame::Surface).with_constraint_feedforward(true).unwrap().constraint_feedforward);
+}
+
+/// Every named enum round-trips through its names, and unknown names list the accepted ones.
+#[test]
+fn enum_names_round_trip() {
+    for f in [MotionFrame::World, MotionFrame::Surface] {
+        assert_eq!(MotionFrame::from_name(f.name()), Some(f));
+    }
+    for i in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        assert_eq!(Integrator::parse(i.name()), Ok(i));
+    }
+    for i in [chaindyn::sim::Integrator::Rk4, chaindyn::sim::Integrator::SemiImplicitEuler] {
+        assert_eq!(chaindyn::sim::Integrator::parse(i.name()), Ok(i));
+    }
+    for o in [OnSeparation::Stop, OnSeparation::ContinueBilateral] {
+        assert_eq!(OnSeparation::parse(o.name()), Ok(o));
+    }
+    use chaindyn::closed_chain::reduction::ReductionKind;
+    for k in [ReductionKind::Joints, ReductionKind::Object, ReductionKind::Given] {
+        assert_eq!(ReductionKind::parse(k.name()), Ok(k));
+    }
+    use chaindyn::control::MotionReduction;
+    for k in [MotionReduction::Object, MotionReduction::Joints] {
+        assert_eq!(MotionReduction::parse(k.name()), Ok(k));
+    }
+    for k in [ContactKind::Point, ContactKind::Face] {
+        assert_eq!(ContactKind::parse(k.name()).as_ref(), Ok(&k));
+    }
+    assert_eq!(ContactKind::from_name("custom"), None, "a custom contact needs its subspaces");
+    assert_eq!(Integrator::NAMES, ["rk4", "euler"]);
+    assert_eq!(ReductionKind::NAMES, ["joints", "object", "given"]);
+    let e = Integrator::parse("leapfrog").unwrap_err();
+    assert_eq!(e.to_string(), "expected \"rk4\" or \"euler\", got \"leapfrog\"");
+    assert_eq!(ReductionKind::parse("pseudo").unwrap_err().message('\''), "expected 'joints', 'object' or 'given', got 'pseudo'");
+    assert_eq!(Environment::Fixed { pose: SE3::identity() }.name(), "fixed");
+    assert_eq!(Environment::NAMES, ["fixed", "free_body", "passive"]);
+    assert_eq!(chaindyn::control::Schedule::Constant(0.5).name(), "constant");
+    assert_eq!(chaindyn::control::Schedule::NAMES, ["constant", "step", "ramp"]);
 }

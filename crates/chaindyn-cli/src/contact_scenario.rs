@@ -2,7 +2,9 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, positive, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
+use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
+use chaindyn::names::UnknownName;
+use chaindyn::ContactError;
 use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
@@ -199,11 +201,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let (steps, log_every) = run_length(sim.duration, sim.dt, sim.log_rate, sim.max_steps, sim.max_log_messages)?;
     let (duration, dt) = (sim.duration, sim.dt);
     let mut warnings = Vec::new();
-    let on_separation = match s.simulation.on_separation.as_str() {
-        "stop" => OnSeparation::Stop,
-        "bilateral" => OnSeparation::ContinueBilateral,
-        k => return Err(format!("simulation.on_separation: expected \"stop\" or \"bilateral\", got \"{k}\"")),
-    };
+    let on_separation = OnSeparation::parse(&s.simulation.on_separation).map_err(|e| format!("simulation.on_separation: {e}"))?;
     let r = &s.robot;
     let mut opts = ArmOptions::new(r.tip.clone()).base_pose(pose(&r.base_pose, "robot.base_pose")?).tool_pose(pose(&r.tool_pose, "robot.tool_pose")?);
     opts.base_link = r.base.clone();
@@ -246,14 +244,14 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
                 return Err(format!("environment.stiffness: expected {n} values ({joints}), got {}", k.len()));
             }
             for (i, x) in k.iter().enumerate() {
-                non_negative(*x, &format!("environment.stiffness[{i}] ({})", m.joint_names()[i]))?;
+                bounded(*x, &format!("environment.stiffness[{i}] ({})", m.joint_names()[i]))?;
             }
             if let Some(d) = &e.damping {
                 if d.len() != n {
                     return Err(format!("environment.damping: expected {n} values ({joints}), got {}", d.len()));
                 }
                 for (i, x) in d.iter().enumerate() {
-                    non_negative(*x, &format!("environment.damping[{i}] ({})", m.joint_names()[i]))?;
+                    bounded(*x, &format!("environment.damping[{i}] ({})", m.joint_names()[i]))?;
                 }
             }
             let rest = match &e.rest {
@@ -288,15 +286,16 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
                     rest
                 }
             };
-            Environment::Passive(PassiveMechanism::new(m, k, rest, e.damping.clone()).map_err(|e| format!("environment: {e}"))?)
+            let joint_names = m.joint_names().to_vec();
+            let mech = PassiveMechanism::new(m, k, rest, e.damping.clone()).map_err(|e| match e {
+                ContactError::Negative { what, index, value } => format!("environment.{what}[{index}] ({}): expected a non-negative number, got {value}", joint_names[index]),
+                e => format!("environment: {e}"),
+            })?;
+            Environment::Passive(mech)
         }
-        k => return Err(format!("environment.kind: expected \"fixed\", \"free_body\" or \"passive\", got \"{k}\"")),
+        k => return Err(format!("environment.kind: {}", UnknownName::new(Environment::NAMES, k))),
     };
-    let kind = match s.contact.kind.as_str() {
-        "point" => ContactKind::Point,
-        "face" => ContactKind::Face,
-        k => return Err(format!("contact.kind: expected \"point\" or \"face\", got \"{k}\"")),
-    };
+    let kind = ContactKind::parse(&s.contact.kind).map_err(|e| format!("contact.kind: {e}"))?;
     let surface = pose(&s.contact.surface, "contact.surface")?;
     let contact = Contact::new(kind, surface).map_err(|e| format!("contact: {e}"))?;
     let m = &s.reference.motion;
@@ -314,15 +313,14 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     if axis.norm() < 1e-9 || u.norm() < 1e-9 || axis.normalize().cross(&u.normalize()).norm() < 1e-6 {
         return Err("reference.motion: `axis` and `u` must be non-zero and not parallel".into());
     }
-    let (axis, u) = (axis.normalize(), (u - axis.normalize() * axis.normalize().dot(&u)).normalize());
-    let circle = Circle {
-        center: Vector3::from(m.center),
-        axis,
-        u,
-        radius: positive(bounded(m.radius, "reference.motion.radius")?, "reference.motion.radius")?,
-        period: positive(bounded(m.period, "reference.motion.period")?, "reference.motion.period")?,
-        rotation: SE3::from_xyz_rpy([0.0; 3], m.rpy).rotation,
-    };
+    // `u` made perpendicular to the axis; Circle::new normalises both.
+    let u = u - axis.normalize() * axis.normalize().dot(&u);
+    let radius = bounded(m.radius, "reference.motion.radius")?;
+    let period = bounded(m.period, "reference.motion.period")?;
+    let circle = Circle::new(Vector3::from(m.center), axis, u, radius, period, SE3::from_xyz_rpy([0.0; 3], m.rpy).rotation).map_err(|e| match e {
+        ContactError::NotPositive { what, value } => format!("reference.motion.{what}: expected a positive number, got {value}"),
+        e => format!("reference.motion: {e}"),
+    })?;
     let d = contact.d();
     let mut f2 = vec![0.0; d];
     f2[0] = bounded(s.reference.force.newtons, "reference.force.newtons")?;
@@ -331,11 +329,11 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let gains = Gains { kp: gain(g.kp, 400.0, "kp")?, kd: gain(g.kd, 40.0, "kd")?, kp_rot: gain(g.kp_rot, 400.0, "kp_rot")?, kd_rot: gain(g.kd_rot, 40.0, "kd_rot")?, ki_force: gain(g.ki_force, 0.5, "ki_force")? };
     warnings.extend(gain_warning(dt, gains.kp, gains.kd, "controller.kp/kd"));
     warnings.extend(gain_warning(dt, gains.kp_rot, gains.kd_rot, "controller.kp_rot/kd_rot"));
-    let frame = MotionFrame::from_name(&m.frame).ok_or_else(|| format!("reference.motion.frame: expected \"world\" or \"surface\", got \"{}\"", m.frame))?;
-    if g.constraint_feedforward && frame != MotionFrame::Surface {
-        return Err("controller.constraint_feedforward: needs reference.motion.frame = \"surface\" (the circle relative to the contact frame)".into());
-    }
-    let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(g.constraint_feedforward);
+    let frame = MotionFrame::parse(&m.frame).map_err(|e| format!("reference.motion.frame: {e}"))?;
+    let controller = HybridController::new(circle, ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(g.constraint_feedforward).map_err(|e| match e {
+        ContactError::FeedforwardNeedsSurfaceFrame => "controller.constraint_feedforward: needs reference.motion.frame = \"surface\" (the circle relative to the contact frame)".to_string(),
+        e => format!("controller: {e}"),
+    })?;
     let f2_ref = f2.clone();
     let posture_kp = non_negative(r.posture_kp.unwrap_or(20.0), "robot.posture_kp")?;
     let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;

@@ -2,6 +2,7 @@
 //! values that cannot be honoured are errors naming the file, the key and what was expected.
 
 use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, RigidObject};
+use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
 use chaindyn::sim::{Integrator, SimOptions};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
@@ -540,7 +541,7 @@ fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> 
             start: within_run(need(s.start, &key("start"))?, run, &key("start"))?,
             duration: positive(num(s.duration, "duration")?, &key("duration"))?,
         },
-        k => return Err(format!("{what}.kind: expected \"constant\", \"step\" or \"ramp\", got \"{k}\"")),
+        k => return Err(format!("{what}.kind: {}", UnknownName::new(Schedule::NAMES, k))),
     };
     if !sch.within(0.0, 1.0) {
         return Err(format!("{what}: the load distribution c1 must stay within [0, 1]"));
@@ -636,11 +637,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let (steps, record_every) = run_length(sim.duration, sim.dt, sim.log_rate, sim.max_steps, sim.max_log_messages)?;
     let (duration, dt, log_rate) = (sim.duration, sim.dt, sim.log_rate);
     let mut warnings = Vec::new();
-    let integrator = match sim.integrator.as_str() {
-        "rk4" => Integrator::Rk4,
-        "euler" => Integrator::SemiImplicitEuler,
-        k => return Err(format!("simulation.integrator: expected \"rk4\" or \"euler\", got \"{k}\"")),
-    };
+    let integrator = Integrator::parse(&sim.integrator).map_err(|e| format!("simulation.integrator: {e}"))?;
     if s.arm.len() != 2 {
         return Err(format!("arm: expected two [[arm]] tables, got {}", s.arm.len()));
     }
@@ -694,11 +691,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
             object(&spec, "controller.object")?
         }
     };
-    let kind = match c.reduction.as_deref().unwrap_or("object") {
-        "object" => MotionReduction::Object,
-        "joints" => MotionReduction::Joints,
-        k => return Err(format!("controller.reduction: expected \"object\" or \"joints\", got \"{k}\"")),
-    };
+    let kind = MotionReduction::parse(c.reduction.as_deref().unwrap_or("object")).map_err(|e| format!("controller.reduction: {e}"))?;
     let mut ctrl = DecoupledController::new(plant.with_object(ctrl_object), kind, &q0).map_err(|e| format!("controller: {e}"))?;
     let d = Gains::default();
     ctrl.gains = Gains {
@@ -752,7 +745,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
                 amp.fixed_rows_mut::<3>(3).copy_from(&rv);
                 PoseReference::Sinusoid { center: start, amplitude: amp, frequency: positive(bounded(need(p.frequency, "reference.pose.frequency")?, "reference.pose.frequency")?, "reference.pose.frequency")?, phase: p.phase }
             }
-            k => return Err(format!("reference.pose.kind: expected \"hold\", \"minimum_jerk\" or \"sinusoid\", got \"{k}\"")),
+            k => return Err(format!("reference.pose.kind: {}", UnknownName::new(PoseReference::NAMES, k))),
         };
     }
     if let Some(sq) = &s.reference.squeeze {
@@ -778,7 +771,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
                 after: level(sq.after, "reference.squeeze.after")?,
                 at: within_run(need(sq.at, "reference.squeeze.at")?, duration, "reference.squeeze.at")?,
             },
-            k => return Err(format!("reference.squeeze.kind: expected \"constant\" or \"step\", got \"{k}\"")),
+            k => return Err(format!("reference.squeeze.kind: {}", UnknownName::new(WrenchReference::NAMES, k))),
         };
     }
     Ok(Built {

@@ -347,3 +347,28 @@ fn strings_echoed_in_errors_stay_on_one_line() {
     let e = contact_err(&edit(&plate(), "kind = \"face\"", "kind = \"fa\\rce\""));
     has(&e, &["contact.kind", "fa\\rce"]);
 }
+
+/// Unknown names are refused by key, listing the names the core accepts (one table, in the
+/// core), and the checks that moved into the core's constructors still name the key.
+#[test]
+fn names_and_core_checks_are_refused_by_key() {
+    let plate = plate();
+    let e = contact_err(&edit(&plate, "on_separation = \"stop\"", "on_separation = \"ignore\""));
+    has(&e, &["simulation.on_separation: expected \"stop\" or \"bilateral\", got \"ignore\""]);
+    let e = contact_err(&edit(&plate, "kind = \"face\"", "kind = \"glue\""));
+    has(&e, &["contact.kind: expected \"point\" or \"face\", got \"glue\""]);
+    let e = contact_err(&edit(&plate, "kind = \"passive\"", "kind = \"water\""));
+    has(&e, &["environment.kind: expected \"fixed\", \"free_body\" or \"passive\", got \"water\""]);
+    let e = contact_err(&edit(&plate, "frame = \"surface\"", "frame = \"plate\""));
+    has(&e, &["reference.motion.frame: expected \"world\" or \"surface\", got \"plate\""]);
+    let e = contact_err(&edit(&plate, "frame = \"surface\"", "frame = \"world\""));
+    has(&e, &["controller.constraint_feedforward: needs reference.motion.frame = \"surface\""]);
+    let e = contact_err(&edit(&plate, "radius = 0.05", "radius = 0.0"));
+    has(&e, &["reference.motion.radius: expected a positive number, got 0"]);
+    let e = contact_err(&edit(&plate, "stiffness = [2000.0, 50.0, 50.0]", "stiffness = [2000.0, -3.0, 50.0]"));
+    has(&e, &["environment.stiffness[1] (", "): expected a non-negative number, got -3"]);
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "integrator = \"rk4\"", "integrator = \"leapfrog\""));
+    has(&e, &["simulation.integrator: expected \"rk4\" or \"euler\", got \"leapfrog\""]);
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "kind = \"minimum_jerk\"", "kind = \"spline\""));
+    has(&e, &["reference.pose.kind: expected \"hold\", \"minimum_jerk\" or \"sinusoid\", got \"spline\""]);
+}

@@ -12,7 +12,7 @@
 use crate::arm::Arm;
 use crate::control::PoseReference;
 use crate::convert::{checked_matrix, checked_pose, checked_vector};
-use crate::convert::{columns, finite, matrix, non_negative, out_matrix, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
+use crate::convert::{columns, finite, matrix, named, non_negative, out_matrix, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::errors::{contact_run_error, detached, guard, guard_ok, run_length_error};
 use chaindyn::contact::{self as ct, Trajectory};
 use chaindyn::{ContactError, RunLengthError, Vec6, SE3};
@@ -354,11 +354,7 @@ impl PyContact {
     /// "point", "face" or "custom".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner.kind() {
-            ct::ContactKind::Point => "point",
-            ct::ContactKind::Face => "face",
-            ct::ContactKind::Custom { .. } => "custom",
-        }
+        self.inner.kind().name()
     }
     #[getter]
     fn d(&self) -> usize {
@@ -453,11 +449,6 @@ impl PyEnvironment {
         let stiffness = vector(stiffness, "stiffness", n)?;
         let rest = vector(rest, "rest", n)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
-        for (name, v) in [("stiffness", Some(&stiffness)), ("damping", damping.as_ref())] {
-            if let Some((i, x)) = v.and_then(|v| v.iter().enumerate().find(|(_, &x)| x < 0.0)) {
-                return Err(PyValueError::new_err(format!("{name}: expected values ≥ 0, got {x} at index {i}")));
-            }
-        }
         let mech = guard(py, || ct::PassiveMechanism::new(model, stiffness, rest, damping))?;
         Ok(Self::new(ct::Environment::Passive(mech)))
     }
@@ -469,11 +460,7 @@ impl PyEnvironment {
     /// "fixed", "free_body" or "passive".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner {
-            ct::Environment::Fixed { .. } => "fixed",
-            ct::Environment::FreeBody { .. } => "free_body",
-            ct::Environment::Passive(_) => "passive",
-        }
+        self.inner.name()
     }
     /// Length of the position state q.
     #[getter]
@@ -556,9 +543,6 @@ impl PyCompliantWrist {
     ) -> PyResult<Self> {
         let (com, inertia) = (vec3(com, "com")?, mat3(inertia, "inertia")?);
         let stiffness = mat6(stiffness, "stiffness")?;
-        if stiffness.cholesky().is_none() || (stiffness - stiffness.transpose()).abs().max() > 1e-12 * stiffness.abs().max() {
-            return Err(PyValueError::new_err("stiffness: expected a symmetric positive definite (6, 6) matrix"));
-        }
         let damping = mat6(damping, "damping")?;
         let rest = match rest {
             Some(r) if !r.is_none() => pose_arg(r, "rest")?,
@@ -566,7 +550,7 @@ impl PyCompliantWrist {
         };
         let gravity = gravity.map(|g| vec3(g, "gravity")).transpose()?.unwrap_or(Vector3::new(0.0, 0.0, -9.81));
         let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
-        Ok(Self { inner: ct::CompliantWrist { body, stiffness, damping, rest, gravity } })
+        Ok(Self { inner: guard(py, || ct::CompliantWrist::new(body, stiffness, damping, rest, gravity))? })
     }
     /// `(Phi_r (6, 6), b_r (6,))` of the end effector at `pose` (4, 4) with twist `[ṗ_E; ω]`.
     fn terms<'py>(&self, py: Python<'py>, pose: &Bound<'py, PyAny>, twist: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
@@ -601,26 +585,12 @@ pub struct PyCircle {
 impl PyCircle {
     #[new]
     #[pyo3(signature = (center, radius, period, rotation=None, axis=None, u=None))]
-    fn new(center: &Bound<'_, PyAny>, radius: f64, period: f64, rotation: Option<&Bound<'_, PyAny>>, axis: Option<&Bound<'_, PyAny>>, u: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn new(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, period: f64, rotation: Option<&Bound<'_, PyAny>>, axis: Option<&Bound<'_, PyAny>>, u: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let center = vec3(center, "center")?;
         let axis = axis.map(|a| vec3(a, "axis")).transpose()?.unwrap_or(Vector3::z());
         let u = u.map(|a| vec3(a, "u")).transpose()?.unwrap_or(Vector3::x());
-        if !(axis.norm() > 0.0) || !(u.norm() > 0.0) || axis.normalize().dot(&u.normalize()).abs() > 1e-9 {
-            return Err(PyValueError::new_err("axis, u: expected nonzero, perpendicular vectors"));
-        }
-        let rotation = match rotation {
-            Some(r) => {
-                let r = mat3(r, "rotation")?;
-                if (r.transpose() * r - Matrix3::identity()).abs().max() > 1e-9 || r.determinant() < 0.0 {
-                    return Err(PyValueError::new_err("rotation: expected a rotation matrix"));
-                }
-                r
-            }
-            None => Matrix3::identity(),
-        };
-        Ok(Self {
-            inner: ct::Circle { center, axis: axis.normalize(), u: u.normalize(), radius: positive(radius, "radius")?, period: positive(period, "period")?, rotation },
-        })
+        let rotation = rotation.map(|r| mat3(r, "rotation")).transpose()?.unwrap_or(Matrix3::identity());
+        Ok(Self { inner: guard(py, || ct::Circle::new(center, axis, u, radius, period, rotation))? })
     }
     /// `(pose (4, 4), twist (6,), acc (6,))` at time `t`: twist `[ṗ; ω]`, classical `[p̈; ω̇]`.
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
@@ -691,10 +661,7 @@ impl PyHybridController {
         frame: &str,
         constraint_feedforward: bool,
     ) -> PyResult<Self> {
-        let frame = ct::MotionFrame::from_name(frame).ok_or_else(|| PyValueError::new_err(format!("frame: expected \"world\" or \"surface\", got {frame:?}")))?;
-        if constraint_feedforward && frame != ct::MotionFrame::Surface {
-            return Err(PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"));
-        }
+        let frame = named(ct::MotionFrame::parse(frame), "frame")?;
         let traj = trajectory_arg(trajectory)?;
         let f: Vec<f64> = {
             let n = force.len().map_err(|_| PyTypeError::new_err("force: expected a 1-D array of length d"))?;
@@ -715,7 +682,11 @@ impl PyHybridController {
             kd_rot: non_negative(kd_rot.unwrap_or(kd), "kd_rot")?,
             ki_force: non_negative(ki_force, "ki_force")?,
         };
-        Ok(Self { inner: ct::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward), d })
+        let inner = ct::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward).map_err(|e| match e {
+            ContactError::FeedforwardNeedsSurfaceFrame => PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"),
+            e => PyValueError::new_err(e.to_string()),
+        })?;
+        Ok(Self { inner, d })
     }
     /// "world" or "surface": where the trajectory is expressed.
     #[getter]
@@ -960,16 +931,8 @@ fn sim_setup(
         None => vec![0.0; nqe],
     };
     let ve0 = env_v0.map(|v| vector(v, "env_v0", nve)).transpose()?.unwrap_or(vec![0.0; nve]);
-    let on_separation = match on_separation {
-        "stop" => ct::OnSeparation::Stop,
-        "bilateral" => ct::OnSeparation::ContinueBilateral,
-        other => return Err(PyValueError::new_err(format!("on_separation: expected 'stop' or 'bilateral', got '{other}'"))),
-    };
-    let integrator = match integrator {
-        "rk4" => ct::Integrator::Rk4,
-        "euler" => ct::Integrator::SemiImplicitEuler,
-        other => return Err(PyValueError::new_err(format!("integrator: expected 'rk4' or 'euler' (semi-implicit), got '{other}'"))),
-    };
+    let on_separation = named(ct::OnSeparation::parse(on_separation), "on_separation")?;
+    let integrator = named(ct::Integrator::parse(integrator), "integrator")?;
     let posture = match posture {
         None => None,
         Some(p) => {
@@ -1102,10 +1065,7 @@ impl ContactSimulation {
     /// "rk4" or "euler" (semi-implicit).
     #[getter]
     fn integrator(&self) -> &'static str {
-        match self.inner.options().integrator {
-            ct::Integrator::Rk4 => "rk4",
-            ct::Integrator::SemiImplicitEuler => "euler",
-        }
+        self.inner.options().integrator.name()
     }
 
     /// True for the compliant-wrist robot.

@@ -4,7 +4,7 @@
 //! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
 
 use crate::convert::{checked_pose, checked_vector};
-use crate::convert::{finite, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
+use crate::convert::{finite, named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
@@ -76,11 +76,7 @@ impl PoseReference {
     /// "hold", "minimum_jerk" or "sinusoid".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner {
-            ctl::PoseReference::Hold(_) => "hold",
-            ctl::PoseReference::MinimumJerk { .. } => "minimum_jerk",
-            ctl::PoseReference::Sinusoid { .. } => "sinusoid",
-        }
+        self.inner.name()
     }
 
     /// (pose (4, 4), twist (6,), accel (6,)) at time t.
@@ -148,10 +144,7 @@ impl WrenchReference {
     /// "constant" or "step".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner {
-            ctl::WrenchReference::Constant(_) => "constant",
-            ctl::WrenchReference::Step { .. } => "step",
-        }
+        self.inner.name()
     }
 
     /// ε_d (6,) at time t, object frame.
@@ -207,11 +200,7 @@ impl Schedule {
     /// "constant", "step" or "ramp".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner {
-            ctl::Schedule::Constant(_) => "constant",
-            ctl::Schedule::Step { .. } => "step",
-            ctl::Schedule::Ramp { .. } => "ramp",
-        }
+        self.inner.name()
     }
 
     /// The value at time t.
@@ -395,11 +384,7 @@ impl DecoupledController {
         eps: Option<&Bound<'_, PyAny>>,
         c1: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let kind = match reduction {
-            "object" => MotionReduction::Object,
-            "joints" => MotionReduction::Joints,
-            other => return Err(PyValueError::new_err(format!("reduction: expected 'object' or 'joints', got '{other}'"))),
-        };
+        let kind = named(MotionReduction::parse(reduction), "reduction")?;
         let m = model.model().clone();
         let q0 = vector(q0, "q0", m.dof())?;
         let mut gains = Gains::default();
@@ -444,10 +429,7 @@ impl DecoupledController {
     /// "object" or "joints".
     #[getter]
     fn kind(&self) -> &'static str {
-        match self.inner.kind() {
-            MotionReduction::Object => "object",
-            MotionReduction::Joints => "joints",
-        }
+        self.inner.kind().name()
     }
 
     /// The joints whose velocities complete ν: the N12 − 12 redundancy joints ("object"), the

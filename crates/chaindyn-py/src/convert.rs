@@ -263,6 +263,12 @@ pub fn finite(x: f64, name: &str) -> PyResult<f64> {
     }
 }
 
+/// A name of one of the core's enums (`T::parse(name)`), or a `ValueError` naming `what` and
+/// listing the accepted names (the core's list, in Python's quotes).
+pub fn named<T>(parsed: Result<T, chaindyn::names::UnknownName>, what: &str) -> PyResult<T> {
+    parsed.map_err(|e| PyValueError::new_err(format!("{what}: {}", e.message('\''))))
+}
+
 /// A finite scalar > 0.
 pub fn positive(x: f64, name: &str) -> PyResult<f64> {
     if x.is_finite() && x > 0.0 {

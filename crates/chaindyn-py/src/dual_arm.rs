@@ -4,7 +4,7 @@
 
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
-use crate::convert::{batch_rows, indices, matrix, out_matrix, out_pose, vector};
+use crate::convert::{batch_rows, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -303,11 +303,7 @@ impl DualArmReduction {
             b_dot_qd: checked_vector(py, "B_dot_qd", red.b_dot_qd.as_slice())?.unbind(),
             nu: checked_vector(py, "nu", red.nu.as_slice())?.unbind(),
             t: checked_matrix(py, "T", &red.t)?.unbind(),
-            kind: match red.kind {
-                ReductionKind::Joints => "joints",
-                ReductionKind::Object => "object",
-                ReductionKind::Given => "given",
-            },
+            kind: red.kind.name(),
             selection: red.selection.clone(),
             choice: red.choice(),
         })
@@ -382,19 +378,23 @@ impl DualArm {
     ) -> PyResult<BChoice> {
         let n = self.model.dof();
         let k = n.saturating_sub(6);
-        let kind = kind.unwrap_or(if b.is_some() { "given" } else { "object" });
+        let kind = match kind {
+            Some(k) => named(ReductionKind::parse(k), "kind")?,
+            None if b.is_some() => ReductionKind::Given,
+            None => ReductionKind::Object,
+        };
         let selection = selection.map(|s| indices(s, "selection")).transpose()?;
         match kind {
-            "joints" | "object" => {
+            ReductionKind::Joints | ReductionKind::Object => {
                 if b.is_some() {
-                    return Err(PyValueError::new_err(format!("B: given with kind='{kind}' (pass B alone, or kind='given')")));
+                    return Err(PyValueError::new_err(format!("B: given with kind='{}' (pass B alone, or kind='given')", kind.name())));
                 }
                 if b_dot_qd.is_some() {
                     return Err(PyValueError::new_err("B_dot_qd: given without B"));
                 }
-                Ok(if kind == "joints" { BChoice::Joints(selection) } else { BChoice::Object(selection) })
+                Ok(if kind == ReductionKind::Joints { BChoice::Joints(selection) } else { BChoice::Object(selection) })
             }
-            "given" => {
+            ReductionKind::Given => {
                 let b = b.ok_or_else(|| PyValueError::new_err("B: kind='given' needs B"))?;
                 if selection.is_some() {
                     return Err(PyValueError::new_err("selection: not used with a given B"));
@@ -406,7 +406,6 @@ impl DualArm {
                 };
                 Ok(BChoice::Given { b, b_dot_qd })
             }
-            other => Err(PyValueError::new_err(format!("kind: expected 'joints', 'object' or 'given', got '{other}'"))),
         }
     }
 }

@@ -216,7 +216,14 @@ impl IntoPyErr for ContactError {
             | E::BodyInertia
             | E::BadFaceExtent { .. }
             | E::WrongContactKind { .. }
-            | E::BadQuaternion { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            | E::BadQuaternion { .. }
+            | E::NotPositive { .. }
+            | E::Negative { .. }
+            | E::NotFinite { .. }
+            | E::CircleAxes { .. }
+            | E::NotRotation { .. }
+            | E::WristMatrix { .. }
+            | E::FeedforwardNeedsSurfaceFrame => raise(py, &MODEL_ERROR, self.to_string()),
             E::Separation { .. } | E::Tipping { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
             E::RunLength(e) => run_length_error(e),
         }

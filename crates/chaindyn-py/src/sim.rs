@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_rows, out_rows, out_vector, positive, vector};
+use crate::convert::{batch_rows, named, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
@@ -224,11 +224,7 @@ impl Simulation {
         let model = plant.model().clone();
         let n = model.dof();
         let (ctrl, ctrl_q0) = controller_arg(controller, n)?;
-        let integrator = match integrator {
-            "rk4" => Integrator::Rk4,
-            "euler" => Integrator::SemiImplicitEuler,
-            other => return Err(PyValueError::new_err(format!("integrator: expected 'rk4' or 'euler', got '{other}'"))),
-        };
+        let integrator = named(Integrator::parse(integrator), "integrator")?;
         if record_every < 1 {
             return Err(PyValueError::new_err(format!("record_every: expected a value ≥ 1, got {record_every}")));
         }
@@ -412,10 +408,7 @@ impl Simulation {
     /// "rk4" or "euler".
     #[getter]
     fn integrator(&self) -> &'static str {
-        match self.inner.options.integrator {
-            Integrator::Rk4 => "rk4",
-            Integrator::SemiImplicitEuler => "euler",
-        }
+        self.inner.options.integrator.name()
     }
 
     fn __repr__(&self) -> String {

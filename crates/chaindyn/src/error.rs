@@ -151,6 +151,20 @@ pub enum ContactError {
     WrongContactKind { what: &'static str, expected: &'static str },
     #[error("{what}: the quaternion (w, x, y, z) = ({w}, {x}, {y}, {z}) is not a rotation (it must be finite with a norm of at least 1e-6; it is normalised on use)")]
     BadQuaternion { what: &'static str, w: f64, x: f64, y: f64, z: f64 },
+    #[error("{what}: expected a finite value > 0, got {value}")]
+    NotPositive { what: &'static str, value: f64 },
+    #[error("{what}[{index}]: expected a finite value ≥ 0, got {value}")]
+    Negative { what: &'static str, index: usize, value: f64 },
+    #[error("{what}: expected finite values, got {value} at index {index}")]
+    NotFinite { what: &'static str, index: usize, value: f64 },
+    #[error("circle: axis and u must be non-zero and perpendicular (|axis · u| = {dot:.3e} for the normalised vectors, at most 1e-9)")]
+    CircleAxes { dot: f64 },
+    #[error("{what}: expected a rotation matrix (orthonormal within 1e-9, determinant +1)")]
+    NotRotation { what: &'static str },
+    #[error("compliant wrist {what}: expected a symmetric positive {definiteness} (6, 6) matrix")]
+    WristMatrix { what: &'static str, definiteness: &'static str },
+    #[error("the constraint-motion feedforward needs the trajectory in the surface frame (MotionFrame::Surface)")]
+    FeedforwardNeedsSurfaceFrame,
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
 }

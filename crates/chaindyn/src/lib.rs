@@ -27,6 +27,7 @@ pub mod contact;
 pub mod data;
 pub mod error;
 pub mod model;
+pub mod names;
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;

@@ -306,7 +306,7 @@ pub mod task {
         let mut f2 = vec![0.0; contact.d()];
         f2[0] = FORCE;
         let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
-        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward);
+        let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward).unwrap();
         (env, contact, controller)
     }
 

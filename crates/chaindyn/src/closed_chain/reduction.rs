@@ -35,10 +35,15 @@ pub enum BChoice {
 /// Which kind of B a [`Reduction`] holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ReductionKind {
+    /// [`BChoice::Joints`]: `ν` are the velocities of `N12 − 6` independent joints.
     Joints,
+    /// [`BChoice::Object`]: `ν = [v_c; R q̇]`.
     Object,
+    /// [`BChoice::Given`]: the caller's B.
     Given,
 }
+
+crate::names::named!(ReductionKind { Joints => "joints", Object => "object", Given => "given" });
 
 /// A choice of pseudovelocities evaluated at a state, and the reduced model's workspace.
 ///

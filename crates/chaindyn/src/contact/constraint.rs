@@ -53,6 +53,36 @@ pub enum ContactKind {
     Custom { sc: Subspace, t2: Option<Subspace>, unilateral: Option<usize> },
 }
 
+impl ContactKind {
+    /// The names [`from_name`](Self::from_name) accepts (the kinds that need no data), in the
+    /// order error messages list them.
+    pub const NAMES: &'static [&'static str] = &["point", "face"];
+
+    /// The name front ends use: `"point"`, `"face"` or `"custom"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ContactKind::Point => "point",
+            ContactKind::Face => "face",
+            ContactKind::Custom { .. } => "custom",
+        }
+    }
+
+    /// The kind of that [`name`](Self::name), for the kinds that need no data (a custom
+    /// contact needs its subspaces, so `"custom"` gives `None`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "point" => Some(ContactKind::Point),
+            "face" => Some(ContactKind::Face),
+            _ => None,
+        }
+    }
+
+    /// [`from_name`](Self::from_name), or an error listing [`NAMES`](Self::NAMES).
+    pub fn parse(name: &str) -> Result<Self, crate::names::UnknownName> {
+        Self::from_name(name).ok_or_else(|| crate::names::UnknownName::new(Self::NAMES, name))
+    }
+}
+
 /// A contact: its kind and the pose of the contact frame C in the environment's contact body.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Contact {

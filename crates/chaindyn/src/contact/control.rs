@@ -62,6 +62,7 @@ use super::change_of_basis::ChangeOfBasis;
 use super::constraint::ContactGeometry;
 use super::linalg::{cholesky, solve_vec};
 use super::robot::RobotTerms;
+use crate::error::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
@@ -145,6 +146,32 @@ pub struct Circle {
     pub rotation: Matrix3<f64>,
 }
 
+impl Circle {
+    /// The circle of `radius` about `center` in the plane normal to `axis`, starting at
+    /// `center + radius · u`; `axis` and `u` are normalised here. Refused: a radius or period
+    /// that is not finite and > 0, a centre that is not finite, an `axis` or `u` that is zero,
+    /// not finite or not perpendicular to the other (|axis · u| > 1e-9 once normalised), a
+    /// `rotation` that is not a rotation matrix.
+    pub fn new(center: Vector3<f64>, axis: Vector3<f64>, u: Vector3<f64>, radius: f64, period: f64, rotation: Matrix3<f64>) -> Result<Self, ContactError> {
+        for (what, value) in [("radius", radius), ("period", period)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ContactError::NotPositive { what, value });
+            }
+        }
+        if let Some((index, &value)) = center.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(ContactError::NotFinite { what: "center", index, value });
+        }
+        let dot = axis.normalize().dot(&u.normalize()).abs();
+        if !(axis.norm() > 0.0) || !(u.norm() > 0.0) || !(dot <= 1e-9) {
+            return Err(ContactError::CircleAxes { dot });
+        }
+        if !((rotation.transpose() * rotation - Matrix3::identity()).abs().max() <= 1e-9 && rotation.determinant() > 0.0) {
+            return Err(ContactError::NotRotation { what: "rotation" });
+        }
+        Ok(Self { center, axis: axis.normalize(), u: u.normalize(), radius, period, rotation })
+    }
+}
+
 impl Trajectory for Circle {
     fn sample(&self, t: f64) -> MotionTarget {
         let w = 2.0 * std::f64::consts::PI / self.period;
@@ -194,20 +221,7 @@ pub enum MotionFrame {
     Surface,
 }
 
-impl MotionFrame {
-    /// The name front ends use: `"world"` or `"surface"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            MotionFrame::World => "world",
-            MotionFrame::Surface => "surface",
-        }
-    }
-
-    /// The frame of that [`name`](Self::name).
-    pub fn from_name(name: &str) -> Option<Self> {
-        [MotionFrame::World, MotionFrame::Surface].into_iter().find(|f| f.name() == name)
-    }
-}
+crate::names::named!(MotionFrame { World => "world", Surface => "surface" });
 
 /// Gains of [`HybridController`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -257,9 +271,15 @@ impl<T: Trajectory> HybridController<T> {
     }
 
     /// The same controller with the constraint-motion feedforward on or off (module notes).
-    pub fn with_constraint_feedforward(mut self, on: bool) -> Self {
+    /// The feedforward needs the trajectory in the surface frame: set the frame first with
+    /// [`in_frame`](Self::in_frame); turning it on for [`MotionFrame::World`] is a
+    /// [`ContactError::FeedforwardNeedsSurfaceFrame`].
+    pub fn with_constraint_feedforward(mut self, on: bool) -> Result<Self, ContactError> {
+        if on && self.frame != MotionFrame::Surface {
+            return Err(ContactError::FeedforwardNeedsSurfaceFrame);
+        }
         self.constraint_feedforward = on;
-        self
+        Ok(self)
     }
 
     /// The same controller with the trajectory expressed in `frame`.

@@ -37,7 +37,8 @@ pub struct PassiveMechanism {
 
 impl PassiveMechanism {
     /// `stiffness` and `rest` (one per joint; URDF has no springs) and `damping` (one per
-    /// joint, or `None` for the URDF's `<dynamics damping>`).
+    /// joint, or `None` for the URDF's `<dynamics damping>`). Stiffness and damping must be
+    /// finite and ≥ 0 ([`ContactError::Negative`]), rest positions finite.
     pub fn new(model: Model, stiffness: Vec<f64>, rest: Vec<f64>, damping: Option<Vec<f64>>) -> Result<Self, ContactError> {
         let n = model.dof();
         let damping = damping.unwrap_or_else(|| model.joints().iter().map(|j| j.damping).collect());
@@ -45,6 +46,14 @@ impl PassiveMechanism {
             if v.len() != n {
                 return Err(ContactError::OptionLength { what, expected: n, got: v.len() });
             }
+        }
+        for (what, v) in [("stiffness", &stiffness), ("damping", &damping)] {
+            if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+                return Err(ContactError::Negative { what, index, value });
+            }
+        }
+        if let Some((index, &value)) = rest.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(ContactError::NotFinite { what: "rest", index, value });
         }
         Ok(Self { model, stiffness, rest, damping })
     }
@@ -108,6 +117,8 @@ fn shift(r: &Vector3<f64>) -> Matrix6<f64> {
 fn quat(q: &[f64]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[4], q[5], q[6]))
 }
+
+crate::names::kinds!(Environment { Environment::Fixed { .. } => "fixed", Environment::FreeBody { .. } => "free_body", Environment::Passive(_) => "passive" });
 
 impl Environment {
     /// Lengths of the position and velocity state.

@@ -105,6 +105,24 @@ pub struct CompliantWrist {
 }
 
 impl CompliantWrist {
+    /// The wrist carrying `body`. Refused: a `stiffness` that is not symmetric positive
+    /// definite, a `damping` that is not symmetric positive semi-definite (symmetric within
+    /// 1e-12 of the largest entry; damping eigenvalues ≥ −1e-12 times the largest entry), or
+    /// a gravity that is not finite.
+    pub fn new(body: RigidBody, stiffness: Matrix6<f64>, damping: Matrix6<f64>, rest: SE3, gravity: Vector3<f64>) -> Result<Self, ContactError> {
+        let symmetric = |m: &Matrix6<f64>| m.iter().all(|x| x.is_finite()) && (m - m.transpose()).abs().max() <= 1e-12 * m.abs().max();
+        if !symmetric(&stiffness) || stiffness.cholesky().is_none() {
+            return Err(ContactError::WristMatrix { what: "stiffness", definiteness: "definite" });
+        }
+        if !symmetric(&damping) || damping.symmetric_eigen().eigenvalues.min() < -1e-12 * damping.abs().max() {
+            return Err(ContactError::WristMatrix { what: "damping", definiteness: "semi-definite" });
+        }
+        if let Some((index, &value)) = gravity.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(ContactError::NotFinite { what: "gravity", index, value });
+        }
+        Ok(Self { body, stiffness, damping, rest, gravity })
+    }
+
     /// `Φʳ`, `bʳ` and the twist at E for the end effector at `pose` with twist `[ṗ_E; ω]`.
     /// Allocates nothing.
     pub fn terms(&self, pose: &SE3, twist: &Vec6) -> RobotTerms {

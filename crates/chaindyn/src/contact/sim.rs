@@ -56,9 +56,13 @@ use std::ops::Range;
 /// What to do when the unilateral condition fails.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OnSeparation {
+    /// Stop the run with an error.
     Stop,
+    /// Keep the contact as a bilateral one.
     ContinueBilateral,
 }
+
+crate::names::named!(OnSeparation { Stop => "stop", ContinueBilateral => "bilateral" });
 
 /// Fixed-step integrators of the contact simulation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -70,6 +74,8 @@ pub enum Integrator {
     /// `q += h q̇(q, v_new)` (one evaluation per step).
     SemiImplicitEuler,
 }
+
+crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
 /// Simulation options.
 #[derive(Clone, Debug, PartialEq)]

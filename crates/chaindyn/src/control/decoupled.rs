@@ -25,6 +25,8 @@ pub enum MotionReduction {
     Joints,
 }
 
+crate::names::named!(MotionReduction { Object => "object", Joints => "joints" });
+
 /// Gains of the two channels (diagonal, per axis; [linear; angular]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Gains {

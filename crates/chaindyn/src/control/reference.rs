@@ -44,6 +44,8 @@ pub enum PoseReference {
     Sinusoid { center: SE3, amplitude: Vec6, frequency: f64, phase: f64 },
 }
 
+crate::names::kinds!(PoseReference { PoseReference::Hold(_) => "hold", PoseReference::MinimumJerk { .. } => "minimum_jerk", PoseReference::Sinusoid { .. } => "sinusoid" });
+
 impl PoseReference {
     /// The reference at time `t`.
     pub fn sample(&self, t: f64) -> PoseSample {
@@ -91,6 +93,8 @@ pub enum WrenchReference {
     Step { before: Vec6, after: Vec6, at: f64 },
 }
 
+crate::names::kinds!(WrenchReference { WrenchReference::Constant(_) => "constant", WrenchReference::Step { .. } => "step" });
+
 impl WrenchReference {
     /// A squeeze of `newtons` along the line from grasp 2 towards grasp 1 (object frame): arm 2
     /// pushes towards arm 1 and arm 1 towards arm 2 by that much beyond their load shares.
@@ -129,6 +133,8 @@ pub enum Schedule {
     /// Linear from `from` to `to` over `[start, start + duration]`.
     Ramp { from: f64, to: f64, start: f64, duration: f64 },
 }
+
+crate::names::kinds!(Schedule { Schedule::Constant(_) => "constant", Schedule::Step { .. } => "step", Schedule::Ramp { .. } => "ramp" });
 
 impl Schedule {
     pub fn sample(&self, t: f64) -> f64 {

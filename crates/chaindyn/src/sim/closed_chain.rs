@@ -23,6 +23,8 @@ pub enum Integrator {
     SemiImplicitEuler,
 }
 
+crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
+
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {
