@@ -359,9 +359,9 @@ fn names_and_core_checks_are_refused_by_key() {
     has(&e, &["contact.kind: expected \"point\" or \"face\", got \"glue\""]);
     let e = contact_err(&edit(&plate, "kind = \"passive\"", "kind = \"water\""));
     has(&e, &["environment.kind: expected \"fixed\", \"free_body\" or \"passive\", got \"water\""]);
-    let e = contact_err(&edit(&plate, "frame = \"surface\"", "frame = \"plate\""));
+    let e = contact_err(&edit(&plate, "\nframe = \"surface\"", "\nframe = \"plate\""));
     has(&e, &["reference.motion.frame: expected \"world\" or \"surface\", got \"plate\""]);
-    let e = contact_err(&edit(&plate, "frame = \"surface\"", "frame = \"world\""));
+    let e = contact_err(&edit(&plate, "\nframe = \"surface\"", "\nframe = \"world\""));
     has(&e, &["controller.constraint_feedforward: needs reference.motion.frame = \"surface\""]);
     let e = contact_err(&edit(&plate, "radius = 0.05", "radius = 0.0"));
     has(&e, &["reference.motion.radius: expected a positive number, got 0"]);
