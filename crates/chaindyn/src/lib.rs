@@ -28,6 +28,7 @@ pub mod data;
 pub mod error;
 mod linalg;
 pub mod model;
+pub mod names;
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;
