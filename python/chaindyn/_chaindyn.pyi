@@ -766,13 +766,13 @@ class SeparationError(SimulationError):
 
     Attributes: record (ContactRecord up to and including that step), time (float, s),
     step (int), force (float, the negative force coordinate; None when tipping), tipping
-    (bool), center_of_pressure ((x, y) in the face's axes, m; tipping only)."""
+    (bool), center_of_pressure ((x, y) in the face's axes, m; None unless tipping)."""
     record: "ContactRecord"
     time: float
     step: int
     force: Optional[float]
     tipping: bool
-    center_of_pressure: Tuple[float, float]
+    center_of_pressure: Optional[Tuple[float, float]]
 
 class ChangeOfBasis:
     """Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥

@@ -162,6 +162,7 @@ def test_separation_is_reported_at_the_right_step():
     err = info.value
     assert isinstance(err, chaindyn.SimulationError)
     assert err.step == 167 and abs(err.time - 0.501) < 1e-12 and err.force < 0
+    assert err.tipping is False and err.center_of_pressure is None
     rec = err.record
     assert isinstance(rec, chaindyn.ContactRecord) and len(rec) == 168
     assert np.abs(rec.f2c[:, 0] - (10 - 20 * rec.t)).max() < 1e-9

@@ -2,6 +2,7 @@
 //!
 //! Kept out of the core crate so that `cargo add chaindyn` users compile no CLI or logging
 //! dependencies. The Python package exposes [`main`] as its `chaindyn` console command.
+#![forbid(unsafe_code)]
 
 pub mod contact_log;
 pub mod contact_scenario;

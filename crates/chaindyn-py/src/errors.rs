@@ -95,8 +95,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                    Attributes: record (ContactRecord up to and including that step), time \
                    (float), step (int), force (float, the negative force coordinate; None when \
                    tipping), tipping (bool), center_of_pressure ((x, y) in the face's axes, m; \
-                   set only when tipping).",
-                  &["record", "time", "step", "force"])
+                   None unless tipping).",
+                  &["record", "time", "step", "force", "tipping", "center_of_pressure"])
     })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;

@@ -19,6 +19,8 @@
 //! println!("{d}");
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod algorithms;
 pub mod batch;
 pub mod closed_chain;
@@ -34,6 +36,8 @@ pub mod sim;
 pub mod spatial;
 mod trig;
 
+/// The nalgebra this crate is built with, so that users need not pin the same version.
+pub use nalgebra;
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
 pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};

@@ -1,3 +1,5 @@
+#![forbid(unsafe_code)]
+
 fn main() {
     std::process::exit(chaindyn_cli::main(std::env::args_os()));
 }
