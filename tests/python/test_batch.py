@@ -174,7 +174,14 @@ def test_a_failing_dual_arm_row_raises_dynamics_error_naming_the_row():
 def test_a_batch_releases_the_gil_and_the_arm_stays_usable():
     sys = twopandas.system()
     Q, V, T = _closed_states(sys, np.random.default_rng(30), 4)
-    Q, V, T = (np.tile(x, (6000, 1)) for x in (Q, V, T))    # ≈ 5 µs a row: > 0.1 s on one thread
+    # Size the batch from a measured rate so that it runs ≈ 0.5 s on one thread, whatever the
+    # machine's speed or load: the 20 ms pause below is then small beside the run.
+    probe = [np.tile(x, (2000, 1)) for x in (Q, V, T)]
+    t0 = time.perf_counter()
+    sys.forward_dynamics_batch(*probe, threads=1)
+    per_row = (time.perf_counter() - t0) / 8000
+    reps = int(min(max(0.5 / per_row / 4, 6000), 500_000))
+    Q, V, T = (np.tile(x, (reps, 1)) for x in (Q, V, T))
     times, results = {}, {}
     started = threading.Event()
 
@@ -194,9 +201,9 @@ def test_a_batch_releases_the_gil_and_the_arm_stays_usable():
     times["single"] = time.perf_counter()
     worker.join()
     run = times["end"] - times["start"]
-    assert run > 0.05, run
+    assert run > 0.2, run
     assert times["single"] - times["start"] < 0.5 * run, times
-    np.testing.assert_array_equal(results["batch"].qdd[1::4], np.tile(one.qdd, (6000, 1)))
+    np.testing.assert_array_equal(results["batch"].qdd[1::4], np.tile(one.qdd, (reps, 1)))
 
 
 def test_two_threads_run_batches_at_once_and_both_are_right(arm):

@@ -212,13 +212,18 @@ def test_step_and_record_every():
 def test_the_run_releases_the_gil():
     q0 = twopandas.q0()
     sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+    # Choose the duration from a measured rate so that the run takes ≈ 0.5 s on this machine.
+    t0 = time.perf_counter()
+    sim.run(0.5)
+    rate = 0.5 / (time.perf_counter() - t0)          # simulated seconds per wall second
+    duration = min(max(0.5 * rate, 5.0), 2000.0)
     times = {}
     started = threading.Event()
 
     def work():
         times["start"] = time.perf_counter()
         started.set()
-        sim.run(5.0)
+        sim.run(duration)
         times["end"] = time.perf_counter()
 
     worker = threading.Thread(target=work)
@@ -228,7 +233,7 @@ def test_the_run_releases_the_gil():
     times["main"] = time.perf_counter()   # needs the GIL: only now if the run released it
     worker.join()
     run = times["end"] - times["start"]
-    assert run > 0.05, run
+    assert run > 0.2, run
     assert times["main"] - times["start"] < 0.5 * run, times
 
 
