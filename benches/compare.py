@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Side-by-side comparison of chaindyn with Pinocchio, MuJoCo and dynibo (issue 7, item 2).
+"""Side-by-side comparison of chaindyn with Pinocchio, MuJoCo and dynibo.
 
     python benches/compare.py [--quick] [--json out.json] [--criterion] [--no-native]
 

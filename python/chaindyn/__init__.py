@@ -1,6 +1,6 @@
 """chaindyn: rigid-body dynamics of robot arms loaded from URDF.
 
-Conventions (MODEL.md §1): 6-vectors are ordered [linear; angular]; Jacobians are
+Conventions (docs/theory.md §1): 6-vectors are ordered [linear; angular]; Jacobians are
 world-aligned at the frame origin (Pinocchio's LOCAL_WORLD_ALIGNED); J̇q̇ is the classical
 acceleration bias unless a name says "spatial". Arrays are float64 numpy arrays; poses are
 4×4 homogeneous matrices.
@@ -9,14 +9,14 @@ acceleration bias unless a name says "spatial". Arrays are float64 numpy arrays;
 ...                              locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
 >>> arm.mass_matrix(q)          # (7, 7)
 
-Two arms holding one rigid object (a closed chain, MODEL.md §2–§4):
+Two arms holding one rigid object (a closed chain, docs/theory.md §2–§4):
 
 >>> obj = chaindyn.RigidObject(2.0, np.diag([0.02, 0.03, 0.03]), [G1, G2])
 >>> sys = chaindyn.DualArm(arm1, arm2, obj, c1=0.5)
 >>> q = sys.project(q); qd = sys.project_velocity(q, qd)
 >>> r = sys.forward_dynamics(q, qd, tau)   # r.qdd, r.eps, r.Y, r.f1, r.f2
 
-Decoupled position / internal-force control (MODEL.md §5) and simulation (§7):
+Decoupled position / internal-force control (docs/theory.md §5) and simulation (§7):
 
 >>> ctrl = chaindyn.DecoupledController(sys, "object", q0=q,
 ...     pose=chaindyn.PoseReference.minimum_jerk(X0, X1, start=0.0, duration=2.0),
@@ -92,7 +92,7 @@ __all__ = [
     "MAX_THREADS",
 ]
 
-# Contact with an environment of unknown dynamics (MODEL.md §6, Featherstone).
+# Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone).
 from ._chaindyn import (  # noqa: E402
     ChangeOfBasis,
     ContactSolution,

@@ -187,7 +187,7 @@ class Arm:
     def mass_matrix_batch(self, q: _Vec, threads: _Threads = None) -> npt.NDArray[np.float64]:
         """(B, n, n) D(q[b]) of B configurations q (B, n), each full and symmetric."""
     def op_space(self, q: _Vec, qd: _Vec) -> Tuple[_F64, _F64]:
-        """Operational space at the tool origin (MODEL.md §6, spatial, world-aligned):
+        """Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
         Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
         acceleration under τ = C + Jᵀ f is Φ f + b. Raises DynamicsError if D is singular."""
     def kinetic_energy(self, q: _Vec, qd: _Vec) -> float:
@@ -196,7 +196,7 @@ class Arm:
         """−Σ mᵢ gᵀ cᵢ over the moving bodies (zero at the world origin)."""
 
 
-# --- closed chain: two arms holding one rigid object (MODEL.md §2–§4, §7) -----------------
+# --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
 
 class RigidObject:
     """A rigid object held by two arms. Frozen.
@@ -274,7 +274,7 @@ class DualArmDynamics:
 
 class DualArmReduction:
     """A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
-    MODEL.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``."""
+    docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``."""
 
     Pi: _F64
     """(N12, 6) Π: first 6 columns of T⁻¹."""
@@ -295,7 +295,7 @@ class DualArmReduction:
     joints R ("object"), [] ("given")."""
 
 class DualArm:
-    """Two arms rigidly holding one rigid object (Unseren's closed chain, MODEL.md §2–§4):
+    """Two arms rigidly holding one rigid object (Unseren's closed chain, docs/theory.md §2–§4):
     q = [q1; q2] (N12,), load distribution c1 ∈ [0, 1], c2 = 1 − c1. Holds copies of both
     arms' models and of the object; methods are not re-entrant.
 
@@ -333,7 +333,7 @@ class DualArm:
         = Dᵢ δᵢⱼ + cᵢ dⱼ J'ᵢᵀ Λ J'ⱼ. Symmetric only for d = (c1, c2) (then D_star); the default
         d = (1, 0) is the asymmetric matrix of eq. (4)."""
     def forward_dynamics(self, q: _Vec, qd: _Vec, tau: _Vec) -> DualArmDynamics:
-        """Given τ (N12,), q̈ and ε from the KKT system of MODEL.md §3 (Schur complement), and
+        """Given τ (N12,), q̈ and ε from the KKT system of docs/theory.md §3 (Schur complement), and
         Y, f1, f2. The state should be consistent (closed chain, A* q̇ = 0). Raises
         DynamicsError if A* has rank < 6 or an arm's mass matrix is singular."""
     def forward_dynamics_batch(self, q: _Vec, qd: _Vec, tau: _Vec, threads: _Threads = None) -> DualArmDynamics:
@@ -350,7 +350,7 @@ class DualArm:
         B_dot_qd: Optional[_Vec] = None,
         selection: Optional[Sequence[int]] = None,
     ) -> DualArmReduction:
-        """Pseudovelocities at (q, q̇) (MODEL.md §4):
+        """Pseudovelocities at (q, q̇) (docs/theory.md §4):
 
         - ``kind="object"`` (the default without B): B = [G; R], ν = [v_c; R q̇], R selecting
           N12 − 12 redundancy joints (needs N12 ≥ 12);
@@ -380,7 +380,7 @@ class DualArm:
         DynamicsError if A* has rank < 6."""
 
 
-# --- decoupled control and simulation (MODEL.md §5, §7) -----------------------------------
+# --- decoupled control and simulation (docs/theory.md §5, §7) -----------------------------------
 
 class PoseReference:
     """An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
@@ -471,7 +471,7 @@ class ControllerDiagnostics:
     """(6,) ∫ (ε_d − ε_m) dt so far."""
 
 class DecoupledController:
-    """Unseren's decoupled position / internal-force controller (MODEL.md §5, eqs.
+    """Unseren's decoupled position / internal-force controller (docs/theory.md §5, eqs.
     (22)–(25)): τ = τᵖ + τˢ with τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ, so that with a perfect model
     ν̇ = τ₂ˢ and ε = τ₁ˢ. Everything is computed from the controller's **own** copy of
     ``model``, which may differ from a simulated plant (e.g. a DualArm built with a heavier
@@ -628,7 +628,7 @@ class SimulationRecord:
 class Simulation:
     """Two arms holding an object (``plant``, the true model) driven by a controller,
     integrated at a fixed step dt; after every step the state is projected back onto the
-    closed chain (MODEL.md §7). The controller's measured wrenches are the plant's contact
+    closed chain (docs/theory.md §7). The controller's measured wrenches are the plant's contact
     wrenches of the previous step.
 
     The simulation takes a **copy** of the controller at construction (and of the plant):
@@ -741,7 +741,7 @@ def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]],
     """Raw reader behind :func:`chaindyn.read_log`."""
     ...
 
-# --- Contact with an environment of unknown dynamics (MODEL.md §6, Featherstone) ----------
+# --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------
 #
 # All 6-vectors are spatial (Plücker), world-aligned at the contact point P, ordered
 # [linear; angular]; the scalar product of a motion and a force is mᵀ f. A basis is a (6, k)

@@ -14,7 +14,7 @@
 - gravity is set on the model.
 
 Every method mirrors the chaindyn method of the same name and returns numpy arrays in
-the same conventions (MODEL.md §1 and §6: [linear; angular], world-aligned axes at the
+the same conventions (docs/theory.md §1 and §6: [linear; angular], world-aligned axes at the
 tool origin, classical J̇q̇; spatial J̇q̇ for ``op_space``).
 """
 

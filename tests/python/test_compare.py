@@ -1,4 +1,4 @@
-"""``benches/compare.py --quick`` (issue 7): it runs with the venv's python, checks that
+"""``benches/compare.py --quick``: it runs with the venv's python, checks that
 chaindyn agrees with Pinocchio, and prints the whole table. The timings themselves are read
 from a full run, never asserted here."""
 

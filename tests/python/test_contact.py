@@ -1,4 +1,4 @@
-"""Featherstone's contact model from Python (MODEL.md §6): the change of basis, eq. (12)
+"""Featherstone's contact model from Python (docs/theory.md §6): the change of basis, eq. (12)
 against a dense KKT solve built in numpy from Pinocchio's joint-space quantities (the
 independent oracle), the closed loop of eq. (13) for three environments and the compliant
 wrist, and bad input.

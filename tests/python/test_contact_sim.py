@@ -1,4 +1,4 @@
-"""Contact simulation from Python (MODEL.md §6–§7): a Panda slides its flat tool along a 5 cm
+"""Contact simulation from Python (docs/theory.md §6–§7): a Panda slides its flat tool along a 5 cm
 circle on the spring-mounted plate pressing with 10 N; the fixed-table reference is exact;
 a contact built to separate raises SeparationError at the right step with the partial record.
 """

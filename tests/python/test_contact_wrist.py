@@ -1,4 +1,4 @@
-"""The compliant-wrist robot in the contact simulator from Python (issue 5, item 0 (b)), face
+"""The compliant-wrist robot in the contact simulator from Python: face
 tipping over, custom-contact position references and the semi-implicit Euler option: the same
 scenarios as the core's tests/rust/contact_wrist.rs."""
 

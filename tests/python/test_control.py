@@ -1,4 +1,4 @@
-"""The decoupled controller from Python (MODEL.md §5, Unseren Part 2 eqs. (22)–(25)): exact
+"""The decoupled controller from Python (docs/theory.md §5, Unseren Part 2 eqs. (22)–(25)): exact
 decoupling on random consistent states with a perfect model, τᵖ and τˢ against their
 definitions from the closed-chain terms, the full law's references, integral and load
 distribution, its references and settable properties, and bad input (ValueError naming the
@@ -131,7 +131,7 @@ def test_the_integral_follows_the_measured_internal_wrench():
     ctrl.torque(q0, qd, 0.0)
     ctrl.torque(q0, qd, 0.1)
     np.testing.assert_array_equal(ctrl.last.integral, np.zeros(6))
-    # ε_m = c1 L2 f2 − c2 L1 f1 (MODEL.md §2); the integral of ε_d − ε_m starts at the first
+    # ε_m = c1 L2 f2 − c2 L1 f1 (docs/theory.md §2); the integral of ε_d − ε_m starts at the first
     # measured call.
     L = sys.terms(q0, qd).L
     eps_m = 0.3 * L[1] @ f[1] - 0.7 * L[0] @ f[0]

@@ -1,4 +1,4 @@
-"""The closed-chain model on random consistent states (MODEL.md §2–§4): the terms against
+"""The closed-chain model on random consistent states (docs/theory.md §2–§4): the terms against
 their definitions from each arm's own quantities, D* symmetric positive definite and eq. (4)'s
 matrix asymmetric, the KKT equations, β_i and Ȧ* q̇ against finite differences, and the
 reduced-order model (eqs. (14)–(21)) for every choice of B against the KKT solution."""

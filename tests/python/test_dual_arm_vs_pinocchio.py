@@ -6,7 +6,7 @@ Sign convention of the contact wrenches. Pinocchio solves M a + h = τ + J_cᵀ 
 J_c = J(frame on joint1) − J(frame on joint2) in the LOCAL frame of the constraint's first
 frame; joint1 is the arm's tool joint, so λ = ``cds[i].contact_force`` is the wrench the
 object exerts ON the arm's tool frame, in that frame, about its origin. chaindyn's f_i is
-the wrench the tool exerts on the object at the tool origin in world coordinates (MODEL.md
+the wrench the tool exerts on the object at the tool origin in world coordinates (docs/theory.md
 §1–§2), hence f_i = −[R_Ei λ_lin; R_Ei λ_ang]. The same sign is checked independently of
 Pinocchio by each arm's own dynamics: τ_i = D_i q̈_i + C_i + J_iᵀ f_i.
 """

@@ -1,4 +1,4 @@
-"""The closed-chain simulation from Python (MODEL.md §7): two Pandas lift and turn a box while
+"""The closed-chain simulation from Python (docs/theory.md §7): two Pandas lift and turn a box while
 squeezing it, the record's shapes and dtypes and its consistency with the plant, the
 controller's copy inside the simulation, robustness to a wrong object mass, energy
 conservation of the free chain, a diverging run (SimulationError with the partial record),

@@ -1,4 +1,4 @@
-//! The two-arm closed chain (MODEL.md §2–§4): identities on consistent random states, a dense
+//! The two-arm closed chain (docs/theory.md §2–§4): identities on consistent random states, a dense
 //! KKT reference, each arm's and the object's own equations of motion, finite differences.
 
 mod common;

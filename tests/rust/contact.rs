@@ -1,4 +1,4 @@
-//! Featherstone's contact model (MODEL.md §6): the change of basis, eq. (12) against a dense
+//! Featherstone's contact model (docs/theory.md §6): the change of basis, eq. (12) against a dense
 //! KKT solve, the closed loop of eq. (13) for three environments and two robot bodies, `Ṡᶜα`
 //! by finite differences, and simulations (a Panda on a spring-mounted plate, separation).
 
@@ -733,7 +733,7 @@ impl Motion {
     }
 }
 
-/// The task of issue 5: the circle drawn on the plate (the trajectory in the contact frame)
+/// The reference contact task: the circle drawn on the plate (the trajectory in the contact frame)
 /// tracked with the constraint-motion feedforward, and for comparison without it and with the
 /// circle fixed in the world. Two starts: on the circle with its velocity (the tracking error is
 /// then caused only by the environment's motion: on a fixed table it is zero), and at rest (the

@@ -1,4 +1,4 @@
-//! The compliant-wrist robot of issue 5, item 0 (b), in the contact simulator (the Panda's
+//! The compliant-wrist robot in the contact simulator (the Panda's
 //! flange carries an end effector on a 6-axis spring-damper; the end effector is the contacting
 //! body), the face tipping over, position projection of custom contacts, and the semi-implicit
 //! Euler integrator.
@@ -90,7 +90,7 @@ fn wrist_closed_loop_in_the_simulator_is_eqs_14_15_plus_the_transmission_error()
     assert!(worst.2 < 0.5, "transmission error {:.3e}", worst.2);
 }
 
-/// The task of issue 5 with the compliant-wrist robot, and the same comparison as for the rigid
+/// The reference contact task with the compliant-wrist robot, and the same comparison as for the rigid
 /// arm (tests/rust/contact.rs): plate mass ×10 and stiffness ×0.1, the circle drawn on the
 /// plate with the constraint-motion feedforward, and for comparison fixed in the world.
 #[test]

@@ -1,4 +1,4 @@
-//! Decoupled position / internal-force control of two arms holding a box (MODEL.md §5) and
+//! Decoupled position / internal-force control of two arms holding a box (docs/theory.md §5) and
 //! its simulation (§7).
 
 mod common;

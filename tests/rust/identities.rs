@@ -153,7 +153,7 @@ fn jdot_qdot_matches_finite_difference_of_the_jacobian() {
         let fd = &jdot * DVector::from_column_slice(&qd);
         let classical = jdot_qdot(&model, &mut d, &q, &qd);
         assert_close("J̇q̇ classical", classical.as_slice(), fd.as_slice(), 1e-7);
-        // The spatial bias differs by ω × ṗ in its linear part (MODEL.md §6).
+        // The spatial bias differs by ω × ṗ in its linear part (docs/theory.md §6).
         let j = tool_jacobian(&model, &mut d, &q).clone();
         let v = &j * DVector::from_column_slice(&qd);
         let (pd, w) = (Vector3::new(v[0], v[1], v[2]), Vector3::new(v[3], v[4], v[5]));
@@ -212,7 +212,7 @@ fn gravity_torques_are_the_potential_gradient() {
 
 #[test]
 fn op_space_predicts_the_tool_acceleration() {
-    // τ = Jᵀ f (MODEL.md §6 eq. (1)) ⇒ the tool's spatial acceleration at P is Φ f + b, where b
+    // τ = Jᵀ f (docs/theory.md §6 eq. (1)) ⇒ the tool's spatial acceleration at P is Φ f + b, where b
     // carries −J D⁻¹ C; and Φ = J D⁻¹ Jᵀ densely.
     let mut r = rng(19);
     for (model, _) in models() {

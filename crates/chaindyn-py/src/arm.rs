@@ -257,7 +257,7 @@ impl Arm {
     }
 
     /// Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
-    /// for q̈ = 0 (MODEL.md §6).
+    /// for q̈ = 0 (docs/theory.md §6).
     fn jdot_qdot_spatial<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         self.load([(q, "q"), (qd, "qd")])?;
         let [q, qd, _] = &self.args;
@@ -332,7 +332,7 @@ impl Arm {
     }
 
     /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ (6, 6) and bias
-    /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (MODEL.md §6, spatial,
+    /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (docs/theory.md §6, spatial,
     /// world-aligned). Raises DynamicsError if D is singular.
     fn op_space<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
         self.load([(q, "q"), (qd, "qd")])?;

@@ -1,5 +1,5 @@
 //! Featherstone's contact model and hybrid motion/force control (the core `contact` module,
-//! MODEL.md §6): the building blocks (`ChangeOfBasis`, `reciprocal_complement`,
+//! docs/theory.md §6): the building blocks (`ChangeOfBasis`, `reciprocal_complement`,
 //! `contact_dynamics`, `contact_force`, `hybrid_force`), contact types (`Contact`),
 //! environments (`Environment`), the compliant-wrist robot body (`CompliantWrist`), the
 //! hybrid controller (`HybridController`, `Circle`) and the simulation of a rigid arm in

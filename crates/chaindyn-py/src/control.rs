@@ -1,5 +1,5 @@
 //! `chaindyn.DecoupledController`: Unseren's decoupled position / internal-force controller of
-//! the two-arm closed chain (the core `control` module, MODEL.md §5, eqs. (22)–(25)); its
+//! the two-arm closed chain (the core `control` module, docs/theory.md §5, eqs. (22)–(25)); its
 //! references `PoseReference`, `WrenchReference` and `Schedule`; its diagnostics
 //! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
 

@@ -1,5 +1,5 @@
 //! `chaindyn.RigidObject` and `chaindyn.DualArm`: two arms rigidly holding one object (the
-//! core `closed_chain` module, MODEL.md §2–§4 and §7), and the frozen result classes of its
+//! core `closed_chain` module, docs/theory.md §2–§4 and §7), and the frozen result classes of its
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
@@ -125,7 +125,7 @@ impl RigidObject {
 
 // --- result classes ---------------------------------------------------------------------
 
-/// The terms of the closed-chain model at a state (MODEL.md §2–§3), world coordinates,
+/// The terms of the closed-chain model at a state (docs/theory.md §2–§3), world coordinates,
 /// 6-vectors [linear; angular], object quantities about its centre of mass.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmTerms {
@@ -235,7 +235,7 @@ impl DualArmTerms {
     }
 }
 
-/// Closed-chain forward dynamics at a state (MODEL.md §3); from `forward_dynamics_batch`, of
+/// Closed-chain forward dynamics at a state (docs/theory.md §3); from `forward_dynamics_batch`, of
 /// B states (every array with a leading batch axis).
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmDynamics {
@@ -270,7 +270,7 @@ impl DualArmDynamics {
     }
 }
 
-/// A choice of pseudovelocities ν = B q̇ evaluated at a state (MODEL.md §4).
+/// A choice of pseudovelocities ν = B q̇ evaluated at a state (docs/theory.md §4).
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmReduction {
     #[pyo3(get, name = "Pi")]

@@ -1,5 +1,5 @@
 //! `chaindyn.Simulation`: the controlled two-arm closed chain in time (the core `sim` module,
-//! MODEL.md §7), and `SimulationRecord`, its record as numpy arrays.
+//! docs/theory.md §7), and `SimulationRecord`, its record as numpy arrays.
 //!
 //! The simulation owns a copy of the controller it was given (the core's `Simulation<C>` owns
 //! `C`); `Simulation.controller` reads and replaces that copy. A run releases the GIL.

@@ -42,7 +42,7 @@ pub struct Data {
     pub jacobian: DMatrix<f64>,
     /// Classical acceleration bias `J̇q̇` of the tool origin (after [`crate::algorithms::compute_all_terms`]).
     pub tool_bias: Vec6,
-    /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ and bias b at the tool (MODEL.md §6).
+    /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ and bias b at the tool (docs/theory.md §6).
     pub phi: Matrix6<f64>,
     pub b: Vec6,
     /// Cholesky factor of `mass` (lower triangle), valid after a factorisation.

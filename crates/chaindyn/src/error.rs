@@ -110,7 +110,7 @@ pub enum ClosedChainError {
     ProjectionFailed { error: f64, iterations: usize },
 }
 
-/// Why a contact computation (Featherstone's model, MODEL.md §6) cannot be done or continued.
+/// Why a contact computation (Featherstone's model, docs/theory.md §6) cannot be done or continued.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ContactError {
     #[error("Φʳ is not positive definite (Cholesky pivot {index}): the robot body has fewer than 6 degrees of motion freedom at the contact point, or is at a singularity; the change of basis does not apply")]

@@ -6,7 +6,7 @@
 //! from URDF ([`Model::from_urdf_file`]); a [`Data`] made from it holds every per-call buffer.
 //! Algorithms in [`algorithms`] read `&Model`, write `&mut Data` and allocate nothing.
 //!
-//! Conventions (MODEL.md §1): 6-vectors are `[linear; angular]`; Jacobians are world-aligned
+//! Conventions (docs/theory.md §1): 6-vectors are `[linear; angular]`; Jacobians are world-aligned
 //! at the frame origin; `J̇q̇` is the classical acceleration bias.
 //!
 //! ```no_run

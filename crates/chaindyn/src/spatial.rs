@@ -1,6 +1,6 @@
 //! Spatial algebra on fixed-size nalgebra types.
 //!
-//! Every 6-vector is ordered **[linear; angular]** (MODEL.md §1): a motion vector (twist) is
+//! Every 6-vector is ordered **[linear; angular]** (docs/theory.md §1): a motion vector (twist) is
 //! `[v; ω]`, a force vector (wrench) is `[f; n]`. Unless stated otherwise, spatial vectors in the
 //! algorithms are Plücker coordinates with world-aligned axes at the world origin.
 

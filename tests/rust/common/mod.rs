@@ -243,7 +243,7 @@ pub fn joint_rates(model: &Model, q: &[f64], twist: &chaindyn::Vec6) -> Vec<f64>
 }
 
 pub mod task {
-    //! The task of issue 5: a Panda slides its flat tool along a 5 cm circle on the
+    //! The reference contact task: a Panda slides its flat tool along a 5 cm circle on the
     //! spring-mounted plate while pressing with 10 N.
     use super::*;
     use chaindyn::contact::*;
@@ -331,7 +331,7 @@ pub mod task {
         Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
     }
 
-    /// The compliant-wrist robot of issue 5, item 0 (b): the Panda with its tool frame at a
+    /// The compliant-wrist robot: the Panda with its tool frame at a
     /// flange 5 cm beyond the hand, carrying a 0.8 kg end effector on a 6-axis spring-damper
     /// whose rest frame is 5 cm further along the flange's z-axis (so that, undeflected, the end
     /// effector's face is where the rigid arm's tool is). Each axis of the wrist is damped at

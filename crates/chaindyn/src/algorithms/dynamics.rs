@@ -53,7 +53,7 @@ pub fn forward_dynamics<'d>(
     Ok(&data.qdd)
 }
 
-/// Operational-space inverse inertia and bias at the tool origin P (MODEL.md §6, spatial,
+/// Operational-space inverse inertia and bias at the tool origin P (docs/theory.md §6, spatial,
 /// world-aligned at P): `Φ = J D⁻¹ Jᵀ`, `b = (J̇q̇)_spatial − J D⁻¹ C`, so that the tool's
 /// spatial acceleration under a wrench `f` at P is `a = Φ f + b` (for `τ = Jᵀ f`: C is left uncompensated, its effect is in b).
 ///

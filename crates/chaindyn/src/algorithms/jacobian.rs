@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 
 /// Tool Jacobian, world-aligned at the tool origin p (Pinocchio's `LOCAL_WORLD_ALIGNED`):
 /// `J q̇ = [ṗ; ω]`, column `i` = `[Sᵢ,lin + Sᵢ,ang × p; Sᵢ,ang]`. It is also the spatial
-/// Jacobian at p of MODEL.md §6 (velocities coincide; accelerations do not, see
+/// Jacobian at p of docs/theory.md §6 (velocities coincide; accelerations do not, see
 /// [`jdot_qdot_spatial`]). Writes and returns `data.jacobian` (6 × n). Allocates nothing.
 #[track_caller]
 pub fn tool_jacobian<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64> {
@@ -35,7 +35,7 @@ fn tool_motion(model: &Model, data: &mut Data, qd: &[f64]) -> (Vec6, Vec6) {
     (data.v[n - 1], data.a[n - 1])
 }
 
-/// Classical acceleration bias of the tool origin p: `[p̈; ω̇] = J q̈ + J̇q̇` (MODEL.md §1).
+/// Classical acceleration bias of the tool origin p: `[p̈; ω̇] = J q̈ + J̇q̇` (docs/theory.md §1).
 ///
 /// From the tip body's spatial velocity `[v_O; ω]` and acceleration `[a_O; α]` at the world
 /// origin with q̈ = 0: `ṗ = v_O + ω × p`, `p̈ = a_O + α × p + ω × ṗ`. Allocates nothing.
@@ -69,7 +69,7 @@ pub(crate) fn classical_bias_from_motion(data: &Data, v: &Vec6, a: &Vec6) -> Vec
     vec6(&(lin(a) + alpha.cross(&p) + w.cross(&pdot)), &alpha)
 }
 
-/// Spatial acceleration bias at the tool origin p, world-aligned (MODEL.md §6):
+/// Spatial acceleration bias at the tool origin p, world-aligned (docs/theory.md §6):
 /// `[p̈ − ω × ṗ; ω̇]` for q̈ = 0, i.e. `[a_O + α × p; α]`. Allocates nothing.
 #[track_caller]
 pub fn jdot_qdot_spatial(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Vec6 {

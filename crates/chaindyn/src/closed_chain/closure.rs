@@ -1,4 +1,4 @@
-//! Closure of the chain (MODEL.md §7): the closure error, Newton projection of a configuration
+//! Closure of the chain (docs/theory.md §7): the closure error, Newton projection of a configuration
 //! onto the constraint manifold and projection of velocities onto `A* q̇ = 0`.
 
 use super::dynamics::rank_of_a_star;

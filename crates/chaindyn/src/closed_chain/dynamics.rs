@@ -125,7 +125,7 @@ fn arm_solve(n: usize, l: &[f64], w: &[Vec6], y: &[f64], phi: &Vec6, out: &mut [
     }
 }
 
-/// Closed-chain forward dynamics (MODEL.md §3). Writes `data.qdd`, `data.eps` (ε), `data.y`
+/// Closed-chain forward dynamics (docs/theory.md §3). Writes `data.qdd`, `data.eps` (ε), `data.y`
 /// (object wrench `Y = Λ v̇_c + h_c`) and `data.f` (`f_i`, the wrench arm i's tool exerts on the
 /// object at E_i, world coordinates: `f₁ = L₁⁻¹(c₁Y − ε)`, `f₂ = L₂⁻¹(c₂Y + ε)`).
 /// Allocates nothing.

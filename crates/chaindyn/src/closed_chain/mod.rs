@@ -1,4 +1,4 @@
-//! Two arms rigidly holding one rigid object: Unseren's closed-chain model (MODEL.md §2–§4,
+//! Two arms rigidly holding one rigid object: Unseren's closed-chain model (docs/theory.md §2–§4,
 //! Unseren Part 2).
 //!
 //! - [`object`]: the held object and its grasp frames;
@@ -6,7 +6,7 @@
 //! - [`terms`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
-//! - [`closure`]: closure error and projection onto the constraint manifold (MODEL.md §7).
+//! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7).
 
 pub mod closure;
 pub mod dynamics;

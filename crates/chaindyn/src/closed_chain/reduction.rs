@@ -1,4 +1,4 @@
-//! Pseudovelocities and the reduced-order model (MODEL.md §4, Unseren Part 2 eqs. (14)–(21)).
+//! Pseudovelocities and the reduced-order model (docs/theory.md §4, Unseren Part 2 eqs. (14)–(21)).
 //!
 //! `ν = B q̇` with `T = [A*; B]` nonsingular and `T⁻¹ = [Π, Σ]`, so that `q̇ = Σ ν` (18) and
 //! `q̈ = Σ ν̇ − Π Ȧ* q̇ − Σ Ḃ q̇` (19). Then

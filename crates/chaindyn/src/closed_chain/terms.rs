@@ -1,4 +1,4 @@
-//! The terms of the closed-chain joint-space model (MODEL.md §2–§3, Unseren Part 2 eqs. (3),
+//! The terms of the closed-chain joint-space model (docs/theory.md §2–§3, Unseren Part 2 eqs. (3),
 //! (7)–(11)).
 
 use super::model::{DualArmData, DualArmModel};

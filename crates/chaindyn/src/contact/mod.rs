@@ -1,5 +1,6 @@
 //! Contact between a robot body and an environment body of unknown dynamics: Featherstone's
-//! model and hybrid motion/force control (MODEL.md §6, `001_3f63866fab809bff`).
+//! model and hybrid motion/force control (docs/theory.md §6, after R. Featherstone, "A dynamic
+//! model of contact between a robot and an environment with unknown dynamics").
 //!
 //! All 6-vectors are spatial, world-aligned at the contact point P, `[linear; angular]`; the
 //! scalar product of a motion and a force is `mᵀ f`.

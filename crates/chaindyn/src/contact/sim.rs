@@ -1,4 +1,4 @@
-//! Simulation of a robot in contact with an environment (MODEL.md §6–§7): fixed-step RK4 (or
+//! Simulation of a robot in contact with an environment (docs/theory.md §6–§7): fixed-step RK4 (or
 //! semi-implicit Euler), the contact kept by projection after each step, and a record of every
 //! step. Two robot bodies (Featherstone Fig. 3):
 //!

@@ -1,5 +1,5 @@
 //! Unseren's decoupled position / internal-force controller (Part 2 eqs. (22)–(25),
-//! MODEL.md §5): `τ = τᵖ + τˢ` with
+//! docs/theory.md §5): `τ = τᵖ + τˢ` with
 //!
 //! - `τᵖ = −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + H_B* q̇ + C + H_A*` (22),
 //! - `τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ` (23),

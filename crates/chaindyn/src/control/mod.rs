@@ -1,5 +1,5 @@
 //! Controllers built on the models: Unseren's decoupled position / internal-force control of
-//! the two-arm closed chain (MODEL.md §5), with its references and schedules.
+//! the two-arm closed chain (docs/theory.md §5), with its references and schedules.
 
 pub mod decoupled;
 pub mod reference;

@@ -1,6 +1,6 @@
 //! Building a [`Model`] from a URDF: one serial chain from a base link to a tip link.
 //!
-//! Rules (issue #2):
+//! Rules:
 //! - joints on the path base → tip: revolute, continuous and prismatic joints are degrees of
 //!   freedom unless locked; fixed and locked joints are folded into their parent body;
 //!   floating, planar and spherical joints are an error;

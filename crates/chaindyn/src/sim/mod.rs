@@ -1,4 +1,4 @@
-//! Time simulation (MODEL.md §7).
+//! Time simulation (docs/theory.md §7).
 //!
 //! - [`closed_chain`]: two arms holding an object, driven by a [`Controller`], with RK4 or
 //!   semi-implicit Euler, projection onto the constraint manifold after every step, joint

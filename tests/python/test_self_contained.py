@@ -1,0 +1,84 @@
+"""The repository documents itself: no file points to material a user of the package does not
+have — a specification outside the repository, a development machine's paths, internal file
+names of the papers, or bare issue numbers. The theory guide is `docs/theory.md`; code and docs
+cite it by section (`docs/theory.md §2.4`) or by anchor (`docs/theory.md#24-…`).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# Patterns that must not occur in any tracked text file, with the reason.
+FORBIDDEN = [
+    (re.compile(r"MODEL\.md"), "an outside specification (cite docs/theory.md)"),
+    (re.compile(r"STACK\.md|STYLE\.md"), "an outside development note"),
+    (re.compile(r"\.\./shared|shared/seeds|shared folder"), "an outside folder"),
+    (re.compile(r"/work/|/home/\w|/tmp/bash_jobs|/root/"), "a development machine's path"),
+    (re.compile(r"\b0\d\d_[0-9a-f]{16}\b"), "a paper by an internal file name (cite its title)"),
+    (re.compile(r"\bissues?\s+#?\d+", re.IGNORECASE), "a bare issue number"),
+    # "#12" as an issue reference; anchors like "theory.md#24-load" or "#1-conventions" and
+    # colours like "#1f77b4" are fine.
+    (re.compile(r"(?<![\w/.\-#&])#\d+\b(?![\-\w])"), "a bare issue number"),
+]
+
+TEXT_SUFFIXES = {".rs", ".py", ".pyi", ".md", ".toml", ".txt", ".sh", ".cfg", ".yml", ".yaml",
+                 ".urdf", ".xml", ".json", ""}
+
+
+def tracked_files() -> list[Path]:
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        pytest.skip("not a git checkout")
+    files = []
+    for name in out.stdout.splitlines():
+        p = ROOT / name
+        if p.suffix in TEXT_SUFFIXES and p.is_file() and name != "Cargo.lock":
+            files.append(p)
+    return files
+
+
+def offences(path: Path) -> list[str]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        return []
+    found = []
+    for no, line in enumerate(text.splitlines(), 1):
+        if path.suffix == ".rs":
+            # Rust attributes and raw strings use '#' followed by brackets or quotes, never a digit,
+            # but `#[...]`/`#![...]` lines are skipped outright to keep the rule simple.
+            if re.match(r"\s*#!?\[", line):
+                continue
+        for pattern, why in FORBIDDEN:
+            if pattern.search(line):
+                found.append(f"{path.relative_to(ROOT)}:{no}: {why}: {line.strip()[:100]}")
+    return found
+
+
+def test_no_file_points_outside_the_repository():
+    files = tracked_files()
+    assert len(files) > 50
+    bad = [o for f in files for o in offences(f)]
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("line, ok", [
+    ("see MODEL.md §2", False),
+    ("see docs/theory.md §2.4", True),
+    ("docs/theory.md#24-load-distribution-and-the-internal-wrench", True),
+    ("- [1. Conventions](theory.md#1-conventions-and-single-arm-dynamics)", True),
+    ("fixed in issue 7", False),
+    ("as in #12.", False),
+    ("colour #1f77b4", True),
+    ("the paper 001_3f63866fab809bff", False),
+    ("/work/main/models", False),
+])
+def test_the_rule_itself(line, ok):
+    found = [why for pattern, why in FORBIDDEN if pattern.search(line)]
+    assert (not found) == ok, found
