@@ -143,6 +143,9 @@ fn controller_and_simulation_step_allocate_nothing() {
 #[test]
 fn contact_algorithms_allocate_nothing() {
     use chaindyn::contact::*;
+    use chaindyn::control::hybrid::*;
+    use chaindyn::control::wrist::*;
+    use chaindyn::sim::contact::*;
     use nalgebra::{Matrix3, Vector3};
     // A whole simulation step: Panda on the spring plate, face contact (every stage evaluates
     // op_space for both mechanisms, the special basis, eq. (13), eq. (12), the rates, the
@@ -207,6 +210,9 @@ fn contact_algorithms_allocate_nothing() {
 #[test]
 fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
     use chaindyn::contact::*;
+    use chaindyn::control::hybrid::*;
+    use chaindyn::control::wrist::*;
+    use chaindyn::sim::contact::*;
     // The compliant-wrist robot (arm op space at the flange, end effector, wrist, flange
     // controller, end-effector projection), for RK4 and semi-implicit Euler, and the rigid arm
     // with semi-implicit Euler and a tipping-aware face.

@@ -5,6 +5,9 @@
 mod common;
 use chaindyn::algorithms::{jdot_qdot_spatial, nonlinear_effects, tool_jacobian, crba};
 use chaindyn::contact::*;
+use chaindyn::control::hybrid::*;
+use chaindyn::control::wrist::*;
+use chaindyn::sim::contact::*;
 use chaindyn::spatial::{cross_force, skew, vec6, Vec6};
 use chaindyn::{ContactError, Data, Model, SE3};
 use common::*;

@@ -5,6 +5,9 @@
 
 mod common;
 use chaindyn::contact::*;
+use chaindyn::control::hybrid::*;
+use chaindyn::control::wrist::*;
+use chaindyn::sim::contact::*;
 use chaindyn::spatial::Vec6;
 use chaindyn::{ContactError, SE3};
 use common::*;

@@ -3,7 +3,9 @@
 
 use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, stamp, JointStateMsg, LogSink, LogWriter, Tf, Time, Transforms, V3};
 use crate::pipe::RowSink;
-use chaindyn::contact::{Circle, Environment, Record, Simulation};
+use chaindyn::contact::Environment;
+use chaindyn::control::Circle;
+use chaindyn::sim::contact::{Record, Simulation};
 use chaindyn::{Data, Model};
 use serde::Serialize;
 use serde_json::json;

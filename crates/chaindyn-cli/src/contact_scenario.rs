@@ -5,7 +5,10 @@
 use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
-use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
+use chaindyn::contact::{Contact, ContactKind, Environment, PassiveMechanism, RigidBody};
+use chaindyn::control::hybrid::Gains;
+use chaindyn::control::{Circle, ForceProfile, HybridController, MotionFrame, Posture};
+use chaindyn::sim::contact::{OnSeparation, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;

@@ -520,7 +520,7 @@ struct ContactStats {
 }
 
 impl ContactStats {
-    fn add(&mut self, rec: &chaindyn::contact::Record, k: usize) {
+    fn add(&mut self, rec: &chaindyn::sim::contact::Record, k: usize) {
         let d = rec.d;
         self.rows += 1;
         self.motion = rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt();

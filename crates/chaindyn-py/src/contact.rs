@@ -14,7 +14,9 @@ use crate::control::PoseReference;
 use crate::convert::{checked_matrix, checked_pose, checked_vector};
 use crate::convert::{columns, finite, matrix, named, non_negative, out_matrix, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::errors::{contact_run_error, detached, guard, guard_ok, run_length_error};
-use chaindyn::contact::{self as ct, Trajectory};
+use chaindyn::contact as ct;
+use chaindyn::control::{self as ctl, Trajectory};
+use chaindyn::sim::contact as csim;
 use chaindyn::{ContactError, RunLengthError, Vec6, SE3};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -269,7 +271,7 @@ pub fn hybrid_force<'py>(
     let k = sc.cols();
     let (u_m, u_f) = (padded(u_m, "u_m", k)?, padded(u_f, "u_f", 6 - k)?);
     let cb = change_of_basis(py, &phi_r, &sc, t2.as_ref())?;
-    let f = guard_ok(py, || ct::hybrid_force(&cb, &b_r, &u_m, &u_f))?;
+    let f = guard_ok(py, || ctl::hybrid_force(&cb, &b_r, &u_m, &u_f))?;
     checked_vector(py, "hybrid_force", f.as_slice())
 }
 
@@ -578,7 +580,7 @@ impl PyCompliantWrist {
 #[pyclass(module = "chaindyn", frozen, name = "Circle")]
 #[derive(Clone)]
 pub struct PyCircle {
-    inner: ct::Circle,
+    inner: ctl::Circle,
 }
 
 #[pymethods]
@@ -590,7 +592,7 @@ impl PyCircle {
         let axis = axis.map(|a| vec3(a, "axis")).transpose()?.unwrap_or(Vector3::z());
         let u = u.map(|a| vec3(a, "u")).transpose()?.unwrap_or(Vector3::x());
         let rotation = rotation.map(|r| mat3(r, "rotation")).transpose()?.unwrap_or(Matrix3::identity());
-        Ok(Self { inner: guard(py, || ct::Circle::new(center, axis, u, radius, period, rotation))? })
+        Ok(Self { inner: guard(py, || ctl::Circle::new(center, axis, u, radius, period, rotation))? })
     }
     /// `(pose (4, 4), twist (6,), acc (6,))` at time `t`: twist `[ṗ; ω]`, classical `[p̈; ω̇]`.
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
@@ -602,17 +604,17 @@ impl PyCircle {
 /// The trajectories a Python hybrid controller can follow: a dispatch to the core's.
 #[derive(Clone, Debug)]
 pub(crate) enum Traj {
-    Circle(ct::Circle),
+    Circle(ctl::Circle),
     Pose(chaindyn::control::PoseReference),
 }
 
 impl Trajectory for Traj {
-    fn sample(&self, t: f64) -> ct::MotionTarget {
+    fn sample(&self, t: f64) -> ctl::MotionTarget {
         match self {
             Traj::Circle(c) => c.sample(t),
             Traj::Pose(r) => {
                 let s = r.sample(t);
-                ct::MotionTarget { pose: s.pose, twist: s.twist, acc: s.accel }
+                ctl::MotionTarget { pose: s.pose, twist: s.twist, acc: s.accel }
             }
         }
     }
@@ -639,7 +641,7 @@ fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
 #[pyclass(module = "chaindyn", name = "HybridController")]
 #[derive(Clone)]
 pub struct PyHybridController {
-    pub(crate) inner: ct::HybridController<Traj>,
+    pub(crate) inner: ctl::HybridController<Traj>,
     /// d, the length of the force reference.
     pub(crate) d: usize,
 }
@@ -661,7 +663,7 @@ impl PyHybridController {
         frame: &str,
         constraint_feedforward: bool,
     ) -> PyResult<Self> {
-        let frame = named(ct::MotionFrame::parse(frame), "frame")?;
+        let frame = named(ctl::MotionFrame::parse(frame), "frame")?;
         let traj = trajectory_arg(trajectory)?;
         let f: Vec<f64> = {
             let n = force.len().map_err(|_| PyTypeError::new_err("force: expected a 1-D array of length d"))?;
@@ -671,18 +673,18 @@ impl PyHybridController {
             vector(force, "force", n)?
         };
         let d = f.len();
-        let mut profile = ct::ForceProfile::constant(&f);
+        let mut profile = ctl::ForceProfile::constant(&f);
         if let Some(r) = force_rate {
             profile.rate = padded(r, "force_rate", d)?;
         }
-        let gains = ct::Gains {
+        let gains = ctl::hybrid::Gains {
             kp: non_negative(kp, "kp")?,
             kd: non_negative(kd, "kd")?,
             kp_rot: non_negative(kp_rot.unwrap_or(kp), "kp_rot")?,
             kd_rot: non_negative(kd_rot.unwrap_or(kd), "kd_rot")?,
             ki_force: non_negative(ki_force, "ki_force")?,
         };
-        let inner = ct::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward).map_err(|e| match e {
+        let inner = ctl::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward).map_err(|e| match e {
             ContactError::FeedforwardNeedsSurfaceFrame => PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"),
             e => PyValueError::new_err(e.to_string()),
         })?;
@@ -842,7 +844,7 @@ const CONTACT_CHANNELS: [&str; 16] =
     ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
 
 impl ContactRecord {
-    fn from_core(py: Python<'_>, r: &ct::Record) -> PyResult<Self> {
+    fn from_core(py: Python<'_>, r: &csim::Record) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| -> PyResult<Arr2> { Ok(PyArray1::from_slice(py, v).reshape([k, w])?.unbind()) };
         let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
@@ -895,7 +897,7 @@ impl ContactRecord {
 /// every step. The simulation owns a copy of the controller.
 #[pyclass(module = "chaindyn")]
 pub struct ContactSimulation {
-    pub(crate) inner: ct::Simulation<Traj>,
+    pub(crate) inner: csim::Simulation<Traj>,
     d: usize,
 }
 
@@ -919,7 +921,7 @@ fn sim_setup(
     projection_tol: f64,
     projection_iterations: usize,
     integrator: &str,
-) -> PyResult<(ct::SimOptions, Vec<f64>, Vec<f64>)> {
+) -> PyResult<(csim::SimOptions, Vec<f64>, Vec<f64>)> {
     let (nqe, nve) = env.state_len();
     let qe0 = match env_q0 {
         Some(v) => {
@@ -931,17 +933,17 @@ fn sim_setup(
         None => vec![0.0; nqe],
     };
     let ve0 = env_v0.map(|v| vector(v, "env_v0", nve)).transpose()?.unwrap_or(vec![0.0; nve]);
-    let on_separation = named(ct::OnSeparation::parse(on_separation), "on_separation")?;
-    let integrator = named(ct::Integrator::parse(integrator), "integrator")?;
+    let on_separation = named(csim::OnSeparation::parse(on_separation), "on_separation")?;
+    let integrator = named(csim::Integrator::parse(integrator), "integrator")?;
     let posture = match posture {
         None => None,
         Some(p) => {
             let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) =
                 p.extract().map_err(|_| PyTypeError::new_err("posture: expected a tuple (q_rest (n,), kp, kd)"))?;
-            Some(ct::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
+            Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
         }
     };
-    let options = ct::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    let options = csim::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
     Ok((options, qe0, ve0))
 }
 
@@ -980,7 +982,7 @@ impl ContactSimulation {
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
-        let inner = guard(py, || ct::Simulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
+        let inner = guard(py, || csim::Simulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
         Ok(Self { inner, d })
     }
 
@@ -1032,15 +1034,15 @@ impl ContactSimulation {
         let gains = match flange_gains.filter(|g| !g.is_none()) {
             Some(g) => {
                 let g = vector(g, "flange_gains", 4)?;
-                ct::FlangeGains { kp: non_negative(g[0], "flange_gains kp")?, kd: non_negative(g[1], "flange_gains kd")?, kp_rot: non_negative(g[2], "flange_gains kp_rot")?, kd_rot: non_negative(g[3], "flange_gains kd_rot")? }
+                ctl::FlangeGains { kp: non_negative(g[0], "flange_gains kp")?, kd: non_negative(g[1], "flange_gains kd")?, kp_rot: non_negative(g[2], "flange_gains kp_rot")?, kd_rot: non_negative(g[3], "flange_gains kd_rot")? }
             }
-            None => ct::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
+            None => ctl::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
         };
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
-        let robot = ct::WristRobot { wrist: wrist.inner.clone(), gains };
+        let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
-        let inner = guard(py, || ct::Simulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
+        let inner = guard(py, || csim::Simulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
         Ok(Self { inner, d })
     }
 

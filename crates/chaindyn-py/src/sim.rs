@@ -10,7 +10,7 @@ use crate::convert::{batch_rows, named, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
-use chaindyn::contact as ct;
+use chaindyn::sim::contact as csim;
 use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
 use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
@@ -465,7 +465,7 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
 /// A simulation of the list given to `run_simulations`, borrowed for the run.
 enum Job<'a> {
     Chain(&'a mut sim::Simulation<Ctrl>),
-    Contact(&'a mut ct::Simulation<crate::contact::Traj>, usize),
+    Contact(&'a mut csim::Simulation<crate::contact::Traj>, usize),
 }
 
 enum Held<'py> {

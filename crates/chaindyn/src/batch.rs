@@ -20,8 +20,8 @@
 
 use crate::algorithms as alg;
 use crate::closed_chain::{self as cc, DualArmData, DualArmModel};
-use crate::contact::sim::Simulation as ContactSimulation;
-use crate::contact::Trajectory;
+use crate::control::Trajectory;
+use crate::sim::contact::Simulation as ContactSimulation;
 use crate::data::Data;
 use crate::error::{ClosedChainError, ContactError, DynamicsError};
 use crate::model::Model;

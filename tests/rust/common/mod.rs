@@ -247,6 +247,9 @@ pub mod task {
     //! spring-mounted plate while pressing with 10 N.
     use super::*;
     use chaindyn::contact::*;
+    use chaindyn::control::hybrid::*;
+    use chaindyn::control::wrist::*;
+    use chaindyn::sim::contact::*;
     use nalgebra::{Matrix3, Vector3};
 
     pub const PLATE: [f64; 3] = [0.5, 0.0, 0.25];

@@ -1,8 +1,17 @@
-//! Controllers built on the models: Unseren's decoupled position / internal-force control of
-//! the two-arm closed chain (docs/theory.md §5), with its references and schedules.
+//! Controllers built on the models:
+//!
+//! - [`decoupled`], [`reference`]: Unseren's decoupled position / internal-force control of the
+//!   two-arm closed chain (docs/theory.md §5), with its references and schedules;
+//! - [`hybrid`]: Featherstone's hybrid motion/force law of a robot in contact, eq. (13), with
+//!   its motion and force channels (docs/theory.md §6);
+//! - [`wrist`]: the arm behind a compliant wrist (operational-space flange tracking).
 
 pub mod decoupled;
+pub mod hybrid;
 pub mod reference;
+pub mod wrist;
 
 pub use decoupled::{DecoupledController, Gains, MotionReduction};
+pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use reference::{min_jerk, PoseReference, PoseSample, Schedule, WrenchReference};
+pub use wrist::{wrench_at, FlangeGains, WristRobot};

@@ -58,10 +58,10 @@
 //! `b k + k_i b² + k_i² m_e b > k_i m_r k` (Routh); e.g. `k_i = 5 s⁻¹` destabilises the
 //! Panda pressing on the shipped spring plate, `k_i = 0.5 s⁻¹` does not.
 
-use super::change_of_basis::ChangeOfBasis;
-use super::constraint::ContactGeometry;
+use crate::contact::change_of_basis::ChangeOfBasis;
+use crate::contact::constraint::ContactGeometry;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
-use super::robot::RobotTerms;
+use crate::contact::robot::RobotTerms;
 use crate::error::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};

@@ -16,7 +16,7 @@
 //! - rigid arm: `q̈ = D⁻¹(Jᵀ fʳ + N τ₀ − C − Jᵀ fᶜ)` (the commanded `fʳ` acts exactly);
 //! - wrist: the spring-damper wrench `f_w` acts on the end effector,
 //!   `aʳ = Φʳ (f_w − fᶜ) + bʳ`, and the arm tracks the flange target of the commanded `fʳ`
-//!   ([`super::wrist`]): `q̈ = D⁻¹(τ − C − Jᵀ f_w@F)`.
+//!   ([`crate::control::wrist`]): `q̈ = D⁻¹(τ − C − Jᵀ f_w@F)`.
 //!
 //! and the environment's rates under `fᶜ`. The outer force loop's integral is updated once per
 //! step (zero-order hold).
@@ -36,15 +36,15 @@
 //! every step up to and including that one. With [`OnSeparation::ContinueBilateral`] it goes on
 //! treating the contact as bilateral and marks the steps.
 
-use super::change_of_basis::ChangeOfBasis;
-use super::constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
-use super::control::{ControlOutput, HybridController, MotionTarget, Posture, Trajectory};
-use super::dynamics::{contact_dynamics, ContactSolution};
-use super::environment::{Environment, EnvironmentData};
+use crate::contact::change_of_basis::ChangeOfBasis;
+use crate::contact::constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
+use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Posture, Trajectory};
+use crate::contact::dynamics::{contact_dynamics, ContactSolution};
+use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
-use super::rigid_body::RigidBody;
-use super::robot::{arm_acceleration, arm_terms, arm_torque};
-use super::wrist::{wrench_at, WristRobot};
+use crate::contact::rigid_body::RigidBody;
+use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
+use crate::control::wrist::{wrench_at, WristRobot};
 use crate::algorithms::tool_jacobian;
 use crate::data::Data;
 use crate::error::{ContactError, RunLengthError};
@@ -687,7 +687,7 @@ fn eval<T: Trajectory>(p: &Plant<T>, w: &mut Work, t: f64, x: &DVector<f64>, dx:
             arm_acceleration(&p.robot, &mut w.robot, w.tau.as_slice(), &sol.fc, w.qdd.as_mut_slice());
         }
         Some(wr) => {
-            // The arm tracks the flange target of the commanded fʳ (super::wrist), with the
+            // The arm tracks the flange target of the commanded fʳ (crate::control::wrist), with the
             // motion channel's S₁ u_m as the end effector's feedforward acceleration.
             let mut a_ff = Vec6::zeros();
             for j in 0..w.cb.freedoms() {

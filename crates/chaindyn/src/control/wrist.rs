@@ -21,9 +21,9 @@
 //! exactly the spring transmits `fʳ` and the closed loop is eqs. (14)–(15); the lag of the
 //! flange loop (`K_p`, `K_d`) is what remains.
 
-use super::control::MotionTarget;
+use super::hybrid::MotionTarget;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
-use super::robot::{CompliantWrist, RobotTerms};
+use crate::contact::robot::{CompliantWrist, RobotTerms};
 use crate::error::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 
