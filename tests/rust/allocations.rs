@@ -114,7 +114,7 @@ fn controller_and_simulation_step_allocate_nothing() {
     use chaindyn::sim::*;
     let (model, q) = two_pandas_box(0.5);
     let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
-    ctrl.eps = WrenchReference::Constant(chaindyn::Vec6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0));
+    ctrl.eps_ref = WrenchReference::Constant(chaindyn::Vec6::new(0.0, -20.0, 0.0, 0.0, 0.0, 0.0));
     let qd = vec![0.0; 14];
     let f = [chaindyn::Vec6::zeros(); 2];
     ctrl.torque(0.0, &q, &qd, Some(&f)).unwrap();
@@ -146,6 +146,7 @@ fn contact_algorithms_allocate_nothing() {
     use chaindyn::control::hybrid::*;
     use chaindyn::control::wrist::*;
     use chaindyn::sim::contact::*;
+    use chaindyn::sim::Integrator;
     use nalgebra::{Matrix3, Vector3};
     // A whole simulation step: Panda on the spring plate, face contact (every stage evaluates
     // op_space for both mechanisms, the special basis, eq. (13), eq. (12), the rates, the
@@ -173,7 +174,7 @@ fn contact_algorithms_allocate_nothing() {
         (task::plate_env(1.0, 1.0, &Vector3::new(0.55, 0.0, 0.25)), vec![0.001, 0.01, -0.02], vec![0.01, 0.1, 0.2]),
     ];
     let contact = Contact::new(ContactKind::Face, chaindyn::SE3::identity()).unwrap();
-    let gains = Gains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.1 };
+    let gains = HybridGains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.1 };
     let controller = HybridController::new(task::circle(), ForceProfile::constant(&[10.0, 0.0, 0.0]), gains);
     let mut cb = ChangeOfBasis::new();
     let mut tau = vec![0.0; 7];
@@ -213,6 +214,7 @@ fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
     use chaindyn::control::hybrid::*;
     use chaindyn::control::wrist::*;
     use chaindyn::sim::contact::*;
+    use chaindyn::sim::Integrator;
     // The compliant-wrist robot (arm op space at the flange, end effector, wrist, flange
     // controller, end-effector projection), for RK4 and semi-implicit Euler, and the rigid arm
     // with semi-implicit Euler and a tipping-aware face.

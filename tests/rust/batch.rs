@@ -286,13 +286,14 @@ mod runs {
                 task::simulation(0.0, 1.0, ContactKind::Point, 2e-3, false),
             ]
         };
-        let steps = 15;
+        // 15 and 8 steps of the two time steps.
+        let duration = 0.015;
         let mut alone = sweep();
-        let results: Vec<_> = alone.iter_mut().map(|s| s.run(steps)).collect();
+        let results: Vec<_> = alone.iter_mut().map(|s| s.run(duration)).collect();
         assert!(results.iter().all(|r| r.is_ok()), "{results:?}");
         for k in [1, 2] {
             let mut sims = sweep();
-            let got = pooled(k, || batch::run_contact_simulations(&mut sims, steps));
+            let got = pooled(k, || batch::run_contact_simulations(&mut sims, duration));
             assert_eq!(got, results);
             for (i, (s, a)) in sims.iter().zip(&alone).enumerate() {
                 assert_eq!(s.record().len(), steps + 1);

@@ -8,6 +8,7 @@ use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;
 use chaindyn::control::wrist::*;
 use chaindyn::sim::contact::*;
+use chaindyn::sim::Integrator;
 use chaindyn::spatial::{cross_force, skew, vec6, Vec6};
 use chaindyn::{ContactError, Data, Model, SE3};
 use common::*;
@@ -630,7 +631,7 @@ fn surface_frame_motion_with_the_feedforward_leaves_only_the_environments_own_fr
                 // A circle on the surface through a point near P, at a random phase.
                 let rel = geom.frame.inverse() * terms.pose;
                 let circle = Circle { center: rel.translation + Vector3::new(0.01, -0.02, 0.0), axis: Vector3::z(), u: Vector3::x(), radius: 0.03, period: 2.0, rotation: SE3::from_xyz_rpy([0.0; 3], [0.0, 0.0, 0.2]).rotation * rel.rotation };
-                let gains = Gains { kp: 300.0, kd: 35.0, kp_rot: 200.0, kd_rot: 28.0, ki_force: 0.0 };
+                let gains = HybridGains { kp: 300.0, kd: 35.0, kp_rot: 200.0, kd_rot: 28.0, ki_force: 0.0 };
                 let f2 = [10.0, 0.3, -0.2];
                 let t = 0.37;
                 let plain = HybridController::new(circle, ForceProfile::constant(&f2[..d]), gains).in_frame(MotionFrame::Surface);
@@ -685,7 +686,7 @@ fn surface_frame_motion_with_the_feedforward_leaves_only_the_environments_own_fr
 
 
 /// Tangential error norm, yaw error, normal-force error of a run.
-fn task_errors(rec: &Record) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn task_errors(rec: &ContactRecord) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let tan = rec.motion_error.iter().map(|e| (e[0] * e[0] + e[1] * e[1]).sqrt()).collect();
     let yaw = rec.motion_error.iter().map(|e| e[2]).collect();
     let force = rec.force_error.iter().map(|e| e[0]).collect();
@@ -698,7 +699,7 @@ fn run_task(motion: Motion, label: &str, mass: f64, stiff: f64, moving: bool) ->
     let steps = (task::PERIOD / dt).round() as usize;
     let label = &format!("{label} ({})", motion.name());
     let mut sim = task::simulation_in(motion.0, motion.1, mass, stiff, ContactKind::Face, dt, moving);
-    sim.run(steps).unwrap();
+    sim.run(steps as f64 * sim.options().dt).unwrap();
     let rec = sim.record();
     assert_eq!(rec.len(), steps + 1);
     let (tan, yaw, force) = task_errors(rec);
@@ -797,12 +798,12 @@ fn separation_is_detected_at_the_right_step() {
     let table = Environment::Fixed { pose: SE3::from_translation(Vector3::from(task::PLATE)) };
     let contact = Contact::new(ContactKind::Face, SE3::identity()).unwrap();
     let force = ForceProfile { start: Vec6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0), rate: Vec6::new(-20.0, 0.0, 0.0, 0.0, 0.0, 0.0) };
-    let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
+    let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
     for on in [OnSeparation::Stop, OnSeparation::ContinueBilateral] {
-        let options = SimOptions { dt: 3e-3, on_separation: on, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let options = ContactSimOptions { dt: 3e-3, on_separation: on, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
         let controller = HybridController::new(pose, force, gains);
-        let mut sim = Simulation::new(robot.clone(), table.clone(), contact.clone(), controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
-        let result = sim.run(300);
+        let mut sim = ContactSimulation::new(robot.clone(), table.clone(), contact.clone(), controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
+        let result = sim.run(300 as f64 * sim.options().dt);
         let rec = sim.record();
         for k in 0..rec.len() {
             assert!((rec.f2c[k][0] - (10.0 - 20.0 * rec.t[k])).abs() < 1e-9, "step {k}: f₂ᶜ = {}", rec.f2c[k][0]);
@@ -842,11 +843,11 @@ fn contact_drift_without_projection_is_at_the_integrator_error() {
         let x = sim.state().clone();
         let n = robot.dof();
         let ctrl = sim.controller().clone();
-        let options = SimOptions { project: false, posture: Some(Posture { q_rest: x.as_slice()[..n].to_vec(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let options = ContactSimOptions { project: false, posture: Some(Posture { q_rest: x.as_slice()[..n].to_vec(), kp: 20.0, kd: 5.0 }), ..Default::default() };
         let contact = Contact::new(kind.clone(), SE3::identity()).unwrap();
         let xs = x.as_slice();
-        sim = Simulation::new(robot, env, contact, ctrl, options, &xs[..n], &xs[n..2 * n], &xs[2 * n..2 * n + 3], &xs[2 * n + 3..]).unwrap();
-        sim.run(1000).unwrap();
+        sim = ContactSimulation::new(robot, env, contact, ctrl, options, &xs[..n], &xs[n..2 * n], &xs[2 * n..2 * n + 3], &xs[2 * n + 3..]).unwrap();
+        sim.run(1000 as f64 * sim.options().dt).unwrap();
         let drift = sim.record().drift.iter().cloned().fold(0.0f64, f64::max);
         println!("{kind:?}: largest position-level contact error after 1 s without projection {drift:.3e}");
         assert!(drift < 1e-9, "{kind:?}: drift {drift:.3e}");
@@ -899,7 +900,7 @@ fn constructors_refuse_bad_descriptions() {
     assert!(PassiveMechanism::new(plate, vec![0.0; n], vec![0.0; n], Some(vec![0.0; n])).is_ok());
 
     // The constraint-motion feedforward needs the surface frame.
-    let gains = Gains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.0 };
+    let gains = HybridGains { kp: 1.0, kd: 1.0, kp_rot: 1.0, kd_rot: 1.0, ki_force: 0.0 };
     let ctrl = HybridController::new(ok, ForceProfile::constant(&[1.0]), gains);
     assert_eq!(ctrl.clone().with_constraint_feedforward(true).unwrap_err(), ContactError::FeedforwardNeedsSurfaceFrame);
     assert!(!ctrl.clone().with_constraint_feedforward(false).unwrap().constraint_feedforward);

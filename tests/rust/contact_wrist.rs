@@ -8,6 +8,7 @@ use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;
 use chaindyn::control::wrist::*;
 use chaindyn::sim::contact::*;
+use chaindyn::sim::Integrator;
 use chaindyn::spatial::Vec6;
 use chaindyn::{ContactError, SE3};
 use common::*;
@@ -22,7 +23,7 @@ struct TaskErrors {
     transmission: f64,
 }
 
-fn report(label: &str, rec: &Record, drift_bound: f64) -> TaskErrors {
+fn report(label: &str, rec: &ContactRecord, drift_bound: f64) -> TaskErrors {
     let tan: Vec<f64> = rec.motion_error.iter().map(|e| e[0].hypot(e[1])).collect();
     let yaw: Vec<f64> = rec.motion_error.iter().map(|e| e[2]).collect();
     let force: Vec<f64> = rec.force_error.iter().map(|e| e[0]).collect();
@@ -51,7 +52,7 @@ fn run_wrist_task(on_plate: bool, label: &str, mass: f64, stiff: f64, moving: bo
     };
     let label = &label;
     let mut sim = task::wrist_simulation_in(frame, on_plate, mass, stiff, ContactKind::Face, dt, moving);
-    sim.run(steps).unwrap();
+    sim.run(steps as f64 * sim.options().dt).unwrap();
     let rec = sim.record();
     assert_eq!(rec.len(), steps + 1);
     assert_eq!(rec.ee_q.len(), 7 * (steps + 1));
@@ -150,16 +151,16 @@ fn face_tipping_over_is_detected_at_the_right_step() {
     let table = Environment::Fixed { pose: SE3::from_translation(Vector3::from(task::PLATE)) };
     let half = [0.02, 0.025];
     let contact = Contact::new(ContactKind::Face, SE3::identity()).unwrap().with_face_extent(half).unwrap();
-    let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
+    let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
     for (axis, rate, first, cop) in [(2usize, 2.0, 34usize, [0.0204, 0.0]), (1, 1.0, 84, [0.0, 0.0252])] {
         let mut r = Vec6::zeros();
         r[axis] = rate;
         let force = ForceProfile { start: Vec6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0), rate: r };
         for on in [OnSeparation::Stop, OnSeparation::ContinueBilateral] {
-            let options = SimOptions { dt: 3e-3, on_separation: on, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+            let options = ContactSimOptions { dt: 3e-3, on_separation: on, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
             let controller = HybridController::new(pose, force, gains);
-            let mut sim = Simulation::new(robot.clone(), table.clone(), contact.clone(), controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
-            let result = sim.run(150);
+            let mut sim = ContactSimulation::new(robot.clone(), table.clone(), contact.clone(), controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
+            let result = sim.run(150 as f64 * sim.options().dt);
             let rec = sim.record();
             for k in 0..rec.len() {
                 assert!((rec.f2c[k][0] - 10.0).abs() < 1e-9 && (rec.f2c[k][axis] - rate * rec.t[k]).abs() < 1e-9, "step {k}: f₂ᶜ = {:?}", rec.f2c[k]);
@@ -190,10 +191,10 @@ fn face_tipping_over_is_detected_at_the_right_step() {
     }
     // Without an extent the same run does not separate; a negative normal force still does.
     let controller = HybridController::new(pose, ForceProfile { start: Vec6::new(10.0, 0.0, 0.0, 0.0, 0.0, 0.0), rate: Vec6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0) }, gains);
-    let options = SimOptions { dt: 3e-3, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+    let options = ContactSimOptions { dt: 3e-3, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
     let plain = Contact::new(ContactKind::Face, SE3::identity()).unwrap();
-    let mut sim = Simulation::new(robot.clone(), table.clone(), plain, controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
-    sim.run(150).unwrap();
+    let mut sim = ContactSimulation::new(robot.clone(), table.clone(), plain, controller, options, &q0, &[0.0; 7], &[], &[]).unwrap();
+    sim.run(150 as f64 * sim.options().dt).unwrap();
     // Bad extents and kinds are typed errors.
     assert!(matches!(Contact::new(ContactKind::Point, SE3::identity()).unwrap().with_face_extent(half), Err(ContactError::WrongContactKind { .. })));
     assert!(matches!(Contact::new(ContactKind::Face, SE3::identity()).unwrap().with_face_extent([0.0, 0.1]), Err(ContactError::BadFaceExtent { .. })));
@@ -214,13 +215,13 @@ fn custom_contacts_are_projected_on_positions() {
         let off = pose * SE3::from_xyz_rpy([0.01, -0.02, -0.001], [0.01, -0.008, 0.2]);
         let q_off = ik(&robot, &off, &task::SEED);
         let table = Environment::Fixed { pose: SE3::from_translation(Vector3::from(task::PLATE)) };
-        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
+        let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
         let ctrl = HybridController::new(pose, ForceProfile::constant(&[10.0, 0.0, 0.0]), gains);
         let with_ref = Contact::new(custom.clone(), SE3::identity()).unwrap().with_reference(SE3::new(task::tool_down(), Vector3::zeros())).unwrap();
         let qd = [0.05; 7];
         let mut tools = Vec::new();
         for (name, contact) in [("face", face.clone()), ("custom", with_ref)] {
-            let sim = Simulation::new(robot.clone(), table.clone(), contact, ctrl.clone(), SimOptions::default(), &q_off, &qd, &[], &[]).unwrap();
+            let sim = ContactSimulation::new(robot.clone(), table.clone(), contact, ctrl.clone(), ContactSimOptions::default(), &q_off, &qd, &[], &[]).unwrap();
             let x = sim.state().as_slice();
             let mut d = chaindyn::Data::new(&robot);
             chaindyn::algorithms::tool_jacobian(&robot, &mut d, &x[..7]);
@@ -244,8 +245,8 @@ fn custom_contacts_are_projected_on_positions() {
     let mut a = task::simulation(1.0, 1.0, ContactKind::Face, 1e-3, true);
     let mut b = task::simulation(1.0, 1.0, custom.clone(), 1e-3, true);
     assert!(b.contact().reference().is_some(), "the initial relative pose is the reference");
-    a.run(steps).unwrap();
-    b.run(steps).unwrap();
+    a.run(steps as f64 * a.options().dt).unwrap();
+    b.run(steps as f64 * b.options().dt).unwrap();
     let (ra, rb) = (a.record(), b.record());
     let dq = ra.q.iter().zip(&rb.q).map(|(x, y)| (x - y).abs()).fold(0.0f64, f64::max);
     let df = ra.f2c.iter().zip(&rb.f2c).map(|(x, y)| (x - y).abs().max()).fold(0.0f64, f64::max);
@@ -266,7 +267,7 @@ fn semi_implicit_euler_converges_at_first_order() {
     let final_q = |dt: f64, integrator: Integrator| {
         let mut sim = task::simulation(1.0, 1.0, ContactKind::Face, dt, false);
         sim.set_integrator(integrator);
-        sim.run((duration / dt).round() as usize).unwrap();
+        sim.run(duration).unwrap();
         let rec = sim.record();
         let k = rec.len() - 1;
         (rec.q(k).to_vec(), rec.clone())
@@ -288,7 +289,7 @@ fn semi_implicit_euler_converges_at_first_order() {
     }
     let mut sim = task::wrist_simulation(1.0, 1.0, ContactKind::Face, 1e-3, false);
     sim.set_integrator(Integrator::SemiImplicitEuler);
-    sim.run(4000).unwrap();
+    sim.run(4000 as f64 * sim.options().dt).unwrap();
     let r = report("wrist, semi-implicit Euler, dt = 1e-3, nominal plate, from rest", sim.record(), 1e-6);
     assert!(r.t_max < 2e-3 && r.f_max < 0.5 && r.transmission < 0.5);
 }

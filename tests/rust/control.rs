@@ -92,7 +92,7 @@ fn two_pandas_lift_and_turn_a_box_while_squeezing() {
     let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
     ctrl.pose = lift(&start);
     let eps_d = squeeze(&model, 20.0);
-    ctrl.eps = WrenchReference::Constant(eps_d);
+    ctrl.eps_ref = WrenchReference::Constant(eps_d);
     let sim = run(model, ctrl, &q, 3.5);
     let rec = sim.record();
     let at = |t: f64| rec.t.iter().position(|&s| s >= t - 1e-9).unwrap();
@@ -131,7 +131,7 @@ fn two_pandas_lift_and_turn_a_box_while_squeezing() {
 /// Hold still from the start configuration for `duration`, squeezing per `eps`.
 fn hold(plant: DualArmModel, ctrl_model: DualArmModel, q: &[f64], eps: WrenchReference, pose: Option<PoseReference>, c1: Option<Schedule>, duration: f64) -> Record {
     let mut ctrl = DecoupledController::new(ctrl_model, MotionReduction::Object, q).unwrap();
-    ctrl.eps = eps;
+    ctrl.eps_ref = eps;
     if let Some(p) = pose {
         ctrl.pose = p;
     }
@@ -169,7 +169,7 @@ fn cross_talk_between_the_channels() {
     let mut moved_ref = start;
     moved_ref.translation.z += 0.1;
     let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
-    ctrl.eps = WrenchReference::Constant(s20);
+    ctrl.eps_ref = WrenchReference::Constant(s20);
     ctrl.gains.kp = Vec6::repeat(25.0);
     ctrl.gains.kd = Vec6::repeat(10.0);
     let mut sim = Simulation::new(model.clone(), ctrl, SimOptions::default(), &q, &vec![0.0; 14]).unwrap();
@@ -304,7 +304,7 @@ fn reusing_the_plants_arm_terms_in_the_controller_changes_nothing() {
     let make = || {
         let mut ctrl = DecoupledController::new(wrong.clone(), MotionReduction::Object, &q).unwrap();
         ctrl.pose = lift(&start);
-        ctrl.eps = WrenchReference::Constant(squeeze(&model, 20.0));
+        ctrl.eps_ref = WrenchReference::Constant(squeeze(&model, 20.0));
         ctrl
     };
     let mut reuse = Simulation::new(model.clone(), make(), SimOptions::default(), &q, &vec![0.0; 14]).unwrap();

@@ -5,7 +5,7 @@ use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_name
 use crate::pipe::RowSink;
 use chaindyn::contact::Environment;
 use chaindyn::control::Circle;
-use chaindyn::sim::contact::{Record, Simulation};
+use chaindyn::sim::{ContactRecord, ContactSimulation};
 use chaindyn::{Data, Model};
 use serde::Serialize;
 use serde_json::json;
@@ -25,7 +25,7 @@ fn contact_topics() -> Vec<(String, &'static str)> {
     CONTACT_TOPICS.iter().map(|&(t, s)| (t.to_string(), s)).collect()
 }
 
-/// One recorded row of a contact run, copied out of the [`Record`] for the writer thread
+/// One recorded row of a contact run, copied out of the [`ContactRecord`] for the writer thread
 /// (buffers reused from row to row).
 #[derive(Default)]
 pub struct ContactRow {
@@ -44,7 +44,7 @@ pub struct ContactRow {
 
 impl ContactRow {
     /// Copy row `k` of `rec`.
-    pub fn copy_from(&mut self, rec: &Record, k: usize) {
+    pub fn copy_from(&mut self, rec: &ContactRecord, k: usize) {
         let (n, nqe, nve) = (rec.n, rec.nqe, rec.nve);
         self.t = rec.t[k];
         copy_into(&mut self.q, &rec.q[n * k..n * (k + 1)]);
@@ -97,18 +97,18 @@ struct ContactErrorsMsg<'a> {
 
 impl ContactLog {
     /// Create the file and write the metadata record; `f2_ref` is the commanded f₂ᶜ.
-    pub fn create(path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+    pub fn create(path: &Path, sim: &ContactSimulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let log = LogWriter::create(path, &contact_topics(), metadata)?;
         Ok(Self::with_writer(log, sim, surface, f2_ref))
     }
 
     /// The same on any sink; `path` names it in errors.
-    pub fn on(sink: Box<dyn LogSink>, path: &Path, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
+    pub fn on(sink: Box<dyn LogSink>, path: &Path, sim: &ContactSimulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64], metadata: BTreeMap<String, String>) -> Result<Self, String> {
         let log = LogWriter::on(sink, path, &contact_topics(), metadata)?;
         Ok(Self::with_writer(log, sim, surface, f2_ref))
     }
 
-    fn with_writer(log: LogWriter, sim: &Simulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64]) -> Self {
+    fn with_writer(log: LogWriter, sim: &ContactSimulation<Circle>, surface: chaindyn::SE3, f2_ref: &[f64]) -> Self {
         let robot = sim.robot().clone();
         let robot_data = Data::new(&robot);
         let environment = sim.environment().clone();

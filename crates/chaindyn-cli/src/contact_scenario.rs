@@ -6,9 +6,8 @@ use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matri
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
 use chaindyn::contact::{Contact, ContactKind, Environment, PassiveMechanism, RigidBody};
-use chaindyn::control::hybrid::Gains;
-use chaindyn::control::{Circle, ForceProfile, HybridController, MotionFrame, Posture};
-use chaindyn::sim::contact::{OnSeparation, SimOptions, Simulation};
+use chaindyn::control::{Circle, ForceProfile, HybridController, HybridGains, MotionFrame, Posture};
+use chaindyn::sim::{ContactSimOptions, ContactSimulation, OnSeparation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
@@ -176,7 +175,7 @@ pub struct ForceSpec {
 
 /// A contact scenario ready to run.
 pub struct BuiltContact {
-    pub sim: Simulation<Circle>,
+    pub sim: ContactSimulation<Circle>,
     pub duration: f64,
     pub dt: f64,
     pub log_every: usize,
@@ -329,7 +328,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     f2[0] = bounded(s.reference.force.newtons, "reference.force.newtons")?;
     let g = &s.controller;
     let gain = |v: Option<f64>, default: f64, key: &str| non_negative(v.unwrap_or(default), &format!("controller.{key}"));
-    let gains = Gains { kp: gain(g.kp, 400.0, "kp")?, kd: gain(g.kd, 40.0, "kd")?, kp_rot: gain(g.kp_rot, 400.0, "kp_rot")?, kd_rot: gain(g.kd_rot, 40.0, "kd_rot")?, ki_force: gain(g.ki_force, 0.5, "ki_force")? };
+    let gains = HybridGains { kp: gain(g.kp, 400.0, "kp")?, kd: gain(g.kd, 40.0, "kd")?, kp_rot: gain(g.kp_rot, 400.0, "kp_rot")?, kd_rot: gain(g.kd_rot, 40.0, "kd_rot")?, ki_force: gain(g.ki_force, 0.5, "ki_force")? };
     warnings.extend(gain_warning(dt, gains.kp, gains.kd, "controller.kp/kd"));
     warnings.extend(gain_warning(dt, gains.kp_rot, gains.kd_rot, "controller.kp_rot/kd_rot"));
     let frame = MotionFrame::parse(&m.frame).map_err(|e| format!("reference.motion.frame: {e}"))?;
@@ -342,14 +341,14 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;
     warnings.extend(gain_warning(dt, posture_kp, posture_kd, "robot.posture_kp/posture_kd"));
     let posture = Some(Posture { q_rest: r.q0.clone(), kp: posture_kp, kd: posture_kd });
-    let options = SimOptions { dt, on_separation, posture, ..SimOptions::default() };
+    let options = ContactSimOptions { dt, on_separation, posture, ..ContactSimOptions::default() };
     let (nqe, nve) = env.state_len();
     let qe = match &env {
         Environment::FreeBody { .. } => Environment::free_body_state(&env_pose),
         _ => vec![0.0; nqe],
     };
     let nq = robot.dof();
-    let sim = Simulation::new(robot, env, contact, controller, options, &r.q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
+    let sim = ContactSimulation::new(robot, env, contact, controller, options, &r.q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
         .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e})"))?;
     Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings })
 }

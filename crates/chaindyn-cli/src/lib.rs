@@ -520,7 +520,7 @@ struct ContactStats {
 }
 
 impl ContactStats {
-    fn add(&mut self, rec: &chaindyn::sim::contact::Record, k: usize) {
+    fn add(&mut self, rec: &chaindyn::sim::ContactRecord, k: usize) {
         let d = rec.d;
         self.rows += 1;
         self.motion = rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -554,10 +554,11 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, me
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
     let mut stats = ContactStats::default();
     let mut recorded = 0usize;
-    let (sim, log_every) = (&mut built.sim, built.log_every);
+    let (sim, log_every, dt) = (&mut built.sim, built.log_every, built.dt);
     let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
-            let stepped = sim.run(1).map_err(|e| e.to_string());
+            // One step: `run` records it (after the initial state) and checks the separation.
+            let stepped = sim.run(dt).map_err(|e| e.to_string());
             // Log every `log_every`-th recorded row (row 0 is the initial state).
             let rec = sim.record();
             let mut written = Ok(());

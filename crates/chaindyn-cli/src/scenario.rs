@@ -755,7 +755,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         }
         let along = |newtons: f64| WrenchReference::squeeze(&g[0].translation, &g[1].translation, newtons);
         let level = |v: Option<f64>, key: &str| -> Result<Vec6, String> { Ok(along(bounded(need(v, key)?, key)?)) };
-        ctrl.eps = match sq.kind.as_str() {
+        ctrl.eps_ref = match sq.kind.as_str() {
             "constant" => match (sq.newtons, sq.wrench) {
                 (Some(n), None) => WrenchReference::Constant(along(bounded(n, "reference.squeeze.newtons")?)),
                 (None, Some(w)) => {

@@ -401,7 +401,7 @@ fn load_and_step(text: &str) -> Outcome {
             Err(e) => Outcome::Refused(e.to_string()),
             Ok(mut b) => {
                 let n = STEPS.min(b.steps);
-                let stepped = b.sim.run(n).map(|_| ()).map_err(|e| e.to_string());
+                let stepped = b.sim.run(n as f64 * b.dt).map(|_| ()).map_err(|e| e.to_string());
                 Outcome::Loaded { stepped, warnings: b.warnings }
             }
         }

@@ -16,7 +16,7 @@ use crate::convert::{columns, finite, matrix, named, non_negative, out_matrix, o
 use crate::errors::{contact_run_error, detached, guard, guard_ok, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::control::{self as ctl, Trajectory};
-use chaindyn::sim::contact as csim;
+use chaindyn::sim as csim;
 use chaindyn::{ContactError, RunLengthError, Vec6, SE3};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -677,7 +677,7 @@ impl PyHybridController {
         if let Some(r) = force_rate {
             profile.rate = padded(r, "force_rate", d)?;
         }
-        let gains = ctl::hybrid::Gains {
+        let gains = ctl::HybridGains {
             kp: non_negative(kp, "kp")?,
             kd: non_negative(kd, "kd")?,
             kp_rot: non_negative(kp_rot.unwrap_or(kp), "kp_rot")?,
@@ -844,7 +844,7 @@ const CONTACT_CHANNELS: [&str; 16] =
     ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
 
 impl ContactRecord {
-    fn from_core(py: Python<'_>, r: &csim::Record) -> PyResult<Self> {
+    fn from_core(py: Python<'_>, r: &csim::ContactRecord) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| -> PyResult<Arr2> { Ok(PyArray1::from_slice(py, v).reshape([k, w])?.unbind()) };
         let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
@@ -897,7 +897,7 @@ impl ContactRecord {
 /// every step. The simulation owns a copy of the controller.
 #[pyclass(module = "chaindyn")]
 pub struct ContactSimulation {
-    pub(crate) inner: csim::Simulation<Traj>,
+    pub(crate) inner: csim::ContactSimulation<Traj>,
     d: usize,
 }
 
@@ -921,7 +921,7 @@ fn sim_setup(
     projection_tol: f64,
     projection_iterations: usize,
     integrator: &str,
-) -> PyResult<(csim::SimOptions, Vec<f64>, Vec<f64>)> {
+) -> PyResult<(csim::ContactSimOptions, Vec<f64>, Vec<f64>)> {
     let (nqe, nve) = env.state_len();
     let qe0 = match env_q0 {
         Some(v) => {
@@ -943,7 +943,7 @@ fn sim_setup(
             Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
         }
     };
-    let options = csim::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
     Ok((options, qe0, ve0))
 }
 
@@ -982,7 +982,7 @@ impl ContactSimulation {
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
-        let inner = guard(py, || csim::Simulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
+        let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
         Ok(Self { inner, d })
     }
 
@@ -1042,7 +1042,7 @@ impl ContactSimulation {
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
-        let inner = guard(py, || csim::Simulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
+        let inner = guard(py, || csim::ContactSimulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
         Ok(Self { inner, d })
     }
 
@@ -1081,9 +1081,10 @@ impl ContactSimulation {
     /// `.step`, `.force`) when the unilateral contact separates (on_separation="stop"), or
     /// SimulationError (with `.record`, `.time`, the cause chained) on another failure.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, ContactRecord>> {
-        let steps = RunLengthError::steps(duration, self.inner_dt()).map_err(run_length_error)?;
+        // Refused here as `Simulation.run` refuses it (the same exception), before any step.
+        RunLengthError::steps(duration, self.inner_dt()).map_err(run_length_error)?;
         let sim = &mut self.inner;
-        let result = detached(py, || sim.run(steps))?;
+        let result = detached(py, || sim.run(duration))?;
         let record = self.record_object(py)?;
         match result {
             Ok(()) => Ok(record),

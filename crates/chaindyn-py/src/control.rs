@@ -412,7 +412,7 @@ impl DecoupledController {
             inner.pose = p;
         }
         if let Some(e) = eps {
-            inner.eps = e;
+            inner.eps_ref = e;
         }
         if let Some(c) = c1 {
             inner.c1 = c;
@@ -530,11 +530,11 @@ impl DecoupledController {
     /// array (constant).
     #[getter]
     fn eps(&self) -> WrenchReference {
-        WrenchReference { inner: self.inner.eps.clone() }
+        WrenchReference { inner: self.inner.eps_ref.clone() }
     }
     #[setter]
     fn set_eps(&mut self, e: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.eps = eps_reference(e)?;
+        self.inner.eps_ref = eps_reference(e)?;
         Ok(())
     }
 

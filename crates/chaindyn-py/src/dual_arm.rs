@@ -174,7 +174,7 @@ impl DualArmTerms {
             h_a: v("h_a", d.h_a.as_slice())?,
             h_b_qd: v("h_b_qd", d.h_b_qd.as_slice())?,
             a_star_dot_qd: v("a_star_dot_qd", d.a_star_dot_qd.as_slice())?,
-            g: m("g", &d.g)?,
+            g: m("g", &d.object_jacobian)?,
             lambda: m6("lambda", &d.lambda)?,
             object_pose: checked_pose(py, "object_pose", &d.object_pose)?.unbind(),
             object_twist: v("object_twist", d.object_twist.as_slice())?,

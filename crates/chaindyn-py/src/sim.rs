@@ -10,7 +10,7 @@ use crate::convert::{batch_rows, named, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
-use chaindyn::sim::contact as csim;
+use chaindyn::sim as csim;
 use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
 use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
@@ -465,7 +465,7 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
 /// A simulation of the list given to `run_simulations`, borrowed for the run.
 enum Job<'a> {
     Chain(&'a mut sim::Simulation<Ctrl>),
-    Contact(&'a mut csim::Simulation<crate::contact::Traj>, usize),
+    Contact(&'a mut csim::ContactSimulation<crate::contact::Traj>),
 }
 
 enum Held<'py> {
@@ -537,8 +537,9 @@ pub fn run_simulations<'py>(
         .map(|h| match h {
             Held::Chain(s) => Ok(Job::Chain(&mut s.inner)),
             Held::Contact(s) => {
-                let steps = RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
-                Ok(Job::Contact(&mut s.inner, steps))
+                // Every run is refused before any starts, as `sim.run` would refuse it.
+                RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
+                Ok(Job::Contact(&mut s.inner))
             }
         })
         .collect::<PyResult<_>>()?;
@@ -546,7 +547,7 @@ pub fn run_simulations<'py>(
         batch::with_threads(threads, || {
             batch::map_mut(&mut jobs, |job| match job {
                 Job::Chain(s) => s.run(duration).map_err(RunError::Chain),
-                Job::Contact(s, steps) => s.run(*steps).map_err(RunError::Contact),
+                Job::Contact(s) => s.run(duration).map_err(RunError::Contact),
             })
         })
     })?

@@ -21,11 +21,10 @@
 use crate::algorithms as alg;
 use crate::closed_chain::{self as cc, DualArmData, DualArmModel};
 use crate::control::Trajectory;
-use crate::sim::contact::Simulation as ContactSimulation;
 use crate::data::Data;
 use crate::error::{ClosedChainError, ContactError, DynamicsError};
 use crate::model::Model;
-use crate::sim::{Controller, SimError, Simulation};
+use crate::sim::{ContactSimulation, Controller, SimError, Simulation};
 use std::convert::Infallible;
 use std::num::NonZeroUsize;
 
@@ -390,11 +389,11 @@ pub fn run_simulations<C: Controller + Send>(sims: &mut [Simulation<C>], duratio
     map_mut(sims, |s| s.run(duration))
 }
 
-/// Run every contact simulation for `steps` steps ([`ContactSimulation::run`]), in parallel;
+/// Run every contact simulation for `duration` seconds ([`ContactSimulation::run`]), in parallel;
 /// each keeps its record and state as if run alone. Returns each run's result in the input
 /// order.
-pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], steps: usize) -> Vec<Result<(), ContactError>> {
-    map_mut(sims, |s| s.run(steps))
+pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], duration: f64) -> Vec<Result<(), ContactError>> {
+    map_mut(sims, |s| s.run(duration))
 }
 
 #[cfg(test)]

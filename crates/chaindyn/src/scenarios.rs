@@ -54,6 +54,6 @@ pub fn lift_controller(model: &DualArmModel, q: &[f64]) -> Result<DecoupledContr
     let to = SE3::new(axis_angle(&Vector3::z(), 30f64.to_radians()) * start.rotation, start.translation + Vector3::new(0.0, 0.0, 0.2));
     ctrl.pose = PoseReference::MinimumJerk { from: start, to, start: 0.0, duration: 2.0 };
     let g = model.object().grasps();
-    ctrl.eps = WrenchReference::Constant(WrenchReference::squeeze(&g[0].translation, &g[1].translation, 20.0));
+    ctrl.eps_ref = WrenchReference::Constant(WrenchReference::squeeze(&g[0].translation, &g[1].translation, 20.0));
     Ok(ctrl)
 }

@@ -250,6 +250,7 @@ pub mod task {
     use chaindyn::control::hybrid::*;
     use chaindyn::control::wrist::*;
     use chaindyn::sim::contact::*;
+    use chaindyn::sim::Integrator;
     use nalgebra::{Matrix3, Vector3};
 
     pub const PLATE: [f64; 3] = [0.5, 0.0, 0.25];
@@ -308,21 +309,21 @@ pub mod task {
         let contact = Contact::new(kind, SE3::identity()).unwrap();
         let mut f2 = vec![0.0; contact.d()];
         f2[0] = FORCE;
-        let gains = Gains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+        let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
         let controller = HybridController::new(circle_in(frame), ForceProfile::constant(&f2), gains).in_frame(frame).with_constraint_feedforward(feedforward).unwrap();
         (env, contact, controller)
     }
 
     /// The simulation, the arm starting at the circle's first point, with the circle's velocity
     /// (`moving`) or at rest.
-    pub fn simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+    pub fn simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> ContactSimulation<Circle> {
         simulation_in(MotionFrame::World, false, mass_scale, stiffness_scale, kind, dt, moving)
     }
 
     /// [`simulation`] with the circle expressed in `frame`, with or without the constraint-motion
     /// feedforward (the same start: the plate is level
     /// and at rest at t = 0, so C is the world-aligned frame at `PLATE`).
-    pub fn simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+    pub fn simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> ContactSimulation<Circle> {
         let robot = panda(SE3::identity());
         let traj = circle();
         let start = traj.sample(0.0);
@@ -330,8 +331,8 @@ pub mod task {
         let qd0 = if moving { joint_rates(&robot, &q0, &start.twist) } else { vec![0.0; 7] };
         let (env, contact, controller) = task_plant(frame, feedforward, mass_scale, stiffness_scale, kind, &start.pose.translation);
         let (nqe, nve) = env.state_len();
-        let options = SimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
-        Simulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
+        let options = ContactSimOptions { dt, posture: Some(Posture { q_rest: q0.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        ContactSimulation::new(robot, env, contact, controller, options, &q0, &qd0, &vec![0.0; nqe], &vec![0.0; nve]).unwrap()
     }
 
     /// The compliant-wrist robot: the Panda with its tool frame at a
@@ -365,12 +366,12 @@ pub mod task {
     /// point (with the circle's velocity if `moving`), the arm at the flange target of the
     /// initial commanded wrench, moving rigidly with the end effector. Same controller, gains
     /// and plate as [`simulation`].
-    pub fn wrist_simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+    pub fn wrist_simulation(mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> ContactSimulation<Circle> {
         wrist_simulation_in(MotionFrame::World, false, mass_scale, stiffness_scale, kind, dt, moving)
     }
 
     /// [`wrist_simulation`] with the circle expressed in `frame`.
-    pub fn wrist_simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> Simulation<Circle> {
+    pub fn wrist_simulation_in(frame: MotionFrame, feedforward: bool, mass_scale: f64, stiffness_scale: f64, kind: ContactKind, dt: f64, moving: bool) -> ContactSimulation<Circle> {
         let robot = panda_flange();
         let wr = wrist();
         let traj = circle();
@@ -380,8 +381,8 @@ pub mod task {
         let (nqe, nve) = env.state_len();
         // A first guess of the arm at the undeflected flange, then the flange target.
         let q_guess = ik(&robot, &(start.pose * wr.wrist.rest.inverse()), &SEED);
-        let options = SimOptions { dt, posture: Some(Posture { q_rest: q_guess.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
-        let mut sim = Simulation::with_wrist(robot.clone(), wr, env, contact, controller, options, &q_guess, &[0.0; 7], &start.pose, &ee_twist, &vec![0.0; nqe], &vec![0.0; nve]).unwrap();
+        let options = ContactSimOptions { dt, posture: Some(Posture { q_rest: q_guess.clone(), kp: 20.0, kd: 5.0 }), ..Default::default() };
+        let mut sim = ContactSimulation::with_wrist(robot.clone(), wr, env, contact, controller, options, &q_guess, &[0.0; 7], &start.pose, &ee_twist, &vec![0.0; nqe], &vec![0.0; nve]).unwrap();
         let flange = sim.flange_reference().unwrap().unwrap();
         let q0 = ik(&robot, &flange.pose, &q_guess);
         let qd0 = joint_rates(&robot, &q0, &flange.twist);

@@ -109,7 +109,7 @@ pub struct DualArmData {
     pub lambda: Matrix6<f64>,
     pub h_c: Vec6,
     /// `G = [c₁ J'₁, c₂ J'₂]`, `A* = [−J'₁, J'₂]` (6 × N12), `Ȧ* q̇ = β₂ − β₁`.
-    pub g: DMatrix<f64>,
+    pub object_jacobian: DMatrix<f64>,
     pub a_star: DMatrix<f64>,
     pub a_star_dot_qd: Vec6,
     /// Eq. (8) with `d = c`, `C = [C₁; C₂]`, eq. (10) `H_A*`, eq. (11) `H_B* q̇` (after [`super::terms`]).
@@ -155,7 +155,7 @@ impl DualArmData {
             beta: [Vec6::zeros(); 2],
             lambda: Matrix6::zeros(),
             h_c: Vec6::zeros(),
-            g: DMatrix::zeros(6, n),
+            object_jacobian: DMatrix::zeros(6, n),
             a_star: DMatrix::zeros(6, n),
             a_star_dot_qd: Vec6::zeros(),
             d_star: DMatrix::zeros(n, n),

@@ -220,7 +220,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                 }
                 None => {
                     red.qr.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
-                    red.qr.view_mut((6, 0), (6, n)).copy_from(&data.g);
+                    red.qr.view_mut((6, 0), (6, n)).copy_from(&data.object_jacobian);
                     pivot_columns(&mut red.qr, 12, &mut red.pivots).map_err(|rank| {
                         let a_rank = super::dynamics::rank_of_a_star(data);
                         if a_rank < 6 {
@@ -232,7 +232,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                     complement(n, &red.pivots, &mut red.selection);
                 }
             }
-            red.b.view_mut((0, 0), (6, n)).copy_from(&data.g);
+            red.b.view_mut((0, 0), (6, n)).copy_from(&data.object_jacobian);
             for (row, &j) in red.selection.iter().enumerate() {
                 red.b[(6 + row, j)] = 1.0;
             }

@@ -43,7 +43,7 @@ pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData)
         // J'_i = L_i⁻ᵀ J_i: linear rows gain r × (angular rows).
         let jp = data.j_prime[i].as_mut_slice().chunks_exact_mut(6);
         let a_star = data.a_star.as_mut_slice()[6 * start..].chunks_exact_mut(6);
-        let g = data.g.as_mut_slice()[6 * start..].chunks_exact_mut(6);
+        let g = data.object_jacobian.as_mut_slice()[6 * start..].chunks_exact_mut(6);
         for (((col, jp), a), g) in ad.jacobian.as_slice().chunks_exact(6).zip(jp).zip(a_star).zip(g) {
             let w = Vector3::new(col[3], col[4], col[5]);
             let v = Vector3::new(col[0], col[1], col[2]) + r.cross(&w);
@@ -114,7 +114,7 @@ pub(crate) fn bias_terms(model: &DualArmModel, data: &mut DualArmData) {
         let range = model.range(i);
         data.c.as_mut_slice()[range].copy_from_slice(data.arms[i].nle.as_slice());
     }
-    for (k, gk) in data.g.as_slice().chunks_exact(6).enumerate() {
+    for (k, gk) in data.object_jacobian.as_slice().chunks_exact(6).enumerate() {
         let gk = Vec6::from_column_slice(gk);
         data.h_a[k] = gk.dot(&data.h_c);
         data.h_b_qd[k] = gk.dot(&wb);
@@ -125,7 +125,7 @@ pub(crate) fn bias_terms(model: &DualArmModel, data: &mut DualArmData) {
 /// [`kinematic_terms`] — without forming `D*`. Allocates nothing.
 pub(crate) fn d_star_mul(model: &DualArmModel, data: &DualArmData, u: &[f64], out: &mut [f64]) {
     let n = model.dof();
-    let g = data.g.as_slice();
+    let g = data.object_jacobian.as_slice();
     let mut gu = Vec6::zeros();
     for (gj, &uj) in g.chunks_exact(6).zip(u) {
         gu += Vec6::from_column_slice(gj) * uj;
@@ -153,7 +153,7 @@ pub(crate) fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) 
     let n = model.dof();
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
-    let g = data.g.as_slice();
+    let g = data.object_jacobian.as_slice();
     for (u, gb) in data.lambda_g.iter_mut().zip(g.chunks_exact(6)) {
         let gb = Vec6::from_column_slice(gb);
         *u = vec6(&(lin(&gb) * m), &(kc * ang(&gb)));

@@ -78,7 +78,7 @@ pub struct DecoupledController {
     kind: MotionReduction,
     pub gains: Gains,
     pub pose: PoseReference,
-    pub eps: WrenchReference,
+    pub eps_ref: WrenchReference,
     pub c1: Schedule,
     /// Targets of the joints B selects (their values at construction).
     pub posture: Vec<f64>,
@@ -115,7 +115,7 @@ impl Clone for DecoupledController {
             kind: self.kind,
             gains: self.gains.clone(),
             pose: self.pose.clone(),
-            eps: self.eps.clone(),
+            eps_ref: self.eps_ref.clone(),
             c1: self.c1.clone(),
             posture: self.posture.clone(),
             integral: self.integral,
@@ -157,7 +157,7 @@ impl DecoupledController {
             kind,
             gains: Gains::default(),
             pose: hold,
-            eps: WrenchReference::Constant(Vec6::zeros()),
+            eps_ref: WrenchReference::Constant(Vec6::zeros()),
             c1,
             posture,
             integral: Vec6::zeros(),
@@ -326,7 +326,7 @@ impl DecoupledController {
             self.tau2s[offset + k] = g.posture_kp * (self.posture[k] - q[j]) - g.posture_kd * nu[offset + k];
         }
         // Internal-force channel: ε_m = L₂f₂ − c₂(L₁f₁ + L₂f₂) = c₁L₂f₂ − c₂L₁f₁.
-        let eps_desired = self.eps.sample_world(t, &x.rotation);
+        let eps_desired = self.eps_ref.sample_world(t, &x.rotation);
         let c = self.model.c();
         let eps_measured = measured.map(|f| self.data.l[1] * f[1] * c[0] - self.data.l[0] * f[0] * c[1]);
         if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {

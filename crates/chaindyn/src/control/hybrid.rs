@@ -223,9 +223,9 @@ pub enum MotionFrame {
 
 crate::names::named!(MotionFrame { World => "world", Surface => "surface" });
 
-/// Gains of [`HybridController`].
+/// HybridGains of [`HybridController`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gains {
+pub struct HybridGains {
     /// Translational and rotational PD gains of the motion channel.
     pub kp: f64,
     pub kd: f64,
@@ -251,7 +251,7 @@ pub struct ControlOutput {
 pub struct HybridController<T: Trajectory> {
     pub trajectory: T,
     pub force: ForceProfile,
-    pub gains: Gains,
+    pub gains: HybridGains,
     /// `∫ (f₂_d − f₂ᶜ) dt` (first d entries).
     pub integral: Vec6,
     /// Where the trajectory is expressed (default: the world).
@@ -266,7 +266,7 @@ pub struct HybridController<T: Trajectory> {
 }
 
 impl<T: Trajectory> HybridController<T> {
-    pub fn new(trajectory: T, force: ForceProfile, gains: Gains) -> Self {
+    pub fn new(trajectory: T, force: ForceProfile, gains: HybridGains) -> Self {
         Self { trajectory, force, gains, integral: Vec6::zeros(), frame: MotionFrame::World, constraint_feedforward: false, measured_f2c: None, measured_transmission: Vec6::zeros() }
     }
 

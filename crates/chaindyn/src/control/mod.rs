@@ -12,6 +12,6 @@ pub mod reference;
 pub mod wrist;
 
 pub use decoupled::{DecoupledController, Gains, MotionReduction};
-pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
+pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use reference::{min_jerk, PoseReference, PoseSample, Schedule, WrenchReference};
 pub use wrist::{wrench_at, FlangeGains, WristRobot};

@@ -1,6 +1,7 @@
 //! Simulation of the controlled two-arm closed chain.
 
 use super::record::Record;
+use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
 use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
 use crate::closed_chain::dynamics::forward_dynamics_from_arm_terms;
@@ -13,17 +14,6 @@ use crate::data::Data;
 use crate::error::{ClosedChainError, RunLengthError};
 use crate::spatial::Vec6;
 use nalgebra::DVector;
-
-/// Fixed-step integrators.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Integrator {
-    /// Classical fourth-order Runge–Kutta, torque held over the step.
-    Rk4,
-    /// `q̇ += h q̈; q += h q̇`.
-    SemiImplicitEuler,
-}
-
-crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]

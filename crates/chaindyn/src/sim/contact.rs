@@ -1,10 +1,10 @@
-//! Simulation of a robot in contact with an environment (docs/theory.md §6–§7): fixed-step RK4 (or
+//! ContactSimulation of a robot in contact with an environment (docs/theory.md §6–§7): fixed-step RK4 (or
 //! semi-implicit Euler), the contact kept by projection after each step, and a record of every
 //! step. Two robot bodies (Featherstone Fig. 3):
 //!
-//! - a **rigid arm** ([`Simulation::new`]) whose tool is the contacting body, state
+//! - a **rigid arm** ([`ContactSimulation::new`]) whose tool is the contacting body, state
 //!   `x = [q; q̇; qₑ; vₑ]`;
-//! - an **end effector on a compliant wrist** ([`Simulation::with_wrist`]), state
+//! - an **end effector on a compliant wrist** ([`ContactSimulation::with_wrist`]), state
 //!   `x = [q; q̇; x_E; v_E; qₑ; vₑ]` with `x_E = [p_E; quaternion (w, x, y, z)]` and
 //!   `v_E = [ṗ_E; ω_E]` (world); the arm's tool frame is the flange.
 //!
@@ -27,10 +27,10 @@
 //! `q̇ ← q̇ − Aᵀ (A Aᵀ)⁻¹ T₂ᵀ (J q̇ − vᵉ)`; for the wrist, the end effector alone, the same with
 //! `J = 1` on `[δp; δφ]` (`p ← p + δp`, `R ← exp(δφ) R`). Custom contacts are projected on
 //! positions only when they have a reference ([`Contact::with_reference`]); without one,
-//! [`Simulation::new`] takes the initial relative pose as the reference.
+//! [`ContactSimulation::new`] takes the initial relative pose as the reference.
 //!
 //! Unilateral contact ([`Contact::unilateral_state`]): when the recorded normal force is
-//! negative (the robot would have to pull), [`Simulation::run`] stops with
+//! negative (the robot would have to pull), [`ContactSimulation::run`] stops with
 //! [`ContactError::Separation`] naming the time and step; when a face with an extent tips over
 //! (the centre of pressure leaves the face), with [`ContactError::Tipping`]. The record keeps
 //! every step up to and including that one. With [`OnSeparation::ContinueBilateral`] it goes on
@@ -42,6 +42,7 @@ use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Post
 use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
+use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
 use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
 use crate::control::wrist::{wrench_at, WristRobot};
@@ -64,22 +65,9 @@ pub enum OnSeparation {
 
 crate::names::named!(OnSeparation { Stop => "stop", ContinueBilateral => "bilateral" });
 
-/// Fixed-step integrators of the contact simulation.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Integrator {
-    /// Classical fourth-order Runge–Kutta.
-    #[default]
-    Rk4,
-    /// Velocities first, then positions from the new velocities: `v += h v̇(x)`,
-    /// `q += h q̇(q, v_new)` (one evaluation per step).
-    SemiImplicitEuler,
-}
-
-crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
-
-/// Simulation options.
+/// ContactSimulation options.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SimOptions {
+pub struct ContactSimOptions {
     /// Fixed step (s).
     pub dt: f64,
     pub on_separation: OnSeparation,
@@ -93,7 +81,7 @@ pub struct SimOptions {
     pub integrator: Integrator,
 }
 
-impl Default for SimOptions {
+impl Default for ContactSimOptions {
     fn default() -> Self {
         Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4 }
     }
@@ -123,7 +111,7 @@ pub struct StepInfo {
 /// Everything recorded, one entry per step (entry 0 is the initial state). Per-step vectors are
 /// stored flat: `q(k)` is `q[k n .. (k + 1) n]`.
 #[derive(Clone, Debug, Default)]
-pub struct Record {
+pub struct ContactRecord {
     pub n: usize,
     pub nqe: usize,
     pub nve: usize,
@@ -155,7 +143,7 @@ pub struct Record {
     pub tipped: Vec<bool>,
 }
 
-impl Record {
+impl ContactRecord {
     pub fn len(&self) -> usize {
         self.t.len()
     }
@@ -261,7 +249,7 @@ struct Plant<T: Trajectory> {
     env: Environment,
     contact: Contact,
     controller: HybridController<T>,
-    options: SimOptions,
+    options: ContactSimOptions,
     layout: Layout,
 }
 
@@ -291,7 +279,7 @@ struct Stage {
 
 /// A robot (rigid arm or arm with a compliant wrist) in contact with an environment, under a
 /// hybrid controller.
-pub struct Simulation<T: Trajectory> {
+pub struct ContactSimulation<T: Trajectory> {
     plant: Plant<T>,
     work: Work,
     /// Time, step count and state (module notes).
@@ -300,12 +288,12 @@ pub struct Simulation<T: Trajectory> {
     x: DVector<f64>,
     k: [DVector<f64>; 4],
     xs: DVector<f64>,
-    record: Record,
+    record: ContactRecord,
     /// The initial state has been recorded (rows may have been cleared since).
     record_started: bool,
 }
 
-impl<T: Trajectory> Simulation<T> {
+impl<T: Trajectory> ContactSimulation<T> {
     /// A rigid arm: a simulation from `(q, q̇)` of the arm and `(qₑ, vₑ)` of the environment,
     /// which should be consistent with the contact (it is projected onto it if
     /// `options.project`). A custom contact without a reference gets the initial relative pose
@@ -316,7 +304,7 @@ impl<T: Trajectory> Simulation<T> {
         env: Environment,
         contact: Contact,
         controller: HybridController<T>,
-        options: SimOptions,
+        options: ContactSimOptions,
         q: &[f64],
         qd: &[f64],
         qe: &[f64],
@@ -329,8 +317,8 @@ impl<T: Trajectory> Simulation<T> {
     /// contacting body, P its frame's origin): from `(q, q̇)` of the arm, the end effector's
     /// pose `ee` and twist `[ṗ_E; ω_E]`, and `(qₑ, vₑ)` of the environment. `robot`'s tool
     /// frame is the flange. The end effector is projected onto the contact if
-    /// `options.project`; the arm is not (see [`Simulation::flange_reference`] and
-    /// [`Simulation::set_arm_state`] to start it at the flange target). Allocates.
+    /// `options.project`; the arm is not (see [`ContactSimulation::flange_reference`] and
+    /// [`ContactSimulation::set_arm_state`] to start it at the flange target). Allocates.
     #[allow(clippy::too_many_arguments)]
     pub fn with_wrist(
         robot: Model,
@@ -338,7 +326,7 @@ impl<T: Trajectory> Simulation<T> {
         env: Environment,
         contact: Contact,
         controller: HybridController<T>,
-        options: SimOptions,
+        options: ContactSimOptions,
         q: &[f64],
         qd: &[f64],
         ee: &SE3,
@@ -356,7 +344,7 @@ impl<T: Trajectory> Simulation<T> {
         env: Environment,
         mut contact: Contact,
         controller: HybridController<T>,
-        options: SimOptions,
+        options: ContactSimOptions,
         q: &[f64],
         qd: &[f64],
         ee: Option<(&SE3, &Vec6)>,
@@ -407,7 +395,7 @@ impl<T: Trajectory> Simulation<T> {
             contact = contact.with_reference(frame * body)?;
         }
         let d = contact.d();
-        let record = Record { n, nqe, nve, d, ..Default::default() };
+        let record = ContactRecord { n, nqe, nve, d, ..Default::default() };
         let mut sim = Self {
             plant: Plant { robot, wrist, env, contact, controller, options, layout },
             work,
@@ -435,7 +423,7 @@ impl<T: Trajectory> Simulation<T> {
     pub fn state(&self) -> &DVector<f64> {
         &self.x
     }
-    pub fn record(&self) -> &Record {
+    pub fn record(&self) -> &ContactRecord {
         &self.record
     }
     /// Drop the recorded rows, keeping their capacity (a caller streaming the rows out keeps
@@ -460,7 +448,7 @@ impl<T: Trajectory> Simulation<T> {
     pub fn contact(&self) -> &Contact {
         &self.plant.contact
     }
-    pub fn options(&self) -> &SimOptions {
+    pub fn options(&self) -> &ContactSimOptions {
         &self.plant.options
     }
 
@@ -469,7 +457,7 @@ impl<T: Trajectory> Simulation<T> {
         self.plant.options.integrator = integrator;
     }
 
-    /// Replace the arm's `(q, q̇)` (e.g. to start it at [`Simulation::flange_reference`]);
+    /// Replace the arm's `(q, q̇)` (e.g. to start it at [`ContactSimulation::flange_reference`]);
     /// the rigid arm is projected onto the contact if `options.project`. Records nothing.
     #[track_caller]
     pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactError> {
@@ -624,17 +612,16 @@ impl<T: Trajectory> Simulation<T> {
         }
     }
 
-    /// Run `steps` steps, recording the initial state first if the record is empty. Stops at a
-    /// separation (see the module notes) or any other error; the record keeps what was done.
+    /// Run for `duration` seconds, `round(duration / dt)` steps as in
+    /// [`crate::sim::Simulation::run`] (the module notes of [`crate::sim`]), recording the
+    /// initial state first if the record is empty. Stops at a separation (see the module notes)
+    /// or any other error; the record keeps what was done.
     ///
-    /// Refused before any step ([`ContactError::RunLength`]): more than
-    /// [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past
-    /// [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
-    pub fn run(&mut self, steps: usize) -> Result<(), ContactError> {
-        if steps as u64 > crate::error::MAX_RUN_STEPS {
-            let dt = self.plant.options.dt;
-            return Err(RunLengthError::TooManySteps { duration: steps as f64 * dt, dt, steps: steps as f64, max: crate::error::MAX_RUN_STEPS }.into());
-        }
+    /// Refused before any step ([`ContactError::RunLength`]): a non-finite or negative
+    /// duration, more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow
+    /// past [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
+    pub fn run(&mut self, duration: f64) -> Result<(), ContactError> {
+        let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
         self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
         if self.record.is_empty() && !self.record_started {
             let info = self.evaluate()?;

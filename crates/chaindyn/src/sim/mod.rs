@@ -7,10 +7,31 @@
 //!   the hybrid controller, with RK4 or semi-implicit Euler, projection onto the contact, and
 //!   separation and tipping detection (docs/theory.md §6–§7).
 
+//!
+//! Both simulators share one vocabulary: an [`Integrator`], a fixed step `dt`, and
+//! `run(duration)` in seconds. A run of `duration` seconds takes `round(duration / dt)` steps
+//! ([`crate::RunLengthError::steps`]), so it ends within `dt / 2` of the requested time, a
+//! duration of a whole number of steps gives exactly that number whatever the rounding of
+//! `duration / dt`, and `run(dt)` is one step.
+
 pub mod closed_chain;
 pub mod contact;
 pub mod record;
 
-pub use closed_chain::{Controller, Integrator, SimError, SimOptions, Simulation, ZeroTorque};
-pub use contact::{OnSeparation, StepInfo};
+/// Fixed-step integrators of both simulators.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta (the torque or the commanded wrench held over the
+    /// step).
+    #[default]
+    Rk4,
+    /// Velocities first, then positions from the new velocities: `v += h v̇(x)`,
+    /// `q += h q̇(q, v_new)` (one evaluation per step).
+    SemiImplicitEuler,
+}
+
+crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
+
+pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
+pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
 pub use record::Record;
