@@ -144,9 +144,6 @@ fn controller_and_simulation_step_allocate_nothing() {
 fn contact_algorithms_allocate_nothing() {
     use chaindyn::contact::*;
     use chaindyn::control::hybrid::*;
-    use chaindyn::control::wrist::*;
-    use chaindyn::sim::contact::*;
-    use chaindyn::sim::Integrator;
     use nalgebra::{Matrix3, Vector3};
     // A whole simulation step: Panda on the spring plate, face contact (every stage evaluates
     // op_space for both mechanisms, the special basis, eq. (13), eq. (12), the rates, the
@@ -212,8 +209,6 @@ fn contact_algorithms_allocate_nothing() {
 fn wrist_contact_simulation_and_semi_implicit_euler_steps_allocate_nothing() {
     use chaindyn::contact::*;
     use chaindyn::control::hybrid::*;
-    use chaindyn::control::wrist::*;
-    use chaindyn::sim::contact::*;
     use chaindyn::sim::Integrator;
     // The compliant-wrist robot (arm op space at the flange, end effector, wrist, flange
     // controller, end-effector projection), for RK4 and semi-implicit Euler, and the rigid arm

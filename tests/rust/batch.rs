@@ -296,7 +296,7 @@ mod runs {
             let got = pooled(k, || batch::run_contact_simulations(&mut sims, duration));
             assert_eq!(got, results);
             for (i, (s, a)) in sims.iter().zip(&alone).enumerate() {
-                assert_eq!(s.record().len(), steps + 1);
+                assert_eq!(s.record().len(), (duration / s.options().dt).round() as usize + 1);
                 let (x, y) = (s.record(), a.record());
                 let flat = |v: &[chaindyn::Vec6]| v.iter().flat_map(|w| w.iter().copied()).collect::<Vec<f64>>();
                 for (name, u, w) in [("t", &x.t, &y.t), ("q", &x.q, &y.q), ("qd", &x.qd, &y.qd), ("env_q", &x.env_q, &y.env_q), ("drift", &x.drift, &y.drift)] {

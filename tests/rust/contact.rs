@@ -6,7 +6,6 @@ mod common;
 use chaindyn::algorithms::{jdot_qdot_spatial, nonlinear_effects, tool_jacobian, crba};
 use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;
-use chaindyn::control::wrist::*;
 use chaindyn::sim::contact::*;
 use chaindyn::sim::Integrator;
 use chaindyn::spatial::{cross_force, skew, vec6, Vec6};
@@ -943,4 +942,31 @@ fn enum_names_round_trip() {
     assert_eq!(Environment::NAMES, ["fixed", "free_body", "passive"]);
     assert_eq!(chaindyn::control::Schedule::Constant(0.5).name(), "constant");
     assert_eq!(chaindyn::control::Schedule::NAMES, ["constant", "step", "ramp"]);
+}
+
+/// The contact simulator's options: the projection's iteration count is checked at
+/// construction (at least 1), and `run` takes a duration, round(duration / dt) steps as the
+/// closed chain's (`run(dt)` is one step, after the initial state).
+#[test]
+fn contact_simulation_checks_its_iterations_and_runs_for_a_duration() {
+    let robot = panda(SE3::identity());
+    let pose = SE3::new(task::tool_down(), Vector3::from(task::PLATE));
+    let q0 = ik(&robot, &pose, &task::SEED);
+    let table = Environment::Fixed { pose: SE3::from_translation(Vector3::from(task::PLATE)) };
+    let contact = Contact::new(ContactKind::Face, SE3::identity()).unwrap();
+    let force = ForceProfile::constant(&[10.0]);
+    let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
+    let build = |options: ContactSimOptions| ContactSimulation::new(robot.clone(), table.clone(), contact.clone(), HybridController::new(pose, force, gains), options, &q0, &[0.0; 7], &[], &[]);
+    let err = build(ContactSimOptions { projection_iterations: 0, ..Default::default() }).err().expect("zero iterations are refused");
+    assert!(matches!(err, ContactError::NotPositive { what: "projection_iterations", .. }), "{err}");
+    let dt = 2e-3;
+    let mut sim = build(ContactSimOptions { dt, ..Default::default() }).unwrap();
+    sim.run(dt).unwrap();
+    assert_eq!((sim.steps(), sim.record().len()), (1, 2));
+    sim.run(1.4 * dt).unwrap();
+    sim.run(1.6 * dt).unwrap();
+    sim.run(9.0 * dt).unwrap();
+    assert_eq!((sim.steps(), sim.record().len()), (13, 14));
+    assert!(matches!(sim.run(f64::NAN), Err(ContactError::RunLength(_))));
+    assert!(matches!(sim.run(-1.0), Err(ContactError::RunLength(_))));
 }

@@ -6,7 +6,6 @@
 mod common;
 use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;
-use chaindyn::control::wrist::*;
 use chaindyn::sim::contact::*;
 use chaindyn::sim::Integrator;
 use chaindyn::spatial::Vec6;

@@ -317,3 +317,60 @@ fn reusing_the_plants_arm_terms_in_the_controller_changes_nothing() {
     assert!(!model.arm(0).same_dynamics(model.arm(1)), "the arms stand at different bases");
     assert!(model.arm(0).same_dynamics(&model.arm(0).clone()));
 }
+
+/// The options are fixed at `Simulation::new`, which checks them: damping, torque limits and
+/// the recording period cannot be changed afterwards (they were silently ignored, and a
+/// recording period of 0 set later divided by zero), the projection iteration counts are
+/// options with their former fixed values as defaults, and switching the integrator takes
+/// effect exactly as building with it.
+#[test]
+fn simulation_options_are_checked_at_construction_and_fixed_after() {
+    let (model, q, _) = setup(0.5);
+    let ctrl = || DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
+    let defaults = SimOptions::default();
+    assert_eq!((defaults.initial_projection_iterations, defaults.projection_iterations), (50, 20));
+    for (what, opts) in [
+        ("record_every", SimOptions { record_every: 0, ..SimOptions::default() }),
+        ("projection_iterations", SimOptions { projection_iterations: 0, ..SimOptions::default() }),
+        ("initial_projection_iterations", SimOptions { initial_projection_iterations: 0, ..SimOptions::default() }),
+    ] {
+        let err = Simulation::new(model.clone(), ctrl(), opts, &q, &vec![0.0; 14]).err().expect("a zero count is refused");
+        assert!(matches!(&err, SimError::Options(m) if m.contains(what)), "{what}: {err}");
+    }
+    let opts = SimOptions { damping: Some(vec![0.5; 14]), torque_limits: false, record_every: 3, ..SimOptions::default() };
+    let sim = Simulation::new(model.clone(), ctrl(), opts.clone(), &q, &vec![0.0; 14]).unwrap();
+    assert_eq!(sim.options(), &opts);
+    // Switching the integrator before stepping: the same run as one built with it.
+    let euler = SimOptions { integrator: Integrator::SemiImplicitEuler, ..SimOptions::default() };
+    let mut built = Simulation::new(model.clone(), ctrl(), euler, &q, &vec![0.0; 14]).unwrap();
+    let mut switched = Simulation::new(model.clone(), ctrl(), SimOptions::default(), &q, &vec![0.0; 14]).unwrap();
+    switched.set_integrator(Integrator::SemiImplicitEuler);
+    built.run(0.05).unwrap();
+    switched.run(0.05).unwrap();
+    assert_eq!(switched.options().integrator, Integrator::SemiImplicitEuler);
+    assert_eq!(built.record(), switched.record());
+    // A projection allowed one iteration per step still closes the chain of the lift task.
+    let one = SimOptions { projection_iterations: 1, ..SimOptions::default() };
+    let mut sim = Simulation::new(model.clone(), ctrl(), one, &q, &vec![0.0; 14]).unwrap();
+    assert!(sim.run(0.05).is_ok());
+}
+
+/// One rule for a run's length in both simulators: `run(duration)` takes round(duration / dt)
+/// steps, so `run(dt)` is one step and a whole number of steps survives the rounding of
+/// `k · dt / dt`.
+#[test]
+fn run_takes_round_duration_over_dt_steps() {
+    let (model, q, _) = setup(0.5);
+    let ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
+    let dt = 3e-3;
+    let mut sim = Simulation::new(model, ctrl, SimOptions { dt, ..SimOptions::default() }, &q, &vec![0.0; 14]).unwrap();
+    sim.run(dt).unwrap();
+    assert_eq!(sim.record().len(), 1);
+    sim.run(7.0 * dt).unwrap();
+    assert_eq!(sim.record().len(), 8);
+    // 1.4 steps round to 1, 1.6 to 2.
+    sim.run(1.4 * dt).unwrap();
+    sim.run(1.6 * dt).unwrap();
+    assert_eq!(sim.record().len(), 11);
+    assert!(matches!(sim.run(-dt), Err(SimError::RunLength(_))));
+}

@@ -68,29 +68,10 @@ fn install_interrupt_handler() {
 /// Largest scenario file read (bytes): a scenario is a few kilobytes.
 pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
 
-/// What a path is, for errors: "a directory", "a FIFO", ….
+/// What a path that is not a regular file is, for errors: "a directory", "a FIFO (named
+/// pipe)", … (the core's [`chaindyn::model::special_kind`]).
 fn kind_of(ft: &std::fs::FileType) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt;
-        if ft.is_char_device() {
-            return "a character device";
-        }
-        if ft.is_block_device() {
-            return "a block device";
-        }
-        if ft.is_fifo() {
-            return "a FIFO";
-        }
-        if ft.is_socket() {
-            return "a socket";
-        }
-    }
-    if ft.is_dir() {
-        "a directory"
-    } else {
-        "not a regular file"
-    }
+    chaindyn::model::special_kind(*ft).unwrap_or("a regular file")
 }
 
 /// Read a scenario file with the core's bounded reader: a regular file (directories,

@@ -240,6 +240,7 @@ impl Simulation {
             projection_tol: positive(projection_tol, "projection_tol")?,
             max_closure_error: positive(max_closure_error, "max_closure_error")?,
             record_every: record_every as usize,
+            ..SimOptions::default()
         };
         let q0 = match (q0, &ctrl_q0) {
             (Some(q), _) => vector(q, "q0", n)?,
@@ -292,7 +293,7 @@ impl Simulation {
         let py = slf.py();
         let ((plant, ctrl), options) = {
             let s = slf.try_borrow()?;
-            (s.start.clone(), s.inner.options.clone())
+            (s.start.clone(), s.inner.options().clone())
         };
         let n = plant.dof();
         let steps = RunLengthError::steps(duration, options.dt).map_err(run_length_error)?;
@@ -402,13 +403,13 @@ impl Simulation {
     /// The time step (s).
     #[getter]
     fn dt(&self) -> f64 {
-        self.inner.options.dt
+        self.inner.options().dt
     }
 
     /// "rk4" or "euler".
     #[getter]
     fn integrator(&self) -> &'static str {
-        self.inner.options.integrator.name()
+        self.inner.options().integrator.name()
     }
 
     fn __repr__(&self) -> String {
@@ -419,7 +420,7 @@ impl Simulation {
         format!(
             "Simulation(time={:.4}, dt={:?}, integrator='{}', controller={kind}, recorded={})",
             self.inner.time(),
-            self.inner.options.dt,
+            self.inner.options().dt,
             self.integrator(),
             self.inner.record().len()
         )

@@ -28,9 +28,14 @@ pub mod control;
 pub mod contact;
 pub mod data;
 pub mod error;
+mod load;
 mod linalg;
 pub mod model;
 pub mod names;
+// Test fixtures, behind the non-default `fixtures` feature that this repository's tests,
+// benches and examples turn on: not part of the API of a `cargo add chaindyn`.
+#[cfg(feature = "fixtures")]
+#[doc(hidden)]
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;

@@ -250,7 +250,6 @@ pub mod task {
     use chaindyn::control::hybrid::*;
     use chaindyn::control::wrist::*;
     use chaindyn::sim::contact::*;
-    use chaindyn::sim::Integrator;
     use nalgebra::{Matrix3, Vector3};
 
     pub const PLATE: [f64; 3] = [0.5, 0.0, 0.25];

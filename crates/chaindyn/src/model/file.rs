@@ -14,31 +14,43 @@ pub struct ReadError {
     pub reason: String,
 }
 
-/// The name of a file type that is not a regular file, or `None` for a regular file.
-fn special_kind(t: std::fs::FileType) -> Option<&'static str> {
+/// What a file type is when it is not a regular file, as a noun phrase for messages ("a
+/// directory", "a character device", "a block device", "a FIFO (named pipe)", "a socket", "a
+/// special file"), or `None` for a regular file. [`read_text_file`] refuses such files by this
+/// name; the CLI names the output paths it refuses with it.
+pub fn special_kind(t: std::fs::FileType) -> Option<&'static str> {
     if t.is_file() {
         return None;
     }
     if t.is_dir() {
-        return Some("it is a directory");
+        return Some("a directory");
     }
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
         if t.is_char_device() {
-            return Some("it is a character device, not a regular file");
+            return Some("a character device");
         }
         if t.is_block_device() {
-            return Some("it is a block device, not a regular file");
+            return Some("a block device");
         }
         if t.is_fifo() {
-            return Some("it is a FIFO (named pipe), not a regular file");
+            return Some("a FIFO (named pipe)");
         }
         if t.is_socket() {
-            return Some("it is a socket, not a regular file");
+            return Some("a socket");
         }
     }
-    Some("it is not a regular file")
+    Some("a special file")
+}
+
+/// The reason [`read_text_file`] gives for a file that is not a regular one.
+fn not_regular(kind: &str) -> String {
+    if kind == "a directory" {
+        "it is a directory".to_string()
+    } else {
+        format!("it is {kind}, not a regular file")
+    }
 }
 
 /// Read the UTF-8 text of the regular file at `path`, at most `limit` bytes.
@@ -53,12 +65,12 @@ pub fn read_text_file(path: impl AsRef<Path>, what: &str, limit: u64) -> Result<
     let fail = |reason: String| ReadError { what: super::printable(what), path: super::printable(&path.display().to_string()), reason };
     let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?;
     if let Some(kind) = special_kind(meta.file_type()) {
-        return Err(fail(kind.to_string()));
+        return Err(fail(not_regular(kind)));
     }
     let file = File::open(path).map_err(|e| fail(e.to_string()))?;
     let meta = file.metadata().map_err(|e| fail(e.to_string()))?;
     if let Some(kind) = special_kind(meta.file_type()) {
-        return Err(fail(kind.to_string()));
+        return Err(fail(not_regular(kind)));
     }
     let too_large = || fail(format!("it is larger than the limit of {limit} bytes"));
     if meta.len() > limit {

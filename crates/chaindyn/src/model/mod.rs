@@ -8,9 +8,9 @@
 
 mod file;
 mod scan;
-mod urdf;
+pub(crate) mod urdf;
 
-pub use file::{read_text_file, ReadError};
+pub use file::{read_text_file, special_kind, ReadError};
 pub use scan::{MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS};
 pub use urdf::ArmOptions;
 

@@ -21,7 +21,6 @@ use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
-use std::path::Path;
 
 /// How to cut an arm out of a URDF.
 #[derive(Clone, Debug, PartialEq)]
@@ -73,29 +72,15 @@ impl ArmOptions {
     }
 }
 
-impl Model {
-    /// Read a URDF file and cut the arm described by `opts` out of it.
-    ///
-    /// The file is read by [`super::read_text_file`]: a regular file of at most
-    /// [`super::MAX_URDF_BYTES`] bytes of UTF-8 text (directories, devices, FIFOs and sockets
-    /// are refused by name).
-    pub fn from_urdf_file(path: impl AsRef<Path>, opts: &ArmOptions) -> Result<Model, ModelError> {
-        let path = path.as_ref();
-        let xml = super::read_text_file(path, "URDF file", super::MAX_URDF_BYTES)
-            .map_err(|e| ModelError::Io { path: e.path, message: e.reason })?;
-        Self::from_urdf_str(&xml, opts)
-    }
-
-    /// Parse URDF text and cut the arm described by `opts` out of it.
-    ///
-    /// Total: any text gives a model or one error, in time and memory linear in its length.
-    pub fn from_urdf_str(xml: &str, opts: &ArmOptions) -> Result<Model, ModelError> {
-        super::scan::prescan(xml)?;
-        // urdf-rs rejects an empty `<texture/>` element, which some published URDFs carry.
-        let cleaned = xml.replace("<texture/>", "").replace("<texture />", "");
-        let robot = urdf_rs::read_from_string(&cleaned).map_err(|e| ModelError::Parse { message: super::printable(&e.to_string()) })?;
-        build(&robot, opts)
-    }
+/// URDF text → the arm described by `opts`: the pre-scan, the parse and the cut, with every
+/// check that needs no algorithm. [`Model::from_urdf_str`] adds the mass-matrix check (in
+/// `crate::load`, above `algorithms`).
+pub(crate) fn cut(xml: &str, opts: &ArmOptions) -> Result<Model, ModelError> {
+    super::scan::prescan(xml)?;
+    // urdf-rs rejects an empty `<texture/>` element, which some published URDFs carry.
+    let cleaned = xml.replace("<texture/>", "").replace("<texture />", "");
+    let robot = urdf_rs::read_from_string(&cleaned).map_err(|e| ModelError::Parse { message: super::printable(&e.to_string()) })?;
+    build(&robot, opts)
 }
 
 fn kind_name(t: &urdf_rs::JointType) -> &'static str {
@@ -560,18 +545,5 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
         joint_names,
         placement_shapes,
     };
-    check_mass_matrix(&model)?;
     Ok(model)
-}
-
-/// A chain whose mass matrix is singular at the neutral configuration has a joint that moves
-/// no mass: forward dynamics is undefined there. Name the first such joint.
-fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
-    let mut data = crate::Data::new(model);
-    let q = model.neutral();
-    crate::algorithms::crba(model, &mut data, &q);
-    match crate::algorithms::dynamics::factor_mass_matrix(model, &mut data) {
-        Ok(()) => Ok(()),
-        Err(crate::DynamicsError::SingularMassMatrix { joint, .. }) => Err(ModelError::SingularMassMatrix { joint }),
-    }
 }

@@ -24,8 +24,12 @@ pub struct SimOptions {
     pub damping: Option<Vec<f64>>,
     /// Clip commanded torques to the URDF effort limits.
     pub torque_limits: bool,
-    /// Closure tolerance of the projection after each step.
+    /// Closure tolerance of the projections.
     pub projection_tol: f64,
+    /// Most Newton iterations of the projection of the initial configuration (at least 1).
+    pub initial_projection_iterations: usize,
+    /// Most Newton iterations of the projection after each step (at least 1).
+    pub projection_iterations: usize,
     /// A closure error (before projection) above this means the run diverged.
     pub max_closure_error: f64,
     /// Record every k-th step (1 = every step).
@@ -40,6 +44,8 @@ impl Default for SimOptions {
             damping: None,
             torque_limits: true,
             projection_tol: 1e-12,
+            initial_projection_iterations: 50,
+            projection_iterations: 20,
             max_closure_error: 1e-3,
             record_every: 1,
         }
@@ -79,6 +85,11 @@ pub trait Controller {
     /// model-based controller whose arms have the plant's dynamics
     /// ([`crate::Model::same_dynamics`]; its object may differ) may use them instead of computing
     /// them again; the torque must be the one [`Self::torque`] returns. The simulation calls this.
+    // Hidden rather than sealed: it is a speed hook of the simulation, not part of what a
+    // controller must provide (the default forwards to `torque`), but a wrapper around a
+    // controller of this crate in another crate (the Python bindings' controller enum) must
+    // still be able to forward it, which a sealed method would forbid.
+    #[doc(hidden)]
     fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
         let _ = (plant, arms);
         self.torque(t, q, qd, sensors)
@@ -121,11 +132,15 @@ impl Controller for ZeroTorque {
 }
 
 /// A controlled closed-chain simulation: the plant's true model, a controller, the state.
+///
+/// The options are fixed at [`Simulation::new`], which checks them and derives the damping
+/// and torque limits from them ([`Simulation::options`] reads them; the integrator may be
+/// switched with [`Simulation::set_integrator`]).
 pub struct Simulation<C: Controller> {
     plant: DualArmModel,
     data: DualArmData,
     pub controller: C,
-    pub options: SimOptions,
+    options: SimOptions,
     t: f64,
     q: Vec<f64>,
     qd: Vec<f64>,
@@ -161,6 +176,9 @@ impl<C: Controller> Simulation<C> {
         if options.record_every == 0 {
             return Err(SimError::Options("record_every must be at least 1".into()));
         }
+        if options.initial_projection_iterations == 0 || options.projection_iterations == 0 {
+            return Err(SimError::Options("initial_projection_iterations and projection_iterations must be at least 1".into()));
+        }
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {
             Some(d) if d.len() != n => return Err(SimError::Options(format!("damping: expected {n} values, got {}", d.len()))),
@@ -172,7 +190,7 @@ impl<C: Controller> Simulation<C> {
         let mut data = DualArmData::new(&plant);
         let mut q = q.to_vec();
         let mut qd = qd.to_vec();
-        project_configuration(&plant, &mut data, &mut q, options.projection_tol, 50)
+        project_configuration(&plant, &mut data, &mut q, options.projection_tol, options.initial_projection_iterations)
             .map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         project_velocity(&plant, &mut data, &q, &mut qd).map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         let z = vec![0.0; n];
@@ -211,6 +229,14 @@ impl<C: Controller> Simulation<C> {
     }
     pub fn plant(&self) -> &DualArmModel {
         &self.plant
+    }
+    /// The options the simulation was built with (fixed after [`Self::new`]).
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+    /// Switch the integrator for the following steps.
+    pub fn set_integrator(&mut self, integrator: Integrator) {
+        self.options.integrator = integrator;
     }
     /// The plant's closed-chain workspace: after a step, the arms' kinematics are at the
     /// projected state and the dynamics results (contact wrenches, ε, …) those of the last RK4
@@ -358,7 +384,7 @@ impl<C: Controller> Simulation<C> {
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         // The kinematics of the closure error are reused by the projections.
-        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, 20).map_err(at1)?;
+        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
         self.kinematics_at_q = true;
         self.t = t1;

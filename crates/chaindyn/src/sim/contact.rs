@@ -73,7 +73,8 @@ pub struct ContactSimOptions {
     pub on_separation: OnSeparation,
     /// Project onto the contact after each step.
     pub project: bool,
-    /// Tolerance on the position error norm and maximum Newton iterations of the projection.
+    /// Tolerance on the position error norm and maximum Newton iterations (at least 1) of the
+    /// projection.
     pub projection_tol: f64,
     pub projection_iterations: usize,
     /// Null-space posture task (redundant arms).
@@ -357,6 +358,9 @@ impl<T: Trajectory> ContactSimulation<T> {
         crate::algorithms::check_len("qd", n, qd.len());
         crate::algorithms::check_len("environment q", nqe, qe.len());
         crate::algorithms::check_len("environment v", nve, ve.len());
+        if options.projection_iterations == 0 {
+            return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
+        }
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());
         }
