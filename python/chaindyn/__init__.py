@@ -63,6 +63,7 @@ from ._chaindyn import (
     MAX_THREADS,
 )
 from .log import Log, read_log
+from . import models
 
 __all__ = [
     "Arm",
@@ -86,6 +87,7 @@ __all__ = [
     "SimulationError",
     "Log",
     "read_log",
+    "models",
     "__version__",
     "MAX_RECORD_BYTES",
     "MAX_RUN_STEPS",

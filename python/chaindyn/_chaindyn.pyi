@@ -42,6 +42,15 @@ MAX_RUN_STEPS: int
 """The most steps one run may take (10¹²); more is a ValueError."""
 MAX_THREADS: int
 """The largest ``threads`` a batch accepts: 4 × the cores available to the process."""
+SHIPPED_ARMS: List[str]
+"""Names of the shipped arm descriptions (``chaindyn.models``)."""
+SHIPPED_ENVIRONMENTS: List[str]
+"""Names of the shipped environment descriptions (``chaindyn.models``)."""
+
+def shipped_urdf(name: str) -> str:
+    """URDF text of a shipped description (``"panda"``, ``"ur5"``, ``"spring_plate"``), embedded
+    in the library; ``chaindyn.models`` builds arms from it. Raises ModelError for an unknown
+    name."""
 
 _Vec = npt.ArrayLike
 _Pose = npt.ArrayLike

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Shipped environment models, by name.
-pub const SHIPPED_ENVIRONMENTS: &[(&str, &str)] = &[("spring_plate", include_str!("../../../models/spring_plate.urdf"))];
+pub const SHIPPED_ENVIRONMENTS: &[(&str, &str)] = &[("spring_plate", chaindyn::models::SPRING_PLATE_URDF)];
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The robot descriptions shipped with chaindyn, by name.
-pub const SHIPPED_MODELS: &[(&str, &str)] = &[("panda", include_str!("../../../models/panda.urdf")), ("ur5", include_str!("../../../models/ur5.urdf"))];
+pub const SHIPPED_MODELS: &[(&str, &str)] = &[("panda", chaindyn::models::PANDA_URDF), ("ur5", chaindyn::models::UR5_URDF)];
 
 /// The embedded default scenario (also `examples/lift.toml`).
 pub const DEFAULT_SCENARIO: &str = include_str!("../../../examples/lift.toml");

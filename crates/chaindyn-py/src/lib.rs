@@ -45,9 +45,21 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
     contact::register(m)?;
+    m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
+    m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;
+    m.add("SHIPPED_ENVIRONMENTS", chaindyn::models::ENVIRONMENTS.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_RECORD_BYTES", chaindyn::MAX_RECORD_BYTES)?;
     m.add("MAX_RUN_STEPS", chaindyn::MAX_RUN_STEPS)?;
     m.add("MAX_THREADS", chaindyn::batch::max_threads())?;
     Ok(())
+}
+
+/// URDF text of a shipped description (`"panda"`, `"ur5"`, `"spring_plate"`), embedded in the
+/// library; `chaindyn.models` builds arms from it. Raises ModelError for an unknown name.
+#[pyfunction]
+fn shipped_urdf(py: Python<'_>, name: &str) -> PyResult<&'static str> {
+    chaindyn::models::urdf(name).ok_or_else(|| {
+        errors::model_error(py, chaindyn::ModelError::UnknownShippedModel { name: name.to_owned(), known: chaindyn::models::NAMES })
+    })
 }

@@ -70,6 +70,9 @@ pub enum ModelError {
     BadPose { what: &'static str, source: PoseError },
     #[error("gravity is not finite")]
     NonFiniteGravity,
+    /// A name that is not one of [`crate::models::NAMES`].
+    #[error("unknown shipped model \"{name}\", expected one of {}", known.iter().map(|k| format!("\"{k}\"")).collect::<Vec<_>>().join(", "))]
+    UnknownShippedModel { name: String, known: &'static [&'static str] },
 }
 
 /// A numerical failure of a dynamics algorithm at a given state.

@@ -9,17 +9,34 @@
 //! Conventions (docs/theory.md §1): 6-vectors are `[linear; angular]`; Jacobians are world-aligned
 //! at the frame origin; `J̇q̇` is the classical acceleration bias.
 //!
-//! ```no_run
-//! use chaindyn::{algorithms, ArmOptions, Data, Model};
-//! let opts = ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.0).lock("panda_finger_joint2", 0.0);
-//! let model = Model::from_urdf_file("panda.urdf", &opts).unwrap();
-//! let mut data = Data::new(&model);
+//! ```
+//! use chaindyn::{algorithms, models, ArmOptions, Data, Model};
+//! // A shipped model (chaindyn::models), or your own URDF with Model::from_urdf_file:
+//! let model: Model = models::panda();             // tip panda_hand, fingers locked at 0.02 m
+//! let same = Model::from_urdf_str(
+//!     models::PANDA_URDF,
+//!     &ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.02).lock("panda_finger_joint2", 0.02),
+//! )?;
+//! assert_eq!(same.dof(), 7);
+//! let mut data = Data::new(&model);                // every buffer, once
 //! let q = model.neutral();
-//! let d = algorithms::crba(&model, &mut data, &q);
-//! println!("{d}");
+//! let m = algorithms::crba(&model, &mut data, &q).clone(); // no allocation inside
+//! let tau = algorithms::rnea(&model, &mut data, &q, &[0.0; 7], &[1.0; 7]);
+//! // τ = M q̈ + C + g: with q̇ = 0 and q̈ = 1, τ − g equals M·1.
+//! let g = algorithms::gravity_torques(&model, &mut Data::new(&model), &q).clone();
+//! for i in 0..7 {
+//!     let row_sum: f64 = (0..7).map(|j| m[(i, j)]).sum();
+//!     assert!((tau[i] - g[i] - row_sum).abs() < 1e-12);
+//! }
+//! # Ok::<(), chaindyn::ModelError>(())
 //! ```
 
 #![forbid(unsafe_code)]
+
+/// The Rust examples of README.md, compiled and run by `cargo test` so that they stay true.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeExamples;
 
 pub mod algorithms;
 pub mod batch;
@@ -30,6 +47,7 @@ pub mod data;
 pub mod error;
 mod linalg;
 pub mod model;
+pub mod models;
 pub mod names;
 pub mod scenarios;
 pub mod sim;
