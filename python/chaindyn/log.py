@@ -2,14 +2,14 @@
 
 from dataclasses import dataclass, field
 from os import PathLike
-from typing import Dict, Optional, Union
+from typing import Dict, Iterator, List, Optional, Union
 
 import numpy as np
 
 from ._chaindyn import _read_log
 
 
-@dataclass
+@dataclass(repr=False)
 class Log:
     """The channels of a log.
 
@@ -23,6 +23,11 @@ class Log:
     ``recovered`` is ``None`` for a finished log. For an unfinished one (the ``.partial`` of a
     run that was killed, or whose disk filled up: no summary, index or footer) it says why the
     reading stopped; the channels then hold every message of the file's complete chunks.
+
+    A ``Log`` reads like a mapping of topics: ``log.topics`` / ``log.keys()`` (sorted),
+    ``log["/internal_wrench"]`` (a dict of fields), ``"/limits" in log``, ``len(log)``, and
+    ``iter(log)``; ``log.messages(topic)`` is a topic's message count. Its ``repr`` lists the
+    topics with their message counts and fields, not the data.
     """
 
     channels: Dict[str, Dict[str, np.ndarray]]
@@ -31,14 +36,45 @@ class Log:
     recovered: Optional[str] = None
 
     def __getitem__(self, topic: str) -> Dict[str, np.ndarray]:
-        return self.channels[topic]
+        try:
+            return self.channels[topic]
+        except KeyError:
+            raise KeyError(f"{topic!r}: the log has no such topic; it has {', '.join(self.topics)}") from None
 
-    def __contains__(self, topic: str) -> bool:
+    def __contains__(self, topic: object) -> bool:
         return topic in self.channels
 
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.topics)
+
+    def __len__(self) -> int:
+        return len(self.channels)
+
     @property
-    def topics(self):
+    def topics(self) -> List[str]:
+        """The topics, sorted."""
         return sorted(self.channels)
+
+    def keys(self) -> List[str]:
+        """The topics, sorted (as ``topics``)."""
+        return self.topics
+
+    def messages(self, topic: str) -> int:
+        """How many messages ``topic`` has (the length of its ``log_time``)."""
+        fields = self[topic]
+        t = fields.get("log_time")
+        if t is not None:
+            return int(np.shape(t)[0])
+        return int(min((np.shape(v)[0] for v in fields.values()), default=0))
+
+    def __repr__(self) -> str:
+        lines = [f"Log({len(self.channels)} topics" + (f", recovered: {self.recovered}" if self.recovered else "") + ")"]
+        for topic in self.topics:
+            names = [k for k in self.channels[topic] if k != "log_time"]
+            shown = ", ".join(names[:6]) + (f", … ({len(names)} fields)" if len(names) > 6 else "")
+            n = self.messages(topic)
+            lines.append(f"  {topic}: {n} message{'' if n == 1 else 's'} [{shown}]")
+        return "\n".join(lines)
 
 
 def read_log(path: Union[str, "PathLike[str]"]) -> Log:

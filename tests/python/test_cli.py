@@ -138,6 +138,24 @@ def test_read_log_matches_the_mcap_package(default_log):
         chaindyn.read_log(out.parent / "missing.mcap")
 
 
+def test_a_log_reads_like_a_mapping_of_topics(default_log):
+    _, out = default_log
+    topics, _, _ = read_with_mcap(out)
+    log = chaindyn.read_log(out)
+    assert log.topics == log.keys() == sorted(topics) == list(log)
+    assert len(log) == len(topics) and "/tf" in log and "/nope" not in log
+    for topic, t in topics.items():
+        assert log.messages(topic) == len(t["messages"])
+    with pytest.raises(KeyError, match=r"'/nope': the log has no such topic; it has /arm1/joint_states, "):
+        log["/nope"]
+    # A short repr: one line per topic with its message count, never the data.
+    text = repr(log)
+    assert text.splitlines()[0] == f"Log({len(topics)} topics)"
+    assert "  /internal_wrench: 400 messages [c1, force, force_ref, timestamp, torque, torque_ref]" in text
+    assert "  /scene: 1 message [" in text
+    assert len(text) < 3000 and "e+00" not in text
+
+
 CONTACT_PER_STEP = ["/tf", "/robot/joint_states", "/environment/joint_states", "/contact/force", "/contact/errors"]
 
 
