@@ -269,8 +269,31 @@ fn progress(steps: usize, quiet: bool) -> Option<indicatif::ProgressBar> {
         return None;
     }
     let bar = indicatif::ProgressBar::new(steps as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} t = {msg} [{bar:30}] {per_sec} steps/s, ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let style = indicatif::ProgressStyle::with_template("{spinner} t = {msg} [{bar:30}] {rate}, ETA {eta}")
+        .map(|s| s.with_key("rate", |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = w.write_str(&rate_text(state.per_sec()));
+        }))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
     Some(bar)
+}
+
+/// A step rate as the progress line shows it: whole steps per second with thousands separators
+/// (`63,847 steps/s`).
+fn rate_text(per_sec: f64) -> String {
+    if !per_sec.is_finite() || per_sec < 0.0 {
+        return "— steps/s".to_string();
+    }
+    let digits = format!("{:.0}", per_sec);
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3 + 8);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out.push_str(" steps/s");
+    out
 }
 
 /// How a run ended.
@@ -576,4 +599,19 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, me
     let outcome = outcome?;
     finished?;
     Ok((outcome, stats.line(), built.sim.time()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rate_text;
+
+    #[test]
+    fn the_progress_rate_has_one_unit() {
+        assert_eq!(rate_text(63847.2739), "63,847 steps/s");
+        assert_eq!(rate_text(999.6), "1,000 steps/s");
+        assert_eq!(rate_text(12.0), "12 steps/s");
+        assert_eq!(rate_text(1234567.0), "1,234,567 steps/s");
+        assert_eq!(rate_text(0.0), "0 steps/s");
+        assert_eq!(rate_text(f64::NAN), "— steps/s");
+    }
 }
