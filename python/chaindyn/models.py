@@ -28,22 +28,41 @@ True
 
 from __future__ import annotations
 
-from typing import Mapping, Optional
+from typing import Dict, Mapping, NamedTuple, Optional
 
 import numpy as np
+import numpy.typing as npt
 
 from ._chaindyn import SHIPPED_ARMS, SHIPPED_ENVIRONMENTS, Arm, shipped_urdf
 
-__all__ = ["panda", "ur5", "spring_plate", "load", "urdf", "names", "translation", "DEFAULTS"]
+__all__ = ["panda", "ur5", "spring_plate", "load", "urdf", "names", "translation", "DEFAULTS", "Defaults"]
+
+class Defaults(NamedTuple):
+    """The options a shipped description is usually cut with."""
+
+    tip_link: str
+    locked: Mapping[str, float]
+
 
 #: Default tip link and locked joints of each shipped description.
-DEFAULTS: Mapping[str, Mapping[str, object]] = {
-    "panda": {"tip_link": "panda_hand", "locked": {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}},
-    "ur5": {"tip_link": "tool0", "locked": {}},
-    "spring_plate": {"tip_link": "plate_surface", "locked": {}},
+DEFAULTS: Mapping[str, Defaults] = {
+    "panda": Defaults("panda_hand", {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02}),
+    "ur5": Defaults("tool0", {}),
+    "spring_plate": Defaults("plate_surface", {}),
 }
 
-_UNSET = object()
+_Pose = Optional[npt.ArrayLike]
+
+
+class _Unset:
+    """The default of ``locked``: the description's own locked joints."""
+
+    def __repr__(self) -> str:
+        return "<the description's default>"
+
+
+_UNSET = _Unset()
+_Locked = Optional[Mapping[str, float]]
 
 
 def names() -> list[str]:
@@ -60,10 +79,10 @@ def load(
     name: str,
     tip_link: Optional[str] = None,
     base_link: Optional[str] = None,
-    base_pose=None,
-    tool_pose=None,
-    locked: Optional[Mapping[str, float]] = _UNSET,  # type: ignore[assignment]
-    gravity=None,
+    base_pose: _Pose = None,
+    tool_pose: _Pose = None,
+    locked: "_Locked | _Unset" = _UNSET,
+    gravity: Optional[npt.ArrayLike] = None,
 ) -> Arm:
     """A shipped description as an :class:`Arm`, with the options of :meth:`Arm.from_urdf`.
 
@@ -75,36 +94,36 @@ def load(
     """
     text = shipped_urdf(name)  # raises ModelError for an unknown name
     defaults = DEFAULTS[name]
-    tip = defaults["tip_link"] if tip_link is None else tip_link
-    lock = dict(defaults["locked"]) if locked is _UNSET else locked  # type: ignore[arg-type]
+    tip = defaults.tip_link if tip_link is None else tip_link
+    lock: Optional[Dict[str, float]] = dict(defaults.locked) if isinstance(locked, _Unset) else (None if locked is None else dict(locked))
     return Arm.from_urdf_string(text, tip, base_link=base_link, base_pose=base_pose,
                                 tool_pose=tool_pose, locked=lock, gravity=gravity)
 
 
-def panda(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose=None,
-          tool_pose=None, locked: Optional[Mapping[str, float]] = _UNSET,  # type: ignore[assignment]
-          gravity=None) -> Arm:
+def panda(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose: _Pose = None,
+        tool_pose: _Pose = None, locked: "_Locked | _Unset" = _UNSET,
+        gravity: Optional[npt.ArrayLike] = None) -> Arm:
     """The Franka Emika Panda (7 joints; tip ``panda_hand``, fingers locked at 0.02 m by default).
     Options as :func:`load`."""
     return load("panda", tip_link, base_link, base_pose, tool_pose, locked, gravity)
 
 
-def ur5(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose=None,
-        tool_pose=None, locked: Optional[Mapping[str, float]] = _UNSET,  # type: ignore[assignment]
-        gravity=None) -> Arm:
+def ur5(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose: _Pose = None,
+        tool_pose: _Pose = None, locked: "_Locked | _Unset" = _UNSET,
+        gravity: Optional[npt.ArrayLike] = None) -> Arm:
     """The Universal Robots UR5 (6 joints; tip ``tool0``, the flange). Options as :func:`load`."""
     return load("ur5", tip_link, base_link, base_pose, tool_pose, locked, gravity)
 
 
-def spring_plate(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose=None,
-                 tool_pose=None, locked: Optional[Mapping[str, float]] = _UNSET,  # type: ignore[assignment]
-                 gravity=None) -> Arm:
+def spring_plate(tip_link: Optional[str] = None, base_link: Optional[str] = None, base_pose: _Pose = None,
+        tool_pose: _Pose = None, locked: "_Locked | _Unset" = _UNSET,
+        gravity: Optional[npt.ArrayLike] = None) -> Arm:
     """The spring-mounted plate (3 joints: z, roll, pitch; tip ``plate_surface``), an environment
     for contact tasks (``chaindyn.Environment``). Options as :func:`load`."""
     return load("spring_plate", tip_link, base_link, base_pose, tool_pose, locked, gravity)
 
 
-def translation(x: float, y: float, z: float) -> np.ndarray:
+def translation(x: float, y: float, z: float) -> "npt.NDArray[np.float64]":
     """A (4, 4) pose that translates by (x, y, z) metres, for ``base_pose`` / ``tool_pose``."""
     pose = np.eye(4)
     pose[:3, 3] = (x, y, z)

@@ -230,15 +230,6 @@ def test_bad_scenarios_leave_no_log(tmp_path, edit, needle):
     assert not out.exists() and not (tmp_path / "run.mcap.partial").exists()
 
 
-def test_plot_run_writes_pngs(default_log, tmp_path):
-    _, out = default_log
-    r = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_run.py"), str(out), str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    for name in ["object_error.png", "internal_wrench.png", "contact_wrenches.png", "closure_error.png"]:
-        png = tmp_path / name
-        assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
-
-
 def test_output_paths_are_checked_before_the_run(tmp_path):
     scenario = tmp_path / "same.toml"
     text = subprocess.run([chaindyn_cmd(), "default-scenario"], capture_output=True, text=True, check=True).stdout

@@ -14,16 +14,21 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-# Patterns that must not occur in any tracked text file, with the reason.
+# Patterns that must not occur in any tracked text file, with the reason. They are assembled
+# from pieces so that this file does not match them itself.
+_SPEC = "MODEL" + r"\.md"
+_NOTES = "STACK" + r"\.md|" + "STYLE" + r"\.md"
+_FOLDER = r"\.\./" + "shared|" + "shared/" + "seeds|" + "shared " + "folder"
+_MACHINE = "/" + "work/|/" + r"home/\w|/tmp/" + "bash_jobs|/" + "root/"
 FORBIDDEN = [
-    (re.compile(r"MODEL\.md"), "an outside specification (cite docs/theory.md)"),
-    (re.compile(r"STACK\.md|STYLE\.md"), "an outside development note"),
-    (re.compile(r"\.\./shared|shared/seeds|shared folder"), "an outside folder"),
-    (re.compile(r"/work/|/home/\w|/tmp/bash_jobs|/root/"), "a development machine's path"),
+    (re.compile(_SPEC), "an outside specification (cite docs/theory.md)"),
+    (re.compile(_NOTES), "an outside development note"),
+    (re.compile(_FOLDER), "an outside folder"),
+    (re.compile(_MACHINE), "a development machine's path"),
     (re.compile(r"\b0\d\d_[0-9a-f]{16}\b"), "a paper by an internal file name (cite its title)"),
-    (re.compile(r"\bissues?\s+#?\d+", re.IGNORECASE), "a bare issue number"),
-    # "#12" as an issue reference; anchors like "theory.md#24-load" or "#1-conventions" and
-    # colours like "#1f77b4" are fine.
+    (re.compile(r"\bissues?\s+" + r"#?\d+", re.IGNORECASE), "a bare issue number"),
+    # A hash and digits as an issue reference; anchors like "theory.md#24-load" or
+    # "#1-conventions" and colours like "#1f77b4" are fine.
     (re.compile(r"(?<![\w/.\-#&])#\d+\b(?![\-\w])"), "a bare issue number"),
 ]
 
@@ -69,15 +74,16 @@ def test_no_file_points_outside_the_repository():
 
 
 @pytest.mark.parametrize("line, ok", [
-    ("see MODEL.md §2", False),
+    ("see " + "MODEL" + ".md §2", False),
     ("see docs/theory.md §2.4", True),
     ("docs/theory.md#24-load-distribution-and-the-internal-wrench", True),
     ("- [1. Conventions](theory.md#1-conventions-and-single-arm-dynamics)", True),
-    ("fixed in issue 7", False),
-    ("as in #12.", False),
+    ("fixed in " + "iss" + "ue 7", False),
+    ("as in " + "#" + "12.", False),
     ("colour #1f77b4", True),
-    ("the paper 001_3f63866fab809bff", False),
-    ("/work/main/models", False),
+    ("the paper 001" + "_3f63866fab809bff", False),
+    ("/" + "work/main/models", False),
+    ("../" + "sha" + "red/seeds", False),
 ])
 def test_the_rule_itself(line, ok):
     found = [why for pattern, why in FORBIDDEN if pattern.search(line)]

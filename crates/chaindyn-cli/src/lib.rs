@@ -51,6 +51,19 @@ enum Command {
         #[arg(short, long)]
         out: Option<PathBuf>,
     },
+    /// PNG plots of a log (joints against their limits, errors, wrenches, 3-D snapshots). The
+    /// plots are drawn by the Python package with matplotlib: this binary only says so; the
+    /// `chaindyn` command that `pip install '.[plot]'` installs runs them.
+    Plot {
+        /// The log (an MCAP file written by `chaindyn simulate`).
+        log: PathBuf,
+        /// Folder for the PNGs (default `<log stem>_plots/` beside the log).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+        /// Comma-separated times (s) of the 3-D snapshots.
+        #[arg(long)]
+        times: Option<String>,
+    },
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -204,6 +217,10 @@ where
                 1
             }
         },
+        Command::Plot { .. } => {
+            eprintln!("error: plots are drawn by chaindyn's Python package (matplotlib): `pip install '.[plot]'`, then `chaindyn plot LOG` with the command it installs, or `python -m chaindyn.plot LOG`");
+            2
+        }
     }
 }
 
@@ -261,6 +278,54 @@ fn metadata(text: &str, scenario_path: Option<&Path>) -> BTreeMap<String, String
     m.insert("chaindyn_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
     m.insert("git_revision".to_string(), env!("CHAINDYN_GIT_REVISION").to_string());
     m
+}
+
+/// The logged chains, as the log's `chains` metadata entry (JSON), so that a reader can plot
+/// joints against their limits and draw the robots without the URDF. An object keyed by the
+/// chain's name (the prefix of its topics and `/tf` frames: `arm1`, `robot`, `environment`):
+/// - `joint_states`: its joint-state topic;
+/// - `joints`: the joint `name`s, `kind`s (`revolute`, `prismatic`) and their `lower`/`upper` position limits (rad or m),
+///   `velocity` (rad/s or m/s) and `effort` (N·m or N) limits, in the order of the topic's
+///   `position` arrays; `null` where the URDF gives no limit;
+/// - `frames`: the chain's `/tf` frames in order, and `frame_body`, the body each is attached to
+///   (−1 for the fixed base, else the index of the joint that moves it); the last frame is the
+///   tool frame, on the last body.
+/// The `boxes` entry lists the boxes of the scene: `frame` (a `/tf` frame), `center` and `size` (m).
+fn chains(chains: &[(&str, &chaindyn::Model)]) -> String {
+    let finite = |x: f64| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null };
+    let mut all = serde_json::Map::new();
+    for (name, model) in chains {
+        let joints = model.joints();
+        let bodies: Vec<i64> = model
+            .frames()
+            .iter()
+            .map(|f| match f.body {
+                chaindyn::BodyRef::Base => -1,
+                chaindyn::BodyRef::Body(i) => i as i64,
+            })
+            .chain(std::iter::once(joints.len() as i64 - 1))
+            .collect();
+        all.insert(
+            name.to_string(),
+            serde_json::json!({
+                "joint_states": format!("/{name}/joint_states"),
+                "joints": {
+                    "name": model.joint_names(),
+                    "kind": joints.iter().map(|j| match j.kind {
+                        chaindyn::JointKind::Revolute => "revolute",
+                        chaindyn::JointKind::Prismatic => "prismatic",
+                    }).collect::<Vec<_>>(),
+                    "lower": joints.iter().map(|j| finite(j.lower)).collect::<Vec<_>>(),
+                    "upper": joints.iter().map(|j| finite(j.upper)).collect::<Vec<_>>(),
+                    "velocity": joints.iter().map(|j| finite(j.velocity_limit)).collect::<Vec<_>>(),
+                    "effort": joints.iter().map(|j| finite(j.effort_limit)).collect::<Vec<_>>(),
+                },
+                "frames": log::frame_names(model, name),
+                "frame_body": bodies,
+            }),
+        );
+    }
+    serde_json::Value::Object(all).to_string()
 }
 
 /// Progress on a terminal: simulated time, steps per second, ETA.
@@ -496,8 +561,12 @@ impl DualStats {
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
 /// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
 /// and drops it, so that memory stays the same however long the run.
-fn run_dual(built: scenario::Built, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
     let n = built.plant.dof();
+    let arms = built.plant.arms();
+    meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
+    // The object as the scene draws it (a 0.1 m cube when its inertia is given instead of a size).
+    meta.insert("boxes".into(), serde_json::json!([{"frame": "object", "center": [0.0, 0.0, 0.0], "size": built.box_size.unwrap_or([0.1; 3])}]).to_string());
     let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let mut log = match target {
         Target::File(path) => log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?,
@@ -566,7 +635,14 @@ impl ContactStats {
 
 /// Run a contact scenario into the log at `target` (finished on every path), written on its
 /// own thread and streamed as in [`run_dual`].
-fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+    let mut limbs: Vec<(&str, &chaindyn::Model)> = vec![("robot", built.sim.robot())];
+    if let chaindyn::contact::Environment::Passive(m) = built.sim.environment() {
+        limbs.push(("environment", m.model()));
+    }
+    meta.insert("chains".into(), chains(&limbs));
+    // The contact surface as the scene draws it: a 0.3 m square slab under the contact frame.
+    meta.insert("boxes".into(), serde_json::json!([{"frame": "contact", "center": [0.0, 0.0, -0.005], "size": [0.3, 0.3, 0.01]}]).to_string());
     let mut log = match target {
         Target::File(path) => contact_log::ContactLog::create(path, &built.sim, built.surface, &built.f2_ref, meta)?,
         Target::Sink(sink, name) => contact_log::ContactLog::on(sink, name, &built.sim, built.surface, &built.f2_ref, meta)?,
