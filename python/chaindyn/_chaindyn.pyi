@@ -88,8 +88,10 @@ class SimulationError(ChaindynError):
     converge; then ``__cause__`` is that DynamicsError). The message is the core's and names
     the time (``"simulation diverged at t = 0.0100 s: closure error 3.3e0 exceeds 1.0e-3"``)."""
 
-    record: "SimulationRecord"
-    """Everything recorded up to (and including) the failing step."""
+    @property
+    def record(self) -> Union["SimulationRecord", "ContactRecord"]:
+        """Everything recorded up to (and including) the failing step: a SimulationRecord from
+        a closed-chain ``Simulation``, a ContactRecord from a ``ContactSimulation``."""
     time: float
     """The time the core names (s)."""
     index: int
@@ -776,7 +778,8 @@ class SeparationError(SimulationError):
     Attributes: record (ContactRecord up to and including that step), time (float, s),
     step (int), force (float, the negative force coordinate; None when tipping), tipping
     (bool), center_of_pressure ((x, y) in the face's axes, m; None unless tipping)."""
-    record: "ContactRecord"
+    @property
+    def record(self) -> "ContactRecord": ...
     time: float
     step: int
     force: Optional[float]
@@ -1085,7 +1088,7 @@ class ContactRecord:
         """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
         spring-damper wrench for the compliant wrist."""
     def __len__(self) -> int: ...
-    def to_dict(self) -> Dict[str, npt.NDArray]: ...
+    def to_dict(self) -> Dict[str, _F64]: ...
 
 class ContactSimulation:
     """A rigid arm (its tool origin is P), or with `with_wrist` an arm carrying an end effector

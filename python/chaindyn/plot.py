@@ -284,11 +284,10 @@ def _scene(plt, log: Log, out: Path, chains: Optional[dict], times: Optional[Seq
     if not keys:
         return []
     t = tf["log_time"]
-    if times is None:
-        times = np.linspace(t[0], t[-1], 4)
-    index = [int(np.argmin(np.abs(t - s))) for s in times]
+    chosen = list(np.linspace(t[0], t[-1], 4)) if times is None else list(times)
+    index = [int(np.argmin(np.abs(t - s))) for s in chosen]
     boxes = _meta_json(log, "boxes") or []
-    from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
+    from mpl_toolkits.mplot3d import Axes3D  # type: ignore[import-untyped]  # noqa: F401  (registers the 3-D projection)
 
     fig = plt.figure(figsize=(4.2 * len(index), 4.6))
     colors = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:gray"]
@@ -347,11 +346,11 @@ def _scene(plt, log: Log, out: Path, chains: Optional[dict], times: Optional[Seq
     if points_all:
         pts = np.vstack(points_all)
         lo, hi = pts.min(axis=0), pts.max(axis=0)
-        mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 0.05) * 1.05
+        mid, span = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 0.05) * 1.05
         for ax in axes:
-            ax.set_xlim(mid[0] - half, mid[0] + half)
-            ax.set_ylim(mid[1] - half, mid[1] + half)
-            ax.set_zlim(mid[2] - half, mid[2] + half)
+            ax.set_xlim(mid[0] - span, mid[0] + span)
+            ax.set_ylim(mid[1] - span, mid[1] + span)
+            ax.set_zlim(mid[2] - span, mid[2] + span)
             ax.set_box_aspect((1, 1, 1))
     if axes:
         axes[0].legend(fontsize=7, loc="upper left")
