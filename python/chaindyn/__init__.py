@@ -1,40 +1,76 @@
-"""chaindyn: rigid-body dynamics of robot arms loaded from URDF.
+"""chaindyn: dynamics, simulation and control of robot arms that share a load or touch the world.
 
 Conventions (docs/theory.md §1): 6-vectors are ordered [linear; angular]; Jacobians are
 world-aligned at the frame origin (Pinocchio's LOCAL_WORLD_ALIGNED); J̇q̇ is the classical
 acceleration bias unless a name says "spatial". Arrays are float64 numpy arrays; poses are
-4×4 homogeneous matrices.
+4×4 homogeneous matrices. Every example below runs as written (it is a doctest).
 
->>> arm = chaindyn.Arm.from_urdf("panda.urdf", "panda_hand",
-...                              locked={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
->>> arm.mass_matrix(q)          # (7, 7)
+One arm, from a shipped model (``chaindyn.models``) or your own URDF (``Arm.from_urdf``):
 
-Two arms holding one rigid object (a closed chain, docs/theory.md §2–§4):
+>>> import numpy as np, chaindyn
+>>> from chaindyn.models import pose
+>>> arm = chaindyn.models.panda()            # tip panda_hand, fingers locked at 0.02 m
+>>> q, qd = np.zeros(arm.dof), np.zeros(arm.dof)
+>>> arm.mass_matrix(q).shape, arm.jacobian(q).shape
+((7, 7), (6, 7))
+>>> tau = arm.gravity_torques(q)             # holds the arm still
+>>> bool(np.allclose(arm.forward_dynamics(q, qd, tau), 0.0, atol=1e-12))
+True
 
->>> obj = chaindyn.RigidObject(2.0, np.diag([0.02, 0.03, 0.03]), [G1, G2])
->>> sys = chaindyn.DualArm(arm1, arm2, obj, c1=0.5)
->>> q = sys.project(q); qd = sys.project_velocity(q, qd)
->>> r = sys.forward_dynamics(q, qd, tau)   # r.qdd, r.eps, r.Y, r.f1, r.f2
+Two arms holding one rigid object (a closed chain, docs/theory.md §2–§4): two Pandas 1.5 m
+apart facing each other, a 2 kg box between their hands (tool z into the box, tool x up):
 
-Decoupled position / internal-force control (docs/theory.md §5) and simulation (§7):
+>>> tool = pose([0.0, 0.0, 0.1])            # the tool frame 10 cm beyond the hand
+>>> arm1 = chaindyn.models.panda(base_pose=pose([0, -0.75, 0], [0, 0, np.pi / 2]), tool_pose=tool)
+>>> arm2 = chaindyn.models.panda(base_pose=pose([0, 0.75, 0], [0, 0, -np.pi / 2]), tool_pose=tool)
+>>> grasp1 = pose([0, -0.15, 0], [0, -np.pi / 2, -np.pi / 2])   # grasp frames in the box frame
+>>> grasp2 = pose([0, 0.15, 0], [0, -np.pi / 2, np.pi / 2])
+>>> a, b, c, m = 0.2, 0.3, 0.15, 2.0        # a solid box: size (m) and mass (kg)
+>>> inertia = m / 12 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+>>> box = chaindyn.RigidObject(m, inertia, [grasp1, grasp2])
+>>> sys = chaindyn.DualArm(arm1, arm2, box, c1=0.5)          # equal load shares
+>>> q_arm = [0.0004, -0.2458, -0.0003, -2.1496, 0.0005, 3.4747, 0.7849]
+>>> q12 = sys.project(np.array(q_arm * 2))                   # close the chain
+>>> q12.shape
+(14,)
+>>> r = sys.forward_dynamics(q12, np.zeros(14), np.zeros(14))  # no torque: it falls
+>>> r.qdd.shape, r.eps.shape, r.f1.shape                     # q̈, internal wrench ε, wrenches
+((14,), (6,), (6,))
 
->>> ctrl = chaindyn.DecoupledController(sys, "object", q0=q,
-...     pose=chaindyn.PoseReference.minimum_jerk(X0, X1, start=0.0, duration=2.0),
-...     eps=chaindyn.WrenchReference.squeeze(p1, p2, 20.0))
+Decoupled position / internal-force control (docs/theory.md §5) and simulation (§7): lift the
+box 0.1 m in 1 s while squeezing it with 20 N:
+
+>>> X0 = sys.terms(q12, np.zeros(14)).object_pose
+>>> X1 = X0.copy(); X1[2, 3] += 0.1
+>>> ctrl = chaindyn.DecoupledController(sys, "object", q0=q12,
+...     pose=chaindyn.PoseReference.minimum_jerk(X0, X1, start=0.0, duration=1.0),
+...     eps=chaindyn.WrenchReference.squeeze(grasp1[:3, 3], grasp2[:3, 3], 20.0))
 >>> sim = chaindyn.Simulation(sys, ctrl, dt=1e-3)   # the simulation runs its own copy of ctrl
->>> rec = sim.run(3.0)                              # rec.t (K,), rec.q (K, N12), rec.eps (K, 6), ...
+>>> rec = sim.run(1.5)                              # rec.t (K,), rec.q (K, 14), rec.eps (K, 6), ...
+>>> lifted = rec.object_pose[-1][2, 3] - X0[2, 3]
+>>> round(float(lifted), 3)
+0.1
 
 Batches for sweeps, in parallel over the cores with the GIL released (``threads=None``: all):
 
->>> arm.forward_dynamics_batch(Q, QD, TAU)          # (B, n) each → q̈ (B, n); also rnea_batch, mass_matrix_batch
->>> sys.forward_dynamics_batch(Q, QD, TAU).qdd      # (B, N12); .eps, .Y, .f1, .f2 (B, 6)
->>> sim.run_batch(Q0, 3.0)["q"]                     # B copies of sim from Q0 (B, N12): (B, K, N12)
->>> chaindyn.run_simulations([sim_a, sim_b, contact_sim], 3.0)   # each as .run(3.0): its record
+>>> Q = np.tile(q, (100, 1)); QD = np.zeros_like(Q)
+>>> arm.forward_dynamics_batch(Q, QD, np.tile(tau, (100, 1))).shape    # also rnea_batch, mass_matrix_batch
+(100, 7)
+>>> runs = chaindyn.Simulation(sys, ctrl, dt=1e-3).run_batch(np.stack([q12, q12]), 0.1)
+>>> runs["q"].shape                                 # (B, K, 14)
+(2, 100, 14)
 
-Logs of the command-line simulator (``chaindyn simulate … --out run.mcap``):
+Logs of the command-line simulator (``chaindyn simulate … --out run.mcap``), read back as
+arrays (``chaindyn.read_log``), and plotted (``chaindyn plot run.mcap``, the ``plot`` extra):
 
->>> log = chaindyn.read_log("run.mcap")
->>> log["/internal_wrench"]["force"]                # (K, 3)
+>>> import pathlib, subprocess, sys as _sys, tempfile
+>>> out = pathlib.Path(tempfile.mkdtemp()) / "run.mcap"
+>>> from chaindyn.cli import run as chaindyn_cli
+>>> chaindyn_cli(["simulate", "--out", str(out), "--quiet"])
+0
+>>> log = chaindyn.read_log(out)
+>>> log["/internal_wrench"]["force"].shape          # (K, 3)
+(400, 3)
 """
 
 from ._chaindyn import (

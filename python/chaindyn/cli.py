@@ -9,18 +9,25 @@ It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli 
 ``plot``, which is Python's (``chaindyn.plot``, the ``plot`` extra: matplotlib).
 """
 
+from __future__ import annotations
+
 import sys
 
 from ._chaindyn import cli_main
 
 
-def main() -> None:
-    args = sys.argv[1:]
+def run(args: "list[str]") -> int:
+    """Run ``chaindyn`` with the command-line arguments ``args`` (without the program name) in
+    this process, as the console command would, and return its exit status."""
     if args[:1] == ["plot"]:
         from .plot import main as plot_main
 
-        sys.exit(plot_main(args[1:]))
-    sys.exit(cli_main(["chaindyn", *args]))
+        return plot_main(args[1:])
+    return int(cli_main(["chaindyn", *args]))
+
+
+def main() -> None:
+    sys.exit(run(sys.argv[1:]))
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ import numpy.typing as npt
 
 from ._chaindyn import SHIPPED_ARMS, SHIPPED_ENVIRONMENTS, Arm, shipped_urdf
 
-__all__ = ["panda", "ur5", "spring_plate", "load", "urdf", "names", "translation", "DEFAULTS", "Defaults"]
+__all__ = ["panda", "ur5", "spring_plate", "load", "urdf", "names", "translation", "pose", "DEFAULTS", "Defaults"]
 
 class Defaults(NamedTuple):
     """The options a shipped description is usually cut with."""
@@ -125,6 +125,26 @@ def spring_plate(tip_link: Optional[str] = None, base_link: Optional[str] = None
 
 def translation(x: float, y: float, z: float) -> "npt.NDArray[np.float64]":
     """A (4, 4) pose that translates by (x, y, z) metres, for ``base_pose`` / ``tool_pose``."""
-    pose = np.eye(4)
-    pose[:3, 3] = (x, y, z)
-    return pose
+    return pose((x, y, z))
+
+
+def pose(xyz: npt.ArrayLike = (0.0, 0.0, 0.0), rpy: npt.ArrayLike = (0.0, 0.0, 0.0)) -> "npt.NDArray[np.float64]":
+    """A (4, 4) pose from a translation ``xyz`` (m) and roll–pitch–yaw angles ``rpy`` (rad), as
+    in URDF and scenario files: R = Rz(yaw) · Ry(pitch) · Rx(roll).
+
+    >>> import numpy as np
+    >>> T = pose([0.0, -0.75, 0.0], [0.0, 0.0, np.pi / 2])
+    >>> (np.round(T[:3, 0], 12) + 0.0).tolist()   # the x axis turned onto the world y axis
+    [0.0, 1.0, 0.0]
+    """
+    x = np.asarray(xyz, dtype=float).reshape(3)
+    r, p, y = np.asarray(rpy, dtype=float).reshape(3)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    T = np.eye(4)
+    T[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    T[:3, 3] = x
+    return T
