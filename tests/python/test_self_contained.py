@@ -1,7 +1,7 @@
 """The repository documents itself: no file points to material a user of the package does not
 have — a specification outside the repository, a development machine's paths, internal file
 names of the papers, or bare issue numbers. The theory guide is `docs/theory.md`; code and docs
-cite it by section (`docs/theory.md §2.4`) or by anchor (`docs/theory.md#24-…`).
+cite it by section (`docs/theory.md §2.4`) or by anchor (`docs/theory.md#24-load-distribution-and-the-internal-wrench`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ FORBIDDEN = [
     (re.compile(_MACHINE), "a development machine's path"),
     (re.compile(r"\b0\d\d_[0-9a-f]{16}\b"), "a paper by an internal file name (cite its title)"),
     (re.compile(r"\bissues?\s+" + r"#?\d+", re.IGNORECASE), "a bare issue number"),
-    # A hash and digits as an issue reference; anchors like "theory.md#24-load" or
+    # A hash and digits as an issue reference; anchors like "theory.md#24-load-distribution-and-the-internal-wrench" or
     # "#1-conventions" and colours like "#1f77b4" are fine.
     (re.compile(r"(?<![\w/.\-#&])#\d+\b(?![\-\w])"), "a bare issue number"),
 ]
@@ -88,3 +88,27 @@ def test_no_file_points_outside_the_repository():
 def test_the_rule_itself(line, ok):
     found = [why for pattern, why in FORBIDDEN if pattern.search(line)]
     assert (not found) == ok, found
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading: lower case, punctuation dropped, spaces to '-'."""
+    text = heading.strip().lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+def test_links_into_the_theory_guide_resolve():
+    guide = (ROOT / "docs" / "theory.md").read_text(encoding="utf-8")
+    anchors = {_anchor(m.group(1)) for m in re.finditer(r"^#{1,6} (.+)$", guide, re.M)}
+    assert "24-load-distribution-and-the-internal-wrench" in anchors
+    sections = {m.group(1) for m in re.finditer(r"^#{2,3} (\d+(?:\.\d+)?)[. ]", guide, re.M)}
+    bad = []
+    for f in tracked_files():
+        text = f.read_text(encoding="utf-8", errors="replace")
+        for m in re.finditer(r"theory\.md#([\w\-]+)", text):
+            if m.group(1) not in anchors:
+                bad.append(f"{f.relative_to(ROOT)}: unknown anchor #{m.group(1)}")
+        for m in re.finditer(r"theory\.md §(\d+(?:\.\d+)?)", text):
+            if m.group(1) not in sections:
+                bad.append(f"{f.relative_to(ROOT)}: no section §{m.group(1)} in the guide")
+    assert not bad, "\n".join(sorted(set(bad)))
