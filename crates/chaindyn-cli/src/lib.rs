@@ -530,7 +530,8 @@ struct DualStats {
     pose_error: Vec6,
     eps: Vec6,
     eps_ref: Vec6,
-    closure: f64,
+    closure_lin: f64,
+    closure_ang: f64,
 }
 
 impl DualStats {
@@ -540,7 +541,9 @@ impl DualStats {
         self.pose_error = row(&rec.pose_error);
         self.eps = row(&rec.eps);
         self.eps_ref = row(&rec.eps_ref);
-        self.closure = f64::max(self.closure, row(&rec.closure_error).norm());
+        let closure = row(&rec.closure_error);
+        self.closure_lin = f64::max(self.closure_lin, closure.fixed_rows::<3>(0).norm());
+        self.closure_ang = f64::max(self.closure_ang, closure.fixed_rows::<3>(3).norm());
     }
 
     fn line(&self) -> String {
@@ -548,12 +551,15 @@ impl DualStats {
             return "no step simulated".to_string();
         }
         let e = &self.pose_error;
+        let w = self.eps - self.eps_ref;
         format!(
-            "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e}; max closure error {:.1e}",
+            "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e} N, {:.2e} N·m; max closure error {:.1e} m, {:.1e} rad",
             e.fixed_rows::<3>(0).norm(),
             e.fixed_rows::<3>(3).norm().to_degrees(),
-            (self.eps - self.eps_ref).norm(),
-            self.closure,
+            w.fixed_rows::<3>(0).norm(),
+            w.fixed_rows::<3>(3).norm(),
+            self.closure_lin,
+            self.closure_ang,
         )
     }
 }
@@ -627,7 +633,7 @@ impl ContactStats {
             return "no step simulated".to_string();
         }
         format!(
-            "final motion error {:.2e}, force error {:.2e} N (largest {:.2e}, {:.2e} N); max contact drift {:.1e}",
+            "final motion error {:.2e} (m | rad), force error {:.2e} (N | N·m) (largest {:.2e}, {:.2e}); max contact drift {:.1e} m",
             self.motion, self.force, self.worst_motion, self.worst_force, self.drift
         )
     }
