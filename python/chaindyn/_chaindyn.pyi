@@ -28,7 +28,7 @@ and its ``row`` attribute b.
 """
 
 from os import PathLike
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -98,6 +98,7 @@ class SimulationError(ChaindynError):
     """From ``Simulation.run_batch`` / ``run_simulations`` only: which run stopped (the
     message then starts with ``"run i: "``)."""
 
+@final
 class Arm:
     """A serial chain from a base link to a tip link of a URDF: revolute, continuous and
     prismatic joints; fixed and locked joints folded into their parent body; everything
@@ -114,7 +115,7 @@ class Arm:
         base_pose: Optional[_Pose] = None,
         tool_pose: Optional[_Pose] = None,
         locked: Optional[Mapping[str, float]] = None,
-        gravity: Optional[_Vec] = (0.0, 0.0, -9.81),
+        gravity: Optional[_Vec] = None,
     ) -> "Arm":
         """Load an arm from a URDF file.
 
@@ -137,7 +138,7 @@ class Arm:
         base_pose: Optional[_Pose] = None,
         tool_pose: Optional[_Pose] = None,
         locked: Optional[Mapping[str, float]] = None,
-        gravity: Optional[_Vec] = (0.0, 0.0, -9.81),
+        gravity: Optional[_Vec] = None,
     ) -> "Arm":
         """Load an arm from URDF text; arguments as ``from_urdf``."""
 
@@ -209,6 +210,7 @@ class Arm:
 
 # --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
 
+@final
 class RigidObject:
     """A rigid object held by two arms. Frozen.
 
@@ -221,7 +223,7 @@ class RigidObject:
     (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
     is not a rigid transform, raises ModelError (a ValueError) with the core's message."""
 
-    def __init__(self, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> None: ...
+    def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> "RigidObject": ...
     @property
     def mass(self) -> float: ...
     @property
@@ -231,6 +233,7 @@ class RigidObject:
     def grasp_poses(self) -> List[_F64]:
         """The two (4, 4) grasp poses in the object frame."""
 
+@final
 class DualArmTerms:
     """The closed-chain terms at a state (``DualArm.terms``). Frozen; world coordinates,
     6-vectors [linear; angular], object quantities about its centre of mass."""
@@ -266,6 +269,7 @@ class DualArmTerms:
     h_c: _F64
     """(6,) [−m g; ω_c × K_c ω_c]."""
 
+@final
 class DualArmDynamics:
     """Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
     ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
@@ -283,6 +287,7 @@ class DualArmDynamics:
     f2: _F64
     """(6,) the same for arm 2: f2 = L2⁻¹ (c2 Y + ε)."""
 
+@final
 class DualArmReduction:
     """A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
     docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``."""
@@ -305,6 +310,7 @@ class DualArmReduction:
     """The joints B selects: the k independent joints ("joints"), the N12 − 12 redundancy
     joints R ("object"), [] ("given")."""
 
+@final
 class DualArm:
     """Two arms rigidly holding one rigid object (Unseren's closed chain, docs/theory.md §2–§4):
     q = [q1; q2] (N12,), load distribution c1 ∈ [0, 1], c2 = 1 − c1. Holds copies of both
@@ -316,7 +322,7 @@ class DualArm:
     where A* has rank < 6 (message names the rank), an arm's mass matrix is singular, or the
     projection does not converge."""
 
-    def __init__(self, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> None:
+    def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm":
         """arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
         must have the same gravity). Raises ModelError if c1 is outside [0, 1]."""
     @property
@@ -339,7 +345,7 @@ class DualArm:
 
     def terms(self, q: _Vec, qd: _Vec) -> DualArmTerms:
         """All terms of eq. (7) at (q, q̇); q, qd: (N12,)."""
-    def inertia_matrix(self, q: _Vec, qd: _Vec, d: _Vec = (1.0, 0.0)) -> _F64:
+    def inertia_matrix(self, q: _Vec, qd: _Vec, d: Optional[_Vec] = None) -> _F64:
         """(N12, N12) eq. (8) for weights d = (d1, d2) (normally d1 + d2 = 1): block (i, j)
         = Dᵢ δᵢⱼ + cᵢ dⱼ J'ᵢᵀ Λ J'ⱼ. Symmetric only for d = (c1, c2) (then D_star); the default
         d = (1, 0) is the asymmetric matrix of eq. (4)."""
@@ -393,6 +399,7 @@ class DualArm:
 
 # --- decoupled control and simulation (docs/theory.md §5, §7) -----------------------------------
 
+@final
 class PoseReference:
     """An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
     [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
@@ -416,6 +423,7 @@ class PoseReference:
     def sample(self, t: float) -> Tuple[_F64, _F64, _F64]:
         """(pose (4, 4), twist (6,), accel (6,)) at time t."""
 
+@final
 class WrenchReference:
     """An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
     mass, in the **object frame** (the controller turns it with the object). Frozen."""
@@ -439,6 +447,7 @@ class WrenchReference:
     def sample(self, t: float) -> _F64:
         """ε_d (6,) at time t, object frame."""
 
+@final
 class Schedule:
     """A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
     range-checked here; a controller rejects a schedule that leaves [0, 1]."""
@@ -457,6 +466,7 @@ class Schedule:
         """"constant", "step" or "ramp"."""
     def sample(self, t: float) -> float: ...
 
+@final
 class ControllerDiagnostics:
     """What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
     coordinates, 6-vectors [linear; angular]."""
@@ -481,6 +491,7 @@ class ControllerDiagnostics:
     integral: _F64
     """(6,) ∫ (ε_d − ε_m) dt so far."""
 
+@final
 class DecoupledController:
     """Unseren's decoupled position / internal-force controller (docs/theory.md §5, eqs.
     (22)–(25)): τ = τᵖ + τˢ with τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ, so that with a perfect model
@@ -496,8 +507,8 @@ class DecoupledController:
     ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
     same configuration and state. A ``Simulation`` runs its own copy."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         model: DualArm,
         reduction: str = "object",
         *,
@@ -510,7 +521,7 @@ class DecoupledController:
         pose: Optional[PoseReference] = None,
         eps: Union[WrenchReference, _Vec, None] = None,
         c1: Union[float, Schedule, None] = None,
-    ) -> None:
+    ) -> "DecoupledController":
         """model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
         N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
         velocities). q0 (N12,), required: the configuration at which the pseudovelocities
@@ -581,15 +592,17 @@ class DecoupledController:
     def __copy__(self) -> "DecoupledController": ...
     def __deepcopy__(self, memo: object) -> "DecoupledController": ...
 
+@final
 class ZeroTorque:
     """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
     DecoupledController is not one: it still compensates the dynamics)."""
 
-    def __init__(self, dof: int) -> None:
+    def __new__(cls, dof: int) -> "ZeroTorque":
         """dof: N12 of the plant (≥ 1)."""
     @property
     def dof(self) -> int: ...
 
+@final
 class SimulationRecord:
     """What a simulation recorded: one row per recorded step (K rows), the state at the
     **start** of that step and what was applied during it. Frozen; world coordinates,
@@ -636,6 +649,7 @@ class SimulationRecord:
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (e.g. for ``numpy.savez(path, **rec.to_dict())``)."""
 
+@final
 class Simulation:
     """Two arms holding an object (``plant``, the true model) driven by a controller,
     integrated at a fixed step dt; after every step the state is projected back onto the
@@ -651,8 +665,8 @@ class Simulation:
     Simulation from another thread during a run (any method, ``run_batch`` included) raises
     RuntimeError ("Already borrowed")."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         plant: DualArm,
         controller: Union[DecoupledController, ZeroTorque],
         dt: float = 1e-3,
@@ -664,7 +678,7 @@ class Simulation:
         record_every: int = 1,
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
-    ) -> None:
+    ) -> "Simulation":
         """dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
         "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
         (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
@@ -786,13 +800,14 @@ class SeparationError(SimulationError):
     tipping: bool
     center_of_pressure: Optional[Tuple[float, float]]
 
+@final
 class ChangeOfBasis:
     """Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥
     (given, or by the fixed rule), T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹, S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹;
     then [S1 S2]ᵀ [T1 T2] = I and [T1 T2]ᵀ Φʳ [T1 T2] = diag(Phi11, Phi22). Motion coordinates
     [a1; a2] = Xm a, force coordinates [f1; f2] = Xf f."""
 
-    def __init__(self, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> None:
+    def __new__(cls, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> "ChangeOfBasis":
         """Phi_r (6, 6) symmetric positive definite; S_c (6, 6 − d) with independent columns;
         T2 (6, d) with T2ᵀ S_c = 0 (relative 1e-9), or None for the fixed rule.
 
@@ -835,6 +850,7 @@ def reciprocal_complement(S_c: _Vec) -> _F64:
     """(6, 6 − k): the basis of (S_c)^⊥ by the fixed rule above, for S_c (6, k).
     ModelError if S_c's columns are dependent."""
 
+@final
 class ContactSolution:
     """Eq. (12) and eqs. (1)–(2) at one instant."""
     @property
@@ -866,6 +882,7 @@ def hybrid_force(Phi_r: _Vec, b_r: _Vec, S_c: _Vec, u_m: _Vec, u_f: _Vec, T2: Op
     the coordinates of T2: given, or by the fixed rule). In closed loop, for any environment:
     a₁ʳ = u_m (14) and f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ = u_f (15)."""
 
+@final
 class Contact:
     """A contact between the robot body's point P and the environment's contact body. The
     contact frame C (``surface``: its pose in the contact body) has its origin on the surface
@@ -919,6 +936,7 @@ class Contact:
     def position_error(self, body_pose: _Pose, tool_pose: _Pose) -> Optional[_F64]:
         """(d,) T2ᵀ [p − p_C; (−n) × z_tool], zero on the contact; None for custom."""
 
+@final
 class Environment:
     """An environment body with its true dynamics aᵉ = Φᵉ fᶜ + bᵉ at P (the simulator's
     knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
@@ -953,13 +971,14 @@ class Environment:
     def derivative(self, q: _Vec, v: _Vec, p: _Vec, fc: _Vec) -> Tuple[_F64, _F64]:
         """(q̇ (nq,), v̇ (nv,)) under the wrench fc (6,) the robot exerts at p (3,)."""
 
+@final
 class CompliantWrist:
     """An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): the robot body is
     the end effector alone (frame E, P = E's origin), joined to the arm's flange F by a
     spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest."""
 
-    def __init__(self, mass: float, com: _Vec, inertia: _Vec, stiffness: _Vec, damping: _Vec,
-                 rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> None:
+    def __new__(cls, mass: float, com: _Vec, inertia: _Vec, stiffness: _Vec, damping: _Vec,
+                 rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> "CompliantWrist":
         """mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
         damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame."""
     def terms(self, pose: _Pose, twist: _Vec) -> Tuple[_F64, _F64]:
@@ -970,15 +989,17 @@ class CompliantWrist:
         """(4, 4) the flange pose at which the spring alone transmits f_cmd (6,) to the end
         effector at ee."""
 
+@final
 class Circle:
     """Constant speed along a circle of `radius` about `center` (3,) in the plane normal to
     `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
     positively about axis, period (s); a fixed orientation `rotation` (3, 3)."""
-    def __init__(self, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
-                 axis: Optional[_Vec] = None, u: Optional[_Vec] = None) -> None: ...
+    def __new__(cls, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
+                 axis: Optional[_Vec] = None, u: Optional[_Vec] = None) -> "Circle": ...
     def sample(self, t: float) -> Tuple[_F64, _F64, _F64]:
         """(pose (4, 4), twist [ṗ; ω] (6,), classical acceleration [p̈; ω̇] (6,))."""
 
+@final
 class HybridController:
     """The hybrid controller, eq. (13), using only the robot's model and the contact geometry.
     Motion channel: a_des = [p̈_d + kd ė + kp e − ω × ṗ; ω̇_d + kd_rot ė_ω + kp_rot e_ω] from the
@@ -994,10 +1015,10 @@ class HybridController:
     from the f₂ᶜ measured by update_integral, is fed forward so that the relative motion obeys
     α̇ = α̇_des − S₁ᵀaᵉ (only the environment's own motion within the freedoms remains)."""
 
-    def __init__(self, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
+    def __new__(cls, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
                  kp_rot: Optional[float] = None, kd_rot: Optional[float] = None, ki_force: float = 0.0,
                  force_rate: Optional[_Vec] = None, frame: str = "world",
-                 constraint_feedforward: bool = False) -> None:
+                 constraint_feedforward: bool = False) -> "HybridController":
         """trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
         f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
         "world" or "surface"; constraint_feedforward needs frame="surface"."""
@@ -1034,6 +1055,7 @@ class HybridController:
         """∫ += dt (f2_d(t) − f2c) for a measured f2c (d,), which is also kept for the
         constraint-motion feedforward."""
 
+@final
 class ContactRecord:
     """What a ContactSimulation recorded, one row per step (K rows; row 0 the initial state)."""
     @property
@@ -1090,6 +1112,7 @@ class ContactRecord:
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, _F64]: ...
 
+@final
 class ContactSimulation:
     """A rigid arm (its tool origin is P), or with `with_wrist` an arm carrying an end effector
     on a compliant wrist, in contact with an environment under a hybrid controller:
@@ -1098,11 +1121,11 @@ class ContactSimulation:
     custom ones with a reference, velocities always).
     The simulation runs its own copy of the controller."""
 
-    def __init__(self, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
+    def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
                  dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
                  posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                 projection_iterations: int = 10, integrator: str = "rk4") -> None:
+                 projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
         """q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
         integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
         on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
