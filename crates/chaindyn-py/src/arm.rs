@@ -1,13 +1,13 @@
 //! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
 //! (the core `Data`).
 
-use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
+use crate::convert::{Vec1, Mat2, checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
 use crate::convert::{batch_rows, out_pose, out_vector, pose, vector, vector_into};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
 use nalgebra::Vector3;
-use numpy::{PyArray1, PyArray2, PyArray3};
+use numpy::PyArray3;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping, PyType};
@@ -15,8 +15,6 @@ use std::convert::Infallible;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-type Vec1<'py> = Bound<'py, PyArray1<f64>>;
-type Mat2<'py> = Bound<'py, PyArray2<f64>>;
 
 /// A robot arm: a serial chain from a base link to a tip link of a URDF, with a base pose in
 /// the world, a tool frame on the tip link and gravity. See `Arm.from_urdf`.

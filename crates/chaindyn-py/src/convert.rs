@@ -13,6 +13,15 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 
+/// A fresh 1-D float64 array (a binding's return value).
+pub type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+/// A fresh 2-D float64 array (a binding's return value).
+pub type Mat2<'py> = Bound<'py, PyArray2<f64>>;
+/// A 1-D float64 array held by a result class.
+pub type Arr1 = Py<PyArray1<f64>>;
+/// A 2-D float64 array held by a result class.
+pub type Arr2 = Py<PyArray2<f64>>;
+
 fn shape_text(shape: &[usize]) -> String {
     match shape {
         [] => "() (a scalar)".to_string(),

@@ -3,7 +3,7 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
+use crate::convert::{Vec1, Arr1, Arr2, checked_matrix, checked_pose, checked_rows, checked_vector};
 use crate::convert::{batch_rows, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
@@ -16,9 +16,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 use std::sync::Arc;
 
-type Vec1<'py> = Bound<'py, PyArray1<f64>>;
-type Arr1 = Py<PyArray1<f64>>;
-type Arr2 = Py<PyArray2<f64>>;
 type ArrD = Py<PyArrayDyn<f64>>;
 
 /// `Name(field=..., ...)`: 1-D arrays by value (4 significant digits), larger arrays by shape,

@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_rows, named, out_rows, out_vector, positive, vector};
+use crate::convert::{Arr1, Arr2, batch_rows, named, out_rows, out_vector, positive, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
@@ -16,13 +16,11 @@ use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
 use nalgebra::DVector;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-type Arr1 = Py<PyArray1<f64>>;
-type Arr2 = Py<PyArray2<f64>>;
 
 /// The controllers a Python simulation can run: a dispatch to the core's, nothing more.
 /// (One per simulation, so the size difference of the variants does not matter.)

@@ -1,0 +1,298 @@
+//! The robot side of a contact: the compliant wrist (`CompliantWrist`, the core's
+//! `control::wrist`) and the hybrid controller with its trajectories (`Circle`,
+//! `HybridController`, the core's `control::hybrid`).
+
+use super::{change_of_basis, head, mat3, mat6, padded, sc_t2};
+use crate::control::PoseReference;
+use crate::convert::{checked_matrix, checked_pose, checked_vector};
+use crate::convert::{finite, named, non_negative, out_vector, pose as pose_arg, vec3, vec6, vector, Mat2, Vec1};
+use crate::errors::{guard, guard_ok};
+use chaindyn::contact::{self as ct, Trajectory};
+use chaindyn::{ContactError, Vec6, SE3};
+use nalgebra::{Matrix3, Vector3};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+// --- compliant wrist --------------------------------------------------------------------
+
+/// An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): a rigid body joined to
+/// the arm's flange by a spring-damper. Frozen.
+#[pyclass(module = "chaindyn", frozen, name = "CompliantWrist")]
+pub(crate) struct PyCompliantWrist {
+    pub(super) inner: ct::CompliantWrist,
+}
+
+#[pymethods]
+impl PyCompliantWrist {
+    /// End effector `mass`, `com` (3,), `inertia` (3, 3) about its centre of mass (body frame
+    /// E); `stiffness`, `damping` (6, 6) world-aligned at E; `rest` (4, 4) the rest frame in the
+    /// flange frame; `gravity` (3,).
+    #[new]
+    #[pyo3(signature = (mass, com, inertia, stiffness, damping, rest=None, gravity=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        mass: f64,
+        com: &Bound<'_, PyAny>,
+        inertia: &Bound<'_, PyAny>,
+        stiffness: &Bound<'_, PyAny>,
+        damping: &Bound<'_, PyAny>,
+        rest: Option<&Bound<'_, PyAny>>,
+        gravity: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let (com, inertia) = (vec3(com, "com")?, mat3(inertia, "inertia")?);
+        let stiffness = mat6(stiffness, "stiffness")?;
+        let damping = mat6(damping, "damping")?;
+        let rest = match rest {
+            Some(r) if !r.is_none() => pose_arg(r, "rest")?,
+            _ => SE3::identity(),
+        };
+        let gravity = gravity.map(|g| vec3(g, "gravity")).transpose()?.unwrap_or(Vector3::new(0.0, 0.0, -9.81));
+        let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
+        Ok(Self { inner: guard(py, || ct::CompliantWrist::new(body, stiffness, damping, rest, gravity))? })
+    }
+    /// `(Phi_r (6, 6), b_r (6,))` of the end effector at `pose` (4, 4) with twist `[ṗ_E; ω]`.
+    fn terms<'py>(&self, py: Python<'py>, pose: &Bound<'py, PyAny>, twist: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
+        let t = self.inner.terms(&pose_arg(pose, "pose")?, &vec6(twist, "twist")?);
+        Ok((checked_matrix(py, "phi", &t.phi)?, checked_vector(py, "b", t.b.as_slice())?))
+    }
+    /// The spring-damper wrench (6,) on the end effector at E.
+    fn wrench<'py>(&self, py: Python<'py>, flange: &Bound<'py, PyAny>, flange_twist: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>, ee_twist: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let f = self.inner.wrench(&pose_arg(flange, "flange")?, &vec6(flange_twist, "flange_twist")?, &pose_arg(ee, "ee")?, &vec6(ee_twist, "ee_twist")?);
+        checked_vector(py, "wrench", f.as_slice())
+    }
+    /// The flange pose (4, 4) at which the spring alone transmits `f_cmd` (6,) to the end
+    /// effector at `ee` (4, 4).
+    fn flange_target<'py>(&self, py: Python<'py>, f_cmd: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
+        let x = self.inner.flange_target(&vec6(f_cmd, "f_cmd")?, &pose_arg(ee, "ee")?);
+        checked_pose(py, "flange_target", &x)
+    }
+}
+
+// --- trajectories and the hybrid controller ---------------------------------------------
+
+/// A circle at constant speed with a fixed orientation: `center` (3,), `radius` > 0,
+/// `period` > 0, in the plane normal to `axis` (3,), starting at `center + radius u`
+/// (`u` (3,) ⟂ `axis`), turning positively about `axis`; `rotation` (3, 3).
+#[pyclass(module = "chaindyn", frozen, name = "Circle")]
+#[derive(Clone)]
+pub(crate) struct PyCircle {
+    pub(super) inner: ct::Circle,
+}
+
+#[pymethods]
+impl PyCircle {
+    #[new]
+    #[pyo3(signature = (center, radius, period, rotation=None, axis=None, u=None))]
+    fn new(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, period: f64, rotation: Option<&Bound<'_, PyAny>>, axis: Option<&Bound<'_, PyAny>>, u: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let center = vec3(center, "center")?;
+        let axis = axis.map(|a| vec3(a, "axis")).transpose()?.unwrap_or(Vector3::z());
+        let u = u.map(|a| vec3(a, "u")).transpose()?.unwrap_or(Vector3::x());
+        let rotation = rotation.map(|r| mat3(r, "rotation")).transpose()?.unwrap_or(Matrix3::identity());
+        Ok(Self { inner: guard(py, || ct::Circle::new(center, axis, u, radius, period, rotation))? })
+    }
+    /// `(pose (4, 4), twist (6,), acc (6,))` at time `t`: twist `[ṗ; ω]`, classical `[p̈; ω̇]`.
+    fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
+        let s = self.inner.sample(finite(t, "t")?);
+        Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "acc", s.acc.as_slice())?))
+    }
+}
+
+/// The trajectories a Python hybrid controller can follow: a dispatch to the core's.
+#[derive(Clone, Debug)]
+pub(crate) enum Traj {
+    Circle(ct::Circle),
+    Pose(chaindyn::control::PoseReference),
+}
+
+impl Trajectory for Traj {
+    fn sample(&self, t: f64) -> ct::MotionTarget {
+        match self {
+            Traj::Circle(c) => c.sample(t),
+            Traj::Pose(r) => {
+                let s = r.sample(t);
+                ct::MotionTarget { pose: s.pose, twist: s.twist, acc: s.accel }
+            }
+        }
+    }
+}
+
+fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
+    if let Ok(c) = obj.cast::<PyCircle>() {
+        Ok(Traj::Circle(c.get().inner))
+    } else if let Ok(r) = obj.cast::<PoseReference>() {
+        Ok(Traj::Pose(r.get().inner.clone()))
+    } else {
+        match pose_arg(obj, "trajectory") {
+            Ok(x) => Ok(Traj::Pose(chaindyn::control::PoseReference::Hold(x))),
+            Err(_) => Err(PyTypeError::new_err("trajectory: expected a chaindyn.Circle, a chaindyn.PoseReference or a 4x4 pose")),
+        }
+    }
+}
+
+/// The hybrid controller (eq. (13)): PD motion tracking within the contact's freedoms and the
+/// force channel `u_f = f2_d + force_rate t + ki_force ∫ (f2_d − f₂ᶜ) dt` (eq. (15), with the
+/// optional slow outer loop on `f₂ᶜ`). Uses only the robot's model and the contact geometry.
+/// `frame="surface"`: the trajectory relative to the contact frame; `constraint_feedforward`:
+/// the robot's constrained acceleration from eq. (15) and the measured f₂ᶜ fed forward.
+#[pyclass(module = "chaindyn", name = "HybridController")]
+#[derive(Clone)]
+pub(crate) struct PyHybridController {
+    pub(crate) inner: ct::HybridController<Traj>,
+    /// d, the length of the force reference.
+    pub(crate) d: usize,
+}
+
+#[pymethods]
+impl PyHybridController {
+    #[new]
+    #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame="world", constraint_feedforward=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        trajectory: &Bound<'_, PyAny>,
+        force: &Bound<'_, PyAny>,
+        kp: f64,
+        kd: f64,
+        kp_rot: Option<f64>,
+        kd_rot: Option<f64>,
+        ki_force: f64,
+        force_rate: Option<&Bound<'_, PyAny>>,
+        frame: &str,
+        constraint_feedforward: bool,
+    ) -> PyResult<Self> {
+        let frame = named(ct::MotionFrame::parse(frame), "frame")?;
+        let traj = trajectory_arg(trajectory)?;
+        let f: Vec<f64> = {
+            let n = force.len().map_err(|_| PyTypeError::new_err("force: expected a 1-D array of length d"))?;
+            if n > 6 {
+                return Err(PyValueError::new_err(format!("force: expected length d ≤ 6, got {n}")));
+            }
+            vector(force, "force", n)?
+        };
+        let d = f.len();
+        let mut profile = ct::ForceProfile::constant(&f);
+        if let Some(r) = force_rate {
+            profile.rate = padded(r, "force_rate", d)?;
+        }
+        let gains = ct::Gains {
+            kp: non_negative(kp, "kp")?,
+            kd: non_negative(kd, "kd")?,
+            kp_rot: non_negative(kp_rot.unwrap_or(kp), "kp_rot")?,
+            kd_rot: non_negative(kd_rot.unwrap_or(kd), "kd_rot")?,
+            ki_force: non_negative(ki_force, "ki_force")?,
+        };
+        let inner = ct::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward).map_err(|e| match e {
+            ContactError::FeedforwardNeedsSurfaceFrame => PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"),
+            e => PyValueError::new_err(e.to_string()),
+        })?;
+        Ok(Self { inner, d })
+    }
+    /// "world" or "surface": where the trajectory is expressed.
+    #[getter]
+    fn frame(&self) -> &'static str {
+        self.inner.frame.name()
+    }
+    /// Whether the constraint-motion feedforward is on.
+    #[getter]
+    fn constraint_feedforward(&self) -> bool {
+        self.inner.constraint_feedforward
+    }
+    /// The last measured f₂ᶜ (d,) given to `update_integral`, or None.
+    #[getter]
+    fn measured_f2c<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
+        self.inner.measured_f2c.as_ref().map(|f| out_vector(py, head(f, self.d)))
+    }
+    /// The last measured transmission error `f_w − fʳ` (6,) (zero for a rigid arm).
+    #[getter]
+    fn measured_transmission<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.measured_transmission.as_slice())
+    }
+    /// Sets the measured transmission error `f_w − fʳ` (6,) used by the feedforward.
+    #[setter]
+    fn set_measured_transmission(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.measured_transmission = vec6(value, "measured_transmission")?;
+        Ok(())
+    }
+    /// d, the number of force coordinates it regulates.
+    #[getter]
+    fn d(&self) -> usize {
+        self.d
+    }
+    /// The outer loop's integral `∫ (f2_d − f₂ᶜ) dt` (d,).
+    #[getter]
+    fn integral<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, head(&self.inner.integral, self.d))
+    }
+    /// Gains as a dict (kp, kd, kp_rot, kd_rot, ki_force).
+    #[getter]
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let g = &self.inner.gains;
+        let out = PyDict::new(py);
+        for (k, v) in [("kp", g.kp), ("kd", g.kd), ("kp_rot", g.kp_rot), ("kd_rot", g.kd_rot), ("ki_force", g.ki_force)] {
+            out.set_item(k, v)?;
+        }
+        Ok(out)
+    }
+    /// The desired f₂ᶜ at time t (d,).
+    fn force_reference<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Vec1<'py>> {
+        checked_vector(py, "force", head(&self.inner.force.at(finite(t, "t")?), self.d))
+    }
+    /// Eq. (13) at time `t` for the robot body's `Phi_r` (6, 6), `b_r` (6,), `pose` (4, 4) and
+    /// twist `[ṗ; ω]` (6,) at P, and the contact's world `S_c` (6, 6 − d) and `T2` (6, d) (default:
+    /// the fixed rule). For frame="surface": the contact frame's world pose `contact_frame`
+    /// (4, 4, default identity) and the environment body's twist `v_e` (6,) at P (default 0).
+    /// Returns a dict: u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,).
+    #[pyo3(signature = (t, Phi_r, b_r, pose, twist, S_c, T2=None, contact_frame=None, v_e=None))]
+    #[allow(clippy::too_many_arguments, non_snake_case)]
+    fn control<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        Phi_r: &Bound<'py, PyAny>,
+        b_r: &Bound<'py, PyAny>,
+        pose: &Bound<'py, PyAny>,
+        twist: &Bound<'py, PyAny>,
+        S_c: &Bound<'py, PyAny>,
+        T2: Option<&Bound<'py, PyAny>>,
+        contact_frame: Option<&Bound<'py, PyAny>>,
+        v_e: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = finite(t, "t")?;
+        let phi = mat6(Phi_r, "Phi_r")?;
+        let robot = ct::RobotTerms { phi, b: vec6(b_r, "b_r")?, pose: pose_arg(pose, "pose")?, v: vec6(twist, "twist")? };
+        let (sc, t2) = sc_t2(S_c, T2)?;
+        if 6 - sc.cols() != self.d {
+            return Err(PyValueError::new_err(format!("S_c: the controller regulates d = {} force coordinates, S_c has {} columns (expected {})", self.d, sc.cols(), 6 - self.d)));
+        }
+        let cb = change_of_basis(py, &phi, &sc, t2.as_ref())?;
+        let frame = match contact_frame {
+            Some(x) => pose_arg(x, "contact_frame")?,
+            None => SE3::identity(),
+        };
+        let v_e = match v_e {
+            Some(v) => vec6(v, "v_e")?,
+            None => Vec6::zeros(),
+        };
+        let geom = ct::ContactGeometry { frame, sc, t2: ct::Subspace::from_column_major(cb.t2().clone_owned().as_slice()) };
+        let out = guard_ok(py, || self.inner.control_moving(t, &robot, &geom, &v_e, &cb))?;
+        let k = 6 - self.d;
+        let d = PyDict::new(py);
+        d.set_item("u_m", checked_vector(py, "u_m", head(&out.u_m, k))?)?;
+        d.set_item("u_f", checked_vector(py, "u_f", head(&out.u_f, self.d))?)?;
+        d.set_item("f_r", checked_vector(py, "f_r", out.f_r.as_slice())?)?;
+        d.set_item("motion_error", checked_vector(py, "motion_error", head(&out.motion_error, k))?)?;
+        Ok(d)
+    }
+    /// Outer loop: `∫ += dt (f2_d(t) − f2c)` for a measured `f2c` (d,).
+    fn update_integral(&mut self, t: f64, dt: f64, f2c: &Bound<'_, PyAny>) -> PyResult<()> {
+        let f = padded(f2c, "f2c", self.d)?;
+        self.inner.update_integral(finite(t, "t")?, non_negative(dt, "dt")?, &f, self.d);
+        Ok(())
+    }
+    fn __repr__(&self) -> String {
+        let g = &self.inner.gains;
+        format!("HybridController(d={}, kp={}, kd={}, ki_force={})", self.d, g.kp, g.kd, g.ki_force)
+    }
+}
+

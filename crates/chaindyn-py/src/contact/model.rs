@@ -1,0 +1,452 @@
+//! The contact model's building blocks (the core's `contact` module, docs/theory.md §6):
+//! `ChangeOfBasis`, `reciprocal_complement`, `contact_dynamics`, `contact_force`,
+//! `hybrid_force`, the contact types (`Contact`) and the environments (`Environment`).
+
+use super::{basis, change_of_basis, head, mat3, mat6, padded, sc_t2};
+use crate::arm::Arm;
+use crate::convert::{checked_matrix, checked_pose, checked_vector};
+use crate::convert::{out_matrix, out_pose, out_vector, pose as pose_arg, vec3, vec6, vector, Arr1, Mat2, Vec1};
+use crate::errors::{guard, guard_ok};
+use chaindyn::contact as ct;
+use chaindyn::{ContactError, SE3};
+use nalgebra::Vector3;
+use numpy::PyArrayMethods;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+// --- change of basis and the building blocks --------------------------------------------
+
+/// Featherstone's special basis for `(Φʳ, Sᶜ)` (§5): `S1 = S_c`, `T2` (given, or by the fixed
+/// rule), `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`, `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`, with
+/// `[S1 S2]ᵀ [T1 T2] = I` and `Φʳ` block diagonal in it. Frozen.
+#[pyclass(module = "chaindyn", frozen, name = "ChangeOfBasis")]
+pub(crate) struct PyChangeOfBasis {
+    pub(super) inner: ct::ChangeOfBasis,
+}
+
+#[pymethods]
+impl PyChangeOfBasis {
+    #[new]
+    #[pyo3(signature = (Phi_r, S_c, T2=None))]
+    #[allow(non_snake_case)]
+    fn new(py: Python<'_>, Phi_r: &Bound<'_, PyAny>, S_c: &Bound<'_, PyAny>, T2: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let phi = mat6(Phi_r, "Phi_r")?;
+        let (sc, t2) = sc_t2(S_c, T2)?;
+        Ok(Self { inner: change_of_basis(py, &phi, &sc, t2.as_ref())? })
+    }
+    /// Number of constraints d.
+    #[getter]
+    fn d(&self) -> usize {
+        self.inner.d()
+    }
+    /// (6, 6 − d) `S1 = S_c`.
+    #[getter(S1)]
+    fn s1<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.s1())
+    }
+    /// (6, d) `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`.
+    #[getter(S2)]
+    fn s2<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.s2())
+    }
+    /// (6, 6 − d) `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`.
+    #[getter(T1)]
+    fn t1<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.t1())
+    }
+    /// (6, d) `T2`, the basis of `(S_c)^⊥`.
+    #[getter(T2)]
+    fn t2<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.t2())
+    }
+    /// (6 − d, 6 − d) `Φ₁₁ʳ = T1ᵀ Φʳ T1`.
+    #[getter(Phi11)]
+    fn phi11<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.phi11())
+    }
+    /// (d, d) `Φ₂₂ʳ = T2ᵀ Φʳ T2`.
+    #[getter(Phi22)]
+    fn phi22<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.phi22())
+    }
+    /// (6, 6) `X_m = [T1 T2]ᵀ`: a motion vector to its coordinates `[a1; a2]`.
+    #[getter(Xm)]
+    fn xm<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.xm())
+    }
+    /// (6, 6) `X_f = [S1 S2]ᵀ`: a force vector to its coordinates `[f1; f2]`.
+    #[getter(Xf)]
+    fn xf<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_matrix(py, &self.inner.xf())
+    }
+    /// `[a1; a2] = X_m a` (6,).
+    fn motion_coords<'py>(&self, py: Python<'py>, a: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        checked_vector(py, "motion_coords", self.inner.motion_coords(&vec6(a, "a")?).as_slice())
+    }
+    /// `[f1; f2] = X_f f` (6,).
+    fn force_coords<'py>(&self, py: Python<'py>, f: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        checked_vector(py, "force_coords", self.inner.force_coords(&vec6(f, "f")?).as_slice())
+    }
+    fn __repr__(&self) -> String {
+        format!("ChangeOfBasis(d={})", self.inner.d())
+    }
+}
+
+/// The default basis (6, 6 − k) of `(S_c)^⊥` by the fixed rule (see the stubs).
+#[pyfunction]
+#[allow(non_snake_case)]
+pub(super) fn reciprocal_complement<'py>(py: Python<'py>, S_c: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
+    let sc = basis(S_c, "S_c")?;
+    let t2 = guard(py, || ct::reciprocal_complement(&sc))?;
+    checked_matrix(py, "t2", &t2.matrix())
+}
+
+/// The contact problem's solution at one instant: `f2c` (d,), `fc` (6,), `a_r` (6,), `a_e` (6,).
+#[pyclass(module = "chaindyn", frozen)]
+pub(crate) struct ContactSolution {
+    #[pyo3(get)]
+    f2c: Arr1,
+    #[pyo3(get)]
+    fc: Arr1,
+    #[pyo3(get)]
+    a_r: Arr1,
+    #[pyo3(get)]
+    a_e: Arr1,
+}
+
+#[pymethods]
+impl ContactSolution {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!("ContactSolution(f2c={:?})", self.f2c.bind(py).to_vec()?))
+    }
+}
+
+#[allow(clippy::too_many_arguments, non_snake_case)]
+fn solve(
+    py: Python<'_>,
+    Phi_r: &Bound<'_, PyAny>,
+    b_r: &Bound<'_, PyAny>,
+    f_r: &Bound<'_, PyAny>,
+    Phi_e: &Bound<'_, PyAny>,
+    b_e: &Bound<'_, PyAny>,
+    S_c: &Bound<'_, PyAny>,
+    sdot_alpha: &Bound<'_, PyAny>,
+    T2: Option<&Bound<'_, PyAny>>,
+) -> PyResult<ct::ContactSolution> {
+    let phi_r = mat6(Phi_r, "Phi_r")?;
+    let (b_r, f_r) = (vec6(b_r, "b_r")?, vec6(f_r, "f_r")?);
+    let phi_e = mat6(Phi_e, "Phi_e")?;
+    let b_e = vec6(b_e, "b_e")?;
+    let (sc, t2) = sc_t2(S_c, T2)?;
+    let sa = vec6(sdot_alpha, "sdot_alpha")?;
+    let cb = change_of_basis(py, &phi_r, &sc, t2.as_ref())?;
+    guard(py, || ct::contact_dynamics(&cb, &phi_r, &b_r, &f_r, &phi_e, &b_e, &sa))
+}
+
+/// Eq. (12) and eqs. (1)–(2): `f₂ᶜ`, `fᶜ = T2 f₂ᶜ` and both bodies' accelerations.
+#[pyfunction]
+#[pyo3(signature = (Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2=None))]
+#[allow(clippy::too_many_arguments, non_snake_case)]
+pub(super) fn contact_dynamics(
+    py: Python<'_>,
+    Phi_r: &Bound<'_, PyAny>,
+    b_r: &Bound<'_, PyAny>,
+    f_r: &Bound<'_, PyAny>,
+    Phi_e: &Bound<'_, PyAny>,
+    b_e: &Bound<'_, PyAny>,
+    S_c: &Bound<'_, PyAny>,
+    sdot_alpha: &Bound<'_, PyAny>,
+    T2: Option<&Bound<'_, PyAny>>,
+) -> PyResult<ContactSolution> {
+    let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
+    Ok(ContactSolution {
+        f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
+        fc: checked_vector(py, "fc", s.fc.as_slice())?.unbind(),
+        a_r: checked_vector(py, "a_r", s.a_r.as_slice())?.unbind(),
+        a_e: checked_vector(py, "a_e", s.a_e.as_slice())?.unbind(),
+    })
+}
+
+/// `fᶜ = T2 f₂ᶜ` (6,) with `f₂ᶜ` by eq. (12).
+#[pyfunction]
+#[pyo3(signature = (Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2=None))]
+#[allow(clippy::too_many_arguments, non_snake_case)]
+pub(super) fn contact_force<'py>(
+    py: Python<'py>,
+    Phi_r: &Bound<'py, PyAny>,
+    b_r: &Bound<'py, PyAny>,
+    f_r: &Bound<'py, PyAny>,
+    Phi_e: &Bound<'py, PyAny>,
+    b_e: &Bound<'py, PyAny>,
+    S_c: &Bound<'py, PyAny>,
+    sdot_alpha: &Bound<'py, PyAny>,
+    T2: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Vec1<'py>> {
+    let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
+    checked_vector(py, "fc", s.fc.as_slice())
+}
+
+/// Eq. (13): `fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f` (6,), `u_m` (6 − d,), `u_f` (d,).
+#[pyfunction]
+#[pyo3(signature = (Phi_r, b_r, S_c, u_m, u_f, T2=None))]
+#[allow(non_snake_case)]
+pub(super) fn hybrid_force<'py>(
+    py: Python<'py>,
+    Phi_r: &Bound<'py, PyAny>,
+    b_r: &Bound<'py, PyAny>,
+    S_c: &Bound<'py, PyAny>,
+    u_m: &Bound<'py, PyAny>,
+    u_f: &Bound<'py, PyAny>,
+    T2: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Vec1<'py>> {
+    let phi_r = mat6(Phi_r, "Phi_r")?;
+    let b_r = vec6(b_r, "b_r")?;
+    let (sc, t2) = sc_t2(S_c, T2)?;
+    let k = sc.cols();
+    let (u_m, u_f) = (padded(u_m, "u_m", k)?, padded(u_f, "u_f", 6 - k)?);
+    let cb = change_of_basis(py, &phi_r, &sc, t2.as_ref())?;
+    let f = guard_ok(py, || ct::hybrid_force(&cb, &b_r, &u_m, &u_f))?;
+    checked_vector(py, "hybrid_force", f.as_slice())
+}
+
+// --- contact types ----------------------------------------------------------------------
+
+/// A contact between the robot body's point P and a plane (or a custom freedom set) of the
+/// environment's contact body; the contact frame C (`surface`, its pose in the contact body)
+/// has its z-axis along the outward normal. Frozen; made by `point`, `face` or `custom`.
+#[pyclass(module = "chaindyn", frozen, name = "Contact")]
+#[derive(Clone)]
+pub(crate) struct PyContact {
+    pub(super) inner: ct::Contact,
+}
+
+fn surface_arg(surface: Option<&Bound<'_, PyAny>>) -> PyResult<SE3> {
+    match surface {
+        Some(s) if !s.is_none() => pose_arg(s, "surface"),
+        _ => Ok(SE3::identity()),
+    }
+}
+
+#[pymethods]
+impl PyContact {
+    /// Frictionless point contact (d = 1).
+    #[staticmethod]
+    #[pyo3(signature = (surface=None))]
+    fn point(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let s = surface_arg(surface)?;
+        Ok(Self { inner: guard(py, || ct::Contact::new(ct::ContactKind::Point, s))? })
+    }
+    /// A flat face on a plane (d = 3); `half_extents` (2,): the robot face's half-sizes along
+    /// its x, y axes (then the contact also separates by tipping over when the centre of
+    /// pressure leaves the face).
+    #[staticmethod]
+    #[pyo3(signature = (surface=None, half_extents=None))]
+    fn face(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>, half_extents: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let s = surface_arg(surface)?;
+        let half = half_extents.filter(|h| !h.is_none()).map(|h| vector(h, "half_extents", 2)).transpose()?;
+        let c = guard(py, || ct::Contact::new(ct::ContactKind::Face, s))?;
+        let inner = match half {
+            Some(h) => guard(py, || c.with_face_extent([h[0], h[1]]))?,
+            None => c,
+        };
+        Ok(Self { inner })
+    }
+    /// User-given freedoms `S_c` (6, k) in C's axes, optional `T2` (6, 6 − k), and the index
+    /// of the `f₂ᶜ` coordinate that must stay ≥ 0 (`unilateral`, None: bilateral);
+    /// `reference` (4, 4): the robot body's pose in C at which the position-level error
+    /// `T2ᵀ [p − p_ref; log(R R_refᵀ)]` vanishes (a simulation takes the initial relative pose
+    /// when it is None).
+    #[staticmethod]
+    #[pyo3(signature = (S_c, T2=None, unilateral=None, surface=None, reference=None))]
+    #[allow(non_snake_case)]
+    fn custom(
+        py: Python<'_>,
+        S_c: &Bound<'_, PyAny>,
+        T2: Option<&Bound<'_, PyAny>>,
+        unilateral: Option<usize>,
+        surface: Option<&Bound<'_, PyAny>>,
+        reference: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let (sc, t2) = sc_t2(S_c, T2)?;
+        let s = surface_arg(surface)?;
+        let reference = reference.filter(|r| !r.is_none()).map(|r| pose_arg(r, "reference")).transpose()?;
+        let c = guard(py, || ct::Contact::new(ct::ContactKind::Custom { sc, t2, unilateral }, s))?;
+        let inner = match reference {
+            Some(r) => guard(py, || c.with_reference(r))?,
+            None => c,
+        };
+        Ok(Self { inner })
+    }
+    /// The face's half-extents (2,), or None.
+    #[getter]
+    fn half_extents<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
+        self.inner.face_extent().map(|h| out_vector(py, &h))
+    }
+    /// A custom contact's position reference (4, 4), or None.
+    #[getter]
+    fn reference<'py>(&self, py: Python<'py>) -> Option<Mat2<'py>> {
+        self.inner.reference().map(|r| out_pose(py, r))
+    }
+    /// "point", "face" or "custom".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.kind().name()
+    }
+    #[getter]
+    fn d(&self) -> usize {
+        self.inner.d()
+    }
+    #[getter]
+    fn unilateral_index(&self) -> Option<usize> {
+        self.inner.unilateral_index()
+    }
+    /// Pose (4, 4) of C in the contact body.
+    #[getter]
+    fn surface<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+        out_pose(py, self.inner.surface())
+    }
+    /// `(frame (4, 4), S_c (6, 6 − d), T2 (6, d))` in the world for the contact body at
+    /// `body_pose`.
+    fn geometry<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Mat2<'py>, Mat2<'py>)> {
+        let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
+        Ok((checked_pose(py, "frame", &g.frame)?, checked_matrix(py, "sc", &g.sc.matrix())?, checked_matrix(py, "t2", &g.t2.matrix())?))
+    }
+    /// `Ṡᶜ α` (6,) from the robot body's and the contact body's twists at P (spatial).
+    fn sdot_alpha<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>, v_r: &Bound<'py, PyAny>, v_e: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
+        let (v_r, v_e) = (vec6(v_r, "v_r")?, vec6(v_e, "v_e")?);
+        checked_vector(py, "sdot_alpha", self.inner.sdot_alpha(&g, &v_r, &v_e).as_slice())
+    }
+    /// Position-level constraint error (d,) of the robot body at `tool_pose` (zero on the
+    /// contact); None for a custom contact.
+    fn position_error<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>, tool_pose: &Bound<'py, PyAny>) -> PyResult<Option<Vec1<'py>>> {
+        let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
+        let tool = pose_arg(tool_pose, "tool_pose")?;
+        Ok(self.inner.position_error(&g, &tool).map(|c| out_vector(py, head(&c, self.inner.d()))))
+    }
+    fn __repr__(&self) -> String {
+        format!("Contact(kind='{}', d={})", self.kind(), self.inner.d())
+    }
+}
+
+// --- environments -----------------------------------------------------------------------
+
+/// An environment body with its true dynamics `aᵉ = Φᵉ fᶜ + bᵉ` at P: `fixed`, `free_body`
+/// or `passive` (a URDF mechanism with joint springs and dampers). State: fixed — none;
+/// free body — q = [o; w, x, y, z] (7,), v = [ȯ; ω] (6,); passive — joint positions and rates.
+#[pyclass(module = "chaindyn", name = "Environment")]
+pub(crate) struct PyEnvironment {
+    pub(super) inner: ct::Environment,
+    data: ct::EnvironmentData,
+}
+
+impl PyEnvironment {
+    fn new(inner: ct::Environment) -> Self {
+        let data = inner.new_data();
+        Self { inner, data }
+    }
+    fn state(&self, q: &Bound<'_, PyAny>, v: Option<&Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, Vec<f64>)> {
+        let (nq, nv) = self.inner.state_len();
+        let q = vector(q, "q", nq)?;
+        self.inner.check_state("q", &q).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let v = match v {
+            Some(v) => vector(v, "v", nv)?,
+            None => vec![0.0; nv],
+        };
+        Ok((q, v))
+    }
+}
+
+#[pymethods]
+impl PyEnvironment {
+    /// A fixed body at `pose` (4, 4).
+    #[staticmethod]
+    fn fixed(pose: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self::new(ct::Environment::Fixed { pose: pose_arg(pose, "pose")? }))
+    }
+    /// One free rigid body: `mass` > 0, `com` (3,) and `inertia` (3, 3) about the centre of
+    /// mass in the body frame, `gravity` (3,) (default [0, 0, −9.81]).
+    #[staticmethod]
+    #[pyo3(signature = (mass, com, inertia, gravity=None))]
+    fn free_body(py: Python<'_>, mass: f64, com: &Bound<'_, PyAny>, inertia: &Bound<'_, PyAny>, gravity: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let (com, inertia) = (vec3(com, "com")?, mat3(inertia, "inertia")?);
+        let gravity = gravity.map(|g| vec3(g, "gravity")).transpose()?.unwrap_or(Vector3::new(0.0, 0.0, -9.81));
+        let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
+        Ok(Self::new(ct::Environment::FreeBody { body, gravity }))
+    }
+    /// A passive mechanism: the arm `arm` (its tool frame is the contact body) with joint
+    /// springs `stiffness` (n,) ≥ 0 about `rest` (n,) and dampers `damping` (n,) ≥ 0 (default:
+    /// the URDF's `<dynamics damping>`); `τ = −K (q − rest) − B q̇`.
+    #[staticmethod]
+    #[pyo3(signature = (arm, stiffness, rest, damping=None))]
+    fn passive(py: Python<'_>, arm: PyRef<'_, Arm>, stiffness: &Bound<'_, PyAny>, rest: &Bound<'_, PyAny>, damping: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let model = arm.model().clone();
+        let n = model.dof();
+        let stiffness = vector(stiffness, "stiffness", n)?;
+        let rest = vector(rest, "rest", n)?;
+        let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
+        let mech = guard(py, || ct::PassiveMechanism::new(model, stiffness, rest, damping))?;
+        Ok(Self::new(ct::Environment::Passive(mech)))
+    }
+    /// The free body's position state (7,) `[o; w, x, y, z]` for a pose (4, 4).
+    #[staticmethod]
+    fn free_body_state<'py>(py: Python<'py>, pose: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
+        checked_vector(py, "state", &ct::Environment::free_body_state(&pose_arg(pose, "pose")?))
+    }
+    /// "fixed", "free_body" or "passive".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.name()
+    }
+    /// Length of the position state q.
+    #[getter]
+    fn nq(&self) -> usize {
+        self.inner.state_len().0
+    }
+    /// Length of the velocity state v.
+    #[getter]
+    fn nv(&self) -> usize {
+        self.inner.state_len().1
+    }
+    /// World pose (4, 4) of the contact body at position state `q`.
+    #[pyo3(signature = (q=None))]
+    fn body_pose<'py>(&mut self, py: Python<'py>, q: Option<&Bound<'py, PyAny>>) -> PyResult<Mat2<'py>> {
+        let q = match q {
+            Some(q) => self.state(q, None)?.0,
+            None => vec![0.0; self.inner.state_len().0],
+        };
+        let (e, d) = (&self.inner, &mut self.data);
+        let x = guard_ok(py, || e.body_pose(d, &q))?;
+        checked_pose(py, "body_pose", &x)
+    }
+    /// `(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4))` at state `(q, v)` and the point
+    /// `p` (3,): `aᵉ = Φᵉ fᶜ + bᵉ` at P, `vᵉ` the contact body's twist at P.
+    fn terms<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, v: &Bound<'py, PyAny>, p: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>, Mat2<'py>)> {
+        let (q, v) = self.state(q, Some(v))?;
+        let p = vec3(p, "p")?;
+        let (e, d) = (&self.inner, &mut self.data);
+        guard(py, || e.terms(d, &q, &v, &p))?;
+        let d = &self.data;
+        Ok((checked_matrix(py, "phi", &d.phi)?, checked_vector(py, "b", d.b.as_slice())?, checked_vector(py, "v", d.v.as_slice())?, checked_pose(py, "body_pose", &d.body_pose)?))
+    }
+    /// State rates `(q̇ (nq,), v̇ (nv,))` under the wrench `fc` (6,) that the robot exerts at
+    /// the point `p` (3,).
+    fn derivative<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, v: &Bound<'py, PyAny>, p: &Bound<'py, PyAny>, fc: &Bound<'py, PyAny>) -> PyResult<(Vec1<'py>, Vec1<'py>)> {
+        let (q, v) = self.state(q, Some(v))?;
+        let (p, fc) = (vec3(p, "p")?, vec6(fc, "fc")?);
+        let (nq, nv) = self.inner.state_len();
+        let (mut qdot, mut vdot) = (vec![0.0; nq], vec![0.0; nv]);
+        let (e, d) = (&self.inner, &mut self.data);
+        guard(py, || {
+            e.terms(d, &q, &v, &p)?;
+            e.derivative(d, &q, &v, &fc, &mut qdot, &mut vdot);
+            Ok::<(), ContactError>(())
+        })?;
+        Ok((checked_vector(py, "qdot", &qdot)?, checked_vector(py, "vdot", &vdot)?))
+    }
+    fn __repr__(&self) -> String {
+        let (nq, nv) = self.inner.state_len();
+        format!("Environment(kind='{}', nq={nq}, nv={nv})", self.kind())
+    }
+}
+

@@ -1,0 +1,371 @@
+//! `chaindyn.ContactSimulation`: a rigid arm or a compliant-wrist robot in contact with an
+//! environment under a hybrid controller (the core's contact simulator), and
+//! `ContactRecord`, its record as numpy arrays.
+
+use super::head;
+use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
+use super::model::{PyContact, PyEnvironment};
+use crate::arm::Arm;
+use crate::convert::checked_vector;
+use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
+use crate::errors::{contact_run_error, detached, guard, run_length_error};
+use chaindyn::contact as ct;
+use chaindyn::{RunLengthError, Vec6};
+use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+// --- the simulation ---------------------------------------------------------------------
+
+/// What a contact simulation recorded, one row per step (K rows; row 0 the initial state).
+/// Frozen; world coordinates, spatial 6-vectors at P.
+#[pyclass(module = "chaindyn", frozen)]
+pub(crate) struct ContactRecord {
+    #[pyo3(get)]
+    d: usize,
+    #[pyo3(get)]
+    t: Arr1,
+    #[pyo3(get)]
+    q: Arr2,
+    #[pyo3(get)]
+    qd: Arr2,
+    #[pyo3(get)]
+    env_q: Arr2,
+    #[pyo3(get)]
+    env_v: Arr2,
+    #[pyo3(get)]
+    fc: Arr2,
+    #[pyo3(get)]
+    f2c: Arr2,
+    #[pyo3(get)]
+    motion_error: Arr2,
+    #[pyo3(get)]
+    force_error: Arr2,
+    #[pyo3(get)]
+    drift: Arr1,
+    #[pyo3(get)]
+    separated: Py<PyArray1<bool>>,
+    #[pyo3(get)]
+    ee_q: Arr2,
+    #[pyo3(get)]
+    ee_v: Arr2,
+    #[pyo3(get)]
+    f_r: Arr2,
+    #[pyo3(get)]
+    applied: Arr2,
+    #[pyo3(get)]
+    tipped: Py<PyArray1<bool>>,
+}
+
+const CONTACT_CHANNELS: [&str; 16] =
+    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
+
+impl ContactRecord {
+    fn from_core(py: Python<'_>, r: &ct::Record) -> PyResult<Self> {
+        let k = r.len();
+        let rows = |v: &[f64], w: usize| -> PyResult<Arr2> { Ok(PyArray1::from_slice(py, v).reshape([k, w])?.unbind()) };
+        let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
+            let flat: Vec<f64> = v.iter().flat_map(|x| x.as_slice()[from..from + w].to_vec()).collect();
+            rows(&flat, w)
+        };
+        let d = r.d;
+        Ok(ContactRecord {
+            d,
+            t: out_vector(py, &r.t).unbind(),
+            q: rows(&r.q, r.n)?,
+            qd: rows(&r.qd, r.n)?,
+            env_q: rows(&r.env_q, r.nqe)?,
+            env_v: rows(&r.env_v, r.nve)?,
+            fc: six(&r.fc, 0, 6)?,
+            f2c: six(&r.f2c, 0, d)?,
+            motion_error: six(&r.motion_error, 0, 6 - d)?,
+            force_error: six(&r.force_error, 0, d)?,
+            drift: out_vector(py, &r.drift).unbind(),
+            separated: PyArray1::from_slice(py, &r.separated).unbind(),
+            ee_q: rows(&r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
+            ee_v: rows(&r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
+            f_r: six(&r.f_r, 0, 6)?,
+            applied: six(&r.applied, 0, 6)?,
+            tipped: PyArray1::from_slice(py, &r.tipped).unbind(),
+        })
+    }
+}
+
+#[pymethods]
+impl ContactRecord {
+    fn __len__(&self, py: Python<'_>) -> usize {
+        self.t.bind(py).shape()[0]
+    }
+    /// Every channel by name.
+    fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(slf.py());
+        for name in CONTACT_CHANNELS {
+            d.set_item(name, slf.getattr(name)?)?;
+        }
+        Ok(d)
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
+    }
+}
+
+/// A rigid arm (its tool origin is the contact point P) in contact with an environment under a
+/// hybrid controller, integrated with fixed-step RK4 and projected back onto the contact after
+/// every step. The simulation owns a copy of the controller.
+#[pyclass(module = "chaindyn")]
+pub(crate) struct ContactSimulation {
+    pub(crate) inner: ct::Simulation<Traj>,
+    d: usize,
+}
+
+impl ContactSimulation {
+    pub(crate) fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
+        Bound::new(py, ContactRecord::from_core(py, self.inner.record())?)
+    }
+}
+
+/// The simulation options and the environment's initial state, checked.
+#[allow(clippy::too_many_arguments)]
+fn sim_setup(
+    n: usize,
+    env: &ct::Environment,
+    env_q0: Option<&Bound<'_, PyAny>>,
+    env_v0: Option<&Bound<'_, PyAny>>,
+    dt: f64,
+    on_separation: &str,
+    project: bool,
+    posture: Option<&Bound<'_, PyAny>>,
+    projection_tol: f64,
+    projection_iterations: usize,
+    integrator: &str,
+) -> PyResult<(ct::SimOptions, Vec<f64>, Vec<f64>)> {
+    let (nqe, nve) = env.state_len();
+    let qe0 = match env_q0 {
+        Some(v) => {
+            let q = vector(v, "env_q0", nqe)?;
+            env.check_state("env_q0", &q).map_err(|e| PyValueError::new_err(e.to_string()))?;
+            q
+        }
+        None if matches!(env, ct::Environment::FreeBody { .. }) => return Err(PyValueError::new_err("env_q0: required for a free-body environment")),
+        None => vec![0.0; nqe],
+    };
+    let ve0 = env_v0.map(|v| vector(v, "env_v0", nve)).transpose()?.unwrap_or(vec![0.0; nve]);
+    let on_separation = named(ct::OnSeparation::parse(on_separation), "on_separation")?;
+    let integrator = named(ct::Integrator::parse(integrator), "integrator")?;
+    let posture = match posture {
+        None => None,
+        Some(p) => {
+            let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) =
+                p.extract().map_err(|_| PyTypeError::new_err("posture: expected a tuple (q_rest (n,), kp, kd)"))?;
+            Some(ct::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
+        }
+    };
+    let options = ct::SimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    Ok((options, qe0, ve0))
+}
+
+#[pymethods]
+impl ContactSimulation {
+    #[new]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        arm: PyRef<'_, Arm>,
+        environment: PyRef<'_, PyEnvironment>,
+        contact: PyRef<'_, PyContact>,
+        controller: PyRef<'_, PyHybridController>,
+        q0: &Bound<'_, PyAny>,
+        qd0: Option<&Bound<'_, PyAny>>,
+        env_q0: Option<&Bound<'_, PyAny>>,
+        env_v0: Option<&Bound<'_, PyAny>>,
+        dt: f64,
+        on_separation: &str,
+        project: bool,
+        posture: Option<&Bound<'_, PyAny>>,
+        projection_tol: f64,
+        projection_iterations: usize,
+        integrator: &str,
+    ) -> PyResult<Self> {
+        let model = arm.model().clone();
+        let n = model.dof();
+        let env = environment.inner.clone();
+        let d = contact.inner.d();
+        if controller.d != d {
+            return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
+        }
+        let q0 = vector(q0, "q0", n)?;
+        let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let ctrl = controller.inner.clone();
+        let contact = contact.inner.clone();
+        let inner = guard(py, || ct::Simulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
+        Ok(Self { inner, d })
+    }
+
+    /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
+    /// `wrist`; the end effector (pose `ee_pose` (4, 4), twist `ee_twist` [ṗ_E; ω_E] (6,)) is
+    /// the contacting body. The hybrid law commands the wrench on the end effector; the arm
+    /// produces it with an operational-space controller of its flange tracking the wrist's
+    /// flange target (critically damped, bandwidth `flange_bandwidth` rad/s, or
+    /// `flange_gains` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
+    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at `q0`, `qd0`; use `flange_reference()` and `set_arm_state()` to start it at the flange
+    /// target. Other arguments as for the rigid arm.
+    #[staticmethod]
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[allow(clippy::too_many_arguments)]
+    fn with_wrist(
+        py: Python<'_>,
+        arm: PyRef<'_, Arm>,
+        wrist: PyRef<'_, PyCompliantWrist>,
+        environment: PyRef<'_, PyEnvironment>,
+        contact: PyRef<'_, PyContact>,
+        controller: PyRef<'_, PyHybridController>,
+        q0: &Bound<'_, PyAny>,
+        ee_pose: &Bound<'_, PyAny>,
+        qd0: Option<&Bound<'_, PyAny>>,
+        ee_twist: Option<&Bound<'_, PyAny>>,
+        env_q0: Option<&Bound<'_, PyAny>>,
+        env_v0: Option<&Bound<'_, PyAny>>,
+        flange_bandwidth: f64,
+        flange_gains: Option<&Bound<'_, PyAny>>,
+        dt: f64,
+        on_separation: &str,
+        project: bool,
+        posture: Option<&Bound<'_, PyAny>>,
+        projection_tol: f64,
+        projection_iterations: usize,
+        integrator: &str,
+    ) -> PyResult<Self> {
+        let model = arm.model().clone();
+        let n = model.dof();
+        let env = environment.inner.clone();
+        let d = contact.inner.d();
+        if controller.d != d {
+            return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
+        }
+        let q0 = vector(q0, "q0", n)?;
+        let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let ee = pose_arg(ee_pose, "ee_pose")?;
+        let ee_v = ee_twist.filter(|v| !v.is_none()).map(|v| vec6(v, "ee_twist")).transpose()?.unwrap_or_else(Vec6::zeros);
+        let gains = match flange_gains.filter(|g| !g.is_none()) {
+            Some(g) => {
+                let g = vector(g, "flange_gains", 4)?;
+                ct::FlangeGains { kp: non_negative(g[0], "flange_gains kp")?, kd: non_negative(g[1], "flange_gains kd")?, kp_rot: non_negative(g[2], "flange_gains kp_rot")?, kd_rot: non_negative(g[3], "flange_gains kd_rot")? }
+            }
+            None => ct::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
+        };
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let robot = ct::WristRobot { wrist: wrist.inner.clone(), gains };
+        let ctrl = controller.inner.clone();
+        let contact = contact.inner.clone();
+        let inner = guard(py, || ct::Simulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
+        Ok(Self { inner, d })
+    }
+
+    /// The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
+    /// twist [ṗ; ω] (6,), classical acceleration (6,)); None for a rigid arm.
+    fn flange_reference<'py>(&mut self, py: Python<'py>) -> PyResult<Option<(Mat2<'py>, Vec1<'py>, Vec1<'py>)>> {
+        let sim = &mut self.inner;
+        let r = guard(py, || sim.flange_reference())?;
+        Ok(r.map(|m| (out_pose(py, &m.pose), out_vector(py, m.twist.as_slice()), out_vector(py, m.acc.as_slice()))))
+    }
+
+    /// Replace the arm's q (n,) and q̇ (n,, default zero); records nothing.
+    #[pyo3(signature = (q, qd=None))]
+    fn set_arm_state(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let n = self.inner.robot().dof();
+        let q = vector(q, "q", n)?;
+        let qd = qd.filter(|v| !v.is_none()).map(|v| vector(v, "qd", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let sim = &mut self.inner;
+        guard(py, || sim.set_arm_state(&q, &qd))
+    }
+
+    /// "rk4" or "euler" (semi-implicit).
+    #[getter]
+    fn integrator(&self) -> &'static str {
+        self.inner.options().integrator.name()
+    }
+
+    /// True for the compliant-wrist robot.
+    #[getter]
+    fn has_wrist(&self) -> bool {
+        self.inner.wrist().is_some()
+    }
+
+    /// Run round(duration / dt) steps with the GIL released (the initial state is recorded
+    /// first); returns the whole record. Raises SeparationError (with `.record`, `.time`,
+    /// `.step`, `.force`) when the unilateral contact separates (on_separation="stop"), or
+    /// SimulationError (with `.record`, `.time`, the cause chained) on another failure.
+    fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, ContactRecord>> {
+        let steps = RunLengthError::steps(duration, self.inner_dt()).map_err(run_length_error)?;
+        let sim = &mut self.inner;
+        let result = detached(py, || sim.run(steps))?;
+        let record = self.record_object(py)?;
+        match result {
+            Ok(()) => Ok(record),
+            Err(e) => Err(contact_run_error(py, e, record.into_any(), self.inner.time())),
+        }
+    }
+
+    /// Evaluate the current state without stepping: a dict with f2c (d,), fc (6,), a_r (6,),
+    /// a_e (6,), u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,), force_error (d,).
+    fn evaluate<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &mut self.inner;
+        let info = guard(py, || sim.evaluate())?;
+        let (d, k) = (self.d, 6 - self.d);
+        let out = PyDict::new(py);
+        out.set_item("f2c", checked_vector(py, "f2c", head(&info.solution.f2c, d))?)?;
+        out.set_item("fc", checked_vector(py, "fc", info.solution.fc.as_slice())?)?;
+        out.set_item("a_r", checked_vector(py, "a_r", info.solution.a_r.as_slice())?)?;
+        out.set_item("a_e", checked_vector(py, "a_e", info.solution.a_e.as_slice())?)?;
+        out.set_item("u_m", checked_vector(py, "u_m", head(&info.control.u_m, k))?)?;
+        out.set_item("u_f", checked_vector(py, "u_f", head(&info.control.u_f, d))?)?;
+        out.set_item("f_r", checked_vector(py, "f_r", info.control.f_r.as_slice())?)?;
+        out.set_item("motion_error", checked_vector(py, "motion_error", head(&info.control.motion_error, k))?)?;
+        out.set_item("force_error", checked_vector(py, "force_error", head(&info.force_error, d))?)?;
+        out.set_item("applied", checked_vector(py, "applied", info.applied.as_slice())?)?;
+        Ok(out)
+    }
+
+    /// Simulated time (s).
+    #[getter]
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+    /// Steps taken.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.steps()
+    }
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner_dt()
+    }
+    /// The state `[q; q̇; q_e; v_e]` (2n + nq_e + nv_e,).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+        out_vector(py, self.inner.state().as_slice())
+    }
+    /// The record so far (copied out on each access).
+    #[getter]
+    fn record<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
+        self.record_object(py)
+    }
+    /// A copy of the simulation's controller (with its integral).
+    #[getter]
+    fn controller(&self) -> PyHybridController {
+        PyHybridController { inner: self.inner.controller().clone(), d: self.d }
+    }
+    fn __repr__(&self) -> String {
+        format!("ContactSimulation(time={:.4}, dt={:?}, d={}, recorded={})", self.inner.time(), self.inner_dt(), self.d, self.inner.record().len())
+    }
+}
+
+impl ContactSimulation {
+    pub(crate) fn inner_dt(&self) -> f64 {
+        self.inner.options().dt
+    }
+}
+
