@@ -1,20 +1,20 @@
 //! `chaindyn.Arm`: one serial arm cut out of a URDF (the core `Model`) and its workspace
 //! (the core `Data`).
 
-use crate::convert::{Vec1, Mat2, checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
-use crate::convert::{batch_rows, out_pose, out_vector, pose, vector, vector_into};
-use crate::errors::{batch, guard, guard_ok};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
+use crate::convert::{batch_args, out_pose, out_vector, pose, vector, vector_into, Mat2, Vec1};
+use crate::errors::{batch, guard, guard_ok, IntoPyErr};
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
 use nalgebra::Vector3;
-use numpy::PyArray3;
+use numpy::ndarray::IntoDimension;
+use numpy::{PyArray, PyArray3};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping, PyType};
 use std::convert::Infallible;
 use std::path::PathBuf;
 use std::sync::Arc;
-
 
 /// A robot arm: a serial chain from a base link to a tip link of a URDF, with a base pose in
 /// the world, a tool frame on the tip link and gravity. See `Arm.from_urdf`.
@@ -75,6 +75,12 @@ fn options(
     Ok(opts)
 }
 
+/// Forward kinematics and the placement of every carried frame.
+fn link_placements(m: &Model, d: &mut Data, [q, ..]: &[Vec<f64>; 3]) {
+    alg::forward_kinematics(m, d, q);
+    alg::frame_placements(m, d);
+}
+
 impl Arm {
     fn new(model: Model) -> Arm {
         let data = Data::new(&model);
@@ -89,11 +95,46 @@ impl Arm {
 
     /// Check and convert the arguments `(object, name)` of a call into `self.args[..K]`
     /// (each of length n), in order.
+    #[inline(always)]
     fn load<const K: usize>(&mut self, objs: [(&Bound<'_, PyAny>, &str); K]) -> PyResult<()> {
         for (buf, (obj, name)) in self.args.iter_mut().zip(&objs) {
             vector_into(obj, name, buf)?;
         }
         Ok(())
+    }
+
+    /// One single-state call: the arguments checked into `self.args[..K]`, then `f` on the
+    /// model, the workspace and the arguments (a panic becomes a `ChaindynError`).
+    #[inline(always)]
+    fn call<const K: usize, T>(&mut self, py: Python<'_>, objs: [(&Bound<'_, PyAny>, &str); K], f: impl FnOnce(&Model, &mut Data, &[Vec<f64>; 3]) -> T) -> PyResult<T> {
+        self.load(objs)?;
+        let (m, d, args) = (&*self.model, &mut self.data, &self.args);
+        guard_ok(py, || f(m, d, args))
+    }
+
+    /// [`Arm::call`] for a core call that can fail (its error mapped as [`guard`] maps it).
+    #[inline(always)]
+    fn try_call<const K: usize, T, E: IntoPyErr>(&mut self, py: Python<'_>, objs: [(&Bound<'_, PyAny>, &str); K], f: impl FnOnce(&Model, &mut Data, &[Vec<f64>; 3]) -> Result<T, E>) -> PyResult<T> {
+        self.load(objs)?;
+        let (m, d, args) = (&*self.model, &mut self.data, &self.args);
+        guard(py, || f(m, d, args))
+    }
+
+    /// One batch call of `K` (B, n) arrays with the GIL released: `f(model, arguments, out)`
+    /// fills `out` (B · `width` values), returned as an array of `shape(B)` (a non-finite
+    /// entry a `DynamicsError` naming `name` and the row).
+    fn batch_call<'py, const K: usize, D: IntoDimension, E: IntoPyErr + Send>(
+        slf: &Bound<'py, Self>,
+        threads: Option<&Bound<'_, PyAny>>,
+        args: [(&Bound<'py, PyAny>, &str); K],
+        (name, width, shape): (&str, usize, impl FnOnce(usize) -> D),
+        f: impl Send + FnOnce(&Model, &[Vec<f64>; K], &mut [f64]) -> Result<(), E>,
+    ) -> PyResult<Bound<'py, PyArray<f64, D::Dim>>> {
+        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
+        let (threads, b, args) = batch_args(threads, args, model.dof())?;
+        let mut out = vec![0.0; b * width];
+        batch(py, threads, || f(&model, &args, &mut out))?;
+        checked_rows(py, name, out, b, shape(b))
     }
 }
 
@@ -195,22 +236,13 @@ impl Arm {
 
     /// Tool pose in the world (4, 4).
     fn fk<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || alg::forward_kinematics(m, d, &q))?;
+        self.call(py, [(q, "q")], |m, d, [q, ..]| alg::forward_kinematics(m, d, q))?;
         checked_pose(py, "tool_pose", &self.data.tool_pose)
     }
 
     /// World pose (4, 4) of every link the arm carries, by name.
     fn link_poses<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::forward_kinematics(m, d, &q);
-            alg::frame_placements(m, d);
-        })?;
+        self.call(py, [(q, "q")], link_placements)?;
         let out = PyDict::new(py);
         for (frame, x) in self.model.frames().iter().zip(&self.data.frame_poses) {
             out.set_item(&frame.name, out_pose(py, x))?;
@@ -221,46 +253,32 @@ impl Arm {
     /// World pose (4, 4) of one link.
     fn link_pose<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, name: &str) -> PyResult<Mat2<'py>> {
         self.load([(q, "q")])?;
-        let q = &self.args[0];
         let k = self
             .model
             .frame_index(name)
             .ok_or_else(|| PyValueError::new_err(format!("unknown link '{name}' (not carried by this arm)")))?;
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::forward_kinematics(m, d, &q);
-            alg::frame_placements(m, d);
-        })?;
+        self.call(py, [], link_placements)?;
         checked_pose(py, "link pose", &self.data.frame_poses[k])
     }
 
     /// Tool Jacobian (6, n), world-aligned at the tool origin, [linear; angular].
     fn jacobian<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::tool_jacobian(m, d, &q);
+        self.call(py, [(q, "q")], |m, d, [q, ..]| {
+            alg::tool_jacobian(m, d, q);
         })?;
         checked_matrix(py, "jacobian", &self.data.jacobian)
     }
 
     /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
     fn jdot_qdot<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q"), (qd, "qd")])?;
-        let [q, qd, _] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        let a = guard_ok(py, || alg::jdot_qdot(m, d, &q, &qd))?;
+        let a = self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::jdot_qdot(m, d, q, qd))?;
         checked_vector(py, "jdot_qdot", a.as_slice())
     }
 
     /// Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
     /// for q̈ = 0 (docs/theory.md §6).
     fn jdot_qdot_spatial<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q"), (qd, "qd")])?;
-        let [q, qd, _] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        let a = guard_ok(py, || alg::jdot_qdot_spatial(m, d, &q, &qd))?;
+        let a = self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::jdot_qdot_spatial(m, d, q, qd))?;
         checked_vector(py, "jdot_qdot_spatial", a.as_slice())
     }
 
@@ -272,44 +290,32 @@ impl Arm {
         qd: &Bound<'py, PyAny>,
         qdd: &Bound<'py, PyAny>,
     ) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q"), (qd, "qd"), (qdd, "qdd")])?;
-        let [q, qd, qdd] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::rnea(m, d, &q, &qd, &qdd);
+        self.call(py, [(q, "q"), (qd, "qd"), (qdd, "qdd")], |m, d, [q, qd, qdd]| {
+            alg::rnea(m, d, q, qd, qdd);
         })?;
         checked_vector(py, "tau", self.data.tau.as_slice())
     }
 
     /// Joint-space mass matrix D(q) (n, n), full and symmetric.
     fn mass_matrix<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::crba(m, d, &q);
+        self.call(py, [(q, "q")], |m, d, [q, ..]| {
+            alg::crba(m, d, q);
         })?;
         checked_matrix(py, "mass_matrix", &self.data.mass)
     }
 
     /// Nonlinear effects C(q, q̇) = RNEA(q, q̇, 0) (n,): Coriolis, centrifugal and gravity.
     fn nonlinear_effects<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q"), (qd, "qd")])?;
-        let [q, qd, _] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::nonlinear_effects(m, d, &q, &qd);
+        self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| {
+            alg::nonlinear_effects(m, d, q, qd);
         })?;
         checked_vector(py, "nonlinear_effects", self.data.nle.as_slice())
     }
 
     /// Gravity torques G(q) = RNEA(q, 0, 0) (n,).
     fn gravity_torques<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        guard_ok(py, || {
-            alg::gravity_torques(m, d, &q);
+        self.call(py, [(q, "q")], |m, d, [q, ..]| {
+            alg::gravity_torques(m, d, q);
         })?;
         checked_vector(py, "gravity_torques", self.data.g.as_slice())
     }
@@ -322,10 +328,7 @@ impl Arm {
         qd: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
     ) -> PyResult<Vec1<'py>> {
-        self.load([(q, "q"), (qd, "qd"), (tau, "tau")])?;
-        let [q, qd, tau] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        guard(py, || alg::forward_dynamics(m, d, &q, &qd, &tau).map(|_| ()))?;
+        self.try_call(py, [(q, "q"), (qd, "qd"), (tau, "tau")], |m, d, [q, qd, tau]| alg::forward_dynamics(m, d, q, qd, tau).map(|_| ()))?;
         checked_vector(py, "qdd", self.data.qdd.as_slice())
     }
 
@@ -333,27 +336,20 @@ impl Arm {
     /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (docs/theory.md §6, spatial,
     /// world-aligned). Raises DynamicsError if D is singular.
     fn op_space<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
-        self.load([(q, "q"), (qd, "qd")])?;
-        let [q, qd, _] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        let (phi, b) = guard(py, || alg::op_space(m, d, &q, &qd).map(|(phi, b)| (*phi, *b)))?;
+        let (phi, b) = self.try_call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::op_space(m, d, q, qd).map(|(phi, b)| (*phi, *b)))?;
         Ok((checked_matrix(py, "phi", &phi)?, checked_vector(py, "b", b.as_slice())?))
     }
 
     /// Kinetic energy ½ q̇ᵀ D q̇ (float).
     fn kinetic_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<f64> {
-        self.load([(q, "q"), (qd, "qd")])?;
-        let [q, qd, _] = &self.args;
-        let (m, d) = (&self.model, &mut self.data);
-        checked_scalar(py, "kinetic_energy", guard_ok(py, || alg::kinetic_energy(m, d, &q, &qd))?)
+        let e = self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::kinetic_energy(m, d, q, qd))?;
+        checked_scalar(py, "kinetic_energy", e)
     }
 
     /// Potential energy −Σ mᵢ gᵀ cᵢ of the moving bodies (float), zero at the world origin.
     fn potential_energy(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>) -> PyResult<f64> {
-        self.load([(q, "q")])?;
-        let q = &self.args[0];
-        let (m, d) = (&self.model, &mut self.data);
-        checked_scalar(py, "potential_energy", guard_ok(py, || alg::potential_energy(m, d, &q))?)
+        let e = self.call(py, [(q, "q")], |m, d, [q, ..]| alg::potential_energy(m, d, q))?;
+        checked_scalar(py, "potential_energy", e)
     }
 
     /// Forward dynamics of B states: q, qd, tau (B, n) → q̈ (B, n); row b is exactly
@@ -369,13 +365,10 @@ impl Arm {
         tau: &Bound<'py, PyAny>,
         threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Mat2<'py>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
-        let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
-        let mut qdd = vec![0.0; b * n];
-        batch(py, threads, || chaindyn::batch::forward_dynamics(&model, &q, &qd, &tau, &mut qdd))?;
-        checked_rows(py, "qdd", qdd, b, [b, n])
+        let n = slf.try_borrow()?.model.dof();
+        Self::batch_call(slf, threads, [(q, "q"), (qd, "qd"), (tau, "tau")], ("qdd", n, |b| [b, n]), |model, [q, qd, tau], qdd| {
+            chaindyn::batch::forward_dynamics(model, q, qd, tau, qdd)
+        })
     }
 
     /// Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
@@ -388,16 +381,11 @@ impl Arm {
         qdd: &Bound<'py, PyAny>,
         threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Mat2<'py>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
-        let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q, qd, qdd]) = batch_rows([(q, "q"), (qd, "qd"), (qdd, "qdd")], n)?;
-        let mut tau = vec![0.0; b * n];
-        batch(py, threads, || {
-            chaindyn::batch::rnea(&model, &q, &qd, &qdd, &mut tau);
+        let n = slf.try_borrow()?.model.dof();
+        Self::batch_call(slf, threads, [(q, "q"), (qd, "qd"), (qdd, "qdd")], ("tau", n, |b| [b, n]), |model, [q, qd, qdd], tau| {
+            chaindyn::batch::rnea(model, q, qd, qdd, tau);
             Ok::<_, Infallible>(())
-        })?;
-        checked_rows(py, "tau", tau, b, [b, n])
+        })
     }
 
     /// Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
@@ -405,16 +393,11 @@ impl Arm {
     /// `forward_dynamics_batch`.
     #[pyo3(signature = (q, threads=None))]
     fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
-        let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q]) = batch_rows([(q, "q")], n)?;
-        let mut mass = vec![0.0; b * n * n];
-        batch(py, threads, || {
-            chaindyn::batch::crba(&model, &q, &mut mass);
+        let n = slf.try_borrow()?.model.dof();
+        Self::batch_call(slf, threads, [(q, "q")], ("mass_matrix", n * n, |b| [b, n, n]), |model, [q], mass| {
+            chaindyn::batch::crba(model, q, mass);
             Ok::<_, Infallible>(())
-        })?;
-        checked_rows(py, "mass_matrix", mass, b, [b, n, n])
+        })
     }
 
     fn __repr__(&self) -> String {

@@ -3,20 +3,16 @@
 //! references `PoseReference`, `WrenchReference` and `Schedule`; its diagnostics
 //! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
 
-use crate::convert::{checked_pose, checked_vector};
+use crate::convert::{checked_pose, checked_vector, Arr1, Arr2, Mat2, Vec1};
 use crate::convert::{finite, named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
 use chaindyn::{ClosedChainError, Vec6};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
-type Vec1<'py> = Bound<'py, PyArray1<f64>>;
-type Mat2<'py> = Bound<'py, PyArray2<f64>>;
-type Arr1 = Py<PyArray1<f64>>;
-type Arr2 = Py<PyArray2<f64>>;
 
 fn fmt6(v: &Vec6) -> String {
     format!("[{}]", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "))

@@ -518,6 +518,14 @@ pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize
     Ok((b.map_or(0, |(b, _)| b), out))
 }
 
+/// The checked arguments of a batch call: its `threads` (as [`threads`]), then its `K` (B, n)
+/// arrays (as [`batch_rows`]); returns `(threads, B, values)`.
+pub fn batch_args<const K: usize>(threads: Option<&Bound<'_, PyAny>>, args: [(&Bound<'_, PyAny>, &str); K], n: usize) -> PyResult<(Option<std::num::NonZeroUsize>, usize, [Vec<f64>; K])> {
+    let threads = self::threads(threads)?;
+    let (b, values) = batch_rows(args, n)?;
+    Ok((threads, b, values))
+}
+
 /// The `threads` argument of a batch: `None` (every core) or an integer from 1 to
 /// `chaindyn::batch::max_threads()` (4 × the available cores); an integer too large for 64
 /// bits is refused like any other beyond the cap.
@@ -560,6 +568,30 @@ pub fn checked_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, name
         return Err(crate::errors::indexed(py, err, "row", "row", row));
     }
     out_rows(py, values, shape)
+}
+
+/// `k` rows of `width` values (row-major) as a (k, width) array: a channel of a record.
+pub fn record_rows(py: Python<'_>, values: &[f64], k: usize, width: usize) -> PyResult<Arr2> {
+    use numpy::PyArrayMethods;
+    Ok(PyArray1::from_slice(py, values).reshape([k, width])?.unbind())
+}
+
+/// Every channel of a record object by name (the arrays themselves, not copies).
+pub fn channels<'py, T: pyo3::PyClass>(record: &Bound<'py, T>, names: &[&str]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let d = pyo3::types::PyDict::new(record.py());
+    for name in names {
+        d.set_item(name, record.as_any().getattr(name)?)?;
+    }
+    Ok(d)
+}
+
+/// Named computed vectors as a dict of (n,) arrays, each checked as [`checked_vector`].
+pub fn checked_vectors<'py>(py: Python<'py>, entries: &[(&str, &[f64])]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let d = pyo3::types::PyDict::new(py);
+    for (name, values) in entries {
+        d.set_item(name, checked_vector(py, name, values)?)?;
+    }
+    Ok(d)
 }
 
 /// Row-major values as a C-ordered float64 array of `shape` (the values are moved, not copied).

@@ -3,8 +3,8 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{Vec1, Arr1, Arr2, checked_matrix, checked_pose, checked_rows, checked_vector};
-use crate::convert::{batch_rows, indices, matrix, named, out_matrix, out_pose, vector};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -525,8 +525,7 @@ impl DualArm {
     ) -> PyResult<DualArmDynamics> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
+        let (threads, b, [q, qd, tau]) = batch_args(threads, [(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
         let (mut qdd, mut eps, mut y, mut f1, mut f2) = (vec![0.0; b * n], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6]);
         batch(py, threads, || {
             let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };

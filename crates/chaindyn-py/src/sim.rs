@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{Arr1, Arr2, batch_rows, named, out_rows, out_vector, positive, vector};
+use crate::convert::{batch_args, channels, named, out_rows, out_vector, positive, record_rows, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
@@ -131,7 +131,7 @@ const CHANNELS: [&str; 16] = [
 impl SimulationRecord {
     pub(crate) fn from_core(py: Python<'_>, r: &Record) -> PyResult<Self> {
         let k = r.len();
-        let rows = |v: &[f64], w: usize| -> PyResult<Arr2> { Ok(PyArray1::from_slice(py, v).reshape([k, w])?.unbind()) };
+        let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let col = |v: &[f64]| out_vector(py, v).unbind();
         Ok(SimulationRecord {
             dof: r.dof,
@@ -164,11 +164,7 @@ impl SimulationRecord {
 
     /// Every channel by name (the arrays themselves, not copies).
     fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(slf.py());
-        for name in CHANNELS {
-            d.set_item(name, slf.getattr(name)?)?;
-        }
-        Ok(d)
+        channels(slf, &CHANNELS)
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
@@ -294,15 +290,14 @@ impl Simulation {
         };
         let n = plant.dof();
         let steps = RunLengthError::steps(duration, options.dt).map_err(run_length_error)?;
-        let threads = crate::convert::threads(threads)?;
-        let (b, q0, qd0) = match qd0 {
+        let (threads, b, q0, qd0) = match qd0 {
             Some(qd0) => {
-                let (b, [q0, qd0]) = batch_rows([(q0, "q0"), (qd0, "qd0")], n)?;
-                (b, q0, qd0)
+                let (threads, b, [q0, qd0]) = batch_args(threads, [(q0, "q0"), (qd0, "qd0")], n)?;
+                (threads, b, q0, qd0)
             }
             None => {
-                let (b, [q0]) = batch_rows([(q0, "q0")], n)?;
-                (b, q0, vec![0.0; b * n])
+                let (threads, b, [q0]) = batch_args(threads, [(q0, "q0")], n)?;
+                (threads, b, q0, vec![0.0; b * n])
             }
         };
         // The B records, held at once and stacked, must fit together.

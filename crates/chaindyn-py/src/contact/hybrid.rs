@@ -4,7 +4,7 @@
 
 use super::{change_of_basis, head, mat3, mat6, padded, sc_t2};
 use crate::control::PoseReference;
-use crate::convert::{checked_matrix, checked_pose, checked_vector};
+use crate::convert::{checked_matrix, checked_pose, checked_vector, checked_vectors};
 use crate::convert::{finite, named, non_negative, out_vector, pose as pose_arg, vec3, vec6, vector, Mat2, Vec1};
 use crate::errors::{guard, guard_ok};
 use chaindyn::contact::{self as ct, Trajectory};
@@ -277,12 +277,12 @@ impl PyHybridController {
         let geom = ct::ContactGeometry { frame, sc, t2: ct::Subspace::from_column_major(cb.t2().clone_owned().as_slice()) };
         let out = guard_ok(py, || self.inner.control_moving(t, &robot, &geom, &v_e, &cb))?;
         let k = 6 - self.d;
-        let d = PyDict::new(py);
-        d.set_item("u_m", checked_vector(py, "u_m", head(&out.u_m, k))?)?;
-        d.set_item("u_f", checked_vector(py, "u_f", head(&out.u_f, self.d))?)?;
-        d.set_item("f_r", checked_vector(py, "f_r", out.f_r.as_slice())?)?;
-        d.set_item("motion_error", checked_vector(py, "motion_error", head(&out.motion_error, k))?)?;
-        Ok(d)
+        checked_vectors(py, &[
+            ("u_m", head(&out.u_m, k)),
+            ("u_f", head(&out.u_f, self.d)),
+            ("f_r", out.f_r.as_slice()),
+            ("motion_error", head(&out.motion_error, k)),
+        ])
     }
     /// Outer loop: `∫ += dt (f2_d(t) − f2c)` for a measured `f2c` (d,).
     fn update_integral(&mut self, t: f64, dt: f64, f2c: &Bound<'_, PyAny>) -> PyResult<()> {

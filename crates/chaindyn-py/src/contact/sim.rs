@@ -6,12 +6,12 @@ use super::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
-use crate::convert::checked_vector;
+use crate::convert::{channels, checked_vectors, record_rows};
 use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
 use crate::errors::{contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -64,7 +64,7 @@ const CONTACT_CHANNELS: [&str; 16] =
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &ct::Record) -> PyResult<Self> {
         let k = r.len();
-        let rows = |v: &[f64], w: usize| -> PyResult<Arr2> { Ok(PyArray1::from_slice(py, v).reshape([k, w])?.unbind()) };
+        let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
             let flat: Vec<f64> = v.iter().flat_map(|x| x.as_slice()[from..from + w].to_vec()).collect();
             rows(&flat, w)
@@ -99,11 +99,7 @@ impl ContactRecord {
     }
     /// Every channel by name.
     fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(slf.py());
-        for name in CONTACT_CHANNELS {
-            d.set_item(name, slf.getattr(name)?)?;
-        }
-        Ok(d)
+        channels(slf, &CONTACT_CHANNELS)
     }
     fn __repr__(&self, py: Python<'_>) -> String {
         format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
@@ -123,6 +119,30 @@ impl ContactSimulation {
     pub(crate) fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
         Bound::new(py, ContactRecord::from_core(py, self.inner.record())?)
     }
+}
+
+/// What both robots' simulations start from: copies of the arm's model (n joints) and of the
+/// environment, d (the contact's, which the controller's must match) and the arm's q0, qd0.
+struct Start {
+    model: chaindyn::Model,
+    n: usize,
+    env: ct::Environment,
+    d: usize,
+    q0: Vec<f64>,
+    qd0: Vec<f64>,
+}
+
+fn start(arm: &Arm, environment: &PyEnvironment, contact: &PyContact, controller: &PyHybridController, q0: &Bound<'_, PyAny>, qd0: Option<&Bound<'_, PyAny>>) -> PyResult<Start> {
+    let model = arm.model().clone();
+    let n = model.dof();
+    let env = environment.inner.clone();
+    let d = contact.inner.d();
+    if controller.d != d {
+        return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
+    }
+    let q0 = vector(q0, "q0", n)?;
+    let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+    Ok(Start { model, n, env, d, q0, qd0 })
 }
 
 /// The simulation options and the environment's initial state, checked.
@@ -188,15 +208,7 @@ impl ContactSimulation {
         projection_iterations: usize,
         integrator: &str,
     ) -> PyResult<Self> {
-        let model = arm.model().clone();
-        let n = model.dof();
-        let env = environment.inner.clone();
-        let d = contact.inner.d();
-        if controller.d != d {
-            return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
-        }
-        let q0 = vector(q0, "q0", n)?;
-        let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
@@ -238,15 +250,7 @@ impl ContactSimulation {
         projection_iterations: usize,
         integrator: &str,
     ) -> PyResult<Self> {
-        let model = arm.model().clone();
-        let n = model.dof();
-        let env = environment.inner.clone();
-        let d = contact.inner.d();
-        if controller.d != d {
-            return Err(PyValueError::new_err(format!("controller: it regulates d = {} force coordinates, the contact has d = {d}", controller.d)));
-        }
-        let q0 = vector(q0, "q0", n)?;
-        let qd0 = qd0.map(|v| vector(v, "qd0", n)).transpose()?.unwrap_or(vec![0.0; n]);
+        let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let ee = pose_arg(ee_pose, "ee_pose")?;
         let ee_v = ee_twist.filter(|v| !v.is_none()).map(|v| vec6(v, "ee_twist")).transpose()?.unwrap_or_else(Vec6::zeros);
         let gains = match flange_gains.filter(|g| !g.is_none()) {
@@ -315,18 +319,19 @@ impl ContactSimulation {
         let sim = &mut self.inner;
         let info = guard(py, || sim.evaluate())?;
         let (d, k) = (self.d, 6 - self.d);
-        let out = PyDict::new(py);
-        out.set_item("f2c", checked_vector(py, "f2c", head(&info.solution.f2c, d))?)?;
-        out.set_item("fc", checked_vector(py, "fc", info.solution.fc.as_slice())?)?;
-        out.set_item("a_r", checked_vector(py, "a_r", info.solution.a_r.as_slice())?)?;
-        out.set_item("a_e", checked_vector(py, "a_e", info.solution.a_e.as_slice())?)?;
-        out.set_item("u_m", checked_vector(py, "u_m", head(&info.control.u_m, k))?)?;
-        out.set_item("u_f", checked_vector(py, "u_f", head(&info.control.u_f, d))?)?;
-        out.set_item("f_r", checked_vector(py, "f_r", info.control.f_r.as_slice())?)?;
-        out.set_item("motion_error", checked_vector(py, "motion_error", head(&info.control.motion_error, k))?)?;
-        out.set_item("force_error", checked_vector(py, "force_error", head(&info.force_error, d))?)?;
-        out.set_item("applied", checked_vector(py, "applied", info.applied.as_slice())?)?;
-        Ok(out)
+        let (solution, control) = (&info.solution, &info.control);
+        checked_vectors(py, &[
+            ("f2c", head(&solution.f2c, d)),
+            ("fc", solution.fc.as_slice()),
+            ("a_r", solution.a_r.as_slice()),
+            ("a_e", solution.a_e.as_slice()),
+            ("u_m", head(&control.u_m, k)),
+            ("u_f", head(&control.u_f, d)),
+            ("f_r", control.f_r.as_slice()),
+            ("motion_error", head(&control.motion_error, k)),
+            ("force_error", head(&info.force_error, d)),
+            ("applied", info.applied.as_slice()),
+        ])
     }
 
     /// Simulated time (s).
