@@ -2,14 +2,13 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
+use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, ArmSpec, PoseSpec, ScenarioError};
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
 use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Shipped environment models, by name.
@@ -19,7 +18,8 @@ pub const SHIPPED_ENVIRONMENTS: &[(&str, &str)] = &[("spring_plate", include_str
 #[serde(deny_unknown_fields)]
 pub struct ContactScenario {
     pub simulation: ContactSimulationSpec,
-    pub robot: RobotSpec,
+    /// The arm in contact (an [`ArmSpec`] with optional posture gains, no name).
+    pub robot: ArmSpec,
     pub environment: EnvironmentSpec,
     pub contact: ContactSpec,
     #[serde(default)]
@@ -54,30 +54,6 @@ fn log_rate() -> f64 {
 }
 fn stop() -> String {
     "stop".into()
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RobotSpec {
-    #[serde(default)]
-    pub model: Option<String>,
-    #[serde(default)]
-    pub urdf: Option<String>,
-    pub tip: String,
-    #[serde(default)]
-    pub base: Option<String>,
-    #[serde(default)]
-    pub base_pose: PoseSpec,
-    #[serde(default)]
-    pub tool_pose: PoseSpec,
-    #[serde(default)]
-    pub locked: BTreeMap<String, f64>,
-    pub q0: Vec<f64>,
-    /// Null-space posture gains (redundant arms); the posture is `q0`.
-    #[serde(default)]
-    pub posture_kp: Option<f64>,
-    #[serde(default)]
-    pub posture_kd: Option<f64>,
 }
 
 /// `kind = "fixed" | "free_body" | "passive"`.
@@ -203,19 +179,10 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let mut warnings = Vec::new();
     let on_separation = OnSeparation::parse(&s.simulation.on_separation).map_err(|e| format!("simulation.on_separation: {e}"))?;
     let r = &s.robot;
-    let mut opts = ArmOptions::new(r.tip.clone()).base_pose(pose(&r.base_pose, "robot.base_pose")?).tool_pose(pose(&r.tool_pose, "robot.tool_pose")?);
-    opts.base_link = r.base.clone();
-    for (k, v) in &r.locked {
-        bounded(*v, &format!("robot.locked.{k}"))?;
+    if r.name.is_some() {
+        return Err("robot.name: not a key of a contact scenario's robot (it is logged as \"robot\")".into());
     }
-    opts.locked = r.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-    let robot = load_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
-    if r.q0.len() != robot.dof() {
-        return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), r.q0.len()));
-    }
-    for (k, v) in r.q0.iter().enumerate() {
-        bounded(*v, &format!("robot.q0[{k}]"))?;
-    }
+    let robot = r.load("robot", dir)?;
     let e = &s.environment;
     let env_pose = pose(&e.pose, "environment.pose")?;
     let env = match e.kind.as_str() {

@@ -92,9 +92,12 @@ impl PoseSpec {
     }
 }
 
+/// One arm: an `[[arm]]` table of a two-arm scenario, or the `[robot]` table of a contact
+/// scenario (which takes the posture gains and no name).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArmSpec {
+    /// Two-arm scenarios: the arm's name (default `arm1`, `arm2`).
     #[serde(default)]
     pub name: Option<String>,
     /// A shipped model name (`panda`, `ur5`) …
@@ -113,6 +116,32 @@ pub struct ArmSpec {
     #[serde(default)]
     pub locked: BTreeMap<String, f64>,
     pub q0: Vec<f64>,
+    /// Contact scenarios: null-space posture gains (redundant arms); the posture is `q0`.
+    #[serde(default)]
+    pub posture_kp: Option<f64>,
+    #[serde(default)]
+    pub posture_kd: Option<f64>,
+}
+
+impl ArmSpec {
+    /// The arm's model (from a shipped description or a URDF file relative to `dir`), with
+    /// its poses, locked joints and `q0` checked; `what` names the table in errors.
+    pub(crate) fn load(&self, what: &str, dir: &Path) -> Result<Model, String> {
+        let mut opts = ArmOptions::new(self.tip.clone()).base_pose(pose(&self.base_pose, &format!("{what}.base_pose"))?).tool_pose(pose(&self.tool_pose, &format!("{what}.tool_pose"))?);
+        opts.base_link = self.base.clone();
+        for (k, v) in &self.locked {
+            bounded(*v, &format!("{what}.locked.{k}"))?;
+        }
+        opts.locked = self.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
+        let model = load_model(&self.model, &self.urdf, &opts, dir, what, SHIPPED_MODELS)?;
+        if self.q0.len() != model.dof() {
+            return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), self.q0.len()));
+        }
+        for (k, v) in self.q0.iter().enumerate() {
+            bounded(*v, &format!("{what}.q0[{k}]"))?;
+        }
+        Ok(model)
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -616,20 +645,12 @@ fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), Stri
     let what = format!("arm[{index}]");
     let name = spec.name.clone().unwrap_or_else(|| format!("arm{}", index + 1));
     check_name(&name, &format!("{what}.name"))?;
-    let mut opts = ArmOptions::new(spec.tip.clone()).base_pose(pose(&spec.base_pose, &format!("{what}.base_pose"))?).tool_pose(pose(&spec.tool_pose, &format!("{what}.tool_pose"))?);
-    opts.base_link = spec.base.clone();
-    for (k, v) in &spec.locked {
-        bounded(*v, &format!("{what}.locked.{k}"))?;
+    for (key, given) in [("posture_kp", spec.posture_kp), ("posture_kd", spec.posture_kd)] {
+        if given.is_some() {
+            return Err(format!("{what}.{key}: not an arm key in a two-arm scenario (the posture gains are controller.posture_kp and controller.posture_kd)"));
+        }
     }
-    opts.locked = spec.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-    let model = load_model(&spec.model, &spec.urdf, &opts, dir, &what, SHIPPED_MODELS)?;
-    if spec.q0.len() != model.dof() {
-        return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), spec.q0.len()));
-    }
-    for (k, v) in spec.q0.iter().enumerate() {
-        bounded(*v, &format!("{what}.q0[{k}]"))?;
-    }
-    Ok((name, model))
+    Ok((name, spec.load(&what, dir)?))
 }
 
 fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {

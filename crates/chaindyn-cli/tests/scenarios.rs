@@ -372,3 +372,23 @@ fn names_and_core_checks_are_refused_by_key() {
     let e = dual_err(&edit(DEFAULT_SCENARIO, "kind = \"minimum_jerk\"", "kind = \"spline\""));
     has(&e, &["reference.pose.kind: expected \"hold\", \"minimum_jerk\" or \"sinusoid\", got \"spline\""]);
 }
+
+/// `[[arm]]` and `[robot]` are one table definition: the keys of the other kind of scenario are
+/// refused by name, and an arm's errors read the same in both.
+#[test]
+fn arm_and_robot_tables_share_one_definition() {
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "name = \"arm2\"\n", "name = \"arm2\"\nposture_kp = 3.0\n"));
+    has(&e, &["arm[1].posture_kp", "controller.posture_kp"]);
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "name = \"arm1\" ", "posture_kd = 1.0\nname = \"arm1\" "));
+    has(&e, &["arm[0].posture_kd", "two-arm"]);
+    let plate = plate();
+    has(&contact_err(&edit(&plate, "\n[robot]\n", "\n[robot]\nname = \"r\"\n")), &["robot.name", "not a key"]);
+    // The same checks, named after the table.
+    has(&dual_err(&edit(DEFAULT_SCENARIO, "q0 = [0.000403,", "q0 = [0.0]\nunused = [0.000403,")), &["unused"]);
+    has(&dual_err(&edit(DEFAULT_SCENARIO, "q0 = [0.000403, -0.245792, -0.000250, -2.149647, 0.000492, 3.474652, 0.784872]", "q0 = [0.0]")), &["arm[0].q0", "expected 7 joint values", "got 1"]);
+    has(&dual_err(&edit(DEFAULT_SCENARIO, "panda_finger_joint1 = 0.02,", "panda_finger_joint1 = nan,")), &["arm[0].locked.panda_finger_joint1"]);
+    has(&contact_err(&edit(&plate, "panda_finger_joint1 = 0.02,", "panda_finger_joint1 = nan,")), &["robot.locked.panda_finger_joint1"]);
+    has(&contact_err(&edit(&plate, "\n[robot]\n", "\n[robot]\nbase_pose = { xyz = [nan, 0, 0] }\n")), &["robot.base_pose"]);
+    has(&contact_err(&edit(&plate, "model = \"panda\"\ntip", "model = \"nope\"\ntip")), &["robot.model", "unknown shipped model \"nope\""]);
+    has(&dual_err(&edit(DEFAULT_SCENARIO, "model = \"panda\" ", "model = \"nope\" ")), &["arm[0].model", "unknown shipped model \"nope\""]);
+}
