@@ -361,8 +361,61 @@ fn wrenches(obj: &Bound<'_, PyAny>) -> PyResult<[Vec6; 2]> {
     Ok([vec6(&obj.get_item(0)?, "f1")?, vec6(&obj.get_item(1)?, "f2")?])
 }
 
-#[pymethods]
-impl DecoupledController {
+/// The `#[pymethods]` block of `DecoupledController`: for each `name, set_name;` of `vector`
+/// a (6,) gain property `name` of the controller's gains (set with a float or a (6,) array,
+/// finite and ≥ 0), for each of `scalar` a float gain (finite and ≥ 0), then the other
+/// methods as written. (pyo3 takes one `#[pymethods]` block per class, and does not look
+/// into macros inside it, so the block is written by the macro as a whole.)
+macro_rules! decoupled_controller_methods {
+    (
+        vector: [$($(#[doc = $vdoc:literal])* $v:ident, $set_v:ident;)*]
+        scalar: [$($s:ident, $set_s:ident;)*]
+        { $($rest:tt)* }
+    ) => {
+        #[pymethods]
+        impl DecoupledController {
+            $(
+                $(#[doc = $vdoc])*
+                #[getter]
+                fn $v<'py>(&self, py: Python<'py>) -> Vec1<'py> {
+                    out_vector(py, self.inner.gains.$v.as_slice())
+                }
+                #[setter]
+                fn $set_v(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
+                    self.inner.gains.$v = gain6(k, stringify!($v))?;
+                    Ok(())
+                }
+            )*
+            $(
+                #[getter]
+                fn $s(&self) -> f64 {
+                    self.inner.gains.$s
+                }
+                #[setter]
+                fn $set_s(&mut self, k: f64) -> PyResult<()> {
+                    self.inner.gains.$s = non_negative(k, stringify!($s))?;
+                    Ok(())
+                }
+            )*
+            $($rest)*
+        }
+    };
+}
+
+decoupled_controller_methods! {
+vector: [
+    /// Pose gain (6,), [linear; angular]. Set with a float or a (6,) array.
+    kp, set_kp;
+    /// Twist gain (6,).
+    kd, set_kd;
+    /// Internal-wrench integral gain (6,).
+    ki, set_ki;
+]
+scalar: [
+    posture_kp, set_posture_kp;
+    posture_kd, set_posture_kd;
+]
+{
     #[new]
     #[pyo3(signature = (model, reduction="object", *, q0, kp=None, kd=None, ki=None, posture_kp=None, posture_kd=None, pose=None, eps=None, c1=None))]
     #[allow(clippy::too_many_arguments)]
@@ -445,59 +498,6 @@ impl DecoupledController {
     #[getter]
     fn model(&self) -> DualArm {
         DualArm::from_model(self.inner.model().clone())
-    }
-
-    /// Pose gain (6,), [linear; angular]. Set with a float or a (6,) array.
-    #[getter]
-    fn kp<'py>(&self, py: Python<'py>) -> Vec1<'py> {
-        out_vector(py, self.inner.gains.kp.as_slice())
-    }
-    #[setter]
-    fn set_kp(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.gains.kp = gain6(k, "kp")?;
-        Ok(())
-    }
-
-    /// Twist gain (6,).
-    #[getter]
-    fn kd<'py>(&self, py: Python<'py>) -> Vec1<'py> {
-        out_vector(py, self.inner.gains.kd.as_slice())
-    }
-    #[setter]
-    fn set_kd(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.gains.kd = gain6(k, "kd")?;
-        Ok(())
-    }
-
-    /// Internal-wrench integral gain (6,).
-    #[getter]
-    fn ki<'py>(&self, py: Python<'py>) -> Vec1<'py> {
-        out_vector(py, self.inner.gains.ki.as_slice())
-    }
-    #[setter]
-    fn set_ki(&mut self, k: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.gains.ki = gain6(k, "ki")?;
-        Ok(())
-    }
-
-    #[getter]
-    fn posture_kp(&self) -> f64 {
-        self.inner.gains.posture_kp
-    }
-    #[setter]
-    fn set_posture_kp(&mut self, k: f64) -> PyResult<()> {
-        self.inner.gains.posture_kp = non_negative(k, "posture_kp")?;
-        Ok(())
-    }
-
-    #[getter]
-    fn posture_kd(&self) -> f64 {
-        self.inner.gains.posture_kd
-    }
-    #[setter]
-    fn set_posture_kd(&mut self, k: f64) -> PyResult<()> {
-        self.inner.gains.posture_kd = non_negative(k, "posture_kd")?;
-        Ok(())
     }
 
     /// Targets (len(selection),) of the selected joints; their q0 values by default.
@@ -627,6 +627,7 @@ impl DecoupledController {
             self.c1().__repr__()
         )
     }
+}
 }
 
 /// No torque at all, for a simulation of the free closed chain.

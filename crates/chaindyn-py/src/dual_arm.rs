@@ -154,6 +154,11 @@ pub struct DualArmTerms {
     h_c: Arr1,
 }
 
+/// A held array as a Python object (for `repr_fields`).
+fn any<'py, T>(py: Python<'py>, a: &Py<T>) -> Bound<'py, PyAny> {
+    a.bind(py).clone().into_any()
+}
+
 fn pair<'py, T>(py: Python<'py>, x: &[Py<T>; 2]) -> Vec<Bound<'py, T>> {
     x.iter().map(|a| a.bind(py).clone()).collect()
 }
@@ -208,8 +213,7 @@ impl DualArmTerms {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         let l2 = |x: &[Arr2; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         let l1 = |x: &[Arr1; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         repr_fields(py, "DualArmTerms", &[
@@ -256,7 +260,7 @@ pub struct DualArmDynamics {
 #[pymethods]
 impl DualArmDynamics {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let v = |a: &ArrD| a.bind(py).clone().into_any();
+        let v = |a: &ArrD| any(py, a);
         repr_fields(py, "DualArmDynamics", &[
             ("qdd", v(&self.qdd)),
             ("eps", v(&self.eps)),
@@ -317,8 +321,7 @@ impl DualArmReduction {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         repr_fields(py, "DualArmReduction", &[
             ("kind", self.kind.into_pyobject(py)?.into_any()),
             ("selection", PyList::new(py, &self.selection)?.into_any()),

@@ -13,6 +13,38 @@
 //!   `ContactSimulation`, ...);
 //! - [`cli`]: the `chaindyn` command line and the MCAP log reader.
 
+/// Add classes and functions to a module:
+/// `register!(m, classes: [A, B, ...], functions: [f, g, ...])`.
+macro_rules! register {
+    ($m:ident, classes: [$($class:ty),* $(,)?], functions: [$($function:path),* $(,)?]) => {{
+        $($m.add_class::<$class>()?;)*
+        $($m.add_function(pyo3::wrap_pyfunction!($function, $m)?)?;)*
+    }};
+}
+
+/// The `#[pymethods]` block of a record class (a `t` channel, a list of channel names):
+/// `__len__` (the number of recorded steps), `to_dict` (every channel by name), then the other
+/// methods as written. (pyo3 takes one `#[pymethods]` block per class, and does not look into
+/// macros inside it, so the block is written by the macro as a whole.)
+macro_rules! record_methods {
+    ($class:ty, $channels:expr, { $($rest:tt)* }) => {
+        #[pymethods]
+        impl $class {
+            /// K, the number of recorded steps.
+            fn __len__(&self, py: Python<'_>) -> usize {
+                numpy::PyUntypedArrayMethods::shape(self.t.bind(py))[0]
+            }
+
+            /// Every channel by name (the arrays themselves, not copies).
+            fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+                crate::convert::channels(slf, &$channels)
+            }
+
+            $($rest)*
+        }
+    };
+}
+
 mod arm;
 mod cli;
 mod contact;
@@ -27,23 +59,22 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
-    m.add_class::<arm::Arm>()?;
-    m.add_class::<dual_arm::RigidObject>()?;
-    m.add_class::<dual_arm::DualArm>()?;
-    m.add_class::<dual_arm::DualArmTerms>()?;
-    m.add_class::<dual_arm::DualArmDynamics>()?;
-    m.add_class::<dual_arm::DualArmReduction>()?;
-    m.add_class::<control::PoseReference>()?;
-    m.add_class::<control::WrenchReference>()?;
-    m.add_class::<control::Schedule>()?;
-    m.add_class::<control::DecoupledController>()?;
-    m.add_class::<control::ControllerDiagnostics>()?;
-    m.add_class::<control::ZeroTorque>()?;
-    m.add_class::<sim::Simulation>()?;
-    m.add_class::<sim::SimulationRecord>()?;
-    m.add_function(wrap_pyfunction!(sim::run_simulations, m)?)?;
-    m.add_function(wrap_pyfunction!(cli::cli_main, m)?)?;
-    m.add_function(wrap_pyfunction!(cli::read_log, m)?)?;
+    register!(m, classes: [
+        arm::Arm,
+        dual_arm::RigidObject,
+        dual_arm::DualArm,
+        dual_arm::DualArmTerms,
+        dual_arm::DualArmDynamics,
+        dual_arm::DualArmReduction,
+        control::PoseReference,
+        control::WrenchReference,
+        control::Schedule,
+        control::DecoupledController,
+        control::ControllerDiagnostics,
+        control::ZeroTorque,
+        sim::Simulation,
+        sim::SimulationRecord,
+    ], functions: [sim::run_simulations, cli::cli_main, cli::read_log]);
     contact::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_RECORD_BYTES", chaindyn::MAX_RECORD_BYTES)?;

@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, channels, named, out_rows, out_vector, positive, record_rows, vector, Arr1, Arr2};
+use crate::convert::{batch_args, named, out_rows, out_vector, positive, record_rows, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use chaindyn::batch;
@@ -16,7 +16,7 @@ use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
 use nalgebra::DVector;
-use numpy::{PyArray1, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -155,18 +155,7 @@ impl SimulationRecord {
     }
 }
 
-#[pymethods]
-impl SimulationRecord {
-    /// K, the number of recorded steps.
-    fn __len__(&self, py: Python<'_>) -> usize {
-        self.t.bind(py).shape()[0]
-    }
-
-    /// Every channel by name (the arrays themselves, not copies).
-    fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        channels(slf, &CHANNELS)
-    }
-
+record_methods! { SimulationRecord, CHANNELS, {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let t = self.t.bind(py).to_vec()?;
         let span = match (t.first(), t.last()) {
@@ -175,7 +164,7 @@ impl SimulationRecord {
         };
         Ok(format!("SimulationRecord(steps={}, dof={}{span})", t.len(), self.dof))
     }
-}
+}}
 
 // --- the simulation ---------------------------------------------------------------------
 

@@ -84,18 +84,16 @@ fn change_of_basis(py: Python<'_>, phi_r: &Matrix6<f64>, sc: &ct::Subspace, t2: 
 
 /// Register the contact classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<model::PyChangeOfBasis>()?;
-    m.add_class::<model::ContactSolution>()?;
-    m.add_class::<model::PyContact>()?;
-    m.add_class::<model::PyEnvironment>()?;
-    m.add_class::<hybrid::PyCompliantWrist>()?;
-    m.add_class::<hybrid::PyCircle>()?;
-    m.add_class::<hybrid::PyHybridController>()?;
-    m.add_class::<sim::ContactSimulation>()?;
-    m.add_class::<sim::ContactRecord>()?;
-    m.add_function(wrap_pyfunction!(model::reciprocal_complement, m)?)?;
-    m.add_function(wrap_pyfunction!(model::contact_dynamics, m)?)?;
-    m.add_function(wrap_pyfunction!(model::contact_force, m)?)?;
-    m.add_function(wrap_pyfunction!(model::hybrid_force, m)?)?;
+    register!(m, classes: [
+        model::PyChangeOfBasis,
+        model::ContactSolution,
+        model::PyContact,
+        model::PyEnvironment,
+        hybrid::PyCompliantWrist,
+        hybrid::PyCircle,
+        hybrid::PyHybridController,
+        sim::ContactSimulation,
+        sim::ContactRecord,
+    ], functions: [model::reciprocal_complement, model::contact_dynamics, model::contact_force, model::hybrid_force]);
     Ok(())
 }

@@ -24,8 +24,44 @@ pub(crate) struct PyChangeOfBasis {
     pub(super) inner: ct::ChangeOfBasis,
 }
 
-#[pymethods]
-impl PyChangeOfBasis {
+/// The `#[pymethods]` block of `ChangeOfBasis`: a read-only property `Name` for each
+/// `Name => method;` (the core matrix `inner.method()` as a fresh array), then the other
+/// methods as written. (pyo3 takes one `#[pymethods]` block per class, and does not look
+/// into macros inside it, so the block is written by the macro as a whole.)
+macro_rules! change_of_basis_methods {
+    ($($(#[doc = $doc:literal])* $name:ident => $method:ident;)* { $($rest:tt)* }) => {
+        #[pymethods]
+        impl PyChangeOfBasis {
+            $(
+                $(#[doc = $doc])*
+                #[getter($name)]
+                fn $method<'py>(&self, py: Python<'py>) -> Mat2<'py> {
+                    out_matrix(py, &self.inner.$method())
+                }
+            )*
+            $($rest)*
+        }
+    };
+}
+
+change_of_basis_methods! {
+    /// (6, 6 − d) `S1 = S_c`.
+    S1 => s1;
+    /// (6, d) `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`.
+    S2 => s2;
+    /// (6, 6 − d) `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`.
+    T1 => t1;
+    /// (6, d) `T2`, the basis of `(S_c)^⊥`.
+    T2 => t2;
+    /// (6 − d, 6 − d) `Φ₁₁ʳ = T1ᵀ Φʳ T1`.
+    Phi11 => phi11;
+    /// (d, d) `Φ₂₂ʳ = T2ᵀ Φʳ T2`.
+    Phi22 => phi22;
+    /// (6, 6) `X_m = [T1 T2]ᵀ`: a motion vector to its coordinates `[a1; a2]`.
+    Xm => xm;
+    /// (6, 6) `X_f = [S1 S2]ᵀ`: a force vector to its coordinates `[f1; f2]`.
+    Xf => xf;
+{
     #[new]
     #[pyo3(signature = (Phi_r, S_c, T2=None))]
     #[allow(non_snake_case)]
@@ -39,46 +75,6 @@ impl PyChangeOfBasis {
     fn d(&self) -> usize {
         self.inner.d()
     }
-    /// (6, 6 − d) `S1 = S_c`.
-    #[getter(S1)]
-    fn s1<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.s1())
-    }
-    /// (6, d) `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`.
-    #[getter(S2)]
-    fn s2<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.s2())
-    }
-    /// (6, 6 − d) `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`.
-    #[getter(T1)]
-    fn t1<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.t1())
-    }
-    /// (6, d) `T2`, the basis of `(S_c)^⊥`.
-    #[getter(T2)]
-    fn t2<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.t2())
-    }
-    /// (6 − d, 6 − d) `Φ₁₁ʳ = T1ᵀ Φʳ T1`.
-    #[getter(Phi11)]
-    fn phi11<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.phi11())
-    }
-    /// (d, d) `Φ₂₂ʳ = T2ᵀ Φʳ T2`.
-    #[getter(Phi22)]
-    fn phi22<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.phi22())
-    }
-    /// (6, 6) `X_m = [T1 T2]ᵀ`: a motion vector to its coordinates `[a1; a2]`.
-    #[getter(Xm)]
-    fn xm<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.xm())
-    }
-    /// (6, 6) `X_f = [S1 S2]ᵀ`: a force vector to its coordinates `[f1; f2]`.
-    #[getter(Xf)]
-    fn xf<'py>(&self, py: Python<'py>) -> Mat2<'py> {
-        out_matrix(py, &self.inner.xf())
-    }
     /// `[a1; a2] = X_m a` (6,).
     fn motion_coords<'py>(&self, py: Python<'py>, a: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         checked_vector(py, "motion_coords", self.inner.motion_coords(&vec6(a, "a")?).as_slice())
@@ -90,6 +86,7 @@ impl PyChangeOfBasis {
     fn __repr__(&self) -> String {
         format!("ChangeOfBasis(d={})", self.inner.d())
     }
+}
 }
 
 /// The default basis (6, 6 − k) of `(S_c)^⊥` by the fixed rule (see the stubs).
@@ -121,45 +118,43 @@ impl ContactSolution {
     }
 }
 
-#[allow(clippy::too_many_arguments, non_snake_case)]
-fn solve(
-    py: Python<'_>,
-    Phi_r: &Bound<'_, PyAny>,
-    b_r: &Bound<'_, PyAny>,
-    f_r: &Bound<'_, PyAny>,
-    Phi_e: &Bound<'_, PyAny>,
-    b_e: &Bound<'_, PyAny>,
-    S_c: &Bound<'_, PyAny>,
-    sdot_alpha: &Bound<'_, PyAny>,
-    T2: Option<&Bound<'_, PyAny>>,
-) -> PyResult<ct::ContactSolution> {
-    let phi_r = mat6(Phi_r, "Phi_r")?;
-    let (b_r, f_r) = (vec6(b_r, "b_r")?, vec6(f_r, "f_r")?);
-    let phi_e = mat6(Phi_e, "Phi_e")?;
-    let b_e = vec6(b_e, "b_e")?;
-    let (sc, t2) = sc_t2(S_c, T2)?;
-    let sa = vec6(sdot_alpha, "sdot_alpha")?;
-    let cb = change_of_basis(py, &phi_r, &sc, t2.as_ref())?;
-    guard(py, || ct::contact_dynamics(&cb, &phi_r, &b_r, &f_r, &phi_e, &b_e, &sa))
+/// A `#[pyfunction]` of the contact problem `(Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha,
+/// T2=None)` (every argument checked, then eq. (12) solved): `|py, s| result` maps the core's
+/// solution `s` to the function's result. The functions differ only in what they return.
+macro_rules! contact_problem_function {
+    ($(#[doc = $doc:literal])* $name:ident<$py:lifetime> -> $ret:ty, |$gil:ident, $s:ident| $result:expr) => {
+        $(#[doc = $doc])*
+        #[pyfunction]
+        #[pyo3(signature = (Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2=None))]
+        #[allow(clippy::too_many_arguments, non_snake_case)]
+        pub(super) fn $name<$py>(
+            $gil: Python<$py>,
+            Phi_r: &Bound<$py, PyAny>,
+            b_r: &Bound<$py, PyAny>,
+            f_r: &Bound<$py, PyAny>,
+            Phi_e: &Bound<$py, PyAny>,
+            b_e: &Bound<$py, PyAny>,
+            S_c: &Bound<$py, PyAny>,
+            sdot_alpha: &Bound<$py, PyAny>,
+            T2: Option<&Bound<$py, PyAny>>,
+        ) -> PyResult<$ret> {
+            let phi_r = mat6(Phi_r, "Phi_r")?;
+            let (b_r, f_r) = (vec6(b_r, "b_r")?, vec6(f_r, "f_r")?);
+            let phi_e = mat6(Phi_e, "Phi_e")?;
+            let b_e = vec6(b_e, "b_e")?;
+            let (sc, t2) = sc_t2(S_c, T2)?;
+            let sa = vec6(sdot_alpha, "sdot_alpha")?;
+            let cb = change_of_basis($gil, &phi_r, &sc, t2.as_ref())?;
+            let $s = guard($gil, || ct::contact_dynamics(&cb, &phi_r, &b_r, &f_r, &phi_e, &b_e, &sa))?;
+            $result
+        }
+    };
 }
 
-/// Eq. (12) and eqs. (1)–(2): `f₂ᶜ`, `fᶜ = T2 f₂ᶜ` and both bodies' accelerations.
-#[pyfunction]
-#[pyo3(signature = (Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2=None))]
-#[allow(clippy::too_many_arguments, non_snake_case)]
-pub(super) fn contact_dynamics(
-    py: Python<'_>,
-    Phi_r: &Bound<'_, PyAny>,
-    b_r: &Bound<'_, PyAny>,
-    f_r: &Bound<'_, PyAny>,
-    Phi_e: &Bound<'_, PyAny>,
-    b_e: &Bound<'_, PyAny>,
-    S_c: &Bound<'_, PyAny>,
-    sdot_alpha: &Bound<'_, PyAny>,
-    T2: Option<&Bound<'_, PyAny>>,
-) -> PyResult<ContactSolution> {
-    let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
-    Ok(ContactSolution {
+contact_problem_function! {
+    /// Eq. (12) and eqs. (1)–(2): `f₂ᶜ`, `fᶜ = T2 f₂ᶜ` and both bodies' accelerations.
+    contact_dynamics<'py> -> ContactSolution,
+    |py, s| Ok(ContactSolution {
         f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
         fc: checked_vector(py, "fc", s.fc.as_slice())?.unbind(),
         a_r: checked_vector(py, "a_r", s.a_r.as_slice())?.unbind(),
@@ -167,23 +162,10 @@ pub(super) fn contact_dynamics(
     })
 }
 
-/// `fᶜ = T2 f₂ᶜ` (6,) with `f₂ᶜ` by eq. (12).
-#[pyfunction]
-#[pyo3(signature = (Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2=None))]
-#[allow(clippy::too_many_arguments, non_snake_case)]
-pub(super) fn contact_force<'py>(
-    py: Python<'py>,
-    Phi_r: &Bound<'py, PyAny>,
-    b_r: &Bound<'py, PyAny>,
-    f_r: &Bound<'py, PyAny>,
-    Phi_e: &Bound<'py, PyAny>,
-    b_e: &Bound<'py, PyAny>,
-    S_c: &Bound<'py, PyAny>,
-    sdot_alpha: &Bound<'py, PyAny>,
-    T2: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Vec1<'py>> {
-    let s = solve(py, Phi_r, b_r, f_r, Phi_e, b_e, S_c, sdot_alpha, T2)?;
-    checked_vector(py, "fc", s.fc.as_slice())
+contact_problem_function! {
+    /// `fᶜ = T2 f₂ᶜ` (6,) with `f₂ᶜ` by eq. (12).
+    contact_force<'py> -> Vec1<'py>,
+    |py, s| checked_vector(py, "fc", s.fc.as_slice())
 }
 
 /// Eq. (13): `fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f` (6,), `u_m` (6 − d,), `u_f` (d,).

@@ -6,12 +6,12 @@ use super::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
-use crate::convert::{channels, checked_vectors, record_rows};
+use crate::convert::{checked_vectors, record_rows};
 use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
 use crate::errors::{contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::{PyArray1, PyUntypedArrayMethods};
+use numpy::PyArray1;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -92,19 +92,11 @@ impl ContactRecord {
     }
 }
 
-#[pymethods]
-impl ContactRecord {
-    fn __len__(&self, py: Python<'_>) -> usize {
-        self.t.bind(py).shape()[0]
-    }
-    /// Every channel by name.
-    fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        channels(slf, &CONTACT_CHANNELS)
-    }
+record_methods! { ContactRecord, CONTACT_CHANNELS, {
     fn __repr__(&self, py: Python<'_>) -> String {
         format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
     }
-}
+}}
 
 /// A rigid arm (its tool origin is the contact point P) in contact with an environment under a
 /// hybrid controller, integrated with fixed-step RK4 and projected back onto the contact after
