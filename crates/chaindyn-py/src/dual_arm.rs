@@ -3,8 +3,8 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
-use crate::convert::{batch_rows, indices, matrix, named, out_matrix, out_pose, vector};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -16,9 +16,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 use std::sync::Arc;
 
-type Vec1<'py> = Bound<'py, PyArray1<f64>>;
-type Arr1 = Py<PyArray1<f64>>;
-type Arr2 = Py<PyArray2<f64>>;
 type ArrD = Py<PyArrayDyn<f64>>;
 
 /// `Name(field=..., ...)`: 1-D arrays by value (4 significant digits), larger arrays by shape,
@@ -157,6 +154,11 @@ pub struct DualArmTerms {
     h_c: Arr1,
 }
 
+/// A held array as a Python object (for `repr_fields`).
+fn any<'py, T>(py: Python<'py>, a: &Py<T>) -> Bound<'py, PyAny> {
+    a.bind(py).clone().into_any()
+}
+
 fn pair<'py, T>(py: Python<'py>, x: &[Py<T>; 2]) -> Vec<Bound<'py, T>> {
     x.iter().map(|a| a.bind(py).clone()).collect()
 }
@@ -211,8 +213,7 @@ impl DualArmTerms {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         let l2 = |x: &[Arr2; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         let l1 = |x: &[Arr1; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         repr_fields(py, "DualArmTerms", &[
@@ -259,7 +260,7 @@ pub struct DualArmDynamics {
 #[pymethods]
 impl DualArmDynamics {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let v = |a: &ArrD| a.bind(py).clone().into_any();
+        let v = |a: &ArrD| any(py, a);
         repr_fields(py, "DualArmDynamics", &[
             ("qdd", v(&self.qdd)),
             ("eps", v(&self.eps)),
@@ -320,8 +321,7 @@ impl DualArmReduction {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         repr_fields(py, "DualArmReduction", &[
             ("kind", self.kind.into_pyobject(py)?.into_any()),
             ("selection", PyList::new(py, &self.selection)?.into_any()),
@@ -528,8 +528,7 @@ impl DualArm {
     ) -> PyResult<DualArmDynamics> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
+        let (threads, b, [q, qd, tau]) = batch_args(threads, [(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
         let (mut qdd, mut eps, mut y, mut f1, mut f2) = (vec![0.0; b * n], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6]);
         batch(py, threads, || {
             let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };
