@@ -236,3 +236,48 @@ mod run_length_tests {
         assert!(text.contains("rows") && text.contains("bytes") && text.contains("record_every"), "{text}");
     }
 }
+
+/// Why inverse kinematics ([`crate::kinematics::inverse`]) returned no configuration. `arm`
+/// is the name the workspace was given ([`crate::kinematics::IkWorkspace::set_arm_name`]),
+/// by default the chain `base_link → tip_link`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum IkError {
+    /// No run (from the seed, then from random configurations within the limits) brought the
+    /// residual to the tolerance. The residuals are those of the best configuration found,
+    /// `best`, which is within the joint limits.
+    #[error("inverse kinematics of arm '{arm}': no configuration within the joint limits reaches the target; best residual {position_error:.3e} m, {orientation_error:.3e} rad after {runs} runs (is the target out of reach?)")]
+    NotFound { arm: String, position_error: f64, orientation_error: f64, runs: usize, best: Vec<f64> },
+    #[error("inverse kinematics of arm '{arm}': the target pose is not a rigid transform: {source}")]
+    BadTarget { arm: String, source: PoseError },
+    #[error("inverse kinematics of arm '{arm}': the seed has length {got}, expected {expected} (one value per joint)")]
+    SeedLength { arm: String, expected: usize, got: usize },
+    #[error("inverse kinematics of arm '{arm}': seed value {value} of joint '{joint}' is not finite")]
+    SeedNotFinite { arm: String, joint: String, value: f64 },
+    #[error("inverse kinematics option {what}: expected {rule}, got {value}")]
+    BadOption { what: &'static str, rule: &'static str, value: f64 },
+}
+
+impl IkError {
+    /// The same error naming the arm `name` (a front end's own name for it).
+    pub fn with_arm(mut self, name: &str) -> IkError {
+        match &mut self {
+            IkError::NotFound { arm, .. } | IkError::BadTarget { arm, .. } | IkError::SeedLength { arm, .. } | IkError::SeedNotFinite { arm, .. } => {
+                *arm = name.to_string();
+            }
+            IkError::BadOption { .. } => {}
+        }
+        self
+    }
+}
+
+/// Why [`crate::DualArmModel::grasp`] cannot close the chain at an object pose.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GraspError {
+    #[error("object pose is not a rigid transform: {source}")]
+    BadObjectPose { source: PoseError },
+    #[error("grasp seed has length {got}, expected {expected} (N12, both arms' joints)")]
+    SeedLength { expected: usize, got: usize },
+    /// Arm `arm` (1 or 2) cannot put its tool on its grasp frame.
+    #[error("arm {arm} cannot reach its grasp frame: {source}")]
+    Unreachable { arm: usize, source: IkError },
+}
