@@ -69,6 +69,13 @@ class DynamicsError(ChaindynError):
     singular in a common direction) or a projection onto the closed chain that does not
     converge (the message gives the closure error and the iterations); a result that is not
     finite (the message names the quantity, e.g. ``"qdd: the result is not finite ..."``)."""
+    # Set when inverse kinematics (Arm.inverse_kinematics, DualArm.grasp) finds nothing:
+    arm: str
+    position_error: float
+    orientation_error: float
+    runs: int
+    best: _F64
+    arm_index: Optional[int]
 
 _Threads = Optional[int]
 
@@ -194,6 +201,38 @@ class Arm:
         """½ q̇ᵀ D q̇."""
     def potential_energy(self, q: _Vec) -> float:
         """−Σ mᵢ gᵀ cᵢ over the moving bodies (zero at the world origin)."""
+    def inverse_kinematics(
+        self,
+        target: _Pose,
+        q_seed: Optional[_Vec] = None,
+        *,
+        tol: float = 1e-12,
+        max_iterations: int = 100,
+        restarts: int = 50,
+    ) -> _F64:
+        """Inverse kinematics: a joint configuration q (n,) within the joint limits whose tool
+        frame is at `target`, a (4, 4) homogeneous world pose of the tool frame.
+
+        The search is a Levenberg–Marquardt iteration on the pose error
+        e = [p − p_target; log(R R_targetᵀ)] (m and rad; the rotation error by its log map),
+        with the joint limits enforced by projection (continuous joints have none) and a pull
+        towards the seed in the null space of a redundant arm (more than six joints). It
+        starts from `q_seed` (n,) (default: the neutral configuration, 0 clamped into the
+        limits; a seed outside the limits is clamped into them) and stops when
+        ‖e‖ ≤ `tol`. A run that stalls or takes `max_iterations` iterations is followed by up to
+        `restarts` runs from random configurations within the limits, drawn from a generator
+        with a fixed seed (0x5EED0F1C20260001, the Rust crate's DEFAULT_IK_SEED), so that
+        the same call always returns the same q. A converged run from the seed is returned at
+        once; otherwise the nearer to the seed of the first two converged restarts. Revolute
+        joints are finally moved by the multiple of 2π nearest the seed that keeps them within
+        their limits.
+
+        Raises DynamicsError when no run converges: the message names the arm (its base and
+        tip links) and the best residual; attributes `arm` (str), `position_error` (m),
+        `orientation_error` (rad), `runs` (int), `best` (the best configuration found, (n,),
+        within the limits). ValueError for a target that is not a rigid transform, a seed of
+        the wrong length or with a non-finite entry, tol ≤ 0, max_iterations < 1 or
+        restarts < 0."""
 
 
 # --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
@@ -378,6 +417,26 @@ class DualArm:
     def project_velocity(self, q: _Vec, qd: _Vec) -> _F64:
         """(N12,) minimum-norm projection of q̇ onto A* q̇ = 0 at q; a new array. Raises
         DynamicsError if A* has rank < 6."""
+    def grasp(
+        self,
+        object_pose: _Pose,
+        q_seed: Optional[_Vec] = None,
+        *,
+        tol: float = 1e-12,
+        max_iterations: int = 100,
+        restarts: int = 50,
+    ) -> _F64:
+        """The joint vector q (N12,) that closes the chain with the object frame at
+        `object_pose`, a (4, 4) homogeneous world pose: each arm's `inverse_kinematics` for the
+        tool pose object_pose · grasp_pose[i], so that both tools land on their grasp frames
+        (closure error at most about 2·tol), every joint within its limits. `q_seed` (N12,)
+        seeds both searches (default: each arm's neutral configuration); keyword arguments as
+        for `Arm.inverse_kinematics`.
+
+        Raises DynamicsError naming the first arm that cannot reach its grasp frame ("arm 1"
+        or "arm 2", with its base and tip links) with the attributes of
+        `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
+        pose that is not a rigid transform, a bad seed or bad options."""
 
 
 # --- decoupled control and simulation (docs/theory.md §5, §7) -----------------------------------

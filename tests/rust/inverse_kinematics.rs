@@ -192,3 +192,180 @@ fn shipped_ur5_reaches_random_targets() {
 fn shipped_panda_reaches_random_targets() {
     success_on("panda", &panda(SE3::from_xyz_rpy([0.3, -0.2, 0.75], [0.1, -0.2, 0.7])), 1000, 22);
 }
+
+/// Random chains of 6 and 7 joints with their random limits: every solution is within the
+/// limits and at the target.
+#[test]
+fn random_chains_reach_random_targets_within_their_limits() {
+    let mut r = rng(23);
+    for n in [6, 7, 8] {
+        for _ in 0..3 {
+            let (model, _) = random_model(&mut r, n);
+            let mut ws = IkWorkspace::new(&model);
+            let mut solved = 0;
+            for _ in 0..40 {
+                let target = tool_pose(&model, &random_in_limits(&model, &mut r));
+                if let Ok(q) = inverse(&model, &mut ws, &target, None, &IkOptions::default()) {
+                    let q = q.to_vec();
+                    let (p, o) = residual(&model, &q, &target);
+                    assert!(p <= 1e-10 && o <= 1e-10 && within_limits(&model, &q), "n = {n}: {p:.3e} {o:.3e} {q:?}");
+                    solved += 1;
+                }
+            }
+            assert!(solved >= 36, "n = {n}: {solved}/40 solved");
+        }
+    }
+}
+
+/// From a seed near a solution, a non-redundant arm returns that solution.
+#[test]
+fn the_solution_nearest_a_nearby_seed_is_returned() {
+    let model = ur5(SE3::identity());
+    let mut r = rng(24);
+    let mut ws = IkWorkspace::new(&model);
+    for _ in 0..50 {
+        let q_true: Vec<f64> = random_in_limits(&model, &mut r).iter().map(|v| v.clamp(-5.0, 5.0)).collect();
+        let seed: Vec<f64> = q_true.iter().map(|v| v + r.random_range(-0.05..0.05)).collect();
+        let q = inverse(&model, &mut ws, &tool_pose(&model, &q_true), Some(&seed), &IkOptions::default()).unwrap().to_vec();
+        assert!(q.iter().zip(&q_true).all(|(a, b)| (a - b).abs() < 1e-7), "{q:?} vs {q_true:?}");
+        assert_eq!(ws.stats().runs, 1);
+    }
+}
+
+#[test]
+fn the_same_call_gives_bit_identical_results() {
+    let model = panda(SE3::identity());
+    let mut r = rng(25);
+    let targets: Vec<SE3> = (0..40).map(|_| tool_pose(&model, &random_in_limits(&model, &mut r))).collect();
+    let mut ws = IkWorkspace::new(&model);
+    let first: Vec<Vec<f64>> = targets.iter().map(|t| inverse(&model, &mut ws, t, None, &IkOptions::default()).unwrap().to_vec()).collect();
+    let mut other = IkWorkspace::new(&model);
+    for (t, q) in targets.iter().zip(&first).rev() {
+        assert_eq!(inverse(&model, &mut other, t, None, &IkOptions::default()).unwrap(), &q[..]);
+    }
+    // Another generator seed may take other restarts, but still lands on the target.
+    let opts = IkOptions { seed: 7, ..IkOptions::default() };
+    for t in &targets {
+        let q = inverse(&model, &mut ws, t, None, &opts).unwrap().to_vec();
+        let (p, o) = residual(&model, &q, t);
+        assert!(p <= 1e-10 && o <= 1e-10);
+    }
+}
+
+#[test]
+fn errors_name_the_arm_and_the_best_residual() {
+    let model = ur5(SE3::identity());
+    let mut ws = IkWorkspace::new(&model);
+    let far = SE3::from_xyz_rpy([2.5, 0.0, 0.3], [0.0, 0.0, 0.0]);
+    let opts = IkOptions { restarts: 4, ..IkOptions::default() };
+    match inverse(&model, &mut ws, &far, None, &opts) {
+        Err(IkError::NotFound { arm, position_error, orientation_error, runs, best }) => {
+            assert_eq!(arm, "world → tool0");
+            assert!(position_error > 1.0 && orientation_error.is_finite(), "{position_error} {orientation_error}");
+            assert_eq!(runs, 5);
+            assert!(within_limits(&model, &best));
+            let (p, _) = residual(&model, &best, &far);
+            assert!((p - position_error).abs() < 1e-12);
+        }
+        other => panic!("{other:?}"),
+    }
+    ws.set_arm_name("left");
+    let e = inverse(&model, &mut ws, &far, None, &opts).unwrap_err();
+    let text = e.to_string();
+    assert!(text.contains("arm 'left'") && text.contains(" m, ") && text.contains(" rad"), "{text}");
+    assert!(!text.contains('\n'));
+    assert_eq!(e.with_arm("right").to_string().replace("'right'", "'left'"), text);
+
+    let good = tool_pose(&model, &[0.0; 6]);
+    let mut bad = good;
+    bad.rotation[(0, 0)] = 2.0;
+    assert!(matches!(inverse(&model, &mut ws, &bad, None, &IkOptions::default()), Err(IkError::BadTarget { .. })));
+    bad.translation.x = f64::NAN;
+    assert!(matches!(inverse(&model, &mut ws, &bad, None, &IkOptions::default()), Err(IkError::BadTarget { .. })));
+    assert!(matches!(inverse(&model, &mut ws, &good, Some(&[0.0; 5]), &IkOptions::default()), Err(IkError::SeedLength { expected: 6, got: 5, .. })));
+    let e = inverse(&model, &mut ws, &good, Some(&[0.0, f64::INFINITY, 0.0, 0.0, 0.0, 0.0]), &IkOptions::default()).unwrap_err();
+    assert!(matches!(&e, IkError::SeedNotFinite { joint, .. } if joint == "shoulder_lift_joint"), "{e}");
+    for opts in [IkOptions { tol: 0.0, ..IkOptions::default() }, IkOptions { tol: f64::NAN, ..IkOptions::default() }, IkOptions { max_iterations: 0, ..IkOptions::default() }, IkOptions { candidates: 0, ..IkOptions::default() }] {
+        assert!(matches!(inverse(&model, &mut ws, &good, None, &opts), Err(IkError::BadOption { .. })), "{opts:?}");
+    }
+}
+
+/// A seed outside the limits (a UR5 shoulder at −7.85 rad, limit ±2π) is clamped into them.
+#[test]
+fn a_seed_outside_the_limits_is_clamped() {
+    let model = ur5(SE3::identity());
+    let mut ws = IkWorkspace::new(&model);
+    let q_true = [0.3, -1.2, 1.5, -0.4, 1.1, 0.2];
+    let target = tool_pose(&model, &q_true);
+    let mut seed = q_true;
+    seed[0] = -7.85;
+    let q = inverse(&model, &mut ws, &target, Some(&seed), &IkOptions::default()).unwrap().to_vec();
+    assert!(within_limits(&model, &q));
+    let (p, o) = residual(&model, &q, &target);
+    assert!(p <= 1e-10 && o <= 1e-10);
+}
+
+#[test]
+fn inverse_allocates_nothing_on_success() {
+    for model in [panda(SE3::identity()), ur5(SE3::identity()), random_model(&mut rng(26), 4).0] {
+        let mut r = rng(27);
+        let mut ws = IkWorkspace::new(&model);
+        let targets: Vec<SE3> = (0..20).map(|_| tool_pose(&model, &random_in_limits(&model, &mut r))).collect();
+        let seed = model.neutral();
+        let opts = IkOptions::default();
+        let n = allocations(|| {
+            for t in &targets {
+                let _ = inverse(&model, &mut ws, t, Some(&seed), &opts).is_ok();
+            }
+        });
+        assert_eq!(n, 0, "{} joints", model.dof());
+    }
+}
+
+/// `grasp` on Panda + Panda and Panda + UR5 at object poses near closed configurations:
+/// closure error ≤ 1e-10, every joint within its limits; an unreachable pose names arm 1.
+#[test]
+fn grasp_closes_the_chain_within_the_limits() {
+    use chaindyn::closed_chain::{closure_error, GraspWorkspace};
+    use chaindyn::GraspError;
+    for kind in ["panda", "ur5"] {
+        let (model, q0) = dual(kind, 0.5);
+        let mut data = chaindyn::DualArmData::new(&model);
+        let mut ws = GraspWorkspace::new(&model);
+        let mut r = rng(28);
+        let (mut tried, mut ok) = (0, 0);
+        for _ in 0..10 {
+            let (q, _) = closed_state(&model, &mut data, &q0, &mut r);
+            let x1 = tool_pose(model.arm(0), &q[model.range(0)]);
+            let object = x1 * model.object().grasp(0).inverse();
+            for k in 0..4 {
+                let shift = SE3::from_xyz_rpy(random_vec(&mut r, 3, 0.03 * k as f64 + 1e-9).try_into().unwrap(), random_vec(&mut r, 3, 0.1 * k as f64 + 1e-9).try_into().unwrap());
+                let pose = object * shift;
+                tried += 1;
+                let seed = if k % 2 == 0 { Some(&q[..]) } else { None };
+                match model.grasp(&mut ws, &pose, seed, &IkOptions::default()) {
+                    Ok(qg) => {
+                        let qg = qg.to_vec();
+                        let e = closure_error(&model, &mut data, &qg);
+                        assert!(e.norm() <= 1e-10, "{kind}: closure {e:?}");
+                        for i in 0..2 {
+                            assert!(within_limits(model.arm(i), &qg[model.range(i)]), "{kind}: arm {i} outside its limits");
+                            let x = tool_pose(model.arm(i), &qg[model.range(i)]);
+                            let g = pose * *model.object().grasp(i);
+                            assert!((x.translation - g.translation).norm() < 1e-10);
+                        }
+                        ok += 1;
+                    }
+                    Err(GraspError::Unreachable { arm, .. }) => assert!(arm == 1 || arm == 2),
+                    Err(e) => panic!("{kind}: {e}"),
+                }
+            }
+        }
+        assert!(ok as f64 >= 0.9 * tried as f64, "{kind}: {ok}/{tried}");
+        let far = SE3::from_xyz_rpy([0.0, -4.0, 0.0], [0.0, 0.0, 0.0]);
+        let e = model.grasp(&mut ws, &far, None, &IkOptions { restarts: 2, ..IkOptions::default() }).unwrap_err();
+        assert!(matches!(&e, GraspError::Unreachable { arm: 1, .. }), "{e}");
+        assert!(e.to_string().starts_with("arm 1 cannot reach its grasp frame: inverse kinematics of arm '1 ("), "{e}");
+        assert!(matches!(model.grasp(&mut ws, &far, Some(&[0.0; 3]), &IkOptions::default()), Err(GraspError::SeedLength { .. })));
+    }
+}

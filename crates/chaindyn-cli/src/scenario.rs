@@ -1,7 +1,9 @@
 //! Scenario files (TOML): what to simulate, read strictly — unknown keys, wrong types and
 //! values that cannot be honoured are errors naming the file, the key and what was expected.
 
-use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, RigidObject};
+use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspWorkspace, RigidObject};
+use chaindyn::kinematics::IkOptions;
+use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
 use chaindyn::sim::{Integrator, SimOptions};
@@ -112,7 +114,10 @@ pub struct ArmSpec {
     pub tool_pose: PoseSpec,
     #[serde(default)]
     pub locked: BTreeMap<String, f64>,
-    pub q0: Vec<f64>,
+    /// The initial configuration; optional with `object.pose` (then it seeds the inverse
+    /// kinematics), required without.
+    #[serde(default)]
+    pub q0: Option<Vec<f64>>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -127,6 +132,10 @@ pub struct ObjectSpec {
     pub inertia: Option<[[f64; 3]; 3]>,
     /// Pose of each grasp frame in the object frame.
     pub grasps: [PoseSpec; 2],
+    /// The object frame's world pose at t = 0: the arms' `q0` is then solved by inverse
+    /// kinematics (`DualArmModel::grasp`), seeded by the `q0` given.
+    #[serde(default)]
+    pub pose: Option<PoseSpec>,
 }
 
 /// A scalar over time: `kind = "constant" | "step" | "ramp"`.
@@ -623,13 +632,77 @@ fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), Stri
     }
     opts.locked = spec.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
     let model = load_model(&spec.model, &spec.urdf, &opts, dir, &what, SHIPPED_MODELS)?;
-    if spec.q0.len() != model.dof() {
-        return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), spec.q0.len()));
-    }
-    for (k, v) in spec.q0.iter().enumerate() {
-        bounded(*v, &format!("{what}.q0[{k}]"))?;
+    if let Some(q0) = &spec.q0 {
+        if q0.len() != model.dof() {
+            return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), q0.len()));
+        }
+        for (k, v) in q0.iter().enumerate() {
+            bounded(*v, &format!("{what}.q0[{k}]"))?;
+        }
     }
     Ok((name, model))
+}
+
+/// The initial configuration from `object.pose`: each arm's inverse kinematics for its
+/// grasp frame at that pose, seeded by its `q0` if given (its neutral configuration if not).
+fn grasp_q0(plant: &DualArmModel, s: &Scenario, names: [&str; 2], object_pose: &SE3) -> Result<Vec<f64>, String> {
+    let mut seed = Vec::with_capacity(plant.dof());
+    for (i, spec) in s.arm.iter().enumerate() {
+        match &spec.q0 {
+            Some(q) => seed.extend_from_slice(q),
+            None => seed.extend(plant.arm(i).neutral()),
+        }
+    }
+    let mut ws = GraspWorkspace::new(plant);
+    match plant.grasp(&mut ws, object_pose, Some(&seed), &IkOptions::default()) {
+        Ok(q) => Ok(q.to_vec()),
+        Err(GraspError::Unreachable { arm, source }) => {
+            let name = names[arm - 1];
+            let detail = match source {
+                IkError::NotFound { position_error, orientation_error, runs, .. } => {
+                    format!("no configuration within its joint limits reaches it (best residual {position_error:.3e} m, {orientation_error:.3e} rad after {runs} runs)")
+                }
+                other => other.with_arm(name).to_string(),
+            };
+            Err(format!("object.pose: arm \"{name}\" (arm[{}]) cannot put its tool on grasp frame {arm} at this object pose: {detail}; move the object or the arm's base", arm - 1))
+        }
+        Err(e) => Err(format!("object.pose: {e}")),
+    }
+}
+
+/// The initial configuration from the arms' `q0` (required without `object.pose`), closed
+/// onto the chain by a Newton projection that may move the joints only a little.
+fn closed_q0(plant: &DualArmModel, s: &Scenario, names: [&str; 2]) -> Result<Vec<f64>, String> {
+    const HINT: &str = "give q0 with the tools at the grasp frames, or give object.pose (the object frame's world pose at t = 0) to have q0 solved";
+    let mut q0 = Vec::with_capacity(plant.dof());
+    for (i, spec) in s.arm.iter().enumerate() {
+        match &spec.q0 {
+            Some(q) => q0.extend_from_slice(q),
+            None => {
+                return Err(format!(
+                    "arm[{i}].q0: missing: give the initial configuration of arm \"{}\" ({} values: {}), or give object.pose (the object frame's world pose at t = 0) to have it solved",
+                    names[i],
+                    plant.arm(i).dof(),
+                    plant.arm(i).joint_names().join(", ")
+                ))
+            }
+        }
+    }
+    let given = q0.clone();
+    project_configuration(plant, &mut DualArmData::new(plant), &mut q0, 1e-12, 100)
+        .map_err(|e| format!("arm.q0: the initial configuration cannot be closed onto the chain holding the object ({e}); {HINT}"))?;
+    // Closing may move the joints a little (rounded figures); a large move means q0 was not a
+    // grasp of the object at all.
+    let (worst, moved) = q0.iter().zip(&given).map(|(a, b)| (a - b).abs()).enumerate().fold((0, 0.0), |m, (k, d)| if d > m.1 { (k, d) } else { m });
+    if moved > MAX_CLOSING_MOVE {
+        let i = if plant.range(0).contains(&worst) { 0 } else { 1 };
+        let joint = &plant.arm(i).joint_names()[worst - plant.range(i).start];
+        return Err(format!(
+            "arm.q0: the initial configuration cannot be closed onto the chain holding the object near where it is given: closing it moves joint \"{joint}\" of arm \"{}\" (arm[{i}]) by {moved:.3} rad > {MAX_CLOSING_MOVE}; {HINT}",
+            names[i]
+        ));
+    }
+    Ok(q0)
 }
 
 fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
@@ -653,18 +726,10 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     };
     let plant = DualArmModel::new(a1, a2, obj.clone(), c1.sample(0.0)).map_err(|e| format!("arm: {e}"))?;
     let n = plant.dof();
-    let mut q0: Vec<f64> = s.arm[0].q0.iter().chain(&s.arm[1].q0).copied().collect();
-    let given = q0.clone();
-    project_configuration(&plant, &mut DualArmData::new(&plant), &mut q0, 1e-12, 100)
-        .map_err(|e| format!("arm.q0: the initial configuration cannot be closed onto the chain holding the object ({e})"))?;
-    // Closing may move the joints a little (rounded figures); a large move means q0 was not a
-    // grasp of the object at all.
-    let moved = q0.iter().zip(&given).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    if moved > MAX_CLOSING_MOVE {
-        return Err(format!(
-            "arm.q0: the initial configuration cannot be closed onto the chain holding the object near where it is given (closing it moves a joint by {moved:.3} rad > {MAX_CLOSING_MOVE}); give q0 with the tools at the grasp frames"
-        ));
-    }
+    let q0 = match &s.object.pose {
+        Some(p) => grasp_q0(&plant, &s, [n1.as_str(), n2.as_str()], &pose(p, "object.pose")?)?,
+        None => closed_q0(&plant, &s, [n1.as_str(), n2.as_str()])?,
+    };
     let damping = match &sim.damping {
         Some(d) if d.len() != n => return Err(format!("simulation.damping: expected {n} values, got {}", d.len())),
         Some(d) => {
@@ -687,6 +752,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
                 size: if o.inertia.is_some() { None } else { o.size.or(s.object.size) },
                 inertia: if o.size.is_some() { None } else { o.inertia.or(s.object.inertia) },
                 grasps: o.grasps.clone().unwrap_or_else(|| s.object.grasps.clone()),
+                pose: None,
             };
             object(&spec, "controller.object")?
         }

@@ -346,13 +346,15 @@ pub struct DualArm {
     model: Arc<DualArmModel>,
     data: DualArmData,
     red: Reduction,
+    /// The grasp workspace, made at the first `grasp`.
+    grasp: Option<Box<chaindyn::closed_chain::GraspWorkspace>>,
 }
 
 impl DualArm {
     /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
     pub(crate) fn from_model(model: DualArmModel) -> Self {
         let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
-        DualArm { model: Arc::new(model), data, red }
+        DualArm { model: Arc::new(model), data, red, grasp: None }
     }
 
     /// The core model (copied into a controller or a simulation).
@@ -418,7 +420,7 @@ impl DualArm {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
         let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
-        Ok(DualArm { model: Arc::new(model), data, red })
+        Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
     }
 
     /// N12 = arm1.dof + arm2.dof (the length of q).
@@ -622,5 +624,38 @@ impl DualArm {
             self.model.object().mass(),
             self.model.c1()
         )
+    }
+
+    /// The joint vector q (N12,) that closes the chain with the object frame at
+    /// `object_pose`, a (4, 4) homogeneous world pose: each arm's `inverse_kinematics` for the
+    /// tool pose object_pose · grasp_pose[i], so that both tools land on their grasp frames
+    /// (closure error at most about 2·tol), every joint within its limits. `q_seed` (N12,)
+    /// seeds both searches (default: each arm's neutral configuration); keyword arguments as
+    /// for `Arm.inverse_kinematics`.
+    ///
+    /// Raises DynamicsError naming the first arm that cannot reach its grasp frame ("arm 1"
+    /// or "arm 2", with its base and tip links) with the attributes of
+    /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
+    /// pose that is not a rigid transform, a bad seed or bad options.
+    #[pyo3(signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50))]
+    fn grasp<'py>(
+        &mut self,
+        py: Python<'py>,
+        object_pose: &Bound<'py, PyAny>,
+        q_seed: Option<&Bound<'py, PyAny>>,
+        tol: f64,
+        max_iterations: i64,
+        restarts: i64,
+    ) -> PyResult<Vec1<'py>> {
+        let object_pose = crate::convert::pose(object_pose, "object_pose")?;
+        let options = crate::ik::options(tol, max_iterations, restarts)?;
+        let seed = match q_seed {
+            Some(s) => Some(vector(s, "q_seed", self.model.dof())?),
+            None => None,
+        };
+        let model = &self.model;
+        let ws = self.grasp.get_or_insert_with(|| Box::new(chaindyn::closed_chain::GraspWorkspace::new(model)));
+        let q = guard(py, || model.grasp(ws, &object_pose, seed.as_deref(), &options).map(<[f64]>::to_vec))?;
+        checked_vector(py, "q", &q)
     }
 }

@@ -20,6 +20,7 @@ mod control;
 mod convert;
 mod dual_arm;
 mod errors;
+mod ik;
 mod sim;
 
 use pyo3::prelude::*;

@@ -6,10 +6,12 @@
 //! - [`terms`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
-//! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7).
+//! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7);
+//! - [`grasp`]: the configuration that closes the chain at a given object pose.
 
 pub mod closure;
 pub mod dynamics;
+pub mod grasp;
 pub mod model;
 pub mod object;
 pub mod reduction;
@@ -17,6 +19,7 @@ pub mod terms;
 
 pub use closure::{closure_error, project_configuration, project_velocity};
 pub use dynamics::forward_dynamics;
+pub use grasp::GraspWorkspace;
 pub use model::{DualArmData, DualArmModel};
 pub use object::RigidObject;
 pub use reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};
