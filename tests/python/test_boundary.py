@@ -299,6 +299,7 @@ def _table():
     add("Arm", "forward_dynamics_batch", arm.forward_dynamics_batch, q=Q, qd=Q, tau=Q)
     add("Arm", "rnea_batch", arm.rnea_batch, q=Q, qd=Q, qdd=Q)
     add("Arm", "mass_matrix_batch", arm.mass_matrix_batch, q=Q)
+    add("Arm", "inverse_kinematics", arm.inverse_kinematics, target=arm.fk(q), q_seed=q)
     urdf = twopandas.PANDA_URDF
     for name, f, src in [("from_urdf", chaindyn.Arm.from_urdf, urdf), ("from_urdf_string", chaindyn.Arm.from_urdf_string, urdf.read_text())]:
         add("Arm", name, lambda base_pose, tool_pose, gravity, f=f, src=src: f(src, "panda_hand", locked=twopandas.LOCKED, base_pose=base_pose,
@@ -318,6 +319,8 @@ def _table():
     add("DualArm", "closure_error", dual.closure_error, q=dq)
     add("DualArm", "project", dual.project, q=dq)
     add("DualArm", "project_velocity", dual.project_velocity, q=dq, qd=dqd)
+    object_pose = case.arms[0].fk(dq[:case.arms[0].dof]) @ np.linalg.inv(case.obj.grasp_poses[0])
+    add("DualArm", "grasp", dual.grasp, object_pose=object_pose, q_seed=dq)
     add("ChangeOfBasis", "__init__", chaindyn.ChangeOfBasis, Phi_r=phi, S_c=sc)
     add("ChangeOfBasis", "motion_coords", basis.motion_coords, a=np.ones(6))
     add("ChangeOfBasis", "force_coords", basis.force_coords, f=np.ones(6))
