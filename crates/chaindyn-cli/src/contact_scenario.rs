@@ -5,6 +5,8 @@
 use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, PoseSpec, ScenarioError, SHIPPED_MODELS};
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
+use chaindyn::IkError;
+use chaindyn::kinematics::{inverse, IkOptions, IkWorkspace};
 use chaindyn::contact::{Circle, Contact, ContactKind, Environment, ForceProfile, Gains, HybridController, MotionFrame, OnSeparation, PassiveMechanism, Posture, RigidBody, SimOptions, Simulation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
@@ -72,7 +74,14 @@ pub struct RobotSpec {
     pub tool_pose: PoseSpec,
     #[serde(default)]
     pub locked: BTreeMap<String, f64>,
-    pub q0: Vec<f64>,
+    /// The initial configuration; optional with `start_pose` (then it seeds the inverse
+    /// kinematics), required without.
+    #[serde(default)]
+    pub q0: Option<Vec<f64>>,
+    /// The tool frame's world pose at t = 0 (on the contact frame): `q0` is solved from it by
+    /// inverse kinematics.
+    #[serde(default)]
+    pub start_pose: Option<PoseSpec>,
     /// Null-space posture gains (redundant arms); the posture is `q0`.
     #[serde(default)]
     pub posture_kp: Option<f64>,
@@ -210,12 +219,38 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     }
     opts.locked = r.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
     let robot = load_model(&r.model, &r.urdf, &opts, dir, "robot", SHIPPED_MODELS)?;
-    if r.q0.len() != robot.dof() {
-        return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), r.q0.len()));
+    if let Some(q0) = &r.q0 {
+        if q0.len() != robot.dof() {
+            return Err(format!("robot.q0: expected {} joint values ({}), got {}", robot.dof(), robot.joint_names().join(", "), q0.len()));
+        }
+        for (k, v) in q0.iter().enumerate() {
+            bounded(*v, &format!("robot.q0[{k}]"))?;
+        }
     }
-    for (k, v) in r.q0.iter().enumerate() {
-        bounded(*v, &format!("robot.q0[{k}]"))?;
-    }
+    let q0: Vec<f64> = match (&r.start_pose, &r.q0) {
+        (Some(p), seed) => {
+            let target = pose(p, "robot.start_pose")?;
+            let mut ws = IkWorkspace::new(&robot);
+            ws.set_arm_name("robot");
+            match inverse(&robot, &mut ws, &target, seed.as_deref(), &IkOptions::default()) {
+                Ok(q) => q.to_vec(),
+                Err(IkError::NotFound { position_error, orientation_error, runs, .. }) => {
+                    return Err(format!(
+                        "robot.start_pose: no configuration of the robot within its joint limits puts its tool there (best residual {position_error:.3e} m, {orientation_error:.3e} rad after {runs} runs); move the start pose or the robot's base"
+                    ))
+                }
+                Err(e) => return Err(format!("robot.start_pose: {e}")),
+            }
+        }
+        (None, Some(q0)) => q0.clone(),
+        (None, None) => {
+            return Err(format!(
+                "robot.q0: missing: give the initial configuration ({} values: {}), or give robot.start_pose (the tool frame's world pose at t = 0) to have it solved",
+                robot.dof(),
+                robot.joint_names().join(", ")
+            ))
+        }
+    };
     let e = &s.environment;
     let env_pose = pose(&e.pose, "environment.pose")?;
     let env = match e.kind.as_str() {
@@ -274,7 +309,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
                     let j = chaindyn::algorithms::tool_jacobian(&m, &mut md, &zero).clone();
                     let surface = md.tool_pose * s.contact.surface.se3();
                     let mut rd = Data::new(&robot);
-                    chaindyn::algorithms::forward_kinematics(&robot, &mut rd, &r.q0);
+                    chaindyn::algorithms::forward_kinematics(&robot, &mut rd, &q0);
                     let p = rd.tool_pose.translation;
                     let f = surface.rotation.column(2) * (-s.reference.force.newtons);
                     let wrench = chaindyn::spatial::vec6(&f, &(p - md.tool_pose.translation).cross(&f));
@@ -338,7 +373,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let posture_kp = non_negative(r.posture_kp.unwrap_or(20.0), "robot.posture_kp")?;
     let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;
     warnings.extend(gain_warning(dt, posture_kp, posture_kd, "robot.posture_kp/posture_kd"));
-    let posture = Some(Posture { q_rest: r.q0.clone(), kp: posture_kp, kd: posture_kd });
+    let posture = Some(Posture { q_rest: q0.clone(), kp: posture_kp, kd: posture_kd });
     let options = SimOptions { dt, on_separation, posture, ..SimOptions::default() };
     let (nqe, nve) = env.state_len();
     let qe = match &env {
@@ -346,7 +381,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         _ => vec![0.0; nqe],
     };
     let nq = robot.dof();
-    let sim = Simulation::new(robot, env, contact, controller, options, &r.q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
-        .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e})"))?;
+    let sim = Simulation::new(robot, env, contact, controller, options, &q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
+        .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e}); give q0 with the tool on the contact frame, or robot.start_pose (the tool frame's world pose at t = 0) to have it solved"))?;
     Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings })
 }

@@ -118,3 +118,40 @@ fn without_a_pose_q0_is_required_and_closing_errors_name_the_arm_and_joint() {
     let far = DEFAULT_SCENARIO.replacen("q0 = [0.000403, -0.245792", "q0 = [0.5, -0.245792", 1);
     rejects("far_from_closing", &far, &["arm.q0", "cannot be closed", "joint \"panda_joint", "of arm \"arm", "object.pose"]);
 }
+
+/// The shipped contact example with `robot.start_pose` (the tool's pose at its given `q0`)
+/// instead of `q0`: it runs, the tool starting there; an unreachable start pose and a
+/// missing `q0` without one give one line and no log.
+#[test]
+fn a_contact_scenario_starts_from_the_tool_pose() {
+    use chaindyn::{algorithms, ArmOptions, Data, Model, SE3};
+    let text = std::fs::read_to_string(examples().join("plate_circle.toml")).unwrap();
+    let line = text.lines().find(|l| l.starts_with("q0 = [")).unwrap();
+    let q0: Vec<f64> = line["q0 = [".len()..line.len() - 1].split(',').map(|v| v.trim().parse().unwrap()).collect();
+    let urdf = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/panda.urdf")).unwrap();
+    let opts = ArmOptions::new("panda_hand")
+        .lock("panda_finger_joint1", 0.02)
+        .lock("panda_finger_joint2", 0.02)
+        .tool_pose(SE3::from_xyz_rpy([0.0, 0.0, 0.1], [0.0, 0.0, 0.0]));
+    let model = Model::from_urdf_str(&urdf, &opts).unwrap();
+    let mut d = Data::new(&model);
+    algorithms::forward_kinematics(&model, &mut d, &q0);
+    let x = d.tool_pose;
+    let (roll, pitch, yaw) = nalgebra::Rotation3::from_matrix_unchecked(x.rotation).euler_angles();
+    let p = x.translation;
+    let start = format!("start_pose = {{ xyz = [{:.17e}, {:.17e}, {:.17e}], rpy = [{roll:.17e}, {pitch:.17e}, {yaw:.17e}] }}", p.x, p.y, p.z);
+    let from_pose = text.replace(line, &start).replace("duration = 4.0", "duration = 0.5");
+    let dir = tempfile::tempdir().unwrap();
+    let (o, out) = simulate(dir.path(), "contact_start", &from_pose);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = read_log(&out).unwrap();
+    let drift = &log.topics["/contact/errors"]["drift"].data;
+    assert!(drift.iter().all(|&c| c < 1e-6), "{drift:?}");
+    let q = &log.topics["/robot/joint_states"]["position"];
+    algorithms::forward_kinematics(&model, &mut d, &q.data[..q.width]);
+    assert!((d.tool_pose.translation - p).norm() < 1e-6, "tool at {:?}, start pose {p:?}", d.tool_pose.translation);
+
+    rejects("contact_unreachable", &from_pose.replace(&start, "start_pose = { xyz = [2.0, 0.0, 0.3] }"), &["robot.start_pose", "best residual", "joint limits"]);
+    rejects("contact_bad_start", &from_pose.replace(&start, "start_pose = { xyz = [0.5, 0.0] }"), &["robot.start_pose.xyz", "expected 3"]);
+    rejects("contact_no_q0", &text.replace(line, ""), &["robot.q0", "missing", "robot.start_pose"]);
+}
