@@ -66,8 +66,11 @@ class ModelError(ChaindynError, ValueError):
 class DynamicsError(ChaindynError):
     """A numerical failure at a given state: a mass matrix that is not positive definite; for
     a ``DualArm``, a constraint matrix A* of rank < 6 (the message names the rank; both arms
-    singular in a common direction) or a projection onto the closed chain that does not
-    converge (the message gives the closure error and the iterations); a result that is not
+    singular in a common direction), an ``[A*; G]`` of rank < 12 for the object-twist
+    pseudovelocities (an arm singular), a matrix of the state that is not positive definite
+    (D*, or the reduced Σᵀ D* Σ of an ill-conditioned B), or a projection onto the closed
+    chain that does not converge (the message gives the closure error and the iterations); a
+    result that is not
     finite (the message names the quantity, e.g. ``"qdd: the result is not finite ..."``)."""
 
 _Threads = Optional[int]

@@ -1,6 +1,7 @@
 //! Every way an arm cannot be built is a typed error naming the offending element.
 
 use chaindyn::{ArmOptions, Model, ModelError, SE3};
+use chaindyn::error::{FileKind, ReadFailure};
 
 fn link(name: &str, inertial: &str) -> String {
     format!("<link name=\"{name}\">{inertial}</link>\n")
@@ -260,9 +261,9 @@ fn text_larger_than_the_limit_is_refused() {
     assert!(matches!(e, ModelError::TooLarge { limit, .. } if limit == chaindyn::model::MAX_URDF_BYTES));
 }
 
-fn bad_number(e: &ModelError) -> (&str, &str, f64, &str) {
+fn bad_number(e: &ModelError) -> (&str, &str, f64, String) {
     match e {
-        ModelError::BadNumber { element, what, value, rule } => (element, what, *value, rule),
+        ModelError::BadNumber { element, what, value, rule } => (element, what, *value, rule.to_string()),
         other => panic!("expected a bad number, got {other:?}: {other}"),
     }
 }
@@ -270,7 +271,8 @@ fn bad_number(e: &ModelError) -> (&str, &str, f64, &str) {
 #[test]
 fn absurd_masses_and_inertias_are_refused() {
     let e = err(&arm(&inertial(1e308, 0.1, 0.1, 0.1, 0.0), "revolute"), &opts());
-    assert_eq!(bad_number(&e), ("link 'l2'", "mass", 1e308, "exceeds 1e12 in magnitude"));
+    assert_eq!(bad_number(&e), ("link 'l2'", "mass", 1e308, "exceeds 1e12 in magnitude".to_string()));
+    assert!(matches!(e, ModelError::BadNumber { rule: chaindyn::error::NumberRule::TooLarge { limit }, .. } if limit == 1e12), "{e}");
     let e = err(&arm(&inertial(1e-320, 0.1, 0.1, 0.1, 0.0), "revolute"), &opts());
     assert!(bad_number(&e).3.contains("below 1e-12 kg"), "{e}");
     // Six entries of 1e308 (the validity tolerance used to overflow to inf).
@@ -370,11 +372,13 @@ fn non_finite_origins_are_not_massless_chains() {
 #[test]
 fn special_files_are_refused_by_name() {
     let e = Model::from_urdf_file("/", &opts()).unwrap_err();
-    assert!(matches!(&e, ModelError::Io { path, message } if path == "/" && message.contains("directory")), "{e}");
+    assert!(matches!(&e, ModelError::Io { path, reason: ReadFailure::NotRegular { kind: FileKind::Directory } } if path == "/"), "{e}");
+    assert!(e.to_string().contains("directory"), "{e}");
     #[cfg(unix)]
     {
         let e = Model::from_urdf_file("/dev/zero", &opts()).unwrap_err();
-        assert!(matches!(&e, ModelError::Io { message, .. } if message.contains("character device")), "{e}");
+        assert!(matches!(&e, ModelError::Io { reason: ReadFailure::NotRegular { kind: FileKind::CharDevice }, .. }), "{e}");
+        assert!(e.to_string().contains("character device"), "{e}");
     }
 }
 

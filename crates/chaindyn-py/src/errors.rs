@@ -3,10 +3,19 @@
 //!
 //! - `ChaindynError(Exception)`: base of every chaindyn error;
 //! - `ModelError(ChaindynError, ValueError)`: a URDF or model option that cannot be honoured;
-//!   also the closed chain's input errors (object mass or inertia, grasp pose, `c1`, a choice
-//!   of pseudovelocities B that does not complement A*);
+//!   also the closed chain's input errors (object mass or inertia, grasp pose, `c1`, arms with
+//!   different gravity, a selection of joints of the wrong length, out of range or repeated, a
+//!   B of the wrong shape or non-finite, a choice of pseudovelocities B that does not
+//!   complement A*) and the contact model's (a basis, body, option or reference that cannot
+//!   be used);
 //! - `DynamicsError(ChaindynError)`: a numerical failure at a given state (singular mass
-//!   matrix; a rank-deficient A*; a projection onto the closed chain that does not converge).
+//!   matrix; a rank-deficient A* or `[A*; G]`; a matrix that is not positive definite at the
+//!   state, such as D*, Σᵀ D* Σ or Φʳ; a projection that does not converge).
+//!
+//! The rule: what the caller chose (a model, an option, an argument) that cannot be honoured
+//! at any state is a `ModelError`; what goes wrong at the given state is a `DynamicsError`.
+//! (A B that does not complement A* is the caller's choice, so a `ModelError`.) Options of a
+//! simulation, and a pool of too many threads, are a plain `ValueError`.
 //! - `SimulationError(ChaindynError)`: a simulation run that stopped (diverged, or a
 //!   closed-chain failure on the way); `.record` holds the record up to the failing step,
 //!   `.time` the time the core names, `__cause__` the closed-chain error if there was one.
@@ -21,7 +30,7 @@
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
-use chaindyn::batch::{BatchError, PoolError};
+use chaindyn::batch::{BatchError, PoolError, PoolFailure};
 use chaindyn::sim::SimError;
 use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError};
 use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError};
@@ -69,14 +78,16 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                   "A URDF or a model option that cannot be honoured (unknown link or joint, \
                    non-physical inertia, unlocked branch, singular mass matrix, unreadable \
                    file, ...), or a closed-chain input that cannot be honoured (object mass or \
-                   inertia, grasp pose, load distribution c1, pseudovelocities B that do not \
-                   complement A*). Also a ValueError.", &[])
+                   inertia, grasp pose, load distribution c1, arms with different gravity, a \
+                   bad joint selection or B, pseudovelocities B that do not complement A*). \
+                   Also a ValueError.", &[])
     })?;
     let dynamics = DYNAMICS_ERROR.get_or_try_init(py, || {
         new_class(py, "DynamicsError", PyTuple::new(py, [base.bind(py).clone()])?,
                   "A numerical failure of a dynamics algorithm at a given state \
-                   (a mass matrix that is not positive definite, a closed chain whose \
-                   constraint matrix A* loses rank, a projection that does not converge).", &[])
+                   (a mass matrix or another matrix of the state, such as D* or the reduced \
+                   Σᵀ D* Σ, that is not positive definite, a closed chain whose constraint \
+                   matrix A* or [A*; G] loses rank, a projection that does not converge).", &[])
     })?;
     let simulation = SIMULATION_ERROR.get_or_try_init(py, || {
         new_class(py, "SimulationError", PyTuple::new(py, [base.bind(py).clone()])?,
@@ -152,7 +163,7 @@ impl IntoPyErr for ClosedChainError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         use ClosedChainError as E;
         match self {
-            E::RankDeficient { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } => {
+            E::RankDeficient { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } | E::ObjectTwistRank { .. } => {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::ObjectMass { .. }
@@ -163,7 +174,15 @@ impl IntoPyErr for ClosedChainError {
             | E::GraspPose { .. }
             | E::LoadDistribution { .. }
             | E::TooFewJoints { .. }
-            | E::Reduction { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            | E::GravityMismatch { .. }
+            | E::SelectionLength { .. }
+            | E::SelectionOutOfRange { .. }
+            | E::SelectionRepeated { .. }
+            | E::ObjectTwistTooFewJoints { .. }
+            | E::BShape { .. }
+            | E::BDotQdLength { .. }
+            | E::BNotFinite
+            | E::TSingular { .. } => raise(py, &MODEL_ERROR, self.to_string()),
         }
     }
 }
@@ -323,9 +342,14 @@ pub fn batch<T: Send, E: IntoPyErr + Send>(py: Python<'_>, threads: Option<NonZe
     }
 }
 
-/// A thread pool that cannot start, as a `RuntimeError`.
+/// A thread pool that cannot start: too many threads asked for is a `ValueError` (the
+/// bindings check `threads` first, so this is a fallback), a pool the system refuses a
+/// `RuntimeError`.
 pub fn pool_error(e: PoolError) -> PyErr {
-    PyRuntimeError::new_err(e.to_string())
+    match e.reason {
+        PoolFailure::TooMany { .. } => PyValueError::new_err(e.to_string()),
+        PoolFailure::Build { .. } => PyRuntimeError::new_err(e.to_string()),
+    }
 }
 
 impl IntoPyErr for PyErr {

@@ -41,10 +41,23 @@ pub struct BatchError<E: std::error::Error + 'static> {
 /// A thread pool of the requested size could not be started (more threads than
 /// [`max_threads`], or the system refused them).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("cannot start a pool of {threads} threads: {message}")]
+#[error("cannot start a pool of {threads} threads: {reason}")]
 pub struct PoolError {
+    /// The pool size asked for.
     pub threads: usize,
-    pub message: String,
+    /// Why it could not be started.
+    pub reason: PoolFailure,
+}
+
+/// Why a thread pool could not be started ([`PoolError`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PoolFailure {
+    /// More threads than [`max_threads`] (`max`) were asked for.
+    #[error("at most {max} threads ({THREADS_PER_CORE} per available core) may be asked for")]
+    TooMany { max: usize },
+    /// The thread-pool library refused; `message` is its own text.
+    #[error("{message}")]
+    Build { message: String },
 }
 
 /// Pool threads per available core that a batch may ask for ([`max_threads`]).
@@ -70,10 +83,7 @@ pub fn with_threads<R: Send>(threads: Option<NonZeroUsize>, f: impl FnOnce() -> 
     if let Some(k) = threads {
         let cap = max_threads();
         if k.get() > cap {
-            return Err(PoolError {
-                threads: k.get(),
-                message: format!("at most {cap} threads ({THREADS_PER_CORE} per available core) may be asked for"),
-            });
+            return Err(PoolError { threads: k.get(), reason: PoolFailure::TooMany { max: cap } });
         }
         #[cfg(feature = "parallel")]
         return Ok(pool(k)?.install(f));
@@ -108,7 +118,7 @@ fn pool(k: NonZeroUsize) -> Result<std::sync::Arc<rayon::ThreadPool>, PoolError>
             .num_threads(k.get())
             .thread_name(move |i| format!("chaindyn-{k}-{i}"))
             .build()
-            .map_err(|e| PoolError { threads: k.get(), message: e.to_string() })?;
+            .map_err(|e| PoolError { threads: k.get(), reason: PoolFailure::Build { message: e.to_string() } })?;
         Arc::new(p)
     };
     pools.kept.push((k, Arc::clone(&p)));
@@ -421,7 +431,8 @@ mod tests {
         let too_many = max_threads() + 1;
         let err = with_threads(NonZeroUsize::new(too_many), || ()).unwrap_err();
         assert_eq!(err.threads, too_many);
-        assert!(err.message.contains("at most"), "{err}");
+        assert_eq!(err.reason, PoolFailure::TooMany { max: max_threads() });
+        assert!(err.to_string().contains("at most"), "{err}");
     }
 
     /// Each pool thread builds at most one workspace, however many blocks it runs; rows are

@@ -5,8 +5,8 @@ use crate::spatial::PoseError;
 /// Why an arm model could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
-    #[error("cannot read URDF file '{path}': {message}")]
-    Io { path: String, message: String },
+    #[error("cannot read URDF file '{path}': {reason}")]
+    Io { path: String, reason: ReadFailure },
     #[error("URDF does not parse: {message}")]
     Parse { message: String },
     #[error("URDF has no root link (every link is a child of a joint)")]
@@ -40,7 +40,7 @@ pub enum ModelError {
     #[error("URDF has more than {limit} elements (line {line})")]
     TooManyElements { limit: usize, line: usize },
     #[error("{element}: {what} \"{value}\" (line {line}): {reason}")]
-    BadVector { element: String, what: String, value: String, reason: String, line: usize },
+    BadVector { element: String, what: String, value: String, reason: VectorProblem, line: usize },
     #[error("joint '{name}' appears more than once")]
     DuplicateJoint { name: String },
     #[error("{kind} name '{name}' contains a control character")]
@@ -51,7 +51,7 @@ pub enum ModelError {
     Cycle { link: String, path: Vec<String> },
     /// A number outside the load-time rule (see the model module's documentation).
     #[error("{element}: {what} = {value:?} {rule}")]
-    BadNumber { element: String, what: String, value: f64, rule: String },
+    BadNumber { element: String, what: String, value: f64, rule: NumberRule },
     #[error("joint '{name}': lower position limit {lower:?} is above the upper limit {upper:?}")]
     LimitsReversed { name: String, lower: f64, upper: f64 },
     #[error("link '{link}' has negative mass {mass}")]
@@ -70,6 +70,94 @@ pub enum ModelError {
     BadPose { what: &'static str, source: PoseError },
     #[error("gravity is not finite")]
     NonFiniteGravity,
+}
+
+/// Which load-time rule a URDF number breaks ([`ModelError::BadNumber`]); the message reads
+/// after the number ("mass = 1e-9 is below 1e-6 kg …").
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum NumberRule {
+    /// NaN or infinite where a finite number is required.
+    #[error("is not finite")]
+    NotFinite,
+    /// NaN where an infinite value would be allowed (a joint limit).
+    #[error("is not a number")]
+    NotANumber,
+    /// Larger than `limit` in absolute value (the magnitude rule).
+    #[error("exceeds {limit:e} in magnitude")]
+    TooLarge { limit: f64 },
+    /// Below zero where only values ≥ 0 make sense (damping, friction, effort and velocity limits).
+    #[error("is negative")]
+    Negative,
+    /// A nonzero mass below `min` kg.
+    #[error("is below {min:e} kg (use 0 for a massless link)")]
+    BelowMinMass { min: f64 },
+}
+
+/// What is wrong with a vector attribute (`xyz`, `rpy`, `quat_xyzw`) found by the pre-scan
+/// ([`ModelError::BadVector`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum VectorProblem {
+    /// Not `count` numbers separated by white space.
+    #[error("expected {count} numbers separated by spaces")]
+    Count { count: usize },
+    /// A component is NaN or infinite.
+    #[error("a component is not finite")]
+    NotFinite,
+    /// A component is larger than `limit` in absolute value.
+    #[error("a component exceeds {limit:e} in magnitude")]
+    TooLarge { limit: f64 },
+    /// A quaternion whose largest component is below 1e-12.
+    #[error("the quaternion is zero (or smaller than 1e-12)")]
+    ZeroQuaternion,
+}
+
+/// The kind of a path that is not a regular file ([`ReadFailure::NotRegular`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileKind {
+    /// A directory.
+    Directory,
+    /// A character device (`/dev/zero`, a terminal, …).
+    CharDevice,
+    /// A block device.
+    BlockDevice,
+    /// A FIFO (named pipe).
+    Fifo,
+    /// A Unix socket.
+    Socket,
+    /// Anything else that is not a regular file.
+    Other,
+}
+
+/// Why a text file could not be read ([`crate::model::read_text_file`]); the message reads
+/// after "cannot read … 'path': ".
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ReadFailure {
+    /// The operating system refused: `kind` is its error kind, `message` its own text.
+    #[error("{message}")]
+    Io { kind: std::io::ErrorKind, message: String },
+    /// The path is not a regular file.
+    #[error("{}", match kind {
+        FileKind::Directory => "it is a directory",
+        FileKind::CharDevice => "it is a character device, not a regular file",
+        FileKind::BlockDevice => "it is a block device, not a regular file",
+        FileKind::Fifo => "it is a FIFO (named pipe), not a regular file",
+        FileKind::Socket => "it is a socket, not a regular file",
+        FileKind::Other => "it is not a regular file",
+    })]
+    NotRegular { kind: FileKind },
+    /// The file is longer than `limit` bytes.
+    #[error("it is larger than the limit of {limit} bytes")]
+    TooLarge { limit: u64 },
+    /// The bytes are not UTF-8; `offset` is the first invalid byte.
+    #[error("it is not UTF-8 text (invalid byte at offset {offset})")]
+    NotUtf8 { offset: usize },
+}
+
+impl ReadFailure {
+    /// The failure of an I/O call, keeping its kind and message.
+    pub fn io(e: &std::io::Error) -> Self {
+        ReadFailure::Io { kind: e.kind(), message: e.to_string() }
+    }
 }
 
 /// A numerical failure of a dynamics algorithm at a given state.
@@ -102,9 +190,27 @@ pub enum ClosedChainError {
     RankDeficient { rank: usize },
     #[error("arm {arm}: {source}")]
     Arm { arm: usize, source: DynamicsError },
-    #[error("reduction: {message}")]
-    Reduction { message: String },
-    #[error("{what} is not positive definite at this state (non-finite numbers?)")]
+    #[error("the two arms have different gravity vectors ({arm1:?} and {arm2:?} m/s²)")]
+    GravityMismatch { arm1: [f64; 3], arm2: [f64; 3] },
+    #[error("reduction: {what}: expected {expected} joint indices, got {got}")]
+    SelectionLength { what: &'static str, expected: usize, got: usize },
+    #[error("reduction: {what}: joint index {joint} out of range 0..{dof}")]
+    SelectionOutOfRange { what: &'static str, joint: usize, dof: usize },
+    #[error("reduction: {what}: joint index {joint} repeated")]
+    SelectionRepeated { what: &'static str, joint: usize },
+    #[error("reduction: object-twist pseudovelocities need N12 ≥ 12 joints, the arms have {dof}")]
+    ObjectTwistTooFewJoints { dof: usize },
+    #[error("reduction: [A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)")]
+    ObjectTwistRank { rank: usize },
+    #[error("reduction: B must be {} × {}, got {} × {}", expected.0, expected.1, got.0, got.1)]
+    BShape { expected: (usize, usize), got: (usize, usize) },
+    #[error("reduction: Ḃq̇ must have length {expected}, got {got}")]
+    BDotQdLength { expected: usize, got: usize },
+    #[error("reduction: B or Ḃq̇ has a non-finite entry")]
+    BNotFinite,
+    #[error("reduction: T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")]
+    TSingular { min_pivot: f64 },
+    #[error("{what} is not positive definite at this state (non-finite or ill-conditioned numbers)")]
     NotSpd { what: &'static str },
     #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
     ProjectionFailed { error: f64, iterations: usize },
@@ -167,6 +273,42 @@ pub enum ContactError {
     FeedforwardNeedsSurfaceFrame,
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
+}
+
+/// Why a closed-chain simulation diverged ([`crate::sim::SimError::Diverged`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum Divergence {
+    /// The controller returned a non-finite torque for joint `joint` (0-based over N12).
+    #[error("controller torque {joint} is not finite")]
+    TorqueNotFinite { joint: usize, value: f64 },
+    /// After the integration step, entry `index` of `quantity` (`"q"` or `"qd"`) is not finite.
+    #[error("the state is not finite ({quantity}[{index}] = {value})")]
+    StateNotFinite { quantity: &'static str, index: usize, value: f64 },
+    /// The closure error after the step (before projection), `error` (the norm of the 6-vector
+    /// [m; rad]), is above the option `max_closure_error` (or NaN).
+    #[error("closure error {error:.3e} exceeds {max:.1e}")]
+    ClosureError { error: f64, max: f64 },
+}
+
+/// A closed-chain simulation option or initial state that cannot be used
+/// ([`crate::sim::SimError::Options`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimOptionsError {
+    /// The initial `q` and `q̇` must both have the chain's `expected` (N12) entries.
+    #[error("initial state: expected {expected} joints, got q {q} and qd {qd}")]
+    StateLength { expected: usize, q: usize, qd: usize },
+    /// `dt` must be finite and positive.
+    #[error("dt must be positive, got {dt}")]
+    Dt { dt: f64 },
+    /// `record_every` must be at least 1.
+    #[error("record_every must be at least 1")]
+    RecordEvery,
+    /// `damping` must have one value per joint (N12).
+    #[error("damping: expected {expected} values, got {got}")]
+    DampingLength { expected: usize, got: usize },
+    /// `damping[joint]` is negative or not finite.
+    #[error("damping must be finite and non-negative, got {value} for joint {joint}")]
+    Damping { joint: usize, value: f64 },
 }
 
 /// The most a simulation's in-memory record may take (8 GiB). A run whose record would grow

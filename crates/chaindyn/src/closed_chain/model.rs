@@ -37,7 +37,7 @@ impl DualArmModel {
             return Err(ClosedChainError::TooFewJoints { dof: n });
         }
         if arm1.gravity() != arm2.gravity() {
-            return Err(ClosedChainError::Reduction { message: "the two arms have different gravity vectors".into() });
+            return Err(ClosedChainError::GravityMismatch { arm1: (*arm1.gravity()).into(), arm2: (*arm2.gravity()).into() });
         }
         Ok(Self { arms: [arm1, arm2], object, c1 })
     }

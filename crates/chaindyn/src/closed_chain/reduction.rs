@@ -142,26 +142,22 @@ impl std::fmt::Debug for Reduction {
     }
 }
 
-fn err(message: impl Into<String>) -> ClosedChainError {
-    ClosedChainError::Reduction { message: message.into() }
-}
-
 /// The joints not among `pivots`, ascending, into `out`.
 fn complement(n: usize, pivots: &[usize], out: &mut Vec<usize>) {
     out.clear();
     out.extend((0..n).filter(|j| !pivots.contains(j)));
 }
 
-fn check_selection(sel: &[usize], n: usize, expected: usize, what: &str) -> Result<(), ClosedChainError> {
+fn check_selection(sel: &[usize], n: usize, expected: usize, what: &'static str) -> Result<(), ClosedChainError> {
     if sel.len() != expected {
-        return Err(err(format!("{what}: expected {expected} joint indices, got {}", sel.len())));
+        return Err(ClosedChainError::SelectionLength { what, expected, got: sel.len() });
     }
     for (k, &j) in sel.iter().enumerate() {
         if j >= n {
-            return Err(err(format!("{what}: joint index {j} out of range 0..{n}")));
+            return Err(ClosedChainError::SelectionOutOfRange { what, joint: j, dof: n });
         }
         if sel[..k].contains(&j) {
-            return Err(err(format!("{what}: joint index {j} repeated")));
+            return Err(ClosedChainError::SelectionRepeated { what, joint: j });
         }
     }
     Ok(())
@@ -210,7 +206,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         BChoice::Object(sel) => {
             red.kind = ReductionKind::Object;
             if n < 12 {
-                return Err(err(format!("object-twist pseudovelocities need N12 ≥ 12 joints, the arms have {n}")));
+                return Err(ClosedChainError::ObjectTwistTooFewJoints { dof: n });
             }
             match sel {
                 Some(s) => {
@@ -226,7 +222,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                         if a_rank < 6 {
                             ClosedChainError::RankDeficient { rank: a_rank }
                         } else {
-                            err(format!("[A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)"))
+                            ClosedChainError::ObjectTwistRank { rank }
                         }
                     })?;
                     complement(n, &red.pivots, &mut red.selection);
@@ -244,13 +240,13 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
             red.kind = ReductionKind::Given;
             red.selection.clear();
             if b.shape() != (k, n) {
-                return Err(err(format!("B must be {k} × {n}, got {} × {}", b.nrows(), b.ncols())));
+                return Err(ClosedChainError::BShape { expected: (k, n), got: b.shape() });
             }
             if b_dot_qd.len() != k {
-                return Err(err(format!("Ḃq̇ must have length {k}, got {}", b_dot_qd.len())));
+                return Err(ClosedChainError::BDotQdLength { expected: k, got: b_dot_qd.len() });
             }
             if b.iter().chain(b_dot_qd.iter()).any(|x| !x.is_finite()) {
-                return Err(err("B or Ḃq̇ has a non-finite entry"));
+                return Err(ClosedChainError::BNotFinite);
             }
             red.b.copy_from(b);
             red.b_dot_qd.copy_from(b_dot_qd);
@@ -285,7 +281,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         if rank < 6 {
             return Err(ClosedChainError::RankDeficient { rank });
         }
-        return Err(err(format!("T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")));
+        return Err(ClosedChainError::TSingular { min_pivot });
     }
     let nu = red.nu.as_mut_slice();
     nu.fill(0.0);
@@ -508,11 +504,11 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
         }
         red.nu_dot[j] = sigma.column(j).dot(&data.rhs);
     }
-    dense_factor(red.m_red.as_mut_slice(), k, &mut red.mem).map_err(|()| err("Σᵀ D* Σ is not positive definite"))?;
+    dense_factor(red.m_red.as_mut_slice(), k, &mut red.mem).map_err(|()| ClosedChainError::NotSpd { what: "Σᵀ D* Σ" })?;
     dense_solve(red.m_red.as_slice(), k, red.nu_dot.as_mut_slice(), 1, &mut red.mem);
     // (21): S ε = A* D*⁻¹ r + Ȧ* q̇, S = A* D*⁻¹ A*ᵀ.
     data.d_llt.copy_from(&data.d_star);
-    dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| err("D* is not positive definite"))?;
+    dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| ClosedChainError::NotSpd { what: "D*" })?;
     data.a_star.transpose_to(&mut data.w);
     data.rhs.copy_from(&red.vec_n);
     dense_solve(data.d_llt.as_slice(), n, data.w.as_mut_slice(), 6, &mut data.mem);

@@ -1,5 +1,6 @@
 //! Reading a text file with a size limit, refusing anything but a regular file.
 
+use crate::error::{FileKind, ReadFailure};
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
@@ -10,35 +11,37 @@ use std::path::Path;
 pub struct ReadError {
     /// What the file was meant to be ("URDF file", "scenario file", …).
     pub what: String,
+    /// The path as given (control characters escaped).
     pub path: String,
-    pub reason: String,
+    /// What went wrong.
+    pub reason: ReadFailure,
 }
 
-/// The name of a file type that is not a regular file, or `None` for a regular file.
-fn special_kind(t: std::fs::FileType) -> Option<&'static str> {
+/// The kind of a file type that is not a regular file, or `None` for a regular file.
+fn special_kind(t: std::fs::FileType) -> Option<FileKind> {
     if t.is_file() {
         return None;
     }
     if t.is_dir() {
-        return Some("it is a directory");
+        return Some(FileKind::Directory);
     }
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
         if t.is_char_device() {
-            return Some("it is a character device, not a regular file");
+            return Some(FileKind::CharDevice);
         }
         if t.is_block_device() {
-            return Some("it is a block device, not a regular file");
+            return Some(FileKind::BlockDevice);
         }
         if t.is_fifo() {
-            return Some("it is a FIFO (named pipe), not a regular file");
+            return Some(FileKind::Fifo);
         }
         if t.is_socket() {
-            return Some("it is a socket, not a regular file");
+            return Some(FileKind::Socket);
         }
     }
-    Some("it is not a regular file")
+    Some(FileKind::Other)
 }
 
 /// Read the UTF-8 text of the regular file at `path`, at most `limit` bytes.
@@ -50,26 +53,26 @@ fn special_kind(t: std::fs::FileType) -> Option<&'static str> {
 /// ("URDF file", "scenario file").
 pub fn read_text_file(path: impl AsRef<Path>, what: &str, limit: u64) -> Result<String, ReadError> {
     let path = path.as_ref();
-    let fail = |reason: String| ReadError { what: super::printable(what), path: super::printable(&path.display().to_string()), reason };
-    let meta = std::fs::metadata(path).map_err(|e| fail(e.to_string()))?;
+    let fail = |reason: ReadFailure| ReadError { what: super::printable(what), path: super::printable(&path.display().to_string()), reason };
+    let meta = std::fs::metadata(path).map_err(|e| fail(ReadFailure::io(&e)))?;
     if let Some(kind) = special_kind(meta.file_type()) {
-        return Err(fail(kind.to_string()));
+        return Err(fail(ReadFailure::NotRegular { kind }));
     }
-    let file = File::open(path).map_err(|e| fail(e.to_string()))?;
-    let meta = file.metadata().map_err(|e| fail(e.to_string()))?;
+    let file = File::open(path).map_err(|e| fail(ReadFailure::io(&e)))?;
+    let meta = file.metadata().map_err(|e| fail(ReadFailure::io(&e)))?;
     if let Some(kind) = special_kind(meta.file_type()) {
-        return Err(fail(kind.to_string()));
+        return Err(fail(ReadFailure::NotRegular { kind }));
     }
-    let too_large = || fail(format!("it is larger than the limit of {limit} bytes"));
+    let too_large = || fail(ReadFailure::TooLarge { limit });
     if meta.len() > limit {
         return Err(too_large());
     }
     let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(limit.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| fail(e.to_string()))?;
+    file.take(limit.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| fail(ReadFailure::io(&e)))?;
     if bytes.len() as u64 > limit {
         return Err(too_large());
     }
-    String::from_utf8(bytes).map_err(|e| fail(format!("it is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to())))
+    String::from_utf8(bytes).map_err(|e| fail(ReadFailure::NotUtf8 { offset: e.utf8_error().valid_up_to() }))
 }
 
 #[cfg(test)]
@@ -83,7 +86,8 @@ mod tests {
         #[cfg(unix)]
         {
             let e = read_text_file("/dev/zero", "URDF file", 1 << 20).unwrap_err();
-            assert!(e.reason.contains("character device"), "{e}");
+            assert_eq!(e.reason, ReadFailure::NotRegular { kind: FileKind::CharDevice }, "{e}");
+            assert!(e.to_string().contains("character device"), "{e}");
         }
         let e = read_text_file("/nonexistent/x.urdf", "URDF file", 10).unwrap_err();
         assert_eq!(e.path, "/nonexistent/x.urdf");
@@ -96,9 +100,13 @@ mod tests {
         let p = dir.join("ten.txt");
         std::fs::write(&p, "0123456789").unwrap();
         assert_eq!(read_text_file(&p, "file", 10).unwrap(), "0123456789");
-        assert!(read_text_file(&p, "file", 9).unwrap_err().reason.contains("larger than the limit of 9 bytes"));
+        let e = read_text_file(&p, "file", 9).unwrap_err();
+        assert_eq!(e.reason, ReadFailure::TooLarge { limit: 9 });
+        assert!(e.to_string().contains("larger than the limit of 9 bytes"), "{e}");
         std::fs::write(&p, [0x66, 0xff, 0x66]).unwrap();
-        assert!(read_text_file(&p, "file", 10).unwrap_err().reason.contains("not UTF-8"));
+        let e = read_text_file(&p, "file", 10).unwrap_err();
+        assert_eq!(e.reason, ReadFailure::NotUtf8 { offset: 1 });
+        assert!(e.to_string().contains("not UTF-8"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

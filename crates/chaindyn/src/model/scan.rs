@@ -15,7 +15,7 @@
 //!   [`super::MAX_MAGNITUDE`] with a largest component of at least 1e-12 (urdf-rs turns a NaN,
 //!   zero or overflowing quaternion into the identity).
 
-use crate::error::ModelError;
+use crate::error::{ModelError, VectorProblem};
 
 /// The largest URDF text accepted, in bytes (64 MiB); files are read no further than this.
 pub const MAX_URDF_BYTES: u64 = 64 << 20;
@@ -287,7 +287,7 @@ impl<'a> Scanner<'a> {
                 continue;
             }
             let vals: Result<Vec<f64>, _> = v.split_whitespace().map(str::parse::<f64>).collect();
-            let bad = |reason: String| ModelError::BadVector {
+            let bad = |reason: VectorProblem| ModelError::BadVector {
                 element: self.context(),
                 what: format!("{elem} {k}"),
                 value: super::printable(v),
@@ -296,18 +296,18 @@ impl<'a> Scanner<'a> {
             };
             let vals = match vals {
                 Ok(vals) if vals.len() == count => vals,
-                _ => return Err(bad(format!("expected {count} numbers separated by spaces"))),
+                _ => return Err(bad(VectorProblem::Count { count })),
             };
             if count == 4 {
                 if vals.iter().any(|x| !x.is_finite()) {
-                    return Err(bad("a component is not finite".into()));
+                    return Err(bad(VectorProblem::NotFinite));
                 }
                 let m = vals.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 if m > super::MAX_MAGNITUDE {
-                    return Err(bad(format!("a component exceeds {:e} in magnitude", super::MAX_MAGNITUDE)));
+                    return Err(bad(VectorProblem::TooLarge { limit: super::MAX_MAGNITUDE }));
                 }
                 if m < 1e-12 {
-                    return Err(bad("the quaternion is zero (or smaller than 1e-12)".into()));
+                    return Err(bad(VectorProblem::ZeroQuaternion));
                 }
             }
         }

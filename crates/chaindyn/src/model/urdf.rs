@@ -17,7 +17,7 @@
 //! Every traversal is a loop over explicit stacks, linear in the number of links.
 
 use super::{BodyRef, Frame, Joint, JointKind, Model, MAX_MAGNITUDE, MIN_MASS};
-use crate::error::ModelError;
+use crate::error::{ModelError, NumberRule};
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
@@ -82,7 +82,7 @@ impl Model {
     pub fn from_urdf_file(path: impl AsRef<Path>, opts: &ArmOptions) -> Result<Model, ModelError> {
         let path = path.as_ref();
         let xml = super::read_text_file(path, "URDF file", super::MAX_URDF_BYTES)
-            .map_err(|e| ModelError::Io { path: e.path, message: e.reason })?;
+            .map_err(|e| ModelError::Io { path: e.path, reason: e.reason })?;
         Self::from_urdf_str(&xml, opts)
     }
 
@@ -120,17 +120,17 @@ fn pose_of(p: &urdf_rs::Pose) -> SE3 {
     SE3::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
 
-fn out_of_range(element: &dyn Fn() -> String, what: &str, value: f64, rule: String) -> ModelError {
+fn out_of_range(element: &dyn Fn() -> String, what: &str, value: f64, rule: NumberRule) -> ModelError {
     ModelError::BadNumber { element: element(), what: what.to_string(), value, rule }
 }
 
 /// The magnitude rule: finite, and at most [`MAX_MAGNITUDE`] in absolute value.
 fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
     if !value.is_finite() {
-        return Err(out_of_range(element, what, value, "is not finite".into()));
+        return Err(out_of_range(element, what, value, NumberRule::NotFinite));
     }
     if value.abs() > MAX_MAGNITUDE {
-        return Err(out_of_range(element, what, value, format!("exceeds {MAX_MAGNITUDE:e} in magnitude")));
+        return Err(out_of_range(element, what, value, NumberRule::TooLarge { limit: MAX_MAGNITUDE }));
     }
     Ok(())
 }
@@ -151,7 +151,7 @@ fn pose_numbers(element: &dyn Fn() -> String, what: &str, p: &urdf_rs::Pose) -> 
 fn non_negative(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
     bounded(element, what, value)?;
     if value < 0.0 {
-        return Err(out_of_range(element, what, value, "is negative".into()));
+        return Err(out_of_range(element, what, value, NumberRule::Negative));
     }
     Ok(())
 }
@@ -175,7 +175,7 @@ fn check_numbers(robot: &urdf_rs::Robot) -> Result<(), ModelError> {
             return Err(ModelError::NegativeMass { link: link.name.clone(), mass: m });
         }
         if m != 0.0 && m < MIN_MASS {
-            return Err(out_of_range(&el, "mass", m, format!("is below {MIN_MASS:e} kg (use 0 for a massless link)")));
+            return Err(out_of_range(&el, "mass", m, NumberRule::BelowMinMass { min: MIN_MASS }));
         }
         let t = &i.inertia;
         for (what, v) in [("ixx", t.ixx), ("ixy", t.ixy), ("ixz", t.ixz), ("iyy", t.iyy), ("iyz", t.iyz), ("izz", t.izz)] {
@@ -190,12 +190,12 @@ fn check_numbers(robot: &urdf_rs::Robot) -> Result<(), ModelError> {
         let lim = &j.limit;
         for (what, v) in [("limit lower", lim.lower), ("limit upper", lim.upper), ("limit effort", lim.effort), ("limit velocity", lim.velocity)] {
             if v.is_nan() {
-                return Err(out_of_range(&el, what, v, "is not a number".into()));
+                return Err(out_of_range(&el, what, v, NumberRule::NotANumber));
             }
         }
         for (what, v) in [("limit effort", lim.effort), ("limit velocity", lim.velocity)] {
             if v < 0.0 {
-                return Err(out_of_range(&el, what, v, "is negative".into()));
+                return Err(out_of_range(&el, what, v, NumberRule::Negative));
             }
         }
         if let Some(d) = &j.dynamics {

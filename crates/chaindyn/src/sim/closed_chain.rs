@@ -10,7 +10,7 @@ use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::data::Data;
-use crate::error::{ClosedChainError, RunLengthError};
+use crate::error::{ClosedChainError, Divergence, RunLengthError, SimOptionsError};
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
@@ -59,12 +59,12 @@ impl Default for SimOptions {
 /// Why a run stopped early. The record up to the failing step is kept.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("simulation diverged at t = {time:.4} s: {reason}")]
-    Diverged { time: f64, reason: String },
+    #[error("simulation diverged at t = {time:.4} s: {cause}")]
+    Diverged { time: f64, cause: Divergence },
     #[error("at t = {time:.4} s: {source}")]
     ClosedChain { time: f64, source: ClosedChainError },
     #[error("invalid simulation option: {0}")]
-    Options(String),
+    Options(SimOptionsError),
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
@@ -163,19 +163,21 @@ impl<C: Controller> Simulation<C> {
     pub fn new(plant: DualArmModel, controller: C, options: SimOptions, q: &[f64], qd: &[f64]) -> Result<Self, SimError> {
         let n = plant.dof();
         if q.len() != n || qd.len() != n {
-            return Err(SimError::Options(format!("initial state: expected {n} joints, got q {} and qd {}", q.len(), qd.len())));
+            return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
         }
         if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(SimError::Options(format!("dt must be positive, got {}", options.dt)));
+            return Err(SimError::Options(SimOptionsError::Dt { dt: options.dt }));
         }
         if options.record_every == 0 {
-            return Err(SimError::Options("record_every must be at least 1".into()));
+            return Err(SimError::Options(SimOptionsError::RecordEvery));
         }
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {
-            Some(d) if d.len() != n => return Err(SimError::Options(format!("damping: expected {n} values, got {}", d.len()))),
-            Some(d) if d.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => return Err(SimError::Options("damping must be finite and non-negative".into())),
-            Some(d) => d.clone(),
+            Some(d) if d.len() != n => return Err(SimError::Options(SimOptionsError::DampingLength { expected: n, got: d.len() })),
+            Some(d) => match d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+                Some((joint, &value)) => return Err(SimError::Options(SimOptionsError::Damping { joint, value })),
+                None => d.clone(),
+            },
             None => joints().map(|j| j.damping).collect(),
         };
         let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
@@ -304,7 +306,7 @@ impl<C: Controller> Simulation<C> {
             let lim = self.effort[i];
             let v = tau[i];
             if !v.is_finite() {
-                return Err(SimError::Diverged { time: t, reason: format!("controller torque {i} is not finite") });
+                return Err(SimError::Diverged { time: t, cause: Divergence::TorqueNotFinite { joint: i, value: v } });
             }
             self.tau[i] = v.clamp(-lim, lim);
             if self.tau[i] != v {
@@ -359,12 +361,12 @@ impl<C: Controller> Simulation<C> {
         }
         let t1 = t + h;
         if self.q.iter().chain(self.qd.iter()).any(|x| !x.is_finite()) {
-            return Err(SimError::Diverged { time: t1, reason: "the state is not finite".into() });
+            return Err(SimError::Diverged { time: t1, cause: self.non_finite_state() });
         }
         let e = closure_error(&self.plant, &mut self.data, &self.q);
         self.closure = e;
         if !(e.norm() <= self.options.max_closure_error) {
-            return Err(SimError::Diverged { time: t1, reason: format!("closure error {:.3e} exceeds {:.1e}", e.norm(), self.options.max_closure_error) });
+            return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: e.norm(), max: self.options.max_closure_error } });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         // The kinematics of the closure error are reused by the projections.
@@ -374,6 +376,19 @@ impl<C: Controller> Simulation<C> {
         self.t = t1;
         self.steps += 1;
         Ok(())
+    }
+
+    /// The first non-finite entry of the state (`q` before `q̇`), for a divergence (only
+    /// called once one is known to exist).
+    #[cold]
+    fn non_finite_state(&self) -> Divergence {
+        for (quantity, v) in [("q", &self.q), ("qd", &self.qd)] {
+            if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Divergence::StateNotFinite { quantity, index, value };
+            }
+        }
+        // invariant: not reached, the caller found a non-finite entry; NaN names no entry.
+        Divergence::StateNotFinite { quantity: "q", index: 0, value: f64::NAN }
     }
 
     /// Run for `duration` seconds (rounded to whole steps). On failure the record keeps every
