@@ -7,7 +7,10 @@
 #   2. cargo test --release -p chaindyn -p chaindyn-cli (the core crate's unit, integration
 #      and doc tests, including the check that every file of tests/rust/ is registered, and
 #      the CLI's tests);
-#   3. pip install . (the chaindyn-py bindings through maturin, release) and pytest
+#   3. the core's API documentation: cargo doc (release, no dependencies) with every rustdoc
+#      warning an error, so that a broken or private intra-doc link, or a public item without
+#      documentation (the crate's `#![warn(missing_docs)]`), fails the suite;
+#   4. pip install . (the chaindyn-py bindings through maturin, release) and pytest
 #      tests/python; a run that collects no test fails.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -32,6 +35,9 @@ echo "== installing Python test dependencies"
 
 echo "== cargo test --release -p chaindyn -p chaindyn-cli"
 cargo test --release -p chaindyn -p chaindyn-cli
+
+echo "== cargo doc --release -p chaindyn --no-deps (warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --release -p chaindyn --no-deps
 
 echo "== pip install . (maturin, release)"
 "$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .

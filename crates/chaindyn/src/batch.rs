@@ -33,7 +33,9 @@ use std::num::NonZeroUsize;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("row {row}: {source}")]
 pub struct BatchError<E: std::error::Error + 'static> {
+    /// The first failing row (0-based).
     pub row: usize,
+    /// The row's own error.
     #[source]
     pub source: E,
 }
@@ -54,10 +56,16 @@ pub struct PoolError {
 pub enum PoolFailure {
     /// More threads than [`max_threads`] (`max`) were asked for.
     #[error("at most {max} threads ({THREADS_PER_CORE} per available core) may be asked for")]
-    TooMany { max: usize },
+    TooMany {
+        /// The largest pool allowed.
+        max: usize,
+    },
     /// The thread-pool library refused; `message` is its own text.
     #[error("{message}")]
-    Build { message: String },
+    Build {
+        /// Its message.
+        message: String,
+    },
 }
 
 /// Pool threads per available core that a batch may ask for ([`max_threads`]).
@@ -279,7 +287,7 @@ pub fn forward_dynamics(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], qdd: 
     })
 }
 
-/// Inverse dynamics `τ = D(q) q̈ + C(q, q̇)` ([`alg::rnea`]) of B states: `q`, `qd`, `qdd`,
+/// Inverse dynamics `τ = D(q) q̈ + C(q, q̇)` ([`alg::rnea()`]) of B states: `q`, `qd`, `qdd`,
 /// `tau` are B × n row-major, `tau` is written. One [`Data`] per thread; allocates nothing per
 /// row.
 #[track_caller]
@@ -296,7 +304,7 @@ pub fn rnea(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) 
     }))
 }
 
-/// Mass matrices `D(q)` ([`alg::crba`]) of B configurations: `q` is B × n row-major, `mass`
+/// Mass matrices `D(q)` ([`alg::crba()`]) of B configurations: `q` is B × n row-major, `mass`
 /// is B × n × n (row b is `D(q_b)`, symmetric, so row- and column-major alike) and is
 /// written. One [`Data`] per thread; allocates nothing per row.
 #[track_caller]
@@ -330,10 +338,15 @@ fn optional_rows<'a>(what: &str, buf: Option<&'a mut [f64]>, rows: usize, width:
 /// object (B × 6 each; see [`cc::forward_dynamics`]).
 #[derive(Debug, Default)]
 pub struct DualArmOut<'a> {
+    /// q̈, B × N12.
     pub qdd: &'a mut [f64],
+    /// ε, B × 6 (world, at the object's centre of mass).
     pub eps: Option<&'a mut [f64]>,
+    /// Y, B × 6 (world, at the object's centre of mass).
     pub y: Option<&'a mut [f64]>,
+    /// f₁, B × 6 (world, at tool 1's origin).
     pub f1: Option<&'a mut [f64]>,
+    /// f₂, B × 6 (world, at tool 2's origin).
     pub f2: Option<&'a mut [f64]>,
 }
 

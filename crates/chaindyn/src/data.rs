@@ -20,7 +20,9 @@ pub struct Data {
     pub s: Vec<Vec6>,
     /// Body spatial velocities `vᵢ`, accelerations `aᵢ` and forces `fᵢ`.
     pub v: Vec<Vec6>,
+    /// Body accelerations `aᵢ`.
     pub a: Vec<Vec6>,
+    /// Body forces `fᵢ`.
     pub f: Vec<Vec6>,
     /// Body spatial inertias in world coordinates at the world origin.
     pub inertia: Vec<SpatialInertia>,
@@ -44,6 +46,7 @@ pub struct Data {
     pub tool_bias: Vec6,
     /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ and bias b at the tool (docs/theory.md §6).
     pub phi: Matrix6<f64>,
+    /// Operational-space bias `b`.
     pub b: Vec6,
     /// Cholesky factor of `mass` (lower triangle), valid after a factorisation.
     pub llt: DMatrix<f64>,
@@ -54,6 +57,7 @@ pub struct Data {
 }
 
 impl Data {
+    /// A workspace sized for `model`.
     pub fn new(model: &Model) -> Data {
         let n = model.dof();
         let z = Vec6::zeros();

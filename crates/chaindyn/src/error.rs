@@ -5,69 +5,246 @@ use crate::spatial::PoseError;
 /// Why an arm model could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
+    /// The URDF file could not be read.
     #[error("cannot read URDF file '{path}': {reason}")]
-    Io { path: String, reason: ReadFailure },
+    Io {
+        /// The path as given.
+        path: String,
+        /// Why it could not be read.
+        reason: ReadFailure,
+    },
+    /// The URDF parser rejected the text.
     #[error("URDF does not parse: {message}")]
-    Parse { message: String },
+    Parse {
+        /// The parser's own message.
+        message: String,
+    },
+    /// Every link is the child of some joint, so the tree has no root.
     #[error("URDF has no root link (every link is a child of a joint)")]
     NoRoot,
+    /// More than one link is the child of no joint.
     #[error("URDF has several root links: {names:?}")]
-    SeveralRoots { names: Vec<String> },
+    SeveralRoots {
+        /// The root links.
+        names: Vec<String>,
+    },
+    /// Two links share a name.
     #[error("link '{name}' appears more than once")]
-    DuplicateLink { name: String },
+    DuplicateLink {
+        /// The link's name.
+        name: String,
+    },
+    /// A joint names a parent or child link that does not exist.
     #[error("joint '{joint}' refers to unknown link '{link}'")]
-    DanglingJoint { joint: String, link: String },
+    DanglingJoint {
+        /// The joint's name.
+        joint: String,
+        /// The missing link's name.
+        link: String,
+    },
+    /// A link named in the options (base or tip) is not in the URDF.
     #[error("unknown {role} link '{name}'")]
-    UnknownLink { role: &'static str, name: String },
+    UnknownLink {
+        /// `"base"` or `"tip"`.
+        role: &'static str,
+        /// The name given.
+        name: String,
+    },
+    /// A joint named among the locked joints is not in the URDF.
     #[error("unknown joint '{name}' given in locked joints")]
-    UnknownJoint { name: String },
+    UnknownJoint {
+        /// The name given.
+        name: String,
+    },
+    /// A joint that cannot be locked (fixed, floating, planar) is among the locked joints.
     #[error("joint '{name}' is {kind} and cannot be locked (only revolute, continuous and prismatic joints can)")]
-    NotLockable { name: String, kind: String },
+    NotLockable {
+        /// The joint's name.
+        name: String,
+        /// Its URDF type.
+        kind: String,
+    },
+    /// A locked joint's value is NaN or infinite.
     #[error("locked value {value} of joint '{name}' is not finite")]
-    NonFiniteLockedValue { name: String, value: f64 },
+    NonFiniteLockedValue {
+        /// The joint's name.
+        name: String,
+        /// The value given.
+        value: f64,
+    },
+    /// The tip link is not a descendant of the base link.
     #[error("tip link '{tip}' is not below base link '{base}'")]
-    TipNotBelowBase { tip: String, base: String },
+    TipNotBelowBase {
+        /// The tip link's name.
+        tip: String,
+        /// The base link's name.
+        base: String,
+    },
+    /// A floating or planar joint lies on the path from base to tip.
     #[error("joint '{name}' is {kind}, which chaindyn does not support inside an arm")]
-    UnsupportedJoint { name: String, kind: String },
+    UnsupportedJoint {
+        /// The joint's name.
+        name: String,
+        /// Its URDF type.
+        kind: String,
+    },
+    /// Movable joints branch off the chain's moving bodies and are not locked.
     #[error("movable joints hang from moving bodies of the chain and are not locked: {}", names.join(", "))]
-    UnlockedBranch { names: Vec<String> },
+    UnlockedBranch {
+        /// The unlocked joints.
+        names: Vec<String>,
+    },
+    /// A movable joint's axis is the zero vector.
     #[error("joint '{name}' has a zero axis")]
-    ZeroAxis { name: String },
+    ZeroAxis {
+        /// The joint's name.
+        name: String,
+    },
+    /// The URDF text is longer than the size limit.
     #[error("URDF text is {bytes} bytes long, more than the limit of {limit} bytes")]
-    TooLarge { bytes: u64, limit: u64 },
+    TooLarge {
+        /// The text's length in bytes.
+        bytes: u64,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// URDF elements nest deeper than the limit.
     #[error("URDF elements nest deeper than {limit} levels (line {line})")]
-    TooDeep { limit: usize, line: usize },
+    TooDeep {
+        /// The nesting limit.
+        limit: usize,
+        /// The line (1-based) where it is exceeded.
+        line: usize,
+    },
+    /// The URDF has more elements than the limit.
     #[error("URDF has more than {limit} elements (line {line})")]
-    TooManyElements { limit: usize, line: usize },
+    TooManyElements {
+        /// The element limit.
+        limit: usize,
+        /// The line (1-based) where it is exceeded.
+        line: usize,
+    },
+    /// A vector attribute (`xyz`, `rpy`, `quat_xyzw`) is malformed.
     #[error("{element}: {what} \"{value}\" (line {line}): {reason}")]
-    BadVector { element: String, what: String, value: String, reason: VectorProblem, line: usize },
+    BadVector {
+        /// The link or joint holding it.
+        element: String,
+        /// The element and attribute (`origin xyz`, …).
+        what: String,
+        /// The attribute's text.
+        value: String,
+        /// What is wrong with it.
+        reason: VectorProblem,
+        /// Its line (1-based).
+        line: usize,
+    },
+    /// Two joints share a name.
     #[error("joint '{name}' appears more than once")]
-    DuplicateJoint { name: String },
+    DuplicateJoint {
+        /// The joint's name.
+        name: String,
+    },
+    /// A link or joint name contains a control character.
     #[error("{kind} name '{name}' contains a control character")]
-    BadName { kind: &'static str, name: String },
+    BadName {
+        /// `"link"` or `"joint"`.
+        kind: &'static str,
+        /// The name, control characters escaped.
+        name: String,
+    },
+    /// A link is the child of more than one joint.
     #[error("link '{link}' is the child of several joints: {}", joints.join(", "))]
-    SeveralParents { link: String, joints: Vec<String> },
+    SeveralParents {
+        /// The link's name.
+        link: String,
+        /// The joints that have it as child.
+        joints: Vec<String>,
+    },
+    /// The joints form a cycle through a link.
     #[error("link '{link}' is its own ancestor: {} (the links of a URDF must form a tree)", path.join(" → "))]
-    Cycle { link: String, path: Vec<String> },
+    Cycle {
+        /// A link on the cycle.
+        link: String,
+        /// The links of the cycle, in order.
+        path: Vec<String>,
+    },
     /// A number outside the load-time rule (see the model module's documentation).
     #[error("{element}: {what} = {value:?} {rule}")]
-    BadNumber { element: String, what: String, value: f64, rule: NumberRule },
+    BadNumber {
+        /// The link, joint or option holding it.
+        element: String,
+        /// Which number (`mass`, `origin xyz[1]`, …).
+        what: String,
+        /// The number.
+        value: f64,
+        /// The rule it breaks.
+        rule: NumberRule,
+    },
+    /// A joint's lower position limit is above its upper limit.
     #[error("joint '{name}': lower position limit {lower:?} is above the upper limit {upper:?}")]
-    LimitsReversed { name: String, lower: f64, upper: f64 },
+    LimitsReversed {
+        /// The joint's name.
+        name: String,
+        /// The lower limit (m or rad).
+        lower: f64,
+        /// The upper limit (m or rad).
+        upper: f64,
+    },
+    /// A link's mass is negative.
     #[error("link '{link}' has negative mass {mass}")]
-    NegativeMass { link: String, mass: f64 },
+    NegativeMass {
+        /// The link's name.
+        link: String,
+        /// Its mass (kg).
+        mass: f64,
+    },
+    /// A link's rotational inertia has a negative principal moment.
     #[error("link '{link}': rotational inertia is not positive semi-definite (principal moments {moments:?})")]
-    InertiaNotPositive { link: String, moments: [f64; 3] },
+    InertiaNotPositive {
+        /// The link's name.
+        link: String,
+        /// Its principal moments (kg m²).
+        moments: [f64; 3],
+    },
+    /// A link's principal moments are not physical (one exceeds the sum of the others).
     #[error("link '{link}': principal moments {moments:?} violate the triangle inequality")]
-    TriangleInequality { link: String, moments: [f64; 3] },
+    TriangleInequality {
+        /// The link's name.
+        link: String,
+        /// Its principal moments (kg m²).
+        moments: [f64; 3],
+    },
+    /// The chain has more degrees of freedom than supported.
     #[error("the chain has {dof} degrees of freedom, more than the limit of {limit}")]
-    TooManyJoints { dof: usize, limit: usize },
+    TooManyJoints {
+        /// The chain's degrees of freedom.
+        dof: usize,
+        /// The most supported.
+        limit: usize,
+    },
+    /// The path from base to tip has no movable joint.
     #[error("the chain from '{base}' to '{tip}' has no movable joint")]
-    NoJoints { base: String, tip: String },
+    NoJoints {
+        /// The base link's name.
+        base: String,
+        /// The tip link's name.
+        tip: String,
+    },
+    /// The mass matrix at the neutral configuration is singular: a joint moves no mass.
     #[error("the mass matrix is singular: joint '{joint}' moves no mass (a massless chain?)")]
-    SingularMassMatrix { joint: String },
+    SingularMassMatrix {
+        /// The joint whose pivot vanished.
+        joint: String,
+    },
+    /// A pose given in the options is not a rigid transform.
     #[error("{what} is not a rigid transform: {source}")]
-    BadPose { what: &'static str, source: PoseError },
+    BadPose {
+        /// Which pose (`base_pose`, `tool_pose`).
+        what: &'static str,
+        /// Why it is not a rigid transform.
+        source: PoseError,
+    },
+    /// The gravity vector in the options is not finite.
     #[error("gravity is not finite")]
     NonFiniteGravity,
 }
@@ -84,13 +261,19 @@ pub enum NumberRule {
     NotANumber,
     /// Larger than `limit` in absolute value (the magnitude rule).
     #[error("exceeds {limit:e} in magnitude")]
-    TooLarge { limit: f64 },
+    TooLarge {
+        /// The largest magnitude allowed.
+        limit: f64,
+    },
     /// Below zero where only values ≥ 0 make sense (damping, friction, effort and velocity limits).
     #[error("is negative")]
     Negative,
     /// A nonzero mass below `min` kg.
     #[error("is below {min:e} kg (use 0 for a massless link)")]
-    BelowMinMass { min: f64 },
+    BelowMinMass {
+        /// The smallest nonzero mass allowed (kg).
+        min: f64,
+    },
 }
 
 /// What is wrong with a vector attribute (`xyz`, `rpy`, `quat_xyzw`) found by the pre-scan
@@ -99,13 +282,19 @@ pub enum NumberRule {
 pub enum VectorProblem {
     /// Not `count` numbers separated by white space.
     #[error("expected {count} numbers separated by spaces")]
-    Count { count: usize },
+    Count {
+        /// The number of components expected.
+        count: usize,
+    },
     /// A component is NaN or infinite.
     #[error("a component is not finite")]
     NotFinite,
     /// A component is larger than `limit` in absolute value.
     #[error("a component exceeds {limit:e} in magnitude")]
-    TooLarge { limit: f64 },
+    TooLarge {
+        /// The largest magnitude allowed.
+        limit: f64,
+    },
     /// A quaternion whose largest component is below 1e-12.
     #[error("the quaternion is zero (or smaller than 1e-12)")]
     ZeroQuaternion,
@@ -134,7 +323,12 @@ pub enum FileKind {
 pub enum ReadFailure {
     /// The operating system refused: `kind` is its error kind, `message` its own text.
     #[error("{message}")]
-    Io { kind: std::io::ErrorKind, message: String },
+    Io {
+        /// The operating system's error kind.
+        kind: std::io::ErrorKind,
+        /// Its message.
+        message: String,
+    },
     /// The path is not a regular file.
     #[error("{}", match kind {
         FileKind::Directory => "it is a directory",
@@ -144,13 +338,22 @@ pub enum ReadFailure {
         FileKind::Socket => "it is a socket, not a regular file",
         FileKind::Other => "it is not a regular file",
     })]
-    NotRegular { kind: FileKind },
+    NotRegular {
+        /// What the path is.
+        kind: FileKind,
+    },
     /// The file is longer than `limit` bytes.
     #[error("it is larger than the limit of {limit} bytes")]
-    TooLarge { limit: u64 },
+    TooLarge {
+        /// The limit in bytes.
+        limit: u64,
+    },
     /// The bytes are not UTF-8; `offset` is the first invalid byte.
     #[error("it is not UTF-8 text (invalid byte at offset {offset})")]
-    NotUtf8 { offset: usize },
+    NotUtf8 {
+        /// The byte offset of the first invalid byte.
+        offset: usize,
+    },
 }
 
 impl ReadFailure {
@@ -163,114 +366,367 @@ impl ReadFailure {
 /// A numerical failure of a dynamics algorithm at a given state.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum DynamicsError {
+    /// The Cholesky factorisation of the mass matrix failed at this state.
     #[error("mass matrix not positive definite at joint '{joint}' (pivot {index})")]
-    SingularMassMatrix { joint: String, index: usize },
+    SingularMassMatrix {
+        /// The joint whose pivot is not positive.
+        joint: String,
+        /// Its index (0-based).
+        index: usize,
+    },
 }
 
 /// Why a two-arm closed chain cannot be built or evaluated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ClosedChainError {
+    /// The object's mass is not positive and finite.
     #[error("object mass must be positive and finite, got {mass}")]
-    ObjectMass { mass: f64 },
+    ObjectMass {
+        /// The mass given (kg).
+        mass: f64,
+    },
+    /// The object's rotational inertia is not positive definite.
     #[error("object inertia is not symmetric positive definite (eigenvalues {eigenvalues:?})")]
-    ObjectInertiaNotSpd { eigenvalues: [f64; 3] },
+    ObjectInertiaNotSpd {
+        /// Its eigenvalues (kg m²).
+        eigenvalues: [f64; 3],
+    },
+    /// The object's rotational inertia has a NaN or infinite entry.
     #[error("object inertia has a non-finite entry (NaN or infinite)")]
     ObjectInertiaNotFinite,
+    /// The object's rotational inertia is not symmetric.
     #[error("object inertia is not symmetric (asymmetry {asymmetry:.3e})")]
-    ObjectInertiaAsymmetric { asymmetry: f64 },
+    ObjectInertiaAsymmetric {
+        /// The largest `|I − Iᵀ|` entry.
+        asymmetry: f64,
+    },
+    /// The object's principal moments are not physical.
     #[error("object principal moments {moments:?} violate the triangle inequality")]
-    ObjectTriangleInequality { moments: [f64; 3] },
+    ObjectTriangleInequality {
+        /// Its principal moments (kg m²).
+        moments: [f64; 3],
+    },
+    /// A grasp pose given as a 4 × 4 matrix is not a rigid transform.
     #[error("grasp pose {index} is not a rigid transform: {source}")]
-    GraspPose { index: usize, source: PoseError },
+    GraspPose {
+        /// Which grasp (1 or 2).
+        index: usize,
+        /// Why it is not a rigid transform.
+        source: PoseError,
+    },
+    /// The load distribution `c1` is outside [0, 1].
     #[error("load distribution c1 must lie in [0, 1], got {c1}")]
-    LoadDistribution { c1: f64 },
+    LoadDistribution {
+        /// The value given.
+        c1: f64,
+    },
+    /// The two arms together have fewer than 6 joints.
     #[error("a closed chain needs at least 6 joints in its two arms, these have {dof}")]
-    TooFewJoints { dof: usize },
+    TooFewJoints {
+        /// The joints of both arms, N12.
+        dof: usize,
+    },
+    /// `A*` has rank below 6 at this state (both arms singular in a common direction).
     #[error("the internal-force matrix A* has rank {rank} < 6 (an arm is at a singularity)")]
-    RankDeficient { rank: usize },
+    RankDeficient {
+        /// The rank of `A*` (at most 5).
+        rank: usize,
+    },
+    /// An arm's own dynamics failed at this state.
     #[error("arm {arm}: {source}")]
-    Arm { arm: usize, source: DynamicsError },
+    Arm {
+        /// Which arm (1 or 2).
+        arm: usize,
+        /// The arm's error.
+        source: DynamicsError,
+    },
+    /// The two arms were built with different gravity vectors.
     #[error("the two arms have different gravity vectors ({arm1:?} and {arm2:?} m/s²)")]
-    GravityMismatch { arm1: [f64; 3], arm2: [f64; 3] },
+    GravityMismatch {
+        /// Arm 1's gravity (world, m/s²).
+        arm1: [f64; 3],
+        /// Arm 2's gravity (world, m/s²).
+        arm2: [f64; 3],
+    },
+    /// A joint selection of pseudovelocities has the wrong number of indices.
     #[error("reduction: {what}: expected {expected} joint indices, got {got}")]
-    SelectionLength { what: &'static str, expected: usize, got: usize },
+    SelectionLength {
+        /// Which selection (`"independent joints"`, `"redundancy joints"`).
+        what: &'static str,
+        /// The number of indices needed (N12 − 6 or N12 − 12).
+        expected: usize,
+        /// The number given.
+        got: usize,
+    },
+    /// A joint selection names a joint index that does not exist.
     #[error("reduction: {what}: joint index {joint} out of range 0..{dof}")]
-    SelectionOutOfRange { what: &'static str, joint: usize, dof: usize },
+    SelectionOutOfRange {
+        /// Which selection.
+        what: &'static str,
+        /// The index given.
+        joint: usize,
+        /// N12: indices must be below it.
+        dof: usize,
+    },
+    /// A joint selection names a joint twice.
     #[error("reduction: {what}: joint index {joint} repeated")]
-    SelectionRepeated { what: &'static str, joint: usize },
+    SelectionRepeated {
+        /// Which selection.
+        what: &'static str,
+        /// The repeated index.
+        joint: usize,
+    },
+    /// The object-twist pseudovelocities need at least 12 joints in all.
     #[error("reduction: object-twist pseudovelocities need N12 ≥ 12 joints, the arms have {dof}")]
-    ObjectTwistTooFewJoints { dof: usize },
+    ObjectTwistTooFewJoints {
+        /// N12.
+        dof: usize,
+    },
+    /// `[A*; G]` has rank below 12 at this state, so the object twist cannot be a pseudovelocity.
     #[error("reduction: [A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)")]
-    ObjectTwistRank { rank: usize },
+    ObjectTwistRank {
+        /// The rank found by the pivoted QR of `[A*; G]`.
+        rank: usize,
+    },
+    /// A given B does not have N12 − 6 rows and N12 columns.
     #[error("reduction: B must be {} × {}, got {} × {}", expected.0, expected.1, got.0, got.1)]
-    BShape { expected: (usize, usize), got: (usize, usize) },
+    BShape {
+        /// (rows, columns) needed: (N12 − 6, N12).
+        expected: (usize, usize),
+        /// (rows, columns) given.
+        got: (usize, usize),
+    },
+    /// A given `Ḃ q̇` does not have N12 − 6 entries.
     #[error("reduction: Ḃq̇ must have length {expected}, got {got}")]
-    BDotQdLength { expected: usize, got: usize },
+    BDotQdLength {
+        /// N12 − 6.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A given B or `Ḃ q̇` has a NaN or infinite entry.
     #[error("reduction: B or Ḃq̇ has a non-finite entry")]
     BNotFinite,
+    /// `T = [A*; B]` is singular at this state: B does not complement `A*`.
     #[error("reduction: T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")]
-    TSingular { min_pivot: f64 },
+    TSingular {
+        /// The smallest pivot of T's LU factorisation.
+        min_pivot: f64,
+    },
+    /// A matrix that must be positive definite is not, at this state.
     #[error("{what} is not positive definite at this state (non-finite or ill-conditioned numbers)")]
-    NotSpd { what: &'static str },
+    NotSpd {
+        /// The matrix (`"D*"`, `"Σᵀ D* Σ"`, …).
+        what: &'static str,
+    },
+    /// The Newton projection onto the closure constraint did not converge.
     #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
-    ProjectionFailed { error: f64, iterations: usize },
+    ProjectionFailed {
+        /// The norm of the closure error left (m and rad).
+        error: f64,
+        /// The Newton iterations done.
+        iterations: usize,
+    },
 }
 
 /// Why a contact computation (Featherstone's model, docs/theory.md §6) cannot be done or continued.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ContactError {
+    /// `Φʳ` is not positive definite at this state.
     #[error("Φʳ is not positive definite (Cholesky pivot {index}): the robot body has fewer than 6 degrees of motion freedom at the contact point, or is at a singularity; the change of basis does not apply")]
-    NotSpd { index: usize },
+    NotSpd {
+        /// The Cholesky pivot that failed (0-based).
+        index: usize,
+    },
+    /// A given `Φʳ` is not symmetric.
     #[error("Φʳ is not symmetric (asymmetry {asymmetry:.3e})")]
-    NotSymmetric { asymmetry: f64 },
+    NotSymmetric {
+        /// The largest `|Φʳ − Φʳᵀ|` entry.
+        asymmetry: f64,
+    },
+    /// The columns of a basis are linearly dependent.
     #[error("the columns of {what} are linearly dependent (pivot {index})")]
-    SubspaceRankDeficient { what: &'static str, index: usize },
+    SubspaceRankDeficient {
+        /// The basis (`"Sᶜ"`, `"T₂"`, …).
+        what: &'static str,
+        /// The column at which the rank is lost (0-based).
+        index: usize,
+    },
+    /// A given `T₂` has the wrong number of columns.
     #[error("T₂ has {got} columns, expected 6 − (columns of Sᶜ) = {expected}")]
-    WrongT2Size { expected: usize, got: usize },
+    WrongT2Size {
+        /// 6 − the columns of `Sᶜ`.
+        expected: usize,
+        /// The columns given.
+        got: usize,
+    },
+    /// A given `T₂` is not reciprocal to `Sᶜ`.
     #[error("T₂ is not reciprocal to Sᶜ: max |T₂ᵀ Sᶜ| = {residual:.3e}")]
-    NotReciprocal { residual: f64 },
+    NotReciprocal {
+        /// `max |T₂ᵀ Sᶜ|`.
+        residual: f64,
+    },
+    /// `Φ₂₂ʳ + Φ₂₂ᵉ` is singular at this state.
     #[error("Φ₂₂ʳ + Φ₂₂ᵉ is singular (pivot {index})")]
-    ContactSingular { index: usize },
+    ContactSingular {
+        /// The pivot that failed (0-based).
+        index: usize,
+    },
+    /// The unilateral constraint index is not one of the contact's constraints.
     #[error("unilateral index {index} out of range for a contact with {d} constraints")]
-    BadUnilateralIndex { index: usize, d: usize },
+    BadUnilateralIndex {
+        /// The index given.
+        index: usize,
+        /// The contact's number of constraints.
+        d: usize,
+    },
+    /// The robot's dynamics failed at this state.
     #[error("robot: {0}")]
     Robot(DynamicsError),
+    /// The environment's dynamics failed at this state.
     #[error("environment: {0}")]
     Environment(DynamicsError),
+    /// A per-joint environment option has the wrong length.
     #[error("environment option '{what}' has length {got}, expected {expected} (one per joint)")]
-    OptionLength { what: &'static str, expected: usize, got: usize },
+    OptionLength {
+        /// The option's name.
+        what: &'static str,
+        /// The mechanism's joints.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A free body's mass is not positive and finite.
     #[error("free body: mass must be positive and finite, got {mass}")]
-    BodyMass { mass: f64 },
+    BodyMass {
+        /// The mass given (kg).
+        mass: f64,
+    },
+    /// A free body's rotational inertia is not symmetric positive definite.
     #[error("free body: rotational inertia is not symmetric positive definite")]
     BodyInertia,
+    /// The projection onto the contact constraint did not converge.
     #[error("projection onto the contact did not converge: constraint error {error:.3e} after {iterations} iterations")]
-    ProjectionFailed { error: f64, iterations: usize },
+    ProjectionFailed {
+        /// The norm of the constraint error left.
+        error: f64,
+        /// The iterations done.
+        iterations: usize,
+    },
+    /// The unilateral contact separates: keeping it would need a pulling force.
     #[error("contact separates at t = {time:.6} s (step {step}): the normal contact force would be {force:.6e} N, so the robot would have to pull on the surface")]
-    Separation { time: f64, step: usize, force: f64 },
+    Separation {
+        /// Simulated time of the step (s).
+        time: f64,
+        /// The step's index.
+        step: usize,
+        /// The (negative) normal force coordinate (N).
+        force: f64,
+    },
+    /// A face contact tips over: its centre of pressure leaves the face.
     #[error("contact tips over at t = {time:.6} s (step {step}): the centre of pressure ({cop_x:.6e}, {cop_y:.6e}) m in the face's axes leaves the face (half-extents {half_x:.6e}, {half_y:.6e}) m")]
-    Tipping { time: f64, step: usize, cop_x: f64, cop_y: f64, half_x: f64, half_y: f64 },
+    Tipping {
+        /// Simulated time of the step (s).
+        time: f64,
+        /// The step's index.
+        step: usize,
+        /// Centre of pressure along the face's x axis (m).
+        cop_x: f64,
+        /// Centre of pressure along the face's y axis (m).
+        cop_y: f64,
+        /// The face's half-extent along x (m).
+        half_x: f64,
+        /// The face's half-extent along y (m).
+        half_y: f64,
+    },
+    /// The flange's operational-space inverse inertia is not positive definite at this state.
     #[error("the arm's flange operational-space inverse inertia Φ_F is not positive definite (Cholesky pivot {index}): the arm behind the wrist has fewer than 6 degrees of freedom at its flange, or is at a singularity")]
-    FlangeNotSpd { index: usize },
+    FlangeNotSpd {
+        /// The Cholesky pivot that failed (0-based).
+        index: usize,
+    },
+    /// A face's half-extents are not positive and finite.
     #[error("face half-extents must be positive and finite, got ({x}, {y})")]
-    BadFaceExtent { x: f64, y: f64 },
+    BadFaceExtent {
+        /// Half-extent given along x (m).
+        x: f64,
+        /// Half-extent given along y (m).
+        y: f64,
+    },
+    /// An option was given for a kind of contact it does not apply to.
     #[error("{what} applies to {expected} contacts only")]
-    WrongContactKind { what: &'static str, expected: &'static str },
+    WrongContactKind {
+        /// The option.
+        what: &'static str,
+        /// The kind of contact it applies to.
+        expected: &'static str,
+    },
+    /// A quaternion is not finite or too close to zero to be a rotation.
     #[error("{what}: the quaternion (w, x, y, z) = ({w}, {x}, {y}, {z}) is not a rotation (it must be finite with a norm of at least 1e-6; it is normalised on use)")]
-    BadQuaternion { what: &'static str, w: f64, x: f64, y: f64, z: f64 },
+    BadQuaternion {
+        /// The argument.
+        what: &'static str,
+        /// Scalar part.
+        w: f64,
+        /// x component.
+        x: f64,
+        /// y component.
+        y: f64,
+        /// z component.
+        z: f64,
+    },
+    /// A value that must be positive and finite is not.
     #[error("{what}: expected a finite value > 0, got {value}")]
-    NotPositive { what: &'static str, value: f64 },
+    NotPositive {
+        /// The argument.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// An entry that must be finite and non-negative is not.
     #[error("{what}[{index}]: expected a finite value ≥ 0, got {value}")]
-    Negative { what: &'static str, index: usize, value: f64 },
+    Negative {
+        /// The argument.
+        what: &'static str,
+        /// The entry (0-based).
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// An entry that must be finite is NaN or infinite.
     #[error("{what}: expected finite values, got {value} at index {index}")]
-    NotFinite { what: &'static str, index: usize, value: f64 },
+    NotFinite {
+        /// The argument.
+        what: &'static str,
+        /// The entry (0-based).
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// A circle's axis and start direction are zero or not perpendicular.
     #[error("circle: axis and u must be non-zero and perpendicular (|axis · u| = {dot:.3e} for the normalised vectors, at most 1e-9)")]
-    CircleAxes { dot: f64 },
+    CircleAxes {
+        /// `|axis · u|` of the normalised vectors.
+        dot: f64,
+    },
+    /// A matrix that must be a rotation is not.
     #[error("{what}: expected a rotation matrix (orthonormal within 1e-9, determinant +1)")]
-    NotRotation { what: &'static str },
+    NotRotation {
+        /// The argument.
+        what: &'static str,
+    },
+    /// A compliant wrist's stiffness or damping matrix is not symmetric positive (semi-)definite.
     #[error("compliant wrist {what}: expected a symmetric positive {definiteness} (6, 6) matrix")]
-    WristMatrix { what: &'static str, definiteness: &'static str },
+    WristMatrix {
+        /// `"stiffness"` or `"damping"`.
+        what: &'static str,
+        /// `"definite"` or `"semi-definite"`.
+        definiteness: &'static str,
+    },
+    /// The constraint-motion feedforward was asked for with a trajectory not in the surface frame.
     #[error("the constraint-motion feedforward needs the trajectory in the surface frame (MotionFrame::Surface)")]
     FeedforwardNeedsSurfaceFrame,
+    /// The run was refused before it started because of its length.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
 }
@@ -280,14 +736,31 @@ pub enum ContactError {
 pub enum Divergence {
     /// The controller returned a non-finite torque for joint `joint` (0-based over N12).
     #[error("controller torque {joint} is not finite")]
-    TorqueNotFinite { joint: usize, value: f64 },
+    TorqueNotFinite {
+        /// The joint (0-based over both arms).
+        joint: usize,
+        /// The torque returned.
+        value: f64,
+    },
     /// After the integration step, entry `index` of `quantity` (`"q"` or `"qd"`) is not finite.
     #[error("the state is not finite ({quantity}[{index}] = {value})")]
-    StateNotFinite { quantity: &'static str, index: usize, value: f64 },
+    StateNotFinite {
+        /// `"q"` or `"qd"`.
+        quantity: &'static str,
+        /// The entry (0-based over both arms).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
     /// The closure error after the step (before projection), `error` (the norm of the 6-vector
     /// [m; rad]), is above the option `max_closure_error` (or NaN).
     #[error("closure error {error:.3e} exceeds {max:.1e}")]
-    ClosureError { error: f64, max: f64 },
+    ClosureError {
+        /// The norm of the closure error (m and rad).
+        error: f64,
+        /// The option `max_closure_error`.
+        max: f64,
+    },
 }
 
 /// A closed-chain simulation option or initial state that cannot be used
@@ -296,19 +769,39 @@ pub enum Divergence {
 pub enum SimOptionsError {
     /// The initial `q` and `q̇` must both have the chain's `expected` (N12) entries.
     #[error("initial state: expected {expected} joints, got q {q} and qd {qd}")]
-    StateLength { expected: usize, q: usize, qd: usize },
+    StateLength {
+        /// N12.
+        expected: usize,
+        /// The length of `q`.
+        q: usize,
+        /// The length of `q̇`.
+        qd: usize,
+    },
     /// `dt` must be finite and positive.
     #[error("dt must be positive, got {dt}")]
-    Dt { dt: f64 },
+    Dt {
+        /// The step given (s).
+        dt: f64,
+    },
     /// `record_every` must be at least 1.
     #[error("record_every must be at least 1")]
     RecordEvery,
     /// `damping` must have one value per joint (N12).
     #[error("damping: expected {expected} values, got {got}")]
-    DampingLength { expected: usize, got: usize },
+    DampingLength {
+        /// N12.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
     /// `damping[joint]` is negative or not finite.
     #[error("damping must be finite and non-negative, got {value} for joint {joint}")]
-    Damping { joint: usize, value: f64 },
+    Damping {
+        /// The joint (0-based over both arms).
+        joint: usize,
+        /// The value given (N m s/rad or N s/m).
+        value: f64,
+    },
 }
 
 /// The most a simulation's in-memory record may take (8 GiB). A run whose record would grow
@@ -322,14 +815,44 @@ pub const MAX_RUN_STEPS: u64 = 1_000_000_000_000;
 /// A run that is refused before it starts, because of its length.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RunLengthError {
+    /// The duration is negative or not finite.
     #[error("duration: expected a finite value ≥ 0, got {duration}")]
-    Duration { duration: f64 },
+    Duration {
+        /// The duration given (s).
+        duration: f64,
+    },
+    /// The run would take more than the maximum number of steps.
     #[error("duration {duration} s at dt = {dt} s is {steps:.3e} steps, more than the maximum of {max} steps per run")]
-    TooManySteps { duration: f64, dt: f64, steps: f64, max: u64 },
+    TooManySteps {
+        /// The duration (s).
+        duration: f64,
+        /// The time step (s).
+        dt: f64,
+        /// `duration / dt`, rounded.
+        steps: f64,
+        /// [`MAX_RUN_STEPS`].
+        max: u64,
+    },
+    /// The record would exceed [`MAX_RECORD_BYTES`].
     #[error("the record would hold {rows} rows of {row_bytes} bytes ({bytes} bytes in all), more than the maximum of {max} bytes: record every k-th step (record_every) or run in shorter pieces")]
-    RecordTooLarge { rows: u128, row_bytes: usize, bytes: u128, max: usize },
+    RecordTooLarge {
+        /// Rows the record would hold.
+        rows: u128,
+        /// Bytes per row.
+        row_bytes: usize,
+        /// `rows × row_bytes`.
+        bytes: u128,
+        /// [`MAX_RECORD_BYTES`].
+        max: usize,
+    },
+    /// The record could not be allocated.
     #[error("cannot allocate the record of {rows} rows ({bytes} bytes): out of memory")]
-    OutOfMemory { rows: usize, bytes: usize },
+    OutOfMemory {
+        /// Rows asked for.
+        rows: usize,
+        /// Bytes asked for.
+        bytes: usize,
+    },
 }
 
 impl RunLengthError {

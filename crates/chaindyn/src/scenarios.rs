@@ -11,8 +11,10 @@ use std::f64::consts::FRAC_PI_2;
 /// Why a scenario could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
+    /// An arm could not be built.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// The closed chain could not be built.
     #[error(transparent)]
     ClosedChain(#[from] ClosedChainError),
 }

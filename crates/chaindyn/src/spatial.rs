@@ -55,7 +55,9 @@ pub fn cross_force(v: &Vec6, f: &Vec6) -> Vec6 {
 /// (Pinocchio's `SE3`). As a pose `oMb` it maps body coordinates to world coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SE3 {
+    /// Rotation `R`.
     pub rotation: Matrix3<f64>,
+    /// Translation `p`.
     pub translation: Vector3<f64>,
 }
 
@@ -68,12 +70,16 @@ impl Default for SE3 {
 /// Why a 4×4 matrix is not a rigid transform.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PoseError {
+    /// NaN or infinite entries.
     #[error("contains a non-finite entry")]
     NonFinite,
+    /// The last row is not `[0, 0, 0, 1]`.
     #[error("last row is not [0, 0, 0, 1]")]
     BadLastRow,
+    /// The rotation block is not orthonormal within [`SE3::ORTHONORMAL_TOL`]; the field is `‖RᵀR − I‖`.
     #[error("rotation block is not orthonormal (‖RᵀR − I‖ = {0:.3e})")]
     NotOrthonormal(f64),
+    /// The rotation block has a negative determinant (the field).
     #[error("rotation block has determinant {0:.6} (a reflection, not a rotation)")]
     Reflection(f64),
 }
@@ -82,11 +88,13 @@ impl SE3 {
     /// Tolerance for accepting a user-given rotation block as orthonormal.
     pub const ORTHONORMAL_TOL: f64 = 1e-9;
 
+    /// The identity.
     #[inline]
     pub fn identity() -> Self {
         Self { rotation: Matrix3::identity(), translation: Vector3::zeros() }
     }
 
+    /// `(R, p)`.
     #[inline]
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
         Self { rotation, translation }
@@ -98,14 +106,17 @@ impl SE3 {
         Self { rotation: *r.matrix(), translation: Vector3::from(xyz) }
     }
 
+    /// A pure translation.
     pub fn from_translation(p: Vector3<f64>) -> Self {
         Self { rotation: Matrix3::identity(), translation: p }
     }
 
+    /// From nalgebra's isometry.
     pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
         Self { rotation: *iso.rotation.to_rotation_matrix().matrix(), translation: iso.translation.vector }
     }
 
+    /// As nalgebra's isometry.
     pub fn to_isometry(&self) -> Isometry3<f64> {
         let rot = UnitQuaternion::from_matrix(&self.rotation);
         Isometry3::from_parts(Translation3::from(self.translation), rot)
@@ -132,6 +143,7 @@ impl SE3 {
         Ok(Self { rotation: r, translation: m.fixed_view::<3, 1>(0, 3).into_owned() })
     }
 
+    /// As a 4 × 4 homogeneous matrix.
     pub fn to_homogeneous(&self) -> Matrix4<f64> {
         let mut m = Matrix4::identity();
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotation);
@@ -145,6 +157,7 @@ impl SE3 {
         SE3 { rotation: mul3(&self.rotation, &other.rotation), translation: mul3v(&self.rotation, &other.translation) + self.translation }
     }
 
+    /// The inverse `(Rᵀ, −Rᵀ p)`.
     #[inline]
     pub fn inverse(&self) -> SE3 {
         let rt = self.rotation.transpose();
@@ -171,13 +184,16 @@ impl std::ops::Mul for SE3 {
 /// or a rotation about one coordinate axis (`rpy` with one non-zero angle).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RotationShape {
+    /// The identity.
     Identity,
     /// Column/row `k` is the unit vector `e_k`: a rotation about axis `k` (0 = x, 1 = y, 2 = z).
     About(usize),
+    /// Any other rotation.
     General,
 }
 
 impl RotationShape {
+    /// The shape of `r`, from its exact zeros and ones.
     pub fn of(r: &Matrix3<f64>) -> Self {
         if *r == Matrix3::identity() {
             return RotationShape::Identity;
@@ -294,12 +310,16 @@ pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
 /// centre of mass, all in one frame's coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Inertia {
+    /// Mass `m` (kg).
     pub mass: f64,
+    /// Centre of mass `c` (m).
     pub com: Vector3<f64>,
+    /// Rotational inertia `I_c` about the centre of mass (kg m²).
     pub inertia_com: Matrix3<f64>,
 }
 
 impl Inertia {
+    /// No mass.
     pub fn zero() -> Self {
         Self { mass: 0.0, com: Vector3::zeros(), inertia_com: Matrix3::zeros() }
     }
@@ -363,12 +383,16 @@ impl Inertia {
 /// `[v; ω]` it is `[[m 1, −S(h)], [S(h), Ī]]`. Sums of these are sums of bodies.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpatialInertia {
+    /// Mass `m` (kg).
     pub mass: f64,
+    /// First moment `h = m c` (kg m).
     pub h: Vector3<f64>,
+    /// Rotational inertia `Ī` about the origin (kg m²).
     pub ibar: Matrix3<f64>,
 }
 
 impl SpatialInertia {
+    /// No mass.
     pub fn zero() -> Self {
         Self { mass: 0.0, h: Vector3::zeros(), ibar: Matrix3::zeros() }
     }
@@ -380,6 +404,7 @@ impl SpatialInertia {
         vec6(&(vl * self.mass - self.h.cross(&va)), &(self.h.cross(&vl) + self.ibar * va))
     }
 
+    /// Add another body's inertia (same frame).
     #[inline]
     pub fn add_assign(&mut self, o: &SpatialInertia) {
         self.mass += o.mass;

@@ -1,5 +1,5 @@
 //! Forward dynamics and the operational-space inverse inertia, by Cholesky of `D` (in place,
-//! allocation-free): the hand-written per-size kernels below up to [`SMALL`] degrees of
+//! allocation-free): the hand-written per-size kernels below up to 12 (`linalg::SMALL`) degrees of
 //! freedom (every arm shipped), faer's in-place routines above.
 
 use super::crba::crba_from_kinematics;

@@ -11,7 +11,7 @@
 //! Per arm the work is one forward substitution of the 6 rows of `J'_i` and of `τ_i − C_i`
 //! together (row k of `W_i` is a 6-vector), the rank-one sums `P_i = Σ_k w_k w_kᵀ`,
 //! `b_i = Σ_k w_k y_k`, and one backward substitution for `q̈_i` at the end; the kernels are
-//! monomorphised per arm size up to [`SMALL`] joints (fixed trip counts, no bounds checks),
+//! monomorphised per arm size up to 12 (`linalg::SMALL`) joints (fixed trip counts, no bounds checks),
 //! with the same code at run-time size above.
 
 use super::model::{DualArmData, DualArmModel};

@@ -3,7 +3,7 @@
 //!
 //! - [`object`]: the held object and its grasp frames;
 //! - [`model`]: the description ([`DualArmModel`]) and its workspace ([`DualArmData`]);
-//! - [`terms`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
+//! - [`terms()`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
 //! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7).

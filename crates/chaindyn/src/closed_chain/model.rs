@@ -49,18 +49,23 @@ impl DualArmModel {
     pub fn chain_dof(&self) -> usize {
         self.dof() - 6
     }
+    /// Arm `i` (0 or 1).
     pub fn arm(&self, i: usize) -> &Model {
         &self.arms[i]
     }
+    /// Both arms.
     pub fn arms(&self) -> &[Model; 2] {
         &self.arms
     }
+    /// The held object.
     pub fn object(&self) -> &RigidObject {
         &self.object
     }
+    /// Gravity (world, m/s²), the same for both arms.
     pub fn gravity(&self) -> &Vector3<f64> {
         self.arms[0].gravity()
     }
+    /// The load distribution `c₁` (`c₂ = 1 − c₁`).
     pub fn c1(&self) -> f64 {
         self.c1
     }
@@ -96,6 +101,7 @@ pub struct DualArmData {
     pub arms: [Data; 2],
     /// Object pose (from arm 1) and twist `[ṗ_c; ω_c] = J'₁ q̇₁`.
     pub object_pose: SE3,
+    /// Object twist `[ṗ_c; ω_c]` (world, at the centre of mass).
     pub object_twist: Vec6,
     /// `r_i = p_Ei − p_c` with the object carried by arm i (equal views on the manifold).
     pub r: [Vector3<f64>; 2],
@@ -107,21 +113,30 @@ pub struct DualArmData {
     pub beta: [Vec6; 2],
     /// `Λ = diag(m_c 1, K_c)` and `h_c = [−m_c g; ω_c × K_c ω_c]` (ω_c from `G q̇`).
     pub lambda: Matrix6<f64>,
+    /// The object's bias wrench `h_c`.
     pub h_c: Vec6,
     /// `G = [c₁ J'₁, c₂ J'₂]`, `A* = [−J'₁, J'₂]` (6 × N12), `Ȧ* q̇ = β₂ − β₁`.
     pub g: DMatrix<f64>,
+    /// `A*`.
     pub a_star: DMatrix<f64>,
+    /// `Ȧ* q̇`.
     pub a_star_dot_qd: Vec6,
-    /// Eq. (8) with `d = c`, `C = [C₁; C₂]`, eq. (10) `H_A*`, eq. (11) `H_B* q̇` (after [`super::terms`]).
+    /// Eq. (8) with `d = c`, `C = [C₁; C₂]`, eq. (10) `H_A*`, eq. (11) `H_B* q̇` (after [`super::terms()`]).
     pub d_star: DMatrix<f64>,
+    /// `C = [C₁; C₂]`, the arms' nonlinear effects (N12).
     pub c: DVector<f64>,
+    /// `H_A*` (N12).
     pub h_a: DVector<f64>,
+    /// `H_B* q̇` (N12).
     pub h_b_qd: DVector<f64>,
     /// Forward-dynamics results: `q̈`, internal wrench `ε`, object wrench `Y`, and the wrench
     /// `f_i` that arm i's tool exerts on the object at E_i.
     pub qdd: DVector<f64>,
+    /// Internal wrench ε (world, at the centre of mass).
     pub eps: Vec6,
+    /// Object wrench Y (world, at the centre of mass).
     pub y: Vec6,
+    /// `[f₁, f₂]` (world, at each tool's origin).
     pub f: [Vec6; 2],
     // Scratch.
     /// Forward dynamics, per arm: `τ_i − C_i`, the rows `w_k` of `W_i = L_i⁻¹ J'_iᵀ` and
@@ -138,6 +153,7 @@ pub struct DualArmData {
 }
 
 impl DualArmData {
+    /// A workspace sized for `model`.
     pub fn new(model: &DualArmModel) -> Self {
         let n = model.dof();
         let ns = [model.arm(0).dof(), model.arm(1).dof()];

@@ -57,6 +57,7 @@ impl RigidObject {
         Self::new(mass, Matrix3::from_diagonal(&nalgebra::Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))), grasps)
     }
 
+    /// Mass (kg).
     pub fn mass(&self) -> f64 {
         self.mass
     }
@@ -68,6 +69,7 @@ impl RigidObject {
     pub fn grasp(&self, i: usize) -> &SE3 {
         &self.grasps[i]
     }
+    /// Both grasp frames' poses in the object frame.
     pub fn grasps(&self) -> &[SE3; 2] {
         &self.grasps
     }

@@ -29,7 +29,12 @@ pub enum BChoice {
     /// columns of a column-pivoted QR of `[A*; G]`.
     Object(Option<Vec<usize>>),
     /// A user's B ((N12 − 6) × N12) and its `Ḃ q̇` at the state.
-    Given { b: DMatrix<f64>, b_dot_qd: DVector<f64> },
+    Given {
+        /// B, (N12 − 6) × N12.
+        b: DMatrix<f64>,
+        /// `Ḃ q̇` at the state (N12 − 6).
+        b_dot_qd: DVector<f64>,
+    },
 }
 
 /// Which kind of B a [`Reduction`] holds.
@@ -51,17 +56,23 @@ crate::names::named!(ReductionKind { Joints => "joints", Object => "object", Giv
 /// need products with `T⁻¹`, such as the decoupled controller, may stop at T's factorisation
 /// and form `T⁻¹` only when it is asked for.)
 pub struct Reduction {
+    /// Which kind of choice produced B.
     pub kind: ReductionKind,
     /// Joint indices B selects: the independent joints (`Joints`) or R's joints (`Object`).
     pub selection: Vec<usize>,
     /// B ((N12 − 6) × N12), `Ḃ q̇`, `T = [A*; B]`, `T⁻¹ = [Π, Σ]`, `ν = B q̇`.
     pub b: DMatrix<f64>,
+    /// `Ḃ q̇` (N12 − 6).
     pub b_dot_qd: DVector<f64>,
+    /// `T = [A*; B]` (N12 × N12).
     pub t: DMatrix<f64>,
+    /// `T⁻¹ = [Π, Σ]` (N12 × N12).
     pub t_inv: DMatrix<f64>,
+    /// `ν = B q̇` (N12 − 6).
     pub nu: DVector<f64>,
     /// Results of [`reduced_forward_dynamics`]: `ν̇` and `ε`.
     pub nu_dot: DVector<f64>,
+    /// ε (world, at the object's centre of mass).
     pub eps: Vec6,
     /// `t_inv` holds `T⁻¹` at the state of the factorisation below.
     inverse: bool,
@@ -84,6 +95,7 @@ pub struct Reduction {
 }
 
 impl Reduction {
+    /// A workspace sized for `model` (its fields are current only after [`reduce`]).
     pub fn new(model: &DualArmModel) -> Self {
         let n = model.dof();
         let k = n - 6;

@@ -12,7 +12,7 @@
 //! | --- | --- | --- | --- |
 //! | point (frictionless) | 1 | `[t₁;0] [t₂;0] [0;t₁] [0;t₂] [0;n]` | `[−n;0]` |
 //! | flat face on plane | 3 | `[t₁;0] [t₂;0] [0;n]` | `[−n;0] [0;t₁] [0;t₂]` |
-//! | custom | d | user's, orthonormalised, in C's axes | user's or [`reciprocal_complement`](super::change_of_basis::reciprocal_complement) in C's axes |
+//! | custom | d | user's, orthonormalised, in C's axes | user's or [`reciprocal_complement`] in C's axes |
 //!
 //! With `fᶜ = T₂ f₂ᶜ` the wrench the robot exerts on the environment, `f₂ᶜ[0]` is the normal
 //! pressing force for the point and face contacts (≥ 0 while the unilateral contact holds) and
@@ -50,7 +50,14 @@ pub enum ContactKind {
     /// constraint basis `t2` (6 × (6 − k)); `unilateral`: the index of the `f₂ᶜ` coordinate
     /// that must stay ≥ 0, if the contact is unilateral. Position-level constraint (and
     /// projection) only with a [reference](Contact::with_reference).
-    Custom { sc: Subspace, t2: Option<Subspace>, unilateral: Option<usize> },
+    Custom {
+        /// The freedoms `Sᶜ`.
+        sc: Subspace,
+        /// The constraint basis `T₂`; `None` takes the fixed rule.
+        t2: Option<Subspace>,
+        /// The unilateral coordinate, if any.
+        unilateral: Option<usize>,
+    },
 }
 
 impl ContactKind {
@@ -105,9 +112,15 @@ pub enum UnilateralState {
     #[default]
     Holds,
     /// The normal force `f₂ᶜ[i]` is negative: the robot would have to pull.
-    Pulls { force: f64 },
+    Pulls {
+        /// The negative force coordinate (N).
+        force: f64,
+    },
     /// Face contact: the centre of pressure `cop` (face axes, m) lies outside the face.
-    Tips { cop: [f64; 2] },
+    Tips {
+        /// `(x, y)` in the face's axes (m).
+        cop: [f64; 2],
+    },
 }
 
 /// The contact's geometry at one instant, world-aligned at P.
@@ -117,6 +130,7 @@ pub struct ContactGeometry {
     pub frame: SE3,
     /// `Sᶜ` (6 × (6 − d)) and `T₂` (6 × d), world axes at P.
     pub sc: Subspace,
+    /// `T₂`.
     pub t2: Subspace,
 }
 
@@ -244,6 +258,7 @@ impl Contact {
         UnilateralState::Holds
     }
 
+    /// The kind of contact.
     pub fn kind(&self) -> &ContactKind {
         &self.kind
     }

@@ -123,13 +123,17 @@ fn constrained_part(cb: &ChangeOfBasis, du: &Vec6, c: &Vec6) -> Vec6 {
 /// A desired pose, twist `[ṗ; ω]` and classical acceleration `[p̈; ω̇]`, world.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionTarget {
+    /// Pose.
     pub pose: SE3,
+    /// Twist.
     pub twist: Vec6,
+    /// Classical acceleration.
     pub acc: Vec6,
 }
 
 /// A desired motion of the robot body's frame.
 pub trait Trajectory {
+    /// The target at time `t` (s).
     fn sample(&self, t: f64) -> MotionTarget;
 }
 
@@ -138,11 +142,17 @@ pub trait Trajectory {
 /// with a fixed orientation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Circle {
+    /// Centre (m, world).
     pub center: Vector3<f64>,
+    /// Normal of the circle's plane.
     pub axis: Vector3<f64>,
+    /// Direction of the start point from the centre.
     pub u: Vector3<f64>,
+    /// Radius (m).
     pub radius: f64,
+    /// Time of one turn (s).
     pub period: f64,
+    /// The fixed orientation (world).
     pub rotation: Matrix3<f64>,
 }
 
@@ -196,16 +206,20 @@ impl Trajectory for SE3 {
 /// Desired `f₂ᶜ`: `start + rate · t` (first d entries).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct ForceProfile {
+    /// `f₂_d` at `t = 0`.
     pub start: Vec6,
+    /// Rate of change of `f₂_d` (per s).
     pub rate: Vec6,
 }
 
 impl ForceProfile {
+    /// A constant `f₂_d` (its length is d).
     pub fn constant(f2: &[f64]) -> Self {
         let mut start = Vec6::zeros();
         start.as_mut_slice()[..f2.len()].copy_from_slice(f2);
         Self { start, rate: Vec6::zeros() }
     }
+    /// `f₂_d` at time `t` (s).
     pub fn at(&self, t: f64) -> Vec6 {
         self.start + self.rate * t
     }
@@ -228,8 +242,11 @@ crate::names::named!(MotionFrame { World => "world", Surface => "surface" });
 pub struct Gains {
     /// Translational and rotational PD gains of the motion channel.
     pub kp: f64,
+    /// Translational damping gain.
     pub kd: f64,
+    /// Rotational stiffness gain.
     pub kp_rot: f64,
+    /// Rotational damping gain.
     pub kd_rot: f64,
     /// Integral gain of the outer force loop on `f₂ᶜ` (0: off).
     pub ki_force: f64,
@@ -238,8 +255,11 @@ pub struct Gains {
 /// What the controller computed at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ControlOutput {
+    /// Motion-channel command.
     pub u_m: Vec6,
+    /// Force-channel command.
     pub u_f: Vec6,
+    /// The commanded wrench `fʳ` (eq. (13)).
     pub f_r: Vec6,
     /// Pose error `e` within the freedoms, `S₁ᵀ e` (first 6 − d entries).
     pub motion_error: Vec6,
@@ -249,8 +269,11 @@ pub struct ControlOutput {
 /// optional integral outer loop, combined by eq. (13).
 #[derive(Clone, Debug)]
 pub struct HybridController<T: Trajectory> {
+    /// Desired motion.
     pub trajectory: T,
+    /// Desired `f₂ᶜ`.
     pub force: ForceProfile,
+    /// Gains.
     pub gains: Gains,
     /// `∫ (f₂_d − f₂ᶜ) dt` (first d entries).
     pub integral: Vec6,
@@ -266,6 +289,7 @@ pub struct HybridController<T: Trajectory> {
 }
 
 impl<T: Trajectory> HybridController<T> {
+    /// A controller with the trajectory in the world frame and no feedforward.
     pub fn new(trajectory: T, force: ForceProfile, gains: Gains) -> Self {
         Self { trajectory, force, gains, integral: Vec6::zeros(), frame: MotionFrame::World, constraint_feedforward: false, measured_f2c: None, measured_transmission: Vec6::zeros() }
     }
@@ -364,8 +388,11 @@ impl<T: Trajectory> HybridController<T> {
 /// through `1 − Jᵀ Λ J D⁻¹` so that it does not change `aʳ`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Posture {
+    /// Rest configuration.
     pub q_rest: Vec<f64>,
+    /// Stiffness gain.
     pub kp: f64,
+    /// Damping gain.
     pub kd: f64,
 }
 

@@ -29,6 +29,7 @@ pub struct ContactSolution {
     pub fc: Vec6,
     /// Spatial accelerations `aʳ` (eq. (1)) and `aᵉ` (eq. (2)) at P.
     pub a_r: Vec6,
+    /// `aᵉ`.
     pub a_e: Vec6,
 }
 

@@ -57,15 +57,19 @@ impl PassiveMechanism {
         }
         Ok(Self { model, stiffness, rest, damping })
     }
+    /// The mechanism's model.
     pub fn model(&self) -> &Model {
         &self.model
     }
+    /// Joint spring stiffnesses `K` (one per joint).
     pub fn stiffness(&self) -> &[f64] {
         &self.stiffness
     }
+    /// Spring rest positions `q_rest` (one per joint).
     pub fn rest(&self) -> &[f64] {
         &self.rest
     }
+    /// Viscous joint damping `B` (one per joint).
     pub fn damping(&self) -> &[f64] {
         &self.damping
     }
@@ -85,9 +89,17 @@ impl PassiveMechanism {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Environment {
     /// A fixed body at the given world pose.
-    Fixed { pose: SE3 },
+    Fixed {
+        /// World pose of the body.
+        pose: SE3,
+    },
     /// One free rigid body under gravity `gravity`.
-    FreeBody { body: RigidBody, gravity: Vector3<f64> },
+    FreeBody {
+        /// The body.
+        body: RigidBody,
+        /// Gravity (world, m/s²).
+        gravity: Vector3<f64>,
+    },
     /// A passive mechanism; its tool frame is the contact body.
     Passive(PassiveMechanism),
 }
@@ -98,8 +110,11 @@ pub struct EnvironmentData {
     pub body_pose: SE3,
     /// The point P of the last evaluation, the contact body's twist there, `Φᵉ`, `bᵉ`.
     pub p: Vector3<f64>,
+    /// Twist of the contact body at P (world).
     pub v: Vec6,
+    /// `Φᵉ` at P.
     pub phi: Matrix6<f64>,
+    /// `bᵉ` at P.
     pub b: Vec6,
     /// The mechanism's workspace.
     pub arm: Option<Data>,
@@ -146,6 +161,7 @@ impl Environment {
         vec![pose.translation.x, pose.translation.y, pose.translation.z, r.w, r.i, r.j, r.k]
     }
 
+    /// A workspace for [`Environment::terms`].
     pub fn new_data(&self) -> EnvironmentData {
         let n = self.state_len().1;
         EnvironmentData {

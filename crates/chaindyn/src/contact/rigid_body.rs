@@ -31,8 +31,11 @@ pub struct RigidBody {
 /// `Φ`, `b` and the twist of a rigid body at a point P.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BodyAtPoint {
+    /// `Φ` at P.
     pub phi: Matrix6<f64>,
+    /// `b` at P.
     pub b: Vec6,
+    /// Twist at P (world).
     pub v: Vec6,
 }
 
@@ -56,6 +59,7 @@ impl RigidBody {
         let k = mass / 12.0;
         Self::new(mass, Vector3::zeros(), Matrix3::from_diagonal(&Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))))
     }
+    /// Mass, centre of mass and rotational inertia (body frame).
     pub fn inertia(&self) -> &Inertia {
         &self.inertia
     }

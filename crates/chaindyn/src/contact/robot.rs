@@ -28,9 +28,13 @@ use nalgebra::{Matrix6, Vector3};
 /// The robot body at P: `Φʳ`, `bʳ`, its pose (P is the translation) and twist `[ṗ_P; ω]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RobotTerms {
+    /// `Φʳ`.
     pub phi: Matrix6<f64>,
+    /// `bʳ`.
     pub b: Vec6,
+    /// Pose of the body frame at P (world).
     pub pose: SE3,
+    /// Twist at P (world).
     pub v: Vec6,
 }
 
@@ -98,9 +102,11 @@ pub struct CompliantWrist {
     pub body: RigidBody,
     /// Stiffness and damping (6 × 6, world-aligned `[linear; angular]` at E).
     pub stiffness: Matrix6<f64>,
+    /// Damping (6 × 6, same axes as `stiffness`).
     pub damping: Matrix6<f64>,
     /// Pose of the wrist's rest frame R in the flange frame (E = R at zero deflection).
     pub rest: SE3,
+    /// Gravity (world, m/s²).
     pub gravity: Vector3<f64>,
 }
 

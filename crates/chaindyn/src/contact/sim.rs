@@ -9,7 +9,7 @@
 //!   `v_E = [ṗ_E; ω_E]` (world); the arm's tool frame is the flange.
 //!
 //! At every stage: the robot body's `Φʳ, bʳ` at P (the arm's tool origin via [`arm_terms`], or
-//! the end effector's via [`CompliantWrist::terms`]); the environment's true `Φᵉ, bᵉ, vᵉ` at P;
+//! the end effector's via [`CompliantWrist::terms`](crate::contact::CompliantWrist::terms)); the environment's true `Φᵉ, bᵉ, vᵉ` at P;
 //! the contact geometry and `Ṡᶜα`; the special basis; the controller's `fʳ` (eq. (13), robot
 //! model only); `f₂ᶜ` by eq. (12) for the wrench that actually acts on the robot body; then
 //!
@@ -82,14 +82,17 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 pub struct SimOptions {
     /// Fixed step (s).
     pub dt: f64,
+    /// What a separation does.
     pub on_separation: OnSeparation,
     /// Project onto the contact after each step.
     pub project: bool,
     /// Tolerance on the position error norm and maximum Newton iterations of the projection.
     pub projection_tol: f64,
+    /// Most Newton iterations of the projection.
     pub projection_iterations: usize,
     /// Null-space posture task (redundant arms).
     pub posture: Option<Posture>,
+    /// Integrator.
     pub integrator: Integrator,
 }
 
@@ -102,10 +105,15 @@ impl Default for SimOptions {
 /// The state of the robot and the environment after one step, and what happened in it.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepInfo {
+    /// Step index.
     pub step: usize,
+    /// Time (s).
     pub t: f64,
+    /// Contact geometry.
     pub geometry: ContactGeometry,
+    /// Contact solution.
     pub solution: ContactSolution,
+    /// Controller output.
     pub control: ControlOutput,
     /// The wrench that acts on the robot body at P: the commanded `fʳ` for the rigid arm, the
     /// wrist's spring-damper wrench for the compliant wrist.
@@ -124,18 +132,28 @@ pub struct StepInfo {
 /// stored flat: `q(k)` is `q[k n .. (k + 1) n]`.
 #[derive(Clone, Debug, Default)]
 pub struct Record {
+    /// Robot joints.
     pub n: usize,
+    /// Environment position coordinates.
     pub nqe: usize,
+    /// Environment velocity coordinates.
     pub nve: usize,
+    /// Constraint count d.
     pub d: usize,
+    /// Time (s).
     pub t: Vec<f64>,
+    /// Robot positions, n per step.
     pub q: Vec<f64>,
+    /// Robot velocities, n per step.
     pub qd: Vec<f64>,
+    /// Environment positions, nqe per step.
     pub env_q: Vec<f64>,
+    /// Environment velocities, nve per step.
     pub env_v: Vec<f64>,
     /// Compliant wrist only (empty otherwise): the end effector's `[p_E; w, x, y, z]` (7 per
     /// step) and twist `[ṗ_E; ω_E]` (6 per step).
     pub ee_q: Vec<f64>,
+    /// End-effector twist (6 per step).
     pub ee_v: Vec<f64>,
     /// `fᶜ` (wrench of the robot on the environment at P, world).
     pub fc: Vec<Vec6>,
@@ -144,27 +162,34 @@ pub struct Record {
     /// The commanded `fʳ` (eq. (13)) and the wrench that acts on the robot body (equal for the
     /// rigid arm; the wrist's spring-damper wrench for the compliant wrist).
     pub f_r: Vec<Vec6>,
+    /// Wrench on the robot body.
     pub applied: Vec<Vec6>,
     /// Pose error within the freedoms `S₁ᵀ e` (first 6 − d entries).
     pub motion_error: Vec<Vec6>,
     /// `f₂ᶜ − f₂_d`.
     pub force_error: Vec<Vec6>,
+    /// Constraint error before projection.
     pub drift: Vec<f64>,
     /// The unilateral condition fails (pulls or tips); `tipped`: a face tips over.
     pub separated: Vec<bool>,
+    /// A face tips over.
     pub tipped: Vec<bool>,
 }
 
 impl Record {
+    /// Number of recorded steps.
     pub fn len(&self) -> usize {
         self.t.len()
     }
+    /// Nothing recorded.
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
     }
+    /// Robot positions at row `k`.
     pub fn q(&self, k: usize) -> &[f64] {
         &self.q[k * self.n..(k + 1) * self.n]
     }
+    /// Environment positions at row `k`.
     pub fn env_q(&self, k: usize) -> &[f64] {
         &self.env_q[k * self.nqe..(k + 1) * self.nqe]
     }
@@ -425,9 +450,11 @@ impl<T: Trajectory> Simulation<T> {
         Ok(sim)
     }
 
+    /// Time (s).
     pub fn time(&self) -> f64 {
         self.t
     }
+    /// Steps taken.
     pub fn steps(&self) -> usize {
         self.step
     }
@@ -435,6 +462,7 @@ impl<T: Trajectory> Simulation<T> {
     pub fn state(&self) -> &DVector<f64> {
         &self.x
     }
+    /// The record.
     pub fn record(&self) -> &Record {
         &self.record
     }
@@ -444,9 +472,11 @@ impl<T: Trajectory> Simulation<T> {
         self.record.clear();
         self.record_started = true;
     }
+    /// The controller.
     pub fn controller(&self) -> &HybridController<T> {
         &self.plant.controller
     }
+    /// The robot's model.
     pub fn robot(&self) -> &Model {
         &self.plant.robot
     }
@@ -454,12 +484,15 @@ impl<T: Trajectory> Simulation<T> {
     pub fn wrist(&self) -> Option<&WristRobot> {
         self.plant.wrist.as_ref()
     }
+    /// The environment.
     pub fn environment(&self) -> &Environment {
         &self.plant.env
     }
+    /// The contact.
     pub fn contact(&self) -> &Contact {
         &self.plant.contact
     }
+    /// The options.
     pub fn options(&self) -> &SimOptions {
         &self.plant.options
     }

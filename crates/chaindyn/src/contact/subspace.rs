@@ -73,6 +73,7 @@ impl Subspace {
         &self.m
     }
 
+    /// Column `j` (panics if `j` is not below the column count).
     #[inline]
     #[track_caller]
     pub fn column(&self, j: usize) -> Vec6 {

@@ -30,9 +30,13 @@ use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 /// PD gains of the flange's operational-space controller (translation, rotation).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FlangeGains {
+    /// Translational stiffness gain (1/s²).
     pub kp: f64,
+    /// Translational damping gain (1/s).
     pub kd: f64,
+    /// Rotational stiffness gain (1/s²).
     pub kp_rot: f64,
+    /// Rotational damping gain (1/s).
     pub kd_rot: f64,
 }
 
@@ -47,7 +51,9 @@ impl FlangeGains {
 /// wrist: the wrist and the flange controller's gains.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WristRobot {
+    /// The wrist and its end effector.
     pub wrist: CompliantWrist,
+    /// The flange controller's gains.
     pub gains: FlangeGains,
 }
 

@@ -32,11 +32,13 @@ crate::names::named!(MotionReduction { Object => "object", Joints => "joints" })
 pub struct Gains {
     /// Object pose: `ν̇ = a_d + K_d (v_d − v) + K_p e`.
     pub kp: Vec6,
+    /// Object pose: the damping gains `K_d` (1/s).
     pub kd: Vec6,
     /// Internal wrench: `τ₁ˢ = ε_d + K_i ∫ (ε_d − ε_m) dt`.
     pub ki: Vec6,
     /// Posture of the redundancy (or independent) joints: `K_p,q (q_ref − q) − K_d,q q̇`.
     pub posture_kp: f64,
+    /// Posture: the damping gain `K_d,q`.
     pub posture_kd: f64,
 }
 
@@ -56,15 +58,21 @@ impl Default for Gains {
 /// What the last [`DecoupledController::torque`] call saw and commanded.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostics {
+    /// Time of the call (s).
     pub time: f64,
+    /// The load distribution `c₁` used.
     pub c1: f64,
     /// The reference and the object pose error `e = [p_d − p; log(R_d Rᵀ)]`.
     pub reference: PoseSample,
+    /// The object's pose.
     pub object_pose: SE3,
+    /// The object pose error `e`.
     pub pose_error: Vec6,
     /// `ε_d` (world) and the `ε_m` computed from the measured wrenches, if any.
     pub eps_desired: Vec6,
+    /// `ε_m`, if wrenches were measured.
     pub eps_measured: Option<Vec6>,
+    /// The integral `∫ (ε_d − ε_m) dt` (world).
     pub integral: Vec6,
 }
 
@@ -76,9 +84,13 @@ pub struct DecoupledController {
     red: Reduction,
     choice: BChoice,
     kind: MotionReduction,
+    /// Gains of both channels.
     pub gains: Gains,
+    /// The object pose trajectory.
     pub pose: PoseReference,
+    /// The internal-wrench reference `ε_d`.
     pub eps: WrenchReference,
+    /// The load distribution `c₁` over time.
     pub c1: Schedule,
     /// Targets of the joints B selects (their values at construction).
     pub posture: Vec<f64>,
@@ -91,6 +103,7 @@ pub struct DecoupledController {
     /// `[a; b]` (N12) and `T⁻¹ [a; b]`: the law needs only products with T⁻¹, never Π, Σ.
     t_rhs: DVector<f64>,
     t_sol: DVector<f64>,
+    /// What the last call saw and commanded.
     pub last: Option<Diagnostics>,
     /// `data.d_star` is at the last evaluated state (the law itself only multiplies by D*,
     /// blockwise).
@@ -174,9 +187,11 @@ impl DecoupledController {
         })
     }
 
+    /// The controller's own model of the plant.
     pub fn model(&self) -> &DualArmModel {
         &self.model
     }
+    /// Which pseudovelocities the controller uses.
     pub fn kind(&self) -> MotionReduction {
         self.kind
     }

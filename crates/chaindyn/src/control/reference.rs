@@ -8,8 +8,11 @@ use nalgebra::Vector3;
 /// coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseSample {
+    /// The pose (world).
     pub pose: SE3,
+    /// Twist `[ṗ; ω]` (world).
     pub twist: Vec6,
+    /// Classical acceleration `[p̈; ω̇]` (world).
     pub accel: Vec6,
 }
 
@@ -38,10 +41,28 @@ pub enum PoseReference {
     /// Minimum-jerk move from `from` to `to` starting at `start`, lasting `duration`, then hold:
     /// the position along the straight line, the orientation about the fixed axis of
     /// `R_fromᵀ R_to`.
-    MinimumJerk { from: SE3, to: SE3, start: f64, duration: f64 },
+    MinimumJerk {
+        /// Start pose.
+        from: SE3,
+        /// End pose.
+        to: SE3,
+        /// Start time (s).
+        start: f64,
+        /// Duration (s).
+        duration: f64,
+    },
     /// `p = p₀ + a_lin sin(2πft + φ)`, `R = exp(S(a_ang) sin(2πft + φ)) R₀` (rotation about the fixed
     /// world axis `a_ang`).
-    Sinusoid { center: SE3, amplitude: Vec6, frequency: f64, phase: f64 },
+    Sinusoid {
+        /// The pose `(R₀, p₀)` about which it oscillates.
+        center: SE3,
+        /// `[a_lin (m); a_ang (rad)]`.
+        amplitude: Vec6,
+        /// `f` (Hz).
+        frequency: f64,
+        /// `φ` (rad).
+        phase: f64,
+    },
 }
 
 crate::names::kinds!(PoseReference { PoseReference::Hold(_) => "hold", PoseReference::MinimumJerk { .. } => "minimum_jerk", PoseReference::Sinusoid { .. } => "sinusoid" });
@@ -88,9 +109,17 @@ impl PoseReference {
 /// An internal-wrench reference `ε_d`, given in the object frame (it turns with the object).
 #[derive(Clone, Debug, PartialEq)]
 pub enum WrenchReference {
+    /// The same wrench at all times.
     Constant(Vec6),
     /// `before` until `at`, then `after`.
-    Step { before: Vec6, after: Vec6, at: f64 },
+    Step {
+        /// The wrench before `at`.
+        before: Vec6,
+        /// The wrench from `at` on.
+        after: Vec6,
+        /// Switching time (s).
+        at: f64,
+    },
 }
 
 crate::names::kinds!(WrenchReference { WrenchReference::Constant(_) => "constant", WrenchReference::Step { .. } => "step" });
@@ -128,15 +157,34 @@ impl WrenchReference {
 /// A scalar over time (e.g. the load distribution `c₁`).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Schedule {
+    /// The same value at all times.
     Constant(f64),
-    Step { before: f64, after: f64, at: f64 },
+    /// `before` until `at`, then `after`.
+    Step {
+        /// The value before `at`.
+        before: f64,
+        /// The value from `at` on.
+        after: f64,
+        /// Switching time (s).
+        at: f64,
+    },
     /// Linear from `from` to `to` over `[start, start + duration]`.
-    Ramp { from: f64, to: f64, start: f64, duration: f64 },
+    Ramp {
+        /// Value up to `start`.
+        from: f64,
+        /// Value from `start + duration` on.
+        to: f64,
+        /// Start time (s).
+        start: f64,
+        /// Duration (s).
+        duration: f64,
+    },
 }
 
 crate::names::kinds!(Schedule { Schedule::Constant(_) => "constant", Schedule::Step { .. } => "step", Schedule::Ramp { .. } => "ramp" });
 
 impl Schedule {
+    /// The value at time `t` (s).
     pub fn sample(&self, t: f64) -> f64 {
         match *self {
             Schedule::Constant(c) => c,

@@ -43,14 +43,18 @@ use std::sync::Arc;
 /// The motion a joint allows. Continuous joints are revolute joints without limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointKind {
+    /// Rotation about the axis (rad).
     Revolute,
+    /// Translation along the axis (m).
     Prismatic,
 }
 
 /// One degree of freedom of the chain.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
+    /// The URDF joint's name.
     pub name: String,
+    /// Revolute or prismatic.
     pub kind: JointKind,
     /// True for a URDF `continuous` joint (revolute without position limits).
     pub continuous: bool,
@@ -60,12 +64,15 @@ pub struct Joint {
     pub placement: SE3,
     /// Position limits (−∞, ∞ when absent or continuous).
     pub lower: f64,
+    /// Upper position limit (∞ when absent or continuous).
     pub upper: f64,
     /// Velocity and effort limits (∞ when absent).
     pub velocity_limit: f64,
+    /// Effort limit (N m or N; ∞ when absent).
     pub effort_limit: f64,
     /// Viscous damping and Coulomb friction from URDF `<dynamics>` (0 when absent).
     pub damping: f64,
+    /// Coulomb friction (0 when absent).
     pub friction: f64,
 }
 
@@ -92,7 +99,9 @@ pub enum BodyRef {
 /// A named frame rigidly attached to a body: every URDF link the arm carries has one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
+    /// The URDF link's name.
     pub name: String,
+    /// The body it is fixed to.
     pub body: BodyRef,
     /// Pose of the frame in the body's frame.
     pub placement: SE3,
@@ -141,6 +150,7 @@ impl Model {
     pub fn dof(&self) -> usize {
         self.joints.len()
     }
+    /// The joints, base to tip.
     #[inline]
     pub fn joints(&self) -> &[Joint] {
         &self.joints
@@ -150,6 +160,7 @@ impl Model {
     pub(crate) fn placement_shapes(&self) -> &[RotationShape] {
         &self.placement_shapes
     }
+    /// The joints' names, base to tip.
     pub fn joint_names(&self) -> &[String] {
         &self.joint_names
     }
@@ -162,6 +173,7 @@ impl Model {
     pub fn frames(&self) -> &[Frame] {
         &self.frames
     }
+    /// Index in [`Self::frames`] of the frame called `name`.
     pub fn frame_index(&self, name: &str) -> Option<usize> {
         self.frames.iter().position(|f| f.name == name)
     }
@@ -179,13 +191,16 @@ impl Model {
     pub fn base_pose(&self) -> &SE3 {
         &self.base_pose
     }
+    /// Gravity (world, m/s²).
     #[inline]
     pub fn gravity(&self) -> &Vector3<f64> {
         &self.gravity
     }
+    /// The base link's name.
     pub fn base_link(&self) -> &str {
         &self.base_link
     }
+    /// The tip link's name.
     pub fn tip_link(&self) -> &str {
         &self.tip_link
     }

@@ -41,6 +41,7 @@ pub struct ArmOptions {
 }
 
 impl ArmOptions {
+    /// Options for a chain ending at `tip_link`, from the URDF root, at the world origin, with no tool offset, no locked joint and gravity (0, 0, −9.81) m/s².
     pub fn new(tip_link: impl Into<String>) -> Self {
         Self {
             tip_link: tip_link.into(),
@@ -51,22 +52,27 @@ impl ArmOptions {
             gravity: Vector3::new(0.0, 0.0, -9.81),
         }
     }
+    /// Start the chain at link `name`.
     pub fn base_link(mut self, name: impl Into<String>) -> Self {
         self.base_link = Some(name.into());
         self
     }
+    /// Place the base link at `pose` in the world.
     pub fn base_pose(mut self, pose: SE3) -> Self {
         self.base_pose = pose;
         self
     }
+    /// Put the tool frame at `pose` in the tip link's frame.
     pub fn tool_pose(mut self, pose: SE3) -> Self {
         self.tool_pose = pose;
         self
     }
+    /// Lock `joint` at `value` (rad or m).
     pub fn lock(mut self, joint: impl Into<String>, value: f64) -> Self {
         self.locked.push((joint.into(), value));
         self
     }
+    /// Gravity `g` in the world frame (m/s²).
     pub fn gravity(mut self, g: Vector3<f64>) -> Self {
         self.gravity = g;
         self

@@ -28,7 +28,9 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {
+    /// Time step (s).
     pub dt: f64,
+    /// The integrator.
     pub integrator: Integrator,
     /// Viscous joint damping (N12); `None` takes each joint's URDF `<dynamics damping>`.
     pub damping: Option<Vec<f64>>,
@@ -59,10 +61,23 @@ impl Default for SimOptions {
 /// Why a run stopped early. The record up to the failing step is kept.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SimError {
+    /// The state blew up.
     #[error("simulation diverged at t = {time:.4} s: {cause}")]
-    Diverged { time: f64, cause: Divergence },
+    Diverged {
+        /// Time at which it was found (s).
+        time: f64,
+        /// What was found.
+        cause: Divergence,
+    },
+    /// A closed-chain computation failed on the way.
     #[error("at t = {time:.4} s: {source}")]
-    ClosedChain { time: f64, source: ClosedChainError },
+    ClosedChain {
+        /// Time of the step (s).
+        time: f64,
+        /// The failure.
+        source: ClosedChainError,
+    },
+    /// An option or the initial state cannot be used (from [`Simulation::new`]).
     #[error("invalid simulation option: {0}")]
     Options(SimOptionsError),
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
@@ -119,6 +134,7 @@ impl Controller for DecoupledController {
 pub struct ZeroTorque(pub DVector<f64>);
 
 impl ZeroTorque {
+    /// Zero torque for `dof` joints.
     pub fn new(dof: usize) -> Self {
         ZeroTorque(DVector::zeros(dof))
     }
@@ -134,7 +150,9 @@ impl Controller for ZeroTorque {
 pub struct Simulation<C: Controller> {
     plant: DualArmModel,
     data: DualArmData,
+    /// The controller.
     pub controller: C,
+    /// The options.
     pub options: SimOptions,
     t: f64,
     q: Vec<f64>,
@@ -212,15 +230,19 @@ impl<C: Controller> Simulation<C> {
         })
     }
 
+    /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.t
     }
+    /// Joint positions (N12).
     pub fn q(&self) -> &[f64] {
         &self.q
     }
+    /// Joint velocities (N12).
     pub fn qd(&self) -> &[f64] {
         &self.qd
     }
+    /// The plant's model.
     pub fn plant(&self) -> &DualArmModel {
         &self.plant
     }
@@ -230,6 +252,7 @@ impl<C: Controller> Simulation<C> {
     pub fn plant_data(&self) -> &DualArmData {
         &self.data
     }
+    /// The record so far.
     pub fn record(&self) -> &Record {
         &self.record
     }
@@ -242,6 +265,7 @@ impl<C: Controller> Simulation<C> {
     pub fn clear_record(&mut self) {
         self.record.clear();
     }
+    /// Take the record out, leaving an empty one.
     pub fn take_record(&mut self) -> Record {
         std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
     }

@@ -9,24 +9,31 @@ pub struct Record {
     pub t: Vec<f64>,
     /// Joint positions, velocities and applied torques (after saturation and damping), N12 wide.
     pub q: Vec<f64>,
+    /// Joint velocities, N12 wide.
     pub qd: Vec<f64>,
+    /// Applied torques, N12 wide.
     pub tau: Vec<f64>,
     /// Object pose as a row-major 4 × 4 matrix (16 wide) and twist `[ṗ_c; ω_c]` (6 wide).
     pub object_pose: Vec<f64>,
+    /// Object twist, 6 wide.
     pub object_twist: Vec<f64>,
     /// Internal wrench ε (plant, with the controller's load distribution) and its reference,
     /// world coordinates at the centre of mass.
     pub eps: Vec<f64>,
+    /// The controller's internal-wrench reference, 6 wide.
     pub eps_ref: Vec<f64>,
     /// Wrench each arm's tool exerts on the object, at the tool origin, world.
     pub f1: Vec<f64>,
+    /// Arm 2's wrench, 6 wide.
     pub f2: Vec<f64>,
     /// The object's required wrench `Y` (6 wide) and the load distribution `c₁` in force.
     pub y: Vec<f64>,
+    /// The load distribution `c₁` in force.
     pub c1: Vec<f64>,
     /// Closure error that the projection at the end of the previous step removed (6 wide; zero
     /// at the first step) and total energy (kinetic + potential).
     pub closure_error: Vec<f64>,
+    /// Total energy (J).
     pub energy: Vec<f64>,
     /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros without one).
     pub pose_error: Vec<f64>,
@@ -35,6 +42,7 @@ pub struct Record {
 }
 
 impl Record {
+    /// An empty record for `dof` joints.
     pub fn new(dof: usize) -> Self {
         Record { dof, ..Default::default() }
     }
@@ -42,6 +50,7 @@ impl Record {
     pub fn len(&self) -> usize {
         self.t.len()
     }
+    /// Nothing recorded.
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
     }
