@@ -32,6 +32,7 @@
 //! ```
 
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 /// The Rust examples of README.md, compiled and run by `cargo test` so that they stay true.
 #[cfg(doctest)]

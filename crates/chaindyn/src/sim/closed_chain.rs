@@ -10,7 +10,7 @@ use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::data::Data;
-use crate::error::{ClosedChainError, RunLengthError};
+use crate::error::{ClosedChainError, Divergence, RunLengthError, SimOptionsError};
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
@@ -28,7 +28,9 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {
+    /// Time step (s).
     pub dt: f64,
+    /// The integrator.
     pub integrator: Integrator,
     /// Viscous joint damping (N12); `None` takes each joint's URDF `<dynamics damping>`.
     pub damping: Option<Vec<f64>>,
@@ -59,12 +61,25 @@ impl Default for SimOptions {
 /// Why a run stopped early. The record up to the failing step is kept.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("simulation diverged at t = {time:.4} s: {reason}")]
-    Diverged { time: f64, reason: String },
+    /// The state blew up.
+    #[error("simulation diverged at t = {time:.4} s: {cause}")]
+    Diverged {
+        /// Time at which it was found (s).
+        time: f64,
+        /// What was found.
+        cause: Divergence,
+    },
+    /// A closed-chain computation failed on the way.
     #[error("at t = {time:.4} s: {source}")]
-    ClosedChain { time: f64, source: ClosedChainError },
+    ClosedChain {
+        /// Time of the step (s).
+        time: f64,
+        /// The failure.
+        source: ClosedChainError,
+    },
+    /// An option or the initial state cannot be used (from [`Simulation::new`]).
     #[error("invalid simulation option: {0}")]
-    Options(String),
+    Options(SimOptionsError),
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
@@ -119,6 +134,7 @@ impl Controller for DecoupledController {
 pub struct ZeroTorque(pub DVector<f64>);
 
 impl ZeroTorque {
+    /// Zero torque for `dof` joints.
     pub fn new(dof: usize) -> Self {
         ZeroTorque(DVector::zeros(dof))
     }
@@ -134,7 +150,9 @@ impl Controller for ZeroTorque {
 pub struct Simulation<C: Controller> {
     plant: DualArmModel,
     data: DualArmData,
+    /// The controller.
     pub controller: C,
+    /// The options.
     pub options: SimOptions,
     t: f64,
     q: Vec<f64>,
@@ -163,19 +181,21 @@ impl<C: Controller> Simulation<C> {
     pub fn new(plant: DualArmModel, controller: C, options: SimOptions, q: &[f64], qd: &[f64]) -> Result<Self, SimError> {
         let n = plant.dof();
         if q.len() != n || qd.len() != n {
-            return Err(SimError::Options(format!("initial state: expected {n} joints, got q {} and qd {}", q.len(), qd.len())));
+            return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
         }
         if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(SimError::Options(format!("dt must be positive, got {}", options.dt)));
+            return Err(SimError::Options(SimOptionsError::Dt { dt: options.dt }));
         }
         if options.record_every == 0 {
-            return Err(SimError::Options("record_every must be at least 1".into()));
+            return Err(SimError::Options(SimOptionsError::RecordEvery));
         }
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {
-            Some(d) if d.len() != n => return Err(SimError::Options(format!("damping: expected {n} values, got {}", d.len()))),
-            Some(d) if d.iter().any(|x| !(x.is_finite() && *x >= 0.0)) => return Err(SimError::Options("damping must be finite and non-negative".into())),
-            Some(d) => d.clone(),
+            Some(d) if d.len() != n => return Err(SimError::Options(SimOptionsError::DampingLength { expected: n, got: d.len() })),
+            Some(d) => match d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+                Some((joint, &value)) => return Err(SimError::Options(SimOptionsError::Damping { joint, value })),
+                None => d.clone(),
+            },
             None => joints().map(|j| j.damping).collect(),
         };
         let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
@@ -210,15 +230,19 @@ impl<C: Controller> Simulation<C> {
         })
     }
 
+    /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.t
     }
+    /// Joint positions (N12).
     pub fn q(&self) -> &[f64] {
         &self.q
     }
+    /// Joint velocities (N12).
     pub fn qd(&self) -> &[f64] {
         &self.qd
     }
+    /// The plant's model.
     pub fn plant(&self) -> &DualArmModel {
         &self.plant
     }
@@ -228,6 +252,7 @@ impl<C: Controller> Simulation<C> {
     pub fn plant_data(&self) -> &DualArmData {
         &self.data
     }
+    /// The record so far.
     pub fn record(&self) -> &Record {
         &self.record
     }
@@ -240,6 +265,7 @@ impl<C: Controller> Simulation<C> {
     pub fn clear_record(&mut self) {
         self.record.clear();
     }
+    /// Take the record out, leaving an empty one.
     pub fn take_record(&mut self) -> Record {
         std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
     }
@@ -304,7 +330,7 @@ impl<C: Controller> Simulation<C> {
             let lim = self.effort[i];
             let v = tau[i];
             if !v.is_finite() {
-                return Err(SimError::Diverged { time: t, reason: format!("controller torque {i} is not finite") });
+                return Err(SimError::Diverged { time: t, cause: Divergence::TorqueNotFinite { joint: i, value: v } });
             }
             self.tau[i] = v.clamp(-lim, lim);
             if self.tau[i] != v {
@@ -359,12 +385,12 @@ impl<C: Controller> Simulation<C> {
         }
         let t1 = t + h;
         if self.q.iter().chain(self.qd.iter()).any(|x| !x.is_finite()) {
-            return Err(SimError::Diverged { time: t1, reason: "the state is not finite".into() });
+            return Err(SimError::Diverged { time: t1, cause: self.non_finite_state() });
         }
         let e = closure_error(&self.plant, &mut self.data, &self.q);
         self.closure = e;
         if !(e.norm() <= self.options.max_closure_error) {
-            return Err(SimError::Diverged { time: t1, reason: format!("closure error {:.3e} exceeds {:.1e}", e.norm(), self.options.max_closure_error) });
+            return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: e.norm(), max: self.options.max_closure_error } });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         // The kinematics of the closure error are reused by the projections.
@@ -374,6 +400,19 @@ impl<C: Controller> Simulation<C> {
         self.t = t1;
         self.steps += 1;
         Ok(())
+    }
+
+    /// The first non-finite entry of the state (`q` before `q̇`), for a divergence (only
+    /// called once one is known to exist).
+    #[cold]
+    fn non_finite_state(&self) -> Divergence {
+        for (quantity, v) in [("q", &self.q), ("qd", &self.qd)] {
+            if let Some((index, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Divergence::StateNotFinite { quantity, index, value };
+            }
+        }
+        // invariant: not reached, the caller found a non-finite entry; NaN names no entry.
+        Divergence::StateNotFinite { quantity: "q", index: 0, value: f64::NAN }
     }
 
     /// Run for `duration` seconds (rounded to whole steps). On failure the record keeps every
