@@ -249,7 +249,12 @@ pub enum ModelError {
     NonFiniteGravity,
     /// A name that is not one of [`crate::models::NAMES`].
     #[error("unknown shipped model \"{name}\", expected one of {}", known.iter().map(|k| format!("\"{k}\"")).collect::<Vec<_>>().join(", "))]
-    UnknownShippedModel { name: String, known: &'static [&'static str] },
+    UnknownShippedModel {
+        /// The name asked for.
+        name: String,
+        /// The shipped names.
+        known: &'static [&'static str],
+    },
 }
 
 /// Which load-time rule a URDF number breaks ([`ModelError::BadNumber`]); the message reads
@@ -905,7 +910,7 @@ mod run_length_tests {
     }
 }
 
-/// Why inverse kinematics ([`crate::kinematics::inverse`]) returned no configuration. `arm`
+/// Why inverse kinematics ([`crate::kinematics::inverse()`]) returned no configuration. `arm`
 /// is the name the workspace was given ([`crate::kinematics::IkWorkspace::set_arm_name`]),
 /// by default the chain `base_link → tip_link`.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -914,15 +919,56 @@ pub enum IkError {
     /// residual to the tolerance. The residuals are those of the best configuration found,
     /// `best`, which is within the joint limits.
     #[error("inverse kinematics of arm '{arm}': no configuration within the joint limits reaches the target; best residual {position_error:.3e} m, {orientation_error:.3e} rad after {runs} runs (is the target out of reach?)")]
-    NotFound { arm: String, position_error: f64, orientation_error: f64, runs: usize, best: Vec<f64> },
+    NotFound {
+        /// The arm's name.
+        arm: String,
+        /// Position residual of the best configuration (m).
+        position_error: f64,
+        /// Orientation residual of the best configuration (rad).
+        orientation_error: f64,
+        /// Runs made: the one from the seed and the restarts.
+        runs: usize,
+        /// The best configuration found (within the joint limits).
+        best: Vec<f64>,
+    },
+    /// The target is not a rigid transform.
     #[error("inverse kinematics of arm '{arm}': the target pose is not a rigid transform: {source}")]
-    BadTarget { arm: String, source: PoseError },
+    BadTarget {
+        /// The arm's name.
+        arm: String,
+        /// What is wrong with the pose.
+        source: PoseError,
+    },
+    /// The seed does not have one value per joint.
     #[error("inverse kinematics of arm '{arm}': the seed has length {got}, expected {expected} (one value per joint)")]
-    SeedLength { arm: String, expected: usize, got: usize },
+    SeedLength {
+        /// The arm's name.
+        arm: String,
+        /// The arm's degrees of freedom.
+        expected: usize,
+        /// The seed's length.
+        got: usize,
+    },
+    /// A seed value is NaN or infinite.
     #[error("inverse kinematics of arm '{arm}': seed value {value} of joint '{joint}' is not finite")]
-    SeedNotFinite { arm: String, joint: String, value: f64 },
+    SeedNotFinite {
+        /// The arm's name.
+        arm: String,
+        /// The joint's name.
+        joint: String,
+        /// The value given.
+        value: f64,
+    },
+    /// An option outside its range ([`crate::kinematics::IkOptions`]).
     #[error("inverse kinematics option {what}: expected {rule}, got {value}")]
-    BadOption { what: &'static str, rule: &'static str, value: f64 },
+    BadOption {
+        /// The option's name.
+        what: &'static str,
+        /// What it must be.
+        rule: &'static str,
+        /// The value given.
+        value: f64,
+    },
 }
 
 impl IkError {
@@ -941,11 +987,26 @@ impl IkError {
 /// Why [`crate::DualArmModel::grasp`] cannot close the chain at an object pose.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GraspError {
+    /// The object pose is not a rigid transform.
     #[error("object pose is not a rigid transform: {source}")]
-    BadObjectPose { source: PoseError },
+    BadObjectPose {
+        /// What is wrong with the pose.
+        source: PoseError,
+    },
+    /// The seed does not have N12 values.
     #[error("grasp seed has length {got}, expected {expected} (N12, both arms' joints)")]
-    SeedLength { expected: usize, got: usize },
+    SeedLength {
+        /// N12, the two arms' degrees of freedom together.
+        expected: usize,
+        /// The seed's length.
+        got: usize,
+    },
     /// Arm `arm` (1 or 2) cannot put its tool on its grasp frame.
     #[error("arm {arm} cannot reach its grasp frame: {source}")]
-    Unreachable { arm: usize, source: IkError },
+    Unreachable {
+        /// Which arm: 1 or 2.
+        arm: usize,
+        /// Why its inverse kinematics failed.
+        source: IkError,
+    },
 }

@@ -10,6 +10,7 @@ use crate::spatial::SE3;
 /// joint vector `[q₁; q₂]`.
 #[derive(Debug)]
 pub struct GraspWorkspace {
+    /// Each arm's inverse-kinematics workspace (name them with `set_arm_name`).
     pub arms: [IkWorkspace; 2],
     q: Vec<f64>,
 }
@@ -33,7 +34,7 @@ impl GraspWorkspace {
 impl DualArmModel {
     /// The joint vector `q = [q₁; q₂]` (N12) that closes the chain with the object frame at
     /// `object_pose` (world): arm i's tool frame on `object_pose ∘ G_i`, by
-    /// [`crate::kinematics::inverse`] for each arm (within its joint limits, nearest its part
+    /// [`crate::kinematics::inverse()`] for each arm (within its joint limits, nearest its part
     /// of `q_seed`, each arm's neutral configuration by default). With the residual tolerance
     /// `options.tol` on each arm, the closure error is at most about twice it.
     ///

@@ -129,6 +129,7 @@ pub struct IkStats {
     /// Residual of the returned configuration (or of the best one, on failure): `‖p − p_t‖`
     /// in m and `‖log(R R_tᵀ)‖` in rad.
     pub position_error: f64,
+    /// See `position_error`.
     pub orientation_error: f64,
 }
 
@@ -155,6 +156,7 @@ pub struct IkWorkspace {
 }
 
 impl IkWorkspace {
+    /// Every buffer of [`inverse()`] for `model` (the arm named `base_link → tip_link`).
     pub fn new(model: &Model) -> Self {
         let n = model.dof();
         let small = if n < 6 { n } else { 0 };
@@ -179,6 +181,7 @@ impl IkWorkspace {
     pub fn set_arm_name(&mut self, name: &str) {
         self.arm = name.to_string();
     }
+    /// The name errors give the arm.
     pub fn arm_name(&self) -> &str {
         &self.arm
     }

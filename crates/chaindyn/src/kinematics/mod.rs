@@ -1,9 +1,9 @@
 //! Kinematics problems above the forward recursions of [`crate::algorithms`]: inverse
-//! kinematics of one arm ([`inverse`]).
+//! kinematics of one arm ([`inverse()`]).
 //!
 //! The Model/Data split holds here too: an [`IkWorkspace`] made once from a [`Model`] holds
 //! every buffer (an arm [`Data`], the current, trial and best configurations, the error
-//! Jacobian), so that [`inverse`] allocates nothing after it is built (except the error it
+//! Jacobian), so that [`inverse()`] allocates nothing after it is built (except the error it
 //! returns when nothing is found).
 //!
 //! ```no_run
