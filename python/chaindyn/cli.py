@@ -3,17 +3,31 @@
     chaindyn simulate [SCENARIO.toml] --out run.mcap [--quiet]
     chaindyn recover run.mcap.partial [--out run.mcap]
     chaindyn default-scenario
+    chaindyn plot run.mcap [--out DIR] [--times T1,T2,…]
 
-It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli -- …``).
+It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli -- …``), except
+``plot``, which is Python's (``chaindyn.plot``, the ``plot`` extra: matplotlib).
 """
+
+from __future__ import annotations
 
 import sys
 
 from ._chaindyn import cli_main
 
 
+def run(args: "list[str]") -> int:
+    """Run ``chaindyn`` with the command-line arguments ``args`` (without the program name) in
+    this process, as the console command would, and return its exit status."""
+    if args[:1] == ["plot"]:
+        from .plot import main as plot_main
+
+        return plot_main(args[1:])
+    return int(cli_main(["chaindyn", *args]))
+
+
 def main() -> None:
-    sys.exit(cli_main(["chaindyn", *sys.argv[1:]]))
+    sys.exit(run(sys.argv[1:]))
 
 
 if __name__ == "__main__":

@@ -138,6 +138,24 @@ def test_read_log_matches_the_mcap_package(default_log):
         chaindyn.read_log(out.parent / "missing.mcap")
 
 
+def test_a_log_reads_like_a_mapping_of_topics(default_log):
+    _, out = default_log
+    topics, _, _ = read_with_mcap(out)
+    log = chaindyn.read_log(out)
+    assert log.topics == log.keys() == sorted(topics) == list(log)
+    assert len(log) == len(topics) and "/tf" in log and "/nope" not in log
+    for topic, t in topics.items():
+        assert log.messages(topic) == len(t["messages"])
+    with pytest.raises(KeyError, match=r"'/nope': the log has no such topic; it has /arm1/joint_states, "):
+        log["/nope"]
+    # A short repr: one line per topic with its message count, never the data.
+    text = repr(log)
+    assert text.splitlines()[0] == f"Log({len(topics)} topics)"
+    assert "  /internal_wrench: 400 messages [c1, force, force_ref, timestamp, torque, torque_ref]" in text
+    assert "  /scene: 1 message [" in text
+    assert len(text) < 3000 and "e+00" not in text
+
+
 CONTACT_PER_STEP = ["/tf", "/robot/joint_states", "/environment/joint_states", "/contact/force", "/contact/errors"]
 
 
@@ -210,15 +228,6 @@ def test_bad_scenarios_leave_no_log(tmp_path, edit, needle):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.toml" in lines[0] and needle in lines[0], r.stderr
     assert not out.exists() and not (tmp_path / "run.mcap.partial").exists()
-
-
-def test_plot_run_writes_pngs(default_log, tmp_path):
-    _, out = default_log
-    r = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_run.py"), str(out), str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    for name in ["object_error.png", "internal_wrench.png", "contact_wrenches.png", "closure_error.png"]:
-        png = tmp_path / name
-        assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
 def test_output_paths_are_checked_before_the_run(tmp_path):

@@ -3,8 +3,8 @@
 //! methods (`DualArmTerms`, `DualArmDynamics`, `DualArmReduction`).
 
 use crate::arm::Arm;
-use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector};
-use crate::convert::{batch_rows, indices, matrix, named, out_matrix, out_pose, vector};
+use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -16,9 +16,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 use std::sync::Arc;
 
-type Vec1<'py> = Bound<'py, PyArray1<f64>>;
-type Arr1 = Py<PyArray1<f64>>;
-type Arr2 = Py<PyArray2<f64>>;
 type ArrD = Py<PyArrayDyn<f64>>;
 
 /// `Name(field=..., ...)`: 1-D arrays by value (4 significant digits), larger arrays by shape,
@@ -157,6 +154,11 @@ pub struct DualArmTerms {
     h_c: Arr1,
 }
 
+/// A held array as a Python object (for `repr_fields`).
+fn any<'py, T>(py: Python<'py>, a: &Py<T>) -> Bound<'py, PyAny> {
+    a.bind(py).clone().into_any()
+}
+
 fn pair<'py, T>(py: Python<'py>, x: &[Py<T>; 2]) -> Vec<Bound<'py, T>> {
     x.iter().map(|a| a.bind(py).clone()).collect()
 }
@@ -211,8 +213,7 @@ impl DualArmTerms {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         let l2 = |x: &[Arr2; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         let l1 = |x: &[Arr1; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
         repr_fields(py, "DualArmTerms", &[
@@ -259,7 +260,7 @@ pub struct DualArmDynamics {
 #[pymethods]
 impl DualArmDynamics {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let v = |a: &ArrD| a.bind(py).clone().into_any();
+        let v = |a: &ArrD| any(py, a);
         repr_fields(py, "DualArmDynamics", &[
             ("qdd", v(&self.qdd)),
             ("eps", v(&self.eps)),
@@ -320,8 +321,7 @@ impl DualArmReduction {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let b = |a: &Arr2| a.bind(py).clone().into_any();
-        let v = |a: &Arr1| a.bind(py).clone().into_any();
+        let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         repr_fields(py, "DualArmReduction", &[
             ("kind", self.kind.into_pyobject(py)?.into_any()),
             ("selection", PyList::new(py, &self.selection)?.into_any()),
@@ -346,13 +346,15 @@ pub struct DualArm {
     model: Arc<DualArmModel>,
     data: DualArmData,
     red: Reduction,
+    /// The grasp workspace, made at the first `grasp`.
+    grasp: Option<Box<chaindyn::closed_chain::GraspWorkspace>>,
 }
 
 impl DualArm {
     /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
     pub(crate) fn from_model(model: DualArmModel) -> Self {
         let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
-        DualArm { model: Arc::new(model), data, red }
+        DualArm { model: Arc::new(model), data, red, grasp: None }
     }
 
     /// The core model (copied into a controller or a simulation).
@@ -418,7 +420,7 @@ impl DualArm {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
         let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
-        Ok(DualArm { model: Arc::new(model), data, red })
+        Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
     }
 
     /// N12 = arm1.dof + arm2.dof (the length of q).
@@ -528,8 +530,7 @@ impl DualArm {
     ) -> PyResult<DualArmDynamics> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
-        let threads = crate::convert::threads(threads)?;
-        let (b, [q, qd, tau]) = batch_rows([(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
+        let (threads, b, [q, qd, tau]) = batch_args(threads, [(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
         let (mut qdd, mut eps, mut y, mut f1, mut f2) = (vec![0.0; b * n], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6]);
         batch(py, threads, || {
             let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };
@@ -622,5 +623,38 @@ impl DualArm {
             self.model.object().mass(),
             self.model.c1()
         )
+    }
+
+    /// The joint vector q (N12,) that closes the chain with the object frame at
+    /// `object_pose`, a (4, 4) homogeneous world pose: each arm's `inverse_kinematics` for the
+    /// tool pose object_pose · grasp_pose[i], so that both tools land on their grasp frames
+    /// (closure error at most about 2·tol), every joint within its limits. `q_seed` (N12,)
+    /// seeds both searches (default: each arm's neutral configuration); keyword arguments as
+    /// for `Arm.inverse_kinematics`.
+    ///
+    /// Raises DynamicsError naming the first arm that cannot reach its grasp frame ("arm 1"
+    /// or "arm 2", with its base and tip links) with the attributes of
+    /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
+    /// pose that is not a rigid transform, a bad seed or bad options.
+    #[pyo3(signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50))]
+    fn grasp<'py>(
+        &mut self,
+        py: Python<'py>,
+        object_pose: &Bound<'py, PyAny>,
+        q_seed: Option<&Bound<'py, PyAny>>,
+        tol: f64,
+        max_iterations: i64,
+        restarts: i64,
+    ) -> PyResult<Vec1<'py>> {
+        let object_pose = crate::convert::pose(object_pose, "object_pose")?;
+        let options = crate::ik::options(tol, max_iterations, restarts)?;
+        let seed = match q_seed {
+            Some(s) => Some(vector(s, "q_seed", self.model.dof())?),
+            None => None,
+        };
+        let model = &self.model;
+        let ws = self.grasp.get_or_insert_with(|| Box::new(chaindyn::closed_chain::GraspWorkspace::new(model)));
+        let q = guard(py, || model.grasp(ws, &object_pose, seed.as_deref(), &options).map(<[f64]>::to_vec))?;
+        checked_vector(py, "q", &q)
     }
 }

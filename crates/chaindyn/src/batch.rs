@@ -32,7 +32,9 @@ use std::num::NonZeroUsize;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("row {row}: {source}")]
 pub struct BatchError<E: std::error::Error + 'static> {
+    /// The first failing row (0-based).
     pub row: usize,
+    /// The row's own error.
     #[source]
     pub source: E,
 }
@@ -40,10 +42,29 @@ pub struct BatchError<E: std::error::Error + 'static> {
 /// A thread pool of the requested size could not be started (more threads than
 /// [`max_threads`], or the system refused them).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("cannot start a pool of {threads} threads: {message}")]
+#[error("cannot start a pool of {threads} threads: {reason}")]
 pub struct PoolError {
+    /// The pool size asked for.
     pub threads: usize,
-    pub message: String,
+    /// Why it could not be started.
+    pub reason: PoolFailure,
+}
+
+/// Why a thread pool could not be started ([`PoolError`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PoolFailure {
+    /// More threads than [`max_threads`] (`max`) were asked for.
+    #[error("at most {max} threads ({THREADS_PER_CORE} per available core) may be asked for")]
+    TooMany {
+        /// The largest pool allowed.
+        max: usize,
+    },
+    /// The thread-pool library refused; `message` is its own text.
+    #[error("{message}")]
+    Build {
+        /// Its message.
+        message: String,
+    },
 }
 
 /// Pool threads per available core that a batch may ask for ([`max_threads`]).
@@ -69,10 +90,7 @@ pub fn with_threads<R: Send>(threads: Option<NonZeroUsize>, f: impl FnOnce() -> 
     if let Some(k) = threads {
         let cap = max_threads();
         if k.get() > cap {
-            return Err(PoolError {
-                threads: k.get(),
-                message: format!("at most {cap} threads ({THREADS_PER_CORE} per available core) may be asked for"),
-            });
+            return Err(PoolError { threads: k.get(), reason: PoolFailure::TooMany { max: cap } });
         }
         #[cfg(feature = "parallel")]
         return Ok(pool(k)?.install(f));
@@ -107,7 +125,7 @@ fn pool(k: NonZeroUsize) -> Result<std::sync::Arc<rayon::ThreadPool>, PoolError>
             .num_threads(k.get())
             .thread_name(move |i| format!("chaindyn-{k}-{i}"))
             .build()
-            .map_err(|e| PoolError { threads: k.get(), message: e.to_string() })?;
+            .map_err(|e| PoolError { threads: k.get(), reason: PoolFailure::Build { message: e.to_string() } })?;
         Arc::new(p)
     };
     pools.kept.push((k, Arc::clone(&p)));
@@ -268,7 +286,7 @@ pub fn forward_dynamics(model: &Model, q: &[f64], qd: &[f64], tau: &[f64], qdd: 
     })
 }
 
-/// Inverse dynamics `τ = D(q) q̈ + C(q, q̇)` ([`alg::rnea`]) of B states: `q`, `qd`, `qdd`,
+/// Inverse dynamics `τ = D(q) q̈ + C(q, q̇)` ([`alg::rnea()`]) of B states: `q`, `qd`, `qdd`,
 /// `tau` are B × n row-major, `tau` is written. One [`Data`] per thread; allocates nothing per
 /// row.
 #[track_caller]
@@ -285,7 +303,7 @@ pub fn rnea(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) 
     }))
 }
 
-/// Mass matrices `D(q)` ([`alg::crba`]) of B configurations: `q` is B × n row-major, `mass`
+/// Mass matrices `D(q)` ([`alg::crba()`]) of B configurations: `q` is B × n row-major, `mass`
 /// is B × n × n (row b is `D(q_b)`, symmetric, so row- and column-major alike) and is
 /// written. One [`Data`] per thread; allocates nothing per row.
 #[track_caller]
@@ -319,10 +337,15 @@ fn optional_rows<'a>(what: &str, buf: Option<&'a mut [f64]>, rows: usize, width:
 /// object (B × 6 each; see [`cc::forward_dynamics`]).
 #[derive(Debug, Default)]
 pub struct DualArmOut<'a> {
+    /// q̈, B × N12.
     pub qdd: &'a mut [f64],
+    /// ε, B × 6 (world, at the object's centre of mass).
     pub eps: Option<&'a mut [f64]>,
+    /// Y, B × 6 (world, at the object's centre of mass).
     pub y: Option<&'a mut [f64]>,
+    /// f₁, B × 6 (world, at tool 1's origin).
     pub f1: Option<&'a mut [f64]>,
+    /// f₂, B × 6 (world, at tool 2's origin).
     pub f2: Option<&'a mut [f64]>,
 }
 
@@ -420,7 +443,8 @@ mod tests {
         let too_many = max_threads() + 1;
         let err = with_threads(NonZeroUsize::new(too_many), || ()).unwrap_err();
         assert_eq!(err.threads, too_many);
-        assert!(err.message.contains("at most"), "{err}");
+        assert_eq!(err.reason, PoolFailure::TooMany { max: max_threads() });
+        assert!(err.to_string().contains("at most"), "{err}");
     }
 
     /// Each pool thread builds at most one workspace, however many blocks it runs; rows are

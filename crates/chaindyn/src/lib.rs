@@ -9,17 +9,35 @@
 //! Conventions (docs/theory.md §1): 6-vectors are `[linear; angular]`; Jacobians are world-aligned
 //! at the frame origin; `J̇q̇` is the classical acceleration bias.
 //!
-//! ```no_run
-//! use chaindyn::{algorithms, ArmOptions, Data, Model};
-//! let opts = ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.0).lock("panda_finger_joint2", 0.0);
-//! let model = Model::from_urdf_file("panda.urdf", &opts).unwrap();
-//! let mut data = Data::new(&model);
+//! ```
+//! use chaindyn::{algorithms, models, ArmOptions, Data, Model};
+//! // A shipped model (chaindyn::models), or your own URDF with Model::from_urdf_file:
+//! let model: Model = models::panda();             // tip panda_hand, fingers locked at 0.02 m
+//! let same = Model::from_urdf_str(
+//!     models::PANDA_URDF,
+//!     &ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.02).lock("panda_finger_joint2", 0.02),
+//! )?;
+//! assert_eq!(same.dof(), 7);
+//! let mut data = Data::new(&model);                // every buffer, once
 //! let q = model.neutral();
-//! let d = algorithms::crba(&model, &mut data, &q);
-//! println!("{d}");
+//! let m = algorithms::crba(&model, &mut data, &q).clone(); // no allocation inside
+//! let tau = algorithms::rnea(&model, &mut data, &q, &[0.0; 7], &[1.0; 7]);
+//! // τ = M q̈ + C + g: with q̇ = 0 and q̈ = 1, τ − g equals M·1.
+//! let g = algorithms::gravity_torques(&model, &mut Data::new(&model), &q).clone();
+//! for i in 0..7 {
+//!     let row_sum: f64 = (0..7).map(|j| m[(i, j)]).sum();
+//!     assert!((tau[i] - g[i] - row_sum).abs() < 1e-12);
+//! }
+//! # Ok::<(), chaindyn::ModelError>(())
 //! ```
 
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+/// The Rust examples of README.md, compiled and run by `cargo test` so that they stay true.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeExamples;
 
 pub mod algorithms;
 pub mod batch;
@@ -29,8 +47,10 @@ pub mod contact;
 pub mod data;
 pub mod error;
 mod load;
+pub mod kinematics;
 mod linalg;
 pub mod model;
+pub mod models;
 pub mod names;
 // Test fixtures, behind the non-default `fixtures` feature that this repository's tests,
 // benches and examples turn on: not part of the API of a `cargo add chaindyn`.
@@ -46,5 +66,6 @@ pub use nalgebra;
 pub use data::Data;
 pub use closed_chain::{DualArmData, DualArmModel, RigidObject};
 pub use error::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};
+pub use error::{GraspError, IkError};
 pub use model::{ArmOptions, BodyRef, Frame, Joint, JointKind, Model};
 pub use spatial::{Inertia, SpatialInertia, Vec6, SE3};

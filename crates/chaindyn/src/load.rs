@@ -16,7 +16,7 @@ impl Model {
     pub fn from_urdf_file(path: impl AsRef<Path>, opts: &ArmOptions) -> Result<Model, ModelError> {
         let path = path.as_ref();
         let xml = crate::model::read_text_file(path, "URDF file", crate::model::MAX_URDF_BYTES)
-            .map_err(|e| ModelError::Io { path: e.path, message: e.reason })?;
+            .map_err(|e| ModelError::Io { path: e.path, reason: e.reason })?;
         Self::from_urdf_str(&xml, opts)
     }
 

@@ -29,7 +29,12 @@ pub enum BChoice {
     /// columns of a column-pivoted QR of `[A*; G]`.
     Object(Option<Vec<usize>>),
     /// A user's B ((N12 − 6) × N12) and its `Ḃ q̇` at the state.
-    Given { b: DMatrix<f64>, b_dot_qd: DVector<f64> },
+    Given {
+        /// B, (N12 − 6) × N12.
+        b: DMatrix<f64>,
+        /// `Ḃ q̇` at the state (N12 − 6).
+        b_dot_qd: DVector<f64>,
+    },
 }
 
 /// Which kind of B a [`Reduction`] holds.
@@ -51,17 +56,23 @@ crate::names::named!(ReductionKind { Joints => "joints", Object => "object", Giv
 /// need products with `T⁻¹`, such as the decoupled controller, may stop at T's factorisation
 /// and form `T⁻¹` only when it is asked for.)
 pub struct Reduction {
+    /// Which kind of choice produced B.
     pub kind: ReductionKind,
     /// Joint indices B selects: the independent joints (`Joints`) or R's joints (`Object`).
     pub selection: Vec<usize>,
     /// B ((N12 − 6) × N12), `Ḃ q̇`, `T = [A*; B]`, `T⁻¹ = [Π, Σ]`, `ν = B q̇`.
     pub b: DMatrix<f64>,
+    /// `Ḃ q̇` (N12 − 6).
     pub b_dot_qd: DVector<f64>,
+    /// `T = [A*; B]` (N12 × N12).
     pub t: DMatrix<f64>,
+    /// `T⁻¹ = [Π, Σ]` (N12 × N12).
     pub t_inv: DMatrix<f64>,
+    /// `ν = B q̇` (N12 − 6).
     pub nu: DVector<f64>,
     /// Results of [`reduced_forward_dynamics`]: `ν̇` and `ε`.
     pub nu_dot: DVector<f64>,
+    /// ε (world, at the object's centre of mass).
     pub eps: Vec6,
     /// `t_inv` holds `T⁻¹` at the state of the factorisation below.
     inverse: bool,
@@ -84,6 +95,7 @@ pub struct Reduction {
 }
 
 impl Reduction {
+    /// A workspace sized for `model` (its fields are current only after [`reduce`]).
     pub fn new(model: &DualArmModel) -> Self {
         let n = model.dof();
         let k = n - 6;
@@ -142,26 +154,22 @@ impl std::fmt::Debug for Reduction {
     }
 }
 
-fn err(message: impl Into<String>) -> ClosedChainError {
-    ClosedChainError::Reduction { message: message.into() }
-}
-
 /// The joints not among `pivots`, ascending, into `out`.
 fn complement(n: usize, pivots: &[usize], out: &mut Vec<usize>) {
     out.clear();
     out.extend((0..n).filter(|j| !pivots.contains(j)));
 }
 
-fn check_selection(sel: &[usize], n: usize, expected: usize, what: &str) -> Result<(), ClosedChainError> {
+fn check_selection(sel: &[usize], n: usize, expected: usize, what: &'static str) -> Result<(), ClosedChainError> {
     if sel.len() != expected {
-        return Err(err(format!("{what}: expected {expected} joint indices, got {}", sel.len())));
+        return Err(ClosedChainError::SelectionLength { what, expected, got: sel.len() });
     }
     for (k, &j) in sel.iter().enumerate() {
         if j >= n {
-            return Err(err(format!("{what}: joint index {j} out of range 0..{n}")));
+            return Err(ClosedChainError::SelectionOutOfRange { what, joint: j, dof: n });
         }
         if sel[..k].contains(&j) {
-            return Err(err(format!("{what}: joint index {j} repeated")));
+            return Err(ClosedChainError::SelectionRepeated { what, joint: j });
         }
     }
     Ok(())
@@ -210,7 +218,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         BChoice::Object(sel) => {
             red.kind = ReductionKind::Object;
             if n < 12 {
-                return Err(err(format!("object-twist pseudovelocities need N12 ≥ 12 joints, the arms have {n}")));
+                return Err(ClosedChainError::ObjectTwistTooFewJoints { dof: n });
             }
             match sel {
                 Some(s) => {
@@ -226,7 +234,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                         if a_rank < 6 {
                             ClosedChainError::RankDeficient { rank: a_rank }
                         } else {
-                            err(format!("[A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)"))
+                            ClosedChainError::ObjectTwistRank { rank }
                         }
                     })?;
                     complement(n, &red.pivots, &mut red.selection);
@@ -244,13 +252,13 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
             red.kind = ReductionKind::Given;
             red.selection.clear();
             if b.shape() != (k, n) {
-                return Err(err(format!("B must be {k} × {n}, got {} × {}", b.nrows(), b.ncols())));
+                return Err(ClosedChainError::BShape { expected: (k, n), got: b.shape() });
             }
             if b_dot_qd.len() != k {
-                return Err(err(format!("Ḃq̇ must have length {k}, got {}", b_dot_qd.len())));
+                return Err(ClosedChainError::BDotQdLength { expected: k, got: b_dot_qd.len() });
             }
             if b.iter().chain(b_dot_qd.iter()).any(|x| !x.is_finite()) {
-                return Err(err("B or Ḃq̇ has a non-finite entry"));
+                return Err(ClosedChainError::BNotFinite);
             }
             red.b.copy_from(b);
             red.b_dot_qd.copy_from(b_dot_qd);
@@ -285,7 +293,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         if rank < 6 {
             return Err(ClosedChainError::RankDeficient { rank });
         }
-        return Err(err(format!("T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")));
+        return Err(ClosedChainError::TSingular { min_pivot });
     }
     let nu = red.nu.as_mut_slice();
     nu.fill(0.0);
@@ -508,11 +516,11 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
         }
         red.nu_dot[j] = sigma.column(j).dot(&data.rhs);
     }
-    dense_factor(red.m_red.as_mut_slice(), k, &mut red.mem).map_err(|()| err("Σᵀ D* Σ is not positive definite"))?;
+    dense_factor(red.m_red.as_mut_slice(), k, &mut red.mem).map_err(|()| ClosedChainError::NotSpd { what: "Σᵀ D* Σ" })?;
     dense_solve(red.m_red.as_slice(), k, red.nu_dot.as_mut_slice(), 1, &mut red.mem);
     // (21): S ε = A* D*⁻¹ r + Ȧ* q̇, S = A* D*⁻¹ A*ᵀ.
     data.d_llt.copy_from(&data.d_star);
-    dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| err("D* is not positive definite"))?;
+    dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| ClosedChainError::NotSpd { what: "D*" })?;
     data.a_star.transpose_to(&mut data.w);
     data.rhs.copy_from(&red.vec_n);
     dense_solve(data.d_llt.as_slice(), n, data.w.as_mut_slice(), 6, &mut data.mem);
