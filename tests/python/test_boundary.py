@@ -321,7 +321,7 @@ def _table():
     add("DualArm", "project_velocity", dual.project_velocity, q=dq, qd=dqd)
     object_pose = case.arms[0].fk(dq[:case.arms[0].dof]) @ np.linalg.inv(case.obj.grasp_poses[0])
     add("DualArm", "grasp", dual.grasp, object_pose=object_pose, q_seed=dq)
-    add("ChangeOfBasis", "__init__", chaindyn.ChangeOfBasis, Phi_r=phi, S_c=sc)
+    add("ChangeOfBasis", "__new__", chaindyn.ChangeOfBasis, Phi_r=phi, S_c=sc)
     add("ChangeOfBasis", "motion_coords", basis.motion_coords, a=np.ones(6))
     add("ChangeOfBasis", "force_coords", basis.force_coords, f=np.ones(6))
     add(None, "reciprocal_complement", chaindyn.reciprocal_complement, S_c=sc)
@@ -345,7 +345,7 @@ def _table():
     add("Contact", "position_error", contact.position_error, body_pose=_pose(), tool_pose=_pose())
     add("Environment", "passive", lambda stiffness, rest, damping: chaindyn.Environment.passive(arm, stiffness, rest, damping),
         stiffness=np.ones(7), rest=q, damping=np.ones(7))
-    add("Circle", "__init__", chaindyn.Circle, center=np.zeros(3), radius=0.1, period=1.0,
+    add("Circle", "__new__", chaindyn.Circle, center=np.zeros(3), radius=0.1, period=1.0,
         axis=np.array([0.0, 0.0, 1.0]), u=np.array([1.0, 0.0, 0.0]))
     _more(add)
     return t
@@ -357,7 +357,7 @@ def _more(add):
     import test_contact_wrist as tcw
 
     grasps = np.stack(twopandas.grasps())
-    add("RigidObject", "__init__", chaindyn.RigidObject, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
+    add("RigidObject", "__new__", chaindyn.RigidObject, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
     add("PoseReference", "hold", chaindyn.PoseReference.hold, pose=_pose())
     add("PoseReference", "minimum_jerk", chaindyn.PoseReference.minimum_jerk, from_pose=_pose(), to_pose=_pose((0.1, 0, 0)),
         start=0.0, duration=1.0)
@@ -370,18 +370,18 @@ def _more(add):
     q0 = twopandas.q0()
     qd0 = np.zeros(N)
     ctrl = chaindyn.DecoupledController(plant, q0=q0)
-    add("DecoupledController", "__init__", lambda q0, kp, kd, ki, eps: chaindyn.DecoupledController(plant, q0=q0, kp=kp, kd=kd, ki=ki, eps=eps),
+    add("DecoupledController", "__new__", lambda q0, kp, kd, ki, eps: chaindyn.DecoupledController(plant, q0=q0, kp=kp, kd=kd, ki=ki, eps=eps),
         q0=q0, kp=np.full(6, 100.0), kd=np.full(6, 20.0), ki=np.full(6, 5.0), eps=np.zeros(6))
     add("DecoupledController", "tau_p", ctrl.tau_p, q=q0, qd=qd0)
     add("DecoupledController", "tau_s", ctrl.tau_s, q=q0, qd=qd0, tau1s=np.zeros(6), tau2s=np.zeros(N - 6))
     add("DecoupledController", "torque", lambda q, qd, f: ctrl.torque(q, qd, 0.0, f), q=q0, qd=qd0, f=np.zeros((2, 6)))
-    add("Simulation", "__init__", lambda q0, qd0, damping: chaindyn.Simulation(plant, ctrl, q0=q0, qd0=qd0, damping=damping),
+    add("Simulation", "__new__", lambda q0, qd0, damping: chaindyn.Simulation(plant, ctrl, q0=q0, qd0=qd0, damping=damping),
         q0=q0, qd0=qd0, damping=np.zeros(N))
     sim = chaindyn.Simulation(plant, ctrl)
     add("Simulation", "run_batch", lambda q0, qd0: sim.run_batch(q0, 0.001, qd0=qd0), q0=q0[None], qd0=qd0[None])
     w = tcw.wrist()
     flange, ee = _pose((0.5, 0.0, 0.3)), _pose((0.5, 0.0, 0.35))
-    add("CompliantWrist", "__init__", lambda com, inertia, stiffness, damping, rest, gravity:
+    add("CompliantWrist", "__new__", lambda com, inertia, stiffness, damping, rest, gravity:
         chaindyn.CompliantWrist(0.3, com, inertia, stiffness, damping, rest=rest, gravity=gravity),
         com=np.zeros(3), inertia=np.eye(3) * 1e-3, stiffness=np.eye(6) * 100.0, damping=np.eye(6), rest=_pose((0, 0, 0.05)),
         gravity=np.array([0.0, 0.0, -9.81]))
@@ -389,7 +389,7 @@ def _more(add):
     add("CompliantWrist", "wrench", w.wrench, flange=flange, flange_twist=np.zeros(6), ee=ee, ee_twist=np.zeros(6))
     add("CompliantWrist", "flange_target", w.flange_target, f_cmd=np.zeros(6), ee=ee)
     hc = chaindyn.HybridController(_pose((0.5, 0.0, 0.3)), [1.0, 0.0, 0.0], kp=10.0, kd=1.0)
-    add("HybridController", "__init__", lambda trajectory, force, force_rate:
+    add("HybridController", "__new__", lambda trajectory, force, force_rate:
         chaindyn.HybridController(trajectory, force, kp=10.0, kd=1.0, force_rate=force_rate),
         trajectory=_pose((0.5, 0.0, 0.3)), force=np.array([1.0, 0.0, 0.0]), force_rate=np.zeros(3))
     add("HybridController", "measured_transmission", lambda measured_transmission: setattr(hc, "measured_transmission", measured_transmission),
@@ -406,7 +406,7 @@ def _more(add):
     cq0 = tcs.ik(arm, X0, tcs.SEED)
     env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
     cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
-    add("ContactSimulation", "__init__", lambda q0, qd0, env_q0, env_v0, posture:
+    add("ContactSimulation", "__new__", lambda q0, qd0, env_q0, env_v0, posture:
         chaindyn.ContactSimulation(arm, env, chaindyn.Contact.face(), cctrl, q0, qd0, env_q0=env_q0, env_v0=env_v0,
                                    posture=(posture, 20.0, 5.0)),
         q0=cq0, qd0=np.zeros(7), env_q0=np.zeros(0), env_v0=np.zeros(0), posture=cq0)

@@ -73,11 +73,15 @@ pub fn load(name: &str, options: &ArmOptions) -> Result<Model, ModelError> {
     Model::from_urdf_str(text, options)
 }
 
+/// A shipped description with its default options. Neither the text nor the options depend
+/// on input, and the tests below load every one of them.
 fn load_default(name: &str) -> Model {
-    // invariant: the embedded descriptions load with their default options (tested below and
-    // by every test that uses them); neither the text nor the options depend on input.
+    // invariant: `name` is one of the shipped names (the callers below pass constants).
     let options = default_options(name).expect("invariant: a shipped name");
-    Model::from_urdf_str(urdf(name).expect("invariant: a shipped name"), &options).expect("invariant: shipped models load")
+    // invariant: `name` is shipped (as above).
+    let text = urdf(name).expect("invariant: a shipped name");
+    // invariant: the embedded descriptions load with their default options (tested below).
+    Model::from_urdf_str(text, &options).expect("invariant: shipped models load")
 }
 
 /// The Panda with its default options: tip `panda_hand`, fingers locked at 0.02 m, 7 joints.
