@@ -335,7 +335,7 @@ fn simulation_options_are_checked_at_construction_and_fixed_after() {
         ("initial_projection_iterations", SimOptions { initial_projection_iterations: 0, ..SimOptions::default() }),
     ] {
         let err = Simulation::new(model.clone(), ctrl(), opts, &q, &vec![0.0; 14]).err().expect("a zero count is refused");
-        assert!(matches!(&err, SimError::Options(m) if m.contains(what)), "{what}: {err}");
+        assert!(matches!(&err, SimError::Options(m) if m.to_string().contains(what)), "{what}: {err}");
     }
     let opts = SimOptions { damping: Some(vec![0.5; 14]), torque_limits: false, record_every: 3, ..SimOptions::default() };
     let sim = Simulation::new(model.clone(), ctrl(), opts.clone(), &q, &vec![0.0; 14]).unwrap();

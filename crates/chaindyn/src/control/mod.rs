@@ -1,6 +1,6 @@
 //! Controllers built on the models:
 //!
-//! - [`decoupled`], [`reference`]: Unseren's decoupled position / internal-force control of the
+//! - [`decoupled`], [`reference`](mod@reference): Unseren's decoupled position / internal-force control of the
 //!   two-arm closed chain (docs/theory.md §5), with its references and schedules;
 //! - [`hybrid`]: Featherstone's hybrid motion/force law of a robot in contact, eq. (13), with
 //!   its motion and force channels (docs/theory.md §6);
