@@ -15,11 +15,15 @@ use chaindyn::kinematics::{inverse, IkOptions, IkWorkspace};
 use chaindyn::spatial::log3;
 use chaindyn::{ArmOptions, Data, Model, SE3};
 use criterion::{criterion_group, criterion_main, Criterion};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+#[path = "../tests/rust/support/random.rs"]
+mod random;
+use random::random_in_limits;
 
 const TARGETS: usize = 256;
 
@@ -73,15 +77,7 @@ fn targets(model: &Model, seed: u64) -> Vec<SE3> {
     let mut d = Data::new(model);
     (0..TARGETS)
         .map(|_| {
-            let q: Vec<f64> = model
-                .joints()
-                .iter()
-                .map(|j| {
-                    let lo = if j.lower.is_finite() { j.lower } else { -std::f64::consts::PI };
-                    let hi = if j.upper.is_finite() { j.upper } else { std::f64::consts::PI };
-                    r.random_range(lo..=hi)
-                })
-                .collect();
+            let q = random_in_limits(model, &mut r);
             forward_kinematics(model, &mut d, &q);
             d.tool_pose
         })

@@ -19,75 +19,22 @@
 
 use chaindyn::{algorithms, ArmOptions, Data, Model, ModelError};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use proptest::test_runner::{Config, TestCaseError, TestRunner};
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicIsize, Ordering::SeqCst};
-use std::sync::{mpsc, Mutex};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 const DEFAULT_CASES: u32 = 6000;
 const TIMEOUT: Duration = Duration::from_secs(5);
 const MEMORY_CAP: isize = 512 << 20;
 
-// ---- The memory cap: live bytes allocated by the case thread. ----
-
-thread_local! {
-    static IN_CASE: Cell<bool> = const { Cell::new(false) };
-}
-static LIVE: AtomicIsize = AtomicIsize::new(0);
-static PEAK: AtomicIsize = AtomicIsize::new(0);
-static OVER_CAP: AtomicBool = AtomicBool::new(false);
-
-struct Capped;
-
-fn in_case() -> bool {
-    IN_CASE.try_with(|c| c.get()).unwrap_or(false)
-}
-
-/// Count `delta` bytes against the running case; past the cap, freeze the case thread before
-/// it allocates (the watchdog reports the input; sleeping allocates nothing).
-fn charge(delta: isize) {
-    let now = LIVE.fetch_add(delta, SeqCst) + delta;
-    PEAK.fetch_max(now, SeqCst);
-    if now > MEMORY_CAP {
-        OVER_CAP.store(true, SeqCst);
-        loop {
-            std::thread::sleep(Duration::from_secs(3600));
-        }
-    }
-}
-
-unsafe impl GlobalAlloc for Capped {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if in_case() {
-            charge(l.size() as isize);
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        if in_case() {
-            charge(l.size() as isize);
-        }
-        unsafe { System.alloc_zeroed(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        if in_case() {
-            LIVE.fetch_sub(l.size() as isize, SeqCst);
-        }
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if in_case() {
-            charge(n as isize - l.size() as isize);
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+#[path = "support/alloc.rs"]
+mod alloc;
+#[path = "support/fuzz.rs"]
+mod fuzz;
 
 #[global_allocator]
-static ALLOC: Capped = Capped;
+static GLOBAL: alloc::Tracking = alloc::Tracking;
 
 // ---- Seeds. ----
 
@@ -443,54 +390,12 @@ fn evaluate(xml: &str, opts: &ArmOptions) -> Result<Outcome, String> {
     }
 }
 
-static CASE_LOCK: Mutex<()> = Mutex::new(());
-
-fn case_file() -> std::path::PathBuf {
-    std::env::temp_dir().join("chaindyn-fuzz-urdf-case.urdf")
-}
+const LIMITS: fuzz::Limits = fuzz::Limits { timeout: TIMEOUT, memory: MEMORY_CAP, stack: 1 << 20 };
 
 /// Run one case on its own thread under the timeout and the memory cap.
 fn run_case(xml: String, opts: ArmOptions) -> Result<Outcome, String> {
-    let _one_at_a_time = CASE_LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let _ = std::fs::write(case_file(), &xml);
-    LIVE.store(0, SeqCst);
-    PEAK.store(0, SeqCst);
-    OVER_CAP.store(false, SeqCst);
-    let (tx, rx) = mpsc::channel();
-    let handle = std::thread::Builder::new()
-        .name("fuzz case".into())
-        .stack_size(1 << 20)
-        .spawn(move || {
-            IN_CASE.with(|c| c.set(true));
-            let r = evaluate(&xml, &opts);
-            drop((xml, opts));
-            IN_CASE.with(|c| c.set(false));
-            let _ = tx.send(r);
-        })
-        .map_err(|e| format!("cannot start the case thread: {e}"))?;
-    let start = Instant::now();
-    loop {
-        match rx.recv_timeout(Duration::from_millis(20)) {
-            Ok(r) => {
-                let _ = handle.join();
-                return r;
-            }
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                return Err(match handle.join() {
-                    Err(p) => format!("panicked: {}", p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()),
-                    Ok(()) => "the case thread ended without a result".into(),
-                });
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {
-                if OVER_CAP.load(SeqCst) {
-                    return Err(format!("allocated more than {} MiB of live memory", MEMORY_CAP >> 20));
-                }
-                if start.elapsed() > TIMEOUT {
-                    return Err(format!("did not finish within {TIMEOUT:?}"));
-                }
-            }
-        }
-    }
+    let input = xml.clone();
+    fuzz::run_case("urdf-case.urdf", &input, LIMITS, move || evaluate(&xml, &opts)).and_then(|r| r)
 }
 
 #[derive(Default)]
@@ -500,10 +405,6 @@ struct Tally {
     refused: BTreeMap<String, u64>,
     max_peak: isize,
     slowest: Duration,
-}
-
-fn env_u64(name: &str) -> Option<u64> {
-    std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
 }
 
 #[test]
@@ -518,15 +419,8 @@ fn seeds_load_unmutated() {
 
 #[test]
 fn mutated_urdfs_load_or_give_one_clear_error() {
-    let cases = env_u64("CHAINDYN_FUZZ_CASES").map_or(DEFAULT_CASES, |c| c.min(u32::MAX as u64) as u32);
-    let rng = match env_u64("CHAINDYN_FUZZ_SEED") {
-        Some(seed) => {
-            let mut bytes = [0u8; 32];
-            bytes[..8].copy_from_slice(&seed.to_le_bytes());
-            TestRng::from_seed(RngAlgorithm::ChaCha, &bytes)
-        }
-        None => TestRng::deterministic_rng(RngAlgorithm::ChaCha),
-    };
+    let cases = fuzz::cases(DEFAULT_CASES);
+    let rng = fuzz::rng();
     let config = Config { cases, failure_persistence: None, max_shrink_iters: 0, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, rng);
     let seeds = seeds();
@@ -549,7 +443,7 @@ fn mutated_urdfs_load_or_give_one_clear_error() {
         let dt = t0.elapsed();
         let mut t = tally.lock().unwrap_or_else(|p| p.into_inner());
         t.cases += 1;
-        t.max_peak = t.max_peak.max(PEAK.load(SeqCst));
+        t.max_peak = t.max_peak.max(alloc::peak());
         t.slowest = t.slowest.max(dt);
         match outcome {
             Ok(Outcome::Loaded) => t.loaded += 1,
@@ -577,4 +471,22 @@ fn mutated_urdfs_load_or_give_one_clear_error() {
         panic!("{e}");
     }
     assert!(t.loaded > 0 && t.refused.len() > 5, "the mutations should both keep and break models");
+}
+
+#[test]
+fn the_harness_reports_panics_hangs_and_memory_past_the_cap() {
+    let limits = fuzz::Limits { timeout: Duration::from_millis(300), memory: 64 << 20, stack: 1 << 20 };
+    assert_eq!(fuzz::run_case("harness-check", "ok", limits, || 7), Ok(7));
+    let panicked = fuzz::run_case("harness-check", "panic", limits, || -> u8 { panic!("boom {}", 1) });
+    assert_eq!(panicked, Err("panicked: boom 1".to_string()));
+    let hang = fuzz::run_case("harness-check", "hang", limits, || std::thread::sleep(Duration::from_secs(2)));
+    assert!(hang.as_ref().is_err_and(|e| e.contains("did not finish")), "{hang:?}");
+    // A case that holds more than its cap is frozen and reported (its thread is left asleep).
+    let hog = fuzz::run_case("harness-check", "hog", limits, || vec![1u8; 128 << 20].len());
+    assert_eq!(hog, Err("allocated more than 64 MiB of live memory".to_string()));
+    // Freed memory is given back: many small cases of 48 MiB each stay within a 64 MiB cap.
+    for _ in 0..3 {
+        assert_eq!(fuzz::run_case("harness-check", "churn", limits, || (0..4).map(|_| vec![1u8; 12 << 20].len()).sum::<usize>()), Ok(48 << 20));
+    }
+    let _ = std::fs::remove_file(fuzz::case_file("harness-check"));
 }

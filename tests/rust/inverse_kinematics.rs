@@ -10,51 +10,17 @@ use chaindyn::{Data, IkError, Model, SE3};
 use common::*;
 use nalgebra::{DMatrix, Vector3};
 use rand::Rng;
-use rand_chacha::ChaCha8Rng;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-
-thread_local! {
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        COUNT.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        COUNT.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+#[path = "support/alloc.rs"]
+mod alloc;
+use alloc::allocations;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc::Tracking = alloc::Tracking;
 
-fn allocations(f: impl FnOnce()) -> usize {
-    let before = COUNT.with(|c| c.get());
-    f();
-    COUNT.with(|c| c.get()) - before
-}
-
-/// A configuration drawn uniformly within the limits (±π for a joint without limits).
-fn random_in_limits(model: &Model, r: &mut ChaCha8Rng) -> Vec<f64> {
-    model
-        .joints()
-        .iter()
-        .map(|j| {
-            let lo = if j.lower.is_finite() { j.lower } else { -std::f64::consts::PI };
-            let hi = if j.upper.is_finite() { j.upper } else { std::f64::consts::PI };
-            r.random_range(lo..=hi)
-        })
-        .collect()
-}
+#[path = "support/random.rs"]
+mod random;
+use random::random_in_limits;
 
 fn tool_pose(model: &Model, q: &[f64]) -> SE3 {
     let mut d = Data::new(model);

@@ -5,22 +5,21 @@
 //! bad names and kinds inserted, lines duplicated, the text truncated — and runs the loader and,
 //! when the scenario loads, a few simulation steps. Each case runs on its own thread with a
 //! timeout, under a memory cap enforced by a counting allocator; a case fails on a panic, a
-//! hang, memory past the cap, or an error that is not one line naming the file.
+//! hang, memory past the cap, or an error that is not one line naming the file. The input of
+//! the case being run is kept in `$TMPDIR/chaindyn-fuzz-scenario-case.toml`.
 //!
 //! The normal suite runs a fixed number of cases from a fixed seed (about 25 s);
 //! `CHAINDYN_FUZZ_CASES=<n>` runs more (and `CHAINDYN_FUZZ_SEED=<u64>` another sequence).
 
 use chaindyn_cli::{contact_scenario, scenario};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
-use std::alloc::{GlobalAlloc, Layout, System};
+use proptest::test_runner::{Config, TestCaseError, TestRunner};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-/// The memory a case may hold beyond what the test held when it started.
-const MEMORY_CAP: usize = 512 << 20;
+/// The live bytes the thread of a case may hold.
+const MEMORY_CAP: isize = 512 << 20;
 /// The time a case may take (a load and a few steps take milliseconds).
 const CASE_TIMEOUT: Duration = Duration::from_secs(20);
 /// Cases of the normal suite.
@@ -28,84 +27,17 @@ const DEFAULT_CASES: u32 = 25_000;
 /// Simulation steps run for each scenario that loads.
 const STEPS: usize = 4;
 
-// ---- a counting allocator: refuses (and reports) an allocation past the cap ----
-
-struct Counting;
-
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static LIMIT: AtomicUsize = AtomicUsize::new(usize::MAX);
-static OVER: AtomicBool = AtomicBool::new(false);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if !reserve(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        let p = unsafe { System.alloc(layout) };
-        if p.is_null() {
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if !reserve(layout.size()) {
-            return std::ptr::null_mut();
-        }
-        let p = unsafe { System.alloc_zeroed(layout) };
-        if p.is_null() {
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(p, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-    }
-    unsafe fn realloc(&self, p: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if new_size > layout.size() && !reserve(new_size - layout.size()) {
-            return std::ptr::null_mut();
-        }
-        let q = unsafe { System.realloc(p, layout, new_size) };
-        if q.is_null() {
-            if new_size > layout.size() {
-                LIVE.fetch_sub(new_size - layout.size(), Ordering::Relaxed);
-            }
-        } else if new_size < layout.size() {
-            LIVE.fetch_sub(layout.size() - new_size, Ordering::Relaxed);
-        }
-        q
-    }
-}
-
-/// Count `size` more bytes, unless that passes the limit: then report the case being run (the
-/// allocation then fails and the process aborts with the input on stderr).
-fn reserve(size: usize) -> bool {
-    let now = LIVE.fetch_add(size, Ordering::Relaxed) + size;
-    if now > LIMIT.load(Ordering::Relaxed) {
-        LIVE.fetch_sub(size, Ordering::Relaxed);
-        if !OVER.swap(true, Ordering::SeqCst) {
-            report_over_cap();
-        }
-        return false;
-    }
-    true
-}
-
-/// The current case's text, kept where the allocator can print it without allocating.
-static CURRENT: std::sync::Mutex<String> = std::sync::Mutex::new(String::new());
-
-fn report_over_cap() {
-    use std::io::Write;
-    let mut err = std::io::stderr().lock();
-    let _ = err.write_all(b"\nfuzz_scenario: a case passed the memory cap of 512 MiB; its input:\n");
-    if let Ok(text) = CURRENT.try_lock() {
-        let _ = err.write_all(text.as_bytes());
-    }
-    let _ = err.write_all(b"\n");
-}
+// The shared harness of the fuzzers: the allocator that caps a case's live bytes, and the
+// case runner.
+#[path = "../../../tests/rust/support/alloc.rs"]
+mod alloc;
+#[path = "../../../tests/rust/support/fuzz.rs"]
+mod fuzz;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc::Tracking = alloc::Tracking;
+
+const LIMITS: fuzz::Limits = fuzz::Limits { timeout: CASE_TIMEOUT, memory: MEMORY_CAP, stack: 2 << 20 };
 
 // ---- seeds and mutations ----
 
@@ -421,34 +353,9 @@ fn load_and_step(text: &str) -> Outcome {
 
 /// Run one case on its own thread with the timeout and the memory cap.
 fn run_case(text: String, counts: &Counts) -> Result<(), TestCaseError> {
-    if let Ok(mut cur) = CURRENT.lock() {
-        cur.clear();
-        cur.push_str(&text);
-    }
-    LIMIT.store(LIVE.load(Ordering::Relaxed).saturating_add(MEMORY_CAP), Ordering::Relaxed);
-    let (tx, rx) = mpsc::channel();
     let input = text.clone();
-    let worker = std::thread::Builder::new()
-        .name("fuzz-case".into())
-        .spawn(move || {
-            let _ = tx.send(load_and_step(&input));
-        })
-        .map_err(|e| TestCaseError::fail(format!("cannot start a case thread: {e}")))?;
-    let outcome = rx.recv_timeout(CASE_TIMEOUT);
-    LIMIT.store(usize::MAX, Ordering::Relaxed);
     let fail = |why: String| TestCaseError::fail(format!("{why}; input:\n{text}"));
-    let outcome = match outcome {
-        Ok(o) => {
-            let _ = worker.join();
-            o
-        }
-        Err(mpsc::RecvTimeoutError::Timeout) => return Err(fail(format!("no answer in {CASE_TIMEOUT:?} (a hang)"))),
-        Err(mpsc::RecvTimeoutError::Disconnected) => {
-            let payload = worker.join().err();
-            let msg = payload.as_ref().and_then(|p| p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())));
-            return Err(fail(format!("the case panicked: {}", msg.unwrap_or_default())));
-        }
-    };
+    let outcome = fuzz::run_case("scenario-case.toml", &text, LIMITS, move || load_and_step(&input)).map_err(fail)?;
     counts.cases.fetch_add(1, Ordering::Relaxed);
     match outcome {
         Outcome::Unparsable => {
@@ -477,15 +384,8 @@ fn run_case(text: String, counts: &Counts) -> Result<(), TestCaseError> {
 
 #[test]
 fn mutated_scenarios_never_panic_hang_or_exhaust_memory() {
-    let cases = std::env::var("CHAINDYN_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(DEFAULT_CASES);
-    let rng = match std::env::var("CHAINDYN_FUZZ_SEED").ok().and_then(|s| s.parse::<u64>().ok()) {
-        Some(seed) => {
-            let mut bytes = [0u8; 32];
-            bytes[..8].copy_from_slice(&seed.to_le_bytes());
-            TestRng::from_seed(RngAlgorithm::ChaCha, &bytes)
-        }
-        None => TestRng::deterministic_rng(RngAlgorithm::ChaCha),
-    };
+    let cases = fuzz::cases(DEFAULT_CASES);
+    let rng = fuzz::rng();
     let config = Config { cases, failure_persistence: None, max_shrink_iters: 64, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, rng);
     let seeds = seeds();

@@ -297,47 +297,8 @@ fn damped_step(ws: &mut IkWorkspace, e: &Vec6, lambda: f64) -> bool {
             }
             ws.dq[c] = if ws.active[c] { -ws.jac.fixed_view::<6, 1>(0, c).dot(e) } else { 0.0 };
         }
-        cholesky_solve_in_place(&mut ws.h, &mut ws.dq)
+        crate::linalg::llt::damped_normal_solve(&mut ws.h, &mut ws.dq)
     }
-}
-
-/// Solve `H x = b` in place (H symmetric positive definite, overwritten by its factor).
-/// False if a pivot is not positive.
-fn cholesky_solve_in_place(h: &mut DMatrix<f64>, b: &mut [f64]) -> bool {
-    let n = b.len();
-    for j in 0..n {
-        let mut d = h[(j, j)];
-        for k in 0..j {
-            d -= h[(j, k)] * h[(j, k)];
-        }
-        if !(d > 0.0) {
-            return false;
-        }
-        let d = d.sqrt();
-        h[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = h[(i, j)];
-            for k in 0..j {
-                s -= h[(i, k)] * h[(j, k)];
-            }
-            h[(i, j)] = s / d;
-        }
-    }
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= h[(i, k)] * b[k];
-        }
-        b[i] = s / h[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= h[(k, i)] * b[k];
-        }
-        b[i] = s / h[(i, i)];
-    }
-    true
 }
 
 /// One Levenberg–Marquardt run from `ws.q`. Returns (converged, residual); `ws.q` holds the

@@ -292,3 +292,45 @@ pub(crate) fn block_solve_cols(l: &Matrix6<f64>, n: usize, b: &mut Matrix6<f64>,
         }
     }
 }
+
+/// Solve `H x = b` in place for the inverse kinematics' Levenberg–Marquardt normal matrix
+/// `H = JᵀJ + λ I` (n × n, `H` overwritten by its lower factor). Hand-written: n is a few
+/// joints, the matrix lives in the IK's workspace as a `DMatrix`, and no tolerance is needed
+/// beyond a positive pivot, since the damping λ > 0 keeps `H` away from singular (the
+/// caller refuses the step when a pivot is not positive). False if a pivot is not positive.
+pub(crate) fn damped_normal_solve(h: &mut nalgebra::DMatrix<f64>, b: &mut [f64]) -> bool {
+    let n = b.len();
+    for j in 0..n {
+        let mut d = h[(j, j)];
+        for k in 0..j {
+            d -= h[(j, k)] * h[(j, k)];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let d = d.sqrt();
+        h[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = h[(i, j)];
+            for k in 0..j {
+                s -= h[(i, k)] * h[(j, k)];
+            }
+            h[(i, j)] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= h[(i, k)] * b[k];
+        }
+        b[i] = s / h[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= h[(k, i)] * b[k];
+        }
+        b[i] = s / h[(i, i)];
+    }
+    true
+}
