@@ -54,14 +54,20 @@ def _pyplot():
     return plt
 
 
-def _save(plt, fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=_save.dpi)  # type: ignore[attr-defined]
-    plt.close(fig)
-    return path
+class _Figures:
+    """Where the figures of one call go: pyplot, the folder and the resolution."""
 
+    def __init__(self, plt, out: Path, dpi: int) -> None:
+        self.plt = plt
+        self.out = out
+        self.dpi = dpi
 
-_save.dpi = 110  # type: ignore[attr-defined]
+    def save(self, fig, name: str) -> Path:
+        path = self.out / name
+        fig.tight_layout()
+        fig.savefig(path, dpi=self.dpi)
+        self.plt.close(fig)
+        return path
 
 
 def _meta_json(log: Log, key: str):
@@ -85,7 +91,8 @@ def _limit_lines(ax, lo, hi, label: str) -> None:
 
 # --- two-arm logs -------------------------------------------------------------------------
 
-def _dual_arm(plt, log: Log, out: Path) -> List[Path]:
+def _dual_arm(figs: _Figures, log: Log) -> List[Path]:
+    plt = figs.plt
     written = []
     te = log["/tracking_error"]
     t = te["log_time"]
@@ -96,7 +103,7 @@ def _dual_arm(plt, log: Log, out: Path) -> List[Path]:
     ax[1].set_ylabel("orientation error (deg)")
     ax[1].set_xlabel("time (s)")
     ax[0].set_title("object pose error against its reference")
-    written.append(_save(plt, fig, out / "object_error.png"))
+    written.append(figs.save(fig, "object_error.png"))
 
     w = log["/internal_wrench"]
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
@@ -111,7 +118,7 @@ def _dual_arm(plt, log: Log, out: Path) -> List[Path]:
     ax[0].legend(ncol=3, fontsize=7)
     ax[1].legend(ncol=3, fontsize=7)
     ax[0].set_title("internal wrench ε against ε_d (world axes, at the centre of mass)")
-    written.append(_save(plt, fig, out / "internal_wrench.png"))
+    written.append(figs.save(fig, "internal_wrench.png"))
 
     arms = sorted(t.split("/", 2)[2] for t in log.topics if t.startswith("/contact_wrench/"))
     if arms:
@@ -127,7 +134,7 @@ def _dual_arm(plt, log: Log, out: Path) -> List[Path]:
             ax[1, col].set_xlabel("time (s)")
             ax[0, col].legend(fontsize=7)
             ax[1, col].legend(fontsize=7)
-        written.append(_save(plt, fig, out / "contact_wrenches.png"))
+        written.append(figs.save(fig, "contact_wrenches.png"))
 
     ce = log["/closure_error"]
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 4.5))
@@ -141,7 +148,7 @@ def _dual_arm(plt, log: Log, out: Path) -> List[Path]:
         ax[1].plot(e["log_time"], e["total"])
         ax[1].set_ylabel("total energy (J)")
     ax[1].set_xlabel("time (s)")
-    written.append(_save(plt, fig, out / "closure_error.png"))
+    written.append(figs.save(fig, "closure_error.png"))
     return written
 
 
@@ -156,7 +163,8 @@ def _shade_separation(ax, t, separated) -> None:
         ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:orange", alpha=0.2, lw=0)
 
 
-def _contact(plt, log: Log, out: Path) -> List[Path]:
+def _contact(figs: _Figures, log: Log) -> List[Path]:
+    plt = figs.plt
     written = []
     er = log["/contact/errors"]
     t = er["log_time"]
@@ -175,7 +183,7 @@ def _contact(plt, log: Log, out: Path) -> List[Path]:
     ax[2].semilogy(t, np.maximum(np.abs(er["drift"]), 1e-18))
     ax[2].set_ylabel("contact drift (m)")
     ax[2].set_xlabel("time (s)")
-    written.append(_save(plt, fig, out / "contact_errors.png"))
+    written.append(figs.save(fig, "contact_errors.png"))
 
     f = log["/contact/force"]
     t = f["log_time"]
@@ -197,13 +205,14 @@ def _contact(plt, log: Log, out: Path) -> List[Path]:
     for a in ax:
         _shade_separation(a, t, sep)
         a.legend(fontsize=7, ncol=3)
-    written.append(_save(plt, fig, out / "contact_force.png"))
+    written.append(figs.save(fig, "contact_force.png"))
     return written
 
 
 # --- joints against their limits ------------------------------------------------------------
 
-def _joints(plt, log: Log, out: Path, chains: Optional[dict]) -> List[Path]:
+def _joints(figs: _Figures, log: Log, chains: Optional[dict]) -> List[Path]:
+    plt = figs.plt
     written = []
     topics = [t for t in log.topics if t.endswith("/joint_states")]
     for topic in topics:
@@ -253,7 +262,7 @@ def _joints(plt, log: Log, out: Path, chains: Optional[dict]) -> List[Path]:
                 if i == n - 1:
                     a.set_xlabel("time (s)")
         fig.suptitle(f"{chain}: joints against their limits", fontsize=11)
-        written.append(_save(plt, fig, out / f"joints_{chain.replace('/', '_')}.png"))
+        written.append(figs.save(fig, f"joints_{chain.replace('/', '_')}.png"))
     return written
 
 
@@ -276,7 +285,8 @@ def _frame(tf: Dict[str, np.ndarray], name: str, k: int):
     return p[k], _rotation(r[k])
 
 
-def _scene(plt, log: Log, out: Path, chains: Optional[dict], times: Optional[Sequence[float]]) -> List[Path]:
+def _scene(figs: _Figures, log: Log, chains: Optional[dict], times: Optional[Sequence[float]]) -> List[Path]:
+    plt = figs.plt
     if "/tf" not in log or not chains:
         return []
     tf = log["/tf"]
@@ -355,7 +365,7 @@ def _scene(plt, log: Log, out: Path, chains: Optional[dict], times: Optional[Seq
     if axes:
         axes[0].legend(fontsize=7, loc="upper left")
     fig.suptitle("the scene (link frames joined body to body; tool frames as x/y/z = red/green/blue)", fontsize=10)
-    return [_save(plt, fig, out / "scene.png")]
+    return [figs.save(fig, "scene.png")]
 
 
 # --- entry points -------------------------------------------------------------------------
@@ -392,17 +402,17 @@ def plot_log(log: Union[str, Path, Log], out: Union[str, Path, None] = None, *,
     if out.exists() and not out.is_dir():
         raise ValueError(f"plot_log: '{out}' exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    _save.dpi = dpi  # type: ignore[attr-defined]
+    figs = _Figures(plt, out, dpi)
     chains = _meta_json(data, "chains")
     written: List[Path] = []
     if "/tracking_error" in data:
-        written += _dual_arm(plt, data, out)
+        written += _dual_arm(figs, data)
     elif "/contact/errors" in data:
-        written += _contact(plt, data, out)
+        written += _contact(figs, data)
     else:
         raise ValueError("plot_log: not a chaindyn simulation log (no /tracking_error or /contact/errors topic)")
-    written += _joints(plt, data, out, chains)
-    written += _scene(plt, data, out, chains, times)
+    written += _joints(figs, data, chains)
+    written += _scene(figs, data, chains, times)
     return written
 
 

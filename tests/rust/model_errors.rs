@@ -147,6 +147,9 @@ fn files_and_parsing() {
     assert!(matches!(e, ModelError::NotLockable { .. }));
     let e = err(&arm(GOOD, "revolute"), &opts().lock("j1", f64::NAN));
     assert!(matches!(e, ModelError::NonFiniteLockedValue { .. }));
+    let e = err(&arm(GOOD, "revolute"), &opts().lock("j1", 0.1).lock("j1", 0.2));
+    assert_eq!(e, ModelError::LockedTwice { name: "j1".into(), first: 0.1, second: 0.2 });
+    assert_eq!(e.to_string(), "joint 'j1' is locked twice, at 0.1 and at 0.2");
     let e = err(&arm(GOOD, "revolute").replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"0 0 0\"/>"), &opts());
     assert!(matches!(e, ModelError::ZeroAxis { .. }));
     let e = err(&arm(GOOD, "revolute"), &ArmOptions::new("l1").base_link("l1"));

@@ -15,9 +15,6 @@ use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::path::Path;
 
-/// Shipped environment models, by name.
-pub const SHIPPED_ENVIRONMENTS: &[(&str, &str)] = &[("spring_plate", chaindyn::models::SPRING_PLATE_URDF)];
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactScenario {
@@ -231,7 +228,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         }
         "passive" => {
             let tip = e.tip.clone().ok_or("environment.tip: missing, expected the contact link's name")?;
-            let m = load_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(env_pose), dir, "environment", SHIPPED_ENVIRONMENTS)?;
+            let m = load_model(&e.model, &e.urdf, &ArmOptions::new(tip).base_pose(env_pose), dir, "environment", chaindyn::models::ENVIRONMENTS)?;
             let n = m.dof();
             let joints = m.joint_names().join(", ");
             let k = e.stiffness.clone().ok_or("environment.stiffness: missing, expected one spring stiffness per joint")?;

@@ -14,9 +14,6 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The robot descriptions shipped with chaindyn, by name.
-pub const SHIPPED_MODELS: &[(&str, &str)] = &[("panda", chaindyn::models::PANDA_URDF), ("ur5", chaindyn::models::UR5_URDF)];
-
 /// The embedded default scenario (also `examples/lift.toml`).
 pub const DEFAULT_SCENARIO: &str = include_str!("../../../examples/lift.toml");
 
@@ -143,7 +140,7 @@ impl ArmSpec {
             bounded(*v, &format!("{what}.locked.{k}"))?;
         }
         opts.locked = self.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-        let model = load_model(&self.model, &self.urdf, &opts, dir, what, SHIPPED_MODELS)?;
+        let model = load_model(&self.model, &self.urdf, &opts, dir, what, chaindyn::models::ARMS)?;
         if let Some(q0) = &self.q0 {
             if q0.len() != model.dof() {
                 return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), q0.len()));
@@ -644,11 +641,13 @@ fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
 
 /// A model from a shipped description (`model = "name"`) or a URDF file relative to the
 /// scenario (`urdf = "path"`), exactly one of the two; `what` names the table in errors.
-pub(crate) fn load_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[(&str, &str)]) -> Result<Model, String> {
+/// `shipped`: the names of [`chaindyn::models`] that fit the table (the arms, or the
+/// environments).
+pub(crate) fn load_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[&str]) -> Result<Model, String> {
     match (model, urdf) {
         (Some(m), None) => {
-            let text = shipped.iter().find(|(n, _)| n == m).map(|(_, u)| *u).ok_or_else(|| {
-                format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|(n, _)| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
+            let text = shipped.contains(&m.as_str()).then(|| chaindyn::models::urdf(m)).flatten().ok_or_else(|| {
+                format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
             })?;
             Model::from_urdf_str(text, opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))
         }

@@ -72,6 +72,17 @@ pub enum ModelError {
         /// The value given.
         value: f64,
     },
+    /// The same joint is locked twice (the options keep every `lock`, so which value was
+    /// meant is unclear).
+    #[error("joint '{name}' is locked twice, at {first} and at {second}")]
+    LockedTwice {
+        /// The joint's name.
+        name: String,
+        /// The first value given.
+        first: f64,
+        /// The second value given.
+        second: f64,
+    },
     /// The tip link is not a descendant of the base link.
     #[error("tip link '{tip}' is not below base link '{base}'")]
     TipNotBelowBase {

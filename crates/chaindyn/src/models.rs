@@ -31,11 +31,11 @@ use crate::error::ModelError;
 use crate::model::{ArmOptions, Model};
 
 /// URDF text of the Franka Emika Panda (`models/panda.urdf`).
-pub const PANDA_URDF: &str = include_str!("../../../models/panda.urdf");
+pub const PANDA_URDF: &str = include_str!("../models/panda.urdf");
 /// URDF text of the Universal Robots UR5 (`models/ur5.urdf`).
-pub const UR5_URDF: &str = include_str!("../../../models/ur5.urdf");
+pub const UR5_URDF: &str = include_str!("../models/ur5.urdf");
 /// URDF text of the spring-mounted plate, a passive contact environment (`models/spring_plate.urdf`).
-pub const SPRING_PLATE_URDF: &str = include_str!("../../../models/spring_plate.urdf");
+pub const SPRING_PLATE_URDF: &str = include_str!("../models/spring_plate.urdf");
 
 /// Names of the shipped arms.
 pub const ARMS: &[&str] = &["panda", "ur5"];

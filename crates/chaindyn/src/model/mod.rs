@@ -250,9 +250,9 @@ mod tests {
     #[test]
     fn shipped_placements_have_short_shapes() {
         let panda = ArmOptions::new("panda_hand").lock("panda_finger_joint1", 0.0).lock("panda_finger_joint2", 0.0);
-        let m = Model::from_urdf_str(include_str!("../../../../models/panda.urdf"), &panda).unwrap();
+        let m = Model::from_urdf_str(include_str!("../../models/panda.urdf"), &panda).unwrap();
         assert_eq!(m.placement_shapes(), &[Identity, About(0), About(0), About(0), About(0), About(0), About(0)]);
-        let m = Model::from_urdf_str(include_str!("../../../../models/ur5.urdf"), &ArmOptions::new("ee_link")).unwrap();
+        let m = Model::from_urdf_str(include_str!("../../models/ur5.urdf"), &ArmOptions::new("ee_link")).unwrap();
         assert_eq!(m.placement_shapes(), &[Identity, About(1), Identity, About(1), Identity, Identity]);
     }
 }

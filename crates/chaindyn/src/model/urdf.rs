@@ -475,7 +475,9 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
             return Err(ModelError::NonFiniteLockedValue { name: name.clone(), value: *value });
         }
         bounded(&|| format!("locked joint '{name}'"), "value", *value)?;
-        locked.insert(j.name.as_str(), *value);
+        if let Some(first) = locked.insert(j.name.as_str(), *value) {
+            return Err(ModelError::LockedTwice { name: name.clone(), first, second: *value });
+        }
     }
 
     // The path of joints from base to tip, base first. The tree has no cycle, so the walk up
