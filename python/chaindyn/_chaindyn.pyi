@@ -1,4 +1,4 @@
-"""Type stubs of the compiled module ``chaindyn._chaindyn`` (re-exported by ``chaindyn``).
+"""The compiled core of chaindyn, ``chaindyn._chaindyn`` (re-exported by ``chaindyn``).
 
 n is ``Arm.dof``; for a ``DualArm``, N12 = N1 + N2 is ``DualArm.dof`` and k = N12 − 6 its
 ``chain_dof``. Every array argument accepts any float64-convertible array-like (lists,
@@ -32,6 +32,53 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
+
+# What the module exports: every class, function and constant below (pyo3 lists them in the
+# runtime `__all__` in the order they are registered).
+__all__ = [
+    "ChaindynError",
+    "ModelError",
+    "DynamicsError",
+    "SimulationError",
+    "SeparationError",
+    "Arm",
+    "RigidObject",
+    "DualArm",
+    "DualArmTerms",
+    "DualArmDynamics",
+    "DualArmReduction",
+    "PoseReference",
+    "WrenchReference",
+    "Schedule",
+    "DecoupledController",
+    "ControllerDiagnostics",
+    "ZeroTorque",
+    "Simulation",
+    "SimulationRecord",
+    "run_simulations",
+    "cli_main",
+    "_read_log",
+    "ChangeOfBasis",
+    "ContactSolution",
+    "Contact",
+    "Environment",
+    "CompliantWrist",
+    "Circle",
+    "HybridController",
+    "ContactSimulation",
+    "ContactRecord",
+    "reciprocal_complement",
+    "contact_dynamics",
+    "contact_force",
+    "hybrid_force",
+    "shipped_urdf",
+    "SHIPPED_ARMS",
+    "SHIPPED_ENVIRONMENTS",
+    "__version__",
+    "MAX_RECORD_BYTES",
+    "MAX_RUN_STEPS",
+    "MAX_THREADS",
+]
 
 __version__: str
 
@@ -79,9 +126,14 @@ class DynamicsError(ChaindynError):
     pseudovelocities (an arm singular), a matrix of the state that is not positive definite
     (D*, or the reduced Σᵀ D* Σ of an ill-conditioned B), or a projection onto the closed
     chain that does not converge (the message gives the closure error and the iterations); a
-    result that is not
-    finite (the message names the quantity, e.g. ``"qdd: the result is not finite ..."``)."""
-    # Set when inverse kinematics (Arm.inverse_kinematics, DualArm.grasp) finds nothing:
+    result that is not finite (the message names the quantity, e.g.
+    ``"qdd: the result is not finite ..."``).
+
+    When inverse kinematics (``Arm.inverse_kinematics``, ``DualArm.grasp``) finds nothing, the
+    exception has the attributes arm (str, the arm's name), position_error (m) and
+    orientation_error (rad) of the best attempt, runs (int, the attempts made), best (the
+    best q found) and arm_index (``DualArm.grasp``: 0 or 1; None for one arm). In a batch,
+    the attribute row (int) names the failing row."""
     arm: str
     position_error: float
     orientation_error: float
@@ -96,17 +148,17 @@ class SimulationError(ChaindynError):
     non-finite, the closure error before projection exceeded ``max_closure_error``, or a
     closed-chain computation failed on the way (A* lost rank, the projection did not
     converge; then ``__cause__`` is that DynamicsError). The message is the core's and names
-    the time (``"simulation diverged at t = 0.0100 s: closure error 3.3e0 exceeds 1.0e-3"``)."""
+    the time (``"simulation diverged at t = 0.0100 s: closure error 3.3e0 exceeds 1.0e-3"``).
 
-    @property
-    def record(self) -> Union["SimulationRecord", "ContactRecord"]:
-        """Everything recorded up to (and including) the failing step: a SimulationRecord from
-        a closed-chain ``Simulation``, a ContactRecord from a ``ContactSimulation``."""
+    Attributes: record, everything recorded up to (and including) the failing step (a
+    SimulationRecord from a closed-chain ``Simulation``, a ContactRecord from a
+    ``ContactSimulation``); time (float, s), the time the core names; index (int), from
+    ``Simulation.run_batch`` / ``run_simulations`` only, which run stopped (the message then
+    starts with ``"run i: "``)."""
+
+    record: Union["SimulationRecord", "ContactRecord"]
     time: float
-    """The time the core names (s)."""
     index: int
-    """From ``Simulation.run_batch`` / ``run_simulations`` only: which run stopped (the
-    message then starts with ``"run i: "``)."""
 
 @final
 class Arm:
@@ -165,9 +217,11 @@ class Arm:
     def joint_limits(self) -> Tuple[_F64, _F64]:
         """(lower (n,), upper (n,)) position limits; ±inf where the URDF gives none."""
     @property
-    def base_link(self) -> str: ...
+    def base_link(self) -> str:
+        """Name of the base link, the first link of the chain (fixed in the world)."""
     @property
-    def tip_link(self) -> str: ...
+    def tip_link(self) -> str:
+        """Name of the tip link, the last link of the chain (it carries the tool frame)."""
     @property
     def base_pose(self) -> _F64:
         """(4, 4) pose of the base link in the world."""
@@ -189,7 +243,8 @@ class Arm:
     def jdot_qdot(self, q: _Vec, qd: _Vec) -> _F64:
         """(6,) classical bias of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇."""
     def jdot_qdot_spatial(self, q: _Vec, qd: _Vec) -> _F64:
-        """(6,) spatial bias at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇] at q̈ = 0."""
+        """Spatial acceleration bias (6,) at the tool origin, world-aligned: [p̈ − ω × ṗ; ω̇]
+        for q̈ = 0 (docs/theory.md §6)."""
     def rnea(self, q: _Vec, qd: _Vec, qdd: _Vec) -> _F64:
         """(n,) inverse dynamics τ = D(q) q̈ + C(q, q̇)."""
     def mass_matrix(self, q: _Vec) -> _F64:
@@ -201,21 +256,26 @@ class Arm:
     def forward_dynamics(self, q: _Vec, qd: _Vec, tau: _Vec) -> _F64:
         """(n,) q̈ = D⁻¹ (τ − C(q, q̇)). Raises DynamicsError if D is singular."""
     def forward_dynamics_batch(self, q: _Vec, qd: _Vec, tau: _Vec, threads: _Threads = None) -> _F64:
-        """(B, n) q̈ of B states, q, qd, tau (B, n): row b is ``forward_dynamics(q[b], qd[b],
-        tau[b])`` exactly. In parallel, GIL released (module notes). DynamicsError (``row``)
-        for the first row whose D is singular."""
+        """Forward dynamics of B states: q, qd, tau (B, n) → q̈ (B, n); row b is exactly
+        ``forward_dynamics(q[b], qd[b], tau[b])``. Runs over ``threads`` threads (None: every
+        core) with the GIL released. Raises ValueError for a bad shape or a non-finite entry
+        (naming its row), DynamicsError naming the first row whose mass matrix is singular
+        (message ``row b: ...``, attribute ``.row``)."""
     def rnea_batch(self, q: _Vec, qd: _Vec, qdd: _Vec, threads: _Threads = None) -> _F64:
-        """(B, n) τ of B states, q, qd, qdd (B, n): row b is ``rnea(q[b], qd[b], qdd[b])``."""
+        """Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
+        ``rnea(q[b], qd[b], qdd[b])``. Threads and errors as for ``forward_dynamics_batch``."""
     def mass_matrix_batch(self, q: _Vec, threads: _Threads = None) -> npt.NDArray[np.float64]:
-        """(B, n, n) D(q[b]) of B configurations q (B, n), each full and symmetric."""
+        """Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
+        ``D[b]`` is exactly ``mass_matrix(q[b])``. Threads and errors as for
+        ``forward_dynamics_batch``."""
     def op_space(self, q: _Vec, qd: _Vec) -> Tuple[_F64, _F64]:
         """Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
         Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
         acceleration under τ = C + Jᵀ f is Φ f + b. Raises DynamicsError if D is singular."""
     def kinetic_energy(self, q: _Vec, qd: _Vec) -> float:
-        """½ q̇ᵀ D q̇."""
+        """Kinetic energy ½ q̇ᵀ D q̇ (float)."""
     def potential_energy(self, q: _Vec) -> float:
-        """−Σ mᵢ gᵀ cᵢ over the moving bodies (zero at the world origin)."""
+        """Potential energy −Σ mᵢ gᵀ cᵢ of the moving bodies (float), zero at the world origin."""
     def inverse_kinematics(
         self,
         target: _Pose,
@@ -267,7 +327,8 @@ class RigidObject:
 
     def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> "RigidObject": ...
     @property
-    def mass(self) -> float: ...
+    def mass(self) -> float:
+        """Mass (kg)."""
     @property
     def inertia(self) -> _F64:
         """(3, 3) about the centre of mass, object frame."""
@@ -327,7 +388,7 @@ class DualArmDynamics:
     """(6,) wrench arm 1's tool exerts on the object, at the tool origin, world
     coordinates [force; torque]: f1 = L1⁻¹ (c1 Y − ε)."""
     f2: _F64
-    """(6,) the same for arm 2: f2 = L2⁻¹ (c2 Y + ε)."""
+    """Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates."""
 
 @final
 class DualArmReduction:
@@ -362,11 +423,12 @@ class DualArm:
     the core: ModelError (a ValueError) for a bad description or input (c1 outside [0, 1],
     arms with different gravity, a B that does not complement A*), DynamicsError at a state
     where A* has rank < 6 (message names the rank), an arm's mass matrix is singular, or the
-    projection does not converge."""
+    projection does not converge.
 
-    def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm":
-        """arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
-        must have the same gravity). Raises ModelError if c1 is outside [0, 1]."""
+    arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
+    must have the same gravity). Raises ModelError if c1 is outside [0, 1]."""
+
+    def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm": ...
     @property
     def dof(self) -> int:
         """N12 = arm1.dof + arm2.dof."""
@@ -396,10 +458,12 @@ class DualArm:
         Y, f1, f2. The state should be consistent (closed chain, A* q̇ = 0). Raises
         DynamicsError if A* has rank < 6 or an arm's mass matrix is singular."""
     def forward_dynamics_batch(self, q: _Vec, qd: _Vec, tau: _Vec, threads: _Threads = None) -> DualArmDynamics:
-        """``forward_dynamics`` of B consistent states, q, qd, tau (B, N12): a DualArmDynamics
-        of qdd (B, N12), eps, Y, f1, f2 (B, 6), row b exactly ``forward_dynamics(q[b], qd[b],
-        tau[b])``. In parallel, GIL released (module notes). DynamicsError (``row``) for the
-        first failing row."""
+        """Closed-chain forward dynamics of B states: q, qd, tau (B, N12) (states on the closed
+        chain, as for ``forward_dynamics``) → a DualArmDynamics whose qdd is (B, N12) and eps,
+        Y, f1, f2 are (B, 6); row b is exactly ``forward_dynamics(q[b], qd[b], tau[b])``. Runs
+        over ``threads`` threads (None: every core) with the GIL released. Raises ValueError
+        for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
+        failing row (message ``row b: ...``, attribute ``.row``)."""
     def reduction(
         self,
         q: _Vec,
@@ -515,7 +579,8 @@ class Schedule:
     range-checked here; a controller rejects a schedule that leaves [0, 1]."""
 
     @staticmethod
-    def constant(value: float) -> "Schedule": ...
+    def constant(value: float) -> "Schedule":
+        """``value`` at every time."""
     @staticmethod
     def step(before: float, after: float, at: float) -> "Schedule":
         """``before`` for t < at, then ``after``."""
@@ -526,7 +591,8 @@ class Schedule:
     @property
     def kind(self) -> str:
         """"constant", "step" or "ramp"."""
-    def sample(self, t: float) -> float: ...
+    def sample(self, t: float) -> float:
+        """The value at time t (s)."""
 
 @final
 class ControllerDiagnostics:
@@ -534,6 +600,7 @@ class ControllerDiagnostics:
     coordinates, 6-vectors [linear; angular]."""
 
     time: float
+    """The time t of the call (s)."""
     c1: float
     """The load distribution in force (the schedule at ``time``)."""
     reference_pose: _F64
@@ -567,7 +634,22 @@ class DecoupledController:
 
     Holds state (the integral, the last call) and workspaces; methods are not re-entrant.
     ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
-    same configuration and state. A ``Simulation`` runs its own copy."""
+    same configuration and state. A ``Simulation`` runs its own copy.
+
+    model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
+    N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
+    velocities). q0 (N12,), required: the configuration at which the pseudovelocities
+    (the selection) are picked, kept fixed afterwards, and the default posture targets
+    and pose reference; it should be on the closed chain (``DualArm.project``).
+
+    kp, kd, ki: a float (all axes) or (6,) [linear; angular], ≥ 0; defaults 100, 20, 5.
+    posture_kp, posture_kd: floats ≥ 0; defaults 25, 10.
+    pose: default ``PoseReference.hold`` of the object pose at q0.
+    eps: a WrenchReference or a (6,) vector (constant), object frame; default zero.
+    c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
+    [0, 1], else ModelError (a ValueError).
+
+    ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0."""
 
     def __new__(
         cls,
@@ -583,24 +665,10 @@ class DecoupledController:
         pose: Optional[PoseReference] = None,
         eps: Union[WrenchReference, _Vec, None] = None,
         c1: Union[float, Schedule, None] = None,
-    ) -> "DecoupledController":
-        """model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
-        N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
-        velocities). q0 (N12,), required: the configuration at which the pseudovelocities
-        (the selection) are picked, kept fixed afterwards, and the default posture targets
-        and pose reference; it should be on the closed chain (``DualArm.project``).
-
-        kp, kd, ki: a float (all axes) or (6,) [linear; angular], ≥ 0; defaults 100, 20, 5.
-        posture_kp, posture_kd: floats ≥ 0; defaults 25, 10.
-        pose: default ``PoseReference.hold`` of the object pose at q0.
-        eps: a WrenchReference or a (6,) vector (constant), object frame; default zero.
-        c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
-        [0, 1], else ModelError (a ValueError).
-
-        ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0."""
+    ) -> "DecoupledController": ...
     @property
     def dof(self) -> int:
-        """N12."""
+        """N12, the length of q and of τ."""
     @property
     def kind(self) -> str:
         """"object" or "joints"."""
@@ -616,22 +684,26 @@ class DecoupledController:
     def model(self) -> DualArm:
         """A copy of the controller's model (its c1 is the last one ``torque`` applied)."""
     kp: _F64
-    """(6,) pose gain; settable with a float or (6,)."""
+    """Pose gain (6,), [linear; angular]. Set with a float or a (6,) array."""
     kd: _F64
     """(6,) twist gain; settable with a float or (6,)."""
     ki: _F64
     """(6,) internal-wrench integral gain; settable with a float or (6,)."""
     posture_kp: float
+    """Posture stiffness gain of the selected joints, ≥ 0. Settable."""
     posture_kd: float
+    """Posture damping gain of the selected joints, ≥ 0. Settable."""
     posture: _F64
     """(len(selection),) posture targets of the selected joints; q0's values by default.
     Settable."""
     pose: PoseReference
-    """Settable."""
+    """The object pose reference. Settable with a ``PoseReference``."""
     eps: WrenchReference
-    """Settable with a WrenchReference or a (6,) vector."""
+    """The internal-wrench reference (object frame). Set with a ``WrenchReference`` or a (6,)
+    array (constant)."""
     c1: Schedule
-    """Settable with a float or a Schedule (values in [0, 1], else ModelError)."""
+    """The load-distribution schedule. Set with a float (constant) or a ``Schedule``, every
+    value in [0, 1] (else ModelError)."""
     @property
     def last(self) -> Optional[ControllerDiagnostics]:
         """The last ``torque`` call's diagnostics; None before the first or after ``reset``."""
@@ -650,19 +722,22 @@ class DecoupledController:
         the gains, τ₁ˢ from the wrench reference and the integral. f = (f1, f2): the measured
         wrist wrenches (each (6,), exerted on the object at the tool origin, world; or a
         (2, 6) array); without them the integral is not updated. Updates ``last``."""
-    def copy(self) -> "DecoupledController": ...
+    def copy(self) -> "DecoupledController":
+        """A copy with the same model, choice of ν, gains, references and integral state."""
     def __copy__(self) -> "DecoupledController": ...
     def __deepcopy__(self, memo: object) -> "DecoupledController": ...
 
 @final
 class ZeroTorque:
     """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
-    DecoupledController is not one: it still compensates the dynamics)."""
+    DecoupledController is not one: it still compensates the dynamics).
 
-    def __new__(cls, dof: int) -> "ZeroTorque":
-        """dof: N12 of the plant (≥ 1)."""
+    dof: N12 of the plant (≥ 1)."""
+
+    def __new__(cls, dof: int) -> "ZeroTorque": ...
     @property
-    def dof(self) -> int: ...
+    def dof(self) -> int:
+        """N12, the length of the torque it returns."""
 
 @final
 class SimulationRecord:
@@ -706,10 +781,10 @@ class SimulationRecord:
     ZeroTorque."""
     saturated: npt.NDArray[np.int64]
     """(K,) number of joints whose command was clipped to its effort limit."""
-    def __len__(self) -> int:
-        """K."""
+    def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, np.ndarray]:
-        """Every channel by name (e.g. for ``numpy.savez(path, **rec.to_dict())``)."""
+        """Every channel by name (the arrays themselves, not copies; e.g. for
+        ``numpy.savez(path, **rec.to_dict())``)."""
 
 @final
 class Simulation:
@@ -725,7 +800,19 @@ class Simulation:
 
     ``run`` releases the GIL, so other Python threads run meanwhile; touching the same
     Simulation from another thread during a run (any method, ``run_batch`` included) raises
-    RuntimeError ("Already borrowed")."""
+    RuntimeError ("Already borrowed").
+
+    dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
+    "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
+    (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
+    closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
+    ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
+    record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
+    projection above this stops the run. projection_tol: closure tolerance of the
+    projection.
+
+    ValueError naming the argument for a bad option or a controller for another number of
+    joints; DynamicsError if q0 cannot be brought onto the closed chain."""
 
     def __new__(
         cls,
@@ -740,18 +827,7 @@ class Simulation:
         record_every: int = 1,
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
-    ) -> "Simulation":
-        """dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
-        "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
-        (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
-        closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
-        ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
-        record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
-        projection above this stops the run. projection_tol: closure tolerance of the
-        projection.
-
-        ValueError naming the argument for a bad option or a controller for another number of
-        joints; DynamicsError if q0 cannot be brought onto the closed chain."""
+    ) -> "Simulation": ...
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
         record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
@@ -775,7 +851,7 @@ class Simulation:
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
-        """One step of dt (SimulationError as ``run``)."""
+        """One step of dt. Raises SimulationError (with ``.record``) if it diverges."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -787,14 +863,17 @@ class Simulation:
         """(N12,) current joint velocities."""
     @property
     def record(self) -> SimulationRecord:
-        """The record so far (copied out on each access)."""
+        """The record so far (a new SimulationRecord, copied from the simulation's)."""
     controller: Union[DecoupledController, ZeroTorque]
-    """A copy of the simulation's controller; setting installs a copy."""
+    """A copy of the simulation's own controller (its integral state, last diagnostics, ...).
+    Setting it installs a copy of the given controller (same number of joints) from the
+    next step on."""
     @property
     def plant(self) -> DualArm:
         """A copy of the plant's model."""
     @property
-    def dt(self) -> float: ...
+    def dt(self) -> float:
+        """The time step (s)."""
     @property
     def integrator(self) -> str:
         """"rk4" or "euler"."""
@@ -821,7 +900,8 @@ def run_simulations(
 # --- command line and logs -------------------------------------------------------------
 
 def cli_main(argv: List[str]) -> int:
-    """Run ``chaindyn …`` with ``argv`` (including the program name); returns the exit code."""
+    """Run the command line ``argv`` (including the program name) and return its exit code. The
+    GIL is released while it runs."""
     ...
 
 def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:
@@ -853,10 +933,9 @@ class SeparationError(SimulationError):
 
     Attributes: record (ContactRecord up to and including that step), time (float, s),
     step (int), force (float, the negative force coordinate; None when tipping), tipping
-    (bool), center_of_pressure ((x, y) in the face's axes, m; None unless tipping)."""
-    @property
-    def record(self) -> "ContactRecord": ...
-    time: float
+    (bool), center_of_pressure ((x, y) in the face's axes, m; None unless tipping). Raised
+    outside a run (a contact computation on its own), it carries none of these attributes."""
+    record: "ContactRecord"
     step: int
     force: Optional[float]
     tipping: bool
@@ -867,30 +946,32 @@ class ChangeOfBasis:
     """Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥
     (given, or by the fixed rule), T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹, S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹;
     then [S1 S2]ᵀ [T1 T2] = I and [T1 T2]ᵀ Φʳ [T1 T2] = diag(Phi11, Phi22). Motion coordinates
-    [a1; a2] = Xm a, force coordinates [f1; f2] = Xf f."""
+    [a1; a2] = Xm a, force coordinates [f1; f2] = Xf f.
 
-    def __new__(cls, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> "ChangeOfBasis":
-        """Phi_r (6, 6) symmetric positive definite; S_c (6, 6 − d) with independent columns;
-        T2 (6, d) with T2ᵀ S_c = 0 (relative 1e-9), or None for the fixed rule.
+    Phi_r (6, 6) symmetric positive definite; S_c (6, 6 − d) with independent columns;
+    T2 (6, d) with T2ᵀ S_c = 0 (relative 1e-9), or None for the fixed rule.
 
-        DynamicsError if Φʳ is not positive definite (the robot body has fewer than 6 DMF at P,
-        or is at a singularity: the method does not apply); ModelError (a ValueError) if Φʳ is
-        not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
-        ValueError for a wrong shape or a non-finite entry."""
+    DynamicsError if Φʳ is not positive definite (the robot body has fewer than 6 DMF at P,
+    or is at a singularity: the method does not apply); ModelError (a ValueError) if Φʳ is
+    not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
+    ValueError for a wrong shape or a non-finite entry."""
+
+    def __new__(cls, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> "ChangeOfBasis": ...
     @property
-    def d(self) -> int: ...
+    def d(self) -> int:
+        """Number of constraints d (the columns of T2; S_c has 6 − d)."""
     @property
     def S1(self) -> _F64:
         """(6, 6 − d) = S_c."""
     @property
     def S2(self) -> _F64:
-        """(6, d)."""
+        """(6, d) ``S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹``."""
     @property
     def T1(self) -> _F64:
-        """(6, 6 − d)."""
+        """(6, 6 − d) ``T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹``."""
     @property
     def T2(self) -> _F64:
-        """(6, d)."""
+        """(6, d) ``T2``, the basis of ``(S_c)^⊥``."""
     @property
     def Phi11(self) -> _F64:
         """(6 − d, 6 − d) = T1ᵀ Φʳ T1 = (S1ᵀ Φʳ⁻¹ S1)⁻¹."""
@@ -899,10 +980,10 @@ class ChangeOfBasis:
         """(d, d) = T2ᵀ Φʳ T2."""
     @property
     def Xm(self) -> _F64:
-        """(6, 6) = [T1 T2]ᵀ (inverse [S1 S2])."""
+        """(6, 6) ``X_m = [T1 T2]ᵀ``: a motion vector to its coordinates ``[a1; a2]``."""
     @property
     def Xf(self) -> _F64:
-        """(6, 6) = [S1 S2]ᵀ (inverse [T1 T2])."""
+        """(6, 6) ``X_f = [S1 S2]ᵀ``: a force vector to its coordinates ``[f1; f2]``."""
     def motion_coords(self, a: _Vec) -> _F64:
         """(6,) [a1; a2] = Xm a."""
     def force_coords(self, f: _Vec) -> _F64:
@@ -914,7 +995,7 @@ def reciprocal_complement(S_c: _Vec) -> _F64:
 
 @final
 class ContactSolution:
-    """Eq. (12) and eqs. (1)–(2) at one instant."""
+    """The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,), ``a_e`` (6,)."""
     @property
     def f2c(self) -> _F64:
         """(d,) f₂ᶜ, the contact force in the coordinates of T2."""
@@ -962,7 +1043,9 @@ class Contact:
     holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts."""
 
     @staticmethod
-    def point(surface: Optional[_Pose] = None) -> "Contact": ...
+    def point(surface: Optional[_Pose] = None) -> "Contact":
+        """A point contact (d = 1, unilateral: the normal force f₂ᶜ[0] must stay ≥ 0);
+        surface: (4, 4) pose of C in the contact body, default identity."""
     @staticmethod
     def face(surface: Optional[_Pose] = None, half_extents: Optional[_Vec] = None) -> "Contact":
         """half_extents (2,): the robot face's half-sizes along its x, y axes (centred on P);
@@ -977,15 +1060,20 @@ class Contact:
         T2ᵀ [p − p_ref; log(R R_refᵀ)] vanishes (a simulation projects positions onto it; None:
         the simulation takes the initial relative pose)."""
     @property
-    def half_extents(self) -> Optional[_F64]: ...
+    def half_extents(self) -> Optional[_F64]:
+        """The face's half-extents (2,) (m), or None."""
     @property
-    def reference(self) -> Optional[_F64]: ...
+    def reference(self) -> Optional[_F64]:
+        """A custom contact's position reference (4, 4), or None."""
     @property
-    def kind(self) -> str: ...
+    def kind(self) -> str:
+        """"point", "face" or "custom"."""
     @property
-    def d(self) -> int: ...
+    def d(self) -> int:
+        """d, the number of constraints (force coordinates f₂ᶜ)."""
     @property
-    def unilateral_index(self) -> Optional[int]: ...
+    def unilateral_index(self) -> Optional[int]:
+        """Index of the f₂ᶜ coordinate that must stay ≥ 0, or None (bilateral)."""
     @property
     def surface(self) -> _F64:
         """(4, 4) pose of C in the contact body."""
@@ -996,7 +1084,8 @@ class Contact:
         """(6,) Ṡᶜα = vᵉ ×ₘ (Sᶜα) + [u × (Sᶜα)_ang; 0], α = Sᶜᵀ(vʳ − vᵉ), u = (vʳ − vᵉ)_lin,
         from the twists v_r, v_e (6,) of the two bodies at P (spatial)."""
     def position_error(self, body_pose: _Pose, tool_pose: _Pose) -> Optional[_F64]:
-        """(d,) T2ᵀ [p − p_C; (−n) × z_tool], zero on the contact; None for custom."""
+        """Position-level constraint error (d,) of the robot body at ``tool_pose`` (zero on the
+        contact); None for a custom contact."""
 
 @final
 class Environment:
@@ -1018,31 +1107,36 @@ class Environment:
         URDF's <dynamics damping>). Φᵉ = X Jₑ Dₑ⁻¹ Jₑᵀ Xᵀ at P."""
     @staticmethod
     def free_body_state(pose: _Pose) -> _F64:
-        """(7,) [o; w, x, y, z] for a pose (4, 4)."""
+        """The free body's position state (7,) ``[o; w, x, y, z]`` for a pose (4, 4)."""
     @property
     def kind(self) -> str:
         """"fixed", "free_body" or "passive"."""
     @property
-    def nq(self) -> int: ...
+    def nq(self) -> int:
+        """Length of the position state q."""
     @property
-    def nv(self) -> int: ...
+    def nv(self) -> int:
+        """Length of the velocity state v."""
     def body_pose(self, q: Optional[_Vec] = None) -> _F64:
         """(4, 4) world pose of the contact body at position state q."""
     def terms(self, q: _Vec, v: _Vec, p: _Vec) -> Tuple[_F64, _F64, _F64, _F64]:
-        """(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4)) at state (q, v) and point p (3,)."""
+        """``(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4))`` at state ``(q, v)`` and the point
+        ``p`` (3,): ``aᵉ = Φᵉ fᶜ + bᵉ`` at P, ``vᵉ`` the contact body's twist at P."""
     def derivative(self, q: _Vec, v: _Vec, p: _Vec, fc: _Vec) -> Tuple[_F64, _F64]:
-        """(q̇ (nq,), v̇ (nv,)) under the wrench fc (6,) the robot exerts at p (3,)."""
+        """State rates ``(q̇ (nq,), v̇ (nv,))`` under the wrench ``fc`` (6,) that the robot exerts at
+        the point ``p`` (3,)."""
 
 @final
 class CompliantWrist:
     """An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): the robot body is
     the end effector alone (frame E, P = E's origin), joined to the arm's flange F by a
-    spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest."""
+    spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest.
+
+    mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
+    damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame."""
 
     def __new__(cls, mass: float, com: _Vec, inertia: _Vec, stiffness: _Vec, damping: _Vec,
-                 rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> "CompliantWrist":
-        """mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
-        damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame."""
+                 rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> "CompliantWrist": ...
     def terms(self, pose: _Pose, twist: _Vec) -> Tuple[_F64, _F64]:
         """(Phi_r (6, 6) = I_E⁻¹, b_r (6,)) of the end effector at pose with twist [ṗ_E; ω]."""
     def wrench(self, flange: _Pose, flange_twist: _Vec, ee: _Pose, ee_twist: _Vec) -> _F64:
@@ -1075,19 +1169,22 @@ class HybridController:
     (fixed in the environment body, e.g. a circle drawn on a plate), tracked in C's coordinates;
     with constraint_feedforward=True the robot's constrained acceleration a₂ʳ = Φ₂₂ʳ(u_f − f₂ᶜ),
     from the f₂ᶜ measured by update_integral, is fed forward so that the relative motion obeys
-    α̇ = α̇_des − S₁ᵀaᵉ (only the environment's own motion within the freedoms remains)."""
+    α̇ = α̇_des − S₁ᵀaᵉ (only the environment's own motion within the freedoms remains).
+
+    trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
+    f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
+    "world" or "surface"; constraint_feedforward needs frame="surface"."""
 
     def __new__(cls, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
                  kp_rot: Optional[float] = None, kd_rot: Optional[float] = None, ki_force: float = 0.0,
                  force_rate: Optional[_Vec] = None, frame: str = "world",
-                 constraint_feedforward: bool = False) -> "HybridController":
-        """trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
-        f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
-        "world" or "surface"; constraint_feedforward needs frame="surface"."""
+                 constraint_feedforward: bool = False) -> "HybridController": ...
     @property
-    def frame(self) -> str: ...
+    def frame(self) -> str:
+        """"world" or "surface": where the trajectory is expressed."""
     @property
-    def constraint_feedforward(self) -> bool: ...
+    def constraint_feedforward(self) -> bool:
+        """Whether the constraint-motion feedforward is on."""
     @property
     def measured_f2c(self) -> Optional[_F64]:
         """(d,) the last f₂ᶜ given to update_integral, or None."""
@@ -1098,30 +1195,35 @@ class HybridController:
     @measured_transmission.setter
     def measured_transmission(self, value: _Vec) -> None: ...
     @property
-    def d(self) -> int: ...
+    def d(self) -> int:
+        """d, the number of force coordinates it regulates."""
     @property
     def integral(self) -> _F64:
         """(d,) the outer loop's integral."""
     @property
-    def gains(self) -> Dict[str, float]: ...
+    def gains(self) -> Dict[str, float]:
+        """The gains by name: kp, kd, kp_rot, kd_rot, ki_force."""
     def force_reference(self, t: float) -> _F64:
         """(d,) f2_d(t)."""
     def control(self, t: float, Phi_r: _Vec, b_r: _Vec, pose: _Pose, twist: _Vec, S_c: _Vec,
                 T2: Optional[_Vec] = None, contact_frame: Optional[_Pose] = None,
                 v_e: Optional[_Vec] = None) -> Dict[str, _F64]:
-        """Eq. (13) for the robot body's Φʳ (6, 6), bʳ (6,), pose (4, 4) and twist (6,) at P and
-        the world S_c (6, 6 − d), T2 (6, d) or None; for frame="surface" the contact frame's
-        world pose (4, 4; default identity) and the environment body's twist v_e (6,) at P
-        (default zero): {"u_m": (6 − d,), "u_f": (d,), "f_r": (6,), "motion_error": (6 − d,)}."""
+        """Eq. (13) at time ``t`` for the robot body's ``Phi_r`` (6, 6), ``b_r`` (6,), ``pose`` (4, 4) and
+        twist ``[ṗ; ω]`` (6,) at P, and the contact's world ``S_c`` (6, 6 − d) and ``T2`` (6, d) (default:
+        the fixed rule). For frame="surface": the contact frame's world pose ``contact_frame``
+        (4, 4, default identity) and the environment body's twist ``v_e`` (6,) at P (default 0).
+        Returns a dict: u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,)."""
     def update_integral(self, t: float, dt: float, f2c: _Vec) -> None:
         """∫ += dt (f2_d(t) − f2c) for a measured f2c (d,), which is also kept for the
         constraint-motion feedforward."""
 
 @final
 class ContactRecord:
-    """What a ContactSimulation recorded, one row per step (K rows; row 0 the initial state)."""
+    """What a contact simulation recorded, one row per step (K rows; row 0 the initial state).
+    Frozen; world coordinates, spatial 6-vectors at P."""
     @property
-    def d(self) -> int: ...
+    def d(self) -> int:
+        """d, the number of force coordinates f₂ᶜ."""
     @property
     def t(self) -> _F64:
         """(K,)"""
@@ -1172,7 +1274,9 @@ class ContactRecord:
         """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
         spring-damper wrench for the compliant wrist."""
     def __len__(self) -> int: ...
-    def to_dict(self) -> Dict[str, _F64]: ...
+    def to_dict(self) -> Dict[str, _F64]:
+        """Every channel by name (the arrays themselves, not copies; e.g. for
+        ``numpy.savez(path, **rec.to_dict())``)."""
 
 @final
 class ContactSimulation:
@@ -1181,18 +1285,19 @@ class ContactSimulation:
     fixed-step RK4 (or semi-implicit Euler) on [q; q̇; q_e; v_e], the robot body projected back
     onto the contact after each step (positions by Newton steps for point/face contacts and
     custom ones with a reference, velocities always).
-    The simulation runs its own copy of the controller."""
+    The simulation runs its own copy of the controller.
+
+    q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
+    integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
+    on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
+    steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
+    naming the argument; DynamicsError if the initial state cannot be projected."""
 
     def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
                  dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
                  posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                 projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
-        """q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
-        integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
-        on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
-        steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
-        naming the argument; DynamicsError if the initial state cannot be projected."""
+                 projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation": ...
     def run(self, duration: float) -> ContactRecord:
         """Advance round(duration / dt) steps with the GIL released; returns the whole record.
         SeparationError (with .record, .time, .step, .force) when the contact separates;
@@ -1201,7 +1306,8 @@ class ContactSimulation:
         more than 10¹² steps, MemoryError if the record would pass 8 GiB (run in shorter
         pieces, keeping what is needed of each record)."""
     def evaluate(self) -> Dict[str, _F64]:
-        """The current state's f2c, fc, a_r, a_e, u_m, u_f, f_r, applied, motion_error, force_error."""
+        """Evaluate the current state without stepping: a dict with f2c (d,), fc (6,), a_r (6,),
+        a_e (6,), u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,), force_error (d,)."""
     @staticmethod
     def with_wrist(arm: Arm, wrist: CompliantWrist, environment: Environment, contact: Contact,
                    controller: HybridController, q0: _Vec, ee_pose: _Pose, qd0: Optional[_Vec] = None,
@@ -1210,34 +1316,41 @@ class ContactSimulation:
                    on_separation: str = "stop", project: bool = True,
                    posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
                    projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
-        """The compliant-wrist robot: `arm`'s tool frame is the flange F; the end effector (pose
-        ee_pose (4, 4), twist ee_twist [ṗ_E; ω_E]) is the contacting body (P = its origin). The
-        hybrid law commands the wrench on the end effector; the arm tracks the wrist's flange
-        target of it with an operational-space controller (critically damped at
-        flange_bandwidth rad/s, or flange_gains (kp, kd, kp_rot, kd_rot)) that measures the wrist
-        wrench. State [q; q̇; p_E; quaternion; v_E; q_e; v_e]; the end effector (not the arm) is
-        projected onto the contact. Start the arm at flange_reference() with set_arm_state()."""
+        """An arm (its tool frame is the flange F) carrying an end effector on the compliant
+        ``wrist``; the end effector (pose ``ee_pose`` (4, 4), twist ``ee_twist`` [ṗ_E; ω_E] (6,)) is
+        the contacting body. The hybrid law commands the wrench on the end effector; the arm
+        produces it with an operational-space controller of its flange tracking the wrist's
+        flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
+        ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
+        [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``; use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange
+        target. Other arguments as for the rigid arm."""
     def flange_reference(self) -> Optional[Tuple[_F64, _F64, _F64]]:
-        """(pose (4, 4), twist (6,), classical acceleration (6,)) the flange tracks now; None for a
-        rigid arm."""
+        """The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
+        twist [ṗ; ω] (6,), classical acceleration (6,)); None for a rigid arm."""
     def set_arm_state(self, q: _Vec, qd: Optional[_Vec] = None) -> None:
         """Replace the arm's q, q̇ (n,) (a rigid arm is projected onto the contact); records nothing."""
     @property
-    def integrator(self) -> str: ...
+    def integrator(self) -> str:
+        """"rk4" or "euler" (semi-implicit)."""
     @property
-    def has_wrist(self) -> bool: ...
+    def has_wrist(self) -> bool:
+        """True for the compliant-wrist robot (``with_wrist``)."""
     @property
-    def time(self) -> float: ...
+    def time(self) -> float:
+        """Simulated time (s)."""
     @property
-    def steps(self) -> int: ...
+    def steps(self) -> int:
+        """Steps taken."""
     @property
-    def dt(self) -> float: ...
+    def dt(self) -> float:
+        """The time step (s)."""
     @property
     def state(self) -> _F64:
         """(2n + nq_e + nv_e,) [q; q̇; q_e; v_e]; with a wrist (2n + 13 + nq_e + nv_e,)
         [q; q̇; p_E; quaternion; v_E; q_e; v_e]."""
     @property
-    def record(self) -> ContactRecord: ...
+    def record(self) -> ContactRecord:
+        """The record so far (copied out on each access)."""
     @property
     def controller(self) -> HybridController:
         """A copy of the simulation's controller (with its integral)."""

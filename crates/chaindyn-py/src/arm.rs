@@ -16,8 +16,11 @@ use std::convert::Infallible;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// A robot arm: a serial chain from a base link to a tip link of a URDF, with a base pose in
-/// the world, a tool frame on the tip link and gravity. See `Arm.from_urdf`.
+/// A serial chain from a base link to a tip link of a URDF: revolute, continuous and
+/// prismatic joints; fixed and locked joints folded into their parent body; everything
+/// rigidly attached to a moving body (a hand, locked fingers) carried along.
+///
+/// Holds the immutable model and its workspace; methods are not re-entrant.
 #[pyclass(module = "chaindyn")]
 pub struct Arm {
     /// Shared with the batch calls in flight, which run without a borrow of the `Arm`.
@@ -143,6 +146,17 @@ impl Arm {
 #[pymethods]
 impl Arm {
     /// Load an arm from a URDF file.
+    ///
+    /// path: the URDF file. tip_link: last link of the chain (carries the tool frame).
+    /// base_link: first link (fixed in the world); default the URDF root.
+    /// base_pose: (4, 4) pose of the base link in the world; default identity.
+    /// tool_pose: (4, 4) pose of the tool frame in the tip link's frame; default identity.
+    /// Both must be rigid transforms (orthonormal rotation, det +1 to 1e-9, last row
+    /// 0 0 0 1), else ValueError.
+    /// locked: joint name -> value (rad or m) for joints held fixed, e.g. a Panda's fingers.
+    /// gravity: (3,) in the world frame; default (0, 0, -9.81).
+    ///
+    /// Raises ModelError (a ValueError) when the URDF or the options cannot be honoured.
     #[classmethod]
     #[pyo3(signature = (path, tip_link, base_link=None, base_pose=None, tool_pose=None, locked=None, gravity=None))]
     #[allow(clippy::too_many_arguments)]
@@ -162,7 +176,7 @@ impl Arm {
         Ok(Arm::new(model))
     }
 
-    /// Load an arm from URDF text.
+    /// Load an arm from URDF text; arguments as ``from_urdf``.
     #[classmethod]
     #[pyo3(signature = (xml, tip_link, base_link=None, base_pose=None, tool_pose=None, locked=None, gravity=None))]
     #[allow(clippy::too_many_arguments)]
@@ -188,19 +202,19 @@ impl Arm {
         self.model.dof()
     }
 
-    /// Names of the n movable joints, base to tip (the order of q).
+    /// The n movable joints, base to tip (the order of q).
     #[getter]
     fn joint_names(&self) -> Vec<String> {
         self.model.joint_names().to_vec()
     }
 
-    /// Names of every URDF link the arm carries (the keys of `link_poses`).
+    /// Every URDF link the arm carries (the keys of ``link_poses``).
     #[getter]
     fn link_names(&self) -> Vec<String> {
         self.model.frames().iter().map(|f| f.name.clone()).collect()
     }
 
-    /// Position limits (lower (n,), upper (n,)); ±inf where the URDF gives none.
+    /// (lower (n,), upper (n,)) position limits; ±inf where the URDF gives none.
     #[getter]
     fn joint_limits<'py>(&self, py: Python<'py>) -> (Vec1<'py>, Vec1<'py>) {
         let lower: Vec<f64> = self.model.joints().iter().map(|j| j.lower).collect();
@@ -208,41 +222,43 @@ impl Arm {
         (out_vector(py, &lower), out_vector(py, &upper))
     }
 
+    /// Name of the base link, the first link of the chain (fixed in the world).
     #[getter]
     fn base_link(&self) -> String {
         self.model.base_link().to_string()
     }
 
+    /// Name of the tip link, the last link of the chain (it carries the tool frame).
     #[getter]
     fn tip_link(&self) -> String {
         self.model.tip_link().to_string()
     }
 
-    /// Pose of the base link in the world (4, 4).
+    /// (4, 4) pose of the base link in the world.
     #[getter]
     fn base_pose<'py>(&self, py: Python<'py>) -> Mat2<'py> {
         out_pose(py, self.model.base_pose())
     }
 
-    /// Pose of the tool frame in the tip link's frame (4, 4).
+    /// (4, 4) pose of the tool frame in the tip link's frame.
     #[getter]
     fn tool_pose<'py>(&self, py: Python<'py>) -> Mat2<'py> {
         out_pose(py, self.model.tool_pose())
     }
 
-    /// Gravity in the world frame (3,).
+    /// (3,) gravity in the world frame.
     #[getter]
     fn gravity<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, self.model.gravity().as_slice())
     }
 
-    /// Tool pose in the world (4, 4).
+    /// (4, 4) tool pose in the world. q: (n,).
     fn fk<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
         self.call(py, [(q, "q")], |m, d, [q, ..]| alg::forward_kinematics(m, d, q))?;
         checked_pose(py, "tool_pose", &self.data.tool_pose)
     }
 
-    /// World pose (4, 4) of every link the arm carries, by name.
+    /// World pose (4, 4) of every link the arm carries, by name. q: (n,).
     fn link_poses<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         self.call(py, [(q, "q")], link_placements)?;
         let out = PyDict::new(py);
@@ -252,7 +268,7 @@ impl Arm {
         Ok(out)
     }
 
-    /// World pose (4, 4) of one link.
+    /// World pose (4, 4) of link ``name`` (ValueError if the arm does not carry it).
     fn link_pose<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, name: &str) -> PyResult<Mat2<'py>> {
         self.load([(q, "q")])?;
         let k = self
@@ -263,7 +279,7 @@ impl Arm {
         checked_pose(py, "link pose", &self.data.frame_poses[k])
     }
 
-    /// Tool Jacobian (6, n), world-aligned at the tool origin, [linear; angular].
+    /// (6, n) tool Jacobian, world-aligned at the tool origin: J q̇ = [ṗ; ω].
     fn jacobian<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
         self.call(py, [(q, "q")], |m, d, [q, ..]| {
             alg::tool_jacobian(m, d, q);
@@ -271,7 +287,7 @@ impl Arm {
         checked_matrix(py, "jacobian", &self.data.jacobian)
     }
 
-    /// Classical acceleration bias J̇q̇ (6,) of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
+    /// (6,) classical bias of the tool origin: [p̈; ω̇] = J q̈ + J̇q̇.
     fn jdot_qdot<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let a = self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::jdot_qdot(m, d, q, qd))?;
         checked_vector(py, "jdot_qdot", a.as_slice())
@@ -284,7 +300,7 @@ impl Arm {
         checked_vector(py, "jdot_qdot_spatial", a.as_slice())
     }
 
-    /// Inverse dynamics τ = D(q) q̈ + C(q, q̇) (n,).
+    /// (n,) inverse dynamics τ = D(q) q̈ + C(q, q̇).
     fn rnea<'py>(
         &mut self,
         py: Python<'py>,
@@ -298,7 +314,7 @@ impl Arm {
         checked_vector(py, "tau", self.data.tau.as_slice())
     }
 
-    /// Joint-space mass matrix D(q) (n, n), full and symmetric.
+    /// (n, n) joint-space mass matrix D(q), full and symmetric.
     fn mass_matrix<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
         self.call(py, [(q, "q")], |m, d, [q, ..]| {
             alg::crba(m, d, q);
@@ -306,7 +322,7 @@ impl Arm {
         checked_matrix(py, "mass_matrix", &self.data.mass)
     }
 
-    /// Nonlinear effects C(q, q̇) = RNEA(q, q̇, 0) (n,): Coriolis, centrifugal and gravity.
+    /// (n,) C(q, q̇) = RNEA(q, q̇, 0): Coriolis, centrifugal and gravity terms.
     fn nonlinear_effects<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         self.call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| {
             alg::nonlinear_effects(m, d, q, qd);
@@ -314,7 +330,7 @@ impl Arm {
         checked_vector(py, "nonlinear_effects", self.data.nle.as_slice())
     }
 
-    /// Gravity torques G(q) = RNEA(q, 0, 0) (n,).
+    /// (n,) gravity torques RNEA(q, 0, 0).
     fn gravity_torques<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         self.call(py, [(q, "q")], |m, d, [q, ..]| {
             alg::gravity_torques(m, d, q);
@@ -322,7 +338,7 @@ impl Arm {
         checked_vector(py, "gravity_torques", self.data.g.as_slice())
     }
 
-    /// Forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (n,). Raises DynamicsError if D is singular.
+    /// (n,) q̈ = D⁻¹ (τ − C(q, q̇)). Raises DynamicsError if D is singular.
     fn forward_dynamics<'py>(
         &mut self,
         py: Python<'py>,
@@ -334,9 +350,9 @@ impl Arm {
         checked_vector(py, "qdd", self.data.qdd.as_slice())
     }
 
-    /// Operational-space inverse inertia Φ = J D⁻¹ Jᵀ (6, 6) and bias
-    /// b = (J̇q̇)_spatial − J D⁻¹ C (6,) at the tool origin (docs/theory.md §6, spatial,
-    /// world-aligned). Raises DynamicsError if D is singular.
+    /// Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
+    /// Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
+    /// acceleration under τ = C + Jᵀ f is Φ f + b. Raises DynamicsError if D is singular.
     fn op_space<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
         let (phi, b) = self.try_call(py, [(q, "q"), (qd, "qd")], |m, d, [q, qd, _]| alg::op_space(m, d, q, qd).map(|(phi, b)| (*phi, *b)))?;
         Ok((checked_matrix(py, "phi", &phi)?, checked_vector(py, "b", b.as_slice())?))
@@ -355,10 +371,10 @@ impl Arm {
     }
 
     /// Forward dynamics of B states: q, qd, tau (B, n) → q̈ (B, n); row b is exactly
-    /// `forward_dynamics(q[b], qd[b], tau[b])`. Runs over `threads` threads (None: every
+    /// ``forward_dynamics(q[b], qd[b], tau[b])``. Runs over ``threads`` threads (None: every
     /// core) with the GIL released. Raises ValueError for a bad shape or a non-finite entry
     /// (naming its row), DynamicsError naming the first row whose mass matrix is singular
-    /// (message `row b: ...`, attribute `.row`).
+    /// (message ``row b: ...``, attribute ``.row``).
     #[pyo3(signature = (q, qd, tau, threads=None))]
     fn forward_dynamics_batch<'py>(
         slf: &Bound<'py, Self>,
@@ -374,7 +390,7 @@ impl Arm {
     }
 
     /// Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
-    /// `rnea(q[b], qd[b], qdd[b])`. Threads and errors as for `forward_dynamics_batch`.
+    /// ``rnea(q[b], qd[b], qdd[b])``. Threads and errors as for ``forward_dynamics_batch``.
     #[pyo3(signature = (q, qd, qdd, threads=None))]
     fn rnea_batch<'py>(
         slf: &Bound<'py, Self>,
@@ -391,8 +407,8 @@ impl Arm {
     }
 
     /// Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
-    /// `D[b]` is exactly `mass_matrix(q[b])`. Threads and errors as for
-    /// `forward_dynamics_batch`.
+    /// ``D[b]`` is exactly ``mass_matrix(q[b])``. Threads and errors as for
+    /// ``forward_dynamics_batch``.
     #[pyo3(signature = (q, threads=None))]
     fn mass_matrix_batch<'py>(slf: &Bound<'py, Self>, q: &Bound<'py, PyAny>, threads: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let n = slf.try_borrow()?.model.dof();

@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// Run the command line `argv` (including the program name) and return its exit code. The
+/// Run the command line ``argv`` (including the program name) and return its exit code. The
 /// GIL is released while it runs.
 #[pyfunction]
 pub fn cli_main(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {

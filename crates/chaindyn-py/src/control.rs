@@ -25,8 +25,9 @@ fn fmt_xyz(x: &chaindyn::SE3) -> String {
 
 // --- references -------------------------------------------------------------------------
 
-/// An object pose trajectory (world frame): pose, twist [ṗ; ω] and classical acceleration
-/// [p̈; ω̇] at each time. Frozen; made by `hold`, `minimum_jerk` or `sinusoid`.
+/// An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
+/// [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
+/// constructors. Poses must be rigid transforms (else ValueError naming the argument).
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct PoseReference {
@@ -35,14 +36,15 @@ pub struct PoseReference {
 
 #[pymethods]
 impl PoseReference {
-    /// Stay at `pose` (4, 4).
+    /// Stay at ``pose`` (4, 4).
     #[staticmethod]
     fn hold(pose: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(PoseReference { inner: ctl::PoseReference::Hold(pose_arg(pose, "pose")?) })
     }
 
-    /// Minimum-jerk move from `from_pose` to `to_pose` (4, 4) over `[start, start + duration]`,
-    /// then hold.
+    /// Minimum-jerk move (s(τ) = 10τ³ − 15τ⁴ + 6τ⁵) from ``from_pose`` to ``to_pose`` (4, 4)
+    /// over [start, start + duration] (duration > 0), then hold: the position along the
+    /// straight line, the orientation about the fixed axis of R_fromᵀ R_to.
     #[staticmethod]
     fn minimum_jerk(from_pose: &Bound<'_, PyAny>, to_pose: &Bound<'_, PyAny>, start: f64, duration: f64) -> PyResult<Self> {
         Ok(PoseReference {
@@ -55,7 +57,8 @@ impl PoseReference {
         })
     }
 
-    /// `center` (4, 4) moved by `amplitude` (6,) · sin(2π frequency t + phase).
+    /// p = p₀ + a_lin sin(2π f t + φ), R = exp(S(a_ang) sin(2π f t + φ)) R₀ with
+    /// ``amplitude`` = [a_lin; a_ang] (6,) (m; rad, about the fixed world axis a_ang).
     #[staticmethod]
     #[pyo3(signature = (center, amplitude, frequency, phase=0.0))]
     fn sinusoid(center: &Bound<'_, PyAny>, amplitude: &Bound<'_, PyAny>, frequency: f64, phase: f64) -> PyResult<Self> {
@@ -99,8 +102,8 @@ impl PoseReference {
     }
 }
 
-/// An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of mass,
-/// in the object frame (it turns with the object). Frozen; made by `constant` or `step`.
+/// An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
+/// mass, in the **object frame** (the controller turns it with the object). Frozen.
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct WrenchReference {
@@ -109,13 +112,13 @@ pub struct WrenchReference {
 
 #[pymethods]
 impl WrenchReference {
-    /// Always `wrench` (6,).
+    /// Always ``wrench`` (6,).
     #[staticmethod]
     fn constant(wrench: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(WrenchReference { inner: ctl::WrenchReference::Constant(vec6(wrench, "wrench")?) })
     }
 
-    /// `before` (6,) until `at`, then `after` (6,).
+    /// ``before`` (6,) for t < at, then ``after`` (6,).
     #[staticmethod]
     fn step(before: &Bound<'_, PyAny>, after: &Bound<'_, PyAny>, at: f64) -> PyResult<Self> {
         Ok(WrenchReference {
@@ -123,9 +126,11 @@ impl WrenchReference {
         })
     }
 
-    /// The internal wrench (6,) of a squeeze of `newtons` along the line between the grasp
-    /// points `grasp1`, `grasp2` (3,) (object frame): a vector, for `constant`, `step` or a
-    /// controller's `eps`.
+    /// The (6,) internal wrench of a squeeze of ``newtons`` along the line from grasp
+    /// point 2 towards grasp point 1 (each (3,), object frame, e.g.
+    /// ``obj.grasp_poses[i][:3, 3]``): each arm pushes towards the other by that much beyond
+    /// its load share. A vector, not a reference: pass it to ``constant``, ``step`` or a
+    /// controller's ``eps`` directly. ValueError if the points coincide.
     #[staticmethod]
     fn squeeze<'py>(py: Python<'py>, grasp1: &Bound<'py, PyAny>, grasp2: &Bound<'py, PyAny>, newtons: f64) -> PyResult<Vec1<'py>> {
         let (g1, g2) = (vec3(grasp1, "grasp1")?, vec3(grasp2, "grasp2")?);
@@ -159,7 +164,8 @@ impl WrenchReference {
     }
 }
 
-/// A scalar over time (the load distribution c1). Frozen; made by `constant`, `step` or `ramp`.
+/// A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
+/// range-checked here; a controller rejects a schedule that leaves [0, 1].
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct Schedule {
@@ -168,19 +174,20 @@ pub struct Schedule {
 
 #[pymethods]
 impl Schedule {
+    /// ``value`` at every time.
     #[staticmethod]
     fn constant(value: f64) -> PyResult<Self> {
         Ok(Schedule { inner: ctl::Schedule::Constant(finite(value, "value")?) })
     }
 
-    /// `before` until `at`, then `after`.
+    /// ``before`` for t < at, then ``after``.
     #[staticmethod]
     fn step(before: f64, after: f64, at: f64) -> PyResult<Self> {
         Ok(Schedule { inner: ctl::Schedule::Step { before: finite(before, "before")?, after: finite(after, "after")?, at: finite(at, "at")? } })
     }
 
-    /// Linear from `from_value` to `to_value` over `[start, start + duration]`, constant
-    /// outside.
+    /// Linear from ``from_value`` to ``to_value`` over [start, start + duration]
+    /// (duration > 0), constant outside.
     #[staticmethod]
     fn ramp(from_value: f64, to_value: f64, start: f64, duration: f64) -> PyResult<Self> {
         Ok(Schedule {
@@ -199,7 +206,7 @@ impl Schedule {
         self.inner.name()
     }
 
-    /// The value at time t.
+    /// The value at time t (s).
     fn sample(&self, t: f64) -> PyResult<f64> {
         Ok(self.inner.sample(finite(t, "t")?))
     }
@@ -264,28 +271,38 @@ fn gain6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec6> {
 
 // --- diagnostics ------------------------------------------------------------------------
 
-/// What the last `DecoupledController.torque` call saw and commanded. Frozen; world
+/// What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
 /// coordinates, 6-vectors [linear; angular].
 #[pyclass(module = "chaindyn", frozen)]
 pub struct ControllerDiagnostics {
+    /// The time t of the call (s).
     #[pyo3(get)]
     time: f64,
+    /// The load distribution in force (the schedule at ``time``).
     #[pyo3(get)]
     c1: f64,
+    /// (4, 4) the pose reference at ``time``.
     #[pyo3(get)]
     reference_pose: Arr2,
+    /// (6,)
     #[pyo3(get)]
     reference_twist: Arr1,
+    /// (6,)
     #[pyo3(get)]
     reference_accel: Arr1,
+    /// (4, 4) the object pose from the controller's model at the given q.
     #[pyo3(get)]
     object_pose: Arr2,
+    /// (6,) e = [p_d − p; log(R_d Rᵀ)].
     #[pyo3(get)]
     pose_error: Arr1,
+    /// (6,) ε_d turned into the world.
     #[pyo3(get)]
     eps_desired: Arr1,
+    /// (6,) ε_m = c1 L2 f2 − c2 L1 f1 from the measured wrenches; None without them.
     #[pyo3(get)]
     eps_measured: Option<Arr1>,
+    /// (6,) ∫ (ε_d − ε_m) dt so far.
     #[pyo3(get)]
     integral: Arr1,
 }
@@ -326,8 +343,34 @@ impl ControllerDiagnostics {
 
 // --- the controllers --------------------------------------------------------------------
 
-/// Unseren's decoupled controller τ = τᵖ + τˢ (eqs. (22)–(23)) for a `DualArm`, computed from
-/// its own copy of the model (which may differ from a simulated plant).
+/// Unseren's decoupled position / internal-force controller (docs/theory.md §5, eqs.
+/// (22)–(25)): τ = τᵖ + τˢ with τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ, so that with a perfect model
+/// ν̇ = τ₂ˢ and ε = τ₁ˢ. Everything is computed from the controller's **own** copy of
+/// ``model``, which may differ from a simulated plant (e.g. a DualArm built with a heavier
+/// RigidObject).
+///
+/// - motion channel: τ₂ˢ = [a_d + K_d (v_d − v_c) + K_p e; K_p,q (q_ref − q_R) − K_d,q q̇_R]
+///   ("object") or the posture term alone on the independent joints ("joints");
+/// - force channel: τ₁ˢ = ε_d + K_i ∫ (ε_d − ε_m) dt.
+///
+/// Holds state (the integral, the last call) and workspaces; methods are not re-entrant.
+/// ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
+/// same configuration and state. A ``Simulation`` runs its own copy.
+///
+/// model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
+/// N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
+/// velocities). q0 (N12,), required: the configuration at which the pseudovelocities
+/// (the selection) are picked, kept fixed afterwards, and the default posture targets
+/// and pose reference; it should be on the closed chain (``DualArm.project``).
+///
+/// kp, kd, ki: a float (all axes) or (6,) [linear; angular], ≥ 0; defaults 100, 20, 5.
+/// posture_kp, posture_kd: floats ≥ 0; defaults 25, 10.
+/// pose: default ``PoseReference.hold`` of the object pose at q0.
+/// eps: a WrenchReference or a (6,) vector (constant), object frame; default zero.
+/// c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
+/// [0, 1], else ModelError (a ValueError).
+///
+/// ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
 #[pyclass(module = "chaindyn")]
 pub struct DecoupledController {
     pub(crate) inner: ctl::DecoupledController,
@@ -369,7 +412,7 @@ fn wrenches(obj: &Bound<'_, PyAny>) -> PyResult<[Vec6; 2]> {
 macro_rules! decoupled_controller_methods {
     (
         vector: [$($(#[doc = $vdoc:literal])* $v:ident, $set_v:ident;)*]
-        scalar: [$($s:ident, $set_s:ident;)*]
+        scalar: [$($(#[doc = $sdoc:literal])* $s:ident, $set_s:ident;)*]
         { $($rest:tt)* }
     ) => {
         #[pymethods]
@@ -387,6 +430,7 @@ macro_rules! decoupled_controller_methods {
                 }
             )*
             $(
+                $(#[doc = $sdoc])*
                 #[getter]
                 fn $s(&self) -> f64 {
                     self.inner.gains.$s
@@ -406,13 +450,15 @@ decoupled_controller_methods! {
 vector: [
     /// Pose gain (6,), [linear; angular]. Set with a float or a (6,) array.
     kp, set_kp;
-    /// Twist gain (6,).
+    /// (6,) twist gain; settable with a float or (6,).
     kd, set_kd;
-    /// Internal-wrench integral gain (6,).
+    /// (6,) internal-wrench integral gain; settable with a float or (6,).
     ki, set_ki;
 ]
 scalar: [
+    /// Posture stiffness gain of the selected joints, ≥ 0. Settable.
     posture_kp, set_posture_kp;
+    /// Posture damping gain of the selected joints, ≥ 0. Settable.
     posture_kd, set_posture_kd;
 ]
 {
@@ -481,26 +527,28 @@ scalar: [
         self.inner.kind().name()
     }
 
-    /// The joints whose velocities complete ν: the N12 − 12 redundancy joints ("object"), the
-    /// N12 − 6 independent joints ("joints"). Fixed at construction.
+    /// The joints whose velocities complete ν: N12 − 12 redundancy joints ("object") or
+    /// N12 − 6 independent joints ("joints"). Pass to ``DualArm.reduction(...,
+    /// kind=ctrl.kind, selection=ctrl.selection)`` for the same ν.
     #[getter]
     fn selection(&self) -> Vec<usize> {
         self.inner.selection().to_vec()
     }
 
-    /// The configuration (N12,) given at construction.
+    /// (N12,) as given (a simulation's default start).
     #[getter]
     fn q0<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, &self.q0)
     }
 
-    /// The controller's own model (a copy).
+    /// A copy of the controller's model (its c1 is the last one ``torque`` applied).
     #[getter]
     fn model(&self) -> DualArm {
         DualArm::from_model(self.inner.model().clone())
     }
 
-    /// Targets (len(selection),) of the selected joints; their q0 values by default.
+    /// (len(selection),) posture targets of the selected joints; q0's values by default.
+    /// Settable.
     #[getter]
     fn posture<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, &self.inner.posture)
@@ -511,7 +559,7 @@ scalar: [
         Ok(())
     }
 
-    /// The object pose reference.
+    /// The object pose reference. Settable with a ``PoseReference``.
     #[getter]
     fn pose(&self) -> PoseReference {
         PoseReference { inner: self.inner.pose.clone() }
@@ -522,7 +570,7 @@ scalar: [
         Ok(())
     }
 
-    /// The internal-wrench reference (object frame). Set with a `WrenchReference` or a (6,)
+    /// The internal-wrench reference (object frame). Set with a ``WrenchReference`` or a (6,)
     /// array (constant).
     #[getter]
     fn eps(&self) -> WrenchReference {
@@ -534,7 +582,7 @@ scalar: [
         Ok(())
     }
 
-    /// The load-distribution schedule. Set with a float (constant) or a `Schedule`, every
+    /// The load-distribution schedule. Set with a float (constant) or a ``Schedule``, every
     /// value in [0, 1] (else ModelError).
     #[getter]
     fn c1(&self) -> Schedule {
@@ -546,8 +594,7 @@ scalar: [
         Ok(())
     }
 
-    /// What the last `torque` call saw and commanded; None before the first (or after
-    /// `reset`).
+    /// The last ``torque`` call's diagnostics; None before the first or after ``reset``.
     #[getter]
     fn last(&self, py: Python<'_>) -> Option<ControllerDiagnostics> {
         self.inner.last.as_ref().map(|d| ControllerDiagnostics::from_core(py, d))
@@ -558,7 +605,9 @@ scalar: [
         self.inner.reset();
     }
 
-    /// τᵖ (N12,), eq. (22), at (q, q̇).
+    /// (N12,) τᵖ = −D* (Π Ȧ*q̇ + Σ Ḃq̇) + H_B*q̇ + C + H_A* (eq. (22)) at (q (N12,), q̇ (N12,)),
+    /// with the load distribution of the controller's model (``model.c1``: the DualArm's, or
+    /// the last one ``torque`` applied).
     fn tau_p<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let (q, qd) = self.state(q, qd)?;
         let c = &mut self.inner;
@@ -566,7 +615,8 @@ scalar: [
         checked_vector(py, "tau", tau.as_slice())
     }
 
-    /// τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (N12,), eq. (23), at (q, q̇); tau1s (6,), tau2s (N12 − 6,).
+    /// (N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,). With a
+    /// perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ and ε = τ₁ˢ.
     fn tau_s<'py>(
         &mut self,
         py: Python<'py>,
@@ -583,9 +633,10 @@ scalar: [
         checked_vector(py, "tau", tau.as_slice())
     }
 
-    /// The full law τ (N12,) at time t, with the references, gains and c1 schedule; f = (f1,
-    /// f2) the measured wrist wrenches (each (6,), exerted on the object at the tool, world):
-    /// without them the internal-wrench integral is not updated.
+    /// (N12,) the full law at time t: c1 from its schedule, τ₂ˢ from the pose reference and
+    /// the gains, τ₁ˢ from the wrench reference and the integral. f = (f1, f2): the measured
+    /// wrist wrenches (each (6,), exerted on the object at the tool origin, world; or a
+    /// (2, 6) array); without them the integral is not updated. Updates ``last``.
     #[pyo3(signature = (q, qd, t, f=None))]
     fn torque<'py>(
         &mut self,
@@ -630,7 +681,10 @@ scalar: [
 }
 }
 
-/// No torque at all, for a simulation of the free closed chain.
+/// τ = 0, a controller for a simulation of the free closed chain (a zero-gain
+/// DecoupledController is not one: it still compensates the dynamics).
+///
+/// dof: N12 of the plant (≥ 1).
 #[pyclass(module = "chaindyn", frozen)]
 pub struct ZeroTorque {
     pub(crate) dof: usize,
@@ -646,6 +700,7 @@ impl ZeroTorque {
         Ok(ZeroTorque { dof: dof as usize })
     }
 
+    /// N12, the length of the torque it returns.
     #[getter]
     fn dof(&self) -> usize {
         self.dof

@@ -51,9 +51,16 @@ fn repr_fields(py: Python<'_>, class: &str, fields: &[(&str, Bound<'_, PyAny>)])
 
 // --- the object -------------------------------------------------------------------------
 
-/// A rigid object held by two arms: mass, rotational inertia (3, 3) about its centre of mass
-/// in the object frame (whose origin is the centre of mass), and the poses (4, 4) of the two
-/// grasp frames in the object frame. Arm i's tool frame coincides with grasp frame i.
+/// A rigid object held by two arms. Frozen.
+///
+/// mass: kg, > 0. inertia: (3, 3) rotational inertia about the centre of mass in the object
+/// frame (whose origin is the centre of mass): symmetric positive definite, principal
+/// moments satisfying the triangle inequality. grasp_poses: a sequence of two (4, 4) poses
+/// of the grasp frames in the object frame; arm i's tool frame coincides with grasp frame i.
+///
+/// A wrong shape or a non-finite entry raises ValueError naming the argument
+/// (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
+/// is not a rigid transform, raises ModelError (a ValueError) with the core's message.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct RigidObject {
     inner: chaindyn::RigidObject,
@@ -92,13 +99,13 @@ impl RigidObject {
         self.inner.mass()
     }
 
-    /// Rotational inertia (3, 3) about the centre of mass, object frame.
+    /// (3, 3) about the centre of mass, object frame.
     #[getter]
     fn inertia<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         out_matrix(py, self.inner.inertia())
     }
 
-    /// The two grasp poses (4, 4) in the object frame.
+    /// The two (4, 4) grasp poses in the object frame.
     #[getter]
     fn grasp_poses<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
         self.inner.grasps().iter().map(|g| out_pose(py, g)).collect()
@@ -122,34 +129,45 @@ impl RigidObject {
 
 // --- result classes ---------------------------------------------------------------------
 
-/// The terms of the closed-chain model at a state (docs/theory.md §2–§3), world coordinates,
+/// The closed-chain terms at a state (``DualArm.terms``). Frozen; world coordinates,
 /// 6-vectors [linear; angular], object quantities about its centre of mass.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmTerms {
+    /// (N12, N12) eq. (8) with d = c: diag(D1, D2) + Gᵀ Λ G, symmetric positive definite.
     #[pyo3(get, name = "D_star")]
     d_star: Arr2,
+    /// (6, N12) eq. (3): [−J'1, J'2].
     #[pyo3(get, name = "A_star")]
     a_star: Arr2,
+    /// (N12,) [C1; C2], Cᵢ = RNEA(qᵢ, q̇ᵢ, 0).
     #[pyo3(get, name = "C")]
     c: Arr1,
+    /// (N12,) eq. (10): Gᵀ h_c.
     #[pyo3(get, name = "H_A")]
     h_a: Arr1,
+    /// (N12,) eq. (11): Gᵀ Λ (c1 β1 + c2 β2).
     #[pyo3(get, name = "H_B_qd")]
     h_b_qd: Arr1,
+    /// (6,) Ȧ* q̇ = β2 − β1.
     #[pyo3(get, name = "A_star_dot_qd")]
     a_star_dot_qd: Arr1,
+    /// (6, N12) [c1 J'1, c2 J'2].
     #[pyo3(get, name = "G")]
     g: Arr2,
+    /// (6, 6) diag(m I, K_c), K_c in world coordinates.
     #[pyo3(get, name = "Lambda")]
     lambda: Arr2,
+    /// (4, 4) object (centre-of-mass frame) pose, carried by arm 1.
     #[pyo3(get)]
     object_pose: Arr2,
+    /// (6,) [ṗ_c; ω_c] = J'1 q̇1.
     #[pyo3(get)]
     object_twist: Arr1,
     l: [Arr2; 2],
     j_prime: [Arr2; 2],
     beta: [Arr1; 2],
     r: [Arr1; 2],
+    /// (6,) [−m g; ω_c × K_c ω_c].
     #[pyo3(get)]
     h_c: Arr1,
 }
@@ -191,22 +209,22 @@ impl DualArmTerms {
 
 #[pymethods]
 impl DualArmTerms {
-    /// `[L₁, L₂]`, each (6, 6): `L_i = [[I, 0], [S(r_i), I]]`.
+    /// [L1, L2], each (6, 6): Lᵢ = [[I, 0], [S(rᵢ), I]].
     #[getter(L)]
     fn get_l<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
         pair(py, &self.l)
     }
-    /// `[J'₁, J'₂]`, (6, N₁) and (6, N₂): the object Jacobian through each arm.
+    /// [J'1 (6, N1), J'2 (6, N2)]: object Jacobian through arm i, Lᵢ⁻ᵀ Jᵢ.
     #[getter(J_prime)]
     fn get_j_prime<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
         pair(py, &self.j_prime)
     }
-    /// `[β₁, β₂]`, each (6,): `β_i = J̇'_i q̇_i`.
+    /// [β1, β2], each (6,): βᵢ = J̇'ᵢ q̇ᵢ, so v̇_c = J'ᵢ q̈ᵢ + βᵢ.
     #[getter]
     fn beta<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
         pair(py, &self.beta)
     }
-    /// `[r₁, r₂]`, each (3,): `r_i = p_Ei − p_c`.
+    /// [r1, r2], each (3,): rᵢ = p_Eᵢ − p_c.
     #[getter]
     fn r<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
         pair(py, &self.r)
@@ -236,20 +254,22 @@ impl DualArmTerms {
     }
 }
 
-/// Closed-chain forward dynamics at a state (docs/theory.md §3); from `forward_dynamics_batch`, of
-/// B states (every array with a leading batch axis).
+/// Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
+/// ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
+/// axis (qdd (B, N12), the wrenches (B, 6)).
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmDynamics {
-    /// Joint accelerations (N12,).
+    /// (N12,) joint accelerations.
     #[pyo3(get)]
     qdd: ArrD,
-    /// Internal wrench ε (6,) at the centre of mass.
+    /// (6,) internal wrench ε at the centre of mass: ε = L2 f2 − c2 Y.
     #[pyo3(get)]
     eps: ArrD,
-    /// Object wrench Y = Λ v̇_c + h_c (6,).
+    /// (6,) object wrench Λ v̇_c + h_c = L1 f1 + L2 f2.
     #[pyo3(get, name = "Y")]
     y: ArrD,
-    /// Wrench (6,) arm 1's tool exerts on the object at its origin, world coordinates.
+    /// (6,) wrench arm 1's tool exerts on the object, at the tool origin, world
+    /// coordinates [force; torque]: f1 = L1⁻¹ (c1 Y − ε).
     #[pyo3(get)]
     f1: ArrD,
     /// Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates.
@@ -271,19 +291,26 @@ impl DualArmDynamics {
     }
 }
 
-/// A choice of pseudovelocities ν = B q̇ evaluated at a state (docs/theory.md §4).
+/// A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
+/// docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmReduction {
+    /// (N12, 6) Π: first 6 columns of T⁻¹.
     #[pyo3(get, name = "Pi")]
     pi: Arr2,
+    /// (N12, k) Σ: last k columns of T⁻¹; q̇ = Σ ν on the closed chain.
     #[pyo3(get, name = "Sigma")]
     sigma: Arr2,
+    /// (k, N12).
     #[pyo3(get, name = "B")]
     b: Arr2,
+    /// (k,) Ḃ q̇.
     #[pyo3(get, name = "B_dot_qd")]
     b_dot_qd: Arr1,
+    /// (k,) ν = B q̇.
     #[pyo3(get)]
     nu: Arr1,
+    /// (N12, N12) [A*; B].
     #[pyo3(get, name = "T")]
     t: Arr2,
     /// "joints", "object" or "given".
@@ -313,8 +340,8 @@ impl DualArmReduction {
 
 #[pymethods]
 impl DualArmReduction {
-    /// Joint indices B selects: the N12 − 6 independent joints ("joints"), the N12 − 12
-    /// redundancy joints R ("object"), none ("given").
+    /// The joints B selects: the k independent joints ("joints"), the N12 − 12 redundancy
+    /// joints R ("object"), [] ("given").
     #[getter]
     fn selection(&self) -> Vec<usize> {
         self.selection.clone()
@@ -337,9 +364,18 @@ impl DualArmReduction {
 
 // --- the closed chain -------------------------------------------------------------------
 
-/// Two arms rigidly holding one rigid object (Unseren's closed chain), with the load
-/// distribution c1 (c2 = 1 − c1). Holds copies of the arms' models and of the object, and its
-/// workspace; methods are not re-entrant.
+/// Two arms rigidly holding one rigid object (Unseren's closed chain, docs/theory.md §2–§4):
+/// q = [q1; q2] (N12,), load distribution c1 ∈ [0, 1], c2 = 1 − c1. Holds copies of both
+/// arms' models and of the object; methods are not re-entrant.
+///
+/// Array arguments are checked as for ``Arm`` (ValueError naming the argument). Errors of
+/// the core: ModelError (a ValueError) for a bad description or input (c1 outside [0, 1],
+/// arms with different gravity, a B that does not complement A*), DynamicsError at a state
+/// where A* has rank < 6 (message names the rank), an arm's mass matrix is singular, or the
+/// projection does not converge.
+///
+/// arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
+/// must have the same gravity). Raises ModelError if c1 is outside [0, 1].
 #[pyclass(module = "chaindyn")]
 pub struct DualArm {
     /// Shared with the batch calls in flight, which run without a borrow of the `DualArm`.
@@ -423,19 +459,19 @@ impl DualArm {
         Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
     }
 
-    /// N12 = arm1.dof + arm2.dof (the length of q).
+    /// N12 = arm1.dof + arm2.dof.
     #[getter]
     fn dof(&self) -> usize {
         self.model.dof()
     }
 
-    /// Degrees of freedom of the closed chain, N12 − 6.
+    /// k = N12 − 6, the closed chain's degrees of freedom.
     #[getter]
     fn chain_dof(&self) -> usize {
         self.model.chain_dof()
     }
 
-    /// Load distribution c1 ∈ [0, 1] (arm 1's share of the object wrench).
+    /// Settable; outside [0, 1] (or nan) raises ModelError.
     #[getter]
     fn c1(&self) -> f64 {
         self.model.c1()
@@ -447,7 +483,7 @@ impl DualArm {
         guard(py, || model.set_c1(c1))
     }
 
-    /// c2 = 1 − c1.
+    /// 1 − c1.
     #[getter]
     fn c2(&self) -> f64 {
         self.model.c()[1]
@@ -459,7 +495,7 @@ impl DualArm {
         RigidObject { inner: self.model.object().clone() }
     }
 
-    /// All terms of eq. (7) at (q, q̇).
+    /// All terms of eq. (7) at (q, q̇); q, qd: (N12,).
     fn terms(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<DualArmTerms> {
         let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
         let (m, d) = (&self.model, &mut self.data);
@@ -467,7 +503,9 @@ impl DualArm {
         DualArmTerms::from_data(py, &self.data)
     }
 
-    /// Eq. (8)'s inertia matrix (N12, N12) for weights d = (d1, d2).
+    /// (N12, N12) eq. (8) for weights d = (d1, d2) (normally d1 + d2 = 1): block (i, j)
+    /// = Dᵢ δᵢⱼ + cᵢ dⱼ J'ᵢᵀ Λ J'ⱼ. Symmetric only for d = (c1, c2) (then D_star); the default
+    /// d = (1, 0) is the asymmetric matrix of eq. (4).
     #[pyo3(signature = (q, qd, d=None))]
     fn inertia_matrix<'py>(
         &mut self,
@@ -492,7 +530,9 @@ impl DualArm {
         checked_matrix(py, "mass_matrix", &dm)
     }
 
-    /// Closed-chain forward dynamics: q̈, ε, Y, f1, f2.
+    /// Given τ (N12,), q̈ and ε from the KKT system of docs/theory.md §3 (Schur complement), and
+    /// Y, f1, f2. The state should be consistent (closed chain, A* q̇ = 0). Raises
+    /// DynamicsError if A* has rank < 6 or an arm's mass matrix is singular.
     fn forward_dynamics(
         &mut self,
         py: Python<'_>,
@@ -515,11 +555,11 @@ impl DualArm {
     }
 
     /// Closed-chain forward dynamics of B states: q, qd, tau (B, N12) (states on the closed
-    /// chain, as for `forward_dynamics`) → a DualArmDynamics whose qdd is (B, N12) and eps,
-    /// Y, f1, f2 are (B, 6); row b is exactly `forward_dynamics(q[b], qd[b], tau[b])`. Runs
-    /// over `threads` threads (None: every core) with the GIL released. Raises ValueError
+    /// chain, as for ``forward_dynamics``) → a DualArmDynamics whose qdd is (B, N12) and eps,
+    /// Y, f1, f2 are (B, 6); row b is exactly ``forward_dynamics(q[b], qd[b], tau[b])``. Runs
+    /// over ``threads`` threads (None: every core) with the GIL released. Raises ValueError
     /// for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
-    /// failing row (message `row b: ...`, attribute `.row`).
+    /// failing row (message ``row b: ...``, attribute ``.row``).
     #[pyo3(signature = (q, qd, tau, threads=None))]
     fn forward_dynamics_batch<'py>(
         slf: &Bound<'py, Self>,
@@ -540,7 +580,18 @@ impl DualArm {
         Ok(DualArmDynamics { qdd: v("qdd", qdd, n)?, eps: v("eps", eps, 6)?, y: v("y", y, 6)?, f1: v("f1", f1, 6)?, f2: v("f2", f2, 6)? })
     }
 
-    /// Pseudovelocities ν = B q̇ at (q, q̇): T = [A*; B], Π, Σ, Ḃq̇.
+    /// Pseudovelocities at (q, q̇) (docs/theory.md §4):
+    ///
+    /// - ``kind="object"`` (the default without B): B = [G; R], ν = [v_c; R q̇], R selecting
+    ///   N12 − 12 redundancy joints (needs N12 ≥ 12);
+    /// - ``kind="joints"``: B selects k independent joints, Ḃ = 0;
+    /// - ``B=`` (k, N12) array (kind "given"), with ``B_dot_qd=`` (k,) Ḃq̇ (default zeros).
+    ///
+    /// ``selection``: fix the joints B selects ("joints": k indices; "object": N12 − 12);
+    /// by default they are picked from a column-pivoted QR of A* (or [A*; G]) at q.
+    /// Raises ValueError for a bad argument (naming it), ModelError for a selection of the
+    /// wrong size / repeated / out of range, or a B with T = [A*; B] singular, and
+    /// DynamicsError if A* has rank < 6.
     #[pyo3(signature = (q, qd, kind=None, B=None, B_dot_qd=None, selection=None))]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn reduction(
@@ -560,7 +611,9 @@ impl DualArm {
         DualArmReduction::from_core(py, &self.red)
     }
 
-    /// Reduced-order forward dynamics at (q, q̇) with `red`'s choice of B: (ν̇, ε).
+    /// (ν̇ (k,), ε (6,)) from eqs. (20) and (21) at (q, q̇), with ``red``'s choice of B
+    /// re-evaluated there (same kind and selection, or the same B and Ḃq̇). Then
+    /// q̈ = Σ ν̇ − Π Ȧ*q̇ − Σ Ḃq̇ (eq. (19)).
     fn reduced_forward_dynamics<'py>(
         &mut self,
         py: Python<'py>,
@@ -578,8 +631,8 @@ impl DualArm {
         Ok((checked_vector(py, "nu_dot", self.red.nu_dot.as_slice())?, checked_vector(py, "eps", self.red.eps.as_slice())?))
     }
 
-    /// Closure error (6,): arm 2's tool pose against its grasp frame on the object carried by
-    /// arm 1, [position; rotation vector], world coordinates.
+    /// (6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
+    /// [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain.
     fn closure_error<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let q = self.q(q)?;
         let (m, d) = (&self.model, &mut self.data);
@@ -587,7 +640,9 @@ impl DualArm {
         checked_vector(py, "closure_error", e.as_slice())
     }
 
-    /// Newton projection of q onto the closed chain (a new array).
+    /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
+    /// until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
+    /// it does not converge in max_iterations or A* loses rank on the way.
     #[pyo3(signature = (q, tol=1e-12, max_iterations=50))]
     fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: i64) -> PyResult<Vec1<'py>> {
         let mut q = self.q(q)?;
@@ -602,7 +657,8 @@ impl DualArm {
         checked_vector(py, "q", &q)
     }
 
-    /// Minimum-norm projection of q̇ onto A* q̇ = 0 at q (a new array).
+    /// (N12,) minimum-norm projection of q̇ onto A* q̇ = 0 at q; a new array. Raises
+    /// DynamicsError if A* has rank < 6.
     fn project_velocity<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let (q, mut qd) = (self.q(q)?, self.v(qd, "qd")?);
         let (m, d) = (&self.model, &mut self.data);

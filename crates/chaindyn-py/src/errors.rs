@@ -48,19 +48,14 @@ static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SEPARATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
-fn new_class<'py>(
-    py: Python<'py>,
-    name: &str,
-    bases: Bound<'py, PyTuple>,
-    doc: &str,
-    attributes: &[&str],
-) -> PyResult<Py<PyType>> {
+/// A class `name(*bases)` of module `chaindyn` with docstring `doc` (the text of the type
+/// stubs, which `tests/python/test_stubs_docs.py` compares). The attributes an exception
+/// carries (`record`, `time`, ...) are set on the instance where it is raised, and are not
+/// class attributes: a class-level `None` would contradict their types in the stubs.
+fn new_class<'py>(py: Python<'py>, name: &str, bases: Bound<'py, PyTuple>, doc: &str) -> PyResult<Py<PyType>> {
     let ns = PyDict::new(py);
     ns.set_item("__module__", "chaindyn")?;
     ns.set_item("__doc__", doc)?;
-    for a in attributes {
-        ns.set_item(*a, py.None())?;
-    }
     let ty = py.get_type::<PyType>().call1((name, bases, ns))?;
     Ok(ty.cast_into::<PyType>()?.unbind())
 }
@@ -70,44 +65,65 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let base = CHAINDYN_ERROR.get_or_try_init(py, || {
         new_class(py, "ChaindynError", PyTuple::new(py, [py.get_type::<PyException>()])?,
-                  "Base class of every error raised by chaindyn.", &[])
+                  "Base class of every error raised by chaindyn.")
     })?;
     let model = MODEL_ERROR.get_or_try_init(py, || {
         let bases = PyTuple::new(py, [base.bind(py).clone(), py.get_type::<PyValueError>()])?;
         new_class(py, "ModelError", bases,
-                  "A URDF or a model option that cannot be honoured (unknown link or joint, \
-                   non-physical inertia, unlocked branch, singular mass matrix, unreadable \
-                   file, ...), or a closed-chain input that cannot be honoured (object mass or \
-                   inertia, grasp pose, load distribution c1, arms with different gravity, a \
-                   bad joint selection or B, pseudovelocities B that do not complement A*). \
-                   Also a ValueError.", &[])
+                  "A URDF or a model option that cannot be honoured: unreadable file, unknown link or\n\
+                   joint, non-physical inertia (negative mass, inertia not positive semi-definite or\n\
+                   breaking the triangle inequality), floating/planar joint in the chain, tip not below the\n\
+                   base, a movable joint hanging from the chain that is not locked, a singular mass matrix\n\
+                   (massless chain). The message names the offending element.\n\
+                   \n\
+                   Also every closed-chain input the core rejects: object mass not positive, object inertia\n\
+                   asymmetric / not positive definite / breaking the triangle inequality, a grasp pose that\n\
+                   is not a rigid transform, c1 outside [0, 1], arms under different gravity, a joint\n\
+                   selection of the wrong size or with repeated / out-of-range indices, pseudovelocities B\n\
+                   with T = [A*; B] singular.")
     })?;
     let dynamics = DYNAMICS_ERROR.get_or_try_init(py, || {
         new_class(py, "DynamicsError", PyTuple::new(py, [base.bind(py).clone()])?,
-                  "A numerical failure of a dynamics algorithm at a given state \
-                   (a mass matrix or another matrix of the state, such as D* or the reduced \
-                   Σᵀ D* Σ, that is not positive definite, a closed chain whose constraint \
-                   matrix A* or [A*; G] loses rank, a projection that does not converge).", &[])
+                  "A numerical failure at a given state: a mass matrix that is not positive definite; for\n\
+                   a ``DualArm``, a constraint matrix A* of rank < 6 (the message names the rank; both arms\n\
+                   singular in a common direction), an ``[A*; G]`` of rank < 12 for the object-twist\n\
+                   pseudovelocities (an arm singular), a matrix of the state that is not positive definite\n\
+                   (D*, or the reduced Σᵀ D* Σ of an ill-conditioned B), or a projection onto the closed\n\
+                   chain that does not converge (the message gives the closure error and the iterations); a\n\
+                   result that is not finite (the message names the quantity, e.g.\n\
+                   ``\"qdd: the result is not finite ...\"``).\n\
+                   \n\
+                   When inverse kinematics (``Arm.inverse_kinematics``, ``DualArm.grasp``) finds nothing, the\n\
+                   exception has the attributes arm (str, the arm's name), position_error (m) and\n\
+                   orientation_error (rad) of the best attempt, runs (int, the attempts made), best (the\n\
+                   best q found) and arm_index (``DualArm.grasp``: 0 or 1; None for one arm). In a batch,\n\
+                   the attribute row (int) names the failing row.")
     })?;
     let simulation = SIMULATION_ERROR.get_or_try_init(py, || {
         new_class(py, "SimulationError", PyTuple::new(py, [base.bind(py).clone()])?,
-                  "A simulation run that stopped: the state became non-finite, the closure \
-                   error exceeded its threshold, or a closed-chain computation failed on the \
-                   way (then __cause__ is that DynamicsError). The message names the time. \
-                   Attributes: record (SimulationRecord up to the failing step), time (float).",
-                  &["record", "time"])
+                  "A simulation run that stopped (``Simulation.run`` / ``step``): the state became\n\
+                   non-finite, the closure error before projection exceeded ``max_closure_error``, or a\n\
+                   closed-chain computation failed on the way (A* lost rank, the projection did not\n\
+                   converge; then ``__cause__`` is that DynamicsError). The message is the core's and names\n\
+                   the time (``\"simulation diverged at t = 0.0100 s: closure error 3.3e0 exceeds 1.0e-3\"``).\n\
+                   \n\
+                   Attributes: record, everything recorded up to (and including) the failing step (a\n\
+                   SimulationRecord from a closed-chain ``Simulation``, a ContactRecord from a\n\
+                   ``ContactSimulation``); time (float, s), the time the core names; index (int), from\n\
+                   ``Simulation.run_batch`` / ``run_simulations`` only, which run stopped (the message then\n\
+                   starts with ``\"run i: \"``).")
     })?;
     let separation = SEPARATION_ERROR.get_or_try_init(py, || {
         new_class(py, "SeparationError", PyTuple::new(py, [simulation.bind(py).clone()])?,
-                  "A contact simulation stopped because the unilateral contact separates: the \
-                   contact force coordinate that must stay >= 0 became negative (the robot \
-                   would have to pull on the surface), or a face contact tips over (its centre \
-                   of pressure leaves the face). The message names the time and step. \
-                   Attributes: record (ContactRecord up to and including that step), time \
-                   (float), step (int), force (float, the negative force coordinate; None when \
-                   tipping), tipping (bool), center_of_pressure ((x, y) in the face's axes, m; \
-                   None unless tipping).",
-                  &["record", "time", "step", "force", "tipping", "center_of_pressure"])
+                  "A contact simulation stopped because the unilateral contact separates: the f₂ᶜ\n\
+                   coordinate that must stay ≥ 0 (the normal force) became negative, so the robot would have\n\
+                   to pull on the surface, or a face with half-extents tips over (its centre of pressure\n\
+                   leaves the face). The message names the time and the step.\n\
+                   \n\
+                   Attributes: record (ContactRecord up to and including that step), time (float, s),\n\
+                   step (int), force (float, the negative force coordinate; None when tipping), tipping\n\
+                   (bool), center_of_pressure ((x, y) in the face's axes, m; None unless tipping). Raised\n\
+                   outside a run (a contact computation on its own), it carries none of these attributes.")
     })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
@@ -267,7 +283,7 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
         ContactError::Separation { time, step, force } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
-            let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force)).and(v.setattr("tipping", false));
+            let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force)).and(v.setattr("tipping", false)).and(v.setattr("center_of_pressure", py.None()));
             (err, ok)
         }
         ContactError::Tipping { time, step, cop_x, cop_y, .. } => {

@@ -35,7 +35,8 @@ macro_rules! record_methods {
                 numpy::PyUntypedArrayMethods::shape(self.t.bind(py))[0]
             }
 
-            /// Every channel by name (the arrays themselves, not copies).
+            /// Every channel by name (the arrays themselves, not copies; e.g. for
+            /// ``numpy.savez(path, **rec.to_dict())``).
             fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
                 crate::convert::channels(slf, &$channels)
             }
@@ -57,6 +58,33 @@ mod sim;
 
 use pyo3::prelude::*;
 
+/// The compiled core of chaindyn, ``chaindyn._chaindyn`` (re-exported by ``chaindyn``).
+///
+/// n is ``Arm.dof``; for a ``DualArm``, N12 = N1 + N2 is ``DualArm.dof`` and k = N12 − 6 its
+/// ``chain_dof``. Every array argument accepts any float64-convertible array-like (lists,
+/// tuples, bool, integer or float32 arrays); a wrong shape or length, or a non-finite entry, raises
+/// ``ValueError`` naming the argument (``"q: expected length 7, got 6"``); a complex, object,
+/// datetime or structured array (or a list of complex numbers) raises ``TypeError`` naming the
+/// argument (it is never cut to its real part); strings are parsed as numbers or refused with
+/// ``ValueError``. Results are fresh float64 numpy arrays; a
+/// computed result that is not finite (finite inputs too large for double precision, e.g.
+/// velocities of 1e200) raises ``DynamicsError`` naming the quantity
+/// (``"tau: the result is not finite (inf at index 2); ..."``), in a batch prefixed ``"row b: "``
+/// with the ``row`` attribute.
+///
+/// Concurrent use of one object from several threads (e.g. ``sim.run_batch`` while
+/// ``sim.run`` runs in another thread) raises ``RuntimeError``; no call raises
+/// ``PanicException``. A free body's quaternion that is zero or not finite is a ``ValueError``.
+///
+/// Batches (``*_batch``, ``Simulation.run_batch``, ``run_simulations``) take B states as (B, n)
+/// arrays (any B ≥ 0, any layout or dtype; B rows alike in every argument) and return (B, ...)
+/// arrays. They run over ``threads`` threads (``None``: rayon's global pool, one thread per
+/// core; an integer from 1 to 4 × the available cores, else ``ValueError`` naming the cap: a
+/// pool of that size, shared by every batch asking for it, the last four sizes kept) with the GIL
+/// released, and each row is bit for bit the single-state call. A non-finite entry is a
+/// ``ValueError`` naming its row and column; a row that fails numerically raises the
+/// single-state call's exception for the first failing row, its message prefixed ``"row b: "``
+/// and its ``row`` attribute b.
 #[pymodule]
 fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
@@ -87,8 +115,9 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// URDF text of a shipped description (`"panda"`, `"ur5"`, `"spring_plate"`), embedded in the
-/// library; `chaindyn.models` builds arms from it. Raises ModelError for an unknown name.
+/// URDF text of a shipped description (``"panda"``, ``"ur5"``, ``"spring_plate"``), embedded
+/// in the library; ``chaindyn.models`` builds arms from it. Raises ModelError for an unknown
+/// name.
 #[pyfunction]
 fn shipped_urdf(py: Python<'_>, name: &str) -> PyResult<&'static str> {
     chaindyn::models::urdf(name).ok_or_else(|| {

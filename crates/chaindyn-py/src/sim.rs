@@ -83,42 +83,62 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 
 // --- the record -------------------------------------------------------------------------
 
-/// What a simulation recorded, one row per recorded step (K rows). Frozen; world
-/// coordinates, 6-vectors [linear; angular].
+/// What a simulation recorded: one row per recorded step (K rows), the state at the
+/// **start** of that step and what was applied during it. Frozen; world coordinates,
+/// 6-vectors [linear; angular], float64 arrays except ``saturated``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
+    /// N12.
     #[pyo3(get)]
     dof: usize,
+    /// (K,) time (s).
     #[pyo3(get)]
     t: Arr1,
+    /// (K, N12) joint positions.
     #[pyo3(get)]
     q: Arr2,
+    /// (K, N12) joint velocities.
     #[pyo3(get)]
     qd: Arr2,
+    /// (K, N12) applied torque: the command after saturation, minus joint damping.
     #[pyo3(get)]
     tau: Arr2,
+    /// (K, 4, 4) object (centre-of-mass frame) pose.
     #[pyo3(get)]
     object_pose: Py<PyArray3<f64>>,
+    /// (K, 6) [ṗ_c; ω_c].
     #[pyo3(get)]
     object_twist: Arr2,
+    /// (K, 6) internal wrench ε of the plant with the controller's load distribution.
     #[pyo3(get)]
     eps: Arr2,
+    /// (K, 6) the controller's ε_d (world); zeros with ZeroTorque.
     #[pyo3(get)]
     eps_ref: Arr2,
+    /// (K, 6) wrench arm 1's tool exerts on the object, at the tool origin.
     #[pyo3(get)]
     f1: Arr2,
+    /// (K, 6) the same for arm 2.
     #[pyo3(get)]
     f2: Arr2,
+    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2.
     #[pyo3(get)]
     y: Arr2,
+    /// (K,) load distribution in force.
     #[pyo3(get)]
     c1: Arr1,
+    /// (K, 6) closure error the projection at the end of the previous step removed (zero
+    /// at the first step).
     #[pyo3(get)]
     closure_error: Arr2,
+    /// (K,) kinetic + potential energy of arms and object (J).
     #[pyo3(get)]
     energy: Arr1,
+    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    /// ZeroTorque.
     #[pyo3(get)]
     pose_error: Arr2,
+    /// (K,) number of joints whose command was clipped to its effort limit.
     #[pyo3(get)]
     saturated: Py<PyArray1<i64>>,
 }
@@ -168,8 +188,31 @@ record_methods! { SimulationRecord, CHANNELS, {
 
 // --- the simulation ---------------------------------------------------------------------
 
-/// Two arms holding an object (the plant, its true model), driven by a controller, integrated
-/// at a fixed step with projection onto the closed chain after every step.
+/// Two arms holding an object (``plant``, the true model) driven by a controller,
+/// integrated at a fixed step dt; after every step the state is projected back onto the
+/// closed chain (docs/theory.md §7). The controller's measured wrenches are the plant's contact
+/// wrenches of the previous step.
+///
+/// The simulation takes a **copy** of the controller at construction (and of the plant):
+/// changing ``controller`` afterwards does not affect it; ``sim.controller`` gives a copy of
+/// the simulation's own (its integral, its ``last`` diagnostics) and setting
+/// ``sim.controller = c`` installs a copy of ``c`` from the next step on.
+///
+/// ``run`` releases the GIL, so other Python threads run meanwhile; touching the same
+/// Simulation from another thread during a run (any method, ``run_batch`` included) raises
+/// RuntimeError ("Already borrowed").
+///
+/// dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
+/// "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
+/// (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
+/// closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
+/// ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
+/// record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
+/// projection above this stops the run. projection_tol: closure tolerance of the
+/// projection.
+///
+/// ValueError naming the argument for a bad option or a controller for another number of
+/// joints; DynamicsError if q0 cannot be brought onto the closed chain.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
     inner: sim::Simulation<Ctrl>,
@@ -239,8 +282,13 @@ impl Simulation {
         Ok(Simulation { inner, ctrl_q0, start })
     }
 
-    /// Run for `duration` seconds (round(duration / dt) steps) with the GIL released; returns
-    /// the whole record so far. Raises SimulationError (with `.record`) if the run diverges.
+    /// Advance by round(duration / dt) steps, with the GIL released; returns the whole
+    /// record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
+    /// everything up to the failing step, if the run diverges; the simulation should then be
+    /// discarded. Refused before any step: ValueError for a duration that is not finite or
+    /// is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
+    /// record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
+    /// — pass ``record_every`` to the constructor or run in shorter pieces.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, SimulationRecord>> {
         let sim = &mut self.inner;
         let result = detached(py, || sim.run(duration))?;
@@ -254,17 +302,19 @@ impl Simulation {
         }
     }
 
-    /// Run B copies of this simulation, one from each initial state q0[b] (qd0[b], default
-    /// zero), for `duration` seconds, in parallel over `threads` threads (None: every core)
-    /// with the GIL released. Each copy starts at t = 0 with this simulation's plant, options
-    /// and a fresh copy of the controller it was given (the constructor's, or the last one set
-    /// through `controller`), so run b is exactly
-    /// `Simulation(plant, controller, q0=q0[b], qd0=qd0[b], ...).run(duration)`; this
-    /// simulation itself does not move. Returns every channel of `SimulationRecord`, stacked:
-    /// `t` (B, K), `q` (B, K, N12), `object_pose` (B, K, 4, 4), `eps` (B, K, 6), ...
-    /// Raises ValueError for bad shapes, ChaindynError subclasses for the first failing run
-    /// (its message starts with `run b: `, attribute `.index`; a diverged run is a
-    /// SimulationError with that run's `.record`).
+    /// B copies of this simulation started from q0 (B, N12) (and qd0 (B, N12), default
+    /// zeros; projected onto the closed chain like ``q0``), run for ``duration`` seconds in
+    /// parallel with the GIL released. Each copy has this simulation's plant and options and
+    /// a fresh copy of the controller it was given (at construction, or the last one set
+    /// through ``controller``), and starts at t = 0: run b is exactly ``Simulation(plant,
+    /// controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
+    ///
+    /// Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
+    /// ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
+    /// (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
+    /// ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+    /// starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
+    /// ``record`` if it diverged, DynamicsError if its q0 cannot be closed.
     #[pyo3(signature = (q0, duration, qd0=None, threads=None))]
     fn run_batch<'py>(
         slf: &Bound<'py, Self>,
@@ -318,7 +368,7 @@ impl Simulation {
         stacked(py, &records, n)
     }
 
-    /// One step of dt. Raises SimulationError (with `.record`) if it diverges.
+    /// One step of dt. Raises SimulationError (with ``.record``) if it diverges.
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.step())? {
@@ -336,13 +386,13 @@ impl Simulation {
         self.inner.time()
     }
 
-    /// Current joint positions (N12,).
+    /// (N12,) current joint positions.
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         out_vector(py, self.inner.q())
     }
 
-    /// Current joint velocities (N12,).
+    /// (N12,) current joint velocities.
     #[getter]
     fn qd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         out_vector(py, self.inner.qd())
@@ -376,7 +426,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// The plant's model (a copy).
+    /// A copy of the plant's model.
     #[getter]
     fn plant(&self) -> DualArm {
         DualArm::from_model(self.inner.plant().clone())
@@ -461,14 +511,15 @@ enum RunError {
     Contact(ContactError),
 }
 
-/// Run every simulation of `simulations` (chaindyn.Simulation and chaindyn.ContactSimulation
-/// objects, mixed as needed: runs of different scenarios, gains, masses or initial states)
-/// for `duration` seconds, in parallel over `threads` threads (None: every core) with the
-/// GIL released. Each simulation advances exactly as `sim.run(duration)` would; returns the
-/// records (SimulationRecord / ContactRecord) in the input order. A run that stops: with
-/// `on_error="raise"` (default) the first failing run's exception is raised once all runs are
-/// done (as `sim.run` raises it, its message starting with `run i: `, attribute `.index`);
-/// with `on_error="return"` that exception object takes the run's place in the list.
+/// Run every simulation (closed-chain and contact ones, mixed as needed: other scenarios,
+/// gains, masses, initial states) for ``duration`` seconds, in parallel over ``threads``
+/// threads with the GIL released; each advances exactly as ``sim.run(duration)`` would and
+/// its record comes back in the input order. A run that stops: ``on_error="raise"`` raises
+/// the first failing run's exception (as its ``run`` raises it, message prefixed
+/// ``"run i: "``, attribute ``index``) after every run is done; ``on_error="return"`` puts
+/// that exception object in the run's place. ValueError if a simulation is listed twice,
+/// RuntimeError if one is running in another thread; TypeError for anything else than a
+/// simulation. Durations and record sizes are refused as ``Simulation.run`` refuses them.
 #[pyfunction]
 #[pyo3(signature = (simulations, duration, threads=None, on_error="raise"))]
 pub fn run_simulations<'py>(

@@ -17,8 +17,12 @@ use pyo3::types::PyDict;
 
 // --- compliant wrist --------------------------------------------------------------------
 
-/// An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): a rigid body joined to
-/// the arm's flange by a spring-damper. Frozen.
+/// An end effector on a 6-axis compliant wrist (the paper's Fig. 3(b)): the robot body is
+/// the end effector alone (frame E, P = E's origin), joined to the arm's flange F by a
+/// spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest.
+///
+/// mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
+/// damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame.
 #[pyclass(module = "chaindyn", frozen, name = "CompliantWrist")]
 pub(crate) struct PyCompliantWrist {
     pub(super) inner: ct::CompliantWrist,
@@ -53,18 +57,18 @@ impl PyCompliantWrist {
         let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
         Ok(Self { inner: guard(py, || ct::CompliantWrist::new(body, stiffness, damping, rest, gravity))? })
     }
-    /// `(Phi_r (6, 6), b_r (6,))` of the end effector at `pose` (4, 4) with twist `[ṗ_E; ω]`.
+    /// (Phi_r (6, 6) = I_E⁻¹, b_r (6,)) of the end effector at pose with twist [ṗ_E; ω].
     fn terms<'py>(&self, py: Python<'py>, pose: &Bound<'py, PyAny>, twist: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
         let t = self.inner.terms(&pose_arg(pose, "pose")?, &vec6(twist, "twist")?);
         Ok((checked_matrix(py, "phi", &t.phi)?, checked_vector(py, "b", t.b.as_slice())?))
     }
-    /// The spring-damper wrench (6,) on the end effector at E.
+    /// (6,) the spring-damper wrench on the end effector at E.
     fn wrench<'py>(&self, py: Python<'py>, flange: &Bound<'py, PyAny>, flange_twist: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>, ee_twist: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let f = self.inner.wrench(&pose_arg(flange, "flange")?, &vec6(flange_twist, "flange_twist")?, &pose_arg(ee, "ee")?, &vec6(ee_twist, "ee_twist")?);
         checked_vector(py, "wrench", f.as_slice())
     }
-    /// The flange pose (4, 4) at which the spring alone transmits `f_cmd` (6,) to the end
-    /// effector at `ee` (4, 4).
+    /// (4, 4) the flange pose at which the spring alone transmits f_cmd (6,) to the end
+    /// effector at ee.
     fn flange_target<'py>(&self, py: Python<'py>, f_cmd: &Bound<'py, PyAny>, ee: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
         let x = self.inner.flange_target(&vec6(f_cmd, "f_cmd")?, &pose_arg(ee, "ee")?);
         checked_pose(py, "flange_target", &x)
@@ -73,9 +77,9 @@ impl PyCompliantWrist {
 
 // --- trajectories and the hybrid controller ---------------------------------------------
 
-/// A circle at constant speed with a fixed orientation: `center` (3,), `radius` > 0,
-/// `period` > 0, in the plane normal to `axis` (3,), starting at `center + radius u`
-/// (`u` (3,) ⟂ `axis`), turning positively about `axis`; `rotation` (3, 3).
+/// Constant speed along a circle of `radius` about `center` (3,) in the plane normal to
+/// `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
+/// positively about axis, period (s); a fixed orientation `rotation` (3, 3).
 #[pyclass(module = "chaindyn", frozen, name = "Circle")]
 #[derive(Clone)]
 pub(crate) struct PyCircle {
@@ -93,7 +97,7 @@ impl PyCircle {
         let rotation = rotation.map(|r| mat3(r, "rotation")).transpose()?.unwrap_or(Matrix3::identity());
         Ok(Self { inner: guard(py, || ctl::Circle::new(center, axis, u, radius, period, rotation))? })
     }
-    /// `(pose (4, 4), twist (6,), acc (6,))` at time `t`: twist `[ṗ; ω]`, classical `[p̈; ω̇]`.
+    /// (pose (4, 4), twist [ṗ; ω] (6,), classical acceleration [p̈; ω̇] (6,)).
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
         let s = self.inner.sample(finite(t, "t")?);
         Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "acc", s.acc.as_slice())?))
@@ -132,11 +136,23 @@ fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
     }
 }
 
-/// The hybrid controller (eq. (13)): PD motion tracking within the contact's freedoms and the
-/// force channel `u_f = f2_d + force_rate t + ki_force ∫ (f2_d − f₂ᶜ) dt` (eq. (15), with the
-/// optional slow outer loop on `f₂ᶜ`). Uses only the robot's model and the contact geometry.
-/// `frame="surface"`: the trajectory relative to the contact frame; `constraint_feedforward`:
-/// the robot's constrained acceleration from eq. (15) and the measured f₂ᶜ fed forward.
+/// The hybrid controller, eq. (13), using only the robot's model and the contact geometry.
+/// Motion channel: a_des = [p̈_d + kd ė + kp e − ω × ṗ; ω̇_d + kd_rot ė_ω + kp_rot e_ω] from the
+/// pose error e = [p_d − p; log(R_d Rᵀ)], u_m = S_cᵀ a_des (errors in the constrained
+/// directions are left to the contact). Force channel: u_f = f2_d(t) + ki_force ∫ (f2_d − f₂ᶜ) dt
+/// with f2_d(t) = force + force_rate t (d,); ki_force = 0 regulates f₂ᶜ + Φ₂₂ʳ⁻¹a₂ʳ exactly
+/// (eq. (15)); the integral is the optional slow outer loop on f₂ᶜ (must be slow: see the core's
+/// stability bound).
+///
+/// frame="surface": the trajectory is the robot body's pose relative to the contact frame C
+/// (fixed in the environment body, e.g. a circle drawn on a plate), tracked in C's coordinates;
+/// with constraint_feedforward=True the robot's constrained acceleration a₂ʳ = Φ₂₂ʳ(u_f − f₂ᶜ),
+/// from the f₂ᶜ measured by update_integral, is fed forward so that the relative motion obeys
+/// α̇ = α̇_des − S₁ᵀaᵉ (only the environment's own motion within the freedoms remains).
+///
+/// trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
+/// f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
+/// "world" or "surface"; constraint_feedforward needs frame="surface".
 #[pyclass(module = "chaindyn", name = "HybridController")]
 #[derive(Clone)]
 pub(crate) struct PyHybridController {
@@ -199,12 +215,13 @@ impl PyHybridController {
     fn constraint_feedforward(&self) -> bool {
         self.inner.constraint_feedforward
     }
-    /// The last measured f₂ᶜ (d,) given to `update_integral`, or None.
+    /// (d,) the last f₂ᶜ given to update_integral, or None.
     #[getter]
     fn measured_f2c<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
         self.inner.measured_f2c.as_ref().map(|f| out_vector(py, head(f, self.d)))
     }
-    /// The last measured transmission error `f_w − fʳ` (6,) (zero for a rigid arm).
+    /// (6,) the last measured f_w − fʳ (zero for a rigid arm; the simulator sets it for a
+    /// compliant wrist).
     #[getter]
     fn measured_transmission<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, self.inner.measured_transmission.as_slice())
@@ -220,12 +237,12 @@ impl PyHybridController {
     fn d(&self) -> usize {
         self.d
     }
-    /// The outer loop's integral `∫ (f2_d − f₂ᶜ) dt` (d,).
+    /// (d,) the outer loop's integral.
     #[getter]
     fn integral<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, head(&self.inner.integral, self.d))
     }
-    /// Gains as a dict (kp, kd, kp_rot, kd_rot, ki_force).
+    /// The gains by name: kp, kd, kp_rot, kd_rot, ki_force.
     #[getter]
     fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let g = &self.inner.gains;
@@ -235,14 +252,14 @@ impl PyHybridController {
         }
         Ok(out)
     }
-    /// The desired f₂ᶜ at time t (d,).
+    /// (d,) f2_d(t).
     fn force_reference<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Vec1<'py>> {
         checked_vector(py, "force", head(&self.inner.force.at(finite(t, "t")?), self.d))
     }
-    /// Eq. (13) at time `t` for the robot body's `Phi_r` (6, 6), `b_r` (6,), `pose` (4, 4) and
-    /// twist `[ṗ; ω]` (6,) at P, and the contact's world `S_c` (6, 6 − d) and `T2` (6, d) (default:
-    /// the fixed rule). For frame="surface": the contact frame's world pose `contact_frame`
-    /// (4, 4, default identity) and the environment body's twist `v_e` (6,) at P (default 0).
+    /// Eq. (13) at time ``t`` for the robot body's ``Phi_r`` (6, 6), ``b_r`` (6,), ``pose`` (4, 4) and
+    /// twist ``[ṗ; ω]`` (6,) at P, and the contact's world ``S_c`` (6, 6 − d) and ``T2`` (6, d) (default:
+    /// the fixed rule). For frame="surface": the contact frame's world pose ``contact_frame``
+    /// (4, 4, default identity) and the environment body's twist ``v_e`` (6,) at P (default 0).
     /// Returns a dict: u_m (6 − d,), u_f (d,), f_r (6,), motion_error (6 − d,).
     #[pyo3(signature = (t, Phi_r, b_r, pose, twist, S_c, T2=None, contact_frame=None, v_e=None))]
     #[allow(clippy::too_many_arguments, non_snake_case)]
@@ -285,7 +302,8 @@ impl PyHybridController {
             ("motion_error", head(&out.motion_error, k)),
         ])
     }
-    /// Outer loop: `∫ += dt (f2_d(t) − f2c)` for a measured `f2c` (d,).
+    /// ∫ += dt (f2_d(t) − f2c) for a measured f2c (d,), which is also kept for the
+    /// constraint-motion feedforward.
     fn update_integral(&mut self, t: f64, dt: f64, f2c: &Bound<'_, PyAny>) -> PyResult<()> {
         let f = padded(f2c, "f2c", self.d)?;
         self.inner.update_integral(finite(t, "t")?, non_negative(dt, "dt")?, &f, self.d);

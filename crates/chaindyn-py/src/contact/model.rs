@@ -17,9 +17,18 @@ use pyo3::prelude::*;
 
 // --- change of basis and the building blocks --------------------------------------------
 
-/// Featherstone's special basis for `(Φʳ, Sᶜ)` (§5): `S1 = S_c`, `T2` (given, or by the fixed
-/// rule), `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`, `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`, with
-/// `[S1 S2]ᵀ [T1 T2] = I` and `Φʳ` block diagonal in it. Frozen.
+/// Featherstone's special basis for (Φʳ, S_c) (§5): S1 = S_c, T2 a basis of (S_c)^⊥
+/// (given, or by the fixed rule), T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹, S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹;
+/// then [S1 S2]ᵀ [T1 T2] = I and [T1 T2]ᵀ Φʳ [T1 T2] = diag(Phi11, Phi22). Motion coordinates
+/// [a1; a2] = Xm a, force coordinates [f1; f2] = Xf f.
+///
+/// Phi_r (6, 6) symmetric positive definite; S_c (6, 6 − d) with independent columns;
+/// T2 (6, d) with T2ᵀ S_c = 0 (relative 1e-9), or None for the fixed rule.
+///
+/// DynamicsError if Φʳ is not positive definite (the robot body has fewer than 6 DMF at P,
+/// or is at a singularity: the method does not apply); ModelError (a ValueError) if Φʳ is
+/// not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
+/// ValueError for a wrong shape or a non-finite entry.
 #[pyclass(module = "chaindyn", frozen, name = "ChangeOfBasis")]
 pub(crate) struct PyChangeOfBasis {
     pub(super) inner: ct::ChangeOfBasis,
@@ -46,21 +55,21 @@ macro_rules! change_of_basis_methods {
 }
 
 change_of_basis_methods! {
-    /// (6, 6 − d) `S1 = S_c`.
+    /// (6, 6 − d) = S_c.
     S1 => s1;
-    /// (6, d) `S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹`.
+    /// (6, d) ``S2 = Φʳ T2 (T2ᵀ Φʳ T2)⁻¹``.
     S2 => s2;
-    /// (6, 6 − d) `T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹`.
+    /// (6, 6 − d) ``T1 = Φʳ⁻¹ S1 (S1ᵀ Φʳ⁻¹ S1)⁻¹``.
     T1 => t1;
-    /// (6, d) `T2`, the basis of `(S_c)^⊥`.
+    /// (6, d) ``T2``, the basis of ``(S_c)^⊥``.
     T2 => t2;
-    /// (6 − d, 6 − d) `Φ₁₁ʳ = T1ᵀ Φʳ T1`.
+    /// (6 − d, 6 − d) = T1ᵀ Φʳ T1 = (S1ᵀ Φʳ⁻¹ S1)⁻¹.
     Phi11 => phi11;
-    /// (d, d) `Φ₂₂ʳ = T2ᵀ Φʳ T2`.
+    /// (d, d) = T2ᵀ Φʳ T2.
     Phi22 => phi22;
-    /// (6, 6) `X_m = [T1 T2]ᵀ`: a motion vector to its coordinates `[a1; a2]`.
+    /// (6, 6) ``X_m = [T1 T2]ᵀ``: a motion vector to its coordinates ``[a1; a2]``.
     Xm => xm;
-    /// (6, 6) `X_f = [S1 S2]ᵀ`: a force vector to its coordinates `[f1; f2]`.
+    /// (6, 6) ``X_f = [S1 S2]ᵀ``: a force vector to its coordinates ``[f1; f2]``.
     Xf => xf;
 {
     #[new]
@@ -71,16 +80,16 @@ change_of_basis_methods! {
         let (sc, t2) = sc_t2(S_c, T2)?;
         Ok(Self { inner: change_of_basis(py, &phi, &sc, t2.as_ref())? })
     }
-    /// Number of constraints d.
+    /// Number of constraints d (the columns of T2; S_c has 6 − d).
     #[getter]
     fn d(&self) -> usize {
         self.inner.d()
     }
-    /// `[a1; a2] = X_m a` (6,).
+    /// (6,) [a1; a2] = Xm a.
     fn motion_coords<'py>(&self, py: Python<'py>, a: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         checked_vector(py, "motion_coords", self.inner.motion_coords(&vec6(a, "a")?).as_slice())
     }
-    /// `[f1; f2] = X_f f` (6,).
+    /// (6,) [f1; f2] = Xf f.
     fn force_coords<'py>(&self, py: Python<'py>, f: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         checked_vector(py, "force_coords", self.inner.force_coords(&vec6(f, "f")?).as_slice())
     }
@@ -90,7 +99,8 @@ change_of_basis_methods! {
 }
 }
 
-/// The default basis (6, 6 − k) of `(S_c)^⊥` by the fixed rule (see the stubs).
+/// (6, 6 − k): the basis of (S_c)^⊥ by the fixed rule above, for S_c (6, k).
+/// ModelError if S_c's columns are dependent.
 #[pyfunction]
 #[allow(non_snake_case)]
 pub(super) fn reciprocal_complement<'py>(py: Python<'py>, S_c: &Bound<'py, PyAny>) -> PyResult<Mat2<'py>> {
@@ -99,15 +109,19 @@ pub(super) fn reciprocal_complement<'py>(py: Python<'py>, S_c: &Bound<'py, PyAny
     checked_matrix(py, "t2", &t2.matrix())
 }
 
-/// The contact problem's solution at one instant: `f2c` (d,), `fc` (6,), `a_r` (6,), `a_e` (6,).
+/// The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,), ``a_e`` (6,).
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactSolution {
+    /// (d,) f₂ᶜ, the contact force in the coordinates of T2.
     #[pyo3(get)]
     f2c: Arr1,
+    /// (6,) fᶜ = T2 f₂ᶜ, the wrench the robot body exerts on the environment body at P.
     #[pyo3(get)]
     fc: Arr1,
+    /// (6,) aʳ = Φʳ (fʳ − fᶜ) + bʳ.
     #[pyo3(get)]
     a_r: Arr1,
+    /// (6,) aᵉ = Φᵉ fᶜ + bᵉ.
     #[pyo3(get)]
     a_e: Arr1,
 }
@@ -153,7 +167,10 @@ macro_rules! contact_problem_function {
 }
 
 contact_problem_function! {
-    /// Eq. (12) and eqs. (1)–(2): `f₂ᶜ`, `fᶜ = T2 f₂ᶜ` and both bodies' accelerations.
+    /// Eq. (12): f₂ᶜ = (Φ₂₂ʳ + Φ₂₂ᵉ)⁻¹ (Φ₂₂ʳ f₂ʳ + b₂ʳ − b₂ᵉ − b₂ᶜ), b₂ᶜ = T2ᵀ (Ṡᶜα), fᶜ = T2 f₂ᶜ,
+    /// and both accelerations. Phi_r (6, 6) SPD, b_r (6,), f_r (6,), Phi_e (6, 6) SPSD (zero for a
+    /// fixed environment), b_e (6,), S_c (6, 6 − d), sdot_alpha (6,) = Ṡᶜα (see
+    /// Contact.sdot_alpha), T2 (6, d) or None (fixed rule). Errors as ChangeOfBasis.
     contact_dynamics<'py> -> ContactSolution,
     |py, s| Ok(ContactSolution {
         f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
@@ -164,12 +181,14 @@ contact_problem_function! {
 }
 
 contact_problem_function! {
-    /// `fᶜ = T2 f₂ᶜ` (6,) with `f₂ᶜ` by eq. (12).
+    /// (6,) fᶜ = T2 f₂ᶜ by eq. (12) (see contact_dynamics); independent of the choice of T2.
     contact_force<'py> -> Vec1<'py>,
     |py, s| checked_vector(py, "fc", s.fc.as_slice())
 }
 
-/// Eq. (13): `fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f` (6,), `u_m` (6 − d,), `u_f` (d,).
+/// (6,) eq. (13): fʳ = Φʳ⁻¹ (S1 u_m − bʳ) + T2 u_f, with u_m (6 − d,) and u_f (d,) (u_f in
+/// the coordinates of T2: given, or by the fixed rule). In closed loop, for any environment:
+/// a₁ʳ = u_m (14) and f₂ᶜ + Φ₂₂ʳ⁻¹ a₂ʳ = u_f (15).
 #[pyfunction]
 #[pyo3(signature = (Phi_r, b_r, S_c, u_m, u_f, T2=None))]
 #[allow(non_snake_case)]
@@ -194,9 +213,20 @@ pub(super) fn hybrid_force<'py>(
 
 // --- contact types ----------------------------------------------------------------------
 
-/// A contact between the robot body's point P and a plane (or a custom freedom set) of the
-/// environment's contact body; the contact frame C (`surface`, its pose in the contact body)
-/// has its z-axis along the outward normal. Frozen; made by `point`, `face` or `custom`.
+/// A contact between the robot body's point P and the environment's contact body. The
+/// contact frame C (``surface``: its pose in the contact body) has its origin on the surface
+/// and its z-axis n along the outward normal (towards the robot); t1, t2 are its x, y axes.
+///
+/// ============  ===  ==================================  ========================
+/// kind          d    S_c (freedoms)                      T2 (constraint wrenches)
+/// ============  ===  ==================================  ========================
+/// point         1    [t1;0] [t2;0] [0;t1] [0;t2] [0;n]   [−n;0]
+/// face          3    [t1;0] [t2;0] [0;n]                 [−n;0] [0;t1] [0;t2]
+/// custom        d    the user's, orthonormalised, C axes the user's or the fixed rule
+/// ============  ===  ==================================  ========================
+///
+/// For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
+/// holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts.
 #[pyclass(module = "chaindyn", frozen, name = "Contact")]
 #[derive(Clone)]
 pub(crate) struct PyContact {
@@ -212,16 +242,17 @@ fn surface_arg(surface: Option<&Bound<'_, PyAny>>) -> PyResult<SE3> {
 
 #[pymethods]
 impl PyContact {
-    /// Frictionless point contact (d = 1).
+    /// A point contact (d = 1, unilateral: the normal force f₂ᶜ[0] must stay ≥ 0);
+    /// surface: (4, 4) pose of C in the contact body, default identity.
     #[staticmethod]
     #[pyo3(signature = (surface=None))]
     fn point(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let s = surface_arg(surface)?;
         Ok(Self { inner: guard(py, || ct::Contact::new(ct::ContactKind::Point, s))? })
     }
-    /// A flat face on a plane (d = 3); `half_extents` (2,): the robot face's half-sizes along
-    /// its x, y axes (then the contact also separates by tipping over when the centre of
-    /// pressure leaves the face).
+    /// half_extents (2,): the robot face's half-sizes along its x, y axes (centred on P);
+    /// the contact then also fails when the centre of pressure r = (m₂ t1 − m₁ t2) / N leaves
+    /// the face (tipping over).
     #[staticmethod]
     #[pyo3(signature = (surface=None, half_extents=None))]
     fn face(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>, half_extents: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -234,11 +265,11 @@ impl PyContact {
         };
         Ok(Self { inner })
     }
-    /// User-given freedoms `S_c` (6, k) in C's axes, optional `T2` (6, 6 − k), and the index
-    /// of the `f₂ᶜ` coordinate that must stay ≥ 0 (`unilateral`, None: bilateral);
-    /// `reference` (4, 4): the robot body's pose in C at which the position-level error
-    /// `T2ᵀ [p − p_ref; log(R R_refᵀ)]` vanishes (a simulation takes the initial relative pose
-    /// when it is None).
+    /// S_c (6, k) in C's axes (orthonormalised, column order kept), T2 (6, 6 − k) or None;
+    /// unilateral: index of the f₂ᶜ coordinate that must stay ≥ 0 (None: bilateral);
+    /// reference (4, 4): the robot body's pose in C where the position-level error
+    /// T2ᵀ [p − p_ref; log(R R_refᵀ)] vanishes (a simulation projects positions onto it; None:
+    /// the simulation takes the initial relative pose).
     #[staticmethod]
     #[pyo3(signature = (S_c, T2=None, unilateral=None, surface=None, reference=None))]
     #[allow(non_snake_case)]
@@ -260,7 +291,7 @@ impl PyContact {
         };
         Ok(Self { inner })
     }
-    /// The face's half-extents (2,), or None.
+    /// The face's half-extents (2,) (m), or None.
     #[getter]
     fn half_extents<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
         self.inner.face_extent().map(|h| out_vector(py, &h))
@@ -275,32 +306,35 @@ impl PyContact {
     fn kind(&self) -> &'static str {
         self.inner.kind().name()
     }
+    /// d, the number of constraints (force coordinates f₂ᶜ).
     #[getter]
     fn d(&self) -> usize {
         self.inner.d()
     }
+    /// Index of the f₂ᶜ coordinate that must stay ≥ 0, or None (bilateral).
     #[getter]
     fn unilateral_index(&self) -> Option<usize> {
         self.inner.unilateral_index()
     }
-    /// Pose (4, 4) of C in the contact body.
+    /// (4, 4) pose of C in the contact body.
     #[getter]
     fn surface<'py>(&self, py: Python<'py>) -> Mat2<'py> {
         out_pose(py, self.inner.surface())
     }
-    /// `(frame (4, 4), S_c (6, 6 − d), T2 (6, d))` in the world for the contact body at
-    /// `body_pose`.
+    /// (frame (4, 4), S_c (6, 6 − d), T2 (6, d)) in world axes for the contact body at
+    /// body_pose.
     fn geometry<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Mat2<'py>, Mat2<'py>)> {
         let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
         Ok((checked_pose(py, "frame", &g.frame)?, checked_matrix(py, "sc", &g.sc.matrix())?, checked_matrix(py, "t2", &g.t2.matrix())?))
     }
-    /// `Ṡᶜ α` (6,) from the robot body's and the contact body's twists at P (spatial).
+    /// (6,) Ṡᶜα = vᵉ ×ₘ (Sᶜα) + [u × (Sᶜα)_ang; 0], α = Sᶜᵀ(vʳ − vᵉ), u = (vʳ − vᵉ)_lin,
+    /// from the twists v_r, v_e (6,) of the two bodies at P (spatial).
     fn sdot_alpha<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>, v_r: &Bound<'py, PyAny>, v_e: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
         let (v_r, v_e) = (vec6(v_r, "v_r")?, vec6(v_e, "v_e")?);
         checked_vector(py, "sdot_alpha", self.inner.sdot_alpha(&g, &v_r, &v_e).as_slice())
     }
-    /// Position-level constraint error (d,) of the robot body at `tool_pose` (zero on the
+    /// Position-level constraint error (d,) of the robot body at ``tool_pose`` (zero on the
     /// contact); None for a custom contact.
     fn position_error<'py>(&self, py: Python<'py>, body_pose: &Bound<'py, PyAny>, tool_pose: &Bound<'py, PyAny>) -> PyResult<Option<Vec1<'py>>> {
         let g = self.inner.geometry(&pose_arg(body_pose, "body_pose")?);
@@ -314,9 +348,9 @@ impl PyContact {
 
 // --- environments -----------------------------------------------------------------------
 
-/// An environment body with its true dynamics `aᵉ = Φᵉ fᶜ + bᵉ` at P: `fixed`, `free_body`
-/// or `passive` (a URDF mechanism with joint springs and dampers). State: fixed — none;
-/// free body — q = [o; w, x, y, z] (7,), v = [ȯ; ω] (6,); passive — joint positions and rates.
+/// An environment body with its true dynamics aᵉ = Φᵉ fᶜ + bᵉ at P (the simulator's
+/// knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
+/// z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates.
 #[pyclass(module = "chaindyn", name = "Environment")]
 pub(crate) struct PyEnvironment {
     pub(super) inner: ct::Environment,
@@ -342,13 +376,13 @@ impl PyEnvironment {
 
 #[pymethods]
 impl PyEnvironment {
-    /// A fixed body at `pose` (4, 4).
+    /// A fixed body at pose (4, 4): Φᵉ = 0, bᵉ = 0.
     #[staticmethod]
     fn fixed(pose: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(Self::new(ct::Environment::Fixed { pose: pose_arg(pose, "pose")? }))
     }
-    /// One free rigid body: `mass` > 0, `com` (3,) and `inertia` (3, 3) about the centre of
-    /// mass in the body frame, `gravity` (3,) (default [0, 0, −9.81]).
+    /// One free rigid body: mass > 0, com (3,) and inertia (3, 3) SPD about the centre of
+    /// mass (body frame), gravity (3,) (default [0, 0, −9.81]). ModelError for a bad body.
     #[staticmethod]
     #[pyo3(signature = (mass, com, inertia, gravity=None))]
     fn free_body(py: Python<'_>, mass: f64, com: &Bound<'_, PyAny>, inertia: &Bound<'_, PyAny>, gravity: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -357,9 +391,9 @@ impl PyEnvironment {
         let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
         Ok(Self::new(ct::Environment::FreeBody { body, gravity }))
     }
-    /// A passive mechanism: the arm `arm` (its tool frame is the contact body) with joint
-    /// springs `stiffness` (n,) ≥ 0 about `rest` (n,) and dampers `damping` (n,) ≥ 0 (default:
-    /// the URDF's `<dynamics damping>`); `τ = −K (q − rest) − B q̇`.
+    /// A passive URDF mechanism (its tool frame is the contact body) with joint springs
+    /// τ = −K (q − rest) − B q̇: stiffness (n,) ≥ 0, rest (n,), damping (n,) ≥ 0 (default the
+    /// URDF's <dynamics damping>). Φᵉ = X Jₑ Dₑ⁻¹ Jₑᵀ Xᵀ at P.
     #[staticmethod]
     #[pyo3(signature = (arm, stiffness, rest, damping=None))]
     fn passive(py: Python<'_>, arm: PyRef<'_, Arm>, stiffness: &Bound<'_, PyAny>, rest: &Bound<'_, PyAny>, damping: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -371,7 +405,7 @@ impl PyEnvironment {
         let mech = guard(py, || ct::PassiveMechanism::new(model, stiffness, rest, damping))?;
         Ok(Self::new(ct::Environment::Passive(mech)))
     }
-    /// The free body's position state (7,) `[o; w, x, y, z]` for a pose (4, 4).
+    /// The free body's position state (7,) ``[o; w, x, y, z]`` for a pose (4, 4).
     #[staticmethod]
     fn free_body_state<'py>(py: Python<'py>, pose: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         checked_vector(py, "state", &ct::Environment::free_body_state(&pose_arg(pose, "pose")?))
@@ -391,7 +425,7 @@ impl PyEnvironment {
     fn nv(&self) -> usize {
         self.inner.state_len().1
     }
-    /// World pose (4, 4) of the contact body at position state `q`.
+    /// (4, 4) world pose of the contact body at position state q.
     #[pyo3(signature = (q=None))]
     fn body_pose<'py>(&mut self, py: Python<'py>, q: Option<&Bound<'py, PyAny>>) -> PyResult<Mat2<'py>> {
         let q = match q {
@@ -402,8 +436,8 @@ impl PyEnvironment {
         let x = guard_ok(py, || e.body_pose(d, &q))?;
         checked_pose(py, "body_pose", &x)
     }
-    /// `(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4))` at state `(q, v)` and the point
-    /// `p` (3,): `aᵉ = Φᵉ fᶜ + bᵉ` at P, `vᵉ` the contact body's twist at P.
+    /// ``(Phi_e (6, 6), b_e (6,), v_e (6,), body_pose (4, 4))`` at state ``(q, v)`` and the point
+    /// ``p`` (3,): ``aᵉ = Φᵉ fᶜ + bᵉ`` at P, ``vᵉ`` the contact body's twist at P.
     fn terms<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, v: &Bound<'py, PyAny>, p: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>, Mat2<'py>)> {
         let (q, v) = self.state(q, Some(v))?;
         let p = vec3(p, "p")?;
@@ -412,8 +446,8 @@ impl PyEnvironment {
         let d = &self.data;
         Ok((checked_matrix(py, "phi", &d.phi)?, checked_vector(py, "b", d.b.as_slice())?, checked_vector(py, "v", d.v.as_slice())?, checked_pose(py, "body_pose", &d.body_pose)?))
     }
-    /// State rates `(q̇ (nq,), v̇ (nv,))` under the wrench `fc` (6,) that the robot exerts at
-    /// the point `p` (3,).
+    /// State rates ``(q̇ (nq,), v̇ (nv,))`` under the wrench ``fc`` (6,) that the robot exerts at
+    /// the point ``p`` (3,).
     fn derivative<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, v: &Bound<'py, PyAny>, p: &Bound<'py, PyAny>, fc: &Bound<'py, PyAny>) -> PyResult<(Vec1<'py>, Vec1<'py>)> {
         let (q, v) = self.state(q, Some(v))?;
         let (p, fc) = (vec3(p, "p")?, vec6(fc, "fc")?);

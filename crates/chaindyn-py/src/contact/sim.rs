@@ -24,38 +24,56 @@ use pyo3::types::PyDict;
 /// Frozen; world coordinates, spatial 6-vectors at P.
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactRecord {
+    /// d, the number of force coordinates f₂ᶜ.
     #[pyo3(get)]
     d: usize,
+    /// (K,)
     #[pyo3(get)]
     t: Arr1,
+    /// (K, n)
     #[pyo3(get)]
     q: Arr2,
+    /// (K, n)
     #[pyo3(get)]
     qd: Arr2,
+    /// (K, nq_e)
     #[pyo3(get)]
     env_q: Arr2,
+    /// (K, nv_e)
     #[pyo3(get)]
     env_v: Arr2,
+    /// (K, 6) fᶜ, the wrench of the robot on the environment at P (world).
     #[pyo3(get)]
     fc: Arr2,
+    /// (K, d)
     #[pyo3(get)]
     f2c: Arr2,
+    /// (K, 6 − d) the pose error within the freedoms, S_cᵀ e.
     #[pyo3(get)]
     motion_error: Arr2,
+    /// (K, d) f₂ᶜ − f2_d.
     #[pyo3(get)]
     force_error: Arr2,
+    /// (K,) norm of the position-level contact error before each step's projection.
     #[pyo3(get)]
     drift: Arr1,
+    /// (K,) the unilateral condition fails at this step (pulls or tips).
     #[pyo3(get)]
     separated: Py<PyArray1<bool>>,
+    /// (K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise).
     #[pyo3(get)]
     ee_q: Arr2,
+    /// (K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise).
     #[pyo3(get)]
     ee_v: Arr2,
+    /// (K, 6) the commanded fʳ (eq. (13)).
     #[pyo3(get)]
     f_r: Arr2,
+    /// (K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
+    /// spring-damper wrench for the compliant wrist.
     #[pyo3(get)]
     applied: Arr2,
+    /// (K,) a face with half-extents tips over at this step.
     #[pyo3(get)]
     tipped: Py<PyArray1<bool>>,
 }
@@ -100,9 +118,18 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     }
 }}
 
-/// A rigid arm (its tool origin is the contact point P) in contact with an environment under a
-/// hybrid controller, integrated with fixed-step RK4 and projected back onto the contact after
-/// every step. The simulation owns a copy of the controller.
+/// A rigid arm (its tool origin is P), or with `with_wrist` an arm carrying an end effector
+/// on a compliant wrist, in contact with an environment under a hybrid controller:
+/// fixed-step RK4 (or semi-implicit Euler) on [q; q̇; q_e; v_e], the robot body projected back
+/// onto the contact after each step (positions by Newton steps for point/face contacts and
+/// custom ones with a reference, velocities always).
+/// The simulation runs its own copy of the controller.
+///
+/// q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
+/// integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
+/// on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
+/// steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
+/// naming the argument; DynamicsError if the initial state cannot be projected.
 #[pyclass(module = "chaindyn")]
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
@@ -211,12 +238,12 @@ impl ContactSimulation {
     }
 
     /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
-    /// `wrist`; the end effector (pose `ee_pose` (4, 4), twist `ee_twist` [ṗ_E; ω_E] (6,)) is
+    /// ``wrist``; the end effector (pose ``ee_pose`` (4, 4), twist ``ee_twist`` [ṗ_E; ω_E] (6,)) is
     /// the contacting body. The hybrid law commands the wrench on the end effector; the arm
     /// produces it with an operational-space controller of its flange tracking the wrist's
-    /// flange target (critically damped, bandwidth `flange_bandwidth` rad/s, or
-    /// `flange_gains` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
-    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at `q0`, `qd0`; use `flange_reference()` and `set_arm_state()` to start it at the flange
+    /// flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
+    /// ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
+    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``; use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange
     /// target. Other arguments as for the rigid arm.
     #[staticmethod]
     #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
@@ -270,7 +297,7 @@ impl ContactSimulation {
         Ok(r.map(|m| (out_pose(py, &m.pose), out_vector(py, m.twist.as_slice()), out_vector(py, m.acc.as_slice()))))
     }
 
-    /// Replace the arm's q (n,) and q̇ (n,, default zero); records nothing.
+    /// Replace the arm's q, q̇ (n,) (a rigid arm is projected onto the contact); records nothing.
     #[pyo3(signature = (q, qd=None))]
     fn set_arm_state(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let n = self.inner.robot().dof();
@@ -286,16 +313,18 @@ impl ContactSimulation {
         self.inner.options().integrator.name()
     }
 
-    /// True for the compliant-wrist robot.
+    /// True for the compliant-wrist robot (``with_wrist``).
     #[getter]
     fn has_wrist(&self) -> bool {
         self.inner.wrist().is_some()
     }
 
-    /// Run round(duration / dt) steps with the GIL released (the initial state is recorded
-    /// first); returns the whole record. Raises SeparationError (with `.record`, `.time`,
-    /// `.step`, `.force`) when the unilateral contact separates (on_separation="stop"), or
-    /// SimulationError (with `.record`, `.time`, the cause chained) on another failure.
+    /// Advance round(duration / dt) steps with the GIL released; returns the whole record.
+    /// SeparationError (with .record, .time, .step, .force) when the contact separates;
+    /// SimulationError (with .record, .time, the cause chained) on another failure. Refused
+    /// before any step as ``Simulation.run`` refuses it: ValueError for a bad duration or
+    /// more than 10¹² steps, MemoryError if the record would pass 8 GiB (run in shorter
+    /// pieces, keeping what is needed of each record).
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, ContactRecord>> {
         // Refused here as `Simulation.run` refuses it (the same exception), before any step.
         RunLengthError::steps(duration, self.inner_dt()).map_err(run_length_error)?;
@@ -339,11 +368,13 @@ impl ContactSimulation {
     fn steps(&self) -> usize {
         self.inner.steps()
     }
+    /// The time step (s).
     #[getter]
     fn dt(&self) -> f64 {
         self.inner_dt()
     }
-    /// The state `[q; q̇; q_e; v_e]` (2n + nq_e + nv_e,).
+    /// (2n + nq_e + nv_e,) [q; q̇; q_e; v_e]; with a wrist (2n + 13 + nq_e + nv_e,)
+    /// [q; q̇; p_E; quaternion; v_E; q_e; v_e].
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Vec1<'py> {
         out_vector(py, self.inner.state().as_slice())

@@ -1,0 +1,118 @@
+"""help() shows the stubs: the runtime docstrings and text signatures of the compiled module
+equal the type stubs' text (the comparison is in stubdocs.py; scripts/sync_pydocs.py copies the
+stub text into the Rust doc comments after an edit of the stub)."""
+
+from __future__ import annotations
+
+import pydoc
+
+import pytest
+
+import chaindyn
+import chaindyn._chaindyn as compiled
+from stubdocs import STUB, compare_docs, compare_signatures, mismatches, runtime_params, stub_params
+
+
+def test_every_runtime_docstring_equals_the_stub():
+    found = mismatches(compiled)
+    assert not found, (
+        f"{len(found)} difference(s) between the stubs and the runtime docs (edit the stub, then run "
+        "python scripts/sync_pydocs.py and rebuild):\n\n" + "\n\n".join(found)
+    )
+
+
+def test_the_comparison_covers_every_kind_of_object():
+    """Enough of the module is checked that an empty comparison would be noticed."""
+    import ast
+
+    tree = ast.parse(STUB.read_text(encoding="utf-8"))
+    classes = [n for n in tree.body if isinstance(n, ast.ClassDef) and not n.name.startswith("_")]
+    functions = [n for n in tree.body if isinstance(n, ast.FunctionDef) and not n.name.startswith("_")]
+    methods = [m for c in classes for m in c.body if isinstance(m, ast.FunctionDef) and not m.name.startswith("_")]
+    assert len(classes) >= 25 and len(functions) >= 6 and len(methods) >= 150
+
+
+def test_help_shows_the_full_stub_text():
+    text = pydoc.render_doc(chaindyn.Arm.from_urdf, renderer=pydoc.plaintext)
+    assert "tip_link: last link of the chain" in text
+    assert "Raises ModelError (a ValueError)" in text
+    text = pydoc.render_doc(chaindyn.DualArm, renderer=pydoc.plaintext)
+    assert "c1=0.5" in text and "arm1, arm2: their tool frames" in text
+
+
+# --- the comparison itself can fail ---------------------------------------------------------
+
+
+def test_different_texts_are_reported_with_both_versions():
+    msg = compare_docs("Arm.fk", "(4, 4) tool pose in the world.", "(4, 4) tool pose in the base frame.")
+    assert msg is not None and "Arm.fk" in msg and "world" in msg and "base frame" in msg
+
+
+def test_equal_texts_agree_after_the_signature_header_and_cleandoc():
+    stub = """(6, n) tool Jacobian.
+
+        q: (n,)."""
+    runtime = "jacobian($self, q)\n--\n\n(6, n) tool Jacobian.\n\nq: (n,)."
+    assert compare_docs("Arm.jacobian", stub, runtime) is None
+
+
+def test_a_missing_docstring_is_reported():
+    assert "no docstring" in (compare_docs("Arm.dof", None, "Number of degrees of freedom n.") or "")
+    assert compare_docs("Arm.dof", "Number of degrees of freedom n.", None) is not None
+
+
+def test_a_changed_stub_docstring_is_found_on_the_module():
+    text = STUB.read_text(encoding="utf-8")
+    old = '"""(n, n) joint-space mass matrix D(q), full and symmetric."""'
+    assert text.count(old) == 1
+    found = mismatches(compiled, text.replace(old, '"""(n, n) the mass matrix, upper triangle only."""'))
+    assert [m.split(":")[0] for m in found] == ["Arm.mass_matrix"]
+
+
+def test_signature_mismatches_are_reported():
+    import ast
+
+    def params(src: str):
+        fn = ast.parse(src).body[0]
+        assert isinstance(fn, ast.FunctionDef)
+        return stub_params(fn)
+
+    runtime = runtime_params(compiled.DualArm.project)  # (q, tol=1e-12, max_iterations=50)
+    assert runtime is not None
+    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50): ..."), runtime) is None
+    assert compare_signatures("p", params("def project(self, q, tol=..., max_iterations=...): ..."), runtime) is None
+    assert "default" in (compare_signatures("p", params("def project(self, q, tol=1e-9, max_iterations=50): ..."), runtime) or "")
+    assert "parameters differ" in (compare_signatures("p", params("def project(self, q, tolerance=1e-12, max_iterations=50): ..."), runtime) or "")
+    assert compare_signatures("p", params("def project(self, q, tol, max_iterations=50): ..."), runtime) is not None
+    # An integer default is not a float default.
+    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50.0): ..."), runtime) is not None
+
+
+def test_a_constructor_signature_is_checked_against_the_class():
+    text = STUB.read_text(encoding="utf-8")
+    old = 'def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm": ...'
+    assert text.count(old) == 1
+    found = mismatches(compiled, text.replace(old, old.replace("c1: float = 0.5", "c1: float = 0.25")))
+    assert [m.split(":")[0] for m in found] == ["DualArm.__new__"]
+
+
+def test_an_attribute_documented_in_the_stub_must_be_a_runtime_descriptor():
+    text = STUB.read_text(encoding="utf-8")
+    old = "    index: int\n"
+    assert text.count(old) == 1
+    found = mismatches(compiled, text.replace(old, old + '    """Which run stopped."""\n'))
+    assert [m.split(":")[0] for m in found] == ["SimulationError.index"]
+
+
+# --- the exception classes: attributes on the instance, not class-level None ---------------
+
+
+@pytest.mark.parametrize("cls, names", [
+    (chaindyn.SimulationError, ["record", "time", "index"]),
+    (chaindyn.SeparationError, ["record", "time", "step", "force", "tipping", "center_of_pressure"]),
+    (chaindyn.DynamicsError, ["arm", "position_error", "orientation_error", "runs", "best", "arm_index"]),
+])
+def test_exception_attributes_are_instance_attributes(cls, names):
+    for name in names:
+        assert not hasattr(cls, name), f"{cls.__name__}.{name} is a class attribute"
+        assert name in cls.__doc__, f"{cls.__name__}'s docstring does not describe {name}"
