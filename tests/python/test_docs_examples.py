@@ -1,6 +1,7 @@
 """Examples run as written: every Python block of README.md and docs/*.md (each file's blocks in
 order, in one namespace, in a fresh folder where the README's main command has written
-`run.mcap`), and every docstring example of the package (doctest)."""
+`run.mcap`), and every docstring example of the package (doctest). The documents' links to each
+other (files and #anchors) resolve, and the user guide has an example of each task."""
 
 from __future__ import annotations
 
@@ -37,6 +38,63 @@ def workdir(tmp_path_factory):
 
 def test_the_readme_has_python_examples():
     assert len(python_blocks(ROOT / "README.md")) >= 3
+
+
+def test_the_user_guide_covers_every_task():
+    """docs/guide.md: runnable examples of each task, the guide's sections in order."""
+    guide = ROOT / "docs" / "guide.md"
+    text = guide.read_text(encoding="utf-8")
+    code = "\n".join(block for _, block in python_blocks(guide))
+    for call in ["chaindyn.models.panda(", ".inverse_kinematics(", ".jacobian(", ".forward_dynamics(",
+                 ".grasp(", "DecoupledController(", "Simulation(", "_batch(", "run_simulations(",
+                 "ContactSimulation(", "SeparationError", "read_log("]:
+        assert call in code, f"docs/guide.md has no example of {call}"
+    assert len(python_blocks(guide)) >= 10
+    assert text.count("](theory.md#") >= 10, "the guide links into the theory guide"
+
+
+FENCE = re.compile(r"^```(\S*)", re.M)
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+def test_python_blocks_are_labelled_python(doc):
+    """A block fenced as ```py or ```python3 would not be run: every Python block says `python`."""
+    labels = set(FENCE.findall(doc.read_text(encoding="utf-8")))
+    assert not labels & {"py", "python3", "pycon", "ipython"}, f"{doc.name}: fences {sorted(labels)}"
+
+
+def anchor(heading: str) -> str:
+    """The anchor a Markdown renderer gives a heading (GitHub's rule: lower case, punctuation
+    other than hyphens and underscores dropped, spaces to hyphens)."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+LINK = re.compile(r"\]\(([^)\s]+\.md)?(#[^)\s]+)?\)")
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+def test_links_between_the_documents_resolve(doc):
+    """Every link to a Markdown file of the repository names an existing file, and its
+    #anchor an existing heading of that file."""
+    bad = []
+    for target, frag in LINK.findall(doc.read_text(encoding="utf-8")):
+        path = (doc.parent / target).resolve() if target else doc
+        if target.startswith(("http:", "https:")):
+            continue
+        if not path.is_file():
+            bad.append(f"{target}: no such file")
+            continue
+        if frag:
+            headings = {anchor(h) for h in re.findall(r"^#+ (.*)$", path.read_text(encoding="utf-8"), re.M)}
+            if frag[1:] not in headings:
+                bad.append(f"{target}{frag}: no such heading")
+    assert not bad, f"{doc.name}: " + "; ".join(bad)
+
+
+def test_the_anchor_rule():
+    assert anchor("2.4 Load distribution and the internal wrench") == "24-load-distribution-and-the-internal-wrench"
+    assert anchor("8.3 The surface frame: trajectories drawn on a moving surface") == (
+        "83-the-surface-frame-trajectories-drawn-on-a-moving-surface")
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
