@@ -33,6 +33,14 @@ ROOT = Path(__file__).resolve().parents[1]
 STUB = ROOT / "python" / "chaindyn" / "_chaindyn.pyi"
 SRC = ROOT / "crates" / "chaindyn-py" / "src"
 
+
+def set_root(root: Path) -> None:
+    """Work on the checkout at ``root`` (default: the one holding this script)."""
+    global ROOT, STUB, SRC
+    ROOT = root.resolve()
+    STUB = ROOT / "python" / "chaindyn" / "_chaindyn.pyi"
+    SRC = ROOT / "crates" / "chaindyn-py" / "src"
+
 # Macros whose invocation writes the #[pymethods] block of a class (invocation -> class).
 MACRO_CLASSES = {
     "change_of_basis_methods!": "ChangeOfBasis",
@@ -217,7 +225,9 @@ EXCEPTIONS = {"ChaindynError", "ModelError", "DynamicsError", "SimulationError",
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true", help="report differences, write nothing")
+    ap.add_argument("--root", type=Path, default=ROOT, help="the checkout (default: this script's)")
     args = ap.parse_args()
+    set_root(args.root)
     items, _ = index()
     _contact_functions(items)
     edits: Dict[Path, List[Tuple[Item, str]]] = {}

@@ -11,8 +11,8 @@ What is compared, for each public class, function, method and property of the st
   that pyo3 may put first (``name(...)\\n--\\n\\n``), both through ``inspect.cleandoc``; an
   object without a docstring in the stub is a mismatch too (``help()`` would have nothing);
 - the signature, where the runtime exposes one (``__text_signature__``; for a class, its
-  constructor's, checked against the stub's ``__new__``): the parameter names in order and the
-  defaults that are literals in the stub;
+  constructor's, checked against the stub's ``__new__``): the parameter names in order, their
+  kinds (positional-only, keyword-only) and the defaults that are literals in the stub;
 - every annotated class attribute that carries a docstring in the stub must be a descriptor at
   runtime (a pyo3 getter or field) with that docstring.
 """
@@ -58,6 +58,7 @@ def compare_docs(name: str, stub: Optional[str], runtime: Optional[str]) -> Opti
 class Param:
     name: str
     default: Any  # a literal value, or _NO_DEFAULT, or _UNKNOWN (not a literal in the stub)
+    kind: str = "any"  # "positional-only", "any" (positional or keyword), "keyword-only", "var"
 
 
 _NO_DEFAULT = object()
@@ -70,14 +71,14 @@ def stub_params(fn: ast.FunctionDef) -> List[Param]:
     positional = [*args.posonlyargs, *args.args]
     defaults: List[Any] = [_NO_DEFAULT] * (len(positional) - len(args.defaults)) + list(args.defaults)
     out = []
-    for a, d in zip(positional, defaults):
-        out.append(Param(a.arg, _literal(d)))
+    for k, (a, d) in enumerate(zip(positional, defaults)):
+        out.append(Param(a.arg, _literal(d), "positional-only" if k < len(args.posonlyargs) else "any"))
     if args.vararg is not None:
-        out.append(Param("*" + args.vararg.arg, _NO_DEFAULT))
+        out.append(Param("*" + args.vararg.arg, _NO_DEFAULT, "var"))
     for a, d in zip(args.kwonlyargs, args.kw_defaults):
-        out.append(Param(a.arg, _NO_DEFAULT if d is None else _literal(d)))
+        out.append(Param(a.arg, _NO_DEFAULT if d is None else _literal(d), "keyword-only"))
     if args.kwarg is not None:
-        out.append(Param("**" + args.kwarg.arg, _NO_DEFAULT))
+        out.append(Param("**" + args.kwarg.arg, _NO_DEFAULT, "var"))
     is_method = bool(out) and out[0].name in ("self", "cls")
     return out[1:] if is_method else out
 
@@ -102,6 +103,8 @@ def runtime_params(obj: Any) -> Optional[List[Param]]:
     except (ValueError, TypeError):
         return None
     out = []
+    kinds = {inspect.Parameter.POSITIONAL_ONLY: "positional-only", inspect.Parameter.POSITIONAL_OR_KEYWORD: "any",
+             inspect.Parameter.KEYWORD_ONLY: "keyword-only"}
     for p in sig.parameters.values():
         if p.kind is inspect.Parameter.VAR_POSITIONAL:
             name = "*" + p.name
@@ -109,7 +112,8 @@ def runtime_params(obj: Any) -> Optional[List[Param]]:
             name = "**" + p.name
         else:
             name = p.name
-        out.append(Param(name, _NO_DEFAULT if p.default is inspect.Parameter.empty else p.default))
+        default = _NO_DEFAULT if p.default is inspect.Parameter.empty else p.default
+        out.append(Param(name, default, kinds.get(p.kind, "var")))
     if out and out[0].name in ("self", "cls", "$self", "$cls"):
         out = out[1:]
     return out
@@ -123,6 +127,8 @@ def compare_signatures(name: str, stub: List[Param], runtime: Optional[List[Para
     if sn != rn:
         return f"{name}: parameters differ: stub ({', '.join(sn)}), runtime ({', '.join(rn)})"
     for s, r in zip(stub, runtime):
+        if s.kind != r.kind:
+            return f"{name}: parameter {s.name} is {s.kind} in the stub, {r.kind} at runtime"
         if s.default is _UNKNOWN:
             continue
         if (s.default is _NO_DEFAULT) != (r.default is _NO_DEFAULT):

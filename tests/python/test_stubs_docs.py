@@ -84,6 +84,8 @@ def test_signature_mismatches_are_reported():
     assert "default" in (compare_signatures("p", params("def project(self, q, tol=1e-9, max_iterations=50): ..."), runtime) or "")
     assert "parameters differ" in (compare_signatures("p", params("def project(self, q, tolerance=1e-12, max_iterations=50): ..."), runtime) or "")
     assert compare_signatures("p", params("def project(self, q, tol, max_iterations=50): ..."), runtime) is not None
+    # A keyword-only parameter of the stub that the runtime takes by position too.
+    assert "keyword-only" in (compare_signatures("p", params("def project(self, q, *, tol=1e-12, max_iterations=50): ..."), runtime) or "")
     # An integer default is not a float default.
     assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50.0): ..."), runtime) is not None
 
@@ -116,3 +118,41 @@ def test_exception_attributes_are_instance_attributes(cls, names):
     for name in names:
         assert not hasattr(cls, name), f"{cls.__name__}.{name} is a class attribute"
         assert name in cls.__doc__, f"{cls.__name__}'s docstring does not describe {name}"
+
+
+def test_the_rust_doc_comments_carry_the_stub_text():
+    """The check of the sources (no build needed): scripts/sync_pydocs.py --check finds every
+    stub object's Rust item and its ``///`` text equal to the stub's."""
+    import subprocess
+    import sys
+
+    script = STUB.parents[2] / "scripts" / "sync_pydocs.py"
+    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, f"run python scripts/sync_pydocs.py:\n{r.stdout}{r.stderr}"
+
+
+def test_the_source_check_fails_on_a_changed_stub_and_the_script_repairs_it(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    root = STUB.parents[2]
+    script = root / "scripts" / "sync_pydocs.py"
+    shutil.copytree(root / "crates" / "chaindyn-py" / "src", tmp_path / "crates" / "chaindyn-py" / "src")
+    (tmp_path / "python" / "chaindyn").mkdir(parents=True)
+    text = STUB.read_text(encoding="utf-8")
+    old = '"""(n, n) joint-space mass matrix D(q), full and symmetric."""'
+    new = '"""(n, n) joint-space mass matrix D(q).\n\n        Full and symmetric."""'
+    assert text.count(old) == 1
+    (tmp_path / "python" / "chaindyn" / "_chaindyn.pyi").write_text(text.replace(old, new), encoding="utf-8")
+
+    def sync(*flags: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, str(script), "--root", str(tmp_path), *flags],
+                              capture_output=True, text=True, timeout=120)
+
+    r = sync("--check")
+    assert r.returncode == 1 and "arm.rs" in r.stdout, r.stdout + r.stderr
+    assert sync().returncode == 0
+    assert sync("--check").returncode == 0
+    arm_rs = (tmp_path / "crates" / "chaindyn-py" / "src" / "arm.rs").read_text(encoding="utf-8")
+    assert "    /// (n, n) joint-space mass matrix D(q).\n    ///\n    /// Full and symmetric.\n" in arm_rs
