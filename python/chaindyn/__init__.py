@@ -5,6 +5,10 @@ world-aligned at the frame origin (Pinocchio's LOCAL_WORLD_ALIGNED); J̇q̇ is t
 acceleration bias unless a name says "spatial". Arrays are float64 numpy arrays; poses are
 4×4 homogeneous matrices. Every example below runs as written (it is a doctest).
 
+``help()`` on any class, method or function gives its full reference (shapes, units, errors:
+the text of the type stubs, ``_chaindyn.pyi``); the user guide ``docs/guide.md`` goes through
+each task with examples.
+
 One arm, from a shipped model (``chaindyn.models``) or your own URDF (``Arm.from_urdf``):
 
 >>> import numpy as np, chaindyn

@@ -27,6 +27,7 @@ def run(args: "list[str]") -> int:
 
 
 def main() -> None:
+    """The console command's entry point: ``run(sys.argv[1:])``, its status as the exit code."""
     sys.exit(run(sys.argv[1:]))
 
 
