@@ -995,7 +995,8 @@ def reciprocal_complement(S_c: _Vec) -> _F64:
 
 @final
 class ContactSolution:
-    """The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,), ``a_e`` (6,)."""
+    """The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,),
+    ``a_e`` (6,)."""
     @property
     def f2c(self) -> _F64:
         """(d,) f₂ᶜ, the contact force in the coordinates of T2."""
@@ -1322,8 +1323,9 @@ class ContactSimulation:
         produces it with an operational-space controller of its flange tracking the wrist's
         flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
         ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
-        [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``; use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange
-        target. Other arguments as for the rigid arm."""
+        [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``;
+        use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
+        Other arguments as for the rigid arm."""
     def flange_reference(self) -> Optional[Tuple[_F64, _F64, _F64]]:
         """The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
         twist [ṗ; ω] (6,), classical acceleration (6,)); None for a rigid arm."""

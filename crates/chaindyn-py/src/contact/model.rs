@@ -109,7 +109,8 @@ pub(super) fn reciprocal_complement<'py>(py: Python<'py>, S_c: &Bound<'py, PyAny
     checked_matrix(py, "t2", &t2.matrix())
 }
 
-/// The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,), ``a_e`` (6,).
+/// The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,),
+/// ``a_e`` (6,).
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactSolution {
     /// (d,) f₂ᶜ, the contact force in the coordinates of T2.

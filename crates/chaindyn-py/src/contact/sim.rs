@@ -243,8 +243,9 @@ impl ContactSimulation {
     /// produces it with an operational-space controller of its flange tracking the wrist's
     /// flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
     /// ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
-    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``; use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange
-    /// target. Other arguments as for the rigid arm.
+    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``;
+    /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
+    /// Other arguments as for the rigid arm.
     #[staticmethod]
     #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
     #[allow(clippy::too_many_arguments)]
