@@ -287,12 +287,28 @@ pub enum NumberRule {
     /// Below zero where only values ≥ 0 make sense (damping, friction, effort and velocity limits).
     #[error("is negative")]
     Negative,
+    /// Zero or below where only values > 0 make sense (a contact's size, friction or limits).
+    #[error("is not positive")]
+    NotPositive,
     /// A nonzero mass below `min` kg.
     #[error("is below {min:e} kg (use 0 for a massless link)")]
     BelowMinMass {
         /// The smallest nonzero mass allowed (kg).
         min: f64,
     },
+}
+
+/// A figure of a grasp contact model that cannot be used
+/// ([`crate::closed_chain::grasp_contact::GraspContact`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("grasp contact: {what} {value} {rule}")]
+pub struct GraspContactError {
+    /// The figure (e.g. "friction", "patch size a").
+    pub what: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// The rule it breaks.
+    pub rule: NumberRule,
 }
 
 /// What is wrong with a vector attribute (`xyz`, `rpy`, `quat_xyzw`) found by the pre-scan

@@ -7,11 +7,14 @@
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
 //! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7);
-//! - [`grasp`]: the configuration that closes the chain at a given object pose.
+//! - [`grasp`]: the configuration that closes the chain at a given object pose;
+//! - [`grasp_contact`]: what a grasp can transmit (rigid, friction patch, point, suction) and
+//!   the margin of a wrench against it.
 
 pub mod closure;
 pub mod dynamics;
 pub mod grasp;
+pub mod grasp_contact;
 pub mod model;
 pub mod object;
 pub mod reduction;
@@ -20,6 +23,7 @@ pub mod terms;
 pub use closure::{closure_error, project_configuration, project_velocity};
 pub use dynamics::forward_dynamics;
 pub use grasp::GraspWorkspace;
+pub use grasp_contact::{Binding, ContactMargin, GraspContact};
 pub use model::{DualArmData, DualArmModel};
 pub use object::RigidObject;
 pub use reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};
