@@ -1,5 +1,5 @@
 //! What a grasp can transmit: contact models of a tool on the object, their wrench
-//! constraints as linear rows, and the margin of a wrench against them.
+//! constraints as linear rows, and the margin of a wrench against them (docs/theory.md §9).
 //!
 //! The closed-chain model welds each tool to the object: the arms may exert any wrench on
 //! it. A real grasp is held by friction, so only some wrenches are admissible. Each model
