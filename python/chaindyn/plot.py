@@ -30,7 +30,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -41,7 +41,7 @@ __all__ = ["plot_log", "main"]
 _EPS = 1e-16
 
 
-def _pyplot():
+def _pyplot() -> Any:
     try:
         import matplotlib
     except ModuleNotFoundError as e:  # pragma: no cover - exercised by a test in a subprocess
@@ -57,12 +57,12 @@ def _pyplot():
 class _Figures:
     """Where the figures of one call go: pyplot, the folder and the resolution."""
 
-    def __init__(self, plt, out: Path, dpi: int) -> None:
+    def __init__(self, plt: Any, out: Path, dpi: int) -> None:
         self.plt = plt
         self.out = out
         self.dpi = dpi
 
-    def save(self, fig, name: str) -> Path:
+    def save(self, fig: Any, name: str) -> Path:
         path = self.out / name
         fig.tight_layout()
         fig.savefig(path, dpi=self.dpi)
@@ -70,7 +70,7 @@ class _Figures:
         return path
 
 
-def _meta_json(log: Log, key: str):
+def _meta_json(log: Log, key: str) -> Any:
     text = log.metadata.get("chaindyn", {}).get(key)
     if not text:
         return None
@@ -80,7 +80,7 @@ def _meta_json(log: Log, key: str):
         return None
 
 
-def _limit_lines(ax, lo, hi, label: str) -> None:
+def _limit_lines(ax: Any, lo: Optional[float], hi: Optional[float], label: str) -> None:
     """Dashed red lines at the finite limits."""
     drawn = False
     for v in (lo, hi):
@@ -154,7 +154,7 @@ def _dual_arm(figs: _Figures, log: Log) -> List[Path]:
 
 # --- contact logs -------------------------------------------------------------------------
 
-def _shade_separation(ax, t, separated) -> None:
+def _shade_separation(ax: Any, t: np.ndarray, separated: Optional[np.ndarray]) -> None:
     if separated is None or not np.any(separated > 0.5):
         return
     s = separated > 0.5
@@ -211,7 +211,7 @@ def _contact(figs: _Figures, log: Log) -> List[Path]:
 
 # --- joints against their limits ------------------------------------------------------------
 
-def _joints(figs: _Figures, log: Log, chains: Optional[dict]) -> List[Path]:
+def _joints(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]]) -> List[Path]:
     plt = figs.plt
     written = []
     topics = [t for t in log.topics if t.endswith("/joint_states")]
@@ -225,7 +225,7 @@ def _joints(figs: _Figures, log: Log, chains: Optional[dict]) -> List[Path]:
         names = meta.get("name") or [f"joint {i}" for i in range(n)]
         kinds = meta.get("kind") or ["revolute"] * n
 
-        def lim(key, i):
+        def lim(key: str, i: int) -> Optional[float]:
             values = meta.get(key)
             if not values or values[i] is None:
                 return None
@@ -277,7 +277,7 @@ def _rotation(quat: np.ndarray) -> np.ndarray:
     ])
 
 
-def _frame(tf: Dict[str, np.ndarray], name: str, k: int):
+def _frame(tf: Dict[str, np.ndarray], name: str, k: int) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     p = tf.get(f"transforms.{name}.translation")
     r = tf.get(f"transforms.{name}.rotation")
     if p is None or r is None or k >= len(p):
@@ -285,7 +285,7 @@ def _frame(tf: Dict[str, np.ndarray], name: str, k: int):
     return p[k], _rotation(r[k])
 
 
-def _scene(figs: _Figures, log: Log, chains: Optional[dict], times: Optional[Sequence[float]]) -> List[Path]:
+def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Optional[Sequence[float]]) -> List[Path]:
     plt = figs.plt
     if "/tf" not in log or not chains:
         return []

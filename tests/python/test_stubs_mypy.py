@@ -36,6 +36,12 @@ def test_mypy_strict_accepts_the_stubs(tmp_path):
     assert r.returncode == 0, f"mypy --strict {STUB.name}:\n{r.stdout}{r.stderr}"
 
 
+def test_mypy_strict_accepts_the_python_modules(tmp_path):
+    """The package's own modules (log, models, plot, cli) are typed as strictly as the stub."""
+    r = run(["mypy", "--strict", "--no-error-summary", str(ROOT / "python" / "chaindyn")], tmp_path)
+    assert r.returncode == 0, f"mypy --strict python/chaindyn:\n{r.stdout}{r.stderr}"
+
+
 def test_stubtest_finds_no_difference(tmp_path):
     r = run(["mypy.stubtest", "chaindyn"], tmp_path)
     assert r.returncode == 0, f"python -m mypy.stubtest chaindyn:\n{r.stdout}{r.stderr}"
