@@ -2,14 +2,14 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, ArmSpec, PoseSpec, ScenarioError};
+use crate::scenario::{check_bound, bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, ArmSpec, PoseSpec, ScenarioError};
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
 use chaindyn::IkError;
 use chaindyn::kinematics::{inverse, IkOptions, IkWorkspace};
 use chaindyn::contact::{Contact, ContactKind, Environment, PassiveMechanism, RigidBody};
 use chaindyn::control::{Circle, ForceProfile, HybridController, HybridGains, MotionFrame, Posture};
-use chaindyn::sim::{ContactSimOptions, ContactSimulation, OnSeparation};
+use chaindyn::sim::{ContactChecks, ContactSimOptions, ContactSimulation, OnSeparation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
@@ -29,6 +29,41 @@ pub struct ContactScenario {
     #[serde(default)]
     pub controller: HybridGainsSpec,
     pub reference: ContactReferenceSpec,
+    /// Bounds the run must keep (`chaindyn simulate --strict` exits 3 when one fails).
+    #[serde(default)]
+    pub checks: Option<ContactChecksSpec>,
+}
+
+/// A contact scenario's `[checks]` table: bounds on the run's summary
+/// ([`chaindyn::sim::summary::ContactChecks`]).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactChecksSpec {
+    /// Peak motion error within the contact's freedoms (m, rad).
+    pub max_motion_error: Option<f64>,
+    /// Peak force error f₂ᶜ − f₂_d (N, N·m).
+    pub max_force_error: Option<f64>,
+    /// Peak constraint drift before projection (m, rad).
+    pub max_drift: Option<f64>,
+    /// No robot joint beyond a position or velocity limit (default true).
+    pub limits: Option<bool>,
+    /// The contact may separate (default true).
+    pub separation: Option<bool>,
+}
+
+impl ContactChecksSpec {
+    /// The checks, each bound a non-negative number (absent: the defaults).
+    pub fn build(spec: Option<&ContactChecksSpec>) -> Result<ContactChecks, String> {
+        let Some(c) = spec else { return Ok(ContactChecks::default()) };
+        let d = ContactChecks::default();
+        Ok(ContactChecks {
+            max_motion_error: check_bound(c.max_motion_error, "max_motion_error")?,
+            max_force_error: check_bound(c.max_force_error, "max_force_error")?,
+            max_drift: check_bound(c.max_drift, "max_drift")?,
+            limits: c.limits.unwrap_or(d.limits),
+            separation: c.separation.unwrap_or(d.separation),
+        })
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -166,6 +201,8 @@ pub struct BuiltContact {
     pub steps: usize,
     /// Doubts about the scenario that do not stop it (e.g. a step too large for the gains).
     pub warnings: Vec<String>,
+    /// The `[checks]` table (the defaults without one).
+    pub checks: ContactChecks,
 }
 
 /// Parse and build a contact scenario.
@@ -182,6 +219,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let (duration, dt) = (sim.duration, sim.dt);
     let mut warnings = Vec::new();
     let on_separation = OnSeparation::parse(&s.simulation.on_separation).map_err(|e| format!("simulation.on_separation: {e}"))?;
+    let checks = ContactChecksSpec::build(s.checks.as_ref())?;
     let r = &s.robot;
     if r.name.is_some() {
         return Err("robot.name: not a key of a contact scenario's robot (it is logged as \"robot\")".into());
@@ -343,5 +381,5 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let nq = robot.dof();
     let sim = ContactSimulation::new(robot, env, contact, controller, options, &q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
         .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e}); give q0 with the tool on the contact frame, or robot.start_pose (the tool frame's world pose at t = 0) to have it solved"))?;
-    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings })
+    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings, checks })
 }

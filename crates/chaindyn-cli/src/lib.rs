@@ -11,8 +11,8 @@ pub mod pipe;
 pub mod read;
 pub mod scenario;
 
-use chaindyn::sim::{Record, Simulation};
-use chaindyn::Vec6;
+use chaindyn::sim::summary::{ContactRunTally, RunTally};
+use chaindyn::sim::{ContactRunSummary, RunSummary, SimOptions, Simulation};
 use clap::{Parser, Subcommand};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -36,9 +36,15 @@ enum Command {
         /// Output MCAP file.
         #[arg(short, long, default_value = "run.mcap")]
         out: PathBuf,
-        /// No progress display and no summary.
+        /// No progress display, no summary and no warnings (failed checks are still printed
+        /// under --strict).
         #[arg(short, long)]
         quiet: bool,
+        /// Exit with status 3 when the run breaks a check of the scenario's `[checks]` table
+        /// (without one: no joint beyond a position or velocity limit), once the log is
+        /// complete.
+        #[arg(long)]
+        strict: bool,
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
@@ -184,7 +190,7 @@ where
             print!("{}", scenario::DEFAULT_SCENARIO);
             0
         }
-        Command::Simulate { scenario, out, quiet } => match simulate(scenario.as_deref(), &out, quiet) {
+        Command::Simulate { scenario, out, quiet, strict } => match simulate(scenario.as_deref(), &out, quiet, strict) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -349,7 +355,10 @@ enum Outcome {
     Interrupted,
 }
 
-fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32, String> {
+/// Exit status of `chaindyn simulate --strict` when the run broke a check.
+pub const EXIT_CHECK_FAILED: i32 = 3;
+
+fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool) -> Result<i32, String> {
     let (text, file, dir) = match scenario_path {
         Some(p) => (read_scenario(p)?, p.display().to_string(), p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))),
         None => (scenario::DEFAULT_SCENARIO.to_string(), "<default scenario>".to_string(), PathBuf::from(".")),
@@ -362,7 +371,7 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     let tmp = partial_path(out);
     let wall = Instant::now();
     let ran = run_scenario(&text, &file, &dir, Target::File(&tmp), metadata(&text, scenario_path), quiet);
-    let (outcome, line, t_end) = match ran {
+    let (outcome, report, t_end) = match ran {
         Ok(r) => r,
         Err(e) => {
             // A failed write (a full disk …) or a refused scenario: no log is left behind.
@@ -373,9 +382,28 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool) -> Result<i32
     let wall = wall.elapsed().as_secs_f64();
     std::fs::rename(&tmp, out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
     if !quiet {
-        println!("simulated {t_end:.3} s in {wall:.2} s ({:.0}× real time): {line}; log: {}", t_end / wall.max(1e-9), out.display());
+        // A closed stdout (`| head`) loses the summary, not the run's exit status.
+        use std::io::Write;
+        let mut stdout = std::io::stdout().lock();
+        let _ = writeln!(stdout, "simulated {t_end:.3} s in {wall:.2} s ({} real time); log: {}", real_time(t_end, wall), out.display());
+        for line in &report.lines {
+            let _ = writeln!(stdout, "  {line}");
+        }
+        drop(stdout);
+        for w in &report.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    if !quiet || strict {
+        for f in &report.failures {
+            eprintln!("warning: check failed: {f}");
+        }
     }
     match outcome {
+        Outcome::Done if strict && !report.failures.is_empty() => {
+            eprintln!("error: {} check(s) failed (--strict); the log is complete", report.failures.len());
+            Ok(EXIT_CHECK_FAILED)
+        }
         Outcome::Done => Ok(0),
         Outcome::Failed(e) => {
             eprintln!("error: {e} (the log holds every step up to it)");
@@ -410,7 +438,7 @@ enum Target<'a> {
 /// error (a failed write names `name` and its cause). For tests of write failures and for
 /// embedding.
 pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Result<i32, String> {
-    let (outcome, _, _) = run_scenario(text, "<scenario>", Path::new("."), Target::Sink(sink, name), metadata(text, None), true)?;
+    let (outcome, _report, _) = run_scenario(text, "<scenario>", Path::new("."), Target::Sink(sink, name), metadata(text, None), true)?;
     Ok(match outcome {
         Outcome::Done => 0,
         Outcome::Failed(_) => 1,
@@ -418,7 +446,27 @@ pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Resu
     })
 }
 
-fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+/// What the command line says about a finished run: the summary block (one line per topic,
+/// with units), the warnings (without their `warning: ` prefix) and the failed checks.
+pub struct Report {
+    pub lines: Vec<String>,
+    pub warnings: Vec<String>,
+    pub failures: Vec<chaindyn::sim::CheckFailure>,
+}
+
+/// `12×` / `0.52×` / `—`: simulated over wall-clock time.
+fn real_time(simulated: f64, wall: f64) -> String {
+    let f = simulated / wall.max(1e-9);
+    if !f.is_finite() {
+        "—".to_string()
+    } else if f >= 10.0 {
+        format!("{f:.0}×")
+    } else {
+        format!("{f:.2}×")
+    }
+}
+
+fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
     if is_contact_scenario(text) {
         let built = contact_scenario::load(text, file, dir).map_err(|e| e.to_string())?;
         warn(file, &built.warnings, quiet);
@@ -504,57 +552,43 @@ impl<R: Default + Send + 'static> Feed<R> {
     }
 }
 
-/// The summary of a two-arm run, kept row by row as the rows stream out.
-#[derive(Default)]
-struct DualStats {
-    rows: usize,
-    pose_error: Vec6,
-    eps: Vec6,
-    eps_ref: Vec6,
-    closure_lin: f64,
-    closure_ang: f64,
-}
-
-impl DualStats {
-    fn add(&mut self, rec: &Record, k: usize) {
-        let row = |ch: &[f64]| Vec6::from_column_slice(Record::row6(ch, k));
-        self.rows += 1;
-        self.pose_error = row(&rec.pose_error);
-        self.eps = row(&rec.eps);
-        self.eps_ref = row(&rec.eps_ref);
-        let closure = row(&rec.closure_error);
-        self.closure_lin = f64::max(self.closure_lin, closure.fixed_rows::<3>(0).norm());
-        self.closure_ang = f64::max(self.closure_ang, closure.fixed_rows::<3>(3).norm());
+/// The summary block of a two-arm run.
+fn dual_lines(s: &RunSummary) -> Vec<String> {
+    if s.steps == 0 {
+        return vec!["no step simulated".to_string()];
     }
-
-    fn line(&self) -> String {
-        if self.rows == 0 {
-            return "no step simulated".to_string();
-        }
-        let e = &self.pose_error;
-        let w = self.eps - self.eps_ref;
+    vec![
         format!(
-            "final pose error {:.2e} m, {:.2e} deg; internal-wrench error {:.2e} N, {:.2e} N·m; max closure error {:.1e} m, {:.1e} rad",
-            e.fixed_rows::<3>(0).norm(),
-            e.fixed_rows::<3>(3).norm().to_degrees(),
-            w.fixed_rows::<3>(0).norm(),
-            w.fixed_rows::<3>(3).norm(),
-            self.closure_lin,
-            self.closure_ang,
-        )
-    }
+            "pose error:       max {:.3e} m, {:.3e} deg; RMS {:.3e} m, {:.3e} deg; final {:.3e} m, {:.3e} deg",
+            s.max_pose_error_m, s.max_orientation_error_deg, s.rms_pose_error_m, s.rms_orientation_error_deg, s.final_pose_error_m, s.final_orientation_error_deg
+        ),
+        format!(
+            "internal wrench:  max |ε − ε_ref| {:.3e} N, {:.3e} N·m; RMS {:.3e} N, {:.3e} N·m; final {:.3e} N, {:.3e} N·m (squeeze asked: at most {:.3} N)",
+            s.max_eps_force_error_n, s.max_eps_moment_error_nm, s.rms_eps_force_error_n, s.rms_eps_moment_error_nm, s.final_eps_force_error_n, s.final_eps_moment_error_nm, s.max_eps_ref_force_n
+        ),
+        format!("closure:          max closure error {:.1e} m, {:.1e} rad", s.max_closure_error_m, s.max_closure_error_rad),
+        format!(
+            "limits:           {} of {} steps with a clipped torque, {} beyond a position limit, {} beyond a velocity limit",
+            s.saturated_steps, s.steps, s.position_limit.steps, s.velocity_limit.steps
+        ),
+    ]
 }
 
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
 /// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
 /// and drops it, so that memory stays the same however long the run.
-fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
     let n = built.plant.dof();
     let arms = built.plant.arms();
     meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
     // The object as the scene draws it (a 0.1 m cube when its inertia is given instead of a size).
     meta.insert("boxes".into(), serde_json::json!([{"frame": "object", "center": [0.0, 0.0, 0.0], "size": built.box_size.unwrap_or([0.1; 3])}]).to_string());
-    let mut sim = Simulation::new(built.plant.clone(), built.controller, built.options.clone(), &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
+    // Every step is recorded, so that the summary sees every step (a clipped torque or a
+    // joint beyond its limit between two logged rows counts); every `log_every`-th row is
+    // logged, the rows the simulation would have recorded with `record_every = log_every`.
+    let log_every = built.options.record_every;
+    let options = SimOptions { record_every: 1, ..built.options.clone() };
+    let mut sim = Simulation::new(built.plant.clone(), built.controller, options, &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let mut log = match target {
         Target::File(path) => log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?,
         Target::Sink(sink, name) => log::RunLog::on(sink, name, &built.plant, &built.names, built.box_size, meta)?,
@@ -565,17 +599,18 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let scene = log.scene(0.0);
     let every = built.options.dt * built.options.record_every as f64;
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
-    let mut stats = DualStats::default();
+    let mut stats = RunTally::new(&built.plant);
+    let mut recorded = 0usize;
     let outcome = scene.and_then(|_| {
         drive(steps, quiet, || {
             let stepped = sim.step().map_err(|e| e.to_string());
             let rec = sim.record();
-            let mut written = Ok(());
+            let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
             for k in 0..rec.len() {
-                stats.add(rec, k);
-                if written.is_ok() {
+                if written.is_ok() && recorded.is_multiple_of(log_every) {
                     written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
+                recorded += 1;
             }
             sim.clear_record();
             (stepped, written, sim.time())
@@ -584,45 +619,28 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let finished = log.pipe.finish();
     let outcome = outcome?;
     finished?;
-    Ok((outcome, stats.line(), sim.time()))
+    let summary = stats.summary();
+    let names = [built.names[0].as_str(), built.names[1].as_str()];
+    let report = Report { lines: dual_lines(&summary), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
+    Ok((outcome, report, sim.time()))
 }
 
-/// The summary of a contact run, kept row by row.
-#[derive(Default)]
-struct ContactStats {
-    rows: usize,
-    motion: f64,
-    force: f64,
-    worst_motion: f64,
-    worst_force: f64,
-    drift: f64,
-}
-
-impl ContactStats {
-    fn add(&mut self, rec: &chaindyn::sim::ContactRecord, k: usize) {
-        let d = rec.d;
-        self.rows += 1;
-        self.motion = rec.motion_error[k].as_slice()[..6 - d].iter().map(|x| x * x).sum::<f64>().sqrt();
-        self.force = rec.force_error[k].as_slice()[..d].iter().map(|x| x.abs()).fold(0.0, f64::max);
-        self.worst_motion = self.worst_motion.max(self.motion);
-        self.worst_force = self.worst_force.max(self.force);
-        self.drift = f64::max(self.drift, rec.drift[k]);
+/// The summary block of a contact run.
+fn contact_lines(s: &ContactRunSummary) -> Vec<String> {
+    if s.steps == 0 {
+        return vec!["no step simulated".to_string()];
     }
-
-    fn line(&self) -> String {
-        if self.rows == 0 {
-            return "no step simulated".to_string();
-        }
-        format!(
-            "final motion error {:.2e} (m | rad), force error {:.2e} (N | N·m) (largest {:.2e}, {:.2e}); max contact drift {:.1e} m",
-            self.motion, self.force, self.worst_motion, self.worst_force, self.drift
-        )
-    }
+    vec![
+        format!("motion error:     max {:.3e}, RMS {:.3e}, final {:.3e} (m, rad: within the contact's freedoms)", s.max_motion_error, s.rms_motion_error, s.final_motion_error),
+        format!("force error:      max {:.3e}, RMS {:.3e}, final {:.3e} (N, N·m; commanded at most {:.3})", s.max_force_error, s.rms_force_error, s.final_force_error, s.max_force_ref),
+        format!("contact:          max contact drift {:.1e} (m, rad); {} of {} steps separated, {} tipped", s.max_drift, s.separated_steps, s.steps, s.tipped_steps),
+        format!("limits:           {} steps beyond a position limit, {} beyond a velocity limit", s.position_limit.steps, s.velocity_limit.steps),
+    ]
 }
 
 /// Run a contact scenario into the log at `target` (finished on every path), written on its
 /// own thread and streamed as in [`run_dual`].
-fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, String, f64), String> {
+fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
     let mut limbs: Vec<(&str, &chaindyn::Model)> = vec![("robot", built.sim.robot())];
     if let chaindyn::contact::Environment::Passive(m) = built.sim.environment() {
         limbs.push(("environment", m.model()));
@@ -638,7 +656,7 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let scene = log.scene(0.0);
     let every = built.dt * built.log_every as f64;
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
-    let mut stats = ContactStats::default();
+    let mut stats = ContactRunTally::new(built.sim.robot());
     let mut recorded = 0usize;
     let (sim, log_every, dt) = (&mut built.sim, built.log_every, built.dt);
     let outcome = scene.and_then(|_| {
@@ -647,9 +665,8 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
             let stepped = sim.run(dt).map_err(|e| e.to_string());
             // Log every `log_every`-th recorded row (row 0 is the initial state).
             let rec = sim.record();
-            let mut written = Ok(());
+            let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
             for k in 0..rec.len() {
-                stats.add(rec, k);
                 if written.is_ok() && recorded.is_multiple_of(log_every) {
                     written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
@@ -662,7 +679,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let finished = log.pipe.finish();
     let outcome = outcome?;
     finished?;
-    Ok((outcome, stats.line(), built.sim.time()))
+    let summary = stats.summary();
+    let report = Report { lines: contact_lines(&summary), warnings: summary.warnings(), failures: summary.failures(&built.checks) };
+    Ok((outcome, report, built.sim.time()))
 }
 
 #[cfg(test)]

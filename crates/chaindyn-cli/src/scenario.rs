@@ -6,7 +6,7 @@ use chaindyn::kinematics::IkOptions;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Integrator, SimOptions};
+use chaindyn::sim::{Checks, Integrator, SimOptions};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -40,6 +40,55 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     #[serde(default)]
     pub reference: ReferenceSpec,
+    /// Bounds the run must keep (`chaindyn simulate --strict` exits 3 when one fails).
+    #[serde(default)]
+    pub checks: Option<ChecksSpec>,
+}
+
+/// A two-arm scenario's `[checks]` table: bounds on the run's summary
+/// ([`chaindyn::sim::summary::Checks`]).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChecksSpec {
+    /// Peak translational pose error (m).
+    pub max_pose_error: Option<f64>,
+    /// Peak orientation error (deg).
+    pub max_orientation_error: Option<f64>,
+    /// Peak force part of |ε − ε_ref| (N).
+    pub max_eps_error: Option<f64>,
+    /// Peak moment part of |ε − ε_ref| (N·m).
+    pub max_eps_moment_error: Option<f64>,
+    /// Peak translational closure error (m).
+    pub max_closure_error: Option<f64>,
+    /// Peak rotational closure error (rad).
+    pub max_closure_rotation: Option<f64>,
+    /// No joint beyond a position or velocity limit (default true).
+    pub limits: Option<bool>,
+    /// Clipped torques allowed (default true).
+    pub saturation: Option<bool>,
+}
+
+/// A bound of a `[checks]` table: a non-negative number.
+pub(crate) fn check_bound(v: Option<f64>, key: &str) -> Result<Option<f64>, String> {
+    v.map(|x| non_negative(x, &format!("checks.{key}"))).transpose()
+}
+
+impl ChecksSpec {
+    /// The checks, each bound a non-negative number (absent: the defaults).
+    pub fn build(spec: Option<&ChecksSpec>) -> Result<Checks, String> {
+        let Some(c) = spec else { return Ok(Checks::default()) };
+        let d = Checks::default();
+        Ok(Checks {
+            max_pose_error: check_bound(c.max_pose_error, "max_pose_error")?,
+            max_orientation_error: check_bound(c.max_orientation_error, "max_orientation_error")?,
+            max_eps_error: check_bound(c.max_eps_error, "max_eps_error")?,
+            max_eps_moment_error: check_bound(c.max_eps_moment_error, "max_eps_moment_error")?,
+            max_closure_error: check_bound(c.max_closure_error, "max_closure_error")?,
+            max_closure_rotation: check_bound(c.max_closure_rotation, "max_closure_rotation")?,
+            limits: c.limits.unwrap_or(d.limits),
+            saturation: c.saturation.unwrap_or(d.saturation),
+        })
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -294,6 +343,8 @@ pub struct Built {
     pub steps: usize,
     /// Doubts about the scenario that do not stop it (e.g. a step too large for the gains).
     pub warnings: Vec<String>,
+    /// The `[checks]` table (the defaults without one).
+    pub checks: Checks,
 }
 
 impl ScenarioError {
@@ -740,6 +791,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let (duration, dt, log_rate) = (sim.duration, sim.dt, sim.log_rate);
     let mut warnings = Vec::new();
     let integrator = Integrator::parse(&sim.integrator).map_err(|e| format!("simulation.integrator: {e}"))?;
+    let checks = ChecksSpec::build(s.checks.as_ref())?;
     if s.arm.len() != 2 {
         return Err(format!("arm: expected two [[arm]] tables, got {}", s.arm.len()));
     }
@@ -881,5 +933,6 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         text: text.to_string(),
         steps,
         warnings,
+        checks,
     })
 }

@@ -17,6 +17,7 @@
 pub mod closed_chain;
 pub mod contact;
 pub mod record;
+pub mod summary;
 
 /// Fixed-step integrators of both simulators.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -35,3 +36,4 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
 pub use record::Record;
+pub use summary::{CheckFailure, Checks, ContactChecks, ContactRunSummary, RunSummary};

@@ -1,0 +1,696 @@
+//! Run summaries: what a run did, in a few numbers with units — peaks, RMS and final values of
+//! the tracking errors, the joint limits crossed (naming the worst joint), the torques clipped
+//! — and the checks a scenario may state about them.
+//!
+//! A summary is computed from a record and the plant's model (for the joints' names and
+//! limits): [`RunSummary::of`] for a closed-chain [`Record`], [`ContactRunSummary::of`] for a
+//! [`ContactRecord`]. A caller that streams the rows out of the simulation instead of keeping
+//! them (the command line's log) feeds them to a [`RunTally`] / [`ContactRunTally`] as they
+//! come: the same arithmetic, row by row, so both give the same numbers.
+//!
+//! Every figure is over the recorded rows (a run recording every k-th step sees every k-th
+//! step); "steps" below counts rows. RMS values are `sqrt(Σ x² / rows)` over the rows in order.
+//! The wall-clock real-time factor is not here: it is the caller's (the command line prints
+//! it).
+
+use super::contact::ContactRecord;
+use super::record::Record;
+use crate::closed_chain::DualArmModel;
+use crate::model::{JointKind, Model};
+
+/// Peak translational pose error above which [`RunSummary::warnings`] warns (m).
+pub const WARN_POSE_ERROR_M: f64 = 0.01;
+/// Peak orientation error above which [`RunSummary::warnings`] warns (deg).
+pub const WARN_ORIENTATION_ERROR_DEG: f64 = 5.0;
+/// An internal-force error `|ε − ε_ref|` is "far beyond what was asked" above this many
+/// newtons plus [`WARN_WRENCH_RELATIVE`] times the peak commanded force (N); the same rule
+/// serves the contact force error.
+pub const WARN_FORCE_ERROR_N: f64 = 5.0;
+/// The relative part of the force-error warning (see [`WARN_FORCE_ERROR_N`]).
+pub const WARN_WRENCH_RELATIVE: f64 = 0.5;
+
+/// A record that does not fit the model it is summarised with, or whose channels disagree in
+/// length.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SummaryError {
+    /// The record's joint count is not the model's.
+    #[error("the record has {record} joints, the model {model}")]
+    Joints {
+        /// The record's joint count.
+        record: usize,
+        /// The model's.
+        model: usize,
+    },
+    /// A channel does not hold `rows × width` numbers.
+    #[error("record channel `{channel}` holds {len} values, expected {expected} ({rows} rows)")]
+    Channel {
+        /// The channel's name.
+        channel: &'static str,
+        /// Its length.
+        len: usize,
+        /// `rows × width`.
+        expected: usize,
+        /// The record's row count.
+        rows: usize,
+    },
+}
+
+fn check_len(channel: &'static str, len: usize, rows: usize, width: usize) -> Result<(), SummaryError> {
+    if len == rows * width {
+        Ok(())
+    } else {
+        Err(SummaryError::Channel { channel, len, expected: rows * width, rows })
+    }
+}
+
+/// The joint that went furthest beyond one kind of limit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorstJoint {
+    /// The arm: 0 or 1 in a closed chain, 0 for a contact robot.
+    pub arm: usize,
+    /// Its column in the record's joint channels (of N12 in a closed chain, n for a contact robot).
+    pub index: usize,
+    /// The joint's URDF name.
+    pub name: String,
+    /// Revolute (rad, rad/s) or prismatic (m, m/s).
+    pub kind: JointKind,
+    /// Rows at which this joint was beyond the limit.
+    pub steps: usize,
+    /// Its largest excess beyond the limit: rad or m for a position limit, rad/s or m/s for a
+    /// velocity limit.
+    pub excess: f64,
+}
+
+impl WorstJoint {
+    /// `arm1 joint "shoulder_lift_joint"`, with the arm named by `arm_names` (`arm 1` when it
+    /// has no entry for it).
+    pub fn label(&self, arm_names: &[&str]) -> String {
+        match arm_names.get(self.arm) {
+            Some(a) => format!("{a} joint \"{}\"", self.name),
+            None => format!("arm {} joint \"{}\"", self.arm + 1, self.name),
+        }
+    }
+}
+
+/// One kind of joint limit over a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LimitReport {
+    /// Rows at which at least one joint was beyond the limit.
+    pub steps: usize,
+    /// The joint with the largest excess, if any joint was beyond.
+    pub worst: Option<WorstJoint>,
+}
+
+/// Per-joint counts of one kind of limit.
+#[derive(Clone, Debug)]
+struct LimitTally {
+    rows: usize,
+    steps: Vec<usize>,
+    excess: Vec<f64>,
+}
+
+impl LimitTally {
+    fn new(n: usize) -> Self {
+        LimitTally { rows: 0, steps: vec![0; n], excess: vec![0.0; n] }
+    }
+    /// One row: `excess(i)` is joint i's distance beyond its limit (≤ 0 or NaN-free when within).
+    fn add(&mut self, excess: impl Fn(usize) -> f64) {
+        let mut any = false;
+        for i in 0..self.steps.len() {
+            let e = excess(i);
+            if e > 0.0 {
+                any = true;
+                self.steps[i] += 1;
+                self.excess[i] = self.excess[i].max(e);
+            }
+        }
+        self.rows += usize::from(any);
+    }
+    fn report(&self, joints: &[JointInfo]) -> LimitReport {
+        let mut worst: Option<usize> = None;
+        for i in 0..self.steps.len() {
+            if self.steps[i] > 0 && worst.is_none_or(|w| self.excess[i] > self.excess[w]) {
+                worst = Some(i);
+            }
+        }
+        LimitReport {
+            steps: self.rows,
+            worst: worst.map(|i| {
+                let j = &joints[i];
+                WorstJoint { arm: j.arm, index: i, name: j.name.clone(), kind: j.kind, steps: self.steps[i], excess: self.excess[i] }
+            }),
+        }
+    }
+}
+
+/// A joint's name and limits, read once from the model.
+#[derive(Clone, Debug)]
+struct JointInfo {
+    arm: usize,
+    name: String,
+    kind: JointKind,
+    lower: f64,
+    upper: f64,
+    velocity: f64,
+}
+
+fn joint_infos<'a>(arms: impl IntoIterator<Item = &'a Model>) -> Vec<JointInfo> {
+    let mut out = Vec::new();
+    for (arm, model) in arms.into_iter().enumerate() {
+        for j in model.joints() {
+            out.push(JointInfo { arm, name: j.name.clone(), kind: j.kind, lower: j.lower, upper: j.upper, velocity: j.velocity_limit });
+        }
+    }
+    out
+}
+
+/// Position and velocity limits of a set of joints, counted row by row.
+#[derive(Clone, Debug)]
+struct Limits {
+    joints: Vec<JointInfo>,
+    position: LimitTally,
+    velocity: LimitTally,
+}
+
+impl Limits {
+    fn new(joints: Vec<JointInfo>) -> Self {
+        let n = joints.len();
+        Limits { joints, position: LimitTally::new(n), velocity: LimitTally::new(n) }
+    }
+    fn add(&mut self, q: &[f64], qd: &[f64]) {
+        let joints = &self.joints;
+        // A joint is beyond a limit when strictly outside it; continuous joints and absent
+        // limits are infinite and never crossed.
+        self.position.add(|i| f64::max(q[i] - joints[i].upper, joints[i].lower - q[i]));
+        self.velocity.add(|i| qd[i].abs() - joints[i].velocity);
+    }
+}
+
+fn norm3(v: &[f64]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Peak, sum of squares and last value of a non-negative series.
+#[derive(Clone, Copy, Debug, Default)]
+struct Series {
+    max: f64,
+    sum_sq: f64,
+    last: f64,
+}
+
+impl Series {
+    fn add(&mut self, x: f64) {
+        // NaN propagates into the peak (a run whose error is not a number must not look fine).
+        self.max = if x.is_nan() || self.max.is_nan() { f64::NAN } else { self.max.max(x) };
+        self.sum_sq += x * x;
+        self.last = x;
+    }
+    fn rms(&self, rows: usize) -> f64 {
+        if rows == 0 {
+            0.0
+        } else {
+            (self.sum_sq / rows as f64).sqrt()
+        }
+    }
+}
+
+/// What a closed-chain run did. Errors are those of the record: the controller's object pose
+/// error `[p_d − p; log(R_d Rᵀ)]`, the internal wrench `ε − ε_ref` (world, at the centre of
+/// mass), the closure error the projection removed after each step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    /// Rows summarised (recorded steps).
+    pub steps: usize,
+    /// Time of the last row (s); 0 without rows.
+    pub final_time_s: f64,
+    /// Peak translational pose error |p_d − p| (m).
+    pub max_pose_error_m: f64,
+    /// RMS translational pose error (m).
+    pub rms_pose_error_m: f64,
+    /// Translational pose error at the last row (m).
+    pub final_pose_error_m: f64,
+    /// Peak orientation error |log(R_d Rᵀ)| (deg).
+    pub max_orientation_error_deg: f64,
+    /// RMS orientation error (deg).
+    pub rms_orientation_error_deg: f64,
+    /// Orientation error at the last row (deg).
+    pub final_orientation_error_deg: f64,
+    /// Peak force part of |ε − ε_ref| (N).
+    pub max_eps_force_error_n: f64,
+    /// RMS force part of |ε − ε_ref| (N).
+    pub rms_eps_force_error_n: f64,
+    /// Force part of |ε − ε_ref| at the last row (N).
+    pub final_eps_force_error_n: f64,
+    /// Peak moment part of |ε − ε_ref| (N·m).
+    pub max_eps_moment_error_nm: f64,
+    /// RMS moment part of |ε − ε_ref| (N·m).
+    pub rms_eps_moment_error_nm: f64,
+    /// Moment part of |ε − ε_ref| at the last row (N·m).
+    pub final_eps_moment_error_nm: f64,
+    /// Peak force part of the commanded internal wrench |ε_ref| (N): what the controller was
+    /// asked to squeeze with.
+    pub max_eps_ref_force_n: f64,
+    /// Peak translational closure error (m).
+    pub max_closure_error_m: f64,
+    /// Peak rotational closure error (rad).
+    pub max_closure_error_rad: f64,
+    /// Rows at which at least one commanded torque was clipped at its effort limit.
+    pub saturated_steps: usize,
+    /// Joint positions beyond their URDF limits.
+    pub position_limit: LimitReport,
+    /// Joint speeds beyond their URDF velocity limits.
+    pub velocity_limit: LimitReport,
+}
+
+/// A [`RunSummary`] built row by row (for rows streamed out of a simulation).
+#[derive(Clone, Debug)]
+pub struct RunTally {
+    dof: usize,
+    rows: usize,
+    t: f64,
+    pose: Series,
+    orientation: Series,
+    eps_force: Series,
+    eps_moment: Series,
+    eps_ref_force: f64,
+    closure_m: f64,
+    closure_rad: f64,
+    saturated: usize,
+    limits: Limits,
+}
+
+impl RunTally {
+    /// An empty tally for runs of `model`.
+    pub fn new(model: &DualArmModel) -> Self {
+        RunTally {
+            dof: model.dof(),
+            rows: 0,
+            t: 0.0,
+            pose: Series::default(),
+            orientation: Series::default(),
+            eps_force: Series::default(),
+            eps_moment: Series::default(),
+            eps_ref_force: 0.0,
+            closure_m: 0.0,
+            closure_rad: 0.0,
+            saturated: 0,
+            limits: Limits::new(joint_infos(model.arms())),
+        }
+    }
+
+    /// Add every row of `record` (its channels checked against the model first).
+    pub fn add(&mut self, record: &Record) -> Result<(), SummaryError> {
+        let rows = record.len();
+        if record.dof != self.dof {
+            return Err(SummaryError::Joints { record: record.dof, model: self.dof });
+        }
+        let n = self.dof;
+        check_len("q", record.q.len(), rows, n)?;
+        check_len("qd", record.qd.len(), rows, n)?;
+        check_len("pose_error", record.pose_error.len(), rows, 6)?;
+        check_len("eps", record.eps.len(), rows, 6)?;
+        check_len("eps_ref", record.eps_ref.len(), rows, 6)?;
+        check_len("closure_error", record.closure_error.len(), rows, 6)?;
+        check_len("saturated", record.saturated.len(), rows, 1)?;
+        for k in 0..rows {
+            let e = Record::row6(&record.pose_error, k);
+            self.pose.add(norm3(&e[..3]));
+            self.orientation.add(norm3(&e[3..]).to_degrees());
+            let (eps, eps_ref) = (Record::row6(&record.eps, k), Record::row6(&record.eps_ref, k));
+            let d: [f64; 6] = std::array::from_fn(|i| eps[i] - eps_ref[i]);
+            self.eps_force.add(norm3(&d[..3]));
+            self.eps_moment.add(norm3(&d[3..]));
+            self.eps_ref_force = self.eps_ref_force.max(norm3(&eps_ref[..3]));
+            let c = Record::row6(&record.closure_error, k);
+            self.closure_m = self.closure_m.max(norm3(&c[..3]));
+            self.closure_rad = self.closure_rad.max(norm3(&c[3..]));
+            self.saturated += usize::from(record.saturated[k] > 0);
+            self.limits.add(&record.q[k * n..(k + 1) * n], &record.qd[k * n..(k + 1) * n]);
+            self.t = record.t[k];
+            self.rows += 1;
+        }
+        Ok(())
+    }
+
+    /// The summary of the rows added so far.
+    pub fn summary(&self) -> RunSummary {
+        let r = self.rows;
+        RunSummary {
+            steps: r,
+            final_time_s: self.t,
+            max_pose_error_m: self.pose.max,
+            rms_pose_error_m: self.pose.rms(r),
+            final_pose_error_m: self.pose.last,
+            max_orientation_error_deg: self.orientation.max,
+            rms_orientation_error_deg: self.orientation.rms(r),
+            final_orientation_error_deg: self.orientation.last,
+            max_eps_force_error_n: self.eps_force.max,
+            rms_eps_force_error_n: self.eps_force.rms(r),
+            final_eps_force_error_n: self.eps_force.last,
+            max_eps_moment_error_nm: self.eps_moment.max,
+            rms_eps_moment_error_nm: self.eps_moment.rms(r),
+            final_eps_moment_error_nm: self.eps_moment.last,
+            max_eps_ref_force_n: self.eps_ref_force,
+            max_closure_error_m: self.closure_m,
+            max_closure_error_rad: self.closure_rad,
+            saturated_steps: self.saturated,
+            position_limit: self.limits.position.report(&self.limits.joints),
+            velocity_limit: self.limits.velocity.report(&self.limits.joints),
+        }
+    }
+}
+
+impl RunSummary {
+    /// The summary of `record`, a run of `model`.
+    pub fn of(record: &Record, model: &DualArmModel) -> Result<Self, SummaryError> {
+        let mut tally = RunTally::new(model);
+        tally.add(record)?;
+        Ok(tally.summary())
+    }
+
+    /// One line per thing that went wrong, without the `warning: ` prefix: joints beyond their
+    /// position or velocity limits (the worst named with `arm_names`), clipped torques, a peak
+    /// pose error above [`WARN_POSE_ERROR_M`] or [`WARN_ORIENTATION_ERROR_DEG`], an
+    /// internal-force error above [`WARN_FORCE_ERROR_N`] + [`WARN_WRENCH_RELATIVE`] × the peak
+    /// commanded squeeze.
+    pub fn warnings(&self, arm_names: &[&str]) -> Vec<String> {
+        let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, arm_names);
+        if self.saturated_steps > 0 {
+            out.push(format!("torque clipped at the effort limit at {} of {} steps", self.saturated_steps, self.steps));
+        }
+        if !(self.max_pose_error_m <= WARN_POSE_ERROR_M && self.max_orientation_error_deg <= WARN_ORIENTATION_ERROR_DEG) {
+            out.push(format!(
+                "pose tracking error peaked at {:.3e} m, {:.3} deg (warned above {WARN_POSE_ERROR_M} m or {WARN_ORIENTATION_ERROR_DEG} deg)",
+                self.max_pose_error_m, self.max_orientation_error_deg
+            ));
+        }
+        let bound = WARN_FORCE_ERROR_N + WARN_WRENCH_RELATIVE * self.max_eps_ref_force_n;
+        if !(self.max_eps_force_error_n <= bound) {
+            out.push(format!(
+                "internal-force error |ε − ε_ref| peaked at {:.3} N against a commanded squeeze of at most {:.3} N (warned above {bound:.3} N)",
+                self.max_eps_force_error_n, self.max_eps_ref_force_n
+            ));
+        }
+        out
+    }
+
+    /// The checks of `checks` that this run fails (empty: all pass), worst joints named with
+    /// `arm_names`.
+    pub fn failures(&self, checks: &Checks, arm_names: &[&str]) -> Vec<CheckFailure> {
+        let mut out = Vec::new();
+        bound(&mut out, "max_pose_error", "peak pose error", self.max_pose_error_m, checks.max_pose_error, "m");
+        bound(&mut out, "max_orientation_error", "peak orientation error", self.max_orientation_error_deg, checks.max_orientation_error, "deg");
+        bound(&mut out, "max_eps_error", "peak internal-force error |ε − ε_ref|", self.max_eps_force_error_n, checks.max_eps_error, "N");
+        bound(&mut out, "max_eps_moment_error", "peak internal-moment error |ε − ε_ref|", self.max_eps_moment_error_nm, checks.max_eps_moment_error, "N·m");
+        bound(&mut out, "max_closure_error", "peak closure error", self.max_closure_error_m, checks.max_closure_error, "m");
+        bound(&mut out, "max_closure_rotation", "peak closure rotation error", self.max_closure_error_rad, checks.max_closure_rotation, "rad");
+        if checks.limits {
+            limit_failures(&mut out, &self.position_limit, &self.velocity_limit, arm_names);
+        }
+        if !checks.saturation && self.saturated_steps > 0 {
+            out.push(CheckFailure { key: "saturation", message: format!("torque clipped at {} steps, none allowed (saturation = false)", self.saturated_steps) });
+        }
+        out
+    }
+}
+
+/// The unit of a position (`pos`) or velocity excess of a joint of `kind`.
+fn unit(kind: JointKind, pos: bool) -> &'static str {
+    match (kind, pos) {
+        (JointKind::Revolute, true) => "rad",
+        (JointKind::Revolute, false) => "rad/s",
+        (JointKind::Prismatic, true) => "m",
+        (JointKind::Prismatic, false) => "m/s",
+    }
+}
+
+fn limit_warnings(position: &LimitReport, velocity: &LimitReport, rows: usize, arm_names: &[&str]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (report, what, pos) in [(position, "position", true), (velocity, "velocity", false)] {
+        if let Some(w) = &report.worst {
+            out.push(format!(
+                "joints beyond their {what} limits at {} of {rows} steps; worst: {} by {:.4} {} ({} steps)",
+                report.steps,
+                w.label(arm_names),
+                w.excess,
+                unit(w.kind, pos),
+                w.steps
+            ));
+        }
+    }
+    out
+}
+
+fn limit_failures(out: &mut Vec<CheckFailure>, position: &LimitReport, velocity: &LimitReport, arm_names: &[&str]) {
+    for (report, what, pos) in [(position, "position", true), (velocity, "velocity", false)] {
+        if let Some(w) = &report.worst {
+            out.push(CheckFailure {
+                key: "limits",
+                message: format!("{} steps beyond a {what} limit, none allowed (worst: {} by {:.4} {})", report.steps, w.label(arm_names), w.excess, unit(w.kind, pos)),
+            });
+        }
+    }
+}
+
+fn bound(out: &mut Vec<CheckFailure>, key: &'static str, what: &str, value: f64, max: Option<f64>, unit: &str) {
+    if let Some(max) = max {
+        if !(value <= max) {
+            out.push(CheckFailure { key, message: format!("{what} {value:.4e} {unit} > {max:e} {unit}") });
+        }
+    }
+}
+
+/// A check of a scenario's `[checks]` table that a run failed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CheckFailure {
+    /// The check's key (`max_pose_error`, `limits`, …).
+    pub key: &'static str,
+    /// The value found and the bound, with units.
+    pub message: String,
+}
+
+impl std::fmt::Display for CheckFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.key, self.message)
+    }
+}
+
+/// Bounds a closed-chain run must keep (each `None` is not checked).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checks {
+    /// Largest peak translational pose error (m).
+    pub max_pose_error: Option<f64>,
+    /// Largest peak orientation error (deg).
+    pub max_orientation_error: Option<f64>,
+    /// Largest peak force part of |ε − ε_ref| (N).
+    pub max_eps_error: Option<f64>,
+    /// Largest peak moment part of |ε − ε_ref| (N·m).
+    pub max_eps_moment_error: Option<f64>,
+    /// Largest peak translational closure error (m).
+    pub max_closure_error: Option<f64>,
+    /// Largest peak rotational closure error (rad).
+    pub max_closure_rotation: Option<f64>,
+    /// No joint beyond a position or velocity limit at any step (default true).
+    pub limits: bool,
+    /// Torques may be clipped at their effort limits (default true); `false` fails a run with
+    /// any clipped torque.
+    pub saturation: bool,
+}
+
+impl Default for Checks {
+    fn default() -> Self {
+        Checks { max_pose_error: None, max_orientation_error: None, max_eps_error: None, max_eps_moment_error: None, max_closure_error: None, max_closure_rotation: None, limits: true, saturation: true }
+    }
+}
+
+/// What a contact run did. The motion error is the pose error within the contact's freedoms
+/// `S₁ᵀ e` (6 − d coordinates: m along translational freedoms, rad about rotational ones), the
+/// force error `f₂ᶜ − f₂_d` (d coordinates: N, or N·m for moment coordinates); both enter as
+/// Euclidean norms over their coordinates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactRunSummary {
+    /// Rows summarised (row 0 is the initial state).
+    pub steps: usize,
+    /// Time of the last row (s); 0 without rows.
+    pub final_time_s: f64,
+    /// Peak |S₁ᵀ e| (m, rad).
+    pub max_motion_error: f64,
+    /// RMS |S₁ᵀ e| (m, rad).
+    pub rms_motion_error: f64,
+    /// |S₁ᵀ e| at the last row (m, rad).
+    pub final_motion_error: f64,
+    /// Peak |f₂ᶜ − f₂_d| (N, N·m).
+    pub max_force_error: f64,
+    /// RMS |f₂ᶜ − f₂_d| (N, N·m).
+    pub rms_force_error: f64,
+    /// |f₂ᶜ − f₂_d| at the last row (N, N·m).
+    pub final_force_error: f64,
+    /// Peak commanded |f₂_d| (N, N·m).
+    pub max_force_ref: f64,
+    /// Peak constraint error before projection (m, rad).
+    pub max_drift: f64,
+    /// Rows at which the unilateral contact failed (the robot pulls, or a face tips).
+    pub separated_steps: usize,
+    /// Rows at which a face tipped over.
+    pub tipped_steps: usize,
+    /// Time of the first separated row (s), if any.
+    pub first_separation_s: Option<f64>,
+    /// Robot joint positions beyond their URDF limits.
+    pub position_limit: LimitReport,
+    /// Robot joint speeds beyond their URDF velocity limits.
+    pub velocity_limit: LimitReport,
+}
+
+/// A [`ContactRunSummary`] built row by row.
+#[derive(Clone, Debug)]
+pub struct ContactRunTally {
+    n: usize,
+    rows: usize,
+    t: f64,
+    motion: Series,
+    force: Series,
+    force_ref: f64,
+    drift: f64,
+    separated: usize,
+    tipped: usize,
+    first_separation: Option<f64>,
+    limits: Limits,
+}
+
+impl ContactRunTally {
+    /// An empty tally for runs of the robot `robot`.
+    pub fn new(robot: &Model) -> Self {
+        ContactRunTally {
+            n: robot.dof(),
+            rows: 0,
+            t: 0.0,
+            motion: Series::default(),
+            force: Series::default(),
+            force_ref: 0.0,
+            drift: 0.0,
+            separated: 0,
+            tipped: 0,
+            first_separation: None,
+            limits: Limits::new(joint_infos([robot])),
+        }
+    }
+
+    /// Add every row of `record` (its channels checked against the robot first).
+    pub fn add(&mut self, record: &ContactRecord) -> Result<(), SummaryError> {
+        let rows = record.len();
+        if record.n != self.n {
+            return Err(SummaryError::Joints { record: record.n, model: self.n });
+        }
+        let (n, d) = (self.n, record.d.min(6));
+        check_len("q", record.q.len(), rows, n)?;
+        check_len("qd", record.qd.len(), rows, n)?;
+        for (channel, len) in [("motion_error", record.motion_error.len()), ("force_error", record.force_error.len()), ("f2c", record.f2c.len()), ("drift", record.drift.len()), ("separated", record.separated.len()), ("tipped", record.tipped.len())] {
+            check_len(channel, len, rows, 1)?;
+        }
+        for k in 0..rows {
+            self.motion.add(norm(&record.motion_error[k].as_slice()[..6 - d]));
+            let fe = &record.force_error[k].as_slice()[..d];
+            self.force.add(norm(fe));
+            let f2c = &record.f2c[k].as_slice()[..d];
+            let f_ref: [f64; 6] = std::array::from_fn(|i| if i < d { f2c[i] - fe[i] } else { 0.0 });
+            self.force_ref = self.force_ref.max(norm(&f_ref));
+            self.drift = if record.drift[k].is_nan() { f64::NAN } else { self.drift.max(record.drift[k]) };
+            if record.separated[k] {
+                self.separated += 1;
+                self.first_separation.get_or_insert(record.t[k]);
+            }
+            self.tipped += usize::from(record.tipped[k]);
+            self.limits.add(&record.q[k * n..(k + 1) * n], &record.qd[k * n..(k + 1) * n]);
+            self.t = record.t[k];
+            self.rows += 1;
+        }
+        Ok(())
+    }
+
+    /// The summary of the rows added so far.
+    pub fn summary(&self) -> ContactRunSummary {
+        let r = self.rows;
+        ContactRunSummary {
+            steps: r,
+            final_time_s: self.t,
+            max_motion_error: self.motion.max,
+            rms_motion_error: self.motion.rms(r),
+            final_motion_error: self.motion.last,
+            max_force_error: self.force.max,
+            rms_force_error: self.force.rms(r),
+            final_force_error: self.force.last,
+            max_force_ref: self.force_ref,
+            max_drift: self.drift,
+            separated_steps: self.separated,
+            tipped_steps: self.tipped,
+            first_separation_s: self.first_separation,
+            position_limit: self.limits.position.report(&self.limits.joints),
+            velocity_limit: self.limits.velocity.report(&self.limits.joints),
+        }
+    }
+}
+
+impl ContactRunSummary {
+    /// The summary of `record`, a run of the robot `robot`.
+    pub fn of(record: &ContactRecord, robot: &Model) -> Result<Self, SummaryError> {
+        let mut tally = ContactRunTally::new(robot);
+        tally.add(record)?;
+        Ok(tally.summary())
+    }
+
+    /// One line per thing that went wrong (no `warning: ` prefix): joints beyond their limits
+    /// (the worst named, its arm as `robot`), separations and tipping, a force error above
+    /// [`WARN_FORCE_ERROR_N`] + [`WARN_WRENCH_RELATIVE`] × the peak commanded force.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, &["robot"]);
+        if let Some(t) = self.first_separation_s {
+            out.push(format!("the contact separated at {} of {} steps (first at t = {t:.4} s), {} of them tipping", self.separated_steps, self.steps, self.tipped_steps));
+        }
+        let bound = WARN_FORCE_ERROR_N + WARN_WRENCH_RELATIVE * self.max_force_ref;
+        if !(self.max_force_error <= bound) {
+            out.push(format!("contact force error peaked at {:.3} N against a commanded force of at most {:.3} N (warned above {bound:.3} N)", self.max_force_error, self.max_force_ref));
+        }
+        out
+    }
+
+    /// The checks of `checks` that this run fails (empty: all pass).
+    pub fn failures(&self, checks: &ContactChecks) -> Vec<CheckFailure> {
+        let mut out = Vec::new();
+        bound(&mut out, "max_motion_error", "peak motion error", self.max_motion_error, checks.max_motion_error, "(m, rad)");
+        bound(&mut out, "max_force_error", "peak force error", self.max_force_error, checks.max_force_error, "(N, N·m)");
+        bound(&mut out, "max_drift", "peak contact drift", self.max_drift, checks.max_drift, "(m, rad)");
+        if checks.limits {
+            limit_failures(&mut out, &self.position_limit, &self.velocity_limit, &["robot"]);
+        }
+        if !checks.separation && self.separated_steps > 0 {
+            out.push(CheckFailure { key: "separation", message: format!("the contact separated at {} steps, none allowed (separation = false)", self.separated_steps) });
+        }
+        out
+    }
+}
+
+/// Bounds a contact run must keep (each `None` is not checked).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactChecks {
+    /// Largest peak |S₁ᵀ e| (m, rad).
+    pub max_motion_error: Option<f64>,
+    /// Largest peak |f₂ᶜ − f₂_d| (N, N·m).
+    pub max_force_error: Option<f64>,
+    /// Largest peak constraint drift before projection (m, rad).
+    pub max_drift: Option<f64>,
+    /// No robot joint beyond a position or velocity limit (default true).
+    pub limits: bool,
+    /// The contact may separate or tip (default true, for runs that go on bilaterally);
+    /// `false` fails a run with any separated row.
+    pub separation: bool,
+}
+
+impl Default for ContactChecks {
+    fn default() -> Self {
+        ContactChecks { max_motion_error: None, max_force_error: None, max_drift: None, limits: true, separation: true }
+    }
+}
