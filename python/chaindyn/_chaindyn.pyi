@@ -706,8 +706,14 @@ class SimulationRecord:
     ZeroTorque."""
     saturated: npt.NDArray[np.int64]
     """(K,) number of joints whose command was clipped to its effort limit."""
+    limits: npt.NDArray[np.uint8]
+    """(K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    beyond the velocity limit, 4 = the commanded torque clipped to the effort limit."""
     def __len__(self) -> int:
         """K."""
+    def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
+        """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+        ``velocity`` and ``torque``, each an (N12,) int64 array."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (e.g. for ``numpy.savez(path, **rec.to_dict())``)."""
 
@@ -1171,6 +1177,14 @@ class ContactRecord:
     def applied(self) -> _F64:
         """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
         spring-damper wrench for the compliant wrist."""
+    @property
+    def limits(self) -> npt.NDArray[np.uint8]:
+        """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+        beyond the velocity limit (4, torque clipped, is never set here)."""
+    def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
+        """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+        ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
+        simulator does not clip torques)."""
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, _F64]: ...
 

@@ -16,7 +16,7 @@ use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
 use nalgebra::DVector;
-use numpy::{PyArray1, PyArray3, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -121,11 +121,13 @@ pub struct SimulationRecord {
     pose_error: Arr2,
     #[pyo3(get)]
     saturated: Py<PyArray1<i64>>,
+    #[pyo3(get)]
+    limits: Py<PyArray2<u8>>,
 }
 
-const CHANNELS: [&str; 16] = [
+const CHANNELS: [&str; 17] = [
     "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated",
+    "closure_error", "energy", "pose_error", "saturated", "limits",
 ];
 
 impl SimulationRecord {
@@ -151,11 +153,17 @@ impl SimulationRecord {
             energy: col(&r.energy),
             pose_error: rows(&r.pose_error, 6)?,
             saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
+            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
         })
     }
 }
 
 record_methods! { SimulationRecord, CHANNELS, {
+    /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+    /// ``velocity`` and ``torque``, each an (N12,) int64 array.
+    fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        limit_counts(py, self.limits.bind(py))
+    }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let t = self.t.bind(py).to_vec()?;
         let span = match (t.first(), t.last()) {
@@ -409,6 +417,18 @@ impl Simulation {
     }
 }
 
+/// Per-joint counts of the rows of a (K, n) array of limit flags with each flag, as the dict
+/// of `limit_counts()` (keys `position`, `velocity`, `torque`).
+pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>>) -> PyResult<Bound<'py, PyDict>> {
+    let n = flags.shape()[1];
+    let c = csim::LimitCounts::from_flags(&flags.to_vec()?, n);
+    let d = PyDict::new(py);
+    for (name, v) in [("position", &c.position), ("velocity", &c.velocity), ("torque", &c.torque)] {
+        d.set_item(name, PyArray1::from_iter(py, v.iter().map(|&x| x as i64)))?;
+    }
+    Ok(d)
+}
+
 /// A channel of a record.
 type Channel = fn(&Record) -> &Vec<f64>;
 
@@ -440,6 +460,8 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     }
     let saturated = PyArray1::from_iter(py, records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s))));
     d.set_item("saturated", saturated.reshape([b, k])?)?;
+    let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
+    d.set_item("limits", limits.reshape([b, k, n])?)?;
     Ok(d)
 }
 

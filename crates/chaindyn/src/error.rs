@@ -399,6 +399,67 @@ pub enum DynamicsError {
     },
 }
 
+/// Which joint limit a value crosses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitKind {
+    /// The position limits `[lower, upper]` (m or rad).
+    Position,
+    /// The velocity limit, on `|q̇|` (m/s or rad/s).
+    Velocity,
+    /// The effort limit, on the commanded torque (N or N m): the torque was clipped.
+    Torque,
+}
+
+crate::names::named!(LimitKind { Position => "position", Velocity => "velocity", Torque => "torque" });
+
+impl LimitKind {
+    /// The flag bit of this kind in a record's `limits` channel (`crate::sim::limits`).
+    pub fn flag(self) -> u8 {
+        match self {
+            LimitKind::Position => 1,
+            LimitKind::Velocity => 2,
+            LimitKind::Torque => 4,
+        }
+    }
+}
+
+/// A joint beyond one of its limits: which arm and joint, which limit, the value and the limit.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}joint '{joint}' {}", arm_text(*arm, arm_name), limit_text(*kind, *value, *limit))]
+pub struct JointLimitViolation {
+    /// Which arm of a closed chain (1 or 2); 0 for the single robot of a contact simulation.
+    pub arm: usize,
+    /// The arm's name (`base_link → tip_link`).
+    pub arm_name: String,
+    /// The joint's name.
+    pub joint: String,
+    /// The joint's index in the whole state (0-based; over both arms in a closed chain).
+    pub index: usize,
+    /// Which limit.
+    pub kind: LimitKind,
+    /// The value: the position, the velocity, or the commanded torque before clipping.
+    pub value: f64,
+    /// The limit crossed: the lower or upper position limit, the velocity limit, the effort limit.
+    pub limit: f64,
+}
+
+fn arm_text(arm: usize, name: &str) -> String {
+    if arm == 0 {
+        format!("robot '{name}': ")
+    } else {
+        format!("arm {arm} ('{name}'): ")
+    }
+}
+
+fn limit_text(kind: LimitKind, value: f64, limit: f64) -> String {
+    match kind {
+        LimitKind::Position if value < limit => format!("position {value} is below its lower limit {limit}"),
+        LimitKind::Position => format!("position {value} is above its upper limit {limit}"),
+        LimitKind::Velocity => format!("velocity {value} exceeds its velocity limit {limit} in magnitude"),
+        LimitKind::Torque => format!("commanded torque {value} was clipped to its effort limit {limit}"),
+    }
+}
+
 /// Why a two-arm closed chain cannot be built or evaluated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ClosedChainError {

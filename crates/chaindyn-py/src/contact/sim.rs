@@ -13,7 +13,7 @@ use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -58,10 +58,12 @@ pub(crate) struct ContactRecord {
     applied: Arr2,
     #[pyo3(get)]
     tipped: Py<PyArray1<bool>>,
+    #[pyo3(get)]
+    limits: Py<PyArray2<u8>>,
 }
 
-const CONTACT_CHANNELS: [&str; 16] =
-    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
+const CONTACT_CHANNELS: [&str; 17] =
+    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped", "limits"];
 
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &csim::ContactRecord) -> PyResult<Self> {
@@ -90,11 +92,18 @@ impl ContactRecord {
             f_r: six(&r.f_r, 0, 6)?,
             applied: six(&r.applied, 0, 6)?,
             tipped: PyArray1::from_slice(py, &r.tipped).unbind(),
+            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.n])?.unbind(),
         })
     }
 }
 
 record_methods! { ContactRecord, CONTACT_CHANNELS, {
+    /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+    /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
+    /// simulator does not clip torques).
+    fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::sim::limit_counts(py, self.limits.bind(py))
+    }
     fn __repr__(&self, py: Python<'_>) -> String {
         format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
     }

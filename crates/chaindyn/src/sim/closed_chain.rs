@@ -1,5 +1,6 @@
 //! Simulation of the controlled two-arm closed chain.
 
+use super::limits::{JointBounds, TORQUE};
 use super::record::Record;
 use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
@@ -164,6 +165,10 @@ pub struct Simulation<C: Controller> {
     qd: Vec<f64>,
     damping: Vec<f64>,
     effort: Vec<f64>,
+    /// The joints' position and velocity limits.
+    bounds: JointBounds,
+    /// The limit flags of the state at the start of the current step.
+    flags: Vec<u8>,
     tau: Vec<f64>,
     tau_applied: Vec<f64>,
     sensors: Option<[Vec6; 2]>,
@@ -223,6 +228,8 @@ impl<C: Controller> Simulation<C> {
             qd,
             damping,
             effort,
+            bounds: JointBounds::new(&[plant.arm(0), plant.arm(1)]),
+            flags: vec![0; n],
             tau: z.clone(),
             tau_applied: z.clone(),
             sensors: None,
@@ -349,10 +356,11 @@ impl<C: Controller> Simulation<C> {
                 return Err(SimError::Diverged { time: t, cause: Divergence::TorqueNotFinite { joint: i, value: v } });
             }
             self.tau[i] = v.clamp(-lim, lim);
-            if self.tau[i] != v {
-                saturated += 1;
-            }
+            let clipped = self.tau[i] != v;
+            saturated += u32::from(clipped);
+            self.flags[i] = if clipped { TORQUE } else { 0 };
         }
+        self.bounds.flag(&self.q, &self.qd, &mut self.flags);
         // Stage 1 at the current state: also the sensor reading and the record.
         self.acceleration(0, false, true).map_err(at)?;
         self.sensors = Some(self.data.f);
@@ -377,6 +385,7 @@ impl<C: Controller> Simulation<C> {
             r.pose_error.extend_from_slice(pose_error.as_slice());
             r.closure_error.extend_from_slice(self.closure.as_slice());
             r.saturated.push(saturated);
+            r.limits.extend_from_slice(&self.flags);
         }
         match self.options.integrator {
             Integrator::SemiImplicitEuler => {

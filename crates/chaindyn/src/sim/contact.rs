@@ -42,6 +42,8 @@ use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Post
 use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
+use super::limits::JointBounds;
+use super::record::Channel;
 use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
 use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
@@ -163,6 +165,10 @@ pub struct ContactRecord {
     pub separated: Vec<bool>,
     /// A face tips over.
     pub tipped: Vec<bool>,
+    /// Per-joint limit flags, n per step: bits [`super::limits::POSITION`] and
+    /// [`super::limits::VELOCITY`] (this simulator does not clip torques, so
+    /// [`super::limits::TORQUE`] is never set).
+    pub limits: Vec<u8>,
 }
 
 impl ContactRecord {
@@ -186,21 +192,48 @@ impl ContactRecord {
     pub fn ee_pose(&self, k: usize) -> SE3 {
         RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
     }
+    /// Limit flags at row `k` (n wide).
+    pub fn limits_row(&self, k: usize) -> &[u8] {
+        &self.limits[k * self.n..(k + 1) * self.n]
+    }
+    /// Per-joint counts of the rows with each limit flag.
+    pub fn limit_counts(&self) -> super::limits::LimitCounts {
+        super::limits::LimitCounts::from_flags(&self.limits, self.n)
+    }
+    /// Every channel with its row width (the end effector's only with a compliant wrist): the
+    /// one list that `clear`, `row_bytes` and `try_reserve` go through.
+    fn channels(&mut self, wrist: bool) -> [(&mut dyn Channel, usize); 17] {
+        let (n, e) = (self.n, usize::from(wrist));
+        [
+            (&mut self.t, 1),
+            (&mut self.q, n),
+            (&mut self.qd, n),
+            (&mut self.env_q, self.nqe),
+            (&mut self.env_v, self.nve),
+            (&mut self.ee_q, 7 * e),
+            (&mut self.ee_v, 6 * e),
+            (&mut self.fc, 1),
+            (&mut self.f2c, 1),
+            (&mut self.f_r, 1),
+            (&mut self.applied, 1),
+            (&mut self.motion_error, 1),
+            (&mut self.force_error, 1),
+            (&mut self.drift, 1),
+            (&mut self.separated, 1),
+            (&mut self.tipped, 1),
+            (&mut self.limits, n),
+        ]
+    }
     /// Drop every row, keeping the capacity.
     fn clear(&mut self) {
-        for v in [&mut self.t, &mut self.q, &mut self.qd, &mut self.env_q, &mut self.env_v, &mut self.ee_q, &mut self.ee_v, &mut self.drift] {
-            v.clear();
+        for (c, _) in self.channels(true) {
+            c.clear_elements();
         }
-        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
-            v.clear();
-        }
-        self.separated.clear();
-        self.tipped.clear();
     }
     /// Bytes of one row of every channel.
     fn row_bytes(&self, wrist: bool) -> usize {
-        let floats = 1 + 2 * self.n + self.nqe + self.nve + if wrist { 13 } else { 0 } + 1;
-        floats * std::mem::size_of::<f64>() + 6 * std::mem::size_of::<Vec6>() + 2 * std::mem::size_of::<bool>()
+        let mut shape = ContactRecord { n: self.n, nqe: self.nqe, nve: self.nve, d: self.d, ..Default::default() };
+        shape.channels(wrist).iter().map(|(c, w)| w * c.element_bytes()).sum()
     }
     /// Make room for `steps` more rows, so that recording allocates nothing; refused (before
     /// anything is allocated) if the record would grow past [`crate::error::MAX_RECORD_BYTES`],
@@ -209,21 +242,9 @@ impl ContactRecord {
         let row_bytes = self.row_bytes(wrist);
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
-        self.t.try_reserve(steps).map_err(oom)?;
-        self.q.try_reserve(steps * self.n).map_err(oom)?;
-        self.qd.try_reserve(steps * self.n).map_err(oom)?;
-        self.env_q.try_reserve(steps * self.nqe).map_err(oom)?;
-        self.env_v.try_reserve(steps * self.nve).map_err(oom)?;
-        if wrist {
-            self.ee_q.try_reserve(steps * 7).map_err(oom)?;
-            self.ee_v.try_reserve(steps * 6).map_err(oom)?;
+        for (c, w) in self.channels(wrist) {
+            c.try_reserve_elements(steps * w).map_err(oom)?;
         }
-        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
-            v.try_reserve(steps).map_err(oom)?;
-        }
-        self.drift.try_reserve(steps).map_err(oom)?;
-        self.separated.try_reserve(steps).map_err(oom)?;
-        self.tipped.try_reserve(steps).map_err(oom)?;
         Ok(())
     }
 }
@@ -317,6 +338,8 @@ pub struct ContactSimulation<T: Trajectory> {
     record: ContactRecord,
     /// The initial state has been recorded (rows may have been cleared since).
     record_started: bool,
+    /// The robot's position and velocity limits.
+    bounds: JointBounds,
 }
 
 impl<T: Trajectory> ContactSimulation<T> {
@@ -425,6 +448,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         }
         let d = contact.d();
         let record = ContactRecord { n, nqe, nve, d, ..Default::default() };
+        let bounds = JointBounds::new(&[&robot]);
         let mut sim = Self {
             plant: Plant { robot, wrist, env, contact, controller, options, layout },
             work,
@@ -435,6 +459,7 @@ impl<T: Trajectory> ContactSimulation<T> {
             xs: DVector::zeros(len),
             record,
             record_started: false,
+            bounds,
         };
         if sim.plant.options.project {
             project(&sim.plant, &mut sim.work, &mut sim.x)?;
@@ -632,6 +657,9 @@ impl<T: Trajectory> ContactSimulation<T> {
         r.drift.push(info.drift);
         r.separated.push(info.separated);
         r.tipped.push(matches!(info.unilateral, UnilateralState::Tips { .. }));
+        let start = r.limits.len();
+        r.limits.resize(start + l.n, 0);
+        self.bounds.flag(&x[l.q()], &x[l.qd()], &mut r.limits[start..]);
     }
 
     fn check_separation(&self, info: &StepInfo) -> Result<(), ContactError> {

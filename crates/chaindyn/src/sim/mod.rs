@@ -16,6 +16,7 @@
 
 pub mod closed_chain;
 pub mod contact;
+pub mod limits;
 pub mod record;
 
 /// Fixed-step integrators of both simulators.
@@ -34,4 +35,5 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
 pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
+pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;

@@ -1,6 +1,11 @@
 //! What a simulation records per step: flat row-major channels, one row per recorded step.
+//!
+//! A run of K steps records K + 1 rows (with `record_every = 1`): the state at the start of
+//! each step, then the final state (the module notes of [`crate::sim`]).
 
 /// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
+/// Row `k` is the state at step `k · record_every` with what the controller commands there
+/// (the torque of a row is the one the next step applies).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Record {
     /// Joint count N12.
@@ -39,12 +44,66 @@ pub struct Record {
     pub pose_error: Vec<f64>,
     /// Number of joints whose command was saturated at that step.
     pub saturated: Vec<u32>,
+    /// Per-joint limit flags, N12 wide: bits [`super::limits::POSITION`], [`super::limits::VELOCITY`]
+    /// and [`super::limits::TORQUE`] (the module notes of [`super::limits`]).
+    pub limits: Vec<u8>,
+}
+
+/// A channel of a record: a vector of rows of one element type.
+pub(crate) trait Channel {
+    /// Bytes of one element.
+    fn element_bytes(&self) -> usize;
+    /// Reserve `additional` elements.
+    fn reserve_elements(&mut self, additional: usize);
+    /// Reserve `additional` elements, or report that the memory cannot be had.
+    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError>;
+    /// Drop every element, keeping the capacity.
+    fn clear_elements(&mut self);
+}
+
+impl<T> Channel for Vec<T> {
+    fn element_bytes(&self) -> usize {
+        std::mem::size_of::<T>()
+    }
+    fn reserve_elements(&mut self, additional: usize) {
+        self.reserve(additional);
+    }
+    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError> {
+        self.try_reserve(additional)
+    }
+    fn clear_elements(&mut self) {
+        self.clear();
+    }
 }
 
 impl Record {
     /// An empty record for `dof` joints.
     pub fn new(dof: usize) -> Self {
         Record { dof, ..Default::default() }
+    }
+    /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
+    /// and `row_bytes` go through.
+    fn channels(&mut self) -> [(&mut dyn Channel, usize); 17] {
+        let n = self.dof;
+        [
+            (&mut self.t, 1),
+            (&mut self.q, n),
+            (&mut self.qd, n),
+            (&mut self.tau, n),
+            (&mut self.object_pose, 16),
+            (&mut self.object_twist, 6),
+            (&mut self.eps, 6),
+            (&mut self.eps_ref, 6),
+            (&mut self.f1, 6),
+            (&mut self.f2, 6),
+            (&mut self.y, 6),
+            (&mut self.c1, 1),
+            (&mut self.closure_error, 6),
+            (&mut self.energy, 1),
+            (&mut self.pose_error, 6),
+            (&mut self.saturated, 1),
+            (&mut self.limits, n),
+        ]
     }
     /// Number of recorded steps.
     pub fn len(&self) -> usize {
@@ -56,29 +115,19 @@ impl Record {
     }
     /// Reserve room for `steps` more rows, so that recording allocates nothing.
     pub fn reserve(&mut self, steps: usize) {
-        let n = self.dof;
-        self.t.reserve(steps);
-        for (v, w) in [(&mut self.q, n), (&mut self.qd, n), (&mut self.tau, n), (&mut self.object_pose, 16)] {
-            v.reserve(steps * w);
+        for (c, w) in self.channels() {
+            c.reserve_elements(steps * w);
         }
-        for v in [&mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.closure_error, &mut self.pose_error] {
-            v.reserve(steps * 6);
-        }
-        self.c1.reserve(steps);
-        self.energy.reserve(steps);
-        self.saturated.reserve(steps);
     }
     /// Drop every row, keeping the channels' capacity (so that recording on allocates nothing).
     pub fn clear(&mut self) {
-        for v in [&mut self.t, &mut self.q, &mut self.qd, &mut self.tau, &mut self.object_pose, &mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.c1, &mut self.closure_error, &mut self.energy, &mut self.pose_error] {
-            v.clear();
+        for (c, _) in self.channels() {
+            c.clear_elements();
         }
-        self.saturated.clear();
     }
     /// Bytes of one row of every channel (`dof` joints).
     pub fn row_bytes(dof: usize) -> usize {
-        // t, c1, energy; q, qd, tau; the pose; eight 6-wide channels; and the saturation count.
-        (3 + 3 * dof + 16 + 8 * 6) * std::mem::size_of::<f64>() + std::mem::size_of::<u32>()
+        Record::new(dof).channels().iter().map(|(c, w)| w * c.element_bytes()).sum()
     }
     /// [`Self::reserve`], refused (before anything is allocated) if the record would grow
     /// past [`crate::error::MAX_RECORD_BYTES`], or if the memory cannot be had.
@@ -87,21 +136,21 @@ impl Record {
         let row_bytes = Self::row_bytes(self.dof);
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
-        let n = self.dof;
-        self.t.try_reserve(steps).map_err(oom)?;
-        for (v, w) in [(&mut self.q, n), (&mut self.qd, n), (&mut self.tau, n), (&mut self.object_pose, 16)] {
-            v.try_reserve(steps * w).map_err(oom)?;
+        for (c, w) in self.channels() {
+            c.try_reserve_elements(steps * w).map_err(oom)?;
         }
-        for v in [&mut self.object_twist, &mut self.eps, &mut self.eps_ref, &mut self.f1, &mut self.f2, &mut self.y, &mut self.closure_error, &mut self.pose_error] {
-            v.try_reserve(steps * 6).map_err(oom)?;
-        }
-        self.c1.try_reserve(steps).map_err(oom)?;
-        self.energy.try_reserve(steps).map_err(oom)?;
-        self.saturated.try_reserve(steps).map_err(oom)?;
         Ok(())
     }
     /// Row `k` of a 6-wide channel.
     pub fn row6(channel: &[f64], k: usize) -> &[f64] {
         &channel[6 * k..6 * k + 6]
+    }
+    /// Row `k` of the limit flags (N12 wide).
+    pub fn limits_row(&self, k: usize) -> &[u8] {
+        &self.limits[k * self.dof..(k + 1) * self.dof]
+    }
+    /// Per-joint counts of the rows with each limit flag.
+    pub fn limit_counts(&self) -> super::limits::LimitCounts {
+        super::limits::LimitCounts::from_flags(&self.limits, self.dof)
     }
 }
