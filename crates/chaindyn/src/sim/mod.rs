@@ -16,6 +16,7 @@
 
 pub mod closed_chain;
 pub mod contact;
+pub mod limits;
 pub mod record;
 pub mod summary;
 
@@ -35,5 +36,6 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
 pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
+pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;
 pub use summary::{CheckFailure, Checks, ContactChecks, ContactRunSummary, RunSummary};
