@@ -8,12 +8,16 @@
 //! them (the command line's log) feeds them to a [`RunTally`] / [`ContactRunTally`] as they
 //! come: the same arithmetic, row by row, so both give the same numbers.
 //!
+//! Joints beyond a limit are those of the record's limit flags ([`super::limits`]); the
+//! excess of a joint beyond its limit is computed from the recorded position or velocity.
+//!
 //! Every figure is over the recorded rows (a run recording every k-th step sees every k-th
 //! step); "steps" below counts rows. RMS values are `sqrt(Σ x² / rows)` over the rows in order.
 //! The wall-clock real-time factor is not here: it is the caller's (the command line prints
 //! it).
 
 use super::contact::ContactRecord;
+use super::limits::{POSITION, TORQUE, VELOCITY};
 use super::record::Record;
 use crate::closed_chain::DualArmModel;
 use crate::model::{JointKind, Model};
@@ -113,15 +117,14 @@ impl LimitTally {
     fn new(n: usize) -> Self {
         LimitTally { rows: 0, steps: vec![0; n], excess: vec![0.0; n] }
     }
-    /// One row: `excess(i)` is joint i's distance beyond its limit (≤ 0 or NaN-free when within).
-    fn add(&mut self, excess: impl Fn(usize) -> f64) {
+    /// One row: joint i is beyond the limit where `flags[i] & bit` is set, by `excess(i)`.
+    fn add(&mut self, flags: &[u8], bit: u8, excess: impl Fn(usize) -> f64) {
         let mut any = false;
         for i in 0..self.steps.len() {
-            let e = excess(i);
-            if e > 0.0 {
+            if flags[i] & bit != 0 {
                 any = true;
                 self.steps[i] += 1;
-                self.excess[i] = self.excess[i].max(e);
+                self.excess[i] = self.excess[i].max(excess(i));
             }
         }
         self.rows += usize::from(any);
@@ -139,6 +142,39 @@ impl LimitTally {
                 let j = &joints[i];
                 WorstJoint { arm: j.arm, index: i, name: j.name.clone(), kind: j.kind, steps: self.steps[i], excess: self.excess[i] }
             }),
+        }
+    }
+    /// The joint flagged at the most rows (the first of equals), if any.
+    fn most_flagged(&self, joints: &[JointInfo]) -> Option<ClippedJoint> {
+        let mut best: Option<usize> = None;
+        for i in 0..self.steps.len() {
+            if self.steps[i] > 0 && best.is_none_or(|b| self.steps[i] > self.steps[b]) {
+                best = Some(i);
+            }
+        }
+        best.map(|i| ClippedJoint { arm: joints[i].arm, index: i, name: joints[i].name.clone(), steps: self.steps[i] })
+    }
+}
+
+/// The joint whose torque was clipped at its effort limit most often.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ClippedJoint {
+    /// The arm: 0 or 1 in a closed chain.
+    pub arm: usize,
+    /// Its column in the record's joint channels.
+    pub index: usize,
+    /// The joint's URDF name.
+    pub name: String,
+    /// Rows at which its torque was clipped.
+    pub steps: usize,
+}
+
+impl ClippedJoint {
+    /// `arm1 joint "elbow_joint"` (see [`WorstJoint::label`]).
+    pub fn label(&self, arm_names: &[&str]) -> String {
+        match arm_names.get(self.arm) {
+            Some(a) => format!("{a} joint \"{}\"", self.name),
+            None => format!("arm {} joint \"{}\"", self.arm + 1, self.name),
         }
     }
 }
@@ -164,25 +200,26 @@ fn joint_infos<'a>(arms: impl IntoIterator<Item = &'a Model>) -> Vec<JointInfo> 
     out
 }
 
-/// Position and velocity limits of a set of joints, counted row by row.
+/// Position, velocity and torque limits of a set of joints, counted row by row from the
+/// record's limit flags ([`super::limits`]); the excesses from the positions and velocities.
 #[derive(Clone, Debug)]
 struct Limits {
     joints: Vec<JointInfo>,
     position: LimitTally,
     velocity: LimitTally,
+    torque: LimitTally,
 }
 
 impl Limits {
     fn new(joints: Vec<JointInfo>) -> Self {
         let n = joints.len();
-        Limits { joints, position: LimitTally::new(n), velocity: LimitTally::new(n) }
+        Limits { joints, position: LimitTally::new(n), velocity: LimitTally::new(n), torque: LimitTally::new(n) }
     }
-    fn add(&mut self, q: &[f64], qd: &[f64]) {
+    fn add(&mut self, q: &[f64], qd: &[f64], flags: &[u8]) {
         let joints = &self.joints;
-        // A joint is beyond a limit when strictly outside it; continuous joints and absent
-        // limits are infinite and never crossed.
-        self.position.add(|i| f64::max(q[i] - joints[i].upper, joints[i].lower - q[i]));
-        self.velocity.add(|i| qd[i].abs() - joints[i].velocity);
+        self.position.add(flags, POSITION, |i| f64::max(q[i] - joints[i].upper, joints[i].lower - q[i]));
+        self.velocity.add(flags, VELOCITY, |i| qd[i].abs() - joints[i].velocity);
+        self.torque.add(flags, TORQUE, |_| 0.0);
     }
 }
 
@@ -260,6 +297,8 @@ pub struct RunSummary {
     pub max_closure_error_rad: f64,
     /// Rows at which at least one commanded torque was clipped at its effort limit.
     pub saturated_steps: usize,
+    /// The joint clipped at the most rows, if any was.
+    pub saturated_joint: Option<ClippedJoint>,
     /// Joint positions beyond their URDF limits.
     pub position_limit: LimitReport,
     /// Joint speeds beyond their URDF velocity limits.
@@ -316,6 +355,7 @@ impl RunTally {
         check_len("eps_ref", record.eps_ref.len(), rows, 6)?;
         check_len("closure_error", record.closure_error.len(), rows, 6)?;
         check_len("saturated", record.saturated.len(), rows, 1)?;
+        check_len("limits", record.limits.len(), rows, n)?;
         for k in 0..rows {
             let e = Record::row6(&record.pose_error, k);
             self.pose.add(norm3(&e[..3]));
@@ -329,7 +369,8 @@ impl RunTally {
             self.closure_m = self.closure_m.max(norm3(&c[..3]));
             self.closure_rad = self.closure_rad.max(norm3(&c[3..]));
             self.saturated += usize::from(record.saturated[k] > 0);
-            self.limits.add(&record.q[k * n..(k + 1) * n], &record.qd[k * n..(k + 1) * n]);
+            let j = k * n..(k + 1) * n;
+            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], &record.limits[j]);
             self.t = record.t[k];
             self.rows += 1;
         }
@@ -358,6 +399,7 @@ impl RunTally {
             max_closure_error_m: self.closure_m,
             max_closure_error_rad: self.closure_rad,
             saturated_steps: self.saturated,
+            saturated_joint: self.limits.torque.most_flagged(&self.limits.joints),
             position_limit: self.limits.position.report(&self.limits.joints),
             velocity_limit: self.limits.velocity.report(&self.limits.joints),
         }
@@ -380,7 +422,8 @@ impl RunSummary {
     pub fn warnings(&self, arm_names: &[&str]) -> Vec<String> {
         let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, arm_names);
         if self.saturated_steps > 0 {
-            out.push(format!("torque clipped at the effort limit at {} of {} steps", self.saturated_steps, self.steps));
+            let most = self.saturated_joint.as_ref().map(|j| format!("; most often {} ({} steps)", j.label(arm_names), j.steps)).unwrap_or_default();
+            out.push(format!("torque clipped at the effort limit at {} of {} steps{most}", self.saturated_steps, self.steps));
         }
         if !(self.max_pose_error_m <= WARN_POSE_ERROR_M && self.max_orientation_error_deg <= WARN_ORIENTATION_ERROR_DEG) {
             out.push(format!(
@@ -588,6 +631,7 @@ impl ContactRunTally {
         let (n, d) = (self.n, record.d.min(6));
         check_len("q", record.q.len(), rows, n)?;
         check_len("qd", record.qd.len(), rows, n)?;
+        check_len("limits", record.limits.len(), rows, n)?;
         for (channel, len) in [("motion_error", record.motion_error.len()), ("force_error", record.force_error.len()), ("f2c", record.f2c.len()), ("drift", record.drift.len()), ("separated", record.separated.len()), ("tipped", record.tipped.len())] {
             check_len(channel, len, rows, 1)?;
         }
@@ -604,7 +648,8 @@ impl ContactRunTally {
                 self.first_separation.get_or_insert(record.t[k]);
             }
             self.tipped += usize::from(record.tipped[k]);
-            self.limits.add(&record.q[k * n..(k + 1) * n], &record.qd[k * n..(k + 1) * n]);
+            let j = k * n..(k + 1) * n;
+            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], &record.limits[j]);
             self.t = record.t[k];
             self.rows += 1;
         }
