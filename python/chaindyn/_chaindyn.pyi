@@ -714,6 +714,31 @@ class SimulationRecord:
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
         ``velocity`` and ``torque``, each an (N12,) int64 array."""
+    def summary(self) -> Dict[str, Union[int, float, str, None]]:
+        """The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+        final values, the same numbers as the core's ``RunSummary`` and the summary that
+        ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
+        ``closure_error`` split into translation and rotation, ``eps - eps_ref`` into force and
+        moment.
+
+        - ``steps`` (int): K, the rows summarised; ``final_time_s`` (s): the last row's time.
+        - ``max_pose_error_m``, ``rms_pose_error_m``, ``final_pose_error_m`` (m): |p_d − p|.
+        - ``max_orientation_error_deg``, ``rms_orientation_error_deg``,
+          ``final_orientation_error_deg`` (deg): |log(R_d Rᵀ)|.
+        - ``max_eps_force_error_n``, ``rms_eps_force_error_n``, ``final_eps_force_error_n`` (N):
+          the force part of |ε − ε_ref|.
+        - ``max_eps_moment_error_nm``, ``rms_eps_moment_error_nm``, ``final_eps_moment_error_nm``
+          (N·m): its moment part.
+        - ``max_eps_ref_force_n`` (N): the peak commanded squeeze, force part of |ε_ref|.
+        - ``max_closure_error_m`` (m), ``max_closure_error_rad`` (rad): the peak closure error.
+        - ``saturated_steps`` (int): rows with a torque clipped at its effort limit;
+          ``saturated_joint`` (int or None): the column of the joint clipped at the most rows,
+          ``saturated_joint_name`` (str or None), ``saturated_joint_steps`` (int).
+        - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+          beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+          joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+          beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+          velocity; 0.0 when no joint was beyond)."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (e.g. for ``numpy.savez(path, **rec.to_dict())``)."""
 
@@ -1185,6 +1210,25 @@ class ContactRecord:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
         ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
         simulator does not clip torques)."""
+    def summary(self) -> Dict[str, Union[int, float, str, None]]:
+        """The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+        final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
+        ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
+        (m along translational freedoms, rad about rotational ones), the force error that of
+        ``force_error`` (N, or N·m for moment coordinates).
+
+        - ``steps`` (int): K, the rows summarised (row 0 the initial state); ``final_time_s`` (s).
+        - ``max_motion_error``, ``rms_motion_error``, ``final_motion_error`` (m, rad).
+        - ``max_force_error``, ``rms_force_error``, ``final_force_error`` (N, N·m).
+        - ``max_force_ref`` (N, N·m): the peak commanded |f₂_d| (``f2c - force_error``).
+        - ``max_drift`` (m, rad): the peak constraint error before projection.
+        - ``separated_steps``, ``tipped_steps`` (int): rows with the contact separated / a face
+          tipped; ``first_separation_s`` (s, or None): the time of the first separated row.
+        - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+          beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+          joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+          beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+          velocity; 0.0 when no joint was beyond)."""
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, _F64]: ...
 

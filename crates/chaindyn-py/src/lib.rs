@@ -54,6 +54,7 @@ mod dual_arm;
 mod errors;
 mod ik;
 mod sim;
+mod summary;
 
 use pyo3::prelude::*;
 

@@ -89,6 +89,8 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 pub struct SimulationRecord {
     #[pyo3(get)]
     dof: usize,
+    /// The run's summary, computed with the plant's joints when the record is made.
+    summary: csim::RunSummary,
     #[pyo3(get)]
     t: Arr1,
     #[pyo3(get)]
@@ -131,12 +133,13 @@ const CHANNELS: [&str; 17] = [
 ];
 
 impl SimulationRecord {
-    pub(crate) fn from_core(py: Python<'_>, r: &Record) -> PyResult<Self> {
+    pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let col = |v: &[f64]| out_vector(py, v).unbind();
         Ok(SimulationRecord {
             dof: r.dof,
+            summary: csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?,
             t: col(&r.t),
             q: rows(&r.q, r.dof)?,
             qd: rows(&r.qd, r.dof)?,
@@ -159,6 +162,33 @@ impl SimulationRecord {
 }
 
 record_methods! { SimulationRecord, CHANNELS, {
+    /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+    /// final values, the same numbers as the core's ``RunSummary`` and the summary that
+    /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
+    /// ``closure_error`` split into translation and rotation, ``eps - eps_ref`` into force and
+    /// moment.
+    ///
+    /// - ``steps`` (int): K, the rows summarised; ``final_time_s`` (s): the last row's time.
+    /// - ``max_pose_error_m``, ``rms_pose_error_m``, ``final_pose_error_m`` (m): |p_d − p|.
+    /// - ``max_orientation_error_deg``, ``rms_orientation_error_deg``,
+    ///   ``final_orientation_error_deg`` (deg): |log(R_d Rᵀ)|.
+    /// - ``max_eps_force_error_n``, ``rms_eps_force_error_n``, ``final_eps_force_error_n`` (N):
+    ///   the force part of |ε − ε_ref|.
+    /// - ``max_eps_moment_error_nm``, ``rms_eps_moment_error_nm``, ``final_eps_moment_error_nm``
+    ///   (N·m): its moment part.
+    /// - ``max_eps_ref_force_n`` (N): the peak commanded squeeze, force part of |ε_ref|.
+    /// - ``max_closure_error_m`` (m), ``max_closure_error_rad`` (rad): the peak closure error.
+    /// - ``saturated_steps`` (int): rows with a torque clipped at its effort limit;
+    ///   ``saturated_joint`` (int or None): the column of the joint clipped at the most rows,
+    ///   ``saturated_joint_name`` (str or None), ``saturated_joint_steps`` (int).
+    /// - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+    ///   beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+    ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+    ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+    ///   velocity; 0.0 when no joint was beyond).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::summary::run_summary(py, &self.summary)
+    }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -189,7 +219,7 @@ pub struct Simulation {
 
 impl Simulation {
     fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, SimulationRecord>> {
-        Bound::new(py, SimulationRecord::from_core(py, self.inner.record())?)
+        Bound::new(py, SimulationRecord::from_core(py, self.inner.record(), self.inner.plant())?)
     }
 }
 
@@ -318,7 +348,7 @@ impl Simulation {
                 Ok(record) => records.push(record),
                 Err((e, None)) => return Err(indexed(py, e.into_py_err(py), "run", "index", i)),
                 Err((e, Some(record))) => {
-                    let record = Bound::new(py, SimulationRecord::from_core(py, &record)?)?;
+                    let record = Bound::new(py, SimulationRecord::from_core(py, &record, &plant)?)?;
                     return Err(indexed(py, simulation_error(py, e, record.into_any()), "run", "index", i));
                 }
             }

@@ -26,6 +26,8 @@ use pyo3::types::PyDict;
 pub(crate) struct ContactRecord {
     #[pyo3(get)]
     d: usize,
+    /// The run's summary, computed with the robot's joints when the record is made.
+    summary: csim::ContactRunSummary,
     #[pyo3(get)]
     t: Arr1,
     #[pyo3(get)]
@@ -66,7 +68,7 @@ const CONTACT_CHANNELS: [&str; 17] =
     ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped", "limits"];
 
 impl ContactRecord {
-    fn from_core(py: Python<'_>, r: &csim::ContactRecord) -> PyResult<Self> {
+    fn from_core(py: Python<'_>, r: &csim::ContactRecord, robot: &chaindyn::Model) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
@@ -76,6 +78,7 @@ impl ContactRecord {
         let d = r.d;
         Ok(ContactRecord {
             d,
+            summary: csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?,
             t: out_vector(py, &r.t).unbind(),
             q: rows(&r.q, r.n)?,
             qd: rows(&r.qd, r.n)?,
@@ -98,6 +101,27 @@ impl ContactRecord {
 }
 
 record_methods! { ContactRecord, CONTACT_CHANNELS, {
+    /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+    /// final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
+    /// ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
+    /// (m along translational freedoms, rad about rotational ones), the force error that of
+    /// ``force_error`` (N, or N·m for moment coordinates).
+    ///
+    /// - ``steps`` (int): K, the rows summarised (row 0 the initial state); ``final_time_s`` (s).
+    /// - ``max_motion_error``, ``rms_motion_error``, ``final_motion_error`` (m, rad).
+    /// - ``max_force_error``, ``rms_force_error``, ``final_force_error`` (N, N·m).
+    /// - ``max_force_ref`` (N, N·m): the peak commanded |f₂_d| (``f2c - force_error``).
+    /// - ``max_drift`` (m, rad): the peak constraint error before projection.
+    /// - ``separated_steps``, ``tipped_steps`` (int): rows with the contact separated / a face
+    ///   tipped; ``first_separation_s`` (s, or None): the time of the first separated row.
+    /// - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+    ///   beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+    ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+    ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+    ///   velocity; 0.0 when no joint was beyond).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::summary::contact_summary(py, &self.summary)
+    }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
     /// simulator does not clip torques).
@@ -120,7 +144,7 @@ pub(crate) struct ContactSimulation {
 
 impl ContactSimulation {
     pub(crate) fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
-        Bound::new(py, ContactRecord::from_core(py, self.inner.record())?)
+        Bound::new(py, ContactRecord::from_core(py, self.inner.record(), self.inner.robot())?)
     }
 }
 
