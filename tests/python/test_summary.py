@@ -1,0 +1,206 @@
+"""Run summaries from Python: ``SimulationRecord.summary()`` and ``ContactRecord.summary()``
+against a numpy recomputation from the record's arrays (joint limits read from the URDF), the
+documented keys, and ``chaindyn.cli.run`` with ``--strict`` (exit 3 on the too-fast example,
+its log complete and readable with the mcap package; 0 on the default scenario)."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import chaindyn
+import chaindyn.cli
+import twopandas
+from test_contact_sim import SEED, TOOL_DOWN, ik, panda
+from test_contact import PLATE, homogeneous
+
+ROOT = Path(__file__).resolve().parents[2]
+N = 14
+
+DUAL_KEYS = {
+    "steps", "final_time_s",
+    "max_pose_error_m", "rms_pose_error_m", "final_pose_error_m",
+    "max_orientation_error_deg", "rms_orientation_error_deg", "final_orientation_error_deg",
+    "max_eps_force_error_n", "rms_eps_force_error_n", "final_eps_force_error_n",
+    "max_eps_moment_error_nm", "rms_eps_moment_error_nm", "final_eps_moment_error_nm",
+    "max_eps_ref_force_n", "max_closure_error_m", "max_closure_error_rad",
+    "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
+} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")}
+
+CONTACT_KEYS = {
+    "steps", "final_time_s",
+    "max_motion_error", "rms_motion_error", "final_motion_error",
+    "max_force_error", "rms_force_error", "final_force_error",
+    "max_force_ref", "max_drift", "separated_steps", "tipped_steps", "first_separation_s",
+} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")}
+
+
+def velocity_limits(names):
+    """The URDF velocity limits of the Panda's joints `names` (inf where none)."""
+    root = ET.parse(ROOT / "models" / "panda.urdf").getroot()
+    by_name = {}
+    for j in root.iter("joint"):
+        lim = j.find("limit")
+        v = float(lim.get("velocity", "0")) if lim is not None else 0.0
+        by_name[j.get("name")] = v if v > 0 else math.inf
+    return np.array([by_name[n] for n in names])
+
+
+def mrl(x):
+    return x.max(), math.sqrt(np.mean(x ** 2)), x[-1]
+
+
+def close(a, b):
+    assert a == pytest.approx(b, rel=1e-12, abs=1e-300)
+
+
+def check_limits(s, prefix, flags, bit, excess):
+    beyond = (flags & bit) != 0
+    assert s[f"{prefix}_steps"] == int(beyond.any(axis=1).sum())
+    per_joint = beyond.sum(axis=0)
+    if not beyond.any():
+        assert s[f"{prefix}_joint"] is None and s[f"{prefix}_joint_name"] is None
+        assert s[f"{prefix}_joint_steps"] == 0 and s[f"{prefix}_excess"] == 0.0
+        return None
+    worst_excess = np.where(beyond, excess, -np.inf).max(axis=0)
+    worst = int(np.argmax(np.where(per_joint > 0, worst_excess, -np.inf)))
+    assert s[f"{prefix}_joint"] == worst
+    assert s[f"{prefix}_joint_steps"] == per_joint[worst]
+    close(s[f"{prefix}_excess"], worst_excess[worst])
+    return worst
+
+
+def check_dual(rec):
+    s = rec.summary()
+    assert set(s) == DUAL_KEYS
+    assert s["steps"] == len(rec) and s["final_time_s"] == rec.t[-1]
+    e, d, c = rec.pose_error, rec.eps - rec.eps_ref, rec.closure_error
+    for name, x in [
+        ("pose_error_m", np.linalg.norm(e[:, :3], axis=1)),
+        ("orientation_error_deg", np.degrees(np.linalg.norm(e[:, 3:], axis=1))),
+        ("eps_force_error_n", np.linalg.norm(d[:, :3], axis=1)),
+        ("eps_moment_error_nm", np.linalg.norm(d[:, 3:], axis=1)),
+    ]:
+        m, r, f = mrl(x)
+        close(s[f"max_{name}"], m)
+        close(s[f"rms_{name}"], r)
+        close(s[f"final_{name}"], f)
+    close(s["max_eps_ref_force_n"], np.linalg.norm(rec.eps_ref[:, :3], axis=1).max())
+    close(s["max_closure_error_m"], np.linalg.norm(c[:, :3], axis=1).max())
+    close(s["max_closure_error_rad"], np.linalg.norm(c[:, 3:], axis=1).max())
+    assert s["saturated_steps"] == int((rec.saturated > 0).sum())
+    arm = twopandas.panda(0.0, 0.0)  # both arms are this Panda (names and limits)
+    names = arm.joint_names * 2
+    lower, upper = (np.tile(x, 2) for x in arm.joint_limits)
+    vel = velocity_limits(names)
+    worst = check_limits(s, "position_limit", rec.limits, 1, np.maximum(rec.q - upper, lower - rec.q))
+    if worst is not None:
+        assert s["position_limit_joint_name"] == names[worst]
+    worst = check_limits(s, "velocity_limit", rec.limits, 2, np.abs(rec.qd) - vel)
+    if worst is not None:
+        assert s["velocity_limit_joint_name"] == names[worst]
+    clipped = ((rec.limits & 4) != 0).sum(axis=0)
+    if clipped.any():
+        assert s["saturated_joint"] == int(np.argmax(clipped)) and s["saturated_joint_steps"] == clipped.max()
+        assert s["saturated_joint_name"] == names[s["saturated_joint"]]
+    else:
+        assert s["saturated_joint"] is None
+    return s
+
+
+def lift(duration, move=None):
+    plant = twopandas.system(0.5)
+    q0 = twopandas.q0()
+    start = plant.terms(q0, np.zeros(N)).object_pose
+    target = start.copy()
+    if move is None:
+        target[2, 3] += 0.2
+        pose = chaindyn.PoseReference.minimum_jerk(start, target, 0.0, 2.0)
+    else:
+        target[0, 3] += move
+        pose = chaindyn.PoseReference.minimum_jerk(start, target, 0.0, 0.1)
+    g = twopandas.grasps()
+    ctrl = chaindyn.DecoupledController(plant, "object", q0=q0, pose=pose,
+                                        eps=chaindyn.WrenchReference.squeeze(g[0][:3, 3], g[1][:3, 3], 20.0))
+    sim = chaindyn.Simulation(plant, ctrl, dt=1e-3)
+    try:
+        rec = sim.run(duration)
+    except chaindyn.SimulationError as e:
+        rec = e.record
+    return plant, rec
+
+
+def test_a_gentle_lift_summary_matches_numpy():
+    plant, rec = lift(0.5)
+    s = check_dual(rec)
+    assert 0 < s["max_pose_error_m"] < 1e-3 and s["saturated_steps"] == 0
+    assert s["position_limit_steps"] == 0 and s["velocity_limit_steps"] == 0
+
+
+def test_a_move_too_fast_summary_matches_numpy_and_names_the_worst_joint():
+    plant, rec = lift(0.4, move=0.5)
+    s = check_dual(rec)
+    assert s["saturated_steps"] > 0 and s["velocity_limit_steps"] > 0 and s["max_pose_error_m"] > 0.05
+    assert isinstance(s["velocity_limit_joint_name"], str) and s["velocity_limit_excess"] > 0
+
+
+def test_every_key_is_documented_with_its_unit():
+    for cls, keys in [(chaindyn.SimulationRecord, DUAL_KEYS), (chaindyn.ContactRecord, CONTACT_KEYS)]:
+        doc = cls.summary.__doc__
+        for k in keys:
+            documented = f"``{k}``" in doc or any(f"``{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x)) \
+                or any(f"``X_{k[len(x) + 1:]}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x))
+            assert documented, f"{cls.__name__}.summary: `{k}` not in its docstring"
+
+
+def test_a_contact_summary_matches_numpy_with_separations():
+    """The table of test_contact_sim's separation test: the force ramps through zero and the run
+    goes on bilaterally from step 167."""
+    arm = panda()
+    X = homogeneous(TOOL_DOWN, PLATE)
+    q0 = ik(arm, X, SEED)
+    table = chaindyn.Environment.fixed(homogeneous(p=PLATE))
+    ctrl = chaindyn.HybridController(X, [10.0, 0.0, 0.0], kp=400.0, kd=40.0, force_rate=[-20.0, 0.0, 0.0])
+    sim = chaindyn.ContactSimulation(arm, table, chaindyn.Contact.face(), ctrl, q0, dt=3e-3,
+                                     on_separation="bilateral", posture=(q0, 20.0, 5.0))
+    rec = sim.run(0.9)
+    s = rec.summary()
+    assert set(s) == CONTACT_KEYS
+    assert s["steps"] == len(rec) == 301 and s["final_time_s"] == rec.t[-1]
+    for name, x in [("motion_error", np.linalg.norm(rec.motion_error, axis=1)),
+                    ("force_error", np.linalg.norm(rec.force_error, axis=1))]:
+        m, r, f = mrl(x)
+        close(s[f"max_{name}"], m)
+        close(s[f"rms_{name}"], r)
+        close(s[f"final_{name}"], f)
+    close(s["max_force_ref"], np.linalg.norm(rec.f2c - rec.force_error, axis=1).max())
+    close(s["max_drift"], rec.drift.max())
+    assert s["separated_steps"] == int(rec.separated.sum()) == 301 - 167
+    assert s["tipped_steps"] == int(rec.tipped.sum())
+    assert s["first_separation_s"] == rec.t[167]
+    lower, upper = arm.joint_limits
+    check_limits(s, "position_limit", rec.limits, 1, np.maximum(rec.q - upper, lower - rec.q))
+    check_limits(s, "velocity_limit", rec.limits, 2, np.abs(rec.qd) - velocity_limits(arm.joint_names))
+
+
+def test_cli_run_strict_exits_3_on_the_too_fast_example_with_a_complete_log(tmp_path):
+    from mcap.reader import make_reader
+
+    out = tmp_path / "fast.mcap"
+    code = chaindyn.cli.run(["simulate", str(ROOT / "examples" / "too_fast.toml"), "--out", str(out), "--strict", "--quiet"])
+    assert code == 3
+    assert out.exists() and not (tmp_path / "fast.mcap.partial").exists()
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "a finished, indexed log"
+        counts = {}
+        for _, channel, _ in reader.iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert counts["/arm1/joint_states"] == 100
+    assert chaindyn.read_log(out).recovered is None
+    assert chaindyn.cli.run(["simulate", "--out", str(tmp_path / "default.mcap"), "--strict", "--quiet"]) == 0
