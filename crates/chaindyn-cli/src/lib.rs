@@ -449,8 +449,11 @@ pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Resu
 /// What the command line says about a finished run: the summary block (one line per topic,
 /// with units), the warnings (without their `warning: ` prefix) and the failed checks.
 pub struct Report {
+    /// The summary block, one line per topic (printed indented on stdout).
     pub lines: Vec<String>,
+    /// What went wrong (each printed as `warning: …` on stderr).
     pub warnings: Vec<String>,
+    /// The checks of the scenario's `[checks]` table (or the defaults) that the run failed.
     pub failures: Vec<chaindyn::sim::CheckFailure>,
 }
 
