@@ -132,7 +132,7 @@ impl LimitTally {
     fn report(&self, joints: &[JointInfo]) -> LimitReport {
         let mut worst: Option<usize> = None;
         for i in 0..self.steps.len() {
-            if self.steps[i] > 0 && worst.is_none_or(|w| self.excess[i] > self.excess[w]) {
+            if self.steps[i] > 0 && worst.map_or(true, |w| self.excess[i] > self.excess[w]) {
                 worst = Some(i);
             }
         }
@@ -148,7 +148,7 @@ impl LimitTally {
     fn most_flagged(&self, joints: &[JointInfo]) -> Option<ClippedJoint> {
         let mut best: Option<usize> = None;
         for i in 0..self.steps.len() {
-            if self.steps[i] > 0 && best.is_none_or(|b| self.steps[i] > self.steps[b]) {
+            if self.steps[i] > 0 && best.map_or(true, |b| self.steps[i] > self.steps[b]) {
                 best = Some(i);
             }
         }
