@@ -364,13 +364,15 @@ fn run_takes_round_duration_over_dt_steps() {
     let ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
     let dt = 3e-3;
     let mut sim = Simulation::new(model, ctrl, SimOptions { dt, ..SimOptions::default() }, &q, &vec![0.0; 14]).unwrap();
+    // K steps in all give K + 1 rows: the start of each step, then the final state (which a
+    // following run does not record again).
     sim.run(dt).unwrap();
-    assert_eq!(sim.record().len(), 1);
+    assert_eq!(sim.record().len(), 2);
     sim.run(7.0 * dt).unwrap();
-    assert_eq!(sim.record().len(), 8);
+    assert_eq!(sim.record().len(), 9);
     // 1.4 steps round to 1, 1.6 to 2.
     sim.run(1.4 * dt).unwrap();
     sim.run(1.6 * dt).unwrap();
-    assert_eq!(sim.record().len(), 11);
+    assert_eq!(sim.record().len(), 12);
     assert!(matches!(sim.run(-dt), Err(SimError::RunLength(_))));
 }

@@ -1,7 +1,7 @@
 //! MCAP logs of a contact run: the robot, the environment and the contact frame on `/tf`, a
 //! scene, joint states, `/contact/force` and `/contact/errors`.
 
-use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, stamp, JointStateMsg, LogSink, LogWriter, Tf, Time, Transforms, V3};
+use crate::log::{arm_entities, arm_transforms, box_entity, copy_into, frame_names, limit_names, stamp, JointStateMsg, LimitArrays, LogSink, LogWriter, Tf, Time, Transforms, V3};
 use crate::pipe::RowSink;
 use chaindyn::contact::Environment;
 use chaindyn::control::Circle;
@@ -19,6 +19,7 @@ pub const CONTACT_TOPICS: &[(&str, &str)] = &[
     ("/environment/joint_states", "sensor_msgs/JointState"),
     ("/contact/force", "chaindyn.ContactForce"),
     ("/contact/errors", "chaindyn.ContactErrors"),
+    ("/limits", "chaindyn.JointLimits"),
 ];
 
 fn contact_topics() -> Vec<(String, &'static str)> {
@@ -40,6 +41,7 @@ pub struct ContactRow {
     force_error: [f64; 6],
     drift: f64,
     separated: bool,
+    limits: Vec<u8>,
 }
 
 impl ContactRow {
@@ -57,6 +59,8 @@ impl ContactRow {
         self.force_error.copy_from_slice(rec.force_error[k].as_slice());
         self.drift = rec.drift[k];
         self.separated = rec.separated[k];
+        self.limits.clear();
+        self.limits.extend_from_slice(rec.limits_row(k));
     }
 }
 
@@ -73,6 +77,9 @@ pub struct ContactLog {
     /// Constraint directions d and the commanded f₂ᶜ.
     d: usize,
     f2_ref: Vec<f64>,
+    /// `/limits`: the robot's joint names and the message's buffers.
+    limit_names: Vec<String>,
+    limit_arrays: LimitArrays,
 }
 
 #[derive(Serialize)]
@@ -118,7 +125,8 @@ impl ContactLog {
         };
         let robot_frames = frame_names(&robot, "robot");
         let d = sim.record().d;
-        Self { log, robot, robot_data, environment, env_data, surface, robot_frames, env_frames, d, f2_ref: f2_ref.to_vec() }
+        let limit_names = limit_names(&[("robot", &robot)]);
+        Self { log, robot, robot_data, environment, env_data, surface, robot_frames, env_frames, d, f2_ref: f2_ref.to_vec(), limit_names, limit_arrays: LimitArrays::default() }
     }
 
     /// The scene (once): the robot's and a passive mechanism's links, the surface as a slab.
@@ -171,7 +179,9 @@ impl ContactLog {
         let me = &r.motion_error[..6 - d];
         let norm = me.iter().map(|x| x * x).sum::<f64>().sqrt();
         let errors = ContactErrorsMsg { timestamp: ts, motion_error: me, force_error: &r.force_error[..d], motion_error_norm: norm, drift: r.drift };
-        self.log.write("/contact/errors", t, &errors)
+        self.log.write("/contact/errors", t, &errors)?;
+        let limits = self.limit_arrays.message(t, &self.limit_names, &r.limits);
+        self.log.write("/limits", t, &limits)
     }
 
     pub fn finish(self) -> Result<(), String> {

@@ -9,7 +9,7 @@ use chaindyn::IkError;
 use chaindyn::kinematics::{inverse, IkOptions, IkWorkspace};
 use chaindyn::contact::{Contact, ContactKind, Environment, PassiveMechanism, RigidBody};
 use chaindyn::control::{Circle, ForceProfile, HybridController, HybridGains, MotionFrame, Posture};
-use chaindyn::sim::{ContactSimOptions, ContactSimulation, OnSeparation};
+use chaindyn::sim::{ContactSimOptions, ContactSimulation, LimitPolicy, OnSeparation};
 use chaindyn::{ArmOptions, Data, SE3};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
@@ -43,6 +43,10 @@ pub struct ContactSimulationSpec {
     /// report it and continue as a bilateral contact.
     #[serde(default = "stop")]
     pub on_separation: String,
+    /// As in two-arm scenarios: `"report"` (default) or `"stop"` at the first row with a joint
+    /// beyond a limit.
+    #[serde(default = "crate::scenario::default_limits")]
+    pub limits: String,
     /// As in two-arm scenarios: the largest number of steps and of logged messages per channel.
     #[serde(default)]
     pub max_steps: Option<u64>,
@@ -182,6 +186,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let (duration, dt) = (sim.duration, sim.dt);
     let mut warnings = Vec::new();
     let on_separation = OnSeparation::parse(&s.simulation.on_separation).map_err(|e| format!("simulation.on_separation: {e}"))?;
+    let limits = LimitPolicy::parse(&s.simulation.limits).map_err(|e| format!("simulation.limits: {e}"))?;
     let r = &s.robot;
     if r.name.is_some() {
         return Err("robot.name: not a key of a contact scenario's robot (it is logged as \"robot\")".into());
@@ -334,7 +339,7 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;
     warnings.extend(gain_warning(dt, posture_kp, posture_kd, "robot.posture_kp/posture_kd"));
     let posture = Some(Posture { q_rest: q0.clone(), kp: posture_kp, kd: posture_kd });
-    let options = ContactSimOptions { dt, on_separation, posture, ..ContactSimOptions::default() };
+    let options = ContactSimOptions { dt, on_separation, posture, limits, ..ContactSimOptions::default() };
     let (nqe, nve) = env.state_len();
     let qe = match &env {
         Environment::FreeBody { .. } => Environment::free_body_state(&env_pose),

@@ -566,19 +566,34 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let every = built.options.dt * built.options.record_every as f64;
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
     let mut stats = DualStats::default();
-    let outcome = scene.and_then(|_| {
-        drive(steps, quiet, || {
-            let stepped = sim.step().map_err(|e| e.to_string());
-            let rec = sim.record();
-            let mut written = Ok(());
-            for k in 0..rec.len() {
-                stats.add(rec, k);
-                if written.is_ok() {
-                    written = log.send(rec.t[k], |row| row.copy_from(rec, k));
-                }
+    // Stream the rows the simulation recorded out to the log, then drop them.
+    let stream = |sim: &mut Simulation<_>, stats: &mut DualStats, log: &mut Feed<_>| {
+        let rec = sim.record();
+        let mut written = Ok(());
+        for k in 0..rec.len() {
+            stats.add(rec, k);
+            if written.is_ok() {
+                written = log.send(rec.t[k], |row: &mut log::DualRow| row.copy_from(rec, k));
             }
-            sim.clear_record();
+        }
+        sim.clear_record();
+        written
+    };
+    let outcome = scene.and_then(|_| {
+        let outcome = drive(steps, quiet, || {
+            let stepped = sim.step().map_err(|e| e.to_string());
+            let written = stream(&mut sim, &mut stats, &mut log);
             (stepped, written, sim.time())
+        })?;
+        if !matches!(outcome, Outcome::Done) {
+            return Ok(outcome);
+        }
+        // The final state: K steps give K + 1 rows.
+        let recorded = sim.record_state().map_err(|e| e.to_string());
+        stream(&mut sim, &mut stats, &mut log)?;
+        Ok(match recorded {
+            Ok(()) => Outcome::Done,
+            Err(e) => Outcome::Failed(e),
         })
     });
     let finished = log.pipe.finish();
@@ -650,7 +665,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
             let mut written = Ok(());
             for k in 0..rec.len() {
                 stats.add(rec, k);
-                if written.is_ok() && recorded.is_multiple_of(log_every) {
+                // The last row of a run that stopped (a limit, a separation) is logged too.
+                let last = stepped.is_err() && k + 1 == rec.len();
+                if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
                     written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
                 recorded += 1;

@@ -174,6 +174,42 @@ struct TrackingErrorMsg {
     angle_deg: f64,
 }
 
+/// `/limits`: per joint (named `<arm>/<joint>`, in state order), 1 where the row is beyond
+/// that limit, else 0.
+#[derive(Serialize)]
+pub(crate) struct LimitsMsg<'a> {
+    timestamp: Time,
+    name: &'a [String],
+    position: &'a [u8],
+    velocity: &'a [u8],
+    torque: &'a [u8],
+}
+
+/// The three 0/1 arrays of `/limits` from a row of flags, in reused buffers.
+#[derive(Default)]
+pub(crate) struct LimitArrays {
+    position: Vec<u8>,
+    velocity: Vec<u8>,
+    torque: Vec<u8>,
+}
+
+impl LimitArrays {
+    /// The message at `t` for the flags of one row and the joints `names`.
+    pub(crate) fn message<'a>(&'a mut self, t: f64, names: &'a [String], flags: &[u8]) -> LimitsMsg<'a> {
+        use chaindyn::sim::limits::{POSITION, TORQUE, VELOCITY};
+        for (v, bit) in [(&mut self.position, POSITION), (&mut self.velocity, VELOCITY), (&mut self.torque, TORQUE)] {
+            v.clear();
+            v.extend(flags.iter().map(|f| u8::from(f & bit != 0)));
+        }
+        LimitsMsg { timestamp: stamp(t), name: names, position: &self.position, velocity: &self.velocity, torque: &self.torque }
+    }
+}
+
+/// The joints' names on `/limits`: `<arm>/<joint>` for each arm, in state order.
+pub(crate) fn limit_names(arms: &[(&str, &Model)]) -> Vec<String> {
+    arms.iter().flat_map(|(name, m)| m.joint_names().iter().map(move |j| format!("{name}/{j}"))).collect()
+}
+
 pub(crate) fn v3(v: &[f64]) -> Value {
     json!({"x": v[0], "y": v[1], "z": v[2]})
 }
@@ -307,6 +343,14 @@ pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
                 vec![("timestamp", s_time()), ("motion_error", s_array(s_num())), ("force_error", s_array(s_num())), ("motion_error_norm", s_num()), ("drift", s_num())],
             ),
         ),
+        (
+            "chaindyn.JointLimits",
+            object_schema(
+                "chaindyn.JointLimits",
+                "Joints beyond a limit at this row, 1 or 0 per joint (named <arm>/<joint>, in state order): position outside [lower, upper], |velocity| above the velocity limit, commanded torque clipped to the effort limit",
+                vec![("timestamp", s_time()), ("name", s_array(s_str())), ("position", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1}))), ("velocity", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1}))), ("torque", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1})))],
+            ),
+        ),
         ("chaindyn.Energy", object_schema("chaindyn.Energy", "Total mechanical energy of arms and object (J)", vec![("timestamp", s_time()), ("total", s_num())])),
         (
             "chaindyn.TrackingError",
@@ -334,6 +378,7 @@ pub const TOPICS: &[(&str, &str)] = &[
     ("/closure_error", "chaindyn.ClosureError"),
     ("/energy", "chaindyn.Energy"),
     ("/tracking_error", "chaindyn.TrackingError"),
+    ("/limits", "chaindyn.JointLimits"),
 ];
 
 /// Topics and their schemas for arms named `names`: `/<name>/joint_states` and
@@ -532,6 +577,7 @@ pub struct DualRow {
     closure_error: [f64; 6],
     energy: f64,
     pose_error: [f64; 6],
+    limits: Vec<u8>,
 }
 
 /// `dst` = `src` without reallocating once `dst` has grown to its length.
@@ -562,6 +608,8 @@ impl DualRow {
         }
         self.c1 = rec.c1[k];
         self.energy = rec.energy[k];
+        self.limits.clear();
+        self.limits.extend_from_slice(rec.limits_row(k));
     }
 }
 
@@ -576,6 +624,9 @@ pub struct RunLog {
     arms: [Model; 2],
     data: [Data; 2],
     box_size: [f64; 3],
+    /// `/limits`: the joints' names and the message's buffers.
+    limit_names: Vec<String>,
+    limit_arrays: LimitArrays,
 }
 
 impl RunLog {
@@ -597,7 +648,8 @@ impl RunLog {
         let frames = [frame_names(&arms[0], &names[0]), frame_names(&arms[1], &names[1])];
         let joint_topics = [format!("/{}/joint_states", names[0]), format!("/{}/joint_states", names[1])];
         let wrench_topics = [format!("/contact_wrench/{}", names[0]), format!("/contact_wrench/{}", names[1])];
-        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]) }
+        let limit_names = limit_names(&[(&names[0], &arms[0]), (&names[1], &arms[1])]);
+        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]), limit_names, limit_arrays: LimitArrays::default() }
     }
 
     fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
@@ -652,7 +704,9 @@ impl RunLog {
         self.log.write("/energy", t, &EnergyMsg { timestamp: ts, total: r.energy })?;
         let pe = &r.pose_error;
         let (pn, an) = (Vector3::new(pe[0], pe[1], pe[2]).norm(), Vector3::new(pe[3], pe[4], pe[5]).norm());
-        self.log.write("/tracking_error", t, &TrackingErrorMsg { timestamp: ts, position: V3::of(&pe[..3]), rotation: V3::of(&pe[3..]), position_norm: pn, angle_deg: an.to_degrees() })
+        self.log.write("/tracking_error", t, &TrackingErrorMsg { timestamp: ts, position: V3::of(&pe[..3]), rotation: V3::of(&pe[3..]), position_norm: pn, angle_deg: an.to_degrees() })?;
+        let limits = self.limit_arrays.message(t, &self.limit_names, &r.limits);
+        self.log.write("/limits", t, &limits)
     }
 
     /// Write the summary and index: the file is complete and valid after this.

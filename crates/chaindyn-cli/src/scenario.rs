@@ -6,7 +6,7 @@ use chaindyn::kinematics::IkOptions;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Integrator, SimOptions};
+use chaindyn::sim::{Integrator, LimitPolicy, SimOptions};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -54,6 +54,10 @@ pub struct SimulationSpec {
     pub log_rate: f64,
     #[serde(default = "yes")]
     pub torque_limits: bool,
+    /// `"report"` (default): flag the rows with a joint beyond a limit (the `/limits` channel);
+    /// `"stop"`: end the run at the first such row, with exit status 1.
+    #[serde(default = "default_limits")]
+    pub limits: String,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
     /// The largest number of steps `duration / dt` accepted (default [`DEFAULT_MAX_STEPS`]).
@@ -76,6 +80,9 @@ fn default_log_rate() -> f64 {
 }
 fn yes() -> bool {
     true
+}
+pub(crate) fn default_limits() -> String {
+    "report".into()
 }
 
 /// A pose as `xyz` (m) and `rpy` (rad, URDF convention).
@@ -769,7 +776,8 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         }
         None => None,
     };
-    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, ..SimOptions::default() };
+    let limits = LimitPolicy::parse(&sim.limits).map_err(|e| format!("simulation.limits: {e}"))?;
+    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, ..SimOptions::default() };
 
     // The controller, with its own model of the object.
     let c = &s.controller;

@@ -32,7 +32,8 @@ fn default_scenario_writes_a_complete_log() {
     assert!(summary.contains("real time") && summary.contains("max closure error"), "{summary}");
     let log = read_log(&out).unwrap();
     for (topic, _) in chaindyn_cli::log::TOPICS {
-        let expect = if *topic == "/scene" { 1 } else { 400 };
+        // 4 s logged at 100 Hz: the state at the start of each logged step, then the final one.
+        let expect = if *topic == "/scene" { 1 } else { 401 };
         let n = log.topics[*topic]["log_time"].data.len();
         assert_eq!(n, expect, "{topic}");
     }

@@ -314,7 +314,8 @@ fn topics_use_the_arm_names() {
     assert!(o.status.success(), "{}", stderr(&o));
     let log = read_log(&out).unwrap();
     for topic in ["/left/joint_states", "/right/joint_states", "/contact_wrench/left", "/contact_wrench/right"] {
-        assert_eq!(log.topics[topic]["log_time"].data.len(), 10, "{topic}");
+        // 0.1 s at 100 Hz: ten steps' rows and the final state's.
+        assert_eq!(log.topics[topic]["log_time"].data.len(), 11, "{topic}");
     }
     for topic in ["/arm1/joint_states", "/arm2/joint_states", "/contact_wrench/arm1", "/contact_wrench/arm2"] {
         assert!(!log.topics.contains_key(topic), "{topic}");

@@ -27,6 +27,14 @@
 //!   `(x, y)` point in the face's axes, m, set only in this case); always `.record`, `.time`,
 //!   `.step`.
 //!
+//! - `LimitError(SimulationError)`: a run with `limits="stop"` reached a recorded row with a
+//!   joint beyond a limit: `.record` (up to and including that row), `.time`, `.step`,
+//!   `.arm` (1 or 2; 0 for the robot of a contact simulation), `.joint` (name), `.kind`
+//!   ("position", "velocity" or "torque"), `.value`, `.limit`.
+//!
+//! An initial state with a joint outside its position limits or beyond its velocity limit is
+//! the caller's choice, so a `ModelError`.
+//!
 //! `ModelError` has two bases, which `create_exception!` cannot express, so the three classes
 //! are made with Python's `type(name, bases, namespace)` when the module is initialised.
 
@@ -47,6 +55,7 @@ static MODEL_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SEPARATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static LIMIT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn new_class<'py>(
     py: Python<'py>,
@@ -109,11 +118,23 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                    None unless tipping).",
                   &["record", "time", "step", "force", "tipping", "center_of_pressure"])
     })?;
+    let limit = LIMIT_ERROR.get_or_try_init(py, || {
+        new_class(py, "LimitError", PyTuple::new(py, [simulation.bind(py).clone()])?,
+                  "A simulation run with limits=\"stop\" ended at the first recorded row with a \
+                   joint beyond a limit (position outside [lower, upper], |q̇| beyond the \
+                   velocity limit, or the commanded torque clipped to the effort limit). The \
+                   message names the time, step, arm, joint, value and limit. Attributes: \
+                   record (up to and including that row), time (float), step (int), arm (1 or \
+                   2; 0 for a contact simulation's robot), joint (str), kind (\"position\", \
+                   \"velocity\" or \"torque\"), value (float), limit (float).",
+                  &["record", "time", "step", "arm", "joint", "kind", "value", "limit"])
+    })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
     m.add("DynamicsError", dynamics.clone_ref(py))?;
     m.add("SimulationError", simulation.clone_ref(py))?;
     m.add("SeparationError", separation.clone_ref(py))?;
+    m.add("LimitError", limit.clone_ref(py))?;
     Ok(())
 }
 
@@ -193,9 +214,11 @@ impl IntoPyErr for ClosedChainError {
 impl IntoPyErr for SimError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         match self {
+            SimError::OutsideLimits { .. } => raise(py, &MODEL_ERROR, self.to_string()),
             SimError::Options(_) => PyValueError::new_err(self.to_string()),
             SimError::ClosedChain { source, .. } => source.into_py_err(py),
             SimError::Diverged { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+            SimError::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
             SimError::RunLength(e) => run_length_error(e),
         }
     }
@@ -206,7 +229,8 @@ impl IntoPyErr for SimError {
 pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -> PyErr {
     let time = match &e {
         SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } => *time,
-        SimError::Options(_) | SimError::RunLength(_) => return e.into_py_err(py),
+        SimError::Limit { violation, time, step } => return limit_error(py, e.to_string(), violation, *time, *step, Some(record)),
+        SimError::Options(_) | SimError::OutsideLimits { .. } | SimError::RunLength(_) => return e.into_py_err(py),
     };
     let err = raise(py, &SIMULATION_ERROR, e.to_string());
     let value = err.value(py);
@@ -251,6 +275,8 @@ impl IntoPyErr for ContactError {
             | E::WristMatrix { .. }
             | E::FeedforwardNeedsSurfaceFrame => raise(py, &MODEL_ERROR, self.to_string()),
             E::Separation { .. } | E::Tipping { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
+            E::OutsideLimits { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            E::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
             E::RunLength(e) => run_length_error(e),
         }
     }
@@ -264,6 +290,7 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
     let (err, ok) = match e {
         // Refused before it started: nothing to attach.
         ContactError::RunLength(e) => return run_length_error(e),
+        ContactError::Limit { ref violation, time, step } => return limit_error(py, e.to_string(), violation, time, step, Some(record)),
         ContactError::Separation { time, step, force } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
@@ -290,6 +317,29 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
             (err, ok)
         }
     };
+    match ok {
+        Ok(()) => err,
+        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
+    }
+}
+
+/// `chaindyn.LimitError` with `message` and the attributes of the violation (`record` if given).
+fn limit_error(py: Python<'_>, message: String, v: &chaindyn::error::JointLimitViolation, time: f64, step: usize, record: Option<Bound<'_, PyAny>>) -> PyErr {
+    let err = raise(py, &LIMIT_ERROR, message);
+    let value = err.value(py);
+    let record = match record {
+        Some(r) => r,
+        None => py.None().into_bound(py),
+    };
+    let ok = value
+        .setattr("record", record)
+        .and(value.setattr("time", time))
+        .and(value.setattr("step", step))
+        .and(value.setattr("arm", v.arm))
+        .and(value.setattr("joint", v.joint.as_str()))
+        .and(value.setattr("kind", v.kind.name()))
+        .and(value.setattr("value", v.value))
+        .and(value.setattr("limit", v.limit));
     match ok {
         Ok(()) => err,
         Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),

@@ -196,7 +196,7 @@ impl Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12))]
+    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -211,6 +211,7 @@ impl Simulation {
         record_every: i64,
         max_closure_error: f64,
         projection_tol: f64,
+        limits: &str,
     ) -> PyResult<Self> {
         let model = plant.model().clone();
         let n = model.dof();
@@ -231,6 +232,7 @@ impl Simulation {
             projection_tol: positive(projection_tol, "projection_tol")?,
             max_closure_error: positive(max_closure_error, "max_closure_error")?,
             record_every: record_every as usize,
+            limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             ..SimOptions::default()
         };
         let q0 = match (q0, &ctrl_q0) {
@@ -299,7 +301,7 @@ impl Simulation {
             }
         };
         // The B records, held at once and stacked, must fit together.
-        let rows = (steps / options.record_every + 1).saturating_mul(b);
+        let rows = (steps / options.record_every + 2).saturating_mul(b);
         RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(run_length_error)?;
         let runs: Vec<usize> = (0..b).collect();
         // A failed run: its error and its record (none if it could not start).
@@ -326,10 +328,25 @@ impl Simulation {
         stacked(py, &records, n)
     }
 
-    /// One step of dt. Raises SimulationError (with `.record`) if it diverges.
+    /// One step of dt: the current state is recorded (unless it already is) and integrated.
+    /// Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop".
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.step())? {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let record = self.record_object(py)?;
+                Err(simulation_error(py, e, record.into_any()))
+            }
+        }
+    }
+
+    /// Record the current state as a run's final row (what `run` ends with): the controller
+    /// is evaluated there once, and the next step applies that torque. After K calls of
+    /// `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop".
+    fn record_state(&mut self, py: Python<'_>) -> PyResult<()> {
+        let sim = &mut self.inner;
+        match detached(py, || sim.record_state())? {
             Ok(()) => Ok(()),
             Err(e) => {
                 let record = self.record_object(py)?;

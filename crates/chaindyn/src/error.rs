@@ -810,6 +810,27 @@ pub enum ContactError {
     /// The constraint-motion feedforward was asked for with a trajectory not in the surface frame.
     #[error("the constraint-motion feedforward needs the trajectory in the surface frame (MotionFrame::Surface)")]
     FeedforwardNeedsSurfaceFrame,
+    /// A joint of the robot's initial state (or of a state given to `set_arm_state`) is
+    /// outside its position limits or beyond its velocity limit: as given, or (`projected`)
+    /// once projected onto the contact.
+    #[error("initial state{}: {violation}", if *projected { " (projected onto the contact)" } else { "" })]
+    OutsideLimits {
+        /// The state that was checked is the projected one, not the one given.
+        projected: bool,
+        /// The joint, the value and the limit.
+        violation: JointLimitViolation,
+    },
+    /// A run with the limit policy "stop" reached a recorded row with a joint beyond a limit
+    /// (the row is recorded).
+    #[error("joint limit reached at t = {time:.6} s (step {step}): {violation}")]
+    Limit {
+        /// Simulated time of the row (s).
+        time: f64,
+        /// The step's index (the row's state is the one after that many steps).
+        step: usize,
+        /// The first joint beyond a limit (lowest index; position before velocity).
+        violation: JointLimitViolation,
+    },
     /// The run was refused before it started because of its length.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),

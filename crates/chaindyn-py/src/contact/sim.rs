@@ -162,6 +162,7 @@ fn sim_setup(
     projection_tol: f64,
     projection_iterations: usize,
     integrator: &str,
+    limits: &str,
 ) -> PyResult<(csim::ContactSimOptions, Vec<f64>, Vec<f64>)> {
     let (nqe, nve) = env.state_len();
     let qe0 = match env_q0 {
@@ -184,14 +185,15 @@ fn sim_setup(
             Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
         }
     };
-    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    let limits = named(csim::LimitPolicy::parse(limits), "limits")?;
+    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator, limits };
     Ok((options, qe0, ve0))
 }
 
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -210,9 +212,10 @@ impl ContactSimulation {
         projection_tol: f64,
         projection_iterations: usize,
         integrator: &str,
+        limits: &str,
     ) -> PyResult<Self> {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
@@ -228,7 +231,7 @@ impl ContactSimulation {
     /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at `q0`, `qd0`; use `flange_reference()` and `set_arm_state()` to start it at the flange
     /// target. Other arguments as for the rigid arm.
     #[staticmethod]
-    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn with_wrist(
         py: Python<'_>,
@@ -252,6 +255,7 @@ impl ContactSimulation {
         projection_tol: f64,
         projection_iterations: usize,
         integrator: &str,
+        limits: &str,
     ) -> PyResult<Self> {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let ee = pose_arg(ee_pose, "ee_pose")?;
@@ -263,7 +267,7 @@ impl ContactSimulation {
             }
             None => ctl::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
         };
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();

@@ -1,6 +1,6 @@
 //! Simulation of the controlled two-arm closed chain.
 
-use super::limits::{JointBounds, TORQUE};
+use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation, LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
 use super::record::Record;
 use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
@@ -35,8 +35,11 @@ pub struct SimOptions {
     pub projection_iterations: usize,
     /// A closure error (before projection) above this means the run diverged.
     pub max_closure_error: f64,
-    /// Record every k-th step (1 = every step).
+    /// Record every k-th step (1 = every step): the rows are the states after 0, k, 2k, …
+    /// steps (a run's final state included when its step count is a multiple of k).
     pub record_every: usize,
+    /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
+    pub limits: LimitPolicy,
 }
 
 impl Default for SimOptions {
@@ -51,6 +54,7 @@ impl Default for SimOptions {
             projection_iterations: 20,
             max_closure_error: 1e-3,
             record_every: 1,
+            limits: LimitPolicy::Report,
         }
     }
 }
@@ -73,6 +77,27 @@ pub enum SimError {
         time: f64,
         /// The failure.
         source: ClosedChainError,
+    },
+    /// With the limit policy [`LimitPolicy::Stop`]: the row of step `step` (recorded) has a
+    /// joint beyond a limit.
+    #[error("joint limit reached at t = {time:.4} s (step {step}): {violation}")]
+    Limit {
+        /// Time of the row (s).
+        time: f64,
+        /// Steps taken before that state.
+        step: usize,
+        /// The first joint beyond a limit (lowest index; position, then velocity, then torque).
+        violation: JointLimitViolation,
+    },
+    /// A joint of the initial state is outside its position limits or beyond its velocity
+    /// limit (from [`Simulation::new`]): as given, or (`projected`) once projected onto the
+    /// closed chain.
+    #[error("initial state{}: {violation}", if *projected { " (projected onto the closed chain)" } else { "" })]
+    OutsideLimits {
+        /// The state that was checked is the projected one, not the one given.
+        projected: bool,
+        /// The arm, the joint, the value and the limit.
+        violation: JointLimitViolation,
     },
     /// An option or the initial state cannot be used (from [`Simulation::new`]).
     #[error("invalid simulation option: {0}")]
@@ -167,8 +192,18 @@ pub struct Simulation<C: Controller> {
     effort: Vec<f64>,
     /// The joints' position and velocity limits.
     bounds: JointBounds,
-    /// The limit flags of the state at the start of the current step.
+    /// The limit flags of the current state (valid once it is evaluated).
     flags: Vec<u8>,
+    /// The controller's commanded torque at the current state, before clipping (valid once
+    /// it is evaluated).
+    tau_commanded: Vec<f64>,
+    /// The current state has been evaluated (controller, clipping, flags, first RK4 stage):
+    /// the next step, or the final row of a run, uses that evaluation.
+    evaluated: bool,
+    /// The step count of the last recorded row, so that no state is recorded twice.
+    last_recorded: Option<usize>,
+    /// The number of joints clipped at the current state (valid once it is evaluated).
+    saturated: u32,
     tau: Vec<f64>,
     tau_applied: Vec<f64>,
     sensors: Option<[Vec6; 2]>,
@@ -212,12 +247,14 @@ impl<C: Controller> Simulation<C> {
             None => joints().map(|j| j.damping).collect(),
         };
         let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
+        check_initial_limits(&plant, q, qd, false)?;
         let mut data = DualArmData::new(&plant);
         let mut q = q.to_vec();
         let mut qd = qd.to_vec();
         project_configuration(&plant, &mut data, &mut q, options.projection_tol, options.initial_projection_iterations)
             .map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         project_velocity(&plant, &mut data, &q, &mut qd).map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
+        check_initial_limits(&plant, &q, &qd, true)?;
         let z = vec![0.0; n];
         Ok(Self {
             data,
@@ -230,6 +267,10 @@ impl<C: Controller> Simulation<C> {
             effort,
             bounds: JointBounds::new(&[plant.arm(0), plant.arm(1)]),
             flags: vec![0; n],
+            tau_commanded: z.clone(),
+            evaluated: false,
+            last_recorded: None,
+            saturated: 0,
             tau: z.clone(),
             tau_applied: z.clone(),
             sensors: None,
@@ -279,9 +320,10 @@ impl<C: Controller> Simulation<C> {
     pub fn record(&self) -> &Record {
         &self.record
     }
-    /// Make room in the record for `steps` more steps, so that stepping allocates nothing.
+    /// Make room in the record for `steps` more steps and the final row, so that stepping
+    /// allocates nothing.
     pub fn reserve(&mut self, steps: usize) {
-        self.record.reserve(steps / self.options.record_every + 1);
+        self.record.reserve(steps / self.options.record_every + 2);
     }
     /// Drop the recorded rows, keeping their capacity: a caller that streams the rows out
     /// (the CLI's log) keeps the record at a few rows however long the run.
@@ -326,11 +368,16 @@ impl<C: Controller> Simulation<C> {
         Ok(())
     }
 
-    /// One step of `options.dt`. Allocates nothing once the record has room
-    /// ([`Record::reserve`]).
-    pub fn step(&mut self) -> Result<(), SimError> {
+    /// Evaluate the current state once: the controller's torque (clipped to the effort
+    /// limits), the limit flags, the first RK4 stage (the plant's accelerations, contact
+    /// wrenches and ε at the state) and the sensor reading of the next call. The next step
+    /// uses this evaluation, so the controller is called once per state.
+    fn evaluate(&mut self) -> Result<(), SimError> {
+        if self.evaluated {
+            return Ok(());
+        }
         let n = self.plant.dof();
-        let (t, h) = (self.t, self.options.dt);
+        let t = self.t;
         let at = |source| SimError::ClosedChain { time: t, source };
         if let Some(c1) = self.controller.c1(t) {
             self.plant.set_c1(c1).map_err(at)?;
@@ -355,38 +402,109 @@ impl<C: Controller> Simulation<C> {
             if !v.is_finite() {
                 return Err(SimError::Diverged { time: t, cause: Divergence::TorqueNotFinite { joint: i, value: v } });
             }
+            self.tau_commanded[i] = v;
             self.tau[i] = v.clamp(-lim, lim);
             let clipped = self.tau[i] != v;
             saturated += u32::from(clipped);
             self.flags[i] = if clipped { TORQUE } else { 0 };
         }
+        self.saturated = saturated;
         self.bounds.flag(&self.q, &self.qd, &mut self.flags);
         // Stage 1 at the current state: also the sensor reading and the record.
         self.acceleration(0, false, true).map_err(at)?;
         self.sensors = Some(self.data.f);
-        if self.steps % self.options.record_every == 0 {
-            let energy = self.energy();
-            let (eps_ref, pose_error) = self.controller.report();
-            let r = &mut self.record;
-            r.t.push(t);
-            r.q.extend_from_slice(&self.q);
-            r.qd.extend_from_slice(&self.qd);
-            r.tau.extend_from_slice(&self.tau_applied);
-            let m = self.data.object_pose.to_homogeneous();
-            r.object_pose.extend(m.transpose().iter());
-            r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
-            r.eps.extend_from_slice(self.data.eps.as_slice());
-            r.eps_ref.extend_from_slice(eps_ref.as_slice());
-            r.f1.extend_from_slice(self.data.f[0].as_slice());
-            r.f2.extend_from_slice(self.data.f[1].as_slice());
-            r.y.extend_from_slice(self.data.y.as_slice());
-            r.c1.push(self.plant.c1());
-            r.energy.push(energy);
-            r.pose_error.extend_from_slice(pose_error.as_slice());
-            r.closure_error.extend_from_slice(self.closure.as_slice());
-            r.saturated.push(saturated);
-            r.limits.extend_from_slice(&self.flags);
+        self.evaluated = true;
+        Ok(())
+    }
+
+    /// Record the evaluated current state as a row (once per state).
+    fn push_row(&mut self) {
+        if self.last_recorded == Some(self.steps) {
+            return;
         }
+        self.last_recorded = Some(self.steps);
+        let energy = self.energy();
+        let (eps_ref, pose_error) = self.controller.report();
+        let r = &mut self.record;
+        r.t.push(self.t);
+        r.q.extend_from_slice(&self.q);
+        r.qd.extend_from_slice(&self.qd);
+        r.tau.extend_from_slice(&self.tau_applied);
+        let m = self.data.object_pose.to_homogeneous();
+        r.object_pose.extend(m.transpose().iter());
+        r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
+        r.eps.extend_from_slice(self.data.eps.as_slice());
+        r.eps_ref.extend_from_slice(eps_ref.as_slice());
+        r.f1.extend_from_slice(self.data.f[0].as_slice());
+        r.f2.extend_from_slice(self.data.f[1].as_slice());
+        r.y.extend_from_slice(self.data.y.as_slice());
+        r.c1.push(self.plant.c1());
+        r.energy.push(energy);
+        r.pose_error.extend_from_slice(pose_error.as_slice());
+        r.closure_error.extend_from_slice(self.closure.as_slice());
+        r.saturated.push(self.saturated);
+        r.limits.extend_from_slice(&self.flags);
+    }
+
+    /// Evaluate the current state (once) and record it if it falls on the `record_every`
+    /// grid; with [`LimitPolicy::Stop`] and a joint beyond a limit, record it in any case and
+    /// stop with [`SimError::Limit`].
+    fn evaluate_and_record(&mut self) -> Result<(), SimError> {
+        self.evaluate()?;
+        let on_grid = self.steps % self.options.record_every == 0;
+        let stop = self.options.limits == LimitPolicy::Stop && self.flags.iter().any(|&f| f != 0);
+        if on_grid || stop {
+            self.push_row();
+        }
+        if stop {
+            return Err(self.limit_error());
+        }
+        Ok(())
+    }
+
+    /// The [`SimError::Limit`] of the current state's first flagged joint (only called when
+    /// one is flagged).
+    #[cold]
+    fn limit_error(&self) -> SimError {
+        let n1 = self.plant.arm(0).dof();
+        // invariant: the caller found a flagged joint; joint 0 is a placeholder never used.
+        let i = self.flags.iter().position(|&f| f != 0).unwrap_or(0);
+        let (arm, j) = if i < n1 { (0, i) } else { (1, i - n1) };
+        let model = self.plant.arm(arm);
+        let joint = &model.joints()[j];
+        let f = self.flags[i];
+        let (kind, value, limit) = if f & POSITION != 0 {
+            let limit = if self.q[i] < joint.lower { joint.lower } else { joint.upper };
+            (LimitKind::Position, self.q[i], limit)
+        } else if f & VELOCITY != 0 {
+            (LimitKind::Velocity, self.qd[i], joint.velocity_limit)
+        } else {
+            (LimitKind::Torque, self.tau_commanded[i], self.effort[i])
+        };
+        let violation = JointLimitViolation { arm: arm + 1, arm_name: arm_name(model), joint: joint.name.clone(), index: i, kind, value, limit };
+        SimError::Limit { time: self.t, step: self.steps, violation }
+    }
+
+    /// Record the current state as the final row of a run: the controller is evaluated
+    /// there (once: the next [`Self::step`] applies that torque) and the row recorded if it
+    /// falls on the `record_every` grid and is not recorded yet. [`Self::run`] ends with it;
+    /// a caller that drives [`Self::step`] itself calls it after its last step, so that a
+    /// run of K steps has K + 1 rows (with `record_every = 1`). Allocates nothing once the
+    /// record has room.
+    pub fn record_state(&mut self) -> Result<(), SimError> {
+        self.evaluate_and_record()
+    }
+
+    /// One step of `options.dt`: the current state is evaluated (unless it already is, as
+    /// after [`Self::record_state`]) and recorded (on the `record_every` grid), then
+    /// integrated and projected. Allocates nothing once the record has room
+    /// ([`Record::reserve`]).
+    pub fn step(&mut self) -> Result<(), SimError> {
+        let n = self.plant.dof();
+        let (t, h) = (self.t, self.options.dt);
+        let at = |source| SimError::ClosedChain { time: t, source };
+        self.evaluate_and_record()?;
+        self.evaluated = false;
         match self.options.integrator {
             Integrator::SemiImplicitEuler => {
                 for i in 0..n {
@@ -440,18 +558,34 @@ impl<C: Controller> Simulation<C> {
         Divergence::StateNotFinite { quantity: "q", index: 0, value: f64::NAN }
     }
 
-    /// Run for `duration` seconds (rounded to whole steps). On failure the record keeps every
-    /// step up to the failing one.
+    /// Run for `duration` seconds (rounded to whole steps), then record the final state
+    /// ([`Self::record_state`]): K steps give K + 1 rows (the state at the start of each
+    /// step, then the final one; with `record_every = k`, the states after 0, k, 2k, … steps).
+    /// A following run starts from that state and reuses its evaluation. On failure the
+    /// record keeps every row up to the failing step; with [`LimitPolicy::Stop`], up to and
+    /// including the row with the joint beyond its limit.
     ///
     /// Refused before any step ([`SimError::RunLength`]): a non-finite or negative duration,
     /// more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past
     /// [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
     pub fn run(&mut self, duration: f64) -> Result<(), SimError> {
         let steps = RunLengthError::steps(duration, self.options.dt)?;
-        self.record.try_reserve(steps / self.options.record_every + 1)?;
+        self.record.try_reserve(steps / self.options.record_every + 2)?;
         for _ in 0..steps {
             self.step()?;
         }
-        Ok(())
+        self.record_state()
     }
+}
+
+/// The first joint of the closed chain's state `(q, q̇)` outside its position limits or beyond
+/// its velocity limit, as [`SimError::OutsideLimits`].
+fn check_initial_limits(plant: &DualArmModel, q: &[f64], qd: &[f64], projected: bool) -> Result<(), SimError> {
+    for i in 0..2 {
+        let (arm, r) = (plant.arm(i), plant.range(i));
+        if let Some(violation) = first_violation(arm, i + 1, &arm_name(arm), r.start, &q[r.clone()], Some(&qd[r])) {
+            return Err(SimError::OutsideLimits { projected, violation });
+        }
+    }
+    Ok(())
 }

@@ -42,7 +42,7 @@ use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Post
 use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
-use super::limits::JointBounds;
+use super::limits::{arm_name, first_violation, JointBounds, LimitKind, LimitPolicy, POSITION};
 use super::record::Channel;
 use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
@@ -85,11 +85,13 @@ pub struct ContactSimOptions {
     pub posture: Option<Posture>,
     /// Integrator.
     pub integrator: Integrator,
+    /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
+    pub limits: LimitPolicy,
 }
 
 impl Default for ContactSimOptions {
     fn default() -> Self {
-        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4 }
+        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4, limits: LimitPolicy::Report }
     }
 }
 
@@ -412,6 +414,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());
         }
+        check_robot_limits(&robot, q, qd, false)?;
         let layout = Layout { n, ne: if wrist.is_some() { 13 } else { 0 }, nqe, nve };
         let len = layout.len();
         let mut x = DVector::zeros(len);
@@ -463,6 +466,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         };
         if sim.plant.options.project {
             project(&sim.plant, &mut sim.work, &mut sim.x)?;
+            sim.check_arm_limits(true)?;
         }
         Ok(sim)
     }
@@ -526,12 +530,24 @@ impl<T: Trajectory> ContactSimulation<T> {
         let l = self.plant.layout;
         crate::algorithms::check_len("q", l.n, q.len());
         crate::algorithms::check_len("qd", l.n, qd.len());
+        check_robot_limits(&self.plant.robot, q, qd, false)?;
+        let before = self.x.clone();
         self.x.as_mut_slice()[l.q()].copy_from_slice(q);
         self.x.as_mut_slice()[l.qd()].copy_from_slice(qd);
         if self.plant.options.project && self.plant.wrist.is_none() {
-            project(&self.plant, &mut self.work, &mut self.x)?;
+            let checked = project(&self.plant, &mut self.work, &mut self.x).and_then(|_| self.check_arm_limits(true));
+            if let Err(e) = checked {
+                self.x = before;
+                return Err(e);
+            }
         }
         Ok(())
+    }
+
+    /// [`check_robot_limits`] of the arm's part of the state.
+    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactError> {
+        let (l, x) = (self.plant.layout, self.x.as_slice());
+        check_robot_limits(&self.plant.robot, &x[l.q()], &x[l.qd()], projected)
     }
 
     /// The flange reference (pose, twist, classical acceleration) that the arm behind the wrist
@@ -677,6 +693,34 @@ impl<T: Trajectory> ContactSimulation<T> {
         }
     }
 
+    /// With [`LimitPolicy::Stop`]: the [`ContactError::Limit`] of the last recorded row if it
+    /// has a joint beyond a limit.
+    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactError> {
+        if self.plant.options.limits != LimitPolicy::Stop {
+            return Ok(());
+        }
+        let flags = &self.record.limits[self.record.limits.len() - self.plant.layout.n..];
+        match flags.iter().position(|&f| f != 0) {
+            None => Ok(()),
+            Some(i) => Err(self.limit_error(info, i, flags[i])),
+        }
+    }
+
+    #[cold]
+    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactError {
+        let (l, x) = (self.plant.layout, self.x.as_slice());
+        let robot = &self.plant.robot;
+        let joint = &robot.joints()[i];
+        let (q, qd) = (x[l.q()][i], x[l.qd()][i]);
+        let (kind, value, limit) = if flag & POSITION != 0 {
+            (LimitKind::Position, q, if q < joint.lower { joint.lower } else { joint.upper })
+        } else {
+            (LimitKind::Velocity, qd, joint.velocity_limit)
+        };
+        let violation = crate::error::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
+        ContactError::Limit { time: info.t, step: info.step, violation }
+    }
+
     /// Run for `duration` seconds, `round(duration / dt)` steps as in
     /// [`crate::sim::Simulation::run`] (the module notes of [`crate::sim`]), recording the
     /// initial state first if the record is empty. Stops at a separation (see the module notes)
@@ -692,13 +736,24 @@ impl<T: Trajectory> ContactSimulation<T> {
             let info = self.evaluate()?;
             self.push(&info);
             self.check_separation(&info)?;
+            self.check_limits(&info)?;
         }
         for _ in 0..steps {
             let info = self.step()?;
             self.push(&info);
             self.check_separation(&info)?;
+            self.check_limits(&info)?;
         }
         Ok(())
+    }
+}
+
+/// The robot's state `(q, q̇)` with a joint outside its position limits or beyond its velocity
+/// limit, as [`ContactError::OutsideLimits`].
+fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactError> {
+    match first_violation(robot, 0, &arm_name(robot), 0, q, Some(qd)) {
+        Some(violation) => Err(ContactError::OutsideLimits { projected, violation }),
+        None => Ok(()),
     }
 }
 

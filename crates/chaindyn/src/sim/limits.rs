@@ -108,3 +108,29 @@ impl JointBounds {
         }
     }
 }
+/// The first joint of `model` (its name given as `arm_name`, `arm` 1 or 2 in a closed chain,
+/// 0 for a single robot) whose position or velocity in `(q, qd)` is beyond its limit,
+/// positions first; `offset` is the index of the arm's first joint in the whole state.
+pub(crate) fn first_violation(model: &Model, arm: usize, arm_name: &str, offset: usize, q: &[f64], qd: Option<&[f64]>) -> Option<JointLimitViolation> {
+    let make = |i: usize, kind, value, limit| JointLimitViolation { arm, arm_name: arm_name.to_string(), joint: model.joints()[i].name.clone(), index: offset + i, kind, value, limit };
+    for (i, j) in model.joints().iter().enumerate() {
+        if q[i] < j.lower {
+            return Some(make(i, LimitKind::Position, q[i], j.lower));
+        }
+        if q[i] > j.upper {
+            return Some(make(i, LimitKind::Position, q[i], j.upper));
+        }
+    }
+    let qd = qd?;
+    for (i, j) in model.joints().iter().enumerate() {
+        if qd[i].abs() > j.velocity_limit {
+            return Some(make(i, LimitKind::Velocity, qd[i], j.velocity_limit));
+        }
+    }
+    None
+}
+
+/// The name a limit error gives an arm: `base_link → tip_link` (as inverse kinematics does).
+pub(crate) fn arm_name(model: &Model) -> String {
+    format!("{} → {}", model.base_link(), model.tip_link())
+}
