@@ -146,6 +146,7 @@ from ._chaindyn import (  # noqa: E402
     ContactSimulation,
     ContactRecord,
     SeparationError,
+    LimitError,
 )
 
 __all__ += [
@@ -163,4 +164,5 @@ __all__ += [
     "ContactSimulation",
     "ContactRecord",
     "SeparationError",
+    "LimitError",
 ]

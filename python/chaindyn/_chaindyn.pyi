@@ -430,10 +430,20 @@ class DualArm:
     def closure_error(self, q: _Vec) -> _F64:
         """(6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
         [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain."""
-    def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50) -> _F64:
+    def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50, within_limits: bool = False) -> _F64:
         """(N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
         until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
-        it does not converge in max_iterations or A* loses rank on the way."""
+        it does not converge in max_iterations or A* loses rank on the way.
+
+        With `within_limits=True`, every joint of the result is within its position limits:
+        the Newton projection of q if it ends within them, else that of q clamped into the
+        limits, else q clamped with one arm held and the other's tool put on its grasp frame by
+        inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
+        joint the projection leaves outside its limits when none of these closes the chain."""
+    def joints_outside_limits(self, q: _Vec) -> List[Tuple[int, str, float, float, float]]:
+        """The joints of q (N12,) outside their position limits, in the order of q: a list of
+        (arm, joint name, value, lower, upper) with arm 1 or 2 (continuous joints have no
+        limits). Empty when every joint is within its limits."""
     def project_velocity(self, q: _Vec, qd: _Vec) -> _F64:
         """(N12,) minimum-norm projection of q̇ onto A* q̇ = 0 at q; a new array. Raises
         DynamicsError if A* has rank < 6."""
@@ -666,9 +676,11 @@ class ZeroTorque:
 
 @final
 class SimulationRecord:
-    """What a simulation recorded: one row per recorded step (K rows), the state at the
-    **start** of that step and what was applied during it. Frozen; world coordinates,
-    6-vectors [linear; angular], float64 arrays except ``saturated``."""
+    """What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+    the state at the **start** of each step with what was applied during it, then the final
+    state with the torque the controller commands there (which the next step applies). With
+    record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
+    6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``."""
 
     dof: int
     """N12."""
@@ -746,6 +758,7 @@ class Simulation:
         record_every: int = 1,
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
+        limits: str = "report",
     ) -> "Simulation":
         """dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
         "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
@@ -754,10 +767,13 @@ class Simulation:
         ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
         record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
         projection above this stops the run. projection_tol: closure tolerance of the
-        projection.
+        projection. limits: "report" (flag the rows with a joint beyond a limit in
+        ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
 
         ValueError naming the argument for a bad option or a controller for another number of
-        joints; DynamicsError if q0 cannot be brought onto the closed chain."""
+        joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
+        projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
+        cannot be brought onto the closed chain."""
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
         record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
@@ -781,7 +797,12 @@ class Simulation:
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
-        """One step of dt (SimulationError as ``run``)."""
+        """One step of dt: the current state is recorded (unless it already is) and integrated.
+        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop"."""
+    def record_state(self) -> None:
+        """Record the current state as a run's final row (what `run` ends with): the controller
+        is evaluated there once, and the next step applies that torque. After K calls of
+        `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop"."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -867,6 +888,23 @@ class SeparationError(SimulationError):
     force: Optional[float]
     tipping: bool
     center_of_pressure: Optional[Tuple[float, float]]
+
+class LimitError(SimulationError):
+    """A simulation run with limits="stop" ended at the first recorded row with a joint
+    beyond a limit (position outside [lower, upper], |q̇| beyond the velocity limit, or the
+    commanded torque clipped to the effort limit). The message names the time, step, arm,
+    joint, value and limit. Attributes: record (up to and including that row), time (float),
+    step (int), arm (1 or 2; 0 for a contact simulation's robot), joint (str), kind
+    ("position", "velocity" or "torque"), value (float), limit (float)."""
+    @property
+    def record(self) -> Union["SimulationRecord", "ContactRecord"]: ...
+    time: float
+    step: int
+    arm: int
+    joint: str
+    kind: str
+    value: float
+    limit: float
 
 @final
 class ChangeOfBasis:
@@ -1125,7 +1163,8 @@ class HybridController:
 
 @final
 class ContactRecord:
-    """What a ContactSimulation recorded, one row per step (K rows; row 0 the initial state)."""
+    """What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
+    then the state after each step (the same convention as SimulationRecord)."""
     @property
     def d(self) -> int: ...
     @property
@@ -1201,12 +1240,16 @@ class ContactSimulation:
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
                  dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
                  posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                 projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
+                 projection_iterations: int = 10, integrator: str = "rk4", limits: str = "report") -> "ContactSimulation":
         """q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
         integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
         on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
-        steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
-        naming the argument; DynamicsError if the initial state cannot be projected."""
+        steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm; limits:
+        "report" (flag the rows with a joint beyond a limit in ``record.limits``) or "stop"
+        (end the run at the first such row, raising LimitError). ValueError naming the
+        argument; ModelError naming the joint, value and limit if q0 or qd0 (as given, or
+        projected) is outside a position limit or beyond a velocity limit; DynamicsError if
+        the initial state cannot be projected."""
     def run(self, duration: float) -> ContactRecord:
         """Advance round(duration / dt) steps with the GIL released; returns the whole record.
         SeparationError (with .record, .time, .step, .force) when the contact separates;
@@ -1223,7 +1266,7 @@ class ContactSimulation:
                    flange_bandwidth: float = 100.0, flange_gains: Optional[_Vec] = None, dt: float = 1e-3,
                    on_separation: str = "stop", project: bool = True,
                    posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                   projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
+                   projection_iterations: int = 10, integrator: str = "rk4", limits: str = "report") -> "ContactSimulation":
         """The compliant-wrist robot: `arm`'s tool frame is the flange F; the end effector (pose
         ee_pose (4, 4), twist ee_twist [ṗ_E; ω_E]) is the contacting body (P = its origin). The
         hybrid law commands the wrench on the end effector; the arm tracks the wrist's flange

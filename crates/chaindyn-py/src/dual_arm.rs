@@ -587,9 +587,17 @@ impl DualArm {
         checked_vector(py, "closure_error", e.as_slice())
     }
 
-    /// Newton projection of q onto the closed chain (a new array).
-    #[pyo3(signature = (q, tol=1e-12, max_iterations=50))]
-    fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: i64) -> PyResult<Vec1<'py>> {
+    /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
+    /// until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
+    /// it does not converge in max_iterations or A* loses rank on the way.
+    ///
+    /// With `within_limits=True`, every joint of the result is within its position limits:
+    /// the Newton projection of q if it ends within them, else that of q clamped into the
+    /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
+    /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
+    /// joint the projection leaves outside its limits when none of these closes the chain.
+    #[pyo3(signature = (q, tol=1e-12, max_iterations=50, within_limits=false))]
+    fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: i64, within_limits: bool) -> PyResult<Vec1<'py>> {
         let mut q = self.q(q)?;
         if !(tol.is_finite() && tol >= 0.0) {
             return Err(PyValueError::new_err(format!("tol: expected a finite value ≥ 0, got {tol}")));
@@ -597,9 +605,24 @@ impl DualArm {
         if max_iterations < 0 {
             return Err(PyValueError::new_err(format!("max_iterations: expected a value ≥ 0, got {max_iterations}")));
         }
-        let (m, d) = (&self.model, &mut self.data);
-        guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations as usize))?;
+        if within_limits {
+            let model = &*self.model;
+            let ws = self.grasp.get_or_insert_with(|| Box::new(chaindyn::closed_chain::GraspWorkspace::new(model)));
+            let d = &mut self.data;
+            guard(py, || model.project_within_limits(d, ws, &mut q, tol, max_iterations as usize))?;
+        } else {
+            let (m, d) = (&self.model, &mut self.data);
+            guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations as usize))?;
+        }
         checked_vector(py, "q", &q)
+    }
+
+    /// The joints of q (N12,) outside their position limits, in the order of q: a list of
+    /// (arm, joint name, value, lower, upper) with arm 1 or 2 (continuous joints have no
+    /// limits). Empty when every joint is within its limits.
+    fn joints_outside_limits(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<(usize, String, f64, f64, f64)>> {
+        let q = self.q(q)?;
+        Ok(self.model.joints_outside_limits(&q).into_iter().map(|o| (o.arm, o.joint, o.value, o.lower, o.upper)).collect())
     }
 
     /// Minimum-norm projection of q̇ onto A* q̇ = 0 at q (a new array).

@@ -611,6 +611,17 @@ pub enum ClosedChainError {
         /// The Newton iterations done.
         iterations: usize,
     },
+    /// No configuration closing the chain within the joint limits was found
+    /// ([`crate::DualArmModel::project_within_limits`]).
+    #[error("no configuration closing the chain within the joint limits{}; the arms' inverse kinematics left a residual of at best {position_error:.3e} m, {orientation_error:.3e} rad", match violation { Some(v) => format!(" (the projection leaves {v})"), None => String::new() })]
+    NoClosureWithinLimits {
+        /// The joint the projection moves (or leaves) outside its limits, if it converged.
+        violation: Option<Box<JointLimitViolation>>,
+        /// The smallest inverse-kinematics position residual (m; ∞ if none was tried).
+        position_error: f64,
+        /// Its orientation residual (rad).
+        orientation_error: f64,
+    },
 }
 
 /// Why a contact computation (Featherstone's model, docs/theory.md §6) cannot be done or continued.

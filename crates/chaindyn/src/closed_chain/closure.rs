@@ -6,7 +6,9 @@ use super::model::{DualArmData, DualArmModel};
 use super::terms::constraint_jacobians;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
-use crate::error::ClosedChainError;
+use super::grasp::GraspWorkspace;
+use crate::error::{ClosedChainError, JointLimitViolation, LimitKind};
+use crate::kinematics::IkOptions;
 use crate::linalg::llt::gram6;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
 use nalgebra::Matrix6;
@@ -129,4 +131,120 @@ pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut 
         qd[j] -= data.a_star.column(j).dot(&y);
     }
     Ok(())
+}
+
+/// A joint outside its position limits ([`DualArmModel::joints_outside_limits`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutsideLimits {
+    /// Which arm: 1 or 2.
+    pub arm: usize,
+    /// The joint's name.
+    pub joint: String,
+    /// The joint's index in `q` (0-based over both arms).
+    pub index: usize,
+    /// Its value (rad or m).
+    pub value: f64,
+    /// Its lower position limit.
+    pub lower: f64,
+    /// Its upper position limit.
+    pub upper: f64,
+}
+
+impl DualArmModel {
+    /// Every joint of `q` (N12) outside its position limits `[lower, upper]`, in the order of
+    /// `q` (continuous joints have none). Allocates the list.
+    #[track_caller]
+    pub fn joints_outside_limits(&self, q: &[f64]) -> Vec<OutsideLimits> {
+        check_len("q", self.dof(), q.len());
+        let mut out = Vec::new();
+        for i in 0..2 {
+            let r = self.range(i);
+            for (j, joint) in self.arm(i).joints().iter().enumerate() {
+                let value = q[r.start + j];
+                if value < joint.lower || value > joint.upper {
+                    out.push(OutsideLimits { arm: i + 1, joint: joint.name.clone(), index: r.start + j, value, lower: joint.lower, upper: joint.upper });
+                }
+            }
+        }
+        out
+    }
+
+    /// The first joint of `q` outside its position limits, as a [`JointLimitViolation`].
+    fn first_outside(&self, q: &[f64]) -> Option<JointLimitViolation> {
+        self.joints_outside_limits(q).into_iter().next().map(|o| {
+            let model = self.arm(o.arm - 1);
+            let limit = if o.value < o.lower { o.lower } else { o.upper };
+            JointLimitViolation { arm: o.arm, arm_name: format!("{} → {}", model.base_link(), model.tip_link()), joint: o.joint, index: o.index, kind: LimitKind::Position, value: o.value, limit }
+        })
+    }
+
+    /// [`project_configuration`] keeping every joint within its position limits. In order,
+    /// the first that closes the chain (`‖e‖ ≤ tol`) within the limits is taken:
+    ///
+    /// 1. the Newton projection of `q`, if it ends within the limits (then the same result as
+    ///    [`project_configuration`]);
+    /// 2. the Newton projection of `q` clamped into the limits, if it ends within them;
+    /// 3. [`DualArmModel::grasp`] (each arm's inverse kinematics, which keeps joints within
+    ///    their limits, seeded at `q` clamped into the limits) at an object pose: the one of
+    ///    the projection of `q` (1.), of the clamped `q` (2.), then the one where arm 1's tool
+    ///    holds the object at the clamped `q`, then arm 2's.
+    ///
+    /// `ws` holds the arms' inverse-kinematics buffers ([`GraspWorkspace::new`]). Returns
+    /// which step gave the result (1, 2 or 3). Error:
+    /// [`ClosedChainError::NoClosureWithinLimits`] naming the joint that the projection of
+    /// `q` moves (or leaves) outside its limits, with the best inverse-kinematics residual;
+    /// a rank-deficient A* on the way. Allocates (copies of `q`, the error).
+    #[track_caller]
+    pub fn project_within_limits(&self, data: &mut DualArmData, ws: &mut GraspWorkspace, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+        check_len("q", self.dof(), q.len());
+        let clamped: Vec<f64> = self.arms().iter().flat_map(|a| a.joints().iter()).zip(q.iter()).map(|(j, &v)| v.clamp(j.lower, j.upper)).collect();
+        let given = q.to_vec();
+        // Object poses to try with the inverse kinematics, best first.
+        let mut poses = Vec::with_capacity(4);
+        // The joint to name if nothing works: where the plain projection takes q.
+        let mut culprit = None;
+        for (attempt, start) in [(1, &given[..]), (2, &clamped[..])] {
+            let mut trial = start.to_vec();
+            match project_configuration(self, data, &mut trial, tol, max_iterations) {
+                Ok(_) => match self.first_outside(&trial) {
+                    None => {
+                        q.copy_from_slice(&trial);
+                        return Ok(attempt);
+                    }
+                    Some(v) => {
+                        culprit.get_or_insert(v);
+                        // The kinematics in `data` are at the projected configuration.
+                        poses.push(data.arms[0].tool_pose * self.object().grasp(0).inverse());
+                    }
+                },
+                Err(ClosedChainError::ProjectionFailed { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        for held in 0..2 {
+            crate::algorithms::forward_kinematics(self.arm(held), &mut data.arms[held], &clamped[self.range(held)]);
+            poses.push(data.arms[held].tool_pose * self.object().grasp(held).inverse());
+        }
+        let options = IkOptions { tol: tol.max(1e-14) / 2.0, ..IkOptions::default() };
+        let mut best = (f64::INFINITY, f64::INFINITY);
+        for pose in &poses {
+            match self.grasp(ws, pose, Some(&clamped), &options) {
+                Ok(sol) => {
+                    let sol = sol.to_vec();
+                    if closure_error(self, data, &sol).norm() <= tol.max(1e-14) && self.first_outside(&sol).is_none() {
+                        q.copy_from_slice(&sol);
+                        return Ok(3);
+                    }
+                }
+                Err(crate::error::GraspError::Unreachable { source: crate::error::IkError::NotFound { position_error, orientation_error, .. }, .. }) => {
+                    if position_error + orientation_error < best.0 + best.1 {
+                        best = (position_error, orientation_error);
+                    }
+                }
+                Err(_) => {}
+            }
+        }
+        let violation = culprit.or_else(|| self.first_outside(q));
+        Err(ClosedChainError::NoClosureWithinLimits { violation: violation.map(Box::new), position_error: best.0, orientation_error: best.1 })
+    }
 }
