@@ -604,19 +604,37 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
-    let outcome = scene.and_then(|_| {
-        drive(steps, quiet, || {
-            let stepped = sim.step().map_err(|e| e.to_string());
-            let rec = sim.record();
-            let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
-            for k in 0..rec.len() {
-                if written.is_ok() && recorded.is_multiple_of(log_every) {
-                    written = log.send(rec.t[k], |row| row.copy_from(rec, k));
-                }
-                recorded += 1;
+    // Stream the rows the simulation recorded (every step's) into the summary and every
+    // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
+    // them.
+    let mut stream = |sim: &mut Simulation<_>, log: &mut Feed<_>, failed: bool| {
+        let rec = sim.record();
+        let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
+        for k in 0..rec.len() {
+            let last = failed && k + 1 == rec.len();
+            if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
+                written = log.send(rec.t[k], |row: &mut log::DualRow| row.copy_from(rec, k));
             }
-            sim.clear_record();
+            recorded += 1;
+        }
+        sim.clear_record();
+        written
+    };
+    let outcome = scene.and_then(|_| {
+        let outcome = drive(steps, quiet, || {
+            let stepped = sim.step().map_err(|e| e.to_string());
+            let written = stream(&mut sim, &mut log, stepped.is_err());
             (stepped, written, sim.time())
+        })?;
+        if !matches!(outcome, Outcome::Done) {
+            return Ok(outcome);
+        }
+        // The final state: K steps give K + 1 rows.
+        let last = sim.record_state().map_err(|e| e.to_string());
+        stream(&mut sim, &mut log, last.is_err())?;
+        Ok(match last {
+            Ok(()) => Outcome::Done,
+            Err(e) => Outcome::Failed(e),
         })
     });
     let finished = log.pipe.finish();
@@ -670,7 +688,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
             let rec = sim.record();
             let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
             for k in 0..rec.len() {
-                if written.is_ok() && recorded.is_multiple_of(log_every) {
+                // The last row of a run that stopped (a limit, a separation) is logged too.
+                let last = stepped.is_err() && k + 1 == rec.len();
+                if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
                     written = log.send(rec.t[k], |row| row.copy_from(rec, k));
                 }
                 recorded += 1;
