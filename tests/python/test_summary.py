@@ -201,6 +201,6 @@ def test_cli_run_strict_exits_3_on_the_too_fast_example_with_a_complete_log(tmp_
         counts = {}
         for _, channel, _ in reader.iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts["/arm1/joint_states"] == 100
+    assert counts["/arm1/joint_states"] == 101  # 100 logged steps and the final state
     assert chaindyn.read_log(out).recovered is None
     assert chaindyn.cli.run(["simulate", "--out", str(tmp_path / "default.mcap"), "--strict", "--quiet"]) == 0

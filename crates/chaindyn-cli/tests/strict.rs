@@ -55,7 +55,7 @@ fn the_default_scenario_passes_strict_with_a_summary_of_peaks_and_no_warning() {
     for needle in ["real time", "pose error:", "max ", "RMS ", "final ", " m, ", " deg", "|ε − ε_ref|", " N·m", "max closure error", " rad", "clipped torque", "beyond a position limit", "beyond a velocity limit"] {
         assert!(s.contains(needle), "`{needle}` not in:\n{s}");
     }
-    assert!(s.contains("0 of 4000 steps with a clipped torque"), "every step is summarised, not only the logged ones:\n{s}");
+    assert!(s.contains("0 of 4001 steps with a clipped torque"), "every step is summarised, not only the logged ones:\n{s}");
     // A short block, not one giant line.
     assert!(s.lines().count() >= 4 && s.lines().all(|l| l.chars().count() < 200), "{s}");
 }
@@ -104,7 +104,7 @@ fn the_too_fast_example_warns_and_exits_3_under_strict_with_a_valid_log() {
     assert!(out.exists() && !dir.path().join("too_fast.mcap.partial").exists());
     let log = read_log(&out).unwrap();
     assert!(log.recovered.is_none(), "a finished log");
-    assert_eq!(log.topics["/arm1/joint_states"]["log_time"].data.len(), 100);
+    assert_eq!(log.topics["/arm1/joint_states"]["log_time"].data.len(), 101, "the 100 logged steps and the final state");
     // Without --strict: the same warnings, exit 0.
     let (o, _) = simulate(dir.path(), "too_fast", &example("too_fast.toml"), &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
