@@ -204,3 +204,17 @@ fn a_bad_checks_table_is_one_line_and_no_log() {
         assert!(!out.exists(), "{name}: no log");
     }
 }
+
+/// A run that stops at a limit (`simulation.limits = "stop"`) is a failure, exit 1, with or
+/// without `--strict`; its summary still names what went wrong.
+#[test]
+fn a_run_stopped_at_a_limit_exits_1_under_strict_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = example("too_fast.toml").replacen("[simulation]\n", "[simulation]\nlimits = \"stop\"\n", 1);
+    let (o, out) = simulate(dir.path(), "stop", &text, &["--strict"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("warning: check failed: "), "{err}");
+    assert!(!err.contains("--strict"), "the failure, not the checks, sets the status: {err}");
+    assert!(read_log(&out).unwrap().recovered.is_none());
+}
