@@ -252,7 +252,7 @@ def test_run_batch_equals_separate_simulations():
     QD0 = np.zeros((3, N))
     QD0[1, 0] = 0.05
     out = sim.run_batch(Q0, 0.03, qd0=QD0)
-    K = 15
+    K = 16   # 30 steps recorded every 2nd: the states after 0, 2, ..., 30 steps
     assert out["t"].shape == (3, K) and out["q"].shape == (3, K, N) and out["object_pose"].shape == (3, K, 4, 4)
     assert out["eps"].shape == (3, K, 6) and out["saturated"].shape == (3, K) and out["saturated"].dtype == np.int64
     assert sim.time == 0.0 and len(sim.record) == 0           # the template does not move

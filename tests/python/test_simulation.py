@@ -54,7 +54,7 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
         eps=_squeeze(20.0))
     sim = chaindyn.Simulation(plant, ctrl, dt=1e-3, integrator="rk4")
     rec = sim.run(3.0)
-    K = 3000
+    K = 3001   # 3000 steps: the state at the start of each, then the final state
     assert sim.time == pytest.approx(3.0, abs=1e-12)
     assert len(rec) == K and rec.dof == N
 
@@ -106,9 +106,10 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
     # The simulation ran its own copy of the controller: the one given is untouched.
     assert ctrl.last is None
     d = sim.controller.last
-    assert d.time == pytest.approx(2.999, abs=1e-9)
+    # The controller's last evaluation is the final state's (the record's last row).
+    assert d.time == pytest.approx(3.0, abs=1e-9)
     np.testing.assert_allclose(d.reference_pose, target, atol=1e-14)
-    assert "Simulation(time=3.0000" in repr(sim) and "steps=3000" in repr(rec)
+    assert "Simulation(time=3.0000" in repr(sim) and "steps=3001" in repr(rec)
 
 
 def test_the_simulations_controller_can_be_replaced_mid_run():
@@ -125,7 +126,7 @@ def test_the_simulations_controller_can_be_replaced_mid_run():
     sim.controller = c   # a copy of c is installed
     c.pose = chaindyn.PoseReference.hold(_start_pose())   # no effect on the simulation
     rec = sim.run(1.5)
-    assert len(rec) == 2000
+    assert len(rec) == 2001
     rose = rec.object_pose[-1][2, 3] - rec.object_pose[0][2, 3]
     assert abs(rose - 0.1) < 1e-3, rose
     assert np.linalg.norm(rec.eps - rec.eps_ref, axis=1).max() < 0.1
@@ -160,7 +161,7 @@ def test_free_closed_chain_conserves_energy():
         sim = chaindyn.Simulation(plant, chaindyn.ZeroTorque(N), integrator=integrator, q0=q0, qd0=qd0,
                                   damping=np.zeros(N), record_every=10)
         rec = sim.run(2.0)
-        assert len(rec) == 200 and sim.integrator == integrator
+        assert len(rec) == 201 and sim.integrator == integrator
         assert not rec.tau.any() and not rec.saturated.any()
         drifts[integrator] = np.abs(rec.energy - rec.energy[0]).max() / rec.energy[0]
         assert rec.energy[0] > 0.01
@@ -271,6 +272,12 @@ def test_bad_options():
         sim.run(-1.0)
     with pytest.raises(ValueError, match="controller: it drives 13 joints"):
         sim.controller = chaindyn.ZeroTorque(13)
-    # A start that cannot be closed is the closed chain's own error.
+    # A start that cannot be closed is the closed chain's own error (a start within the
+    # limits: panda_joint4's range is [-3.0718, -0.0698]).
+    q_in = np.zeros(N)
+    q_in[[3, 10]] = -0.1
     with pytest.raises(chaindyn.DynamicsError):
-        chaindyn.Simulation(plant, ctrl, q0=np.zeros(N), projection_tol=1e-300)
+        chaindyn.Simulation(plant, ctrl, q0=q_in, projection_tol=1e-300)
+    # A start outside the limits is refused, naming the arm, the joint, the value and the limit.
+    with pytest.raises(chaindyn.ModelError, match=r"arm 1 .*'panda_joint4' position 0 is above its upper limit -0.0698"):
+        chaindyn.Simulation(plant, ctrl, q0=np.zeros(N))

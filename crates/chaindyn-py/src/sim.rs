@@ -396,7 +396,7 @@ impl Simulation {
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
         let (ctrl, q0) = controller_arg(controller, self.inner.plant().dof())?;
         self.start.1 = ctrl.clone();
-        self.inner.controller = ctrl;
+        self.inner.set_controller(ctrl);
         self.ctrl_q0 = q0;
         Ok(())
     }

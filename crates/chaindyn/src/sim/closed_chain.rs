@@ -200,6 +200,9 @@ pub struct Simulation<C: Controller> {
     /// The current state has been evaluated (controller, clipping, flags, first RK4 stage):
     /// the next step, or the final row of a run, uses that evaluation.
     evaluated: bool,
+    /// The sensor reading the current state's evaluation was given (restored if the
+    /// evaluation is dropped by [`Simulation::set_controller`]).
+    sensors_evaluated: Option<[Vec6; 2]>,
     /// The step count of the last recorded row, so that no state is recorded twice.
     last_recorded: Option<usize>,
     /// The number of joints clipped at the current state (valid once it is evaluated).
@@ -269,6 +272,7 @@ impl<C: Controller> Simulation<C> {
             flags: vec![0; n],
             tau_commanded: z.clone(),
             evaluated: false,
+            sensors_evaluated: None,
             last_recorded: None,
             saturated: 0,
             tau: z.clone(),
@@ -309,6 +313,24 @@ impl<C: Controller> Simulation<C> {
     /// Switch the integrator for the following steps.
     pub fn set_integrator(&mut self, integrator: Integrator) {
         self.options.integrator = integrator;
+    }
+    /// Install another controller from the current state on: an evaluation of the current
+    /// state by the previous controller (after [`Self::run`] or [`Self::record_state`]) is
+    /// dropped, and so is its row if it is the record's last, so that the next step evaluates
+    /// and records the state with the new controller (each state is recorded once, with the
+    /// torque the next step applies). Assigning the public field `controller` instead keeps
+    /// that evaluation for the next step.
+    pub fn set_controller(&mut self, controller: C) {
+        self.controller = controller;
+        if self.evaluated {
+            self.evaluated = false;
+            self.sensors = self.sensors_evaluated;
+            if self.last_recorded == Some(self.steps) && self.record.t.last() == Some(&self.t) {
+                let rows = self.record.len() - 1;
+                self.record.truncate(rows);
+                self.last_recorded = None;
+            }
+        }
     }
     /// The plant's closed-chain workspace: after a step, the arms' kinematics are at the
     /// projected state and the dynamics results (contact wrenches, ε, …) those of the last RK4
@@ -394,6 +416,7 @@ impl<C: Controller> Simulation<C> {
         }
         self.kinematics_at_q = false;
         let sensors = self.sensors;
+        self.sensors_evaluated = sensors;
         let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors.as_ref(), &self.plant, &self.data.arms).map_err(at)?;
         let mut saturated = 0u32;
         for i in 0..n {

@@ -59,6 +59,8 @@ pub(crate) trait Channel {
     fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError>;
     /// Drop every element, keeping the capacity.
     fn clear_elements(&mut self);
+    /// Keep the first `len` elements.
+    fn truncate_elements(&mut self, len: usize);
 }
 
 impl<T> Channel for Vec<T> {
@@ -73,6 +75,9 @@ impl<T> Channel for Vec<T> {
     }
     fn clear_elements(&mut self) {
         self.clear();
+    }
+    fn truncate_elements(&mut self, len: usize) {
+        self.truncate(len);
     }
 }
 
@@ -140,6 +145,12 @@ impl Record {
             c.try_reserve_elements(steps * w).map_err(oom)?;
         }
         Ok(())
+    }
+    /// Keep the first `rows` rows (fewer rows only).
+    pub fn truncate(&mut self, rows: usize) {
+        for (c, w) in self.channels() {
+            c.truncate_elements(rows * w);
+        }
     }
     /// Row `k` of a 6-wide channel.
     pub fn row6(channel: &[f64], k: usize) -> &[f64] {
