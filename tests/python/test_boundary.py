@@ -173,7 +173,7 @@ def test_record_every_makes_a_long_run_fit():
     sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0),
                               dt=1e-3, record_every=100)
     rec = sim.run(0.5)
-    assert len(rec) == 5
+    assert len(rec) == 6   # the states after 0, 100, ..., 500 steps
 
 
 # --- threads ------------------------------------------------------------------------------
@@ -318,6 +318,7 @@ def _table():
         q=dq, qd=dqd, tau=tau)
     add("DualArm", "closure_error", dual.closure_error, q=dq)
     add("DualArm", "project", dual.project, q=dq)
+    add("DualArm", "joints_outside_limits", dual.joints_outside_limits, q=dq)
     add("DualArm", "project_velocity", dual.project_velocity, q=dq, qd=dqd)
     object_pose = case.arms[0].fk(dq[:case.arms[0].dof]) @ np.linalg.inv(case.obj.grasp_poses[0])
     add("DualArm", "grasp", dual.grasp, object_pose=object_pose, q_seed=dq)

@@ -27,6 +27,7 @@ PER_STEP = [
     "/closure_error",
     "/energy",
     "/tracking_error",
+    "/limits",
 ]
 SCHEMAS = {
     "/tf": "foxglove.FrameTransforms",
@@ -78,14 +79,14 @@ def test_default_run_summary_and_channels(default_log):
     topics, metadata, summary = read_with_mcap(out)
     assert set(PER_STEP) | {"/scene"} == set(topics)
     for topic in PER_STEP:
-        assert len(topics[topic]["messages"]) == 400, topic  # 4 s at 100 Hz
+        assert len(topics[topic]["messages"]) == 401, topic  # 4 s at 100 Hz, and the final state
         assert topics[topic]["encoding"] == "json" and topics[topic]["schema_encoding"] == "jsonschema"
     assert len(topics["/scene"]["messages"]) == 1
     for topic, name in SCHEMAS.items():
         assert topics[topic]["schema"] == name
     # Log time is simulated time.
     times = [t for t, _ in topics["/energy"]["messages"]]
-    assert times[0] == 0.0 and abs(times[-1] - 3.99) < 1e-9
+    assert times[0] == 0.0 and abs(times[-1] - 4.0) < 1e-9
     meta = metadata["chaindyn"]
     assert "[simulation]" in meta["scenario"] and meta["chaindyn_version"] == chaindyn.__version__
     assert meta["git_revision"]
@@ -126,12 +127,12 @@ def test_read_log_matches_the_mcap_package(default_log):
     log = chaindyn.read_log(out)
     assert set(log.topics) == set(topics)
     w = log["/internal_wrench"]
-    assert w["force"].shape == (400, 3) and w["log_time"].shape == (400,)
+    assert w["force"].shape == (401, 3) and w["log_time"].shape == (401,)
     ref = np.array([[m["force"][k] for k in "xyz"] for _, m in topics["/internal_wrench"]["messages"]])
     np.testing.assert_array_equal(w["force"], ref)
     js = log["/arm2/joint_states"]
-    assert js["position"].shape == (400, 7)
-    assert log["/tf"]["transforms.object.rotation"].shape == (400, 4)
+    assert js["position"].shape == (401, 7)
+    assert log["/tf"]["transforms.object.rotation"].shape == (401, 4)
     assert log.schemas["/tf"] == "foxglove.FrameTransforms"
     assert log.metadata["chaindyn"] == metadata["chaindyn"]
     with pytest.raises(ValueError):
@@ -151,7 +152,7 @@ def test_a_log_reads_like_a_mapping_of_topics(default_log):
     # A short repr: one line per topic with its message count, never the data.
     text = repr(log)
     assert text.splitlines()[0] == f"Log({len(topics)} topics)"
-    assert "  /internal_wrench: 400 messages [c1, force, force_ref, timestamp, torque, torque_ref]" in text
+    assert "  /internal_wrench: 401 messages [c1, force, force_ref, timestamp, torque, torque_ref]" in text
     assert "  /scene: 1 message [" in text
     assert len(text) < 3000 and "e+00" not in text
 
@@ -264,4 +265,4 @@ def test_topics_use_the_arm_names(tmp_path):
     topics, _, _ = read_with_mcap(out)
     assert {"/left/joint_states", "/right/joint_states", "/contact_wrench/left", "/contact_wrench/right"} <= set(topics)
     assert not {"/arm1/joint_states", "/contact_wrench/arm2"} & set(topics)
-    assert len(topics["/left/joint_states"]["messages"]) == 10
+    assert len(topics["/left/joint_states"]["messages"]) == 11   # ten steps and the final state
