@@ -713,7 +713,15 @@ fn closed_q0(plant: &DualArmModel, s: &Scenario, names: [&str; 2]) -> Result<Vec
     let mut q0 = Vec::with_capacity(plant.dof());
     for (i, spec) in s.arm.iter().enumerate() {
         match &spec.q0 {
-            Some(q) => q0.extend_from_slice(q),
+            Some(q) => {
+                // Outside its limits: refused as given (before the closing moves it).
+                if q.len() == plant.arm(i).dof() {
+                    if let Some(v) = chaindyn::sim::limits::outside_limits(plant.arm(i), i + 1, q, None) {
+                        return Err(format!("arm[{i}].q0: the initial state of arm \"{}\" is outside the joint limits: {v}", names[i]));
+                    }
+                }
+                q0.extend_from_slice(q)
+            }
             None => {
                 return Err(format!(
                     "arm[{i}].q0: missing: give the initial configuration of arm \"{}\" ({} values: {}), or give object.pose (the object frame's world pose at t = 0) to have it solved",

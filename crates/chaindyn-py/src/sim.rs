@@ -83,8 +83,11 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 
 // --- the record -------------------------------------------------------------------------
 
-/// What a simulation recorded, one row per recorded step (K rows). Frozen; world
-/// coordinates, 6-vectors [linear; angular].
+/// What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+/// the state at the **start** of each step with what was applied during it, then the final
+/// state with the torque the controller commands there (which the next step applies). With
+/// record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
+/// 6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
     #[pyo3(get)]

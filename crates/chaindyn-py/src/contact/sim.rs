@@ -20,8 +20,8 @@ use pyo3::types::PyDict;
 
 // --- the simulation ---------------------------------------------------------------------
 
-/// What a contact simulation recorded, one row per step (K rows; row 0 the initial state).
-/// Frozen; world coordinates, spatial 6-vectors at P.
+/// What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
+/// then the state after each step (the same convention as SimulationRecord).
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactRecord {
     #[pyo3(get)]

@@ -121,8 +121,9 @@ pub struct StepInfo {
     pub separated: bool,
 }
 
-/// Everything recorded, one entry per step (entry 0 is the initial state). Per-step vectors are
-/// stored flat: `q(k)` is `q[k n .. (k + 1) n]`.
+/// Everything recorded: after K steps, K + 1 rows, the initial state then the state after each
+/// step (the convention of both records, [`crate::sim`]). Per-step vectors are stored flat:
+/// `q(k)` is `q[k n .. (k + 1) n]`.
 #[derive(Clone, Debug, Default)]
 pub struct ContactRecord {
     /// Robot joints.

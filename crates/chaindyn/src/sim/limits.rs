@@ -130,6 +130,17 @@ pub(crate) fn first_violation(model: &Model, arm: usize, arm_name: &str, offset:
     None
 }
 
+/// The first joint of `model` whose position in `q` (or velocity in `qd`) is beyond its limit,
+/// as the simulators' constructors report it; `arm` is 1 or 2 for an arm of a closed chain, 0
+/// for a single robot. For front ends that check a state before building a simulation.
+pub fn outside_limits(model: &Model, arm: usize, q: &[f64], qd: Option<&[f64]>) -> Option<JointLimitViolation> {
+    crate::algorithms::check_len("q", model.dof(), q.len());
+    if let Some(qd) = qd {
+        crate::algorithms::check_len("qd", model.dof(), qd.len());
+    }
+    first_violation(model, arm, &arm_name(model), 0, q, qd)
+}
+
 /// The name a limit error gives an arm: `base_link → tip_link` (as inverse kinematics does).
 pub(crate) fn arm_name(model: &Model) -> String {
     format!("{} → {}", model.base_link(), model.tip_link())

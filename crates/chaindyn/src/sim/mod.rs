@@ -13,6 +13,15 @@
 //! ([`crate::RunLengthError::steps`]), so it ends within `dt / 2` of the requested time, a
 //! duration of a whole number of steps gives exactly that number whatever the rounding of
 //! `duration / dt`, and `run(dt)` is one step.
+//!
+//! **One row convention.** Both records ([`Record`], [`ContactRecord`]) hold K + 1 rows after
+//! K steps: row k is the state after k steps (row 0 the initial state, row K the final one).
+//! In the closed chain's record a row also holds what the controller commands at that state
+//! and the plant's response to it (the torque of row k is the one step k + 1 applies); the
+//! final state is evaluated once, recorded at the end of `run`, and that evaluation is reused
+//! by the next step, so the controller is called once per state and a run in pieces records
+//! the same rows as one run. With `record_every = k` (closed chain) the rows are the states
+//! after 0, k, 2k, … steps. Every row carries per-joint limit flags ([`limits`]).
 
 pub mod closed_chain;
 pub mod contact;
