@@ -494,10 +494,20 @@ class DualArm:
     def closure_error(self, q: _Vec) -> _F64:
         """(6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
         [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain."""
-    def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50) -> _F64:
+    def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50, within_limits: bool = False) -> _F64:
         """(N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
         until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
-        it does not converge in max_iterations or A* loses rank on the way."""
+        it does not converge in max_iterations or A* loses rank on the way.
+
+        With `within_limits=True`, every joint of the result is within its position limits:
+        the Newton projection of q if it ends within them, else that of q clamped into the
+        limits, else q clamped with one arm held and the other's tool put on its grasp frame by
+        inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
+        joint the projection leaves outside its limits when none of these closes the chain."""
+    def joints_outside_limits(self, q: _Vec) -> List[Tuple[int, str, float, float, float]]:
+        """The joints of q (N12,) outside their position limits, in the order of q: a list of
+        (arm, joint name, value, lower, upper) with arm 1 or 2 (continuous joints have no
+        limits). Empty when every joint is within its limits."""
     def project_velocity(self, q: _Vec, qd: _Vec) -> _F64:
         """(N12,) minimum-norm projection of q̇ onto A* q̇ = 0 at q; a new array. Raises
         DynamicsError if A* has rank < 6."""
@@ -741,9 +751,11 @@ class ZeroTorque:
 
 @final
 class SimulationRecord:
-    """What a simulation recorded: one row per recorded step (K rows), the state at the
-    **start** of that step and what was applied during it. Frozen; world coordinates,
-    6-vectors [linear; angular], float64 arrays except ``saturated``."""
+    """What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+    the state at the **start** of each step with what was applied during it, then the final
+    state with the torque the controller commands there (which the next step applies). With
+    record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
+    6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``."""
 
     dof: int
     """N12."""
@@ -781,7 +793,38 @@ class SimulationRecord:
     ZeroTorque."""
     saturated: npt.NDArray[np.int64]
     """(K,) number of joints whose command was clipped to its effort limit."""
+    limits: npt.NDArray[np.uint8]
+    """(K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    beyond the velocity limit, 4 = the commanded torque clipped to the effort limit."""
     def __len__(self) -> int: ...
+    def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
+        """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+        ``velocity`` and ``torque``, each an (N12,) int64 array."""
+    def summary(self) -> Dict[str, Union[int, float, str, None]]:
+        """The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+        final values, the same numbers as the core's ``RunSummary`` and the summary that
+        ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
+        ``closure_error`` split into translation and rotation, ``eps - eps_ref`` into force and
+        moment.
+
+        - ``steps`` (int): K, the rows summarised; ``final_time_s`` (s): the last row's time.
+        - ``max_pose_error_m``, ``rms_pose_error_m``, ``final_pose_error_m`` (m): |p_d − p|.
+        - ``max_orientation_error_deg``, ``rms_orientation_error_deg``,
+          ``final_orientation_error_deg`` (deg): |log(R_d Rᵀ)|.
+        - ``max_eps_force_error_n``, ``rms_eps_force_error_n``, ``final_eps_force_error_n`` (N):
+          the force part of |ε − ε_ref|.
+        - ``max_eps_moment_error_nm``, ``rms_eps_moment_error_nm``, ``final_eps_moment_error_nm``
+          (N·m): its moment part.
+        - ``max_eps_ref_force_n`` (N): the peak commanded squeeze, force part of |ε_ref|.
+        - ``max_closure_error_m`` (m), ``max_closure_error_rad`` (rad): the peak closure error.
+        - ``saturated_steps`` (int): rows with a torque clipped at its effort limit;
+          ``saturated_joint`` (int or None): the column of the joint clipped at the most rows,
+          ``saturated_joint_name`` (str or None), ``saturated_joint_steps`` (int).
+        - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+          beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+          joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+          beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+          velocity; 0.0 when no joint was beyond)."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
         ``numpy.savez(path, **rec.to_dict())``)."""
@@ -809,10 +852,13 @@ class Simulation:
     ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
     record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
     projection above this stops the run. projection_tol: closure tolerance of the
-    projection.
+    projection. limits: "report" (flag the rows with a joint beyond a limit in
+    ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
 
     ValueError naming the argument for a bad option or a controller for another number of
-    joints; DynamicsError if q0 cannot be brought onto the closed chain."""
+    joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
+    projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
+    cannot be brought onto the closed chain."""
 
     def __new__(
         cls,
@@ -827,6 +873,7 @@ class Simulation:
         record_every: int = 1,
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
+        limits: str = "report",
     ) -> "Simulation": ...
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -851,7 +898,12 @@ class Simulation:
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
-        """One step of dt. Raises SimulationError (with ``.record``) if it diverges."""
+        """One step of dt: the current state is recorded (unless it already is) and integrated.
+        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop"."""
+    def record_state(self) -> None:
+        """Record the current state as a run's final row (what `run` ends with): the controller
+        is evaluated there once, and the next step applies that torque. After K calls of
+        `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop"."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -940,6 +992,20 @@ class SeparationError(SimulationError):
     force: Optional[float]
     tipping: bool
     center_of_pressure: Optional[Tuple[float, float]]
+
+class LimitError(SimulationError):
+    """A simulation run with limits="stop" ended at the first recorded row with a joint
+    beyond a limit (position outside [lower, upper], |q̇| beyond the velocity limit, or the
+    commanded torque clipped to the effort limit). The message names the time, step, arm,
+    joint, value and limit. Attributes: record (up to and including that row), time (float),
+    step (int), arm (1 or 2; 0 for a contact simulation's robot), joint (str), kind
+    ("position", "velocity" or "torque"), value (float), limit (float)."""
+    step: int
+    arm: int
+    joint: str
+    kind: str
+    value: float
+    limit: float
 
 @final
 class ChangeOfBasis:
@@ -1220,8 +1286,9 @@ class HybridController:
 
 @final
 class ContactRecord:
-    """What a contact simulation recorded, one row per step (K rows; row 0 the initial state).
-    Frozen; world coordinates, spatial 6-vectors at P."""
+    """What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
+    then the state after each step (the same convention as SimulationRecord). Frozen;
+    world coordinates, spatial 6-vectors at P."""
     @property
     def d(self) -> int:
         """d, the number of force coordinates f₂ᶜ."""
@@ -1274,6 +1341,33 @@ class ContactRecord:
     def applied(self) -> _F64:
         """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
         spring-damper wrench for the compliant wrist."""
+    @property
+    def limits(self) -> npt.NDArray[np.uint8]:
+        """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+        beyond the velocity limit (4, torque clipped, is never set here)."""
+    def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
+        """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+        ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
+        simulator does not clip torques)."""
+    def summary(self) -> Dict[str, Union[int, float, str, None]]:
+        """The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+        final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
+        ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
+        (m along translational freedoms, rad about rotational ones), the force error that of
+        ``force_error`` (N, or N·m for moment coordinates).
+
+        - ``steps`` (int): K, the rows summarised (row 0 the initial state); ``final_time_s`` (s).
+        - ``max_motion_error``, ``rms_motion_error``, ``final_motion_error`` (m, rad).
+        - ``max_force_error``, ``rms_force_error``, ``final_force_error`` (N, N·m).
+        - ``max_force_ref`` (N, N·m): the peak commanded |f₂_d| (``f2c - force_error``).
+        - ``max_drift`` (m, rad): the peak constraint error before projection.
+        - ``separated_steps``, ``tipped_steps`` (int): rows with the contact separated / a face
+          tipped; ``first_separation_s`` (s, or None): the time of the first separated row.
+        - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+          beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+          joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+          beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+          velocity; 0.0 when no joint was beyond)."""
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, _F64]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
@@ -1291,14 +1385,18 @@ class ContactSimulation:
     q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
     integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
     on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
-    steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
-    naming the argument; DynamicsError if the initial state cannot be projected."""
+    steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm; limits:
+    "report" (flag the rows with a joint beyond a limit in ``record.limits``) or "stop" (end
+    the run at the first such row, raising LimitError). ValueError naming the argument;
+    ModelError naming the joint, value and limit if q0 or qd0 (as given, or projected) is
+    outside a position limit or beyond a velocity limit; DynamicsError if the initial state
+    cannot be projected."""
 
     def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
                  dt: float = 1e-3, on_separation: str = "stop", project: bool = True,
                  posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                 projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation": ...
+                 projection_iterations: int = 10, integrator: str = "rk4", limits: str = "report") -> "ContactSimulation": ...
     def run(self, duration: float) -> ContactRecord:
         """Advance round(duration / dt) steps with the GIL released; returns the whole record.
         SeparationError (with .record, .time, .step, .force) when the contact separates;
@@ -1316,7 +1414,7 @@ class ContactSimulation:
                    flange_bandwidth: float = 100.0, flange_gains: Optional[_Vec] = None, dt: float = 1e-3,
                    on_separation: str = "stop", project: bool = True,
                    posture: Optional[Tuple[_Vec, float, float]] = None, projection_tol: float = 1e-12,
-                   projection_iterations: int = 10, integrator: str = "rk4") -> "ContactSimulation":
+                   projection_iterations: int = 10, integrator: str = "rk4", limits: str = "report") -> "ContactSimulation":
         """An arm (its tool frame is the flange F) carrying an end effector on the compliant
         ``wrist``; the end effector (pose ``ee_pose`` (4, 4), twist ``ee_twist`` [ṗ_E; ω_E] (6,)) is
         the contacting body. The hybrid law commands the wrench on the end effector; the arm

@@ -6,7 +6,7 @@ use chaindyn::kinematics::IkOptions;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Integrator, SimOptions};
+use chaindyn::sim::{Checks, Integrator, LimitPolicy, SimOptions};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -37,6 +37,55 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     #[serde(default)]
     pub reference: ReferenceSpec,
+    /// Bounds the run must keep (`chaindyn simulate --strict` exits 3 when one fails).
+    #[serde(default)]
+    pub checks: Option<ChecksSpec>,
+}
+
+/// A two-arm scenario's `[checks]` table: bounds on the run's summary
+/// ([`chaindyn::sim::summary::Checks`]).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChecksSpec {
+    /// Peak translational pose error (m).
+    pub max_pose_error: Option<f64>,
+    /// Peak orientation error (deg).
+    pub max_orientation_error: Option<f64>,
+    /// Peak force part of |ε − ε_ref| (N).
+    pub max_eps_error: Option<f64>,
+    /// Peak moment part of |ε − ε_ref| (N·m).
+    pub max_eps_moment_error: Option<f64>,
+    /// Peak translational closure error (m).
+    pub max_closure_error: Option<f64>,
+    /// Peak rotational closure error (rad).
+    pub max_closure_rotation: Option<f64>,
+    /// No joint beyond a position or velocity limit (default true).
+    pub limits: Option<bool>,
+    /// Clipped torques allowed (default true).
+    pub saturation: Option<bool>,
+}
+
+/// A bound of a `[checks]` table: a non-negative number.
+pub(crate) fn check_bound(v: Option<f64>, key: &str) -> Result<Option<f64>, String> {
+    v.map(|x| non_negative(x, &format!("checks.{key}"))).transpose()
+}
+
+impl ChecksSpec {
+    /// The checks, each bound a non-negative number (absent: the defaults).
+    pub fn build(spec: Option<&ChecksSpec>) -> Result<Checks, String> {
+        let Some(c) = spec else { return Ok(Checks::default()) };
+        let d = Checks::default();
+        Ok(Checks {
+            max_pose_error: check_bound(c.max_pose_error, "max_pose_error")?,
+            max_orientation_error: check_bound(c.max_orientation_error, "max_orientation_error")?,
+            max_eps_error: check_bound(c.max_eps_error, "max_eps_error")?,
+            max_eps_moment_error: check_bound(c.max_eps_moment_error, "max_eps_moment_error")?,
+            max_closure_error: check_bound(c.max_closure_error, "max_closure_error")?,
+            max_closure_rotation: check_bound(c.max_closure_rotation, "max_closure_rotation")?,
+            limits: c.limits.unwrap_or(d.limits),
+            saturation: c.saturation.unwrap_or(d.saturation),
+        })
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -51,6 +100,10 @@ pub struct SimulationSpec {
     pub log_rate: f64,
     #[serde(default = "yes")]
     pub torque_limits: bool,
+    /// `"report"` (default): flag the rows with a joint beyond a limit (the `/limits` channel);
+    /// `"stop"`: end the run at the first such row, with exit status 1.
+    #[serde(default = "default_limits")]
+    pub limits: String,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
     /// The largest number of steps `duration / dt` accepted (default [`DEFAULT_MAX_STEPS`]).
@@ -73,6 +126,9 @@ fn default_log_rate() -> f64 {
 }
 fn yes() -> bool {
     true
+}
+pub(crate) fn default_limits() -> String {
+    "report".into()
 }
 
 /// A pose as `xyz` (m) and `rpy` (rad, URDF convention).
@@ -291,6 +347,8 @@ pub struct Built {
     pub steps: usize,
     /// Doubts about the scenario that do not stop it (e.g. a step too large for the gains).
     pub warnings: Vec<String>,
+    /// The `[checks]` table (the defaults without one).
+    pub checks: Checks,
 }
 
 impl ScenarioError {
@@ -705,7 +763,15 @@ fn closed_q0(plant: &DualArmModel, s: &Scenario, names: [&str; 2]) -> Result<Vec
     let mut q0 = Vec::with_capacity(plant.dof());
     for (i, spec) in s.arm.iter().enumerate() {
         match &spec.q0 {
-            Some(q) => q0.extend_from_slice(q),
+            Some(q) => {
+                // Outside its limits: refused as given (before the closing moves it).
+                if q.len() == plant.arm(i).dof() {
+                    if let Some(v) = chaindyn::sim::limits::outside_limits(plant.arm(i), i + 1, q, None) {
+                        return Err(format!("arm[{i}].q0: the initial state of arm \"{}\" is outside the joint limits: {v}", names[i]));
+                    }
+                }
+                q0.extend_from_slice(q)
+            }
             None => {
                 return Err(format!(
                     "arm[{i}].q0: missing: give the initial configuration of arm \"{}\" ({} values: {}), or give object.pose (the object frame's world pose at t = 0) to have it solved",
@@ -739,6 +805,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let (duration, dt, log_rate) = (sim.duration, sim.dt, sim.log_rate);
     let mut warnings = Vec::new();
     let integrator = Integrator::parse(&sim.integrator).map_err(|e| format!("simulation.integrator: {e}"))?;
+    let checks = ChecksSpec::build(s.checks.as_ref())?;
     if s.arm.len() != 2 {
         return Err(format!("arm: expected two [[arm]] tables, got {}", s.arm.len()));
     }
@@ -768,7 +835,8 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         }
         None => None,
     };
-    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, ..SimOptions::default() };
+    let limits = LimitPolicy::parse(&sim.limits).map_err(|e| format!("simulation.limits: {e}"))?;
+    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, ..SimOptions::default() };
 
     // The controller, with its own model of the object.
     let c = &s.controller;
@@ -880,5 +948,6 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         text: text.to_string(),
         steps,
         warnings,
+        checks,
     })
 }

@@ -55,6 +55,7 @@ mod dual_arm;
 mod errors;
 mod ik;
 mod sim;
+mod summary;
 
 use pyo3::prelude::*;
 

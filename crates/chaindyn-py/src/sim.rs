@@ -16,7 +16,7 @@ use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
 use nalgebra::DVector;
-use numpy::{PyArray1, PyArray3, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -83,14 +83,18 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 
 // --- the record -------------------------------------------------------------------------
 
-/// What a simulation recorded: one row per recorded step (K rows), the state at the
-/// **start** of that step and what was applied during it. Frozen; world coordinates,
-/// 6-vectors [linear; angular], float64 arrays except ``saturated``.
+/// What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+/// the state at the **start** of each step with what was applied during it, then the final
+/// state with the torque the controller commands there (which the next step applies). With
+/// record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
+/// 6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
     /// N12.
     #[pyo3(get)]
     dof: usize,
+    /// The run's summary, computed with the plant's joints when the record is made.
+    summary: csim::RunSummary,
     /// (K,) time (s).
     #[pyo3(get)]
     t: Arr1,
@@ -141,20 +145,25 @@ pub struct SimulationRecord {
     /// (K,) number of joints whose command was clipped to its effort limit.
     #[pyo3(get)]
     saturated: Py<PyArray1<i64>>,
+    /// (K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
+    #[pyo3(get)]
+    limits: Py<PyArray2<u8>>,
 }
 
-const CHANNELS: [&str; 16] = [
+const CHANNELS: [&str; 17] = [
     "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated",
+    "closure_error", "energy", "pose_error", "saturated", "limits",
 ];
 
 impl SimulationRecord {
-    pub(crate) fn from_core(py: Python<'_>, r: &Record) -> PyResult<Self> {
+    pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let col = |v: &[f64]| out_vector(py, v).unbind();
         Ok(SimulationRecord {
             dof: r.dof,
+            summary: csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?,
             t: col(&r.t),
             q: rows(&r.q, r.dof)?,
             qd: rows(&r.qd, r.dof)?,
@@ -171,11 +180,44 @@ impl SimulationRecord {
             energy: col(&r.energy),
             pose_error: rows(&r.pose_error, 6)?,
             saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
+            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
         })
     }
 }
 
 record_methods! { SimulationRecord, CHANNELS, {
+    /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+    /// final values, the same numbers as the core's ``RunSummary`` and the summary that
+    /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
+    /// ``closure_error`` split into translation and rotation, ``eps - eps_ref`` into force and
+    /// moment.
+    ///
+    /// - ``steps`` (int): K, the rows summarised; ``final_time_s`` (s): the last row's time.
+    /// - ``max_pose_error_m``, ``rms_pose_error_m``, ``final_pose_error_m`` (m): |p_d − p|.
+    /// - ``max_orientation_error_deg``, ``rms_orientation_error_deg``,
+    ///   ``final_orientation_error_deg`` (deg): |log(R_d Rᵀ)|.
+    /// - ``max_eps_force_error_n``, ``rms_eps_force_error_n``, ``final_eps_force_error_n`` (N):
+    ///   the force part of |ε − ε_ref|.
+    /// - ``max_eps_moment_error_nm``, ``rms_eps_moment_error_nm``, ``final_eps_moment_error_nm``
+    ///   (N·m): its moment part.
+    /// - ``max_eps_ref_force_n`` (N): the peak commanded squeeze, force part of |ε_ref|.
+    /// - ``max_closure_error_m`` (m), ``max_closure_error_rad`` (rad): the peak closure error.
+    /// - ``saturated_steps`` (int): rows with a torque clipped at its effort limit;
+    ///   ``saturated_joint`` (int or None): the column of the joint clipped at the most rows,
+    ///   ``saturated_joint_name`` (str or None), ``saturated_joint_steps`` (int).
+    /// - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+    ///   beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+    ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+    ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+    ///   velocity; 0.0 when no joint was beyond).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::summary::run_summary(py, &self.summary)
+    }
+    /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+    /// ``velocity`` and ``torque``, each an (N12,) int64 array.
+    fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        limit_counts(py, self.limits.bind(py))
+    }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let t = self.t.bind(py).to_vec()?;
         let span = match (t.first(), t.last()) {
@@ -209,10 +251,13 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
 /// record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
 /// projection above this stops the run. projection_tol: closure tolerance of the
-/// projection.
+/// projection. limits: "report" (flag the rows with a joint beyond a limit in
+/// ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
 ///
 /// ValueError naming the argument for a bad option or a controller for another number of
-/// joints; DynamicsError if q0 cannot be brought onto the closed chain.
+/// joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
+/// projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
+/// cannot be brought onto the closed chain.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
     inner: sim::Simulation<Ctrl>,
@@ -224,14 +269,14 @@ pub struct Simulation {
 
 impl Simulation {
     fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, SimulationRecord>> {
-        Bound::new(py, SimulationRecord::from_core(py, self.inner.record())?)
+        Bound::new(py, SimulationRecord::from_core(py, self.inner.record(), self.inner.plant())?)
     }
 }
 
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12))]
+    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -246,6 +291,7 @@ impl Simulation {
         record_every: i64,
         max_closure_error: f64,
         projection_tol: f64,
+        limits: &str,
     ) -> PyResult<Self> {
         let model = plant.model().clone();
         let n = model.dof();
@@ -266,6 +312,7 @@ impl Simulation {
             projection_tol: positive(projection_tol, "projection_tol")?,
             max_closure_error: positive(max_closure_error, "max_closure_error")?,
             record_every: record_every as usize,
+            limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             ..SimOptions::default()
         };
         let q0 = match (q0, &ctrl_q0) {
@@ -341,7 +388,7 @@ impl Simulation {
             }
         };
         // The B records, held at once and stacked, must fit together.
-        let rows = (steps / options.record_every + 1).saturating_mul(b);
+        let rows = (steps / options.record_every + 2).saturating_mul(b);
         RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(run_length_error)?;
         let runs: Vec<usize> = (0..b).collect();
         // A failed run: its error and its record (none if it could not start).
@@ -360,7 +407,7 @@ impl Simulation {
                 Ok(record) => records.push(record),
                 Err((e, None)) => return Err(indexed(py, e.into_py_err(py), "run", "index", i)),
                 Err((e, Some(record))) => {
-                    let record = Bound::new(py, SimulationRecord::from_core(py, &record)?)?;
+                    let record = Bound::new(py, SimulationRecord::from_core(py, &record, &plant)?)?;
                     return Err(indexed(py, simulation_error(py, e, record.into_any()), "run", "index", i));
                 }
             }
@@ -368,10 +415,25 @@ impl Simulation {
         stacked(py, &records, n)
     }
 
-    /// One step of dt. Raises SimulationError (with ``.record``) if it diverges.
+    /// One step of dt: the current state is recorded (unless it already is) and integrated.
+    /// Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop".
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.step())? {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let record = self.record_object(py)?;
+                Err(simulation_error(py, e, record.into_any()))
+            }
+        }
+    }
+
+    /// Record the current state as a run's final row (what `run` ends with): the controller
+    /// is evaluated there once, and the next step applies that torque. After K calls of
+    /// `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop".
+    fn record_state(&mut self, py: Python<'_>) -> PyResult<()> {
+        let sim = &mut self.inner;
+        match detached(py, || sim.record_state())? {
             Ok(()) => Ok(()),
             Err(e) => {
                 let record = self.record_object(py)?;
@@ -421,7 +483,7 @@ impl Simulation {
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
         let (ctrl, q0) = controller_arg(controller, self.inner.plant().dof())?;
         self.start.1 = ctrl.clone();
-        self.inner.controller = ctrl;
+        self.inner.set_controller(ctrl);
         self.ctrl_q0 = q0;
         Ok(())
     }
@@ -459,6 +521,18 @@ impl Simulation {
     }
 }
 
+/// Per-joint counts of the rows of a (K, n) array of limit flags with each flag, as the dict
+/// of `limit_counts()` (keys `position`, `velocity`, `torque`).
+pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>>) -> PyResult<Bound<'py, PyDict>> {
+    let n = flags.shape()[1];
+    let c = csim::LimitCounts::from_flags(&flags.to_vec()?, n);
+    let d = PyDict::new(py);
+    for (name, v) in [("position", &c.position), ("velocity", &c.velocity), ("torque", &c.torque)] {
+        d.set_item(name, PyArray1::from_iter(py, v.iter().map(|&x| x as i64)))?;
+    }
+    Ok(d)
+}
+
 /// A channel of a record.
 type Channel = fn(&Record) -> &Vec<f64>;
 
@@ -490,6 +564,8 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     }
     let saturated = PyArray1::from_iter(py, records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s))));
     d.set_item("saturated", saturated.reshape([b, k])?)?;
+    let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
+    d.set_item("limits", limits.reshape([b, k, n])?)?;
     Ok(d)
 }
 

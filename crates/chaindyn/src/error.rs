@@ -426,6 +426,67 @@ pub enum DynamicsError {
     },
 }
 
+/// Which joint limit a value crosses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitKind {
+    /// The position limits `[lower, upper]` (m or rad).
+    Position,
+    /// The velocity limit, on `|q̇|` (m/s or rad/s).
+    Velocity,
+    /// The effort limit, on the commanded torque (N or N m): the torque was clipped.
+    Torque,
+}
+
+crate::names::named!(LimitKind { Position => "position", Velocity => "velocity", Torque => "torque" });
+
+impl LimitKind {
+    /// The flag bit of this kind in a record's `limits` channel (`crate::sim::limits`).
+    pub fn flag(self) -> u8 {
+        match self {
+            LimitKind::Position => 1,
+            LimitKind::Velocity => 2,
+            LimitKind::Torque => 4,
+        }
+    }
+}
+
+/// A joint beyond one of its limits: which arm and joint, which limit, the value and the limit.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}joint '{joint}' {}", arm_text(*arm, arm_name), limit_text(*kind, *value, *limit))]
+pub struct JointLimitViolation {
+    /// Which arm of a closed chain (1 or 2); 0 for the single robot of a contact simulation.
+    pub arm: usize,
+    /// The arm's name (`base_link → tip_link`).
+    pub arm_name: String,
+    /// The joint's name.
+    pub joint: String,
+    /// The joint's index in the whole state (0-based; over both arms in a closed chain).
+    pub index: usize,
+    /// Which limit.
+    pub kind: LimitKind,
+    /// The value: the position, the velocity, or the commanded torque before clipping.
+    pub value: f64,
+    /// The limit crossed: the lower or upper position limit, the velocity limit, the effort limit.
+    pub limit: f64,
+}
+
+fn arm_text(arm: usize, name: &str) -> String {
+    if arm == 0 {
+        format!("robot '{name}': ")
+    } else {
+        format!("arm {arm} ('{name}'): ")
+    }
+}
+
+fn limit_text(kind: LimitKind, value: f64, limit: f64) -> String {
+    match kind {
+        LimitKind::Position if value < limit => format!("position {value} is below its lower limit {limit}"),
+        LimitKind::Position => format!("position {value} is above its upper limit {limit}"),
+        LimitKind::Velocity => format!("velocity {value} exceeds its velocity limit {limit} in magnitude"),
+        LimitKind::Torque => format!("commanded torque {value} was clipped to its effort limit {limit}"),
+    }
+}
+
 /// Why a two-arm closed chain cannot be built or evaluated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ClosedChainError {
@@ -576,6 +637,17 @@ pub enum ClosedChainError {
         error: f64,
         /// The Newton iterations done.
         iterations: usize,
+    },
+    /// No configuration closing the chain within the joint limits was found
+    /// ([`crate::DualArmModel::project_within_limits`]).
+    #[error("no configuration closing the chain within the joint limits{}; the arms' inverse kinematics left a residual of at best {position_error:.3e} m, {orientation_error:.3e} rad", match violation { Some(v) => format!(" (the projection leaves {v})"), None => String::new() })]
+    NoClosureWithinLimits {
+        /// The joint the projection moves (or leaves) outside its limits, if it converged.
+        violation: Option<Box<JointLimitViolation>>,
+        /// The smallest inverse-kinematics position residual (m; ∞ if none was tried).
+        position_error: f64,
+        /// Its orientation residual (rad).
+        orientation_error: f64,
     },
 }
 
@@ -776,6 +848,27 @@ pub enum ContactError {
     /// The constraint-motion feedforward was asked for with a trajectory not in the surface frame.
     #[error("the constraint-motion feedforward needs the trajectory in the surface frame (MotionFrame::Surface)")]
     FeedforwardNeedsSurfaceFrame,
+    /// A joint of the robot's initial state (or of a state given to `set_arm_state`) is
+    /// outside its position limits or beyond its velocity limit: as given, or (`projected`)
+    /// once projected onto the contact.
+    #[error("initial state{}: {violation}", if *projected { " (projected onto the contact)" } else { "" })]
+    OutsideLimits {
+        /// The state that was checked is the projected one, not the one given.
+        projected: bool,
+        /// The joint, the value and the limit.
+        violation: JointLimitViolation,
+    },
+    /// A run with the limit policy "stop" reached a recorded row with a joint beyond a limit
+    /// (the row is recorded).
+    #[error("joint limit reached at t = {time:.6} s (step {step}): {violation}")]
+    Limit {
+        /// Simulated time of the row (s).
+        time: f64,
+        /// The step's index (the row's state is the one after that many steps).
+        step: usize,
+        /// The first joint beyond a limit (lowest index; position before velocity).
+        violation: JointLimitViolation,
+    },
     /// The run was refused before it started because of its length.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),

@@ -13,20 +13,23 @@ use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 // --- the simulation ---------------------------------------------------------------------
 
-/// What a contact simulation recorded, one row per step (K rows; row 0 the initial state).
-/// Frozen; world coordinates, spatial 6-vectors at P.
+/// What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
+/// then the state after each step (the same convention as SimulationRecord). Frozen;
+/// world coordinates, spatial 6-vectors at P.
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactRecord {
     /// d, the number of force coordinates f₂ᶜ.
     #[pyo3(get)]
     d: usize,
+    /// The run's summary, computed with the robot's joints when the record is made.
+    summary: csim::ContactRunSummary,
     /// (K,)
     #[pyo3(get)]
     t: Arr1,
@@ -76,13 +79,17 @@ pub(crate) struct ContactRecord {
     /// (K,) a face with half-extents tips over at this step.
     #[pyo3(get)]
     tipped: Py<PyArray1<bool>>,
+    /// (K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    /// beyond the velocity limit (4, torque clipped, is never set here).
+    #[pyo3(get)]
+    limits: Py<PyArray2<u8>>,
 }
 
-const CONTACT_CHANNELS: [&str; 16] =
-    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped"];
+const CONTACT_CHANNELS: [&str; 17] =
+    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped", "limits"];
 
 impl ContactRecord {
-    fn from_core(py: Python<'_>, r: &csim::ContactRecord) -> PyResult<Self> {
+    fn from_core(py: Python<'_>, r: &csim::ContactRecord, robot: &chaindyn::Model) -> PyResult<Self> {
         let k = r.len();
         let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
         let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
@@ -92,6 +99,7 @@ impl ContactRecord {
         let d = r.d;
         Ok(ContactRecord {
             d,
+            summary: csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?,
             t: out_vector(py, &r.t).unbind(),
             q: rows(&r.q, r.n)?,
             qd: rows(&r.qd, r.n)?,
@@ -108,11 +116,39 @@ impl ContactRecord {
             f_r: six(&r.f_r, 0, 6)?,
             applied: six(&r.applied, 0, 6)?,
             tipped: PyArray1::from_slice(py, &r.tipped).unbind(),
+            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.n])?.unbind(),
         })
     }
 }
 
 record_methods! { ContactRecord, CONTACT_CHANNELS, {
+    /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
+    /// final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
+    /// ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
+    /// (m along translational freedoms, rad about rotational ones), the force error that of
+    /// ``force_error`` (N, or N·m for moment coordinates).
+    ///
+    /// - ``steps`` (int): K, the rows summarised (row 0 the initial state); ``final_time_s`` (s).
+    /// - ``max_motion_error``, ``rms_motion_error``, ``final_motion_error`` (m, rad).
+    /// - ``max_force_error``, ``rms_force_error``, ``final_force_error`` (N, N·m).
+    /// - ``max_force_ref`` (N, N·m): the peak commanded |f₂_d| (``f2c - force_error``).
+    /// - ``max_drift`` (m, rad): the peak constraint error before projection.
+    /// - ``separated_steps``, ``tipped_steps`` (int): rows with the contact separated / a face
+    ///   tipped; ``first_separation_s`` (s, or None): the time of the first separated row.
+    /// - for ``X`` in ``position_limit``, ``velocity_limit``: ``X_steps`` (int): rows with a joint
+    ///   beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
+    ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
+    ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
+    ///   velocity; 0.0 when no joint was beyond).
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::summary::contact_summary(py, &self.summary)
+    }
+    /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
+    /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
+    /// simulator does not clip torques).
+    fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        crate::sim::limit_counts(py, self.limits.bind(py))
+    }
     fn __repr__(&self, py: Python<'_>) -> String {
         format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
     }
@@ -128,8 +164,12 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 /// q0, qd0 (n,); env_q0 (nq_e,) (required for a free body), env_v0 (nv_e,);
 /// integrator: "rk4" or "euler" (semi-implicit: v += h v̇, then q += h q̇(v));
 /// on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
-/// steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm. ValueError
-/// naming the argument; DynamicsError if the initial state cannot be projected.
+/// steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm; limits:
+/// "report" (flag the rows with a joint beyond a limit in ``record.limits``) or "stop" (end
+/// the run at the first such row, raising LimitError). ValueError naming the argument;
+/// ModelError naming the joint, value and limit if q0 or qd0 (as given, or projected) is
+/// outside a position limit or beyond a velocity limit; DynamicsError if the initial state
+/// cannot be projected.
 #[pyclass(module = "chaindyn")]
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
@@ -138,7 +178,7 @@ pub(crate) struct ContactSimulation {
 
 impl ContactSimulation {
     pub(crate) fn record_object<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, ContactRecord>> {
-        Bound::new(py, ContactRecord::from_core(py, self.inner.record())?)
+        Bound::new(py, ContactRecord::from_core(py, self.inner.record(), self.inner.robot())?)
     }
 }
 
@@ -180,6 +220,7 @@ fn sim_setup(
     projection_tol: f64,
     projection_iterations: usize,
     integrator: &str,
+    limits: &str,
 ) -> PyResult<(csim::ContactSimOptions, Vec<f64>, Vec<f64>)> {
     let (nqe, nve) = env.state_len();
     let qe0 = match env_q0 {
@@ -202,14 +243,15 @@ fn sim_setup(
             Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
         }
     };
-    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator };
+    let limits = named(csim::LimitPolicy::parse(limits), "limits")?;
+    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator, limits };
     Ok((options, qe0, ve0))
 }
 
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -228,9 +270,10 @@ impl ContactSimulation {
         projection_tol: f64,
         projection_iterations: usize,
         integrator: &str,
+        limits: &str,
     ) -> PyResult<Self> {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
@@ -247,7 +290,7 @@ impl ContactSimulation {
     /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
     /// Other arguments as for the rigid arm.
     #[staticmethod]
-    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4"))]
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
     #[allow(clippy::too_many_arguments)]
     fn with_wrist(
         py: Python<'_>,
@@ -271,6 +314,7 @@ impl ContactSimulation {
         projection_tol: f64,
         projection_iterations: usize,
         integrator: &str,
+        limits: &str,
     ) -> PyResult<Self> {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let ee = pose_arg(ee_pose, "ee_pose")?;
@@ -282,7 +326,7 @@ impl ContactSimulation {
             }
             None => ctl::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
         };
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
         let contact = contact.inner.clone();

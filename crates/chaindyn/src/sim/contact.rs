@@ -42,6 +42,8 @@ use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Post
 use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
+use super::limits::{arm_name, first_violation, JointBounds, LimitKind, LimitPolicy, POSITION};
+use super::record::Channel;
 use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
 use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
@@ -83,11 +85,13 @@ pub struct ContactSimOptions {
     pub posture: Option<Posture>,
     /// Integrator.
     pub integrator: Integrator,
+    /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
+    pub limits: LimitPolicy,
 }
 
 impl Default for ContactSimOptions {
     fn default() -> Self {
-        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4 }
+        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4, limits: LimitPolicy::Report }
     }
 }
 
@@ -117,8 +121,9 @@ pub struct StepInfo {
     pub separated: bool,
 }
 
-/// Everything recorded, one entry per step (entry 0 is the initial state). Per-step vectors are
-/// stored flat: `q(k)` is `q[k n .. (k + 1) n]`.
+/// Everything recorded: after K steps, K + 1 rows, the initial state then the state after each
+/// step (the convention of both records, [`crate::sim`]). Per-step vectors are stored flat:
+/// `q(k)` is `q[k n .. (k + 1) n]`.
 #[derive(Clone, Debug, Default)]
 pub struct ContactRecord {
     /// Robot joints.
@@ -163,6 +168,10 @@ pub struct ContactRecord {
     pub separated: Vec<bool>,
     /// A face tips over.
     pub tipped: Vec<bool>,
+    /// Per-joint limit flags, n per step: bits [`super::limits::POSITION`] and
+    /// [`super::limits::VELOCITY`] (this simulator does not clip torques, so
+    /// [`super::limits::TORQUE`] is never set).
+    pub limits: Vec<u8>,
 }
 
 impl ContactRecord {
@@ -186,21 +195,48 @@ impl ContactRecord {
     pub fn ee_pose(&self, k: usize) -> SE3 {
         RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
     }
+    /// Limit flags at row `k` (n wide).
+    pub fn limits_row(&self, k: usize) -> &[u8] {
+        &self.limits[k * self.n..(k + 1) * self.n]
+    }
+    /// Per-joint counts of the rows with each limit flag.
+    pub fn limit_counts(&self) -> super::limits::LimitCounts {
+        super::limits::LimitCounts::from_flags(&self.limits, self.n)
+    }
+    /// Every channel with its row width (the end effector's only with a compliant wrist): the
+    /// one list that `clear`, `row_bytes` and `try_reserve` go through.
+    fn channels(&mut self, wrist: bool) -> [(&mut dyn Channel, usize); 17] {
+        let (n, e) = (self.n, usize::from(wrist));
+        [
+            (&mut self.t, 1),
+            (&mut self.q, n),
+            (&mut self.qd, n),
+            (&mut self.env_q, self.nqe),
+            (&mut self.env_v, self.nve),
+            (&mut self.ee_q, 7 * e),
+            (&mut self.ee_v, 6 * e),
+            (&mut self.fc, 1),
+            (&mut self.f2c, 1),
+            (&mut self.f_r, 1),
+            (&mut self.applied, 1),
+            (&mut self.motion_error, 1),
+            (&mut self.force_error, 1),
+            (&mut self.drift, 1),
+            (&mut self.separated, 1),
+            (&mut self.tipped, 1),
+            (&mut self.limits, n),
+        ]
+    }
     /// Drop every row, keeping the capacity.
     fn clear(&mut self) {
-        for v in [&mut self.t, &mut self.q, &mut self.qd, &mut self.env_q, &mut self.env_v, &mut self.ee_q, &mut self.ee_v, &mut self.drift] {
-            v.clear();
+        for (c, _) in self.channels(true) {
+            c.clear_elements();
         }
-        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
-            v.clear();
-        }
-        self.separated.clear();
-        self.tipped.clear();
     }
     /// Bytes of one row of every channel.
     fn row_bytes(&self, wrist: bool) -> usize {
-        let floats = 1 + 2 * self.n + self.nqe + self.nve + if wrist { 13 } else { 0 } + 1;
-        floats * std::mem::size_of::<f64>() + 6 * std::mem::size_of::<Vec6>() + 2 * std::mem::size_of::<bool>()
+        let mut shape = ContactRecord { n: self.n, nqe: self.nqe, nve: self.nve, d: self.d, ..Default::default() };
+        shape.channels(wrist).iter().map(|(c, w)| w * c.element_bytes()).sum()
     }
     /// Make room for `steps` more rows, so that recording allocates nothing; refused (before
     /// anything is allocated) if the record would grow past [`crate::error::MAX_RECORD_BYTES`],
@@ -209,21 +245,9 @@ impl ContactRecord {
         let row_bytes = self.row_bytes(wrist);
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
-        self.t.try_reserve(steps).map_err(oom)?;
-        self.q.try_reserve(steps * self.n).map_err(oom)?;
-        self.qd.try_reserve(steps * self.n).map_err(oom)?;
-        self.env_q.try_reserve(steps * self.nqe).map_err(oom)?;
-        self.env_v.try_reserve(steps * self.nve).map_err(oom)?;
-        if wrist {
-            self.ee_q.try_reserve(steps * 7).map_err(oom)?;
-            self.ee_v.try_reserve(steps * 6).map_err(oom)?;
+        for (c, w) in self.channels(wrist) {
+            c.try_reserve_elements(steps * w).map_err(oom)?;
         }
-        for v in [&mut self.fc, &mut self.f2c, &mut self.f_r, &mut self.applied, &mut self.motion_error, &mut self.force_error] {
-            v.try_reserve(steps).map_err(oom)?;
-        }
-        self.drift.try_reserve(steps).map_err(oom)?;
-        self.separated.try_reserve(steps).map_err(oom)?;
-        self.tipped.try_reserve(steps).map_err(oom)?;
         Ok(())
     }
 }
@@ -317,6 +341,8 @@ pub struct ContactSimulation<T: Trajectory> {
     record: ContactRecord,
     /// The initial state has been recorded (rows may have been cleared since).
     record_started: bool,
+    /// The robot's position and velocity limits.
+    bounds: JointBounds,
 }
 
 impl<T: Trajectory> ContactSimulation<T> {
@@ -389,6 +415,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());
         }
+        check_robot_limits(&robot, q, qd, false)?;
         let layout = Layout { n, ne: if wrist.is_some() { 13 } else { 0 }, nqe, nve };
         let len = layout.len();
         let mut x = DVector::zeros(len);
@@ -425,6 +452,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         }
         let d = contact.d();
         let record = ContactRecord { n, nqe, nve, d, ..Default::default() };
+        let bounds = JointBounds::new(&[&robot]);
         let mut sim = Self {
             plant: Plant { robot, wrist, env, contact, controller, options, layout },
             work,
@@ -435,9 +463,11 @@ impl<T: Trajectory> ContactSimulation<T> {
             xs: DVector::zeros(len),
             record,
             record_started: false,
+            bounds,
         };
         if sim.plant.options.project {
             project(&sim.plant, &mut sim.work, &mut sim.x)?;
+            sim.check_arm_limits(true)?;
         }
         Ok(sim)
     }
@@ -501,12 +531,24 @@ impl<T: Trajectory> ContactSimulation<T> {
         let l = self.plant.layout;
         crate::algorithms::check_len("q", l.n, q.len());
         crate::algorithms::check_len("qd", l.n, qd.len());
+        check_robot_limits(&self.plant.robot, q, qd, false)?;
+        let before = self.x.clone();
         self.x.as_mut_slice()[l.q()].copy_from_slice(q);
         self.x.as_mut_slice()[l.qd()].copy_from_slice(qd);
         if self.plant.options.project && self.plant.wrist.is_none() {
-            project(&self.plant, &mut self.work, &mut self.x)?;
+            let checked = project(&self.plant, &mut self.work, &mut self.x).and_then(|_| self.check_arm_limits(true));
+            if let Err(e) = checked {
+                self.x = before;
+                return Err(e);
+            }
         }
         Ok(())
+    }
+
+    /// [`check_robot_limits`] of the arm's part of the state.
+    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactError> {
+        let (l, x) = (self.plant.layout, self.x.as_slice());
+        check_robot_limits(&self.plant.robot, &x[l.q()], &x[l.qd()], projected)
     }
 
     /// The flange reference (pose, twist, classical acceleration) that the arm behind the wrist
@@ -632,6 +674,9 @@ impl<T: Trajectory> ContactSimulation<T> {
         r.drift.push(info.drift);
         r.separated.push(info.separated);
         r.tipped.push(matches!(info.unilateral, UnilateralState::Tips { .. }));
+        let start = r.limits.len();
+        r.limits.resize(start + l.n, 0);
+        self.bounds.flag(&x[l.q()], &x[l.qd()], &mut r.limits[start..]);
     }
 
     fn check_separation(&self, info: &StepInfo) -> Result<(), ContactError> {
@@ -649,6 +694,34 @@ impl<T: Trajectory> ContactSimulation<T> {
         }
     }
 
+    /// With [`LimitPolicy::Stop`]: the [`ContactError::Limit`] of the last recorded row if it
+    /// has a joint beyond a limit.
+    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactError> {
+        if self.plant.options.limits != LimitPolicy::Stop {
+            return Ok(());
+        }
+        let flags = &self.record.limits[self.record.limits.len() - self.plant.layout.n..];
+        match flags.iter().position(|&f| f != 0) {
+            None => Ok(()),
+            Some(i) => Err(self.limit_error(info, i, flags[i])),
+        }
+    }
+
+    #[cold]
+    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactError {
+        let (l, x) = (self.plant.layout, self.x.as_slice());
+        let robot = &self.plant.robot;
+        let joint = &robot.joints()[i];
+        let (q, qd) = (x[l.q()][i], x[l.qd()][i]);
+        let (kind, value, limit) = if flag & POSITION != 0 {
+            (LimitKind::Position, q, if q < joint.lower { joint.lower } else { joint.upper })
+        } else {
+            (LimitKind::Velocity, qd, joint.velocity_limit)
+        };
+        let violation = crate::error::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
+        ContactError::Limit { time: info.t, step: info.step, violation }
+    }
+
     /// Run for `duration` seconds, `round(duration / dt)` steps as in
     /// [`crate::sim::Simulation::run`] (the module notes of [`crate::sim`]), recording the
     /// initial state first if the record is empty. Stops at a separation (see the module notes)
@@ -664,13 +737,24 @@ impl<T: Trajectory> ContactSimulation<T> {
             let info = self.evaluate()?;
             self.push(&info);
             self.check_separation(&info)?;
+            self.check_limits(&info)?;
         }
         for _ in 0..steps {
             let info = self.step()?;
             self.push(&info);
             self.check_separation(&info)?;
+            self.check_limits(&info)?;
         }
         Ok(())
+    }
+}
+
+/// The robot's state `(q, q̇)` with a joint outside its position limits or beyond its velocity
+/// limit, as [`ContactError::OutsideLimits`].
+fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactError> {
+    match first_violation(robot, 0, &arm_name(robot), 0, q, Some(qd)) {
+        Some(violation) => Err(ContactError::OutsideLimits { projected, violation }),
+        None => Ok(()),
     }
 }
 
