@@ -57,8 +57,8 @@ Batches for sweeps, in parallel over the cores with the GIL released (``threads=
 >>> arm.forward_dynamics_batch(Q, QD, np.tile(tau, (100, 1))).shape    # also rnea_batch, mass_matrix_batch
 (100, 7)
 >>> runs = chaindyn.Simulation(sys, ctrl, dt=1e-3).run_batch(np.stack([q12, q12]), 0.1)
->>> runs["q"].shape                                 # (B, K, 14)
-(2, 100, 14)
+>>> runs["q"].shape                                 # (B, K + 1, 14) for K steps
+(2, 101, 14)
 
 Logs of the command-line simulator (``chaindyn simulate … --out run.mcap``), read back as
 arrays (``chaindyn.read_log``), and plotted (``chaindyn plot run.mcap``, the ``plot`` extra):
@@ -69,8 +69,8 @@ arrays (``chaindyn.read_log``), and plotted (``chaindyn plot run.mcap``, the ``p
 >>> chaindyn_cli(["simulate", "--out", str(out), "--quiet"])
 0
 >>> log = chaindyn.read_log(out)
->>> log["/internal_wrench"]["force"].shape          # (K, 3)
-(400, 3)
+>>> log["/internal_wrench"]["force"].shape          # (K + 1, 3): 4 s at 100 Hz and the final state
+(401, 3)
 """
 
 from ._chaindyn import (
