@@ -41,6 +41,7 @@ __all__ = [
     "DynamicsError",
     "SimulationError",
     "SeparationError",
+    "LimitError",
     "Arm",
     "RigidObject",
     "DualArm",

@@ -77,17 +77,17 @@ def test_signature_mismatches_are_reported():
         assert isinstance(fn, ast.FunctionDef)
         return stub_params(fn)
 
-    runtime = runtime_params(compiled.DualArm.project)  # (q, tol=1e-12, max_iterations=50)
+    runtime = runtime_params(compiled.DualArm.project)  # (q, tol=1e-12, max_iterations=50, within_limits=False)
     assert runtime is not None
-    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50): ..."), runtime) is None
-    assert compare_signatures("p", params("def project(self, q, tol=..., max_iterations=...): ..."), runtime) is None
-    assert "default" in (compare_signatures("p", params("def project(self, q, tol=1e-9, max_iterations=50): ..."), runtime) or "")
-    assert "parameters differ" in (compare_signatures("p", params("def project(self, q, tolerance=1e-12, max_iterations=50): ..."), runtime) or "")
-    assert compare_signatures("p", params("def project(self, q, tol, max_iterations=50): ..."), runtime) is not None
+    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50, within_limits=False): ..."), runtime) is None
+    assert compare_signatures("p", params("def project(self, q, tol=..., max_iterations=..., within_limits=...): ..."), runtime) is None
+    assert "default" in (compare_signatures("p", params("def project(self, q, tol=1e-9, max_iterations=50, within_limits=False): ..."), runtime) or "")
+    assert "parameters differ" in (compare_signatures("p", params("def project(self, q, tolerance=1e-12, max_iterations=50, within_limits=False): ..."), runtime) or "")
+    assert compare_signatures("p", params("def project(self, q, tol, max_iterations=50, within_limits=False): ..."), runtime) is not None
     # A keyword-only parameter of the stub that the runtime takes by position too.
-    assert "keyword-only" in (compare_signatures("p", params("def project(self, q, *, tol=1e-12, max_iterations=50): ..."), runtime) or "")
+    assert "keyword-only" in (compare_signatures("p", params("def project(self, q, *, tol=1e-12, max_iterations=50, within_limits=False): ..."), runtime) or "")
     # An integer default is not a float default.
-    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50.0): ..."), runtime) is not None
+    assert compare_signatures("p", params("def project(self, q, tol=1e-12, max_iterations=50.0, within_limits=False): ..."), runtime) is not None
 
 
 def test_a_constructor_signature_is_checked_against_the_class():
