@@ -752,11 +752,12 @@ class ZeroTorque:
 
 @final
 class SimulationRecord:
-    """What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+    """What a simulation recorded: a run of S steps has S + 1 rows (with record_every = 1),
     the state at the **start** of each step with what was applied during it, then the final
     state with the torque the controller commands there (which the next step applies). With
-    record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
-    6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``."""
+    record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
+    Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
+    ``saturated`` and ``limits``."""
 
     dof: int
     """N12."""
@@ -903,8 +904,8 @@ class Simulation:
         Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop"."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
-        is evaluated there once, and the next step applies that torque. After K calls of
-        `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop"."""
+        is evaluated there once, and the next step applies that torque. After S calls of
+        `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop"."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -1287,9 +1288,9 @@ class HybridController:
 
 @final
 class ContactRecord:
-    """What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
-    then the state after each step (the same convention as SimulationRecord). Frozen;
-    world coordinates, spatial 6-vectors at P."""
+    """What a ContactSimulation recorded: a run of S steps has S + 1 rows, the initial state
+    then the state after each step (the same convention as SimulationRecord); K below is the
+    number of rows. Frozen; world coordinates, spatial 6-vectors at P."""
     @property
     def d(self) -> int:
         """d, the number of force coordinates f₂ᶜ."""

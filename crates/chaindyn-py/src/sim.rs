@@ -83,11 +83,12 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 
 // --- the record -------------------------------------------------------------------------
 
-/// What a simulation recorded: a run of K steps has K + 1 rows (with record_every = 1),
+/// What a simulation recorded: a run of S steps has S + 1 rows (with record_every = 1),
 /// the state at the **start** of each step with what was applied during it, then the final
 /// state with the torque the controller commands there (which the next step applies). With
-/// record_every = k, the states after 0, k, 2k, … steps. Frozen; world coordinates,
-/// 6-vectors [linear; angular], float64 arrays except ``saturated`` and ``limits``.
+/// record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
+/// Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
+/// ``saturated`` and ``limits``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
     /// N12.
@@ -429,8 +430,8 @@ impl Simulation {
     }
 
     /// Record the current state as a run's final row (what `run` ends with): the controller
-    /// is evaluated there once, and the next step applies that torque. After K calls of
-    /// `step`, this gives the record its K + 1-th row. Raises LimitError with limits="stop".
+    /// is evaluated there once, and the next step applies that torque. After S calls of
+    /// `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop".
     fn record_state(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.record_state())? {

@@ -20,9 +20,9 @@ use pyo3::types::PyDict;
 
 // --- the simulation ---------------------------------------------------------------------
 
-/// What a ContactSimulation recorded: a run of K steps has K + 1 rows, the initial state
-/// then the state after each step (the same convention as SimulationRecord). Frozen;
-/// world coordinates, spatial 6-vectors at P.
+/// What a ContactSimulation recorded: a run of S steps has S + 1 rows, the initial state
+/// then the state after each step (the same convention as SimulationRecord); K below is the
+/// number of rows. Frozen; world coordinates, spatial 6-vectors at P.
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactRecord {
     /// d, the number of force coordinates f₂ᶜ.
