@@ -167,7 +167,12 @@ class Arm:
     prismatic joints; fixed and locked joints folded into their parent body; everything
     rigidly attached to a moving body (a hand, locked fingers) carried along.
 
-    Holds the immutable model and its workspace; methods are not re-entrant."""
+    Holds the immutable model and its workspace; methods are not re-entrant.
+
+    Pickles (multiprocessing, Ray, Dask): the copy is cut again from the URDF text and the
+    options the arm keeps, the same numbers bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @classmethod
     def from_urdf(
@@ -324,7 +329,11 @@ class RigidObject:
 
     A wrong shape or a non-finite entry raises ValueError naming the argument
     (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
-    is not a rigid transform, raises ModelError (a ValueError) with the core's message."""
+    is not a rigid transform, raises ModelError (a ValueError) with the core's message.
+
+    Pickles to an object with the same numbers, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> "RigidObject": ...
     @property
@@ -340,7 +349,9 @@ class RigidObject:
 @final
 class DualArmTerms:
     """The closed-chain terms at a state (``DualArm.terms``). Frozen; world coordinates,
-    6-vectors [linear; angular], object quantities about its centre of mass."""
+    6-vectors [linear; angular], object quantities about its centre of mass. Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     D_star: _F64
     """(N12, N12) eq. (8) with d = c: diag(D1, D2) + Gᵀ Λ G, symmetric positive definite."""
@@ -377,7 +388,9 @@ class DualArmTerms:
 class DualArmDynamics:
     """Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
     ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
-    axis (qdd (B, N12), the wrenches (B, 6))."""
+    axis (qdd (B, N12), the wrenches (B, 6)). Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     qdd: _F64
     """(N12,) joint accelerations."""
@@ -394,7 +407,9 @@ class DualArmDynamics:
 @final
 class DualArmReduction:
     """A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
-    docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``."""
+    docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``. Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     Pi: _F64
     """(N12, 6) Π: first 6 columns of T⁻¹."""
@@ -427,7 +442,12 @@ class DualArm:
     projection does not converge.
 
     arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
-    must have the same gravity). Raises ModelError if c1 is outside [0, 1]."""
+    must have the same gravity). Raises ModelError if c1 is outside [0, 1].
+
+    Pickles with both arms (as ``Arm`` pickles), the object and c1: the copy computes the
+    same numbers, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm": ...
     @property
@@ -540,7 +560,11 @@ class DualArm:
 class PoseReference:
     """An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
     [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
-    constructors. Poses must be rigid transforms (else ValueError naming the argument)."""
+    constructors. Poses must be rigid transforms (else ValueError naming the argument).
+
+    Pickles to a reference with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def hold(pose: _Pose) -> "PoseReference":
@@ -563,7 +587,11 @@ class PoseReference:
 @final
 class WrenchReference:
     """An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
-    mass, in the **object frame** (the controller turns it with the object). Frozen."""
+    mass, in the **object frame** (the controller turns it with the object). Frozen.
+
+    Pickles to a reference with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def constant(wrench: _Vec) -> "WrenchReference":
@@ -587,7 +615,11 @@ class WrenchReference:
 @final
 class Schedule:
     """A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
-    range-checked here; a controller rejects a schedule that leaves [0, 1]."""
+    range-checked here; a controller rejects a schedule that leaves [0, 1].
+
+    Pickles to a schedule with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def constant(value: float) -> "Schedule":
@@ -608,7 +640,11 @@ class Schedule:
 @final
 class ControllerDiagnostics:
     """What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
-    coordinates, 6-vectors [linear; angular]."""
+    coordinates, 6-vectors [linear; angular].
+
+    Pickles with every field, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     time: float
     """The time t of the call (s)."""
@@ -660,7 +696,12 @@ class DecoupledController:
     c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
     [0, 1], else ModelError (a ValueError).
 
-    ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0."""
+    ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
+
+    Pickles with its model, choice of ν, gains, posture targets, references, schedule,
+    integral state and ``last`` diagnostics: the copy continues bit for bit as the original."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(
         cls,
@@ -743,7 +784,11 @@ class ZeroTorque:
     """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
     DecoupledController is not one: it still compensates the dynamics).
 
-    dof: N12 of the plant (≥ 1)."""
+    dof: N12 of the plant (≥ 1).
+
+    Pickles."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, dof: int) -> "ZeroTorque": ...
     @property
@@ -757,7 +802,11 @@ class SimulationRecord:
     state with the torque the controller commands there (which the next step applies). With
     record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
     Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
-    ``saturated`` and ``limits``."""
+    ``saturated`` and ``limits``.
+
+    Pickles with every channel and the summary, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     dof: int
     """N12."""
@@ -860,7 +909,13 @@ class Simulation:
     ValueError naming the argument for a bad option or a controller for another number of
     joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
     projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
-    cannot be brought onto the closed chain."""
+    cannot be brought onto the closed chain.
+
+    Pickles at any point of a run (plant, controller with its state, options, the current
+    state with its evaluation, the record, and what ``run_batch`` starts from): the copy
+    continues bit for bit as the original, e.g. in a ``multiprocessing`` worker."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(
         cls,

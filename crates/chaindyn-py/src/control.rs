@@ -7,12 +7,13 @@ use crate::convert::{checked_pose, checked_vector, Arr1, Arr2, Mat2, Vec1};
 use crate::convert::{finite, named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
+use crate::pickle::{self, ArmSources};
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
 use chaindyn::{ClosedChainError, Vec6};
 use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-
+use pyo3::types::{PyDict, PyType};
 
 fn fmt6(v: &Vec6) -> String {
     format!("[{}]", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "))
@@ -28,6 +29,8 @@ fn fmt_xyz(x: &chaindyn::SE3) -> String {
 /// An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
 /// [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
 /// constructors. Poses must be rigid transforms (else ValueError naming the argument).
+///
+/// Pickles to a reference with the same parameters, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct PoseReference {
@@ -85,6 +88,15 @@ impl PoseReference {
         Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "accel", s.accel.as_slice())?))
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, pose_reference_state(slf.py(), &slf.get().inner)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(PoseReference { inner: pose_reference_from_state(state)? })
+    }
+
     fn __repr__(&self) -> String {
         match &self.inner {
             ctl::PoseReference::Hold(x) => format!("PoseReference.hold(position={})", fmt_xyz(x)),
@@ -104,6 +116,8 @@ impl PoseReference {
 
 /// An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
 /// mass, in the **object frame** (the controller turns it with the object). Frozen.
+///
+/// Pickles to a reference with the same parameters, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct WrenchReference {
@@ -154,6 +168,15 @@ impl WrenchReference {
         checked_vector(py, "sample", self.inner.sample(t).as_slice())
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, wrench_reference_state(slf.py(), &slf.get().inner)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(WrenchReference { inner: wrench_reference_from_state(state)? })
+    }
+
     fn __repr__(&self) -> String {
         match &self.inner {
             ctl::WrenchReference::Constant(w) => format!("WrenchReference.constant({})", fmt6(w)),
@@ -166,6 +189,8 @@ impl WrenchReference {
 
 /// A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
 /// range-checked here; a controller rejects a schedule that leaves [0, 1].
+///
+/// Pickles to a schedule with the same parameters, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 #[derive(Clone)]
 pub struct Schedule {
@@ -211,6 +236,15 @@ impl Schedule {
         Ok(self.inner.sample(finite(t, "t")?))
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, schedule_state(slf.py(), &slf.get().inner)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Schedule { inner: schedule_from_state(state)? })
+    }
+
     fn __repr__(&self) -> String {
         match self.inner {
             ctl::Schedule::Constant(c) => format!("Schedule.constant({c:?})"),
@@ -232,6 +266,11 @@ fn c1_schedule(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<ctl::Schedule
     } else {
         return Err(PyTypeError::new_err("c1: expected a float or a chaindyn.Schedule"));
     };
+    checked_c1_schedule(py, s)
+}
+
+/// `s` if every value it takes lies in [0, 1] (else the core's `LoadDistribution` error).
+fn checked_c1_schedule(py: Python<'_>, s: ctl::Schedule) -> PyResult<ctl::Schedule> {
     let values = match s {
         ctl::Schedule::Constant(c) => [c, c],
         ctl::Schedule::Step { before, after, .. } => [before, after],
@@ -273,6 +312,8 @@ fn gain6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec6> {
 
 /// What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
 /// coordinates, 6-vectors [linear; angular].
+///
+/// Pickles with every field, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct ControllerDiagnostics {
     /// The time t of the call (s).
@@ -323,10 +364,40 @@ impl ControllerDiagnostics {
             integral: v(&d.integral),
         }
     }
+
+    /// The core diagnostics these arrays hold (checked as a state: finite, rigid poses).
+    fn to_core(&self, py: Python<'_>) -> PyResult<ctl::decoupled::Diagnostics> {
+        let v = |a: &Arr1, name: &str| vec6(a.bind(py).as_any(), name);
+        let p = |a: &Arr2, name: &str| pose_arg(a.bind(py).as_any(), name);
+        Ok(ctl::decoupled::Diagnostics {
+            time: self.time,
+            c1: self.c1,
+            reference: ctl::reference::PoseSample {
+                pose: p(&self.reference_pose, "reference_pose")?,
+                twist: v(&self.reference_twist, "reference_twist")?,
+                accel: v(&self.reference_accel, "reference_accel")?,
+            },
+            object_pose: p(&self.object_pose, "object_pose")?,
+            pose_error: v(&self.pose_error, "pose_error")?,
+            eps_desired: v(&self.eps_desired, "eps_desired")?,
+            eps_measured: self.eps_measured.as_ref().map(|a| v(a, "eps_measured")).transpose()?,
+            integral: v(&self.integral, "integral")?,
+        })
+    }
 }
 
 #[pymethods]
 impl ControllerDiagnostics {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let py = slf.py();
+        pickle::reduce(slf, diagnostics_state(py, &slf.get().to_core(py)?)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(ControllerDiagnostics::from_core(py, &diagnostics_from_state(state)?))
+    }
+
     fn __repr__(&self, py: Python<'_>) -> String {
         let s = |a: &Arr1| a.bind(py).to_vec().map(|v| fmt6(&Vec6::from_column_slice(&v))).unwrap_or_default();
         format!(
@@ -371,16 +442,21 @@ impl ControllerDiagnostics {
 /// [0, 1], else ModelError (a ValueError).
 ///
 /// ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
+///
+/// Pickles with its model, choice of ν, gains, posture targets, references, schedule,
+/// integral state and ``last`` diagnostics: the copy continues bit for bit as the original.
 #[pyclass(module = "chaindyn")]
 pub struct DecoupledController {
     pub(crate) inner: ctl::DecoupledController,
     /// The configuration the pseudovelocities were picked at (a simulation's default start).
     pub(crate) q0: Vec<f64>,
+    /// What the model's arms were cut from (for pickling).
+    pub(crate) sources: ArmSources,
 }
 
 impl Clone for DecoupledController {
     fn clone(&self) -> Self {
-        DecoupledController { inner: self.inner.clone(), q0: self.q0.clone() }
+        DecoupledController { inner: self.inner.clone(), q0: self.q0.clone(), sources: self.sources.clone() }
     }
 }
 
@@ -480,7 +556,7 @@ scalar: [
         c1: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let kind = named(MotionReduction::parse(reduction), "reduction")?;
-        let m = model.model().clone();
+        let (m, sources) = (model.model().clone(), model.sources().clone());
         let q0 = vector(q0, "q0", m.dof())?;
         let mut gains = Gains::default();
         if let Some(k) = kp {
@@ -512,7 +588,17 @@ scalar: [
         if let Some(c) = c1 {
             inner.c1 = c;
         }
-        Ok(DecoupledController { inner, q0 })
+        Ok(DecoupledController { inner, q0, sources })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let me = slf.try_borrow()?;
+        pickle::reduce(slf, decoupled_state(slf.py(), &me.inner, &me.q0, &me.sources)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        decoupled_from_state(py, state)
     }
 
     /// N12, the length of q and of τ.
@@ -544,7 +630,7 @@ scalar: [
     /// A copy of the controller's model (its c1 is the last one ``torque`` applied).
     #[getter]
     fn model(&self) -> DualArm {
-        DualArm::from_model(self.inner.model().clone())
+        DualArm::from_model(self.inner.model().clone(), self.sources.clone())
     }
 
     /// (len(selection),) posture targets of the selected joints; q0's values by default.
@@ -685,6 +771,8 @@ scalar: [
 /// DecoupledController is not one: it still compensates the dynamics).
 ///
 /// dof: N12 of the plant (≥ 1).
+///
+/// Pickles.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct ZeroTorque {
     pub(crate) dof: usize,
@@ -706,7 +794,225 @@ impl ZeroTorque {
         self.dof
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, zero_torque_state(slf.py(), slf.get().dof)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(ZeroTorque { dof: zero_torque_from_state(state)? })
+    }
+
     fn __repr__(&self) -> String {
         format!("ZeroTorque(dof={})", self.dof)
     }
+}
+
+// --- pickling ---------------------------------------------------------------------------
+
+/// The state of a pose reference: its kind and its constructor's arguments.
+pub(crate) fn pose_reference_state<'py>(py: Python<'py>, r: &ctl::PoseReference) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "PoseReference")?;
+    d.set_item("kind", r.name())?;
+    match r {
+        ctl::PoseReference::Hold(x) => d.set_item("pose", out_pose(py, x))?,
+        ctl::PoseReference::MinimumJerk { from, to, start, duration } => {
+            d.set_item("from_pose", out_pose(py, from))?;
+            d.set_item("to_pose", out_pose(py, to))?;
+            d.set_item("start", start)?;
+            d.set_item("duration", duration)?;
+        }
+        ctl::PoseReference::Sinusoid { center, amplitude, frequency, phase } => {
+            d.set_item("center", out_pose(py, center))?;
+            d.set_item("amplitude", out_vector(py, amplitude.as_slice()))?;
+            d.set_item("frequency", frequency)?;
+            d.set_item("phase", phase)?;
+        }
+    }
+    Ok(d)
+}
+
+/// A pose reference from its state, through its constructor.
+pub(crate) fn pose_reference_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::PoseReference> {
+    const C: &str = "PoseReference";
+    let d = pickle::open_state(state, C)?;
+    let it = |k: &str| pickle::item(&d, C, k);
+    let f = |k: &str| pickle::get::<f64>(&d, C, k);
+    let r = match pickle::get::<String>(&d, C, "kind")?.as_str() {
+        "hold" => PoseReference::hold(&it("pose")?)?,
+        "minimum_jerk" => PoseReference::minimum_jerk(&it("from_pose")?, &it("to_pose")?, f("start")?, f("duration")?)?,
+        "sinusoid" => PoseReference::sinusoid(&it("center")?, &it("amplitude")?, f("frequency")?, f("phase")?)?,
+        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
+    };
+    Ok(r.inner)
+}
+
+/// The state of an internal-wrench reference: its kind and its constructor's arguments.
+pub(crate) fn wrench_reference_state<'py>(py: Python<'py>, r: &ctl::WrenchReference) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "WrenchReference")?;
+    d.set_item("kind", r.name())?;
+    match r {
+        ctl::WrenchReference::Constant(w) => d.set_item("wrench", out_vector(py, w.as_slice()))?,
+        ctl::WrenchReference::Step { before, after, at } => {
+            d.set_item("before", out_vector(py, before.as_slice()))?;
+            d.set_item("after", out_vector(py, after.as_slice()))?;
+            d.set_item("at", at)?;
+        }
+    }
+    Ok(d)
+}
+
+/// An internal-wrench reference from its state, through its constructor.
+pub(crate) fn wrench_reference_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::WrenchReference> {
+    const C: &str = "WrenchReference";
+    let d = pickle::open_state(state, C)?;
+    let it = |k: &str| pickle::item(&d, C, k);
+    let r = match pickle::get::<String>(&d, C, "kind")?.as_str() {
+        "constant" => WrenchReference::constant(&it("wrench")?)?,
+        "step" => WrenchReference::step(&it("before")?, &it("after")?, pickle::get(&d, C, "at")?)?,
+        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
+    };
+    Ok(r.inner)
+}
+
+/// The state of a schedule: its kind and its constructor's arguments.
+pub(crate) fn schedule_state<'py>(py: Python<'py>, s: &ctl::Schedule) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "Schedule")?;
+    d.set_item("kind", s.name())?;
+    match *s {
+        ctl::Schedule::Constant(value) => d.set_item("value", value)?,
+        ctl::Schedule::Step { before, after, at } => {
+            d.set_item("before", before)?;
+            d.set_item("after", after)?;
+            d.set_item("at", at)?;
+        }
+        ctl::Schedule::Ramp { from, to, start, duration } => {
+            d.set_item("from_value", from)?;
+            d.set_item("to_value", to)?;
+            d.set_item("start", start)?;
+            d.set_item("duration", duration)?;
+        }
+    }
+    Ok(d)
+}
+
+/// A schedule from its state, through its constructor.
+pub(crate) fn schedule_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::Schedule> {
+    const C: &str = "Schedule";
+    let d = pickle::open_state(state, C)?;
+    let f = |k: &str| pickle::get::<f64>(&d, C, k);
+    let s = match pickle::get::<String>(&d, C, "kind")?.as_str() {
+        "constant" => Schedule::constant(f("value")?)?,
+        "step" => Schedule::step(f("before")?, f("after")?, f("at")?)?,
+        "ramp" => Schedule::ramp(f("from_value")?, f("to_value")?, f("start")?, f("duration")?)?,
+        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
+    };
+    Ok(s.inner)
+}
+
+/// The state of a controller's diagnostics: every field.
+pub(crate) fn diagnostics_state<'py>(py: Python<'py>, g: &ctl::decoupled::Diagnostics) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "ControllerDiagnostics")?;
+    let v = |x: &Vec6| out_vector(py, x.as_slice());
+    d.set_item("time", g.time)?;
+    d.set_item("c1", g.c1)?;
+    d.set_item("reference_pose", out_pose(py, &g.reference.pose))?;
+    d.set_item("reference_twist", v(&g.reference.twist))?;
+    d.set_item("reference_accel", v(&g.reference.accel))?;
+    d.set_item("object_pose", out_pose(py, &g.object_pose))?;
+    d.set_item("pose_error", v(&g.pose_error))?;
+    d.set_item("eps_desired", v(&g.eps_desired))?;
+    d.set_item("eps_measured", g.eps_measured.as_ref().map(v))?;
+    d.set_item("integral", v(&g.integral))?;
+    Ok(d)
+}
+
+/// A controller's diagnostics from their state.
+pub(crate) fn diagnostics_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::decoupled::Diagnostics> {
+    const C: &str = "ControllerDiagnostics";
+    let d = pickle::open_state(state, C)?;
+    let it = |k: &str| pickle::item(&d, C, k);
+    let v = |k: &str| vec6(&it(k)?, k);
+    let p = |k: &str| pose_arg(&it(k)?, k);
+    let measured = it("eps_measured")?;
+    Ok(ctl::decoupled::Diagnostics {
+        time: pickle::get(&d, C, "time")?,
+        c1: pickle::get(&d, C, "c1")?,
+        reference: ctl::reference::PoseSample { pose: p("reference_pose")?, twist: v("reference_twist")?, accel: v("reference_accel")? },
+        object_pose: p("object_pose")?,
+        pose_error: v("pose_error")?,
+        eps_desired: v("eps_desired")?,
+        eps_measured: if measured.is_none() { None } else { Some(vec6(&measured, "eps_measured")?) },
+        integral: v("integral")?,
+    })
+}
+
+/// The state of a decoupled controller: its model (with the load distribution last applied),
+/// choice of ν, q0, gains, posture targets, references, schedule, integral state and last
+/// diagnostics.
+pub(crate) fn decoupled_state<'py>(py: Python<'py>, c: &ctl::DecoupledController, q0: &[f64], sources: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "DecoupledController")?;
+    let g = &c.gains;
+    let (integral, last_time) = c.integral_state();
+    d.set_item("model", crate::dual_arm::dual_arm_state(py, c.model(), sources)?)?;
+    d.set_item("reduction", c.kind().name())?;
+    d.set_item("q0", out_vector(py, q0))?;
+    d.set_item("selection", c.selection().to_vec())?;
+    d.set_item("kp", out_vector(py, g.kp.as_slice()))?;
+    d.set_item("kd", out_vector(py, g.kd.as_slice()))?;
+    d.set_item("ki", out_vector(py, g.ki.as_slice()))?;
+    d.set_item("posture_kp", g.posture_kp)?;
+    d.set_item("posture_kd", g.posture_kd)?;
+    d.set_item("posture", out_vector(py, &c.posture))?;
+    d.set_item("pose", pose_reference_state(py, &c.pose)?)?;
+    d.set_item("eps", wrench_reference_state(py, &c.eps_ref)?)?;
+    d.set_item("c1", schedule_state(py, &c.c1)?)?;
+    d.set_item("integral", out_vector(py, integral.as_slice()))?;
+    d.set_item("last_time", last_time)?;
+    d.set_item("last", c.last.as_ref().map(|l| diagnostics_state(py, l)).transpose()?)?;
+    Ok(d)
+}
+
+/// A decoupled controller from its state, through the constructor's checks (the selection
+/// checked at q0).
+pub(crate) fn decoupled_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<DecoupledController> {
+    const C: &str = "DecoupledController";
+    let d = pickle::open_state(state, C)?;
+    let it = |k: &str| pickle::item(&d, C, k);
+    let (model, sources) = crate::dual_arm::dual_arm_from_state(py, &it("model")?)?;
+    let n = model.dof();
+    let kind = named(MotionReduction::parse(&pickle::get::<String>(&d, C, "reduction")?), "reduction")?;
+    let q0 = vector(&it("q0")?, "q0", n)?;
+    let selection: Vec<usize> = pickle::get(&d, C, "selection")?;
+    let mut inner = guard(py, || ctl::DecoupledController::with_selection(model, kind, &q0, &selection))?;
+    inner.gains = Gains {
+        kp: gain6(&it("kp")?, "kp")?,
+        kd: gain6(&it("kd")?, "kd")?,
+        ki: gain6(&it("ki")?, "ki")?,
+        posture_kp: non_negative(pickle::get(&d, C, "posture_kp")?, "posture_kp")?,
+        posture_kd: non_negative(pickle::get(&d, C, "posture_kd")?, "posture_kd")?,
+    };
+    inner.posture = vector(&it("posture")?, "posture", inner.posture.len())?;
+    inner.pose = pose_reference_from_state(&it("pose")?)?;
+    inner.eps_ref = wrench_reference_from_state(&it("eps")?)?;
+    inner.c1 = checked_c1_schedule(py, schedule_from_state(&it("c1")?)?)?;
+    let integral = vec6(&it("integral")?, "integral")?;
+    let last_time = pickle::get_opt::<f64>(&d, C, "last_time")?.map(|t| finite(t, "last_time")).transpose()?;
+    inner.set_integral_state(integral, last_time);
+    let last = it("last")?;
+    inner.last = if last.is_none() { None } else { Some(diagnostics_from_state(&last)?) };
+    Ok(DecoupledController { inner, q0, sources })
+}
+
+/// The state of a zero-torque controller: its dof.
+pub(crate) fn zero_torque_state(py: Python<'_>, dof: usize) -> PyResult<Bound<'_, PyDict>> {
+    let d = pickle::new_state(py, "ZeroTorque")?;
+    d.set_item("dof", dof)?;
+    Ok(d)
+}
+
+/// A zero-torque controller's dof from its state (≥ 1).
+pub(crate) fn zero_torque_from_state(state: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let d = pickle::open_state(state, "ZeroTorque")?;
+    Ok(ZeroTorque::new(pickle::get(&d, "ZeroTorque", "dof")?)?.dof)
 }

@@ -6,6 +6,7 @@ use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
 use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, vector};
 use crate::errors::{batch, guard, guard_ok};
+use crate::pickle::{self, ArmSources};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
 use chaindyn::{DualArmData, DualArmModel};
@@ -13,7 +14,7 @@ use nalgebra::{DVector, Matrix3, Matrix4};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyDict, PyList, PyType};
 use std::sync::Arc;
 
 type ArrD = Py<PyArrayDyn<f64>>;
@@ -61,6 +62,8 @@ fn repr_fields(py: Python<'_>, class: &str, fields: &[(&str, Bound<'_, PyAny>)])
 /// A wrong shape or a non-finite entry raises ValueError naming the argument
 /// (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
 /// is not a rigid transform, raises ModelError (a ValueError) with the core's message.
+///
+/// Pickles to an object with the same numbers, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct RigidObject {
     inner: chaindyn::RigidObject,
@@ -111,6 +114,15 @@ impl RigidObject {
         self.inner.grasps().iter().map(|g| out_pose(py, g)).collect()
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, object_state(slf.py(), &slf.get().inner)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(RigidObject { inner: object_from_state(py, state)? })
+    }
+
     fn __repr__(&self) -> String {
         let k = self.inner.inertia();
         let p = |i: usize| {
@@ -130,7 +142,7 @@ impl RigidObject {
 // --- result classes ---------------------------------------------------------------------
 
 /// The closed-chain terms at a state (``DualArm.terms``). Frozen; world coordinates,
-/// 6-vectors [linear; angular], object quantities about its centre of mass.
+/// 6-vectors [linear; angular], object quantities about its centre of mass. Pickles, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmTerms {
     /// (N12, N12) eq. (8) with d = c: diag(D1, D2) + Gᵀ Λ G, symmetric positive definite.
@@ -230,6 +242,47 @@ impl DualArmTerms {
         pair(py, &self.r)
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let (py, r) = (slf.py(), slf.get());
+        let d = pickle::new_state(py, "DualArmTerms")?;
+        for (name, a) in [("D_star", &r.d_star), ("A_star", &r.a_star), ("G", &r.g), ("Lambda", &r.lambda), ("object_pose", &r.object_pose)] {
+            d.set_item(name, a.bind(py))?;
+        }
+        for (name, a) in [("C", &r.c), ("H_A", &r.h_a), ("H_B_qd", &r.h_b_qd), ("A_star_dot_qd", &r.a_star_dot_qd), ("object_twist", &r.object_twist), ("h_c", &r.h_c)] {
+            d.set_item(name, a.bind(py))?;
+        }
+        d.set_item("L", pair(py, &r.l))?;
+        d.set_item("J_prime", pair(py, &r.j_prime))?;
+        d.set_item("beta", pair(py, &r.beta))?;
+        d.set_item("r", pair(py, &r.r))?;
+        pickle::reduce(slf, d)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        const C: &str = "DualArmTerms";
+        let d = pickle::open_state(state, C)?;
+        let two2 = |k: &str| -> PyResult<[Arr2; 2]> { Ok([state_array(&state_pair(&d, C, k)?, C, "0")?, state_array(&state_pair(&d, C, k)?, C, "1")?]) };
+        let two1 = |k: &str| -> PyResult<[Arr1; 2]> { Ok([state_array(&state_pair(&d, C, k)?, C, "0")?, state_array(&state_pair(&d, C, k)?, C, "1")?]) };
+        Ok(DualArmTerms {
+            d_star: state_array(&d, C, "D_star")?,
+            a_star: state_array(&d, C, "A_star")?,
+            c: state_array(&d, C, "C")?,
+            h_a: state_array(&d, C, "H_A")?,
+            h_b_qd: state_array(&d, C, "H_B_qd")?,
+            a_star_dot_qd: state_array(&d, C, "A_star_dot_qd")?,
+            g: state_array(&d, C, "G")?,
+            lambda: state_array(&d, C, "Lambda")?,
+            object_pose: state_array(&d, C, "object_pose")?,
+            object_twist: state_array(&d, C, "object_twist")?,
+            l: two2("L")?,
+            j_prime: two2("J_prime")?,
+            beta: two1("beta")?,
+            r: two1("r")?,
+            h_c: state_array(&d, C, "h_c")?,
+        })
+    }
+
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         let l2 = |x: &[Arr2; 2]| PyList::new(py, pair(py, x)).map(|l| l.into_any());
@@ -256,7 +309,7 @@ impl DualArmTerms {
 
 /// Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
 /// ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
-/// axis (qdd (B, N12), the wrenches (B, 6)).
+/// axis (qdd (B, N12), the wrenches (B, 6)). Pickles, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmDynamics {
     /// (N12,) joint accelerations.
@@ -279,6 +332,28 @@ pub struct DualArmDynamics {
 
 #[pymethods]
 impl DualArmDynamics {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let (py, r) = (slf.py(), slf.get());
+        let d = pickle::new_state(py, "DualArmDynamics")?;
+        for (name, a) in [("qdd", &r.qdd), ("eps", &r.eps), ("Y", &r.y), ("f1", &r.f1), ("f2", &r.f2)] {
+            d.set_item(name, a.bind(py))?;
+        }
+        pickle::reduce(slf, d)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        const C: &str = "DualArmDynamics";
+        let d = pickle::open_state(state, C)?;
+        Ok(DualArmDynamics {
+            qdd: state_array(&d, C, "qdd")?,
+            eps: state_array(&d, C, "eps")?,
+            y: state_array(&d, C, "Y")?,
+            f1: state_array(&d, C, "f1")?,
+            f2: state_array(&d, C, "f2")?,
+        })
+    }
+
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let v = |a: &ArrD| any(py, a);
         repr_fields(py, "DualArmDynamics", &[
@@ -292,7 +367,7 @@ impl DualArmDynamics {
 }
 
 /// A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
-/// docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``.
+/// docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``. Pickles, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct DualArmReduction {
     /// (N12, 6) Π: first 6 columns of T⁻¹.
@@ -347,6 +422,54 @@ impl DualArmReduction {
         self.selection.clone()
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let (py, r) = (slf.py(), slf.get());
+        let d = pickle::new_state(py, "DualArmReduction")?;
+        for (name, a) in [("Pi", &r.pi), ("Sigma", &r.sigma), ("B", &r.b), ("T", &r.t)] {
+            d.set_item(name, a.bind(py))?;
+        }
+        d.set_item("B_dot_qd", r.b_dot_qd.bind(py))?;
+        d.set_item("nu", r.nu.bind(py))?;
+        d.set_item("kind", r.kind)?;
+        d.set_item("selection", r.selection.clone())?;
+        if let BChoice::Given { b, b_dot_qd } = &r.choice {
+            d.set_item("given_B", out_matrix(py, b))?;
+            d.set_item("given_B_dot_qd", numpy::PyArray1::from_slice(py, b_dot_qd.as_slice()))?;
+        }
+        pickle::reduce(slf, d)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        const C: &str = "DualArmReduction";
+        let d = pickle::open_state(state, C)?;
+        let kind = named(ReductionKind::parse(&pickle::get::<String>(&d, C, "kind")?), "kind")?;
+        let selection: Vec<usize> = pickle::get(&d, C, "selection")?;
+        let choice = match kind {
+            ReductionKind::Joints => BChoice::Joints(Some(selection.clone())),
+            ReductionKind::Object => BChoice::Object(Some(selection.clone())),
+            ReductionKind::Given => {
+                let b = pickle::item(&d, C, "given_B")?;
+                let b = b.cast::<PyArray2<f64>>().map_err(|_| pickle::state_error(C, "'given_B': expected a 2-D float64 array"))?;
+                let (rows, cols) = (b.shape()[0], b.shape()[1]);
+                let b = matrix(b.as_any(), "given_B", rows, cols)?;
+                let b_dot_qd = DVector::from_vec(vector(&pickle::item(&d, C, "given_B_dot_qd")?, "given_B_dot_qd", rows)?);
+                BChoice::Given { b, b_dot_qd }
+            }
+        };
+        Ok(DualArmReduction {
+            pi: state_array(&d, C, "Pi")?,
+            sigma: state_array(&d, C, "Sigma")?,
+            b: state_array(&d, C, "B")?,
+            b_dot_qd: state_array(&d, C, "B_dot_qd")?,
+            nu: state_array(&d, C, "nu")?,
+            t: state_array(&d, C, "T")?,
+            kind: kind.name(),
+            selection,
+            choice,
+        })
+    }
+
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let (b, v) = (|a: &Arr2| any(py, a), |a: &Arr1| any(py, a));
         repr_fields(py, "DualArmReduction", &[
@@ -376,6 +499,9 @@ impl DualArmReduction {
 ///
 /// arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
 /// must have the same gravity). Raises ModelError if c1 is outside [0, 1].
+///
+/// Pickles with both arms (as ``Arm`` pickles), the object and c1: the copy computes the
+/// same numbers, bit for bit.
 #[pyclass(module = "chaindyn")]
 pub struct DualArm {
     /// Shared with the batch calls in flight, which run without a borrow of the `DualArm`.
@@ -384,18 +510,26 @@ pub struct DualArm {
     red: Reduction,
     /// The grasp workspace, made at the first `grasp`.
     grasp: Option<Box<chaindyn::closed_chain::GraspWorkspace>>,
+    /// What the two arms were cut from (for pickling).
+    sources: ArmSources,
 }
 
 impl DualArm {
-    /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
-    pub(crate) fn from_model(model: DualArmModel) -> Self {
+    /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's) whose
+    /// arms were cut from `sources`.
+    pub(crate) fn from_model(model: DualArmModel, sources: ArmSources) -> Self {
         let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
-        DualArm { model: Arc::new(model), data, red, grasp: None }
+        DualArm { model: Arc::new(model), data, red, grasp: None, sources }
     }
 
     /// The core model (copied into a controller or a simulation).
     pub(crate) fn model(&self) -> &DualArmModel {
         &self.model
+    }
+
+    /// What the two arms were cut from.
+    pub(crate) fn sources(&self) -> &ArmSources {
+        &self.sources
     }
 
     fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
@@ -456,7 +590,19 @@ impl DualArm {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
         let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
-        Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
+        let sources = Arc::new([arm1.source().clone(), arm2.source().clone()]);
+        Ok(DualArm { model: Arc::new(model), data, red, grasp: None, sources })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let me = slf.try_borrow()?;
+        pickle::reduce(slf, dual_arm_state(slf.py(), &me.model, &me.sources)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let (model, sources) = dual_arm_from_state(py, state)?;
+        Ok(DualArm::from_model(model, sources))
     }
 
     /// N12 = arm1.dof + arm2.dof.
@@ -734,4 +880,65 @@ impl DualArm {
         let q = guard(py, || model.grasp(ws, &object_pose, seed.as_deref(), &options).map(<[f64]>::to_vec))?;
         checked_vector(py, "q", &q)
     }
+}
+
+// --- pickling ---------------------------------------------------------------------------
+
+/// The state of an object: `RigidObject(mass, inertia, grasp_poses)`'s arguments.
+pub(crate) fn object_state<'py>(py: Python<'py>, o: &chaindyn::RigidObject) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "RigidObject")?;
+    d.set_item("mass", o.mass())?;
+    d.set_item("inertia", out_matrix(py, o.inertia()))?;
+    d.set_item("grasp_poses", o.grasps().iter().map(|g| out_pose(py, g)).collect::<Vec<_>>())?;
+    Ok(d)
+}
+
+/// An object from its state, through the constructor's checks.
+pub(crate) fn object_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<chaindyn::RigidObject> {
+    const C: &str = "RigidObject";
+    let d = pickle::open_state(state, C)?;
+    let mass: f64 = pickle::get(&d, C, "mass")?;
+    Ok(RigidObject::new(py, mass, &pickle::item(&d, C, "inertia")?, &pickle::item(&d, C, "grasp_poses")?)?.inner)
+}
+
+/// The state of a closed chain: both arms' states, the object's and the load distribution c1.
+pub(crate) fn dual_arm_state<'py>(py: Python<'py>, model: &DualArmModel, sources: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "DualArm")?;
+    d.set_item("arm1", crate::arm::arm_state(py, &sources[0])?)?;
+    d.set_item("arm2", crate::arm::arm_state(py, &sources[1])?)?;
+    d.set_item("object", object_state(py, model.object())?)?;
+    d.set_item("c1", model.c1())?;
+    Ok(d)
+}
+
+/// A closed chain's model and its arms' sources from its state.
+pub(crate) fn dual_arm_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(DualArmModel, ArmSources)> {
+    const C: &str = "DualArm";
+    let d = pickle::open_state(state, C)?;
+    let (m1, s1) = crate::arm::arm_from_state(py, &pickle::item(&d, C, "arm1")?)?;
+    let (m2, s2) = crate::arm::arm_from_state(py, &pickle::item(&d, C, "arm2")?)?;
+    let object = object_from_state(py, &pickle::item(&d, C, "object")?)?;
+    let c1: f64 = pickle::get(&d, C, "c1")?;
+    let model = guard(py, || DualArmModel::new(m1, m2, object, c1))?;
+    Ok((model, Arc::new([s1, s2])))
+}
+
+/// The entry `key` of a state of `class`: a float64 numpy array of `T`'s kind (a copy).
+fn state_array<T: pyo3::type_object::PyTypeCheck>(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Py<T>> {
+    let a = pickle::item(d, class, key)?;
+    let a = a.call_method0("copy").map_err(|_| pickle::state_error(class, format!("'{key}': expected a numpy array")))?;
+    Ok(a.cast_into::<T>().map_err(|_| pickle::state_error(class, format!("'{key}': expected a float64 numpy array of the field's dimensions")))?.unbind())
+}
+
+/// The entry `key` of a state of `class`, a pair of arrays, as a dict {"0": first, "1": second}.
+fn state_pair<'py>(d: &Bound<'py, PyDict>, class: &str, key: &str) -> PyResult<Bound<'py, PyDict>> {
+    let x = pickle::item(d, class, key)?;
+    let n = x.len().map_err(|_| pickle::state_error(class, format!("'{key}': expected a pair of arrays")))?;
+    if n != 2 {
+        return Err(pickle::state_error(class, format!("'{key}': expected a pair of arrays, got {n} items")));
+    }
+    let out = PyDict::new(d.py());
+    out.set_item("0", x.get_item(0)?)?;
+    out.set_item("1", x.get_item(1)?)?;
+    Ok(out)
 }

@@ -54,6 +54,7 @@ mod convert;
 mod dual_arm;
 mod errors;
 mod ik;
+mod pickle;
 mod sim;
 mod summary;
 

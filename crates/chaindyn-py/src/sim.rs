@@ -9,6 +9,7 @@ use crate::control::{DecoupledController, ZeroTorque};
 use crate::convert::{batch_args, named, out_rows, out_vector, positive, record_rows, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
+use crate::pickle::{self, ArmSources};
 use chaindyn::batch;
 use chaindyn::sim as csim;
 use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
@@ -19,7 +20,7 @@ use nalgebra::DVector;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyType};
 
 
 /// The controllers a Python simulation can run: a dispatch to the core's, nothing more.
@@ -60,11 +61,16 @@ impl Controller for Ctrl {
     }
 }
 
-/// A copy of a Python controller for a simulation of `dof` joints, and its q0 (if it has one).
-fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<Vec<f64>>)> {
+/// What a simulation keeps of its decoupled controller besides the core's: its q0 and the
+/// sources of its model's arms.
+type CtrlMeta = Option<(Vec<f64>, ArmSources)>;
+
+/// A copy of a Python controller for a simulation of `dof` joints, and its q0 and sources (if
+/// it has them).
+fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, CtrlMeta)> {
     let (ctrl, q0, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
         let c = c.try_borrow()?;
-        (Ctrl::Decoupled(c.inner.clone()), Some(c.q0.clone()), c.inner.model().dof())
+        (Ctrl::Decoupled(c.inner.clone()), Some((c.q0.clone(), c.sources.clone())), c.inner.model().dof())
     } else if let Ok(z) = obj.cast::<ZeroTorque>() {
         // Its size is checked before anything of that size is allocated.
         let n = z.get().dof;
@@ -89,13 +95,16 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 /// record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
 /// Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
 /// ``saturated`` and ``limits``.
+///
+/// Pickles with every channel and the summary, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
     /// N12.
     #[pyo3(get)]
     dof: usize,
-    /// The run's summary, computed with the plant's joints when the record is made.
-    summary: csim::RunSummary,
+    /// The run's summary (the dict of ``summary()``), computed with the plant's joints when
+    /// the record is made.
+    summary: Py<PyDict>,
     /// (K,) time (s).
     #[pyo3(get)]
     t: Arr1,
@@ -164,7 +173,7 @@ impl SimulationRecord {
         let col = |v: &[f64]| out_vector(py, v).unbind();
         Ok(SimulationRecord {
             dof: r.dof,
-            summary: csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?,
+            summary: crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)?.unbind(),
             t: col(&r.t),
             q: rows(&r.q, r.dof)?,
             qd: rows(&r.qd, r.dof)?,
@@ -212,12 +221,19 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
     ///   velocity; 0.0 when no joint was beyond).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::run_summary(py, &self.summary)
+        self.summary.bind(py).copy()
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         limit_counts(py, self.limits.bind(py))
+    }
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, record_object_state(slf)?)
+    }
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        record_object_from_state(state)
     }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let t = self.t.bind(py).to_vec()?;
@@ -259,13 +275,20 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
 /// projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
 /// cannot be brought onto the closed chain.
+///
+/// Pickles at any point of a run (plant, controller with its state, options, the current
+/// state with its evaluation, the record, and what ``run_batch`` starts from): the copy
+/// continues bit for bit as the original, e.g. in a ``multiprocessing`` worker.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
     inner: sim::Simulation<Ctrl>,
-    /// q0 of the simulation's decoupled controller, for the `controller` getter.
-    ctrl_q0: Option<Vec<f64>>,
+    /// q0 of the simulation's decoupled controller and its arms' sources, for the
+    /// `controller` getter.
+    ctrl_meta: CtrlMeta,
     /// The plant and the controller as given (before any step), for `run_batch`.
     start: (DualArmModel, Ctrl),
+    /// What the plant's arms were cut from (for pickling).
+    plant_sources: ArmSources,
 }
 
 impl Simulation {
@@ -294,9 +317,9 @@ impl Simulation {
         projection_tol: f64,
         limits: &str,
     ) -> PyResult<Self> {
-        let model = plant.model().clone();
+        let (model, plant_sources) = (plant.model().clone(), plant.sources().clone());
         let n = model.dof();
-        let (ctrl, ctrl_q0) = controller_arg(controller, n)?;
+        let (ctrl, ctrl_meta) = controller_arg(controller, n)?;
         let integrator = named(Integrator::parse(integrator), "integrator")?;
         if record_every < 1 {
             return Err(PyValueError::new_err(format!("record_every: expected a value ≥ 1, got {record_every}")));
@@ -316,9 +339,9 @@ impl Simulation {
             limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             ..SimOptions::default()
         };
-        let q0 = match (q0, &ctrl_q0) {
+        let q0 = match (q0, &ctrl_meta) {
             (Some(q), _) => vector(q, "q0", n)?,
-            (None, Some(q)) => q.clone(),
+            (None, Some((q, _))) => q.clone(),
             (None, None) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
         };
         let qd0 = match qd0 {
@@ -327,7 +350,16 @@ impl Simulation {
         };
         let start = (model.clone(), ctrl.clone());
         let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
-        Ok(Simulation { inner, ctrl_q0, start })
+        Ok(Simulation { inner, ctrl_meta, start, plant_sources })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        pickle::reduce(slf, simulation_state(slf.py(), &*slf.try_borrow()?)?)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        simulation_from_state(py, state)
     }
 
     /// Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -474,25 +506,25 @@ impl Simulation {
     fn controller(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         match &self.inner.controller {
             Ctrl::Decoupled(c) => {
-                let q0 = self.ctrl_q0.clone().unwrap_or_default();
-                Ok(Py::new(py, DecoupledController { inner: c.clone(), q0 })?.into_any())
+                let (q0, sources) = self.ctrl_meta.clone().unwrap_or_else(|| (Vec::new(), self.plant_sources.clone()));
+                Ok(Py::new(py, DecoupledController { inner: c.clone(), q0, sources })?.into_any())
             }
             Ctrl::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
         }
     }
     #[setter]
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (ctrl, q0) = controller_arg(controller, self.inner.plant().dof())?;
+        let (ctrl, meta) = controller_arg(controller, self.inner.plant().dof())?;
         self.start.1 = ctrl.clone();
         self.inner.set_controller(ctrl);
-        self.ctrl_q0 = q0;
+        self.ctrl_meta = meta;
         Ok(())
     }
 
     /// A copy of the plant's model.
     #[getter]
     fn plant(&self) -> DualArm {
-        DualArm::from_model(self.inner.plant().clone())
+        DualArm::from_model(self.inner.plant().clone(), self.plant_sources.clone())
     }
 
     /// The time step (s).
@@ -691,4 +723,310 @@ pub fn run_simulations<'py>(
         }
     }
     Ok(out)
+}
+
+// --- pickling ---------------------------------------------------------------------------
+
+/// The state of a record object: its dof, its summary dict and every channel (the arrays).
+fn record_object_state<'py>(slf: &Bound<'py, SimulationRecord>) -> PyResult<Bound<'py, PyDict>> {
+    let (py, r) = (slf.py(), slf.get());
+    let d = pickle::new_state(py, "SimulationRecord")?;
+    d.set_item("dof", r.dof)?;
+    d.set_item("summary", r.summary.bind(py).copy()?)?;
+    d.set_item("channels", crate::convert::channels(slf, &CHANNELS)?)?;
+    Ok(d)
+}
+
+/// The shape of channel `name` of a record object of `k` rows and `n` joints.
+fn channel_shape(name: &str, k: usize, n: usize) -> Vec<usize> {
+    match name {
+        "t" | "c1" | "energy" | "saturated" => vec![k],
+        "q" | "qd" | "tau" | "limits" => vec![k, n],
+        "object_pose" => vec![k, 4, 4],
+        _ => vec![k, 6],
+    }
+}
+
+/// Channel `name` of a record object's state: a numpy array of element type `T` and the
+/// channel's shape.
+fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, k: usize, n: usize) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+    const C: &str = "SimulationRecord";
+    let a = pickle::item(ch, C, name)?;
+    let a = a.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
+    let shape = channel_shape(name, k, n);
+    if a.shape() != shape.as_slice() {
+        return Err(pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
+    }
+    // A copy: the record's arrays are its own.
+    Ok(numpy::IntoPyArray::into_pyarray(a.to_owned_array(), a.py()))
+}
+
+/// A record object from its state (every channel of the right type and shape).
+fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationRecord> {
+    const C: &str = "SimulationRecord";
+    let d = pickle::open_state(state, C)?;
+    let dof: usize = pickle::get(&d, C, "dof")?;
+    let summary = pickle::item(&d, C, "summary")?.cast_into::<PyDict>().map_err(|_| pickle::state_error(C, "'summary' has the wrong type"))?.copy()?;
+    let ch = pickle::item(&d, C, "channels")?.cast_into::<PyDict>().map_err(|_| pickle::state_error(C, "'channels' has the wrong type"))?;
+    let t = pickle::item(&ch, C, "t")?;
+    let k = t.cast::<PyArray1<f64>>().map_err(|_| pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
+    let f1 = |name: &str| -> PyResult<Arr1> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray1<f64>>()?.unbind()) };
+    let f2 = |name: &str| -> PyResult<Arr2> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray2<f64>>()?.unbind()) };
+    Ok(SimulationRecord {
+        dof,
+        summary: summary.unbind(),
+        t: f1("t")?,
+        q: f2("q")?,
+        qd: f2("qd")?,
+        tau: f2("tau")?,
+        object_pose: channel_array::<f64>(&ch, "object_pose", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
+        object_twist: f2("object_twist")?,
+        eps: f2("eps")?,
+        eps_ref: f2("eps_ref")?,
+        f1: f2("f1")?,
+        f2: f2("f2")?,
+        y: f2("y")?,
+        c1: f1("c1")?,
+        closure_error: f2("closure_error")?,
+        energy: f1("energy")?,
+        pose_error: f2("pose_error")?,
+        saturated: channel_array::<i64>(&ch, "saturated", k, dof)?.cast_into::<PyArray1<i64>>()?.unbind(),
+        limits: channel_array::<u8>(&ch, "limits", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
+    })
+}
+
+/// The float64 channels of the core record with their row widths (`n`: N12), in the order of
+/// its fields.
+fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 15] {
+    let n = r.dof;
+    [
+        ("t", 1, &r.t),
+        ("q", n, &r.q),
+        ("qd", n, &r.qd),
+        ("tau", n, &r.tau),
+        ("object_pose", 16, &r.object_pose),
+        ("object_twist", 6, &r.object_twist),
+        ("eps", 6, &r.eps),
+        ("eps_ref", 6, &r.eps_ref),
+        ("f1", 6, &r.f1),
+        ("f2", 6, &r.f2),
+        ("y", 6, &r.y),
+        ("c1", 1, &r.c1),
+        ("closure_error", 6, &r.closure_error),
+        ("energy", 1, &r.energy),
+        ("pose_error", 6, &r.pose_error),
+    ]
+}
+
+/// [`f64_channels`] to fill.
+fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 15] {
+    let n = r.dof;
+    [
+        ("t", 1, &mut r.t),
+        ("q", n, &mut r.q),
+        ("qd", n, &mut r.qd),
+        ("tau", n, &mut r.tau),
+        ("object_pose", 16, &mut r.object_pose),
+        ("object_twist", 6, &mut r.object_twist),
+        ("eps", 6, &mut r.eps),
+        ("eps_ref", 6, &mut r.eps_ref),
+        ("f1", 6, &mut r.f1),
+        ("f2", 6, &mut r.f2),
+        ("y", 6, &mut r.y),
+        ("c1", 1, &mut r.c1),
+        ("closure_error", 6, &mut r.closure_error),
+        ("energy", 1, &mut r.energy),
+        ("pose_error", 6, &mut r.pose_error),
+    ]
+}
+
+/// The state of a core record: its dof and every channel, flat.
+fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "Record")?;
+    d.set_item("dof", r.dof)?;
+    for (name, _, v) in f64_channels(r) {
+        d.set_item(name, out_vector(py, v))?;
+    }
+    d.set_item("saturated", PyArray1::from_slice(py, &r.saturated))?;
+    d.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
+    Ok(d)
+}
+
+/// A core record of `n` joints from its state (every channel the record's rows long).
+fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record> {
+    const C: &str = "Record";
+    let d = pickle::open_state(state, C)?;
+    let dof: usize = pickle::get(&d, C, "dof")?;
+    if dof != n {
+        return Err(pickle::state_error(C, format!("a record of {dof} joints for a plant of {n}")));
+    }
+    let rows = pickle::item(&d, C, "t")?.len()?;
+    let mut r = Record::new(n);
+    for (name, w, v) in f64_channels_mut(&mut r) {
+        *v = pickle::array_values(&d, C, name, rows * w)?;
+    }
+    r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
+    r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
+    Ok(r)
+}
+
+/// The state of a simulation's controller (a DecoupledController's or a ZeroTorque's).
+fn ctrl_state<'py>(py: Python<'py>, c: &Ctrl, meta: &CtrlMeta, plant: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
+    match c {
+        Ctrl::Decoupled(c) => {
+            let (q0, sources) = meta.as_ref().map(|(q, s)| (&q[..], s)).unwrap_or((&[], plant));
+            crate::control::decoupled_state(py, c, q0, sources)
+        }
+        Ctrl::Zero(z) => crate::control::zero_torque_state(py, z.0.len()),
+    }
+}
+
+/// A simulation's controller from its state.
+fn ctrl_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(Ctrl, CtrlMeta)> {
+    let class = state.cast::<PyDict>().ok().and_then(|d| d.get_item("class").ok().flatten()).and_then(|c| c.extract::<String>().ok());
+    match class.as_deref() {
+        Some("ZeroTorque") => Ok((Ctrl::Zero(sim::ZeroTorque::new(crate::control::zero_torque_from_state(state)?)), None)),
+        _ => {
+            let c = crate::control::decoupled_from_state(py, state)?;
+            Ok((Ctrl::Decoupled(c.inner), Some((c.q0, c.sources))))
+        }
+    }
+}
+
+/// The state of the simulation options: every field of the core's `SimOptions`.
+fn options_state<'py>(py: Python<'py>, o: &SimOptions) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "SimOptions")?;
+    d.set_item("dt", o.dt)?;
+    d.set_item("integrator", o.integrator.name())?;
+    d.set_item("damping", o.damping.clone())?;
+    d.set_item("torque_limits", o.torque_limits)?;
+    d.set_item("projection_tol", o.projection_tol)?;
+    d.set_item("initial_projection_iterations", o.initial_projection_iterations)?;
+    d.set_item("projection_iterations", o.projection_iterations)?;
+    d.set_item("max_closure_error", o.max_closure_error)?;
+    d.set_item("record_every", o.record_every)?;
+    d.set_item("limits", o.limits.name())?;
+    Ok(d)
+}
+
+/// Simulation options from their state (checked by the core's restore, and here as the
+/// constructor checks them).
+fn options_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
+    const C: &str = "SimOptions";
+    let d = pickle::open_state(state, C)?;
+    Ok(SimOptions {
+        dt: positive(pickle::get(&d, C, "dt")?, "dt")?,
+        integrator: named(Integrator::parse(&pickle::get::<String>(&d, C, "integrator")?), "integrator")?,
+        damping: pickle::get_opt(&d, C, "damping")?,
+        torque_limits: pickle::get(&d, C, "torque_limits")?,
+        projection_tol: positive(pickle::get(&d, C, "projection_tol")?, "projection_tol")?,
+        initial_projection_iterations: pickle::get(&d, C, "initial_projection_iterations")?,
+        projection_iterations: pickle::get(&d, C, "projection_iterations")?,
+        max_closure_error: positive(pickle::get(&d, C, "max_closure_error")?, "max_closure_error")?,
+        record_every: pickle::get(&d, C, "record_every")?,
+        limits: named(csim::LimitPolicy::parse(&pickle::get::<String>(&d, C, "limits")?), "limits")?,
+    })
+}
+
+/// Two wrenches as a (2, 6) array, or None.
+fn wrench_pair<'py>(py: Python<'py>, w: &Option<[Vec6; 2]>) -> Option<Bound<'py, PyArray1<f64>>> {
+    w.as_ref().map(|[a, b]| out_vector(py, &[a.as_slice(), b.as_slice()].concat()))
+}
+
+fn wrench_pair_from(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Option<[Vec6; 2]>> {
+    if pickle::item(d, class, key)?.is_none() {
+        return Ok(None);
+    }
+    let v: Vec<f64> = pickle::array_values(d, class, key, 12)?;
+    Ok(Some([Vec6::from_column_slice(&v[..6]), Vec6::from_column_slice(&v[6..])]))
+}
+
+/// The state of a simulation: its plant (with the load distribution in force) and the c1 it
+/// started with, its controller and the one it was given, its options, and the core's state
+/// (time, steps, q, q̇, the sensor readings, the closure error, the evaluation of the current
+/// state, the record).
+fn simulation_state<'py>(py: Python<'py>, s: &Simulation) -> PyResult<Bound<'py, PyDict>> {
+    let d = pickle::new_state(py, "Simulation")?;
+    let st = s.inner.state();
+    d.set_item("plant", crate::dual_arm::dual_arm_state(py, s.inner.plant(), &s.plant_sources)?)?;
+    d.set_item("start_c1", s.start.0.c1())?;
+    d.set_item("controller", ctrl_state(py, &s.inner.controller, &s.ctrl_meta, &s.plant_sources)?)?;
+    d.set_item("start_controller", ctrl_state(py, &s.start.1, &s.ctrl_meta, &s.plant_sources)?)?;
+    d.set_item("options", options_state(py, s.inner.options())?)?;
+    d.set_item("t", st.t)?;
+    d.set_item("steps", st.steps)?;
+    d.set_item("q", out_vector(py, &st.q))?;
+    d.set_item("qd", out_vector(py, &st.qd))?;
+    d.set_item("sensors", wrench_pair(py, &st.sensors))?;
+    d.set_item("closure", out_vector(py, st.closure.as_slice()))?;
+    d.set_item("last_recorded", st.last_recorded)?;
+    let evaluation = match &st.evaluation {
+        None => None,
+        Some(e) => {
+            let ed = pickle::new_state(py, "Evaluation")?;
+            ed.set_item("tau", out_vector(py, &e.tau))?;
+            ed.set_item("tau_commanded", out_vector(py, &e.tau_commanded))?;
+            ed.set_item("flags", PyArray1::from_slice(py, &e.flags))?;
+            ed.set_item("saturated", e.saturated)?;
+            ed.set_item("qdd", out_vector(py, &e.qdd))?;
+            ed.set_item("sensors_evaluated", wrench_pair(py, &e.sensors_evaluated))?;
+            Some(ed)
+        }
+    };
+    d.set_item("evaluation", evaluation)?;
+    d.set_item("record", core_record_state(py, &st.record)?)?;
+    Ok(d)
+}
+
+/// A simulation from its state (the plant and controllers rebuilt through their checks, the
+/// core's state restored as it was).
+fn simulation_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Simulation> {
+    const C: &str = "Simulation";
+    let d = pickle::open_state(state, C)?;
+    let it = |k: &str| pickle::item(&d, C, k);
+    let (plant, plant_sources) = crate::dual_arm::dual_arm_from_state(py, &it("plant")?)?;
+    let n = plant.dof();
+    let mut start_plant = plant.clone();
+    let start_c1: f64 = pickle::get(&d, C, "start_c1")?;
+    guard(py, || start_plant.set_c1(start_c1))?;
+    let (ctrl, ctrl_meta) = ctrl_from_state(py, &it("controller")?)?;
+    let (start_ctrl, _) = ctrl_from_state(py, &it("start_controller")?)?;
+    for c in [&ctrl, &start_ctrl] {
+        let m = match c {
+            Ctrl::Decoupled(c) => c.model().dof(),
+            Ctrl::Zero(z) => z.0.len(),
+        };
+        if m != n {
+            return Err(pickle::state_error(C, format!("a controller of {m} joints for a plant of {n}")));
+        }
+    }
+    let options = options_from_state(&it("options")?)?;
+    let evaluation = match it("evaluation")? {
+        e if e.is_none() => None,
+        e => {
+            const E: &str = "Evaluation";
+            let e = pickle::open_state(&e, E)?;
+            Some(sim::closed_chain::Evaluation {
+                tau: vector(&pickle::item(&e, E, "tau")?, "tau", n)?,
+                tau_commanded: pickle::array_values(&e, E, "tau_commanded", n)?,
+                flags: pickle::array_values(&e, E, "flags", n)?,
+                saturated: pickle::get(&e, E, "saturated")?,
+                qdd: vector(&pickle::item(&e, E, "qdd")?, "qdd", n)?,
+                sensors_evaluated: wrench_pair_from(&e, E, "sensors_evaluated")?,
+            })
+        }
+    };
+    let st = sim::closed_chain::SimState {
+        t: pickle::get(&d, C, "t")?,
+        steps: pickle::get(&d, C, "steps")?,
+        q: vector(&it("q")?, "q", n)?,
+        qd: vector(&it("qd")?, "qd", n)?,
+        sensors: wrench_pair_from(&d, C, "sensors")?,
+        closure: Vec6::from_column_slice(&pickle::array_values::<f64>(&d, C, "closure", 6)?),
+        last_recorded: pickle::get_opt(&d, C, "last_recorded")?,
+        evaluation,
+        record: core_record_from_state(&it("record")?, n)?,
+    };
+    let inner = sim::Simulation::restore(plant, ctrl, options, st).map_err(|e| pickle::state_error(C, e))?;
+    Ok(Simulation { inner, ctrl_meta, start: (start_plant, start_ctrl), plant_sources })
 }

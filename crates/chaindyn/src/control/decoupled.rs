@@ -16,6 +16,9 @@ use crate::error::ClosedChainError;
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
 
+// Saving and restoring a controller's run state (a separate impl block).
+mod state;
+
 /// Which pseudovelocities the motion channel servos.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MotionReduction {

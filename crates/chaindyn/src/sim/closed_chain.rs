@@ -16,6 +16,10 @@ use crate::error::{ClosedChainError, Divergence, RunLengthError, SimOptionsError
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
+// Saving and restoring a simulation's state (a separate impl block).
+mod state;
+pub use state::{Evaluation, RestoreError, SimState};
+
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimOptions {

@@ -61,6 +61,8 @@ pub(crate) trait Channel {
     fn clear_elements(&mut self);
     /// Keep the first `len` elements.
     fn truncate_elements(&mut self, len: usize);
+    /// The number of elements.
+    fn element_count(&self) -> usize;
 }
 
 impl<T> Channel for Vec<T> {
@@ -78,6 +80,9 @@ impl<T> Channel for Vec<T> {
     }
     fn truncate_elements(&mut self, len: usize) {
         self.truncate(len);
+    }
+    fn element_count(&self) -> usize {
+        self.len()
     }
 }
 
@@ -163,5 +168,21 @@ impl Record {
     /// Per-joint counts of the rows with each limit flag.
     pub fn limit_counts(&self) -> super::limits::LimitCounts {
         super::limits::LimitCounts::from_flags(&self.limits, self.dof)
+    }
+}
+
+// Checking a record built from parts (e.g. a restored simulation's).
+impl Record {
+    /// `Ok` when every channel holds `len()` rows of its width, else the first channel that
+    /// does not: (its index in the order of the fields, from 0 for `t`; the length it should
+    /// have; its length).
+    pub fn check_rows(&mut self) -> Result<(), (usize, usize, usize)> {
+        let rows = self.len();
+        for (k, (c, w)) in self.channels().into_iter().enumerate() {
+            if c.element_count() != rows * w {
+                return Err((k, rows * w, c.element_count()));
+            }
+        }
+        Ok(())
     }
 }

@@ -1,0 +1,204 @@
+//! Saving and restoring a [`Simulation`]: everything it carries from one step to the next
+//! besides its plant, controller and options ([`SimState`]), so that a simulation rebuilt from
+//! its parts (the Python bindings' pickling) continues bit for bit as the one it was taken from.
+
+use super::{Controller, SimError, SimOptions, Simulation};
+use crate::closed_chain::{DualArmData, DualArmModel};
+use crate::error::SimOptionsError;
+use crate::sim::limits::JointBounds;
+use crate::sim::record::Record;
+use crate::spatial::Vec6;
+
+/// The evaluation of the current state that the next step uses (the controller is called once
+/// per state): present after [`Simulation::run`] or [`Simulation::record_state`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// The torque the next step holds: the command clipped to the effort limits (N12).
+    pub tau: Vec<f64>,
+    /// The controller's command before clipping (N12).
+    pub tau_commanded: Vec<f64>,
+    /// The limit flags of the state (N12).
+    pub flags: Vec<u8>,
+    /// The number of joints clipped.
+    pub saturated: u32,
+    /// The plant's joint accelerations at the state under `tau` (minus damping), the first RK4
+    /// stage (N12).
+    pub qdd: Vec<f64>,
+    /// The sensor reading the evaluation was given.
+    pub sensors_evaluated: Option<[Vec6; 2]>,
+}
+
+/// A simulation's state besides its plant, controller and options ([`Simulation::state`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimState {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Joint positions (N12).
+    pub q: Vec<f64>,
+    /// Joint velocities (N12).
+    pub qd: Vec<f64>,
+    /// The sensor reading the next evaluation is given (the wrenches of the last one).
+    pub sensors: Option<[Vec6; 2]>,
+    /// The closure error the last projection removed.
+    pub closure: Vec6,
+    /// The step count of the last recorded row.
+    pub last_recorded: Option<usize>,
+    /// The evaluation of the current state, if it is evaluated.
+    pub evaluation: Option<Evaluation>,
+    /// The record so far.
+    pub record: Record,
+}
+
+/// Why [`Simulation::restore`] refused a state.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RestoreError {
+    /// An option cannot be used (as [`Simulation::new`] refuses it).
+    #[error("{0}")]
+    Options(SimError),
+    /// A vector of the state has the wrong length for the plant.
+    #[error("simulation state: {what} has {got} entries, expected {expected}")]
+    Length {
+        /// The vector.
+        what: &'static str,
+        /// Its length for the plant.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A channel of the record does not hold the record's rows.
+    #[error("simulation state: record channel {channel} (in the order of the fields, from 0) has {got} entries, expected {expected}")]
+    Record {
+        /// The channel's index in the order of the record's fields (0: `t`).
+        channel: usize,
+        /// Its length for the record's rows.
+        expected: usize,
+        /// Its length.
+        got: usize,
+    },
+    /// The state's time or positions are not finite.
+    #[error("simulation state: {what} is not finite")]
+    NotFinite {
+        /// The quantity.
+        what: &'static str,
+    },
+}
+
+impl<C: Controller> Simulation<C> {
+    /// The simulation's state: with the plant, the controller and the options,
+    /// [`Self::restore`] makes a simulation that continues as this one, bit for bit.
+    pub fn state(&self) -> SimState {
+        SimState {
+            t: self.t,
+            steps: self.steps,
+            q: self.q.clone(),
+            qd: self.qd.clone(),
+            sensors: self.sensors,
+            closure: self.closure,
+            last_recorded: self.last_recorded,
+            evaluation: self.evaluated.then(|| Evaluation {
+                tau: self.tau.clone(),
+                tau_commanded: self.tau_commanded.clone(),
+                flags: self.flags.clone(),
+                saturated: self.saturated,
+                qdd: self.k_v[0].clone(),
+                sensors_evaluated: self.sensors_evaluated,
+            }),
+            record: self.record.clone(),
+        }
+    }
+
+    /// A simulation of `plant` under `controller` with `options` at `state` (from
+    /// [`Self::state`] of a simulation with this plant, controller state and options). The
+    /// options are checked as by [`Self::new`], the state's lengths against the plant; the
+    /// state is taken as it is (not projected, no limit check).
+    pub fn restore(plant: DualArmModel, controller: C, options: SimOptions, state: SimState) -> Result<Self, RestoreError> {
+        let n = plant.dof();
+        let opt = |e| RestoreError::Options(SimError::Options(e));
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return Err(opt(SimOptionsError::Dt { dt: options.dt }));
+        }
+        if options.record_every == 0 {
+            return Err(opt(SimOptionsError::RecordEvery));
+        }
+        if options.initial_projection_iterations == 0 || options.projection_iterations == 0 {
+            return Err(opt(SimOptionsError::ProjectionIterations));
+        }
+        let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
+        let damping = match &options.damping {
+            Some(d) if d.len() != n => return Err(opt(SimOptionsError::DampingLength { expected: n, got: d.len() })),
+            Some(d) => match d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+                Some((joint, &value)) => return Err(opt(SimOptionsError::Damping { joint, value })),
+                None => d.clone(),
+            },
+            None => joints().map(|j| j.damping).collect(),
+        };
+        let effort: Vec<f64> = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
+        let len = |what, got: usize| if got == n { Ok(()) } else { Err(RestoreError::Length { what, expected: n, got }) };
+        len("q", state.q.len())?;
+        len("qd", state.qd.len())?;
+        len("record.dof", state.record.dof)?;
+        if let Some(e) = &state.evaluation {
+            len("tau", e.tau.len())?;
+            len("tau_commanded", e.tau_commanded.len())?;
+            len("flags", e.flags.len())?;
+            len("qdd", e.qdd.len())?;
+        }
+        let mut record = state.record;
+        if let Err((channel, expected, got)) = record.check_rows() {
+            return Err(RestoreError::Record { channel, expected, got });
+        }
+        if !state.t.is_finite() {
+            return Err(RestoreError::NotFinite { what: "t" });
+        }
+        if state.q.iter().chain(&state.qd).any(|x| !x.is_finite()) {
+            return Err(RestoreError::NotFinite { what: "q, qd" });
+        }
+        let z = vec![0.0; n];
+        let mut sim = Simulation {
+            data: DualArmData::new(&plant),
+            controller,
+            options,
+            t: state.t,
+            q: state.q,
+            qd: state.qd,
+            damping,
+            effort,
+            bounds: JointBounds::new(&[plant.arm(0), plant.arm(1)]),
+            flags: vec![0; n],
+            tau_commanded: z.clone(),
+            evaluated: false,
+            sensors_evaluated: None,
+            last_recorded: state.last_recorded,
+            saturated: 0,
+            tau: z.clone(),
+            tau_applied: z.clone(),
+            sensors: state.sensors,
+            closure: state.closure,
+            // The arms' kinematics are recomputed at q by the next evaluation.
+            kinematics_at_q: false,
+            steps: state.steps,
+            record,
+            k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
+            k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
+            x_q: z.clone(),
+            x_v: z,
+            plant,
+        };
+        if let Some(e) = state.evaluation {
+            for i in 0..n {
+                sim.tau_applied[i] = e.tau[i] - sim.damping[i] * sim.qd[i];
+            }
+            sim.k_q[0].copy_from_slice(&sim.qd);
+            sim.k_v[0] = e.qdd;
+            sim.tau = e.tau;
+            sim.tau_commanded = e.tau_commanded;
+            sim.flags = e.flags;
+            sim.saturated = e.saturated;
+            sim.sensors_evaluated = e.sensors_evaluated;
+            sim.evaluated = true;
+        }
+        Ok(sim)
+    }
+}
