@@ -113,6 +113,22 @@ fn controller_and_simulation_step_allocate_nothing() {
         });
         assert_eq!(count, 0, "{integrator:?} step");
     }
+    // Grasps held by friction: each row's margins are computed on the stack, and the stop
+    // policy checks them without allocating.
+    let contact = chaindyn::closed_chain::GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let held = model.with_object(model.object().clone().with_contacts([contact, contact]).unwrap());
+    for on_slip in [SlipPolicy::Report, SlipPolicy::Stop] {
+        let opts = SimOptions { on_slip, ..SimOptions::default() };
+        let mut sim = Simulation::new(held.clone(), ZeroTorque::new(14), opts, &q, &qd).unwrap();
+        // Without a squeeze the grasps let go at once: Stop refuses every step from the first.
+        assert_eq!(sim.step().is_err(), on_slip == SlipPolicy::Stop);
+        sim.reserve(10);
+        let count = allocations(|| {
+            let r = sim.step();
+            assert_eq!(r.is_err(), on_slip == SlipPolicy::Stop);
+        });
+        assert_eq!(count, 0, "{on_slip:?} step with patch grasps");
+    }
 }
 
 #[test]

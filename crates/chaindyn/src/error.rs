@@ -525,6 +525,14 @@ pub enum ClosedChainError {
         /// Why it is not a rigid transform.
         source: PoseError,
     },
+    /// A grasp contact model has a figure that cannot be used.
+    #[error("grasp {index}: {source}")]
+    GraspContact {
+        /// Which grasp (1 or 2).
+        index: usize,
+        /// The figure and the rule it breaks.
+        source: GraspContactError,
+    },
     /// The load distribution `c1` is outside [0, 1].
     #[error("load distribution c1 must lie in [0, 1], got {c1}")]
     LoadDistribution {

@@ -44,9 +44,21 @@
 //! same as the wrench being admissible with μ and the patch shrunk by the factor `1 − m`.
 //! A wrench that does not press (`f_z ≤ 0` for a patch or a point, `f_z ≤ −F` for a cup) has
 //! margin −1 and separation binds.
+//!
+//! # At a state
+//!
+//! [`grasp_load`] (and [`RigidObject::grasp_loads`] for both grasps) turns the world wrench a
+//! tool exerts on the object at the tool origin (a simulation record's `f1`, `f2`) into the
+//! contact-frame wrench `w = [Rᵀ f; Rᵀ τ]`, `R` the tool frame's world rotation (the object's
+//! pose composed with the grasp frame's placement), and gives its [`ContactMargin`], the
+//! normal force `f_z` and the centre of pressure `(−τ_y / f_z, τ_x / f_z)` in the contact
+//! frame (`[0, 0]` when `f_z ≤ 0`: no pressure, and the margin says separation). The normal
+//! force and the centre of pressure are given for every model, rigid grasps included.
 
+use super::object::RigidObject;
 use crate::error::{GraspContactError, NumberRule};
-use crate::spatial::Vec6;
+use crate::spatial::{Vec6, SE3};
+use nalgebra::Matrix3;
 
 /// Most rows of a contact model ([`GraspContact::Patch`] has sixteen).
 pub const MAX_ROWS: usize = 16;
@@ -321,5 +333,41 @@ impl GraspContact {
         }
         best.margin = best.margin.max(-1.0);
         best
+    }
+}
+
+/// What a grasp transmits at one state (the module notes, "At a state").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspLoad {
+    /// The contact-frame wrench `w = [Rᵀ f; Rᵀ τ]` the tool exerts on the object.
+    pub wrench: Vec6,
+    /// Its margin against the grasp's model and what binds.
+    pub margin: ContactMargin,
+    /// The normal force `f_z = w[2]` (N; positive presses the tool onto the object).
+    pub normal: f64,
+    /// The centre of pressure `[x, y] = [−τ_y / f_z, τ_x / f_z]` (m, contact frame); `[0, 0]`
+    /// when `f_z ≤ 0`.
+    pub cop: [f64; 2],
+}
+
+/// The [`GraspLoad`] of `contact` for the world wrench `f = [f; τ]` the tool exerts on the
+/// object at the tool origin, `tool_rotation` the tool frame's world rotation. Allocates
+/// nothing.
+pub fn grasp_load(contact: &GraspContact, tool_rotation: &Matrix3<f64>, f: &Vec6) -> GraspLoad {
+    let rt = tool_rotation.transpose();
+    let force = rt * f.fixed_rows::<3>(0);
+    let torque = rt * f.fixed_rows::<3>(3);
+    let wrench = Vec6::new(force.x, force.y, force.z, torque.x, torque.y, torque.z);
+    let fz = wrench[2];
+    let cop = if fz > 0.0 { [-wrench[4] / fz, wrench[3] / fz] } else { [0.0, 0.0] };
+    GraspLoad { wrench, margin: contact.margin(&wrench), normal: fz, cop }
+}
+
+impl RigidObject {
+    /// Both grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and the
+    /// tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
+    /// `object_pose ∘ grasp(i)`. Allocates nothing.
+    pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
+        std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))
     }
 }

@@ -23,7 +23,7 @@ pub mod terms;
 pub use closure::{closure_error, project_configuration, project_velocity};
 pub use dynamics::forward_dynamics;
 pub use grasp::GraspWorkspace;
-pub use grasp_contact::{Binding, ContactMargin, GraspContact};
+pub use grasp_contact::{grasp_load, Binding, ContactMargin, GraspContact, GraspLoad};
 pub use model::{DualArmData, DualArmModel};
 pub use object::RigidObject;
 pub use reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};

@@ -1,17 +1,24 @@
 //! The rigid object held by both arms.
 
+use super::grasp_contact::GraspContact;
 use crate::error::ClosedChainError;
 use crate::spatial::SE3;
 use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
 
 /// A rigid object: mass `m_c`, rotational inertia `K` about its centre of mass in the object
-/// frame (whose origin is the centre of mass), and the pose of each grasp frame in the object
-/// frame. Arm i's tool frame coincides with grasp frame i.
+/// frame (whose origin is the centre of mass), the pose of each grasp frame in the object
+/// frame, and how each grasp holds it ([`GraspContact`], [`GraspContact::Rigid`] unless set).
+/// Arm i's tool frame coincides with grasp frame i.
+///
+/// The contacts change nothing in the dynamics (the plant stays welded): they say which
+/// wrenches each grasp could transmit, so that a simulation reports the grasps' margins
+/// ([`crate::sim::record::Record::grasp_margin`]) and a controller may plan within them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RigidObject {
     mass: f64,
     inertia: Matrix3<f64>,
     grasps: [SE3; 2],
+    contacts: [GraspContact; 2],
 }
 
 impl RigidObject {
@@ -39,7 +46,7 @@ impl RigidObject {
         if ev[0] + ev[1] < ev[2] * (1.0 - 1e-9) {
             return Err(ClosedChainError::ObjectTriangleInequality { moments });
         }
-        Ok(Self { mass, inertia, grasps })
+        Ok(Self { mass, inertia, grasps, contacts: [GraspContact::Rigid; 2] })
     }
 
     /// As [`RigidObject::new`], with the grasp poses as 4×4 homogeneous matrices (checked).
@@ -72,5 +79,31 @@ impl RigidObject {
     /// Both grasp frames' poses in the object frame.
     pub fn grasps(&self) -> &[SE3; 2] {
         &self.grasps
+    }
+    /// How grasp `i` (0 or 1) holds the object.
+    pub fn contact(&self, i: usize) -> &GraspContact {
+        &self.contacts[i]
+    }
+    /// How both grasps hold the object.
+    pub fn contacts(&self) -> &[GraspContact; 2] {
+        &self.contacts
+    }
+    /// The same object with these grasp contacts, each checked ([`GraspContact::check`]).
+    pub fn with_contacts(mut self, contacts: [GraspContact; 2]) -> Result<Self, ClosedChainError> {
+        for (i, c) in contacts.iter().enumerate() {
+            self.set_contact(i, *c)?;
+        }
+        Ok(self)
+    }
+    /// Set how grasp `i` (0 or 1) holds the object, checked: [`ClosedChainError::GraspContact`]
+    /// names the grasp (1 or 2) of a model with a bad figure, and nothing changes.
+    ///
+    /// # Panics
+    /// If `i` is neither 0 nor 1.
+    pub fn set_contact(&mut self, i: usize, contact: GraspContact) -> Result<(), ClosedChainError> {
+        assert!(i < 2, "grasp index {i} out of range 0..2");
+        contact.check().map_err(|source| ClosedChainError::GraspContact { index: i + 1, source })?;
+        self.contacts[i] = contact;
+        Ok(())
     }
 }

@@ -2,6 +2,8 @@
 
 use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation, LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
 use super::record::Record;
+use super::slip::SlipPolicy;
+use crate::closed_chain::grasp_contact::{Binding, GraspLoad};
 use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
 use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
@@ -40,6 +42,9 @@ pub struct SimOptions {
     pub record_every: usize,
     /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
     pub limits: LimitPolicy,
+    /// What a recorded row with a grasp's margin below zero does ([`SlipPolicy`]; the grasps'
+    /// contact models are the plant object's, [`crate::RigidObject::contacts`]).
+    pub on_slip: SlipPolicy,
 }
 
 impl Default for SimOptions {
@@ -55,6 +60,7 @@ impl Default for SimOptions {
             max_closure_error: 1e-3,
             record_every: 1,
             limits: LimitPolicy::Report,
+            on_slip: SlipPolicy::Report,
         }
     }
 }
@@ -88,6 +94,21 @@ pub enum SimError {
         step: usize,
         /// The first joint beyond a limit (lowest index; position, then velocity, then torque).
         violation: JointLimitViolation,
+    },
+    /// With the slip policy [`SlipPolicy::Stop`]: at the row of step `step` (recorded), the
+    /// wrench of arm `arm`'s tool is outside what its grasp can hold (a negative margin).
+    #[error("grasp of arm {arm} lost at t = {time:.4} s (step {step}): margin {margin:.4}, {} binds", binding.name())]
+    Slip {
+        /// Time of the row (s).
+        time: f64,
+        /// Steps taken before that state.
+        step: usize,
+        /// The arm (1 or 2; arm 1 when both grasps are lost at that row).
+        arm: usize,
+        /// Its grasp's margin there (below 0).
+        margin: f64,
+        /// What binds there.
+        binding: Binding,
     },
     /// A joint of the initial state is outside its position limits or beyond its velocity
     /// limit (from [`Simulation::new`]): as given, or (`projected`) once projected onto the
@@ -207,6 +228,8 @@ pub struct Simulation<C: Controller> {
     last_recorded: Option<usize>,
     /// The number of joints clipped at the current state (valid once it is evaluated).
     saturated: u32,
+    /// What each grasp transmits at the current state (valid once it is evaluated).
+    loads: [GraspLoad; 2],
     tau: Vec<f64>,
     tau_applied: Vec<f64>,
     sensors: Option<[Vec6; 2]>,
@@ -275,6 +298,7 @@ impl<C: Controller> Simulation<C> {
             sensors_evaluated: None,
             last_recorded: None,
             saturated: 0,
+            loads: [GraspLoad { wrench: Vec6::zeros(), margin: crate::closed_chain::ContactMargin { margin: f64::INFINITY, binding: Binding::None }, normal: 0.0, cop: [0.0; 2] }; 2],
             tau: z.clone(),
             tau_applied: z.clone(),
             sensors: None,
@@ -436,6 +460,7 @@ impl<C: Controller> Simulation<C> {
         // Stage 1 at the current state: also the sensor reading and the record.
         self.acceleration(0, false, true).map_err(at)?;
         self.sensors = Some(self.data.f);
+        self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &self.data.f);
         self.evaluated = true;
         Ok(())
     }
@@ -467,20 +492,32 @@ impl<C: Controller> Simulation<C> {
         r.closure_error.extend_from_slice(self.closure.as_slice());
         r.saturated.push(self.saturated);
         r.limits.extend_from_slice(&self.flags);
+        for l in &self.loads {
+            r.grasp_margin.push(l.margin.margin);
+            r.grasp_binding.push(l.margin.binding.index());
+            r.grasp_normal.push(l.normal);
+            r.grasp_cop.extend_from_slice(&l.cop);
+        }
     }
 
     /// Evaluate the current state (once) and record it if it falls on the `record_every`
     /// grid; with [`LimitPolicy::Stop`] and a joint beyond a limit, record it in any case and
-    /// stop with [`SimError::Limit`].
+    /// stop with [`SimError::Limit`]; likewise with [`SlipPolicy::Stop`] and a grasp's margin
+    /// below zero, [`SimError::Slip`] (a limit is reported first).
     fn evaluate_and_record(&mut self) -> Result<(), SimError> {
         self.evaluate()?;
         let on_grid = self.steps % self.options.record_every == 0;
         let stop = self.options.limits == LimitPolicy::Stop && self.flags.iter().any(|&f| f != 0);
-        if on_grid || stop {
+        let slip = if self.options.on_slip == SlipPolicy::Stop { self.loads.iter().position(|l| l.margin.margin < 0.0) } else { None };
+        if on_grid || stop || slip.is_some() {
             self.push_row();
         }
         if stop {
             return Err(self.limit_error());
+        }
+        if let Some(i) = slip {
+            let m = self.loads[i].margin;
+            return Err(SimError::Slip { time: self.t, step: self.steps, arm: i + 1, margin: m.margin, binding: m.binding });
         }
         Ok(())
     }
@@ -586,7 +623,8 @@ impl<C: Controller> Simulation<C> {
     /// step, then the final one; with `record_every = k`, the states after 0, k, 2k, … steps).
     /// A following run starts from that state and reuses its evaluation. On failure the
     /// record keeps every row up to the failing step; with [`LimitPolicy::Stop`], up to and
-    /// including the row with the joint beyond its limit.
+    /// including the row with the joint beyond its limit (with [`SlipPolicy::Stop`], the row
+    /// with the grasp lost).
     ///
     /// Refused before any step ([`SimError::RunLength`]): a non-finite or negative duration,
     /// more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past

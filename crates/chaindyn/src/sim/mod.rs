@@ -21,12 +21,14 @@
 //! final state is evaluated once, recorded at the end of `run`, and that evaluation is reused
 //! by the next step, so the controller is called once per state and a run in pieces records
 //! the same rows as one run. With `record_every = k` (closed chain) the rows are the states
-//! after 0, k, 2k, … steps. Every row carries per-joint limit flags ([`limits`]).
+//! after 0, k, 2k, … steps. Every row carries per-joint limit flags ([`limits`]); a closed
+//! chain's rows also carry each grasp's margin against its contact model ([`slip`]).
 
 pub mod closed_chain;
 pub mod contact;
 pub mod limits;
 pub mod record;
+pub mod slip;
 pub mod summary;
 
 /// Fixed-step integrators of both simulators.
@@ -47,4 +49,5 @@ pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque}
 pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;
+pub use slip::SlipPolicy;
 pub use summary::{CheckFailure, Checks, ContactChecks, ContactRunSummary, RunSummary};

@@ -47,6 +47,18 @@ pub struct Record {
     /// Per-joint limit flags, N12 wide: bits [`super::limits::POSITION`], [`super::limits::VELOCITY`]
     /// and [`super::limits::TORQUE`] (the module notes of [`super::limits`]).
     pub limits: Vec<u8>,
+    /// Each grasp's margin against its contact model, 2 wide (arm 1, arm 2): the smallest
+    /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the wrench is
+    /// outside what the grasp can hold; +∞ for a rigid grasp ([`crate::closed_chain::grasp_contact`]).
+    pub grasp_margin: Vec<f64>,
+    /// What binds at each grasp, 2 wide: [`Binding::index`](crate::closed_chain::Binding::index)
+    /// (0 none — a rigid grasp —, 1 slip, 2 tilt, 3 yaw, 4 separation).
+    pub grasp_binding: Vec<u8>,
+    /// Each grasp's normal force `f_z` (N, contact frame; positive presses), 2 wide.
+    pub grasp_normal: Vec<f64>,
+    /// Each grasp's centre of pressure (m, contact frame), 4 wide `[x₁, y₁, x₂, y₂]`; zeros
+    /// where `f_z ≤ 0`.
+    pub grasp_cop: Vec<f64>,
 }
 
 /// A channel of a record: a vector of rows of one element type.
@@ -88,7 +100,7 @@ impl Record {
     }
     /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
     /// and `row_bytes` go through.
-    fn channels(&mut self) -> [(&mut dyn Channel, usize); 17] {
+    fn channels(&mut self) -> [(&mut dyn Channel, usize); 21] {
         let n = self.dof;
         [
             (&mut self.t, 1),
@@ -108,6 +120,10 @@ impl Record {
             (&mut self.pose_error, 6),
             (&mut self.saturated, 1),
             (&mut self.limits, n),
+            (&mut self.grasp_margin, 2),
+            (&mut self.grasp_binding, 2),
+            (&mut self.grasp_normal, 2),
+            (&mut self.grasp_cop, 4),
         ]
     }
     /// Number of recorded steps.
@@ -159,6 +175,10 @@ impl Record {
     /// Row `k` of the limit flags (N12 wide).
     pub fn limits_row(&self, k: usize) -> &[u8] {
         &self.limits[k * self.dof..(k + 1) * self.dof]
+    }
+    /// Row `k` of the grasp margins, `[arm 1, arm 2]`.
+    pub fn grasp_margin_row(&self, k: usize) -> [f64; 2] {
+        [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
     }
     /// Per-joint counts of the rows with each limit flag.
     pub fn limit_counts(&self) -> super::limits::LimitCounts {

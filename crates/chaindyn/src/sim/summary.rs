@@ -8,6 +8,10 @@
 //! them (the command line's log) feeds them to a [`RunTally`] / [`ContactRunTally`] as they
 //! come: the same arithmetic, row by row, so both give the same numbers.
 //!
+//! A closed-chain summary reports each grasp against its contact model
+//! ([`GraspReport`]: the smallest margin, when and what bound there, the first row with a
+//! negative margin); a rigid grasp has no margin (+∞) and never slips.
+//!
 //! Joints beyond a limit are those of the record's limit flags ([`super::limits`]); the
 //! excess of a joint beyond its limit is computed from the recorded position or velocity.
 //!
@@ -19,6 +23,7 @@
 use super::contact::ContactRecord;
 use super::limits::{POSITION, TORQUE, VELOCITY};
 use super::record::Record;
+use crate::closed_chain::grasp_contact::Binding;
 use crate::closed_chain::DualArmModel;
 use crate::model::{JointKind, Model};
 
@@ -303,6 +308,66 @@ pub struct RunSummary {
     pub position_limit: LimitReport,
     /// Joint speeds beyond their URDF velocity limits.
     pub velocity_limit: LimitReport,
+    /// Each grasp (arm 1, arm 2) against its contact model.
+    pub grasps: [GraspReport; 2],
+}
+
+/// One grasp over a run: its margins against its contact model (the record's
+/// `grasp_margin` and `grasp_binding`; [`crate::closed_chain::grasp_contact`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspReport {
+    /// The contact model's name (`"rigid"`, `"patch"`, `"point"`, `"suction"`).
+    pub contact: &'static str,
+    /// The smallest margin over the rows: +∞ for a rigid grasp (no margin) or without rows.
+    pub min_margin: f64,
+    /// Time of the first row with that margin (s); `None` for a rigid grasp or without rows.
+    pub min_margin_time_s: Option<f64>,
+    /// What binds at that row ([`Binding::None`] for a rigid grasp).
+    pub min_margin_binding: Binding,
+    /// Rows with a negative margin (the wrench outside what the grasp can hold).
+    pub slip_steps: usize,
+    /// Time of the first row with a negative margin (s), if any.
+    pub first_slip_s: Option<f64>,
+    /// What binds at that row ([`Binding::None`] if there is none).
+    pub first_slip_binding: Binding,
+}
+
+impl GraspReport {
+    fn new(contact: &'static str) -> Self {
+        GraspReport { contact, min_margin: f64::INFINITY, min_margin_time_s: None, min_margin_binding: Binding::None, slip_steps: 0, first_slip_s: None, first_slip_binding: Binding::None }
+    }
+    /// One row at time `t`.
+    fn add(&mut self, t: f64, margin: f64, binding: u8) {
+        let binding = Binding::ALL.get(usize::from(binding)).copied().unwrap_or(Binding::None);
+        // A NaN margin (never recorded by the simulator) counts as the worst.
+        let margin = if margin.is_nan() { -1.0 } else { margin };
+        if margin < self.min_margin {
+            self.min_margin = margin;
+            self.min_margin_time_s = Some(t);
+            self.min_margin_binding = binding;
+        }
+        if margin < 0.0 {
+            self.slip_steps += 1;
+            if self.first_slip_s.is_none() {
+                self.first_slip_s = Some(t);
+                self.first_slip_binding = binding;
+            }
+        }
+    }
+    /// `rigid, no margin`, or `min margin 0.412 at t = 1.2340 s (slip)` and, if the grasp was
+    /// lost, `; lost at 120 steps, first at t = 0.5120 s (slip)`.
+    pub fn describe(&self) -> String {
+        if self.contact == "rigid" {
+            return "rigid, no margin".to_string();
+        }
+        let Some(t) = self.min_margin_time_s else { return format!("{}, no row", self.contact) };
+        let mut out = format!("{}: min margin {:.4} at t = {t:.4} s ({})", self.contact, self.min_margin, self.min_margin_binding.name());
+        match self.first_slip_s {
+            Some(t) => out.push_str(&format!("; lost at {} steps, first at t = {t:.4} s ({})", self.slip_steps, self.first_slip_binding.name())),
+            None => out.push_str("; never lost"),
+        }
+        out
+    }
 }
 
 /// A [`RunSummary`] built row by row (for rows streamed out of a simulation).
@@ -320,6 +385,7 @@ pub struct RunTally {
     closure_rad: f64,
     saturated: usize,
     limits: Limits,
+    grasps: [GraspReport; 2],
 }
 
 impl RunTally {
@@ -338,6 +404,7 @@ impl RunTally {
             closure_rad: 0.0,
             saturated: 0,
             limits: Limits::new(joint_infos(model.arms())),
+            grasps: [GraspReport::new(model.object().contact(0).name()), GraspReport::new(model.object().contact(1).name())],
         }
     }
 
@@ -356,6 +423,8 @@ impl RunTally {
         check_len("closure_error", record.closure_error.len(), rows, 6)?;
         check_len("saturated", record.saturated.len(), rows, 1)?;
         check_len("limits", record.limits.len(), rows, n)?;
+        check_len("grasp_margin", record.grasp_margin.len(), rows, 2)?;
+        check_len("grasp_binding", record.grasp_binding.len(), rows, 2)?;
         for k in 0..rows {
             let e = Record::row6(&record.pose_error, k);
             self.pose.add(norm3(&e[..3]));
@@ -371,6 +440,9 @@ impl RunTally {
             self.saturated += usize::from(record.saturated[k] > 0);
             let j = k * n..(k + 1) * n;
             self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], &record.limits[j]);
+            for (i, g) in self.grasps.iter_mut().enumerate() {
+                g.add(record.t[k], record.grasp_margin[2 * k + i], record.grasp_binding[2 * k + i]);
+            }
             self.t = record.t[k];
             self.rows += 1;
         }
@@ -402,6 +474,7 @@ impl RunTally {
             saturated_joint: self.limits.torque.most_flagged(&self.limits.joints),
             position_limit: self.limits.position.report(&self.limits.joints),
             velocity_limit: self.limits.velocity.report(&self.limits.joints),
+            grasps: self.grasps.clone(),
         }
     }
 }
@@ -418,7 +491,8 @@ impl RunSummary {
     /// position or velocity limits (the worst named with `arm_names`), clipped torques, a peak
     /// pose error above [`WARN_POSE_ERROR_M`] or [`WARN_ORIENTATION_ERROR_DEG`], an
     /// internal-force error above [`WARN_FORCE_ERROR_N`] + [`WARN_WRENCH_RELATIVE`] × the peak
-    /// commanded squeeze.
+    /// commanded squeeze, a grasp whose margin went below zero (its arm named with
+    /// `arm_names`).
     pub fn warnings(&self, arm_names: &[&str]) -> Vec<String> {
         let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, arm_names);
         if self.saturated_steps > 0 {
@@ -437,6 +511,20 @@ impl RunSummary {
                 "internal-force error |ε − ε_ref| peaked at {:.3} N against a commanded squeeze of at most {:.3} N (warned above {bound:.3} N)",
                 self.max_eps_force_error_n, self.max_eps_ref_force_n
             ));
+        }
+        for (i, g) in self.grasps.iter().enumerate() {
+            if let Some(t) = g.first_slip_s {
+                out.push(format!(
+                    "the grasp of {} ({}) could not hold its wrench at {} of {} steps, first at t = {t:.4} s ({} binds); min margin {:.4} at t = {:.4} s",
+                    arm_label(arm_names, i),
+                    g.contact,
+                    g.slip_steps,
+                    self.steps,
+                    g.first_slip_binding.name(),
+                    g.min_margin,
+                    g.min_margin_time_s.unwrap_or(t)
+                ));
+            }
         }
         out
     }
@@ -457,8 +545,22 @@ impl RunSummary {
         if !checks.saturation && self.saturated_steps > 0 {
             out.push(CheckFailure { key: "saturation", message: format!("torque clipped at {} steps, none allowed (saturation = false)", self.saturated_steps) });
         }
+        if let Some(min) = checks.min_grasp_margin {
+            for (i, g) in self.grasps.iter().enumerate() {
+                // A rigid grasp has no margin (+∞) and passes.
+                if !(g.min_margin >= min) {
+                    let at = g.min_margin_time_s.map(|t| format!(" at t = {t:.4} s ({} binds)", g.min_margin_binding.name())).unwrap_or_default();
+                    out.push(CheckFailure { key: "min_grasp_margin", message: format!("grasp of {} ({}): margin {:.4}{at} < {min}", arm_label(arm_names, i), g.contact, g.min_margin) });
+                }
+            }
+        }
         out
     }
+}
+
+/// Arm `i` (0 or 1) as `arm_names` names it (`arm 1` when it has no entry for it).
+fn arm_label(arm_names: &[&str], i: usize) -> String {
+    arm_names.get(i).map(|a| a.to_string()).unwrap_or_else(|| format!("arm {}", i + 1))
 }
 
 /// The unit of a position (`pos`) or velocity excess of a joint of `kind`.
@@ -542,11 +644,24 @@ pub struct Checks {
     /// Torques may be clipped at their effort limits (default true); `false` fails a run with
     /// any clipped torque.
     pub saturation: bool,
+    /// Smallest grasp margin allowed at any row (rigid grasps have none and pass; 0 fails a
+    /// run in which a grasp cannot hold its wrench).
+    pub min_grasp_margin: Option<f64>,
 }
 
 impl Default for Checks {
     fn default() -> Self {
-        Checks { max_pose_error: None, max_orientation_error: None, max_eps_error: None, max_eps_moment_error: None, max_closure_error: None, max_closure_rotation: None, limits: true, saturation: true }
+        Checks {
+            max_pose_error: None,
+            max_orientation_error: None,
+            max_eps_error: None,
+            max_eps_moment_error: None,
+            max_closure_error: None,
+            max_closure_rotation: None,
+            limits: true,
+            saturation: true,
+            min_grasp_margin: None,
+        }
     }
 }
 
