@@ -555,8 +555,8 @@ impl<R: Default + Send + 'static> Feed<R> {
     }
 }
 
-/// The summary block of a two-arm run.
-fn dual_lines(s: &RunSummary) -> Vec<String> {
+/// The summary block of a two-arm run, the arms named `names`.
+fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
     if s.steps == 0 {
         return vec!["no step simulated".to_string()];
     }
@@ -574,6 +574,7 @@ fn dual_lines(s: &RunSummary) -> Vec<String> {
             "limits:           {} of {} steps with a clipped torque, {} beyond a position limit, {} beyond a velocity limit",
             s.saturated_steps, s.steps, s.position_limit.steps, s.velocity_limit.steps
         ),
+        format!("grasps:           {} {}; {} {}", names[0], s.grasps[0].describe(), names[1], s.grasps[1].describe()),
     ]
 }
 
@@ -642,7 +643,7 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     finished?;
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
-    let report = Report { lines: dual_lines(&summary), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
+    let report = Report { lines: dual_lines(&summary, &names), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
     Ok((outcome, report, sim.time()))
 }
 

@@ -4,7 +4,7 @@
 
 use crate::pipe::RowSink;
 use chaindyn::algorithms::{forward_kinematics, frame_placements};
-use chaindyn::closed_chain::DualArmModel;
+use chaindyn::closed_chain::{Binding, DualArmModel, GraspContact};
 use chaindyn::sim::Record;
 use chaindyn::{BodyRef, Data, Model, SE3};
 use mcap::records::{MessageHeader, Metadata};
@@ -172,6 +172,19 @@ struct TrackingErrorMsg {
     rotation: V3,
     position_norm: f64,
     angle_deg: f64,
+}
+
+/// `/grasp/<arm>`: a grasp against its contact model (only grasps that are not rigid).
+#[derive(Serialize)]
+struct GraspMsg<'a> {
+    timestamp: Time,
+    frame_id: &'a str,
+    contact: &'static str,
+    margin: f64,
+    binding: &'static str,
+    binding_code: u8,
+    normal_force: f64,
+    center_of_pressure: [f64; 2],
 }
 
 /// `/limits`: per joint (named `<arm>/<joint>`, in state order), 1 where the row is beyond
@@ -351,6 +364,23 @@ pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
                 vec![("timestamp", s_time()), ("name", s_array(s_str())), ("position", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1}))), ("velocity", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1}))), ("torque", s_array(json!({"type": "integer", "minimum": 0, "maximum": 1})))],
             ),
         ),
+        (
+            "chaindyn.GraspMargin",
+            object_schema(
+                "chaindyn.GraspMargin",
+                "A grasp against its contact model (contact frame: the tool frame, z into the object): margin of the tool's wrench (1 a pure push, 0 on the edge, below 0 outside what the grasp can hold, at least -1), the kind of constraint that binds (none, slip, tilt, yaw, separation; binding_code 0 to 4), normal force (N) and centre of pressure [x, y] (m; zeros without pressure)",
+                vec![
+                    ("timestamp", s_time()),
+                    ("frame_id", s_str()),
+                    ("contact", s_str()),
+                    ("margin", s_num()),
+                    ("binding", s_str()),
+                    ("binding_code", json!({"type": "integer", "minimum": 0, "maximum": 4})),
+                    ("normal_force", s_num()),
+                    ("center_of_pressure", s_array(s_num())),
+                ],
+            ),
+        ),
         ("chaindyn.Energy", object_schema("chaindyn.Energy", "Total mechanical energy of arms and object (J)", vec![("timestamp", s_time()), ("total", s_num())])),
         (
             "chaindyn.TrackingError",
@@ -397,6 +427,19 @@ pub fn topics(names: &[String; 2]) -> Vec<(String, &'static str)> {
             (topic, schema)
         })
         .collect()
+}
+
+/// The `/grasp/<name>` topics of the grasps of `plant` that are not rigid (a rigid grasp has
+/// no margin and no topic).
+pub fn grasp_topics(names: &[String; 2], plant: &DualArmModel) -> Vec<(String, &'static str)> {
+    (0..2).filter(|&i| *plant.object().contact(i) != GraspContact::Rigid).map(|i| (format!("/grasp/{}", names[i]), "chaindyn.GraspMargin")).collect()
+}
+
+/// Every topic of a run of `plant` with arms named `names`: [`topics`], then [`grasp_topics`].
+pub fn run_topics(names: &[String; 2], plant: &DualArmModel) -> Vec<(String, &'static str)> {
+    let mut t = topics(names);
+    t.extend(grasp_topics(names, plant));
+    t
 }
 
 /// A frame-locked scene entity in `frame`: a sphere at its origin and a cylinder from there to
@@ -578,6 +621,10 @@ pub struct DualRow {
     energy: f64,
     pose_error: [f64; 6],
     limits: Vec<u8>,
+    grasp_margin: [f64; 2],
+    grasp_binding: [u8; 2],
+    grasp_normal: [f64; 2],
+    grasp_cop: [f64; 4],
 }
 
 /// `dst` = `src` without reallocating once `dst` has grown to its length.
@@ -610,6 +657,10 @@ impl DualRow {
         self.energy = rec.energy[k];
         self.limits.clear();
         self.limits.extend_from_slice(rec.limits_row(k));
+        self.grasp_margin.copy_from_slice(&rec.grasp_margin[2 * k..2 * k + 2]);
+        self.grasp_binding.copy_from_slice(&rec.grasp_binding[2 * k..2 * k + 2]);
+        self.grasp_normal.copy_from_slice(&rec.grasp_normal[2 * k..2 * k + 2]);
+        self.grasp_cop.copy_from_slice(&rec.grasp_cop[4 * k..4 * k + 4]);
     }
 }
 
@@ -627,18 +678,21 @@ pub struct RunLog {
     /// `/limits`: the joints' names and the message's buffers.
     limit_names: Vec<String>,
     limit_arrays: LimitArrays,
+    /// `/grasp/<name>` of each grasp that is not rigid, with its contact model's name.
+    /// and the frame of its contact (`<name>/tool`).
+    grasp_topics: [Option<(String, &'static str, String)>; 2],
 }
 
 impl RunLog {
     /// Create the file and write the metadata record.
     pub fn create(path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let log = LogWriter::create(path, &topics(names), metadata)?;
+        let log = LogWriter::create(path, &run_topics(names, plant), metadata)?;
         Ok(Self::with_writer(log, plant, names, box_size))
     }
 
     /// The same on any sink; `path` names it in errors.
     pub fn on(sink: Box<dyn LogSink>, path: &Path, plant: &DualArmModel, names: &[String; 2], box_size: Option<[f64; 3]>, metadata: BTreeMap<String, String>) -> Result<Self, String> {
-        let log = LogWriter::on(sink, path, &topics(names), metadata)?;
+        let log = LogWriter::on(sink, path, &run_topics(names, plant), metadata)?;
         Ok(Self::with_writer(log, plant, names, box_size))
     }
 
@@ -649,7 +703,11 @@ impl RunLog {
         let joint_topics = [format!("/{}/joint_states", names[0]), format!("/{}/joint_states", names[1])];
         let wrench_topics = [format!("/contact_wrench/{}", names[0]), format!("/contact_wrench/{}", names[1])];
         let limit_names = limit_names(&[(&names[0], &arms[0]), (&names[1], &arms[1])]);
-        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]), limit_names, limit_arrays: LimitArrays::default() }
+        let grasp_topics = [0, 1].map(|i| {
+            let c = plant.object().contact(i);
+            (*c != GraspContact::Rigid).then(|| (format!("/grasp/{}", names[i]), c.name(), format!("{}/tool", names[i])))
+        });
+        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]), limit_names, limit_arrays: LimitArrays::default(), grasp_topics }
     }
 
     fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
@@ -706,7 +764,24 @@ impl RunLog {
         let (pn, an) = (Vector3::new(pe[0], pe[1], pe[2]).norm(), Vector3::new(pe[3], pe[4], pe[5]).norm());
         self.log.write("/tracking_error", t, &TrackingErrorMsg { timestamp: ts, position: V3::of(&pe[..3]), rotation: V3::of(&pe[3..]), position_norm: pn, angle_deg: an.to_degrees() })?;
         let limits = self.limit_arrays.message(t, &self.limit_names, &r.limits);
-        self.log.write("/limits", t, &limits)
+        self.log.write("/limits", t, &limits)?;
+        for i in 0..2 {
+            if let Some((topic, contact, frame)) = &self.grasp_topics[i] {
+                let binding = Binding::ALL.get(usize::from(r.grasp_binding[i])).copied().unwrap_or(Binding::None);
+                let msg = GraspMsg {
+                    timestamp: ts,
+                    frame_id: frame,
+                    contact: *contact,
+                    margin: r.grasp_margin[i],
+                    binding: binding.name(),
+                    binding_code: binding.index(),
+                    normal_force: r.grasp_normal[i],
+                    center_of_pressure: [r.grasp_cop[2 * i], r.grasp_cop[2 * i + 1]],
+                };
+                self.log.write(topic, t, &msg)?;
+            }
+        }
+        Ok(())
     }
 
     /// Write the summary and index: the file is complete and valid after this.

@@ -1,12 +1,12 @@
 //! Scenario files (TOML): what to simulate, read strictly — unknown keys, wrong types and
 //! values that cannot be honoured are errors naming the file, the key and what was expected.
 
-use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspWorkspace, RigidObject};
+use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspContact, GraspWorkspace, RigidObject};
 use chaindyn::kinematics::IkOptions;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Checks, Integrator, LimitPolicy, SimOptions};
+use chaindyn::sim::{Checks, Integrator, LimitPolicy, SimOptions, SlipPolicy};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -63,6 +63,8 @@ pub struct ChecksSpec {
     pub limits: Option<bool>,
     /// Clipped torques allowed (default true).
     pub saturation: Option<bool>,
+    /// Smallest grasp margin allowed (rigid grasps pass).
+    pub min_grasp_margin: Option<f64>,
 }
 
 /// A bound of a `[checks]` table: a non-negative number.
@@ -84,6 +86,7 @@ impl ChecksSpec {
             max_closure_rotation: check_bound(c.max_closure_rotation, "max_closure_rotation")?,
             limits: c.limits.unwrap_or(d.limits),
             saturation: c.saturation.unwrap_or(d.saturation),
+            min_grasp_margin: check_bound(c.min_grasp_margin, "min_grasp_margin")?,
         })
     }
 }
@@ -104,6 +107,11 @@ pub struct SimulationSpec {
     /// `"stop"`: end the run at the first such row, with exit status 1.
     #[serde(default = "default_limits")]
     pub limits: String,
+    /// `"report"` (default): record each grasp's margin (the `/grasp/<arm>` channels);
+    /// `"stop"`: end the run at the first row where a grasp cannot hold its wrench, with exit
+    /// status 1.
+    #[serde(default = "default_limits")]
+    pub on_slip: String,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
     /// The largest number of steps `duration / dt` accepted (default [`DEFAULT_MAX_STEPS`]).
@@ -219,12 +227,87 @@ pub struct ObjectSpec {
     /// … or the rotational inertia about the centre of mass, object frame (kg m²).
     #[serde(default)]
     pub inertia: Option<[[f64; 3]; 3]>,
-    /// Pose of each grasp frame in the object frame.
-    pub grasps: [PoseSpec; 2],
+    /// Pose of each grasp frame in the object frame, and how it holds the object.
+    pub grasps: [GraspSpec; 2],
     /// The object frame's world pose at t = 0: the arms' `q0` is then solved by inverse
     /// kinematics (`DualArmModel::grasp`), seeded by the `q0` given.
     #[serde(default)]
     pub pose: Option<PoseSpec>,
+}
+
+/// A grasp: the pose of its frame in the object frame (`xyz`, `rpy`) and its contact model
+/// (rigid without one).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspSpec {
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    #[serde(default)]
+    pub contact: Option<ContactSpec>,
+}
+
+impl GraspSpec {
+    /// The grasp frame's pose.
+    pub fn pose(&self) -> PoseSpec {
+        PoseSpec { xyz: self.xyz, rpy: self.rpy }
+    }
+}
+
+/// A grasp's contact model: `kind = "rigid" | "patch" | "point" | "suction"` with the figures of
+/// that kind (`size = [a, b]` and `friction` for a patch, `friction` for a point, `friction`,
+/// `pull_off`, `moment` and `torsion` for a suction cup), each positive.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    pub kind: String,
+    pub size: Option<[f64; 2]>,
+    pub friction: Option<f64>,
+    pub pull_off: Option<f64>,
+    pub moment: Option<f64>,
+    pub torsion: Option<f64>,
+}
+
+impl ContactSpec {
+    /// The contact model; `what` names the table in errors (`object.grasps[0].contact`).
+    pub fn build(&self, what: &str) -> Result<GraspContact, String> {
+        let kind = self.kind.as_str();
+        let keys: &[&str] = match kind {
+            "rigid" => &[],
+            "patch" => &["size", "friction"],
+            "point" => &["friction"],
+            "suction" => &["friction", "pull_off", "moment", "torsion"],
+            k => return Err(format!("{what}.kind: {}", UnknownName::new(&GraspContact::NAMES, k))),
+        };
+        let given = [("size", self.size.is_some()), ("friction", self.friction.is_some()), ("pull_off", self.pull_off.is_some()), ("moment", self.moment.is_some()), ("torsion", self.torsion.is_some())];
+        for (key, is) in given {
+            if is && !keys.contains(&key) {
+                let expected = if keys.is_empty() { "none".to_string() } else { keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ") };
+                return Err(format!("{what}.{key}: not a key of a \"{kind}\" contact (its keys: {expected})"));
+            }
+        }
+        let number = |v: Option<f64>, key: &str| -> Result<f64, String> {
+            let key = format!("{what}.{key}");
+            positive(bounded(need(v, &key)?, &key)?, &key)
+        };
+        Ok(match kind {
+            "patch" => {
+                let size = self.size.ok_or_else(|| format!("{what}.size: missing, expected the side lengths [a, b] (m)"))?;
+                let size = [positive(bounded(size[0], &format!("{what}.size[0]"))?, &format!("{what}.size[0]"))?, positive(bounded(size[1], &format!("{what}.size[1]"))?, &format!("{what}.size[1]"))?];
+                GraspContact::Patch { size, friction: number(self.friction, "friction")? }
+            }
+            "point" => GraspContact::Point { friction: number(self.friction, "friction")? },
+            "suction" => GraspContact::Suction {
+                friction: number(self.friction, "friction")?,
+                pull_off: number(self.pull_off, "pull_off")?,
+                moment: number(self.moment, "moment")?,
+                torsion: number(self.torsion, "torsion")?,
+            },
+            _ => GraspContact::Rigid,
+        })
+        .and_then(|c| c.check().map(|_| c).map_err(|e| format!("{what}: {e}")))
+    }
 }
 
 /// A scalar over time: `kind = "constant" | "step" | "ramp"`.
@@ -459,7 +542,9 @@ pub(crate) fn check_text(text: &str) -> Result<(), String> {
 fn check_table(t: &toml::Table, path: &str) -> Result<(), String> {
     for (k, v) in t {
         let key = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
-        if let (toml::Value::Array(a), Some((n, what))) = (v, fixed_len(k)) {
+        // A grasp contact's `size` is a patch's two side lengths.
+        let len = if k == "size" && path.ends_with(".contact") { Some((2, "numbers [a, b]")) } else { fixed_len(k) };
+        if let (toml::Value::Array(a), Some((n, what))) = (v, len) {
             if a.len() != n {
                 return Err(format!("{key}: expected {n} {what}, got {}", a.len()));
             }
@@ -683,7 +768,13 @@ pub(crate) fn box_size(size: &[f64; 3], what: &str) -> Result<(), String> {
 }
 
 fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
-    let grasps = [pose(&o.grasps[0], &format!("{what}.grasps[0]"))?, pose(&o.grasps[1], &format!("{what}.grasps[1]"))?];
+    let grasps = [pose(&o.grasps[0].pose(), &format!("{what}.grasps[0]"))?, pose(&o.grasps[1].pose(), &format!("{what}.grasps[1]"))?];
+    let mut contacts = [GraspContact::Rigid; 2];
+    for (i, g) in o.grasps.iter().enumerate() {
+        if let Some(c) = &g.contact {
+            contacts[i] = c.build(&format!("{what}.grasps[{i}].contact"))?;
+        }
+    }
     physical(o.mass, &format!("{what}.mass"))?;
     let r = match (o.size, o.inertia) {
         (Some(size), None) => {
@@ -694,7 +785,7 @@ fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
         (None, None) => return Err(format!("{what}: expected `size` (a solid box) or `inertia`")),
         (Some(_), Some(_)) => return Err(format!("{what}: give `size` or `inertia`, not both")),
     };
-    r.map_err(|e| format!("{what}: {e}"))
+    r.and_then(|r| r.with_contacts(contacts)).map_err(|e| format!("{what}: {e}"))
 }
 
 /// A model from a shipped description (`model = "name"`) or a URDF file relative to the
@@ -836,7 +927,8 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         None => None,
     };
     let limits = LimitPolicy::parse(&sim.limits).map_err(|e| format!("simulation.limits: {e}"))?;
-    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, ..SimOptions::default() };
+    let on_slip = SlipPolicy::parse(&sim.on_slip).map_err(|e| format!("simulation.on_slip: {e}"))?;
+    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, on_slip, ..SimOptions::default() };
 
     // The controller, with its own model of the object.
     let c = &s.controller;
@@ -847,7 +939,11 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
                 mass: o.mass.unwrap_or(s.object.mass),
                 size: if o.inertia.is_some() { None } else { o.size.or(s.object.size) },
                 inertia: if o.size.is_some() { None } else { o.inertia.or(s.object.inertia) },
-                grasps: o.grasps.clone().unwrap_or_else(|| s.object.grasps.clone()),
+                // The controller's grasps hold as the true ones do (their contacts).
+                grasps: match &o.grasps {
+                    Some(g) => [0, 1].map(|i| GraspSpec { xyz: g[i].xyz, rpy: g[i].rpy, contact: s.object.grasps[i].contact.clone() }),
+                    None => s.object.grasps.clone(),
+                },
                 pose: None,
             };
             object(&spec, "controller.object")?
