@@ -169,8 +169,8 @@ fn a_patch_lift_records_every_rows_margin_and_leaves_the_plant_unchanged() {
             lost += usize::from(got < 0.0);
         }
     }
-    // 20 N of squeeze with μ = 0.5 holds at most 10 N per patch, barely half the 2 kg box's
-    // weight: the lift's upward acceleration asks for more.
+    // The equal load share has each hand twist the box by half its weight times 0.15 m
+    // (1.47 N·m), beyond the 20 N × 2 cm a 4 cm patch pressed with 20 N bears: tilt.
     assert!(lost > 0, "no grasp was lost");
     assert!(rec.grasp_normal.iter().all(|&n| n > 15.0 && n < 25.0), "the squeeze presses each patch with about 20 N");
 }
