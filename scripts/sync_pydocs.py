@@ -219,7 +219,7 @@ def current_doc(lines: List[str], item: Item) -> str:
     return "\n".join(out)
 
 
-EXCEPTIONS = {"ChaindynError", "ModelError", "DynamicsError", "SimulationError", "SeparationError", "LimitError"}
+EXCEPTIONS = {"ChaindynError", "ModelError", "DynamicsError", "SimulationError", "SeparationError", "LimitError", "SlipError"}
 
 
 def main() -> int:

@@ -31,7 +31,7 @@ export VIRTUAL_ENV="$VENV"
 
 echo "== installing Python test dependencies"
 "$PY" -m pip install --quiet --disable-pip-version-check \
-    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1"
+    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "scipy>=1.7"
 # Peers of the performance comparison, only when asked for (benches/compare.py skips, and says
 # so, any that is missing).
 if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then

@@ -88,6 +88,7 @@ from ._chaindyn import (
     DualArmTerms,
     DynamicsError,
     ModelError,
+    GraspContact,
     PoseReference,
     RigidObject,
     Schedule,
@@ -101,12 +102,15 @@ from ._chaindyn import (
     MAX_RECORD_BYTES,
     MAX_RUN_STEPS,
     MAX_THREADS,
+    GRASP_BINDINGS,
+    SlipError,
 )
 from .log import Log, read_log
 from . import models
 
 __all__ = [
     "Arm",
+    "GraspContact",
     "RigidObject",
     "DualArm",
     "DualArmTerms",
@@ -132,6 +136,8 @@ __all__ = [
     "MAX_RECORD_BYTES",
     "MAX_RUN_STEPS",
     "MAX_THREADS",
+    "GRASP_BINDINGS",
+    "SlipError",
 ]
 
 # Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone).

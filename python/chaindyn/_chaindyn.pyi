@@ -42,7 +42,9 @@ __all__ = [
     "SimulationError",
     "SeparationError",
     "LimitError",
+    "SlipError",
     "Arm",
+    "GraspContact",
     "RigidObject",
     "DualArm",
     "DualArmTerms",
@@ -76,12 +78,17 @@ __all__ = [
     "SHIPPED_ARMS",
     "SHIPPED_ENVIRONMENTS",
     "__version__",
+    "GRASP_BINDINGS",
     "MAX_RECORD_BYTES",
     "MAX_RUN_STEPS",
     "MAX_THREADS",
 ]
 
 __version__: str
+
+GRASP_BINDINGS: List[str]
+"""The names of the ``SimulationRecord.grasp_binding`` codes, in code order: "none" (a rigid
+grasp), "slip", "tilt", "yaw", "separation"."""
 
 MAX_RECORD_BYTES: int
 """The most a simulation's record may take (8 GiB): a run whose record would grow past it is
@@ -314,6 +321,45 @@ class Arm:
 # --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
 
 @final
+class GraspContact:
+    """How a tool holds the object (docs/theory.md §9): the wrenches its grasp can transmit, as
+    linear rows on the contact-frame wrench w = [f; τ] (6,), the one the tool exerts on the
+    object at the contact origin in the contact frame (the grasp's tool frame, z into the
+    object). Frozen; made by the static constructors, each figure > 0 and finite (else
+    ValueError naming it)."""
+
+    @staticmethod
+    def rigid() -> "GraspContact":
+        """A weld: any wrench (the default of every grasp); no rows, margin +inf."""
+    @staticmethod
+    def patch(size: _Vec, friction: float) -> "GraspContact":
+        """A rectangular patch of side lengths ``size`` = (a, b) (m, along the contact frame's x
+        and y) with Coulomb friction ``friction``: sixteen rows (slip, tilt, yaw)."""
+    @staticmethod
+    def point(friction: float) -> "GraspContact":
+        """A point contact with friction ``friction``, transmitting no moment."""
+    @staticmethod
+    def suction(friction: float, pull_off: float, moment: float, torsion: float) -> "GraspContact":
+        """A suction cup: friction μ on the preload, pull-off force (N), bending moment and
+        torsion limits (N·m)."""
+    @property
+    def kind(self) -> str:
+        """"rigid", "patch", "point" or "suction"."""
+    @property
+    def figures(self) -> Dict[str, Union[float, Tuple[float, float]]]:
+        """The model's figures by name: {} for a rigid grasp, {"size": (a, b), "friction": μ} for a
+        patch, {"friction": μ} for a point, {"friction", "pull_off", "moment", "torsion"} for a
+        cup."""
+    def rows(self) -> Tuple[_F64, _F64]:
+        """The rows as (A (m, 6), b (m,)): w is admissible when A w ≤ b (m = 0 for a rigid
+        grasp, 16 for a patch, 10 for a point, 11 for a cup)."""
+    def margin(self, w: _Vec) -> Tuple[float, str]:
+        """(margin, binding) of the contact-frame wrench ``w`` (6,): the smallest normalised slack of
+        the rows, in [-1, 1] (1 a pure push, 0 on the edge, below 0 outside; +inf for a rigid
+        grasp), and what binds there ("slip", "tilt", "yaw", "separation"; "none" for a rigid
+        grasp). A wrench that does not press has margin -1, binding "separation"."""
+
+@final
 class RigidObject:
     """A rigid object held by two arms. Frozen.
 
@@ -321,12 +367,18 @@ class RigidObject:
     frame (whose origin is the centre of mass): symmetric positive definite, principal
     moments satisfying the triangle inequality. grasp_poses: a sequence of two (4, 4) poses
     of the grasp frames in the object frame; arm i's tool frame coincides with grasp frame i.
+    contacts: a sequence of two GraspContact, how each grasp holds the object (default: both
+    rigid). The plant stays welded whatever they are; a simulation records each grasp's
+    margin against its contact (``SimulationRecord.grasp_margin``).
 
     A wrong shape or a non-finite entry raises ValueError naming the argument
     (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
     is not a rigid transform, raises ModelError (a ValueError) with the core's message."""
 
-    def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> "RigidObject": ...
+    def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject": ...
+    @property
+    def contacts(self) -> List[GraspContact]:
+        """How each grasp holds the object: [GraspContact, GraspContact]."""
     @property
     def mass(self) -> float:
         """Mass (kg)."""
@@ -798,6 +850,17 @@ class SimulationRecord:
     limits: npt.NDArray[np.uint8]
     """(K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
     beyond the velocity limit, 4 = the commanded torque clipped to the effort limit."""
+    grasp_margin: _F64
+    """(K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
+    below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp."""
+    grasp_binding: npt.NDArray[np.uint8]
+    """(K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    1 slip, 2 tilt, 3 yaw, 4 separation."""
+    grasp_normal: _F64
+    """(K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses)."""
+    grasp_cop: _F64
+    """(K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    frame); zeros where f_z ≤ 0."""
     def __len__(self) -> int: ...
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
@@ -826,7 +889,15 @@ class SimulationRecord:
           beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
           joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
           beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
-          velocity; 0.0 when no joint was beyond)."""
+          velocity; 0.0 when no joint was beyond).
+        - for ``G`` in ``grasp1``, ``grasp2`` (the grasps of arm 1 and arm 2, against their
+          contact models; the ``grasp_margin`` and ``grasp_binding`` channels): ``G_contact``
+          (str): "rigid", "patch", "point" or "suction"; ``G_min_margin``: the smallest margin
+          (inf for a rigid grasp, which has none); ``G_min_margin_time_s`` (s, or None for a
+          rigid grasp): the first row with it; ``G_min_margin_binding`` (str): what binds there
+          ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
+          grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
+          ``G_first_slip_binding`` (str, "none" without one): what binds there."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
         ``numpy.savez(path, **rec.to_dict())``)."""
@@ -856,6 +927,9 @@ class Simulation:
     projection above this stops the run. projection_tol: closure tolerance of the
     projection. limits: "report" (flag the rows with a joint beyond a limit in
     ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
+    on_slip: "report" (record each grasp's margin against the plant object's contacts in
+    ``record.grasp_margin``) or "stop" (end the run at the first row with a negative margin,
+    raising SlipError).
 
     ValueError naming the argument for a bad option or a controller for another number of
     joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
@@ -876,6 +950,7 @@ class Simulation:
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
         limits: str = "report",
+        on_slip: str = "report",
     ) -> "Simulation": ...
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -896,16 +971,19 @@ class Simulation:
         Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
         ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
         (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
-        ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+        ``closure_error``, ``pose_error`` (B, K, 6); ``grasp_margin``, ``grasp_binding``,
+        ``grasp_normal`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2). The first failing run raises (its message
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
         """One step of dt: the current state is recorded (unless it already is) and integrated.
-        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop"."""
+        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
+        SlipError with on_slip="stop"."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of
-        `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop"."""
+        `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop",
+        SlipError with on_slip="stop"."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -1008,6 +1086,19 @@ class LimitError(SimulationError):
     kind: str
     value: float
     limit: float
+
+class SlipError(SimulationError):
+    """A closed-chain simulation run with on_slip="stop" ended at the first recorded row where
+    a grasp cannot hold the wrench its tool exerts (its margin against the grasp's contact
+    model is below 0). The message names the time, step, arm, margin and what binds.
+    Attributes: record (up to and including that row), time (float), step (int), arm (1 or
+    2; 1 when both grasps are lost at that row), margin (float, in [-1, 0)), binding
+    ("slip", "tilt", "yaw" or "separation")."""
+    record: "SimulationRecord"
+    step: int
+    arm: int
+    margin: float
+    binding: str
 
 @final
 class ChangeOfBasis:

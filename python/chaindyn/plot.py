@@ -12,7 +12,9 @@ handled:
 
 - a two-arm log (``chaindyn simulate`` of a closed-chain scenario): ``object_error.png`` (pose
   error of the object against its reference), ``internal_wrench.png`` (ε against ε_d),
-  ``contact_wrenches.png`` (each tool's wrench on the object), ``closure_error.png``;
+  ``contact_wrenches.png`` (each tool's wrench on the object), ``closure_error.png``, and
+  ``grasp_margins.png`` (each grasp's margin against its contact model and its normal force)
+  when a grasp is held by friction (the log has ``/grasp/<arm>`` channels);
 - a contact log: ``contact_errors.png`` (motion and force errors in the constraint
   coordinates, and the drift), ``contact_force.png`` (the wrench the robot exerts on the environment and the commanded
   constraint force, with separation shaded);
@@ -135,6 +137,25 @@ def _dual_arm(figs: _Figures, log: Log) -> List[Path]:
             ax[0, col].legend(fontsize=7)
             ax[1, col].legend(fontsize=7)
         written.append(figs.save(fig, "contact_wrenches.png"))
+
+    grasps = sorted(t.split("/", 2)[2] for t in log.topics if t.startswith("/grasp/"))
+    if grasps:
+        fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+        for arm in grasps:
+            g = log[f"/grasp/{arm}"]
+            line = ax[0].plot(g["log_time"], g["margin"], label=arm)[0]
+            lost = np.asarray(g["margin"]) < 0
+            if np.any(lost):
+                ax[0].plot(g["log_time"][lost], g["margin"][lost], ".", ms=2, color=line.get_color())
+            ax[1].plot(g["log_time"], g["normal_force"], label=f"{arm} normal force", color=line.get_color())
+        ax[0].axhline(0.0, color="tab:red", ls="--", lw=0.9, label="edge of the contact (below: lost)")
+        ax[0].set_ylabel("grasp margin (1)")
+        ax[0].set_title("grasp margins against their contact models (dots: the grasp cannot hold)")
+        ax[0].legend(fontsize=7)
+        ax[1].set_ylabel("normal force (N)")
+        ax[1].set_xlabel("time (s)")
+        ax[1].legend(fontsize=7)
+        written.append(figs.save(fig, "grasp_margins.png"))
 
     ce = log["/closure_error"]
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 4.5))

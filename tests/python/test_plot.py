@@ -55,8 +55,11 @@ def test_every_example_log_renders(tmp_path, scenario):
     folder = tmp_path / f"{scenario.stem}_plots"
     written = {Path(line).name for line in r.stdout.split()}
     assert written == {p.name for p in folder.iterdir()}
-    kind = CONTACT if "/contact/force" in chaindyn.read_log(log) else DUAL
+    read = chaindyn.read_log(log)
+    kind = CONTACT if "/contact/force" in read else DUAL
     assert kind <= written, written
+    # Grasps held by friction (examples/lift_patch.toml): their margins are drawn.
+    assert ("grasp_margins.png" in written) == any(t.startswith("/grasp/") for t in read.topics), written
     for p in folder.iterdir():
         check_png(p)
 

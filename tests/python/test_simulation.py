@@ -62,15 +62,18 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
     shapes = {"t": (K,), "q": (K, N), "qd": (K, N), "tau": (K, N), "object_pose": (K, 4, 4),
               "object_twist": (K, 6), "eps": (K, 6), "eps_ref": (K, 6), "f1": (K, 6), "f2": (K, 6),
               "y": (K, 6), "c1": (K,), "closure_error": (K, 6), "energy": (K,), "pose_error": (K, 6),
-              "saturated": (K,), "limits": (K, N)}
+              "saturated": (K,), "limits": (K, N), "grasp_margin": (K, 2), "grasp_binding": (K, 2),
+              "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2)}
     channels = rec.to_dict()
     assert set(channels) == set(shapes)
     for name, shape in shapes.items():
         a = getattr(rec, name)
         assert isinstance(a, np.ndarray) and a.shape == shape, (name, a.shape)
-        assert a.dtype == {"saturated": np.int64, "limits": np.uint8}.get(name, np.float64), (name, a.dtype)
+        assert a.dtype == {"saturated": np.int64, "limits": np.uint8, "grasp_binding": np.uint8}.get(name, np.float64), (name, a.dtype)
         assert channels[name] is a
-        assert np.all(np.isfinite(a)), name
+        # Rigid grasps have no margin (+inf) and nothing binds (0).
+        assert np.all(np.isfinite(a)) if name != "grasp_margin" else np.all(a == np.inf), name
+    assert np.all(rec.grasp_binding == 0)
     np.testing.assert_allclose(np.diff(rec.t), 1e-3, rtol=1e-9)
     assert rec.t[0] == 0.0 and np.all(rec.c1 == 0.5)
 

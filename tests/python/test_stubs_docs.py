@@ -113,6 +113,7 @@ def test_an_attribute_documented_in_the_stub_must_be_a_runtime_descriptor():
     (chaindyn.SimulationError, ["record", "time", "index"]),
     (chaindyn.SeparationError, ["record", "time", "step", "force", "tipping", "center_of_pressure"]),
     (chaindyn.LimitError, ["record", "time", "step", "arm", "joint", "kind", "value", "limit"]),
+    (chaindyn.SlipError, ["record", "time", "step", "arm", "margin", "binding"]),
     (chaindyn.DynamicsError, ["arm", "position_error", "orientation_error", "runs", "best", "arm_index"]),
 ])
 def test_exception_attributes_are_instance_attributes(cls, names):

@@ -29,7 +29,8 @@ DUAL_KEYS = {
     "max_eps_moment_error_nm", "rms_eps_moment_error_nm", "final_eps_moment_error_nm",
     "max_eps_ref_force_n", "max_closure_error_m", "max_closure_error_rad",
     "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
-} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")}
+} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")} \
+  | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding")}
 
 CONTACT_KEYS = {
     "steps", "final_time_s",
@@ -103,6 +104,11 @@ def check_dual(rec):
     worst = check_limits(s, "velocity_limit", rec.limits, 2, np.abs(rec.qd) - vel)
     if worst is not None:
         assert s["velocity_limit_joint_name"] == names[worst]
+    for i in range(2):
+        # Rigid grasps (this plant's): no margin, never lost.
+        assert s[f"grasp{i + 1}_contact"] == "rigid" and s[f"grasp{i + 1}_min_margin"] == math.inf
+        assert s[f"grasp{i + 1}_min_margin_time_s"] is None and s[f"grasp{i + 1}_first_slip_s"] is None
+        assert s[f"grasp{i + 1}_slip_steps"] == 0 and s[f"grasp{i + 1}_first_slip_binding"] == "none"
     clipped = ((rec.limits & 4) != 0).sum(axis=0)
     if clipped.any():
         assert s["saturated_joint"] == int(np.argmax(clipped)) and s["saturated_joint_steps"] == clipped.max()
@@ -153,7 +159,8 @@ def test_every_key_is_documented_with_its_unit():
         doc = cls.summary.__doc__
         for k in keys:
             documented = f"``{k}``" in doc or any(f"``{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x)) \
-                or any(f"``X_{k[len(x) + 1:]}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x))
+                or any(f"``X_{k[len(x) + 1:]}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x)) \
+                or any(f"``G_{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("grasp1", "grasp2") if k.startswith(x))
             assert documented, f"{cls.__name__}.summary: `{k}` not in its docstring"
 
 

@@ -4,7 +4,7 @@
 
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
-use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, vector};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, positive, vec6, vector};
 use crate::errors::{batch, guard, guard_ok};
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
@@ -49,6 +49,130 @@ fn repr_fields(py: Python<'_>, class: &str, fields: &[(&str, Bound<'_, PyAny>)])
     Ok(format!("{class}({})", parts.join(", ")))
 }
 
+// --- grasp contacts ---------------------------------------------------------------------
+
+/// How a tool holds the object (docs/theory.md §9): the wrenches its grasp can transmit, as
+/// linear rows on the contact-frame wrench w = [f; τ] (6,), the one the tool exerts on the
+/// object at the contact origin in the contact frame (the grasp's tool frame, z into the
+/// object). Frozen; made by the static constructors, each figure > 0 and finite (else
+/// ValueError naming it).
+#[pyclass(module = "chaindyn", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct GraspContact {
+    pub(crate) inner: cc::GraspContact,
+}
+
+fn contact_figure(x: f64, name: &str) -> PyResult<f64> {
+    positive(x, name)
+}
+
+#[pymethods]
+impl GraspContact {
+    /// A weld: any wrench (the default of every grasp); no rows, margin +inf.
+    #[staticmethod]
+    fn rigid() -> Self {
+        GraspContact { inner: cc::GraspContact::Rigid }
+    }
+
+    /// A rectangular patch of side lengths ``size`` = (a, b) (m, along the contact frame's x
+    /// and y) with Coulomb friction ``friction``: sixteen rows (slip, tilt, yaw).
+    #[staticmethod]
+    fn patch(size: &Bound<'_, PyAny>, friction: f64) -> PyResult<Self> {
+        let v = vector(size, "size", 2)?;
+        let size = [contact_figure(v[0], "size[0]")?, contact_figure(v[1], "size[1]")?];
+        let friction = contact_figure(friction, "friction")?;
+        Ok(GraspContact { inner: cc::GraspContact::patch(size, friction).map_err(|e| PyValueError::new_err(e.to_string()))? })
+    }
+
+    /// A point contact with friction ``friction``, transmitting no moment.
+    #[staticmethod]
+    fn point(friction: f64) -> PyResult<Self> {
+        let friction = contact_figure(friction, "friction")?;
+        Ok(GraspContact { inner: cc::GraspContact::point(friction).map_err(|e| PyValueError::new_err(e.to_string()))? })
+    }
+
+    /// A suction cup: friction μ on the preload, pull-off force (N), bending moment and
+    /// torsion limits (N·m).
+    #[staticmethod]
+    fn suction(friction: f64, pull_off: f64, moment: f64, torsion: f64) -> PyResult<Self> {
+        let (friction, pull_off) = (contact_figure(friction, "friction")?, contact_figure(pull_off, "pull_off")?);
+        let (moment, torsion) = (contact_figure(moment, "moment")?, contact_figure(torsion, "torsion")?);
+        Ok(GraspContact { inner: cc::GraspContact::suction(friction, pull_off, moment, torsion).map_err(|e| PyValueError::new_err(e.to_string()))? })
+    }
+
+    /// "rigid", "patch", "point" or "suction".
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.inner.name()
+    }
+
+    /// The model's figures by name: {} for a rigid grasp, {"size": (a, b), "friction": μ} for a
+    /// patch, {"friction": μ} for a point, {"friction", "pull_off", "moment", "torsion"} for a
+    /// cup.
+    #[getter]
+    fn figures<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let d = pyo3::types::PyDict::new(py);
+        match self.inner {
+            cc::GraspContact::Rigid => {}
+            cc::GraspContact::Patch { size, friction } => {
+                d.set_item("size", (size[0], size[1]))?;
+                d.set_item("friction", friction)?;
+            }
+            cc::GraspContact::Point { friction } => d.set_item("friction", friction)?,
+            cc::GraspContact::Suction { friction, pull_off, moment, torsion } => {
+                d.set_item("friction", friction)?;
+                d.set_item("pull_off", pull_off)?;
+                d.set_item("moment", moment)?;
+                d.set_item("torsion", torsion)?;
+            }
+        }
+        Ok(d)
+    }
+
+    /// The rows as (A (m, 6), b (m,)): w is admissible when A w ≤ b (m = 0 for a rigid
+    /// grasp, 16 for a patch, 10 for a point, 11 for a cup).
+    fn rows<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let r = self.inner.rows();
+        let a: Vec<f64> = r.a[..r.len].iter().flat_map(|row| row.iter().copied()).collect();
+        Ok((PyArray1::from_vec(py, a).reshape([r.len, 6])?, PyArray1::from_slice(py, &r.b[..r.len])))
+    }
+
+    /// (margin, binding) of the contact-frame wrench ``w`` (6,): the smallest normalised slack of
+    /// the rows, in [-1, 1] (1 a pure push, 0 on the edge, below 0 outside; +inf for a rigid
+    /// grasp), and what binds there ("slip", "tilt", "yaw", "separation"; "none" for a rigid
+    /// grasp). A wrench that does not press has margin -1, binding "separation".
+    fn margin(&self, w: &Bound<'_, PyAny>) -> PyResult<(f64, &'static str)> {
+        let w = vec6(w, "w")?;
+        let m = self.inner.margin(&w);
+        Ok((m.margin, m.binding.name()))
+    }
+
+    fn __repr__(&self) -> String {
+        match self.inner {
+            cc::GraspContact::Rigid => "GraspContact.rigid()".to_string(),
+            cc::GraspContact::Patch { size, friction } => format!("GraspContact.patch(size=({:?}, {:?}), friction={friction:?})", size[0], size[1]),
+            cc::GraspContact::Point { friction } => format!("GraspContact.point(friction={friction:?})"),
+            cc::GraspContact::Suction { friction, pull_off, moment, torsion } => {
+                format!("GraspContact.suction(friction={friction:?}, pull_off={pull_off:?}, moment={moment:?}, torsion={torsion:?})")
+            }
+        }
+    }
+}
+
+/// The two grasp contacts: a sequence of two GraspContact.
+fn contacts_arg(obj: &Bound<'_, PyAny>) -> PyResult<[cc::GraspContact; 2]> {
+    let n = obj.len().map_err(|_| PyTypeError::new_err("contacts: expected a sequence of two chaindyn.GraspContact"))?;
+    if n != 2 {
+        return Err(PyValueError::new_err(format!("contacts: expected 2 grasp contacts, got {n}")));
+    }
+    let one = |i: usize| -> PyResult<cc::GraspContact> {
+        let item = obj.get_item(i)?;
+        let c = item.cast::<GraspContact>().map_err(|_| PyTypeError::new_err(format!("contacts[{i}]: expected a chaindyn.GraspContact")))?;
+        Ok(c.get().inner)
+    };
+    Ok([one(0)?, one(1)?])
+}
+
 // --- the object -------------------------------------------------------------------------
 
 /// A rigid object held by two arms. Frozen.
@@ -57,6 +181,9 @@ fn repr_fields(py: Python<'_>, class: &str, fields: &[(&str, Bound<'_, PyAny>)])
 /// frame (whose origin is the centre of mass): symmetric positive definite, principal
 /// moments satisfying the triangle inequality. grasp_poses: a sequence of two (4, 4) poses
 /// of the grasp frames in the object frame; arm i's tool frame coincides with grasp frame i.
+/// contacts: a sequence of two GraspContact, how each grasp holds the object (default: both
+/// rigid). The plant stays welded whatever they are; a simulation records each grasp's
+/// margin against its contact (``SimulationRecord.grasp_margin``).
 ///
 /// A wrong shape or a non-finite entry raises ValueError naming the argument
 /// (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
@@ -85,12 +212,23 @@ fn grasp_matrices(obj: &Bound<'_, PyAny>) -> PyResult<[Matrix4<f64>; 2]> {
 #[pymethods]
 impl RigidObject {
     #[new]
-    fn new(py: Python<'_>, mass: f64, inertia: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>) -> PyResult<Self> {
+    #[pyo3(signature = (mass, inertia, grasp_poses, contacts=None))]
+    fn new(py: Python<'_>, mass: f64, inertia: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>, contacts: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let k = matrix(inertia, "inertia", 3, 3)?;
         let k = Matrix3::from_fn(|r, c| k[(r, c)]);
         let grasps = grasp_matrices(grasp_poses)?;
-        let inner = guard(py, || chaindyn::RigidObject::from_homogeneous(mass, k, grasps))?;
+        let contacts = match contacts {
+            Some(c) => contacts_arg(c)?,
+            None => [cc::GraspContact::Rigid; 2],
+        };
+        let inner = guard(py, || chaindyn::RigidObject::from_homogeneous(mass, k, grasps)?.with_contacts(contacts))?;
         Ok(RigidObject { inner })
+    }
+
+    /// How each grasp holds the object: [GraspContact, GraspContact].
+    #[getter]
+    fn contacts(&self) -> Vec<GraspContact> {
+        self.inner.contacts().iter().map(|&inner| GraspContact { inner }).collect()
     }
 
     /// Mass (kg).

@@ -3,7 +3,7 @@
 //!
 //! - `ChaindynError(Exception)`: base of every chaindyn error;
 //! - `ModelError(ChaindynError, ValueError)`: a URDF or model option that cannot be honoured;
-//!   also the closed chain's input errors (object mass or inertia, grasp pose, `c1`, arms with
+//!   also the closed chain's input errors (object mass or inertia, grasp pose or contact, `c1`, arms with
 //!   different gravity, a selection of joints of the wrong length, out of range or repeated, a
 //!   B of the wrong shape or non-finite, a choice of pseudovelocities B that does not
 //!   complement A*) and the contact model's (a basis, body, option or reference that cannot
@@ -32,6 +32,11 @@
 //!   `.arm` (1 or 2; 0 for the robot of a contact simulation), `.joint` (name), `.kind`
 //!   ("position", "velocity" or "torque"), `.value`, `.limit`.
 //!
+//! - `SlipError(SimulationError)`: a closed-chain run with `on_slip="stop"` reached a recorded
+//!   row where a grasp's wrench is outside what its contact model can hold (a negative
+//!   margin): `.record` (up to and including that row), `.time`, `.step`, `.arm` (1 or 2),
+//!   `.margin`, `.binding` ("slip", "tilt", "yaw" or "separation").
+//!
 //! An initial state with a joint outside its position limits or beyond its velocity limit is
 //! the caller's choice, so a `ModelError`.
 //!
@@ -56,6 +61,7 @@ static DYNAMICS_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SEPARATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static LIMIT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static SLIP_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 /// A class `name(*bases)` of module `chaindyn` with docstring `doc` (the text of the type
 /// stubs, which `tests/python/test_stubs_docs.py` compares). The attributes an exception
@@ -143,12 +149,22 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
                    step (int), arm (1 or 2; 0 for a contact simulation's robot), joint (str), kind\n\
                    (\"position\", \"velocity\" or \"torque\"), value (float), limit (float).")
     })?;
+    let slip = SLIP_ERROR.get_or_try_init(py, || {
+        new_class(py, "SlipError", PyTuple::new(py, [simulation.bind(py).clone()])?,
+                  "A closed-chain simulation run with on_slip=\"stop\" ended at the first recorded row where\n\
+                   a grasp cannot hold the wrench its tool exerts (its margin against the grasp's contact\n\
+                   model is below 0). The message names the time, step, arm, margin and what binds.\n\
+                   Attributes: record (up to and including that row), time (float), step (int), arm (1 or\n\
+                   2; 1 when both grasps are lost at that row), margin (float, in [-1, 0)), binding\n\
+                   (\"slip\", \"tilt\", \"yaw\" or \"separation\").")
+    })?;
     m.add("ChaindynError", base.clone_ref(py))?;
     m.add("ModelError", model.clone_ref(py))?;
     m.add("DynamicsError", dynamics.clone_ref(py))?;
     m.add("SimulationError", simulation.clone_ref(py))?;
     m.add("SeparationError", separation.clone_ref(py))?;
     m.add("LimitError", limit.clone_ref(py))?;
+    m.add("SlipError", slip.clone_ref(py))?;
     Ok(())
 }
 
@@ -207,6 +223,7 @@ impl IntoPyErr for ClosedChainError {
             | E::ObjectInertiaAsymmetric { .. }
             | E::ObjectTriangleInequality { .. }
             | E::GraspPose { .. }
+            | E::GraspContact { .. }
             | E::LoadDistribution { .. }
             | E::TooFewJoints { .. }
             | E::GravityMismatch { .. }
@@ -233,6 +250,7 @@ impl IntoPyErr for SimError {
             SimError::ClosedChain { source, .. } => source.into_py_err(py),
             SimError::Diverged { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
             SimError::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
+            SimError::Slip { time, step, arm, margin, binding } => slip_error(py, self.to_string(), time, step, arm, margin, binding.name(), None),
             SimError::RunLength(e) => run_length_error(e),
         }
     }
@@ -244,6 +262,7 @@ pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -
     let time = match &e {
         SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } => *time,
         SimError::Limit { violation, time, step } => return limit_error(py, e.to_string(), violation, *time, *step, Some(record)),
+        SimError::Slip { time, step, arm, margin, binding } => return slip_error(py, e.to_string(), *time, *step, *arm, *margin, binding.name(), Some(record)),
         SimError::Options(_) | SimError::OutsideLimits { .. } | SimError::RunLength(_) => return e.into_py_err(py),
     };
     let err = raise(py, &SIMULATION_ERROR, e.to_string());
@@ -354,6 +373,28 @@ fn limit_error(py: Python<'_>, message: String, v: &chaindyn::error::JointLimitV
         .and(value.setattr("kind", v.kind.name()))
         .and(value.setattr("value", v.value))
         .and(value.setattr("limit", v.limit));
+    match ok {
+        Ok(()) => err,
+        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
+    }
+}
+
+/// `chaindyn.SlipError` with `message` and the attributes of the lost grasp (`record` if given).
+#[allow(clippy::too_many_arguments)]
+fn slip_error(py: Python<'_>, message: String, time: f64, step: usize, arm: usize, margin: f64, binding: &str, record: Option<Bound<'_, PyAny>>) -> PyErr {
+    let err = raise(py, &SLIP_ERROR, message);
+    let value = err.value(py);
+    let record = match record {
+        Some(r) => r,
+        None => py.None().into_bound(py),
+    };
+    let ok = value
+        .setattr("record", record)
+        .and(value.setattr("time", time))
+        .and(value.setattr("step", step))
+        .and(value.setattr("arm", arm))
+        .and(value.setattr("margin", margin))
+        .and(value.setattr("binding", binding));
     match ok {
         Ok(()) => err,
         Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),

@@ -91,6 +91,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     register!(m, classes: [
         arm::Arm,
+        dual_arm::GraspContact,
         dual_arm::RigidObject,
         dual_arm::DualArm,
         dual_arm::DualArmTerms,
@@ -110,6 +111,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;
     m.add("SHIPPED_ENVIRONMENTS", chaindyn::models::ENVIRONMENTS.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("GRASP_BINDINGS", chaindyn::closed_chain::Binding::ALL.map(|b| b.name()).to_vec())?;
     m.add("MAX_RECORD_BYTES", chaindyn::MAX_RECORD_BYTES)?;
     m.add("MAX_RUN_STEPS", chaindyn::MAX_RUN_STEPS)?;
     m.add("MAX_THREADS", chaindyn::batch::max_threads())?;

@@ -150,11 +150,27 @@ pub struct SimulationRecord {
     /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
     #[pyo3(get)]
     limits: Py<PyArray2<u8>>,
+    /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
+    /// below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp.
+    #[pyo3(get)]
+    grasp_margin: Arr2,
+    /// (K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    /// 1 slip, 2 tilt, 3 yaw, 4 separation.
+    #[pyo3(get)]
+    grasp_binding: Py<PyArray2<u8>>,
+    /// (K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses).
+    #[pyo3(get)]
+    grasp_normal: Arr2,
+    /// (K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    /// frame); zeros where f_z ≤ 0.
+    #[pyo3(get)]
+    grasp_cop: Py<PyArray3<f64>>,
 }
 
-const CHANNELS: [&str; 17] = [
+const CHANNELS: [&str; 21] = [
     "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated", "limits",
+    "closure_error", "energy", "pose_error", "saturated", "limits", "grasp_margin", "grasp_binding",
+    "grasp_normal", "grasp_cop",
 ];
 
 impl SimulationRecord {
@@ -182,6 +198,10 @@ impl SimulationRecord {
             pose_error: rows(&r.pose_error, 6)?,
             saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
             limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
+            grasp_margin: rows(&r.grasp_margin, 2)?,
+            grasp_binding: PyArray1::from_slice(py, &r.grasp_binding).reshape([k, 2])?.unbind(),
+            grasp_normal: rows(&r.grasp_normal, 2)?,
+            grasp_cop: PyArray1::from_slice(py, &r.grasp_cop).reshape([k, 2, 2])?.unbind(),
         })
     }
 }
@@ -211,6 +231,14 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
     ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
     ///   velocity; 0.0 when no joint was beyond).
+    /// - for ``G`` in ``grasp1``, ``grasp2`` (the grasps of arm 1 and arm 2, against their
+    ///   contact models; the ``grasp_margin`` and ``grasp_binding`` channels): ``G_contact``
+    ///   (str): "rigid", "patch", "point" or "suction"; ``G_min_margin``: the smallest margin
+    ///   (inf for a rigid grasp, which has none); ``G_min_margin_time_s`` (s, or None for a
+    ///   rigid grasp): the first row with it; ``G_min_margin_binding`` (str): what binds there
+    ///   ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
+    ///   grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
+    ///   ``G_first_slip_binding`` (str, "none" without one): what binds there.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::summary::run_summary(py, &self.summary)
     }
@@ -254,6 +282,9 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// projection above this stops the run. projection_tol: closure tolerance of the
 /// projection. limits: "report" (flag the rows with a joint beyond a limit in
 /// ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
+/// on_slip: "report" (record each grasp's margin against the plant object's contacts in
+/// ``record.grasp_margin``) or "stop" (end the run at the first row with a negative margin,
+/// raising SlipError).
 ///
 /// ValueError naming the argument for a bad option or a controller for another number of
 /// joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
@@ -277,7 +308,7 @@ impl Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits="report"))]
+    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -293,6 +324,7 @@ impl Simulation {
         max_closure_error: f64,
         projection_tol: f64,
         limits: &str,
+        on_slip: &str,
     ) -> PyResult<Self> {
         let model = plant.model().clone();
         let n = model.dof();
@@ -314,6 +346,7 @@ impl Simulation {
             max_closure_error: positive(max_closure_error, "max_closure_error")?,
             record_every: record_every as usize,
             limits: named(csim::LimitPolicy::parse(limits), "limits")?,
+            on_slip: named(csim::SlipPolicy::parse(on_slip), "on_slip")?,
             ..SimOptions::default()
         };
         let q0 = match (q0, &ctrl_q0) {
@@ -360,7 +393,8 @@ impl Simulation {
     /// Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
     /// ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
     /// (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
-    /// ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+    /// ``closure_error``, ``pose_error`` (B, K, 6); ``grasp_margin``, ``grasp_binding``,
+    /// ``grasp_normal`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2). The first failing run raises (its message
     /// starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
     /// ``record`` if it diverged, DynamicsError if its q0 cannot be closed.
     #[pyo3(signature = (q0, duration, qd0=None, threads=None))]
@@ -417,7 +451,8 @@ impl Simulation {
     }
 
     /// One step of dt: the current state is recorded (unless it already is) and integrated.
-    /// Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop".
+    /// Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
+    /// SlipError with on_slip="stop".
     fn step(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.step())? {
@@ -431,7 +466,8 @@ impl Simulation {
 
     /// Record the current state as a run's final row (what `run` ends with): the controller
     /// is evaluated there once, and the next step applies that torque. After S calls of
-    /// `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop".
+    /// `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop",
+    /// SlipError with on_slip="stop".
     fn record_state(&mut self, py: Python<'_>) -> PyResult<()> {
         let sim = &mut self.inner;
         match detached(py, || sim.record_state())? {
@@ -567,6 +603,11 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     d.set_item("saturated", saturated.reshape([b, k])?)?;
     let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
     d.set_item("limits", limits.reshape([b, k, n])?)?;
+    d.set_item("grasp_margin", out_rows(py, cat(|r| &r.grasp_margin), [b, k, 2])?)?;
+    d.set_item("grasp_normal", out_rows(py, cat(|r| &r.grasp_normal), [b, k, 2])?)?;
+    d.set_item("grasp_cop", out_rows(py, cat(|r| &r.grasp_cop), [b, k, 2, 2])?)?;
+    let binding = PyArray1::from_iter(py, records.iter().flat_map(|r| r.grasp_binding.iter().copied()));
+    d.set_item("grasp_binding", binding.reshape([b, k, 2])?)?;
     Ok(d)
 }
 

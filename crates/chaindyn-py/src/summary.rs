@@ -58,6 +58,16 @@ pub(crate) fn run_summary<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Boun
     clipped(&d, &s.saturated_joint)?;
     limits(&d, "position_limit", &s.position_limit)?;
     limits(&d, "velocity_limit", &s.velocity_limit)?;
+    for (i, g) in s.grasps.iter().enumerate() {
+        let key = |k: &str| format!("grasp{}_{k}", i + 1);
+        d.set_item(key("contact"), g.contact)?;
+        d.set_item(key("min_margin"), g.min_margin)?;
+        d.set_item(key("min_margin_time_s"), g.min_margin_time_s)?;
+        d.set_item(key("min_margin_binding"), g.min_margin_binding.name())?;
+        d.set_item(key("slip_steps"), g.slip_steps)?;
+        d.set_item(key("first_slip_s"), g.first_slip_s)?;
+        d.set_item(key("first_slip_binding"), g.first_slip_binding.name())?;
+    }
     Ok(d)
 }
 
