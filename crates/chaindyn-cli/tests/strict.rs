@@ -73,7 +73,12 @@ fn every_shipped_example_but_the_too_fast_one_passes_strict() {
         let out = dir.path().join(format!("{name}.mcap"));
         let o = bin().args(["simulate", path.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]).output().unwrap();
         assert_eq!(o.status.code(), Some(0), "{name}: {}", stderr(&o));
-        assert!(!stderr(&o).contains("warning"), "{name}: {}", stderr(&o));
+        // lift_patch.toml shows a grasp that cannot hold (warned, no check fails).
+        if name == "lift_patch.toml" {
+            assert!(stderr(&o).lines().all(|l| l.starts_with("warning: the grasp of arm")), "{name}: {}", stderr(&o));
+        } else {
+            assert!(!stderr(&o).contains("warning"), "{name}: {}", stderr(&o));
+        }
         seen += 1;
     }
     assert!(seen >= 7, "{seen} examples");
