@@ -419,3 +419,46 @@ def test_result_classes_round_trip(protocol):
         copy = roundtrip(red, protocol)
         same(red, copy, "reduction")
         same(sys.reduced_forward_dynamics(q, qd, tau, red), sys.reduced_forward_dynamics(q, qd, tau, copy), "reduced")
+
+
+# --- grasp contacts ------------------------------------------------------------------------
+
+
+def patch_simulation(**kw):
+    a1, a2 = twopandas._arms((0.0, 0.0, -9.81))
+    o = twopandas.box()
+    contacts = [chaindyn.GraspContact.patch((0.04, 0.03), 0.5), chaindyn.GraspContact.suction(0.6, 30.0, 2.0, 1.0)]
+    obj = chaindyn.RigidObject(o.mass, o.inertia, o.grasp_poses, contacts=contacts)
+    sys = chaindyn.DualArm(a1, a2, obj, c1=0.45)
+    return chaindyn.Simulation(sys, controller(sys), dt=2e-3, **kw)
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_grasp_contacts_and_an_object_holding_them_round_trip(protocol):
+    for c in [chaindyn.GraspContact.rigid(), chaindyn.GraspContact.patch((0.04, 0.03), 0.5), chaindyn.GraspContact.point(0.7),
+              chaindyn.GraspContact.suction(0.6, 30.0, 2.0, 1.0)]:
+        copy = roundtrip(c, protocol)
+        assert copy == c and repr(copy) == repr(c) and copy.figures == c.figures
+        same(c.rows(), copy.rows(), "rows")
+    obj = patch_simulation().plant.object
+    copy = roundtrip(obj, protocol)
+    same(obj, copy, "object")
+    assert copy.contacts == obj.contacts and [c.kind for c in obj.contacts] == ["patch", "suction"]
+
+
+def test_a_simulation_of_held_grasps_continues_bit_for_bit_and_stops_on_the_same_slip():
+    sim = patch_simulation()
+    sim.run(0.04)
+    continue_both(sim, roundtrip(sim), 0.04)
+    # Stopped at the first lost grasp: the copy made at the stop stops there again.
+    sim = patch_simulation(on_slip="stop")
+    with pytest.raises(chaindyn.SlipError) as first:
+        sim.run(0.5)
+    copy = roundtrip(sim)
+    same(sim, copy, "stopped simulation")
+    errors = []
+    for s in (sim, copy):
+        with pytest.raises(chaindyn.SlipError) as again:
+            s.run(0.1)
+        errors.append((again.value.time, again.value.arm, again.value.margin, again.value.binding))
+    assert errors[0] == errors[1] == (first.value.time, first.value.arm, first.value.margin, first.value.binding)

@@ -148,6 +148,19 @@ impl GraspContact {
         Ok((m.margin, m.binding.name()))
     }
 
+    /// Pickles as a call of its static constructor with its figures.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyTuple>)> {
+        let py = slf.py();
+        let ctor = slf.get_type().getattr(slf.get().inner.name())?;
+        let args = match slf.get().inner {
+            cc::GraspContact::Rigid => pyo3::types::PyTuple::empty(py),
+            cc::GraspContact::Patch { size, friction } => ((size[0], size[1]), friction).into_pyobject(py)?,
+            cc::GraspContact::Point { friction } => (friction,).into_pyobject(py)?,
+            cc::GraspContact::Suction { friction, pull_off, moment, torsion } => (friction, pull_off, moment, torsion).into_pyobject(py)?,
+        };
+        Ok((ctor, args))
+    }
+
     fn __repr__(&self) -> String {
         match self.inner {
             cc::GraspContact::Rigid => "GraspContact.rigid()".to_string(),
@@ -1028,6 +1041,8 @@ pub(crate) fn object_state<'py>(py: Python<'py>, o: &chaindyn::RigidObject) -> P
     d.set_item("mass", o.mass())?;
     d.set_item("inertia", out_matrix(py, o.inertia()))?;
     d.set_item("grasp_poses", o.grasps().iter().map(|g| out_pose(py, g)).collect::<Vec<_>>())?;
+    let contacts = o.contacts().iter().map(|c| Bound::new(py, GraspContact { inner: *c })).collect::<PyResult<Vec<_>>>()?;
+    d.set_item("contacts", contacts)?;
     Ok(d)
 }
 
@@ -1036,7 +1051,7 @@ pub(crate) fn object_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyR
     const C: &str = "RigidObject";
     let d = pickle::open_state(state, C)?;
     let mass: f64 = pickle::get(&d, C, "mass")?;
-    Ok(RigidObject::new(py, mass, &pickle::item(&d, C, "inertia")?, &pickle::item(&d, C, "grasp_poses")?)?.inner)
+    Ok(RigidObject::new(py, mass, &pickle::item(&d, C, "inertia")?, &pickle::item(&d, C, "grasp_poses")?, Some(&pickle::item(&d, C, "contacts")?))?.inner)
 }
 
 /// The state of a closed chain: both arms' states, the object's and the load distribution c1.

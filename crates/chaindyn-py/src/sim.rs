@@ -784,6 +784,8 @@ fn channel_shape(name: &str, k: usize, n: usize) -> Vec<usize> {
         "t" | "c1" | "energy" | "saturated" => vec![k],
         "q" | "qd" | "tau" | "limits" => vec![k, n],
         "object_pose" => vec![k, 4, 4],
+        "grasp_margin" | "grasp_binding" | "grasp_normal" => vec![k, 2],
+        "grasp_cop" => vec![k, 2, 2],
         _ => vec![k, 6],
     }
 }
@@ -833,12 +835,16 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
         pose_error: f2("pose_error")?,
         saturated: channel_array::<i64>(&ch, "saturated", k, dof)?.cast_into::<PyArray1<i64>>()?.unbind(),
         limits: channel_array::<u8>(&ch, "limits", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
+        grasp_margin: f2("grasp_margin")?,
+        grasp_binding: channel_array::<u8>(&ch, "grasp_binding", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
+        grasp_normal: f2("grasp_normal")?,
+        grasp_cop: channel_array::<f64>(&ch, "grasp_cop", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
     })
 }
 
 /// The float64 channels of the core record with their row widths (`n`: N12), in the order of
 /// its fields.
-fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 15] {
+fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 18] {
     let n = r.dof;
     [
         ("t", 1, &r.t),
@@ -856,11 +862,14 @@ fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 15] {
         ("closure_error", 6, &r.closure_error),
         ("energy", 1, &r.energy),
         ("pose_error", 6, &r.pose_error),
+        ("grasp_margin", 2, &r.grasp_margin),
+        ("grasp_normal", 2, &r.grasp_normal),
+        ("grasp_cop", 4, &r.grasp_cop),
     ]
 }
 
 /// [`f64_channels`] to fill.
-fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 15] {
+fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 18] {
     let n = r.dof;
     [
         ("t", 1, &mut r.t),
@@ -878,6 +887,9 @@ fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 15
         ("closure_error", 6, &mut r.closure_error),
         ("energy", 1, &mut r.energy),
         ("pose_error", 6, &mut r.pose_error),
+        ("grasp_margin", 2, &mut r.grasp_margin),
+        ("grasp_normal", 2, &mut r.grasp_normal),
+        ("grasp_cop", 4, &mut r.grasp_cop),
     ]
 }
 
@@ -890,6 +902,7 @@ fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, Py
     }
     d.set_item("saturated", PyArray1::from_slice(py, &r.saturated))?;
     d.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
+    d.set_item("grasp_binding", PyArray1::from_slice(py, &r.grasp_binding))?;
     Ok(d)
 }
 
@@ -908,6 +921,7 @@ fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record
     }
     r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
     r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
+    r.grasp_binding = pickle::array_values(&d, C, "grasp_binding", rows * 2)?;
     Ok(r)
 }
 
@@ -947,6 +961,7 @@ fn options_state<'py>(py: Python<'py>, o: &SimOptions) -> PyResult<Bound<'py, Py
     d.set_item("max_closure_error", o.max_closure_error)?;
     d.set_item("record_every", o.record_every)?;
     d.set_item("limits", o.limits.name())?;
+    d.set_item("on_slip", o.on_slip.name())?;
     Ok(d)
 }
 
@@ -966,6 +981,7 @@ fn options_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
         max_closure_error: positive(pickle::get(&d, C, "max_closure_error")?, "max_closure_error")?,
         record_every: pickle::get(&d, C, "record_every")?,
         limits: named(csim::LimitPolicy::parse(&pickle::get::<String>(&d, C, "limits")?), "limits")?,
+        on_slip: named(csim::SlipPolicy::parse(&pickle::get::<String>(&d, C, "on_slip")?), "on_slip")?,
     })
 }
 

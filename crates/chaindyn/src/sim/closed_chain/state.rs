@@ -184,6 +184,12 @@ impl<C: Controller> Simulation<C> {
             k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
             x_q: z.clone(),
             x_v: z,
+            loads: [crate::closed_chain::grasp_contact::GraspLoad {
+                wrench: Vec6::zeros(),
+                margin: crate::closed_chain::ContactMargin { margin: f64::INFINITY, binding: crate::closed_chain::grasp_contact::Binding::None },
+                normal: 0.0,
+                cop: [0.0; 2],
+            }; 2],
             plant,
         };
         if let Some(e) = state.evaluation {
@@ -198,6 +204,13 @@ impl<C: Controller> Simulation<C> {
             sim.saturated = e.saturated;
             sim.sensors_evaluated = e.sensors_evaluated;
             sim.evaluated = true;
+            // The grasp loads of the evaluated state (what a stop on a slip reads): its wrenches
+            // are the sensor reading the evaluation left, at the object pose of q.
+            if let Some(f) = sim.sensors {
+                crate::closed_chain::kinematic_terms(&sim.plant, &mut sim.data, &sim.q, &sim.qd);
+                sim.loads = sim.plant.object().grasp_loads(&sim.data.object_pose, &f);
+                sim.kinematics_at_q = false;
+            }
         }
         Ok(sim)
     }
