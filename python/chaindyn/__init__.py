@@ -103,6 +103,7 @@ from ._chaindyn import (
     MAX_THREADS,
 )
 from .log import Log, read_log
+from .sweeps import sweep
 from . import models
 
 __all__ = [
@@ -127,6 +128,7 @@ __all__ = [
     "SimulationError",
     "Log",
     "read_log",
+    "sweep",
     "models",
     "__version__",
     "MAX_RECORD_BYTES",

@@ -59,6 +59,7 @@ __all__ = [
     "run_simulations",
     "cli_main",
     "_read_log",
+    "_sweep",
     "ChangeOfBasis",
     "ContactSolution",
     "Contact",
@@ -960,6 +961,12 @@ def cli_main(argv: List[str]) -> int:
 
 def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:
     """Raw reader behind :func:`chaindyn.read_log`."""
+    ...
+
+def _sweep(path: Optional[str], spec_json: Optional[str], base_dir: str, out: str, threads: Optional[int], quiet: bool) -> Dict[str, Union[int, bool, float]]:
+    """Raw runner behind :func:`chaindyn.sweep`: the sweep file ``path`` or the JSON text
+    ``spec_json`` (a ``base`` path relative to ``base_dir``) run on the local cores into
+    ``out``; returns the counts of the rows' statuses and whether it was interrupted."""
     ...
 
 # --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------

@@ -10,6 +10,7 @@ pub mod log;
 pub mod pipe;
 pub mod read;
 pub mod scenario;
+pub mod sweep;
 
 use chaindyn::sim::summary::{ContactRunTally, RunTally};
 use chaindyn::sim::{ContactRunSummary, RunSummary, SimOptions, Simulation};
@@ -45,6 +46,22 @@ enum Command {
         /// complete.
         #[arg(long)]
         strict: bool,
+    },
+    /// Run every variant of a sweep file (a base scenario and axes of values) on this
+    /// machine's cores, one row of figures per variant in DIR/results.parquet. Run again with
+    /// the same --out to finish an interrupted sweep.
+    Sweep {
+        /// Sweep file (TOML); see examples/sweeps/mass.toml and the README.
+        sweep: PathBuf,
+        /// Output folder (created): results.parquet, sweep.toml, base.toml, parts/, runs/.
+        #[arg(short, long)]
+        out: PathBuf,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        threads: Option<u16>,
+        /// No progress display and no summary line.
+        #[arg(short, long)]
+        quiet: bool,
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
@@ -191,6 +208,13 @@ where
             0
         }
         Command::Simulate { scenario, out, quiet, strict } => match simulate(scenario.as_deref(), &out, quiet, strict) {
+            Ok(code) => code,
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
+        Command::Sweep { sweep: file, out, threads, quiet } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet }) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -349,7 +373,8 @@ fn rate_text(per_sec: f64) -> String {
 }
 
 /// How a run ended.
-enum Outcome {
+#[derive(Debug)]
+pub(crate) enum Outcome {
     Done,
     Failed(String),
     Interrupted,
@@ -426,7 +451,7 @@ fn warn(file: &str, warnings: &[String], quiet: bool) {
 }
 
 /// Where a run's log goes.
-enum Target<'a> {
+pub(crate) enum Target<'a> {
     /// A file created at this path.
     File(&'a Path),
     /// An open sink, named by the path in errors.
@@ -503,7 +528,7 @@ fn queue_rows(every: f64) -> usize {
 /// logging result and the simulated time.
 fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String>, Result<(), String>, f64)) -> Result<Outcome, String> {
     let bar = progress(steps, quiet);
-    let lines = bar.is_none() && progress_lines();
+    let lines = !quiet && bar.is_none() && progress_lines();
     let mut outcome = Ok(Outcome::Done);
     for k in 0..steps {
         if INTERRUPTED.load(Ordering::SeqCst) {
@@ -580,7 +605,46 @@ fn dual_lines(s: &RunSummary) -> Vec<String> {
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
 /// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
 /// and drops it, so that memory stays the same however long the run.
-fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
+fn run_dual(built: scenario::Built, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
+    let run = run_dual_with(built, Some(target), meta, quiet)?;
+    Ok((run.outcome, run.report, run.t_end))
+}
+
+/// How a two-arm run that was not refused ended, with its summary.
+pub(crate) struct DualRun {
+    outcome: Outcome,
+    /// What stopped a failed run.
+    stop: Stop,
+    report: Report,
+    summary: RunSummary,
+    t_end: f64,
+    /// The arms' names.
+    names: [String; 2],
+}
+
+/// What stopped a run that did not finish.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stop {
+    /// The state blew up.
+    Diverged,
+    /// A joint limit under `simulation.limits = "stop"`.
+    Limit,
+    /// Anything else.
+    Failed,
+}
+
+impl Stop {
+    fn of(e: &chaindyn::sim::SimError) -> Stop {
+        match e {
+            chaindyn::sim::SimError::Diverged { .. } => Stop::Diverged,
+            chaindyn::sim::SimError::Limit { .. } => Stop::Limit,
+            _ => Stop::Failed,
+        }
+    }
+}
+
+/// [`run_dual`] with the log optional (`None`: no log is written, the summary is the same).
+pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<DualRun, String> {
     let n = built.plant.dof();
     let arms = built.plant.arms();
     meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
@@ -592,27 +656,30 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let log_every = built.options.record_every;
     let options = SimOptions { record_every: 1, ..built.options.clone() };
     let mut sim = Simulation::new(built.plant.clone(), built.controller, options, &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
-    let mut log = match target {
-        Target::File(path) => log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?,
-        Target::Sink(sink, name) => log::RunLog::on(sink, name, &built.plant, &built.names, built.box_size, meta)?,
+    let log = match target {
+        Some(Target::File(path)) => Some(log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?),
+        Some(Target::Sink(sink, name)) => Some(log::RunLog::on(sink, name, &built.plant, &built.names, built.box_size, meta)?),
+        None => None,
     };
     let steps = built.steps;
     // Room for one row: the record is emptied after each step.
     sim.reserve(1);
-    let scene = log.scene(0.0);
+    let mut log = log;
+    let scene = log.as_mut().map_or(Ok(()), |l| l.scene(0.0));
     let every = built.options.dt * built.options.record_every as f64;
-    let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
+    let mut log = log.map(|l| pipe::Pipeline::spawn(l, queue_rows(every))).transpose()?.map(Feed::new);
+    let mut stop = Stop::Failed;
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
     // Stream the rows the simulation recorded (every step's) into the summary and every
     // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
     // them.
-    let mut stream = |sim: &mut Simulation<_>, log: &mut Feed<_>, failed: bool| {
+    let mut stream = |sim: &mut Simulation<_>, log: &mut Option<Feed<_>>, failed: bool| {
         let rec = sim.record();
         let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
         for k in 0..rec.len() {
             let last = failed && k + 1 == rec.len();
-            if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
+            if let (true, Some(log)) = (written.is_ok() && (recorded.is_multiple_of(log_every) || last), log.as_mut()) {
                 written = log.send(rec.t[k], |row: &mut log::DualRow| row.copy_from(rec, k));
             }
             recorded += 1;
@@ -622,7 +689,10 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     };
     let outcome = scene.and_then(|_| {
         let outcome = drive(steps, quiet, || {
-            let stepped = sim.step().map_err(|e| e.to_string());
+            let stepped = sim.step().map_err(|e| {
+                stop = Stop::of(&e);
+                e.to_string()
+            });
             let written = stream(&mut sim, &mut log, stepped.is_err());
             (stepped, written, sim.time())
         })?;
@@ -630,20 +700,23 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
             return Ok(outcome);
         }
         // The final state: K steps give K + 1 rows.
-        let last = sim.record_state().map_err(|e| e.to_string());
+        let last = sim.record_state().map_err(|e| {
+            stop = Stop::of(&e);
+            e.to_string()
+        });
         stream(&mut sim, &mut log, last.is_err())?;
         Ok(match last {
             Ok(()) => Outcome::Done,
             Err(e) => Outcome::Failed(e),
         })
     });
-    let finished = log.pipe.finish();
+    let finished = log.map_or(Ok(()), |l| l.pipe.finish());
     let outcome = outcome?;
     finished?;
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
     let report = Report { lines: dual_lines(&summary), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
-    Ok((outcome, report, sim.time()))
+    Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone() })
 }
 
 /// The summary block of a contact run.

@@ -50,3 +50,32 @@ pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bou
     }
     Ok((topics, schemas, metadata, log.recovered))
 }
+
+/// Raw runner behind :func:`chaindyn.sweep`: the sweep file ``path`` or the JSON text
+/// ``spec_json`` (a ``base`` path relative to ``base_dir``) run on the local cores into
+/// ``out``; returns the counts of the rows' statuses and whether it was interrupted.
+#[pyfunction]
+#[pyo3(name = "_sweep", signature = (path, spec_json, base_dir, out, threads, quiet))]
+pub fn sweep<'py>(py: Python<'py>, path: Option<std::path::PathBuf>, spec_json: Option<String>, base_dir: std::path::PathBuf, out: std::path::PathBuf, threads: Option<usize>, quiet: bool) -> PyResult<Bound<'py, PyDict>> {
+    use chaindyn_cli::sweep::{run_local, LocalOptions, SweepPlan};
+    if threads == Some(0) {
+        return Err(PyValueError::new_err("threads: expected at least 1 (or None for every core)"));
+    }
+    let done = crate::errors::detached(py, move || {
+        let plan = match (path, spec_json) {
+            (Some(p), None) => SweepPlan::from_file(&p)?,
+            (None, Some(j)) => SweepPlan::from_json(&j, &base_dir)?,
+            _ => return Err("give a sweep file or a sweep spec".to_string()),
+        };
+        run_local(&plan, &out, &LocalOptions { threads, quiet })
+    })?
+    .map_err(PyValueError::new_err)?;
+    let d = PyDict::new(py);
+    let c = &done.counts;
+    for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("resumed", done.resumed)] {
+        d.set_item(k, v)?;
+    }
+    d.set_item("interrupted", done.interrupted)?;
+    d.set_item("wall_time", done.wall)?;
+    Ok(d)
+}

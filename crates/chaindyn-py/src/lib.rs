@@ -104,7 +104,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         control::ZeroTorque,
         sim::Simulation,
         sim::SimulationRecord,
-    ], functions: [sim::run_simulations, cli::cli_main, cli::read_log]);
+    ], functions: [sim::run_simulations, cli::cli_main, cli::read_log, cli::sweep]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
     m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;

@@ -1,0 +1,59 @@
+"""Sweeps: many variants of one two-arm scenario, one row of figures per variant.
+
+``chaindyn.sweep(path_or_spec, out)`` runs what ``chaindyn sweep SWEEP.toml --out DIR`` runs
+(the same Rust code, on every core, the GIL released) and returns the path of the results
+table, ``DIR/results.parquet``, which pandas (``pandas.read_parquet``), polars and pyarrow read
+directly. Reading it needs one of those; running the sweep needs nothing beyond numpy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from typing import Any, Dict, Optional, Union
+
+from ._chaindyn import _sweep
+
+
+def sweep(
+    path_or_spec: Union[str, "os.PathLike[str]", Dict[str, Any]],
+    out: Union[str, "os.PathLike[str]"],
+    threads: Optional[int] = None,
+    quiet: bool = True,
+) -> pathlib.Path:
+    """Run every variant of a sweep on this machine's cores and return ``out/results.parquet``.
+
+    ``path_or_spec`` is a sweep file (TOML, see ``examples/sweeps/mass.toml``) or the same keys
+    as a dict, e.g. ``{"base": "lift.toml", "axis": [{"key": "object.mass", "values": [1.0,
+    2.0]}]}`` (a ``base`` path is then relative to the current folder; ``base`` may also be a
+    scenario dict). ``out`` is the output folder: created, or the folder of an earlier run of
+    the same sweep, whose finished rows are kept (an interrupted sweep is finished this way).
+    ``threads``: worker threads (``None``: every core). ``quiet=False`` shows the progress bar
+    (on a terminal) and the summary line.
+
+    Every variant is built before any runs: a bad one raises ``ValueError`` naming the variant,
+    its axis values and the key, and nothing is written. A run that fails, diverges or stops
+    at a joint limit is a row with that ``status``, not an error. Ctrl-C stops the sweep with
+    its finished rows on disk and raises ``KeyboardInterrupt``.
+
+    Example (``lift.toml`` from ``chaindyn default-scenario > lift.toml``)::
+
+        table = chaindyn.sweep({"base": "lift.toml",
+                                "set": {"simulation.duration": 1.0},
+                                "axis": [{"key": "object.mass", "values": [1.0, 2.0, 3.0]}]},
+                               "mass_sweep")
+        df = pandas.read_parquet(table)       # one row per variant
+    """
+    outp = pathlib.Path(os.fspath(out))
+    if isinstance(path_or_spec, dict):
+        try:
+            text = json.dumps(path_or_spec, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"sweep spec: {e}") from None
+        done = _sweep(None, text, os.getcwd(), str(outp), threads, quiet)
+    else:
+        done = _sweep(os.fspath(path_or_spec), None, os.getcwd(), str(outp), threads, quiet)
+    if done["interrupted"]:
+        raise KeyboardInterrupt(f"sweep interrupted: {done['rows']} of {done['variants']} rows done and kept in {outp}; run it again to finish")
+    return outp / "results.parquet"
