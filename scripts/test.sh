@@ -2,7 +2,7 @@
 # The whole test suite (Rust + Python) on a fresh machine:
 #   1. a venv at .venv (created if missing) with the Python test dependencies: numpy,
 #      pytest, maturin, the Pinocchio oracle (pin, example-robot-data), mcap, matplotlib and
-#      hypothesis, pyarrow (reads the sweeps' Parquet tables), and mypy (pinned: tests/python/test_stubs_mypy.py runs `mypy --strict` on the
+#      hypothesis, pyarrow (reads the sweeps' Parquet tables), Ray (the sweeps' Ray backend, on a local cluster), and mypy (pinned: tests/python/test_stubs_mypy.py runs `mypy --strict` on the
 #      type stubs and `mypy.stubtest` against the built module). The performance-comparison
 #      peers (mujoco, dynibo, cmeel-eigen: the `compare` extra) are installed only with
 #      CHAINDYN_COMPARE=1; without them
@@ -31,7 +31,7 @@ export VIRTUAL_ENV="$VENV"
 
 echo "== installing Python test dependencies"
 "$PY" -m pip install --quiet --disable-pip-version-check \
-    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "pyarrow>=14"
+    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "pyarrow>=14" "ray>=2.9,<3"
 # Peers of the performance comparison, only when asked for (benches/compare.py skips, and says
 # so, any that is missing).
 if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then

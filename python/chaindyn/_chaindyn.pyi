@@ -28,7 +28,7 @@ and its ``row`` attribute b.
 """
 
 from os import PathLike
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -60,6 +60,8 @@ __all__ = [
     "cli_main",
     "_read_log",
     "_sweep",
+    "_SweepPlan",
+    "_SweepDir",
     "ChangeOfBasis",
     "ContactSolution",
     "Contact",
@@ -968,6 +970,61 @@ def _sweep(path: Optional[str], spec_json: Optional[str], base_dir: str, out: st
     ``spec_json`` (a ``base`` path relative to ``base_dir``) run on the local cores into
     ``out``; returns the counts of the rows' statuses and whether it was interrupted."""
     ...
+
+@final
+class _SweepPlan:
+    """A sweep's variants, validated on request, run chunk by chunk into rows."""
+
+    @staticmethod
+    def load(path: Optional[str], spec_json: Optional[str], base_dir: str) -> "_SweepPlan":
+        """The sweep file ``path``, or the JSON text ``spec_json`` whose ``base`` path is relative
+        to ``base_dir``. ``ValueError`` for a bad sweep (its variants are built by
+        ``validate``)."""
+        ...
+    @staticmethod
+    def _from_texts(text: str, file: str, base_text: str, dir: str) -> "_SweepPlan":
+        """The plan from the texts it was read from (what ``__reduce__`` ships)."""
+        ...
+    def __reduce__(self) -> Tuple[Any, Tuple[str, str, str, str]]: ...
+    def __len__(self) -> int: ...
+    @property
+    def keep_logs(self) -> str:
+        """``"none"``, ``"failed"`` or ``"all"``: which runs keep their log."""
+        ...
+    def columns(self) -> List[Tuple[str, str]]:
+        """The table's columns as ``(name, kind)``, kind ``"int"``, ``"float"``, ``"str"`` or
+        ``"bool"``."""
+        ...
+    def validate(self, threads: int) -> None:
+        """Build every variant on ``threads`` threads (GIL released); ``ValueError`` naming the
+        first bad one."""
+        ...
+    def run_chunk(self, indices: List[int], logs: Optional[str] = None) -> List[Tuple[Any, ...]]:
+        """Run the variants ``indices`` one after the other (GIL released) and return their rows
+        (tuples in the order of ``columns()``); with ``logs``, a folder, their logs are written
+        there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says."""
+        ...
+
+@final
+class _SweepDir:
+    """A sweep's output folder, opened for one plan."""
+
+    @staticmethod
+    def open(out: str, plan: _SweepPlan) -> "_SweepDir":
+        """Check ``out`` for ``plan`` (absent, empty, or holding this very sweep) and create or
+        reopen it; ``ValueError`` otherwise."""
+        ...
+    def done(self) -> List[int]:
+        """The variants whose rows are on disk (parts and ``results.parquet``), sorted."""
+        ...
+    def append(self, rows: List[Tuple[Any, ...]]) -> None:
+        """Append ``rows`` (tuples as ``_SweepPlan.run_chunk`` returns them) as a new part."""
+        ...
+    def merge(self) -> Dict[str, int]:
+        """Merge every row on disk into ``results.parquet`` (sorted by variant), remove the parts,
+        and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
+        ``diverged``, ``limit``."""
+        ...
 
 # --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------
 #

@@ -4,9 +4,12 @@
     chaindyn recover run.mcap.partial [--out run.mcap]
     chaindyn default-scenario
     chaindyn plot run.mcap [--out DIR] [--times T1,T2,…]
+    chaindyn sweep SWEEP.toml --out DIR [--threads N] [--quiet]
+    chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS] [--chunk N] [--quiet]
 
 It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli -- …``), except
-``plot``, which is Python's (``chaindyn.plot``, the ``plot`` extra: matplotlib).
+``plot``, which is Python's (``chaindyn.plot``, the ``plot`` extra: matplotlib), and ``sweep
+--ray``, the Ray backend of :func:`chaindyn.sweep` (the ``ray`` extra).
 """
 
 from __future__ import annotations
@@ -25,7 +28,33 @@ def run(args: "list[str]") -> int:
         from .plot import main as plot_main
 
         return plot_main(args[1:])
+    if args[:1] == ["sweep"] and any(a == "--ray" or a.startswith("--ray=") for a in args[1:]):
+        return _sweep_on_ray(args[1:])
     return int(cli_main(["chaindyn", *args]))
+
+
+def _sweep_on_ray(args: "list[str]") -> int:
+    """``chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS]``: the Ray backend."""
+    import argparse
+
+    from .sweeps import sweep
+
+    p = argparse.ArgumentParser(prog="chaindyn sweep", description="Run every variant of a sweep file on a Ray cluster.")
+    p.add_argument("sweep", help="sweep file (TOML)")
+    p.add_argument("-o", "--out", required=True, help="output folder")
+    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="no ADDRESS: a local cluster; 'auto': the running one")
+    p.add_argument("--chunk", type=int, help="variants per Ray task")
+    p.add_argument("-q", "--quiet", action="store_true")
+    a = p.parse_args(args)
+    try:
+        sweep(a.sweep, a.out, quiet=a.quiet, backend="ray", address=a.ray or None, chunk=a.chunk)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished rows are kept in '{a.out}'; run the same command again to finish", file=sys.stderr)
+        return 130
+    return 0
 
 
 def main() -> None:

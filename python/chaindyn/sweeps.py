@@ -21,6 +21,9 @@ def sweep(
     out: Union[str, "os.PathLike[str]"],
     threads: Optional[int] = None,
     quiet: bool = True,
+    backend: str = "local",
+    address: Optional[str] = None,
+    chunk: Optional[int] = None,
 ) -> pathlib.Path:
     """Run every variant of a sweep on this machine's cores and return ``out/results.parquet``.
 
@@ -31,6 +34,16 @@ def sweep(
     the same sweep, whose finished rows are kept (an interrupted sweep is finished this way).
     ``threads``: worker threads (``None``: every core). ``quiet=False`` shows the progress bar
     (on a terminal) and the summary line.
+
+    ``backend="ray"`` runs the same variants on a Ray cluster (the ``ray`` extra) and writes
+    the same table, row for row (apart from ``wall_time`` and ``real_time_factor``):
+    ``address=None`` starts a local cluster for the sweep (and stops it after), ``"auto"`` joins
+    the running cluster, ``"ray://host:10001"`` a remote one; if Ray is already initialised in
+    this process, its cluster is used. The variants go out in chunks (``chunk`` variants per
+    task; ``None``: about four tasks per CPU of the cluster, at most 256 variants each), each
+    chunk's rows are appended to ``out`` as they arrive, and a task whose worker dies is run
+    again. ``threads`` is the local backend's only; the Ray backend validates on this
+    machine's cores.
 
     Every variant is built before any runs: a bad one raises ``ValueError`` naming the variant,
     its axis values and the key, and nothing is written. A run that fails, diverges or stops
@@ -46,14 +59,33 @@ def sweep(
         df = pandas.read_parquet(table)       # one row per variant
     """
     outp = pathlib.Path(os.fspath(out))
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend: expected 'local' or 'ray', got {backend!r}")
     if isinstance(path_or_spec, dict):
         try:
-            text = json.dumps(path_or_spec, allow_nan=False)
+            text: Optional[str] = json.dumps(path_or_spec, allow_nan=False)
         except (TypeError, ValueError) as e:
             raise ValueError(f"sweep spec: {e}") from None
-        done = _sweep(None, text, os.getcwd(), str(outp), threads, quiet)
+        path: Optional[str] = None
     else:
-        done = _sweep(os.fspath(path_or_spec), None, os.getcwd(), str(outp), threads, quiet)
+        text, path = None, os.fspath(path_or_spec)
+    if backend == "ray":
+        if threads is not None:
+            raise ValueError("threads: the local backend's option; the Ray backend uses the cluster's CPUs")
+        from . import _sweep_ray
+        from ._chaindyn import _SweepPlan
+
+        plan = _SweepPlan.load(path, text, os.getcwd())
+        counts = _sweep_ray.run(plan, outp, address, chunk, quiet)
+        if not quiet:
+            print(
+                f"{counts['variants']} variants in {counts['wall_time']:.2f} s on Ray: {counts['ok']} ok, {counts['failed']} failed, "
+                f"{counts['diverged']} diverged, {counts['limit']} stopped at a limit; results: {outp / 'results.parquet'}"
+            )
+        return outp / "results.parquet"
+    if address is not None or chunk is not None:
+        raise ValueError("address and chunk: options of backend='ray'")
+    done = _sweep(path, text, os.getcwd(), str(outp), threads, quiet)
     if done["interrupted"]:
         raise KeyboardInterrupt(f"sweep interrupted: {done['rows']} of {done['variants']} rows done and kept in {outp}; run it again to finish")
     return outp / "results.parquet"

@@ -62,6 +62,13 @@ enum Command {
         /// No progress display and no summary line.
         #[arg(short, long)]
         quiet: bool,
+        /// Run on a Ray cluster instead (the Python package's `chaindyn` command, with the
+        /// `ray` extra): no ADDRESS starts a local cluster, `auto` joins the running one.
+        #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "ADDRESS")]
+        ray: Option<String>,
+        /// With --ray: variants per Ray task (default: about four tasks per CPU).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..), requires = "ray")]
+        chunk: Option<u32>,
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
@@ -214,7 +221,11 @@ where
                 1
             }
         },
-        Command::Sweep { sweep: file, out, threads, quiet } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet }) {
+        Command::Sweep { ray: Some(_), .. } => {
+            eprintln!("error: --ray: the Ray backend runs from the Python package's `chaindyn` command (pip install 'chaindyn[ray]'), or chaindyn.sweep(..., backend=\"ray\"); this binary runs sweeps on the local cores");
+            2
+        }
+        Command::Sweep { sweep: file, out, threads, quiet, .. } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet }) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -11,7 +11,8 @@
 //! - [`contact`]: Featherstone's contact model and hybrid control (`ChangeOfBasis`,
 //!   `contact_force`, `hybrid_force`, `Contact`, `Environment`, `HybridController`,
 //!   `ContactSimulation`, ...);
-//! - [`cli`]: the `chaindyn` command line and the MCAP log reader.
+//! - [`cli`]: the `chaindyn` command line and the MCAP log reader;
+//! - [`sweep`]: a sweep's plan and output folder for the backends written in Python (Ray).
 
 /// Add classes and functions to a module:
 /// `register!(m, classes: [A, B, ...], functions: [f, g, ...])`.
@@ -56,6 +57,7 @@ mod errors;
 mod ik;
 mod sim;
 mod summary;
+mod sweep;
 
 use pyo3::prelude::*;
 
@@ -104,6 +106,8 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         control::ZeroTorque,
         sim::Simulation,
         sim::SimulationRecord,
+        sweep::PySweepPlan,
+        sweep::PySweepDir,
     ], functions: [sim::run_simulations, cli::cli_main, cli::read_log, cli::sweep]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;

@@ -80,6 +80,26 @@ impl SweepPlan {
             }
             Base::Inline(t) => (toml::to_string(t).map_err(|e| err(format!("base: {e}")))?, dir.to_path_buf()),
         };
+        SweepPlan::with_base(spec, text, file, base_text, base_dir)
+    }
+
+    /// A plan again from what [`SweepPlan::from_text`] read: the sweep file's text, its name in
+    /// errors, the base scenario's text and the folder the base's relative paths are relative
+    /// to (`plan.text`, `plan.file`, `plan.base_text`, [`SweepPlan::dir`]). A backend ships these
+    /// to a worker, which then needs neither the sweep file nor the base scenario's file.
+    pub fn from_texts(text: &str, file: &str, base_text: &str, dir: &Path) -> Result<SweepPlan, String> {
+        let err = |m: String| format!("{}: {m}", scenario::one_line(file));
+        let spec = spec::parse(text).map_err(err)?;
+        SweepPlan::with_base(spec, text, file, base_text.to_string(), dir.to_path_buf())
+    }
+
+    /// The folder the base scenario's relative paths (URDF files) are relative to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    fn with_base(spec: Spec, text: &str, file: &str, base_text: String, base_dir: PathBuf) -> Result<SweepPlan, String> {
+        let err = |m: String| format!("{}: {m}", scenario::one_line(file));
         let mut base: toml::Table = toml::from_str(&base_text).map_err(|e| err(format!("base: {}", scenario::toml_message(&base_text, &e))))?;
         if base.contains_key("robot") {
             return Err(err("base: a contact scenario (it has a [robot] table); sweeps run two-arm scenarios".into()));
@@ -505,7 +525,8 @@ const PART_PERIOD: Duration = Duration::from_secs(1);
 /// … or once this many are waiting.
 const PART_ROWS: usize = 256;
 
-fn count(plan: &SweepPlan, rows: &[Vec<Cell>]) -> Counts {
+/// The statuses of `rows` (rows of `plan`'s table) counted.
+pub fn count(plan: &SweepPlan, rows: &[Vec<Cell>]) -> Counts {
     let mut c = Counts { rows: rows.len(), variants: plan.len(), ..Counts::default() };
     for r in rows {
         match plan.status_of(r).as_str() {

@@ -1,0 +1,180 @@
+//! The pieces of a sweep for a backend written in Python (`chaindyn.sweep(...,
+//! backend="ray")`): `_SweepPlan` (the variants; runs a chunk of them into rows; pickles to
+//! the texts it was read from, so that a worker needs no file of the driver) and `_SweepDir`
+//! (the output folder: the rows done, the append-only parts, the merge). The local backend
+//! (`_sweep`, in `cli`) runs the same `run_chunk`, so both give the same rows.
+
+use chaindyn_cli::sweep::table::{Cell, Kind};
+use chaindyn_cli::sweep::{count, run_chunk, SweepDir, SweepPlan};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+/// A sweep's variants, validated on request, run chunk by chunk into rows.
+#[pyclass(name = "_SweepPlan", module = "chaindyn._chaindyn", frozen)]
+pub struct PySweepPlan {
+    plan: Arc<SweepPlan>,
+}
+
+/// A row as a tuple of int, float, str and bool, in the order of the plan's columns.
+fn row_to_py<'py>(py: Python<'py>, row: &[Cell]) -> PyResult<Bound<'py, PyTuple>> {
+    let cells: Vec<Bound<'py, PyAny>> = row
+        .iter()
+        .map(|c| match c {
+            Cell::Int(v) => v.into_pyobject(py).map(|o| o.into_any()),
+            Cell::Float(v) => v.into_pyobject(py).map(|o| o.into_any()),
+            Cell::Str(v) => v.into_pyobject(py).map(|o| o.into_any()),
+            Cell::Bool(v) => v.into_pyobject(py).map(|o| o.to_owned().into_any()),
+        })
+        .collect::<Result<_, _>>()?;
+    PyTuple::new(py, cells)
+}
+
+/// A row back from its tuple, each cell checked against its column's type.
+fn row_from_py(plan: &SweepPlan, row: &Bound<'_, PyAny>, r: usize) -> PyResult<Vec<Cell>> {
+    let columns = plan.columns();
+    let cells: Vec<Bound<'_, PyAny>> = row.try_iter()?.collect::<PyResult<_>>()?;
+    if cells.len() != columns.len() {
+        return Err(PyValueError::new_err(format!("row {r}: expected {} cells, got {}", columns.len(), cells.len())));
+    }
+    cells
+        .iter()
+        .zip(&columns)
+        .map(|(c, (name, kind))| {
+            let bad = |_| PyValueError::new_err(format!("row {r}: column '{name}' expects a {kind:?} cell"));
+            Ok(match kind {
+                Kind::Int => Cell::Int(c.extract().map_err(bad)?),
+                Kind::Float => Cell::Float(c.extract().map_err(bad)?),
+                Kind::Str => Cell::Str(c.extract().map_err(bad)?),
+                Kind::Bool => Cell::Bool(c.extract().map_err(bad)?),
+            })
+        })
+        .collect()
+}
+
+#[pymethods]
+impl PySweepPlan {
+    /// The sweep file ``path``, or the JSON text ``spec_json`` whose ``base`` path is relative
+    /// to ``base_dir``. ``ValueError`` for a bad sweep (its variants are built by
+    /// ``validate``).
+    #[staticmethod]
+    #[pyo3(signature = (path, spec_json, base_dir))]
+    fn load(path: Option<PathBuf>, spec_json: Option<String>, base_dir: PathBuf) -> PyResult<Self> {
+        let plan = match (path, spec_json) {
+            (Some(p), None) => SweepPlan::from_file(&p),
+            (None, Some(j)) => SweepPlan::from_json(&j, &base_dir),
+            _ => Err("give a sweep file or a sweep spec".to_string()),
+        }
+        .map_err(PyValueError::new_err)?;
+        Ok(Self { plan: Arc::new(plan) })
+    }
+
+    /// The plan from the texts it was read from (what ``__reduce__`` ships).
+    #[staticmethod]
+    fn _from_texts(text: &str, file: &str, base_text: &str, dir: PathBuf) -> PyResult<Self> {
+        let plan = SweepPlan::from_texts(text, file, base_text, &dir).map_err(PyValueError::new_err)?;
+        Ok(Self { plan: Arc::new(plan) })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String, String, PathBuf))> {
+        let p = &slf.get().plan;
+        Ok((slf.getattr("_from_texts")?, (p.text.clone(), p.file.clone(), p.base_text.clone(), p.dir().to_path_buf())))
+    }
+
+    fn __len__(&self) -> usize {
+        self.plan.len()
+    }
+
+    /// ``"none"``, ``"failed"`` or ``"all"``: which runs keep their log.
+    #[getter]
+    fn keep_logs(&self) -> &'static str {
+        self.plan.spec.keep_logs.name()
+    }
+
+    /// The table's columns as ``(name, kind)``, kind ``"int"``, ``"float"``, ``"str"`` or
+    /// ``"bool"``.
+    fn columns(&self) -> Vec<(String, &'static str)> {
+        let kind = |k: Kind| match k {
+            Kind::Int => "int",
+            Kind::Float => "float",
+            Kind::Str => "str",
+            Kind::Bool => "bool",
+        };
+        self.plan.columns().into_iter().map(|(n, k)| (n, kind(k))).collect()
+    }
+
+    /// Build every variant on ``threads`` threads (GIL released); ``ValueError`` naming the
+    /// first bad one.
+    fn validate(&self, py: Python<'_>, threads: usize) -> PyResult<()> {
+        let plan = self.plan.clone();
+        crate::errors::detached(py, move || plan.validate(threads.max(1)))?.map_err(PyValueError::new_err)
+    }
+
+    /// Run the variants ``indices`` one after the other (GIL released) and return their rows
+    /// (tuples in the order of ``columns()``); with ``logs``, a folder, their logs are written
+    /// there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says.
+    #[pyo3(signature = (indices, logs=None))]
+    fn run_chunk<'py>(&self, py: Python<'py>, indices: Vec<usize>, logs: Option<PathBuf>) -> PyResult<Vec<Bound<'py, PyTuple>>> {
+        if let Some(&i) = indices.iter().find(|&&i| i >= self.plan.len()) {
+            return Err(PyValueError::new_err(format!("variant {i}: the sweep has {} variants", self.plan.len())));
+        }
+        let plan = self.plan.clone();
+        let rows = crate::errors::detached(py, move || run_chunk(&plan, &indices, logs.as_deref()))?;
+        rows.iter().map(|r| row_to_py(py, r)).collect()
+    }
+}
+
+/// A sweep's output folder, opened for one plan.
+#[pyclass(name = "_SweepDir", module = "chaindyn._chaindyn", frozen)]
+pub struct PySweepDir {
+    plan: Arc<SweepPlan>,
+    dir: Mutex<SweepDir>,
+}
+
+impl PySweepDir {
+    fn with<T>(&self, f: impl FnOnce(&mut SweepDir) -> Result<T, String>) -> PyResult<T> {
+        let mut d = self.dir.try_lock().map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("the sweep folder is in use by another thread"))?;
+        f(&mut d).map_err(PyValueError::new_err)
+    }
+}
+
+#[pymethods]
+impl PySweepDir {
+    /// Check ``out`` for ``plan`` (absent, empty, or holding this very sweep) and create or
+    /// reopen it; ``ValueError`` otherwise.
+    #[staticmethod]
+    fn open(out: PathBuf, plan: &PySweepPlan) -> PyResult<Self> {
+        SweepDir::check(&out, &plan.plan).map_err(PyValueError::new_err)?;
+        let dir = SweepDir::open(&out, &plan.plan).map_err(PyValueError::new_err)?;
+        Ok(Self { plan: plan.plan.clone(), dir: Mutex::new(dir) })
+    }
+
+    /// The variants whose rows are on disk (parts and ``results.parquet``), sorted.
+    fn done(&self) -> PyResult<Vec<i64>> {
+        let rows = self.with(|d| d.rows())?;
+        let mut v: Vec<i64> = rows.iter().map(|r| if let Some(Cell::Int(i)) = r.first() { *i } else { -1 }).collect();
+        v.sort_unstable();
+        Ok(v)
+    }
+
+    /// Append ``rows`` (tuples as ``_SweepPlan.run_chunk`` returns them) as a new part.
+    fn append(&self, py: Python<'_>, rows: Vec<Bound<'_, PyAny>>) -> PyResult<()> {
+        let rows: Vec<Vec<Cell>> = rows.iter().enumerate().map(|(r, row)| row_from_py(&self.plan, row, r)).collect::<PyResult<_>>()?;
+        py.detach(|| self.with(|d| d.append(&rows)))
+    }
+
+    /// Merge every row on disk into ``results.parquet`` (sorted by variant), remove the parts,
+    /// and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
+    /// ``diverged``, ``limit``.
+    fn merge<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let rows = py.detach(|| self.with(|d| d.merge()))?;
+        let c = count(&self.plan, &rows);
+        let d = PyDict::new(py);
+        for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit)] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+}
