@@ -209,9 +209,10 @@ fn same_tables(plan: &SweepPlan, a: &[Vec<Cell>], b: &[Vec<Cell>]) {
     }
 }
 
-/// A sweep long enough to be stopped part way: 48 variants of 0.2 s on one thread.
+/// A sweep long enough to be stopped part way: 64 variants of 1 s on one thread (a few
+/// seconds, where the first part is written after one).
 fn long_sweep(dir: &Path) -> PathBuf {
-    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 0.2\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 48]\n", lift()))
+    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 64]\n", lift()))
 }
 
 fn wait_for_a_part(out: &Path) {
