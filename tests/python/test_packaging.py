@@ -1,7 +1,8 @@
 """A lean package: the installed extension carries no debug information and no symbol table
 (the release profile has `debug = 0`, maturin strips), so the wheel stays small. The figures
 measured when this was written: extension 8.37 MB, wheel 3.1 MB (it was 63 MB and 15.8 MB with
-debug info)."""
+debug info); 10.6 MB once the command line gained sweeps (the `parquet` crate's writer and
+reader, about 2.2 MB)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 9 * 1024 * 1024  # a regression guard with room for growth; debug info alone is ~55 MB
+LIMIT = 12 * 1024 * 1024  # a regression guard with room for growth; debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:

@@ -57,7 +57,7 @@ def test_a_dict_spec_and_a_sweep_file_give_one_table(tmp_path):
 
 def test_bad_specs_are_value_errors_and_write_nothing(tmp_path):
     out = tmp_path / "bad"
-    with pytest.raises(ValueError, match=r"variant 1 \(object.mass = -1.0\): object.mass"):
+    with pytest.raises(ValueError, match=r"variant 1 \(object.mass = -1\): object.mass"):
         chaindyn.sweep({"base": str(LIFT), "axis": [{"key": "object.mass", "values": [1.0, -1.0]}]}, out)
     with pytest.raises(ValueError, match="unknown field `colour`"):
         chaindyn.sweep({"base": str(LIFT), "colour": 1}, out)
