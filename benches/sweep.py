@@ -1,87 +1,79 @@
-"""Sweep throughput: N variants of the default lift shortened to 1 s, on the local backend and on
-a local Ray cluster, against the ideal (N × one run's time) / cores.
+"""Sweep backends against the ideal: `variants` runs of the default task (examples/lift.toml)
+shortened to `duration` s, on `threads` threads (local backend) and on a local Ray cluster of as
+many CPUs, against (variants × one run's time) / threads, one run's time measured in the same
+process as the mean of a serial sweep of `serial` variants (one thread: no contention). Also the
+table's size per row.
 
-    python benches/sweep.py [--variants 512] [--cores 2] [--no-ray]
+    python benches/sweep.py [--variants 512] [--threads 2] [--duration 1.0] [--serial 32] [--no-ray]
 
-One run's time is the median of single-variant sweeps' rows (`wall_time`, the run alone: its
-scenario built, simulated and summarised), measured in this process before the sweeps, so the
-three figures come from one run of this script on one machine state. The Ray cluster is started
-before its sweep and its start is not counted (it is printed). Prints one line per backend:
-wall time, ratio to the ideal, and (Ray) ratio to the local backend.
+Prints the figures; the goals: the local backend within 1.15× of the ideal, the Ray backend
+within 1.5× of the local backend (its cluster's start, printed, is not counted; a first small
+sweep starts its workers).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, Dict
 
 import chaindyn
-from chaindyn._chaindyn import _SweepPlan
 
 ROOT = Path(__file__).resolve().parents[1]
-LIFT = ROOT / "examples" / "lift.toml"
 
 
-def spec(n: int) -> dict:
-    # n distinct variants: object masses spread over ±20 % of the lift's 2 kg.
-    return {
-        "base": str(LIFT),
-        "set": {"simulation.duration": 1.0},
-        "axis": [{"key": "object.mass", "linspace": [1.6, 2.4, n]}],
+def sweep(out: Path, n: int, threads: int, duration: float, **options: Any) -> float:
+    spec = {
+        "base": str(ROOT / "examples" / "lift.toml"),
+        "set": {"simulation.duration": duration},
+        # Masses around the default's 2 kg: every variant does the same work.
+        "axis": [{"key": "object.mass", "linspace": [1.9, 2.1, n]}],
     }
+    t = time.perf_counter()
+    if options.get("backend") == "ray":
+        chaindyn.sweep(spec, out, **options)
+    else:
+        chaindyn.sweep(spec, out, threads=threads)
+    return time.perf_counter() - t
 
 
-def one_run_time(repeats: int) -> float:
-    import json
-
-    plan = _SweepPlan.load(None, json.dumps(spec(repeats)), os.getcwd())
-    names = [c for c, _ in plan.columns()]
-    w = names.index("wall_time")
-    rows = plan.run_chunk(list(range(repeats)))
-    return statistics.median(r[w] for r in rows)
-
-
-def main() -> int:
-    p = argparse.ArgumentParser()
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--variants", type=int, default=512)
-    p.add_argument("--cores", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--duration", type=float, default=1.0)
+    p.add_argument("--serial", type=int, default=32)
     p.add_argument("--no-ray", action="store_true")
     a = p.parse_args()
-    n, cores = a.variants, a.cores
-    t1 = one_run_time(16)
-    ideal = n * t1 / cores
-    print(f"one run (1 s of the lift): {t1 * 1e3:.2f} ms median of 16; ideal for {n} variants on {cores} cores: {ideal:.2f} s")
-    with tempfile.TemporaryDirectory() as tmp:
-        t = time.perf_counter()
-        chaindyn.sweep(spec(n), Path(tmp) / "local", threads=cores)
-        local = time.perf_counter() - t
-        print(f"local backend: {local:.2f} s, {local / ideal:.3f}x the ideal")
+    with tempfile.TemporaryDirectory() as d:
+        one = sweep(Path(d) / "serial", a.serial, 1, a.duration) / a.serial
+        wall = sweep(Path(d) / "parallel", a.variants, a.threads, a.duration)
+        size = os.path.getsize(Path(d) / "parallel" / "results.parquet")
+        ideal = a.variants * one / a.threads
+        print(f"one run ({a.duration} s simulated, serial sweep of {a.serial}): {one * 1e3:.1f} ms")
+        print(f"local: {a.variants} variants on {a.threads} threads: {wall:.2f} s; ideal {ideal:.2f} s; ratio {wall / ideal:.3f}")
+        print(f"results.parquet: {size} bytes, {size / a.variants:.0f} bytes per row")
         if a.no_ray:
-            return 0
+            return
         try:
             import ray
         except ImportError:
             print("ray: not installed (pip install 'chaindyn[ray]'); skipped")
-            return 0
+            return
         t = time.perf_counter()
-        ray.init(num_cpus=cores, include_dashboard=False, log_to_driver=False)
+        ray.init(num_cpus=a.threads, include_dashboard=False, log_to_driver=False)
         start = time.perf_counter() - t
         try:
-            # A first small sweep starts the workers (part of the cluster's start).
-            chaindyn.sweep(spec(cores), Path(tmp) / "warm", backend="ray")
-            t = time.perf_counter()
-            chaindyn.sweep(spec(n), Path(tmp) / "ray", backend="ray")
-            on_ray = time.perf_counter() - t
+            options: Dict[str, Any] = {"backend": "ray"}
+            warm = sweep(Path(d) / "warm", 2 * a.threads, a.threads, a.duration, **options)
+            on_ray = sweep(Path(d) / "ray", a.variants, a.threads, a.duration, **options)
         finally:
             ray.shutdown()
-        print(f"ray backend (local cluster, {cores} CPUs; its start, {start:.1f} s, excluded): {on_ray:.2f} s, {on_ray / ideal:.3f}x the ideal, {on_ray / local:.3f}x the local backend")
-    return 0
+        print(f"ray: local cluster of {a.threads} CPUs (start {start:.1f} s, first sweep {warm:.1f} s, not counted): {on_ray:.2f} s; ratio to local {on_ray / wall:.3f}, to ideal {on_ray / ideal:.3f}")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
