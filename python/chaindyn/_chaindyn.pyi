@@ -62,6 +62,7 @@ __all__ = [
     "_sweep",
     "_SweepPlan",
     "_SweepDir",
+    "_read_results",
     "ChangeOfBasis",
     "ContactSolution",
     "Contact",
@@ -1025,6 +1026,13 @@ class _SweepDir:
         and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
         ``diverged``, ``limit``."""
         ...
+
+def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:
+    """A sweep's table (``results.parquet``, or a part) read back: the column names in order and
+    a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
+    for a string column). Needs no Parquet library of Python's. ``ValueError`` for a file that
+    is not such a table."""
+    ...
 
 # --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------
 #

@@ -4,6 +4,7 @@
     chaindyn recover run.mcap.partial [--out run.mcap]
     chaindyn default-scenario
     chaindyn plot run.mcap [--out DIR] [--times T1,T2,…]
+    chaindyn plot SWEEP_DIR [--metric M] [--x KEY] [--y KEY] [--lines]
     chaindyn sweep SWEEP.toml --out DIR [--threads N] [--quiet]
     chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS] [--chunk N] [--quiet]
 

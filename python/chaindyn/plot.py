@@ -22,6 +22,14 @@ handled:
   link frames of ``/tf``, the tool frame as a triad, boxes as wire frames).
 
 Every figure has a title and axis labels with units.
+
+A sweep's folder (``chaindyn sweep … --out DIR``) is plotted too: ``chaindyn plot DIR [--metric
+M] [--x KEY] [--y KEY]`` or ``chaindyn.plot.plot_sweep(DIR)`` draws a summary figure of its
+``results.parquet`` (default ``max_pose_error_m``) over one axis (a line per value of the
+other axes: ``--lines``) or over two (a heatmap, averaged over any further axis), into
+``DIR/plots/``. Reading the table needs no Parquet library.
+Rows whose run did not finish (status not ``ok``) are drawn as crosses (lines) or hatched
+(heatmaps). A random sweep's values are scattered.
 """
 
 from __future__ import annotations
@@ -36,7 +44,7 @@ import numpy as np
 
 from .log import Log, read_log
 
-__all__ = ["plot_log", "main"]
+__all__ = ["plot_log", "plot_sweep", "main"]
 
 _EPS = 1e-16
 
@@ -416,15 +424,118 @@ def plot_log(log: Union[str, Path, Log], out: Union[str, Path, None] = None, *,
     return written
 
 
+def _axes_of(names: List[str]) -> List[str]:
+    """The axis columns of a sweep's table: those between ``variant`` and the run's figures."""
+    if "variant" not in names or "steps" not in names:
+        raise ValueError("plot_sweep: not a chaindyn sweep table (no variant / steps columns)")
+    return names[names.index("variant") + 1 : names.index("steps")]
+
+
+def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x: Optional[str] = None,
+               y: Optional[str] = None, lines: bool = False, out: Union[str, Path, None] = None,
+               dpi: int = 110) -> Path:
+    """Plot the figure ``metric`` of a sweep (its folder, or its ``results.parquet``) over the
+    axis ``x`` (default: the first axis), as lines, one per combination of the other axes' values
+    (a sweep of one axis, or ``lines=True``); or as a heatmap over the axes ``x`` and ``y``
+    (default: the next axis), the mean over any further axis. Rows that are not ``ok`` are
+    marked. A random sweep's values, which fill no grid, are scattered.
+    Writes ``<out>/<metric>[_<x>[_<y>]].png`` (default ``out``: ``<folder>/plots``) and returns
+    its path. ValueError for an unknown metric or axis, or a table that is not a sweep's."""
+    from ._chaindyn import _read_results
+
+    plt = _pyplot()
+    path = Path(folder)
+    table = path / "results.parquet" if path.is_dir() else path
+    names, cols = _read_results(str(table))
+    axes = _axes_of(names)
+    if metric not in cols or metric in axes or metric in ("variant", "status", "error"):
+        figures = [n for n in names if n not in axes and isinstance(cols[n], np.ndarray) and n != "variant"]
+        raise ValueError(f"plot_sweep: {metric!r} is not a figure of the table; it has {', '.join(figures)}")
+    value = np.asarray(cols[metric], dtype=float)
+    if not axes:
+        raise ValueError("plot_sweep: the sweep has no axis (a single variant)")
+    for k in (x, y):
+        if k is not None and k not in axes:
+            raise ValueError(f"plot_sweep: {k!r} is not an axis of the sweep; its axes are {', '.join(axes)}")
+    x = x or axes[0]
+    if lines and y is not None:
+        raise ValueError("plot_sweep: lines=True draws one axis; give x, not y")
+    if y is None and not lines and len(axes) >= 2:
+        y = next(a for a in axes if a != x)
+    if y == x:
+        raise ValueError("plot_sweep: x and y are the same axis")
+    ok = np.array([s == "ok" for s in cols["status"]], dtype=bool)
+    out_dir = Path(out) if out is not None else (table.parent / "plots")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figs = _Figures(plt, out_dir, dpi)
+
+    def column(name: str) -> np.ndarray:
+        c = cols[name]
+        return np.asarray(c) if isinstance(c, np.ndarray) else np.asarray(c, dtype=object)
+
+    xs = column(x)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    if y is None:
+        others = [a for a in axes if a != x]
+        keys = [tuple(column(a)[i] for a in others) for i in range(len(xs))]
+        for key in sorted(set(keys), key=str):
+            sel = np.array([k == key for k in keys])
+            order = np.argsort(xs[sel], kind="stable")
+            label = ", ".join(f"{a} = {v}" for a, v in zip(others, key)) or None
+            line = ax.plot(xs[sel][order], value[sel][order], marker="o", ms=3, label=label)[0]
+            bad = sel & ~ok
+            if bad.any():
+                ax.plot(xs[bad], value[bad], "x", color=line.get_color(), ms=8)
+        if len(set(keys)) > 1:
+            ax.legend(fontsize=7)
+        ax.set_xlabel(x)
+        ax.set_ylabel(metric)
+        ax.set_title(f"{metric} over {x}" + (" (x: run not ok)" if (~ok).any() else ""))
+        name = f"{metric}_{x}.png"
+    else:
+        ys = column(y)
+        ux, uy = np.unique(xs), np.unique(ys)
+        if len(ux) * len(uy) > len(xs) or len(ux) > 200 or len(uy) > 200:
+            sc = ax.scatter(xs, ys, c=value, cmap="viridis")
+            ax.scatter(xs[~ok], ys[~ok], marker="x", color="red")
+            fig.colorbar(sc, ax=ax, label=metric)
+        else:
+            grid = np.full((len(uy), len(ux)), np.nan)
+            failed = np.zeros_like(grid, dtype=bool)
+            for i, j in np.ndindex(grid.shape):
+                sel = (ys == uy[i]) & (xs == ux[j])
+                if sel.any():
+                    grid[i, j] = np.nanmean(value[sel]) if np.isfinite(value[sel]).any() else np.nan
+                    failed[i, j] = bool((~ok[sel]).any())
+            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(ux)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ux], rotation=45)
+            ax.set_yticks(range(len(uy)), [f"{v:g}" if isinstance(v, float) else str(v) for v in uy])
+            for i, j in zip(*np.nonzero(failed)):
+                ax.text(j, i, "×", ha="center", va="center", color="red")
+            fig.colorbar(im, ax=ax, label=metric + (" (mean over the other axes)" if len(axes) > 2 else ""))
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title(f"{metric} over {x} and {y}" + (" (×: a run not ok)" if (~ok).any() else ""))
+        name = f"{metric}_{x}_{y}.png"
+    return figs.save(fig, name.replace("/", "_"))
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``chaindyn plot LOG [--out DIR] [--times T1,T2,…]``: prints the files it wrote."""
-    parser = argparse.ArgumentParser(prog="chaindyn plot", description="PNG plots of a chaindyn log.")
-    parser.add_argument("log", help="an MCAP log written by chaindyn simulate (finished or .partial)")
+    parser = argparse.ArgumentParser(prog="chaindyn plot", description="PNG plots of a chaindyn log, or of a sweep's results.")
+    parser.add_argument("log", help="an MCAP log written by chaindyn simulate (finished or .partial), or a sweep's folder")
+    parser.add_argument("--metric", default="max_pose_error_m", help="sweeps: the figure to plot (a column of results.parquet)")
+    parser.add_argument("--x", help="sweeps: the axis along x (default: the first)")
+    parser.add_argument("--y", help="sweeps: a second axis, for a heatmap (default: the second, if any)")
+    parser.add_argument("--lines", action="store_true", help="sweeps: lines over --x, one per value of the other axes, rather than a heatmap")
     parser.add_argument("--out", help="folder for the PNGs (created; default <log stem>_plots/ beside the log)")
     parser.add_argument("--times", help="comma-separated times (s) of the scene snapshots")
     parser.add_argument("--dpi", type=int, default=110)
     args = parser.parse_args(argv)
     try:
+        if Path(args.log).is_dir() or args.log.endswith(".parquet"):
+            print(plot_sweep(args.log, args.metric, x=args.x, y=args.y, lines=args.lines, out=args.out, dpi=args.dpi))
+            return 0
         times = [float(x) for x in args.times.split(",")] if args.times else None
         for p in plot_log(args.log, args.out, times=times, dpi=args.dpi):
             print(p)

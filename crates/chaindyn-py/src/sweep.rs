@@ -8,7 +8,8 @@ use chaindyn_cli::sweep::table::{Cell, Kind};
 use chaindyn_cli::sweep::{count, run_chunk, SweepDir, SweepPlan};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use numpy::IntoPyArray;
+use pyo3::types::{PyDict, PyList, PyTuple};
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -177,4 +178,25 @@ impl PySweepDir {
         }
         Ok(d)
     }
+}
+
+/// A sweep's table (``results.parquet``, or a part) read back: the column names in order and
+/// a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
+/// for a string column). Needs no Parquet library of Python's. ``ValueError`` for a file that
+/// is not such a table.
+#[pyfunction]
+#[pyo3(name = "_read_results")]
+pub fn read_results<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {
+    let (columns, rows) = py.detach(|| chaindyn_cli::sweep::table::read_any(&path)).map_err(PyValueError::new_err)?;
+    let d = PyDict::new(py);
+    for (c, (name, kind)) in columns.iter().enumerate() {
+        let cells = rows.iter().map(|r| &r[c]);
+        match kind {
+            Kind::Int => d.set_item(name, cells.map(|x| if let Cell::Int(v) = x { *v } else { 0 }).collect::<Vec<i64>>().into_pyarray(py))?,
+            Kind::Float => d.set_item(name, cells.map(|x| if let Cell::Float(v) = x { *v } else { f64::NAN }).collect::<Vec<f64>>().into_pyarray(py))?,
+            Kind::Bool => d.set_item(name, cells.map(|x| matches!(x, Cell::Bool(true))).collect::<Vec<bool>>().into_pyarray(py))?,
+            Kind::Str => d.set_item(name, PyList::new(py, cells.map(|x| if let Cell::Str(v) = x { v.as_str() } else { "" }))?)?,
+        }
+    }
+    Ok((columns.into_iter().map(|(n, _)| n).collect(), d))
 }

@@ -147,6 +147,28 @@ pub fn write(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<(), S
     Ok(())
 }
 
+/// Read a table written by [`write`] whatever its columns: the columns found (their types from
+/// the file's schema) and the rows.
+pub fn read_any(path: &Path) -> Result<(Columns, Vec<Vec<Cell>>), String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
+    let reader = SerializedFileReader::new(file).map_err(|e| pq(e, path))?;
+    let descr = reader.metadata().file_metadata().schema_descr_ptr();
+    let mut columns = Columns::new();
+    for c in descr.columns() {
+        let kind = match c.physical_type() {
+            Physical::INT64 => Kind::Int,
+            Physical::DOUBLE => Kind::Float,
+            Physical::BYTE_ARRAY => Kind::Str,
+            Physical::BOOLEAN => Kind::Bool,
+            other => return Err(format!("'{}': column '{}' has the type {other}, which a sweep's table does not hold", path.display(), c.name())),
+        };
+        columns.push((c.name().to_string(), kind));
+    }
+    drop(reader);
+    let rows = read(path, &columns)?;
+    Ok((columns, rows))
+}
+
 /// Read a table written by [`write`], checking that its columns are `columns`.
 pub fn read(path: &Path, columns: &Columns) -> Result<Vec<Vec<Cell>>, String> {
     let file = std::fs::File::open(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
