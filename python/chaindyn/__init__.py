@@ -106,6 +106,7 @@ from ._chaindyn import (
     SlipError,
 )
 from .log import Log, read_log
+from .sweeps import sweep
 from . import models
 
 __all__ = [
@@ -131,6 +132,7 @@ __all__ = [
     "SimulationError",
     "Log",
     "read_log",
+    "sweep",
     "models",
     "__version__",
     "MAX_RECORD_BYTES",

@@ -11,7 +11,8 @@
 //! - [`contact`]: Featherstone's contact model and hybrid control (`ChangeOfBasis`,
 //!   `contact_force`, `hybrid_force`, `Contact`, `Environment`, `HybridController`,
 //!   `ContactSimulation`, ...);
-//! - [`cli`]: the `chaindyn` command line and the MCAP log reader.
+//! - [`cli`]: the `chaindyn` command line and the MCAP log reader;
+//! - [`sweep`]: a sweep's plan and output folder for the backends written in Python (Ray).
 
 /// Add classes and functions to a module:
 /// `register!(m, classes: [A, B, ...], functions: [f, g, ...])`.
@@ -57,6 +58,7 @@ mod ik;
 mod pickle;
 mod sim;
 mod summary;
+mod sweep;
 
 use pyo3::prelude::*;
 
@@ -106,7 +108,9 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         control::ZeroTorque,
         sim::Simulation,
         sim::SimulationRecord,
-    ], functions: [sim::run_simulations, cli::cli_main, cli::read_log]);
+        sweep::PySweepPlan,
+        sweep::PySweepDir,
+    ], functions: [sim::run_simulations, cli::cli_main, cli::read_log, cli::sweep, sweep::read_results]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
     m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;
