@@ -1077,7 +1077,12 @@ class ChangeOfBasis:
     DynamicsError if Φʳ is not positive definite (the robot body has fewer than 6 DMF at P,
     or is at a singularity: the method does not apply); ModelError (a ValueError) if Φʳ is
     not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
-    ValueError for a wrong shape or a non-finite entry."""
+    ValueError for a wrong shape or a non-finite entry.
+
+    Pickles with the arguments it was made with (a float64 copy of each array): the copy is
+    made again from them, the same numbers bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, Phi_r: _Vec, S_c: _Vec, T2: Optional[_Vec] = None) -> "ChangeOfBasis": ...
     @property
@@ -1119,7 +1124,11 @@ def reciprocal_complement(S_c: _Vec) -> _F64:
 @final
 class ContactSolution:
     """The contact problem's solution at one instant: ``f2c`` (d,), ``fc`` (6,), ``a_r`` (6,),
-    ``a_e`` (6,)."""
+    ``a_e`` (6,).
+
+    Pickles (its four arrays, exact)."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
     @property
     def f2c(self) -> _F64:
         """(d,) f₂ᶜ, the contact force in the coordinates of T2."""
@@ -1164,7 +1173,12 @@ class Contact:
     ============  ===  ==================================  ========================
 
     For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
-    holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts."""
+    holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts.
+
+    Pickles with the arguments it was made with (a custom S_c as given, not orthonormalised):
+    the copy is made again from them, the same numbers bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def point(surface: Optional[_Pose] = None) -> "Contact":
@@ -1215,7 +1229,12 @@ class Contact:
 class Environment:
     """An environment body with its true dynamics aᵉ = Φᵉ fᶜ + bᵉ at P (the simulator's
     knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
-    z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates."""
+    z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates.
+
+    Pickles with the arguments it was made with (a passive mechanism with its arm, as ``Arm``
+    pickles, so no file is needed): the copy is made again from them, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def fixed(pose: _Pose) -> "Environment":
@@ -1257,7 +1276,12 @@ class CompliantWrist:
     spring-damper fʳ = K [p_R − p_E; log(R_R R_Eᵀ)] + B (v_R − v_E), R = F ∘ rest.
 
     mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
-    damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame."""
+    damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame.
+
+    Pickles with the arguments it was made with: the copy is made again from them, the same
+    numbers bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, mass: float, com: _Vec, inertia: _Vec, stiffness: _Vec, damping: _Vec,
                  rest: Optional[_Pose] = None, gravity: Optional[_Vec] = None) -> "CompliantWrist": ...
@@ -1273,7 +1297,12 @@ class CompliantWrist:
 class Circle:
     """Constant speed along a circle of `radius` about `center` (3,) in the plane normal to
     `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
-    positively about axis, period (s); a fixed orientation `rotation` (3, 3)."""
+    positively about axis, period (s); a fixed orientation `rotation` (3, 3).
+
+    Pickles with the arguments it was made with: the copy is made again from them, the same
+    poses bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
     def __new__(cls, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
                  axis: Optional[_Vec] = None, u: Optional[_Vec] = None) -> "Circle": ...
     def sample(self, t: float) -> Tuple[_F64, _F64, _F64]:
@@ -1297,7 +1326,12 @@ class HybridController:
 
     trajectory: a Circle, a PoseReference or a fixed pose (4, 4); force (d,) the desired
     f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
-    "world" or "surface"; constraint_feedforward needs frame="surface"."""
+    "world" or "surface"; constraint_feedforward needs frame="surface".
+
+    Pickles with the arguments it was made with and its run state (integral, measured_f2c,
+    measured_transmission): the copy computes the same torques bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, trajectory: Union[Circle, PoseReference, _Pose], force: _Vec, kp: float, kd: float,
                  kp_rot: Optional[float] = None, kd_rot: Optional[float] = None, ki_force: float = 0.0,

@@ -419,3 +419,242 @@ def test_result_classes_round_trip(protocol):
         copy = roundtrip(red, protocol)
         same(red, copy, "reduction")
         same(sys.reduced_forward_dynamics(q, qd, tau, red), sys.reduced_forward_dynamics(q, qd, tau, copy), "reduced")
+
+
+# --- the contact model's building blocks ---------------------------------------------------
+
+
+def contact_objects():
+    """One of each picklable contact-model object, from varied arguments (lists, arrays,
+    defaults, custom bases that are not orthonormal)."""
+    from pathlib import Path
+    models = Path(__file__).resolve().parents[2] / "models"
+    A = RNG.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    sc = RNG.uniform(-1, 1, (6, 4))
+    yield chaindyn.ChangeOfBasis(phi, sc)
+    yield chaindyn.ChangeOfBasis(phi.tolist(), sc[:, :2], chaindyn.reciprocal_complement(sc[:, :2]) @ np.diag([1.0, 2.0, -1.0, 0.5]))
+    surface = pose([0.1, -0.2, 0.3], [0.3, -0.1, 0.7])
+    yield chaindyn.Contact.point()
+    yield chaindyn.Contact.point(surface)
+    yield chaindyn.Contact.face(surface, [0.02, 0.03])
+    yield chaindyn.Contact.face(half_extents=None)
+    yield chaindyn.Contact.custom(sc[:, :3], unilateral=1, surface=surface, reference=pose([0.0, 0.0, 0.01], [0.1, 0.0, 0.0]))
+    yield chaindyn.Contact.custom(sc[:, :5], T2=chaindyn.reciprocal_complement(sc[:, :5]) * 3.0)
+    yield chaindyn.Environment.fixed(surface)
+    yield chaindyn.Environment.free_body(2.5, [0.02, -0.01, 0.03], np.diag([0.05, 0.04, 0.03]) + 0.001, gravity=[0.1, 0.0, -9.7])
+    yield chaindyn.Environment.free_body(1.0, np.zeros(3), np.eye(3) * 1e-2)
+    plate = chaindyn.Arm.from_urdf(models / "spring_plate.urdf", "plate_surface", base_pose=pose([0.5, 0.0, 0.3], [0.0, 0.0, 0.2]))
+    n = plate.dof
+    yield chaindyn.Environment.passive(plate, RNG.uniform(10, 100, n), RNG.uniform(-0.3, 0.3, n), RNG.uniform(0.1, 2.0, n))
+    yield chaindyn.Environment.passive(plate, np.ones(n), np.zeros(n))
+    K = np.diag([3e4, 3e4, 5e4, 300.0, 300.0, 200.0])
+    K[0, 4] = K[4, 0] = 50.0
+    I = np.array([[2e-3, 1e-4, 0], [1e-4, 2.5e-3, 0], [0, 0, 1.5e-3]])
+    yield chaindyn.CompliantWrist(0.8, [0.0, 0.01, -0.03], I, K, 0.01 * K, pose([0.0, 0.0, 0.05], [0.0, 0.0, 0.0]), [0.0, 0.0, -9.81])
+    yield chaindyn.CompliantWrist(1.2, np.zeros(3), I, K, 0.02 * K)
+    yield chaindyn.Circle([0.5, 0.1, 0.3], 0.05, 4.0)
+    yield chaindyn.Circle(np.array([0.5, 0.1, 0.3]), 0.07, 3.0, rotation=pose([0, 0, 0], [np.pi, 0.0, 0.0])[:3, :3],
+                          axis=[0.0, 0.3, 1.0], u=[1.0, 0.0, 0.0])
+
+
+def contact_behaviour(obj):
+    """What obj computes, at fixed random inputs (a fresh generator each call, so both copies
+    see the same inputs)."""
+    rng = np.random.default_rng(7)
+    if isinstance(obj, chaindyn.ChangeOfBasis):
+        return [obj.motion_coords(rng.uniform(-1, 1, 6)), obj.force_coords(rng.uniform(-1, 1, 6))]
+    if isinstance(obj, chaindyn.Contact):
+        body = pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3))
+        tool = body @ obj.surface @ pose(rng.uniform(-0.01, 0.01, 3), rng.uniform(-0.1, 0.1, 3))
+        return [obj.geometry(body), obj.sdot_alpha(body, rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)),
+                obj.position_error(body, tool)]
+    if isinstance(obj, chaindyn.Environment):
+        out = []
+        for _ in range(2):
+            if obj.kind == "free_body":
+                q = obj.free_body_state(pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)))
+            else:
+                q = rng.uniform(-0.3, 0.3, obj.nq)
+            v = rng.uniform(-1, 1, obj.nv)
+            p = rng.uniform(-1, 1, 3)
+            out += [obj.body_pose(q), obj.terms(q, v, p), obj.derivative(q, v, p, rng.uniform(-5, 5, 6))]
+        return out
+    if isinstance(obj, chaindyn.CompliantWrist):
+        X = [pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)) for _ in range(2)]
+        w = [rng.uniform(-1, 1, 6) for _ in range(2)]
+        return [obj.terms(X[0], w[0]), obj.wrench(X[0], w[0], X[1], w[1]), obj.flange_target(rng.uniform(-5, 5, 6), X[1])]
+    if isinstance(obj, chaindyn.Circle):
+        return [obj.sample(t) for t in (0.0, 0.37, 1.1, 17.3)]
+    raise AssertionError(type(obj))
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_model_objects_round_trip_bit_for_bit(protocol):
+    for obj in contact_objects():
+        copy = roundtrip(obj, protocol)
+        same(obj, copy, repr(obj))
+        same(contact_behaviour(obj), contact_behaviour(copy), repr(obj))
+
+
+def test_contact_objects_keep_their_arguments_not_the_callers_arrays():
+    phi = np.eye(6) * 2.0
+    sc = np.eye(6)[:, :3]
+    cb = chaindyn.ChangeOfBasis(phi, sc)
+    center = np.array([0.5, 0.1, 0.3])
+    circle = chaindyn.Circle(center, 0.05, 4.0)
+    phi[0, 0] = 7.0
+    sc[:] = 1.0
+    center[:] = 9.0
+    same(cb, roundtrip(cb))
+    same(circle, roundtrip(circle))
+    assert roundtrip(circle).sample(0.0)[0][0, 3] == 0.55
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_solutions_round_trip(protocol):
+    A = RNG.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    c = chaindyn.Contact.face()
+    frame, S_c, T2 = c.geometry(np.eye(4))
+    sol = chaindyn.contact_dynamics(phi, RNG.uniform(-1, 1, 6), RNG.uniform(-1, 1, 6), np.zeros((6, 6)), np.zeros(6),
+                                    S_c, RNG.uniform(-1, 1, 6), T2)
+    same(sol, roundtrip(sol, protocol), "solution")
+    assert len(sol.f2c) == 3
+
+
+def test_contact_model_objects_in_a_spawned_worker():
+    objs = list(contact_objects())
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        remote = pool.map(contact_behaviour, objs)
+    for obj, r in zip(objs, remote):
+        same(contact_behaviour(obj), r, repr(obj))
+
+
+def test_bad_contact_states_are_refused():
+    errors = (ValueError, chaindyn.ChaindynError)
+    A = RNG.uniform(-1, 1, (6, 6))
+    objs = [obj for obj in contact_objects()]
+    sol = chaindyn.contact_dynamics(A @ A.T + np.eye(6), np.zeros(6), np.zeros(6), np.zeros((6, 6)), np.zeros(6),
+                                    np.eye(6)[:, :5], np.zeros(6))
+    for obj in objs + [sol]:
+        f, state = state_of(obj)
+        name = type(obj).__name__
+        with pytest.raises(ValueError, match=f"{name}: cannot unpickle: state format 99"):
+            f({**state, "format": 99})
+        with pytest.raises(ValueError, match="cannot unpickle: the state is a"):
+            f({**state, "class": "Something"})
+        with pytest.raises(ValueError, match="expected a state dict"):
+            f(None)
+        for key in state:
+            if key in ("format", "class"):
+                continue
+            broken = dict(state)
+            del broken[key]
+            with pytest.raises(ValueError, match=f"no '{key}'"):
+                f(broken)
+        if "args" in state:
+            args = state["args"]
+            with pytest.raises(ValueError, match="unknown kind"):
+                f({**state, "kind": "teleport"})
+            with pytest.raises(ValueError, match="not a dict"):
+                f({**state, "args": [1, 2]})
+            with pytest.raises(ValueError, match="unknown 'extra'"):
+                f({**state, "args": {**args, "extra": 1}})
+            for key in args:
+                broken = dict(args)
+                del broken[key]
+                with pytest.raises(ValueError, match=f"no '{key}'"):
+                    f({**state, "args": broken})
+                with pytest.raises(errors):
+                    f({**state, "args": {**args, key: "nonsense"}})
+                if isinstance(args[key], np.ndarray):
+                    with pytest.raises(ValueError):
+                        f({**state, "args": {**args, key: np.full_like(args[key], np.nan)}})
+        else:
+            with pytest.raises(ValueError, match="'fc'"):
+                f({**state, "fc": state["fc"][:5]})
+            with pytest.raises(ValueError, match="not finite"):
+                f({**state, "a_r": np.full(6, np.inf)})
+        bad = pickle.dumps(obj).replace(b"format", b"formal")
+        with pytest.raises(ValueError):
+            pickle.loads(bad)
+    f, state = state_of(chaindyn.ChangeOfBasis(np.eye(6), np.eye(6)[:, :2]))
+    with pytest.raises(chaindyn.DynamicsError):
+        f({**state, "args": {**state["args"], "Phi_r": -np.eye(6)}})
+    f, state = state_of(objs[-5])  # the second passive plate
+    with pytest.raises(chaindyn.ModelError):
+        f({**state, "args": {**state["args"], "arm": {**state["args"]["arm"], "urdf": "<robot name='x'/>"}}})
+
+
+def hybrid_controllers():
+    circle = chaindyn.Circle([0.5, 0.1, 0.3], 0.05, 4.0, rotation=pose([0, 0, 0], [np.pi, 0.0, 0.0])[:3, :3])
+    yield chaindyn.HybridController(circle, [10.0], 400.0, 40.0)
+    yield chaindyn.HybridController(chaindyn.PoseReference.hold(pose([0.4, 0.0, 0.2], [0.1, 0.2, 0.3])), [5.0, 0.1, -0.2], 300.0, 30.0,
+                                    kp_rot=100.0, kd_rot=10.0, ki_force=2.0, force_rate=[1.0, 0.0, 0.5], frame="surface",
+                                    constraint_feedforward=True)
+    yield chaindyn.HybridController(pose([0.4, 0.0, 0.2], [0.0, 0.0, 0.0]).tolist(), np.array([3.0]), 100.0, 20.0, ki_force=0.5)
+
+
+def hybrid_drive(ctrl, steps, seed):
+    """update_integral and control at fixed random inputs; returns what control gives."""
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    c = chaindyn.Contact.point() if ctrl.d == 1 else chaindyn.Contact.face()
+    out = []
+    for i in range(steps):
+        t = 0.01 * i
+        ctrl.update_integral(t, 0.01, rng.uniform(0, 20, ctrl.d))
+        ctrl.measured_transmission = rng.uniform(-1, 1, 6)
+        body = pose(rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.1, 0.1, 3))
+        frame, S_c, T2 = c.geometry(body)
+        out.append(ctrl.control(t, phi, rng.uniform(-1, 1, 6), pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)),
+                                rng.uniform(-1, 1, 6), S_c, T2, contact_frame=frame, v_e=rng.uniform(-1, 1, 6)))
+        out.append(ctrl.force_reference(t))
+    return out
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_a_hybrid_controller_mid_run_continues_bit_for_bit(protocol):
+    for ctrl in hybrid_controllers():
+        fresh = roundtrip(ctrl, protocol)
+        same(ctrl, fresh, repr(ctrl))
+        assert fresh.measured_f2c is None
+        hybrid_drive(ctrl, 3, 1)
+        copy = roundtrip(ctrl, protocol)
+        same(ctrl, copy, repr(ctrl))
+        assert copy.measured_f2c is not None
+        same(hybrid_drive(ctrl, 4, 2), hybrid_drive(copy, 4, 2), repr(ctrl))
+        same(ctrl, copy, repr(ctrl))
+
+
+def test_bad_hybrid_controller_states_are_refused():
+    errors = (ValueError, chaindyn.ChaindynError)
+    for ctrl in hybrid_controllers():
+        hybrid_drive(ctrl, 2, 3)
+        f, state = state_of(ctrl)
+        with pytest.raises(ValueError, match="HybridController: cannot unpickle: state format 99"):
+            f({**state, "format": 99})
+        for key in state:
+            if key in ("format", "class"):
+                continue
+            broken = dict(state)
+            del broken[key]
+            with pytest.raises(ValueError, match=f"no '{key}'"):
+                f(broken)
+        for key in ("integral", "measured_f2c", "measured_transmission"):
+            with pytest.raises(ValueError, match=f"'{key}'"):
+                f({**state, key: np.full(6, np.nan)})
+            with pytest.raises(ValueError, match=f"'{key}'"):
+                f({**state, key: np.zeros(5)})
+        args = state["args"]
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "kp": -1.0}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "frame": "moon"}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "trajectory": "nonsense"}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "force": np.zeros(7)}})

@@ -174,6 +174,8 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
     d: usize,
+    /// The arguments the controller was made with (its `controller` copies pickle).
+    ctrl_ctor: crate::pickle::Ctor,
 }
 
 impl ContactSimulation {
@@ -275,9 +277,10 @@ impl ContactSimulation {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
+        let ctrl_ctor = controller.ctor.clone();
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
-        Ok(Self { inner, d })
+        Ok(Self { inner, d, ctrl_ctor })
     }
 
     /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
@@ -329,9 +332,10 @@ impl ContactSimulation {
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
+        let ctrl_ctor = controller.ctor.clone();
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
-        Ok(Self { inner, d })
+        Ok(Self { inner, d, ctrl_ctor })
     }
 
     /// The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
@@ -432,7 +436,7 @@ impl ContactSimulation {
     /// A copy of the simulation's controller (with its integral).
     #[getter]
     fn controller(&self) -> PyHybridController {
-        PyHybridController { inner: self.inner.controller().clone(), d: self.d }
+        PyHybridController { inner: self.inner.controller().clone(), d: self.d, ctor: self.ctrl_ctor.clone() }
     }
     fn __repr__(&self) -> String {
         format!("ContactSimulation(time={:.4}, dt={:?}, d={}, recorded={})", self.inner.time(), self.inner_dt(), self.d, self.inner.record().len())
