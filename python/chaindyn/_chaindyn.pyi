@@ -1379,7 +1379,12 @@ class HybridController:
 class ContactRecord:
     """What a ContactSimulation recorded: a run of S steps has S + 1 rows, the initial state
     then the state after each step (the same convention as SimulationRecord); K below is the
-    number of rows. Frozen; world coordinates, spatial 6-vectors at P."""
+    number of rows. Frozen; world coordinates, spatial 6-vectors at P.
+
+    Pickles with every channel and its summary (kept as computed when the record was made),
+    bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
     @property
     def d(self) -> int:
         """d, the number of force coordinates f₂ᶜ."""

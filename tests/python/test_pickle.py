@@ -658,3 +658,47 @@ def test_bad_hybrid_controller_states_are_refused():
             f({**state, "args": {**args, "trajectory": "nonsense"}})
         with pytest.raises(errors):
             f({**state, "args": {**args, "force": np.zeros(7)}})
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_records_round_trip(protocol):
+    import test_contact_sim as cs
+    sim = cs.task("plate")
+    rec = sim.run(0.02)
+    copy = roundtrip(rec, protocol)
+    same(rec, copy, "record")
+    same(rec.to_dict(), copy.to_dict(), "channels")
+    same(rec.summary(), copy.summary(), "summary")
+    same(rec.limit_counts(), copy.limit_counts(), "limit counts")
+    assert len(copy) == 21 and copy.d == 3
+    rec.summary()["steps"] = -1  # summary() returns a copy
+    same(rec.summary(), copy.summary(), "summary")
+    controller = roundtrip(sim.controller, protocol)  # a simulation's controller copy pickles
+    same(sim.controller, controller, "controller")
+
+
+def test_bad_contact_record_states_are_refused():
+    import test_contact_sim as cs
+    rec = cs.task("plate").run(0.005)
+    f, state = state_of(rec)
+    with pytest.raises(ValueError, match="ContactRecord: cannot unpickle: state format 99"):
+        f({**state, "format": 99})
+    for key in ("d", "summary", "channels"):
+        broken = dict(state)
+        del broken[key]
+        with pytest.raises(ValueError, match=f"no '{key}'"):
+            f(broken)
+    ch = state["channels"]
+    for name in ch:
+        broken = dict(ch)
+        del broken[name]
+        with pytest.raises(ValueError, match=f"no '{name}'"):
+            f({**state, "channels": broken})
+        with pytest.raises(ValueError, match=f"'{name}'" if name != "t" else "expected shape"):
+            f({**state, "channels": {**ch, name: ch[name][:-1]}})
+        with pytest.raises(ValueError, match=f"'{name}'"):
+            f({**state, "channels": {**ch, name: ch[name].astype(np.complex128)}})
+    with pytest.raises(ValueError, match="d = 0"):
+        f({**state, "d": 0})
+    with pytest.raises(ValueError, match="'f2c'"):
+        f({**state, "d": 2})

@@ -23,13 +23,16 @@ use pyo3::types::PyDict;
 /// What a ContactSimulation recorded: a run of S steps has S + 1 rows, the initial state
 /// then the state after each step (the same convention as SimulationRecord); K below is the
 /// number of rows. Frozen; world coordinates, spatial 6-vectors at P.
+///
+/// Pickles with every channel and its summary (kept as computed when the record was made),
+/// bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
 pub(crate) struct ContactRecord {
     /// d, the number of force coordinates f₂ᶜ.
     #[pyo3(get)]
     d: usize,
     /// The run's summary, computed with the robot's joints when the record is made.
-    summary: csim::ContactRunSummary,
+    summary: Py<PyDict>,
     /// (K,)
     #[pyo3(get)]
     t: Arr1,
@@ -99,7 +102,7 @@ impl ContactRecord {
         let d = r.d;
         Ok(ContactRecord {
             d,
-            summary: csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?,
+            summary: crate::summary::contact_summary(py, &csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?)?.unbind(),
             t: out_vector(py, &r.t).unbind(),
             q: rows(&r.q, r.n)?,
             qd: rows(&r.qd, r.n)?,
@@ -141,7 +144,19 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
     ///   velocity; 0.0 when no joint was beyond).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::contact_summary(py, &self.summary)
+        self.summary.bind(py).copy()
+    }
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let (py, r) = (slf.py(), slf.get());
+        let d = crate::pickle::new_state(py, "ContactRecord")?;
+        d.set_item("d", r.d)?;
+        d.set_item("summary", r.summary.bind(py).copy()?)?;
+        d.set_item("channels", crate::convert::channels(slf, &CONTACT_CHANNELS)?)?;
+        crate::pickle::reduce(slf, d)
+    }
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        contact_record_from_state(state)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
@@ -449,3 +464,71 @@ impl ContactSimulation {
     }
 }
 
+
+/// Channel `name` of a contact record's state: a numpy array of element type `T` of `shape`
+/// (a copy: the record's arrays are its own).
+fn contact_channel<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, shape: &[usize]) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+    use numpy::PyUntypedArrayMethods;
+    const C: &str = "ContactRecord";
+    let a = crate::pickle::item(ch, C, name)?;
+    let a = a
+        .cast_into::<numpy::PyArrayDyn<T>>()
+        .map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
+    if a.shape() != shape {
+        return Err(crate::pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
+    }
+    Ok(numpy::IntoPyArray::into_pyarray(a.to_owned_array(), a.py()))
+}
+
+/// The width of the 2-D float64 channel `name` of a contact record's state.
+fn contact_width(ch: &Bound<'_, PyDict>, name: &str) -> PyResult<usize> {
+    use numpy::PyUntypedArrayMethods;
+    const C: &str = "ContactRecord";
+    let a = crate::pickle::item(ch, C, name)?;
+    let a = a.cast::<PyArray2<f64>>().map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a 2-D numpy array of float64")))?;
+    Ok(a.shape()[1])
+}
+
+/// A contact record from its state: every channel of the right type and shape.
+fn contact_record_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactRecord> {
+    use numpy::PyUntypedArrayMethods;
+    const C: &str = "ContactRecord";
+    let st = crate::pickle::open_state(state, C)?;
+    let d: usize = crate::pickle::get(&st, C, "d")?;
+    if !(1..=6).contains(&d) {
+        return Err(crate::pickle::state_error(C, format!("d = {d}, expected 1 to 6")));
+    }
+    let summary = crate::pickle::item(&st, C, "summary")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'summary' has the wrong type"))?.copy()?;
+    let ch = crate::pickle::item(&st, C, "channels")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'channels' has the wrong type"))?;
+    let t = crate::pickle::item(&ch, C, "t")?;
+    let k = t.cast::<PyArray1<f64>>().map_err(|_| crate::pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
+    let (n, nqe, nve, ee) = (contact_width(&ch, "q")?, contact_width(&ch, "env_q")?, contact_width(&ch, "env_v")?, contact_width(&ch, "ee_q")?);
+    if ee != 0 && ee != 7 {
+        return Err(crate::pickle::state_error(C, format!("channel 'ee_q': expected 0 or 7 columns, got {ee}")));
+    }
+    let ee_v = if ee == 0 { 0 } else { 6 };
+    let f1 = |name: &str| -> PyResult<Arr1> { Ok(contact_channel::<f64>(&ch, name, &[k])?.cast_into::<PyArray1<f64>>()?.unbind()) };
+    let f2 = |name: &str, w: usize| -> PyResult<Arr2> { Ok(contact_channel::<f64>(&ch, name, &[k, w])?.cast_into::<PyArray2<f64>>()?.unbind()) };
+    let b1 = |name: &str| -> PyResult<Py<PyArray1<bool>>> { Ok(contact_channel::<bool>(&ch, name, &[k])?.cast_into::<PyArray1<bool>>()?.unbind()) };
+    Ok(ContactRecord {
+        d,
+        summary: summary.unbind(),
+        t: f1("t")?,
+        q: f2("q", n)?,
+        qd: f2("qd", n)?,
+        env_q: f2("env_q", nqe)?,
+        env_v: f2("env_v", nve)?,
+        fc: f2("fc", 6)?,
+        f2c: f2("f2c", d)?,
+        motion_error: f2("motion_error", 6 - d)?,
+        force_error: f2("force_error", d)?,
+        drift: f1("drift")?,
+        separated: b1("separated")?,
+        ee_q: f2("ee_q", ee)?,
+        ee_v: f2("ee_v", ee_v)?,
+        f_r: f2("f_r", 6)?,
+        applied: f2("applied", 6)?,
+        tipped: b1("tipped")?,
+        limits: contact_channel::<u8>(&ch, "limits", &[k, n])?.cast_into::<PyArray2<u8>>()?.unbind(),
+    })
+}
