@@ -702,3 +702,144 @@ def test_bad_contact_record_states_are_refused():
         f({**state, "d": 0})
     with pytest.raises(ValueError, match="'f2c'"):
         f({**state, "d": 2})
+
+
+# --- the contact simulation ---------------------------------------------------------------
+
+
+def contact_sim(robot="arm", **kw):
+    """The spring plate task: a rigid Panda tool (test_contact_sim) or the compliant wrist
+    (test_contact_wrist), options as given."""
+    if robot == "arm":
+        import test_contact_sim as cs
+        return cs.task("plate")
+    import test_contact_wrist as cw
+    return cw.wrist_task("plate", **kw)
+
+
+def channels_equal(a, b):
+    da, db = a.to_dict(), b.to_dict()
+    assert list(da) == list(db)
+    for name in da:
+        assert np.array_equal(da[name], db[name]), name
+        same(da[name], db[name], name)
+
+
+def both_continue(sim, copy, duration):
+    ra, rb = sim.run(duration), copy.run(duration)
+    channels_equal(ra, rb)
+    same(ra.summary(), rb.summary(), "summary")
+    assert np.array_equal(sim.state, copy.state)
+    same(sim.controller, copy.controller, "controller")
+    same(sim.evaluate(), copy.evaluate(), "evaluate")
+    same(sim, copy, "simulation")
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+@pytest.mark.parametrize("robot", ["arm", "wrist"])
+def test_a_contact_simulation_mid_run_continues_bit_for_bit(robot, protocol):
+    sim = contact_sim(robot)
+    sim.run(0.01)
+    copy = roundtrip(sim, protocol)
+    same(sim, copy, "simulation")
+    assert copy.steps == 10 and copy.has_wrist == (robot == "wrist") and len(copy.record) == 11
+    both_continue(sim, copy, 0.01)
+    assert len(copy.record) == 21
+
+
+def test_a_fresh_or_stepped_contact_simulation_continues_bit_for_bit():
+    fresh = contact_sim("arm")
+    both_continue(fresh, roundtrip(fresh), 0.005)  # records its initial state after the copy too
+    wrist = contact_sim("wrist", integrator="euler")
+    wrist.run(0.004)
+    copy = roundtrip(wrist)
+    assert copy.integrator == "euler"
+    both_continue(wrist, copy, 0.006)
+
+
+def _advance_contact(sim, duration):
+    rec = sim.run(duration)
+    return sim, rec.to_dict()
+
+
+def test_a_spawned_worker_runs_a_contact_simulation_as_the_local_process():
+    sim = contact_sim("wrist")
+    sim.run(0.005)
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        remote_sim, remote_rec = pool.apply(_advance_contact, (sim, 0.01))
+    local_rec = sim.run(0.01).to_dict()
+    same(local_rec, remote_rec, "record")
+    same(sim, remote_sim, "simulation")
+
+
+def test_bad_contact_simulation_states_are_refused():
+    sim = contact_sim("arm")
+    sim.run(0.003)
+    f, state = state_of(sim)
+    with pytest.raises(ValueError, match="ContactSimulation: cannot unpickle: state format 99"):
+        f({**state, "format": 99})
+    with pytest.raises(ValueError, match="the state is a ContactRecord's"):
+        f({**state, "class": "ContactRecord"})
+    for key in state:
+        if key in ("format", "class"):
+            continue
+        broken = dict(state)
+        del broken[key]
+        with pytest.raises(ValueError, match=f"no '{key}'"):
+            f(broken)
+    with pytest.raises(ValueError, match="x has"):
+        f({**state, "x": state["x"][:-1]})
+    with pytest.raises(ValueError, match="t is not finite"):
+        f({**state, "t": float("nan")})
+    with pytest.raises(ValueError, match="x is not finite"):
+        f({**state, "x": np.r_[state["x"][:-1], np.inf]})
+    rec = state["record"]
+    for name in ("t", "q", "fc", "separated", "limits"):
+        with pytest.raises(ValueError, match=r"record \w+ has \d+ entries|23 values"):
+            f({**state, "record": {**rec, name: rec[name][:-1]}})
+    with pytest.raises(ValueError, match="'q'"):
+        f({**state, "record": {**rec, "q": rec["q"].astype(np.complex128)}})
+    opts = state["options"]
+    with pytest.raises(ValueError, match="integrator"):
+        f({**state, "options": {**opts, "integrator": "leapfrog"}})
+    with pytest.raises(ValueError, match="dt"):
+        f({**state, "options": {**opts, "dt": -1.0}})
+    with pytest.raises(ValueError, match="projection_iterations"):
+        f({**state, "options": {**opts, "projection_iterations": 0}})
+    with pytest.raises(ValueError, match="posture"):
+        f({**state, "options": {**opts, "posture": (np.zeros(3), 1.0, 1.0)}})
+    with pytest.raises(ValueError, match="flange_gains"):
+        f({**state, "flange_gains": [1.0, 2.0, 3.0, 4.0]})
+    ctrl = chaindyn.HybridController(chaindyn.Circle(np.zeros(3), 0.05, 4.0), [1.0], kp=1.0, kd=1.0)
+    with pytest.raises(ValueError, match="d = 1"):
+        f({**state, "controller": state_of(ctrl)[1]})
+    parts = state["parts"]
+    with pytest.raises(ValueError, match="Environment: cannot unpickle"):
+        f({**state, "parts": {**parts, "environment": {**parts["environment"], "format": 99}}})
+    # The state itself is untouched by these attempts and still loads.
+    both_continue(sim, f(state), 0.002)
+
+
+def test_a_custom_contact_keeps_the_reference_the_simulation_took():
+    # A custom contact made without a reference gets the initial relative pose from the
+    # simulation; the copy has to project onto the same one.
+    import test_contact_sim as cs
+    arm = cs.panda()
+    circle = chaindyn.Circle(cs.PLATE, 0.05, 4.0, rotation=cs.TOOL_DOWN)
+    X0, v0, _ = circle.sample(0.0)
+    q0 = cs.ik(arm, X0, cs.SEED)
+    Sc = np.zeros((6, 3))
+    Sc[2, 0] = Sc[3, 1] = Sc[4, 2] = 1.0  # normal force and the two tilting moments
+    contact = chaindyn.Contact.custom(Sc, unilateral=0)
+    ctrl = chaindyn.HybridController(circle, [cs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0, ki_force=0.5)
+    sim = chaindyn.ContactSimulation(arm, chaindyn.Environment.fixed(cs.homogeneous(p=cs.PLATE)), contact, ctrl, q0,
+                                     np.linalg.pinv(arm.jacobian(q0)) @ v0, posture=(q0, 20.0, 5.0))
+    sim.run(0.005)
+    f, state = state_of(sim)
+    assert state["contact_reference"] is not None and state["parts"]["contact"]["args"]["reference"] is None
+    with_ref, without = f(state), f({**state, "contact_reference": None})
+    both_continue(sim, with_ref, 0.01)
+    # The copy carries the reference it was given, which is what both_continue compared.
+    assert state_of(without)[1]["contact_reference"] is None
+    same(state_of(with_ref)[1]["contact_reference"], state["contact_reference"], "reference")

@@ -56,6 +56,9 @@ use crate::spatial::{ang, lin, vec6, Vec6, SE3};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, UnitQuaternion};
 use std::ops::Range;
 
+mod state;
+pub use state::{ContactRestoreError, ContactSimState};
+
 /// What to do when the unilateral condition fails.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OnSeparation {

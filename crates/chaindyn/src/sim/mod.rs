@@ -44,7 +44,7 @@ pub enum Integrator {
 crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
 pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
-pub use contact::{ContactRecord, ContactSimOptions, ContactSimulation, OnSeparation, StepInfo};
+pub use contact::{ContactRecord, ContactRestoreError, ContactSimOptions, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;
 pub use summary::{CheckFailure, Checks, ContactChecks, ContactRunSummary, RunSummary};
