@@ -1486,7 +1486,11 @@ class ContactSimulation:
     the run at the first such row, raising LimitError). ValueError naming the argument;
     ModelError naming the joint, value and limit if q0 or qd0 (as given, or projected) is
     outside a position limit or beyond a velocity limit; DynamicsError if the initial state
-    cannot be projected."""
+    cannot be projected.
+
+    Pickles, also mid-run: with the arm, the wrist and its flange gains, the environment, the
+    contact (with the reference a custom one was given here), the controller with its run
+    state, the options, the state and the record; the copy continues bit for bit."""
 
     def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,
@@ -1550,3 +1554,4 @@ class ContactSimulation:
     @property
     def controller(self) -> HybridController:
         """A copy of the simulation's controller (with its integral)."""
+    def __reduce__(self) -> Tuple[object, ...]: ...
