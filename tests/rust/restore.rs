@@ -1,7 +1,8 @@
 //! A closed-chain simulation and its decoupled controller rebuilt from their parts
 //! (`Simulation::state` / `restore`, `DecoupledController::integral_state` / `with_selection`,
 //! what the Python bindings pickle) continue bit for bit as the originals, and a state that
-//! does not fit the plant is refused with an error.
+//! does not fit the plant is refused with an error; likewise a contact simulation
+//! (`ContactSimulation::save_state` / `restore`).
 
 mod common;
 
@@ -80,4 +81,70 @@ fn a_state_that_does_not_fit_is_refused() {
     assert!(matches!(restore(sim.state(), opts), Err(RestoreError::Options(_))));
     let bad = DecoupledController::with_selection(sim.controller.model().clone(), MotionReduction::Object, &q0, &[0, 0]);
     assert!(bad.is_err());
+}
+
+// --- the contact simulation ---------------------------------------------------------------
+
+/// A contact simulation rebuilt from its parts and `save_state`.
+fn contact_rebuilt(sim: &ContactSimulation<chaindyn::control::hybrid::Circle>, state: ContactSimState) -> Result<ContactSimulation<chaindyn::control::hybrid::Circle>, ContactRestoreError> {
+    ContactSimulation::restore(sim.robot().clone(), sim.wrist().cloned(), sim.environment().clone(), sim.contact().clone(), sim.controller().clone(), sim.options().clone(), state)
+}
+
+#[test]
+fn a_restored_contact_simulation_continues_bit_for_bit() {
+    use chaindyn::contact::ContactKind;
+    for wrist in [false, true] {
+        let make = if wrist { task::wrist_simulation } else { task::simulation };
+        for (before, fresh) in [(0.01, false), (0.0, true)] {
+            let mut a = make(1.0, 1.0, ContactKind::Point, 1e-3, true);
+            if !fresh {
+                a.run(before).unwrap();
+            }
+            let mut b = contact_rebuilt(&a, a.save_state()).unwrap();
+            a.run(0.01).unwrap();
+            b.run(0.01).unwrap();
+            // Debug prints every f64 so that it parses back to the same bits.
+            assert_eq!(format!("{:?}", a.record()), format!("{:?}", b.record()), "wrist {wrist}, fresh {fresh}");
+            assert_eq!(a.state().as_slice(), b.state().as_slice());
+            assert_eq!(format!("{:?}", a.controller()), format!("{:?}", b.controller()));
+            assert_eq!((a.time().to_bits(), a.steps()), (b.time().to_bits(), b.steps()));
+            assert_eq!(a.record().len(), if fresh { 11 } else { 21 });
+        }
+    }
+}
+
+#[test]
+fn contact_states_that_do_not_fit_are_refused() {
+    use chaindyn::contact::ContactKind;
+    let mut sim = task::simulation(1.0, 1.0, ContactKind::Point, 1e-3, true);
+    sim.run(0.003).unwrap();
+    let good = sim.save_state();
+    let mut s = good.clone();
+    s.x.pop();
+    let e = contact_rebuilt(&sim, s).err().unwrap();
+    assert_eq!(e, ContactRestoreError::Length { what: "x", expected: good.x.len(), got: good.x.len() - 1 });
+    let mut s = good.clone();
+    s.record.q.pop();
+    assert!(matches!(contact_rebuilt(&sim, s).err().unwrap(), ContactRestoreError::Length { what: "record q", .. }));
+    let mut s = good.clone();
+    s.record.separated.push(false);
+    assert!(matches!(contact_rebuilt(&sim, s).err().unwrap(), ContactRestoreError::Length { what: "record separated", .. }));
+    let mut s = good.clone();
+    s.t = f64::NAN;
+    assert_eq!(contact_rebuilt(&sim, s).err().unwrap(), ContactRestoreError::NotFinite { what: "t" });
+    let mut s = good.clone();
+    s.x[0] = f64::INFINITY;
+    assert_eq!(contact_rebuilt(&sim, s).err().unwrap(), ContactRestoreError::NotFinite { what: "x" });
+    // A wrist's state does not fit a rigid arm.
+    let wrist = task::wrist_simulation(1.0, 1.0, ContactKind::Point, 1e-3, true);
+    assert!(matches!(contact_rebuilt(&sim, wrist.save_state()).err().unwrap(), ContactRestoreError::Length { .. }));
+    let e = ContactSimulation::restore(
+        sim.robot().clone(), None, sim.environment().clone(), sim.contact().clone(), sim.controller().clone(),
+        ContactSimOptions { projection_iterations: 0, ..sim.options().clone() }, good.clone(),
+    );
+    assert!(matches!(e.err().unwrap(), ContactRestoreError::Contact(chaindyn::ContactError::NotPositive { what: "projection_iterations", .. })));
+    // A point contact takes no reference.
+    let mut s = good;
+    s.contact_reference = Some(chaindyn::SE3::identity());
+    assert!(matches!(contact_rebuilt(&sim, s).err().unwrap(), ContactRestoreError::Contact(_)));
 }
