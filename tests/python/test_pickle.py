@@ -817,8 +817,14 @@ def test_bad_contact_simulation_states_are_refused():
     parts = state["parts"]
     with pytest.raises(ValueError, match="Environment: cannot unpickle"):
         f({**state, "parts": {**parts, "environment": {**parts["environment"], "format": 99}}})
-    # The state itself is untouched by these attempts and still loads.
-    both_continue(sim, f(state), 0.002)
+    # The state itself is untouched by these attempts and still loads; editing a state in
+    # place changes neither the simulation it came from nor one made from it.
+    copy = f(state)
+    state["parts"]["contact"]["args"]["surface"] = np.eye(4) * 2.0
+    state["parts"]["environment"]["kind"] = "moon"
+    same(state_of(sim)[1]["parts"], state_of(copy)[1]["parts"], "parts")
+    assert state_of(sim)[1]["parts"]["environment"]["kind"] == "passive"
+    both_continue(sim, copy, 0.002)
 
 
 def test_a_custom_contact_keeps_the_reference_the_simulation_took():

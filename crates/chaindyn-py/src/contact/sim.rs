@@ -585,7 +585,8 @@ fn flat_six<'py>(py: Python<'py>, v: &[Vec6]) -> Bound<'py, PyArray1<f64>> {
 /// of a wrist, the controller with its run state, the options and the core's state.
 fn contact_simulation_state<'py>(py: Python<'py>, sim: &ContactSimulation) -> PyResult<Bound<'py, PyDict>> {
     let d = crate::pickle::new_state(py, CS)?;
-    d.set_item("parts", sim.parts.bind(py).copy()?)?;
+    // A deep copy: editing the returned state leaves the simulation's parts as they are.
+    d.set_item("parts", py.import("copy")?.getattr("deepcopy")?.call1((sim.parts.bind(py),))?)?;
     let gains = sim.inner.wrist().map(|w| vec![w.gains.kp, w.gains.kd, w.gains.kp_rot, w.gains.kd_rot]);
     d.set_item("flange_gains", gains)?;
     let ctrl = Bound::new(py, sim.controller())?;
@@ -758,5 +759,6 @@ fn contact_simulation_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactSi
         contact_reference,
     };
     let inner = csim::ContactSimulation::restore(model, wrist, env_inner, contact_inner, ctrl_inner, options, core).map_err(|e| crate::pickle::state_error(CS, e))?;
-    Ok(ContactSimulation { inner, d, ctrl_ctor, parts: parts.copy()?.unbind() })
+    let parts = py.import("copy")?.getattr("deepcopy")?.call1((parts,))?.cast_into::<PyDict>()?;
+    Ok(ContactSimulation { inner, d, ctrl_ctor, parts: parts.unbind() })
 }
