@@ -462,3 +462,432 @@ def test_a_simulation_of_held_grasps_continues_bit_for_bit_and_stops_on_the_same
             s.run(0.1)
         errors.append((again.value.time, again.value.arm, again.value.margin, again.value.binding))
     assert errors[0] == errors[1] == (first.value.time, first.value.arm, first.value.margin, first.value.binding)
+
+# --- the contact model's building blocks ---------------------------------------------------
+
+
+def contact_objects():
+    """One of each picklable contact-model object, from varied arguments (lists, arrays,
+    defaults, custom bases that are not orthonormal)."""
+    from pathlib import Path
+    models = Path(__file__).resolve().parents[2] / "models"
+    A = RNG.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    sc = RNG.uniform(-1, 1, (6, 4))
+    yield chaindyn.ChangeOfBasis(phi, sc)
+    yield chaindyn.ChangeOfBasis(phi.tolist(), sc[:, :2], chaindyn.reciprocal_complement(sc[:, :2]) @ np.diag([1.0, 2.0, -1.0, 0.5]))
+    surface = pose([0.1, -0.2, 0.3], [0.3, -0.1, 0.7])
+    yield chaindyn.Contact.point()
+    yield chaindyn.Contact.point(surface)
+    yield chaindyn.Contact.face(surface, [0.02, 0.03])
+    yield chaindyn.Contact.face(half_extents=None)
+    yield chaindyn.Contact.custom(sc[:, :3], unilateral=1, surface=surface, reference=pose([0.0, 0.0, 0.01], [0.1, 0.0, 0.0]))
+    yield chaindyn.Contact.custom(sc[:, :5], T2=chaindyn.reciprocal_complement(sc[:, :5]) * 3.0)
+    yield chaindyn.Environment.fixed(surface)
+    yield chaindyn.Environment.free_body(2.5, [0.02, -0.01, 0.03], np.diag([0.05, 0.04, 0.03]) + 0.001, gravity=[0.1, 0.0, -9.7])
+    yield chaindyn.Environment.free_body(1.0, np.zeros(3), np.eye(3) * 1e-2)
+    plate = chaindyn.Arm.from_urdf(models / "spring_plate.urdf", "plate_surface", base_pose=pose([0.5, 0.0, 0.3], [0.0, 0.0, 0.2]))
+    n = plate.dof
+    yield chaindyn.Environment.passive(plate, RNG.uniform(10, 100, n), RNG.uniform(-0.3, 0.3, n), RNG.uniform(0.1, 2.0, n))
+    yield chaindyn.Environment.passive(plate, np.ones(n), np.zeros(n))
+    K = np.diag([3e4, 3e4, 5e4, 300.0, 300.0, 200.0])
+    K[0, 4] = K[4, 0] = 50.0
+    I = np.array([[2e-3, 1e-4, 0], [1e-4, 2.5e-3, 0], [0, 0, 1.5e-3]])
+    yield chaindyn.CompliantWrist(0.8, [0.0, 0.01, -0.03], I, K, 0.01 * K, pose([0.0, 0.0, 0.05], [0.0, 0.0, 0.0]), [0.0, 0.0, -9.81])
+    yield chaindyn.CompliantWrist(1.2, np.zeros(3), I, K, 0.02 * K)
+    yield chaindyn.Circle([0.5, 0.1, 0.3], 0.05, 4.0)
+    yield chaindyn.Circle(np.array([0.5, 0.1, 0.3]), 0.07, 3.0, rotation=pose([0, 0, 0], [np.pi, 0.0, 0.0])[:3, :3],
+                          axis=[0.0, 0.3, 1.0], u=[1.0, 0.0, 0.0])
+
+
+def contact_behaviour(obj):
+    """What obj computes, at fixed random inputs (a fresh generator each call, so both copies
+    see the same inputs)."""
+    rng = np.random.default_rng(7)
+    if isinstance(obj, chaindyn.ChangeOfBasis):
+        return [obj.motion_coords(rng.uniform(-1, 1, 6)), obj.force_coords(rng.uniform(-1, 1, 6))]
+    if isinstance(obj, chaindyn.Contact):
+        body = pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3))
+        tool = body @ obj.surface @ pose(rng.uniform(-0.01, 0.01, 3), rng.uniform(-0.1, 0.1, 3))
+        return [obj.geometry(body), obj.sdot_alpha(body, rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)),
+                obj.position_error(body, tool)]
+    if isinstance(obj, chaindyn.Environment):
+        out = []
+        for _ in range(2):
+            if obj.kind == "free_body":
+                q = obj.free_body_state(pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)))
+            else:
+                q = rng.uniform(-0.3, 0.3, obj.nq)
+            v = rng.uniform(-1, 1, obj.nv)
+            p = rng.uniform(-1, 1, 3)
+            out += [obj.body_pose(q), obj.terms(q, v, p), obj.derivative(q, v, p, rng.uniform(-5, 5, 6))]
+        return out
+    if isinstance(obj, chaindyn.CompliantWrist):
+        X = [pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)) for _ in range(2)]
+        w = [rng.uniform(-1, 1, 6) for _ in range(2)]
+        return [obj.terms(X[0], w[0]), obj.wrench(X[0], w[0], X[1], w[1]), obj.flange_target(rng.uniform(-5, 5, 6), X[1])]
+    if isinstance(obj, chaindyn.Circle):
+        return [obj.sample(t) for t in (0.0, 0.37, 1.1, 17.3)]
+    raise AssertionError(type(obj))
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_model_objects_round_trip_bit_for_bit(protocol):
+    for obj in contact_objects():
+        copy = roundtrip(obj, protocol)
+        same(obj, copy, repr(obj))
+        same(contact_behaviour(obj), contact_behaviour(copy), repr(obj))
+
+
+def test_contact_objects_keep_their_arguments_not_the_callers_arrays():
+    phi = np.eye(6) * 2.0
+    sc = np.eye(6)[:, :3]
+    cb = chaindyn.ChangeOfBasis(phi, sc)
+    center = np.array([0.5, 0.1, 0.3])
+    circle = chaindyn.Circle(center, 0.05, 4.0)
+    phi[0, 0] = 7.0
+    sc[:] = 1.0
+    center[:] = 9.0
+    same(cb, roundtrip(cb))
+    same(circle, roundtrip(circle))
+    assert roundtrip(circle).sample(0.0)[0][0, 3] == 0.55
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_solutions_round_trip(protocol):
+    A = RNG.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    c = chaindyn.Contact.face()
+    frame, S_c, T2 = c.geometry(np.eye(4))
+    sol = chaindyn.contact_dynamics(phi, RNG.uniform(-1, 1, 6), RNG.uniform(-1, 1, 6), np.zeros((6, 6)), np.zeros(6),
+                                    S_c, RNG.uniform(-1, 1, 6), T2)
+    same(sol, roundtrip(sol, protocol), "solution")
+    assert len(sol.f2c) == 3
+
+
+def test_contact_model_objects_in_a_spawned_worker():
+    objs = list(contact_objects())
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        remote = pool.map(contact_behaviour, objs)
+    for obj, r in zip(objs, remote):
+        same(contact_behaviour(obj), r, repr(obj))
+
+
+def test_bad_contact_states_are_refused():
+    errors = (ValueError, chaindyn.ChaindynError)
+    A = RNG.uniform(-1, 1, (6, 6))
+    objs = [obj for obj in contact_objects()]
+    sol = chaindyn.contact_dynamics(A @ A.T + np.eye(6), np.zeros(6), np.zeros(6), np.zeros((6, 6)), np.zeros(6),
+                                    np.eye(6)[:, :5], np.zeros(6))
+    for obj in objs + [sol]:
+        f, state = state_of(obj)
+        name = type(obj).__name__
+        with pytest.raises(ValueError, match=f"{name}: cannot unpickle: state format 99"):
+            f({**state, "format": 99})
+        with pytest.raises(ValueError, match="cannot unpickle: the state is a"):
+            f({**state, "class": "Something"})
+        with pytest.raises(ValueError, match="expected a state dict"):
+            f(None)
+        for key in state:
+            if key in ("format", "class"):
+                continue
+            broken = dict(state)
+            del broken[key]
+            with pytest.raises(ValueError, match=f"no '{key}'"):
+                f(broken)
+        if "args" in state:
+            args = state["args"]
+            with pytest.raises(ValueError, match="unknown kind"):
+                f({**state, "kind": "teleport"})
+            with pytest.raises(ValueError, match="not a dict"):
+                f({**state, "args": [1, 2]})
+            with pytest.raises(ValueError, match="unknown 'extra'"):
+                f({**state, "args": {**args, "extra": 1}})
+            for key in args:
+                broken = dict(args)
+                del broken[key]
+                with pytest.raises(ValueError, match=f"no '{key}'"):
+                    f({**state, "args": broken})
+                with pytest.raises(errors):
+                    f({**state, "args": {**args, key: "nonsense"}})
+                if isinstance(args[key], np.ndarray):
+                    with pytest.raises(ValueError):
+                        f({**state, "args": {**args, key: np.full_like(args[key], np.nan)}})
+        else:
+            with pytest.raises(ValueError, match="'fc'"):
+                f({**state, "fc": state["fc"][:5]})
+            with pytest.raises(ValueError, match="not finite"):
+                f({**state, "a_r": np.full(6, np.inf)})
+        bad = pickle.dumps(obj).replace(b"format", b"formal")
+        with pytest.raises(ValueError):
+            pickle.loads(bad)
+    f, state = state_of(chaindyn.ChangeOfBasis(np.eye(6), np.eye(6)[:, :2]))
+    with pytest.raises(chaindyn.DynamicsError):
+        f({**state, "args": {**state["args"], "Phi_r": -np.eye(6)}})
+    f, state = state_of(objs[-5])  # the second passive plate
+    with pytest.raises(chaindyn.ModelError):
+        f({**state, "args": {**state["args"], "arm": {**state["args"]["arm"], "urdf": "<robot name='x'/>"}}})
+
+
+def hybrid_controllers():
+    circle = chaindyn.Circle([0.5, 0.1, 0.3], 0.05, 4.0, rotation=pose([0, 0, 0], [np.pi, 0.0, 0.0])[:3, :3])
+    yield chaindyn.HybridController(circle, [10.0], 400.0, 40.0)
+    yield chaindyn.HybridController(chaindyn.PoseReference.hold(pose([0.4, 0.0, 0.2], [0.1, 0.2, 0.3])), [5.0, 0.1, -0.2], 300.0, 30.0,
+                                    kp_rot=100.0, kd_rot=10.0, ki_force=2.0, force_rate=[1.0, 0.0, 0.5], frame="surface",
+                                    constraint_feedforward=True)
+    yield chaindyn.HybridController(pose([0.4, 0.0, 0.2], [0.0, 0.0, 0.0]).tolist(), np.array([3.0]), 100.0, 20.0, ki_force=0.5)
+
+
+def hybrid_drive(ctrl, steps, seed):
+    """update_integral and control at fixed random inputs; returns what control gives."""
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(-1, 1, (6, 6))
+    phi = A @ A.T + 0.5 * np.eye(6)
+    c = chaindyn.Contact.point() if ctrl.d == 1 else chaindyn.Contact.face()
+    out = []
+    for i in range(steps):
+        t = 0.01 * i
+        ctrl.update_integral(t, 0.01, rng.uniform(0, 20, ctrl.d))
+        ctrl.measured_transmission = rng.uniform(-1, 1, 6)
+        body = pose(rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.1, 0.1, 3))
+        frame, S_c, T2 = c.geometry(body)
+        out.append(ctrl.control(t, phi, rng.uniform(-1, 1, 6), pose(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)),
+                                rng.uniform(-1, 1, 6), S_c, T2, contact_frame=frame, v_e=rng.uniform(-1, 1, 6)))
+        out.append(ctrl.force_reference(t))
+    return out
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_a_hybrid_controller_mid_run_continues_bit_for_bit(protocol):
+    for ctrl in hybrid_controllers():
+        fresh = roundtrip(ctrl, protocol)
+        same(ctrl, fresh, repr(ctrl))
+        assert fresh.measured_f2c is None
+        hybrid_drive(ctrl, 3, 1)
+        copy = roundtrip(ctrl, protocol)
+        same(ctrl, copy, repr(ctrl))
+        assert copy.measured_f2c is not None
+        same(hybrid_drive(ctrl, 4, 2), hybrid_drive(copy, 4, 2), repr(ctrl))
+        same(ctrl, copy, repr(ctrl))
+
+
+def test_bad_hybrid_controller_states_are_refused():
+    errors = (ValueError, chaindyn.ChaindynError)
+    for ctrl in hybrid_controllers():
+        hybrid_drive(ctrl, 2, 3)
+        f, state = state_of(ctrl)
+        with pytest.raises(ValueError, match="HybridController: cannot unpickle: state format 99"):
+            f({**state, "format": 99})
+        for key in state:
+            if key in ("format", "class"):
+                continue
+            broken = dict(state)
+            del broken[key]
+            with pytest.raises(ValueError, match=f"no '{key}'"):
+                f(broken)
+        for key in ("integral", "measured_f2c", "measured_transmission"):
+            with pytest.raises(ValueError, match=f"'{key}'"):
+                f({**state, key: np.full(6, np.nan)})
+            with pytest.raises(ValueError, match=f"'{key}'"):
+                f({**state, key: np.zeros(5)})
+        args = state["args"]
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "kp": -1.0}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "frame": "moon"}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "trajectory": "nonsense"}})
+        with pytest.raises(errors):
+            f({**state, "args": {**args, "force": np.zeros(7)}})
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_contact_records_round_trip(protocol):
+    import test_contact_sim as cs
+    sim = cs.task("plate")
+    rec = sim.run(0.02)
+    copy = roundtrip(rec, protocol)
+    same(rec, copy, "record")
+    same(rec.to_dict(), copy.to_dict(), "channels")
+    same(rec.summary(), copy.summary(), "summary")
+    same(rec.limit_counts(), copy.limit_counts(), "limit counts")
+    assert len(copy) == 21 and copy.d == 3
+    rec.summary()["steps"] = -1  # summary() returns a copy
+    same(rec.summary(), copy.summary(), "summary")
+    controller = roundtrip(sim.controller, protocol)  # a simulation's controller copy pickles
+    same(sim.controller, controller, "controller")
+
+
+def test_bad_contact_record_states_are_refused():
+    import test_contact_sim as cs
+    rec = cs.task("plate").run(0.005)
+    f, state = state_of(rec)
+    with pytest.raises(ValueError, match="ContactRecord: cannot unpickle: state format 99"):
+        f({**state, "format": 99})
+    for key in ("d", "summary", "channels"):
+        broken = dict(state)
+        del broken[key]
+        with pytest.raises(ValueError, match=f"no '{key}'"):
+            f(broken)
+    ch = state["channels"]
+    for name in ch:
+        broken = dict(ch)
+        del broken[name]
+        with pytest.raises(ValueError, match=f"no '{name}'"):
+            f({**state, "channels": broken})
+        with pytest.raises(ValueError, match=f"'{name}'" if name != "t" else "expected shape"):
+            f({**state, "channels": {**ch, name: ch[name][:-1]}})
+        with pytest.raises(ValueError, match=f"'{name}'"):
+            f({**state, "channels": {**ch, name: ch[name].astype(np.complex128)}})
+    with pytest.raises(ValueError, match="d = 0"):
+        f({**state, "d": 0})
+    with pytest.raises(ValueError, match="'f2c'"):
+        f({**state, "d": 2})
+
+
+# --- the contact simulation ---------------------------------------------------------------
+
+
+def contact_sim(robot="arm", **kw):
+    """The spring plate task: a rigid Panda tool (test_contact_sim) or the compliant wrist
+    (test_contact_wrist), options as given."""
+    if robot == "arm":
+        import test_contact_sim as cs
+        return cs.task("plate")
+    import test_contact_wrist as cw
+    return cw.wrist_task("plate", **kw)
+
+
+def channels_equal(a, b):
+    da, db = a.to_dict(), b.to_dict()
+    assert list(da) == list(db)
+    for name in da:
+        assert np.array_equal(da[name], db[name]), name
+        same(da[name], db[name], name)
+
+
+def both_continue(sim, copy, duration):
+    ra, rb = sim.run(duration), copy.run(duration)
+    channels_equal(ra, rb)
+    same(ra.summary(), rb.summary(), "summary")
+    assert np.array_equal(sim.state, copy.state)
+    same(sim.controller, copy.controller, "controller")
+    same(sim.evaluate(), copy.evaluate(), "evaluate")
+    same(sim, copy, "simulation")
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+@pytest.mark.parametrize("robot", ["arm", "wrist"])
+def test_a_contact_simulation_mid_run_continues_bit_for_bit(robot, protocol):
+    sim = contact_sim(robot)
+    sim.run(0.01)
+    copy = roundtrip(sim, protocol)
+    same(sim, copy, "simulation")
+    assert copy.steps == 10 and copy.has_wrist == (robot == "wrist") and len(copy.record) == 11
+    both_continue(sim, copy, 0.01)
+    assert len(copy.record) == 21
+
+
+def test_a_fresh_or_stepped_contact_simulation_continues_bit_for_bit():
+    fresh = contact_sim("arm")
+    both_continue(fresh, roundtrip(fresh), 0.005)  # records its initial state after the copy too
+    wrist = contact_sim("wrist", integrator="euler")
+    wrist.run(0.004)
+    copy = roundtrip(wrist)
+    assert copy.integrator == "euler"
+    both_continue(wrist, copy, 0.006)
+
+
+def _advance_contact(sim, duration):
+    rec = sim.run(duration)
+    return sim, rec.to_dict()
+
+
+def test_a_spawned_worker_runs_a_contact_simulation_as_the_local_process():
+    sim = contact_sim("wrist")
+    sim.run(0.005)
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        remote_sim, remote_rec = pool.apply(_advance_contact, (sim, 0.01))
+    local_rec = sim.run(0.01).to_dict()
+    same(local_rec, remote_rec, "record")
+    same(sim, remote_sim, "simulation")
+
+
+def test_bad_contact_simulation_states_are_refused():
+    sim = contact_sim("arm")
+    sim.run(0.003)
+    f, state = state_of(sim)
+    with pytest.raises(ValueError, match="ContactSimulation: cannot unpickle: state format 99"):
+        f({**state, "format": 99})
+    with pytest.raises(ValueError, match="the state is a ContactRecord's"):
+        f({**state, "class": "ContactRecord"})
+    for key in state:
+        if key in ("format", "class"):
+            continue
+        broken = dict(state)
+        del broken[key]
+        with pytest.raises(ValueError, match=f"no '{key}'"):
+            f(broken)
+    with pytest.raises(ValueError, match="x has"):
+        f({**state, "x": state["x"][:-1]})
+    with pytest.raises(ValueError, match="t is not finite"):
+        f({**state, "t": float("nan")})
+    with pytest.raises(ValueError, match="x is not finite"):
+        f({**state, "x": np.r_[state["x"][:-1], np.inf]})
+    rec = state["record"]
+    for name in ("t", "q", "fc", "separated", "limits"):
+        with pytest.raises(ValueError, match=r"record \w+ has \d+ entries|23 values"):
+            f({**state, "record": {**rec, name: rec[name][:-1]}})
+    with pytest.raises(ValueError, match="'q'"):
+        f({**state, "record": {**rec, "q": rec["q"].astype(np.complex128)}})
+    opts = state["options"]
+    with pytest.raises(ValueError, match="integrator"):
+        f({**state, "options": {**opts, "integrator": "leapfrog"}})
+    with pytest.raises(ValueError, match="dt"):
+        f({**state, "options": {**opts, "dt": -1.0}})
+    with pytest.raises(ValueError, match="projection_iterations"):
+        f({**state, "options": {**opts, "projection_iterations": 0}})
+    with pytest.raises(ValueError, match="posture"):
+        f({**state, "options": {**opts, "posture": (np.zeros(3), 1.0, 1.0)}})
+    with pytest.raises(ValueError, match="flange_gains"):
+        f({**state, "flange_gains": [1.0, 2.0, 3.0, 4.0]})
+    ctrl = chaindyn.HybridController(chaindyn.Circle(np.zeros(3), 0.05, 4.0), [1.0], kp=1.0, kd=1.0)
+    with pytest.raises(ValueError, match="d = 1"):
+        f({**state, "controller": state_of(ctrl)[1]})
+    parts = state["parts"]
+    with pytest.raises(ValueError, match="Environment: cannot unpickle"):
+        f({**state, "parts": {**parts, "environment": {**parts["environment"], "format": 99}}})
+    # The state itself is untouched by these attempts and still loads; editing a state in
+    # place changes neither the simulation it came from nor one made from it.
+    copy = f(state)
+    state["parts"]["contact"]["args"]["surface"] = np.eye(4) * 2.0
+    state["parts"]["environment"]["kind"] = "moon"
+    same(state_of(sim)[1]["parts"], state_of(copy)[1]["parts"], "parts")
+    assert state_of(sim)[1]["parts"]["environment"]["kind"] == "passive"
+    both_continue(sim, copy, 0.002)
+
+
+def test_a_custom_contact_keeps_the_reference_the_simulation_took():
+    # A custom contact made without a reference gets the initial relative pose from the
+    # simulation; the copy has to project onto the same one.
+    import test_contact_sim as cs
+    arm = cs.panda()
+    circle = chaindyn.Circle(cs.PLATE, 0.05, 4.0, rotation=cs.TOOL_DOWN)
+    X0, v0, _ = circle.sample(0.0)
+    q0 = cs.ik(arm, X0, cs.SEED)
+    Sc = np.zeros((6, 3))
+    Sc[2, 0] = Sc[3, 1] = Sc[4, 2] = 1.0  # normal force and the two tilting moments
+    contact = chaindyn.Contact.custom(Sc, unilateral=0)
+    ctrl = chaindyn.HybridController(circle, [cs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0, ki_force=0.5)
+    sim = chaindyn.ContactSimulation(arm, chaindyn.Environment.fixed(cs.homogeneous(p=cs.PLATE)), contact, ctrl, q0,
+                                     np.linalg.pinv(arm.jacobian(q0)) @ v0, posture=(q0, 20.0, 5.0))
+    sim.run(0.005)
+    f, state = state_of(sim)
+    assert state["contact_reference"] is not None and state["parts"]["contact"]["args"]["reference"] is None
+    with_ref, without = f(state), f({**state, "contact_reference": None})
+    both_continue(sim, with_ref, 0.01)
+    # The copy carries the reference it was given, which is what both_continue compared.
+    assert state_of(without)[1]["contact_reference"] is None
+    same(state_of(with_ref)[1]["contact_reference"], state["contact_reference"], "reference")
