@@ -1157,7 +1157,7 @@ class _SweepDir:
     def merge(self) -> Dict[str, int]:
         """Merge every row on disk into ``results.parquet`` (sorted by variant), remove the parts,
         and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
-        ``diverged``, ``limit``."""
+        ``diverged``, ``limit``, ``slip``."""
         ...
 
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:

@@ -35,6 +35,18 @@ def toml_text(s) -> str:
     return f'base = "{s["base"]}"\n[set]\n{sets}{axes}'
 
 
+def same_table(a, b) -> bool:
+    """Equal schemas and cells, NaN equal to NaN (a run's figures it never had, such as the
+    time of a slip that did not happen, are NaN)."""
+    if a.schema != b.schema:
+        return False
+    for name in a.column_names:
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if len(x) != len(y) or any(not (u == v or (u != u and v != v)) for u, v in zip(x, y)):
+            return False
+    return True
+
+
 def timings_dropped(t):
     return t.drop_columns(["wall_time", "real_time_factor"])
 
@@ -52,7 +64,7 @@ def test_a_dict_spec_and_a_sweep_file_give_one_table(tmp_path):
     f = tmp_path / "sweep.toml"
     f.write_text(toml_text(spec()))
     assert cli(["sweep", str(f), "--out", str(tmp_path / "b"), "--quiet"]) == 0
-    assert timings_dropped(pq.read_table(tmp_path / "b" / "results.parquet")).equals(timings_dropped(t))
+    assert same_table(timings_dropped(pq.read_table(tmp_path / "b" / "results.parquet")), timings_dropped(t))
 
 
 def test_bad_specs_are_value_errors_and_write_nothing(tmp_path):

@@ -47,6 +47,18 @@ def table(path):
     return pq.read_table(path).drop_columns(TIMINGS)
 
 
+def same_table(a, b) -> bool:
+    """Equal schemas and cells, NaN equal to NaN (a run's figures it never had, such as the
+    time of a slip that did not happen, are NaN)."""
+    if a.schema != b.schema:
+        return False
+    for name in a.column_names:
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if len(x) != len(y) or any(not (u == v or (u != u and v != v)) for u, v in zip(x, y)):
+            return False
+    return True
+
+
 def test_the_ray_backend_gives_the_local_backends_table(cluster, tmp_path):
     s = spec(axis=spec()["axis"] + [{"key": "controller.posture_kp", "values": [25.0, -1.0e4]}])
     # The negative gain is refused at validation: nothing runs on either backend.
@@ -58,7 +70,7 @@ def test_the_ray_backend_gives_the_local_backends_table(cluster, tmp_path):
     assert on_ray == tmp_path / "ray" / "results.parquet"
     a, b = table(local), table(on_ray)
     assert b.num_rows == 9 and b.column("variant").to_pylist() == list(range(9))
-    assert b.equals(a)
+    assert same_table(b, a)
     assert (tmp_path / "ray" / "sweep.toml").read_text() == (tmp_path / "local" / "sweep.toml").read_text()
     assert not any((tmp_path / "ray" / "parts").iterdir())
 
@@ -107,7 +119,7 @@ def test_a_killed_worker_has_its_runs_retried_and_every_row_is_there_once(cluste
     assert killed, "no worker was seen running a chunk"
     t = table(out)
     assert t.column("variant").to_pylist() == list(range(9))
-    assert t.equals(table(chaindyn.sweep(s, tmp_path / "local")))
+    assert same_table(t, table(chaindyn.sweep(s, tmp_path / "local")))
 
 
 def test_a_sweep_begun_locally_is_finished_on_ray(cluster, tmp_path):
@@ -124,7 +136,7 @@ def test_a_sweep_begun_locally_is_finished_on_ray(cluster, tmp_path):
     # The rows found done are kept as they were (their wall times too).
     kept = [t.column("wall_time")[i].as_py() for i in (0, 4, 8)]
     assert kept == [r[-1] for r in first]
-    assert table(out / "results.parquet").equals(table(chaindyn.sweep(spec(), tmp_path / "local")))
+    assert same_table(table(out / "results.parquet"), table(chaindyn.sweep(spec(), tmp_path / "local")))
 
 
 def test_a_plan_pickles_to_one_that_runs_the_same_rows(tmp_path):
@@ -135,7 +147,7 @@ def test_a_plan_pickles_to_one_that_runs_the_same_rows(tmp_path):
         assert copy.columns() == plan.columns()
         names = [n for n, _ in plan.columns()]
         a, b = plan.run_chunk([3])[0], copy.run_chunk([3])[0]
-        same = [n for n, x, y in zip(names, a, b) if n in TIMINGS or x == y]
+        same = [n for n, x, y in zip(names, a, b) if n in TIMINGS or x == y or (x != x and y != y)]
         assert same == names and a[names.index("variant")] == 3
     with pytest.raises(ValueError, match="variant 9"):
         plan.run_chunk([9])

@@ -641,6 +641,8 @@ pub(crate) enum Stop {
     Diverged,
     /// A joint limit under `simulation.limits = "stop"`.
     Limit,
+    /// A grasp's margin below zero under `simulation.on_slip = "stop"`.
+    Slip,
     /// Anything else.
     Failed,
 }
@@ -650,6 +652,7 @@ impl Stop {
         match e {
             chaindyn::sim::SimError::Diverged { .. } => Stop::Diverged,
             chaindyn::sim::SimError::Limit { .. } => Stop::Limit,
+            chaindyn::sim::SimError::Slip { .. } => Stop::Slip,
             _ => Stop::Failed,
         }
     }

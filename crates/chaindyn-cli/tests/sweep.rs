@@ -102,6 +102,14 @@ fn check_row(plan: &SweepPlan, row: &[Cell], s: &RunSummary) {
     for (name, want) in pairs {
         close(float(&row[col(plan, name)]), want, name);
     }
+    for (i, g) in s.grasps.iter().enumerate() {
+        let key = |k: &str| format!("grasp{}_{k}", i + 1);
+        // Rigid grasps: +inf and never a slip, in the row as in the summary.
+        let m = float(&row[col(plan, &key("min_margin"))]);
+        assert!(m == g.min_margin || (m - g.min_margin).abs() <= 1e-12 * g.min_margin.abs(), "{}: {m} vs {}", key("min_margin"), g.min_margin);
+        assert_eq!(float(&row[col(plan, &key("slip_steps"))]), g.slip_steps as f64);
+        assert_eq!(float(&row[col(plan, &key("first_slip_s"))]).to_bits(), g.first_slip_s.unwrap_or(f64::NAN).to_bits());
+    }
     assert_eq!(text(&row[col(plan, "status")]), "ok");
     assert_eq!(text(&row[col(plan, "error")]), "");
     assert!(float(&row[col(plan, "wall_time")]) > 0.0);
@@ -284,7 +292,10 @@ fn a_finished_sweep_run_again_runs_nothing() {
     let first = results(&out, &plan);
     let again = run_local(&plan, &out, &LocalOptions::default()).unwrap();
     assert_eq!(again.resumed, 1);
-    assert_eq!(results(&out, &plan), first);
+    let again = results(&out, &plan);
+    assert_eq!(again.len(), first.len());
+    // Bit for bit, wall time included (NaN equal to NaN: `Cell::same`).
+    assert!(again.iter().zip(&first).all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.same(y))), "{again:?} vs {first:?}");
 }
 
 /// `chaindyn sweep` on a bad sweep file: exit 1, one `error:` line with `needle`, no folder.
@@ -404,4 +415,27 @@ fn the_example_sweep_is_valid() {
     assert_eq!(plan.len(), 12);
     assert_eq!(plan.describe(5), "object.mass = 2, load_distribution.c1 = 0.7");
     plan.validate(2).unwrap();
+}
+
+#[test]
+fn a_lost_grasp_is_a_row_with_its_slip_figures_or_the_slip_status() {
+    let dir = tempfile::tempdir().unwrap();
+    // The patch-grasp lift loses its grasps at once (examples/lift_patch.toml): reported, or
+    // stopped there.
+    let slip = file(
+        dir.path(),
+        "slip.toml",
+        &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 0.05\n\n[[axis]]\nkey = \"simulation.on_slip\"\nvalues = [\"report\", \"stop\"]\n", examples().join("lift_patch.toml").display()),
+    );
+    let plan = SweepPlan::from_file(&slip).unwrap();
+    let out = dir.path().join("s");
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    assert_eq!((done.counts.ok, done.counts.slip), (1, 1));
+    let rows = results(&out, &plan);
+    assert_eq!(text(&rows[0][col(&plan, "status")]), "ok");
+    assert!(float(&rows[0][col(&plan, "grasp1_min_margin")]) < 0.0);
+    assert!(float(&rows[0][col(&plan, "grasp1_slip_steps")]) > 0.0);
+    assert_eq!(float(&rows[0][col(&plan, "grasp1_first_slip_s")]), 0.0);
+    assert_eq!(text(&rows[1][col(&plan, "status")]), "slip");
+    assert_eq!(float(&rows[1][col(&plan, "steps")]), 1.0, "{:?}", rows[1]);
 }

@@ -56,6 +56,8 @@ pub struct Counts {
     pub diverged: usize,
     /// Rows with status `limit`.
     pub limit: usize,
+    /// Rows with status `slip` (stopped at a lost grasp by `simulation.on_slip = "stop"`).
+    pub slip: usize,
 }
 
 impl SweepPlan {
@@ -252,6 +254,7 @@ impl SweepPlan {
                     (Outcome::Done, _) => ("ok", String::new()),
                     (Outcome::Failed(e), Stop::Diverged) => ("diverged", e.clone()),
                     (Outcome::Failed(e), Stop::Limit) => ("limit", e.clone()),
+                    (Outcome::Failed(e), Stop::Slip) => ("slip", e.clone()),
                     (Outcome::Failed(e), Stop::Failed) => ("failed", e.clone()),
                 };
                 row.extend(summary_cells(&run.summary, &run.names, run.report.failures.len(), run.t_end / wall.max(1e-9)));
@@ -324,6 +327,12 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks_fail
         n(s.velocity_limit.steps),
         vj,
         ve,
+        f(s.grasps[0].min_margin),
+        n(s.grasps[0].slip_steps),
+        f(s.grasps[0].first_slip_s.unwrap_or(f64::NAN)),
+        f(s.grasps[1].min_margin),
+        n(s.grasps[1].slip_steps),
+        f(s.grasps[1].first_slip_s.unwrap_or(f64::NAN)),
         n(checks_failed),
         f(real_time),
     ]
@@ -533,6 +542,7 @@ pub fn count(plan: &SweepPlan, rows: &[Vec<Cell>]) -> Counts {
             "ok" => c.ok += 1,
             "diverged" => c.diverged += 1,
             "limit" => c.limit += 1,
+            "slip" => c.slip += 1,
             _ => c.failed += 1,
         }
     }
@@ -596,8 +606,9 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
                 counts.failed += c.failed;
                 counts.diverged += c.diverged;
                 counts.limit += c.limit;
+                counts.slip += c.slip;
                 pending.push(row);
-                let bad = counts.failed + counts.diverged + counts.limit;
+                let bad = counts.failed + counts.diverged + counts.limit + counts.slip;
                 if let Some(bar) = &bar {
                     bar.set_position(counts.rows as u64);
                     bar.set_message(format!("{bad} not ok"));
@@ -663,13 +674,14 @@ pub fn command(path: &Path, out: &Path, opts: &LocalOptions) -> Result<i32, Stri
     if !opts.quiet {
         let resumed = if done.resumed > 0 { format!(" ({} found done)", done.resumed) } else { String::new() };
         println!(
-            "{} variants in {:.2} s{resumed}: {} ok, {} failed, {} diverged, {} stopped at a limit; results: {}",
+            "{} variants in {:.2} s{resumed}: {} ok, {} failed, {} diverged, {} stopped at a limit, {} at a lost grasp; results: {}",
             c.variants,
             done.wall,
             c.ok,
             c.failed,
             c.diverged,
             c.limit,
+            c.slip,
             out.join("results.parquet").display()
         );
     }

@@ -86,6 +86,12 @@ pub const SUMMARY_COLUMNS: &[(&str, Kind)] = &[
     ("velocity_limit_steps", Kind::Int),
     ("velocity_limit_joint", Kind::Str),
     ("velocity_limit_excess", Kind::Float),
+    ("grasp1_min_margin", Kind::Float),
+    ("grasp1_slip_steps", Kind::Int),
+    ("grasp1_first_slip_s", Kind::Float),
+    ("grasp2_min_margin", Kind::Float),
+    ("grasp2_slip_steps", Kind::Int),
+    ("grasp2_first_slip_s", Kind::Float),
     ("checks_failed", Kind::Int),
     ("real_time_factor", Kind::Float),
 ];
