@@ -58,6 +58,12 @@ impl Controller for Ctrl {
             Ctrl::Zero(c) => c.report(),
         }
     }
+    fn force_policy(&self) -> u8 {
+        match self {
+            Ctrl::Decoupled(c) => Controller::force_policy(c),
+            Ctrl::Zero(c) => c.force_policy(),
+        }
+    }
 }
 
 /// A copy of a Python controller for a simulation of `dof` joints, and its q0 (if it has one).

@@ -7,6 +7,7 @@
 //! so that with a perfect model `ν̇ = τ₂ˢ` (24) and `ε = τ₁ˢ` (25). Everything is computed from
 //! the controller's own [`DualArmModel`], which may differ from the simulated plant.
 
+use super::internal_force::{self, ForcePolicy, ForcePolicyError, ForceReport, PolicyWorkspace};
 use super::reference::{PoseReference, PoseSample, Schedule, WrenchReference};
 use crate::closed_chain::reduction::reduce_after_terms;
 use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, object_terms};
@@ -74,6 +75,9 @@ pub struct Diagnostics {
     pub eps_measured: Option<Vec6>,
     /// The integral `∫ (ε_d − ε_m) dt` (world).
     pub integral: Vec6,
+    /// What the force policy chose ([`ForcePolicy`]; with the default policy its status is
+    /// `Fixed`, its `c1` the schedule's and its `eps` the reference).
+    pub force: ForceReport,
 }
 
 /// The decoupled controller with its references, gains and load-distribution schedule.
@@ -108,6 +112,11 @@ pub struct DecoupledController {
     /// `data.d_star` is at the last evaluated state (the law itself only multiplies by D*,
     /// blockwise).
     d_star: bool,
+    policy: ForcePolicy,
+    policy_ws: PolicyWorkspace,
+    /// The `ε_d` (schedule's parametrisation) commanded at the last call of a non-default
+    /// policy: the integral's `ε_d` at the next call.
+    last_eps_e: Option<Vec6>,
 }
 
 impl Clone for DecoupledController {
@@ -141,6 +150,9 @@ impl Clone for DecoupledController {
             t_sol: DVector::zeros(n),
             last: self.last.clone(),
             d_star: false,
+            policy: self.policy,
+            policy_ws: PolicyWorkspace::new(&self.model),
+            last_eps_e: self.last_eps_e,
         }
     }
 }
@@ -183,6 +195,9 @@ impl DecoupledController {
             t_sol: DVector::zeros(n),
             last: None,
             d_star: true,
+            policy: ForcePolicy::default(),
+            policy_ws: PolicyWorkspace::new(&model),
+            last_eps_e: None,
             model,
         })
     }
@@ -222,6 +237,27 @@ impl DecoupledController {
         self.integral = Vec6::zeros();
         self.last_time = None;
         self.last = None;
+        self.last_eps_e = None;
+        self.policy_ws.qp.cold();
+    }
+
+    /// The force policy (how `ε_d` and `c₁` are chosen; [`internal_force`]).
+    pub fn force_policy(&self) -> &ForcePolicy {
+        &self.policy
+    }
+    /// Solve the force policy's program again at the state of the last [`Self::torque`] call
+    /// (warm-started from that solve; the same answer): what one step's policy costs, for
+    /// benchmarks. `None` before a call with a non-default policy. Allocates nothing.
+    pub fn resolve_force_policy(&mut self) -> Option<ForceReport> {
+        internal_force::resolve(&mut self.policy_ws, &self.policy, &self.model, &self.data)
+    }
+    /// Set the force policy, after checking its figures. The default ([`ForcePolicy::default`])
+    /// is the fixed reference with the `c1` schedule: the law of eqs. (22)–(23) unchanged.
+    pub fn set_force_policy(&mut self, policy: ForcePolicy) -> Result<(), ForcePolicyError> {
+        policy.check()?;
+        self.policy = policy;
+        self.policy_ws.qp.cold();
+        Ok(())
     }
 
     /// The terms and the factored reduction at `(q, q̇)` (no `T⁻¹`).
@@ -344,6 +380,9 @@ impl DecoupledController {
         let eps_desired = self.eps_ref.sample_world(t, &x.rotation);
         let c = self.model.c();
         let eps_measured = measured.map(|f| self.data.l[1] * f[1] * c[0] - self.data.l[0] * f[0] * c[1]);
+        if !self.policy.is_default() {
+            return self.policy_law(t, c1, reference, pose_error, eps_desired, eps_measured);
+        }
         if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
             self.integral += (eps_desired - em) * (t - t0);
         }
@@ -368,6 +407,57 @@ impl DecoupledController {
             eps_desired,
             eps_measured,
             integral: self.integral,
+            force: ForceReport { c1, eps: eps_desired, ..ForceReport::default() },
+        });
+        Ok(&self.tau)
+    }
+
+    /// The law with a non-default force policy, after the motion channel's `τ₂ˢ`: the commanded
+    /// joint accelerations `q̈ = T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇]` give the object wrench
+    /// `Y = Λ (J'₁ q̈₁ + β₁) + h_c` and the torque with `τ₁ˢ = 0`; the policy chooses `τ₁ˢ`
+    /// (docs/theory.md §10). The integral uses the `ε_d` commanded at the previous call, the
+    /// one the measured wrenches answer.
+    fn policy_law(&mut self, t: f64, c1: f64, reference: PoseSample, pose_error: Vec6, eps_ref: Vec6, eps_measured: Option<Vec6>) -> Result<&DVector<f64>, ClosedChainError> {
+        let n = self.model.dof();
+        if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
+            let ed = self.last_eps_e.unwrap_or(eps_ref);
+            self.integral += (ed - em) * (t - t0);
+        }
+        if eps_measured.is_some() {
+            self.last_time = Some(t);
+        }
+        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        for k in 0..n - 6 {
+            self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
+        }
+        self.solve_t();
+        Self::law(&self.model, &self.data, &self.t_sol, true, &Vec6::zeros(), &mut self.tau);
+        let n1 = self.model.arm(0).dof();
+        let mut v = self.data.beta[0];
+        for k in 0..n1 {
+            v += Vec6::from_column_slice(&self.data.j_prime[0].as_slice()[6 * k..6 * k + 6]) * self.t_sol[k];
+        }
+        let y = self.data.lambda * v + self.data.h_c;
+        let ki_int = self.gains.ki.component_mul(&self.integral);
+        let out = internal_force::choose(
+            &mut self.policy_ws,
+            &self.policy,
+            &internal_force::Inputs { model: &self.model, data: &self.data, y, tau_base: self.tau.as_slice(), c1e: c1, eps_ref, ki_int },
+        );
+        for (x, a) in self.tau.iter_mut().zip(self.data.a_star.as_slice().chunks_exact(6)) {
+            *x += Vec6::from_column_slice(a).dot(&out.tau1s);
+        }
+        self.last_eps_e = Some(out.eps_e);
+        self.last = Some(Diagnostics {
+            time: t,
+            c1,
+            reference,
+            object_pose: self.data.object_pose,
+            pose_error,
+            eps_desired: out.eps_e,
+            eps_measured,
+            integral: self.integral,
+            force: out.report,
         });
         Ok(&self.tau)
     }

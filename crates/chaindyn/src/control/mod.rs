@@ -4,14 +4,19 @@
 //!   two-arm closed chain (docs/theory.md §5), with its references and schedules;
 //! - [`hybrid`]: Featherstone's hybrid motion/force law of a robot in contact, eq. (13), with
 //!   its motion and force channels (docs/theory.md §6);
-//! - [`wrist`]: the arm behind a compliant wrist (operational-space flange tracking).
+//! - [`wrist`]: the arm behind a compliant wrist (operational-space flange tracking);
+//! - [`internal_force`]: friction- and limit-aware choice of the decoupled controller's
+//!   internal wrench and load distribution, on the small quadratic-program solver [`qp`].
 
 pub mod decoupled;
 pub mod hybrid;
+pub mod internal_force;
+pub mod qp;
 pub mod reference;
 pub mod wrist;
 
 pub use decoupled::{DecoupledController, Gains, MotionReduction};
+pub use internal_force::{ForceObjective, ForcePolicy, ForcePolicyError, ForceReport, InternalForcePolicy, LoadDistribution, PolicyStatus};
 pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use reference::{min_jerk, PoseReference, PoseSample, Schedule, WrenchReference};
 pub use wrist::{wrench_at, FlangeGains, WristRobot};

@@ -121,6 +121,11 @@ pub trait Controller {
     fn report(&self) -> (Vec6, Vec6) {
         (Vec6::zeros(), Vec6::zeros())
     }
+    /// How the last call chose its internal wrench, for the record
+    /// ([`crate::control::PolicyStatus::code`]: 0 fixed, 1 solved, 2 fallback).
+    fn force_policy(&self) -> u8 {
+        0
+    }
     /// [`Self::torque`] when the plant's arms' own terms at `(q, q̇)` are at hand: `arms[i]` holds
     /// [`crate::algorithms::compute_all_terms`] of `plant.arm(i)` at its part of the state. A
     /// model-based controller whose arms have the plant's dynamics
@@ -146,6 +151,9 @@ impl Controller for DecoupledController {
     }
     fn report(&self) -> (Vec6, Vec6) {
         self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
+    }
+    fn force_policy(&self) -> u8 {
+        self.last.as_ref().map_or(0, |d| d.force.status.code())
     }
     fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
         if (0..2).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
@@ -448,6 +456,7 @@ impl<C: Controller> Simulation<C> {
         self.last_recorded = Some(self.steps);
         let energy = self.energy();
         let (eps_ref, pose_error) = self.controller.report();
+        let force_policy = self.controller.force_policy();
         let r = &mut self.record;
         r.t.push(self.t);
         r.q.extend_from_slice(&self.q);
@@ -467,6 +476,7 @@ impl<C: Controller> Simulation<C> {
         r.closure_error.extend_from_slice(self.closure.as_slice());
         r.saturated.push(self.saturated);
         r.limits.extend_from_slice(&self.flags);
+        r.force_policy.push(force_policy);
     }
 
     /// Evaluate the current state (once) and record it if it falls on the `record_every`

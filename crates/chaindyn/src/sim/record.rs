@@ -47,6 +47,10 @@ pub struct Record {
     /// Per-joint limit flags, N12 wide: bits [`super::limits::POSITION`], [`super::limits::VELOCITY`]
     /// and [`super::limits::TORQUE`] (the module notes of [`super::limits`]).
     pub limits: Vec<u8>,
+    /// How the controller chose its internal wrench at the row
+    /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program solved,
+    /// 2 the program infeasible and its least-violating point used.
+    pub force_policy: Vec<u8>,
 }
 
 /// A channel of a record: a vector of rows of one element type.
@@ -88,7 +92,7 @@ impl Record {
     }
     /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
     /// and `row_bytes` go through.
-    fn channels(&mut self) -> [(&mut dyn Channel, usize); 17] {
+    fn channels(&mut self) -> [(&mut dyn Channel, usize); 18] {
         let n = self.dof;
         [
             (&mut self.t, 1),
@@ -108,6 +112,7 @@ impl Record {
             (&mut self.pose_error, 6),
             (&mut self.saturated, 1),
             (&mut self.limits, n),
+            (&mut self.force_policy, 1),
         ]
     }
     /// Number of recorded steps.

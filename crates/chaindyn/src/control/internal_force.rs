@@ -1,0 +1,434 @@
+//! Friction- and limit-aware choice of the internal wrench `ε_d` and of the load distribution
+//! `c₁` of the [`super::DecoupledController`] (docs/theory.md §10).
+//!
+//! Only the grasp wrenches `(f₁, f₂)` are physical: for the object wrench `Y` the motion channel
+//! commands, `f₁ = L₁⁻¹(c₁Y − ε)`, `f₂ = L₂⁻¹(c₂Y + ε)`, and `(c₁, ε)` and `(c₁', ε + (c₁' − c₁)Y)`
+//! give the same pair. The controller keeps its `c1` schedule as the parametrisation of its
+//! model (and of the recorded ε); a policy's `(c₁, ε_d)` is realised in it by commanding
+//! `τ₁ˢ = ε_d + (c₁ˢᶜʰᵉᵈ − c₁) Y + K_i ∫(…)`.
+//!
+//! - [`InternalForcePolicy::Fixed`] (the default): `ε_d` is the user's reference.
+//! - [`InternalForcePolicy::Friction`]: `ε_d` solves, at every call, a small quadratic program
+//!   ([`super::qp`]): the predicted wrench of each grasp inside its cone with the margin
+//!   ([`crate::closed_chain::grasp_contact::WrenchRows`]), every joint torque within its effort
+//!   limit, minimising the squeeze (the sum of both contacts' normal forces) or the torque norm
+//!   `Σ (τ_j / τ_max,j)²`, plus `½ w ‖ε_d − ε_ref‖²` with the reference weight `w`.
+//! - [`LoadDistribution::Capacity`]: `c₁ = s₁ / (s₁ + s₂)` from each arm's remaining capacity
+//!   `s_i` (see [`capacity_c1`]).
+//! - [`LoadDistribution::Optimal`]: `c₁` is a seventh variable of the same program, in `[0, 1]`.
+//!
+//! When the program is infeasible the least-violating point is used and the report says so
+//! ([`PolicyStatus::Fallback`]).
+
+use super::qp::{Qp, QpStatus, MAX_VARS};
+use crate::closed_chain::grasp_contact::GraspContact;
+use crate::closed_chain::{DualArmData, DualArmModel};
+use crate::spatial::Vec6;
+use nalgebra::Matrix6;
+
+/// What the friction policy minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ForceObjective {
+    /// The sum of both contacts' normal forces `f_z` (N); a rigid grasp's is not counted.
+    #[default]
+    Squeeze,
+    /// `Σ_j (τ_j / τ_max,j)²` over the joints (the weight 1 where a joint has no effort limit).
+    Torque,
+}
+
+crate::names::named!(ForceObjective { Squeeze => "squeeze", Torque => "torque" });
+
+/// How the controller chooses `ε_d`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum InternalForcePolicy {
+    /// `ε_d` is the reference (`DecoupledController::eps_ref`).
+    #[default]
+    Fixed,
+    /// `ε_d` from the program of the module notes.
+    Friction {
+        /// The margin every grasp keeps (0 ≤ margin < 1; 0.1 keeps 10 % of every row's
+        /// capacity).
+        margin: f64,
+        /// What is minimised.
+        objective: ForceObjective,
+        /// The weight `w ≥ 0` of `½ w ‖ε_d − ε_ref‖²` (1/N for the squeeze, 1/N² for the torque
+        /// objective; ε in N and N·m).
+        reference_weight: f64,
+    },
+}
+
+/// How the controller chooses `c₁`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoadDistribution {
+    /// The controller's `c1` schedule (constant, step or ramp).
+    #[default]
+    Schedule,
+    /// From the arms' remaining torque capacity at the state ([`capacity_c1`]).
+    Capacity,
+    /// A variable of the program, with `ε_d`.
+    Optimal,
+}
+
+crate::names::named!(LoadDistribution { Schedule => "schedule", Capacity => "capacity", Optimal => "optimal" });
+
+/// The controller's force policy: the internal-force and load-distribution choices and the
+/// grasps' contact models the program keeps the wrenches admissible for.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ForcePolicy {
+    /// How `ε_d` is chosen.
+    pub internal: InternalForcePolicy,
+    /// How `c₁` is chosen.
+    pub load: LoadDistribution,
+    /// The contact model of each grasp (the program's cone rows; [`GraspContact::Rigid`] has
+    /// none).
+    pub contacts: [GraspContact; 2],
+}
+
+/// Why a force policy was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ForcePolicyError {
+    /// The margin is not in `[0, 1)`.
+    #[error("internal-force margin must be in [0, 1), got {0}")]
+    Margin(f64),
+    /// The reference weight is negative or not finite.
+    #[error("internal-force reference weight must be finite and >= 0, got {0}")]
+    ReferenceWeight(f64),
+    /// A contact model's figure is bad.
+    #[error("grasp {grasp} contact: {source}")]
+    Contact {
+        /// 0 or 1.
+        grasp: usize,
+        /// The contact model's error.
+        source: crate::error::GraspContactError,
+    },
+}
+
+impl ForcePolicy {
+    /// The default: fixed reference, the schedule, rigid grasps (the controller's historical
+    /// law, bit for bit).
+    pub fn is_default(&self) -> bool {
+        self.internal == InternalForcePolicy::Fixed && self.load == LoadDistribution::Schedule
+    }
+
+    /// Check the figures.
+    pub fn check(&self) -> Result<(), ForcePolicyError> {
+        if let InternalForcePolicy::Friction { margin, reference_weight, .. } = self.internal {
+            if !(margin.is_finite() && (0.0..1.0).contains(&margin)) {
+                return Err(ForcePolicyError::Margin(margin));
+            }
+            if !(reference_weight.is_finite() && reference_weight >= 0.0) {
+                return Err(ForcePolicyError::ReferenceWeight(reference_weight));
+            }
+        }
+        for (grasp, c) in self.contacts.iter().enumerate() {
+            c.check().map_err(|source| ForcePolicyError::Contact { grasp, source })?;
+        }
+        Ok(())
+    }
+}
+
+/// How the last call chose `ε_d`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum PolicyStatus {
+    /// No program was solved (the fixed reference).
+    #[default]
+    Fixed,
+    /// The program was solved.
+    Solved,
+    /// The program was infeasible: the least-violating point was used.
+    Fallback,
+}
+
+impl PolicyStatus {
+    /// The record's code: 0 fixed, 1 solved, 2 fallback.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+crate::names::named!(PolicyStatus { Fixed => "fixed", Solved => "solved", Fallback => "fallback" });
+
+/// What the force policy chose at the last call.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ForceReport {
+    /// How `ε_d` was chosen.
+    pub status: PolicyStatus,
+    /// With [`PolicyStatus::Fallback`], the program's largest row violation (rows scaled to
+    /// unit norm: N for a cone or torque row over ε); 0 otherwise.
+    pub violation: f64,
+    /// The policy's load distribution `c₁`.
+    pub c1: f64,
+    /// The policy's `ε_d` (world, at the centre of mass), in the parametrisation of its `c₁`.
+    pub eps: Vec6,
+    /// The object wrench `Y` the motion channel commands (world, at the centre of mass).
+    pub y: Vec6,
+    /// Dual iterations of the solve (0 without one).
+    pub iterations: usize,
+}
+
+/// Regularisation `½ δ ‖ε_d − ε_ref‖²` of the squeeze objective (1/N): it makes the program
+/// strictly convex and picks, among the equally small squeezes, the one nearest the reference;
+/// it moves the squeeze by about `δ ‖ε − ε_ref‖²`.
+pub const SQUEEZE_REGULARISATION: f64 = 1e-5;
+/// The same regularisation for the torque objective (1/N²).
+pub const TORQUE_REGULARISATION: f64 = 1e-9;
+
+/// Most rows of a program: two contacts' rows, two per joint and two bounds of `c₁`.
+fn max_rows(n: usize) -> usize {
+    2 * crate::closed_chain::grasp_contact::MAX_ROWS + 2 * n + 2
+}
+
+/// The policy's workspace (allocated with the controller).
+#[derive(Clone, Debug)]
+pub(crate) struct PolicyWorkspace {
+    pub(crate) qp: Qp,
+    /// The effort limit of each joint (∞ without one).
+    pub(crate) effort: Vec<f64>,
+    /// The last call's inputs (torque with `τ₁ˢ = 0`, `Y`, `c₁` of the schedule, `ε_ref`,
+    /// `K_i∫`), so that the program can be solved again at that state.
+    pub(crate) tau_base: Vec<f64>,
+    pub(crate) last: Option<(Vec6, f64, Vec6, Vec6)>,
+}
+
+impl PolicyWorkspace {
+    pub(crate) fn new(model: &DualArmModel) -> Self {
+        let effort = model.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.effort_limit)).collect::<Vec<_>>();
+        let n = effort.len();
+        PolicyWorkspace { qp: Qp::new(max_rows(n)), effort, tau_base: vec![0.0; n], last: None }
+    }
+}
+
+/// What the controller passes at a call.
+pub(crate) struct Inputs<'a> {
+    pub model: &'a DualArmModel,
+    pub data: &'a DualArmData,
+    /// The object wrench `Y` of the commanded motion.
+    pub y: Vec6,
+    /// The law's torque with `τ₁ˢ = 0`.
+    pub tau_base: &'a [f64],
+    /// The schedule's `c₁` (the model's).
+    pub c1e: f64,
+    /// The reference `ε_ref` (world), in the schedule's parametrisation.
+    pub eps_ref: Vec6,
+    /// `K_i ∫ (ε_d − ε_m) dt`.
+    pub ki_int: Vec6,
+}
+
+/// The chosen command.
+pub(crate) struct Outcome {
+    /// `τ₁ˢ` in the schedule's parametrisation (integral included).
+    pub tau1s: Vec6,
+    /// `ε_d` in the schedule's parametrisation (no integral).
+    pub eps_e: Vec6,
+    pub report: ForceReport,
+}
+
+/// Column `j` of `A*` (joint j's row of `A*ᵀ`).
+fn a_col(data: &DualArmData, j: usize) -> Vec6 {
+    Vec6::from_column_slice(&data.a_star.as_slice()[6 * j..6 * j + 6])
+}
+
+/// `M_i = diag(Rᵀ, Rᵀ) L_i⁻¹`: world wrench about the centre of mass → contact-frame wrench at
+/// the tool, `R` = object pose · grasp i.
+fn contact_map(model: &DualArmModel, data: &DualArmData, i: usize) -> Matrix6<f64> {
+    let rot = data.object_pose.rotation * model.object().grasp(i).rotation;
+    let rt = rot.transpose();
+    let r = data.r[i];
+    let s = nalgebra::Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0);
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&rt);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&rt);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rt * s));
+    m
+}
+
+/// The arms' remaining capacity along their share of `Y` and the `c₁` it gives.
+///
+/// With `τ^pre` the law's torque without the object's wrench (each arm's own motion terms)
+/// plus the internal wrench's `A*ᵀ(ε_ref + K_i∫)`, and `g_i = J'_iᵀ Y` the torque of arm i per
+/// unit share of `Y`, arm i's capacity is the largest share `s_i ≥ 0` with
+/// `|τ^pre_j + s_i g_ij| ≤ τ_max,j` on all its joints, `s_i = min_j (τ_max,j − sgn(g_ij) τ^pre_j)
+/// / |g_ij|` (clipped at 0). Then `c₁ = s₁ / (s₁ + s₂)`: both arms use the same fraction of
+/// their capacity, and no joint exceeds its limit whenever `s₁ + s₂ ≥ 1`. An arm with no limit
+/// along `g` takes it all (both: the schedule's `c₁`).
+pub(crate) fn capacity_c1(inp: &Inputs<'_>, effort: &[f64]) -> f64 {
+    let (model, data) = (inp.model, inp.data);
+    let c = [inp.c1e, 1.0 - inp.c1e];
+    let eps = inp.eps_ref + inp.ki_int;
+    let mut s = [f64::INFINITY; 2];
+    for i in 0..2 {
+        let range = model.range(i);
+        let jp = &data.j_prime[i];
+        let col = |k: usize| Vec6::from_column_slice(&jp.as_slice()[6 * k..6 * k + 6]);
+        let gmax = (0..range.len()).map(|k| col(k).dot(&inp.y).abs()).fold(0.0, f64::max);
+        for (k, j) in range.clone().enumerate() {
+            let gj = col(k).dot(&inp.y);
+            let lim = effort[j];
+            if !lim.is_finite() || gj.abs() <= 1e-12 * gmax || gj == 0.0 {
+                continue;
+            }
+            // τ^pre: the law's torque minus the object's share c_i J'_iᵀ Y, plus A*ᵀ ε.
+            let pre = inp.tau_base[j] - c[i] * gj + a_col(data, j).dot(&eps);
+            let room = (lim - gj.signum() * pre) / gj.abs();
+            s[i] = s[i].min(room.max(0.0));
+        }
+    }
+    match (s[0].is_finite(), s[1].is_finite()) {
+        (false, false) => inp.c1e,
+        (false, true) => 1.0,
+        (true, false) => 0.0,
+        (true, true) if s[0] + s[1] > 0.0 => s[0] / (s[0] + s[1]),
+        _ => 0.5,
+    }
+}
+
+/// Choose `ε_d` (and `c₁`) for the controller's call. Allocates nothing.
+pub(crate) fn choose(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>) -> Outcome {
+    ws.tau_base.copy_from_slice(inp.tau_base);
+    ws.last = Some((inp.y, inp.c1e, inp.eps_ref, inp.ki_int));
+    choose_again(ws, policy, inp)
+}
+
+/// [`choose`] without keeping the inputs.
+fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>) -> Outcome {
+    let y = inp.y;
+    let c1_load = match policy.load {
+        LoadDistribution::Schedule | LoadDistribution::Optimal => inp.c1e,
+        LoadDistribution::Capacity => capacity_c1(inp, &ws.effort),
+    };
+    let fixed = |c1: f64, status: PolicyStatus, violation: f64| {
+        let eps_e = inp.eps_ref + y * (inp.c1e - c1);
+        Outcome { tau1s: eps_e + inp.ki_int, eps_e, report: ForceReport { status, violation, c1, eps: inp.eps_ref, y, iterations: 0 } }
+    };
+    let (margin, objective, weight) = match policy.internal {
+        InternalForcePolicy::Fixed if policy.load != LoadDistribution::Optimal => return fixed(c1_load, PolicyStatus::Fixed, 0.0),
+        // `optimal` with the fixed policy: the program without cone rows, the torque objective.
+        InternalForcePolicy::Fixed => (0.0, ForceObjective::Torque, 0.0),
+        InternalForcePolicy::Friction { margin, objective, reference_weight } => (margin, objective, reference_weight),
+    };
+    let cones = !matches!(policy.internal, InternalForcePolicy::Fixed);
+    let (model, data) = (inp.model, inp.data);
+    let nv = if policy.load == LoadDistribution::Optimal { 7 } else { 6 };
+    // ε_p = E x + e0 (the plant's internal wrench in the schedule's parametrisation).
+    // nv = 6: E = 1, e0 = (c1e − c₁) Y + K_i∫; nv = 7: E = [1, −Y], e0 = c1e Y + K_i∫.
+    let e0 = if nv == 7 { y * inp.c1e + inp.ki_int } else { y * (inp.c1e - c1_load) + inp.ki_int };
+    // Eᵀ v for a 6-vector v.
+    let et = |v: &Vec6| -> [f64; MAX_VARS] {
+        let mut out = [0.0; MAX_VARS];
+        out[..6].copy_from_slice(v.as_slice());
+        if nv == 7 {
+            out[6] = -v.dot(&y);
+        }
+        out
+    };
+    let qp = &mut ws.qp;
+    qp.reset(nv).expect("6 or 7 variables");
+    // φ₁ = −E x + (c1e Y − e0), φ₂ = E x + ((1 − c1e) Y + e0).
+    let k = [y * inp.c1e - e0, y * (1.0 - inp.c1e) + e0];
+    let sigma = [-1.0, 1.0];
+    let mut squeeze_g = [0.0; MAX_VARS];
+    for i in 0..2 {
+        let m = contact_map(model, data, i);
+        // The squeeze objective: f_z,i = (M_iᵀ e_z)·φ_i.
+        // A weld need not press: a rigid grasp's normal force is not counted.
+        if policy.contacts[i] != GraspContact::Rigid {
+            let mz: Vec6 = m.row(2).transpose();
+            let c = et(&mz);
+            for v in 0..nv {
+                squeeze_g[v] += sigma[i] * c[v];
+            }
+        }
+        if !cones {
+            continue;
+        }
+        let rows = policy.contacts[i].rows();
+        for r in 0..rows.len {
+            let mut a = Vec6::from_column_slice(&rows.a[r]);
+            a[2] += margin * rows.cap_fz[r];
+            let b = rows.b[r] - margin * rows.cap_0[r];
+            let coef: Vec6 = m.transpose() * a;
+            let ex = et(&coef);
+            let mut row = [0.0; MAX_VARS];
+            for v in 0..nv {
+                row[v] = sigma[i] * ex[v];
+            }
+            qp.push_row(&row[..nv], b - coef.dot(&k[i])).expect("rows fit");
+        }
+    }
+    let n = model.dof();
+    let finite_max = ws.effort.iter().copied().filter(|l| l.is_finite()).fold(0.0, f64::max);
+    let mut h = [[0.0; MAX_VARS]; MAX_VARS];
+    let mut g = [0.0; MAX_VARS];
+    for j in 0..n {
+        let aj = a_col(data, j);
+        let v = et(&aj);
+        let tj = inp.tau_base[j] + aj.dot(&e0);
+        let lim = ws.effort[j];
+        if lim.is_finite() {
+            qp.push_row(&v[..nv], lim - tj).expect("rows fit");
+            let mut neg = [0.0; MAX_VARS];
+            for c in 0..nv {
+                neg[c] = -v[c];
+            }
+            qp.push_row(&neg[..nv], lim + tj).expect("rows fit");
+        }
+        if objective == ForceObjective::Torque {
+            let w = if lim.is_finite() && lim > 0.0 { 1.0 / (lim * lim) } else if finite_max > 0.0 { 1.0 / (finite_max * finite_max) } else { 1.0 };
+            for r in 0..nv {
+                g[r] += w * tj * v[r];
+                for c in 0..nv {
+                    h[r][c] += w * v[r] * v[c];
+                }
+            }
+        }
+    }
+    if nv == 7 {
+        let mut up = [0.0; 7];
+        up[6] = 1.0;
+        qp.push_row(&up, 1.0).expect("rows fit");
+        up[6] = -1.0;
+        qp.push_row(&up, 0.0).expect("rows fit");
+    }
+    let delta = match objective {
+        ForceObjective::Squeeze => {
+            g = squeeze_g;
+            SQUEEZE_REGULARISATION
+        }
+        ForceObjective::Torque => TORQUE_REGULARISATION,
+    };
+    // ½ (w + δ) ‖ε_d − ε_ref‖², and ½ δ (1 + ‖Y‖²) (c₁ − c1e)² for the seventh variable.
+    let wr = weight + delta;
+    for v in 0..6 {
+        h[v][v] += wr;
+        g[v] -= wr * inp.eps_ref[v];
+    }
+    if nv == 7 {
+        let dc = delta * (1.0 + y.norm_squared());
+        h[6][6] += dc;
+        g[6] -= dc * inp.c1e;
+    }
+    *qp.h_mut() = h;
+    *qp.g_mut() = g;
+    let status = qp.solve();
+    let (status, violation) = match status {
+        QpStatus::Optimal => (PolicyStatus::Solved, 0.0),
+        QpStatus::Infeasible { violation } => (PolicyStatus::Fallback, violation),
+        QpStatus::NotConvex => return fixed(c1_load, PolicyStatus::Fallback, f64::NAN),
+    };
+    let x = qp.x();
+    let eps = Vec6::from_column_slice(&x[..6]);
+    let c1 = if nv == 7 { x[6] } else { c1_load };
+    let eps_p = eps + e0 - if nv == 7 { y * c1 } else { Vec6::zeros() };
+    let eps_e = eps_p - inp.ki_int;
+    Outcome { tau1s: eps_p, eps_e, report: ForceReport { status, violation, c1, eps, y, iterations: qp.iterations() } }
+}
+
+/// Solve the program again with the inputs [`choose`] kept (the controller's data still at that
+/// state): the same answer, warm-started. `None` before any call of a non-default policy.
+pub(crate) fn resolve(ws: &mut PolicyWorkspace, policy: &ForcePolicy, model: &DualArmModel, data: &DualArmData) -> Option<ForceReport> {
+    let (y, c1e, eps_ref, ki_int) = ws.last?;
+    let tau_base = std::mem::take(&mut ws.tau_base);
+    let out = choose_again(ws, policy, &Inputs { model, data, y, tau_base: &tau_base, c1e, eps_ref, ki_int });
+    ws.tau_base = tau_base;
+    Some(out.report)
+}

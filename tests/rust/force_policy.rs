@@ -1,0 +1,284 @@
+//! The decoupled controller's force policies (control::internal_force, docs/theory.md §10) on
+//! the shipped two-Panda box task: the motion is unchanged by the policy, two parametrisations
+//! of one force split move the arms alike, the friction policy keeps every grasp inside its
+//! cone with the margin at a squeeze near the pointwise LP minimum (clarabel), and an arm with
+//! 35 % of the Panda's effort limits completes the task with `capacity` / `optimal` where the
+//! constant c₁ = 0.5 saturates it.
+
+mod common;
+use chaindyn::closed_chain::grasp_contact::GraspContact;
+use chaindyn::closed_chain::*;
+use chaindyn::control::*;
+use chaindyn::sim::*;
+use chaindyn::spatial::Vec6;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use common::*;
+use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
+
+const MARGIN: f64 = 0.1;
+
+fn patch() -> GraspContact {
+    GraspContact::patch([0.1, 0.1], 0.5).unwrap()
+}
+
+fn friction(objective: ForceObjective) -> ForcePolicy {
+    ForcePolicy { internal: InternalForcePolicy::Friction { margin: MARGIN, objective, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: [patch(); 2] }
+}
+
+fn lift(model: &DualArmModel, q: &[f64], policy: ForcePolicy) -> DecoupledController {
+    let mut c = chaindyn::scenarios::lift_controller(model, q).unwrap();
+    c.set_force_policy(policy).unwrap();
+    c
+}
+
+/// A run of a perfect model: no joint damping (the controller does not model it), and the
+/// semi-implicit Euler integrator, so that the controller's torque is evaluated at the state the
+/// accelerations are taken at (RK4 holds it over four stages at other states, where `A*ᵀ τ₁ˢ`
+/// is no longer exactly invisible to the motion).
+fn run(plant: DualArmModel, ctrl: DecoupledController, q: &[f64], duration: f64) -> Record {
+    let opts = SimOptions { integrator: Integrator::SemiImplicitEuler, damping: Some(vec![0.0; 14]), ..SimOptions::default() };
+    let mut sim = Simulation::new(plant, ctrl, opts, q, &vec![0.0; 14]).unwrap();
+    sim.run(duration).unwrap();
+    sim.record().clone()
+}
+
+fn rotation(rec: &Record, k: usize) -> Matrix3<f64> {
+    let m = &rec.object_pose[16 * k..16 * k + 16];
+    Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10])
+}
+
+fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0)
+}
+
+/// The contact-frame wrench of grasp i at row k, from the recorded world wrench at the tool.
+fn contact_wrench(model: &DualArmModel, rec: &Record, k: usize, i: usize) -> Vec6 {
+    let f = Vec6::from_column_slice(Record::row6(if i == 0 { &rec.f1 } else { &rec.f2 }, k));
+    let rt = (rotation(rec, k) * model.object().grasp(i).rotation).transpose();
+    let lin = rt * f.fixed_rows::<3>(0);
+    let ang = rt * f.fixed_rows::<3>(3);
+    Vec6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+}
+
+/// The least squeeze `f_z,1 + f_z,2` over ε of the split `c₁Y − ε`, `c₂Y + ε` with both grasps
+/// inside their cones with the margin: an LP solved by clarabel, built here from the record
+/// (object pose, Y, c₁) without the library's policy code.
+fn lp_min_squeeze(model: &DualArmModel, rec: &Record, k: usize, contacts: &[GraspContact; 2], margin: f64) -> f64 {
+    let rot = rotation(rec, k);
+    let y = Vec6::from_column_slice(Record::row6(&rec.y, k));
+    let c1 = rec.c1[k];
+    // w_i = M_i φ_i with M_i = diag(Rᵢᵀ, Rᵢᵀ) [[1, 0], [−S(r_i), 1]], φ₁ = c₁Y − ε, φ₂ = c₂Y + ε.
+    let mut a_rows: Vec<Vec<f64>> = Vec::new();
+    let mut b: Vec<f64> = Vec::new();
+    let mut cost = [0.0; 6];
+    for i in 0..2 {
+        let g = model.object().grasp(i);
+        let ri = rot * g.translation;
+        let rt = (rot * g.rotation).transpose();
+        let mut m = nalgebra::Matrix6::<f64>::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&rt);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&rt);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rt * skew(&ri)));
+        let (sign, share) = if i == 0 { (-1.0, c1) } else { (1.0, 1.0 - c1) };
+        let w0 = m * (y * share);
+        for v in 0..6 {
+            cost[v] += sign * m[(2, v)];
+        }
+        let rows = contacts[i].rows();
+        for r in 0..rows.len {
+            let mut a = Vec6::from_column_slice(&rows.a[r]);
+            a[2] += margin * rows.cap_fz[r];
+            let bb = rows.b[r] - margin * rows.cap_0[r];
+            let coef = m.transpose() * a;
+            a_rows.push((0..6).map(|v| sign * coef[v]).collect());
+            b.push(bb - a.dot(&w0));
+        }
+    }
+    let pm = CscMatrix::from(&vec![vec![0.0; 6]; 6]);
+    let am = CscMatrix::from(&a_rows);
+    let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-10).tol_gap_rel(1e-10).tol_feas(1e-10).build().unwrap();
+    let cones = [NonnegativeConeT(b.len())];
+    let mut s = DefaultSolver::new(&pm, &cost, &am, &b, &cones, settings).unwrap();
+    s.solve();
+    assert_eq!(s.solution.status, SolverStatus::Solved, "row {k}");
+    // The squeeze at the optimum: cost·ε plus the constant part.
+    let eps = Vec6::from_column_slice(&s.solution.x);
+    let mut total = 0.0;
+    for i in 0..2 {
+        let rt = (rot * model.object().grasp(i).rotation).transpose();
+        let phi = if i == 0 { y * c1 - eps } else { y * (1.0 - c1) + eps };
+        total += (rt * phi.fixed_rows::<3>(0)).z;
+    }
+    total
+}
+
+#[test]
+fn the_motion_is_unchanged_by_the_friction_policy() {
+    let (model, q) = two_pandas_box(0.5);
+    let fixed = run(model.clone(), lift(&model, &q, ForcePolicy::default()), &q, 2.5);
+    for objective in [ForceObjective::Squeeze, ForceObjective::Torque] {
+        let policy = run(model.clone(), lift(&model, &q, friction(objective)), &q, 2.5);
+        // Both feasible: no torque clipped; the program solved at every row.
+        assert!(fixed.saturated.iter().all(|&s| s == 0));
+        assert!(policy.saturated.iter().all(|&s| s == 0));
+        assert!(policy.force_policy.iter().all(|&s| s == PolicyStatus::Solved.code()), "{objective:?}");
+        assert!(fixed.force_policy.iter().all(|&s| s == PolicyStatus::Fixed.code()));
+        // The internal wrench did change (the policy is not the fixed reference) …
+        let de = fixed.eps.iter().zip(&policy.eps).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(de > 1.0, "{objective:?}: ε moved by {de} N only");
+        // … and the motion did not.
+        assert_close(&format!("{objective:?}: pose error"), &policy.pose_error, &fixed.pose_error, 1e-9);
+        assert_close(&format!("{objective:?}: q"), &policy.q, &fixed.q, 1e-9);
+    }
+}
+
+#[test]
+fn two_parametrisations_of_one_force_split_give_the_same_accelerations() {
+    let (model, q0) = two_pandas_box(0.5);
+    let mut r = rng(5);
+    let mut data = DualArmData::new(&model);
+    for kind in [MotionReduction::Object, MotionReduction::Joints] {
+        for _ in 0..5 {
+            let (q, qd) = closed_state(&model, &mut data, &q0, &mut r);
+            let (ca, cb) = (r.random_range(0.0..1.0), r.random_range(0.0..1.0));
+            let eps_a = Vec6::from_column_slice(&random_vec(&mut r, 6, 20.0));
+            let mut a = DecoupledController::new(model.clone(), kind, &q0).unwrap();
+            a.c1 = Schedule::Constant(ca);
+            a.eps_ref = WrenchReference::Constant(eps_a);
+            kinematic_terms(&model, &mut data, &q, &qd);
+            let rot = data.object_pose.rotation;
+            let tau_a = a.torque(0.0, &q, &qd, None).unwrap().clone();
+            let mut plant_a = model.clone();
+            plant_a.set_c1(ca).unwrap();
+            forward_dynamics(&plant_a, &mut data, &q, &qd, tau_a.as_slice()).unwrap();
+            let (qdd_a, f_a, y) = (data.qdd.clone(), data.f, data.y);
+            // The same (f₁, f₂) with c₁' = cb: ε' = ε + (c₁' − c₁) Y, given in the object frame.
+            let eps_world = rot_wrench(&rot, &eps_a) + y * (cb - ca);
+            let mut b = DecoupledController::new(model.clone(), kind, &q0).unwrap();
+            b.c1 = Schedule::Constant(cb);
+            b.eps_ref = WrenchReference::Constant(rot_wrench(&rot.transpose(), &eps_world));
+            let tau_b = b.torque(0.0, &q, &qd, None).unwrap().clone();
+            let mut plant_b = model.clone();
+            plant_b.set_c1(cb).unwrap();
+            forward_dynamics(&plant_b, &mut data, &q, &qd, tau_b.as_slice()).unwrap();
+            assert_close("q̈", data.qdd.as_slice(), qdd_a.as_slice(), 1e-9);
+            assert_close("f₁", data.f[0].as_slice(), f_a[0].as_slice(), 1e-9);
+            assert_close("f₂", data.f[1].as_slice(), f_a[1].as_slice(), 1e-9);
+            // And the policy route: capacity's c₁ realised in the schedule's parametrisation
+            // gives the torque of a controller whose schedule is that c₁.
+            let mut cap = DecoupledController::new(model.clone(), kind, &q0).unwrap();
+            cap.c1 = Schedule::Constant(ca);
+            cap.eps_ref = WrenchReference::Constant(eps_a);
+            cap.set_force_policy(ForcePolicy { load: LoadDistribution::Capacity, ..ForcePolicy::default() }).unwrap();
+            let tau_cap = cap.torque(0.0, &q, &qd, None).unwrap().clone();
+            let c_cap = cap.last.as_ref().unwrap().force.c1;
+            let mut same = DecoupledController::new(model.clone(), kind, &q0).unwrap();
+            same.c1 = Schedule::Constant(c_cap);
+            same.eps_ref = WrenchReference::Constant(eps_a);
+            let tau_same = same.torque(0.0, &q, &qd, None).unwrap().clone();
+            assert_close("capacity's c₁ by reparametrisation", tau_cap.as_slice(), tau_same.as_slice(), 1e-9);
+        }
+    }
+}
+
+fn rot_wrench(rot: &Matrix3<f64>, w: &Vec6) -> Vec6 {
+    let l = rot * w.fixed_rows::<3>(0);
+    let a = rot * w.fixed_rows::<3>(3);
+    Vec6::new(l.x, l.y, l.z, a.x, a.y, a.z)
+}
+
+#[test]
+fn the_friction_policy_keeps_the_margin_at_a_squeeze_near_the_lp_minimum() {
+    let (model, q) = two_pandas_box(0.5);
+    let contacts = [patch(); 2];
+    // The fixed 20 N squeeze at c₁ = 0.5 leaves a grasp outside its cone (so the policy has
+    // work to do).
+    let fixed = run(model.clone(), lift(&model, &q, ForcePolicy::default()), &q, 2.5);
+    let fixed_min = (0..fixed.len()).flat_map(|k| (0..2).map(move |i| (k, i))).map(|(k, i)| contacts[i].margin(&contact_wrench(&model, &fixed, k, i)).margin).fold(f64::INFINITY, f64::min);
+    assert!(fixed_min < 0.0, "the fixed squeeze keeps margin {fixed_min}");
+    let rec = run(model.clone(), lift(&model, &q, friction(ForceObjective::Squeeze)), &q, 2.5);
+    let mut worst_ratio: f64 = 0.0;
+    let mut min_margin = f64::INFINITY;
+    let (mut peak, mut peak_lp) = (0.0f64, 0.0f64);
+    for k in 0..rec.len() {
+        let w = [contact_wrench(&model, &rec, k, 0), contact_wrench(&model, &rec, k, 1)];
+        for i in 0..2 {
+            min_margin = min_margin.min(contacts[i].margin(&w[i]).margin);
+        }
+        if k % 25 == 0 {
+            let squeeze = w[0][2] + w[1][2];
+            let lp = lp_min_squeeze(&model, &rec, k, &contacts, MARGIN);
+            worst_ratio = worst_ratio.max(squeeze / lp);
+            peak = peak.max(squeeze);
+            peak_lp = peak_lp.max(lp);
+            assert!(squeeze >= lp * (1.0 - 1e-9), "row {k}: squeeze {squeeze} below the LP minimum {lp}");
+        }
+    }
+    println!("friction policy: min margin {min_margin}, worst squeeze / LP {worst_ratio}, peak squeeze {peak} N, peak LP {peak_lp} N");
+    assert!(min_margin >= MARGIN - 1e-6, "min margin {min_margin}");
+    assert!(worst_ratio <= 1.15, "squeeze / LP minimum {worst_ratio}");
+    assert!(peak <= 1.15 * peak_lp);
+    // The regularisation moves the squeeze by a hair only.
+    assert!(worst_ratio <= 1.0 + 1e-3, "squeeze / LP minimum {worst_ratio}");
+}
+
+/// The shipped box task with arm 1's effort limits scaled to 35 % of the Panda's, and a 3 kg
+/// box (the 2 kg one keeps the weak arm just below its limits at c₁ = 0.5: 97 %).
+fn weak_arm_plant(c1: f64) -> (DualArmModel, Vec<f64>) {
+    let (model, q) = two_pandas_box(c1);
+    let urdf = std::fs::read_to_string(models_dir().join("panda.urdf")).unwrap();
+    let scaled = urdf.replace("effort=\"87.0\"", &format!("effort=\"{}\"", 0.35 * 87.0)).replace("effort=\"12.0\"", &format!("effort=\"{}\"", 0.35 * 12.0));
+    assert_ne!(scaled, urdf);
+    let weak = chaindyn::scenarios::panda(&scaled, *model.arm(0).base_pose()).unwrap();
+    let object = RigidObject::solid_box(3.0, [0.2, 0.3, 0.15], *model.object().grasps()).unwrap();
+    let plant = DualArmModel::new(weak, model.arm(1).clone(), object, c1).unwrap();
+    (plant, q)
+}
+
+#[test]
+fn an_arm_with_35_percent_effort_completes_the_task_with_capacity_or_optimal() {
+    let (plant, q) = weak_arm_plant(0.5);
+    let limits: Vec<f64> = plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.effort_limit)).collect();
+    assert!((limits[0] - 0.35 * 87.0).abs() < 1e-12 && limits[7] == 87.0);
+    let constant = run(plant.clone(), lift(&plant, &q, ForcePolicy::default()), &q, 2.5);
+    let clipped: u32 = constant.saturated.iter().sum();
+    println!("constant c1 = 0.5: {clipped} clipped joint-steps");
+    assert!(clipped > 0, "the constant split does not saturate the weak arm");
+    for load in [LoadDistribution::Capacity, LoadDistribution::Optimal] {
+        let rec = run(plant.clone(), lift(&plant, &q, ForcePolicy { load, ..ForcePolicy::default() }), &q, 2.5);
+        let clipped: u32 = rec.saturated.iter().sum();
+        let err = Vec6::from_column_slice(Record::row6(&rec.pose_error, rec.len() - 1)).norm();
+        println!("{load:?}: {clipped} clipped, final pose error {err}");
+        assert_eq!(clipped, 0, "{load:?} clips");
+        assert!(err < 1e-4, "{load:?}: final pose error {err}");
+        if load == LoadDistribution::Optimal {
+            // The program (torque rows of both arms) was feasible at every logged state.
+            assert!(rec.force_policy.iter().all(|&s| s == PolicyStatus::Solved.code()));
+        }
+    }
+}
+
+#[test]
+fn infeasible_programs_fall_back_and_the_record_says_so() {
+    // A grasp that cannot hold the box: friction 0.05 with a 50 % margin.
+    let (model, q) = two_pandas_box(0.5);
+    let slippery = GraspContact::patch([0.02, 0.02], 0.05).unwrap();
+    let policy = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.5, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: [slippery; 2] };
+    let mut ctrl = lift(&model, &q, policy);
+    ctrl.torque(0.0, &q, &vec![0.0; 14], None).unwrap();
+    let d = ctrl.last.clone().unwrap();
+    assert_eq!(d.force.status, PolicyStatus::Fallback);
+    assert!(d.force.violation > 0.0 && d.force.violation.is_finite());
+    let rec = run(model.clone(), ctrl, &q, 0.05);
+    assert!(rec.force_policy.iter().all(|&s| s == PolicyStatus::Fallback.code()));
+    // Bad figures are refused.
+    let mut c = lift(&model, &q, ForcePolicy::default());
+    for margin in [-0.1, 1.0, f64::NAN] {
+        let bad = ForcePolicy { internal: InternalForcePolicy::Friction { margin, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, ..ForcePolicy::default() };
+        assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::Margin(_))));
+    }
+    let bad = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: -1.0 }, ..ForcePolicy::default() };
+    assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::ReferenceWeight(_))));
+}
