@@ -5,7 +5,8 @@ use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, G
 use chaindyn::kinematics::IkOptions;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
-use chaindyn::control::{DecoupledController, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
+use chaindyn::closed_chain::grasp_contact::GraspContact;
+use chaindyn::control::{DecoupledController, ForceObjective, ForcePolicy, Gains, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
 use chaindyn::sim::{Checks, Integrator, LimitPolicy, SimOptions};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
@@ -33,6 +34,9 @@ pub struct Scenario {
     pub object: ObjectSpec,
     #[serde(default)]
     pub load_distribution: Option<ScheduleSpec>,
+    /// How the controller chooses its internal wrench (`policy = "fixed" | "friction"`).
+    #[serde(default)]
+    pub internal_force: Option<InternalForceSpec>,
     #[serde(default)]
     pub controller: ControllerSpec,
     #[serde(default)]
@@ -227,7 +231,54 @@ pub struct ObjectSpec {
     pub pose: Option<PoseSpec>,
 }
 
-/// A scalar over time: `kind = "constant" | "step" | "ramp"`.
+/// The `[internal_force]` table: `policy = "fixed" | "friction"`; with `friction`, `margin`
+/// (in [0, 1), default 0.1), `objective = "squeeze" | "torque"` (default squeeze) and
+/// `reference_weight` (≥ 0, default 0).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InternalForceSpec {
+    pub policy: String,
+    pub margin: Option<f64>,
+    pub objective: Option<String>,
+    pub reference_weight: Option<f64>,
+}
+
+/// The grasps' contact models the force policy keeps the wrenches admissible for. Rigid for
+/// now: the one place to read the object's contacts from once the scenario gives them.
+fn policy_contacts(_plant: &DualArmModel) -> [GraspContact; 2] {
+    [GraspContact::Rigid; 2]
+}
+
+fn internal_force(spec: Option<&InternalForceSpec>) -> Result<InternalForcePolicy, String> {
+    let Some(f) = spec else { return Ok(InternalForcePolicy::Fixed) };
+    match f.policy.as_str() {
+        "fixed" => {
+            for (key, given) in [("margin", f.margin.is_some()), ("objective", f.objective.is_some()), ("reference_weight", f.reference_weight.is_some())] {
+                if given {
+                    return Err(format!("internal_force.{key}: only with policy = \"friction\""));
+                }
+            }
+            Ok(InternalForcePolicy::Fixed)
+        }
+        "friction" => {
+            let margin = bounded(f.margin.unwrap_or(0.1), "internal_force.margin")?;
+            if !(0.0..1.0).contains(&margin) {
+                return Err(format!("internal_force.margin: expected a number in [0, 1), got {margin}"));
+            }
+            let objective = match &f.objective {
+                Some(o) => ForceObjective::parse(o).map_err(|e| format!("internal_force.objective: {e}"))?,
+                None => ForceObjective::Squeeze,
+            };
+            let reference_weight = non_negative(f.reference_weight.unwrap_or(0.0), "internal_force.reference_weight")?;
+            Ok(InternalForcePolicy::Friction { margin, objective, reference_weight })
+        }
+        k => Err(format!("internal_force.policy: {}", UnknownName::new(&["fixed", "friction"], k))),
+    }
+}
+
+/// A scalar over time: `kind = "constant" | "step" | "ramp"`; for the load distribution also
+/// `"capacity"` and `"optimal"` (chosen by the controller at each step; `c1`, default 0.5, is
+/// then the parametrisation of the internal wrench).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleSpec {
@@ -641,6 +692,7 @@ fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> 
             start: within_run(need(s.start, &key("start"))?, run, &key("start"))?,
             duration: positive(num(s.duration, "duration")?, &key("duration"))?,
         },
+        k if what == "load_distribution" => return Err(format!("{what}.kind: {}", UnknownName::new(&["constant", "step", "ramp", "capacity", "optimal"], k))),
         k => return Err(format!("{what}.kind: {}", UnknownName::new(Schedule::NAMES, k))),
     };
     if !sch.within(0.0, 1.0) {
@@ -815,10 +867,23 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         return Err(format!("arm[1].name: \"{n2}\" is the name of arm[0] too"));
     }
     let obj = object(&s.object, "object")?;
-    let c1 = match &s.load_distribution {
-        Some(spec) => schedule(spec, "load_distribution", duration)?,
-        None => Schedule::Constant(0.5),
+    let (c1, load) = match &s.load_distribution {
+        Some(spec) if spec.kind == "capacity" || spec.kind == "optimal" => {
+            for (key, given) in [("before", spec.before), ("after", spec.after), ("at", spec.at), ("from", spec.from), ("to", spec.to), ("start", spec.start), ("duration", spec.duration)] {
+                if given.is_some() {
+                    return Err(format!("load_distribution.{key}: not a key of kind = \"{}\"", spec.kind));
+                }
+            }
+            let c = bounded(spec.c1.unwrap_or(0.5), "load_distribution.c1")?;
+            if !(0.0..=1.0).contains(&c) {
+                return Err("load_distribution: the load distribution c1 must stay within [0, 1]".into());
+            }
+            (Schedule::Constant(c), if spec.kind == "capacity" { LoadDistribution::Capacity } else { LoadDistribution::Optimal })
+        }
+        Some(spec) => (schedule(spec, "load_distribution", duration)?, LoadDistribution::Schedule),
+        None => (Schedule::Constant(0.5), LoadDistribution::Schedule),
     };
+    let internal = internal_force(s.internal_force.as_ref())?;
     let plant = DualArmModel::new(a1, a2, obj.clone(), c1.sample(0.0)).map_err(|e| format!("arm: {e}"))?;
     let n = plant.dof();
     let q0 = match &s.object.pose {
@@ -883,6 +948,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     }
     warnings.extend(gain_warning(dt, ctrl.gains.posture_kp, ctrl.gains.posture_kd, "controller.posture_kp/posture_kd"));
     ctrl.c1 = c1;
+    ctrl.set_force_policy(ForcePolicy { internal, load, contacts: policy_contacts(&plant) }).map_err(|e| format!("internal_force: {e}"))?;
     let start = ctrl.data().object_pose;
     if let Some(p) = &s.reference.pose {
         for k in 0..3 {
