@@ -14,7 +14,7 @@
 //!   limit, minimising the squeeze (the sum of both contacts' normal forces) or the torque norm
 //!   `Σ (τ_j / τ_max,j)²`, plus `½ w ‖ε_d − ε_ref‖²` with the reference weight `w`.
 //! - [`LoadDistribution::Capacity`]: `c₁ = s₁ / (s₁ + s₂)` from each arm's remaining capacity
-//!   `s_i` (see [`capacity_c1`]).
+//!   `s_i` (docs/theory.md §10.4).
 //! - [`LoadDistribution::Optimal`]: `c₁` is a seventh variable of the same program, in `[0, 1]`.
 //!
 //! When the program is infeasible the least-violating point is used and the report says so
@@ -63,7 +63,7 @@ pub enum LoadDistribution {
     /// The controller's `c1` schedule (constant, step or ramp).
     #[default]
     Schedule,
-    /// From the arms' remaining torque capacity at the state ([`capacity_c1`]).
+    /// From the arms' remaining torque capacity at the state (docs/theory.md §10.4).
     Capacity,
     /// A variable of the program, with `ε_d`.
     Optimal,
