@@ -630,6 +630,20 @@ class ControllerDiagnostics:
     """(6,) ε_m = c1 L2 f2 − c2 L1 f1 from the measured wrenches; None without them."""
     integral: _F64
     """(6,) ∫ (ε_d − ε_m) dt so far."""
+    force_status: str
+    """How the force policy chose ε_d: "fixed" (the reference, no program), "solved" (the
+    program's optimum) or "fallback" (the program was infeasible: its least-violating point)."""
+    force_violation: float
+    """The program's largest row violation with "fallback" (rows scaled to unit norm); 0.0
+    otherwise."""
+    force_c1: float
+    """The policy's load distribution c1 (the schedule's with load = "schedule")."""
+    force_eps: _F64
+    """(6,) the policy's ε_d (world, at the centre of mass), in the parametrisation of its
+    ``force_c1``."""
+    force_y: _F64
+    """(6,) the object wrench Y the motion channel commands (world, at the centre of mass);
+    zeros with the default policy ("fixed", "schedule"), which does not form it."""
 
 @final
 class DecoupledController:
@@ -718,6 +732,32 @@ class DecoupledController:
     @property
     def last(self) -> Optional[ControllerDiagnostics]:
         """The last ``torque`` call's diagnostics; None before the first or after ``reset``."""
+    def set_force_policy(
+        self,
+        internal: str = "fixed",
+        *,
+        margin: Optional[float] = None,
+        objective: Optional[str] = None,
+        reference_weight: Optional[float] = None,
+        load: str = "schedule",
+    ) -> None:
+        """Choose how ε_d and c1 are chosen at each ``torque`` call (docs/theory.md §10).
+
+        internal: "fixed" (ε_d is the reference ``eps``, the default) or "friction" (ε_d from a
+        small convex program keeping every grasp inside its contact cone with ``margin`` and
+        every joint torque inside its effort limit). margin in [0, 1), default 0.1; objective
+        "squeeze" (the sum of the contacts' normal forces, default) or "torque" (Σ (τ_j /
+        τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
+        three only with "friction". load: "schedule" (the ``c1`` schedule, default),
+        "capacity" (c1 from the arms' remaining torque capacity) or "optimal" (c1 a variable
+        of the program). The grasps are rigid for the program (no cone rows). The defaults
+        give the controller's law unchanged. ValueError naming the argument for a bad value;
+        the policy is unchanged then."""
+    @property
+    def force_policy(self) -> Dict[str, Union[str, float, None]]:
+        """The force policy as the keyword arguments of ``set_force_policy``: a dict with
+        ``internal``, ``margin``, ``objective``, ``reference_weight`` (None with "fixed") and
+        ``load``."""
 
     def reset(self) -> None:
         """Forget the internal-wrench integral and the last call."""
@@ -757,7 +797,7 @@ class SimulationRecord:
     state with the torque the controller commands there (which the next step applies). With
     record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
     Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
-    ``saturated`` and ``limits``."""
+    ``saturated``, ``limits`` and ``force_policy``."""
 
     dof: int
     """N12."""
@@ -798,6 +838,10 @@ class SimulationRecord:
     limits: npt.NDArray[np.uint8]
     """(K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
     beyond the velocity limit, 4 = the commanded torque clipped to the effort limit."""
+    force_policy: npt.NDArray[np.uint8]
+    """(K,) how the controller chose ε_d: 0 fixed (the reference, or not a
+    DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
+    least-violating point)."""
     def __len__(self) -> int: ...
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
@@ -826,7 +870,10 @@ class SimulationRecord:
           beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
           joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
           beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
-          velocity; 0.0 when no joint was beyond)."""
+          velocity; 0.0 when no joint was beyond).
+        - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
+          the force policy's program chose, and rows where it was infeasible
+          (``force_policy`` 1 and 2)."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
         ``numpy.savez(path, **rec.to_dict())``)."""
@@ -894,9 +941,9 @@ class Simulation:
         controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
 
         Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
-        ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
-        (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
-        ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+        ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau`` (B, K,
+        N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``,
+        ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:

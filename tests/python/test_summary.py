@@ -29,6 +29,7 @@ DUAL_KEYS = {
     "max_eps_moment_error_nm", "rms_eps_moment_error_nm", "final_eps_moment_error_nm",
     "max_eps_ref_force_n", "max_closure_error_m", "max_closure_error_rad",
     "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
+    "force_policy_solved_steps", "force_policy_fallback_steps",
 } | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")}
 
 CONTACT_KEYS = {
@@ -93,6 +94,8 @@ def check_dual(rec):
     close(s["max_closure_error_m"], np.linalg.norm(c[:, :3], axis=1).max())
     close(s["max_closure_error_rad"], np.linalg.norm(c[:, 3:], axis=1).max())
     assert s["saturated_steps"] == int((rec.saturated > 0).sum())
+    assert s["force_policy_solved_steps"] == int((rec.force_policy == 1).sum())
+    assert s["force_policy_fallback_steps"] == int((rec.force_policy == 2).sum())
     arm = twopandas.panda(0.0, 0.0)  # both arms are this Panda (names and limits)
     names = arm.joint_names * 2
     lower, upper = (np.tile(x, 2) for x in arm.joint_limits)

@@ -9,9 +9,11 @@ use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
 use chaindyn::{ClosedChainError, Vec6};
+use chaindyn::closed_chain::grasp_contact::GraspContact;
 use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 
 fn fmt6(v: &Vec6) -> String {
@@ -305,6 +307,25 @@ pub struct ControllerDiagnostics {
     /// (6,) ∫ (ε_d − ε_m) dt so far.
     #[pyo3(get)]
     integral: Arr1,
+    /// How the force policy chose ε_d: "fixed" (the reference, no program), "solved" (the
+    /// program's optimum) or "fallback" (the program was infeasible: its least-violating point).
+    #[pyo3(get)]
+    force_status: &'static str,
+    /// The program's largest row violation with "fallback" (rows scaled to unit norm); 0.0
+    /// otherwise.
+    #[pyo3(get)]
+    force_violation: f64,
+    /// The policy's load distribution c1 (the schedule's with load = "schedule").
+    #[pyo3(get)]
+    force_c1: f64,
+    /// (6,) the policy's ε_d (world, at the centre of mass), in the parametrisation of its
+    /// ``force_c1``.
+    #[pyo3(get)]
+    force_eps: Arr1,
+    /// (6,) the object wrench Y the motion channel commands (world, at the centre of mass);
+    /// zeros with the default policy ("fixed", "schedule"), which does not form it.
+    #[pyo3(get)]
+    force_y: Arr1,
 }
 
 impl ControllerDiagnostics {
@@ -321,6 +342,11 @@ impl ControllerDiagnostics {
             eps_desired: v(&d.eps_desired),
             eps_measured: d.eps_measured.as_ref().map(v),
             integral: v(&d.integral),
+            force_status: status_name(d.force.status),
+            force_violation: d.force.violation,
+            force_c1: d.force.c1,
+            force_eps: v(&d.force.eps),
+            force_y: v(&d.force.y),
         }
     }
 }
@@ -339,6 +365,61 @@ impl ControllerDiagnostics {
             s(&self.integral)
         )
     }
+}
+
+/// The Python name of a force policy's status.
+fn status_name(s: ctl::PolicyStatus) -> &'static str {
+    match s {
+        ctl::PolicyStatus::Fixed => "fixed",
+        ctl::PolicyStatus::Solved => "solved",
+        ctl::PolicyStatus::Fallback => "fallback",
+    }
+}
+
+/// The policy's grasp contacts: rigid (the program keeps only the torque rows).
+fn policy_contacts(_model: &chaindyn::DualArmModel) -> [GraspContact; 2] {
+    [GraspContact::Rigid, GraspContact::Rigid]
+}
+
+/// The force policy of `set_force_policy`'s arguments.
+fn force_policy(
+    model: &chaindyn::DualArmModel,
+    internal: &str,
+    margin: Option<f64>,
+    objective: Option<&str>,
+    reference_weight: Option<f64>,
+    load: &str,
+) -> PyResult<ctl::ForcePolicy> {
+    let internal = match internal {
+        "fixed" => {
+            for (given, key) in [(margin.is_some(), "margin"), (objective.is_some(), "objective"), (reference_weight.is_some(), "reference_weight")] {
+                if given {
+                    return Err(PyValueError::new_err(format!("{key}: only with internal=\"friction\"")));
+                }
+            }
+            ctl::InternalForcePolicy::Fixed
+        }
+        "friction" => {
+            let margin = margin.unwrap_or(0.1);
+            if !(0.0..1.0).contains(&margin) {
+                return Err(PyValueError::new_err(format!("margin: expected a number in [0, 1), got {margin}")));
+            }
+            let objective = match objective {
+                Some(o) => named(ctl::ForceObjective::parse(o), "objective")?,
+                None => ctl::ForceObjective::Squeeze,
+            };
+            let reference_weight = non_negative(reference_weight.unwrap_or(0.0), "reference_weight")?;
+            ctl::InternalForcePolicy::Friction { margin, objective, reference_weight }
+        }
+        k => return Err(PyValueError::new_err(format!("internal: expected \"fixed\" or \"friction\", got {k:?}"))),
+    };
+    let load = match load {
+        "schedule" => ctl::LoadDistribution::Schedule,
+        "capacity" => ctl::LoadDistribution::Capacity,
+        "optimal" => ctl::LoadDistribution::Optimal,
+        k => return Err(PyValueError::new_err(format!("load: expected \"schedule\", \"capacity\" or \"optimal\", got {k:?}"))),
+    };
+    Ok(ctl::ForcePolicy { internal, load, contacts: policy_contacts(model) })
 }
 
 // --- the controllers --------------------------------------------------------------------
@@ -598,6 +679,54 @@ scalar: [
     #[getter]
     fn last(&self, py: Python<'_>) -> Option<ControllerDiagnostics> {
         self.inner.last.as_ref().map(|d| ControllerDiagnostics::from_core(py, d))
+    }
+
+    /// Choose how ε_d and c1 are chosen at each ``torque`` call (docs/theory.md §10).
+    ///
+    /// internal: "fixed" (ε_d is the reference ``eps``, the default) or "friction" (ε_d from a
+    /// small convex program keeping every grasp inside its contact cone with ``margin`` and
+    /// every joint torque inside its effort limit). margin in [0, 1), default 0.1; objective
+    /// "squeeze" (the sum of the contacts' normal forces, default) or "torque" (Σ (τ_j /
+    /// τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
+    /// three only with "friction". load: "schedule" (the ``c1`` schedule, default),
+    /// "capacity" (c1 from the arms' remaining torque capacity) or "optimal" (c1 a variable
+    /// of the program). The grasps are rigid for the program (no cone rows). The defaults
+    /// give the controller's law unchanged. ValueError naming the argument for a bad value;
+    /// the policy is unchanged then.
+    #[pyo3(signature = (internal="fixed", *, margin=None, objective=None, reference_weight=None, load="schedule"))]
+    fn set_force_policy(&mut self, internal: &str, margin: Option<f64>, objective: Option<&str>, reference_weight: Option<f64>, load: &str) -> PyResult<()> {
+        let p = force_policy(self.inner.model(), internal, margin, objective, reference_weight, load)?;
+        self.inner.set_force_policy(p).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The force policy as the keyword arguments of ``set_force_policy``: a dict with
+    /// ``internal``, ``margin``, ``objective``, ``reference_weight`` (None with "fixed") and
+    /// ``load``.
+    #[getter(force_policy)]
+    fn get_force_policy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.force_policy();
+        let d = PyDict::new(py);
+        match p.internal {
+            ctl::InternalForcePolicy::Fixed => {
+                d.set_item("internal", "fixed")?;
+                d.set_item("margin", py.None())?;
+                d.set_item("objective", py.None())?;
+                d.set_item("reference_weight", py.None())?;
+            }
+            ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => {
+                d.set_item("internal", "friction")?;
+                d.set_item("margin", margin)?;
+                d.set_item("objective", objective.name())?;
+                d.set_item("reference_weight", reference_weight)?;
+            }
+        }
+        let load = match p.load {
+            ctl::LoadDistribution::Schedule => "schedule",
+            ctl::LoadDistribution::Capacity => "capacity",
+            ctl::LoadDistribution::Optimal => "optimal",
+        };
+        d.set_item("load", load)?;
+        Ok(d)
     }
 
     /// Forget the internal-wrench integral and the last call.

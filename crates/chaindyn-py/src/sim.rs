@@ -94,7 +94,7 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, Option<
 /// state with the torque the controller commands there (which the next step applies). With
 /// record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
 /// Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
-/// ``saturated`` and ``limits``.
+/// ``saturated``, ``limits`` and ``force_policy``.
 #[pyclass(module = "chaindyn", frozen)]
 pub struct SimulationRecord {
     /// N12.
@@ -156,11 +156,16 @@ pub struct SimulationRecord {
     /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
     #[pyo3(get)]
     limits: Py<PyArray2<u8>>,
+    /// (K,) how the controller chose ε_d: 0 fixed (the reference, or not a
+    /// DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
+    /// least-violating point).
+    #[pyo3(get)]
+    force_policy: Py<PyArray1<u8>>,
 }
 
-const CHANNELS: [&str; 17] = [
+const CHANNELS: [&str; 18] = [
     "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated", "limits",
+    "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy",
 ];
 
 impl SimulationRecord {
@@ -188,6 +193,7 @@ impl SimulationRecord {
             pose_error: rows(&r.pose_error, 6)?,
             saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
             limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
+            force_policy: PyArray1::from_slice(py, &r.force_policy).unbind(),
         })
     }
 }
@@ -217,8 +223,16 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
     ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
     ///   velocity; 0.0 when no joint was beyond).
+    /// - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
+    ///   the force policy's program chose, and rows where it was infeasible
+    ///   (``force_policy`` 1 and 2).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::run_summary(py, &self.summary)
+        let d = crate::summary::run_summary(py, &self.summary)?;
+        let codes = self.force_policy.bind(py).to_vec()?;
+        let count = |c: u8| codes.iter().filter(|&&s| s == c).count();
+        d.set_item("force_policy_solved_steps", count(chaindyn::control::PolicyStatus::Solved.code()))?;
+        d.set_item("force_policy_fallback_steps", count(chaindyn::control::PolicyStatus::Fallback.code()))?;
+        Ok(d)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
@@ -364,9 +378,9 @@ impl Simulation {
     /// controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
     ///
     /// Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
-    /// ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
-    /// (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
-    /// ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+    /// ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau`` (B, K,
+    /// N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``,
+    /// ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
     /// starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
     /// ``record`` if it diverged, DynamicsError if its q0 cannot be closed.
     #[pyo3(signature = (q0, duration, qd0=None, threads=None))]
@@ -573,6 +587,8 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     d.set_item("saturated", saturated.reshape([b, k])?)?;
     let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
     d.set_item("limits", limits.reshape([b, k, n])?)?;
+    let force_policy = PyArray1::from_iter(py, records.iter().flat_map(|r| r.force_policy.iter().copied()));
+    d.set_item("force_policy", force_policy.reshape([b, k])?)?;
     Ok(d)
 }
 
