@@ -42,7 +42,9 @@ __all__ = [
     "SimulationError",
     "SeparationError",
     "LimitError",
+    "SlipError",
     "Arm",
+    "GraspContact",
     "RigidObject",
     "DualArm",
     "DualArmTerms",
@@ -76,12 +78,17 @@ __all__ = [
     "SHIPPED_ARMS",
     "SHIPPED_ENVIRONMENTS",
     "__version__",
+    "GRASP_BINDINGS",
     "MAX_RECORD_BYTES",
     "MAX_RUN_STEPS",
     "MAX_THREADS",
 ]
 
 __version__: str
+
+GRASP_BINDINGS: List[str]
+"""The names of the ``SimulationRecord.grasp_binding`` codes, in code order: "none" (a rigid
+grasp), "slip", "tilt", "yaw", "separation"."""
 
 MAX_RECORD_BYTES: int
 """The most a simulation's record may take (8 GiB): a run whose record would grow past it is
@@ -167,7 +174,12 @@ class Arm:
     prismatic joints; fixed and locked joints folded into their parent body; everything
     rigidly attached to a moving body (a hand, locked fingers) carried along.
 
-    Holds the immutable model and its workspace; methods are not re-entrant."""
+    Holds the immutable model and its workspace; methods are not re-entrant.
+
+    Pickles (multiprocessing, Ray, Dask): the copy is cut again from the URDF text and the
+    options the arm keeps, the same numbers bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @classmethod
     def from_urdf(
@@ -314,6 +326,45 @@ class Arm:
 # --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
 
 @final
+class GraspContact:
+    """How a tool holds the object (docs/theory.md §9): the wrenches its grasp can transmit, as
+    linear rows on the contact-frame wrench w = [f; τ] (6,), the one the tool exerts on the
+    object at the contact origin in the contact frame (the grasp's tool frame, z into the
+    object). Frozen; made by the static constructors, each figure > 0 and finite (else
+    ValueError naming it)."""
+
+    @staticmethod
+    def rigid() -> "GraspContact":
+        """A weld: any wrench (the default of every grasp); no rows, margin +inf."""
+    @staticmethod
+    def patch(size: _Vec, friction: float) -> "GraspContact":
+        """A rectangular patch of side lengths ``size`` = (a, b) (m, along the contact frame's x
+        and y) with Coulomb friction ``friction``: sixteen rows (slip, tilt, yaw)."""
+    @staticmethod
+    def point(friction: float) -> "GraspContact":
+        """A point contact with friction ``friction``, transmitting no moment."""
+    @staticmethod
+    def suction(friction: float, pull_off: float, moment: float, torsion: float) -> "GraspContact":
+        """A suction cup: friction μ on the preload, pull-off force (N), bending moment and
+        torsion limits (N·m)."""
+    @property
+    def kind(self) -> str:
+        """"rigid", "patch", "point" or "suction"."""
+    @property
+    def figures(self) -> Dict[str, Union[float, Tuple[float, float]]]:
+        """The model's figures by name: {} for a rigid grasp, {"size": (a, b), "friction": μ} for a
+        patch, {"friction": μ} for a point, {"friction", "pull_off", "moment", "torsion"} for a
+        cup."""
+    def rows(self) -> Tuple[_F64, _F64]:
+        """The rows as (A (m, 6), b (m,)): w is admissible when A w ≤ b (m = 0 for a rigid
+        grasp, 16 for a patch, 10 for a point, 11 for a cup)."""
+    def margin(self, w: _Vec) -> Tuple[float, str]:
+        """(margin, binding) of the contact-frame wrench ``w`` (6,): the smallest normalised slack of
+        the rows, in [-1, 1] (1 a pure push, 0 on the edge, below 0 outside; +inf for a rigid
+        grasp), and what binds there ("slip", "tilt", "yaw", "separation"; "none" for a rigid
+        grasp). A wrench that does not press has margin -1, binding "separation"."""
+
+@final
 class RigidObject:
     """A rigid object held by two arms. Frozen.
 
@@ -321,12 +372,22 @@ class RigidObject:
     frame (whose origin is the centre of mass): symmetric positive definite, principal
     moments satisfying the triangle inequality. grasp_poses: a sequence of two (4, 4) poses
     of the grasp frames in the object frame; arm i's tool frame coincides with grasp frame i.
+    contacts: a sequence of two GraspContact, how each grasp holds the object (default: both
+    rigid). The plant stays welded whatever they are; a simulation records each grasp's
+    margin against its contact (``SimulationRecord.grasp_margin``).
 
     A wrong shape or a non-finite entry raises ValueError naming the argument
     (``inertia``, ``grasp_poses[1]``); a non-physical mass or inertia, or a grasp pose that
-    is not a rigid transform, raises ModelError (a ValueError) with the core's message."""
+    is not a rigid transform, raises ModelError (a ValueError) with the core's message.
 
-    def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose]) -> "RigidObject": ...
+    Pickles to an object with the same numbers, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
+
+    def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject": ...
+    @property
+    def contacts(self) -> List[GraspContact]:
+        """How each grasp holds the object: [GraspContact, GraspContact]."""
     @property
     def mass(self) -> float:
         """Mass (kg)."""
@@ -340,7 +401,9 @@ class RigidObject:
 @final
 class DualArmTerms:
     """The closed-chain terms at a state (``DualArm.terms``). Frozen; world coordinates,
-    6-vectors [linear; angular], object quantities about its centre of mass."""
+    6-vectors [linear; angular], object quantities about its centre of mass. Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     D_star: _F64
     """(N12, N12) eq. (8) with d = c: diag(D1, D2) + Gᵀ Λ G, symmetric positive definite."""
@@ -377,7 +440,9 @@ class DualArmTerms:
 class DualArmDynamics:
     """Closed-chain forward dynamics at a state (``DualArm.forward_dynamics``). Frozen. From
     ``DualArm.forward_dynamics_batch``, of B states: every array below has a leading batch
-    axis (qdd (B, N12), the wrenches (B, 6))."""
+    axis (qdd (B, N12), the wrenches (B, 6)). Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     qdd: _F64
     """(N12,) joint accelerations."""
@@ -394,7 +459,9 @@ class DualArmDynamics:
 @final
 class DualArmReduction:
     """A choice of pseudovelocities ν = B q̇ evaluated at a state (``DualArm.reduction``),
-    docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``."""
+    docs/theory.md §4. Frozen. Pass it to ``DualArm.reduced_forward_dynamics``. Pickles, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     Pi: _F64
     """(N12, 6) Π: first 6 columns of T⁻¹."""
@@ -427,7 +494,12 @@ class DualArm:
     projection does not converge.
 
     arm1, arm2: their tool frames are the object's grasp frames 1 and 2 (both arms
-    must have the same gravity). Raises ModelError if c1 is outside [0, 1]."""
+    must have the same gravity). Raises ModelError if c1 is outside [0, 1].
+
+    Pickles with both arms (as ``Arm`` pickles), the object and c1: the copy computes the
+    same numbers, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm": ...
     @property
@@ -540,7 +612,11 @@ class DualArm:
 class PoseReference:
     """An object pose trajectory in the world frame: at each time a pose (4, 4), a twist
     [ṗ; ω] (6,) and a classical acceleration [p̈; ω̇] (6,). Frozen; made by the static
-    constructors. Poses must be rigid transforms (else ValueError naming the argument)."""
+    constructors. Poses must be rigid transforms (else ValueError naming the argument).
+
+    Pickles to a reference with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def hold(pose: _Pose) -> "PoseReference":
@@ -563,7 +639,11 @@ class PoseReference:
 @final
 class WrenchReference:
     """An internal-wrench reference ε_d (6,) [force; torque] about the object's centre of
-    mass, in the **object frame** (the controller turns it with the object). Frozen."""
+    mass, in the **object frame** (the controller turns it with the object). Frozen.
+
+    Pickles to a reference with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def constant(wrench: _Vec) -> "WrenchReference":
@@ -587,7 +667,11 @@ class WrenchReference:
 @final
 class Schedule:
     """A scalar over time: the load distribution c1 of a controller. Frozen. Values are not
-    range-checked here; a controller rejects a schedule that leaves [0, 1]."""
+    range-checked here; a controller rejects a schedule that leaves [0, 1].
+
+    Pickles to a schedule with the same parameters, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     @staticmethod
     def constant(value: float) -> "Schedule":
@@ -608,7 +692,11 @@ class Schedule:
 @final
 class ControllerDiagnostics:
     """What the last ``DecoupledController.torque`` call saw and commanded. Frozen; world
-    coordinates, 6-vectors [linear; angular]."""
+    coordinates, 6-vectors [linear; angular].
+
+    Pickles with every field, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     time: float
     """The time t of the call (s)."""
@@ -674,7 +762,12 @@ class DecoupledController:
     c1: a float (constant) or a Schedule; default model.c1. Every value must lie in
     [0, 1], else ModelError (a ValueError).
 
-    ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0."""
+    ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
+
+    Pickles with its model, choice of ν, gains, posture targets, references, schedule,
+    integral state and ``last`` diagnostics: the copy continues bit for bit as the original."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(
         cls,
@@ -750,8 +843,9 @@ class DecoupledController:
         τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
         three only with "friction". load: "schedule" (the ``c1`` schedule, default),
         "capacity" (c1 from the arms' remaining torque capacity) or "optimal" (c1 a variable
-        of the program). The grasps are rigid for the program (no cone rows). The defaults
-        give the controller's law unchanged. ValueError naming the argument for a bad value;
+        of the program). The cone rows are the contact models of the controller model's
+        object (``RigidObject.contacts``; a rigid grasp has none). The defaults give the
+        controller's law unchanged. ValueError naming the argument for a bad value;
         the policy is unchanged then."""
     @property
     def force_policy(self) -> Dict[str, Union[str, float, None]]:
@@ -783,7 +877,11 @@ class ZeroTorque:
     """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
     DecoupledController is not one: it still compensates the dynamics).
 
-    dof: N12 of the plant (≥ 1)."""
+    dof: N12 of the plant (≥ 1).
+
+    Pickles."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, dof: int) -> "ZeroTorque": ...
     @property
@@ -797,7 +895,11 @@ class SimulationRecord:
     state with the torque the controller commands there (which the next step applies). With
     record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
     Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
-    ``saturated``, ``limits`` and ``force_policy``."""
+    ``saturated``, ``limits``, ``grasp_binding`` and ``force_policy``.
+
+    Pickles with every channel and the summary, bit for bit."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     dof: int
     """N12."""
@@ -842,6 +944,17 @@ class SimulationRecord:
     """(K,) how the controller chose ε_d: 0 fixed (the reference, or not a
     DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
     least-violating point)."""
+    grasp_margin: _F64
+    """(K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
+    below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp."""
+    grasp_binding: npt.NDArray[np.uint8]
+    """(K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    1 slip, 2 tilt, 3 yaw, 4 separation."""
+    grasp_normal: _F64
+    """(K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses)."""
+    grasp_cop: _F64
+    """(K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    frame); zeros where f_z ≤ 0."""
     def __len__(self) -> int: ...
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
@@ -871,6 +984,14 @@ class SimulationRecord:
           joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
           beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
           velocity; 0.0 when no joint was beyond).
+        - for ``G`` in ``grasp1``, ``grasp2`` (the grasps of arm 1 and arm 2, against their
+          contact models; the ``grasp_margin`` and ``grasp_binding`` channels): ``G_contact``
+          (str): "rigid", "patch", "point" or "suction"; ``G_min_margin``: the smallest margin
+          (inf for a rigid grasp, which has none); ``G_min_margin_time_s`` (s, or None for a
+          rigid grasp): the first row with it; ``G_min_margin_binding`` (str): what binds there
+          ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
+          grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
+          ``G_first_slip_binding`` (str, "none" without one): what binds there.
         - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
           the force policy's program chose, and rows where it was infeasible
           (``force_policy`` 1 and 2)."""
@@ -903,11 +1024,20 @@ class Simulation:
     projection above this stops the run. projection_tol: closure tolerance of the
     projection. limits: "report" (flag the rows with a joint beyond a limit in
     ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
+    on_slip: "report" (record each grasp's margin against the plant object's contacts in
+    ``record.grasp_margin``) or "stop" (end the run at the first row with a negative margin,
+    raising SlipError).
 
     ValueError naming the argument for a bad option or a controller for another number of
     joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
     projected) is outside a position limit or beyond a velocity limit; DynamicsError if q0
-    cannot be brought onto the closed chain."""
+    cannot be brought onto the closed chain.
+
+    Pickles at any point of a run (plant, controller with its state, options, the current
+    state with its evaluation, the record, and what ``run_batch`` starts from): the copy
+    continues bit for bit as the original, e.g. in a ``multiprocessing`` worker."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(
         cls,
@@ -923,6 +1053,7 @@ class Simulation:
         max_closure_error: float = 1e-3,
         projection_tol: float = 1e-12,
         limits: str = "report",
+        on_slip: str = "report",
     ) -> "Simulation": ...
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -944,15 +1075,21 @@ class Simulation:
         ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau`` (B, K,
         N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``,
         ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
+        ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
+        (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
+        ``closure_error``, ``pose_error`` (B, K, 6); ``grasp_margin``, ``grasp_binding``,
+        ``grasp_normal`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2). The first failing run raises (its message
         starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
         ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
     def step(self) -> None:
         """One step of dt: the current state is recorded (unless it already is) and integrated.
-        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop"."""
+        Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
+        SlipError with on_slip="stop"."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of
-        `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop"."""
+        `step`, this gives the record its (S + 1)-th row. Raises LimitError with limits="stop",
+        SlipError with on_slip="stop"."""
     @property
     def time(self) -> float:
         """Simulated time (s)."""
@@ -1055,6 +1192,19 @@ class LimitError(SimulationError):
     kind: str
     value: float
     limit: float
+
+class SlipError(SimulationError):
+    """A closed-chain simulation run with on_slip="stop" ended at the first recorded row where
+    a grasp cannot hold the wrench its tool exerts (its margin against the grasp's contact
+    model is below 0). The message names the time, step, arm, margin and what binds.
+    Attributes: record (up to and including that row), time (float), step (int), arm (1 or
+    2; 1 when both grasps are lost at that row), margin (float, in [-1, 0)), binding
+    ("slip", "tilt", "yaw" or "separation")."""
+    record: "SimulationRecord"
+    step: int
+    arm: int
+    margin: float
+    binding: str
 
 @final
 class ChangeOfBasis:

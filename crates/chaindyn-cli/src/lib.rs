@@ -555,8 +555,8 @@ impl<R: Default + Send + 'static> Feed<R> {
     }
 }
 
-/// The summary block of a two-arm run.
-fn dual_lines(s: &RunSummary) -> Vec<String> {
+/// The summary block of a two-arm run, the arms named `names`.
+fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
     if s.steps == 0 {
         return vec!["no step simulated".to_string()];
     }
@@ -574,7 +574,24 @@ fn dual_lines(s: &RunSummary) -> Vec<String> {
             "limits:           {} of {} steps with a clipped torque, {} beyond a position limit, {} beyond a velocity limit",
             s.saturated_steps, s.steps, s.position_limit.steps, s.velocity_limit.steps
         ),
+        format!("grasps:           {} {}; {} {}", names[0], s.grasps[0].describe(), names[1], s.grasps[1].describe()),
     ]
+}
+
+/// The summary line of a non-default force policy: what it is and how many steps its program
+/// solved or fell back on (`rows` per code: fixed, solved, fallback).
+fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 3], steps: usize) -> String {
+    use chaindyn::control::{InternalForcePolicy, LoadDistribution};
+    let internal = match policy.internal {
+        InternalForcePolicy::Fixed => "fixed".to_string(),
+        InternalForcePolicy::Friction { margin, objective, .. } => format!("friction (margin {margin}, {})", objective.name()),
+    };
+    let load = match policy.load {
+        LoadDistribution::Schedule => "schedule",
+        LoadDistribution::Capacity => "capacity",
+        LoadDistribution::Optimal => "optimal",
+    };
+    format!("force policy:     {internal}, load {load}; {} of {steps} steps solved, {} fallback", rows[1], rows[2])
 }
 
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
@@ -590,6 +607,7 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     // joint beyond its limit between two logged rows counts); every `log_every`-th row is
     // logged, the rows the simulation would have recorded with `record_every = log_every`.
     let log_every = built.options.record_every;
+    let policy = built.controller.force_policy().clone();
     let options = SimOptions { record_every: 1, ..built.options.clone() };
     let mut sim = Simulation::new(built.plant.clone(), built.controller, options, &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let mut log = match target {
@@ -604,12 +622,17 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
+    // Rows per force-policy code (fixed, solved, fallback).
+    let mut policy_rows = [0usize; 3];
     // Stream the rows the simulation recorded (every step's) into the summary and every
     // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
     // them.
     let mut stream = |sim: &mut Simulation<_>, log: &mut Feed<_>, failed: bool| {
         let rec = sim.record();
         let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
+        for &c in &rec.force_policy {
+            policy_rows[usize::from(c).min(2)] += 1;
+        }
         for k in 0..rec.len() {
             let last = failed && k + 1 == rec.len();
             if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
@@ -642,7 +665,15 @@ fn run_dual(built: scenario::Built, target: Target<'_>, mut meta: BTreeMap<Strin
     finished?;
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
-    let report = Report { lines: dual_lines(&summary), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
+    let mut lines = dual_lines(&summary, &names);
+    if !policy.is_default() && summary.steps > 0 {
+        lines.push(policy_line(&policy, policy_rows, summary.steps));
+    }
+    let mut warnings = summary.warnings(&names);
+    if policy_rows[2] > 0 {
+        warnings.push(format!("force policy: the program was infeasible at {} of {} steps (least-violating ε used)", policy_rows[2], summary.steps));
+    }
+    let report = Report { lines, warnings, failures: summary.failures(&built.checks, &names) };
     Ok((outcome, report, sim.time()))
 }
 

@@ -7,7 +7,7 @@
 //! so that with a perfect model `ν̇ = τ₂ˢ` (24) and `ε = τ₁ˢ` (25). Everything is computed from
 //! the controller's own [`DualArmModel`], which may differ from the simulated plant.
 
-use super::internal_force::{self, ForcePolicy, ForcePolicyError, ForceReport, PolicyWorkspace};
+use super::internal_force::{self, ForcePolicy, ForcePolicyError, ForceReport, InternalForcePolicy, LoadDistribution, PolicyWorkspace};
 use super::reference::{PoseReference, PoseSample, Schedule, WrenchReference};
 use crate::closed_chain::reduction::reduce_after_terms;
 use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, object_terms};
@@ -16,6 +16,9 @@ use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArm
 use crate::error::ClosedChainError;
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
+
+// Saving and restoring a controller's run state (a separate impl block).
+mod state;
 
 /// Which pseudovelocities the motion channel servos.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -195,7 +198,7 @@ impl DecoupledController {
             t_sol: DVector::zeros(n),
             last: None,
             d_star: true,
-            policy: ForcePolicy::default(),
+            policy: ForcePolicy::for_model(&model, InternalForcePolicy::Fixed, LoadDistribution::Schedule),
             policy_ws: PolicyWorkspace::new(&model),
             last_eps_e: None,
             model,

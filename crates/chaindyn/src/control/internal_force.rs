@@ -104,8 +104,15 @@ pub enum ForcePolicyError {
 }
 
 impl ForcePolicy {
-    /// The default: fixed reference, the schedule, rigid grasps (the controller's historical
-    /// law, bit for bit).
+    /// A policy for the grasps of `model`'s object: its contact models
+    /// ([`crate::closed_chain::RigidObject::contacts`]). The controller's policy starts as
+    /// this with the fixed reference and the schedule.
+    pub fn for_model(model: &DualArmModel, internal: InternalForcePolicy, load: LoadDistribution) -> Self {
+        ForcePolicy { internal, load, contacts: *model.object().contacts() }
+    }
+
+    /// The default law: fixed reference and the schedule, whatever the contacts (they only
+    /// enter the friction policy's rows): the controller's historical law, bit for bit.
     pub fn is_default(&self) -> bool {
         self.internal == InternalForcePolicy::Fixed && self.load == LoadDistribution::Schedule
     }

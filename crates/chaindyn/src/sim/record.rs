@@ -51,6 +51,18 @@ pub struct Record {
     /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program solved,
     /// 2 the program infeasible and its least-violating point used.
     pub force_policy: Vec<u8>,
+    /// Each grasp's margin against its contact model, 2 wide (arm 1, arm 2): the smallest
+    /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the wrench is
+    /// outside what the grasp can hold; +∞ for a rigid grasp ([`crate::closed_chain::grasp_contact`]).
+    pub grasp_margin: Vec<f64>,
+    /// What binds at each grasp, 2 wide: [`Binding::index`](crate::closed_chain::Binding::index)
+    /// (0 none — a rigid grasp —, 1 slip, 2 tilt, 3 yaw, 4 separation).
+    pub grasp_binding: Vec<u8>,
+    /// Each grasp's normal force `f_z` (N, contact frame; positive presses), 2 wide.
+    pub grasp_normal: Vec<f64>,
+    /// Each grasp's centre of pressure (m, contact frame), 4 wide `[x₁, y₁, x₂, y₂]`; zeros
+    /// where `f_z ≤ 0`.
+    pub grasp_cop: Vec<f64>,
 }
 
 /// A channel of a record: a vector of rows of one element type.
@@ -65,6 +77,8 @@ pub(crate) trait Channel {
     fn clear_elements(&mut self);
     /// Keep the first `len` elements.
     fn truncate_elements(&mut self, len: usize);
+    /// The number of elements.
+    fn element_count(&self) -> usize;
 }
 
 impl<T> Channel for Vec<T> {
@@ -83,6 +97,9 @@ impl<T> Channel for Vec<T> {
     fn truncate_elements(&mut self, len: usize) {
         self.truncate(len);
     }
+    fn element_count(&self) -> usize {
+        self.len()
+    }
 }
 
 impl Record {
@@ -92,7 +109,7 @@ impl Record {
     }
     /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
     /// and `row_bytes` go through.
-    fn channels(&mut self) -> [(&mut dyn Channel, usize); 18] {
+    fn channels(&mut self) -> [(&mut dyn Channel, usize); 22] {
         let n = self.dof;
         [
             (&mut self.t, 1),
@@ -113,6 +130,10 @@ impl Record {
             (&mut self.saturated, 1),
             (&mut self.limits, n),
             (&mut self.force_policy, 1),
+            (&mut self.grasp_margin, 2),
+            (&mut self.grasp_binding, 2),
+            (&mut self.grasp_normal, 2),
+            (&mut self.grasp_cop, 4),
         ]
     }
     /// Number of recorded steps.
@@ -165,8 +186,28 @@ impl Record {
     pub fn limits_row(&self, k: usize) -> &[u8] {
         &self.limits[k * self.dof..(k + 1) * self.dof]
     }
+    /// Row `k` of the grasp margins, `[arm 1, arm 2]`.
+    pub fn grasp_margin_row(&self, k: usize) -> [f64; 2] {
+        [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
+    }
     /// Per-joint counts of the rows with each limit flag.
     pub fn limit_counts(&self) -> super::limits::LimitCounts {
         super::limits::LimitCounts::from_flags(&self.limits, self.dof)
+    }
+}
+
+// Checking a record built from parts (e.g. a restored simulation's).
+impl Record {
+    /// `Ok` when every channel holds `len()` rows of its width, else the first channel that
+    /// does not: (its index in the order of the fields, from 0 for `t`; the length it should
+    /// have; its length).
+    pub fn check_rows(&mut self) -> Result<(), (usize, usize, usize)> {
+        let rows = self.len();
+        for (k, (c, w)) in self.channels().into_iter().enumerate() {
+            if c.element_count() != rows * w {
+                return Err((k, rows * w, c.element_count()));
+            }
+        }
+        Ok(())
     }
 }
