@@ -933,6 +933,7 @@ fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, Py
     d.set_item("saturated", PyArray1::from_slice(py, &r.saturated))?;
     d.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
     d.set_item("grasp_binding", PyArray1::from_slice(py, &r.grasp_binding))?;
+    d.set_item("force_policy", PyArray1::from_slice(py, &r.force_policy))?;
     Ok(d)
 }
 
@@ -952,6 +953,7 @@ fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record
     r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
     r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
     r.grasp_binding = pickle::array_values(&d, C, "grasp_binding", rows * 2)?;
+    r.force_policy = pickle::array_values(&d, C, "force_policy", rows)?;
     Ok(r)
 }
 
