@@ -614,6 +614,22 @@ fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
     ]
 }
 
+/// The summary line of a non-default force policy: what it is and how many steps its program
+/// solved or fell back on (`rows` per code: fixed, solved, fallback).
+fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 3], steps: usize) -> String {
+    use chaindyn::control::{InternalForcePolicy, LoadDistribution};
+    let internal = match policy.internal {
+        InternalForcePolicy::Fixed => "fixed".to_string(),
+        InternalForcePolicy::Friction { margin, objective, .. } => format!("friction (margin {margin}, {})", objective.name()),
+    };
+    let load = match policy.load {
+        LoadDistribution::Schedule => "schedule",
+        LoadDistribution::Capacity => "capacity",
+        LoadDistribution::Optimal => "optimal",
+    };
+    format!("force policy:     {internal}, load {load}; {} of {steps} steps solved, {} fallback", rows[1], rows[2])
+}
+
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
 /// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
 /// and drops it, so that memory stays the same however long the run.
@@ -669,6 +685,7 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     // joint beyond its limit between two logged rows counts); every `log_every`-th row is
     // logged, the rows the simulation would have recorded with `record_every = log_every`.
     let log_every = built.options.record_every;
+    let policy = built.controller.force_policy().clone();
     let options = SimOptions { record_every: 1, ..built.options.clone() };
     let mut sim = Simulation::new(built.plant.clone(), built.controller, options, &built.q0, &vec![0.0; n]).map_err(|e| e.to_string())?;
     let log = match target {
@@ -686,12 +703,17 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let mut stop = Stop::Failed;
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
+    // Rows per force-policy code (fixed, solved, fallback).
+    let mut policy_rows = [0usize; 3];
     // Stream the rows the simulation recorded (every step's) into the summary and every
     // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
     // them.
     let mut stream = |sim: &mut Simulation<_>, log: &mut Option<Feed<_>>, failed: bool| {
         let rec = sim.record();
         let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
+        for &c in &rec.force_policy {
+            policy_rows[usize::from(c).min(2)] += 1;
+        }
         for k in 0..rec.len() {
             let last = failed && k + 1 == rec.len();
             if let (true, Some(log)) = (written.is_ok() && (recorded.is_multiple_of(log_every) || last), log.as_mut()) {
@@ -730,7 +752,15 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     finished?;
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
-    let report = Report { lines: dual_lines(&summary, &names), warnings: summary.warnings(&names), failures: summary.failures(&built.checks, &names) };
+    let mut lines = dual_lines(&summary, &names);
+    if !policy.is_default() && summary.steps > 0 {
+        lines.push(policy_line(&policy, policy_rows, summary.steps));
+    }
+    let mut warnings = summary.warnings(&names);
+    if policy_rows[2] > 0 {
+        warnings.push(format!("force policy: the program was infeasible at {} of {} steps (least-violating ε used)", policy_rows[2], summary.steps));
+    }
+    let report = Report { lines, warnings, failures: summary.failures(&built.checks, &names) };
     Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone() })
 }
 

@@ -15,6 +15,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
+
 fn fmt6(v: &Vec6) -> String {
     format!("[{}]", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", "))
 }
@@ -346,6 +347,27 @@ pub struct ControllerDiagnostics {
     /// (6,) ∫ (ε_d − ε_m) dt so far.
     #[pyo3(get)]
     integral: Arr1,
+    /// How the force policy chose ε_d: "fixed" (the reference, no program), "solved" (the
+    /// program's optimum) or "fallback" (the program was infeasible: its least-violating point).
+    #[pyo3(get)]
+    force_status: &'static str,
+    /// The program's largest row violation with "fallback" (rows scaled to unit norm); 0.0
+    /// otherwise.
+    #[pyo3(get)]
+    force_violation: f64,
+    /// The policy's load distribution c1 (the schedule's with load = "schedule").
+    #[pyo3(get)]
+    force_c1: f64,
+    /// (6,) the policy's ε_d (world, at the centre of mass), in the parametrisation of its
+    /// ``force_c1``.
+    #[pyo3(get)]
+    force_eps: Arr1,
+    /// (6,) the object wrench Y the motion channel commands (world, at the centre of mass);
+    /// zeros with the default policy ("fixed", "schedule"), which does not form it.
+    #[pyo3(get)]
+    force_y: Arr1,
+    /// The solver's iterations (kept for pickling; not a Python attribute).
+    force_iterations: usize,
 }
 
 impl ControllerDiagnostics {
@@ -362,6 +384,12 @@ impl ControllerDiagnostics {
             eps_desired: v(&d.eps_desired),
             eps_measured: d.eps_measured.as_ref().map(v),
             integral: v(&d.integral),
+            force_status: status_name(d.force.status),
+            force_violation: d.force.violation,
+            force_c1: d.force.c1,
+            force_eps: v(&d.force.eps),
+            force_y: v(&d.force.y),
+            force_iterations: d.force.iterations,
         }
     }
 
@@ -382,6 +410,14 @@ impl ControllerDiagnostics {
             eps_desired: v(&self.eps_desired, "eps_desired")?,
             eps_measured: self.eps_measured.as_ref().map(|a| v(a, "eps_measured")).transpose()?,
             integral: v(&self.integral, "integral")?,
+            force: ctl::ForceReport {
+                status: status_code(self.force_status)?,
+                violation: self.force_violation,
+                c1: self.force_c1,
+                eps: v(&self.force_eps, "force_eps")?,
+                y: v(&self.force_y, "force_y")?,
+                iterations: self.force_iterations,
+            },
         })
     }
 }
@@ -410,6 +446,67 @@ impl ControllerDiagnostics {
             s(&self.integral)
         )
     }
+}
+
+/// The Python name of a force policy's status.
+fn status_name(s: ctl::PolicyStatus) -> &'static str {
+    match s {
+        ctl::PolicyStatus::Fixed => "fixed",
+        ctl::PolicyStatus::Solved => "solved",
+        ctl::PolicyStatus::Fallback => "fallback",
+    }
+}
+
+
+/// A force policy's status from its Python name.
+fn status_code(name: &str) -> PyResult<ctl::PolicyStatus> {
+    match name {
+        "fixed" => Ok(ctl::PolicyStatus::Fixed),
+        "solved" => Ok(ctl::PolicyStatus::Solved),
+        "fallback" => Ok(ctl::PolicyStatus::Fallback),
+        k => Err(PyValueError::new_err(format!("force_status: expected \"fixed\", \"solved\" or \"fallback\", got {k:?}"))),
+    }
+}
+
+/// The force policy of `set_force_policy`'s arguments.
+fn force_policy(
+    model: &chaindyn::DualArmModel,
+    internal: &str,
+    margin: Option<f64>,
+    objective: Option<&str>,
+    reference_weight: Option<f64>,
+    load: &str,
+) -> PyResult<ctl::ForcePolicy> {
+    let internal = match internal {
+        "fixed" => {
+            for (given, key) in [(margin.is_some(), "margin"), (objective.is_some(), "objective"), (reference_weight.is_some(), "reference_weight")] {
+                if given {
+                    return Err(PyValueError::new_err(format!("{key}: only with internal=\"friction\"")));
+                }
+            }
+            ctl::InternalForcePolicy::Fixed
+        }
+        "friction" => {
+            let margin = margin.unwrap_or(0.1);
+            if !(0.0..1.0).contains(&margin) {
+                return Err(PyValueError::new_err(format!("margin: expected a number in [0, 1), got {margin}")));
+            }
+            let objective = match objective {
+                Some(o) => named(ctl::ForceObjective::parse(o), "objective")?,
+                None => ctl::ForceObjective::Squeeze,
+            };
+            let reference_weight = non_negative(reference_weight.unwrap_or(0.0), "reference_weight")?;
+            ctl::InternalForcePolicy::Friction { margin, objective, reference_weight }
+        }
+        k => return Err(PyValueError::new_err(format!("internal: expected \"fixed\" or \"friction\", got {k:?}"))),
+    };
+    let load = match load {
+        "schedule" => ctl::LoadDistribution::Schedule,
+        "capacity" => ctl::LoadDistribution::Capacity,
+        "optimal" => ctl::LoadDistribution::Optimal,
+        k => return Err(PyValueError::new_err(format!("load: expected \"schedule\", \"capacity\" or \"optimal\", got {k:?}"))),
+    };
+    Ok(ctl::ForcePolicy::for_model(model, internal, load))
 }
 
 // --- the controllers --------------------------------------------------------------------
@@ -686,6 +783,55 @@ scalar: [
         self.inner.last.as_ref().map(|d| ControllerDiagnostics::from_core(py, d))
     }
 
+    /// Choose how ε_d and c1 are chosen at each ``torque`` call (docs/theory.md §10).
+    ///
+    /// internal: "fixed" (ε_d is the reference ``eps``, the default) or "friction" (ε_d from a
+    /// small convex program keeping every grasp inside its contact cone with ``margin`` and
+    /// every joint torque inside its effort limit). margin in [0, 1), default 0.1; objective
+    /// "squeeze" (the sum of the contacts' normal forces, default) or "torque" (Σ (τ_j /
+    /// τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
+    /// three only with "friction". load: "schedule" (the ``c1`` schedule, default),
+    /// "capacity" (c1 from the arms' remaining torque capacity) or "optimal" (c1 a variable
+    /// of the program). The cone rows are the contact models of the controller model's
+    /// object (``RigidObject.contacts``; a rigid grasp has none). The defaults give the
+    /// controller's law unchanged. ValueError naming the argument for a bad value;
+    /// the policy is unchanged then.
+    #[pyo3(signature = (internal="fixed", *, margin=None, objective=None, reference_weight=None, load="schedule"))]
+    fn set_force_policy(&mut self, internal: &str, margin: Option<f64>, objective: Option<&str>, reference_weight: Option<f64>, load: &str) -> PyResult<()> {
+        let p = force_policy(self.inner.model(), internal, margin, objective, reference_weight, load)?;
+        self.inner.set_force_policy(p).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The force policy as the keyword arguments of ``set_force_policy``: a dict with
+    /// ``internal``, ``margin``, ``objective``, ``reference_weight`` (None with "fixed") and
+    /// ``load``.
+    #[getter(force_policy)]
+    fn get_force_policy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.force_policy();
+        let d = PyDict::new(py);
+        match p.internal {
+            ctl::InternalForcePolicy::Fixed => {
+                d.set_item("internal", "fixed")?;
+                d.set_item("margin", py.None())?;
+                d.set_item("objective", py.None())?;
+                d.set_item("reference_weight", py.None())?;
+            }
+            ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => {
+                d.set_item("internal", "friction")?;
+                d.set_item("margin", margin)?;
+                d.set_item("objective", objective.name())?;
+                d.set_item("reference_weight", reference_weight)?;
+            }
+        }
+        let load = match p.load {
+            ctl::LoadDistribution::Schedule => "schedule",
+            ctl::LoadDistribution::Capacity => "capacity",
+            ctl::LoadDistribution::Optimal => "optimal",
+        };
+        d.set_item("load", load)?;
+        Ok(d)
+    }
+
     /// Forget the internal-wrench integral and the last call.
     fn reset(&mut self) {
         self.inner.reset();
@@ -924,6 +1070,12 @@ pub(crate) fn diagnostics_state<'py>(py: Python<'py>, g: &ctl::decoupled::Diagno
     d.set_item("eps_desired", v(&g.eps_desired))?;
     d.set_item("eps_measured", g.eps_measured.as_ref().map(v))?;
     d.set_item("integral", v(&g.integral))?;
+    d.set_item("force_status", status_name(g.force.status))?;
+    d.set_item("force_violation", g.force.violation)?;
+    d.set_item("force_c1", g.force.c1)?;
+    d.set_item("force_eps", v(&g.force.eps))?;
+    d.set_item("force_y", v(&g.force.y))?;
+    d.set_item("force_iterations", g.force.iterations)?;
     Ok(d)
 }
 
@@ -944,6 +1096,14 @@ pub(crate) fn diagnostics_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::
         eps_desired: v("eps_desired")?,
         eps_measured: if measured.is_none() { None } else { Some(vec6(&measured, "eps_measured")?) },
         integral: v("integral")?,
+        force: ctl::ForceReport {
+            status: status_code(&pickle::get::<String>(&d, C, "force_status")?).map_err(|e| pickle::state_error(C, e.to_string()))?,
+            violation: finite(pickle::get(&d, C, "force_violation")?, "force_violation")?,
+            c1: finite(pickle::get(&d, C, "force_c1")?, "force_c1")?,
+            eps: v("force_eps")?,
+            y: v("force_y")?,
+            iterations: pickle::get(&d, C, "force_iterations")?,
+        },
     })
 }
 

@@ -59,6 +59,12 @@ impl Controller for Ctrl {
             Ctrl::Zero(c) => c.report(),
         }
     }
+    fn force_policy(&self) -> u8 {
+        match self {
+            Ctrl::Decoupled(c) => Controller::force_policy(c),
+            Ctrl::Zero(c) => c.force_policy(),
+        }
+    }
 }
 
 /// What a simulation keeps of its decoupled controller besides the core's: its q0 and the
@@ -94,7 +100,7 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, CtrlMet
 /// state with the torque the controller commands there (which the next step applies). With
 /// record_every = k, the states after 0, k, 2k, … steps. K below is the number of rows.
 /// Frozen; world coordinates, 6-vectors [linear; angular], float64 arrays except
-/// ``saturated`` and ``limits``.
+/// ``saturated``, ``limits``, ``grasp_binding`` and ``force_policy``.
 ///
 /// Pickles with every channel and the summary, bit for bit.
 #[pyclass(module = "chaindyn", frozen)]
@@ -159,6 +165,11 @@ pub struct SimulationRecord {
     /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
     #[pyo3(get)]
     limits: Py<PyArray2<u8>>,
+    /// (K,) how the controller chose ε_d: 0 fixed (the reference, or not a
+    /// DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
+    /// least-violating point).
+    #[pyo3(get)]
+    force_policy: Py<PyArray1<u8>>,
     /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
     /// below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp.
     #[pyo3(get)]
@@ -176,11 +187,20 @@ pub struct SimulationRecord {
     grasp_cop: Py<PyArray3<f64>>,
 }
 
-const CHANNELS: [&str; 21] = [
+const CHANNELS: [&str; 22] = [
     "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated", "limits", "grasp_margin", "grasp_binding",
-    "grasp_normal", "grasp_cop",
+    "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy", "grasp_margin",
+    "grasp_binding", "grasp_normal", "grasp_cop",
 ];
+
+/// The dict of a record's summary: the core's `RunSummary` and the force policy's row counts.
+fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyResult<Bound<'py, PyDict>> {
+    let d = crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)?;
+    let count = |c: chaindyn::control::PolicyStatus| r.force_policy.iter().filter(|&&s| s == c.code()).count();
+    d.set_item("force_policy_solved_steps", count(chaindyn::control::PolicyStatus::Solved))?;
+    d.set_item("force_policy_fallback_steps", count(chaindyn::control::PolicyStatus::Fallback))?;
+    Ok(d)
+}
 
 impl SimulationRecord {
     pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
@@ -189,7 +209,7 @@ impl SimulationRecord {
         let col = |v: &[f64]| out_vector(py, v).unbind();
         Ok(SimulationRecord {
             dof: r.dof,
-            summary: crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)?.unbind(),
+            summary: record_summary(py, r, plant)?.unbind(),
             t: col(&r.t),
             q: rows(&r.q, r.dof)?,
             qd: rows(&r.qd, r.dof)?,
@@ -207,6 +227,7 @@ impl SimulationRecord {
             pose_error: rows(&r.pose_error, 6)?,
             saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
             limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
+            force_policy: PyArray1::from_slice(py, &r.force_policy).unbind(),
             grasp_margin: rows(&r.grasp_margin, 2)?,
             grasp_binding: PyArray1::from_slice(py, &r.grasp_binding).reshape([k, 2])?.unbind(),
             grasp_normal: rows(&r.grasp_normal, 2)?,
@@ -248,6 +269,9 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
     ///   grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
     ///   ``G_first_slip_binding`` (str, "none" without one): what binds there.
+    /// - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
+    ///   the force policy's program chose, and rows where it was infeasible
+    ///   (``force_policy`` 1 and 2).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.summary.bind(py).copy()
     }
@@ -423,6 +447,9 @@ impl Simulation {
     /// controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
     ///
     /// Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
+    /// ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau`` (B, K,
+    /// N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``,
+    /// ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
     /// ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
     /// (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
     /// ``closure_error``, ``pose_error`` (B, K, 6); ``grasp_margin``, ``grasp_binding``,
@@ -635,6 +662,8 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     d.set_item("saturated", saturated.reshape([b, k])?)?;
     let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
     d.set_item("limits", limits.reshape([b, k, n])?)?;
+    let force_policy = PyArray1::from_iter(py, records.iter().flat_map(|r| r.force_policy.iter().copied()));
+    d.set_item("force_policy", force_policy.reshape([b, k])?)?;
     d.set_item("grasp_margin", out_rows(py, cat(|r| &r.grasp_margin), [b, k, 2])?)?;
     d.set_item("grasp_normal", out_rows(py, cat(|r| &r.grasp_normal), [b, k, 2])?)?;
     d.set_item("grasp_cop", out_rows(py, cat(|r| &r.grasp_cop), [b, k, 2, 2])?)?;
@@ -781,7 +810,7 @@ fn record_object_state<'py>(slf: &Bound<'py, SimulationRecord>) -> PyResult<Boun
 /// The shape of channel `name` of a record object of `k` rows and `n` joints.
 fn channel_shape(name: &str, k: usize, n: usize) -> Vec<usize> {
     match name {
-        "t" | "c1" | "energy" | "saturated" => vec![k],
+        "t" | "c1" | "energy" | "saturated" | "force_policy" => vec![k],
         "q" | "qd" | "tau" | "limits" => vec![k, n],
         "object_pose" => vec![k, 4, 4],
         "grasp_margin" | "grasp_binding" | "grasp_normal" => vec![k, 2],
@@ -835,6 +864,7 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
         pose_error: f2("pose_error")?,
         saturated: channel_array::<i64>(&ch, "saturated", k, dof)?.cast_into::<PyArray1<i64>>()?.unbind(),
         limits: channel_array::<u8>(&ch, "limits", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
+        force_policy: channel_array::<u8>(&ch, "force_policy", k, dof)?.cast_into::<PyArray1<u8>>()?.unbind(),
         grasp_margin: f2("grasp_margin")?,
         grasp_binding: channel_array::<u8>(&ch, "grasp_binding", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
         grasp_normal: f2("grasp_normal")?,
@@ -903,6 +933,7 @@ fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, Py
     d.set_item("saturated", PyArray1::from_slice(py, &r.saturated))?;
     d.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
     d.set_item("grasp_binding", PyArray1::from_slice(py, &r.grasp_binding))?;
+    d.set_item("force_policy", PyArray1::from_slice(py, &r.force_policy))?;
     Ok(d)
 }
 
@@ -922,6 +953,7 @@ fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record
     r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
     r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
     r.grasp_binding = pickle::array_values(&d, C, "grasp_binding", rows * 2)?;
+    r.force_policy = pickle::array_values(&d, C, "force_policy", rows)?;
     Ok(r)
 }
 

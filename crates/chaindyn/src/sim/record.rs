@@ -47,6 +47,10 @@ pub struct Record {
     /// Per-joint limit flags, N12 wide: bits [`super::limits::POSITION`], [`super::limits::VELOCITY`]
     /// and [`super::limits::TORQUE`] (the module notes of [`super::limits`]).
     pub limits: Vec<u8>,
+    /// How the controller chose its internal wrench at the row
+    /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program solved,
+    /// 2 the program infeasible and its least-violating point used.
+    pub force_policy: Vec<u8>,
     /// Each grasp's margin against its contact model, 2 wide (arm 1, arm 2): the smallest
     /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the wrench is
     /// outside what the grasp can hold; +∞ for a rigid grasp ([`crate::closed_chain::grasp_contact`]).
@@ -105,7 +109,7 @@ impl Record {
     }
     /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
     /// and `row_bytes` go through.
-    fn channels(&mut self) -> [(&mut dyn Channel, usize); 21] {
+    fn channels(&mut self) -> [(&mut dyn Channel, usize); 22] {
         let n = self.dof;
         [
             (&mut self.t, 1),
@@ -125,6 +129,7 @@ impl Record {
             (&mut self.pose_error, 6),
             (&mut self.saturated, 1),
             (&mut self.limits, n),
+            (&mut self.force_policy, 1),
             (&mut self.grasp_margin, 2),
             (&mut self.grasp_binding, 2),
             (&mut self.grasp_normal, 2),
