@@ -769,7 +769,8 @@ class DecoupledController:
     ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
 
     Pickles with its model, choice of ν, gains, posture targets, references, schedule,
-    integral state and ``last`` diagnostics: the copy continues bit for bit as the original."""
+    force policy (with its warm start), damping compensation, integral state and ``last``
+    diagnostics: the copy continues bit for bit as the original."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -856,6 +857,14 @@ class DecoupledController:
         """The force policy as the keyword arguments of ``set_force_policy``: a dict with
         ``internal``, ``margin``, ``objective``, ``reference_weight`` (None with "fixed") and
         ``load``."""
+    damping_compensation: Optional[_F64]
+    """(N12,) the viscous joint damping the law cancels (N·m·s/rad, or N·s/m for a
+    prismatic joint), or None (the default): with it the torque is the law's plus D q̇,
+    so that on a plant whose joints have this damping (``Simulation(damping=...)``, by
+    default the URDF's ``<dynamics damping>``) the motion and the grasp loads are those the
+    law plans, as with an undamped plant: the force policy's margins then hold on the
+    plant as planned. Settable with None or an (N12,) array of finite values ≥ 0 (else
+    ValueError, and the compensation is unchanged)."""
 
     def reset(self) -> None:
         """Forget the internal-wrench integral and the last call."""

@@ -359,6 +359,8 @@ def _more(add):
 
     grasps = np.stack(twopandas.grasps())
     add("RigidObject", "__new__", chaindyn.RigidObject, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
+    add("GraspContact", "patch", lambda size: chaindyn.GraspContact.patch(size, 0.5), size=np.array([0.04, 0.03]))
+    add("GraspContact", "margin", chaindyn.GraspContact.patch((0.04, 0.03), 0.5).margin, w=np.array([0.1, -0.2, 10.0, 0.01, 0.02, 0.0]))
     add("PoseReference", "hold", chaindyn.PoseReference.hold, pose=_pose())
     add("PoseReference", "minimum_jerk", chaindyn.PoseReference.minimum_jerk, from_pose=_pose(), to_pose=_pose((0.1, 0, 0)),
         start=0.0, duration=1.0)

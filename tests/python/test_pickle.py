@@ -463,6 +463,43 @@ def test_a_simulation_of_held_grasps_continues_bit_for_bit_and_stops_on_the_same
         errors.append((again.value.time, again.value.arm, again.value.margin, again.value.binding))
     assert errors[0] == errors[1] == (first.value.time, first.value.arm, first.value.margin, first.value.binding)
 
+def test_a_force_policy_with_its_warm_start_and_the_damping_compensation_continue_bit_for_bit():
+    base = patch_simulation()
+    sys = base.plant
+    ctrl = controller(sys)
+    ctrl.set_force_policy("friction", margin=0.1, objective="torque", reference_weight=0.5, load="optimal")
+    ctrl.damping_compensation = np.linspace(0.001, 0.01, 14)
+    copy = roundtrip(ctrl)
+    assert copy.force_policy == ctrl.force_policy and copy.force_policy["load"] == "optimal"
+    same(copy.damping_compensation, ctrl.damping_compensation, "damping_compensation")
+    # Mid-run: the policy's last ε_d and its program's warm start go with the simulation.
+    sim = chaindyn.Simulation(sys, ctrl, dt=2e-3, damping=np.linspace(0.001, 0.01, 14))
+    rec = sim.run(0.04)
+    assert np.all(rec.force_policy == 1), rec.force_policy
+    continue_both(sim, roundtrip(sim), 0.04)
+    # A controller driven by hand: its torques continue bit for bit too.
+    q, qd = twopandas.q0(), np.zeros(14)
+    for k in range(3):
+        ctrl.torque(q, qd, 0.01 * k)
+    twin = roundtrip(ctrl)
+    for k in range(3, 6):
+        a = ctrl.torque(q, qd + 0.01 * k, 0.01 * k)
+        b = twin.torque(q, qd + 0.01 * k, 0.01 * k)
+        assert a.tobytes() == b.tobytes(), k
+    # A state with a warm start no program could end with is refused.
+    ctor, (state,) = ctrl.__reduce__()
+    bad = dict(state, policy_warm_start=[0, 0])
+    with pytest.raises(ValueError, match="policy_warm_start"):
+        ctor(bad)
+    ctrl.damping_compensation = None
+    assert ctrl.damping_compensation is None and roundtrip(ctrl).damping_compensation is None
+    with pytest.raises(ValueError, match=r"damping_compensation: damping must be finite and non-negative, got -1 for joint 3"):
+        ctrl.damping_compensation = np.where(np.arange(14) == 3, -1.0, 0.0)
+    with pytest.raises(ValueError, match="damping_compensation"):
+        ctrl.damping_compensation = np.zeros(13)
+    assert ctrl.damping_compensation is None
+
+
 # --- the contact model's building blocks ---------------------------------------------------
 
 

@@ -63,7 +63,7 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
               "object_twist": (K, 6), "eps": (K, 6), "eps_ref": (K, 6), "f1": (K, 6), "f2": (K, 6),
               "y": (K, 6), "c1": (K,), "closure_error": (K, 6), "energy": (K,), "pose_error": (K, 6),
               "saturated": (K,), "limits": (K, N), "grasp_margin": (K, 2), "grasp_binding": (K, 2),
-              "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2)}
+              "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2), "force_policy": (K,)}
     channels = rec.to_dict()
     assert set(channels) == set(shapes)
     for name, shape in shapes.items():

@@ -224,6 +224,61 @@ fn the_friction_policy_keeps_the_margin_at_a_squeeze_near_the_lp_minimum() {
     assert!(worst_ratio <= 1.0 + 1e-3, "squeeze / LP minimum {worst_ratio}");
 }
 
+/// The lift as the shipped examples run it (RK4, the URDF's joint damping, 4 s) on 4 cm × 4 cm
+/// patches with μ = 0.5 (examples/lift_patch_friction.toml): the fixed 20 N squeeze tilts the
+/// grasps at once; the friction policy with a 10 % margin and the controller cancelling the
+/// joints' damping keeps every recorded margin at 0.1 or more for the whole run, at a squeeze
+/// within 1.15 of the pointwise LP minimum; without the compensation the damping (which the
+/// law does not otherwise model) takes the margin below what was planned.
+#[test]
+fn on_4_cm_patches_with_rk4_and_the_damping_compensated_the_margin_holds_near_the_lp_minimum() {
+    let (model, q) = two_pandas_box(0.5);
+    let small = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let contacts = [small; 2];
+    let plant = model.with_object(model.object().clone().with_contacts(contacts).unwrap());
+    let damping: Vec<f64> = plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.damping)).collect();
+    assert!(damping.iter().all(|&d| d > 0.0), "{damping:?}");
+    let rk4 = |ctrl: DecoupledController| {
+        let mut sim = Simulation::new(plant.clone(), ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
+        sim.run(4.0).unwrap();
+        sim.record().clone()
+    };
+    let least = |rec: &Record| rec.grasp_margin.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    let fixed = rk4(lift(&plant, &q, ForcePolicy::default()));
+    assert!(fixed.grasp_margin[0] < 0.0 && fixed.grasp_margin[1] < 0.0, "the fixed squeeze holds at t = 0");
+    let policy = ForcePolicy { contacts, ..friction(ForceObjective::Squeeze) };
+    let uncompensated = rk4(lift(&plant, &q, policy));
+    let mut ctrl = lift(&plant, &q, policy);
+    ctrl.set_damping_compensation(Some(damping)).unwrap();
+    let rec = rk4(ctrl);
+    assert_eq!(rec.len(), 4001);
+    assert!(rec.force_policy.iter().all(|&s| s == PolicyStatus::Solved.code()));
+    let (mut worst_ratio, mut peak, mut peak_lp) = (0.0f64, 0.0f64, 0.0f64);
+    let mut recomputed = f64::INFINITY;
+    for k in 0..rec.len() {
+        let w = [contact_wrench(&plant, &rec, k, 0), contact_wrench(&plant, &rec, k, 1)];
+        for i in 0..2 {
+            recomputed = recomputed.min(contacts[i].margin(&w[i]).margin);
+        }
+        if k % 20 == 0 {
+            let squeeze = w[0][2] + w[1][2];
+            let lp = lp_min_squeeze(&plant, &rec, k, &contacts, MARGIN);
+            assert!(squeeze >= lp * (1.0 - 1e-9), "row {k}: squeeze {squeeze} below the LP minimum {lp}");
+            worst_ratio = worst_ratio.max(squeeze / lp);
+            peak = peak.max(squeeze);
+            peak_lp = peak_lp.max(lp);
+        }
+    }
+    println!(
+        "4 cm patches, RK4: min margin {} (recomputed {recomputed}; {} without the compensation), squeeze / LP {worst_ratio}, peak {peak} N, peak LP {peak_lp} N",
+        least(&rec),
+        least(&uncompensated)
+    );
+    assert!(least(&rec) >= MARGIN - 1e-9 && recomputed >= MARGIN - 1e-9, "min margin {} / {recomputed}", least(&rec));
+    assert!(least(&uncompensated) < MARGIN - 1e-4, "without the compensation: {}", least(&uncompensated));
+    assert!(worst_ratio <= 1.15 && peak <= 1.15 * peak_lp, "squeeze / LP minimum {worst_ratio}, peaks {peak} / {peak_lp}");
+}
+
 /// The shipped box task with arm 1's effort limits scaled to 35 % of the Panda's, and a 3 kg
 /// box (the 2 kg one keeps the weak arm just below its limits at c₁ = 0.5: 97 %).
 fn weak_arm_plant(c1: f64) -> (DualArmModel, Vec<f64>) {

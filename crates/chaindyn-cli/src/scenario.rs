@@ -408,6 +408,10 @@ pub struct ControllerSpec {
     pub ki: Option<Gain6>,
     pub posture_kp: Option<f64>,
     pub posture_kd: Option<f64>,
+    /// Cancel the plant's joint damping (`simulation.damping`, by default the URDF's) in the
+    /// law: τ += D q̇.
+    #[serde(default)]
+    pub compensate_damping: bool,
     /// The controller's own model of the object (defaults to the true object).
     #[serde(default)]
     pub object: Option<ObjectOverride>,
@@ -1044,6 +1048,10 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     }
     warnings.extend(gain_warning(dt, ctrl.gains.posture_kp, ctrl.gains.posture_kd, "controller.posture_kp/posture_kd"));
     ctrl.c1 = c1;
+    if c.compensate_damping {
+        let d = options.damping.clone().unwrap_or_else(|| plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.damping)).collect());
+        ctrl.set_damping_compensation(Some(d)).map_err(|e| format!("controller.compensate_damping: {e}"))?;
+    }
     ctrl.set_force_policy(ForcePolicy { internal, load, contacts: policy_contacts(&plant) }).map_err(|e| format!("internal_force: {e}"))?;
     let start = ctrl.data().object_pose;
     if let Some(p) = &s.reference.pose {

@@ -1,7 +1,7 @@
 //! The force policy in `chaindyn simulate`: examples/lift_patch.toml (fixed 20 N squeeze) loses
 //! its grasps while examples/lift_patch_friction.toml (the friction policy with a 10 % margin)
-//! holds them (every logged margin ≥ 0.09; the program's 0.1 is on the controller's predicted
-//! wrenches, the plant's damping moves them), recomputed here from the logged tool wrenches
+//! holds them (every logged margin ≥ 0.1, the plant's joint damping cancelled by the
+//! controller), recomputed here from the logged tool wrenches
 //! and object pose with the patch's closed-form cone; the summary's `force policy:` line; an
 //! infeasible margin falls back at every step and says so in a warning.
 
@@ -92,10 +92,10 @@ fn the_fixed_squeeze_loses_the_patches_and_the_friction_policy_holds_them_with_t
     let margins = recomputed(&log);
     assert_eq!(margins.len(), 401);
     let least = margins.iter().flatten().fold(f64::INFINITY, |a, &b| a.min(b));
-    // The program keeps the controller's predicted wrenches at margin 0.1; the plant's joint
-    // damping (in the URDF, not in the controller's law) moves the actual wrenches: the
-    // smallest margin of the run is 0.0952 (tilt, t ≈ 1.38 s), short of the 0.1 asked.
-    assert!(least >= 0.09, "smallest recomputed margin {least}");
+    // The program keeps the planned wrenches at margin 0.1, and the controller cancels the
+    // plant's joint damping (`compensate_damping`), so the plant's wrenches are the planned
+    // ones: 0.1 at every logged row, to the solver's tolerance (the log's f32 aside).
+    assert!(least >= 0.1 - 1e-6, "smallest recomputed margin {least}");
     // The log's own margins agree.
     for (i, arm) in ["arm1", "arm2"].iter().enumerate() {
         let g = &log.topics[&format!("/grasp/{arm}")];

@@ -541,7 +541,8 @@ fn force_policy(
 /// ValueError naming the argument for a bad one; DynamicsError if A* has rank < 6 at q0.
 ///
 /// Pickles with its model, choice of ν, gains, posture targets, references, schedule,
-/// integral state and ``last`` diagnostics: the copy continues bit for bit as the original.
+/// force policy (with its warm start), damping compensation, integral state and ``last``
+/// diagnostics: the copy continues bit for bit as the original.
 #[pyclass(module = "chaindyn")]
 pub struct DecoupledController {
     pub(crate) inner: ctl::DecoupledController,
@@ -823,13 +824,26 @@ scalar: [
                 d.set_item("reference_weight", reference_weight)?;
             }
         }
-        let load = match p.load {
-            ctl::LoadDistribution::Schedule => "schedule",
-            ctl::LoadDistribution::Capacity => "capacity",
-            ctl::LoadDistribution::Optimal => "optimal",
-        };
-        d.set_item("load", load)?;
+        d.set_item("load", load_name(p.load))?;
         Ok(d)
+    }
+
+    /// (N12,) the viscous joint damping the law cancels (N·m·s/rad, or N·s/m for a
+    /// prismatic joint), or None (the default): with it the torque is the law's plus D q̇,
+    /// so that on a plant whose joints have this damping (``Simulation(damping=...)``, by
+    /// default the URDF's ``<dynamics damping>``) the motion and the grasp loads are those the
+    /// law plans, as with an undamped plant: the force policy's margins then hold on the
+    /// plant as planned. Settable with None or an (N12,) array of finite values ≥ 0 (else
+    /// ValueError, and the compensation is unchanged).
+    #[getter]
+    fn damping_compensation<'py>(&self, py: Python<'py>) -> Option<Vec1<'py>> {
+        self.inner.damping_compensation().map(|d| out_vector(py, d))
+    }
+
+    #[setter]
+    fn set_damping_compensation(&mut self, damping: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let d = damping.filter(|d| !d.is_none()).map(|d| vector(d, "damping_compensation", self.n())).transpose()?;
+        self.inner.set_damping_compensation(d).map_err(|e| PyValueError::new_err(format!("damping_compensation: {e}")))
     }
 
     /// Forget the internal-wrench integral and the last call.
@@ -1130,7 +1144,30 @@ pub(crate) fn decoupled_state<'py>(py: Python<'py>, c: &ctl::DecoupledController
     d.set_item("integral", out_vector(py, integral.as_slice()))?;
     d.set_item("last_time", last_time)?;
     d.set_item("last", c.last.as_ref().map(|l| diagnostics_state(py, l)).transpose()?)?;
+    let p = c.force_policy();
+    let (internal, margin, objective, reference_weight) = match p.internal {
+        ctl::InternalForcePolicy::Fixed => ("fixed", None, None, None),
+        ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => ("friction", Some(margin), Some(objective.name()), Some(reference_weight)),
+    };
+    d.set_item("force_internal", internal)?;
+    d.set_item("force_margin", margin)?;
+    d.set_item("force_objective", objective)?;
+    d.set_item("force_reference_weight", reference_weight)?;
+    d.set_item("force_load", load_name(p.load))?;
+    let (eps, warm) = c.policy_state();
+    d.set_item("policy_eps", eps.map(|e| out_vector(py, e.as_slice())))?;
+    d.set_item("policy_warm_start", warm.to_vec())?;
+    d.set_item("damping_compensation", c.damping_compensation().map(|v| out_vector(py, v)))?;
     Ok(d)
+}
+
+/// The Python name of a load-distribution policy.
+fn load_name(l: ctl::LoadDistribution) -> &'static str {
+    match l {
+        ctl::LoadDistribution::Schedule => "schedule",
+        ctl::LoadDistribution::Capacity => "capacity",
+        ctl::LoadDistribution::Optimal => "optimal",
+    }
 }
 
 /// A decoupled controller from its state, through the constructor's checks (the selection
@@ -1161,6 +1198,18 @@ pub(crate) fn decoupled_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> 
     inner.set_integral_state(integral, last_time);
     let last = it("last")?;
     inner.last = if last.is_none() { None } else { Some(diagnostics_from_state(&last)?) };
+    let internal: String = pickle::get(&d, C, "force_internal")?;
+    let objective: Option<String> = pickle::get_opt(&d, C, "force_objective")?;
+    let load: String = pickle::get(&d, C, "force_load")?;
+    let policy = force_policy(inner.model(), &internal, pickle::get_opt(&d, C, "force_margin")?, objective.as_deref(), pickle::get_opt(&d, C, "force_reference_weight")?, &load)?;
+    inner.set_force_policy(policy).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let eps = it("policy_eps")?;
+    let eps = if eps.is_none() { None } else { Some(vec6(&eps, "policy_eps")?) };
+    let warm: Vec<usize> = pickle::get(&d, C, "policy_warm_start")?;
+    inner.set_policy_state(eps, &warm).map_err(|e| PyValueError::new_err(format!("{C} state: policy_warm_start: {e}")))?;
+    let damping = it("damping_compensation")?;
+    let damping = if damping.is_none() { None } else { Some(vector(&damping, "damping_compensation", n)?) };
+    inner.set_damping_compensation(damping).map_err(|e| PyValueError::new_err(format!("{C} state: damping_compensation: {e}")))?;
     Ok(DecoupledController { inner, q0, sources })
 }
 

@@ -13,7 +13,7 @@ use crate::closed_chain::reduction::reduce_after_terms;
 use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, object_terms};
 use crate::data::Data;
 use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArmModel, Reduction};
-use crate::error::ClosedChainError;
+use crate::error::{ClosedChainError, SimOptionsError};
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
 
@@ -120,11 +120,14 @@ pub struct DecoupledController {
     /// The `ε_d` (schedule's parametrisation) commanded at the last call of a non-default
     /// policy: the integral's `ε_d` at the next call.
     last_eps_e: Option<Vec6>,
+    /// The viscous joint damping the law cancels (N12; `None`: none).
+    damping: Option<Vec<f64>>,
 }
 
 impl Clone for DecoupledController {
-    /// The same controller (model, pseudovelocity choice, gains, references, posture targets and
-    /// integral state) with fresh workspaces.
+    /// The same controller (model, pseudovelocity choice, gains, references, posture targets,
+    /// force policy with its warm start, damping compensation and integral state) with fresh
+    /// workspaces.
     fn clone(&self) -> Self {
         let n = self.model.dof();
         Self {
@@ -154,8 +157,9 @@ impl Clone for DecoupledController {
             last: self.last.clone(),
             d_star: false,
             policy: self.policy,
-            policy_ws: PolicyWorkspace::new(&self.model),
+            policy_ws: self.policy_ws.clone(),
             last_eps_e: self.last_eps_e,
+            damping: self.damping.clone(),
         }
     }
 }
@@ -201,6 +205,7 @@ impl DecoupledController {
             policy: ForcePolicy::for_model(&model, InternalForcePolicy::Fixed, LoadDistribution::Schedule),
             policy_ws: PolicyWorkspace::new(&model),
             last_eps_e: None,
+            damping: None,
             model,
         })
     }
@@ -261,6 +266,41 @@ impl DecoupledController {
         self.policy = policy;
         self.policy_ws.qp.cold();
         Ok(())
+    }
+
+    /// The viscous joint damping the law cancels ([`Self::set_damping_compensation`]).
+    pub fn damping_compensation(&self) -> Option<&[f64]> {
+        self.damping.as_deref()
+    }
+
+    /// Cancel a viscous joint damping `D` (N·m·s/rad or N·s/m, one value per joint, N12, each
+    /// finite and ≥ 0): the law adds `D q̇` to its torque. A plant whose joints have this
+    /// damping ([`crate::sim::SimOptions::damping`]; by default the URDF's) then moves, and
+    /// its grasps are loaded, as an undamped plant under the law without it: with a perfect
+    /// model the motion is decoupled and the internal wrench and the force policy's margins
+    /// are those planned. `None` (the default) is the law of eqs. (22)–(23) as written, which
+    /// leaves the damping to the feedback. The error leaves the compensation unchanged.
+    pub fn set_damping_compensation(&mut self, damping: Option<Vec<f64>>) -> Result<(), SimOptionsError> {
+        if let Some(d) = &damping {
+            let n = self.model.dof();
+            if d.len() != n {
+                return Err(SimOptionsError::DampingLength { expected: n, got: d.len() });
+            }
+            if let Some((joint, &value)) = d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+                return Err(SimOptionsError::Damping { joint, value });
+            }
+        }
+        self.damping = damping;
+        Ok(())
+    }
+
+    /// `τ += D q̇` with the compensated damping, if any.
+    fn add_damping(damping: &Option<Vec<f64>>, qd: &[f64], tau: &mut DVector<f64>) {
+        if let Some(d) = damping {
+            for ((x, d), v) in tau.iter_mut().zip(d).zip(qd) {
+                *x += d * v;
+            }
+        }
     }
 
     /// The terms and the factored reduction at `(q, q̇)` (no `T⁻¹`).
@@ -384,7 +424,7 @@ impl DecoupledController {
         let c = self.model.c();
         let eps_measured = measured.map(|f| self.data.l[1] * f[1] * c[0] - self.data.l[0] * f[0] * c[1]);
         if !self.policy.is_default() {
-            return self.policy_law(t, c1, reference, pose_error, eps_desired, eps_measured);
+            return self.policy_law(t, qd, c1, reference, pose_error, eps_desired, eps_measured);
         }
         if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
             self.integral += (eps_desired - em) * (t - t0);
@@ -401,6 +441,7 @@ impl DecoupledController {
         }
         self.solve_t();
         Self::law(&self.model, &self.data, &self.t_sol, true, &tau1s, &mut self.tau);
+        Self::add_damping(&self.damping, qd, &mut self.tau);
         self.last = Some(Diagnostics {
             time: t,
             c1,
@@ -420,7 +461,8 @@ impl DecoupledController {
     /// `Y = Λ (J'₁ q̈₁ + β₁) + h_c` and the torque with `τ₁ˢ = 0`; the policy chooses `τ₁ˢ`
     /// (docs/theory.md §10). The integral uses the `ε_d` commanded at the previous call, the
     /// one the measured wrenches answer.
-    fn policy_law(&mut self, t: f64, c1: f64, reference: PoseSample, pose_error: Vec6, eps_ref: Vec6, eps_measured: Option<Vec6>) -> Result<&DVector<f64>, ClosedChainError> {
+    #[allow(clippy::too_many_arguments)]
+    fn policy_law(&mut self, t: f64, qd: &[f64], c1: f64, reference: PoseSample, pose_error: Vec6, eps_ref: Vec6, eps_measured: Option<Vec6>) -> Result<&DVector<f64>, ClosedChainError> {
         let n = self.model.dof();
         if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
             let ed = self.last_eps_e.unwrap_or(eps_ref);
@@ -435,6 +477,8 @@ impl DecoupledController {
         }
         self.solve_t();
         Self::law(&self.model, &self.data, &self.t_sol, true, &Vec6::zeros(), &mut self.tau);
+        // The damping compensation is part of the torque the program's effort limits see.
+        Self::add_damping(&self.damping, qd, &mut self.tau);
         let n1 = self.model.arm(0).dof();
         let mut v = self.data.beta[0];
         for k in 0..n1 {

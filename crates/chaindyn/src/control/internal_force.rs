@@ -329,6 +329,7 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
         out
     };
     let qp = &mut ws.qp;
+    // invariant: nv is 6 or 7, below MAX_VARS (8).
     qp.reset(nv).expect("6 or 7 variables");
     // φ₁ = −E x + (c1e Y − e0), φ₂ = E x + ((1 − c1e) Y + e0).
     let k = [y * inp.c1e - e0, y * (1.0 - inp.c1e) + e0];
@@ -359,6 +360,8 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
             for v in 0..nv {
                 row[v] = sigma[i] * ex[v];
             }
+            // invariant: the workspace holds max_rows(n) = 2·MAX_ROWS + 2n + 2 rows, the most a
+            // program pushes (two contacts' rows, two per joint, two for c₁).
             qp.push_row(&row[..nv], b - coef.dot(&k[i])).expect("rows fit");
         }
     }
@@ -372,11 +375,13 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
         let tj = inp.tau_base[j] + aj.dot(&e0);
         let lim = ws.effort[j];
         if lim.is_finite() {
+            // invariant: within max_rows(n), as above.
             qp.push_row(&v[..nv], lim - tj).expect("rows fit");
             let mut neg = [0.0; MAX_VARS];
             for c in 0..nv {
                 neg[c] = -v[c];
             }
+            // invariant: within max_rows(n), as above.
             qp.push_row(&neg[..nv], lim + tj).expect("rows fit");
         }
         if objective == ForceObjective::Torque {
@@ -392,8 +397,10 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
     if nv == 7 {
         let mut up = [0.0; 7];
         up[6] = 1.0;
+        // invariant: within max_rows(n), as above (the two c₁ rows).
         qp.push_row(&up, 1.0).expect("rows fit");
         up[6] = -1.0;
+        // invariant: within max_rows(n), as above.
         qp.push_row(&up, 0.0).expect("rows fit");
     }
     let delta = match objective {

@@ -88,6 +88,15 @@ pub enum QpSizeError {
         /// [`MAX_VARS`] − 1.
         max: usize,
     },
+    /// A warm start of more than [`MAX_VARS`] rows, a repeated row or a row past the
+    /// workspace's capacity.
+    #[error("a warm start holds at most {max} distinct rows of the workspace, got {len}")]
+    WarmStart {
+        /// Rows given.
+        len: usize,
+        /// [`MAX_VARS`].
+        max: usize,
+    },
 }
 
 type Vn = [f64; MAX_VARS];
@@ -228,6 +237,19 @@ impl Qp {
     /// Dual iterations (additions and deletions) of the last solve.
     pub fn iterations(&self) -> usize {
         self.iterations
+    }
+    /// Set the warm start to `rows`, as [`Self::active`] returned them (a saved run's): the
+    /// next solve tries them first, as it would after the solve that ended with them. At most
+    /// [`MAX_VARS`] distinct rows, each below the workspace's capacity; else
+    /// [`QpSizeError::WarmStart`], and the warm start is unchanged.
+    pub fn set_warm_start(&mut self, rows: &[usize]) -> Result<(), QpSizeError> {
+        let bad = rows.len() > MAX_VARS || rows.iter().any(|&i| i > self.max_rows) || rows.iter().enumerate().any(|(k, i)| rows[..k].contains(i));
+        if bad {
+            return Err(QpSizeError::WarmStart { len: rows.len(), max: MAX_VARS });
+        }
+        self.active[..rows.len()].copy_from_slice(rows);
+        self.n_active = rows.len();
+        Ok(())
     }
     /// Forget the warm start.
     pub fn cold(&mut self) {

@@ -5,6 +5,7 @@
 use super::{DecoupledController, MotionReduction};
 use crate::closed_chain::{reduce, BChoice, DualArmModel};
 use crate::error::ClosedChainError;
+use crate::control::qp::QpSizeError;
 use crate::spatial::Vec6;
 
 impl DecoupledController {
@@ -19,6 +20,22 @@ impl DecoupledController {
     pub fn set_integral_state(&mut self, integral: Vec6, last_time: Option<f64>) {
         self.integral = integral;
         self.last_time = last_time;
+    }
+
+    /// The force policy's run state: the `ε_d` it commanded at the last call (the integral's
+    /// `ε_d` at the next; `None` before the first call with a non-default policy) and its
+    /// program's warm start (the rows active at the last solve's end, in order).
+    pub fn policy_state(&self) -> (Option<Vec6>, &[usize]) {
+        (self.last_eps_e, self.policy_ws.qp.active())
+    }
+
+    /// Set the run state read by [`Self::policy_state`] (after [`Self::set_force_policy`], which
+    /// forgets the warm start). A warm start that no program of this policy could have ended
+    /// with is [`QpSizeError::WarmStart`], and nothing is changed.
+    pub fn set_policy_state(&mut self, eps: Option<Vec6>, warm_start: &[usize]) -> Result<(), QpSizeError> {
+        self.policy_ws.qp.set_warm_start(warm_start)?;
+        self.last_eps_e = eps;
+        Ok(())
     }
 
     /// [`Self::new`] with the joints that complete ν given (as [`Self::selection`] returns them)
