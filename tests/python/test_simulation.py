@@ -69,7 +69,7 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
     for name, shape in shapes.items():
         a = getattr(rec, name)
         assert isinstance(a, np.ndarray) and a.shape == shape, (name, a.shape)
-        assert a.dtype == {"saturated": np.int64, "limits": np.uint8, "grasp_binding": np.uint8}.get(name, np.float64), (name, a.dtype)
+        assert a.dtype == {"saturated": np.int64, "limits": np.uint8, "grasp_binding": np.uint8, "force_policy": np.uint8}.get(name, np.float64), (name, a.dtype)
         assert channels[name] is a
         # Rigid grasps have no margin (+inf) and nothing binds (0).
         assert np.all(np.isfinite(a)) if name != "grasp_margin" else np.all(a == np.inf), name
