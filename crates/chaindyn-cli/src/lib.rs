@@ -648,6 +648,8 @@ pub(crate) struct DualRun {
     t_end: f64,
     /// The arms' names.
     names: [String; 2],
+    /// Rows per force-policy code (fixed, solved, fallback).
+    policy_rows: [usize; 3],
 }
 
 /// What stopped a run that did not finish.
@@ -761,7 +763,7 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
         warnings.push(format!("force policy: the program was infeasible at {} of {} steps (least-violating ε used)", policy_rows[2], summary.steps));
     }
     let report = Report { lines, warnings, failures: summary.failures(&built.checks, &names) };
-    Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone() })
+    Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone(), policy_rows })
 }
 
 /// The summary block of a contact run.

@@ -439,3 +439,23 @@ fn a_lost_grasp_is_a_row_with_its_slip_figures_or_the_slip_status() {
     assert_eq!(text(&rows[1][col(&plan, "status")]), "slip");
     assert_eq!(float(&rows[1][col(&plan, "steps")]), 1.0, "{:?}", rows[1]);
 }
+
+#[test]
+fn the_force_policy_counts_are_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    // The friction policy's margin swept: 0.1 is solved at every row, 0.99 falls back at every
+    // row (examples/lift_patch_friction.toml, as the CLI's policy test runs it).
+    let spec = file(
+        dir.path(),
+        "margins.toml",
+        &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 0.05\n\n[[axis]]\nkey = \"internal_force.margin\"\nvalues = [0.1, 0.99]\n", examples().join("lift_patch_friction.toml").display()),
+    );
+    let plan = SweepPlan::from_file(&spec).unwrap();
+    let out = dir.path().join("s");
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    assert_eq!(done.counts.ok, 2);
+    let rows = results(&out, &plan);
+    let cells = |r: usize| (float(&rows[r][col(&plan, "force_policy_solved_steps")]), float(&rows[r][col(&plan, "force_policy_fallback_steps")]));
+    assert_eq!(cells(0), (51.0, 0.0));
+    assert_eq!(cells(1), (0.0, 51.0));
+}

@@ -257,7 +257,7 @@ impl SweepPlan {
                     (Outcome::Failed(e), Stop::Slip) => ("slip", e.clone()),
                     (Outcome::Failed(e), Stop::Failed) => ("failed", e.clone()),
                 };
-                row.extend(summary_cells(&run.summary, &run.names, run.report.failures.len(), run.t_end / wall.max(1e-9)));
+                row.extend(summary_cells(&run.summary, &run.names, run.policy_rows, run.report.failures.len(), run.t_end / wall.max(1e-9)));
                 status
             }
         };
@@ -290,7 +290,7 @@ fn empty_summary() -> Vec<Cell> {
 
 /// The summary cells of a run, in the order of [`table::SUMMARY_COLUMNS`]: NaN for the
 /// figures of a run without a recorded row.
-fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks_failed: usize, real_time: f64) -> Vec<Cell> {
+fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 3], checks_failed: usize, real_time: f64) -> Vec<Cell> {
     if s.steps == 0 {
         return empty_summary();
     }
@@ -333,6 +333,8 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks_fail
         f(s.grasps[1].min_margin),
         n(s.grasps[1].slip_steps),
         f(s.grasps[1].first_slip_s.unwrap_or(f64::NAN)),
+        n(policy_rows[1]),
+        n(policy_rows[2]),
         n(checks_failed),
         f(real_time),
     ]

@@ -92,6 +92,8 @@ pub const SUMMARY_COLUMNS: &[(&str, Kind)] = &[
     ("grasp2_min_margin", Kind::Float),
     ("grasp2_slip_steps", Kind::Int),
     ("grasp2_first_slip_s", Kind::Float),
+    ("force_policy_solved_steps", Kind::Int),
+    ("force_policy_fallback_steps", Kind::Int),
     ("checks_failed", Kind::Int),
     ("real_time_factor", Kind::Float),
 ];
