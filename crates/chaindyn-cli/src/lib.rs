@@ -113,7 +113,7 @@ pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
 
 /// What a path that is not a regular file is, for errors: "a directory", "a FIFO (named
 /// pipe)", … (the core's [`chaindyn::model::special_kind`]).
-fn kind_of(ft: &std::fs::FileType) -> &'static str {
+pub(crate) fn kind_of(ft: &std::fs::FileType) -> &'static str {
     chaindyn::model::special_kind(*ft).map(chaindyn::error::FileKind::noun).unwrap_or("a regular file")
 }
 
@@ -159,6 +159,11 @@ pub fn check_output(out: &Path, tmp: &Path, inputs: &[PathBuf], inputs_are: &str
     }
     // The same file by device and inode (any path, symbolic or hard link), or by canonical path.
     let inputs: Vec<(std::fs::Metadata, Option<PathBuf>)> = inputs.iter().filter_map(|p| Some((std::fs::metadata(p).ok()?, std::fs::canonicalize(p).ok()))).collect();
+    // The temporary log is created in place: a symbolic link there would have its target
+    // overwritten (and then be moved onto `out`).
+    if std::fs::symlink_metadata(tmp).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(format!("the temporary log '{}' is a symbolic link; remove it or choose another output", tmp.display()));
+    }
     for (path, what) in [(out, "--out"), (tmp, "the temporary log")] {
         let Ok(meta) = std::fs::metadata(path) else { continue };
         if !meta.is_file() {

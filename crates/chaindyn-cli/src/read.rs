@@ -1,6 +1,6 @@
 //! Reading a chaindyn MCAP log back as numeric columns (for `chaindyn.read_log` in Python).
 
-use mcap::read::{ChunkFlattener, Options};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::records::{MessageHeader, Metadata, Record};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -80,6 +80,52 @@ pub struct Scan {
     pub truncated: Option<String>,
 }
 
+/// The records of an MCAP file front to back, chunks unpacked (as mcap's `ChunkFlattener`), with
+/// two guards for a damaged file: no record may claim more than [`record_limit`] bytes (a
+/// flipped length would otherwise ask for exabytes), and a chunk's CRC is checked before any of
+/// its records is read (a damaged chunk is where the readable file ends, not a source of
+/// garbage messages).
+struct Records<'a> {
+    buf: &'a [u8],
+    reader: LinearReader,
+}
+
+/// The most bytes one record of a file of `len` bytes may take once decompressed: 64 times the
+/// file (zstd rarely does better than 10 on a log), at least 64 MiB and at most 4 GiB.
+fn record_limit(len: usize) -> usize {
+    len.saturating_mul(64).clamp(64 << 20, 4 << 30)
+}
+
+impl<'a> Records<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        let options = LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_record_length_limit(record_limit(bytes.len()))
+            .with_prevalidate_chunk_crcs(true);
+        Records { buf: bytes, reader: LinearReader::new_with_options(options) }
+    }
+}
+
+impl Iterator for Records<'_> {
+    type Item = mcap::McapResult<Record<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let len = need.min(self.buf.len());
+                    self.reader.insert(len).copy_from_slice(&self.buf[..len]);
+                    self.reader.notify_read(len);
+                    self.buf = &self.buf[len..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => return Some(mcap::parse_record(opcode, data).map(Record::into_owned)),
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
+    }
+}
+
 /// Read the records of the MCAP file `bytes` front to back, without its summary or footer,
 /// calling `message` for each message (with its channel's topic and the channel's schema
 /// name). Stops at the end of the data section, or at the first record that is cut off or
@@ -89,9 +135,8 @@ pub fn scan(bytes: &[u8], path: &Path, mut message: impl FnMut(&Scan, &MessageHe
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(format!("'{}' is not an MCAP file (no MCAP magic at its start)", path.display()));
     }
-    let reader = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into()).map_err(|e| format!("'{}' is not a valid MCAP file: {e}", path.display()))?;
     let mut complete = false;
-    for record in reader {
+    for record in Records::new(bytes) {
         let record = match record {
             Ok(r) => r,
             Err(e) => {
@@ -129,11 +174,21 @@ pub fn scan(bytes: &[u8], path: &Path, mut message: impl FnMut(&Scan, &MessageHe
     Ok(out)
 }
 
+/// The bytes of the log file `path`: a regular file (a device, a FIFO or a folder is refused
+/// by name before anything is read from it).
+fn log_bytes(path: &Path) -> Result<Vec<u8>, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!("'{}' is {}, not a log file", path.display(), crate::kind_of(&meta.file_type())));
+    }
+    std::fs::read(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))
+}
+
 /// Read every message of a log into columns. Fields whose width changes between messages
 /// keep their first width and skip the rest. An unfinished log (a `.partial` left by a killed
 /// run) is read up to its last complete chunk, with `recovered` saying so.
 pub fn read_log(path: &Path) -> Result<Log, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
+    let bytes = log_bytes(path)?;
     let mut log = Log::default();
     let scan = scan(&bytes, path, |scan, header, data| {
         // invariant: `scan` calls back only for messages whose channel it has read.
@@ -174,7 +229,7 @@ pub struct Recovered {
 /// does — as a finished, indexed MCAP file at `out`: its schemas, channels, metadata and
 /// every message that could be read.
 pub fn recover(input: &Path, out: &Path) -> Result<Recovered, String> {
-    let bytes = std::fs::read(input).map_err(|e| format!("cannot read '{}': {e}", input.display()))?;
+    let bytes = log_bytes(input)?;
     // Schemas, channels and metadata first (the data section of a chaindyn log starts with
     // them), then the messages in file order.
     let head = scan(&bytes, input, |_, _, _| Ok(()))?;

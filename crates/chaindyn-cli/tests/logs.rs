@@ -348,14 +348,127 @@ fn peak_kb(dir: &Path, duration: f64) -> u64 {
     peak
 }
 
-/// The CLI keeps no full record: 200 s at 100 Hz (20,000 rows, about 15 MB as a record) peaks
-/// at the memory of a 20 s run.
+/// The CLI keeps no full record: 400 s at 100 Hz (40,000 rows, about 30 MB as a record) peaks
+/// a little above a 20 s run, by the log's chunk index only (about 1.2 KB per chunk, a chunk
+/// per 0.25 s of simulated time: README, "Logs that survive").
 #[cfg(target_os = "linux")]
 #[test]
-fn memory_does_not_grow_with_the_duration() {
+fn memory_grows_only_by_the_chunk_index() {
     let dir = tempfile::tempdir().unwrap();
     let short = peak_kb(dir.path(), 20.0);
-    let long = peak_kb(dir.path(), 200.0);
+    let long = peak_kb(dir.path(), 400.0);
     assert!(short > 0 && long > 0);
-    assert!(long < short + 6 * 1024, "peak {long} kB for 200 s against {short} kB for 20 s");
+    let per_second = (long.saturating_sub(short)) as f64 / 380.0;
+    println!("peak {short} kB for 20 s, {long} kB for 400 s: {per_second:.2} kB per simulated second");
+    assert!(per_second <= 8.0, "peak {long} kB for 400 s against {short} kB for 20 s: {per_second:.2} kB/s");
+}
+
+/// SplitMix64: a fixed stream of pseudo-random numbers for the damaged-log cases.
+struct Mix(u64);
+
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// A damaged log (bytes flipped, overwritten or cut anywhere, as a failing disk or a copy gone
+/// wrong leaves it) is read up to the damage or refused in one line: `read_log` and `recover`
+/// never panic, abort on a huge allocation or hang; what `recover` writes is a finished file
+/// with the messages `read_log` saw. (A flipped chunk length once asked for 3.7e18 bytes.)
+#[test]
+fn damaged_logs_are_read_up_to_the_damage_and_recovered_never_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("short.toml");
+    let text = DEFAULT_SCENARIO.replacen("duration = 4.0", "duration = 1.0", 1);
+    assert_ne!(text, DEFAULT_SCENARIO);
+    std::fs::write(&scenario, text).unwrap();
+    let good = dir.path().join("good.mcap");
+    let o = run(&["simulate", s(&scenario), "--out", s(&good), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&good).unwrap();
+    let whole = read_log(&good).unwrap();
+    let total: usize = whole.topics.values().map(|c| c["log_time"].data.len()).sum();
+    let mut rng = Mix(0x5EED);
+    let cases = std::env::var("CHAINDYN_DAMAGED_LOG_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300usize);
+    let (mut read, mut refused, mut shorter) = (0, 0, 0);
+    for case in 0..cases {
+        let mut b = bytes.clone();
+        match case % 4 {
+            // One to three flipped bytes.
+            0 | 1 => {
+                for _ in 0..1 + rng.below(3) {
+                    let i = rng.below(b.len());
+                    b[i] ^= 1 << rng.below(8);
+                }
+            }
+            // A run of bytes overwritten with 0xFF (a length field made huge).
+            2 => {
+                let i = rng.below(b.len() - 8);
+                b[i..i + 8].fill(0xFF);
+            }
+            // Cut anywhere, then one byte flipped.
+            _ => {
+                b.truncate(1 + rng.below(b.len() - 1));
+                let i = rng.below(b.len());
+                b[i] ^= 0x80;
+            }
+        }
+        let damaged = dir.path().join("damaged.mcap.partial");
+        std::fs::write(&damaged, &b).unwrap();
+        match read_log(&damaged) {
+            Ok(log) => {
+                read += 1;
+                let n: usize = log.topics.values().map(|c| c["log_time"].data.len()).sum();
+                if n < total {
+                    shorter += 1;
+                }
+                let fixed = dir.path().join("fixed.mcap");
+                let _ = std::fs::remove_file(&fixed);
+                match chaindyn_cli::read::recover(&damaged, &fixed) {
+                    Ok(done) => {
+                        let again = read_log(&fixed).unwrap_or_else(|e| panic!("case {case}: the recovered file does not read: {e}"));
+                        assert_eq!(again.recovered, None, "case {case}: the recovered file is not finished");
+                        assert_eq!(done.messages, n, "case {case}");
+                    }
+                    Err(e) => assert!(!e.contains('\n'), "case {case}: {e}"),
+                }
+            }
+            Err(e) => {
+                refused += 1;
+                assert!(!e.contains('\n'), "case {case}: {e}");
+            }
+        }
+    }
+    println!("damaged logs: {cases} cases, {read} read ({shorter} short of the whole log), {refused} refused");
+    assert!(read > cases / 4 && shorter > 0, "{read} read, {shorter} shorter, {refused} refused");
+}
+
+#[test]
+fn read_log_refuses_special_files_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for (path, kind) in [(Path::new("/dev/zero"), "character device"), (dir.path(), "directory")] {
+        let e = read_log(path).unwrap_err();
+        assert!(e.contains(kind) && e.contains("not a log file") && !e.contains('\n'), "{e}");
+    }
+}
+
+#[test]
+fn a_symbolic_link_in_place_of_the_temporary_log_is_refused_and_its_target_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let precious = dir.path().join("precious.txt");
+    std::fs::write(&precious, "keep me").unwrap();
+    let out = dir.path().join("victim.mcap");
+    std::os::unix::fs::symlink(&precious, dir.path().join("victim.mcap.partial")).unwrap();
+    let o = run(&["simulate", "--out", s(&out), "--quiet"]);
+    one_line_error(&o, &["victim.mcap.partial", "symbolic link"]);
+    assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
+    assert!(!out.exists());
 }
