@@ -12,6 +12,8 @@ the same examples; no example database is written).
 
 The budget (examples per property) keeps the file to about half a minute."""
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -21,7 +23,10 @@ from hypothesis.extra import numpy as hnp
 import chaindyn
 import twopandas
 
-SETTINGS = settings(derandomize=True, database=None, deadline=None, max_examples=300,
+# The suite tries 300 examples per property, the same ones every run;
+# CHAINDYN_HYPOTHESIS_EXAMPLES=3000 runs a longer sequence.
+_EXAMPLES = int(os.environ.get("CHAINDYN_HYPOTHESIS_EXAMPLES", "300"))
+SETTINGS = settings(derandomize=True, database=None, deadline=None, max_examples=_EXAMPLES,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 N = 7
 

@@ -1,8 +1,9 @@
 """Source rules that keep input from reaching a panic.
 
-Every `.unwrap()` / `.expect(` left in library code (outside `#[cfg(test)]` modules and
-comments) must state the invariant that makes it unreachable from input, in a comment starting
-with `invariant:` on the same line or one of the two lines above it. Run this file as a script
+Every `.unwrap()` / `.expect(` / `panic!` / `unreachable!` / `todo!` / `unimplemented!` left in
+library code (outside `#[cfg(test)]` items and comments) must state the invariant that makes it
+unreachable from input, in a comment starting with `invariant:` on the same line or one of the
+two lines above it. Run this file as a script
 to list the remaining sites with their invariants.
 """
 
@@ -14,7 +15,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CRATES = ROOT / "crates"
-PATTERN = re.compile(r"\.unwrap\(\)|\.expect\(|\.unwrap_unchecked\(")
+PATTERN = re.compile(r"\.unwrap\(\)|\.expect\(|\.unwrap_unchecked\(|\b(panic|unreachable|todo|unimplemented)!\(")
 
 
 def library_sources() -> list[Path]:
@@ -25,9 +26,13 @@ def sites(path: Path) -> list[tuple[int, str, str | None]]:
     """(line number, line, invariant or None) of every unwrap/expect outside tests and comments."""
     out = []
     lines = path.read_text(encoding="utf-8").splitlines()
+    skip_to = -1
     for i, line in enumerate(lines):
-        if line.startswith("#[cfg(test)]"):
-            break  # test modules sit at the end of a file
+        if i <= skip_to:
+            continue
+        if line.lstrip().startswith("#[cfg(test)]"):
+            skip_to = end_of_item(lines, i + 1)  # the test item (a module, a function) only
+            continue
         code = line.split("//", 1)[0]
         if not PATTERN.search(code):
             continue
@@ -39,6 +44,27 @@ def sites(path: Path) -> list[tuple[int, str, str | None]]:
                 break
         out.append((i + 1, line.strip(), invariant))
     return out
+
+
+def end_of_item(lines: list[str], start: int) -> int:
+    """The index of the line that closes the braced item starting at `start` (or its last line
+    when the item has no braces, e.g. `mod tests;`)."""
+    depth, opened = 0, False
+    for j in range(start, len(lines)):
+        code = lines[j].split("//", 1)[0]
+        depth += code.count("{") - code.count("}")
+        opened = opened or "{" in code
+        if (opened and depth <= 0) or (not opened and code.rstrip().endswith(";")):
+            return j
+    return len(lines) - 1
+
+
+def test_a_test_item_in_the_middle_of_a_file_is_skipped_and_code_after_it_checked(tmp_path):
+    src = tmp_path / "x.rs"
+    src.write_text("fn a() { x.unwrap(); }\n#[cfg(test)]\nmod tests {\n    fn t() { y.unwrap(); }\n}\n"
+                   "fn b() {\n    panic!(\"no\");\n}\n// invariant: checked\nfn c() { z.expect(\"ok\"); }\n")
+    found = [(n, inv) for n, _, inv in sites(src)]
+    assert found == [(1, None), (7, None), (10, "checked")]
 
 
 def test_sources_are_found():

@@ -153,6 +153,8 @@ pub fn current_threads() -> usize {
 #[track_caller]
 fn rows_of(what: &str, width: usize, len: usize) -> usize {
     if width == 0 || len % width != 0 {
+        // invariant: whole rows are a documented precondition of the batch functions; the
+        // bindings pass arrays of shape (B, n).
         panic!("{what}: expected whole rows of {width} values, got {len} values");
     }
     len / width
@@ -162,6 +164,7 @@ fn rows_of(what: &str, width: usize, len: usize) -> usize {
 #[track_caller]
 fn check_rows(what: &str, rows: usize, width: usize, len: usize) {
     if len != rows * width {
+        // invariant: as in `rows_of` (the bindings check the shapes first).
         panic!("{what}: expected {rows} rows of {width} values ({} values), got {len}", rows * width);
     }
 }

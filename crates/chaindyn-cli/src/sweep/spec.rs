@@ -381,6 +381,7 @@ fn axis(a: &AxisFile, index: usize, seed: Option<u64>) -> Result<Axis, String> {
         }
         draws(&|g| mean + std * g.normal())?
     } else {
+        // invariant: the axis was checked above to give exactly one of the four.
         unreachable!("one of the four is given")
     };
     let kind_of = |v: &Value| match v {

@@ -20,6 +20,8 @@ pub use rnea::{gravity_torques, nonlinear_effects, rnea};
 #[inline]
 pub(crate) fn check_len(what: &str, expected: usize, got: usize) {
     if expected != got {
+        // invariant: a length is a documented precondition of the Rust functions (a caller's
+        // bug, as in nalgebra); the bindings and the CLI check every length before calling.
         panic!("{what}: expected length {expected}, got {got}");
     }
 }
