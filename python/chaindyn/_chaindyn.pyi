@@ -277,7 +277,8 @@ class Arm:
         ``forward_dynamics(q[b], qd[b], tau[b])``. Runs over ``threads`` threads (None: every
         core) with the GIL released. Raises ValueError for a bad shape or a non-finite entry
         (naming its row), DynamicsError naming the first row whose mass matrix is singular
-        (message ``row b: ...``, attribute ``.row``)."""
+        (message ``row b: ...``, attribute ``.row``), MemoryError (naming what and the bytes)
+        if the copy of an input or the output cannot be allocated."""
     def rnea_batch(self, q: _Vec, qd: _Vec, qdd: _Vec, threads: _Threads = None) -> _F64:
         """Inverse dynamics of B states: q, qd, qdd (B, n) → τ (B, n); row b is exactly
         ``rnea(q[b], qd[b], qdd[b])``. Threads and errors as for ``forward_dynamics_batch``."""
@@ -540,7 +541,8 @@ class DualArm:
         Y, f1, f2 are (B, 6); row b is exactly ``forward_dynamics(q[b], qd[b], tau[b])``. Runs
         over ``threads`` threads (None: every core) with the GIL released. Raises ValueError
         for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
-        failing row (message ``row b: ...``, attribute ``.row``)."""
+        failing row (message ``row b: ...``, attribute ``.row``), MemoryError (naming what and
+        the bytes) if the copy of an input or an output cannot be allocated."""
     def reduction(
         self,
         q: _Vec,
@@ -1075,7 +1077,9 @@ class Simulation:
         discarded. Refused before any step: ValueError for a duration that is not finite or
         is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
         record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
-        — pass ``record_every`` to the constructor or run in shorter pieces."""
+        — pass ``record_every`` to the constructor or run in shorter pieces. After the run,
+        MemoryError (naming the channel and the bytes) if numpy cannot allocate the returned
+        record's arrays; the simulation has then advanced and keeps its record."""
     def run_batch(self, q0: _Vec, duration: float, qd0: Optional[_Vec] = None, threads: _Threads = None) -> Dict[str, np.ndarray]:
         """B copies of this simulation started from q0 (B, N12) (and qd0 (B, N12), default
         zeros; projected onto the closed chain like ``q0``), run for ``duration`` seconds in

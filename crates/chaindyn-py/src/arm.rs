@@ -2,7 +2,7 @@
 //! (the core `Data`).
 
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
-use crate::convert::{batch_args, out_pose, out_vector, pose, vector, vector_into, Mat2, Vec1};
+use crate::convert::{batch_args, out_pose, out_vector, pose, try_zeros, vector, vector_into, Mat2, Vec1};
 use crate::errors::{batch, guard, guard_ok, IntoPyErr};
 use crate::pickle::{self, ArmSource};
 use chaindyn::algorithms as alg;
@@ -154,7 +154,7 @@ impl Arm {
     ) -> PyResult<Bound<'py, PyArray<f64, D::Dim>>> {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let (threads, b, args) = batch_args(threads, args, model.dof())?;
-        let mut out = vec![0.0; b * width];
+        let mut out = try_zeros(b, width, &format!("{name}: cannot allocate the output of {b} rows"))?;
         batch(py, threads, || f(&model, &args, &mut out))?;
         checked_rows(py, name, out, b, shape(b))
     }
@@ -394,7 +394,8 @@ impl Arm {
     /// ``forward_dynamics(q[b], qd[b], tau[b])``. Runs over ``threads`` threads (None: every
     /// core) with the GIL released. Raises ValueError for a bad shape or a non-finite entry
     /// (naming its row), DynamicsError naming the first row whose mass matrix is singular
-    /// (message ``row b: ...``, attribute ``.row``).
+    /// (message ``row b: ...``, attribute ``.row``), MemoryError (naming what and the bytes)
+    /// if the copy of an input or the output cannot be allocated.
     #[pyo3(signature = (q, qd, tau, threads=None))]
     fn forward_dynamics_batch<'py>(
         slf: &Bound<'py, Self>,

@@ -179,16 +179,16 @@ fn copy_float64_array(obj: &Bound<'_, PyAny>, out: &mut [f64]) -> Option<bool> {
 /// `dims.iter().product()` contiguous values, which the caller must all write before the
 /// array is handed to Python code.
 ///
-/// Panics (as numpy's own constructors in `numpy` do) only if numpy cannot allocate it.
-fn new_float64<'py>(py: Python<'py>, dims: &mut [npy_intp]) -> (Bound<'py, PyAny>, *mut f64) {
+/// If numpy cannot allocate it, the exception numpy set (a `MemoryError`) is returned.
+fn new_float64<'py>(py: Python<'py>, dims: &mut [npy_intp]) -> PyResult<(Bound<'py, PyAny>, *mut f64)> {
     let np = numpy_cache(py);
     let descr = np.float64.as_ptr() as *mut PyArray_Descr;
     // SAFETY: numpy's `PyArray_NewFromDescr` with the cached `numpy.ndarray` type object, the
     // cached float64 descriptor, `dims.len()` dimensions read from `dims` (numpy copies them),
     // no strides, data or flags (a fresh C-ordered array that owns its data) and no base object.
     // It steals a reference to the descriptor (also on failure), hence the `Py_INCREF`: the
-    // cache keeps its own. The result is a new reference or NULL with an exception set, for
-    // which `from_owned_ptr` panics.
+    // cache keeps its own. The result is a new reference or NULL with an exception set, which
+    // `from_owned_ptr_or_err` returns as the error.
     unsafe {
         pyo3::ffi::Py_INCREF(descr as *mut pyo3::ffi::PyObject);
         let ptr = PY_ARRAY_API.PyArray_NewFromDescr(
@@ -202,10 +202,112 @@ fn new_float64<'py>(py: Python<'py>, dims: &mut [npy_intp]) -> (Bound<'py, PyAny
             0,
             std::ptr::null_mut(),
         );
-        let out = Bound::from_owned_ptr(py, ptr);
+        let out = Bound::from_owned_ptr_or_err(py, ptr)?;
         let data = (*(ptr as *const PyArrayObject)).fields.data as *mut f64;
-        (out, data)
+        Ok((out, data))
     }
+}
+
+// --- allocations sized by the caller's input ---------------------------------------------
+
+/// The `MemoryError` of an allocation of `bytes` bytes that failed (or whose size does not
+/// fit in memory at all): `what` says what could not be allocated, and the bytes follow it,
+/// e.g. `mass_matrix: cannot allocate the output of 2000000 rows (7.8e8 bytes)`.
+pub fn alloc_error(what: &str, bytes: f64) -> PyErr {
+    pyo3::exceptions::PyMemoryError::new_err(format!("{what} ({bytes:.1e} bytes)"))
+}
+
+/// The size in bytes of `count` values of `T` (as a float, for messages; never overflows).
+fn bytes_of<T>(count: f64) -> f64 {
+    count * std::mem::size_of::<T>() as f64
+}
+
+/// An empty vector with room for exactly `rows · width` values of `T`, or a `MemoryError`
+/// naming `what` and the bytes if they cannot be allocated (also when `rows · width`
+/// overflows).
+pub fn try_with_capacity<T>(rows: usize, width: usize, what: &str) -> PyResult<Vec<T>> {
+    let bytes = bytes_of::<T>(rows as f64 * width as f64);
+    let n = rows.checked_mul(width).ok_or_else(|| alloc_error(what, bytes))?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| alloc_error(what, bytes))?;
+    Ok(v)
+}
+
+/// `rows · width` zeros, or a `MemoryError` as [`try_with_capacity`] (a batch's output
+/// buffer). Allocated zeroed, as `vec![0.0; n]` is (the pages are not written here).
+pub fn try_zeros(rows: usize, width: usize, what: &str) -> PyResult<Vec<f64>> {
+    let err = || alloc_error(what, bytes_of::<f64>(rows as f64 * width as f64));
+    let n = rows.checked_mul(width).ok_or_else(err)?;
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let layout = std::alloc::Layout::array::<f64>(n).map_err(|_| err())?;
+    // SAFETY: `layout` has a non-zero size (n > 0 values of 8 bytes).
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) } as *mut f64;
+    if ptr.is_null() {
+        return Err(err());
+    }
+    // SAFETY: `ptr` was allocated by the global allocator with the layout of `n` f64 values,
+    // all zero bits (0.0), as `Vec::from_raw_parts` requires for a length and capacity of n.
+    Ok(unsafe { Vec::from_raw_parts(ptr, n, n) })
+}
+
+/// A fresh, C-ordered array of element type `T` and shape `shape` filled with `values` (in
+/// order, exactly as many as the shape holds), allocated by numpy so that it owns its data as
+/// `PyArray::from_slice` makes it. If numpy cannot allocate it: a `MemoryError` naming `what`
+/// and the bytes (numpy's own error as its cause).
+pub fn try_array<'py, T: numpy::Element + Copy, Sh: numpy::ndarray::IntoDimension>(
+    py: Python<'py>,
+    what: &str,
+    shape: Sh,
+    values: impl IntoIterator<Item = T>,
+) -> PyResult<Bound<'py, numpy::PyArray<T, Sh::Dim>>> {
+    use numpy::ndarray::Dimension;
+    let dim = shape.into_dimension();
+    let mut dims: Vec<npy_intp> = dim.slice().iter().map(|&d| d as npy_intp).collect();
+    let len: usize = dim.slice().iter().product();
+    let descr = T::get_dtype(py);
+    // SAFETY: numpy's `PyArray_NewFromDescr` with the cached `numpy.ndarray` type object,
+    // `T`'s descriptor (whose reference it steals, hence `into_ptr`), `dims.len()` dimensions
+    // read from `dims`, no strides, data or flags (a fresh C-ordered array that owns its data)
+    // and no base object; a new reference or NULL with an exception set.
+    let out = unsafe {
+        let ptr = PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            numpy_cache(py).ndarray as *mut pyo3::ffi::PyTypeObject,
+            descr.into_ptr() as *mut PyArray_Descr,
+            dims.len() as std::os::raw::c_int,
+            dims.as_mut_ptr(),
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            0,
+            std::ptr::null_mut(),
+        );
+        Bound::from_owned_ptr_or_err(py, ptr)
+    };
+    let out = out.map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
+            let err = alloc_error(what, bytes_of::<T>(len as f64));
+            err.set_cause(py, Some(e));
+            err
+        } else {
+            e
+        }
+    })?;
+    // SAFETY: `out` is a fresh C-ordered array of `len` contiguous values of `T` that nothing
+    // else refers to yet; each write below is of one of them, in order, and never past `len`.
+    let data = unsafe { (*(out.as_ptr() as *const PyArrayObject)).fields.data as *mut T };
+    let (mut values, mut written) = (values.into_iter(), 0);
+    for v in values.by_ref().take(len) {
+        // SAFETY: as above, `written < len`.
+        unsafe { data.add(written).write(v) };
+        written += 1;
+    }
+    if written != len || values.next().is_some() {
+        return Err(PyValueError::new_err(format!("{what}: the values do not fill shape {}", shape_text(dim.slice()))));
+    }
+    // SAFETY: an array of element type `T` with the dimensions of `Sh::Dim`, every value written.
+    Ok(unsafe { out.cast_into_unchecked() })
 }
 
 /// A 1-D array of length `out.len()` with finite entries, written into `out` (no allocation
@@ -349,14 +451,22 @@ pub fn pose(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<SE3> {
         .map_err(|e| PyValueError::new_err(format!("{name}: not a rigid transform: {e}")))
 }
 
-/// A 1-D float64 numpy array.
+/// A 1-D float64 numpy array (a small result: panics if numpy cannot allocate it; see
+/// [`try_out_vector`]).
 pub fn out_vector<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    let (out, data) = new_float64(py, &mut [v.len() as npy_intp]);
+    // invariant: a small output (one call's result); numpy fails to allocate it only when the
+    // interpreter itself is out of memory.
+    try_out_vector(py, v).expect("numpy could not allocate a small float64 array")
+}
+
+/// [`out_vector`], the error numpy set (a `MemoryError`) if it cannot allocate the array.
+pub fn try_out_vector<'py>(py: Python<'py>, v: &[f64]) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (out, data) = new_float64(py, &mut [v.len() as npy_intp])?;
     // SAFETY: `data` points to the `v.len()` values of the new array, which nothing else
     // refers to yet; all are written here. The array is a float64 ndarray of one dimension.
     unsafe {
         std::ptr::copy_nonoverlapping(v.as_ptr(), data, v.len());
-        out.cast_into_unchecked()
+        Ok(out.cast_into_unchecked())
     }
 }
 
@@ -383,7 +493,7 @@ fn non_finite_output(py: Python<'_>, name: &str, value: f64, at: String) -> PyEr
 #[inline]
 pub fn checked_vector<'py>(py: Python<'py>, name: &str, v: &[f64]) -> PyResult<Bound<'py, PyArray1<f64>>> {
     match first_non_finite(v) {
-        None => Ok(out_vector(py, v)),
+        None => try_out_vector(py, v),
         Some((i, x)) => Err(non_finite_output(py, name, x, format!("index {i}"))),
     }
 }
@@ -405,7 +515,7 @@ pub fn checked_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(py: Python<'py
     if let Some((i, j)) = (0..m.ncols()).flat_map(|j| (0..m.nrows()).map(move |i| (i, j))).find(|&(i, j)| !m[(i, j)].is_finite()) {
         return Err(non_finite_output(py, name, m[(i, j)], format!("({i}, {j})")));
     }
-    Ok(out_matrix(py, m))
+    try_out_matrix(py, m)
 }
 
 /// [`out_pose`] of a computed result: a `DynamicsError` naming `name` if an entry is not
@@ -414,14 +524,25 @@ pub fn checked_pose<'py>(py: Python<'py>, name: &str, x: &SE3) -> PyResult<Bound
     checked_matrix(py, name, &x.to_homogeneous())
 }
 
-/// A C-ordered 2-D float64 numpy array.
+/// A C-ordered 2-D float64 numpy array (a small result: panics if numpy cannot allocate it;
+/// see [`try_out_matrix`]).
 pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
     py: Python<'py>,
     m: &Matrix<f64, R, C, S>,
 ) -> Bound<'py, PyArray2<f64>> {
+    // invariant: a small output (one call's result); numpy fails to allocate it only when the
+    // interpreter itself is out of memory.
+    try_out_matrix(py, m).expect("numpy could not allocate a small float64 array")
+}
+
+/// [`out_matrix`], the error numpy set (a `MemoryError`) if it cannot allocate the array.
+pub fn try_out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
+    py: Python<'py>,
+    m: &Matrix<f64, R, C, S>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (rows, cols) = (m.nrows(), m.ncols());
     // A fresh C-ordered array filled in place (no intermediate Rust buffer).
-    let (out, data) = new_float64(py, &mut [rows as npy_intp, cols as npy_intp]);
+    let (out, data) = new_float64(py, &mut [rows as npy_intp, cols as npy_intp])?;
     // Two rows at a time, each written in order, the source read at its column stride
     // (element (i, j) of any nalgebra storage is at `i · rstride + j · cstride` from its start).
     let (rstride, cstride) = m.strides();
@@ -448,7 +569,7 @@ pub fn out_matrix<'py, R: Dim, C: Dim, S: Storage<f64, R, C>>(
         }
     }
     // SAFETY: a float64 ndarray of two dimensions.
-    unsafe { out.cast_into_unchecked() }
+    Ok(unsafe { out.cast_into_unchecked() })
 }
 
 /// A pose as a 4×4 homogeneous matrix.
@@ -485,10 +606,12 @@ pub fn rows(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(usize, Ve
         return Err(PyValueError::new_err(format!("{name}: expected shape (B, {n}), got {}", shape_text(shape))));
     }
     let view = a.as_array();
-    let values: Vec<f64> = match view.as_slice() {
-        Some(s) => s.to_vec(),
-        None => view.iter().copied().collect(),
-    };
+    // A fallible copy: B comes from the caller (a broadcast view of 10¹¹ rows takes no memory).
+    let mut values = try_with_capacity(shape[0], n, &format!("{name}: cannot allocate a copy of the {} input", shape_text(shape)))?;
+    match view.as_slice() {
+        Some(s) => values.extend_from_slice(s),
+        None => values.extend(view.iter().copied()),
+    }
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok((shape[0], values)),
         Some(i) => Err(PyValueError::new_err(format!(
@@ -571,9 +694,9 @@ pub fn checked_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, name
 }
 
 /// `k` rows of `width` values (row-major) as a (k, width) array: a channel of a record.
-pub fn record_rows(py: Python<'_>, values: &[f64], k: usize, width: usize) -> PyResult<Arr2> {
-    use numpy::PyArrayMethods;
-    Ok(PyArray1::from_slice(py, values).reshape([k, width])?.unbind())
+/// A `MemoryError` naming `what` if numpy cannot allocate it (see [`try_array`]).
+pub fn record_rows(py: Python<'_>, what: &str, values: &[f64], k: usize, width: usize) -> PyResult<Arr2> {
+    Ok(try_array(py, what, [k, width], values.iter().copied())?.unbind())
 }
 
 /// Every channel of a record object by name (the arrays themselves, not copies).

@@ -4,7 +4,7 @@
 
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
-use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, positive, vec6, vector};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, positive, try_zeros, vec6, vector};
 use crate::errors::{batch, guard, guard_ok};
 use crate::pickle::{self, ArmSources};
 use chaindyn::closed_chain::reduction::ReductionKind;
@@ -856,7 +856,8 @@ impl DualArm {
     /// Y, f1, f2 are (B, 6); row b is exactly ``forward_dynamics(q[b], qd[b], tau[b])``. Runs
     /// over ``threads`` threads (None: every core) with the GIL released. Raises ValueError
     /// for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
-    /// failing row (message ``row b: ...``, attribute ``.row``).
+    /// failing row (message ``row b: ...``, attribute ``.row``), MemoryError (naming what and
+    /// the bytes) if the copy of an input or an output cannot be allocated.
     #[pyo3(signature = (q, qd, tau, threads=None))]
     fn forward_dynamics_batch<'py>(
         slf: &Bound<'py, Self>,
@@ -868,7 +869,8 @@ impl DualArm {
         let (py, model) = (slf.py(), Arc::clone(&slf.try_borrow()?.model));
         let n = model.dof();
         let (threads, b, [q, qd, tau]) = batch_args(threads, [(q, "q"), (qd, "qd"), (tau, "tau")], n)?;
-        let (mut qdd, mut eps, mut y, mut f1, mut f2) = (vec![0.0; b * n], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6], vec![0.0; b * 6]);
+        let zeros = |name: &str, w: usize| try_zeros(b, w, &format!("{name}: cannot allocate the output of {b} rows"));
+        let (mut qdd, mut eps, mut y, mut f1, mut f2) = (zeros("qdd", n)?, zeros("eps", 6)?, zeros("y", 6)?, zeros("f1", 6)?, zeros("f2", 6)?);
         batch(py, threads, || {
             let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: Some(&mut eps), y: Some(&mut y), f1: Some(&mut f1), f2: Some(&mut f2) };
             chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &qd, &tau, out)

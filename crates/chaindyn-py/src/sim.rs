@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, named, out_rows, out_vector, positive, record_rows, vector, Arr1, Arr2};
+use crate::convert::{batch_args, named, out_vector, positive, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
 use crate::pickle::{self, ArmSources};
@@ -203,35 +203,38 @@ fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyR
 }
 
 impl SimulationRecord {
+    /// Every channel copied into a fresh numpy array; a `MemoryError` naming the channel if
+    /// numpy cannot allocate one (a record may be gigabytes).
     pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
         let k = r.len();
-        let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
-        let col = |v: &[f64]| out_vector(py, v).unbind();
+        let what = |name: &str| format!("SimulationRecord: cannot allocate channel '{name}' of {k} rows");
+        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
+        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [k], v.iter().copied())?.unbind()) };
         Ok(SimulationRecord {
             dof: r.dof,
             summary: record_summary(py, r, plant)?.unbind(),
-            t: col(&r.t),
-            q: rows(&r.q, r.dof)?,
-            qd: rows(&r.qd, r.dof)?,
-            tau: rows(&r.tau, r.dof)?,
-            object_pose: PyArray1::from_slice(py, &r.object_pose).reshape([k, 4, 4])?.unbind(),
-            object_twist: rows(&r.object_twist, 6)?,
-            eps: rows(&r.eps, 6)?,
-            eps_ref: rows(&r.eps_ref, 6)?,
-            f1: rows(&r.f1, 6)?,
-            f2: rows(&r.f2, 6)?,
-            y: rows(&r.y, 6)?,
-            c1: col(&r.c1),
-            closure_error: rows(&r.closure_error, 6)?,
-            energy: col(&r.energy),
-            pose_error: rows(&r.pose_error, 6)?,
-            saturated: PyArray1::from_iter(py, r.saturated.iter().map(|&s| i64::from(s))).unbind(),
-            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.dof])?.unbind(),
-            force_policy: PyArray1::from_slice(py, &r.force_policy).unbind(),
-            grasp_margin: rows(&r.grasp_margin, 2)?,
-            grasp_binding: PyArray1::from_slice(py, &r.grasp_binding).reshape([k, 2])?.unbind(),
-            grasp_normal: rows(&r.grasp_normal, 2)?,
-            grasp_cop: PyArray1::from_slice(py, &r.grasp_cop).reshape([k, 2, 2])?.unbind(),
+            t: col("t", &r.t)?,
+            q: rows("q", &r.q, r.dof)?,
+            qd: rows("qd", &r.qd, r.dof)?,
+            tau: rows("tau", &r.tau, r.dof)?,
+            object_pose: try_array(py, &what("object_pose"), [k, 4, 4], r.object_pose.iter().copied())?.unbind(),
+            object_twist: rows("object_twist", &r.object_twist, 6)?,
+            eps: rows("eps", &r.eps, 6)?,
+            eps_ref: rows("eps_ref", &r.eps_ref, 6)?,
+            f1: rows("f1", &r.f1, 6)?,
+            f2: rows("f2", &r.f2, 6)?,
+            y: rows("y", &r.y, 6)?,
+            c1: col("c1", &r.c1)?,
+            closure_error: rows("closure_error", &r.closure_error, 6)?,
+            energy: col("energy", &r.energy)?,
+            pose_error: rows("pose_error", &r.pose_error, 6)?,
+            saturated: try_array(py, &what("saturated"), [k], r.saturated.iter().map(|&s| i64::from(s)))?.unbind(),
+            limits: try_array(py, &what("limits"), [k, r.dof], r.limits.iter().copied())?.unbind(),
+            force_policy: try_array(py, &what("force_policy"), [k], r.force_policy.iter().copied())?.unbind(),
+            grasp_margin: rows("grasp_margin", &r.grasp_margin, 2)?,
+            grasp_binding: try_array(py, &what("grasp_binding"), [k, 2], r.grasp_binding.iter().copied())?.unbind(),
+            grasp_normal: rows("grasp_normal", &r.grasp_normal, 2)?,
+            grasp_cop: try_array(py, &what("grasp_cop"), [k, 2, 2], r.grasp_cop.iter().copied())?.unbind(),
         })
     }
 }
@@ -425,7 +428,9 @@ impl Simulation {
     /// discarded. Refused before any step: ValueError for a duration that is not finite or
     /// is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
     /// record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
-    /// — pass ``record_every`` to the constructor or run in shorter pieces.
+    /// — pass ``record_every`` to the constructor or run in shorter pieces. After the run,
+    /// MemoryError (naming the channel and the bytes) if numpy cannot allocate the returned
+    /// record's arrays; the simulation has then advanced and keeps its record.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, SimulationRecord>> {
         let sim = &mut self.inner;
         let result = detached(py, || sim.run(duration))?;
@@ -478,7 +483,7 @@ impl Simulation {
             }
             None => {
                 let (threads, b, [q0]) = batch_args(threads, [(q0, "q0")], n)?;
-                (threads, b, q0, vec![0.0; b * n])
+                (threads, b, q0, try_zeros(b, n, &format!("qd0: cannot allocate the default zeros of {b} rows"))?)
             }
         };
         // The B records, held at once and stacked, must fit together.
@@ -636,15 +641,18 @@ type Channel = fn(&Record) -> &Vec<f64>;
 /// axis, by the names of `SimulationRecord`.
 fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound<'py, PyDict>> {
     let (b, k) = (records.len(), records.first().map_or(0, Record::len));
-    let cat = |f: Channel| -> Vec<f64> { records.iter().flat_map(|r| f(r).iter().copied()).collect() };
+    // Each channel is copied straight into a fresh numpy array (a `MemoryError` naming it if
+    // numpy cannot allocate it), with no intermediate Rust buffer.
+    let what = |name: &str| format!("run_batch: cannot allocate channel '{name}' of {b} runs of {k} rows");
+    let cat = |f: Channel| records.iter().flat_map(move |r| f(r).iter().copied());
     let d = PyDict::new(py);
     for (name, f) in [("t", (|r| &r.t) as Channel), ("c1", |r| &r.c1), ("energy", |r| &r.energy)] {
-        d.set_item(name, out_rows(py, cat(f), [b, k])?)?;
+        d.set_item(name, try_array(py, &what(name), [b, k], cat(f))?)?;
     }
     for (name, f) in [("q", (|r| &r.q) as Channel), ("qd", |r| &r.qd), ("tau", |r| &r.tau)] {
-        d.set_item(name, out_rows(py, cat(f), [b, k, n])?)?;
+        d.set_item(name, try_array(py, &what(name), [b, k, n], cat(f))?)?;
     }
-    d.set_item("object_pose", out_rows(py, cat(|r| &r.object_pose), [b, k, 4, 4])?)?;
+    d.set_item("object_pose", try_array(py, &what("object_pose"), [b, k, 4, 4], cat(|r| &r.object_pose))?)?;
     let six: [(&str, Channel); 8] = [
         ("object_twist", |r| &r.object_twist),
         ("eps", |r| &r.eps),
@@ -656,19 +664,19 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
         ("pose_error", |r| &r.pose_error),
     ];
     for (name, f) in six {
-        d.set_item(name, out_rows(py, cat(f), [b, k, 6])?)?;
+        d.set_item(name, try_array(py, &what(name), [b, k, 6], cat(f))?)?;
     }
-    let saturated = PyArray1::from_iter(py, records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s))));
-    d.set_item("saturated", saturated.reshape([b, k])?)?;
-    let limits = PyArray1::from_iter(py, records.iter().flat_map(|r| r.limits.iter().copied()));
-    d.set_item("limits", limits.reshape([b, k, n])?)?;
-    let force_policy = PyArray1::from_iter(py, records.iter().flat_map(|r| r.force_policy.iter().copied()));
-    d.set_item("force_policy", force_policy.reshape([b, k])?)?;
-    d.set_item("grasp_margin", out_rows(py, cat(|r| &r.grasp_margin), [b, k, 2])?)?;
-    d.set_item("grasp_normal", out_rows(py, cat(|r| &r.grasp_normal), [b, k, 2])?)?;
-    d.set_item("grasp_cop", out_rows(py, cat(|r| &r.grasp_cop), [b, k, 2, 2])?)?;
-    let binding = PyArray1::from_iter(py, records.iter().flat_map(|r| r.grasp_binding.iter().copied()));
-    d.set_item("grasp_binding", binding.reshape([b, k, 2])?)?;
+    let saturated = records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s)));
+    d.set_item("saturated", try_array(py, &what("saturated"), [b, k], saturated)?)?;
+    let limits = records.iter().flat_map(|r| r.limits.iter().copied());
+    d.set_item("limits", try_array(py, &what("limits"), [b, k, n], limits)?)?;
+    let force_policy = records.iter().flat_map(|r| r.force_policy.iter().copied());
+    d.set_item("force_policy", try_array(py, &what("force_policy"), [b, k], force_policy)?)?;
+    d.set_item("grasp_margin", try_array(py, &what("grasp_margin"), [b, k, 2], cat(|r| &r.grasp_margin))?)?;
+    d.set_item("grasp_normal", try_array(py, &what("grasp_normal"), [b, k, 2], cat(|r| &r.grasp_normal))?)?;
+    d.set_item("grasp_cop", try_array(py, &what("grasp_cop"), [b, k, 2, 2], cat(|r| &r.grasp_cop))?)?;
+    let binding = records.iter().flat_map(|r| r.grasp_binding.iter().copied());
+    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [b, k, 2], binding)?)?;
     Ok(d)
 }
 
@@ -927,13 +935,15 @@ fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 18
 fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, PyDict>> {
     let d = pickle::new_state(py, "Record")?;
     d.set_item("dof", r.dof)?;
+    // A `MemoryError` naming the channel if numpy cannot allocate its copy.
+    let what = |name: &str| format!("pickling the record: cannot allocate channel '{name}'");
     for (name, _, v) in f64_channels(r) {
-        d.set_item(name, out_vector(py, v))?;
+        d.set_item(name, try_array(py, &what(name), [v.len()], v.iter().copied())?)?;
     }
-    d.set_item("saturated", PyArray1::from_slice(py, &r.saturated))?;
-    d.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
-    d.set_item("grasp_binding", PyArray1::from_slice(py, &r.grasp_binding))?;
-    d.set_item("force_policy", PyArray1::from_slice(py, &r.force_policy))?;
+    d.set_item("saturated", try_array(py, &what("saturated"), [r.saturated.len()], r.saturated.iter().copied())?)?;
+    d.set_item("limits", try_array(py, &what("limits"), [r.limits.len()], r.limits.iter().copied())?)?;
+    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [r.grasp_binding.len()], r.grasp_binding.iter().copied())?)?;
+    d.set_item("force_policy", try_array(py, &what("force_policy"), [r.force_policy.len()], r.force_policy.iter().copied())?)?;
     Ok(d)
 }
 

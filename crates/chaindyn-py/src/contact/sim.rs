@@ -6,7 +6,7 @@ use super::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
-use crate::convert::{checked_vectors, record_rows};
+use crate::convert::{checked_vectors, record_rows, try_array};
 use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
 use crate::errors::{contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
@@ -94,32 +94,34 @@ const CONTACT_CHANNELS: [&str; 17] =
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &csim::ContactRecord, robot: &chaindyn::Model) -> PyResult<Self> {
         let k = r.len();
-        let rows = |v: &[f64], w: usize| record_rows(py, v, k, w);
-        let six = |v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
-            let flat: Vec<f64> = v.iter().flat_map(|x| x.as_slice()[from..from + w].to_vec()).collect();
-            rows(&flat, w)
+        let what = |name: &str| format!("ContactRecord: cannot allocate channel '{name}' of {k} rows");
+        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
+        let six = |name: &str, v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
+            let flat = v.iter().flat_map(|x| x.as_slice()[from..from + w].iter().copied());
+            Ok(try_array(py, &what(name), [k, w], flat)?.unbind())
         };
+        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [v.len()], v.iter().copied())?.unbind()) };
         let d = r.d;
         Ok(ContactRecord {
             d,
             summary: crate::summary::contact_summary(py, &csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?)?.unbind(),
-            t: out_vector(py, &r.t).unbind(),
-            q: rows(&r.q, r.n)?,
-            qd: rows(&r.qd, r.n)?,
-            env_q: rows(&r.env_q, r.nqe)?,
-            env_v: rows(&r.env_v, r.nve)?,
-            fc: six(&r.fc, 0, 6)?,
-            f2c: six(&r.f2c, 0, d)?,
-            motion_error: six(&r.motion_error, 0, 6 - d)?,
-            force_error: six(&r.force_error, 0, d)?,
-            drift: out_vector(py, &r.drift).unbind(),
-            separated: PyArray1::from_slice(py, &r.separated).unbind(),
-            ee_q: rows(&r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
-            ee_v: rows(&r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
-            f_r: six(&r.f_r, 0, 6)?,
-            applied: six(&r.applied, 0, 6)?,
-            tipped: PyArray1::from_slice(py, &r.tipped).unbind(),
-            limits: PyArray1::from_slice(py, &r.limits).reshape([k, r.n])?.unbind(),
+            t: col("t", &r.t)?,
+            q: rows("q", &r.q, r.n)?,
+            qd: rows("qd", &r.qd, r.n)?,
+            env_q: rows("env_q", &r.env_q, r.nqe)?,
+            env_v: rows("env_v", &r.env_v, r.nve)?,
+            fc: six("fc", &r.fc, 0, 6)?,
+            f2c: six("f2c", &r.f2c, 0, d)?,
+            motion_error: six("motion_error", &r.motion_error, 0, 6 - d)?,
+            force_error: six("force_error", &r.force_error, 0, d)?,
+            drift: col("drift", &r.drift)?,
+            separated: try_array(py, &what("separated"), [r.separated.len()], r.separated.iter().copied())?.unbind(),
+            ee_q: rows("ee_q", &r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
+            ee_v: rows("ee_v", &r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
+            f_r: six("f_r", &r.f_r, 0, 6)?,
+            applied: six("applied", &r.applied, 0, 6)?,
+            tipped: try_array(py, &what("tipped"), [r.tipped.len()], r.tipped.iter().copied())?.unbind(),
+            limits: try_array(py, &what("limits"), [k, r.n], r.limits.iter().copied())?.unbind(),
         })
     }
 }

@@ -1,0 +1,147 @@
+"""Allocation failures on the Python boundary raise MemoryError.
+
+Each test runs in a fresh interpreter whose address space is capped (``RLIMIT_AS``) a little
+above what it already uses, so that an allocation sized by the caller's input fails for real.
+A failure must be a MemoryError naming what could not be allocated, after which the
+interpreter carries on; an abort (``memory allocation of ... failed``), a hang or pyo3's
+PanicException fails the test without taking pytest down with it.
+"""
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+
+# Run first in every child: `cap(headroom)` limits the address space to what the interpreter
+# uses now plus `headroom` bytes; `show` prints how a call ended.
+PRELUDE = """
+import resource
+import numpy as np
+import chaindyn
+import twopandas
+
+def address_space():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmSize:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmSize in /proc/self/status")
+
+def cap(headroom):
+    hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+    resource.setrlimit(resource.RLIMIT_AS, (address_space() + int(headroom), hard))
+
+def show(label, f):
+    try:
+        f()
+        print(label, "ran", sep="|")
+    except MemoryError as e:
+        print(label, "MemoryError", str(e), sep="|")
+
+CHANNELS = ["t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y",
+            "c1", "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy",
+            "grasp_margin", "grasp_binding", "grasp_normal", "grasp_cop"]
+
+def row_bytes(record):
+    return sum(getattr(record, c).nbytes for c in CHANNELS) / len(record)
+
+MiB = 1 << 20
+"""
+
+
+def run_capped(code, timeout=60):
+    """Run PRELUDE + `code` in a fresh interpreter; returns {label: rest} of its `show` lines
+    (and any other `label|rest` line). Fails on a crash, a hang or an uncaught exception."""
+    script = "import sys\nsys.path.insert(0, %r)\n" % str(HERE) + PRELUDE + textwrap.dedent(code)
+    try:
+        p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"the interpreter hung (> {timeout} s)")
+    assert p.returncode == 0, f"the interpreter died (exit {p.returncode}):\n{p.stdout}\n{p.stderr}"
+    got = {}
+    for line in p.stdout.splitlines():
+        label, _, rest = line.partition("|")
+        got[label] = rest
+    return got
+
+
+def test_batches_too_large_for_memory_raise_memory_error():
+    got = run_capped("""
+        arm = twopandas.panda(-0.75, np.pi / 2)
+        dual = twopandas.system()
+        q0 = twopandas.q0()
+        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+        # Every path once before the cap (the thread pool and its stacks exist from here on).
+        z7 = np.zeros((4, 7))
+        arm.rnea_batch(z7, z7, z7)
+        arm.mass_matrix_batch(z7)
+        dual.forward_dynamics_batch(np.stack([q0] * 4), np.zeros((4, 14)), np.zeros((4, 14)))
+        cap(300 * MiB)
+        huge = np.broadcast_to(np.zeros(7), (10**11, 7))   # 5.6 TB as a copy, nothing as a view
+        show("rnea huge", lambda: arm.rnea_batch(huge, huge, huge))
+        show("mass huge", lambda: arm.mass_matrix_batch(np.broadcast_to(np.zeros(7), (7 * 10**7, 7))))
+        # The input (112 MB, and its copy) fits; the (B, 7, 7) output (784 MB) does not.
+        show("mass output", lambda: arm.mass_matrix_batch(np.zeros((2 * 10**6, 7))))
+        # The copies of the three inputs (200 MB) fit; the five outputs (180 MB more) do not.
+        b = 6 * 10**5
+        qb, zb = np.broadcast_to(q0, (b, 14)), np.broadcast_to(np.zeros(14), (b, 14))
+        show("dual output", lambda: dual.forward_dynamics_batch(qb, zb, zb))
+        hq, hz = np.broadcast_to(q0, (10**11, 14)), np.broadcast_to(np.zeros(14), (10**11, 14))
+        show("dual huge", lambda: dual.forward_dynamics_batch(hq, hz, hz))
+        show("run_batch huge", lambda: sim.run_batch(hq, 0.01))
+        show("run_batch huge qd0", lambda: sim.run_batch(hq, 0.01, qd0=hz))
+        # The interpreter carries on, under the same cap.
+        tau = arm.rnea_batch(z7, z7, z7)
+        D = arm.mass_matrix_batch(np.zeros((3, 7)))
+        print("after", tau.shape, D.shape, float(np.abs(D[0] - arm.mass_matrix(np.zeros(7))).max()), sep="|")
+    """)
+    for label in ["rnea huge", "mass huge", "mass output", "dual output", "dual huge", "run_batch huge", "run_batch huge qd0"]:
+        assert got[label].startswith("MemoryError|"), (label, got.get(label))
+        assert "cannot allocate" in got[label] and "bytes)" in got[label], (label, got[label])
+    assert got["rnea huge"] == "MemoryError|q: cannot allocate a copy of the (100000000000, 7) input (5.6e12 bytes)"
+    assert got["mass huge"].startswith("MemoryError|q: cannot allocate a copy"), got["mass huge"]
+    assert got["mass output"] == "MemoryError|mass_matrix: cannot allocate the output of 2000000 rows (7.8e8 bytes)"
+    assert "cannot allocate the output of 600000 rows" in got["dual output"], got["dual output"]
+    assert got["run_batch huge"].startswith("MemoryError|q0: cannot allocate a copy"), got["run_batch huge"]
+    assert got["after"] == "(4, 7)|(3, 7, 7)|0.0", got["after"]
+
+
+def test_a_record_that_numpy_cannot_copy_raises_memory_error():
+    # The core reserves the record (R bytes) before the run; converting it into numpy arrays
+    # needs about R more, which the cap (1.5 R above the interpreter's use) does not leave.
+    got = run_capped("""
+        q0 = twopandas.q0()
+        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+        row = row_bytes(sim.run(0.01))
+        steps = 60000
+        cap(1.5 * row * steps)
+        show("run", lambda: sim.run(steps * 1e-3))
+        print("time", round(sim.time, 6), sep="|")
+        # The interpreter carries on: a short simulation runs and returns its record.
+        other = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+        print("after", len(other.run(0.01)), sep="|")
+    """)
+    assert got["run"].startswith("MemoryError|SimulationRecord: cannot allocate channel '"), got["run"]
+    assert "bytes)" in got["run"], got["run"]
+    assert got["time"] == "60.01", got["time"]
+    assert got["after"] == "11", got["after"]
+
+
+def test_stacking_batch_records_that_do_not_fit_raises_memory_error():
+    # Two runs of K rows: their records (2 R) are held, stacking them needs 2 R more.
+    got = run_capped("""
+        q0 = twopandas.q0()
+        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+        row = row_bytes(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.01))
+        sim.run_batch(np.stack([q0, q0]), 0.01, threads=2)
+        steps = 30000
+        cap(1.5 * 2 * row * steps)
+        show("run_batch", lambda: sim.run_batch(np.stack([q0, q0]), steps * 1e-3, threads=2))
+        print("after", sim.run_batch(np.stack([q0, q0]), 0.01, threads=2)["q"].shape, sep="|")
+    """)
+    assert got["run_batch"].startswith("MemoryError|run_batch: cannot allocate channel '"), got["run_batch"]
+    assert got["after"] == "(2, 11, 14)", got["after"]
