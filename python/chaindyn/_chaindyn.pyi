@@ -1089,15 +1089,14 @@ class Simulation:
         controller, q0=q0[b], qd0=qd0[b], ...).run(duration)``. This simulation does not move.
 
         Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
-        ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau`` (B, K,
-        N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``,
-        ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6). The first failing run raises (its message
-        ``energy``, ``saturated`` (B, K); ``q``, ``qd``, ``tau`` (B, K, N12); ``object_pose``
-        (B, K, 4, 4); ``object_twist``, ``eps``, ``eps_ref``, ``f1``, ``f2``, ``y``,
-        ``closure_error``, ``pose_error`` (B, K, 6); ``grasp_margin``, ``grasp_binding``,
-        ``grasp_normal`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2). The first failing run raises (its message
-        starts with ``"run b: "``, attribute ``index``): SimulationError with that run's
-        ``record`` if it diverged, DynamicsError if its q0 cannot be closed."""
+        ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau``,
+        ``limits`` (B, K, N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``,
+        ``eps_ref``, ``f1``, ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6);
+        ``grasp_margin``, ``grasp_binding``, ``grasp_normal`` (B, K, 2); ``grasp_cop``
+        (B, K, 2, 2). The first failing run raises (its message starts with ``"run b: "``,
+        attribute ``index``): SimulationError with that run's ``record`` if it diverged,
+        DynamicsError if its q0 cannot be closed; MemoryError if the stacked records cannot
+        be allocated."""
     def step(self) -> None:
         """One step of dt: the current state is recorded (unless it already is) and integrated.
         Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
