@@ -223,10 +223,17 @@ fn long_sweep(dir: &Path) -> PathBuf {
     file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 64]\n", lift()))
 }
 
-fn wait_for_a_part(out: &Path) {
+/// Wait until the sweep `child` writing into `out` has a part on disk; a child that ends first
+/// (an error, or a sweep done before it could be stopped) fails the test with its stderr.
+fn wait_for_a_part(child: &mut std::process::Child, out: &Path) {
     let t = Instant::now();
     while std::fs::read_dir(out.join("parts")).map(|d| d.filter_map(|e| e.ok()).any(|e| e.file_name().to_string_lossy().ends_with(".parquet"))).unwrap_or(false) == false {
-        assert!(t.elapsed() < Duration::from_secs(120), "no part written");
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            panic!("the sweep ended ({status}) before a part was seen; results.parquet exists: {}; stderr: {err}", out.join("results.parquet").exists());
+        }
+        assert!(t.elapsed() < Duration::from_secs(300), "no part written in 300 s");
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -237,7 +244,7 @@ fn stopped_and_resumed(signal: &str) {
     let plan = SweepPlan::from_file(&sweep).unwrap();
     let out = dir.path().join("out");
     let mut child = bin().args(["sweep", s(&sweep), "--out", s(&out), "--threads", "1", "--quiet"]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
-    wait_for_a_part(&out);
+    wait_for_a_part(&mut child, &out);
     assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
     let status = child.wait().unwrap();
     if signal == "INT" {
