@@ -5,9 +5,11 @@
 //! and object pose with the patch's closed-form cone; the summary's `force policy:` line; an
 //! infeasible margin falls back at every step and says so in a warning.
 
-use chaindyn::SE3;
-use chaindyn_cli::read::{read_log, Log};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+#[path = "support/patch.rs"]
+mod patch;
+
+use chaindyn_cli::read::read_log;
+use patch::recomputed;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -25,45 +27,6 @@ fn stdout(o: &Output) -> String {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).to_string()
-}
-
-const SIZE: [f64; 2] = [0.04, 0.04];
-const MU: f64 = 0.5;
-
-/// The margin of a 4 cm × 4 cm patch with μ = 0.5, from the closed form of its cone.
-fn patch_margin(w: &[f64; 6]) -> f64 {
-    let (x, y) = (0.5 * SIZE[0], 0.5 * SIZE[1]);
-    let [fx, fy, fz, tx, ty, tz] = *w;
-    if !(fz > 0.0) {
-        return -1.0;
-    }
-    let tmin = -MU * (x + y) * fz + (y * fx - MU * tx).abs() + (x * fy - MU * ty).abs();
-    let tmax = MU * (x + y) * fz - (y * fx + MU * tx).abs() - (x * fy + MU * ty).abs();
-    let c = MU * (x + y) * fz;
-    let m = [(MU * fz - fx.abs()) / (MU * fz), (MU * fz - fy.abs()) / (MU * fz), (y * fz - tx.abs()) / (y * fz), (x * fz - ty.abs()) / (x * fz), (tz - tmin) / c, (tmax - tz) / c];
-    m.into_iter().fold(f64::INFINITY, f64::min).max(-1.0)
-}
-
-/// Each logged row's margins from `/contact_wrench/<arm>` and `/object/pose` (the grasp frames
-/// as both examples give them).
-fn recomputed(log: &Log) -> Vec<[f64; 2]> {
-    let h = std::f64::consts::FRAC_PI_2;
-    let g: [Matrix3<f64>; 2] = [SE3::from_xyz_rpy([0.0, -0.15, 0.0], [0.0, -h, -h]).rotation, SE3::from_xyz_rpy([0.0, 0.15, 0.0], [0.0, -h, h]).rotation];
-    let pose = &log.topics["/object/pose"];
-    (0..pose["log_time"].data.len())
-        .map(|k| {
-            let q = &pose["pose.orientation"].data[4 * k..4 * k + 4];
-            let r_obj = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2])).to_rotation_matrix().into_inner();
-            std::array::from_fn(|i| {
-                let topic = &log.topics[&format!("/contact_wrench/arm{}", i + 1)];
-                let f = Vector3::from_column_slice(&topic["force"].data[3 * k..3 * k + 3]);
-                let t = Vector3::from_column_slice(&topic["torque"].data[3 * k..3 * k + 3]);
-                let r = r_obj * g[i];
-                let (f, t) = (r.transpose() * f, r.transpose() * t);
-                patch_margin(&[f.x, f.y, f.z, t.x, t.y, t.z])
-            })
-        })
-        .collect()
 }
 
 #[test]
