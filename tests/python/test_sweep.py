@@ -12,6 +12,7 @@ import pytest
 
 import chaindyn
 from chaindyn.cli import run as cli
+from sweeptables import same_table
 
 pq = pytest.importorskip("pyarrow.parquet")
 
@@ -33,18 +34,6 @@ def toml_text(s) -> str:
     axes = "".join(f'\n[[axis]]\nkey = "{a["key"]}"\nvalues = {a["values"]}\n' for a in s["axis"])
     sets = "".join(f'"{k}" = {v}\n' for k, v in s["set"].items())
     return f'base = "{s["base"]}"\n[set]\n{sets}{axes}'
-
-
-def same_table(a, b) -> bool:
-    """Equal schemas and cells, NaN equal to NaN (a run's figures it never had, such as the
-    time of a slip that did not happen, are NaN)."""
-    if a.schema != b.schema:
-        return False
-    for name in a.column_names:
-        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
-        if len(x) != len(y) or any(not (u == v or (u != u and v != v)) for u, v in zip(x, y)):
-            return False
-    return True
 
 
 def timings_dropped(t):

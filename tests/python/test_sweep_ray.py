@@ -16,6 +16,7 @@ import pytest
 
 import chaindyn
 from chaindyn._chaindyn import _SweepDir, _SweepPlan
+from sweeptables import same_cell, same_table
 
 ray = pytest.importorskip("ray")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -45,18 +46,6 @@ def spec(duration=0.1, masses=(1.5, 2.0, 2.5), c1=(0.3, 0.5, 0.7), **extra):
 
 def table(path):
     return pq.read_table(path).drop_columns(TIMINGS)
-
-
-def same_table(a, b) -> bool:
-    """Equal schemas and cells, NaN equal to NaN (a run's figures it never had, such as the
-    time of a slip that did not happen, are NaN)."""
-    if a.schema != b.schema:
-        return False
-    for name in a.column_names:
-        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
-        if len(x) != len(y) or any(not (u == v or (u != u and v != v)) for u, v in zip(x, y)):
-            return False
-    return True
 
 
 def test_the_ray_backend_gives_the_local_backends_table(cluster, tmp_path):
@@ -147,7 +136,7 @@ def test_a_plan_pickles_to_one_that_runs_the_same_rows(tmp_path):
         assert copy.columns() == plan.columns()
         names = [n for n, _ in plan.columns()]
         a, b = plan.run_chunk([3])[0], copy.run_chunk([3])[0]
-        same = [n for n, x, y in zip(names, a, b) if n in TIMINGS or x == y or (x != x and y != y)]
+        same = [n for n, x, y in zip(names, a, b) if n in TIMINGS or same_cell(x, y)]
         assert same == names and a[names.index("variant")] == 3
     with pytest.raises(ValueError, match="variant 9"):
         plan.run_chunk([9])
