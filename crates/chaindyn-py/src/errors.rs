@@ -267,14 +267,29 @@ pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -
     };
     let err = raise(py, &SIMULATION_ERROR, e.to_string());
     let value = err.value(py);
-    if let (Ok(()), Ok(())) = (value.setattr("record", record), value.setattr("time", time)) {
+    let attached = value.setattr("record", record).and(value.setattr("time", time));
+    if attached.is_ok() {
         if let SimError::ClosedChain { source, .. } = e {
             err.set_cause(py, Some(source.into_py_err(py)));
         }
-        err
-    } else {
-        raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into())
     }
+    with_attributes(py, err, attached)
+}
+
+/// `err` once its attributes are set (`attached`: the result of setting them), else the
+/// internal error saying they could not be.
+fn with_attributes(py: Python<'_>, err: PyErr, attached: PyResult<()>) -> PyErr {
+    match attached {
+        Ok(()) => err,
+        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
+    }
+}
+
+/// Set the attributes every stopped run's exception has: `record` (None if not given),
+/// `time` and `step`.
+fn set_stop(py: Python<'_>, value: &Bound<'_, PyAny>, record: Option<Bound<'_, PyAny>>, time: f64, step: usize) -> PyResult<()> {
+    let record = record.unwrap_or_else(|| py.None().into_bound(py));
+    value.setattr("record", record).and(value.setattr("time", time)).and(value.setattr("step", step))
 }
 
 /// Contact errors: a bad description or argument (a basis with dependent columns, a T₂ that is
@@ -350,33 +365,20 @@ pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAn
             (err, ok)
         }
     };
-    match ok {
-        Ok(()) => err,
-        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
-    }
+    with_attributes(py, err, ok)
 }
 
 /// `chaindyn.LimitError` with `message` and the attributes of the violation (`record` if given).
 fn limit_error(py: Python<'_>, message: String, v: &chaindyn::error::JointLimitViolation, time: f64, step: usize, record: Option<Bound<'_, PyAny>>) -> PyErr {
     let err = raise(py, &LIMIT_ERROR, message);
     let value = err.value(py);
-    let record = match record {
-        Some(r) => r,
-        None => py.None().into_bound(py),
-    };
-    let ok = value
-        .setattr("record", record)
-        .and(value.setattr("time", time))
-        .and(value.setattr("step", step))
+    let ok = set_stop(py, value, record, time, step)
         .and(value.setattr("arm", v.arm))
         .and(value.setattr("joint", v.joint.as_str()))
         .and(value.setattr("kind", v.kind.name()))
         .and(value.setattr("value", v.value))
         .and(value.setattr("limit", v.limit));
-    match ok {
-        Ok(()) => err,
-        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
-    }
+    with_attributes(py, err, ok)
 }
 
 /// `chaindyn.SlipError` with `message` and the attributes of the lost grasp (`record` if given).
@@ -384,21 +386,8 @@ fn limit_error(py: Python<'_>, message: String, v: &chaindyn::error::JointLimitV
 fn slip_error(py: Python<'_>, message: String, time: f64, step: usize, arm: usize, margin: f64, binding: &str, record: Option<Bound<'_, PyAny>>) -> PyErr {
     let err = raise(py, &SLIP_ERROR, message);
     let value = err.value(py);
-    let record = match record {
-        Some(r) => r,
-        None => py.None().into_bound(py),
-    };
-    let ok = value
-        .setattr("record", record)
-        .and(value.setattr("time", time))
-        .and(value.setattr("step", step))
-        .and(value.setattr("arm", arm))
-        .and(value.setattr("margin", margin))
-        .and(value.setattr("binding", binding));
-    match ok {
-        Ok(()) => err,
-        Err(_) => raise(py, &CHAINDYN_ERROR, "internal error in chaindyn: cannot attach the record".into()),
-    }
+    let ok = set_stop(py, value, record, time, step).and(value.setattr("arm", arm)).and(value.setattr("margin", margin)).and(value.setattr("binding", binding));
+    with_attributes(py, err, ok)
 }
 
 /// A run refused for its length: a record that does not fit is a `MemoryError` (naming its
