@@ -324,8 +324,10 @@ class Arm:
         tip links) and the best residual; attributes `arm` (str), `position_error` (m),
         `orientation_error` (rad), `runs` (int), `best` (the best configuration found, (n,),
         within the limits). ValueError for a target that is not a rigid transform, a seed of
-        the wrong length or with a non-finite entry, tol ≤ 0, max_iterations < 1 or
-        restarts < 0."""
+        the wrong length or with a non-finite entry, tol ≤ 0 or not finite, max_iterations
+        outside 1 to 10000 or restarts outside 0 to 100000 (the message names the argument,
+        however large the value). Ctrl-C stops the search between two runs
+        (KeyboardInterrupt)."""
 
 
 # --- closed chain: two arms holding one rigid object (docs/theory.md §2–§4, §7) -----------------
@@ -576,7 +578,8 @@ class DualArm:
     def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50, within_limits: bool = False) -> _F64:
         """(N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
         until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
-        it does not converge in max_iterations or A* loses rank on the way.
+        it does not converge in max_iterations (0 to 10000, else ValueError) or A* loses rank
+        on the way.
 
         With `within_limits=True`, every joint of the result is within its position limits:
         the Newton projection of q if it ends within them, else that of q clamped into the
@@ -892,7 +895,7 @@ class ZeroTorque:
     """τ = 0, a controller for a simulation of the free closed chain (a zero-gain
     DecoupledController is not one: it still compensates the dynamics).
 
-    dof: N12 of the plant (≥ 1).
+    dof: N12 of the plant (1 to 2000).
 
     Pickles."""
 
@@ -1035,7 +1038,7 @@ class Simulation:
     (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
     closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
     ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
-    record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
+    record_every: record every k-th step (1 to 10¹²). max_closure_error: a closure error before
     projection above this stops the run. projection_tol: closure tolerance of the
     projection. limits: "report" (flag the rows with a joint beyond a limit in
     ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
@@ -1709,7 +1712,8 @@ class ContactSimulation:
     on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
     steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm; limits:
     "report" (flag the rows with a joint beyond a limit in ``record.limits``) or "stop" (end
-    the run at the first such row, raising LimitError). ValueError naming the argument;
+    the run at the first such row, raising LimitError); projection_iterations: the most
+    Newton iterations of a projection, 1 to 10000. ValueError naming the argument;
     ModelError naming the joint, value and limit if q0 or qd0 (as given, or projected) is
     outside a position limit or beyond a velocity limit; DynamicsError if the initial state
     cannot be projected.

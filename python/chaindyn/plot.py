@@ -25,6 +25,17 @@ handled:
 
 Every figure has a title and axis labels with units.
 
+A log is drawn whatever its numbers: a value that is missing, null, not finite or beyond
+±1e100 is left out of its line (a note on the axes says how many), and a field whose messages
+do not all carry it is not drawn (a note says so). Logs beyond the plots' limits are refused
+with a ValueError before anything is drawn: more than ``MAX_CHAINS`` (24) chains with joint
+states, arms with contact wrenches or grasps; more than ``MAX_JOINTS`` (64) joints in a chain
+or ``MAX_FRAMES`` (256) link frames; more than ``MAX_BOXES`` (64) boxes, ``MAX_SNAPSHOTS`` (12)
+scene times, and a resolution outside 10–300 dpi. A chain of more than 12 joints is drawn with
+all its joints on one axes per quantity. Each PNG is written to a temporary file beside it and
+renamed into place, so that a failed write (a full disk) leaves no partial file and its error
+names the file.
+
 A sweep's folder (``chaindyn sweep … --out DIR``) is plotted too: ``chaindyn plot DIR [--metric
 M] [--x KEY] [--y KEY]`` or ``chaindyn.plot.plot_sweep(DIR)`` draws a summary figure of its
 ``results.parquet`` (default ``max_pose_error_m``) over one axis (a line per value of the
@@ -38,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -46,9 +58,28 @@ import numpy as np
 
 from .log import Log, read_log
 
-__all__ = ["plot_log", "plot_sweep", "main"]
+__all__ = ["plot_log", "plot_sweep", "main", "MAX_CHAINS", "MAX_JOINTS", "MAX_FRAMES", "MAX_BOXES", "MAX_SNAPSHOTS"]
 
 _EPS = 1e-16
+
+#: The most chains with joint states (``/<chain>/joint_states``), and the most arms with
+#: contact wrenches or grasps, a log may have to be plotted (a robot cell has a few).
+MAX_CHAINS = 24
+#: The most joints of one chain (real arms have up to a dozen).
+MAX_JOINTS = 64
+#: The most link frames of one chain drawn in the scene.
+MAX_FRAMES = 256
+#: The most boxes drawn in the scene.
+MAX_BOXES = 64
+#: The most scene snapshots (``times``).
+MAX_SNAPSHOTS = 12
+#: The resolutions accepted (dpi).
+DPI_RANGE = (10, 300)
+#: Values beyond this magnitude are not drawn (matplotlib cannot place ticks on a range
+#: that overflows).
+_HUGE = 1e100
+#: Above this many joints a chain's joints share one axes per quantity.
+_JOINT_ROWS = 12
 
 
 def _pyplot() -> Any:
@@ -73,11 +104,93 @@ class _Figures:
         self.dpi = dpi
 
     def save(self, fig: Any, name: str) -> Path:
+        """Write ``fig`` as ``out/name``: to a temporary file in the same folder, renamed into
+        place once complete (removed on failure); an OSError names the file."""
         path = self.out / name
-        fig.tight_layout()
-        fig.savefig(path, dpi=self.dpi)
-        self.plt.close(fig)
+        tmp = self.out / f".{name}.{os.getpid()}.tmp"
+        try:
+            fig.tight_layout()
+            fig.savefig(tmp, dpi=self.dpi, format="png")
+            os.replace(tmp, path)
+        except OSError as e:
+            _remove(tmp)
+            why = e.strerror or str(e)
+            raise OSError(e.errno, f"cannot write '{path}': {why}") from None
+        except BaseException:
+            _remove(tmp)
+            raise
+        finally:
+            self.plt.close(fig)
         return path
+
+
+def _remove(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+def _clean(x: Any) -> np.ndarray:
+    """``x`` as float64 with every value that is not finite or beyond ±``_HUGE`` made NaN."""
+    a = np.array(x, dtype=float)
+    with np.errstate(invalid="ignore"):
+        a[~(np.abs(a) <= _HUGE)] = np.nan
+    return a
+
+
+class _Topic:
+    """One topic's fields, read defensively: times and values cleaned (``_clean``), a field
+    that is missing or whose rows do not match the times is ``None``; what was left out is
+    counted for the axes' notes."""
+
+    def __init__(self, log: Log, topic: str) -> None:
+        self.fields = log.channels.get(topic, {}) if isinstance(log, Log) else {}
+        raw = self.fields.get("log_time")
+        self.t = _clean(raw) if raw is not None and np.ndim(raw) == 1 else np.zeros(0)
+        self.n = len(self.t)
+
+    def get(self, key: str, width: Optional[int] = None, max_width: int = 6) -> Optional[np.ndarray]:
+        """Field ``key`` as (n,) (``width`` None or 1) or (n, width) rows; with ``width`` 0, any
+        width from 1 to ``max_width``; None when it cannot be drawn against the times."""
+        x = self.fields.get(key)
+        if x is None:
+            return None
+        a = np.asarray(x)
+        if a.ndim == 0 or a.shape[0] != self.n or self.n == 0:
+            return None
+        if width is None or width == 1:
+            return _clean(a) if a.ndim == 1 else None
+        a = a.reshape(self.n, 1) if a.ndim == 1 else a
+        if a.ndim != 2 or (width > 0 and a.shape[1] != width) or (width == 0 and not 1 <= a.shape[1] <= max_width):
+            return None
+        return _clean(a)
+
+
+def _draw(ax: Any, t: np.ndarray, y: Optional[np.ndarray], *args: Any, what: str = "", log: bool = False, **kw: Any) -> Any:
+    """``ax.plot`` (or ``semilogy``) of the finite values of ``y`` against ``t``; a missing
+    field or values left out are noted on the axes. Returns the line (None if nothing)."""
+    if y is None:
+        _note(ax, f"{what or 'field'}: not in every message of the log, not drawn")
+        return None
+    y = np.maximum(y, _EPS) if log else y
+    ok = np.isfinite(t) & np.isfinite(y)
+    bad = int(y.size - np.count_nonzero(ok))
+    if bad:
+        _note(ax, f"{what + ': ' if what else ''}{bad} of {y.size} values null, not finite or beyond ±1e100: not drawn")
+    if not ok.any():
+        return None
+    yy = np.where(ok, y, np.nan)
+    return (ax.semilogy if log else ax.plot)(t, yy, *args, **kw)[0]
+
+
+def _note(ax: Any, text: str) -> None:
+    notes = getattr(ax, "_chaindyn_notes", [])
+    if text in notes or len(notes) >= 3:
+        return
+    notes.append(text)
+    ax._chaindyn_notes = notes
+    ax.text(0.01, 0.98 - 0.08 * (len(notes) - 1), text, transform=ax.transAxes, fontsize=6, color="tab:red", va="top")
 
 
 def _meta_json(log: Log, key: str) -> Any:
@@ -86,7 +199,7 @@ def _meta_json(log: Log, key: str) -> Any:
         return None
     try:
         return json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):
         return None
 
 
@@ -94,138 +207,168 @@ def _limit_lines(ax: Any, lo: Optional[float], hi: Optional[float], label: str) 
     """Dashed red lines at the finite limits."""
     drawn = False
     for v in (lo, hi):
-        if v is not None and np.isfinite(v):
+        if v is not None and abs(v) <= _HUGE:
             ax.axhline(v, color="tab:red", ls="--", lw=0.9, label=None if drawn else label)
             drawn = True
 
 
 # --- two-arm logs -------------------------------------------------------------------------
 
+def _arms(log: Log, prefix: str) -> List[str]:
+    return sorted(t[len(prefix):] for t in log.topics if t.startswith(prefix))
+
+
 def _dual_arm(figs: _Figures, log: Log) -> List[Path]:
     plt = figs.plt
     written = []
-    te = log["/tracking_error"]
-    t = te["log_time"]
+    te = _Topic(log, "/tracking_error")
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-    ax[0].semilogy(t, np.maximum(te["position_norm"], _EPS))
+    _draw(ax[0], te.t, te.get("position_norm"), what="position_norm", log=True)
     ax[0].set_ylabel("position error (m)")
-    ax[1].semilogy(t, np.maximum(te["angle_deg"], _EPS))
+    _draw(ax[1], te.t, te.get("angle_deg"), what="angle_deg", log=True)
     ax[1].set_ylabel("orientation error (deg)")
     ax[1].set_xlabel("time (s)")
     ax[0].set_title("object pose error against its reference")
     written.append(figs.save(fig, "object_error.png"))
 
-    w = log["/internal_wrench"]
+    w = _Topic(log, "/internal_wrench")
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-    for k, name in enumerate("xyz"):
-        ax[0].plot(w["log_time"], w["force"][:, k], label=f"ε f{name}")
-        ax[0].plot(w["log_time"], w["force_ref"][:, k], "--", color=ax[0].lines[-1].get_color(), label=f"ε_d f{name}")
-        ax[1].plot(w["log_time"], w["torque"][:, k], label=f"ε n{name}")
-        ax[1].plot(w["log_time"], w["torque_ref"][:, k], "--", color=ax[1].lines[-1].get_color(), label=f"ε_d n{name}")
-    ax[0].set_ylabel("force (N)")
-    ax[1].set_ylabel("torque (N·m)")
+    for row, (key, ref, sym, unit) in enumerate((("force", "force_ref", "f", "force (N)"), ("torque", "torque_ref", "n", "torque (N·m)"))):
+        x, xr = w.get(key, 3), w.get(ref, 3)
+        for k, name in enumerate("xyz"):
+            line = _draw(ax[row], w.t, None if x is None else x[:, k], what=key, label=f"ε {sym}{name}")
+            color = line.get_color() if line is not None else None
+            _draw(ax[row], w.t, None if xr is None else xr[:, k], "--", what=ref, color=color, label=f"ε_d {sym}{name}")
+        ax[row].set_ylabel(unit)
+        _legend(ax[row], ncol=3, fontsize=7)
     ax[1].set_xlabel("time (s)")
-    ax[0].legend(ncol=3, fontsize=7)
-    ax[1].legend(ncol=3, fontsize=7)
     ax[0].set_title("internal wrench ε against ε_d (world axes, at the centre of mass)")
     written.append(figs.save(fig, "internal_wrench.png"))
 
-    arms = sorted(t.split("/", 2)[2] for t in log.topics if t.startswith("/contact_wrench/"))
+    arms = _arms(log, "/contact_wrench/")
     if arms:
-        fig, ax = plt.subplots(2, len(arms), sharex=True, figsize=(5 * len(arms), 5), squeeze=False)
-        for col, arm in enumerate(arms):
-            c = log[f"/contact_wrench/{arm}"]
+        cols = min(len(arms), 4)
+        rows = -(-len(arms) // cols)
+        fig, ax = plt.subplots(2 * rows, cols, sharex=True, figsize=(5 * cols, 5 * rows), squeeze=False)
+        for i, arm in enumerate(arms):
+            r, col = 2 * (i // cols), i % cols
+            c = _Topic(log, f"/contact_wrench/{arm}")
+            f, n = c.get("force", 3), c.get("torque", 3)
             for k, name in enumerate("xyz"):
-                ax[0, col].plot(c["log_time"], c["force"][:, k], label=f"f{name}")
-                ax[1, col].plot(c["log_time"], c["torque"][:, k], label=f"n{name}")
-            ax[0, col].set_title(f"{arm}: wrench on the object (world axes)")
-            ax[0, col].set_ylabel("force (N)")
-            ax[1, col].set_ylabel("torque (N·m)")
-            ax[1, col].set_xlabel("time (s)")
-            ax[0, col].legend(fontsize=7)
-            ax[1, col].legend(fontsize=7)
+                _draw(ax[r, col], c.t, None if f is None else f[:, k], what="force", label=f"f{name}")
+                _draw(ax[r + 1, col], c.t, None if n is None else n[:, k], what="torque", label=f"n{name}")
+            ax[r, col].set_title(f"{arm}: wrench on the object (world axes)")
+            ax[r, col].set_ylabel("force (N)")
+            ax[r + 1, col].set_ylabel("torque (N·m)")
+            ax[r + 1, col].set_xlabel("time (s)")
+            _legend(ax[r, col], fontsize=7)
+            _legend(ax[r + 1, col], fontsize=7)
+        for i in range(len(arms), rows * cols):
+            ax[2 * (i // cols), i % cols].set_visible(False)
+            ax[2 * (i // cols) + 1, i % cols].set_visible(False)
         written.append(figs.save(fig, "contact_wrenches.png"))
 
-    grasps = sorted(t.split("/", 2)[2] for t in log.topics if t.startswith("/grasp/"))
+    grasps = _arms(log, "/grasp/")
     if grasps:
         fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
         for arm in grasps:
-            g = log[f"/grasp/{arm}"]
-            line = ax[0].plot(g["log_time"], g["margin"], label=arm)[0]
-            lost = np.asarray(g["margin"]) < 0
-            if np.any(lost):
-                ax[0].plot(g["log_time"][lost], g["margin"][lost], ".", ms=2, color=line.get_color())
-            ax[1].plot(g["log_time"], g["normal_force"], label=f"{arm} normal force", color=line.get_color())
+            g = _Topic(log, f"/grasp/{arm}")
+            margin = g.get("margin")
+            line = _draw(ax[0], g.t, margin, what=f"{arm} margin", label=arm)
+            color = line.get_color() if line is not None else None
+            if margin is not None:
+                with np.errstate(invalid="ignore"):
+                    lost = margin < 0
+                if np.any(lost):
+                    ax[0].plot(g.t[lost], margin[lost], ".", ms=2, color=color)
+            _draw(ax[1], g.t, g.get("normal_force"), what=f"{arm} normal force", label=f"{arm} normal force", color=color)
         ax[0].axhline(0.0, color="tab:red", ls="--", lw=0.9, label="edge of the contact (below: lost)")
         ax[0].set_ylabel("grasp margin (1)")
         ax[0].set_title("grasp margins against their contact models (dots: the grasp cannot hold)")
-        ax[0].legend(fontsize=7)
+        _legend(ax[0], fontsize=7)
         ax[1].set_ylabel("normal force (N)")
         ax[1].set_xlabel("time (s)")
-        ax[1].legend(fontsize=7)
+        _legend(ax[1], fontsize=7)
         written.append(figs.save(fig, "grasp_margins.png"))
 
-    ce = log["/closure_error"]
+    ce = _Topic(log, "/closure_error")
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 4.5))
-    ax[0].semilogy(ce["log_time"], np.maximum(np.linalg.norm(ce["linear"], axis=1), 1e-18), label="position (m)")
-    ax[0].semilogy(ce["log_time"], np.maximum(np.linalg.norm(ce["angular"], axis=1), 1e-18), label="orientation (rad)")
+    for key, label in (("linear", "position (m)"), ("angular", "orientation (rad)")):
+        x = ce.get(key, 3)
+        _draw(ax[0], ce.t, None if x is None else np.linalg.norm(x, axis=1), what=key, log=True, label=label)
     ax[0].set_ylabel("closure error (m, rad)")
-    ax[0].legend(fontsize=7)
+    _legend(ax[0], fontsize=7)
     ax[0].set_title("closure error removed by the projection at each step")
     if "/energy" in log:
-        e = log["/energy"]
-        ax[1].plot(e["log_time"], e["total"])
+        e = _Topic(log, "/energy")
+        _draw(ax[1], e.t, e.get("total"), what="total")
         ax[1].set_ylabel("total energy (J)")
     ax[1].set_xlabel("time (s)")
     written.append(figs.save(fig, "closure_error.png"))
     return written
 
 
+def _legend(ax: Any, **kw: Any) -> None:
+    """A legend, if anything was drawn with a label."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
 # --- contact logs -------------------------------------------------------------------------
 
 def _shade_separation(ax: Any, t: np.ndarray, separated: Optional[np.ndarray]) -> None:
-    if separated is None or not np.any(separated > 0.5):
+    if separated is None:
         return
-    s = separated > 0.5
+    with np.errstate(invalid="ignore"):
+        s = separated > 0.5
+    if not np.any(s):
+        return
     edges = np.flatnonzero(np.diff(np.r_[0, s.astype(int), 0]))
     for a, b in zip(edges[::2], edges[1::2]):
-        ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:orange", alpha=0.2, lw=0)
+        lo, hi = t[a], t[min(b, len(t) - 1)]
+        if np.isfinite(lo) and np.isfinite(hi):
+            ax.axvspan(lo, hi, color="tab:orange", alpha=0.2, lw=0)
 
 
 def _contact(figs: _Figures, log: Log) -> List[Path]:
     plt = figs.plt
     written = []
-    er = log["/contact/errors"]
-    t = er["log_time"]
+    er = _Topic(log, "/contact/errors")
+    t = er.t
     fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-    me = np.atleast_2d(er["motion_error"].T).T
-    for k in range(me.shape[1]):
-        ax[0].plot(t, me[:, k], label=f"e₁[{k}]")
+    for row, (key, sym) in enumerate((("motion_error", "e₁"), ("force_error", "e₂"))):
+        x = er.get(key, 0)
+        if x is None:
+            _draw(ax[row], t, None, what=key)
+        else:
+            for k in range(x.shape[1]):
+                _draw(ax[row], t, x[:, k], what=key, label=f"{sym}[{k}]")
+        _legend(ax[row], fontsize=7, ncol=3)
     ax[0].set_ylabel("motion error (m | rad)")
     ax[0].set_title("errors in the motion and force coordinates of the contact")
-    ax[0].legend(fontsize=7, ncol=3)
-    fe = np.atleast_2d(er["force_error"].T).T
-    for k in range(fe.shape[1]):
-        ax[1].plot(t, fe[:, k], label=f"e₂[{k}]")
     ax[1].set_ylabel("force error (N | N·m)")
-    ax[1].legend(fontsize=7, ncol=3)
-    ax[2].semilogy(t, np.maximum(np.abs(er["drift"]), 1e-18))
+    drift = er.get("drift")
+    _draw(ax[2], t, None if drift is None else np.abs(drift), what="drift", log=True)
     ax[2].set_ylabel("contact drift (m)")
     ax[2].set_xlabel("time (s)")
     written.append(figs.save(fig, "contact_errors.png"))
 
-    f = log["/contact/force"]
-    t = f["log_time"]
+    f = _Topic(log, "/contact/force")
+    t = f.t
     sep = f.get("separated")
     fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    fc, nc = f.get("force", 3), f.get("torque", 3)
     for k, name in enumerate("xyz"):
-        ax[0].plot(t, f["force"][:, k], label=f"f{name}")
-        ax[1].plot(t, f["torque"][:, k], label=f"n{name}")
-    f2 = np.atleast_2d(f["f2c"].T).T
-    f2r = np.atleast_2d(f["f2c_ref"].T).T
-    for k in range(f2.shape[1]):
-        ax[2].plot(t, f2[:, k], label=f"f₂[{k}]")
-        ax[2].plot(t, f2r[:, k], "--", color=ax[2].lines[-1].get_color(), label=f"f₂,ref[{k}]")
+        _draw(ax[0], t, None if fc is None else fc[:, k], what="force", label=f"f{name}")
+        _draw(ax[1], t, None if nc is None else nc[:, k], what="torque", label=f"n{name}")
+    f2, f2r = f.get("f2c", 0), f.get("f2c_ref", 0)
+    if f2 is None:
+        _draw(ax[2], t, None, what="f2c")
+    else:
+        for k in range(f2.shape[1]):
+            line = _draw(ax[2], t, f2[:, k], what="f2c", label=f"f₂[{k}]")
+            ref = f2r[:, k] if f2r is not None and f2r.shape[1] == f2.shape[1] else None
+            _draw(ax[2], t, ref, "--", what="f2c_ref", color=None if line is None else line.get_color(), label=f"f₂,ref[{k}]")
     ax[0].set_title("contact force fᶜ, the robot on the environment (world axes, at the contact point); separation shaded", fontsize=9)
     ax[0].set_ylabel("force (N)")
     ax[1].set_ylabel("torque (N·m)")
@@ -233,63 +376,89 @@ def _contact(figs: _Figures, log: Log) -> List[Path]:
     ax[2].set_xlabel("time (s)")
     for a in ax:
         _shade_separation(a, t, sep)
-        a.legend(fontsize=7, ncol=3)
+        _legend(a, fontsize=7, ncol=3)
     written.append(figs.save(fig, "contact_force.png"))
     return written
 
 
 # --- joints against their limits ------------------------------------------------------------
 
+def _list(meta: Any, key: str, n: int) -> Optional[list]:
+    """``meta[key]`` when it is a list of ``n`` entries, else None."""
+    v = meta.get(key) if isinstance(meta, dict) else None
+    return v if isinstance(v, list) and len(v) == n else None
+
+
+def _number(values: Optional[list], i: int) -> Optional[float]:
+    if values is None:
+        return None
+    v = values[i]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    v = float(v)
+    return v if abs(v) <= _HUGE else None
+
+
+def _joint_topics(log: Log) -> List[str]:
+    return [t for t in log.topics if t.endswith("/joint_states") and len(t) > len("/joint_states")]
+
+
 def _joints(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]]) -> List[Path]:
     plt = figs.plt
     written = []
-    topics = [t for t in log.topics if t.endswith("/joint_states")]
-    for topic in topics:
+    for topic in _joint_topics(log):
         chain = topic[1:-len("/joint_states")]
-        js = log[topic]
-        t = js["log_time"]
-        q = np.atleast_2d(js["position"].T).T
+        js = _Topic(log, topic)
+        t = js.t
+        q = js.get("position", 0, MAX_JOINTS)
+        if q is None:
+            continue
         n = q.shape[1]
-        meta = (chains or {}).get(chain, {}).get("joints", {})
-        names = meta.get("name") or [f"joint {i}" for i in range(n)]
-        kinds = meta.get("kind") or ["revolute"] * n
-
-        def lim(key: str, i: int) -> Optional[float]:
-            values = meta.get(key)
-            if not values or values[i] is None:
-                return None
-            return float(values[i])
-
-        qd = js.get("velocity")
-        tau = js.get("effort")
+        meta = (chains or {}).get(chain, {}) if isinstance(chains, dict) else {}
+        meta = meta.get("joints", {}) if isinstance(meta, dict) else {}
+        names = [str(x) for x in (_list(meta, "name", n) or [f"joint {i}" for i in range(n)])]
+        kinds = _list(meta, "kind", n) or ["revolute"] * n
         columns = [("position", q)]
-        if qd is not None and qd.size:
-            columns.append(("velocity", np.atleast_2d(qd.T).T))
-        if tau is not None and tau.size:
-            columns.append(("effort", np.atleast_2d(tau.T).T))
-        fig, ax = plt.subplots(n, len(columns), sharex=True, figsize=(4.2 * len(columns), 1.5 * n + 1.2), squeeze=False)
-        for i in range(n):
-            unit = "m" if kinds[i] == "prismatic" else "rad"
+        for key, what in (("velocity", "velocity"), ("effort", "effort")):
+            x = js.get(key, 0, MAX_JOINTS)
+            x = x if x is not None and x.shape[1] == n else None
+            if x is not None:
+                columns.append((what, x))
+            elif key in js.fields and np.size(js.fields[key]):
+                columns.append((what, None))
+        titles = {"position": "position", "velocity": "velocity", "effort": "torque / force"}
+        if n > _JOINT_ROWS:
+            fig, ax = plt.subplots(len(columns), 1, sharex=True, figsize=(10, 3 * len(columns) + 1), squeeze=False)
             for c, (what, x) in enumerate(columns):
-                a = ax[i, c]
-                a.plot(t, x[:, i], lw=1.0)
-                if what == "position":
-                    _limit_lines(a, lim("lower", i), lim("upper", i), "limit")
-                    a.set_ylabel(f"{names[i]}\n({unit})", fontsize=8)
-                elif what == "velocity":
-                    v = lim("velocity", i)
-                    _limit_lines(a, -v if v is not None else None, v, "limit")
-                    a.set_ylabel(f"({unit}/s)", fontsize=8)
-                else:
-                    e = lim("effort", i)
-                    _limit_lines(a, -e if e is not None else None, e, "limit")
-                    a.set_ylabel("(N)" if unit == "m" else "(N·m)", fontsize=8)
-                a.tick_params(labelsize=7)
-                if i == 0:
-                    a.set_title({"position": "position", "velocity": "velocity", "effort": "torque / force"}[what]
-                                + " (red dashed: limits)", fontsize=9)
-                if i == n - 1:
-                    a.set_xlabel("time (s)")
+                a = ax[c, 0]
+                for i in range(n):
+                    _draw(a, t, None if x is None else x[:, i], what=what, lw=0.8)
+                a.set_ylabel(f"{titles[what]} (SI)", fontsize=8)
+                a.set_title(f"{titles[what]} of all {n} joints (limits not drawn above {_JOINT_ROWS} joints)", fontsize=9)
+            ax[-1, 0].set_xlabel("time (s)")
+        else:
+            fig, ax = plt.subplots(n, len(columns), sharex=True, figsize=(4.2 * len(columns), 1.5 * n + 1.2), squeeze=False)
+            for i in range(n):
+                unit = "m" if kinds[i] == "prismatic" else "rad"
+                for c, (what, x) in enumerate(columns):
+                    a = ax[i, c]
+                    _draw(a, t, None if x is None else x[:, i], what=what, lw=1.0)
+                    if what == "position":
+                        _limit_lines(a, _number(_list(meta, "lower", n), i), _number(_list(meta, "upper", n), i), "limit")
+                        a.set_ylabel(f"{names[i]}\n({unit})", fontsize=8)
+                    elif what == "velocity":
+                        v = _number(_list(meta, "velocity", n), i)
+                        _limit_lines(a, -v if v is not None else None, v, "limit")
+                        a.set_ylabel(f"({unit}/s)", fontsize=8)
+                    else:
+                        e = _number(_list(meta, "effort", n), i)
+                        _limit_lines(a, -e if e is not None else None, e, "limit")
+                        a.set_ylabel("(N)" if unit == "m" else "(N·m)", fontsize=8)
+                    a.tick_params(labelsize=7)
+                    if i == 0:
+                        a.set_title(titles[what] + " (red dashed: limits)", fontsize=9)
+                    if i == n - 1:
+                        a.set_xlabel("time (s)")
         fig.suptitle(f"{chain}: joints against their limits", fontsize=11)
         written.append(figs.save(fig, f"joints_{chain.replace('/', '_')}.png"))
     return written
@@ -306,26 +475,41 @@ def _rotation(quat: np.ndarray) -> np.ndarray:
     ])
 
 
-def _frame(tf: Dict[str, np.ndarray], name: str, k: int) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-    p = tf.get(f"transforms.{name}.translation")
-    r = tf.get(f"transforms.{name}.rotation")
-    if p is None or r is None or k >= len(p):
+def _frame(tf: _Topic, name: str, k: int) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """The pose of frame ``name`` in message ``k`` of ``/tf``, or None (missing, or not finite)."""
+    p = tf.get(f"transforms.{name}.translation", 3)
+    r = tf.get(f"transforms.{name}.rotation", 4)
+    if p is None or r is None or k >= len(p) or not (np.all(np.isfinite(p[k])) and np.all(np.isfinite(r[k]))):
         return None
     return p[k], _rotation(r[k])
 
 
+def _vector3(x: Any, default: Sequence[float]) -> Optional[np.ndarray]:
+    """A box's size or centre: three numbers within ±``_HUGE``, else None."""
+    try:
+        v = np.asarray(default if x is None else x, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return v if v.shape == (3,) and np.all(np.abs(v) <= _HUGE) else None
+
+
 def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Optional[Sequence[float]]) -> List[Path]:
     plt = figs.plt
-    if "/tf" not in log or not chains:
+    if "/tf" not in log or not isinstance(chains, dict) or not chains:
         return []
-    tf = log["/tf"]
-    keys = [k for k in tf if k.endswith(".translation")]
-    if not keys:
+    tf = _Topic(log, "/tf")
+    if not any(k.endswith(".translation") for k in tf.fields):
         return []
-    t = tf["log_time"]
-    chosen = list(np.linspace(t[0], t[-1], 4)) if times is None else list(times)
-    index = [int(np.argmin(np.abs(t - s))) for s in chosen]
-    boxes = _meta_json(log, "boxes") or []
+    t = tf.t
+    finite = np.flatnonzero(np.isfinite(t))
+    if finite.size == 0:
+        return []
+    t0, t1 = t[finite[0]], t[finite[-1]]
+    chosen = list(np.linspace(t0, t1, 4)) if times is None else list(times)
+    tt = np.where(np.isfinite(t), t, np.inf)
+    index = [int(np.argmin(np.abs(tt - s))) for s in chosen]
+    boxes = _meta_json(log, "boxes")
+    boxes = [b for b in boxes if isinstance(b, dict)] if isinstance(boxes, list) else []
     from mpl_toolkits.mplot3d import Axes3D  # type: ignore[import-untyped]  # noqa: F401  (registers the 3-D projection)
 
     fig = plt.figure(figsize=(4.2 * len(index), 4.6))
@@ -336,7 +520,13 @@ def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Op
         ax = fig.add_subplot(1, len(index), j + 1, projection="3d")
         axes.append(ax)
         for c, (name, chain) in enumerate(sorted(chains.items())):
+            if not isinstance(chain, dict):
+                continue
             frames, bodies = chain.get("frames", []), chain.get("frame_body", [])
+            if not (isinstance(frames, list) and isinstance(bodies, list) and len(frames) == len(bodies)):
+                continue
+            frames = [str(f) for f in frames]
+            bodies = [b if isinstance(b, (int, str)) and not isinstance(b, bool) else None for b in bodies]
             poses = [_frame(tf, f, k) for f in frames]
             anchor = {}
             spine = []
@@ -348,9 +538,9 @@ def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Op
                     spine.append(pose[0])
             color = colors[c % len(colors)]
             if spine:
-                s = np.array(spine)
-                ax.plot(s[:, 0], s[:, 1], s[:, 2], "-o", color=color, ms=3, lw=2, label=name if j == 0 else None)
-                points_all.append(s)
+                sp = np.array(spine)
+                ax.plot(sp[:, 0], sp[:, 1], sp[:, 2], "-o", color=color, ms=3, lw=2, label=str(name) if j == 0 else None)
+                points_all.append(sp)
             for f, b, pose in zip(frames, bodies, poses):
                 if pose is not None and b in anchor and not np.array_equal(pose[0], anchor[b]):
                     seg = np.array([anchor[b], pose[0]])
@@ -363,14 +553,17 @@ def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Op
                     e = np.array([p, p + 0.06 * r[:, axis]])
                     ax.plot(e[:, 0], e[:, 1], e[:, 2], "-", color=col, lw=1.5)
         for box in boxes:
-            pose = _frame(tf, box.get("frame", ""), k)
-            if pose is None:
+            pose = _frame(tf, str(box.get("frame", "")), k)
+            size = _vector3(box.get("size"), [0.1, 0.1, 0.1])
+            center = _vector3(box.get("center"), [0.0, 0.0, 0.0])
+            if pose is None or size is None or center is None:
                 continue
             p, r = pose
-            half = np.asarray(box.get("size", [0.1, 0.1, 0.1]), float) / 2
-            center = np.asarray(box.get("center", [0.0, 0.0, 0.0]), float)
+            half = size / 2
             corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half + center
             world = corners @ r.T + p
+            if not np.all(np.abs(world) <= _HUGE):
+                continue
             points_all.append(world)
             for a in range(8):
                 for b in range(a + 1, 8):
@@ -392,9 +585,56 @@ def _scene(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]], times: Op
             ax.set_zlim(mid[2] - span, mid[2] + span)
             ax.set_box_aspect((1, 1, 1))
     if axes:
-        axes[0].legend(fontsize=7, loc="upper left")
+        _legend(axes[0], fontsize=7, loc="upper left")
     fig.suptitle("the scene (link frames joined body to body; tool frames as x/y/z = red/green/blue)", fontsize=10)
     return [figs.save(fig, "scene.png")]
+
+
+def _check_dpi(who: str, dpi: Any) -> None:
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise ValueError(f"{who}: dpi: expected an integer from {DPI_RANGE[0]} to {DPI_RANGE[1]}, got {dpi!r}")
+
+
+def _check_limits(log: Log, chains: Any, times: Optional[Sequence[float]], dpi: Any) -> None:
+    """Refuse, before anything is drawn, a log or arguments beyond the plots' limits."""
+    _check_dpi("plot_log", dpi)
+    if times is not None:
+        times = list(times)
+        if not 1 <= len(times) <= MAX_SNAPSHOTS:
+            raise ValueError(f"plot_log: times: expected 1 to {MAX_SNAPSHOTS} snapshot times, got {len(times)}")
+        for x in times:
+            try:
+                ok = bool(np.isfinite(float(x)))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(f"plot_log: times: expected finite numbers (s), got {x!r}")
+    topics = _joint_topics(log)
+    if len(topics) > MAX_CHAINS:
+        raise ValueError(f"plot_log: the log has {len(topics)} chains with joint states (/<chain>/joint_states); the plots draw at most {MAX_CHAINS}")
+    for prefix in ("/contact_wrench/", "/grasp/"):
+        arms = _arms(log, prefix)
+        if len(arms) > MAX_CHAINS:
+            raise ValueError(f"plot_log: the log has {len(arms)} {prefix}<arm> topics; the plots draw at most {MAX_CHAINS}")
+    for topic in topics:
+        q = log.channels[topic].get("position")
+        n = int(np.shape(q)[1]) if q is not None and np.ndim(q) == 2 else 1
+        if n > MAX_JOINTS:
+            raise ValueError(f"plot_log: chain '{topic[1:-len('/joint_states')]}' has {n} joints; the plots draw at most {MAX_JOINTS} per chain")
+    if isinstance(chains, dict):
+        if len(chains) > MAX_CHAINS:
+            raise ValueError(f"plot_log: the log's metadata describes {len(chains)} chains; the plots draw at most {MAX_CHAINS}")
+        for name, chain in chains.items():
+            frames = chain.get("frames") if isinstance(chain, dict) else None
+            if isinstance(frames, list) and len(frames) > MAX_FRAMES:
+                raise ValueError(f"plot_log: chain '{name}' has {len(frames)} link frames; the scene draws at most {MAX_FRAMES} per chain")
+            joints = chain.get("joints") if isinstance(chain, dict) else None
+            names = joints.get("name") if isinstance(joints, dict) else None
+            if isinstance(names, list) and len(names) > MAX_JOINTS:
+                raise ValueError(f"plot_log: chain '{name}' has {len(names)} joints; the plots draw at most {MAX_JOINTS} per chain")
+    boxes = _meta_json(log, "boxes")
+    if isinstance(boxes, list) and len(boxes) > MAX_BOXES:
+        raise ValueError(f"plot_log: the log's metadata has {len(boxes)} boxes; the scene draws at most {MAX_BOXES}")
 
 
 # --- entry points -------------------------------------------------------------------------
@@ -416,8 +656,10 @@ def plot_log(log: Union[str, Path, Log], out: Union[str, Path, None] = None, *,
     ``out`` (created if needed; default ``<log stem>_plots/`` beside the log) and return their
     paths. ``times`` (s) chooses the scene snapshots (default: four, from start to end).
 
-    Raises ValueError for a file that is not a chaindyn log, and ModuleNotFoundError naming the
-    ``plot`` extra when matplotlib is missing."""
+    Raises ValueError for a file that is not a chaindyn log or a log beyond the plots' limits
+    (see the module's documentation: ``MAX_CHAINS``, ``MAX_JOINTS``, …), OSError naming the
+    file that cannot be written, and ModuleNotFoundError naming the ``plot`` extra when
+    matplotlib is missing."""
     plt = _pyplot()
     if isinstance(log, Log):
         if out is None:
@@ -430,9 +672,10 @@ def plot_log(log: Union[str, Path, Log], out: Union[str, Path, None] = None, *,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"plot_log: '{out}' exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    figs = _Figures(plt, out, dpi)
     chains = _meta_json(data, "chains")
+    _check_limits(data, chains, times, dpi)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = _Figures(plt, out, int(dpi))
     written: List[Path] = []
     if "/tracking_error" in data:
         written += _dual_arm(figs, data)
@@ -464,6 +707,7 @@ def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x:
     its path. ValueError for an unknown metric or axis, or a table that is not a sweep's."""
     from ._chaindyn import _read_results
 
+    _check_dpi("plot_sweep", dpi)
     plt = _pyplot()
     path = Path(folder)
     table = path / "results.parquet" if path.is_dir() else path

@@ -545,3 +545,178 @@ def test_overflowing_batch_rows_are_named():
     assert e.value.row == 2
     with pytest.raises(chaindyn.DynamicsError, match=r"^row 2: qdd:"):
         arm.forward_dynamics_batch(Q, V, Q)
+
+
+# --- integer arguments: bounded, and named however large -----------------------------------
+
+from chaindyn.models import pose as _model_pose  # noqa: E402
+
+IK_MAX_ITERATIONS = 10_000      # the core's MAX_IK_ITERATIONS
+IK_MAX_RESTARTS = 100_000       # the core's MAX_IK_RESTARTS
+PROJECTION_MAX = 10_000         # the core's MAX_PROJECTION_ITERATIONS
+
+
+def _reachable_target(arm):
+    return arm.forward_kinematics(arm.neutral)
+
+
+def _unreachable_target():
+    return _model_pose([5.0, 0.0, 0.5], [0.0, 0.0, 0.0])
+
+
+def _int_calls():
+    """(label, argument name, lowest valid value, highest valid value, call(value))."""
+    import test_contact_sim as tcs
+
+    arm = twopandas.panda(0.0, 0.0)
+    target = _reachable_target(arm)
+    dual = twopandas.system()
+    q0 = twopandas.q0()
+    x0 = dual.terms(q0, np.zeros(N)).object_pose
+    ctrl = chaindyn.DecoupledController(dual, q0=q0)
+    carm = tcs.panda()
+    circle = chaindyn.Circle(tcs.PLATE, 0.05, 4.0, rotation=tcs.TOOL_DOWN)
+    X0, _, _ = circle.sample(0.0)
+    cq0 = tcs.ik(carm, X0, tcs.SEED)
+    env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
+    cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
+    return [
+        ("ik max_iterations", "max_iterations", 1, IK_MAX_ITERATIONS, lambda v: arm.inverse_kinematics(target, max_iterations=v)),
+        ("ik restarts", "restarts", 0, IK_MAX_RESTARTS, lambda v: arm.inverse_kinematics(target, restarts=v)),
+        ("grasp max_iterations", "max_iterations", 1, IK_MAX_ITERATIONS, lambda v: dual.grasp(x0, q0, max_iterations=v)),
+        ("grasp restarts", "restarts", 0, IK_MAX_RESTARTS, lambda v: dual.grasp(x0, q0, restarts=v)),
+        ("project max_iterations", "max_iterations", 0, PROJECTION_MAX, lambda v: dual.project(q0, max_iterations=v)),
+        ("simulation record_every", "record_every", 1, 10**12, lambda v: chaindyn.Simulation(dual, ctrl, record_every=v)),
+        ("contact projection_iterations", "projection_iterations", 1, PROJECTION_MAX,
+         lambda v: chaindyn.ContactSimulation(carm, env, chaindyn.Contact.face(), cctrl, cq0, projection_iterations=v)),
+        ("zero torque dof", "dof", 1, 2000, lambda v: chaindyn.ZeroTorque(v)),
+        ("custom contact unilateral", "unilateral", 0, 5, lambda v: chaindyn.Contact.custom(np.eye(6), unilateral=v)),
+    ]
+
+
+INT_CALLS = None
+
+
+def int_calls():
+    global INT_CALLS
+    if INT_CALLS is None:
+        INT_CALLS = _int_calls()
+    return INT_CALLS
+
+
+def _names_argument(e, name):
+    return name in str(e) or any(name in n for n in getattr(e, "__notes__", []))
+
+
+@pytest.mark.parametrize("i", range(9))
+def test_integer_arguments_out_of_range_name_the_argument(i):
+    label, name, lo, hi, call = int_calls()[i]
+    for v in sorted({lo - 1, -1, hi + 1, 10**12 + 1, 2**63, 2**64, 2**200, -(2**64), -(2**200)}):
+        if lo <= v <= hi:
+            continue
+        t = time.monotonic()
+        with pytest.raises(ValueError) as e:
+            call(v)
+        assert time.monotonic() - t < 5.0, (label, v)
+        msg = str(e.value)
+        assert msg.startswith(f"{name}: expected an integer from {lo} to {hi}, got {v}") or (name in msg and str(hi) in msg), (label, v, msg)
+    for bad in (1.5, "3", None if label != "custom contact unilateral" else 2.0):
+        with pytest.raises(TypeError) as e:
+            call(bad)
+        assert _names_argument(e.value, name), (label, bad, str(e.value), getattr(e.value, "__notes__", None))
+    # The bounds themselves are accepted (the calls converge at once, so even the largest
+    # counts cost nothing).
+    for v in (lo, hi):
+        try:
+            call(v)
+        except chaindyn.ChaindynError:
+            pass  # a valid count that the call itself cannot use (e.g. too few iterations)
+
+
+def test_the_core_bounds_the_options_for_rust_callers_too():
+    # The bindings' ranges are the core's: the largest count passes the core's own check.
+    arm = twopandas.panda(0.0, 0.0)
+    q = arm.inverse_kinematics(_reachable_target(arm), max_iterations=IK_MAX_ITERATIONS, restarts=IK_MAX_RESTARTS)
+    assert q.shape == (7,)
+
+
+@pytest.mark.parametrize("tol", [1e-300, np.inf, np.nan, 0.0, -1.0])
+def test_ik_tolerances_are_checked_or_bounded(tol):
+    arm = twopandas.panda(0.0, 0.0)
+    t = time.monotonic()
+    if not (np.isfinite(tol) and tol > 0):
+        with pytest.raises(ValueError, match="tol"):
+            arm.inverse_kinematics(_reachable_target(arm), tol=tol)
+    else:
+        # An unreachable tolerance: every run ends on its iteration cap or a stall.
+        with pytest.raises(chaindyn.DynamicsError, match="inverse kinematics"):
+            arm.inverse_kinematics(_reachable_target(arm), tol=tol, max_iterations=IK_MAX_ITERATIONS, restarts=200)
+    assert time.monotonic() - t < 20.0
+
+
+def test_a_contact_projection_that_cannot_converge_ends_quickly():
+    import test_contact_sim as tcs
+
+    carm = tcs.panda()
+    circle = chaindyn.Circle(tcs.PLATE, 0.05, 4.0, rotation=tcs.TOOL_DOWN)
+    X0, _, _ = circle.sample(0.0)
+    cq0 = tcs.ik(carm, X0, tcs.SEED) + 0.01   # off the contact: the projection must work
+    env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
+    cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
+    make = lambda **kw: chaindyn.ContactSimulation(carm, env, chaindyn.Contact.face(), cctrl, cq0, **kw)  # noqa: E731
+    with pytest.raises(ValueError, match=f"projection_iterations: expected an integer from 1 to {PROJECTION_MAX}, got 1000000000000"):
+        make(projection_tol=1e-300, projection_iterations=10**12)
+    t = time.monotonic()
+    try:
+        make(projection_tol=1e-300, projection_iterations=PROJECTION_MAX)
+    except chaindyn.ChaindynError as e:
+        assert "projection" in str(e), str(e)
+    elapsed = time.monotonic() - t
+    print(f"contact projection of {PROJECTION_MAX} iterations: {elapsed:.3f} s")
+    assert elapsed < 10.0
+    for bad in (0.0, -1.0, np.inf, np.nan):
+        with pytest.raises(ValueError, match="projection_tol"):
+            make(projection_tol=bad)
+
+
+# --- Ctrl-C during a long inverse kinematics ------------------------------------------------
+
+CTRL_C = """
+import os, signal, threading, time
+import numpy as np
+import chaindyn, twopandas
+from chaindyn.models import pose
+arm = twopandas.panda(0.0, 0.0)
+dual = twopandas.system()
+far = pose([5.0, 0.0, 0.5], [0.0, 0.0, 0.0])
+calls = {
+    "ik": lambda: arm.inverse_kinematics(far, max_iterations=10000, restarts=100000),
+    "grasp": lambda: dual.grasp(far, max_iterations=10000, restarts=100000),
+}
+for label, call in calls.items():
+    sent = []
+    def fire():
+        time.sleep(0.4)
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+    threading.Thread(target=fire, daemon=True).start()
+    start = time.monotonic()
+    try:
+        call()
+        print(label, "finished", round(time.monotonic() - start, 3), sep="|")
+    except KeyboardInterrupt:
+        print(label, "interrupted", round(time.monotonic() - sent[0], 4), sep="|")
+    except chaindyn.DynamicsError:
+        print(label, "not found", round(time.monotonic() - start, 3), sep="|")
+    time.sleep(0.1)
+"""
+
+
+def test_ctrl_c_stops_a_long_inverse_kinematics_within_a_second():
+    out = run_isolated(CTRL_C, timeout=300)
+    got = dict(line.split("|", 1) for line in out.splitlines() if "|" in line)
+    for label in ("ik", "grasp"):
+        kind, _, latency = got[label].partition("|")
+        assert kind == "interrupted", (label, got[label])
+        print(f"{label}: Ctrl-C honoured after {float(latency) * 1e3:.1f} ms")
+        assert float(latency) < 1.0, (label, latency)

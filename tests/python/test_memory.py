@@ -145,3 +145,64 @@ def test_stacking_batch_records_that_do_not_fit_raises_memory_error():
     """)
     assert got["run_batch"].startswith("MemoryError|run_batch: cannot allocate channel '"), got["run_batch"]
     assert got["after"] == "(2, 11, 14)", got["after"]
+
+
+def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
+    # A zero-stride view claims 2**36 rows in a few bytes of memory; copying it would ask for
+    # hundreds of GB. Every `_from_state` that copies a record checks the claim first
+    # (ValueError naming the limit), and a claim within the limit that the memory cannot hold
+    # is a MemoryError; the interpreter carries on.
+    got = run_capped("""
+        import pickle
+        from numpy.lib.stride_tricks import as_strided
+        from test_contact_sim import task
+
+        def state_of(obj):
+            f, (state,) = obj.__reduce__()
+            return f, state
+
+        def inflate(x, k, rows):
+            # Every array of a multiple of k entries along its first axis, as a zero-stride
+            # view of `rows` times as many.
+            if isinstance(x, dict):
+                return {key: inflate(v, k, rows) for key, v in x.items()}
+            if isinstance(x, list):
+                return [inflate(v, k, rows) for v in x]
+            if isinstance(x, np.ndarray) and x.ndim >= 1 and x.shape[0] and x.shape[0] % k == 0:
+                shape = (x.shape[0] // k * rows,) + x.shape[1:]
+                return as_strided(np.zeros(1, dtype=x.dtype), shape=shape, strides=(0,) * x.ndim, writeable=False)
+            return x
+
+        def try_(label, f):
+            try:
+                f()
+                print(label, "ran", sep="|")
+            except (ValueError, MemoryError) as e:
+                print(label, type(e).__name__, str(e), sep="|")
+
+        q0 = twopandas.q0()
+        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
+        rec = sim.run(0.004)
+        k = len(rec)
+        csim = task("fixed")
+        crec = csim.run(0.004)
+        ck = len(crec)
+        objects = {"SimulationRecord": (rec, k), "Simulation": (sim, k), "ContactRecord": (crec, ck), "ContactSimulation": (csim, ck)}
+        cap(400 * MiB)
+        for name, (obj, rows) in objects.items():
+            f, state = state_of(obj)
+            try_(name + " 2**36", lambda: f(inflate(state, rows, 2**36)))
+            # Within the limit (a few GB) but not within the cap.
+            try_(name + " 2**22", lambda: f(inflate(state, rows, 2**22)))
+            # The real state still round-trips under the cap.
+            try_(name + " real", lambda: f(state))
+        print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.002)), sep="|")
+    """, timeout=120)
+    for name in ("SimulationRecord", "Simulation", "ContactRecord", "ContactSimulation"):
+        huge = got[name + " 2**36"]
+        assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
+        assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
+        within = got[name + " 2**22"]
+        assert within.startswith("MemoryError|"), (name, within)
+        assert got[name + " real"] == "ran", (name, got[name + " real"])
+    assert got["after"] == "3", got["after"]

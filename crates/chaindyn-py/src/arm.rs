@@ -2,7 +2,7 @@
 //! (the core `Data`).
 
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
-use crate::convert::{batch_args, out_pose, out_vector, pose, try_zeros, vector, vector_into, Mat2, Vec1};
+use crate::convert::{batch_args, out_pose, out_vector, pose, try_zeros, vector, vector_into, Count, Mat2, Vec1};
 use crate::errors::{batch, guard, guard_ok, IntoPyErr};
 use crate::pickle::{self, ArmSource};
 use chaindyn::algorithms as alg;
@@ -482,18 +482,46 @@ impl Arm {
     /// within the limits). ValueError for a target that is not a rigid transform, a seed of
     /// the wrong length or with a non-finite entry, tol ≤ 0, max_iterations < 1 or
     /// restarts < 0.
-    #[pyo3(signature = (target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50))]
+    #[pyo3(
+        signature = (target, q_seed=None, *, tol=1e-12, max_iterations=Count::of(100), restarts=Count::of(50)),
+        text_signature = "($self, target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)"
+    )]
+    /// Inverse kinematics: a joint configuration q (n,) within the joint limits whose tool
+    /// frame is at `target`, a (4, 4) homogeneous world pose of the tool frame.
+    ///
+    /// The search is a Levenberg–Marquardt iteration on the pose error
+    /// e = [p − p_target; log(R R_targetᵀ)] (m and rad; the rotation error by its log map),
+    /// with the joint limits enforced by projection (continuous joints have none) and a pull
+    /// towards the seed in the null space of a redundant arm (more than six joints). It
+    /// starts from `q_seed` (n,) (default: the neutral configuration, 0 clamped into the
+    /// limits; a seed outside the limits is clamped into them) and stops when
+    /// ‖e‖ ≤ `tol`. A run that stalls or takes `max_iterations` iterations is followed by up to
+    /// `restarts` runs from random configurations within the limits, drawn from a generator
+    /// with a fixed seed (0x5EED0F1C20260001, the Rust crate's DEFAULT_IK_SEED), so that
+    /// the same call always returns the same q. A converged run from the seed is returned at
+    /// once; otherwise the nearer to the seed of the first two converged restarts. Revolute
+    /// joints are finally moved by the multiple of 2π nearest the seed that keeps them within
+    /// their limits.
+    ///
+    /// Raises DynamicsError when no run converges: the message names the arm (its base and
+    /// tip links) and the best residual; attributes `arm` (str), `position_error` (m),
+    /// `orientation_error` (rad), `runs` (int), `best` (the best configuration found, (n,),
+    /// within the limits). ValueError for a target that is not a rigid transform, a seed of
+    /// the wrong length or with a non-finite entry, tol ≤ 0 or not finite, max_iterations
+    /// outside 1 to 10000 or restarts outside 0 to 100000 (the message names the argument,
+    /// however large the value). Ctrl-C stops the search between two runs
+    /// (KeyboardInterrupt).
     fn inverse_kinematics<'py>(
         &mut self,
         py: Python<'py>,
         target: &Bound<'py, PyAny>,
         q_seed: Option<&Bound<'py, PyAny>>,
         tol: f64,
-        max_iterations: i64,
-        restarts: i64,
+        max_iterations: Count,
+        restarts: Count,
     ) -> PyResult<Vec1<'py>> {
         let target = pose(target, "target")?;
-        let options = crate::ik::options(tol, max_iterations, restarts)?;
+        let options = crate::ik::options(tol, &max_iterations, &restarts)?;
         let seeded = match q_seed {
             Some(s) => {
                 self.load([(s, "q_seed")])?;
@@ -504,7 +532,9 @@ impl Arm {
         let model = &self.model;
         let ws = self.ik.get_or_insert_with(|| Box::new(chaindyn::kinematics::IkWorkspace::new(model)));
         let seed = if seeded { Some(&self.args[0][..]) } else { None };
-        let q = guard(py, || chaindyn::kinematics::inverse(model, ws, &target, seed, &options).map(<[f64]>::to_vec))?;
+        let mut hook = crate::ik::Interrupt::new(py);
+        let found = guard(py, || Ok::<_, PyErr>(chaindyn::kinematics::inverse_cancellable(model, ws, &target, seed, &options, &mut || hook.stop()).map(<[f64]>::to_vec)))?;
+        let q = hook.result(found)?;
         checked_vector(py, "q", &q)
     }
 }

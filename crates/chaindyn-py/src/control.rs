@@ -930,7 +930,7 @@ scalar: [
 /// τ = 0, a controller for a simulation of the free closed chain (a zero-gain
 /// DecoupledController is not one: it still compensates the dynamics).
 ///
-/// dof: N12 of the plant (≥ 1).
+/// dof: N12 of the plant (1 to 2000).
 ///
 /// Pickles.
 #[pyclass(module = "chaindyn", frozen)]
@@ -941,11 +941,9 @@ pub struct ZeroTorque {
 #[pymethods]
 impl ZeroTorque {
     #[new]
-    fn new(dof: i64) -> PyResult<Self> {
-        if dof < 1 {
-            return Err(PyValueError::new_err(format!("dof: expected a value ≥ 1, got {dof}")));
-        }
-        Ok(ZeroTorque { dof: dof as usize })
+    fn new(dof: crate::convert::Count) -> PyResult<Self> {
+        // Two arms of at most `MAX_DOF` joints each.
+        Ok(ZeroTorque { dof: dof.within("dof", 1, 2 * chaindyn::model::MAX_DOF)? })
     }
 
     /// N12, the length of the torque it returns.

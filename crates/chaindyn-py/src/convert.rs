@@ -722,3 +722,52 @@ pub fn out_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, values: 
     use numpy::PyArrayMethods;
     numpy::PyArray1::from_vec(py, values).reshape(shape)
 }
+
+/// An integer argument as Python gave it, kept whole: every Python `int` converts (its value
+/// when it fits in 64 bits, else only its sign and text), so that a value of any size is
+/// refused by [`Count::within`] naming the argument, rather than by pyo3's unnamed
+/// `OverflowError`. Anything else is a `TypeError` (which pyo3 prefixes with the argument's
+/// name). Booleans are ints in Python and pass as 0 and 1.
+#[derive(Clone, Debug)]
+pub struct Count {
+    value: Result<i64, (bool, String)>,
+}
+
+impl Count {
+    /// The default value `v` of an argument.
+    pub const fn of(v: i64) -> Count {
+        Count { value: Ok(v) }
+    }
+
+    /// The value as a `usize` from `min` to `max`, or a `ValueError` naming `name`, the range
+    /// and the value given (in full, however large).
+    pub fn within(&self, name: &str, min: usize, max: usize) -> PyResult<usize> {
+        let bad = |text: &dyn std::fmt::Display| PyValueError::new_err(format!("{name}: expected an integer from {min} to {max}, got {text}"));
+        match &self.value {
+            Ok(v) => match usize::try_from(*v) {
+                Ok(u) if (min..=max).contains(&u) => Ok(u),
+                _ => Err(bad(v)),
+            },
+            Err((_, text)) => Err(bad(text)),
+        }
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Count {
+    type Error = PyErr;
+
+    fn extract(obj: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let int = obj.cast::<pyo3::types::PyInt>().map_err(|_| {
+            let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+            PyTypeError::new_err(format!("expected an integer, got {kind}"))
+        })?;
+        match int.extract::<i64>() {
+            Ok(v) => Ok(Count { value: Ok(v) }),
+            Err(_) => {
+                let negative = int.lt(0).unwrap_or(false);
+                let text = int.str().map(|s| s.to_string()).unwrap_or_default();
+                Ok(Count { value: Err((negative, text)) })
+            }
+        }
+    }
+}

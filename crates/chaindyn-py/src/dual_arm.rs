@@ -948,23 +948,34 @@ impl DualArm {
     /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
     /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
     /// joint the projection leaves outside its limits when none of these closes the chain.
-    #[pyo3(signature = (q, tol=1e-12, max_iterations=50, within_limits=false))]
-    fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: i64, within_limits: bool) -> PyResult<Vec1<'py>> {
+    #[pyo3(
+        signature = (q, tol=1e-12, max_iterations=crate::convert::Count::of(50), within_limits=false),
+        text_signature = "($self, q, tol=1e-12, max_iterations=50, within_limits=False)"
+    )]
+    /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
+    /// until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
+    /// it does not converge in max_iterations (0 to 10000, else ValueError) or A* loses rank
+    /// on the way.
+    ///
+    /// With `within_limits=True`, every joint of the result is within its position limits:
+    /// the Newton projection of q if it ends within them, else that of q clamped into the
+    /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
+    /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
+    /// joint the projection leaves outside its limits when none of these closes the chain.
+    fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: crate::convert::Count, within_limits: bool) -> PyResult<Vec1<'py>> {
         let mut q = self.q(q)?;
         if !(tol.is_finite() && tol >= 0.0) {
             return Err(PyValueError::new_err(format!("tol: expected a finite value ≥ 0, got {tol}")));
         }
-        if max_iterations < 0 {
-            return Err(PyValueError::new_err(format!("max_iterations: expected a value ≥ 0, got {max_iterations}")));
-        }
+        let max_iterations = max_iterations.within("max_iterations", 0, chaindyn::sim::MAX_PROJECTION_ITERATIONS)?;
         if within_limits {
             let model = &*self.model;
             let ws = self.grasp.get_or_insert_with(|| Box::new(chaindyn::closed_chain::GraspWorkspace::new(model)));
             let d = &mut self.data;
-            guard(py, || model.project_within_limits(d, ws, &mut q, tol, max_iterations as usize))?;
+            guard(py, || model.project_within_limits(d, ws, &mut q, tol, max_iterations))?;
         } else {
             let (m, d) = (&self.model, &mut self.data);
-            guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations as usize))?;
+            guard(py, || cc::project_configuration(m, d, &mut q, tol, max_iterations))?;
         }
         checked_vector(py, "q", &q)
     }
@@ -1012,25 +1023,41 @@ impl DualArm {
     /// or "arm 2", with its base and tip links) with the attributes of
     /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
     /// pose that is not a rigid transform, a bad seed or bad options.
-    #[pyo3(signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50))]
+    #[pyo3(
+        signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=crate::convert::Count::of(100), restarts=crate::convert::Count::of(50)),
+        text_signature = "($self, object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)"
+    )]
+    /// The joint vector q (N12,) that closes the chain with the object frame at
+    /// `object_pose`, a (4, 4) homogeneous world pose: each arm's `inverse_kinematics` for the
+    /// tool pose object_pose · grasp_pose[i], so that both tools land on their grasp frames
+    /// (closure error at most about 2·tol), every joint within its limits. `q_seed` (N12,)
+    /// seeds both searches (default: each arm's neutral configuration); keyword arguments as
+    /// for `Arm.inverse_kinematics`.
+    ///
+    /// Raises DynamicsError naming the first arm that cannot reach its grasp frame ("arm 1"
+    /// or "arm 2", with its base and tip links) with the attributes of
+    /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
+    /// pose that is not a rigid transform, a bad seed or bad options.
     fn grasp<'py>(
         &mut self,
         py: Python<'py>,
         object_pose: &Bound<'py, PyAny>,
         q_seed: Option<&Bound<'py, PyAny>>,
         tol: f64,
-        max_iterations: i64,
-        restarts: i64,
+        max_iterations: crate::convert::Count,
+        restarts: crate::convert::Count,
     ) -> PyResult<Vec1<'py>> {
         let object_pose = crate::convert::pose(object_pose, "object_pose")?;
-        let options = crate::ik::options(tol, max_iterations, restarts)?;
+        let options = crate::ik::options(tol, &max_iterations, &restarts)?;
         let seed = match q_seed {
             Some(s) => Some(vector(s, "q_seed", self.model.dof())?),
             None => None,
         };
         let model = &self.model;
         let ws = self.grasp.get_or_insert_with(|| Box::new(chaindyn::closed_chain::GraspWorkspace::new(model)));
-        let q = guard(py, || model.grasp(ws, &object_pose, seed.as_deref(), &options).map(<[f64]>::to_vec))?;
+        let mut hook = crate::ik::Interrupt::new(py);
+        let found = guard(py, || Ok::<_, PyErr>(model.grasp_cancellable(ws, &object_pose, seed.as_deref(), &options, &mut || hook.stop()).map(<[f64]>::to_vec)))?;
+        let q = hook.result(found)?;
         checked_vector(py, "q", &q)
     }
 }

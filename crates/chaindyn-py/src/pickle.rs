@@ -12,7 +12,7 @@
 //! their two arms ([`ArmSources`]).
 
 use chaindyn::ArmOptions;
-use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -85,7 +85,10 @@ pub(crate) fn get_opt<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, cl
 }
 
 /// The entry `key`, a numpy array of element type `T` with `len` elements in all (any shape),
-/// its elements in C order. Values are not checked (a record may hold anything).
+/// its elements in C order. Values are not checked (a record may hold anything). The size
+/// the array claims is checked before its elements are copied (at most
+/// [`chaindyn::MAX_RECORD_BYTES`], a ValueError), and a copy that cannot be allocated is a
+/// MemoryError: a strided view may claim far more elements than the memory it occupies.
 pub(crate) fn array_values<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>, class: &str, key: &str, len: usize) -> PyResult<Vec<T>> {
     let x = item(d, class, key)?;
     let a = x
@@ -94,7 +97,42 @@ pub(crate) fn array_values<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>
     if a.len() != len {
         return Err(state_error(class, format!("'{key}': expected {len} values, got {} (shape {:?})", a.len(), a.shape())));
     }
-    Ok(a.to_owned_array().iter().copied().collect())
+    check_bytes(class, key, a.len() as u128 * std::mem::size_of::<T>() as u128)?;
+    let mut out = crate::convert::try_with_capacity::<T>(len, 1, &format!("{class}: cannot unpickle: cannot allocate '{key}'"))?;
+    out.extend(a.readonly().as_array().iter().copied());
+    Ok(out)
+}
+
+/// A fresh copy of the numpy array `a` (entry `key` of a state of `class`): ValueError when
+/// it claims more than [`chaindyn::MAX_RECORD_BYTES`], MemoryError (numpy's) when the copy
+/// cannot be allocated.
+pub(crate) fn copy_array<'py, T: numpy::Element>(class: &str, key: &str, a: &Bound<'py, PyArrayDyn<T>>) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    check_bytes(class, key, a.len() as u128 * std::mem::size_of::<T>() as u128)?;
+    Ok(a.call_method0("copy")?.cast_into::<PyArrayDyn<T>>()?)
+}
+
+fn check_bytes(class: &str, key: &str, bytes: u128) -> PyResult<()> {
+    if bytes > chaindyn::MAX_RECORD_BYTES as u128 {
+        return Err(state_error(class, format!("'{key}' claims {bytes} bytes, more than a record may hold ({} bytes)", chaindyn::MAX_RECORD_BYTES)));
+    }
+    Ok(())
+}
+
+/// The sizes that the numpy arrays under `keys` of `d` claim, checked together before any of
+/// them is copied: at most [`chaindyn::MAX_RECORD_BYTES`] in all (a ValueError naming the
+/// total), so that a state of arrays that each pass cannot add up to more than a record
+/// may hold. Entries that are missing or not arrays are left to the readers that follow.
+pub(crate) fn check_claims(d: &Bound<'_, PyDict>, class: &str, keys: &[&str]) -> PyResult<()> {
+    let mut total: u128 = 0;
+    for key in keys {
+        let Some(x) = d.get_item(*key)? else { continue };
+        let Ok(a) = x.cast::<numpy::PyUntypedArray>() else { continue };
+        total += a.len() as u128 * a.dtype().itemsize() as u128;
+    }
+    if total > chaindyn::MAX_RECORD_BYTES as u128 {
+        return Err(state_error(class, format!("its arrays claim {total} bytes, more than a record may hold ({} bytes)", chaindyn::MAX_RECORD_BYTES)));
+    }
+    Ok(())
 }
 
 /// `(Class._from_state, (state,))`, the value of `__reduce__`.

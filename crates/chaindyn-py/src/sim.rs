@@ -321,7 +321,7 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
 /// closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
 /// ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
-/// record_every: record every k-th step (≥ 1). max_closure_error: a closure error before
+/// record_every: record every k-th step (1 to 10¹²). max_closure_error: a closure error before
 /// projection above this stops the run. projection_tol: closure tolerance of the
 /// projection. limits: "report" (flag the rows with a joint beyond a limit in
 /// ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
@@ -358,7 +358,10 @@ impl Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"))]
+    #[pyo3(
+        signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=crate::convert::Count::of(1), max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"),
+        text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -370,7 +373,7 @@ impl Simulation {
         qd0: Option<&Bound<'_, PyAny>>,
         damping: Option<&Bound<'_, PyAny>>,
         torque_limits: bool,
-        record_every: i64,
+        record_every: crate::convert::Count,
         max_closure_error: f64,
         projection_tol: f64,
         limits: &str,
@@ -380,9 +383,7 @@ impl Simulation {
         let n = model.dof();
         let (ctrl, ctrl_meta) = controller_arg(controller, n)?;
         let integrator = named(Integrator::parse(integrator), "integrator")?;
-        if record_every < 1 {
-            return Err(PyValueError::new_err(format!("record_every: expected a value ≥ 1, got {record_every}")));
-        }
+        let record_every = record_every.within("record_every", 1, chaindyn::MAX_RUN_STEPS as usize)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
         if let Some((i, x)) = damping.as_ref().and_then(|d| d.iter().enumerate().find(|(_, &x)| x < 0.0)) {
             return Err(PyValueError::new_err(format!("damping: expected values ≥ 0, got {x} at index {i}")));
@@ -394,7 +395,7 @@ impl Simulation {
             torque_limits,
             projection_tol: positive(projection_tol, "projection_tol")?,
             max_closure_error: positive(max_closure_error, "max_closure_error")?,
-            record_every: record_every as usize,
+            record_every,
             limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             on_slip: named(csim::SlipPolicy::parse(on_slip), "on_slip")?,
             ..SimOptions::default()
@@ -837,7 +838,7 @@ fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, k:
         return Err(pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
     }
     // A copy: the record's arrays are its own.
-    Ok(numpy::IntoPyArray::into_pyarray(a.to_owned_array(), a.py()))
+    pickle::copy_array(C, name, &a)
 }
 
 /// A record object from its state (every channel of the right type and shape).
@@ -849,6 +850,8 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
     let ch = pickle::item(&d, C, "channels")?.cast_into::<PyDict>().map_err(|_| pickle::state_error(C, "'channels' has the wrong type"))?;
     let t = pickle::item(&ch, C, "t")?;
     let k = t.cast::<PyArray1<f64>>().map_err(|_| pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
+    // The rows claimed, against the record limit, before any channel is copied.
+    pickle::check_claims(&ch, C, &CHANNELS)?;
     let f1 = |name: &str| -> PyResult<Arr1> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray1<f64>>()?.unbind()) };
     let f2 = |name: &str| -> PyResult<Arr2> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray2<f64>>()?.unbind()) };
     Ok(SimulationRecord {
@@ -955,6 +958,7 @@ fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record
         return Err(pickle::state_error(C, format!("a record of {dof} joints for a plant of {n}")));
     }
     let rows = pickle::item(&d, C, "t")?.len()?;
+    RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(|e| pickle::state_error(C, e))?;
     let mut r = Record::new(n);
     for (name, w, v) in f64_channels_mut(&mut r) {
         *v = pickle::array_values(&d, C, name, rows * w)?;

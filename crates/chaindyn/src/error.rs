@@ -813,6 +813,17 @@ pub enum ContactError {
         /// The value given.
         value: f64,
     },
+    /// A count above its bound (`projection_iterations` above
+    /// [`crate::sim::MAX_PROJECTION_ITERATIONS`]).
+    #[error("{what}: expected at most {max}, got {value}")]
+    TooLarge {
+        /// The argument.
+        what: &'static str,
+        /// The value given.
+        value: usize,
+        /// Its bound.
+        max: usize,
+    },
     /// An entry that must be finite and non-negative is not.
     #[error("{what}[{index}]: expected a finite value ≥ 0, got {value}")]
     Negative {
@@ -940,6 +951,16 @@ pub enum SimOptionsError {
     /// The projections' iteration counts must be at least 1.
     #[error("initial_projection_iterations and projection_iterations must be at least 1")]
     ProjectionIterations,
+    /// A projection's iteration count above [`crate::sim::MAX_PROJECTION_ITERATIONS`].
+    #[error("{what}: expected at most {max}, got {value}")]
+    TooManyIterations {
+        /// The option's name.
+        what: &'static str,
+        /// The value given.
+        value: usize,
+        /// [`crate::sim::MAX_PROJECTION_ITERATIONS`].
+        max: usize,
+    },
     /// `damping` must have one value per joint (N12).
     #[error("damping: expected {expected} values, got {got}")]
     DampingLength {
@@ -1115,16 +1136,37 @@ pub enum IkError {
         /// The value given.
         value: f64,
     },
+    /// An iteration or restart count above its bound
+    /// ([`crate::kinematics::MAX_IK_ITERATIONS`], [`crate::kinematics::MAX_IK_RESTARTS`]),
+    /// which keeps one call within seconds.
+    #[error("inverse kinematics option {what}: expected at most {max}, got {value}")]
+    OptionTooLarge {
+        /// The option's name.
+        what: &'static str,
+        /// The value given.
+        value: usize,
+        /// Its bound.
+        max: usize,
+    },
+    /// The caller's cancellation hook stopped the search
+    /// ([`crate::kinematics::inverse_cancellable`]).
+    #[error("inverse kinematics of arm '{arm}': cancelled after {runs} runs")]
+    Cancelled {
+        /// The arm's name.
+        arm: String,
+        /// Runs finished before it stopped.
+        runs: usize,
+    },
 }
 
 impl IkError {
     /// The same error naming the arm `name` (a front end's own name for it).
     pub fn with_arm(mut self, name: &str) -> IkError {
         match &mut self {
-            IkError::NotFound { arm, .. } | IkError::BadTarget { arm, .. } | IkError::SeedLength { arm, .. } | IkError::SeedNotFinite { arm, .. } => {
+            IkError::NotFound { arm, .. } | IkError::BadTarget { arm, .. } | IkError::SeedLength { arm, .. } | IkError::SeedNotFinite { arm, .. } | IkError::Cancelled { arm, .. } => {
                 *arm = name.to_string();
             }
-            IkError::BadOption { .. } => {}
+            IkError::BadOption { .. } | IkError::OptionTooLarge { .. } => {}
         }
         self
     }

@@ -329,10 +329,12 @@ impl PyContact {
         py: Python<'_>,
         S_c: &Bound<'_, PyAny>,
         T2: Option<&Bound<'_, PyAny>>,
-        unilateral: Option<usize>,
+        unilateral: Option<crate::convert::Count>,
         surface: Option<&Bound<'_, PyAny>>,
         reference: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        // An index of f₂ᶜ, which has at most 6 coordinates (the core checks it against d).
+        let unilateral = unilateral.map(|u| u.within("unilateral", 0, 5)).transpose()?;
         let (sc, t2) = sc_t2(S_c, T2)?;
         let s = surface_arg(surface)?;
         let reference_arg = reference;

@@ -183,7 +183,8 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 /// on_separation: "stop" (raise SeparationError) or "bilateral" (continue, marking the
 /// steps); posture: (q_rest (n,), kp, kd) null-space task for a redundant arm; limits:
 /// "report" (flag the rows with a joint beyond a limit in ``record.limits``) or "stop" (end
-/// the run at the first such row, raising LimitError). ValueError naming the argument;
+/// the run at the first such row, raising LimitError); projection_iterations: the most
+/// Newton iterations of a projection, 1 to 10000. ValueError naming the argument;
 /// ModelError naming the joint, value and limit if q0 or qd0 (as given, or projected) is
 /// outside a position limit or beyond a velocity limit; DynamicsError if the initial state
 /// cannot be projected.
@@ -244,7 +245,7 @@ fn sim_setup(
     project: bool,
     posture: Option<&Bound<'_, PyAny>>,
     projection_tol: f64,
-    projection_iterations: usize,
+    projection_iterations: &crate::convert::Count,
     integrator: &str,
     limits: &str,
 ) -> PyResult<(csim::ContactSimOptions, Vec<f64>, Vec<f64>)> {
@@ -270,6 +271,7 @@ fn sim_setup(
         }
     };
     let limits = named(csim::LimitPolicy::parse(limits), "limits")?;
+    let projection_iterations = projection_iterations.within("projection_iterations", 1, csim::MAX_PROJECTION_ITERATIONS)?;
     let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator, limits };
     Ok((options, qe0, ve0))
 }
@@ -277,7 +279,10 @@ fn sim_setup(
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
+    #[pyo3(
+        signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"),
+        text_signature = "(arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -294,12 +299,12 @@ impl ContactSimulation {
         project: bool,
         posture: Option<&Bound<'_, PyAny>>,
         projection_tol: f64,
-        projection_iterations: usize,
+        projection_iterations: crate::convert::Count,
         integrator: &str,
         limits: &str,
     ) -> PyResult<Self> {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
         let ctrl_ctor = controller.ctor.clone();
         let parts = sim_parts(py, &arm, &environment, &contact, None)?;
@@ -318,7 +323,19 @@ impl ContactSimulation {
     /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
     /// Other arguments as for the rigid arm.
     #[staticmethod]
-    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=10, integrator="rk4", limits="report"))]
+    #[pyo3(
+        signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"),
+        text_signature = "(arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")"
+    )]
+    /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
+    /// ``wrist``; the end effector (pose ``ee_pose`` (4, 4), twist ``ee_twist`` [ṗ_E; ω_E] (6,)) is
+    /// the contacting body. The hybrid law commands the wrench on the end effector; the arm
+    /// produces it with an operational-space controller of its flange tracking the wrist's
+    /// flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
+    /// ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
+    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``;
+    /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
+    /// Other arguments as for the rigid arm.
     #[allow(clippy::too_many_arguments)]
     fn with_wrist(
         py: Python<'_>,
@@ -340,7 +357,7 @@ impl ContactSimulation {
         project: bool,
         posture: Option<&Bound<'_, PyAny>>,
         projection_tol: f64,
-        projection_iterations: usize,
+        projection_iterations: crate::convert::Count,
         integrator: &str,
         limits: &str,
     ) -> PyResult<Self> {
@@ -354,7 +371,7 @@ impl ContactSimulation {
             }
             None => ctl::FlangeGains::critical(positive(flange_bandwidth, "flange_bandwidth")?),
         };
-        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, projection_iterations, integrator, limits)?;
+        let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
         let ctrl_ctor = controller.ctor.clone();
@@ -496,7 +513,7 @@ fn contact_channel<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, 
     if a.shape() != shape {
         return Err(crate::pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
     }
-    Ok(numpy::IntoPyArray::into_pyarray(a.to_owned_array(), a.py()))
+    crate::pickle::copy_array(C, name, &a)
 }
 
 /// The width of the 2-D float64 channel `name` of a contact record's state.
@@ -521,6 +538,8 @@ fn contact_record_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactRecord
     let ch = crate::pickle::item(&st, C, "channels")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'channels' has the wrong type"))?;
     let t = crate::pickle::item(&ch, C, "t")?;
     let k = t.cast::<PyArray1<f64>>().map_err(|_| crate::pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
+    // The rows claimed, against the record limit, before any channel is copied.
+    crate::pickle::check_claims(&ch, C, &CONTACT_CHANNELS)?;
     let (n, nqe, nve, ee) = (contact_width(&ch, "q")?, contact_width(&ch, "env_q")?, contact_width(&ch, "env_v")?, contact_width(&ch, "ee_q")?);
     if ee != 0 && ee != 7 {
         return Err(crate::pickle::state_error(C, format!("channel 'ee_q': expected 0 or 7 columns, got {ee}")));
@@ -640,8 +659,9 @@ fn contact_simulation_state<'py>(py: Python<'py>, sim: &ContactSimulation) -> Py
 /// the lengths).
 fn values<T: numpy::Element + Copy>(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<T>> {
     let x = crate::pickle::item(d, CS, key)?;
-    let a = x.cast::<PyArray1<T>>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}': expected a 1-D numpy array of {}", std::any::type_name::<T>())))?;
-    Ok(a.to_vec()?)
+    x.cast::<PyArray1<T>>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}': expected a 1-D numpy array of {}", std::any::type_name::<T>())))?;
+    let len = x.len()?;
+    crate::pickle::array_values(d, CS, key, len)
 }
 
 fn sixes(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<Vec6>> {
@@ -649,7 +669,9 @@ fn sixes(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<Vec6>> {
     if v.len() % 6 != 0 {
         return Err(crate::pickle::state_error(CS, format!("'{key}': {} values, not a multiple of 6", v.len())));
     }
-    Ok(v.chunks(6).map(Vec6::from_column_slice).collect())
+    let mut out = crate::convert::try_with_capacity(v.len() / 6, 1, &format!("{CS}: cannot unpickle: cannot allocate '{key}'"))?;
+    out.extend(v.chunks(6).map(Vec6::from_column_slice));
+    Ok(out)
 }
 
 fn sub_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyDict>> {
@@ -721,6 +743,9 @@ fn contact_simulation_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactSi
         limits: named(csim::LimitPolicy::parse(&text("limits")?), "limits")?,
     };
     let rd = sub_dict(&st, "record")?;
+    // What the record's arrays claim, against the record limit, before any is copied.
+    let keys: Vec<String> = rd.keys().iter().filter_map(|k| k.extract::<String>().ok()).collect();
+    crate::pickle::check_claims(&rd, CS, &keys.iter().map(String::as_str).collect::<Vec<_>>())?;
     let size = |key: &str| -> PyResult<usize> { crate::pickle::get(&rd, CS, key) };
     let record = csim::ContactRecord {
         n: size("n")?,

@@ -3,7 +3,7 @@
 
 use super::model::DualArmModel;
 use crate::error::GraspError;
-use crate::kinematics::{inverse, IkOptions, IkWorkspace};
+use crate::kinematics::{inverse_cancellable, IkOptions, IkWorkspace};
 use crate::spatial::SE3;
 
 /// The buffers of [`DualArmModel::grasp`]: one inverse-kinematics workspace per arm and the
@@ -42,6 +42,20 @@ impl DualArmModel {
     /// grasp frame, with its best residual; a bad object pose or seed. Allocates nothing but
     /// the error.
     pub fn grasp<'w>(&self, ws: &'w mut GraspWorkspace, object_pose: &SE3, q_seed: Option<&[f64]>, options: &IkOptions) -> Result<&'w [f64], GraspError> {
+        self.grasp_cancellable(ws, object_pose, q_seed, options, &mut || false)
+    }
+
+    /// [`Self::grasp`] whose inverse kinematics asks `cancel` before each run whether to
+    /// stop ([`crate::kinematics::inverse_cancellable`]); a stop is
+    /// [`GraspError::Unreachable`] with [`crate::IkError::Cancelled`] as its source.
+    pub fn grasp_cancellable<'w>(
+        &self,
+        ws: &'w mut GraspWorkspace,
+        object_pose: &SE3,
+        q_seed: Option<&[f64]>,
+        options: &IkOptions,
+        cancel: &mut dyn FnMut() -> bool,
+    ) -> Result<&'w [f64], GraspError> {
         SE3::from_homogeneous(&object_pose.to_homogeneous()).map_err(|source| GraspError::BadObjectPose { source })?;
         if let Some(s) = q_seed {
             if s.len() != self.dof() {
@@ -51,7 +65,7 @@ impl DualArmModel {
         for i in 0..2 {
             let target = *object_pose * *self.object().grasp(i);
             let seed = q_seed.map(|s| &s[self.range(i)]);
-            let q = inverse(self.arm(i), &mut ws.arms[i], &target, seed, options).map_err(|source| GraspError::Unreachable { arm: i + 1, source })?;
+            let q = inverse_cancellable(self.arm(i), &mut ws.arms[i], &target, seed, options, cancel).map_err(|source| GraspError::Unreachable { arm: i + 1, source })?;
             ws.q[self.range(i)].copy_from_slice(q);
         }
         Ok(&ws.q)

@@ -81,14 +81,24 @@ pub const NULL_SPACE_OFF: f64 = 1e-4;
 /// How many times a step is recomputed with the joints that would leave a limit made inactive.
 pub const ACTIVE_SET_PASSES: usize = 3;
 
+/// The most iterations one run may take ([`IkOptions::max_iterations`]). A run that has not
+/// converged in a few hundred iterations stalls (see the [module documentation](self)), so this
+/// only bounds the work of a call: about 10 ms per run for a seven-joint arm.
+pub const MAX_IK_ITERATIONS: usize = 10_000;
+/// The most restarts one call may make ([`IkOptions::restarts`]): about 2 s of searching for
+/// an unreachable target with a seven-joint arm at the default iterations (a few tens of µs
+/// per run).
+pub const MAX_IK_RESTARTS: usize = 100_000;
+
 /// Options of [`inverse`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkOptions {
     /// Tolerance on the residual `‖e‖` (m and rad together), > 0. Default 1e-12.
     pub tol: f64,
-    /// The most iterations of one run, ≥ 1. Default 100.
+    /// The most iterations of one run, from 1 to [`MAX_IK_ITERATIONS`]. Default 100.
     pub max_iterations: usize,
-    /// The most runs from random configurations after the run from the seed. Default 50.
+    /// The most runs from random configurations after the run from the seed, at most
+    /// [`MAX_IK_RESTARTS`]. Default 50.
     pub restarts: usize,
     /// How many converged restarts are compared (the nearest to the seed is returned) when
     /// the run from the seed does not converge, ≥ 1. Default 2.
@@ -104,13 +114,20 @@ impl Default for IkOptions {
 }
 
 impl IkOptions {
-    /// Check the options: `tol` finite and > 0, `max_iterations` and `candidates` ≥ 1.
+    /// Check the options: `tol` finite and > 0, `max_iterations` from 1 to
+    /// [`MAX_IK_ITERATIONS`], `restarts` at most [`MAX_IK_RESTARTS`], `candidates` ≥ 1.
     pub fn check(&self) -> Result<(), IkError> {
         if !(self.tol.is_finite() && self.tol > 0.0) {
             return Err(IkError::BadOption { what: "tol", rule: "a finite value > 0", value: self.tol });
         }
         if self.max_iterations == 0 {
             return Err(IkError::BadOption { what: "max_iterations", rule: "at least 1", value: 0.0 });
+        }
+        if self.max_iterations > MAX_IK_ITERATIONS {
+            return Err(IkError::OptionTooLarge { what: "max_iterations", value: self.max_iterations, max: MAX_IK_ITERATIONS });
+        }
+        if self.restarts > MAX_IK_RESTARTS {
+            return Err(IkError::OptionTooLarge { what: "restarts", value: self.restarts, max: MAX_IK_RESTARTS });
         }
         if self.candidates == 0 {
             return Err(IkError::BadOption { what: "candidates", rule: "at least 1", value: 0.0 });
@@ -435,8 +452,24 @@ fn distance2(a: &[f64], b: &[f64]) -> f64 {
 ///
 /// Errors: [`IkError::NotFound`] with the best residual and configuration when no run
 /// converged; [`IkError::BadTarget`], [`IkError::SeedLength`], [`IkError::SeedNotFinite`] and
-/// [`IkError::BadOption`] for bad arguments. Allocates nothing but the error.
+/// [`IkError::BadOption`] / [`IkError::OptionTooLarge`] for bad arguments. Allocates nothing
+/// but the error.
 pub fn inverse<'w>(model: &Model, ws: &'w mut IkWorkspace, target: &SE3, q_seed: Option<&[f64]>, options: &IkOptions) -> Result<&'w [f64], IkError> {
+    inverse_cancellable(model, ws, target, q_seed, options, &mut || false)
+}
+
+/// [`inverse`] that asks `cancel` before each run (the run from the seed and every restart, a
+/// run taking at most [`IkOptions::max_iterations`] iterations) whether to stop, and returns
+/// [`IkError::Cancelled`] when it says so: a front end's hook for an interrupt (Python's
+/// Ctrl-C). Otherwise the same call, with the same result.
+pub fn inverse_cancellable<'w>(
+    model: &Model,
+    ws: &'w mut IkWorkspace,
+    target: &SE3,
+    q_seed: Option<&[f64]>,
+    options: &IkOptions,
+    cancel: &mut dyn FnMut() -> bool,
+) -> Result<&'w [f64], IkError> {
     let n = model.dof();
     check_len("IkWorkspace", n, ws.q.len());
     options.check()?;
@@ -459,6 +492,9 @@ pub fn inverse<'w>(model: &Model, ws: &'w mut IkWorkspace, target: &SE3, q_seed:
     let mut found = 0;
     let mut chosen_distance = f64::INFINITY;
     for r in 0..=options.restarts {
+        if cancel() {
+            return Err(IkError::Cancelled { arm: ws.arm.clone(), runs: ws.stats.runs });
+        }
         ws.stats.runs += 1;
         if r == 0 {
             ws.q.copy_from_slice(&ws.seed);

@@ -23,4 +23,4 @@
 
 pub mod inverse;
 
-pub use inverse::{inverse, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkStats, IkWorkspace, DEFAULT_IK_SEED};
+pub use inverse::{inverse, inverse_cancellable, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkStats, IkWorkspace, DEFAULT_IK_SEED, MAX_IK_ITERATIONS, MAX_IK_RESTARTS};

@@ -35,9 +35,9 @@ pub struct SimOptions {
     pub torque_limits: bool,
     /// Closure tolerance of the projections.
     pub projection_tol: f64,
-    /// Most Newton iterations of the projection of the initial configuration (at least 1).
+    /// Most Newton iterations of the projection of the initial configuration (from 1 to [`super::MAX_PROJECTION_ITERATIONS`]).
     pub initial_projection_iterations: usize,
-    /// Most Newton iterations of the projection after each step (at least 1).
+    /// Most Newton iterations of the projection after each step (from 1 to [`super::MAX_PROJECTION_ITERATIONS`]).
     pub projection_iterations: usize,
     /// A closure error (before projection) above this means the run diverged.
     pub max_closure_error: f64,
@@ -274,6 +274,11 @@ impl<C: Controller> Simulation<C> {
         }
         if options.initial_projection_iterations == 0 || options.projection_iterations == 0 {
             return Err(SimError::Options(SimOptionsError::ProjectionIterations));
+        }
+        for (what, value) in [("initial_projection_iterations", options.initial_projection_iterations), ("projection_iterations", options.projection_iterations)] {
+            if value > super::MAX_PROJECTION_ITERATIONS {
+                return Err(SimError::Options(SimOptionsError::TooManyIterations { what, value, max: super::MAX_PROJECTION_ITERATIONS }));
+            }
         }
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {

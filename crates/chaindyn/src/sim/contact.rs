@@ -82,7 +82,7 @@ pub struct ContactSimOptions {
     /// Tolerance on the position error norm and maximum Newton iterations (at least 1) of the
     /// projection.
     pub projection_tol: f64,
-    /// Most Newton iterations of the projection.
+    /// Most Newton iterations of the projection, from 1 to [`super::MAX_PROJECTION_ITERATIONS`].
     pub projection_iterations: usize,
     /// Null-space posture task (redundant arms).
     pub posture: Option<Posture>,
@@ -414,6 +414,9 @@ impl<T: Trajectory> ContactSimulation<T> {
         crate::algorithms::check_len("environment v", nve, ve.len());
         if options.projection_iterations == 0 {
             return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
+        }
+        if options.projection_iterations > crate::sim::MAX_PROJECTION_ITERATIONS {
+            return Err(ContactError::TooLarge { what: "projection_iterations", value: options.projection_iterations, max: crate::sim::MAX_PROJECTION_ITERATIONS });
         }
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());

@@ -26,6 +26,12 @@
 
 pub mod closed_chain;
 pub mod contact;
+
+/// The most iterations one projection onto the constraints may take, in both simulators
+/// (the closed chain's `initial_projection_iterations` and `projection_iterations`, the
+/// contact simulator's `projection_iterations`). Newton's method converges in a handful;
+/// the bound keeps a projection that cannot reach its tolerance to a fraction of a second.
+pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
 pub mod limits;
 pub mod record;
 pub mod slip;

@@ -96,6 +96,10 @@ impl<T: Trajectory> ContactSimulation<T> {
         if options.projection_iterations == 0 {
             return Err(ContactRestoreError::Contact(ContactError::NotPositive { what: "projection_iterations", value: 0.0 }));
         }
+        if options.projection_iterations > crate::sim::MAX_PROJECTION_ITERATIONS {
+            let (value, max) = (options.projection_iterations, crate::sim::MAX_PROJECTION_ITERATIONS);
+            return Err(ContactRestoreError::Contact(ContactError::TooLarge { what: "projection_iterations", value, max }));
+        }
         let len = |what, expected: usize, got: usize| if got == expected { Ok(()) } else { Err(ContactRestoreError::Length { what, expected, got }) };
         if let Some(p) = &options.posture {
             len("posture q_rest", n, p.q_rest.len())?;
