@@ -556,8 +556,11 @@ IK_MAX_RESTARTS = 100_000       # the core's MAX_IK_RESTARTS
 PROJECTION_MAX = 10_000         # the core's MAX_PROJECTION_ITERATIONS
 
 
+Q_PANDA = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+
+
 def _reachable_target(arm):
-    return arm.forward_kinematics(arm.neutral)
+    return arm.fk(Q_PANDA)
 
 
 def _unreachable_target():
@@ -581,8 +584,8 @@ def _int_calls():
     env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
     cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
     return [
-        ("ik max_iterations", "max_iterations", 1, IK_MAX_ITERATIONS, lambda v: arm.inverse_kinematics(target, max_iterations=v)),
-        ("ik restarts", "restarts", 0, IK_MAX_RESTARTS, lambda v: arm.inverse_kinematics(target, restarts=v)),
+        ("ik max_iterations", "max_iterations", 1, IK_MAX_ITERATIONS, lambda v: arm.inverse_kinematics(target, Q_PANDA, max_iterations=v)),
+        ("ik restarts", "restarts", 0, IK_MAX_RESTARTS, lambda v: arm.inverse_kinematics(target, Q_PANDA, restarts=v)),
         ("grasp max_iterations", "max_iterations", 1, IK_MAX_ITERATIONS, lambda v: dual.grasp(x0, q0, max_iterations=v)),
         ("grasp restarts", "restarts", 0, IK_MAX_RESTARTS, lambda v: dual.grasp(x0, q0, restarts=v)),
         ("project max_iterations", "max_iterations", 0, PROJECTION_MAX, lambda v: dual.project(q0, max_iterations=v)),
@@ -682,41 +685,48 @@ def test_a_contact_projection_that_cannot_converge_ends_quickly():
 # --- Ctrl-C during a long inverse kinematics ------------------------------------------------
 
 CTRL_C = """
-import os, signal, threading, time
-import numpy as np
+import sys, time
 import chaindyn, twopandas
 from chaindyn.models import pose
 arm = twopandas.panda(0.0, 0.0)
 dual = twopandas.system()
 far = pose([5.0, 0.0, 0.5], [0.0, 0.0, 0.0])
-calls = {
+call = {
     "ik": lambda: arm.inverse_kinematics(far, max_iterations=10000, restarts=100000),
     "grasp": lambda: dual.grasp(far, max_iterations=10000, restarts=100000),
-}
-for label, call in calls.items():
-    sent = []
-    def fire():
-        time.sleep(0.4)
-        sent.append(time.monotonic())
-        os.kill(os.getpid(), signal.SIGINT)
-    threading.Thread(target=fire, daemon=True).start()
-    start = time.monotonic()
-    try:
-        call()
-        print(label, "finished", round(time.monotonic() - start, 3), sep="|")
-    except KeyboardInterrupt:
-        print(label, "interrupted", round(time.monotonic() - sent[0], 4), sep="|")
-    except chaindyn.DynamicsError:
-        print(label, "not found", round(time.monotonic() - start, 3), sep="|")
-    time.sleep(0.1)
+}[sys.argv[1]]
+print("ready", flush=True)
+start = time.monotonic()
+try:
+    call()
+    print("finished", time.monotonic() - start, flush=True)
+except KeyboardInterrupt:
+    print("interrupted", time.monotonic(), flush=True)
+except chaindyn.DynamicsError:
+    print("not found", time.monotonic() - start, flush=True)
 """
 
 
-def test_ctrl_c_stops_a_long_inverse_kinematics_within_a_second():
-    out = run_isolated(CTRL_C, timeout=300)
-    got = dict(line.split("|", 1) for line in out.splitlines() if "|" in line)
-    for label in ("ik", "grasp"):
-        kind, _, latency = got[label].partition("|")
-        assert kind == "interrupted", (label, got[label])
-        print(f"{label}: Ctrl-C honoured after {float(latency) * 1e3:.1f} ms")
-        assert float(latency) < 1.0, (label, latency)
+@pytest.mark.parametrize("label", ["ik", "grasp"])
+def test_ctrl_c_stops_a_long_inverse_kinematics_within_a_second(label):
+    # A real SIGINT from outside, 0.3 s into a search of 100,000 restarts (about 2 s): the
+    # call ends with KeyboardInterrupt, and soon (CLOCK_MONOTONIC is shared by the processes).
+    import signal
+
+    script = "import sys\nsys.path.insert(0, %r)\n" % str(HERE) + CTRL_C
+    p = subprocess.Popen([sys.executable, "-c", script, label], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(0.3)
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    kind, _, value = out.strip().rpartition(" ")
+    assert kind == "interrupted", (out, err)
+    latency = float(value) - sent
+    print(f"{label}: Ctrl-C honoured after {latency * 1e3:.1f} ms")
+    assert 0.0 <= latency < 1.0, latency

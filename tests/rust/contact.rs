@@ -959,6 +959,13 @@ fn contact_simulation_checks_its_iterations_and_runs_for_a_duration() {
     let build = |options: ContactSimOptions| ContactSimulation::new(robot.clone(), table.clone(), contact.clone(), HybridController::new(pose, force, gains), options, &q0, &[0.0; 7], &[], &[]);
     let err = build(ContactSimOptions { projection_iterations: 0, ..Default::default() }).err().expect("zero iterations are refused");
     assert!(matches!(err, ContactError::NotPositive { what: "projection_iterations", .. }), "{err}");
+    let max = chaindyn::sim::MAX_PROJECTION_ITERATIONS;
+    let err = build(ContactSimOptions { projection_iterations: 1_000_000_000_000, ..Default::default() }).err().expect("a huge count is refused");
+    assert!(matches!(err, ContactError::TooLarge { what: "projection_iterations", value: 1_000_000_000_000, max: m } if m == max), "{err}");
+    // At the bound, a tolerance that cannot be met ends the initial projection quickly.
+    let start = std::time::Instant::now();
+    let _ = build(ContactSimOptions { projection_iterations: max, projection_tol: 1e-300, ..Default::default() });
+    assert!(start.elapsed().as_secs_f64() < 10.0, "{:?}", start.elapsed());
     let dt = 2e-3;
     let mut sim = build(ContactSimOptions { dt, ..Default::default() }).unwrap();
     sim.run(dt).unwrap();

@@ -337,6 +337,19 @@ fn simulation_options_are_checked_at_construction_and_fixed_after() {
         let err = Simulation::new(model.clone(), ctrl(), opts, &q, &vec![0.0; 14]).err().expect("a zero count is refused");
         assert!(matches!(&err, SimError::Options(m) if m.to_string().contains(what)), "{what}: {err}");
     }
+    // The counts are bounded above too, so that a projection that cannot converge ends
+    // within a fraction of a second; the bound itself is accepted.
+    let max = chaindyn::sim::MAX_PROJECTION_ITERATIONS;
+    for (what, opts) in [
+        ("projection_iterations", SimOptions { projection_iterations: max + 1, ..SimOptions::default() }),
+        ("initial_projection_iterations", SimOptions { initial_projection_iterations: usize::MAX, ..SimOptions::default() }),
+    ] {
+        let err = Simulation::new(model.clone(), ctrl(), opts, &q, &vec![0.0; 14]).err().expect("a huge count is refused");
+        assert!(matches!(&err, SimError::Options(chaindyn::error::SimOptionsError::TooManyIterations { what: w, max: m, .. }) if *w == what && *m == max), "{what}: {err}");
+        assert!(err.to_string().contains(&format!("{what}: expected at most {max}")), "{err}");
+    }
+    let at_max = SimOptions { projection_iterations: max, initial_projection_iterations: max, ..SimOptions::default() };
+    assert!(Simulation::new(model.clone(), ctrl(), at_max, &q, &vec![0.0; 14]).is_ok());
     let opts = SimOptions { damping: Some(vec![0.5; 14]), torque_limits: false, record_every: 3, ..SimOptions::default() };
     let sim = Simulation::new(model.clone(), ctrl(), opts.clone(), &q, &vec![0.0; 14]).unwrap();
     assert_eq!(sim.options(), &opts);

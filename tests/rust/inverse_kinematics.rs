@@ -4,7 +4,7 @@
 
 mod common;
 use chaindyn::algorithms::{forward_kinematics, tool_jacobian};
-use chaindyn::kinematics::{inverse, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkWorkspace};
+use chaindyn::kinematics::{inverse, inverse_cancellable, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkWorkspace, MAX_IK_ITERATIONS, MAX_IK_RESTARTS};
 use chaindyn::spatial::{axis_angle, log3};
 use chaindyn::{Data, IkError, Model, SE3};
 use common::*;
@@ -254,6 +254,49 @@ fn errors_name_the_arm_and_the_best_residual() {
     for opts in [IkOptions { tol: 0.0, ..IkOptions::default() }, IkOptions { tol: f64::NAN, ..IkOptions::default() }, IkOptions { max_iterations: 0, ..IkOptions::default() }, IkOptions { candidates: 0, ..IkOptions::default() }] {
         assert!(matches!(inverse(&model, &mut ws, &good, None, &opts), Err(IkError::BadOption { .. })), "{opts:?}");
     }
+    // Counts above their bounds, which keep a call within seconds, are typed errors naming
+    // the option and the bound; the bounds themselves pass.
+    for (what, opts) in [
+        ("max_iterations", IkOptions { max_iterations: MAX_IK_ITERATIONS + 1, ..IkOptions::default() }),
+        ("restarts", IkOptions { restarts: 1_000_000_000_000, ..IkOptions::default() }),
+    ] {
+        let e = inverse(&model, &mut ws, &good, None, &opts).unwrap_err();
+        assert!(matches!(&e, IkError::OptionTooLarge { what: w, .. } if *w == what), "{e}");
+        assert!(e.to_string().contains(&format!("{what}: expected at most")), "{e}");
+    }
+    assert_eq!((MAX_IK_ITERATIONS, MAX_IK_RESTARTS), (10_000, 100_000));
+    let at_max = IkOptions { max_iterations: MAX_IK_ITERATIONS, restarts: MAX_IK_RESTARTS, ..IkOptions::default() };
+    assert!(inverse(&model, &mut ws, &good, None, &at_max).is_ok());
+}
+
+/// The cancellation hook is asked before every run: a hook that never stops gives the same
+/// answer as `inverse`, one that stops after k runs ends the search there with `Cancelled`.
+#[test]
+fn the_cancellation_hook_stops_between_runs() {
+    let model = ur5(SE3::identity());
+    let mut ws = IkWorkspace::new(&model);
+    let far = SE3::from_translation(Vector3::new(5.0, 0.0, 0.5));
+    let opts = IkOptions { restarts: 30, ..IkOptions::default() };
+    let plain = inverse(&model, &mut ws, &far, None, &opts).unwrap_err();
+    let mut asked = 0;
+    let never = inverse_cancellable(&model, &mut ws, &far, None, &opts, &mut || {
+        asked += 1;
+        false
+    })
+    .unwrap_err();
+    assert_eq!(never, plain);
+    assert_eq!(asked, 31);
+    let mut calls = 0;
+    let e = inverse_cancellable(&model, &mut ws, &far, None, &opts, &mut || {
+        calls += 1;
+        calls > 5
+    })
+    .unwrap_err();
+    assert!(matches!(e, IkError::Cancelled { runs: 5, .. }), "{e}");
+    let reachable = tool_pose(&model, &[0.3, -1.2, 1.5, -0.4, 1.1, 0.2]);
+    let q = inverse(&model, &mut ws, &reachable, None, &IkOptions::default()).unwrap().to_vec();
+    let q2 = inverse_cancellable(&model, &mut ws, &reachable, None, &IkOptions::default(), &mut || false).unwrap().to_vec();
+    assert_eq!(q, q2);
 }
 
 /// A seed outside the limits (a UR5 shoulder at −7.85 rad, limit ±2π) is clamped into them.

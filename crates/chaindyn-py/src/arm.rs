@@ -480,37 +480,11 @@ impl Arm {
     /// tip links) and the best residual; attributes `arm` (str), `position_error` (m),
     /// `orientation_error` (rad), `runs` (int), `best` (the best configuration found, (n,),
     /// within the limits). ValueError for a target that is not a rigid transform, a seed of
-    /// the wrong length or with a non-finite entry, tol ≤ 0, max_iterations < 1 or
-    /// restarts < 0.
-    #[pyo3(
-        signature = (target, q_seed=None, *, tol=1e-12, max_iterations=Count::of(100), restarts=Count::of(50)),
-        text_signature = "($self, target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)"
-    )]
-    /// Inverse kinematics: a joint configuration q (n,) within the joint limits whose tool
-    /// frame is at `target`, a (4, 4) homogeneous world pose of the tool frame.
-    ///
-    /// The search is a Levenberg–Marquardt iteration on the pose error
-    /// e = [p − p_target; log(R R_targetᵀ)] (m and rad; the rotation error by its log map),
-    /// with the joint limits enforced by projection (continuous joints have none) and a pull
-    /// towards the seed in the null space of a redundant arm (more than six joints). It
-    /// starts from `q_seed` (n,) (default: the neutral configuration, 0 clamped into the
-    /// limits; a seed outside the limits is clamped into them) and stops when
-    /// ‖e‖ ≤ `tol`. A run that stalls or takes `max_iterations` iterations is followed by up to
-    /// `restarts` runs from random configurations within the limits, drawn from a generator
-    /// with a fixed seed (0x5EED0F1C20260001, the Rust crate's DEFAULT_IK_SEED), so that
-    /// the same call always returns the same q. A converged run from the seed is returned at
-    /// once; otherwise the nearer to the seed of the first two converged restarts. Revolute
-    /// joints are finally moved by the multiple of 2π nearest the seed that keeps them within
-    /// their limits.
-    ///
-    /// Raises DynamicsError when no run converges: the message names the arm (its base and
-    /// tip links) and the best residual; attributes `arm` (str), `position_error` (m),
-    /// `orientation_error` (rad), `runs` (int), `best` (the best configuration found, (n,),
-    /// within the limits). ValueError for a target that is not a rigid transform, a seed of
     /// the wrong length or with a non-finite entry, tol ≤ 0 or not finite, max_iterations
     /// outside 1 to 10000 or restarts outside 0 to 100000 (the message names the argument,
     /// however large the value). Ctrl-C stops the search between two runs
     /// (KeyboardInterrupt).
+    #[pyo3(signature = (target, q_seed=None, *, tol=1e-12, max_iterations=Count::of(100), restarts=Count::of(50)), text_signature = "($self, target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
     fn inverse_kinematics<'py>(
         &mut self,
         py: Python<'py>,

@@ -941,19 +941,6 @@ impl DualArm {
 
     /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
     /// until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
-    /// it does not converge in max_iterations or A* loses rank on the way.
-    ///
-    /// With `within_limits=True`, every joint of the result is within its position limits:
-    /// the Newton projection of q if it ends within them, else that of q clamped into the
-    /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
-    /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
-    /// joint the projection leaves outside its limits when none of these closes the chain.
-    #[pyo3(
-        signature = (q, tol=1e-12, max_iterations=crate::convert::Count::of(50), within_limits=false),
-        text_signature = "($self, q, tol=1e-12, max_iterations=50, within_limits=False)"
-    )]
-    /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
-    /// until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if
     /// it does not converge in max_iterations (0 to 10000, else ValueError) or A* loses rank
     /// on the way.
     ///
@@ -962,6 +949,7 @@ impl DualArm {
     /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
     /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
     /// joint the projection leaves outside its limits when none of these closes the chain.
+    #[pyo3(signature = (q, tol=1e-12, max_iterations=crate::convert::Count::of(50), within_limits=false), text_signature = "($self, q, tol=1e-12, max_iterations=50, within_limits=False)")]
     fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: crate::convert::Count, within_limits: bool) -> PyResult<Vec1<'py>> {
         let mut q = self.q(q)?;
         if !(tol.is_finite() && tol >= 0.0) {
@@ -1023,21 +1011,7 @@ impl DualArm {
     /// or "arm 2", with its base and tip links) with the attributes of
     /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
     /// pose that is not a rigid transform, a bad seed or bad options.
-    #[pyo3(
-        signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=crate::convert::Count::of(100), restarts=crate::convert::Count::of(50)),
-        text_signature = "($self, object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)"
-    )]
-    /// The joint vector q (N12,) that closes the chain with the object frame at
-    /// `object_pose`, a (4, 4) homogeneous world pose: each arm's `inverse_kinematics` for the
-    /// tool pose object_pose · grasp_pose[i], so that both tools land on their grasp frames
-    /// (closure error at most about 2·tol), every joint within its limits. `q_seed` (N12,)
-    /// seeds both searches (default: each arm's neutral configuration); keyword arguments as
-    /// for `Arm.inverse_kinematics`.
-    ///
-    /// Raises DynamicsError naming the first arm that cannot reach its grasp frame ("arm 1"
-    /// or "arm 2", with its base and tip links) with the attributes of
-    /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
-    /// pose that is not a rigid transform, a bad seed or bad options.
+    #[pyo3(signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=crate::convert::Count::of(100), restarts=crate::convert::Count::of(50)), text_signature = "($self, object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
     fn grasp<'py>(
         &mut self,
         py: Python<'py>,

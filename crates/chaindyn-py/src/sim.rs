@@ -358,10 +358,7 @@ impl Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(
-        signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=crate::convert::Count::of(1), max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"),
-        text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")"
-    )]
+    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=crate::convert::Count::of(1), max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,

@@ -279,10 +279,7 @@ fn sim_setup(
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(
-        signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"),
-        text_signature = "(arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")"
-    )]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"), text_signature = "(arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -323,19 +320,7 @@ impl ContactSimulation {
     /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
     /// Other arguments as for the rigid arm.
     #[staticmethod]
-    #[pyo3(
-        signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"),
-        text_signature = "(arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")"
-    )]
-    /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
-    /// ``wrist``; the end effector (pose ``ee_pose`` (4, 4), twist ``ee_twist`` [ṗ_E; ω_E] (6,)) is
-    /// the contacting body. The hybrid law commands the wrench on the end effector; the arm
-    /// produces it with an operational-space controller of its flange tracking the wrist's
-    /// flange target (critically damped, bandwidth ``flange_bandwidth`` rad/s, or
-    /// ``flange_gains`` = (kp, kd, kp_rot, kd_rot)), measuring the wrist wrench. State
-    /// [q; q̇; p_E; quaternion (w, x, y, z); v_E; q_e; v_e]. The arm starts at ``q0``, ``qd0``;
-    /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
-    /// Other arguments as for the rigid arm.
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"), text_signature = "(arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn with_wrist(
         py: Python<'_>,
