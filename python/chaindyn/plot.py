@@ -114,8 +114,9 @@ class _Figures:
             os.replace(tmp, path)
         except OSError as e:
             _remove(tmp)
-            why = e.strerror or str(e)
-            raise OSError(e.errno, f"cannot write '{path}': {why}") from None
+            err = OSError(f"cannot write '{path}': {e.strerror or e}")
+            err.errno = e.errno
+            raise err from None
         except BaseException:
             _remove(tmp)
             raise
@@ -411,11 +412,15 @@ def _joints(figs: _Figures, log: Log, chains: Optional[Dict[str, Any]]) -> List[
         js = _Topic(log, topic)
         t = js.t
         q = js.get("position", 0, MAX_JOINTS)
-        if q is None:
-            continue
-        n = q.shape[1]
         meta = (chains or {}).get(chain, {}) if isinstance(chains, dict) else {}
         meta = meta.get("joints", {}) if isinstance(meta, dict) else {}
+        if q is not None:
+            n = q.shape[1]
+        else:
+            # No usable positions (null in some message): the chain's figure says so, one
+            # row per joint of its metadata.
+            listed = meta.get("name") if isinstance(meta, dict) else None
+            n = len(listed) if isinstance(listed, list) and 1 <= len(listed) <= MAX_JOINTS else 1
         names = [str(x) for x in (_list(meta, "name", n) or [f"joint {i}" for i in range(n)])]
         kinds = _list(meta, "kind", n) or ["revolute"] * n
         columns = [("position", q)]

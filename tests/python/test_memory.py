@@ -203,6 +203,6 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
         assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
         assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
         within = got[name + " 2**22"]
-        assert within.startswith("MemoryError|"), (name, within)
+        assert within.startswith("MemoryError|") and "cannot unpickle: cannot allocate '" in within, (name, within)
         assert got[name + " real"] == "ran", (name, got[name + " real"])
     assert got["after"] == "3", got["after"]

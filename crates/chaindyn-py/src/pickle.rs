@@ -107,8 +107,17 @@ pub(crate) fn array_values<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>
 /// it claims more than [`chaindyn::MAX_RECORD_BYTES`], MemoryError (numpy's) when the copy
 /// cannot be allocated.
 pub(crate) fn copy_array<'py, T: numpy::Element>(class: &str, key: &str, a: &Bound<'py, PyArrayDyn<T>>) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
-    check_bytes(class, key, a.len() as u128 * std::mem::size_of::<T>() as u128)?;
-    Ok(a.call_method0("copy")?.cast_into::<PyArrayDyn<T>>()?)
+    let bytes = a.len() as u128 * std::mem::size_of::<T>() as u128;
+    check_bytes(class, key, bytes)?;
+    let py = a.py();
+    let copy = a.call_method0("copy").map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
+            crate::convert::alloc_error(&format!("{class}: cannot unpickle: cannot allocate '{key}'"), bytes as f64)
+        } else {
+            e
+        }
+    })?;
+    Ok(copy.cast_into::<PyArrayDyn<T>>()?)
 }
 
 fn check_bytes(class: &str, key: &str, bytes: u128) -> PyResult<()> {
