@@ -154,3 +154,84 @@ def test_free_body_derivative_for_any_quaternion(quat, v, fc):
         return
     qdot, vdot = FREE.derivative(q, v, np.zeros(3), fc)
     assert np.all(np.isfinite(qdot)) and np.all(np.isfinite(vdot))
+
+
+# --- the API's counts and tolerances: bounded, and errors that name the argument ------------
+
+# Integers of every size: small, near each bound, beyond 64 bits, of either sign.
+ANY_INT = st.one_of(st.integers(-3, 12), st.integers(-(2**70), 2**70), st.sampled_from([2**63 - 1, 2**63, 2**64, 2**64 + 1, 2**200, -(2**200)]),
+                    st.integers(9_990, 10_010), st.integers(99_990, 100_010), st.integers(10**12 - 2, 10**12 + 2))
+ODD_FLOATS = st.sampled_from([1e-300, 5e-324, 0.0, -0.0, -1.0, 1e308, np.inf, -np.inf, np.nan])
+
+
+def _bounded(call, seconds=10.0):
+    import time
+
+    t = time.monotonic()
+    try:
+        call()
+        return None
+    finally:
+        assert time.monotonic() - t < seconds, f"{time.monotonic() - t:.1f} s"
+
+
+@SETTINGS
+@given(i=st.integers(0, 8), v=ANY_INT)
+def test_every_count_is_bounded_and_an_error_names_it(i, v):
+    from test_boundary import int_calls
+
+    label, name, lo, hi, call = int_calls()[i]
+    if lo <= v <= hi:
+        try:
+            _bounded(lambda: call(v))
+        except chaindyn.ChaindynError:
+            pass  # a count the call accepts but cannot use (e.g. one iteration)
+    else:
+        with pytest.raises(ValueError) as e:
+            _bounded(lambda: call(v))
+        assert str(e.value).startswith(f"{name}: expected an integer from {lo} to {hi}, got {v}"), (label, str(e.value))
+
+
+def _float_calls():
+    from test_boundary import Q_PANDA, int_calls  # noqa: F401  (the same set-up)
+    import test_contact_sim as tcs
+
+    arm = twopandas.panda(0.0, 0.0)
+    target = arm.fk(Q_PANDA)
+    dual = twopandas.system()
+    q0 = twopandas.q0()
+    ctrl = chaindyn.DecoupledController(dual, q0=q0)
+    carm = tcs.panda()
+    circle = chaindyn.Circle(tcs.PLATE, 0.05, 4.0, rotation=tcs.TOOL_DOWN)
+    X0, _, _ = circle.sample(0.0)
+    cq0 = tcs.ik(carm, X0, tcs.SEED)
+    env = chaindyn.Environment.fixed(tcs.homogeneous(p=tcs.PLATE))
+    cctrl = chaindyn.HybridController(circle, [tcs.FORCE, 0.0, 0.0], kp=400.0, kd=40.0)
+    contact = lambda **kw: chaindyn.ContactSimulation(carm, env, chaindyn.Contact.face(), cctrl, cq0, **kw)  # noqa: E731
+    return [
+        ("tol", lambda x: arm.inverse_kinematics(target, Q_PANDA, tol=x)),
+        ("tol", lambda x: dual.grasp(dual.terms(q0, np.zeros(14)).object_pose, q0, tol=x)),
+        ("tol", lambda x: dual.project(q0, tol=x)),
+        ("dt", lambda x: chaindyn.Simulation(dual, ctrl, dt=x)),
+        ("projection_tol", lambda x: chaindyn.Simulation(dual, ctrl, projection_tol=x)),
+        ("max_closure_error", lambda x: chaindyn.Simulation(dual, ctrl, max_closure_error=x)),
+        ("dt", lambda x: contact(dt=x)),
+        ("projection_tol", lambda x: contact(projection_tol=x, projection_iterations=10_000)),
+    ]
+
+
+FLOAT_CALLS = []
+
+
+@SETTINGS
+@given(i=st.integers(0, 7), x=ODD_FLOATS)
+def test_odd_tolerances_and_steps_are_refused_by_name_or_end_quickly(i, x):
+    if not FLOAT_CALLS:
+        FLOAT_CALLS.extend(_float_calls())
+    name, call = FLOAT_CALLS[i]
+    try:
+        _bounded(lambda: call(x))
+    except ValueError as e:
+        assert str(e).startswith(f"{name}") or f"{name}:" in str(e), (name, x, str(e))
+    except chaindyn.ChaindynError:
+        pass  # accepted, and the computation itself failed (e.g. a tolerance it cannot meet)
