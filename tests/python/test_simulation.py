@@ -254,7 +254,7 @@ def test_bad_options():
         (dict(damping=np.zeros(13)), "damping: expected length 14, got 13"),
         (dict(damping=-np.ones(14)), "damping: expected values ≥ 0, got -1"),
         (dict(damping=[0.0] * 13 + [math.inf]), "damping contains a non-finite"),
-        (dict(record_every=0), "record_every: expected a value ≥ 1, got 0"),
+        (dict(record_every=0), "record_every: expected an integer from 1 to 1000000000000, got 0"),
         (dict(q0=q0[:13]), "q0: expected length 14, got 13"),
         (dict(qd0=np.zeros(15)), "qd0: expected length 14, got 15"),
         (dict(max_closure_error=0.0), "max_closure_error: expected a finite value > 0"),
@@ -266,7 +266,7 @@ def test_bad_options():
         chaindyn.Simulation(plant, chaindyn.ZeroTorque(N))
     with pytest.raises(ValueError, match="controller: it drives 13 joints, the plant has 14"):
         chaindyn.Simulation(plant, chaindyn.ZeroTorque(13), q0=q0)
-    with pytest.raises(ValueError, match="dof: expected a value ≥ 1, got 0"):
+    with pytest.raises(ValueError, match="dof: expected an integer from 1 to 2000, got 0"):
         chaindyn.ZeroTorque(0)
     with pytest.raises(TypeError, match="controller: expected a chaindyn.DecoupledController"):
         chaindyn.Simulation(plant, "pid")
