@@ -150,10 +150,18 @@ class _Topic:
         raw = self.fields.get("log_time")
         self.t = _clean(raw) if raw is not None and np.ndim(raw) == 1 else np.zeros(0)
         self.n = len(self.t)
+        self._seen: Dict[Tuple[str, Optional[int], int], Optional[np.ndarray]] = {}
 
     def get(self, key: str, width: Optional[int] = None, max_width: int = 6) -> Optional[np.ndarray]:
         """Field ``key`` as (n,) (``width`` None or 1) or (n, width) rows; with ``width`` 0, any
-        width from 1 to ``max_width``; None when it cannot be drawn against the times."""
+        width from 1 to ``max_width``; None when it cannot be drawn against the times. Each
+        field is cleaned once (the scene asks for the same frames at every snapshot)."""
+        k = (key, width, max_width)
+        if k not in self._seen:
+            self._seen[k] = self._get(key, width, max_width)
+        return self._seen[k]
+
+    def _get(self, key: str, width: Optional[int], max_width: int) -> Optional[np.ndarray]:
         x = self.fields.get(key)
         if x is None:
             return None

@@ -234,7 +234,7 @@ def test_logs_of_null_or_huge_numbers_are_drawn_without_a_crash(tmp_path, base_l
         return numbers(obj, value)
     log = rewrite(base_logs[kind], tmp_path / "crafted.mcap", edit)
     out = tmp_path / "plots"
-    r = run_plot([log, "--out", out])
+    r = run_plot([log, "--out", out, "--dpi", "40"])
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr, r.stderr
     written = {Path(line).name for line in r.stdout.split()}
