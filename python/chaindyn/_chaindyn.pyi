@@ -344,14 +344,16 @@ class GraspContact:
     @staticmethod
     def patch(size: _Vec, friction: float) -> "GraspContact":
         """A rectangular patch of side lengths ``size`` = (a, b) (m, along the contact frame's x
-        and y) with Coulomb friction ``friction``: sixteen rows (slip, tilt, yaw)."""
+        and y; each at least 2e-6 and at most 1e12) with Coulomb friction ``friction`` (in
+        [1e-3, 10]): sixteen rows (slip, tilt, yaw). ValueError names a figure beyond its
+        bound."""
     @staticmethod
     def point(friction: float) -> "GraspContact":
-        """A point contact with friction ``friction``, transmitting no moment."""
+        """A point contact with friction ``friction`` (in [1e-3, 10]), transmitting no moment."""
     @staticmethod
     def suction(friction: float, pull_off: float, moment: float, torsion: float) -> "GraspContact":
-        """A suction cup: friction μ on the preload, pull-off force (N), bending moment and
-        torsion limits (N·m)."""
+        """A suction cup: friction μ on the preload (in [1e-3, 10]), pull-off force (N), bending
+        moment and torsion limits (N·m), each > 0 and at most 1e12."""
     @property
     def kind(self) -> str:
         """"rigid", "patch", "point" or "suction"."""
@@ -726,9 +728,12 @@ class ControllerDiagnostics:
     """(6,) ∫ (ε_d − ε_m) dt so far."""
     force_status: str
     """How the force policy chose ε_d: "fixed" (the reference, no program), "solved" (the
-    program's optimum) or "fallback" (the program was infeasible: its least-violating point)."""
+    program's optimum), "fallback" (the program was infeasible: its least-violating point) or
+    "violated" (solved, but in a simulation the plant's wrenches at that state missed the
+    policy's margin by more than 1e-4)."""
     force_violation: float
-    """The program's largest row violation with "fallback" (rows scaled to unit norm); 0.0
+    """The program's largest row violation with "fallback" (rows scaled to unit norm); with
+    "violated", the largest shortfall of a realised margin below the policy's; 0.0
     otherwise."""
     force_c1: float
     """The policy's load distribution c1 (the schedule's with load = "schedule")."""
@@ -845,7 +850,9 @@ class DecoupledController:
 
         internal: "fixed" (ε_d is the reference ``eps``, the default) or "friction" (ε_d from a
         small convex program keeping every grasp inside its contact cone with ``margin`` and
-        every joint torque inside its effort limit). margin in [0, 1), default 0.1; objective
+        every joint torque inside its effort limit, and every grasp with a contact model
+        pressed with at least 1 N). margin in [1e-4, 1) (1e-4 is the tolerance to which a
+        simulation checks each solved plan against the plant's wrenches), default 0.1; objective
         "squeeze" (the sum of the contacts' normal forces, default) or "torque" (Σ (τ_j /
         τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
         three only with "friction". load: "schedule" (the ``c1`` schedule, default),
@@ -957,8 +964,10 @@ class SimulationRecord:
     beyond the velocity limit, 4 = the commanded torque clipped to the effort limit."""
     force_policy: npt.NDArray[np.uint8]
     """(K,) how the controller chose ε_d: 0 fixed (the reference, or not a
-    DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
-    least-violating point)."""
+    DecoupledController), 1 solved (the force policy's program, every grasp's margin in
+    ``grasp_margin`` within 1e-4 of the policy's or above), 2 fallback (infeasible: its
+    least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
+    the policy's)."""
     grasp_margin: _F64
     """(K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
     below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp."""
@@ -1007,9 +1016,10 @@ class SimulationRecord:
           ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
           grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
           ``G_first_slip_binding`` (str, "none" without one): what binds there.
-        - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
-          the force policy's program chose, and rows where it was infeasible
-          (``force_policy`` 1 and 2)."""
+        - ``force_policy_solved_steps``, ``force_policy_fallback_steps``,
+          ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
+          chose, rows where it was infeasible, and rows where its plan was solved but the
+          plant's wrenches missed its margin (``force_policy`` 1, 2 and 3)."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
         ``numpy.savez(path, **rec.to_dict())``)."""

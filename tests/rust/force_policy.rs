@@ -3,7 +3,10 @@
 //! of one force split move the arms alike, the friction policy keeps every grasp inside its
 //! cone with the margin at a squeeze near the pointwise LP minimum (clarabel), and an arm with
 //! 35 % of the Panda's effort limits completes the task with `capacity` / `optimal` where the
-//! constant c₁ = 0.5 saturates it.
+//! constant c₁ = 0.5 saturates it; every solved plan is checked against the wrenches the plant
+//! realises (a rigid grasp beside a patch keeps the patch pressed and its margin; a plant the
+//! controller does not model is reported violated), and the contact figures and margins the
+//! program cannot honour are refused.
 
 mod common;
 use chaindyn::closed_chain::grasp_contact::GraspContact;
@@ -330,10 +333,160 @@ fn infeasible_programs_fall_back_and_the_record_says_so() {
     assert!(rec.force_policy.iter().all(|&s| s == PolicyStatus::Fallback.code()));
     // Bad figures are refused.
     let mut c = lift(&model, &q, ForcePolicy::default());
-    for margin in [-0.1, 1.0, f64::NAN] {
+    for margin in [-0.1, 0.0, 0.5 * internal_force::MIN_MARGIN, 1.0, f64::NAN] {
         let bad = ForcePolicy { internal: InternalForcePolicy::Friction { margin, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, ..ForcePolicy::default() };
         assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::Margin(_))));
     }
     let bad = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: -1.0 }, ..ForcePolicy::default() };
     assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::ReferenceWeight(_))));
+}
+
+/// A plant whose grasps have `contacts`, and the lift under the friction policy on them with the
+/// plant's joint damping compensated, run with RK4 for `duration` s (as the CLI runs the
+/// examples); `compensate` false leaves the damping to the feedback.
+fn verified_run(contacts: [GraspContact; 2], compensate: bool, duration: f64) -> (DualArmModel, Record, DecoupledController) {
+    let (model, q) = two_pandas_box(0.5);
+    let plant = model.with_object(model.object().clone().with_contacts(contacts).unwrap());
+    let damping: Vec<f64> = plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.damping)).collect();
+    let mut ctrl = lift(&plant, &q, ForcePolicy { contacts, ..friction(ForceObjective::Squeeze) });
+    if compensate {
+        ctrl.set_damping_compensation(Some(damping)).unwrap();
+    }
+    let mut sim = Simulation::new(plant.clone(), ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
+    sim.run(duration).unwrap();
+    let rec = sim.record().clone();
+    (plant, rec, sim.controller)
+}
+
+#[test]
+fn a_rigid_grasp_beside_a_patch_keeps_the_patch_pressed_with_its_margin() {
+    // The rigid grasp can carry the whole box: without the preload row the least squeeze put
+    // the patch at the apex of its cone (the zero wrench, margin undefined, recorded as
+    // separation) while the program reported solved.
+    let small = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    for (patch, contacts) in [(1, [GraspContact::Rigid, small]), (0, [small, GraspContact::Rigid])] {
+        let (plant, rec, ctrl) = verified_run(contacts, true, 0.5);
+        assert_eq!(rec.len(), 501);
+        assert!(rec.force_policy.iter().all(|&s| s == PolicyStatus::Solved.code()), "{contacts:?}");
+        assert_eq!(ctrl.last.as_ref().unwrap().force.status, PolicyStatus::Solved);
+        let (mut least, mut least_fz) = (f64::INFINITY, f64::INFINITY);
+        for k in 0..rec.len() {
+            let [m0, m1] = rec.grasp_margin_row(k);
+            let (mp, mr) = if patch == 1 { (m1, m0) } else { (m0, m1) };
+            assert!(mr.is_infinite(), "the rigid grasp has no margin");
+            least = least.min(mp);
+            let w = contact_wrench(&plant, &rec, k, patch);
+            assert!((small.margin(&w).margin - mp).abs() <= 1e-12, "row {k}: the recorded margin is the patch's");
+            least_fz = least_fz.min(w[2]);
+        }
+        println!("rigid + 4 cm patch (grasp {}): smallest patch margin {least}, smallest normal force {least_fz} N", patch + 1);
+        // The patch presses with the least preload (the squeeze objective takes the least) …
+        assert!((least_fz - internal_force::MIN_PRELOAD).abs() <= 1e-6, "f_z {least_fz}");
+        // … and its rows bind at the margin: the reference pulls the load onto it as far as the
+        // margin allows.
+        assert!(least >= MARGIN - internal_force::MARGIN_TOLERANCE && least <= MARGIN + 1e-6, "margin {least}");
+    }
+}
+
+#[test]
+fn a_plan_the_plant_does_not_realise_is_reported_violated_row_by_row() {
+    // Without the damping compensation the plant's damping (not in the law) moves the realised
+    // wrenches off the plan: the rows where a margin falls more than the tolerance below 0.1
+    // are violated, the others solved, and the controller's last report agrees with the record.
+    let small = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let (_, rec, ctrl) = verified_run([small; 2], false, 0.5);
+    let tol = internal_force::MARGIN_TOLERANCE;
+    let (mut solved, mut violated) = (0, 0);
+    for k in 0..rec.len() {
+        let least = rec.grasp_margin_row(k).into_iter().fold(f64::INFINITY, f64::min);
+        match rec.force_policy[k] {
+            1 => {
+                solved += 1;
+                assert!(least >= MARGIN - tol, "row {k}: solved with margin {least}");
+            }
+            3 => {
+                violated += 1;
+                assert!(least < MARGIN - tol, "row {k}: violated with margin {least}");
+            }
+            s => panic!("row {k}: status {s}"),
+        }
+    }
+    println!("uncompensated damping: {solved} solved, {violated} violated of {}", rec.len());
+    assert!(violated > 0);
+    let last = ctrl.last.as_ref().unwrap().force;
+    assert_eq!(last.status.code(), rec.force_policy[rec.len() - 1]);
+    if last.status == PolicyStatus::Violated {
+        let least = rec.grasp_margin_row(rec.len() - 1).into_iter().fold(f64::INFINITY, f64::min);
+        assert!((last.violation - (MARGIN - least)).abs() <= 1e-15, "{} vs {}", last.violation, MARGIN - least);
+    }
+}
+
+#[test]
+fn verify_turns_only_a_solved_friction_plan_that_the_plant_misses_into_violated() {
+    let policy = friction(ForceObjective::Squeeze);
+    let tol = internal_force::MARGIN_TOLERANCE;
+    let solved = ForceReport { status: PolicyStatus::Solved, ..ForceReport::default() };
+    let cases: [([f64; 2], PolicyStatus, f64); 6] = [
+        ([MARGIN, f64::INFINITY], PolicyStatus::Solved, 0.0),
+        ([MARGIN - 0.5 * tol, 0.5], PolicyStatus::Solved, 0.0),
+        ([0.5, MARGIN - 2.0 * tol], PolicyStatus::Violated, 2.0 * tol),
+        ([-1.0, f64::INFINITY], PolicyStatus::Violated, MARGIN + 1.0),
+        ([f64::NAN, 0.5], PolicyStatus::Violated, MARGIN + 1.0),
+        ([f64::INFINITY, f64::INFINITY], PolicyStatus::Solved, 0.0),
+    ];
+    for (realised, status, violation) in cases {
+        let mut r = solved;
+        assert_eq!(internal_force::verify(&mut r, &policy, &realised), status == PolicyStatus::Violated, "{realised:?}");
+        assert_eq!(r.status, status, "{realised:?}");
+        assert!((r.violation - violation).abs() <= 1e-15, "{realised:?}: {}", r.violation);
+    }
+    // A fallback, the fixed policy and `optimal` without friction are left as they are.
+    for (status, policy) in [
+        (PolicyStatus::Fallback, policy),
+        (PolicyStatus::Fixed, ForcePolicy::default()),
+        (PolicyStatus::Solved, ForcePolicy { load: LoadDistribution::Optimal, ..ForcePolicy::default() }),
+    ] {
+        let mut r = ForceReport { status, violation: 0.25, ..ForceReport::default() };
+        assert!(!internal_force::verify(&mut r, &policy, &[-1.0, -1.0]));
+        assert_eq!((r.status, r.violation), (status, 0.25));
+    }
+    assert_eq!(PolicyStatus::ALL.map(PolicyStatus::code), [0, 1, 2, 3]);
+    assert_eq!(PolicyStatus::ALL.map(PolicyStatus::name), ["fixed", "solved", "fallback", "violated"]);
+}
+
+#[test]
+fn contact_figures_outside_the_programs_numerics_are_refused_with_the_bound() {
+    use chaindyn::closed_chain::grasp_contact::{MAX_FIGURE, MAX_FRICTION, MIN_FRICTION, MIN_PATCH_SIDE};
+    use chaindyn::error::NumberRule;
+    let rule = |r: Result<GraspContact, chaindyn::error::GraspContactError>| r.map(|_| ()).map_err(|e| (e.what, e.rule));
+    assert_eq!(rule(GraspContact::patch([0.04, 0.04], 1e12)), Err(("friction", NumberRule::AboveMaximum { max: MAX_FRICTION })));
+    assert_eq!(rule(GraspContact::patch([1e-12, 0.04], 0.5)), Err(("patch size a", NumberRule::BelowMinimum { min: MIN_PATCH_SIDE })));
+    assert_eq!(rule(GraspContact::patch([0.04, 1.9e-6], 0.5)), Err(("patch size b", NumberRule::BelowMinimum { min: MIN_PATCH_SIDE })));
+    assert_eq!(rule(GraspContact::point(1e-4)), Err(("friction", NumberRule::BelowMinimum { min: MIN_FRICTION })));
+    assert_eq!(rule(GraspContact::point(10.5)), Err(("friction", NumberRule::AboveMaximum { max: MAX_FRICTION })));
+    assert_eq!(rule(GraspContact::suction(11.0, 50.0, 1.0, 1.0)), Err(("friction", NumberRule::AboveMaximum { max: MAX_FRICTION })));
+    assert_eq!(rule(GraspContact::suction(0.5, 1e13, 1.0, 1.0)), Err(("pull-off force", NumberRule::TooLarge { limit: MAX_FIGURE })));
+    assert_eq!(rule(GraspContact::patch([1e13, 0.04], 0.5)), Err(("patch size a", NumberRule::TooLarge { limit: MAX_FIGURE })));
+    assert_eq!(rule(GraspContact::point(f64::NAN)), Err(("friction", NumberRule::NotFinite)));
+    assert_eq!(rule(GraspContact::point(0.0)), Err(("friction", NumberRule::NotPositive)));
+    let e = GraspContact::patch([1e-12, 0.04], 0.5).unwrap_err();
+    assert_eq!(e.to_string(), "grasp contact: patch size a 0.000000000001 is below 2e-6");
+    assert_eq!(GraspContact::point(1e12).unwrap_err().to_string(), "grasp contact: friction 1000000000000 is above 10");
+    // The bounds themselves are accepted.
+    assert!(GraspContact::patch([MIN_PATCH_SIDE, MAX_FIGURE], MAX_FRICTION).is_ok());
+    assert!(GraspContact::point(MIN_FRICTION).is_ok());
+    assert!(GraspContact::suction(MIN_FRICTION, MAX_FIGURE, MAX_FIGURE, MAX_FIGURE).is_ok());
+    // A model built by hand is checked by `check`, by the object and by the policy.
+    let hand = GraspContact::Patch { size: [1e-12, 1e-12], friction: 0.5 };
+    assert!(hand.check().is_err());
+    let (model, q) = two_pandas_box(0.5);
+    assert!(model.object().clone().with_contacts([hand, GraspContact::Rigid]).is_err());
+    let mut c = lift(&model, &q, ForcePolicy::default());
+    let bad = ForcePolicy { contacts: [GraspContact::Rigid, GraspContact::Point { friction: 1e12 }], ..friction(ForceObjective::Squeeze) };
+    assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::Contact { grasp: 1, .. })));
+    // The smallest margin is accepted, and margin 0 is refused with it named.
+    let at = |margin| ForcePolicy { internal: InternalForcePolicy::Friction { margin, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, ..ForcePolicy::default() };
+    assert!(c.set_force_policy(at(internal_force::MIN_MARGIN)).is_ok());
+    let e = c.set_force_policy(at(0.0)).unwrap_err();
+    assert!(e.to_string().starts_with("internal-force margin must be in [1e-4, 1)"), "{e}");
 }

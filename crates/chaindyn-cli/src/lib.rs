@@ -620,8 +620,9 @@ fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
 }
 
 /// The summary line of a non-default force policy: what it is and how many steps its program
-/// solved or fell back on (`rows` per code: fixed, solved, fallback).
-fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 3], steps: usize) -> String {
+/// solved, fell back on, or solved with a plan the plant's wrenches then violated (`rows` per
+/// code: fixed, solved, fallback, violated).
+fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 4], steps: usize) -> String {
     use chaindyn::control::{InternalForcePolicy, LoadDistribution};
     let internal = match policy.internal {
         InternalForcePolicy::Fixed => "fixed".to_string(),
@@ -632,7 +633,7 @@ fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 3], steps:
         LoadDistribution::Capacity => "capacity",
         LoadDistribution::Optimal => "optimal",
     };
-    format!("force policy:     {internal}, load {load}; {} of {steps} steps solved, {} fallback", rows[1], rows[2])
+    format!("force policy:     {internal}, load {load}; {} of {steps} steps solved, {} fallback, {} violated", rows[1], rows[2], rows[3])
 }
 
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
@@ -653,8 +654,8 @@ pub(crate) struct DualRun {
     t_end: f64,
     /// The arms' names.
     names: [String; 2],
-    /// Rows per force-policy code (fixed, solved, fallback).
-    policy_rows: [usize; 3],
+    /// Rows per force-policy code (fixed, solved, fallback, violated).
+    policy_rows: [usize; 4],
 }
 
 /// What stopped a run that did not finish.
@@ -710,8 +711,8 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let mut stop = Stop::Failed;
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
-    // Rows per force-policy code (fixed, solved, fallback).
-    let mut policy_rows = [0usize; 3];
+    // Rows per force-policy code (fixed, solved, fallback, violated).
+    let mut policy_rows = [0usize; 4];
     // Stream the rows the simulation recorded (every step's) into the summary and every
     // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
     // them.
@@ -719,7 +720,7 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
         let rec = sim.record();
         let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
         for &c in &rec.force_policy {
-            policy_rows[usize::from(c).min(2)] += 1;
+            policy_rows[usize::from(c).min(3)] += 1;
         }
         for k in 0..rec.len() {
             let last = failed && k + 1 == rec.len();
@@ -766,6 +767,14 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let mut warnings = summary.warnings(&names);
     if policy_rows[2] > 0 {
         warnings.push(format!("force policy: the program was infeasible at {} of {} steps (least-violating ε used)", policy_rows[2], summary.steps));
+    }
+    if policy_rows[3] > 0 {
+        warnings.push(format!(
+            "force policy: the plant's wrenches missed the planned margin by more than {:e} at {} of {} steps (the plan was solved, the plant differs from the controller's model)",
+            chaindyn::control::internal_force::MARGIN_TOLERANCE,
+            policy_rows[3],
+            summary.steps
+        ));
     }
     let report = Report { lines, warnings, failures: summary.failures(&built.checks, &names) };
     Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone(), policy_rows })

@@ -239,7 +239,7 @@ pub struct ObjectSpec {
 }
 
 /// The `[internal_force]` table: `policy = "fixed" | "friction"`; with `friction`, `margin`
-/// (in [0, 1), default 0.1), `objective = "squeeze" | "torque"` (default squeeze) and
+/// (in [1e-4, 1), default 0.1), `objective = "squeeze" | "torque"` (default squeeze) and
 /// `reference_weight` (≥ 0, default 0).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -269,8 +269,11 @@ fn internal_force(spec: Option<&InternalForceSpec>) -> Result<InternalForcePolic
         }
         "friction" => {
             let margin = bounded(f.margin.unwrap_or(0.1), "internal_force.margin")?;
-            if !(0.0..1.0).contains(&margin) {
-                return Err(format!("internal_force.margin: expected a number in [0, 1), got {margin}"));
+            let min = chaindyn::control::internal_force::MIN_MARGIN;
+            if !(min..1.0).contains(&margin) {
+                return Err(format!(
+                    "internal_force.margin: expected a number in [{min:e}, 1), got {margin} (the smallest margin is the tolerance to which the plant's wrenches are checked against the plan, so that a verified step never loses a grasp)"
+                ));
             }
             let objective = match &f.objective {
                 Some(o) => ForceObjective::parse(o).map_err(|e| format!("internal_force.objective: {e}"))?,

@@ -348,10 +348,13 @@ pub struct ControllerDiagnostics {
     #[pyo3(get)]
     integral: Arr1,
     /// How the force policy chose ε_d: "fixed" (the reference, no program), "solved" (the
-    /// program's optimum) or "fallback" (the program was infeasible: its least-violating point).
+    /// program's optimum), "fallback" (the program was infeasible: its least-violating point) or
+    /// "violated" (solved, but in a simulation the plant's wrenches at that state missed the
+    /// policy's margin by more than 1e-4).
     #[pyo3(get)]
     force_status: &'static str,
-    /// The program's largest row violation with "fallback" (rows scaled to unit norm); 0.0
+    /// The program's largest row violation with "fallback" (rows scaled to unit norm); with
+    /// "violated", the largest shortfall of a realised margin below the policy's; 0.0
     /// otherwise.
     #[pyo3(get)]
     force_violation: f64,
@@ -454,6 +457,7 @@ fn status_name(s: ctl::PolicyStatus) -> &'static str {
         ctl::PolicyStatus::Fixed => "fixed",
         ctl::PolicyStatus::Solved => "solved",
         ctl::PolicyStatus::Fallback => "fallback",
+        ctl::PolicyStatus::Violated => "violated",
     }
 }
 
@@ -464,7 +468,8 @@ fn status_code(name: &str) -> PyResult<ctl::PolicyStatus> {
         "fixed" => Ok(ctl::PolicyStatus::Fixed),
         "solved" => Ok(ctl::PolicyStatus::Solved),
         "fallback" => Ok(ctl::PolicyStatus::Fallback),
-        k => Err(PyValueError::new_err(format!("force_status: expected \"fixed\", \"solved\" or \"fallback\", got {k:?}"))),
+        "violated" => Ok(ctl::PolicyStatus::Violated),
+        k => Err(PyValueError::new_err(format!("force_status: expected \"fixed\", \"solved\", \"fallback\" or \"violated\", got {k:?}"))),
     }
 }
 
@@ -488,8 +493,9 @@ fn force_policy(
         }
         "friction" => {
             let margin = margin.unwrap_or(0.1);
-            if !(0.0..1.0).contains(&margin) {
-                return Err(PyValueError::new_err(format!("margin: expected a number in [0, 1), got {margin}")));
+            let min = ctl::internal_force::MIN_MARGIN;
+            if !(min..1.0).contains(&margin) {
+                return Err(PyValueError::new_err(format!("margin: expected a number in [{min:e}, 1), got {margin}")));
             }
             let objective = match objective {
                 Some(o) => named(ctl::ForceObjective::parse(o), "objective")?,
@@ -788,7 +794,9 @@ scalar: [
     ///
     /// internal: "fixed" (ε_d is the reference ``eps``, the default) or "friction" (ε_d from a
     /// small convex program keeping every grasp inside its contact cone with ``margin`` and
-    /// every joint torque inside its effort limit). margin in [0, 1), default 0.1; objective
+    /// every joint torque inside its effort limit, and every grasp with a contact model
+    /// pressed with at least 1 N). margin in [1e-4, 1) (1e-4 is the tolerance to which a
+    /// simulation checks each solved plan against the plant's wrenches), default 0.1; objective
     /// "squeeze" (the sum of the contacts' normal forces, default) or "torque" (Σ (τ_j /
     /// τ_max,j)²); reference_weight ≥ 0 (default 0): the weight of ½ w ‖ε_d − ε_ref‖². These
     /// three only with "friction". load: "schedule" (the ``c1`` schedule, default),

@@ -76,7 +76,9 @@ impl GraspContact {
     }
 
     /// A rectangular patch of side lengths ``size`` = (a, b) (m, along the contact frame's x
-    /// and y) with Coulomb friction ``friction``: sixteen rows (slip, tilt, yaw).
+    /// and y; each at least 2e-6 and at most 1e12) with Coulomb friction ``friction`` (in
+    /// [1e-3, 10]): sixteen rows (slip, tilt, yaw). ValueError names a figure beyond its
+    /// bound.
     #[staticmethod]
     fn patch(size: &Bound<'_, PyAny>, friction: f64) -> PyResult<Self> {
         let v = vector(size, "size", 2)?;
@@ -85,15 +87,15 @@ impl GraspContact {
         Ok(GraspContact { inner: cc::GraspContact::patch(size, friction).map_err(|e| PyValueError::new_err(e.to_string()))? })
     }
 
-    /// A point contact with friction ``friction``, transmitting no moment.
+    /// A point contact with friction ``friction`` (in [1e-3, 10]), transmitting no moment.
     #[staticmethod]
     fn point(friction: f64) -> PyResult<Self> {
         let friction = contact_figure(friction, "friction")?;
         Ok(GraspContact { inner: cc::GraspContact::point(friction).map_err(|e| PyValueError::new_err(e.to_string()))? })
     }
 
-    /// A suction cup: friction μ on the preload, pull-off force (N), bending moment and
-    /// torsion limits (N·m).
+    /// A suction cup: friction μ on the preload (in [1e-3, 10]), pull-off force (N), bending
+    /// moment and torsion limits (N·m), each > 0 and at most 1e12.
     #[staticmethod]
     fn suction(friction: f64, pull_off: f64, moment: f64, torsion: f64) -> PyResult<Self> {
         let (friction, pull_off) = (contact_figure(friction, "friction")?, contact_figure(pull_off, "pull_off")?);

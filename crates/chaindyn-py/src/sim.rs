@@ -65,6 +65,12 @@ impl Controller for Ctrl {
             Ctrl::Zero(c) => c.force_policy(),
         }
     }
+    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+        match self {
+            Ctrl::Decoupled(c) => Controller::verify_force_policy(c, realised),
+            Ctrl::Zero(c) => c.verify_force_policy(realised),
+        }
+    }
 }
 
 /// What a simulation keeps of its decoupled controller besides the core's: its q0 and the
@@ -166,8 +172,10 @@ pub struct SimulationRecord {
     #[pyo3(get)]
     limits: Py<PyArray2<u8>>,
     /// (K,) how the controller chose ε_d: 0 fixed (the reference, or not a
-    /// DecoupledController), 1 solved (the force policy's program), 2 fallback (infeasible: its
-    /// least-violating point).
+    /// DecoupledController), 1 solved (the force policy's program, every grasp's margin in
+    /// ``grasp_margin`` within 1e-4 of the policy's or above), 2 fallback (infeasible: its
+    /// least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
+    /// the policy's).
     #[pyo3(get)]
     force_policy: Py<PyArray1<u8>>,
     /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
@@ -199,6 +207,7 @@ fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyR
     let count = |c: chaindyn::control::PolicyStatus| r.force_policy.iter().filter(|&&s| s == c.code()).count();
     d.set_item("force_policy_solved_steps", count(chaindyn::control::PolicyStatus::Solved))?;
     d.set_item("force_policy_fallback_steps", count(chaindyn::control::PolicyStatus::Fallback))?;
+    d.set_item("force_policy_violated_steps", count(chaindyn::control::PolicyStatus::Violated))?;
     Ok(d)
 }
 
@@ -272,9 +281,10 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
     ///   grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
     ///   ``G_first_slip_binding`` (str, "none" without one): what binds there.
-    /// - ``force_policy_solved_steps``, ``force_policy_fallback_steps`` (int): rows whose ε_d
-    ///   the force policy's program chose, and rows where it was infeasible
-    ///   (``force_policy`` 1 and 2).
+    /// - ``force_policy_solved_steps``, ``force_policy_fallback_steps``,
+    ///   ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
+    ///   chose, rows where it was infeasible, and rows where its plan was solved but the
+    ///   plant's wrenches missed its margin (``force_policy`` 1, 2 and 3).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.summary.bind(py).copy()
     }

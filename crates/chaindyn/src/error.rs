@@ -296,6 +296,20 @@ pub enum NumberRule {
         /// The smallest nonzero mass allowed (kg).
         min: f64,
     },
+    /// Below the smallest value `min` at which the figure is still meaningful (a grasp
+    /// contact's friction or size; the reason is the bound's documentation).
+    #[error("is below {min:e}")]
+    BelowMinimum {
+        /// The smallest value allowed.
+        min: f64,
+    },
+    /// Above the largest value `max` at which the figure is still meaningful (a grasp
+    /// contact's friction; the reason is the bound's documentation).
+    #[error("is above {max}")]
+    AboveMaximum {
+        /// The largest value allowed.
+        max: f64,
+    },
 }
 
 /// A figure of a grasp contact model that cannot be used

@@ -290,7 +290,7 @@ fn empty_summary() -> Vec<Cell> {
 
 /// The summary cells of a run, in the order of [`table::SUMMARY_COLUMNS`]: NaN for the
 /// figures of a run without a recorded row.
-fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 3], checks_failed: usize, real_time: f64) -> Vec<Cell> {
+fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 4], checks_failed: usize, real_time: f64) -> Vec<Cell> {
     if s.steps == 0 {
         return empty_summary();
     }
@@ -335,6 +335,7 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows
         f(s.grasps[1].first_slip_s.unwrap_or(f64::NAN)),
         n(policy_rows[1]),
         n(policy_rows[2]),
+        n(policy_rows[3]),
         n(checks_failed),
         f(real_time),
     ]

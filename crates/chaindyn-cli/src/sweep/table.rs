@@ -94,6 +94,7 @@ pub const SUMMARY_COLUMNS: &[(&str, Kind)] = &[
     ("grasp2_first_slip_s", Kind::Float),
     ("force_policy_solved_steps", Kind::Int),
     ("force_policy_fallback_steps", Kind::Int),
+    ("force_policy_violated_steps", Kind::Int),
     ("checks_failed", Kind::Int),
     ("real_time_factor", Kind::Float),
 ];

@@ -67,6 +67,35 @@ pub const MAX_ROWS: usize = 16;
 /// `POINT_LEVER · f_z` is where such a row's margin reaches 0.
 pub const POINT_LEVER: f64 = 1e-6;
 
+/// The smallest side length (m) of a [`GraspContact::Patch`]: twice [`POINT_LEVER`], so that
+/// a patch's half-sides, the levers of its tilt rows `|τ_x| ≤ (b/2) f_z`, are never shorter
+/// than the point contact's. A smaller patch is a point contact: its tilt and yaw capacities
+/// `(b/2) f_z`, `μ (a+b)/2 f_z` fall to the rounding of the moments the plant realises (about
+/// 1e-16 of the forces times the object's lever), so its margins would measure that rounding
+/// (a 1e-12 m patch: the yaw rows "lost" at a third of the steps of a plan solved at 0.1).
+pub const MIN_PATCH_SIDE: f64 = 2.0 * POINT_LEVER;
+
+/// The smallest friction coefficient μ of a contact model. The slip rows' capacity `μ f_z`
+/// must stay far above the rounding of the tangential force the plant realises, or a margin
+/// measures that rounding; 1e-3 is below any pair of dry surfaces (PTFE on steel is about
+/// 0.04) and keeps the capacity at the smallest pressing force the friction program plans
+/// ([`crate::control::internal_force::MIN_PRELOAD`], 1 N) at 1e-3 N, nine orders of magnitude above
+/// the rounding of a 100 N wrench.
+pub const MIN_FRICTION: f64 = 1e-3;
+
+/// The largest friction coefficient μ of a contact model. The patch's yaw rows carry μ on its
+/// moment terms (`τ_z ≤ μ(X+Y) f_z − |Y f_x + μ τ_x| − …`): as μ grows they turn into the sum
+/// of two tilt rows, the angle between them closes like 1/μ and the friction program's active
+/// rows, scaled to unit norm, become nearly dependent, so that its solution loses about
+/// log₁₀ μ digits (μ = 1e12: the tilt rows lost at 89 % of the steps of a plan solved at 0.1).
+/// No pair of surfaces grips with μ above a few (rubber on dry concrete is about 1); 10 keeps
+/// the program's conditioning within a factor 10 of μ = 1's.
+pub const MAX_FRICTION: f64 = 10.0;
+
+/// The largest figure of a contact model (m, N, N·m): the magnitude rule of the model loader
+/// ([`crate::model::MAX_MAGNITUDE`]), so that the rows' products and norms stay finite.
+pub const MAX_FIGURE: f64 = crate::model::MAX_MAGNITUDE;
+
 /// How a tool holds the object (see the module notes).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum GraspContact {
@@ -201,28 +230,54 @@ fn positive(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
     if !(value > 0.0) {
         return Err(GraspContactError { what, value, rule: NumberRule::NotPositive });
     }
+    if value > MAX_FIGURE {
+        return Err(GraspContactError { what, value, rule: NumberRule::TooLarge { limit: MAX_FIGURE } });
+    }
+    Ok(value)
+}
+
+/// A friction coefficient in [[`MIN_FRICTION`], [`MAX_FRICTION`]].
+fn friction(value: f64) -> Result<f64, GraspContactError> {
+    let what = "friction";
+    positive(what, value)?;
+    if value < MIN_FRICTION {
+        return Err(GraspContactError { what, value, rule: NumberRule::BelowMinimum { min: MIN_FRICTION } });
+    }
+    if value > MAX_FRICTION {
+        return Err(GraspContactError { what, value, rule: NumberRule::AboveMaximum { max: MAX_FRICTION } });
+    }
+    Ok(value)
+}
+
+/// A patch side of at least [`MIN_PATCH_SIDE`].
+fn side(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
+    positive(what, value)?;
+    if value < MIN_PATCH_SIDE {
+        return Err(GraspContactError { what, value, rule: NumberRule::BelowMinimum { min: MIN_PATCH_SIDE } });
+    }
     Ok(value)
 }
 
 impl GraspContact {
-    /// A patch of side lengths `size = [a, b]` (m, > 0) with friction `friction` (> 0).
+    /// A patch of side lengths `size = [a, b]` (m, in [[`MIN_PATCH_SIDE`], [`MAX_FIGURE`]])
+    /// with friction `friction` (in [[`MIN_FRICTION`], [`MAX_FRICTION`]]).
     pub fn patch(size: [f64; 2], friction: f64) -> Result<Self, GraspContactError> {
-        positive("patch size a", size[0])?;
-        positive("patch size b", size[1])?;
-        positive("friction", friction)?;
+        side("patch size a", size[0])?;
+        side("patch size b", size[1])?;
+        self::friction(friction)?;
         Ok(GraspContact::Patch { size, friction })
     }
 
-    /// A point contact with friction `friction` (> 0).
+    /// A point contact with friction `friction` (in [[`MIN_FRICTION`], [`MAX_FRICTION`]]).
     pub fn point(friction: f64) -> Result<Self, GraspContactError> {
-        positive("friction", friction)?;
+        self::friction(friction)?;
         Ok(GraspContact::Point { friction })
     }
 
-    /// A suction cup (every figure > 0): friction μ, pull-off force (N), bending moment and
-    /// torsion limits (N·m).
+    /// A suction cup: friction μ (in [[`MIN_FRICTION`], [`MAX_FRICTION`]]), pull-off force (N),
+    /// bending moment and torsion limits (N·m), each > 0 and at most [`MAX_FIGURE`].
     pub fn suction(friction: f64, pull_off: f64, moment: f64, torsion: f64) -> Result<Self, GraspContactError> {
-        positive("friction", friction)?;
+        self::friction(friction)?;
         positive("pull-off force", pull_off)?;
         positive("moment limit", moment)?;
         positive("torsion limit", torsion)?;

@@ -259,6 +259,18 @@ impl DecoupledController {
     pub fn resolve_force_policy(&mut self) -> Option<ForceReport> {
         internal_force::resolve(&mut self.policy_ws, &self.policy, &self.model, &self.data)
     }
+    /// Check the last call's plan against the margins the plant realised at that call's state
+    /// (`realised[i]`: grasp i's margin, +∞ for a rigid grasp; [`internal_force::verify`]): a
+    /// solved plan of the friction policy that a grasp missed by more than
+    /// [`internal_force::MARGIN_TOLERANCE`] is reported [`internal_force::PolicyStatus::Violated`]
+    /// from then on (`last`, the record). The simulator calls it at every evaluated state;
+    /// returns whether the report changed. Allocates nothing.
+    pub fn verify_force_policy(&mut self, realised: &[f64; 2]) -> bool {
+        match self.last.as_mut() {
+            Some(d) => internal_force::verify(&mut d.force, &self.policy, realised),
+            None => false,
+        }
+    }
     /// Set the force policy, after checking its figures. The default ([`ForcePolicy::default`])
     /// is the fixed reference with the `c1` schedule: the law of eqs. (22)–(23) unchanged.
     pub fn set_force_policy(&mut self, policy: ForcePolicy) -> Result<(), ForcePolicyError> {

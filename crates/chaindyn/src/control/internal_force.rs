@@ -19,6 +19,29 @@
 //!
 //! When the program is infeasible the least-violating point is used and the report says so
 //! ([`PolicyStatus::Fallback`]).
+//!
+//! # What "solved" promises
+//!
+//! The program plans the wrenches the law commands, from the controller's model. The
+//! simulator ([`crate::sim::Simulation`]) checks every solved plan at the state it was made
+//! for, against the margins of the wrenches the plant realises there (the record's
+//! `grasp_margin`, from the plant object's contacts; [`verify`]): a grasp whose realised
+//! margin is more than [`MARGIN_TOLERANCE`] below the policy's margin turns the step into
+//! [`PolicyStatus::Violated`]. So a recorded `solved` means that every grasp held its margin
+//! to within the tolerance at that row.
+//!
+//! Two rules keep that promise meaningful:
+//!
+//! - **Every grasp held by friction presses.** A patch's or a point's cone rows are
+//!   homogeneous (`a·w + m c(w) ≤ 0`): the zero wrench satisfies them with any margin, although
+//!   its margin, a ratio of slack to capacity, is undefined there (the record calls it
+//!   separation, margin −1). When the other grasp can carry the whole load (a rigid grasp, or a
+//!   cup), the squeeze objective unloads this one to exactly that apex, and the plant's rounding
+//!   decides whether it "separates". The program therefore keeps each contact's preload,
+//!   `f_z` plus a cup's pull-off force, at least [`MIN_PRELOAD`].
+//! - **The margin is at least [`MIN_MARGIN`]** (= [`MARGIN_TOLERANCE`]): a plan verified to
+//!   the tolerance then never shows a negative margin, which the summary counts as a lost
+//!   grasp. At margin 0 the plan sits on the cones' boundary and rounding alone "loses" it.
 
 use super::qp::{Qp, QpStatus, MAX_VARS};
 use crate::closed_chain::grasp_contact::GraspContact;
@@ -46,8 +69,8 @@ pub enum InternalForcePolicy {
     Fixed,
     /// `ε_d` from the program of the module notes.
     Friction {
-        /// The margin every grasp keeps (0 ≤ margin < 1; 0.1 keeps 10 % of every row's
-        /// capacity).
+        /// The margin every grasp keeps ([`MIN_MARGIN`] ≤ margin < 1; 0.1 keeps 10 % of every
+        /// row's capacity).
         margin: f64,
         /// What is minimised.
         objective: ForceObjective,
@@ -87,8 +110,8 @@ pub struct ForcePolicy {
 /// Why a force policy was refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ForcePolicyError {
-    /// The margin is not in `[0, 1)`.
-    #[error("internal-force margin must be in [0, 1), got {0}")]
+    /// The margin is not in `[MIN_MARGIN, 1)`.
+    #[error("internal-force margin must be in [{MIN_MARGIN:e}, 1) (at 0 the plan sits on the cones' boundary, where rounding alone loses a grasp), got {0}")]
     Margin(f64),
     /// The reference weight is negative or not finite.
     #[error("internal-force reference weight must be finite and >= 0, got {0}")]
@@ -120,7 +143,7 @@ impl ForcePolicy {
     /// Check the figures.
     pub fn check(&self) -> Result<(), ForcePolicyError> {
         if let InternalForcePolicy::Friction { margin, reference_weight, .. } = self.internal {
-            if !(margin.is_finite() && (0.0..1.0).contains(&margin)) {
+            if !(margin.is_finite() && (MIN_MARGIN..1.0).contains(&margin)) {
                 return Err(ForcePolicyError::Margin(margin));
             }
             if !(reference_weight.is_finite() && reference_weight >= 0.0) {
@@ -144,16 +167,22 @@ pub enum PolicyStatus {
     Solved,
     /// The program was infeasible: the least-violating point was used.
     Fallback,
+    /// The program was solved, but a wrench the plant realised at that state missed the
+    /// policy's margin by more than [`MARGIN_TOLERANCE`] ([`verify`], set by the simulator).
+    Violated,
 }
 
 impl PolicyStatus {
-    /// The record's code: 0 fixed, 1 solved, 2 fallback.
+    /// Every status, in the order of their codes.
+    pub const ALL: [PolicyStatus; 4] = [PolicyStatus::Fixed, PolicyStatus::Solved, PolicyStatus::Fallback, PolicyStatus::Violated];
+
+    /// The record's code: 0 fixed, 1 solved, 2 fallback, 3 violated.
     pub fn code(self) -> u8 {
         self as u8
     }
 }
 
-crate::names::named!(PolicyStatus { Fixed => "fixed", Solved => "solved", Fallback => "fallback" });
+crate::names::named!(PolicyStatus { Fixed => "fixed", Solved => "solved", Fallback => "fallback", Violated => "violated" });
 
 /// What the force policy chose at the last call.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -161,7 +190,9 @@ pub struct ForceReport {
     /// How `ε_d` was chosen.
     pub status: PolicyStatus,
     /// With [`PolicyStatus::Fallback`], the program's largest row violation (rows scaled to
-    /// unit norm: N for a cone or torque row over ε); 0 otherwise.
+    /// unit norm: N for a cone or torque row over ε); with [`PolicyStatus::Violated`], the
+    /// largest shortfall of a realised margin below the policy's (margin units, above
+    /// [`MARGIN_TOLERANCE`]); 0 otherwise.
     pub violation: f64,
     /// The policy's load distribution `c₁`.
     pub c1: f64,
@@ -180,9 +211,59 @@ pub const SQUEEZE_REGULARISATION: f64 = 1e-5;
 /// The same regularisation for the torque objective (1/N²).
 pub const TORQUE_REGULARISATION: f64 = 1e-9;
 
-/// Most rows of a program: two contacts' rows, two per joint and two bounds of `c₁`.
+/// How far (margin units) a margin the plant realises may fall below the policy's margin at a
+/// step still reported [`PolicyStatus::Solved`] ([`verify`]).
+///
+/// With the plant the controller models (the same arms and object, the joint damping
+/// compensated), the realised wrench is the planned one up to rounding and the solver's
+/// feasibility tolerance ([`super::qp::FEASIBILITY_TOL`], 1e-11 N on a unit row): a margin
+/// error of that over the row's capacity, at most 1e-11 N / (1e-6 m · 1 N) = 1e-5 for a point
+/// contact at the least preload ([`MIN_PRELOAD`], [`crate::closed_chain::grasp_contact::POINT_LEVER`]),
+/// and about 1e-12 on the shipped patch lift (measured in tests/rust/force_policy.rs). 1e-4 is
+/// ten times that worst case, and a shortfall a printed margin (four decimals) does not show.
+/// A plant the controller does not model (another object mass, uncompensated damping)
+/// realises wrenches that miss the plan by far more, and those steps are violated.
+pub const MARGIN_TOLERANCE: f64 = 1e-4;
+
+/// The smallest margin of the friction policy: [`MARGIN_TOLERANCE`], so that a step verified
+/// to the tolerance has every realised margin ≥ 0, a grasp that the summary never counts as
+/// lost (the module notes).
+pub const MIN_MARGIN: f64 = MARGIN_TOLERANCE;
+
+/// The least preload (N) the friction program keeps at a grasp with a contact model: `f_z ≥
+/// MIN_PRELOAD` at a patch or a point, `f_z + F ≥ MIN_PRELOAD` at a cup of pull-off force `F`
+/// (the module notes). It keeps every capacity of a pressing row, `μ f_z`, `(b/2) f_z`,
+/// `ℓ f_z`, above the rounding of the wrenches the plant realises by many orders of magnitude
+/// (1 N · [`crate::closed_chain::grasp_contact::MIN_FRICTION`] = 1e-3 N against about 1e-14 N),
+/// and is small beside the loads of a grasp that carries anything.
+pub const MIN_PRELOAD: f64 = 1.0;
+
+/// Most rows of a program: two contacts' rows and preloads, two per joint and two bounds of
+/// `c₁`.
 fn max_rows(n: usize) -> usize {
-    2 * crate::closed_chain::grasp_contact::MAX_ROWS + 2 * n + 2
+    2 * crate::closed_chain::grasp_contact::MAX_ROWS + 2 + 2 * n + 2
+}
+
+/// Check the plan of the last call against the margins the plant realised at the same state
+/// (`realised[i]`: grasp i's margin, `Record::grasp_margin`, +∞ for a rigid grasp, NaN taken as
+/// the worst). A [`PolicyStatus::Solved`] report of the friction policy whose smallest realised
+/// margin is more than [`MARGIN_TOLERANCE`] below the policy's margin becomes
+/// [`PolicyStatus::Violated`], with the shortfall as its `violation`. Any other report is left
+/// as it is (a fallback already says that the program could not keep the margin; the fixed
+/// policy and `optimal` without friction plan no margin). Returns whether the report changed.
+pub fn verify(report: &mut ForceReport, policy: &ForcePolicy, realised: &[f64; 2]) -> bool {
+    let InternalForcePolicy::Friction { margin, .. } = policy.internal else { return false };
+    if report.status != PolicyStatus::Solved {
+        return false;
+    }
+    let least = realised.iter().map(|&m| if m.is_nan() { -1.0 } else { m }).fold(f64::INFINITY, f64::min);
+    let shortfall = margin - least;
+    if shortfall > MARGIN_TOLERANCE {
+        report.status = PolicyStatus::Violated;
+        report.violation = shortfall;
+        return true;
+    }
+    false
 }
 
 /// The policy's workspace (allocated with the controller).
@@ -335,6 +416,7 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
     let k = [y * inp.c1e - e0, y * (1.0 - inp.c1e) + e0];
     let sigma = [-1.0, 1.0];
     let mut squeeze_g = [0.0; MAX_VARS];
+    let mut preload: [Option<([f64; MAX_VARS], f64)>; 2] = [None; 2];
     for i in 0..2 {
         let m = contact_map(model, data, i);
         // The squeeze objective: f_z,i = (M_iᵀ e_z)·φ_i.
@@ -349,6 +431,23 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
         if !cones {
             continue;
         }
+        // The preload (pushed after every other row, so that the other rows keep their
+        // indices, which the warm start names): −f_z ≤ F − MIN_PRELOAD, F the cup's pull-off
+        // force, 0 for a patch or a point; a rigid grasp has none.
+        let pull = match policy.contacts[i] {
+            GraspContact::Rigid => None,
+            GraspContact::Patch { .. } | GraspContact::Point { .. } => Some(0.0),
+            GraspContact::Suction { pull_off, .. } => Some(pull_off),
+        };
+        if let Some(f) = pull {
+            let coef: Vec6 = -m.row(2).transpose();
+            let ex = et(&coef);
+            let mut row = [0.0; MAX_VARS];
+            for v in 0..nv {
+                row[v] = sigma[i] * ex[v];
+            }
+            preload[i] = Some((row, f - MIN_PRELOAD - coef.dot(&k[i])));
+        }
         let rows = policy.contacts[i].rows();
         for r in 0..rows.len {
             let mut a = Vec6::from_column_slice(&rows.a[r]);
@@ -360,8 +459,8 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
             for v in 0..nv {
                 row[v] = sigma[i] * ex[v];
             }
-            // invariant: the workspace holds max_rows(n) = 2·MAX_ROWS + 2n + 2 rows, the most a
-            // program pushes (two contacts' rows, two per joint, two for c₁).
+            // invariant: the workspace holds max_rows(n) = 2·MAX_ROWS + 2 + 2n + 2 rows, the most
+            // a program pushes (two contacts' rows and preloads, two per joint, two for c₁).
             qp.push_row(&row[..nv], b - coef.dot(&k[i])).expect("rows fit");
         }
     }
@@ -402,6 +501,10 @@ fn choose_again(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &Inputs<'_>
         up[6] = -1.0;
         // invariant: within max_rows(n), as above.
         qp.push_row(&up, 0.0).expect("rows fit");
+    }
+    for (row, b) in preload.iter().flatten() {
+        // invariant: within max_rows(n), as above (the two preload rows).
+        qp.push_row(&row[..nv], *b).expect("rows fit");
     }
     let delta = match objective {
         ForceObjective::Squeeze => {

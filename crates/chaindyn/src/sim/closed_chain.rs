@@ -147,9 +147,18 @@ pub trait Controller {
         (Vec6::zeros(), Vec6::zeros())
     }
     /// How the last call chose its internal wrench, for the record
-    /// ([`crate::control::PolicyStatus::code`]: 0 fixed, 1 solved, 2 fallback).
+    /// ([`crate::control::PolicyStatus::code`]: 0 fixed, 1 solved, 2 fallback, 3 violated).
     fn force_policy(&self) -> u8 {
         0
+    }
+    /// Told, once the simulator has evaluated the state of the last call, the margin of each
+    /// grasp's wrench that the plant realises there (`realised[i]`, the record's
+    /// `grasp_margin`: from the plant object's contacts, +∞ for a rigid grasp), so that a
+    /// controller that planned its wrenches can check the plan against them (the decoupled
+    /// controller's force policy: [`crate::control::internal_force::verify`]); what
+    /// [`Self::force_policy`] then reports is recorded. The default ignores them.
+    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+        let _ = realised;
     }
     /// [`Self::torque`] when the plant's arms' own terms at `(q, q̇)` are at hand: `arms[i]` holds
     /// [`crate::algorithms::compute_all_terms`] of `plant.arm(i)` at its part of the state. A
@@ -179,6 +188,9 @@ impl Controller for DecoupledController {
     }
     fn force_policy(&self) -> u8 {
         self.last.as_ref().map_or(0, |d| d.force.status.code())
+    }
+    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+        DecoupledController::verify_force_policy(self, realised);
     }
     fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
         if (0..2).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
@@ -473,6 +485,9 @@ impl<C: Controller> Simulation<C> {
         self.acceleration(0, false, true).map_err(at)?;
         self.sensors = Some(self.data.f);
         self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &self.data.f);
+        // The plan of this state's controller call against the wrenches the plant realises at
+        // the same state (stage 1 above): what the record's `force_policy` says.
+        self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
         self.evaluated = true;
         Ok(())
     }
