@@ -76,8 +76,8 @@ fn figure() -> impl Strategy<Value = Figure> {
 impl Figure {
     /// Half the time a special value, else a draw in `[lo, hi]` (log-uniform when `log`).
     fn value(self, specials: &[f64], lo: f64, hi: f64, log: bool) -> f64 {
-        if (self.pick as usize) < 2 * specials.len() && self.pick % 2 == 0 {
-            return specials[self.pick as usize / 2];
+        if self.pick % 2 == 0 {
+            return specials[(self.pick / 2) as usize % specials.len()];
         }
         if log {
             (lo.ln() + self.u * (hi.ln() - lo.ln())).exp().clamp(lo, hi)

@@ -99,7 +99,7 @@ fn variant(dir: &Path, name: &str, duration: &str, edits: &[(&str, &str)]) -> Pa
 /// The first grasp's patch (arm 1), as the example writes it.
 const GRASP1_PATCH: &str = "{ xyz = [0.0, -0.15, 0.0], rpy = [0.0, -1.5707963267948966, -1.5707963267948966], contact = { kind = \"patch\", size = [0.04, 0.04], friction = 0.5 } }";
 /// The second grasp's patch (arm 2).
-const GRASP2_PATCH: &str = "contact = { kind = \"patch\", size = [0.04, 0.04], friction = 0.5 } },\n]";
+const GRASP2_PATCH: &str = ", contact = { kind = \"patch\", size = [0.04, 0.04], friction = 0.5 } },\n]";
 
 fn line<'a>(text: &'a str, key: &str) -> &'a str {
     text.lines().find(|l| l.contains(key)).unwrap_or_else(|| panic!("no `{key}` line in:\n{text}"))
@@ -121,7 +121,7 @@ fn a_rigid_grasp_beside_a_patch_keeps_the_patch_pressed_with_the_margin() {
     // against the plan at every step.
     let dir = tempfile::tempdir().unwrap();
     let rigid1 = GRASP1_PATCH.replace(", contact = { kind = \"patch\", size = [0.04, 0.04], friction = 0.5 }", "");
-    for (name, edits) in [("rigid_patch", vec![(GRASP1_PATCH, rigid1.as_str())]), ("patch_rigid", vec![(GRASP2_PATCH, "},\n]")])] {
+    for (name, edits) in [("rigid_patch", vec![(GRASP1_PATCH, rigid1.as_str())]), ("patch_rigid", vec![(GRASP2_PATCH, " },\n]")])] {
         let file = variant(dir.path(), name, "duration = 0.5", &edits);
         let out = dir.path().join(format!("{name}.mcap"));
         let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict"]);
@@ -144,7 +144,7 @@ fn a_rigid_grasp_beside_a_patch_keeps_the_patch_pressed_with_the_margin() {
 #[test]
 fn a_patch_beside_a_point_contact_holds_both_margins() {
     let dir = tempfile::tempdir().unwrap();
-    let file = variant(dir.path(), "patch_point", "duration = 0.5", &[(GRASP2_PATCH, "contact = { kind = \"point\", friction = 0.5 } },\n]")]);
+    let file = variant(dir.path(), "patch_point", "duration = 0.5", &[(GRASP2_PATCH, ", contact = { kind = \"point\", friction = 0.5 } },\n]")]);
     let out = dir.path().join("patch_point.mcap");
     let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -30,6 +30,13 @@
 //!   (`f_z ≥ −F`), holds by friction on the preload (`|f_x|, |f_y| ≤ μ (f_z + F)`), and bears
 //!   bending moments up to `M` (`|τ_x|, |τ_y| ≤ M`) and a torsion up to `T` (`|τ_z| ≤ T`).
 //!
+//! # Bounds
+//!
+//! The figures are positive and at most [`MAX_FIGURE`]; friction lies in
+//! [[`MIN_FRICTION`], [`MAX_FRICTION`]] and a patch's sides are at least [`MIN_PATCH_SIDE`]. Beyond
+//! those bounds the rows lose their numerical meaning (each constant says why), and the
+//! constructors and [`GraspContact::check`] refuse them.
+//!
 //! # Margin
 //!
 //! Every row reads `slack = b − a·w ≥ 0` with a **capacity** `c(w) = c_z f_z + c_0` that

@@ -111,7 +111,7 @@ pub struct ForcePolicy {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ForcePolicyError {
     /// The margin is not in `[MIN_MARGIN, 1)`.
-    #[error("internal-force margin must be in [{MIN_MARGIN:e}, 1) (at 0 the plan sits on the cones' boundary, where rounding alone loses a grasp), got {0}")]
+    #[error("internal-force margin must be in [{min:e}, 1) (at 0 the plan sits on the cones' boundary, where rounding alone loses a grasp), got {0}", min = MIN_MARGIN)]
     Margin(f64),
     /// The reference weight is negative or not finite.
     #[error("internal-force reference weight must be finite and >= 0, got {0}")]
