@@ -3,7 +3,9 @@
 the default policy leaving the law bit for bit as it was, the record's ``force_policy``
 channel with ``to_dict``, ``run_batch`` and the summary's counts, a friction run whose
 program is solved at every row, and an infeasible one (effort limits far too small for the
-box) marked fallback."""
+box) marked fallback; a plant with patch grasps whose solved plans are checked against the
+wrenches it realises (violated without the damping compensation, solved beside a rigid grasp),
+and contact figures beyond their bounds refused."""
 
 import math
 import xml.etree.ElementTree as ET
@@ -51,9 +53,11 @@ def test_the_policy_api_round_trips_and_defaults_to_fixed():
 @pytest.mark.parametrize("kwargs, match", [
     ({"internal": "sliding"}, r"internal: expected \"fixed\" or \"friction\", got \"sliding\""),
     ({"load": "even"}, r"load: expected \"schedule\", \"capacity\" or \"optimal\", got \"even\""),
-    ({"internal": "friction", "margin": 1.0}, r"margin: expected a number in \[0, 1\), got 1"),
-    ({"internal": "friction", "margin": -0.1}, r"margin: expected a number in \[0, 1\)"),
-    ({"internal": "friction", "margin": math.nan}, r"margin: expected a number in \[0, 1\)"),
+    ({"internal": "friction", "margin": 1.0}, r"margin: expected a number in \[1e-4, 1\), got 1"),
+    ({"internal": "friction", "margin": -0.1}, r"margin: expected a number in \[1e-4, 1\)"),
+    ({"internal": "friction", "margin": 0.0}, r"margin: expected a number in \[1e-4, 1\), got 0"),
+    ({"internal": "friction", "margin": 9e-5}, r"margin: expected a number in \[1e-4, 1\)"),
+    ({"internal": "friction", "margin": math.nan}, r"margin: expected a number in \[1e-4, 1\)"),
     ({"internal": "friction", "objective": "grip"}, r"objective"),
     ({"internal": "friction", "reference_weight": -1.0}, r"reference_weight"),
     ({"internal": "friction", "reference_weight": math.inf}, r"reference_weight"),
@@ -178,3 +182,60 @@ def test_an_infeasible_program_falls_back_and_the_record_says_so():
     assert np.all(rec.force_policy == 2)
     s = rec.summary()
     assert s["force_policy_fallback_steps"] == len(rec) == 11 and s["force_policy_solved_steps"] == 0
+
+
+# --- plans checked against the plant ------------------------------------------------------
+
+
+def _patch_plant(contacts):
+    a, b, c = twopandas.SIZE
+    k = twopandas.MASS / 12.0
+    inertia = np.diag([k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b)])
+    obj = chaindyn.RigidObject(twopandas.MASS, inertia, twopandas.grasps(), contacts=contacts)
+    a1, a2 = twopandas._arms((0.0, 0.0, -9.81))
+    return chaindyn.DualArm(a1, a2, obj, c1=0.5)
+
+
+def test_solved_plans_are_checked_against_the_wrenches_the_plant_realises():
+    patch = chaindyn.GraspContact.patch((0.04, 0.04), 0.5)
+    tol = 1e-4
+    # Beside a rigid grasp the patch is kept pressed: every row solved, its margin held. The
+    # plant without joint damping is the controller's model.
+    plant = _patch_plant([chaindyn.GraspContact.rigid(), patch])
+    ctrl = _lift(chaindyn.DecoupledController(plant, q0=twopandas.q0()))
+    ctrl.set_force_policy("friction", margin=0.1)
+    rec = chaindyn.Simulation(plant, ctrl, dt=1e-3, damping=np.zeros(14)).run(0.1)
+    assert np.all(rec.force_policy == 1)
+    assert np.all(np.isinf(rec.grasp_margin[:, 0]))
+    assert rec.grasp_margin[:, 1].min() >= 0.1 - tol and np.all(rec.grasp_normal[:, 1] >= 1.0 - 1e-6)
+    # With the URDF's damping, which this controller does not compensate, the realised wrenches
+    # drift off the plan: those rows are "violated", and the summary counts them.
+    plant = _patch_plant([patch, patch])
+    ctrl = _lift(chaindyn.DecoupledController(plant, q0=twopandas.q0()))
+    ctrl.set_force_policy("friction", margin=0.1)
+    rec = chaindyn.Simulation(plant, ctrl, dt=1e-3).run(0.5)
+    least = rec.grasp_margin.min(axis=1)
+    violated = rec.force_policy == 3
+    assert violated.any() and np.all(rec.force_policy[~violated] == 1)
+    assert np.all(least[violated] < 0.1 - tol) and np.all(least[~violated] >= 0.1 - tol)
+    s = rec.summary()
+    assert s["force_policy_violated_steps"] == int(violated.sum())
+    assert s["force_policy_solved_steps"] + s["force_policy_violated_steps"] == len(rec)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: chaindyn.GraspContact.patch((0.04, 0.04), 1e12), r"friction 1000000000000 is above 10"),
+    (lambda: chaindyn.GraspContact.patch((1e-12, 0.04), 0.5), r"patch size a 0.000000000001 is below 2e-6"),
+    (lambda: chaindyn.GraspContact.point(1e-4), r"friction 0.0001 is below 1e-3"),
+    (lambda: chaindyn.GraspContact.suction(10.5, 30.0, 2.0, 1.0), r"friction 10.5 is above 10"),
+    (lambda: chaindyn.GraspContact.suction(0.5, 1e13, 2.0, 1.0), r"pull-off force"),
+])
+def test_contact_figures_beyond_their_bounds_raise_value_error(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_the_contact_bounds_themselves_are_accepted():
+    assert chaindyn.GraspContact.patch((2e-6, 2e-6), 10.0).figures == {"size": (2e-6, 2e-6), "friction": 10.0}
+    assert chaindyn.GraspContact.point(1e-3).figures == {"friction": 1e-3}
+    assert chaindyn.GraspContact.suction(1e-3, 1e12, 1e12, 1e12).kind == "suction"

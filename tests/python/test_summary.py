@@ -29,7 +29,7 @@ DUAL_KEYS = {
     "max_eps_moment_error_nm", "rms_eps_moment_error_nm", "final_eps_moment_error_nm",
     "max_eps_ref_force_n", "max_closure_error_m", "max_closure_error_rad",
     "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
-    "force_policy_solved_steps", "force_policy_fallback_steps",
+    "force_policy_solved_steps", "force_policy_fallback_steps", "force_policy_violated_steps",
 } | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")} \
   | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding")}
 
@@ -97,6 +97,7 @@ def check_dual(rec):
     assert s["saturated_steps"] == int((rec.saturated > 0).sum())
     assert s["force_policy_solved_steps"] == int((rec.force_policy == 1).sum())
     assert s["force_policy_fallback_steps"] == int((rec.force_policy == 2).sum())
+    assert s["force_policy_violated_steps"] == int((rec.force_policy == 3).sum())
     arm = twopandas.panda(0.0, 0.0)  # both arms are this Panda (names and limits)
     names = arm.joint_names * 2
     lower, upper = (np.tile(x, 2) for x in arm.joint_limits)

@@ -31,9 +31,9 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// Cases of the normal suite.
-const DEFAULT_CASES: u32 = 300;
+const DEFAULT_CASES: u32 = 1_500;
 /// Cases with `CHAINDYN_LONG=1`.
-const LONG_CASES: u32 = 5_000;
+const LONG_CASES: u32 = 30_000;
 /// Simulation steps run for each scenario that loads.
 const STEPS: usize = 12;
 /// The live bytes the thread of a case may hold.
@@ -74,10 +74,10 @@ fn figure() -> impl Strategy<Value = Figure> {
 }
 
 impl Figure {
-    /// Half the time a special value, else a draw in `[lo, hi]` (log-uniform when `log`).
+    /// A third of the time a special value, else a draw in `[lo, hi]` (log-uniform when `log`).
     fn value(self, specials: &[f64], lo: f64, hi: f64, log: bool) -> f64 {
-        if self.pick % 2 == 0 {
-            return specials[(self.pick / 2) as usize % specials.len()];
+        if self.pick % 3 == 0 {
+            return specials[(self.pick / 3) as usize % specials.len()];
         }
         if log {
             (lo.ln() + self.u * (hi.ln() - lo.ln())).exp().clamp(lo, hi)
@@ -153,12 +153,25 @@ fn within(x: f64, lo: f64, hi: f64) -> bool {
     x.is_finite() && x >= lo && x <= hi
 }
 
-/// The case's scenario text, whether every figure it sets is within the documented bounds,
-/// the policy's margin (with the friction policy), and a label of what it mixes.
-fn build(case: &Case, seed: &str) -> (String, bool, Option<f64>, String) {
+/// What a case's scenario is.
+struct Built {
+    text: String,
+    /// Every figure it sets is within the documented bounds.
+    ok: bool,
+    /// The policy's margin (with the friction policy).
+    margin: Option<f64>,
+    /// What it mixes (contact kinds, policy).
+    label: String,
+    /// The contacts' figures.
+    detail: String,
+}
+
+/// The case's scenario.
+fn build(case: &Case, seed: &str) -> Built {
     let mut doc: toml::Table = toml::from_str(seed).unwrap();
     let mut ok = true;
     let mut label = Vec::new();
+    let mut detail = Vec::new();
     let grasps = doc["object"]["grasps"].as_array().unwrap().clone();
     let mut new_grasps = Vec::new();
     for (i, g) in case.grasps.iter().enumerate() {
@@ -184,6 +197,7 @@ fn build(case: &Case, seed: &str) -> (String, bool, Option<f64>, String) {
             }
             _ => ("seed", vec![]),
         };
+        detail.push(format!("{name} {:?}", figures.iter().map(|(k, v, _)| format!("{k} {v:e}")).collect::<Vec<_>>()));
         if name != "seed" {
             contact.insert("kind".into(), name.into());
             let mut size = Vec::new();
@@ -263,7 +277,7 @@ fn build(case: &Case, seed: &str) -> (String, bool, Option<f64>, String) {
         o.insert("mass".into(), toml::Value::Float(2.4));
         ctrl.insert("object".into(), toml::Value::Table(o));
     }
-    (toml::to_string(&doc).unwrap(), ok, margin, label.join(" + "))
+    Built { text: toml::to_string(&doc).unwrap(), ok, margin, label: label.join(" + "), detail: detail.join(", ") }
 }
 
 // ---- running a case ----
@@ -320,10 +334,13 @@ struct Tally {
     rows: [usize; 4],
     /// Per mix (contact kinds + policy): cases run, and those with a violated or fallback row.
     mixes: std::collections::BTreeMap<String, [usize; 3]>,
+    /// Cases with a violated row although the controller models the plant (the damping
+    /// compensated, the true object mass): what the numerics alone miss.
+    unexplained: Vec<String>,
 }
 
 fn run_one(case: &Case, seeds: &[(&str, String)], tally: &Mutex<Tally>) -> Result<(), TestCaseError> {
-    let (text, ok, margin, label) = build(case, &seeds[case.seed].1);
+    let Built { text, ok, margin, label, detail } = build(case, &seeds[case.seed].1);
     let fail = |why: String| TestCaseError::fail(format!("{why}; case {case:?}; input:\n{text}"));
     let input = text.clone();
     let outcome = fuzz::run_case("policy-case.toml", &text, LIMITS, move || load_and_step(&input, margin)).map_err(fail)?;
@@ -363,6 +380,9 @@ fn run_one(case: &Case, seeds: &[(&str, String)], tally: &Mutex<Tally>) -> Resul
             mix[0] += 1;
             mix[1] += usize::from(rows[PolicyStatus::Violated.code() as usize] > 0);
             mix[2] += usize::from(rows[PolicyStatus::Fallback.code() as usize] > 0);
+            if rows[PolicyStatus::Violated.code() as usize] > 0 && case.compensate && !case.heavier_model {
+                t.unexplained.push(format!("[{detail}; margin {margin:?}; load {}; euler {}; {} of {} rows violated]", case.load, case.euler, rows[3], rows.iter().sum::<usize>()));
+            }
         }
     }
     Ok(())
@@ -379,6 +399,9 @@ fn solved_force_policy_steps_keep_every_realised_margin() {
     let start = Instant::now();
     let result = runner.run(&case_strategy(), |case| run_one(&case, &seeds, &tally));
     let t = tally.into_inner().unwrap_or_else(|p| p.into_inner());
+    if !t.unexplained.is_empty() {
+        eprintln!("fuzz_policy: violated rows with the plant modelled: {}", t.unexplained.join(", "));
+    }
     let mixes = t.mixes.iter().map(|(k, [n, v, f])| format!("{k}: {n} run, {v} with violated rows, {f} with fallback rows")).collect::<Vec<_>>().join("; ");
     eprintln!(
         "fuzz_policy: {} cases in {:.1} s: {} refused with one line, {} ran ({} stopped with a simulation error); rows: {} fixed, {} solved, {} fallback, {} violated; {mixes}",

@@ -134,7 +134,7 @@ fn a_rigid_grasp_beside_a_patch_keeps_the_patch_pressed_with_the_margin() {
         assert!(!stderr(&o).contains("warning"), "{name}: {}", stderr(&o));
         let m = logged_min_margins(&out);
         let patch = if name == "rigid_patch" { m[1] } else { m[0] };
-        // The patch's slip rows bind at the planned 10 % (the reference pulls the load onto
+        // The patch's rows bind at the planned 10 % (the reference pulls the load onto
         // it as far as the margin allows), to the verification tolerance.
         assert!((patch - 0.1).abs() <= 1e-4, "{name}: the patch's smallest logged margin {patch}");
         assert!(m[if name == "rigid_patch" { 0 } else { 1 }].is_infinite());

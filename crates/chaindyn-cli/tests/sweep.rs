@@ -465,4 +465,6 @@ fn the_force_policy_counts_are_columns() {
     let cells = |r: usize| (float(&rows[r][col(&plan, "force_policy_solved_steps")]), float(&rows[r][col(&plan, "force_policy_fallback_steps")]));
     assert_eq!(cells(0), (51.0, 0.0));
     assert_eq!(cells(1), (0.0, 51.0));
+    // No solved plan was missed by the plant (the controller models it, damping included).
+    assert_eq!([0, 1].map(|r| float(&rows[r][col(&plan, "force_policy_violated_steps")])), [0.0, 0.0]);
 }

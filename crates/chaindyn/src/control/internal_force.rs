@@ -219,10 +219,11 @@ pub const TORQUE_REGULARISATION: f64 = 1e-9;
 /// feasibility tolerance ([`super::qp::FEASIBILITY_TOL`], 1e-11 N on a unit row): a margin
 /// error of that over the row's capacity, at most 1e-11 N / (1e-6 m · 1 N) = 1e-5 for a point
 /// contact at the least preload ([`MIN_PRELOAD`], [`crate::closed_chain::grasp_contact::POINT_LEVER`]),
-/// and about 1e-12 on the shipped patch lift (measured in tests/rust/force_policy.rs). 1e-4 is
-/// ten times that worst case, and a shortfall a printed margin (four decimals) does not show.
-/// A plant the controller does not model (another object mass, uncompensated damping)
-/// realises wrenches that miss the plan by far more, and those steps are violated.
+/// and 4e-11 over the 4 s of the shipped 4 cm patch lift (4e-13 beside a rigid grasp; measured
+/// in tests/rust/force_policy.rs). 1e-4 is ten times that worst case. A plant the controller
+/// does not model realises wrenches that miss the plan by far more (the same lift with the
+/// joint damping left uncompensated: 0.0048 below the margin after 4 s, more than 1e-4 at 436
+/// of the first 501 steps), and those steps are violated.
 pub const MARGIN_TOLERANCE: f64 = 1e-4;
 
 /// The smallest margin of the friction policy: [`MARGIN_TOLERANCE`], so that a step verified
