@@ -353,7 +353,7 @@ class GraspContact:
     @staticmethod
     def suction(friction: float, pull_off: float, moment: float, torsion: float) -> "GraspContact":
         """A suction cup: friction μ on the preload (in [1e-3, 10]), pull-off force (N), bending
-        moment and torsion limits (N·m), each > 0 and at most 1e12."""
+        moment and torsion limits (N·m, each at least 1e-5), each > 0 and at most 1e12."""
     @property
     def kind(self) -> str:
         """"rigid", "patch", "point" or "suction"."""

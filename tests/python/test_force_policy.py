@@ -229,6 +229,7 @@ def test_solved_plans_are_checked_against_the_wrenches_the_plant_realises():
     (lambda: chaindyn.GraspContact.point(1e-4), r"friction 0.0001 is below 1e-3"),
     (lambda: chaindyn.GraspContact.suction(10.5, 30.0, 2.0, 1.0), r"friction 10.5 is above 10"),
     (lambda: chaindyn.GraspContact.suction(0.5, 1e13, 2.0, 1.0), r"pull-off force"),
+    (lambda: chaindyn.GraspContact.suction(0.5, 30.0, 1e-12, 1.0), r"moment limit 0.000000000001 is below 1e-5"),
 ])
 def test_contact_figures_beyond_their_bounds_raise_value_error(make, match):
     with pytest.raises(ValueError, match=match):
@@ -239,3 +240,4 @@ def test_the_contact_bounds_themselves_are_accepted():
     assert chaindyn.GraspContact.patch((2e-6, 2e-6), 10.0).figures == {"size": (2e-6, 2e-6), "friction": 10.0}
     assert chaindyn.GraspContact.point(1e-3).figures == {"friction": 1e-3}
     assert chaindyn.GraspContact.suction(1e-3, 1e12, 1e12, 1e12).kind == "suction"
+    assert chaindyn.GraspContact.suction(0.5, 1e-300, 1e-5, 1e-5).kind == "suction"

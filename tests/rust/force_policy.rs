@@ -456,7 +456,7 @@ fn verify_turns_only_a_solved_friction_plan_that_the_plant_misses_into_violated(
 
 #[test]
 fn contact_figures_outside_the_programs_numerics_are_refused_with_the_bound() {
-    use chaindyn::closed_chain::grasp_contact::{MAX_FIGURE, MAX_FRICTION, MIN_FRICTION, MIN_PATCH_SIDE};
+    use chaindyn::closed_chain::grasp_contact::{MAX_FIGURE, MAX_FRICTION, MIN_CUP_MOMENT, MIN_FRICTION, MIN_PATCH_SIDE};
     use chaindyn::error::NumberRule;
     let rule = |r: Result<GraspContact, chaindyn::error::GraspContactError>| r.map(|_| ()).map_err(|e| (e.what, e.rule));
     assert_eq!(rule(GraspContact::patch([0.04, 0.04], 1e12)), Err(("friction", NumberRule::AboveMaximum { max: MAX_FRICTION })));
@@ -476,6 +476,9 @@ fn contact_figures_outside_the_programs_numerics_are_refused_with_the_bound() {
     assert!(GraspContact::patch([MIN_PATCH_SIDE, MAX_FIGURE], MAX_FRICTION).is_ok());
     assert!(GraspContact::point(MIN_FRICTION).is_ok());
     assert!(GraspContact::suction(MIN_FRICTION, MAX_FIGURE, MAX_FIGURE, MAX_FIGURE).is_ok());
+    assert!(GraspContact::suction(0.5, 1e-300, MIN_CUP_MOMENT, MIN_CUP_MOMENT).is_ok());
+    assert_eq!(rule(GraspContact::suction(0.5, 50.0, 1e-12, 1.0)), Err(("moment limit", NumberRule::BelowMinimum { min: MIN_CUP_MOMENT })));
+    assert_eq!(rule(GraspContact::suction(0.5, 50.0, 1.0, 4e-6)), Err(("torsion limit", NumberRule::BelowMinimum { min: MIN_CUP_MOMENT })));
     // A model built by hand is checked by `check`, by the object and by the policy.
     let hand = GraspContact::Patch { size: [1e-12, 1e-12], friction: 0.5 };
     assert!(hand.check().is_err());

@@ -20,7 +20,7 @@
 //! `CHAINDYN_FUZZ_SEED=<u64>` another sequence. The input of the case being run is kept in
 //! `$TMPDIR/chaindyn-fuzz-policy-case.toml`.
 
-use chaindyn::closed_chain::grasp_contact::{MAX_FIGURE, MAX_FRICTION, MIN_FRICTION, MIN_PATCH_SIDE};
+use chaindyn::closed_chain::grasp_contact::{MAX_FIGURE, MAX_FRICTION, MIN_CUP_MOMENT, MIN_FRICTION, MIN_PATCH_SIDE};
 use chaindyn::control::internal_force::{MARGIN_TOLERANCE, MIN_MARGIN};
 use chaindyn::control::PolicyStatus;
 use chaindyn_cli::scenario;
@@ -97,10 +97,14 @@ fn size_value(f: Figure) -> f64 {
     f.value(&[MIN_PATCH_SIDE, MIN_PATCH_SIDE / BEYOND, 1e-12, 0.04, 1.0, MAX_FIGURE, MAX_FIGURE * 10.0, 0.0, -0.04, f64::INFINITY], MIN_PATCH_SIDE, 1.0, true)
 }
 
-/// A cup's pull-off force (N) or moment limit (N·m): any positive figure up to the magnitude
-/// rule is accepted.
-fn cup_value(f: Figure) -> f64 {
+/// A cup's pull-off force (N): any positive figure up to the magnitude rule is accepted.
+fn pull_value(f: Figure) -> f64 {
     f.value(&[1e-300, 1e-12, 1.0, 50.0, MAX_FIGURE, MAX_FIGURE * 10.0, 0.0, -1.0, f64::NAN], 1e-6, 1e3, true)
+}
+
+/// A cup's moment or torsion limit (N·m): at least `MIN_CUP_MOMENT`.
+fn cup_moment_value(f: Figure) -> f64 {
+    f.value(&[MIN_CUP_MOMENT, MIN_CUP_MOMENT / BEYOND, 1e-300, 1e-12, 1.0, MAX_FIGURE, MAX_FIGURE * 10.0, 0.0, -1.0, f64::NAN], MIN_CUP_MOMENT, 1e3, true)
 }
 
 fn margin_value(f: Figure) -> f64 {
@@ -191,9 +195,10 @@ fn build(case: &Case, seed: &str) -> Built {
             }
             3 => {
                 let mu = friction_value(f(2));
-                let cup = |x: f64| x.is_finite() && x > 0.0 && x <= MAX_FIGURE;
-                let (p, m, tq) = (cup_value(f(3)), cup_value(f(4)), cup_value(f(5)));
-                ("suction", vec![("friction", mu, within(mu, MIN_FRICTION, MAX_FRICTION)), ("pull_off", p, cup(p)), ("moment", m, cup(m)), ("torsion", tq, cup(tq))])
+                let pull = |x: f64| x.is_finite() && x > 0.0 && x <= MAX_FIGURE;
+                let limit = |x: f64| within(x, MIN_CUP_MOMENT, MAX_FIGURE);
+                let (p, m, tq) = (pull_value(f(3)), cup_moment_value(f(4)), cup_moment_value(f(5)));
+                ("suction", vec![("friction", mu, within(mu, MIN_FRICTION, MAX_FRICTION)), ("pull_off", p, pull(p)), ("moment", m, limit(m)), ("torsion", tq, limit(tq))])
             }
             _ => ("seed", vec![]),
         };
@@ -297,7 +302,9 @@ fn load_and_step(text: &str, margin: Option<f64>) -> Outcome {
     let n = b.plant.dof();
     let mut rows = [0usize; 4];
     let mut broken = None;
-    let stepped = match chaindyn::sim::Simulation::new(b.plant.clone(), b.controller, b.options.clone(), &b.q0, &vec![0.0; n]) {
+    // Every step recorded (the log's rate would keep every tenth).
+    let options = chaindyn::sim::SimOptions { record_every: 1, ..b.options.clone() };
+    let stepped = match chaindyn::sim::Simulation::new(b.plant.clone(), b.controller, options, &b.q0, &vec![0.0; n]) {
         Err(e) => Err(e.to_string()),
         Ok(mut sim) => {
             let r = (0..STEPS.min(b.steps)).try_for_each(|_| sim.step().map_err(|e| e.to_string()));

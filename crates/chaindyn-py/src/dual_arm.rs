@@ -95,7 +95,7 @@ impl GraspContact {
     }
 
     /// A suction cup: friction μ on the preload (in [1e-3, 10]), pull-off force (N), bending
-    /// moment and torsion limits (N·m), each > 0 and at most 1e12.
+    /// moment and torsion limits (N·m, each at least 1e-5), each > 0 and at most 1e12.
     #[staticmethod]
     fn suction(friction: f64, pull_off: f64, moment: f64, torsion: f64) -> PyResult<Self> {
         let (friction, pull_off) = (contact_figure(friction, "friction")?, contact_figure(pull_off, "pull_off")?);

@@ -33,7 +33,8 @@
 //! # Bounds
 //!
 //! The figures are positive and at most [`MAX_FIGURE`]; friction lies in
-//! [[`MIN_FRICTION`], [`MAX_FRICTION`]] and a patch's sides are at least [`MIN_PATCH_SIDE`]. Beyond
+//! [[`MIN_FRICTION`], [`MAX_FRICTION`]], a patch's sides are at least [`MIN_PATCH_SIDE`] and a
+//! cup's moment and torsion limits at least [`MIN_CUP_MOMENT`]. Beyond
 //! those bounds the rows lose their numerical meaning (each constant says why), and the
 //! constructors and [`GraspContact::check`] refuse them.
 //!
@@ -98,6 +99,16 @@ pub const MIN_FRICTION: f64 = 1e-3;
 /// No pair of surfaces grips with μ above a few (rubber on dry concrete is about 1); 10 keeps
 /// the program's conditioning within a factor 10 of μ = 1's.
 pub const MAX_FRICTION: f64 = 10.0;
+
+/// The smallest bending moment or torsion limit (N·m) of a [`GraspContact::Suction`]. Those
+/// rows, `|τ| ≤ M`, do not grow with the preload: the friction program keeps them to its
+/// solver's feasibility tolerance, 1e-11 N·m on a row of unit norm, which a limit `M` turns
+/// into a margin error of `1e-11 / M`; at 1e-5 N·m that is 1e-6, a hundredth of the tolerance
+/// to which plans are checked against the plant
+/// ([`crate::control::internal_force::MARGIN_TOLERANCE`]). Below it (the fuzz test of the force
+/// policy found cups of 1e-12 and 4e-6 N·m whose plans, solved, the plant missed) a cup that
+/// bears no moment is modelled as such only up to rounding.
+pub const MIN_CUP_MOMENT: f64 = 1e-5;
 
 /// The largest figure of a contact model (m, N, N·m): the magnitude rule of the model loader
 /// ([`crate::model::MAX_MAGNITUDE`]), so that the rows' products and norms stay finite.
@@ -256,6 +267,15 @@ fn friction(value: f64) -> Result<f64, GraspContactError> {
     Ok(value)
 }
 
+/// A cup's moment or torsion limit of at least [`MIN_CUP_MOMENT`].
+fn cup_moment(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
+    positive(what, value)?;
+    if value < MIN_CUP_MOMENT {
+        return Err(GraspContactError { what, value, rule: NumberRule::BelowMinimum { min: MIN_CUP_MOMENT } });
+    }
+    Ok(value)
+}
+
 /// A patch side of at least [`MIN_PATCH_SIDE`].
 fn side(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
     positive(what, value)?;
@@ -281,13 +301,14 @@ impl GraspContact {
         Ok(GraspContact::Point { friction })
     }
 
-    /// A suction cup: friction μ (in [[`MIN_FRICTION`], [`MAX_FRICTION`]]), pull-off force (N),
-    /// bending moment and torsion limits (N·m), each > 0 and at most [`MAX_FIGURE`].
+    /// A suction cup: friction μ (in [[`MIN_FRICTION`], [`MAX_FRICTION`]]), pull-off force (N,
+    /// > 0), bending moment and torsion limits (N·m, at least [`MIN_CUP_MOMENT`]), each at most
+    /// [`MAX_FIGURE`].
     pub fn suction(friction: f64, pull_off: f64, moment: f64, torsion: f64) -> Result<Self, GraspContactError> {
         self::friction(friction)?;
         positive("pull-off force", pull_off)?;
-        positive("moment limit", moment)?;
-        positive("torsion limit", torsion)?;
+        cup_moment("moment limit", moment)?;
+        cup_moment("torsion limit", torsion)?;
         Ok(GraspContact::Suction { friction, pull_off, moment, torsion })
     }
 
