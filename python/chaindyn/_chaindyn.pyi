@@ -60,6 +60,7 @@ __all__ = [
     "SimulationRecord",
     "run_simulations",
     "cli_main",
+    "_ray_sweep_args",
     "_read_log",
     "_sweep",
     "_SweepPlan",
@@ -1156,6 +1157,13 @@ def run_simulations(
 def cli_main(argv: List[str]) -> int:
     """Run the command line ``argv`` (including the program name) and return its exit code. The
     GIL is released while it runs."""
+    ...
+
+def _ray_sweep_args(argv: List[str]) -> Union[None, Dict[str, Any], Tuple[int, str]]:
+    """The command line ``argv`` (including the program name) read by the command's one parser:
+    ``None`` unless it is ``chaindyn sweep … --ray``; for that, a dict of its options (``sweep``,
+    ``out``, ``address``, ``chunk``, ``quiet``, ``verbose``); for a usage error, ``--help`` or
+    ``--version``, ``(exit code, text to print)``."""
     ...
 
 def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:

@@ -17,6 +17,12 @@ into ``results.parquet`` at the end.
   table exactly once.
 - Ctrl-C (or a lost driver) leaves the finished parts on disk; the same call finishes the
   sweep, on either backend.
+- Joining a cluster at an address is bounded: a ``host:port`` address is first probed with a
+  TCP connection (a closed port fails at once), then ``ray.init`` runs on a helper thread that
+  the driver waits for at most ``connect_timeout`` seconds (``CONNECT_TIMEOUT``, 30 s, or the
+  ``CHAINDYN_RAY_CONNECT_TIMEOUT`` environment variable), answering Ctrl-C while it waits.
+  Either failure is a :class:`RayConnectError`; a task that fails for good (its retries spent)
+  is a :class:`RaySweepFailed`, raised with the finished rows already on disk.
 """
 
 from __future__ import annotations
@@ -25,8 +31,10 @@ import math
 import os
 import pathlib
 import shutil
+import socket
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -39,6 +47,89 @@ MAX_RETRIES = 5
 CHUNKS_PER_CPU = 4
 # The largest chunk: a retried chunk repeats at most this many runs.
 MAX_CHUNK = 256
+# Seconds to wait for a cluster at an address to answer (``CHAINDYN_RAY_CONNECT_TIMEOUT``
+# overrides): ``ray.init`` itself retries an unreachable address for minutes.
+CONNECT_TIMEOUT = 30.0
+
+
+class RayConnectError(ConnectionError):
+    """No Ray cluster answered at the address given (nothing was run or written)."""
+
+
+class RaySweepFailed(RuntimeError):
+    """A Ray task failed for good (its worker died more often than Ray retries it, or the
+    cluster went away). The rows finished before it are on disk: ``done`` of ``total``
+    variants, in the folder ``out``; running the same sweep again finishes it."""
+
+    def __init__(self, message: str, done: int, total: int, out: pathlib.Path) -> None:
+        super().__init__(message)
+        self.done, self.total, self.out = done, total, out
+
+
+def connect_timeout() -> float:
+    """``CHAINDYN_RAY_CONNECT_TIMEOUT`` (seconds, positive), else ``CONNECT_TIMEOUT``."""
+    text = os.environ.get("CHAINDYN_RAY_CONNECT_TIMEOUT")
+    if text is None:
+        return CONNECT_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"CHAINDYN_RAY_CONNECT_TIMEOUT: expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def _host_port(address: str) -> Optional[Tuple[str, int]]:
+    """The host and port of ``host:port``, ``[v6]:port`` or ``ray://host:port``; ``None`` for
+    ``auto`` and anything else Ray resolves itself."""
+    rest = address.split("://", 1)[1] if "://" in address else address
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return None
+    return host.strip("[]"), int(port)
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Open (and close) a TCP connection to the cluster's port, or raise RayConnectError."""
+    hp = _host_port(address)
+    if hp is None:
+        return
+    try:
+        with socket.create_connection(hp, timeout=timeout):
+            pass
+    except ConnectionRefusedError:
+        raise RayConnectError(f"cannot reach a Ray cluster at {address} (connection refused)") from None
+    except socket.timeout:
+        raise RayConnectError(f"cannot reach a Ray cluster at {address} (no answer within {timeout:g} s)") from None
+    except OSError as e:
+        raise RayConnectError(f"cannot reach a Ray cluster at {address} ({e.strerror or e})") from None
+
+
+def _connect(ray: Any, address: str, options: Dict[str, Any], timeout: float) -> None:
+    """``ray.init(address=address)`` within ``timeout`` seconds, interruptible: the call runs
+    on a daemon thread, abandoned on a timeout or a KeyboardInterrupt."""
+    deadline = time.monotonic() + timeout
+    _probe(address, timeout)
+    outcome: Dict[str, BaseException] = {}
+
+    def init() -> None:
+        try:
+            ray.init(address=address, **options)
+        except BaseException as e:  # handed to the waiting thread
+            outcome["error"] = e
+
+    thread = threading.Thread(target=init, name="chaindyn-ray-connect", daemon=True)
+    thread.start()
+    while thread.is_alive():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise RayConnectError(f"cannot reach a Ray cluster at {address} (no answer within {timeout:g} s)")
+        thread.join(min(left, 0.1))
+    if "error" in outcome:
+        e = outcome["error"]
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise RayConnectError(f"cannot reach a Ray cluster at {address} ({first})") from e
 
 
 def _run_chunk(plan: _SweepPlan, indices: List[int], keep_logs: bool) -> Tuple[List[Tuple[Any, ...]], Dict[int, bytes]]:
@@ -107,7 +198,7 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
         if address is None:
             ray.init(**options)
         else:
-            ray.init(address=address, **options)
+            _connect(ray, address, options, connect_timeout())
         started = True
     try:
         t0 = time.monotonic()
@@ -127,7 +218,17 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
                 for ref in ready:
-                    rows, logs = ray.get(ref)
+                    try:
+                        rows, logs = ray.get(ref)
+                    except ray.exceptions.RayError as e:
+                        first = (str(e).strip().splitlines() or [""])[0]
+                        raise RaySweepFailed(
+                            f"a Ray task failed for good ({type(e).__name__}{': ' + first if first else ''}); "
+                            f"the {len(done)} finished rows of {len(plan)} are kept in '{out}'",
+                            len(done),
+                            len(plan),
+                            out,
+                        ) from e
                     fresh = [r for r in rows if r[0] not in done]
                     for r in fresh:
                         done.add(r[0])

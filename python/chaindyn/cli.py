@@ -6,7 +6,7 @@
     chaindyn plot run.mcap [--out DIR] [--times T1,T2,…]
     chaindyn plot SWEEP_DIR [--metric M] [--x KEY] [--y KEY] [--lines]
     chaindyn sweep SWEEP.toml --out DIR [--threads N] [--quiet]
-    chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS] [--chunk N] [--quiet]
+    chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS] [--chunk N] [--quiet] [--verbose]
 
 It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli -- …``), except
 ``plot``, which is Python's (``chaindyn.plot``, the ``plot`` extra: matplotlib), and ``sweep
@@ -16,46 +16,84 @@ It runs the same code as the Rust binary (``cargo run --release -p chaindyn-cli 
 from __future__ import annotations
 
 import sys
+from typing import Any
 
-from ._chaindyn import cli_main
+from ._chaindyn import _ray_sweep_args, cli_main
 
 
 def run(args: "list[str]") -> int:
     """Run ``chaindyn`` with the command-line arguments ``args`` (without the program name) in
     this process, as the console command would, and return its exit status: 0 done, 1 a
-    failure (a bad scenario, a diverged run), 2 a usage error, 3 a check of the scenario's
-    ``[checks]`` table failed under ``--strict`` (the log is complete), 130 interrupted."""
+    failure (a bad scenario, a diverged run, a Ray cluster that cannot be reached), 2 a usage
+    error, 3 a check of the scenario's ``[checks]`` table failed under ``--strict`` (the log is
+    complete), 130 interrupted."""
     if args[:1] == ["plot"]:
         from .plot import main as plot_main
 
         return plot_main(args[1:])
-    if args[:1] == ["sweep"] and any(a == "--ray" or a.startswith("--ray=") for a in args[1:]):
-        return _sweep_on_ray(args[1:])
+    if args[:1] == ["sweep"]:
+        # The Rust command's parser reads the options (one definition of them); a sweep with
+        # --ray runs here, on the Ray backend.
+        parsed = _ray_sweep_args(["chaindyn", *args])
+        if isinstance(parsed, tuple):
+            code, text = parsed
+            print(text, end="" if text.endswith("\n") else "\n", file=sys.stderr if code else sys.stdout)
+            return int(code)
+        if parsed is not None:
+            return _sweep_on_ray(parsed)
     return int(cli_main(["chaindyn", *args]))
 
 
-def _sweep_on_ray(args: "list[str]") -> int:
-    """``chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS]``: the Ray backend."""
-    import argparse
+def _sweep_on_ray(a: "dict[str, Any]") -> int:
+    """``chaindyn sweep SWEEP.toml --out DIR --ray [ADDRESS]``: the Ray backend. A failure is
+    one ``error:`` line (the whole traceback first with ``--verbose``), exit 1; Ctrl-C or
+    SIGTERM, exit 130; the finished rows are kept in both cases."""
+    import signal
+    import traceback
 
+    from ._sweep_ray import RayConnectError, RaySweepFailed
     from .sweeps import sweep
 
-    p = argparse.ArgumentParser(prog="chaindyn sweep", description="Run every variant of a sweep file on a Ray cluster.")
-    p.add_argument("sweep", help="sweep file (TOML)")
-    p.add_argument("-o", "--out", required=True, help="output folder")
-    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="no ADDRESS: a local cluster; 'auto': the running one")
-    p.add_argument("--chunk", type=int, help="variants per Ray task")
-    p.add_argument("-q", "--quiet", action="store_true")
-    a = p.parse_args(args)
+    address = a["address"] or None
+    resume = " ".join(["chaindyn", "sweep", _quoted(a["sweep"]), "--out", _quoted(a["out"]), "--ray"] + ([_quoted(address)] if address else []))
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, terminate) if threading_is_main() else None
     try:
-        sweep(a.sweep, a.out, quiet=a.quiet, backend="ray", address=a.ray or None, chunk=a.chunk)
-    except ValueError as e:
+        sweep(a["sweep"], a["out"], quiet=a["quiet"], backend="ray", address=address, chunk=a["chunk"])
+    except (ValueError, RayConnectError) as e:
+        if a["verbose"]:
+            traceback.print_exc()
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except RaySweepFailed as e:
+        if a["verbose"]:
+            traceback.print_exc()
+        print(f"error: {e}; run `{resume}` to finish it", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print(f"interrupted: the finished rows are kept in '{a.out}'; run the same command again to finish", file=sys.stderr)
+        print(f"interrupted: the finished rows are kept in '{a['out']}'; run `{resume}` to finish", file=sys.stderr)
         return 130
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
     return 0
+
+
+def threading_is_main() -> bool:
+    """Whether this is the main thread (where signal handlers can be set)."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _quoted(word: Any) -> str:
+    """``word`` as one shell word."""
+    import shlex
+
+    return shlex.quote(str(word))
 
 
 def main() -> None:

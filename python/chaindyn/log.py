@@ -20,9 +20,11 @@ class Log:
     (``transforms.arm1/panda_link3.translation``). ``schemas[topic]`` names each topic's
     schema; ``metadata["chaindyn"]`` holds the scenario text, version and git revision.
 
-    ``recovered`` is ``None`` for a finished log. For an unfinished one (the ``.partial`` of a
-    run that was killed, or whose disk filled up: no summary, index or footer) it says why the
-    reading stopped; the channels then hold every message of the file's complete chunks.
+    ``recovered`` is ``None`` for a finished log (its summary and footer agree with its data).
+    For an unfinished one (the ``.partial`` of a run that was killed, or whose disk filled up:
+    no summary, index or footer) or a damaged one (bytes changed or cut, a compression bomb)
+    it says where and why the reading stopped; the channels then hold every message of the
+    file's complete chunks before that point.
 
     A ``Log`` reads like a mapping of topics: ``log.topics`` / ``log.keys()`` (sorted),
     ``log["/internal_wrench"]`` (a dict of fields), ``"/limits" in log``, ``len(log)``, and
@@ -80,7 +82,8 @@ class Log:
 def read_log(path: Union[str, "PathLike[str]"]) -> Log:
     """Read an MCAP log written by ``chaindyn simulate``, finished or not: an unfinished
     ``run.mcap.partial`` is read front to back up to its last complete chunk, with
-    ``Log.recovered`` saying so (``chaindyn recover`` turns it into a finished file). Raises
-    ``ValueError`` for a file that is missing or not an MCAP log."""
+    ``Log.recovered`` saying so (``chaindyn recover`` turns it into a finished file); a damaged
+    file likewise up to the damage. The file is streamed: memory is that of the rows read and
+    one chunk. Raises ``ValueError`` for a file that is missing or not an MCAP log."""
     channels, schemas, metadata, recovered = _read_log(str(path))
     return Log(channels, schemas, metadata, recovered)

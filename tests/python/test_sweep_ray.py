@@ -155,3 +155,133 @@ def test_bad_backend_options(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"pip install 'chaindyn\[ray\]'"):
         chaindyn.sweep(spec(), tmp_path / "a", backend="ray")
     assert not (tmp_path / "a").exists()
+
+
+def sweep_file(tmp_path, durations=(0.1,)):
+    """A sweep file of the lift over the durations given."""
+    path = tmp_path / "sweep.toml"
+    values = ", ".join(repr(d) for d in durations)
+    path.write_text(f'base = "{LIFT}"\n\n[[axis]]\nkey = "simulation.duration"\nvalues = [{values}]\n')
+    return path
+
+
+def chaindyn_cmd():
+    import shutil
+
+    exe = shutil.which("chaindyn", path=str(Path(sys.executable).parent))
+    assert exe, "pip install . puts a `chaindyn` command beside the interpreter"
+    return exe
+
+
+def test_a_closed_port_is_one_error_line_at_once(tmp_path):
+    import subprocess
+
+    t0 = time.monotonic()
+    r = subprocess.run([chaindyn_cmd(), "sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"), "--ray", "127.0.0.1:1"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.strip() == "error: cannot reach a Ray cluster at 127.0.0.1:1 (connection refused)"
+    assert time.monotonic() - t0 < 30
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_port_that_never_answers_times_out_and_ctrl_c_is_honoured(tmp_path):
+    """A listening socket that accepts and says nothing: ``ray.init`` would retry for minutes;
+    the connection is given up after CHAINDYN_RAY_CONNECT_TIMEOUT, and SIGINT while it waits
+    ends the command at once."""
+    import socket
+    import subprocess
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    address = f"127.0.0.1:{server.getsockname()[1]}"
+    cmd = [chaindyn_cmd(), "sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"), "--ray", address]
+    try:
+        env = dict(os.environ, CHAINDYN_RAY_CONNECT_TIMEOUT="3")
+        t0 = time.monotonic()
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+        assert r.returncode == 1, r.stderr
+        assert r.stderr.strip().splitlines()[-1] == f"error: cannot reach a Ray cluster at {address} (no answer within 3 s)", r.stderr
+        assert time.monotonic() - t0 < 60
+        env["CHAINDYN_RAY_CONNECT_TIMEOUT"] = "600"
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        time.sleep(4)
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 130, err
+        assert err.strip().splitlines()[-1].startswith("interrupted:"), err
+        assert time.monotonic() - t0 < 20
+    finally:
+        server.close()
+
+
+def test_a_failure_is_one_line_and_verbose_adds_the_traceback(tmp_path, monkeypatch, capsys):
+    from chaindyn import _sweep_ray, cli, sweeps
+
+    def failing(*args, **kwargs):
+        try:
+            raise RuntimeError("worker died")
+        except RuntimeError as e:
+            raise _sweep_ray.RaySweepFailed("a Ray task failed for good (WorkerCrashedError); the 1 finished rows of 3 are kept in 'o'", 1, 3, Path("o")) from e
+
+    monkeypatch.setattr(sweeps, "sweep", failing)
+    args = ["sweep", "s.toml", "--out", "o", "--ray", "auto"]
+    assert cli.run(args) == 1
+    err = capsys.readouterr().err
+    assert err.strip() == "error: a Ray task failed for good (WorkerCrashedError); the 1 finished rows of 3 are kept in 'o'; run `chaindyn sweep s.toml --out o --ray auto` to finish it"
+    assert cli.run(args + ["--verbose"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "worker died" in err and err.strip().splitlines()[-1].startswith("error: a Ray task failed")
+    # The one parser: --threads and --ray together, and --verbose without --ray, are usage errors.
+    assert cli.run(["sweep", "s.toml", "--out", "o", "--ray", "--threads", "2"]) == 2
+    assert "cannot be used with" in capsys.readouterr().err
+    assert cli.run(["sweep", "s.toml", "--out", "o", "--verbose"]) == 2
+    capsys.readouterr()
+
+
+def _kill_chunk_workers(stop: threading.Event, after: Path, killed: list) -> None:
+    """Once a part is on disk under ``after``, kill (SIGKILL) every worker seen running a chunk."""
+    while not stop.is_set():
+        if after.is_dir() and any(after.iterdir()):
+            for pid in os.listdir("/proc"):
+                if not pid.isdigit():
+                    continue
+                try:
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        cmd = f.read()
+                except OSError:
+                    continue
+                if b"ray::_run_chunk" in cmd:
+                    try:
+                        os.kill(int(pid), signal.SIGKILL)
+                        killed.append(int(pid))
+                    except ProcessLookupError:
+                        pass
+        time.sleep(0.02)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the workers through /proc")
+def test_workers_killed_past_their_retries_end_in_one_line_with_the_rows_kept(cluster, tmp_path, capsys):
+    from chaindyn import cli
+
+    out = tmp_path / "o"
+    # The first variant is done at once; the others run long enough to be killed each time.
+    path = sweep_file(tmp_path, durations=(0.1, 60.0, 60.0))
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=_kill_chunk_workers, args=(stop, out / "parts", killed))
+    killer.start()
+    try:
+        code = cli.run(["sweep", str(path), "--out", str(out), "--ray", "--chunk", "1", "--quiet"])
+    finally:
+        stop.set()
+        killer.join()
+    err = capsys.readouterr().err.strip()
+    assert code == 1, err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("error: a Ray task failed for good (") and f"are kept in '{out}'" in err, err
+    assert f"run `chaindyn sweep {path} --out {out} --ray` to finish it" in err
+    assert len(killed) > 5
+    plan = _SweepPlan.load(str(path), None, os.getcwd())
+    done = _SweepDir.open(str(out), plan).done()
+    assert 1 <= len(done) < 3 and f"the {len(done)} finished rows of 3" in err

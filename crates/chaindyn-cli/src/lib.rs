@@ -63,12 +63,17 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
         /// Run on a Ray cluster instead (the Python package's `chaindyn` command, with the
-        /// `ray` extra): no ADDRESS starts a local cluster, `auto` joins the running one.
-        #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "ADDRESS")]
+        /// `ray` extra): no ADDRESS starts a local cluster, `auto` joins the running one,
+        /// HOST:PORT the one there (given up after 30 s without an answer;
+        /// CHAINDYN_RAY_CONNECT_TIMEOUT sets the seconds).
+        #[arg(long, num_args = 0..=1, default_missing_value = "", value_name = "ADDRESS", conflicts_with = "threads")]
         ray: Option<String>,
         /// With --ray: variants per Ray task (default: about four tasks per CPU).
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..), requires = "ray")]
         chunk: Option<u32>,
+        /// With --ray: print the whole Python traceback of a failure, not only its one line.
+        #[arg(short, long, requires = "ray")]
+        verbose: bool,
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
@@ -200,6 +205,35 @@ fn urdf_paths(text: &str, dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// The options of `chaindyn sweep … --ray`, which the Python package's `chaindyn` command runs
+/// on its Ray backend, as this binary's parser reads them (one parser for both).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RaySweepArgs {
+    pub sweep: PathBuf,
+    pub out: PathBuf,
+    /// `""`: start a local cluster.
+    pub address: String,
+    pub chunk: Option<u32>,
+    pub quiet: bool,
+    pub verbose: bool,
+}
+
+/// Parse the command line `args` (including the program name): `Ok(Some(..))` for a `sweep`
+/// with `--ray`, `Ok(None)` for any other command line that parses (for [`main`] to run), and
+/// `Err((exit code, text))` for a usage error, `--help` or `--version`: the text to print
+/// (on stderr for a non-zero code) and the code to exit with.
+pub fn ray_sweep_args<I, T>(args: I) -> Result<Option<RaySweepArgs>, (i32, String)>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    match Cli::try_parse_from(args) {
+        Ok(Cli { command: Command::Sweep { sweep, out, quiet, ray: Some(address), chunk, verbose, .. } }) => Ok(Some(RaySweepArgs { sweep, out, address, chunk, quiet, verbose })),
+        Ok(_) => Ok(None),
+        Err(e) => Err((if e.use_stderr() { 2 } else { 0 }, e.render().to_string())),
+    }
+}
+
 /// Run the command line `args` (including the program name); returns the exit code.
 pub fn main<I, T>(args: I) -> i32
 where
@@ -283,7 +317,8 @@ fn recover(partial: &Path, out: Option<&Path>) -> Result<(), String> {
     std::fs::rename(&tmp, &out).map_err(|e| format!("cannot move the log to '{}': {e}", out.display()))?;
     let until = done.last_time.map(|t| format!(" up to t = {t:.3} s")).unwrap_or_default();
     let state = if done.truncated.is_some() { "recovered" } else { "copied (the input was complete)" };
-    println!("{state} {} messages{until} from '{}' into '{}'", done.messages, partial.display(), out.display());
+    let why = done.truncated.map(|w| format!(" (the input stops there: {w})")).unwrap_or_default();
+    println!("{state} {} messages{until} from '{}' into '{}'{why}", done.messages, partial.display(), out.display());
     Ok(())
 }
 

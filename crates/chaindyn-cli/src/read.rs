@@ -3,9 +3,10 @@
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::records::{MessageHeader, Metadata, Record};
 use serde_json::Value;
-use std::collections::BTreeMap;
-use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
 
 /// One numeric field of a topic: `rows` messages of `width` numbers each, row-major.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -22,7 +23,7 @@ pub struct Log {
     pub schemas: BTreeMap<String, String>,
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// `Some(why)` when the file was unfinished (no summary or footer: a killed run's
-    /// `.partial`) and read up to its last complete chunk.
+    /// `.partial`) or damaged, and read up to its last complete, undamaged chunk.
     pub recovered: Option<String>,
 }
 
@@ -75,122 +76,496 @@ pub struct Scan {
     pub messages: usize,
     /// The largest log time read (ns).
     pub last_time: Option<u64>,
-    /// Why the pass stopped before the end of the data section (an unfinished file: a run
-    /// that was killed, or a full disk); `None` for a complete file.
+    /// Why the pass stopped before the end of a complete file: an unfinished file (a run that
+    /// was killed, or a full disk) or a damaged one; `None` for a complete file, whose summary
+    /// and footer agree with the data read.
     pub truncated: Option<String>,
 }
 
-/// The records of an MCAP file front to back, chunks unpacked (as mcap's `ChunkFlattener`), with
-/// two guards for a damaged file: no record may claim more than [`record_limit`] bytes (a
-/// flipped length would otherwise ask for exabytes), and a chunk's CRC is checked before any of
-/// its records is read (a damaged chunk is where the readable file ends, not a source of
-/// garbage messages).
-struct Records<'a> {
-    buf: &'a [u8],
-    reader: LinearReader,
+/// The most bytes one chunk may hold once decompressed (and the most one record may claim).
+/// chaindyn's writers close a chunk every 0.25 s of simulated time and, within that, once it
+/// holds more than 1 MiB (the MCAP writer's default chunk size), so a real chunk is at most
+/// 1 MiB plus one message: the largest measured is about 1.03 MiB (a 0.25 s chunk at 10 kHz
+/// logging closed by size). The largest other record is the metadata, with the scenario text
+/// (at most [`crate::MAX_SCENARIO_BYTES`], 16 MiB).
+pub const MAX_CHUNK_BYTES: u64 = 32 << 20;
+
+/// Decompressed bytes a log may hold per byte of file, past [`MIN_BUDGET_BYTES`]: the reading
+/// budget of a file. chaindyn's logs decompress by 4 to 14 (a moving run at 100 Hz to a
+/// still one at 10 kHz); a compression bomb (chunks of repeated bytes) by thousands.
+pub const BUDGET_PER_FILE_BYTE: u64 = 64;
+
+/// The decompressed bytes any log may hold whatever its size (a short log's first chunks).
+pub const MIN_BUDGET_BYTES: u64 = 16 << 20;
+
+/// The decompressed bytes the chunks of a file of `len` bytes may hold together:
+/// [`MIN_BUDGET_BYTES`] + [`BUDGET_PER_FILE_BYTE`] × `len`. A chunk past it is where the
+/// readable file ends (checked from its header, before anything is decompressed or allocated).
+pub fn decompressed_budget(len: u64) -> u64 {
+    len.saturating_mul(BUDGET_PER_FILE_BYTE).saturating_add(MIN_BUDGET_BYTES)
 }
 
-/// The most bytes one record of a file of `len` bytes may take once decompressed: 64 times the
-/// file (zstd rarely does better than 10 on a log), at least 64 MiB and at most 4 GiB.
-fn record_limit(len: usize) -> usize {
-    len.saturating_mul(64).clamp(64 << 20, 4 << 30)
+/// Bytes handed to the MCAP reader at a time.
+const FEED_BYTES: usize = 64 << 10;
+
+/// Why a pass stopped early: the file is damaged or unfinished from here on (its readable
+/// part is kept), or reading it failed (an error).
+enum Stop {
+    Damaged(String),
+    Failed(String),
 }
 
-impl<'a> Records<'a> {
-    fn new(bytes: &'a [u8]) -> Self {
-        let options = LinearReaderOptions::default()
-            .with_skip_end_magic(true)
-            .with_record_length_limit(record_limit(bytes.len()))
-            .with_prevalidate_chunk_crcs(true);
-        Records { buf: bytes, reader: LinearReader::new_with_options(options) }
+/// The file, read front to back, with a few bytes of look-ahead for checking a record's header
+/// before the MCAP reader sees it.
+struct Source {
+    file: BufReader<File>,
+    /// Read from the file, not yet handed over.
+    ahead: Vec<u8>,
+    /// Bytes handed over.
+    pos: u64,
+    /// The file's length when opened (a file still growing is read up to it).
+    len: u64,
+    path: PathBuf,
+}
+
+impl Source {
+    fn fail(&self, e: std::io::Error) -> Stop {
+        Stop::Failed(format!("cannot read '{}': {e}", self.path.display()))
+    }
+
+    /// Read into `dst` from the file, up to its length when opened; 0 only at its end.
+    fn read_file(&mut self, dst: &mut [u8]) -> Result<usize, Stop> {
+        let room = self.len.saturating_sub(self.pos + self.ahead.len() as u64);
+        let want = dst.len().min(usize::try_from(room).unwrap_or(usize::MAX));
+        let mut got = 0;
+        while got < want {
+            match self.file.read(&mut dst[got..want]) {
+                Ok(0) => break,
+                Ok(k) => got += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.fail(e)),
+            }
+        }
+        Ok(got)
+    }
+
+    /// The next `n` bytes (fewer at the end of the file), without handing them over.
+    fn peek(&mut self, n: usize) -> Result<&[u8], Stop> {
+        while self.ahead.len() < n {
+            let mut buf = [0u8; 256];
+            let want = (n - self.ahead.len()).min(buf.len());
+            let got = self.read_file(&mut buf[..want])?;
+            if got == 0 {
+                break;
+            }
+            self.ahead.extend_from_slice(&buf[..got]);
+        }
+        Ok(&self.ahead[..n.min(self.ahead.len())])
+    }
+
+    /// Hand over as many bytes as `dst` holds (fewer at the end of the file).
+    fn take(&mut self, dst: &mut [u8]) -> Result<usize, Stop> {
+        let from_ahead = self.ahead.len().min(dst.len());
+        dst[..from_ahead].copy_from_slice(&self.ahead[..from_ahead]);
+        self.ahead.drain(..from_ahead);
+        self.pos += from_ahead as u64;
+        let got = self.read_file(&mut dst[from_ahead..])?;
+        self.pos += got as u64;
+        Ok(from_ahead + got)
     }
 }
 
-impl Iterator for Records<'_> {
-    type Item = mcap::McapResult<Record<'static>>;
+/// Where a record was read: a record of the file itself (its first byte and its end), or a
+/// record inside the chunk that starts at `chunk`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Place {
+    File { start: u64, end: u64 },
+    Chunk { chunk: u64 },
+}
 
-    fn next(&mut self) -> Option<Self::Item> {
+fn op_name(opcode: u8) -> &'static str {
+    use mcap::records::op;
+    match opcode {
+        op::HEADER => "header",
+        op::FOOTER => "footer",
+        op::SCHEMA => "schema",
+        op::CHANNEL => "channel",
+        op::MESSAGE => "message",
+        op::CHUNK => "chunk",
+        op::MESSAGE_INDEX => "message index",
+        op::CHUNK_INDEX => "chunk index",
+        op::ATTACHMENT => "attachment",
+        op::ATTACHMENT_INDEX => "attachment index",
+        op::STATISTICS => "statistics",
+        op::METADATA => "metadata",
+        op::METADATA_INDEX => "metadata index",
+        op::SUMMARY_OFFSET => "summary offset",
+        op::DATA_END => "data end",
+        _ => "unknown",
+    }
+}
+
+/// The little-endian integer at `at` in `b` (0 past its end).
+fn le_u64(b: &[u8], at: usize) -> u64 {
+    b.get(at..at + 8).and_then(|s| s.try_into().ok()).map_or(0, u64::from_le_bytes)
+}
+
+fn le_u32(b: &[u8], at: usize) -> u32 {
+    b.get(at..at + 4).and_then(|s| s.try_into().ok()).map_or(0, u32::from_le_bytes)
+}
+
+/// The records of an MCAP file front to back, chunks unpacked (mcap's sans-io `LinearReader`
+/// fed from the file in pieces), with guards for a damaged file checked on each record's
+/// header before the reader sees it: a known opcode, a length within the file and within
+/// [`MAX_CHUNK_BYTES`]; for a chunk, sizes that add up, a CRC, and a decompressed size within
+/// [`MAX_CHUNK_BYTES`] and the file's [`decompressed_budget`]. A chunk's CRC is checked before
+/// any of its records is read (a damaged chunk is where the readable file ends, not a source
+/// of garbage messages); the data section's and the summary's CRCs are checked at their ends.
+struct Records {
+    src: Source,
+    reader: LinearReader,
+    /// The record being read: its opcode, first byte and end.
+    opcode: u8,
+    start: u64,
+    end: u64,
+    /// Decompressed bytes the chunks still to come may hold.
+    budget: u64,
+    /// Every chunk met: its first byte and length.
+    chunks: Vec<(u64, u64)>,
+}
+
+impl Records {
+    fn open(path: &Path) -> Result<Self, String> {
+        let meta = std::fs::metadata(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
+        if !meta.is_file() {
+            return Err(format!("'{}' is {}, not a log file", path.display(), crate::kind_of(&meta.file_type())));
+        }
+        let file = File::open(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
+        let mut src = Source { file: BufReader::with_capacity(FEED_BYTES, file), ahead: Vec::new(), pos: 0, len: meta.len(), path: path.to_path_buf() };
+        let magic = src.peek(mcap::MAGIC.len()).map_err(|s| match s {
+            Stop::Damaged(e) | Stop::Failed(e) => e,
+        })?;
+        if magic != mcap::MAGIC {
+            return Err(format!("'{}' is not an MCAP file (no MCAP magic at its start)", path.display()));
+        }
+        let options = LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_record_length_limit(MAX_CHUNK_BYTES as usize)
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true);
+        let budget = decompressed_budget(src.len);
+        Ok(Records { src, reader: LinearReader::new_with_options(options), opcode: 0, start: 0, end: mcap::MAGIC.len() as u64, budget, chunks: Vec::new() })
+    }
+
+    /// Check the header of the record at the current position and make it the one being read.
+    fn begin_record(&mut self) -> Result<(), Stop> {
+        use mcap::records::op;
+        let at = self.src.pos;
+        let head = self.src.peek(9)?;
+        if head.len() < 9 {
+            return Err(Stop::Damaged(if head.is_empty() {
+                format!("the file ends at byte {at}, before its data end record, summary and footer")
+            } else {
+                format!("the file ends inside the record header at byte {at}")
+            }));
+        }
+        let (opcode, len) = (head[0], le_u64(head, 1));
+        if !(op::HEADER..=op::DATA_END).contains(&opcode) {
+            return Err(Stop::Damaged(format!("byte {at}: {opcode:#04x} is not the opcode of an MCAP record")));
+        }
+        let name = op_name(opcode);
+        let left = self.src.len - at - 9;
+        if len > left {
+            return Err(Stop::Damaged(format!("the {name} record at byte {at} claims {len} bytes, and the file has {left} more (cut off)")));
+        }
+        if len > MAX_CHUNK_BYTES {
+            return Err(Stop::Damaged(format!("the {name} record at byte {at} claims {len} bytes, more than the {MAX_CHUNK_BYTES} a record of a log may hold")));
+        }
+        if opcode == op::CHUNK {
+            // start time, end time, uncompressed size, CRC, compression (u32 length + text),
+            // compressed size.
+            const FIXED: usize = 8 + 8 + 8 + 4 + 4 + 8;
+            let bad = |why: String| Stop::Damaged(format!("the chunk at byte {at}: {why}"));
+            if len < FIXED as u64 {
+                return Err(bad(format!("{len} bytes, shorter than a chunk header")));
+            }
+            let h = self.src.peek(9 + FIXED)?;
+            let (uncompressed, crc, name_len) = (le_u64(h, 9 + 16), le_u32(h, 9 + 24), le_u32(h, 9 + 28) as usize);
+            if name_len > 16 {
+                return Err(bad(format!("a compression name of {name_len} bytes")));
+            }
+            let h = self.src.peek(9 + FIXED + name_len)?;
+            let compressed = le_u64(h, 9 + 32 + name_len);
+            let header_len = (FIXED + name_len) as u64;
+            if header_len > len || compressed != len - header_len {
+                return Err(bad(format!("{compressed} compressed bytes after a header of {header_len} in a chunk of {len}")));
+            }
+            if uncompressed > 0 && crc == 0 {
+                return Err(bad("no CRC".into()));
+            }
+            if uncompressed > MAX_CHUNK_BYTES {
+                return Err(bad(format!("{uncompressed} bytes decompressed, more than the {MAX_CHUNK_BYTES} a chunk of a log may hold")));
+            }
+            if uncompressed > self.budget {
+                return Err(bad(format!(
+                    "{uncompressed} bytes decompressed, past the reading budget of a {} byte file ({} bytes decompressed in all: a compression bomb or damage)",
+                    self.src.len,
+                    decompressed_budget(self.src.len)
+                )));
+            }
+            self.budget -= uncompressed;
+            self.chunks.push((at, 9 + len));
+        }
+        self.opcode = opcode;
+        self.start = at;
+        self.end = at + 9 + len;
+        Ok(())
+    }
+
+    /// The next record and where it was read; `None` at the end of the file.
+    fn next(&mut self) -> Option<Result<(Record<'static>, Place), Stop>> {
         while let Some(event) = self.reader.next_event() {
             match event {
                 Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let len = need.min(self.buf.len());
-                    self.reader.insert(len).copy_from_slice(&self.buf[..len]);
-                    self.reader.notify_read(len);
-                    self.buf = &self.buf[len..];
+                    if self.src.pos == self.end {
+                        if let Err(stop) = self.begin_record() {
+                            return Some(Err(stop));
+                        }
+                    }
+                    // Never past the record being read: the next one is checked first.
+                    let n = need.clamp(1, FEED_BYTES).min(usize::try_from(self.end - self.src.pos).unwrap_or(usize::MAX));
+                    let got = match self.src.take(self.reader.insert(n)) {
+                        Ok(got) => got,
+                        Err(stop) => return Some(Err(stop)),
+                    };
+                    self.reader.notify_read(got);
                 }
-                Ok(LinearReadEvent::Record { data, opcode }) => return Some(mcap::parse_record(opcode, data).map(Record::into_owned)),
-                Err(e) => return Some(Err(e)),
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let place = if self.opcode == mcap::records::op::CHUNK { Place::Chunk { chunk: self.start } } else { Place::File { start: self.start, end: self.end } };
+                    let at = self.start;
+                    return Some(mcap::parse_record(opcode, data).map(|r| (r.into_owned(), place)).map_err(|e| Stop::Damaged(format!("the {} record at byte {at}: {e}", op_name(self.opcode)))));
+                }
+                Err(e) => return Some(Err(Stop::Damaged(format!("the {} record at byte {}: {e}", op_name(self.opcode), self.start)))),
             }
         }
         None
     }
 }
 
-/// Read the records of the MCAP file `bytes` front to back, without its summary or footer,
-/// calling `message` for each message (with its channel's topic and the channel's schema
-/// name). Stops at the end of the data section, or at the first record that is cut off or
-/// damaged (an unfinished file), keeping everything before it: every closed chunk.
-pub fn scan(bytes: &[u8], path: &Path, mut message: impl FnMut(&Scan, &MessageHeader, &[u8]) -> Result<(), String>) -> Result<Scan, String> {
-    let mut out = Scan::default();
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(format!("'{}' is not an MCAP file (no MCAP magic at its start)", path.display()));
-    }
-    let mut complete = false;
-    for record in Records::new(bytes) {
-        let record = match record {
-            Ok(r) => r,
-            Err(e) => {
-                out.truncated = Some(e.to_string());
-                break;
-            }
-        };
-        match record {
-            Record::Schema { header, data } => {
-                out.schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
-            }
-            Record::Channel(c) => {
-                out.channels.insert(c.id, (c.schema_id, c.topic, c.message_encoding, c.metadata));
-            }
-            Record::Metadata(m) => out.metadata.push(m),
-            Record::Message { header, data } => {
-                if !out.channels.contains_key(&header.channel_id) {
-                    out.truncated = Some(format!("message {} on unknown channel {}", header.sequence, header.channel_id));
-                    break;
-                }
-                message(&out, &header, &data)?;
-                out.messages += 1;
-                out.last_time = Some(out.last_time.map_or(header.log_time, |t| t.max(header.log_time)));
-            }
-            Record::DataEnd(_) | Record::Footer(_) => {
-                complete = true;
-                break;
-            }
-            _ => {}
-        }
-    }
-    if !complete && out.truncated.is_none() {
-        out.truncated = Some("the file ends before its data end record".to_string());
-    }
-    Ok(out)
+/// What a pass has seen of the messages of the chunk being read and its message indexes.
+#[derive(Default)]
+struct OpenChunk {
+    start: u64,
+    /// Messages per channel.
+    counts: BTreeMap<u16, usize>,
+    /// Channels whose message index has been read.
+    indexed: BTreeSet<u16>,
 }
 
-/// The bytes of the log file `path`: a regular file (a device, a FIFO or a folder is refused
-/// by name before anything is read from it).
-fn log_bytes(path: &Path) -> Result<Vec<u8>, String> {
-    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
-    if !meta.is_file() {
-        return Err(format!("'{}' is {}, not a log file", path.display(), crate::kind_of(&meta.file_type())));
+/// Read the records of the MCAP file `path` front to back, calling `message` for each message
+/// (with its channel's topic and the channel's schema name), then its summary and footer,
+/// which must agree with what was read (chunk and metadata indexes, statistics, offsets, CRCs,
+/// the footer at the end of the file before the closing magic). Stops at the first record that
+/// is cut off, damaged or out of place (an unfinished or damaged file), keeping everything
+/// before it: every closed chunk. Memory: the largest chunk (decompressed) and what `message`
+/// keeps, not the file.
+pub fn scan(path: &Path, mut message: impl FnMut(&Scan, &MessageHeader, &[u8]) -> Result<(), String>) -> Result<Scan, String> {
+    let mut records = Records::open(path)?;
+    let mut out = Scan::default();
+    match walk(&mut records, &mut out, &mut message) {
+        Ok(()) => Ok(out),
+        Err(Stop::Damaged(why)) => {
+            out.truncated = Some(why);
+            Ok(out)
+        }
+        Err(Stop::Failed(e)) => Err(e),
     }
-    std::fs::read(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))
+}
+
+fn walk(records: &mut Records, out: &mut Scan, message: &mut impl FnMut(&Scan, &MessageHeader, &[u8]) -> Result<(), String>) -> Result<(), Stop> {
+    let damaged = |why: String| Err(Stop::Damaged(why));
+    let mut header = false;
+    let mut open: Option<OpenChunk> = None;
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    // The metadata records (first byte, length).
+    let mut metadata_at: Vec<(u64, u64)> = Vec::new();
+    // Summary: where it starts, where its offsets start, the indexes read.
+    let mut data_end: Option<u64> = None;
+    let (mut summary_start, mut offsets_start) = (None::<u64>, None::<u64>);
+    let (mut chunk_indexes, mut metadata_indexes, mut statistics) = (0usize, 0usize, false);
+    loop {
+        let Some(next) = records.next() else {
+            return damaged(format!("the file ends at byte {}, before its footer", records.src.pos));
+        };
+        let (record, place) = next?;
+        let what = match place {
+            Place::File { start, .. } => format!("the {} record at byte {start}", op_name(record.opcode())),
+            Place::Chunk { chunk } => format!("the {} record in the chunk at byte {chunk}", op_name(record.opcode())),
+        };
+        if !header {
+            if !matches!((&record, place), (Record::Header(_), Place::File { .. })) {
+                return damaged(format!("{what}: the file does not start with a header record"));
+            }
+            header = true;
+            continue;
+        }
+        // The message indexes that follow a chunk: one per channel of its messages, each with
+        // as many entries as the chunk has messages on that channel.
+        let ends_chunk = match (&record, place) {
+            (Record::MessageIndex(_), Place::File { .. }) => false,
+            (_, Place::Chunk { chunk }) => open.as_ref().is_some_and(|c| c.start != chunk),
+            _ => open.is_some(),
+        };
+        if ends_chunk {
+            if let Some(c) = open.take() {
+                if let Some(ch) = c.counts.keys().find(|ch| !c.indexed.contains(ch)) {
+                    return damaged(format!("{what}: the chunk at byte {} has no message index for channel {ch}", c.start));
+                }
+            }
+        }
+        if data_end.is_some() {
+            // The summary: repeated schemas and channels, indexes, statistics, offsets, the footer.
+            let Place::File { start, end } = place else {
+                return damaged(format!("{what}: a chunk in the summary section"));
+            };
+            if !matches!(record, Record::Footer(_)) && summary_start.is_none() {
+                summary_start = Some(start);
+            }
+            match record {
+                Record::Schema { header, data } => {
+                    if out.schemas.get(&header.id) != Some(&(header.name, header.encoding, data.into_owned())) {
+                        return damaged(format!("{what}: schema {} differs from the data section's", header.id));
+                    }
+                }
+                Record::Channel(c) => {
+                    if out.channels.get(&c.id) != Some(&(c.schema_id, c.topic, c.message_encoding, c.metadata)) {
+                        return damaged(format!("{what}: channel {} differs from the data section's", c.id));
+                    }
+                }
+                Record::ChunkIndex(i) => {
+                    if records.chunks.get(chunk_indexes) != Some(&(i.chunk_start_offset, i.chunk_length)) {
+                        return damaged(format!("{what}: chunk index {chunk_indexes} (byte {}, {} bytes) is not a chunk of the data section", i.chunk_start_offset, i.chunk_length));
+                    }
+                    chunk_indexes += 1;
+                }
+                Record::MetadataIndex(i) => {
+                    if metadata_at.get(metadata_indexes) != Some(&(i.offset, i.length)) || out.metadata.get(metadata_indexes).map(|m| &m.name) != Some(&i.name) {
+                        return damaged(format!("{what}: metadata index {metadata_indexes} is not a metadata record of the data section"));
+                    }
+                    metadata_indexes += 1;
+                }
+                Record::Statistics(s) => {
+                    let per_channel: BTreeMap<u16, u64> = counts.iter().map(|(k, v)| (*k, *v)).collect();
+                    if statistics
+                        || s.message_count != out.messages as u64
+                        || s.chunk_count as usize != records.chunks.len()
+                        || s.metadata_count as usize != out.metadata.len()
+                        || s.channel_count as usize != out.channels.len()
+                        || s.schema_count as usize != out.schemas.len()
+                        || s.channel_message_counts.iter().filter(|(_, n)| **n > 0).map(|(k, v)| (*k, *v)).collect::<BTreeMap<_, _>>() != per_channel
+                    {
+                        return damaged(format!("{what}: the statistics do not match the data section ({} messages in {} chunks read, {} and {} claimed)", out.messages, records.chunks.len(), s.message_count, s.chunk_count));
+                    }
+                    statistics = true;
+                }
+                Record::SummaryOffset(o) => {
+                    offsets_start.get_or_insert(start);
+                    let (lo, hi) = (summary_start.unwrap_or(start), offsets_start.unwrap_or(start));
+                    if o.group_start < lo || o.group_start.saturating_add(o.group_length) > hi {
+                        return damaged(format!("{what}: a group at byte {} outside the summary section", o.group_start));
+                    }
+                }
+                Record::Footer(f) => {
+                    let file_end = records.src.len;
+                    let magic_len = mcap::MAGIC.len() as u64;
+                    if end + magic_len != file_end {
+                        return damaged(format!("{what}: the footer ends {} bytes before the end of the file (expected {magic_len}: the closing magic)", file_end - end));
+                    }
+                    if records.src.peek(mcap::MAGIC.len())? != mcap::MAGIC {
+                        return damaged(format!("{what}: no MCAP magic after the footer"));
+                    }
+                    if f.summary_start != summary_start.unwrap_or(0) || f.summary_offset_start != offsets_start.unwrap_or(0) {
+                        return damaged(format!("{what}: the footer's summary offsets ({}, {}) do not match the summary section", f.summary_start, f.summary_offset_start));
+                    }
+                    if summary_start.is_some() && f.summary_crc == 0 {
+                        return damaged(format!("{what}: the footer has no summary CRC"));
+                    }
+                    if (chunk_indexes > 0 || statistics) && chunk_indexes != records.chunks.len() {
+                        return damaged(format!("{what}: {chunk_indexes} chunk indexes for {} chunks", records.chunks.len()));
+                    }
+                    if metadata_indexes > 0 && metadata_indexes != out.metadata.len() {
+                        return damaged(format!("{what}: {metadata_indexes} metadata indexes for {} metadata records", out.metadata.len()));
+                    }
+                    return Ok(());
+                }
+                _ => return damaged(format!("{what}: out of place in the summary section")),
+            }
+            continue;
+        }
+        match (record, place) {
+            (Record::Schema { header, data }, _) => {
+                let new = (header.name, header.encoding, data.into_owned());
+                match out.schemas.get(&header.id) {
+                    Some(old) if *old != new => return damaged(format!("{what}: schema {} defined twice", header.id)),
+                    None if out.messages > 0 => return damaged(format!("{what}: a new schema after the first message")),
+                    _ => {}
+                }
+                out.schemas.insert(header.id, new);
+            }
+            (Record::Channel(c), _) => {
+                let new = (c.schema_id, c.topic, c.message_encoding, c.metadata);
+                match out.channels.get(&c.id) {
+                    Some(old) if *old != new => return damaged(format!("{what}: channel {} defined twice", c.id)),
+                    None if out.messages > 0 => return damaged(format!("{what}: a new channel after the first message")),
+                    _ => {}
+                }
+                out.channels.insert(c.id, new);
+            }
+            (Record::Message { header, data }, Place::Chunk { chunk }) => {
+                if !out.channels.contains_key(&header.channel_id) {
+                    return damaged(format!("{what}: message {} on unknown channel {}", header.sequence, header.channel_id));
+                }
+                message(out, &header, &data).map_err(Stop::Failed)?;
+                out.messages += 1;
+                out.last_time = Some(out.last_time.map_or(header.log_time, |t| t.max(header.log_time)));
+                *counts.entry(header.channel_id).or_default() += 1;
+                let c = open.get_or_insert_with(|| OpenChunk { start: chunk, ..Default::default() });
+                *c.counts.entry(header.channel_id).or_default() += 1;
+            }
+            (Record::MessageIndex(i), Place::File { .. }) => {
+                let Some(c) = open.as_mut() else {
+                    return damaged(format!("{what}: a message index after no chunk of messages"));
+                };
+                if c.counts.get(&i.channel_id) != Some(&i.records.len()) || !c.indexed.insert(i.channel_id) {
+                    return damaged(format!("{what}: it does not index the messages on channel {} of the chunk at byte {}", i.channel_id, c.start));
+                }
+            }
+            (Record::Metadata(m), Place::File { start, end }) => {
+                if out.messages > 0 || out.metadata.iter().any(|x| x.name == m.name) {
+                    return damaged(format!("{what}: metadata out of place"));
+                }
+                metadata_at.push((start, end - start));
+                out.metadata.push(m);
+            }
+            (Record::DataEnd(d), Place::File { end, .. }) => {
+                if d.data_section_crc == 0 {
+                    return damaged(format!("{what}: no CRC of the data section"));
+                }
+                data_end = Some(end);
+            }
+            _ => return damaged(format!("{what}: out of place in the data section")),
+        }
+    }
 }
 
 /// Read every message of a log into columns. Fields whose width changes between messages
-/// keep their first width and skip the rest. An unfinished log (a `.partial` left by a killed
-/// run) is read up to its last complete chunk, with `recovered` saying so.
+/// keep their first width and skip the rest. An unfinished or damaged log (a `.partial` left
+/// by a killed run, a file cut or changed by a bad copy) is read up to its last complete,
+/// undamaged chunk, with `recovered` saying why it stopped.
 pub fn read_log(path: &Path) -> Result<Log, String> {
-    let bytes = log_bytes(path)?;
     let mut log = Log::default();
-    let scan = scan(&bytes, path, |scan, header, data| {
+    let scan = scan(path, |scan, header, data| {
         // invariant: `scan` calls back only for messages whose channel it has read.
         let (schema_id, topic, _, _) = &scan.channels[&header.channel_id];
         if let Some((name, _, _)) = scan.schemas.get(schema_id) {
@@ -211,6 +586,9 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
     for m in scan.metadata {
         log.metadata.insert(m.name, m.metadata);
     }
+    for col in log.topics.values_mut().flat_map(|c| c.values_mut()) {
+        col.data.shrink_to_fit();
+    }
     log.recovered = scan.truncated;
     Ok(log)
 }
@@ -225,14 +603,13 @@ pub struct Recovered {
     pub truncated: Option<String>,
 }
 
-/// Write the messages of the MCAP log `input` — complete or unfinished, read as [`read_log`]
-/// does — as a finished, indexed MCAP file at `out`: its schemas, channels, metadata and
-/// every message that could be read.
+/// Write the messages of the MCAP log `input` — complete, unfinished or damaged, read as
+/// [`read_log`] does — as a finished, indexed MCAP file at `out`: its schemas, channels,
+/// metadata and every message that could be read.
 pub fn recover(input: &Path, out: &Path) -> Result<Recovered, String> {
-    let bytes = log_bytes(input)?;
     // Schemas, channels and metadata first (the data section of a chaindyn log starts with
-    // them), then the messages in file order.
-    let head = scan(&bytes, input, |_, _, _| Ok(()))?;
+    // them), then the messages in file order: two passes over the file.
+    let head = scan(input, |_, _, _| Ok(()))?;
     let file = std::fs::File::create(out).map_err(|e| format!("cannot create '{}': {e}", out.display()))?;
     let err = |e: mcap::McapError| crate::log::mcap_error(out, &e);
     let mut writer = mcap::WriteOptions::new().compression_level(1).compression_threads(0).create(BufWriter::new(file)).map_err(err)?;
@@ -249,7 +626,7 @@ pub fn recover(input: &Path, out: &Path) -> Result<Recovered, String> {
     for m in &head.metadata {
         writer.write_metadata(m).map_err(err)?;
     }
-    let scanned = scan(&bytes, input, |_, header, data| {
+    let scanned = scan(input, |_, header, data| {
         let channel_id = *channel_ids.get(&header.channel_id).ok_or_else(|| format!("'{}': message on unknown channel {}", input.display(), header.channel_id))?;
         let header = MessageHeader { channel_id, ..*header };
         writer.write_to_known_channel(&header, data).map_err(err)

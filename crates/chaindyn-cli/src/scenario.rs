@@ -3,6 +3,7 @@
 
 use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspContact, GraspWorkspace, RigidObject};
 use chaindyn::kinematics::IkOptions;
+use chaindyn::error::Num;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, ForceObjective, ForcePolicy, Gains, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
@@ -644,7 +645,7 @@ pub(crate) fn non_negative(v: f64, what: &str) -> Result<f64, String> {
     if bounded(v, what)? >= 0.0 {
         Ok(v)
     } else {
-        Err(format!("{what}: expected a non-negative number, got {v}"))
+        Err(format!("{what}: expected a non-negative number, got {}", Num(v)))
     }
 }
 
@@ -662,7 +663,7 @@ pub(crate) fn within_run(t: f64, duration: f64, what: &str) -> Result<f64, Strin
     if (0.0..=duration).contains(&bounded(t, what)?) {
         Ok(t)
     } else {
-        Err(format!("{what}: expected a time within the run [0, {duration}] s, got {t}"))
+        Err(format!("{what}: expected a time within the run [0, {}] s, got {}", Num(duration), Num(t)))
     }
 }
 
@@ -716,7 +717,7 @@ pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Optio
     let dt = positive(bounded(dt, "simulation.dt")?, "simulation.dt")?;
     let log_rate = positive(bounded(log_rate, "simulation.log_rate")?, "simulation.log_rate")?;
     if dt > duration {
-        return Err(format!("simulation.dt: expected at most simulation.duration = {duration} s, got {dt}"));
+        return Err(format!("simulation.dt: expected at most simulation.duration = {} s, got {}", Num(duration), Num(dt)));
     }
     let max_steps = max_steps.unwrap_or(DEFAULT_MAX_STEPS);
     let max_log = max_log.unwrap_or(DEFAULT_MAX_LOG_MESSAGES);
@@ -729,7 +730,9 @@ pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Optio
     let steps = (duration / dt).round();
     if steps > max_steps as f64 {
         return Err(format!(
-            "simulation.duration / simulation.dt: {duration} s in steps of {dt} s is {steps:.3e} steps, more than the maximum {max_steps} (set simulation.max_steps to allow more)"
+            "simulation.duration / simulation.dt: {} s in steps of {} s is {steps:.3e} steps, more than the maximum {max_steps} (set simulation.max_steps to allow more)",
+            Num(duration),
+            Num(dt)
         ));
     }
     // Both are at most max_steps ≤ 1e12 here (checked magnitudes), so the casts are exact.
@@ -738,7 +741,9 @@ pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Optio
     let messages = steps / record_every + 1;
     if messages as u64 > max_log {
         return Err(format!(
-            "simulation.log_rate: {log_rate} Hz over {duration} s logs {messages} messages per channel, more than the maximum {max_log} (lower the rate or set simulation.max_log_messages)"
+            "simulation.log_rate: {} Hz over {} s logs {messages} messages per channel, more than the maximum {max_log} (lower the rate or set simulation.max_log_messages)",
+            Num(log_rate),
+            Num(duration)
         ));
     }
     Ok((steps, record_every))
@@ -753,7 +758,7 @@ pub fn gain_warning(dt: f64, kp: f64, kd: f64, what: &str) -> Option<String> {
     let disc = kd * kd - 4.0 * kp;
     let omega = if disc >= 0.0 { 0.5 * (kd + disc.sqrt()) } else { kp.sqrt() };
     (dt * omega > MAX_DT_OMEGA).then(|| {
-        format!("{what}: dt = {dt} s is large for these gains (fastest closed-loop pole {omega:.3e} rad/s, dt·ω = {:.2} > {MAX_DT_OMEGA}); the run may be inaccurate or diverge — use dt ≤ {:.3e} s", dt * omega, MAX_DT_OMEGA / omega)
+        format!("{what}: dt = {} s is large for these gains (fastest closed-loop pole {omega:.3e} rad/s, dt·ω = {:.2} > {MAX_DT_OMEGA}); the run may be inaccurate or diverge — use dt ≤ {:.3e} s", Num(dt), dt * omega, MAX_DT_OMEGA / omega)
     })
 }
 
@@ -765,7 +770,7 @@ pub(crate) fn positive(v: f64, what: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{what}: expected a positive number, got {v}"))
+        Err(format!("{what}: expected a positive number, got {}", Num(v)))
     }
 }
 

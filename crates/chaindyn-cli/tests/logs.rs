@@ -472,3 +472,100 @@ fn a_symbolic_link_in_place_of_the_temporary_log_is_refused_and_its_target_kept(
     assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
     assert!(!out.exists());
 }
+
+#[path = "support/mcapgen.rs"]
+mod mcapgen;
+
+/// Every column of `log` is the start of the same column of `truth`.
+fn assert_prefix(log: &chaindyn_cli::read::Log, truth: &chaindyn_cli::read::Log, what: &str) {
+    for (topic, fields) in &log.topics {
+        for (name, col) in fields {
+            let t = &truth.topics[topic][name];
+            assert!(col.data.len() <= t.data.len() && col.data[..] == t.data[..col.data.len()], "{what}: {topic} {name} is not a prefix of the log's rows");
+        }
+    }
+}
+
+/// One bit flipped in the opcode of chunk 9 of the default run's 17 (Chunk → Footer among
+/// the eight flips) once cut the log short silently: each flip is now damage, read up to that
+/// chunk with `recovered` set, and `recover` says it recovered (not copied) the input.
+#[test]
+fn a_flipped_chunk_opcode_is_damage_not_a_complete_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.mcap");
+    let o = run(&["simulate", "--out", s(&good), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&good).unwrap();
+    let truth = read_log(&good).unwrap();
+    assert_eq!(truth.recovered, None);
+    let chunks: Vec<_> = mcapgen::records(&bytes).into_iter().filter(|r| r.opcode == mcapgen::op::CHUNK).collect();
+    assert_eq!(chunks.len(), 17, "the default run's chunks");
+    let total = truth.topics["/tf"]["log_time"].data.len();
+    let partial = dir.path().join("flipped.mcap.partial");
+    for bit in 0..8 {
+        let mut b = bytes.clone();
+        b[chunks[8].start] ^= 1 << bit;
+        std::fs::write(&partial, &b).unwrap();
+        let log = read_log(&partial).unwrap();
+        let what = format!("opcode {:#04x}", b[chunks[8].start]);
+        assert!(log.recovered.is_some(), "{what}: read as complete");
+        assert_prefix(&log, &truth, &what);
+        let n = log.topics["/tf"]["log_time"].data.len();
+        assert!(n < total, "{what}: {n} of {total} rows");
+        if b[chunks[8].start] == mcapgen::op::FOOTER {
+            let out = dir.path().join("fixed.mcap");
+            let o = run(&["recover", s(&partial), "--out", s(&out)]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let said = String::from_utf8_lossy(&o.stdout);
+            assert!(said.starts_with("recovered "), "{said}");
+            assert_eq!(read_log(&out).unwrap().topics["/tf"]["log_time"].data.len(), n);
+        }
+    }
+}
+
+/// Run `chaindyn ARGS` with its address space capped (`prlimit --as`) and a time limit;
+/// `None` where prlimit or timeout is missing.
+#[cfg(target_os = "linux")]
+fn run_capped(bytes: u64, seconds: u32, args: &[&str]) -> Option<Output> {
+    let ok = |c: &str| Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success());
+    if !ok("prlimit") || !ok("timeout") {
+        return None;
+    }
+    let mut cmd = Command::new("timeout");
+    cmd.args([format!("{seconds}"), "prlimit".into(), format!("--as={bytes}"), "--".into(), env!("CARGO_BIN_EXE_chaindyn").into()]).args(args);
+    Some(cmd.output().unwrap())
+}
+
+/// `chaindyn recover` streams the file: a sparse 4 GiB file with only the MCAP magic ends at
+/// once at byte 8 in 256 MiB of address space, and a compression bomb (20 chunks of 60 MiB
+/// decompressed in a few hundred KB) stops at its first chunk instead of aborting.
+#[cfg(target_os = "linux")]
+#[test]
+fn recover_streams_a_sparse_file_and_stops_a_bomb_in_little_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let sparse = dir.path().join("sparse.mcap.partial");
+    let f = std::fs::File::create(&sparse).unwrap();
+    (&f).write_all(mcapgen::MAGIC).unwrap();
+    f.set_len(4 << 30).unwrap();
+    drop(f);
+    let out = dir.path().join("sparse.mcap");
+    let start = Instant::now();
+    let Some(o) = run_capped(256 << 20, 20, &["recover", s(&sparse), "--out", s(&out)]) else { return };
+    assert!(o.status.success(), "{:?}: {}", o.status, stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.starts_with("recovered 0 messages"), "{said}");
+    assert!(start.elapsed() < Duration::from_secs(10), "{:?}", start.elapsed());
+
+    let msg = mcapgen::message(1, 0, 1_000_000, br#"{"x":1.0}"#);
+    let chunk = mcapgen::chunk(&mcapgen::repeated(&msg, 60 << 20));
+    let mut bomb = mcapgen::start("/bomb");
+    for _ in 0..20 {
+        bomb.extend_from_slice(&chunk);
+    }
+    let path = dir.path().join("bomb.mcap.partial");
+    std::fs::write(&path, &bomb).unwrap();
+    let out = dir.path().join("bomb.mcap");
+    let Some(o) = run_capped(256 << 20, 20, &["recover", s(&path), "--out", s(&out)]) else { return };
+    assert!(o.status.success(), "{:?}: {}", o.status, stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("recovered 0 messages"), "{}", String::from_utf8_lossy(&o.stdout));
+}

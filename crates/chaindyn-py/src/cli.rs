@@ -13,6 +13,29 @@ pub fn cli_main(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {
     crate::errors::detached(py, move || chaindyn_cli::main(argv))
 }
 
+/// The command line ``argv`` (including the program name) read by the command's one parser:
+/// ``None`` unless it is ``chaindyn sweep … --ray``; for that, a dict of its options (``sweep``,
+/// ``out``, ``address``, ``chunk``, ``quiet``, ``verbose``); for a usage error, ``--help`` or
+/// ``--version``, ``(exit code, text to print)``.
+#[pyfunction]
+#[pyo3(name = "_ray_sweep_args")]
+pub fn ray_sweep_args<'py>(py: Python<'py>, argv: Vec<String>) -> PyResult<Option<Bound<'py, PyAny>>> {
+    match chaindyn_cli::ray_sweep_args(argv) {
+        Ok(None) => Ok(None),
+        Ok(Some(a)) => {
+            let d = PyDict::new(py);
+            d.set_item("sweep", a.sweep)?;
+            d.set_item("out", a.out)?;
+            d.set_item("address", a.address)?;
+            d.set_item("chunk", a.chunk)?;
+            d.set_item("quiet", a.quiet)?;
+            d.set_item("verbose", a.verbose)?;
+            Ok(Some(d.into_any()))
+        }
+        Err((code, text)) => Ok(Some((code, text).into_pyobject(py)?.into_any())),
+    }
+}
+
 /// `(topics, schemas, metadata, recovered)`: per topic a dict of field → float64 array of shape
 /// `(K,)` or `(K, width)`, `log_time` (s) included; per topic its schema name; per metadata
 /// record its string map; for an unfinished log read up to its last complete chunk, why it

@@ -2,6 +2,24 @@
 
 use crate::spatial::PoseError;
 
+/// A number as the error messages print it: as `{}` does (the shortest text that reads back as
+/// the same number) for magnitudes in [1e-5, 1e16) and for zero, infinities and NaN; in
+/// exponent form (`1e-300`, `2.5e20`) outside, where `{}` would write hundreds of digits. The
+/// CLI's scenario messages print their numbers through it too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 /// Why an arm model could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
@@ -65,7 +83,7 @@ pub enum ModelError {
         kind: String,
     },
     /// A locked joint's value is NaN or infinite.
-    #[error("locked value {value} of joint '{name}' is not finite")]
+    #[error("locked value {} of joint '{name}' is not finite", Num(*.value))]
     NonFiniteLockedValue {
         /// The joint's name.
         name: String,
@@ -74,7 +92,7 @@ pub enum ModelError {
     },
     /// The same joint is locked twice (the options keep every `lock`, so which value was
     /// meant is unclear).
-    #[error("joint '{name}' is locked twice, at {first} and at {second}")]
+    #[error("joint '{name}' is locked twice, at {} and at {}", Num(*.first), Num(*.second))]
     LockedTwice {
         /// The joint's name.
         name: String,
@@ -202,7 +220,7 @@ pub enum ModelError {
         upper: f64,
     },
     /// A link's mass is negative.
-    #[error("link '{link}' has negative mass {mass}")]
+    #[error("link '{link}' has negative mass {}", Num(*.mass))]
     NegativeMass {
         /// The link's name.
         link: String,
@@ -301,7 +319,7 @@ pub enum NumberRule {
 /// A figure of a grasp contact model that cannot be used
 /// ([`crate::closed_chain::grasp_contact::GraspContact`]).
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
-#[error("grasp contact: {what} {value} {rule}")]
+#[error("grasp contact: {what} {} {rule}", Num(*.value))]
 pub struct GraspContactError {
     /// The figure (e.g. "friction", "patch size a").
     pub what: &'static str,
@@ -491,7 +509,7 @@ fn limit_text(kind: LimitKind, value: f64, limit: f64) -> String {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ClosedChainError {
     /// The object's mass is not positive and finite.
-    #[error("object mass must be positive and finite, got {mass}")]
+    #[error("object mass must be positive and finite, got {}", Num(*.mass))]
     ObjectMass {
         /// The mass given (kg).
         mass: f64,
@@ -534,7 +552,7 @@ pub enum ClosedChainError {
         source: GraspContactError,
     },
     /// The load distribution `c1` is outside [0, 1].
-    #[error("load distribution c1 must lie in [0, 1], got {c1}")]
+    #[error("load distribution c1 must lie in [0, 1], got {}", Num(*.c1))]
     LoadDistribution {
         /// The value given.
         c1: f64,
@@ -727,7 +745,7 @@ pub enum ContactError {
         got: usize,
     },
     /// A free body's mass is not positive and finite.
-    #[error("free body: mass must be positive and finite, got {mass}")]
+    #[error("free body: mass must be positive and finite, got {}", Num(*.mass))]
     BodyMass {
         /// The mass given (kg).
         mass: f64,
@@ -776,7 +794,7 @@ pub enum ContactError {
         index: usize,
     },
     /// A face's half-extents are not positive and finite.
-    #[error("face half-extents must be positive and finite, got ({x}, {y})")]
+    #[error("face half-extents must be positive and finite, got ({}, {})", Num(*.x), Num(*.y))]
     BadFaceExtent {
         /// Half-extent given along x (m).
         x: f64,
@@ -792,7 +810,7 @@ pub enum ContactError {
         expected: &'static str,
     },
     /// A quaternion is not finite or too close to zero to be a rotation.
-    #[error("{what}: the quaternion (w, x, y, z) = ({w}, {x}, {y}, {z}) is not a rotation (it must be finite with a norm of at least 1e-6; it is normalised on use)")]
+    #[error("{what}: the quaternion (w, x, y, z) = ({}, {}, {}, {}) is not a rotation (it must be finite with a norm of at least 1e-6; it is normalised on use)", Num(*.w), Num(*.x), Num(*.y), Num(*.z))]
     BadQuaternion {
         /// The argument.
         what: &'static str,
@@ -806,7 +824,7 @@ pub enum ContactError {
         z: f64,
     },
     /// A value that must be positive and finite is not.
-    #[error("{what}: expected a finite value > 0, got {value}")]
+    #[error("{what}: expected a finite value > 0, got {}", Num(*.value))]
     NotPositive {
         /// The argument.
         what: &'static str,
@@ -814,7 +832,7 @@ pub enum ContactError {
         value: f64,
     },
     /// An entry that must be finite and non-negative is not.
-    #[error("{what}[{index}]: expected a finite value ≥ 0, got {value}")]
+    #[error("{what}[{index}]: expected a finite value ≥ 0, got {}", Num(*.value))]
     Negative {
         /// The argument.
         what: &'static str,
@@ -824,7 +842,7 @@ pub enum ContactError {
         value: f64,
     },
     /// An entry that must be finite is NaN or infinite.
-    #[error("{what}: expected finite values, got {value} at index {index}")]
+    #[error("{what}: expected finite values, got {} at index {index}", Num(*.value))]
     NotFinite {
         /// The argument.
         what: &'static str,
@@ -894,7 +912,7 @@ pub enum Divergence {
         value: f64,
     },
     /// After the integration step, entry `index` of `quantity` (`"q"` or `"qd"`) is not finite.
-    #[error("the state is not finite ({quantity}[{index}] = {value})")]
+    #[error("the state is not finite ({quantity}[{index}] = {})", Num(*.value))]
     StateNotFinite {
         /// `"q"` or `"qd"`.
         quantity: &'static str,
@@ -929,7 +947,7 @@ pub enum SimOptionsError {
         qd: usize,
     },
     /// `dt` must be finite and positive.
-    #[error("dt must be positive, got {dt}")]
+    #[error("dt must be positive, got {}", Num(*.dt))]
     Dt {
         /// The step given (s).
         dt: f64,
@@ -949,7 +967,7 @@ pub enum SimOptionsError {
         got: usize,
     },
     /// `damping[joint]` is negative or not finite.
-    #[error("damping must be finite and non-negative, got {value} for joint {joint}")]
+    #[error("damping must be finite and non-negative, got {} for joint {joint}", Num(*.value))]
     Damping {
         /// The joint (0-based over both arms).
         joint: usize,
@@ -970,13 +988,13 @@ pub const MAX_RUN_STEPS: u64 = 1_000_000_000_000;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RunLengthError {
     /// The duration is negative or not finite.
-    #[error("duration: expected a finite value ≥ 0, got {duration}")]
+    #[error("duration: expected a finite value ≥ 0, got {}", Num(*.duration))]
     Duration {
         /// The duration given (s).
         duration: f64,
     },
     /// The run would take more than the maximum number of steps.
-    #[error("duration {duration} s at dt = {dt} s is {steps:.3e} steps, more than the maximum of {max} steps per run")]
+    #[error("duration {} s at dt = {} s is {steps:.3e} steps, more than the maximum of {max} steps per run", Num(*.duration), Num(*.dt))]
     TooManySteps {
         /// The duration (s).
         duration: f64,
@@ -1096,7 +1114,7 @@ pub enum IkError {
         got: usize,
     },
     /// A seed value is NaN or infinite.
-    #[error("inverse kinematics of arm '{arm}': seed value {value} of joint '{joint}' is not finite")]
+    #[error("inverse kinematics of arm '{arm}': seed value {} of joint '{joint}' is not finite", Num(*.value))]
     SeedNotFinite {
         /// The arm's name.
         arm: String,
@@ -1106,7 +1124,7 @@ pub enum IkError {
         value: f64,
     },
     /// An option outside its range ([`crate::kinematics::IkOptions`]).
-    #[error("inverse kinematics option {what}: expected {rule}, got {value}")]
+    #[error("inverse kinematics option {what}: expected {rule}, got {}", Num(*.value))]
     BadOption {
         /// The option's name.
         what: &'static str,
