@@ -214,6 +214,81 @@ fn le_u32(b: &[u8], at: usize) -> u32 {
     b.get(at..at + 4).and_then(|s| s.try_into().ok()).map_or(0, u32::from_le_bytes)
 }
 
+/// A field of a record, for [`check_shape`].
+#[derive(Clone, Copy)]
+enum Field {
+    Fixed(usize),
+    /// A u32 length and that many bytes (a string, a schema's data).
+    Str,
+    /// A u64 length and that many bytes (an attachment's data).
+    Bytes64,
+    /// A u32 length in bytes and pairs of strings within it.
+    StrMap,
+    /// A u32 length in bytes and entries of this size within it.
+    Entries(usize),
+    /// The rest of the record.
+    Rest,
+}
+
+/// Whether every length inside the body of a record with `opcode` fits in the body: mcap's
+/// parser reserves a string's claimed length before reading it, so a damaged length inside a
+/// record would otherwise allocate up to 4 GiB.
+fn check_shape(opcode: u8, body: &[u8]) -> Result<(), String> {
+    use mcap::records::op;
+    use Field::*;
+    let shape: &[Field] = match opcode {
+        op::HEADER => &[Str, Str],
+        op::FOOTER => &[Fixed(20)],
+        op::SCHEMA => &[Fixed(2), Str, Str, Str],
+        op::CHANNEL => &[Fixed(4), Str, Str, StrMap],
+        op::MESSAGE => &[Fixed(22), Rest],
+        op::MESSAGE_INDEX => &[Fixed(2), Entries(16)],
+        op::CHUNK_INDEX => &[Fixed(32), Entries(10), Fixed(8), Str, Fixed(16)],
+        op::ATTACHMENT => &[Fixed(16), Str, Str, Bytes64, Fixed(4)],
+        op::ATTACHMENT_INDEX => &[Fixed(40), Str, Str],
+        op::STATISTICS => &[Fixed(42), Entries(10)],
+        op::METADATA => &[Str, StrMap],
+        op::METADATA_INDEX => &[Fixed(16), Str],
+        op::SUMMARY_OFFSET => &[Fixed(17)],
+        op::DATA_END => &[Fixed(4)],
+        _ => &[Rest],
+    };
+    // The end of a length-prefixed field at `at` (prefix of `n` bytes) within `end`.
+    let sized = |at: usize, n: usize, end: usize| -> Result<usize, String> {
+        let len = if n == 4 { le_u32(body, at) as u64 } else { le_u64(body, at) };
+        let start = at.checked_add(n).filter(|s| *s <= end).ok_or_else(|| format!("a length field at byte {at} of the record is cut off"))?;
+        match usize::try_from(len).ok().and_then(|l| start.checked_add(l)).filter(|e| *e <= end) {
+            Some(e) => Ok(e),
+            None => Err(format!("a field at byte {at} of the record claims {len} bytes, and the record has {} after it", end - start)),
+        }
+    };
+    let mut at: usize = 0;
+    for field in shape {
+        at = match *field {
+            Fixed(n) => at.checked_add(n).filter(|e| *e <= body.len()).ok_or_else(|| format!("the record's {} bytes are too few for its fields", body.len()))?,
+            Str => sized(at, 4, body.len())?,
+            Bytes64 => sized(at, 8, body.len())?,
+            StrMap => {
+                let end = sized(at, 4, body.len())?;
+                let mut i = at + 4;
+                while i < end {
+                    i = sized(i, 4, end)?;
+                }
+                end
+            }
+            Entries(size) => {
+                let end = sized(at, 4, body.len())?;
+                if (end - at - 4) % size != 0 {
+                    return Err(format!("a list at byte {at} of the record is not whole entries of {size} bytes"));
+                }
+                end
+            }
+            Rest => body.len(),
+        };
+    }
+    Ok(())
+}
+
 /// The records of an MCAP file front to back, chunks unpacked (mcap's sans-io `LinearReader`
 /// fed from the file in pieces), with guards for a damaged file checked on each record's
 /// header before the reader sees it: a known opcode, a length within the file and within
@@ -343,8 +418,14 @@ impl Records {
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     let place = if self.opcode == mcap::records::op::CHUNK { Place::Chunk { chunk: self.start } } else { Place::File { start: self.start, end: self.end } };
-                    let at = self.start;
-                    return Some(mcap::parse_record(opcode, data).map(|r| (r.into_owned(), place)).map_err(|e| Stop::Damaged(format!("the {} record at byte {at}: {e}", op_name(self.opcode)))));
+                    let what = match place {
+                        Place::File { start, .. } => format!("the {} record at byte {start}", op_name(opcode)),
+                        Place::Chunk { chunk } => format!("the {} record in the chunk at byte {chunk}", op_name(opcode)),
+                    };
+                    if let Err(e) = check_shape(opcode, data) {
+                        return Some(Err(Stop::Damaged(format!("{what}: {e}"))));
+                    }
+                    return Some(mcap::parse_record(opcode, data).map(|r| (r.into_owned(), place)).map_err(|e| Stop::Damaged(format!("{what}: {e}"))));
                 }
                 Err(e) => return Some(Err(Stop::Damaged(format!("the {} record at byte {}: {e}", op_name(self.opcode), self.start)))),
             }

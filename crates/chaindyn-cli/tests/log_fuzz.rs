@@ -25,7 +25,7 @@ static GLOBAL: alloc::Tracking = alloc::Tracking;
 use chaindyn_cli::read::{decompressed_budget, read_log, recover, Log, MAX_CHUNK_BYTES};
 use chaindyn_cli::scenario::DEFAULT_SCENARIO;
 use mcapgen::{op, At};
-use proptest::prelude::RngCore;
+use proptest::prelude::Rng as RngCore;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -291,18 +291,33 @@ fn damaged_compressed_logs_are_read_up_to_the_damage_within_bounds() {
     assert!(flagged > n as usize / 2, "{tally:?}");
 }
 
-/// A log of `chunks` chunks, each of the same messages repeated to `bytes` bytes decompressed
-/// (a few KB compressed), without a summary: a compression bomb that passes every CRC.
-fn bomb(chunks: usize, bytes: usize) -> (Vec<u8>, usize) {
-    let msg = mcapgen::message(1, 0, 1_000_000, br#"{"x":1.0}"#);
+/// A log of `chunks` chunks, each of one message repeated to `bytes` bytes decompressed (a few
+/// KB compressed), each followed by its message index if `pad` > 0, without a summary: a compression bomb
+/// that passes every check but the budget. The message is `pad` bytes long (a string that the
+/// reader skips, so that the rows stay small); the messages and bytes per chunk.
+fn bomb(chunks: usize, bytes: usize, pad: usize) -> (Vec<u8>, usize, usize) {
+    let data = format!(r#"{{"x":1.0,"s":"{}"}}"#, "a".repeat(pad));
+    let msg = mcapgen::message(1, 0, 1_000_000, data.as_bytes());
     let content = mcapgen::repeated(&msg, bytes);
     let per_chunk = content.len() / msg.len();
     let chunk = mcapgen::chunk(&content);
+    let mut index = 1u16.to_le_bytes().to_vec();
+    index.extend_from_slice(&((per_chunk * 16) as u32).to_le_bytes());
+    for k in 0..per_chunk {
+        index.extend_from_slice(&1_000_000u64.to_le_bytes());
+        index.extend_from_slice(&((k * msg.len()) as u64).to_le_bytes());
+    }
+    let index = mcapgen::record(op::MESSAGE_INDEX, &index);
     let mut f = mcapgen::start("/bomb");
     for _ in 0..chunks {
         f.extend_from_slice(&chunk);
+        // Without its message index a chunk is read, and the file ends at the next one; an
+        // index of tiny messages is as large as them, so only the padded ones have one.
+        if pad > 0 {
+            f.extend_from_slice(&index);
+        }
     }
-    (f, per_chunk)
+    (f, per_chunk, content.len())
 }
 
 /// Chunks of 60 MiB decompressed (past the 32 MiB a chunk may hold) are refused from their
@@ -314,11 +329,13 @@ fn compression_bombs_stop_at_the_chunk_cap_and_the_budget() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bomb.mcap");
     let fixed = dir.path().join("fixed.mcap");
-    for (chunks, mib) in [(20, 60), (10, 60), (10, 24), (10, 8)] {
+    for (chunks, mib, pad) in [(20, 60, 0), (10, 60, 0), (10, 24, 0), (10, 4, 4000)] {
         let bytes_per_chunk = mib << 20;
-        let (bytes, per_chunk) = bomb(chunks, bytes_per_chunk);
+        let (bytes, per_chunk, content) = bomb(chunks, bytes_per_chunk, pad);
         std::fs::write(&path, &bytes).unwrap();
-        let (needle, readable) = if bytes_per_chunk as u64 > MAX_CHUNK_BYTES { ("more than the 33554432", 0) } else { ("budget", (decompressed_budget(bytes.len() as u64) / (per_chunk * 40) as u64) as usize) };
+        // The chunk of schemas and channels takes a little of the budget too.
+        let content = content as u64;
+        let (needle, readable) = if bytes_per_chunk as u64 > MAX_CHUNK_BYTES { ("more than the 33554432", 0) } else { ("budget", ((decompressed_budget(bytes.len() as u64) - 200) / content) as usize) };
         assert!(readable < chunks, "{chunks} × {mib} MiB in {} bytes all fit the budget", bytes.len());
         let (out, peak) = read_under_limits(&path, &fixed).unwrap_or_else(|e| panic!("{chunks} × {mib} MiB: {e}"));
         let log = out.log.unwrap();
