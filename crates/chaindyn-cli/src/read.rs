@@ -85,14 +85,15 @@ pub struct Scan {
 /// The most bytes one chunk may hold once decompressed (and the most one record may claim).
 /// chaindyn's writers close a chunk every 0.25 s of simulated time and, within that, once it
 /// holds more than 1 MiB (the MCAP writer's default chunk size), so a real chunk is at most
-/// 1 MiB plus one message: the largest measured is about 1.03 MiB (a 0.25 s chunk at 10 kHz
-/// logging closed by size). The largest other record is the metadata, with the scenario text
+/// 1 MiB plus one message: the largest measured is 1,056,528 bytes (the default lift logged at
+/// 1 kHz, chunks closed by size). The largest other record is the metadata, with the scenario text
 /// (at most [`crate::MAX_SCENARIO_BYTES`], 16 MiB).
 pub const MAX_CHUNK_BYTES: u64 = 32 << 20;
 
 /// Decompressed bytes a log may hold per byte of file, past [`MIN_BUDGET_BYTES`]: the reading
-/// budget of a file. chaindyn's logs decompress by 4 to 14 (a moving run at 100 Hz to a
-/// still one at 10 kHz); a compression bomb (chunks of repeated bytes) by thousands.
+/// budget of a file. chaindyn's logs decompress by 5.6 to 6.3 in all (the default lift logged
+/// at 100 Hz to 10 kHz; 7 at most for their chunks alone); a compression bomb (chunks of
+/// repeated bytes) by thousands.
 pub const BUDGET_PER_FILE_BYTE: u64 = 64;
 
 /// The decompressed bytes any log may hold whatever its size (a short log's first chunks).

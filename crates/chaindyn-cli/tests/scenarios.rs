@@ -392,3 +392,23 @@ fn arm_and_robot_tables_share_one_definition() {
     has(&contact_err(&edit(&plate, "model = \"panda\"\ntip", "model = \"nope\"\ntip")), &["robot.model", "unknown shipped model \"nope\""]);
     has(&dual_err(&edit(DEFAULT_SCENARIO, "model = \"panda\" ", "model = \"nope\" ")), &["arm[0].model", "unknown shipped model \"nope\""]);
 }
+
+/// Very small and very large numbers in errors are printed in exponent form (`dt = 1e-300`
+/// once printed three hundred zeros), ordinary ones as before.
+#[test]
+fn tiny_and_huge_numbers_in_errors_are_printed_compactly() {
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "dt = 0.001", "dt = 1e-300"));
+    has(&e, &["in steps of 1e-300 s", "4.000e300 steps"]);
+    assert!(e.len() < 300 && !e.contains("0000000000"), "{e}");
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "duration = 4.0", "duration = 1e-300"));
+    has(&e, &["1e-300"]);
+    assert!(!e.contains("0000000000"), "{e}");
+    let e = dual_err(&edit(DEFAULT_SCENARIO, "log_rate = 100.0", "log_rate = -1e-200"));
+    has(&e, &["got -1e-200"]);
+    assert_eq!(chaindyn::error::Num(1e16).to_string(), "1e16");
+    assert_eq!(chaindyn::error::Num(-2.5e-7).to_string(), "-2.5e-7");
+    for ordinary in [0.0, 0.001, 1e-5, 4.0, 123456.789, 9.999e15, f64::INFINITY] {
+        assert_eq!(chaindyn::error::Num(ordinary).to_string(), ordinary.to_string());
+    }
+    assert_eq!(chaindyn::error::RunLengthError::Duration { duration: -1e-300 }.to_string(), "duration: expected a finite value ≥ 0, got -1e-300");
+}
