@@ -119,13 +119,23 @@ def _connect(ray: Any, address: str, options: Dict[str, Any], timeout: float) ->
         except BaseException as e:  # handed to the waiting thread
             outcome["error"] = e
 
+    # Ray's own notes while connecting (off the main thread it warns that it sets no SIGTERM
+    # handler) would break the one error line: only its errors are shown meanwhile.
+    import logging
+
+    ray_logger = logging.getLogger("ray")
+    level = ray_logger.level
+    ray_logger.setLevel(logging.ERROR)
     thread = threading.Thread(target=init, name="chaindyn-ray-connect", daemon=True)
     thread.start()
-    while thread.is_alive():
-        left = deadline - time.monotonic()
-        if left <= 0:
-            raise RayConnectError(f"cannot reach a Ray cluster at {address} (no answer within {timeout:g} s)")
-        thread.join(min(left, 0.1))
+    try:
+        while thread.is_alive():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RayConnectError(f"cannot reach a Ray cluster at {address} (no answer within {timeout:g} s)")
+            thread.join(min(left, 0.1))
+    finally:
+        ray_logger.setLevel(level)
     if "error" in outcome:
         e = outcome["error"]
         first = (str(e).strip().splitlines() or [type(e).__name__])[0]
@@ -198,7 +208,9 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
         if address is None:
             ray.init(**options)
         else:
-            _connect(ray, address, options, connect_timeout())
+            import logging
+
+            _connect(ray, address, dict(options, logging_level=logging.ERROR), connect_timeout())
         started = True
     try:
         t0 = time.monotonic()

@@ -184,10 +184,50 @@ def test_a_closed_port_is_one_error_line_at_once(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_a_port_that_never_answers_times_out_and_ctrl_c_is_honoured(tmp_path):
-    """A listening socket that accepts and says nothing: ``ray.init`` would retry for minutes;
-    the connection is given up after CHAINDYN_RAY_CONNECT_TIMEOUT, and SIGINT while it waits
-    ends the command at once."""
+CONNECT_HANGS = """
+import socket, sys, threading
+from chaindyn import _sweep_ray
+
+class Hanging:
+    # ``ray.init`` retrying an address that never answers.
+    def init(self, **kwargs):
+        threading.Event().wait()
+
+server = socket.socket()
+server.bind(("127.0.0.1", 0))
+server.listen(16)
+address = "127.0.0.1:%d" % server.getsockname()[1]
+print("waiting", flush=True)
+try:
+    _sweep_ray._connect(Hanging(), address, {}, float(sys.argv[1]))
+except _sweep_ray.RayConnectError as e:
+    print(e.args[0].replace(address, "ADDRESS"), flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+def test_a_cluster_that_never_answers_is_given_up_and_ctrl_c_is_honoured():
+    """``ray.init`` that never returns (it retries an unreachable address for minutes): the
+    connection is given up after the timeout, and SIGINT while it waits ends it at once."""
+    import subprocess
+
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", CONNECT_HANGS, "2"], capture_output=True, text=True, timeout=60)
+    assert r.stdout.splitlines() == ["waiting", "cannot reach a Ray cluster at ADDRESS (no answer within 2 s)"], r.stdout + r.stderr
+    assert time.monotonic() - t0 < 30
+    p = subprocess.Popen([sys.executable, "-c", CONNECT_HANGS, "600"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline() == "waiting\n"
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert out.strip() == "interrupted", out + err
+    assert time.monotonic() - t0 < 10
+
+
+def test_a_port_that_is_not_a_ray_cluster_is_one_error_line(tmp_path):
+    """A listening socket that is no Ray cluster: one line, within the connect timeout."""
     import socket
     import subprocess
 
@@ -195,23 +235,14 @@ def test_a_port_that_never_answers_times_out_and_ctrl_c_is_honoured(tmp_path):
     server.bind(("127.0.0.1", 0))
     server.listen(16)
     address = f"127.0.0.1:{server.getsockname()[1]}"
-    cmd = [chaindyn_cmd(), "sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"), "--ray", address]
     try:
-        env = dict(os.environ, CHAINDYN_RAY_CONNECT_TIMEOUT="3")
+        env = dict(os.environ, CHAINDYN_RAY_CONNECT_TIMEOUT="5")
         t0 = time.monotonic()
+        cmd = [chaindyn_cmd(), "sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"), "--ray", address]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
         assert r.returncode == 1, r.stderr
-        assert r.stderr.strip().splitlines()[-1] == f"error: cannot reach a Ray cluster at {address} (no answer within 3 s)", r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith(f"error: cannot reach a Ray cluster at {address} ("), r.stderr
         assert time.monotonic() - t0 < 60
-        env["CHAINDYN_RAY_CONNECT_TIMEOUT"] = "600"
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        time.sleep(4)
-        t0 = time.monotonic()
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=60)
-        assert p.returncode == 130, err
-        assert err.strip().splitlines()[-1].startswith("interrupted:"), err
-        assert time.monotonic() - t0 < 20
     finally:
         server.close()
 
