@@ -67,6 +67,7 @@ def _sweep_on_ray(a: "dict[str, Any]") -> int:
         if a["verbose"]:
             traceback.print_exc()
         print(f"error: {e}", file=sys.stderr)
+        _silence_abandoned_connect()
         return 1
     except RaySweepFailed as e:
         if a["verbose"]:
@@ -75,11 +76,26 @@ def _sweep_on_ray(a: "dict[str, Any]") -> int:
         return 1
     except KeyboardInterrupt:
         print(f"interrupted: the finished rows are kept in '{a['out']}'; run `{resume}` to finish", file=sys.stderr)
+        _silence_abandoned_connect()
         return 130
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
     return 0
+
+
+def _silence_abandoned_connect() -> None:
+    """After an abandoned ``ray.init`` (its thread still retrying in the background until the
+    process exits), send what Ray's core still writes to stderr to /dev/null, so that the
+    command's last line stays its one error line."""
+    import os
+    import threading
+
+    if any(t.name == "chaindyn-ray-connect" and t.is_alive() for t in threading.enumerate()):
+        sys.stderr.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
 
 
 def threading_is_main() -> bool:

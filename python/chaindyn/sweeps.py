@@ -42,8 +42,11 @@ def sweep(
     this process, its cluster is used. The variants go out in chunks (``chunk`` variants per
     task; ``None``: about four tasks per CPU of the cluster, at most 256 variants each), each
     chunk's rows are appended to ``out`` as they arrive, and a task whose worker dies is run
-    again. ``threads`` is the local backend's only; the Ray backend validates on this
-    machine's cores.
+    again; one whose retries are spent raises ``chaindyn._sweep_ray.RaySweepFailed`` with the
+    finished rows kept. A cluster that does not answer at ``address`` within 30 s
+    (``CHAINDYN_RAY_CONNECT_TIMEOUT``) raises ``chaindyn._sweep_ray.RayConnectError`` (a
+    closed port at once). ``threads`` is the local backend's only; the Ray backend validates
+    on this machine's cores.
 
     Every variant is built before any runs: a bad one raises ``ValueError`` naming the variant,
     its axis values and the key, and nothing is written. A run that fails, diverges or stops

@@ -227,7 +227,8 @@ def test_a_cluster_that_never_answers_is_given_up_and_ctrl_c_is_honoured():
 
 
 def test_a_port_that_is_not_a_ray_cluster_is_one_error_line(tmp_path):
-    """A listening socket that is no Ray cluster: one line, within the connect timeout."""
+    """A listening socket that is no Ray cluster: one line, within the connect timeout (1 s:
+    given up while Ray still retries, whose later notes stay off the error line)."""
     import socket
     import subprocess
 
@@ -236,7 +237,7 @@ def test_a_port_that_is_not_a_ray_cluster_is_one_error_line(tmp_path):
     server.listen(16)
     address = f"127.0.0.1:{server.getsockname()[1]}"
     try:
-        env = dict(os.environ, CHAINDYN_RAY_CONNECT_TIMEOUT="5")
+        env = dict(os.environ, CHAINDYN_RAY_CONNECT_TIMEOUT="1")
         t0 = time.monotonic()
         cmd = [chaindyn_cmd(), "sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"), "--ray", address]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
