@@ -18,7 +18,7 @@ into ``results.parquet`` at the end.
 - Ctrl-C (or a lost driver) leaves the finished parts on disk; the same call finishes the
   sweep, on either backend.
 - Joining a cluster at an address is bounded: a ``host:port`` address is first probed with a
-  TCP connection (a closed port fails at once), then ``ray.init`` runs on a helper thread that
+  TCP connection (a closed port fails at once), then ``ray.init`` runs on a separate thread that
   the driver waits for at most ``connect_timeout`` seconds (``CONNECT_TIMEOUT``, 30 s, or the
   ``CHAINDYN_RAY_CONNECT_TIMEOUT`` environment variable), answering Ctrl-C while it waits.
   Either failure is a :class:`RayConnectError`; a task that fails for good (its retries spent)
