@@ -1193,13 +1193,14 @@ class _SweepPlan:
         ``"bool"``."""
         ...
     def validate(self, threads: int) -> None:
-        """Build every variant on ``threads`` threads (GIL released); ``ValueError`` naming the
-        first bad one."""
+        """Build every variant on ``threads`` threads (GIL released; at most ``MAX_THREADS``);
+        ``ValueError`` naming the first bad one, or for too many threads."""
         ...
     def run_chunk(self, indices: List[int], logs: Optional[str] = None) -> List[Tuple[Any, ...]]:
         """Run the variants ``indices`` one after the other (GIL released) and return their rows
         (tuples in the order of ``columns()``); with ``logs``, a folder, their logs are written
-        there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says."""
+        there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says; ``OSError`` if a log
+        cannot be written (it is removed, never left unfinished)."""
         ...
 
 @final
@@ -1209,7 +1210,11 @@ class _SweepDir:
     @staticmethod
     def open(out: str, plan: _SweepPlan) -> "_SweepDir":
         """Check ``out`` for ``plan`` (absent, empty, or holding this very sweep) and create or
-        reopen it; ``ValueError`` otherwise."""
+        reopen it, locked for this sweep until ``close()`` (or until the object is freed, or
+        the process ends); ``ValueError`` otherwise, and for a folder another sweep holds."""
+        ...
+    def close(self) -> None:
+        """Release the folder's lock; the object is not used after."""
         ...
     def done(self) -> List[int]:
         """The variants whose rows are on disk (parts and ``results.parquet``), sorted."""
@@ -1226,8 +1231,9 @@ class _SweepDir:
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:
     """A sweep's table (``results.parquet``, or a part) read back: the column names in order and
     a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
-    for a string column). Needs no Parquet library of Python's. ``ValueError`` for a file that
-    is not such a table."""
+    for a string column). Needs no Parquet library of Python's; reads the zstd, snappy, gzip and
+    lz4 pages that chaindyn, pandas and pyarrow write (a null float is NaN). ``ValueError`` for
+    a file that is not such a table (damaged, truncated, or claiming more than it holds)."""
     ...
 
 # --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------

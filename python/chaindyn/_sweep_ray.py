@@ -109,9 +109,11 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
         else:
             ray.init(address=address, **options)
         started = True
+    folder: Optional[_SweepDir] = None
     try:
         t0 = time.monotonic()
         plan.validate(os.cpu_count() or 1)
+        # The folder is locked (one sweep at a time, on either backend) until folder.close().
         folder = _SweepDir.open(str(out), plan)
         done = set(folder.done())
         todo = [i for i in range(len(plan)) if i not in done]
@@ -149,5 +151,7 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
         counts["wall_time"] = time.monotonic() - t0
         return counts
     finally:
+        if folder is not None:
+            folder.close()
         if started:
             ray.shutdown()

@@ -230,7 +230,7 @@ where
             eprintln!("error: --ray: the Ray backend runs from the Python package's `chaindyn` command (pip install 'chaindyn[ray]'), or chaindyn.sweep(..., backend=\"ray\"); this binary runs sweeps on the local cores");
             2
         }
-        Command::Sweep { sweep: file, out, threads, quiet, .. } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet }) {
+        Command::Sweep { sweep: file, out, threads, quiet, .. } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet, ..Default::default() }) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -67,7 +67,7 @@ pub fn sweep<'py>(py: Python<'py>, path: Option<std::path::PathBuf>, spec_json: 
             (None, Some(j)) => SweepPlan::from_json(&j, &base_dir)?,
             _ => return Err("give a sweep file or a sweep spec".to_string()),
         };
-        run_local(&plan, &out, &LocalOptions { threads, quiet })
+        run_local(&plan, &out, &LocalOptions { threads, quiet, ..Default::default() })
     })?
     .map_err(PyValueError::new_err)?;
     let d = PyDict::new(py);

@@ -106,8 +106,8 @@ impl PySweepPlan {
         self.plan.columns().into_iter().map(|(n, k)| (n, kind(k))).collect()
     }
 
-    /// Build every variant on ``threads`` threads (GIL released); ``ValueError`` naming the
-    /// first bad one.
+    /// Build every variant on ``threads`` threads (GIL released; at most ``MAX_THREADS``);
+    /// ``ValueError`` naming the first bad one, or for too many threads.
     fn validate(&self, py: Python<'_>, threads: usize) -> PyResult<()> {
         let plan = self.plan.clone();
         crate::errors::detached(py, move || plan.validate(threads.max(1)))?.map_err(PyValueError::new_err)
@@ -115,14 +115,15 @@ impl PySweepPlan {
 
     /// Run the variants ``indices`` one after the other (GIL released) and return their rows
     /// (tuples in the order of ``columns()``); with ``logs``, a folder, their logs are written
-    /// there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says.
+    /// there as ``<variant>.mcap`` as the sweep's ``keep_logs`` says; ``OSError`` if a log
+    /// cannot be written (it is removed, never left unfinished).
     #[pyo3(signature = (indices, logs=None))]
     fn run_chunk<'py>(&self, py: Python<'py>, indices: Vec<usize>, logs: Option<PathBuf>) -> PyResult<Vec<Bound<'py, PyTuple>>> {
         if let Some(&i) = indices.iter().find(|&&i| i >= self.plan.len()) {
             return Err(PyValueError::new_err(format!("variant {i}: the sweep has {} variants", self.plan.len())));
         }
         let plan = self.plan.clone();
-        let rows = crate::errors::detached(py, move || run_chunk(&plan, &indices, logs.as_deref()))?;
+        let rows = crate::errors::detached(py, move || run_chunk(&plan, &indices, logs.as_deref()))?.map_err(pyo3::exceptions::PyOSError::new_err)?;
         rows.iter().map(|r| row_to_py(py, r)).collect()
     }
 }
@@ -144,12 +145,20 @@ impl PySweepDir {
 #[pymethods]
 impl PySweepDir {
     /// Check ``out`` for ``plan`` (absent, empty, or holding this very sweep) and create or
-    /// reopen it; ``ValueError`` otherwise.
+    /// reopen it, locked for this sweep until ``close()`` (or until the object is freed, or
+    /// the process ends); ``ValueError`` otherwise, and for a folder another sweep holds.
     #[staticmethod]
     fn open(out: PathBuf, plan: &PySweepPlan) -> PyResult<Self> {
-        SweepDir::check(&out, &plan.plan).map_err(PyValueError::new_err)?;
         let dir = SweepDir::open(&out, &plan.plan).map_err(PyValueError::new_err)?;
         Ok(Self { plan: plan.plan.clone(), dir: Mutex::new(dir) })
+    }
+
+    /// Release the folder's lock; the object is not used after.
+    fn close(&self) -> PyResult<()> {
+        self.with(|d| {
+            d.close();
+            Ok(())
+        })
     }
 
     /// The variants whose rows are on disk (parts and ``results.parquet``), sorted.
@@ -182,8 +191,9 @@ impl PySweepDir {
 
 /// A sweep's table (``results.parquet``, or a part) read back: the column names in order and
 /// a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
-/// for a string column). Needs no Parquet library of Python's. ``ValueError`` for a file that
-/// is not such a table.
+/// for a string column). Needs no Parquet library of Python's; reads the zstd, snappy, gzip and
+/// lz4 pages that chaindyn, pandas and pyarrow write (a null float is NaN). ``ValueError`` for
+/// a file that is not such a table (damaged, truncated, or claiming more than it holds).
 #[pyfunction]
 #[pyo3(name = "_read_results")]
 pub fn read_results<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {

@@ -9,6 +9,21 @@ use std::fmt;
 /// The most variants a sweep may have.
 pub const MAX_VARIANTS: usize = 10_000_000;
 
+/// The largest sweep file (bytes). A sweep file is a few hundred bytes; large sweeps come from
+/// `linspace` and distribution axes, not from long lists. Parsing TOML takes about 75 bytes of
+/// memory per byte of text, so this bound keeps a sweep file's parse below about 80 MB.
+pub const MAX_SWEEP_BYTES: usize = 1 << 20;
+
+/// The most values written out in a sweep file's `values` lists, all axes together.
+pub const MAX_VALUES: usize = 100_000;
+
+/// The most segments of a dotted key (`arm[1].base_pose.xyz[0]` has five); a scenario nests
+/// a few levels deep.
+pub const MAX_KEY_SEGMENTS: usize = 32;
+
+/// The longest dotted key (bytes).
+pub const MAX_KEY_BYTES: usize = 256;
+
 /// The document as written.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -98,6 +113,10 @@ impl KeyPath {
     /// Parse `a.b[1].c`: bare keys (letters, digits, `_`, `-`) separated by `.`, each followed
     /// by any number of `[index]`.
     pub fn parse(text: &str) -> Result<KeyPath, String> {
+        if text.len() > MAX_KEY_BYTES {
+            let head: String = text.chars().take(40).collect();
+            return Err(format!("\"{}…\": a key of {} bytes, expected at most {MAX_KEY_BYTES}", head.escape_debug(), text.len()));
+        }
         let bad = |why: &str| format!("\"{}\": {why} (expected a dotted path such as `object.mass` or `arm[1].base_pose.xyz[0]`)", text.escape_debug());
         if text.is_empty() {
             return Err(bad("an empty key"));
@@ -120,6 +139,9 @@ impl KeyPath {
                 }
                 segments.push(Segment::Index(digits.parse().map_err(|_| bad("a bad index"))?));
                 rest = &rest[close + 1..];
+            }
+            if segments.len() > MAX_KEY_SEGMENTS {
+                return Err(bad(&format!("more than {MAX_KEY_SEGMENTS} segments")));
             }
         }
         Ok(KeyPath { text: text.to_string(), segments })
@@ -336,9 +358,6 @@ fn axis(a: &AxisFile, index: usize, seed: Option<u64>) -> Result<Axis, String> {
         if vals.is_empty() {
             return Err(format!("{what}.values: empty"));
         }
-        if vals.len() > MAX_VARIANTS {
-            return Err(format!("{what}.values: more than {MAX_VARIANTS} values"));
-        }
         let mut out = Vec::with_capacity(vals.len());
         for (k, v) in vals.iter().enumerate() {
             let w = format!("{what}.values[{k}]");
@@ -398,7 +417,16 @@ fn axis(a: &AxisFile, index: usize, seed: Option<u64>) -> Result<Axis, String> {
 
 /// Parse a sweep file's text; `file` names it in errors.
 pub fn parse(text: &str) -> Result<Spec, String> {
+    if text.len() > MAX_SWEEP_BYTES {
+        return Err(format!("{} bytes, more than a sweep file's {MAX_SWEEP_BYTES} (long lists of values belong in `linspace` or distribution axes)", text.len()));
+    }
+    // The TOML parser bounds nesting itself (tables, arrays and dotted keys 80 levels deep:
+    // a "recursion limit" error), so no document can exhaust the stack.
     let f: SweepFile = toml::from_str(text).map_err(|e| toml_message(text, &e))?;
+    let written: usize = f.axis.iter().map(|a| a.values.as_ref().map_or(0, Vec::len)).sum();
+    if written > MAX_VALUES {
+        return Err(format!("axis: {written} values written out in `values` lists, more than {MAX_VALUES} (use `linspace` or a distribution axis)"));
+    }
     let base = match f.base {
         toml::Value::String(s) if !s.is_empty() => Base::File(s),
         toml::Value::Table(t) => Base::Inline(t),
@@ -424,6 +452,11 @@ pub fn parse(text: &str) -> Result<Spec, String> {
         let key = KeyPath::parse(&k).map_err(|e| format!("set: {e}"))?;
         set.push((key, v));
     }
+    // The axes' values are held in memory (32 bytes each): at most MAX_VARIANTS in all.
+    let declared: u64 = f.axis.iter().map(declared_len).sum();
+    if declared > MAX_VARIANTS as u64 {
+        return Err(format!("axis: {declared} axis values in all, more than {MAX_VARIANTS}"));
+    }
     let axes = f.axis.iter().enumerate().map(|(i, a)| axis(a, i, seed)).collect::<Result<Vec<_>, _>>()?;
     for (i, a) in axes.iter().enumerate() {
         if let Some(j) = axes[..i].iter().position(|b| overlaps(&a.key, &b.key)) {
@@ -447,6 +480,18 @@ pub fn parse(text: &str) -> Result<Spec, String> {
         }
     };
     Ok(Spec { base, mode, seed, keep_logs, set, axes, len })
+}
+
+/// The number of values an axis says it has (0 where it says nothing valid: its own checks
+/// then refuse it).
+fn declared_len(a: &AxisFile) -> u64 {
+    let n = match (&a.values, &a.linspace, a.count) {
+        (Some(v), _, _) => v.len() as i64,
+        (None, Some(l), _) => l.get(2).and_then(toml::Value::as_integer).unwrap_or(0),
+        (None, None, Some(c)) => c,
+        _ => 0,
+    };
+    n.clamp(0, MAX_VARIANTS as i64 + 1) as u64
 }
 
 /// Whether one path is a prefix of the other (they would set the same value).
