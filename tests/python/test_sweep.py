@@ -76,3 +76,29 @@ def test_the_console_command_runs_a_sweep(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "1 variants" in r.stdout and "1 ok" in r.stdout
     assert pq.read_table(tmp_path / "o" / "results.parquet").num_rows == 1
+
+
+def test_one_sweep_per_folder_on_either_backend(tmp_path):
+    from chaindyn._chaindyn import _SweepDir, _SweepPlan
+
+    plan = _SweepPlan.load(None, __import__("json").dumps(spec()), str(tmp_path))
+    out = tmp_path / "out"
+    held = _SweepDir.open(str(out), plan)
+    # The Ray backend's folder and the local backend take the same lock.
+    with pytest.raises(ValueError, match=rf"is in use by another sweep \(pid {__import__('os').getpid()}\)"):
+        _SweepDir.open(str(out), plan)
+    with pytest.raises(ValueError, match="in use by another sweep"):
+        chaindyn.sweep(spec(), out)
+    r = subprocess.run([sys.executable, "-m", "chaindyn.cli", "sweep", str(out / "sweep.toml"), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 1 and "in use by another sweep" in r.stderr, r.stderr
+    held.close()
+    with pytest.raises(ValueError, match="closed"):
+        held.done()
+    assert chaindyn.sweep(spec(), out) == out / "results.parquet"
+    assert pq.read_table(out / "results.parquet").num_rows == 4
+
+
+def test_too_many_threads_are_a_value_error(tmp_path):
+    with pytest.raises(ValueError, match=rf"at most {chaindyn.MAX_THREADS} threads"):
+        chaindyn.sweep(spec(), tmp_path / "o", threads=chaindyn.MAX_THREADS + 1)
+    assert not (tmp_path / "o").exists()

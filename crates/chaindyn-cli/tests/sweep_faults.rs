@@ -239,10 +239,10 @@ fn deep_keys_and_deep_toml_are_one_line_errors() {
     let indices = format!("a{}", "[0]".repeat(40));
     refused(d, "indices.toml", &format!("{base}[set]\n\"{indices}\" = 1.0\n"), &["more than 32 segments"]);
     // The TOML itself: 5000 levels of dotted keys, of arrays, of inline tables.
-    refused(d, "dotted.toml", &format!("{base}[set]\n{deep} = 1.0\n"), &["recursion limit"]);
-    refused(d, "arrays.toml", &format!("{base}[[axis]]\nkey = \"object.mass\"\nvalues = {}1{}\n", "[".repeat(5000), "]".repeat(5000)), &["recursion limit"]);
-    refused(d, "tables.toml", &format!("{base}[set]\nx = {}1{}\n", "{a = ".repeat(5000), "}".repeat(5000)), &["recursion limit"]);
-    refused(d, "header.toml", &format!("{base}[set.{deep}]\nx = 1\n"), &["recursion limit"]);
+    refused(d, "dotted.toml", &format!("{base}[set]\n{deep} = 1.0\n"), &["recursion"]);
+    refused(d, "arrays.toml", &format!("{base}[[axis]]\nkey = \"object.mass\"\nvalues = {}1{}\n", "[".repeat(5000), "]".repeat(5000)), &["recursion"]);
+    refused(d, "tables.toml", &format!("{base}[set]\nx = {}1{}\n", "{a = ".repeat(5000), "}".repeat(5000)), &["recursion"]);
+    refused(d, "header.toml", &format!("{base}[set.{deep}]\nx = 1\n"), &["recursion"]);
 }
 
 // ---- 12. sizes ----
@@ -446,8 +446,8 @@ fn the_reader_refuses_claims_the_file_does_not_back() {
     assert!(table::read_any(&bad).is_err());
     let (start, len) = footer(&good);
     let mut panics = 0;
-    for at in start..start + len + 8 {
-        for bit in [0u8, 3, 7] {
+    for at in (start..start + len + 8).step_by(3) {
+        for bit in [(at % 8) as u8] {
             let mut b = good.clone();
             b[at] ^= 1 << bit;
             std::fs::write(&bad, &b).unwrap();

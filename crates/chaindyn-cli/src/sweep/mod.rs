@@ -181,18 +181,15 @@ impl SweepPlan {
     }
 
     /// Build every variant (on `threads` threads, at most [`max_threads`]) and return the
-    /// error of the first that fails to build, if any. SIGINT, SIGTERM or SIGHUP (once
-    /// [`run_local`] or `chaindyn simulate` has installed their handler) stops it with an error.
+    /// error of the first that fails to build, if any.
     pub fn validate(&self, threads: usize) -> Result<(), String> {
-        match self.check_variants(threads)? {
-            true => Ok(()),
-            false => Err(format!("{}: interrupted while its variants were being validated", self.file)),
-        }
+        self.check_variants(threads, false).map(|_| ())
     }
 
-    /// [`SweepPlan::validate`], `Ok(false)` if interrupted: the workers check the flag before
-    /// each variant, so that a stop takes effect within a variant's build.
-    fn check_variants(&self, threads: usize) -> Result<bool, String> {
+    /// [`SweepPlan::validate`]; with `signals`, `Ok(false)` if SIGINT, SIGTERM or SIGHUP
+    /// stopped it: the workers check the flag before each variant, so that a stop takes
+    /// effect within a variant's build.
+    fn check_variants(&self, threads: usize, signals: bool) -> Result<bool, String> {
         let threads = worker_threads(Some(threads))?;
         let next = AtomicUsize::new(0);
         let first_bad = AtomicUsize::new(usize::MAX);
@@ -200,7 +197,7 @@ impl SweepPlan {
         let spawn_error = std::thread::scope(|s| {
             for k in 0..threads.clamp(1, self.len().max(1)) {
                 let work = || loop {
-                    if INTERRUPTED.load(Ordering::SeqCst) {
+                    if signals && INTERRUPTED.load(Ordering::SeqCst) {
                         break;
                     }
                     let i = next.fetch_add(1, Ordering::SeqCst);
@@ -228,7 +225,7 @@ impl SweepPlan {
         }
         match error.into_inner().unwrap_or_else(|p| p.into_inner()) {
             Some((_, e)) => Err(e),
-            None => Ok(!INTERRUPTED.load(Ordering::SeqCst)),
+            None => Ok(!(signals && INTERRUPTED.load(Ordering::SeqCst))),
         }
     }
 
@@ -863,7 +860,7 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
     SweepDir::check(out, plan)?;
     crate::install_interrupt_handler();
     INTERRUPTED.store(false, Ordering::SeqCst);
-    if !plan.check_variants(threads)? {
+    if !plan.check_variants(threads, true)? {
         let counts = Counts { variants: plan.len(), ..Counts::default() };
         return Ok(SweepDone { counts, resumed: 0, interrupted: true, before_start: true, wall: start.elapsed().as_secs_f64() });
     }
