@@ -459,7 +459,7 @@ fn the_reader_refuses_claims_the_file_does_not_back() {
                 }
                 Err(e) => {
                     assert!(e.starts_with(&format!("'{}'", bad.display())) && !e.contains('\n'), "byte {at} bit {bit}: {e}");
-                    panics += usize::from(e.contains("not a readable table"));
+                    panics += usize::from(e.contains("do not decode"));
                 }
             }
         }

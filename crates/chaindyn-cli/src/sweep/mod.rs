@@ -75,7 +75,7 @@ impl SweepPlan {
     /// A sweep from its text; `file` names it in errors, `dir` is the folder a `base` path
     /// and an inline base's URDF paths are relative to.
     pub fn from_text(text: &str, file: &str, dir: &Path) -> Result<SweepPlan, String> {
-        let err = |m: String| format!("{}: {m}", scenario::one_line(file));
+        let err = |m: String| format!("{}: {}", scenario::one_line(file), scenario::one_line(&m));
         let spec = spec::parse(text).map_err(err)?;
         let (base_text, base_dir) = match &spec.base {
             Base::File(p) => {
@@ -93,7 +93,7 @@ impl SweepPlan {
     /// to (`plan.text`, `plan.file`, `plan.base_text`, [`SweepPlan::dir`]). A backend ships these
     /// to a worker, which then needs neither the sweep file nor the base scenario's file.
     pub fn from_texts(text: &str, file: &str, base_text: &str, dir: &Path) -> Result<SweepPlan, String> {
-        let err = |m: String| format!("{}: {m}", scenario::one_line(file));
+        let err = |m: String| format!("{}: {}", scenario::one_line(file), scenario::one_line(&m));
         let spec = spec::parse(text).map_err(err)?;
         SweepPlan::with_base(spec, text, file, base_text.to_string(), dir.to_path_buf())
     }
@@ -104,7 +104,7 @@ impl SweepPlan {
     }
 
     fn with_base(spec: Spec, text: &str, file: &str, base_text: String, base_dir: PathBuf) -> Result<SweepPlan, String> {
-        let err = |m: String| format!("{}: {m}", scenario::one_line(file));
+        let err = |m: String| format!("{}: {}", scenario::one_line(file), scenario::one_line(&m));
         let mut base: toml::Table = toml::from_str(&base_text).map_err(|e| err(format!("base: {}", scenario::toml_message(&base_text, &e))))?;
         if base.contains_key("robot") {
             return Err(err("base: a contact scenario (it has a [robot] table); sweeps run two-arm scenarios".into()));

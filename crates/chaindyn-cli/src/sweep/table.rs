@@ -223,8 +223,10 @@ pub fn read_bounded(path: &Path, columns: Option<&Columns>, max_rows: usize) -> 
         return Err(format!("{name} is {}, not a table", crate::kind_of(&meta.file_type())));
     }
     let mut file = std::fs::File::open(path).map_err(|e| format!("cannot read {name}: {e}"))?;
-    // Whatever the checks below miss, a panic of the decoder is an error, not a crash.
-    quiet_panics(|| read_file(&mut file, &name, columns, max_rows)).unwrap_or_else(|why| Err(format!("{name}: not a readable table ({why})")))
+    // The checks below bound every count and size the file claims, but not the values inside
+    // a page: a flipped bit in compressed data can decompress to pages the decoder trips on
+    // (it panics, e.g. on a string longer than its page). That panic is an error, not a crash.
+    quiet_panics(|| read_file(&mut file, &name, columns, max_rows)).unwrap_or_else(|why| Err(format!("{name}: not a sweep table: its pages do not decode ({why})")))
 }
 
 fn read_file(file: &mut std::fs::File, name: &str, want: Option<&Columns>, max_rows: usize) -> Result<(Columns, Vec<Vec<Cell>>), String> {
