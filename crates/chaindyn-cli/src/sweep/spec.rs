@@ -10,8 +10,9 @@ use std::fmt;
 pub const MAX_VARIANTS: usize = 10_000_000;
 
 /// The largest sweep file (bytes). A sweep file is a few hundred bytes; large sweeps come from
-/// `linspace` and distribution axes, not from long lists. Parsing TOML takes about 75 bytes of
-/// memory per byte of text, so this bound keeps a sweep file's parse below about 80 MB.
+/// `linspace` and distribution axes, not from long lists. Parsing TOML takes up to about 80
+/// bytes of memory per byte of text (a file of one-digit values), so this bound keeps a sweep
+/// file's parse below about 85 MB (measured: 82 MB for 1 MiB of values).
 pub const MAX_SWEEP_BYTES: usize = 1 << 20;
 
 /// The most values written out in a sweep file's `values` lists, all axes together.
