@@ -118,7 +118,7 @@ def test_a_damaged_table_is_a_value_error_never_a_panic(swept, tmp_path):
             assert "\n" not in str(e)
             errors += 1
         else:
-            assert len(cols["variant"]) == 12
+            assert len(cols[names[0]]) == 12  # a flip in a name or a statistic
     assert errors > 0
     for cut in (0, 7, len(good) // 2, len(good) - 1):
         bad.write_bytes(good[:cut])
