@@ -129,7 +129,7 @@ fn a_grid_sweep_has_a_row_per_combination_equal_to_single_runs() {
     let plan = SweepPlan::from_file(&sweep).unwrap();
     assert_eq!(plan.len(), 6);
     let out = dir.path().join("out");
-    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     assert!(!done.interrupted);
     assert_eq!((done.counts.rows, done.counts.ok), (6, 6));
     let rows = results(&out, &plan);
@@ -174,8 +174,8 @@ fn a_random_sweep_zips_reproducible_draws() {
     let plan = SweepPlan::from_file(&sweep).unwrap();
     assert_eq!(plan.len(), 4);
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    run_local(&plan, &a, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
-    run_local(&plan, &b, &LocalOptions { threads: Some(1), quiet: true }).unwrap();
+    run_local(&plan, &a, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
+    run_local(&plan, &b, &LocalOptions { threads: Some(1), quiet: true, ..Default::default() }).unwrap();
     let (ra, rb) = (results(&a, &plan), results(&b, &plan));
     assert_eq!(ra.len(), 4);
     // One stream per axis: axis k seeded by seed ^ k·0xD1B54A32D192ED03, its first output
@@ -274,7 +274,7 @@ fn stopped_and_resumed(signal: &str) {
         assert!(r.iter().zip(kept).all(|(a, b)| a.same(b)), "a finished row was run again");
     }
     let whole = dir.path().join("whole");
-    run_local(&plan, &whole, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    run_local(&plan, &whole, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     same_tables(&plan, &resumed, &results(&whole, &plan));
 }
 
@@ -382,7 +382,7 @@ fn diverged_and_limit_stopped_variants_are_rows_and_their_logs_are_kept() {
     );
     let plan = SweepPlan::from_file(&diverge).unwrap();
     let out = dir.path().join("d");
-    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     assert_eq!((done.counts.ok, done.counts.diverged), (1, 1));
     let rows = results(&out, &plan);
     assert_eq!(text(&rows[1][col(&plan, "status")]), "diverged");
@@ -400,7 +400,7 @@ fn diverged_and_limit_stopped_variants_are_rows_and_their_logs_are_kept() {
     );
     let plan = SweepPlan::from_file(&limits).unwrap();
     let out = dir.path().join("l");
-    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     assert_eq!((done.counts.ok, done.counts.limit), (1, 1));
     let rows = results(&out, &plan);
     assert_eq!(rows[0][col(&plan, "simulation.limits")], Cell::Str("report".into()));
@@ -436,7 +436,7 @@ fn a_lost_grasp_is_a_row_with_its_slip_figures_or_the_slip_status() {
     );
     let plan = SweepPlan::from_file(&slip).unwrap();
     let out = dir.path().join("s");
-    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     assert_eq!((done.counts.ok, done.counts.slip), (1, 1));
     let rows = results(&out, &plan);
     assert_eq!(text(&rows[0][col(&plan, "status")]), "ok");
@@ -459,7 +459,7 @@ fn the_force_policy_counts_are_columns() {
     );
     let plan = SweepPlan::from_file(&spec).unwrap();
     let out = dir.path().join("s");
-    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true }).unwrap();
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
     assert_eq!(done.counts.ok, 2);
     let rows = results(&out, &plan);
     let cells = |r: usize| (float(&rows[r][col(&plan, "force_policy_solved_steps")]), float(&rows[r][col(&plan, "force_policy_fallback_steps")]));
