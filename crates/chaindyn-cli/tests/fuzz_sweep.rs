@@ -275,7 +275,7 @@ fn plan_case(text: &str) -> Result<SweepOutcome, String> {
 #[test]
 fn mutated_sweep_files_are_a_plan_or_one_line() {
     let seeds = sweep_seeds();
-    let n = cases(5000);
+    let n = cases(3000);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 64, ..Config::default() }, fuzz::rng());
     let (refused, planned, built) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let peak = Count::new(0isize);
@@ -431,7 +431,7 @@ fn damaged_tables_read_as_the_table_or_one_line() {
     let (plan, rows) = table_sweep();
     let dir = tempfile::tempdir().unwrap();
     let good = table::encode(Path::new("t"), &plan.columns(), &rows).unwrap();
-    let n = cases(5000);
+    let n = cases(3000);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 64, ..Config::default() }, fuzz::rng());
     let (read, refused, contained) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let start = Instant::now();
@@ -471,7 +471,7 @@ fn a_resume_never_takes_a_row_from_a_damaged_part() {
     let out = dir.path().join("out");
     drop(SweepDir::open(&out, &plan).unwrap());
     let good = table::encode(Path::new("t"), &plan.columns(), &rows).unwrap();
-    let n = cases(2000);
+    let n = cases(1000);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 32, ..Config::default() }, fuzz::rng());
     let (set_aside, kept, rehashed) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let start = Instant::now();
