@@ -212,9 +212,11 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
 
             _connect(ray, address, dict(options, logging_level=logging.ERROR), connect_timeout())
         started = True
+    folder: Optional[_SweepDir] = None
     try:
         t0 = time.monotonic()
         plan.validate(os.cpu_count() or 1)
+        # The folder is locked (one sweep at a time, on either backend) until folder.close().
         folder = _SweepDir.open(str(out), plan)
         done = set(folder.done())
         todo = [i for i in range(len(plan)) if i not in done]
@@ -262,5 +264,7 @@ def run(plan: _SweepPlan, out: pathlib.Path, address: Optional[str], chunk: Opti
         counts["wall_time"] = time.monotonic() - t0
         return counts
     finally:
+        if folder is not None:
+            folder.close()
         if started:
             ray.shutdown()
