@@ -225,11 +225,11 @@ def test_solved_plans_are_checked_against_the_wrenches_the_plant_realises():
 
 @pytest.mark.parametrize("make, match", [
     (lambda: chaindyn.GraspContact.patch((0.04, 0.04), 1e12), r"friction 1000000000000 is above 10"),
-    (lambda: chaindyn.GraspContact.patch((1e-12, 0.04), 0.5), r"patch size a 0.000000000001 is below 2e-6"),
+    (lambda: chaindyn.GraspContact.patch((1e-12, 0.04), 0.5), r"patch size a 1e-12 is below 2e-6"),
     (lambda: chaindyn.GraspContact.point(1e-4), r"friction 0.0001 is below 1e-3"),
     (lambda: chaindyn.GraspContact.suction(10.5, 30.0, 2.0, 1.0), r"friction 10.5 is above 10"),
     (lambda: chaindyn.GraspContact.suction(0.5, 1e13, 2.0, 1.0), r"pull-off force"),
-    (lambda: chaindyn.GraspContact.suction(0.5, 30.0, 1e-12, 1.0), r"moment limit 0.000000000001 is below 1e-5"),
+    (lambda: chaindyn.GraspContact.suction(0.5, 30.0, 1e-12, 1.0), r"moment limit 1e-12 is below 1e-5"),
 ])
 def test_contact_figures_beyond_their_bounds_raise_value_error(make, match):
     with pytest.raises(ValueError, match=match):

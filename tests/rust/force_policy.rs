@@ -470,7 +470,7 @@ fn contact_figures_outside_the_programs_numerics_are_refused_with_the_bound() {
     assert_eq!(rule(GraspContact::point(f64::NAN)), Err(("friction", NumberRule::NotFinite)));
     assert_eq!(rule(GraspContact::point(0.0)), Err(("friction", NumberRule::NotPositive)));
     let e = GraspContact::patch([1e-12, 0.04], 0.5).unwrap_err();
-    assert_eq!(e.to_string(), "grasp contact: patch size a 0.000000000001 is below 2e-6");
+    assert_eq!(e.to_string(), "grasp contact: patch size a 1e-12 is below 2e-6");
     assert_eq!(GraspContact::point(1e12).unwrap_err().to_string(), "grasp contact: friction 1000000000000 is above 10");
     // The bounds themselves are accepted.
     assert!(GraspContact::patch([MIN_PATCH_SIDE, MAX_FIGURE], MAX_FRICTION).is_ok());
