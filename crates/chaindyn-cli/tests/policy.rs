@@ -162,7 +162,7 @@ fn contact_figures_and_margins_the_program_cannot_honour_are_refused_at_load() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [(&str, &str, &str, &str); 6] = [
         ("friction = 0.5 } }", "friction = 1e12 } }", "object.grasps[0].contact: grasp contact: friction 1000000000000 is above 10", "huge_friction"),
-        ("friction = 0.5 } }", "friction = 1e-6 } }", "object.grasps[0].contact: grasp contact: friction 0.000001 is below 1e-3", "tiny_friction"),
+        ("friction = 0.5 } }", "friction = 1e-6 } }", "object.grasps[0].contact: grasp contact: friction 1e-6 is below 1e-3", "tiny_friction"),
         ("size = [0.04, 0.04]", "size = [1e-12, 0.04]", "object.grasps[0].contact: grasp contact: patch size a 1e-12 is below 2e-6", "tiny_patch"),
         ("margin = 0.1", "margin = 0.0", "internal_force.margin: expected a number in [1e-4, 1), got 0", "zero_margin"),
         ("margin = 0.1", "margin = 0.00009", "internal_force.margin: expected a number in [1e-4, 1), got 0.00009", "small_margin"),
