@@ -392,13 +392,13 @@ def _contact(figs: _Figures, log: Log) -> List[Path]:
 
 # --- joints against their limits ------------------------------------------------------------
 
-def _list(meta: Any, key: str, n: int) -> Optional[list]:
+def _list(meta: Any, key: str, n: int) -> Optional[list[Any]]:
     """``meta[key]`` when it is a list of ``n`` entries, else None."""
     v = meta.get(key) if isinstance(meta, dict) else None
     return v if isinstance(v, list) and len(v) == n else None
 
 
-def _number(values: Optional[list], i: int) -> Optional[float]:
+def _number(values: Optional[list[Any]], i: int) -> Optional[float]:
     if values is None:
         return None
     v = values[i]

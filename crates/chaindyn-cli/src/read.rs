@@ -588,19 +588,15 @@ fn walk(records: &mut Records, out: &mut Scan, message: &mut impl FnMut(&Scan, &
         match (record, place) {
             (Record::Schema { header, data }, _) => {
                 let new = (header.name, header.encoding, data.into_owned());
-                match out.schemas.get(&header.id) {
-                    Some(old) if *old != new => return damaged(format!("{what}: schema {} defined twice", header.id)),
-                    None if out.messages > 0 => return damaged(format!("{what}: a new schema after the first message")),
-                    _ => {}
+                if out.schemas.get(&header.id).is_some_and(|old| *old != new) {
+                    return damaged(format!("{what}: schema {} defined twice", header.id));
                 }
                 out.schemas.insert(header.id, new);
             }
             (Record::Channel(c), _) => {
                 let new = (c.schema_id, c.topic, c.message_encoding, c.metadata);
-                match out.channels.get(&c.id) {
-                    Some(old) if *old != new => return damaged(format!("{what}: channel {} defined twice", c.id)),
-                    None if out.messages > 0 => return damaged(format!("{what}: a new channel after the first message")),
-                    _ => {}
+                if out.channels.get(&c.id).is_some_and(|old| *old != new) {
+                    return damaged(format!("{what}: channel {} defined twice", c.id));
                 }
                 out.channels.insert(c.id, new);
             }
