@@ -217,10 +217,11 @@ fn same_tables(plan: &SweepPlan, a: &[Vec<Cell>], b: &[Vec<Cell>]) {
     }
 }
 
-/// A sweep long enough to be stopped part way: 64 variants of 1 s on one thread (a few
-/// seconds, where the first part is written after one).
+/// A sweep long enough to be stopped part way: 256 variants of 1 s on one thread (a few
+/// seconds even on an idle machine, where one run takes about 15 ms; the first part is written
+/// after one second, and with 64 variants an idle machine finished before it).
 fn long_sweep(dir: &Path) -> PathBuf {
-    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 64]\n", lift()))
+    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 256]\n", lift()))
 }
 
 /// Wait until the sweep `child` writing into `out` has a part on disk; a child that ends first
