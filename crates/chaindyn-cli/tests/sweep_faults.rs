@@ -94,10 +94,10 @@ fn short_sweep(dir: &Path, n: usize, keep: &str) -> PathBuf {
     file(dir, &format!("short{n}.toml"), &format!("base = \"{}\"\nkeep_logs = \"{keep}\"\n{SHORT}\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, {n}]\n", lift()))
 }
 
-/// The sweep of the resume tests: 64 variants of 1 s on one thread, the first part written
-/// after about a second.
+/// The sweep of the resume tests: 256 variants of 1 s on one thread, the first part written
+/// after about a second (with 64, an idle machine finished before the signal arrived).
 fn long_sweep(dir: &Path) -> PathBuf {
-    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 64]\n", lift()))
+    file(dir, "long.toml", &format!("base = \"{}\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 10.0\n\n[[axis]]\nkey = \"object.mass\"\nlinspace = [1.0, 3.0, 256]\n", lift()))
 }
 
 fn parts(out: &Path) -> Vec<PathBuf> {
@@ -286,10 +286,10 @@ fn a_second_sweep_into_a_folder_in_use_is_refused_naming_the_first() {
     let e = chaindyn_cli::sweep::SweepDir::open(&out, &plan).err().unwrap();
     assert!(e.contains("is in use by another sweep"), "{e}");
     assert_eq!(wait_within(&mut first, Duration::from_secs(300), "the first sweep").code(), Some(0));
-    assert_eq!(results(&out, &plan).len(), 64);
+    assert_eq!(results(&out, &plan).len(), plan.len());
     // Once it is done, the folder is free: run again, nothing to do.
     let done = run_local(&plan, &out, &LocalOptions { threads: Some(1), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!(done.resumed, 64);
+    assert_eq!(done.resumed, plan.len());
 }
 
 #[test]
@@ -312,7 +312,7 @@ fn a_killed_sweep_leaves_its_folder_free() {
     dir_.close();
     drop(dir_);
     run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!(results(&out, &plan).len(), 64);
+    assert_eq!(results(&out, &plan).len(), plan.len());
 }
 
 // ---- 5, 6, 7. damaged parts and tables ----
