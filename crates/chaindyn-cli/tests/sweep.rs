@@ -6,35 +6,16 @@ use chaindyn::sim::{RunSummary, SimOptions, Simulation};
 use chaindyn_cli::sweep::table::{self, Cell};
 use chaindyn_cli::sweep::{run_local, LocalOptions, SweepPlan};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_chaindyn"))
 }
 
-fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").canonicalize().unwrap()
-}
-
-fn lift() -> String {
-    examples().join("lift.toml").display().to_string()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
-/// Write `text` as `name` in `dir`, returning its path.
-fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
+#[path = "support/files.rs"]
+mod files;
+use files::{examples, file, lift, s, stderr};
 
 fn results(out: &Path, plan: &SweepPlan) -> Vec<Vec<Cell>> {
     table::read(&out.join("results.parquet"), &plan.columns()).unwrap()

@@ -31,27 +31,9 @@ fn capped(cap: &str) -> Command {
     }
 }
 
-fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").canonicalize().unwrap()
-}
-
-fn lift() -> String {
-    examples().join("lift.toml").display().to_string()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
-fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
+#[path = "support/files.rs"]
+mod files;
+use files::{file, lift, s, stderr};
 
 /// Wait for `child` at most `limit`; kill it and fail past that.
 fn wait_within(child: &mut Child, limit: Duration, what: &str) -> std::process::ExitStatus {
@@ -350,14 +332,13 @@ fn varint(mut v: u64) -> Vec<u8> {
 fn claim_rows(bytes: &[u8], rows: u64, claim: u64, all: bool) -> Vec<u8> {
     let (start, len) = footer(bytes);
     let mut meta = bytes[start..start + len].to_vec();
-    let pat = [0x16u8, varint(rows << 1)[0]];
-    assert!(rows < 64);
+    let pat: Vec<u8> = std::iter::once(0x16).chain(varint(rows << 1)).collect();
     let mut at = 0;
     let mut done = 0;
-    while let Some(i) = meta[at..].windows(2).position(|w| w == pat) {
+    while let Some(i) = meta[at..].windows(pat.len()).position(|w| w == pat) {
         let i = at + i;
         let new: Vec<u8> = std::iter::once(0x16).chain(varint(claim << 1)).collect();
-        meta.splice(i..i + 2, new.iter().copied());
+        meta.splice(i..i + pat.len(), new.iter().copied());
         at = i + new.len();
         done += 1;
         if !all {
