@@ -1,4 +1,4 @@
-//! Reading a chaindyn MCAP log back as numeric columns (for `chaindyn.read_log` in Python).
+//! Reading a chaindyn MCAP log back as columns of numbers and of strings (for `chaindyn.read_log` in Python).
 
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::records::{MessageHeader, Metadata, Record};
@@ -15,11 +15,56 @@ pub struct Column {
     pub data: Vec<f64>,
 }
 
+/// One text field of a topic (a string, or a list of strings, per message): `rows` messages of
+/// `width` strings each, row-major, kept as one buffer and the end of each string in it (8
+/// bytes per string besides its text, as a number takes 8).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TextColumn {
+    pub width: usize,
+    /// The strings, one after the other.
+    pub text: String,
+    /// The end of each string in `text` (in bytes; it starts at the end of the one before).
+    pub ends: Vec<usize>,
+}
+
+impl TextColumn {
+    /// How many strings it holds (rows × width).
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// Whether it holds no string.
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    /// String `i` (row-major), `None` past the end.
+    pub fn get(&self, i: usize) -> Option<&str> {
+        let end = *self.ends.get(i)?;
+        let start = if i == 0 { 0 } else { self.ends[i - 1] };
+        self.text.get(start..end)
+    }
+
+    /// The strings in order (row-major).
+    pub fn iter(&self) -> impl Iterator<Item = &str> + '_ {
+        (0..self.len()).filter_map(|i| self.get(i))
+    }
+
+    fn push(&mut self, s: &str) {
+        self.text.push_str(s);
+        self.ends.push(self.text.len());
+    }
+}
+
 /// A log: per topic, per field path (e.g. `force`, `transforms.arm1/panda_link3.translation`),
-/// a column; `log_time` (s) is always present. Plus the metadata records.
+/// a numeric column, and per topic, per field path (e.g. `name`, `frame_id`,
+/// `transforms.arm1/tool.child_frame_id`), a text column; `log_time` (s) is always present
+/// among the numeric ones. A field path is in one of the two maps only. Plus the metadata
+/// records.
 #[derive(Clone, Debug, Default)]
 pub struct Log {
     pub topics: BTreeMap<String, BTreeMap<String, Column>>,
+    pub text: BTreeMap<String, BTreeMap<String, TextColumn>>,
     pub schemas: BTreeMap<String, String>,
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// `Some(why)` when the file was unfinished (no summary or footer: a killed run's
@@ -27,40 +72,49 @@ pub struct Log {
     pub recovered: Option<String>,
 }
 
-/// Flatten a JSON message into (path, numbers): `{x, y, z[, w]}` objects become vectors,
-/// `{sec, nsec}` a time in seconds, arrays of numbers vectors, arrays of objects are keyed by
-/// their `child_frame_id` or `id` (else their index); strings are skipped.
-fn flatten(v: &Value, path: &str, out: &mut Vec<(String, Vec<f64>)>) {
+/// The values of one field in one message.
+enum Values<'a> {
+    Numbers(Vec<f64>),
+    Strings(Vec<&'a str>),
+}
+
+/// Flatten a JSON message into (path, values): `{x, y, z[, w]}` objects become vectors,
+/// `{sec, nsec}` a time in seconds, arrays of numbers vectors, arrays of strings lists of
+/// strings, other arrays of objects are keyed by their `child_frame_id` or `id` (else their
+/// index); strings are strings, booleans 0 or 1, nulls skipped.
+fn flatten<'a>(v: &'a Value, path: &str, out: &mut Vec<(String, Values<'a>)>) {
     let join = |k: &str| if path.is_empty() { k.to_string() } else { format!("{path}.{k}") };
     match v {
-        Value::Number(n) => out.push((path.to_string(), vec![n.as_f64().unwrap_or(f64::NAN)])),
-        Value::Bool(b) => out.push((path.to_string(), vec![if *b { 1.0 } else { 0.0 }])),
+        Value::Number(n) => out.push((path.to_string(), Values::Numbers(vec![n.as_f64().unwrap_or(f64::NAN)]))),
+        Value::Bool(b) => out.push((path.to_string(), Values::Numbers(vec![if *b { 1.0 } else { 0.0 }]))),
+        Value::String(s) => out.push((path.to_string(), Values::Strings(vec![s.as_str()]))),
         Value::Object(m) => {
             let num = |k: &str| m.get(k).and_then(Value::as_f64);
             if m.len() == 2 {
                 if let (Some(s), Some(ns)) = (num("sec"), num("nsec")) {
-                    out.push((path.to_string(), vec![s + ns * 1e-9]));
+                    out.push((path.to_string(), Values::Numbers(vec![s + ns * 1e-9])));
                     return;
                 }
             }
             let keys: Vec<&str> = m.keys().map(String::as_str).collect();
             let vector: &[&str] = if keys.len() == 4 { &["x", "y", "z", "w"] } else { &["x", "y", "z"] };
             if (keys.len() == 3 || keys.len() == 4) && vector.iter().all(|k| num(k).is_some()) {
-                out.push((path.to_string(), vector.iter().map(|k| num(k).unwrap_or(f64::NAN)).collect()));
+                out.push((path.to_string(), Values::Numbers(vector.iter().map(|k| num(k).unwrap_or(f64::NAN)).collect())));
                 return;
             }
             for (k, x) in m {
                 flatten(x, &join(k), out);
             }
         }
-        Value::Array(a) if a.iter().all(Value::is_number) => out.push((path.to_string(), a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())),
+        Value::Array(a) if a.iter().all(Value::is_number) => out.push((path.to_string(), Values::Numbers(a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()))),
+        Value::Array(a) if a.iter().all(Value::is_string) => out.push((path.to_string(), Values::Strings(a.iter().filter_map(Value::as_str).collect()))),
         Value::Array(a) => {
             for (i, x) in a.iter().enumerate() {
                 let key = x.get("child_frame_id").or_else(|| x.get("id")).and_then(Value::as_str).map(str::to_string).unwrap_or_else(|| i.to_string());
                 flatten(x, &join(&key), out);
             }
         }
-        _ => {}
+        Value::Null => {}
     }
 }
 
@@ -637,10 +691,15 @@ fn walk(records: &mut Records, out: &mut Scan, message: &mut impl FnMut(&Scan, &
     }
 }
 
-/// Read every message of a log into columns. Fields whose width changes between messages
-/// keep their first width and skip the rest. An unfinished or damaged log (a `.partial` left
-/// by a killed run, a file cut or changed by a bad copy) is read up to its last complete,
-/// undamaged chunk, with `recovered` saying why it stopped.
+/// Read every message of a log into columns: numbers into [`Log::topics`], strings into
+/// [`Log::text`]. A field keeps the kind (numbers or strings) and the width of its first
+/// message, and skips the messages where either differs. An unfinished or damaged log (a
+/// `.partial` left by a killed run, a file cut or changed by a bad copy) is read up to its last
+/// complete, undamaged chunk, with `recovered` saying why it stopped.
+///
+/// Memory: the columns hold at most the decompressed bytes of the chunks read (bounded by the
+/// file's reading budget, [`decompressed_budget`]) as numbers of 8 bytes and strings of their
+/// own length plus 8 bytes each, and one chunk at a time.
 pub fn read_log(path: &Path) -> Result<Log, String> {
     let mut log = Log::default();
     let scan = scan(path, |scan, header, data| {
@@ -650,13 +709,26 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
             log.schemas.entry(topic.clone()).or_insert_with(|| name.clone());
         }
         let value: Value = serde_json::from_slice(data).map_err(|e| format!("'{}': message on {topic} is not JSON: {e}", path.display()))?;
-        let mut fields = vec![("log_time".to_string(), vec![header.log_time as f64 * 1e-9])];
+        let mut fields = vec![("log_time".to_string(), Values::Numbers(vec![header.log_time as f64 * 1e-9]))];
         flatten(&value, "", &mut fields);
-        let cols = log.topics.entry(topic.clone()).or_default();
+        let (cols, text) = (log.topics.entry(topic.clone()).or_default(), log.text.entry(topic.clone()).or_default());
         for (k, v) in fields {
-            let col = cols.entry(k).or_insert_with(|| Column { width: v.len(), data: Vec::new() });
-            if col.width == v.len() {
-                col.data.extend(v);
+            match v {
+                Values::Numbers(v) if !text.contains_key(&k) => {
+                    let col = cols.entry(k).or_insert_with(|| Column { width: v.len(), data: Vec::new() });
+                    if col.width == v.len() {
+                        col.data.extend(v);
+                    }
+                }
+                Values::Strings(v) if !cols.contains_key(&k) => {
+                    let col = text.entry(k).or_insert_with(|| TextColumn { width: v.len(), ..Default::default() });
+                    if col.width == v.len() {
+                        for s in v {
+                            col.push(s);
+                        }
+                    }
+                }
+                _ => {}
             }
         }
         Ok(())
@@ -666,6 +738,11 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
     }
     for col in log.topics.values_mut().flat_map(|c| c.values_mut()) {
         col.data.shrink_to_fit();
+    }
+    log.text.retain(|_, fields| !fields.is_empty());
+    for col in log.text.values_mut().flat_map(|c| c.values_mut()) {
+        col.text.shrink_to_fit();
+        col.ends.shrink_to_fit();
     }
     log.recovered = scan.truncated;
     Ok(log)

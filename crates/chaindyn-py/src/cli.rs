@@ -1,7 +1,7 @@
 //! The command line and the log reader: `cli_main` runs `chaindyn …` (the `chaindyn` console
-//! command of the Python package), `_read_log` reads an MCAP log back as numeric columns.
+//! command of the Python package), `_read_log` reads an MCAP log back as columns of numbers and strings.
 
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::PyArrayMethods;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -36,25 +36,87 @@ pub fn ray_sweep_args<'py>(py: Python<'py>, argv: Vec<String>) -> PyResult<Optio
     }
 }
 
-/// `(topics, schemas, metadata, recovered)`: per topic a dict of field → float64 array of shape
-/// `(K,)` or `(K, width)`, `log_time` (s) included; per topic its schema name; per metadata
-/// record its string map; for an unfinished log read up to its last complete chunk, why it
-/// stopped (else `None`).
+/// A fixed-width string array may hold at most this many characters per character of text
+/// (plus one per string), else a text column comes back as an object array.
+const FIXED_WIDTH_FACTOR: usize = 4;
+
+/// `s` as a Python string, or the error Python raised (a `MemoryError`) rather than a panic.
+fn py_str<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {
+    let len = pyo3::ffi::Py_ssize_t::try_from(s.len()).map_err(|_| crate::convert::alloc_error("read_log: a string too long", s.len() as f64))?;
+    // SAFETY: `s` is valid UTF-8 of `len` bytes; the call returns a new reference or NULL with
+    // an exception set.
+    unsafe { Bound::from_owned_ptr_or_err(py, pyo3::ffi::PyUnicode_FromStringAndSize(s.as_ptr().cast(), len)) }
+}
+
+/// A text column as a numpy array of shape `(rows,)` (one string per message) or
+/// `(rows, width)`: a fixed-width `<U{m}` array, `m` the longest string's characters (at
+/// least 1), unless that would take more than [`FIXED_WIDTH_FACTOR`] times the text (strings
+/// of very different lengths: one huge string among short ones) or a string ends in NUL
+/// (which `<U` drops); then an object array of `str`, each distinct string one object.
+fn text_array<'py>(py: Python<'py>, what: &str, col: &chaindyn_cli::read::TextColumn) -> PyResult<Bound<'py, PyAny>> {
+    let n = col.len();
+    let rows = n / col.width.max(1);
+    let shape: Vec<usize> = if col.width == 1 { vec![rows] } else { vec![rows, col.width] };
+    let (mut longest, mut chars, mut nul) = (0usize, 0usize, false);
+    for s in col.iter() {
+        let c = s.chars().count();
+        longest = longest.max(c);
+        chars += c;
+        nul |= s.ends_with('\0');
+    }
+    let m = longest.max(1);
+    if !nul && (n as f64) * (m as f64) <= (FIXED_WIDTH_FACTOR as f64) * ((chars + n) as f64) {
+        let codes = col.iter().flat_map(|s| s.chars().map(u32::from).chain(std::iter::repeat_n(0, m - s.chars().count())));
+        let a = crate::convert::try_array::<u32, _>(py, what, [n * m], codes)?;
+        return a.call_method1("view", (format!("<U{m}"),))?.call_method1("reshape", (shape,));
+    }
+    let mut seen: std::collections::HashMap<&str, Bound<'py, PyAny>> = std::collections::HashMap::new();
+    let list = pyo3::types::PyList::empty(py);
+    for s in col.iter() {
+        let obj = match seen.get(s) {
+            Some(o) => o.clone(),
+            None => {
+                let o = py_str(py, s)?;
+                seen.insert(s, o.clone());
+                o
+            }
+        };
+        list.append(obj)?;
+    }
+    let kw = PyDict::new(py);
+    kw.set_item("dtype", "O")?;
+    py.import("numpy")?.call_method("array", (list,), Some(&kw))?.call_method1("reshape", (shape,))
+}
+
+/// `(topics, schemas, metadata, recovered)`: per topic a dict of field → array of shape `(K,)`
+/// or `(K, width)` (float64 for numbers, `log_time` (s) included; strings as `<U…` or object
+/// arrays, see [`text_array`]); per topic its schema name; per metadata record its string
+/// map; for an unfinished log read up to its last complete chunk, why it stopped (else
+/// `None`). An array numpy cannot allocate is a `MemoryError`.
 #[pyfunction]
 #[pyo3(name = "_read_log")]
 #[allow(clippy::type_complexity)]
 pub fn read_log<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>, Bound<'py, PyDict>, Option<String>)> {
     let log = crate::errors::detached(py, move || chaindyn_cli::read::read_log(&path))?.map_err(PyValueError::new_err)?;
     let topics = PyDict::new(py);
+    let mut text = log.text;
     for (topic, fields) in &log.topics {
         let d = PyDict::new(py);
-        for (name, col) in fields {
-            let a = PyArray1::from_slice(py, &col.data);
-            let rows = if col.width == 0 { 0 } else { col.data.len() / col.width };
-            if col.width == 1 {
-                d.set_item(name, a)?;
-            } else {
-                d.set_item(name, a.reshape([rows, col.width])?)?;
+        let strings = text.remove(topic).unwrap_or_default();
+        let mut names: Vec<&String> = fields.keys().chain(strings.keys()).collect();
+        names.sort();
+        for name in names {
+            let what = format!("read_log: {topic} {name}");
+            if let Some(col) = fields.get(name) {
+                let rows = if col.width == 0 { 0 } else { col.data.len() / col.width };
+                let a = crate::convert::try_array::<f64, _>(py, &what, [col.data.len()], col.data.iter().copied())?;
+                if col.width == 1 {
+                    d.set_item(name, a)?;
+                } else {
+                    d.set_item(name, a.reshape([rows, col.width])?)?;
+                }
+            } else if let Some(col) = strings.get(name) {
+                d.set_item(name, text_array(py, &what, col)?)?;
             }
         }
         topics.set_item(topic, d)?;

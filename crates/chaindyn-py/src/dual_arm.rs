@@ -243,6 +243,37 @@ impl RigidObject {
         Ok(RigidObject { inner })
     }
 
+    /// A solid box of uniform density: ``mass`` (kg, > 0) and side lengths ``size`` = (a, b, c)
+    /// (m along the object frame's x, y, z, each > 0), centred on the object frame's origin,
+    /// so that its inertia about the centre of mass is m/12 · diag(b² + c², a² + c², a² + b²).
+    /// ``grasp_poses`` and ``contacts`` as for the constructor.
+    ///
+    /// A non-positive or non-finite mass or side, or a ``size`` that is not three numbers,
+    /// raises ValueError naming the argument (``mass``, ``size``, ``grasp_poses[0]``).
+    #[staticmethod]
+    #[pyo3(name = "box", signature = (mass, size, grasp_poses, contacts=None))]
+    fn solid_box(py: Python<'_>, mass: f64, size: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>, contacts: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let mass = positive(mass, "mass")?;
+        let sides = vector(size, "size", 3)?;
+        if let Some(x) = sides.iter().find(|&&x| !(x > 0.0)) {
+            return Err(PyValueError::new_err(format!("size: expected three side lengths > 0 (m), got {x}")));
+        }
+        let largest = sides.iter().fold(0.0_f64, |a, &x| a.max(x));
+        if !(mass / 6.0 * largest * largest).is_finite() {
+            return Err(PyValueError::new_err(format!("size: a box of {mass} kg with a side of {largest} m has an inertia beyond the floating-point range")));
+        }
+        let grasps = grasp_matrices(grasp_poses)?;
+        let contacts = match contacts {
+            Some(c) => contacts_arg(c)?,
+            None => [cc::GraspContact::Rigid; 2],
+        };
+        let inner = guard(py, || -> Result<_, chaindyn::ClosedChainError> {
+            let pose = |index: usize| chaindyn::SE3::from_homogeneous(&grasps[index]).map_err(|source| chaindyn::ClosedChainError::GraspPose { index: index + 1, source });
+            chaindyn::RigidObject::solid_box(mass, [sides[0], sides[1], sides[2]], [pose(0)?, pose(1)?])?.with_contacts(contacts)
+        })?;
+        Ok(RigidObject { inner })
+    }
+
     /// How each grasp holds the object: [GraspContact, GraspContact].
     #[getter]
     fn contacts(&self) -> Vec<GraspContact> {
