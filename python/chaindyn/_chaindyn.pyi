@@ -395,6 +395,15 @@ class RigidObject:
     def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject": ...
+    @staticmethod
+    def box(mass: float, size: _Vec, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject":
+        """A solid box of uniform density: ``mass`` (kg, > 0) and side lengths ``size`` = (a, b, c)
+        (m along the object frame's x, y, z, each > 0), centred on the object frame's origin,
+        so that its inertia about the centre of mass is m/12 · diag(b² + c², a² + c², a² + b²).
+        ``grasp_poses`` and ``contacts`` as for the constructor.
+
+        A non-positive or non-finite mass or side, or a ``size`` that is not three numbers,
+        raises ValueError naming the argument (``mass``, ``size``, ``grasp_poses[0]``)."""
     @property
     def contacts(self) -> List[GraspContact]:
         """How each grasp holds the object: [GraspContact, GraspContact]."""
