@@ -80,6 +80,8 @@ DPI_RANGE = (10, 300)
 _HUGE = 1e100
 #: Above this many joints a chain's joints share one axes per quantity.
 _JOINT_ROWS = 12
+#: Markers of the rows where a grasp cannot hold, one shape per arm.
+_LOST_MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
 def _pyplot() -> Any:
@@ -280,20 +282,26 @@ def _dual_arm(figs: _Figures, log: Log) -> List[Path]:
     grasps = _arms(log, "/grasp/")
     if grasps:
         fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
-        for arm in grasps:
+        for i, arm in enumerate(grasps):
             g = _Topic(log, f"/grasp/{arm}")
             margin = g.get("margin")
             line = _draw(ax[0], g.t, margin, what=f"{arm} margin", label=arm)
             color = line.get_color() if line is not None else None
             if margin is not None:
                 with np.errstate(invalid="ignore"):
-                    lost = margin < 0
+                    lost = (margin < 0) & np.isfinite(g.t)
                 if np.any(lost):
-                    ax[0].plot(g.t[lost], margin[lost], ".", ms=2, color=color)
+                    # Markers of their own shape, hollow, above the lines and thinned to about
+                    # 60 on screen: dots of the line's colour and width vanish into it (a grasp
+                    # lost at every row is a flat line at -1, and two such grasps overlap).
+                    n_lost = int(np.count_nonzero(lost))
+                    ax[0].plot(g.t[lost], margin[lost], ls="none", marker=_LOST_MARKERS[i % len(_LOST_MARKERS)], ms=6 - (i % 2) * 2,
+                               color=color, mfc="none", mec=color, mew=1.2, zorder=4, markevery=max(1, n_lost // 60) if n_lost > 60 else None,
+                               label=f"{arm}: cannot hold ({n_lost} rows)")
             _draw(ax[1], g.t, g.get("normal_force"), what=f"{arm} normal force", label=f"{arm} normal force", color=color)
         ax[0].axhline(0.0, color="tab:red", ls="--", lw=0.9, label="edge of the contact (below: lost)")
         ax[0].set_ylabel("grasp margin (1)")
-        ax[0].set_title("grasp margins against their contact models (dots: the grasp cannot hold)")
+        ax[0].set_title("grasp margins against their contact models (markers: the grasp cannot hold)")
         _legend(ax[0], fontsize=7)
         ax[1].set_ylabel("normal force (N)")
         ax[1].set_xlabel("time (s)")
@@ -708,6 +716,63 @@ def _axes_of(names: List[str]) -> List[str]:
     return names[names.index("variant") + 1 : names.index("steps")]
 
 
+def _not_ok_label(status: List[str], failed_checks: Any) -> str:
+    """The legend of the runs that are not ``ok`` (masked out of the plots' value scale): their
+    statuses with counts, and the checks that failed when the table has ``failed_checks``;
+    empty when every run is ok."""
+    counts: Dict[str, int] = {}
+    for v in status:
+        if v != "ok":
+            counts[v] = counts.get(v, 0) + 1
+    if not counts:
+        return ""
+    text = "not ok, not on the scale: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
+    if isinstance(failed_checks, (list, np.ndarray)) and len(failed_checks) == len(status):
+        checks: Dict[str, int] = {}
+        for v, st in zip(failed_checks, status):
+            if st != "ok" and isinstance(v, str):
+                for c in filter(None, (p.strip() for p in v.split(","))):
+                    checks[c] = checks.get(c, 0) + 1
+        if checks:
+            top = sorted(checks.items(), key=lambda kv: (-kv[1], kv[0]))
+            shown = ", ".join(f"{k} ×{n}" for k, n in top[:4]) + (", …" if len(top) > 4 else "")
+            text += f" (failed checks: {shown})"
+    return text
+
+
+def _title(ax: Any, text: str, width: int = 60) -> None:
+    """A title wrapped to lines of at most ``width`` characters (a long metric or axis name
+    would run past the figure's edges)."""
+    import textwrap
+
+    ax.set_title("\n".join(textwrap.wrap(text, width)) or text, fontsize=10)
+
+
+def _norm(values: np.ndarray) -> Any:
+    """A log colour scale for positive values spanning more than two decades, else linear."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size and v.min() > 0 and v.max() / v.min() > 100:
+        return LogNorm(vmin=float(v.min()), vmax=float(v.max()))
+    return Normalize(vmin=float(v.min()), vmax=float(v.max())) if v.size else Normalize()
+
+
+def _colorbar(fig: Any, mappable: Any, ax: Any, label: str, norm: Any) -> Any:
+    """A colour bar with plain tick labels (``%.3g``: no offset or exponent drawn above the
+    bar, where it ran into the title)."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.ticker import FuncFormatter
+
+    bar = fig.colorbar(mappable, ax=ax, label=label)
+    fmt = FuncFormatter(lambda v, _pos: f"{v:.3g}")
+    bar.ax.yaxis.set_major_formatter(fmt)
+    if isinstance(norm, LogNorm):
+        bar.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
+    return bar
+
+
 def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x: Optional[str] = None,
                y: Optional[str] = None, lines: bool = False, out: Union[str, Path, None] = None,
                dpi: int = 110) -> Path:
@@ -742,7 +807,10 @@ def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x:
         y = next(a for a in axes if a != x)
     if y == x:
         raise ValueError("plot_sweep: x and y are the same axis")
-    ok = np.array([s == "ok" for s in cols["status"]], dtype=bool)
+    status = [str(v) for v in cols["status"]]
+    ok = np.array([v == "ok" for v in status], dtype=bool)
+    shown = np.where(ok, value, np.nan)  # only the runs that are ok enter the colour scale
+    masked_label = _not_ok_label(status, cols.get("failed_checks"))
     out_dir = Path(out) if out is not None else (table.parent / "plots")
     out_dir.mkdir(parents=True, exist_ok=True)
     figs = _Figures(plt, out_dir, dpi)
@@ -758,42 +826,57 @@ def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x:
         keys = [tuple(column(a)[i] for a in others) for i in range(len(xs))]
         for key in sorted(set(keys), key=str):
             sel = np.array([k == key for k in keys])
-            order = np.argsort(xs[sel], kind="stable")
+            good = sel & ok
+            order = np.argsort(xs[good], kind="stable")
             label = ", ".join(f"{a} = {v}" for a, v in zip(others, key)) or None
-            line = ax.plot(xs[sel][order], value[sel][order], marker="o", ms=3, label=label)[0]
-            bad = sel & ~ok
-            if bad.any():
-                ax.plot(xs[bad], value[bad], "x", color=line.get_color(), ms=8)
-        if len(set(keys)) > 1:
+            ax.plot(xs[good][order], value[good][order], marker="o", ms=3, label=label)
+        if masked_label:
+            # Not on the value scale: grey crosses on a strip along the bottom of the axes.
+            strip = ax.get_xaxis_transform()
+            ax.plot(xs[~ok], np.full(int(np.count_nonzero(~ok)), 0.03), ls="none", marker="x", ms=8, color="0.45", transform=strip, label=masked_label, clip_on=False)
+        if len(set(keys)) > 1 or masked_label:
             ax.legend(fontsize=7)
         ax.set_xlabel(x)
         ax.set_ylabel(metric)
-        ax.set_title(f"{metric} over {x}" + (" (x: run not ok)" if (~ok).any() else ""))
+        _title(ax, f"{metric} over {x}")
         name = f"{metric}_{x}.png"
     else:
         ys = column(y)
         ux, uy = np.unique(xs), np.unique(ys)
-        if len(ux) * len(uy) > len(xs) or len(ux) > 200 or len(uy) > 200:
-            sc = ax.scatter(xs, ys, c=value, cmap="viridis")
-            ax.scatter(xs[~ok], ys[~ok], marker="x", color="red")
-            fig.colorbar(sc, ax=ax, label=metric)
+        import matplotlib.patches as mpatches
+
+        hatch: Dict[str, Any] = {"facecolor": "0.85", "edgecolor": "0.45", "hatch": "///", "lw": 0}
+        scattered = len(ux) * len(uy) > len(xs) or len(ux) > 200 or len(uy) > 200
+        if scattered:
+            norm = _norm(shown)
+            sc = ax.scatter(xs[ok], ys[ok], c=value[ok], cmap="viridis", norm=norm)
+            if masked_label:
+                ax.scatter(xs[~ok], ys[~ok], marker="x", color="0.45", label=masked_label)
+            _colorbar(fig, sc, ax, metric, norm)
         else:
             grid = np.full((len(uy), len(ux)), np.nan)
-            failed = np.zeros_like(grid, dtype=bool)
+            masked = np.zeros_like(grid, dtype=bool)
             for i, j in np.ndindex(grid.shape):
                 sel = (ys == uy[i]) & (xs == ux[j])
                 if sel.any():
-                    grid[i, j] = np.nanmean(value[sel]) if np.isfinite(value[sel]).any() else np.nan
-                    failed[i, j] = bool((~ok[sel]).any())
-            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+                    # A cell with any run that is not ok is left out of the scale (its mean
+                    # would pass off the runs that failed as the ones that did not).
+                    masked[i, j] = bool((~ok[sel]).any())
+                    if not masked[i, j] and np.isfinite(value[sel]).any():
+                        grid[i, j] = np.nanmean(value[sel])
+            norm = _norm(grid)
+            im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis", norm=norm)
             ax.set_xticks(range(len(ux)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ux], rotation=45)
             ax.set_yticks(range(len(uy)), [f"{v:g}" if isinstance(v, float) else str(v) for v in uy])
-            for i, j in zip(*np.nonzero(failed)):
-                ax.text(j, i, "×", ha="center", va="center", color="red")
-            fig.colorbar(im, ax=ax, label=metric + (" (mean over the other axes)" if len(axes) > 2 else ""))
+            for i, j in zip(*np.nonzero(masked)):
+                ax.add_patch(mpatches.Rectangle((j - 0.5, i - 0.5), 1, 1, **hatch))
+            _colorbar(fig, im, ax, metric + (" (mean over the other axes)" if len(axes) > 2 else ""), norm)
+        if masked_label:
+            handles = None if scattered else [mpatches.Patch(label=masked_label, **hatch)]
+            ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.2), frameon=False)
         ax.set_xlabel(x)
         ax.set_ylabel(y)
-        ax.set_title(f"{metric} over {x} and {y}" + (" (×: a run not ok)" if (~ok).any() else ""))
+        _title(ax, f"{metric} over {x} and {y}")
         name = f"{metric}_{x}_{y}.png"
     return figs.save(fig, name.replace("/", "_"))
 

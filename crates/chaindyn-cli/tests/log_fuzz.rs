@@ -74,7 +74,7 @@ fn run_log(dir: &Path, duration: f64) -> PathBuf {
     out
 }
 
-/// Every column of `log` is the start of the same column of `truth`.
+/// Every column of `log`, of numbers or strings, is the start of the same column of `truth`.
 fn is_prefix(log: &Log, truth: &Log) -> Result<(), String> {
     for (topic, fields) in &log.topics {
         let Some(all) = truth.topics.get(topic) else { return Err(format!("topic {topic} is not in the log")) };
@@ -82,6 +82,16 @@ fn is_prefix(log: &Log, truth: &Log) -> Result<(), String> {
             let Some(t) = all.get(name) else { return Err(format!("{topic} {name} is not in the log")) };
             if col.width != t.width || col.data.len() > t.data.len() || col.data[..] != t.data[..col.data.len()] {
                 return Err(format!("{topic} {name}: not a prefix of the log's rows ({} values of {})", col.data.len(), t.data.len()));
+            }
+        }
+    }
+    for (topic, fields) in &log.text {
+        let Some(all) = truth.text.get(topic) else { return Err(format!("topic {topic} has no strings in the log")) };
+        for (name, col) in fields {
+            let Some(t) = all.get(name) else { return Err(format!("{topic} {name} is not a string field of the log")) };
+            let n = col.len();
+            if col.width != t.width || n > t.len() || !col.iter().eq(t.iter().take(n)) {
+                return Err(format!("{topic} {name}: not a prefix of the log's strings ({n} of {})", t.len()));
             }
         }
     }
@@ -293,8 +303,8 @@ fn damaged_compressed_logs_are_read_up_to_the_damage_within_bounds() {
 
 /// A log of `chunks` chunks, each of one message repeated to `bytes` bytes decompressed (a few
 /// KB compressed), each followed by its message index if `pad` > 0, without a summary: a compression bomb
-/// that passes every check but the budget. The message is `pad` bytes long (a string that the
-/// reader skips, so that the rows stay small); the messages and bytes per chunk.
+/// that passes every check but the budget. The message holds a string of `pad` bytes (kept by
+/// the reader, within the budget); the messages and bytes per chunk.
 fn bomb(chunks: usize, bytes: usize, pad: usize) -> (Vec<u8>, usize, usize) {
     let data = format!(r#"{{"x":1.0,"s":"{}"}}"#, "a".repeat(pad));
     let msg = mcapgen::message(1, 0, 1_000_000, data.as_bytes());

@@ -321,6 +321,20 @@ fn topics_use_the_arm_names() {
         assert!(!log.topics.contains_key(topic), "{topic}");
     }
     assert!(log.topics["/tf"].contains_key("transforms.left/panda_link3.translation"));
+    // The string fields: joint names, frames, the /limits names with the arm prefix.
+    let names = &log.text["/left/joint_states"]["name"];
+    assert_eq!((names.width, names.len()), (7, 77));
+    assert_eq!(names.iter().take(7).collect::<Vec<_>>(), (1..=7).map(|i| format!("panda_joint{i}")).collect::<Vec<_>>());
+    assert!(names.iter().skip(7).eq(names.iter().take(70)), "the same names in every row");
+    let limits = &log.text["/limits"]["name"];
+    assert_eq!((limits.width, limits.get(0), limits.get(13)), (14, Some("left/panda_joint1"), Some("right/panda_joint7")));
+    let child = &log.text["/tf"]["transforms.left/tool.child_frame_id"];
+    assert!(child.len() == 11 && child.iter().all(|f| f == "left/tool"));
+    assert!(log.text["/tf"]["transforms.left/tool.parent_frame_id"].iter().all(|f| f == "world"));
+    assert!(log.text["/contact_wrench/right"]["frame_id"].iter().all(|f| f == "world"));
+    for (topic, fields) in &log.text {
+        assert!(fields.keys().all(|k| !log.topics[topic].contains_key(k)), "{topic}: a field both numbers and strings");
+    }
     assert_eq!(chaindyn_cli::log::topics(&["arm1".into(), "arm2".into()]).iter().map(|(t, s)| (t.as_str(), *s)).collect::<Vec<_>>(), chaindyn_cli::log::TOPICS);
 }
 
@@ -476,12 +490,18 @@ fn a_symbolic_link_in_place_of_the_temporary_log_is_refused_and_its_target_kept(
 #[path = "support/mcapgen.rs"]
 mod mcapgen;
 
-/// Every column of `log` is the start of the same column of `truth`.
+/// Every column of `log`, of numbers or strings, is the start of the same column of `truth`.
 fn assert_prefix(log: &chaindyn_cli::read::Log, truth: &chaindyn_cli::read::Log, what: &str) {
     for (topic, fields) in &log.topics {
         for (name, col) in fields {
             let t = &truth.topics[topic][name];
             assert!(col.data.len() <= t.data.len() && col.data[..] == t.data[..col.data.len()], "{what}: {topic} {name} is not a prefix of the log's rows");
+        }
+    }
+    for (topic, fields) in &log.text {
+        for (name, col) in fields {
+            let t = &truth.text[topic][name];
+            assert!(col.len() <= t.len() && col.iter().eq(t.iter().take(col.len())), "{what}: {topic} {name} is not a prefix of the log's strings");
         }
     }
 }
