@@ -1188,7 +1188,7 @@ def _ray_sweep_args(argv: List[str]) -> Union[None, Dict[str, Any], Tuple[int, s
     ``--version``, ``(exit code, text to print)``."""
     ...
 
-def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[np.float64]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:
+def _read_log(path: str) -> Tuple[Dict[str, Dict[str, npt.NDArray[Any]]], Dict[str, str], Dict[str, Dict[str, str]], Optional[str]]:
     """Raw reader behind :func:`chaindyn.read_log`."""
     ...
 

@@ -13,12 +13,18 @@ from ._chaindyn import _read_log
 class Log:
     """The channels of a log.
 
-    ``channels[topic][field]`` is a float64 array of shape ``(K,)`` or ``(K, width)`` with one
-    row per message: ``log_time`` (s, the simulated time), ``{x, y, z[, w]}`` objects as
+    ``channels[topic][field]`` is an array of shape ``(K,)`` or ``(K, width)`` with one row
+    per message, for every field of the topic's messages (the README's tables list them):
+    numbers as float64 — ``log_time`` (s, the simulated time), ``{x, y, z[, w]}`` objects as
     vectors (``force`` → ``(K, 3)``, ``pose.orientation`` → ``(K, 4)``), number lists as rows
-    (``position`` → ``(K, N)``), and ``/tf``'s transforms keyed by frame
-    (``transforms.arm1/panda_link3.translation``). ``schemas[topic]`` names each topic's
-    schema; ``metadata["chaindyn"]`` holds the scenario text, version and git revision.
+    (``position`` → ``(K, N)``), booleans as 0/1 — and strings as numpy string arrays
+    (``<U…``: ``frame_id`` → ``(K,)``, a joint state's ``name`` → ``(K, N)``, a grasp's
+    ``binding`` and ``contact``), or as object arrays of ``str`` when their lengths differ so
+    much that a fixed width would take more than four times the text. ``/tf``'s transforms
+    are keyed by frame (``transforms.arm1/panda_link3.translation``). A field keeps the kind
+    and width of its first message; messages where they differ are skipped for that field.
+    ``schemas[topic]`` names each topic's schema; ``metadata["chaindyn"]`` holds the scenario
+    text, version and git revision.
 
     ``recovered`` is ``None`` for a finished log (its summary and footer agree with its data).
     For an unfinished one (the ``.partial`` of a run that was killed, or whose disk filled up:
@@ -84,6 +90,8 @@ def read_log(path: Union[str, "PathLike[str]"]) -> Log:
     ``run.mcap.partial`` is read front to back up to its last complete chunk, with
     ``Log.recovered`` saying so (``chaindyn recover`` turns it into a finished file); a damaged
     file likewise up to the damage. The file is streamed: memory is that of the rows read and
-    one chunk. Raises ``ValueError`` for a file that is missing or not an MCAP log."""
+    one chunk (strings take their own length and 8 bytes each, within the file's reading
+    budget). Raises ``ValueError`` for a file that is missing or not an MCAP log, and
+    ``MemoryError`` for columns that numpy cannot allocate."""
     channels, schemas, metadata, recovered = _read_log(str(path))
     return Log(channels, schemas, metadata, recovered)

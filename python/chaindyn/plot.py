@@ -41,8 +41,12 @@ M] [--x KEY] [--y KEY]`` or ``chaindyn.plot.plot_sweep(DIR)`` draws a summary fi
 ``results.parquet`` (default ``max_pose_error_m``) over one axis (a line per value of the
 other axes: ``--lines``) or over two (a heatmap, averaged over any further axis), into
 ``DIR/plots/``. Reading the table needs no Parquet library.
-Rows whose run did not finish (status not ``ok``) are drawn as crosses (lines) or hatched
-(heatmaps). A random sweep's values are scattered.
+Rows whose status is not ``ok`` (a run that failed, diverged, stopped at a limit or a slip, or
+failed a check) never enter the value scale: hatched grey cells (heatmaps; a cell with any
+such run), grey crosses (scatter, and on a strip at the bottom of lines), with a legend of
+the statuses and of ``failed_checks`` when the table has it. Titles are wrapped to fit, colour
+bars have plain ticks (a log scale over more than two decades). A random sweep's values are
+scattered.
 """
 
 from __future__ import annotations
@@ -780,7 +784,8 @@ def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x:
     axis ``x`` (default: the first axis), as lines, one per combination of the other axes' values
     (a sweep of one axis, or ``lines=True``); or as a heatmap over the axes ``x`` and ``y``
     (default: the next axis), the mean over any further axis. Rows that are not ``ok`` are
-    marked. A random sweep's values, which fill no grid, are scattered.
+    left out of the value scale: hatched, or grey crosses, with a legend. A random sweep's
+    values, which fill no grid, are scattered.
     Writes ``<out>/<metric>[_<x>[_<y>]].png`` (default ``out``: ``<folder>/plots``) and returns
     its path. ValueError for an unknown metric or axis, or a table that is not a sweep's."""
     from ._chaindyn import _read_results
