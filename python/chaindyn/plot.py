@@ -172,7 +172,9 @@ class _Topic:
         if x is None:
             return None
         a = np.asarray(x)
-        if a.ndim == 0 or a.shape[0] != self.n or self.n == 0:
+        if a.ndim == 0 or a.shape[0] != self.n or self.n == 0 or a.dtype.kind not in "biuf":
+            # Missing rows, or strings where numbers were expected (a field keeps the kind of
+            # its first message): not drawn, and the axes say so.
             return None
         if width is None or width == 1:
             return _clean(a) if a.ndim == 1 else None
@@ -763,6 +765,13 @@ def _norm(values: np.ndarray) -> Any:
     return Normalize(vmin=float(v.min()), vmax=float(v.max())) if v.size else Normalize()
 
 
+def _plain_ticks() -> Any:
+    """Tick labels as ``%.3g`` numbers: no offset or exponent drawn apart from the ticks."""
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _pos: f"{v:.3g}")
+
+
 def _colorbar(fig: Any, mappable: Any, ax: Any, label: str, norm: Any) -> Any:
     """A colour bar with plain tick labels (``%.3g``: no offset or exponent drawn above the
     bar, where it ran into the title)."""
@@ -770,8 +779,7 @@ def _colorbar(fig: Any, mappable: Any, ax: Any, label: str, norm: Any) -> Any:
     from matplotlib.ticker import FuncFormatter
 
     bar = fig.colorbar(mappable, ax=ax, label=label)
-    fmt = FuncFormatter(lambda v, _pos: f"{v:.3g}")
-    bar.ax.yaxis.set_major_formatter(fmt)
+    bar.ax.yaxis.set_major_formatter(_plain_ticks())
     if isinstance(norm, LogNorm):
         bar.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: ""))
     return bar
@@ -841,6 +849,7 @@ def plot_sweep(folder: Union[str, Path], metric: str = "max_pose_error_m", *, x:
             ax.plot(xs[~ok], np.full(int(np.count_nonzero(~ok)), 0.03), ls="none", marker="x", ms=8, color="0.45", transform=strip, label=masked_label, clip_on=False)
         if len(set(keys)) > 1 or masked_label:
             ax.legend(fontsize=7)
+        ax.yaxis.set_major_formatter(_plain_ticks())
         ax.set_xlabel(x)
         ax.set_ylabel(metric)
         _title(ax, f"{metric} over {x}")

@@ -132,6 +132,14 @@ def test_read_log_matches_the_mcap_package(default_log):
     np.testing.assert_array_equal(w["force"], ref)
     js = log["/arm2/joint_states"]
     assert js["position"].shape == (401, 7)
+    # The string fields, as the mcap package reads them.
+    names = [m["name"] for _, m in topics["/arm2/joint_states"]["messages"]]
+    assert js["name"].dtype.kind == "U" and js["name"].tolist() == names
+    frames = [m["frame_id"] for _, m in topics["/internal_wrench"]["messages"]]
+    assert w["frame_id"].tolist() == frames and frames[0] == "world"
+    tf = topics["/tf"]["messages"]
+    parents = [next(x["parent_frame_id"] for x in m["transforms"] if x["child_frame_id"] == "arm1/tool") for _, m in tf]
+    assert log["/tf"]["transforms.arm1/tool.parent_frame_id"].tolist() == parents
     assert log["/tf"]["transforms.object.rotation"].shape == (401, 4)
     assert log.schemas["/tf"] == "foxglove.FrameTransforms"
     assert log.metadata["chaindyn"] == metadata["chaindyn"]
@@ -152,7 +160,8 @@ def test_a_log_reads_like_a_mapping_of_topics(default_log):
     # A short repr: one line per topic with its message count, never the data.
     text = repr(log)
     assert text.splitlines()[0] == f"Log({len(topics)} topics)"
-    assert "  /internal_wrench: 401 messages [c1, force, force_ref, timestamp, torque, torque_ref]" in text
+    assert "  /internal_wrench: 401 messages [c1, force, force_ref, frame_id, timestamp, torque, … (7 fields)]" in text
+    assert "  /arm1/joint_states: 401 messages [effort, header.frame_id, header.stamp, name, position, velocity]" in text
     assert "  /scene: 1 message [" in text
     assert len(text) < 3000 and "e+00" not in text
 

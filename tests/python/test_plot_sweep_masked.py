@@ -230,3 +230,22 @@ def test_the_grasp_margin_plot_marks_the_rows_a_grasp_cannot_hold(tmp_path, monk
     shapes = {ln.get_marker() for ln in ax.get_lines() if "cannot hold" in ln.get_label()}
     assert len(shapes) == 2, "one shape per arm: two grasps lost together stay visible"
     assert "cannot hold (31 rows)" in " ".join(t.get_text() for t in ax.get_legend().get_texts())
+
+
+@pytest.mark.parametrize("lines", [False, True])
+def test_a_sweep_where_no_run_is_ok_draws_no_value(tmp_path, monkeypatch, lines):
+    xs, ys, v, _, _ = grid_case()
+    st = ["failed", "slip", "diverged", "limit"] * 3
+    folder = table(tmp_path / "s", xs, ys, [0.0] * len(xs), st)
+    cap = Captured(monkeypatch)
+    fig = cap.figs[plot.plot_sweep(folder, lines=lines, out=tmp_path).name]
+    ax = fig.axes[0]
+    text = ax.get_legend().get_texts()[-1].get_text()
+    assert "3 diverged, 3 failed, 3 limit, 3 slip" in text, text
+    if lines:
+        assert all(len(ln.get_xdata()) == 0 for ln in ax.get_lines() if not ln.get_label().startswith("not ok"))
+    else:
+        (im,) = ax.get_images()
+        assert np.ma.getmaskarray(im.get_array()).all()
+        assert len([p for p in ax.patches if p.get_hatch()]) == 12
+    assert inside(fig, ax.title)
