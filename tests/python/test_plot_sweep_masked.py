@@ -249,3 +249,27 @@ def test_a_sweep_where_no_run_is_ok_draws_no_value(tmp_path, monkeypatch, lines)
         assert np.ma.getmaskarray(im.get_array()).all()
         assert len([p for p in ax.patches if p.get_hatch()]) == 12
     assert inside(fig, ax.title)
+
+
+def test_a_real_sweep_whose_heavy_runs_stop_at_t_0(tmp_path, monkeypatch):
+    # 60 kg clips a torque at the first row: with limits = "stop" those runs end at t = 0 with a
+    # pose error of 0, the smallest of the table, and once got the darkest colour.
+    spec = {"base": str(ROOT / "examples" / "lift.toml"), "set": {"simulation.duration": 0.05, "simulation.limits": "stop"},
+            "axis": [{"key": "object.mass", "values": [2.0, 60.0]}, {"key": "load_distribution.c1", "values": [0.3, 0.5]}]}
+    out = tmp_path / "sweep"
+    chaindyn.sweep(spec, out)
+    t = pq.read_table(out / "results.parquet").to_pydict()
+    heavy = [m == 60.0 for m in t["object.mass"]]
+    assert [s for s, h in zip(t["status"], heavy) if h] == ["limit", "limit"]
+    assert [e for e, h in zip(t["max_pose_error_m"], heavy) if h] == [0.0, 0.0]
+    cap = Captured(monkeypatch)
+    fig = cap.figs[plot.plot_sweep(out, out=tmp_path / "plots").name]
+    ax = fig.axes[0]
+    (im,) = ax.get_images()
+    mask = np.ma.getmaskarray(im.get_array())
+    # Rows: c1 = 0.3, 0.5; columns: 2 kg, 60 kg.
+    assert mask.tolist() == [[False, True], [False, True]]
+    assert im.norm.vmin > 0 and len([p for p in ax.patches if p.get_hatch()]) == 2
+    assert "2 limit" in ax.get_legend().get_texts()[0].get_text()
+    check_colorbar(fig)
+    assert inside(fig, ax.title)
