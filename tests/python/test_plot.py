@@ -226,7 +226,7 @@ HALF = "half"
 
 
 @pytest.mark.parametrize("kind", ["dual", "contact"])
-@pytest.mark.parametrize("value", [NULL, HALF, 1e308, -1e308, 1e200], ids=["null", "half-null", "1e308", "-1e308", "1e200"])
+@pytest.mark.parametrize("value", [NULL, HALF, 1e308, -1e308, 1e200, "x"], ids=["null", "half-null", "1e308", "-1e308", "1e200", "strings"])
 def test_logs_of_null_or_huge_numbers_are_drawn_without_a_crash(tmp_path, base_logs, kind, value):
     def edit(topic, k, obj):
         if value == HALF:

@@ -357,6 +357,13 @@ fn compression_bombs_stop_at_the_chunk_cap_and_the_budget() {
         if readable == 0 {
             assert!(peak < 4 << 20, "{chunks} × {mib} MiB: {peak} bytes");
         }
+        if pad > 0 {
+            // The strings are kept, and count against the budget: every one read, and memory
+            // within a few times the decompressed bytes the budget allows.
+            let text = &log.text["/bomb"]["s"];
+            assert!(text.len() == n && text.iter().all(|s| s.len() == pad), "{} strings", text.len());
+            assert!((peak as u64) < 3 * decompressed_budget(bytes.len() as u64), "{peak} bytes for a budget of {}", decompressed_budget(bytes.len() as u64));
+        }
     }
 }
 
