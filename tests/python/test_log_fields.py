@@ -234,3 +234,14 @@ def test_strings_of_similar_lengths_are_fixed_width_and_kinds_do_not_mix(tmp_pat
     # A field keeps the kind of its first message (a string here) and skips the others.
     assert log["/s"]["v"].dtype.kind == "U" and log["/s"]["v"].tolist() == ["one"] * 25
     assert log["/s"]["w"].dtype == np.float64 and log["/s"]["w"].tolist() == list(range(50))
+
+
+def test_a_string_ending_in_nul_keeps_it(tmp_path):
+    # numpy's fixed-width strings drop trailing NULs: such a field is an object array instead.
+    msgs = [json.dumps({"s": "a\u0000" if k == 3 else "b", "t": "c"}).encode() for k in range(5)]
+    path = tmp_path / "nul.mcap"
+    path.write_bytes(log_of(msgs))
+    log = chaindyn.read_log(path)
+    s = log["/s"]["s"]
+    assert s.dtype == object and s.tolist() == ["b", "b", "b", "a\x00", "b"]
+    assert log["/s"]["t"].dtype == np.dtype("<U1")
