@@ -743,7 +743,9 @@ def _not_ok_label(status: List[str], failed_checks: Any) -> str:
             top = sorted(checks.items(), key=lambda kv: (-kv[1], kv[0]))
             shown = ", ".join(f"{k} ×{n}" for k, n in top[:4]) + (", …" if len(top) > 4 else "")
             text += f" (failed checks: {shown})"
-    return text
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, 100))
 
 
 def _title(ax: Any, text: str, width: int = 60) -> None:
