@@ -8,6 +8,7 @@ pub mod contact_log;
 pub mod contact_scenario;
 pub mod log;
 pub mod pipe;
+pub mod reach;
 pub mod read;
 pub mod scenario;
 pub mod sweep;
@@ -553,6 +554,9 @@ fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BT
     } else {
         let built = scenario::load(text, file, dir).map_err(|e| e.to_string())?;
         warn(file, &built.warnings, quiet);
+        if let Some(miss) = &built.reach {
+            eprintln!("warning: {miss}");
+        }
         run_dual(built, target, meta, quiet)
     }
 }
@@ -654,6 +658,18 @@ fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
     ]
 }
 
+/// `[a, b, …]`, each number in its shortest form that reads back as the same `f64` (`0.0`,
+/// `1e-7`, `-2.149647`): a start configuration to paste into a scenario.
+pub fn float_list(q: &[f64]) -> String {
+    format!("[{}]", q.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", "))
+}
+
+/// The log's `q0_solved` metadata entry: a JSON object of each arm's solved start
+/// configuration by name, `{"arm1": [..], "arm2": [..]}` (shortest round-trip numbers).
+fn q0_json(arms: &[(&str, &[f64])]) -> String {
+    serde_json::Value::Object(arms.iter().map(|(name, q)| (name.to_string(), serde_json::json!(q))).collect()).to_string()
+}
+
 /// The summary line of a non-default force policy: what it is and how many steps its program
 /// solved, fell back on, or solved with a plan the plant's wrenches then violated (`rows` per
 /// code: fixed, solved, fallback, violated).
@@ -724,6 +740,9 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
     // The object as the scene draws it (a 0.1 m cube when its inertia is given instead of a size).
     meta.insert("boxes".into(), serde_json::json!([{"frame": "object", "center": [0.0, 0.0, 0.0], "size": built.box_size.unwrap_or([0.1; 3])}]).to_string());
+    if built.q0_solved {
+        meta.insert("q0_solved".into(), q0_json(&built.arm_q0()));
+    }
     // Every step is recorded, so that the summary sees every step (a clipped torque or a
     // joint beyond its limit between two logged rows counts); every `log_every`-th row is
     // logged, the rows the simulation would have recorded with `record_every = log_every`.
@@ -796,6 +815,11 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
     let mut lines = dual_lines(&summary, &names);
+    if built.q0_solved {
+        for (i, name) in names.iter().enumerate() {
+            lines.push(format!("q0 (solved):      {name} {}", float_list(&built.q0[built.plant.range(i)])));
+        }
+    }
     if !policy.is_default() && summary.steps > 0 {
         lines.push(policy_line(&policy, policy_rows, summary.steps));
     }

@@ -491,6 +491,18 @@ pub struct Built {
     pub warnings: Vec<String>,
     /// The `[checks]` table (the defaults without one).
     pub checks: Checks,
+    /// Whether `q0` was solved from `object.pose` (by inverse kinematics) rather than given.
+    pub q0_solved: bool,
+    /// The pre-flight reach check: the first sampled instant of the pose reference at which an
+    /// arm cannot reach its grasp frame within its joint limits ([`crate::reach`]), if any.
+    pub reach: Option<crate::reach::ReachMiss>,
+}
+
+impl Built {
+    /// Each arm's part of the start configuration, by name.
+    pub fn arm_q0(&self) -> [(&str, &[f64]); 2] {
+        [0, 1].map(|i| (self.names[i].as_str(), &self.q0[self.plant.range(i)]))
+    }
 }
 
 impl ScenarioError {
@@ -1114,8 +1126,10 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
             k => return Err(format!("reference.squeeze.kind: {}", UnknownName::new(WrenchReference::NAMES, k))),
         };
     }
+    let names = [n1, n2];
+    let reach = crate::reach::check_reach(ctrl.model(), &names, &ctrl.pose, duration, &q0);
     Ok(Built {
-        names: [n1, n2],
+        names,
         plant,
         controller: ctrl,
         options,
@@ -1127,5 +1141,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         steps,
         warnings,
         checks,
+        q0_solved: s.object.pose.is_some(),
+        reach,
     })
 }

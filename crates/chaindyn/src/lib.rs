@@ -59,6 +59,7 @@ pub mod names;
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;
+pub mod tasks;
 mod trig;
 
 /// The nalgebra this crate is built with, so that users need not pin the same version.
