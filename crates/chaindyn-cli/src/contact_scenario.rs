@@ -204,6 +204,10 @@ pub struct BuiltContact {
     pub warnings: Vec<String>,
     /// The `[checks]` table (the defaults without one).
     pub checks: ContactChecks,
+    /// The robot's start configuration.
+    pub q0: Vec<f64>,
+    /// Whether `q0` was solved from `robot.start_pose` (by inverse kinematics) rather than given.
+    pub q0_solved: bool,
 }
 
 /// Parse and build a contact scenario.
@@ -383,5 +387,6 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let nq = robot.dof();
     let sim = ContactSimulation::new(robot, env, contact, controller, options, &q0, &vec![0.0; nq], &qe, &vec![0.0; nve])
         .map_err(|e| format!("robot.q0: the tool cannot be placed in contact with the environment from this configuration ({e}); give q0 with the tool on the contact frame, or robot.start_pose (the tool frame's world pose at t = 0) to have it solved"))?;
-    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings, checks })
+    let q0_solved = r.start_pose.is_some();
+    Ok(BuiltContact { sim, duration, dt, log_every, f2_ref, surface, text: text.to_string(), steps, warnings, checks, q0, q0_solved })
 }

@@ -10,6 +10,7 @@ pub mod log;
 pub mod pipe;
 pub mod reach;
 pub mod read;
+pub mod resolve;
 pub mod scenario;
 pub mod sweep;
 
@@ -78,6 +79,14 @@ enum Command {
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
+    /// Print SCENARIO with every start configuration that it has solved by inverse kinematics
+    /// (from `object.pose`, or a contact scenario's `robot.start_pose`) written in as `q0`, to
+    /// freeze it: comments and layout kept, each number exact. The result runs as the original,
+    /// message for message. A scenario that solves nothing is printed unchanged.
+    Resolve {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
     /// Turn an unfinished log (a killed run's `.partial`) into a finished, indexed MCAP file
     /// holding every message of its complete chunks.
     Recover {
@@ -254,6 +263,13 @@ where
             print!("{}", scenario::DEFAULT_SCENARIO);
             0
         }
+        Command::Resolve { scenario } => match resolve_command(&scenario) {
+            Ok(()) => 0,
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
         Command::Simulate { scenario, out, quiet, strict } => match simulate(scenario.as_deref(), &out, quiet, strict) {
             Ok(code) => code,
             Err(e) => {
@@ -330,7 +346,7 @@ fn partial_path(out: &Path) -> PathBuf {
 }
 
 /// A contact scenario has a `[robot]` table; a two-arm scenario has `[[arm]]` tables.
-fn is_contact_scenario(text: &str) -> bool {
+pub(crate) fn is_contact_scenario(text: &str) -> bool {
     toml::from_str::<toml::Table>(text).map(|t| t.contains_key("robot")).unwrap_or(false)
 }
 
@@ -491,6 +507,22 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
             Ok(130)
         }
     }
+}
+
+/// `chaindyn resolve SCENARIO`: the resolved text on stdout; a note on stderr when nothing
+/// was solved.
+fn resolve_command(path: &Path) -> Result<(), String> {
+    let text = read_scenario(path)?;
+    let file = path.display().to_string();
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let resolved = resolve::resolve(&text, &file, &dir).map_err(|e| e.to_string())?;
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_all(resolved.text.as_bytes()).and_then(|_| stdout.flush()).map_err(|e| format!("cannot write the resolved scenario: {e}"))?;
+    if resolved.tables.is_empty() {
+        eprintln!("note: {}: no start configuration is solved in this scenario (no object.pose or robot.start_pose); printed unchanged", scenario::one_line(&file));
+    }
+    Ok(())
 }
 
 /// The scenario's warnings, one `warning: ...` line each on stderr (none with --quiet).
@@ -862,6 +894,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     meta.insert("chains".into(), chains(&limbs));
     // The contact surface as the scene draws it: a 0.3 m square slab under the contact frame.
     meta.insert("boxes".into(), serde_json::json!([{"frame": "contact", "center": [0.0, 0.0, -0.005], "size": [0.3, 0.3, 0.01]}]).to_string());
+    if built.q0_solved {
+        meta.insert("q0_solved".into(), q0_json(&[("robot", &built.q0)]));
+    }
     let mut log = match target {
         Target::File(path) => contact_log::ContactLog::create(path, &built.sim, built.surface, &built.f2_ref, meta)?,
         Target::Sink(sink, name) => contact_log::ContactLog::on(sink, name, &built.sim, built.surface, &built.f2_ref, meta)?,
@@ -896,7 +931,11 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let outcome = outcome?;
     finished?;
     let summary = stats.summary();
-    let report = Report { lines: contact_lines(&summary), warnings: summary.warnings(), failures: summary.failures(&built.checks) };
+    let mut lines = contact_lines(&summary);
+    if built.q0_solved {
+        lines.push(format!("q0 (solved):      robot {}", float_list(&built.q0)));
+    }
+    let report = Report { lines, warnings: summary.warnings(), failures: summary.failures(&built.checks) };
     Ok((outcome, report, built.sim.time()))
 }
 
