@@ -59,6 +59,7 @@ __all__ = [
     "Simulation",
     "SimulationRecord",
     "run_simulations",
+    "load_scenario",
     "cli_main",
     "_ray_sweep_args",
     "_read_log",
@@ -1164,6 +1165,24 @@ def run_simulations(
     simulation. Durations and record sizes are refused as ``Simulation.run`` refuses them."""
     ...
 
+
+def load_scenario(path: Union[str, PathLike[str]]) -> Tuple[Simulation, float]:
+    """The simulation that ``chaindyn simulate path`` runs, built by the command's own scenario
+    loader (the same checks, start configuration — solved from ``object.pose`` if given —,
+    controller, gains, references and options), and the scenario's duration (s):
+    ``sim, duration = chaindyn.load_scenario("examples/lift.toml"); rec = sim.run(duration)``.
+
+    The simulation records one row every ``1 / simulation.log_rate`` seconds of simulated
+    time, the rows the command logs: ``rec.q`` of that run holds, row for row and bit for bit,
+    the positions of the log's ``/<arm>/joint_states`` (arm 1's joints, then arm 2's), ``rec.qd``
+    their velocities and ``rec.tau`` their efforts. A relative URDF path is read from the
+    scenario's folder. The scenario's warnings (a step too large for the gains, a reference
+    that leaves an arm's reach) are issued as ``UserWarning``. Two-arm scenarios only (``[[arm]]``
+    tables); a contact scenario (a ``[robot]`` table) is refused.
+
+    ValueError with the command's one-line message (without its ``error: ``) for a file that
+    cannot be read or a scenario it refuses, naming the file and the key."""
+    ...
 
 # --- command line and logs -------------------------------------------------------------
 

@@ -346,7 +346,7 @@ fn partial_path(out: &Path) -> PathBuf {
 }
 
 /// A contact scenario has a `[robot]` table; a two-arm scenario has `[[arm]]` tables.
-pub(crate) fn is_contact_scenario(text: &str) -> bool {
+pub fn is_contact_scenario(text: &str) -> bool {
     toml::from_str::<toml::Table>(text).map(|t| t.contains_key("robot")).unwrap_or(false)
 }
 

@@ -202,13 +202,18 @@ impl ArmSpec {
     /// The arm's model (from a shipped description or a URDF file relative to `dir`), with
     /// its poses, locked joints and `q0` (if given) checked; `what` names the table in errors.
     pub(crate) fn load(&self, what: &str, dir: &Path) -> Result<Model, String> {
+        self.load_with_source(what, dir).map(|(model, _)| model)
+    }
+
+    /// [`Self::load`] with what the model was cut from.
+    pub(crate) fn load_with_source(&self, what: &str, dir: &Path) -> Result<(Model, ArmSource), String> {
         let mut opts = ArmOptions::new(self.tip.clone()).base_pose(pose(&self.base_pose, &format!("{what}.base_pose"))?).tool_pose(pose(&self.tool_pose, &format!("{what}.tool_pose"))?);
         opts.base_link = self.base.clone();
         for (k, v) in &self.locked {
             bounded(*v, &format!("{what}.locked.{k}"))?;
         }
         opts.locked = self.locked.iter().map(|(k, v)| (k.clone(), *v)).collect();
-        let model = load_model(&self.model, &self.urdf, &opts, dir, what, chaindyn::models::ARMS)?;
+        let (model, urdf) = load_model_text(&self.model, &self.urdf, &opts, dir, what, chaindyn::models::ARMS)?;
         if let Some(q0) = &self.q0 {
             if q0.len() != model.dof() {
                 return Err(format!("{what}.q0: expected {} joint values ({}), got {}", model.dof(), model.joint_names().join(", "), q0.len()));
@@ -217,8 +222,16 @@ impl ArmSpec {
                 bounded(*v, &format!("{what}.q0[{k}]"))?;
             }
         }
-        Ok(model)
+        Ok((model, ArmSource { urdf, options: opts }))
     }
+}
+
+/// What an arm's model was cut from: the URDF text (a shipped model's, or the file's as it was
+/// read) and the options (tip, base, poses, locked joints).
+#[derive(Clone, Debug)]
+pub struct ArmSource {
+    pub urdf: std::borrow::Cow<'static, str>,
+    pub options: ArmOptions,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -496,6 +509,8 @@ pub struct Built {
     /// The pre-flight reach check: the first sampled instant of the pose reference at which an
     /// arm cannot reach its grasp frame within its joint limits ([`crate::reach`]), if any.
     pub reach: Option<crate::reach::ReachMiss>,
+    /// What each arm was cut from.
+    pub sources: [ArmSource; 2],
 }
 
 impl Built {
@@ -869,19 +884,30 @@ fn object(o: &ObjectSpec, what: &str) -> Result<RigidObject, String> {
 /// `shipped`: the names of [`chaindyn::models`] that fit the table (the arms, or the
 /// environments).
 pub(crate) fn load_model(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[&str]) -> Result<Model, String> {
+    load_model_text(model, urdf, opts, dir, what, shipped).map(|(m, _)| m)
+}
+
+/// [`load_model`] with the URDF text it was cut from (a file read once, as
+/// [`Model::from_urdf_file`] reads it).
+pub(crate) fn load_model_text(model: &Option<String>, urdf: &Option<String>, opts: &ArmOptions, dir: &Path, what: &str, shipped: &[&str]) -> Result<(Model, std::borrow::Cow<'static, str>), String> {
     match (model, urdf) {
         (Some(m), None) => {
             let text = shipped.contains(&m.as_str()).then(|| chaindyn::models::urdf(m)).flatten().ok_or_else(|| {
                 format!("{what}.model: unknown shipped model \"{m}\", expected one of {}", shipped.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "))
             })?;
-            Model::from_urdf_str(text, opts).map_err(|e| format!("{what}.model \"{m}\": {e}"))
+            Model::from_urdf_str(text, opts).map(|m| (m, text.into())).map_err(|e| format!("{what}.model \"{m}\": {e}"))
         }
-        (None, Some(p)) => Model::from_urdf_file(dir.join(p), opts).map_err(|e| format!("{what}.urdf: {e}")),
+        (None, Some(p)) => {
+            let xml = chaindyn::model::read_text_file(&dir.join(p), "URDF file", chaindyn::model::MAX_URDF_BYTES)
+                .map_err(|e| chaindyn::ModelError::Io { path: e.path, reason: e.reason })
+                .map_err(|e| format!("{what}.urdf: {e}"))?;
+            Model::from_urdf_str(&xml, opts).map(|m| (m, xml.into())).map_err(|e| format!("{what}.urdf: {e}"))
+        }
         _ => Err(format!("{what}: expected exactly one of `model` (a shipped model name) or `urdf` (a file)")),
     }
 }
 
-fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), String> {
+fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model, ArmSource), String> {
     let what = format!("arm[{index}]");
     let name = spec.name.clone().unwrap_or_else(|| format!("arm{}", index + 1));
     check_name(&name, &format!("{what}.name"))?;
@@ -893,7 +919,8 @@ fn arm(spec: &ArmSpec, index: usize, dir: &Path) -> Result<(String, Model), Stri
     if spec.start_pose.is_some() {
         return Err(format!("{what}.start_pose: not an arm key in a two-arm scenario (give object.pose, the object frame's world pose at t = 0)"));
     }
-    Ok((name, spec.load(&what, dir)?))
+    let (model, source) = spec.load_with_source(&what, dir)?;
+    Ok((name, model, source))
 }
 
 /// The initial configuration from `object.pose`: each arm's inverse kinematics for its
@@ -976,8 +1003,8 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     if s.arm.len() != 2 {
         return Err(format!("arm: expected two [[arm]] tables, got {}", s.arm.len()));
     }
-    let (n1, a1) = arm(&s.arm[0], 0, dir)?;
-    let (n2, a2) = arm(&s.arm[1], 1, dir)?;
+    let (n1, a1, src1) = arm(&s.arm[0], 0, dir)?;
+    let (n2, a2, src2) = arm(&s.arm[1], 1, dir)?;
     if n1 == n2 {
         return Err(format!("arm[1].name: \"{n2}\" is the name of arm[0] too"));
     }
@@ -1143,5 +1170,6 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         checks,
         q0_solved: s.object.pose.is_some(),
         reach,
+        sources: [src1, src2],
     })
 }

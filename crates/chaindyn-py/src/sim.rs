@@ -1139,3 +1139,50 @@ fn simulation_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<S
     let inner = sim::Simulation::restore(plant, ctrl, options, st).map_err(|e| pickle::state_error(C, e))?;
     Ok(Simulation { inner, ctrl_meta, start: (start_plant, start_ctrl), plant_sources })
 }
+
+// --- scenarios --------------------------------------------------------------------------
+
+/// The simulation that ``chaindyn simulate path`` runs, built by the command's own scenario
+/// loader (the same checks, start configuration — solved from ``object.pose`` if given —,
+/// controller, gains, references and options), and the scenario's duration (s):
+/// ``sim, duration = chaindyn.load_scenario("examples/lift.toml"); rec = sim.run(duration)``.
+///
+/// The simulation records one row every ``1 / simulation.log_rate`` seconds of simulated
+/// time, the rows the command logs: ``rec.q`` of that run holds, row for row and bit for bit,
+/// the positions of the log's ``/<arm>/joint_states`` (arm 1's joints, then arm 2's), ``rec.qd``
+/// their velocities and ``rec.tau`` their efforts. A relative URDF path is read from the
+/// scenario's folder. The scenario's warnings (a step too large for the gains, a reference
+/// that leaves an arm's reach) are issued as ``UserWarning``. Two-arm scenarios only (``[[arm]]``
+/// tables); a contact scenario (a ``[robot]`` table) is refused.
+///
+/// ValueError with the command's one-line message (without its ``error: ``) for a file that
+/// cannot be read or a scenario it refuses, naming the file and the key.
+#[pyfunction]
+pub fn load_scenario(py: Python<'_>, path: std::path::PathBuf) -> PyResult<(Simulation, f64)> {
+    let loaded = detached(py, move || -> Result<chaindyn_cli::scenario::Built, String> {
+        let text = chaindyn_cli::read_scenario(&path)?;
+        let file = path.display().to_string();
+        if chaindyn_cli::is_contact_scenario(&text) {
+            return Err(format!(
+                "{}: a contact scenario (it has a [robot] table): load_scenario builds the two-arm Simulation of [[arm]] scenarios; run this one with `chaindyn simulate`",
+                chaindyn_cli::scenario::one_line(&file)
+            ));
+        }
+        let dir = path.parent().map(std::path::Path::to_path_buf).unwrap_or_else(|| std::path::PathBuf::from("."));
+        chaindyn_cli::scenario::load(&text, &file, &dir).map_err(|e| e.to_string())
+    })?;
+    let built = loaded.map_err(PyValueError::new_err)?;
+    // The CLI prints these as `warning:` lines; here they are Python warnings.
+    for w in built.warnings.iter().cloned().chain(built.reach.as_ref().map(|m| m.to_string())) {
+        let message = std::ffi::CString::new(w.replace('\0', "\\0")).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &message, 1)?;
+    }
+    let source = |s: &chaindyn_cli::scenario::ArmSource| pickle::ArmSource { xml: std::sync::Arc::from(&*s.urdf), opts: s.options.clone() };
+    let sources: ArmSources = std::sync::Arc::new([source(&built.sources[0]), source(&built.sources[1])]);
+    let n = built.plant.dof();
+    let ctrl = Ctrl::Decoupled(built.controller);
+    let start = (built.plant.clone(), ctrl.clone());
+    let (plant, options, q0) = (built.plant, built.options, built.q0);
+    let inner = guard(py, || sim::Simulation::new(plant, ctrl, options, &q0, &vec![0.0; n]))?;
+    Ok((Simulation { inner, ctrl_meta: Some((q0, sources.clone())), start, plant_sources: sources }, built.duration))
+}
