@@ -80,7 +80,10 @@ fn stop_exits_1_with_one_line_and_a_valid_log_up_to_the_row() {
     let out = dir.path().join("stop.mcap");
     let o = run(&["simulate", s(&file), "--out", s(&out), "--quiet"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    // The lift of 0.5 m also leaves the arms' reach (the pre-flight's warning), then one error.
     let err = stderr(&o);
+    let (reach, err) = err.split_once('\n').unwrap_or_default();
+    assert!(reach.starts_with("warning: the reference leaves arm \"arm1\"'s reach at t = "), "{reach}");
     assert_eq!(err.lines().count(), 1, "{err}");
     for part in ["error: joint limit reached at t = ", &format!("(step {first})"), "arm ", "joint 'panda_joint", "limit"] {
         assert!(err.contains(part), "{part}: {err}");
