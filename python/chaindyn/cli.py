@@ -3,6 +3,7 @@
     chaindyn simulate [SCENARIO.toml] --out run.mcap [--quiet] [--strict]
     chaindyn recover run.mcap.partial [--out run.mcap]
     chaindyn default-scenario
+    chaindyn resolve SCENARIO.toml
     chaindyn plot run.mcap [--out DIR] [--times T1,T2,…]
     chaindyn plot SWEEP_DIR [--metric M] [--x KEY] [--y KEY] [--lines]
     chaindyn sweep SWEEP.toml --out DIR [--threads N] [--quiet]

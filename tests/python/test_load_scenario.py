@@ -105,3 +105,17 @@ def test_refusals_are_the_commands_line_as_value_error(tmp_path: Path) -> None:
         chaindyn.load_scenario(EXAMPLES / "plate_circle.toml")
     with pytest.raises(TypeError):
         chaindyn.load_scenario(3)  # type: ignore[arg-type]
+
+
+def test_the_console_command_resolves(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """`chaindyn resolve` through the Python console command (the Rust command's parser)."""
+    scenario = shortened(tmp_path, "ur5_box.toml", 0.2)
+    assert chaindyn_cli(["resolve", str(scenario)]) == 0
+    resolved = capfd.readouterr().out
+    assert resolved.count("\nq0 = [") == 2, resolved
+    frozen = tmp_path / "frozen.toml"
+    frozen.write_text(resolved)
+    a, b = chaindyn.load_scenario(scenario)[0].run(0.2), chaindyn.load_scenario(frozen)[0].run(0.2)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert chaindyn_cli(["resolve", str(tmp_path / "missing.toml")]) == 1
+    assert capfd.readouterr().err.startswith("error: ")
