@@ -109,4 +109,11 @@ fn the_pre_flight_costs_little_against_the_run() {
     sim.run(b.duration).unwrap();
     let run = wall.elapsed().as_secs_f64();
     eprintln!("reach pre-flight {:.3} ms, run {:.1} ms: {:.2} % of the run", check * 1e3, run * 1e3, 100.0 * check / run);
+    // A reference out of reach: the samples up to the miss, then one search that fails (its
+    // restarts used up).
+    let high = built(&lift_to([0.0, 0.0, 1.5], ["arm1", "arm2"]));
+    let wall = Instant::now();
+    let miss = check_reach(high.controller.model(), &high.names, &high.controller.pose, high.duration, &high.q0);
+    eprintln!("reach pre-flight out of reach: {:.3} ms ({miss:?})", wall.elapsed().as_secs_f64() * 1e3);
+    assert!(miss.is_some());
 }
