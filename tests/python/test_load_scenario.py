@@ -119,3 +119,19 @@ def test_the_console_command_resolves(tmp_path: Path, capfd: pytest.CaptureFixtu
     np.testing.assert_array_equal(a.q, b.q)
     assert chaindyn_cli(["resolve", str(tmp_path / "missing.toml")]) == 1
     assert capfd.readouterr().err.startswith("error: ")
+
+
+def test_a_urdf_file_relative_to_the_scenario(tmp_path: Path) -> None:
+    """An arm from a URDF file beside the scenario: the same states as the log, and the
+    simulation pickles with the file's text (the file may be gone by then)."""
+    (tmp_path / "my_panda.urdf").write_text((ROOT / "models" / "panda.urdf").read_text())
+    scenario = shortened(tmp_path, "lift.toml", 0.3)
+    scenario.write_text(scenario.read_text().replace('model = "panda"', 'urdf = "my_panda.urdf"'))
+    assert scenario.read_text().count('urdf = "my_panda.urdf"') == 2
+    log = cli_log(tmp_path, scenario)
+    sim, duration = chaindyn.load_scenario(scenario)
+    (tmp_path / "my_panda.urdf").unlink()
+    copy = pickle.loads(pickle.dumps(sim))
+    q = np.hstack([log[f"/arm{i}/joint_states"]["position"] for i in (1, 2)])
+    np.testing.assert_array_equal(sim.run(duration).q, q)
+    np.testing.assert_array_equal(copy.run(duration).q, q)
