@@ -4,11 +4,9 @@
 //!
 //!     cargo run --release --example lift [-- DURATION_SECONDS]
 
-use chaindyn::sim::{Record, SimOptions, Simulation};
-use chaindyn::{scenarios, Vec6};
+use chaindyn::sim::Record;
+use chaindyn::Vec6;
 use std::time::Instant;
-
-const PANDA: &str = include_str!("../models/panda.urdf");
 
 fn main() {
     let duration: f64 = match std::env::args().nth(1).map(|s| s.parse::<f64>()) {
@@ -20,9 +18,10 @@ fn main() {
         }
     };
     let run = || -> Result<(), Box<dyn std::error::Error>> {
-        let (model, q) = scenarios::two_pandas_box(PANDA, 0.5)?;
-        let ctrl = scenarios::lift_controller(&model, &q)?;
-        let mut sim = Simulation::new(model, ctrl, SimOptions::default(), &q, &vec![0.0; q.len()])?;
+        // The command line's default scenario, every step recorded for the summary below.
+        let mut task = chaindyn::tasks::two_panda_lift_task()?;
+        task.options.record_every = 1;
+        let mut sim = task.simulation()?;
         let wall = Instant::now();
         let outcome = sim.run(duration);
         let wall = wall.elapsed().as_secs_f64();
