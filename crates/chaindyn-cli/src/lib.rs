@@ -8,7 +8,9 @@ pub mod contact_log;
 pub mod contact_scenario;
 pub mod log;
 pub mod pipe;
+pub mod reach;
 pub mod read;
+pub mod resolve;
 pub mod scenario;
 pub mod sweep;
 
@@ -77,6 +79,14 @@ enum Command {
     },
     /// Print the embedded default scenario (a starting point for your own).
     DefaultScenario,
+    /// Print SCENARIO with every start configuration that it has solved by inverse kinematics
+    /// (from `object.pose`, or a contact scenario's `robot.start_pose`) written in as `q0`, to
+    /// freeze it: comments and layout kept, each number exact. The result runs as the original,
+    /// message for message. A scenario that solves nothing is printed unchanged.
+    Resolve {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
     /// Turn an unfinished log (a killed run's `.partial`) into a finished, indexed MCAP file
     /// holding every message of its complete chunks.
     Recover {
@@ -253,6 +263,13 @@ where
             print!("{}", scenario::DEFAULT_SCENARIO);
             0
         }
+        Command::Resolve { scenario } => match resolve_command(&scenario) {
+            Ok(()) => 0,
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
         Command::Simulate { scenario, out, quiet, strict } => match simulate(scenario.as_deref(), &out, quiet, strict) {
             Ok(code) => code,
             Err(e) => {
@@ -329,7 +346,7 @@ fn partial_path(out: &Path) -> PathBuf {
 }
 
 /// A contact scenario has a `[robot]` table; a two-arm scenario has `[[arm]]` tables.
-fn is_contact_scenario(text: &str) -> bool {
+pub fn is_contact_scenario(text: &str) -> bool {
     toml::from_str::<toml::Table>(text).map(|t| t.contains_key("robot")).unwrap_or(false)
 }
 
@@ -492,6 +509,22 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
     }
 }
 
+/// `chaindyn resolve SCENARIO`: the resolved text on stdout; a note on stderr when nothing
+/// was solved.
+fn resolve_command(path: &Path) -> Result<(), String> {
+    let text = read_scenario(path)?;
+    let file = path.display().to_string();
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let resolved = resolve::resolve(&text, &file, &dir).map_err(|e| e.to_string())?;
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_all(resolved.text.as_bytes()).and_then(|_| stdout.flush()).map_err(|e| format!("cannot write the resolved scenario: {e}"))?;
+    if resolved.tables.is_empty() {
+        eprintln!("note: {}: no start configuration is solved in this scenario (no object.pose or robot.start_pose); printed unchanged", scenario::one_line(&file));
+    }
+    Ok(())
+}
+
 /// The scenario's warnings, one `warning: ...` line each on stderr (none with --quiet).
 fn warn(file: &str, warnings: &[String], quiet: bool) {
     if !quiet {
@@ -553,6 +586,9 @@ fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BT
     } else {
         let built = scenario::load(text, file, dir).map_err(|e| e.to_string())?;
         warn(file, &built.warnings, quiet);
+        if let Some(miss) = &built.reach {
+            eprintln!("warning: {miss}");
+        }
         run_dual(built, target, meta, quiet)
     }
 }
@@ -654,6 +690,18 @@ fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
     ]
 }
 
+/// `[a, b, …]`, each number in its shortest form that reads back as the same `f64` (`0.0`,
+/// `1e-7`, `-2.149647`): a start configuration to paste into a scenario.
+pub fn float_list(q: &[f64]) -> String {
+    format!("[{}]", q.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", "))
+}
+
+/// The log's `q0_solved` metadata entry: a JSON object of each arm's solved start
+/// configuration by name, `{"arm1": [..], "arm2": [..]}` (shortest round-trip numbers).
+fn q0_json(arms: &[(&str, &[f64])]) -> String {
+    serde_json::Value::Object(arms.iter().map(|(name, q)| (name.to_string(), serde_json::json!(q))).collect()).to_string()
+}
+
 /// The summary line of a non-default force policy: what it is and how many steps its program
 /// solved, fell back on, or solved with a plan the plant's wrenches then violated (`rows` per
 /// code: fixed, solved, fallback, violated).
@@ -724,6 +772,9 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
     // The object as the scene draws it (a 0.1 m cube when its inertia is given instead of a size).
     meta.insert("boxes".into(), serde_json::json!([{"frame": "object", "center": [0.0, 0.0, 0.0], "size": built.box_size.unwrap_or([0.1; 3])}]).to_string());
+    if built.q0_solved {
+        meta.insert("q0_solved".into(), q0_json(&built.arm_q0()));
+    }
     // Every step is recorded, so that the summary sees every step (a clipped torque or a
     // joint beyond its limit between two logged rows counts); every `log_every`-th row is
     // logged, the rows the simulation would have recorded with `record_every = log_every`.
@@ -796,6 +847,11 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
     let mut lines = dual_lines(&summary, &names);
+    if built.q0_solved {
+        for (i, name) in names.iter().enumerate() {
+            lines.push(format!("q0 (solved):      {name} {}", float_list(&built.q0[built.plant.range(i)])));
+        }
+    }
     if !policy.is_default() && summary.steps > 0 {
         lines.push(policy_line(&policy, policy_rows, summary.steps));
     }
@@ -838,6 +894,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     meta.insert("chains".into(), chains(&limbs));
     // The contact surface as the scene draws it: a 0.3 m square slab under the contact frame.
     meta.insert("boxes".into(), serde_json::json!([{"frame": "contact", "center": [0.0, 0.0, -0.005], "size": [0.3, 0.3, 0.01]}]).to_string());
+    if built.q0_solved {
+        meta.insert("q0_solved".into(), q0_json(&[("robot", &built.q0)]));
+    }
     let mut log = match target {
         Target::File(path) => contact_log::ContactLog::create(path, &built.sim, built.surface, &built.f2_ref, meta)?,
         Target::Sink(sink, name) => contact_log::ContactLog::on(sink, name, &built.sim, built.surface, &built.f2_ref, meta)?,
@@ -872,7 +931,11 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let outcome = outcome?;
     finished?;
     let summary = stats.summary();
-    let report = Report { lines: contact_lines(&summary), warnings: summary.warnings(), failures: summary.failures(&built.checks) };
+    let mut lines = contact_lines(&summary);
+    if built.q0_solved {
+        lines.push(format!("q0 (solved):      robot {}", float_list(&built.q0)));
+    }
+    let report = Report { lines, warnings: summary.warnings(), failures: summary.failures(&built.checks) };
     Ok((outcome, report, built.sim.time()))
 }
 
