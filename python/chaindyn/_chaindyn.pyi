@@ -1245,7 +1245,7 @@ class _SweepDir:
         ...
     def merge(self) -> Dict[str, int]:
         """Merge every row on disk into ``results.parquet`` (sorted by variant), remove the parts,
-        and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
+        and return the statuses counted: ``rows``, ``variants``, ``ok``, ``checks``, ``failed``,
         ``diverged``, ``limit``, ``slip``."""
         ...
 

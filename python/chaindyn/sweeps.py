@@ -50,7 +50,8 @@ def sweep(
 
     Every variant is built before any runs: a bad one raises ``ValueError`` naming the variant,
     its axis values and the key, and nothing is written. A run that fails, diverges or stops
-    at a joint limit is a row with that ``status``, not an error. Ctrl-C stops the sweep with
+    at a joint limit is a row with that ``status``, not an error; one that completed but failed
+    a check has ``status`` ``"checks"`` and the failed checks' keys in ``failed_checks``. Ctrl-C stops the sweep with
     its finished rows on disk and raises ``KeyboardInterrupt``.
 
     Example (``lift.toml`` from ``chaindyn default-scenario > lift.toml``)::
@@ -82,7 +83,7 @@ def sweep(
         counts = _sweep_ray.run(plan, outp, address, chunk, quiet)
         if not quiet:
             print(
-                f"{counts['variants']} variants in {counts['wall_time']:.2f} s on Ray: {counts['ok']} ok, {counts['failed']} failed, "
+                f"{counts['variants']} variants in {counts['wall_time']:.2f} s on Ray: {counts['ok']} ok, {counts['checks']} checks, {counts['failed']} failed, "
                 f"{counts['diverged']} diverged, {counts['limit']} stopped at a limit, {counts['slip']} at a lost grasp; results: {outp / 'results.parquet'}"
             )
         return outp / "results.parquet"

@@ -2,7 +2,7 @@
 //! body whose dynamics the controller does not know. A scenario file with a `[robot]` table
 //! is a contact scenario; see `examples/plate_circle.toml`.
 
-use crate::scenario::{check_bound, bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, ArmSpec, PoseSpec, ScenarioError};
+use crate::scenario::{check_bound, check_force_bound, BoundValue, bounded, box_size, check_text, gain_warning, inertia_matrix, load_model, non_negative, physical, pose, run_length, ArmSpec, PoseSpec, ScenarioError};
 use chaindyn::names::UnknownName;
 use chaindyn::ContactError;
 use chaindyn::IkError;
@@ -31,34 +31,37 @@ pub struct ContactScenario {
     pub checks: Option<ContactChecksSpec>,
 }
 
-/// A contact scenario's `[checks]` table: bounds on the run's summary
-/// ([`chaindyn::sim::summary::ContactChecks`]).
+/// A contact scenario's `[checks]` table: the bounds and flags of the run's checks
+/// ([`chaindyn::sim::checks::ContactChecks`]); an absent key keeps its default.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactChecksSpec {
-    /// Peak motion error within the contact's freedoms (m, rad).
-    pub max_motion_error: Option<f64>,
-    /// Peak force error f₂ᶜ − f₂_d (N, N·m).
-    pub max_force_error: Option<f64>,
-    /// Peak constraint drift before projection (m, rad).
-    pub max_drift: Option<f64>,
+    /// Peak motion error within the contact's freedoms (m, rad), or `false`.
+    pub max_motion_error: Option<BoundValue>,
+    /// Peak force error f₂ᶜ − f₂_d (N, N·m), or `false`.
+    pub max_force_error: Option<BoundValue>,
+    /// Peak constraint drift before projection (m, rad), or `false`.
+    pub max_drift: Option<BoundValue>,
     /// No robot joint beyond a position or velocity limit (default true).
     pub limits: Option<bool>,
-    /// The contact may separate (default true).
+    /// The contact may separate or tip (default false).
     pub separation: Option<bool>,
+    /// The scenario's load warnings allowed (default false).
+    pub scenario_warnings: Option<bool>,
 }
 
 impl ContactChecksSpec {
-    /// The checks, each bound a non-negative number (absent: the defaults).
+    /// The checks: each bound a non-negative number or off, each absent key its default.
     pub fn build(spec: Option<&ContactChecksSpec>) -> Result<ContactChecks, String> {
-        let Some(c) = spec else { return Ok(ContactChecks::default()) };
         let d = ContactChecks::default();
+        let Some(c) = spec else { return Ok(d) };
         Ok(ContactChecks {
-            max_motion_error: check_bound(c.max_motion_error, "max_motion_error")?,
-            max_force_error: check_bound(c.max_force_error, "max_force_error")?,
-            max_drift: check_bound(c.max_drift, "max_drift")?,
+            max_motion_error: check_bound(c.max_motion_error, "max_motion_error", d.max_motion_error)?,
+            max_force_error: check_force_bound(c.max_force_error, "max_force_error")?,
+            max_drift: check_bound(c.max_drift, "max_drift", d.max_drift)?,
             limits: c.limits.unwrap_or(d.limits),
             separation: c.separation.unwrap_or(d.separation),
+            scenario_warnings: c.scenario_warnings.unwrap_or(d.scenario_warnings),
         })
     }
 }

@@ -13,7 +13,7 @@ pub mod scenario;
 pub mod sweep;
 
 use chaindyn::sim::summary::{ContactRunTally, RunTally};
-use chaindyn::sim::{ContactRunSummary, RunSummary, SimOptions, Simulation};
+use chaindyn::sim::{CheckReport, CheckResult, ContactRunSummary, RunSummary, SimOptions, Simulation};
 use clap::{Parser, Subcommand};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -37,13 +37,12 @@ enum Command {
         /// Output MCAP file.
         #[arg(short, long, default_value = "run.mcap")]
         out: PathBuf,
-        /// No progress display, no summary and no warnings (failed checks are still printed
-        /// under --strict).
+        /// No progress display and no summary; `warning:` and `error:` lines are still printed.
         #[arg(short, long)]
         quiet: bool,
-        /// Exit with status 3 when the run breaks a check of the scenario's `[checks]` table
-        /// (without one: no joint beyond a position or velocity limit), once the log is
-        /// complete.
+        /// Exit with status 3 when the run fails a check (every `warning:` line is a failed
+        /// check; the scenario's `[checks]` table sets the bounds or switches checks off), once
+        /// the log is complete.
         #[arg(long)]
         strict: bool,
     },
@@ -446,7 +445,7 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
     INTERRUPTED.store(false, Ordering::SeqCst);
     let tmp = partial_path(out);
     let wall = Instant::now();
-    let ran = run_scenario(&text, &file, &dir, Target::File(&tmp), metadata(&text, scenario_path), quiet);
+    let ran = run_scenario(&text, &file, &dir, Target::File(&tmp), metadata(&text, scenario_path), quiet, true);
     let (outcome, report, t_end) = match ran {
         Ok(r) => r,
         Err(e) => {
@@ -465,19 +464,18 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
         for line in &report.lines {
             let _ = writeln!(stdout, "  {line}");
         }
-        drop(stdout);
-        for w in &report.warnings {
-            eprintln!("warning: {w}");
-        }
     }
-    if !quiet || strict {
-        for f in &report.failures {
-            eprintln!("warning: check failed: {f}");
+    // Every failed check is a warning, whatever --quiet says; those made before the run were
+    // printed then.
+    for r in report.checks.results.iter().skip(report.before).filter(|r| !r.passed) {
+        for m in &r.messages {
+            eprintln!("warning: {m}");
         }
     }
     match outcome {
-        Outcome::Done if strict && !report.failures.is_empty() => {
-            eprintln!("error: {} check(s) failed (--strict); the log is complete", report.failures.len());
+        Outcome::Done if strict && !report.checks.passed() => {
+            let c = &report.checks;
+            eprintln!("error: {} of {} checks failed ({}) (--strict); the log is complete", c.failed().count(), c.evaluated(), c.failed_keys().join(", "));
             Ok(EXIT_CHECK_FAILED)
         }
         Outcome::Done => Ok(0),
@@ -492,10 +490,17 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
     }
 }
 
-/// The scenario's warnings, one `warning: ...` line each on stderr (none with --quiet).
-fn warn(file: &str, warnings: &[String], quiet: bool) {
-    if !quiet {
-        for w in warnings {
+/// The checks made before a run: the scenario's load warnings (`dt` too coarse for the gains,
+/// …) as the check `scenario_warnings`, unless `allowed`. Each check known before the run is
+/// one more result here.
+pub(crate) fn before_run(warnings: &[String], allowed: bool) -> Vec<CheckResult> {
+    CheckResult::before_run("scenario_warnings", allowed, warnings.to_vec()).into_iter().collect()
+}
+
+/// The failed checks of `before`, one `warning: FILE: ...` line each on stderr.
+fn warn(file: &str, before: &[CheckResult]) {
+    for r in before.iter().filter(|r| !r.passed) {
+        for w in &r.messages {
             eprintln!("warning: {file}: {w}");
         }
     }
@@ -514,7 +519,7 @@ pub(crate) enum Target<'a> {
 /// error (a failed write names `name` and its cause). For tests of write failures and for
 /// embedding.
 pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Result<i32, String> {
-    let (outcome, _report, _) = run_scenario(text, "<scenario>", Path::new("."), Target::Sink(sink, name), metadata(text, None), true)?;
+    let (outcome, _report, _) = run_scenario(text, "<scenario>", Path::new("."), Target::Sink(sink, name), metadata(text, None), true, false)?;
     Ok(match outcome {
         Outcome::Done => 0,
         Outcome::Failed(_) => 1,
@@ -523,14 +528,15 @@ pub fn simulate_to(text: &str, sink: Box<dyn log::LogSink>, name: &Path) -> Resu
 }
 
 /// What the command line says about a finished run: the summary block (one line per topic,
-/// with units), the warnings (without their `warning: ` prefix) and the failed checks.
+/// with units, ending with the `checks:` line) and the evaluated checks.
 pub struct Report {
     /// The summary block, one line per topic (printed indented on stdout).
     pub lines: Vec<String>,
-    /// What went wrong (each printed as `warning: …` on stderr).
-    pub warnings: Vec<String>,
-    /// The checks of the scenario's `[checks]` table (or the defaults) that the run failed.
-    pub failures: Vec<chaindyn::sim::CheckFailure>,
+    /// Every check evaluated; each failed one's messages are printed as `warning: …` lines
+    /// on stderr.
+    pub checks: CheckReport,
+    /// The first `before` results of `checks` were made before the run (and printed then).
+    pub before: usize,
 }
 
 /// `12×` / `0.52×` / `—`: simulated over wall-clock time.
@@ -545,15 +551,23 @@ fn real_time(simulated: f64, wall: f64) -> String {
     }
 }
 
-fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
+/// Load and run a scenario; `warnings`: print the failed pre-run checks before it runs
+/// (whatever `quiet` says).
+fn run_scenario(text: &str, file: &str, dir: &Path, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool, warnings: bool) -> Result<(Outcome, Report, f64), String> {
     if is_contact_scenario(text) {
         let built = contact_scenario::load(text, file, dir).map_err(|e| e.to_string())?;
-        warn(file, &built.warnings, quiet);
-        run_contact(built, target, meta, quiet)
+        let before = before_run(&built.warnings, built.checks.scenario_warnings);
+        if warnings {
+            warn(file, &before);
+        }
+        run_contact(built, target, meta, quiet, before)
     } else {
         let built = scenario::load(text, file, dir).map_err(|e| e.to_string())?;
-        warn(file, &built.warnings, quiet);
-        run_dual(built, target, meta, quiet)
+        let before = before_run(&built.warnings, built.checks.scenario_warnings);
+        if warnings {
+            warn(file, &before);
+        }
+        run_dual(built, target, meta, quiet, before)
     }
 }
 
@@ -631,12 +645,16 @@ impl<R: Default + Send + 'static> Feed<R> {
     }
 }
 
-/// The summary block of a two-arm run, the arms named `names`.
-fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
+/// The summary block of a two-arm run, one line per topic (without the indentation the
+/// command line prints it with), the arms named `names`: the errors, limits, grasps, the
+/// force policy's line when `policy` is not the default, how close each arm came to its
+/// limits, and the closing `checks:` line of `checks`. The one text of a summary: `chaindyn
+/// simulate` prints it, and the Python package's `format_summary` returns it.
+pub fn summary_lines(s: &RunSummary, names: &[&str; 2], policy: &chaindyn::control::ForcePolicy, checks: &CheckReport) -> Vec<String> {
     if s.steps == 0 {
-        return vec!["no step simulated".to_string()];
+        return vec!["no step simulated".to_string(), checks.line()];
     }
-    vec![
+    let mut lines = vec![
         format!(
             "pose error:       max {:.3e} m, {:.3e} deg; RMS {:.3e} m, {:.3e} deg; final {:.3e} m, {:.3e} deg",
             s.max_pose_error_m, s.max_orientation_error_deg, s.rms_pose_error_m, s.rms_orientation_error_deg, s.final_pose_error_m, s.final_orientation_error_deg
@@ -651,7 +669,15 @@ fn dual_lines(s: &RunSummary, names: &[&str; 2]) -> Vec<String> {
             s.saturated_steps, s.steps, s.position_limit.steps, s.velocity_limit.steps
         ),
         format!("grasps:           {} {}; {} {}", names[0], s.grasps[0].describe(), names[1], s.grasps[1].describe()),
-    ]
+    ];
+    if !policy.is_default() {
+        lines.push(policy_line(policy, s.policy_steps, s.steps));
+    }
+    for (name, h) in names.iter().zip(&s.headroom) {
+        lines.push(format!("{:<18}{}", format!("{name} peaks:"), h.describe(true)));
+    }
+    lines.push(checks.line());
+    lines
 }
 
 /// The summary line of a non-default force policy: what it is and how many steps its program
@@ -674,8 +700,8 @@ fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 4], steps:
 /// Run a two-arm scenario into the log at `target` (finished on every path). The log is
 /// written on its own thread ([`pipe::Pipeline`]): the simulation copies out each recorded row
 /// and drops it, so that memory stays the same however long the run.
-fn run_dual(built: scenario::Built, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
-    let run = run_dual_with(built, Some(target), meta, quiet)?;
+fn run_dual(built: scenario::Built, target: Target<'_>, meta: BTreeMap<String, String>, quiet: bool, before: Vec<CheckResult>) -> Result<(Outcome, Report, f64), String> {
+    let run = run_dual_with(built, Some(target), meta, quiet, before)?;
     Ok((run.outcome, run.report, run.t_end))
 }
 
@@ -717,8 +743,9 @@ impl Stop {
     }
 }
 
-/// [`run_dual`] with the log optional (`None`: no log is written, the summary is the same).
-pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<DualRun, String> {
+/// [`run_dual`] with the log optional (`None`: no log is written, the summary is the same);
+/// `before`: the results of the checks made before the run ([`before_run`]).
+pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, mut meta: BTreeMap<String, String>, quiet: bool, before: Vec<CheckResult>) -> Result<DualRun, String> {
     let n = built.plant.dof();
     let arms = built.plant.arms();
     meta.insert("chains".into(), chains(&[(&built.names[0], &arms[0]), (&built.names[1], &arms[1])]));
@@ -746,17 +773,12 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let mut stop = Stop::Failed;
     let mut stats = RunTally::new(&built.plant);
     let mut recorded = 0usize;
-    // Rows per force-policy code (fixed, solved, fallback, violated).
-    let mut policy_rows = [0usize; 4];
     // Stream the rows the simulation recorded (every step's) into the summary and every
     // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
     // them.
     let mut stream = |sim: &mut Simulation<_>, log: &mut Option<Feed<_>>, failed: bool| {
         let rec = sim.record();
         let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
-        for &c in &rec.force_policy {
-            policy_rows[usize::from(c).min(3)] += 1;
-        }
         for k in 0..rec.len() {
             let last = failed && k + 1 == rec.len();
             if let (true, Some(log)) = (written.is_ok() && (recorded.is_multiple_of(log_every) || last), log.as_mut()) {
@@ -795,42 +817,31 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     finished?;
     let summary = stats.summary();
     let names = [built.names[0].as_str(), built.names[1].as_str()];
-    let mut lines = dual_lines(&summary, &names);
-    if !policy.is_default() && summary.steps > 0 {
-        lines.push(policy_line(&policy, policy_rows, summary.steps));
-    }
-    let mut warnings = summary.warnings(&names);
-    if policy_rows[2] > 0 {
-        warnings.push(format!("force policy: the program was infeasible at {} of {} steps (least-violating ε used)", policy_rows[2], summary.steps));
-    }
-    if policy_rows[3] > 0 {
-        warnings.push(format!(
-            "force policy: the plant's wrenches missed the planned margin by more than {:e} at {} of {} steps (the plan was solved, the plant differs from the controller's model)",
-            chaindyn::control::internal_force::MARGIN_TOLERANCE,
-            policy_rows[3],
-            summary.steps
-        ));
-    }
-    let report = Report { lines, warnings, failures: summary.failures(&built.checks, &names) };
+    let n_before = before.len();
+    let checks = summary.check(&built.checks, &names, before);
+    let report = Report { lines: summary_lines(&summary, &names, &policy, &checks), checks, before: n_before };
+    let policy_rows = summary.policy_steps;
     Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone(), policy_rows })
 }
 
 /// The summary block of a contact run.
-fn contact_lines(s: &ContactRunSummary) -> Vec<String> {
+fn contact_lines(s: &ContactRunSummary, checks: &CheckReport) -> Vec<String> {
     if s.steps == 0 {
-        return vec!["no step simulated".to_string()];
+        return vec!["no step simulated".to_string(), checks.line()];
     }
     vec![
         format!("motion error:     max {:.3e}, RMS {:.3e}, final {:.3e} (m, rad: within the contact's freedoms)", s.max_motion_error, s.rms_motion_error, s.final_motion_error),
         format!("force error:      max {:.3e}, RMS {:.3e}, final {:.3e} (N, N·m; commanded at most {:.3})", s.max_force_error, s.rms_force_error, s.final_force_error, s.max_force_ref),
         format!("contact:          max contact drift {:.1e} (m, rad); {} of {} steps separated, {} tipped", s.max_drift, s.separated_steps, s.steps, s.tipped_steps),
         format!("limits:           {} steps beyond a position limit, {} beyond a velocity limit", s.position_limit.steps, s.velocity_limit.steps),
+        format!("robot peaks:      {}", s.headroom.describe(false)),
+        checks.line(),
     ]
 }
 
 /// Run a contact scenario into the log at `target` (finished on every path), written on its
 /// own thread and streamed as in [`run_dual`].
-fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool) -> Result<(Outcome, Report, f64), String> {
+fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mut meta: BTreeMap<String, String>, quiet: bool, before: Vec<CheckResult>) -> Result<(Outcome, Report, f64), String> {
     let mut limbs: Vec<(&str, &chaindyn::Model)> = vec![("robot", built.sim.robot())];
     if let chaindyn::contact::Environment::Passive(m) = built.sim.environment() {
         limbs.push(("environment", m.model()));
@@ -872,7 +883,9 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let outcome = outcome?;
     finished?;
     let summary = stats.summary();
-    let report = Report { lines: contact_lines(&summary), warnings: summary.warnings(), failures: summary.failures(&built.checks) };
+    let n_before = before.len();
+    let checks = summary.check(&built.checks, before);
+    let report = Report { lines: contact_lines(&summary, &checks), checks, before: n_before };
     Ok((outcome, report, built.sim.time()))
 }
 

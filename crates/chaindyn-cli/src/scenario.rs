@@ -7,7 +7,7 @@ use chaindyn::error::Num;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::{DecoupledController, ForceObjective, ForcePolicy, Gains, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Checks, Integrator, LimitPolicy, SimOptions, SlipPolicy};
+use chaindyn::sim::{Checks, ForceBound, Integrator, LimitPolicy, SimOptions, SlipPolicy};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -46,51 +46,108 @@ pub struct Scenario {
     pub checks: Option<ChecksSpec>,
 }
 
-/// A two-arm scenario's `[checks]` table: bounds on the run's summary
-/// ([`chaindyn::sim::summary::Checks`]).
+/// A two-arm scenario's `[checks]` table: the bounds and flags of the run's checks
+/// ([`chaindyn::sim::checks::Checks`]); an absent key keeps its default.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChecksSpec {
-    /// Peak translational pose error (m).
-    pub max_pose_error: Option<f64>,
-    /// Peak orientation error (deg).
-    pub max_orientation_error: Option<f64>,
-    /// Peak force part of |ε − ε_ref| (N).
-    pub max_eps_error: Option<f64>,
-    /// Peak moment part of |ε − ε_ref| (N·m).
-    pub max_eps_moment_error: Option<f64>,
-    /// Peak translational closure error (m).
-    pub max_closure_error: Option<f64>,
-    /// Peak rotational closure error (rad).
-    pub max_closure_rotation: Option<f64>,
+    /// Peak translational pose error (m), or `false`.
+    pub max_pose_error: Option<BoundValue>,
+    /// Peak orientation error (deg), or `false`.
+    pub max_orientation_error: Option<BoundValue>,
+    /// Peak force part of |ε − ε_ref| (N), or `false`.
+    pub max_eps_error: Option<BoundValue>,
+    /// Peak moment part of |ε − ε_ref| (N·m), or `false`.
+    pub max_eps_moment_error: Option<BoundValue>,
+    /// Peak translational closure error (m), or `false`.
+    pub max_closure_error: Option<BoundValue>,
+    /// Peak rotational closure error (rad), or `false`.
+    pub max_closure_rotation: Option<BoundValue>,
     /// No joint beyond a position or velocity limit (default true).
     pub limits: Option<bool>,
-    /// Clipped torques allowed (default true).
+    /// Clipped torques allowed (default false).
     pub saturation: Option<bool>,
-    /// Smallest grasp margin allowed (rigid grasps pass).
-    pub min_grasp_margin: Option<f64>,
+    /// Smallest grasp margin allowed (rigid grasps pass), or `false`.
+    pub min_grasp_margin: Option<BoundValue>,
+    /// Rows at which the force policy's program was infeasible allowed (default false).
+    pub policy_fallback: Option<bool>,
+    /// Rows at which the plant missed the force policy's solved plan allowed (default false).
+    pub policy_violated: Option<bool>,
+    /// The scenario's load warnings allowed (default false).
+    pub scenario_warnings: Option<bool>,
 }
 
-/// A bound of a `[checks]` table: a non-negative number.
-pub(crate) fn check_bound(v: Option<f64>, key: &str) -> Result<Option<f64>, String> {
-    v.map(|x| non_negative(x, &format!("checks.{key}"))).transpose()
+/// The value of a numeric key of a `[checks]` table: a number, or `false` to switch the
+/// check off (`true` is refused: a bound has to be stated).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BoundValue {
+    /// A bound.
+    Number(f64),
+    /// `true` or `false`.
+    Flag(bool),
+}
+
+impl<'de> Deserialize<'de> for BoundValue {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = BoundValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a non-negative number, or false to switch the check off")
+            }
+            fn visit_bool<E>(self, b: bool) -> Result<BoundValue, E> {
+                Ok(BoundValue::Flag(b))
+            }
+            fn visit_f64<E>(self, x: f64) -> Result<BoundValue, E> {
+                Ok(BoundValue::Number(x))
+            }
+            fn visit_i64<E>(self, x: i64) -> Result<BoundValue, E> {
+                Ok(BoundValue::Number(x as f64))
+            }
+            fn visit_u64<E>(self, x: u64) -> Result<BoundValue, E> {
+                Ok(BoundValue::Number(x as f64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A bound of a `[checks]` table: absent, `default`; `false`, off; else a non-negative number.
+pub(crate) fn check_bound(v: Option<BoundValue>, key: &str, default: Option<f64>) -> Result<Option<f64>, String> {
+    match v {
+        None => Ok(default),
+        Some(BoundValue::Flag(false)) => Ok(None),
+        Some(BoundValue::Flag(true)) => Err(format!("checks.{key} = true: give the bound (a non-negative number), or false to switch the check off")),
+        Some(BoundValue::Number(x)) => non_negative(x, &format!("checks.{key}")).map(Some),
+    }
+}
+
+/// A force bound of a `[checks]` table: absent, the default rule; `false`, off; else newtons.
+pub(crate) fn check_force_bound(v: Option<BoundValue>, key: &str) -> Result<ForceBound, String> {
+    Ok(match v {
+        None => ForceBound::Relative,
+        v => check_bound(v, key, None)?.map_or(ForceBound::Off, ForceBound::Max),
+    })
 }
 
 impl ChecksSpec {
-    /// The checks, each bound a non-negative number (absent: the defaults).
+    /// The checks: each bound a non-negative number or off, each absent key its default.
     pub fn build(spec: Option<&ChecksSpec>) -> Result<Checks, String> {
-        let Some(c) = spec else { return Ok(Checks::default()) };
         let d = Checks::default();
+        let Some(c) = spec else { return Ok(d) };
         Ok(Checks {
-            max_pose_error: check_bound(c.max_pose_error, "max_pose_error")?,
-            max_orientation_error: check_bound(c.max_orientation_error, "max_orientation_error")?,
-            max_eps_error: check_bound(c.max_eps_error, "max_eps_error")?,
-            max_eps_moment_error: check_bound(c.max_eps_moment_error, "max_eps_moment_error")?,
-            max_closure_error: check_bound(c.max_closure_error, "max_closure_error")?,
-            max_closure_rotation: check_bound(c.max_closure_rotation, "max_closure_rotation")?,
+            max_pose_error: check_bound(c.max_pose_error, "max_pose_error", d.max_pose_error)?,
+            max_orientation_error: check_bound(c.max_orientation_error, "max_orientation_error", d.max_orientation_error)?,
+            max_eps_error: check_force_bound(c.max_eps_error, "max_eps_error")?,
+            max_eps_moment_error: check_bound(c.max_eps_moment_error, "max_eps_moment_error", d.max_eps_moment_error)?,
+            max_closure_error: check_bound(c.max_closure_error, "max_closure_error", d.max_closure_error)?,
+            max_closure_rotation: check_bound(c.max_closure_rotation, "max_closure_rotation", d.max_closure_rotation)?,
             limits: c.limits.unwrap_or(d.limits),
             saturation: c.saturation.unwrap_or(d.saturation),
-            min_grasp_margin: check_bound(c.min_grasp_margin, "min_grasp_margin")?,
+            min_grasp_margin: check_bound(c.min_grasp_margin, "min_grasp_margin", d.min_grasp_margin)?,
+            policy_fallback: c.policy_fallback.unwrap_or(d.policy_fallback),
+            policy_violated: c.policy_violated.unwrap_or(d.policy_violated),
+            scenario_warnings: c.scenario_warnings.unwrap_or(d.scenario_warnings),
         })
     }
 }

@@ -176,13 +176,13 @@ impl PySweepDir {
     }
 
     /// Merge every row on disk into ``results.parquet`` (sorted by variant), remove the parts,
-    /// and return the statuses counted: ``rows``, ``variants``, ``ok``, ``failed``,
+    /// and return the statuses counted: ``rows``, ``variants``, ``ok``, ``checks``, ``failed``,
     /// ``diverged``, ``limit``, ``slip``.
     fn merge<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let rows = py.detach(|| self.with(|d| d.merge()))?;
         let c = count(&self.plan, &rows);
         let d = PyDict::new(py);
-        for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip)] {
+        for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("checks", c.checks), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip)] {
             d.set_item(k, v)?;
         }
         Ok(d)

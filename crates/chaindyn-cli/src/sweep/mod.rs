@@ -53,6 +53,8 @@ pub struct Counts {
     pub variants: usize,
     /// Rows with status `ok`.
     pub ok: usize,
+    /// Rows with status `checks` (completed, but a check failed).
+    pub checks: usize,
     /// Rows with status `failed`.
     pub failed: usize,
     /// Rows with status `diverged`.
@@ -260,7 +262,8 @@ impl SweepPlan {
         let ran = self.load(i).and_then(|built| {
             let mut meta = crate::metadata(&built.text, None);
             meta.insert("scenario_file".into(), format!("{} variant {i} ({})", self.file, self.describe(i)));
-            crate::run_dual_with(built, log, meta, true)
+            let before = crate::before_run(&built.warnings, built.checks.scenario_warnings);
+            crate::run_dual_with(built, log, meta, true, before)
         });
         let errored = ran.is_err();
         let wall = start.elapsed().as_secs_f64();
@@ -281,13 +284,14 @@ impl SweepPlan {
             Ok(run) => {
                 let status = match (&run.outcome, run.stop) {
                     (Outcome::Interrupted, _) => return (None, false),
-                    (Outcome::Done, _) => ("ok", String::new()),
+                    (Outcome::Done, _) if run.report.checks.passed() => ("ok", String::new()),
+                    (Outcome::Done, _) => ("checks", String::new()),
                     (Outcome::Failed(e), Stop::Diverged) => ("diverged", e.clone()),
                     (Outcome::Failed(e), Stop::Limit) => ("limit", e.clone()),
                     (Outcome::Failed(e), Stop::Slip) => ("slip", e.clone()),
                     (Outcome::Failed(e), Stop::Failed) => ("failed", e.clone()),
                 };
-                row.extend(summary_cells(&run.summary, &run.names, run.policy_rows, run.report.failures.len(), run.t_end / wall.max(1e-9)));
+                row.extend(summary_cells(&run.summary, &run.names, run.policy_rows, &run.report.checks, run.t_end / wall.max(1e-9)));
                 status
             }
         };
@@ -320,7 +324,7 @@ fn empty_summary() -> Vec<Cell> {
 
 /// The summary cells of a run, in the order of [`table::SUMMARY_COLUMNS`]: NaN for the
 /// figures of a run without a recorded row.
-fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 4], checks_failed: usize, real_time: f64) -> Vec<Cell> {
+fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 4], checks: &chaindyn::sim::CheckReport, real_time: f64) -> Vec<Cell> {
     if s.steps == 0 {
         return empty_summary();
     }
@@ -331,7 +335,9 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows
     let worst = |r: &chaindyn::sim::summary::LimitReport| (name(r.worst.as_ref().map(|w| w.label(&arm_names))), f(r.worst.as_ref().map_or(0.0, |w| w.excess)));
     let (pj, pe) = worst(&s.position_limit);
     let (vj, ve) = worst(&s.velocity_limit);
-    vec![
+    let figure = |x: &Option<chaindyn::sim::summary::JointFigure>| [f(x.as_ref().map_or(f64::NAN, |j| j.value)), name(x.as_ref().map(|j| j.name.clone()))];
+    let headroom: Vec<Cell> = s.headroom.iter().flat_map(|h| figure(&h.torque_pct).into_iter().chain(figure(&h.velocity_pct)).chain(figure(&h.position_margin))).collect();
+    let mut cells = vec![
         n(s.steps),
         f(s.final_time_s),
         f(s.max_pose_error_m),
@@ -363,12 +369,10 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows
         f(s.grasps[1].min_margin),
         n(s.grasps[1].slip_steps),
         f(s.grasps[1].first_slip_s.unwrap_or(f64::NAN)),
-        n(policy_rows[1]),
-        n(policy_rows[2]),
-        n(policy_rows[3]),
-        n(checks_failed),
-        f(real_time),
-    ]
+    ];
+    cells.extend(headroom);
+    cells.extend([n(policy_rows[1]), n(policy_rows[2]), n(policy_rows[3]), n(checks.failed().count()), Cell::Str(checks.failed_keys().join(",")), f(real_time)]);
+    cells
 }
 
 /// The worker threads a sweep may use: `threads` if given (the core's rule for a batch's pool,
@@ -835,6 +839,7 @@ pub fn count(plan: &SweepPlan, rows: &[Vec<Cell>]) -> Counts {
     for r in rows {
         match plan.status_of(r).as_str() {
             "ok" => c.ok += 1,
+            "checks" => c.checks += 1,
             "diverged" => c.diverged += 1,
             "limit" => c.limit += 1,
             "slip" => c.slip += 1,
@@ -999,10 +1004,11 @@ pub fn command(path: &Path, out: &Path, opts: &LocalOptions) -> Result<i32, Stri
     if !opts.quiet {
         let resumed = if done.resumed > 0 { format!(" ({} found done)", done.resumed) } else { String::new() };
         println!(
-            "{} variants in {:.2} s{resumed}: {} ok, {} failed, {} diverged, {} stopped at a limit, {} at a lost grasp; results: {}",
+            "{} variants in {:.2} s{resumed}: {} ok, {} checks, {} failed, {} diverged, {} stopped at a limit, {} at a lost grasp; results: {}",
             c.variants,
             done.wall,
             c.ok,
+            c.checks,
             c.failed,
             c.diverged,
             c.limit,

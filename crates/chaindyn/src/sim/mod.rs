@@ -32,6 +32,7 @@ pub mod contact;
 /// contact simulator's `projection_iterations`). Newton's method converges in a handful;
 /// the bound keeps a projection that cannot reach its tolerance to a fraction of a second.
 pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
+pub mod checks;
 pub mod limits;
 pub mod record;
 pub mod slip;
@@ -56,4 +57,5 @@ pub use contact::{ContactRecord, ContactRestoreError, ContactSimOptions, Contact
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;
 pub use slip::SlipPolicy;
-pub use summary::{CheckFailure, Checks, ContactChecks, ContactRunSummary, RunSummary};
+pub use checks::{CheckReport, CheckResult, Checks, ContactChecks, ForceBound};
+pub use summary::{ContactRunSummary, RunSummary};

@@ -1,6 +1,7 @@
 //! Run summaries: what a run did, in a few numbers with units — peaks, RMS and final values of
 //! the tracking errors, the joint limits crossed (naming the worst joint), the torques clipped
-//! — and the checks a scenario may state about them.
+//! — and how close the arms came to their limits ([`Headroom`]). The checks of a run are
+//! [`super::checks`].
 //!
 //! A summary is computed from a record and the plant's model (for the joints' names and
 //! limits): [`RunSummary::of`] for a closed-chain [`Record`], [`ContactRunSummary::of`] for a
@@ -27,13 +28,13 @@ use crate::closed_chain::grasp_contact::Binding;
 use crate::closed_chain::DualArmModel;
 use crate::model::{JointKind, Model};
 
-/// Peak translational pose error above which [`RunSummary::warnings`] warns (m).
+/// The default bound of the `max_pose_error` check ([`super::checks::Checks`]) (m).
 pub const WARN_POSE_ERROR_M: f64 = 0.01;
-/// Peak orientation error above which [`RunSummary::warnings`] warns (deg).
+/// The default bound of the `max_orientation_error` check (deg).
 pub const WARN_ORIENTATION_ERROR_DEG: f64 = 5.0;
-/// An internal-force error `|ε − ε_ref|` is "far beyond what was asked" above this many
-/// newtons plus [`WARN_WRENCH_RELATIVE`] times the peak commanded force (N); the same rule
-/// serves the contact force error.
+/// The default `max_eps_error` check: an internal-force error `|ε − ε_ref|` is "far beyond
+/// what was asked" above this many newtons plus [`WARN_WRENCH_RELATIVE`] times the peak
+/// commanded force (N); the same rule is the contact runs' default `max_force_error`.
 pub const WARN_FORCE_ERROR_N: f64 = 5.0;
 /// The relative part of the force-error warning (see [`WARN_FORCE_ERROR_N`]).
 pub const WARN_WRENCH_RELATIVE: f64 = 0.5;
@@ -193,38 +194,161 @@ struct JointInfo {
     lower: f64,
     upper: f64,
     velocity: f64,
+    effort: f64,
 }
 
 fn joint_infos<'a>(arms: impl IntoIterator<Item = &'a Model>) -> Vec<JointInfo> {
     let mut out = Vec::new();
     for (arm, model) in arms.into_iter().enumerate() {
         for j in model.joints() {
-            out.push(JointInfo { arm, name: j.name.clone(), kind: j.kind, lower: j.lower, upper: j.upper, velocity: j.velocity_limit });
+            out.push(JointInfo { arm, name: j.name.clone(), kind: j.kind, lower: j.lower, upper: j.upper, velocity: j.velocity_limit, effort: j.effort_limit });
         }
     }
     out
 }
 
 /// Position, velocity and torque limits of a set of joints, counted row by row from the
-/// record's limit flags ([`super::limits`]); the excesses from the positions and velocities.
+/// record's limit flags ([`super::limits`]); the excesses from the positions and velocities;
+/// and how close each joint came to its finite limits (the peak |τ| and |q̇| as percentages
+/// of their limits, the smallest distance to a position limit).
 #[derive(Clone, Debug)]
 struct Limits {
     joints: Vec<JointInfo>,
     position: LimitTally,
     velocity: LimitTally,
     torque: LimitTally,
+    /// Per joint: peak 100 |τ| / effort limit (−∞ until a row, or without a finite limit).
+    torque_pct: Vec<f64>,
+    /// Per joint: peak 100 |q̇| / velocity limit.
+    velocity_pct: Vec<f64>,
+    /// Per joint: smallest `min(q − lower, upper − q)` (+∞ until a row, or without a finite limit).
+    position_margin: Vec<f64>,
+}
+
+/// `peak = max(peak, x)`, a NaN kept once it is in (a run whose figure is not a number must
+/// not look fine).
+fn raise(peak: &mut f64, x: f64) {
+    if !peak.is_nan() && (x.is_nan() || x > *peak) {
+        *peak = x;
+    }
+}
+
+/// `low = min(low, x)`, a NaN kept once it is in.
+fn lower_to(low: &mut f64, x: f64) {
+    if !low.is_nan() && (x.is_nan() || x < *low) {
+        *low = x;
+    }
+}
+
+/// A limit that bounds a figure: finite and positive.
+fn bounded(limit: f64) -> bool {
+    limit.is_finite() && limit > 0.0
 }
 
 impl Limits {
     fn new(joints: Vec<JointInfo>) -> Self {
         let n = joints.len();
-        Limits { joints, position: LimitTally::new(n), velocity: LimitTally::new(n), torque: LimitTally::new(n) }
+        Limits {
+            joints,
+            position: LimitTally::new(n),
+            velocity: LimitTally::new(n),
+            torque: LimitTally::new(n),
+            torque_pct: vec![f64::NEG_INFINITY; n],
+            velocity_pct: vec![f64::NEG_INFINITY; n],
+            position_margin: vec![f64::INFINITY; n],
+        }
     }
-    fn add(&mut self, q: &[f64], qd: &[f64], flags: &[u8]) {
+    /// One row; `tau` is the applied torque where the record holds one.
+    fn add(&mut self, q: &[f64], qd: &[f64], tau: Option<&[f64]>, flags: &[u8]) {
         let joints = &self.joints;
         self.position.add(flags, POSITION, |i| f64::max(q[i] - joints[i].upper, joints[i].lower - q[i]));
         self.velocity.add(flags, VELOCITY, |i| qd[i].abs() - joints[i].velocity);
         self.torque.add(flags, TORQUE, |_| 0.0);
+        for (i, j) in joints.iter().enumerate() {
+            if let Some(tau) = tau {
+                if bounded(j.effort) {
+                    raise(&mut self.torque_pct[i], 100.0 * tau[i].abs() / j.effort);
+                }
+            }
+            if bounded(j.velocity) {
+                raise(&mut self.velocity_pct[i], 100.0 * qd[i].abs() / j.velocity);
+            }
+            if j.lower.is_finite() || j.upper.is_finite() {
+                lower_to(&mut self.position_margin[i], f64::min(q[i] - j.lower, j.upper - q[i]));
+            }
+        }
+    }
+    /// How close arm `arm`'s joints came to their limits.
+    fn headroom(&self, arm: usize) -> Headroom {
+        // The joint of `arm` with the largest (`max`) or smallest figure of `v`, NaN first;
+        // joints whose figure stayed at its start (±∞: no finite limit, or no row) left out.
+        let pick = |v: &[f64], max: bool| -> Option<JointFigure> {
+            let mut best: Option<usize> = None;
+            for (i, j) in self.joints.iter().enumerate() {
+                if j.arm != arm || v[i].is_infinite() {
+                    continue;
+                }
+                let better = match best {
+                    None => true,
+                    Some(b) => !v[b].is_nan() && (v[i].is_nan() || if max { v[i] > v[b] } else { v[i] < v[b] }),
+                };
+                if better {
+                    best = Some(i);
+                }
+            }
+            best.map(|i| JointFigure { index: i, name: self.joints[i].name.clone(), kind: self.joints[i].kind, value: v[i] })
+        };
+        Headroom { torque_pct: pick(&self.torque_pct, true), velocity_pct: pick(&self.velocity_pct, true), position_margin: pick(&self.position_margin, false) }
+    }
+}
+
+/// One joint's figure against its limit (see [`Headroom`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointFigure {
+    /// Its column in the record's joint channels.
+    pub index: usize,
+    /// The joint's URDF name.
+    pub name: String,
+    /// Revolute (rad) or prismatic (m).
+    pub kind: JointKind,
+    /// The figure: a percentage of the limit, or a distance to it (rad or m).
+    pub value: f64,
+}
+
+/// How close one arm came to its joint limits over a run (also when it stayed inside them),
+/// over the joints with a finite limit of each kind (`None`: the arm has no such joint, the
+/// channel is not recorded, or there was no row).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Headroom {
+    /// The peak |τ| (the applied torque) as a percentage of the effort limit, at the joint
+    /// where that percentage was highest.
+    pub torque_pct: Option<JointFigure>,
+    /// The peak |q̇| as a percentage of the velocity limit, at the joint where it was highest.
+    pub velocity_pct: Option<JointFigure>,
+    /// The smallest distance to a position limit, `min(q − lower, upper − q)` (rad or m;
+    /// negative beyond the limit), at the joint where it was smallest.
+    pub position_margin: Option<JointFigure>,
+}
+
+impl Headroom {
+    /// `|τ| 97.1 % of its limit at "wrist_3_joint"; |q̇| 40.2 % at "elbow_joint"; 0.1234 rad
+    /// from a position limit at "shoulder_lift_joint"` (`no finite … limit` for a kind the arm
+    /// lacks, `not recorded` for a torque the record does not hold).
+    pub fn describe(&self, torque_recorded: bool) -> String {
+        let torque = match (&self.torque_pct, torque_recorded) {
+            (Some(f), _) => format!("|τ| {:.1} % of its limit at \"{}\"", f.value, f.name),
+            (None, true) => "|τ| no finite effort limit".to_string(),
+            (None, false) => "|τ| not recorded".to_string(),
+        };
+        let velocity = match &self.velocity_pct {
+            Some(f) => format!("|q̇| {:.1} % at \"{}\"", f.value, f.name),
+            None => "|q̇| no finite velocity limit".to_string(),
+        };
+        let position = match &self.position_margin {
+            Some(f) => format!("{:.4} {} from a position limit at \"{}\"", f.value, unit(f.kind, true), f.name),
+            None => "no finite position limit".to_string(),
+        };
+        format!("{torque}; {velocity}; {position}")
     }
 }
 
@@ -310,6 +434,12 @@ pub struct RunSummary {
     pub velocity_limit: LimitReport,
     /// Each grasp (arm 1, arm 2) against its contact model.
     pub grasps: [GraspReport; 2],
+    /// How close each arm (arm 1, arm 2) came to its joint limits.
+    pub headroom: [Headroom; 2],
+    /// Rows per force-policy code of the record's `force_policy` channel: fixed, solved,
+    /// fallback (the program was infeasible), violated (solved, but the plant's margins missed
+    /// the plan) ([`crate::control::PolicyStatus`]); codes above 3 count as violated.
+    pub policy_steps: [usize; 4],
 }
 
 /// One grasp over a run: its margins against its contact model (the record's
@@ -386,6 +516,7 @@ pub struct RunTally {
     saturated: usize,
     limits: Limits,
     grasps: [GraspReport; 2],
+    policy: [usize; 4],
 }
 
 impl RunTally {
@@ -405,6 +536,7 @@ impl RunTally {
             saturated: 0,
             limits: Limits::new(joint_infos(model.arms())),
             grasps: [GraspReport::new(model.object().contact(0).name()), GraspReport::new(model.object().contact(1).name())],
+            policy: [0; 4],
         }
     }
 
@@ -425,6 +557,8 @@ impl RunTally {
         check_len("limits", record.limits.len(), rows, n)?;
         check_len("grasp_margin", record.grasp_margin.len(), rows, 2)?;
         check_len("grasp_binding", record.grasp_binding.len(), rows, 2)?;
+        check_len("tau", record.tau.len(), rows, n)?;
+        check_len("force_policy", record.force_policy.len(), rows, 1)?;
         for k in 0..rows {
             let e = Record::row6(&record.pose_error, k);
             self.pose.add(norm3(&e[..3]));
@@ -439,7 +573,8 @@ impl RunTally {
             self.closure_rad = self.closure_rad.max(norm3(&c[3..]));
             self.saturated += usize::from(record.saturated[k] > 0);
             let j = k * n..(k + 1) * n;
-            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], &record.limits[j]);
+            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], Some(&record.tau[j.clone()]), &record.limits[j]);
+            self.policy[usize::from(record.force_policy[k]).min(3)] += 1;
             for (i, g) in self.grasps.iter_mut().enumerate() {
                 g.add(record.t[k], record.grasp_margin[2 * k + i], record.grasp_binding[2 * k + i]);
             }
@@ -475,6 +610,8 @@ impl RunTally {
             position_limit: self.limits.position.report(&self.limits.joints),
             velocity_limit: self.limits.velocity.report(&self.limits.joints),
             grasps: self.grasps.clone(),
+            headroom: [self.limits.headroom(0), self.limits.headroom(1)],
+            policy_steps: self.policy,
         }
     }
 }
@@ -486,182 +623,20 @@ impl RunSummary {
         tally.add(record)?;
         Ok(tally.summary())
     }
-
-    /// One line per thing that went wrong, without the `warning: ` prefix: joints beyond their
-    /// position or velocity limits (the worst named with `arm_names`), clipped torques, a peak
-    /// pose error above [`WARN_POSE_ERROR_M`] or [`WARN_ORIENTATION_ERROR_DEG`], an
-    /// internal-force error above [`WARN_FORCE_ERROR_N`] + [`WARN_WRENCH_RELATIVE`] × the peak
-    /// commanded squeeze, a grasp whose margin went below zero (its arm named with
-    /// `arm_names`).
-    pub fn warnings(&self, arm_names: &[&str]) -> Vec<String> {
-        let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, arm_names);
-        if self.saturated_steps > 0 {
-            let most = self.saturated_joint.as_ref().map(|j| format!("; most often {} ({} steps)", j.label(arm_names), j.steps)).unwrap_or_default();
-            out.push(format!("torque clipped at the effort limit at {} of {} steps{most}", self.saturated_steps, self.steps));
-        }
-        if !(self.max_pose_error_m <= WARN_POSE_ERROR_M && self.max_orientation_error_deg <= WARN_ORIENTATION_ERROR_DEG) {
-            out.push(format!(
-                "pose tracking error peaked at {:.3e} m, {:.3} deg (warned above {WARN_POSE_ERROR_M} m or {WARN_ORIENTATION_ERROR_DEG} deg)",
-                self.max_pose_error_m, self.max_orientation_error_deg
-            ));
-        }
-        let bound = WARN_FORCE_ERROR_N + WARN_WRENCH_RELATIVE * self.max_eps_ref_force_n;
-        if !(self.max_eps_force_error_n <= bound) {
-            out.push(format!(
-                "internal-force error |ε − ε_ref| peaked at {:.3} N against a commanded squeeze of at most {:.3} N (warned above {bound:.3} N)",
-                self.max_eps_force_error_n, self.max_eps_ref_force_n
-            ));
-        }
-        for (i, g) in self.grasps.iter().enumerate() {
-            if let Some(t) = g.first_slip_s {
-                out.push(format!(
-                    "the grasp of {} ({}) could not hold its wrench at {} of {} steps, first at t = {t:.4} s ({} binds); min margin {:.4} at t = {:.4} s",
-                    arm_label(arm_names, i),
-                    g.contact,
-                    g.slip_steps,
-                    self.steps,
-                    g.first_slip_binding.name(),
-                    g.min_margin,
-                    g.min_margin_time_s.unwrap_or(t)
-                ));
-            }
-        }
-        out
-    }
-
-    /// The checks of `checks` that this run fails (empty: all pass), worst joints named with
-    /// `arm_names`.
-    pub fn failures(&self, checks: &Checks, arm_names: &[&str]) -> Vec<CheckFailure> {
-        let mut out = Vec::new();
-        bound(&mut out, "max_pose_error", "peak pose error", self.max_pose_error_m, checks.max_pose_error, "m");
-        bound(&mut out, "max_orientation_error", "peak orientation error", self.max_orientation_error_deg, checks.max_orientation_error, "deg");
-        bound(&mut out, "max_eps_error", "peak internal-force error |ε − ε_ref|", self.max_eps_force_error_n, checks.max_eps_error, "N");
-        bound(&mut out, "max_eps_moment_error", "peak internal-moment error |ε − ε_ref|", self.max_eps_moment_error_nm, checks.max_eps_moment_error, "N·m");
-        bound(&mut out, "max_closure_error", "peak closure error", self.max_closure_error_m, checks.max_closure_error, "m");
-        bound(&mut out, "max_closure_rotation", "peak closure rotation error", self.max_closure_error_rad, checks.max_closure_rotation, "rad");
-        if checks.limits {
-            limit_failures(&mut out, &self.position_limit, &self.velocity_limit, arm_names);
-        }
-        if !checks.saturation && self.saturated_steps > 0 {
-            out.push(CheckFailure { key: "saturation", message: format!("torque clipped at {} steps, none allowed (saturation = false)", self.saturated_steps) });
-        }
-        if let Some(min) = checks.min_grasp_margin {
-            for (i, g) in self.grasps.iter().enumerate() {
-                // A rigid grasp has no margin (+∞) and passes.
-                if !(g.min_margin >= min) {
-                    let at = g.min_margin_time_s.map(|t| format!(" at t = {t:.4} s ({} binds)", g.min_margin_binding.name())).unwrap_or_default();
-                    out.push(CheckFailure { key: "min_grasp_margin", message: format!("grasp of {} ({}): margin {:.4}{at} < {min}", arm_label(arm_names, i), g.contact, g.min_margin) });
-                }
-            }
-        }
-        out
-    }
 }
 
 /// Arm `i` (0 or 1) as `arm_names` names it (`arm 1` when it has no entry for it).
-fn arm_label(arm_names: &[&str], i: usize) -> String {
+pub(crate) fn arm_label(arm_names: &[&str], i: usize) -> String {
     arm_names.get(i).map(|a| a.to_string()).unwrap_or_else(|| format!("arm {}", i + 1))
 }
 
 /// The unit of a position (`pos`) or velocity excess of a joint of `kind`.
-fn unit(kind: JointKind, pos: bool) -> &'static str {
+pub(crate) fn unit(kind: JointKind, pos: bool) -> &'static str {
     match (kind, pos) {
         (JointKind::Revolute, true) => "rad",
         (JointKind::Revolute, false) => "rad/s",
         (JointKind::Prismatic, true) => "m",
         (JointKind::Prismatic, false) => "m/s",
-    }
-}
-
-fn limit_warnings(position: &LimitReport, velocity: &LimitReport, rows: usize, arm_names: &[&str]) -> Vec<String> {
-    let mut out = Vec::new();
-    for (report, what, pos) in [(position, "position", true), (velocity, "velocity", false)] {
-        if let Some(w) = &report.worst {
-            out.push(format!(
-                "joints beyond their {what} limits at {} of {rows} steps; worst: {} by {:.4} {} ({} steps)",
-                report.steps,
-                w.label(arm_names),
-                w.excess,
-                unit(w.kind, pos),
-                w.steps
-            ));
-        }
-    }
-    out
-}
-
-fn limit_failures(out: &mut Vec<CheckFailure>, position: &LimitReport, velocity: &LimitReport, arm_names: &[&str]) {
-    for (report, what, pos) in [(position, "position", true), (velocity, "velocity", false)] {
-        if let Some(w) = &report.worst {
-            out.push(CheckFailure {
-                key: "limits",
-                message: format!("{} steps beyond a {what} limit, none allowed (worst: {} by {:.4} {})", report.steps, w.label(arm_names), w.excess, unit(w.kind, pos)),
-            });
-        }
-    }
-}
-
-fn bound(out: &mut Vec<CheckFailure>, key: &'static str, what: &str, value: f64, max: Option<f64>, unit: &str) {
-    if let Some(max) = max {
-        if !(value <= max) {
-            out.push(CheckFailure { key, message: format!("{what} {value:.4e} {unit} > {max:e} {unit}") });
-        }
-    }
-}
-
-/// A check of a scenario's `[checks]` table that a run failed.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct CheckFailure {
-    /// The check's key (`max_pose_error`, `limits`, …).
-    pub key: &'static str,
-    /// The value found and the bound, with units.
-    pub message: String,
-}
-
-impl std::fmt::Display for CheckFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.key, self.message)
-    }
-}
-
-/// Bounds a closed-chain run must keep (each `None` is not checked).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Checks {
-    /// Largest peak translational pose error (m).
-    pub max_pose_error: Option<f64>,
-    /// Largest peak orientation error (deg).
-    pub max_orientation_error: Option<f64>,
-    /// Largest peak force part of |ε − ε_ref| (N).
-    pub max_eps_error: Option<f64>,
-    /// Largest peak moment part of |ε − ε_ref| (N·m).
-    pub max_eps_moment_error: Option<f64>,
-    /// Largest peak translational closure error (m).
-    pub max_closure_error: Option<f64>,
-    /// Largest peak rotational closure error (rad).
-    pub max_closure_rotation: Option<f64>,
-    /// No joint beyond a position or velocity limit at any step (default true).
-    pub limits: bool,
-    /// Torques may be clipped at their effort limits (default true); `false` fails a run with
-    /// any clipped torque.
-    pub saturation: bool,
-    /// Smallest grasp margin allowed at any row (rigid grasps have none and pass; 0 fails a
-    /// run in which a grasp cannot hold its wrench).
-    pub min_grasp_margin: Option<f64>,
-}
-
-impl Default for Checks {
-    fn default() -> Self {
-        Checks {
-            max_pose_error: None,
-            max_orientation_error: None,
-            max_eps_error: None,
-            max_eps_moment_error: None,
-            max_closure_error: None,
-            max_closure_rotation: None,
-            limits: true,
-            saturation: true,
-            min_grasp_margin: None,
-        }
     }
 }
 
@@ -701,6 +676,9 @@ pub struct ContactRunSummary {
     pub position_limit: LimitReport,
     /// Robot joint speeds beyond their URDF velocity limits.
     pub velocity_limit: LimitReport,
+    /// How close the robot came to its joint limits (the record holds no torque, so
+    /// `torque_pct` is `None`).
+    pub headroom: Headroom,
 }
 
 /// A [`ContactRunSummary`] built row by row.
@@ -764,7 +742,7 @@ impl ContactRunTally {
             }
             self.tipped += usize::from(record.tipped[k]);
             let j = k * n..(k + 1) * n;
-            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], &record.limits[j]);
+            self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], None, &record.limits[j]);
             self.t = record.t[k];
             self.rows += 1;
         }
@@ -790,6 +768,7 @@ impl ContactRunTally {
             first_separation_s: self.first_separation,
             position_limit: self.limits.position.report(&self.limits.joints),
             velocity_limit: self.limits.velocity.report(&self.limits.joints),
+            headroom: self.limits.headroom(0),
         }
     }
 }
@@ -800,57 +779,5 @@ impl ContactRunSummary {
         let mut tally = ContactRunTally::new(robot);
         tally.add(record)?;
         Ok(tally.summary())
-    }
-
-    /// One line per thing that went wrong (no `warning: ` prefix): joints beyond their limits
-    /// (the worst named, its arm as `robot`), separations and tipping, a force error above
-    /// [`WARN_FORCE_ERROR_N`] + [`WARN_WRENCH_RELATIVE`] × the peak commanded force.
-    pub fn warnings(&self) -> Vec<String> {
-        let mut out = limit_warnings(&self.position_limit, &self.velocity_limit, self.steps, &["robot"]);
-        if let Some(t) = self.first_separation_s {
-            out.push(format!("the contact separated at {} of {} steps (first at t = {t:.4} s), {} of them tipping", self.separated_steps, self.steps, self.tipped_steps));
-        }
-        let bound = WARN_FORCE_ERROR_N + WARN_WRENCH_RELATIVE * self.max_force_ref;
-        if !(self.max_force_error <= bound) {
-            out.push(format!("contact force error peaked at {:.3} N against a commanded force of at most {:.3} N (warned above {bound:.3} N)", self.max_force_error, self.max_force_ref));
-        }
-        out
-    }
-
-    /// The checks of `checks` that this run fails (empty: all pass).
-    pub fn failures(&self, checks: &ContactChecks) -> Vec<CheckFailure> {
-        let mut out = Vec::new();
-        bound(&mut out, "max_motion_error", "peak motion error", self.max_motion_error, checks.max_motion_error, "(m, rad)");
-        bound(&mut out, "max_force_error", "peak force error", self.max_force_error, checks.max_force_error, "(N, N·m)");
-        bound(&mut out, "max_drift", "peak contact drift", self.max_drift, checks.max_drift, "(m, rad)");
-        if checks.limits {
-            limit_failures(&mut out, &self.position_limit, &self.velocity_limit, &["robot"]);
-        }
-        if !checks.separation && self.separated_steps > 0 {
-            out.push(CheckFailure { key: "separation", message: format!("the contact separated at {} steps, none allowed (separation = false)", self.separated_steps) });
-        }
-        out
-    }
-}
-
-/// Bounds a contact run must keep (each `None` is not checked).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ContactChecks {
-    /// Largest peak |S₁ᵀ e| (m, rad).
-    pub max_motion_error: Option<f64>,
-    /// Largest peak |f₂ᶜ − f₂_d| (N, N·m).
-    pub max_force_error: Option<f64>,
-    /// Largest peak constraint drift before projection (m, rad).
-    pub max_drift: Option<f64>,
-    /// No robot joint beyond a position or velocity limit (default true).
-    pub limits: bool,
-    /// The contact may separate or tip (default true, for runs that go on bilaterally);
-    /// `false` fails a run with any separated row.
-    pub separation: bool,
-}
-
-impl Default for ContactChecks {
-    fn default() -> Self {
-        ContactChecks { max_motion_error: None, max_force_error: None, max_drift: None, limits: true, separation: true }
     }
 }
