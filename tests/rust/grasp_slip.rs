@@ -220,11 +220,15 @@ fn the_summary_reports_each_grasps_minimum_margin_and_first_slip() {
         assert!(g.first_slip_s.is_some());
         assert!(g.describe().contains("lost at"), "{}", g.describe());
     }
-    let w = s.warnings(&["left", "right"]);
-    assert!(w.iter().any(|l| l.starts_with("the grasp of left (patch) could not hold its wrench")), "{w:?}");
-    let f = s.failures(&Checks { min_grasp_margin: Some(0.0), ..Checks::default() }, &["left", "right"]);
-    assert_eq!(f.iter().filter(|c| c.key == "min_grasp_margin").count(), 2, "{f:?}");
-    assert!(s.failures(&Checks { min_grasp_margin: Some(-1.0), ..Checks::default() }, &[]).iter().all(|c| c.key != "min_grasp_margin"));
+    // The default checks fail `min_grasp_margin` (0: no grasp may be lost), one line per grasp.
+    let report = s.check(&Checks::default(), &["left", "right"], Vec::new());
+    let grasp = report.results.iter().find(|r| r.key == "min_grasp_margin").unwrap();
+    assert!(!grasp.passed && grasp.messages.len() == 2, "{grasp:?}");
+    assert!(grasp.messages[0].starts_with("the grasp of left (patch) could not hold its wrench"), "{grasp:?}");
+    let off = Checks { min_grasp_margin: Some(-1.0), ..Checks::default() };
+    assert!(s.check(&off, &[], Vec::new()).results.iter().all(|c| c.key != "min_grasp_margin" || c.passed));
+    let off = Checks { min_grasp_margin: None, ..Checks::default() };
+    assert!(s.check(&off, &[], Vec::new()).results.iter().all(|c| c.key != "min_grasp_margin"), "off: not evaluated");
     // Rigid grasps: no margin, never lost, and the check passes.
     let (_, rrec) = lift(&rigid, &q, SimOptions::default(), 0.05);
     let r = RunSummary::of(&rrec, &rigid).unwrap();
@@ -232,6 +236,6 @@ fn the_summary_reports_each_grasps_minimum_margin_and_first_slip() {
         assert_eq!((g.contact, g.min_margin, g.min_margin_time_s, g.first_slip_s, g.slip_steps), ("rigid", f64::INFINITY, None, None, 0));
         assert_eq!(g.describe(), "rigid, no margin");
     }
-    assert!(r.failures(&Checks { min_grasp_margin: Some(0.5), ..Checks::default() }, &[]).is_empty());
-    assert!(r.warnings(&[]).iter().all(|l| !l.contains("grasp")));
+    let report = r.check(&Checks { min_grasp_margin: Some(0.5), ..Checks::default() }, &[], Vec::new());
+    assert!(report.results.iter().any(|c| c.key == "min_grasp_margin" && c.passed), "{report:?}");
 }

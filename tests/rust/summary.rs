@@ -7,6 +7,7 @@ mod common;
 use chaindyn::closed_chain::DualArmModel;
 use chaindyn::contact::ContactKind;
 use chaindyn::control::PoseReference;
+use chaindyn::sim::checks::*;
 use chaindyn::sim::summary::*;
 use chaindyn::sim::{Record, SimOptions, Simulation};
 use chaindyn::spatial::SE3;
@@ -77,6 +78,37 @@ fn check_limits(report: &LimitReport, joints: &[chaindyn::Joint], q: &[f64], qd:
     }
 }
 
+/// How close the arm of joints `range` came to its limits, computed from the record directly:
+/// the joint with the largest 100 |τ| / effort, 100 |q̇| / velocity limit and the smallest
+/// `min(q − lower, upper − q)`, over the joints whose limit is finite (`tau` empty: no torque).
+fn check_headroom(h: &Headroom, joints: &[chaindyn::Joint], range: std::ops::Range<usize>, q: &[f64], qd: &[f64], tau: &[f64], rows: usize) {
+    let n = joints.len();
+    let pick = |limit: &dyn Fn(&chaindyn::Joint) -> bool, figure: &dyn Fn(usize, usize) -> f64, max: bool| -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for i in range.clone().filter(|&i| limit(&joints[i])) {
+            let v = (0..rows).map(|k| figure(k, i)).fold(if max { f64::NEG_INFINITY } else { f64::INFINITY }, |a, b| if max { a.max(b) } else { a.min(b) });
+            if best.map_or(true, |(_, b)| if max { v > b } else { v < b }) {
+                best = Some((i, v));
+            }
+        }
+        best
+    };
+    let fin = |x: f64| x.is_finite() && x > 0.0;
+    let torque = if tau.is_empty() { None } else { pick(&|j| fin(j.effort_limit), &|k, i| 100.0 * tau[k * n + i].abs() / joints[i].effort_limit, true) };
+    let velocity = pick(&|j| fin(j.velocity_limit), &|k, i| 100.0 * qd[k * n + i].abs() / joints[i].velocity_limit, true);
+    let position = pick(&|j| j.lower.is_finite() || j.upper.is_finite(), &|k, i| (q[k * n + i] - joints[i].lower).min(joints[i].upper - q[k * n + i]), false);
+    for (what, got, want) in [("torque", &h.torque_pct, torque), ("velocity", &h.velocity_pct, velocity), ("position", &h.position_margin, position)] {
+        match (got, want) {
+            (None, None) => {}
+            (Some(f), Some((i, v))) => {
+                assert_eq!((f.index, &f.name), (i, &joints[i].name), "{what}");
+                close(what, f.value, v);
+            }
+            _ => panic!("{what}: {got:?} vs {want:?}"),
+        }
+    }
+}
+
 fn all_joints(model: &DualArmModel) -> Vec<chaindyn::Joint> {
     model.arms().iter().flat_map(|a| a.joints().iter().cloned()).collect()
 }
@@ -114,6 +146,12 @@ fn check_dual(s: &RunSummary, r: &Record, model: &DualArmModel) {
     let joints = all_joints(model);
     check_limits(&s.position_limit, &joints, &r.q, &r.qd, k, true);
     check_limits(&s.velocity_limit, &joints, &r.q, &r.qd, k, false);
+    let n1 = model.arms()[0].dof();
+    check_headroom(&s.headroom[0], &joints, 0..n1, &r.q, &r.qd, &r.tau, k);
+    check_headroom(&s.headroom[1], &joints, n1..joints.len(), &r.q, &r.qd, &r.tau, k);
+    assert!(s.headroom.iter().all(|h| h.torque_pct.is_some() && h.velocity_pct.is_some() && h.position_margin.is_some()), "the Panda's joints all have finite limits");
+    let policy: Vec<usize> = (0..4).map(|c| r.force_policy.iter().filter(|&&x| usize::from(x) == c).count()).collect();
+    assert_eq!(s.policy_steps[..], policy[..]);
     // The most clipped joint from the torque flags.
     let n = r.dof;
     let clipped: Vec<usize> = (0..n).map(|j| (0..k).filter(|&i| r.limits[i * n + j] & chaindyn::sim::limits::TORQUE != 0).count()).collect();
@@ -131,8 +169,9 @@ fn a_gentle_lift_is_summarised_and_draws_no_warning() {
     check_dual(&s, sim.record(), &model);
     assert!(s.max_pose_error_m > 0.0 && s.max_pose_error_m < 1e-3, "{s:?}");
     assert!(s.max_eps_ref_force_n > 19.0 && s.max_eps_ref_force_n < 21.0);
-    assert_eq!(s.warnings(&["arm1", "arm2"]), Vec::<String>::new());
-    assert!(s.failures(&Checks::default(), &["arm1", "arm2"]).is_empty());
+    let report = s.check(&Checks::default(), &["arm1", "arm2"], Vec::new());
+    assert!(report.passed(), "{report:?}");
+    assert_eq!(report.line(), "checks: all 8 passed", "the default checks of the core (no pre-run one)");
 }
 
 #[test]
@@ -144,16 +183,24 @@ fn a_move_too_fast_for_the_arms_is_summarised_with_its_warnings() {
     let s = RunSummary::of(r, &model).unwrap();
     check_dual(&s, r, &model);
     assert!(s.saturated_steps > 0 && s.velocity_limit.steps > 0 && s.max_pose_error_m > 0.05, "{s:?}");
-    let w = s.warnings(&["left", "right"]);
+    let report = s.check(&Checks::default(), &["left", "right"], Vec::new());
+    let failed = |key: &str| report.results.iter().find(|r| r.key == key).map(|r| r.messages.clone()).unwrap_or_default();
     let worst = s.velocity_limit.worst.as_ref().unwrap();
     let label = format!("{} joint \"{}\"", ["left", "right"][worst.arm], worst.name);
-    assert!(w.iter().any(|l| l.contains("velocity limits") && l.contains(&label)), "{w:?}");
-    assert!(w.iter().any(|l| l.starts_with("torque clipped")), "{w:?}");
-    assert!(w.iter().any(|l| l.starts_with("pose tracking error")), "{w:?}");
-    assert!(w.iter().any(|l| l.starts_with("internal-force error")), "{w:?}");
-    // The default checks: limits only.
-    let f = s.failures(&Checks::default(), &["left", "right"]);
-    assert!(!f.is_empty() && f.iter().all(|c| c.key == "limits"), "{f:?}");
+    assert!(failed("limits").iter().any(|l| l.contains("velocity limits") && l.contains(&label)), "{report:?}");
+    assert!(failed("saturation").iter().any(|l| l.starts_with("torque clipped")), "{report:?}");
+    assert!(failed("max_pose_error").iter().any(|l| l.starts_with("pose tracking error peaked at ") && l.ends_with("(max_pose_error = 0.01 m)")), "{report:?}");
+    assert!(failed("max_eps_error").iter().any(|l| l.starts_with("internal-force error")), "{report:?}");
+    // Every failed check has its lines; every passed one none.
+    assert!(report.results.iter().all(|r| r.passed == r.messages.is_empty()));
+    let keys = report.failed_keys();
+    assert!(["limits", "saturation", "max_pose_error", "max_eps_error"].iter().all(|k| keys.contains(k)), "{keys:?}");
+    assert_eq!(report.line(), format!("checks: {} of 8 failed ({})", keys.len(), keys.join(", ")));
+    // A pre-run result comes first and is counted.
+    let pre = CheckResult::before_run("scenario_warnings", false, vec!["dt too coarse".into()]).unwrap();
+    let with = s.check(&Checks::default(), &[], vec![pre]);
+    assert_eq!((with.evaluated(), with.failed_keys()[0]), (9, "scenario_warnings"));
+    assert!(CheckResult::before_run("scenario_warnings", true, vec!["x".into()]).is_none(), "allowed: not evaluated");
 }
 
 /// Each bound fails just below the run's value and passes at it; the flags fail only when set.
@@ -162,13 +209,14 @@ fn each_check_fails_and_passes() {
     let (model, mut sim) = lift(true);
     let _ = sim.run(0.4);
     let s = RunSummary::of(sim.record(), &model).unwrap();
-    let none = Checks { limits: false, ..Checks::default() };
-    assert!(s.failures(&none, &[]).is_empty());
+    let none = Checks::none();
+    assert_eq!(s.check(&none, &[], Vec::new()).evaluated(), 0);
+    let failures = |c: &Checks| s.check(c, &[], Vec::new()).failed_keys();
     type Set = fn(&mut Checks, f64);
     let bounds: [(&str, f64, Set); 6] = [
         ("max_pose_error", s.max_pose_error_m, |c, v| c.max_pose_error = Some(v)),
         ("max_orientation_error", s.max_orientation_error_deg, |c, v| c.max_orientation_error = Some(v)),
-        ("max_eps_error", s.max_eps_force_error_n, |c, v| c.max_eps_error = Some(v)),
+        ("max_eps_error", s.max_eps_force_error_n, |c, v| c.max_eps_error = ForceBound::Max(v)),
         ("max_eps_moment_error", s.max_eps_moment_error_nm, |c, v| c.max_eps_moment_error = Some(v)),
         ("max_closure_error", s.max_closure_error_m, |c, v| c.max_closure_error = Some(v)),
         ("max_closure_rotation", s.max_closure_error_rad, |c, v| c.max_closure_rotation = Some(v)),
@@ -177,21 +225,23 @@ fn each_check_fails_and_passes() {
         assert!(value > 0.0, "{key}");
         let mut c = none.clone();
         set(&mut c, value);
-        assert!(s.failures(&c, &[]).is_empty(), "{key} at its value passes");
+        let r = s.check(&c, &[], Vec::new());
+        assert!(r.passed() && r.evaluated() == 1, "{key} at its value passes");
         set(&mut c, value * (1.0 - 1e-9));
-        let f = s.failures(&c, &[]);
-        assert_eq!(f.len(), 1, "{key}: {f:?}");
-        assert_eq!(f[0].key, key);
-        assert!(f[0].to_string().starts_with(&format!("{key}: ")), "{}", f[0]);
+        let r = s.check(&c, &[], Vec::new());
+        assert_eq!(r.failed_keys(), [key]);
+        assert!(r.results[0].messages[0].contains(&format!("({key} = ")), "{:?}", r.results[0]);
     }
-    let f = s.failures(&Checks { saturation: false, ..none.clone() }, &[]);
-    assert_eq!(f.iter().map(|c| c.key).collect::<Vec<_>>(), ["saturation"]);
-    assert!(!s.failures(&Checks { limits: true, ..none.clone() }, &[]).is_empty());
-    // A gentle run passes the same flags.
+    assert_eq!(failures(&Checks { saturation: false, ..none.clone() }), ["saturation"]);
+    assert_eq!(failures(&Checks { limits: true, ..none.clone() }), ["limits"]);
+    // The default internal-force rule: 5 N + 0.5 × the peak squeeze.
+    let rule = s.check(&Checks { max_eps_error: ForceBound::Relative, ..none.clone() }, &[], Vec::new());
+    assert_eq!(!rule.passed(), s.max_eps_force_error_n > 5.0 + 0.5 * s.max_eps_ref_force_n);
+    // A gentle run passes the defaults.
     let (model, mut sim) = lift(false);
     sim.run(0.3).unwrap();
     let g = RunSummary::of(sim.record(), &model).unwrap();
-    assert!(g.failures(&Checks { saturation: false, limits: true, ..Checks::default() }, &[]).is_empty());
+    assert!(g.check(&Checks::default(), &[], Vec::new()).passed());
 }
 
 /// Rows added as they stream out (one step at a time, the record emptied after each) give
@@ -246,6 +296,8 @@ fn check_contact(s: &ContactRunSummary, r: &chaindyn::sim::ContactRecord, robot:
     assert_eq!(s.first_separation_s, r.separated.iter().position(|&b| b).map(|i| r.t[i]));
     check_limits(&s.position_limit, robot.joints(), &r.q, &r.qd, k, true);
     check_limits(&s.velocity_limit, robot.joints(), &r.q, &r.qd, k, false);
+    check_headroom(&s.headroom, robot.joints(), 0..robot.dof(), &r.q, &r.qd, &[], k);
+    assert!(s.headroom.torque_pct.is_none(), "the contact record holds no torque");
 }
 
 #[test]
@@ -255,20 +307,22 @@ fn a_contact_run_is_summarised_and_its_checks_fail_and_pass() {
     let s = ContactRunSummary::of(sim.record(), sim.robot()).unwrap();
     check_contact(&s, sim.record(), sim.robot());
     assert!(s.max_force_ref > 9.0 && s.max_motion_error > 0.0 && s.max_force_error > 0.0, "{s:?}");
-    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
-    assert!(s.failures(&ContactChecks::default()).is_empty());
+    let report = s.check(&ContactChecks::default(), Vec::new());
+    assert!(report.passed(), "{report:?}");
+    assert_eq!(report.line(), "checks: all 3 passed");
+    let failures = |c: &ContactChecks| s.check(c, Vec::new()).failed_keys();
     type Set = fn(&mut ContactChecks, f64);
     let bounds: [(&str, f64, Set); 3] = [
         ("max_motion_error", s.max_motion_error, |c, v| c.max_motion_error = Some(v)),
-        ("max_force_error", s.max_force_error, |c, v| c.max_force_error = Some(v)),
+        ("max_force_error", s.max_force_error, |c, v| c.max_force_error = ForceBound::Max(v)),
         ("max_drift", s.max_drift, |c, v| c.max_drift = Some(v)),
     ];
     for (key, value, set) in bounds {
         let mut c = ContactChecks::default();
         set(&mut c, value);
-        assert!(s.failures(&c).is_empty(), "{key}");
+        assert!(failures(&c).is_empty(), "{key}");
         set(&mut c, value * (1.0 - 1e-9) - 1e-300);
-        assert_eq!(s.failures(&c).iter().map(|f| f.key).collect::<Vec<_>>(), [key]);
+        assert_eq!(failures(&c), [key]);
     }
     // Separation and limits, on a summary with a separated row and a joint beyond its limits
     // (the record's flags set by hand, as a constructed case).
@@ -281,10 +335,11 @@ fn a_contact_run_is_summarised_and_its_checks_fail_and_pass() {
     assert_eq!((t.separated_steps, t.first_separation_s), (1, Some(r.t[3])));
     assert_eq!(t.velocity_limit.steps, 1);
     assert_eq!(t.velocity_limit.worst.as_ref().map(|w| (w.index, w.steps)), Some((2, 1)));
-    let keys = |c: &ContactChecks| t.failures(c).iter().map(|f| f.key).collect::<Vec<_>>();
-    assert_eq!(keys(&ContactChecks::default()), ["limits"]);
-    assert_eq!(keys(&ContactChecks { limits: false, ..Default::default() }), Vec::<&str>::new());
-    assert_eq!(keys(&ContactChecks { limits: false, separation: false, ..Default::default() }), ["separation"]);
-    assert!(t.warnings().iter().any(|w| w.contains("separated")));
-    assert!(t.warnings().iter().any(|w| w.contains("robot joint")));
+    let keys = |c: &ContactChecks| t.check(c, Vec::new()).failed_keys();
+    assert_eq!(keys(&ContactChecks::default()), ["limits", "separation"]);
+    assert_eq!(keys(&ContactChecks { limits: false, separation: true, ..Default::default() }), Vec::<&str>::new());
+    assert_eq!(keys(&ContactChecks { limits: false, ..Default::default() }), ["separation"]);
+    let lines: Vec<String> = t.check(&ContactChecks::default(), Vec::new()).results.into_iter().flat_map(|r| r.messages).collect();
+    assert!(lines.iter().any(|w| w.contains("separated")));
+    assert!(lines.iter().any(|w| w.contains("robot joint")));
 }
