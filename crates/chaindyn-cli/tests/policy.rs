@@ -218,8 +218,9 @@ fn a_plan_the_plant_does_not_realise_is_counted_violated_and_strict_sees_it() {
     let file = variant(dir.path(), "damped", "duration = 0.5", &[("compensate_damping = true", "compensate_damping = false")]);
     let out = dir.path().join("damped.mcap");
     let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict"]);
-    // Without a `[checks]` table the strict run passes (no joint beyond a limit) ...
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // Without a `[checks]` table the strict run fails the default check `policy_violated` ...
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert_eq!(stderr(&o).lines().last().unwrap(), "error: 1 of 9 checks failed (policy_violated) (--strict); the log is complete");
     let text = stdout(&o);
     let policy = line(&text, "force policy:");
     let counts = policy.rsplit("; ").next().unwrap();
@@ -231,10 +232,18 @@ fn a_plan_the_plant_does_not_realise_is_counted_violated_and_strict_sees_it() {
     assert!(stderr(&o).contains(&warning), "{}", stderr(&o));
     let least = logged_min_margins(&out).into_iter().fold(f64::INFINITY, f64::min);
     assert!(least < 0.1 - 1e-4 && least > 0.0, "{least}");
+    // ... which `policy_violated = true` allows ...
+    let allowed = std::fs::read_to_string(&file).unwrap() + "\n[checks]\npolicy_violated = true\n";
+    let file2 = dir.path().join("allowed.toml");
+    std::fs::write(&file2, &allowed).unwrap();
+    let o = run(&["simulate", file2.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
     // ... and a check on the margin the policy promised fails it, with status 3.
-    let text = std::fs::read_to_string(&file).unwrap() + "\n[checks]\nmin_grasp_margin = 0.0999\n";
+    let text = allowed + "min_grasp_margin = 0.0999\n";
     std::fs::write(&file, text).unwrap();
     let o = run(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("warning: check failed: min_grasp_margin"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("below min_grasp_margin = 0.0999"), "{}", stderr(&o));
+    assert!(stderr(&o).lines().last().unwrap().contains("min_grasp_margin"), "{}", stderr(&o));
 }

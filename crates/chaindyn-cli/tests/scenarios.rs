@@ -196,7 +196,7 @@ fn a_step_too_large_for_the_gains_is_a_warning() {
 }
 
 #[test]
-fn the_cli_prints_warnings_unless_quiet() {
+fn the_cli_prints_the_load_warnings_with_and_without_quiet() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("coarse.toml");
     std::fs::write(&file, edit(&edit(DEFAULT_SCENARIO, "dt = 0.001", "dt = 0.15"), "duration = 4.0", "duration = 0.3")).unwrap();
@@ -208,7 +208,7 @@ fn the_cli_prints_warnings_unless_quiet() {
         }
         let o = Command::new(env!("CARGO_BIN_EXE_chaindyn")).args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(err.lines().any(|l| l.starts_with("warning: ") && l.contains("coarse.toml") && l.contains("controller.kp/kd")), !quiet, "{err}");
+        assert!(err.lines().any(|l| l.starts_with("warning: ") && l.contains("coarse.toml") && l.contains("controller.kp/kd")), "quiet {quiet}: {err}");
     }
 }
 

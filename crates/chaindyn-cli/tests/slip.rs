@@ -95,7 +95,11 @@ fn on_slip_stop_exits_1_with_one_line_and_a_valid_log_up_to_the_row() {
     let o = run(&["simulate", s(&file), "--out", s(&out), "--quiet"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let err = stderr(&o);
-    assert_eq!(err.lines().count(), 1, "{err}");
+    // One error line, after the warnings of the failed checks (which --quiet keeps).
+    let lines: Vec<&str> = err.lines().collect();
+    assert!(lines[..lines.len() - 1].iter().all(|l| l.starts_with("warning: the grasp of arm")), "{err}");
+    assert_eq!(lines.iter().filter(|l| l.starts_with("error: ")).count(), 1, "{err}");
+    let err = lines.last().unwrap().to_string();
     for part in [format!("error: grasp of arm {arm} lost at t = "), format!("(step {first})"), "binds".to_string()] {
         assert!(err.contains(&part), "{part}: {err}");
     }
@@ -117,7 +121,8 @@ fn strict_fails_a_min_grasp_margin_check_and_rigid_grasps_have_no_channel() {
     let out = dir.path().join("checked.mcap");
     let o = run(&["simulate", s(&file), "--out", s(&out), "--strict", "--quiet"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stderr(&o).contains("check failed: min_grasp_margin: grasp of arm1 (patch): margin -"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: the grasp of arm1 (patch) could not hold its wrench at "), "{}", stderr(&o));
+    assert!(stderr(&o).lines().last().unwrap().contains("(min_grasp_margin"), "{}", stderr(&o));
     // The default lift: rigid grasps, no margin, no /grasp channel.
     let file = dir.path().join("rigid.toml");
     std::fs::write(&file, DEFAULT_SCENARIO.replace("duration = 4.0", "duration = 0.05")).unwrap();

@@ -91,7 +91,18 @@ fn check_row(plan: &SweepPlan, row: &[Cell], s: &RunSummary) {
         assert_eq!(float(&row[col(plan, &key("slip_steps"))]), g.slip_steps as f64);
         assert_eq!(float(&row[col(plan, &key("first_slip_s"))]).to_bits(), g.first_slip_s.unwrap_or(f64::NAN).to_bits());
     }
+    // How close each arm came to its limits, by arm index.
+    for (i, h) in s.headroom.iter().enumerate() {
+        for (what, f) in [("peak_torque", &h.torque_pct), ("peak_velocity", &h.velocity_pct), ("min_position_margin", &h.position_margin)] {
+            let (value, joint) = if what.starts_with("peak") { (format!("arm{}_{what}_pct", i + 1), format!("arm{}_{what}_joint", i + 1)) } else { (format!("arm{}_{what}", i + 1), format!("arm{}_{what}_joint", i + 1)) };
+            let f = f.as_ref().unwrap();
+            close(float(&row[col(plan, &value)]), f.value, &value);
+            assert_eq!(text(&row[col(plan, &joint)]), f.name, "{joint}");
+        }
+    }
     assert_eq!(text(&row[col(plan, "status")]), "ok");
+    assert_eq!(text(&row[col(plan, "failed_checks")]), "");
+    assert_eq!(float(&row[col(plan, "checks_failed")]), 0.0);
     assert_eq!(text(&row[col(plan, "error")]), "");
     assert!(float(&row[col(plan, "wall_time")]) > 0.0);
     assert!(float(&row[col(plan, "real_time_factor")]) > 0.0);
@@ -365,14 +376,18 @@ fn diverged_and_limit_stopped_variants_are_rows_and_their_logs_are_kept() {
     let plan = SweepPlan::from_file(&diverge).unwrap();
     let out = dir.path().join("d");
     let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!((done.counts.ok, done.counts.diverged), (1, 1));
+    // Variant 0 (kp = 1, no damping) completes far behind its reference: status `checks`.
+    assert_eq!((done.counts.checks, done.counts.diverged), (1, 1));
     let rows = results(&out, &plan);
+    assert_eq!(text(&rows[0][col(&plan, "status")]), "checks");
+    assert!(text(&rows[0][col(&plan, "failed_checks")]).split(',').any(|k| k == "max_pose_error"), "{:?}", rows[0]);
     assert_eq!(text(&rows[1][col(&plan, "status")]), "diverged");
     assert!(text(&rows[1][col(&plan, "error")]).contains("diverged"), "{:?}", rows[1]);
-    assert!(!out.join("runs/0.mcap").exists());
-    let log = chaindyn_cli::read::read_log(&out.join("runs/1.mcap")).unwrap();
-    assert!(!log.topics["/tf"]["log_time"].data.is_empty());
-    assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 1, "a partial log left behind");
+    for v in 0..2 {
+        let log = chaindyn_cli::read::read_log(&out.join(format!("runs/{v}.mcap"))).unwrap();
+        assert!(!log.topics["/tf"]["log_time"].data.is_empty());
+    }
+    assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 2, "a partial log left behind");
 
     // The too-fast move passes the UR5s' velocity limits: reported (ok, counted) or stopped.
     let limits = file(
@@ -383,10 +398,11 @@ fn diverged_and_limit_stopped_variants_are_rows_and_their_logs_are_kept() {
     let plan = SweepPlan::from_file(&limits).unwrap();
     let out = dir.path().join("l");
     let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!((done.counts.ok, done.counts.limit), (1, 1));
+    assert_eq!((done.counts.checks, done.counts.limit), (1, 1));
     let rows = results(&out, &plan);
     assert_eq!(rows[0][col(&plan, "simulation.limits")], Cell::Str("report".into()));
-    assert_eq!(text(&rows[0][col(&plan, "status")]), "ok");
+    assert_eq!(text(&rows[0][col(&plan, "status")]), "checks");
+    assert!(text(&rows[0][col(&plan, "failed_checks")]).starts_with("limits,"), "{:?}", rows[0]);
     assert!(float(&rows[0][col(&plan, "velocity_limit_steps")]) > 0.0);
     assert!(text(&rows[0][col(&plan, "velocity_limit_joint")]).starts_with("arm"));
     assert!(float(&rows[0][col(&plan, "checks_failed")]) > 0.0);
@@ -419,9 +435,10 @@ fn a_lost_grasp_is_a_row_with_its_slip_figures_or_the_slip_status() {
     let plan = SweepPlan::from_file(&slip).unwrap();
     let out = dir.path().join("s");
     let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!((done.counts.ok, done.counts.slip), (1, 1));
+    assert_eq!((done.counts.checks, done.counts.slip), (1, 1));
     let rows = results(&out, &plan);
-    assert_eq!(text(&rows[0][col(&plan, "status")]), "ok");
+    assert_eq!(text(&rows[0][col(&plan, "status")]), "checks");
+    assert_eq!(text(&rows[0][col(&plan, "failed_checks")]), "min_grasp_margin");
     assert!(float(&rows[0][col(&plan, "grasp1_min_margin")]) < 0.0);
     assert!(float(&rows[0][col(&plan, "grasp1_slip_steps")]) > 0.0);
     assert_eq!(float(&rows[0][col(&plan, "grasp1_first_slip_s")]), 0.0);
@@ -442,11 +459,62 @@ fn the_force_policy_counts_are_columns() {
     let plan = SweepPlan::from_file(&spec).unwrap();
     let out = dir.path().join("s");
     let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
-    assert_eq!(done.counts.ok, 2);
+    assert_eq!((done.counts.ok, done.counts.checks), (1, 1));
     let rows = results(&out, &plan);
+    assert_eq!([0, 1].map(|r| text(&rows[r][col(&plan, "status")]).to_string()), ["ok", "checks"]);
+    assert!(text(&rows[1][col(&plan, "failed_checks")]).split(',').any(|k| k == "policy_fallback"), "{:?}", rows[1]);
     let cells = |r: usize| (float(&rows[r][col(&plan, "force_policy_solved_steps")]), float(&rows[r][col(&plan, "force_policy_fallback_steps")]));
     assert_eq!(cells(0), (51.0, 0.0));
     assert_eq!(cells(1), (0.0, 51.0));
     // No solved plan was missed by the plant (the controller models it, damping included).
     assert_eq!([0, 1].map(|r| float(&rows[r][col(&plan, "force_policy_violated_steps")])), [0.0, 0.0]);
+}
+
+/// A sweep whose base has a `[checks]` table: each row's `status` and `failed_checks` are those
+/// of `chaindyn simulate --strict` on the same variant (exit 3 and the keys of its closing
+/// line, or exit 0), and `keep_logs = "failed"` keeps exactly the logs of the rows not `ok`.
+#[test]
+fn a_sweep_with_checks_marks_the_failed_variants_as_single_strict_runs_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(examples().join("lift.toml")).unwrap() + "\n[checks]\nmax_pose_error = 2e-5\nmax_eps_error = 0.5\n";
+    let base = file(dir.path(), "checked.toml", &base);
+    let spec = file(
+        dir.path(),
+        "mass.toml",
+        &format!("base = \"{}\"\nkeep_logs = \"failed\"\n[set]\n\"simulation.duration\" = 1.0\n\"simulation.log_rate\" = 20.0\n\n[[axis]]\nkey = \"object.mass\"\nvalues = [1.0, 2.0, 8.0, 28.0]\n", base.display()),
+    );
+    let plan = SweepPlan::from_file(&spec).unwrap();
+    let out = dir.path().join("out");
+    let o = bin().args(["sweep", s(&spec), "--out", s(&out)]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = results(&out, &plan);
+    let mut not_ok = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for (i, row) in rows.iter().enumerate() {
+        let scenario = file(dir.path(), &format!("v{i}.toml"), &plan.variant_text(i).unwrap());
+        let log = dir.path().join(format!("v{i}.mcap"));
+        let single = bin().args(["simulate", s(&scenario), "--strict", "--quiet", "--out", s(&log)]).output().unwrap();
+        let err = stderr(&single);
+        let (status, failed) = (text(&row[col(&plan, "status")]), text(&row[col(&plan, "failed_checks")]));
+        match single.status.code() {
+            Some(0) => assert_eq!((status, failed), ("ok", ""), "variant {i}: {err}"),
+            Some(3) => {
+                let last = err.lines().last().unwrap();
+                let keys = &last[last.find(" checks failed (").unwrap() + 16..last.find(") (--strict)").unwrap()];
+                assert_eq!((status, failed), ("checks", keys.replace(", ", ",").as_str()), "variant {i}: {err}");
+                assert_eq!(float(&row[col(&plan, "checks_failed")]) as usize, keys.split(", ").count());
+                not_ok.push(i);
+            }
+            other => panic!("variant {i}: exit {other:?}: {err}"),
+        }
+        seen.insert(status.to_string());
+    }
+    // Both kinds of row, the heavy box failing more than the bound it was given.
+    assert_eq!(seen.into_iter().collect::<Vec<_>>(), ["checks", "ok"], "{rows:?}");
+    assert!(text(&rows[3][col(&plan, "failed_checks")]).contains("saturation"), "{:?}", rows[3]);
+    let mut kept: Vec<usize> = std::fs::read_dir(out.join("runs")).unwrap().map(|e| e.unwrap().file_name().to_str().unwrap().trim_end_matches(".mcap").parse().unwrap()).collect();
+    kept.sort();
+    assert_eq!(kept, not_ok, "keep_logs = \"failed\" keeps the logs of the rows not ok, and only those");
+    let ok = rows.len() - not_ok.len();
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("4 variants in ")) && String::from_utf8_lossy(&o.stdout).contains(&format!(": {ok} ok, {} checks, 0 failed", not_ok.len())), "{}", String::from_utf8_lossy(&o.stdout));
 }
