@@ -1023,7 +1023,18 @@ class SimulationRecord:
         - ``force_policy_solved_steps``, ``force_policy_fallback_steps``,
           ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
           chose, rows where it was infeasible, and rows where its plan was solved but the
-          plant's wrenches missed its margin (``force_policy`` 1, 2 and 3)."""
+          plant's wrenches missed its margin (``force_policy`` 1, 2 and 3).
+        - for ``A`` in ``arm1``, ``arm2``, how close the arm came to its limits (also when it
+          stayed inside them), over its joints with a finite limit of each kind (None when it
+          has none): ``A_peak_torque_pct`` (%) and ``A_peak_torque_joint`` (str): the peak |τ|
+          (``tau``) as a percentage of the effort limit and the joint where it was highest;
+          ``A_peak_velocity_pct`` (%) and ``A_peak_velocity_joint``: the same for |q̇| and the
+          velocity limit; ``A_min_position_margin`` (rad or m, negative beyond the limit),
+          ``A_min_position_margin_joint`` and ``A_min_position_margin_unit`` (``"rad"`` or
+          ``"m"``): the smallest distance to a position limit, ``min(q − lower, upper − q)``.
+
+        ``chaindyn.format_summary(record.summary())`` turns the dict into the text ``chaindyn
+        simulate`` prints."""
     def to_dict(self) -> Dict[str, np.ndarray]:
         """Every channel by name (the arrays themselves, not copies; e.g. for
         ``numpy.savez(path, **rec.to_dict())``)."""
@@ -1248,6 +1259,21 @@ class _SweepDir:
         and return the statuses counted: ``rows``, ``variants``, ``ok``, ``checks``, ``failed``,
         ``diverged``, ``limit``, ``slip``."""
         ...
+
+def format_summary(
+    summary: Dict[str, Union[int, float, str, None]],
+    arm_names: Optional[Tuple[str, str]] = None,
+    load_warnings: Optional[Sequence[str]] = None,
+) -> str:
+    """The summary text ``chaindyn simulate`` prints after its first line (the same function
+    writes both), for the dict of a two-arm ``SimulationRecord.summary()``: one line per topic,
+    each indented by two spaces, the arms named ``arm_names`` (default ``("arm1", "arm2")``),
+    ending with the ``checks:`` line of the default checks (a ``[checks]`` table is the CLI's).
+    ``load_warnings``: a scenario's load warnings, which make the ``scenario_warnings`` check
+    (a list, empty or not, counts it, as the CLI does; None leaves it out). The force policy's
+    line of a non-default policy is the CLI's only. ``ValueError`` for a dict that is not such
+    a summary (a key missing or of the wrong type, a contact run's)."""
+    ...
 
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:
     """A sweep's table (``results.parquet``, or a part) read back: the column names in order and
@@ -1716,7 +1742,12 @@ class ContactRecord:
           beyond that limit (the ``limits`` flags); ``X_joint`` (int or None): the column of the
           joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
           beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
-          velocity; 0.0 when no joint was beyond)."""
+          velocity; 0.0 when no joint was beyond).
+        - ``robot_peak_velocity_pct`` (%), ``robot_peak_velocity_joint``,
+          ``robot_min_position_margin`` (rad or m), ``robot_min_position_margin_joint``,
+          ``robot_min_position_margin_unit``: how close the robot came to its limits, as
+          ``SimulationRecord.summary()``'s ``arm1_…`` keys (no torque keys: the record holds no
+          torque)."""
     def __len__(self) -> int: ...
     def to_dict(self) -> Dict[str, _F64]:
         """Every channel by name (the arrays themselves, not copies; e.g. for

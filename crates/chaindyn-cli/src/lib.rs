@@ -493,7 +493,7 @@ fn simulate(scenario_path: Option<&Path>, out: &Path, quiet: bool, strict: bool)
 /// The checks made before a run: the scenario's load warnings (`dt` too coarse for the gains,
 /// …) as the check `scenario_warnings`, unless `allowed`. Each check known before the run is
 /// one more result here.
-pub(crate) fn before_run(warnings: &[String], allowed: bool) -> Vec<CheckResult> {
+pub fn before_run(warnings: &[String], allowed: bool) -> Vec<CheckResult> {
     CheckResult::before_run("scenario_warnings", allowed, warnings.to_vec()).into_iter().collect()
 }
 
@@ -647,10 +647,10 @@ impl<R: Default + Send + 'static> Feed<R> {
 
 /// The summary block of a two-arm run, one line per topic (without the indentation the
 /// command line prints it with), the arms named `names`: the errors, limits, grasps, the
-/// force policy's line when `policy` is not the default, how close each arm came to its
+/// force policy's line when `policy` is given and not the default, how close each arm came to its
 /// limits, and the closing `checks:` line of `checks`. The one text of a summary: `chaindyn
 /// simulate` prints it, and the Python package's `format_summary` returns it.
-pub fn summary_lines(s: &RunSummary, names: &[&str; 2], policy: &chaindyn::control::ForcePolicy, checks: &CheckReport) -> Vec<String> {
+pub fn summary_lines(s: &RunSummary, names: &[&str; 2], policy: Option<&chaindyn::control::ForcePolicy>, checks: &CheckReport) -> Vec<String> {
     if s.steps == 0 {
         return vec!["no step simulated".to_string(), checks.line()];
     }
@@ -670,7 +670,7 @@ pub fn summary_lines(s: &RunSummary, names: &[&str; 2], policy: &chaindyn::contr
         ),
         format!("grasps:           {} {}; {} {}", names[0], s.grasps[0].describe(), names[1], s.grasps[1].describe()),
     ];
-    if !policy.is_default() {
+    if let Some(policy) = policy.filter(|p| !p.is_default()) {
         lines.push(policy_line(policy, s.policy_steps, s.steps));
     }
     for (name, h) in names.iter().zip(&s.headroom) {
@@ -819,7 +819,7 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let names = [built.names[0].as_str(), built.names[1].as_str()];
     let n_before = before.len();
     let checks = summary.check(&built.checks, &names, before);
-    let report = Report { lines: summary_lines(&summary, &names, &policy, &checks), checks, before: n_before };
+    let report = Report { lines: summary_lines(&summary, &names, Some(&policy), &checks), checks, before: n_before };
     let policy_rows = summary.policy_steps;
     Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone(), policy_rows })
 }

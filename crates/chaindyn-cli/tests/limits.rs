@@ -81,7 +81,11 @@ fn stop_exits_1_with_one_line_and_a_valid_log_up_to_the_row() {
     let o = run(&["simulate", s(&file), "--out", s(&out), "--quiet"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let err = stderr(&o);
-    assert_eq!(err.lines().count(), 1, "{err}");
+    // One error line, after the warnings of the failed checks (which --quiet keeps).
+    let lines: Vec<&str> = err.lines().collect();
+    assert!(lines[..lines.len() - 1].iter().all(|l| l.starts_with("warning: ")), "{err}");
+    assert_eq!(lines.iter().filter(|l| l.starts_with("error: ")).count(), 1, "{err}");
+    let err = lines.last().unwrap().to_string();
     for part in ["error: joint limit reached at t = ", &format!("(step {first})"), "arm ", "joint 'panda_joint", "limit"] {
         assert!(err.contains(part), "{part}: {err}");
     }

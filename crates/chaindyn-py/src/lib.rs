@@ -110,7 +110,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         sim::SimulationRecord,
         sweep::PySweepPlan,
         sweep::PySweepDir,
-    ], functions: [sim::run_simulations, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results]);
+    ], functions: [sim::run_simulations, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
     m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;

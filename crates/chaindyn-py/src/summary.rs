@@ -1,8 +1,10 @@
 //! `SimulationRecord.summary()` / `ContactRecord.summary()`: the core's run summaries
 //! (`chaindyn::sim::summary`) as dicts with flat keys, units in their names or in the stubs.
 
-use chaindyn::sim::summary::{ClippedJoint, LimitReport, SummaryError};
-use chaindyn::sim::{ContactRunSummary, RunSummary};
+use chaindyn::closed_chain::grasp_contact::Binding;
+use chaindyn::model::JointKind;
+use chaindyn::sim::summary::{ClippedJoint, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
+use chaindyn::sim::{Checks, ContactRunSummary, RunSummary};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -20,6 +22,27 @@ fn limits(d: &Bound<'_, PyDict>, prefix: &str, r: &LimitReport) -> PyResult<()> 
     d.set_item(format!("{prefix}_joint_name"), r.worst.as_ref().map(|w| w.name.clone()))?;
     d.set_item(format!("{prefix}_joint_steps"), r.worst.as_ref().map_or(0, |w| w.steps))?;
     d.set_item(format!("{prefix}_excess"), r.worst.as_ref().map_or(0.0, |w| w.excess))?;
+    Ok(())
+}
+
+/// `{prefix}_peak_torque_pct`, `_peak_torque_joint`, `_peak_velocity_pct`,
+/// `_peak_velocity_joint`, `_min_position_margin`, `_min_position_margin_joint`,
+/// `_min_position_margin_unit` (None where the arm has no finite limit of that kind); without
+/// `torque`, no torque keys (a contact record holds no torque).
+fn headroom(d: &Bound<'_, PyDict>, prefix: &str, h: &Headroom, torque: bool) -> PyResult<()> {
+    let mut kinds = vec![("peak_velocity_pct", "peak_velocity_joint", &h.velocity_pct), ("min_position_margin", "min_position_margin_joint", &h.position_margin)];
+    if torque {
+        kinds.insert(0, ("peak_torque_pct", "peak_torque_joint", &h.torque_pct));
+    }
+    for (value, joint, f) in kinds {
+        d.set_item(format!("{prefix}_{value}"), f.as_ref().map(|f| f.value))?;
+        d.set_item(format!("{prefix}_{joint}"), f.as_ref().map(|f| f.name.clone()))?;
+    }
+    let unit = h.position_margin.as_ref().map(|f| match f.kind {
+        JointKind::Revolute => "rad",
+        JointKind::Prismatic => "m",
+    });
+    d.set_item(format!("{prefix}_min_position_margin_unit"), unit)?;
     Ok(())
 }
 
@@ -68,6 +91,9 @@ pub(crate) fn run_summary<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Boun
         d.set_item(key("first_slip_s"), g.first_slip_s)?;
         d.set_item(key("first_slip_binding"), g.first_slip_binding.name())?;
     }
+    for (i, h) in s.headroom.iter().enumerate() {
+        headroom(&d, &format!("arm{}", i + 1), h, true)?;
+    }
     Ok(d)
 }
 
@@ -93,5 +119,114 @@ pub(crate) fn contact_summary<'py>(py: Python<'py>, s: &ContactRunSummary) -> Py
     d.set_item("first_separation_s", s.first_separation_s)?;
     limits(&d, "position_limit", &s.position_limit)?;
     limits(&d, "velocity_limit", &s.velocity_limit)?;
+    headroom(&d, "robot", &s.headroom, false)?;
     Ok(d)
+}
+
+/// A summary dict's value under `key`, with its type named in the error.
+fn get<'py, T: pyo3::conversion::FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+    let v = d.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("format_summary: the summary has no key '{key}' (give the dict of SimulationRecord.summary())")))?;
+    v.extract::<T>().map_err(|_| PyValueError::new_err(format!("format_summary: summary['{key}'] has the wrong type ({})", v.get_type().name().map(|n| n.to_string()).unwrap_or_default())))
+}
+
+/// A closed-chain summary from the dict of `SimulationRecord.summary()`: the figures the
+/// summary's text and its default checks read (the joints' arms, which only warnings name,
+/// are not in the dict and are left at arm 1).
+fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
+    let f = |k: &str| get::<f64>(d, k);
+    let u = |k: &str| get::<usize>(d, k);
+    let limit = |prefix: &str| -> PyResult<LimitReport> {
+        let name: Option<String> = get(d, &format!("{prefix}_joint_name"))?;
+        let index: Option<usize> = get(d, &format!("{prefix}_joint"))?;
+        Ok(LimitReport {
+            steps: u(&format!("{prefix}_steps"))?,
+            worst: match (index, name) {
+                (Some(index), Some(name)) => Some(WorstJoint { arm: 0, index, name, kind: JointKind::Revolute, steps: u(&format!("{prefix}_joint_steps"))?, excess: f(&format!("{prefix}_excess"))? }),
+                _ => None,
+            },
+        })
+    };
+    let binding = |k: &str| -> PyResult<Binding> {
+        let name: String = get(d, k)?;
+        Binding::ALL.iter().copied().find(|b| b.name() == name).ok_or_else(|| PyValueError::new_err(format!("format_summary: summary['{k}'] = {name:?} is no binding")))
+    };
+    let grasp = |i: usize| -> PyResult<GraspReport> {
+        let key = |k: &str| format!("grasp{i}_{k}");
+        let contact: String = get(d, &key("contact"))?;
+        let contact = ["rigid", "patch", "point", "suction"].into_iter().find(|c| *c == contact).ok_or_else(|| PyValueError::new_err(format!("format_summary: summary['{}'] = {contact:?} is no contact model", key("contact"))))?;
+        Ok(GraspReport {
+            contact,
+            min_margin: f(&key("min_margin"))?,
+            min_margin_time_s: get(d, &key("min_margin_time_s"))?,
+            min_margin_binding: binding(&key("min_margin_binding"))?,
+            slip_steps: u(&key("slip_steps"))?,
+            first_slip_s: get(d, &key("first_slip_s"))?,
+            first_slip_binding: binding(&key("first_slip_binding"))?,
+        })
+    };
+    let figure = |value: &str, joint: &str, unit: Option<&str>| -> PyResult<Option<JointFigure>> {
+        let (v, name): (Option<f64>, Option<String>) = (get(d, value)?, get(d, joint)?);
+        let kind = match unit.map(|k| get::<Option<String>>(d, k)).transpose()?.flatten().as_deref() {
+            Some("m") => JointKind::Prismatic,
+            _ => JointKind::Revolute,
+        };
+        Ok(v.zip(name).map(|(value, name)| JointFigure { index: 0, name, kind, value }))
+    };
+    let arm = |i: usize| -> PyResult<Headroom> {
+        let k = |x: &str| format!("arm{i}_{x}");
+        Ok(Headroom {
+            torque_pct: figure(&k("peak_torque_pct"), &k("peak_torque_joint"), None)?,
+            velocity_pct: figure(&k("peak_velocity_pct"), &k("peak_velocity_joint"), None)?,
+            position_margin: figure(&k("min_position_margin"), &k("min_position_margin_joint"), Some(&k("min_position_margin_unit")))?,
+        })
+    };
+    let steps = u("steps")?;
+    let (solved, fallback, violated) = (u("force_policy_solved_steps")?, u("force_policy_fallback_steps")?, u("force_policy_violated_steps")?);
+    let saturated_joint = match (get::<Option<usize>>(d, "saturated_joint")?, get::<Option<String>>(d, "saturated_joint_name")?) {
+        (Some(index), Some(name)) => Some(ClippedJoint { arm: 0, index, name, steps: u("saturated_joint_steps")? }),
+        _ => None,
+    };
+    Ok(RunSummary {
+        steps,
+        final_time_s: f("final_time_s")?,
+        max_pose_error_m: f("max_pose_error_m")?,
+        rms_pose_error_m: f("rms_pose_error_m")?,
+        final_pose_error_m: f("final_pose_error_m")?,
+        max_orientation_error_deg: f("max_orientation_error_deg")?,
+        rms_orientation_error_deg: f("rms_orientation_error_deg")?,
+        final_orientation_error_deg: f("final_orientation_error_deg")?,
+        max_eps_force_error_n: f("max_eps_force_error_n")?,
+        rms_eps_force_error_n: f("rms_eps_force_error_n")?,
+        final_eps_force_error_n: f("final_eps_force_error_n")?,
+        max_eps_moment_error_nm: f("max_eps_moment_error_nm")?,
+        rms_eps_moment_error_nm: f("rms_eps_moment_error_nm")?,
+        final_eps_moment_error_nm: f("final_eps_moment_error_nm")?,
+        max_eps_ref_force_n: f("max_eps_ref_force_n")?,
+        max_closure_error_m: f("max_closure_error_m")?,
+        max_closure_error_rad: f("max_closure_error_rad")?,
+        saturated_steps: u("saturated_steps")?,
+        saturated_joint,
+        position_limit: limit("position_limit")?,
+        velocity_limit: limit("velocity_limit")?,
+        grasps: [grasp(1)?, grasp(2)?],
+        headroom: [arm(1)?, arm(2)?],
+        policy_steps: [steps.saturating_sub(solved + fallback + violated), solved, fallback, violated],
+    })
+}
+
+/// The text `chaindyn simulate` prints after its first line (chaindyn_cli::summary_lines),
+/// from a closed-chain summary dict: see the stub.
+#[pyfunction]
+#[pyo3(signature = (summary, arm_names = None, load_warnings = None))]
+pub fn format_summary(summary: &Bound<'_, PyDict>, arm_names: Option<(String, String)>, load_warnings: Option<Vec<String>>) -> PyResult<String> {
+    if summary.contains("max_motion_error")? {
+        return Err(PyValueError::new_err("format_summary: a contact run's summary; give the dict of SimulationRecord.summary() (a two-arm run)"));
+    }
+    let s = run_summary_from_dict(summary)?;
+    let (a, b) = arm_names.unwrap_or_else(|| ("arm1".to_string(), "arm2".to_string()));
+    let names = [a.as_str(), b.as_str()];
+    let before = load_warnings.map(|w| chaindyn_cli::before_run(&w, false)).unwrap_or_default();
+    let checks = s.check(&Checks::default(), &names, before);
+    let lines = chaindyn_cli::summary_lines(&s, &names, None, &checks);
+    Ok(lines.iter().map(|l| format!("  {l}")).collect::<Vec<_>>().join("\n"))
 }
