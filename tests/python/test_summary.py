@@ -21,6 +21,9 @@ from test_contact import PLATE, homogeneous
 ROOT = Path(__file__).resolve().parents[2]
 N = 14
 
+HEADROOM = ("peak_torque_pct", "peak_torque_joint", "peak_velocity_pct", "peak_velocity_joint",
+            "min_position_margin", "min_position_margin_joint", "min_position_margin_unit")
+
 DUAL_KEYS = {
     "steps", "final_time_s",
     "max_pose_error_m", "rms_pose_error_m", "final_pose_error_m",
@@ -31,14 +34,16 @@ DUAL_KEYS = {
     "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
     "force_policy_solved_steps", "force_policy_fallback_steps", "force_policy_violated_steps",
 } | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")} \
-  | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding")}
+  | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding")} \
+  | {f"{a}_{y}" for a in ("arm1", "arm2") for y in HEADROOM}
 
 CONTACT_KEYS = {
     "steps", "final_time_s",
     "max_motion_error", "rms_motion_error", "final_motion_error",
     "max_force_error", "rms_force_error", "final_force_error",
     "max_force_ref", "max_drift", "separated_steps", "tipped_steps", "first_separation_s",
-} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")}
+} | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")} \
+  | {f"robot_{y}" for y in HEADROOM[2:]}
 
 
 def velocity_limits(names):
@@ -164,7 +169,8 @@ def test_every_key_is_documented_with_its_unit():
         for k in keys:
             documented = f"``{k}``" in doc or any(f"``{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x)) \
                 or any(f"``X_{k[len(x) + 1:]}``" in doc for x in ("position_limit", "velocity_limit") if k.startswith(x)) \
-                or any(f"``G_{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("grasp1", "grasp2") if k.startswith(x))
+                or any(f"``G_{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("grasp1", "grasp2") if k.startswith(x)) \
+                or any(f"``A_{k[len(x) + 1:]}``" in doc and f"``{x}``" in doc for x in ("arm1", "arm2") if k.startswith(x))
             assert documented, f"{cls.__name__}.summary: `{k}` not in its docstring"
 
 
@@ -215,3 +221,124 @@ def test_cli_run_strict_exits_3_on_the_too_fast_example_with_a_complete_log(tmp_
     assert counts["/arm1/joint_states"] == 101  # 100 logged steps and the final state
     assert chaindyn.read_log(out).recovered is None
     assert chaindyn.cli.run(["simulate", "--out", str(tmp_path / "default.mcap"), "--strict", "--quiet"]) == 0
+
+
+def check_headroom(s, prefix, names, q, qd, tau, lower, upper, velocity, effort):
+    """The headroom keys of arm `prefix` against numpy over the record's rows: the joint with
+    the largest 100 |τ| / effort and 100 |q̇| / velocity limit, the smallest distance to a
+    position limit (joints whose limit is finite only)."""
+    def pick(values, finite, largest):
+        cols = [j for j in range(len(names)) if finite[j]]
+        if not cols:
+            return None, None
+        per = [values[:, j].max() if largest else values[:, j].min() for j in cols]
+        k = int(np.argmax(per) if largest else np.argmin(per))
+        return per[k], names[cols[k]]
+    for key, values, finite, largest in [
+        ("peak_torque_pct", None if tau is None else 100 * np.abs(tau) / effort, np.isfinite(effort) & (effort > 0), True),
+        ("peak_velocity_pct", 100 * np.abs(qd) / velocity, np.isfinite(velocity) & (velocity > 0), True),
+        ("min_position_margin", np.minimum(q - lower, upper - q), np.isfinite(lower) | np.isfinite(upper), False),
+    ]:
+        if values is None:
+            assert f"{prefix}_{key}" not in s
+            continue
+        want, joint = pick(values, finite, largest)
+        close(s[f"{prefix}_{key}"], want)
+        assert s[f"{prefix}_{key.replace('_pct', '')}_joint"] == joint, key
+    assert s[f"{prefix}_min_position_margin_unit"] == "rad"
+
+
+def effort_limits(names):
+    """The URDF effort limits of the Panda's joints `names` (inf where none)."""
+    root = ET.parse(ROOT / "models" / "panda.urdf").getroot()
+    by_name = {}
+    for j in root.iter("joint"):
+        lim = j.find("limit")
+        e = float(lim.get("effort", "0")) if lim is not None else 0.0
+        by_name[j.get("name")] = e if e > 0 else math.inf
+    return np.array([by_name[n] for n in names])
+
+
+def test_the_headroom_figures_match_numpy_and_a_contact_record_has_no_torque_keys():
+    plant, rec = lift(0.5, move=0.5)
+    s = rec.summary()
+    a = twopandas.panda(0.0, 0.0)  # both arms: the same joints and limits
+    for i in range(2):
+        cols = slice(7 * i, 7 * i + 7)
+        lower, upper = a.joint_limits
+        check_headroom(s, f"arm{i + 1}", a.joint_names, rec.q[:, cols], rec.qd[:, cols], rec.tau[:, cols],
+                       lower, upper, velocity_limits(a.joint_names), effort_limits(a.joint_names))
+    # The fast move drives a joint to its torque limit.
+    assert max(s["arm1_peak_torque_pct"], s["arm2_peak_torque_pct"]) == pytest.approx(100.0)
+
+
+def cli_block(capfd, args):
+    """The summary block `chaindyn simulate` prints after its first line, and its exit code."""
+    capfd.readouterr()
+    code = chaindyn.cli.run(args)
+    out = capfd.readouterr().out.splitlines()
+    return code, "\n".join(out[1:])
+
+
+def default_lift(duration, rotate):
+    """The default scenario (examples/lift.toml) built through the API: the same plant, start
+    state (Q_ARM projected as the scenario loader projects it), reference and squeeze."""
+    plant = twopandas.system(0.5)
+    q0 = plant.project(np.array(twopandas.Q_ARM * 2), tol=1e-12)
+    start = plant.terms(q0, np.zeros(N)).object_pose
+    target = start.copy()
+    target[2, 3] += 0.2
+    if rotate:
+        target[:3, :3] = twopandas.rot_z(math.radians(30.0)) @ start[:3, :3]
+    pose = chaindyn.PoseReference.minimum_jerk(start, target, 0.0, 2.0)
+    g = twopandas.grasps()
+    ctrl = chaindyn.DecoupledController(plant, "object", q0=q0, pose=pose,
+                                        eps=chaindyn.WrenchReference.squeeze(g[0][:3, 3], g[1][:3, 3], 20.0))
+    return chaindyn.Simulation(plant, ctrl, dt=1e-3).run(duration)
+
+
+def test_format_summary_prints_the_clis_summary_text(tmp_path, capfd):
+    default = (ROOT / "examples" / "lift.toml").read_text()
+    # The default lift without its 30° turn, for 1 s: the same text, line for line.
+    straight = default.replace("rotation = [0.0, 0.0, 30.0]", "rotation = [0.0, 0.0, 0.0]").replace("duration = 4.0 ", "duration = 1.0 ", 1)
+    assert straight != default
+    (tmp_path / "straight.toml").write_text(straight)
+    code, block = cli_block(capfd, ["simulate", str(tmp_path / "straight.toml"), "--out", str(tmp_path / "s.mcap")])
+    assert code == 0
+    rec = default_lift(1.0, rotate=False)
+    # The CLI evaluates the scenario's load warnings (none) as a check: load_warnings=[].
+    assert chaindyn.format_summary(rec.summary(), load_warnings=[]) == block
+    assert block.splitlines()[-1] == "  checks: all 9 passed"
+    # Without a scenario there is no such check; other arm names name the arms.
+    text = chaindyn.format_summary(rec.summary(), arm_names=("left", "right"))
+    assert text.splitlines()[-1] == "  checks: all 8 passed"
+    assert "  left peaks:       |τ| " in text and "grasps:           left rigid, no margin; right rigid" in text
+    # A load warning fails its check.
+    assert chaindyn.format_summary(rec.summary(), load_warnings=["dt too coarse"]).splitlines()[-1] == "  checks: 1 of 9 failed (scenario_warnings)"
+    # The default scenario itself: every line the same but the closure error's, whose
+    # figures (1e-13) are rounding noise of how the reference's rotation is composed.
+    code, block = cli_block(capfd, ["simulate", "--out", str(tmp_path / "d.mcap")])
+    assert code == 0
+    mine = chaindyn.format_summary(default_lift(4.0, rotate=True).summary(), load_warnings=[]).splitlines()
+    theirs = block.splitlines()
+    assert len(mine) == len(theirs) == 9
+    for a, b in zip(mine, theirs):
+        if b.startswith("  closure:"):
+            assert a.startswith("  closure:          max closure error ") and float(a.split()[4]) < 1e-12
+        else:
+            assert a == b
+    # A failed run names its failed checks as the CLI does.
+    _, fast = lift(0.4, move=0.5)
+    last = chaindyn.format_summary(fast.summary()).splitlines()[-1]
+    assert last.startswith("  checks: ") and "saturation" in last and "max_pose_error" in last, last
+
+
+def test_format_summary_refuses_what_is_not_a_two_arm_summary():
+    _, rec = lift(0.05)
+    s = rec.summary()
+    for bad, needle in [({k: v for k, v in s.items() if k != "steps"}, "'steps'"),
+                        ({**s, "max_pose_error_m": "x"}, "'max_pose_error_m'"),
+                        ({**s, "grasp1_contact": "glue"}, "glue"),
+                        ({**s, "max_motion_error": 0.0}, "contact")]:
+        with pytest.raises(ValueError, match=needle):
+            chaindyn.format_summary(bad)

@@ -285,6 +285,17 @@ record_methods! { SimulationRecord, CHANNELS, {
     ///   ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
     ///   chose, rows where it was infeasible, and rows where its plan was solved but the
     ///   plant's wrenches missed its margin (``force_policy`` 1, 2 and 3).
+    /// - for ``A`` in ``arm1``, ``arm2``, how close the arm came to its limits (also when it
+    ///   stayed inside them), over its joints with a finite limit of each kind (None when it
+    ///   has none): ``A_peak_torque_pct`` (%) and ``A_peak_torque_joint`` (str): the peak |τ|
+    ///   (``tau``) as a percentage of the effort limit and the joint where it was highest;
+    ///   ``A_peak_velocity_pct`` (%) and ``A_peak_velocity_joint``: the same for |q̇| and the
+    ///   velocity limit; ``A_min_position_margin`` (rad or m, negative beyond the limit),
+    ///   ``A_min_position_margin_joint`` and ``A_min_position_margin_unit`` (``"rad"`` or
+    ///   ``"m"``): the smallest distance to a position limit, ``min(q − lower, upper − q)``.
+    ///
+    /// ``chaindyn.format_summary(record.summary())`` turns the dict into the text ``chaindyn
+    /// simulate`` prints.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.summary.bind(py).copy()
     }

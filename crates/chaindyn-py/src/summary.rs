@@ -214,8 +214,14 @@ fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
     })
 }
 
-/// The text `chaindyn simulate` prints after its first line (chaindyn_cli::summary_lines),
-/// from a closed-chain summary dict: see the stub.
+/// The summary text ``chaindyn simulate`` prints after its first line (the same function
+/// writes both), for the dict of a two-arm ``SimulationRecord.summary()``: one line per topic,
+/// each indented by two spaces, the arms named ``arm_names`` (default ``("arm1", "arm2")``),
+/// ending with the ``checks:`` line of the default checks (a ``[checks]`` table is the CLI's).
+/// ``load_warnings``: a scenario's load warnings, which make the ``scenario_warnings`` check
+/// (a list, empty or not, counts it, as the CLI does; None leaves it out). The force policy's
+/// line of a non-default policy is the CLI's only. ``ValueError`` for a dict that is not such
+/// a summary (a key missing or of the wrong type, a contact run's).
 #[pyfunction]
 #[pyo3(signature = (summary, arm_names = None, load_warnings = None))]
 pub fn format_summary(summary: &Bound<'_, PyDict>, arm_names: Option<(String, String)>, load_warnings: Option<Vec<String>>) -> PyResult<String> {

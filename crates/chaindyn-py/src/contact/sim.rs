@@ -145,6 +145,11 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     ///   joint furthest beyond it, ``X_joint_name`` (str or None), ``X_joint_steps`` (int): its rows
     ///   beyond, ``X_excess``: its largest excess (rad or m for a position, rad/s or m/s for a
     ///   velocity; 0.0 when no joint was beyond).
+    /// - ``robot_peak_velocity_pct`` (%), ``robot_peak_velocity_joint``,
+    ///   ``robot_min_position_margin`` (rad or m), ``robot_min_position_margin_joint``,
+    ///   ``robot_min_position_margin_unit``: how close the robot came to its limits, as
+    ///   ``SimulationRecord.summary()``'s ``arm1_…`` keys (no torque keys: the record holds no
+    ///   torque).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.summary.bind(py).copy()
     }
