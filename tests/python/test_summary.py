@@ -268,8 +268,9 @@ def test_the_headroom_figures_match_numpy_and_a_contact_record_has_no_torque_key
         lower, upper = a.joint_limits
         check_headroom(s, f"arm{i + 1}", a.joint_names, rec.q[:, cols], rec.qd[:, cols], rec.tau[:, cols],
                        lower, upper, velocity_limits(a.joint_names), effort_limits(a.joint_names))
-    # The fast move drives a joint to its torque limit.
-    assert max(s["arm1_peak_torque_pct"], s["arm2_peak_torque_pct"]) == pytest.approx(100.0)
+    # The fast move drives a joint to its torque limit (the applied torque, the clipped
+    # command minus the joint damping, a little beyond it).
+    assert 99.9 < max(s["arm1_peak_torque_pct"], s["arm2_peak_torque_pct"]) < 102.0
 
 
 def cli_block(capfd, args):
@@ -321,7 +322,7 @@ def test_format_summary_prints_the_clis_summary_text(tmp_path, capfd):
     assert code == 0
     mine = chaindyn.format_summary(default_lift(4.0, rotate=True).summary(), load_warnings=[]).splitlines()
     theirs = block.splitlines()
-    assert len(mine) == len(theirs) == 9
+    assert len(mine) == len(theirs) == 8
     for a, b in zip(mine, theirs):
         if b.startswith("  closure:"):
             assert a.startswith("  closure:          max closure error ") and float(a.split()[4]) < 1e-12

@@ -288,7 +288,8 @@ record_methods! { SimulationRecord, CHANNELS, {
     /// - for ``A`` in ``arm1``, ``arm2``, how close the arm came to its limits (also when it
     ///   stayed inside them), over its joints with a finite limit of each kind (None when it
     ///   has none): ``A_peak_torque_pct`` (%) and ``A_peak_torque_joint`` (str): the peak |τ|
-    ///   (``tau``) as a percentage of the effort limit and the joint where it was highest;
+    ///   (``tau``: the clipped command minus the joint damping, so that it may pass 100 % a little)
+    ///   as a percentage of the effort limit and the joint where it was highest;
     ///   ``A_peak_velocity_pct`` (%) and ``A_peak_velocity_joint``: the same for |q̇| and the
     ///   velocity limit; ``A_min_position_margin`` (rad or m, negative beyond the limit),
     ///   ``A_min_position_margin_joint`` and ``A_min_position_margin_unit`` (``"rad"`` or

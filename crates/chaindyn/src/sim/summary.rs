@@ -320,8 +320,9 @@ pub struct JointFigure {
 /// channel is not recorded, or there was no row).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Headroom {
-    /// The peak |τ| (the applied torque) as a percentage of the effort limit, at the joint
-    /// where that percentage was highest.
+    /// The peak |τ| (the record's applied torque: the clipped command minus the joint
+    /// damping, so that it may pass 100 % a little) as a percentage of the effort limit, at the
+    /// joint where that percentage was highest.
     pub torque_pct: Option<JointFigure>,
     /// The peak |q̇| as a percentage of the velocity limit, at the joint where it was highest.
     pub velocity_pct: Option<JointFigure>,
