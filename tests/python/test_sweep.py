@@ -102,3 +102,21 @@ def test_too_many_threads_are_a_value_error(tmp_path):
     with pytest.raises(ValueError, match=rf"at most {chaindyn.MAX_THREADS} threads"):
         chaindyn.sweep(spec(), tmp_path / "o", threads=chaindyn.MAX_THREADS + 1)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_variant_that_fails_a_check_has_status_checks_and_names_it(tmp_path):
+    s = {"base": str(LIFT), "set": {"simulation.duration": 0.05},
+         "axis": [{"key": "checks.max_pose_error", "values": [1.0, 0.0]}]}
+    t = pq.read_table(chaindyn.sweep(s, tmp_path / "c", threads=2))
+    assert t.column("status").to_pylist() == ["ok", "checks"]
+    assert t.column("failed_checks").to_pylist() == ["", "max_pose_error"]
+    assert t.column("checks_failed").to_pylist() == [0, 1]
+    assert t.schema.field("failed_checks").type == "string"
+    for arm in ("arm1", "arm2"):
+        assert all(0 < x < 100 for x in t.column(f"{arm}_peak_torque_pct").to_pylist())
+        assert set(t.column(f"{arm}_peak_velocity_joint").to_pylist()) <= {f"panda_joint{i}" for i in range(1, 8)}
+    f = tmp_path / "c.toml"
+    f.write_text(f'base = "{LIFT}"\n[set]\n"simulation.duration" = 0.05\n[[axis]]\nkey = "checks.max_pose_error"\nvalues = [1.0, 0.0]\n')
+    r = subprocess.run([sys.executable, "-m", "chaindyn.cli", "sweep", str(f), "--out", str(tmp_path / "d")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "2 variants" in r.stdout and ": 1 ok, 1 checks, 0 failed" in r.stdout, r.stdout

@@ -420,6 +420,12 @@ fn the_example_sweep_is_valid() {
     assert_eq!(plan.len(), 12);
     assert_eq!(plan.describe(5), "object.mass = 2, load_distribution.c1 = 0.7");
     plan.validate(2).unwrap();
+    // It passes its checks: every variant ok, no log kept (keep_logs = "failed").
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mass");
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
+    assert_eq!((done.counts.rows, done.counts.ok), (12, 12), "{:?}", done.counts);
+    assert!(!out.join("runs").exists() || std::fs::read_dir(out.join("runs")).unwrap().count() == 0);
 }
 
 #[test]
