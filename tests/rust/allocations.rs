@@ -139,6 +139,16 @@ fn controller_and_simulation_step_allocate_nothing() {
         });
         assert_eq!(count, 0, "{on_slip:?} step with patch grasps");
     }
+    // The summary's tally, fed each streamed row (the CLI's log path): limit flags, headroom
+    // figures, policy counts and grasp margins in buffers made at its creation.
+    let mut sim = Simulation::new(model.clone(), DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap(), SimOptions::default(), &q, &qd).unwrap();
+    let mut tally = chaindyn::sim::summary::RunTally::new(&model);
+    sim.reserve(1);
+    sim.step().unwrap();
+    tally.add(sim.record()).unwrap();
+    sim.clear_record();
+    sim.step().unwrap();
+    assert_eq!(allocations(|| tally.add(sim.record()).unwrap()), 0, "RunTally::add of a row");
 }
 
 #[test]
