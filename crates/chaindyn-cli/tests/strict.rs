@@ -350,3 +350,20 @@ fn a_run_stopped_at_a_limit_exits_1_under_strict_too() {
     assert!(!err.contains("--strict"), "the failure, not the checks, sets the status: {err}");
     assert!(read_log(&out).unwrap().recovered.is_none());
 }
+
+/// A run that passes every check still says how close it came: the default lift with a 6 kg
+/// box clips nothing, but a wrist joint reaches about 90 % of its effort limit.
+#[test]
+fn a_passing_run_says_how_close_it_came_to_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let (o, _) = simulate(dir.path(), "six", &lift_edited(&[("mass = 2.0 ", "mass = 6.0 ")]), &["--strict"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("  limits:           0 of 4001 steps with a clipped torque"), "{s}");
+    for arm in ["arm1", "arm2"] {
+        let line = s.lines().find(|l| l.starts_with(&format!("  {arm} peaks:"))).unwrap();
+        let pct: f64 = line.split("|τ| ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        assert!(pct > 85.0 && pct < 100.0 && line.contains("% of its limit at \"panda_joint6\""), "{line}");
+    }
+    assert_eq!(s.lines().last(), Some("  checks: all 9 passed"));
+}
