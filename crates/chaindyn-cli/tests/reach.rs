@@ -86,6 +86,20 @@ fn simulate_warns_when_the_reference_leaves_the_reach() {
     assert_eq!(lines.len(), 1, "{err}");
     assert!(lines[0].starts_with("warning: the reference leaves arm \"left\"'s reach at t = "), "{err}");
     assert!(out.exists());
+    // It is a check: `--strict` fails the run and names it first (the checks made before the
+    // run come first), and `[checks] reach = false` switches it off.
+    let o = Command::new(env!("CARGO_BIN_EXE_chaindyn")).args(["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict", "--quiet"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let closing = err.lines().last().unwrap();
+    assert!(closing.starts_with("error: ") && closing.contains("checks failed (reach, "), "{err}");
+    assert_eq!(err.lines().filter(|l| l.contains("reach at t = ")).count(), 1, "{err}");
+    let off = dir.path().join("off.toml");
+    std::fs::write(&off, format!("{}\n[checks]\nreach = false\n", lift_to([0.0, 0.0, 1.5], ["left", "right"]))).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_chaindyn")).args(["simulate", off.to_str().unwrap(), "--out", out.to_str().unwrap(), "--strict", "--quiet"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "the run fails its other checks");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("reach"), "{err}");
     // The default scenario says nothing of the kind.
     let o = Command::new(env!("CARGO_BIN_EXE_chaindyn")).args(["simulate", "--out", out.to_str().unwrap()]).output().unwrap();
     assert!(o.status.success());
