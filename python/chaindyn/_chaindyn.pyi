@@ -60,6 +60,7 @@ __all__ = [
     "SimulationRecord",
     "run_simulations",
     "load_scenario",
+    "format_summary",
     "cli_main",
     "_ray_sweep_args",
     "_read_log",

@@ -307,9 +307,12 @@ def test_format_summary_prints_the_clis_summary_text(tmp_path, capfd):
     code, block = cli_block(capfd, ["simulate", str(tmp_path / "straight.toml"), "--out", str(tmp_path / "s.mcap")])
     assert code == 0
     rec = default_lift(1.0, rotate=False)
-    # The CLI evaluates the scenario's load warnings (none) as a check: load_warnings=[].
-    assert chaindyn.format_summary(rec.summary(), load_warnings=[]) == block
-    assert block.splitlines()[-1] == "  checks: all 9 passed"
+    # The CLI evaluates the scenario's load warnings (none) and the reach of its reference
+    # (within reach) as checks: load_warnings=[], reach=True.
+    assert chaindyn.format_summary(rec.summary(), load_warnings=[], reach=True) == block
+    assert block.splitlines()[-1] == "  checks: all 10 passed"
+    assert chaindyn.format_summary(rec.summary(), load_warnings=[]).splitlines()[-1] == "  checks: all 9 passed"
+    assert chaindyn.format_summary(rec.summary(), reach=False).splitlines()[-1] == "  checks: 1 of 9 failed (reach)"
     # Without a scenario there is no such check; other arm names name the arms.
     text = chaindyn.format_summary(rec.summary(), arm_names=("left", "right"))
     assert text.splitlines()[-1] == "  checks: all 8 passed"
@@ -320,7 +323,7 @@ def test_format_summary_prints_the_clis_summary_text(tmp_path, capfd):
     # figures (1e-13) are rounding noise of how the reference's rotation is composed.
     code, block = cli_block(capfd, ["simulate", "--out", str(tmp_path / "d.mcap")])
     assert code == 0
-    mine = chaindyn.format_summary(default_lift(4.0, rotate=True).summary(), load_warnings=[]).splitlines()
+    mine = chaindyn.format_summary(default_lift(4.0, rotate=True).summary(), load_warnings=[], reach=True).splitlines()
     theirs = block.splitlines()
     assert len(mine) == len(theirs) == 8
     for a, b in zip(mine, theirs):
