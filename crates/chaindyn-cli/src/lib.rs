@@ -740,6 +740,13 @@ pub fn float_list(q: &[f64]) -> String {
     format!("[{}]", q.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", "))
 }
 
+/// One `q0 (solved):` line per arm of `arms` (name, solved start configuration), put before
+/// the checks' line that ends the summary block `lines`.
+fn solved_q0_lines(lines: &mut Vec<String>, arms: &[(&str, &[f64])]) {
+    let at = lines.len().saturating_sub(1);
+    lines.splice(at..at, arms.iter().map(|(name, q)| format!("q0 (solved):      {name} {}", float_list(q))));
+}
+
 /// The log's `q0_solved` metadata entry: a JSON object of each arm's solved start
 /// configuration by name, `{"arm1": [..], "arm2": [..]}` (shortest round-trip numbers).
 fn q0_json(arms: &[(&str, &[f64])]) -> String {
@@ -890,11 +897,8 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let checks = summary.check(&built.checks, &names, before);
     let mut lines = summary_lines(&summary, &names, Some(&policy), &checks);
     if built.q0_solved {
-        // Before the checks' line, which ends the block.
-        let at = lines.len().saturating_sub(1);
-        for (i, name) in names.iter().enumerate().rev() {
-            lines.insert(at, format!("q0 (solved):      {name} {}", float_list(&built.q0[built.plant.range(i)])));
-        }
+        // (`Built::arm_q0` is out of reach: the controller has moved into the simulation.)
+        solved_q0_lines(&mut lines, &[0, 1].map(|i| (names[i], &built.q0[built.plant.range(i)])));
     }
     let report = Report { lines, checks, before: n_before };
     let policy_rows = summary.policy_steps;
@@ -967,8 +971,7 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let checks = summary.check(&built.checks, before);
     let mut lines = contact_lines(&summary, &checks);
     if built.q0_solved {
-        let at = lines.len().saturating_sub(1);
-        lines.insert(at, format!("q0 (solved):      robot {}", float_list(&built.q0)));
+        solved_q0_lines(&mut lines, &[("robot", &built.q0)]);
     }
     let report = Report { lines, checks, before: n_before };
     Ok((outcome, report, built.sim.time()))
