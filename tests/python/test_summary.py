@@ -46,14 +46,15 @@ CONTACT_KEYS = {
   | {f"robot_{y}" for y in HEADROOM[2:]}
 
 
-def velocity_limits(names):
-    """The URDF velocity limits of the Panda's joints `names` (inf where none)."""
+def urdf_limits(names, attribute):
+    """The URDF `<limit>` attribute (`velocity`, `effort`) of the Panda's joints `names` (inf
+    where none)."""
     root = ET.parse(ROOT / "models" / "panda.urdf").getroot()
     by_name = {}
     for j in root.iter("joint"):
         lim = j.find("limit")
-        v = float(lim.get("velocity", "0")) if lim is not None else 0.0
-        by_name[j.get("name")] = v if v > 0 else math.inf
+        x = float(lim.get(attribute, "0")) if lim is not None else 0.0
+        by_name[j.get("name")] = x if x > 0 else math.inf
     return np.array([by_name[n] for n in names])
 
 
@@ -106,7 +107,7 @@ def check_dual(rec):
     arm = twopandas.panda(0.0, 0.0)  # both arms are this Panda (names and limits)
     names = arm.joint_names * 2
     lower, upper = (np.tile(x, 2) for x in arm.joint_limits)
-    vel = velocity_limits(names)
+    vel = urdf_limits(names, "velocity")
     worst = check_limits(s, "position_limit", rec.limits, 1, np.maximum(rec.q - upper, lower - rec.q))
     if worst is not None:
         assert s["position_limit_joint_name"] == names[worst]
@@ -201,7 +202,7 @@ def test_a_contact_summary_matches_numpy_with_separations():
     assert s["first_separation_s"] == rec.t[167]
     lower, upper = arm.joint_limits
     check_limits(s, "position_limit", rec.limits, 1, np.maximum(rec.q - upper, lower - rec.q))
-    check_limits(s, "velocity_limit", rec.limits, 2, np.abs(rec.qd) - velocity_limits(arm.joint_names))
+    check_limits(s, "velocity_limit", rec.limits, 2, np.abs(rec.qd) - urdf_limits(arm.joint_names, "velocity"))
 
 
 def test_cli_run_strict_exits_3_on_the_too_fast_example_with_a_complete_log(tmp_path):
@@ -248,17 +249,6 @@ def check_headroom(s, prefix, names, q, qd, tau, lower, upper, velocity, effort)
     assert s[f"{prefix}_min_position_margin_unit"] == "rad"
 
 
-def effort_limits(names):
-    """The URDF effort limits of the Panda's joints `names` (inf where none)."""
-    root = ET.parse(ROOT / "models" / "panda.urdf").getroot()
-    by_name = {}
-    for j in root.iter("joint"):
-        lim = j.find("limit")
-        e = float(lim.get("effort", "0")) if lim is not None else 0.0
-        by_name[j.get("name")] = e if e > 0 else math.inf
-    return np.array([by_name[n] for n in names])
-
-
 def test_the_headroom_figures_match_numpy_and_a_contact_record_has_no_torque_keys():
     plant, rec = lift(0.5, move=0.5)
     s = rec.summary()
@@ -267,7 +257,7 @@ def test_the_headroom_figures_match_numpy_and_a_contact_record_has_no_torque_key
         cols = slice(7 * i, 7 * i + 7)
         lower, upper = a.joint_limits
         check_headroom(s, f"arm{i + 1}", a.joint_names, rec.q[:, cols], rec.qd[:, cols], rec.tau[:, cols],
-                       lower, upper, velocity_limits(a.joint_names), effort_limits(a.joint_names))
+                       lower, upper, urdf_limits(a.joint_names, "velocity"), urdf_limits(a.joint_names, "effort"))
     # The fast move drives a joint to its torque limit (the applied torque, the clipped
     # command minus the joint damping, a little beyond it).
     assert 99.9 < max(s["arm1_peak_torque_pct"], s["arm2_peak_torque_pct"]) < 102.0
