@@ -39,6 +39,11 @@
 #[doc = include_str!("../../../README.md")]
 pub struct ReadmeExamples;
 
+/// The Rust examples of docs/rust.md, compiled and run by `cargo test` like the README's.
+#[cfg(doctest)]
+#[doc = include_str!("../../../docs/rust.md")]
+pub struct RustDocExamples;
+
 pub mod algorithms;
 pub mod batch;
 pub mod closed_chain;
