@@ -17,7 +17,7 @@ the table says why.
    constrained forward dynamics of the closed chain (joint accelerations). chaindyn must
    match Pinocchio to 1e-8 (relative, ‖a − b‖∞ / ‖b‖∞): otherwise the exit status is 1.
    MuJoCo and dynibo are reported only; MuJoCo's welds are soft, so its closed-chain
-   accelerations are not the exact ones (see the comparison notes in README.md).
+   accelerations are not the exact ones (see the comparison notes in docs/performance.md).
 2. **Timing from Python**, interleaved in one process: in every round each library runs a
    batch of N calls of the operation (the order rotating from round to round), timed with
    ``time.perf_counter_ns``; one sample = batch time / N. Reported: min / median / max per

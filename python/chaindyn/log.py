@@ -14,7 +14,7 @@ class Log:
     """The channels of a log.
 
     ``channels[topic][field]`` is an array of shape ``(K,)`` or ``(K, width)`` with one row
-    per message, for every field of the topic's messages (the README's tables list them):
+    per message, for every field of the topic's messages (docs/logs.md lists them):
     numbers as float64 — ``log_time`` (s, the simulated time), ``{x, y, z[, w]}`` objects as
     vectors (``force`` → ``(K, 3)``, ``pose.orientation`` → ``(K, 4)``), number lists as rows
     (``position`` → ``(K, N)``), booleans as 0/1 — and strings as numpy string arrays

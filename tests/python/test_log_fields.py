@@ -1,8 +1,8 @@
-"""`chaindyn.read_log` returns every field of every channel, strings included, and the README's
-tables of log fields say exactly which: a two-arm log with patch grasps and a contact log are
-compared with the tables both ways (every topic and field read is in the table, every one in
-the table is read). The string fields come back with their values, per channel kind; a log of
-hostile strings (one huge string among short ones) is read in bounded memory."""
+"""`chaindyn.read_log` returns every field of every channel, strings included, and the tables
+of log fields in docs/logs.md say exactly which: a two-arm log with patch grasps and a contact
+log are compared with the tables both ways (every topic and field read is in the table, every
+one in the table is read). The string fields come back with their values, per channel kind; a
+log of hostile strings (one huge string among short ones) is read in bounded memory."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def logs(tmp_path_factory):
     return out
 
 
-# --- the README's tables -------------------------------------------------------------------
+# --- the tables of docs/logs.md ------------------------------------------------------------
 
 def expand(pattern: str) -> list[str]:
     """`a.{b,c}` → `a.b`, `a.c` (every brace group)."""
@@ -62,11 +62,12 @@ def regex(pattern: str) -> re.Pattern[str]:
     return re.compile(out + r"\Z")
 
 
-def readme_tables() -> list[dict[str, tuple[str, list[str]]]]:
-    """The tables of the README's `### Logs` section: per topic, its schema and field patterns."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("\n### Logs\n") :]
-    section = section[: section.index("\n### ", 1)]
+def logs_doc_tables() -> list[dict[str, tuple[str, list[str]]]]:
+    """The tables of the `## Topics` section of docs/logs.md: per topic, its schema and field
+    patterns."""
+    text = (ROOT / "docs" / "logs.md").read_text()
+    section = text[text.index("\n## Topics\n") :]
+    section = section[: section.index("\n## ", 1)]
     tables, rows = [], None
     for line in section.splitlines():
         if line.startswith("| topic | schema | fields |"):
@@ -84,8 +85,8 @@ def readme_tables() -> list[dict[str, tuple[str, list[str]]]]:
     return tables
 
 
-def test_the_readme_tables_and_the_reader_agree(logs):
-    tables = readme_tables()
+def test_the_logs_doc_tables_and_the_reader_agree(logs):
+    tables = logs_doc_tables()
     assert len(tables) == 2, "a table for two-arm runs and one for contact runs"
     for (kind, log), table in zip(logs.items(), tables):
         assert "/grasp/arm1" in log or kind == "contact"
@@ -96,8 +97,8 @@ def test_the_readme_tables_and_the_reader_agree(logs):
             compiled = [(p, regex(p)) for p in patterns]
             unlisted = [f for f in fields if not any(r.match(f) for _, r in compiled)]
             unread = [p for p, r in compiled if not any(r.match(f) for f in fields)]
-            assert not unlisted, f"{kind} {topic}: fields read but not in the README: {unlisted}"
-            assert not unread, f"{kind} {topic}: fields in the README but not read: {unread}"
+            assert not unlisted, f"{kind} {topic}: fields read but not in docs/logs.md: {unlisted}"
+            assert not unread, f"{kind} {topic}: fields in docs/logs.md but not read: {unread}"
             assert "log_time" in log[topic]
 
 
