@@ -92,7 +92,7 @@ def test_the_user_guide_covers_every_task():
 FENCE = re.compile(r"^```(\S*)", re.M)
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+@pytest.mark.parametrize("doc", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
 def test_python_blocks_are_labelled_python(doc):
     """A block fenced as ```py or ```python3 would not be run: every Python block says `python`."""
     labels = set(FENCE.findall(doc.read_text(encoding="utf-8")))
@@ -108,7 +108,7 @@ def anchor(heading: str) -> str:
 LINK = re.compile(r"\]\(([^)\s]+\.md)?(#[^)\s]+)?\)")
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+@pytest.mark.parametrize("doc", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
 def test_links_between_the_documents_resolve(doc):
     """Every link to a Markdown file of the repository names an existing file, and its
     #anchor an existing heading of that file."""
@@ -133,7 +133,7 @@ def test_the_anchor_rule():
         "83-the-surface-frame-trajectories-drawn-on-a-moving-surface")
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+@pytest.mark.parametrize("doc", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
 def test_every_python_block_runs(doc, workdir, monkeypatch, capsys):
     blocks = python_blocks(doc)
     if not blocks:
@@ -200,7 +200,7 @@ def cli_commands(path: Path) -> list[tuple[int, str, str | None]]:
     return found
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+@pytest.mark.parametrize("doc", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
 def test_shell_commands_run_and_print_their_sample_output(doc, tmp_path):
     commands = cli_commands(doc)
     if not commands:
@@ -223,12 +223,13 @@ def test_shell_commands_run_and_print_their_sample_output(doc, tmp_path):
         assert args[1] in SUBCOMMANDS, f"{doc.name}:{line}: `{command}` names no subcommand"
         if PLACEHOLDER.search(shell):
             continue
-        p = subprocess.run(["bash", "-c", shell], cwd=tmp_path, env=env, capture_output=True,
-                           text=True, timeout=120)
-        assert p.returncode == 0, f"{doc.name}:{line}: `{shell}` exits {p.returncode}: {p.stderr}"
+        # stdout and stderr in one pipe, in the order the terminal shows them
+        p = subprocess.run(["bash", "-c", shell], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True, timeout=120)
+        assert p.returncode == 0, f"{doc.name}:{line}: `{shell}` exits {p.returncode}: {p.stdout}"
         ran += 1
         if expected is not None:
-            got = WALL_TIME.sub(" in … s (…× real time)", p.stdout + p.stderr).splitlines()
+            got = WALL_TIME.sub(" in … s (…× real time)", p.stdout).splitlines()
             want = WALL_TIME.sub(" in … s (…× real time)", expected).splitlines()
             assert got == want, f"{doc.name}:{line}: `{shell}` prints another output than the document shows"
     assert ran, f"{doc.name}: no command of its shell blocks ran"
