@@ -108,7 +108,11 @@ def anchor(heading: str) -> str:
 LINK = re.compile(r"\]\(([^)\s]+\.md)?(#[^)\s]+)?\)")
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
+# The other Markdown files of the repository, whose links into the manual are checked too.
+LINKED = [*DOCS, ROOT / "ARCHITECTURE.md", ROOT / "NOTATION.md", ROOT / "models" / "README.md"]
+
+
+@pytest.mark.parametrize("doc", LINKED, ids=[str(p.relative_to(ROOT)) for p in LINKED])
 def test_links_between_the_documents_resolve(doc):
     """Every link to a Markdown file of the repository names an existing file, and its
     #anchor an existing heading of that file."""
