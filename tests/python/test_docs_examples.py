@@ -83,7 +83,7 @@ def test_the_user_guide_covers_every_task():
     code = "\n".join(block for _, block in python_blocks(guide))
     for call in ["chaindyn.models.panda(", ".inverse_kinematics(", ".jacobian(", ".forward_dynamics(",
                  ".grasp(", "DecoupledController(", "Simulation(", "_batch(", "run_simulations(",
-                 "ContactSimulation(", "SeparationError", "read_log("]:
+                 "ContactSimulation(", "SeparationError", "read_log(", "pickle.dumps("]:
         assert call in code, f"docs/guide.md has no example of {call}"
     assert len(python_blocks(guide)) >= 10
     assert text.count("](theory.md#") >= 10, "the guide links into the theory guide"
