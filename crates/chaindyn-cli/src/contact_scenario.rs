@@ -72,7 +72,7 @@ pub struct ContactSimulationSpec {
     pub duration: f64,
     #[serde(default = "dt")]
     pub dt: f64,
-    #[serde(default = "log_rate")]
+    #[serde(default = "crate::scenario::default_log_rate")]
     pub log_rate: f64,
     /// `"stop"` (default): stop with an error when the robot would have to pull; `"bilateral"`:
     /// report it and continue as a bilateral contact.
@@ -80,7 +80,7 @@ pub struct ContactSimulationSpec {
     pub on_separation: String,
     /// As in two-arm scenarios: `"report"` (default) or `"stop"` at the first row with a joint
     /// beyond a limit.
-    #[serde(default = "crate::scenario::default_limits")]
+    #[serde(default = "limits")]
     pub limits: String,
     /// As in two-arm scenarios: the largest number of steps and of logged messages per channel.
     #[serde(default)]
@@ -89,14 +89,15 @@ pub struct ContactSimulationSpec {
     pub max_log_messages: Option<u64>,
 }
 
+// The simulation keys' defaults are the core's (`ContactSimOptions::DEFAULT`).
 fn dt() -> f64 {
-    1e-3
-}
-fn log_rate() -> f64 {
-    100.0
+    ContactSimOptions::DEFAULT.dt
 }
 fn stop() -> String {
-    "stop".into()
+    ContactSimOptions::DEFAULT.on_separation.name().into()
+}
+fn limits() -> String {
+    ContactSimOptions::DEFAULT.limits.name().into()
 }
 
 /// `kind = "fixed" | "free_body" | "passive"`.
@@ -368,7 +369,8 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     f2[0] = bounded(s.reference.force.newtons, "reference.force.newtons")?;
     let g = &s.controller;
     let gain = |v: Option<f64>, default: f64, key: &str| non_negative(v.unwrap_or(default), &format!("controller.{key}"));
-    let gains = HybridGains { kp: gain(g.kp, 400.0, "kp")?, kd: gain(g.kd, 40.0, "kd")?, kp_rot: gain(g.kp_rot, 400.0, "kp_rot")?, kd_rot: gain(g.kd_rot, 40.0, "kd_rot")?, ki_force: gain(g.ki_force, 0.5, "ki_force")? };
+    let d = HybridGains::DEFAULT;
+    let gains = HybridGains { kp: gain(g.kp, d.kp, "kp")?, kd: gain(g.kd, d.kd, "kd")?, kp_rot: gain(g.kp_rot, d.kp_rot, "kp_rot")?, kd_rot: gain(g.kd_rot, d.kd_rot, "kd_rot")?, ki_force: gain(g.ki_force, d.ki_force, "ki_force")? };
     warnings.extend(gain_warning(dt, gains.kp, gains.kd, "controller.kp/kd"));
     warnings.extend(gain_warning(dt, gains.kp_rot, gains.kd_rot, "controller.kp_rot/kd_rot"));
     let frame = MotionFrame::parse(&m.frame).map_err(|e| format!("reference.motion.frame: {e}"))?;
@@ -377,8 +379,8 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
         e => format!("controller: {e}"),
     })?;
     let f2_ref = f2.clone();
-    let posture_kp = non_negative(r.posture_kp.unwrap_or(20.0), "robot.posture_kp")?;
-    let posture_kd = non_negative(r.posture_kd.unwrap_or(5.0), "robot.posture_kd")?;
+    let posture_kp = non_negative(r.posture_kp.unwrap_or(Posture::DEFAULT_KP), "robot.posture_kp")?;
+    let posture_kd = non_negative(r.posture_kd.unwrap_or(Posture::DEFAULT_KD), "robot.posture_kd")?;
     warnings.extend(gain_warning(dt, posture_kp, posture_kd, "robot.posture_kp/posture_kd"));
     let posture = Some(Posture { q_rest: q0.clone(), kp: posture_kp, kd: posture_kd });
     let options = ContactSimOptions { dt, on_separation, posture, limits, ..ContactSimOptions::default() };

@@ -3,10 +3,12 @@
 
 use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspContact, GraspWorkspace, RigidObject};
 use chaindyn::kinematics::IkOptions;
-use chaindyn::error::Num;
+use chaindyn::error::{Num, SimOptionsError};
+use chaindyn::RunLengthError;
 use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
-use chaindyn::control::{DecoupledController, ForceObjective, ForcePolicy, Gains, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
+use chaindyn::control::internal_force::LOAD_KINDS;
+use chaindyn::control::{DecoupledController, ForcePolicy, Gains, InternalForceArgError, InternalForceArgs, InternalForceKind, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
 use chaindyn::sim::{Checks, ForceBound, Integrator, LimitPolicy, SimOptions, SlipPolicy};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
@@ -165,7 +167,7 @@ pub struct SimulationSpec {
     pub integrator: String,
     #[serde(default = "default_log_rate")]
     pub log_rate: f64,
-    #[serde(default = "yes")]
+    #[serde(default = "default_torque_limits")]
     pub torque_limits: bool,
     /// `"report"` (default): flag the rows with a joint beyond a limit (the `/limits` channel);
     /// `"stop"`: end the run at the first such row, with exit status 1.
@@ -174,7 +176,7 @@ pub struct SimulationSpec {
     /// `"report"` (default): record each grasp's margin (the `/grasp/<arm>` channels);
     /// `"stop"`: end the run at the first row where a grasp cannot hold its wrench, with exit
     /// status 1.
-    #[serde(default = "default_limits")]
+    #[serde(default = "default_on_slip")]
     pub on_slip: String,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
@@ -187,20 +189,25 @@ pub struct SimulationSpec {
     pub max_log_messages: Option<u64>,
 }
 
+// The simulation keys' defaults are the core's (`SimOptions::DEFAULT`); the log rate is the
+// CLI's own setting.
 fn default_dt() -> f64 {
-    1e-3
+    SimOptions::DEFAULT.dt
 }
 fn default_integrator() -> String {
-    "rk4".into()
+    SimOptions::DEFAULT.integrator.name().into()
 }
-fn default_log_rate() -> f64 {
-    100.0
+pub(crate) fn default_log_rate() -> f64 {
+    DEFAULT_LOG_RATE
 }
-fn yes() -> bool {
-    true
+fn default_torque_limits() -> bool {
+    SimOptions::DEFAULT.torque_limits
 }
 pub(crate) fn default_limits() -> String {
-    "report".into()
+    SimOptions::DEFAULT.limits.name().into()
+}
+fn default_on_slip() -> String {
+    SimOptions::DEFAULT.on_slip.name().into()
 }
 
 /// A pose as `xyz` (m) and `rpy` (rad, URDF convention).
@@ -331,33 +338,18 @@ fn policy_contacts(plant: &DualArmModel) -> [GraspContact; 2] {
 }
 
 fn internal_force(spec: Option<&InternalForceSpec>) -> Result<InternalForcePolicy, String> {
-    let Some(f) = spec else { return Ok(InternalForcePolicy::Fixed) };
-    match f.policy.as_str() {
-        "fixed" => {
-            for (key, given) in [("margin", f.margin.is_some()), ("objective", f.objective.is_some()), ("reference_weight", f.reference_weight.is_some())] {
-                if given {
-                    return Err(format!("internal_force.{key}: only with policy = \"friction\""));
-                }
-            }
-            Ok(InternalForcePolicy::Fixed)
-        }
-        "friction" => {
-            let margin = bounded(f.margin.unwrap_or(0.1), "internal_force.margin")?;
-            let min = chaindyn::control::internal_force::MIN_MARGIN;
-            if !(min..1.0).contains(&margin) {
-                return Err(format!(
-                    "internal_force.margin: expected a number in [{min:e}, 1), got {margin} (the smallest margin is the tolerance to which the plant's wrenches are checked against the plan, so that a verified step never loses a grasp)"
-                ));
-            }
-            let objective = match &f.objective {
-                Some(o) => ForceObjective::parse(o).map_err(|e| format!("internal_force.objective: {e}"))?,
-                None => ForceObjective::Squeeze,
-            };
-            let reference_weight = non_negative(f.reference_weight.unwrap_or(0.0), "internal_force.reference_weight")?;
-            Ok(InternalForcePolicy::Friction { margin, objective, reference_weight })
-        }
-        k => Err(format!("internal_force.policy: {}", UnknownName::new(&["fixed", "friction"], k))),
-    }
+    let Some(f) = spec else { return Ok(InternalForcePolicy::default()) };
+    let kind = InternalForceKind::parse(&f.policy).map_err(|e| format!("internal_force.policy: {e}"))?;
+    // Every number of the document is finite and bounded already (`check_text`).
+    let args = InternalForceArgs { margin: f.margin, objective: f.objective.as_deref(), reference_weight: f.reference_weight };
+    InternalForcePolicy::new(kind, args).map_err(|e| match e {
+        InternalForceArgError::OnlyWithFriction { key } => format!("internal_force.{key}: only with policy = \"{}\"", InternalForceKind::Friction.name()),
+        InternalForceArgError::Margin { .. } => format!(
+            "internal_force.margin: {e} (the smallest margin is the tolerance to which the plant's wrenches are checked against the plan, so that a verified step never loses a grasp)"
+        ),
+        InternalForceArgError::Objective(u) => format!("internal_force.objective: {u}"),
+        InternalForceArgError::ReferenceWeight { value } => non_negative(value, "internal_force.reference_weight").map_or_else(|m| m, |_| format!("internal_force.reference_weight: {e}")),
+    })
 }
 
 /// A scalar over time: `kind = "constant" | "step" | "ramp"`; for the load distribution also
@@ -643,6 +635,8 @@ pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
+/// The log rate (Hz) of a scenario without `simulation.log_rate`.
+pub const DEFAULT_LOG_RATE: f64 = 100.0;
 /// The largest magnitude accepted for any number of a scenario (SI units; the URDF loader's
 /// rule): anything larger, and any NaN or infinity, is refused at load.
 pub const MAX_MAGNITUDE: f64 = 1e12;
@@ -804,7 +798,8 @@ fn is_format_char(c: char) -> bool {
 /// between logged rows.
 pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Option<u64>, max_log: Option<u64>) -> Result<(usize, usize), String> {
     let duration = positive(bounded(duration, "simulation.duration")?, "simulation.duration")?;
-    let dt = positive(bounded(dt, "simulation.dt")?, "simulation.dt")?;
+    bounded(dt, "simulation.dt")?;
+    SimOptionsError::check_dt(dt).map_err(|_| not_positive(dt, "simulation.dt"))?;
     let log_rate = positive(bounded(log_rate, "simulation.log_rate")?, "simulation.log_rate")?;
     if dt > duration {
         return Err(format!("simulation.dt: expected at most simulation.duration = {} s, got {}", Num(duration), Num(dt)));
@@ -817,16 +812,19 @@ pub(crate) fn run_length(duration: f64, dt: f64, log_rate: f64, max_steps: Optio
     if max_log == 0 {
         return Err("simulation.max_log_messages: expected at least 1".into());
     }
-    let steps = (duration / dt).round();
-    if steps > max_steps as f64 {
-        return Err(format!(
-            "simulation.duration / simulation.dt: {} s in steps of {} s is {steps:.3e} steps, more than the maximum {max_steps} (set simulation.max_steps to allow more)",
-            Num(duration),
-            Num(dt)
-        ));
-    }
-    // Both are at most max_steps ≤ 1e12 here (checked magnitudes), so the casts are exact.
-    let steps = steps.max(1.0) as usize;
+    // The core's count (`round(duration / dt)`, the steps `run(duration)` takes) within the
+    // scenario's maximum (at most 1e12 by the checked magnitudes, the core's own maximum).
+    let steps = match RunLengthError::steps_within(duration, dt, max_steps) {
+        Ok(steps) => steps.max(1),
+        Err(RunLengthError::TooManySteps { steps, max, .. }) => {
+            return Err(format!(
+                "simulation.duration / simulation.dt: {} s in steps of {} s is {steps:.3e} steps, more than the maximum {max} (set simulation.max_steps to allow more)",
+                Num(duration),
+                Num(dt)
+            ))
+        }
+        Err(e) => return Err(format!("simulation.duration: {e}")),
+    };
     let record_every = ((1.0 / log_rate) / dt).round().clamp(1.0, steps as f64) as usize;
     let messages = steps / record_every + 1;
     if messages as u64 > max_log {
@@ -860,8 +858,13 @@ pub(crate) fn positive(v: f64, what: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{what}: expected a positive number, got {}", Num(v)))
+        Err(not_positive(v, what))
     }
+}
+
+/// The message of a number that had to be positive: `what: expected a positive number, got v`.
+pub(crate) fn not_positive(v: f64, what: &str) -> String {
+    format!("{what}: expected a positive number, got {}", Num(v))
 }
 
 fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> {
@@ -876,7 +879,7 @@ fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> 
             start: within_run(need(s.start, &key("start"))?, run, &key("start"))?,
             duration: positive(num(s.duration, "duration")?, &key("duration"))?,
         },
-        k if what == "load_distribution" => return Err(format!("{what}.kind: {}", UnknownName::new(&["constant", "step", "ramp", "capacity", "optimal"], k))),
+        k if what == "load_distribution" => return Err(format!("{what}.kind: {}", UnknownName::new(LOAD_KINDS, k))),
         k => return Err(format!("{what}.kind: {}", UnknownName::new(Schedule::NAMES, k))),
     };
     if !sch.within(0.0, 1.0) {
@@ -1069,21 +1072,23 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         return Err(format!("arm[1].name: \"{n2}\" is the name of arm[0] too"));
     }
     let obj = object(&s.object, "object")?;
+    // A load distribution chosen by the controller (not the schedule's), by its core name.
+    let chosen = |spec: &ScheduleSpec| LoadDistribution::from_name(&spec.kind).filter(|l| *l != LoadDistribution::Schedule);
     let (c1, load) = match &s.load_distribution {
-        Some(spec) if spec.kind == "capacity" || spec.kind == "optimal" => {
+        Some(spec) if chosen(spec).is_some() => {
             for (key, given) in [("before", spec.before), ("after", spec.after), ("at", spec.at), ("from", spec.from), ("to", spec.to), ("start", spec.start), ("duration", spec.duration)] {
                 if given.is_some() {
                     return Err(format!("load_distribution.{key}: not a key of kind = \"{}\"", spec.kind));
                 }
             }
-            let c = bounded(spec.c1.unwrap_or(0.5), "load_distribution.c1")?;
+            let c = bounded(spec.c1.unwrap_or(DualArmModel::DEFAULT_C1), "load_distribution.c1")?;
             if !(0.0..=1.0).contains(&c) {
                 return Err("load_distribution: the load distribution c1 must stay within [0, 1]".into());
             }
-            (Schedule::Constant(c), if spec.kind == "capacity" { LoadDistribution::Capacity } else { LoadDistribution::Optimal })
+            (Schedule::Constant(c), chosen(spec).unwrap_or_default())
         }
         Some(spec) => (schedule(spec, "load_distribution", duration)?, LoadDistribution::Schedule),
-        None => (Schedule::Constant(0.5), LoadDistribution::Schedule),
+        None => (Schedule::Constant(DualArmModel::DEFAULT_C1), LoadDistribution::Schedule),
     };
     let internal = internal_force(s.internal_force.as_ref())?;
     let plant = DualArmModel::new(a1, a2, obj.clone(), c1.sample(0.0)).map_err(|e| format!("arm: {e}"))?;
@@ -1092,16 +1097,14 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         Some(p) => grasp_q0(&plant, &s, [n1.as_str(), n2.as_str()], &pose(p, "object.pose")?)?,
         None => closed_q0(&plant, &s, [n1.as_str(), n2.as_str()])?,
     };
-    let damping = match &sim.damping {
-        Some(d) if d.len() != n => return Err(format!("simulation.damping: expected {n} values, got {}", d.len())),
-        Some(d) => {
-            for (k, x) in d.iter().enumerate() {
-                non_negative(*x, &format!("simulation.damping[{k}]"))?;
-            }
-            Some(d.clone())
-        }
-        None => None,
-    };
+    if let Some(d) = &sim.damping {
+        SimOptionsError::check_damping(d, n).map_err(|e| match e {
+            SimOptionsError::DampingLength { expected, got } => format!("simulation.damping: expected {expected} values, got {got}"),
+            SimOptionsError::Damping { joint, value } => non_negative(value, &format!("simulation.damping[{joint}]")).map_or_else(|m| m, |_| format!("simulation.damping: {e}")),
+            e => format!("simulation.damping: {e}"),
+        })?;
+    }
+    let damping = sim.damping.clone();
     let limits = LimitPolicy::parse(&sim.limits).map_err(|e| format!("simulation.limits: {e}"))?;
     let on_slip = SlipPolicy::parse(&sim.on_slip).map_err(|e| format!("simulation.on_slip: {e}"))?;
     let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, on_slip, ..SimOptions::default() };

@@ -316,6 +316,7 @@ impl IntoPyErr for ContactError {
             | E::WrongContactKind { .. }
             | E::BadQuaternion { .. }
             | E::NotPositive { .. }
+            | E::NotNonNegative { .. }
             | E::TooLarge { .. }
             | E::Negative { .. }
             | E::NotFinite { .. }

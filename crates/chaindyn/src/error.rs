@@ -856,6 +856,14 @@ pub enum ContactError {
         /// Its bound.
         max: usize,
     },
+    /// A value that must be finite and non-negative is not (a posture gain).
+    #[error("{what}: expected a finite value ≥ 0, got {value}")]
+    NotNonNegative {
+        /// The argument.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// An entry that must be finite and non-negative is not.
     #[error("{what}[{index}]: expected a finite value ≥ 0, got {}", Num(*.value))]
     Negative {
@@ -1009,6 +1017,39 @@ pub enum SimOptionsError {
         /// The value given (N m s/rad or N s/m).
         value: f64,
     },
+    /// `projection_tol` or `max_closure_error` is not finite and positive.
+    #[error("{what}: expected a finite value > 0, got {value}")]
+    NotPositive {
+        /// The option's name.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+}
+
+impl SimOptionsError {
+    /// Check a time step: finite and > 0 (the rule of [`crate::sim::SimOptions::dt`], which a
+    /// front end may check before it builds the rest of the options).
+    pub fn check_dt(dt: f64) -> Result<(), SimOptionsError> {
+        if dt.is_finite() && dt > 0.0 {
+            Ok(())
+        } else {
+            Err(SimOptionsError::Dt { dt })
+        }
+    }
+
+    /// Check a viscous joint damping for `dof` joints: one finite value ≥ 0 per joint (the
+    /// rule of [`crate::sim::SimOptions::damping`] and of the decoupled controller's damping
+    /// compensation).
+    pub fn check_damping(damping: &[f64], dof: usize) -> Result<(), SimOptionsError> {
+        if damping.len() != dof {
+            return Err(SimOptionsError::DampingLength { expected: dof, got: damping.len() });
+        }
+        match damping.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+            Some((joint, &value)) => Err(SimOptionsError::Damping { joint, value }),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The most a simulation's in-memory record may take (8 GiB). A run whose record would grow
@@ -1067,12 +1108,20 @@ impl RunLengthError {
     /// steps), or why it is refused: a non-finite or negative duration, more than
     /// [`MAX_RUN_STEPS`] steps.
     pub fn steps(duration: f64, dt: f64) -> Result<usize, RunLengthError> {
+        Self::steps_within(duration, dt, MAX_RUN_STEPS)
+    }
+
+    /// [`Self::steps`] with a smaller bound than [`MAX_RUN_STEPS`] (a front end's own limit,
+    /// such as a scenario's `max_steps`): more than `max.min(MAX_RUN_STEPS)` steps is
+    /// [`RunLengthError::TooManySteps`] with that bound.
+    pub fn steps_within(duration: f64, dt: f64, max: u64) -> Result<usize, RunLengthError> {
+        let max = max.min(MAX_RUN_STEPS);
         if !(duration.is_finite() && duration >= 0.0) {
             return Err(RunLengthError::Duration { duration });
         }
         let steps = (duration / dt).round();
-        if !steps.is_finite() || steps > MAX_RUN_STEPS as f64 {
-            return Err(RunLengthError::TooManySteps { duration, dt, steps, max: MAX_RUN_STEPS });
+        if !steps.is_finite() || steps > max as f64 {
+            return Err(RunLengthError::TooManySteps { duration, dt, steps, max });
         }
         Ok(steps as usize)
     }
@@ -1102,6 +1151,9 @@ mod run_length_tests {
         }
         assert!(matches!(RunLengthError::steps(1e308, 1e-3), Err(RunLengthError::TooManySteps { .. })));
         assert!(matches!(RunLengthError::steps(1e10, 1e-3), Err(RunLengthError::TooManySteps { .. })));
+        assert_eq!(RunLengthError::steps_within(1.0, 1e-3, 1000), Ok(1000));
+        assert!(matches!(RunLengthError::steps_within(1.0, 1e-3, 999), Err(RunLengthError::TooManySteps { steps, max: 999, .. }) if steps == 1000.0));
+        assert!(matches!(RunLengthError::steps_within(1e10, 1e-3, u64::MAX), Err(RunLengthError::TooManySteps { max: MAX_RUN_STEPS, .. })));
         assert!(RunLengthError::check_record(0, 1000, 1000).is_ok());
         let e = RunLengthError::check_record(10, usize::MAX, 1000).unwrap_err();
         let text = e.to_string();

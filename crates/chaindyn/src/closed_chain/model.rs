@@ -28,6 +28,9 @@ fn check_c1(c1: f64) -> Result<(), ClosedChainError> {
 }
 
 impl DualArmModel {
+    /// The load distribution `c₁` when none is given: equal shares.
+    pub const DEFAULT_C1: f64 = 0.5;
+
     /// Both arms must live under the same gravity (the object's weight uses it), and together
     /// have at least the 6 joints that holding the object takes.
     pub fn new(arm1: Model, arm2: Model, object: RigidObject, c1: f64) -> Result<Self, ClosedChainError> {

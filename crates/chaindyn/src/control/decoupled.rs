@@ -294,13 +294,7 @@ impl DecoupledController {
     /// leaves the damping to the feedback. The error leaves the compensation unchanged.
     pub fn set_damping_compensation(&mut self, damping: Option<Vec<f64>>) -> Result<(), SimOptionsError> {
         if let Some(d) = &damping {
-            let n = self.model.dof();
-            if d.len() != n {
-                return Err(SimOptionsError::DampingLength { expected: n, got: d.len() });
-            }
-            if let Some((joint, &value)) = d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-                return Err(SimOptionsError::Damping { joint, value });
-            }
+            SimOptionsError::check_damping(d, self.model.dof())?;
         }
         self.damping = damping;
         Ok(())

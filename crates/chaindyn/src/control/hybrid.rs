@@ -252,6 +252,12 @@ pub struct HybridGains {
     pub ki_force: f64,
 }
 
+impl HybridGains {
+    /// The gains a front end uses for those not given (a contact scenario's `[controller]`):
+    /// 400 and 40 for both motion channels, a force integral gain of 0.5 s⁻¹.
+    pub const DEFAULT: HybridGains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+}
+
 /// What the controller computed at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ControlOutput {
@@ -397,6 +403,12 @@ pub struct Posture {
 }
 
 impl Posture {
+    /// The stiffness gain a front end uses when none is given (a contact scenario's
+    /// `robot.posture_kp`).
+    pub const DEFAULT_KP: f64 = 20.0;
+    /// The damping gain a front end uses when none is given (`robot.posture_kd`).
+    pub const DEFAULT_KD: f64 = 5.0;
+
     /// `τ₀` into `out` (length n). Allocates nothing.
     pub fn torque(&self, q: &[f64], qd: &[f64], out: &mut [f64]) {
         for i in 0..out.len() {

@@ -80,6 +80,122 @@ pub enum InternalForcePolicy {
     },
 }
 
+/// The kinds of [`InternalForcePolicy`], by the names front ends use (`policy = "fixed"` in a
+/// scenario, `internal="friction"` in Python).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum InternalForceKind {
+    /// [`InternalForcePolicy::Fixed`].
+    #[default]
+    Fixed,
+    /// [`InternalForcePolicy::Friction`].
+    Friction,
+}
+
+crate::names::named!(InternalForceKind { Fixed => "fixed", Friction => "friction" });
+
+/// The friction policy's margin when none is given: 10 % of every row's capacity kept.
+pub const DEFAULT_MARGIN: f64 = 0.1;
+
+/// The friction policy's reference weight when none is given: the reference is not pulled to.
+pub const DEFAULT_REFERENCE_WEIGHT: f64 = 0.0;
+
+/// `margin` is a margin the friction policy accepts: finite, in `[MIN_MARGIN, 1)`.
+fn margin_ok(margin: f64) -> bool {
+    margin.is_finite() && (MIN_MARGIN..1.0).contains(&margin)
+}
+
+/// The friction policy's figures as a front end gives them, by key; an absent key takes its
+/// default ([`DEFAULT_MARGIN`], [`ForceObjective::Squeeze`], [`DEFAULT_REFERENCE_WEIGHT`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InternalForceArgs<'a> {
+    /// `margin`.
+    pub margin: Option<f64>,
+    /// `objective`, by name ([`ForceObjective::NAMES`]).
+    pub objective: Option<&'a str>,
+    /// `reference_weight`.
+    pub reference_weight: Option<f64>,
+}
+
+/// Why the figures of an internal-force policy were refused ([`InternalForcePolicy::new`]);
+/// a front end puts its key (and its file and line) before the text.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum InternalForceArgError {
+    /// A figure given with the fixed policy, which takes none.
+    #[error("only with the friction policy")]
+    OnlyWithFriction {
+        /// The key: `margin`, `objective` or `reference_weight`.
+        key: &'static str,
+    },
+    /// The margin is not in `[MIN_MARGIN, 1)`.
+    #[error("expected a number in [{min:e}, 1), got {value}", min = MIN_MARGIN)]
+    Margin {
+        /// The margin given.
+        value: f64,
+    },
+    /// The objective is not one of [`ForceObjective::NAMES`].
+    #[error("{0}")]
+    Objective(crate::names::UnknownName),
+    /// The reference weight is negative or not finite.
+    #[error("expected a finite value ≥ 0, got {value}")]
+    ReferenceWeight {
+        /// The weight given.
+        value: f64,
+    },
+}
+
+impl InternalForceArgError {
+    /// The key the error is about.
+    pub fn key(&self) -> &'static str {
+        match self {
+            Self::OnlyWithFriction { key } => key,
+            Self::Margin { .. } => "margin",
+            Self::Objective(_) => "objective",
+            Self::ReferenceWeight { .. } => "reference_weight",
+        }
+    }
+}
+
+impl InternalForcePolicy {
+    /// The policy of `kind` with the figures `args`, checked in the order margin, objective,
+    /// reference weight: the fixed policy takes none, the friction policy's absent ones take
+    /// their defaults.
+    pub fn new(kind: InternalForceKind, args: InternalForceArgs<'_>) -> Result<Self, InternalForceArgError> {
+        match kind {
+            InternalForceKind::Fixed => {
+                for (key, given) in [("margin", args.margin.is_some()), ("objective", args.objective.is_some()), ("reference_weight", args.reference_weight.is_some())] {
+                    if given {
+                        return Err(InternalForceArgError::OnlyWithFriction { key });
+                    }
+                }
+                Ok(InternalForcePolicy::Fixed)
+            }
+            InternalForceKind::Friction => {
+                let margin = args.margin.unwrap_or(DEFAULT_MARGIN);
+                if !margin_ok(margin) {
+                    return Err(InternalForceArgError::Margin { value: margin });
+                }
+                let objective = match args.objective {
+                    Some(o) => ForceObjective::parse(o).map_err(InternalForceArgError::Objective)?,
+                    None => ForceObjective::default(),
+                };
+                let reference_weight = args.reference_weight.unwrap_or(DEFAULT_REFERENCE_WEIGHT);
+                if !(reference_weight.is_finite() && reference_weight >= 0.0) {
+                    return Err(InternalForceArgError::ReferenceWeight { value: reference_weight });
+                }
+                Ok(InternalForcePolicy::Friction { margin, objective, reference_weight })
+            }
+        }
+    }
+
+    /// The kind of this policy.
+    pub fn kind(&self) -> InternalForceKind {
+        match self {
+            InternalForcePolicy::Fixed => InternalForceKind::Fixed,
+            InternalForcePolicy::Friction { .. } => InternalForceKind::Friction,
+        }
+    }
+}
+
 /// How the controller chooses `c₁`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LoadDistribution {
@@ -93,6 +209,11 @@ pub enum LoadDistribution {
 }
 
 crate::names::named!(LoadDistribution { Schedule => "schedule", Capacity => "capacity", Optimal => "optimal" });
+
+/// The `kind` names of a load distribution given as one table (a scenario's
+/// `[load_distribution]`): a schedule's kinds ([`super::Schedule::NAMES`]), then the policies
+/// that choose `c₁` themselves ([`LoadDistribution::NAMES`] but `schedule`).
+pub const LOAD_KINDS: &[&str] = &["constant", "step", "ramp", "capacity", "optimal"];
 
 /// The controller's force policy: the internal-force and load-distribution choices and the
 /// grasps' contact models the program keeps the wrenches admissible for.
@@ -143,7 +264,7 @@ impl ForcePolicy {
     /// Check the figures.
     pub fn check(&self) -> Result<(), ForcePolicyError> {
         if let InternalForcePolicy::Friction { margin, reference_weight, .. } = self.internal {
-            if !(margin.is_finite() && (MIN_MARGIN..1.0).contains(&margin)) {
+            if !margin_ok(margin) {
                 return Err(ForcePolicyError::Margin(margin));
             }
             if !(reference_weight.is_finite() && reference_weight >= 0.0) {
@@ -549,4 +670,44 @@ pub(crate) fn resolve(ws: &mut PolicyWorkspace, policy: &ForcePolicy, model: &Du
     let out = choose_again(ws, policy, &Inputs { model, data, y, tau_base: &tau_base, c1e, eps_ref, ki_int });
     ws.tau_base = tau_base;
     Some(out.report)
+}
+
+#[cfg(test)]
+mod option_tests {
+    use super::*;
+
+    #[test]
+    fn load_kinds_are_the_schedules_then_the_policies() {
+        let policies = LoadDistribution::NAMES.iter().filter(|n| **n != LoadDistribution::Schedule.name());
+        let expected: Vec<&str> = super::super::Schedule::NAMES.iter().copied().chain(policies.copied()).collect();
+        assert_eq!(LOAD_KINDS, expected.as_slice());
+    }
+
+    #[test]
+    fn internal_force_arguments() {
+        let none = InternalForceArgs::default();
+        assert_eq!(InternalForcePolicy::new(InternalForceKind::Fixed, none), Ok(InternalForcePolicy::Fixed));
+        let friction = InternalForcePolicy::new(InternalForceKind::Friction, none).unwrap();
+        assert_eq!(friction, InternalForcePolicy::Friction { margin: DEFAULT_MARGIN, objective: ForceObjective::Squeeze, reference_weight: DEFAULT_REFERENCE_WEIGHT });
+        assert_eq!(friction.kind(), InternalForceKind::Friction);
+        for (args, key) in [
+            (InternalForceArgs { margin: Some(0.1), ..none }, "margin"),
+            (InternalForceArgs { objective: Some("squeeze"), ..none }, "objective"),
+            (InternalForceArgs { reference_weight: Some(0.0), ..none }, "reference_weight"),
+        ] {
+            assert_eq!(InternalForcePolicy::new(InternalForceKind::Fixed, args), Err(InternalForceArgError::OnlyWithFriction { key }));
+        }
+        for m in [0.0, MIN_MARGIN * 0.9, 1.0, f64::NAN, f64::INFINITY] {
+            let e = InternalForcePolicy::new(InternalForceKind::Friction, InternalForceArgs { margin: Some(m), ..none }).unwrap_err();
+            assert_eq!(e.key(), "margin");
+            assert_eq!(e.to_string(), format!("expected a number in [1e-4, 1), got {m}"));
+        }
+        let e = InternalForcePolicy::new(InternalForceKind::Friction, InternalForceArgs { objective: Some("least"), ..none }).unwrap_err();
+        assert_eq!(e.to_string(), "expected \"squeeze\" or \"torque\", got \"least\"");
+        let e = InternalForcePolicy::new(InternalForceKind::Friction, InternalForceArgs { reference_weight: Some(-1.0), ..none }).unwrap_err();
+        assert_eq!(e, InternalForceArgError::ReferenceWeight { value: -1.0 });
+        // Checked in the order margin, objective, reference weight.
+        let all_bad = InternalForceArgs { margin: Some(2.0), objective: Some("x"), reference_weight: Some(-1.0) };
+        assert_eq!(InternalForcePolicy::new(InternalForceKind::Friction, all_bad).unwrap_err().key(), "margin");
+    }
 }

@@ -109,11 +109,15 @@ pub struct IkOptions {
 
 impl Default for IkOptions {
     fn default() -> Self {
-        IkOptions { tol: 1e-12, max_iterations: 100, restarts: 50, candidates: 2, seed: DEFAULT_IK_SEED }
+        Self::DEFAULT
     }
 }
 
 impl IkOptions {
+    /// The defaults, the one place they are written (the bindings' keyword arguments take
+    /// theirs from here).
+    pub const DEFAULT: IkOptions = IkOptions { tol: 1e-12, max_iterations: 100, restarts: 50, candidates: 2, seed: DEFAULT_IK_SEED };
+
     /// Check the options: `tol` finite and > 0, `max_iterations` from 1 to
     /// [`MAX_IK_ITERATIONS`], `restarts` at most [`MAX_IK_RESTARTS`], `candidates` ≥ 1.
     pub fn check(&self) -> Result<(), IkError> {

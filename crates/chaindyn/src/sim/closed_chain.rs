@@ -51,21 +51,58 @@ pub struct SimOptions {
     pub on_slip: SlipPolicy,
 }
 
+impl SimOptions {
+    /// The defaults, the one place they are written (the CLI's scenario keys and the
+    /// bindings' keyword arguments take theirs from here): a step of 1 ms, RK4, the URDF's
+    /// damping, torque limits on, closure tolerance 1e-12, 50 and 20 projection iterations,
+    /// divergence past a closure error of 1e-3, every step recorded, limits and slips reported.
+    pub const DEFAULT: SimOptions = SimOptions {
+        dt: 1e-3,
+        integrator: Integrator::Rk4,
+        damping: None,
+        torque_limits: true,
+        projection_tol: 1e-12,
+        initial_projection_iterations: 50,
+        projection_iterations: 20,
+        max_closure_error: 1e-3,
+        record_every: 1,
+        limits: LimitPolicy::Report,
+        on_slip: SlipPolicy::Report,
+    };
+
+    /// Check the options for a chain of `dof` (N12) joints: `dt`, `projection_tol` and
+    /// `max_closure_error` finite and > 0, `record_every` ≥ 1, both projection iteration
+    /// counts from 1 to [`super::MAX_PROJECTION_ITERATIONS`], `damping` (if given) one finite
+    /// value ≥ 0 per joint. [`Simulation::new`] calls it; front ends call it to refuse bad
+    /// options before building anything.
+    pub fn check(&self, dof: usize) -> Result<(), SimOptionsError> {
+        SimOptionsError::check_dt(self.dt)?;
+        if self.record_every == 0 {
+            return Err(SimOptionsError::RecordEvery);
+        }
+        if self.initial_projection_iterations == 0 || self.projection_iterations == 0 {
+            return Err(SimOptionsError::ProjectionIterations);
+        }
+        for (what, value) in [("initial_projection_iterations", self.initial_projection_iterations), ("projection_iterations", self.projection_iterations)] {
+            if value > super::MAX_PROJECTION_ITERATIONS {
+                return Err(SimOptionsError::TooManyIterations { what, value, max: super::MAX_PROJECTION_ITERATIONS });
+            }
+        }
+        if let Some(d) = &self.damping {
+            SimOptionsError::check_damping(d, dof)?;
+        }
+        for (what, value) in [("projection_tol", self.projection_tol), ("max_closure_error", self.max_closure_error)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SimOptionsError::NotPositive { what, value });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions {
-            dt: 1e-3,
-            integrator: Integrator::Rk4,
-            damping: None,
-            torque_limits: true,
-            projection_tol: 1e-12,
-            initial_projection_iterations: 50,
-            projection_iterations: 20,
-            max_closure_error: 1e-3,
-            record_every: 1,
-            limits: LimitPolicy::Report,
-            on_slip: SlipPolicy::Report,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -278,27 +315,10 @@ impl<C: Controller> Simulation<C> {
         if q.len() != n || qd.len() != n {
             return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
         }
-        if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(SimError::Options(SimOptionsError::Dt { dt: options.dt }));
-        }
-        if options.record_every == 0 {
-            return Err(SimError::Options(SimOptionsError::RecordEvery));
-        }
-        if options.initial_projection_iterations == 0 || options.projection_iterations == 0 {
-            return Err(SimError::Options(SimOptionsError::ProjectionIterations));
-        }
-        for (what, value) in [("initial_projection_iterations", options.initial_projection_iterations), ("projection_iterations", options.projection_iterations)] {
-            if value > super::MAX_PROJECTION_ITERATIONS {
-                return Err(SimError::Options(SimOptionsError::TooManyIterations { what, value, max: super::MAX_PROJECTION_ITERATIONS }));
-            }
-        }
+        options.check(n).map_err(SimError::Options)?;
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {
-            Some(d) if d.len() != n => return Err(SimError::Options(SimOptionsError::DampingLength { expected: n, got: d.len() })),
-            Some(d) => match d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-                Some((joint, &value)) => return Err(SimError::Options(SimOptionsError::Damping { joint, value })),
-                None => d.clone(),
-            },
+            Some(d) => d.clone(),
             None => joints().map(|j| j.damping).collect(),
         };
         let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();

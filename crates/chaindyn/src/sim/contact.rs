@@ -92,9 +92,44 @@ pub struct ContactSimOptions {
     pub limits: LimitPolicy,
 }
 
+impl ContactSimOptions {
+    /// The defaults, the one place they are written (the CLI's scenario keys and the
+    /// bindings' keyword arguments take theirs from here): a step of 1 ms, a separation stops
+    /// the run, projection on with tolerance 1e-12 and at most 10 iterations, no posture task,
+    /// RK4, limits reported.
+    pub const DEFAULT: ContactSimOptions =
+        ContactSimOptions { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4, limits: LimitPolicy::Report };
+
+    /// Check the options: `dt` and `projection_tol` finite and > 0, `projection_iterations`
+    /// from 1 to [`super::MAX_PROJECTION_ITERATIONS`], the posture gains (if any) finite and
+    /// ≥ 0. [`ContactSimulation::new`] calls it (and checks the posture's length against the
+    /// arm); front ends call it to refuse bad options before building anything.
+    pub fn check(&self) -> Result<(), ContactError> {
+        for (what, value) in [("dt", self.dt), ("projection_tol", self.projection_tol)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ContactError::NotPositive { what, value });
+            }
+        }
+        if self.projection_iterations == 0 {
+            return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
+        }
+        if self.projection_iterations > super::MAX_PROJECTION_ITERATIONS {
+            return Err(ContactError::TooLarge { what: "projection_iterations", value: self.projection_iterations, max: super::MAX_PROJECTION_ITERATIONS });
+        }
+        if let Some(p) = &self.posture {
+            for (what, value) in [("posture kp", p.kp), ("posture kd", p.kd)] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(ContactError::NotNonNegative { what, value });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for ContactSimOptions {
     fn default() -> Self {
-        Self { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4, limits: LimitPolicy::Report }
+        Self::DEFAULT
     }
 }
 
@@ -412,12 +447,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         crate::algorithms::check_len("qd", n, qd.len());
         crate::algorithms::check_len("environment q", nqe, qe.len());
         crate::algorithms::check_len("environment v", nve, ve.len());
-        if options.projection_iterations == 0 {
-            return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
-        }
-        if options.projection_iterations > crate::sim::MAX_PROJECTION_ITERATIONS {
-            return Err(ContactError::TooLarge { what: "projection_iterations", value: options.projection_iterations, max: crate::sim::MAX_PROJECTION_ITERATIONS });
-        }
+        options.check()?;
         if let Some(p) = &options.posture {
             crate::algorithms::check_len("posture q_rest", n, p.q_rest.len());
         }

@@ -4,7 +4,6 @@
 
 use super::{Controller, SimError, SimOptions, Simulation};
 use crate::closed_chain::{DualArmData, DualArmModel};
-use crate::error::SimOptionsError;
 use crate::sim::limits::JointBounds;
 use crate::sim::record::Record;
 use crate::spatial::Vec6;
@@ -116,22 +115,10 @@ impl<C: Controller> Simulation<C> {
     pub fn restore(plant: DualArmModel, controller: C, options: SimOptions, state: SimState) -> Result<Self, RestoreError> {
         let n = plant.dof();
         let opt = |e| RestoreError::Options(SimError::Options(e));
-        if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(opt(SimOptionsError::Dt { dt: options.dt }));
-        }
-        if options.record_every == 0 {
-            return Err(opt(SimOptionsError::RecordEvery));
-        }
-        if options.initial_projection_iterations == 0 || options.projection_iterations == 0 {
-            return Err(opt(SimOptionsError::ProjectionIterations));
-        }
+        options.check(n).map_err(opt)?;
         let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
         let damping = match &options.damping {
-            Some(d) if d.len() != n => return Err(opt(SimOptionsError::DampingLength { expected: n, got: d.len() })),
-            Some(d) => match d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-                Some((joint, &value)) => return Err(opt(SimOptionsError::Damping { joint, value })),
-                None => d.clone(),
-            },
+            Some(d) => d.clone(),
             None => joints().map(|j| j.damping).collect(),
         };
         let effort: Vec<f64> = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();

@@ -90,16 +90,7 @@ impl<T: Trajectory> ContactSimulation<T> {
     ) -> Result<Self, ContactRestoreError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
-        if !(options.dt.is_finite() && options.dt > 0.0) {
-            return Err(ContactRestoreError::Contact(ContactError::NotPositive { what: "dt", value: options.dt }));
-        }
-        if options.projection_iterations == 0 {
-            return Err(ContactRestoreError::Contact(ContactError::NotPositive { what: "projection_iterations", value: 0.0 }));
-        }
-        if options.projection_iterations > crate::sim::MAX_PROJECTION_ITERATIONS {
-            let (value, max) = (options.projection_iterations, crate::sim::MAX_PROJECTION_ITERATIONS);
-            return Err(ContactRestoreError::Contact(ContactError::TooLarge { what: "projection_iterations", value, max }));
-        }
+        options.check().map_err(ContactRestoreError::Contact)?;
         let len = |what, expected: usize, got: usize| if got == expected { Ok(()) } else { Err(ContactRestoreError::Length { what, expected, got }) };
         if let Some(p) = &options.posture {
             len("posture q_rest", n, p.q_rest.len())?;
