@@ -1128,7 +1128,10 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
             object(&spec, "controller.object")?
         }
     };
-    let kind = MotionReduction::parse(c.reduction.as_deref().unwrap_or("object")).map_err(|e| format!("controller.reduction: {e}"))?;
+    let kind = match c.reduction.as_deref() {
+        Some(r) => MotionReduction::parse(r).map_err(|e| format!("controller.reduction: {e}"))?,
+        None => MotionReduction::default(),
+    };
     let mut ctrl = DecoupledController::new(plant.with_object(ctrl_object), kind, &q0).map_err(|e| format!("controller: {e}"))?;
     let d = Gains::default();
     ctrl.gains = Gains {

@@ -484,7 +484,7 @@ impl Arm {
     /// outside 1 to 10000 or restarts outside 0 to 100000 (the message names the argument,
     /// however large the value). Ctrl-C stops the search between two runs
     /// (KeyboardInterrupt).
-    #[pyo3(signature = (target, q_seed=None, *, tol=1e-12, max_iterations=Count::of(100), restarts=Count::of(50)), text_signature = "($self, target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
+    #[pyo3(signature = (target, q_seed=None, *, tol=chaindyn::kinematics::IkOptions::DEFAULT.tol, max_iterations=Count::of(chaindyn::kinematics::IkOptions::DEFAULT.max_iterations as i64), restarts=Count::of(chaindyn::kinematics::IkOptions::DEFAULT.restarts as i64)), text_signature = "($self, target, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
     fn inverse_kinematics<'py>(
         &mut self,
         py: Python<'py>,

@@ -451,26 +451,16 @@ impl ControllerDiagnostics {
     }
 }
 
-/// The Python name of a force policy's status.
+/// The Python name of a force policy's status (the core's name).
 fn status_name(s: ctl::PolicyStatus) -> &'static str {
-    match s {
-        ctl::PolicyStatus::Fixed => "fixed",
-        ctl::PolicyStatus::Solved => "solved",
-        ctl::PolicyStatus::Fallback => "fallback",
-        ctl::PolicyStatus::Violated => "violated",
-    }
+    s.name()
 }
 
 
 /// A force policy's status from its Python name.
 fn status_code(name: &str) -> PyResult<ctl::PolicyStatus> {
-    match name {
-        "fixed" => Ok(ctl::PolicyStatus::Fixed),
-        "solved" => Ok(ctl::PolicyStatus::Solved),
-        "fallback" => Ok(ctl::PolicyStatus::Fallback),
-        "violated" => Ok(ctl::PolicyStatus::Violated),
-        k => Err(PyValueError::new_err(format!("force_status: expected \"fixed\", \"solved\", \"fallback\" or \"violated\", got {k:?}"))),
-    }
+    ctl::PolicyStatus::from_name(name)
+        .ok_or_else(|| PyValueError::new_err(format!("force_status: expected {}, got {name:?}", chaindyn::names::list(ctl::PolicyStatus::NAMES, '"'))))
 }
 
 /// The force policy of `set_force_policy`'s arguments.
@@ -482,36 +472,18 @@ fn force_policy(
     reference_weight: Option<f64>,
     load: &str,
 ) -> PyResult<ctl::ForcePolicy> {
-    let internal = match internal {
-        "fixed" => {
-            for (given, key) in [(margin.is_some(), "margin"), (objective.is_some(), "objective"), (reference_weight.is_some(), "reference_weight")] {
-                if given {
-                    return Err(PyValueError::new_err(format!("{key}: only with internal=\"friction\"")));
-                }
-            }
-            ctl::InternalForcePolicy::Fixed
-        }
-        "friction" => {
-            let margin = margin.unwrap_or(0.1);
-            let min = ctl::internal_force::MIN_MARGIN;
-            if !(min..1.0).contains(&margin) {
-                return Err(PyValueError::new_err(format!("margin: expected a number in [{min:e}, 1), got {margin}")));
-            }
-            let objective = match objective {
-                Some(o) => named(ctl::ForceObjective::parse(o), "objective")?,
-                None => ctl::ForceObjective::Squeeze,
-            };
-            let reference_weight = non_negative(reference_weight.unwrap_or(0.0), "reference_weight")?;
-            ctl::InternalForcePolicy::Friction { margin, objective, reference_weight }
-        }
-        k => return Err(PyValueError::new_err(format!("internal: expected \"fixed\" or \"friction\", got {k:?}"))),
-    };
-    let load = match load {
-        "schedule" => ctl::LoadDistribution::Schedule,
-        "capacity" => ctl::LoadDistribution::Capacity,
-        "optimal" => ctl::LoadDistribution::Optimal,
-        k => return Err(PyValueError::new_err(format!("load: expected \"schedule\", \"capacity\" or \"optimal\", got {k:?}"))),
-    };
+    let quoted = |names: &[&str]| chaindyn::names::list(names, '"');
+    let kind = ctl::InternalForceKind::from_name(internal)
+        .ok_or_else(|| PyValueError::new_err(format!("internal: expected {}, got {internal:?}", quoted(ctl::InternalForceKind::NAMES))))?;
+    let args = ctl::InternalForceArgs { margin, objective, reference_weight };
+    let internal = ctl::InternalForcePolicy::new(kind, args).map_err(|e| match e {
+        ctl::InternalForceArgError::OnlyWithFriction { key } => PyValueError::new_err(format!("{key}: only with internal=\"{}\"", ctl::InternalForceKind::Friction.name())),
+        ctl::InternalForceArgError::Objective(u) => PyValueError::new_err(format!("objective: {}", u.message('\''))),
+        ctl::InternalForceArgError::ReferenceWeight { value } => PyValueError::new_err(format!("reference_weight: expected a finite value ≥ 0, got {value}")),
+        e => PyValueError::new_err(format!("{}: {e}", e.key())),
+    })?;
+    let load = ctl::LoadDistribution::from_name(load)
+        .ok_or_else(|| PyValueError::new_err(format!("load: expected {}, got {load:?}", quoted(ctl::LoadDistribution::NAMES))))?;
     Ok(ctl::ForcePolicy::for_model(model, internal, load))
 }
 
@@ -643,7 +615,7 @@ scalar: [
 ]
 {
     #[new]
-    #[pyo3(signature = (model, reduction="object", *, q0, kp=None, kd=None, ki=None, posture_kp=None, posture_kd=None, pose=None, eps=None, c1=None))]
+    #[pyo3(signature = (model, reduction=MotionReduction::default().name(), *, q0, kp=None, kd=None, ki=None, posture_kp=None, posture_kd=None, pose=None, eps=None, c1=None), text_signature = "(model, reduction=\"object\", *, q0, kp=None, kd=None, ki=None, posture_kp=None, posture_kd=None, pose=None, eps=None, c1=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -805,7 +777,8 @@ scalar: [
     /// object (``RigidObject.contacts``; a rigid grasp has none). The defaults give the
     /// controller's law unchanged. ValueError naming the argument for a bad value;
     /// the policy is unchanged then.
-    #[pyo3(signature = (internal="fixed", *, margin=None, objective=None, reference_weight=None, load="schedule"))]
+    // The defaults are the core's (the default policy's kind and load distribution).
+    #[pyo3(signature = (internal=ctl::InternalForceKind::default().name(), *, margin=None, objective=None, reference_weight=None, load=ctl::LoadDistribution::default().name()), text_signature = "($self, internal=\"fixed\", *, margin=None, objective=None, reference_weight=None, load=\"schedule\")")]
     fn set_force_policy(&mut self, internal: &str, margin: Option<f64>, objective: Option<&str>, reference_weight: Option<f64>, load: &str) -> PyResult<()> {
         let p = force_policy(self.inner.model(), internal, margin, objective, reference_weight, load)?;
         self.inner.set_force_policy(p).map_err(|e| PyValueError::new_err(e.to_string()))
@@ -818,21 +791,20 @@ scalar: [
     fn get_force_policy<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.force_policy();
         let d = PyDict::new(py);
+        d.set_item("internal", p.internal.kind().name())?;
         match p.internal {
             ctl::InternalForcePolicy::Fixed => {
-                d.set_item("internal", "fixed")?;
                 d.set_item("margin", py.None())?;
                 d.set_item("objective", py.None())?;
                 d.set_item("reference_weight", py.None())?;
             }
             ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => {
-                d.set_item("internal", "friction")?;
                 d.set_item("margin", margin)?;
                 d.set_item("objective", objective.name())?;
                 d.set_item("reference_weight", reference_weight)?;
             }
         }
-        d.set_item("load", load_name(p.load))?;
+        d.set_item("load", p.load.name())?;
         Ok(d)
     }
 
@@ -1152,28 +1124,19 @@ pub(crate) fn decoupled_state<'py>(py: Python<'py>, c: &ctl::DecoupledController
     d.set_item("last", c.last.as_ref().map(|l| diagnostics_state(py, l)).transpose()?)?;
     let p = c.force_policy();
     let (internal, margin, objective, reference_weight) = match p.internal {
-        ctl::InternalForcePolicy::Fixed => ("fixed", None, None, None),
-        ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => ("friction", Some(margin), Some(objective.name()), Some(reference_weight)),
+        ctl::InternalForcePolicy::Fixed => (p.internal.kind().name(), None, None, None),
+        ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => (p.internal.kind().name(), Some(margin), Some(objective.name()), Some(reference_weight)),
     };
     d.set_item("force_internal", internal)?;
     d.set_item("force_margin", margin)?;
     d.set_item("force_objective", objective)?;
     d.set_item("force_reference_weight", reference_weight)?;
-    d.set_item("force_load", load_name(p.load))?;
+    d.set_item("force_load", p.load.name())?;
     let (eps, warm) = c.policy_state();
     d.set_item("policy_eps", eps.map(|e| out_vector(py, e.as_slice())))?;
     d.set_item("policy_warm_start", warm.to_vec())?;
     d.set_item("damping_compensation", c.damping_compensation().map(|v| out_vector(py, v)))?;
     Ok(d)
-}
-
-/// The Python name of a load-distribution policy.
-fn load_name(l: ctl::LoadDistribution) -> &'static str {
-    match l {
-        ctl::LoadDistribution::Schedule => "schedule",
-        ctl::LoadDistribution::Capacity => "capacity",
-        ctl::LoadDistribution::Optimal => "optimal",
-    }
 }
 
 /// A decoupled controller from its state, through the constructor's checks (the selection

@@ -769,7 +769,7 @@ impl DualArm {
 #[pymethods]
 impl DualArm {
     #[new]
-    #[pyo3(signature = (arm1, arm2, obj, c1=0.5))]
+    #[pyo3(signature = (arm1, arm2, obj, c1=DualArmModel::DEFAULT_C1), text_signature = "(arm1, arm2, obj, c1=0.5)")]
     fn new(py: Python<'_>, arm1: PyRef<'_, Arm>, arm2: PyRef<'_, Arm>, obj: PyRef<'_, RigidObject>, c1: f64) -> PyResult<Self> {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
@@ -982,7 +982,8 @@ impl DualArm {
     /// limits, else q clamped with one arm held and the other's tool put on its grasp frame by
     /// inverse kinematics (arm 1 held first, then arm 2). Raises DynamicsError naming the
     /// joint the projection leaves outside its limits when none of these closes the chain.
-    #[pyo3(signature = (q, tol=1e-12, max_iterations=crate::convert::Count::of(50), within_limits=false), text_signature = "($self, q, tol=1e-12, max_iterations=50, within_limits=False)")]
+    // The defaults of the simulator's initial projection (`SimOptions::DEFAULT`).
+    #[pyo3(signature = (q, tol=chaindyn::sim::SimOptions::DEFAULT.projection_tol, max_iterations=crate::convert::Count::of(chaindyn::sim::SimOptions::DEFAULT.initial_projection_iterations as i64), within_limits=false), text_signature = "($self, q, tol=1e-12, max_iterations=50, within_limits=False)")]
     fn project<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>, tol: f64, max_iterations: crate::convert::Count, within_limits: bool) -> PyResult<Vec1<'py>> {
         let mut q = self.q(q)?;
         if !(tol.is_finite() && tol >= 0.0) {
@@ -1044,7 +1045,7 @@ impl DualArm {
     /// or "arm 2", with its base and tip links) with the attributes of
     /// `Arm.inverse_kinematics`' error and `arm_index` (1 or 2); ValueError for an object
     /// pose that is not a rigid transform, a bad seed or bad options.
-    #[pyo3(signature = (object_pose, q_seed=None, *, tol=1e-12, max_iterations=crate::convert::Count::of(100), restarts=crate::convert::Count::of(50)), text_signature = "($self, object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
+    #[pyo3(signature = (object_pose, q_seed=None, *, tol=chaindyn::kinematics::IkOptions::DEFAULT.tol, max_iterations=crate::convert::Count::of(chaindyn::kinematics::IkOptions::DEFAULT.max_iterations as i64), restarts=crate::convert::Count::of(chaindyn::kinematics::IkOptions::DEFAULT.restarts as i64)), text_signature = "($self, object_pose, q_seed=None, *, tol=1e-12, max_iterations=100, restarts=50)")]
     fn grasp<'py>(
         &mut self,
         py: Python<'py>,

@@ -485,3 +485,24 @@ pub fn detached<T: Send>(py: Python<'_>, f: impl Send + FnOnce() -> T) -> PyResu
 pub fn guard_ok<T>(py: Python<'_>, f: impl FnOnce() -> T) -> PyResult<T> {
     guard::<T, PyErr>(py, || Ok(f()))
 }
+
+/// A simulation option the core's `SimOptions::check` refused, as a ValueError naming the
+/// argument (the keyword of `Simulation`), the rule and the value.
+pub fn sim_options_error(e: chaindyn::error::SimOptionsError) -> PyErr {
+    use chaindyn::error::SimOptionsError as E;
+    PyValueError::new_err(match e {
+        E::Dt { dt } => format!("dt: expected a finite value > 0, got {dt}"),
+        E::Damping { joint, value } => format!("damping: expected values ≥ 0, got {value} at index {joint}"),
+        E::NotPositive { what, value } => format!("{what}: expected a finite value > 0, got {value}"),
+        e => e.to_string(),
+    })
+}
+
+/// A contact-simulation option the core's `ContactSimOptions::check` refused, as a ValueError
+/// naming the argument, the rule and the value.
+pub fn contact_options_error(e: ContactError) -> PyErr {
+    PyValueError::new_err(match e {
+        ContactError::NotPositive { what, value } => format!("{what}: expected a finite value > 0, got {value}"),
+        e => e.to_string(),
+    })
+}

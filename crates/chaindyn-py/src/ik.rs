@@ -14,13 +14,14 @@ use pyo3::prelude::*;
 /// to `MAX_IK_RESTARTS`, the core's bounds).
 pub fn options(tol: f64, max_iterations: &Count, restarts: &Count) -> PyResult<IkOptions> {
     use chaindyn::kinematics::{MAX_IK_ITERATIONS, MAX_IK_RESTARTS};
-    if !(tol.is_finite() && tol > 0.0) {
-        return Err(PyValueError::new_err(format!("tol: expected a finite value > 0, got {tol}")));
-    }
     let max_iterations = max_iterations.within("max_iterations", 1, MAX_IK_ITERATIONS)?;
     let restarts = restarts.within("restarts", 0, MAX_IK_RESTARTS)?;
     let options = IkOptions { tol, max_iterations, restarts, ..IkOptions::default() };
-    options.check().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    options.check().map_err(|e| match e {
+        // The keyword, the rule and the value, as the other arguments' errors read.
+        chaindyn::IkError::BadOption { what, rule, value } => PyValueError::new_err(format!("{what}: expected {rule}, got {value}")),
+        e => PyValueError::new_err(e.to_string()),
+    })?;
     Ok(options)
 }
 

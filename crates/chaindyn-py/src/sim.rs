@@ -6,9 +6,9 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, named, out_vector, positive, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
+use crate::convert::{batch_args, named, out_vector, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
-use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, simulation_error, IntoPyErr};
+use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
 use crate::pickle::{self, ArmSources};
 use chaindyn::batch;
 use chaindyn::sim as csim;
@@ -380,7 +380,9 @@ impl Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (plant, controller, dt=1e-3, integrator="rk4", q0=None, qd0=None, damping=None, torque_limits=true, record_every=crate::convert::Count::of(1), max_closure_error=1e-3, projection_tol=1e-12, limits="report", on_slip="report"), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")")]
+    // The defaults are the core's (`SimOptions::DEFAULT`); the text signature shows them to
+    // Python (tests/python/test_option_defaults.py compares it, and the stub, with `_defaults()`).
+    #[pyo3(signature = (plant, controller, dt=SimOptions::DEFAULT.dt, integrator=SimOptions::DEFAULT.integrator.name(), q0=None, qd0=None, damping=None, torque_limits=SimOptions::DEFAULT.torque_limits, record_every=crate::convert::Count::of(SimOptions::DEFAULT.record_every as i64), max_closure_error=SimOptions::DEFAULT.max_closure_error, projection_tol=SimOptions::DEFAULT.projection_tol, limits=SimOptions::DEFAULT.limits.name(), on_slip=SimOptions::DEFAULT.on_slip.name()), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -404,21 +406,19 @@ impl Simulation {
         let integrator = named(Integrator::parse(integrator), "integrator")?;
         let record_every = record_every.within("record_every", 1, chaindyn::MAX_RUN_STEPS as usize)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
-        if let Some((i, x)) = damping.as_ref().and_then(|d| d.iter().enumerate().find(|(_, &x)| x < 0.0)) {
-            return Err(PyValueError::new_err(format!("damping: expected values ≥ 0, got {x} at index {i}")));
-        }
         let options = SimOptions {
-            dt: positive(dt, "dt")?,
+            dt,
             integrator,
             damping,
             torque_limits,
-            projection_tol: positive(projection_tol, "projection_tol")?,
-            max_closure_error: positive(max_closure_error, "max_closure_error")?,
+            projection_tol,
+            max_closure_error,
             record_every,
             limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             on_slip: named(csim::SlipPolicy::parse(on_slip), "on_slip")?,
-            ..SimOptions::default()
+            ..SimOptions::DEFAULT
         };
+        options.check(n).map_err(sim_options_error)?;
         let q0 = match (q0, &ctrl_meta) {
             (Some(q), _) => vector(q, "q0", n)?,
             (None, Some((q, _))) => q.clone(),
@@ -1034,19 +1034,23 @@ fn options_state<'py>(py: Python<'py>, o: &SimOptions) -> PyResult<Bound<'py, Py
 fn options_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
     const C: &str = "SimOptions";
     let d = pickle::open_state(state, C)?;
-    Ok(SimOptions {
-        dt: positive(pickle::get(&d, C, "dt")?, "dt")?,
+    let options = SimOptions {
+        dt: pickle::get(&d, C, "dt")?,
         integrator: named(Integrator::parse(&pickle::get::<String>(&d, C, "integrator")?), "integrator")?,
         damping: pickle::get_opt(&d, C, "damping")?,
         torque_limits: pickle::get(&d, C, "torque_limits")?,
-        projection_tol: positive(pickle::get(&d, C, "projection_tol")?, "projection_tol")?,
+        projection_tol: pickle::get(&d, C, "projection_tol")?,
         initial_projection_iterations: pickle::get(&d, C, "initial_projection_iterations")?,
         projection_iterations: pickle::get(&d, C, "projection_iterations")?,
-        max_closure_error: positive(pickle::get(&d, C, "max_closure_error")?, "max_closure_error")?,
+        max_closure_error: pickle::get(&d, C, "max_closure_error")?,
         record_every: pickle::get(&d, C, "record_every")?,
         limits: named(csim::LimitPolicy::parse(&pickle::get::<String>(&d, C, "limits")?), "limits")?,
         on_slip: named(csim::SlipPolicy::parse(&pickle::get::<String>(&d, C, "on_slip")?), "on_slip")?,
-    })
+    };
+    // The core's checks, with the constructor's messages; the damping's length is checked
+    // against the plant by the core's restore.
+    options.check(options.damping.as_ref().map_or(0, Vec::len)).map_err(sim_options_error)?;
+    Ok(options)
 }
 
 /// Two wrenches as a (2, 6) array, or None.

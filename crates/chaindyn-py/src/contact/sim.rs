@@ -8,7 +8,7 @@ use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
 use crate::convert::{checked_vectors, record_rows, try_array};
 use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
-use crate::errors::{contact_run_error, detached, guard, run_length_error};
+use crate::errors::{contact_options_error, contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
@@ -272,19 +272,20 @@ fn sim_setup(
         Some(p) => {
             let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) =
                 p.extract().map_err(|_| PyTypeError::new_err("posture: expected a tuple (q_rest (n,), kp, kd)"))?;
-            Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
+            Some(ctl::Posture { q_rest: vector(&q_rest, "posture q_rest", n)?, kp, kd })
         }
     };
     let limits = named(csim::LimitPolicy::parse(limits), "limits")?;
     let projection_iterations = projection_iterations.within("projection_iterations", 1, csim::MAX_PROJECTION_ITERATIONS)?;
-    let options = csim::ContactSimOptions { dt: positive(dt, "dt")?, on_separation, project, projection_tol: positive(projection_tol, "projection_tol")?, projection_iterations, posture, integrator, limits };
+    let options = csim::ContactSimOptions { dt, on_separation, project, projection_tol, projection_iterations, posture, integrator, limits };
+    options.check().map_err(contact_options_error)?;
     Ok((options, qe0, ve0))
 }
 
 #[pymethods]
 impl ContactSimulation {
     #[new]
-    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"), text_signature = "(arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
+    #[pyo3(signature = (arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=csim::ContactSimOptions::DEFAULT.dt, on_separation=csim::ContactSimOptions::DEFAULT.on_separation.name(), project=csim::ContactSimOptions::DEFAULT.project, posture=None, projection_tol=csim::ContactSimOptions::DEFAULT.projection_tol, projection_iterations=crate::convert::Count::of(csim::ContactSimOptions::DEFAULT.projection_iterations as i64), integrator=csim::ContactSimOptions::DEFAULT.integrator.name(), limits=csim::ContactSimOptions::DEFAULT.limits.name()), text_signature = "(arm, environment, contact, controller, q0, qd0=None, env_q0=None, env_v0=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -325,7 +326,7 @@ impl ContactSimulation {
     /// use ``flange_reference()`` and ``set_arm_state()`` to start it at the flange target.
     /// Other arguments as for the rigid arm.
     #[staticmethod]
-    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation="stop", project=true, posture=None, projection_tol=1e-12, projection_iterations=crate::convert::Count::of(10), integrator="rk4", limits="report"), text_signature = "(arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
+    #[pyo3(signature = (arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=ctl::FlangeGains::DEFAULT_BANDWIDTH, flange_gains=None, dt=csim::ContactSimOptions::DEFAULT.dt, on_separation=csim::ContactSimOptions::DEFAULT.on_separation.name(), project=csim::ContactSimOptions::DEFAULT.project, posture=None, projection_tol=csim::ContactSimOptions::DEFAULT.projection_tol, projection_iterations=crate::convert::Count::of(csim::ContactSimOptions::DEFAULT.projection_iterations as i64), integrator=csim::ContactSimOptions::DEFAULT.integrator.name(), limits=csim::ContactSimOptions::DEFAULT.limits.name()), text_signature = "(arm, wrist, environment, contact, controller, q0, ee_pose, qd0=None, ee_twist=None, env_q0=None, env_v0=None, flange_bandwidth=100.0, flange_gains=None, dt=1e-3, on_separation=\"stop\", project=True, posture=None, projection_tol=1e-12, projection_iterations=10, integrator=\"rk4\", limits=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn with_wrist(
         py: Python<'_>,
@@ -719,19 +720,21 @@ fn contact_simulation_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactSi
         } else {
             let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) = p.extract().map_err(|_| wrong("posture"))?;
             let q_rest: Vec<f64> = q_rest.cast::<PyArray1<f64>>().map_err(|_| wrong("posture"))?.to_vec()?;
-            Some(ctl::Posture { q_rest, kp: non_negative(kp, "posture kp")?, kd: non_negative(kd, "posture kd")? })
+            Some(ctl::Posture { q_rest, kp, kd })
         }
     };
     let options = csim::ContactSimOptions {
-        dt: positive(number("dt")?, "dt")?,
+        dt: number("dt")?,
         on_separation: named(csim::OnSeparation::parse(&text("on_separation")?), "on_separation")?,
         project: o("project")?.extract().map_err(|_| wrong("project"))?,
-        projection_tol: positive(number("projection_tol")?, "projection_tol")?,
+        projection_tol: number("projection_tol")?,
         projection_iterations: o("projection_iterations")?.extract().map_err(|_| wrong("projection_iterations"))?,
         posture,
         integrator: named(csim::Integrator::parse(&text("integrator")?), "integrator")?,
         limits: named(csim::LimitPolicy::parse(&text("limits")?), "limits")?,
     };
+    // The core's checks, with the constructor's messages.
+    options.check().map_err(contact_options_error)?;
     let rd = sub_dict(&st, "record")?;
     // What the record's arrays claim, against the record limit, before any is copied.
     let keys: Vec<String> = rd.keys().iter().filter_map(|k| k.extract::<String>().ok()).collect();

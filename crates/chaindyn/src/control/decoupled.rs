@@ -21,9 +21,11 @@ use nalgebra::DVector;
 mod state;
 
 /// Which pseudovelocities the motion channel servos.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum MotionReduction {
-    /// `ν = [v_c; R q̇]`: object pose tracking plus a posture hold of the redundancy joints.
+    /// `ν = [v_c; R q̇]`: object pose tracking plus a posture hold of the redundancy joints
+    /// (the default).
+    #[default]
     Object,
     /// `ν` = independent joint velocities (coordinate partitioning): a joint posture hold.
     Joints,

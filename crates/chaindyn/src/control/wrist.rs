@@ -41,6 +41,9 @@ pub struct FlangeGains {
 }
 
 impl FlangeGains {
+    /// The bandwidth (rad/s) of [`Self::critical`] a front end uses when none is given.
+    pub const DEFAULT_BANDWIDTH: f64 = 100.0;
+
     /// Critically damped gains of bandwidth `omega` (rad/s) for translation and rotation.
     pub fn critical(omega: f64) -> Self {
         Self { kp: omega * omega, kd: 2.0 * omega, kp_rot: omega * omega, kd_rot: 2.0 * omega }
