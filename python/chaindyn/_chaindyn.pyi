@@ -82,6 +82,7 @@ __all__ = [
     "contact_force",
     "hybrid_force",
     "shipped_urdf",
+    "_defaults",
     "SHIPPED_ARMS",
     "SHIPPED_ENVIRONMENTS",
     "__version__",
@@ -113,6 +114,12 @@ def shipped_urdf(name: str) -> str:
     """URDF text of a shipped description (``"panda"``, ``"ur5"``, ``"spring_plate"``), embedded
     in the library; ``chaindyn.models`` builds arms from it. Raises ModelError for an unknown
     name."""
+
+def _defaults() -> Dict[str, Dict[str, Any]]:
+    """The core's defaults of the keyword arguments, by callable (``"Simulation"``,
+    ``"DualArm.grasp"``, …) and keyword: the values the signatures take when a keyword is
+    left out (and, under ``"force_policy"``, what ``set_force_policy`` takes for an absent
+    figure)."""
 
 _Vec = npt.ArrayLike
 _Pose = npt.ArrayLike

@@ -241,3 +241,17 @@ def test_the_contact_bounds_themselves_are_accepted():
     assert chaindyn.GraspContact.point(1e-3).figures == {"friction": 1e-3}
     assert chaindyn.GraspContact.suction(1e-3, 1e12, 1e12, 1e12).kind == "suction"
     assert chaindyn.GraspContact.suction(0.5, 1e-300, 1e-5, 1e-5).kind == "suction"
+
+
+def test_absent_figures_take_the_cores_defaults_and_the_docstring_states_them():
+    core = chaindyn._chaindyn._defaults()["force_policy"]
+    ctrl = _controller()
+    ctrl.set_force_policy("friction")
+    p = ctrl.force_policy
+    assert (p["margin"], p["objective"], p["reference_weight"]) == (core["margin"], core["objective"], core["reference_weight"])
+    doc = chaindyn.DecoupledController.set_force_policy.__doc__
+    assert f"default {core['margin']}" in doc and f"reference_weight ≥ 0 (default {core['reference_weight']:g})" in doc
+    with pytest.raises(ValueError, match=rf"margin: expected a number in \[1e-4, 1\), got {core['min_margin'] / 2}"):
+        ctrl.set_force_policy("friction", margin=core["min_margin"] / 2)
+    ctrl.set_force_policy("friction", margin=core["min_margin"])
+    assert ctrl.force_policy["margin"] == core["min_margin"]

@@ -101,3 +101,222 @@ if __name__ == "__main__":
         for lineno, line, invariant in sites(path):
             print(f"{path.relative_to(ROOT)}:{lineno}: {invariant or 'NO INVARIANT'}\n    {line}")
     sys.exit(0)
+
+
+# --- option rules live in the core ------------------------------------------------------------
+#
+# The defaults, ranges and name tables of the options (simulation, contact simulation, IK,
+# controllers, force policy, grasp contacts, run length) are written once, in the core
+# (`SimOptions::DEFAULT`, `ContactSimOptions::DEFAULT`, `IkOptions::DEFAULT`, `HybridGains::DEFAULT`,
+# `internal_force::DEFAULT_MARGIN`, the `named!` / `kinds!` tables, each type's `check()`).
+# The CLI and the bindings convert their input and call the core; these tests fail when one of
+# them writes such a rule again.
+
+FRONT_ENDS = [CRATES / "chaindyn-cli" / "src", CRATES / "chaindyn-py" / "src"]
+CORE = CRATES / "chaindyn" / "src"
+
+
+def rel(path: Path) -> str:
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def front_end_sources() -> list[Path]:
+    return sorted(p for d in FRONT_ENDS for p in d.glob("**/*.rs"))
+
+
+def code_lines(path: Path) -> list[tuple[int, str]]:
+    """(line number, code) of the lines outside `#[cfg(test)]` items, comments removed."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out, skip_to = [], -1
+    for i, line in enumerate(lines):
+        if i <= skip_to:
+            continue
+        if line.lstrip().startswith("#[cfg(test)]"):
+            skip_to = end_of_item(lines, i + 1)
+            continue
+        code = re.sub(r'"(?:[^"\\]|\\.)*"', lambda m: m.group(0).replace("//", "\0"), line)
+        code = code.split("//", 1)[0].replace("\0", "//")
+        if code.strip():
+            out.append((i + 1, code))
+    return out
+
+
+NAMED = re.compile(r"names::(?:named|kinds)!\(\s*([\w:]+)\s*\{(.*?)\}\s*\);", re.S)
+
+
+CONST_NAMES = re.compile(r"pub const (NAMES|[A-Z_]*KINDS)\s*:[^=]*=\s*&?\[(.*?)\];", re.S)
+
+
+def core_kind_tables() -> set[str]:
+    """The tables of enums whose variants carry data (`kinds!`, `NAMES` constants): a front end
+    builds such a value itself from the name and the figures (`"patch" => GraspContact::Patch
+    { … }`), so only the other direction and lists count as a table written again."""
+    kinds = set()
+    for path in CORE.glob("**/*.rs"):
+        text = path.read_text(encoding="utf-8")
+        kinds.update(m.group(1) for m in NAMED.finditer(text) if "kinds!" in m.group(0))
+        for m in CONST_NAMES.finditer(text):
+            impls = re.findall(r"\nimpl(?:<[^>]*>)?\s+(\w+)", text[: m.start()])
+            kinds.add(impls[-1] if m.group(1) == "NAMES" and impls else m.group(1))
+    return kinds
+
+
+def core_name_tables() -> dict[str, list[str]]:
+    """Every name table of the core: the `named!` / `kinds!` invocations (type → its names) and
+    the `NAMES` / `…KINDS` constants written as lists (`GraspContact::NAMES`, `LOAD_KINDS`)."""
+    tables = {}
+    for path in CORE.glob("**/*.rs"):
+        text = path.read_text(encoding="utf-8")
+        for m in NAMED.finditer(text):
+            tables[m.group(1)] = re.findall(r'=>\s*"([^"]+)"', m.group(2))
+        for m in CONST_NAMES.finditer(text):
+            impls = re.findall(r"\nimpl(?:<[^>]*>)?\s+(\w+)", text[: m.start()])
+            owner = impls[-1] if m.group(1) == "NAMES" and impls else m.group(1)
+            names = re.findall(r'"([^"]+)"', m.group(2))
+            if names:
+                tables[owner] = names
+    return tables
+
+
+# The option enums whose names front ends accept (each one's table is the core's `named!` /
+# `kinds!` invocation or its `NAMES` constant); a record channel's or a log's field names are
+# not option names.
+OPTION_TABLES = ("Integrator", "LimitPolicy", "SlipPolicy", "OnSeparation", "LoadDistribution", "LOAD_KINDS",
+                 "InternalForceKind", "ForceObjective", "PolicyStatus", "MotionReduction", "MotionFrame", "GraspContact")
+
+
+def name_table_sites(paths: list[Path], tables: dict[str, list[str]], kinds: frozenset[str] = frozenset()) -> list[str]:
+    """Lines of `paths` that map a core enum's names to its values by hand (`"name" =>
+    Type::Variant` or `Type::Variant => "name"`) or list two or more of one table's names
+    (`["fixed", "friction"]`)."""
+    found = []
+    for path in paths:
+        for no, code in code_lines(path):
+            literals = re.findall(r'"((?:[^"\\]|\\.)*)"', code)
+            for ty, names in tables.items():
+                short = ty.rsplit("::", 1)[-1]
+                forward = [] if ty in kinds else re.findall(rf'"([^"]+)"\s*=>[^,]*\b{short}::', code)
+                arms = forward + re.findall(rf'\b{short}::\w+(?:\s*\{{[^}}]*\}}|\([^)]*\))?\s*=>\s*"([^"]+)"', code)
+                hit = [a for a in arms if a in names]
+                listed = [s for s in literals if s in names]
+                if hit or len(set(listed)) >= 2:
+                    found.append(f"{rel(path)}:{no}: {ty} names {sorted(set(hit or listed))}: {code.strip()}")
+    return found
+
+
+SIGNATURE = re.compile(r"signature\s*=\s*\((.*?)\)\s*(?:,\s*text_signature|\)\])", re.S)
+NUMBER = r"-?\d+(?:\.\d*)?(?:[eE]-?\d+)?(?:_?[fiu]\d+)?"
+LITERAL_DEFAULT = re.compile(r"\b(\w+)\s*=\s*(" + NUMBER + r"|\"[^\"]*\"|true|false|crate::convert::Count::of\(\d+\)|Count::of\(\d+\))\s*(?:,|$)")
+
+
+def literal_default_sites(paths: list[Path]) -> list[str]:
+    """Defaults written as literals: a pyo3 signature's `key=<number | "text" | bool>`, a
+    `.unwrap_or(<number>)`, a serde default function that returns a number."""
+    found = []
+    for path in paths:
+        text = "\n".join(code for _, code in code_lines(path))
+        numbered = code_lines(path)
+        for m in SIGNATURE.finditer(text):
+            for d in LITERAL_DEFAULT.finditer(m.group(1)):
+                line = text[: m.start()].count("\n")
+                found.append(f"{rel(path)}:{numbered[line][0]}: signature default {d.group(1)}={d.group(2)}")
+        for no, code in numbered:
+            for d in re.finditer(r"\.unwrap_or\((-?(?:\d+\.\d*|\d+e-?\d+))\)", code):
+                found.append(f"{rel(path)}:{no}: unwrap_or({d.group(1)}): {code.strip()}")
+        for d in re.finditer(r"fn (\w+)\(\)\s*->\s*f64\s*\{\s*(" + NUMBER + r")\s*\}", text):
+            line = text[: d.start()].count("\n")
+            found.append(f"{rel(path)}:{numbered[line][0]}: default function {d.group(1)}() = {d.group(2)}")
+    return found
+
+
+# Each entry: (file, the text of the finding after the line number), and why it is not an
+# option rule of the core.
+ALLOWED = {
+    # A scenario's own settings, not options of a core type: the log rate (Hz) and the
+    # limits of a run's size are the CLI's (the core has no log).
+    ("crates/chaindyn-cli/src/lib.rs", 'signature default'): "clap options",
+    # `PoseReference.sinusoid(..., phase=0.0)`: the phase of a sinusoid is part of the
+    # reference given, with no default in the core's type (0: starting at the centre).
+    ("crates/chaindyn-py/src/control.rs", "signature default phase=0.0"): "a reference's argument",
+    # `HybridController(..., ki_force=0.0, frame="world", constraint_feedforward=false)`: the
+    # bindings' controller is built from the gains given, and 0 switches the force integral
+    # off; the world frame and no feedforward are the core controller's own state after
+    # `HybridController::new` (its `in_frame` / `with_constraint_feedforward` not called).
+    ("crates/chaindyn-py/src/contact/hybrid.rs", "signature default ki_force=0.0"): "the off value of the gain",
+    ("crates/chaindyn-py/src/contact/hybrid.rs", 'signature default frame="world"'): "the core's default frame",
+    ("crates/chaindyn-py/src/contact/hybrid.rs", "signature default constraint_feedforward=false"): "off unless asked",
+    # `DualArm.project(..., within_limits=false)`: a choice of algorithm, off unless asked.
+    ("crates/chaindyn-py/src/dual_arm.rs", "signature default within_limits=false"): "off unless asked",
+    # `run_simulations(..., on_error="raise")`: what the bindings' batch does with a failed
+    # run (raise, or keep the partial records); the core's batch returns every result.
+    ("crates/chaindyn-py/src/sim.rs", 'signature default on_error="raise"'): "the bindings' own option",
+    # `_defaults()` shows the core's figures to the tests.
+    ("crates/chaindyn-py/src/defaults.rs", ""): "the core's table, read",
+    # A scenario's pose reference starts at t = 0 unless `start` is given (the run's start).
+    ("crates/chaindyn-cli/src/scenario.rs", "unwrap_or(0.0)"): "the run's start",
+}
+
+
+def allowed(finding: str) -> bool:
+    path, _, rest = finding.partition(":")
+    rest = rest.partition(": ")[2]
+    return any(path == f and rest.startswith(r) for f, r in ALLOWED)
+
+
+def test_the_core_has_name_tables_and_the_front_ends_sources_are_read():
+    tables = core_name_tables()
+    for ty in ("Integrator", "LimitPolicy", "SlipPolicy", "OnSeparation", "LoadDistribution", "InternalForceKind",
+               "ForceObjective", "PolicyStatus", "MotionReduction", "GraspContact", "LOAD_KINDS"):
+        assert ty in tables, ty
+    assert tables["LoadDistribution"] == ["schedule", "capacity", "optimal"]
+    assert len(front_end_sources()) >= 30
+
+
+def test_no_front_end_matches_an_option_name_table_by_hand():
+    tables = {ty: names for ty, names in core_name_tables().items() if ty in OPTION_TABLES}
+    assert sorted(tables) == sorted(OPTION_TABLES), "an option table is no longer found in the core"
+    found = [f for f in name_table_sites(front_end_sources(), tables, frozenset(core_kind_tables())) if not allowed(f)]
+    assert not found, "name tables of the core written again (use the type's parse / from_name / name / NAMES):\n" + "\n".join(found)
+
+
+def test_no_front_end_writes_an_option_default():
+    found = [f for f in literal_default_sites(front_end_sources()) if not allowed(f)]
+    assert not found, "option defaults written outside the core (take them from its DEFAULT consts):\n" + "\n".join(found)
+
+
+def test_no_front_end_checks_the_margin_range_itself():
+    found = [f"{p.relative_to(ROOT)}:{no}: {code.strip()}" for p in front_end_sources() for no, code in code_lines(p)
+             if "MIN_MARGIN" in code or re.search(r"\b0\.1\b", code) and "margin" in code]
+    found = [f for f in found if not allowed(f)]
+    assert not found, "the force policy's margin rule written outside the core:\n" + "\n".join(found)
+
+
+def test_the_detectors_find_what_they_look_for(tmp_path):
+    src = tmp_path / "x.rs"
+    src.write_text(
+        'fn load(s: &str) -> L {\n'
+        '    match s {\n'
+        '        "schedule" => LoadDistribution::Schedule,\n'
+        '        "fixed" => Environment::Fixed,\n'
+        '        _ => LoadDistribution::Capacity,\n'
+        '    }\n'
+        '}\n'
+        'const K: [&str; 2] = ["fixed", "friction"];\n'
+        '#[pyo3(signature = (a, dt=1e-3, kind="rk4", n=crate::convert::Count::of(10)))]\n'
+        'fn f() { let m = x.unwrap_or(0.1); }\n'
+        'fn default_dt() -> f64 {\n    1e-3\n}\n'
+        '#[cfg(test)]\nmod tests {\n    const T: [&str; 2] = ["fixed", "friction"];\n}\n',
+        encoding="utf-8",
+    )
+    tables = {"LoadDistribution": ["schedule", "capacity", "optimal"], "InternalForceKind": ["fixed", "friction"]}
+    names = name_table_sites([src], tables)
+    assert [n.split(": ")[0].rsplit(":", 1)[1] for n in names] == ["3", "8"], names
+    defaults = [d.split(": ", 1)[1] for d in literal_default_sites([src])]
+    assert defaults == ['signature default dt=1e-3', 'signature default kind="rk4"', "signature default n=crate::convert::Count::of(10)",
+                        "unwrap_or(0.1): fn f() { let m = x.unwrap_or(0.1); }", "default function default_dt() = 1e-3"], defaults
+    src.write_text('fn name(k: K) -> &str {\n    match k { InternalForceKind::Fixed => "fixed", _ => "x" }\n}\n', encoding="utf-8")
+    assert len(name_table_sites([src], tables)) == 1
+    # A kind built from its name and figures is not a table written again; its name back is.
+    src.write_text('fn f(k: &str) -> G {\n    match k { "point" => Grasp::Point { mu }, _ => Grasp::Rigid }\n}\n', encoding="utf-8")
+    grasp = {"Grasp": ["rigid", "point"]}
+    assert name_table_sites([src], grasp, frozenset(["Grasp"])) == [] and len(name_table_sites([src], grasp)) == 1

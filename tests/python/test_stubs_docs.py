@@ -158,3 +158,49 @@ def test_the_source_check_fails_on_a_changed_stub_and_the_script_repairs_it(tmp_
     assert sync("--check").returncode == 0
     arm_rs = (tmp_path / "crates" / "chaindyn-py" / "src" / "arm.rs").read_text(encoding="utf-8")
     assert "    /// (n, n) joint-space mass matrix D(q).\n    ///\n    /// Full and symmetric.\n" in arm_rs
+
+
+# --- the signatures' defaults are the core's -------------------------------------------------
+
+
+def _stub_function(qualname):
+    import ast
+
+    tree = ast.parse(STUB.read_text(encoding="utf-8"))
+    cls, _, method = qualname.partition(".")
+    node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
+    name = method or "__init__"
+    return next(m for m in node.body if isinstance(m, ast.FunctionDef) and m.name == name)
+
+
+def _runtime_callable(qualname):
+    obj = compiled
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def test_every_signature_default_is_the_cores():
+    """The defaults the text signatures (help()) and the stub show are the ones the bindings
+    take from the core (`_defaults()`: SimOptions::DEFAULT, ContactSimOptions::DEFAULT,
+    IkOptions::DEFAULT, …), value and type."""
+    table = compiled._defaults()
+    signatures = {k: v for k, v in table.items() if k != "force_policy"}
+    assert len(signatures) >= 9 and sum(len(v) for v in signatures.values()) >= 30
+    for qualname, defaults in signatures.items():
+        runtime = {p.name: p.default for p in runtime_params(_runtime_callable(qualname))}
+        stub = {p.name: p.default for p in stub_params(_stub_function(qualname))}
+        for key, value in defaults.items():
+            for where, params in (("text signature", runtime), ("stub", stub)):
+                assert key in params, f"{qualname}({key}=…): not in the {where}"
+                shown = params[key]
+                assert type(shown) is type(value) and shown == value, f"{qualname}: the {where} shows {key}={shown!r}, the core's default is {value!r}"
+
+
+def test_the_defaults_table_can_fail():
+    """A literal that differs from the core's default is found (the comparison is not empty)."""
+    table = compiled._defaults()
+    assert table["Simulation"]["dt"] == 1e-3 and table["Simulation"]["record_every"] == 1
+    runtime = {p.name: p.default for p in runtime_params(compiled.Simulation)}
+    assert runtime["dt"] == table["Simulation"]["dt"] and runtime["dt"] != 2e-3
+    assert type(runtime["record_every"]) is int and type(runtime["dt"]) is float

@@ -757,16 +757,13 @@ fn q0_json(arms: &[(&str, &[f64])]) -> String {
 /// solved, fell back on, or solved with a plan the plant's wrenches then violated (`rows` per
 /// code: fixed, solved, fallback, violated).
 fn policy_line(policy: &chaindyn::control::ForcePolicy, rows: [usize; 4], steps: usize) -> String {
-    use chaindyn::control::{InternalForcePolicy, LoadDistribution};
+    use chaindyn::control::InternalForcePolicy;
+    let kind = policy.internal.kind().name();
     let internal = match policy.internal {
-        InternalForcePolicy::Fixed => "fixed".to_string(),
-        InternalForcePolicy::Friction { margin, objective, .. } => format!("friction (margin {margin}, {})", objective.name()),
+        InternalForcePolicy::Fixed => kind.to_string(),
+        InternalForcePolicy::Friction { margin, objective, .. } => format!("{kind} (margin {margin}, {})", objective.name()),
     };
-    let load = match policy.load {
-        LoadDistribution::Schedule => "schedule",
-        LoadDistribution::Capacity => "capacity",
-        LoadDistribution::Optimal => "optimal",
-    };
+    let load = policy.load.name();
     format!("force policy:     {internal}, load {load}; {} of {steps} steps solved, {} fallback, {} violated", rows[1], rows[2], rows[3])
 }
 

@@ -393,13 +393,7 @@ impl ContactSpec {
     /// The contact model; `what` names the table in errors (`object.grasps[0].contact`).
     pub fn build(&self, what: &str) -> Result<GraspContact, String> {
         let kind = self.kind.as_str();
-        let keys: &[&str] = match kind {
-            "rigid" => &[],
-            "patch" => &["size", "friction"],
-            "point" => &["friction"],
-            "suction" => &["friction", "pull_off", "moment", "torsion"],
-            k => return Err(format!("{what}.kind: {}", UnknownName::new(&GraspContact::NAMES, k))),
-        };
+        let keys = GraspContact::figures(kind).ok_or_else(|| format!("{what}.kind: {}", UnknownName::new(&GraspContact::NAMES, kind)))?;
         let given = [("size", self.size.is_some()), ("friction", self.friction.is_some()), ("pull_off", self.pull_off.is_some()), ("moment", self.moment.is_some()), ("torsion", self.torsion.is_some())];
         for (key, is) in given {
             if is && !keys.contains(&key) {

@@ -52,6 +52,7 @@ mod cli;
 mod contact;
 mod control;
 mod convert;
+mod defaults;
 mod dual_arm;
 mod errors;
 mod ik;
@@ -113,6 +114,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ], functions: [sim::run_simulations, sim::load_scenario, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
+    m.add_function(wrap_pyfunction!(defaults::defaults, m)?)?;
     m.add("SHIPPED_ARMS", chaindyn::models::ARMS.to_vec())?;
     m.add("SHIPPED_ENVIRONMENTS", chaindyn::models::ENVIRONMENTS.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -381,7 +381,7 @@ impl Simulation {
 impl Simulation {
     #[new]
     // The defaults are the core's (`SimOptions::DEFAULT`); the text signature shows them to
-    // Python (tests/python/test_option_defaults.py compares it, and the stub, with `_defaults()`).
+    // Python (tests/python/test_stubs_docs.py compares it, and the stub, with `_defaults()`).
     #[pyo3(signature = (plant, controller, dt=SimOptions::DEFAULT.dt, integrator=SimOptions::DEFAULT.integrator.name(), q0=None, qd0=None, damping=None, torque_limits=SimOptions::DEFAULT.torque_limits, record_every=crate::convert::Count::of(SimOptions::DEFAULT.record_every as i64), max_closure_error=SimOptions::DEFAULT.max_closure_error, projection_tol=SimOptions::DEFAULT.projection_tol, limits=SimOptions::DEFAULT.limits.name(), on_slip=SimOptions::DEFAULT.on_slip.name()), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(

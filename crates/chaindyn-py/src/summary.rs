@@ -153,7 +153,7 @@ fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
     let grasp = |i: usize| -> PyResult<GraspReport> {
         let key = |k: &str| format!("grasp{i}_{k}");
         let contact: String = get(d, &key("contact"))?;
-        let contact = ["rigid", "patch", "point", "suction"].into_iter().find(|c| *c == contact).ok_or_else(|| PyValueError::new_err(format!("format_summary: summary['{}'] = {contact:?} is no contact model", key("contact"))))?;
+        let contact = chaindyn::closed_chain::GraspContact::NAMES.into_iter().find(|c| *c == contact).ok_or_else(|| PyValueError::new_err(format!("format_summary: summary['{}'] = {contact:?} is no contact model", key("contact"))))?;
         Ok(GraspReport {
             contact,
             min_margin: f(&key("min_margin"))?,

@@ -335,6 +335,17 @@ impl GraspContact {
     /// The names of the models, in the order of [`Self::name`].
     pub const NAMES: [&'static str; 4] = ["rigid", "patch", "point", "suction"];
 
+    /// The names of each model's figures (its fields, a front end's keys), in the order of
+    /// [`Self::NAMES`]: none for a rigid grasp, `size` and `friction` for a patch, `friction`
+    /// for a point, `friction`, `pull_off`, `moment` and `torsion` for a suction cup.
+    pub const FIGURES: [&'static [&'static str]; 4] = [&[], &["size", "friction"], &["friction"], &["friction", "pull_off", "moment", "torsion"]];
+
+    /// The figures of the model named `kind` ([`Self::FIGURES`]), or `None` for a name that is
+    /// not one of [`Self::NAMES`].
+    pub fn figures(kind: &str) -> Option<&'static [&'static str]> {
+        Self::NAMES.iter().position(|n| *n == kind).map(|i| Self::FIGURES[i])
+    }
+
     /// The model's rows (none for [`GraspContact::Rigid`]).
     pub fn rows(&self) -> WrenchRows {
         let mut r = WrenchRows::empty();
@@ -452,5 +463,27 @@ impl RigidObject {
     /// `object_pose ∘ grasp(i)`. Allocates nothing.
     pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
         std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))
+    }
+}
+
+#[cfg(test)]
+mod figure_tests {
+    use super::GraspContact;
+
+    #[test]
+    fn each_model_names_its_own_fields() {
+        let models = [
+            GraspContact::Rigid,
+            GraspContact::Patch { size: [0.1, 0.1], friction: 0.5 },
+            GraspContact::Point { friction: 0.5 },
+            GraspContact::Suction { friction: 0.5, pull_off: 10.0, moment: 1.0, torsion: 1.0 },
+        ];
+        for m in models {
+            // The Debug text lists the fields by name, in declaration order.
+            let debug = format!("{m:?}");
+            let fields: Vec<&str> = debug.split(['{', ',']).skip(1).filter(|f| f.contains(':')).filter_map(|f| f.split(':').next()).map(str::trim).collect();
+            assert_eq!(GraspContact::figures(m.name()), Some(fields.as_slice()), "{debug}");
+        }
+        assert_eq!(GraspContact::figures("weld"), None);
     }
 }
