@@ -251,7 +251,7 @@ def test_absent_figures_take_the_cores_defaults_and_the_docstring_states_them():
     assert (p["margin"], p["objective"], p["reference_weight"]) == (core["margin"], core["objective"], core["reference_weight"])
     doc = chaindyn.DecoupledController.set_force_policy.__doc__
     assert f"default {core['margin']}" in doc and f"reference_weight ≥ 0 (default {core['reference_weight']:g})" in doc
-    with pytest.raises(ValueError, match=rf"margin: expected a number in \[1e-4, 1\), got {core['min_margin'] / 2}"):
+    with pytest.raises(ValueError, match=r"^margin: expected a number in \[1e-4, 1\), got 0\.00005$"):
         ctrl.set_force_policy("friction", margin=core["min_margin"] / 2)
     ctrl.set_force_policy("friction", margin=core["min_margin"])
     assert ctrl.force_policy["margin"] == core["min_margin"]

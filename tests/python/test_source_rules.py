@@ -238,12 +238,11 @@ ALLOWED = {
     # `PoseReference.sinusoid(..., phase=0.0)`: the phase of a sinusoid is part of the
     # reference given, with no default in the core's type (0: starting at the centre).
     ("crates/chaindyn-py/src/control.rs", "signature default phase=0.0"): "a reference's argument",
-    # `HybridController(..., ki_force=0.0, frame="world", constraint_feedforward=false)`: the
-    # bindings' controller is built from the gains given, and 0 switches the force integral
-    # off; the world frame and no feedforward are the core controller's own state after
-    # `HybridController::new` (its `in_frame` / `with_constraint_feedforward` not called).
+    # `HybridController(..., ki_force=0.0, constraint_feedforward=false)`: the bindings'
+    # controller is built from the gains given, and 0 switches the force integral off (a
+    # scenario's `[controller]` takes `HybridGains::DEFAULT` instead); the feedforward is off
+    # unless asked, as `HybridController::new` leaves it.
     ("crates/chaindyn-py/src/contact/hybrid.rs", "signature default ki_force=0.0"): "the off value of the gain",
-    ("crates/chaindyn-py/src/contact/hybrid.rs", 'signature default frame="world"'): "the core's default frame",
     ("crates/chaindyn-py/src/contact/hybrid.rs", "signature default constraint_feedforward=false"): "off unless asked",
     # `DualArm.project(..., within_limits=false)`: a choice of algorithm, off unless asked.
     ("crates/chaindyn-py/src/dual_arm.rs", "signature default within_limits=false"): "off unless asked",

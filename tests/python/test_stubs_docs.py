@@ -169,7 +169,7 @@ def _stub_function(qualname):
     tree = ast.parse(STUB.read_text(encoding="utf-8"))
     cls, _, method = qualname.partition(".")
     node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
-    name = method or "__init__"
+    name = method or "__new__"
     return next(m for m in node.body if isinstance(m, ast.FunctionDef) and m.name == name)
 
 

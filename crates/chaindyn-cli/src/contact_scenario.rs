@@ -368,9 +368,12 @@ fn build(s: ContactScenario, text: &str, dir: &Path) -> Result<BuiltContact, Str
     let mut f2 = vec![0.0; d];
     f2[0] = bounded(s.reference.force.newtons, "reference.force.newtons")?;
     let g = &s.controller;
-    let gain = |v: Option<f64>, default: f64, key: &str| non_negative(v.unwrap_or(default), &format!("controller.{key}"));
     let d = HybridGains::DEFAULT;
-    let gains = HybridGains { kp: gain(g.kp, d.kp, "kp")?, kd: gain(g.kd, d.kd, "kd")?, kp_rot: gain(g.kp_rot, d.kp_rot, "kp_rot")?, kd_rot: gain(g.kd_rot, d.kd_rot, "kd_rot")?, ki_force: gain(g.ki_force, d.ki_force, "ki_force")? };
+    let gains = HybridGains { kp: g.kp.unwrap_or(d.kp), kd: g.kd.unwrap_or(d.kd), kp_rot: g.kp_rot.unwrap_or(d.kp_rot), kd_rot: g.kd_rot.unwrap_or(d.kd_rot), ki_force: g.ki_force.unwrap_or(d.ki_force) };
+    gains.check().map_err(|e| match e {
+        ContactError::NotNonNegative { what, value } => non_negative(value, &format!("controller.{what}")).map_or_else(|m| m, |_| format!("controller: {e}")),
+        e => format!("controller: {e}"),
+    })?;
     warnings.extend(gain_warning(dt, gains.kp, gains.kd, "controller.kp/kd"));
     warnings.extend(gain_warning(dt, gains.kp_rot, gains.kd_rot, "controller.kp_rot/kd_rot"));
     let frame = MotionFrame::parse(&m.frame).map_err(|e| format!("reference.motion.frame: {e}"))?;

@@ -1135,17 +1135,13 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
         posture_kp: c.posture_kp.unwrap_or(d.posture_kp),
         posture_kd: c.posture_kd.unwrap_or(d.posture_kd),
     };
-    for (name, g, given) in [("kp", ctrl.gains.kp, &c.kp), ("kd", ctrl.gains.kd, &c.kd), ("ki", ctrl.gains.ki, &c.ki)] {
-        for (k, x) in g.iter().enumerate() {
-            let key = match given {
-                Some(Gain6::Each(_)) => format!("controller.{name}[{k}]"),
-                _ => format!("controller.{name}"),
-            };
-            non_negative(*x, &key)?;
-        }
-    }
-    non_negative(ctrl.gains.posture_kp, "controller.posture_kp")?;
-    non_negative(ctrl.gains.posture_kd, "controller.posture_kd")?;
+    // The core's rule (`Gains::check`), named by the scenario's key: `controller.kp[k]` for a
+    // gain given per axis.
+    ctrl.gains.check().map_err(|e| {
+        let per_axis = matches!([("kp", &c.kp), ("kd", &c.kd), ("ki", &c.ki)].iter().find(|(n, _)| *n == e.what), Some((_, Some(Gain6::Each(_)))));
+        let key = if per_axis { format!("controller.{}[{}]", e.what, e.index) } else { format!("controller.{}", e.what) };
+        non_negative(e.value, &key).map_or_else(|m| m, |_| format!("{key}: {e}"))
+    })?;
     const AXES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
     for (k, axis) in AXES.iter().enumerate() {
         if let Some(w) = gain_warning(dt, ctrl.gains.kp[k], ctrl.gains.kd[k], &format!("controller.kp/kd ({axis})")) {

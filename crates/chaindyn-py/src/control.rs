@@ -303,10 +303,16 @@ fn gain6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec6> {
         Ok(k) => Vec6::repeat(k),
         Err(_) => vec6(obj, name)?,
     };
-    match g.iter().position(|k| !(k.is_finite() && *k >= 0.0)) {
-        None => Ok(g),
-        Some(i) => Err(PyValueError::new_err(format!("{name}: gains must be finite and ≥ 0, got {} at index {i}", g[i]))),
+    // The core's rule and message (`GainError`), under the argument's name.
+    match Gains::check_gain("", g.as_slice()) {
+        Ok(()) => Ok(g),
+        Err(e) => Err(PyValueError::new_err(format!("{name}{e}"))),
     }
+}
+
+/// A posture gain: the core's rule (`Gains::check_gain`), with the message of a scalar argument.
+fn posture_gain(k: f64, name: &str) -> PyResult<f64> {
+    Gains::check_gain("", &[k]).map(|_| k).map_err(|e| PyValueError::new_err(format!("{name}: expected a finite value ≥ 0, got {}", e.value)))
 }
 
 // --- diagnostics ------------------------------------------------------------------------
@@ -589,7 +595,7 @@ macro_rules! decoupled_controller_methods {
                 }
                 #[setter]
                 fn $set_s(&mut self, k: f64) -> PyResult<()> {
-                    self.inner.gains.$s = non_negative(k, stringify!($s))?;
+                    self.inner.gains.$s = posture_gain(k, stringify!($s))?;
                     Ok(())
                 }
             )*
@@ -645,10 +651,10 @@ scalar: [
             gains.ki = gain6(k, "ki")?;
         }
         if let Some(k) = posture_kp {
-            gains.posture_kp = non_negative(k, "posture_kp")?;
+            gains.posture_kp = posture_gain(k, "posture_kp")?;
         }
         if let Some(k) = posture_kd {
-            gains.posture_kd = non_negative(k, "posture_kd")?;
+            gains.posture_kd = posture_gain(k, "posture_kd")?;
         }
         let pose = pose.map(pose_reference).transpose()?;
         let eps = eps.map(eps_reference).transpose()?;
@@ -1155,8 +1161,8 @@ pub(crate) fn decoupled_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> 
         kp: gain6(&it("kp")?, "kp")?,
         kd: gain6(&it("kd")?, "kd")?,
         ki: gain6(&it("ki")?, "ki")?,
-        posture_kp: non_negative(pickle::get(&d, C, "posture_kp")?, "posture_kp")?,
-        posture_kd: non_negative(pickle::get(&d, C, "posture_kd")?, "posture_kd")?,
+        posture_kp: posture_gain(pickle::get(&d, C, "posture_kp")?, "posture_kp")?,
+        posture_kd: posture_gain(pickle::get(&d, C, "posture_kd")?, "posture_kd")?,
     };
     inner.posture = vector(&it("posture")?, "posture", inner.posture.len())?;
     inner.pose = pose_reference_from_state(&it("pose")?)?;

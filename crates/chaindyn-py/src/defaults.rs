@@ -58,6 +58,7 @@ pub fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     add("DualArm.project", &[("tol", v(&s.projection_tol)), ("max_iterations", v(&s.initial_projection_iterations))])?;
     add("DualArm", &[("c1", v(&chaindyn::DualArmModel::DEFAULT_C1))])?;
     add("DecoupledController", &[("reduction", v(&ctl::MotionReduction::default().name()))])?;
+    add("HybridController", &[("frame", v(&ctl::MotionFrame::default().name()))])?;
     add("DecoupledController.set_force_policy", &[("internal", v(&ctl::InternalForceKind::default().name())), ("load", v(&ctl::LoadDistribution::default().name()))])?;
     // Not signature defaults: what `set_force_policy` takes for an absent keyword, which its
     // docstring states.

@@ -220,7 +220,7 @@ pub(crate) struct PyHybridController {
 #[pymethods]
 impl PyHybridController {
     #[new]
-    #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame="world", constraint_feedforward=false))]
+    #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame=ctl::MotionFrame::default().name(), constraint_feedforward=false), text_signature = "(trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame=\"world\", constraint_feedforward=False)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -249,13 +249,8 @@ impl PyHybridController {
         if let Some(r) = force_rate {
             profile.rate = padded(r, "force_rate", d)?;
         }
-        let gains = ctl::HybridGains {
-            kp: non_negative(kp, "kp")?,
-            kd: non_negative(kd, "kd")?,
-            kp_rot: non_negative(kp_rot.unwrap_or(kp), "kp_rot")?,
-            kd_rot: non_negative(kd_rot.unwrap_or(kd), "kd_rot")?,
-            ki_force: non_negative(ki_force, "ki_force")?,
-        };
+        let gains = ctl::HybridGains { kp, kd, kp_rot: kp_rot.unwrap_or(kp), kd_rot: kd_rot.unwrap_or(kd), ki_force };
+        gains.check().map_err(|e| PyValueError::new_err(e.to_string()))?;
         let inner = ctl::HybridController::new(traj, profile, gains).in_frame(frame).with_constraint_feedforward(constraint_feedforward).map_err(|e| match e {
             ContactError::FeedforwardNeedsSurfaceFrame => PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"),
             e => PyValueError::new_err(e.to_string()),

@@ -61,6 +61,38 @@ impl Default for Gains {
     }
 }
 
+/// A gain of [`Gains`] that is negative or not finite.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("{what}: gains must be finite and ≥ 0, got {value} at index {index}")]
+pub struct GainError {
+    /// The gain: `kp`, `kd`, `ki`, `posture_kp` or `posture_kd`.
+    pub what: &'static str,
+    /// The axis (0 for a posture gain).
+    pub index: usize,
+    /// The value given.
+    pub value: f64,
+}
+
+impl Gains {
+    /// Check one gain (of [`Self::kp`], [`Self::kd`], [`Self::ki`] per axis, or a posture gain):
+    /// every entry finite and ≥ 0.
+    pub fn check_gain(what: &'static str, gain: &[f64]) -> Result<(), GainError> {
+        match gain.iter().position(|k| !(k.is_finite() && *k >= 0.0)) {
+            None => Ok(()),
+            Some(index) => Err(GainError { what, index, value: gain[index] }),
+        }
+    }
+
+    /// Check every gain, in the order `kp`, `kd`, `ki`, `posture_kp`, `posture_kd`.
+    pub fn check(&self) -> Result<(), GainError> {
+        Self::check_gain("kp", self.kp.as_slice())?;
+        Self::check_gain("kd", self.kd.as_slice())?;
+        Self::check_gain("ki", self.ki.as_slice())?;
+        Self::check_gain("posture_kp", &[self.posture_kp])?;
+        Self::check_gain("posture_kd", &[self.posture_kd])
+    }
+}
+
 /// What the last [`DecoupledController::torque`] call saw and commanded.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostics {

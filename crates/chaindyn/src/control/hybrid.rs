@@ -256,6 +256,17 @@ impl HybridGains {
     /// The gains a front end uses for those not given (a contact scenario's `[controller]`):
     /// 400 and 40 for both motion channels, a force integral gain of 0.5 s⁻¹.
     pub const DEFAULT: HybridGains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.5 };
+
+    /// Check the gains: each finite and ≥ 0, in the order `kp`, `kd`, `kp_rot`, `kd_rot`,
+    /// `ki_force` ([`ContactError::NotNonNegative`] naming the first that is not).
+    pub fn check(&self) -> Result<(), ContactError> {
+        for (what, value) in [("kp", self.kp), ("kd", self.kd), ("kp_rot", self.kp_rot), ("kd_rot", self.kd_rot), ("ki_force", self.ki_force)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ContactError::NotNonNegative { what, value });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What the controller computed at one instant.
