@@ -283,11 +283,29 @@ def test_no_front_end_writes_an_option_default():
     assert not found, "option defaults written outside the core (take them from its DEFAULT consts):\n" + "\n".join(found)
 
 
-def test_no_front_end_checks_the_margin_range_itself():
-    found = [f"{p.relative_to(ROOT)}:{no}: {code.strip()}" for p in front_end_sources() for no, code in code_lines(p)
-             if "MIN_MARGIN" in code or re.search(r"\b0\.1\b", code) and "margin" in code]
-    found = [f for f in found if not allowed(f)]
-    assert not found, "the force policy's margin rule written outside the core:\n" + "\n".join(found)
+def range_sites(paths: list[Path]) -> list[str]:
+    """Lines that check an option range the core owns: the force policy's margin
+    ([MIN_MARGIN, 1), default 0.1) and the load distribution c1 ([0, 1])."""
+    found = []
+    for p in paths:
+        for no, code in code_lines(p):
+            margin = "MIN_MARGIN" in code or (re.search(r"\b0\.1\b", code) and "margin" in code)
+            c1 = re.search(r"\b0\.0\s*\.\.=?\s*1\.0\b|within\(\s*0\.0\s*,\s*1\.0\s*\)", code)
+            if margin or c1:
+                found.append(f"{rel(p)}:{no}: {code.strip()}")
+    return found
+
+
+def test_no_front_end_checks_an_option_range_itself():
+    found = [f for f in range_sites(front_end_sources()) if not allowed(f)]
+    assert not found, "the force policy's margin or the load distribution's range written outside the core:\n" + "\n".join(found)
+
+
+def test_the_range_detector_finds_the_rules(tmp_path):
+    src = tmp_path / "x.rs"
+    src.write_text("fn a(m: f64) -> bool { (MIN_MARGIN..1.0).contains(&m) }\nfn b(c: f64) -> bool { (0.0..=1.0).contains(&c) }\n"
+                   "fn c(s: &S) -> bool { s.within(0.0, 1.0) }\nfn d() { let margin = m.unwrap_or(0.1); }\nfn e() { let x = 0.0..y; let n = 0..=1; }\n", encoding="utf-8")
+    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in range_sites([src])] == ["1", "2", "3", "4"]
 
 
 def test_the_detectors_find_what_they_look_for(tmp_path):

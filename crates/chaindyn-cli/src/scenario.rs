@@ -876,7 +876,7 @@ fn schedule(s: &ScheduleSpec, what: &str, run: f64) -> Result<Schedule, String> 
         k if what == "load_distribution" => return Err(format!("{what}.kind: {}", UnknownName::new(LOAD_KINDS, k))),
         k => return Err(format!("{what}.kind: {}", UnknownName::new(Schedule::NAMES, k))),
     };
-    if !sch.within(0.0, 1.0) {
+    if sch.check_load_distribution().is_err() {
         return Err(format!("{what}: the load distribution c1 must stay within [0, 1]"));
     }
     Ok(sch)
@@ -1076,7 +1076,7 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
                 }
             }
             let c = bounded(spec.c1.unwrap_or(DualArmModel::DEFAULT_C1), "load_distribution.c1")?;
-            if !(0.0..=1.0).contains(&c) {
+            if DualArmModel::check_c1(c).is_err() {
                 return Err("load_distribution: the load distribution c1 must stay within [0, 1]".into());
             }
             (Schedule::Constant(c), chosen(spec).unwrap_or_default())

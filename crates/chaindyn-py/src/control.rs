@@ -9,7 +9,7 @@ use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
 use crate::pickle::{self, ArmSources};
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
-use chaindyn::{ClosedChainError, Vec6};
+use chaindyn::Vec6;
 use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -272,15 +272,8 @@ fn c1_schedule(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<ctl::Schedule
 
 /// `s` if every value it takes lies in [0, 1] (else the core's `LoadDistribution` error).
 fn checked_c1_schedule(py: Python<'_>, s: ctl::Schedule) -> PyResult<ctl::Schedule> {
-    let values = match s {
-        ctl::Schedule::Constant(c) => [c, c],
-        ctl::Schedule::Step { before, after, .. } => [before, after],
-        ctl::Schedule::Ramp { from, to, .. } => [from, to],
-    };
-    match values.into_iter().find(|c| !(0.0..=1.0).contains(c)) {
-        Some(c1) => guard(py, || Err(ClosedChainError::LoadDistribution { c1 })),
-        None => Ok(s),
-    }
+    guard(py, || s.check_load_distribution())?;
+    Ok(s)
 }
 
 /// An internal-wrench reference from a `WrenchReference` or a (6,) array-like (constant).

@@ -19,22 +19,24 @@ pub struct DualArmModel {
     c1: f64,
 }
 
-fn check_c1(c1: f64) -> Result<(), ClosedChainError> {
-    if (0.0..=1.0).contains(&c1) {
-        Ok(())
-    } else {
-        Err(ClosedChainError::LoadDistribution { c1 })
-    }
-}
-
 impl DualArmModel {
     /// The load distribution `c₁` when none is given: equal shares.
     pub const DEFAULT_C1: f64 = 0.5;
 
+    /// Check a load distribution: `c₁` in `[0, 1]` (arm 1 carries the share `c₁` of the object
+    /// wrench, arm 2 the rest).
+    pub fn check_c1(c1: f64) -> Result<(), ClosedChainError> {
+        if (0.0..=1.0).contains(&c1) {
+            Ok(())
+        } else {
+            Err(ClosedChainError::LoadDistribution { c1 })
+        }
+    }
+
     /// Both arms must live under the same gravity (the object's weight uses it), and together
     /// have at least the 6 joints that holding the object takes.
     pub fn new(arm1: Model, arm2: Model, object: RigidObject, c1: f64) -> Result<Self, ClosedChainError> {
-        check_c1(c1)?;
+        Self::check_c1(c1)?;
         let n = arm1.dof() + arm2.dof();
         if n < 6 {
             return Err(ClosedChainError::TooFewJoints { dof: n });
@@ -78,7 +80,7 @@ impl DualArmModel {
     }
     /// Change the load distribution; `c₁ ∈ [0, 1]`.
     pub fn set_c1(&mut self, c1: f64) -> Result<(), ClosedChainError> {
-        check_c1(c1)?;
+        Self::check_c1(c1)?;
         self.c1 = c1;
         Ok(())
     }

@@ -201,6 +201,17 @@ impl Schedule {
             }
         }
     }
+    /// Check a load-distribution schedule: every value it takes is a load distribution
+    /// ([`crate::closed_chain::DualArmModel::check_c1`]; the first one that is not is named).
+    pub fn check_load_distribution(&self) -> Result<(), crate::error::ClosedChainError> {
+        let values = match *self {
+            Schedule::Constant(c) => [c, c],
+            Schedule::Step { before, after, .. } => [before, after],
+            Schedule::Ramp { from, to, .. } => [from, to],
+        };
+        values.into_iter().try_for_each(crate::closed_chain::DualArmModel::check_c1)
+    }
+
     /// Every value the schedule takes lies in `[lo, hi]`.
     pub fn within(&self, lo: f64, hi: f64) -> bool {
         let ok = |c: f64| c >= lo && c <= hi;
