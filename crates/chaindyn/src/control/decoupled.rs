@@ -21,9 +21,11 @@ use nalgebra::DVector;
 mod state;
 
 /// Which pseudovelocities the motion channel servos.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum MotionReduction {
-    /// `ν = [v_c; R q̇]`: object pose tracking plus a posture hold of the redundancy joints.
+    /// `ν = [v_c; R q̇]`: object pose tracking plus a posture hold of the redundancy joints
+    /// (the default).
+    #[default]
     Object,
     /// `ν` = independent joint velocities (coordinate partitioning): a joint posture hold.
     Joints,
@@ -56,6 +58,38 @@ impl Default for Gains {
             posture_kp: 25.0,
             posture_kd: 10.0,
         }
+    }
+}
+
+/// A gain of [`Gains`] that is negative or not finite.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("{what}: gains must be finite and ≥ 0, got {value} at index {index}")]
+pub struct GainError {
+    /// The gain: `kp`, `kd`, `ki`, `posture_kp` or `posture_kd`.
+    pub what: &'static str,
+    /// The axis (0 for a posture gain).
+    pub index: usize,
+    /// The value given.
+    pub value: f64,
+}
+
+impl Gains {
+    /// Check one gain (of [`Self::kp`], [`Self::kd`], [`Self::ki`] per axis, or a posture gain):
+    /// every entry finite and ≥ 0.
+    pub fn check_gain(what: &'static str, gain: &[f64]) -> Result<(), GainError> {
+        match gain.iter().position(|k| !(k.is_finite() && *k >= 0.0)) {
+            None => Ok(()),
+            Some(index) => Err(GainError { what, index, value: gain[index] }),
+        }
+    }
+
+    /// Check every gain, in the order `kp`, `kd`, `ki`, `posture_kp`, `posture_kd`.
+    pub fn check(&self) -> Result<(), GainError> {
+        Self::check_gain("kp", self.kp.as_slice())?;
+        Self::check_gain("kd", self.kd.as_slice())?;
+        Self::check_gain("ki", self.ki.as_slice())?;
+        Self::check_gain("posture_kp", &[self.posture_kp])?;
+        Self::check_gain("posture_kd", &[self.posture_kd])
     }
 }
 
@@ -294,13 +328,7 @@ impl DecoupledController {
     /// leaves the damping to the feedback. The error leaves the compensation unchanged.
     pub fn set_damping_compensation(&mut self, damping: Option<Vec<f64>>) -> Result<(), SimOptionsError> {
         if let Some(d) = &damping {
-            let n = self.model.dof();
-            if d.len() != n {
-                return Err(SimOptionsError::DampingLength { expected: n, got: d.len() });
-            }
-            if let Some((joint, &value)) = d.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-                return Err(SimOptionsError::Damping { joint, value });
-            }
+            SimOptionsError::check_damping(d, self.model.dof())?;
         }
         self.damping = damping;
         Ok(())
