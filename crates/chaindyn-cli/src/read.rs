@@ -141,7 +141,7 @@ pub struct Scan {
 /// holds more than 1 MiB (the MCAP writer's default chunk size), so a real chunk is at most
 /// 1 MiB plus one message: the largest measured is 1,056,528 bytes (the default lift logged at
 /// 1 kHz, chunks closed by size). The largest other record is the metadata, with the scenario text
-/// (at most [`crate::MAX_SCENARIO_BYTES`], 16 MiB).
+/// (at most [`crate::limits::MAX_SCENARIO_BYTES`], 16 MiB).
 pub const MAX_CHUNK_BYTES: u64 = 32 << 20;
 
 /// Decompressed bytes a log may hold per byte of file, past [`MIN_BUDGET_BYTES`]: the reading
@@ -368,7 +368,7 @@ impl Records {
     fn open(path: &Path) -> Result<Self, String> {
         let meta = std::fs::metadata(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
         if !meta.is_file() {
-            return Err(format!("'{}' is {}, not a log file", path.display(), crate::kind_of(&meta.file_type())));
+            return Err(format!("'{}' is {}, not a log file", path.display(), crate::files::kind_of(&meta.file_type())));
         }
         let file = File::open(path).map_err(|e| format!("cannot read '{}': {e}", path.display()))?;
         let mut src = Source { file: BufReader::with_capacity(FEED_BYTES, file), ahead: Vec::new(), pos: 0, len: meta.len(), path: path.to_path_buf() };

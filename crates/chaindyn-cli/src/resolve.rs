@@ -48,13 +48,13 @@ pub fn resolve(text: &str, file: &str, dir: &Path) -> Result<Resolved, ScenarioE
     // (table, path in the document, solved q0)
     let mut solved: Vec<(String, Option<usize>, Vec<f64>)> = Vec::new();
     let start_q0 = |text: &str| -> Result<Vec<f64>, ScenarioError> {
-        if crate::is_contact_scenario(text) {
+        if crate::files::is_contact_scenario(text) {
             Ok(crate::contact_scenario::load(text, file, dir)?.q0)
         } else {
             Ok(crate::scenario::load(text, file, dir)?.q0)
         }
     };
-    if crate::is_contact_scenario(text) {
+    if crate::files::is_contact_scenario(text) {
         let built = crate::contact_scenario::load(text, file, dir)?;
         if built.q0_solved {
             solved.push(("robot".into(), None, built.q0.clone()));
@@ -81,7 +81,7 @@ pub fn resolve(text: &str, file: &str, dir: &Path) -> Result<Resolved, ScenarioE
             None => places.robot.as_ref(),
         }
         .ok_or_else(|| err(format!("{table}: not found in the text")))?;
-        let list = crate::float_list(q);
+        let list = crate::files::float_list(q);
         match keys.get("q0") {
             Some(v) => edits.push((v.span().start, v.span().end, list)),
             None => edits.push(insertion(text, keys, &list, newline).ok_or_else(|| err(cannot_place(table, &list)))?),
@@ -96,7 +96,7 @@ pub fn resolve(text: &str, file: &str, dir: &Path) -> Result<Resolved, ScenarioE
     let expected = with_q0(text, &solved).ok_or_else(|| err("the scenario does not parse as a table".into()))?;
     let got = toml::from_str::<toml::Table>(&out).ok();
     if got.as_ref() != Some(&expected) {
-        let tables = solved.iter().map(|(t, _, q)| format!("{t}.q0 = {}", crate::float_list(q))).collect::<Vec<_>>().join("; ");
+        let tables = solved.iter().map(|(t, _, q)| format!("{t}.q0 = {}", crate::files::float_list(q))).collect::<Vec<_>>().join("; ");
         return Err(err(format!("cannot write the solved q0 into this layout of the tables; add them by hand: {tables}")));
     }
     let after = start_q0(&out)?;

@@ -604,10 +604,10 @@ pub fn load(text: &str, file: &str, dir: &Path) -> Result<Built, ScenarioError> 
     build(scenario, text, dir).map_err(err)
 }
 
-/// Read a scenario file (a regular file of at most [`crate::MAX_SCENARIO_BYTES`]).
+/// Read a scenario file (a regular file of at most [`crate::limits::MAX_SCENARIO_BYTES`]).
 pub fn load_file(path: &Path) -> Result<Built, ScenarioError> {
     let file = path.display().to_string();
-    let text = chaindyn::model::read_text_file(path, "scenario file", crate::MAX_SCENARIO_BYTES).map_err(|e| ScenarioError::new(&file, e.reason.to_string()))?;
+    let text = chaindyn::model::read_text_file(path, "scenario file", crate::limits::MAX_SCENARIO_BYTES).map_err(|e| ScenarioError::new(&file, e.reason.to_string()))?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
     load(&text, &file, &dir)
 }

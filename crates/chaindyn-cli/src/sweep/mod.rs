@@ -14,7 +14,8 @@ pub mod table;
 
 use crate::log::LogSink;
 use crate::scenario::{self, Built};
-use crate::{Outcome, Stop, Target, INTERRUPTED};
+use crate::run::{self, Outcome, Stop, Target};
+use crate::terminal::{self, Bar, INTERRUPTED};
 pub use spec::{KeepLogs, Mode};
 use spec::{AxisKind, Base, Spec, Value};
 use std::collections::BTreeSet;
@@ -82,7 +83,7 @@ impl SweepPlan {
         let (base_text, base_dir) = match &spec.base {
             Base::File(p) => {
                 let path = dir.join(p);
-                let text = crate::read_scenario(&path).map_err(|e| err(format!("base: {e}")))?;
+                let text = crate::files::read_scenario(&path).map_err(|e| err(format!("base: {e}")))?;
                 (text, path.parent().map(Path::to_path_buf).unwrap_or_else(|| dir.to_path_buf()))
             }
             Base::Inline(t) => (toml::to_string(t).map_err(|e| err(format!("base: {e}")))?, dir.to_path_buf()),
@@ -260,10 +261,10 @@ impl SweepPlan {
     fn run_into(&self, i: usize, log: Option<Target<'_>>) -> (Option<Vec<Cell>>, bool) {
         let start = Instant::now();
         let ran = self.load(i).and_then(|built| {
-            let mut meta = crate::metadata(&built.text, None);
+            let mut meta = run::metadata(&built.text, None);
             meta.insert("scenario_file".into(), format!("{} variant {i} ({})", self.file, self.describe(i)));
-            let before = crate::before_run(&built);
-            crate::run_dual_with(built, log, meta, true, before)
+            let before = run::before_run(&built);
+            run::run_dual_with(built, log, meta, true, before)
         });
         let errored = ran.is_err();
         let wall = start.elapsed().as_secs_f64();
@@ -864,7 +865,7 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
     let start = Instant::now();
     let threads = worker_threads(opts.threads)?;
     SweepDir::check(out, plan)?;
-    crate::install_interrupt_handler();
+    terminal::install_interrupt_handler();
     INTERRUPTED.store(false, Ordering::SeqCst);
     if !plan.check_variants(threads, true)? {
         let counts = Counts { variants: plan.len(), ..Counts::default() };
@@ -878,8 +879,8 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
     let mut counts = count(plan, &done);
     let logs = (plan.spec.keep_logs != KeepLogs::None).then(|| out.join("runs"));
     let open_log = opts.open_log.unwrap_or(create_log);
-    let bar = progress(plan.len(), resumed, opts.quiet);
-    let lines = bar.is_none() && !opts.quiet && crate::progress_lines();
+    let bar = Bar::sweep(plan.len(), resumed, opts.quiet);
+    let lines = bar.is_none() && !opts.quiet && terminal::progress_lines();
     let (tx, rx) = mpsc::channel::<Msg>();
     let next = AtomicUsize::new(0);
     // Set to stop the workers (an error), apart from the interruption.
@@ -928,8 +929,7 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
                     pending.push(row);
                     let bad = counts.failed + counts.diverged + counts.limit + counts.slip;
                     if let Some(bar) = &bar {
-                        bar.set_position(counts.rows as u64);
-                        bar.set_message(format!("{bad} not ok"));
+                        bar.show(counts.rows as u64, format!("{bad} not ok"));
                     } else if lines {
                         eprintln!("runs: {} of {}, {bad} not ok", counts.rows, plan.len());
                     }
@@ -957,7 +957,7 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
         }
     });
     if let Some(bar) = &bar {
-        bar.finish_and_clear();
+        bar.finish();
     }
     if let Some(e) = error {
         return Err(e);
@@ -971,20 +971,6 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
         }
     }
     Ok(SweepDone { counts, resumed, interrupted, before_start: false, wall: start.elapsed().as_secs_f64() })
-}
-
-fn progress(total: usize, done: usize, quiet: bool) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if quiet || !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let bar = indicatif::ProgressBar::new(total as u64);
-    let style = indicatif::ProgressStyle::with_template("{spinner} [{bar:30}] {pos}/{len} runs, {msg}, {elapsed} elapsed, ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
-    bar.set_style(style);
-    bar.set_position(done as u64);
-    bar.reset_eta();
-    bar.set_message("0 not ok");
-    Some(bar)
 }
 
 /// `chaindyn sweep SWEEP.toml --out DIR`: the exit status (0 done, 130 interrupted) or the

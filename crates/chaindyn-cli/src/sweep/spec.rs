@@ -7,7 +7,7 @@ use serde::Deserialize;
 use std::fmt;
 
 /// The most variants a sweep may have.
-pub const MAX_VARIANTS: usize = 10_000_000;
+pub use crate::limits::MAX_VARIANTS;
 
 /// The largest sweep file (bytes). A sweep file is a few hundred bytes; large sweeps come from
 /// `linspace` and distribution axes, not from long lists. Parsing TOML takes up to about 80

@@ -211,7 +211,7 @@ pub fn write(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<(), S
 }
 
 /// The most rows [`read`] and [`read_any`] accept: a sweep's most variants.
-pub const MAX_ROWS: usize = super::spec::MAX_VARIANTS;
+pub const MAX_ROWS: usize = crate::limits::MAX_VARIANTS;
 
 /// The largest page, compressed or not (bytes): the writers' pages are about a megabyte.
 pub const MAX_PAGE_BYTES: i64 = 64 << 20;
@@ -234,7 +234,7 @@ pub fn read_bounded(path: &Path, columns: Option<&Columns>, max_rows: usize) -> 
     let meta = std::fs::symlink_metadata(path).map_err(|e| format!("cannot read {name}: {e}"))?;
     let meta = if meta.file_type().is_symlink() { std::fs::metadata(path).map_err(|e| format!("cannot read {name}: {e}"))? } else { meta };
     if !meta.is_file() {
-        return Err(format!("{name} is {}, not a table", crate::kind_of(&meta.file_type())));
+        return Err(format!("{name} is {}, not a table", crate::files::kind_of(&meta.file_type())));
     }
     let mut file = std::fs::File::open(path).map_err(|e| format!("cannot read {name}: {e}"))?;
     // The checks below bound every count and size the file claims, but not the values inside
