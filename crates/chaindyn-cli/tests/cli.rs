@@ -22,6 +22,34 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).to_string()
 }
 
+/// The names of the crates in `cargo tree` of this package's normal dependencies, with the
+/// feature arguments `features` (this lock file, offline).
+fn dependency_names(features: &[&str]) -> Vec<String> {
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
+    let o = Command::new(env!("CARGO"))
+        .args(["tree", "--offline", "--locked", "-e", "normal", "--prefix", "none", "-p", "chaindyn-cli", "--manifest-path"])
+        .arg(&manifest)
+        .args(features)
+        .output()
+        .expect("cargo runs");
+    assert!(o.status.success(), "cargo tree: {}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).lines().filter_map(|l| l.split_whitespace().next()).map(str::to_string).collect()
+}
+
+#[test]
+fn the_library_without_its_default_feature_has_no_command_line_dependency() {
+    let terminal = ["clap", "clap_builder", "indicatif", "console", "ctrlc"];
+    let lean = dependency_names(&["--no-default-features"]);
+    assert!(lean.iter().any(|n| n == "parquet") && lean.iter().any(|n| n == "mcap"), "{lean:?}");
+    let found: Vec<&str> = terminal.iter().copied().filter(|t| lean.iter().any(|n| n == t)).collect();
+    assert!(found.is_empty(), "chaindyn-cli --no-default-features depends on {found:?}");
+    // The same listing names them with the default feature `cli` (the binary's).
+    let full = dependency_names(&[]);
+    for t in terminal {
+        assert!(full.iter().any(|n| n == t), "{t} is not in the default build: {full:?}");
+    }
+}
+
 #[test]
 fn default_scenario_writes_a_complete_log() {
     let dir = tempfile::tempdir().unwrap();
