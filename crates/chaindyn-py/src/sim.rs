@@ -303,7 +303,7 @@ record_methods! { SimulationRecord, CHANNELS, {
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        limit_counts(py, self.limits.bind(py))
+        crate::summary::limit_counts(py, self.limits.bind(py))
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
         pickle::reduce(slf, record_object_state(slf)?)
@@ -639,18 +639,6 @@ impl Simulation {
             self.inner.record().len()
         )
     }
-}
-
-/// Per-joint counts of the rows of a (K, n) array of limit flags with each flag, as the dict
-/// of `limit_counts()` (keys `position`, `velocity`, `torque`).
-pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>>) -> PyResult<Bound<'py, PyDict>> {
-    let n = flags.shape()[1];
-    let c = csim::LimitCounts::from_flags(&flags.to_vec()?, n);
-    let d = PyDict::new(py);
-    for (name, v) in [("position", &c.position), ("velocity", &c.velocity), ("torque", &c.torque)] {
-        d.set_item(name, PyArray1::from_iter(py, v.iter().map(|&x| x as i64)))?;
-    }
-    Ok(d)
 }
 
 /// A channel of a record.

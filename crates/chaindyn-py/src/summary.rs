@@ -1,10 +1,13 @@
 //! `SimulationRecord.summary()` / `ContactRecord.summary()`: the core's run summaries
-//! (`chaindyn::sim::summary`) as dicts with flat keys, units in their names or in the stubs.
+//! (`chaindyn::sim::summary`) as dicts with flat keys, units in their names or in the stubs;
+//! and both records' `limit_counts()`. Below both simulations' modules (`sim`, `contact::sim`),
+//! which take these from here.
 
 use chaindyn::closed_chain::grasp_contact::Binding;
 use chaindyn::model::JointKind;
 use chaindyn::sim::summary::{ClippedJoint, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
-use chaindyn::sim::{Checks, ContactRunSummary, RunSummary};
+use chaindyn::sim::{Checks, ContactRunSummary, LimitCounts, RunSummary};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -12,6 +15,18 @@ use pyo3::types::PyDict;
 /// A summary error (a record that does not fit its model: not reached from a simulation).
 pub(crate) fn summary_error(e: SummaryError) -> PyErr {
     PyValueError::new_err(format!("summary: {e}"))
+}
+
+/// Per-joint counts of the rows of a (K, n) array of limit flags with each flag, as the dict
+/// of `limit_counts()` (keys `position`, `velocity`, `torque`).
+pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>>) -> PyResult<Bound<'py, PyDict>> {
+    let n = flags.shape()[1];
+    let c = LimitCounts::from_flags(&flags.to_vec()?, n);
+    let d = PyDict::new(py);
+    for (name, v) in [("position", &c.position), ("velocity", &c.velocity), ("torque", &c.torque)] {
+        d.set_item(name, PyArray1::from_iter(py, v.iter().map(|&x| x as i64)))?;
+    }
+    Ok(d)
 }
 
 /// `{prefix}_steps`, `{prefix}_joint` (column or None), `{prefix}_joint_name` (str or None),

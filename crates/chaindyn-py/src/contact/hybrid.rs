@@ -2,7 +2,7 @@
 //! `control::wrist`) and the hybrid controller with its trajectories (`Circle`,
 //! `HybridController`, the core's `control::hybrid`).
 
-use super::{change_of_basis, head, mat3, mat6, padded, sc_t2};
+use super::args::{change_of_basis, head, mat3, mat6, padded, sc_t2};
 use crate::control::PoseReference;
 use crate::convert::{checked_matrix, checked_pose, checked_vector, checked_vectors};
 use crate::convert::{finite, named, non_negative, out_vector, pose as pose_arg, vec3, vec6, vector, Mat2, Vec1};

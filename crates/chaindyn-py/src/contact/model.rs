@@ -2,7 +2,7 @@
 //! `ChangeOfBasis`, `reciprocal_complement`, `contact_dynamics`, `contact_force`,
 //! `hybrid_force`, the contact types (`Contact`) and the environments (`Environment`).
 
-use super::{basis, change_of_basis, head, mat3, mat6, padded, sc_t2};
+use super::args::{basis, change_of_basis, head, mat3, mat6, padded, sc_t2};
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_vector};
 use crate::convert::{out_matrix, out_pose, out_vector, pose as pose_arg, vec3, vec6, vector, Arr1, Mat2, Vec1};

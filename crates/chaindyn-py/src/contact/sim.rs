@@ -2,7 +2,7 @@
 //! environment under a hybrid controller (the core's contact simulator), and
 //! `ContactRecord`, its record as numpy arrays.
 
-use super::head;
+use super::args::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
@@ -169,7 +169,7 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
     /// simulator does not clip torques).
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::sim::limit_counts(py, self.limits.bind(py))
+        crate::summary::limit_counts(py, self.limits.bind(py))
     }
     fn __repr__(&self, py: Python<'_>) -> String {
         format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
