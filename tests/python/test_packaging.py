@@ -2,7 +2,9 @@
 (the release profile has `debug = 0`, maturin strips), so the wheel stays small. The figures
 measured when this was written: extension 8.37 MB, wheel 3.1 MB (it was 63 MB and 15.8 MB with
 debug info); 10.6 MB once the command line gained sweeps (the `parquet` crate's writer and
-reader, about 2.2 MB)."""
+reader, about 2.2 MB); 11.96 MB later, 10.96 MB (wheel 4.11 MB) once the cold crates (Parquet,
+MCAP, zstd, TOML, clap) were built for size and the extension linked with identical code
+folding."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from pathlib import Path
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 12 * 1024 * 1024  # a regression guard with room for growth; debug info alone is ~55 MB
+LIMIT = 11 * 1024 * 1024  # a regression guard (10.96 MB measured); debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:
