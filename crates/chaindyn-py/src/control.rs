@@ -4,7 +4,7 @@
 //! `ControllerDiagnostics`; and `ZeroTorque`, the controller that commands nothing.
 
 use crate::convert::{checked_pose, checked_vector, Arr1, Arr2, Mat2, Vec1};
-use crate::convert::{finite, named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
+use crate::convert::{finite, named, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
 use crate::pickle::{self, ArmSources};
