@@ -8,54 +8,208 @@
 #      CHAINDYN_COMPARE=1; without them
 #      benches/compare.py (and its test) skips them and says so;
 #   2. cargo test --release -p chaindyn -p chaindyn-cli (the core crate's unit, integration
-#      and doc tests, including the check that every file of tests/rust/ is registered, and
-#      the CLI's tests);
+#      and doc tests, and the CLI's): one integration-test binary per crate, tests/rust/main.rs
+#      and crates/chaindyn-cli/tests/main.rs, whose `registered` module fails when a file of
+#      either test folder is not one of their modules;
 #   3. the core's API documentation: cargo doc (release, no dependencies) with every rustdoc
 #      warning an error, so that a broken or private intra-doc link, or a public item without
 #      documentation (the crate's `#![warn(missing_docs)]`), fails the suite;
 #   4. pip install . (the chaindyn-py bindings through maturin, release) and pytest
 #      tests/python; a run that collects no test fails.
+#
+# Built once: the cargo steps and maturin share one target directory (CARGO_TARGET_DIR, or
+# ./target), the release profile and one feature set, so the core and the CLI library are
+# compiled once. The tests turn on the core's `fixtures` feature (its dev-dependency on
+# itself), so the bindings are built here with `--features chaindyn/fixtures` too (the
+# hidden module is dead code in the extension; a plain `pip install .` leaves it out).
+#
+# The fuzzers and property tests run a small count of every kind of case; CHAINDYN_LONG=1
+# runs the long counts (tests/rust/support/fuzz.rs `cases`, tests/python/counts.py `cases`).
+#
+# Usage: bash scripts/test.sh [--quick]
+#   --quick  reruns only what changed since the last run that passed, judged by hashes of the
+#            inputs kept in <target dir>/suite-stamps (and .venv for the install):
+#            - the pip install of the test dependencies is skipped when their list is the
+#              one installed last;
+#            - cargo test and cargo doc run only when a Rust input changed (Cargo.toml,
+#              Cargo.lock, crates/, tests/rust/, models/, examples/, benches/); cargo then
+#              rebuilds only what changed;
+#            - pip install . is skipped when the extension's inputs (Cargo.toml, Cargo.lock,
+#              crates/, python/, pyproject.toml) are those of the last install;
+#            - pytest runs every test when the package, a shared helper of tests/python, a
+#              model or an example changed; otherwise only the test files that changed, plus
+#              those that read the documentation when a Markdown file changed; nothing when
+#              nothing changed. A run that fails records nothing, so the next one reruns it.
+#   Without --quick every step runs (CI: .ci/run). Either way each phase's wall and CPU
+#   time is printed at the end, one line per phase.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT="$(pwd)"
 
+QUICK=0
+for arg in "$@"; do
+    case "$arg" in
+        --quick) QUICK=1 ;;
+        *) echo "usage: bash scripts/test.sh [--quick]" >&2; exit 2 ;;
+    esac
+done
+
 VENV="$ROOT/.venv"
-if [[ ! -x "$VENV/bin/python" ]]; then
-    echo "== creating venv at $VENV"
-    python3 -m venv "$VENV"
-fi
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+STAMPS="$TARGET/suite-stamps"
+mkdir -p "$STAMPS"
+
+# ---- Phase timing: wall time from the clock, CPU time (user + sys of the commands run) from
+# the shell's `times`.
+PHASES=()
+# (`times` runs in this shell, not in a subshell, whose counts would start from zero.)
+_CPU=0
+_cpu() {
+    times > "$STAMPS/.times"
+    _CPU=$(awk 'NR == 2 { n = split($0, f, " "); s = 0; for (i = 1; i <= n; i++) { split(f[i], p, "m"); sub("s", "", p[2]); s += p[1] * 60 + p[2] } print s }' "$STAMPS/.times")
+}
+_phase_name=""
+_phase_t0=0
+_phase_c0=0
+phase_begin() {
+    _phase_name="$1"
+    _phase_t0=$(date +%s.%N)
+    _cpu
+    _phase_c0=$_CPU
+    echo "== $1"
+}
+phase_end() {
+    local note="${1:-}"
+    [[ -z "$_phase_name" ]] && return 0
+    local t1 c1
+    t1=$(date +%s.%N)
+    _cpu
+    c1=$_CPU
+    PHASES+=("$(awk -v n="$_phase_name" -v a="$_phase_t0" -v b="$t1" -v c="$_phase_c0" -v d="$c1" -v x="$note" \
+        'BEGIN { printf "%-40s %7.1f s wall %7.1f s cpu%s", n, b - a, d - c, (x == "" ? "" : "  (" x ")") }')")
+    _phase_name=""
+}
+report() {
+    local rc=$?
+    [[ -n "$_phase_name" ]] && phase_end "failed"
+    echo "== phase times"
+    local p
+    for p in "${PHASES[@]}"; do echo "   $p"; done
+    exit $rc
+}
+trap report EXIT
+
+# ---- Input hashes for --quick: the content of the files (tracked or not, unless ignored)
+# under the given paths.
+hash_of() {
+    git -C "$ROOT" ls-files -co --exclude-standard -z -- "$@" | LC_ALL=C sort -z \
+        | (cd "$ROOT" && xargs -0 -r sha1sum) | sha1sum | cut -d' ' -f1
+}
+stamp_is() { [[ -f "$STAMPS/$1" && "$(cat "$STAMPS/$1")" == "$2" ]]; }
+
 PY="$VENV/bin/python"
 export PATH="$VENV/bin:$PATH"
 export PYO3_PYTHON="$PY"
 export VIRTUAL_ENV="$VENV"
 
-echo "== installing Python test dependencies"
-"$PY" -m pip install --quiet --disable-pip-version-check \
-    "numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "scipy>=1.7" "pyarrow>=14" "ray>=2.9,<3"
-# Peers of the performance comparison, only when asked for (benches/compare.py skips, and says
-# so, any that is missing).
-if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then
-    "$PY" -m pip install --quiet --disable-pip-version-check "mujoco==4.0.*" "dynibo==0.5.*" "cmeel-eigen==3.4.*" \
-        || echo "warning: a comparison peer (mujoco, dynibo, cmeel-eigen) did not install; benches/compare.py will skip it"
+phase_begin "python test dependencies"
+if [[ ! -x "$PY" ]]; then
+    echo "== creating venv at $VENV"
+    python3 -m venv "$VENV"
+fi
+DEPS=("numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "scipy>=1.7" "pyarrow>=14" "ray>=2.9,<3")
+DEPS_HASH=$(printf '%s\n' "${DEPS[@]}" "compare=${CHAINDYN_COMPARE:-0}" | sha1sum | cut -d' ' -f1)
+if [[ $QUICK == 1 && -f "$VENV/.chaindyn-deps" && "$(cat "$VENV/.chaindyn-deps")" == "$DEPS_HASH" ]]; then
+    phase_end "skipped: unchanged"
+else
+    "$PY" -m pip install --quiet --disable-pip-version-check "${DEPS[@]}"
+    # Peers of the performance comparison, only when asked for (benches/compare.py skips, and
+    # says so, any that is missing).
+    if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then
+        "$PY" -m pip install --quiet --disable-pip-version-check "mujoco==4.0.*" "dynibo==0.5.*" "cmeel-eigen==3.4.*" \
+            || echo "warning: a comparison peer (mujoco, dynibo, cmeel-eigen) did not install; benches/compare.py will skip it"
+    fi
+    echo "$DEPS_HASH" > "$VENV/.chaindyn-deps"
+    phase_end
 fi
 
-echo "== cargo test --release -p chaindyn -p chaindyn-cli"
-cargo test --release -p chaindyn -p chaindyn-cli
+RUST_HASH=$(hash_of Cargo.toml Cargo.lock crates tests/rust models examples benches)
+phase_begin "cargo test --release -p chaindyn -p chaindyn-cli"
+if [[ $QUICK == 1 ]] && stamp_is rust-tests "$RUST_HASH"; then
+    phase_end "skipped: unchanged"
+else
+    rm -f "$STAMPS/rust-tests"
+    cargo test --release -p chaindyn -p chaindyn-cli
+    echo "$RUST_HASH" > "$STAMPS/rust-tests"
+    phase_end
+fi
 
-echo "== cargo doc --release -p chaindyn --no-deps (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --release -p chaindyn --no-deps
+phase_begin "cargo doc --release -p chaindyn --no-deps"
+if [[ $QUICK == 1 ]] && stamp_is rust-doc "$RUST_HASH"; then
+    phase_end "skipped: unchanged"
+else
+    rm -f "$STAMPS/rust-doc"
+    # Warnings are errors.
+    RUSTDOCFLAGS="-D warnings" cargo doc --release -p chaindyn --no-deps
+    echo "$RUST_HASH" > "$STAMPS/rust-doc"
+    phase_end
+fi
 
-echo "== pip install . (maturin, release)"
-"$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .
+PKG_HASH=$(hash_of Cargo.toml Cargo.lock crates python pyproject.toml)
+phase_begin "pip install . (maturin, release)"
+if [[ $QUICK == 1 && -f "$VENV/.chaindyn-install" && "$(cat "$VENV/.chaindyn-install")" == "$PKG_HASH" ]]; then
+    phase_end "skipped: unchanged"
+else
+    rm -f "$VENV/.chaindyn-install"
+    # The features of the test build (see the notes at the top), so that nothing is compiled twice.
+    MATURIN_PEP517_ARGS="--features chaindyn/fixtures" \
+        "$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .
+    echo "$PKG_HASH" > "$VENV/.chaindyn-install"
+    phase_end
+fi
 
-echo "== pytest tests/python"
+phase_begin "pytest tests/python"
+# What the Python tests read besides their own files: the package, the shared helpers, the
+# models and examples (any change: every test reruns), and the Markdown files (the tests that
+# read the documentation rerun).
+mapfile -t TEST_FILES < <(cd "$ROOT" && git ls-files -co --exclude-standard -- 'tests/python/test_*.py' | LC_ALL=C sort)
+PY_SHARED_HASH=$(printf '%s\n' "$PKG_HASH" "$(hash_of models examples scripts ':(glob)tests/python/*' ':(exclude,glob)tests/python/test_*.py')")
+DOCS_HASH=$(hash_of ':(glob)**/*.md')
+SELECT=()
+if [[ $QUICK == 1 ]] && stamp_is pytest-shared "$PY_SHARED_HASH"; then
+    for f in "${TEST_FILES[@]}"; do
+        key="pytest-$(basename "$f")"
+        if ! stamp_is "$key" "$(sha1sum "$f" | cut -d' ' -f1)"; then
+            SELECT+=("$f")
+        elif ! stamp_is pytest-docs "$DOCS_HASH" && grep -qE 'README|docs/|\.md\b' "$f"; then
+            SELECT+=("$f")
+        fi
+    done
+    if [[ ${#SELECT[@]} -eq 0 ]]; then
+        phase_end "skipped: unchanged"
+        exit 0
+    fi
+    echo "   (only ${#SELECT[@]} of ${#TEST_FILES[@]} test files changed or read what changed: ${SELECT[*]})"
+    for f in "${SELECT[@]}"; do rm -f "$STAMPS/pytest-$(basename "$f")"; done
+else
+    SELECT=(tests/python)
+    rm -f "$STAMPS"/pytest-*
+fi
 # Run from tests/python's parent with the installed package (not ./python) on the path.
 set +e
-"$PY" -m pytest tests/python -q -p no:cacheprovider
+"$PY" -m pytest "${SELECT[@]}" -q -p no:cacheprovider
 rc=$?
 set -e
 if [[ $rc -eq 5 ]]; then
     echo "pytest collected no tests: failing" >&2
     exit 1
+fi
+if [[ $rc -eq 0 ]]; then
+    echo "$PY_SHARED_HASH" > "$STAMPS/pytest-shared"
+    echo "$DOCS_HASH" > "$STAMPS/pytest-docs"
+    for f in "${TEST_FILES[@]}"; do sha1sum "$f" | cut -d' ' -f1 > "$STAMPS/pytest-$(basename "$f")"; done
+    phase_end
+else
+    phase_end "failed"
 fi
 exit $rc

@@ -1,16 +1,12 @@
 //! Every algorithm is allocation-free once its `Data` exists: counted with a global allocator.
 
-mod common;
+use crate::common;
 use chaindyn::algorithms::*;
 use chaindyn::Data;
 use common::*;
 
-#[path = "support/alloc.rs"]
-mod alloc;
+use crate::alloc;
 use alloc::allocations;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
 
 #[test]
 fn arm_algorithms_allocate_nothing() {

@@ -2,7 +2,7 @@
 //! a loop, for any number of threads, any B (0, 1, not a multiple of the thread count); a
 //! failing row is named; runs come back in the input order.
 
-mod common;
+use crate::common;
 use chaindyn::algorithms as alg;
 use chaindyn::batch::{self, BatchError, DualArmOut};
 use chaindyn::closed_chain::{self as cc, DualArmData, DualArmModel};

@@ -1,7 +1,7 @@
 //! The two-arm closed chain (docs/theory.md §2–§4): identities on consistent random states, a dense
 //! KKT reference, each arm's and the object's own equations of motion, finite differences.
 
-mod common;
+use crate::common;
 use chaindyn::algorithms::tool_jacobian;
 use chaindyn::closed_chain::*;
 use chaindyn::spatial::{ang, lin, vec6};

@@ -2,7 +2,7 @@
 //! KKT solve, the closed loop of eq. (13) for three environments and two robot bodies, `Ṡᶜα`
 //! by finite differences, and simulations (a Panda on a spring-mounted plate, separation).
 
-mod common;
+use crate::common;
 use chaindyn::algorithms::{jdot_qdot_spatial, nonlinear_effects, tool_jacobian, crba};
 use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;

@@ -3,7 +3,7 @@
 //! body), the face tipping over, position projection of custom contacts, and the semi-implicit
 //! Euler integrator.
 
-mod common;
+use crate::common;
 use chaindyn::contact::*;
 use chaindyn::control::hybrid::*;
 use chaindyn::sim::contact::*;

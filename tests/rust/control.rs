@@ -1,7 +1,7 @@
 //! Decoupled position / internal-force control of two arms holding a box (docs/theory.md §5) and
 //! its simulation (§7).
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::*;
 use chaindyn::control::*;
 use chaindyn::sim::*;

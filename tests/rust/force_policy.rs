@@ -8,7 +8,7 @@
 //! controller does not model is reported violated), and the contact figures and margins the
 //! program cannot honour are refused.
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::grasp_contact::GraspContact;
 use chaindyn::closed_chain::*;
 use chaindyn::control::*;

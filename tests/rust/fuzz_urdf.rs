@@ -11,8 +11,9 @@
 //! frozen before the allocation, and the test fails naming the input). Loading must never
 //! panic, hang or exceed the cap, and every error is one line.
 //!
-//! The normal run has a fixed seed and `DEFAULT_CASES` cases. A longer run:
-//! `CHAINDYN_FUZZ_CASES=200000 cargo test --release -p chaindyn --test fuzz_urdf -- --nocapture`
+//! The normal run has a fixed seed and `DEFAULT_CASES` cases, `CHAINDYN_LONG=1` runs
+//! `LONG_CASES` (the count rule of [`crate::fuzz::cases`]). A longer run:
+//! `CHAINDYN_FUZZ_CASES=200000 cargo test --release -p chaindyn --test integration fuzz_urdf -- --nocapture`
 //! (`CHAINDYN_FUZZ_SEED=<u64>` draws another sequence). The input of the case being run is
 //! kept in `$TMPDIR/chaindyn-fuzz-urdf-case.urdf`, so that even a crash of the whole process
 //! (which no in-process guard can catch) leaves the offending input behind.
@@ -24,17 +25,15 @@ use std::collections::BTreeMap;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-const DEFAULT_CASES: u32 = 6000;
+/// Cases of the normal suite.
+const DEFAULT_CASES: u32 = 1_500;
+/// Cases with `CHAINDYN_LONG=1`.
+const LONG_CASES: u32 = 60_000;
 const TIMEOUT: Duration = Duration::from_secs(5);
 const MEMORY_CAP: isize = 512 << 20;
 
-#[path = "support/alloc.rs"]
-mod alloc;
-#[path = "support/fuzz.rs"]
-mod fuzz;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
+use crate::alloc;
+use crate::fuzz;
 
 // ---- Seeds. ----
 
@@ -419,7 +418,7 @@ fn seeds_load_unmutated() {
 
 #[test]
 fn mutated_urdfs_load_or_give_one_clear_error() {
-    let cases = fuzz::cases(DEFAULT_CASES);
+    let cases = fuzz::cases(DEFAULT_CASES, LONG_CASES);
     let rng = fuzz::rng();
     let config = Config { cases, failure_persistence: None, max_shrink_iters: 0, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, rng);
@@ -475,11 +474,15 @@ fn mutated_urdfs_load_or_give_one_clear_error() {
 
 #[test]
 fn the_harness_reports_panics_hangs_and_memory_past_the_cap() {
-    let limits = fuzz::Limits { timeout: Duration::from_millis(300), memory: 64 << 20, stack: 1 << 20 };
+    // A generous timeout for the cases that must not be taken for a hang (a panic's backtrace,
+    // or zeroing 48 MiB, can take longer than 300 ms on a loaded machine), a short one for the
+    // hang.
+    let limits = fuzz::Limits { timeout: Duration::from_secs(10), memory: 64 << 20, stack: 1 << 20 };
+    let short = fuzz::Limits { timeout: Duration::from_millis(300), ..limits };
     assert_eq!(fuzz::run_case("harness-check", "ok", limits, || 7), Ok(7));
     let panicked = fuzz::run_case("harness-check", "panic", limits, || -> u8 { panic!("boom {}", 1) });
     assert_eq!(panicked, Err("panicked: boom 1".to_string()));
-    let hang = fuzz::run_case("harness-check", "hang", limits, || std::thread::sleep(Duration::from_secs(2)));
+    let hang = fuzz::run_case("harness-check", "hang", short, || std::thread::sleep(Duration::from_secs(2)));
     assert!(hang.as_ref().is_err_and(|e| e.contains("did not finish")), "{hang:?}");
     // A case that holds more than its cap is frozen and reported (its thread is left asleep).
     let hog = fuzz::run_case("harness-check", "hog", limits, || vec![1u8; 128 << 20].len());

@@ -5,7 +5,7 @@
 //! spanned by the generators, decided independently by non-negative least squares. Then the
 //! margins and bindings of each model on constructed wrenches, and the constructors' checks.
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::grasp_contact::{Binding, GraspContact, MAX_ROWS, POINT_LEVER};
 use chaindyn::Vec6;
 use common::rng;

@@ -6,7 +6,7 @@
 //! ending the run at the first row with a negative margin (kept), and the run summary's grasp
 //! reports, warnings and `min_grasp_margin` check.
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::grasp_contact::{grasp_load, Binding, GraspContact};
 use chaindyn::closed_chain::DualArmModel;
 use chaindyn::error::NumberRule;

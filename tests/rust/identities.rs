@@ -1,7 +1,7 @@
 //! Identities of rigid-body dynamics on random chains and random states (seeded): each
 //! algorithm is checked against another algorithm or a finite difference, never against itself.
 
-mod common;
+use crate::common;
 use chaindyn::algorithms::*;
 use chaindyn::{ArmOptions, Data, Model};
 use common::*;

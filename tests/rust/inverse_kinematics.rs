@@ -2,7 +2,7 @@
 //! identities, success, residual and limits on the shipped arms and random chains, the
 //! choice of the solution nearest the seed, reproducibility, errors, and no allocation.
 
-mod common;
+use crate::common;
 use chaindyn::algorithms::{forward_kinematics, tool_jacobian};
 use chaindyn::kinematics::{inverse, inverse_cancellable, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkWorkspace, MAX_IK_ITERATIONS, MAX_IK_RESTARTS};
 use chaindyn::spatial::{axis_angle, log3};
@@ -11,15 +11,10 @@ use common::*;
 use nalgebra::{DMatrix, Vector3};
 use rand::Rng;
 
-#[path = "support/alloc.rs"]
-mod alloc;
+use crate::alloc;
 use alloc::allocations;
 
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
-
-#[path = "support/random.rs"]
-mod random;
+use crate::random;
 use random::random_in_limits;
 
 fn tool_pose(model: &Model, q: &[f64]) -> SE3 {

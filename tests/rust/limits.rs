@@ -3,7 +3,7 @@
 //! initial state outside the limits, the K + 1 row convention of both records, and the
 //! projection of a closed chain within the limits.
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::*;
 use chaindyn::control::*;
 use chaindyn::sim::contact::*;

@@ -4,7 +4,7 @@
 //! does not fit the plant is refused with an error; likewise a contact simulation
 //! (`ContactSimulation::save_state` / `restore`).
 
-mod common;
+use crate::common;
 
 use chaindyn::closed_chain::*;
 use chaindyn::control::*;

@@ -3,7 +3,7 @@
 //! a gentle lift, a move too fast for the arms, a contact circle — and the checks, each kind
 //! failing and passing.
 
-mod common;
+use crate::common;
 use chaindyn::closed_chain::DualArmModel;
 use chaindyn::contact::ContactKind;
 use chaindyn::control::PoseReference;

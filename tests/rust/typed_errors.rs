@@ -2,7 +2,7 @@
 //! their messages): the closed chain's reduction and model checks, the simulation's options
 //! and divergences, file reading, URDF numbers and vectors, thread pools.
 
-mod common;
+use crate::common;
 use chaindyn::batch::{with_threads, PoolFailure};
 use chaindyn::closed_chain::reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};
 use chaindyn::closed_chain::{DualArmData, DualArmModel, RigidObject};

@@ -16,7 +16,8 @@
 //! - it panics, hangs or takes more memory than its cap (the fuzzers' harness).
 //!
 //! The normal suite runs `DEFAULT_CASES` cases from a fixed seed (a few seconds in release);
-//! `CHAINDYN_LONG=1` runs `LONG_CASES`, `CHAINDYN_FUZZ_CASES=<n>` any number, and
+//! `CHAINDYN_LONG=1` runs `LONG_CASES`, `CHAINDYN_FUZZ_CASES=<n>` any number (the count rule
+//! of [`crate::fuzz::cases`]), and
 //! `CHAINDYN_FUZZ_SEED=<u64>` another sequence. The input of the case being run is kept in
 //! `$TMPDIR/chaindyn-fuzz-policy-case.toml`.
 
@@ -31,7 +32,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// Cases of the normal suite.
-const DEFAULT_CASES: u32 = 1_500;
+const DEFAULT_CASES: u32 = 400;
 /// Cases with `CHAINDYN_LONG=1`.
 const LONG_CASES: u32 = 30_000;
 /// Simulation steps run for each scenario that loads.
@@ -41,13 +42,8 @@ const MEMORY_CAP: isize = 512 << 20;
 /// The time a case may take (a load and a few steps take milliseconds).
 const CASE_TIMEOUT: Duration = Duration::from_secs(20);
 
-#[path = "../../../tests/rust/support/alloc.rs"]
-mod alloc;
-#[path = "../../../tests/rust/support/fuzz.rs"]
-mod fuzz;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
+use crate::alloc;
+use crate::fuzz;
 
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: CASE_TIMEOUT, memory: MEMORY_CAP, stack: 2 << 20 };
 
@@ -397,8 +393,7 @@ fn run_one(case: &Case, seeds: &[(&str, String)], tally: &Mutex<Tally>) -> Resul
 
 #[test]
 fn solved_force_policy_steps_keep_every_realised_margin() {
-    let default = if std::env::var("CHAINDYN_LONG").is_ok_and(|v| v == "1") { LONG_CASES } else { DEFAULT_CASES };
-    let cases = fuzz::cases(default);
+    let cases = fuzz::cases(DEFAULT_CASES, LONG_CASES);
     let config = Config { cases, failure_persistence: None, max_shrink_iters: 64, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, fuzz::rng());
     let seeds = seeds();

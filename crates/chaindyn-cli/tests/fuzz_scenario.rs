@@ -8,8 +8,9 @@
 //! hang, memory past the cap, or an error that is not one line naming the file. The input of
 //! the case being run is kept in `$TMPDIR/chaindyn-fuzz-scenario-case.toml`.
 //!
-//! The normal suite runs a fixed number of cases from a fixed seed (about 25 s);
-//! `CHAINDYN_FUZZ_CASES=<n>` runs more (and `CHAINDYN_FUZZ_SEED=<u64>` another sequence).
+//! The normal suite runs `DEFAULT_CASES` cases from a fixed seed (a few seconds);
+//! `CHAINDYN_LONG=1` runs `LONG_CASES`, `CHAINDYN_FUZZ_CASES=<n>` any number (the count rule of
+//! [`crate::fuzz::cases`]; `CHAINDYN_FUZZ_SEED=<u64>` draws another sequence).
 
 use chaindyn_cli::{contact_scenario, scenario};
 use proptest::prelude::*;
@@ -23,19 +24,16 @@ const MEMORY_CAP: isize = 512 << 20;
 /// The time a case may take (a load and a few steps take milliseconds).
 const CASE_TIMEOUT: Duration = Duration::from_secs(20);
 /// Cases of the normal suite.
-const DEFAULT_CASES: u32 = 25_000;
+const DEFAULT_CASES: u32 = 5_000;
+/// Cases with `CHAINDYN_LONG=1`.
+const LONG_CASES: u32 = 250_000;
 /// Simulation steps run for each scenario that loads.
 const STEPS: usize = 4;
 
 // The shared harness of the fuzzers: the allocator that caps a case's live bytes, and the
 // case runner.
-#[path = "../../../tests/rust/support/alloc.rs"]
-mod alloc;
-#[path = "../../../tests/rust/support/fuzz.rs"]
-mod fuzz;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
+use crate::alloc;
+use crate::fuzz;
 
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: CASE_TIMEOUT, memory: MEMORY_CAP, stack: 2 << 20 };
 
@@ -384,7 +382,7 @@ fn run_case(text: String, counts: &Counts) -> Result<(), TestCaseError> {
 
 #[test]
 fn mutated_scenarios_never_panic_hang_or_exhaust_memory() {
-    let cases = fuzz::cases(DEFAULT_CASES);
+    let cases = fuzz::cases(DEFAULT_CASES, LONG_CASES);
     let rng = fuzz::rng();
     let config = Config { cases, failure_persistence: None, max_shrink_iters: 64, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, rng);

@@ -13,7 +13,8 @@
 //!   a row from a damaged part (with the part's hash as written, every damage is seen).
 //!
 //! The normal suite runs a fixed number of cases from a fixed seed (a few seconds each);
-//! `CHAINDYN_LONG=1` runs ten times as many, `CHAINDYN_FUZZ_CASES=<n>` that many (and
+//! `CHAINDYN_LONG=1` runs fifty times as many, `CHAINDYN_FUZZ_CASES=<n>` that many (the count
+//! rule of [`crate::fuzz::cases`]; and
 //! `CHAINDYN_FUZZ_SEED=<u64>` another sequence). The input of the case being run is kept in
 //! `$TMPDIR/chaindyn-fuzz-sweep-*`.
 
@@ -25,21 +26,15 @@ use std::cell::Cell as Count;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-#[path = "../../../tests/rust/support/alloc.rs"]
-mod alloc;
-#[path = "../../../tests/rust/support/fuzz.rs"]
-mod fuzz;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
+use crate::alloc;
+use crate::fuzz;
 
 /// A case may hold this much live memory (a plan of 10⁷ variants holds 320 MB of values).
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: Duration::from_secs(20), memory: 768 << 20, stack: 2 << 20 };
 
-/// Cases of the normal suite, per fuzzer; ten times as many with `CHAINDYN_LONG=1`.
+/// Cases of the normal suite, per fuzzer; fifty times as many with `CHAINDYN_LONG=1`.
 fn cases(normal: u32) -> u32 {
-    let long = std::env::var("CHAINDYN_LONG").is_ok_and(|v| v == "1");
-    fuzz::cases(if long { normal * 10 } else { normal })
+    fuzz::cases(normal, normal * 50)
 }
 
 fn sweeps_dir() -> PathBuf {
@@ -275,7 +270,7 @@ fn plan_case(text: &str) -> Result<SweepOutcome, String> {
 #[test]
 fn mutated_sweep_files_are_a_plan_or_one_line() {
     let seeds = sweep_seeds();
-    let n = cases(3000);
+    let n = cases(600);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 64, ..Config::default() }, fuzz::rng());
     let (refused, planned, built) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let peak = Count::new(0isize);
@@ -431,7 +426,7 @@ fn damaged_tables_read_as_the_table_or_one_line() {
     let (plan, rows) = table_sweep();
     let dir = tempfile::tempdir().unwrap();
     let good = table::encode(Path::new("t"), &plan.columns(), &rows).unwrap();
-    let n = cases(3000);
+    let n = cases(600);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 64, ..Config::default() }, fuzz::rng());
     let (read, refused, contained) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let start = Instant::now();
@@ -471,7 +466,7 @@ fn a_resume_never_takes_a_row_from_a_damaged_part() {
     let out = dir.path().join("out");
     drop(SweepDir::open(&out, &plan).unwrap());
     let good = table::encode(Path::new("t"), &plan.columns(), &rows).unwrap();
-    let n = cases(1000);
+    let n = cases(200);
     let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 32, ..Config::default() }, fuzz::rng());
     let (set_aside, kept, rehashed) = (Count::new(0usize), Count::new(0usize), Count::new(0usize));
     let start = Instant::now();

@@ -8,19 +8,14 @@
 //! bounded, every read a prefix of the true rows, and a file that differs from the log is
 //! flagged as damaged (`recovered` set), never read as complete.
 //!
-//! The normal suite runs a few hundred cases from a fixed seed (seconds); `CHAINDYN_LONG=1`
-//! runs 50 times more, `CHAINDYN_FUZZ_CASES=<n>` any number (and `CHAINDYN_FUZZ_SEED=<u64>`
+//! The normal suite runs a hundred cases from a fixed seed (seconds); `CHAINDYN_LONG=1` runs
+//! 200 times more, `CHAINDYN_FUZZ_CASES=<n>` any number (the count rule of
+//! [`crate::fuzz::cases`]; and `CHAINDYN_FUZZ_SEED=<u64>`
 //! another sequence). The case being run is kept in `$TMPDIR/chaindyn-fuzz-log-case.mcap`.
 
-#[path = "../../../tests/rust/support/alloc.rs"]
-mod alloc;
-#[path = "../../../tests/rust/support/fuzz.rs"]
-mod fuzz;
-#[path = "support/mcapgen.rs"]
-mod mcapgen;
-
-#[global_allocator]
-static GLOBAL: alloc::Tracking = alloc::Tracking;
+use crate::alloc;
+use crate::fuzz;
+use crate::mcapgen;
 
 use chaindyn_cli::read::{decompressed_budget, read_log, recover, Log, MAX_CHUNK_BYTES};
 use chaindyn_cli::scenario::DEFAULT_SCENARIO;
@@ -34,11 +29,10 @@ use std::time::Duration;
 const MEMORY_CAP: isize = 160 << 20;
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: Duration::from_secs(20), memory: MEMORY_CAP, stack: 2 << 20 };
 /// Cases of the normal suite.
-const DEFAULT_CASES: u32 = 400;
+const DEFAULT_CASES: u32 = 100;
 
 fn cases() -> u32 {
-    let long = std::env::var("CHAINDYN_LONG").is_ok_and(|v| v == "1");
-    fuzz::cases(if long { DEFAULT_CASES * 50 } else { DEFAULT_CASES })
+    fuzz::cases(DEFAULT_CASES, DEFAULT_CASES * 200)
 }
 
 /// What a read of a file gave: the log (or the one-line error) and, for a log, what `recover`

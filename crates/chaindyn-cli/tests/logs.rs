@@ -411,7 +411,8 @@ fn damaged_logs_are_read_up_to_the_damage_and_recovered_never_crash() {
     let whole = read_log(&good).unwrap();
     let total: usize = whole.topics.values().map(|c| c["log_time"].data.len()).sum();
     let mut rng = Mix(0x5EED);
-    let cases = std::env::var("CHAINDYN_DAMAGED_LOG_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300usize);
+    // 100 cases, 3000 with CHAINDYN_LONG=1, any number with CHAINDYN_DAMAGED_LOG_CASES=<n>.
+    let cases = crate::fuzz::count("CHAINDYN_DAMAGED_LOG_CASES", 100, 3000) as usize;
     let (mut read, mut refused, mut shorter) = (0, 0, 0);
     for case in 0..cases {
         let mut b = bytes.clone();
@@ -487,8 +488,7 @@ fn a_symbolic_link_in_place_of_the_temporary_log_is_refused_and_its_target_kept(
     assert!(!out.exists());
 }
 
-#[path = "support/mcapgen.rs"]
-mod mcapgen;
+use crate::mcapgen;
 
 /// Every column of `log`, of numbers or strings, is the start of the same column of `truth`.
 fn assert_prefix(log: &chaindyn_cli::read::Log, truth: &chaindyn_cli::read::Log, what: &str) {

@@ -5,8 +5,7 @@
 //! and object pose with the patch's closed-form cone; the summary's `force policy:` line; an
 //! infeasible margin falls back at every step and says so in a warning.
 
-#[path = "support/patch.rs"]
-mod patch;
+use crate::patch;
 
 use chaindyn_cli::read::read_log;
 use patch::recomputed;

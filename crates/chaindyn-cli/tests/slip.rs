@@ -5,8 +5,7 @@
 //! (exit 1, one line, a valid log up to that row), `[checks] min_grasp_margin` under
 //! `--strict`, no grasp channel for rigid grasps, and bad contact specs refused in one line.
 
-#[path = "support/patch.rs"]
-mod patch;
+use crate::patch;
 
 use chaindyn_cli::read::read_log;
 use chaindyn_cli::scenario::DEFAULT_SCENARIO;

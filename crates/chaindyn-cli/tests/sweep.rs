@@ -13,8 +13,7 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_chaindyn"))
 }
 
-#[path = "support/files.rs"]
-mod files;
+use crate::files;
 use files::{examples, file, lift, s, stderr};
 
 fn results(out: &Path, plan: &SweepPlan) -> Vec<Vec<Cell>> {

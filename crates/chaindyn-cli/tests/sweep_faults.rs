@@ -31,8 +31,7 @@ fn capped(cap: &str) -> Command {
     }
 }
 
-#[path = "support/files.rs"]
-mod files;
+use crate::files;
 use files::{file, lift, s, stderr};
 
 /// Wait for `child` at most `limit`; kill it and fail past that.

@@ -1,8 +1,10 @@
 //! The fuzzers' shared harness: one case on its own thread, under a timeout and a cap on the
 //! live bytes it allocates (through [`super::alloc::Tracking`], which the test binary must
 //! install as its global allocator), with its input kept in a file so that even a crash of the
-//! whole process leaves it behind; and the `CHAINDYN_FUZZ_CASES` / `CHAINDYN_FUZZ_SEED`
-//! environment variables. A test binary includes it next to the allocator:
+//! whole process leaves it behind; and the count rule of every fuzzer ([`cases`]: a small
+//! default count, `CHAINDYN_LONG=1` for the long one, `CHAINDYN_FUZZ_CASES=<n>` for any) and
+//! `CHAINDYN_FUZZ_SEED`. The test binaries of both crates (`tests/rust/main.rs`,
+//! `crates/chaindyn-cli/tests/main.rs`) include it next to the allocator:
 //!
 //! ```ignore
 //! #[path = "support/alloc.rs"]
@@ -95,9 +97,22 @@ pub fn env_u64(name: &str) -> Option<u64> {
     std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
 }
 
-/// `CHAINDYN_FUZZ_CASES`, or `default`.
-pub fn cases(default: u32) -> u32 {
-    env_u64("CHAINDYN_FUZZ_CASES").map_or(default, |c| c.min(u32::MAX as u64) as u32)
+/// `CHAINDYN_LONG=1` is set: the fuzzers and the other counted tests run their long counts.
+pub fn long() -> bool {
+    std::env::var("CHAINDYN_LONG").is_ok_and(|v| v.trim() == "1")
+}
+
+/// The number of cases of a fuzzer: `CHAINDYN_FUZZ_CASES` if set, else `long` with
+/// `CHAINDYN_LONG=1`, else `default` (the normal suite's count: every kind of case, fewer of
+/// each). Every fuzzer takes its count from here.
+pub fn cases(default: u32, long: u32) -> u32 {
+    count("CHAINDYN_FUZZ_CASES", default, long)
+}
+
+/// The count rule of [`cases`] with another variable in place of `CHAINDYN_FUZZ_CASES` (for a
+/// counted test that is not a fuzzer, such as the damaged logs' `CHAINDYN_DAMAGED_LOG_CASES`).
+pub fn count(var: &str, default: u32, long: u32) -> u32 {
+    env_u64(var).map_or(if self::long() { long } else { default }, |c| c.min(u32::MAX as u64) as u32)
 }
 
 /// The fixed sequence, or the one `CHAINDYN_FUZZ_SEED` names.
