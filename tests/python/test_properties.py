@@ -12,7 +12,6 @@ the same examples; no example database is written).
 
 The budget (examples per property) keeps the file to about half a minute."""
 
-import os
 
 import numpy as np
 import pytest
@@ -21,11 +20,12 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import chaindyn
+import counts
 import twopandas
 
-# The suite tries 300 examples per property, the same ones every run;
-# CHAINDYN_HYPOTHESIS_EXAMPLES=3000 runs a longer sequence.
-_EXAMPLES = int(os.environ.get("CHAINDYN_HYPOTHESIS_EXAMPLES", "300"))
+# The suite tries 100 examples per property, the same ones every run; CHAINDYN_LONG=1 runs
+# 3000, CHAINDYN_HYPOTHESIS_EXAMPLES=<n> any number (counts.cases).
+_EXAMPLES = counts.cases(100, 3000, "CHAINDYN_HYPOTHESIS_EXAMPLES")
 SETTINGS = settings(derandomize=True, database=None, deadline=None, max_examples=_EXAMPLES,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 N = 7

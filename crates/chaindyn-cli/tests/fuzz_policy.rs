@@ -42,7 +42,6 @@ const MEMORY_CAP: isize = 512 << 20;
 /// The time a case may take (a load and a few steps take milliseconds).
 const CASE_TIMEOUT: Duration = Duration::from_secs(20);
 
-use crate::alloc;
 use crate::fuzz;
 
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: CASE_TIMEOUT, memory: MEMORY_CAP, stack: 2 << 20 };

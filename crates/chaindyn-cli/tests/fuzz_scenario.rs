@@ -30,9 +30,8 @@ const LONG_CASES: u32 = 250_000;
 /// Simulation steps run for each scenario that loads.
 const STEPS: usize = 4;
 
-// The shared harness of the fuzzers: the allocator that caps a case's live bytes, and the
-// case runner.
-use crate::alloc;
+// The shared harness of the fuzzers (the case runner; the allocator that caps a case's live
+// bytes is the test binary's).
 use crate::fuzz;
 
 const LIMITS: fuzz::Limits = fuzz::Limits { timeout: CASE_TIMEOUT, memory: MEMORY_CAP, stack: 2 << 20 };
