@@ -167,6 +167,11 @@ fn undeclared(folder: &str, files: &[PathBuf], read: &dyn Fn(&Path) -> Option<St
     while let Some(file) = queue.pop() {
         let text = read(&file).ok_or_else(|| format!("cannot read {folder}/{}", file.display()))?;
         for (candidates, line) in declared_modules(&file, &text) {
+            // A module from outside the folder (the CLI's tests take the core's harness with
+            // `#[path = "../../../tests/rust/support/..."]`) is that folder's to check.
+            if candidates.iter().all(|c| c.starts_with("..")) {
+                continue;
+            }
             let found = candidates.iter().find(|c| files.contains(c)).ok_or_else(|| {
                 format!("`{line}` in {folder}/{} names no file (looked for {})", file.display(), candidates.iter().map(|c| format!("{folder}/{}", c.display())).collect::<Vec<_>>().join(", "))
             })?;
@@ -242,7 +247,7 @@ fn fake_folder(files: &[(&str, &str)]) -> (Vec<PathBuf>, impl Fn(&Path) -> Optio
 #[test]
 fn a_folder_whose_files_are_all_modules_passes() {
     let (files, read) = fake_folder(&[
-        ("main.rs", "//! docs\n#[path = \"support/alloc.rs\"]\nmod alloc;\nmod common;\npub mod alpha; // a comment\nmod inline {\n}\n"),
+        ("main.rs", "//! docs\n#[path = \"support/alloc.rs\"]\nmod alloc;\n#[path = \"../elsewhere/fuzz.rs\"]\nmod fuzz;\nmod common;\npub mod alpha; // a comment\nmod inline {\n}\n"),
         ("support/alloc.rs", ""),
         ("common/mod.rs", "pub mod task;\n"),
         ("common/task.rs", ""),
