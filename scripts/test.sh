@@ -100,10 +100,19 @@ report() {
 trap report EXIT
 
 # ---- Input hashes for --quick: the content of the files (tracked or not, unless ignored)
-# under the given paths.
+# under the given paths; a symbolic link by its target.
 hash_of() {
-    git -C "$ROOT" ls-files -co --exclude-standard -z -- "$@" | LC_ALL=C sort -z \
-        | (cd "$ROOT" && xargs -0 -r sha1sum) | sha1sum | cut -d' ' -f1
+    (cd "$ROOT" && git ls-files -co --exclude-standard -z -- "$@" | python3 -c '
+import hashlib, os, sys
+h = hashlib.sha1()
+for name in sorted(n for n in sys.stdin.buffer.read().split(b"\0") if n):
+    h.update(name + b"\0")
+    if os.path.islink(name):
+        h.update(b"link " + os.readlink(name))
+    elif os.path.isfile(name):
+        with open(name, "rb") as f:
+            h.update(hashlib.sha1(f.read()).digest())
+print(h.hexdigest())')
 }
 stamp_is() { [[ -f "$STAMPS/$1" && "$(cat "$STAMPS/$1")" == "$2" ]]; }
 
