@@ -7,10 +7,13 @@ import pytest
 
 import chaindyn
 import checks
+import counts
 import pinref
 import urdfgen
 
-SEEDS = range(40)
+# Twelve arms cover every combination of the options below (seed mod 2, 3 and 4) and every
+# feature the generator promises (test_generator_covers_the_rules); CHAINDYN_LONG=1 runs 100.
+SEEDS = range(counts.cases(12, 100))
 N_STATES = 12
 
 
