@@ -114,6 +114,10 @@ for name in sorted(n for n in sys.stdin.buffer.read().split(b"\0") if n):
             h.update(hashlib.sha1(f.read()).digest())
 print(h.hexdigest())')
 }
+if ! git -C "$ROOT" rev-parse --is-inside-work-tree > /dev/null 2>&1; then
+    # Not a git checkout: no file list, so nothing counts as unchanged.
+    hash_of() { date +%s%N; }
+fi
 stamp_is() { [[ -f "$STAMPS/$1" && "$(cat "$STAMPS/$1")" == "$2" ]]; }
 
 PY="$VENV/bin/python"
