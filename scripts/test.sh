@@ -86,7 +86,7 @@ phase_end() {
     _cpu
     c1=$_CPU
     PHASES+=("$(awk -v n="$_phase_name" -v a="$_phase_t0" -v b="$t1" -v c="$_phase_c0" -v d="$c1" -v x="$note" \
-        'BEGIN { printf "%-40s %7.1f s wall %7.1f s cpu%s", n, b - a, d - c, (x == "" ? "" : "  (" x ")") }')")
+        'BEGIN { printf "%-50s %7.1f s wall %7.1f s cpu%s", n, b - a, d - c, (x == "" ? "" : "  (" x ")") }')")
     _phase_name=""
 }
 report() {
