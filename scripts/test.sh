@@ -17,11 +17,8 @@
 #   4. pip install . (the chaindyn-py bindings through maturin, release) and pytest
 #      tests/python; a run that collects no test fails.
 #
-# Built once: the cargo steps and maturin share one target directory (CARGO_TARGET_DIR, or
-# ./target), the release profile and one feature set, so the core and the CLI library are
-# compiled once. The tests turn on the core's `fixtures` feature (its dev-dependency on
-# itself), so the bindings are built here with `--features chaindyn/fixtures` too (the
-# hidden module is dead code in the extension; a plain `pip install .` leaves it out).
+# The cargo steps and maturin share one target directory (CARGO_TARGET_DIR, or ./target) and
+# the release profile.
 #
 # The fuzzers and property tests run a small count of every kind of case; CHAINDYN_LONG=1
 # runs the long counts (tests/rust/support/fuzz.rs `cases`, tests/python/counts.py `cases`).
@@ -174,9 +171,7 @@ if [[ $QUICK == 1 && -f "$VENV/.chaindyn-install" && "$(cat "$VENV/.chaindyn-ins
     phase_end "skipped: unchanged"
 else
     rm -f "$VENV/.chaindyn-install"
-    # The features of the test build (see the notes at the top), so that nothing is compiled twice.
-    MATURIN_PEP517_ARGS="--features chaindyn/fixtures" \
-        "$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .
+    "$PY" -m pip install --quiet --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps .
     echo "$PKG_HASH" > "$VENV/.chaindyn-install"
     phase_end
 fi
