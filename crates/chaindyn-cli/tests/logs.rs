@@ -364,7 +364,7 @@ fn peak_kb(dir: &Path, duration: f64) -> u64 {
 
 /// The CLI keeps no full record: 400 s at 100 Hz (40,000 rows, about 30 MB as a record) peaks
 /// a little above a 20 s run, by the log's chunk index only (about 1.2 KB per chunk, a chunk
-/// per 0.25 s of simulated time: README, "Logs that survive").
+/// per 0.25 s of simulated time: docs/logs.md, "Logs that survive").
 #[cfg(target_os = "linux")]
 #[test]
 fn memory_grows_only_by_the_chunk_index() {

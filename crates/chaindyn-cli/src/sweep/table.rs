@@ -70,7 +70,7 @@ impl Cell {
 /// The columns of a table: names and types, in order.
 pub type Columns = Vec<(String, Kind)>;
 
-/// The summary columns of a run, after `variant` and the axes (see the README's table).
+/// The summary columns of a run, after `variant` and the axes (see docs/sweeps.md).
 pub const SUMMARY_COLUMNS: &[(&str, Kind)] = &[
     ("steps", Kind::Int),
     ("final_time_s", Kind::Float),
