@@ -9,10 +9,21 @@
 # decoupled controller, the constrained forward dynamics, and the Panda CRBA and RNEA.
 # The special revision `WORKTREE` is the current working tree, uncommitted changes included.
 # Needs valgrind. Instruction counts do not depend on the machine's load.
+#
+# Every revision is built with ONE codegen unit (CALLGRIND_CODEGEN_UNITS, default 1; `profile`
+# keeps the release profile's 4). With 4 units the counts follow how the compiler happens to
+# split the crate, not the code: between revisions that do not touch the measured functions,
+# RNEA's count moved by -1.3 % and +1.7 %, CRBA's by +1.3 %; with one unit the same revisions
+# gave identical counts (the step within 7 instructions of 127,420). A change of the code
+# itself shows in both.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT="$(pwd)"
 K="${CALLGRIND_K:-1000}"
+CGU="${CALLGRIND_CODEGEN_UNITS:-1}"
+if [[ "$CGU" != profile ]]; then
+    export CARGO_PROFILE_RELEASE_CODEGEN_UNITS="$CGU"
+fi
 revs=("$@")
 [[ ${#revs[@]} -eq 0 ]] && revs=(HEAD WORKTREE)
 command -v valgrind >/dev/null || { echo "error: valgrind is not installed" >&2; exit 1; }
@@ -21,6 +32,7 @@ OUT="$ROOT/target/callgrind"
 mkdir -p "$OUT"
 declare -A per_call=([step]=$((2 * K)) [controller]=$K [fd]=$K [crba]=$K [rnea]=$K)
 
+echo "instructions per call; codegen units: $CGU"
 printf '%-12s %12s %12s %12s %12s %12s\n' revision step controller fd crba rnea
 for rev in "${revs[@]}"; do
     if [[ "$rev" == WORKTREE ]]; then

@@ -119,7 +119,7 @@ LAYERS = {
         ["lib.rs"],
     ],
     "chaindyn-py": [
-        ["errors.rs"],
+        ["errors.rs", "defaults.rs"],
         ["convert.rs"],
         ["pickle.rs", "summary.rs"],
         ["ik.rs", "arm.rs", "dual_arm.rs", "control.rs"],
