@@ -493,7 +493,7 @@ pub fn sim_options_error(e: chaindyn::error::SimOptionsError) -> PyErr {
     PyValueError::new_err(match e {
         E::Dt { dt } => format!("dt: expected a finite value > 0, got {dt}"),
         E::Damping { joint, value } => format!("damping: expected values ≥ 0, got {value} at index {joint}"),
-        E::NotPositive { what, value } => format!("{what}: expected a finite value > 0, got {value}"),
+        // The core's own text for the rest (`NotPositive` reads as the argument did before).
         e => e.to_string(),
     })
 }

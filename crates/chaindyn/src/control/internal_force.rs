@@ -104,6 +104,11 @@ fn margin_ok(margin: f64) -> bool {
     margin.is_finite() && (MIN_MARGIN..1.0).contains(&margin)
 }
 
+/// `weight` is a reference weight the friction policy accepts: finite and ≥ 0.
+fn reference_weight_ok(weight: f64) -> bool {
+    weight.is_finite() && weight >= 0.0
+}
+
 /// The friction policy's figures as a front end gives them, by key; an absent key takes its
 /// default ([`DEFAULT_MARGIN`], [`ForceObjective::Squeeze`], [`DEFAULT_REFERENCE_WEIGHT`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -179,7 +184,7 @@ impl InternalForcePolicy {
                     None => ForceObjective::default(),
                 };
                 let reference_weight = args.reference_weight.unwrap_or(DEFAULT_REFERENCE_WEIGHT);
-                if !(reference_weight.is_finite() && reference_weight >= 0.0) {
+                if !reference_weight_ok(reference_weight) {
                     return Err(InternalForceArgError::ReferenceWeight { value: reference_weight });
                 }
                 Ok(InternalForcePolicy::Friction { margin, objective, reference_weight })
@@ -267,7 +272,7 @@ impl ForcePolicy {
             if !margin_ok(margin) {
                 return Err(ForcePolicyError::Margin(margin));
             }
-            if !(reference_weight.is_finite() && reference_weight >= 0.0) {
+            if !reference_weight_ok(reference_weight) {
                 return Err(ForcePolicyError::ReferenceWeight(reference_weight));
             }
         }
