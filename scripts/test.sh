@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # The whole test suite (Rust + Python) on a fresh machine:
 #   1. a venv at .venv (created if missing) with the Python test dependencies: numpy,
-#      pytest, maturin, the Pinocchio oracle (pin, example-robot-data), mcap, matplotlib and
+#      pytest and pytest-xdist (the Python tests run on every core), maturin, the Pinocchio
+#      oracle (pin, example-robot-data), mcap, matplotlib and
 #      hypothesis, pyarrow (reads the sweeps' Parquet tables), Ray (the sweeps' Ray backend, on a local cluster), and mypy (pinned: tests/python/test_stubs_mypy.py runs `mypy --strict` on the
 #      type stubs and `mypy.stubtest` against the built module). The performance-comparison
 #      peers (mujoco, dynibo, cmeel-eigen: the `compare` extra) are installed only with
 #      CHAINDYN_COMPARE=1; without them
-#      benches/compare.py (and its test) skips them and says so;
+#      benches/compare.py (and its test) skips them and says so. This install (mostly
+#      downloads) runs in the background while the cargo steps compile; step 4 waits for it;
 #   2. cargo test --release -p chaindyn -p chaindyn-cli (the core crate's unit, integration
 #      and doc tests, and the CLI's): one integration-test binary per crate, tests/rust/main.rs
 #      and crates/chaindyn-cli/tests/main.rs, whose `registered` module fails when a file of
@@ -15,10 +17,13 @@
 #      warning an error, so that a broken or private intra-doc link, or a public item without
 #      documentation (the crate's `#![warn(missing_docs)]`), fails the suite;
 #   4. pip install . (the chaindyn-py bindings through maturin, release) and pytest
-#      tests/python; a run that collects no test fails.
+#      tests/python, spread over the cores by pytest-xdist (one test file per worker at a
+#      time, so a file's module fixtures are built once); a run that collects no test fails.
 #
-# The cargo steps and maturin share one target directory (CARGO_TARGET_DIR, or ./target) and
-# the release profile.
+# The cargo steps and maturin share one target directory (CARGO_TARGET_DIR, or ./target), the
+# release profile and one feature set of every crate (crates/chaindyn-cli/Cargo.toml, "One
+# feature set"), so each crate is compiled once: maturin compiles only the bindings and pyo3,
+# and the README's `cargo run --release -p chaindyn-cli` after the suite compiles nothing.
 #
 # The fuzzers and property tests run a small count of every kind of case; CHAINDYN_LONG=1
 # runs the long counts (tests/rust/support/fuzz.rs `cases`, tests/python/counts.py `cases`).
@@ -62,8 +67,10 @@ PHASES=()
 # (`times` runs in this shell, not in a subshell, whose counts would start from zero.)
 _CPU=0
 _cpu() {
-    times > "$STAMPS/.times"
-    _CPU=$(awk 'NR == 2 { n = split($0, f, " "); s = 0; for (i = 1; i <= n; i++) { split(f[i], p, "m"); sub("s", "", p[2]); s += p[1] * 60 + p[2] } print s }' "$STAMPS/.times")
+    # (one file per shell: the dependencies' install times itself in a background subshell)
+    times > "$STAMPS/.times.$BASHPID"
+    _CPU=$(awk 'NR == 2 { n = split($0, f, " "); s = 0; for (i = 1; i <= n; i++) { split(f[i], p, "m"); sub("s", "", p[2]); s += p[1] * 60 + p[2] } print s }' "$STAMPS/.times.$BASHPID")
+    rm -f "$STAMPS/.times.$BASHPID"
 }
 _phase_name=""
 _phase_t0=0
@@ -89,6 +96,13 @@ phase_end() {
 report() {
     local rc=$?
     [[ -n "$_phase_name" ]] && phase_end "failed"
+    # A step failed while the dependencies install in the background: let the install finish
+    # (a half-written venv would be reused by the next run).
+    if [[ -n "${DEPS_PID:-}" ]]; then
+        wait "$DEPS_PID" 2> /dev/null || true
+        [[ -f "$STAMPS/.deps-phase" ]] && mapfile -t -O "${#PHASES[@]}" PHASES < "$STAMPS/.deps-phase"
+        rm -f "$STAMPS/.deps-phase"
+    fi
     echo "== phase times"
     local p
     for p in "${PHASES[@]}"; do echo "   $p"; done
@@ -122,26 +136,51 @@ export PATH="$VENV/bin:$PATH"
 export PYO3_PYTHON="$PY"
 export VIRTUAL_ENV="$VENV"
 
-phase_begin "python test dependencies"
 if [[ ! -x "$PY" ]]; then
     echo "== creating venv at $VENV"
     python3 -m venv "$VENV"
 fi
-DEPS=("numpy>=1.21" pytest "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "scipy>=1.7" "pyarrow>=14" "ray>=2.9,<3")
+DEPS=("numpy>=1.21" pytest "pytest-xdist>=3,<4" "maturin>=1.7,<2" "pin==4.1.*" "example-robot-data==6.0.*" "mcap>=1.1,<2" "matplotlib>=3.7,<4" "hypothesis>=6,<7" "mypy==2.4.1" "scipy>=1.7" "pyarrow>=14" "ray>=2.9,<3")
 DEPS_HASH=$(printf '%s\n' "${DEPS[@]}" "compare=${CHAINDYN_COMPARE:-0}" | sha1sum | cut -d' ' -f1)
+DEPS_PID=""
 if [[ $QUICK == 1 && -f "$VENV/.chaindyn-deps" && "$(cat "$VENV/.chaindyn-deps")" == "$DEPS_HASH" ]]; then
+    phase_begin "python test dependencies"
     phase_end "skipped: unchanged"
 else
-    "$PY" -m pip install --quiet --disable-pip-version-check "${DEPS[@]}"
-    # Peers of the performance comparison, only when asked for (benches/compare.py skips, and
-    # says so, any that is missing).
-    if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then
-        "$PY" -m pip install --quiet --disable-pip-version-check "mujoco==4.0.*" "dynibo==0.5.*" "cmeel-eigen==3.4.*" \
-            || echo "warning: a comparison peer (mujoco, dynibo, cmeel-eigen) did not install; benches/compare.py will skip it"
-    fi
-    echo "$DEPS_HASH" > "$VENV/.chaindyn-deps"
-    phase_end
+    # In the background, beside the cargo steps (the install is mostly downloads); its phase
+    # line is written to a file and added to the others when it is waited for.
+    rm -f "$VENV/.chaindyn-deps" "$STAMPS/.deps-phase"
+    (
+        phase_begin "python test dependencies (beside the cargo steps)"
+        "$PY" -m pip install --quiet --disable-pip-version-check "${DEPS[@]}"
+        # Peers of the performance comparison, only when asked for (benches/compare.py skips,
+        # and says so, any that is missing).
+        if [[ "${CHAINDYN_COMPARE:-0}" == 1 ]]; then
+            "$PY" -m pip install --quiet --disable-pip-version-check "mujoco==4.0.*" "dynibo==0.5.*" "cmeel-eigen==3.4.*" \
+                || echo "warning: a comparison peer (mujoco, dynibo, cmeel-eigen) did not install; benches/compare.py will skip it"
+        fi
+        echo "$DEPS_HASH" > "$VENV/.chaindyn-deps"
+        phase_end
+        printf '%s\n' "${PHASES[@]}" > "$STAMPS/.deps-phase"
+    ) &
+    DEPS_PID=$!
 fi
+# Waits for the background install; fails the suite if it failed.
+wait_for_deps() {
+    [[ -z "$DEPS_PID" ]] && return 0
+    local rc=0
+    wait "$DEPS_PID" || rc=$?
+    DEPS_PID=""
+    if [[ -f "$STAMPS/.deps-phase" ]]; then
+        local line
+        while IFS= read -r line; do PHASES+=("$line"); done < "$STAMPS/.deps-phase"
+        rm -f "$STAMPS/.deps-phase"
+    fi
+    if [[ $rc -ne 0 ]]; then
+        echo "error: installing the Python test dependencies failed (exit $rc)" >&2
+        exit 1
+    fi
+}
 
 RUST_HASH=$(hash_of Cargo.toml Cargo.lock crates tests/rust models examples benches)
 phase_begin "cargo test --release -p chaindyn -p chaindyn-cli"
@@ -165,6 +204,7 @@ else
     phase_end
 fi
 
+wait_for_deps
 PKG_HASH=$(hash_of Cargo.toml Cargo.lock crates python pyproject.toml)
 phase_begin "pip install . (maturin, release)"
 if [[ $QUICK == 1 && -f "$VENV/.chaindyn-install" && "$(cat "$VENV/.chaindyn-install")" == "$PKG_HASH" ]]; then
@@ -205,7 +245,7 @@ else
 fi
 # Run from tests/python's parent with the installed package (not ./python) on the path.
 set +e
-"$PY" -m pytest "${SELECT[@]}" -q -p no:cacheprovider
+"$PY" -m pytest "${SELECT[@]}" -q -p no:cacheprovider -n auto --dist loadfile
 rc=$?
 set -e
 if [[ $rc -eq 5 ]]; then

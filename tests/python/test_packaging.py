@@ -8,7 +8,12 @@ folding."""
 
 from __future__ import annotations
 
+import re
+import shutil
+import subprocess
 from pathlib import Path
+
+import pytest
 
 import chaindyn._chaindyn as ext
 
@@ -38,11 +43,45 @@ def test_the_extension_is_stripped_and_small():
     path = Path(ext.__file__)
     data = path.read_bytes()
     if data[:4] != b"\x7fELF":
-        import pytest
-
         pytest.skip("not an ELF extension")
     names = _section_names(data)
     assert ".text" in names
     assert not [n for n in names if n.startswith(".debug")], names
     assert ".symtab" not in names, "the extension keeps its symbol table (not stripped)"
     assert len(data) <= LIMIT, f"{path.name} is {len(data) / 1e6:.1f} MB"
+
+
+# --- one feature set: every build of the workspace compiles each shared crate the same way ----
+
+ROOT = Path(__file__).resolve().parents[2]
+TREE_LINE = re.compile(r"^(\S+) (v\S+)(?: \([^)]*\))* \[([^\]]*)\]")
+
+
+def _feature_sets(*args: str) -> dict[tuple[str, str], set[str]]:
+    """(crate, version) -> the feature sets it is compiled with, in the build `cargo tree` shows
+    for these arguments."""
+    p = subprocess.run(["cargo", "tree", "--locked", "-q", "--prefix", "none", "-f", "{p} [{f}]", *args],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    sets: dict[tuple[str, str], set[str]] = {}
+    for line in p.stdout.splitlines():
+        m = TREE_LINE.match(line)
+        if m:
+            sets.setdefault((m[1], m[2]), set()).add(m[3])
+    assert sets, p.stdout
+    return sets
+
+
+def test_the_test_build_compiles_every_crate_the_extension_and_the_binary_need():
+    """`cargo test -p chaindyn -p chaindyn-cli` (with the dev-dependencies), the extension
+    (maturin builds chaindyn-py) and the README's `cargo run -p chaindyn-cli` ask the same
+    features of every crate they share, so that neither of the last two compiles a crate again
+    (crates/chaindyn-cli/Cargo.toml, "One feature set")."""
+    if shutil.which("cargo") is None:
+        pytest.skip("no cargo on PATH")
+    test = _feature_sets("-p", "chaindyn", "-p", "chaindyn-cli", "-e", "all")
+    for name, args in (("the extension", ("-p", "chaindyn-py", "-e", "no-dev")),
+                       ("cargo run -p chaindyn-cli", ("-p", "chaindyn-cli", "-e", "no-dev"))):
+        other = _feature_sets(*args)
+        differ = {k: (sorted(test[k]), sorted(v)) for k, v in other.items() if k in test and not v <= test[k]}
+        assert not differ, f"{name} compiles these crates with other features than the tests: {differ}"
