@@ -68,9 +68,10 @@ PHASES=()
 _CPU=0
 _cpu() {
     # (one file per shell: the dependencies' install times itself in a background subshell)
-    times > "$STAMPS/.times.$BASHPID"
-    _CPU=$(awk 'NR == 2 { n = split($0, f, " "); s = 0; for (i = 1; i <= n; i++) { split(f[i], p, "m"); sub("s", "", p[2]); s += p[1] * 60 + p[2] } print s }' "$STAMPS/.times.$BASHPID")
-    rm -f "$STAMPS/.times.$BASHPID"
+    local file="$STAMPS/.times.$BASHPID"
+    times > "$file"
+    _CPU=$(awk 'NR == 2 { n = split($0, f, " "); s = 0; for (i = 1; i <= n; i++) { split(f[i], p, "m"); sub("s", "", p[2]); s += p[1] * 60 + p[2] } print s }' "$file")
+    rm -f "$file"
 }
 _phase_name=""
 _phase_t0=0
