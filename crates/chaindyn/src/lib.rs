@@ -65,6 +65,9 @@ pub mod prelude;
 pub mod scenarios;
 pub mod sim;
 pub mod spatial;
+// Saving and restoring as versioned bytes, behind the non-default `serde` feature.
+#[cfg(feature = "serde")]
+pub mod state;
 pub mod tasks;
 mod trig;
 

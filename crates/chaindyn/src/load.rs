@@ -32,7 +32,7 @@ impl Model {
 
 /// A chain whose mass matrix is singular at the neutral configuration has a joint that moves
 /// no mass: forward dynamics is undefined there. Name the first such joint.
-fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
+pub(crate) fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
     let mut data = Data::new(model);
     let q = model.neutral();
     crate::algorithms::crba(model, &mut data, &q);

@@ -54,6 +54,7 @@ pub fn cross_force(v: &Vec6, f: &Vec6) -> Vec6 {
 /// A rigid transform `x ↦ R x + p`, stored as a rotation matrix and a translation
 /// (Pinocchio's `SE3`). As a pose `oMb` it maps body coordinates to world coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SE3 {
     /// Rotation `R`.
     pub rotation: Matrix3<f64>,
@@ -309,6 +310,7 @@ pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
 /// Rigid-body inertia: mass `m`, centre of mass `c` and rotational inertia `I_c` about the
 /// centre of mass, all in one frame's coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Inertia {
     /// Mass `m` (kg).
     pub mass: f64,

@@ -116,6 +116,7 @@ pub const MAX_FIGURE: f64 = crate::model::MAX_MAGNITUDE;
 
 /// How a tool holds the object (see the module notes).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum GraspContact {
     /// A weld: any wrench (the default).
     #[default]

@@ -22,6 +22,7 @@ mod state;
 
 /// Which pseudovelocities the motion channel servos.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum MotionReduction {
     /// `ν = [v_c; R q̇]`: object pose tracking plus a posture hold of the redundancy joints
     /// (the default).
@@ -35,6 +36,7 @@ crate::names::named!(MotionReduction { Object => "object", Joints => "joints" })
 
 /// Gains of the two channels (diagonal, per axis; [linear; angular]).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Gains {
     /// Object pose: `ν̇ = a_d + K_d (v_d − v) + K_p e`.
     pub kp: Vec6,
@@ -95,6 +97,7 @@ impl Gains {
 
 /// What the last [`DecoupledController::torque`] call saw and commanded.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Diagnostics {
     /// Time of the call (s).
     pub time: f64,
@@ -156,6 +159,8 @@ pub struct DecoupledController {
     last_eps_e: Option<Vec6>,
     /// The viscous joint damping the law cancels (N12; `None`: none).
     damping: Option<Vec<f64>>,
+    /// The configuration the pseudovelocities were picked at ([`Self::q0`]).
+    q0: Vec<f64>,
 }
 
 impl Clone for DecoupledController {
@@ -194,6 +199,7 @@ impl Clone for DecoupledController {
             policy_ws: self.policy_ws.clone(),
             last_eps_e: self.last_eps_e,
             damping: self.damping.clone(),
+            q0: self.q0.clone(),
         }
     }
 }
@@ -240,6 +246,7 @@ impl DecoupledController {
             policy_ws: PolicyWorkspace::new(&model),
             last_eps_e: None,
             damping: None,
+            q0: q0.to_vec(),
             model,
         })
     }
@@ -247,6 +254,11 @@ impl DecoupledController {
     /// The controller's own model of the plant.
     pub fn model(&self) -> &DualArmModel {
         &self.model
+    }
+    /// The configuration given to [`Self::new`], at which the pseudovelocities were picked
+    /// (and [`Self::selection`] checked).
+    pub fn q0(&self) -> &[f64] {
+        &self.q0
     }
     /// Which pseudovelocities the controller uses.
     pub fn kind(&self) -> MotionReduction {

@@ -51,6 +51,7 @@ use nalgebra::Matrix6;
 
 /// What the friction policy minimises.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ForceObjective {
     /// The sum of both contacts' normal forces `f_z` (N); a rigid grasp's is not counted.
     #[default]
@@ -63,6 +64,7 @@ crate::names::named!(ForceObjective { Squeeze => "squeeze", Torque => "torque" }
 
 /// How the controller chooses `ε_d`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum InternalForcePolicy {
     /// `ε_d` is the reference (`DecoupledController::eps_ref`).
     #[default]
@@ -203,6 +205,7 @@ impl InternalForcePolicy {
 
 /// How the controller chooses `c₁`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum LoadDistribution {
     /// The controller's `c1` schedule (constant, step or ramp).
     #[default]
@@ -223,6 +226,7 @@ pub const LOAD_KINDS: &[&str] = &["constant", "step", "ramp", "capacity", "optim
 /// The controller's force policy: the internal-force and load-distribution choices and the
 /// grasps' contact models the program keeps the wrenches admissible for.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ForcePolicy {
     /// How `ε_d` is chosen.
     pub internal: InternalForcePolicy,
@@ -285,6 +289,7 @@ impl ForcePolicy {
 
 /// How the last call chose `ε_d`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum PolicyStatus {
     /// No program was solved (the fixed reference).
     #[default]
@@ -312,6 +317,7 @@ crate::names::named!(PolicyStatus { Fixed => "fixed", Solved => "solved", Fallba
 
 /// What the force policy chose at the last call.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ForceReport {
     /// How `ε_d` was chosen.
     pub status: PolicyStatus,

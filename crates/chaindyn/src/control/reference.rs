@@ -7,6 +7,7 @@ use nalgebra::Vector3;
 /// A reference pose with its twist `[ṗ; ω]` and classical acceleration `[p̈; ω̇]`, world
 /// coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PoseSample {
     /// The pose (world).
     pub pose: SE3,
@@ -35,6 +36,7 @@ pub fn min_jerk(t: f64, t0: f64, duration: f64) -> (f64, f64, f64) {
 
 /// An object pose trajectory.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum PoseReference {
     /// Stay at a pose.
     Hold(SE3),
@@ -108,6 +110,7 @@ impl PoseReference {
 
 /// An internal-wrench reference `ε_d`, given in the object frame (it turns with the object).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum WrenchReference {
     /// The same wrench at all times.
     Constant(Vec6),
@@ -156,6 +159,7 @@ impl WrenchReference {
 
 /// A scalar over time (e.g. the load distribution `c₁`).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Schedule {
     /// The same value at all times.
     Constant(f64),

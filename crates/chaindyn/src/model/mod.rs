@@ -42,6 +42,7 @@ use std::sync::Arc;
 
 /// The motion a joint allows. Continuous joints are revolute joints without limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum JointKind {
     /// Rotation about the axis (rad).
     Revolute,
@@ -51,6 +52,7 @@ pub enum JointKind {
 
 /// One degree of freedom of the chain.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Joint {
     /// The URDF joint's name.
     pub name: String,
@@ -89,6 +91,7 @@ impl Joint {
 
 /// Which body a frame is fixed to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum BodyRef {
     /// The fixed base (its pose in the world is the model's base pose).
     Base,
@@ -98,6 +101,7 @@ pub enum BodyRef {
 
 /// A named frame rigidly attached to a body: every URDF link the arm carries has one.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Frame {
     /// The URDF link's name.
     pub name: String,
@@ -229,6 +233,45 @@ impl Model {
             return Err(ModelError::NonFiniteGravity);
         }
         Ok(Model { gravity, ..self.clone() })
+    }
+
+    /// Pose of the tip link in the last body's frame (the tool placement is this followed by
+    /// [`Self::tool_pose`]).
+    pub fn tip_placement(&self) -> &SE3 {
+        &self.tip_placement
+    }
+
+    /// A model from its stored parts, with what the URDF cut derives from them computed the
+    /// same way (the tool placement `tip ∘ tool offset`, the joint names, the placement
+    /// shapes). Nothing is checked here: the caller (`crate::state`) has checked the parts.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn from_parts(
+        joints: Vec<Joint>,
+        inertias: Vec<Inertia>,
+        frames: Vec<Frame>,
+        tip_placement: SE3,
+        tool_offset: SE3,
+        base_pose: SE3,
+        gravity: Vector3<f64>,
+        base_link: String,
+        tip_link: String,
+    ) -> Model {
+        let joint_names = joints.iter().map(|j| j.name.clone()).collect();
+        let placement_shapes = joints.iter().map(|j| RotationShape::of(&j.placement.rotation)).collect();
+        Model {
+            joints: joints.into(),
+            inertias: inertias.into(),
+            frames,
+            tool: tip_placement * tool_offset,
+            tip_placement,
+            tool_offset,
+            base_pose,
+            gravity,
+            base_link,
+            tip_link,
+            joint_names,
+            placement_shapes,
+        }
     }
 
     /// A configuration inside the joint limits, close to zero: `clamp(0, lower, upper)`.

@@ -116,7 +116,7 @@ fn out_of_range(element: &dyn Fn() -> String, what: &str, value: f64, rule: Numb
 }
 
 /// The magnitude rule: finite, and at most [`MAX_MAGNITUDE`] in absolute value.
-fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
+pub(crate) fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
     if !value.is_finite() {
         return Err(out_of_range(element, what, value, NumberRule::NotFinite));
     }
@@ -126,7 +126,7 @@ fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), M
     Ok(())
 }
 
-fn bounded_all(element: &dyn Fn() -> String, what: &str, values: &[f64]) -> Result<(), ModelError> {
+pub(crate) fn bounded_all(element: &dyn Fn() -> String, what: &str, values: &[f64]) -> Result<(), ModelError> {
     for (k, &v) in values.iter().enumerate() {
         bounded(element, &format!("{what}[{k}]"), v)?;
     }
@@ -139,7 +139,7 @@ fn pose_numbers(element: &dyn Fn() -> String, what: &str, p: &urdf_rs::Pose) -> 
 }
 
 /// A value that must not be negative (and passes the magnitude rule).
-fn non_negative(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
+pub(crate) fn non_negative(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
     bounded(element, what, value)?;
     if value < 0.0 {
         return Err(out_of_range(element, what, value, NumberRule::Negative));
@@ -442,7 +442,7 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
 }
 
 /// `base_pose` and `tool_pose` are rigid transforms whose translations pass the magnitude rule.
-pub(super) fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
+pub(crate) fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
     SE3::from_homogeneous(&pose.to_homogeneous()).map_err(|source| ModelError::BadPose { what, source })?;
     bounded_all(&|| format!("ArmOptions {what}"), "translation", pose.translation.as_slice())
 }

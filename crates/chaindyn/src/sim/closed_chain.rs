@@ -21,9 +21,13 @@ use nalgebra::DVector;
 // Saving and restoring a simulation's state (a separate impl block).
 mod state;
 pub use state::{Evaluation, RestoreError, SimState};
+// The controllers of this crate as one type.
+mod chain_controller;
+pub use chain_controller::ChainController;
 
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SimOptions {
     /// Time step (s).
     pub dt: f64,

@@ -26,6 +26,7 @@ pub const TORQUE: u8 = 4;
 
 /// What a run does when a recorded row has a joint beyond a limit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum LimitPolicy {
     /// Flag the row and go on (the flags and their counts are in the record).
     #[default]

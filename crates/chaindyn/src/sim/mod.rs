@@ -40,6 +40,7 @@ pub mod summary;
 
 /// Fixed-step integrators of both simulators.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Integrator {
     /// Classical fourth-order Runge–Kutta (the torque or the commanded wrench held over the
     /// step).
@@ -52,7 +53,7 @@ pub enum Integrator {
 
 crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
-pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
+pub use closed_chain::{ChainController, Controller, SimError, SimOptions, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactRestoreError, ContactSimOptions, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use record::Record;

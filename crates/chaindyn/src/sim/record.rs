@@ -7,6 +7,7 @@
 /// Row `k` is the state at step `k · record_every` with what the controller commands there
 /// (the torque of a row is the one the next step applies).
 #[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Record {
     /// Joint count N12.
     pub dof: usize,

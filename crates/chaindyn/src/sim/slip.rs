@@ -7,6 +7,7 @@
 
 /// What a run does at a recorded row where a grasp's margin is negative.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum SlipPolicy {
     /// Record the margins and go on (the default).
     #[default]

@@ -11,6 +11,7 @@ use crate::spatial::Vec6;
 /// The evaluation of the current state that the next step uses (the controller is called once
 /// per state): present after [`Simulation::run`] or [`Simulation::record_state`].
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Evaluation {
     /// The torque the next step holds: the command clipped to the effort limits (N12).
     pub tau: Vec<f64>,
@@ -29,6 +30,7 @@ pub struct Evaluation {
 
 /// A simulation's state besides its plant, controller and options ([`Simulation::state`]).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SimState {
     /// Simulated time (s).
     pub t: f64,
