@@ -307,18 +307,29 @@ pub fn peek_kind(bytes: &[u8]) -> Result<Result<StateKind, u16>, StateError> {
     Ok(StateKind::from_code(code).ok_or(code))
 }
 
-/// The state of `kind` in `bytes` (from [`encode`]).
-pub fn decode<T: DeserializeOwned>(kind: StateKind, bytes: &[u8]) -> Result<T, StateError> {
+/// The first value of the payload of `kind` in `bytes`, and what follows it.
+fn take<T: DeserializeOwned>(kind: StateKind, bytes: &[u8]) -> Result<(T, &[u8]), StateError> {
     match peek_kind(bytes)? {
         Ok(k) if k == kind => {}
         Ok(k) => return Err(StateError::Kind { found: k.name().to_string(), expected: kind }),
         Err(code) => return Err(StateError::Kind { found: format!("kind code {code}"), expected: kind }),
     }
-    let (state, rest) = postcard::take_from_bytes::<T>(&bytes[HEADER_LEN..]).map_err(|e| StateError::Payload { kind, reason: e.to_string() })?;
+    postcard::take_from_bytes::<T>(&bytes[HEADER_LEN..]).map_err(|e| StateError::Payload { kind, reason: e.to_string() })
+}
+
+/// The state of `kind` in `bytes` (from [`encode`]).
+pub fn decode<T: DeserializeOwned>(kind: StateKind, bytes: &[u8]) -> Result<T, StateError> {
+    let (state, rest) = take::<T>(kind, bytes)?;
     if !rest.is_empty() {
         return Err(StateError::Trailing { kind, count: rest.len() });
     }
     Ok(state)
+}
+
+/// The first field of the state of `kind` in `bytes`, read before the rest (a simulation's
+/// controller kind, checked before the controller's state is decoded).
+pub(crate) fn decode_first<T: DeserializeOwned>(kind: StateKind, bytes: &[u8]) -> Result<T, StateError> {
+    take::<T>(kind, bytes).map(|(v, _)| v)
 }
 
 // --- checks shared by the states -----------------------------------------------------------

@@ -75,10 +75,11 @@ impl SavedController for ChainController {
 /// The state of a [`Simulation`] of a controller whose state is `S`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulationState<S> {
+    /// The kind of the controller's state ([`super::StateKind::code`]; first, so that it is
+    /// read before the rest).
+    pub controller_kind: u16,
     /// The plant (with the load distribution in force).
     pub plant: DualArmModelState,
-    /// The kind of the controller's state ([`super::StateKind::code`]).
-    pub controller_kind: u16,
     /// The controller's state.
     pub controller: S,
     /// The options.
@@ -87,18 +88,33 @@ pub struct SimulationState<S> {
     pub run: SimState,
 }
 
+fn check_controller_kind<C: SavedController>(code: u16) -> Result<(), StateError> {
+    if code == C::KIND.code() {
+        return Ok(());
+    }
+    let found = StateKind::from_code(code).map_or_else(|| format!("kind code {code}"), |k| k.name().to_string());
+    Err(StateError::Kind { found: format!("simulation of a {found}"), expected: C::KIND })
+}
+
 impl<C: SavedController> Saved for Simulation<C> {
     const KIND: StateKind = StateKind::Simulation;
     type State = SimulationState<C::State>;
 
     fn to_state(&self) -> Self::State {
         SimulationState {
-            plant: dual_arm_state(self.plant()),
             controller_kind: C::KIND.code(),
+            plant: dual_arm_state(self.plant()),
             controller: self.controller.to_state(),
             options: self.options().clone(),
             run: self.state(),
         }
+    }
+
+    /// The controller's kind checked first, then [`Self::from_state`].
+    fn from_bytes(bytes: &[u8]) -> Result<Self, StateError> {
+        let code: u16 = super::decode_first(Self::KIND, bytes)?;
+        check_controller_kind::<C>(code)?;
+        Self::from_state(super::decode(Self::KIND, bytes)?)
     }
 
     /// The plant and the controller restored as their own states are, the controller's
@@ -106,10 +122,7 @@ impl<C: SavedController> Saved for Simulation<C> {
     /// checks, the run state's lengths, finite time and state).
     fn from_state(s: Self::State) -> Result<Self, StateError> {
         let kind = Self::KIND;
-        if s.controller_kind != C::KIND.code() {
-            let found = StateKind::from_code(s.controller_kind).map_or_else(|| format!("kind code {}", s.controller_kind), |k| k.name().to_string());
-            return Err(StateError::Kind { found: format!("simulation of a {found}"), expected: C::KIND });
-        }
+        check_controller_kind::<C>(s.controller_kind)?;
         let plant = dual_arm_from_state(kind, s.plant)?;
         let controller = C::from_state(s.controller)?;
         length(kind, "controller joints", plant.dof(), controller.dof())?;
