@@ -4,7 +4,7 @@
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_scalar, checked_vector};
 use crate::convert::{batch_args, out_pose, out_vector, pose, try_zeros, vector, vector_into, Count, Mat2, Vec1};
 use crate::errors::{batch, guard, guard_ok, IntoPyErr};
-use crate::pickle::{self, ArmSource};
+use crate::pickle;
 use chaindyn::algorithms as alg;
 use chaindyn::{ArmOptions, Data, Model};
 use nalgebra::Vector3;
@@ -35,8 +35,6 @@ pub struct Arm {
     args: [Vec<f64>; 3],
     /// The inverse-kinematics workspace, made at the first `inverse_kinematics`.
     ik: Option<Box<chaindyn::kinematics::IkWorkspace>>,
-    /// The URDF text and options the model was cut with (for pickling).
-    source: ArmSource,
 }
 
 /// Build the core options from the Python keyword arguments.
@@ -93,21 +91,16 @@ fn link_placements(m: &Model, d: &mut Data, [q, ..]: &[Vec<f64>; 3]) {
 }
 
 impl Arm {
-    fn new(model: Model, source: ArmSource) -> Arm {
+    fn new(model: Model) -> Arm {
         let data = Data::new(&model);
         let n = model.dof();
-        Arm { model: Arc::new(model), data, args: [vec![0.0; n], vec![0.0; n], vec![0.0; n]], ik: None, source }
+        Arm { model: Arc::new(model), data, args: [vec![0.0; n], vec![0.0; n], vec![0.0; n]], ik: None }
     }
 
-    /// Cut an arm out of URDF text, keeping the text and the options.
+    /// Cut an arm out of URDF text.
     fn build(py: Python<'_>, xml: &str, opts: ArmOptions) -> PyResult<Arm> {
         let model = guard(py, || Model::from_urdf_str(xml, &opts))?;
-        Ok(Arm::new(model, ArmSource { xml: xml.into(), opts }))
-    }
-
-    /// The URDF text and options the arm was cut with.
-    pub(crate) fn source(&self) -> &ArmSource {
-        &self.source
+        Ok(Arm::new(model))
     }
 
     /// The core model (copied into a `DualArm`).
@@ -439,14 +432,13 @@ impl Arm {
         })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, arm_state(slf.py(), &slf.try_borrow()?.source)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &*slf.try_borrow()?.model)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Arm> {
-        let (model, source) = arm_from_state(py, state)?;
-        Ok(Arm::new(model, source))
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Arm> {
+        Ok(Arm::new(pickle::restore::<Model>("Arm", state)?))
     }
 
     fn __repr__(&self) -> String {
@@ -511,39 +503,4 @@ impl Arm {
         let q = hook.result(found)?;
         checked_vector(py, "q", &q)
     }
-}
-
-// --- pickling ---------------------------------------------------------------------------
-
-/// The state of an arm: its URDF text and every option (`Arm.from_urdf_string`'s arguments).
-pub(crate) fn arm_state<'py>(py: Python<'py>, src: &ArmSource) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Arm")?;
-    let o = &src.opts;
-    d.set_item("urdf", &*src.xml)?;
-    d.set_item("tip_link", &o.tip_link)?;
-    d.set_item("base_link", o.base_link.clone())?;
-    d.set_item("base_pose", out_pose(py, &o.base_pose))?;
-    d.set_item("tool_pose", out_pose(py, &o.tool_pose))?;
-    d.set_item("locked", o.locked.clone())?;
-    d.set_item("gravity", out_vector(py, o.gravity.as_slice()))?;
-    Ok(d)
-}
-
-/// The model and source of an arm from its state (the model cut again from the text).
-pub(crate) fn arm_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(Model, ArmSource)> {
-    const C: &str = "Arm";
-    let d = pickle::open_state(state, C)?;
-    let xml: String = pickle::get(&d, C, "urdf")?;
-    let mut opts = ArmOptions::new(pickle::get::<String>(&d, C, "tip_link")?);
-    opts.base_link = pickle::get_opt(&d, C, "base_link")?;
-    opts.base_pose = pose(&pickle::item(&d, C, "base_pose")?, "base_pose")?;
-    opts.tool_pose = pose(&pickle::item(&d, C, "tool_pose")?, "tool_pose")?;
-    opts.locked = pickle::get(&d, C, "locked")?;
-    if let Some((name, v)) = opts.locked.iter().find(|(_, v)| !v.is_finite()) {
-        return Err(pickle::state_error(C, format!("locked['{name}'] is not finite ({v})")));
-    }
-    let g = vector(&pickle::item(&d, C, "gravity")?, "gravity", 3)?;
-    opts.gravity = Vector3::new(g[0], g[1], g[2]);
-    let model = guard(py, || Model::from_urdf_str(&xml, &opts))?;
-    Ok((model, ArmSource { xml: xml.into(), opts }))
 }

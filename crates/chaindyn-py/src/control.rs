@@ -7,7 +7,7 @@ use crate::convert::{checked_pose, checked_vector, Arr1, Arr2, Mat2, Vec1};
 use crate::convert::{finite, named, out_pose, out_vector, pose as pose_arg, positive, vec3, vec6, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{guard, guard_ok};
-use crate::pickle::{self, ArmSources};
+use crate::pickle;
 use chaindyn::control::{self as ctl, Gains, MotionReduction};
 use chaindyn::Vec6;
 use numpy::PyArrayMethods;
@@ -89,13 +89,13 @@ impl PoseReference {
         Ok((checked_pose(py, "pose", &s.pose)?, checked_vector(py, "twist", s.twist.as_slice())?, checked_vector(py, "accel", s.accel.as_slice())?))
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, pose_reference_state(slf.py(), &slf.get().inner)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
 
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(PoseReference { inner: pose_reference_from_state(state)? })
+        Ok(PoseReference { inner: pickle::restore::<ctl::PoseReference>("PoseReference", state)? })
     }
 
     fn __repr__(&self) -> String {
@@ -169,13 +169,13 @@ impl WrenchReference {
         checked_vector(py, "sample", self.inner.sample(t).as_slice())
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, wrench_reference_state(slf.py(), &slf.get().inner)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
 
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(WrenchReference { inner: wrench_reference_from_state(state)? })
+        Ok(WrenchReference { inner: pickle::restore::<ctl::WrenchReference>("WrenchReference", state)? })
     }
 
     fn __repr__(&self) -> String {
@@ -237,13 +237,13 @@ impl Schedule {
         Ok(self.inner.sample(finite(t, "t")?))
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, schedule_state(slf.py(), &slf.get().inner)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
 
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(Schedule { inner: schedule_from_state(state)? })
+        Ok(Schedule { inner: pickle::restore::<ctl::Schedule>("Schedule", state)? })
     }
 
     fn __repr__(&self) -> String {
@@ -426,14 +426,14 @@ impl ControllerDiagnostics {
 
 #[pymethods]
 impl ControllerDiagnostics {
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let py = slf.py();
-        pickle::reduce(slf, diagnostics_state(py, &slf.get().to_core(py)?)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let core = slf.get().to_core(slf.py())?;
+        pickle::reduce_saved(slf, &core)
     }
 
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(ControllerDiagnostics::from_core(py, &diagnostics_from_state(state)?))
+        Ok(ControllerDiagnostics::from_core(py, &pickle::restore::<ctl::decoupled::Diagnostics>("ControllerDiagnostics", state)?))
     }
 
     fn __repr__(&self, py: Python<'_>) -> String {
@@ -523,15 +523,11 @@ fn force_policy(
 #[pyclass(module = "chaindyn")]
 pub struct DecoupledController {
     pub(crate) inner: ctl::DecoupledController,
-    /// The configuration the pseudovelocities were picked at (a simulation's default start).
-    pub(crate) q0: Vec<f64>,
-    /// What the model's arms were cut from (for pickling).
-    pub(crate) sources: ArmSources,
 }
 
 impl Clone for DecoupledController {
     fn clone(&self) -> Self {
-        DecoupledController { inner: self.inner.clone(), q0: self.q0.clone(), sources: self.sources.clone() }
+        DecoupledController { inner: self.inner.clone() }
     }
 }
 
@@ -631,7 +627,7 @@ scalar: [
         c1: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let kind = named(MotionReduction::parse(reduction), "reduction")?;
-        let (m, sources) = (model.model().clone(), model.sources().clone());
+        let m = model.model().clone();
         let q0 = vector(q0, "q0", m.dof())?;
         let mut gains = Gains::default();
         if let Some(k) = kp {
@@ -663,17 +659,17 @@ scalar: [
         if let Some(c) = c1 {
             inner.c1 = c;
         }
-        Ok(DecoupledController { inner, q0, sources })
+        Ok(DecoupledController { inner })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let me = slf.try_borrow()?;
-        pickle::reduce(slf, decoupled_state(slf.py(), &me.inner, &me.q0, &me.sources)?)
+        pickle::reduce_saved(slf, &me.inner)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        decoupled_from_state(py, state)
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(DecoupledController { inner: pickle::restore::<ctl::DecoupledController>("DecoupledController", state)? })
     }
 
     /// N12, the length of q and of τ.
@@ -699,13 +695,13 @@ scalar: [
     /// (N12,) as given (a simulation's default start).
     #[getter]
     fn q0<'py>(&self, py: Python<'py>) -> Vec1<'py> {
-        out_vector(py, &self.q0)
+        out_vector(py, self.inner.q0())
     }
 
     /// A copy of the controller's model (its c1 is the last one ``torque`` applied).
     #[getter]
     fn model(&self) -> DualArm {
-        DualArm::from_model(self.inner.model().clone(), self.sources.clone())
+        DualArm::from_model(self.inner.model().clone())
     }
 
     /// (len(selection),) posture targets of the selected joints; q0's values by default.
@@ -931,265 +927,16 @@ impl ZeroTorque {
         self.dof
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, zero_torque_state(slf.py(), slf.get().dof)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &chaindyn::sim::ZeroTorque::new(slf.get().dof))
     }
 
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(ZeroTorque { dof: zero_torque_from_state(state)? })
+        Ok(ZeroTorque { dof: pickle::restore::<chaindyn::sim::ZeroTorque>("ZeroTorque", state)?.0.len() })
     }
 
     fn __repr__(&self) -> String {
         format!("ZeroTorque(dof={})", self.dof)
     }
-}
-
-// --- pickling ---------------------------------------------------------------------------
-
-/// The state of a pose reference: its kind and its constructor's arguments.
-pub(crate) fn pose_reference_state<'py>(py: Python<'py>, r: &ctl::PoseReference) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "PoseReference")?;
-    d.set_item("kind", r.name())?;
-    match r {
-        ctl::PoseReference::Hold(x) => d.set_item("pose", out_pose(py, x))?,
-        ctl::PoseReference::MinimumJerk { from, to, start, duration } => {
-            d.set_item("from_pose", out_pose(py, from))?;
-            d.set_item("to_pose", out_pose(py, to))?;
-            d.set_item("start", start)?;
-            d.set_item("duration", duration)?;
-        }
-        ctl::PoseReference::Sinusoid { center, amplitude, frequency, phase } => {
-            d.set_item("center", out_pose(py, center))?;
-            d.set_item("amplitude", out_vector(py, amplitude.as_slice()))?;
-            d.set_item("frequency", frequency)?;
-            d.set_item("phase", phase)?;
-        }
-    }
-    Ok(d)
-}
-
-/// A pose reference from its state, through its constructor.
-pub(crate) fn pose_reference_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::PoseReference> {
-    const C: &str = "PoseReference";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let f = |k: &str| pickle::get::<f64>(&d, C, k);
-    let r = match pickle::get::<String>(&d, C, "kind")?.as_str() {
-        "hold" => PoseReference::hold(&it("pose")?)?,
-        "minimum_jerk" => PoseReference::minimum_jerk(&it("from_pose")?, &it("to_pose")?, f("start")?, f("duration")?)?,
-        "sinusoid" => PoseReference::sinusoid(&it("center")?, &it("amplitude")?, f("frequency")?, f("phase")?)?,
-        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
-    };
-    Ok(r.inner)
-}
-
-/// The state of an internal-wrench reference: its kind and its constructor's arguments.
-pub(crate) fn wrench_reference_state<'py>(py: Python<'py>, r: &ctl::WrenchReference) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "WrenchReference")?;
-    d.set_item("kind", r.name())?;
-    match r {
-        ctl::WrenchReference::Constant(w) => d.set_item("wrench", out_vector(py, w.as_slice()))?,
-        ctl::WrenchReference::Step { before, after, at } => {
-            d.set_item("before", out_vector(py, before.as_slice()))?;
-            d.set_item("after", out_vector(py, after.as_slice()))?;
-            d.set_item("at", at)?;
-        }
-    }
-    Ok(d)
-}
-
-/// An internal-wrench reference from its state, through its constructor.
-pub(crate) fn wrench_reference_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::WrenchReference> {
-    const C: &str = "WrenchReference";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let r = match pickle::get::<String>(&d, C, "kind")?.as_str() {
-        "constant" => WrenchReference::constant(&it("wrench")?)?,
-        "step" => WrenchReference::step(&it("before")?, &it("after")?, pickle::get(&d, C, "at")?)?,
-        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
-    };
-    Ok(r.inner)
-}
-
-/// The state of a schedule: its kind and its constructor's arguments.
-pub(crate) fn schedule_state<'py>(py: Python<'py>, s: &ctl::Schedule) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Schedule")?;
-    d.set_item("kind", s.name())?;
-    match *s {
-        ctl::Schedule::Constant(value) => d.set_item("value", value)?,
-        ctl::Schedule::Step { before, after, at } => {
-            d.set_item("before", before)?;
-            d.set_item("after", after)?;
-            d.set_item("at", at)?;
-        }
-        ctl::Schedule::Ramp { from, to, start, duration } => {
-            d.set_item("from_value", from)?;
-            d.set_item("to_value", to)?;
-            d.set_item("start", start)?;
-            d.set_item("duration", duration)?;
-        }
-    }
-    Ok(d)
-}
-
-/// A schedule from its state, through its constructor.
-pub(crate) fn schedule_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::Schedule> {
-    const C: &str = "Schedule";
-    let d = pickle::open_state(state, C)?;
-    let f = |k: &str| pickle::get::<f64>(&d, C, k);
-    let s = match pickle::get::<String>(&d, C, "kind")?.as_str() {
-        "constant" => Schedule::constant(f("value")?)?,
-        "step" => Schedule::step(f("before")?, f("after")?, f("at")?)?,
-        "ramp" => Schedule::ramp(f("from_value")?, f("to_value")?, f("start")?, f("duration")?)?,
-        other => return Err(pickle::state_error(C, format!("unknown kind '{other}'"))),
-    };
-    Ok(s.inner)
-}
-
-/// The state of a controller's diagnostics: every field.
-pub(crate) fn diagnostics_state<'py>(py: Python<'py>, g: &ctl::decoupled::Diagnostics) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "ControllerDiagnostics")?;
-    let v = |x: &Vec6| out_vector(py, x.as_slice());
-    d.set_item("time", g.time)?;
-    d.set_item("c1", g.c1)?;
-    d.set_item("reference_pose", out_pose(py, &g.reference.pose))?;
-    d.set_item("reference_twist", v(&g.reference.twist))?;
-    d.set_item("reference_accel", v(&g.reference.accel))?;
-    d.set_item("object_pose", out_pose(py, &g.object_pose))?;
-    d.set_item("pose_error", v(&g.pose_error))?;
-    d.set_item("eps_desired", v(&g.eps_desired))?;
-    d.set_item("eps_measured", g.eps_measured.as_ref().map(v))?;
-    d.set_item("integral", v(&g.integral))?;
-    d.set_item("force_status", status_name(g.force.status))?;
-    d.set_item("force_violation", g.force.violation)?;
-    d.set_item("force_c1", g.force.c1)?;
-    d.set_item("force_eps", v(&g.force.eps))?;
-    d.set_item("force_y", v(&g.force.y))?;
-    d.set_item("force_iterations", g.force.iterations)?;
-    Ok(d)
-}
-
-/// A controller's diagnostics from their state.
-pub(crate) fn diagnostics_from_state(state: &Bound<'_, PyAny>) -> PyResult<ctl::decoupled::Diagnostics> {
-    const C: &str = "ControllerDiagnostics";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let v = |k: &str| vec6(&it(k)?, k);
-    let p = |k: &str| pose_arg(&it(k)?, k);
-    let measured = it("eps_measured")?;
-    Ok(ctl::decoupled::Diagnostics {
-        time: pickle::get(&d, C, "time")?,
-        c1: pickle::get(&d, C, "c1")?,
-        reference: ctl::reference::PoseSample { pose: p("reference_pose")?, twist: v("reference_twist")?, accel: v("reference_accel")? },
-        object_pose: p("object_pose")?,
-        pose_error: v("pose_error")?,
-        eps_desired: v("eps_desired")?,
-        eps_measured: if measured.is_none() { None } else { Some(vec6(&measured, "eps_measured")?) },
-        integral: v("integral")?,
-        force: ctl::ForceReport {
-            status: status_code(&pickle::get::<String>(&d, C, "force_status")?).map_err(|e| pickle::state_error(C, e.to_string()))?,
-            violation: finite(pickle::get(&d, C, "force_violation")?, "force_violation")?,
-            c1: finite(pickle::get(&d, C, "force_c1")?, "force_c1")?,
-            eps: v("force_eps")?,
-            y: v("force_y")?,
-            iterations: pickle::get(&d, C, "force_iterations")?,
-        },
-    })
-}
-
-/// The state of a decoupled controller: its model (with the load distribution last applied),
-/// choice of ν, q0, gains, posture targets, references, schedule, integral state and last
-/// diagnostics.
-pub(crate) fn decoupled_state<'py>(py: Python<'py>, c: &ctl::DecoupledController, q0: &[f64], sources: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "DecoupledController")?;
-    let g = &c.gains;
-    let (integral, last_time) = c.integral_state();
-    d.set_item("model", crate::dual_arm::dual_arm_state(py, c.model(), sources)?)?;
-    d.set_item("reduction", c.kind().name())?;
-    d.set_item("q0", out_vector(py, q0))?;
-    d.set_item("selection", c.selection().to_vec())?;
-    d.set_item("kp", out_vector(py, g.kp.as_slice()))?;
-    d.set_item("kd", out_vector(py, g.kd.as_slice()))?;
-    d.set_item("ki", out_vector(py, g.ki.as_slice()))?;
-    d.set_item("posture_kp", g.posture_kp)?;
-    d.set_item("posture_kd", g.posture_kd)?;
-    d.set_item("posture", out_vector(py, &c.posture))?;
-    d.set_item("pose", pose_reference_state(py, &c.pose)?)?;
-    d.set_item("eps", wrench_reference_state(py, &c.eps_ref)?)?;
-    d.set_item("c1", schedule_state(py, &c.c1)?)?;
-    d.set_item("integral", out_vector(py, integral.as_slice()))?;
-    d.set_item("last_time", last_time)?;
-    d.set_item("last", c.last.as_ref().map(|l| diagnostics_state(py, l)).transpose()?)?;
-    let p = c.force_policy();
-    let (internal, margin, objective, reference_weight) = match p.internal {
-        ctl::InternalForcePolicy::Fixed => (p.internal.kind().name(), None, None, None),
-        ctl::InternalForcePolicy::Friction { margin, objective, reference_weight } => (p.internal.kind().name(), Some(margin), Some(objective.name()), Some(reference_weight)),
-    };
-    d.set_item("force_internal", internal)?;
-    d.set_item("force_margin", margin)?;
-    d.set_item("force_objective", objective)?;
-    d.set_item("force_reference_weight", reference_weight)?;
-    d.set_item("force_load", p.load.name())?;
-    let (eps, warm) = c.policy_state();
-    d.set_item("policy_eps", eps.map(|e| out_vector(py, e.as_slice())))?;
-    d.set_item("policy_warm_start", warm.to_vec())?;
-    d.set_item("damping_compensation", c.damping_compensation().map(|v| out_vector(py, v)))?;
-    Ok(d)
-}
-
-/// A decoupled controller from its state, through the constructor's checks (the selection
-/// checked at q0).
-pub(crate) fn decoupled_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<DecoupledController> {
-    const C: &str = "DecoupledController";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let (model, sources) = crate::dual_arm::dual_arm_from_state(py, &it("model")?)?;
-    let n = model.dof();
-    let kind = named(MotionReduction::parse(&pickle::get::<String>(&d, C, "reduction")?), "reduction")?;
-    let q0 = vector(&it("q0")?, "q0", n)?;
-    let selection: Vec<usize> = pickle::get(&d, C, "selection")?;
-    let mut inner = guard(py, || ctl::DecoupledController::with_selection(model, kind, &q0, &selection))?;
-    inner.gains = Gains {
-        kp: gain6(&it("kp")?, "kp")?,
-        kd: gain6(&it("kd")?, "kd")?,
-        ki: gain6(&it("ki")?, "ki")?,
-        posture_kp: posture_gain(pickle::get(&d, C, "posture_kp")?, "posture_kp")?,
-        posture_kd: posture_gain(pickle::get(&d, C, "posture_kd")?, "posture_kd")?,
-    };
-    inner.posture = vector(&it("posture")?, "posture", inner.posture.len())?;
-    inner.pose = pose_reference_from_state(&it("pose")?)?;
-    inner.eps_ref = wrench_reference_from_state(&it("eps")?)?;
-    inner.c1 = checked_c1_schedule(py, schedule_from_state(&it("c1")?)?)?;
-    let integral = vec6(&it("integral")?, "integral")?;
-    let last_time = pickle::get_opt::<f64>(&d, C, "last_time")?.map(|t| finite(t, "last_time")).transpose()?;
-    inner.set_integral_state(integral, last_time);
-    let last = it("last")?;
-    inner.last = if last.is_none() { None } else { Some(diagnostics_from_state(&last)?) };
-    let internal: String = pickle::get(&d, C, "force_internal")?;
-    let objective: Option<String> = pickle::get_opt(&d, C, "force_objective")?;
-    let load: String = pickle::get(&d, C, "force_load")?;
-    let policy = force_policy(inner.model(), &internal, pickle::get_opt(&d, C, "force_margin")?, objective.as_deref(), pickle::get_opt(&d, C, "force_reference_weight")?, &load)?;
-    inner.set_force_policy(policy).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let eps = it("policy_eps")?;
-    let eps = if eps.is_none() { None } else { Some(vec6(&eps, "policy_eps")?) };
-    let warm: Vec<usize> = pickle::get(&d, C, "policy_warm_start")?;
-    inner.set_policy_state(eps, &warm).map_err(|e| PyValueError::new_err(format!("{C} state: policy_warm_start: {e}")))?;
-    let damping = it("damping_compensation")?;
-    let damping = if damping.is_none() { None } else { Some(vector(&damping, "damping_compensation", n)?) };
-    inner.set_damping_compensation(damping).map_err(|e| PyValueError::new_err(format!("{C} state: damping_compensation: {e}")))?;
-    Ok(DecoupledController { inner, q0, sources })
-}
-
-/// The state of a zero-torque controller: its dof.
-pub(crate) fn zero_torque_state(py: Python<'_>, dof: usize) -> PyResult<Bound<'_, PyDict>> {
-    let d = pickle::new_state(py, "ZeroTorque")?;
-    d.set_item("dof", dof)?;
-    Ok(d)
-}
-
-/// A zero-torque controller's dof from its state (≥ 1).
-pub(crate) fn zero_torque_from_state(state: &Bound<'_, PyAny>) -> PyResult<usize> {
-    let d = pickle::open_state(state, "ZeroTorque")?;
-    Ok(ZeroTorque::new(pickle::get(&d, "ZeroTorque", "dof")?)?.dof)
 }

@@ -6,7 +6,7 @@ use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
 use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, positive, try_zeros, vec6, vector};
 use crate::errors::{batch, guard, guard_ok};
-use crate::pickle::{self, ArmSources};
+use crate::pickle;
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
 use chaindyn::{DualArmData, DualArmModel};
@@ -298,13 +298,13 @@ impl RigidObject {
         self.inner.grasps().iter().map(|g| out_pose(py, g)).collect()
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, object_state(slf.py(), &slf.get().inner)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        Ok(RigidObject { inner: object_from_state(py, state)? })
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(RigidObject { inner: pickle::restore::<chaindyn::RigidObject>("RigidObject", state)? })
     }
 
     fn __repr__(&self) -> String {
@@ -694,26 +694,18 @@ pub struct DualArm {
     red: Reduction,
     /// The grasp workspace, made at the first `grasp`.
     grasp: Option<Box<chaindyn::closed_chain::GraspWorkspace>>,
-    /// What the two arms were cut from (for pickling).
-    sources: ArmSources,
 }
 
 impl DualArm {
-    /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's) whose
-    /// arms were cut from `sources`.
-    pub(crate) fn from_model(model: DualArmModel, sources: ArmSources) -> Self {
+    /// A `DualArm` around a copy of a core model (e.g. a controller's or a simulation's).
+    pub(crate) fn from_model(model: DualArmModel) -> Self {
         let (data, red) = (DualArmData::new(&model), Reduction::new(&model));
-        DualArm { model: Arc::new(model), data, red, grasp: None, sources }
+        DualArm { model: Arc::new(model), data, red, grasp: None }
     }
 
     /// The core model (copied into a controller or a simulation).
     pub(crate) fn model(&self) -> &DualArmModel {
         &self.model
-    }
-
-    /// What the two arms were cut from.
-    pub(crate) fn sources(&self) -> &ArmSources {
-        &self.sources
     }
 
     fn q(&self, q: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
@@ -774,19 +766,17 @@ impl DualArm {
         let (m1, m2, o) = (arm1.model().clone(), arm2.model().clone(), obj.inner.clone());
         let model = guard(py, || DualArmModel::new(m1, m2, o, c1))?;
         let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
-        let sources = Arc::new([arm1.source().clone(), arm2.source().clone()]);
-        Ok(DualArm { model: Arc::new(model), data, red, grasp: None, sources })
+        Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let me = slf.try_borrow()?;
-        pickle::reduce(slf, dual_arm_state(slf.py(), &me.model, &me.sources)?)
+        pickle::reduce_saved(slf, &*me.model)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let (model, sources) = dual_arm_from_state(py, state)?;
-        Ok(DualArm::from_model(model, sources))
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(DualArm::from_model(pickle::restore::<DualArmModel>("DualArm", state)?))
     }
 
     /// N12 = arm1.dof + arm2.dof.
@@ -1071,47 +1061,6 @@ impl DualArm {
 }
 
 // --- pickling ---------------------------------------------------------------------------
-
-/// The state of an object: `RigidObject(mass, inertia, grasp_poses)`'s arguments.
-pub(crate) fn object_state<'py>(py: Python<'py>, o: &chaindyn::RigidObject) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "RigidObject")?;
-    d.set_item("mass", o.mass())?;
-    d.set_item("inertia", out_matrix(py, o.inertia()))?;
-    d.set_item("grasp_poses", o.grasps().iter().map(|g| out_pose(py, g)).collect::<Vec<_>>())?;
-    let contacts = o.contacts().iter().map(|c| Bound::new(py, GraspContact { inner: *c })).collect::<PyResult<Vec<_>>>()?;
-    d.set_item("contacts", contacts)?;
-    Ok(d)
-}
-
-/// An object from its state, through the constructor's checks.
-pub(crate) fn object_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<chaindyn::RigidObject> {
-    const C: &str = "RigidObject";
-    let d = pickle::open_state(state, C)?;
-    let mass: f64 = pickle::get(&d, C, "mass")?;
-    Ok(RigidObject::new(py, mass, &pickle::item(&d, C, "inertia")?, &pickle::item(&d, C, "grasp_poses")?, Some(&pickle::item(&d, C, "contacts")?))?.inner)
-}
-
-/// The state of a closed chain: both arms' states, the object's and the load distribution c1.
-pub(crate) fn dual_arm_state<'py>(py: Python<'py>, model: &DualArmModel, sources: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "DualArm")?;
-    d.set_item("arm1", crate::arm::arm_state(py, &sources[0])?)?;
-    d.set_item("arm2", crate::arm::arm_state(py, &sources[1])?)?;
-    d.set_item("object", object_state(py, model.object())?)?;
-    d.set_item("c1", model.c1())?;
-    Ok(d)
-}
-
-/// A closed chain's model and its arms' sources from its state.
-pub(crate) fn dual_arm_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(DualArmModel, ArmSources)> {
-    const C: &str = "DualArm";
-    let d = pickle::open_state(state, C)?;
-    let (m1, s1) = crate::arm::arm_from_state(py, &pickle::item(&d, C, "arm1")?)?;
-    let (m2, s2) = crate::arm::arm_from_state(py, &pickle::item(&d, C, "arm2")?)?;
-    let object = object_from_state(py, &pickle::item(&d, C, "object")?)?;
-    let c1: f64 = pickle::get(&d, C, "c1")?;
-    let model = guard(py, || DualArmModel::new(m1, m2, object, c1))?;
-    Ok((model, Arc::new([s1, s2])))
-}
 
 /// The entry `key` of a state of `class`: a float64 numpy array of `T`'s kind (a copy).
 fn state_array<T: pyo3::type_object::PyTypeCheck>(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Py<T>> {

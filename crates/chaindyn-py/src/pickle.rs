@@ -1,36 +1,41 @@
-//! Pickling. A picklable class's `__reduce__` returns `(Class._from_state, (state,))`: `state`
-//! is a dict of plain Python objects (str, int, float, None, lists, dicts) and numpy arrays,
-//! exact in every float (pickle writes a float's 8 bytes, never decimal text), with the
-//! [`FORMAT`] number and the class name; `_from_state` rebuilds the object through the checks of
-//! its constructor, so that a corrupted or foreign state raises ValueError (or the chaindyn
-//! error the constructor raises), never a panic.
+//! Pickling. A class whose object the core saves (`chaindyn::state`) pickles as
+//! `(Class._from_state, (bytes,))`, `bytes` the core's versioned state ([`reduce_saved`]), and
+//! `_from_state` hands them back to the core ([`restore`]), which refuses bytes of another
+//! version or kind, damaged bytes and states that do not fit with a `StateError`, raised as a
+//! ValueError naming the class; nothing else is done here.
 //!
-//! Each class has one function building its state and one rebuilding it, next to the class,
-//! with the list of its fields in one place (`*_state` / `*_from_state`). An arm keeps the URDF
-//! text and the options it was cut with ([`ArmSource`]): it is rebuilt from them, the same
-//! computation, so the same numbers bit for bit; the closed-chain objects carry the sources of
-//! their two arms ([`ArmSources`]).
+//! The objects the core does not own keep a state dict of plain Python objects and numpy
+//! arrays (with the [`FORMAT`] number and the class name): the contact model's objects keep
+//! their constructor's arguments ([`Ctor`]) and are made again by the same constructor; the
+//! result containers (records, terms) keep their arrays, whose claimed sizes are checked
+//! against `MAX_RECORD_BYTES` before they are copied.
 
-use chaindyn::ArmOptions;
+use chaindyn::state::Saved;
 use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use std::fmt::Display;
 use std::sync::Arc;
 
 /// The state format this version writes and reads.
 pub(crate) const FORMAT: i64 = 1;
 
-/// What an arm was cut from: the URDF text and the options.
-#[derive(Clone, Debug)]
-pub(crate) struct ArmSource {
-    pub(crate) xml: Arc<str>,
-    pub(crate) opts: ArmOptions,
+/// `(Class._from_state, (bytes,))`, the value of `__reduce__` of a class whose object the
+/// core saves: `bytes` is `obj`'s state ([`Saved::to_bytes`]).
+pub(crate) fn reduce_saved<'py, T: pyo3::PyClass, S: Saved>(slf: &Bound<'py, T>, obj: &S) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+    Ok((slf.as_any().get_type().into_any().getattr("_from_state")?, (PyBytes::new(slf.py(), &obj.to_bytes()),)))
 }
 
-/// The sources of a closed chain's two arms.
-pub(crate) type ArmSources = Arc<[ArmSource; 2]>;
+/// The object of `class` saved in `state` (the bytes of [`reduce_saved`]), restored by the
+/// core ([`Saved::from_bytes`]); its `StateError` is a ValueError with the class's name.
+pub(crate) fn restore<S: Saved>(class: &str, state: &Bound<'_, PyAny>) -> PyResult<S> {
+    let bytes = state.cast::<PyBytes>().map_err(|_| {
+        let kind = state.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        state_error(class, format!("expected the state's bytes, got {kind}"))
+    })?;
+    S::from_bytes(bytes.as_bytes()).map_err(|e| state_error(class, e))
+}
 
 /// A `ValueError` for a state of `class` that cannot be used.
 pub(crate) fn state_error(class: &str, msg: impl Display) -> PyErr {

@@ -9,94 +9,37 @@ use crate::control::{DecoupledController, ZeroTorque};
 use crate::convert::{batch_args, named, out_vector, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
-use crate::pickle::{self, ArmSources};
+use crate::pickle;
 use chaindyn::batch;
 use chaindyn::sim as csim;
-use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
-use chaindyn::control::DecoupledController as CoreDecoupled;
-use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
-use chaindyn::Vec6;
-use nalgebra::DVector;
+use chaindyn::{ContactError, DualArmModel, RunLengthError};
+use chaindyn::sim::{self, ChainController, Integrator, Record, SimOptions};
+use chaindyn::state::Saved;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyType};
+use pyo3::types::{PyBytes, PyDict, PyList, PyType};
 
 
-/// The controllers a Python simulation can run: a dispatch to the core's, nothing more.
-/// (One per simulation, so the size difference of the variants does not matter.)
-#[allow(clippy::large_enum_variant)]
-pub(crate) enum Ctrl {
-    Decoupled(CoreDecoupled),
-    Zero(sim::ZeroTorque),
-}
-
-impl Clone for Ctrl {
-    fn clone(&self) -> Self {
-        match self {
-            Ctrl::Decoupled(c) => Ctrl::Decoupled(c.clone()),
-            Ctrl::Zero(z) => Ctrl::Zero(sim::ZeroTorque(z.0.clone())),
-        }
-    }
-}
-
-impl Controller for Ctrl {
-    fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
-        match self {
-            Ctrl::Decoupled(c) => Controller::torque(c, t, q, qd, sensors),
-            Ctrl::Zero(c) => c.torque(t, q, qd, sensors),
-        }
-    }
-    fn c1(&self, t: f64) -> Option<f64> {
-        match self {
-            Ctrl::Decoupled(c) => Controller::c1(c, t),
-            Ctrl::Zero(c) => c.c1(t),
-        }
-    }
-    fn report(&self) -> (Vec6, Vec6) {
-        match self {
-            Ctrl::Decoupled(c) => c.report(),
-            Ctrl::Zero(c) => c.report(),
-        }
-    }
-    fn force_policy(&self) -> u8 {
-        match self {
-            Ctrl::Decoupled(c) => Controller::force_policy(c),
-            Ctrl::Zero(c) => c.force_policy(),
-        }
-    }
-    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
-        match self {
-            Ctrl::Decoupled(c) => Controller::verify_force_policy(c, realised),
-            Ctrl::Zero(c) => c.verify_force_policy(realised),
-        }
-    }
-}
-
-/// What a simulation keeps of its decoupled controller besides the core's: its q0 and the
-/// sources of its model's arms.
-type CtrlMeta = Option<(Vec<f64>, ArmSources)>;
-
-/// A copy of a Python controller for a simulation of `dof` joints, and its q0 and sources (if
-/// it has them).
-fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, CtrlMeta)> {
-    let (ctrl, q0, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
+/// A copy of a Python controller for a simulation of `dof` joints.
+fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<ChainController> {
+    let (ctrl, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
         let c = c.try_borrow()?;
-        (Ctrl::Decoupled(c.inner.clone()), Some((c.q0.clone(), c.sources.clone())), c.inner.model().dof())
+        (ChainController::Decoupled(c.inner.clone()), c.inner.model().dof())
     } else if let Ok(z) = obj.cast::<ZeroTorque>() {
         // Its size is checked before anything of that size is allocated.
         let n = z.get().dof;
         if n != dof {
             return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
         }
-        (Ctrl::Zero(sim::ZeroTorque::new(n)), None, n)
+        (ChainController::Zero(sim::ZeroTorque::new(n)), n)
     } else {
         return Err(PyTypeError::new_err("controller: expected a chaindyn.DecoupledController or a chaindyn.ZeroTorque"));
     };
     if n != dof {
         return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
     }
-    Ok((ctrl, q0))
+    Ok(ctrl)
 }
 
 // --- the record -------------------------------------------------------------------------
@@ -361,14 +304,9 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// continues bit for bit as the original, e.g. in a ``multiprocessing`` worker.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
-    inner: sim::Simulation<Ctrl>,
-    /// q0 of the simulation's decoupled controller and its arms' sources, for the
-    /// `controller` getter.
-    ctrl_meta: CtrlMeta,
+    inner: sim::Simulation<ChainController>,
     /// The plant and the controller as given (before any step), for `run_batch`.
-    start: (DualArmModel, Ctrl),
-    /// What the plant's arms were cut from (for pickling).
-    plant_sources: ArmSources,
+    start: (DualArmModel, ChainController),
 }
 
 impl Simulation {
@@ -400,9 +338,9 @@ impl Simulation {
         limits: &str,
         on_slip: &str,
     ) -> PyResult<Self> {
-        let (model, plant_sources) = (plant.model().clone(), plant.sources().clone());
+        let model = plant.model().clone();
         let n = model.dof();
-        let (ctrl, ctrl_meta) = controller_arg(controller, n)?;
+        let ctrl = controller_arg(controller, n)?;
         let integrator = named(Integrator::parse(integrator), "integrator")?;
         let record_every = record_every.within("record_every", 1, chaindyn::MAX_RUN_STEPS as usize)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
@@ -419,10 +357,10 @@ impl Simulation {
             ..SimOptions::DEFAULT
         };
         options.check(n).map_err(sim_options_error)?;
-        let q0 = match (q0, &ctrl_meta) {
+        let q0 = match (q0, &ctrl) {
             (Some(q), _) => vector(q, "q0", n)?,
-            (None, Some((q, _))) => q.clone(),
-            (None, None) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
+            (None, ChainController::Decoupled(c)) => c.q0().to_vec(),
+            (None, ChainController::Zero(_)) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
         };
         let qd0 = match qd0 {
             Some(v) => vector(v, "qd0", n)?,
@@ -430,16 +368,31 @@ impl Simulation {
         };
         let start = (model.clone(), ctrl.clone());
         let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
-        Ok(Simulation { inner, ctrl_meta, start, plant_sources })
+        Ok(Simulation { inner, start })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, simulation_state(slf.py(), &*slf.try_borrow()?)?)
+    /// The core's state of the simulation, with what ``run_batch`` starts from: the state of
+    /// the controller last given and the plant's c1 as given.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, f64))> {
+        let py = slf.py();
+        let s = slf.try_borrow()?;
+        let f = slf.as_any().get_type().into_any().getattr("_from_state")?;
+        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c1())))
     }
 
+    /// The simulation of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        simulation_from_state(py, state)
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c1: f64) -> PyResult<Self> {
+        const C: &str = "Simulation";
+        let inner = pickle::restore::<sim::Simulation<ChainController>>(C, state)?;
+        let start_ctrl = pickle::restore::<ChainController>(C, start_controller)?;
+        let n = inner.plant().dof();
+        if start_ctrl.dof() != n {
+            return Err(pickle::state_error(C, format!("a starting controller of {} joints for a plant of {n}", start_ctrl.dof())));
+        }
+        let mut start_plant = inner.plant().clone();
+        guard(py, || start_plant.set_c1(start_c1))?;
+        Ok(Simulation { inner, start: (start_plant, start_ctrl) })
     }
 
     /// Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -592,26 +545,22 @@ impl Simulation {
     #[getter]
     fn controller(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         match &self.inner.controller {
-            Ctrl::Decoupled(c) => {
-                let (q0, sources) = self.ctrl_meta.clone().unwrap_or_else(|| (Vec::new(), self.plant_sources.clone()));
-                Ok(Py::new(py, DecoupledController { inner: c.clone(), q0, sources })?.into_any())
-            }
-            Ctrl::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
+            ChainController::Decoupled(c) => Ok(Py::new(py, DecoupledController { inner: c.clone() })?.into_any()),
+            ChainController::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
         }
     }
     #[setter]
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (ctrl, meta) = controller_arg(controller, self.inner.plant().dof())?;
+        let ctrl = controller_arg(controller, self.inner.plant().dof())?;
         self.start.1 = ctrl.clone();
         self.inner.set_controller(ctrl);
-        self.ctrl_meta = meta;
         Ok(())
     }
 
     /// A copy of the plant's model.
     #[getter]
     fn plant(&self) -> DualArm {
-        DualArm::from_model(self.inner.plant().clone(), self.plant_sources.clone())
+        DualArm::from_model(self.inner.plant().clone())
     }
 
     /// The time step (s).
@@ -628,8 +577,8 @@ impl Simulation {
 
     fn __repr__(&self) -> String {
         let kind = match self.inner.controller {
-            Ctrl::Decoupled(_) => "DecoupledController",
-            Ctrl::Zero(_) => "ZeroTorque",
+            ChainController::Decoupled(_) => "DecoupledController",
+            ChainController::Zero(_) => "ZeroTorque",
         };
         format!(
             "Simulation(time={:.4}, dt={:?}, integrator='{}', controller={kind}, recorded={})",
@@ -691,7 +640,7 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
 
 /// A simulation of the list given to `run_simulations`, borrowed for the run.
 enum Job<'a> {
-    Chain(&'a mut sim::Simulation<Ctrl>),
+    Chain(&'a mut sim::Simulation<ChainController>),
     Contact(&'a mut csim::ContactSimulation<crate::contact::Traj>),
 }
 
@@ -889,261 +838,6 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
     })
 }
 
-/// The float64 channels of the core record with their row widths (`n`: N12), in the order of
-/// its fields.
-fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 18] {
-    let n = r.dof;
-    [
-        ("t", 1, &r.t),
-        ("q", n, &r.q),
-        ("qd", n, &r.qd),
-        ("tau", n, &r.tau),
-        ("object_pose", 16, &r.object_pose),
-        ("object_twist", 6, &r.object_twist),
-        ("eps", 6, &r.eps),
-        ("eps_ref", 6, &r.eps_ref),
-        ("f1", 6, &r.f1),
-        ("f2", 6, &r.f2),
-        ("y", 6, &r.y),
-        ("c1", 1, &r.c1),
-        ("closure_error", 6, &r.closure_error),
-        ("energy", 1, &r.energy),
-        ("pose_error", 6, &r.pose_error),
-        ("grasp_margin", 2, &r.grasp_margin),
-        ("grasp_normal", 2, &r.grasp_normal),
-        ("grasp_cop", 4, &r.grasp_cop),
-    ]
-}
-
-/// [`f64_channels`] to fill.
-fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 18] {
-    let n = r.dof;
-    [
-        ("t", 1, &mut r.t),
-        ("q", n, &mut r.q),
-        ("qd", n, &mut r.qd),
-        ("tau", n, &mut r.tau),
-        ("object_pose", 16, &mut r.object_pose),
-        ("object_twist", 6, &mut r.object_twist),
-        ("eps", 6, &mut r.eps),
-        ("eps_ref", 6, &mut r.eps_ref),
-        ("f1", 6, &mut r.f1),
-        ("f2", 6, &mut r.f2),
-        ("y", 6, &mut r.y),
-        ("c1", 1, &mut r.c1),
-        ("closure_error", 6, &mut r.closure_error),
-        ("energy", 1, &mut r.energy),
-        ("pose_error", 6, &mut r.pose_error),
-        ("grasp_margin", 2, &mut r.grasp_margin),
-        ("grasp_normal", 2, &mut r.grasp_normal),
-        ("grasp_cop", 4, &mut r.grasp_cop),
-    ]
-}
-
-/// The state of a core record: its dof and every channel, flat.
-fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Record")?;
-    d.set_item("dof", r.dof)?;
-    // A `MemoryError` naming the channel if numpy cannot allocate its copy.
-    let what = |name: &str| format!("pickling the record: cannot allocate channel '{name}'");
-    for (name, _, v) in f64_channels(r) {
-        d.set_item(name, try_array(py, &what(name), [v.len()], v.iter().copied())?)?;
-    }
-    d.set_item("saturated", try_array(py, &what("saturated"), [r.saturated.len()], r.saturated.iter().copied())?)?;
-    d.set_item("limits", try_array(py, &what("limits"), [r.limits.len()], r.limits.iter().copied())?)?;
-    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [r.grasp_binding.len()], r.grasp_binding.iter().copied())?)?;
-    d.set_item("force_policy", try_array(py, &what("force_policy"), [r.force_policy.len()], r.force_policy.iter().copied())?)?;
-    Ok(d)
-}
-
-/// A core record of `n` joints from its state (every channel the record's rows long).
-fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record> {
-    const C: &str = "Record";
-    let d = pickle::open_state(state, C)?;
-    let dof: usize = pickle::get(&d, C, "dof")?;
-    if dof != n {
-        return Err(pickle::state_error(C, format!("a record of {dof} joints for a plant of {n}")));
-    }
-    let rows = pickle::item(&d, C, "t")?.len()?;
-    RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(|e| pickle::state_error(C, e))?;
-    let mut r = Record::new(n);
-    for (name, w, v) in f64_channels_mut(&mut r) {
-        *v = pickle::array_values(&d, C, name, rows * w)?;
-    }
-    r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
-    r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
-    r.grasp_binding = pickle::array_values(&d, C, "grasp_binding", rows * 2)?;
-    r.force_policy = pickle::array_values(&d, C, "force_policy", rows)?;
-    Ok(r)
-}
-
-/// The state of a simulation's controller (a DecoupledController's or a ZeroTorque's).
-fn ctrl_state<'py>(py: Python<'py>, c: &Ctrl, meta: &CtrlMeta, plant: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
-    match c {
-        Ctrl::Decoupled(c) => {
-            let (q0, sources) = meta.as_ref().map(|(q, s)| (&q[..], s)).unwrap_or((&[], plant));
-            crate::control::decoupled_state(py, c, q0, sources)
-        }
-        Ctrl::Zero(z) => crate::control::zero_torque_state(py, z.0.len()),
-    }
-}
-
-/// A simulation's controller from its state.
-fn ctrl_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(Ctrl, CtrlMeta)> {
-    let class = state.cast::<PyDict>().ok().and_then(|d| d.get_item("class").ok().flatten()).and_then(|c| c.extract::<String>().ok());
-    match class.as_deref() {
-        Some("ZeroTorque") => Ok((Ctrl::Zero(sim::ZeroTorque::new(crate::control::zero_torque_from_state(state)?)), None)),
-        _ => {
-            let c = crate::control::decoupled_from_state(py, state)?;
-            Ok((Ctrl::Decoupled(c.inner), Some((c.q0, c.sources))))
-        }
-    }
-}
-
-/// The state of the simulation options: every field of the core's `SimOptions`.
-fn options_state<'py>(py: Python<'py>, o: &SimOptions) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "SimOptions")?;
-    d.set_item("dt", o.dt)?;
-    d.set_item("integrator", o.integrator.name())?;
-    d.set_item("damping", o.damping.clone())?;
-    d.set_item("torque_limits", o.torque_limits)?;
-    d.set_item("projection_tol", o.projection_tol)?;
-    d.set_item("initial_projection_iterations", o.initial_projection_iterations)?;
-    d.set_item("projection_iterations", o.projection_iterations)?;
-    d.set_item("max_closure_error", o.max_closure_error)?;
-    d.set_item("record_every", o.record_every)?;
-    d.set_item("limits", o.limits.name())?;
-    d.set_item("on_slip", o.on_slip.name())?;
-    Ok(d)
-}
-
-/// Simulation options from their state (checked by the core's restore, and here as the
-/// constructor checks them).
-fn options_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
-    const C: &str = "SimOptions";
-    let d = pickle::open_state(state, C)?;
-    let options = SimOptions {
-        dt: pickle::get(&d, C, "dt")?,
-        integrator: named(Integrator::parse(&pickle::get::<String>(&d, C, "integrator")?), "integrator")?,
-        damping: pickle::get_opt(&d, C, "damping")?,
-        torque_limits: pickle::get(&d, C, "torque_limits")?,
-        projection_tol: pickle::get(&d, C, "projection_tol")?,
-        initial_projection_iterations: pickle::get(&d, C, "initial_projection_iterations")?,
-        projection_iterations: pickle::get(&d, C, "projection_iterations")?,
-        max_closure_error: pickle::get(&d, C, "max_closure_error")?,
-        record_every: pickle::get(&d, C, "record_every")?,
-        limits: named(csim::LimitPolicy::parse(&pickle::get::<String>(&d, C, "limits")?), "limits")?,
-        on_slip: named(csim::SlipPolicy::parse(&pickle::get::<String>(&d, C, "on_slip")?), "on_slip")?,
-    };
-    // The core's checks, with the constructor's messages; the damping's length is checked
-    // against the plant by the core's restore.
-    options.check(options.damping.as_ref().map_or(0, Vec::len)).map_err(sim_options_error)?;
-    Ok(options)
-}
-
-/// Two wrenches as a (2, 6) array, or None.
-fn wrench_pair<'py>(py: Python<'py>, w: &Option<[Vec6; 2]>) -> Option<Bound<'py, PyArray1<f64>>> {
-    w.as_ref().map(|[a, b]| out_vector(py, &[a.as_slice(), b.as_slice()].concat()))
-}
-
-fn wrench_pair_from(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Option<[Vec6; 2]>> {
-    if pickle::item(d, class, key)?.is_none() {
-        return Ok(None);
-    }
-    let v: Vec<f64> = pickle::array_values(d, class, key, 12)?;
-    Ok(Some([Vec6::from_column_slice(&v[..6]), Vec6::from_column_slice(&v[6..])]))
-}
-
-/// The state of a simulation: its plant (with the load distribution in force) and the c1 it
-/// started with, its controller and the one it was given, its options, and the core's state
-/// (time, steps, q, q̇, the sensor readings, the closure error, the evaluation of the current
-/// state, the record).
-fn simulation_state<'py>(py: Python<'py>, s: &Simulation) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Simulation")?;
-    let st = s.inner.state();
-    d.set_item("plant", crate::dual_arm::dual_arm_state(py, s.inner.plant(), &s.plant_sources)?)?;
-    d.set_item("start_c1", s.start.0.c1())?;
-    d.set_item("controller", ctrl_state(py, &s.inner.controller, &s.ctrl_meta, &s.plant_sources)?)?;
-    d.set_item("start_controller", ctrl_state(py, &s.start.1, &s.ctrl_meta, &s.plant_sources)?)?;
-    d.set_item("options", options_state(py, s.inner.options())?)?;
-    d.set_item("t", st.t)?;
-    d.set_item("steps", st.steps)?;
-    d.set_item("q", out_vector(py, &st.q))?;
-    d.set_item("qd", out_vector(py, &st.qd))?;
-    d.set_item("sensors", wrench_pair(py, &st.sensors))?;
-    d.set_item("closure", out_vector(py, st.closure.as_slice()))?;
-    d.set_item("last_recorded", st.last_recorded)?;
-    let evaluation = match &st.evaluation {
-        None => None,
-        Some(e) => {
-            let ed = pickle::new_state(py, "Evaluation")?;
-            ed.set_item("tau", out_vector(py, &e.tau))?;
-            ed.set_item("tau_commanded", out_vector(py, &e.tau_commanded))?;
-            ed.set_item("flags", PyArray1::from_slice(py, &e.flags))?;
-            ed.set_item("saturated", e.saturated)?;
-            ed.set_item("qdd", out_vector(py, &e.qdd))?;
-            ed.set_item("sensors_evaluated", wrench_pair(py, &e.sensors_evaluated))?;
-            Some(ed)
-        }
-    };
-    d.set_item("evaluation", evaluation)?;
-    d.set_item("record", core_record_state(py, &st.record)?)?;
-    Ok(d)
-}
-
-/// A simulation from its state (the plant and controllers rebuilt through their checks, the
-/// core's state restored as it was).
-fn simulation_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Simulation> {
-    const C: &str = "Simulation";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let (plant, plant_sources) = crate::dual_arm::dual_arm_from_state(py, &it("plant")?)?;
-    let n = plant.dof();
-    let mut start_plant = plant.clone();
-    let start_c1: f64 = pickle::get(&d, C, "start_c1")?;
-    guard(py, || start_plant.set_c1(start_c1))?;
-    let (ctrl, ctrl_meta) = ctrl_from_state(py, &it("controller")?)?;
-    let (start_ctrl, _) = ctrl_from_state(py, &it("start_controller")?)?;
-    for c in [&ctrl, &start_ctrl] {
-        let m = match c {
-            Ctrl::Decoupled(c) => c.model().dof(),
-            Ctrl::Zero(z) => z.0.len(),
-        };
-        if m != n {
-            return Err(pickle::state_error(C, format!("a controller of {m} joints for a plant of {n}")));
-        }
-    }
-    let options = options_from_state(&it("options")?)?;
-    let evaluation = match it("evaluation")? {
-        e if e.is_none() => None,
-        e => {
-            const E: &str = "Evaluation";
-            let e = pickle::open_state(&e, E)?;
-            Some(sim::closed_chain::Evaluation {
-                tau: vector(&pickle::item(&e, E, "tau")?, "tau", n)?,
-                tau_commanded: pickle::array_values(&e, E, "tau_commanded", n)?,
-                flags: pickle::array_values(&e, E, "flags", n)?,
-                saturated: pickle::get(&e, E, "saturated")?,
-                qdd: vector(&pickle::item(&e, E, "qdd")?, "qdd", n)?,
-                sensors_evaluated: wrench_pair_from(&e, E, "sensors_evaluated")?,
-            })
-        }
-    };
-    let st = sim::closed_chain::SimState {
-        t: pickle::get(&d, C, "t")?,
-        steps: pickle::get(&d, C, "steps")?,
-        q: vector(&it("q")?, "q", n)?,
-        qd: vector(&it("qd")?, "qd", n)?,
-        sensors: wrench_pair_from(&d, C, "sensors")?,
-        closure: Vec6::from_column_slice(&pickle::array_values::<f64>(&d, C, "closure", 6)?),
-        last_recorded: pickle::get_opt(&d, C, "last_recorded")?,
-        evaluation,
-        record: core_record_from_state(&it("record")?, n)?,
-    };
-    let inner = sim::Simulation::restore(plant, ctrl, options, st).map_err(|e| pickle::state_error(C, e))?;
-    Ok(Simulation { inner, ctrl_meta, start: (start_plant, start_ctrl), plant_sources })
-}
-
 // --- scenarios --------------------------------------------------------------------------
 
 /// The simulation that ``chaindyn simulate path`` runs, built by the command's own scenario
@@ -1181,12 +875,10 @@ pub fn load_scenario(py: Python<'_>, path: std::path::PathBuf) -> PyResult<(Simu
         let message = std::ffi::CString::new(w.replace('\0', "\\0")).map_err(|e| PyValueError::new_err(e.to_string()))?;
         PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &message, 1)?;
     }
-    let source = |s: &chaindyn_cli::scenario::ArmSource| pickle::ArmSource { xml: std::sync::Arc::from(&*s.urdf), opts: s.options.clone() };
-    let sources: ArmSources = std::sync::Arc::new([source(&built.sources[0]), source(&built.sources[1])]);
     let n = built.plant.dof();
-    let ctrl = Ctrl::Decoupled(built.controller);
+    let ctrl = ChainController::Decoupled(built.controller);
     let start = (built.plant.clone(), ctrl.clone());
     let (plant, options, q0) = (built.plant, built.options, built.q0);
     let inner = guard(py, || sim::Simulation::new(plant, ctrl, options, &q0, &vec![0.0; n]))?;
-    Ok((Simulation { inner, ctrl_meta: Some((q0, sources.clone())), start, plant_sources: sources }, built.duration))
+    Ok((Simulation { inner, start }, built.duration))
 }

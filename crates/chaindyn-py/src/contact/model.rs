@@ -486,7 +486,7 @@ impl PyEnvironment {
         let ctor = pickle::ctor(
             py,
             vec![
-                ("arm", crate::arm::arm_state(py, arm.source())?.into_any()),
+                ("arm", pyo3::types::PyBytes::new(py, &chaindyn::state::Saved::to_bytes(arm.model())).into_any()),
                 ("stiffness", kept(py, Some(stiffness_arg))?),
                 ("rest", kept(py, Some(rest_arg))?),
                 ("damping", kept(py, damping_arg)?),

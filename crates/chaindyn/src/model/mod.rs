@@ -241,6 +241,7 @@ impl Model {
         &self.tip_placement
     }
 
+    #[cfg(feature = "serde")]
     /// A model from its stored parts, with what the URDF cut derives from them computed the
     /// same way (the tool placement `tip ∘ tool offset`, the joint names, the placement
     /// shapes). Nothing is checked here: the caller (`crate::state`) has checked the parts.
