@@ -187,7 +187,7 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
         csim = task("fixed")
         crec = csim.run(0.004)
         ck = len(crec)
-        objects = {"SimulationRecord": (rec, k), "Simulation": (sim, k), "ContactRecord": (crec, ck), "ContactSimulation": (csim, ck)}
+        objects = {"SimulationRecord": (rec, k), "ContactRecord": (crec, ck), "ContactSimulation": (csim, ck)}
         cap(400 * MiB)
         for name, (obj, rows) in objects.items():
             f, state = state_of(obj)
@@ -198,11 +198,56 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
             try_(name + " real", lambda: f(state))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.002)), sep="|")
     """, timeout=120)
-    for name in ("SimulationRecord", "Simulation", "ContactRecord", "ContactSimulation"):
+    for name in ("SimulationRecord", "ContactRecord", "ContactSimulation"):
         huge = got[name + " 2**36"]
         assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
         assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
         within = got[name + " 2**22"]
         assert within.startswith("MemoryError|") and "cannot unpickle: cannot allocate '" in within, (name, within)
         assert got[name + " real"] == "ran", (name, got[name + " real"])
+    assert got["after"] == "3", got["after"]
+
+
+def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
+    # The core's state bytes of an arm and of a simulation, with a count claimed far beyond the
+    # bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record rows): each refused
+    # as damaged bytes (a ValueError) without allocating what it claims; the interpreter
+    # carries on, and the real states still load under the cap.
+    got = run_capped("""
+        def varint(v):
+            out = bytearray()
+            while v >= 0x80:
+                out.append((v & 0x7F) | 0x80)
+                v >>= 7
+            out.append(v)
+            return bytes(out)
+
+        def try_(label, f):
+            try:
+                f()
+                print(label, "ran", sep="|")
+            except (ValueError, MemoryError) as e:
+                print(label, type(e).__name__, str(e), sep="|")
+
+        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=twopandas.q0()))
+        rec = sim.run(0.004)
+        f, (state, start, c1) = sim.__reduce__()
+        arm = twopandas.panda(0.75, 0.0)
+        fa, (arm_state,) = arm.__reduce__()
+        t = np.ascontiguousarray(rec.t)
+        marker = bytes([14, len(rec)]) + t[:2].tobytes()
+        at = state.rfind(marker)
+        assert at > 0
+        rows = state[:at + 1] + varint(2**36) + state[at + 2:]
+        cap(200 * MiB)
+        try_("joints", lambda: fa(arm_state[:8] + varint(2**40) + b"x" * 64))
+        try_("name", lambda: fa(arm_state[:8] + varint(1) + varint(2**50) + b"abc"))
+        try_("rows", lambda: f(rows, start, c1))
+        try_("real arm", lambda: fa(arm_state))
+        try_("real simulation", lambda: f(state, start, c1))
+        print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=twopandas.q0())).run(0.002)), sep="|")
+    """, timeout=120)
+    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation")):
+        assert got[label].startswith(f"ValueError|{name}: cannot unpickle: ") and "cannot decode the payload" in got[label], (label, got[label])
+    assert got["real arm"] == got["real simulation"] == "ran", got
     assert got["after"] == "3", got["after"]

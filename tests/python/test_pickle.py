@@ -325,68 +325,79 @@ def state_of(obj):
     return f, state
 
 
-def test_wrong_formats_and_classes_are_refused():
-    for obj in [twopandas.panda(0.75, 0.0), twopandas.box(), twopandas.system(), *references(),
-                controller(twopandas.system()), simulation(), simulation().run(0.002)]:
-        f, state = state_of(obj)
-        name = type(obj).__name__
-        with pytest.raises(ValueError, match=f"{name}: cannot unpickle: state format 99"):
-            f({**state, "format": 99})
-        with pytest.raises(ValueError, match="cannot unpickle: the state is a"):
-            f({**state, "class": "Something"})
-        with pytest.raises(ValueError, match="expected a state dict"):
-            f([1, 2, 3])
-        for key in state:
-            if key in ("format", "class"):
-                continue
-            broken = dict(state)
-            del broken[key]
-            with pytest.raises(ValueError, match=f"no '{key}'"):
-                f(broken)
-        bad = pickle.dumps(obj).replace(b"format", b"formal")
-        with pytest.raises(ValueError):
-            pickle.loads(bad)
-
-
-def test_corrupted_values_raise_value_or_chaindyn_errors():
-    errors = (ValueError, chaindyn.ChaindynError)
-    f, state = state_of(twopandas.panda(0.75, 0.0))
-    with pytest.raises(chaindyn.ModelError):
-        f({**state, "urdf": "<robot name='x'/>"})
-    with pytest.raises(ValueError, match="base_pose"):
-        f({**state, "base_pose": np.eye(4) * 2})
-    with pytest.raises(ValueError, match="'locked' has the wrong type"):
-        f({**state, "locked": 3})
-    f, state = state_of(controller(twopandas.system()))
-    with pytest.raises(chaindyn.ModelError):
-        f({**state, "selection": [0, 0]})
-    with pytest.raises(errors):
-        f({**state, "kp": -np.ones(6)})
-    with pytest.raises(chaindyn.ModelError):
-        f({**state, "c1": {**state["c1"], "value": 3.0, "kind": "constant"}})
-    with pytest.raises(ValueError, match="unknown kind"):
-        f({**state, "pose": {**state["pose"], "kind": "teleport"}})
+def saved_objects():
+    """One object of each class that pickles as the core's state bytes."""
     sim = simulation()
     sim.run(0.004)
-    f, state = state_of(sim)
-    record = dict(state["record"])
-    record["q"] = record["q"][:-1]
-    with pytest.raises(ValueError, match="'q': expected"):
-        f({**state, "record": record})
-    record = {**state["record"], "limits": record["limits"].astype(np.float64)}
-    with pytest.raises(ValueError, match="'limits'"):
-        f({**state, "record": record})
-    with pytest.raises(ValueError, match="q: expected length 14"):
-        f({**state, "q": state["q"][:7]})
-    with pytest.raises(ValueError, match="not finite"):
-        f({**state, "t": float("nan")})
-    with pytest.raises(ValueError, match="dt"):
-        f({**state, "options": {**state["options"], "dt": -1.0}})
-    with pytest.raises(ValueError, match="a controller of 13 joints for a plant of 14"):
-        other = chaindyn.ZeroTorque(13)
-        f({**state, "plant": state["plant"], "controller": other.__reduce__()[1][0],
-           "start_controller": other.__reduce__()[1][0]})
-    f, state = state_of(sim.record)
+    return [twopandas.panda(0.75, 0.0), twopandas.box(), twopandas.system(), *references(),
+            controller(twopandas.system()), sim.controller.last, sim]
+
+
+def flipped(state, i):
+    b = bytearray(state)
+    b[i] ^= 0xFF
+    return bytes(b)
+
+
+def test_state_bytes_of_another_version_kind_or_length_are_refused():
+    for obj in saved_objects():
+        f, (state, *rest) = obj.__reduce__()
+        name = type(obj).__name__
+        assert isinstance(state, bytes) and state[:4] == b"CDST", name
+        same(obj, f(state, *rest), name)
+        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: expected the state's bytes, got dict$"):
+            f({"format": 1}, *rest)
+        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: not a chaindyn state"):
+            f(b"XXXX" + state[4:], *rest)
+        with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 1"):
+            f(state[:4] + (99).to_bytes(2, "little") + state[6:], *rest)
+        kind = int.from_bytes(state[6:8], "little")
+        other = 2 if kind == 1 else 1
+        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: the bytes hold a .*, expected a"):
+            f(state[:6] + other.to_bytes(2, "little") + state[8:], *rest)
+        with pytest.raises(ValueError, match="kind code 999"):
+            f(state[:6] + (999).to_bytes(2, "little") + state[8:], *rest)
+        with pytest.raises(ValueError, match="1 bytes after the end of the state"):
+            f(state + b"\0", *rest)
+        # Truncated at every length of a small state, at 200 lengths of a large one.
+        step = max(1, len(state) // 200)
+        for n in range(0, len(state), step):
+            with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: "):
+                f(state[:n], *rest)
+        # Each byte flipped (sampled in a large state): refused or a valid object, never a panic.
+        for i in range(0, len(state), step):
+            try:
+                f(flipped(state, i), *rest)
+            except ValueError as e:
+                assert str(e).startswith(f"{name}: cannot unpickle: "), str(e)
+
+
+def test_states_that_do_not_fit_are_refused_by_the_core():
+    sim = simulation()
+    sim.run(0.004)
+    f, (state, start, c1) = sim.__reduce__()
+    other = chaindyn.ZeroTorque(13).__reduce__()[1][0]
+    with pytest.raises(ValueError, match="a starting controller of 13 joints for a plant of 14"):
+        f(state, other, c1)
+    with pytest.raises(chaindyn.ModelError):
+        f(state, start, 1.5)
+    with pytest.raises(ValueError, match="Simulation: cannot unpickle: state: the bytes hold a ZeroTorque, expected a Simulation"):
+        f(other, start, c1)
+    # A ZeroTorque state of too many joints: the core's bound, before anything is allocated.
+    z = chaindyn.ZeroTorque(3).__reduce__()[1][0]
+    with pytest.raises(ValueError, match="zero-torque dof is 9223372036854775807, more than 2000"):
+        chaindyn.ZeroTorque._from_state(z[:8] + bytes([0xFF] * 8 + [0x7F]))
+    # A damaged record in a simulation's state: its channel lengths against its rows.
+    rec = sim.record
+    t = np.ascontiguousarray(rec.t)
+    marker = bytes([14, len(rec)]) + t[:2].tobytes()
+    at = state.rfind(marker)
+    assert at > 0
+    bad = state[:at] + bytes([14, len(rec) - 1]) + t[:len(rec) - 1].tobytes() + state[at + 2 + 8 * len(rec):]
+    k = len(rec)
+    with pytest.raises(ValueError, match=f"record channel 1 .* has {14 * k} entries, expected {14 * (k - 1)}"):
+        f(bad, start, c1)
+    f, (state,) = sim.record.__reduce__()
     with pytest.raises(ValueError, match="channel 'eps'"):
         f({**state, "channels": {**state["channels"], "eps": np.zeros((len(sim.record) + 1, 6))}})
 
@@ -662,9 +673,11 @@ def test_bad_contact_states_are_refused():
     f, state = state_of(chaindyn.ChangeOfBasis(np.eye(6), np.eye(6)[:, :2]))
     with pytest.raises(chaindyn.DynamicsError):
         f({**state, "args": {**state["args"], "Phi_r": -np.eye(6)}})
-    f, state = state_of(objs[-5])  # the second passive plate
-    with pytest.raises(chaindyn.ModelError):
-        f({**state, "args": {**state["args"], "arm": {**state["args"]["arm"], "urdf": "<robot name='x'/>"}}})
+    f, state = state_of(objs[-5])  # the second passive plate: its arm is the core's state bytes
+    arm = state["args"]["arm"]
+    assert isinstance(arm, bytes)
+    with pytest.raises(ValueError, match="Arm: cannot unpickle: state: the bytes hold a Schedule, expected a Model"):
+        f({**state, "args": {**state["args"], "arm": chaindyn.Schedule.constant(0.5).__reduce__()[1][0]}})
 
 
 def hybrid_controllers():
