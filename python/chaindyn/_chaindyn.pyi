@@ -190,8 +190,8 @@ class Arm:
 
     Holds the immutable model and its workspace; methods are not re-entrant.
 
-    Pickles (multiprocessing, Ray, Dask): the copy is cut again from the URDF text and the
-    options the arm keeps, the same numbers bit for bit."""
+    Pickles (multiprocessing, Ray, Dask) as the core's state of its model (joints, inertias,
+    frames, poses, not the URDF text): the copy gives the same numbers bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 

@@ -23,8 +23,8 @@ use std::sync::Arc;
 ///
 /// Holds the immutable model and its workspace; methods are not re-entrant.
 ///
-/// Pickles (multiprocessing, Ray, Dask): the copy is cut again from the URDF text and the
-/// options the arm keeps, the same numbers bit for bit.
+/// Pickles (multiprocessing, Ray, Dask) as the core's state of its model (joints, inertias,
+/// frames, poses, not the URDF text): the copy gives the same numbers bit for bit.
 #[pyclass(module = "chaindyn")]
 pub struct Arm {
     /// Shared with the batch calls in flight, which run without a borrow of the `Arm`.
