@@ -34,9 +34,10 @@ pub mod contact;
 pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
 pub mod checks;
 pub mod limits;
-pub mod record;
 pub mod slip;
 pub mod summary;
+// The closed chain's record, also at its former path.
+pub use closed_chain::record;
 
 /// Fixed-step integrators of both simulators.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -55,7 +56,44 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactRestoreError, ContactSimOptions, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
-pub use record::Record;
+pub use closed_chain::record::Record;
 pub use slip::SlipPolicy;
 pub use checks::{CheckReport, CheckResult, Checks, ContactChecks, ForceBound};
 pub use summary::{ContactRunSummary, RunSummary};
+
+/// A channel of a record: a vector of rows of one element type.
+pub(crate) trait Channel {
+    /// Bytes of one element.
+    fn element_bytes(&self) -> usize;
+    /// Reserve `additional` elements.
+    fn reserve_elements(&mut self, additional: usize);
+    /// Reserve `additional` elements, or report that the memory cannot be had.
+    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError>;
+    /// Drop every element, keeping the capacity.
+    fn clear_elements(&mut self);
+    /// Keep the first `len` elements.
+    fn truncate_elements(&mut self, len: usize);
+    /// The number of elements.
+    fn element_count(&self) -> usize;
+}
+
+impl<T> Channel for Vec<T> {
+    fn element_bytes(&self) -> usize {
+        std::mem::size_of::<T>()
+    }
+    fn reserve_elements(&mut self, additional: usize) {
+        self.reserve(additional);
+    }
+    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError> {
+        self.try_reserve(additional)
+    }
+    fn clear_elements(&mut self) {
+        self.clear();
+    }
+    fn truncate_elements(&mut self, len: usize) {
+        self.truncate(len);
+    }
+    fn element_count(&self) -> usize {
+        self.len()
+    }
+}

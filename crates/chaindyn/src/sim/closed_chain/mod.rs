@@ -1,7 +1,7 @@
 //! Simulation of the controlled two-arm closed chain.
 
 use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation, LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
-use super::record::Record;
+use record::Record;
 use super::slip::SlipPolicy;
 use crate::closed_chain::grasp_contact::{Binding, GraspLoad};
 use super::Integrator;
@@ -21,153 +21,14 @@ use nalgebra::DVector;
 // Saving and restoring a simulation's state (a separate impl block).
 mod state;
 pub use state::{Evaluation, RestoreError, SimState};
-
-/// Simulation settings.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SimOptions {
-    /// Time step (s).
-    pub dt: f64,
-    /// The integrator.
-    pub integrator: Integrator,
-    /// Viscous joint damping (N12); `None` takes each joint's URDF `<dynamics damping>`.
-    pub damping: Option<Vec<f64>>,
-    /// Clip commanded torques to the URDF effort limits.
-    pub torque_limits: bool,
-    /// Closure tolerance of the projections.
-    pub projection_tol: f64,
-    /// Most Newton iterations of the projection of the initial configuration (from 1 to [`super::MAX_PROJECTION_ITERATIONS`]).
-    pub initial_projection_iterations: usize,
-    /// Most Newton iterations of the projection after each step (from 1 to [`super::MAX_PROJECTION_ITERATIONS`]).
-    pub projection_iterations: usize,
-    /// A closure error (before projection) above this means the run diverged.
-    pub max_closure_error: f64,
-    /// Record every k-th step (1 = every step): the rows are the states after 0, k, 2k, …
-    /// steps (a run's final state included when its step count is a multiple of k).
-    pub record_every: usize,
-    /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
-    pub limits: LimitPolicy,
-    /// What a recorded row with a grasp's margin below zero does ([`SlipPolicy`]; the grasps'
-    /// contact models are the plant object's, [`crate::RigidObject::contacts`]).
-    pub on_slip: SlipPolicy,
-}
-
-impl SimOptions {
-    /// The defaults, the one place they are written (the CLI's scenario keys and the
-    /// bindings' keyword arguments take theirs from here): a step of 1 ms, RK4, the URDF's
-    /// damping, torque limits on, closure tolerance 1e-12, 50 and 20 projection iterations,
-    /// divergence past a closure error of 1e-3, every step recorded, limits and slips reported.
-    pub const DEFAULT: SimOptions = SimOptions {
-        dt: 1e-3,
-        integrator: Integrator::Rk4,
-        damping: None,
-        torque_limits: true,
-        projection_tol: 1e-12,
-        initial_projection_iterations: 50,
-        projection_iterations: 20,
-        max_closure_error: 1e-3,
-        record_every: 1,
-        limits: LimitPolicy::Report,
-        on_slip: SlipPolicy::Report,
-    };
-
-    /// Check the options for a chain of `dof` (N12) joints: `dt`, `projection_tol` and
-    /// `max_closure_error` finite and > 0, `record_every` ≥ 1, both projection iteration
-    /// counts from 1 to [`super::MAX_PROJECTION_ITERATIONS`], `damping` (if given) one finite
-    /// value ≥ 0 per joint. [`Simulation::new`] calls it; front ends call it to refuse bad
-    /// options before building anything.
-    pub fn check(&self, dof: usize) -> Result<(), SimOptionsError> {
-        SimOptionsError::check_dt(self.dt)?;
-        if self.record_every == 0 {
-            return Err(SimOptionsError::RecordEvery);
-        }
-        if self.initial_projection_iterations == 0 || self.projection_iterations == 0 {
-            return Err(SimOptionsError::ProjectionIterations);
-        }
-        for (what, value) in [("initial_projection_iterations", self.initial_projection_iterations), ("projection_iterations", self.projection_iterations)] {
-            if value > super::MAX_PROJECTION_ITERATIONS {
-                return Err(SimOptionsError::TooManyIterations { what, value, max: super::MAX_PROJECTION_ITERATIONS });
-            }
-        }
-        if let Some(d) = &self.damping {
-            SimOptionsError::check_damping(d, dof)?;
-        }
-        for (what, value) in [("projection_tol", self.projection_tol), ("max_closure_error", self.max_closure_error)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(SimOptionsError::NotPositive { what, value });
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Default for SimOptions {
-    fn default() -> Self {
-        Self::DEFAULT
-    }
-}
-
-/// Why a run stopped early. The record up to the failing step is kept.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum SimError {
-    /// The state blew up.
-    #[error("simulation diverged at t = {time:.4} s: {cause}")]
-    Diverged {
-        /// Time at which it was found (s).
-        time: f64,
-        /// What was found.
-        cause: Divergence,
-    },
-    /// A closed-chain computation failed on the way.
-    #[error("at t = {time:.4} s: {source}")]
-    ClosedChain {
-        /// Time of the step (s).
-        time: f64,
-        /// The failure.
-        source: ClosedChainError,
-    },
-    /// With the limit policy [`LimitPolicy::Stop`]: the row of step `step` (recorded) has a
-    /// joint beyond a limit.
-    #[error("joint limit reached at t = {time:.4} s (step {step}): {violation}")]
-    Limit {
-        /// Time of the row (s).
-        time: f64,
-        /// Steps taken before that state.
-        step: usize,
-        /// The first joint beyond a limit (lowest index; position, then velocity, then torque).
-        violation: JointLimitViolation,
-    },
-    /// With the slip policy [`SlipPolicy::Stop`]: at the row of step `step` (recorded), the
-    /// wrench of arm `arm`'s tool is outside what its grasp can hold (a negative margin).
-    #[error("grasp of arm {arm} lost at t = {time:.4} s (step {step}): margin {margin:.4}, {} binds", binding.name())]
-    Slip {
-        /// Time of the row (s).
-        time: f64,
-        /// Steps taken before that state.
-        step: usize,
-        /// The arm (1 or 2; arm 1 when both grasps are lost at that row).
-        arm: usize,
-        /// Its grasp's margin there (below 0).
-        margin: f64,
-        /// What binds there.
-        binding: Binding,
-    },
-    /// A joint of the initial state is outside its position limits or beyond its velocity
-    /// limit (from [`Simulation::new`]): as given, or (`projected`) once projected onto the
-    /// closed chain.
-    #[error("initial state{}: {violation}", if *projected { " (projected onto the closed chain)" } else { "" })]
-    OutsideLimits {
-        /// The state that was checked is the projected one, not the one given.
-        projected: bool,
-        /// The arm, the joint, the value and the limit.
-        violation: JointLimitViolation,
-    },
-    /// An option or the initial state cannot be used (from [`Simulation::new`]).
-    #[error("invalid simulation option: {0}")]
-    Options(SimOptionsError),
-    /// A run refused before it starts: a bad duration, too many steps, a record too large.
-    #[error("{0}")]
-    RunLength(#[from] RunLengthError),
-}
+// The options, the run's errors, the record and the summary, each in its file (the same
+// split as the contact simulator's).
+mod error;
+mod options;
+pub mod record;
+pub mod summary;
+pub use error::SimError;
+pub use options::SimOptions;
 
 /// Joint torques for the closed chain from the state and the wrist sensors.
 pub trait Controller {

@@ -3,6 +3,8 @@
 //! A run of K steps records K + 1 rows (with `record_every = 1`): the state at the start of
 //! each step, then the final state (the module notes of [`crate::sim`]).
 
+use crate::sim::Channel;
+
 /// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
 /// Row `k` is the state at step `k · record_every` with what the controller commands there
 /// (the torque of a row is the one the next step applies).
@@ -44,8 +46,8 @@ pub struct Record {
     pub pose_error: Vec<f64>,
     /// Number of joints whose command was saturated at that step.
     pub saturated: Vec<u32>,
-    /// Per-joint limit flags, N12 wide: bits [`super::limits::POSITION`], [`super::limits::VELOCITY`]
-    /// and [`super::limits::TORQUE`] (the module notes of [`super::limits`]).
+    /// Per-joint limit flags, N12 wide: bits [`crate::sim::limits::POSITION`], [`crate::sim::limits::VELOCITY`]
+    /// and [`crate::sim::limits::TORQUE`] (the module notes of [`crate::sim::limits`]).
     pub limits: Vec<u8>,
     /// How the controller chose its internal wrench at the row
     /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program solved,
@@ -63,43 +65,6 @@ pub struct Record {
     /// Each grasp's centre of pressure (m, contact frame), 4 wide `[x₁, y₁, x₂, y₂]`; zeros
     /// where `f_z ≤ 0`.
     pub grasp_cop: Vec<f64>,
-}
-
-/// A channel of a record: a vector of rows of one element type.
-pub(crate) trait Channel {
-    /// Bytes of one element.
-    fn element_bytes(&self) -> usize;
-    /// Reserve `additional` elements.
-    fn reserve_elements(&mut self, additional: usize);
-    /// Reserve `additional` elements, or report that the memory cannot be had.
-    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError>;
-    /// Drop every element, keeping the capacity.
-    fn clear_elements(&mut self);
-    /// Keep the first `len` elements.
-    fn truncate_elements(&mut self, len: usize);
-    /// The number of elements.
-    fn element_count(&self) -> usize;
-}
-
-impl<T> Channel for Vec<T> {
-    fn element_bytes(&self) -> usize {
-        std::mem::size_of::<T>()
-    }
-    fn reserve_elements(&mut self, additional: usize) {
-        self.reserve(additional);
-    }
-    fn try_reserve_elements(&mut self, additional: usize) -> Result<(), std::collections::TryReserveError> {
-        self.try_reserve(additional)
-    }
-    fn clear_elements(&mut self) {
-        self.clear();
-    }
-    fn truncate_elements(&mut self, len: usize) {
-        self.truncate(len);
-    }
-    fn element_count(&self) -> usize {
-        self.len()
-    }
 }
 
 impl Record {
@@ -191,8 +156,8 @@ impl Record {
         [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
     }
     /// Per-joint counts of the rows with each limit flag.
-    pub fn limit_counts(&self) -> super::limits::LimitCounts {
-        super::limits::LimitCounts::from_flags(&self.limits, self.dof)
+    pub fn limit_counts(&self) -> crate::sim::limits::LimitCounts {
+        crate::sim::limits::LimitCounts::from_flags(&self.limits, self.dof)
     }
 }
 
