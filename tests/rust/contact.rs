@@ -813,7 +813,7 @@ fn separation_is_detected_at_the_right_step() {
                 let err = result.unwrap_err();
                 println!("{err}");
                 match err {
-                    ContactError::Separation { step, time, force } => {
+                    ContactSimError::Separation { step, time, force } => {
                         assert_eq!(step, 167);
                         assert!((time - 0.501).abs() < 1e-12 && force < 0.0);
                     }
@@ -958,10 +958,10 @@ fn contact_simulation_checks_its_iterations_and_runs_for_a_duration() {
     let gains = HybridGains { kp: 400.0, kd: 40.0, kp_rot: 400.0, kd_rot: 40.0, ki_force: 0.0 };
     let build = |options: ContactSimOptions| ContactSimulation::new(robot.clone(), table.clone(), contact.clone(), HybridController::new(pose, force, gains), options, &q0, &[0.0; 7], &[], &[]);
     let err = build(ContactSimOptions { projection_iterations: 0, ..Default::default() }).err().expect("zero iterations are refused");
-    assert!(matches!(err, ContactError::NotPositive { what: "projection_iterations", .. }), "{err}");
+    assert!(matches!(err, ContactSimError::Options(ContactSimOptionsError::NotPositive { what: "projection_iterations", .. })), "{err}");
     let max = chaindyn::sim::MAX_PROJECTION_ITERATIONS;
     let err = build(ContactSimOptions { projection_iterations: 1_000_000_000_000, ..Default::default() }).err().expect("a huge count is refused");
-    assert!(matches!(err, ContactError::TooLarge { what: "projection_iterations", value: 1_000_000_000_000, max: m } if m == max), "{err}");
+    assert!(matches!(err, ContactSimError::Options(ContactSimOptionsError::TooLarge { what: "projection_iterations", value: 1_000_000_000_000, max: m }) if m == max), "{err}");
     // At the bound, a tolerance that cannot be met ends the initial projection quickly.
     let start = std::time::Instant::now();
     let _ = build(ContactSimOptions { projection_iterations: max, projection_tol: 1e-300, ..Default::default() });
@@ -974,6 +974,6 @@ fn contact_simulation_checks_its_iterations_and_runs_for_a_duration() {
     sim.run(1.6 * dt).unwrap();
     sim.run(9.0 * dt).unwrap();
     assert_eq!((sim.steps(), sim.record().len()), (13, 14));
-    assert!(matches!(sim.run(f64::NAN), Err(ContactError::RunLength(_))));
-    assert!(matches!(sim.run(-1.0), Err(ContactError::RunLength(_))));
+    assert!(matches!(sim.run(f64::NAN), Err(ContactSimError::RunLength(_))));
+    assert!(matches!(sim.run(-1.0), Err(ContactSimError::RunLength(_))));
 }

@@ -171,7 +171,7 @@ fn face_tipping_over_is_detected_at_the_right_step() {
                     let err = result.unwrap_err();
                     println!("{err}");
                     match err {
-                        ContactError::Tipping { step, time, cop_x, cop_y, half_x, half_y } => {
+                        ContactSimError::Tipping { step, time, cop_x, cop_y, half_x, half_y } => {
                             assert_eq!(step, first);
                             assert!((time - 3e-3 * first as f64).abs() < 1e-12);
                             assert!((cop_x - cop[0]).abs() < 1e-9 && (cop_y - cop[1]).abs() < 1e-9, "cop ({cop_x}, {cop_y})");

@@ -10,7 +10,7 @@ use chaindyn::sim::contact::*;
 use chaindyn::sim::limits::{LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
 use chaindyn::sim::*;
 use chaindyn::spatial::{Vec6, SE3};
-use chaindyn::{ArmOptions, ClosedChainError, ContactError, Model};
+use chaindyn::{ArmOptions, ClosedChainError, Model};
 use common::task::*;
 use chaindyn::contact::ContactKind;
 use chaindyn::control::hybrid::{Circle, MotionFrame, Posture};
@@ -334,18 +334,18 @@ fn the_contact_simulation_refuses_an_initial_state_outside_the_limits() {
     let new = |q: &[f64], qd: &[f64]| ContactSimulation::new(robot.clone(), env.clone(), contact.clone(), controller.clone(), ContactSimOptions::default(), q, qd, &vec![0.0; nqe], &vec![0.0; nve]);
     let err = new(&bad, &[0.0; 7]).err().unwrap();
     let text = err.to_string();
-    let ContactError::OutsideLimits { projected: false, violation } = err else { panic!("{err:?}") };
+    let ContactSimError::OutsideLimits { projected: false, violation } = err else { panic!("{err:?}") };
     assert_eq!((violation.arm, violation.joint.as_str(), violation.value, violation.limit), (0, "panda_joint6", -0.5, -0.0175));
     for part in ["robot 'panda_link0 → panda_hand'", "panda_joint6", "-0.5", "-0.0175"] {
         assert!(text.contains(part), "{part}: {text}");
     }
     let mut qd = vec![0.0; 7];
     qd[6] = 3.0;
-    assert!(matches!(new(&q0, &qd), Err(ContactError::OutsideLimits { violation, .. }) if violation.kind == LimitKind::Velocity && violation.limit == 2.61));
+    assert!(matches!(new(&q0, &qd), Err(ContactSimError::OutsideLimits { violation, .. }) if violation.kind == LimitKind::Velocity && violation.limit == 2.61));
     // set_arm_state refuses it too, and leaves the state as it was.
     let mut sim = new(&q0, &[0.0; 7]).unwrap();
     let before = sim.state().clone();
-    assert!(matches!(sim.set_arm_state(&bad, &[0.0; 7]), Err(ContactError::OutsideLimits { .. })));
+    assert!(matches!(sim.set_arm_state(&bad, &[0.0; 7]), Err(ContactSimError::OutsideLimits { .. })));
     assert_eq!(sim.state(), &before);
 }
 
@@ -393,7 +393,7 @@ fn contact_rows_are_flagged_where_a_joint_is_beyond_its_limits_and_stop_keeps_th
     assert_eq!(rec.limit_counts().torque, vec![0; n]);
     let (mut stop, _) = slow_contact(LimitPolicy::Stop);
     let err = stop.run(0.3).unwrap_err();
-    let ContactError::Limit { time, step, violation } = err else { panic!("{err:?}") };
+    let ContactSimError::Limit { time, step, violation } = err else { panic!("{err:?}") };
     assert_eq!((step, time), (first, rec.t[first]));
     assert_eq!((violation.index, violation.arm, violation.kind), (joint, 0, LimitKind::Velocity));
     assert_eq!(violation.value, rec.qd[first * n + joint]);

@@ -142,7 +142,7 @@ fn contact_states_that_do_not_fit_are_refused() {
         sim.robot().clone(), None, sim.environment().clone(), sim.contact().clone(), sim.controller().clone(),
         ContactSimOptions { projection_iterations: 0, ..sim.options().clone() }, good.clone(),
     );
-    assert!(matches!(e.err().unwrap(), ContactRestoreError::Contact(chaindyn::ContactError::NotPositive { what: "projection_iterations", .. })));
+    assert!(matches!(e.err().unwrap(), ContactRestoreError::Contact(ContactSimError::Options(chaindyn::sim::ContactSimOptionsError::NotPositive { what: "projection_iterations", .. }))));
     // A point contact takes no reference.
     let mut s = good;
     s.contact_reference = Some(chaindyn::SE3::identity());

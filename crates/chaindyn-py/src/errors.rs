@@ -45,6 +45,7 @@
 
 use chaindyn::batch::{BatchError, PoolError, PoolFailure};
 use chaindyn::sim::SimError;
+use chaindyn::sim::{ContactSimError, ContactSimOptionsError};
 use chaindyn::{ClosedChainError, ContactError, DynamicsError, ModelError, RunLengthError};
 use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -301,7 +302,7 @@ impl IntoPyErr for ContactError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         use ContactError as E;
         match self {
-            E::NotSpd { .. } | E::FlangeNotSpd { .. } | E::ContactSingular { .. } | E::Robot(_) | E::Environment(_) | E::ProjectionFailed { .. } => {
+            E::NotSpd { .. } | E::FlangeNotSpd { .. } | E::ContactSingular { .. } | E::Robot(_) | E::Environment(_) => {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::NotSymmetric { .. }
@@ -317,13 +318,26 @@ impl IntoPyErr for ContactError {
             | E::BadQuaternion { .. }
             | E::NotPositive { .. }
             | E::NotNonNegative { .. }
-            | E::TooLarge { .. }
             | E::Negative { .. }
             | E::NotFinite { .. }
             | E::CircleAxes { .. }
             | E::NotRotation { .. }
             | E::WristMatrix { .. }
             | E::FeedforwardNeedsSurfaceFrame => raise(py, &MODEL_ERROR, self.to_string()),
+        }
+    }
+}
+
+/// Contact simulation errors: the contact model's as above; an option is a `ModelError`; a
+/// projection that does not converge is a `DynamicsError`; a separation outside a run is a
+/// `SeparationError` without a record.
+impl IntoPyErr for ContactSimError {
+    fn into_py_err(self, py: Python<'_>) -> PyErr {
+        use ContactSimError as E;
+        match self {
+            E::Contact(e) => e.into_py_err(py),
+            E::Options(_) => raise(py, &MODEL_ERROR, self.to_string()),
+            E::ProjectionFailed { .. } => raise(py, &DYNAMICS_ERROR, self.to_string()),
             E::Separation { .. } | E::Tipping { .. } => raise(py, &SEPARATION_ERROR, self.to_string()),
             E::OutsideLimits { .. } => raise(py, &MODEL_ERROR, self.to_string()),
             E::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
@@ -336,18 +350,18 @@ impl IntoPyErr for ContactError {
 /// `chaindyn.SeparationError` (`.record`, `.time`, `.step`, `.force`, `.tipping`, and
 /// `.center_of_pressure` when tipping); any other contact error is a
 /// `chaindyn.SimulationError` (`.record`, `.time`) whose `__cause__` is the mapped error.
-pub fn contact_run_error(py: Python<'_>, e: ContactError, record: Bound<'_, PyAny>, time: f64) -> PyErr {
+pub fn contact_run_error(py: Python<'_>, e: ContactSimError, record: Bound<'_, PyAny>, time: f64) -> PyErr {
     let (err, ok) = match e {
         // Refused before it started: nothing to attach.
-        ContactError::RunLength(e) => return run_length_error(e),
-        ContactError::Limit { ref violation, time, step } => return limit_error(py, e.to_string(), violation, time, step, Some(record)),
-        ContactError::Separation { time, step, force } => {
+        ContactSimError::RunLength(e) => return run_length_error(e),
+        ContactSimError::Limit { ref violation, time, step } => return limit_error(py, e.to_string(), violation, time, step, Some(record)),
+        ContactSimError::Separation { time, step, force } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
             let ok = v.setattr("record", record).and(v.setattr("time", time)).and(v.setattr("step", step)).and(v.setattr("force", force)).and(v.setattr("tipping", false)).and(v.setattr("center_of_pressure", py.None()));
             (err, ok)
         }
-        ContactError::Tipping { time, step, cop_x, cop_y, .. } => {
+        ContactSimError::Tipping { time, step, cop_x, cop_y, .. } => {
             let err = raise(py, &SEPARATION_ERROR, e.to_string());
             let v = err.value(py);
             let ok = v
@@ -500,9 +514,9 @@ pub fn sim_options_error(e: chaindyn::error::SimOptionsError) -> PyErr {
 
 /// A contact-simulation option the core's `ContactSimOptions::check` refused, as a ValueError
 /// naming the argument, the rule and the value.
-pub fn contact_options_error(e: ContactError) -> PyErr {
+pub fn contact_options_error(e: ContactSimOptionsError) -> PyErr {
     PyValueError::new_err(match e {
-        ContactError::NotPositive { what, value } => format!("{what}: expected a finite value > 0, got {value}"),
+        ContactSimOptionsError::NotPositive { what, value } => format!("{what}: expected a finite value > 0, got {value}"),
         e => e.to_string(),
     })
 }

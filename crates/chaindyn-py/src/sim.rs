@@ -12,7 +12,7 @@ use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run
 use crate::pickle::{self, ArmSources};
 use chaindyn::batch;
 use chaindyn::sim as csim;
-use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
+use chaindyn::{ClosedChainError, DualArmModel, RunLengthError};
 use chaindyn::control::DecoupledController as CoreDecoupled;
 use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
 use chaindyn::Vec6;
@@ -702,7 +702,7 @@ enum Held<'py> {
 
 enum RunError {
     Chain(sim::SimError),
-    Contact(ContactError),
+    Contact(chaindyn::sim::ContactSimError),
 }
 
 /// Run every simulation (closed-chain and contact ones, mixed as needed: other scenarios,

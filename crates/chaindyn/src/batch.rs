@@ -22,7 +22,9 @@ use crate::algorithms as alg;
 use crate::closed_chain::{self as cc, DualArmData, DualArmModel};
 use crate::control::Trajectory;
 use crate::data::Data;
-use crate::error::{ClosedChainError, ContactError, DynamicsError};
+use crate::algorithms::DynamicsError;
+use crate::closed_chain::ClosedChainError;
+use crate::sim::ContactSimError;
 use crate::model::Model;
 use crate::sim::{ContactSimulation, Controller, SimError, Simulation};
 use std::convert::Infallible;
@@ -418,7 +420,7 @@ pub fn run_simulations<C: Controller + Send>(sims: &mut [Simulation<C>], duratio
 /// Run every contact simulation for `duration` seconds ([`ContactSimulation::run`]), in parallel;
 /// each keeps its record and state as if run alone. Returns each run's result in the input
 /// order.
-pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], duration: f64) -> Vec<Result<(), ContactError>> {
+pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], duration: f64) -> Vec<Result<(), ContactSimError>> {
     map_mut(sims, |s| s.run(duration))
 }
 

@@ -57,6 +57,7 @@ mod linalg;
 pub mod model;
 pub mod models;
 pub mod names;
+mod num;
 pub mod prelude;
 // Test fixtures, behind the non-default `fixtures` feature that this repository's tests,
 // benches and examples turn on: not part of the API of a `cargo add chaindyn`.

@@ -3,7 +3,8 @@
 //! `model` imports nothing from the layers built on it.
 
 use crate::data::Data;
-use crate::error::{DynamicsError, ModelError};
+use crate::algorithms::DynamicsError;
+use crate::model::ModelError;
 use crate::model::{urdf, ArmOptions, Model};
 use std::path::Path;
 

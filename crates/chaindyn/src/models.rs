@@ -27,7 +27,7 @@
 //! assert!(models::load("kuka", &opts).is_err());
 //! ```
 
-use crate::error::ModelError;
+use crate::model::ModelError;
 use crate::model::{ArmOptions, Model};
 
 /// URDF text of the Franka Emika Panda (`models/panda.urdf`).

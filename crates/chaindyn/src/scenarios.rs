@@ -2,7 +2,8 @@
 
 use crate::closed_chain::{project_configuration, DualArmData, DualArmModel, RigidObject};
 use crate::control::{DecoupledController, MotionReduction, PoseReference, WrenchReference};
-use crate::error::{ClosedChainError, ModelError};
+use crate::closed_chain::ClosedChainError;
+use crate::model::ModelError;
 use crate::model::{ArmOptions, Model};
 use crate::spatial::{axis_angle, SE3};
 use nalgebra::{Matrix3, Vector3};

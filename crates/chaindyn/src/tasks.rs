@@ -18,7 +18,8 @@
 
 use crate::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspContact, RigidObject};
 use crate::control::{DecoupledController, ForcePolicy, ForcePolicyError, Gains, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
-use crate::error::{ClosedChainError, ModelError};
+use crate::closed_chain::ClosedChainError;
+use crate::model::ModelError;
 use crate::model::{ArmOptions, Model};
 use crate::sim::{Integrator, LimitPolicy, SimError, SimOptions, Simulation, SlipPolicy};
 use crate::spatial::{axis_angle, SE3};

@@ -7,7 +7,7 @@ use super::jacobian::{classical_bias_from_motion, jacobian_from_kinematics, spat
 use super::kinematics::{body_inertias, forward_kinematics};
 use super::rnea::nonlinear_effects_from_kinematics;
 use crate::data::Data;
-use crate::error::DynamicsError;
+use crate::algorithms::DynamicsError;
 use crate::model::Model;
 use crate::spatial::Vec6;
 use crate::linalg::llt::{factor_spd, llt_solve_in_place, lower_solve_in_place};

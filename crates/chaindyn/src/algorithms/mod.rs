@@ -5,12 +5,14 @@
 pub mod crba;
 pub mod dynamics;
 pub mod energy;
+mod error;
 pub mod jacobian;
 pub mod kinematics;
 pub mod rnea;
 
 pub use crba::crba;
 pub use dynamics::{compute_all_terms, forward_dynamics, op_space};
+pub use error::DynamicsError;
 pub use energy::{kinetic_energy, potential_energy};
 pub use jacobian::{jdot_qdot, jdot_qdot_spatial, tool_jacobian};
 pub use kinematics::{forward_kinematics, frame_placements};

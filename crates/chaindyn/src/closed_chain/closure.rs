@@ -7,7 +7,8 @@ use super::terms::constraint_jacobians;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
 use super::grasp::GraspWorkspace;
-use crate::error::{ClosedChainError, JointLimitViolation, LimitKind};
+use crate::closed_chain::ClosedChainError;
+use crate::model::{JointLimitViolation, LimitKind};
 use crate::kinematics::IkOptions;
 use crate::linalg::llt::gram6;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
@@ -236,7 +237,7 @@ impl DualArmModel {
                         return Ok(3);
                     }
                 }
-                Err(crate::error::GraspError::Unreachable { source: crate::error::IkError::NotFound { position_error, orientation_error, .. }, .. }) => {
+                Err(crate::closed_chain::GraspError::Unreachable { source: crate::kinematics::IkError::NotFound { position_error, orientation_error, .. }, .. }) => {
                     if position_error + orientation_error < best.0 + best.1 {
                         best = (position_error, orientation_error);
                     }

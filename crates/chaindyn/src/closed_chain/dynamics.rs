@@ -18,7 +18,7 @@ use super::model::{DualArmData, DualArmModel};
 use super::terms::{kinematic_terms, object_terms};
 use crate::algorithms::check_len;
 use crate::algorithms::dynamics::factor_mass_matrix;
-use crate::error::ClosedChainError;
+use crate::closed_chain::ClosedChainError;
 use crate::linalg::llt::Llt6;
 use crate::linalg::{by_size, RANK_EIGEN_TOL, SCHUR_PIVOT_TOL, SMALL};
 use crate::spatial::{ang, lin, vec6, Vec6};

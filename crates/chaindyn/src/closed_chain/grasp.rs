@@ -2,7 +2,7 @@
 //! puts its tool frame on its grasp frame.
 
 use super::model::DualArmModel;
-use crate::error::GraspError;
+use crate::closed_chain::GraspError;
 use crate::kinematics::{inverse_cancellable, IkOptions, IkWorkspace};
 use crate::spatial::SE3;
 

@@ -64,7 +64,8 @@
 //! force and the centre of pressure are given for every model, rigid grasps included.
 
 use super::object::RigidObject;
-use crate::error::{GraspContactError, NumberRule};
+use crate::closed_chain::GraspContactError;
+use crate::model::NumberRule;
 use crate::spatial::{Vec6, SE3};
 use nalgebra::Matrix3;
 

@@ -13,6 +13,7 @@
 
 pub mod closure;
 pub mod dynamics;
+mod error;
 pub mod grasp;
 pub mod grasp_contact;
 pub mod model;
@@ -22,6 +23,7 @@ pub mod terms;
 
 pub use closure::{closure_error, project_configuration, project_velocity};
 pub use dynamics::forward_dynamics;
+pub use error::{ClosedChainError, GraspContactError, GraspError};
 pub use grasp::GraspWorkspace;
 pub use grasp_contact::{grasp_load, Binding, ContactMargin, GraspContact, GraspLoad};
 pub use model::{DualArmData, DualArmModel};

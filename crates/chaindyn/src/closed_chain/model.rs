@@ -3,7 +3,7 @@
 
 use super::object::RigidObject;
 use crate::data::Data;
-use crate::error::ClosedChainError;
+use crate::closed_chain::ClosedChainError;
 use crate::model::Model;
 use crate::spatial::{Vec6, SE3};
 use faer::dyn_stack::{MemBuffer, StackReq};

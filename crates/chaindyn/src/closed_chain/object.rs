@@ -1,7 +1,7 @@
 //! The rigid object held by both arms.
 
 use super::grasp_contact::GraspContact;
-use crate::error::ClosedChainError;
+use crate::closed_chain::ClosedChainError;
 use crate::spatial::SE3;
 use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
 

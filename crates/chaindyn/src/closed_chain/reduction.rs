@@ -9,7 +9,7 @@ use super::dynamics::spd6;
 use super::model::{DualArmData, DualArmModel};
 use super::terms::terms;
 use crate::algorithms::check_len;
-use crate::error::ClosedChainError;
+use crate::closed_chain::ClosedChainError;
 use crate::spatial::Vec6;
 use crate::linalg::llt::{dense_factor, dense_scratch, dense_solve};
 use crate::linalg::lu::{pivot_check, DenseLu, SmallLu};

@@ -17,7 +17,7 @@
 
 use crate::linalg::llt::{block_cholesky, block_solve_cols, block_solve_vec};
 use super::subspace::{BasisView, Subspace};
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::Vec6;
 use nalgebra::{Dyn, Matrix6, MatrixView, U1, U6};
 

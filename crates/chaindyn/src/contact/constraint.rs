@@ -34,7 +34,7 @@
 
 use super::change_of_basis::reciprocal_complement;
 use super::subspace::Subspace;
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::{ang, cross_motion, lin, log3, skew, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 

@@ -14,7 +14,7 @@
 
 use super::change_of_basis::ChangeOfBasis;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::Vec6;
 use nalgebra::Matrix6;
 

@@ -16,7 +16,7 @@
 //! `Φ = [[1/m + S(r) I_c⁻¹ S(r)ᵀ, S(r) I_c⁻¹], [I_c⁻¹ S(r)ᵀ, I_c⁻¹]]`.
 //! Back to the state: `ω̇ = a_ang`, `ö = a_lin + ω̇ × (o − P) + ω × ȯ` (spatial → classical).
 
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::{ang, cross_force, lin, skew, vec6, Inertia, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, Vector3};
 
@@ -100,7 +100,7 @@ impl RigidBody {
     /// Check the quaternion `[w, x, y, z]` of a position state given from outside: finite and
     /// of norm ≥ 1e-6 (it is normalised on use, so its scale does not matter, but a zero or
     /// non-finite one is no rotation). `what` names it in the error.
-    pub fn check_quaternion(what: &'static str, wxyz: &[f64]) -> Result<(), crate::error::ContactError> {
+    pub fn check_quaternion(what: &'static str, wxyz: &[f64]) -> Result<(), crate::contact::ContactError> {
         let (w, x, y, z) = match wxyz {
             &[w, x, y, z] => (w, x, y, z),
             _ => (f64::NAN, f64::NAN, f64::NAN, f64::NAN),
@@ -109,7 +109,7 @@ impl RigidBody {
         if norm.is_finite() && norm >= 1e-6 {
             Ok(())
         } else {
-            Err(crate::error::ContactError::BadQuaternion { what, w, x, y, z })
+            Err(crate::contact::ContactError::BadQuaternion { what, w, x, y, z })
         }
     }
 

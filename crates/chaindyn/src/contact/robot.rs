@@ -19,7 +19,7 @@
 use super::rigid_body::{BodyAtPoint, RigidBody};
 use crate::algorithms::op_space;
 use crate::data::Data;
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::model::Model;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use faer::{MatMut, MatRef, Par};

@@ -13,7 +13,8 @@ use crate::closed_chain::reduction::reduce_after_terms;
 use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, object_terms};
 use crate::data::Data;
 use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArmModel, Reduction};
-use crate::error::{ClosedChainError, SimOptionsError};
+use crate::closed_chain::ClosedChainError;
+use crate::sim::SimOptionsError;
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
 

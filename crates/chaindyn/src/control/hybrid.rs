@@ -62,7 +62,7 @@ use crate::contact::change_of_basis::ChangeOfBasis;
 use crate::contact::constraint::ContactGeometry;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use crate::contact::robot::RobotTerms;
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 

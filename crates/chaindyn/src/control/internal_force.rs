@@ -248,7 +248,7 @@ pub enum ForcePolicyError {
         /// 0 or 1.
         grasp: usize,
         /// The contact model's error.
-        source: crate::error::GraspContactError,
+        source: crate::closed_chain::GraspContactError,
     },
 }
 

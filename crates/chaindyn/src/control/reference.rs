@@ -203,7 +203,7 @@ impl Schedule {
     }
     /// Check a load-distribution schedule: every value it takes is a load distribution
     /// ([`crate::closed_chain::DualArmModel::check_c1`]; the first one that is not is named).
-    pub fn check_load_distribution(&self) -> Result<(), crate::error::ClosedChainError> {
+    pub fn check_load_distribution(&self) -> Result<(), crate::closed_chain::ClosedChainError> {
         let values = match *self {
             Schedule::Constant(c) => [c, c],
             Schedule::Step { before, after, .. } => [before, after],

@@ -24,7 +24,7 @@
 use super::hybrid::MotionTarget;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use crate::contact::robot::{CompliantWrist, RobotTerms};
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 
 /// PD gains of the flange's operational-space controller (translation, rotation).

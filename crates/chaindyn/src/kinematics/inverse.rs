@@ -54,7 +54,7 @@
 use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
 use crate::data::Data;
-use crate::error::IkError;
+use crate::kinematics::IkError;
 use crate::model::{JointKind, Model};
 use crate::spatial::{ang, lin, log3, skew, vec6, Vec6, SE3};
 use nalgebra::{DMatrix, Matrix3, Matrix6};

@@ -21,6 +21,8 @@
 //! [`Model`]: crate::Model
 //! [`Data`]: crate::Data
 
+mod error;
 pub mod inverse;
 
+pub use error::IkError;
 pub use inverse::{inverse, inverse_cancellable, pose_error, pose_error_jacobian, so3_left_jacobian_inverse, IkOptions, IkStats, IkWorkspace, DEFAULT_IK_SEED, MAX_IK_ITERATIONS, MAX_IK_RESTARTS};

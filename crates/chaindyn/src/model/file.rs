@@ -1,6 +1,6 @@
 //! Reading a text file with a size limit, refusing anything but a regular file.
 
-use crate::error::{FileKind, ReadFailure};
+use crate::model::{FileKind, ReadFailure};
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;

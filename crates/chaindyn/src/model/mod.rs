@@ -6,10 +6,12 @@
 //! rigidly attached to a body (fixed joints, locked joints, a hand below the tip) is folded into
 //! it; frames of the folded links are kept so that every link's pose can be computed.
 
+mod error;
 mod file;
 mod scan;
 pub(crate) mod urdf;
 
+pub use error::{FileKind, JointLimitViolation, LimitKind, ModelError, NumberRule, ReadFailure, VectorProblem};
 pub use file::{read_text_file, special_kind, ReadError};
 pub use scan::{MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS};
 pub use urdf::ArmOptions;
@@ -35,7 +37,6 @@ pub const MAX_DOF: usize = 1000;
 /// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
 pub const MIN_MASS: f64 = 1e-12;
 
-use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::Vector3;
 use std::sync::Arc;

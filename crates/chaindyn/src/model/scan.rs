@@ -15,7 +15,7 @@
 //!   [`super::MAX_MAGNITUDE`] with a largest component of at least 1e-12 (urdf-rs turns a NaN,
 //!   zero or overflowing quaternion into the identity).
 
-use crate::error::{ModelError, VectorProblem};
+use crate::model::{ModelError, VectorProblem};
 
 /// The largest URDF text accepted, in bytes (64 MiB); files are read no further than this.
 pub const MAX_URDF_BYTES: u64 = 64 << 20;

@@ -17,7 +17,7 @@
 //! Every traversal is a loop over explicit stacks, linear in the number of links.
 
 use super::{BodyRef, Frame, Joint, JointKind, Model, MAX_MAGNITUDE, MIN_MASS};
-use crate::error::{ModelError, NumberRule};
+use crate::model::{ModelError, NumberRule};
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;

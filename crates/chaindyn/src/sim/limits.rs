@@ -14,7 +14,7 @@
 //! The initial state is checked when a simulator is built: a position or velocity beyond a
 //! limit is refused there ([`crate::error::JointLimitViolation`]).
 
-pub use crate::error::{JointLimitViolation, LimitKind};
+pub use crate::model::{JointLimitViolation, LimitKind};
 use crate::model::Model;
 
 /// Bit of a joint whose position is outside its limits.

@@ -33,6 +33,7 @@ pub mod contact;
 /// the bound keeps a projection that cannot reach its tolerance to a fraction of a second.
 pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
 pub mod checks;
+mod error;
 pub mod limits;
 pub mod slip;
 pub mod summary;
@@ -53,8 +54,9 @@ pub enum Integrator {
 
 crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
-pub use closed_chain::{Controller, SimError, SimOptions, Simulation, ZeroTorque};
-pub use contact::{ContactRecord, ContactRestoreError, ContactSimOptions, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
+pub use closed_chain::{Controller, Divergence, SimError, SimOptions, SimOptionsError, Simulation, ZeroTorque};
+pub use contact::{ContactRecord, ContactRestoreError, ContactSimError, ContactSimOptions, ContactSimOptionsError, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
+pub use error::{RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use closed_chain::record::Record;
 pub use slip::SlipPolicy;

@@ -4,7 +4,7 @@
 
 use super::{DecoupledController, MotionReduction};
 use crate::closed_chain::{reduce, BChoice, DualArmModel};
-use crate::error::ClosedChainError;
+use crate::closed_chain::ClosedChainError;
 use crate::control::qp::QpSizeError;
 use crate::spatial::Vec6;
 

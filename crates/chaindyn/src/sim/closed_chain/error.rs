@@ -1,8 +1,11 @@
-//! Why a closed-chain run stops.
+//! Why a closed-chain simulation cannot use its options ([`SimOptionsError`]) or stops
+//! ([`SimError`], which carries a [`ClosedChainError`] of the model with the time).
 
 use crate::closed_chain::grasp_contact::Binding;
-use crate::error::{ClosedChainError, Divergence, RunLengthError, SimOptionsError};
-use crate::sim::limits::JointLimitViolation;
+use crate::closed_chain::ClosedChainError;
+use crate::model::JointLimitViolation;
+use crate::num::Num;
+use crate::sim::RunLengthError;
 #[cfg(doc)]
 use super::Simulation;
 #[cfg(doc)]
@@ -69,4 +72,123 @@ pub enum SimError {
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
+}
+
+/// Why a closed-chain simulation diverged ([`crate::sim::SimError::Diverged`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum Divergence {
+    /// The controller returned a non-finite torque for joint `joint` (0-based over N12).
+    #[error("controller torque {joint} is not finite")]
+    TorqueNotFinite {
+        /// The joint (0-based over both arms).
+        joint: usize,
+        /// The torque returned.
+        value: f64,
+    },
+    /// After the integration step, entry `index` of `quantity` (`"q"` or `"qd"`) is not finite.
+    #[error("the state is not finite ({quantity}[{index}] = {})", Num(*.value))]
+    StateNotFinite {
+        /// `"q"` or `"qd"`.
+        quantity: &'static str,
+        /// The entry (0-based over both arms).
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The closure error after the step (before projection), `error` (the norm of the 6-vector
+    /// [m; rad]), is above the option `max_closure_error` (or NaN).
+    #[error("closure error {error:.3e} exceeds {max:.1e}")]
+    ClosureError {
+        /// The norm of the closure error (m and rad).
+        error: f64,
+        /// The option `max_closure_error`.
+        max: f64,
+    },
+}
+
+/// A closed-chain simulation option or initial state that cannot be used
+/// ([`crate::sim::SimError::Options`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimOptionsError {
+    /// The initial `q` and `q̇` must both have the chain's `expected` (N12) entries.
+    #[error("initial state: expected {expected} joints, got q {q} and qd {qd}")]
+    StateLength {
+        /// N12.
+        expected: usize,
+        /// The length of `q`.
+        q: usize,
+        /// The length of `q̇`.
+        qd: usize,
+    },
+    /// `dt` must be finite and positive.
+    #[error("dt must be positive, got {}", Num(*.dt))]
+    Dt {
+        /// The step given (s).
+        dt: f64,
+    },
+    /// `record_every` must be at least 1.
+    #[error("record_every must be at least 1")]
+    RecordEvery,
+    /// The projections' iteration counts must be at least 1.
+    #[error("initial_projection_iterations and projection_iterations must be at least 1")]
+    ProjectionIterations,
+    /// A projection's iteration count above [`crate::sim::MAX_PROJECTION_ITERATIONS`].
+    #[error("{what}: expected at most {max}, got {value}")]
+    TooManyIterations {
+        /// The option's name.
+        what: &'static str,
+        /// The value given.
+        value: usize,
+        /// [`crate::sim::MAX_PROJECTION_ITERATIONS`].
+        max: usize,
+    },
+    /// `damping` must have one value per joint (N12).
+    #[error("damping: expected {expected} values, got {got}")]
+    DampingLength {
+        /// N12.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// `damping[joint]` is negative or not finite.
+    #[error("damping must be finite and non-negative, got {} for joint {joint}", Num(*.value))]
+    Damping {
+        /// The joint (0-based over both arms).
+        joint: usize,
+        /// The value given (N m s/rad or N s/m).
+        value: f64,
+    },
+    /// `projection_tol` or `max_closure_error` is not finite and positive.
+    #[error("{what}: expected a finite value > 0, got {value}")]
+    NotPositive {
+        /// The option's name.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+}
+
+impl SimOptionsError {
+    /// Check a time step: finite and > 0 (the rule of [`crate::sim::SimOptions::dt`], which a
+    /// front end may check before it builds the rest of the options).
+    pub fn check_dt(dt: f64) -> Result<(), SimOptionsError> {
+        if dt.is_finite() && dt > 0.0 {
+            Ok(())
+        } else {
+            Err(SimOptionsError::Dt { dt })
+        }
+    }
+
+    /// Check a viscous joint damping for `dof` joints: one finite value ≥ 0 per joint (the
+    /// rule of [`crate::sim::SimOptions::damping`] and of the decoupled controller's damping
+    /// compensation).
+    pub fn check_damping(damping: &[f64], dof: usize) -> Result<(), SimOptionsError> {
+        if damping.len() != dof {
+            return Err(SimOptionsError::DampingLength { expected: dof, got: damping.len() });
+        }
+        match damping.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
+            Some((joint, &value)) => Err(SimOptionsError::Damping { joint, value }),
+            None => Ok(()),
+        }
+    }
 }

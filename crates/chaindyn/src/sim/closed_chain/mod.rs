@@ -14,7 +14,8 @@ use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::data::Data;
-use crate::error::{ClosedChainError, Divergence, RunLengthError, SimOptionsError};
+use crate::closed_chain::ClosedChainError;
+use crate::sim::RunLengthError;
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
@@ -27,7 +28,7 @@ mod error;
 mod options;
 pub mod record;
 pub mod summary;
-pub use error::SimError;
+pub use error::{Divergence, SimError, SimOptionsError};
 pub use options::SimOptions;
 
 /// Joint torques for the closed chain from the state and the wrist sensors.

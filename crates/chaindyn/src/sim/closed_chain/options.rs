@@ -2,7 +2,7 @@
 
 #[cfg(doc)]
 use super::Simulation;
-use crate::error::SimOptionsError;
+use crate::sim::SimOptionsError;
 use crate::sim::{Integrator, LimitPolicy, SlipPolicy};
 
 /// Simulation settings.

@@ -127,8 +127,8 @@ impl Record {
     }
     /// [`Self::reserve`], refused (before anything is allocated) if the record would grow
     /// past [`crate::error::MAX_RECORD_BYTES`], or if the memory cannot be had.
-    pub fn try_reserve(&mut self, steps: usize) -> Result<(), crate::error::RunLengthError> {
-        use crate::error::RunLengthError;
+    pub fn try_reserve(&mut self, steps: usize) -> Result<(), crate::sim::RunLengthError> {
+        use crate::sim::RunLengthError;
         let row_bytes = Self::row_bytes(self.dof);
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };

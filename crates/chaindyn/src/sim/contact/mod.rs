@@ -31,8 +31,8 @@
 //!
 //! Unilateral contact ([`Contact::unilateral_state`]): when the recorded normal force is
 //! negative (the robot would have to pull), [`ContactSimulation::run`] stops with
-//! [`ContactError::Separation`] naming the time and step; when a face with an extent tips over
-//! (the centre of pressure leaves the face), with [`ContactError::Tipping`]. The record keeps
+//! [`ContactSimError::Separation`] naming the time and step; when a face with an extent tips over
+//! (the centre of pressure leaves the face), with [`ContactSimError::Tipping`]. The record keeps
 //! every step up to and including that one. With [`OnSeparation::ContinueBilateral`] it goes on
 //! treating the contact as bilateral and marks the steps.
 
@@ -49,7 +49,8 @@ use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
 use crate::control::wrist::{wrench_at, WristRobot};
 use crate::algorithms::tool_jacobian;
 use crate::data::Data;
-use crate::error::{ContactError, RunLengthError};
+use crate::contact::ContactError;
+use crate::sim::RunLengthError;
 use crate::model::Model;
 use crate::spatial::{ang, lin, vec6, Vec6, SE3};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, UnitQuaternion};
@@ -59,9 +60,11 @@ mod state;
 pub use state::{ContactRestoreError, ContactSimState};
 // The options, the record and the summary, each in its file (the same split as the closed
 // chain's).
+mod error;
 mod options;
 pub mod record;
 pub mod summary;
+pub use error::{ContactSimError, ContactSimOptionsError};
 pub use options::{ContactSimOptions, OnSeparation};
 pub use record::{ContactRecord, StepInfo};
 
@@ -174,7 +177,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         qd: &[f64],
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         Self::build(robot, None, env, contact, controller, options, q, qd, None, qe, ve)
     }
 
@@ -198,7 +201,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         ee_twist: &Vec6,
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         Self::build(robot, Some(wrist), env, contact, controller, options, q, qd, Some((ee, ee_twist)), qe, ve)
     }
 
@@ -215,7 +218,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         ee: Option<(&SE3, &Vec6)>,
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
         crate::algorithms::check_len("q", n, q.len());
@@ -338,7 +341,7 @@ impl<T: Trajectory> ContactSimulation<T> {
     /// Replace the arm's `(q, q̇)` (e.g. to start it at [`ContactSimulation::flange_reference`]);
     /// the rigid arm is projected onto the contact if `options.project`. Records nothing.
     #[track_caller]
-    pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactError> {
+    pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactSimError> {
         let l = self.plant.layout;
         crate::algorithms::check_len("q", l.n, q.len());
         crate::algorithms::check_len("qd", l.n, qd.len());
@@ -357,20 +360,20 @@ impl<T: Trajectory> ContactSimulation<T> {
     }
 
     /// [`check_robot_limits`] of the arm's part of the state.
-    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactError> {
+    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactSimError> {
         let (l, x) = (self.plant.layout, self.x.as_slice());
         check_robot_limits(&self.plant.robot, &x[l.q()], &x[l.qd()], projected)
     }
 
     /// The flange reference (pose, twist, classical acceleration) that the arm behind the wrist
     /// tracks at the current state; `None` for a rigid arm. Allocates nothing.
-    pub fn flange_reference(&mut self) -> Result<Option<MotionTarget>, ContactError> {
+    pub fn flange_reference(&mut self) -> Result<Option<MotionTarget>, ContactSimError> {
         Ok(eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?.flange)
     }
 
     /// Evaluate the current state without stepping (contact force, control, errors).
     /// Allocates nothing.
-    pub fn evaluate(&mut self) -> Result<StepInfo, ContactError> {
+    pub fn evaluate(&mut self) -> Result<StepInfo, ContactSimError> {
         let stage = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
         Ok(self.info(&stage, 0.0))
     }
@@ -398,7 +401,7 @@ impl<T: Trajectory> ContactSimulation<T> {
 
     /// One integrator step, the projection, the evaluation of the new state and the outer-loop
     /// update. Does not record. Allocates nothing.
-    pub fn step(&mut self) -> Result<StepInfo, ContactError> {
+    pub fn step(&mut self) -> Result<StepInfo, ContactSimError> {
         let h = self.plant.options.dt;
         let t = self.t;
         match self.plant.options.integrator {
@@ -490,24 +493,24 @@ impl<T: Trajectory> ContactSimulation<T> {
         self.bounds.flag(&x[l.q()], &x[l.qd()], &mut r.limits[start..]);
     }
 
-    fn check_separation(&self, info: &StepInfo) -> Result<(), ContactError> {
+    fn check_separation(&self, info: &StepInfo) -> Result<(), ContactSimError> {
         if self.plant.options.on_separation == OnSeparation::ContinueBilateral {
             return Ok(());
         }
         match info.unilateral {
             UnilateralState::Holds => Ok(()),
-            UnilateralState::Pulls { force } => Err(ContactError::Separation { time: info.t, step: info.step, force }),
+            UnilateralState::Pulls { force } => Err(ContactSimError::Separation { time: info.t, step: info.step, force }),
             UnilateralState::Tips { cop } => {
                 // invariant: the tipping state is only computed for faces with an extent.
                 let [half_x, half_y] = self.plant.contact.face_extent().expect("tipping implies a face extent");
-                Err(ContactError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
+                Err(ContactSimError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
             }
         }
     }
 
-    /// With [`LimitPolicy::Stop`]: the [`ContactError::Limit`] of the last recorded row if it
+    /// With [`LimitPolicy::Stop`]: the [`ContactSimError::Limit`] of the last recorded row if it
     /// has a joint beyond a limit.
-    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactError> {
+    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactSimError> {
         if self.plant.options.limits != LimitPolicy::Stop {
             return Ok(());
         }
@@ -519,7 +522,7 @@ impl<T: Trajectory> ContactSimulation<T> {
     }
 
     #[cold]
-    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactError {
+    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactSimError {
         let (l, x) = (self.plant.layout, self.x.as_slice());
         let robot = &self.plant.robot;
         let joint = &robot.joints()[i];
@@ -529,8 +532,8 @@ impl<T: Trajectory> ContactSimulation<T> {
         } else {
             (LimitKind::Velocity, qd, joint.velocity_limit)
         };
-        let violation = crate::error::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
-        ContactError::Limit { time: info.t, step: info.step, violation }
+        let violation = crate::model::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
+        ContactSimError::Limit { time: info.t, step: info.step, violation }
     }
 
     /// Run for `duration` seconds, `round(duration / dt)` steps as in
@@ -538,10 +541,10 @@ impl<T: Trajectory> ContactSimulation<T> {
     /// initial state first if the record is empty. Stops at a separation (see the module notes)
     /// or any other error; the record keeps what was done.
     ///
-    /// Refused before any step ([`ContactError::RunLength`]): a non-finite or negative
+    /// Refused before any step ([`ContactSimError::RunLength`]): a non-finite or negative
     /// duration, more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow
     /// past [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
-    pub fn run(&mut self, duration: f64) -> Result<(), ContactError> {
+    pub fn run(&mut self, duration: f64) -> Result<(), ContactSimError> {
         let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
         self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
         if self.record.is_empty() && !self.record_started {
@@ -561,10 +564,10 @@ impl<T: Trajectory> ContactSimulation<T> {
 }
 
 /// The robot's state `(q, q̇)` with a joint outside its position limits or beyond its velocity
-/// limit, as [`ContactError::OutsideLimits`].
-fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactError> {
+/// limit, as [`ContactSimError::OutsideLimits`].
+fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactSimError> {
     match first_violation(robot, 0, &arm_name(robot), 0, q, Some(qd)) {
-        Some(violation) => Err(ContactError::OutsideLimits { projected, violation }),
+        Some(violation) => Err(ContactSimError::OutsideLimits { projected, violation }),
         None => Ok(()),
     }
 }
@@ -675,7 +678,7 @@ fn position_error_norm<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &DVector<f6
 
 /// Project the robot body onto the contact (module notes). Returns the position error norm
 /// before.
-fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> Result<f64, ContactError> {
+fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> Result<f64, ContactSimError> {
     let l = p.layout;
     let n = l.n;
     let wrist = p.wrist.is_some();
@@ -690,7 +693,7 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
             break;
         }
         if it == iterations || !norm.is_finite() {
-            return Err(ContactError::ProjectionFailed { error: norm, iterations: it });
+            return Err(ContactSimError::ProjectionFailed { error: norm, iterations: it });
         }
         let m = p.contact.rotation_error_rate(&geom, &body);
         if wrist {

@@ -3,7 +3,7 @@
 #[cfg(doc)]
 use super::ContactSimulation;
 use crate::control::hybrid::Posture;
-use crate::error::ContactError;
+use super::ContactSimOptionsError;
 use crate::sim::{Integrator, LimitPolicy};
 
 /// What to do when the unilateral condition fails.
@@ -51,22 +51,22 @@ impl ContactSimOptions {
     /// from 1 to [`crate::sim::MAX_PROJECTION_ITERATIONS`], the posture gains (if any) finite and
     /// ≥ 0. [`ContactSimulation::new`] calls it (and checks the posture's length against the
     /// arm); front ends call it to refuse bad options before building anything.
-    pub fn check(&self) -> Result<(), ContactError> {
+    pub fn check(&self) -> Result<(), ContactSimOptionsError> {
         for (what, value) in [("dt", self.dt), ("projection_tol", self.projection_tol)] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(ContactError::NotPositive { what, value });
+                return Err(ContactSimOptionsError::NotPositive { what, value });
             }
         }
         if self.projection_iterations == 0 {
-            return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
+            return Err(ContactSimOptionsError::NotPositive { what: "projection_iterations", value: 0.0 });
         }
         if self.projection_iterations > crate::sim::MAX_PROJECTION_ITERATIONS {
-            return Err(ContactError::TooLarge { what: "projection_iterations", value: self.projection_iterations, max: crate::sim::MAX_PROJECTION_ITERATIONS });
+            return Err(ContactSimOptionsError::TooLarge { what: "projection_iterations", value: self.projection_iterations, max: crate::sim::MAX_PROJECTION_ITERATIONS });
         }
         if let Some(p) = &self.posture {
             for (what, value) in [("posture kp", p.kp), ("posture kd", p.kd)] {
                 if !(value.is_finite() && value >= 0.0) {
-                    return Err(ContactError::NotNonNegative { what, value });
+                    return Err(ContactSimOptionsError::NotNonNegative { what, value });
                 }
             }
         }

@@ -4,7 +4,7 @@ use crate::contact::constraint::{ContactGeometry, UnilateralState};
 use crate::contact::dynamics::ContactSolution;
 use crate::contact::rigid_body::RigidBody;
 use crate::control::hybrid::ControlOutput;
-use crate::error::RunLengthError;
+use crate::sim::RunLengthError;
 use crate::sim::Channel;
 use crate::spatial::{Vec6, SE3};
 

@@ -11,7 +11,7 @@ use crate::contact::environment::Environment;
 use crate::control::hybrid::{HybridController, Trajectory};
 use crate::control::wrist::WristRobot;
 use crate::data::Data;
-use crate::error::ContactError;
+use super::ContactSimError;
 use crate::model::Model;
 use crate::sim::limits::JointBounds;
 use crate::spatial::SE3;
@@ -40,7 +40,7 @@ pub struct ContactSimState {
 pub enum ContactRestoreError {
     /// An option or the contact cannot be used (as [`ContactSimulation::new`] refuses it).
     #[error("{0}")]
-    Contact(ContactError),
+    Contact(ContactSimError),
     /// A vector or size of the state does not fit the parts.
     #[error("contact simulation state: {what} has {got} entries, expected {expected}")]
     Length {
@@ -90,13 +90,13 @@ impl<T: Trajectory> ContactSimulation<T> {
     ) -> Result<Self, ContactRestoreError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
-        options.check().map_err(ContactRestoreError::Contact)?;
+        options.check().map_err(|e| ContactRestoreError::Contact(e.into()))?;
         let len = |what, expected: usize, got: usize| if got == expected { Ok(()) } else { Err(ContactRestoreError::Length { what, expected, got }) };
         if let Some(p) = &options.posture {
             len("posture q_rest", n, p.q_rest.len())?;
         }
         if let Some(r) = state.contact_reference {
-            contact = contact.with_reference(r).map_err(ContactRestoreError::Contact)?;
+            contact = contact.with_reference(r).map_err(|e| ContactRestoreError::Contact(e.into()))?;
         }
         let layout = Layout { n, ne: if wrist.is_some() { 13 } else { 0 }, nqe, nve };
         let size = layout.len();

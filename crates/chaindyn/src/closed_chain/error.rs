@@ -1,0 +1,220 @@
+//! Why a closed chain cannot be built or evaluated, a grasp contact's figures cannot be used,
+//! or the chain cannot be closed at an object pose.
+
+use crate::algorithms::DynamicsError;
+use crate::kinematics::IkError;
+use crate::model::{JointLimitViolation, NumberRule};
+use crate::num::Num;
+use crate::spatial::PoseError;
+
+/// Why a two-arm closed chain cannot be built or evaluated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ClosedChainError {
+    /// The object's mass is not positive and finite.
+    #[error("object mass must be positive and finite, got {}", Num(*.mass))]
+    ObjectMass {
+        /// The mass given (kg).
+        mass: f64,
+    },
+    /// The object's rotational inertia is not positive definite.
+    #[error("object inertia is not symmetric positive definite (eigenvalues {eigenvalues:?})")]
+    ObjectInertiaNotSpd {
+        /// Its eigenvalues (kg m²).
+        eigenvalues: [f64; 3],
+    },
+    /// The object's rotational inertia has a NaN or infinite entry.
+    #[error("object inertia has a non-finite entry (NaN or infinite)")]
+    ObjectInertiaNotFinite,
+    /// The object's rotational inertia is not symmetric.
+    #[error("object inertia is not symmetric (asymmetry {asymmetry:.3e})")]
+    ObjectInertiaAsymmetric {
+        /// The largest `|I − Iᵀ|` entry.
+        asymmetry: f64,
+    },
+    /// The object's principal moments are not physical.
+    #[error("object principal moments {moments:?} violate the triangle inequality")]
+    ObjectTriangleInequality {
+        /// Its principal moments (kg m²).
+        moments: [f64; 3],
+    },
+    /// A grasp pose given as a 4 × 4 matrix is not a rigid transform.
+    #[error("grasp pose {index} is not a rigid transform: {source}")]
+    GraspPose {
+        /// Which grasp (1 or 2).
+        index: usize,
+        /// Why it is not a rigid transform.
+        source: PoseError,
+    },
+    /// A grasp contact model has a figure that cannot be used.
+    #[error("grasp {index}: {source}")]
+    GraspContact {
+        /// Which grasp (1 or 2).
+        index: usize,
+        /// The figure and the rule it breaks.
+        source: GraspContactError,
+    },
+    /// The load distribution `c1` is outside [0, 1].
+    #[error("load distribution c1 must lie in [0, 1], got {}", Num(*.c1))]
+    LoadDistribution {
+        /// The value given.
+        c1: f64,
+    },
+    /// The two arms together have fewer than 6 joints.
+    #[error("a closed chain needs at least 6 joints in its two arms, these have {dof}")]
+    TooFewJoints {
+        /// The joints of both arms, N12.
+        dof: usize,
+    },
+    /// `A*` has rank below 6 at this state (both arms singular in a common direction).
+    #[error("the internal-force matrix A* has rank {rank} < 6 (an arm is at a singularity)")]
+    RankDeficient {
+        /// The rank of `A*` (at most 5).
+        rank: usize,
+    },
+    /// An arm's own dynamics failed at this state.
+    #[error("arm {arm}: {source}")]
+    Arm {
+        /// Which arm (1 or 2).
+        arm: usize,
+        /// The arm's error.
+        source: DynamicsError,
+    },
+    /// The two arms were built with different gravity vectors.
+    #[error("the two arms have different gravity vectors ({arm1:?} and {arm2:?} m/s²)")]
+    GravityMismatch {
+        /// Arm 1's gravity (world, m/s²).
+        arm1: [f64; 3],
+        /// Arm 2's gravity (world, m/s²).
+        arm2: [f64; 3],
+    },
+    /// A joint selection of pseudovelocities has the wrong number of indices.
+    #[error("reduction: {what}: expected {expected} joint indices, got {got}")]
+    SelectionLength {
+        /// Which selection (`"independent joints"`, `"redundancy joints"`).
+        what: &'static str,
+        /// The number of indices needed (N12 − 6 or N12 − 12).
+        expected: usize,
+        /// The number given.
+        got: usize,
+    },
+    /// A joint selection names a joint index that does not exist.
+    #[error("reduction: {what}: joint index {joint} out of range 0..{dof}")]
+    SelectionOutOfRange {
+        /// Which selection.
+        what: &'static str,
+        /// The index given.
+        joint: usize,
+        /// N12: indices must be below it.
+        dof: usize,
+    },
+    /// A joint selection names a joint twice.
+    #[error("reduction: {what}: joint index {joint} repeated")]
+    SelectionRepeated {
+        /// Which selection.
+        what: &'static str,
+        /// The repeated index.
+        joint: usize,
+    },
+    /// The object-twist pseudovelocities need at least 12 joints in all.
+    #[error("reduction: object-twist pseudovelocities need N12 ≥ 12 joints, the arms have {dof}")]
+    ObjectTwistTooFewJoints {
+        /// N12.
+        dof: usize,
+    },
+    /// `[A*; G]` has rank below 12 at this state, so the object twist cannot be a pseudovelocity.
+    #[error("reduction: [A*; G] has rank {rank} < 12: the object twist cannot serve as pseudovelocity here (an arm with fewer than 6 joints, or singular)")]
+    ObjectTwistRank {
+        /// The rank found by the pivoted QR of `[A*; G]`.
+        rank: usize,
+    },
+    /// A given B does not have N12 − 6 rows and N12 columns.
+    #[error("reduction: B must be {} × {}, got {} × {}", expected.0, expected.1, got.0, got.1)]
+    BShape {
+        /// (rows, columns) needed: (N12 − 6, N12).
+        expected: (usize, usize),
+        /// (rows, columns) given.
+        got: (usize, usize),
+    },
+    /// A given `Ḃ q̇` does not have N12 − 6 entries.
+    #[error("reduction: Ḃq̇ must have length {expected}, got {got}")]
+    BDotQdLength {
+        /// N12 − 6.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A given B or `Ḃ q̇` has a NaN or infinite entry.
+    #[error("reduction: B or Ḃq̇ has a non-finite entry")]
+    BNotFinite,
+    /// `T = [A*; B]` is singular at this state: B does not complement `A*`.
+    #[error("reduction: T = [A*; B] is singular (smallest LU pivot {min_pivot:.3e}): B does not complement A*")]
+    TSingular {
+        /// The smallest pivot of T's LU factorisation.
+        min_pivot: f64,
+    },
+    /// A matrix that must be positive definite is not, at this state.
+    #[error("{what} is not positive definite at this state (non-finite or ill-conditioned numbers)")]
+    NotSpd {
+        /// The matrix (`"D*"`, `"Σᵀ D* Σ"`, …).
+        what: &'static str,
+    },
+    /// The Newton projection onto the closure constraint did not converge.
+    #[error("projection onto the closed chain did not converge: closure error {error:.3e} after {iterations} iterations")]
+    ProjectionFailed {
+        /// The norm of the closure error left (m and rad).
+        error: f64,
+        /// The Newton iterations done.
+        iterations: usize,
+    },
+    /// No configuration closing the chain within the joint limits was found
+    /// ([`crate::DualArmModel::project_within_limits`]).
+    #[error("no configuration closing the chain within the joint limits{}; the arms' inverse kinematics left a residual of at best {position_error:.3e} m, {orientation_error:.3e} rad", match violation { Some(v) => format!(" (the projection leaves {v})"), None => String::new() })]
+    NoClosureWithinLimits {
+        /// The joint the projection moves (or leaves) outside its limits, if it converged.
+        violation: Option<Box<JointLimitViolation>>,
+        /// The smallest inverse-kinematics position residual (m; ∞ if none was tried).
+        position_error: f64,
+        /// Its orientation residual (rad).
+        orientation_error: f64,
+    },
+}
+
+/// A figure of a grasp contact model that cannot be used
+/// ([`crate::closed_chain::grasp_contact::GraspContact`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("grasp contact: {what} {} {rule}", Num(*.value))]
+pub struct GraspContactError {
+    /// The figure (e.g. "friction", "patch size a").
+    pub what: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// The rule it breaks.
+    pub rule: NumberRule,
+}
+
+/// Why [`crate::DualArmModel::grasp`] cannot close the chain at an object pose.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GraspError {
+    /// The object pose is not a rigid transform.
+    #[error("object pose is not a rigid transform: {source}")]
+    BadObjectPose {
+        /// What is wrong with the pose.
+        source: PoseError,
+    },
+    /// The seed does not have N12 values.
+    #[error("grasp seed has length {got}, expected {expected} (N12, both arms' joints)")]
+    SeedLength {
+        /// N12, the two arms' degrees of freedom together.
+        expected: usize,
+        /// The seed's length.
+        got: usize,
+    },
+    /// Arm `arm` (1 or 2) cannot put its tool on its grasp frame.
+    #[error("arm {arm} cannot reach its grasp frame: {source}")]
+    Unreachable {
+        /// Which arm: 1 or 2.
+        arm: usize,
+        /// Why its inverse kinematics failed.
+        source: IkError,
+    },
+}
