@@ -8,8 +8,9 @@ use crate::files::{float_list, is_contact_scenario};
 use crate::terminal::{progress_lines, Bar, INTERRUPTED};
 use crate::{contact_log, contact_scenario, log, pipe, scenario};
 use chaindyn::sim::summary::{ContactRunTally, RunTally};
-use chaindyn::sim::{CheckReport, CheckResult, ContactRunSummary, RunSummary, SimOptions, Simulation};
+use chaindyn::sim::{CheckReport, CheckResult, ContactRunSummary, Observer, Progress, Record, RunSummary, SimOptions, Simulation, Simulator, Streamed};
 use std::collections::BTreeMap;
+use std::ops::{ControlFlow, Range};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 
@@ -185,39 +186,88 @@ fn queue_rows(every: f64) -> usize {
     }
 }
 
-/// Step a run `steps` times with progress until it ends, fails, is interrupted, or a log write
-/// fails. `step` advances one step and logs what it recorded, returning the step's result, the
-/// logging result and the simulated time.
-fn drive(steps: usize, quiet: bool, mut step: impl FnMut() -> (Result<(), String>, Result<(), String>, f64)) -> Result<Outcome, String> {
-    let bar = Bar::run(steps, quiet);
-    let lines = !quiet && bar.is_none() && progress_lines();
-    let mut outcome = Ok(Outcome::Done);
-    for k in 0..steps {
+/// Why the command line ends a streamed run before its last step.
+enum Cut {
+    /// The stop flag was set ([`INTERRUPTED`]).
+    Interrupted,
+    /// A row could not be written (the summary or the log).
+    Write(String),
+}
+
+/// The observer of a run streamed by the core ([`Simulator::stream`]): the rows each step
+/// recorded go into the running statistics (`add`: the whole record, which holds only them)
+/// and every `log_every`-th recorded row, and the last row of a run that stopped, out to the
+/// log (`send`, which copies row `k` of the record); the progress is shown every 50 steps and
+/// the stop flag read before each step.
+struct Rows<A, S> {
+    add: A,
+    send: S,
+    log_every: usize,
+    recorded: usize,
+    bar: Option<Bar>,
+    lines: bool,
+}
+
+impl<A, S> Rows<A, S> {
+    fn new(steps: usize, quiet: bool, log_every: usize, add: A, send: S) -> Self {
+        let bar = Bar::run(steps, quiet);
+        let lines = !quiet && bar.is_none() && progress_lines();
+        Rows { add, send, log_every, recorded: 0, bar, lines }
+    }
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
+        }
+    }
+}
+
+impl<R, A: FnMut(&R) -> Result<(), String>, S: FnMut(&R, usize) -> Result<(), String>> Observer<R> for Rows<A, S> {
+    type Break = Cut;
+    fn before_step(&mut self, _: usize, _: f64) -> ControlFlow<Cut> {
         if INTERRUPTED.load(Ordering::SeqCst) {
-            outcome = Ok(Outcome::Interrupted);
-            break;
+            ControlFlow::Break(Cut::Interrupted)
+        } else {
+            ControlFlow::Continue(())
         }
-        let (stepped, logged, t) = step();
-        if let Err(e) = logged {
-            outcome = Err(e);
-            break;
+    }
+    fn rows(&mut self, rec: &R, new: Range<usize>, at: Progress) -> ControlFlow<Cut> {
+        let mut written = (self.add)(rec);
+        for k in new.clone() {
+            // The last row of a run that stopped (a limit, a slip, a separation) is logged too.
+            let last = at.stopped && k + 1 == new.end;
+            if written.is_ok() && (self.recorded.is_multiple_of(self.log_every) || last) {
+                written = (self.send)(rec, k);
+            }
+            self.recorded += 1;
         }
-        if let Err(e) = stepped {
-            outcome = Ok(Outcome::Failed(e));
-            break;
+        if let Err(e) = written {
+            return ControlFlow::Break(Cut::Write(e));
         }
-        if k % 50 == 0 {
-            if let Some(bar) = &bar {
-                bar.show(k as u64, format!("{t:.3} s"));
-            } else if lines {
-                eprintln!("t = {t:.3} s");
+        if let (Some(k), false) = (at.step, at.stopped) {
+            if k % 50 == 0 {
+                if let Some(bar) = &self.bar {
+                    bar.show(k as u64, format!("{:.3} s", at.time));
+                } else if self.lines {
+                    eprintln!("t = {:.3} s", at.time);
+                }
             }
         }
+        ControlFlow::Continue(())
     }
-    if let Some(bar) = &bar {
-        bar.finish();
+}
+
+/// How a streamed run ended, for the command line: a write error is an error; `stop` is told
+/// the error of a run that stopped.
+fn outcome_of<E: std::fmt::Display>(streamed: Streamed<Cut, E>, stop: impl FnOnce(&E)) -> Result<Outcome, String> {
+    match streamed {
+        Streamed::Done => Ok(Outcome::Done),
+        Streamed::Stopped(e) => {
+            stop(&e);
+            Ok(Outcome::Failed(e.to_string()))
+        }
+        Streamed::Broke(Cut::Interrupted) => Ok(Outcome::Interrupted),
+        Streamed::Broke(Cut::Write(e)) => Err(e),
     }
-    outcome
 }
 
 /// Hands rows to a [`pipe::Pipeline`] and, every [`log::CHUNK_PERIOD`] of simulated time,
@@ -381,45 +431,20 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
     let mut log = log.map(|l| pipe::Pipeline::spawn(l, queue_rows(every))).transpose()?.map(Feed::new);
     let mut stop = Stop::Failed;
     let mut stats = RunTally::new(&built.plant);
-    let mut recorded = 0usize;
-    // Stream the rows the simulation recorded (every step's) into the summary and every
-    // `log_every`-th of them, and the row a failed step left last, out to the log; then drop
-    // them.
-    let mut stream = |sim: &mut Simulation<_>, log: &mut Option<Feed<_>>, failed: bool| {
-        let rec = sim.record();
-        let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
-        for k in 0..rec.len() {
-            let last = failed && k + 1 == rec.len();
-            if let (true, Some(log)) = (written.is_ok() && (recorded.is_multiple_of(log_every) || last), log.as_mut()) {
-                written = log.send(rec.t[k], |row: &mut log::DualRow| row.copy_from(rec, k));
-            }
-            recorded += 1;
-        }
-        sim.clear_record();
-        written
-    };
     let outcome = scene.and_then(|_| {
-        let outcome = drive(steps, quiet, || {
-            let stepped = sim.step().map_err(|e| {
-                stop = Stop::of(&e);
-                e.to_string()
-            });
-            let written = stream(&mut sim, &mut log, stepped.is_err());
-            (stepped, written, sim.time())
-        })?;
-        if !matches!(outcome, Outcome::Done) {
-            return Ok(outcome);
-        }
-        // The final state: K steps give K + 1 rows.
-        let last = sim.record_state().map_err(|e| {
-            stop = Stop::of(&e);
-            e.to_string()
-        });
-        stream(&mut sim, &mut log, last.is_err())?;
-        Ok(match last {
-            Ok(()) => Outcome::Done,
-            Err(e) => Outcome::Failed(e),
-        })
+        // Every step's rows into the summary and every `log_every`-th of them, and the row a
+        // failed step left last, out to the log; the core drops them after each step. K steps
+        // give K + 1 rows: the run ends with the final state's.
+        let mut rows = Rows::new(
+            steps,
+            quiet,
+            log_every,
+            |rec: &Record| stats.add(rec).map_err(|e| format!("summary: {e}")),
+            |rec: &Record, k: usize| log.as_mut().map_or(Ok(()), |log| log.send(rec.t[k], |row: &mut log::DualRow| row.copy_from(rec, k))),
+        );
+        let streamed = sim.stream(steps, &mut rows);
+        rows.finish();
+        outcome_of(streamed, |e| stop = Stop::of(e))
     });
     let finished = log.map_or(Ok(()), |l| l.pipe.finish());
     let outcome = outcome?;
@@ -475,26 +500,21 @@ fn run_contact(mut built: contact_scenario::BuiltContact, target: Target<'_>, mu
     let every = built.dt * built.log_every as f64;
     let mut log = Feed::new(pipe::Pipeline::spawn(log, queue_rows(every))?);
     let mut stats = ContactRunTally::new(built.sim.robot());
-    let mut recorded = 0usize;
-    let (sim, log_every, dt) = (&mut built.sim, built.log_every, built.dt);
+    let (sim, log_every) = (&mut built.sim, built.log_every);
     let outcome = scene.and_then(|_| {
-        drive(steps, quiet, || {
-            // One step: `run` records it (after the initial state) and checks the separation.
-            let stepped = sim.run(dt).map_err(|e| e.to_string());
-            // Log every `log_every`-th recorded row (row 0 is the initial state).
-            let rec = sim.record();
-            let mut written = stats.add(rec).map_err(|e| format!("summary: {e}"));
-            for k in 0..rec.len() {
-                // The last row of a run that stopped (a limit, a separation) is logged too.
-                let last = stepped.is_err() && k + 1 == rec.len();
-                if written.is_ok() && (recorded.is_multiple_of(log_every) || last) {
-                    written = log.send(rec.t[k], |row| row.copy_from(rec, k));
-                }
-                recorded += 1;
-            }
-            sim.clear_record();
-            (stepped, written, sim.time())
-        })
+        // Each step records the initial state first (the first step) and the state after it;
+        // log every `log_every`-th recorded row (row 0 is the initial state). A run of no
+        // step records nothing.
+        let mut rows = Rows::new(
+            steps,
+            quiet,
+            log_every,
+            |rec: &chaindyn::sim::ContactRecord| stats.add(rec).map_err(|e| format!("summary: {e}")),
+            |rec: &chaindyn::sim::ContactRecord, k: usize| log.send(rec.t[k], |row| row.copy_from(rec, k)),
+        );
+        let streamed = if steps == 0 { Streamed::Done } else { sim.stream(steps, &mut rows) };
+        rows.finish();
+        outcome_of(streamed, |_| ())
     });
     let finished = log.pipe.finish();
     let outcome = outcome?;

@@ -689,22 +689,6 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
 
 // --- many simulations at once -------------------------------------------------------------
 
-/// A simulation of the list given to `run_simulations`, borrowed for the run.
-enum Job<'a> {
-    Chain(&'a mut sim::Simulation<Ctrl>),
-    Contact(&'a mut csim::ContactSimulation<crate::contact::Traj>),
-}
-
-enum Held<'py> {
-    Chain(PyRefMut<'py, Simulation>),
-    Contact(PyRefMut<'py, ContactSimulation>),
-}
-
-enum RunError {
-    Chain(sim::SimError),
-    Contact(chaindyn::sim::ContactSimError),
-}
-
 /// Run every simulation (closed-chain and contact ones, mixed as needed: other scenarios,
 /// gains, masses, initial states) for ``duration`` seconds, in parallel over ``threads``
 /// threads with the GIL released; each advances exactly as ``sim.run(duration)`` would and
@@ -735,7 +719,9 @@ pub fn run_simulations<'py>(
     let items = simulations
         .try_iter()
         .map_err(|_| PyTypeError::new_err("simulations: expected a sequence of chaindyn.Simulation or chaindyn.ContactSimulation"))?;
-    let mut held = Vec::new();
+    // The closed-chain and the contact simulations, each with its index in the list.
+    let mut chains: Vec<(usize, PyRefMut<'py, Simulation>)> = Vec::new();
+    let mut contacts: Vec<(usize, PyRefMut<'py, ContactSimulation>)> = Vec::new();
     let mut seen: Vec<usize> = Vec::new();
     for (i, item) in items.enumerate() {
         let item = item?;
@@ -752,52 +738,41 @@ pub fn run_simulations<'py>(
             }
         };
         if let Ok(s) = item.cast::<Simulation>() {
-            held.push(Held::Chain(s.try_borrow_mut().map_err(|_| busy())?));
+            chains.push((i, s.try_borrow_mut().map_err(|_| busy())?));
         } else if let Ok(s) = item.cast::<ContactSimulation>() {
-            held.push(Held::Contact(s.try_borrow_mut().map_err(|_| busy())?));
+            contacts.push((i, s.try_borrow_mut().map_err(|_| busy())?));
         } else {
             let kind = item.get_type().name().map(|n| n.to_string()).unwrap_or_default();
             return Err(PyTypeError::new_err(format!("simulations[{i}]: expected a chaindyn.Simulation or chaindyn.ContactSimulation, got {kind}")));
         }
     }
-    let mut jobs: Vec<Job<'_>> = held
-        .iter_mut()
-        .map(|h| match h {
-            Held::Chain(s) => Ok(Job::Chain(&mut s.inner)),
-            Held::Contact(s) => {
-                // Every run is refused before any starts, as `sim.run` would refuse it.
-                RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
-                Ok(Job::Contact(&mut s.inner))
-            }
-        })
-        .collect::<PyResult<_>>()?;
-    let results = detached(py, || {
-        batch::with_threads(threads, || {
-            batch::map_mut(&mut jobs, |job| match job {
-                Job::Chain(s) => s.run(duration).map_err(RunError::Chain),
-                Job::Contact(s) => s.run(duration).map_err(RunError::Contact),
-            })
-        })
-    })?
-    .map_err(pool_error)?;
-    drop(jobs);
+    // Every run is refused before any starts, as `sim.run` would refuse it (in the list's
+    // order: the closed-chain ones are refused by their own run, after the checks above).
+    for (_, s) in &contacts {
+        RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
+    }
+    // Both kinds at once, each through the core's one batch runner.
+    let (chain_results, contact_results) = {
+        let mut c: Vec<&mut sim::Simulation<Ctrl>> = chains.iter_mut().map(|(_, s)| &mut s.inner).collect();
+        let mut k: Vec<&mut csim::ContactSimulation<crate::contact::Traj>> = contacts.iter_mut().map(|(_, s)| &mut s.inner).collect();
+        detached(py, || batch::with_threads(threads, || batch::join(|| batch::run_simulations(&mut c, duration), || batch::run_simulations(&mut k, duration))))?
+            .map_err(pool_error)?
+    };
     let out = PyList::empty(py);
-    for (i, (h, result)) in held.iter().zip(results).enumerate() {
-        let (record, err) = match h {
-            Held::Chain(s) => {
+    let (mut chains, mut contacts) = (chains.iter().zip(chain_results).peekable(), contacts.iter().zip(contact_results).peekable());
+    for i in 0..seen.len() {
+        // Run i is the next closed-chain one or the next contact one, in the list's order.
+        let (record, err) = match chains.next_if(|((j, _), _)| *j == i) {
+            Some(((_, s), result)) => {
                 let record = s.record_object(py)?.into_any();
-                let err = match result {
-                    Err(RunError::Chain(e)) => Some(simulation_error(py, e, record.clone())),
-                    _ => None,
-                };
+                let err = result.err().map(|e| simulation_error(py, e, record.clone()));
                 (record, err)
             }
-            Held::Contact(s) => {
+            None => {
+                // invariant: every index of the list is a closed-chain or a contact simulation.
+                let ((_, s), result) = contacts.next().expect("each run is of one of the two kinds");
                 let record = s.record_object(py)?.into_any();
-                let err = match result {
-                    Err(RunError::Contact(e)) => Some(contact_run_error(py, e, record.clone(), s.inner.time())),
-                    _ => None,
-                };
+                let err = result.err().map(|e| contact_run_error(py, e, record.clone(), s.inner.time()));
                 (record, err)
             }
         };

@@ -26,7 +26,7 @@ use crate::algorithms::DynamicsError;
 use crate::closed_chain::ClosedChainError;
 use crate::sim::ContactSimError;
 use crate::model::Model;
-use crate::sim::{ContactSimulation, Controller, SimError, Simulation};
+use crate::sim::{ContactSimulation, Simulator};
 use std::convert::Infallible;
 use std::num::NonZeroUsize;
 
@@ -410,18 +410,31 @@ pub fn map_mut<T: Send, R: Send>(items: &mut [T], f: impl Fn(&mut T) -> R + Sync
     items.iter_mut().map(f).collect()
 }
 
-/// Run every closed-chain simulation for `duration` seconds ([`Simulation::run`]), in
-/// parallel; each keeps its record and state as if run alone. Returns each run's result in
-/// the input order (a failed run keeps its record up to the failing step).
-pub fn run_simulations<C: Controller + Send>(sims: &mut [Simulation<C>], duration: f64) -> Vec<Result<(), SimError>> {
+/// `a()` and `b()`, in parallel when the pool has room (one after the other without the
+/// feature `parallel`): two batches of different kinds run together.
+pub fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    (a(), b())
+}
+
+/// Run every simulation for `duration` seconds ([`Simulator::run`]: closed-chain
+/// [`Simulation`](crate::sim::Simulation)s, [`ContactSimulation`]s, or borrows of either), in parallel; each keeps
+/// its record and state as if run alone. Returns each run's result in the input order (a
+/// failed run keeps its record up to the failing step).
+pub fn run_simulations<S: Simulator + Send>(sims: &mut [S], duration: f64) -> Vec<Result<(), S::Error>>
+where
+    S::Error: Send,
+{
     map_mut(sims, |s| s.run(duration))
 }
 
-/// Run every contact simulation for `duration` seconds ([`ContactSimulation::run`]), in parallel;
-/// each keeps its record and state as if run alone. Returns each run's result in the input
-/// order.
+/// [`run_simulations`] of contact simulations.
 pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], duration: f64) -> Vec<Result<(), ContactSimError>> {
-    map_mut(sims, |s| s.run(duration))
+    run_simulations(sims, duration)
 }
 
 #[cfg(test)]

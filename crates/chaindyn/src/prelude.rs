@@ -29,8 +29,8 @@ pub use crate::contact::{Contact, Environment};
 pub use crate::kinematics::IkOptions;
 pub use crate::model::{ArmOptions, Model};
 pub use crate::sim::{
-    CheckReport, Checks, ContactChecks, ContactRecord, ContactRunSummary, ContactSimOptions, ContactSimulation, Controller, Integrator, Record,
-    RunSummary, SimError, SimOptions, Simulation, ZeroTorque,
+    CheckReport, Checks, ContactChecks, ContactRecord, ContactRunSummary, ContactSimError, ContactSimOptions, ContactSimulation, Controller, Integrator,
+    Record, RunSummary, SimError, SimOptions, Simulation, Simulator, ZeroTorque,
 };
 pub use crate::spatial::{Vec6, SE3};
 pub use crate::{ClosedChainError, ContactError, Data, DynamicsError, GraspError, IkError, ModelError};

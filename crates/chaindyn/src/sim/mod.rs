@@ -35,6 +35,7 @@ pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
 pub mod checks;
 mod error;
 pub mod limits;
+mod simulator;
 pub mod slip;
 pub mod summary;
 // The closed chain's record, also at its former path.
@@ -57,6 +58,7 @@ crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 pub use closed_chain::{Controller, Divergence, SimError, SimOptions, SimOptionsError, Simulation, ZeroTorque};
 pub use contact::{ContactRecord, ContactRestoreError, ContactSimError, ContactSimOptions, ContactSimOptionsError, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
 pub use error::{RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};
+pub use simulator::{Observer, Progress, Simulator, Streamed};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use closed_chain::record::Record;
 pub use slip::SlipPolicy;

@@ -4,6 +4,7 @@ use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation,
 use record::Record;
 use super::slip::SlipPolicy;
 use crate::closed_chain::grasp_contact::{Binding, GraspLoad};
+use super::simulator::Simulator;
 use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
 use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
@@ -546,11 +547,42 @@ impl<C: Controller> Simulation<C> {
     /// more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow past
     /// [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
     pub fn run(&mut self, duration: f64) -> Result<(), SimError> {
+        Simulator::run(self, duration)
+    }
+}
+
+/// [`Simulation::step`] records the state before it, a run ends with [`Simulation::record_state`].
+impl<C: Controller> Simulator for Simulation<C> {
+    type Record = Record;
+    type Error = SimError;
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn dt(&self) -> f64 {
+        self.options.dt
+    }
+    fn record(&self) -> &Record {
+        &self.record
+    }
+    fn recorded_rows(&self) -> usize {
+        self.record.len()
+    }
+    fn take_record(&mut self) -> Record {
+        Simulation::take_record(self)
+    }
+    fn clear_record(&mut self) {
+        Simulation::clear_record(self)
+    }
+    fn prepare_run(&mut self, duration: f64) -> Result<usize, SimError> {
         let steps = RunLengthError::steps(duration, self.options.dt)?;
         self.record.try_reserve(steps / self.options.record_every + 2)?;
-        for _ in 0..steps {
-            self.step()?;
-        }
+        Ok(steps)
+    }
+    #[inline]
+    fn record_step(&mut self) -> Result<(), SimError> {
+        self.step()
+    }
+    fn record_end(&mut self) -> Result<(), SimError> {
         self.record_state()
     }
 }

@@ -43,6 +43,7 @@ use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use super::limits::{arm_name, first_violation, JointBounds, LimitKind, LimitPolicy, POSITION};
+use super::simulator::Simulator;
 use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
 use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
@@ -545,21 +546,66 @@ impl<T: Trajectory> ContactSimulation<T> {
     /// duration, more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow
     /// past [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
     pub fn run(&mut self, duration: f64) -> Result<(), ContactSimError> {
-        let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
-        self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
+        Simulator::run(self, duration)
+    }
+
+    /// Record the initial state if nothing is recorded yet (and the record was never
+    /// cleared), checking the separation and the limits there.
+    fn record_start(&mut self) -> Result<(), ContactSimError> {
         if self.record.is_empty() && !self.record_started {
             let info = self.evaluate()?;
             self.push(&info);
             self.check_separation(&info)?;
             self.check_limits(&info)?;
         }
-        for _ in 0..steps {
-            let info = self.step()?;
-            self.push(&info);
-            self.check_separation(&info)?;
-            self.check_limits(&info)?;
-        }
         Ok(())
+    }
+
+    /// Take the record out, leaving an empty one; the initial state is not recorded again.
+    pub fn take_record(&mut self) -> ContactRecord {
+        let empty = ContactRecord { n: self.record.n, nqe: self.record.nqe, nve: self.record.nve, d: self.record.d, ..Default::default() };
+        self.record_started = true;
+        std::mem::replace(&mut self.record, empty)
+    }
+}
+
+/// A step records the initial state first if nothing is recorded yet, then the state after
+/// it; a run has nothing to add at its end but the initial state of a run of no step.
+impl<T: Trajectory> Simulator for ContactSimulation<T> {
+    type Record = ContactRecord;
+    type Error = ContactSimError;
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn dt(&self) -> f64 {
+        self.plant.options.dt
+    }
+    fn record(&self) -> &ContactRecord {
+        &self.record
+    }
+    fn recorded_rows(&self) -> usize {
+        self.record.len()
+    }
+    fn take_record(&mut self) -> ContactRecord {
+        ContactSimulation::take_record(self)
+    }
+    fn clear_record(&mut self) {
+        ContactSimulation::clear_record(self)
+    }
+    fn prepare_run(&mut self, duration: f64) -> Result<usize, ContactSimError> {
+        let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
+        self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
+        Ok(steps)
+    }
+    fn record_step(&mut self) -> Result<(), ContactSimError> {
+        self.record_start()?;
+        let info = self.step()?;
+        self.push(&info);
+        self.check_separation(&info)?;
+        self.check_limits(&info)
+    }
+    fn record_end(&mut self) -> Result<(), ContactSimError> {
+        self.record_start()
     }
 }
 
