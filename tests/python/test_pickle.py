@@ -377,7 +377,12 @@ def test_states_that_do_not_fit_are_refused_by_the_core():
     sim.run(0.004)
     f, (state, start, c1) = sim.__reduce__()
     other = chaindyn.ZeroTorque(13).__reduce__()[1][0]
+    free = chaindyn.Simulation(twopandas.system(), chaindyn.ZeroTorque(14), q0=twopandas.q0())
+    zero_start = free.__reduce__()[1][1]
+    assert zero_start[-1] == 14
     with pytest.raises(ValueError, match="a starting controller of 13 joints for a plant of 14"):
+        f(state, zero_start[:-1] + bytes([13]), c1)
+    with pytest.raises(ValueError, match="the bytes hold a ZeroTorque, expected a ChainController"):
         f(state, other, c1)
     with pytest.raises(chaindyn.ModelError):
         f(state, start, 1.5)
@@ -497,11 +502,8 @@ def test_a_force_policy_with_its_warm_start_and_the_damping_compensation_continu
         a = ctrl.torque(q, qd + 0.01 * k, 0.01 * k)
         b = twin.torque(q, qd + 0.01 * k, 0.01 * k)
         assert a.tobytes() == b.tobytes(), k
-    # A state with a warm start no program could end with is refused.
-    ctor, (state,) = ctrl.__reduce__()
-    bad = dict(state, policy_warm_start=[0, 0])
-    with pytest.raises(ValueError, match="policy_warm_start"):
-        ctor(bad)
+    # (A state with a warm start no program could end with is refused by the core:
+    # tests/rust/state.rs.)
     ctrl.damping_compensation = None
     assert ctrl.damping_compensation is None and roundtrip(ctrl).damping_compensation is None
     with pytest.raises(ValueError, match=r"damping_compensation: damping must be finite and non-negative, got -1 for joint 3"):
