@@ -323,3 +323,32 @@ fn states_that_do_not_fit_are_refused_with_typed_errors() {
         Err(StateError::Model { source: chaindyn::ModelError::SingularMassMatrix { .. }, .. })
     ));
 }
+
+#[test]
+fn contact_records_and_options_round_trip_and_misfits_are_refused() {
+    use chaindyn::contact::ContactKind;
+    for wrist in [false, true] {
+        let make = if wrist { crate::common::task::wrist_simulation } else { crate::common::task::simulation };
+        let mut sim = make(1.0, 1.0, ContactKind::Point, 1e-3, true);
+        sim.run(0.005).unwrap();
+        let rec = sim.record().clone();
+        let bytes = rec.to_bytes();
+        let copy = ContactRecord::from_bytes(&bytes).unwrap();
+        // Debug prints every f64 so that it parses back to the same bits.
+        assert_eq!(format!("{copy:?}"), format!("{rec:?}"));
+        assert_eq!(copy.to_bytes(), bytes);
+        assert_eq!(round(sim.options()), *sim.options());
+        let again = |r: &ContactRecord| ContactRecord::from_bytes(&encode(StateKind::ContactRecord, r));
+        let mut r = rec.clone();
+        r.q.pop();
+        assert!(matches!(again(&r), Err(StateError::Length { what, .. }) if what == "record q"));
+        let mut r = rec.clone();
+        r.tipped.push(true);
+        assert!(matches!(again(&r), Err(StateError::Length { what, .. }) if what == "record tipped"));
+        let mut r = rec.clone();
+        r.d = 7;
+        assert!(matches!(again(&r), Err(StateError::TooLarge { limit: 6, got: 7, .. })));
+    }
+    let o = ContactSimOptions { projection_iterations: 0, ..ContactSimOptions::default() };
+    assert!(matches!(ContactSimOptions::from_bytes(&encode(StateKind::ContactSimOptions, &o)), Err(StateError::ContactOptions { .. })));
+}

@@ -404,6 +404,7 @@ impl<T: Trajectory> HybridController<T> {
 /// A null-space posture task for a redundant arm: `τ₀ = −k_p (q − q_rest) − k_d q̇`, applied
 /// through `1 − Jᵀ Λ J D⁻¹` so that it does not change `aʳ`.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Posture {
     /// Rest configuration.
     pub q_rest: Vec<f64>,

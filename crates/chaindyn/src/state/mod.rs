@@ -88,6 +88,8 @@ kinds! {
     SimOptions = 12 => "SimOptions",
     Record = 13 => "Record",
     Simulation = 14 => "Simulation",
+    ContactSimOptions = 15 => "ContactSimOptions",
+    ContactRecord = 16 => "ContactRecord",
 }
 
 impl std::fmt::Display for StateKind {
@@ -244,6 +246,14 @@ pub enum StateError {
         kind: StateKind,
         /// The check's error.
         source: crate::error::SimOptionsError,
+    },
+    /// Contact simulation options refused by their check.
+    #[error("{kind} state: {source}")]
+    ContactOptions {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The check's error.
+        source: crate::sim::ContactSimOptionsError,
     },
     /// A simulation's run state refused by [`crate::sim::Simulation::restore`].
     #[error("{kind} state: {source}")]

@@ -129,3 +129,66 @@ impl<C: SavedController> Saved for Simulation<C> {
         Simulation::restore(plant, controller, s.options, s.run).map_err(|source| StateError::Restore { kind, source })
     }
 }
+
+impl Saved for crate::sim::ContactSimOptions {
+    const KIND: StateKind = StateKind::ContactSimOptions;
+    type State = crate::sim::ContactSimOptions;
+
+    fn to_state(&self) -> Self::State {
+        self.clone()
+    }
+
+    /// [`crate::sim::ContactSimOptions::check`] (the posture's length is checked against a
+    /// robot by the simulation).
+    fn from_state(s: Self::State) -> Result<Self, StateError> {
+        s.check().map_err(|source| StateError::ContactOptions { kind: Self::KIND, source })?;
+        if let Some(p) = &s.posture {
+            super::finite(Self::KIND, "posture q_rest", &p.q_rest)?;
+        }
+        Ok(s)
+    }
+}
+
+impl Saved for crate::sim::ContactRecord {
+    const KIND: StateKind = StateKind::ContactRecord;
+    type State = crate::sim::ContactRecord;
+
+    fn to_state(&self) -> Self::State {
+        self.clone()
+    }
+
+    /// At most [`crate::model::MAX_DOF`] joints and six force coordinates, and every channel
+    /// holds the record's rows (the end-effector channels all of them or none, for an arm
+    /// without a compliant wrist).
+    fn from_state(r: Self::State) -> Result<Self, StateError> {
+        let kind = Self::KIND;
+        for (what, got, limit) in [("record n", r.n, crate::model::MAX_DOF), ("record nqe", r.nqe, crate::model::MAX_DOF + 7), ("record nve", r.nve, crate::model::MAX_DOF + 6), ("record d", r.d, 6)] {
+            if got > limit {
+                return Err(StateError::TooLarge { kind, what: what.into(), limit, got });
+            }
+        }
+        let k = r.t.len();
+        let ee = if r.ee_q.is_empty() && r.ee_v.is_empty() { 0 } else { k };
+        for (what, expected, got) in [
+            ("record q", k * r.n, r.q.len()),
+            ("record qd", k * r.n, r.qd.len()),
+            ("record env_q", k * r.nqe, r.env_q.len()),
+            ("record env_v", k * r.nve, r.env_v.len()),
+            ("record ee_q", ee * 7, r.ee_q.len()),
+            ("record ee_v", ee * 6, r.ee_v.len()),
+            ("record fc", k, r.fc.len()),
+            ("record f2c", k, r.f2c.len()),
+            ("record f_r", k, r.f_r.len()),
+            ("record applied", k, r.applied.len()),
+            ("record motion_error", k, r.motion_error.len()),
+            ("record force_error", k, r.force_error.len()),
+            ("record drift", k, r.drift.len()),
+            ("record separated", k, r.separated.len()),
+            ("record tipped", k, r.tipped.len()),
+            ("record limits", k * r.n, r.limits.len()),
+        ] {
+            length(kind, what, expected, got)?;
+        }
+        Ok(r)
+    }
+}

@@ -8,6 +8,7 @@ use crate::sim::{Integrator, LimitPolicy};
 
 /// What to do when the unilateral condition fails.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum OnSeparation {
     /// Stop the run with an error.
     Stop,
@@ -19,6 +20,7 @@ crate::names::named!(OnSeparation { Stop => "stop", ContinueBilateral => "bilate
 
 /// ContactSimulation options.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ContactSimOptions {
     /// Fixed step (s).
     pub dt: f64,

@@ -38,6 +38,7 @@ pub struct StepInfo {
 /// step (the convention of both records, [`crate::sim`]). Per-step vectors are stored flat:
 /// `q(k)` is `q[k n .. (k + 1) n]`.
 #[derive(Clone, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ContactRecord {
     /// Robot joints.
     pub n: usize,
