@@ -771,3 +771,33 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Count {
         }
     }
 }
+
+// --- records by their schema (the core's `ChannelInfo` tables) ----------------------------
+
+/// The names of a record's channels, in the order of its schema.
+pub fn channel_names(schema: &[chaindyn::sim::record::ChannelInfo]) -> Vec<&'static str> {
+    schema.iter().map(|c| c.name).collect()
+}
+
+/// The numpy shape of channel `c`: the leading axes `lead` (rows; runs and rows), then its row's
+/// dimensions, each named size given by `size`.
+pub fn channel_shape(c: &chaindyn::sim::record::ChannelInfo, lead: &[usize], size: impl Fn(&str) -> usize) -> Vec<usize> {
+    use chaindyn::sim::record::Dim;
+    lead.iter().copied().chain(c.shape.iter().map(|d| match *d {
+        Dim::Fixed(k) => k,
+        Dim::Size(s) => size(s),
+    })).collect()
+}
+
+/// The columns of one channel (of one or several records, in order) copied into one fresh numpy
+/// array of `shape`: float64, uint8, bool, and the 32-bit counts as int64. A `MemoryError`
+/// with `what` if numpy cannot allocate it.
+pub fn column_array<'py>(py: Python<'py>, what: &str, shape: Vec<usize>, dtype: chaindyn::sim::record::Dtype, columns: &[chaindyn::sim::record::Column<'_>]) -> PyResult<Bound<'py, PyAny>> {
+    use chaindyn::sim::record::{Column, Dtype};
+    Ok(match dtype {
+        Dtype::F64 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::F64(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
+        Dtype::U8 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::U8(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
+        Dtype::U32 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::U32(v) = c { v.iter() } else { [].iter() }).map(|&x| i64::from(x)))?.into_any(),
+        Dtype::Bool => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::Bool(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
+    })
+}

@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, named, out_vector, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
+use crate::convert::{batch_args, channel_names, channel_shape, column_array, named, out_vector, try_array, try_zeros, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
 use crate::pickle::{self, ArmSources};
@@ -195,60 +195,67 @@ pub struct SimulationRecord {
     grasp_cop: Py<PyArray3<f64>>,
 }
 
-const CHANNELS: [&str; 22] = [
-    "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy", "grasp_margin",
-    "grasp_binding", "grasp_normal", "grasp_cop",
-];
-
-/// The dict of a record's summary: the core's `RunSummary` and the force policy's row counts.
+/// The dict of a record's summary: the core's `RunSummary` (with the force policy's row counts).
 fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyResult<Bound<'py, PyDict>> {
-    let d = crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)?;
-    let count = |c: chaindyn::control::PolicyStatus| r.force_policy.iter().filter(|&&s| s == c.code()).count();
-    d.set_item("force_policy_solved_steps", count(chaindyn::control::PolicyStatus::Solved))?;
-    d.set_item("force_policy_fallback_steps", count(chaindyn::control::PolicyStatus::Fallback))?;
-    d.set_item("force_policy_violated_steps", count(chaindyn::control::PolicyStatus::Violated))?;
-    Ok(d)
+    crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)
+}
+
+/// The next array of `arrays` as the field `name` of a record object: the fields of
+/// `SimulationRecord` are written in the order of the core's schema, which this checks.
+fn take<T: pyo3::type_object::PyTypeCheck>(arrays: &mut std::vec::IntoIter<(&'static str, Bound<'_, PyAny>)>, name: &str) -> PyResult<Py<T>> {
+    match arrays.next() {
+        Some((n, a)) if n == name => Ok(a.cast_into::<T>()?.unbind()),
+        other => Err(PyRuntimeError::new_err(format!("SimulationRecord: field '{name}' is not the schema's next channel ({:?})", other.map(|(n, _)| n)))),
+    }
 }
 
 impl SimulationRecord {
-    /// Every channel copied into a fresh numpy array; a `MemoryError` naming the channel if
-    /// numpy cannot allocate one (a record may be gigabytes).
+    /// Every channel copied into a fresh numpy array of its schema's shape and dtype; a
+    /// `MemoryError` naming the channel if numpy cannot allocate one (a record may be gigabytes).
     pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
         let k = r.len();
-        let what = |name: &str| format!("SimulationRecord: cannot allocate channel '{name}' of {k} rows");
-        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
-        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [k], v.iter().copied())?.unbind()) };
+        let summary = record_summary(py, r, plant)?.unbind();
+        let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
+        for (c, col) in Record::CHANNELS.iter().zip(r.columns()) {
+            let what = format!("SimulationRecord: cannot allocate channel '{}' of {k} rows", c.name);
+            arrays.push((c.name, column_array(py, &what, channel_shape(c, &[k], |s| r.size(s)), c.dtype, &[col])?));
+        }
+        Self::from_arrays(r.dof, summary, arrays)
+    }
+
+    /// A record object from its channels' arrays, named, in the order of the schema.
+    fn from_arrays(dof: usize, summary: Py<PyDict>, arrays: Vec<(&'static str, Bound<'_, PyAny>)>) -> PyResult<Self> {
+        let mut a = arrays.into_iter();
         Ok(SimulationRecord {
-            dof: r.dof,
-            summary: record_summary(py, r, plant)?.unbind(),
-            t: col("t", &r.t)?,
-            q: rows("q", &r.q, r.dof)?,
-            qd: rows("qd", &r.qd, r.dof)?,
-            tau: rows("tau", &r.tau, r.dof)?,
-            object_pose: try_array(py, &what("object_pose"), [k, 4, 4], r.object_pose.iter().copied())?.unbind(),
-            object_twist: rows("object_twist", &r.object_twist, 6)?,
-            eps: rows("eps", &r.eps, 6)?,
-            eps_ref: rows("eps_ref", &r.eps_ref, 6)?,
-            f1: rows("f1", &r.f1, 6)?,
-            f2: rows("f2", &r.f2, 6)?,
-            y: rows("y", &r.y, 6)?,
-            c1: col("c1", &r.c1)?,
-            closure_error: rows("closure_error", &r.closure_error, 6)?,
-            energy: col("energy", &r.energy)?,
-            pose_error: rows("pose_error", &r.pose_error, 6)?,
-            saturated: try_array(py, &what("saturated"), [k], r.saturated.iter().map(|&s| i64::from(s)))?.unbind(),
-            limits: try_array(py, &what("limits"), [k, r.dof], r.limits.iter().copied())?.unbind(),
-            force_policy: try_array(py, &what("force_policy"), [k], r.force_policy.iter().copied())?.unbind(),
-            grasp_margin: rows("grasp_margin", &r.grasp_margin, 2)?,
-            grasp_binding: try_array(py, &what("grasp_binding"), [k, 2], r.grasp_binding.iter().copied())?.unbind(),
-            grasp_normal: rows("grasp_normal", &r.grasp_normal, 2)?,
-            grasp_cop: try_array(py, &what("grasp_cop"), [k, 2, 2], r.grasp_cop.iter().copied())?.unbind(),
+            dof,
+            summary,
+            t: take(&mut a, "t")?,
+            q: take(&mut a, "q")?,
+            qd: take(&mut a, "qd")?,
+            tau: take(&mut a, "tau")?,
+            object_pose: take(&mut a, "object_pose")?,
+            object_twist: take(&mut a, "object_twist")?,
+            eps: take(&mut a, "eps")?,
+            eps_ref: take(&mut a, "eps_ref")?,
+            f1: take(&mut a, "f1")?,
+            f2: take(&mut a, "f2")?,
+            y: take(&mut a, "y")?,
+            c1: take(&mut a, "c1")?,
+            closure_error: take(&mut a, "closure_error")?,
+            energy: take(&mut a, "energy")?,
+            pose_error: take(&mut a, "pose_error")?,
+            saturated: take(&mut a, "saturated")?,
+            limits: take(&mut a, "limits")?,
+            force_policy: take(&mut a, "force_policy")?,
+            grasp_margin: take(&mut a, "grasp_margin")?,
+            grasp_binding: take(&mut a, "grasp_binding")?,
+            grasp_normal: take(&mut a, "grasp_normal")?,
+            grasp_cop: take(&mut a, "grasp_cop")?,
         })
     }
 }
 
-record_methods! { SimulationRecord, CHANNELS, {
+record_methods! { SimulationRecord, channel_names(Record::CHANNELS), {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``RunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
@@ -641,49 +648,20 @@ impl Simulation {
     }
 }
 
-/// A channel of a record.
-type Channel = fn(&Record) -> &Vec<f64>;
-
 /// The channels of `records` (B runs of K recorded steps each) stacked along a leading batch
-/// axis, by the names of `SimulationRecord`.
+/// axis, by the names, shapes and dtypes of the core's schema (those of `SimulationRecord`).
 fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound<'py, PyDict>> {
     let (b, k) = (records.len(), records.first().map_or(0, Record::len));
     // Each channel is copied straight into a fresh numpy array (a `MemoryError` naming it if
     // numpy cannot allocate it), with no intermediate Rust buffer.
-    let what = |name: &str| format!("run_batch: cannot allocate channel '{name}' of {b} runs of {k} rows");
-    let cat = |f: Channel| records.iter().flat_map(move |r| f(r).iter().copied());
+    let columns: Vec<_> = records.iter().map(Record::columns).collect();
+    let size = |s: &str| Record::new(n).size(s);
     let d = PyDict::new(py);
-    for (name, f) in [("t", (|r| &r.t) as Channel), ("c1", |r| &r.c1), ("energy", |r| &r.energy)] {
-        d.set_item(name, try_array(py, &what(name), [b, k], cat(f))?)?;
+    for (i, c) in Record::CHANNELS.iter().enumerate() {
+        let what = format!("run_batch: cannot allocate channel '{}' of {b} runs of {k} rows", c.name);
+        let of_channel: Vec<_> = columns.iter().map(|cols| cols[i]).collect();
+        d.set_item(c.name, column_array(py, &what, channel_shape(c, &[b, k], size), c.dtype, &of_channel)?)?;
     }
-    for (name, f) in [("q", (|r| &r.q) as Channel), ("qd", |r| &r.qd), ("tau", |r| &r.tau)] {
-        d.set_item(name, try_array(py, &what(name), [b, k, n], cat(f))?)?;
-    }
-    d.set_item("object_pose", try_array(py, &what("object_pose"), [b, k, 4, 4], cat(|r| &r.object_pose))?)?;
-    let six: [(&str, Channel); 8] = [
-        ("object_twist", |r| &r.object_twist),
-        ("eps", |r| &r.eps),
-        ("eps_ref", |r| &r.eps_ref),
-        ("f1", |r| &r.f1),
-        ("f2", |r| &r.f2),
-        ("y", |r| &r.y),
-        ("closure_error", |r| &r.closure_error),
-        ("pose_error", |r| &r.pose_error),
-    ];
-    for (name, f) in six {
-        d.set_item(name, try_array(py, &what(name), [b, k, 6], cat(f))?)?;
-    }
-    let saturated = records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s)));
-    d.set_item("saturated", try_array(py, &what("saturated"), [b, k], saturated)?)?;
-    let limits = records.iter().flat_map(|r| r.limits.iter().copied());
-    d.set_item("limits", try_array(py, &what("limits"), [b, k, n], limits)?)?;
-    let force_policy = records.iter().flat_map(|r| r.force_policy.iter().copied());
-    d.set_item("force_policy", try_array(py, &what("force_policy"), [b, k], force_policy)?)?;
-    d.set_item("grasp_margin", try_array(py, &what("grasp_margin"), [b, k, 2], cat(|r| &r.grasp_margin))?)?;
-    d.set_item("grasp_normal", try_array(py, &what("grasp_normal"), [b, k, 2], cat(|r| &r.grasp_normal))?)?;
-    d.set_item("grasp_cop", try_array(py, &what("grasp_cop"), [b, k, 2, 2], cat(|r| &r.grasp_cop))?)?;
-    let binding = records.iter().flat_map(|r| r.grasp_binding.iter().copied());
-    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [b, k, 2], binding)?)?;
     Ok(d)
 }
 
@@ -818,38 +796,28 @@ fn record_object_state<'py>(slf: &Bound<'py, SimulationRecord>) -> PyResult<Boun
     let d = pickle::new_state(py, "SimulationRecord")?;
     d.set_item("dof", r.dof)?;
     d.set_item("summary", r.summary.bind(py).copy()?)?;
-    d.set_item("channels", crate::convert::channels(slf, &CHANNELS)?)?;
+    d.set_item("channels", crate::convert::channels(slf, &channel_names(Record::CHANNELS))?)?;
     Ok(d)
 }
 
-/// The shape of channel `name` of a record object of `k` rows and `n` joints.
-fn channel_shape(name: &str, k: usize, n: usize) -> Vec<usize> {
-    match name {
-        "t" | "c1" | "energy" | "saturated" | "force_policy" => vec![k],
-        "q" | "qd" | "tau" | "limits" => vec![k, n],
-        "object_pose" => vec![k, 4, 4],
-        "grasp_margin" | "grasp_binding" | "grasp_normal" => vec![k, 2],
-        "grasp_cop" => vec![k, 2, 2],
-        _ => vec![k, 6],
-    }
-}
-
-/// Channel `name` of a record object's state: a numpy array of element type `T` and the
-/// channel's shape.
-fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, k: usize, n: usize) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+/// Channel `c` of a record object's state: a numpy array of element type `T` and the
+/// channel's shape, copied.
+fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, c: &chaindyn::sim::record::ChannelInfo, k: usize, n: usize) -> PyResult<Bound<'py, PyAny>> {
     const C: &str = "SimulationRecord";
+    let name = c.name;
     let a = pickle::item(ch, C, name)?;
     let a = a.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
-    let shape = channel_shape(name, k, n);
+    let shape = channel_shape(c, &[k], |s| Record::new(n).size(s));
     if a.shape() != shape.as_slice() {
         return Err(pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
     }
     // A copy: the record's arrays are its own.
-    pickle::copy_array(C, name, &a)
+    Ok(pickle::copy_array(C, name, &a)?.into_any())
 }
 
 /// A record object from its state (every channel of the right type and shape).
 fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationRecord> {
+    use chaindyn::sim::record::Dtype;
     const C: &str = "SimulationRecord";
     let d = pickle::open_state(state, C)?;
     let dof: usize = pickle::get(&d, C, "dof")?;
@@ -858,35 +826,18 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
     let t = pickle::item(&ch, C, "t")?;
     let k = t.cast::<PyArray1<f64>>().map_err(|_| pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
     // The rows claimed, against the record limit, before any channel is copied.
-    pickle::check_claims(&ch, C, &CHANNELS)?;
-    let f1 = |name: &str| -> PyResult<Arr1> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray1<f64>>()?.unbind()) };
-    let f2 = |name: &str| -> PyResult<Arr2> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray2<f64>>()?.unbind()) };
-    Ok(SimulationRecord {
-        dof,
-        summary: summary.unbind(),
-        t: f1("t")?,
-        q: f2("q")?,
-        qd: f2("qd")?,
-        tau: f2("tau")?,
-        object_pose: channel_array::<f64>(&ch, "object_pose", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
-        object_twist: f2("object_twist")?,
-        eps: f2("eps")?,
-        eps_ref: f2("eps_ref")?,
-        f1: f2("f1")?,
-        f2: f2("f2")?,
-        y: f2("y")?,
-        c1: f1("c1")?,
-        closure_error: f2("closure_error")?,
-        energy: f1("energy")?,
-        pose_error: f2("pose_error")?,
-        saturated: channel_array::<i64>(&ch, "saturated", k, dof)?.cast_into::<PyArray1<i64>>()?.unbind(),
-        limits: channel_array::<u8>(&ch, "limits", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
-        force_policy: channel_array::<u8>(&ch, "force_policy", k, dof)?.cast_into::<PyArray1<u8>>()?.unbind(),
-        grasp_margin: f2("grasp_margin")?,
-        grasp_binding: channel_array::<u8>(&ch, "grasp_binding", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
-        grasp_normal: f2("grasp_normal")?,
-        grasp_cop: channel_array::<f64>(&ch, "grasp_cop", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
-    })
+    pickle::check_claims(&ch, C, &channel_names(Record::CHANNELS))?;
+    let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
+    for c in Record::CHANNELS {
+        let a = match c.dtype {
+            Dtype::F64 => channel_array::<f64>(&ch, c, k, dof)?,
+            Dtype::U8 => channel_array::<u8>(&ch, c, k, dof)?,
+            Dtype::U32 => channel_array::<i64>(&ch, c, k, dof)?,
+            Dtype::Bool => channel_array::<bool>(&ch, c, k, dof)?,
+        };
+        arrays.push((c.name, a));
+    }
+    SimulationRecord::from_arrays(dof, summary.unbind(), arrays)
 }
 
 /// The float64 channels of the core record with their row widths (`n`: N12), in the order of

@@ -5,7 +5,7 @@
 
 use chaindyn::closed_chain::grasp_contact::Binding;
 use chaindyn::model::JointKind;
-use chaindyn::sim::summary::{ClippedJoint, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
+use chaindyn::sim::summary::{ClippedJoint, FieldInfo, FieldValue, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
 use chaindyn::sim::{Checks, ContactRunSummary, LimitCounts, RunSummary};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -29,113 +29,31 @@ pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>
     Ok(d)
 }
 
-/// `{prefix}_steps`, `{prefix}_joint` (column or None), `{prefix}_joint_name` (str or None),
-/// `{prefix}_joint_steps`, `{prefix}_excess` (0 without a joint beyond).
-fn limits(d: &Bound<'_, PyDict>, prefix: &str, r: &LimitReport) -> PyResult<()> {
-    d.set_item(format!("{prefix}_steps"), r.steps)?;
-    d.set_item(format!("{prefix}_joint"), r.worst.as_ref().map(|w| w.index))?;
-    d.set_item(format!("{prefix}_joint_name"), r.worst.as_ref().map(|w| w.name.clone()))?;
-    d.set_item(format!("{prefix}_joint_steps"), r.worst.as_ref().map_or(0, |w| w.steps))?;
-    d.set_item(format!("{prefix}_excess"), r.worst.as_ref().map_or(0.0, |w| w.excess))?;
-    Ok(())
-}
-
-/// `{prefix}_peak_torque_pct`, `_peak_torque_joint`, `_peak_velocity_pct`,
-/// `_peak_velocity_joint`, `_min_position_margin`, `_min_position_margin_joint`,
-/// `_min_position_margin_unit` (None where the arm has no finite limit of that kind); without
-/// `torque`, no torque keys (a contact record holds no torque).
-fn headroom(d: &Bound<'_, PyDict>, prefix: &str, h: &Headroom, torque: bool) -> PyResult<()> {
-    let mut kinds = vec![("peak_velocity_pct", "peak_velocity_joint", &h.velocity_pct), ("min_position_margin", "min_position_margin_joint", &h.position_margin)];
-    if torque {
-        kinds.insert(0, ("peak_torque_pct", "peak_torque_joint", &h.torque_pct));
+/// A dict of a summary's flat fields, in the order of its schema (`FIELDS`), `None` for a
+/// field without a value.
+fn fields_dict<'py>(py: Python<'py>, fields: &[FieldInfo], values: &[FieldValue<'_>]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (f, v) in fields.iter().zip(values) {
+        match *v {
+            FieldValue::Int(x) => d.set_item(f.name, x)?,
+            FieldValue::Float(x) => d.set_item(f.name, x)?,
+            FieldValue::Str(x) => d.set_item(f.name, x)?,
+            FieldValue::OptInt(x) => d.set_item(f.name, x)?,
+            FieldValue::OptFloat(x) => d.set_item(f.name, x)?,
+            FieldValue::OptStr(x) => d.set_item(f.name, x)?,
+        }
     }
-    for (value, joint, f) in kinds {
-        d.set_item(format!("{prefix}_{value}"), f.as_ref().map(|f| f.value))?;
-        d.set_item(format!("{prefix}_{joint}"), f.as_ref().map(|f| f.name.clone()))?;
-    }
-    let unit = h.position_margin.as_ref().map(|f| match f.kind {
-        JointKind::Revolute => "rad",
-        JointKind::Prismatic => "m",
-    });
-    d.set_item(format!("{prefix}_min_position_margin_unit"), unit)?;
-    Ok(())
-}
-
-fn clipped(d: &Bound<'_, PyDict>, c: &Option<ClippedJoint>) -> PyResult<()> {
-    d.set_item("saturated_joint", c.as_ref().map(|c| c.index))?;
-    d.set_item("saturated_joint_name", c.as_ref().map(|c| c.name.clone()))?;
-    d.set_item("saturated_joint_steps", c.as_ref().map_or(0, |c| c.steps))?;
-    Ok(())
+    Ok(d)
 }
 
 /// The dict of a closed-chain summary.
 pub(crate) fn run_summary<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("steps", s.steps)?;
-    for (k, v) in [
-        ("final_time_s", s.final_time_s),
-        ("max_pose_error_m", s.max_pose_error_m),
-        ("rms_pose_error_m", s.rms_pose_error_m),
-        ("final_pose_error_m", s.final_pose_error_m),
-        ("max_orientation_error_deg", s.max_orientation_error_deg),
-        ("rms_orientation_error_deg", s.rms_orientation_error_deg),
-        ("final_orientation_error_deg", s.final_orientation_error_deg),
-        ("max_eps_force_error_n", s.max_eps_force_error_n),
-        ("rms_eps_force_error_n", s.rms_eps_force_error_n),
-        ("final_eps_force_error_n", s.final_eps_force_error_n),
-        ("max_eps_moment_error_nm", s.max_eps_moment_error_nm),
-        ("rms_eps_moment_error_nm", s.rms_eps_moment_error_nm),
-        ("final_eps_moment_error_nm", s.final_eps_moment_error_nm),
-        ("max_eps_ref_force_n", s.max_eps_ref_force_n),
-        ("max_closure_error_m", s.max_closure_error_m),
-        ("max_closure_error_rad", s.max_closure_error_rad),
-    ] {
-        d.set_item(k, v)?;
-    }
-    d.set_item("saturated_steps", s.saturated_steps)?;
-    clipped(&d, &s.saturated_joint)?;
-    limits(&d, "position_limit", &s.position_limit)?;
-    limits(&d, "velocity_limit", &s.velocity_limit)?;
-    for (i, g) in s.grasps.iter().enumerate() {
-        let key = |k: &str| format!("grasp{}_{k}", i + 1);
-        d.set_item(key("contact"), g.contact)?;
-        d.set_item(key("min_margin"), g.min_margin)?;
-        d.set_item(key("min_margin_time_s"), g.min_margin_time_s)?;
-        d.set_item(key("min_margin_binding"), g.min_margin_binding.name())?;
-        d.set_item(key("slip_steps"), g.slip_steps)?;
-        d.set_item(key("first_slip_s"), g.first_slip_s)?;
-        d.set_item(key("first_slip_binding"), g.first_slip_binding.name())?;
-    }
-    for (i, h) in s.headroom.iter().enumerate() {
-        headroom(&d, &format!("arm{}", i + 1), h, true)?;
-    }
-    Ok(d)
+    fields_dict(py, RunSummary::FIELDS, &s.values())
 }
 
 /// The dict of a contact summary.
 pub(crate) fn contact_summary<'py>(py: Python<'py>, s: &ContactRunSummary) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("steps", s.steps)?;
-    for (k, v) in [
-        ("final_time_s", s.final_time_s),
-        ("max_motion_error", s.max_motion_error),
-        ("rms_motion_error", s.rms_motion_error),
-        ("final_motion_error", s.final_motion_error),
-        ("max_force_error", s.max_force_error),
-        ("rms_force_error", s.rms_force_error),
-        ("final_force_error", s.final_force_error),
-        ("max_force_ref", s.max_force_ref),
-        ("max_drift", s.max_drift),
-    ] {
-        d.set_item(k, v)?;
-    }
-    d.set_item("separated_steps", s.separated_steps)?;
-    d.set_item("tipped_steps", s.tipped_steps)?;
-    d.set_item("first_separation_s", s.first_separation_s)?;
-    limits(&d, "position_limit", &s.position_limit)?;
-    limits(&d, "velocity_limit", &s.velocity_limit)?;
-    headroom(&d, "robot", &s.headroom, false)?;
-    Ok(d)
+    fields_dict(py, ContactRunSummary::FIELDS, &s.values())
 }
 
 /// A summary dict's value under `key`, with its type named in the error.

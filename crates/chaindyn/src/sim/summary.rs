@@ -784,3 +784,189 @@ impl ContactRunSummary {
         Ok(tally.summary())
     }
 }
+
+// --- the schema of the summaries ------------------------------------------------------------
+
+/// The type of a summary field's value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FieldType {
+    /// A count.
+    Int,
+    /// A figure.
+    Float,
+    /// A name.
+    Str,
+    /// A count, or none (e.g. the column of a joint when no joint was beyond).
+    OptInt,
+    /// A figure, or none.
+    OptFloat,
+    /// A name, or none.
+    OptStr,
+}
+
+/// A summary field's value ([`RunSummary::values`], [`ContactRunSummary::values`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum FieldValue<'a> {
+    /// A count.
+    Int(usize),
+    /// A figure.
+    Float(f64),
+    /// A name.
+    Str(&'a str),
+    /// A count, or none.
+    OptInt(Option<usize>),
+    /// A figure, or none.
+    OptFloat(Option<f64>),
+    /// A name, or none.
+    OptStr(Option<&'a str>),
+}
+
+/// The description of one field of a summary, flattened to one value (the keys of the
+/// bindings' summary dicts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FieldInfo {
+    /// The flat name (`grasp1_min_margin`: the first grasp's `min_margin`).
+    pub name: &'static str,
+    /// The type of its value.
+    pub dtype: FieldType,
+    /// The unit (`"rows"` for a count of rows, `""` for a name, `"rad or m"` where it depends
+    /// on the joint).
+    pub unit: &'static str,
+    /// One line of documentation.
+    pub doc: &'static str,
+}
+
+/// The flat fields of a summary type, each written once: name, type, unit, doc and how the
+/// value is read from the summary `$s`. Makes `FIELDS` and `values()`.
+macro_rules! summary_fields {
+    ($ty:ident, $s:ident, { $($name:ident: $kind:ident $unit:literal $doc:literal => $val:expr,)* }) => {
+        impl $ty {
+            /// Every field of the summary flattened to one value each, in the order of the
+            /// bindings' dicts: name, type, unit, one line of doc.
+            pub const FIELDS: &'static [FieldInfo] = &[$(FieldInfo { name: stringify!($name), dtype: FieldType::$kind, unit: $unit, doc: $doc }),*];
+            /// The value of each field of [`Self::FIELDS`], in its order.
+            pub fn values(&self) -> [FieldValue<'_>; $ty::FIELDS.len()] {
+                let $s = self;
+                [$(FieldValue::$kind($val)),*]
+            }
+        }
+    };
+}
+
+fn worst_index(r: &LimitReport) -> Option<usize> {
+    r.worst.as_ref().map(|w| w.index)
+}
+fn worst_name(r: &LimitReport) -> Option<&str> {
+    r.worst.as_ref().map(|w| w.name.as_str())
+}
+fn worst_steps(r: &LimitReport) -> usize {
+    r.worst.as_ref().map_or(0, |w| w.steps)
+}
+fn worst_excess(r: &LimitReport) -> f64 {
+    r.worst.as_ref().map_or(0.0, |w| w.excess)
+}
+fn figure_value(f: &Option<JointFigure>) -> Option<f64> {
+    f.as_ref().map(|f| f.value)
+}
+fn figure_joint(f: &Option<JointFigure>) -> Option<&str> {
+    f.as_ref().map(|f| f.name.as_str())
+}
+fn figure_unit(f: &Option<JointFigure>) -> Option<&'static str> {
+    f.as_ref().map(|f| unit(f.kind, true))
+}
+
+summary_fields!(RunSummary, s, {
+    steps: Int "rows" "K, the rows summarised" => s.steps,
+    final_time_s: Float "s" "the last row's time" => s.final_time_s,
+    max_pose_error_m: Float "m" "peak |p_d − p|" => s.max_pose_error_m,
+    rms_pose_error_m: Float "m" "RMS |p_d − p|" => s.rms_pose_error_m,
+    final_pose_error_m: Float "m" "|p_d − p| at the last row" => s.final_pose_error_m,
+    max_orientation_error_deg: Float "deg" "peak |log(R_d Rᵀ)|" => s.max_orientation_error_deg,
+    rms_orientation_error_deg: Float "deg" "RMS |log(R_d Rᵀ)|" => s.rms_orientation_error_deg,
+    final_orientation_error_deg: Float "deg" "|log(R_d Rᵀ)| at the last row" => s.final_orientation_error_deg,
+    max_eps_force_error_n: Float "N" "peak force part of |ε − ε_ref|" => s.max_eps_force_error_n,
+    rms_eps_force_error_n: Float "N" "RMS force part of |ε − ε_ref|" => s.rms_eps_force_error_n,
+    final_eps_force_error_n: Float "N" "force part of |ε − ε_ref| at the last row" => s.final_eps_force_error_n,
+    max_eps_moment_error_nm: Float "N·m" "peak moment part of |ε − ε_ref|" => s.max_eps_moment_error_nm,
+    rms_eps_moment_error_nm: Float "N·m" "RMS moment part of |ε − ε_ref|" => s.rms_eps_moment_error_nm,
+    final_eps_moment_error_nm: Float "N·m" "moment part of |ε − ε_ref| at the last row" => s.final_eps_moment_error_nm,
+    max_eps_ref_force_n: Float "N" "peak commanded squeeze, force part of |ε_ref|" => s.max_eps_ref_force_n,
+    max_closure_error_m: Float "m" "peak translational closure error" => s.max_closure_error_m,
+    max_closure_error_rad: Float "rad" "peak rotational closure error" => s.max_closure_error_rad,
+    saturated_steps: Int "rows" "rows with a torque clipped at its effort limit" => s.saturated_steps,
+    saturated_joint: OptInt "" "the column of the joint clipped at the most rows" => s.saturated_joint.as_ref().map(|c| c.index),
+    saturated_joint_name: OptStr "" "its name" => s.saturated_joint.as_ref().map(|c| c.name.as_str()),
+    saturated_joint_steps: Int "rows" "its rows clipped" => s.saturated_joint.as_ref().map_or(0, |c| c.steps),
+    position_limit_steps: Int "rows" "rows with a joint beyond its position limit" => s.position_limit.steps,
+    position_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.position_limit),
+    position_limit_joint_name: OptStr "" "its name" => worst_name(&s.position_limit),
+    position_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.position_limit),
+    position_limit_excess: Float "rad or m" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.position_limit),
+    velocity_limit_steps: Int "rows" "rows with a joint beyond its velocity limit" => s.velocity_limit.steps,
+    velocity_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.velocity_limit),
+    velocity_limit_joint_name: OptStr "" "its name" => worst_name(&s.velocity_limit),
+    velocity_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.velocity_limit),
+    velocity_limit_excess: Float "rad/s or m/s" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.velocity_limit),
+    grasp1_contact: Str "" "arm 1's contact model" => s.grasps[0].contact,
+    grasp1_min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[0].min_margin,
+    grasp1_min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[0].min_margin_time_s,
+    grasp1_min_margin_binding: Str "" "what binds there" => s.grasps[0].min_margin_binding.name(),
+    grasp1_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[0].slip_steps,
+    grasp1_first_slip_s: OptFloat "s" "the first such row" => s.grasps[0].first_slip_s,
+    grasp1_first_slip_binding: Str "" "what binds there" => s.grasps[0].first_slip_binding.name(),
+    grasp2_contact: Str "" "arm 2's contact model" => s.grasps[1].contact,
+    grasp2_min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[1].min_margin,
+    grasp2_min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[1].min_margin_time_s,
+    grasp2_min_margin_binding: Str "" "what binds there" => s.grasps[1].min_margin_binding.name(),
+    grasp2_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[1].slip_steps,
+    grasp2_first_slip_s: OptFloat "s" "the first such row" => s.grasps[1].first_slip_s,
+    grasp2_first_slip_binding: Str "" "what binds there" => s.grasps[1].first_slip_binding.name(),
+    arm1_peak_torque_pct: OptFloat "%" "arm 1's peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[0].torque_pct),
+    arm1_peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[0].torque_pct),
+    arm1_peak_velocity_pct: OptFloat "%" "arm 1's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[0].velocity_pct),
+    arm1_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[0].velocity_pct),
+    arm1_min_position_margin: OptFloat "rad or m" "arm 1's smallest distance to a position limit" => figure_value(&s.headroom[0].position_margin),
+    arm1_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom[0].position_margin),
+    arm1_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom[0].position_margin),
+    arm2_peak_torque_pct: OptFloat "%" "arm 2's peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[1].torque_pct),
+    arm2_peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[1].torque_pct),
+    arm2_peak_velocity_pct: OptFloat "%" "arm 2's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[1].velocity_pct),
+    arm2_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[1].velocity_pct),
+    arm2_min_position_margin: OptFloat "rad or m" "arm 2's smallest distance to a position limit" => figure_value(&s.headroom[1].position_margin),
+    arm2_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom[1].position_margin),
+    arm2_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom[1].position_margin),
+    force_policy_solved_steps: Int "rows" "rows whose ε_d the force policy's program chose" => s.policy_steps[1],
+    force_policy_fallback_steps: Int "rows" "rows where the program was infeasible" => s.policy_steps[2],
+    force_policy_violated_steps: Int "rows" "rows whose solved plan the plant's wrenches missed" => s.policy_steps[3],
+});
+
+summary_fields!(ContactRunSummary, s, {
+    steps: Int "rows" "K, the rows summarised" => s.steps,
+    final_time_s: Float "s" "the last row's time" => s.final_time_s,
+    max_motion_error: Float "m, rad" "peak |S₁ᵀ e|" => s.max_motion_error,
+    rms_motion_error: Float "m, rad" "RMS |S₁ᵀ e|" => s.rms_motion_error,
+    final_motion_error: Float "m, rad" "|S₁ᵀ e| at the last row" => s.final_motion_error,
+    max_force_error: Float "N, N·m" "peak |f₂ᶜ − f₂_d|" => s.max_force_error,
+    rms_force_error: Float "N, N·m" "RMS |f₂ᶜ − f₂_d|" => s.rms_force_error,
+    final_force_error: Float "N, N·m" "|f₂ᶜ − f₂_d| at the last row" => s.final_force_error,
+    max_force_ref: Float "N, N·m" "peak commanded |f₂_d|" => s.max_force_ref,
+    max_drift: Float "m, rad" "peak constraint error before projection" => s.max_drift,
+    separated_steps: Int "rows" "rows at which the unilateral contact failed" => s.separated_steps,
+    tipped_steps: Int "rows" "rows at which a face tipped over" => s.tipped_steps,
+    first_separation_s: OptFloat "s" "the first separated row" => s.first_separation_s,
+    position_limit_steps: Int "rows" "rows with a joint beyond its position limit" => s.position_limit.steps,
+    position_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.position_limit),
+    position_limit_joint_name: OptStr "" "its name" => worst_name(&s.position_limit),
+    position_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.position_limit),
+    position_limit_excess: Float "rad or m" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.position_limit),
+    velocity_limit_steps: Int "rows" "rows with a joint beyond its velocity limit" => s.velocity_limit.steps,
+    velocity_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.velocity_limit),
+    velocity_limit_joint_name: OptStr "" "its name" => worst_name(&s.velocity_limit),
+    velocity_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.velocity_limit),
+    velocity_limit_excess: Float "rad/s or m/s" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.velocity_limit),
+    robot_peak_velocity_pct: OptFloat "%" "the robot's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom.velocity_pct),
+    robot_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom.velocity_pct),
+    robot_min_position_margin: OptFloat "rad or m" "the robot's smallest distance to a position limit" => figure_value(&s.headroom.position_margin),
+    robot_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom.position_margin),
+    robot_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom.position_margin),
+});
