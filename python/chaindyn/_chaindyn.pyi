@@ -1314,6 +1314,21 @@ def format_summary(
     a summary (a key missing or of the wrong type, a contact run's)."""
     ...
 
+def record_schema() -> List[Dict[str, Any]]:
+    """The channels of ``SimulationRecord`` (and of the dicts of ``to_dict()`` and
+    ``Simulation.run_batch``), in order, as the core describes them once: a list of dicts with
+    the keys ``name``, ``shape`` (a row's shape after the leading K: a tuple of ints and of the
+    size names ``"N12"``; ``()`` for a scalar per row), ``dtype`` (numpy's name: ``"float64"``,
+    ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line)."""
+    ...
+
+def summary_schema(contact: bool = False) -> List[Dict[str, str]]:
+    """The fields of ``SimulationRecord.summary()`` (``contact=True``: of
+    ``ContactRecord.summary()``), in the dict's order, as the core describes them once: a list
+    of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``, ``"str"``, or one of
+    them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one line)."""
+    ...
+
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:
     """A sweep's table (``results.parquet``, or a part) read back: the column names in order and
     a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str

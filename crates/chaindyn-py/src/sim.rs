@@ -665,6 +665,41 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
     Ok(d)
 }
 
+/// The channels of ``SimulationRecord`` (and of the dicts of ``to_dict()`` and
+/// ``Simulation.run_batch``), in order, as the core describes them once: a list of dicts with
+/// the keys ``name``, ``shape`` (a row's shape after the leading K: a tuple of ints and of the
+/// size names ``"N12"``; ``()`` for a scalar per row), ``dtype`` (numpy's name: ``"float64"``,
+/// ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line).
+#[pyfunction]
+pub fn record_schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    use chaindyn::sim::record::{Dim, Dtype};
+    let out = PyList::empty(py);
+    for c in Record::CHANNELS {
+        let mut dims = Vec::with_capacity(c.shape.len());
+        for d in c.shape {
+            dims.push(match *d {
+                Dim::Fixed(k) => k.into_pyobject(py)?.into_any(),
+                Dim::Size(s) => s.into_pyobject(py)?.into_any(),
+            });
+        }
+        let shape = pyo3::types::PyTuple::new(py, dims)?;
+        let dtype = match c.dtype {
+            Dtype::F64 => "float64",
+            Dtype::U8 => "uint8",
+            Dtype::U32 => "int64",
+            Dtype::Bool => "bool",
+        };
+        let d = PyDict::new(py);
+        d.set_item("name", c.name)?;
+        d.set_item("shape", shape)?;
+        d.set_item("dtype", dtype)?;
+        d.set_item("unit", c.unit)?;
+        d.set_item("doc", c.doc)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
 // --- many simulations at once -------------------------------------------------------------
 
 /// A simulation of the list given to `run_simulations`, borrowed for the run.

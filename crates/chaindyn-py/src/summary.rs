@@ -174,3 +174,32 @@ pub fn format_summary(summary: &Bound<'_, PyDict>, arm_names: Option<(String, St
     let lines = chaindyn_cli::summary_lines(&s, &names, None, &checks);
     Ok(lines.iter().map(|l| format!("  {l}")).collect::<Vec<_>>().join("\n"))
 }
+
+/// The fields of ``SimulationRecord.summary()`` (``contact=True``: of
+/// ``ContactRecord.summary()``), in the dict's order, as the core describes them once: a list
+/// of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``, ``"str"``, or one of
+/// them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one line).
+#[pyfunction]
+#[pyo3(signature = (contact = false))]
+pub fn summary_schema(py: Python<'_>, contact: bool) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+    use chaindyn::sim::summary::FieldType;
+    let fields = if contact { ContactRunSummary::FIELDS } else { RunSummary::FIELDS };
+    let out = pyo3::types::PyList::empty(py);
+    for f in fields {
+        let dtype = match f.dtype {
+            FieldType::Int => "int",
+            FieldType::Float => "float",
+            FieldType::Str => "str",
+            FieldType::OptInt => "int or None",
+            FieldType::OptFloat => "float or None",
+            FieldType::OptStr => "str or None",
+        };
+        let d = PyDict::new(py);
+        d.set_item("name", f.name)?;
+        d.set_item("dtype", dtype)?;
+        d.set_item("unit", f.unit)?;
+        d.set_item("doc", f.doc)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
