@@ -1322,11 +1322,16 @@ def record_schema() -> List[Dict[str, Any]]:
     ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line)."""
     ...
 
-def summary_schema(contact: bool = False) -> List[Dict[str, str]]:
-    """The fields of ``SimulationRecord.summary()`` (``contact=True``: of
-    ``ContactRecord.summary()``), in the dict's order, as the core describes them once: a list
-    of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``, ``"str"``, or one of
-    them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one line)."""
+def summary_schema() -> List[Dict[str, str]]:
+    """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
+    them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
+    ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
+    line)."""
+    ...
+
+def contact_summary_schema() -> List[Dict[str, str]]:
+    """The fields of ``ContactRecord.summary()``, as ``summary_schema()`` gives those of a
+    closed-chain run."""
     ...
 
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:

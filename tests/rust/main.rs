@@ -32,6 +32,7 @@ mod model_errors;
 mod qp;
 mod registered;
 mod restore;
+mod schema;
 mod shipped_models;
 mod summary;
 mod typed_errors;

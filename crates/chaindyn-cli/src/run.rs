@@ -321,8 +321,6 @@ pub(crate) struct DualRun {
     pub(crate) t_end: f64,
     /// The arms' names.
     pub(crate) names: [String; 2],
-    /// Rows per force-policy code (fixed, solved, fallback, violated).
-    pub(crate) policy_rows: [usize; 4],
 }
 
 /// What stopped a run that did not finish.
@@ -434,8 +432,7 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
         solved_q0_lines(&mut lines, &[0, 1].map(|i| (names[i], &built.q0[built.plant.range(i)])));
     }
     let report = Report { lines, checks, before: n_before };
-    let policy_rows = summary.policy_steps;
-    Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone(), policy_rows })
+    Ok(DualRun { outcome, stop, report, summary, t_end: sim.time(), names: built.names.clone() })
 }
 
 /// The summary block of a contact run.

@@ -111,7 +111,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         sim::SimulationRecord,
         sweep::PySweepPlan,
         sweep::PySweepDir,
-    ], functions: [sim::run_simulations, sim::load_scenario, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary, sim::record_schema, summary::summary_schema]);
+    ], functions: [sim::run_simulations, sim::load_scenario, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary, sim::record_schema, summary::summary_schema, summary::contact_summary_schema]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
     m.add_function(wrap_pyfunction!(defaults::defaults, m)?)?;

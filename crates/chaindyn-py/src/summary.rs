@@ -175,15 +175,9 @@ pub fn format_summary(summary: &Bound<'_, PyDict>, arm_names: Option<(String, St
     Ok(lines.iter().map(|l| format!("  {l}")).collect::<Vec<_>>().join("\n"))
 }
 
-/// The fields of ``SimulationRecord.summary()`` (``contact=True``: of
-/// ``ContactRecord.summary()``), in the dict's order, as the core describes them once: a list
-/// of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``, ``"str"``, or one of
-/// them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one line).
-#[pyfunction]
-#[pyo3(signature = (contact = false))]
-pub fn summary_schema(py: Python<'_>, contact: bool) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+/// A summary's fields as the list of dicts of `summary_schema()`.
+fn fields_list<'py>(py: Python<'py>, fields: &[FieldInfo]) -> PyResult<Bound<'py, pyo3::types::PyList>> {
     use chaindyn::sim::summary::FieldType;
-    let fields = if contact { ContactRunSummary::FIELDS } else { RunSummary::FIELDS };
     let out = pyo3::types::PyList::empty(py);
     for f in fields {
         let dtype = match f.dtype {
@@ -202,4 +196,20 @@ pub fn summary_schema(py: Python<'_>, contact: bool) -> PyResult<Bound<'_, pyo3:
         out.append(d)?;
     }
     Ok(out)
+}
+
+/// The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
+/// them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
+/// ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
+/// line).
+#[pyfunction]
+pub fn summary_schema(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+    fields_list(py, RunSummary::FIELDS)
+}
+
+/// The fields of ``ContactRecord.summary()``, as ``summary_schema()`` gives those of a
+/// closed-chain run.
+#[pyfunction]
+pub fn contact_summary_schema(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+    fields_list(py, ContactRunSummary::FIELDS)
 }

@@ -233,7 +233,7 @@ impl SweepPlan {
     }
 
     /// The table's columns: `variant`, one per axis (named by its key), the run's summary
-    /// ([`table::SUMMARY_COLUMNS`]), `status`, `error`, `wall_time`.
+    /// ([`table::summary_columns`]), `status`, `error`, `wall_time`.
     pub fn columns(&self) -> Columns {
         let mut c: Columns = vec![("variant".to_string(), Kind::Int)];
         for a in &self.spec.axes {
@@ -244,7 +244,7 @@ impl SweepPlan {
             };
             c.push((a.key.text.clone(), kind));
         }
-        c.extend(table::SUMMARY_COLUMNS.iter().chain(table::TAIL_COLUMNS).map(|(n, k)| (n.to_string(), *k)));
+        c.extend(table::summary_columns().iter().chain(table::TAIL_COLUMNS).map(|(n, k)| (n.to_string(), *k)));
         c
     }
 
@@ -292,7 +292,7 @@ impl SweepPlan {
                     (Outcome::Failed(e), Stop::Slip) => ("slip", e.clone()),
                     (Outcome::Failed(e), Stop::Failed) => ("failed", e.clone()),
                 };
-                row.extend(summary_cells(&run.summary, &run.names, run.policy_rows, &run.report.checks, run.t_end / wall.max(1e-9)));
+                row.extend(summary_cells(&run.summary, &run.names, &run.report.checks, run.t_end / wall.max(1e-9)));
                 status
             }
         };
@@ -312,7 +312,7 @@ impl SweepPlan {
 }
 
 fn empty_summary() -> Vec<Cell> {
-    table::SUMMARY_COLUMNS
+    table::summary_columns()
         .iter()
         .map(|(_, k)| match k {
             Kind::Int => Cell::Int(0),
@@ -323,56 +323,41 @@ fn empty_summary() -> Vec<Cell> {
         .collect()
 }
 
-/// The summary cells of a run, in the order of [`table::SUMMARY_COLUMNS`]: NaN for the
-/// figures of a run without a recorded row.
-fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], policy_rows: [usize; 4], checks: &chaindyn::sim::CheckReport, real_time: f64) -> Vec<Cell> {
+/// The summary cells of a run, in the order of [`table::summary_columns`]: each field's value
+/// (NaN for a missing figure, the empty string for a missing name), the joints' labels, then
+/// the checks and the speed; NaN for the figures of a run without a recorded row.
+fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks: &chaindyn::sim::CheckReport, real_time: f64) -> Vec<Cell> {
+    use chaindyn::sim::summary::FieldValue;
     if s.steps == 0 {
         return empty_summary();
     }
-    let f = Cell::Float;
-    let n = |k: usize| Cell::Int(k as i64);
-    let name = |j: Option<String>| Cell::Str(j.unwrap_or_default());
     let arm_names = [names[0].as_str(), names[1].as_str()];
-    let worst = |r: &chaindyn::sim::summary::LimitReport| (name(r.worst.as_ref().map(|w| w.label(&arm_names))), f(r.worst.as_ref().map_or(0.0, |w| w.excess)));
-    let (pj, pe) = worst(&s.position_limit);
-    let (vj, ve) = worst(&s.velocity_limit);
-    let figure = |x: &Option<chaindyn::sim::summary::JointFigure>| [f(x.as_ref().map_or(f64::NAN, |j| j.value)), name(x.as_ref().map(|j| j.name.clone()))];
-    let headroom: Vec<Cell> = s.headroom.iter().flat_map(|h| figure(&h.torque_pct).into_iter().chain(figure(&h.velocity_pct)).chain(figure(&h.position_margin))).collect();
-    let mut cells = vec![
-        n(s.steps),
-        f(s.final_time_s),
-        f(s.max_pose_error_m),
-        f(s.rms_pose_error_m),
-        f(s.final_pose_error_m),
-        f(s.max_orientation_error_deg),
-        f(s.rms_orientation_error_deg),
-        f(s.final_orientation_error_deg),
-        f(s.max_eps_force_error_n),
-        f(s.rms_eps_force_error_n),
-        f(s.final_eps_force_error_n),
-        f(s.max_eps_moment_error_nm),
-        f(s.rms_eps_moment_error_nm),
-        f(s.final_eps_moment_error_nm),
-        f(s.max_eps_ref_force_n),
-        f(s.max_closure_error_m),
-        f(s.max_closure_error_rad),
-        n(s.saturated_steps),
-        name(s.saturated_joint.as_ref().map(|j| j.label(&arm_names))),
-        n(s.position_limit.steps),
-        pj,
-        pe,
-        n(s.velocity_limit.steps),
-        vj,
-        ve,
-        f(s.grasps[0].min_margin),
-        n(s.grasps[0].slip_steps),
-        f(s.grasps[0].first_slip_s.unwrap_or(f64::NAN)),
-        f(s.grasps[1].min_margin),
-        n(s.grasps[1].slip_steps),
-        f(s.grasps[1].first_slip_s.unwrap_or(f64::NAN)),
-    ];
-    cells.extend(headroom);
-    cells.extend([n(policy_rows[1]), n(policy_rows[2]), n(policy_rows[3]), n(checks.failed().count()), Cell::Str(checks.failed_keys().join(",")), f(real_time)]);
+    let label = |name: &str| -> Option<String> {
+        match name {
+            "saturated_joint" => s.saturated_joint.as_ref().map(|j| j.label(&arm_names)),
+            "position_limit_joint" => s.position_limit.worst.as_ref().map(|w| w.label(&arm_names)),
+            _ => s.velocity_limit.worst.as_ref().map(|w| w.label(&arm_names)),
+        }
+    };
+    let mut cells = Vec::with_capacity(table::summary_columns().len());
+    for (f, v) in chaindyn::sim::RunSummary::FIELDS.iter().zip(s.values()) {
+        if table::LEFT_OUT.iter().any(|(n, _)| *n == f.name) {
+            continue;
+        }
+        if table::JOINT_LABELS.contains(&f.name) {
+            cells.push(Cell::Str(label(f.name).unwrap_or_default()));
+            continue;
+        }
+        cells.push(match v {
+            FieldValue::Int(x) => Cell::Int(x as i64),
+            FieldValue::OptInt(x) => Cell::Int(x.map_or(0, |x| x as i64)),
+            FieldValue::Float(x) => Cell::Float(x),
+            FieldValue::OptFloat(x) => Cell::Float(x.unwrap_or(f64::NAN)),
+            FieldValue::Str(x) => Cell::Str(x.to_string()),
+            FieldValue::OptStr(x) => Cell::Str(x.unwrap_or_default().to_string()),
+        });
+    }
+    cells.extend([Cell::Int(checks.failed().count() as i64), Cell::Str(checks.failed_keys().join(",")), Cell::Float(real_time)]);
     cells
 }
 

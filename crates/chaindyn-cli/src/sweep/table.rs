@@ -12,6 +12,8 @@
 //! written here also has a content hash ([`hash`]) that the sweep's folder keeps beside it.
 
 use crate::scenario::one_line;
+use chaindyn::sim::summary::{FieldInfo, FieldType};
+use chaindyn::sim::RunSummary;
 use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical};
 use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::properties::WriterProperties;
@@ -70,65 +72,63 @@ impl Cell {
 /// The columns of a table: names and types, in order.
 pub type Columns = Vec<(String, Kind)>;
 
-/// The summary columns of a run, after `variant` and the axes (see docs/sweeps.md).
-pub const SUMMARY_COLUMNS: &[(&str, Kind)] = &[
-    ("steps", Kind::Int),
-    ("final_time_s", Kind::Float),
-    ("max_pose_error_m", Kind::Float),
-    ("rms_pose_error_m", Kind::Float),
-    ("final_pose_error_m", Kind::Float),
-    ("max_orientation_error_deg", Kind::Float),
-    ("rms_orientation_error_deg", Kind::Float),
-    ("final_orientation_error_deg", Kind::Float),
-    ("max_eps_force_error_n", Kind::Float),
-    ("rms_eps_force_error_n", Kind::Float),
-    ("final_eps_force_error_n", Kind::Float),
-    ("max_eps_moment_error_nm", Kind::Float),
-    ("rms_eps_moment_error_nm", Kind::Float),
-    ("final_eps_moment_error_nm", Kind::Float),
-    ("max_eps_ref_force_n", Kind::Float),
-    ("max_closure_error_m", Kind::Float),
-    ("max_closure_error_rad", Kind::Float),
-    ("saturated_steps", Kind::Int),
-    ("saturated_joint", Kind::Str),
-    ("position_limit_steps", Kind::Int),
-    ("position_limit_joint", Kind::Str),
-    ("position_limit_excess", Kind::Float),
-    ("velocity_limit_steps", Kind::Int),
-    ("velocity_limit_joint", Kind::Str),
-    ("velocity_limit_excess", Kind::Float),
-    ("grasp1_min_margin", Kind::Float),
-    ("grasp1_slip_steps", Kind::Int),
-    ("grasp1_first_slip_s", Kind::Float),
-    ("grasp2_min_margin", Kind::Float),
-    ("grasp2_slip_steps", Kind::Int),
-    ("grasp2_first_slip_s", Kind::Float),
-    ("arm1_peak_torque_pct", Kind::Float),
-    ("arm1_peak_torque_joint", Kind::Str),
-    ("arm1_peak_velocity_pct", Kind::Float),
-    ("arm1_peak_velocity_joint", Kind::Str),
-    ("arm1_min_position_margin", Kind::Float),
-    ("arm1_min_position_margin_joint", Kind::Str),
-    ("arm2_peak_torque_pct", Kind::Float),
-    ("arm2_peak_torque_joint", Kind::Str),
-    ("arm2_peak_velocity_pct", Kind::Float),
-    ("arm2_peak_velocity_joint", Kind::Str),
-    ("arm2_min_position_margin", Kind::Float),
-    ("arm2_min_position_margin_joint", Kind::Str),
-    ("force_policy_solved_steps", Kind::Int),
-    ("force_policy_fallback_steps", Kind::Int),
-    ("force_policy_violated_steps", Kind::Int),
-    ("checks_failed", Kind::Int),
-    ("failed_checks", Kind::Str),
-    ("real_time_factor", Kind::Float),
+/// The fields of the core's summary ([`RunSummary::FIELDS`]) that the table leaves out, each
+/// with the reason.
+pub const LEFT_OUT: &[(&str, &str)] = &[
+    ("saturated_joint_name", "the `saturated_joint` column names the joint, with its arm"),
+    ("saturated_joint_steps", "the table keeps the rows of all joints, `saturated_steps`"),
+    ("position_limit_joint_name", "the `position_limit_joint` column names the joint, with its arm"),
+    ("position_limit_joint_steps", "the table keeps the rows of all joints, `position_limit_steps`"),
+    ("velocity_limit_joint_name", "the `velocity_limit_joint` column names the joint, with its arm"),
+    ("velocity_limit_joint_steps", "the table keeps the rows of all joints, `velocity_limit_steps`"),
+    ("grasp1_contact", "the contact model is the scenario's (an axis when it varies)"),
+    ("grasp1_min_margin_time_s", "the table keeps the margin, not when it was reached"),
+    ("grasp1_min_margin_binding", "the table keeps the margin, not what bound there"),
+    ("grasp1_first_slip_binding", "the table keeps when the grasp slipped, not what bound"),
+    ("grasp2_contact", "the contact model is the scenario's (an axis when it varies)"),
+    ("grasp2_min_margin_time_s", "the table keeps the margin, not when it was reached"),
+    ("grasp2_min_margin_binding", "the table keeps the margin, not what bound there"),
+    ("grasp2_first_slip_binding", "the table keeps when the grasp slipped, not what bound"),
+    ("arm1_min_position_margin_unit", "the joint's kind is the model's"),
+    ("arm2_min_position_margin_unit", "the joint's kind is the model's"),
 ];
+
+/// The summary fields whose column holds the joint's label (`arm1 joint "elbow_joint"`) as a
+/// string where the summary has its column index.
+pub const JOINT_LABELS: &[&str] = &["saturated_joint", "position_limit_joint", "velocity_limit_joint"];
+
+/// The columns of a run's checks and speed, after its summary's.
+pub const RUN_COLUMNS: &[(&str, Kind)] = &[("checks_failed", Kind::Int), ("failed_checks", Kind::Str), ("real_time_factor", Kind::Float)];
+
+/// The column type of a summary field: its value's type (a missing figure is NaN, a missing
+/// name the empty string), a string for a joint's label.
+pub fn field_kind(f: &FieldInfo) -> Kind {
+    if JOINT_LABELS.contains(&f.name) {
+        return Kind::Str;
+    }
+    match f.dtype {
+        FieldType::Int | FieldType::OptInt => Kind::Int,
+        FieldType::Float | FieldType::OptFloat => Kind::Float,
+        FieldType::Str | FieldType::OptStr => Kind::Str,
+    }
+}
+
+/// The summary columns of a run, after `variant` and the axes (see docs/sweeps.md): the core's
+/// summary fields in their order, less [`LEFT_OUT`], then [`RUN_COLUMNS`].
+pub fn summary_columns() -> &'static [(&'static str, Kind)] {
+    static COLUMNS: std::sync::OnceLock<Vec<(&'static str, Kind)>> = std::sync::OnceLock::new();
+    COLUMNS.get_or_init(|| {
+        let fields = RunSummary::FIELDS.iter().filter(|f| !LEFT_OUT.iter().any(|(n, _)| *n == f.name));
+        fields.map(|f| (f.name, field_kind(f))).chain(RUN_COLUMNS.iter().copied()).collect()
+    })
+}
 
 /// The columns after the summary.
 pub const TAIL_COLUMNS: &[(&str, Kind)] = &[("status", Kind::Str), ("error", Kind::Str), ("wall_time", Kind::Float)];
 
 /// Whether `name` is the name of a column other than an axis's.
 pub fn is_result_column(name: &str) -> bool {
-    name == "variant" || SUMMARY_COLUMNS.iter().chain(TAIL_COLUMNS).any(|(n, _)| *n == name)
+    name == "variant" || summary_columns().iter().chain(TAIL_COLUMNS).any(|(n, _)| *n == name)
 }
 
 /// A path as messages show it: quoted, control characters escaped (a newline in a name stays

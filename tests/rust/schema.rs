@@ -1,0 +1,151 @@
+//! The schema of the records and summaries (`Record::CHANNELS`, `RunSummary::FIELDS`,
+//! `ContactRunSummary::FIELDS`): each entry well formed, the per-channel operations and the
+//! row size derived from it, each column the field of its name, and each summary value the
+//! field it describes, on a real run.
+
+use crate::common::*;
+use chaindyn::sim::record::{ChannelInfo, Column, ColumnMut, Dim, Dtype};
+use chaindyn::sim::summary::{FieldType, FieldValue};
+use chaindyn::sim::{ContactRunSummary, Record, RunSummary, SimOptions, Simulation};
+
+fn lift_record() -> (chaindyn::closed_chain::DualArmModel, Record) {
+    let (model, q) = two_pandas_box(0.5);
+    let ctrl = chaindyn::scenarios::lift_controller(&model, &q).unwrap();
+    let mut sim = Simulation::new(model.clone(), ctrl, SimOptions::default(), &q, &vec![0.0; q.len()]).unwrap();
+    sim.run(0.02).unwrap();
+    (model, sim.take_record())
+}
+
+fn bytes(d: Dtype) -> usize {
+    match d {
+        Dtype::F64 => 8,
+        Dtype::U32 => 4,
+        Dtype::U8 | Dtype::Bool => 1,
+    }
+}
+
+#[test]
+fn every_channel_is_described_once_with_a_shape_a_unit_and_one_line_of_doc() {
+    let mut names: Vec<&str> = Record::CHANNELS.iter().map(|c| c.name).collect();
+    assert_eq!(names.len(), 22);
+    assert_eq!(names[0], "t", "the first channel is the time, which counts the rows");
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), Record::CHANNELS.len(), "a channel named twice");
+    for c in Record::CHANNELS {
+        assert!(!c.unit.is_empty(), "{}: no unit", c.name);
+        assert!(!c.doc.is_empty() && !c.doc.contains('\n') && !c.doc.starts_with(' ') && c.doc.ends_with('.'), "{}: doc {:?}", c.name, c.doc);
+        for d in c.shape {
+            if let Dim::Size(s) = d {
+                assert_eq!(*s, "N12", "{}: a size the closed chain's record does not have", c.name);
+            }
+        }
+    }
+    let find = |n: &str| -> &ChannelInfo { Record::CHANNELS.iter().find(|c| c.name == n).unwrap() };
+    assert_eq!(find("object_pose").shape, &[Dim::Fixed(4), Dim::Fixed(4)]);
+    assert_eq!(find("q").shape, &[Dim::Size("N12")]);
+    assert_eq!(find("t").shape, &[] as &[Dim]);
+    assert_eq!((find("saturated").dtype, find("limits").dtype, find("grasp_cop").dtype), (Dtype::U32, Dtype::U8, Dtype::F64));
+    assert_eq!(find("energy").unit, "J");
+}
+
+#[test]
+fn the_row_size_and_the_reservations_follow_the_schema() {
+    for dof in [0, 1, 14] {
+        let r = Record::new(dof);
+        let expect: usize = Record::CHANNELS.iter().map(|c| c.width(|s| r.size(s)) * bytes(c.dtype)).sum();
+        assert_eq!(Record::row_bytes(dof), expect, "dof {dof}");
+        assert_eq!(r.size("N12"), dof);
+    }
+    let mut r = Record::new(3);
+    r.reserve(5);
+    for (c, col) in Record::CHANNELS.iter().zip(r.columns_mut()) {
+        let w = c.width(|_| 3);
+        let cap = match col {
+            ColumnMut::F64(v) => v.capacity(),
+            ColumnMut::U8(v) => v.capacity(),
+            ColumnMut::U32(v) => v.capacity(),
+            ColumnMut::Bool(v) => v.capacity(),
+        };
+        assert!(cap >= 5 * w, "{}: capacity {cap} for 5 rows of {w}", c.name);
+    }
+}
+
+#[test]
+fn each_column_is_the_field_of_its_name_with_rows_of_its_width() {
+    let (_, r) = lift_record();
+    let k = r.len();
+    assert!(k > 2);
+    let columns = r.columns();
+    let by_name = |n: &str| columns[Record::CHANNELS.iter().position(|c| c.name == n).unwrap()];
+    assert_eq!(by_name("t"), Column::F64(&r.t));
+    assert_eq!(by_name("eps_ref"), Column::F64(&r.eps_ref));
+    assert_eq!(by_name("grasp_cop"), Column::F64(&r.grasp_cop));
+    assert_eq!(by_name("saturated"), Column::U32(&r.saturated));
+    assert_eq!(by_name("limits"), Column::U8(&r.limits));
+    assert_eq!(by_name("force_policy"), Column::U8(&r.force_policy));
+    for (c, col) in Record::CHANNELS.iter().zip(columns) {
+        assert_eq!(col.len(), k * c.width(|s| r.size(s)), "{}", c.name);
+        let dtype = match col {
+            Column::F64(_) => Dtype::F64,
+            Column::U8(_) => Dtype::U8,
+            Column::U32(_) => Dtype::U32,
+            Column::Bool(_) => Dtype::Bool,
+        };
+        assert_eq!(dtype, c.dtype, "{}", c.name);
+    }
+    // Truncating through the schema's list keeps every channel's rows in step.
+    let mut short = r.clone();
+    short.truncate(2);
+    assert!(short.check_rows().is_ok());
+    for (c, col) in Record::CHANNELS.iter().zip(short.columns()) {
+        assert_eq!(col.len(), 2 * c.width(|s| r.size(s)), "{}", c.name);
+    }
+    // A channel one value short is found by its index in the schema.
+    let mut bad = r.clone();
+    bad.grasp_normal.pop();
+    let i = Record::CHANNELS.iter().position(|c| c.name == "grasp_normal").unwrap();
+    assert_eq!(bad.check_rows(), Err((i, 2 * k, 2 * k - 1)));
+}
+
+fn kind(v: &FieldValue<'_>) -> FieldType {
+    match v {
+        FieldValue::Int(_) => FieldType::Int,
+        FieldValue::Float(_) => FieldType::Float,
+        FieldValue::Str(_) => FieldType::Str,
+        FieldValue::OptInt(_) => FieldType::OptInt,
+        FieldValue::OptFloat(_) => FieldType::OptFloat,
+        FieldValue::OptStr(_) => FieldType::OptStr,
+    }
+}
+
+#[test]
+fn every_summary_field_is_described_once_and_valued_by_its_type() {
+    for fields in [RunSummary::FIELDS, ContactRunSummary::FIELDS] {
+        let mut names: Vec<&str> = fields.iter().map(|f| f.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), fields.len(), "a field named twice");
+        for f in fields {
+            assert!(!f.doc.is_empty() && !f.doc.contains('\n'), "{}", f.name);
+            let named = matches!(f.dtype, FieldType::Str | FieldType::OptStr) || f.name.ends_with("_joint");
+            assert_eq!(f.unit.is_empty(), named, "{}: unit {:?}", f.name, f.unit);
+        }
+    }
+    let (model, r) = lift_record();
+    let s = RunSummary::of(&r, &model).unwrap();
+    let values = s.values();
+    assert_eq!(values.len(), RunSummary::FIELDS.len());
+    for (f, v) in RunSummary::FIELDS.iter().zip(&values) {
+        assert_eq!(kind(v), f.dtype, "{}", f.name);
+    }
+    let value = |n: &str| values[RunSummary::FIELDS.iter().position(|f| f.name == n).unwrap()].clone();
+    assert_eq!(value("steps"), FieldValue::Int(s.steps));
+    assert_eq!(value("max_pose_error_m"), FieldValue::Float(s.max_pose_error_m));
+    assert_eq!(value("max_closure_error_rad"), FieldValue::Float(s.max_closure_error_rad));
+    assert_eq!(value("grasp2_contact"), FieldValue::Str(s.grasps[1].contact));
+    assert_eq!(value("grasp1_first_slip_s"), FieldValue::OptFloat(s.grasps[0].first_slip_s));
+    assert_eq!(value("arm2_peak_velocity_joint"), FieldValue::OptStr(s.headroom[1].velocity_pct.as_ref().map(|f| f.name.as_str())));
+    assert_eq!(value("force_policy_violated_steps"), FieldValue::Int(s.policy_steps[3]));
+    assert_eq!(value("position_limit_excess"), FieldValue::Float(s.position_limit.worst.as_ref().map_or(0.0, |w| w.excess)));
+}
