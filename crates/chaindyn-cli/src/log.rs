@@ -601,6 +601,39 @@ impl LogWriter {
     }
 }
 
+/// Where each channel of a closed-chain [`Record`] ([`Record::CHANNELS`]) is written in the
+/// log: its topics and fields (`<arm>` stands for each arm's name, whose part of a per-joint
+/// or per-grasp channel it holds), in the order of the schema.
+pub const LOGGED_CHANNELS: &[(&str, &[(&str, &str)])] = &[
+    ("t", &[("/tf", "log_time")]),
+    ("q", &[("/<arm>/joint_states", "position")]),
+    ("qd", &[("/<arm>/joint_states", "velocity")]),
+    ("tau", &[("/<arm>/joint_states", "effort")]),
+    ("object_pose", &[("/object/pose", "pose.position"), ("/object/pose", "pose.orientation")]),
+    ("object_twist", &[("/object/twist", "linear"), ("/object/twist", "angular")]),
+    ("eps", &[("/internal_wrench", "force"), ("/internal_wrench", "torque")]),
+    ("eps_ref", &[("/internal_wrench", "force_ref"), ("/internal_wrench", "torque_ref")]),
+    ("f1", &[("/contact_wrench/arm1", "force"), ("/contact_wrench/arm1", "torque")]),
+    ("f2", &[("/contact_wrench/arm2", "force"), ("/contact_wrench/arm2", "torque")]),
+    ("c1", &[("/internal_wrench", "c1")]),
+    ("closure_error", &[("/closure_error", "linear"), ("/closure_error", "angular")]),
+    ("energy", &[("/energy", "total")]),
+    ("pose_error", &[("/tracking_error", "position"), ("/tracking_error", "rotation")]),
+    ("limits", &[("/limits", "position"), ("/limits", "velocity"), ("/limits", "torque")]),
+    ("grasp_margin", &[("/grasp/<arm>", "margin")]),
+    ("grasp_binding", &[("/grasp/<arm>", "binding_code")]),
+    ("grasp_normal", &[("/grasp/<arm>", "normal_force")]),
+    ("grasp_cop", &[("/grasp/<arm>", "center_of_pressure")]),
+];
+
+/// The channels of a closed-chain [`Record`] that the log leaves out, each with the reason
+/// (docs/logs.md says the same).
+pub const UNLOGGED_CHANNELS: &[(&str, &str)] = &[
+    ("y", "the object's required wrench follows from the two tools' wrenches"),
+    ("saturated", "the torque flags of `/limits` name each clipped joint"),
+    ("force_policy", "the summary counts its rows (`policy:` line), and a fixed policy is the scenario's"),
+];
+
 /// One recorded row of a closed-chain run, copied out of the [`Record`] for the writer thread
 /// (buffers reused from row to row).
 #[derive(Default)]

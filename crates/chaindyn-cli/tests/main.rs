@@ -32,6 +32,7 @@ mod policy;
 mod reach;
 mod resolve;
 mod scenarios;
+mod schema;
 mod slip;
 mod strict;
 mod sweep;
