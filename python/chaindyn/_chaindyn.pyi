@@ -950,34 +950,34 @@ class SimulationRecord:
     t: _F64
     """(K,) time (s)."""
     q: _F64
-    """(K, N12) joint positions."""
+    """(K, N12) joint positions (rad or m)."""
     qd: _F64
-    """(K, N12) joint velocities."""
+    """(K, N12) joint velocities (rad/s or m/s)."""
     tau: _F64
-    """(K, N12) applied torque: the command after saturation, minus joint damping."""
+    """(K, N12) applied torque (N·m or N): the command after saturation, minus joint damping."""
     object_pose: _F64
-    """(K, 4, 4) object (centre-of-mass frame) pose."""
+    """(K, 4, 4) object (centre-of-mass frame) pose, translation in m."""
     object_twist: _F64
-    """(K, 6) [ṗ_c; ω_c]."""
+    """(K, 6) [ṗ_c; ω_c] (m/s, rad/s)."""
     eps: _F64
-    """(K, 6) internal wrench ε of the plant with the controller's load distribution."""
+    """(K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution."""
     eps_ref: _F64
-    """(K, 6) the controller's ε_d (world); zeros with ZeroTorque."""
+    """(K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque."""
     f1: _F64
-    """(K, 6) wrench arm 1's tool exerts on the object, at the tool origin."""
+    """(K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin."""
     f2: _F64
-    """(K, 6) the same for arm 2."""
+    """(K, 6) the same for arm 2 (N, N·m)."""
     y: _F64
-    """(K, 6) the object's wrench Y = L1 f1 + L2 f2."""
+    """(K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m)."""
     c1: _F64
     """(K,) load distribution in force."""
     closure_error: _F64
-    """(K, 6) closure error the projection at the end of the previous step removed (zero
-    at the first step)."""
+    """(K, 6) closure error (m, rad) the projection at the end of the previous step removed
+    (zero at the first step)."""
     energy: _F64
     """(K,) kinetic + potential energy of arms and object (J)."""
     pose_error: _F64
-    """(K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    """(K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
     ZeroTorque."""
     saturated: npt.NDArray[np.int64]
     """(K,) number of joints whose command was clipped to its effort limit."""

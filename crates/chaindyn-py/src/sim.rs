@@ -120,47 +120,47 @@ pub struct SimulationRecord {
     /// (K,) time (s).
     #[pyo3(get)]
     t: Arr1,
-    /// (K, N12) joint positions.
+    /// (K, N12) joint positions (rad or m).
     #[pyo3(get)]
     q: Arr2,
-    /// (K, N12) joint velocities.
+    /// (K, N12) joint velocities (rad/s or m/s).
     #[pyo3(get)]
     qd: Arr2,
-    /// (K, N12) applied torque: the command after saturation, minus joint damping.
+    /// (K, N12) applied torque (N·m or N): the command after saturation, minus joint damping.
     #[pyo3(get)]
     tau: Arr2,
-    /// (K, 4, 4) object (centre-of-mass frame) pose.
+    /// (K, 4, 4) object (centre-of-mass frame) pose, translation in m.
     #[pyo3(get)]
     object_pose: Py<PyArray3<f64>>,
-    /// (K, 6) [ṗ_c; ω_c].
+    /// (K, 6) [ṗ_c; ω_c] (m/s, rad/s).
     #[pyo3(get)]
     object_twist: Arr2,
-    /// (K, 6) internal wrench ε of the plant with the controller's load distribution.
+    /// (K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution.
     #[pyo3(get)]
     eps: Arr2,
-    /// (K, 6) the controller's ε_d (world); zeros with ZeroTorque.
+    /// (K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque.
     #[pyo3(get)]
     eps_ref: Arr2,
-    /// (K, 6) wrench arm 1's tool exerts on the object, at the tool origin.
+    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin.
     #[pyo3(get)]
     f1: Arr2,
-    /// (K, 6) the same for arm 2.
+    /// (K, 6) the same for arm 2 (N, N·m).
     #[pyo3(get)]
     f2: Arr2,
-    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2.
+    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m).
     #[pyo3(get)]
     y: Arr2,
     /// (K,) load distribution in force.
     #[pyo3(get)]
     c1: Arr1,
-    /// (K, 6) closure error the projection at the end of the previous step removed (zero
-    /// at the first step).
+    /// (K, 6) closure error (m, rad) the projection at the end of the previous step removed
+    /// (zero at the first step).
     #[pyo3(get)]
     closure_error: Arr2,
     /// (K,) kinetic + potential energy of arms and object (J).
     #[pyo3(get)]
     energy: Arr1,
-    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
     /// ZeroTorque.
     #[pyo3(get)]
     pose_error: Arr2,

@@ -277,27 +277,23 @@ record! {
             pub pose_error: f64 [6] "m, rad",
             /// Number of joints whose command was saturated at that step.
             pub saturated: u32 [] "joints",
-            /// Per-joint limit flags: bits [`super::limits::POSITION`],
-            /// [`super::limits::VELOCITY`] and [`super::limits::TORQUE`] (the module notes of
-            /// [`super::limits`]).
+            /// Per-joint limit flags: bit 1 the position outside its limits, 2 the speed beyond
+            /// the velocity limit, 4 the command clipped at the effort limit (`sim::limits`).
             pub limits: u8 [N12] "flags",
-            /// How the controller chose its internal wrench at the row
-            /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program
-            /// solved, 2 the program infeasible and its least-violating point used, 3 solved but
-            /// violated.
+            /// How the controller chose its internal wrench at the row (`PolicyStatus::code`): 0
+            /// the fixed reference, 1 the program solved, 2 the program infeasible and its
+            /// least-violating point used, 3 solved but missed by the plant's margins.
             pub force_policy: u8 [] "code",
             /// Each grasp's margin against its contact model (arm 1, arm 2): the smallest
             /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the
-            /// wrench is outside what the grasp can hold; +∞ for a rigid grasp
-            /// ([`crate::closed_chain::grasp_contact`]).
+            /// wrench is outside what the grasp can hold; +∞ for a rigid grasp.
             pub grasp_margin: f64 [2] "1",
-            /// What binds at each grasp: [`Binding::index`](crate::closed_chain::Binding::index)
-            /// (0 none — a rigid grasp —, 1 slip, 2 tilt, 3 yaw, 4 separation).
+            /// What binds at each grasp (`Binding::index`): 0 none (a rigid grasp), 1 slip, 2
+            /// tilt, 3 yaw, 4 separation.
             pub grasp_binding: u8 [2] "code",
             /// Each grasp's normal force `f_z` (contact frame; positive presses).
             pub grasp_normal: f64 [2] "N",
-            /// Each grasp's centre of pressure `(x, y)` (contact frame), `[x₁, y₁, x₂, y₂]`;
-            /// zeros where `f_z ≤ 0`.
+            /// Each grasp's centre of pressure `(x, y)` (contact frame); zeros where `f_z ≤ 0`.
             pub grasp_cop: f64 [2, 2] "m",
         }
     }
