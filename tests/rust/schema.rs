@@ -4,8 +4,8 @@
 //! field it describes, on a real run.
 
 use crate::common::*;
-use chaindyn::sim::record::{ChannelInfo, Column, ColumnMut, Dim, Dtype};
-use chaindyn::sim::summary::{FieldType, FieldValue};
+use chaindyn::sim::schema::{ChannelInfo, Column, ColumnMut, Dim, Dtype};
+use chaindyn::sim::schema::{FieldType, FieldValue};
 use chaindyn::sim::{ContactRunSummary, Record, RunSummary, SimOptions, Simulation};
 
 fn lift_record() -> (chaindyn::closed_chain::DualArmModel, Record) {

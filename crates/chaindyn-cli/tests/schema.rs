@@ -5,7 +5,7 @@
 //! columns are the summary's fields (`RunSummary::FIELDS`) less the ones it leaves out, each
 //! with a reason, then its own, as docs/sweeps.md lists them.
 
-use chaindyn::sim::summary::FieldType;
+use chaindyn::sim::schema::FieldType;
 use chaindyn::sim::{Record, RunSummary, Simulation};
 use chaindyn_cli::log::{LOGGED_CHANNELS, UNLOGGED_CHANNELS};
 use chaindyn_cli::read::read_log;
@@ -63,10 +63,10 @@ fn each_logged_channel_holds_the_records_values_at_every_row() {
         let i = Record::CHANNELS.iter().position(|c| c.name == *channel).unwrap();
         let width = Record::CHANNELS[i].width(|s| r.size(s));
         let col: Vec<f64> = match columns[i] {
-            chaindyn::sim::record::Column::F64(v) => v.to_vec(),
-            chaindyn::sim::record::Column::U8(v) => v.iter().map(|&x| f64::from(x)).collect(),
-            chaindyn::sim::record::Column::U32(v) => v.iter().map(|&x| f64::from(x)).collect(),
-            chaindyn::sim::record::Column::Bool(v) => v.iter().map(|&x| f64::from(u8::from(x))).collect(),
+            chaindyn::sim::schema::Column::F64(v) => v.to_vec(),
+            chaindyn::sim::schema::Column::U8(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            chaindyn::sim::schema::Column::U32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            chaindyn::sim::schema::Column::Bool(v) => v.iter().map(|&x| f64::from(u8::from(x))).collect(),
         };
         for k in 0..rows {
             let row = &col[k * width..(k + 1) * width];

@@ -5,7 +5,8 @@
 
 use chaindyn::closed_chain::grasp_contact::Binding;
 use chaindyn::model::JointKind;
-use chaindyn::sim::summary::{ClippedJoint, FieldInfo, FieldValue, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
+use chaindyn::sim::schema::{FieldInfo, FieldValue};
+use chaindyn::sim::summary::{ClippedJoint, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
 use chaindyn::sim::{Checks, ContactRunSummary, LimitCounts, RunSummary};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -177,7 +178,7 @@ pub fn format_summary(summary: &Bound<'_, PyDict>, arm_names: Option<(String, St
 
 /// A summary's fields as the list of dicts of `summary_schema()`.
 fn fields_list<'py>(py: Python<'py>, fields: &[FieldInfo]) -> PyResult<Bound<'py, pyo3::types::PyList>> {
-    use chaindyn::sim::summary::FieldType;
+    use chaindyn::sim::schema::FieldType;
     let out = pyo3::types::PyList::empty(py);
     for f in fields {
         let dtype = match f.dtype {

@@ -327,7 +327,7 @@ fn empty_summary() -> Vec<Cell> {
 /// (NaN for a missing figure, the empty string for a missing name), the joints' labels, then
 /// the checks and the speed; NaN for the figures of a run without a recorded row.
 fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks: &chaindyn::sim::CheckReport, real_time: f64) -> Vec<Cell> {
-    use chaindyn::sim::summary::FieldValue;
+    use chaindyn::sim::schema::FieldValue;
     if s.steps == 0 {
         return empty_summary();
     }

@@ -12,7 +12,7 @@
 //! written here also has a content hash ([`hash`]) that the sweep's folder keeps beside it.
 
 use crate::scenario::one_line;
-use chaindyn::sim::summary::{FieldInfo, FieldType};
+use chaindyn::sim::schema::{FieldInfo, FieldType};
 use chaindyn::sim::RunSummary;
 use parquet::basic::{Compression, LogicalType, Repetition, Type as Physical};
 use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};

@@ -31,26 +31,27 @@
 //!
 //! Unilateral contact ([`Contact::unilateral_state`]): when the recorded normal force is
 //! negative (the robot would have to pull), [`ContactSimulation::run`] stops with
-//! [`ContactError::Separation`] naming the time and step; when a face with an extent tips over
-//! (the centre of pressure leaves the face), with [`ContactError::Tipping`]. The record keeps
+//! [`ContactSimError::Separation`] naming the time and step; when a face with an extent tips over
+//! (the centre of pressure leaves the face), with [`ContactSimError::Tipping`]. The record keeps
 //! every step up to and including that one. With [`OnSeparation::ContinueBilateral`] it goes on
 //! treating the contact as bilateral and marks the steps.
 
 use crate::contact::change_of_basis::ChangeOfBasis;
 use crate::contact::constraint::{Contact, ContactGeometry, ContactKind, UnilateralState};
-use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Posture, Trajectory};
+use crate::control::hybrid::{ControlOutput, HybridController, MotionTarget, Trajectory};
 use crate::contact::dynamics::{contact_dynamics, ContactSolution};
 use crate::contact::environment::{Environment, EnvironmentData};
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use super::limits::{arm_name, first_violation, JointBounds, LimitKind, LimitPolicy, POSITION};
-use super::record::Channel;
+use super::simulator::Simulator;
 use super::Integrator;
 use crate::contact::rigid_body::RigidBody;
 use crate::contact::robot::{arm_acceleration, arm_terms, arm_torque};
 use crate::control::wrist::{wrench_at, WristRobot};
 use crate::algorithms::tool_jacobian;
 use crate::data::Data;
-use crate::error::{ContactError, RunLengthError};
+use crate::contact::ContactError;
+use crate::sim::RunLengthError;
 use crate::model::Model;
 use crate::spatial::{ang, lin, vec6, Vec6, SE3};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, UnitQuaternion};
@@ -58,237 +59,15 @@ use std::ops::Range;
 
 mod state;
 pub use state::{ContactRestoreError, ContactSimState};
-
-/// What to do when the unilateral condition fails.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum OnSeparation {
-    /// Stop the run with an error.
-    Stop,
-    /// Keep the contact as a bilateral one.
-    ContinueBilateral,
-}
-
-crate::names::named!(OnSeparation { Stop => "stop", ContinueBilateral => "bilateral" });
-
-/// ContactSimulation options.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ContactSimOptions {
-    /// Fixed step (s).
-    pub dt: f64,
-    /// What a separation does.
-    pub on_separation: OnSeparation,
-    /// Project onto the contact after each step.
-    pub project: bool,
-    /// Tolerance on the position error norm and maximum Newton iterations (at least 1) of the
-    /// projection.
-    pub projection_tol: f64,
-    /// Most Newton iterations of the projection, from 1 to [`super::MAX_PROJECTION_ITERATIONS`].
-    pub projection_iterations: usize,
-    /// Null-space posture task (redundant arms).
-    pub posture: Option<Posture>,
-    /// Integrator.
-    pub integrator: Integrator,
-    /// What a recorded row with a joint beyond a limit does ([`LimitPolicy`]).
-    pub limits: LimitPolicy,
-}
-
-impl ContactSimOptions {
-    /// The defaults, the one place they are written (the CLI's scenario keys and the
-    /// bindings' keyword arguments take theirs from here): a step of 1 ms, a separation stops
-    /// the run, projection on with tolerance 1e-12 and at most 10 iterations, no posture task,
-    /// RK4, limits reported.
-    pub const DEFAULT: ContactSimOptions =
-        ContactSimOptions { dt: 1e-3, on_separation: OnSeparation::Stop, project: true, projection_tol: 1e-12, projection_iterations: 10, posture: None, integrator: Integrator::Rk4, limits: LimitPolicy::Report };
-
-    /// Check the options: `dt` and `projection_tol` finite and > 0, `projection_iterations`
-    /// from 1 to [`super::MAX_PROJECTION_ITERATIONS`], the posture gains (if any) finite and
-    /// ≥ 0. [`ContactSimulation::new`] calls it (and checks the posture's length against the
-    /// arm); front ends call it to refuse bad options before building anything.
-    pub fn check(&self) -> Result<(), ContactError> {
-        for (what, value) in [("dt", self.dt), ("projection_tol", self.projection_tol)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ContactError::NotPositive { what, value });
-            }
-        }
-        if self.projection_iterations == 0 {
-            return Err(ContactError::NotPositive { what: "projection_iterations", value: 0.0 });
-        }
-        if self.projection_iterations > super::MAX_PROJECTION_ITERATIONS {
-            return Err(ContactError::TooLarge { what: "projection_iterations", value: self.projection_iterations, max: super::MAX_PROJECTION_ITERATIONS });
-        }
-        if let Some(p) = &self.posture {
-            for (what, value) in [("posture kp", p.kp), ("posture kd", p.kd)] {
-                if !(value.is_finite() && value >= 0.0) {
-                    return Err(ContactError::NotNonNegative { what, value });
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Default for ContactSimOptions {
-    fn default() -> Self {
-        Self::DEFAULT
-    }
-}
-
-/// The state of the robot and the environment after one step, and what happened in it.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct StepInfo {
-    /// Step index.
-    pub step: usize,
-    /// Time (s).
-    pub t: f64,
-    /// Contact geometry.
-    pub geometry: ContactGeometry,
-    /// Contact solution.
-    pub solution: ContactSolution,
-    /// Controller output.
-    pub control: ControlOutput,
-    /// The wrench that acts on the robot body at P: the commanded `fʳ` for the rigid arm, the
-    /// wrist's spring-damper wrench for the compliant wrist.
-    pub applied: Vec6,
-    /// `f₂ᶜ − f₂_d(t)` (first d entries).
-    pub force_error: Vec6,
-    /// Norm of the position-level constraint error before the projection.
-    pub drift: f64,
-    /// The unilateral condition at this state.
-    pub unilateral: UnilateralState,
-    /// The unilateral condition fails at this state (pulls or tips).
-    pub separated: bool,
-}
-
-/// Everything recorded: after K steps, K + 1 rows, the initial state then the state after each
-/// step (the convention of both records, [`crate::sim`]). Per-step vectors are stored flat:
-/// `q(k)` is `q[k n .. (k + 1) n]`.
-#[derive(Clone, Debug, Default)]
-pub struct ContactRecord {
-    /// Robot joints.
-    pub n: usize,
-    /// Environment position coordinates.
-    pub nqe: usize,
-    /// Environment velocity coordinates.
-    pub nve: usize,
-    /// Constraint count d.
-    pub d: usize,
-    /// Time (s).
-    pub t: Vec<f64>,
-    /// Robot positions, n per step.
-    pub q: Vec<f64>,
-    /// Robot velocities, n per step.
-    pub qd: Vec<f64>,
-    /// Environment positions, nqe per step.
-    pub env_q: Vec<f64>,
-    /// Environment velocities, nve per step.
-    pub env_v: Vec<f64>,
-    /// Compliant wrist only (empty otherwise): the end effector's `[p_E; w, x, y, z]` (7 per
-    /// step) and twist `[ṗ_E; ω_E]` (6 per step).
-    pub ee_q: Vec<f64>,
-    /// End-effector twist (6 per step).
-    pub ee_v: Vec<f64>,
-    /// `fᶜ` (wrench of the robot on the environment at P, world).
-    pub fc: Vec<Vec6>,
-    /// `f₂ᶜ` (first d entries).
-    pub f2c: Vec<Vec6>,
-    /// The commanded `fʳ` (eq. (13)) and the wrench that acts on the robot body (equal for the
-    /// rigid arm; the wrist's spring-damper wrench for the compliant wrist).
-    pub f_r: Vec<Vec6>,
-    /// Wrench on the robot body.
-    pub applied: Vec<Vec6>,
-    /// Pose error within the freedoms `S₁ᵀ e` (first 6 − d entries).
-    pub motion_error: Vec<Vec6>,
-    /// `f₂ᶜ − f₂_d`.
-    pub force_error: Vec<Vec6>,
-    /// Constraint error before projection.
-    pub drift: Vec<f64>,
-    /// The unilateral condition fails (pulls or tips); `tipped`: a face tips over.
-    pub separated: Vec<bool>,
-    /// A face tips over.
-    pub tipped: Vec<bool>,
-    /// Per-joint limit flags, n per step: bits [`super::limits::POSITION`] and
-    /// [`super::limits::VELOCITY`] (this simulator does not clip torques, so
-    /// [`super::limits::TORQUE`] is never set).
-    pub limits: Vec<u8>,
-}
-
-impl ContactRecord {
-    /// Number of recorded steps.
-    pub fn len(&self) -> usize {
-        self.t.len()
-    }
-    /// Nothing recorded.
-    pub fn is_empty(&self) -> bool {
-        self.t.is_empty()
-    }
-    /// Robot positions at row `k`.
-    pub fn q(&self, k: usize) -> &[f64] {
-        &self.q[k * self.n..(k + 1) * self.n]
-    }
-    /// Environment positions at row `k`.
-    pub fn env_q(&self, k: usize) -> &[f64] {
-        &self.env_q[k * self.nqe..(k + 1) * self.nqe]
-    }
-    /// The end effector's pose at step k (compliant wrist only).
-    pub fn ee_pose(&self, k: usize) -> SE3 {
-        RigidBody::pose_of_state(&self.ee_q[7 * k..7 * k + 7])
-    }
-    /// Limit flags at row `k` (n wide).
-    pub fn limits_row(&self, k: usize) -> &[u8] {
-        &self.limits[k * self.n..(k + 1) * self.n]
-    }
-    /// Per-joint counts of the rows with each limit flag.
-    pub fn limit_counts(&self) -> super::limits::LimitCounts {
-        super::limits::LimitCounts::from_flags(&self.limits, self.n)
-    }
-    /// Every channel with its row width (the end effector's only with a compliant wrist): the
-    /// one list that `clear`, `row_bytes` and `try_reserve` go through.
-    fn channels(&mut self, wrist: bool) -> [(&mut dyn Channel, usize); 17] {
-        let (n, e) = (self.n, usize::from(wrist));
-        [
-            (&mut self.t, 1),
-            (&mut self.q, n),
-            (&mut self.qd, n),
-            (&mut self.env_q, self.nqe),
-            (&mut self.env_v, self.nve),
-            (&mut self.ee_q, 7 * e),
-            (&mut self.ee_v, 6 * e),
-            (&mut self.fc, 1),
-            (&mut self.f2c, 1),
-            (&mut self.f_r, 1),
-            (&mut self.applied, 1),
-            (&mut self.motion_error, 1),
-            (&mut self.force_error, 1),
-            (&mut self.drift, 1),
-            (&mut self.separated, 1),
-            (&mut self.tipped, 1),
-            (&mut self.limits, n),
-        ]
-    }
-    /// Drop every row, keeping the capacity.
-    fn clear(&mut self) {
-        for (c, _) in self.channels(true) {
-            c.clear_elements();
-        }
-    }
-    /// Bytes of one row of every channel.
-    fn row_bytes(&self, wrist: bool) -> usize {
-        let mut shape = ContactRecord { n: self.n, nqe: self.nqe, nve: self.nve, d: self.d, ..Default::default() };
-        shape.channels(wrist).iter().map(|(c, w)| w * c.element_bytes()).sum()
-    }
-    /// Make room for `steps` more rows, so that recording allocates nothing; refused (before
-    /// anything is allocated) if the record would grow past [`crate::error::MAX_RECORD_BYTES`],
-    /// or if the memory cannot be had.
-    fn try_reserve(&mut self, steps: usize, wrist: bool) -> Result<(), RunLengthError> {
-        let row_bytes = self.row_bytes(wrist);
-        RunLengthError::check_record(self.len(), steps, row_bytes)?;
-        let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
-        for (c, w) in self.channels(wrist) {
-            c.try_reserve_elements(steps * w).map_err(oom)?;
-        }
-        Ok(())
-    }
-}
+// The options, the record and the summary, each in its file (the same split as the closed
+// chain's).
+mod error;
+mod options;
+pub mod record;
+pub mod summary;
+pub use error::{ContactSimError, ContactSimOptionsError};
+pub use options::{ContactSimOptions, OnSeparation};
+pub use record::{ContactRecord, StepInfo};
 
 /// Where each part of the state lives.
 #[derive(Clone, Copy, Debug)]
@@ -399,7 +178,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         qd: &[f64],
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         Self::build(robot, None, env, contact, controller, options, q, qd, None, qe, ve)
     }
 
@@ -423,7 +202,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         ee_twist: &Vec6,
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         Self::build(robot, Some(wrist), env, contact, controller, options, q, qd, Some((ee, ee_twist)), qe, ve)
     }
 
@@ -440,7 +219,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         ee: Option<(&SE3, &Vec6)>,
         qe: &[f64],
         ve: &[f64],
-    ) -> Result<Self, ContactError> {
+    ) -> Result<Self, ContactSimError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
         crate::algorithms::check_len("q", n, q.len());
@@ -563,7 +342,7 @@ impl<T: Trajectory> ContactSimulation<T> {
     /// Replace the arm's `(q, q̇)` (e.g. to start it at [`ContactSimulation::flange_reference`]);
     /// the rigid arm is projected onto the contact if `options.project`. Records nothing.
     #[track_caller]
-    pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactError> {
+    pub fn set_arm_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), ContactSimError> {
         let l = self.plant.layout;
         crate::algorithms::check_len("q", l.n, q.len());
         crate::algorithms::check_len("qd", l.n, qd.len());
@@ -582,20 +361,20 @@ impl<T: Trajectory> ContactSimulation<T> {
     }
 
     /// [`check_robot_limits`] of the arm's part of the state.
-    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactError> {
+    fn check_arm_limits(&self, projected: bool) -> Result<(), ContactSimError> {
         let (l, x) = (self.plant.layout, self.x.as_slice());
         check_robot_limits(&self.plant.robot, &x[l.q()], &x[l.qd()], projected)
     }
 
     /// The flange reference (pose, twist, classical acceleration) that the arm behind the wrist
     /// tracks at the current state; `None` for a rigid arm. Allocates nothing.
-    pub fn flange_reference(&mut self) -> Result<Option<MotionTarget>, ContactError> {
+    pub fn flange_reference(&mut self) -> Result<Option<MotionTarget>, ContactSimError> {
         Ok(eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?.flange)
     }
 
     /// Evaluate the current state without stepping (contact force, control, errors).
     /// Allocates nothing.
-    pub fn evaluate(&mut self) -> Result<StepInfo, ContactError> {
+    pub fn evaluate(&mut self) -> Result<StepInfo, ContactSimError> {
         let stage = eval(&self.plant, &mut self.work, self.t, &self.x, &mut self.xs)?;
         Ok(self.info(&stage, 0.0))
     }
@@ -623,7 +402,7 @@ impl<T: Trajectory> ContactSimulation<T> {
 
     /// One integrator step, the projection, the evaluation of the new state and the outer-loop
     /// update. Does not record. Allocates nothing.
-    pub fn step(&mut self) -> Result<StepInfo, ContactError> {
+    pub fn step(&mut self) -> Result<StepInfo, ContactSimError> {
         let h = self.plant.options.dt;
         let t = self.t;
         match self.plant.options.integrator {
@@ -715,24 +494,24 @@ impl<T: Trajectory> ContactSimulation<T> {
         self.bounds.flag(&x[l.q()], &x[l.qd()], &mut r.limits[start..]);
     }
 
-    fn check_separation(&self, info: &StepInfo) -> Result<(), ContactError> {
+    fn check_separation(&self, info: &StepInfo) -> Result<(), ContactSimError> {
         if self.plant.options.on_separation == OnSeparation::ContinueBilateral {
             return Ok(());
         }
         match info.unilateral {
             UnilateralState::Holds => Ok(()),
-            UnilateralState::Pulls { force } => Err(ContactError::Separation { time: info.t, step: info.step, force }),
+            UnilateralState::Pulls { force } => Err(ContactSimError::Separation { time: info.t, step: info.step, force }),
             UnilateralState::Tips { cop } => {
                 // invariant: the tipping state is only computed for faces with an extent.
                 let [half_x, half_y] = self.plant.contact.face_extent().expect("tipping implies a face extent");
-                Err(ContactError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
+                Err(ContactSimError::Tipping { time: info.t, step: info.step, cop_x: cop[0], cop_y: cop[1], half_x, half_y })
             }
         }
     }
 
-    /// With [`LimitPolicy::Stop`]: the [`ContactError::Limit`] of the last recorded row if it
+    /// With [`LimitPolicy::Stop`]: the [`ContactSimError::Limit`] of the last recorded row if it
     /// has a joint beyond a limit.
-    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactError> {
+    fn check_limits(&self, info: &StepInfo) -> Result<(), ContactSimError> {
         if self.plant.options.limits != LimitPolicy::Stop {
             return Ok(());
         }
@@ -744,7 +523,7 @@ impl<T: Trajectory> ContactSimulation<T> {
     }
 
     #[cold]
-    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactError {
+    fn limit_error(&self, info: &StepInfo, i: usize, flag: u8) -> ContactSimError {
         let (l, x) = (self.plant.layout, self.x.as_slice());
         let robot = &self.plant.robot;
         let joint = &robot.joints()[i];
@@ -754,8 +533,8 @@ impl<T: Trajectory> ContactSimulation<T> {
         } else {
             (LimitKind::Velocity, qd, joint.velocity_limit)
         };
-        let violation = crate::error::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
-        ContactError::Limit { time: info.t, step: info.step, violation }
+        let violation = crate::model::JointLimitViolation { arm: 0, arm_name: arm_name(robot), joint: joint.name.clone(), index: i, kind, value, limit };
+        ContactSimError::Limit { time: info.t, step: info.step, violation }
     }
 
     /// Run for `duration` seconds, `round(duration / dt)` steps as in
@@ -763,33 +542,78 @@ impl<T: Trajectory> ContactSimulation<T> {
     /// initial state first if the record is empty. Stops at a separation (see the module notes)
     /// or any other error; the record keeps what was done.
     ///
-    /// Refused before any step ([`ContactError::RunLength`]): a non-finite or negative
+    /// Refused before any step ([`ContactSimError::RunLength`]): a non-finite or negative
     /// duration, more than [`crate::error::MAX_RUN_STEPS`] steps, or a record that would grow
     /// past [`crate::error::MAX_RECORD_BYTES`] or cannot be allocated.
-    pub fn run(&mut self, duration: f64) -> Result<(), ContactError> {
-        let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
-        self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
+    pub fn run(&mut self, duration: f64) -> Result<(), ContactSimError> {
+        Simulator::run(self, duration)
+    }
+
+    /// Record the initial state if nothing is recorded yet (and the record was never
+    /// cleared), checking the separation and the limits there.
+    fn record_start(&mut self) -> Result<(), ContactSimError> {
         if self.record.is_empty() && !self.record_started {
             let info = self.evaluate()?;
             self.push(&info);
             self.check_separation(&info)?;
             self.check_limits(&info)?;
         }
-        for _ in 0..steps {
-            let info = self.step()?;
-            self.push(&info);
-            self.check_separation(&info)?;
-            self.check_limits(&info)?;
-        }
         Ok(())
+    }
+
+    /// Take the record out, leaving an empty one; the initial state is not recorded again.
+    pub fn take_record(&mut self) -> ContactRecord {
+        let empty = ContactRecord { n: self.record.n, nqe: self.record.nqe, nve: self.record.nve, d: self.record.d, ..Default::default() };
+        self.record_started = true;
+        std::mem::replace(&mut self.record, empty)
+    }
+}
+
+/// A step records the initial state first if nothing is recorded yet, then the state after
+/// it; a run has nothing to add at its end but the initial state of a run of no step.
+impl<T: Trajectory> Simulator for ContactSimulation<T> {
+    type Record = ContactRecord;
+    type Error = ContactSimError;
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn dt(&self) -> f64 {
+        self.plant.options.dt
+    }
+    fn record(&self) -> &ContactRecord {
+        &self.record
+    }
+    fn recorded_rows(&self) -> usize {
+        self.record.len()
+    }
+    fn take_record(&mut self) -> ContactRecord {
+        ContactSimulation::take_record(self)
+    }
+    fn clear_record(&mut self) {
+        ContactSimulation::clear_record(self)
+    }
+    fn prepare_run(&mut self, duration: f64) -> Result<usize, ContactSimError> {
+        let steps = RunLengthError::steps(duration, self.plant.options.dt)?;
+        self.record.try_reserve(steps + 1, self.plant.wrist.is_some())?;
+        Ok(steps)
+    }
+    fn record_step(&mut self) -> Result<(), ContactSimError> {
+        self.record_start()?;
+        let info = self.step()?;
+        self.push(&info);
+        self.check_separation(&info)?;
+        self.check_limits(&info)
+    }
+    fn record_end(&mut self) -> Result<(), ContactSimError> {
+        self.record_start()
     }
 }
 
 /// The robot's state `(q, q̇)` with a joint outside its position limits or beyond its velocity
-/// limit, as [`ContactError::OutsideLimits`].
-fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactError> {
+/// limit, as [`ContactSimError::OutsideLimits`].
+fn check_robot_limits(robot: &Model, q: &[f64], qd: &[f64], projected: bool) -> Result<(), ContactSimError> {
     match first_violation(robot, 0, &arm_name(robot), 0, q, Some(qd)) {
-        Some(violation) => Err(ContactError::OutsideLimits { projected, violation }),
+        Some(violation) => Err(ContactSimError::OutsideLimits { projected, violation }),
         None => Ok(()),
     }
 }
@@ -900,7 +724,7 @@ fn position_error_norm<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &DVector<f6
 
 /// Project the robot body onto the contact (module notes). Returns the position error norm
 /// before.
-fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> Result<f64, ContactError> {
+fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> Result<f64, ContactSimError> {
     let l = p.layout;
     let n = l.n;
     let wrist = p.wrist.is_some();
@@ -915,7 +739,7 @@ fn project<T: Trajectory>(p: &Plant<T>, w: &mut Work, x: &mut DVector<f64>) -> R
             break;
         }
         if it == iterations || !norm.is_finite() {
-            return Err(ContactError::ProjectionFailed { error: norm, iterations: it });
+            return Err(ContactSimError::ProjectionFailed { error: norm, iterations: it });
         }
         let m = p.contact.rotation_error_rate(&geom, &body);
         if wrist {
