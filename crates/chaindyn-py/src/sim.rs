@@ -755,7 +755,7 @@ pub fn run_simulations<'py>(
     let (chain_results, contact_results) = {
         let mut c: Vec<&mut sim::Simulation<Ctrl>> = chains.iter_mut().map(|(_, s)| &mut s.inner).collect();
         let mut k: Vec<&mut csim::ContactSimulation<crate::contact::Traj>> = contacts.iter_mut().map(|(_, s)| &mut s.inner).collect();
-        detached(py, || batch::with_threads(threads, || batch::join(|| batch::run_simulations(&mut c, duration), || batch::run_simulations(&mut k, duration))))?
+        detached(py, || batch::with_threads(threads, || batch::join(|| batch::run_simulators(&mut c, duration), || batch::run_simulators(&mut k, duration))))?
             .map_err(pool_error)?
     };
     let out = PyList::empty(py);

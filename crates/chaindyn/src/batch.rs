@@ -26,7 +26,7 @@ use crate::algorithms::DynamicsError;
 use crate::closed_chain::ClosedChainError;
 use crate::sim::ContactSimError;
 use crate::model::Model;
-use crate::sim::{ContactSimulation, Simulator};
+use crate::sim::{ContactSimulation, Controller, SimError, Simulation, Simulator};
 use std::convert::Infallible;
 use std::num::NonZeroUsize;
 
@@ -422,19 +422,24 @@ pub fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> 
 }
 
 /// Run every simulation for `duration` seconds ([`Simulator::run`]: closed-chain
-/// [`Simulation`](crate::sim::Simulation)s, [`ContactSimulation`]s, or borrows of either), in parallel; each keeps
+/// [`Simulation`]s, [`ContactSimulation`]s, or borrows of either), in parallel; each keeps
 /// its record and state as if run alone. Returns each run's result in the input order (a
 /// failed run keeps its record up to the failing step).
-pub fn run_simulations<S: Simulator + Send>(sims: &mut [S], duration: f64) -> Vec<Result<(), S::Error>>
+pub fn run_simulators<S: Simulator + Send>(sims: &mut [S], duration: f64) -> Vec<Result<(), S::Error>>
 where
     S::Error: Send,
 {
     map_mut(sims, |s| s.run(duration))
 }
 
-/// [`run_simulations`] of contact simulations.
+/// [`run_simulators`] of closed-chain simulations.
+pub fn run_simulations<C: Controller + Send>(sims: &mut [Simulation<C>], duration: f64) -> Vec<Result<(), SimError>> {
+    run_simulators(sims, duration)
+}
+
+/// [`run_simulators`] of contact simulations.
 pub fn run_contact_simulations<T: Trajectory + Send>(sims: &mut [ContactSimulation<T>], duration: f64) -> Vec<Result<(), ContactSimError>> {
-    run_simulations(sims, duration)
+    run_simulators(sims, duration)
 }
 
 #[cfg(test)]

@@ -65,7 +65,7 @@ impl<R> Observer<R> for KeepRows {
 /// A simulator: a state advanced in fixed steps of [`Self::dt`], a record of what it did,
 /// and runs of a duration (the module notes of [`crate::sim`]). The closed-chain
 /// [`crate::sim::Simulation`] and the [`crate::sim::ContactSimulation`] are the two; the
-/// batches ([`crate::batch::run_simulations`]) and the front ends take either through it.
+/// batches ([`crate::batch::run_simulators`]) and the front ends take either through it.
 pub trait Simulator {
     /// What a run records.
     type Record;
