@@ -74,7 +74,7 @@ impl ChannelInfo {
     }
 }
 
-/// A channel's values, read ([`Record::columns`]).
+/// A channel's values, read ([`super::Record::columns`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Column<'a> {
     /// Float values.
@@ -103,7 +103,7 @@ impl Column<'_> {
     }
 }
 
-/// A channel's values, to fill ([`Record::columns_mut`]).
+/// A channel's values, to fill ([`super::Record::columns_mut`]).
 #[derive(Debug)]
 pub enum ColumnMut<'a> {
     /// Float values.
