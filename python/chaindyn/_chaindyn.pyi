@@ -950,34 +950,34 @@ class SimulationRecord:
     t: _F64
     """(K,) time (s)."""
     q: _F64
-    """(K, N12) joint positions."""
+    """(K, N12) joint positions (rad or m)."""
     qd: _F64
-    """(K, N12) joint velocities."""
+    """(K, N12) joint velocities (rad/s or m/s)."""
     tau: _F64
-    """(K, N12) applied torque: the command after saturation, minus joint damping."""
+    """(K, N12) applied torque (N·m or N): the command after saturation, minus joint damping."""
     object_pose: _F64
-    """(K, 4, 4) object (centre-of-mass frame) pose."""
+    """(K, 4, 4) object (centre-of-mass frame) pose, translation in m."""
     object_twist: _F64
-    """(K, 6) [ṗ_c; ω_c]."""
+    """(K, 6) [ṗ_c; ω_c] (m/s, rad/s)."""
     eps: _F64
-    """(K, 6) internal wrench ε of the plant with the controller's load distribution."""
+    """(K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution."""
     eps_ref: _F64
-    """(K, 6) the controller's ε_d (world); zeros with ZeroTorque."""
+    """(K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque."""
     f1: _F64
-    """(K, 6) wrench arm 1's tool exerts on the object, at the tool origin."""
+    """(K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin."""
     f2: _F64
-    """(K, 6) the same for arm 2."""
+    """(K, 6) the same for arm 2 (N, N·m)."""
     y: _F64
-    """(K, 6) the object's wrench Y = L1 f1 + L2 f2."""
+    """(K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m)."""
     c1: _F64
     """(K,) load distribution in force."""
     closure_error: _F64
-    """(K, 6) closure error the projection at the end of the previous step removed (zero
-    at the first step)."""
+    """(K, 6) closure error (m, rad) the projection at the end of the previous step removed
+    (zero at the first step)."""
     energy: _F64
     """(K,) kinetic + potential energy of arms and object (J)."""
     pose_error: _F64
-    """(K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    """(K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
     ZeroTorque."""
     saturated: npt.NDArray[np.int64]
     """(K,) number of joints whose command was clipped to its effort limit."""
@@ -1312,6 +1312,26 @@ def format_summary(
     the pre-flight reach check passed (``True`` or ``False`` count it, as a scenario run does;
     None leaves it out). The force policy's line of a non-default policy is the CLI's only. ``ValueError`` for a dict that is not such
     a summary (a key missing or of the wrong type, a contact run's)."""
+    ...
+
+def record_schema() -> List[Dict[str, Any]]:
+    """The channels of ``SimulationRecord`` (and of the dicts of ``to_dict()`` and
+    ``Simulation.run_batch``), in order, as the core describes them once: a list of dicts with
+    the keys ``name``, ``shape`` (a row's shape after the leading K: a tuple of ints and of the
+    size names ``"N12"``; ``()`` for a scalar per row), ``dtype`` (numpy's name: ``"float64"``,
+    ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line)."""
+    ...
+
+def summary_schema() -> List[Dict[str, str]]:
+    """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
+    them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
+    ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
+    line)."""
+    ...
+
+def contact_summary_schema() -> List[Dict[str, str]]:
+    """The fields of ``ContactRecord.summary()``, as ``summary_schema()`` gives those of a
+    closed-chain run."""
     ...
 
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:

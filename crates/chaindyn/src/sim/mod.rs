@@ -35,6 +35,7 @@ pub const MAX_PROJECTION_ITERATIONS: usize = 10_000;
 pub mod checks;
 mod error;
 pub mod limits;
+pub mod schema;
 mod simulator;
 pub mod slip;
 pub mod summary;

@@ -404,3 +404,26 @@ pub(crate) fn unit(kind: JointKind, pos: bool) -> &'static str {
     }
 }
 
+// --- reading the fields of the summaries' schemas (`crate::sim::schema`) ------------------
+
+pub(crate) fn worst_index(r: &LimitReport) -> Option<usize> {
+    r.worst.as_ref().map(|w| w.index)
+}
+pub(crate) fn worst_name(r: &LimitReport) -> Option<&str> {
+    r.worst.as_ref().map(|w| w.name.as_str())
+}
+pub(crate) fn worst_steps(r: &LimitReport) -> usize {
+    r.worst.as_ref().map_or(0, |w| w.steps)
+}
+pub(crate) fn worst_excess(r: &LimitReport) -> f64 {
+    r.worst.as_ref().map_or(0.0, |w| w.excess)
+}
+pub(crate) fn figure_value(f: &Option<JointFigure>) -> Option<f64> {
+    f.as_ref().map(|f| f.value)
+}
+pub(crate) fn figure_joint(f: &Option<JointFigure>) -> Option<&str> {
+    f.as_ref().map(|f| f.name.as_str())
+}
+pub(crate) fn figure_unit(f: &Option<JointFigure>) -> Option<&'static str> {
+    f.as_ref().map(|f| unit(f.kind, true))
+}

@@ -3,104 +3,81 @@
 //! A run of K steps records K + 1 rows (with `record_every = 1`): the state at the start of
 //! each step, then the final state (the module notes of [`crate::sim`]).
 
-use crate::sim::Channel;
+use crate::sim::schema::record;
 
-/// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
-/// Row `k` is the state at step `k · record_every` with what the controller commands there
-/// (the torque of a row is the one the next step applies).
-#[derive(Clone, Debug, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Record {
-    /// Joint count N12.
-    pub dof: usize,
-    /// Simulated time.
-    pub t: Vec<f64>,
-    /// Joint positions, velocities and applied torques (after saturation and damping), N12 wide.
-    pub q: Vec<f64>,
-    /// Joint velocities, N12 wide.
-    pub qd: Vec<f64>,
-    /// Applied torques, N12 wide.
-    pub tau: Vec<f64>,
-    /// Object pose as a row-major 4 × 4 matrix (16 wide) and twist `[ṗ_c; ω_c]` (6 wide).
-    pub object_pose: Vec<f64>,
-    /// Object twist, 6 wide.
-    pub object_twist: Vec<f64>,
-    /// Internal wrench ε (plant, with the controller's load distribution) and its reference,
-    /// world coordinates at the centre of mass.
-    pub eps: Vec<f64>,
-    /// The controller's internal-wrench reference, 6 wide.
-    pub eps_ref: Vec<f64>,
-    /// Wrench each arm's tool exerts on the object, at the tool origin, world.
-    pub f1: Vec<f64>,
-    /// Arm 2's wrench, 6 wide.
-    pub f2: Vec<f64>,
-    /// The object's required wrench `Y` (6 wide) and the load distribution `c₁` in force.
-    pub y: Vec<f64>,
-    /// The load distribution `c₁` in force.
-    pub c1: Vec<f64>,
-    /// Closure error that the projection at the end of the previous step removed (6 wide; zero
-    /// at the first step) and total energy (kinetic + potential).
-    pub closure_error: Vec<f64>,
-    /// Total energy (J).
-    pub energy: Vec<f64>,
-    /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros without one).
-    pub pose_error: Vec<f64>,
-    /// Number of joints whose command was saturated at that step.
-    pub saturated: Vec<u32>,
-    /// Per-joint limit flags, N12 wide: bits [`crate::sim::limits::POSITION`], [`crate::sim::limits::VELOCITY`]
-    /// and [`crate::sim::limits::TORQUE`] (the module notes of [`crate::sim::limits`]).
-    pub limits: Vec<u8>,
-    /// How the controller chose its internal wrench at the row
-    /// ([`crate::control::PolicyStatus::code`]): 0 the fixed reference, 1 the program solved,
-    /// 2 the program infeasible and its least-violating point used.
-    pub force_policy: Vec<u8>,
-    /// Each grasp's margin against its contact model, 2 wide (arm 1, arm 2): the smallest
-    /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the wrench is
-    /// outside what the grasp can hold; +∞ for a rigid grasp ([`crate::closed_chain::grasp_contact`]).
-    pub grasp_margin: Vec<f64>,
-    /// What binds at each grasp, 2 wide: [`Binding::index`](crate::closed_chain::Binding::index)
-    /// (0 none — a rigid grasp —, 1 slip, 2 tilt, 3 yaw, 4 separation).
-    pub grasp_binding: Vec<u8>,
-    /// Each grasp's normal force `f_z` (N, contact frame; positive presses), 2 wide.
-    pub grasp_normal: Vec<f64>,
-    /// Each grasp's centre of pressure (m, contact frame), 4 wide `[x₁, y₁, x₂, y₂]`; zeros
-    /// where `f_z ≤ 0`.
-    pub grasp_cop: Vec<f64>,
+record! {
+    /// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
+    /// Row `k` is the state at step `k · record_every` with what the controller commands there
+    /// (the torque of a row is the one the next step applies).
+    #[derive(Clone, Debug, Default, PartialEq)]
+    #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+    pub struct Record {
+        sizes {
+            /// Joint count N12.
+            pub dof: usize => N12,
+        }
+        channels {
+            /// Simulated time.
+            pub t: f64 [] "s",
+            /// Joint positions.
+            pub q: f64 [N12] "rad or m",
+            /// Joint velocities.
+            pub qd: f64 [N12] "rad/s or m/s",
+            /// Applied torques: the command after saturation, minus joint damping.
+            pub tau: f64 [N12] "N·m or N",
+            /// Object (centre-of-mass frame) pose, a row-major 4 × 4 matrix.
+            pub object_pose: f64 [4, 4] "m",
+            /// Object twist `[ṗ_c; ω_c]`.
+            pub object_twist: f64 [6] "m/s, rad/s",
+            /// Internal wrench ε of the plant with the controller's load distribution, world
+            /// coordinates at the centre of mass.
+            pub eps: f64 [6] "N, N·m",
+            /// The controller's internal-wrench reference ε_d (world); zeros without one.
+            pub eps_ref: f64 [6] "N, N·m",
+            /// Wrench arm 1's tool exerts on the object, at the tool origin, world.
+            pub f1: f64 [6] "N, N·m",
+            /// The same for arm 2.
+            pub f2: f64 [6] "N, N·m",
+            /// The object's required wrench `Y = L₁ f₁ + L₂ f₂`.
+            pub y: f64 [6] "N, N·m",
+            /// The load distribution `c₁` in force.
+            pub c1: f64 [] "1",
+            /// Closure error that the projection at the end of the previous step removed (zero
+            /// at the first step).
+            pub closure_error: f64 [6] "m, rad",
+            /// Total energy (kinetic + potential) of arms and object.
+            pub energy: f64 [] "J",
+            /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros
+            /// without one).
+            pub pose_error: f64 [6] "m, rad",
+            /// Number of joints whose command was saturated at that step.
+            pub saturated: u32 [] "joints",
+            /// Per-joint limit flags: bit 1 the position outside its limits, 2 the speed beyond
+            /// the velocity limit, 4 the command clipped at the effort limit (`sim::limits`).
+            pub limits: u8 [N12] "flags",
+            /// How the controller chose its internal wrench at the row (`PolicyStatus::code`): 0
+            /// the fixed reference, 1 the program solved, 2 the program infeasible and its
+            /// least-violating point used, 3 solved but missed by the plant's margins.
+            pub force_policy: u8 [] "code",
+            /// Each grasp's margin against its contact model (arm 1, arm 2): the smallest
+            /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the
+            /// wrench is outside what the grasp can hold; +∞ for a rigid grasp.
+            pub grasp_margin: f64 [2] "1",
+            /// What binds at each grasp (`Binding::index`): 0 none (a rigid grasp), 1 slip, 2
+            /// tilt, 3 yaw, 4 separation.
+            pub grasp_binding: u8 [2] "code",
+            /// Each grasp's normal force `f_z` (contact frame; positive presses).
+            pub grasp_normal: f64 [2] "N",
+            /// Each grasp's centre of pressure `(x, y)` (contact frame); zeros where `f_z ≤ 0`.
+            pub grasp_cop: f64 [2, 2] "m",
+        }
+    }
 }
 
 impl Record {
     /// An empty record for `dof` joints.
     pub fn new(dof: usize) -> Self {
         Record { dof, ..Default::default() }
-    }
-    /// Every channel with its row width: the one list that `reserve`, `try_reserve`, `clear`
-    /// and `row_bytes` go through.
-    fn channels(&mut self) -> [(&mut dyn Channel, usize); 22] {
-        let n = self.dof;
-        [
-            (&mut self.t, 1),
-            (&mut self.q, n),
-            (&mut self.qd, n),
-            (&mut self.tau, n),
-            (&mut self.object_pose, 16),
-            (&mut self.object_twist, 6),
-            (&mut self.eps, 6),
-            (&mut self.eps_ref, 6),
-            (&mut self.f1, 6),
-            (&mut self.f2, 6),
-            (&mut self.y, 6),
-            (&mut self.c1, 1),
-            (&mut self.closure_error, 6),
-            (&mut self.energy, 1),
-            (&mut self.pose_error, 6),
-            (&mut self.saturated, 1),
-            (&mut self.limits, n),
-            (&mut self.force_policy, 1),
-            (&mut self.grasp_margin, 2),
-            (&mut self.grasp_binding, 2),
-            (&mut self.grasp_normal, 2),
-            (&mut self.grasp_cop, 4),
-        ]
     }
     /// Number of recorded steps.
     pub fn len(&self) -> usize {

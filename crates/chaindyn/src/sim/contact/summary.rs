@@ -3,6 +3,8 @@
 use super::record::ContactRecord;
 use crate::model::Model;
 use crate::sim::summary::{check_len, joint_infos, norm, Headroom, LimitReport, Limits, Series, SummaryError};
+use crate::sim::schema::summary_fields;
+use crate::sim::summary::{figure_joint, figure_unit, figure_value, worst_excess, worst_index, worst_name, worst_steps};
 
 /// What a contact run did. The motion error is the pose error within the contact's freedoms
 /// `S₁ᵀ e` (6 − d coordinates: m along translational freedoms, rad about rotational ones), the
@@ -145,3 +147,35 @@ impl ContactRunSummary {
         Ok(tally.summary())
     }
 }
+
+// The summary's fields, each once: name, type, unit, doc and value (`crate::sim::schema`).
+summary_fields!(ContactRunSummary, s, {
+    steps: Int "rows" "K, the rows summarised" => s.steps,
+    final_time_s: Float "s" "the last row's time" => s.final_time_s,
+    max_motion_error: Float "m, rad" "peak |S₁ᵀ e|" => s.max_motion_error,
+    rms_motion_error: Float "m, rad" "RMS |S₁ᵀ e|" => s.rms_motion_error,
+    final_motion_error: Float "m, rad" "|S₁ᵀ e| at the last row" => s.final_motion_error,
+    max_force_error: Float "N, N·m" "peak |f₂ᶜ − f₂_d|" => s.max_force_error,
+    rms_force_error: Float "N, N·m" "RMS |f₂ᶜ − f₂_d|" => s.rms_force_error,
+    final_force_error: Float "N, N·m" "|f₂ᶜ − f₂_d| at the last row" => s.final_force_error,
+    max_force_ref: Float "N, N·m" "peak commanded |f₂_d|" => s.max_force_ref,
+    max_drift: Float "m, rad" "peak constraint error before projection" => s.max_drift,
+    separated_steps: Int "rows" "rows at which the unilateral contact failed" => s.separated_steps,
+    tipped_steps: Int "rows" "rows at which a face tipped over" => s.tipped_steps,
+    first_separation_s: OptFloat "s" "the first separated row" => s.first_separation_s,
+    position_limit_steps: Int "rows" "rows with a joint beyond its position limit" => s.position_limit.steps,
+    position_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.position_limit),
+    position_limit_joint_name: OptStr "" "its name" => worst_name(&s.position_limit),
+    position_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.position_limit),
+    position_limit_excess: Float "rad or m" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.position_limit),
+    velocity_limit_steps: Int "rows" "rows with a joint beyond its velocity limit" => s.velocity_limit.steps,
+    velocity_limit_joint: OptInt "" "the column of the joint furthest beyond it" => worst_index(&s.velocity_limit),
+    velocity_limit_joint_name: OptStr "" "its name" => worst_name(&s.velocity_limit),
+    velocity_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.velocity_limit),
+    velocity_limit_excess: Float "rad/s or m/s" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.velocity_limit),
+    robot_peak_velocity_pct: OptFloat "%" "the robot's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom.velocity_pct),
+    robot_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom.velocity_pct),
+    robot_min_position_margin: OptFloat "rad or m" "the robot's smallest distance to a position limit" => figure_value(&s.headroom.position_margin),
+    robot_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom.position_margin),
+    robot_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom.position_margin),
+});

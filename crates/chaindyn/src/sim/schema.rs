@@ -1,0 +1,301 @@
+//! The schema of the records and summaries: each channel of a record and each field of a
+//! summary described once — name, shape, dtype, unit, one line of doc.
+//!
+//! Each channel is written once, in the `record!` invocation that makes its record type
+//! ([`super::Record`]): its field (with its doc comment), its element type, its row's shape and
+//! its unit. The same invocation gives the type's `CHANNELS` (a [`ChannelInfo`] per channel, in
+//! the order of the fields) and every per-channel operation (reserve, clear, truncate, the
+//! row-length check, `columns()`), so that adding a channel is one entry plus the code that
+//! fills it. Each summary field is written once, in the `summary_fields!` invocation beside
+//! its summary type, with how its value is read ([`super::RunSummary::FIELDS`] and
+//! [`super::RunSummary::values`]). The bindings, the command line's log and sweep table and the
+//! documentation read these tables or are checked against them.
+
+/// One dimension of a channel's row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dim {
+    /// A fixed number of entries.
+    Fixed(usize),
+    /// One of the record's sizes, by the name the documentation gives it (`"N12"`: the joint
+    /// count of a closed chain).
+    Size(&'static str),
+}
+
+/// The element type of a channel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dtype {
+    /// 64-bit float.
+    F64,
+    /// Unsigned byte (flags, codes).
+    U8,
+    /// Unsigned 32-bit integer (counts).
+    U32,
+    /// Boolean.
+    Bool,
+}
+
+impl Dtype {
+    /// `"f64"`, `"u8"`, `"u32"`, `"bool"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Dtype::F64 => "f64",
+            Dtype::U8 => "u8",
+            Dtype::U32 => "u32",
+            Dtype::Bool => "bool",
+        }
+    }
+}
+
+/// The description of one channel of a record: what the schema says about it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChannelInfo {
+    /// The field's name (the same in the bindings, the logs' tables and the docs).
+    pub name: &'static str,
+    /// The shape of one row (empty: a scalar per row; `[Size("N12")]`: one per joint;
+    /// `[Fixed(4), Fixed(4)]`: a row-major 4 × 4 matrix).
+    pub shape: &'static [Dim],
+    /// The element type.
+    pub dtype: Dtype,
+    /// The unit of the entries (`"1"` for a pure number, `"code"` for an enumeration, `"flags"`
+    /// for bits); several, comma-separated, for a row whose parts differ
+    /// (`"m, rad"`: a 6-vector `[linear; angular]`).
+    pub unit: &'static str,
+    /// One line of documentation: the field's doc comment, its lines joined.
+    pub doc: &'static str,
+}
+
+impl ChannelInfo {
+    /// The number of entries of one row, with `size` giving each named size.
+    pub fn width(&self, size: impl Fn(&str) -> usize) -> usize {
+        self.shape.iter().map(|d| match *d {
+            Dim::Fixed(k) => k,
+            Dim::Size(s) => size(s),
+        }).product()
+    }
+}
+
+/// A channel's values, read ([`super::Record::columns`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Column<'a> {
+    /// Float values.
+    F64(&'a [f64]),
+    /// Byte values.
+    U8(&'a [u8]),
+    /// 32-bit counts.
+    U32(&'a [u32]),
+    /// Booleans.
+    Bool(&'a [bool]),
+}
+
+impl Column<'_> {
+    /// The number of values (rows × width).
+    pub fn len(&self) -> usize {
+        match self {
+            Column::F64(v) => v.len(),
+            Column::U8(v) => v.len(),
+            Column::U32(v) => v.len(),
+            Column::Bool(v) => v.len(),
+        }
+    }
+    /// No values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A channel's values, to fill ([`super::Record::columns_mut`]).
+#[derive(Debug)]
+pub enum ColumnMut<'a> {
+    /// Float values.
+    F64(&'a mut Vec<f64>),
+    /// Byte values.
+    U8(&'a mut Vec<u8>),
+    /// 32-bit counts.
+    U32(&'a mut Vec<u32>),
+    /// Booleans.
+    Bool(&'a mut Vec<bool>),
+}
+
+/// An element type of a channel: its [`Dtype`] and its [`Column`] views.
+pub trait Element: Sized {
+    /// The element's dtype.
+    const DTYPE: Dtype;
+    /// The values as a [`Column`].
+    fn column(v: &[Self]) -> Column<'_>;
+    /// The values as a [`ColumnMut`].
+    fn column_mut(v: &mut Vec<Self>) -> ColumnMut<'_>;
+}
+
+macro_rules! element {
+    ($($t:ty => $d:ident),*) => {$(
+        impl Element for $t {
+            const DTYPE: Dtype = Dtype::$d;
+            fn column(v: &[Self]) -> Column<'_> {
+                Column::$d(v)
+            }
+            fn column_mut(v: &mut Vec<Self>) -> ColumnMut<'_> {
+                ColumnMut::$d(v)
+            }
+        }
+    )*};
+}
+element!(f64 => F64, u8 => U8, u32 => U32, bool => Bool);
+
+/// One dimension of a row in the [`record!`] syntax: an integer or the name of a size.
+macro_rules! dim {
+    ($n:literal) => {
+        $crate::sim::schema::Dim::Fixed($n)
+    };
+    ($s:ident) => {
+        $crate::sim::schema::Dim::Size(stringify!($s))
+    };
+}
+pub(crate) use dim;
+
+/// A record type and its schema from one list.
+///
+/// ```text
+/// record! {
+///     /// The struct's doc.
+///     #[derive(...)]                  // outer attributes, passed through
+///     pub struct Record {
+///         sizes { /// doc
+///                 pub dof: usize => N12, }   // the sizes rows are made of, and their names
+///         channels {
+///             /// doc (one line of the schema: its lines joined)
+///             pub t: f64 [] "s",      // element type, row shape, unit
+///             pub q: f64 [N12] "rad or m",
+///         }
+///     }
+/// }
+/// ```
+///
+/// makes the struct (sizes first, then a `Vec<element>` per channel, doc comments kept), its
+/// `CHANNELS` (a [`ChannelInfo`] per channel), `size(name)`, `columns()`, `columns_mut()` and
+/// the private `channels()` that reserve, clear, truncate and the row checks go through.
+macro_rules! record {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            sizes { $($(#[$smeta:meta])* $svis:vis $size:ident : usize => $sname:ident,)* }
+            channels { $($(#[doc = $doc:expr])* $cvis:vis $field:ident : $ty:ty [$($d:tt),*] $unit:literal,)* }
+        }
+    ) => {
+        $(#[$meta])*
+        $vis struct $name {
+            $($(#[$smeta])* $svis $size: usize,)*
+            $($(#[doc = $doc])* $cvis $field: Vec<$ty>,)*
+        }
+
+        impl $name {
+            /// Every channel of the record, in the order of its fields: name, row shape, element
+            /// type, unit, one line of doc.
+            pub const CHANNELS: &'static [$crate::sim::schema::ChannelInfo] = &[$(
+                $crate::sim::schema::ChannelInfo {
+                    name: stringify!($field),
+                    shape: &[$($crate::sim::schema::dim!($d)),*],
+                    dtype: <$ty as $crate::sim::schema::Element>::DTYPE,
+                    unit: $unit,
+                    doc: concat!($($doc),*).trim_ascii(),
+                },
+            )*];
+            /// The size that the schema's shapes name `name` (0 for a name it does not use).
+            pub fn size(&self, name: &str) -> usize {
+                $(if name == stringify!($sname) {
+                    return self.$size;
+                })*
+                0
+            }
+            /// Every channel's values, in the order of [`Self::CHANNELS`].
+            pub fn columns(&self) -> [$crate::sim::schema::Column<'_>; $name::CHANNELS.len()] {
+                [$(<$ty as $crate::sim::schema::Element>::column(&self.$field)),*]
+            }
+            /// Every channel's values to fill, in the order of [`Self::CHANNELS`].
+            pub fn columns_mut(&mut self) -> [$crate::sim::schema::ColumnMut<'_>; $name::CHANNELS.len()] {
+                [$(<$ty as $crate::sim::schema::Element>::column_mut(&mut self.$field)),*]
+            }
+            /// Every channel with its row width: the one list that reserving, clearing,
+            /// truncating and the row checks go through.
+            #[allow(dead_code)]
+            fn channels(&mut self) -> [(&mut dyn $crate::sim::Channel, usize); $name::CHANNELS.len()] {
+                let mut widths = [0usize; $name::CHANNELS.len()];
+                for (w, c) in widths.iter_mut().zip($name::CHANNELS) {
+                    *w = c.width(|s| self.size(s));
+                }
+                let mut w = widths.into_iter();
+                [$((&mut self.$field as &mut dyn $crate::sim::Channel, w.next().unwrap_or(0))),*]
+            }
+        }
+    };
+}
+pub(crate) use record;
+
+// --- the schema of the summaries ------------------------------------------------------------
+
+/// The type of a summary field's value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FieldType {
+    /// A count.
+    Int,
+    /// A figure.
+    Float,
+    /// A name.
+    Str,
+    /// A count, or none (e.g. the column of a joint when no joint was beyond).
+    OptInt,
+    /// A figure, or none.
+    OptFloat,
+    /// A name, or none.
+    OptStr,
+}
+
+/// A summary field's value ([`super::RunSummary::values`], [`super::ContactRunSummary::values`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum FieldValue<'a> {
+    /// A count.
+    Int(usize),
+    /// A figure.
+    Float(f64),
+    /// A name.
+    Str(&'a str),
+    /// A count, or none.
+    OptInt(Option<usize>),
+    /// A figure, or none.
+    OptFloat(Option<f64>),
+    /// A name, or none.
+    OptStr(Option<&'a str>),
+}
+
+/// The description of one field of a summary, flattened to one value (the keys of the
+/// bindings' summary dicts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FieldInfo {
+    /// The flat name (`grasp1_min_margin`: the first grasp's `min_margin`).
+    pub name: &'static str,
+    /// The type of its value.
+    pub dtype: FieldType,
+    /// The unit (`"rows"` for a count of rows, `""` for a name, `"rad or m"` where it depends
+    /// on the joint).
+    pub unit: &'static str,
+    /// One line of documentation.
+    pub doc: &'static str,
+}
+
+/// The flat fields of a summary type, each written once: name, type, unit, doc and how the
+/// value is read from the summary `$s`. Makes `FIELDS` and `values()`.
+macro_rules! summary_fields {
+    ($ty:ident, $s:ident, { $($name:ident: $kind:ident $unit:literal $doc:literal => $val:expr,)* }) => {
+        impl $ty {
+            /// Every field of the summary flattened to one value each, in the order of the
+            /// bindings' dicts: name, type, unit, one line of doc.
+            pub const FIELDS: &'static [$crate::sim::schema::FieldInfo] = &[$($crate::sim::schema::FieldInfo { name: stringify!($name), dtype: $crate::sim::schema::FieldType::$kind, unit: $unit, doc: $doc }),*];
+            /// The value of each field of [`Self::FIELDS`], in its order.
+            pub fn values(&self) -> [$crate::sim::schema::FieldValue<'_>; $ty::FIELDS.len()] {
+                let $s = self;
+                [$($crate::sim::schema::FieldValue::$kind($val)),*]
+            }
+        }
+    };
+}
+
+pub(crate) use summary_fields;
