@@ -254,7 +254,7 @@ mod runs {
                 assert_eq!(s.time(), a.time());
             }
         }
-        assert!(batch::run_simulations::<Simulation<DecoupledController>>(&mut [], duration).is_empty());
+        assert!(batch::run_simulations::<DecoupledController>(&mut [], duration).is_empty());
     }
 
     #[test]
