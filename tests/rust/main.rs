@@ -33,5 +33,6 @@ mod qp;
 mod registered;
 mod restore;
 mod shipped_models;
+mod simulator;
 mod summary;
 mod typed_errors;
