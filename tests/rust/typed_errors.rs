@@ -216,3 +216,24 @@ fn files_urdf_numbers_vectors_and_pools_fail_with_typed_reasons() {
     assert_eq!(e.threads, huge.get());
     assert_eq!(e.reason, PoolFailure::TooMany { max: chaindyn::batch::max_threads() });
 }
+
+/// Each layer's errors, beside their modules, are named by `chaindyn::error` too; a contact
+/// run error carries the contact model's error or an option's with its own text.
+#[test]
+fn errors_beside_their_modules_keep_their_paths_and_texts() {
+    use chaindyn::error::{ContactError, ContactSimError, ContactSimOptionsError};
+    let _: fn(chaindyn::model::ModelError) -> chaindyn::error::ModelError = |e| e;
+    let _: fn(chaindyn::closed_chain::ClosedChainError) -> chaindyn::ClosedChainError = |e| e;
+    let _: fn(chaindyn::sim::SimOptionsError) -> chaindyn::error::SimOptionsError = |e| e;
+    let _: fn(chaindyn::sim::RunLengthError) -> chaindyn::RunLengthError = |e| e;
+    let _: fn(chaindyn::kinematics::IkError) -> chaindyn::IkError = |e| e;
+    let _: fn(chaindyn::algorithms::DynamicsError) -> chaindyn::DynamicsError = |e| e;
+    let model = ContactError::NotSpd { index: 2 };
+    assert_eq!(ContactSimError::from(model.clone()).to_string(), model.to_string());
+    let option = ContactSimOptionsError::TooLarge { what: "projection_iterations", value: 5, max: 3 };
+    assert_eq!(ContactSimError::from(option).to_string(), "projection_iterations: expected at most 3, got 5");
+    let e = chaindyn::sim::ContactSimOptions { dt: -1.0, ..Default::default() }.check().unwrap_err();
+    assert_eq!(e, ContactSimOptionsError::NotPositive { what: "dt", value: -1.0 });
+    assert_eq!(e.to_string(), "dt: expected a finite value > 0, got -1");
+    assert_eq!(chaindyn::error::MAX_RECORD_BYTES, chaindyn::sim::MAX_RECORD_BYTES);
+}
