@@ -34,6 +34,7 @@ mod registered;
 mod restore;
 mod schema;
 mod shipped_models;
+mod simulator;
 mod state;
 mod summary;
 mod typed_errors;
