@@ -242,10 +242,10 @@ impl Model {
         &self.tip_placement
     }
 
-    #[cfg(feature = "serde")]
-    /// A model from its stored parts, with what the URDF cut derives from them computed the
-    /// same way (the tool placement `tip ∘ tool offset`, the joint names, the placement
-    /// shapes). Nothing is checked here: the caller (`crate::state`) has checked the parts.
+    /// A model from its parts, with what follows from them derived here, once, for the URDF
+    /// cut and a restored state alike (the tool placement `tip ∘ tool offset`, the joint
+    /// names, the placement shapes). Nothing is checked here: the callers (`urdf::cut`,
+    /// `crate::state`) have checked the parts.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn from_parts(
         joints: Vec<Joint>,

@@ -18,7 +18,7 @@
 
 use super::{BodyRef, Frame, Joint, JointKind, Model, MAX_MAGNITUDE, MIN_MASS};
 use crate::model::{ModelError, NumberRule};
-use crate::spatial::{Inertia, RotationShape, SE3};
+use crate::spatial::{Inertia, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
 
@@ -536,22 +536,15 @@ fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError>
     if n == 0 {
         return Err(ModelError::NoJoints { base: robot.links[base].name.clone(), tip: opts.tip_link.clone() });
     }
-    let tip_placement = placement;
-    let joint_names = b.joints.iter().map(|j| j.name.clone()).collect();
-    let placement_shapes = b.joints.iter().map(|j| RotationShape::of(&j.placement.rotation)).collect();
-    let model = Model {
-        joints: b.joints.into(),
-        inertias: b.inertias.into(),
-        frames: b.frames,
-        tool: tip_placement * opts.tool_pose,
-        tip_placement,
-        tool_offset: opts.tool_pose,
-        base_pose: opts.base_pose,
-        gravity: opts.gravity,
-        base_link: robot.links[base].name.clone(),
-        tip_link: opts.tip_link.clone(),
-        joint_names,
-        placement_shapes,
-    };
-    Ok(model)
+    Ok(Model::from_parts(
+        b.joints,
+        b.inertias,
+        b.frames,
+        placement,
+        opts.tool_pose,
+        opts.base_pose,
+        opts.gravity,
+        robot.links[base].name.clone(),
+        opts.tip_link.clone(),
+    ))
 }
