@@ -131,6 +131,22 @@ struct Work {
     a: DMatrix<f64>,
 }
 
+impl Work {
+    /// The buffers of a simulation of `robot` against `env`, for a new or a restored one.
+    fn new(robot: &Model, env: &Environment) -> Self {
+        let n = robot.dof();
+        Work {
+            robot: Data::new(robot),
+            env: env.new_data(),
+            cb: ChangeOfBasis::new(),
+            tau: DVector::zeros(n),
+            tau0: DVector::zeros(n),
+            qdd: DVector::zeros(n),
+            a: DMatrix::zeros(6, n),
+        }
+    }
+}
+
 /// What one stage computed besides the state derivative.
 #[derive(Clone, Copy, Debug)]
 struct Stage {
@@ -244,15 +260,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         }
         x.as_mut_slice()[layout.env_q()].copy_from_slice(qe);
         x.as_mut_slice()[layout.env_v()].copy_from_slice(ve);
-        let mut work = Work {
-            robot: Data::new(&robot),
-            env: env.new_data(),
-            cb: ChangeOfBasis::new(),
-            tau: DVector::zeros(n),
-            tau0: DVector::zeros(n),
-            qdd: DVector::zeros(n),
-            a: DMatrix::zeros(6, n),
-        };
+        let mut work = Work::new(&robot, &env);
         if matches!(contact.kind(), ContactKind::Custom { .. }) && contact.reference().is_none() {
             // The initial relative pose of the robot body in C.
             let body = match ee {

@@ -5,17 +5,15 @@
 //! is part of the [`HybridController`] given to [`ContactSimulation::restore`].
 
 use super::{ContactRecord, ContactSimOptions, ContactSimulation, Layout, Plant, Work};
-use crate::contact::change_of_basis::ChangeOfBasis;
 use crate::contact::constraint::Contact;
 use crate::contact::environment::Environment;
 use crate::control::hybrid::{HybridController, Trajectory};
 use crate::control::wrist::WristRobot;
-use crate::data::Data;
 use super::ContactSimError;
 use crate::model::Model;
 use crate::sim::limits::JointBounds;
 use crate::spatial::SE3;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 /// A contact simulation's state besides its parts ([`ContactSimulation::save_state`]).
 #[derive(Clone, Debug)]
@@ -129,15 +127,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         if state.x.iter().any(|v| !v.is_finite()) {
             return Err(ContactRestoreError::NotFinite { what: "x" });
         }
-        let work = Work {
-            robot: Data::new(&robot),
-            env: env.new_data(),
-            cb: ChangeOfBasis::new(),
-            tau: DVector::zeros(n),
-            tau0: DVector::zeros(n),
-            qdd: DVector::zeros(n),
-            a: DMatrix::zeros(6, n),
-        };
+        let work = Work::new(&robot, &env);
         let bounds = JointBounds::new(&[&robot]);
         Ok(Self {
             plant: Plant { robot, wrist, env, contact, controller, options, layout },
