@@ -6,97 +6,40 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, named, out_vector, record_rows, try_array, try_zeros, vector, Arr1, Arr2};
+use crate::convert::{batch_args, channel_names, channel_shape, column_array, named, out_vector, try_array, try_zeros, vector, Arr1, Arr2};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
-use crate::pickle::{self, ArmSources};
+use crate::pickle;
 use chaindyn::batch;
 use chaindyn::sim as csim;
-use chaindyn::{ClosedChainError, ContactError, DualArmModel, RunLengthError};
-use chaindyn::control::DecoupledController as CoreDecoupled;
-use chaindyn::sim::{self, Controller, Integrator, Record, SimOptions};
-use chaindyn::Vec6;
-use nalgebra::DVector;
+use chaindyn::{DualArmModel, RunLengthError};
+use chaindyn::sim::{self, ChainController, Integrator, Record, SimOptions};
+use chaindyn::state::Saved;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyType};
+use pyo3::types::{PyBytes, PyDict, PyList, PyType};
 
 
-/// The controllers a Python simulation can run: a dispatch to the core's, nothing more.
-/// (One per simulation, so the size difference of the variants does not matter.)
-#[allow(clippy::large_enum_variant)]
-pub(crate) enum Ctrl {
-    Decoupled(CoreDecoupled),
-    Zero(sim::ZeroTorque),
-}
-
-impl Clone for Ctrl {
-    fn clone(&self) -> Self {
-        match self {
-            Ctrl::Decoupled(c) => Ctrl::Decoupled(c.clone()),
-            Ctrl::Zero(z) => Ctrl::Zero(sim::ZeroTorque(z.0.clone())),
-        }
-    }
-}
-
-impl Controller for Ctrl {
-    fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
-        match self {
-            Ctrl::Decoupled(c) => Controller::torque(c, t, q, qd, sensors),
-            Ctrl::Zero(c) => c.torque(t, q, qd, sensors),
-        }
-    }
-    fn c1(&self, t: f64) -> Option<f64> {
-        match self {
-            Ctrl::Decoupled(c) => Controller::c1(c, t),
-            Ctrl::Zero(c) => c.c1(t),
-        }
-    }
-    fn report(&self) -> (Vec6, Vec6) {
-        match self {
-            Ctrl::Decoupled(c) => c.report(),
-            Ctrl::Zero(c) => c.report(),
-        }
-    }
-    fn force_policy(&self) -> u8 {
-        match self {
-            Ctrl::Decoupled(c) => Controller::force_policy(c),
-            Ctrl::Zero(c) => c.force_policy(),
-        }
-    }
-    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
-        match self {
-            Ctrl::Decoupled(c) => Controller::verify_force_policy(c, realised),
-            Ctrl::Zero(c) => c.verify_force_policy(realised),
-        }
-    }
-}
-
-/// What a simulation keeps of its decoupled controller besides the core's: its q0 and the
-/// sources of its model's arms.
-type CtrlMeta = Option<(Vec<f64>, ArmSources)>;
-
-/// A copy of a Python controller for a simulation of `dof` joints, and its q0 and sources (if
-/// it has them).
-fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<(Ctrl, CtrlMeta)> {
-    let (ctrl, q0, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
+/// A copy of a Python controller for a simulation of `dof` joints.
+fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<ChainController> {
+    let (ctrl, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
         let c = c.try_borrow()?;
-        (Ctrl::Decoupled(c.inner.clone()), Some((c.q0.clone(), c.sources.clone())), c.inner.model().dof())
+        (ChainController::Decoupled(c.inner.clone()), c.inner.model().dof())
     } else if let Ok(z) = obj.cast::<ZeroTorque>() {
         // Its size is checked before anything of that size is allocated.
         let n = z.get().dof;
         if n != dof {
             return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
         }
-        (Ctrl::Zero(sim::ZeroTorque::new(n)), None, n)
+        (ChainController::Zero(sim::ZeroTorque::new(n)), n)
     } else {
         return Err(PyTypeError::new_err("controller: expected a chaindyn.DecoupledController or a chaindyn.ZeroTorque"));
     };
     if n != dof {
         return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
     }
-    Ok((ctrl, q0))
+    Ok(ctrl)
 }
 
 // --- the record -------------------------------------------------------------------------
@@ -120,47 +63,47 @@ pub struct SimulationRecord {
     /// (K,) time (s).
     #[pyo3(get)]
     t: Arr1,
-    /// (K, N12) joint positions.
+    /// (K, N12) joint positions (rad or m).
     #[pyo3(get)]
     q: Arr2,
-    /// (K, N12) joint velocities.
+    /// (K, N12) joint velocities (rad/s or m/s).
     #[pyo3(get)]
     qd: Arr2,
-    /// (K, N12) applied torque: the command after saturation, minus joint damping.
+    /// (K, N12) applied torque (N·m or N): the command after saturation, minus joint damping.
     #[pyo3(get)]
     tau: Arr2,
-    /// (K, 4, 4) object (centre-of-mass frame) pose.
+    /// (K, 4, 4) object (centre-of-mass frame) pose, translation in m.
     #[pyo3(get)]
     object_pose: Py<PyArray3<f64>>,
-    /// (K, 6) [ṗ_c; ω_c].
+    /// (K, 6) [ṗ_c; ω_c] (m/s, rad/s).
     #[pyo3(get)]
     object_twist: Arr2,
-    /// (K, 6) internal wrench ε of the plant with the controller's load distribution.
+    /// (K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution.
     #[pyo3(get)]
     eps: Arr2,
-    /// (K, 6) the controller's ε_d (world); zeros with ZeroTorque.
+    /// (K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque.
     #[pyo3(get)]
     eps_ref: Arr2,
-    /// (K, 6) wrench arm 1's tool exerts on the object, at the tool origin.
+    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin.
     #[pyo3(get)]
     f1: Arr2,
-    /// (K, 6) the same for arm 2.
+    /// (K, 6) the same for arm 2 (N, N·m).
     #[pyo3(get)]
     f2: Arr2,
-    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2.
+    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m).
     #[pyo3(get)]
     y: Arr2,
     /// (K,) load distribution in force.
     #[pyo3(get)]
     c1: Arr1,
-    /// (K, 6) closure error the projection at the end of the previous step removed (zero
-    /// at the first step).
+    /// (K, 6) closure error (m, rad) the projection at the end of the previous step removed
+    /// (zero at the first step).
     #[pyo3(get)]
     closure_error: Arr2,
     /// (K,) kinetic + potential energy of arms and object (J).
     #[pyo3(get)]
     energy: Arr1,
-    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)]; zeros with
+    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
     /// ZeroTorque.
     #[pyo3(get)]
     pose_error: Arr2,
@@ -195,60 +138,67 @@ pub struct SimulationRecord {
     grasp_cop: Py<PyArray3<f64>>,
 }
 
-const CHANNELS: [&str; 22] = [
-    "t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y", "c1",
-    "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy", "grasp_margin",
-    "grasp_binding", "grasp_normal", "grasp_cop",
-];
-
-/// The dict of a record's summary: the core's `RunSummary` and the force policy's row counts.
+/// The dict of a record's summary: the core's `RunSummary` (with the force policy's row counts).
 fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyResult<Bound<'py, PyDict>> {
-    let d = crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)?;
-    let count = |c: chaindyn::control::PolicyStatus| r.force_policy.iter().filter(|&&s| s == c.code()).count();
-    d.set_item("force_policy_solved_steps", count(chaindyn::control::PolicyStatus::Solved))?;
-    d.set_item("force_policy_fallback_steps", count(chaindyn::control::PolicyStatus::Fallback))?;
-    d.set_item("force_policy_violated_steps", count(chaindyn::control::PolicyStatus::Violated))?;
-    Ok(d)
+    crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)
+}
+
+/// The next array of `arrays` as the field `name` of a record object: the fields of
+/// `SimulationRecord` are written in the order of the core's schema, which this checks.
+fn take<T: pyo3::type_object::PyTypeCheck>(arrays: &mut std::vec::IntoIter<(&'static str, Bound<'_, PyAny>)>, name: &str) -> PyResult<Py<T>> {
+    match arrays.next() {
+        Some((n, a)) if n == name => Ok(a.cast_into::<T>()?.unbind()),
+        other => Err(PyRuntimeError::new_err(format!("SimulationRecord: field '{name}' is not the schema's next channel ({:?})", other.map(|(n, _)| n)))),
+    }
 }
 
 impl SimulationRecord {
-    /// Every channel copied into a fresh numpy array; a `MemoryError` naming the channel if
-    /// numpy cannot allocate one (a record may be gigabytes).
+    /// Every channel copied into a fresh numpy array of its schema's shape and dtype; a
+    /// `MemoryError` naming the channel if numpy cannot allocate one (a record may be gigabytes).
     pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
         let k = r.len();
-        let what = |name: &str| format!("SimulationRecord: cannot allocate channel '{name}' of {k} rows");
-        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
-        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [k], v.iter().copied())?.unbind()) };
+        let summary = record_summary(py, r, plant)?.unbind();
+        let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
+        for (c, col) in Record::CHANNELS.iter().zip(r.columns()) {
+            let what = format!("SimulationRecord: cannot allocate channel '{}' of {k} rows", c.name);
+            arrays.push((c.name, column_array(py, &what, channel_shape(c, &[k], |s| r.size(s)), c.dtype, &[col])?));
+        }
+        Self::from_arrays(r.dof, summary, arrays)
+    }
+
+    /// A record object from its channels' arrays, named, in the order of the schema.
+    fn from_arrays(dof: usize, summary: Py<PyDict>, arrays: Vec<(&'static str, Bound<'_, PyAny>)>) -> PyResult<Self> {
+        let mut a = arrays.into_iter();
         Ok(SimulationRecord {
-            dof: r.dof,
-            summary: record_summary(py, r, plant)?.unbind(),
-            t: col("t", &r.t)?,
-            q: rows("q", &r.q, r.dof)?,
-            qd: rows("qd", &r.qd, r.dof)?,
-            tau: rows("tau", &r.tau, r.dof)?,
-            object_pose: try_array(py, &what("object_pose"), [k, 4, 4], r.object_pose.iter().copied())?.unbind(),
-            object_twist: rows("object_twist", &r.object_twist, 6)?,
-            eps: rows("eps", &r.eps, 6)?,
-            eps_ref: rows("eps_ref", &r.eps_ref, 6)?,
-            f1: rows("f1", &r.f1, 6)?,
-            f2: rows("f2", &r.f2, 6)?,
-            y: rows("y", &r.y, 6)?,
-            c1: col("c1", &r.c1)?,
-            closure_error: rows("closure_error", &r.closure_error, 6)?,
-            energy: col("energy", &r.energy)?,
-            pose_error: rows("pose_error", &r.pose_error, 6)?,
-            saturated: try_array(py, &what("saturated"), [k], r.saturated.iter().map(|&s| i64::from(s)))?.unbind(),
-            limits: try_array(py, &what("limits"), [k, r.dof], r.limits.iter().copied())?.unbind(),
-            force_policy: try_array(py, &what("force_policy"), [k], r.force_policy.iter().copied())?.unbind(),
-            grasp_margin: rows("grasp_margin", &r.grasp_margin, 2)?,
-            grasp_binding: try_array(py, &what("grasp_binding"), [k, 2], r.grasp_binding.iter().copied())?.unbind(),
-            grasp_normal: rows("grasp_normal", &r.grasp_normal, 2)?,
-            grasp_cop: try_array(py, &what("grasp_cop"), [k, 2, 2], r.grasp_cop.iter().copied())?.unbind(),
+            dof,
+            summary,
+            t: take(&mut a, "t")?,
+            q: take(&mut a, "q")?,
+            qd: take(&mut a, "qd")?,
+            tau: take(&mut a, "tau")?,
+            object_pose: take(&mut a, "object_pose")?,
+            object_twist: take(&mut a, "object_twist")?,
+            eps: take(&mut a, "eps")?,
+            eps_ref: take(&mut a, "eps_ref")?,
+            f1: take(&mut a, "f1")?,
+            f2: take(&mut a, "f2")?,
+            y: take(&mut a, "y")?,
+            c1: take(&mut a, "c1")?,
+            closure_error: take(&mut a, "closure_error")?,
+            energy: take(&mut a, "energy")?,
+            pose_error: take(&mut a, "pose_error")?,
+            saturated: take(&mut a, "saturated")?,
+            limits: take(&mut a, "limits")?,
+            force_policy: take(&mut a, "force_policy")?,
+            grasp_margin: take(&mut a, "grasp_margin")?,
+            grasp_binding: take(&mut a, "grasp_binding")?,
+            grasp_normal: take(&mut a, "grasp_normal")?,
+            grasp_cop: take(&mut a, "grasp_cop")?,
         })
     }
 }
 
-record_methods! { SimulationRecord, CHANNELS, {
+record_methods! { SimulationRecord, channel_names(Record::CHANNELS), {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``RunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
@@ -361,14 +311,9 @@ record_methods! { SimulationRecord, CHANNELS, {
 /// continues bit for bit as the original, e.g. in a ``multiprocessing`` worker.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
-    inner: sim::Simulation<Ctrl>,
-    /// q0 of the simulation's decoupled controller and its arms' sources, for the
-    /// `controller` getter.
-    ctrl_meta: CtrlMeta,
+    inner: sim::Simulation<ChainController>,
     /// The plant and the controller as given (before any step), for `run_batch`.
-    start: (DualArmModel, Ctrl),
-    /// What the plant's arms were cut from (for pickling).
-    plant_sources: ArmSources,
+    start: (DualArmModel, ChainController),
 }
 
 impl Simulation {
@@ -400,9 +345,9 @@ impl Simulation {
         limits: &str,
         on_slip: &str,
     ) -> PyResult<Self> {
-        let (model, plant_sources) = (plant.model().clone(), plant.sources().clone());
+        let model = plant.model().clone();
         let n = model.dof();
-        let (ctrl, ctrl_meta) = controller_arg(controller, n)?;
+        let ctrl = controller_arg(controller, n)?;
         let integrator = named(Integrator::parse(integrator), "integrator")?;
         let record_every = record_every.within("record_every", 1, chaindyn::MAX_RUN_STEPS as usize)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
@@ -419,10 +364,10 @@ impl Simulation {
             ..SimOptions::DEFAULT
         };
         options.check(n).map_err(sim_options_error)?;
-        let q0 = match (q0, &ctrl_meta) {
+        let q0 = match (q0, &ctrl) {
             (Some(q), _) => vector(q, "q0", n)?,
-            (None, Some((q, _))) => q.clone(),
-            (None, None) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
+            (None, ChainController::Decoupled(c)) => c.q0().to_vec(),
+            (None, ChainController::Zero(_)) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
         };
         let qd0 = match qd0 {
             Some(v) => vector(v, "qd0", n)?,
@@ -430,16 +375,31 @@ impl Simulation {
         };
         let start = (model.clone(), ctrl.clone());
         let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
-        Ok(Simulation { inner, ctrl_meta, start, plant_sources })
+        Ok(Simulation { inner, start })
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, simulation_state(slf.py(), &*slf.try_borrow()?)?)
+    /// The core's state of the simulation, with what ``run_batch`` starts from: the state of
+    /// the controller last given and the plant's c1 as given.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, f64))> {
+        let py = slf.py();
+        let s = slf.try_borrow()?;
+        let f = slf.as_any().get_type().into_any().getattr("_from_state")?;
+        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c1())))
     }
 
+    /// The simulation of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        simulation_from_state(py, state)
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c1: f64) -> PyResult<Self> {
+        const C: &str = "Simulation";
+        let inner = pickle::restore::<sim::Simulation<ChainController>>(C, state)?;
+        let start_ctrl = pickle::restore::<ChainController>(C, start_controller)?;
+        let n = inner.plant().dof();
+        if start_ctrl.dof() != n {
+            return Err(pickle::state_error(C, format!("a starting controller of {} joints for a plant of {n}", start_ctrl.dof())));
+        }
+        let mut start_plant = inner.plant().clone();
+        guard(py, || start_plant.set_c1(start_c1))?;
+        Ok(Simulation { inner, start: (start_plant, start_ctrl) })
     }
 
     /// Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -592,26 +552,22 @@ impl Simulation {
     #[getter]
     fn controller(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         match &self.inner.controller {
-            Ctrl::Decoupled(c) => {
-                let (q0, sources) = self.ctrl_meta.clone().unwrap_or_else(|| (Vec::new(), self.plant_sources.clone()));
-                Ok(Py::new(py, DecoupledController { inner: c.clone(), q0, sources })?.into_any())
-            }
-            Ctrl::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
+            ChainController::Decoupled(c) => Ok(Py::new(py, DecoupledController { inner: c.clone() })?.into_any()),
+            ChainController::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
         }
     }
     #[setter]
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (ctrl, meta) = controller_arg(controller, self.inner.plant().dof())?;
+        let ctrl = controller_arg(controller, self.inner.plant().dof())?;
         self.start.1 = ctrl.clone();
         self.inner.set_controller(ctrl);
-        self.ctrl_meta = meta;
         Ok(())
     }
 
     /// A copy of the plant's model.
     #[getter]
     fn plant(&self) -> DualArm {
-        DualArm::from_model(self.inner.plant().clone(), self.plant_sources.clone())
+        DualArm::from_model(self.inner.plant().clone())
     }
 
     /// The time step (s).
@@ -628,8 +584,8 @@ impl Simulation {
 
     fn __repr__(&self) -> String {
         let kind = match self.inner.controller {
-            Ctrl::Decoupled(_) => "DecoupledController",
-            Ctrl::Zero(_) => "ZeroTorque",
+            ChainController::Decoupled(_) => "DecoupledController",
+            ChainController::Zero(_) => "ZeroTorque",
         };
         format!(
             "Simulation(time={:.4}, dt={:?}, integrator='{}', controller={kind}, recorded={})",
@@ -641,69 +597,59 @@ impl Simulation {
     }
 }
 
-/// A channel of a record.
-type Channel = fn(&Record) -> &Vec<f64>;
-
 /// The channels of `records` (B runs of K recorded steps each) stacked along a leading batch
-/// axis, by the names of `SimulationRecord`.
+/// axis, by the names, shapes and dtypes of the core's schema (those of `SimulationRecord`).
 fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound<'py, PyDict>> {
     let (b, k) = (records.len(), records.first().map_or(0, Record::len));
     // Each channel is copied straight into a fresh numpy array (a `MemoryError` naming it if
     // numpy cannot allocate it), with no intermediate Rust buffer.
-    let what = |name: &str| format!("run_batch: cannot allocate channel '{name}' of {b} runs of {k} rows");
-    let cat = |f: Channel| records.iter().flat_map(move |r| f(r).iter().copied());
+    let columns: Vec<_> = records.iter().map(Record::columns).collect();
+    let size = |s: &str| Record::new(n).size(s);
     let d = PyDict::new(py);
-    for (name, f) in [("t", (|r| &r.t) as Channel), ("c1", |r| &r.c1), ("energy", |r| &r.energy)] {
-        d.set_item(name, try_array(py, &what(name), [b, k], cat(f))?)?;
+    for (i, c) in Record::CHANNELS.iter().enumerate() {
+        let what = format!("run_batch: cannot allocate channel '{}' of {b} runs of {k} rows", c.name);
+        let of_channel: Vec<_> = columns.iter().map(|cols| cols[i]).collect();
+        d.set_item(c.name, column_array(py, &what, channel_shape(c, &[b, k], size), c.dtype, &of_channel)?)?;
     }
-    for (name, f) in [("q", (|r| &r.q) as Channel), ("qd", |r| &r.qd), ("tau", |r| &r.tau)] {
-        d.set_item(name, try_array(py, &what(name), [b, k, n], cat(f))?)?;
-    }
-    d.set_item("object_pose", try_array(py, &what("object_pose"), [b, k, 4, 4], cat(|r| &r.object_pose))?)?;
-    let six: [(&str, Channel); 8] = [
-        ("object_twist", |r| &r.object_twist),
-        ("eps", |r| &r.eps),
-        ("eps_ref", |r| &r.eps_ref),
-        ("f1", |r| &r.f1),
-        ("f2", |r| &r.f2),
-        ("y", |r| &r.y),
-        ("closure_error", |r| &r.closure_error),
-        ("pose_error", |r| &r.pose_error),
-    ];
-    for (name, f) in six {
-        d.set_item(name, try_array(py, &what(name), [b, k, 6], cat(f))?)?;
-    }
-    let saturated = records.iter().flat_map(|r| r.saturated.iter().map(|&s| i64::from(s)));
-    d.set_item("saturated", try_array(py, &what("saturated"), [b, k], saturated)?)?;
-    let limits = records.iter().flat_map(|r| r.limits.iter().copied());
-    d.set_item("limits", try_array(py, &what("limits"), [b, k, n], limits)?)?;
-    let force_policy = records.iter().flat_map(|r| r.force_policy.iter().copied());
-    d.set_item("force_policy", try_array(py, &what("force_policy"), [b, k], force_policy)?)?;
-    d.set_item("grasp_margin", try_array(py, &what("grasp_margin"), [b, k, 2], cat(|r| &r.grasp_margin))?)?;
-    d.set_item("grasp_normal", try_array(py, &what("grasp_normal"), [b, k, 2], cat(|r| &r.grasp_normal))?)?;
-    d.set_item("grasp_cop", try_array(py, &what("grasp_cop"), [b, k, 2, 2], cat(|r| &r.grasp_cop))?)?;
-    let binding = records.iter().flat_map(|r| r.grasp_binding.iter().copied());
-    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [b, k, 2], binding)?)?;
     Ok(d)
 }
 
+/// The channels of ``SimulationRecord`` (and of the dicts of ``to_dict()`` and
+/// ``Simulation.run_batch``), in order, as the core describes them once: a list of dicts with
+/// the keys ``name``, ``shape`` (a row's shape after the leading K: a tuple of ints and of the
+/// size names ``"N12"``; ``()`` for a scalar per row), ``dtype`` (numpy's name: ``"float64"``,
+/// ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line).
+#[pyfunction]
+pub fn record_schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    use chaindyn::sim::schema::{Dim, Dtype};
+    let out = PyList::empty(py);
+    for c in Record::CHANNELS {
+        let mut dims = Vec::with_capacity(c.shape.len());
+        for d in c.shape {
+            dims.push(match *d {
+                Dim::Fixed(k) => k.into_pyobject(py)?.into_any(),
+                Dim::Size(s) => s.into_pyobject(py)?.into_any(),
+            });
+        }
+        let shape = pyo3::types::PyTuple::new(py, dims)?;
+        let dtype = match c.dtype {
+            Dtype::F64 => "float64",
+            Dtype::U8 => "uint8",
+            Dtype::U32 => "int64",
+            Dtype::Bool => "bool",
+        };
+        let d = PyDict::new(py);
+        d.set_item("name", c.name)?;
+        d.set_item("shape", shape)?;
+        d.set_item("dtype", dtype)?;
+        d.set_item("unit", c.unit)?;
+        d.set_item("doc", c.doc)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
 // --- many simulations at once -------------------------------------------------------------
-
-/// A simulation of the list given to `run_simulations`, borrowed for the run.
-enum Job<'a> {
-    Chain(&'a mut sim::Simulation<Ctrl>),
-    Contact(&'a mut csim::ContactSimulation<crate::contact::Traj>),
-}
-
-enum Held<'py> {
-    Chain(PyRefMut<'py, Simulation>),
-    Contact(PyRefMut<'py, ContactSimulation>),
-}
-
-enum RunError {
-    Chain(sim::SimError),
-    Contact(ContactError),
-}
 
 /// Run every simulation (closed-chain and contact ones, mixed as needed: other scenarios,
 /// gains, masses, initial states) for ``duration`` seconds, in parallel over ``threads``
@@ -735,7 +681,9 @@ pub fn run_simulations<'py>(
     let items = simulations
         .try_iter()
         .map_err(|_| PyTypeError::new_err("simulations: expected a sequence of chaindyn.Simulation or chaindyn.ContactSimulation"))?;
-    let mut held = Vec::new();
+    // The closed-chain and the contact simulations, each with its index in the list.
+    let mut chains: Vec<(usize, PyRefMut<'py, Simulation>)> = Vec::new();
+    let mut contacts: Vec<(usize, PyRefMut<'py, ContactSimulation>)> = Vec::new();
     let mut seen: Vec<usize> = Vec::new();
     for (i, item) in items.enumerate() {
         let item = item?;
@@ -752,52 +700,41 @@ pub fn run_simulations<'py>(
             }
         };
         if let Ok(s) = item.cast::<Simulation>() {
-            held.push(Held::Chain(s.try_borrow_mut().map_err(|_| busy())?));
+            chains.push((i, s.try_borrow_mut().map_err(|_| busy())?));
         } else if let Ok(s) = item.cast::<ContactSimulation>() {
-            held.push(Held::Contact(s.try_borrow_mut().map_err(|_| busy())?));
+            contacts.push((i, s.try_borrow_mut().map_err(|_| busy())?));
         } else {
             let kind = item.get_type().name().map(|n| n.to_string()).unwrap_or_default();
             return Err(PyTypeError::new_err(format!("simulations[{i}]: expected a chaindyn.Simulation or chaindyn.ContactSimulation, got {kind}")));
         }
     }
-    let mut jobs: Vec<Job<'_>> = held
-        .iter_mut()
-        .map(|h| match h {
-            Held::Chain(s) => Ok(Job::Chain(&mut s.inner)),
-            Held::Contact(s) => {
-                // Every run is refused before any starts, as `sim.run` would refuse it.
-                RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
-                Ok(Job::Contact(&mut s.inner))
-            }
-        })
-        .collect::<PyResult<_>>()?;
-    let results = detached(py, || {
-        batch::with_threads(threads, || {
-            batch::map_mut(&mut jobs, |job| match job {
-                Job::Chain(s) => s.run(duration).map_err(RunError::Chain),
-                Job::Contact(s) => s.run(duration).map_err(RunError::Contact),
-            })
-        })
-    })?
-    .map_err(pool_error)?;
-    drop(jobs);
+    // Every run is refused before any starts, as `sim.run` would refuse it (in the list's
+    // order: the closed-chain ones are refused by their own run, after the checks above).
+    for (_, s) in &contacts {
+        RunLengthError::steps(duration, s.inner_dt()).map_err(run_length_error)?;
+    }
+    // Both kinds at once, each through the core's one batch runner.
+    let (chain_results, contact_results) = {
+        let mut c: Vec<&mut sim::Simulation<ChainController>> = chains.iter_mut().map(|(_, s)| &mut s.inner).collect();
+        let mut k: Vec<&mut csim::ContactSimulation<crate::contact::Traj>> = contacts.iter_mut().map(|(_, s)| &mut s.inner).collect();
+        detached(py, || batch::with_threads(threads, || batch::join(|| batch::run_simulators(&mut c, duration), || batch::run_simulators(&mut k, duration))))?
+            .map_err(pool_error)?
+    };
     let out = PyList::empty(py);
-    for (i, (h, result)) in held.iter().zip(results).enumerate() {
-        let (record, err) = match h {
-            Held::Chain(s) => {
+    let (mut chains, mut contacts) = (chains.iter().zip(chain_results).peekable(), contacts.iter().zip(contact_results).peekable());
+    for i in 0..seen.len() {
+        // Run i is the next closed-chain one or the next contact one, in the list's order.
+        let (record, err) = match chains.next_if(|((j, _), _)| *j == i) {
+            Some(((_, s), result)) => {
                 let record = s.record_object(py)?.into_any();
-                let err = match result {
-                    Err(RunError::Chain(e)) => Some(simulation_error(py, e, record.clone())),
-                    _ => None,
-                };
+                let err = result.err().map(|e| simulation_error(py, e, record.clone()));
                 (record, err)
             }
-            Held::Contact(s) => {
+            None => {
+                // invariant: every index of the list is a closed-chain or a contact simulation.
+                let ((_, s), result) = contacts.next().expect("each run is of one of the two kinds");
                 let record = s.record_object(py)?.into_any();
-                let err = match result {
-                    Err(RunError::Contact(e)) => Some(contact_run_error(py, e, record.clone(), s.inner.time())),
-                    _ => None,
-                };
+                let err = result.err().map(|e| contact_run_error(py, e, record.clone(), s.inner.time()));
                 (record, err)
             }
         };
@@ -818,38 +755,28 @@ fn record_object_state<'py>(slf: &Bound<'py, SimulationRecord>) -> PyResult<Boun
     let d = pickle::new_state(py, "SimulationRecord")?;
     d.set_item("dof", r.dof)?;
     d.set_item("summary", r.summary.bind(py).copy()?)?;
-    d.set_item("channels", crate::convert::channels(slf, &CHANNELS)?)?;
+    d.set_item("channels", crate::convert::channels(slf, &channel_names(Record::CHANNELS))?)?;
     Ok(d)
 }
 
-/// The shape of channel `name` of a record object of `k` rows and `n` joints.
-fn channel_shape(name: &str, k: usize, n: usize) -> Vec<usize> {
-    match name {
-        "t" | "c1" | "energy" | "saturated" | "force_policy" => vec![k],
-        "q" | "qd" | "tau" | "limits" => vec![k, n],
-        "object_pose" => vec![k, 4, 4],
-        "grasp_margin" | "grasp_binding" | "grasp_normal" => vec![k, 2],
-        "grasp_cop" => vec![k, 2, 2],
-        _ => vec![k, 6],
-    }
-}
-
-/// Channel `name` of a record object's state: a numpy array of element type `T` and the
-/// channel's shape.
-fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, k: usize, n: usize) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+/// Channel `c` of a record object's state: a numpy array of element type `T` and the
+/// channel's shape, copied.
+fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, c: &chaindyn::sim::schema::ChannelInfo, k: usize, n: usize) -> PyResult<Bound<'py, PyAny>> {
     const C: &str = "SimulationRecord";
+    let name = c.name;
     let a = pickle::item(ch, C, name)?;
     let a = a.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
-    let shape = channel_shape(name, k, n);
+    let shape = channel_shape(c, &[k], |s| Record::new(n).size(s));
     if a.shape() != shape.as_slice() {
         return Err(pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
     }
     // A copy: the record's arrays are its own.
-    pickle::copy_array(C, name, &a)
+    Ok(pickle::copy_array(C, name, &a)?.into_any())
 }
 
 /// A record object from its state (every channel of the right type and shape).
 fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationRecord> {
+    use chaindyn::sim::schema::Dtype;
     const C: &str = "SimulationRecord";
     let d = pickle::open_state(state, C)?;
     let dof: usize = pickle::get(&d, C, "dof")?;
@@ -858,290 +785,18 @@ fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationReco
     let t = pickle::item(&ch, C, "t")?;
     let k = t.cast::<PyArray1<f64>>().map_err(|_| pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
     // The rows claimed, against the record limit, before any channel is copied.
-    pickle::check_claims(&ch, C, &CHANNELS)?;
-    let f1 = |name: &str| -> PyResult<Arr1> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray1<f64>>()?.unbind()) };
-    let f2 = |name: &str| -> PyResult<Arr2> { Ok(channel_array::<f64>(&ch, name, k, dof)?.cast_into::<PyArray2<f64>>()?.unbind()) };
-    Ok(SimulationRecord {
-        dof,
-        summary: summary.unbind(),
-        t: f1("t")?,
-        q: f2("q")?,
-        qd: f2("qd")?,
-        tau: f2("tau")?,
-        object_pose: channel_array::<f64>(&ch, "object_pose", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
-        object_twist: f2("object_twist")?,
-        eps: f2("eps")?,
-        eps_ref: f2("eps_ref")?,
-        f1: f2("f1")?,
-        f2: f2("f2")?,
-        y: f2("y")?,
-        c1: f1("c1")?,
-        closure_error: f2("closure_error")?,
-        energy: f1("energy")?,
-        pose_error: f2("pose_error")?,
-        saturated: channel_array::<i64>(&ch, "saturated", k, dof)?.cast_into::<PyArray1<i64>>()?.unbind(),
-        limits: channel_array::<u8>(&ch, "limits", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
-        force_policy: channel_array::<u8>(&ch, "force_policy", k, dof)?.cast_into::<PyArray1<u8>>()?.unbind(),
-        grasp_margin: f2("grasp_margin")?,
-        grasp_binding: channel_array::<u8>(&ch, "grasp_binding", k, dof)?.cast_into::<PyArray2<u8>>()?.unbind(),
-        grasp_normal: f2("grasp_normal")?,
-        grasp_cop: channel_array::<f64>(&ch, "grasp_cop", k, dof)?.cast_into::<PyArray3<f64>>()?.unbind(),
-    })
-}
-
-/// The float64 channels of the core record with their row widths (`n`: N12), in the order of
-/// its fields.
-fn f64_channels(r: &Record) -> [(&'static str, usize, &Vec<f64>); 18] {
-    let n = r.dof;
-    [
-        ("t", 1, &r.t),
-        ("q", n, &r.q),
-        ("qd", n, &r.qd),
-        ("tau", n, &r.tau),
-        ("object_pose", 16, &r.object_pose),
-        ("object_twist", 6, &r.object_twist),
-        ("eps", 6, &r.eps),
-        ("eps_ref", 6, &r.eps_ref),
-        ("f1", 6, &r.f1),
-        ("f2", 6, &r.f2),
-        ("y", 6, &r.y),
-        ("c1", 1, &r.c1),
-        ("closure_error", 6, &r.closure_error),
-        ("energy", 1, &r.energy),
-        ("pose_error", 6, &r.pose_error),
-        ("grasp_margin", 2, &r.grasp_margin),
-        ("grasp_normal", 2, &r.grasp_normal),
-        ("grasp_cop", 4, &r.grasp_cop),
-    ]
-}
-
-/// [`f64_channels`] to fill.
-fn f64_channels_mut(r: &mut Record) -> [(&'static str, usize, &mut Vec<f64>); 18] {
-    let n = r.dof;
-    [
-        ("t", 1, &mut r.t),
-        ("q", n, &mut r.q),
-        ("qd", n, &mut r.qd),
-        ("tau", n, &mut r.tau),
-        ("object_pose", 16, &mut r.object_pose),
-        ("object_twist", 6, &mut r.object_twist),
-        ("eps", 6, &mut r.eps),
-        ("eps_ref", 6, &mut r.eps_ref),
-        ("f1", 6, &mut r.f1),
-        ("f2", 6, &mut r.f2),
-        ("y", 6, &mut r.y),
-        ("c1", 1, &mut r.c1),
-        ("closure_error", 6, &mut r.closure_error),
-        ("energy", 1, &mut r.energy),
-        ("pose_error", 6, &mut r.pose_error),
-        ("grasp_margin", 2, &mut r.grasp_margin),
-        ("grasp_normal", 2, &mut r.grasp_normal),
-        ("grasp_cop", 4, &mut r.grasp_cop),
-    ]
-}
-
-/// The state of a core record: its dof and every channel, flat.
-fn core_record_state<'py>(py: Python<'py>, r: &Record) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Record")?;
-    d.set_item("dof", r.dof)?;
-    // A `MemoryError` naming the channel if numpy cannot allocate its copy.
-    let what = |name: &str| format!("pickling the record: cannot allocate channel '{name}'");
-    for (name, _, v) in f64_channels(r) {
-        d.set_item(name, try_array(py, &what(name), [v.len()], v.iter().copied())?)?;
-    }
-    d.set_item("saturated", try_array(py, &what("saturated"), [r.saturated.len()], r.saturated.iter().copied())?)?;
-    d.set_item("limits", try_array(py, &what("limits"), [r.limits.len()], r.limits.iter().copied())?)?;
-    d.set_item("grasp_binding", try_array(py, &what("grasp_binding"), [r.grasp_binding.len()], r.grasp_binding.iter().copied())?)?;
-    d.set_item("force_policy", try_array(py, &what("force_policy"), [r.force_policy.len()], r.force_policy.iter().copied())?)?;
-    Ok(d)
-}
-
-/// A core record of `n` joints from its state (every channel the record's rows long).
-fn core_record_from_state(state: &Bound<'_, PyAny>, n: usize) -> PyResult<Record> {
-    const C: &str = "Record";
-    let d = pickle::open_state(state, C)?;
-    let dof: usize = pickle::get(&d, C, "dof")?;
-    if dof != n {
-        return Err(pickle::state_error(C, format!("a record of {dof} joints for a plant of {n}")));
-    }
-    let rows = pickle::item(&d, C, "t")?.len()?;
-    RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(|e| pickle::state_error(C, e))?;
-    let mut r = Record::new(n);
-    for (name, w, v) in f64_channels_mut(&mut r) {
-        *v = pickle::array_values(&d, C, name, rows * w)?;
-    }
-    r.saturated = pickle::array_values(&d, C, "saturated", rows)?;
-    r.limits = pickle::array_values(&d, C, "limits", rows * n)?;
-    r.grasp_binding = pickle::array_values(&d, C, "grasp_binding", rows * 2)?;
-    r.force_policy = pickle::array_values(&d, C, "force_policy", rows)?;
-    Ok(r)
-}
-
-/// The state of a simulation's controller (a DecoupledController's or a ZeroTorque's).
-fn ctrl_state<'py>(py: Python<'py>, c: &Ctrl, meta: &CtrlMeta, plant: &ArmSources) -> PyResult<Bound<'py, PyDict>> {
-    match c {
-        Ctrl::Decoupled(c) => {
-            let (q0, sources) = meta.as_ref().map(|(q, s)| (&q[..], s)).unwrap_or((&[], plant));
-            crate::control::decoupled_state(py, c, q0, sources)
-        }
-        Ctrl::Zero(z) => crate::control::zero_torque_state(py, z.0.len()),
-    }
-}
-
-/// A simulation's controller from its state.
-fn ctrl_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<(Ctrl, CtrlMeta)> {
-    let class = state.cast::<PyDict>().ok().and_then(|d| d.get_item("class").ok().flatten()).and_then(|c| c.extract::<String>().ok());
-    match class.as_deref() {
-        Some("ZeroTorque") => Ok((Ctrl::Zero(sim::ZeroTorque::new(crate::control::zero_torque_from_state(state)?)), None)),
-        _ => {
-            let c = crate::control::decoupled_from_state(py, state)?;
-            Ok((Ctrl::Decoupled(c.inner), Some((c.q0, c.sources))))
-        }
-    }
-}
-
-/// The state of the simulation options: every field of the core's `SimOptions`.
-fn options_state<'py>(py: Python<'py>, o: &SimOptions) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "SimOptions")?;
-    d.set_item("dt", o.dt)?;
-    d.set_item("integrator", o.integrator.name())?;
-    d.set_item("damping", o.damping.clone())?;
-    d.set_item("torque_limits", o.torque_limits)?;
-    d.set_item("projection_tol", o.projection_tol)?;
-    d.set_item("initial_projection_iterations", o.initial_projection_iterations)?;
-    d.set_item("projection_iterations", o.projection_iterations)?;
-    d.set_item("max_closure_error", o.max_closure_error)?;
-    d.set_item("record_every", o.record_every)?;
-    d.set_item("limits", o.limits.name())?;
-    d.set_item("on_slip", o.on_slip.name())?;
-    Ok(d)
-}
-
-/// Simulation options from their state (checked by the core's restore, and here as the
-/// constructor checks them).
-fn options_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
-    const C: &str = "SimOptions";
-    let d = pickle::open_state(state, C)?;
-    let options = SimOptions {
-        dt: pickle::get(&d, C, "dt")?,
-        integrator: named(Integrator::parse(&pickle::get::<String>(&d, C, "integrator")?), "integrator")?,
-        damping: pickle::get_opt(&d, C, "damping")?,
-        torque_limits: pickle::get(&d, C, "torque_limits")?,
-        projection_tol: pickle::get(&d, C, "projection_tol")?,
-        initial_projection_iterations: pickle::get(&d, C, "initial_projection_iterations")?,
-        projection_iterations: pickle::get(&d, C, "projection_iterations")?,
-        max_closure_error: pickle::get(&d, C, "max_closure_error")?,
-        record_every: pickle::get(&d, C, "record_every")?,
-        limits: named(csim::LimitPolicy::parse(&pickle::get::<String>(&d, C, "limits")?), "limits")?,
-        on_slip: named(csim::SlipPolicy::parse(&pickle::get::<String>(&d, C, "on_slip")?), "on_slip")?,
-    };
-    // The core's checks, with the constructor's messages; the damping's length is checked
-    // against the plant by the core's restore.
-    options.check(options.damping.as_ref().map_or(0, Vec::len)).map_err(sim_options_error)?;
-    Ok(options)
-}
-
-/// Two wrenches as a (2, 6) array, or None.
-fn wrench_pair<'py>(py: Python<'py>, w: &Option<[Vec6; 2]>) -> Option<Bound<'py, PyArray1<f64>>> {
-    w.as_ref().map(|[a, b]| out_vector(py, &[a.as_slice(), b.as_slice()].concat()))
-}
-
-fn wrench_pair_from(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Option<[Vec6; 2]>> {
-    if pickle::item(d, class, key)?.is_none() {
-        return Ok(None);
-    }
-    let v: Vec<f64> = pickle::array_values(d, class, key, 12)?;
-    Ok(Some([Vec6::from_column_slice(&v[..6]), Vec6::from_column_slice(&v[6..])]))
-}
-
-/// The state of a simulation: its plant (with the load distribution in force) and the c1 it
-/// started with, its controller and the one it was given, its options, and the core's state
-/// (time, steps, q, q̇, the sensor readings, the closure error, the evaluation of the current
-/// state, the record).
-fn simulation_state<'py>(py: Python<'py>, s: &Simulation) -> PyResult<Bound<'py, PyDict>> {
-    let d = pickle::new_state(py, "Simulation")?;
-    let st = s.inner.state();
-    d.set_item("plant", crate::dual_arm::dual_arm_state(py, s.inner.plant(), &s.plant_sources)?)?;
-    d.set_item("start_c1", s.start.0.c1())?;
-    d.set_item("controller", ctrl_state(py, &s.inner.controller, &s.ctrl_meta, &s.plant_sources)?)?;
-    d.set_item("start_controller", ctrl_state(py, &s.start.1, &s.ctrl_meta, &s.plant_sources)?)?;
-    d.set_item("options", options_state(py, s.inner.options())?)?;
-    d.set_item("t", st.t)?;
-    d.set_item("steps", st.steps)?;
-    d.set_item("q", out_vector(py, &st.q))?;
-    d.set_item("qd", out_vector(py, &st.qd))?;
-    d.set_item("sensors", wrench_pair(py, &st.sensors))?;
-    d.set_item("closure", out_vector(py, st.closure.as_slice()))?;
-    d.set_item("last_recorded", st.last_recorded)?;
-    let evaluation = match &st.evaluation {
-        None => None,
-        Some(e) => {
-            let ed = pickle::new_state(py, "Evaluation")?;
-            ed.set_item("tau", out_vector(py, &e.tau))?;
-            ed.set_item("tau_commanded", out_vector(py, &e.tau_commanded))?;
-            ed.set_item("flags", PyArray1::from_slice(py, &e.flags))?;
-            ed.set_item("saturated", e.saturated)?;
-            ed.set_item("qdd", out_vector(py, &e.qdd))?;
-            ed.set_item("sensors_evaluated", wrench_pair(py, &e.sensors_evaluated))?;
-            Some(ed)
-        }
-    };
-    d.set_item("evaluation", evaluation)?;
-    d.set_item("record", core_record_state(py, &st.record)?)?;
-    Ok(d)
-}
-
-/// A simulation from its state (the plant and controllers rebuilt through their checks, the
-/// core's state restored as it was).
-fn simulation_from_state(py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Simulation> {
-    const C: &str = "Simulation";
-    let d = pickle::open_state(state, C)?;
-    let it = |k: &str| pickle::item(&d, C, k);
-    let (plant, plant_sources) = crate::dual_arm::dual_arm_from_state(py, &it("plant")?)?;
-    let n = plant.dof();
-    let mut start_plant = plant.clone();
-    let start_c1: f64 = pickle::get(&d, C, "start_c1")?;
-    guard(py, || start_plant.set_c1(start_c1))?;
-    let (ctrl, ctrl_meta) = ctrl_from_state(py, &it("controller")?)?;
-    let (start_ctrl, _) = ctrl_from_state(py, &it("start_controller")?)?;
-    for c in [&ctrl, &start_ctrl] {
-        let m = match c {
-            Ctrl::Decoupled(c) => c.model().dof(),
-            Ctrl::Zero(z) => z.0.len(),
+    pickle::check_claims(&ch, C, &channel_names(Record::CHANNELS))?;
+    let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
+    for c in Record::CHANNELS {
+        let a = match c.dtype {
+            Dtype::F64 => channel_array::<f64>(&ch, c, k, dof)?,
+            Dtype::U8 => channel_array::<u8>(&ch, c, k, dof)?,
+            Dtype::U32 => channel_array::<i64>(&ch, c, k, dof)?,
+            Dtype::Bool => channel_array::<bool>(&ch, c, k, dof)?,
         };
-        if m != n {
-            return Err(pickle::state_error(C, format!("a controller of {m} joints for a plant of {n}")));
-        }
+        arrays.push((c.name, a));
     }
-    let options = options_from_state(&it("options")?)?;
-    let evaluation = match it("evaluation")? {
-        e if e.is_none() => None,
-        e => {
-            const E: &str = "Evaluation";
-            let e = pickle::open_state(&e, E)?;
-            Some(sim::closed_chain::Evaluation {
-                tau: vector(&pickle::item(&e, E, "tau")?, "tau", n)?,
-                tau_commanded: pickle::array_values(&e, E, "tau_commanded", n)?,
-                flags: pickle::array_values(&e, E, "flags", n)?,
-                saturated: pickle::get(&e, E, "saturated")?,
-                qdd: vector(&pickle::item(&e, E, "qdd")?, "qdd", n)?,
-                sensors_evaluated: wrench_pair_from(&e, E, "sensors_evaluated")?,
-            })
-        }
-    };
-    let st = sim::closed_chain::SimState {
-        t: pickle::get(&d, C, "t")?,
-        steps: pickle::get(&d, C, "steps")?,
-        q: vector(&it("q")?, "q", n)?,
-        qd: vector(&it("qd")?, "qd", n)?,
-        sensors: wrench_pair_from(&d, C, "sensors")?,
-        closure: Vec6::from_column_slice(&pickle::array_values::<f64>(&d, C, "closure", 6)?),
-        last_recorded: pickle::get_opt(&d, C, "last_recorded")?,
-        evaluation,
-        record: core_record_from_state(&it("record")?, n)?,
-    };
-    let inner = sim::Simulation::restore(plant, ctrl, options, st).map_err(|e| pickle::state_error(C, e))?;
-    Ok(Simulation { inner, ctrl_meta, start: (start_plant, start_ctrl), plant_sources })
+    SimulationRecord::from_arrays(dof, summary.unbind(), arrays)
 }
 
 // --- scenarios --------------------------------------------------------------------------
@@ -1181,12 +836,10 @@ pub fn load_scenario(py: Python<'_>, path: std::path::PathBuf) -> PyResult<(Simu
         let message = std::ffi::CString::new(w.replace('\0', "\\0")).map_err(|e| PyValueError::new_err(e.to_string()))?;
         PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &message, 1)?;
     }
-    let source = |s: &chaindyn_cli::scenario::ArmSource| pickle::ArmSource { xml: std::sync::Arc::from(&*s.urdf), opts: s.options.clone() };
-    let sources: ArmSources = std::sync::Arc::new([source(&built.sources[0]), source(&built.sources[1])]);
     let n = built.plant.dof();
-    let ctrl = Ctrl::Decoupled(built.controller);
+    let ctrl = ChainController::Decoupled(built.controller);
     let start = (built.plant.clone(), ctrl.clone());
     let (plant, options, q0) = (built.plant, built.options, built.q0);
     let inner = guard(py, || sim::Simulation::new(plant, ctrl, options, &q0, &vec![0.0; n]))?;
-    Ok((Simulation { inner, ctrl_meta: Some((q0, sources.clone())), start, plant_sources: sources }, built.duration))
+    Ok((Simulation { inner, start }, built.duration))
 }

@@ -3,7 +3,8 @@
 //! `model` imports nothing from the layers built on it.
 
 use crate::data::Data;
-use crate::error::{DynamicsError, ModelError};
+use crate::algorithms::DynamicsError;
+use crate::model::ModelError;
 use crate::model::{urdf, ArmOptions, Model};
 use std::path::Path;
 
@@ -32,7 +33,7 @@ impl Model {
 
 /// A chain whose mass matrix is singular at the neutral configuration has a joint that moves
 /// no mass: forward dynamics is undefined there. Name the first such joint.
-fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
+pub(crate) fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
     let mut data = Data::new(model);
     let q = model.neutral();
     crate::algorithms::crba(model, &mut data, &q);

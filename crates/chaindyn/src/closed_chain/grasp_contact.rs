@@ -64,7 +64,8 @@
 //! force and the centre of pressure are given for every model, rigid grasps included.
 
 use super::object::RigidObject;
-use crate::error::{GraspContactError, NumberRule};
+use crate::closed_chain::GraspContactError;
+use crate::model::NumberRule;
 use crate::spatial::{Vec6, SE3};
 use nalgebra::Matrix3;
 
@@ -116,6 +117,7 @@ pub const MAX_FIGURE: f64 = crate::model::MAX_MAGNITUDE;
 
 /// How a tool holds the object (see the module notes).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum GraspContact {
     /// A weld: any wrench (the default).
     #[default]

@@ -62,7 +62,7 @@ use crate::contact::change_of_basis::ChangeOfBasis;
 use crate::contact::constraint::ContactGeometry;
 use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use crate::contact::robot::RobotTerms;
-use crate::error::ContactError;
+use crate::contact::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
@@ -404,6 +404,7 @@ impl<T: Trajectory> HybridController<T> {
 /// A null-space posture task for a redundant arm: `τ₀ = −k_p (q − q_rest) − k_d q̇`, applied
 /// through `1 − Jᵀ Λ J D⁻¹` so that it does not change `aʳ`.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Posture {
     /// Rest configuration.
     pub q_rest: Vec<f64>,

@@ -6,10 +6,12 @@
 //! rigidly attached to a body (fixed joints, locked joints, a hand below the tip) is folded into
 //! it; frames of the folded links are kept so that every link's pose can be computed.
 
+mod error;
 mod file;
 mod scan;
 pub(crate) mod urdf;
 
+pub use error::{FileKind, JointLimitViolation, LimitKind, ModelError, NumberRule, ReadFailure, VectorProblem};
 pub use file::{read_text_file, special_kind, ReadError};
 pub use scan::{MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS};
 pub use urdf::ArmOptions;
@@ -35,13 +37,13 @@ pub const MAX_DOF: usize = 1000;
 /// The smallest non-zero link mass accepted, in kg (a mass of exactly 0 is a massless link).
 pub const MIN_MASS: f64 = 1e-12;
 
-use crate::error::ModelError;
 use crate::spatial::{Inertia, RotationShape, SE3};
 use nalgebra::Vector3;
 use std::sync::Arc;
 
 /// The motion a joint allows. Continuous joints are revolute joints without limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum JointKind {
     /// Rotation about the axis (rad).
     Revolute,
@@ -51,6 +53,7 @@ pub enum JointKind {
 
 /// One degree of freedom of the chain.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Joint {
     /// The URDF joint's name.
     pub name: String,
@@ -89,6 +92,7 @@ impl Joint {
 
 /// Which body a frame is fixed to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum BodyRef {
     /// The fixed base (its pose in the world is the model's base pose).
     Base,
@@ -98,6 +102,7 @@ pub enum BodyRef {
 
 /// A named frame rigidly attached to a body: every URDF link the arm carries has one.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Frame {
     /// The URDF link's name.
     pub name: String,
@@ -229,6 +234,46 @@ impl Model {
             return Err(ModelError::NonFiniteGravity);
         }
         Ok(Model { gravity, ..self.clone() })
+    }
+
+    /// Pose of the tip link in the last body's frame (the tool placement is this followed by
+    /// [`Self::tool_pose`]).
+    pub fn tip_placement(&self) -> &SE3 {
+        &self.tip_placement
+    }
+
+    /// A model from its parts, with what follows from them derived here, once, for the URDF
+    /// cut and a restored state alike (the tool placement `tip ∘ tool offset`, the joint
+    /// names, the placement shapes). Nothing is checked here: the callers (`urdf::cut`,
+    /// `crate::state`) have checked the parts.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn from_parts(
+        joints: Vec<Joint>,
+        inertias: Vec<Inertia>,
+        frames: Vec<Frame>,
+        tip_placement: SE3,
+        tool_offset: SE3,
+        base_pose: SE3,
+        gravity: Vector3<f64>,
+        base_link: String,
+        tip_link: String,
+    ) -> Model {
+        let joint_names = joints.iter().map(|j| j.name.clone()).collect();
+        let placement_shapes = joints.iter().map(|j| RotationShape::of(&j.placement.rotation)).collect();
+        Model {
+            joints: joints.into(),
+            inertias: inertias.into(),
+            frames,
+            tool: tip_placement * tool_offset,
+            tip_placement,
+            tool_offset,
+            base_pose,
+            gravity,
+            base_link,
+            tip_link,
+            joint_names,
+            placement_shapes,
+        }
     }
 
     /// A configuration inside the joint limits, close to zero: `clamp(0, lower, upper)`.

@@ -5,17 +5,15 @@
 //! is part of the [`HybridController`] given to [`ContactSimulation::restore`].
 
 use super::{ContactRecord, ContactSimOptions, ContactSimulation, Layout, Plant, Work};
-use crate::contact::change_of_basis::ChangeOfBasis;
 use crate::contact::constraint::Contact;
 use crate::contact::environment::Environment;
 use crate::control::hybrid::{HybridController, Trajectory};
 use crate::control::wrist::WristRobot;
-use crate::data::Data;
-use crate::error::ContactError;
+use super::ContactSimError;
 use crate::model::Model;
 use crate::sim::limits::JointBounds;
 use crate::spatial::SE3;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 /// A contact simulation's state besides its parts ([`ContactSimulation::save_state`]).
 #[derive(Clone, Debug)]
@@ -40,7 +38,7 @@ pub struct ContactSimState {
 pub enum ContactRestoreError {
     /// An option or the contact cannot be used (as [`ContactSimulation::new`] refuses it).
     #[error("{0}")]
-    Contact(ContactError),
+    Contact(ContactSimError),
     /// A vector or size of the state does not fit the parts.
     #[error("contact simulation state: {what} has {got} entries, expected {expected}")]
     Length {
@@ -90,13 +88,13 @@ impl<T: Trajectory> ContactSimulation<T> {
     ) -> Result<Self, ContactRestoreError> {
         let n = robot.dof();
         let (nqe, nve) = env.state_len();
-        options.check().map_err(ContactRestoreError::Contact)?;
+        options.check().map_err(|e| ContactRestoreError::Contact(e.into()))?;
         let len = |what, expected: usize, got: usize| if got == expected { Ok(()) } else { Err(ContactRestoreError::Length { what, expected, got }) };
         if let Some(p) = &options.posture {
             len("posture q_rest", n, p.q_rest.len())?;
         }
         if let Some(r) = state.contact_reference {
-            contact = contact.with_reference(r).map_err(ContactRestoreError::Contact)?;
+            contact = contact.with_reference(r).map_err(|e| ContactRestoreError::Contact(e.into()))?;
         }
         let layout = Layout { n, ne: if wrist.is_some() { 13 } else { 0 }, nqe, nve };
         let size = layout.len();
@@ -129,15 +127,7 @@ impl<T: Trajectory> ContactSimulation<T> {
         if state.x.iter().any(|v| !v.is_finite()) {
             return Err(ContactRestoreError::NotFinite { what: "x" });
         }
-        let work = Work {
-            robot: Data::new(&robot),
-            env: env.new_data(),
-            cb: ChangeOfBasis::new(),
-            tau: DVector::zeros(n),
-            tau0: DVector::zeros(n),
-            qdd: DVector::zeros(n),
-            a: DMatrix::zeros(6, n),
-        };
+        let work = Work::new(&robot, &env);
         let bounds = JointBounds::new(&[&robot]);
         Ok(Self {
             plant: Plant { robot, wrist, env, contact, controller, options, layout },

@@ -1,0 +1,156 @@
+//! What a simulation records per step: flat row-major channels, one row per recorded step.
+//!
+//! A run of K steps records K + 1 rows (with `record_every = 1`): the state at the start of
+//! each step, then the final state (the module notes of [`crate::sim`]).
+
+use crate::sim::schema::record;
+
+record! {
+    /// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
+    /// Row `k` is the state at step `k · record_every` with what the controller commands there
+    /// (the torque of a row is the one the next step applies).
+    #[derive(Clone, Debug, Default, PartialEq)]
+    #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+    pub struct Record {
+        sizes {
+            /// Joint count N12.
+            pub dof: usize => N12,
+        }
+        channels {
+            /// Simulated time.
+            pub t: f64 [] "s",
+            /// Joint positions.
+            pub q: f64 [N12] "rad or m",
+            /// Joint velocities.
+            pub qd: f64 [N12] "rad/s or m/s",
+            /// Applied torques: the command after saturation, minus joint damping.
+            pub tau: f64 [N12] "N·m or N",
+            /// Object (centre-of-mass frame) pose, a row-major 4 × 4 matrix.
+            pub object_pose: f64 [4, 4] "m",
+            /// Object twist `[ṗ_c; ω_c]`.
+            pub object_twist: f64 [6] "m/s, rad/s",
+            /// Internal wrench ε of the plant with the controller's load distribution, world
+            /// coordinates at the centre of mass.
+            pub eps: f64 [6] "N, N·m",
+            /// The controller's internal-wrench reference ε_d (world); zeros without one.
+            pub eps_ref: f64 [6] "N, N·m",
+            /// Wrench arm 1's tool exerts on the object, at the tool origin, world.
+            pub f1: f64 [6] "N, N·m",
+            /// The same for arm 2.
+            pub f2: f64 [6] "N, N·m",
+            /// The object's required wrench `Y = L₁ f₁ + L₂ f₂`.
+            pub y: f64 [6] "N, N·m",
+            /// The load distribution `c₁` in force.
+            pub c1: f64 [] "1",
+            /// Closure error that the projection at the end of the previous step removed (zero
+            /// at the first step).
+            pub closure_error: f64 [6] "m, rad",
+            /// Total energy (kinetic + potential) of arms and object.
+            pub energy: f64 [] "J",
+            /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros
+            /// without one).
+            pub pose_error: f64 [6] "m, rad",
+            /// Number of joints whose command was saturated at that step.
+            pub saturated: u32 [] "joints",
+            /// Per-joint limit flags: bit 1 the position outside its limits, 2 the speed beyond
+            /// the velocity limit, 4 the command clipped at the effort limit (`sim::limits`).
+            pub limits: u8 [N12] "flags",
+            /// How the controller chose its internal wrench at the row (`PolicyStatus::code`): 0
+            /// the fixed reference, 1 the program solved, 2 the program infeasible and its
+            /// least-violating point used, 3 solved but missed by the plant's margins.
+            pub force_policy: u8 [] "code",
+            /// Each grasp's margin against its contact model (arm 1, arm 2): the smallest
+            /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the
+            /// wrench is outside what the grasp can hold; +∞ for a rigid grasp.
+            pub grasp_margin: f64 [2] "1",
+            /// What binds at each grasp (`Binding::index`): 0 none (a rigid grasp), 1 slip, 2
+            /// tilt, 3 yaw, 4 separation.
+            pub grasp_binding: u8 [2] "code",
+            /// Each grasp's normal force `f_z` (contact frame; positive presses).
+            pub grasp_normal: f64 [2] "N",
+            /// Each grasp's centre of pressure `(x, y)` (contact frame); zeros where `f_z ≤ 0`.
+            pub grasp_cop: f64 [2, 2] "m",
+        }
+    }
+}
+
+impl Record {
+    /// An empty record for `dof` joints.
+    pub fn new(dof: usize) -> Self {
+        Record { dof, ..Default::default() }
+    }
+    /// Number of recorded steps.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// Nothing recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// Reserve room for `steps` more rows, so that recording allocates nothing.
+    pub fn reserve(&mut self, steps: usize) {
+        for (c, w) in self.channels() {
+            c.reserve_elements(steps * w);
+        }
+    }
+    /// Drop every row, keeping the channels' capacity (so that recording on allocates nothing).
+    pub fn clear(&mut self) {
+        for (c, _) in self.channels() {
+            c.clear_elements();
+        }
+    }
+    /// Bytes of one row of every channel (`dof` joints).
+    pub fn row_bytes(dof: usize) -> usize {
+        Record::new(dof).channels().iter().map(|(c, w)| w * c.element_bytes()).sum()
+    }
+    /// [`Self::reserve`], refused (before anything is allocated) if the record would grow
+    /// past [`crate::error::MAX_RECORD_BYTES`], or if the memory cannot be had.
+    pub fn try_reserve(&mut self, steps: usize) -> Result<(), crate::sim::RunLengthError> {
+        use crate::sim::RunLengthError;
+        let row_bytes = Self::row_bytes(self.dof);
+        RunLengthError::check_record(self.len(), steps, row_bytes)?;
+        let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
+        for (c, w) in self.channels() {
+            c.try_reserve_elements(steps * w).map_err(oom)?;
+        }
+        Ok(())
+    }
+    /// Keep the first `rows` rows (fewer rows only).
+    pub fn truncate(&mut self, rows: usize) {
+        for (c, w) in self.channels() {
+            c.truncate_elements(rows * w);
+        }
+    }
+    /// Row `k` of a 6-wide channel.
+    pub fn row6(channel: &[f64], k: usize) -> &[f64] {
+        &channel[6 * k..6 * k + 6]
+    }
+    /// Row `k` of the limit flags (N12 wide).
+    pub fn limits_row(&self, k: usize) -> &[u8] {
+        &self.limits[k * self.dof..(k + 1) * self.dof]
+    }
+    /// Row `k` of the grasp margins, `[arm 1, arm 2]`.
+    pub fn grasp_margin_row(&self, k: usize) -> [f64; 2] {
+        [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
+    }
+    /// Per-joint counts of the rows with each limit flag.
+    pub fn limit_counts(&self) -> crate::sim::limits::LimitCounts {
+        crate::sim::limits::LimitCounts::from_flags(&self.limits, self.dof)
+    }
+}
+
+// Checking a record built from parts (e.g. a restored simulation's).
+impl Record {
+    /// `Ok` when every channel holds `len()` rows of its width, else the first channel that
+    /// does not: (its index in the order of the fields, from 0 for `t`; the length it should
+    /// have; its length).
+    pub fn check_rows(&mut self) -> Result<(), (usize, usize, usize)> {
+        let rows = self.len();
+        for (k, (c, w)) in self.channels().into_iter().enumerate() {
+            if c.element_count() != rows * w {
+                return Err((k, rows * w, c.element_count()));
+            }
+        }
+        Ok(())
+    }
+}
