@@ -4,7 +4,8 @@ measured when this was written: extension 8.37 MB, wheel 3.1 MB (it was 63 MB an
 debug info); 10.6 MB once the command line gained sweeps (the `parquet` crate's writer and
 reader, about 2.2 MB); 11.96 MB later, 10.96 MB (wheel 4.11 MB) once the cold crates (Parquet,
 MCAP, zstd, TOML, clap) were built for size and the extension linked with identical code
-folding; 10.23 MB (wheel 3.97 MB) with fat LTO for the extension (pyproject.toml)."""
+folding; 10.23 MB (wheel 3.97 MB) with fat LTO for the extension (pyproject.toml); 10.32 MB
+with later work, 10.21 MB with the cold crates at opt-level z."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import pytest
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 10.5 * 1024 * 1024  # a regression guard (10.23 MB measured); debug info alone is ~55 MB
+LIMIT = 10.5 * 1024 * 1024  # a regression guard (10.21 MB measured); debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:
