@@ -46,7 +46,8 @@ MACRO_CLASSES = {
     "change_of_basis_methods!": "ChangeOfBasis",
     "decoupled_controller_methods!": "DecoupledController",
 }
-# The record_methods! macro (lib.rs) writes `__len__` and `to_dict` for both record classes.
+# The record_methods! macro (lib.rs) writes `__len__` and `to_dict` for both record classes, and
+# each class's invocation lists its channels' getters (`name => Dtype;` under their docs).
 RECORD_CLASSES = ("SimulationRecord", "ContactRecord")
 
 ITEM_FN = re.compile(r"^(\s*)(?:pub(?:\([a-z]+\))?\s+)?fn\s+(\w+)")
@@ -159,7 +160,7 @@ def index() -> Tuple[Dict[Tuple[str, str], List[Item]], Dict[str, str]]:
                         Item(path, start, i, m.group(1)))
                     continue
                 m = ITEM_MACRO_GETTER.match(line)
-                if m and owner in MACRO_CLASSES.values():
+                if m and (owner in MACRO_CLASSES.values() or owner in RECORD_CLASSES):
                     items.setdefault((owner, m.group(2)), []).append(Item(path, start, i, m.group(1)))
     # The macro-made contact functions: `$(#[doc])* name<'py> -> ...` inside an invocation.
     return items, classes

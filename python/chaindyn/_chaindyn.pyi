@@ -62,6 +62,7 @@ __all__ = [
     "load_scenario",
     "format_summary",
     "record_schema",
+    "contact_record_schema",
     "summary_schema",
     "contact_summary_schema",
     "cli_main",
@@ -1325,6 +1326,14 @@ def record_schema() -> List[Dict[str, Any]]:
     ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line)."""
     ...
 
+def contact_record_schema() -> List[Dict[str, Any]]:
+    """The channels of ``ContactRecord`` (and of its ``to_dict()``), in order, as the core
+    describes them once: dicts as those of ``record_schema()``, the sizes ``"n"`` (the robot's
+    joints), ``"nq_e"``, ``"nv_e"`` (the environment's coordinates), ``"d"`` and ``"6-d"`` in the
+    shapes, ``"bool"`` among the dtypes, and the key ``optional``: True for the channels only a
+    compliant wrist fills (a rigid arm's record has rows of no entries there)."""
+    ...
+
 def summary_schema() -> List[Dict[str, str]]:
     """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
     them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
@@ -1726,62 +1735,49 @@ class ContactRecord:
     bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
-    @property
-    def d(self) -> int:
-        """d, the number of force coordinates f₂ᶜ."""
-    @property
-    def t(self) -> _F64:
-        """(K,)"""
-    @property
-    def q(self) -> _F64:
-        """(K, n)"""
-    @property
-    def qd(self) -> _F64:
-        """(K, n)"""
-    @property
-    def env_q(self) -> _F64:
-        """(K, nq_e)"""
-    @property
-    def env_v(self) -> _F64:
-        """(K, nv_e)"""
-    @property
-    def fc(self) -> _F64:
-        """(K, 6) fᶜ, the wrench of the robot on the environment at P (world)."""
-    @property
-    def f2c(self) -> _F64:
-        """(K, d)"""
-    @property
-    def motion_error(self) -> _F64:
-        """(K, 6 − d) the pose error within the freedoms, S_cᵀ e."""
-    @property
-    def force_error(self) -> _F64:
-        """(K, d) f₂ᶜ − f2_d."""
-    @property
-    def drift(self) -> _F64:
-        """(K,) norm of the position-level contact error before each step's projection."""
-    @property
-    def separated(self) -> npt.NDArray[np.bool_]:
-        """(K,) the unilateral condition fails at this step (pulls or tips)."""
-    @property
-    def tipped(self) -> npt.NDArray[np.bool_]:
-        """(K,) a face with half-extents tips over at this step."""
-    @property
-    def ee_q(self) -> _F64:
-        """(K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise)."""
-    @property
-    def ee_v(self) -> _F64:
-        """(K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise)."""
-    @property
-    def f_r(self) -> _F64:
-        """(K, 6) the commanded fʳ (eq. (13))."""
-    @property
-    def applied(self) -> _F64:
-        """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
-        spring-damper wrench for the compliant wrist."""
-    @property
-    def limits(self) -> npt.NDArray[np.uint8]:
-        """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
-        beyond the velocity limit (4, torque clipped, is never set here)."""
+
+    d: int
+    """d, the number of force coordinates f₂ᶜ."""
+    t: _F64
+    """(K,) time (s)."""
+    q: _F64
+    """(K, n) robot joint positions (rad or m)."""
+    qd: _F64
+    """(K, n) robot joint velocities (rad/s or m/s)."""
+    env_q: _F64
+    """(K, nq_e) environment positions: a free body's [p; quaternion w, x, y, z] (m, 1), a
+    passive mechanism's joints (rad or m); none for a fixed environment."""
+    env_v: _F64
+    """(K, nv_e) environment velocities: a free body's twist [v; ω] (m/s, rad/s), a passive
+    mechanism's joint velocities (rad/s or m/s)."""
+    ee_q: _F64
+    """(K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] (m, 1); (K, 0)
+    otherwise."""
+    ee_v: _F64
+    """(K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] (m/s, rad/s); (K, 0)
+    otherwise."""
+    fc: _F64
+    """(K, 6) fᶜ, the wrench of the robot on the environment at P (N, N·m; world)."""
+    f2c: _F64
+    """(K, d) f₂ᶜ, the contact's force coordinates (N or N·m)."""
+    f_r: _F64
+    """(K, 6) the commanded fʳ (eq. (13)) (N, N·m)."""
+    applied: _F64
+    """(K, 6) the wrench acting on the robot body (N, N·m): fʳ for a rigid arm, the wrist's
+    spring-damper wrench for the compliant wrist."""
+    motion_error: _F64
+    """(K, 6 − d) the pose error within the freedoms, S_cᵀ e (m or rad)."""
+    force_error: _F64
+    """(K, d) f₂ᶜ − f2_d (N or N·m)."""
+    drift: _F64
+    """(K,) norm of the position-level contact error before each step's projection (m, rad)."""
+    separated: npt.NDArray[np.bool_]
+    """(K,) the unilateral condition fails at this step (pulls or tips)."""
+    tipped: npt.NDArray[np.bool_]
+    """(K,) a face with half-extents tips over at this step."""
+    limits: npt.NDArray[np.uint8]
+    """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    beyond the velocity limit (4, torque clipped, is never set here)."""
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
         ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this

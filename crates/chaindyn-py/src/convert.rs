@@ -693,21 +693,6 @@ pub fn checked_rows<'py, D: numpy::ndarray::IntoDimension>(py: Python<'py>, name
     out_rows(py, values, shape)
 }
 
-/// `k` rows of `width` values (row-major) as a (k, width) array: a channel of a record.
-/// A `MemoryError` naming `what` if numpy cannot allocate it (see [`try_array`]).
-pub fn record_rows(py: Python<'_>, what: &str, values: &[f64], k: usize, width: usize) -> PyResult<Arr2> {
-    Ok(try_array(py, what, [k, width], values.iter().copied())?.unbind())
-}
-
-/// Every channel of a record object by name (the arrays themselves, not copies).
-pub fn channels<'py, T: pyo3::PyClass>(record: &Bound<'py, T>, names: &[&str]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-    let d = pyo3::types::PyDict::new(record.py());
-    for name in names {
-        d.set_item(name, record.as_any().getattr(name)?)?;
-    }
-    Ok(d)
-}
-
 /// Named computed vectors as a dict of (n,) arrays, each checked as [`checked_vector`].
 pub fn checked_vectors<'py>(py: Python<'py>, entries: &[(&str, &[f64])]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let d = pyo3::types::PyDict::new(py);
@@ -774,30 +759,102 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Count {
 
 // --- records by their schema (the core's `ChannelInfo` tables) ----------------------------
 
-/// The names of a record's channels, in the order of its schema.
-pub fn channel_names(schema: &[chaindyn::sim::schema::ChannelInfo]) -> Vec<&'static str> {
-    schema.iter().map(|c| c.name).collect()
+/// Two names alike (a `const fn`, for the record classes' checks of their getters).
+pub const fn same_name(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// The index of the channel `name` in `schema` (`schema.len()` when it has none; the record
+/// classes' getters are checked against their schema when they build).
+pub fn channel_index(schema: &[chaindyn::sim::schema::ChannelInfo], name: &str) -> usize {
+    schema.iter().position(|c| c.name == name).unwrap_or(schema.len())
 }
 
 /// The numpy shape of channel `c`: the leading axes `lead` (rows; runs and rows), then its row's
 /// dimensions, each named size given by `size`.
 pub fn channel_shape(c: &chaindyn::sim::schema::ChannelInfo, lead: &[usize], size: impl Fn(&str) -> usize) -> Vec<usize> {
-    use chaindyn::sim::schema::Dim;
-    lead.iter().copied().chain(c.shape.iter().map(|d| match *d {
-        Dim::Fixed(k) => k,
-        Dim::Size(s) => size(s),
-    })).collect()
+    lead.iter().copied().chain(c.shape.iter().map(|d| d.len(&size))).collect()
 }
 
 /// The columns of one channel (of one or several records, in order) copied into one fresh numpy
-/// array of `shape`: float64, uint8, bool, and the 32-bit counts as int64. A `MemoryError`
+/// array of `shape`: float64 (of a channel of 6-vectors, the first entries of each, as many as
+/// the last axis of `shape`), uint8, bool, and the 32-bit counts as int64. A `MemoryError`
 /// with `what` if numpy cannot allocate it.
 pub fn column_array<'py>(py: Python<'py>, what: &str, shape: Vec<usize>, dtype: chaindyn::sim::schema::Dtype, columns: &[chaindyn::sim::schema::Column<'_>]) -> PyResult<Bound<'py, PyAny>> {
     use chaindyn::sim::schema::{Column, Dtype};
+    // A channel of 6-vectors gives the first entries of each, as many as its (1-D) row holds.
+    let w = if shape.len() > 1 { shape[shape.len() - 1].min(6) } else { 0 };
     Ok(match dtype {
-        Dtype::F64 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::F64(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
+        Dtype::F64 => try_array(py, what, shape, columns.iter().flat_map(|c| {
+            let (flat, sixes): (&[f64], &[chaindyn::Vec6]) = match c {
+                Column::F64(v) => (v, &[]),
+                Column::Vec6(v) => (&[], v),
+                _ => (&[], &[]),
+            };
+            flat.iter().copied().chain(sixes.iter().flat_map(move |x| x.as_slice()[..w].iter().copied()))
+        }))?.into_any(),
         Dtype::U8 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::U8(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
         Dtype::U32 => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::U32(v) = c { v.iter() } else { [].iter() }).map(|&x| i64::from(x)))?.into_any(),
         Dtype::Bool => try_array(py, what, shape, columns.iter().flat_map(|c| if let Column::Bool(v) = c { v.iter().copied() } else { [].iter().copied() }))?.into_any(),
     })
+}
+
+/// The arrays of a record object (`arrays`, in the order of its schema) copied into the empty
+/// `columns` of a core record of the object's sizes (its `columns_mut()`), for its state: each
+/// array read in C order, a channel of 6-vectors a row to each (zeros after the row's entries),
+/// the int64 counts as the core's 32-bit ones. A `MemoryError` naming the channel if the copy
+/// cannot be allocated, a `ValueError` for a count an edit of the array put out of range.
+pub fn fill_columns<'a>(py: Python<'_>, class: &str, schema: &[chaindyn::sim::schema::ChannelInfo], arrays: &[Py<PyAny>], columns: impl IntoIterator<Item = chaindyn::sim::schema::ColumnMut<'a>>) -> PyResult<()> {
+    use chaindyn::sim::schema::ColumnMut;
+    use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+    fn values<'py, T: numpy::Element + Copy>(a: &Bound<'py, PyAny>, name: &str, class: &str) -> PyResult<Vec<T>> {
+        let a = a.cast::<PyArrayDyn<T>>().map_err(|_| PyTypeError::new_err(format!("{class}: channel '{name}' is not an array of {}", std::any::type_name::<T>())))?;
+        let mut out = try_with_capacity::<T>(a.len(), 1, &format!("{class}: cannot allocate channel '{name}' for its state"))?;
+        out.extend(a.readonly().as_array().iter().copied());
+        Ok(out)
+    }
+    for ((c, a), col) in schema.iter().zip(arrays).zip(columns) {
+        let a = a.bind(py);
+        match col {
+            ColumnMut::F64(v) => *v = values::<f64>(a, c.name, class)?,
+            ColumnMut::U8(v) => *v = values::<u8>(a, c.name, class)?,
+            ColumnMut::Bool(v) => *v = values::<bool>(a, c.name, class)?,
+            ColumnMut::U32(v) => {
+                let wide = values::<i64>(a, c.name, class)?;
+                let mut out = try_with_capacity::<u32>(wide.len(), 1, &format!("{class}: cannot allocate channel '{}' for its state", c.name))?;
+                for x in wide {
+                    out.push(u32::try_from(x).map_err(|_| PyValueError::new_err(format!("{class}: channel '{}' holds {x}, not a count", c.name)))?);
+                }
+                *v = out;
+            }
+            ColumnMut::Vec6(v) => {
+                let shape = a.cast::<numpy::PyUntypedArray>()?.shape().to_vec();
+                let w = shape.last().copied().unwrap_or(0).min(6);
+                let flat = values::<f64>(a, c.name, class)?;
+                let rows = shape.first().copied().unwrap_or(0);
+                if shape.len() != 2 || flat.len() != rows * w {
+                    return Err(PyValueError::new_err(format!("{class}: channel '{}' has the shape {shape:?}, not (rows, entries)", c.name)));
+                }
+                let mut out = try_with_capacity::<chaindyn::Vec6>(rows, 1, &format!("{class}: cannot allocate channel '{}' for its state", c.name))?;
+                for k in 0..rows {
+                    let mut x = chaindyn::Vec6::zeros();
+                    x.as_mut_slice()[..w].copy_from_slice(&flat[k * w..(k + 1) * w]);
+                    out.push(x);
+                }
+                *v = out;
+            }
+        }
+    }
+    Ok(())
 }

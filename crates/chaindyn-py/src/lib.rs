@@ -23,24 +23,52 @@ macro_rules! register {
     }};
 }
 
-/// The `#[pymethods]` block of a record class (a `t` channel, a list of channel names):
-/// `__len__` (the number of recorded steps), `to_dict` (every channel by name), then the other
-/// methods as written. (pyo3 takes one `#[pymethods]` block per class, and does not look into
-/// macros inside it, so the block is written by the macro as a whole.)
+/// The `#[pymethods]` block of a record class, whose object holds `rows` and `arrays` (every
+/// channel's array, in the order of the core's schema `$schema`): `__len__` (the number of
+/// recorded steps), `to_dict` (every channel by name), a getter per channel (`name => Dtype;`
+/// with its doc), then the other methods as written. The getters are the schema's channels in
+/// its order with its dtypes, checked when this builds: a channel added to the schema does not
+/// build until its getter (and its doc in the stub) is written. (pyo3 takes one
+/// `#[pymethods]` block per class, and does not look into macros inside it, so the block is
+/// written by the macro as a whole.)
 macro_rules! record_methods {
-    ($class:ty, $channels:expr, { $($rest:tt)* }) => {
+    ($class:ty, $schema:expr, [$($(#[doc = $doc:expr])* $name:ident => $dtype:ident;)*], { $($rest:tt)* }) => {
+        const _: () = {
+            let names: &[&str] = &[$(stringify!($name)),*];
+            let dtypes: &[chaindyn::sim::schema::Dtype] = &[$(chaindyn::sim::schema::Dtype::$dtype),*];
+            assert!(names.len() == $schema.len(), "a getter per channel of the schema");
+            let mut i = 0;
+            while i < names.len() {
+                assert!(crate::convert::same_name(names[i], $schema[i].name), "the getters in the order of the schema");
+                assert!(dtypes[i] as u8 == $schema[i].dtype as u8, "each getter of its channel's dtype");
+                i += 1;
+            }
+        };
+
         #[pymethods]
         impl $class {
             /// K, the number of recorded steps.
-            fn __len__(&self, py: Python<'_>) -> usize {
-                numpy::PyUntypedArrayMethods::shape(self.t.bind(py))[0]
+            fn __len__(&self) -> usize {
+                self.rows
             }
 
             /// Every channel by name (the arrays themselves, not copies; e.g. for
             /// ``numpy.savez(path, **rec.to_dict())``).
-            fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-                crate::convert::channels(slf, &$channels)
+            fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+                let d = pyo3::types::PyDict::new(py);
+                for (c, a) in $schema.iter().zip(&self.arrays) {
+                    d.set_item(c.name, a.bind(py))?;
+                }
+                Ok(d)
             }
+
+            $(
+                $(#[doc = $doc])*
+                #[getter]
+                fn $name(&self, py: Python<'_>) -> Py<PyAny> {
+                    self.arrays[crate::convert::channel_index($schema, stringify!($name))].clone_ref(py)
+                }
+            )*
 
             $($rest)*
         }
@@ -111,7 +139,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         sim::SimulationRecord,
         sweep::PySweepPlan,
         sweep::PySweepDir,
-    ], functions: [sim::run_simulations, sim::load_scenario, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary, sim::record_schema, summary::summary_schema, summary::contact_summary_schema]);
+    ], functions: [sim::run_simulations, sim::load_scenario, cli::cli_main, cli::ray_sweep_args, cli::read_log, cli::sweep, sweep::read_results, summary::format_summary, sim::record_schema, sim::contact_record_schema, summary::summary_schema, summary::contact_summary_schema]);
     contact::register(m)?;
     m.add_function(wrap_pyfunction!(shipped_urdf, m)?)?;
     m.add_function(wrap_pyfunction!(defaults::defaults, m)?)?;

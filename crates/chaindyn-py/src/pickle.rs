@@ -4,11 +4,12 @@
 //! version or kind, damaged bytes and states that do not fit with a `StateError`, raised as a
 //! ValueError naming the class; nothing else is done here.
 //!
-//! The objects the core does not own keep a state dict of plain Python objects and numpy
-//! arrays (with the [`FORMAT`] number and the class name): the contact model's objects keep
-//! their constructor's arguments ([`Ctor`]) and are made again by the same constructor; the
-//! result containers (records, terms) keep their arrays, whose claimed sizes are checked
-//! against `MAX_RECORD_BYTES` before they are copied.
+//! The record objects pickle as the core's state of their record with its summary
+//! (`chaindyn::state::RecordWithSummary`), the same way. The objects the core does not own
+//! keep a state dict of plain Python objects and numpy arrays (with the [`FORMAT`] number and
+//! the class name): the contact model's objects keep their constructor's arguments ([`Ctor`])
+//! and are made again by the same constructor; the other result containers (terms) keep their
+//! arrays, whose claimed sizes are checked against `MAX_RECORD_BYTES` before they are copied.
 
 use chaindyn::state::Saved;
 use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -106,23 +107,6 @@ pub(crate) fn array_values<'py, T: numpy::Element + Copy>(d: &Bound<'py, PyDict>
     let mut out = crate::convert::try_with_capacity::<T>(len, 1, &format!("{class}: cannot unpickle: cannot allocate '{key}'"))?;
     out.extend(a.readonly().as_array().iter().copied());
     Ok(out)
-}
-
-/// A fresh copy of the numpy array `a` (entry `key` of a state of `class`): ValueError when
-/// it claims more than [`chaindyn::MAX_RECORD_BYTES`], MemoryError (numpy's) when the copy
-/// cannot be allocated.
-pub(crate) fn copy_array<'py, T: numpy::Element>(class: &str, key: &str, a: &Bound<'py, PyArrayDyn<T>>) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
-    let bytes = a.len() as u128 * std::mem::size_of::<T>() as u128;
-    check_bytes(class, key, bytes)?;
-    let py = a.py();
-    let copy = a.call_method0("copy").map_err(|e| {
-        if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
-            crate::convert::alloc_error(&format!("{class}: cannot unpickle: cannot allocate '{key}'"), bytes as f64)
-        } else {
-            e
-        }
-    })?;
-    Ok(copy.cast_into::<PyArrayDyn<T>>()?)
 }
 
 fn check_bytes(class: &str, key: &str, bytes: u128) -> PyResult<()> {

@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, channel_names, channel_shape, column_array, named, out_vector, try_array, try_zeros, vector, Arr1, Arr2};
+use crate::convert::{batch_args, channel_index, channel_shape, column_array, named, out_vector, try_zeros, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
 use crate::pickle;
@@ -14,8 +14,9 @@ use chaindyn::batch;
 use chaindyn::sim as csim;
 use chaindyn::{DualArmModel, RunLengthError};
 use chaindyn::sim::{self, ChainController, Integrator, Record, SimOptions};
-use chaindyn::state::Saved;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use chaindyn::sim::schema::{FieldValue, OwnedFieldValue};
+use chaindyn::state::{RecordWithSummary, Saved};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyType};
@@ -57,148 +58,97 @@ pub struct SimulationRecord {
     /// N12.
     #[pyo3(get)]
     dof: usize,
-    /// The run's summary (the dict of ``summary()``), computed with the plant's joints when
-    /// the record is made.
-    summary: Py<PyDict>,
-    /// (K,) time (s).
-    #[pyo3(get)]
-    t: Arr1,
-    /// (K, N12) joint positions (rad or m).
-    #[pyo3(get)]
-    q: Arr2,
-    /// (K, N12) joint velocities (rad/s or m/s).
-    #[pyo3(get)]
-    qd: Arr2,
-    /// (K, N12) applied torque (N·m or N): the command after saturation, minus joint damping.
-    #[pyo3(get)]
-    tau: Arr2,
-    /// (K, 4, 4) object (centre-of-mass frame) pose, translation in m.
-    #[pyo3(get)]
-    object_pose: Py<PyArray3<f64>>,
-    /// (K, 6) [ṗ_c; ω_c] (m/s, rad/s).
-    #[pyo3(get)]
-    object_twist: Arr2,
-    /// (K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution.
-    #[pyo3(get)]
-    eps: Arr2,
-    /// (K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque.
-    #[pyo3(get)]
-    eps_ref: Arr2,
-    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin.
-    #[pyo3(get)]
-    f1: Arr2,
-    /// (K, 6) the same for arm 2 (N, N·m).
-    #[pyo3(get)]
-    f2: Arr2,
-    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m).
-    #[pyo3(get)]
-    y: Arr2,
-    /// (K,) load distribution in force.
-    #[pyo3(get)]
-    c1: Arr1,
-    /// (K, 6) closure error (m, rad) the projection at the end of the previous step removed
-    /// (zero at the first step).
-    #[pyo3(get)]
-    closure_error: Arr2,
-    /// (K,) kinetic + potential energy of arms and object (J).
-    #[pyo3(get)]
-    energy: Arr1,
-    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
-    /// ZeroTorque.
-    #[pyo3(get)]
-    pose_error: Arr2,
-    /// (K,) number of joints whose command was clipped to its effort limit.
-    #[pyo3(get)]
-    saturated: Py<PyArray1<i64>>,
-    /// (K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
-    /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
-    #[pyo3(get)]
-    limits: Py<PyArray2<u8>>,
-    /// (K,) how the controller chose ε_d: 0 fixed (the reference, or not a
-    /// DecoupledController), 1 solved (the force policy's program, every grasp's margin in
-    /// ``grasp_margin`` within 1e-4 of the policy's or above), 2 fallback (infeasible: its
-    /// least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
-    /// the policy's).
-    #[pyo3(get)]
-    force_policy: Py<PyArray1<u8>>,
-    /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
-    /// below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp.
-    #[pyo3(get)]
-    grasp_margin: Arr2,
-    /// (K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
-    /// 1 slip, 2 tilt, 3 yaw, 4 separation.
-    #[pyo3(get)]
-    grasp_binding: Py<PyArray2<u8>>,
-    /// (K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses).
-    #[pyo3(get)]
-    grasp_normal: Arr2,
-    /// (K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
-    /// frame); zeros where f_z ≤ 0.
-    #[pyo3(get)]
-    grasp_cop: Py<PyArray3<f64>>,
+    /// K.
+    rows: usize,
+    /// The run's summary (the values of the dict of ``summary()``), computed with the plant's
+    /// joints when the record is made.
+    summary: Vec<OwnedFieldValue>,
+    /// Every channel's array, in the order of the core's schema (`Record::CHANNELS`).
+    arrays: Vec<Py<PyAny>>,
 }
 
-/// The dict of a record's summary: the core's `RunSummary` (with the force policy's row counts).
-fn record_summary<'py>(py: Python<'py>, r: &Record, plant: &DualArmModel) -> PyResult<Bound<'py, PyDict>> {
-    crate::summary::run_summary(py, &csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?)
-}
-
-/// The next array of `arrays` as the field `name` of a record object: the fields of
-/// `SimulationRecord` are written in the order of the core's schema, which this checks.
-fn take<T: pyo3::type_object::PyTypeCheck>(arrays: &mut std::vec::IntoIter<(&'static str, Bound<'_, PyAny>)>, name: &str) -> PyResult<Py<T>> {
-    match arrays.next() {
-        Some((n, a)) if n == name => Ok(a.cast_into::<T>()?.unbind()),
-        other => Err(PyRuntimeError::new_err(format!("SimulationRecord: field '{name}' is not the schema's next channel ({:?})", other.map(|(n, _)| n)))),
-    }
+/// The values of a closed-chain record's summary (the core's `RunSummary`, with the force
+/// policy's row counts).
+fn record_summary(r: &Record, plant: &DualArmModel) -> PyResult<Vec<OwnedFieldValue>> {
+    Ok(csim::RunSummary::of(r, plant).map_err(crate::summary::summary_error)?.values().iter().map(FieldValue::to_owned_value).collect())
 }
 
 impl SimulationRecord {
     /// Every channel copied into a fresh numpy array of its schema's shape and dtype; a
     /// `MemoryError` naming the channel if numpy cannot allocate one (a record may be gigabytes).
     pub(crate) fn from_core(py: Python<'_>, r: &Record, plant: &DualArmModel) -> PyResult<Self> {
+        let summary = record_summary(r, plant)?;
+        Self::from_parts(py, r, summary)
+    }
+
+    /// The record object of a core record and its summary's values.
+    fn from_parts(py: Python<'_>, r: &Record, summary: Vec<OwnedFieldValue>) -> PyResult<Self> {
         let k = r.len();
-        let summary = record_summary(py, r, plant)?.unbind();
         let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
         for (c, col) in Record::CHANNELS.iter().zip(r.columns()) {
             let what = format!("SimulationRecord: cannot allocate channel '{}' of {k} rows", c.name);
-            arrays.push((c.name, column_array(py, &what, channel_shape(c, &[k], |s| r.size(s)), c.dtype, &[col])?));
+            arrays.push(column_array(py, &what, channel_shape(c, &[k], |s| r.size(s)), c.dtype, &[col])?.unbind());
         }
-        Self::from_arrays(r.dof, summary, arrays)
-    }
-
-    /// A record object from its channels' arrays, named, in the order of the schema.
-    fn from_arrays(dof: usize, summary: Py<PyDict>, arrays: Vec<(&'static str, Bound<'_, PyAny>)>) -> PyResult<Self> {
-        let mut a = arrays.into_iter();
-        Ok(SimulationRecord {
-            dof,
-            summary,
-            t: take(&mut a, "t")?,
-            q: take(&mut a, "q")?,
-            qd: take(&mut a, "qd")?,
-            tau: take(&mut a, "tau")?,
-            object_pose: take(&mut a, "object_pose")?,
-            object_twist: take(&mut a, "object_twist")?,
-            eps: take(&mut a, "eps")?,
-            eps_ref: take(&mut a, "eps_ref")?,
-            f1: take(&mut a, "f1")?,
-            f2: take(&mut a, "f2")?,
-            y: take(&mut a, "y")?,
-            c1: take(&mut a, "c1")?,
-            closure_error: take(&mut a, "closure_error")?,
-            energy: take(&mut a, "energy")?,
-            pose_error: take(&mut a, "pose_error")?,
-            saturated: take(&mut a, "saturated")?,
-            limits: take(&mut a, "limits")?,
-            force_policy: take(&mut a, "force_policy")?,
-            grasp_margin: take(&mut a, "grasp_margin")?,
-            grasp_binding: take(&mut a, "grasp_binding")?,
-            grasp_normal: take(&mut a, "grasp_normal")?,
-            grasp_cop: take(&mut a, "grasp_cop")?,
-        })
+        Ok(SimulationRecord { dof: r.dof, rows: k, summary, arrays })
     }
 }
 
-record_methods! { SimulationRecord, channel_names(Record::CHANNELS), {
+record_methods! { SimulationRecord, Record::CHANNELS, [
+    /// (K,) time (s).
+    t => F64;
+    /// (K, N12) joint positions (rad or m).
+    q => F64;
+    /// (K, N12) joint velocities (rad/s or m/s).
+    qd => F64;
+    /// (K, N12) applied torque (N·m or N): the command after saturation, minus joint damping.
+    tau => F64;
+    /// (K, 4, 4) object (centre-of-mass frame) pose, translation in m.
+    object_pose => F64;
+    /// (K, 6) [ṗ_c; ω_c] (m/s, rad/s).
+    object_twist => F64;
+    /// (K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution.
+    eps => F64;
+    /// (K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque.
+    eps_ref => F64;
+    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin.
+    f1 => F64;
+    /// (K, 6) the same for arm 2 (N, N·m).
+    f2 => F64;
+    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m).
+    y => F64;
+    /// (K,) load distribution in force.
+    c1 => F64;
+    /// (K, 6) closure error (m, rad) the projection at the end of the previous step removed
+    /// (zero at the first step).
+    closure_error => F64;
+    /// (K,) kinetic + potential energy of arms and object (J).
+    energy => F64;
+    /// (K, 6) the controller's object pose error [p_d − p; log(R_d Rᵀ)] (m, rad); zeros with
+    /// ZeroTorque.
+    pose_error => F64;
+    /// (K,) number of joints whose command was clipped to its effort limit.
+    saturated => U32;
+    /// (K, N12) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    /// beyond the velocity limit, 4 = the commanded torque clipped to the effort limit.
+    limits => U8;
+    /// (K,) how the controller chose ε_d: 0 fixed (the reference, or not a
+    /// DecoupledController), 1 solved (the force policy's program, every grasp's margin in
+    /// ``grasp_margin`` within 1e-4 of the policy's or above), 2 fallback (infeasible: its
+    /// least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
+    /// the policy's).
+    force_policy => U8;
+    /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
+    /// below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp.
+    grasp_margin => F64;
+    /// (K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    /// 1 slip, 2 tilt, 3 yaw, 4 separation.
+    grasp_binding => U8;
+    /// (K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses).
+    grasp_normal => F64;
+    /// (K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    /// frame); zeros where f_z ≤ 0.
+    grasp_cop => F64;
+], {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``RunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
@@ -248,22 +198,28 @@ record_methods! { SimulationRecord, channel_names(Record::CHANNELS), {
     /// ``chaindyn.format_summary(record.summary())`` turns the dict into the text ``chaindyn
     /// simulate`` prints.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.summary.bind(py).copy()
+        crate::summary::fields_dict(py, csim::RunSummary::FIELDS, &self.summary)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::limit_counts(py, self.limits.bind(py))
+        let limits = self.arrays[channel_index(Record::CHANNELS, "limits")].bind(py);
+        crate::summary::limit_counts(py, limits.cast::<PyArray2<u8>>()?)
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, record_object_state(slf)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let r = slf.get();
+        let mut record = Record::new(r.dof);
+        crate::convert::fill_columns(slf.py(), "SimulationRecord", Record::CHANNELS, &r.arrays, record.columns_mut())?;
+        pickle::reduce_saved(slf, &RecordWithSummary { record, summary: r.summary.clone() })
     }
+    /// The record of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        record_object_from_state(state)
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = pickle::restore::<RecordWithSummary<Record>>("SimulationRecord", state)?;
+        Self::from_parts(py, &s.record, s.summary)
     }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        let t = self.t.bind(py).to_vec()?;
+        let t = self.arrays[0].bind(py).cast::<PyArray1<f64>>()?.to_vec()?;
         let span = match (t.first(), t.last()) {
             (Some(a), Some(b)) => format!(", t=[{a:.4}, {b:.4}]"),
             _ => String::new(),
@@ -621,14 +577,30 @@ fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound
 /// ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line).
 #[pyfunction]
 pub fn record_schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    schema_list(py, Record::CHANNELS, false)
+}
+
+/// The channels of ``ContactRecord`` (and of its ``to_dict()``), in order, as the core
+/// describes them once: dicts as those of ``record_schema()``, the sizes ``"n"`` (the robot's
+/// joints), ``"nq_e"``, ``"nv_e"`` (the environment's coordinates), ``"d"`` and ``"6-d"`` in the
+/// shapes, ``"bool"`` among the dtypes, and the key ``optional``: True for the channels only a
+/// compliant wrist fills (a rigid arm's record has rows of no entries there).
+#[pyfunction]
+pub fn contact_record_schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    schema_list(py, csim::ContactRecord::CHANNELS, true)
+}
+
+/// A schema's channels as a list of dicts (`optional`: with that key).
+fn schema_list<'py>(py: Python<'py>, channels: &[chaindyn::sim::schema::ChannelInfo], optional: bool) -> PyResult<Bound<'py, PyList>> {
     use chaindyn::sim::schema::{Dim, Dtype};
     let out = PyList::empty(py);
-    for c in Record::CHANNELS {
+    for c in channels {
         let mut dims = Vec::with_capacity(c.shape.len());
         for d in c.shape {
             dims.push(match *d {
                 Dim::Fixed(k) => k.into_pyobject(py)?.into_any(),
                 Dim::Size(s) => s.into_pyobject(py)?.into_any(),
+                Dim::Less(k, s) => format!("{k}-{s}").into_pyobject(py)?.into_any(),
             });
         }
         let shape = pyo3::types::PyTuple::new(py, dims)?;
@@ -644,6 +616,9 @@ pub fn record_schema(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
         d.set_item("dtype", dtype)?;
         d.set_item("unit", c.unit)?;
         d.set_item("doc", c.doc)?;
+        if optional {
+            d.set_item("optional", c.optional)?;
+        }
         out.append(d)?;
     }
     Ok(out)
@@ -745,58 +720,6 @@ pub fn run_simulations<'py>(
         }
     }
     Ok(out)
-}
-
-// --- pickling ---------------------------------------------------------------------------
-
-/// The state of a record object: its dof, its summary dict and every channel (the arrays).
-fn record_object_state<'py>(slf: &Bound<'py, SimulationRecord>) -> PyResult<Bound<'py, PyDict>> {
-    let (py, r) = (slf.py(), slf.get());
-    let d = pickle::new_state(py, "SimulationRecord")?;
-    d.set_item("dof", r.dof)?;
-    d.set_item("summary", r.summary.bind(py).copy()?)?;
-    d.set_item("channels", crate::convert::channels(slf, &channel_names(Record::CHANNELS))?)?;
-    Ok(d)
-}
-
-/// Channel `c` of a record object's state: a numpy array of element type `T` and the
-/// channel's shape, copied.
-fn channel_array<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, c: &chaindyn::sim::schema::ChannelInfo, k: usize, n: usize) -> PyResult<Bound<'py, PyAny>> {
-    const C: &str = "SimulationRecord";
-    let name = c.name;
-    let a = pickle::item(ch, C, name)?;
-    let a = a.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
-    let shape = channel_shape(c, &[k], |s| Record::new(n).size(s));
-    if a.shape() != shape.as_slice() {
-        return Err(pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
-    }
-    // A copy: the record's arrays are its own.
-    Ok(pickle::copy_array(C, name, &a)?.into_any())
-}
-
-/// A record object from its state (every channel of the right type and shape).
-fn record_object_from_state(state: &Bound<'_, PyAny>) -> PyResult<SimulationRecord> {
-    use chaindyn::sim::schema::Dtype;
-    const C: &str = "SimulationRecord";
-    let d = pickle::open_state(state, C)?;
-    let dof: usize = pickle::get(&d, C, "dof")?;
-    let summary = pickle::item(&d, C, "summary")?.cast_into::<PyDict>().map_err(|_| pickle::state_error(C, "'summary' has the wrong type"))?.copy()?;
-    let ch = pickle::item(&d, C, "channels")?.cast_into::<PyDict>().map_err(|_| pickle::state_error(C, "'channels' has the wrong type"))?;
-    let t = pickle::item(&ch, C, "t")?;
-    let k = t.cast::<PyArray1<f64>>().map_err(|_| pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
-    // The rows claimed, against the record limit, before any channel is copied.
-    pickle::check_claims(&ch, C, &channel_names(Record::CHANNELS))?;
-    let mut arrays = Vec::with_capacity(Record::CHANNELS.len());
-    for c in Record::CHANNELS {
-        let a = match c.dtype {
-            Dtype::F64 => channel_array::<f64>(&ch, c, k, dof)?,
-            Dtype::U8 => channel_array::<u8>(&ch, c, k, dof)?,
-            Dtype::U32 => channel_array::<i64>(&ch, c, k, dof)?,
-            Dtype::Bool => channel_array::<bool>(&ch, c, k, dof)?,
-        };
-        arrays.push((c.name, a));
-    }
-    SimulationRecord::from_arrays(dof, summary.unbind(), arrays)
 }
 
 // --- scenarios --------------------------------------------------------------------------

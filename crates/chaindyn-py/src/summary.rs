@@ -5,7 +5,7 @@
 
 use chaindyn::closed_chain::grasp_contact::Binding;
 use chaindyn::model::JointKind;
-use chaindyn::sim::schema::{FieldInfo, FieldValue};
+use chaindyn::sim::schema::{FieldInfo, FieldValue, OwnedFieldValue};
 use chaindyn::sim::summary::{ClippedJoint, GraspReport, Headroom, JointFigure, LimitReport, SummaryError, WorstJoint};
 use chaindyn::sim::{Checks, ContactRunSummary, LimitCounts, RunSummary};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -32,10 +32,10 @@ pub(crate) fn limit_counts<'py>(py: Python<'py>, flags: &Bound<'py, PyArray2<u8>
 
 /// A dict of a summary's flat fields, in the order of its schema (`FIELDS`), `None` for a
 /// field without a value.
-fn fields_dict<'py>(py: Python<'py>, fields: &[FieldInfo], values: &[FieldValue<'_>]) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn fields_dict<'py>(py: Python<'py>, fields: &[FieldInfo], values: &[OwnedFieldValue]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (f, v) in fields.iter().zip(values) {
-        match *v {
+        match v.as_value() {
             FieldValue::Int(x) => d.set_item(f.name, x)?,
             FieldValue::Float(x) => d.set_item(f.name, x)?,
             FieldValue::Str(x) => d.set_item(f.name, x)?,
@@ -45,16 +45,6 @@ fn fields_dict<'py>(py: Python<'py>, fields: &[FieldInfo], values: &[FieldValue<
         }
     }
     Ok(d)
-}
-
-/// The dict of a closed-chain summary.
-pub(crate) fn run_summary<'py>(py: Python<'py>, s: &RunSummary) -> PyResult<Bound<'py, PyDict>> {
-    fields_dict(py, RunSummary::FIELDS, &s.values())
-}
-
-/// The dict of a contact summary.
-pub(crate) fn contact_summary<'py>(py: Python<'py>, s: &ContactRunSummary) -> PyResult<Bound<'py, PyDict>> {
-    fields_dict(py, ContactRunSummary::FIELDS, &s.values())
 }
 
 /// A summary dict's value under `key`, with its type named in the error.

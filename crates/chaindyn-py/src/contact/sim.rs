@@ -6,12 +6,14 @@ use super::args::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
-use crate::convert::{checked_vectors, record_rows, try_array};
-use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
+use crate::convert::{channel_shape, checked_vectors, column_array};
+use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Mat2, Vec1};
 use crate::errors::{contact_options_error, contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
+use chaindyn::sim::schema::{FieldValue, OwnedFieldValue};
+use chaindyn::state::RecordWithSummary;
 use chaindyn::{RunLengthError, Vec6};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -31,102 +33,86 @@ pub(crate) struct ContactRecord {
     /// d, the number of force coordinates f₂ᶜ.
     #[pyo3(get)]
     d: usize,
-    /// The run's summary, computed with the robot's joints when the record is made.
-    summary: Py<PyDict>,
-    /// (K,)
-    #[pyo3(get)]
-    t: Arr1,
-    /// (K, n)
-    #[pyo3(get)]
-    q: Arr2,
-    /// (K, n)
-    #[pyo3(get)]
-    qd: Arr2,
-    /// (K, nq_e)
-    #[pyo3(get)]
-    env_q: Arr2,
-    /// (K, nv_e)
-    #[pyo3(get)]
-    env_v: Arr2,
-    /// (K, 6) fᶜ, the wrench of the robot on the environment at P (world).
-    #[pyo3(get)]
-    fc: Arr2,
-    /// (K, d)
-    #[pyo3(get)]
-    f2c: Arr2,
-    /// (K, 6 − d) the pose error within the freedoms, S_cᵀ e.
-    #[pyo3(get)]
-    motion_error: Arr2,
-    /// (K, d) f₂ᶜ − f2_d.
-    #[pyo3(get)]
-    force_error: Arr2,
-    /// (K,) norm of the position-level contact error before each step's projection.
-    #[pyo3(get)]
-    drift: Arr1,
-    /// (K,) the unilateral condition fails at this step (pulls or tips).
-    #[pyo3(get)]
-    separated: Py<PyArray1<bool>>,
-    /// (K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise).
-    #[pyo3(get)]
-    ee_q: Arr2,
-    /// (K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise).
-    #[pyo3(get)]
-    ee_v: Arr2,
-    /// (K, 6) the commanded fʳ (eq. (13)).
-    #[pyo3(get)]
-    f_r: Arr2,
-    /// (K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
-    /// spring-damper wrench for the compliant wrist.
-    #[pyo3(get)]
-    applied: Arr2,
-    /// (K,) a face with half-extents tips over at this step.
-    #[pyo3(get)]
-    tipped: Py<PyArray1<bool>>,
-    /// (K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
-    /// beyond the velocity limit (4, torque clipped, is never set here).
-    #[pyo3(get)]
-    limits: Py<PyArray2<u8>>,
+    /// The robot's joints n and the environment's coordinates nq_e, nv_e.
+    n: usize,
+    nqe: usize,
+    nve: usize,
+    /// K.
+    rows: usize,
+    /// The run's summary (the values of the dict of ``summary()``), computed with the robot's
+    /// joints when the record is made.
+    summary: Vec<OwnedFieldValue>,
+    /// Every channel's array, in the order of the core's schema (`ContactRecord::CHANNELS`).
+    arrays: Vec<Py<PyAny>>,
 }
-
-const CONTACT_CHANNELS: [&str; 17] =
-    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped", "limits"];
 
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &csim::ContactRecord, robot: &chaindyn::Model) -> PyResult<Self> {
+        let summary = csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?;
+        Self::from_parts(py, r, summary.values().iter().map(FieldValue::to_owned_value).collect())
+    }
+
+    /// The record object of a core record and its summary's values: every channel copied into
+    /// a fresh numpy array of its schema's shape and dtype (an optional channel the record does
+    /// not fill: no entries per row), a `MemoryError` naming the channel if numpy cannot
+    /// allocate one.
+    fn from_parts(py: Python<'_>, r: &csim::ContactRecord, summary: Vec<OwnedFieldValue>) -> PyResult<Self> {
         let k = r.len();
-        let what = |name: &str| format!("ContactRecord: cannot allocate channel '{name}' of {k} rows");
-        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
-        let six = |name: &str, v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
-            let flat = v.iter().flat_map(|x| x.as_slice()[from..from + w].iter().copied());
-            Ok(try_array(py, &what(name), [k, w], flat)?.unbind())
-        };
-        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [v.len()], v.iter().copied())?.unbind()) };
-        let d = r.d;
-        Ok(ContactRecord {
-            d,
-            summary: crate::summary::contact_summary(py, &csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?)?.unbind(),
-            t: col("t", &r.t)?,
-            q: rows("q", &r.q, r.n)?,
-            qd: rows("qd", &r.qd, r.n)?,
-            env_q: rows("env_q", &r.env_q, r.nqe)?,
-            env_v: rows("env_v", &r.env_v, r.nve)?,
-            fc: six("fc", &r.fc, 0, 6)?,
-            f2c: six("f2c", &r.f2c, 0, d)?,
-            motion_error: six("motion_error", &r.motion_error, 0, 6 - d)?,
-            force_error: six("force_error", &r.force_error, 0, d)?,
-            drift: col("drift", &r.drift)?,
-            separated: try_array(py, &what("separated"), [r.separated.len()], r.separated.iter().copied())?.unbind(),
-            ee_q: rows("ee_q", &r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
-            ee_v: rows("ee_v", &r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
-            f_r: six("f_r", &r.f_r, 0, 6)?,
-            applied: six("applied", &r.applied, 0, 6)?,
-            tipped: try_array(py, &what("tipped"), [r.tipped.len()], r.tipped.iter().copied())?.unbind(),
-            limits: try_array(py, &what("limits"), [k, r.n], r.limits.iter().copied())?.unbind(),
-        })
+        let mut arrays = Vec::with_capacity(csim::ContactRecord::CHANNELS.len());
+        for (c, col) in csim::ContactRecord::CHANNELS.iter().zip(r.columns()) {
+            let what = format!("ContactRecord: cannot allocate channel '{}' of {k} rows", c.name);
+            let mut shape = channel_shape(c, &[k], |s| r.size(s));
+            if !r.has(c) {
+                shape[1..].iter_mut().for_each(|x| *x = 0);
+            }
+            arrays.push(column_array(py, &what, shape, c.dtype, &[col])?.unbind());
+        }
+        Ok(ContactRecord { d: r.d, n: r.n, nqe: r.nqe, nve: r.nve, rows: k, summary, arrays })
     }
 }
 
-record_methods! { ContactRecord, CONTACT_CHANNELS, {
+record_methods! { ContactRecord, csim::ContactRecord::CHANNELS, [
+    /// (K,) time (s).
+    t => F64;
+    /// (K, n) robot joint positions (rad or m).
+    q => F64;
+    /// (K, n) robot joint velocities (rad/s or m/s).
+    qd => F64;
+    /// (K, nq_e) environment positions: a free body's [p; quaternion w, x, y, z] (m, 1), a
+    /// passive mechanism's joints (rad or m); none for a fixed environment.
+    env_q => F64;
+    /// (K, nv_e) environment velocities: a free body's twist [v; ω] (m/s, rad/s), a passive
+    /// mechanism's joint velocities (rad/s or m/s).
+    env_v => F64;
+    /// (K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] (m, 1); (K, 0)
+    /// otherwise.
+    ee_q => F64;
+    /// (K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] (m/s, rad/s); (K, 0)
+    /// otherwise.
+    ee_v => F64;
+    /// (K, 6) fᶜ, the wrench of the robot on the environment at P (N, N·m; world).
+    fc => F64;
+    /// (K, d) f₂ᶜ, the contact's force coordinates (N or N·m).
+    f2c => F64;
+    /// (K, 6) the commanded fʳ (eq. (13)) (N, N·m).
+    f_r => F64;
+    /// (K, 6) the wrench acting on the robot body (N, N·m): fʳ for a rigid arm, the wrist's
+    /// spring-damper wrench for the compliant wrist.
+    applied => F64;
+    /// (K, 6 − d) the pose error within the freedoms, S_cᵀ e (m or rad).
+    motion_error => F64;
+    /// (K, d) f₂ᶜ − f2_d (N or N·m).
+    force_error => F64;
+    /// (K,) norm of the position-level contact error before each step's projection (m, rad).
+    drift => F64;
+    /// (K,) the unilateral condition fails at this step (pulls or tips).
+    separated => Bool;
+    /// (K,) a face with half-extents tips over at this step.
+    tipped => Bool;
+    /// (K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    /// beyond the velocity limit (4, torque clipped, is never set here).
+    limits => U8;
+], {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
@@ -151,28 +137,29 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     ///   ``SimulationRecord.summary()``'s ``arm1_…`` keys (no torque keys: the record holds no
     ///   torque).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.summary.bind(py).copy()
+        crate::summary::fields_dict(py, csim::ContactRunSummary::FIELDS, &self.summary)
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let (py, r) = (slf.py(), slf.get());
-        let d = crate::pickle::new_state(py, "ContactRecord")?;
-        d.set_item("d", r.d)?;
-        d.set_item("summary", r.summary.bind(py).copy()?)?;
-        d.set_item("channels", crate::convert::channels(slf, &CONTACT_CHANNELS)?)?;
-        crate::pickle::reduce(slf, d)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let r = slf.get();
+        let mut record = csim::ContactRecord { n: r.n, nqe: r.nqe, nve: r.nve, d: r.d, ..Default::default() };
+        crate::convert::fill_columns(slf.py(), "ContactRecord", csim::ContactRecord::CHANNELS, &r.arrays, record.columns_mut())?;
+        crate::pickle::reduce_saved(slf, &RecordWithSummary { record, summary: r.summary.clone() })
     }
+    /// The record of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        contact_record_from_state(state)
+    fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = crate::pickle::restore::<RecordWithSummary<csim::ContactRecord>>("ContactRecord", state)?;
+        Self::from_parts(py, &s.record, s.summary)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
     /// simulator does not clip torques).
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::limit_counts(py, self.limits.bind(py))
+        let limits = self.arrays[crate::convert::channel_index(csim::ContactRecord::CHANNELS, "limits")].bind(py);
+        crate::summary::limit_counts(py, limits.cast::<PyArray2<u8>>()?)
     }
-    fn __repr__(&self, py: Python<'_>) -> String {
-        format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
+    fn __repr__(&self) -> String {
+        format!("ContactRecord(steps={}, d={})", self.rows, self.d)
     }
 }}
 
@@ -491,76 +478,6 @@ impl ContactSimulation {
     }
 }
 
-
-/// Channel `name` of a contact record's state: a numpy array of element type `T` of `shape`
-/// (a copy: the record's arrays are its own).
-fn contact_channel<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, shape: &[usize]) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let a = crate::pickle::item(ch, C, name)?;
-    let a = a
-        .cast_into::<numpy::PyArrayDyn<T>>()
-        .map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
-    if a.shape() != shape {
-        return Err(crate::pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
-    }
-    crate::pickle::copy_array(C, name, &a)
-}
-
-/// The width of the 2-D float64 channel `name` of a contact record's state.
-fn contact_width(ch: &Bound<'_, PyDict>, name: &str) -> PyResult<usize> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let a = crate::pickle::item(ch, C, name)?;
-    let a = a.cast::<PyArray2<f64>>().map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a 2-D numpy array of float64")))?;
-    Ok(a.shape()[1])
-}
-
-/// A contact record from its state: every channel of the right type and shape.
-fn contact_record_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactRecord> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let st = crate::pickle::open_state(state, C)?;
-    let d: usize = crate::pickle::get(&st, C, "d")?;
-    if !(1..=6).contains(&d) {
-        return Err(crate::pickle::state_error(C, format!("d = {d}, expected 1 to 6")));
-    }
-    let summary = crate::pickle::item(&st, C, "summary")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'summary' has the wrong type"))?.copy()?;
-    let ch = crate::pickle::item(&st, C, "channels")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'channels' has the wrong type"))?;
-    let t = crate::pickle::item(&ch, C, "t")?;
-    let k = t.cast::<PyArray1<f64>>().map_err(|_| crate::pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
-    // The rows claimed, against the record limit, before any channel is copied.
-    crate::pickle::check_claims(&ch, C, &CONTACT_CHANNELS)?;
-    let (n, nqe, nve, ee) = (contact_width(&ch, "q")?, contact_width(&ch, "env_q")?, contact_width(&ch, "env_v")?, contact_width(&ch, "ee_q")?);
-    if ee != 0 && ee != 7 {
-        return Err(crate::pickle::state_error(C, format!("channel 'ee_q': expected 0 or 7 columns, got {ee}")));
-    }
-    let ee_v = if ee == 0 { 0 } else { 6 };
-    let f1 = |name: &str| -> PyResult<Arr1> { Ok(contact_channel::<f64>(&ch, name, &[k])?.cast_into::<PyArray1<f64>>()?.unbind()) };
-    let f2 = |name: &str, w: usize| -> PyResult<Arr2> { Ok(contact_channel::<f64>(&ch, name, &[k, w])?.cast_into::<PyArray2<f64>>()?.unbind()) };
-    let b1 = |name: &str| -> PyResult<Py<PyArray1<bool>>> { Ok(contact_channel::<bool>(&ch, name, &[k])?.cast_into::<PyArray1<bool>>()?.unbind()) };
-    Ok(ContactRecord {
-        d,
-        summary: summary.unbind(),
-        t: f1("t")?,
-        q: f2("q", n)?,
-        qd: f2("qd", n)?,
-        env_q: f2("env_q", nqe)?,
-        env_v: f2("env_v", nve)?,
-        fc: f2("fc", 6)?,
-        f2c: f2("f2c", d)?,
-        motion_error: f2("motion_error", 6 - d)?,
-        force_error: f2("force_error", d)?,
-        drift: f1("drift")?,
-        separated: b1("separated")?,
-        ee_q: f2("ee_q", ee)?,
-        ee_v: f2("ee_v", ee_v)?,
-        f_r: f2("f_r", 6)?,
-        applied: f2("applied", 6)?,
-        tipped: b1("tipped")?,
-        limits: contact_channel::<u8>(&ch, "limits", &[k, n])?.cast_into::<PyArray2<u8>>()?.unbind(),
-    })
-}
 
 /// The pickled state of a pickling object (the argument of its `_from_state`).
 fn reduced_state<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {

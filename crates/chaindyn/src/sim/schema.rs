@@ -10,6 +10,12 @@
 //! its summary type, with how its value is read ([`super::RunSummary::FIELDS`] and
 //! [`super::RunSummary::values`]). The bindings, the command line's log and sweep table and the
 //! documentation read these tables or are checked against them.
+//!
+//! A channel may hold its rows as spatial 6-vectors ([`Vec6`], one per row) of which the schema
+//! gives the entries that count (`f₂ᶜ`: the first d), and a channel may be optional: filled
+//! only by some runs (a compliant wrist's end effector), every row or none.
+
+use crate::spatial::Vec6;
 
 /// One dimension of a channel's row.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -19,6 +25,20 @@ pub enum Dim {
     /// One of the record's sizes, by the name the documentation gives it (`"N12"`: the joint
     /// count of a closed chain).
     Size(&'static str),
+    /// A fixed number less one of the record's sizes (`Less(6, "d")`: the 6 − d freedoms of a
+    /// contact of d constraints).
+    Less(usize, &'static str),
+}
+
+impl Dim {
+    /// The number of entries along this dimension, with `size` giving each named size.
+    pub fn len(self, size: impl Fn(&str) -> usize) -> usize {
+        match self {
+            Dim::Fixed(k) => k,
+            Dim::Size(s) => size(s),
+            Dim::Less(k, s) => k.saturating_sub(size(s)),
+        }
+    }
 }
 
 /// The element type of a channel.
@@ -62,15 +82,15 @@ pub struct ChannelInfo {
     pub unit: &'static str,
     /// One line of documentation: the field's doc comment, its lines joined.
     pub doc: &'static str,
+    /// Filled only by some runs (a compliant wrist's end effector): the record's optional
+    /// channels then hold every row, else none (rows of width 0).
+    pub optional: bool,
 }
 
 impl ChannelInfo {
     /// The number of entries of one row, with `size` giving each named size.
     pub fn width(&self, size: impl Fn(&str) -> usize) -> usize {
-        self.shape.iter().map(|d| match *d {
-            Dim::Fixed(k) => k,
-            Dim::Size(s) => size(s),
-        }).product()
+        self.shape.iter().map(|d| d.len(&size)).product()
     }
 }
 
@@ -85,16 +105,20 @@ pub enum Column<'a> {
     U32(&'a [u32]),
     /// Booleans.
     Bool(&'a [bool]),
+    /// Float values as one 6-vector per row, of which the first entries (the channel's row
+    /// width) count.
+    Vec6(&'a [Vec6]),
 }
 
 impl Column<'_> {
-    /// The number of values (rows × width).
+    /// The number of stored elements (rows × width; rows for [`Column::Vec6`]).
     pub fn len(&self) -> usize {
         match self {
             Column::F64(v) => v.len(),
             Column::U8(v) => v.len(),
             Column::U32(v) => v.len(),
             Column::Bool(v) => v.len(),
+            Column::Vec6(v) => v.len(),
         }
     }
     /// No values.
@@ -114,6 +138,8 @@ pub enum ColumnMut<'a> {
     U32(&'a mut Vec<u32>),
     /// Booleans.
     Bool(&'a mut Vec<bool>),
+    /// One 6-vector per row.
+    Vec6(&'a mut Vec<Vec6>),
 }
 
 /// An element type of a channel: its [`Dtype`] and its [`Column`] views.
@@ -124,6 +150,10 @@ pub trait Element: Sized {
     fn column(v: &[Self]) -> Column<'_>;
     /// The values as a [`ColumnMut`].
     fn column_mut(v: &mut Vec<Self>) -> ColumnMut<'_>;
+    /// The elements one row of `width` entries is stored in (`width` but for [`Vec6`]: one).
+    fn stored(width: usize) -> usize {
+        width
+    }
 }
 
 macro_rules! element {
@@ -141,6 +171,19 @@ macro_rules! element {
 }
 element!(f64 => F64, u8 => U8, u32 => U32, bool => Bool);
 
+impl Element for Vec6 {
+    const DTYPE: Dtype = Dtype::F64;
+    fn column(v: &[Self]) -> Column<'_> {
+        Column::Vec6(v)
+    }
+    fn column_mut(v: &mut Vec<Self>) -> ColumnMut<'_> {
+        ColumnMut::Vec6(v)
+    }
+    fn stored(_width: usize) -> usize {
+        1
+    }
+}
+
 /// One dimension of a row in the [`record!`] syntax: an integer or the name of a size.
 macro_rules! dim {
     ($n:literal) => {
@@ -149,8 +192,22 @@ macro_rules! dim {
     ($s:ident) => {
         $crate::sim::schema::Dim::Size(stringify!($s))
     };
+    (($n:literal - $s:ident)) => {
+        $crate::sim::schema::Dim::Less($n, stringify!($s))
+    };
 }
 pub(crate) use dim;
+
+/// `true` for a channel marked `optional` in the [`record!`] syntax.
+macro_rules! optional {
+    () => {
+        false
+    };
+    (optional) => {
+        true
+    };
+}
+pub(crate) use optional;
 
 /// A record type and its schema from one list.
 ///
@@ -165,20 +222,23 @@ pub(crate) use dim;
 ///             /// doc (one line of the schema: its lines joined)
 ///             pub t: f64 [] "s",      // element type, row shape, unit
 ///             pub q: f64 [N12] "rad or m",
+///             pub fc: Vec6 [(6 - d)] "N, N·m",   // a 6-vector per row, its first 6 − d entries
+///             pub ee_q: f64 [7] "m, 1" optional, // filled by some runs only
 ///         }
 ///     }
 /// }
 /// ```
 ///
 /// makes the struct (sizes first, then a `Vec<element>` per channel, doc comments kept), its
-/// `CHANNELS` (a [`ChannelInfo`] per channel), `size(name)`, `columns()`, `columns_mut()` and
-/// the private `channels()` that reserve, clear, truncate and the row checks go through.
+/// `CHANNELS` (a [`ChannelInfo`] per channel), `size(name)`, `has(channel)`, `columns()`,
+/// `columns_mut()`, `check_rows()` and the private `channels()` / `channels_with()` that
+/// reserve, clear, truncate and the row checks go through.
 macro_rules! record {
     (
         $(#[$meta:meta])*
         $vis:vis struct $name:ident {
             sizes { $($(#[$smeta:meta])* $svis:vis $size:ident : usize => $sname:ident,)* }
-            channels { $($(#[doc = $doc:expr])* $cvis:vis $field:ident : $ty:ty [$($d:tt),*] $unit:literal,)* }
+            channels { $($(#[doc = $doc:expr])* $cvis:vis $field:ident : $ty:ty [$($d:tt),*] $unit:literal $($opt:ident)?,)* }
         }
     ) => {
         $(#[$meta])*
@@ -197,6 +257,7 @@ macro_rules! record {
                     dtype: <$ty as $crate::sim::schema::Element>::DTYPE,
                     unit: $unit,
                     doc: concat!($($doc),*).trim_ascii(),
+                    optional: $crate::sim::schema::optional!($($opt)?),
                 },
             )*];
             /// The size that the schema's shapes name `name` (0 for a name it does not use).
@@ -206,6 +267,30 @@ macro_rules! record {
                 })*
                 0
             }
+            /// An optional channel holds rows (then every optional channel holds them all).
+            pub fn has_optional(&self) -> bool {
+                let mut any = false;
+                $(any |= $crate::sim::schema::optional!($($opt)?) && !self.$field.is_empty();)*
+                any
+            }
+            /// Channel `c` (one of [`Self::CHANNELS`]) holds rows: it is not optional, or the
+            /// record's optional channels are filled ([`Self::has_optional`]).
+            pub fn has(&self, c: &$crate::sim::schema::ChannelInfo) -> bool {
+                !c.optional || self.has_optional()
+            }
+            /// `Ok` when every channel holds `len()` rows of its width (none for an optional
+            /// channel of a record whose optional channels are all empty), else the first
+            /// channel that does not: (its index in the order of the fields, from 0 for `t`;
+            /// the number of elements it should have; its number).
+            pub fn check_rows(&mut self) -> Result<(), (usize, usize, usize)> {
+                let rows = self.t.len();
+                for (k, (c, w)) in self.channels().into_iter().enumerate() {
+                    if c.element_count() != rows * w {
+                        return Err((k, rows * w, c.element_count()));
+                    }
+                }
+                Ok(())
+            }
             /// Every channel's values, in the order of [`Self::CHANNELS`].
             pub fn columns(&self) -> [$crate::sim::schema::Column<'_>; $name::CHANNELS.len()] {
                 [$(<$ty as $crate::sim::schema::Element>::column(&self.$field)),*]
@@ -214,16 +299,27 @@ macro_rules! record {
             pub fn columns_mut(&mut self) -> [$crate::sim::schema::ColumnMut<'_>; $name::CHANNELS.len()] {
                 [$(<$ty as $crate::sim::schema::Element>::column_mut(&mut self.$field)),*]
             }
-            /// Every channel with its row width: the one list that reserving, clearing,
-            /// truncating and the row checks go through.
+            /// Every channel with the elements a row of it is stored in, its optional channels
+            /// filled as they are: the one list that reserving, clearing, truncating and the
+            /// row checks go through.
             #[allow(dead_code)]
             fn channels(&mut self) -> [(&mut dyn $crate::sim::Channel, usize); $name::CHANNELS.len()] {
+                let optional = self.has_optional();
+                self.channels_with(optional)
+            }
+            /// [`Self::channels`] with the optional channels filled (`optional`) or not.
+            #[allow(dead_code)]
+            fn channels_with(&mut self, optional: bool) -> [(&mut dyn $crate::sim::Channel, usize); $name::CHANNELS.len()] {
                 let mut widths = [0usize; $name::CHANNELS.len()];
                 for (w, c) in widths.iter_mut().zip($name::CHANNELS) {
-                    *w = c.width(|s| self.size(s));
+                    *w = if optional || !c.optional { c.width(|s| self.size(s)) } else { 0 };
                 }
-                let mut w = widths.into_iter();
-                [$((&mut self.$field as &mut dyn $crate::sim::Channel, w.next().unwrap_or(0))),*]
+                let mut w = widths.into_iter().zip($name::CHANNELS);
+                [$({
+                    let (width, c) = w.next().unwrap_or((0, &$name::CHANNELS[0]));
+                    let stored = if optional || !c.optional { <$ty as $crate::sim::schema::Element>::stored(width) } else { 0 };
+                    (&mut self.$field as &mut dyn $crate::sim::Channel, stored)
+                }),*]
             }
         }
     };
@@ -264,6 +360,64 @@ pub enum FieldValue<'a> {
     OptFloat(Option<f64>),
     /// A name, or none.
     OptStr(Option<&'a str>),
+}
+
+impl FieldValue<'_> {
+    /// The type of the value.
+    pub fn field_type(&self) -> FieldType {
+        match self {
+            FieldValue::Int(_) => FieldType::Int,
+            FieldValue::Float(_) => FieldType::Float,
+            FieldValue::Str(_) => FieldType::Str,
+            FieldValue::OptInt(_) => FieldType::OptInt,
+            FieldValue::OptFloat(_) => FieldType::OptFloat,
+            FieldValue::OptStr(_) => FieldType::OptStr,
+        }
+    }
+    /// The value, owned.
+    pub fn to_owned_value(&self) -> OwnedFieldValue {
+        match *self {
+            FieldValue::Int(x) => OwnedFieldValue::Int(x),
+            FieldValue::Float(x) => OwnedFieldValue::Float(x),
+            FieldValue::Str(x) => OwnedFieldValue::Str(x.to_string()),
+            FieldValue::OptInt(x) => OwnedFieldValue::OptInt(x),
+            FieldValue::OptFloat(x) => OwnedFieldValue::OptFloat(x),
+            FieldValue::OptStr(x) => OwnedFieldValue::OptStr(x.map(str::to_string)),
+        }
+    }
+}
+
+/// A summary field's value, owned: what a saved record keeps of its summary
+/// ([`crate::state::RecordWithSummary`]).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum OwnedFieldValue {
+    /// A count.
+    Int(usize),
+    /// A figure.
+    Float(f64),
+    /// A name.
+    Str(String),
+    /// A count, or none.
+    OptInt(Option<usize>),
+    /// A figure, or none.
+    OptFloat(Option<f64>),
+    /// A name, or none.
+    OptStr(Option<String>),
+}
+
+impl OwnedFieldValue {
+    /// The value, borrowed.
+    pub fn as_value(&self) -> FieldValue<'_> {
+        match self {
+            OwnedFieldValue::Int(x) => FieldValue::Int(*x),
+            OwnedFieldValue::Float(x) => FieldValue::Float(*x),
+            OwnedFieldValue::Str(x) => FieldValue::Str(x),
+            OwnedFieldValue::OptInt(x) => FieldValue::OptInt(*x),
+            OwnedFieldValue::OptFloat(x) => FieldValue::OptFloat(*x),
+            OwnedFieldValue::OptStr(x) => FieldValue::OptStr(x.as_deref()),
+        }
+    }
 }
 
 /// The description of one field of a summary, flattened to one value (the keys of the

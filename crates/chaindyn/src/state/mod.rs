@@ -36,7 +36,7 @@ mod sim;
 
 pub use control::{ChainControllerState, DecoupledControllerState};
 pub use model::{DualArmModelState, ModelState, RigidObjectState};
-pub use sim::SimulationState;
+pub use sim::{RecordWithSummary, SimulationState};
 
 use crate::error::{ClosedChainError, ModelError};
 use serde::de::DeserializeOwned;
@@ -90,6 +90,10 @@ kinds! {
     Simulation = 14 => "Simulation",
     ContactSimOptions = 15 => "ContactSimOptions",
     ContactRecord = 16 => "ContactRecord",
+    // The records with their summaries take codes from 32, apart from the models' and
+    // simulations' kinds.
+    RecordWithSummary = 32 => "RecordWithSummary",
+    ContactRecordWithSummary = 33 => "ContactRecordWithSummary",
 }
 
 impl std::fmt::Display for StateKind {

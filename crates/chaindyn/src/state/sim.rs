@@ -160,35 +160,72 @@ impl Saved for crate::sim::ContactRecord {
     /// At most [`crate::model::MAX_DOF`] joints and six force coordinates, and every channel
     /// holds the record's rows (the end-effector channels all of them or none, for an arm
     /// without a compliant wrist).
-    fn from_state(r: Self::State) -> Result<Self, StateError> {
+    fn from_state(mut r: Self::State) -> Result<Self, StateError> {
         let kind = Self::KIND;
         for (what, got, limit) in [("record n", r.n, crate::model::MAX_DOF), ("record nqe", r.nqe, crate::model::MAX_DOF + 7), ("record nve", r.nve, crate::model::MAX_DOF + 6), ("record d", r.d, 6)] {
             if got > limit {
                 return Err(StateError::TooLarge { kind, what: what.into(), limit, got });
             }
         }
-        let k = r.t.len();
-        let ee = if r.ee_q.is_empty() && r.ee_v.is_empty() { 0 } else { k };
-        for (what, expected, got) in [
-            ("record q", k * r.n, r.q.len()),
-            ("record qd", k * r.n, r.qd.len()),
-            ("record env_q", k * r.nqe, r.env_q.len()),
-            ("record env_v", k * r.nve, r.env_v.len()),
-            ("record ee_q", ee * 7, r.ee_q.len()),
-            ("record ee_v", ee * 6, r.ee_v.len()),
-            ("record fc", k, r.fc.len()),
-            ("record f2c", k, r.f2c.len()),
-            ("record f_r", k, r.f_r.len()),
-            ("record applied", k, r.applied.len()),
-            ("record motion_error", k, r.motion_error.len()),
-            ("record force_error", k, r.force_error.len()),
-            ("record drift", k, r.drift.len()),
-            ("record separated", k, r.separated.len()),
-            ("record tipped", k, r.tipped.len()),
-            ("record limits", k * r.n, r.limits.len()),
-        ] {
-            length(kind, what, expected, got)?;
-        }
+        // Every channel but the time, whose rows the record counts, in the order of the fields.
+        r.check_rows().map_err(|(channel, expected, got)| {
+            let what = format!("record {}", crate::sim::ContactRecord::CHANNELS[channel].name);
+            StateError::Length { kind, what, expected, got }
+        })?;
         Ok(r)
+    }
+}
+
+/// A record with the values of its summary ([`crate::sim::RunSummary::values`],
+/// [`crate::sim::ContactRunSummary::values`]), saved together: a summary is computed from the
+/// record and its model (the joints' names and limits), which the record alone does not hold,
+/// so a record kept with its summary (the bindings' record objects) is saved with it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecordWithSummary<R> {
+    /// The record.
+    pub record: R,
+    /// Its summary's values, in the order of the summary's `FIELDS`.
+    pub summary: Vec<crate::sim::schema::OwnedFieldValue>,
+}
+
+/// The summary's values, one per field of `fields` and of its type.
+fn check_summary(kind: StateKind, fields: &[crate::sim::schema::FieldInfo], values: &[crate::sim::schema::OwnedFieldValue]) -> Result<(), StateError> {
+    length(kind, "summary", fields.len(), values.len())?;
+    for (f, v) in fields.iter().zip(values) {
+        if v.as_value().field_type() != f.dtype {
+            return Err(StateError::Payload { kind, reason: format!("summary field '{}' holds a {:?}, expected a {:?}", f.name, v.as_value().field_type(), f.dtype) });
+        }
+    }
+    Ok(())
+}
+
+impl Saved for RecordWithSummary<Record> {
+    const KIND: StateKind = StateKind::RecordWithSummary;
+    type State = RecordWithSummary<Record>;
+
+    fn to_state(&self) -> Self::State {
+        self.clone()
+    }
+
+    /// The record's checks ([`Record`]'s state), and one value of its type per summary field.
+    fn from_state(s: Self::State) -> Result<Self, StateError> {
+        check_summary(Self::KIND, crate::sim::RunSummary::FIELDS, &s.summary)?;
+        Ok(RecordWithSummary { record: Record::from_state(s.record)?, summary: s.summary })
+    }
+}
+
+impl Saved for RecordWithSummary<crate::sim::ContactRecord> {
+    const KIND: StateKind = StateKind::ContactRecordWithSummary;
+    type State = RecordWithSummary<crate::sim::ContactRecord>;
+
+    fn to_state(&self) -> Self::State {
+        self.clone()
+    }
+
+    /// The record's checks ([`crate::sim::ContactRecord`]'s state), and one value of its type
+    /// per summary field.
+    fn from_state(s: Self::State) -> Result<Self, StateError> {
+        check_summary(Self::KIND, crate::sim::ContactRunSummary::FIELDS, &s.summary)?;
+        Ok(RecordWithSummary { record: crate::sim::ContactRecord::from_state(s.record)?, summary: s.summary })
     }
 }

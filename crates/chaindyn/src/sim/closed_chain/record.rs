@@ -138,19 +138,3 @@ impl Record {
         crate::sim::limits::LimitCounts::from_flags(&self.limits, self.dof)
     }
 }
-
-// Checking a record built from parts (e.g. a restored simulation's).
-impl Record {
-    /// `Ok` when every channel holds `len()` rows of its width, else the first channel that
-    /// does not: (its index in the order of the fields, from 0 for `t`; the length it should
-    /// have; its length).
-    pub fn check_rows(&mut self) -> Result<(), (usize, usize, usize)> {
-        let rows = self.len();
-        for (k, (c, w)) in self.channels().into_iter().enumerate() {
-            if c.element_count() != rows * w {
-                return Err((k, rows * w, c.element_count()));
-            }
-        }
-        Ok(())
-    }
-}

@@ -5,7 +5,7 @@ use crate::contact::dynamics::ContactSolution;
 use crate::contact::rigid_body::RigidBody;
 use crate::control::hybrid::ControlOutput;
 use crate::sim::RunLengthError;
-use crate::sim::Channel;
+use crate::sim::schema::record;
 use crate::spatial::{Vec6, SE3};
 
 /// The state of the robot and the environment after one step, and what happened in it.
@@ -34,58 +34,66 @@ pub struct StepInfo {
     pub separated: bool,
 }
 
-/// Everything recorded: after K steps, K + 1 rows, the initial state then the state after each
-/// step (the convention of both records, [`crate::sim`]). Per-step vectors are stored flat:
-/// `q(k)` is `q[k n .. (k + 1) n]`.
-#[derive(Clone, Debug, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct ContactRecord {
-    /// Robot joints.
-    pub n: usize,
-    /// Environment position coordinates.
-    pub nqe: usize,
-    /// Environment velocity coordinates.
-    pub nve: usize,
-    /// Constraint count d.
-    pub d: usize,
-    /// Time (s).
-    pub t: Vec<f64>,
-    /// Robot positions, n per step.
-    pub q: Vec<f64>,
-    /// Robot velocities, n per step.
-    pub qd: Vec<f64>,
-    /// Environment positions, nqe per step.
-    pub env_q: Vec<f64>,
-    /// Environment velocities, nve per step.
-    pub env_v: Vec<f64>,
-    /// Compliant wrist only (empty otherwise): the end effector's `[p_E; w, x, y, z]` (7 per
-    /// step) and twist `[ṗ_E; ω_E]` (6 per step).
-    pub ee_q: Vec<f64>,
-    /// End-effector twist (6 per step).
-    pub ee_v: Vec<f64>,
-    /// `fᶜ` (wrench of the robot on the environment at P, world).
-    pub fc: Vec<Vec6>,
-    /// `f₂ᶜ` (first d entries).
-    pub f2c: Vec<Vec6>,
-    /// The commanded `fʳ` (eq. (13)) and the wrench that acts on the robot body (equal for the
-    /// rigid arm; the wrist's spring-damper wrench for the compliant wrist).
-    pub f_r: Vec<Vec6>,
-    /// Wrench on the robot body.
-    pub applied: Vec<Vec6>,
-    /// Pose error within the freedoms `S₁ᵀ e` (first 6 − d entries).
-    pub motion_error: Vec<Vec6>,
-    /// `f₂ᶜ − f₂_d`.
-    pub force_error: Vec<Vec6>,
-    /// Constraint error before projection.
-    pub drift: Vec<f64>,
-    /// The unilateral condition fails (pulls or tips); `tipped`: a face tips over.
-    pub separated: Vec<bool>,
-    /// A face tips over.
-    pub tipped: Vec<bool>,
-    /// Per-joint limit flags, n per step: bits [`crate::sim::limits::POSITION`] and
-    /// [`crate::sim::limits::VELOCITY`] (this simulator does not clip torques, so
-    /// [`crate::sim::limits::TORQUE`] is never set).
-    pub limits: Vec<u8>,
+record! {
+    /// Everything recorded: after K steps, K + 1 rows, the initial state then the state after
+    /// each step (the convention of both records, [`crate::sim`]). Per-step vectors are stored
+    /// flat: `q(k)` is `q[k n .. (k + 1) n]`; the wrenches one [`Vec6`] per row, of which the
+    /// schema's first entries count (`f₂ᶜ`: d).
+    #[derive(Clone, Debug, Default)]
+    #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+    pub struct ContactRecord {
+        sizes {
+            /// Robot joints.
+            pub n: usize => n,
+            /// Environment position coordinates.
+            pub nqe: usize => nq_e,
+            /// Environment velocity coordinates.
+            pub nve: usize => nv_e,
+            /// Constraint count d.
+            pub d: usize => d,
+        }
+        channels {
+            /// Simulated time.
+            pub t: f64 [] "s",
+            /// Robot joint positions.
+            pub q: f64 [n] "rad or m",
+            /// Robot joint velocities.
+            pub qd: f64 [n] "rad/s or m/s",
+            /// Environment positions: a free body's `[p; w, x, y, z]`, a passive mechanism's
+            /// joints (none for a fixed environment).
+            pub env_q: f64 [nq_e] "m, 1 or rad or m",
+            /// Environment velocities: a free body's twist `[v; ω]`, a passive mechanism's
+            /// joint velocities.
+            pub env_v: f64 [nv_e] "m/s, rad/s or rad/s or m/s",
+            /// The compliant wrist's end-effector pose `[p_E; w, x, y, z]` (no rows for a
+            /// rigid arm).
+            pub ee_q: f64 [7] "m, 1" optional,
+            /// The compliant wrist's end-effector twist `[ṗ_E; ω_E]` (no rows for a rigid arm).
+            pub ee_v: f64 [6] "m/s, rad/s" optional,
+            /// Contact wrench `fᶜ` of the robot on the environment at P (world).
+            pub fc: Vec6 [6] "N, N·m",
+            /// The contact's force coordinates `f₂ᶜ`.
+            pub f2c: Vec6 [d] "N or N·m",
+            /// The commanded wrench `fʳ` (eq. (13)).
+            pub f_r: Vec6 [6] "N, N·m",
+            /// The wrench that acts on the robot body: `fʳ` for the rigid arm, the wrist's
+            /// spring-damper wrench for the compliant wrist.
+            pub applied: Vec6 [6] "N, N·m",
+            /// Pose error within the freedoms `S₁ᵀ e`.
+            pub motion_error: Vec6 [(6 - d)] "m or rad",
+            /// Force error `f₂ᶜ − f₂_d`.
+            pub force_error: Vec6 [d] "N or N·m",
+            /// Norm of the position-level constraint error before the step's projection.
+            pub drift: f64 [] "m, rad",
+            /// The unilateral condition fails: the contact pulls or a face tips.
+            pub separated: bool [] "1",
+            /// A face tips over.
+            pub tipped: bool [] "1",
+            /// Per-joint limit flags: bit 1 the position outside its limits, 2 the speed beyond
+            /// the velocity limit (this simulator does not clip torques: 4 is never set).
+            pub limits: u8 [n] "flags",
+        }
+    }
 }
 
 impl ContactRecord {
@@ -117,40 +125,16 @@ impl ContactRecord {
     pub fn limit_counts(&self) -> crate::sim::limits::LimitCounts {
         crate::sim::limits::LimitCounts::from_flags(&self.limits, self.n)
     }
-    /// Every channel with its row width (the end effector's only with a compliant wrist): the
-    /// one list that `clear`, `row_bytes` and `try_reserve` go through.
-    fn channels(&mut self, wrist: bool) -> [(&mut dyn Channel, usize); 17] {
-        let (n, e) = (self.n, usize::from(wrist));
-        [
-            (&mut self.t, 1),
-            (&mut self.q, n),
-            (&mut self.qd, n),
-            (&mut self.env_q, self.nqe),
-            (&mut self.env_v, self.nve),
-            (&mut self.ee_q, 7 * e),
-            (&mut self.ee_v, 6 * e),
-            (&mut self.fc, 1),
-            (&mut self.f2c, 1),
-            (&mut self.f_r, 1),
-            (&mut self.applied, 1),
-            (&mut self.motion_error, 1),
-            (&mut self.force_error, 1),
-            (&mut self.drift, 1),
-            (&mut self.separated, 1),
-            (&mut self.tipped, 1),
-            (&mut self.limits, n),
-        ]
-    }
     /// Drop every row, keeping the capacity.
     pub(super) fn clear(&mut self) {
-        for (c, _) in self.channels(true) {
+        for (c, _) in self.channels_with(true) {
             c.clear_elements();
         }
     }
     /// Bytes of one row of every channel.
     fn row_bytes(&self, wrist: bool) -> usize {
         let mut shape = ContactRecord { n: self.n, nqe: self.nqe, nve: self.nve, d: self.d, ..Default::default() };
-        shape.channels(wrist).iter().map(|(c, w)| w * c.element_bytes()).sum()
+        shape.channels_with(wrist).iter().map(|(c, w)| w * c.element_bytes()).sum()
     }
     /// Make room for `steps` more rows, so that recording allocates nothing; refused (before
     /// anything is allocated) if the record would grow past [`crate::error::MAX_RECORD_BYTES`],
@@ -159,7 +143,7 @@ impl ContactRecord {
         let row_bytes = self.row_bytes(wrist);
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
-        for (c, w) in self.channels(wrist) {
+        for (c, w) in self.channels_with(wrist) {
             c.try_reserve_elements(steps * w).map_err(oom)?;
         }
         Ok(())
