@@ -149,7 +149,7 @@ def test_stacking_batch_records_that_do_not_fit_raises_memory_error():
 
 def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
     # A zero-stride view claims 2**36 rows in a few bytes of memory; copying it would ask for
-    # hundreds of GB. Every `_from_state` that copies a record checks the claim first
+    # hundreds of GB. Every `_from_state` that copies a record's arrays checks the claim first
     # (ValueError naming the limit), and a claim within the limit that the memory cannot hold
     # is a MemoryError; the interpreter carries on.
     got = run_capped("""
@@ -181,13 +181,10 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
                 print(label, type(e).__name__, str(e), sep="|")
 
         q0 = twopandas.q0()
-        sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
-        rec = sim.run(0.004)
-        k = len(rec)
         csim = task("fixed")
         crec = csim.run(0.004)
         ck = len(crec)
-        objects = {"SimulationRecord": (rec, k), "ContactRecord": (crec, ck), "ContactSimulation": (csim, ck)}
+        objects = {"ContactSimulation": (csim, ck)}
         cap(400 * MiB)
         for name, (obj, rows) in objects.items():
             f, state = state_of(obj)
@@ -198,7 +195,7 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
             try_(name + " real", lambda: f(state))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.002)), sep="|")
     """, timeout=120)
-    for name in ("SimulationRecord", "ContactRecord", "ContactSimulation"):
+    for name in ("ContactSimulation",):
         huge = got[name + " 2**36"]
         assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
         assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
@@ -209,8 +206,8 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
 
 
 def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
-    # The core's state bytes of an arm and of a simulation, with a count claimed far beyond the
-    # bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record rows): each refused
+    # The core's state bytes of an arm, a simulation and both records, with a count claimed far
+    # beyond the bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record rows): each refused
     # as damaged bytes (a ValueError) without allocating what it claims; the interpreter
     # carries on, and the real states still load under the cap.
     got = run_capped("""
@@ -239,15 +236,33 @@ def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
         at = state.rfind(marker)
         assert at > 0
         rows = state[:at + 1] + varint(2**36) + state[at + 2:]
+        # The records' own states (a record with its summary): the rows of the time claimed.
+        fr, (rec_state,) = rec.__reduce__()
+        at = rec_state.find(marker)
+        assert at == 8
+        rec_rows = rec_state[:at + 1] + varint(2**36) + rec_state[at + 2:]
+        from test_contact_sim import task
+        crec = task("fixed").run(0.004)
+        fc, (crec_state,) = crec.__reduce__()
+        n, (nqe, nve) = crec.q.shape[1], (crec.env_q.shape[1], crec.env_v.shape[1])
+        ct = np.ascontiguousarray(crec.t)
+        cmarker = bytes([n, nqe, nve, crec.d, len(crec)]) + ct[:2].tobytes()
+        at = crec_state.find(cmarker)
+        assert at == 8
+        crec_rows = crec_state[:at + 4] + varint(2**36) + crec_state[at + 5:]
         cap(200 * MiB)
         try_("joints", lambda: fa(arm_state[:8] + varint(2**40) + b"x" * 64))
         try_("name", lambda: fa(arm_state[:8] + varint(1) + varint(2**50) + b"abc"))
         try_("rows", lambda: f(rows, start, c1))
+        try_("record rows", lambda: fr(rec_rows))
+        try_("contact record rows", lambda: fc(crec_rows))
         try_("real arm", lambda: fa(arm_state))
         try_("real simulation", lambda: f(state, start, c1))
+        try_("real record", lambda: fr(rec_state))
+        try_("real contact record", lambda: fc(crec_state))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=twopandas.q0())).run(0.002)), sep="|")
     """, timeout=120)
-    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation")):
+    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation"), ("record rows", "SimulationRecord"), ("contact record rows", "ContactRecord")):
         assert got[label].startswith(f"ValueError|{name}: cannot unpickle: ") and "cannot decode the payload" in got[label], (label, got[label])
-    assert got["real arm"] == got["real simulation"] == "ran", got
+    assert got["real arm"] == got["real simulation"] == got["real record"] == got["real contact record"] == "ran", got
     assert got["after"] == "3", got["after"]

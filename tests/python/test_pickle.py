@@ -327,10 +327,12 @@ def state_of(obj):
 
 def saved_objects():
     """One object of each class that pickles as the core's state bytes."""
+    import test_contact_sim as cs
     sim = simulation()
     sim.run(0.004)
     return [twopandas.panda(0.75, 0.0), twopandas.box(), twopandas.system(), *references(),
-            controller(twopandas.system()), sim.controller.last, sim]
+            controller(twopandas.system()), sim.controller.last, sim, sim.record,
+            cs.task("plate").run(0.004)]
 
 
 def flipped(state, i):
@@ -402,9 +404,15 @@ def test_states_that_do_not_fit_are_refused_by_the_core():
     k = len(rec)
     with pytest.raises(ValueError, match=f"record channel 1 .* has {14 * k} entries, expected {14 * (k - 1)}"):
         f(bad, start, c1)
+    # The same damage in a record's own state (the record with its summary).
     f, (state,) = sim.record.__reduce__()
-    with pytest.raises(ValueError, match="channel 'eps'"):
-        f({**state, "channels": {**state["channels"], "eps": np.zeros((len(sim.record) + 1, 6))}})
+    assert state.find(marker) == 8
+    bad = state[:8] + bytes([14, k - 1]) + t[:k - 1].tobytes() + state[8 + 2 + 8 * k:]
+    with pytest.raises(ValueError, match=f"^SimulationRecord: cannot unpickle: Record state: record channel 1 .* has {14 * k} entries, expected {14 * (k - 1)}"):
+        f(bad)
+    # A closed chain's record is not a contact record.
+    with pytest.raises(ValueError, match="^ContactRecord: cannot unpickle: state: the bytes hold a RecordWithSummary, expected a ContactRecordWithSummary$"):
+        chaindyn.ContactRecord._from_state(state)
 
 
 def test_exceptions_pickle_with_their_attributes():
@@ -773,29 +781,28 @@ def test_contact_records_round_trip(protocol):
 
 def test_bad_contact_record_states_are_refused():
     import test_contact_sim as cs
-    rec = cs.task("plate").run(0.005)
-    f, state = state_of(rec)
-    with pytest.raises(ValueError, match="ContactRecord: cannot unpickle: state format 99"):
-        f({**state, "format": 99})
-    for key in ("d", "summary", "channels"):
-        broken = dict(state)
-        del broken[key]
-        with pytest.raises(ValueError, match=f"no '{key}'"):
-            f(broken)
-    ch = state["channels"]
-    for name in ch:
-        broken = dict(ch)
-        del broken[name]
-        with pytest.raises(ValueError, match=f"no '{name}'"):
-            f({**state, "channels": broken})
-        with pytest.raises(ValueError, match=f"'{name}'" if name != "t" else "expected shape"):
-            f({**state, "channels": {**ch, name: ch[name][:-1]}})
-        with pytest.raises(ValueError, match=f"'{name}'"):
-            f({**state, "channels": {**ch, name: ch[name].astype(np.complex128)}})
-    with pytest.raises(ValueError, match="d = 0"):
-        f({**state, "d": 0})
-    with pytest.raises(ValueError, match="'f2c'"):
-        f({**state, "d": 2})
+    for kind in ("plate", "wrist"):
+        sim = cs.task("plate") if kind == "plate" else contact_sim("wrist")
+        rec = sim.run(0.005)
+        f, state = state_of(rec)
+        assert isinstance(state, bytes) and state[:4] == b"CDST"
+        n, nqe, nve, k = rec.q.shape[1], rec.env_q.shape[1], rec.env_v.shape[1], len(rec)
+        t = np.ascontiguousarray(rec.t)
+        # The payload: the record's sizes, then its time's rows.
+        at = state.find(bytes([n, nqe, nve, rec.d, k]) + t[:2].tobytes())
+        assert at == 8, kind
+        with pytest.raises(ValueError, match="^ContactRecord: cannot unpickle: ContactRecord state: record d is 7, more than 6$"):
+            f(state[:11] + bytes([7]) + state[12:])
+        # One row fewer of the time: the robot's positions have a row too many.
+        short = state[:12] + bytes([k - 1]) + t[:k - 1].tobytes() + state[13 + 8 * k:]
+        with pytest.raises(ValueError, match=f"^ContactRecord: cannot unpickle: ContactRecord state: record q has {n * k} entries, expected {n * (k - 1)}$"):
+            f(short)
+        # The wrist's end-effector channels: every row or none.
+        if kind == "plate":
+            assert rec.ee_q.shape == (k, 0) and rec.ee_v.shape == (k, 0)
+        else:
+            assert rec.ee_q.shape == (k, 7) and rec.ee_v.shape == (k, 6)
+        same(rec, f(state), kind)
 
 
 # --- the contact simulation ---------------------------------------------------------------

@@ -26,9 +26,38 @@ fn contact_topics() -> Vec<(String, &'static str)> {
     CONTACT_TOPICS.iter().map(|&(t, s)| (t.to_string(), s)).collect()
 }
 
+/// Where each channel of a [`ContactRecord`] ([`ContactRecord::CHANNELS`]) is written in the
+/// log: its topics and fields, in the order of the schema (the environment's coordinates: a
+/// passive mechanism's joint states, a free body's pose on `/tf`).
+pub const LOGGED_CONTACT_CHANNELS: &[(&str, &[(&str, &str)])] = &[
+    ("t", &[("/tf", "log_time")]),
+    ("q", &[("/robot/joint_states", "position")]),
+    ("qd", &[("/robot/joint_states", "velocity")]),
+    ("env_q", &[("/environment/joint_states", "position"), ("/tf", "environment/body")]),
+    ("env_v", &[("/environment/joint_states", "velocity")]),
+    ("fc", &[("/contact/force", "force"), ("/contact/force", "torque")]),
+    ("f2c", &[("/contact/force", "f2c")]),
+    ("motion_error", &[("/contact/errors", "motion_error")]),
+    ("force_error", &[("/contact/errors", "force_error")]),
+    ("drift", &[("/contact/errors", "drift")]),
+    ("separated", &[("/contact/force", "separated")]),
+    ("limits", &[("/limits", "position"), ("/limits", "velocity"), ("/limits", "torque")]),
+];
+
+/// The channels of a [`ContactRecord`] that the log leaves out, each with the reason
+/// (docs/logs.md says the same).
+pub const UNLOGGED_CONTACT_CHANNELS: &[(&str, &str)] = &[
+    ("ee_q", "a compliant wrist's end effector is in the record only"),
+    ("ee_v", "its twist as well"),
+    ("f_r", "the controller's commanded wrench is in the record only"),
+    ("applied", "the wrench on the robot body is in the record only"),
+    ("tipped", "`separated` marks the rows where a face tips as well"),
+];
+
 /// One recorded row of a contact run, copied out of the [`ContactRecord`] for the writer thread
-/// (buffers reused from row to row).
-#[derive(Default)]
+/// (buffers reused from row to row): a field per logged channel ([`LOGGED_CONTACT_CHANNELS`]),
+/// of its name, in the schema's order (a test compares its `Debug` text with the record's rows).
+#[derive(Debug, Default)]
 pub struct ContactRow {
     t: f64,
     q: Vec<f64>,

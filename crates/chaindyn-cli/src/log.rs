@@ -635,8 +635,9 @@ pub const UNLOGGED_CHANNELS: &[(&str, &str)] = &[
 ];
 
 /// One recorded row of a closed-chain run, copied out of the [`Record`] for the writer thread
-/// (buffers reused from row to row).
-#[derive(Default)]
+/// (buffers reused from row to row): a field per logged channel ([`LOGGED_CHANNELS`]), of its
+/// name, in the schema's order (a test compares its `Debug` text with the record's rows).
+#[derive(Debug, Default)]
 pub struct DualRow {
     t: f64,
     q: Vec<f64>,

@@ -1,13 +1,19 @@
 //! The core's record and summary schemas in the command line's outputs: every channel of the
 //! closed-chain record (`Record::CHANNELS`) is either in the log, at the topics and fields
 //! `log::LOGGED_CHANNELS` gives, with the record's values at every logged row, or in
-//! `log::UNLOGGED_CHANNELS` with a reason that docs/logs.md repeats; and the sweep table's
+//! `log::UNLOGGED_CHANNELS` with a reason that docs/logs.md repeats (the contact record's
+//! likewise, `contact_log::LOGGED_CONTACT_CHANNELS`); the rows the writer thread gets
+//! (`DualRow`, `ContactRow`) hold each logged channel under its name, in the schema's order,
+//! copied from the record; and the sweep table's
 //! columns are the summary's fields (`RunSummary::FIELDS`) less the ones it leaves out, each
 //! with a reason, then its own, as docs/sweeps.md lists them.
 
 use chaindyn::sim::schema::FieldType;
 use chaindyn::sim::{Record, RunSummary, Simulation};
-use chaindyn_cli::log::{LOGGED_CHANNELS, UNLOGGED_CHANNELS};
+use chaindyn::sim::schema::{ChannelInfo, Column, ColumnMut};
+use chaindyn::sim::ContactRecord;
+use chaindyn_cli::contact_log::{ContactRow, LOGGED_CONTACT_CHANNELS, UNLOGGED_CONTACT_CHANNELS};
+use chaindyn_cli::log::{DualRow, LOGGED_CHANNELS, UNLOGGED_CHANNELS};
 use chaindyn_cli::read::read_log;
 use chaindyn_cli::sweep::table::{self, Kind};
 use std::path::Path;
@@ -19,16 +25,84 @@ fn root() -> &'static Path {
 
 #[test]
 fn every_record_channel_is_logged_or_listed_as_left_out_once_in_the_schemas_order() {
-    let logged: Vec<&str> = LOGGED_CHANNELS.iter().map(|(c, _)| *c).collect();
-    let left: Vec<&str> = UNLOGGED_CHANNELS.iter().map(|(c, _)| *c).collect();
-    let schema: Vec<&str> = Record::CHANNELS.iter().map(|c| c.name).collect();
-    assert_eq!(schema.iter().filter(|c| !left.contains(c)).copied().collect::<Vec<_>>(), logged, "the logged channels, in the schema's order");
-    assert_eq!(schema.iter().filter(|c| left.contains(c)).copied().collect::<Vec<_>>(), left, "the channels left out, in the schema's order");
     let docs = std::fs::read_to_string(root().join("docs/logs.md")).unwrap();
     let docs = docs.split_whitespace().collect::<Vec<_>>().join(" ");
-    for (channel, why) in UNLOGGED_CHANNELS {
-        assert!(!why.is_empty());
-        assert!(docs.contains(&format!("`{channel}` ({why})")), "docs/logs.md does not say why `{channel}` is not logged ({why})");
+    for (channels, logged, unlogged) in [(Record::CHANNELS, LOGGED_CHANNELS, UNLOGGED_CHANNELS), (ContactRecord::CHANNELS, LOGGED_CONTACT_CHANNELS, UNLOGGED_CONTACT_CHANNELS)] {
+        let logged: Vec<&str> = logged.iter().map(|(c, _)| *c).collect();
+        let left: Vec<&str> = unlogged.iter().map(|(c, _)| *c).collect();
+        let schema: Vec<&str> = channels.iter().map(|c| c.name).collect();
+        assert_eq!(schema.iter().filter(|c| !left.contains(c)).copied().collect::<Vec<_>>(), logged, "the logged channels, in the schema's order");
+        assert_eq!(schema.iter().filter(|c| left.contains(c)).copied().collect::<Vec<_>>(), left, "the channels left out, in the schema's order");
+        for (channel, why) in unlogged {
+            assert!(!why.is_empty());
+            assert!(docs.contains(&format!("`{channel}` ({why})")), "docs/logs.md does not say why `{channel}` is not logged ({why})");
+        }
+    }
+}
+
+/// Every channel of `columns` filled with `rows` rows of distinct values (channel i, entry j:
+/// 1000 i + j; bytes and flags modulo their range), each of the width `width` gives.
+fn fill_distinct(columns: Vec<ColumnMut<'_>>, channels: &[ChannelInfo], rows: usize, width: impl Fn(&ChannelInfo) -> usize) {
+    for (i, (c, col)) in channels.iter().zip(columns).enumerate() {
+        let n = rows * width(c);
+        let value = |j: usize| (1000 * i + j) as f64;
+        match col {
+            ColumnMut::F64(v) => v.extend((0..n).map(value)),
+            ColumnMut::U8(v) => v.extend((0..n).map(|j| ((i + j) % 251) as u8)),
+            ColumnMut::U32(v) => v.extend((0..n).map(|j| (1000 * i + j) as u32)),
+            ColumnMut::Bool(v) => v.extend((0..n).map(|j| (i + j) % 2 == 1)),
+            ColumnMut::Vec6(v) => v.extend((0..rows).map(|k| chaindyn::Vec6::from_fn(|e, _| value(6 * k + e)))),
+        }
+    }
+}
+
+/// The `Debug` text of row `k` of the logged channels of a record, as the row struct `name`
+/// holding a field per channel prints it.
+fn row_text(name: &str, channels: &[ChannelInfo], columns: &[Column<'_>], logged: &[(&str, &[(&str, &str)])], k: usize, width: impl Fn(&ChannelInfo) -> usize) -> String {
+    let mut fields = Vec::new();
+    for (channel, _) in logged {
+        let i = channels.iter().position(|c| c.name == *channel).unwrap();
+        let (c, w) = (&channels[i], width(&channels[i]));
+        let scalar = c.shape.is_empty();
+        let text = match columns[i] {
+            Column::F64(v) if scalar => format!("{:?}", v[k]),
+            Column::F64(v) => format!("{:?}", &v[k * w..(k + 1) * w]),
+            Column::U8(v) => format!("{:?}", &v[k * w..(k + 1) * w]),
+            Column::U32(v) => format!("{:?}", v[k]),
+            Column::Bool(v) => format!("{:?}", v[k]),
+            // The whole 6-vector, its entries past the row's width included.
+            Column::Vec6(v) => format!("{:?}", v[k].as_slice()),
+        };
+        fields.push(format!("{channel}: {text}"));
+    }
+    format!("{name} {{ {} }}", fields.join(", "))
+}
+
+#[test]
+fn the_logs_row_structs_hold_each_logged_channel_in_the_schemas_order() {
+    // A new channel in the schema is either left out with a reason or logged; a logged one is
+    // a field of the row struct, of its name, copied from the record's row.
+    let rows = 3;
+    let mut r = Record::new(14);
+    let width = |c: &ChannelInfo| c.width(|s| Record::new(14).size(s));
+    fill_distinct(r.columns_mut().into(), Record::CHANNELS, rows, width);
+    assert!(r.check_rows().is_ok());
+    let mut row = DualRow::default();
+    for k in 0..rows {
+        row.copy_from(&r, k);
+        assert_eq!(format!("{row:?}"), row_text("DualRow", Record::CHANNELS, &r.columns(), LOGGED_CHANNELS, k, width), "row {k}");
+    }
+    for wrist in [false, true] {
+        let mut r = ContactRecord { n: 7, nqe: 7, nve: 6, d: 2, ..Default::default() };
+        let shape = ContactRecord { n: 7, nqe: 7, nve: 6, d: 2, ..Default::default() };
+        let width = |c: &ChannelInfo| if c.optional && !wrist { 0 } else { c.width(|s| shape.size(s)) };
+        fill_distinct(r.columns_mut().into(), ContactRecord::CHANNELS, rows, width);
+        assert!(r.check_rows().is_ok());
+        let mut row = ContactRow::default();
+        for k in 0..rows {
+            row.copy_from(&r, k);
+            assert_eq!(format!("{row:?}"), row_text("ContactRow", ContactRecord::CHANNELS, &r.columns(), LOGGED_CONTACT_CHANNELS, k, width), "row {k}");
+        }
     }
 }
 
@@ -67,6 +141,7 @@ fn each_logged_channel_holds_the_records_values_at_every_row() {
             chaindyn::sim::schema::Column::U8(v) => v.iter().map(|&x| f64::from(x)).collect(),
             chaindyn::sim::schema::Column::U32(v) => v.iter().map(|&x| f64::from(x)).collect(),
             chaindyn::sim::schema::Column::Bool(v) => v.iter().map(|&x| f64::from(u8::from(x))).collect(),
+            chaindyn::sim::schema::Column::Vec6(_) => panic!("{channel}: the closed chain's record has no channel of 6-vectors"),
         };
         for k in 0..rows {
             let row = &col[k * width..(k + 1) * width];
