@@ -388,7 +388,7 @@ impl FieldValue<'_> {
 }
 
 /// A summary field's value, owned: what a saved record keeps of its summary
-/// ([`crate::state::RecordWithSummary`]).
+/// (`chaindyn::state::RecordWithSummary`).
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum OwnedFieldValue {
