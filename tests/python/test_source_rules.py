@@ -99,13 +99,17 @@ def test_detector_flags_a_bare_unwrap(tmp_path):
 # --- Layers: no file imports one above it --------------------------------------------------
 #
 # The file-level graph of a crate: file A uses file B when A's code names an item of B through a
-# path (`use crate::…`, `crate::…`, `super::…`, a child module's `name::…`). A re-export (`pub use`)
-# is followed to the file that defines the item and is no use of its own, so a module's `mod.rs`
-# may re-export its children while they take helpers from it. Comments (doc links too) and
-# `#[cfg(test)]` items are not looked at. For the CLI and the bindings, LAYERS is the order (bottom
-# first, the same order as ARCHITECTURE.md): a file may use only files listed before it, and every
-# file of the crate is listed; so neither has a cycle between files. (The core's rule is one of
-# modules, not files: a module's `mod.rs` and its children may use each other.)
+# path (`use crate::…`, `crate::…`, `super::…`, a child module's `name::…`). A path through a
+# re-export (`pub use`) is followed to the file that defines the item. In a module's root file
+# (`mod.rs`, `lib.rs`) a re-export is no use of its own, so a `mod.rs` may re-export its children
+# while they take helpers from it; in any other file re-exporting an item uses its file (a file
+# that re-exports the items of one that takes helpers from it is a cycle). Comments (doc links
+# too), `#[cfg(test)]` items and `#[cfg(doc)]` imports are not looked at. For the CLI and the
+# bindings, LAYERS is the order (bottom first, the same order as ARCHITECTURE.md): a file may use
+# only files listed before it, and every file of the crate is listed; so neither has a cycle
+# between files. The core has no cycle between files either, and its modules follow
+# CORE_LAYERS: a file uses only files of its own top-level module or of one in a layer at or
+# below its own.
 
 LAYERS = {
     "chaindyn-cli": [
@@ -130,12 +134,26 @@ LAYERS = {
     ],
 }
 
+# The core's top-level modules (a file `x.rs` or a folder `x/`), bottom first, in the order of
+# ARCHITECTURE.md; the modules of one layer may use each other (without a cycle of files).
+CORE_LAYERS = [
+    ["num", "trig", "spatial", "linalg", "names"],
+    ["model"],
+    ["data"],
+    ["algorithms", "load", "models", "kinematics"],
+    ["closed_chain", "contact"],
+    ["control"],
+    ["sim"],
+    ["batch", "tasks", "state", "scenarios"],
+    ["error", "prelude", "lib"],
+]
+
 _IDENT = r"[A-Za-z_][A-Za-z0-9_]*"
 
 
 def rust_code(text: str) -> str:
     """`text` without comments, with string and character literals blanked (their length
-    kept) and `#[cfg(test)]` items removed."""
+    kept) and `#[cfg(test)]` and `#[cfg(doc)]` items (tests, doc links' imports) removed."""
     out, i, n = [], 0, len(text)
     while i < n:
         c = text[i]
@@ -171,7 +189,7 @@ def rust_code(text: str) -> str:
             out.append(c)
             i += 1
     code = "".join(out)
-    while (m := re.search(r"#\[cfg\(test\)\]", code)):
+    while (m := re.search(r"#\[cfg\((?:test|doc)\)\]", code)):
         j = m.end()
         while j < len(code) and code[j] not in "{;":
             j += 1
@@ -189,7 +207,7 @@ def rust_code(text: str) -> str:
 def _use_paths(tree: str) -> list[list[str]]:
     """The paths of a `use` tree (`a::{b, c::d as e}` → [a, b], [a, c, d]); `self` in braces is
     the prefix itself."""
-    tree = re.sub(r"\s+", "", tree)
+    tree = re.sub(r"\s+", "", re.sub(r"\s+as\s+", "@", tree))
     def split(s: str) -> list[str]:
         parts, depth, cur = [], 0, ""
         for ch in s:
@@ -201,12 +219,12 @@ def _use_paths(tree: str) -> list[list[str]]:
             cur += ch
         return [p for p in parts + [cur] if p]
     def walk(s: str, prefix: list[str]) -> list[list[str]]:
-        if "{" in s and (s.index("{") < s.index("as") if "as" in s else True):
+        if "{" in s and (s.index("{") < s.index("@") if "@" in s else True):
             head, rest = s.split("{", 1)
             head = [x for x in head.split("::") if x]
             inner = rest[: rest.rindex("}")]
             return [p for part in split(inner) for p in walk(part, prefix + head)]
-        s = re.sub(r"as" + _IDENT + "$", "", s) if re.search(r"::" + _IDENT + "as" + _IDENT + "$", s) else s
+        s = re.sub(r"@" + _IDENT + "$", "", s)
         segs = [x for x in s.split("::") if x]
         if segs == ["self"]:
             return [prefix]
@@ -225,7 +243,12 @@ class CrateGraph:
         self.uses: dict[str, list[tuple[list[str], bool]]] = {}
         for f, code in self.files.items():
             self.uses[f] = self._paths(f, code)
-        self.edges = {f: sorted({t for path, reexport in self.uses[f] if not reexport and (t := self.resolve(path)) and t != f}) for f in self.files}
+        self.edges = {f: sorted({t for path, reexport in self.uses[f] if (not reexport or not self.is_root(f)) and (t := self.resolve(path)) and t != f}) for f in self.files}
+
+    @staticmethod
+    def is_root(rel: str) -> bool:
+        """Whether `rel` is a module's root file (`mod.rs`, `lib.rs`), whose re-exports are free."""
+        return rel.rsplit("/", 1)[-1] in ("mod.rs", "lib.rs")
 
     @staticmethod
     def module_of(rel: str) -> tuple[str, ...]:
@@ -347,6 +370,86 @@ def test_the_cli_and_the_bindings_import_only_downwards():
         assert graph.cycle() is None, f"{name}: a cycle of files: {' -> '.join(graph.cycle() or [])}"
         bad = upward_uses(graph, layers)
         assert not bad, f"{name}:\n" + "\n".join(bad)
+
+
+def top_module(rel: str) -> str:
+    """The core's top-level module of the file `rel` (`sim/contact/mod.rs` → `sim`)."""
+    return rel.split("/", 1)[0].removesuffix(".rs")
+
+
+def upward_module_uses(graph: CrateGraph, layers: list[list[str]]) -> list[str]:
+    """Each use of a file of a top-level module in a layer above the user's (or of a module
+    not listed), and each top-level module of the crate that `layers` does not list."""
+    rank = {m: i for i, layer in enumerate(layers) for m in layer}
+    bad = sorted({f"{m}: not in the core's layers" for m in map(top_module, graph.files) if m not in rank})
+    for f, targets in graph.edges.items():
+        for t in targets:
+            a, b = top_module(f), top_module(t)
+            if a in rank and rank.get(b, len(layers)) > rank[a]:
+                bad.append(f"{f} uses {t}, which is in a layer above it")
+    return bad
+
+
+def cycles(graph: CrateGraph) -> list[list[str]]:
+    """The strongly connected sets of two or more files (each a cycle or a knot of cycles)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out = []
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.edges.get(v, []):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+    for v in sorted(graph.files):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def test_the_core_has_no_cycle_between_files_and_imports_only_downwards():
+    graph = CrateGraph(CORE)
+    assert sum(map(len, graph.edges.values())) > 300
+    found = cycles(graph)
+    assert not found, "the core's cycles of files:\n" + "\n".join(" ".join(c) for c in found)
+    bad = upward_module_uses(graph, CORE_LAYERS)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_core_check_finds_a_cycle_through_a_re_export_and_an_upward_use(tmp_path):
+    src = tmp_path / "src"
+    (src / "sim").mkdir(parents=True)
+    (src / "control").mkdir()
+    (src / "lib.rs").write_text("pub mod control;\npub mod sim;\n")
+    # A summary file that re-exports a child's type while the child takes a helper from it.
+    (src / "sim" / "mod.rs").write_text("pub mod part;\npub mod summary;\npub use part::Run;\npub fn integrate() {}\n")
+    (src / "sim" / "summary.rs").write_text("pub use super::part::Run;\npub fn helper() {}\n")
+    (src / "sim" / "part.rs").write_text("use super::summary::helper;\npub struct Run;\nfn f() { super::integrate(); }\n")
+    # The controller takes a rule of the simulator above it; a doc-only import does not count.
+    (src / "control" / "mod.rs").write_text("pub mod law;\n")
+    (src / "control" / "law.rs").write_text("use crate::sim::summary::helper;\n#[cfg(doc)]\nuse crate::sim::Run;\n")
+    g = CrateGraph(src)
+    assert cycles(g) == [["sim/part.rs", "sim/summary.rs"]]
+    assert g.edges["sim/mod.rs"] == [] and g.edges["control/law.rs"] == ["sim/summary.rs"]
+    assert upward_module_uses(g, [["control"], ["sim"], ["lib"]]) == ["control/law.rs uses sim/summary.rs, which is in a layer above it"]
+    assert upward_module_uses(g, [["sim"], ["control", "lib"]]) == []
+    assert upward_module_uses(g, [["sim"], ["lib"]]) == ["control: not in the core's layers"]
+    # A name that holds the letters `as` is not a rename.
+    assert _use_paths("crate::closed_chain::{GraspContactError, grasp::GraspWorkspace as W}") == [
+        ["crate", "closed_chain", "GraspContactError"], ["crate", "closed_chain", "grasp", "GraspWorkspace"]]
 
 
 def test_the_layer_check_sees_uses_through_every_kind_of_path(tmp_path):

@@ -63,10 +63,11 @@
 //! frame (`[0, 0]` when `f_z ≤ 0`: no pressure, and the margin says separation). The normal
 //! force and the centre of pressure are given for every model, rigid grasps included.
 
+#[cfg(doc)]
 use super::object::RigidObject;
 use crate::closed_chain::GraspContactError;
 use crate::model::NumberRule;
-use crate::spatial::{Vec6, SE3};
+use crate::spatial::Vec6;
 use nalgebra::Matrix3;
 
 /// Most rows of a contact model ([`GraspContact::Patch`] has sixteen).
@@ -457,15 +458,6 @@ pub fn grasp_load(contact: &GraspContact, tool_rotation: &Matrix3<f64>, f: &Vec6
     let fz = wrench[2];
     let cop = if fz > 0.0 { [-wrench[4] / fz, wrench[3] / fz] } else { [0.0, 0.0] };
     GraspLoad { wrench, margin: contact.margin(&wrench), normal: fz, cop }
-}
-
-impl RigidObject {
-    /// Both grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and the
-    /// tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
-    /// `object_pose ∘ grasp(i)`. Allocates nothing.
-    pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
-        std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))
-    }
 }
 
 #[cfg(test)]

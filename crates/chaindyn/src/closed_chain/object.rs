@@ -1,8 +1,8 @@
 //! The rigid object held by both arms.
 
-use super::grasp_contact::GraspContact;
+use super::grasp_contact::{grasp_load, GraspContact, GraspLoad};
 use crate::closed_chain::ClosedChainError;
-use crate::spatial::SE3;
+use crate::spatial::{Vec6, SE3};
 use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
 
 /// A rigid object: mass `m_c`, rotational inertia `K` about its centre of mass in the object
@@ -105,5 +105,14 @@ impl RigidObject {
         contact.check().map_err(|source| ClosedChainError::GraspContact { index: i + 1, source })?;
         self.contacts[i] = contact;
         Ok(())
+    }
+}
+
+impl RigidObject {
+    /// Both grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and the
+    /// tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
+    /// `object_pose ∘ grasp(i)`. Allocates nothing.
+    pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
+        std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))
     }
 }

@@ -14,7 +14,7 @@ use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, ob
 use crate::data::Data;
 use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArmModel, Reduction};
 use crate::closed_chain::ClosedChainError;
-use crate::sim::SimOptionsError;
+use super::damping::{check_damping, DampingError};
 use crate::spatial::{log3, vec6, Vec6, SE3};
 use nalgebra::DVector;
 
@@ -339,9 +339,9 @@ impl DecoupledController {
     /// model the motion is decoupled and the internal wrench and the force policy's margins
     /// are those planned. `None` (the default) is the law of eqs. (22)–(23) as written, which
     /// leaves the damping to the feedback. The error leaves the compensation unchanged.
-    pub fn set_damping_compensation(&mut self, damping: Option<Vec<f64>>) -> Result<(), SimOptionsError> {
+    pub fn set_damping_compensation(&mut self, damping: Option<Vec<f64>>) -> Result<(), DampingError> {
         if let Some(d) = &damping {
-            SimOptionsError::check_damping(d, self.model.dof())?;
+            check_damping(d, self.model.dof())?;
         }
         self.damping = damping;
         Ok(())

@@ -8,6 +8,7 @@
 //! - [`internal_force`]: friction- and limit-aware choice of the decoupled controller's
 //!   internal wrench and load distribution, on the small quadratic-program solver [`qp`].
 
+mod damping;
 pub mod decoupled;
 pub mod hybrid;
 pub mod internal_force;
@@ -15,6 +16,7 @@ pub mod qp;
 pub mod reference;
 pub mod wrist;
 
+pub use damping::{check_damping, DampingError};
 pub use decoupled::{DecoupledController, GainError, Gains, MotionReduction};
 pub use internal_force::{ForceObjective, ForcePolicy, ForcePolicyError, ForceReport, InternalForceArgError, InternalForceArgs, InternalForceKind, InternalForcePolicy, LoadDistribution, PolicyStatus};
 pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};

@@ -8,27 +8,16 @@
 
 mod error;
 mod file;
+mod rules;
 mod scan;
 pub(crate) mod urdf;
 
 pub use error::{FileKind, JointLimitViolation, LimitKind, ModelError, NumberRule, ReadFailure, VectorProblem};
 pub use file::{read_text_file, special_kind, ReadError};
+pub(crate) use rules::printable;
+pub use rules::MAX_MAGNITUDE;
 pub use scan::{MAX_URDF_BYTES, MAX_URDF_DEPTH, MAX_URDF_ELEMENTS};
 pub use urdf::ArmOptions;
-
-/// The magnitude rule of URDF loading: every number chaindyn reads from a URDF (origins,
-/// axes, masses, inertia entries, damping, friction, quaternion components) and every pose
-/// translation, locked value and gravity component in [`ArmOptions`] is finite and at most
-/// this in absolute value (SI units: 1e12 m, kg, kg m²).
-pub const MAX_MAGNITUDE: f64 = 1e12;
-/// `s` with its control characters (newlines, tabs, escapes, …) written as Rust escapes, so
-/// that an error message quoting it stays on one line.
-pub(crate) fn printable(s: &str) -> String {
-    if !s.chars().any(char::is_control) {
-        return s.to_string();
-    }
-    s.chars().map(|c| if c.is_control() { c.escape_default().collect() } else { c.to_string() }).collect()
-}
 
 /// The most degrees of freedom an arm may have: its `Data` holds dense n × n matrices (8 MB
 /// each at this size), so a URDF chain of many thousand joints is refused at load.
@@ -217,14 +206,14 @@ impl Model {
     /// The same arm with another base pose (checked as [`ArmOptions::base_pose`]: a rigid
     /// transform whose translation passes the magnitude rule).
     pub fn with_base_pose(&self, base_pose: SE3) -> Result<Model, ModelError> {
-        urdf::check_pose("base_pose", &base_pose)?;
+        rules::check_pose("base_pose", &base_pose)?;
         Ok(Model { base_pose, ..self.clone() })
     }
 
     /// The same arm with another tool offset on the tip link (checked as
     /// [`ArmOptions::tool_pose`]).
     pub fn with_tool_pose(&self, tool_pose: SE3) -> Result<Model, ModelError> {
-        urdf::check_pose("tool_pose", &tool_pose)?;
+        rules::check_pose("tool_pose", &tool_pose)?;
         Ok(Model { tool: self.tip_placement * tool_pose, tool_offset: tool_pose, ..self.clone() })
     }
 

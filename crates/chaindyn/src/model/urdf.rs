@@ -16,7 +16,11 @@
 //! links), and every number chaindyn reads passes the magnitude rule of [`check_numbers`].
 //! Every traversal is a loop over explicit stacks, linear in the number of links.
 
-use super::{BodyRef, Frame, Joint, JointKind, Model, MAX_MAGNITUDE, MIN_MASS};
+use super::rules::out_of_range;
+pub(crate) use super::rules::{bounded, bounded_all, check_pose};
+#[cfg(doc)]
+use super::MAX_MAGNITUDE;
+use super::{BodyRef, Frame, Joint, JointKind, Model, MIN_MASS};
 use crate::model::{ModelError, NumberRule};
 use crate::spatial::{Inertia, SE3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
@@ -109,28 +113,6 @@ fn is_movable(t: &urdf_rs::JointType) -> bool {
 
 fn pose_of(p: &urdf_rs::Pose) -> SE3 {
     SE3::from_xyz_rpy(p.xyz.0, p.rpy.0)
-}
-
-fn out_of_range(element: &dyn Fn() -> String, what: &str, value: f64, rule: NumberRule) -> ModelError {
-    ModelError::BadNumber { element: element(), what: what.to_string(), value, rule }
-}
-
-/// The magnitude rule: finite, and at most [`MAX_MAGNITUDE`] in absolute value.
-pub(crate) fn bounded(element: &dyn Fn() -> String, what: &str, value: f64) -> Result<(), ModelError> {
-    if !value.is_finite() {
-        return Err(out_of_range(element, what, value, NumberRule::NotFinite));
-    }
-    if value.abs() > MAX_MAGNITUDE {
-        return Err(out_of_range(element, what, value, NumberRule::TooLarge { limit: MAX_MAGNITUDE }));
-    }
-    Ok(())
-}
-
-pub(crate) fn bounded_all(element: &dyn Fn() -> String, what: &str, values: &[f64]) -> Result<(), ModelError> {
-    for (k, &v) in values.iter().enumerate() {
-        bounded(element, &format!("{what}[{k}]"), v)?;
-    }
-    Ok(())
 }
 
 fn pose_numbers(element: &dyn Fn() -> String, what: &str, p: &urdf_rs::Pose) -> Result<(), ModelError> {
@@ -439,12 +421,6 @@ fn make_joint(j: &urdf_rs::Joint) -> Result<Joint, ModelError> {
         damping,
         friction,
     })
-}
-
-/// `base_pose` and `tool_pose` are rigid transforms whose translations pass the magnitude rule.
-pub(crate) fn check_pose(what: &'static str, pose: &SE3) -> Result<(), ModelError> {
-    SE3::from_homogeneous(&pose.to_homogeneous()).map_err(|source| ModelError::BadPose { what, source })?;
-    bounded_all(&|| format!("ArmOptions {what}"), "translation", pose.translation.as_slice())
 }
 
 fn build(robot: &urdf_rs::Robot, opts: &ArmOptions) -> Result<Model, ModelError> {

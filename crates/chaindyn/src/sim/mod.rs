@@ -39,6 +39,7 @@ pub mod schema;
 mod simulator;
 pub mod slip;
 pub mod summary;
+mod summary_parts;
 // The closed chain's record, also at its former path.
 pub use closed_chain::record;
 

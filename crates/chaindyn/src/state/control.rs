@@ -181,7 +181,7 @@ pub(crate) fn decoupled_from_state(kind: StateKind, s: DecoupledControllerState)
     if let Some(d) = &s.damping {
         length(kind, "damping", n, d.len())?;
     }
-    c.set_damping_compensation(s.damping).map_err(|source| StateError::Options { kind, source })?;
+    c.set_damping_compensation(s.damping).map_err(|e| StateError::Options { kind, source: e.into() })?;
     Ok(c)
 }
 

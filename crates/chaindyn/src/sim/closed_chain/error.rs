@@ -3,6 +3,7 @@
 
 use crate::closed_chain::grasp_contact::Binding;
 use crate::closed_chain::ClosedChainError;
+use crate::control::DampingError;
 use crate::model::JointLimitViolation;
 use crate::num::Num;
 use crate::sim::RunLengthError;
@@ -183,12 +184,15 @@ impl SimOptionsError {
     /// rule of [`crate::sim::SimOptions::damping`] and of the decoupled controller's damping
     /// compensation).
     pub fn check_damping(damping: &[f64], dof: usize) -> Result<(), SimOptionsError> {
-        if damping.len() != dof {
-            return Err(SimOptionsError::DampingLength { expected: dof, got: damping.len() });
-        }
-        match damping.iter().enumerate().find(|(_, x)| !(x.is_finite() && **x >= 0.0)) {
-            Some((joint, &value)) => Err(SimOptionsError::Damping { joint, value }),
-            None => Ok(()),
+        crate::control::check_damping(damping, dof).map_err(SimOptionsError::from)
+    }
+}
+
+impl From<DampingError> for SimOptionsError {
+    fn from(e: DampingError) -> Self {
+        match e {
+            DampingError::Length { expected, got } => SimOptionsError::DampingLength { expected, got },
+            DampingError::Value { joint, value } => SimOptionsError::Damping { joint, value },
         }
     }
 }
