@@ -182,12 +182,6 @@ impl<C: Controller> Simulation<C> {
             return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
         }
         options.check(n).map_err(SimError::Options)?;
-        let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
-        let damping = match &options.damping {
-            Some(d) => d.clone(),
-            None => joints().map(|j| j.damping).collect(),
-        };
-        let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
         check_initial_limits(&plant, q, qd, false)?;
         let mut data = DualArmData::new(&plant);
         let mut q = q.to_vec();
@@ -196,8 +190,24 @@ impl<C: Controller> Simulation<C> {
             .map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         project_velocity(&plant, &mut data, &q, &mut qd).map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         check_initial_limits(&plant, &q, &qd, true)?;
+        Ok(Self::assemble(plant, data, controller, options, q, qd, true))
+    }
+
+    /// The one constructor of [`Self::new`] and [`Self::restore`], which check their parts
+    /// first (`options` for the plant, `q` and `qd` of its length): the simulation at
+    /// `(q, q̇)` at t = 0, nothing recorded and nothing evaluated, its damping and effort
+    /// limits taken from the options and the plant's joints, and its step buffers made.
+    /// `kinematics_at_q`: whether `data` holds the arms' kinematics at `q`.
+    fn assemble(plant: DualArmModel, data: DualArmData, controller: C, options: SimOptions, q: Vec<f64>, qd: Vec<f64>, kinematics_at_q: bool) -> Self {
+        let n = plant.dof();
+        let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
+        let damping = match &options.damping {
+            Some(d) => d.clone(),
+            None => joints().map(|j| j.damping).collect(),
+        };
+        let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
         let z = vec![0.0; n];
-        Ok(Self {
+        Self {
             data,
             controller,
             options,
@@ -218,7 +228,7 @@ impl<C: Controller> Simulation<C> {
             tau_applied: z.clone(),
             sensors: None,
             closure: Vec6::zeros(),
-            kinematics_at_q: true,
+            kinematics_at_q,
             steps: 0,
             record: Record::new(n),
             k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
@@ -226,7 +236,7 @@ impl<C: Controller> Simulation<C> {
             x_q: z.clone(),
             x_v: z,
             plant,
-        })
+        }
     }
 
     /// Simulated time (s).

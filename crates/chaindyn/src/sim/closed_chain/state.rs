@@ -4,7 +4,6 @@
 
 use super::{Controller, SimError, SimOptions, Simulation};
 use crate::closed_chain::{DualArmData, DualArmModel};
-use crate::sim::limits::JointBounds;
 use crate::sim::record::Record;
 use crate::spatial::Vec6;
 
@@ -118,12 +117,6 @@ impl<C: Controller> Simulation<C> {
         let n = plant.dof();
         let opt = |e| RestoreError::Options(SimError::Options(e));
         options.check(n).map_err(opt)?;
-        let joints = || plant.arms().iter().flat_map(|a| a.joints().iter());
-        let damping = match &options.damping {
-            Some(d) => d.clone(),
-            None => joints().map(|j| j.damping).collect(),
-        };
-        let effort: Vec<f64> = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
         let len = |what, got: usize| if got == n { Ok(()) } else { Err(RestoreError::Length { what, expected: n, got }) };
         len("q", state.q.len())?;
         len("qd", state.qd.len())?;
@@ -144,43 +137,15 @@ impl<C: Controller> Simulation<C> {
         if state.q.iter().chain(&state.qd).any(|x| !x.is_finite()) {
             return Err(RestoreError::NotFinite { what: "q, qd" });
         }
-        let z = vec![0.0; n];
-        let mut sim = Simulation {
-            data: DualArmData::new(&plant),
-            controller,
-            options,
-            t: state.t,
-            q: state.q,
-            qd: state.qd,
-            damping,
-            effort,
-            bounds: JointBounds::new(&[plant.arm(0), plant.arm(1)]),
-            flags: vec![0; n],
-            tau_commanded: z.clone(),
-            evaluated: false,
-            sensors_evaluated: None,
-            last_recorded: state.last_recorded,
-            saturated: 0,
-            tau: z.clone(),
-            tau_applied: z.clone(),
-            sensors: state.sensors,
-            closure: state.closure,
-            // The arms' kinematics are recomputed at q by the next evaluation.
-            kinematics_at_q: false,
-            steps: state.steps,
-            record,
-            k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
-            k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
-            x_q: z.clone(),
-            x_v: z,
-            loads: [crate::closed_chain::grasp_contact::GraspLoad {
-                wrench: Vec6::zeros(),
-                margin: crate::closed_chain::ContactMargin { margin: f64::INFINITY, binding: crate::closed_chain::grasp_contact::Binding::None },
-                normal: 0.0,
-                cop: [0.0; 2],
-            }; 2],
-            plant,
-        };
+        let data = DualArmData::new(&plant);
+        // The arms' kinematics are recomputed at q by the next evaluation.
+        let mut sim = Simulation::assemble(plant, data, controller, options, state.q, state.qd, false);
+        sim.t = state.t;
+        sim.steps = state.steps;
+        sim.record = record;
+        sim.sensors = state.sensors;
+        sim.closure = state.closure;
+        sim.last_recorded = state.last_recorded;
         if let Some(e) = state.evaluation {
             for i in 0..n {
                 sim.tau_applied[i] = e.tau[i] - sim.damping[i] * sim.qd[i];
