@@ -644,6 +644,9 @@ ALLOWED = {
     ("crates/chaindyn-py/src/defaults.rs", ""): "the core's table, read",
     # A scenario's pose reference starts at t = 0 unless `start` is given (the run's start).
     ("crates/chaindyn-cli/src/scenario.rs", "unwrap_or(0.0)"): "the run's start",
+    # The range a scenario accepts for its physical sizes (masses, box sides, principal
+    # inertias: [1e-12, 1e12]), stricter than the core's > 0: the scenario format's own.
+    ("crates/chaindyn-cli/src/scenario.rs", "constant MIN_POSITIVE = 1e-12"): "the scenario's own range",
 }
 
 
@@ -728,3 +731,80 @@ def test_the_detectors_find_what_they_look_for(tmp_path):
     src.write_text('fn f(k: &str) -> G {\n    match k { "point" => Grasp::Point { mu }, _ => Grasp::Rigid }\n}\n', encoding="utf-8")
     grasp = {"Grasp": ["rigid", "point"]}
     assert name_table_sites([src], grasp, frozenset(["Grasp"])) == [] and len(name_table_sites([src], grasp)) == 1
+
+
+# The rule constants of the core's model and grasp contacts (`MAX_MAGNITUDE`, `MIN_FRICTION`, …)
+# and the figures a grasp contact is made of (`GraspContact::FIGURES`): a front end takes each
+# rule from the core (`GraspContact::check_figure`-like functions, `RigidObject::check_mass`,
+# `RigidObject::check_box`, the constructors) and maps the core's error to its own text.
+RULE_FILES = [CORE / "model" / "mod.rs", CORE / "model" / "rules.rs", CORE / "closed_chain" / "grasp_contact.rs"]
+F64_CONST = re.compile(r"\bconst\s+([A-Z_][A-Z0-9_]*)\s*:\s*f64\s*=\s*(" + NUMBER + r")\s*;")
+
+
+def core_rule_constants() -> dict[float, str]:
+    """The value → name of each `f64` constant written as a literal in `RULE_FILES`."""
+    out = {}
+    for p in RULE_FILES:
+        for m in F64_CONST.finditer(p.read_text(encoding="utf-8")):
+            out[float(m.group(2).replace("_", ""))] = m.group(1)
+    return out
+
+
+def core_figures() -> list[str]:
+    """The names of the grasp contacts' figures (`GraspContact::FIGURES`)."""
+    text = (CORE / "closed_chain" / "grasp_contact.rs").read_text(encoding="utf-8")
+    m = re.search(r"pub const FIGURES\s*:[^=]*=\s*\[(.*?)\];", text, re.S)
+    return sorted(set(re.findall(r'"(\w+)"', m.group(1)))) if m else []
+
+
+def figure_rule_sites(paths: list[Path], constants: dict[float, str], figures: list[str]) -> list[str]:
+    """Lines of `paths` that write a core rule constant's value as a constant of their own, or
+    check the sign of a grasp contact's figure or an object's mass or side themselves (a
+    `positive(…)` call or a comparison with 0 on a line that names one, or in a function whose
+    signature names a grasp contact, a rigid object, a figure or a box)."""
+    words = re.compile(r"\b(?:" + "|".join(figures + ["mass", "sides?"]) + r")\b")
+    owners = re.compile(r"GraspContact|RigidObject|figure|solid_box")
+    sign = re.compile(r"\bpositive\(|[<>]=?\s*0\.0\b")
+    found = []
+    for p in paths:
+        signature = ""
+        for no, code in code_lines(p):
+            if re.search(r"\bfn\s+\w+", code):
+                signature = code
+            for m in F64_CONST.finditer(code):
+                value = float(m.group(2).replace("_", ""))
+                if value in constants:
+                    found.append(f"{rel(p)}:{no}: constant {m.group(1)} = {m.group(2)} (the core's {constants[value]})")
+            named = words.search(re.sub(r'"(?:[^"\\]|\\.)*"', '""', code)) or owners.search(signature)
+            if sign.search(code) and named:
+                found.append(f"{rel(p)}:{no}: a figure's sign checked: {code.strip()}")
+    return found
+
+
+def test_no_front_end_restates_a_grasp_contact_or_object_rule():
+    constants, figures = core_rule_constants(), core_figures()
+    assert {"MAX_MAGNITUDE", "MIN_MASS", "MIN_FRICTION", "MAX_FRICTION", "MIN_CUP_MOMENT"} <= set(constants.values()), constants
+    assert figures == ["friction", "moment", "pull_off", "size", "torsion"], figures
+    found = [f for f in figure_rule_sites(front_end_sources(), constants, figures) if not allowed(f)]
+    assert not found, "a rule of the core's grasp contacts or objects written again (call the core and map its error):\n" + "\n".join(found)
+
+
+def test_the_figure_rule_detector_finds_what_it_looks_for(tmp_path):
+    src = tmp_path / "x.rs"
+    src.write_text(
+        "pub const MAX_MAGNITUDE: f64 = 1e12;\n"
+        "pub const MAX_MAGNITUDE: f64 = chaindyn::model::MAX_MAGNITUDE;\n"
+        "const RATE: f64 = 100.0;\n"
+        "let friction = positive(friction, \"friction\")?;\n"
+        "if let Some(x) = sides.iter().find(|&&x| !(x > 0.0)) {}\n"
+        "let mass = check_mass(mass)?;\n"
+        "let rest = if k[i] > 0.0 { 1.0 } else { 0.0 };\n"
+        "let e = format!(\"friction must be > 0.0\");\n"
+        "fn contact_figure(x: f64, name: &str) -> f64 {\n    positive(x, name)\n}\n"
+        "fn build(&self) -> Result<GraspContact, String> {\n    let number = |v| positive(v, key);\n}\n"
+        "fn rate(x: f64) -> f64 {\n    positive(x, name)\n}\n",
+        encoding="utf-8",
+    )
+    found = figure_rule_sites([src], {1e12: "MAX_MAGNITUDE"}, ["friction", "size"])
+    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in found] == ["1", "4", "5", "10", "13"], found
+

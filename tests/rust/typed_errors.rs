@@ -154,6 +154,61 @@ fn bad_simulation_options_name_the_option_and_the_value() {
     assert!(e.to_string().contains("damping must be finite and non-negative"), "{e}");
 }
 
+#[test]
+fn the_damping_rule_sits_below_the_controller_and_the_simulator_with_one_text() {
+    use chaindyn::control::{check_damping, DampingError};
+    assert_eq!(check_damping(&[0.0, 1.5], 2), Ok(()));
+    let short = check_damping(&[0.1; 3], 14).unwrap_err();
+    assert_eq!(short, DampingError::Length { expected: 14, got: 3 });
+    let bad = check_damping(&[0.1, f64::NAN, -1.0], 3).unwrap_err();
+    assert!(matches!(bad, DampingError::Value { joint: 1, value } if value.is_nan()), "{bad:?}");
+    // The simulator's option error carries the same rule with the same texts.
+    for (d, n) in [(vec![0.1; 3], 14), (vec![0.1, -2.0], 2)] {
+        let core = check_damping(&d, n).unwrap_err();
+        let sim = SimOptionsError::check_damping(&d, n).unwrap_err();
+        assert_eq!(sim, SimOptionsError::from(core.clone()));
+        assert_eq!(sim.to_string(), core.to_string());
+    }
+    assert_eq!(DampingError::Value { joint: 1, value: -2.0 }.to_string(), "damping must be finite and non-negative, got -2 for joint 1");
+    assert_eq!(short.to_string(), "damping: expected 14 values, got 3");
+    // The decoupled controller refuses a bad compensation with it and keeps the one it had.
+    let (model, q) = two_pandas_box(0.5);
+    let mut ctrl = chaindyn::control::DecoupledController::new(model, chaindyn::control::MotionReduction::Object, &q).unwrap();
+    ctrl.set_damping_compensation(Some(vec![0.5; 14])).unwrap();
+    assert_eq!(ctrl.set_damping_compensation(Some(vec![0.5; 2])), Err(DampingError::Length { expected: 14, got: 2 }));
+    assert_eq!(ctrl.damping_compensation(), Some(&[0.5; 14][..]));
+}
+
+#[test]
+fn a_rigid_objects_and_a_grasp_contacts_rules_are_the_cores() {
+    use chaindyn::closed_chain::grasp_contact::check_figure;
+    use chaindyn::closed_chain::GraspContact;
+    use chaindyn::error::NumberRule;
+    assert_eq!(check_figure(0.5), Ok(0.5));
+    assert_eq!(check_figure(2e12), Ok(2e12)); // the range is the model's
+    assert_eq!(check_figure(0.0), Err(NumberRule::NotPositive));
+    assert_eq!(check_figure(-1.0), Err(NumberRule::NotPositive));
+    assert_eq!(check_figure(f64::INFINITY), Err(NumberRule::NotFinite));
+    assert_eq!(check_figure(f64::NAN), Err(NumberRule::NotFinite));
+    let e = GraspContact::point(-1.0).unwrap_err();
+    assert_eq!((e.what, e.rule), ("friction", NumberRule::NotPositive));
+    assert_eq!(RigidObject::check_mass(2.0), Ok(2.0));
+    for m in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(RigidObject::check_mass(m), Err(ClosedChainError::ObjectMass { .. })), "{m}");
+    }
+    assert_eq!(RigidObject::check_box(1.0, [0.1, 0.2, 0.3]), Ok(()));
+    assert_eq!(RigidObject::check_box(1.0, [0.1, -0.2, 0.0]), Err(ClosedChainError::BoxSide { index: 1, value: -0.2 }));
+    assert!(matches!(RigidObject::check_box(1.0, [0.1, f64::NAN, 0.1]), Err(ClosedChainError::BoxSide { index: 1, .. })));
+    let e = RigidObject::check_box(1e300, [1e10, 1.0, 1.0]).unwrap_err();
+    assert_eq!(e, ClosedChainError::BoxInertia { mass: 1e300, side: 1e10 });
+    assert_eq!(e.to_string(), "a box of 1000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000 kg with a side of 10000000000 m has an inertia beyond the floating-point range");
+    let grasps = [SE3::identity(), SE3::identity()];
+    // The box constructor applies both rules (a negative side is not the box of its absolute value).
+    assert!(matches!(RigidObject::solid_box(1.0, [0.1, -0.1, 0.1], grasps), Err(ClosedChainError::BoxSide { index: 1, .. })));
+    assert!(matches!(RigidObject::solid_box(f64::NAN, [0.1; 3], grasps), Err(ClosedChainError::ObjectMass { .. })));
+    assert!(RigidObject::solid_box(1.0, [0.1, 0.2, 0.3], grasps).is_ok());
+}
+
 /// A controller that returns a fixed torque vector.
 struct Fixed(DVector<f64>);
 

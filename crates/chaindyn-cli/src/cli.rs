@@ -23,7 +23,7 @@ struct Cli {
 enum Command {
     /// Run a scenario (the embedded default without one) and write an MCAP log.
     Simulate {
-        /// Scenario file (TOML); see examples/ and the README.
+        /// Scenario file (TOML); see examples/ and docs/cli.md.
         scenario: Option<PathBuf>,
         /// Output MCAP file.
         #[arg(short, long, default_value = "run.mcap")]
@@ -41,7 +41,7 @@ enum Command {
     /// machine's cores, one row of figures per variant in DIR/results.parquet. Run again with
     /// the same --out to finish an interrupted sweep.
     Sweep {
-        /// Sweep file (TOML); see examples/sweeps/mass.toml and the README.
+        /// Sweep file (TOML); see examples/sweeps/mass.toml and docs/sweeps.md.
         sweep: PathBuf,
         /// Output folder (created): results.parquet, sweep.toml, base.toml, parts/, runs/.
         #[arg(short, long)]

@@ -2,6 +2,7 @@
 //! values that cannot be honoured are errors naming the file, the key and what was expected.
 
 use chaindyn::closed_chain::{project_configuration, DualArmData, DualArmModel, GraspContact, GraspWorkspace, RigidObject};
+use chaindyn::closed_chain::grasp_contact::check_figure;
 use chaindyn::kinematics::IkOptions;
 use chaindyn::error::{Num, SimOptionsError};
 use chaindyn::RunLengthError;
@@ -401,14 +402,16 @@ impl ContactSpec {
                 return Err(format!("{what}.{key}: not a key of a \"{kind}\" contact (its keys: {expected})"));
             }
         }
+        // Each figure as it is read: a number of the scenario, then the core's figure rule.
+        let figure = |v: f64, key: &str| -> Result<f64, String> { check_figure(bounded(v, key)?).map_err(|_| not_positive(v, key)) };
         let number = |v: Option<f64>, key: &str| -> Result<f64, String> {
             let key = format!("{what}.{key}");
-            positive(bounded(need(v, &key)?, &key)?, &key)
+            figure(need(v, &key)?, &key)
         };
         Ok(match kind {
             "patch" => {
                 let size = self.size.ok_or_else(|| format!("{what}.size: missing, expected the side lengths [a, b] (m)"))?;
-                let size = [positive(bounded(size[0], &format!("{what}.size[0]"))?, &format!("{what}.size[0]"))?, positive(bounded(size[1], &format!("{what}.size[1]"))?, &format!("{what}.size[1]"))?];
+                let size = [figure(size[0], &format!("{what}.size[0]"))?, figure(size[1], &format!("{what}.size[1]"))?];
                 GraspContact::Patch { size, friction: number(self.friction, "friction")? }
             }
             "point" => GraspContact::Point { friction: number(self.friction, "friction")? },
@@ -632,8 +635,9 @@ pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
 /// The log rate (Hz) of a scenario without `simulation.log_rate`.
 pub const DEFAULT_LOG_RATE: f64 = 100.0;
 /// The largest magnitude accepted for any number of a scenario (SI units; the URDF loader's
-/// rule): anything larger, and any NaN or infinity, is refused at load.
-pub const MAX_MAGNITUDE: f64 = 1e12;
+/// rule, [`chaindyn::model::MAX_MAGNITUDE`]): anything larger, and any NaN or infinity, is
+/// refused at load.
+pub const MAX_MAGNITUDE: f64 = chaindyn::model::MAX_MAGNITUDE;
 /// The range of masses, lengths of a box and principal inertias given in a scenario (SI).
 pub const MIN_POSITIVE: f64 = 1e-12;
 /// The default largest number of steps (`duration / dt`) of a run; `simulation.max_steps`

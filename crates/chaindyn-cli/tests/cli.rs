@@ -238,3 +238,19 @@ fn the_default_scenario_is_printable_and_parses() {
     let o = run(&["simulate", "--bogus"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn the_help_points_to_pages_of_the_manual_that_exist() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for command in ["simulate", "sweep"] {
+        let o = run(&[command, "--help"]);
+        assert!(o.status.success(), "{command} --help: {}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(!text.contains("README"), "{command} --help still points to the README:\n{text}");
+        let pages: Vec<&str> = text.split(|c: char| c.is_whitespace() || c == ',' || c == '(' || c == ')').filter(|w| w.starts_with("docs/")).map(|w| w.trim_end_matches('.')).collect();
+        assert!(!pages.is_empty(), "{command} --help names no page of docs/:\n{text}");
+        for page in pages {
+            assert!(root.join(page).is_file(), "{command} --help names {page}, which does not exist");
+        }
+    }
+}

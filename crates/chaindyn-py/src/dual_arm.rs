@@ -4,7 +4,7 @@
 
 use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_rows, checked_vector, Arr1, Arr2, Vec1};
-use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, positive, try_zeros, vec6, vector};
+use crate::convert::{batch_args, indices, matrix, named, out_matrix, out_pose, try_zeros, vec6, vector};
 use crate::errors::{batch, guard, guard_ok};
 use crate::pickle;
 use chaindyn::closed_chain::reduction::ReductionKind;
@@ -63,8 +63,9 @@ pub struct GraspContact {
     pub(crate) inner: cc::GraspContact,
 }
 
+/// A figure as the core's rule takes it (finite and > 0), else ValueError naming it.
 fn contact_figure(x: f64, name: &str) -> PyResult<f64> {
-    positive(x, name)
+    cc::grasp_contact::check_figure(x).map_err(|_| PyValueError::new_err(format!("{name}: expected a finite value > 0, got {x}")))
 }
 
 #[pymethods]
@@ -253,15 +254,12 @@ impl RigidObject {
     #[staticmethod]
     #[pyo3(name = "box", signature = (mass, size, grasp_poses, contacts=None))]
     fn solid_box(py: Python<'_>, mass: f64, size: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>, contacts: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let mass = positive(mass, "mass")?;
+        let mass = chaindyn::RigidObject::check_mass(mass).map_err(|_| PyValueError::new_err(format!("mass: expected a finite value > 0, got {mass}")))?;
         let sides = vector(size, "size", 3)?;
-        if let Some(x) = sides.iter().find(|&&x| !(x > 0.0)) {
-            return Err(PyValueError::new_err(format!("size: expected three side lengths > 0 (m), got {x}")));
-        }
-        let largest = sides.iter().fold(0.0_f64, |a, &x| a.max(x));
-        if !(mass / 6.0 * largest * largest).is_finite() {
-            return Err(PyValueError::new_err(format!("size: a box of {mass} kg with a side of {largest} m has an inertia beyond the floating-point range")));
-        }
+        chaindyn::RigidObject::check_box(mass, [sides[0], sides[1], sides[2]]).map_err(|e| match e {
+            chaindyn::ClosedChainError::BoxSide { value, .. } => PyValueError::new_err(format!("size: expected three side lengths > 0 (m), got {value}")),
+            e => PyValueError::new_err(format!("size: {e}")),
+        })?;
         let grasps = grasp_matrices(grasp_poses)?;
         let contacts = match contacts {
             Some(c) => contacts_arg(c)?,

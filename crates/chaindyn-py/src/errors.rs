@@ -219,6 +219,8 @@ impl IntoPyErr for ClosedChainError {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::ObjectMass { .. }
+            | E::BoxSide { .. }
+            | E::BoxInertia { .. }
             | E::ObjectInertiaNotSpd { .. }
             | E::ObjectInertiaNotFinite
             | E::ObjectInertiaAsymmetric { .. }

@@ -16,6 +16,22 @@ pub enum ClosedChainError {
         /// The mass given (kg).
         mass: f64,
     },
+    /// A side of a solid box is not > 0.
+    #[error("box side {index} must be > 0, got {value}")]
+    BoxSide {
+        /// The side (0: along x, 1: y, 2: z).
+        index: usize,
+        /// The length given (m).
+        value: f64,
+    },
+    /// A solid box whose inertia is beyond the floating-point range.
+    #[error("a box of {mass} kg with a side of {side} m has an inertia beyond the floating-point range")]
+    BoxInertia {
+        /// The mass given (kg).
+        mass: f64,
+        /// Its largest side (m).
+        side: f64,
+    },
     /// The object's rotational inertia is not positive definite.
     #[error("object inertia is not symmetric positive definite (eigenvalues {eigenvalues:?})")]
     ObjectInertiaNotSpd {

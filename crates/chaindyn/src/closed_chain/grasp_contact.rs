@@ -244,13 +244,22 @@ impl WrenchRows {
     }
 }
 
-fn positive(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
+/// The first rule of every figure of a contact model: a finite number > 0
+/// ([`NumberRule::NotFinite`], [`NumberRule::NotPositive`]); its range is the model's (the
+/// constructors, [`GraspContact::check`]). A front end that checks each figure as it reads it
+/// takes this rule.
+pub fn check_figure(value: f64) -> Result<f64, NumberRule> {
     if !value.is_finite() {
-        return Err(GraspContactError { what, value, rule: NumberRule::NotFinite });
+        Err(NumberRule::NotFinite)
+    } else if !(value > 0.0) {
+        Err(NumberRule::NotPositive)
+    } else {
+        Ok(value)
     }
-    if !(value > 0.0) {
-        return Err(GraspContactError { what, value, rule: NumberRule::NotPositive });
-    }
+}
+
+fn positive(what: &'static str, value: f64) -> Result<f64, GraspContactError> {
+    check_figure(value).map_err(|rule| GraspContactError { what, value, rule })?;
     if value > MAX_FIGURE {
         return Err(GraspContactError { what, value, rule: NumberRule::TooLarge { limit: MAX_FIGURE } });
     }

@@ -25,9 +25,7 @@ impl RigidObject {
     /// Check and build. The mass must be positive; the inertia symmetric positive definite and
     /// physical (principal moments satisfy the triangle inequality).
     pub fn new(mass: f64, inertia: Matrix3<f64>, grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
-        if !(mass.is_finite() && mass > 0.0) {
-            return Err(ClosedChainError::ObjectMass { mass });
-        }
+        Self::check_mass(mass)?;
         if inertia.iter().any(|x| !x.is_finite()) {
             return Err(ClosedChainError::ObjectInertiaNotFinite);
         }
@@ -57,8 +55,37 @@ impl RigidObject {
         Self::new(mass, inertia, [pose(0)?, pose(1)?])
     }
 
-    /// A solid box of the given mass and side lengths, grasped at the given poses.
+    /// The rule of an object's mass: finite and > 0 ([`ClosedChainError::ObjectMass`]); the
+    /// constructors apply it, a front end may check a mass with it as it reads one.
+    pub fn check_mass(mass: f64) -> Result<f64, ClosedChainError> {
+        if mass.is_finite() && mass > 0.0 {
+            Ok(mass)
+        } else {
+            Err(ClosedChainError::ObjectMass { mass })
+        }
+    }
+
+    /// The rule of a solid box's sides ([`Self::solid_box`]): each one > 0
+    /// ([`ClosedChainError::BoxSide`], the first by index), and the box's inertia within the
+    /// floating-point range, `m / 6 · s²` finite for its largest side `s`
+    /// ([`ClosedChainError::BoxInertia`]).
+    pub fn check_box(mass: f64, size: [f64; 3]) -> Result<(), ClosedChainError> {
+        if let Some((index, &value)) = size.iter().enumerate().find(|(_, x)| !(**x > 0.0)) {
+            return Err(ClosedChainError::BoxSide { index, value });
+        }
+        let side = size.iter().fold(0.0_f64, |a, &x| a.max(x));
+        if !(mass / 6.0 * side * side).is_finite() {
+            return Err(ClosedChainError::BoxInertia { mass, side });
+        }
+        Ok(())
+    }
+
+    /// A solid box of the given mass and side lengths, grasped at the given poses: the mass
+    /// and the sides checked ([`Self::check_mass`], [`Self::check_box`]), then the inertia as
+    /// by [`Self::new`].
     pub fn solid_box(mass: f64, size: [f64; 3], grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+        Self::check_mass(mass)?;
+        Self::check_box(mass, size)?;
         let [a, b, c] = size;
         let k = mass / 12.0;
         Self::new(mass, Matrix3::from_diagonal(&nalgebra::Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))), grasps)
