@@ -679,27 +679,30 @@ def test_no_front_end_writes_an_option_default():
 
 def range_sites(paths: list[Path]) -> list[str]:
     """Lines that check an option range the core owns: the force policy's margin
-    ([MIN_MARGIN, 1), default 0.1) and the load distribution c1 ([0, 1])."""
+    ([MIN_MARGIN, 1), default 0.1), the load distribution c1 ([0, 1]) and a run's duration
+    (finite, ≥ 0: `RunLengthError::check_duration`)."""
     found = []
     for p in paths:
         for no, code in code_lines(p):
             margin = "MIN_MARGIN" in code or (re.search(r"\b0\.1\b", code) and "margin" in code)
             c1 = re.search(r"\b0\.0\s*\.\.=?\s*1\.0\b|within\(\s*0\.0\s*,\s*1\.0\s*\)", code)
-            if margin or c1:
+            duration = re.search(r"\bduration\b[^;]*(?:>=?|<)\s*0\.0\b", code)
+            if margin or c1 or duration:
                 found.append(f"{rel(p)}:{no}: {code.strip()}")
     return found
 
 
 def test_no_front_end_checks_an_option_range_itself():
     found = [f for f in range_sites(front_end_sources()) if not allowed(f)]
-    assert not found, "the force policy's margin or the load distribution's range written outside the core:\n" + "\n".join(found)
+    assert not found, "the force policy's margin, the load distribution's range or a run's duration rule written outside the core:\n" + "\n".join(found)
 
 
 def test_the_range_detector_finds_the_rules(tmp_path):
     src = tmp_path / "x.rs"
     src.write_text("fn a(m: f64) -> bool { (MIN_MARGIN..1.0).contains(&m) }\nfn b(c: f64) -> bool { (0.0..=1.0).contains(&c) }\n"
-                   "fn c(s: &S) -> bool { s.within(0.0, 1.0) }\nfn d() { let margin = m.unwrap_or(0.1); }\nfn e() { let x = 0.0..y; let n = 0..=1; }\n", encoding="utf-8")
-    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in range_sites([src])] == ["1", "2", "3", "4"]
+                   "fn c(s: &S) -> bool { s.within(0.0, 1.0) }\nfn d() { let margin = m.unwrap_or(0.1); }\nfn e() { let x = 0.0..y; let n = 0..=1; }\n"
+                   "fn f(duration: f64) -> bool { duration.is_finite() && duration >= 0.0 }\nfn g() { check_duration(duration)?; }\n", encoding="utf-8")
+    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in range_sites([src])] == ["1", "2", "3", "4", "6"]
 
 
 def test_the_detectors_find_what_they_look_for(tmp_path):

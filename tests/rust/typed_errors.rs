@@ -209,6 +209,18 @@ fn a_rigid_objects_and_a_grasp_contacts_rules_are_the_cores() {
     assert!(RigidObject::solid_box(1.0, [0.1, 0.2, 0.3], grasps).is_ok());
 }
 
+#[test]
+fn a_runs_duration_rule_is_the_one_its_step_count_applies() {
+    use chaindyn::error::RunLengthError;
+    assert_eq!(RunLengthError::check_duration(0.0), Ok(0.0));
+    assert_eq!(RunLengthError::check_duration(2.5), Ok(2.5));
+    for d in [-1e-9, f64::NAN, f64::INFINITY] {
+        let e = RunLengthError::check_duration(d).unwrap_err();
+        assert!(matches!(e, RunLengthError::Duration { duration } if duration.to_bits() == d.to_bits()), "{d}: {e:?}");
+        assert_eq!(RunLengthError::steps(d, 1e-3).unwrap_err(), e);
+    }
+}
+
 /// A controller that returns a fixed torque vector.
 struct Fixed(DVector<f64>);
 

@@ -669,9 +669,7 @@ pub fn run_simulations<'py>(
     threads: Option<&Bound<'_, PyAny>>,
     on_error: &str,
 ) -> PyResult<Bound<'py, PyList>> {
-    if !(duration.is_finite() && duration >= 0.0) {
-        return Err(run_length_error(RunLengthError::Duration { duration }));
-    }
+    RunLengthError::check_duration(duration).map_err(run_length_error)?;
     let threads = crate::convert::threads(threads)?;
     let raise = match on_error {
         "raise" => true,

@@ -61,14 +61,23 @@ impl RunLengthError {
         Self::steps_within(duration, dt, MAX_RUN_STEPS)
     }
 
+    /// The rule of a run's duration: finite and ≥ 0 ([`RunLengthError::Duration`]), which
+    /// [`Self::steps`] applies first; a front end that checks a duration before it has a step
+    /// (a batch of simulations of their own steps) takes it from here.
+    pub fn check_duration(duration: f64) -> Result<f64, RunLengthError> {
+        if duration.is_finite() && duration >= 0.0 {
+            Ok(duration)
+        } else {
+            Err(RunLengthError::Duration { duration })
+        }
+    }
+
     /// [`Self::steps`] with a smaller bound than [`MAX_RUN_STEPS`] (a front end's own limit,
     /// such as a scenario's `max_steps`): more than `max.min(MAX_RUN_STEPS)` steps is
     /// [`RunLengthError::TooManySteps`] with that bound.
     pub fn steps_within(duration: f64, dt: f64, max: u64) -> Result<usize, RunLengthError> {
         let max = max.min(MAX_RUN_STEPS);
-        if !(duration.is_finite() && duration >= 0.0) {
-            return Err(RunLengthError::Duration { duration });
-        }
+        Self::check_duration(duration)?;
         let steps = (duration / dt).round();
         if !steps.is_finite() || steps > max as f64 {
             return Err(RunLengthError::TooManySteps { duration, dt, steps, max });
