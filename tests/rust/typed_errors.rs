@@ -217,7 +217,9 @@ fn a_runs_duration_rule_is_the_one_its_step_count_applies() {
     for d in [-1e-9, f64::NAN, f64::INFINITY] {
         let e = RunLengthError::check_duration(d).unwrap_err();
         assert!(matches!(e, RunLengthError::Duration { duration } if duration.to_bits() == d.to_bits()), "{d}: {e:?}");
-        assert_eq!(RunLengthError::steps(d, 1e-3).unwrap_err(), e);
+        let by_steps = RunLengthError::steps(d, 1e-3).unwrap_err();
+        assert!(matches!(by_steps, RunLengthError::Duration { duration } if duration.to_bits() == d.to_bits()), "{d}: {by_steps:?}");
+        assert_eq!(by_steps.to_string(), e.to_string());
     }
 }
 
