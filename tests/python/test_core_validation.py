@@ -71,3 +71,32 @@ def test_unknown_names_list_the_core_names():
     assert chaindyn.Environment.fixed(np.eye(4)).kind == "fixed"
     assert chaindyn.PoseReference.hold(np.eye(4)).kind == "hold"
     assert chaindyn.WrenchReference.constant(np.zeros(6)).kind == "constant"
+
+
+GRASPS = [np.eye(4), np.eye(4)]
+
+
+@pytest.mark.parametrize("args, message", [
+    ((0.0, [0.1, 0.1, 0.1]), "mass: expected a finite value > 0, got 0"),
+    ((np.nan, [0.1, 0.1, 0.1]), "mass: expected a finite value > 0, got NaN"),
+    ((1.0, [0.1, -0.2, 0.0]), "size: expected three side lengths > 0 (m), got -0.2"),
+    ((1e300, [1e10, 1.0, 1.0]), "size: a box of 1" + "0" * 300 + " kg with a side of 10000000000 m has an inertia beyond the floating-point range"),
+    ((1e200, [1e60, 1.0, 1.0]), "size: a box of 1" + "0" * 200 + " kg with a side of 1" + "0" * 60 + " m has an inertia beyond the floating-point range"),
+])
+def test_a_box_takes_the_cores_mass_and_side_rules_with_the_bindings_texts(args, message):
+    with pytest.raises(ValueError) as e:
+        chaindyn.RigidObject.box(*args, GRASPS)
+    assert str(e.value) == message
+    chaindyn.RigidObject.box(1.0, [0.1, 0.2, 0.3], GRASPS)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: chaindyn.GraspContact.point(0.0), "friction: expected a finite value > 0, got 0"),
+    (lambda: chaindyn.GraspContact.patch([0.04, -1.0], 0.5), "size[1]: expected a finite value > 0, got -1"),
+    (lambda: chaindyn.GraspContact.suction(0.5, np.inf, 1.0, 1.0), "pull_off: expected a finite value > 0, got inf"),
+    (lambda: chaindyn.GraspContact.point(1e-6), "grasp contact: friction 1e-6 is below 1e-3"),
+])
+def test_a_grasp_contacts_figures_take_the_cores_rule(make, message):
+    with pytest.raises(ValueError) as e:
+        make()
+    assert str(e.value) == message
