@@ -99,13 +99,17 @@ def test_detector_flags_a_bare_unwrap(tmp_path):
 # --- Layers: no file imports one above it --------------------------------------------------
 #
 # The file-level graph of a crate: file A uses file B when A's code names an item of B through a
-# path (`use crate::…`, `crate::…`, `super::…`, a child module's `name::…`). A re-export (`pub use`)
-# is followed to the file that defines the item and is no use of its own, so a module's `mod.rs`
-# may re-export its children while they take helpers from it. Comments (doc links too) and
-# `#[cfg(test)]` items are not looked at. For the CLI and the bindings, LAYERS is the order (bottom
-# first, the same order as ARCHITECTURE.md): a file may use only files listed before it, and every
-# file of the crate is listed; so neither has a cycle between files. (The core's rule is one of
-# modules, not files: a module's `mod.rs` and its children may use each other.)
+# path (`use crate::…`, `crate::…`, `super::…`, a child module's `name::…`). A path through a
+# re-export (`pub use`) is followed to the file that defines the item. In a module's root file
+# (`mod.rs`, `lib.rs`) a re-export is no use of its own, so a `mod.rs` may re-export its children
+# while they take helpers from it; in any other file re-exporting an item uses its file (a file
+# that re-exports the items of one that takes helpers from it is a cycle). Comments (doc links
+# too), `#[cfg(test)]` items and `#[cfg(doc)]` imports are not looked at. For the CLI and the
+# bindings, LAYERS is the order (bottom first, the same order as ARCHITECTURE.md): a file may use
+# only files listed before it, and every file of the crate is listed; so neither has a cycle
+# between files. The core has no cycle between files either, and its modules follow
+# CORE_LAYERS: a file uses only files of its own top-level module or of one in a layer at or
+# below its own.
 
 LAYERS = {
     "chaindyn-cli": [
@@ -130,12 +134,26 @@ LAYERS = {
     ],
 }
 
+# The core's top-level modules (a file `x.rs` or a folder `x/`), bottom first, in the order of
+# ARCHITECTURE.md; the modules of one layer may use each other (without a cycle of files).
+CORE_LAYERS = [
+    ["num", "trig", "spatial", "linalg", "names"],
+    ["model"],
+    ["data"],
+    ["algorithms", "load", "models", "kinematics"],
+    ["closed_chain", "contact"],
+    ["control"],
+    ["sim"],
+    ["batch", "tasks", "state", "scenarios"],
+    ["error", "prelude", "lib"],
+]
+
 _IDENT = r"[A-Za-z_][A-Za-z0-9_]*"
 
 
 def rust_code(text: str) -> str:
     """`text` without comments, with string and character literals blanked (their length
-    kept) and `#[cfg(test)]` items removed."""
+    kept) and `#[cfg(test)]` and `#[cfg(doc)]` items (tests, doc links' imports) removed."""
     out, i, n = [], 0, len(text)
     while i < n:
         c = text[i]
@@ -171,7 +189,7 @@ def rust_code(text: str) -> str:
             out.append(c)
             i += 1
     code = "".join(out)
-    while (m := re.search(r"#\[cfg\(test\)\]", code)):
+    while (m := re.search(r"#\[cfg\((?:test|doc)\)\]", code)):
         j = m.end()
         while j < len(code) and code[j] not in "{;":
             j += 1
@@ -189,7 +207,7 @@ def rust_code(text: str) -> str:
 def _use_paths(tree: str) -> list[list[str]]:
     """The paths of a `use` tree (`a::{b, c::d as e}` → [a, b], [a, c, d]); `self` in braces is
     the prefix itself."""
-    tree = re.sub(r"\s+", "", tree)
+    tree = re.sub(r"\s+", "", re.sub(r"\s+as\s+", "@", tree))
     def split(s: str) -> list[str]:
         parts, depth, cur = [], 0, ""
         for ch in s:
@@ -201,12 +219,12 @@ def _use_paths(tree: str) -> list[list[str]]:
             cur += ch
         return [p for p in parts + [cur] if p]
     def walk(s: str, prefix: list[str]) -> list[list[str]]:
-        if "{" in s and (s.index("{") < s.index("as") if "as" in s else True):
+        if "{" in s and (s.index("{") < s.index("@") if "@" in s else True):
             head, rest = s.split("{", 1)
             head = [x for x in head.split("::") if x]
             inner = rest[: rest.rindex("}")]
             return [p for part in split(inner) for p in walk(part, prefix + head)]
-        s = re.sub(r"as" + _IDENT + "$", "", s) if re.search(r"::" + _IDENT + "as" + _IDENT + "$", s) else s
+        s = re.sub(r"@" + _IDENT + "$", "", s)
         segs = [x for x in s.split("::") if x]
         if segs == ["self"]:
             return [prefix]
@@ -225,7 +243,12 @@ class CrateGraph:
         self.uses: dict[str, list[tuple[list[str], bool]]] = {}
         for f, code in self.files.items():
             self.uses[f] = self._paths(f, code)
-        self.edges = {f: sorted({t for path, reexport in self.uses[f] if not reexport and (t := self.resolve(path)) and t != f}) for f in self.files}
+        self.edges = {f: sorted({t for path, reexport in self.uses[f] if (not reexport or not self.is_root(f)) and (t := self.resolve(path)) and t != f}) for f in self.files}
+
+    @staticmethod
+    def is_root(rel: str) -> bool:
+        """Whether `rel` is a module's root file (`mod.rs`, `lib.rs`), whose re-exports are free."""
+        return rel.rsplit("/", 1)[-1] in ("mod.rs", "lib.rs")
 
     @staticmethod
     def module_of(rel: str) -> tuple[str, ...]:
@@ -347,6 +370,86 @@ def test_the_cli_and_the_bindings_import_only_downwards():
         assert graph.cycle() is None, f"{name}: a cycle of files: {' -> '.join(graph.cycle() or [])}"
         bad = upward_uses(graph, layers)
         assert not bad, f"{name}:\n" + "\n".join(bad)
+
+
+def top_module(rel: str) -> str:
+    """The core's top-level module of the file `rel` (`sim/contact/mod.rs` → `sim`)."""
+    return rel.split("/", 1)[0].removesuffix(".rs")
+
+
+def upward_module_uses(graph: CrateGraph, layers: list[list[str]]) -> list[str]:
+    """Each use of a file of a top-level module in a layer above the user's (or of a module
+    not listed), and each top-level module of the crate that `layers` does not list."""
+    rank = {m: i for i, layer in enumerate(layers) for m in layer}
+    bad = sorted({f"{m}: not in the core's layers" for m in map(top_module, graph.files) if m not in rank})
+    for f, targets in graph.edges.items():
+        for t in targets:
+            a, b = top_module(f), top_module(t)
+            if a in rank and rank.get(b, len(layers)) > rank[a]:
+                bad.append(f"{f} uses {t}, which is in a layer above it")
+    return bad
+
+
+def cycles(graph: CrateGraph) -> list[list[str]]:
+    """The strongly connected sets of two or more files (each a cycle or a knot of cycles)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out = []
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.edges.get(v, []):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+    for v in sorted(graph.files):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def test_the_core_has_no_cycle_between_files_and_imports_only_downwards():
+    graph = CrateGraph(CORE)
+    assert sum(map(len, graph.edges.values())) > 300
+    found = cycles(graph)
+    assert not found, "the core's cycles of files:\n" + "\n".join(" ".join(c) for c in found)
+    bad = upward_module_uses(graph, CORE_LAYERS)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_core_check_finds_a_cycle_through_a_re_export_and_an_upward_use(tmp_path):
+    src = tmp_path / "src"
+    (src / "sim").mkdir(parents=True)
+    (src / "control").mkdir()
+    (src / "lib.rs").write_text("pub mod control;\npub mod sim;\n")
+    # A summary file that re-exports a child's type while the child takes a helper from it.
+    (src / "sim" / "mod.rs").write_text("pub mod part;\npub mod summary;\npub use part::Run;\npub fn integrate() {}\n")
+    (src / "sim" / "summary.rs").write_text("pub use super::part::Run;\npub fn helper() {}\n")
+    (src / "sim" / "part.rs").write_text("use super::summary::helper;\npub struct Run;\nfn f() { super::integrate(); }\n")
+    # The controller takes a rule of the simulator above it; a doc-only import does not count.
+    (src / "control" / "mod.rs").write_text("pub mod law;\n")
+    (src / "control" / "law.rs").write_text("use crate::sim::summary::helper;\n#[cfg(doc)]\nuse crate::sim::Run;\n")
+    g = CrateGraph(src)
+    assert cycles(g) == [["sim/part.rs", "sim/summary.rs"]]
+    assert g.edges["sim/mod.rs"] == [] and g.edges["control/law.rs"] == ["sim/summary.rs"]
+    assert upward_module_uses(g, [["control"], ["sim"], ["lib"]]) == ["control/law.rs uses sim/summary.rs, which is in a layer above it"]
+    assert upward_module_uses(g, [["sim"], ["control", "lib"]]) == []
+    assert upward_module_uses(g, [["sim"], ["lib"]]) == ["control: not in the core's layers"]
+    # A name that holds the letters `as` is not a rename.
+    assert _use_paths("crate::closed_chain::{GraspContactError, grasp::GraspWorkspace as W}") == [
+        ["crate", "closed_chain", "GraspContactError"], ["crate", "closed_chain", "grasp", "GraspWorkspace"]]
 
 
 def test_the_layer_check_sees_uses_through_every_kind_of_path(tmp_path):
@@ -541,6 +644,9 @@ ALLOWED = {
     ("crates/chaindyn-py/src/defaults.rs", ""): "the core's table, read",
     # A scenario's pose reference starts at t = 0 unless `start` is given (the run's start).
     ("crates/chaindyn-cli/src/scenario.rs", "unwrap_or(0.0)"): "the run's start",
+    # The range a scenario accepts for its physical sizes (masses, box sides, principal
+    # inertias: [1e-12, 1e12]), stricter than the core's > 0: the scenario format's own.
+    ("crates/chaindyn-cli/src/scenario.rs", "constant MIN_POSITIVE = 1e-12"): "the scenario's own range",
 }
 
 
@@ -573,27 +679,30 @@ def test_no_front_end_writes_an_option_default():
 
 def range_sites(paths: list[Path]) -> list[str]:
     """Lines that check an option range the core owns: the force policy's margin
-    ([MIN_MARGIN, 1), default 0.1) and the load distribution c1 ([0, 1])."""
+    ([MIN_MARGIN, 1), default 0.1), the load distribution c1 ([0, 1]) and a run's duration
+    (finite, ≥ 0: `RunLengthError::check_duration`)."""
     found = []
     for p in paths:
         for no, code in code_lines(p):
             margin = "MIN_MARGIN" in code or (re.search(r"\b0\.1\b", code) and "margin" in code)
             c1 = re.search(r"\b0\.0\s*\.\.=?\s*1\.0\b|within\(\s*0\.0\s*,\s*1\.0\s*\)", code)
-            if margin or c1:
+            duration = re.search(r"\bduration\b[^;]*(?:>=?|<)\s*0\.0\b", code)
+            if margin or c1 or duration:
                 found.append(f"{rel(p)}:{no}: {code.strip()}")
     return found
 
 
 def test_no_front_end_checks_an_option_range_itself():
     found = [f for f in range_sites(front_end_sources()) if not allowed(f)]
-    assert not found, "the force policy's margin or the load distribution's range written outside the core:\n" + "\n".join(found)
+    assert not found, "the force policy's margin, the load distribution's range or a run's duration rule written outside the core:\n" + "\n".join(found)
 
 
 def test_the_range_detector_finds_the_rules(tmp_path):
     src = tmp_path / "x.rs"
     src.write_text("fn a(m: f64) -> bool { (MIN_MARGIN..1.0).contains(&m) }\nfn b(c: f64) -> bool { (0.0..=1.0).contains(&c) }\n"
-                   "fn c(s: &S) -> bool { s.within(0.0, 1.0) }\nfn d() { let margin = m.unwrap_or(0.1); }\nfn e() { let x = 0.0..y; let n = 0..=1; }\n", encoding="utf-8")
-    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in range_sites([src])] == ["1", "2", "3", "4"]
+                   "fn c(s: &S) -> bool { s.within(0.0, 1.0) }\nfn d() { let margin = m.unwrap_or(0.1); }\nfn e() { let x = 0.0..y; let n = 0..=1; }\n"
+                   "fn f(duration: f64) -> bool { duration.is_finite() && duration >= 0.0 }\nfn g() { check_duration(duration)?; }\n", encoding="utf-8")
+    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in range_sites([src])] == ["1", "2", "3", "4", "6"]
 
 
 def test_the_detectors_find_what_they_look_for(tmp_path):
@@ -625,3 +734,80 @@ def test_the_detectors_find_what_they_look_for(tmp_path):
     src.write_text('fn f(k: &str) -> G {\n    match k { "point" => Grasp::Point { mu }, _ => Grasp::Rigid }\n}\n', encoding="utf-8")
     grasp = {"Grasp": ["rigid", "point"]}
     assert name_table_sites([src], grasp, frozenset(["Grasp"])) == [] and len(name_table_sites([src], grasp)) == 1
+
+
+# The rule constants of the core's model and grasp contacts (`MAX_MAGNITUDE`, `MIN_FRICTION`, …)
+# and the figures a grasp contact is made of (`GraspContact::FIGURES`): a front end takes each
+# rule from the core (`GraspContact::check_figure`-like functions, `RigidObject::check_mass`,
+# `RigidObject::check_box`, the constructors) and maps the core's error to its own text.
+RULE_FILES = [CORE / "model" / "mod.rs", CORE / "model" / "rules.rs", CORE / "closed_chain" / "grasp_contact.rs"]
+F64_CONST = re.compile(r"\bconst\s+([A-Z_][A-Z0-9_]*)\s*:\s*f64\s*=\s*(" + NUMBER + r")\s*;")
+
+
+def core_rule_constants() -> dict[float, str]:
+    """The value → name of each `f64` constant written as a literal in `RULE_FILES`."""
+    out = {}
+    for p in RULE_FILES:
+        for m in F64_CONST.finditer(p.read_text(encoding="utf-8")):
+            out[float(m.group(2).replace("_", ""))] = m.group(1)
+    return out
+
+
+def core_figures() -> list[str]:
+    """The names of the grasp contacts' figures (`GraspContact::FIGURES`)."""
+    text = (CORE / "closed_chain" / "grasp_contact.rs").read_text(encoding="utf-8")
+    m = re.search(r"pub const FIGURES\s*:[^=]*=\s*\[(.*?)\];", text, re.S)
+    return sorted(set(re.findall(r'"(\w+)"', m.group(1)))) if m else []
+
+
+def figure_rule_sites(paths: list[Path], constants: dict[float, str], figures: list[str]) -> list[str]:
+    """Lines of `paths` that write a core rule constant's value as a constant of their own, or
+    check the sign of a grasp contact's figure or an object's mass or side themselves (a
+    `positive(…)` call or a comparison with 0 on a line that names one, or in a function whose
+    signature names a grasp contact, a rigid object, a figure or a box)."""
+    words = re.compile(r"\b(?:" + "|".join(figures + ["mass", "sides?"]) + r")\b")
+    owners = re.compile(r"GraspContact|RigidObject|figure|solid_box")
+    sign = re.compile(r"\bpositive\(|[<>]=?\s*0\.0\b")
+    found = []
+    for p in paths:
+        signature = ""
+        for no, code in code_lines(p):
+            if re.search(r"\bfn\s+\w+", code):
+                signature = code
+            for m in F64_CONST.finditer(code):
+                value = float(m.group(2).replace("_", ""))
+                if value in constants:
+                    found.append(f"{rel(p)}:{no}: constant {m.group(1)} = {m.group(2)} (the core's {constants[value]})")
+            named = words.search(re.sub(r'"(?:[^"\\]|\\.)*"', '""', code)) or owners.search(signature)
+            if sign.search(code) and named:
+                found.append(f"{rel(p)}:{no}: a figure's sign checked: {code.strip()}")
+    return found
+
+
+def test_no_front_end_restates_a_grasp_contact_or_object_rule():
+    constants, figures = core_rule_constants(), core_figures()
+    assert {"MAX_MAGNITUDE", "MIN_MASS", "MIN_FRICTION", "MAX_FRICTION", "MIN_CUP_MOMENT"} <= set(constants.values()), constants
+    assert figures == ["friction", "moment", "pull_off", "size", "torsion"], figures
+    found = [f for f in figure_rule_sites(front_end_sources(), constants, figures) if not allowed(f)]
+    assert not found, "a rule of the core's grasp contacts or objects written again (call the core and map its error):\n" + "\n".join(found)
+
+
+def test_the_figure_rule_detector_finds_what_it_looks_for(tmp_path):
+    src = tmp_path / "x.rs"
+    src.write_text(
+        "pub const MAX_MAGNITUDE: f64 = 1e12;\n"
+        "pub const MAX_MAGNITUDE: f64 = chaindyn::model::MAX_MAGNITUDE;\n"
+        "const RATE: f64 = 100.0;\n"
+        "let friction = positive(friction, \"friction\")?;\n"
+        "if let Some(x) = sides.iter().find(|&&x| !(x > 0.0)) {}\n"
+        "let mass = check_mass(mass)?;\n"
+        "let rest = if k[i] > 0.0 { 1.0 } else { 0.0 };\n"
+        "let e = format!(\"friction must be > 0.0\");\n"
+        "fn contact_figure(x: f64, name: &str) -> f64 {\n    positive(x, name)\n}\n"
+        "fn build(&self) -> Result<GraspContact, String> {\n    let number = |v| positive(v, key);\n}\n"
+        "fn rate(x: f64) -> f64 {\n    positive(x, name)\n}\n",
+        encoding="utf-8",
+    )
+    found = figure_rule_sites([src], {1e12: "MAX_MAGNITUDE"}, ["friction", "size"])
+    assert [f.split(": ")[0].rsplit(":", 1)[1] for f in found] == ["1", "4", "5", "10", "13"], found
+
