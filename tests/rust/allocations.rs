@@ -27,6 +27,8 @@ fn arm_algorithms_allocate_nothing() {
             ("gravity_torques", Box::new(|d| { let _ = gravity_torques(&model, d, &q); })),
             ("crba", Box::new(|d| { let _ = crba(&model, d, &q); })),
             ("forward_dynamics", Box::new(|d| { let _ = forward_dynamics(&model, d, &q, &qd, &qdd).unwrap(); })),
+            ("rnea_derivatives", Box::new(|d| { let _ = rnea_derivatives(&model, d, &q, &qd, &qdd); })),
+            ("forward_dynamics_derivatives", Box::new(|d| { let _ = forward_dynamics_derivatives(&model, d, &q, &qd, &qdd).unwrap(); })),
             ("op_space", Box::new(|d| { let _ = op_space(&model, d, &q, &qd).unwrap(); })),
             ("kinetic_energy", Box::new(|d| { let _ = kinetic_energy(&model, d, &q, &qd); })),
             ("potential_energy", Box::new(|d| { let _ = potential_energy(&model, d, &q); })),

@@ -21,6 +21,7 @@ mod closed_chain;
 mod contact;
 mod contact_wrist;
 mod control;
+mod derivatives;
 mod force_policy;
 mod fuzz_urdf;
 mod grasp_contact;

@@ -50,10 +50,37 @@ pub struct Data {
     pub b: Vec6,
     /// Cholesky factor of `mass` (lower triangle), valid after a factorisation.
     pub llt: DMatrix<f64>,
+    /// `∂τ/∂q` of inverse dynamics, n × n (row i: τᵢ), after
+    /// [`crate::algorithms::rnea_derivatives`] or [`crate::algorithms::forward_dynamics_derivatives`].
+    pub dtau_dq: DMatrix<f64>,
+    /// `∂τ/∂q̇` of inverse dynamics, n × n.
+    pub dtau_dqd: DMatrix<f64>,
+    /// `∂q̈/∂q` of forward dynamics, n × n (row i: q̈ᵢ), after
+    /// [`crate::algorithms::forward_dynamics_derivatives`].
+    pub dqdd_dq: DMatrix<f64>,
+    /// `∂q̈/∂q̇` of forward dynamics, n × n.
+    pub dqdd_dqd: DMatrix<f64>,
+    /// `∂q̈/∂τ = D⁻¹`, full and symmetric, n × n.
+    pub minv: DMatrix<f64>,
+    /// Scratch of the derivative recursions, one entry per body (docs/derivatives.md).
+    pub(crate) deriv: Vec<DerivBody>,
     /// Scratch: `L⁻¹ Jᵀ` (n × 6) and an n-vector.
     pub(crate) w: DMatrix<f64>,
     pub(crate) y: DVector<f64>,
     pub(crate) mem: MemBuffer,
+}
+
+/// The per-body vectors of the derivative recursions (docs/derivatives.md): for body `i`,
+/// `α = Iᶜᵢ Sᵢ`, `β = İᶜᵢ Sᵢ − Sᵢ ×_f Pᵢ`, `ψ = vᵢ₋₁ ×ₘ Sᵢ`, `c = aᵢ₋₁ ×ₘ Sᵢ + vᵢ₋₁ ×ₘ ψ`,
+/// and the columns `γ`, `η` that joint `i` gives the rows of the bodies before it.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct DerivBody {
+    pub(crate) alpha: Vec6,
+    pub(crate) beta: Vec6,
+    pub(crate) psi: Vec6,
+    pub(crate) c: Vec6,
+    pub(crate) gamma: Vec6,
+    pub(crate) eta: Vec6,
 }
 
 impl Data {
@@ -88,6 +115,12 @@ impl Data {
             phi: Matrix6::zeros(),
             b: z,
             llt: DMatrix::zeros(n, n),
+            dtau_dq: DMatrix::zeros(n, n),
+            dtau_dqd: DMatrix::zeros(n, n),
+            dqdd_dq: DMatrix::zeros(n, n),
+            dqdd_dqd: DMatrix::zeros(n, n),
+            minv: DMatrix::zeros(n, n),
+            deriv: vec![DerivBody::default(); n],
             w: DMatrix::zeros(n, 6),
             y: DVector::zeros(n),
             mem: MemBuffer::new(req),

@@ -3,6 +3,7 @@
 //! panics with a message naming the argument and both sizes.
 
 pub mod crba;
+pub mod derivatives;
 pub mod dynamics;
 pub mod energy;
 mod error;
@@ -11,6 +12,7 @@ pub mod kinematics;
 pub mod rnea;
 
 pub use crba::crba;
+pub use derivatives::{forward_dynamics_derivatives, rnea_derivatives};
 pub use dynamics::{compute_all_terms, forward_dynamics, op_space};
 pub use error::DynamicsError;
 pub use energy::{kinetic_energy, potential_energy};

@@ -91,3 +91,9 @@ pub fn gravity_torques<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d 
 pub(crate) fn nonlinear_effects_from_kinematics(model: &Model, data: &mut Data, qd: &[f64]) {
     passes(model, data, Some(qd), None, true, Out::Nle);
 }
+
+/// `τ = RNEA(q, q̇, q̈)` into `data.tau` when kinematics and body inertias are already current
+/// (the passes of [`rnea`]; `data.f` is left holding each body's subtree force).
+pub(crate) fn rnea_from_kinematics(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64]) {
+    passes(model, data, Some(qd), Some(qdd), true, Out::Tau);
+}
