@@ -299,6 +299,15 @@ class Arm:
         """Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
         ``D[b]`` is exactly ``mass_matrix(q[b])``. Threads and errors as for
         ``forward_dynamics_batch``."""
+    def rnea_derivatives(self, q: _Vec, qd: _Vec, qdd: _Vec) -> Tuple[_F64, _F64, _F64]:
+        """Analytic derivatives of the inverse dynamics (docs/derivatives.md) as three (n, n)
+        arrays ``(dtau_dq, dtau_dqd, M)``: ∂τ/∂q, ∂τ/∂q̇ and ∂τ/∂q̈ = D(q) (full), row i for τᵢ
+        (Pinocchio's ``computeRNEADerivatives`` layout)."""
+    def forward_dynamics_derivatives(self, q: _Vec, qd: _Vec, tau: _Vec) -> Tuple[_F64, _F64, _F64]:
+        """Analytic derivatives of the forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (docs/derivatives.md)
+        as three (n, n) arrays ``(dqdd_dq, dqdd_dqd, Minv)``: ∂q̈/∂q, ∂q̈/∂q̇ and ∂q̈/∂τ = D⁻¹
+        (full), row i for q̈ᵢ (Pinocchio's ``computeABADerivatives`` layout). Raises
+        DynamicsError if D is singular."""
     def op_space(self, q: _Vec, qd: _Vec) -> Tuple[_F64, _F64]:
         """Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
         Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial

@@ -327,3 +327,48 @@ fn a_pool_of_a_given_size_is_started_once_and_kept() {
         assert_eq!(ids, vec![std::thread::current().id()]);
     }
 }
+
+#[test]
+fn derivative_batches_are_bit_identical_to_a_loop() {
+    let mut r = rng(5);
+    let row_major = |m: &nalgebra::DMatrix<f64>| m.transpose().as_slice().to_vec();
+    for (name, model) in arms() {
+        let n = model.dof();
+        for b in [0, 1, 7] {
+            let (q, qd, u) = (random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 5.0));
+            let mut data = Data::new(&model);
+            let mut want: [Vec<f64>; 6] = Default::default();
+            for i in 0..b {
+                let row = i * n..(i + 1) * n;
+                let (dq, dqd) = alg::rnea_derivatives(&model, &mut data, &q[row.clone()], &qd[row.clone()], &u[row.clone()]);
+                want[0].extend(row_major(dq));
+                want[1].extend(row_major(dqd));
+                want[2].extend(row_major(&data.mass));
+                let (dq, dqd, minv) = alg::forward_dynamics_derivatives(&model, &mut data, &q[row.clone()], &qd[row.clone()], &u[row]).unwrap();
+                want[3].extend(row_major(dq));
+                want[4].extend(row_major(dqd));
+                want[5].extend(row_major(minv));
+            }
+            for k in THREADS {
+                let mut got: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; b * n * n]);
+                let [a, bb, c, d, e, f] = &mut got;
+                pooled(k, || batch::rnea_derivatives(&model, &q, &qd, &u, a, bb, c));
+                pooled(k, || batch::forward_dynamics_derivatives(&model, &q, &qd, &u, d, e, f)).unwrap();
+                for (what, (g, w)) in ["dtau_dq", "dtau_dqd", "mass", "dqdd_dq", "dqdd_dqd", "minv"].iter().zip(got.iter().zip(&want)) {
+                    assert_bits(&format!("{name}, B = {b}, {k} threads: {what}"), g, w);
+                }
+            }
+        }
+    }
+    // A failing row is named, as in forward_dynamics.
+    let model = panda(SE3::identity());
+    let n = model.dof();
+    let mut q = random_vec(&mut r, 3 * n, 2.0);
+    q[n + 1] = f64::NAN;
+    let (qd, tau) = (random_vec(&mut r, 3 * n, 2.0), random_vec(&mut r, 3 * n, 5.0));
+    let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; 3 * n * n]);
+    let [a, b, c] = &mut out;
+    let err = batch::forward_dynamics_derivatives(&model, &q, &qd, &tau, a, b, c).unwrap_err();
+    assert_eq!(err.row, 1);
+    assert!(matches!(err.source, DynamicsError::SingularMassMatrix { .. }));
+}

@@ -60,7 +60,8 @@ fn cases() -> Vec<(Model, Vec<f64>, Vec<f64>, Vec<f64>)> {
     let mut r = rng(21);
     (0..TRIALS)
         .map(|t| {
-            let (model, _) = random_model(&mut r, 1 + t % 9);
+            // Sizes 1 to 9, and 13 (above the hand-written kernels of the factorisation).
+            let (model, _) = random_model(&mut r, if t % 10 == 9 { 13 } else { 1 + t % 9 });
             let n = model.dof();
             let (q, qd, x) = (random_vec(&mut r, n, 3.0), random_vec(&mut r, n, 2.0), random_vec(&mut r, n, 5.0));
             (model, q, qd, x)
@@ -132,12 +133,15 @@ fn derivative_identities() {
 
 #[test]
 fn forward_dynamics_derivatives_report_a_singular_mass_matrix() {
-    // A massless chain: D is zero, the factorisation fails as forward_dynamics' does.
-    let urdf = r#"<robot name="r"><link name="a"/><link name="b"/>
-        <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
-        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#;
-    let Ok(model) = Model::from_urdf_str(urdf, &chaindyn::ArmOptions::new("b")) else { return };
+    // A non-finite configuration makes the mass matrix fail its factorisation, as in
+    // forward_dynamics: the same typed error.
+    let model = panda(chaindyn::SE3::identity());
+    let n = model.dof();
+    let mut q = vec![0.3; n];
+    q[2] = f64::NAN;
+    let (qd, tau) = (vec![0.1; n], vec![1.0; n]);
+    let expected = forward_dynamics(&model, &mut Data::new(&model), &q, &qd, &tau).unwrap_err();
+    assert!(matches!(expected, DynamicsError::SingularMassMatrix { .. }));
     let mut d = Data::new(&model);
-    let expected = forward_dynamics(&model, &mut d, &[0.1], &[0.0], &[1.0]).unwrap_err();
-    assert_eq!(forward_dynamics_derivatives(&model, &mut d, &[0.1], &[0.0], &[1.0]).unwrap_err(), expected);
+    assert_eq!(forward_dynamics_derivatives(&model, &mut d, &q, &qd, &tau).unwrap_err(), expected);
 }

@@ -363,6 +363,41 @@ impl Arm {
         checked_vector(py, "qdd", self.data.qdd.as_slice())
     }
 
+    /// Analytic derivatives of the inverse dynamics (docs/derivatives.md) as three (n, n)
+    /// arrays ``(dtau_dq, dtau_dqd, M)``: ∂τ/∂q, ∂τ/∂q̇ and ∂τ/∂q̈ = D(q) (full), row i for τᵢ
+    /// (Pinocchio's ``computeRNEADerivatives`` layout).
+    fn rnea_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        qdd: &Bound<'py, PyAny>,
+    ) -> PyResult<(Mat2<'py>, Mat2<'py>, Mat2<'py>)> {
+        self.call(py, [(q, "q"), (qd, "qd"), (qdd, "qdd")], |m, d, [q, qd, qdd]| {
+            alg::rnea_derivatives(m, d, q, qd, qdd);
+        })?;
+        let d = &self.data;
+        Ok((checked_matrix(py, "dtau_dq", &d.dtau_dq)?, checked_matrix(py, "dtau_dqd", &d.dtau_dqd)?, checked_matrix(py, "mass_matrix", &d.mass)?))
+    }
+
+    /// Analytic derivatives of the forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (docs/derivatives.md)
+    /// as three (n, n) arrays ``(dqdd_dq, dqdd_dqd, Minv)``: ∂q̈/∂q, ∂q̈/∂q̇ and ∂q̈/∂τ = D⁻¹
+    /// (full), row i for q̈ᵢ (Pinocchio's ``computeABADerivatives`` layout). Raises
+    /// DynamicsError if D is singular.
+    fn forward_dynamics_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<(Mat2<'py>, Mat2<'py>, Mat2<'py>)> {
+        self.try_call(py, [(q, "q"), (qd, "qd"), (tau, "tau")], |m, d, [q, qd, tau]| {
+            alg::forward_dynamics_derivatives(m, d, q, qd, tau).map(|_| ())
+        })?;
+        let d = &self.data;
+        Ok((checked_matrix(py, "dqdd_dq", &d.dqdd_dq)?, checked_matrix(py, "dqdd_dqd", &d.dqdd_dqd)?, checked_matrix(py, "minv", &d.minv)?))
+    }
+
     /// Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
     /// Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
     /// acceleration under τ = C + Jᵀ f is Φ f + b. Raises DynamicsError if D is singular.

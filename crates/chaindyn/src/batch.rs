@@ -322,6 +322,73 @@ pub fn crba(model: &Model, q: &[f64], mass: &mut [f64]) {
     }))
 }
 
+/// An n × n matrix into `out` row-major (row r, column c at `r n + c`).
+fn copy_row_major(out: &mut [f64], m: &nalgebra::DMatrix<f64>) {
+    let n = m.nrows();
+    for (r, row) in out.chunks_exact_mut(n.max(1)).enumerate() {
+        for (c, x) in row.iter_mut().enumerate() {
+            *x = m[(r, c)];
+        }
+    }
+}
+
+/// Inverse-dynamics derivatives ([`alg::rnea_derivatives`]) of B states: `q`, `qd`, `qdd` are
+/// B × n row-major; `dtau_dq`, `dtau_dqd` and `mass` are B × n × n, row b holding `∂τ/∂q`,
+/// `∂τ/∂q̇` and `D = ∂τ/∂q̈` at state b as row-major n × n matrices (NumPy's layout), and are
+/// written. One [`Data`] per thread; allocates nothing per row.
+#[track_caller]
+pub fn rnea_derivatives(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], dtau_dq: &mut [f64], dtau_dqd: &mut [f64], mass: &mut [f64]) {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("qdd", b, n, qdd.len());
+    check_rows("dtau_dq", b, n * n, dtau_dq.len());
+    check_rows("dtau_dqd", b, n * n, dtau_dqd.len());
+    check_rows("mass", b, n * n, mass.len());
+    let r = |i: usize| i * n..(i + 1) * n;
+    let out = Rows { bufs: [dtau_dq, dtau_dqd, mass], widths: [n * n; 3] };
+    infallible(for_rows(b, out, || Data::new(model), |data, i, [dq, dqd, m]| {
+        alg::rnea_derivatives(model, data, &q[r(i)], &qd[r(i)], &qdd[r(i)]);
+        copy_row_major(dq, &data.dtau_dq);
+        copy_row_major(dqd, &data.dtau_dqd);
+        copy_row_major(m, &data.mass);
+        Ok(())
+    }))
+}
+
+/// Forward-dynamics derivatives ([`alg::forward_dynamics_derivatives`]) of B states: `q`,
+/// `qd`, `tau` are B × n row-major; `dqdd_dq`, `dqdd_dqd` and `minv` are B × n × n, row b
+/// holding `∂q̈/∂q`, `∂q̈/∂q̇` and `D⁻¹ = ∂q̈/∂τ` at state b as row-major n × n matrices, and
+/// are written. One [`Data`] per thread; allocates nothing per row. A singular mass matrix is
+/// a [`BatchError`] naming the first such row.
+#[track_caller]
+pub fn forward_dynamics_derivatives(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    dqdd_dq: &mut [f64],
+    dqdd_dqd: &mut [f64],
+    minv: &mut [f64],
+) -> Result<(), BatchError<DynamicsError>> {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    check_rows("dqdd_dq", b, n * n, dqdd_dq.len());
+    check_rows("dqdd_dqd", b, n * n, dqdd_dqd.len());
+    check_rows("minv", b, n * n, minv.len());
+    let r = |i: usize| i * n..(i + 1) * n;
+    let out = Rows { bufs: [dqdd_dq, dqdd_dqd, minv], widths: [n * n; 3] };
+    for_rows(b, out, || Data::new(model), |data, i, [dq, dqd, mi]| {
+        alg::forward_dynamics_derivatives(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)])?;
+        copy_row_major(dq, &data.dqdd_dq);
+        copy_row_major(dqd, &data.dqdd_dqd);
+        copy_row_major(mi, &data.minv);
+        Ok(())
+    })
+}
+
 /// An optional output of `rows` rows of `*width` values: the buffer, or an empty one of width 0.
 #[track_caller]
 fn optional_rows<'a>(what: &str, buf: Option<&'a mut [f64]>, rows: usize, width: &mut usize) -> &'a mut [f64] {
