@@ -39,6 +39,12 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(forward_dynamics(&model, &mut d, black_box(&q), black_box(&qd), black_box(&qdd)).unwrap()[0]))
         });
         g.bench_function("op_space", |b| b.iter(|| black_box(op_space(&model, &mut d, black_box(&q), black_box(&qd)).unwrap().1[0])));
+        g.bench_function("rnea_derivatives", |b| {
+            b.iter(|| black_box(rnea_derivatives(&model, &mut d, black_box(&q), black_box(&qd), black_box(&qdd)).0[(0, 0)]))
+        });
+        g.bench_function("forward_dynamics_derivatives", |b| {
+            b.iter(|| black_box(forward_dynamics_derivatives(&model, &mut d, black_box(&q), black_box(&qd), black_box(&qdd)).unwrap().0[(0, 0)]))
+        });
         g.finish();
     }
     batches(c);

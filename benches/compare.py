@@ -92,8 +92,11 @@ ARM_OPS = [
     ("fd", "forward dynamics"),
     ("jacobian", "tool Jacobian"),
     ("jminvjt", "`J M⁻¹ Jᵀ` at the tool"),
+    ("rnea_deriv", "RNEA derivatives"),
+    ("fd_deriv", "forward-dynamics derivatives"),
 ]
 DUAL_ROW = ("two Pandas + box", "cfd", "constrained forward dynamics")
+DERIV_OPS = ("rnea_deriv", "fd_deriv")
 PEERS = ["pinocchio", "mujoco", "dynibo"]
 PEER_TITLES = {"pinocchio": "Pinocchio", "mujoco": "MuJoCo", "dynibo": "dynibo"}
 # criterion ids of the native chaindyn figures (benches/arm.rs, benches/closed_chain.rs)
@@ -103,9 +106,12 @@ CRITERION = {("Panda", "rnea"): "panda/rnea", ("Panda", "crba"): "panda/crba",
              ("UR5", "rnea"): "ur5/rnea", ("UR5", "crba"): "ur5/crba",
              ("UR5", "fd"): "ur5/forward_dynamics", ("UR5", "jacobian"): "ur5/jacobian",
              ("UR5", "jminvjt"): "ur5/op_space",
+             ("Panda", "rnea_deriv"): "panda/rnea_derivatives", ("Panda", "fd_deriv"): "panda/forward_dynamics_derivatives",
+             ("UR5", "rnea_deriv"): "ur5/rnea_derivatives", ("UR5", "fd_deriv"): "ur5/forward_dynamics_derivatives",
              ("two Pandas + box", "cfd"): "two_pandas/forward_dynamics"}
 PIN_NATIVE_OPS = {"rnea": "rnea", "crba": "crba", "fd": "aba", "jacobian": "jacobian",
-                  "jminvjt": "jminvjt", "cfd": "constraint_dynamics"}
+                  "jminvjt": "jminvjt", "cfd": "constraint_dynamics",
+                  "rnea_deriv": "rnea_derivatives", "fd_deriv": "aba_derivatives"}
 
 
 def rel_err(a, b) -> float:
@@ -310,12 +316,20 @@ class CdArm:
     def jminvjt(self, q, qd):
         return self.arm.op_space(q, qd)[0]
 
+    def rnea_deriv(self, q, qd, qdd):
+        return np.hstack(self.arm.rnea_derivatives(q, qd, qdd)[:2])  # [∂τ/∂q, ∂τ/∂q̇]
+
+    def fd_deriv(self, q, qd, tau):
+        return np.hstack(self.arm.forward_dynamics_derivatives(q, qd, tau)[:2])  # [∂q̈/∂q, ∂q̈/∂q̇]
+
     def timed(self, op, q, qd, x):
         a = self.arm
         return {"rnea": functools.partial(a.rnea, q, qd, x), "crba": functools.partial(a.mass_matrix, q),
                 "fd": functools.partial(a.forward_dynamics, q, qd, x),
                 "jacobian": functools.partial(a.jacobian, q),
-                "jminvjt": functools.partial(a.op_space, q, qd)}[op]
+                "jminvjt": functools.partial(a.op_space, q, qd),
+                "rnea_deriv": functools.partial(a.rnea_derivatives, q, qd, x),
+                "fd_deriv": functools.partial(a.forward_dynamics_derivatives, q, qd, x)}[op]
 
 
 class PinArmLib:
@@ -345,6 +359,12 @@ class PinArmLib:
     def jacobian(self, q):
         return np.array(pin.computeFrameJacobian(self.model, self.data, q, self.fid, pinref.LWA))
 
+    def rnea_deriv(self, q, qd, qdd):
+        return np.hstack([np.array(m) for m in pin.computeRNEADerivatives(self.model, self.data, q, qd, qdd)[:2]])
+
+    def fd_deriv(self, q, qd, tau):
+        return np.hstack([np.array(m) for m in pin.computeABADerivatives(self.model, self.data, q, qd, tau)[:2]])
+
     def delassus(self, q):
         """J M⁻¹ Jᵀ at the tool in the tool frame: Pinocchio's Delassus matrix of one
         CONTACT_6D constraint on the tool frame (exact for a single body)."""
@@ -365,7 +385,9 @@ class PinArmLib:
                 "fd": functools.partial(pin.aba, m, d, q, qd, x),
                 "jacobian": functools.partial(pin.computeFrameJacobian, m, d, q, self.fid, pinref.LWA),
                 "jminvjt": functools.partial(pin.computeDelassusMatrix, m, self.ddata, q,
-                                             self.dcms, self.dcds, 0.0)}[op]
+                                             self.dcms, self.dcds, 0.0),
+                "rnea_deriv": functools.partial(pin.computeRNEADerivatives, m, d, q, qd, x),
+                "fd_deriv": functools.partial(pin.computeABADerivatives, m, d, q, qd, x)}[op]
 
 
 class DyniboArm:
@@ -621,6 +643,10 @@ def check_arm(cd, peer, states, ops):
                 a, b = cd.fd(q, qd, tau), peer.fd(q, qd, tau)
             elif op == "jacobian":
                 a, b = cd.jacobian(q), peer.jacobian(q)
+            elif op == "rnea_deriv":
+                a, b = cd.rnea_deriv(q, qd, qdd), peer.rnea_deriv(q, qd, qdd)
+            elif op == "fd_deriv":
+                a, b = cd.fd_deriv(q, qd, tau), peer.fd_deriv(q, qd, tau)
             else:
                 a, b = cd.jminvjt(q, qd), peer.jminvjt(q, qd)
             worst[op] = max(worst.get(op, 0.0), rel_err(a, b))
@@ -896,10 +922,11 @@ def main(argv=None):
     for name, ls in libs.items():
         q, qd, qdd, tau = arm_states(ls["chaindyn"], np.random.default_rng(args.seed + 1), 1)[0]
         for op, label in ARM_OPS:
-            x = qdd if op == "rnea" else tau
+            x = qdd if op in ("rnea", "rnea_deriv") else tau
             funcs = {}
             for lib, obj in ls.items():
-                f = obj.timed(op, q, qd, x)
+                # The derivative rows are chaindyn's and Pinocchio's only.
+                f = obj.timed(op, q, qd, x) if op not in DERIV_OPS or hasattr(obj, op) else None
                 if f is not None:
                     funcs[lib] = f
             key = f"{name}/{op}"
@@ -950,7 +977,8 @@ def main(argv=None):
                     q, qd, qdd, tau = libs[name]["timing_state"]
                     ref = {"rnea": lambda: p.rnea(q, qd, qdd), "crba": lambda: p.crba(q),
                            "fd": lambda: p.fd(q, qd, tau), "jacobian": lambda: p.jacobian(q),
-                           "jminvjt": lambda: p.delassus(q)}[op]()
+                           "jminvjt": lambda: p.delassus(q), "rnea_deriv": lambda: p.rnea_deriv(q, qd, qdd),
+                           "fd_deriv": lambda: p.fd_deriv(q, qd, tau)}[op]()
                     chk = np.asarray(r["check"]).reshape(np.shape(ref), order="F")
                 r["check_rel_err_vs_python"] = rel_err(chk, ref)
                 r.pop("check")

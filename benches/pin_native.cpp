@@ -15,12 +15,14 @@
 //        nc times: <joint1> R1[9 row-major] p1[3] <joint2> R2[9] p2[3]
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/delassus.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/serialization.hpp>
 
 #include <algorithm>
@@ -116,6 +118,23 @@ static void run_arm(std::istream &in) {
     pin::computeDelassusMatrix(model, ddata, q, tcm, tcd, Del, 0.0);
     g_sink += Del(0, 0);
   }, flat(Del));
+  // The dynamics derivatives; the check is [∂/∂q, ∂/∂v] column-major.
+  MatrixXd dq = MatrixXd::Zero(nv, nv), dv = MatrixXd::Zero(nv, nv), dx = MatrixXd::Zero(nv, nv);
+  auto both = [&] {
+    MatrixXd m(nv, 2 * nv);
+    m << dq, dv;
+    return VectorXd(flat(m));
+  };
+  pin::computeRNEADerivatives(model, data, q, v, a, dq, dv, dx);
+  time_op(label, "rnea_derivatives", [&] {
+    pin::computeRNEADerivatives(model, data, q, v, a, dq, dv, dx);
+    g_sink += dq(0, 0);
+  }, both());
+  pin::computeABADerivatives(model, data, q, v, tau, dq, dv, dx);
+  time_op(label, "aba_derivatives", [&] {
+    pin::computeABADerivatives(model, data, q, v, tau, dq, dv, dx);
+    g_sink += dq(0, 0);
+  }, both());
 }
 
 static void run_dual(std::istream &in) {
