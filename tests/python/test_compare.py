@@ -15,8 +15,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benches" / "compare.py"
 TOL = 1e-8
-ARM_OPS = ["rnea", "crba", "fd", "jacobian", "jminvjt"]
+ARM_OPS = ["rnea", "crba", "fd", "jacobian", "jminvjt", "rnea_deriv", "fd_deriv"]
 ROWS = [f"{arm}/{op}" for arm in ("Panda", "UR5") for op in ARM_OPS] + ["two Pandas + box/cfd"]
+# The dynamics derivatives are compared with Pinocchio only (MuJoCo and dynibo have none).
+PEER_ROWS = [key for key in ROWS if not key.endswith("_deriv")]
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +72,7 @@ def test_single_arm_peers_agree_too(run):
     # MuJoCo and dynibo are only reported by compare.py; on a single arm they must still be
     # the same model (catches a wrong URDF → MJCF / URDF conversion).
     _, report = run
-    for key in ROWS[:-1]:
+    for key in PEER_ROWS[:-1]:
         for peer in ("mujoco", "dynibo"):
             if peer in report["agreement"][key]:
                 assert report["agreement"][key][peer] <= TOL, (key, peer)
@@ -84,7 +86,7 @@ def test_mujoco_present_or_skipped_with_reason(run):
         for key in ROWS:
             assert "mujoco" not in report["timings"][key]
         return
-    for key in ROWS:
+    for key in PEER_ROWS:
         assert "mujoco" in report["timings"][key], key
         assert "mujoco" in report["agreement"][key], key
     # soft welds: reported, finite, and much closer once stiffened (the same system)
@@ -97,7 +99,7 @@ def test_dynibo_present_or_skipped_with_reason(run):
     if "dynibo" in report["skipped"]:
         assert report["skipped"]["dynibo"] in proc.stdout
         return
-    for key in ROWS[:-1]:
+    for key in PEER_ROWS[:-1]:
         if not key.endswith("jminvjt"):
             assert "dynibo" in report["timings"][key], key
 
