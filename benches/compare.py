@@ -14,7 +14,9 @@ the table says why.
    compared on a few random states: RNEA, CRBA (symmetrised), forward dynamics (each
    library's own method: chaindyn CRBA + Cholesky, Pinocchio ABA, MuJoCo ``mj_forward``),
    the tool Jacobian (world-aligned at the tool origin), ``J M⁻¹ Jᵀ`` at the tool, and the
-   constrained forward dynamics of the closed chain (joint accelerations). chaindyn must
+   constrained forward dynamics of the closed chain (joint accelerations), and the analytic
+   derivatives of RNEA and of the forward dynamics (``[∂/∂q, ∂/∂q̇]``, against Pinocchio's
+   ``computeRNEADerivatives`` / ``computeABADerivatives`` only). chaindyn must
    match Pinocchio to 1e-8 (relative, ‖a − b‖∞ / ‖b‖∞): otherwise the exit status is 1.
    MuJoCo and dynibo are reported only; MuJoCo's welds are soft, so its closed-chain
    accelerations are not the exact ones (see the comparison notes in docs/performance.md).
