@@ -72,6 +72,7 @@ pub fn reciprocal_complement(sc: &Subspace) -> Result<Subspace, ContactError> {
 /// The special basis for one `(Φʳ, Sᶜ)` (Featherstone §5). Make once with
 /// [`ChangeOfBasis::new`], then [`ChangeOfBasis::compute`] per state; allocation-free.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ChangeOfBasis {
     k: usize,
     /// `X_m⁻¹ = [S₁ S₂]` (columns `0..k` are S₁, `k..6` are S₂).
@@ -178,6 +179,25 @@ impl ChangeOfBasis {
         self.phi_llt = phi_llt;
         self.phi22_llt = n_llt;
         Ok(())
+    }
+
+    /// Why a restored basis cannot be used, if it cannot: more than six freedoms, a number
+    /// that is not finite, or `[S₁ S₂]ᵀ [T₁ T₂]` further than 1e-6 (relative) from the
+    /// identity.
+    #[cfg(feature = "serde")]
+    pub(crate) fn misfit(&self) -> Option<&'static str> {
+        if self.k > 6 {
+            return Some("more than 6 freedoms");
+        }
+        let parts = [&self.s, &self.t, &self.phi11, &self.phi22, &self.phi_llt, &self.phi22_llt];
+        if !parts.iter().all(|m| m.iter().all(|x| x.is_finite())) {
+            return Some("a number that is not finite");
+        }
+        let scale = self.s.abs().max() * self.t.abs().max();
+        if !((self.s.transpose() * self.t - Matrix6::identity()).abs().max() <= 1e-6 * scale.max(1.0)) {
+            return Some("[S1 S2]ᵀ [T1 T2] is not the identity");
+        }
+        None
     }
 
     /// Number of constraints `d` (columns of S₂, T₂).

@@ -40,6 +40,7 @@ use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// Which relative motions the contact allows.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ContactKind {
     /// Frictionless point contact: a point of the robot body on a plane of the environment
     /// body (d = 1).

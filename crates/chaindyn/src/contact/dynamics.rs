@@ -20,6 +20,7 @@ use nalgebra::Matrix6;
 
 /// The solution of the contact problem at one instant.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ContactSolution {
     /// `d`, the number of constraints.
     pub d: usize,

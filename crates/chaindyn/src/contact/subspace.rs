@@ -9,6 +9,7 @@ pub type BasisView<'a> = MatrixView<'a, f64, U6, Dyn, U1, U6>;
 
 /// `k` basis columns (6-vectors, `[linear; angular]`); columns `k..6` of the storage are zero.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Subspace {
     m: Matrix6<f64>,
     cols: usize,
@@ -21,6 +22,13 @@ impl Default for Subspace {
 }
 
 impl Subspace {
+    /// At most six columns, and the storage beyond them zero (what a restored state must
+    /// hold before it is used).
+    #[cfg(feature = "serde")]
+    pub(crate) fn well_formed(&self) -> bool {
+        self.cols <= 6 && self.m.columns(self.cols, 6 - self.cols).iter().all(|x| *x == 0.0)
+    }
+
     /// The zero-dimensional subspace.
     pub fn empty() -> Self {
         Self { m: Matrix6::zeros(), cols: 0 }

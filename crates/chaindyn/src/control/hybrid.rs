@@ -64,6 +64,7 @@ use crate::linalg::llt::{block_cholesky, block_solve_vec};
 use crate::contact::robot::RobotTerms;
 use crate::contact::ContactError;
 use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
+use super::reference::PoseReference;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 /// Eq. (13): `fʳ = Φʳ⁻¹ (S₁ u_m − bʳ) + T₂ u_f` (`u_m`: first 6 − d entries used, `u_f`: first d).
@@ -141,6 +142,7 @@ pub trait Trajectory {
 /// `axis` (starting at `center + radius · u`, `u` ⟂ `axis`, turning positively about `axis`),
 /// with a fixed orientation.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Circle {
     /// Centre (m, world).
     pub center: Vector3<f64>,
@@ -196,6 +198,29 @@ impl Trajectory for Circle {
     }
 }
 
+/// A circle or a pose reference: the trajectories a front end offers, as one type (the
+/// reference's pose, twist and acceleration as its [`PoseReference::sample`] gives them).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum AnyTrajectory {
+    /// A [`Circle`].
+    Circle(Circle),
+    /// A [`PoseReference`].
+    Pose(PoseReference),
+}
+
+impl Trajectory for AnyTrajectory {
+    fn sample(&self, t: f64) -> MotionTarget {
+        match self {
+            AnyTrajectory::Circle(c) => c.sample(t),
+            AnyTrajectory::Pose(r) => {
+                let s = r.sample(t);
+                MotionTarget { pose: s.pose, twist: s.twist, acc: s.accel }
+            }
+        }
+    }
+}
+
 /// Holding one pose.
 impl Trajectory for SE3 {
     fn sample(&self, _t: f64) -> MotionTarget {
@@ -205,6 +230,7 @@ impl Trajectory for SE3 {
 
 /// Desired `f₂ᶜ`: `start + rate · t` (first d entries).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ForceProfile {
     /// `f₂_d` at `t = 0`.
     pub start: Vec6,
@@ -227,6 +253,7 @@ impl ForceProfile {
 
 /// Where a [`Trajectory`] is expressed (module notes).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum MotionFrame {
     /// The robot body's motion in the world.
     #[default]
@@ -239,6 +266,7 @@ crate::names::named!(MotionFrame { World => "world", Surface => "surface" });
 
 /// HybridGains of [`HybridController`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct HybridGains {
     /// Translational and rotational PD gains of the motion channel.
     pub kp: f64,

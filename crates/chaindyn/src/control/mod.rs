@@ -17,6 +17,6 @@ pub mod wrist;
 
 pub use decoupled::{DecoupledController, GainError, Gains, MotionReduction};
 pub use internal_force::{ForceObjective, ForcePolicy, ForcePolicyError, ForceReport, InternalForceArgError, InternalForceArgs, InternalForceKind, InternalForcePolicy, LoadDistribution, PolicyStatus};
-pub use hybrid::{hybrid_force, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
+pub use hybrid::{hybrid_force, AnyTrajectory, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use reference::{min_jerk, PoseReference, PoseSample, Schedule, WrenchReference};
 pub use wrist::{wrench_at, FlangeGains, WristRobot};

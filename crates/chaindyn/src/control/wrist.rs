@@ -29,6 +29,7 @@ use crate::spatial::{ang, lin, log3, vec6, Vec6, SE3};
 
 /// PD gains of the flange's operational-space controller (translation, rotation).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FlangeGains {
     /// Translational stiffness gain (1/s²).
     pub kp: f64,

@@ -30,10 +30,12 @@
 //! computes the same derived values the same way, so that the restored model gives the same
 //! numbers bit for bit.
 
+mod contact;
 mod control;
 mod model;
 mod sim;
 
+pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
 pub use control::{ChainControllerState, DecoupledControllerState};
 pub use model::{DualArmModelState, ModelState, RigidObjectState};
 pub use sim::SimulationState;
@@ -90,6 +92,16 @@ kinds! {
     Simulation = 14 => "Simulation",
     ContactSimOptions = 15 => "ContactSimOptions",
     ContactRecord = 16 => "ContactRecord",
+    ChangeOfBasis = 17 => "ChangeOfBasis",
+    Contact = 18 => "Contact",
+    Environment = 19 => "Environment",
+    CompliantWrist = 20 => "CompliantWrist",
+    WristRobot = 21 => "WristRobot",
+    Circle = 22 => "Circle",
+    Trajectory = 23 => "Trajectory",
+    HybridController = 24 => "HybridController",
+    ContactSolution = 25 => "ContactSolution",
+    ContactSimulation = 26 => "ContactSimulation",
 }
 
 impl std::fmt::Display for StateKind {
@@ -254,6 +266,22 @@ pub enum StateError {
         kind: StateKind,
         /// The check's error.
         source: crate::sim::ContactSimOptionsError,
+    },
+    /// A contact-side part refused by its constructor or check.
+    #[error("{kind} state: {source}")]
+    Contact {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The constructor's error.
+        source: crate::contact::ContactError,
+    },
+    /// A contact simulation's run state refused by [`crate::sim::ContactSimulation::restore`].
+    #[error("{kind} state: {source}")]
+    ContactRestore {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The restore's error.
+        source: crate::sim::ContactRestoreError,
     },
     /// A simulation's run state refused by [`crate::sim::Simulation::restore`].
     #[error("{kind} state: {source}")]

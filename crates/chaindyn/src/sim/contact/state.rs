@@ -17,6 +17,7 @@ use nalgebra::DVector;
 
 /// A contact simulation's state besides its parts ([`ContactSimulation::save_state`]).
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ContactSimState {
     /// Simulated time (s).
     pub t: f64,
