@@ -7,8 +7,9 @@ use crate::control::PoseReference;
 use crate::convert::{checked_matrix, checked_pose, checked_vector, checked_vectors};
 use crate::convert::{finite, named, non_negative, out_vector, pose as pose_arg, vec3, vec6, vector, Mat2, Vec1};
 use crate::errors::{guard, guard_ok};
-use crate::pickle::{self, kept, Ctor};
-use pyo3::types::PyType;
+use crate::pickle;
+use pyo3::types::{PyBytes, PyType};
+use chaindyn::state::SizedHybridController;
 use chaindyn::contact as ct;
 use chaindyn::control::{self as ctl, Trajectory};
 use chaindyn::{ContactError, Vec6, SE3};
@@ -31,7 +32,6 @@ use pyo3::types::PyDict;
 #[pyclass(module = "chaindyn", frozen, name = "CompliantWrist")]
 pub(crate) struct PyCompliantWrist {
     pub(super) inner: ct::CompliantWrist,
-    ctor: Ctor,
 }
 
 #[pymethods]
@@ -52,7 +52,6 @@ impl PyCompliantWrist {
         rest: Option<&Bound<'_, PyAny>>,
         gravity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let args = (com, inertia, stiffness, damping, rest, gravity);
         let (com, inertia) = (vec3(com, "com")?, mat3(inertia, "inertia")?);
         let stiffness = mat6(stiffness, "stiffness")?;
         let damping = mat6(damping, "damping")?;
@@ -63,26 +62,14 @@ impl PyCompliantWrist {
         let gravity = gravity.map(|g| vec3(g, "gravity")).transpose()?.unwrap_or(Vector3::new(0.0, 0.0, -9.81));
         let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
         let inner = guard(py, || ct::CompliantWrist::new(body, stiffness, damping, rest, gravity))?;
-        let ctor = pickle::ctor(
-            py,
-            vec![
-                ("mass", mass.into_pyobject(py)?.into_any()),
-                ("com", kept(py, Some(args.0))?),
-                ("inertia", kept(py, Some(args.1))?),
-                ("stiffness", kept(py, Some(args.2))?),
-                ("damping", kept(py, Some(args.3))?),
-                ("rest", kept(py, args.4)?),
-                ("gravity", kept(py, args.5)?),
-            ],
-        )?;
-        Ok(Self { inner, ctor })
+        Ok(Self { inner })
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, pickle::ctor_state(slf.py(), "CompliantWrist", "new", &slf.get().ctor)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        pickle::ctor_from_state(cls, "CompliantWrist", state, &[("new", &["mass", "com", "inertia", "stiffness", "damping", "rest", "gravity"])])
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { inner: pickle::restore::<ct::CompliantWrist>("CompliantWrist", state)? })
     }
     /// (Phi_r (6, 6) = I_E⁻¹, b_r (6,)) of the end effector at pose with twist [ṗ_E; ω].
     fn terms<'py>(&self, py: Python<'py>, pose: &Bound<'py, PyAny>, twist: &Bound<'py, PyAny>) -> PyResult<(Mat2<'py>, Vec1<'py>)> {
@@ -114,7 +101,6 @@ impl PyCompliantWrist {
 #[derive(Clone)]
 pub(crate) struct PyCircle {
     pub(super) inner: ctl::Circle,
-    ctor: Ctor,
 }
 
 #[pymethods]
@@ -122,31 +108,19 @@ impl PyCircle {
     #[new]
     #[pyo3(signature = (center, radius, period, rotation=None, axis=None, u=None))]
     fn new(py: Python<'_>, center: &Bound<'_, PyAny>, radius: f64, period: f64, rotation: Option<&Bound<'_, PyAny>>, axis: Option<&Bound<'_, PyAny>>, u: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let args = (center, rotation, axis, u);
         let center = vec3(center, "center")?;
         let axis = axis.map(|a| vec3(a, "axis")).transpose()?.unwrap_or(Vector3::z());
         let u = u.map(|a| vec3(a, "u")).transpose()?.unwrap_or(Vector3::x());
         let rotation = rotation.map(|r| mat3(r, "rotation")).transpose()?.unwrap_or(Matrix3::identity());
         let inner = guard(py, || ctl::Circle::new(center, axis, u, radius, period, rotation))?;
-        let ctor = pickle::ctor(
-            py,
-            vec![
-                ("center", kept(py, Some(args.0))?),
-                ("radius", radius.into_pyobject(py)?.into_any()),
-                ("period", period.into_pyobject(py)?.into_any()),
-                ("rotation", kept(py, args.1)?),
-                ("axis", kept(py, args.2)?),
-                ("u", kept(py, args.3)?),
-            ],
-        )?;
-        Ok(Self { inner, ctor })
+        Ok(Self { inner })
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, pickle::ctor_state(slf.py(), "Circle", "new", &slf.get().ctor)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        pickle::ctor_from_state(cls, "Circle", state, &[("new", &["center", "radius", "period", "rotation", "axis", "u"])])
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { inner: pickle::restore::<ctl::Circle>("Circle", state)? })
     }
     /// (pose (4, 4), twist [ṗ; ω] (6,), classical acceleration [p̈; ω̇] (6,)).
     fn sample<'py>(&self, py: Python<'py>, t: f64) -> PyResult<(Mat2<'py>, Vec1<'py>, Vec1<'py>)> {
@@ -155,24 +129,9 @@ impl PyCircle {
     }
 }
 
-/// The trajectories a Python hybrid controller can follow: a dispatch to the core's.
-#[derive(Clone, Debug)]
-pub(crate) enum Traj {
-    Circle(ctl::Circle),
-    Pose(chaindyn::control::PoseReference),
-}
-
-impl Trajectory for Traj {
-    fn sample(&self, t: f64) -> ctl::MotionTarget {
-        match self {
-            Traj::Circle(c) => c.sample(t),
-            Traj::Pose(r) => {
-                let s = r.sample(t);
-                ctl::MotionTarget { pose: s.pose, twist: s.twist, acc: s.accel }
-            }
-        }
-    }
-}
+/// The trajectories a Python hybrid controller can follow: the core's circle or pose
+/// reference.
+pub(crate) type Traj = ctl::AnyTrajectory;
 
 fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
     if let Ok(c) = obj.cast::<PyCircle>() {
@@ -213,8 +172,6 @@ pub(crate) struct PyHybridController {
     pub(crate) inner: ctl::HybridController<Traj>,
     /// d, the length of the force reference.
     pub(crate) d: usize,
-    /// The arguments it was made with (its run state pickles besides).
-    pub(crate) ctor: Ctor,
 }
 
 #[pymethods]
@@ -223,7 +180,6 @@ impl PyHybridController {
     #[pyo3(signature = (trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame=ctl::MotionFrame::default().name(), constraint_feedforward=false), text_signature = "(trajectory, force, kp, kd, kp_rot=None, kd_rot=None, ki_force=0.0, force_rate=None, frame=\"world\", constraint_feedforward=False)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        py: Python<'_>,
         trajectory: &Bound<'_, PyAny>,
         force: &Bound<'_, PyAny>,
         kp: f64,
@@ -255,58 +211,18 @@ impl PyHybridController {
             ContactError::FeedforwardNeedsSurfaceFrame => PyValueError::new_err("constraint_feedforward: needs frame=\"surface\" (the trajectory relative to the contact frame)"),
             e => PyValueError::new_err(e.to_string()),
         })?;
-        let traj_kept = if trajectory.cast::<PyCircle>().is_ok() || trajectory.cast::<PoseReference>().is_ok() { trajectory.clone() } else { kept(py, Some(trajectory))? };
-        let ctor = pickle::ctor(
-            py,
-            vec![
-                ("trajectory", traj_kept),
-                ("force", kept(py, Some(force))?),
-                ("kp", kp.into_pyobject(py)?.into_any()),
-                ("kd", kd.into_pyobject(py)?.into_any()),
-                ("kp_rot", kp_rot.into_pyobject(py)?.into_any()),
-                ("kd_rot", kd_rot.into_pyobject(py)?.into_any()),
-                ("ki_force", ki_force.into_pyobject(py)?.into_any()),
-                ("force_rate", kept(py, force_rate)?),
-                ("frame", frame.name().into_pyobject(py)?.into_any()),
-                ("constraint_feedforward", constraint_feedforward.into_pyobject(py)?.to_owned().into_any()),
-            ],
-        )?;
-        Ok(Self { inner, d, ctor })
+        Ok(Self { inner, d })
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let py = slf.py();
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let c = slf.try_borrow()?;
-        let d = pickle::ctor_state(py, "HybridController", "new", &c.ctor)?;
-        d.set_item("integral", out_vector(py, c.inner.integral.as_slice()))?;
-        d.set_item("measured_f2c", c.inner.measured_f2c.as_ref().map(|f| out_vector(py, f.as_slice())))?;
-        d.set_item("measured_transmission", out_vector(py, c.inner.measured_transmission.as_slice()))?;
+        let sized = SizedHybridController { controller: c.inner.clone(), d: c.d };
         drop(c);
-        pickle::reduce(slf, d)
+        pickle::reduce_saved(slf, &sized)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        const C: &str = "HybridController";
-        let names: &[&str] = &["trajectory", "force", "kp", "kd", "kp_rot", "kd_rot", "ki_force", "force_rate", "frame", "constraint_feedforward"];
-        let obj = pickle::ctor_from_state(cls, C, state, &[("new", names)])?;
-        let d = pickle::open_state(state, C)?;
-        let six = |key: &str| -> PyResult<Vec6> {
-            let v: Vec<f64> = pickle::array_values(&d, C, key, 6)?;
-            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-                return Err(pickle::state_error(C, format!("'{key}' holds {x}, not finite")));
-            }
-            Ok(Vec6::from_column_slice(&v))
-        };
-        let integral = six("integral")?;
-        let measured_f2c = if pickle::item(&d, C, "measured_f2c")?.is_none() { None } else { Some(six("measured_f2c")?) };
-        let transmission = six("measured_transmission")?;
-        {
-            let b = obj.cast::<PyHybridController>().map_err(|_| pickle::state_error(C, "not a HybridController"))?;
-            let mut c = b.try_borrow_mut()?;
-            c.inner.integral = integral;
-            c.inner.measured_f2c = measured_f2c;
-            c.inner.measured_transmission = transmission;
-        }
-        Ok(obj)
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = pickle::restore::<SizedHybridController<Traj>>("HybridController", state)?;
+        Ok(Self { inner: s.controller, d: s.d })
     }
     /// "world" or "surface": where the trajectory is expressed.
     #[getter]

@@ -7,13 +7,13 @@ use crate::arm::Arm;
 use crate::convert::{checked_matrix, checked_pose, checked_vector};
 use crate::convert::{out_matrix, out_pose, out_vector, pose as pose_arg, vec3, vec6, vector, Arr1, Mat2, Vec1};
 use crate::errors::{guard, guard_ok};
-use crate::pickle::{self, kept, Ctor};
-use pyo3::types::{PyDict, PyType};
+use crate::pickle;
+use pyo3::types::{PyBytes, PyType};
 use chaindyn::contact as ct;
 use chaindyn::control as ctl;
-use chaindyn::{ContactError, SE3};
+use chaindyn::{ContactError, Vec6, SE3};
 use nalgebra::Vector3;
-use numpy::{IntoPyArray, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -37,7 +37,6 @@ use pyo3::prelude::*;
 #[pyclass(module = "chaindyn", frozen, name = "ChangeOfBasis")]
 pub(crate) struct PyChangeOfBasis {
     pub(super) inner: ct::ChangeOfBasis,
-    ctor: Ctor,
 }
 
 /// The `#[pymethods]` block of `ChangeOfBasis`: a read-only property `Name` for each
@@ -85,15 +84,14 @@ change_of_basis_methods! {
         let phi = mat6(Phi_r, "Phi_r")?;
         let (sc, t2) = sc_t2(S_c, T2)?;
         let inner = change_of_basis(py, &phi, &sc, t2.as_ref())?;
-        let ctor = pickle::ctor(py, vec![("Phi_r", kept(py, Some(Phi_r))?), ("S_c", kept(py, Some(S_c))?), ("T2", kept(py, T2)?)])?;
-        Ok(Self { inner, ctor })
+        Ok(Self { inner })
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        pickle::reduce(slf, pickle::ctor_state(slf.py(), "ChangeOfBasis", "new", &slf.get().ctor)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        pickle::ctor_from_state(cls, "ChangeOfBasis", state, &[("new", &["Phi_r", "S_c", "T2"])])
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { inner: pickle::restore::<ct::ChangeOfBasis>("ChangeOfBasis", state)? })
     }
     /// Number of constraints d (the columns of T2; S_c has 6 − d).
     #[getter]
@@ -146,33 +144,21 @@ pub(crate) struct ContactSolution {
 
 #[pymethods]
 impl ContactSolution {
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let (py, s) = (slf.py(), slf.get());
-        let d = pickle::new_state(py, "ContactSolution")?;
-        for (k, v) in [("f2c", &s.f2c), ("fc", &s.fc), ("a_r", &s.a_r), ("a_e", &s.a_e)] {
-            d.set_item(k, v.bind(py).to_owned_array().into_pyarray(py))?;
-        }
-        pickle::reduce(slf, d)
+        let six = |a: &Arr1| -> PyResult<Vec6> {
+            let v = a.bind(py).to_vec()?;
+            let mut out = Vec6::zeros();
+            out.as_mut_slice()[..v.len()].copy_from_slice(&v);
+            Ok(out)
+        };
+        let core = ct::ContactSolution { d: s.f2c.bind(py).len(), f2c: six(&s.f2c)?, fc: six(&s.fc)?, a_r: six(&s.a_r)?, a_e: six(&s.a_e)? };
+        pickle::reduce_saved(slf, &core)
     }
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        const C: &str = "ContactSolution";
-        let d = pickle::open_state(state, C)?;
-        let f2c = pickle::item(&d, C, "f2c")?;
-        let d_len = f2c.cast::<numpy::PyArray1<f64>>().map_err(|_| pickle::state_error(C, "'f2c': expected a 1-D numpy array of f64"))?.len();
-        if d_len > 6 {
-            return Err(pickle::state_error(C, format!("'f2c': expected at most 6 values, got {d_len}")));
-        }
-        let mut out = Vec::with_capacity(4);
-        for (k, n) in [("f2c", d_len), ("fc", 6), ("a_r", 6), ("a_e", 6)] {
-            let v: Vec<f64> = pickle::array_values(&d, C, k, n)?;
-            if pickle::item(&d, C, k)?.cast::<numpy::PyArray1<f64>>().is_err() {
-                return Err(pickle::state_error(C, format!("'{k}': expected a 1-D numpy array")));
-            }
-            out.push(checked_vector(py, k, &v).map_err(|e| pickle::state_error(C, e))?.unbind());
-        }
-        let [f2c, fc, a_r, a_e]: [Arr1; 4] = out.try_into().map_err(|_| pickle::state_error(C, "internal"))?;
-        Ok(ContactSolution { f2c, fc, a_r, a_e })
+        let s = pickle::restore::<ct::ContactSolution>("ContactSolution", state)?;
+        Self::from_core(py, &s)
     }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         Ok(format!("ContactSolution(f2c={:?})", self.f2c.bind(py).to_vec()?))
@@ -212,18 +198,25 @@ macro_rules! contact_problem_function {
     };
 }
 
+impl ContactSolution {
+    /// The solution's arrays (a number that is not finite is refused, naming the array).
+    fn from_core(py: Python<'_>, s: &ct::ContactSolution) -> PyResult<Self> {
+        Ok(ContactSolution {
+            f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
+            fc: checked_vector(py, "fc", s.fc.as_slice())?.unbind(),
+            a_r: checked_vector(py, "a_r", s.a_r.as_slice())?.unbind(),
+            a_e: checked_vector(py, "a_e", s.a_e.as_slice())?.unbind(),
+        })
+    }
+}
+
 contact_problem_function! {
     /// Eq. (12): f₂ᶜ = (Φ₂₂ʳ + Φ₂₂ᵉ)⁻¹ (Φ₂₂ʳ f₂ʳ + b₂ʳ − b₂ᵉ − b₂ᶜ), b₂ᶜ = T2ᵀ (Ṡᶜα), fᶜ = T2 f₂ᶜ,
     /// and both accelerations. Phi_r (6, 6) SPD, b_r (6,), f_r (6,), Phi_e (6, 6) SPSD (zero for a
     /// fixed environment), b_e (6,), S_c (6, 6 − d), sdot_alpha (6,) = Ṡᶜα (see
     /// Contact.sdot_alpha), T2 (6, d) or None (fixed rule). Errors as ChangeOfBasis.
     contact_dynamics<'py> -> ContactSolution,
-    |py, s| Ok(ContactSolution {
-        f2c: checked_vector(py, "f2c", head(&s.f2c, s.d))?.unbind(),
-        fc: checked_vector(py, "fc", s.fc.as_slice())?.unbind(),
-        a_r: checked_vector(py, "a_r", s.a_r.as_slice())?.unbind(),
-        a_e: checked_vector(py, "a_e", s.a_e.as_slice())?.unbind(),
-    })
+    |py, s| ContactSolution::from_core(py, &s)
 }
 
 contact_problem_function! {
@@ -280,7 +273,6 @@ pub(super) fn hybrid_force<'py>(
 #[derive(Clone)]
 pub(crate) struct PyContact {
     pub(super) inner: ct::Contact,
-    ctor: Ctor,
 }
 
 fn surface_arg(surface: Option<&Bound<'_, PyAny>>) -> PyResult<SE3> {
@@ -299,7 +291,7 @@ impl PyContact {
     fn point(py: Python<'_>, surface: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let s = surface_arg(surface)?;
         let inner = guard(py, || ct::Contact::new(ct::ContactKind::Point, s))?;
-        Ok(Self { inner, ctor: pickle::ctor(py, vec![("surface", kept(py, surface)?)])? })
+        Ok(Self { inner })
     }
     /// half_extents (2,): the robot face's half-sizes along its x, y axes (centred on P);
     /// the contact then also fails when the centre of pressure r = (m₂ t1 − m₁ t2) / N leaves
@@ -314,8 +306,7 @@ impl PyContact {
             Some(h) => guard(py, || c.with_face_extent([h[0], h[1]]))?,
             None => c,
         };
-        let ctor = pickle::ctor(py, vec![("surface", kept(py, surface)?), ("half_extents", kept(py, half_extents)?)])?;
-        Ok(Self { inner, ctor })
+        Ok(Self { inner })
     }
     /// S_c (6, k) in C's axes (orthonormalised, column order kept), T2 (6, 6 − k) or None;
     /// unilateral: index of the f₂ᶜ coordinate that must stay ≥ 0 (None: bilateral);
@@ -337,32 +328,20 @@ impl PyContact {
         let unilateral = unilateral.map(|u| u.within("unilateral", 0, 5)).transpose()?;
         let (sc, t2) = sc_t2(S_c, T2)?;
         let s = surface_arg(surface)?;
-        let reference_arg = reference;
         let reference = reference.filter(|r| !r.is_none()).map(|r| pose_arg(r, "reference")).transpose()?;
         let c = guard(py, || ct::Contact::new(ct::ContactKind::Custom { sc, t2, unilateral }, s))?;
         let inner = match reference {
             Some(r) => guard(py, || c.with_reference(r))?,
             None => c,
         };
-        let ctor = pickle::ctor(
-            py,
-            vec![
-                ("S_c", kept(py, Some(S_c))?),
-                ("T2", kept(py, T2)?),
-                ("unilateral", unilateral.into_pyobject(py)?.into_any()),
-                ("surface", kept(py, surface)?),
-                ("reference", kept(py, reference_arg)?),
-            ],
-        )?;
-        Ok(Self { inner, ctor })
+        Ok(Self { inner })
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let c = slf.get();
-        pickle::reduce(slf, pickle::ctor_state(slf.py(), "Contact", c.inner.kind().name(), &c.ctor)?)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        pickle::ctor_from_state(cls, "Contact", state, &[("point", &["surface"]), ("face", &["surface", "half_extents"]), ("custom", &["S_c", "T2", "unilateral", "surface", "reference"])])
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self { inner: pickle::restore::<ct::Contact>("Contact", state)? })
     }
     /// The face's half-extents (2,) (m), or None.
     #[getter]
@@ -431,13 +410,12 @@ impl PyContact {
 pub(crate) struct PyEnvironment {
     pub(super) inner: ct::Environment,
     data: ct::EnvironmentData,
-    ctor: Ctor,
 }
 
 impl PyEnvironment {
-    fn new(inner: ct::Environment, ctor: Ctor) -> Self {
+    fn new(inner: ct::Environment) -> Self {
         let data = inner.new_data();
-        Self { inner, data, ctor }
+        Self { inner, data }
     }
     fn state(&self, q: &Bound<'_, PyAny>, v: Option<&Bound<'_, PyAny>>) -> PyResult<(Vec<f64>, Vec<f64>)> {
         let (nq, nv) = self.inner.state_len();
@@ -455,21 +433,19 @@ impl PyEnvironment {
 impl PyEnvironment {
     /// A fixed body at pose (4, 4): Φᵉ = 0, bᵉ = 0.
     #[staticmethod]
-    fn fixed(py: Python<'_>, pose: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn fixed(pose: &Bound<'_, PyAny>) -> PyResult<Self> {
         let inner = ct::Environment::Fixed { pose: pose_arg(pose, "pose")? };
-        Ok(Self::new(inner, pickle::ctor(py, vec![("pose", kept(py, Some(pose))?)])?))
+        Ok(Self::new(inner))
     }
     /// One free rigid body: mass > 0, com (3,) and inertia (3, 3) SPD about the centre of
     /// mass (body frame), gravity (3,) (default [0, 0, −9.81]). ModelError for a bad body.
     #[staticmethod]
     #[pyo3(signature = (mass, com, inertia, gravity=None))]
     fn free_body(py: Python<'_>, mass: f64, com: &Bound<'_, PyAny>, inertia: &Bound<'_, PyAny>, gravity: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let (com_arg, inertia_arg) = (com, inertia);
         let (com, inertia) = (vec3(com, "com")?, mat3(inertia, "inertia")?);
         let g = gravity.map(|g| vec3(g, "gravity")).transpose()?.unwrap_or(Vector3::new(0.0, 0.0, -9.81));
         let body = guard(py, || ct::RigidBody::new(mass, com, inertia))?;
-        let ctor = pickle::ctor(py, vec![("mass", mass.into_pyobject(py)?.into_any()), ("com", kept(py, Some(com_arg))?), ("inertia", kept(py, Some(inertia_arg))?), ("gravity", kept(py, gravity)?)])?;
-        Ok(Self::new(ct::Environment::FreeBody { body, gravity: g }, ctor))
+        Ok(Self::new(ct::Environment::FreeBody { body, gravity: g }))
     }
     /// A passive URDF mechanism (its tool frame is the contact body) with joint springs
     /// τ = −K (q − rest) − B q̇: stiffness (n,) ≥ 0, rest (n,), damping (n,) ≥ 0 (default the
@@ -477,45 +453,20 @@ impl PyEnvironment {
     #[staticmethod]
     #[pyo3(signature = (arm, stiffness, rest, damping=None))]
     fn passive(py: Python<'_>, arm: PyRef<'_, Arm>, stiffness: &Bound<'_, PyAny>, rest: &Bound<'_, PyAny>, damping: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let (stiffness_arg, rest_arg, damping_arg) = (stiffness, rest, damping);
         let model = arm.model().clone();
         let n = model.dof();
         let stiffness = vector(stiffness, "stiffness", n)?;
         let rest = vector(rest, "rest", n)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
-        let ctor = pickle::ctor(
-            py,
-            vec![
-                ("arm", pyo3::types::PyBytes::new(py, &chaindyn::state::Saved::to_bytes(arm.model())).into_any()),
-                ("stiffness", kept(py, Some(stiffness_arg))?),
-                ("rest", kept(py, Some(rest_arg))?),
-                ("damping", kept(py, damping_arg)?),
-            ],
-        )?;
         let mech = guard(py, || ct::PassiveMechanism::new(model, stiffness, rest, damping))?;
-        Ok(Self::new(ct::Environment::Passive(mech), ctor))
+        Ok(Self::new(ct::Environment::Passive(mech)))
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let e = slf.try_borrow()?;
-        let state = pickle::ctor_state(slf.py(), "Environment", e.inner.name(), &e.ctor)?;
-        drop(e);
-        pickle::reduce(slf, state)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.try_borrow()?.inner)
     }
     #[classmethod]
-    fn _from_state<'py>(cls: &Bound<'py, PyType>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        const C: &str = "Environment";
-        let d = pickle::open_state(state, C)?;
-        let kind: String = pickle::get(&d, C, "kind")?;
-        let d = d.copy()?;
-        if kind == "passive" {
-            let args = pickle::item(&d, C, "args")?;
-            let args = args.cast::<PyDict>().map_err(|_| pickle::state_error(C, "'args' is not a dict"))?.copy()?;
-            let arm = pickle::item(&args, C, "arm")?;
-            let arm = cls.py().get_type::<Arm>().call_method1("_from_state", (arm,))?;
-            args.set_item("arm", arm)?;
-            d.set_item("args", args)?;
-        }
-        pickle::ctor_from_state(cls, C, d.as_any(), &[("fixed", &["pose"]), ("free_body", &["mass", "com", "inertia", "gravity"]), ("passive", &["arm", "stiffness", "rest", "damping"])])
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(Self::new(pickle::restore::<ct::Environment>("Environment", state)?))
     }
     /// The free body's position state (7,) ``[o; w, x, y, z]`` for a pose (4, 4).
     #[staticmethod]

@@ -13,7 +13,7 @@ use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -201,11 +201,6 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
     d: usize,
-    /// The arguments the controller was made with (its `controller` copies pickle).
-    ctrl_ctor: crate::pickle::Ctor,
-    /// The pickled states of the arm, environment, contact and wrist (None for a rigid arm)
-    /// it was made from: a dict with those keys.
-    parts: Py<PyDict>,
 }
 
 impl ContactSimulation {
@@ -309,11 +304,9 @@ impl ContactSimulation {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
-        let ctrl_ctor = controller.ctor.clone();
-        let parts = sim_parts(py, &arm, &environment, &contact, None)?;
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
-        Ok(Self { inner, d, ctrl_ctor, parts })
+        Ok(Self { inner, d })
     }
 
     /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
@@ -365,11 +358,9 @@ impl ContactSimulation {
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
-        let ctrl_ctor = controller.ctor.clone();
-        let parts = sim_parts(py, &arm, &environment, &contact, Some(&wrist))?;
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
-        Ok(Self { inner, d, ctrl_ctor, parts })
+        Ok(Self { inner, d })
     }
 
     /// The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
@@ -470,15 +461,16 @@ impl ContactSimulation {
     /// A copy of the simulation's controller (with its integral).
     #[getter]
     fn controller(&self) -> PyHybridController {
-        PyHybridController { inner: self.inner.controller().clone(), d: self.d, ctor: self.ctrl_ctor.clone() }
+        PyHybridController { inner: self.inner.controller().clone(), d: self.d }
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let state = contact_simulation_state(slf.py(), &slf.borrow())?;
-        crate::pickle::reduce(slf, state)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        crate::pickle::reduce_saved(slf, &slf.try_borrow()?.inner)
     }
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        contact_simulation_from_state(state)
+        let inner = crate::pickle::restore::<csim::ContactSimulation<Traj>>("ContactSimulation", state)?;
+        let d = inner.contact().d();
+        Ok(Self { inner, d })
     }
     fn __repr__(&self) -> String {
         format!("ContactSimulation(time={:.4}, dt={:?}, d={}, recorded={})", self.inner.time(), self.inner_dt(), self.d, self.inner.record().len())
@@ -560,225 +552,4 @@ fn contact_record_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactRecord
         tipped: b1("tipped")?,
         limits: contact_channel::<u8>(&ch, "limits", &[k, n])?.cast_into::<PyArray2<u8>>()?.unbind(),
     })
-}
-
-/// The pickled state of a pickling object (the argument of its `_from_state`).
-fn reduced_state<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    obj.call_method0("__reduce__")?.get_item(1)?.get_item(0)
-}
-
-/// The pickled states of a simulation's parts, taken when it is made.
-fn sim_parts(py: Python<'_>, arm: &PyRef<'_, Arm>, environment: &PyRef<'_, PyEnvironment>, contact: &PyRef<'_, PyContact>, wrist: Option<&PyRef<'_, PyCompliantWrist>>) -> PyResult<Py<PyDict>> {
-    use pyo3::IntoPyObject;
-    let d = PyDict::new(py);
-    d.set_item("arm", reduced_state(arm.into_pyobject(py)?.as_any())?)?;
-    d.set_item("environment", reduced_state(environment.into_pyobject(py)?.as_any())?)?;
-    d.set_item("contact", reduced_state(contact.into_pyobject(py)?.as_any())?)?;
-    match wrist {
-        Some(w) => d.set_item("wrist", reduced_state(w.into_pyobject(py)?.as_any())?)?,
-        None => d.set_item("wrist", py.None())?,
-    }
-    Ok(d.unbind())
-}
-
-const CS: &str = "ContactSimulation";
-
-/// A flat copy of a contact record's channel.
-fn flat_f64<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    PyArray1::from_slice(py, v)
-}
-
-fn flat_six<'py>(py: Python<'py>, v: &[Vec6]) -> Bound<'py, PyArray1<f64>> {
-    let flat: Vec<f64> = v.iter().flat_map(|x| x.iter().copied()).collect();
-    PyArray1::from_vec(py, flat)
-}
-
-/// The state of a contact simulation (module `pickle`): its parts' states, the flange gains
-/// of a wrist, the controller with its run state, the options and the core's state.
-fn contact_simulation_state<'py>(py: Python<'py>, sim: &ContactSimulation) -> PyResult<Bound<'py, PyDict>> {
-    let d = crate::pickle::new_state(py, CS)?;
-    // A deep copy: editing the returned state leaves the simulation's parts as they are.
-    d.set_item("parts", py.import("copy")?.getattr("deepcopy")?.call1((sim.parts.bind(py),))?)?;
-    let gains = sim.inner.wrist().map(|w| vec![w.gains.kp, w.gains.kd, w.gains.kp_rot, w.gains.kd_rot]);
-    d.set_item("flange_gains", gains)?;
-    let ctrl = Bound::new(py, sim.controller())?;
-    d.set_item("controller", reduced_state(ctrl.as_any())?)?;
-    let o = sim.inner.options();
-    let od = PyDict::new(py);
-    od.set_item("dt", o.dt)?;
-    od.set_item("on_separation", o.on_separation.name())?;
-    od.set_item("project", o.project)?;
-    od.set_item("projection_tol", o.projection_tol)?;
-    od.set_item("projection_iterations", o.projection_iterations)?;
-    match &o.posture {
-        Some(p) => od.set_item("posture", (flat_f64(py, &p.q_rest), p.kp, p.kd))?,
-        None => od.set_item("posture", py.None())?,
-    }
-    od.set_item("integrator", o.integrator.name())?;
-    od.set_item("limits", o.limits.name())?;
-    d.set_item("options", od)?;
-    let st = sim.inner.save_state();
-    d.set_item("t", st.t)?;
-    d.set_item("steps", st.steps)?;
-    d.set_item("x", flat_f64(py, &st.x))?;
-    d.set_item("record_started", st.record_started)?;
-    let reference = st.contact_reference.map(|r| {
-        let mut v = r.rotation.as_slice().to_vec();
-        v.extend_from_slice(r.translation.as_slice());
-        flat_f64(py, &v)
-    });
-    d.set_item("contact_reference", reference)?;
-    let r = &st.record;
-    let rd = PyDict::new(py);
-    for (k, v) in [("n", r.n), ("nqe", r.nqe), ("nve", r.nve), ("d", r.d)] {
-        rd.set_item(k, v)?;
-    }
-    for (k, v) in [("t", &r.t), ("q", &r.q), ("qd", &r.qd), ("env_q", &r.env_q), ("env_v", &r.env_v), ("ee_q", &r.ee_q), ("ee_v", &r.ee_v), ("drift", &r.drift)] {
-        rd.set_item(k, flat_f64(py, v))?;
-    }
-    for (k, v) in [("fc", &r.fc), ("f2c", &r.f2c), ("f_r", &r.f_r), ("applied", &r.applied), ("motion_error", &r.motion_error), ("force_error", &r.force_error)] {
-        rd.set_item(k, flat_six(py, v))?;
-    }
-    rd.set_item("separated", PyArray1::from_slice(py, &r.separated))?;
-    rd.set_item("tipped", PyArray1::from_slice(py, &r.tipped))?;
-    rd.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
-    d.set_item("record", rd)?;
-    Ok(d)
-}
-
-/// The values of the 1-D numpy array `key` of element type `T` (any length; the core checks
-/// the lengths).
-fn values<T: numpy::Element + Copy>(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<T>> {
-    let x = crate::pickle::item(d, CS, key)?;
-    x.cast::<PyArray1<T>>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}': expected a 1-D numpy array of {}", std::any::type_name::<T>())))?;
-    let len = x.len()?;
-    crate::pickle::array_values(d, CS, key, len)
-}
-
-fn sixes(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<Vec6>> {
-    let v = values::<f64>(d, key)?;
-    if v.len() % 6 != 0 {
-        return Err(crate::pickle::state_error(CS, format!("'{key}': {} values, not a multiple of 6", v.len())));
-    }
-    let mut out = crate::convert::try_with_capacity(v.len() / 6, 1, &format!("{CS}: cannot unpickle: cannot allocate '{key}'"))?;
-    out.extend(v.chunks(6).map(Vec6::from_column_slice));
-    Ok(out)
-}
-
-fn sub_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyDict>> {
-    crate::pickle::item(d, CS, key)?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}' is not a dict")))
-}
-
-/// A contact simulation from its state: its parts made again by their own `_from_state`, then
-/// the core's restore with its checks.
-fn contact_simulation_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactSimulation> {
-    let py = state.py();
-    let st = crate::pickle::open_state(state, CS)?;
-    let parts = sub_dict(&st, "parts")?;
-    let part = |key: &str| crate::pickle::item(&parts, CS, key);
-    let arm = py.get_type::<Arm>().call_method1("_from_state", (part("arm")?,))?.cast_into::<Arm>()?;
-    let model = arm.borrow().model().clone();
-    let env = py.get_type::<PyEnvironment>().call_method1("_from_state", (part("environment")?,))?.cast_into::<PyEnvironment>()?;
-    let env_inner = env.borrow().inner.clone();
-    let contact = py.get_type::<PyContact>().call_method1("_from_state", (part("contact")?,))?.cast_into::<PyContact>()?;
-    let contact_inner = contact.get().inner.clone();
-    let wrist_state = part("wrist")?;
-    let gains: Option<Vec<f64>> = crate::pickle::get_opt(&st, CS, "flange_gains")?;
-    let wrist = match (wrist_state.is_none(), gains) {
-        (true, None) => None,
-        (false, Some(g)) if g.len() == 4 => {
-            let w = py.get_type::<PyCompliantWrist>().call_method1("_from_state", (wrist_state,))?.cast_into::<PyCompliantWrist>()?;
-            let gains = ctl::FlangeGains {
-                kp: non_negative(g[0], "flange_gains kp")?,
-                kd: non_negative(g[1], "flange_gains kd")?,
-                kp_rot: non_negative(g[2], "flange_gains kp_rot")?,
-                kd_rot: non_negative(g[3], "flange_gains kd_rot")?,
-            };
-            let inner = w.get().inner.clone();
-            Some(ctl::WristRobot { wrist: inner, gains })
-        }
-        _ => return Err(crate::pickle::state_error(CS, "'parts' wrist and 'flange_gains' must both be given (4 gains) or both be None")),
-    };
-    let ctrl = py.get_type::<PyHybridController>().call_method1("_from_state", (crate::pickle::item(&st, CS, "controller")?,))?.cast_into::<PyHybridController>()?;
-    let (ctrl_inner, ctrl_d, ctrl_ctor) = {
-        let c = ctrl.borrow();
-        (c.inner.clone(), c.d, c.ctor.clone())
-    };
-    let d = contact_inner.d();
-    if ctrl_d != d {
-        return Err(crate::pickle::state_error(CS, format!("the controller regulates d = {ctrl_d} force coordinates, the contact has d = {d}")));
-    }
-    let od = sub_dict(&st, "options")?;
-    let o = |key: &str| crate::pickle::item(&od, CS, key);
-    let wrong = |key: &str| crate::pickle::state_error(CS, format!("options '{key}' has the wrong type"));
-    let text = |key: &str| -> PyResult<String> { o(key)?.extract().map_err(|_| wrong(key)) };
-    let number = |key: &str| -> PyResult<f64> { o(key)?.extract().map_err(|_| wrong(key)) };
-    let posture = {
-        let p = o("posture")?;
-        if p.is_none() {
-            None
-        } else {
-            let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) = p.extract().map_err(|_| wrong("posture"))?;
-            let q_rest: Vec<f64> = q_rest.cast::<PyArray1<f64>>().map_err(|_| wrong("posture"))?.to_vec()?;
-            Some(ctl::Posture { q_rest, kp, kd })
-        }
-    };
-    let options = csim::ContactSimOptions {
-        dt: number("dt")?,
-        on_separation: named(csim::OnSeparation::parse(&text("on_separation")?), "on_separation")?,
-        project: o("project")?.extract().map_err(|_| wrong("project"))?,
-        projection_tol: number("projection_tol")?,
-        projection_iterations: o("projection_iterations")?.extract().map_err(|_| wrong("projection_iterations"))?,
-        posture,
-        integrator: named(csim::Integrator::parse(&text("integrator")?), "integrator")?,
-        limits: named(csim::LimitPolicy::parse(&text("limits")?), "limits")?,
-    };
-    // The core's checks, with the constructor's messages.
-    options.check().map_err(contact_options_error)?;
-    let rd = sub_dict(&st, "record")?;
-    // What the record's arrays claim, against the record limit, before any is copied.
-    let keys: Vec<String> = rd.keys().iter().filter_map(|k| k.extract::<String>().ok()).collect();
-    crate::pickle::check_claims(&rd, CS, &keys.iter().map(String::as_str).collect::<Vec<_>>())?;
-    let size = |key: &str| -> PyResult<usize> { crate::pickle::get(&rd, CS, key) };
-    let record = csim::ContactRecord {
-        n: size("n")?,
-        nqe: size("nqe")?,
-        nve: size("nve")?,
-        d: size("d")?,
-        t: values(&rd, "t")?,
-        q: values(&rd, "q")?,
-        qd: values(&rd, "qd")?,
-        env_q: values(&rd, "env_q")?,
-        env_v: values(&rd, "env_v")?,
-        ee_q: values(&rd, "ee_q")?,
-        ee_v: values(&rd, "ee_v")?,
-        fc: sixes(&rd, "fc")?,
-        f2c: sixes(&rd, "f2c")?,
-        f_r: sixes(&rd, "f_r")?,
-        applied: sixes(&rd, "applied")?,
-        motion_error: sixes(&rd, "motion_error")?,
-        force_error: sixes(&rd, "force_error")?,
-        drift: values(&rd, "drift")?,
-        separated: values(&rd, "separated")?,
-        tipped: values(&rd, "tipped")?,
-        limits: values(&rd, "limits")?,
-    };
-    let contact_reference = match crate::pickle::get_opt::<Vec<f64>>(&st, CS, "contact_reference") {
-        Ok(None) => None,
-        _ => {
-            let v = crate::pickle::array_values::<f64>(&st, CS, "contact_reference", 12)?;
-            Some(chaindyn::SE3 { rotation: nalgebra::Matrix3::from_column_slice(&v[..9]), translation: nalgebra::Vector3::from_column_slice(&v[9..]) })
-        }
-    };
-    let core = csim::ContactSimState {
-        t: crate::pickle::get(&st, CS, "t")?,
-        steps: crate::pickle::get(&st, CS, "steps")?,
-        x: values(&st, "x")?,
-        record,
-        record_started: crate::pickle::get(&st, CS, "record_started")?,
-        contact_reference,
-    };
-    let inner = csim::ContactSimulation::restore(model, wrist, env_inner, contact_inner, ctrl_inner, options, core).map_err(|e| crate::pickle::state_error(CS, e))?;
-    let parts = py.import("copy")?.getattr("deepcopy")?.call1((parts,))?.cast_into::<PyDict>()?;
-    Ok(ContactSimulation { inner, d, ctrl_ctor, parts: parts.unbind() })
 }
