@@ -1420,8 +1420,8 @@ class ChangeOfBasis:
     not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
     ValueError for a wrong shape or a non-finite entry.
 
-    Pickles with the arguments it was made with (a float64 copy of each array): the copy is
-    made again from them, the same numbers bit for bit."""
+    Pickles as the core's state of the basis as computed: the copy gives the same numbers
+    bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1516,8 +1516,9 @@ class Contact:
     For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
     holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts.
 
-    Pickles with the arguments it was made with (a custom S_c as given, not orthonormalised):
-    the copy is made again from them, the same numbers bit for bit."""
+    Pickles as the core's state (its kind with a custom S_c as given, not orthonormalised, the
+    surface, the face's extent, the reference): the copy is made again by the same
+    constructors, the same numbers bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1572,8 +1573,8 @@ class Environment:
     knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
     z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates.
 
-    Pickles with the arguments it was made with (a passive mechanism with its arm, as ``Arm``
-    pickles, so no file is needed): the copy is made again from them, bit for bit."""
+    Pickles as the core's state (a passive mechanism with its model, as ``Arm`` pickles, so no
+    file is needed): the copy is made again by the same constructors, bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1619,7 +1620,7 @@ class CompliantWrist:
     mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
     damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame.
 
-    Pickles with the arguments it was made with: the copy is made again from them, the same
+    Pickles as the core's state: the copy is made again by the same constructors, the same
     numbers bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
@@ -1640,8 +1641,7 @@ class Circle:
     `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
     positively about axis, period (s); a fixed orientation `rotation` (3, 3).
 
-    Pickles with the arguments it was made with: the copy is made again from them, the same
-    poses bit for bit."""
+    Pickles as the core's state: the copy gives the same poses bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
     def __new__(cls, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
@@ -1669,7 +1669,7 @@ class HybridController:
     f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
     "world" or "surface"; constraint_feedforward needs frame="surface".
 
-    Pickles with the arguments it was made with and its run state (integral, measured_f2c,
+    Pickles as the core's state, with its run state (integral, measured_f2c,
     measured_transmission): the copy computes the same torques bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
@@ -1835,9 +1835,9 @@ class ContactSimulation:
     outside a position limit or beyond a velocity limit; DynamicsError if the initial state
     cannot be projected.
 
-    Pickles, also mid-run: with the arm, the wrist and its flange gains, the environment, the
-    contact (with the reference a custom one was given here), the controller with its run
-    state, the options, the state and the record; the copy continues bit for bit."""
+    Pickles, also mid-run, as the core's state: the arm, the wrist and its flange gains, the
+    environment, the contact (with the reference a custom one was given here), the controller
+    with its run state, the options, the state and the record; the copy continues bit for bit."""
 
     def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,

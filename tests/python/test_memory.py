@@ -187,7 +187,7 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
         csim = task("fixed")
         crec = csim.run(0.004)
         ck = len(crec)
-        objects = {"SimulationRecord": (rec, k), "ContactRecord": (crec, ck), "ContactSimulation": (csim, ck)}
+        objects = {"SimulationRecord": (rec, k), "ContactRecord": (crec, ck)}
         cap(400 * MiB)
         for name, (obj, rows) in objects.items():
             f, state = state_of(obj)
@@ -198,7 +198,7 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
             try_(name + " real", lambda: f(state))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.002)), sep="|")
     """, timeout=120)
-    for name in ("SimulationRecord", "ContactRecord", "ContactSimulation"):
+    for name in ("SimulationRecord", "ContactRecord"):
         huge = got[name + " 2**36"]
         assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
         assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
@@ -209,8 +209,9 @@ def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
 
 
 def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
-    # The core's state bytes of an arm and of a simulation, with a count claimed far beyond the
-    # bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record rows): each refused
+    # The core's state bytes of an arm, of a simulation and of a contact simulation, with a count
+    # claimed far beyond the bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record
+    # rows, 2**36 entries of a contact simulation's state vector and record): each refused
     # as damaged bytes (a ValueError) without allocating what it claims; the interpreter
     # carries on, and the real states still load under the cap.
     got = run_capped("""
@@ -239,15 +240,30 @@ def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
         at = state.rfind(marker)
         assert at > 0
         rows = state[:at + 1] + varint(2**36) + state[at + 2:]
+        from test_contact_sim import task
+        csim = task("fixed")
+        crec = csim.run(0.004)
+        fc, (cstate,) = csim.__reduce__()
+        ck, ct = len(crec), np.ascontiguousarray(crec.t)
+        cat = cstate.rfind(bytes([7, 0, 0, crec.d, ck]) + ct[:2].tobytes())
+        assert cat > 0
+        crows = cstate[:cat + 4] + varint(2**36) + cstate[cat + 5:]
+        n_x = len(csim.state)
+        xat = cstate.rfind(bytes([n_x]) + np.ascontiguousarray(csim.state)[:2].tobytes(), 0, cat)
+        assert xat > 0
+        cx = cstate[:xat] + varint(2**36) + cstate[xat + 1:]
         cap(200 * MiB)
         try_("joints", lambda: fa(arm_state[:8] + varint(2**40) + b"x" * 64))
         try_("name", lambda: fa(arm_state[:8] + varint(1) + varint(2**50) + b"abc"))
         try_("rows", lambda: f(rows, start, c1))
+        try_("contact rows", lambda: fc(crows))
+        try_("contact x", lambda: fc(cx))
+        try_("real contact simulation", lambda: fc(cstate))
         try_("real arm", lambda: fa(arm_state))
         try_("real simulation", lambda: f(state, start, c1))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=twopandas.q0())).run(0.002)), sep="|")
     """, timeout=120)
-    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation")):
+    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation"), ("contact rows", "ContactSimulation"), ("contact x", "ContactSimulation")):
         assert got[label].startswith(f"ValueError|{name}: cannot unpickle: ") and "cannot decode the payload" in got[label], (label, got[label])
-    assert got["real arm"] == got["real simulation"] == "ran", got
+    assert got["real arm"] == got["real simulation"] == got["real contact simulation"] == "ran", got
     assert got["after"] == "3", got["after"]

@@ -339,37 +339,44 @@ def flipped(state, i):
     return bytes(b)
 
 
+def refuses_bad_bytes(obj):
+    """obj's state bytes round-trip; bytes of another version or kind, truncated or with
+    trailing bytes are refused with a ValueError naming the class; flipped bytes are refused
+    or give a valid object, never a panic."""
+    f, (state, *rest) = obj.__reduce__()
+    name = type(obj).__name__
+    assert isinstance(state, bytes) and state[:4] == b"CDST", name
+    same(obj, f(state, *rest), name)
+    with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: expected the state's bytes, got dict$"):
+        f({"format": 1}, *rest)
+    with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: not a chaindyn state"):
+        f(b"XXXX" + state[4:], *rest)
+    with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 1"):
+        f(state[:4] + (99).to_bytes(2, "little") + state[6:], *rest)
+    kind = int.from_bytes(state[6:8], "little")
+    other = 2 if kind == 1 else 1
+    with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: the bytes hold a .*, expected a"):
+        f(state[:6] + other.to_bytes(2, "little") + state[8:], *rest)
+    with pytest.raises(ValueError, match="kind code 999"):
+        f(state[:6] + (999).to_bytes(2, "little") + state[8:], *rest)
+    with pytest.raises(ValueError, match="1 bytes after the end of the state"):
+        f(state + b"\0", *rest)
+    # Truncated at every length of a small state, at 200 lengths of a large one.
+    step = max(1, len(state) // 200)
+    for n in range(0, len(state), step):
+        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: "):
+            f(state[:n], *rest)
+    # Each byte flipped (sampled in a large state): refused or a valid object, never a panic.
+    for i in range(0, len(state), step):
+        try:
+            f(flipped(state, i), *rest)
+        except ValueError as e:
+            assert str(e).startswith(f"{name}: cannot unpickle: "), str(e)
+
+
 def test_state_bytes_of_another_version_kind_or_length_are_refused():
     for obj in saved_objects():
-        f, (state, *rest) = obj.__reduce__()
-        name = type(obj).__name__
-        assert isinstance(state, bytes) and state[:4] == b"CDST", name
-        same(obj, f(state, *rest), name)
-        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: expected the state's bytes, got dict$"):
-            f({"format": 1}, *rest)
-        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: not a chaindyn state"):
-            f(b"XXXX" + state[4:], *rest)
-        with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 1"):
-            f(state[:4] + (99).to_bytes(2, "little") + state[6:], *rest)
-        kind = int.from_bytes(state[6:8], "little")
-        other = 2 if kind == 1 else 1
-        with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: the bytes hold a .*, expected a"):
-            f(state[:6] + other.to_bytes(2, "little") + state[8:], *rest)
-        with pytest.raises(ValueError, match="kind code 999"):
-            f(state[:6] + (999).to_bytes(2, "little") + state[8:], *rest)
-        with pytest.raises(ValueError, match="1 bytes after the end of the state"):
-            f(state + b"\0", *rest)
-        # Truncated at every length of a small state, at 200 lengths of a large one.
-        step = max(1, len(state) // 200)
-        for n in range(0, len(state), step):
-            with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: "):
-                f(state[:n], *rest)
-        # Each byte flipped (sampled in a large state): refused or a valid object, never a panic.
-        for i in range(0, len(state), step):
-            try:
-                f(flipped(state, i), *rest)
-            except ValueError as e:
-                assert str(e).startswith(f"{name}: cannot unpickle: "), str(e)
+        refuses_bad_bytes(obj)
 
 
 def test_states_that_do_not_fit_are_refused_by_the_core():
@@ -625,61 +632,20 @@ def test_contact_model_objects_in_a_spawned_worker():
 
 
 def test_bad_contact_states_are_refused():
-    errors = (ValueError, chaindyn.ChaindynError)
     A = RNG.uniform(-1, 1, (6, 6))
     objs = [obj for obj in contact_objects()]
     sol = chaindyn.contact_dynamics(A @ A.T + np.eye(6), np.zeros(6), np.zeros(6), np.zeros((6, 6)), np.zeros(6),
                                     np.eye(6)[:, :5], np.zeros(6))
     for obj in objs + [sol]:
-        f, state = state_of(obj)
-        name = type(obj).__name__
-        with pytest.raises(ValueError, match=f"{name}: cannot unpickle: state format 99"):
-            f({**state, "format": 99})
-        with pytest.raises(ValueError, match="cannot unpickle: the state is a"):
-            f({**state, "class": "Something"})
-        with pytest.raises(ValueError, match="expected a state dict"):
-            f(None)
-        for key in state:
-            if key in ("format", "class"):
-                continue
-            broken = dict(state)
-            del broken[key]
-            with pytest.raises(ValueError, match=f"no '{key}'"):
-                f(broken)
-        if "args" in state:
-            args = state["args"]
-            with pytest.raises(ValueError, match="unknown kind"):
-                f({**state, "kind": "teleport"})
-            with pytest.raises(ValueError, match="not a dict"):
-                f({**state, "args": [1, 2]})
-            with pytest.raises(ValueError, match="unknown 'extra'"):
-                f({**state, "args": {**args, "extra": 1}})
-            for key in args:
-                broken = dict(args)
-                del broken[key]
-                with pytest.raises(ValueError, match=f"no '{key}'"):
-                    f({**state, "args": broken})
-                with pytest.raises(errors):
-                    f({**state, "args": {**args, key: "nonsense"}})
-                if isinstance(args[key], np.ndarray):
-                    with pytest.raises(ValueError):
-                        f({**state, "args": {**args, key: np.full_like(args[key], np.nan)}})
-        else:
-            with pytest.raises(ValueError, match="'fc'"):
-                f({**state, "fc": state["fc"][:5]})
-            with pytest.raises(ValueError, match="not finite"):
-                f({**state, "a_r": np.full(6, np.inf)})
-        bad = pickle.dumps(obj).replace(b"format", b"formal")
-        with pytest.raises(ValueError):
-            pickle.loads(bad)
-    f, state = state_of(chaindyn.ChangeOfBasis(np.eye(6), np.eye(6)[:, :2]))
-    with pytest.raises(chaindyn.DynamicsError):
-        f({**state, "args": {**state["args"], "Phi_r": -np.eye(6)}})
-    f, state = state_of(objs[-5])  # the second passive plate: its arm is the core's state bytes
-    arm = state["args"]["arm"]
-    assert isinstance(arm, bytes)
-    with pytest.raises(ValueError, match="Arm: cannot unpickle: state: the bytes hold a Schedule, expected a Model"):
-        f({**state, "args": {**state["args"], "arm": chaindyn.Schedule.constant(0.5).__reduce__()[1][0]}})
+        refuses_bad_bytes(obj)
+    # The state of one class is not read as another's.
+    f, state = state_of(chaindyn.Environment.fixed(np.eye(4)))
+    with pytest.raises(ValueError, match="^Contact: cannot unpickle: state: the bytes hold a Environment, expected a Contact$"):
+        chaindyn.Contact._from_state(state)
+    with pytest.raises(ValueError, match="^Environment: cannot unpickle: state: the bytes hold a Schedule, expected a Environment$"):
+        f(chaindyn.Schedule.constant(0.5).__reduce__()[1][0])
+    with pytest.raises(ValueError, match="^Circle: cannot unpickle: expected the state's bytes, got dict$"):
+        chaindyn.Circle._from_state({"format": 1, "class": "Circle"})
 
 
 def hybrid_controllers():
@@ -725,33 +691,12 @@ def test_a_hybrid_controller_mid_run_continues_bit_for_bit(protocol):
 
 
 def test_bad_hybrid_controller_states_are_refused():
-    errors = (ValueError, chaindyn.ChaindynError)
     for ctrl in hybrid_controllers():
         hybrid_drive(ctrl, 2, 3)
+        refuses_bad_bytes(ctrl)
         f, state = state_of(ctrl)
-        with pytest.raises(ValueError, match="HybridController: cannot unpickle: state format 99"):
-            f({**state, "format": 99})
-        for key in state:
-            if key in ("format", "class"):
-                continue
-            broken = dict(state)
-            del broken[key]
-            with pytest.raises(ValueError, match=f"no '{key}'"):
-                f(broken)
-        for key in ("integral", "measured_f2c", "measured_transmission"):
-            with pytest.raises(ValueError, match=f"'{key}'"):
-                f({**state, key: np.full(6, np.nan)})
-            with pytest.raises(ValueError, match=f"'{key}'"):
-                f({**state, key: np.zeros(5)})
-        args = state["args"]
-        with pytest.raises(errors):
-            f({**state, "args": {**args, "kp": -1.0}})
-        with pytest.raises(errors):
-            f({**state, "args": {**args, "frame": "moon"}})
-        with pytest.raises(errors):
-            f({**state, "args": {**args, "trajectory": "nonsense"}})
-        with pytest.raises(errors):
-            f({**state, "args": {**args, "force": np.zeros(7)}})
+        with pytest.raises(ValueError, match="^ContactSimulation: cannot unpickle: state: the bytes hold a HybridController, expected a ContactSimulation$"):
+            chaindyn.ContactSimulation._from_state(state)
 
 
 @pytest.mark.parametrize("protocol", PROTOCOLS)
@@ -870,54 +815,21 @@ def test_a_spawned_worker_runs_a_contact_simulation_as_the_local_process():
 def test_bad_contact_simulation_states_are_refused():
     sim = contact_sim("arm")
     sim.run(0.003)
+    refuses_bad_bytes(sim)
     f, state = state_of(sim)
-    with pytest.raises(ValueError, match="ContactSimulation: cannot unpickle: state format 99"):
-        f({**state, "format": 99})
-    with pytest.raises(ValueError, match="the state is a ContactRecord's"):
-        f({**state, "class": "ContactRecord"})
-    for key in state:
-        if key in ("format", "class"):
-            continue
-        broken = dict(state)
-        del broken[key]
-        with pytest.raises(ValueError, match=f"no '{key}'"):
-            f(broken)
-    with pytest.raises(ValueError, match="x has"):
-        f({**state, "x": state["x"][:-1]})
-    with pytest.raises(ValueError, match="t is not finite"):
-        f({**state, "t": float("nan")})
-    with pytest.raises(ValueError, match="x is not finite"):
-        f({**state, "x": np.r_[state["x"][:-1], np.inf]})
-    rec = state["record"]
-    for name in ("t", "q", "fc", "separated", "limits"):
-        with pytest.raises(ValueError, match=r"record \w+ has \d+ entries|23 values"):
-            f({**state, "record": {**rec, name: rec[name][:-1]}})
-    with pytest.raises(ValueError, match="'q'"):
-        f({**state, "record": {**rec, "q": rec["q"].astype(np.complex128)}})
-    opts = state["options"]
-    with pytest.raises(ValueError, match="integrator"):
-        f({**state, "options": {**opts, "integrator": "leapfrog"}})
-    with pytest.raises(ValueError, match="dt"):
-        f({**state, "options": {**opts, "dt": -1.0}})
-    with pytest.raises(ValueError, match="projection_iterations"):
-        f({**state, "options": {**opts, "projection_iterations": 0}})
-    with pytest.raises(ValueError, match="posture"):
-        f({**state, "options": {**opts, "posture": (np.zeros(3), 1.0, 1.0)}})
-    with pytest.raises(ValueError, match="flange_gains"):
-        f({**state, "flange_gains": [1.0, 2.0, 3.0, 4.0]})
-    ctrl = chaindyn.HybridController(chaindyn.Circle(np.zeros(3), 0.05, 4.0), [1.0], kp=1.0, kd=1.0)
-    with pytest.raises(ValueError, match="d = 1"):
-        f({**state, "controller": state_of(ctrl)[1]})
-    parts = state["parts"]
-    with pytest.raises(ValueError, match="Environment: cannot unpickle"):
-        f({**state, "parts": {**parts, "environment": {**parts["environment"], "format": 99}}})
-    # The state itself is untouched by these attempts and still loads; editing a state in
-    # place changes neither the simulation it came from nor one made from it.
+    with pytest.raises(ValueError, match="^ContactSimulation: cannot unpickle: state: the bytes hold a ContactRecord, expected a ContactSimulation$"):
+        f(state[:6] + (16).to_bytes(2, "little") + state[8:])
+    # A damaged record in the state: its time channel one row short of the others.
+    rec = sim.record
+    k, t = len(rec), np.ascontiguousarray(rec.t)
+    marker = bytes([7, rec.env_q.shape[1], rec.env_v.shape[1], rec.d, k]) + t[:2].tobytes()
+    at = state.rfind(marker)
+    assert at > 0
+    bad = state[:at + 4] + bytes([k - 1]) + t[:k - 1].tobytes() + state[at + 5 + 8 * k:]
+    with pytest.raises(ValueError, match=f"^ContactSimulation: cannot unpickle: ContactSimulation state: contact simulation state: record q has {7 * k} entries, expected {7 * (k - 1)}$"):
+        f(bad)
+    # The state still loads, and the copy continues bit for bit.
     copy = f(state)
-    state["parts"]["contact"]["args"]["surface"] = np.eye(4) * 2.0
-    state["parts"]["environment"]["kind"] = "moon"
-    same(state_of(sim)[1]["parts"], state_of(copy)[1]["parts"], "parts")
-    assert state_of(sim)[1]["parts"]["environment"]["kind"] == "passive"
     both_continue(sim, copy, 0.002)
 
 
@@ -936,10 +848,6 @@ def test_a_custom_contact_keeps_the_reference_the_simulation_took():
     sim = chaindyn.ContactSimulation(arm, chaindyn.Environment.fixed(cs.homogeneous(p=cs.PLATE)), contact, ctrl, q0,
                                      np.linalg.pinv(arm.jacobian(q0)) @ v0, posture=(q0, 20.0, 5.0))
     sim.run(0.005)
-    f, state = state_of(sim)
-    assert state["contact_reference"] is not None and state["parts"]["contact"]["args"]["reference"] is None
-    with_ref, without = f(state), f({**state, "contact_reference": None})
-    both_continue(sim, with_ref, 0.01)
-    # The copy carries the reference it was given, which is what both_continue compared.
-    assert state_of(without)[1]["contact_reference"] is None
-    same(state_of(with_ref)[1]["contact_reference"], state["contact_reference"], "reference")
+    copy = roundtrip(sim)
+    both_continue(sim, copy, 0.01)
+    assert len(copy.record) == 16

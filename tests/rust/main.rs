@@ -36,5 +36,6 @@ mod schema;
 mod shipped_models;
 mod simulator;
 mod state;
+mod state_contact;
 mod summary;
 mod typed_errors;

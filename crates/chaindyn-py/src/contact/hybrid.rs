@@ -27,7 +27,7 @@ use pyo3::types::PyDict;
 /// mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
 /// damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame.
 ///
-/// Pickles with the arguments it was made with: the copy is made again from them, the same
+/// Pickles as the core's state: the copy is made again by the same constructors, the same
 /// numbers bit for bit.
 #[pyclass(module = "chaindyn", frozen, name = "CompliantWrist")]
 pub(crate) struct PyCompliantWrist {
@@ -95,8 +95,7 @@ impl PyCompliantWrist {
 /// `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
 /// positively about axis, period (s); a fixed orientation `rotation` (3, 3).
 ///
-/// Pickles with the arguments it was made with: the copy is made again from them, the same
-/// poses bit for bit.
+/// Pickles as the core's state: the copy gives the same poses bit for bit.
 #[pyclass(module = "chaindyn", frozen, name = "Circle")]
 #[derive(Clone)]
 pub(crate) struct PyCircle {
@@ -164,7 +163,7 @@ fn trajectory_arg(obj: &Bound<'_, PyAny>) -> PyResult<Traj> {
 /// f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
 /// "world" or "surface"; constraint_feedforward needs frame="surface".
 ///
-/// Pickles with the arguments it was made with and its run state (integral, measured_f2c,
+/// Pickles as the core's state, with its run state (integral, measured_f2c,
 /// measured_transmission): the copy computes the same torques bit for bit.
 #[pyclass(module = "chaindyn", name = "HybridController")]
 #[derive(Clone)]

@@ -32,8 +32,8 @@ use pyo3::prelude::*;
 /// not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
 /// ValueError for a wrong shape or a non-finite entry.
 ///
-/// Pickles with the arguments it was made with (a float64 copy of each array): the copy is
-/// made again from them, the same numbers bit for bit.
+/// Pickles as the core's state of the basis as computed: the copy gives the same numbers
+/// bit for bit.
 #[pyclass(module = "chaindyn", frozen, name = "ChangeOfBasis")]
 pub(crate) struct PyChangeOfBasis {
     pub(super) inner: ct::ChangeOfBasis,
@@ -267,8 +267,9 @@ pub(super) fn hybrid_force<'py>(
 /// For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
 /// holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts.
 ///
-/// Pickles with the arguments it was made with (a custom S_c as given, not orthonormalised):
-/// the copy is made again from them, the same numbers bit for bit.
+/// Pickles as the core's state (its kind with a custom S_c as given, not orthonormalised, the
+/// surface, the face's extent, the reference): the copy is made again by the same
+/// constructors, the same numbers bit for bit.
 #[pyclass(module = "chaindyn", frozen, name = "Contact")]
 #[derive(Clone)]
 pub(crate) struct PyContact {
@@ -404,8 +405,8 @@ impl PyContact {
 /// knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
 /// z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates.
 ///
-/// Pickles with the arguments it was made with (a passive mechanism with its arm, as ``Arm``
-/// pickles, so no file is needed): the copy is made again from them, bit for bit.
+/// Pickles as the core's state (a passive mechanism with its model, as ``Arm`` pickles, so no
+/// file is needed): the copy is made again by the same constructors, bit for bit.
 #[pyclass(module = "chaindyn", name = "Environment")]
 pub(crate) struct PyEnvironment {
     pub(super) inner: ct::Environment,

@@ -194,9 +194,9 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 /// outside a position limit or beyond a velocity limit; DynamicsError if the initial state
 /// cannot be projected.
 ///
-/// Pickles, also mid-run: with the arm, the wrist and its flange gains, the environment, the
-/// contact (with the reference a custom one was given here), the controller with its run
-/// state, the options, the state and the record; the copy continues bit for bit.
+/// Pickles, also mid-run, as the core's state: the arm, the wrist and its flange gains, the
+/// environment, the contact (with the reference a custom one was given here), the controller
+/// with its run state, the options, the state and the record; the copy continues bit for bit.
 #[pyclass(module = "chaindyn")]
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
