@@ -232,16 +232,22 @@ fn contact_states_that_do_not_fit_are_refused_with_typed_errors() {
     assert!(matches!(Environment::from_bytes(&point), Err(StateError::Kind { expected: StateKind::Environment, found }) if found == "Contact"));
     let mut sim = task::simulation(1.0, 1.0, ContactKind::Face, 1e-3, true);
     sim.run(0.003).unwrap();
-    let err = ContactSimulation::<AnyTrajectory>::from_bytes(&sim.to_bytes()).unwrap_err();
+    let err = ContactSimulation::<AnyTrajectory>::from_bytes(&sim.to_bytes()).err().unwrap();
     assert!(matches!(&err, StateError::Kind { expected: StateKind::Trajectory, found } if found == "ContactSimulation of a Circle"), "{err:?}");
-    let err = SizedHybridController::<Circle>::from_bytes(&hybrid(AnyTrajectory::Circle(task::circle()), 3).to_bytes()).unwrap_err();
+    let err = SizedHybridController::<Circle>::from_bytes(&hybrid(AnyTrajectory::Circle(task::circle()), 3).to_bytes()).err().unwrap();
     assert!(matches!(&err, StateError::Kind { expected: StateKind::Circle, .. }), "{err:?}");
     // A contact of another size than the record's and the controller's (d = 3).
     let again = |s: &ContactSimulationState<Circle>| ContactSimulation::<Circle>::from_bytes(&encode(StateKind::ContactSimulation, s));
     let state = sim.to_state();
     let mut s = state.clone();
     s.contact = ContactState { kind: ContactKind::Point, surface: SE3::identity(), face_extent: None, reference: None };
-    let err = again(&s).unwrap_err();
+    let err = again(&s).err().unwrap();
+    assert!(matches!(&err, StateError::OutOfRange { what, .. } if what == "controller integral beyond its first 1 entries"), "{err:?}");
+    // With the controller's entries beyond d = 1 cleared, the record's d is refused.
+    let head = |v: &Vec6| Vec6::new(v[0], 0.0, 0.0, 0.0, 0.0, 0.0);
+    s.controller.integral = head(&s.controller.integral);
+    s.controller.measured_f2c = s.controller.measured_f2c.as_ref().map(head);
+    let err = again(&s).err().unwrap();
     assert!(matches!(&err, StateError::ContactRestore { source: ContactRestoreError::Length { what: "record d", expected: 1, got: 3 }, .. }), "{err:?}");
     assert_eq!(err.to_string(), "ContactSimulation state: contact simulation state: record d has 3 entries, expected 1");
     // A controller with force beyond the contact's d.
@@ -252,7 +258,7 @@ fn contact_states_that_do_not_fit_are_refused_with_typed_errors() {
     // Another arm: the state vector and the posture do not fit it.
     let mut s = state.clone();
     s.robot = spring_plate(SE3::identity(), 1.0).to_state();
-    assert!(matches!(again(&s), Err(StateError::Length { what, expected: 3, got: 7 }) if what == "posture q_rest"), "{:?}", again(&s).err());
+    assert!(matches!(again(&s), Err(StateError::Length { what, expected: 3, got: 7, .. }) if what == "posture q_rest"), "{:?}", again(&s).err());
     let mut s = state.clone();
     s.options.posture = None;
     s.robot = spring_plate(SE3::identity(), 1.0).to_state();
