@@ -444,6 +444,21 @@ def test_result_classes_round_trip(protocol):
         same(sys.reduced_forward_dynamics(q, qd, tau, red), sys.reduced_forward_dynamics(q, qd, tau, copy), "reduced")
 
 
+def test_bad_result_states_are_refused():
+    sys = twopandas.system()
+    q = twopandas.q0()
+    qd = sys.project_velocity(q, RNG.uniform(-1, 1, 14))
+    tau = RNG.uniform(-1, 1, 14)
+    batch = sys.forward_dynamics_batch(np.stack([q, q]), np.stack([qd, qd]), np.stack([tau, tau]))
+    B = RNG.uniform(-1, 1, (8, 14))
+    for obj in [sys.terms(q, qd), sys.forward_dynamics(q, qd, tau), batch, sys.reduction(q, qd, kind="object"),
+                sys.reduction(q, qd, B=B, B_dot_qd=np.ones(8))]:
+        refuses_bad_bytes(obj)
+    f, state = state_of(sys.terms(q, qd))
+    with pytest.raises(ValueError, match="^DualArmDynamics: cannot unpickle: state: the bytes hold a ChainTerms, expected a ChainDynamics$"):
+        chaindyn.DualArmDynamics._from_state(state)
+
+
 # --- grasp contacts ------------------------------------------------------------------------
 
 

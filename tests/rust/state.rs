@@ -352,3 +352,76 @@ fn contact_records_and_options_round_trip_and_misfits_are_refused() {
     let o = ContactSimOptions { projection_iterations: 0, ..ContactSimOptions::default() };
     assert!(matches!(ContactSimOptions::from_bytes(&encode(StateKind::ContactSimOptions, &o)), Err(StateError::ContactOptions { .. })));
 }
+
+#[test]
+fn closed_chain_results_round_trip_and_misfits_are_refused() {
+    let dense = |rows: usize, cols: usize, seed: f64| Dense::new(rows, cols, (0..rows * cols).map(|i| (i as f64 * 0.37 + seed).sin()).collect());
+    let six = |seed: f64| Vec6::from_fn(|i, _| (i as f64 + seed).cos());
+    let m6 = |seed: f64| nalgebra::Matrix6::from_fn(|i, j| (i as f64 * 6.0 + j as f64 + seed).sin());
+    let (n1, n2) = (7, 6);
+    let n = n1 + n2;
+    let terms = ChainTerms {
+        d_star: dense(n, n, 0.1),
+        a_star: dense(6, n, 0.2),
+        c: vec![0.5; n],
+        h_a: vec![-0.5; n],
+        h_b_qd: vec![0.25; n],
+        a_star_dot_qd: six(0.3),
+        g: dense(6, n, 0.4),
+        lambda: m6(0.5),
+        object_pose: SE3::from_xyz_rpy([0.1, 0.2, 0.3], [0.3, -0.2, 0.1]).to_homogeneous(),
+        object_twist: six(0.6),
+        l: [m6(0.7), m6(0.8)],
+        j_prime: [dense(6, n1, 0.9), dense(6, n2, 1.0)],
+        beta: [six(1.1), six(1.2)],
+        r: [nalgebra::Vector3::new(0.1, 0.0, -0.1), nalgebra::Vector3::new(-0.1, 0.0, 0.1)],
+        h_c: six(1.3),
+    };
+    let dynamics = ChainDynamics { batch: Some(2), dof: n, qdd: vec![1.5; 2 * n], eps: vec![0.1; 12], y: vec![0.2; 12], f1: vec![0.3; 12], f2: vec![0.4; 12] };
+    let reduction = ChainReduction {
+        kind: chaindyn::closed_chain::reduction::ReductionKind::Given,
+        selection: vec![],
+        pi: dense(n, 6, 1.4),
+        sigma: dense(n, n - 6, 1.5),
+        b: dense(n - 6, n, 1.6),
+        b_dot_qd: vec![0.0; n - 6],
+        nu: vec![0.7; n - 6],
+        t: dense(n, n, 1.7),
+        given: Some((dense(n - 6, n, 1.6), vec![0.0; n - 6])),
+    };
+    fn back<T: Saved + PartialEq + std::fmt::Debug>(x: &T) {
+        let bytes = x.to_bytes();
+        assert_eq!(T::from_bytes(&bytes).unwrap(), *x);
+        for len in 0..bytes.len() {
+            assert!(T::from_bytes(&bytes[..len]).is_err());
+        }
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] ^= 0x81;
+            let _ = T::from_bytes(&b);
+        }
+    }
+    back(&terms);
+    back(&dynamics);
+    back(&reduction);
+    back(&ChainDynamics { batch: None, qdd: vec![1.5; n], eps: vec![0.1; 6], y: vec![0.2; 6], f1: vec![0.3; 6], f2: vec![0.4; 6], ..dynamics.clone() });
+    let mut t = terms.clone();
+    t.d_star = dense(n, n - 1, 0.1);
+    assert!(matches!(ChainTerms::from_bytes(&t.to_bytes()), Err(StateError::Length { what, expected: 13, got: 12, .. }) if what == "terms D_star columns"));
+    let mut t = terms.clone();
+    t.c[3] = f64::NAN;
+    assert!(matches!(ChainTerms::from_bytes(&t.to_bytes()), Err(StateError::NotFinite { what, .. }) if what == "terms C"));
+    let mut t = terms;
+    t.j_prime[0] = dense(6, chaindyn::model::MAX_DOF + 1, 0.0);
+    assert!(matches!(ChainTerms::from_bytes(&t.to_bytes()), Err(StateError::TooLarge { limit: 1000, got: 1001, .. })));
+    let mut d = dynamics.clone();
+    d.batch = Some(usize::MAX);
+    assert!(matches!(ChainDynamics::from_bytes(&d.to_bytes()), Err(StateError::Length { what, .. }) if what == "dynamics eps"));
+    let mut r = reduction.clone();
+    r.given = None;
+    assert!(matches!(ChainReduction::from_bytes(&r.to_bytes()), Err(StateError::Length { .. })));
+    let mut r = reduction;
+    r.selection = vec![13];
+    assert!(matches!(ChainReduction::from_bytes(&r.to_bytes()), Err(StateError::TooLarge { limit: 12, got: 13, .. })));
+    assert!(matches!(ChainTerms::from_bytes(&dynamics.to_bytes()), Err(StateError::Kind { expected: StateKind::ChainTerms, .. })));
+}

@@ -9,12 +9,13 @@ use crate::errors::{batch, guard, guard_ok};
 use crate::pickle;
 use chaindyn::closed_chain::reduction::ReductionKind;
 use chaindyn::closed_chain::{self as cc, BChoice, Reduction};
+use chaindyn::state::{ChainDynamics, ChainReduction, ChainTerms, Dense};
 use chaindyn::{DualArmData, DualArmModel};
 use nalgebra::{DVector, Matrix3, Matrix4};
-use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyType};
+use pyo3::types::{PyBytes, PyDict, PyList, PyType};
 use std::sync::Arc;
 
 type ArrD = Py<PyArrayDyn<f64>>;
@@ -426,44 +427,51 @@ impl DualArmTerms {
         pair(py, &self.r)
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let (py, r) = (slf.py(), slf.get());
-        let d = pickle::new_state(py, "DualArmTerms")?;
-        for (name, a) in [("D_star", &r.d_star), ("A_star", &r.a_star), ("G", &r.g), ("Lambda", &r.lambda), ("object_pose", &r.object_pose)] {
-            d.set_item(name, a.bind(py))?;
-        }
-        for (name, a) in [("C", &r.c), ("H_A", &r.h_a), ("H_B_qd", &r.h_b_qd), ("A_star_dot_qd", &r.a_star_dot_qd), ("object_twist", &r.object_twist), ("h_c", &r.h_c)] {
-            d.set_item(name, a.bind(py))?;
-        }
-        d.set_item("L", pair(py, &r.l))?;
-        d.set_item("J_prime", pair(py, &r.j_prime))?;
-        d.set_item("beta", pair(py, &r.beta))?;
-        d.set_item("r", pair(py, &r.r))?;
-        pickle::reduce(slf, d)
+        const C: &str = "DualArmTerms";
+        let core = ChainTerms {
+            d_star: dense_of(py, &r.d_star),
+            a_star: dense_of(py, &r.a_star),
+            c: values(py, &r.c),
+            h_a: values(py, &r.h_a),
+            h_b_qd: values(py, &r.h_b_qd),
+            a_star_dot_qd: fixed(C, "A_star_dot_qd", &values(py, &r.a_star_dot_qd))?,
+            g: dense_of(py, &r.g),
+            lambda: fixed(C, "Lambda", &dense_of(py, &r.lambda).data)?,
+            object_pose: fixed(C, "object_pose", &dense_of(py, &r.object_pose).data)?,
+            object_twist: fixed(C, "object_twist", &values(py, &r.object_twist))?,
+            l: [fixed(C, "L[0]", &dense_of(py, &r.l[0]).data)?, fixed(C, "L[1]", &dense_of(py, &r.l[1]).data)?],
+            j_prime: [dense_of(py, &r.j_prime[0]), dense_of(py, &r.j_prime[1])],
+            beta: [fixed(C, "beta[0]", &values(py, &r.beta[0]))?, fixed(C, "beta[1]", &values(py, &r.beta[1]))?],
+            r: [fixed(C, "r[0]", &values(py, &r.r[0]))?, fixed(C, "r[1]", &values(py, &r.r[1]))?],
+            h_c: fixed(C, "h_c", &values(py, &r.h_c))?,
+        };
+        pickle::reduce_saved(slf, &core)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        const C: &str = "DualArmTerms";
-        let d = pickle::open_state(state, C)?;
-        let two2 = |k: &str| -> PyResult<[Arr2; 2]> { Ok([state_array(&state_pair(&d, C, k)?, C, "0")?, state_array(&state_pair(&d, C, k)?, C, "1")?]) };
-        let two1 = |k: &str| -> PyResult<[Arr1; 2]> { Ok([state_array(&state_pair(&d, C, k)?, C, "0")?, state_array(&state_pair(&d, C, k)?, C, "1")?]) };
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = pickle::restore::<ChainTerms>("DualArmTerms", state)?;
+        let m = |name: &str, x: &Dense| -> PyResult<Arr2> { Ok(checked_matrix(py, name, &to_matrix(x))?.unbind()) };
+        let m6 = |name: &str, x: &nalgebra::Matrix6<f64>| -> PyResult<Arr2> { Ok(checked_matrix(py, name, x)?.unbind()) };
+        let v = |name: &str, x: &[f64]| -> PyResult<Arr1> { Ok(checked_vector(py, name, x)?.unbind()) };
         Ok(DualArmTerms {
-            d_star: state_array(&d, C, "D_star")?,
-            a_star: state_array(&d, C, "A_star")?,
-            c: state_array(&d, C, "C")?,
-            h_a: state_array(&d, C, "H_A")?,
-            h_b_qd: state_array(&d, C, "H_B_qd")?,
-            a_star_dot_qd: state_array(&d, C, "A_star_dot_qd")?,
-            g: state_array(&d, C, "G")?,
-            lambda: state_array(&d, C, "Lambda")?,
-            object_pose: state_array(&d, C, "object_pose")?,
-            object_twist: state_array(&d, C, "object_twist")?,
-            l: two2("L")?,
-            j_prime: two2("J_prime")?,
-            beta: two1("beta")?,
-            r: two1("r")?,
-            h_c: state_array(&d, C, "h_c")?,
+            d_star: m("d_star", &s.d_star)?,
+            a_star: m("a_star", &s.a_star)?,
+            c: v("c", &s.c)?,
+            h_a: v("h_a", &s.h_a)?,
+            h_b_qd: v("h_b_qd", &s.h_b_qd)?,
+            a_star_dot_qd: v("a_star_dot_qd", s.a_star_dot_qd.as_slice())?,
+            g: m("g", &s.g)?,
+            lambda: m6("lambda", &s.lambda)?,
+            object_pose: checked_matrix(py, "object_pose", &s.object_pose)?.unbind(),
+            object_twist: v("object_twist", s.object_twist.as_slice())?,
+            l: [m6("l[0]", &s.l[0])?, m6("l[1]", &s.l[1])?],
+            j_prime: [m("j_prime[0]", &s.j_prime[0])?, m("j_prime[1]", &s.j_prime[1])?],
+            beta: [v("beta[0]", s.beta[0].as_slice())?, v("beta[1]", s.beta[1].as_slice())?],
+            r: [v("r[0]", s.r[0].as_slice())?, v("r[1]", s.r[1].as_slice())?],
+            h_c: v("h_c", s.h_c.as_slice())?,
         })
     }
 
@@ -516,26 +524,28 @@ pub struct DualArmDynamics {
 
 #[pymethods]
 impl DualArmDynamics {
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let (py, r) = (slf.py(), slf.get());
-        let d = pickle::new_state(py, "DualArmDynamics")?;
-        for (name, a) in [("qdd", &r.qdd), ("eps", &r.eps), ("Y", &r.y), ("f1", &r.f1), ("f2", &r.f2)] {
-            d.set_item(name, a.bind(py))?;
-        }
-        pickle::reduce(slf, d)
+        let flat = |a: &ArrD| -> Vec<f64> { a.bind(py).readonly().as_array().iter().copied().collect() };
+        let shape = r.qdd.bind(py).shape().to_vec();
+        let (batch, dof) = match shape[..] {
+            [b, n] => (Some(b), n),
+            _ => (None, shape.last().copied().unwrap_or(0)),
+        };
+        let core = ChainDynamics { batch, dof, qdd: flat(&r.qdd), eps: flat(&r.eps), y: flat(&r.y), f1: flat(&r.f1), f2: flat(&r.f2) };
+        pickle::reduce_saved(slf, &core)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
         const C: &str = "DualArmDynamics";
-        let d = pickle::open_state(state, C)?;
-        Ok(DualArmDynamics {
-            qdd: state_array(&d, C, "qdd")?,
-            eps: state_array(&d, C, "eps")?,
-            y: state_array(&d, C, "Y")?,
-            f1: state_array(&d, C, "f1")?,
-            f2: state_array(&d, C, "f2")?,
-        })
+        let s = pickle::restore::<ChainDynamics>(C, state)?;
+        let array = |v: &[f64], width: usize| -> PyResult<ArrD> {
+            let shape = s.batch.map_or(vec![width], |b| vec![b, width]);
+            let a = numpy::ndarray::ArrayD::from_shape_vec(numpy::ndarray::IxDyn(&shape), v.to_vec()).map_err(|e| pickle::state_error(C, e))?;
+            Ok(a.into_pyarray(py).unbind())
+        };
+        Ok(DualArmDynamics { qdd: array(&s.qdd, s.dof)?, eps: array(&s.eps, 6)?, y: array(&s.y, 6)?, f1: array(&s.f1, 6)?, f2: array(&s.f2, 6)? })
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
@@ -606,50 +616,46 @@ impl DualArmReduction {
         self.selection.clone()
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let (py, r) = (slf.py(), slf.get());
-        let d = pickle::new_state(py, "DualArmReduction")?;
-        for (name, a) in [("Pi", &r.pi), ("Sigma", &r.sigma), ("B", &r.b), ("T", &r.t)] {
-            d.set_item(name, a.bind(py))?;
-        }
-        d.set_item("B_dot_qd", r.b_dot_qd.bind(py))?;
-        d.set_item("nu", r.nu.bind(py))?;
-        d.set_item("kind", r.kind)?;
-        d.set_item("selection", r.selection.clone())?;
-        if let BChoice::Given { b, b_dot_qd } = &r.choice {
-            d.set_item("given_B", out_matrix(py, b))?;
-            d.set_item("given_B_dot_qd", numpy::PyArray1::from_slice(py, b_dot_qd.as_slice()))?;
-        }
-        pickle::reduce(slf, d)
+        let given = match &r.choice {
+            BChoice::Given { b, b_dot_qd } => Some((Dense::new(b.nrows(), b.ncols(), b.as_slice().to_vec()), b_dot_qd.as_slice().to_vec())),
+            _ => None,
+        };
+        let core = ChainReduction {
+            kind: named(ReductionKind::parse(r.kind), "kind")?,
+            selection: r.selection.clone(),
+            pi: dense_of(py, &r.pi),
+            sigma: dense_of(py, &r.sigma),
+            b: dense_of(py, &r.b),
+            b_dot_qd: values(py, &r.b_dot_qd),
+            nu: values(py, &r.nu),
+            t: dense_of(py, &r.t),
+            given,
+        };
+        pickle::reduce_saved(slf, &core)
     }
 
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        const C: &str = "DualArmReduction";
-        let d = pickle::open_state(state, C)?;
-        let kind = named(ReductionKind::parse(&pickle::get::<String>(&d, C, "kind")?), "kind")?;
-        let selection: Vec<usize> = pickle::get(&d, C, "selection")?;
-        let choice = match kind {
-            ReductionKind::Joints => BChoice::Joints(Some(selection.clone())),
-            ReductionKind::Object => BChoice::Object(Some(selection.clone())),
-            ReductionKind::Given => {
-                let b = pickle::item(&d, C, "given_B")?;
-                let b = b.cast::<PyArray2<f64>>().map_err(|_| pickle::state_error(C, "'given_B': expected a 2-D float64 array"))?;
-                let (rows, cols) = (b.shape()[0], b.shape()[1]);
-                let b = matrix(b.as_any(), "given_B", rows, cols)?;
-                let b_dot_qd = DVector::from_vec(vector(&pickle::item(&d, C, "given_B_dot_qd")?, "given_B_dot_qd", rows)?);
-                BChoice::Given { b, b_dot_qd }
-            }
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = pickle::restore::<ChainReduction>("DualArmReduction", state)?;
+        let m = |name: &str, x: &Dense| -> PyResult<Arr2> { Ok(checked_matrix(py, name, &to_matrix(x))?.unbind()) };
+        let choice = match (s.kind, &s.given) {
+            (ReductionKind::Joints, _) => BChoice::Joints(Some(s.selection.clone())),
+            (ReductionKind::Object, _) => BChoice::Object(Some(s.selection.clone())),
+            (ReductionKind::Given, Some((b, b_dot_qd))) => BChoice::Given { b: to_matrix(b), b_dot_qd: DVector::from_column_slice(b_dot_qd) },
+            // invariant: the core refuses a given kind without its B (ChainReduction::from_state).
+            (ReductionKind::Given, None) => unreachable!("a given reduction restored without its B"),
         };
         Ok(DualArmReduction {
-            pi: state_array(&d, C, "Pi")?,
-            sigma: state_array(&d, C, "Sigma")?,
-            b: state_array(&d, C, "B")?,
-            b_dot_qd: state_array(&d, C, "B_dot_qd")?,
-            nu: state_array(&d, C, "nu")?,
-            t: state_array(&d, C, "T")?,
-            kind: kind.name(),
-            selection,
+            pi: m("Pi", &s.pi)?,
+            sigma: m("Sigma", &s.sigma)?,
+            b: m("B", &s.b)?,
+            b_dot_qd: checked_vector(py, "B_dot_qd", &s.b_dot_qd)?.unbind(),
+            nu: checked_vector(py, "nu", &s.nu)?.unbind(),
+            t: m("T", &s.t)?,
+            kind: s.kind.name(),
+            selection: s.selection,
             choice,
         })
     }
@@ -1062,22 +1068,32 @@ impl DualArm {
 
 // --- pickling ---------------------------------------------------------------------------
 
-/// The entry `key` of a state of `class`: a float64 numpy array of `T`'s kind (a copy).
-fn state_array<T: pyo3::type_object::PyTypeCheck>(d: &Bound<'_, PyDict>, class: &str, key: &str) -> PyResult<Py<T>> {
-    let a = pickle::item(d, class, key)?;
-    let a = a.call_method0("copy").map_err(|_| pickle::state_error(class, format!("'{key}': expected a numpy array")))?;
-    Ok(a.cast_into::<T>().map_err(|_| pickle::state_error(class, format!("'{key}': expected a float64 numpy array of the field's dimensions")))?.unbind())
+/// A held 2-D array as the core's dense matrix (its entries column-major).
+fn dense_of(py: Python<'_>, a: &Arr2) -> Dense {
+    let a = a.bind(py).readonly();
+    let v = a.as_array();
+    let (rows, cols) = v.dim();
+    Dense::new(rows, cols, v.t().iter().copied().collect())
 }
 
-/// The entry `key` of a state of `class`, a pair of arrays, as a dict {"0": first, "1": second}.
-fn state_pair<'py>(d: &Bound<'py, PyDict>, class: &str, key: &str) -> PyResult<Bound<'py, PyDict>> {
-    let x = pickle::item(d, class, key)?;
-    let n = x.len().map_err(|_| pickle::state_error(class, format!("'{key}': expected a pair of arrays")))?;
-    if n != 2 {
-        return Err(pickle::state_error(class, format!("'{key}': expected a pair of arrays, got {n} items")));
+/// A held 1-D array's entries.
+fn values(py: Python<'_>, a: &Arr1) -> Vec<f64> {
+    a.bind(py).readonly().as_array().iter().copied().collect()
+}
+
+/// A core dense matrix (of checked shape) as a matrix.
+fn to_matrix(d: &Dense) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_column_slice(d.rows, d.cols, &d.data)
+}
+
+/// A fixed-size matrix or vector of the column-major `v` (a ValueError naming the field of
+/// `class` when the held array has another size).
+fn fixed<R: nalgebra::DimName, Cc: nalgebra::DimName>(class: &str, what: &str, v: &[f64]) -> PyResult<nalgebra::OMatrix<f64, R, Cc>>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<R, Cc>,
+{
+    if v.len() != R::DIM * Cc::DIM {
+        return Err(PyValueError::new_err(format!("{class}: cannot pickle: '{what}' holds {} values, expected {}", v.len(), R::DIM * Cc::DIM)));
     }
-    let out = PyDict::new(d.py());
-    out.set_item("0", x.get_item(0)?)?;
-    out.set_item("1", x.get_item(1)?)?;
-    Ok(out)
+    Ok(nalgebra::OMatrix::<f64, R, Cc>::from_column_slice(v))
 }

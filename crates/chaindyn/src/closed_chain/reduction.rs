@@ -39,6 +39,7 @@ pub enum BChoice {
 
 /// Which kind of B a [`Reduction`] holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ReductionKind {
     /// [`BChoice::Joints`]: `ν` are the velocities of `N12 − 6` independent joints.
     Joints,

@@ -33,11 +33,13 @@
 mod contact;
 mod control;
 mod model;
+mod results;
 mod sim;
 
 pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
 pub use control::{ChainControllerState, DecoupledControllerState};
 pub use model::{DualArmModelState, ModelState, RigidObjectState};
+pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
 pub use sim::SimulationState;
 
 use crate::error::{ClosedChainError, ModelError};
@@ -102,6 +104,9 @@ kinds! {
     HybridController = 24 => "HybridController",
     ContactSolution = 25 => "ContactSolution",
     ContactSimulation = 26 => "ContactSimulation",
+    ChainTerms = 27 => "ChainTerms",
+    ChainDynamics = 28 => "ChainDynamics",
+    ChainReduction = 29 => "ChainReduction",
 }
 
 impl std::fmt::Display for StateKind {
