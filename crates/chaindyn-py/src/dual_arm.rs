@@ -15,7 +15,7 @@ use nalgebra::{DVector, Matrix3, Matrix4};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList, PyType};
+use pyo3::types::{PyBytes, PyList, PyType};
 use std::sync::Arc;
 
 type ArrD = Py<PyArrayDyn<f64>>;
