@@ -4,8 +4,7 @@
 //! version or kind, damaged bytes and states that do not fit with a `StateError`, raised as a
 //! ValueError naming the class; nothing else is done here.
 //!
-//! The result containers the core does not save (records, the closed chain's terms) keep a
-//! state dict of numpy arrays (with the [`FORMAT`] number and the class name), whose claimed
+//! The records keep a state dict of numpy arrays (with the [`FORMAT`] number and the class name), whose claimed
 //! sizes are checked against `MAX_RECORD_BYTES` before they are copied.
 
 use chaindyn::state::Saved;
