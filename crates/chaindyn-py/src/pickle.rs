@@ -4,8 +4,8 @@
 //! version or kind, damaged bytes and states that do not fit with a `StateError`, raised as a
 //! ValueError naming the class; nothing else is done here.
 //!
-//! The records keep a state dict of numpy arrays (with the [`FORMAT`] number and the class name), whose claimed
-//! sizes are checked against `MAX_RECORD_BYTES` before they are copied.
+//! The records keep a state dict of numpy arrays (with the [`FORMAT`] number and the class
+//! name), whose claimed sizes are checked against `MAX_RECORD_BYTES` before they are copied.
 
 use chaindyn::state::Saved;
 use numpy::{PyArrayDescrMethods, PyArrayDyn, PyUntypedArrayMethods};
