@@ -147,67 +147,10 @@ def test_stacking_batch_records_that_do_not_fit_raises_memory_error():
     assert got["after"] == "(2, 11, 14)", got["after"]
 
 
-def test_states_claiming_huge_records_through_zero_stride_arrays_are_refused():
-    # A zero-stride view claims 2**36 rows in a few bytes of memory; copying it would ask for
-    # hundreds of GB. Every `_from_state` that copies a record's arrays checks the claim first
-    # (ValueError naming the limit), and a claim within the limit that the memory cannot hold
-    # is a MemoryError; the interpreter carries on.
-    got = run_capped("""
-        import pickle
-        from numpy.lib.stride_tricks import as_strided
-        from test_contact_sim import task
-
-        def state_of(obj):
-            f, (state,) = obj.__reduce__()
-            return f, state
-
-        def inflate(x, k, rows):
-            # Every array of a multiple of k entries along its first axis, as a zero-stride
-            # view of `rows` times as many.
-            if isinstance(x, dict):
-                return {key: inflate(v, k, rows) for key, v in x.items()}
-            if isinstance(x, list):
-                return [inflate(v, k, rows) for v in x]
-            if isinstance(x, np.ndarray) and x.ndim >= 1 and x.shape[0] and x.shape[0] % k == 0:
-                shape = (x.shape[0] // k * rows,) + x.shape[1:]
-                return as_strided(np.zeros(1, dtype=x.dtype), shape=shape, strides=(0,) * x.ndim, writeable=False)
-            return x
-
-        def try_(label, f):
-            try:
-                f()
-                print(label, "ran", sep="|")
-            except (ValueError, MemoryError) as e:
-                print(label, type(e).__name__, str(e), sep="|")
-
-        q0 = twopandas.q0()
-        csim = task("fixed")
-        crec = csim.run(0.004)
-        ck = len(crec)
-        objects = {"ContactSimulation": (csim, ck)}
-        cap(400 * MiB)
-        for name, (obj, rows) in objects.items():
-            f, state = state_of(obj)
-            try_(name + " 2**36", lambda: f(inflate(state, rows, 2**36)))
-            # Within the limit (a few GB) but not within the cap.
-            try_(name + " 2**22", lambda: f(inflate(state, rows, 2**22)))
-            # The real state still round-trips under the cap.
-            try_(name + " real", lambda: f(state))
-        print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.002)), sep="|")
-    """, timeout=120)
-    for name in ("ContactSimulation",):
-        huge = got[name + " 2**36"]
-        assert huge.startswith("ValueError|") and "cannot unpickle" in huge, (name, huge)
-        assert "bytes" in huge and str(8 << 30) in huge, (name, huge)
-        within = got[name + " 2**22"]
-        assert within.startswith("MemoryError|") and "cannot unpickle: cannot allocate '" in within, (name, within)
-        assert got[name + " real"] == "ran", (name, got[name + " real"])
-    assert got["after"] == "3", got["after"]
-
-
 def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
-    # The core's state bytes of an arm, a simulation and both records, with a count claimed far
-    # beyond the bytes that follow it (2**40 joints, a 2**50-byte name, 2**36 record rows): each refused
+    # The core's state bytes of an arm, a simulation, both records and a contact simulation, with
+    # a count claimed far beyond the bytes that follow it (2**40 joints, a 2**50-byte name, 2**36
+    # record rows, 2**36 entries of a contact simulation's state vector and record): each refused
     # as damaged bytes (a ValueError) without allocating what it claims; the interpreter
     # carries on, and the real states still load under the cap.
     got = run_capped("""
@@ -242,27 +185,40 @@ def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
         assert at == 8
         rec_rows = rec_state[:at + 1] + varint(2**36) + rec_state[at + 2:]
         from test_contact_sim import task
-        crec = task("fixed").run(0.004)
-        fc, (crec_state,) = crec.__reduce__()
+        csim = task("fixed")
+        crec = csim.run(0.004)
+        fcr, (crec_state,) = crec.__reduce__()
         n, (nqe, nve) = crec.q.shape[1], (crec.env_q.shape[1], crec.env_v.shape[1])
         ct = np.ascontiguousarray(crec.t)
         cmarker = bytes([n, nqe, nve, crec.d, len(crec)]) + ct[:2].tobytes()
         at = crec_state.find(cmarker)
         assert at == 8
         crec_rows = crec_state[:at + 4] + varint(2**36) + crec_state[at + 5:]
+        fc, (cstate,) = csim.__reduce__()
+        ck = len(crec)
+        cat = cstate.rfind(bytes([7, 0, 0, crec.d, ck]) + ct[:2].tobytes())
+        assert cat > 0
+        crows = cstate[:cat + 4] + varint(2**36) + cstate[cat + 5:]
+        n_x = len(csim.state)
+        xat = cstate.rfind(bytes([n_x]) + np.ascontiguousarray(csim.state)[:2].tobytes(), 0, cat)
+        assert xat > 0
+        cx = cstate[:xat] + varint(2**36) + cstate[xat + 1:]
         cap(200 * MiB)
         try_("joints", lambda: fa(arm_state[:8] + varint(2**40) + b"x" * 64))
         try_("name", lambda: fa(arm_state[:8] + varint(1) + varint(2**50) + b"abc"))
         try_("rows", lambda: f(rows, start, c1))
         try_("record rows", lambda: fr(rec_rows))
-        try_("contact record rows", lambda: fc(crec_rows))
+        try_("contact record rows", lambda: fcr(crec_rows))
+        try_("contact rows", lambda: fc(crows))
+        try_("contact x", lambda: fc(cx))
+        try_("real contact simulation", lambda: fc(cstate))
         try_("real arm", lambda: fa(arm_state))
         try_("real simulation", lambda: f(state, start, c1))
         try_("real record", lambda: fr(rec_state))
-        try_("real contact record", lambda: fc(crec_state))
+        try_("real contact record", lambda: fcr(crec_state))
         print("after", len(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=twopandas.q0())).run(0.002)), sep="|")
     """, timeout=120)
-    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation"), ("record rows", "SimulationRecord"), ("contact record rows", "ContactRecord")):
+    for label, name in (("joints", "Arm"), ("name", "Arm"), ("rows", "Simulation"), ("record rows", "SimulationRecord"), ("contact record rows", "ContactRecord"), ("contact rows", "ContactSimulation"), ("contact x", "ContactSimulation")):
         assert got[label].startswith(f"ValueError|{name}: cannot unpickle: ") and "cannot decode the payload" in got[label], (label, got[label])
-    assert got["real arm"] == got["real simulation"] == got["real record"] == got["real contact record"] == "ran", got
+    assert got["real arm"] == got["real simulation"] == got["real record"] == got["real contact record"] == got["real contact simulation"] == "ran", got
     assert got["after"] == "3", got["after"]
