@@ -15,7 +15,7 @@ use chaindyn::sim as csim;
 use chaindyn::sim::schema::{FieldValue, OwnedFieldValue};
 use chaindyn::state::RecordWithSummary;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::{PyArray1, PyArray2};
+use numpy::PyArray2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -468,7 +468,4 @@ impl ContactSimulation {
     pub(crate) fn inner_dt(&self) -> f64 {
         self.inner.options().dt
     }
-}
-
-
 }
