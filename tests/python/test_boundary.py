@@ -296,6 +296,8 @@ def _table():
     add("Arm", "link_pose", lambda q: arm.link_pose(q, "panda_hand"), q=q)
     add("Arm", "rnea", arm.rnea, q=q, qd=v, qdd=v)
     add("Arm", "forward_dynamics", arm.forward_dynamics, q=q, qd=v, tau=v)
+    add("Arm", "rnea_derivatives", arm.rnea_derivatives, q=q, qd=v, qdd=v)
+    add("Arm", "forward_dynamics_derivatives", arm.forward_dynamics_derivatives, q=q, qd=v, tau=v)
     add("Arm", "forward_dynamics_batch", arm.forward_dynamics_batch, q=Q, qd=Q, tau=Q)
     add("Arm", "rnea_batch", arm.rnea_batch, q=Q, qd=Q, qdd=Q)
     add("Arm", "mass_matrix_batch", arm.mass_matrix_batch, q=Q)
