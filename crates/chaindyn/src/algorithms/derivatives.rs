@@ -12,6 +12,7 @@ use super::rnea::rnea_from_kinematics;
 use crate::algorithms::DynamicsError;
 use crate::data::Data;
 use crate::linalg::llt::llt_solve_in_place;
+use crate::linalg::{by_size, SMALL};
 use crate::model::Model;
 use crate::spatial::{ang, cross_force, cross_motion, lin, skew, vec6, SpatialInertia, Vec6};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -60,22 +61,92 @@ pub fn forward_dynamics_derivatives<'d>(
     rnea_from_kinematics(model, data, qd, qdd.as_slice());
     data.qdd = qdd;
     derivatives_after_passes(model, data);
-    // D⁻¹ = D⁻¹ I, and −D⁻¹ times each derivative, by the factor's triangular solves.
-    data.minv.fill(0.0);
-    data.minv.fill_diagonal(1.0);
-    for (out, d) in [(&mut data.dqdd_dq, &data.dtau_dq), (&mut data.dqdd_dqd, &data.dtau_dqd)] {
-        for (o, x) in out.as_mut_slice().iter_mut().zip(d.as_slice()) {
-            *o = -x;
-        }
-    }
     let l = data.llt.as_slice();
-    for m in [&mut data.minv, &mut data.dqdd_dq, &mut data.dqdd_dqd] {
-        // At most six columns per solve: the scratch of `Data` is sized for six.
-        for cols in m.as_mut_slice().chunks_mut(6 * n.max(1)) {
-            llt_solve_in_place(l, n, cols, &mut data.mem);
+    if (1..=SMALL).contains(&n) {
+        // D⁻¹ = L⁻ᵀ L⁻¹ from the factor, then two products (no divisions per column).
+        by_size!(
+            n,
+            small_inverse_products(
+                l,
+                data.minv.as_mut_slice(),
+                data.dqdd_dq.as_mut_slice(),
+                data.dqdd_dqd.as_mut_slice(),
+                data.dtau_dq.as_slice(),
+                data.dtau_dqd.as_slice()
+            )
+        );
+    } else {
+        // D⁻¹ = D⁻¹ I, and −D⁻¹ times each derivative, by the factor's triangular solves.
+        data.minv.fill(0.0);
+        data.minv.fill_diagonal(1.0);
+        for (out, d) in [(&mut data.dqdd_dq, &data.dtau_dq), (&mut data.dqdd_dqd, &data.dtau_dqd)] {
+            for (o, x) in out.as_mut_slice().iter_mut().zip(d.as_slice()) {
+                *o = -x;
+            }
+        }
+        for m in [&mut data.minv, &mut data.dqdd_dq, &mut data.dqdd_dqd] {
+            // At most six columns per solve: the scratch of `Data` is sized for six.
+            for cols in m.as_mut_slice().chunks_mut(6 * n.max(1)) {
+                llt_solve_in_place(l, n, cols, &mut data.mem);
+            }
         }
     }
     Ok((&data.dqdd_dq, &data.dqdd_dqd, &data.minv))
+}
+
+/// For the N × N lower factor `l` of `D` (column-major): `minv ← D⁻¹ = L⁻ᵀ L⁻¹` (exactly
+/// symmetric), `dq ← −D⁻¹ dtau_dq`, `dqd ← −D⁻¹ dtau_dqd` (all column-major N × N). `L⁻¹`
+/// lives on the stack; N reciprocals of the pivots replace the divisions of N-column solves.
+fn small_inverse_products<const N: usize>(
+    l: &[f64],
+    minv: &mut [f64],
+    dq: &mut [f64],
+    dqd: &mut [f64],
+    dtau_dq: &[f64],
+    dtau_dqd: &[f64],
+) {
+    let l = &l[..N * N];
+    let mut rd = [0.0; N];
+    for (j, r) in rd.iter_mut().enumerate() {
+        *r = 1.0 / l[j * N + j];
+    }
+    // u[c] = column c of L⁻¹ (zero above the diagonal), by forward substitution of e_c.
+    let mut u = [[0.0; N]; N];
+    for (c, col) in u.iter_mut().enumerate() {
+        col[c] = 1.0;
+        for j in c..N {
+            let v = col[j] * rd[j];
+            col[j] = v;
+            for i in j + 1..N {
+                col[i] -= l[j * N + i] * v;
+            }
+        }
+    }
+    // (D⁻¹)ᵢⱼ = Σ_{k ≥ max(i, j)} (L⁻¹)ₖᵢ (L⁻¹)ₖⱼ.
+    let minv = &mut minv[..N * N];
+    for j in 0..N {
+        for i in 0..=j {
+            let mut s = 0.0;
+            for k in j..N {
+                s += u[i][k] * u[j][k];
+            }
+            minv[j * N + i] = s;
+            minv[i * N + j] = s;
+        }
+    }
+    for (out, d) in [(dq, dtau_dq), (dqd, dtau_dqd)] {
+        let (out, d) = (&mut out[..N * N], &d[..N * N]);
+        for j in 0..N {
+            let mut col = [0.0; N];
+            for k in 0..N {
+                let t = d[j * N + k];
+                for i in 0..N {
+                    col[i] -= minv[k * N + i] * t;
+                }
+            }
+            out[j * N..(j + 1) * N].copy_from_slice(&col);
+        }
+    }
 }
 
 /// `İ` of a body's world inertia moving with the twist `v = [v_O; ω]` (at the world origin):
