@@ -6,7 +6,8 @@
 //!     valgrind --tool=callgrind --toggle-collect='profile_step::step*' \
 //!         target/release/examples/profile_step 1000      # divide by 2000 steps
 //!     # 'profile_step::controller*', 'profile_step::fd*' (constrained forward dynamics) and
-//!     # 'profile_step::crba*', 'profile_step::rnea*' (one Panda): divide by 1000 calls
+//!     # 'profile_step::crba*', 'profile_step::rnea*', 'profile_step::fwd_derivatives*'
+//!     # (one Panda; the last is `forward_dynamics_derivatives`): divide by 1000 calls
 //!
 //! Without valgrind it prints the wall time per step of the last K steps.
 
@@ -40,6 +41,11 @@ fn rnea(model: &chaindyn::Model, data: &mut chaindyn::Data, q: &[f64], qd: &[f64
 }
 
 #[inline(never)]
+fn fwd_derivatives(model: &chaindyn::Model, data: &mut chaindyn::Data, q: &[f64], qd: &[f64], tau: &[f64]) -> f64 {
+    chaindyn::algorithms::forward_dynamics_derivatives(model, data, black_box(q), black_box(qd), black_box(tau)).unwrap().0[0]
+}
+
+#[inline(never)]
 fn step<C: Controller>(sim: &mut Simulation<C>) {
     sim.step().unwrap()
 }
@@ -65,6 +71,7 @@ fn main() {
     for _ in 0..k {
         sum += crba(arm, &mut arm_data, &q[..n]);
         sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]);
+        sum += fwd_derivatives(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]);
     }
     // Wall time per call: the minimum over batches (robust to other load on the machine).
     let best = |f: &mut dyn FnMut()| {
@@ -84,6 +91,8 @@ fn main() {
     let t_crba_ur5 = best(&mut || sum += crba(&ur5, &mut ur5_data, &q[..6]));
     let t_rnea = best(&mut || sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
     let t_fd = best(&mut || fd(&model, &mut data, &q, &qd, &tau));
+    let t_zd = best(&mut || sum += fwd_derivatives(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
+    println!("Panda fd derivatives {:.1} ns", t_zd * 1e9);
     println!(
         "Panda crba {:.1} ns, rnea {:.1} ns; UR5 crba {:.1} ns; two-Panda constrained FD {:.1} ns (best of 30 × {k})",
         t_crba * 1e9,
