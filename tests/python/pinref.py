@@ -50,6 +50,19 @@ def urdf_root_link(xml: str) -> str:
     return roots[0]
 
 
+def arm_and_reference(case):
+    """A robot case of `robots.CASES` as a chaindyn Arm and its Pinocchio reference, built from
+    the same URDF, links, poses, locked joints and gravity."""
+    import chaindyn
+
+    arm = chaindyn.Arm.from_urdf(str(case.path), case.tip_link, base_link=case.base_link,
+                                 base_pose=case.base_pose, tool_pose=case.tool_pose,
+                                 locked=case.locked_dict, gravity=case.gravity)
+    ref = PinArm(case.path.read_text(), case.tip_link, case.base_link, case.base_pose,
+                 case.tool_pose, case.locked_dict, case.gravity)
+    return arm, ref
+
+
 class PinArm:
     def __init__(self, xml: str, tip_link: str, base_link: Optional[str] = None,
                  base_pose: Optional[np.ndarray] = None, tool_pose: Optional[np.ndarray] = None,

@@ -22,11 +22,7 @@ ARMS = ["ur5", "panda", "kinova", "xarm7"]
 @functools.lru_cache(maxsize=None)
 def _setup(case_id):
     case = CASE_BY_ID[case_id]
-    arm = chaindyn.Arm.from_urdf(str(case.path), case.tip_link, base_link=case.base_link,
-                                 base_pose=case.base_pose, tool_pose=case.tool_pose,
-                                 locked=case.locked_dict, gravity=case.gravity)
-    ref = pinref.PinArm(case.path.read_text(), case.tip_link, case.base_link, case.base_pose,
-                        case.tool_pose, case.locked_dict, case.gravity)
+    arm, ref = pinref.arm_and_reference(case)
     assert list(arm.joint_names) == ref.joint_names  # the same joint order, so no permutation
     rng = np.random.default_rng(1000 + sum(map(ord, case_id)))
     return arm, ref, checks.random_states(rng, ref.lower, ref.upper, N_STATES)

@@ -17,11 +17,7 @@ CASE_BY_ID = {c.id: c for c in robots.CASES}
 @functools.lru_cache(maxsize=None)
 def _setup(case_id):
     case = CASE_BY_ID[case_id]
-    arm = chaindyn.Arm.from_urdf(str(case.path), case.tip_link, base_link=case.base_link,
-                                 base_pose=case.base_pose, tool_pose=case.tool_pose,
-                                 locked=case.locked_dict, gravity=case.gravity)
-    ref = pinref.PinArm(case.path.read_text(), case.tip_link, case.base_link, case.base_pose,
-                        case.tool_pose, case.locked_dict, case.gravity)
+    arm, ref = pinref.arm_and_reference(case)
     rng = np.random.default_rng(sum(map(ord, case_id)))
     states = checks.random_states(rng, ref.lower, ref.upper, N_STATES)
     return arm, ref, states
