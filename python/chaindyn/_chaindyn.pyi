@@ -62,6 +62,7 @@ __all__ = [
     "load_scenario",
     "format_summary",
     "record_schema",
+    "contact_record_schema",
     "summary_schema",
     "contact_summary_schema",
     "cli_main",
@@ -299,6 +300,15 @@ class Arm:
         """Mass matrices of B configurations: q (B, n) → D (B, n, n), each full and symmetric;
         ``D[b]`` is exactly ``mass_matrix(q[b])``. Threads and errors as for
         ``forward_dynamics_batch``."""
+    def rnea_derivatives(self, q: _Vec, qd: _Vec, qdd: _Vec) -> Tuple[_F64, _F64, _F64]:
+        """Analytic derivatives of the inverse dynamics (docs/derivatives.md) as three (n, n)
+        arrays ``(dtau_dq, dtau_dqd, M)``: ∂τ/∂q, ∂τ/∂q̇ and ∂τ/∂q̈ = D(q) (full), row i for τᵢ
+        (Pinocchio's ``computeRNEADerivatives`` layout)."""
+    def forward_dynamics_derivatives(self, q: _Vec, qd: _Vec, tau: _Vec) -> Tuple[_F64, _F64, _F64]:
+        """Analytic derivatives of the forward dynamics q̈ = D⁻¹ (τ − C(q, q̇)) (docs/derivatives.md)
+        as three (n, n) arrays ``(dqdd_dq, dqdd_dqd, Minv)``: ∂q̈/∂q, ∂q̈/∂q̇ and ∂q̈/∂τ = D⁻¹
+        (full), row i for q̈ᵢ (Pinocchio's ``computeABADerivatives`` layout). Raises
+        DynamicsError if D is singular."""
     def op_space(self, q: _Vec, qd: _Vec) -> Tuple[_F64, _F64]:
         """Operational space at the tool origin (docs/theory.md §6, spatial, world-aligned):
         Φ = J D⁻¹ Jᵀ (6, 6) and b = (J̇q̇)_spatial − J D⁻¹ C (6,), so that the tool's spatial
@@ -1325,6 +1335,14 @@ def record_schema() -> List[Dict[str, Any]]:
     ``"uint8"``, ``"int64"``), ``unit`` and ``doc`` (one line)."""
     ...
 
+def contact_record_schema() -> List[Dict[str, Any]]:
+    """The channels of ``ContactRecord`` (and of its ``to_dict()``), in order, as the core
+    describes them once: dicts as those of ``record_schema()``, the sizes ``"n"`` (the robot's
+    joints), ``"nq_e"``, ``"nv_e"`` (the environment's coordinates), ``"d"`` and ``"6-d"`` in the
+    shapes, ``"bool"`` among the dtypes, and the key ``optional``: True for the channels only a
+    compliant wrist fills (a rigid arm's record has rows of no entries there)."""
+    ...
+
 def summary_schema() -> List[Dict[str, str]]:
     """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
     them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
@@ -1420,8 +1438,8 @@ class ChangeOfBasis:
     not symmetric, S_c's or T2's columns are dependent, or T2 is not reciprocal to S_c;
     ValueError for a wrong shape or a non-finite entry.
 
-    Pickles with the arguments it was made with (a float64 copy of each array): the copy is
-    made again from them, the same numbers bit for bit."""
+    Pickles as the core's state of the basis as computed: the copy gives the same numbers
+    bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1516,8 +1534,9 @@ class Contact:
     For point and face, f₂ᶜ[0] is the normal pressing force (≥ 0 while the unilateral contact
     holds); for the face f₂ᶜ[1:3] are the moments about t1, t2 the robot exerts.
 
-    Pickles with the arguments it was made with (a custom S_c as given, not orthonormalised):
-    the copy is made again from them, the same numbers bit for bit."""
+    Pickles as the core's state (its kind with a custom S_c as given, not orthonormalised, the
+    surface, the face's extent, the reference): the copy is made again by the same
+    constructors, the same numbers bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1572,8 +1591,8 @@ class Environment:
     knowledge; the controller never sees it). State: fixed — none; free body — q = [o; w, x, y,
     z] (7,), v = [ȯ; ω] (6,) (world); passive — the mechanism's joint positions and rates.
 
-    Pickles with the arguments it was made with (a passive mechanism with its arm, as ``Arm``
-    pickles, so no file is needed): the copy is made again from them, bit for bit."""
+    Pickles as the core's state (a passive mechanism with its model, as ``Arm`` pickles, so no
+    file is needed): the copy is made again by the same constructors, bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1619,7 +1638,7 @@ class CompliantWrist:
     mass, com (3,), inertia (3, 3) of the end effector (frame E); stiffness (6, 6) SPD and
     damping (6, 6), world-aligned at E; rest (4, 4) the rest frame in the flange frame.
 
-    Pickles with the arguments it was made with: the copy is made again from them, the same
+    Pickles as the core's state: the copy is made again by the same constructors, the same
     numbers bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
@@ -1640,8 +1659,7 @@ class Circle:
     `axis` (3,, default z), starting at center + radius u (u (3,) ⟂ axis, default x), turning
     positively about axis, period (s); a fixed orientation `rotation` (3, 3).
 
-    Pickles with the arguments it was made with: the copy is made again from them, the same
-    poses bit for bit."""
+    Pickles as the core's state: the copy gives the same poses bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
     def __new__(cls, center: _Vec, radius: float, period: float, rotation: Optional[_Vec] = None,
@@ -1669,7 +1687,7 @@ class HybridController:
     f₂ᶜ (its length is the contact's d); gains ≥ 0 (kp_rot, kd_rot default kp, kd); frame
     "world" or "surface"; constraint_feedforward needs frame="surface".
 
-    Pickles with the arguments it was made with and its run state (integral, measured_f2c,
+    Pickles as the core's state, with its run state (integral, measured_f2c,
     measured_transmission): the copy computes the same torques bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
@@ -1726,62 +1744,49 @@ class ContactRecord:
     bit for bit."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
-    @property
-    def d(self) -> int:
-        """d, the number of force coordinates f₂ᶜ."""
-    @property
-    def t(self) -> _F64:
-        """(K,)"""
-    @property
-    def q(self) -> _F64:
-        """(K, n)"""
-    @property
-    def qd(self) -> _F64:
-        """(K, n)"""
-    @property
-    def env_q(self) -> _F64:
-        """(K, nq_e)"""
-    @property
-    def env_v(self) -> _F64:
-        """(K, nv_e)"""
-    @property
-    def fc(self) -> _F64:
-        """(K, 6) fᶜ, the wrench of the robot on the environment at P (world)."""
-    @property
-    def f2c(self) -> _F64:
-        """(K, d)"""
-    @property
-    def motion_error(self) -> _F64:
-        """(K, 6 − d) the pose error within the freedoms, S_cᵀ e."""
-    @property
-    def force_error(self) -> _F64:
-        """(K, d) f₂ᶜ − f2_d."""
-    @property
-    def drift(self) -> _F64:
-        """(K,) norm of the position-level contact error before each step's projection."""
-    @property
-    def separated(self) -> npt.NDArray[np.bool_]:
-        """(K,) the unilateral condition fails at this step (pulls or tips)."""
-    @property
-    def tipped(self) -> npt.NDArray[np.bool_]:
-        """(K,) a face with half-extents tips over at this step."""
-    @property
-    def ee_q(self) -> _F64:
-        """(K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise)."""
-    @property
-    def ee_v(self) -> _F64:
-        """(K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise)."""
-    @property
-    def f_r(self) -> _F64:
-        """(K, 6) the commanded fʳ (eq. (13))."""
-    @property
-    def applied(self) -> _F64:
-        """(K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
-        spring-damper wrench for the compliant wrist."""
-    @property
-    def limits(self) -> npt.NDArray[np.uint8]:
-        """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
-        beyond the velocity limit (4, torque clipped, is never set here)."""
+
+    d: int
+    """d, the number of force coordinates f₂ᶜ."""
+    t: _F64
+    """(K,) time (s)."""
+    q: _F64
+    """(K, n) robot joint positions (rad or m)."""
+    qd: _F64
+    """(K, n) robot joint velocities (rad/s or m/s)."""
+    env_q: _F64
+    """(K, nq_e) environment positions: a free body's [p; quaternion w, x, y, z] (m, 1), a
+    passive mechanism's joints (rad or m); none for a fixed environment."""
+    env_v: _F64
+    """(K, nv_e) environment velocities: a free body's twist [v; ω] (m/s, rad/s), a passive
+    mechanism's joint velocities (rad/s or m/s)."""
+    ee_q: _F64
+    """(K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] (m, 1); (K, 0)
+    otherwise."""
+    ee_v: _F64
+    """(K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] (m/s, rad/s); (K, 0)
+    otherwise."""
+    fc: _F64
+    """(K, 6) fᶜ, the wrench of the robot on the environment at P (N, N·m; world)."""
+    f2c: _F64
+    """(K, d) f₂ᶜ, the contact's force coordinates (N or N·m)."""
+    f_r: _F64
+    """(K, 6) the commanded fʳ (eq. (13)) (N, N·m)."""
+    applied: _F64
+    """(K, 6) the wrench acting on the robot body (N, N·m): fʳ for a rigid arm, the wrist's
+    spring-damper wrench for the compliant wrist."""
+    motion_error: _F64
+    """(K, 6 − d) the pose error within the freedoms, S_cᵀ e (m or rad)."""
+    force_error: _F64
+    """(K, d) f₂ᶜ − f2_d (N or N·m)."""
+    drift: _F64
+    """(K,) norm of the position-level contact error before each step's projection (m, rad)."""
+    separated: npt.NDArray[np.bool_]
+    """(K,) the unilateral condition fails at this step (pulls or tips)."""
+    tipped: npt.NDArray[np.bool_]
+    """(K,) a face with half-extents tips over at this step."""
+    limits: npt.NDArray[np.uint8]
+    """(K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    beyond the velocity limit (4, torque clipped, is never set here)."""
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
         ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
@@ -1835,9 +1840,9 @@ class ContactSimulation:
     outside a position limit or beyond a velocity limit; DynamicsError if the initial state
     cannot be projected.
 
-    Pickles, also mid-run: with the arm, the wrist and its flange gains, the environment, the
-    contact (with the reference a custom one was given here), the controller with its run
-    state, the options, the state and the record; the copy continues bit for bit."""
+    Pickles, also mid-run, as the core's state: the arm, the wrist and its flange gains, the
+    environment, the contact (with the reference a custom one was given here), the controller
+    with its run state, the options, the state and the record; the copy continues bit for bit."""
 
     def __new__(cls, arm: Arm, environment: Environment, contact: Contact, controller: HybridController,
                  q0: _Vec, qd0: Optional[_Vec] = None, env_q0: Optional[_Vec] = None, env_v0: Optional[_Vec] = None,

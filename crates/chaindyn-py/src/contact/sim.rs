@@ -6,14 +6,16 @@ use super::args::head;
 use super::hybrid::{PyCompliantWrist, PyHybridController, Traj};
 use super::model::{PyContact, PyEnvironment};
 use crate::arm::Arm;
-use crate::convert::{checked_vectors, record_rows, try_array};
-use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Arr1, Arr2, Mat2, Vec1};
+use crate::convert::{channel_shape, checked_vectors, column_array};
+use crate::convert::{named, non_negative, out_pose, out_vector, pose as pose_arg, positive, vec6, vector, Mat2, Vec1};
 use crate::errors::{contact_options_error, contact_run_error, detached, guard, run_length_error};
 use chaindyn::contact as ct;
 use chaindyn::control as ctl;
 use chaindyn::sim as csim;
+use chaindyn::sim::schema::{FieldValue, OwnedFieldValue};
+use chaindyn::state::RecordWithSummary;
 use chaindyn::{RunLengthError, Vec6};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::PyArray2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -31,102 +33,86 @@ pub(crate) struct ContactRecord {
     /// d, the number of force coordinates f₂ᶜ.
     #[pyo3(get)]
     d: usize,
-    /// The run's summary, computed with the robot's joints when the record is made.
-    summary: Py<PyDict>,
-    /// (K,)
-    #[pyo3(get)]
-    t: Arr1,
-    /// (K, n)
-    #[pyo3(get)]
-    q: Arr2,
-    /// (K, n)
-    #[pyo3(get)]
-    qd: Arr2,
-    /// (K, nq_e)
-    #[pyo3(get)]
-    env_q: Arr2,
-    /// (K, nv_e)
-    #[pyo3(get)]
-    env_v: Arr2,
-    /// (K, 6) fᶜ, the wrench of the robot on the environment at P (world).
-    #[pyo3(get)]
-    fc: Arr2,
-    /// (K, d)
-    #[pyo3(get)]
-    f2c: Arr2,
-    /// (K, 6 − d) the pose error within the freedoms, S_cᵀ e.
-    #[pyo3(get)]
-    motion_error: Arr2,
-    /// (K, d) f₂ᶜ − f2_d.
-    #[pyo3(get)]
-    force_error: Arr2,
-    /// (K,) norm of the position-level contact error before each step's projection.
-    #[pyo3(get)]
-    drift: Arr1,
-    /// (K,) the unilateral condition fails at this step (pulls or tips).
-    #[pyo3(get)]
-    separated: Py<PyArray1<bool>>,
-    /// (K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] ((K, 0) otherwise).
-    #[pyo3(get)]
-    ee_q: Arr2,
-    /// (K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] ((K, 0) otherwise).
-    #[pyo3(get)]
-    ee_v: Arr2,
-    /// (K, 6) the commanded fʳ (eq. (13)).
-    #[pyo3(get)]
-    f_r: Arr2,
-    /// (K, 6) the wrench acting on the robot body: fʳ for a rigid arm, the wrist's
-    /// spring-damper wrench for the compliant wrist.
-    #[pyo3(get)]
-    applied: Arr2,
-    /// (K,) a face with half-extents tips over at this step.
-    #[pyo3(get)]
-    tipped: Py<PyArray1<bool>>,
-    /// (K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
-    /// beyond the velocity limit (4, torque clipped, is never set here).
-    #[pyo3(get)]
-    limits: Py<PyArray2<u8>>,
+    /// The robot's joints n and the environment's coordinates nq_e, nv_e.
+    n: usize,
+    nqe: usize,
+    nve: usize,
+    /// K.
+    rows: usize,
+    /// The run's summary (the values of the dict of ``summary()``), computed with the robot's
+    /// joints when the record is made.
+    summary: Vec<OwnedFieldValue>,
+    /// Every channel's array, in the order of the core's schema (`ContactRecord::CHANNELS`).
+    arrays: Vec<Py<PyAny>>,
 }
-
-const CONTACT_CHANNELS: [&str; 17] =
-    ["t", "q", "qd", "env_q", "env_v", "ee_q", "ee_v", "fc", "f2c", "f_r", "applied", "motion_error", "force_error", "drift", "separated", "tipped", "limits"];
 
 impl ContactRecord {
     fn from_core(py: Python<'_>, r: &csim::ContactRecord, robot: &chaindyn::Model) -> PyResult<Self> {
+        let summary = csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?;
+        Self::from_parts(py, r, summary.values().iter().map(FieldValue::to_owned_value).collect())
+    }
+
+    /// The record object of a core record and its summary's values: every channel copied into
+    /// a fresh numpy array of its schema's shape and dtype (an optional channel the record does
+    /// not fill: no entries per row), a `MemoryError` naming the channel if numpy cannot
+    /// allocate one.
+    fn from_parts(py: Python<'_>, r: &csim::ContactRecord, summary: Vec<OwnedFieldValue>) -> PyResult<Self> {
         let k = r.len();
-        let what = |name: &str| format!("ContactRecord: cannot allocate channel '{name}' of {k} rows");
-        let rows = |name: &str, v: &[f64], w: usize| record_rows(py, &what(name), v, k, w);
-        let six = |name: &str, v: &[Vec6], from: usize, w: usize| -> PyResult<Arr2> {
-            let flat = v.iter().flat_map(|x| x.as_slice()[from..from + w].iter().copied());
-            Ok(try_array(py, &what(name), [k, w], flat)?.unbind())
-        };
-        let col = |name: &str, v: &[f64]| -> PyResult<Arr1> { Ok(try_array(py, &what(name), [v.len()], v.iter().copied())?.unbind()) };
-        let d = r.d;
-        Ok(ContactRecord {
-            d,
-            summary: crate::summary::contact_summary(py, &csim::ContactRunSummary::of(r, robot).map_err(crate::summary::summary_error)?)?.unbind(),
-            t: col("t", &r.t)?,
-            q: rows("q", &r.q, r.n)?,
-            qd: rows("qd", &r.qd, r.n)?,
-            env_q: rows("env_q", &r.env_q, r.nqe)?,
-            env_v: rows("env_v", &r.env_v, r.nve)?,
-            fc: six("fc", &r.fc, 0, 6)?,
-            f2c: six("f2c", &r.f2c, 0, d)?,
-            motion_error: six("motion_error", &r.motion_error, 0, 6 - d)?,
-            force_error: six("force_error", &r.force_error, 0, d)?,
-            drift: col("drift", &r.drift)?,
-            separated: try_array(py, &what("separated"), [r.separated.len()], r.separated.iter().copied())?.unbind(),
-            ee_q: rows("ee_q", &r.ee_q, if r.ee_q.is_empty() { 0 } else { 7 })?,
-            ee_v: rows("ee_v", &r.ee_v, if r.ee_v.is_empty() { 0 } else { 6 })?,
-            f_r: six("f_r", &r.f_r, 0, 6)?,
-            applied: six("applied", &r.applied, 0, 6)?,
-            tipped: try_array(py, &what("tipped"), [r.tipped.len()], r.tipped.iter().copied())?.unbind(),
-            limits: try_array(py, &what("limits"), [k, r.n], r.limits.iter().copied())?.unbind(),
-        })
+        let mut arrays = Vec::with_capacity(csim::ContactRecord::CHANNELS.len());
+        for (c, col) in csim::ContactRecord::CHANNELS.iter().zip(r.columns()) {
+            let what = format!("ContactRecord: cannot allocate channel '{}' of {k} rows", c.name);
+            let mut shape = channel_shape(c, &[k], |s| r.size(s));
+            if !r.has(c) {
+                shape[1..].iter_mut().for_each(|x| *x = 0);
+            }
+            arrays.push(column_array(py, &what, shape, c.dtype, &[col])?.unbind());
+        }
+        Ok(ContactRecord { d: r.d, n: r.n, nqe: r.nqe, nve: r.nve, rows: k, summary, arrays })
     }
 }
 
-record_methods! { ContactRecord, CONTACT_CHANNELS, {
+record_methods! { ContactRecord, csim::ContactRecord::CHANNELS, [
+    /// (K,) time (s).
+    t => F64;
+    /// (K, n) robot joint positions (rad or m).
+    q => F64;
+    /// (K, n) robot joint velocities (rad/s or m/s).
+    qd => F64;
+    /// (K, nq_e) environment positions: a free body's [p; quaternion w, x, y, z] (m, 1), a
+    /// passive mechanism's joints (rad or m); none for a fixed environment.
+    env_q => F64;
+    /// (K, nv_e) environment velocities: a free body's twist [v; ω] (m/s, rad/s), a passive
+    /// mechanism's joint velocities (rad/s or m/s).
+    env_v => F64;
+    /// (K, 7) compliant wrist: the end effector's [p_E; quaternion w, x, y, z] (m, 1); (K, 0)
+    /// otherwise.
+    ee_q => F64;
+    /// (K, 6) compliant wrist: the end effector's twist [ṗ_E; ω_E] (m/s, rad/s); (K, 0)
+    /// otherwise.
+    ee_v => F64;
+    /// (K, 6) fᶜ, the wrench of the robot on the environment at P (N, N·m; world).
+    fc => F64;
+    /// (K, d) f₂ᶜ, the contact's force coordinates (N or N·m).
+    f2c => F64;
+    /// (K, 6) the commanded fʳ (eq. (13)) (N, N·m).
+    f_r => F64;
+    /// (K, 6) the wrench acting on the robot body (N, N·m): fʳ for a rigid arm, the wrist's
+    /// spring-damper wrench for the compliant wrist.
+    applied => F64;
+    /// (K, 6 − d) the pose error within the freedoms, S_cᵀ e (m or rad).
+    motion_error => F64;
+    /// (K, d) f₂ᶜ − f2_d (N or N·m).
+    force_error => F64;
+    /// (K,) norm of the position-level contact error before each step's projection (m, rad).
+    drift => F64;
+    /// (K,) the unilateral condition fails at this step (pulls or tips).
+    separated => Bool;
+    /// (K,) a face with half-extents tips over at this step.
+    tipped => Bool;
+    /// (K, n) per-joint limit flags, bits 1 = position outside [lower, upper], 2 = |q̇|
+    /// beyond the velocity limit (4, torque clipped, is never set here).
+    limits => U8;
+], {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``ContactRunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. The motion error is the norm of a row of ``motion_error``
@@ -151,28 +137,29 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
     ///   ``SimulationRecord.summary()``'s ``arm1_…`` keys (no torque keys: the record holds no
     ///   torque).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.summary.bind(py).copy()
+        crate::summary::fields_dict(py, csim::ContactRunSummary::FIELDS, &self.summary)
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let (py, r) = (slf.py(), slf.get());
-        let d = crate::pickle::new_state(py, "ContactRecord")?;
-        d.set_item("d", r.d)?;
-        d.set_item("summary", r.summary.bind(py).copy()?)?;
-        d.set_item("channels", crate::convert::channels(slf, &CONTACT_CHANNELS)?)?;
-        crate::pickle::reduce(slf, d)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        let r = slf.get();
+        let mut record = csim::ContactRecord { n: r.n, nqe: r.nqe, nve: r.nve, d: r.d, ..Default::default() };
+        crate::convert::fill_columns(slf.py(), "ContactRecord", csim::ContactRecord::CHANNELS, &r.arrays, record.columns_mut())?;
+        crate::pickle::reduce_saved(slf, &RecordWithSummary { record, summary: r.summary.clone() })
     }
+    /// The record of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        contact_record_from_state(state)
+    fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let s = crate::pickle::restore::<RecordWithSummary<csim::ContactRecord>>("ContactRecord", state)?;
+        Self::from_parts(py, &s.record, s.summary)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (n,) int64 array (``torque`` stays zero: this
     /// simulator does not clip torques).
     fn limit_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::limit_counts(py, self.limits.bind(py))
+        let limits = self.arrays[crate::convert::channel_index(csim::ContactRecord::CHANNELS, "limits")].bind(py);
+        crate::summary::limit_counts(py, limits.cast::<PyArray2<u8>>()?)
     }
-    fn __repr__(&self, py: Python<'_>) -> String {
-        format!("ContactRecord(steps={}, d={})", self.__len__(py), self.d)
+    fn __repr__(&self) -> String {
+        format!("ContactRecord(steps={}, d={})", self.rows, self.d)
     }
 }}
 
@@ -194,18 +181,13 @@ record_methods! { ContactRecord, CONTACT_CHANNELS, {
 /// outside a position limit or beyond a velocity limit; DynamicsError if the initial state
 /// cannot be projected.
 ///
-/// Pickles, also mid-run: with the arm, the wrist and its flange gains, the environment, the
-/// contact (with the reference a custom one was given here), the controller with its run
-/// state, the options, the state and the record; the copy continues bit for bit.
+/// Pickles, also mid-run, as the core's state: the arm, the wrist and its flange gains, the
+/// environment, the contact (with the reference a custom one was given here), the controller
+/// with its run state, the options, the state and the record; the copy continues bit for bit.
 #[pyclass(module = "chaindyn")]
 pub(crate) struct ContactSimulation {
     pub(crate) inner: csim::ContactSimulation<Traj>,
     d: usize,
-    /// The arguments the controller was made with (its `controller` copies pickle).
-    ctrl_ctor: crate::pickle::Ctor,
-    /// The pickled states of the arm, environment, contact and wrist (None for a rigid arm)
-    /// it was made from: a dict with those keys.
-    parts: Py<PyDict>,
 }
 
 impl ContactSimulation {
@@ -309,11 +291,9 @@ impl ContactSimulation {
         let Start { model, n, env, d, q0, qd0 } = start(&arm, &environment, &contact, &controller, q0, qd0)?;
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let ctrl = controller.inner.clone();
-        let ctrl_ctor = controller.ctor.clone();
-        let parts = sim_parts(py, &arm, &environment, &contact, None)?;
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::new(model, env, contact, ctrl, options, &q0, &qd0, &qe0, &ve0))?;
-        Ok(Self { inner, d, ctrl_ctor, parts })
+        Ok(Self { inner, d })
     }
 
     /// An arm (its tool frame is the flange F) carrying an end effector on the compliant
@@ -365,11 +345,9 @@ impl ContactSimulation {
         let (options, qe0, ve0) = sim_setup(n, &env, env_q0, env_v0, dt, on_separation, project, posture, projection_tol, &projection_iterations, integrator, limits)?;
         let robot = ctl::WristRobot { wrist: wrist.inner.clone(), gains };
         let ctrl = controller.inner.clone();
-        let ctrl_ctor = controller.ctor.clone();
-        let parts = sim_parts(py, &arm, &environment, &contact, Some(&wrist))?;
         let contact = contact.inner.clone();
         let inner = guard(py, || csim::ContactSimulation::with_wrist(model, robot, env, contact, ctrl, options, &q0, &qd0, &ee, &ee_v, &qe0, &ve0))?;
-        Ok(Self { inner, d, ctrl_ctor, parts })
+        Ok(Self { inner, d })
     }
 
     /// The flange reference the arm behind the wrist tracks at the current state: (pose (4, 4),
@@ -470,15 +448,16 @@ impl ContactSimulation {
     /// A copy of the simulation's controller (with its integral).
     #[getter]
     fn controller(&self) -> PyHybridController {
-        PyHybridController { inner: self.inner.controller().clone(), d: self.d, ctor: self.ctrl_ctor.clone() }
+        PyHybridController { inner: self.inner.controller().clone(), d: self.d }
     }
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
-        let state = contact_simulation_state(slf.py(), &slf.borrow())?;
-        crate::pickle::reduce(slf, state)
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        crate::pickle::reduce_saved(slf, &slf.try_borrow()?.inner)
     }
     #[classmethod]
     fn _from_state(_cls: &Bound<'_, pyo3::types::PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        contact_simulation_from_state(state)
+        let inner = crate::pickle::restore::<csim::ContactSimulation<Traj>>("ContactSimulation", state)?;
+        let d = inner.contact().d();
+        Ok(Self { inner, d })
     }
     fn __repr__(&self) -> String {
         format!("ContactSimulation(time={:.4}, dt={:?}, d={}, recorded={})", self.inner.time(), self.inner_dt(), self.d, self.inner.record().len())
@@ -489,296 +468,4 @@ impl ContactSimulation {
     pub(crate) fn inner_dt(&self) -> f64 {
         self.inner.options().dt
     }
-}
-
-
-/// Channel `name` of a contact record's state: a numpy array of element type `T` of `shape`
-/// (a copy: the record's arrays are its own).
-fn contact_channel<'py, T: numpy::Element>(ch: &Bound<'py, PyDict>, name: &str, shape: &[usize]) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let a = crate::pickle::item(ch, C, name)?;
-    let a = a
-        .cast_into::<numpy::PyArrayDyn<T>>()
-        .map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a numpy array of {}", std::any::type_name::<T>())))?;
-    if a.shape() != shape {
-        return Err(crate::pickle::state_error(C, format!("channel '{name}': expected shape {shape:?}, got {:?}", a.shape())));
-    }
-    crate::pickle::copy_array(C, name, &a)
-}
-
-/// The width of the 2-D float64 channel `name` of a contact record's state.
-fn contact_width(ch: &Bound<'_, PyDict>, name: &str) -> PyResult<usize> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let a = crate::pickle::item(ch, C, name)?;
-    let a = a.cast::<PyArray2<f64>>().map_err(|_| crate::pickle::state_error(C, format!("channel '{name}': expected a 2-D numpy array of float64")))?;
-    Ok(a.shape()[1])
-}
-
-/// A contact record from its state: every channel of the right type and shape.
-fn contact_record_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactRecord> {
-    use numpy::PyUntypedArrayMethods;
-    const C: &str = "ContactRecord";
-    let st = crate::pickle::open_state(state, C)?;
-    let d: usize = crate::pickle::get(&st, C, "d")?;
-    if !(1..=6).contains(&d) {
-        return Err(crate::pickle::state_error(C, format!("d = {d}, expected 1 to 6")));
-    }
-    let summary = crate::pickle::item(&st, C, "summary")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'summary' has the wrong type"))?.copy()?;
-    let ch = crate::pickle::item(&st, C, "channels")?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(C, "'channels' has the wrong type"))?;
-    let t = crate::pickle::item(&ch, C, "t")?;
-    let k = t.cast::<PyArray1<f64>>().map_err(|_| crate::pickle::state_error(C, "channel 't': expected a 1-D numpy array of float64"))?.len();
-    // The rows claimed, against the record limit, before any channel is copied.
-    crate::pickle::check_claims(&ch, C, &CONTACT_CHANNELS)?;
-    let (n, nqe, nve, ee) = (contact_width(&ch, "q")?, contact_width(&ch, "env_q")?, contact_width(&ch, "env_v")?, contact_width(&ch, "ee_q")?);
-    if ee != 0 && ee != 7 {
-        return Err(crate::pickle::state_error(C, format!("channel 'ee_q': expected 0 or 7 columns, got {ee}")));
-    }
-    let ee_v = if ee == 0 { 0 } else { 6 };
-    let f1 = |name: &str| -> PyResult<Arr1> { Ok(contact_channel::<f64>(&ch, name, &[k])?.cast_into::<PyArray1<f64>>()?.unbind()) };
-    let f2 = |name: &str, w: usize| -> PyResult<Arr2> { Ok(contact_channel::<f64>(&ch, name, &[k, w])?.cast_into::<PyArray2<f64>>()?.unbind()) };
-    let b1 = |name: &str| -> PyResult<Py<PyArray1<bool>>> { Ok(contact_channel::<bool>(&ch, name, &[k])?.cast_into::<PyArray1<bool>>()?.unbind()) };
-    Ok(ContactRecord {
-        d,
-        summary: summary.unbind(),
-        t: f1("t")?,
-        q: f2("q", n)?,
-        qd: f2("qd", n)?,
-        env_q: f2("env_q", nqe)?,
-        env_v: f2("env_v", nve)?,
-        fc: f2("fc", 6)?,
-        f2c: f2("f2c", d)?,
-        motion_error: f2("motion_error", 6 - d)?,
-        force_error: f2("force_error", d)?,
-        drift: f1("drift")?,
-        separated: b1("separated")?,
-        ee_q: f2("ee_q", ee)?,
-        ee_v: f2("ee_v", ee_v)?,
-        f_r: f2("f_r", 6)?,
-        applied: f2("applied", 6)?,
-        tipped: b1("tipped")?,
-        limits: contact_channel::<u8>(&ch, "limits", &[k, n])?.cast_into::<PyArray2<u8>>()?.unbind(),
-    })
-}
-
-/// The pickled state of a pickling object (the argument of its `_from_state`).
-fn reduced_state<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    obj.call_method0("__reduce__")?.get_item(1)?.get_item(0)
-}
-
-/// The pickled states of a simulation's parts, taken when it is made.
-fn sim_parts(py: Python<'_>, arm: &PyRef<'_, Arm>, environment: &PyRef<'_, PyEnvironment>, contact: &PyRef<'_, PyContact>, wrist: Option<&PyRef<'_, PyCompliantWrist>>) -> PyResult<Py<PyDict>> {
-    use pyo3::IntoPyObject;
-    let d = PyDict::new(py);
-    d.set_item("arm", reduced_state(arm.into_pyobject(py)?.as_any())?)?;
-    d.set_item("environment", reduced_state(environment.into_pyobject(py)?.as_any())?)?;
-    d.set_item("contact", reduced_state(contact.into_pyobject(py)?.as_any())?)?;
-    match wrist {
-        Some(w) => d.set_item("wrist", reduced_state(w.into_pyobject(py)?.as_any())?)?,
-        None => d.set_item("wrist", py.None())?,
-    }
-    Ok(d.unbind())
-}
-
-const CS: &str = "ContactSimulation";
-
-/// A flat copy of a contact record's channel.
-fn flat_f64<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    PyArray1::from_slice(py, v)
-}
-
-fn flat_six<'py>(py: Python<'py>, v: &[Vec6]) -> Bound<'py, PyArray1<f64>> {
-    let flat: Vec<f64> = v.iter().flat_map(|x| x.iter().copied()).collect();
-    PyArray1::from_vec(py, flat)
-}
-
-/// The state of a contact simulation (module `pickle`): its parts' states, the flange gains
-/// of a wrist, the controller with its run state, the options and the core's state.
-fn contact_simulation_state<'py>(py: Python<'py>, sim: &ContactSimulation) -> PyResult<Bound<'py, PyDict>> {
-    let d = crate::pickle::new_state(py, CS)?;
-    // A deep copy: editing the returned state leaves the simulation's parts as they are.
-    d.set_item("parts", py.import("copy")?.getattr("deepcopy")?.call1((sim.parts.bind(py),))?)?;
-    let gains = sim.inner.wrist().map(|w| vec![w.gains.kp, w.gains.kd, w.gains.kp_rot, w.gains.kd_rot]);
-    d.set_item("flange_gains", gains)?;
-    let ctrl = Bound::new(py, sim.controller())?;
-    d.set_item("controller", reduced_state(ctrl.as_any())?)?;
-    let o = sim.inner.options();
-    let od = PyDict::new(py);
-    od.set_item("dt", o.dt)?;
-    od.set_item("on_separation", o.on_separation.name())?;
-    od.set_item("project", o.project)?;
-    od.set_item("projection_tol", o.projection_tol)?;
-    od.set_item("projection_iterations", o.projection_iterations)?;
-    match &o.posture {
-        Some(p) => od.set_item("posture", (flat_f64(py, &p.q_rest), p.kp, p.kd))?,
-        None => od.set_item("posture", py.None())?,
-    }
-    od.set_item("integrator", o.integrator.name())?;
-    od.set_item("limits", o.limits.name())?;
-    d.set_item("options", od)?;
-    let st = sim.inner.save_state();
-    d.set_item("t", st.t)?;
-    d.set_item("steps", st.steps)?;
-    d.set_item("x", flat_f64(py, &st.x))?;
-    d.set_item("record_started", st.record_started)?;
-    let reference = st.contact_reference.map(|r| {
-        let mut v = r.rotation.as_slice().to_vec();
-        v.extend_from_slice(r.translation.as_slice());
-        flat_f64(py, &v)
-    });
-    d.set_item("contact_reference", reference)?;
-    let r = &st.record;
-    let rd = PyDict::new(py);
-    for (k, v) in [("n", r.n), ("nqe", r.nqe), ("nve", r.nve), ("d", r.d)] {
-        rd.set_item(k, v)?;
-    }
-    for (k, v) in [("t", &r.t), ("q", &r.q), ("qd", &r.qd), ("env_q", &r.env_q), ("env_v", &r.env_v), ("ee_q", &r.ee_q), ("ee_v", &r.ee_v), ("drift", &r.drift)] {
-        rd.set_item(k, flat_f64(py, v))?;
-    }
-    for (k, v) in [("fc", &r.fc), ("f2c", &r.f2c), ("f_r", &r.f_r), ("applied", &r.applied), ("motion_error", &r.motion_error), ("force_error", &r.force_error)] {
-        rd.set_item(k, flat_six(py, v))?;
-    }
-    rd.set_item("separated", PyArray1::from_slice(py, &r.separated))?;
-    rd.set_item("tipped", PyArray1::from_slice(py, &r.tipped))?;
-    rd.set_item("limits", PyArray1::from_slice(py, &r.limits))?;
-    d.set_item("record", rd)?;
-    Ok(d)
-}
-
-/// The values of the 1-D numpy array `key` of element type `T` (any length; the core checks
-/// the lengths).
-fn values<T: numpy::Element + Copy>(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<T>> {
-    let x = crate::pickle::item(d, CS, key)?;
-    x.cast::<PyArray1<T>>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}': expected a 1-D numpy array of {}", std::any::type_name::<T>())))?;
-    let len = x.len()?;
-    crate::pickle::array_values(d, CS, key, len)
-}
-
-fn sixes(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<Vec6>> {
-    let v = values::<f64>(d, key)?;
-    if v.len() % 6 != 0 {
-        return Err(crate::pickle::state_error(CS, format!("'{key}': {} values, not a multiple of 6", v.len())));
-    }
-    let mut out = crate::convert::try_with_capacity(v.len() / 6, 1, &format!("{CS}: cannot unpickle: cannot allocate '{key}'"))?;
-    out.extend(v.chunks(6).map(Vec6::from_column_slice));
-    Ok(out)
-}
-
-fn sub_dict<'py>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyDict>> {
-    crate::pickle::item(d, CS, key)?.cast_into::<PyDict>().map_err(|_| crate::pickle::state_error(CS, format!("'{key}' is not a dict")))
-}
-
-/// A contact simulation from its state: its parts made again by their own `_from_state`, then
-/// the core's restore with its checks.
-fn contact_simulation_from_state(state: &Bound<'_, PyAny>) -> PyResult<ContactSimulation> {
-    let py = state.py();
-    let st = crate::pickle::open_state(state, CS)?;
-    let parts = sub_dict(&st, "parts")?;
-    let part = |key: &str| crate::pickle::item(&parts, CS, key);
-    let arm = py.get_type::<Arm>().call_method1("_from_state", (part("arm")?,))?.cast_into::<Arm>()?;
-    let model = arm.borrow().model().clone();
-    let env = py.get_type::<PyEnvironment>().call_method1("_from_state", (part("environment")?,))?.cast_into::<PyEnvironment>()?;
-    let env_inner = env.borrow().inner.clone();
-    let contact = py.get_type::<PyContact>().call_method1("_from_state", (part("contact")?,))?.cast_into::<PyContact>()?;
-    let contact_inner = contact.get().inner.clone();
-    let wrist_state = part("wrist")?;
-    let gains: Option<Vec<f64>> = crate::pickle::get_opt(&st, CS, "flange_gains")?;
-    let wrist = match (wrist_state.is_none(), gains) {
-        (true, None) => None,
-        (false, Some(g)) if g.len() == 4 => {
-            let w = py.get_type::<PyCompliantWrist>().call_method1("_from_state", (wrist_state,))?.cast_into::<PyCompliantWrist>()?;
-            let gains = ctl::FlangeGains {
-                kp: non_negative(g[0], "flange_gains kp")?,
-                kd: non_negative(g[1], "flange_gains kd")?,
-                kp_rot: non_negative(g[2], "flange_gains kp_rot")?,
-                kd_rot: non_negative(g[3], "flange_gains kd_rot")?,
-            };
-            let inner = w.get().inner.clone();
-            Some(ctl::WristRobot { wrist: inner, gains })
-        }
-        _ => return Err(crate::pickle::state_error(CS, "'parts' wrist and 'flange_gains' must both be given (4 gains) or both be None")),
-    };
-    let ctrl = py.get_type::<PyHybridController>().call_method1("_from_state", (crate::pickle::item(&st, CS, "controller")?,))?.cast_into::<PyHybridController>()?;
-    let (ctrl_inner, ctrl_d, ctrl_ctor) = {
-        let c = ctrl.borrow();
-        (c.inner.clone(), c.d, c.ctor.clone())
-    };
-    let d = contact_inner.d();
-    if ctrl_d != d {
-        return Err(crate::pickle::state_error(CS, format!("the controller regulates d = {ctrl_d} force coordinates, the contact has d = {d}")));
-    }
-    let od = sub_dict(&st, "options")?;
-    let o = |key: &str| crate::pickle::item(&od, CS, key);
-    let wrong = |key: &str| crate::pickle::state_error(CS, format!("options '{key}' has the wrong type"));
-    let text = |key: &str| -> PyResult<String> { o(key)?.extract().map_err(|_| wrong(key)) };
-    let number = |key: &str| -> PyResult<f64> { o(key)?.extract().map_err(|_| wrong(key)) };
-    let posture = {
-        let p = o("posture")?;
-        if p.is_none() {
-            None
-        } else {
-            let (q_rest, kp, kd): (Bound<'_, PyAny>, f64, f64) = p.extract().map_err(|_| wrong("posture"))?;
-            let q_rest: Vec<f64> = q_rest.cast::<PyArray1<f64>>().map_err(|_| wrong("posture"))?.to_vec()?;
-            Some(ctl::Posture { q_rest, kp, kd })
-        }
-    };
-    let options = csim::ContactSimOptions {
-        dt: number("dt")?,
-        on_separation: named(csim::OnSeparation::parse(&text("on_separation")?), "on_separation")?,
-        project: o("project")?.extract().map_err(|_| wrong("project"))?,
-        projection_tol: number("projection_tol")?,
-        projection_iterations: o("projection_iterations")?.extract().map_err(|_| wrong("projection_iterations"))?,
-        posture,
-        integrator: named(csim::Integrator::parse(&text("integrator")?), "integrator")?,
-        limits: named(csim::LimitPolicy::parse(&text("limits")?), "limits")?,
-    };
-    // The core's checks, with the constructor's messages.
-    options.check().map_err(contact_options_error)?;
-    let rd = sub_dict(&st, "record")?;
-    // What the record's arrays claim, against the record limit, before any is copied.
-    let keys: Vec<String> = rd.keys().iter().filter_map(|k| k.extract::<String>().ok()).collect();
-    crate::pickle::check_claims(&rd, CS, &keys.iter().map(String::as_str).collect::<Vec<_>>())?;
-    let size = |key: &str| -> PyResult<usize> { crate::pickle::get(&rd, CS, key) };
-    let record = csim::ContactRecord {
-        n: size("n")?,
-        nqe: size("nqe")?,
-        nve: size("nve")?,
-        d: size("d")?,
-        t: values(&rd, "t")?,
-        q: values(&rd, "q")?,
-        qd: values(&rd, "qd")?,
-        env_q: values(&rd, "env_q")?,
-        env_v: values(&rd, "env_v")?,
-        ee_q: values(&rd, "ee_q")?,
-        ee_v: values(&rd, "ee_v")?,
-        fc: sixes(&rd, "fc")?,
-        f2c: sixes(&rd, "f2c")?,
-        f_r: sixes(&rd, "f_r")?,
-        applied: sixes(&rd, "applied")?,
-        motion_error: sixes(&rd, "motion_error")?,
-        force_error: sixes(&rd, "force_error")?,
-        drift: values(&rd, "drift")?,
-        separated: values(&rd, "separated")?,
-        tipped: values(&rd, "tipped")?,
-        limits: values(&rd, "limits")?,
-    };
-    let contact_reference = match crate::pickle::get_opt::<Vec<f64>>(&st, CS, "contact_reference") {
-        Ok(None) => None,
-        _ => {
-            let v = crate::pickle::array_values::<f64>(&st, CS, "contact_reference", 12)?;
-            Some(chaindyn::SE3 { rotation: nalgebra::Matrix3::from_column_slice(&v[..9]), translation: nalgebra::Vector3::from_column_slice(&v[9..]) })
-        }
-    };
-    let core = csim::ContactSimState {
-        t: crate::pickle::get(&st, CS, "t")?,
-        steps: crate::pickle::get(&st, CS, "steps")?,
-        x: values(&st, "x")?,
-        record,
-        record_started: crate::pickle::get(&st, CS, "record_started")?,
-        contact_reference,
-    };
-    let inner = csim::ContactSimulation::restore(model, wrist, env_inner, contact_inner, ctrl_inner, options, core).map_err(|e| crate::pickle::state_error(CS, e))?;
-    let parts = py.import("copy")?.getattr("deepcopy")?.call1((parts,))?.cast_into::<PyDict>()?;
-    Ok(ContactSimulation { inner, d, ctrl_ctor, parts: parts.unbind() })
 }

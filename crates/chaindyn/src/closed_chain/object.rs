@@ -1,8 +1,8 @@
 //! The rigid object held by both arms.
 
-use super::grasp_contact::GraspContact;
+use super::grasp_contact::{grasp_load, GraspContact, GraspLoad};
 use crate::closed_chain::ClosedChainError;
-use crate::spatial::SE3;
+use crate::spatial::{Vec6, SE3};
 use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
 
 /// A rigid object: mass `m_c`, rotational inertia `K` about its centre of mass in the object
@@ -25,9 +25,7 @@ impl RigidObject {
     /// Check and build. The mass must be positive; the inertia symmetric positive definite and
     /// physical (principal moments satisfy the triangle inequality).
     pub fn new(mass: f64, inertia: Matrix3<f64>, grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
-        if !(mass.is_finite() && mass > 0.0) {
-            return Err(ClosedChainError::ObjectMass { mass });
-        }
+        Self::check_mass(mass)?;
         if inertia.iter().any(|x| !x.is_finite()) {
             return Err(ClosedChainError::ObjectInertiaNotFinite);
         }
@@ -57,8 +55,37 @@ impl RigidObject {
         Self::new(mass, inertia, [pose(0)?, pose(1)?])
     }
 
-    /// A solid box of the given mass and side lengths, grasped at the given poses.
+    /// The rule of an object's mass: finite and > 0 ([`ClosedChainError::ObjectMass`]); the
+    /// constructors apply it, a front end may check a mass with it as it reads one.
+    pub fn check_mass(mass: f64) -> Result<f64, ClosedChainError> {
+        if mass.is_finite() && mass > 0.0 {
+            Ok(mass)
+        } else {
+            Err(ClosedChainError::ObjectMass { mass })
+        }
+    }
+
+    /// The rule of a solid box's sides ([`Self::solid_box`]): each one > 0
+    /// ([`ClosedChainError::BoxSide`], the first by index), and the box's inertia within the
+    /// floating-point range, `m / 6 · s²` finite for its largest side `s`
+    /// ([`ClosedChainError::BoxInertia`]).
+    pub fn check_box(mass: f64, size: [f64; 3]) -> Result<(), ClosedChainError> {
+        if let Some((index, &value)) = size.iter().enumerate().find(|(_, x)| !(**x > 0.0)) {
+            return Err(ClosedChainError::BoxSide { index, value });
+        }
+        let side = size.iter().fold(0.0_f64, |a, &x| a.max(x));
+        if !(mass / 6.0 * side * side).is_finite() {
+            return Err(ClosedChainError::BoxInertia { mass, side });
+        }
+        Ok(())
+    }
+
+    /// A solid box of the given mass and side lengths, grasped at the given poses: the mass
+    /// and the sides checked ([`Self::check_mass`], [`Self::check_box`]), then the inertia as
+    /// by [`Self::new`].
     pub fn solid_box(mass: f64, size: [f64; 3], grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+        Self::check_mass(mass)?;
+        Self::check_box(mass, size)?;
         let [a, b, c] = size;
         let k = mass / 12.0;
         Self::new(mass, Matrix3::from_diagonal(&nalgebra::Vector3::new(k * (b * b + c * c), k * (a * a + c * c), k * (a * a + b * b))), grasps)
@@ -105,5 +132,14 @@ impl RigidObject {
         contact.check().map_err(|source| ClosedChainError::GraspContact { index: i + 1, source })?;
         self.contacts[i] = contact;
         Ok(())
+    }
+}
+
+impl RigidObject {
+    /// Both grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and the
+    /// tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
+    /// `object_pose ∘ grasp(i)`. Allocates nothing.
+    pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
+        std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))
     }
 }

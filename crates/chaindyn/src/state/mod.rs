@@ -30,13 +30,17 @@
 //! computes the same derived values the same way, so that the restored model gives the same
 //! numbers bit for bit.
 
+mod contact;
 mod control;
 mod model;
+mod results;
 mod sim;
 
+pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
 pub use control::{ChainControllerState, DecoupledControllerState};
 pub use model::{DualArmModelState, ModelState, RigidObjectState};
-pub use sim::SimulationState;
+pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
+pub use sim::{RecordWithSummary, SimulationState};
 
 use crate::error::{ClosedChainError, ModelError};
 use serde::de::DeserializeOwned;
@@ -90,6 +94,21 @@ kinds! {
     Simulation = 14 => "Simulation",
     ContactSimOptions = 15 => "ContactSimOptions",
     ContactRecord = 16 => "ContactRecord",
+    ChangeOfBasis = 17 => "ChangeOfBasis",
+    Contact = 18 => "Contact",
+    Environment = 19 => "Environment",
+    CompliantWrist = 20 => "CompliantWrist",
+    WristRobot = 21 => "WristRobot",
+    Circle = 22 => "Circle",
+    Trajectory = 23 => "Trajectory",
+    HybridController = 24 => "HybridController",
+    ContactSolution = 25 => "ContactSolution",
+    ContactSimulation = 26 => "ContactSimulation",
+    ChainTerms = 27 => "ChainTerms",
+    ChainDynamics = 28 => "ChainDynamics",
+    ChainReduction = 29 => "ChainReduction",
+    RecordWithSummary = 30 => "RecordWithSummary",
+    ContactRecordWithSummary = 31 => "ContactRecordWithSummary",
 }
 
 impl std::fmt::Display for StateKind {
@@ -254,6 +273,22 @@ pub enum StateError {
         kind: StateKind,
         /// The check's error.
         source: crate::sim::ContactSimOptionsError,
+    },
+    /// A contact-side part refused by its constructor or check.
+    #[error("{kind} state: {source}")]
+    Contact {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The constructor's error.
+        source: crate::contact::ContactError,
+    },
+    /// A contact simulation's run state refused by [`crate::sim::ContactSimulation::restore`].
+    #[error("{kind} state: {source}")]
+    ContactRestore {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The restore's error.
+        source: crate::sim::ContactRestoreError,
     },
     /// A simulation's run state refused by [`crate::sim::Simulation::restore`].
     #[error("{kind} state: {source}")]
