@@ -698,9 +698,20 @@ call = {
     "ik": lambda: arm.inverse_kinematics(far, max_iterations=10000, restarts=100000),
     "grasp": lambda: dual.grasp(far, max_iterations=10000, restarts=100000),
 }[sys.argv[1]]
-print("ready", flush=True)
+name = {"ik": "inverse_kinematics", "grasp": "grasp"}[sys.argv[1]]
+
+
+def entered(frame, event, arg):
+    # The handshake: "ready" is printed as the extension's function is called (the profiler's
+    # c_call event, right before it runs), so the signal cannot land before the call started.
+    if event == "c_call" and getattr(arg, "__name__", None) == name:
+        sys.setprofile(None)
+        print("ready", flush=True)
+
+
 start = time.monotonic()
 try:
+    sys.setprofile(entered)
     call()
     print("finished", time.monotonic() - start, flush=True)
 except KeyboardInterrupt:
@@ -712,8 +723,9 @@ except chaindyn.DynamicsError:
 
 @pytest.mark.parametrize("label", ["ik", "grasp"])
 def test_ctrl_c_stops_a_long_inverse_kinematics_within_a_second(label):
-    # A real SIGINT from outside, 0.3 s into a search of 100,000 restarts (about 2 s): the
-    # call ends with KeyboardInterrupt, and soon (CLOCK_MONOTONIC is shared by the processes).
+    # A real SIGINT from outside, 0.3 s after the call has started (the child says "ready" as
+    # it enters it) into a search of 100,000 restarts (about 2 s): the call ends with
+    # KeyboardInterrupt, and soon (CLOCK_MONOTONIC is shared by the processes).
     import signal
 
     script = "import sys\nsys.path.insert(0, %r)\n" % str(HERE) + CTRL_C
