@@ -1358,9 +1358,10 @@ def contact_summary_schema() -> List[Dict[str, str]]:
 def _read_results(path: str) -> Tuple[List[str], Dict[str, Union[npt.NDArray[Any], List[str]]]]:
     """A sweep's table (``results.parquet``, or a part) read back: the column names in order and
     a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
-    for a string column). Needs no Parquet library of Python's; reads the zstd, snappy, gzip and
-    lz4 pages that chaindyn, pandas and pyarrow write (a null float is NaN). ``ValueError`` for
-    a file that is not such a table (damaged, truncated, or claiming more than it holds)."""
+    for a string column). Read with pyarrow (``chaindyn._tables``, the ``sweep`` extra), after
+    checking what the file claims; reads the tables that chaindyn, pandas and pyarrow write (a
+    null float is NaN). ``ValueError`` for a file that is not such a table (damaged, truncated,
+    or claiming more than it holds) and when pyarrow is not installed."""
     ...
 
 # --- Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone) ----------

@@ -40,6 +40,15 @@ def run(args: "list[str]") -> int:
             code, text = parsed
             print(text, end="" if text.endswith("\n") else "\n", file=sys.stderr if code else sys.stdout)
             return int(code)
+        # The package writes a sweep's tables with pyarrow: without it, one error line before
+        # anything runs.
+        try:
+            from ._tables import require
+
+            require()
+        except ImportError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 1
         if parsed is not None:
             return _sweep_on_ray(parsed)
     return int(cli_main(["chaindyn", *args]))

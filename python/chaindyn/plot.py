@@ -40,7 +40,7 @@ A sweep's folder (``chaindyn sweep … --out DIR``) is plotted too: ``chaindyn p
 M] [--x KEY] [--y KEY]`` or ``chaindyn.plot.plot_sweep(DIR)`` draws a summary figure of its
 ``results.parquet`` (default ``max_pose_error_m``) over one axis (a line per value of the
 other axes: ``--lines``) or over two (a heatmap, averaged over any further axis), into
-``DIR/plots/``. Reading the table needs no Parquet library.
+``DIR/plots/``. The table is read with pyarrow (the ``sweep`` extra).
 Rows whose status is not ``ok`` (a run that failed, diverged, stopped at a limit or a slip, or
 failed a check) never enter the value scale: hatched grey cells (heatmaps; a cell with any
 such run), grey crosses (scatter, and on a strip at the bottom of lines), with a legend of

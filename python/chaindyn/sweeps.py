@@ -3,7 +3,9 @@
 ``chaindyn.sweep(path_or_spec, out)`` runs what ``chaindyn sweep SWEEP.toml --out DIR`` runs
 (the same Rust code, on every core, the GIL released) and returns the path of the results
 table, ``DIR/results.parquet``, which pandas (``pandas.read_parquet``), polars and pyarrow read
-directly. Reading it needs one of those; running the sweep needs nothing beyond numpy.
+directly. The package writes it with pyarrow (the ``sweep`` extra: ``pip install
+'chaindyn[sweep]'`` or ``pip install pyarrow``); without pyarrow a sweep raises ``ImportError``
+before it runs anything.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import os
 import pathlib
 from typing import Any, Dict, Optional, Union
 
+from . import _tables
 from ._chaindyn import _sweep
 
 
@@ -65,6 +68,7 @@ def sweep(
     outp = pathlib.Path(os.fspath(out))
     if backend not in ("local", "ray"):
         raise ValueError(f"backend: expected 'local' or 'ray', got {backend!r}")
+    _tables.require()
     if isinstance(path_or_spec, dict):
         try:
             text: Optional[str] = json.dumps(path_or_spec, allow_nan=False)

@@ -128,8 +128,19 @@ where
     }
 }
 
-/// Run the command line `args` (including the program name); returns the exit code.
+/// Run the command line `args` (including the program name); returns the exit code. A sweep
+/// writes its tables with this crate's Parquet writer.
 pub fn main<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    main_with(args, &sweep::table::PARQUET)
+}
+
+/// [`main`] with a sweep's tables written and read by `format` (the Python extension's
+/// pyarrow tables).
+pub fn main_with<I, T>(args: I, format: &'static dyn sweep::table::TableFormat) -> i32
 where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
@@ -165,7 +176,7 @@ where
             eprintln!("error: --ray: the Ray backend runs from the Python package's `chaindyn` command (pip install 'chaindyn[ray]'), or chaindyn.sweep(..., backend=\"ray\"); this binary runs sweeps on the local cores");
             2
         }
-        Command::Sweep { sweep: file, out, threads, quiet, .. } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet, ..Default::default() }) {
+        Command::Sweep { sweep: file, out, threads, quiet, .. } => match sweep::command(&file, &out, &sweep::LocalOptions { threads: threads.map(usize::from), quiet, open_log: None, format }) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -35,7 +35,7 @@ pub mod sweep;
 pub mod cli;
 
 #[cfg(feature = "cli")]
-pub use cli::{main, ray_sweep_args, RaySweepArgs};
+pub use cli::{main, main_with, ray_sweep_args, RaySweepArgs};
 pub use files::{check_output, float_list, is_contact_scenario, read_scenario};
 pub use limits::MAX_SCENARIO_BYTES;
 pub use run::{before_run, contact_before_run, pre_run_checks, simulate_to, summary_lines, Report, EXIT_CHECK_FAILED};

@@ -460,6 +460,46 @@ fn damaged_tables_read_as_the_table_or_one_line() {
 }
 
 #[test]
+fn the_footer_check_passes_every_table_the_reader_reads() {
+    // `table::check_file` (the structure check the Python extension runs before pyarrow reads
+    // a table) refuses no file that the Parquet reader reads, and refuses in one line naming
+    // the file; a table pyarrow rewrote is covered by the Python tests.
+    let (plan, rows) = table_sweep();
+    let dir = tempfile::tempdir().unwrap();
+    let good = table::encode(Path::new("t"), &plan.columns(), &rows).unwrap();
+    let path = dir.path().join("t.parquet");
+    std::fs::write(&path, &good).unwrap();
+    table::check_file(&path, rows.len()).unwrap();
+    let e = table::check_file(&path, rows.len() - 1).unwrap_err();
+    assert!(e.contains(&format!("it claims {} rows, expected at most {}", rows.len(), rows.len() - 1)), "{e}");
+    let n = cases(300);
+    let mut runner = TestRunner::new_with_rng(Config { cases: n, failure_persistence: None, max_shrink_iters: 64, ..Config::default() }, fuzz::rng());
+    let refused = Count::new(0usize);
+    let result = runner.run(&damage(), |d| {
+        let bytes = apply(&good, &d);
+        std::fs::write(&path, &bytes).unwrap();
+        let p = path.clone();
+        let fail = |why: String| TestCaseError::fail(format!("{why}; damage: {d:?}"));
+        let checked = fuzz::run_case("sweep-table-check.parquet.txt", &format!("{d:?}"), LIMITS, move || {
+            let checked = table::check_file(&p, table::MAX_ROWS);
+            match (&checked, table::read_any(&p)) {
+                (Err(e), Ok(_)) => Err(format!("refused a table the reader reads: {e}")),
+                (Err(e), _) if !e.starts_with(&format!("'{}'", p.display())) || e.contains('\n') => Err(format!("not one line naming the file: {e:?}")),
+                _ => Ok(checked.is_err()),
+            }
+        })
+        .map_err(fail)?
+        .map_err(fail)?;
+        refused.set(refused.get() + usize::from(checked));
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    assert!(refused.get() > n as usize / 4, "the check sees much of the damage: {} of {n}", refused.get());
+}
+
+#[test]
 fn a_resume_never_takes_a_row_from_a_damaged_part() {
     let (plan, rows) = table_sweep();
     let dir = tempfile::tempdir().unwrap();

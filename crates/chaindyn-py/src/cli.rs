@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 /// GIL is released while it runs.
 #[pyfunction]
 pub fn cli_main(py: Python<'_>, argv: Vec<String>) -> PyResult<i32> {
-    crate::errors::detached(py, move || chaindyn_cli::main(argv))
+    crate::errors::detached(py, move || chaindyn_cli::main_with(argv, &crate::sweep::PYARROW))
 }
 
 /// The command line ``argv`` (including the program name) read by the command's one parser:
@@ -152,7 +152,7 @@ pub fn sweep<'py>(py: Python<'py>, path: Option<std::path::PathBuf>, spec_json: 
             (None, Some(j)) => SweepPlan::from_json(&j, &base_dir)?,
             _ => return Err("give a sweep file or a sweep spec".to_string()),
         };
-        run_local(&plan, &out, &LocalOptions { threads, quiet, ..Default::default() })
+        run_local(&plan, &out, &LocalOptions { threads, quiet, open_log: None, format: &crate::sweep::PYARROW })
     })?
     .map_err(PyValueError::new_err)?;
     let d = PyDict::new(py);

@@ -3,8 +3,12 @@
 //! the texts it was read from, so that a worker needs no file of the driver) and `_SweepDir`
 //! (the output folder: the rows done, the append-only parts, the merge). The local backend
 //! (`_sweep`, in `cli`) runs the same `run_chunk`, so both give the same rows.
+//!
+//! The tables themselves are written and read by [`PYARROW`], which hands the rows to
+//! `chaindyn._tables` (pyarrow), not by the command line's Parquet writer and reader: the
+//! extension links none of the `parquet` crate (docs/python.md gives the sizes).
 
-use chaindyn_cli::sweep::table::{Cell, Kind};
+use chaindyn_cli::sweep::table::{shown, Cell, Columns, Kind, TableFormat};
 use chaindyn_cli::sweep::{count, run_chunk, SweepDir, SweepPlan};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -35,14 +39,18 @@ fn row_to_py<'py>(py: Python<'py>, row: &[Cell]) -> PyResult<Bound<'py, PyTuple>
 
 /// A row back from its tuple, each cell checked against its column's type.
 fn row_from_py(plan: &SweepPlan, row: &Bound<'_, PyAny>, r: usize) -> PyResult<Vec<Cell>> {
-    let columns = plan.columns();
+    cells_from_py(&plan.columns(), row, r)
+}
+
+/// A row of `columns` back from its tuple, each cell checked against its column's type.
+fn cells_from_py(columns: &Columns, row: &Bound<'_, PyAny>, r: usize) -> PyResult<Vec<Cell>> {
     let cells: Vec<Bound<'_, PyAny>> = row.try_iter()?.collect::<PyResult<_>>()?;
     if cells.len() != columns.len() {
         return Err(PyValueError::new_err(format!("row {r}: expected {} cells, got {}", columns.len(), cells.len())));
     }
     cells
         .iter()
-        .zip(&columns)
+        .zip(columns)
         .map(|(c, (name, kind))| {
             let bad = |_| PyValueError::new_err(format!("row {r}: column '{name}' expects a {kind:?} cell"));
             Ok(match kind {
@@ -53,6 +61,70 @@ fn row_from_py(plan: &SweepPlan, row: &Bound<'_, PyAny>, r: usize) -> PyResult<V
             })
         })
         .collect()
+}
+
+/// A kind's name in `chaindyn._tables` and in `_SweepPlan.columns()`.
+fn kind_name(k: Kind) -> &'static str {
+    match k {
+        Kind::Int => "int",
+        Kind::Float => "float",
+        Kind::Str => "str",
+        Kind::Bool => "bool",
+    }
+}
+
+/// The sweeps' tables written and read with pyarrow (`chaindyn._tables`): the same Parquet
+/// table as the command line's writer gives (its columns, their types and order, one row
+/// group, zstd pages), read with the same checks of what the file claims. A Python exception
+/// (pyarrow missing, a damaged file) is the one-line error naming the table.
+#[derive(Debug)]
+pub struct PyArrowTables;
+
+/// The extension's table format.
+pub static PYARROW: PyArrowTables = PyArrowTables;
+
+impl PyArrowTables {
+    fn call<T>(path: &std::path::Path, f: impl for<'py> FnOnce(Python<'py>, Bound<'py, PyModule>) -> PyResult<T>) -> Result<T, String> {
+        Python::attach(|py| {
+            let done = py.import("chaindyn._tables").and_then(|m| f(py, m));
+            done.map_err(|e| format!("{}: {}", shown(path), chaindyn_cli::scenario::one_line(&e.value(py).to_string())))
+        })
+    }
+}
+
+impl TableFormat for PyArrowTables {
+    fn encode(&self, path: &std::path::Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<u8>, String> {
+        PyArrowTables::call(path, |py, m| {
+            let cols: Vec<(&str, &str)> = columns.iter().map(|(n, k)| (n.as_str(), kind_name(*k))).collect();
+            let rows = rows.iter().map(|r| row_to_py(py, r)).collect::<PyResult<Vec<_>>>()?;
+            m.call_method1("encode", (cols, rows))?.extract::<Vec<u8>>()
+        })
+    }
+
+    fn read(&self, path: &std::path::Path, columns: Option<&Columns>, max_rows: usize) -> Result<(Columns, Vec<Vec<Cell>>), String> {
+        // pyarrow trusts the footer (a damaged one can abort the process): what the file claims
+        // is checked first, by the command line's own walk of the footer and the pages.
+        chaindyn_cli::sweep::table::check_file(path, max_rows)?;
+        PyArrowTables::call(path, |_py, m| {
+            let want: Option<Vec<(&str, &str)>> = columns.map(|c| c.iter().map(|(n, k)| (n.as_str(), kind_name(*k))).collect());
+            let (found, rows): (Vec<(String, String)>, Vec<Bound<'_, PyAny>>) = m.call_method1("read", (path, want, max_rows))?.extract()?;
+            let found: Columns = found
+                .into_iter()
+                .map(|(n, k)| {
+                    let kind = match k.as_str() {
+                        "int" => Kind::Int,
+                        "float" => Kind::Float,
+                        "str" => Kind::Str,
+                        "bool" => Kind::Bool,
+                        other => return Err(PyValueError::new_err(format!("column '{n}': an unknown kind {other:?}"))),
+                    };
+                    Ok((n, kind))
+                })
+                .collect::<PyResult<_>>()?;
+            let rows = rows.iter().enumerate().map(|(r, row)| cells_from_py(&found, row, r)).collect::<PyResult<_>>()?;
+            Ok((found, rows))
+        })
+    }
 }
 
 #[pymethods]
@@ -97,13 +169,7 @@ impl PySweepPlan {
     /// The table's columns as ``(name, kind)``, kind ``"int"``, ``"float"``, ``"str"`` or
     /// ``"bool"``.
     fn columns(&self) -> Vec<(String, &'static str)> {
-        let kind = |k: Kind| match k {
-            Kind::Int => "int",
-            Kind::Float => "float",
-            Kind::Str => "str",
-            Kind::Bool => "bool",
-        };
-        self.plan.columns().into_iter().map(|(n, k)| (n, kind(k))).collect()
+        self.plan.columns().into_iter().map(|(n, k)| (n, kind_name(k))).collect()
     }
 
     /// Build every variant on ``threads`` threads (GIL released; at most ``MAX_THREADS``);
@@ -149,7 +215,7 @@ impl PySweepDir {
     /// the process ends); ``ValueError`` otherwise, and for a folder another sweep holds.
     #[staticmethod]
     fn open(out: PathBuf, plan: &PySweepPlan) -> PyResult<Self> {
-        let dir = SweepDir::open(&out, &plan.plan).map_err(PyValueError::new_err)?;
+        let dir = SweepDir::open_with(&out, &plan.plan, &PYARROW).map_err(PyValueError::new_err)?;
         Ok(Self { plan: plan.plan.clone(), dir: Mutex::new(dir) })
     }
 
@@ -191,13 +257,14 @@ impl PySweepDir {
 
 /// A sweep's table (``results.parquet``, or a part) read back: the column names in order and
 /// a dict of name → column (int64, float64 or bool arrays of shape ``(rows,)``; a list of str
-/// for a string column). Needs no Parquet library of Python's; reads the zstd, snappy, gzip and
-/// lz4 pages that chaindyn, pandas and pyarrow write (a null float is NaN). ``ValueError`` for
-/// a file that is not such a table (damaged, truncated, or claiming more than it holds).
+/// for a string column). Read with pyarrow (``chaindyn._tables``, the ``sweep`` extra), after
+/// checking what the file claims; reads the tables that chaindyn, pandas and pyarrow write (a
+/// null float is NaN). ``ValueError`` for a file that is not such a table (damaged, truncated,
+/// or claiming more than it holds) and when pyarrow is not installed.
 #[pyfunction]
 #[pyo3(name = "_read_results")]
 pub fn read_results<'py>(py: Python<'py>, path: PathBuf) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {
-    let (columns, rows) = py.detach(|| chaindyn_cli::sweep::table::read_any(&path)).map_err(PyValueError::new_err)?;
+    let (columns, rows) = py.detach(|| PYARROW.read(&path, None, chaindyn_cli::sweep::table::MAX_ROWS)).map_err(PyValueError::new_err)?;
     let d = PyDict::new(py);
     for (c, (name, kind)) in columns.iter().enumerate() {
         let cells = rows.iter().map(|r| &r[c]);

@@ -25,7 +25,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 pub use table::shown;
-use table::{Cell, Columns, Kind};
+use table::{Cell, Columns, Kind, TableFormat};
 
 /// A sweep ready to run: the sweep file, its base scenario and its variants.
 #[derive(Debug)]
@@ -536,6 +536,8 @@ pub struct SweepDir {
     max_rows: usize,
     /// The locked `sweep.lock`; dropping it releases the folder.
     lock: Option<File>,
+    /// How its tables are written and read.
+    format: &'static dyn TableFormat,
 }
 
 /// The lock file of a sweep's folder.
@@ -620,8 +622,14 @@ impl SweepDir {
     }
 
     /// Create (or reopen) the folder of `plan`, locked for this sweep: [`SweepDir::check`]ed
-    /// again once the lock is held.
+    /// again once the lock is held. Its tables are Parquet files of this crate's writer
+    /// ([`table::PARQUET`]); [`SweepDir::open_with`] takes another format.
     pub fn open(out: &Path, plan: &SweepPlan) -> Result<SweepDir, String> {
+        SweepDir::open_with(out, plan, &table::PARQUET)
+    }
+
+    /// [`SweepDir::open`] with its tables written and read by `format`.
+    pub fn open_with(out: &Path, plan: &SweepPlan, format: &'static dyn TableFormat) -> Result<SweepDir, String> {
         SweepDir::check(out, plan)?;
         let mk = |p: &Path| std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", shown(p)));
         mk(out)?;
@@ -636,7 +644,7 @@ impl SweepDir {
         if plan.spec.keep_logs != KeepLogs::None {
             mk(&out.join("runs"))?;
         }
-        let mut dir = SweepDir { path: out.to_path_buf(), columns: plan.columns(), next_part: 0, max_rows: plan.len(), lock: Some(lock) };
+        let mut dir = SweepDir { path: out.to_path_buf(), columns: plan.columns(), next_part: 0, max_rows: plan.len(), lock: Some(lock), format };
         for (n, _) in dir.parts()? {
             dir.next_part = dir.next_part.max(n + 1);
         }
@@ -688,7 +696,7 @@ impl SweepDir {
     /// aside as `<name>.damaged` and gives no row (its variants are run again).
     fn sound_rows(&self, path: &Path) -> Result<Vec<Vec<Cell>>, String> {
         let why = match verify(path)? {
-            None => match table::read_bounded(path, Some(&self.columns), self.max_rows) {
+            None => match self.format.read(path, Some(&self.columns), self.max_rows) {
                 Ok((_, rows)) => match rows.iter().map(|r| variant_of(r)).find(|v| *v < 0 || *v as u64 >= self.max_rows as u64) {
                     None => return Ok(rows),
                     Some(v) => format!("it holds a row of variant {v}, not one of this sweep's {}", self.max_rows),
@@ -728,7 +736,8 @@ impl SweepDir {
             return Ok(());
         }
         let path = self.path.join("parts").join(format!("part-{:06}.parquet", self.next_part));
-        write_table(&path, &table::encode(&path, &self.columns, rows)?)?;
+        table::check_rows(&path, &self.columns, rows)?;
+        write_table(&path, &self.format.encode(&path, &self.columns, rows)?)?;
         self.next_part += 1;
         Ok(())
     }
@@ -739,7 +748,8 @@ impl SweepDir {
         let mut rows = self.rows()?;
         rows.sort_by_key(|r| variant_of(r));
         let results = self.path.join("results.parquet");
-        write_table(&results, &table::encode(&results, &self.columns, &rows)?)?;
+        table::check_rows(&results, &self.columns, &rows)?;
+        write_table(&results, &self.format.encode(&results, &self.columns, &rows)?)?;
         for (_, p) in self.parts()? {
             let _ = std::fs::remove_file(&p);
             let _ = std::fs::remove_file(with_suffix(&p, HASH_SUFFIX));
@@ -788,7 +798,7 @@ fn variant_of(row: &[Cell]) -> i64 {
 }
 
 /// Options of the local backend.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct LocalOptions {
     /// Worker threads (default: the machine's available parallelism; at most
     /// [`max_threads`]).
@@ -797,6 +807,14 @@ pub struct LocalOptions {
     pub quiet: bool,
     /// How the runs' logs are created (default: [`create_log`]); for tests of failing writes.
     pub open_log: Option<OpenLog>,
+    /// How the tables are written and read (default: [`table::PARQUET`]).
+    pub format: &'static dyn TableFormat,
+}
+
+impl Default for LocalOptions {
+    fn default() -> Self {
+        LocalOptions { threads: None, quiet: false, open_log: None, format: &table::PARQUET }
+    }
 }
 
 /// What a finished (or interrupted) local sweep did.
@@ -856,7 +874,7 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
         let counts = Counts { variants: plan.len(), ..Counts::default() };
         return Ok(SweepDone { counts, resumed: 0, interrupted: true, before_start: true, wall: start.elapsed().as_secs_f64() });
     }
-    let mut dir = SweepDir::open(out, plan)?;
+    let mut dir = SweepDir::open_with(out, plan, opts.format)?;
     let done = dir.rows()?;
     let resumed = done.len();
     let finished: BTreeSet<i64> = done.iter().map(|r| variant_of(r)).collect();

@@ -163,14 +163,21 @@ pub fn hash(bytes: &[u8]) -> String {
     format!("{:032x}", twox_hash::XxHash3_128::oneshot(bytes))
 }
 
-/// The bytes of a Parquet file holding `rows` (each with a cell per column, of its type):
-/// one row group, zstd-compressed pages. `path` names it in errors.
-pub fn encode(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<u8>, String> {
+/// Whether every row has a cell per column, of its type; else the one-line error naming the
+/// table (`path`) and the first row that does not fit.
+pub fn check_rows(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<(), String> {
     for (r, row) in rows.iter().enumerate() {
         if row.len() != columns.len() || row.iter().zip(columns).any(|(c, (_, k))| c.kind() != *k) {
             return Err(format!("{}: row {r} does not fit the table's columns", shown(path)));
         }
     }
+    Ok(())
+}
+
+/// The bytes of a Parquet file holding `rows` (each with a cell per column, of its type):
+/// one row group, zstd-compressed pages. `path` names it in errors.
+pub fn encode(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<u8>, String> {
+    check_rows(path, columns, rows)?;
     let props = Arc::new(WriterProperties::builder().set_compression(Compression::ZSTD(Default::default())).build());
     let mut writer = SerializedFileWriter::new(Vec::new(), schema(columns).map_err(|e| pq(e, path))?, props).map_err(|e| pq(e, path))?;
     let mut group = writer.next_row_group().map_err(|e| pq(e, path))?;
@@ -190,6 +197,36 @@ pub fn encode(path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<
     group.close().map_err(|e| pq(e, path))?;
     writer.into_inner().map_err(|e| pq(e, path))
 }
+
+/// How a sweep's tables are encoded and read back; the sweep's folder, its parts, hashes and
+/// lock are the same whatever it is. [`PARQUET`] is this crate's writer and reader (the
+/// `chaindyn` binary's, and the default of [`super::LocalOptions`] and
+/// [`super::SweepDir::open`]); the Python extension passes its own, which writes the same table
+/// (columns, types, order) with pyarrow, so that it links none of the `parquet` crate.
+pub trait TableFormat: Sync + std::fmt::Debug {
+    /// The bytes of a table holding `rows`, each with a cell per column of its type (as
+    /// [`encode`]); `path` names it in errors.
+    fn encode(&self, path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<u8>, String>;
+    /// The table at `path`: its columns and rows, checked as [`read_bounded`] checks them.
+    fn read(&self, path: &Path, columns: Option<&Columns>, max_rows: usize) -> Result<(Columns, Vec<Vec<Cell>>), String>;
+}
+
+/// This crate's Parquet writer and reader ([`encode`], [`read_bounded`]).
+#[derive(Debug)]
+pub struct Parquet;
+
+impl TableFormat for Parquet {
+    fn encode(&self, path: &Path, columns: &Columns, rows: &[Vec<Cell>]) -> Result<Vec<u8>, String> {
+        encode(path, columns, rows)
+    }
+
+    fn read(&self, path: &Path, columns: Option<&Columns>, max_rows: usize) -> Result<(Columns, Vec<Vec<Cell>>), String> {
+        read_bounded(path, columns, max_rows)
+    }
+}
+
+/// The Parquet format of this crate.
+pub static PARQUET: Parquet = Parquet;
 
 /// Create `path` exclusively (never through a symbolic link, never over an existing file),
 /// write `bytes` and sync them to the disk. A failed write removes the file.
@@ -403,6 +440,112 @@ fn pages(bytes: &[u8], rows: i64) -> Result<(), String> {
     Ok(())
 }
 
+/// Check the structure of the Parquet file at `path` as [`read_bounded`] does, without the
+/// `parquet` crate: the magic bytes, the footer's length, then the footer itself (Thrift's
+/// compact protocol, read here): a flat schema of required or optional columns, at most
+/// `max_rows` rows, row groups whose counts add up, every column chunk with its metadata, a
+/// codec of those read (zstd, snappy, gzip, lz4 or none), its bytes within the file's data,
+/// and its pages ([`pages`]). A reader that trusts the footer (pyarrow) decodes only what
+/// passed. The one-line error names the file.
+pub fn check_file(path: &Path, max_rows: usize) -> Result<(), String> {
+    let name = shown(path);
+    let bad = |why: String| format!("{name}: not a sweep table: {why}");
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {name}: {e}"))?;
+    if !meta.is_file() {
+        return Err(format!("{name} is {}, not a table", crate::files::kind_of(&meta.file_type())));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {name}: {e}"))?;
+    let len = bytes.len();
+    if len < 12 {
+        return Err(bad(format!("{len} bytes, too short for a Parquet file")));
+    }
+    if &bytes[..4] != b"PAR1" || &bytes[len - 4..] != b"PAR1" {
+        return Err(bad("no Parquet magic bytes (PAR1) at its start and end".into()));
+    }
+    let footer = u32::from_le_bytes([bytes[len - 8], bytes[len - 7], bytes[len - 6], bytes[len - 5]]) as usize;
+    if footer + 12 > len {
+        return Err(bad(format!("its footer claims {footer} bytes, more than the file's {len}")));
+    }
+    let data_end = len - 8 - footer;
+    let f = Thrift { b: &bytes[data_end..len - 8], at: 0 }.file_meta().map_err(|e| bad(format!("its footer: {e}")))?;
+    let leaves = f.schema.len().saturating_sub(1);
+    match f.schema.first() {
+        Some(root) if root.children == Some(leaves as i64) => {}
+        _ => return Err(bad("its schema is not one group of flat columns".into())),
+    }
+    if f.schema[1..].iter().any(|e| e.children.is_some_and(|c| c != 0) || e.kind.is_none() || !(0..=1).contains(&e.repetition)) {
+        return Err(bad("a column is nested or repeated; a sweep's table is flat".into()));
+    }
+    let rows = f.rows;
+    if rows < 0 || rows as u64 > max_rows as u64 {
+        return Err(bad(format!("it claims {rows} rows, expected at most {max_rows}")));
+    }
+    let mut total = 0i64;
+    for (g, group) in f.groups.iter().enumerate() {
+        let n = group.rows;
+        if n < 0 || n > rows - total {
+            return Err(bad(format!("row group {g} claims {n} rows, more than the file's {rows}")));
+        }
+        total += n;
+        if group.chunks.len() != leaves {
+            return Err(bad(format!("row group {g} has {} columns, the schema {leaves}", group.chunks.len())));
+        }
+        for (c, chunk) in group.chunks.iter().enumerate() {
+            let what = format!("row group {g}, column '{}'", one_line(&f.schema[c + 1].name));
+            let Some(m) = chunk else { return Err(bad(format!("{what}: no column metadata"))) };
+            if m.values != n {
+                return Err(bad(format!("{what}: {} values for {n} rows", m.values)));
+            }
+            // (Codes of the format: none, snappy, gzip, lz4, zstd, lz4 raw.)
+            if ![0, 1, 2, 5, 6, 7].contains(&m.codec) {
+                return Err(format!("{name}: {what}: compressed with codec {}, which this reader does not read (it reads zstd, snappy, gzip and lz4)", m.codec));
+            }
+            let start = if m.dictionary >= 0 { m.dictionary } else { m.data };
+            let size = m.compressed;
+            if start < 4 || size < 0 || start.checked_add(size).is_none_or(|end| end as u64 > data_end as u64) {
+                return Err(bad(format!("{what}: its bytes [{start}, {start} + {size}) are not within the file's data [4, {data_end})")));
+            }
+            pages(&bytes[start as usize..(start + size) as usize], n).map_err(|e| bad(format!("{what}: {e}")))?;
+        }
+    }
+    if total != rows {
+        return Err(bad(format!("its row groups hold {total} rows, its footer claims {rows}")));
+    }
+    Ok(())
+}
+
+/// What [`check_file`] needs of a file's footer.
+struct FileMeta {
+    schema: Vec<SchemaElement>,
+    rows: i64,
+    groups: Vec<RowGroupMeta>,
+}
+
+/// A schema element: its physical type (none for a group), repetition (0 required, 1
+/// optional, 2 repeated), name and number of children (a group's).
+struct SchemaElement {
+    kind: Option<i64>,
+    repetition: i64,
+    name: String,
+    children: Option<i64>,
+}
+
+/// A row group: its rows and its column chunks' metadata (`None` where a chunk has none).
+struct RowGroupMeta {
+    rows: i64,
+    chunks: Vec<Option<ChunkMeta>>,
+}
+
+/// A column chunk's metadata: codec, values, compressed size, and the offsets of its first
+/// data page and of its dictionary page (-1: none).
+struct ChunkMeta {
+    codec: i64,
+    values: i64,
+    compressed: i64,
+    data: i64,
+    dictionary: i64,
+}
+
 /// What [`pages`] needs of a page header.
 struct PageHead {
     kind: i32,
@@ -515,6 +658,100 @@ impl Thrift<'_> {
                 self.skip(t, depth)?;
             }
         }
+    }
+    /// A list header: its length (checked against the bytes left, at least one per element)
+    /// and its element type.
+    fn list(&mut self) -> Result<(usize, u8), String> {
+        let h = self.byte()?;
+        let n = if h >> 4 == 15 { self.varint()? } else { u64::from(h >> 4) };
+        let n = usize::try_from(n).ok().filter(|n| *n <= self.b.len() - self.at).ok_or("a list longer than the footer")?;
+        Ok((n, h & 0x0f))
+    }
+    /// A list of structs, each read by `f`.
+    fn structs<T>(&mut self, t: u8, depth: usize, f: &mut dyn FnMut(&mut Self) -> Result<T, String>) -> Result<Vec<T>, String> {
+        if depth > THRIFT_DEPTH {
+            return Err("nested too deeply".into());
+        }
+        let (n, elem) = if t == 9 { self.list()? } else { return Err("a field of the wrong type".into()) };
+        if elem != 12 && n > 0 {
+            return Err("a list of the wrong type".into());
+        }
+        (0..n).map(|_| f(self)).collect()
+    }
+    fn string(&mut self) -> Result<String, String> {
+        let n = self.varint()?;
+        let n = usize::try_from(n).ok().filter(|n| *n <= self.b.len() - self.at).ok_or("a string longer than the footer")?;
+        let s = String::from_utf8_lossy(&self.b[self.at..self.at + n]).into_owned();
+        self.at += n;
+        Ok(s)
+    }
+    fn file_meta(&mut self) -> Result<FileMeta, String> {
+        let mut m = FileMeta { schema: Vec::new(), rows: -1, groups: Vec::new() };
+        self.fields(0, &mut |t, id, th| {
+            match (id, t) {
+                (2, 9) => {
+                    m.schema = th.structs(t, 1, &mut |th| {
+                        let mut e = SchemaElement { kind: None, repetition: 0, name: String::new(), children: None };
+                        th.fields(2, &mut |t, id, th| {
+                            match (id, t) {
+                                (1, 5) => e.kind = Some(th.int()?),
+                                (3, 5) => e.repetition = th.int()?,
+                                (4, 8) => e.name = th.string()?,
+                                (5, 5) => e.children = Some(th.int()?),
+                                _ => return Ok(false),
+                            }
+                            Ok(true)
+                        })?;
+                        Ok(e)
+                    })?
+                }
+                (3, 6) => m.rows = th.int()?,
+                (4, 9) => {
+                    m.groups = th.structs(t, 1, &mut |th| {
+                        let mut g = RowGroupMeta { rows: -1, chunks: Vec::new() };
+                        th.fields(2, &mut |t, id, th| {
+                            match (id, t) {
+                                (1, 9) => g.chunks = th.structs(t, 3, &mut |th| th.chunk())?,
+                                (3, 6) => g.rows = th.int()?,
+                                _ => return Ok(false),
+                            }
+                            Ok(true)
+                        })?;
+                        Ok(g)
+                    })?
+                }
+                _ => return Ok(false),
+            }
+            Ok(true)
+        })?;
+        if m.rows < 0 || m.schema.is_empty() {
+            return Err("no schema or no row count".into());
+        }
+        Ok(m)
+    }
+    /// A column chunk: its metadata (field 3), if it has one.
+    fn chunk(&mut self) -> Result<Option<ChunkMeta>, String> {
+        let mut out = None;
+        self.fields(4, &mut |t, id, th| {
+            if (id, t) != (3, 12) {
+                return Ok(false);
+            }
+            let mut c = ChunkMeta { codec: -1, values: -1, compressed: -1, data: -1, dictionary: -1 };
+            th.fields(5, &mut |t, id, th| {
+                match (id, t) {
+                    (4, 5) => c.codec = th.int()?,
+                    (5, 6) => c.values = th.int()?,
+                    (7, 6) => c.compressed = th.int()?,
+                    (9, 6) => c.data = th.int()?,
+                    (11, 6) => c.dictionary = th.int()?,
+                    _ => return Ok(false),
+                }
+                Ok(true)
+            })?;
+            out = Some(c);
+            Ok(true)
+        })?;
+        Ok(out.filter(|c| c.codec >= 0 && c.values >= 0 && c.compressed >= 0 && c.data >= 0))
     }
     fn page_header(&mut self) -> Result<PageHead, String> {
         let mut h = PageHead { kind: -1, uncompressed: -1, compressed: -1, values: -1 };
