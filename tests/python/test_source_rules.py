@@ -129,7 +129,8 @@ LAYERS = {
         ["ik.rs", "arm.rs", "dual_arm.rs", "control.rs"],
         ["contact/args.rs", "contact/model.rs", "contact/hybrid.rs", "contact/sim.rs", "contact/mod.rs"],
         ["sim.rs"],
-        ["cli.rs", "sweep.rs"],
+        ["sweep.rs"],
+        ["cli.rs"],
         ["lib.rs"],
     ],
 }

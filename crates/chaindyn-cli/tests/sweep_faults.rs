@@ -534,7 +534,7 @@ fn kept_logs_on_a_full_disk_are_removed_never_kept_truncated() {
     let sweep = short_sweep(dir.path(), 3, "all");
     let plan = SweepPlan::from_file(&sweep).unwrap();
     let out = dir.path().join("out");
-    let e = run_local(&plan, &out, &LocalOptions { threads: Some(1), quiet: true, open_log: Some(full_disk) }).unwrap_err();
+    let e = run_local(&plan, &out, &LocalOptions { threads: Some(1), quiet: true, open_log: Some(full_disk), ..Default::default() }).unwrap_err();
     assert!(e.contains("no space left on device") && !e.contains('\n'), "{e}");
     let left: Vec<_> = std::fs::read_dir(out.join("runs")).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert!(left.is_empty(), "logs left: {left:?}");

@@ -401,7 +401,7 @@ fn pages(bytes: &[u8], rows: i64) -> Result<(), String> {
     let mut values = 0i64;
     let mut dictionaries = 0;
     while at < bytes.len() {
-        let mut t = Thrift { b: bytes, at };
+        let mut t = Thrift { b: bytes, at, lenient_stop: false };
         let h = t.page_header().map_err(|e| format!("the page header at byte {at} of the chunk: {e}"))?;
         let body = usize::try_from(h.compressed).ok().filter(|c| (*c as i64) <= MAX_PAGE_BYTES && *c <= bytes.len() - t.at);
         let Some(body) = body else {
@@ -467,7 +467,7 @@ pub fn check_file(path: &Path, max_rows: usize) -> Result<(), String> {
         return Err(bad(format!("its footer claims {footer} bytes, more than the file's {len}")));
     }
     let data_end = len - 8 - footer;
-    let f = Thrift { b: &bytes[data_end..len - 8], at: 0 }.file_meta().map_err(|e| bad(format!("its footer: {e}")))?;
+    let f = Thrift { b: &bytes[data_end..len - 8], at: 0, lenient_stop: true }.file_meta().map_err(|e| bad(format!("its footer: {e}")))?;
     let leaves = f.schema.len().saturating_sub(1);
     match f.schema.first() {
         Some(root) if root.children == Some(leaves as i64) => {}
@@ -559,6 +559,9 @@ struct PageHead {
 struct Thrift<'a> {
     b: &'a [u8],
     at: usize,
+    /// Whether a field header of type 0 ends the struct whatever its id delta, as the
+    /// `parquet` crate reads a footer (the footer check reads as it does); else it is an error.
+    lenient_stop: bool,
 }
 
 const THRIFT_DEPTH: usize = 16;
@@ -648,7 +651,7 @@ impl Thrift<'_> {
         let mut id = 0i16;
         loop {
             let h = self.byte()?;
-            if h == 0 {
+            if h == 0 || (self.lenient_stop && h & 0x0f == 0) {
                 return Ok(());
             }
             let t = h & 0x0f;
