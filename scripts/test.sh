@@ -3,7 +3,7 @@
 #   1. a venv at .venv (created if missing) with the Python test dependencies: numpy,
 #      pytest and pytest-xdist (the Python tests run on every core), maturin, the Pinocchio
 #      oracle (pin, example-robot-data), mcap, matplotlib and
-#      hypothesis, pyarrow (reads the sweeps' Parquet tables), Ray (the sweeps' Ray backend, on a local cluster), and mypy (pinned: tests/python/test_stubs_mypy.py runs `mypy --strict` on the
+#      hypothesis, pyarrow (the package writes and reads the sweeps' Parquet tables with it), Ray (the sweeps' Ray backend, on a local cluster), and mypy (pinned: tests/python/test_stubs_mypy.py runs `mypy --strict` on the
 #      type stubs and `mypy.stubtest` against the built module). The performance-comparison
 #      peers (mujoco, dynibo, cmeel-eigen: the `compare` extra) are installed only with
 #      CHAINDYN_COMPARE=1; without them

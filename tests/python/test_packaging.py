@@ -5,7 +5,9 @@ debug info); 10.6 MB once the command line gained sweeps (the `parquet` crate's 
 reader, about 2.2 MB); 11.96 MB later, 10.96 MB (wheel 4.11 MB) once the cold crates (Parquet,
 MCAP, zstd, TOML, clap) were built for size and the extension linked with identical code
 folding; 10.23 MB (wheel 3.97 MB) with fat LTO for the extension (pyproject.toml); 10.32 MB
-with later work, 10.21 MB with the cold crates at opt-level z."""
+with later work, 10.21 MB with the cold crates at opt-level z; 10.31 MB with later work, then
+8.85 MB once the package wrote and read the sweeps' tables with pyarrow (the extension links
+no Parquet code). The goal of 8.0 MB is not reached (docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import pytest
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 10.5 * 1024 * 1024  # a regression guard (10.21 MB measured); debug info alone is ~55 MB
+LIMIT = 9_000_000  # a regression guard (8.85 MB measured); debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:
