@@ -5,6 +5,7 @@ matplotlib is a clear error; the Rust binary says where plotting lives."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -117,7 +118,9 @@ def test_without_matplotlib_the_error_names_the_extra(tmp_path):
 
 
 def test_the_rust_binary_says_where_plotting_is():
-    exe = ROOT / "target" / "release" / "chaindyn"
+    # The suite builds the binary into cargo's target directory: the checkout's, or the one
+    # CARGO_TARGET_DIR names.
+    exe = Path(os.environ.get("CARGO_TARGET_DIR") or ROOT / "target") / "release" / "chaindyn"
     if not exe.exists():
         pytest.skip("the Rust binary is not built")
     r = subprocess.run([str(exe), "plot", "run.mcap"], capture_output=True, text=True)
