@@ -17,6 +17,7 @@ static GLOBAL: alloc::Tracking = alloc::Tracking;
 
 mod allocations;
 mod batch;
+mod chain_derivatives;
 mod closed_chain;
 mod contact;
 mod contact_wrist;

@@ -38,6 +38,13 @@ pub fn rnea_derivatives<'d>(
     (&data.dtau_dq, &data.dtau_dqd)
 }
 
+/// [`rnea_derivatives`] when the kinematics, body inertias and composite inertias are current
+/// (e.g. after [`super::compute_all_terms`]): RNEA's passes at `(q̇, q̈)`, then the sweep.
+pub(crate) fn rnea_derivatives_after_terms(model: &Model, data: &mut Data, qd: &[f64], qdd: &[f64]) {
+    rnea_from_kinematics(model, data, qd, qdd);
+    derivatives_after_passes(model, data);
+}
+
 /// Forward-dynamics derivatives at `(q, q̇, τ)`: `q̈` into `data.qdd` (as
 /// [`forward_dynamics`]), `∂q̈/∂q = −D⁻¹ ∂τ/∂q|q̈` into `data.dqdd_dq`,
 /// `∂q̈/∂q̇ = −D⁻¹ ∂τ/∂q̇` into `data.dqdd_dqd` and `∂q̈/∂τ = D⁻¹` into `data.minv` (full,

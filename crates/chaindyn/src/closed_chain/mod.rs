@@ -4,6 +4,7 @@
 //! - [`object`]: the held object and its grasp frames;
 //! - [`model`]: the description ([`DualArmModel`]) and its workspace ([`DualArmData`]);
 //! - [`terms()`]: `D*`, `C`, `H_A*`, `H_B* q̇`, `A*`, `Ȧ* q̇`, `G`, `Λ`, `L_i`, `J'_i`, `β_i`;
+//! - [`derivatives`]: analytic derivatives of the forward dynamics (docs/derivatives.md §7);
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
 //! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7);
@@ -12,6 +13,8 @@
 //!   the margin of a wrench against it.
 
 pub mod closure;
+mod derivative_data;
+pub mod derivatives;
 pub mod dynamics;
 mod error;
 pub mod grasp;
@@ -22,6 +25,8 @@ pub mod reduction;
 pub mod terms;
 
 pub use closure::{closure_error, project_configuration, project_velocity};
+pub use derivative_data::ChainDerivatives;
+pub use derivatives::forward_dynamics_derivatives;
 pub use dynamics::forward_dynamics;
 pub use error::{ClosedChainError, GraspContactError, GraspError};
 pub use grasp::GraspWorkspace;

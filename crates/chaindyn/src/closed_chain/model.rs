@@ -1,6 +1,7 @@
 //! The closed-chain description and its workspace (the Model/Data split of the arm, applied
 //! to the closed chain as Pinocchio does with `RigidConstraintModel`/`RigidConstraintData`).
 
+use super::derivative_data::ChainDerivatives;
 use super::object::RigidObject;
 use crate::data::Data;
 use crate::closed_chain::ClosedChainError;
@@ -143,6 +144,9 @@ pub struct DualArmData {
     pub y: Vec6,
     /// `[f₁, f₂]` (world, at each tool's origin).
     pub f: [Vec6; 2],
+    /// Derivatives of the forward dynamics (after
+    /// [`super::derivatives::forward_dynamics_derivatives`]).
+    pub derivatives: ChainDerivatives,
     // Scratch.
     /// Forward dynamics, per arm: `τ_i − C_i`, the rows `w_k` of `W_i = L_i⁻¹ J'_iᵀ` and
     /// `y_i = L_i⁻¹ (τ_i − C_i)`.
@@ -187,6 +191,7 @@ impl DualArmData {
             eps: Vec6::zeros(),
             y: Vec6::zeros(),
             f: [Vec6::zeros(); 2],
+            derivatives: ChainDerivatives::new((0..2).map(|i| model.arm(i))),
             u: [DVector::zeros(ns[0]), DVector::zeros(ns[1])],
             w_arm: [vec![Vec6::zeros(); ns[0]], vec![Vec6::zeros(); ns[1]]],
             lambda_g: vec![Vec6::zeros(); n],

@@ -1,0 +1,280 @@
+//! Analytic derivatives of the closed chain's constrained forward dynamics (docs/derivatives.md
+//! §7): `∂q̈/∂(q, q̇, τ)`, and the same for the internal wrench ε, the object wrench Y and the
+//! grasp wrenches `f_i`, in full joint coordinates `q ∈ ℝ^N12` (the object eliminated, its pose
+//! taken from arm 1).
+//!
+//! The KKT system `K [q̈; ε] = [τ − C − H_A* − H_B* q̇; −Ȧ* q̇]` holds as an identity in
+//! `x = (q, q̇, τ)`, so `[∂q̈; ∂ε] = −K⁻¹ [∂R₁/∂x; ∂R₂/∂x]` with the residuals' partial
+//! derivatives at the solution: per arm, RNEA's derivatives at `q̈_i` plus the derivative of
+//! `J'_iᵀ φ_i` at a fixed wrench (φ_i the tool's wrench about the centre of mass), plus the
+//! object's through `Y`; and for the constraint, the object's acceleration as each arm carries
+//! it. `K⁻¹ = [[Ψ, Ξᵀ], [Ξ, −S⁻¹]]` (`Ψ = ∂q̈/∂τ`, `Ξ = ∂ε/∂τ`, `S = A* D*⁻¹ A*ᵀ`) comes from
+//! the factors the forward dynamics made (each arm's Cholesky, `W_i`, 6 × 6 blocks), one
+//! column of τ at a time; the rest is products. Allocates nothing.
+
+use super::derivative_data::ChainDerivatives;
+use super::dynamics::{forward_dynamics, spd6};
+use super::model::{DualArmData, DualArmModel};
+use crate::algorithms::derivatives::rnea_derivatives_after_terms;
+use crate::algorithms::frame_derivatives::point_derivatives_after_motion;
+use crate::closed_chain::ClosedChainError;
+use crate::linalg::llt::Llt6;
+use crate::spatial::{ang, cross_force, lin, vec6, Vec6};
+use nalgebra::{Matrix3, Matrix6, Vector3};
+
+/// The 6 × 6 factors of the forward dynamics' Woodbury/Schur solve.
+struct Factors {
+    p: [Matrix6<f64>; 2],
+    q: Matrix6<f64>,
+    m: Llt6,
+    s: Llt6,
+}
+
+/// Derivatives of [`forward_dynamics`] at `(q, q̇, τ)` into `data.derivatives`
+/// ([`ChainDerivatives`]: `∂q̈`, `∂ε`, `∂Y`, `∂f_i` with respect to `q`, `q̇`, `τ`; row = output
+/// entry, column = input entry). First runs [`forward_dynamics`] (so `data.qdd`, `data.eps`,
+/// `data.y`, `data.f` are its results, the same bits), with the same errors and the same
+/// length checks. The derivatives are those of the function `forward_dynamics` computes, in
+/// full joint coordinates; along directions tangent to the constraint manifold
+/// (`A* δq = 0`) they do not depend on how the object is eliminated (docs/derivatives.md §7).
+/// Leaves each arm's RNEA derivatives at its `q̈_i` in `data.arms[i]`. Allocates nothing.
+#[track_caller]
+pub fn forward_dynamics_derivatives<'d>(
+    model: &DualArmModel,
+    data: &'d mut DualArmData,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+) -> Result<&'d ChainDerivatives, ClosedChainError> {
+    forward_dynamics(model, data, q, qd, tau)?;
+    let f = factors(model, data)?;
+    let mut d = std::mem::take(&mut data.derivatives);
+    partials(model, data, qd, &mut d);
+    tau_columns(model, data, &f, &mut d);
+    combine(model, data, &f, &mut d);
+    data.derivatives = d;
+    Ok(&data.derivatives)
+}
+
+/// `P_i = W_iᵀ W_i`, `Q = −c₁P₁ + c₂P₂`, `M = Λ⁻¹ + Σ c_i² P_i` and `S = Σ P_i − Q M⁻¹ Q`
+/// from the rows of `W_i` that [`forward_dynamics`] left.
+fn factors(model: &DualArmModel, data: &DualArmData) -> Result<Factors, ClosedChainError> {
+    let c = model.c();
+    let sign = [-1.0, 1.0];
+    let mut p = [Matrix6::zeros(); 2];
+    for (i, pi) in p.iter_mut().enumerate() {
+        for w in &data.w_arm[i][..model.arm(i).dof()] {
+            *pi += w * w.transpose();
+        }
+    }
+    let mut mm = Matrix6::zeros();
+    let mut q = Matrix6::zeros();
+    for i in 0..2 {
+        mm += p[i] * (c[i] * c[i]);
+        q += p[i] * (sign[i] * c[i]);
+    }
+    let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
+    let kc_inv: Matrix3<f64> = kc.try_inverse().ok_or(ClosedChainError::NotSpd { what: "the object's rotational inertia in the world frame" })?;
+    for k in 0..3 {
+        mm[(k, k)] += 1.0 / model.object().mass();
+    }
+    let mut rot = mm.fixed_view_mut::<3, 3>(3, 3);
+    rot += kc_inv;
+    let m = Llt6::new(mm, 0.0).ok_or(ClosedChainError::NotSpd { what: "Λ⁻¹ + c₁² P₁ + c₂² P₂" })?;
+    let x = m.half_solve_matrix(&q);
+    let s = spd6(p[0] + p[1] - x.transpose() * x, data)?;
+    Ok(Factors { p, q, m, s })
+}
+
+/// The wrench `φ_i = L_i f_i` (about the centre of mass) from `f_i` at the tool.
+fn about_com(f: &Vec6, r: &Vector3<f64>) -> Vec6 {
+    vec6(&lin(f), &(ang(f) + r.cross(&lin(f))))
+}
+
+/// `δK x` for `δK = S(σ) K − K S(σ)` (K turned by σ).
+fn turned(k: &Matrix3<f64>, sigma: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {
+    sigma.cross(&(k * x)) - k * sigma.cross(x)
+}
+
+/// The partial derivatives at fixed `(q̈, ε)`: of Y (`y_dq`, `y_dqd`), of the first KKT row
+/// `R₁ = D* q̈ + C + H_A* + H_B* q̇ + A*ᵀ ε − τ` (`r1_dq`, `r1_dqd`) and of the constraint row
+/// `R₂ = A* q̈ + Ȧ* q̇` (`r2_dq`, `r2_dqd`).
+fn partials(model: &DualArmModel, data: &mut DualArmData, qd: &[f64], d: &mut ChainDerivatives) {
+    let c = model.c();
+    let sign = [-1.0, 1.0];
+    let a_base = vec6(&-*model.gravity(), &Vector3::zeros());
+    // Each arm: RNEA derivatives at q̈_i, and the derivatives of the object's centre of mass
+    // as arm i carries it (p_c = p_Ei − r_i, fixed on the tool).
+    for i in 0..2 {
+        let range = model.range(i);
+        let (arm, ad) = (model.arm(i), &mut data.arms[i]);
+        rnea_derivatives_after_terms(arm, ad, &qd[range.clone()], &data.qdd.as_slice()[range]);
+        let p = ad.tool_pose.translation - data.r[i];
+        point_derivatives_after_motion(arm, ad, &p, &a_base, &mut d.points[i]);
+    }
+    let lambda = data.lambda;
+    let kc = lambda.fixed_view::<3, 3>(3, 3).into_owned();
+    let mut omega = Vector3::zeros();
+    let mut acc = Vec6::zeros();
+    for i in 0..2 {
+        omega += ang(&d.points[i].velocity) * c[i];
+        acc += d.points[i].acceleration * c[i];
+    }
+    let k_omega = kc * omega;
+    // Y = Λ (Σ c_i a_i) + h_c, h_c = [−m g; ω_c × K_c ω_c]; K_c turns with arm 1's tool.
+    let gyro = |dw: &Vector3<f64>| dw.cross(&k_omega) + omega.cross(&(kc * dw));
+    for i in 0..2 {
+        let range = model.range(i);
+        let pt = &d.points[i];
+        for j in 0..range.len() {
+            let g = range.start + j;
+            let dw = ang(&pt.dvel_dq.fixed_view::<6, 1>(0, j).into_owned()) * c[i];
+            let mut dy = lambda * pt.dacc_dq.fixed_view::<6, 1>(0, j) * c[i] + vec6(&Vector3::zeros(), &gyro(&dw));
+            if i == 0 {
+                let sigma = ang(&pt.jacobian.fixed_view::<6, 1>(0, j).into_owned());
+                let turn = turned(&kc, &sigma, &ang(&acc)) + omega.cross(&turned(&kc, &sigma, &omega));
+                dy += vec6(&Vector3::zeros(), &turn);
+            }
+            d.y_dq.set_column(g, &dy);
+            let dw = ang(&pt.jacobian.fixed_view::<6, 1>(0, j).into_owned()) * c[i];
+            let dy = lambda * pt.dacc_dqd.fixed_view::<6, 1>(0, j) * c[i] + vec6(&Vector3::zeros(), &gyro(&dw));
+            d.y_dqd.set_column(g, &dy);
+            d.r2_dq.set_column(g, &(pt.dacc_dq.fixed_view::<6, 1>(0, j) * sign[i]));
+            d.r2_dqd.set_column(g, &(pt.dacc_dqd.fixed_view::<6, 1>(0, j) * sign[i]));
+        }
+    }
+    // R₁'s rows of arm i: c_i J'_iᵀ ∂Y, then in arm i's own columns RNEA's derivatives and
+    // ∂(J'_iᵀ φ)/∂q_i at fixed φ = φ_i.
+    for i in 0..2 {
+        let range = model.range(i);
+        let ni = range.len();
+        let jp = &d.points[i].jacobian;
+        for (rows, dy) in [(&mut d.r1_dq, &d.y_dq), (&mut d.r1_dqd, &d.y_dqd)] {
+            for g in 0..model.dof() {
+                let col = dy.fixed_view::<6, 1>(0, g);
+                for k in 0..ni {
+                    rows[(range.start + k, g)] = c[i] * jp.fixed_view::<6, 1>(0, k).dot(&col);
+                }
+            }
+        }
+        let ad = &data.arms[i];
+        let phi = about_com(&data.f[i], &data.r[i]);
+        let pc = d.points[i].position;
+        let phi_o = vec6(&lin(&phi), &(ang(&phi) + pc.cross(&lin(&phi))));
+        for j in 0..ni {
+            let sj = ad.s[j];
+            let chi = cross_force(&sj, &phi_o);
+            let mu = Vector3::new(jp[(0, j)], jp[(1, j)], jp[(2, j)]).cross(&lin(&phi));
+            let g = range.start + j;
+            for k in 0..ni {
+                let sk = &ad.s[k];
+                let mut v = ang(sk).dot(&mu);
+                if k > j {
+                    v -= sk.dot(&chi);
+                }
+                d.r1_dq[(range.start + k, g)] += ad.dtau_dq[(k, j)] + v;
+                d.r1_dqd[(range.start + k, g)] += ad.dtau_dqd[(k, j)];
+            }
+        }
+    }
+}
+
+/// `Ψ = ∂q̈/∂τ` and `Ξ = ∂ε/∂τ`: the KKT solution for each unit τ, by the factors.
+fn tau_columns(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainDerivatives) {
+    let c = model.c();
+    let sign = [-1.0, 1.0];
+    for g in 0..model.dof() {
+        // y_i = L_i⁻¹ r_i and a_i = W_iᵀ y_i for r = e_g.
+        let mut a = [Vec6::zeros(); 2];
+        for i in 0..2 {
+            let range = model.range(i);
+            let n = range.len();
+            let l = data.arms[i].llt.as_slice();
+            let w = &data.w_arm[i];
+            let y = d.arm_vec[i].as_mut_slice();
+            y.fill(0.0);
+            if range.contains(&g) {
+                let j0 = g - range.start;
+                for j in j0..n {
+                    let mut v = if j == j0 { 1.0 } else { 0.0 };
+                    for k in j0..j {
+                        v -= l[k * n + j] * y[k];
+                    }
+                    y[j] = v / l[j * n + j];
+                    a[i] += w[j] * y[j];
+                }
+            }
+        }
+        let g_r = a[0] * c[0] + a[1] * c[1];
+        let a_r = a[1] - a[0] - f.q * f.m.solve(&g_r);
+        let eps = f.s.solve(&a_r);
+        let gy = (0..2).fold(Vec6::zeros(), |acc, i| acc + (a[i] - f.p[i] * eps * sign[i]) * c[i]);
+        let z = f.m.solve(&gy);
+        d.deps_dtau.set_column(g, &eps);
+        for i in 0..2 {
+            let range = model.range(i);
+            let n = range.len();
+            let phi = eps * sign[i] + z * c[i];
+            let l = data.arms[i].llt.as_slice();
+            let w = &data.w_arm[i];
+            let y = d.arm_vec[i].as_mut_slice();
+            for j in (0..n).rev() {
+                let mut v = y[j] - w[j].dot(&phi);
+                for k in j + 1..n {
+                    v -= l[j * n + k] * y[k];
+                }
+                y[j] = v / l[j * n + j];
+            }
+            for (k, &v) in y.iter().enumerate() {
+                d.dqdd_dtau[(range.start + k, g)] = v;
+            }
+        }
+    }
+}
+
+/// `∂q̈ = −Ψ ∂R₁ − Ξᵀ ∂R₂`, `∂ε = −Ξ ∂R₁ + S⁻¹ ∂R₂`, `∂Y = ∂Y|_(q̈,ε) + Λ G ∂q̈`,
+/// `∂f_i = L_i⁻¹ (c_i ∂Y ± ∂ε) + ∂(L_i⁻¹) φ_i`.
+fn combine(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainDerivatives) {
+    let c = model.c();
+    let sign = [-1.0, 1.0];
+    let n = model.dof();
+    let ChainDerivatives { dqdd_dq, dqdd_dqd, dqdd_dtau, deps_dq, deps_dqd, deps_dtau, dy_dq, dy_dqd, dy_dtau, df_dq, df_dqd, df_dtau, points, r1_dq, r1_dqd, r2_dq, r2_dqd, y_dq, y_dqd, .. } = d;
+    for (qdd, eps, y, r1, r2, yp) in [(&mut *dqdd_dq, &mut *deps_dq, &mut *dy_dq, &*r1_dq, &*r2_dq, &*y_dq), (&mut *dqdd_dqd, &mut *deps_dqd, &mut *dy_dqd, &*r1_dqd, &*r2_dqd, &*y_dqd)] {
+        qdd.gemm(-1.0, dqdd_dtau, r1, 0.0);
+        qdd.gemm_tr(-1.0, deps_dtau, r2, 1.0);
+        eps.gemm(-1.0, deps_dtau, r1, 0.0);
+        for g in 0..n {
+            let col = f.s.solve(&r2.fixed_view::<6, 1>(0, g).into_owned());
+            let mut e = eps.fixed_view_mut::<6, 1>(0, g);
+            e += col;
+        }
+        y.gemm(1.0, &data.object_jacobian, qdd, 0.0);
+        for g in 0..n {
+            let v = data.lambda * y.fixed_view::<6, 1>(0, g) + yp.fixed_view::<6, 1>(0, g);
+            y.set_column(g, &v);
+        }
+    }
+    dy_dtau.gemm(1.0, &data.object_jacobian, dqdd_dtau, 0.0);
+    for g in 0..n {
+        let v = data.lambda * dy_dtau.fixed_view::<6, 1>(0, g);
+        dy_dtau.set_column(g, &v);
+    }
+    for i in 0..2 {
+        let r = data.r[i];
+        let phi_f = lin(&about_com(&data.f[i], &r));
+        let range = model.range(i);
+        for (df, dy, de, own) in [(&mut df_dq[i], &*dy_dq, &*deps_dq, true), (&mut df_dqd[i], &*dy_dqd, &*deps_dqd, false), (&mut df_dtau[i], &*dy_dtau, &*deps_dtau, false)] {
+            for g in 0..n {
+                let w = dy.fixed_view::<6, 1>(0, g) * c[i] + de.fixed_view::<6, 1>(0, g) * sign[i];
+                let (wl, wa) = (Vector3::new(w[0], w[1], w[2]), Vector3::new(w[3], w[4], w[5]));
+                let mut col = vec6(&wl, &(wa - r.cross(&wl)));
+                if own && range.contains(&g) {
+                    let sigma = ang(&points[i].jacobian.fixed_view::<6, 1>(0, g - range.start).into_owned());
+                    let dr = sigma.cross(&r);
+                    col += vec6(&Vector3::zeros(), &phi_f.cross(&dr));
+                }
+                df.set_column(g, &col);
+            }
+        }
+    }
+}
