@@ -16,6 +16,7 @@ fn arm_algorithms_allocate_nothing() {
         let n = model.dof();
         let mut d = Data::new(&model);
         let (q, qd, qdd) = (random_vec(&mut r, n, 2.0), random_vec(&mut r, n, 2.0), random_vec(&mut r, n, 2.0));
+        let point = std::cell::RefCell::new(PointDerivatives::new(&model));
         let cases: Vec<(&str, Box<dyn Fn(&mut Data)>)> = vec![
             ("forward_kinematics", Box::new(|d| forward_kinematics(&model, d, &q))),
             ("frame_placements", Box::new(|d| frame_placements(&model, d))),
@@ -30,6 +31,10 @@ fn arm_algorithms_allocate_nothing() {
             ("rnea_derivatives", Box::new(|d| { let _ = rnea_derivatives(&model, d, &q, &qd, &qdd); })),
             ("forward_dynamics_derivatives", Box::new(|d| { let _ = forward_dynamics_derivatives(&model, d, &q, &qd, &qdd).unwrap(); })),
             ("op_space", Box::new(|d| { let _ = op_space(&model, d, &q, &qd).unwrap(); })),
+            ("point_derivatives", Box::new(|d| {
+                let mut out = point.borrow_mut();
+                point_derivatives(&model, d, &q, &qd, &qdd, &nalgebra::Vector3::new(0.1, 0.0, -0.2), &mut out);
+            })),
             ("kinetic_energy", Box::new(|d| { let _ = kinetic_energy(&model, d, &q, &qd); })),
             ("potential_energy", Box::new(|d| { let _ = potential_energy(&model, d, &q); })),
         ];
@@ -63,6 +68,7 @@ fn closed_chain_algorithms_allocate_nothing() {
         ("kinematic_terms", Box::new(|d, _, _, _| kinematic_terms(&model, d, &q, &qd))),
         ("terms", Box::new(|d, _, _, _| terms(&model, d, &q, &qd))),
         ("forward_dynamics", Box::new(|d, _, _, _| forward_dynamics(&model, d, &q, &qd, &tau).unwrap())),
+        ("forward_dynamics_derivatives", Box::new(|d, _, _, _| { forward_dynamics_derivatives(&model, d, &q, &qd, &tau).unwrap(); })),
         ("reduce(object, fixed)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &fixed_object, red).unwrap())),
         ("reduce(joints, fixed)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &fixed_joints, red).unwrap())),
         ("reduce(joints, picked)", Box::new(|d, red, _, _| reduce(&model, d, &q, &qd, &BChoice::Joints(None), red).unwrap())),
@@ -277,6 +283,8 @@ fn batch_rows_allocate_nothing_after_the_workspace() {
         let (q, qd, u) = (random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 5.0));
         let (q12, qd12, tau12) = (q12.repeat(b), qd12.repeat(b), tau12.repeat(b));
         let (mut out, mut mass, mut qdd12, mut f1) = (vec![0.0; b * n], vec![0.0; b * n * n], vec![0.0; b * n12], vec![0.0; b * 6]);
+        let mut dqdd12: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; b * n12 * n12]);
+        let mut df: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; b * 6 * n12]);
         batch::with_threads(std::num::NonZeroUsize::new(1), || {
             [
                 allocations(|| batch::forward_dynamics(&model, &q, &qd, &u, &mut out).unwrap()),
@@ -286,12 +294,17 @@ fn batch_rows_allocate_nothing_after_the_workspace() {
                     let out = batch::DualArmOut { qdd: &mut qdd12, f1: Some(&mut f1), ..Default::default() };
                     batch::dual_arm_forward_dynamics(&dual, &q12, &qd12, &tau12, out).unwrap()
                 }),
+                allocations(|| {
+                    let ([a, b, c], [d, e, f]) = (&mut dqdd12, &mut df);
+                    let out = batch::DualArmDerivativesOut { qdd: [a, b, c], f2: Some([d, e, f]), ..Default::default() };
+                    batch::dual_arm_forward_dynamics_derivatives(&dual, &q12, &qd12, &tau12, out).unwrap()
+                }),
             ]
         })
         .unwrap()
     };
     let (one, many) = (counts(1), counts(200));
-    for (name, (a, b)) in ["forward_dynamics", "rnea", "crba", "dual_arm_forward_dynamics"].iter().zip(one.iter().zip(&many)) {
+    for (name, (a, b)) in ["forward_dynamics", "rnea", "crba", "dual_arm_forward_dynamics", "dual_arm_forward_dynamics_derivatives"].iter().zip(one.iter().zip(&many)) {
         assert!(*a > 0, "{name}: the workspace is built inside the batch");
         assert_eq!(a, b, "{name}: a batch of 200 rows allocated {b} times, one row {a} times");
     }

@@ -372,3 +372,52 @@ fn derivative_batches_are_bit_identical_to_a_loop() {
     assert_eq!(err.row, 1);
     assert!(matches!(err.source, DynamicsError::SingularMassMatrix { .. }));
 }
+
+#[test]
+fn closed_chain_derivative_batch_is_bit_identical_to_a_loop() {
+    let row_major = |m: &nalgebra::DMatrix<f64>| m.transpose().as_slice().to_vec();
+    let (model, q0) = dual("panda", 0.4);
+    let n = model.dof();
+    for b in [0, 1, 5] {
+        let (q, qd, tau) = dual_states(&model, &q0, b, 40 + b as u64);
+        let mut data = DualArmData::new(&model);
+        let mut want: [Vec<f64>; 15] = Default::default();
+        for i in 0..b {
+            let row = i * n..(i + 1) * n;
+            let d = cc::forward_dynamics_derivatives(&model, &mut data, &q[row.clone()], &qd[row.clone()], &tau[row]).unwrap();
+            let mats = [
+                &d.dqdd_dq, &d.dqdd_dqd, &d.dqdd_dtau, &d.deps_dq, &d.deps_dqd, &d.deps_dtau, &d.dy_dq, &d.dy_dqd, &d.dy_dtau,
+                &d.df_dq[0], &d.df_dqd[0], &d.df_dtau[0], &d.df_dq[1], &d.df_dqd[1], &d.df_dtau[1],
+            ];
+            for (w, m) in want.iter_mut().zip(mats) {
+                w.extend(row_major(m));
+            }
+        }
+        for k in THREADS {
+            let mut got: [Vec<f64>; 15] = std::array::from_fn(|s| vec![f64::NAN; b * n * if s < 3 { n } else { 6 }]);
+            let [a0, a1, a2, e0, e1, e2, y0, y1, y2, f0, f1, f2, g0, g1, g2] = &mut got;
+            pooled(k, || {
+                let out = batch::DualArmDerivativesOut { qdd: [a0, a1, a2], eps: Some([e0, e1, e2]), y: Some([y0, y1, y2]), f1: Some([f0, f1, f2]), f2: Some([g0, g1, g2]) };
+                batch::dual_arm_forward_dynamics_derivatives(&model, &q, &qd, &tau, out).unwrap()
+            });
+            for (s, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_bits(&format!("B = {b}, {k} threads: output {s}"), g, w);
+            }
+            // Only q̈'s derivatives.
+            let mut only: [Vec<f64>; 3] = std::array::from_fn(|_| vec![f64::NAN; b * n * n]);
+            let [a0, a1, a2] = &mut only;
+            pooled(k, || batch::dual_arm_forward_dynamics_derivatives(&model, &q, &qd, &tau, batch::DualArmDerivativesOut { qdd: [a0, a1, a2], ..Default::default() }).unwrap());
+            for (s, g) in only.iter().enumerate() {
+                assert_bits(&format!("B = {b}, {k} threads: q̈ alone {s}"), g, &want[s]);
+            }
+        }
+    }
+    // A failing row is named, as in the forward dynamics' batch.
+    let (mut q, qd, tau) = dual_states(&model, &q0, 4, 9);
+    q[2 * n + 9] = f64::NAN;
+    let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; 4 * n * n]);
+    let [a0, a1, a2] = &mut out;
+    let err = batch::dual_arm_forward_dynamics_derivatives(&model, &q, &qd, &tau, batch::DualArmDerivativesOut { qdd: [a0, a1, a2], ..Default::default() }).unwrap_err();
+    assert_eq!(err.row, 2);
+    assert!(matches!(err.source, ClosedChainError::Arm { arm: 2, .. }), "{err}");
+}

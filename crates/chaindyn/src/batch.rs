@@ -2,7 +2,8 @@
 //! cores (rayon's thread pool, with the default-on `parallel` feature; without it everything
 //! here runs serially on the calling thread, with the same results).
 //!
-//! - Row batches ([`forward_dynamics`], [`rnea`], [`crba`], [`dual_arm_forward_dynamics`]):
+//! - Row batches ([`forward_dynamics`], [`rnea`], [`crba`], [`dual_arm_forward_dynamics`],
+//!   [`dual_arm_forward_dynamics_derivatives`]):
 //!   inputs and outputs are row-major slices of B rows (`q[b*n..(b+1)*n]` is row b). The rows
 //!   are cut into contiguous blocks that the pool's threads share out; each thread builds its
 //!   workspace (`Data`, `DualArmData`) once, at its first block, and runs the single-state
@@ -446,6 +447,76 @@ pub fn dual_arm_forward_dynamics(model: &DualArmModel, q: &[f64], qd: &[f64], ta
         for (o, v) in [(eps, &data.eps), (y, &data.y), (f1, &data.f[0]), (f2, &data.f[1])] {
             if !o.is_empty() {
                 o.copy_from_slice(v.as_slice());
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Where [`dual_arm_forward_dynamics_derivatives`] writes, each a row-major B × rows × N12
+/// block (row b holding the matrix at state b in NumPy's layout, as
+/// [`cc::ChainDerivatives`]): `[∂/∂q, ∂/∂q̇, ∂/∂τ]` of q̈ (N12 rows) and, where given, of ε,
+/// Y, f₁ and f₂ (6 rows each).
+#[derive(Debug, Default)]
+pub struct DualArmDerivativesOut<'a> {
+    /// `[∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ]`, B × N12 × N12 each.
+    pub qdd: [&'a mut [f64]; 3],
+    /// `[∂ε/∂q, ∂ε/∂q̇, ∂ε/∂τ]`, B × 6 × N12 each.
+    pub eps: Option<[&'a mut [f64]; 3]>,
+    /// `[∂Y/∂q, ∂Y/∂q̇, ∂Y/∂τ]`, B × 6 × N12 each.
+    pub y: Option<[&'a mut [f64]; 3]>,
+    /// `[∂f₁/∂q, ∂f₁/∂q̇, ∂f₁/∂τ]`, B × 6 × N12 each.
+    pub f1: Option<[&'a mut [f64]; 3]>,
+    /// `[∂f₂/∂q, ∂f₂/∂q̇, ∂f₂/∂τ]`, B × 6 × N12 each.
+    pub f2: Option<[&'a mut [f64]; 3]>,
+}
+
+/// `m` (any shape) into `out` row-major.
+fn copy_rows(out: &mut [f64], m: &nalgebra::DMatrix<f64>) {
+    let c = m.ncols();
+    for (r, row) in out.chunks_exact_mut(c.max(1)).enumerate() {
+        for (k, x) in row.iter_mut().enumerate() {
+            *x = m[(r, k)];
+        }
+    }
+}
+
+/// Closed-chain forward-dynamics derivatives ([`cc::forward_dynamics_derivatives`]) of B
+/// states: `q`, `qd`, `tau` are B × N12 row-major; results go to `out`. One [`DualArmData`]
+/// per thread; allocates nothing per row. A failure is a [`BatchError`] naming the first
+/// failing row, as in [`dual_arm_forward_dynamics`].
+#[track_caller]
+pub fn dual_arm_forward_dynamics_derivatives(model: &DualArmModel, q: &[f64], qd: &[f64], tau: &[f64], out: DualArmDerivativesOut<'_>) -> Result<(), BatchError<ClosedChainError>> {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    let [a0, a1, a2] = out.qdd;
+    for (what, buf) in [("qdd_dq", &*a0), ("qdd_dqd", &*a1), ("qdd_dtau", &*a2)] {
+        check_rows(what, b, n * n, buf.len());
+    }
+    let mut widths = [n * n; 15];
+    let mut bufs: [&mut [f64]; 15] = std::array::from_fn(|_| Default::default());
+    [bufs[0], bufs[1], bufs[2]] = [a0, a1, a2];
+    for (k, (name, group)) in [("eps", out.eps), ("y", out.y), ("f1", out.f1), ("f2", out.f2)].into_iter().enumerate() {
+        let names = [format!("{name}_dq"), format!("{name}_dqd"), format!("{name}_dtau")];
+        let mut group = group.map(|g| g.map(Some)).unwrap_or([None, None, None]);
+        for (m, buf) in group.iter_mut().enumerate() {
+            let slot = 3 + 3 * k + m;
+            widths[slot] = 6 * n;
+            bufs[slot] = optional_rows(&names[m], buf.take(), b, &mut widths[slot]);
+        }
+    }
+    let r = |i: usize| i * n..(i + 1) * n;
+    for_rows(b, Rows { bufs, widths }, || DualArmData::new(model), |data, i, outs| {
+        let d = cc::forward_dynamics_derivatives(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)])?;
+        let mats = [
+            &d.dqdd_dq, &d.dqdd_dqd, &d.dqdd_dtau, &d.deps_dq, &d.deps_dqd, &d.deps_dtau, &d.dy_dq, &d.dy_dqd, &d.dy_dtau,
+            &d.df_dq[0], &d.df_dqd[0], &d.df_dtau[0], &d.df_dq[1], &d.df_dqd[1], &d.df_dtau[1],
+        ];
+        for (o, m) in outs.into_iter().zip(mats) {
+            if !o.is_empty() {
+                copy_rows(o, m);
             }
         }
         Ok(())

@@ -20,7 +20,7 @@ use crate::algorithms::frame_derivatives::point_derivatives_after_motion;
 use crate::closed_chain::ClosedChainError;
 use crate::linalg::llt::Llt6;
 use crate::spatial::{ang, cross_force, lin, vec6, Vec6};
-use nalgebra::{Matrix3, Matrix6, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 
 /// The 6 × 6 factors of the forward dynamics' Woodbury/Schur solve.
 struct Factors {
@@ -240,21 +240,21 @@ fn combine(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainD
     let n = model.dof();
     let ChainDerivatives { dqdd_dq, dqdd_dqd, dqdd_dtau, deps_dq, deps_dqd, deps_dtau, dy_dq, dy_dqd, dy_dtau, df_dq, df_dqd, df_dtau, points, r1_dq, r1_dqd, r2_dq, r2_dqd, y_dq, y_dqd, .. } = d;
     for (qdd, eps, y, r1, r2, yp) in [(&mut *dqdd_dq, &mut *deps_dq, &mut *dy_dq, &*r1_dq, &*r2_dq, &*y_dq), (&mut *dqdd_dqd, &mut *deps_dqd, &mut *dy_dqd, &*r1_dqd, &*r2_dqd, &*y_dqd)] {
-        qdd.gemm(-1.0, dqdd_dtau, r1, 0.0);
-        qdd.gemm_tr(-1.0, deps_dtau, r2, 1.0);
-        eps.gemm(-1.0, deps_dtau, r1, 0.0);
+        mul_into(qdd, -1.0, dqdd_dtau, false, r1, 0.0);
+        mul_into(qdd, -1.0, deps_dtau, true, r2, 1.0);
+        mul_into(eps, -1.0, deps_dtau, false, r1, 0.0);
         for g in 0..n {
             let col = f.s.solve(&r2.fixed_view::<6, 1>(0, g).into_owned());
             let mut e = eps.fixed_view_mut::<6, 1>(0, g);
             e += col;
         }
-        y.gemm(1.0, &data.object_jacobian, qdd, 0.0);
+        mul_into(y, 1.0, &data.object_jacobian, false, qdd, 0.0);
         for g in 0..n {
             let v = data.lambda * y.fixed_view::<6, 1>(0, g) + yp.fixed_view::<6, 1>(0, g);
             y.set_column(g, &v);
         }
     }
-    dy_dtau.gemm(1.0, &data.object_jacobian, dqdd_dtau, 0.0);
+    mul_into(dy_dtau, 1.0, &data.object_jacobian, false, dqdd_dtau, 0.0);
     for g in 0..n {
         let v = data.lambda * dy_dtau.fixed_view::<6, 1>(0, g);
         dy_dtau.set_column(g, &v);
@@ -274,6 +274,38 @@ fn combine(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainD
                     col += vec6(&Vector3::zeros(), &phi_f.cross(&dr));
                 }
                 df.set_column(g, &col);
+            }
+        }
+    }
+}
+
+/// `out ← α op(a) b + β out` with `op(a) = a` or `aᵀ` (column-major loops: nalgebra's `gemm`
+/// may allocate packing buffers).
+fn mul_into(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, transpose: bool, b: &DMatrix<f64>, beta: f64) {
+    let (rows, inner) = if transpose { (a.ncols(), a.nrows()) } else { (a.nrows(), a.ncols()) };
+    let cols = b.ncols();
+    let (a, b) = (a.as_slice(), b.as_slice());
+    let ar = if transpose { inner } else { rows };
+    for c in 0..cols {
+        let bc = &b[c * inner..(c + 1) * inner];
+        let oc = &mut out.as_mut_slice()[c * rows..(c + 1) * rows];
+        if transpose {
+            for (r, o) in oc.iter_mut().enumerate() {
+                let ac = &a[r * ar..(r + 1) * ar];
+                let dot: f64 = ac.iter().zip(bc).map(|(x, y)| x * y).sum();
+                *o = alpha * dot + if beta == 0.0 { 0.0 } else { beta * *o };
+            }
+        } else {
+            if beta == 0.0 {
+                oc.fill(0.0);
+            } else if beta != 1.0 {
+                oc.iter_mut().for_each(|o| *o *= beta);
+            }
+            for (k, &bk) in bc.iter().enumerate() {
+                let t = alpha * bk;
+                for (o, &x) in oc.iter_mut().zip(&a[k * ar..(k + 1) * ar]) {
+                    *o += x * t;
+                }
             }
         }
     }
