@@ -579,6 +579,15 @@ class DualArm:
         for a bad shape or a non-finite entry (naming its row), DynamicsError naming the first
         failing row (message ``row b: ...``, attribute ``.row``), MemoryError (naming what and
         the bytes) if the copy of an input or an output cannot be allocated."""
+    def forward_dynamics_derivatives(self, q: _Vec, qd: _Vec, tau: _Vec) -> Dict[str, _F64]:
+        """Analytic derivatives of the closed chain's forward dynamics (docs/derivatives.md §7) at
+        (q, q̇, τ), in full joint coordinates (N12 columns per input; the object's pose is arm
+        1's): a dict of arrays, row = output entry, column = input entry (Pinocchio's layout),
+        keys ``dqdd_dq``, ``dqdd_dqd``, ``dqdd_dtau`` (N12, N12) and, (6, N12) each,
+        ``deps_dq``, ``deps_dqd``, ``deps_dtau`` (ε), ``dY_dq``, ``dY_dqd``, ``dY_dtau``,
+        ``df1_dq``, ``df1_dqd``, ``df1_dtau``, ``df2_dq``, ``df2_dqd``, ``df2_dtau``. Along
+        directions tangent to the closed chain (A* δq = 0) they do not depend on how the object
+        is eliminated. Raises as ``forward_dynamics``."""
     def reduction(
         self,
         q: _Vec,

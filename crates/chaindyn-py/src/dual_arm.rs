@@ -906,6 +906,39 @@ impl DualArm {
         Ok(DualArmDynamics { qdd: v("qdd", qdd, n)?, eps: v("eps", eps, 6)?, y: v("y", y, 6)?, f1: v("f1", f1, 6)?, f2: v("f2", f2, 6)? })
     }
 
+    /// Analytic derivatives of the closed chain's forward dynamics (docs/derivatives.md §7) at
+    /// (q, q̇, τ), in full joint coordinates (N12 columns per input; the object's pose is arm
+    /// 1's): a dict of arrays, row = output entry, column = input entry (Pinocchio's layout),
+    /// keys ``dqdd_dq``, ``dqdd_dqd``, ``dqdd_dtau`` (N12, N12) and, (6, N12) each,
+    /// ``deps_dq``, ``deps_dqd``, ``deps_dtau`` (ε), ``dY_dq``, ``dY_dqd``, ``dY_dtau``,
+    /// ``df1_dq``, ``df1_dqd``, ``df1_dtau``, ``df2_dq``, ``df2_dqd``, ``df2_dtau``. Along
+    /// directions tangent to the closed chain (A* δq = 0) they do not depend on how the object
+    /// is eliminated. Raises as ``forward_dynamics``.
+    fn forward_dynamics_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        let (m, d) = (&self.model, &mut self.data);
+        guard(py, || cc::forward_dynamics_derivatives(m, d, &q, &qd, &tau).map(|_| ()))?;
+        let d = &self.data.derivatives;
+        let out = pyo3::types::PyDict::new(py);
+        let entries = [
+            ("dqdd_dq", &d.dqdd_dq), ("dqdd_dqd", &d.dqdd_dqd), ("dqdd_dtau", &d.dqdd_dtau),
+            ("deps_dq", &d.deps_dq), ("deps_dqd", &d.deps_dqd), ("deps_dtau", &d.deps_dtau),
+            ("dY_dq", &d.dy_dq), ("dY_dqd", &d.dy_dqd), ("dY_dtau", &d.dy_dtau),
+            ("df1_dq", &d.df_dq[0]), ("df1_dqd", &d.df_dqd[0]), ("df1_dtau", &d.df_dtau[0]),
+            ("df2_dq", &d.df_dq[1]), ("df2_dqd", &d.df_dqd[1]), ("df2_dtau", &d.df_dtau[1]),
+        ];
+        for (name, m) in entries {
+            out.set_item(name, checked_matrix(py, name, m)?)?;
+        }
+        Ok(out)
+    }
+
     /// Pseudovelocities at (q, q̇) (docs/theory.md §4):
     ///
     /// - ``kind="object"`` (the default without B): B = [G; R], ν = [v_c; R q̇], R selecting
