@@ -310,6 +310,7 @@ def _table():
     add("DualArm", "terms", dual.terms, q=dq, qd=dqd)
     add("DualArm", "inertia_matrix", dual.inertia_matrix, q=dq, qd=dqd, d=np.array([1.0, 0.0]))
     add("DualArm", "forward_dynamics", dual.forward_dynamics, q=dq, qd=dqd, tau=tau)
+    add("DualArm", "forward_dynamics_derivatives", dual.forward_dynamics_derivatives, q=dq, qd=dqd, tau=tau)
     add("DualArm", "forward_dynamics_batch", dual.forward_dynamics_batch, q=dq[None], qd=dqd[None], tau=tau[None])
     red = dual.reduction(dq, dqd)
     k = dual.chain_dof
@@ -533,6 +534,7 @@ def test_overflowing_closed_chain_results_are_a_dynamics_error():
     q = case.q0.copy()
     big = np.full(dual.dof, 1e200)
     for call in [lambda: dual.forward_dynamics(q, big, np.zeros(dual.dof)), lambda: dual.terms(q, big),
+                 lambda: dual.forward_dynamics_derivatives(q, big, np.zeros(dual.dof)),
                  lambda: dual.reduction(q, big)]:
         with pytest.raises(chaindyn.DynamicsError, match=r"the result is not finite"):
             call()

@@ -225,6 +225,7 @@ METHODS = {
     "terms": ["q", "qd"],
     "inertia_matrix": ["q", "qd"],
     "forward_dynamics": ["q", "qd", "tau"],
+    "forward_dynamics_derivatives": ["q", "qd", "tau"],
     "reduction": ["q", "qd"],
     "closure_error": ["q"],
     "project": ["q"],
@@ -415,6 +416,8 @@ def test_rank_deficient_a_star(case_id):
     rank5 = r"A\* has rank 5 < 6"
     with pytest.raises(chaindyn.DynamicsError, match=rank5):
         sys.forward_dynamics(q, qd, tau)
+    with pytest.raises(chaindyn.DynamicsError, match=rank5):
+        sys.forward_dynamics_derivatives(q, qd, tau)
     with pytest.raises(chaindyn.DynamicsError, match=rank5):
         sys.project_velocity(q, np.linspace(-1, 1, n))
     with pytest.raises(chaindyn.DynamicsError, match=rank5):
