@@ -1,6 +1,6 @@
-//! The two-Panda closed chain: terms, constrained forward dynamics, reduced model; the batch
-//! API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s, by a loop
-//! against `chaindyn::batch` on every core).
+//! The two-Panda closed chain: terms, constrained forward dynamics and its derivatives, reduced
+//! model; the batch API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s,
+//! by a loop against `chaindyn::batch` on every core).
 //! Run with `cargo bench -p chaindyn --bench closed_chain`.
 
 use chaindyn::closed_chain::*;
@@ -43,6 +43,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("terms", |b| b.iter(|| terms(&model, &mut data, black_box(&q), black_box(&qd))));
     g.bench_function("forward_dynamics", |b| {
         b.iter(|| forward_dynamics(&model, &mut data, black_box(&q), black_box(&qd), black_box(&tau)).unwrap())
+    });
+    g.bench_function("forward_dynamics_derivatives", |b| {
+        b.iter(|| forward_dynamics_derivatives(&model, &mut data, black_box(&q), black_box(&qd), black_box(&tau)).unwrap().dqdd_dq[(0, 0)])
     });
     g.bench_function("reduce_object", |b| b.iter(|| reduce(&model, &mut data, black_box(&q), black_box(&qd), &object, &mut red).unwrap()));
     g.bench_function("reduced_forward_dynamics", |b| {

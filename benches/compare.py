@@ -98,6 +98,7 @@ ARM_OPS = [
     ("fd_deriv", "forward-dynamics derivatives"),
 ]
 DUAL_ROW = ("two Pandas + box", "cfd", "constrained forward dynamics")
+DUAL_DERIV_ROW = ("two Pandas + box", "cfd_deriv", "constrained forward-dynamics derivatives")
 DERIV_OPS = ("rnea_deriv", "fd_deriv")
 PEERS = ["pinocchio", "mujoco", "dynibo"]
 PEER_TITLES = {"pinocchio": "Pinocchio", "mujoco": "MuJoCo", "dynibo": "dynibo"}
@@ -110,9 +111,10 @@ CRITERION = {("Panda", "rnea"): "panda/rnea", ("Panda", "crba"): "panda/crba",
              ("UR5", "jminvjt"): "ur5/op_space",
              ("Panda", "rnea_deriv"): "panda/rnea_derivatives", ("Panda", "fd_deriv"): "panda/forward_dynamics_derivatives",
              ("UR5", "rnea_deriv"): "ur5/rnea_derivatives", ("UR5", "fd_deriv"): "ur5/forward_dynamics_derivatives",
-             ("two Pandas + box", "cfd"): "two_pandas/forward_dynamics"}
+             ("two Pandas + box", "cfd"): "two_pandas/forward_dynamics",
+             ("two Pandas + box", "cfd_deriv"): "two_pandas/forward_dynamics_derivatives"}
 PIN_NATIVE_OPS = {"rnea": "rnea", "crba": "crba", "fd": "aba", "jacobian": "jacobian",
-                  "jminvjt": "jminvjt", "cfd": "constraint_dynamics",
+                  "jminvjt": "jminvjt", "cfd": "constraint_dynamics", "cfd_deriv": "constraint_dynamics_derivatives",
                   "rnea_deriv": "rnea_derivatives", "fd_deriv": "aba_derivatives"}
 
 
@@ -575,6 +577,21 @@ class Dual:
         pose, twist = self.object_state(q, qd)
         return self.pin.forward_dynamics(q, qd, tau, pose, twist)[0]
 
+    def cd_fd_deriv(self, q, qd, tau):
+        """∂q̈/∂τ (N12, N12): every τ direction keeps the state consistent, so it is the same
+        in both formulations (docs/derivatives.md §7.1)."""
+        return self.cd.forward_dynamics_derivatives(q, qd, tau)["dqdd_dtau"]
+
+    def pin_fd_deriv(self, q, qd, tau, prox=None):
+        """Pinocchio's ∂q̈/∂τ of the arms' joints (computeConstraintDynamicsDerivatives after
+        constraintDynamics), N12 × N12."""
+        p = self.pin
+        qq, vv, tt = self.pin_args(q, qd, tau)
+        prox = p.prox if prox is None else prox
+        pin.constraintDynamics(p.model, p.data, qq, vv, tt, p.cms, p.cds, prox)
+        ddq_dtau = np.array(pin.computeConstraintDynamicsDerivatives(p.model, p.data, p.cms, p.cds, prox)[2])
+        return ddq_dtau[:self.n, :self.n]
+
     def mj_set(self, q, qd, tau):
         pose, twist = self.object_state(q, qd)
         R = pose[:3, :3]
@@ -601,6 +618,20 @@ class Dual:
             return self.mj_fd(q, qd, tau)
         finally:
             m.eq_solimp[:], m.eq_solref[:], m.opt.timestep = saved
+
+    def timed_deriv(self, lib, q, qd, tau):
+        """The derivatives with the forward dynamics they need (chaindyn's call computes both)."""
+        if lib == "chaindyn":
+            return functools.partial(self.cd.forward_dynamics_derivatives, q, qd, tau)
+        if lib == "pinocchio":
+            p = self.pin
+            qq, vv, tt = self.pin_args(q, qd, tau)
+
+            def both():
+                pin.constraintDynamics(p.model, p.data, qq, vv, tt, p.cms, p.cds, PIN_PROX_TIMED)
+                return pin.computeConstraintDynamicsDerivatives(p.model, p.data, p.cms, p.cds, PIN_PROX_TIMED)
+            return both
+        return None
 
     def timed(self, lib, q, qd, tau):
         if lib == "chaindyn":
@@ -901,6 +932,8 @@ def main(argv=None):
         if dual.mj is not None:
             e["mujoco"] = max(e.get("mujoco", 0.0), rel_err(a, dual.mj_fd(q, qd, tau)))
             e["mujoco_stiff_welds"] = max(e.get("mujoco_stiff_welds", 0.0), rel_err(a, dual.mj_fd_stiff(q, qd, tau)))
+        e = agreement.setdefault("two Pandas + box/cfd_deriv", {})
+        e["pinocchio"] = max(e.get("pinocchio", 0.0), rel_err(dual.cd_fd_deriv(q, qd, tau), dual.pin_fd_deriv(q, qd, tau)))
     for key, errs in agreement.items():
         if not errs["pinocchio"] <= TOL:
             failures.append(f"{key}: chaindyn vs Pinocchio relative difference {errs['pinocchio']:.2e} > {TOL:g}")
@@ -941,6 +974,10 @@ def main(argv=None):
     dkey = f"{DUAL_ROW[0]}/{DUAL_ROW[1]}"
     rows.append((dkey, f"{DUAL_ROW[0]}, {DUAL_ROW[2]}"))
     timings[dkey] = time_interleaved(funcs, samples, target_ns)
+    funcs = {lib: dual.timed_deriv(lib, dq, dqd, dtau) for lib in ("chaindyn", "pinocchio")}
+    dkey = f"{DUAL_DERIV_ROW[0]}/{DUAL_DERIV_ROW[1]}"
+    rows.append((dkey, f"{DUAL_DERIV_ROW[0]}, {DUAL_DERIV_ROW[2]} (∂q̈, ∂λ / ∂q, ∂q̇, ∂τ)"))
+    timings[dkey] = time_interleaved({k: f for k, f in funcs.items() if f is not None}, samples, target_ns)
     # The harness's own cost: a no-op builtin call, and one with the three array arguments of the
     # Panda RNEA row forwarded through the same partial (slice() only stores its arguments).
     pq, pqd, pqdd, _ = libs["Panda"]["timing_state"]
@@ -971,7 +1008,11 @@ def main(argv=None):
                 name = r["case"] if r["case"] != "dual" else DUAL_ROW[0]
                 op = inv[r["op"]]
                 # the C++ results must be Pinocchio's Python results (same model, same state)
-                if r["case"] == "dual":
+                if r["case"] == "dual" and op == "cfd_deriv":
+                    ref = dual.pin_fd_deriv(dq, dqd, dtau, PIN_PROX_TIMED)
+                    nv = dual.pin.model.nv
+                    chk = np.asarray(r["check"]).reshape(nv, nv, order="F")[:dual.n, :dual.n]
+                elif r["case"] == "dual":
                     ref = dual.pin_fd(dq, dqd, dtau)
                     chk = np.asarray(r["check"])[:dual.n]
                 else:
@@ -1031,6 +1072,12 @@ def main(argv=None):
         "mj_forward with two welds (soft: its accelerations are not the exact ones, see the agreement table).",
         "Pinocchio constrained FD: constraintDynamics with ProximalSettings(1e-12, 0, 1) (μ = 0, one iteration: its fastest exact setting) and two CONTACT_6D "
         "constraints (exact); chaindyn: DualArm.forward_dynamics.",
+        "Constrained forward-dynamics derivatives: Pinocchio's constraintDynamics then "
+        "computeConstraintDynamicsDerivatives (the same settings; ∂q̈ and ∂λ with respect to q, v, τ of its "
+        "N12 + 6 coordinates); chaindyn's DualArm.forward_dynamics_derivatives (the forward dynamics and ∂q̈, ∂ε, "
+        "∂Y, ∂f1, ∂f2 with respect to q, q̇, τ of its N12; docs/derivatives.md §7). Agreement: ∂q̈/∂τ, which "
+        "both formulations share (the other derivatives agree along the closed chain's tangent directions "
+        "only: tests/python/test_dual_arm_derivatives_vs_pinocchio.py).",
         "dynibo has no closed chains and no operational-space call: those cells are n/a.",
         "Native columns are not interleaved with the Python runs: criterion medians come from the last "
         "`cargo bench` (its closed-chain bench has the bases 1.1 m apart instead of 1.5 m; same sizes); "

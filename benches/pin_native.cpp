@@ -17,6 +17,7 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/constrained-dynamics-derivatives.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/delassus.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -163,6 +164,15 @@ static void run_dual(std::istream &in) {
   VectorXd a = pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox);
   time_op(label, "constraint_dynamics",
           [&] { g_sink += pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox)[0]; }, a);
+  // The derivatives of the constrained forward dynamics, with the forward dynamics they need
+  // first (as chaindyn's call computes both); the check is ∂q̈/∂τ column-major.
+  pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox);
+  pin::computeConstraintDynamicsDerivatives(model, data, cms, cds, prox);
+  time_op(label, "constraint_dynamics_derivatives", [&] {
+    pin::constraintDynamics(model, data, q, v, tau, cms, cds, prox);
+    pin::computeConstraintDynamicsDerivatives(model, data, cms, cds, prox);
+    g_sink += data.ddq_dq(0, 0);
+  }, flat(data.ddq_dtau));
 }
 
 int main(int argc, char **argv) {

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benches" / "compare.py"
 TOL = 1e-8
 ARM_OPS = ["rnea", "crba", "fd", "jacobian", "jminvjt", "rnea_deriv", "fd_deriv"]
-ROWS = [f"{arm}/{op}" for arm in ("Panda", "UR5") for op in ARM_OPS] + ["two Pandas + box/cfd"]
+ROWS = [f"{arm}/{op}" for arm in ("Panda", "UR5") for op in ARM_OPS] + ["two Pandas + box/cfd", "two Pandas + box/cfd_deriv"]
 # The dynamics derivatives are compared with Pinocchio only (MuJoCo and dynibo have none).
 PEER_ROWS = [key for key in ROWS if not key.endswith("_deriv")]
 
