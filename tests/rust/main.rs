@@ -23,6 +23,7 @@ mod contact_wrist;
 mod control;
 mod derivatives;
 mod force_policy;
+mod frictional;
 mod fuzz_urdf;
 mod grasp_contact;
 mod grasp_slip;

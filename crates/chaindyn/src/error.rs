@@ -8,6 +8,7 @@
 pub use crate::algorithms::DynamicsError;
 pub use crate::closed_chain::{ClosedChainError, GraspContactError, GraspError};
 pub use crate::contact::ContactError;
+pub use crate::frictional::{FrictionalError, LcpError};
 pub use crate::kinematics::IkError;
 pub use crate::model::{FileKind, JointLimitViolation, LimitKind, ModelError, NumberRule, ReadFailure, VectorProblem};
 pub use crate::num::Num;

@@ -51,6 +51,7 @@ pub mod control;
 pub mod contact;
 pub mod data;
 pub mod error;
+pub mod frictional;
 mod load;
 pub mod kinematics;
 mod linalg;

@@ -1,0 +1,563 @@
+//! One velocity-level time step of a generic system with frictional contacts and welds
+//! (Stewart–Trinkle / Anitescu–Potra; docs/frictional_plant.md).
+//!
+//! The system: generalized velocity `v` (n), mass matrix `M` (n × n, symmetric positive
+//! definite), and a free velocity `v*` (the velocity after the step without contacts,
+//! `v + h M⁻¹(τ − b)`, which the caller forms). Its constraints:
+//!
+//! - **contacts** `k`: three rows `J_k` (t₁, t₂, n in the contact frame) with an offset `c_k`,
+//!   so that the relative velocity at the contact is `u_k = J_k v + c_k`, a gap `φ_k` (> 0 open),
+//!   a friction coefficient `μ_k` and a normal law ([`NormalLaw`]);
+//! - **welds**: bilateral rows `G` with offsets `g`, held exactly: `G v⁺ + g = 0`.
+//!
+//! The step solves for the contact impulses `p_k = [p_t; p_n]` and the weld impulses `ν`:
+//! `M (v⁺ − v*) = Σ J_kᵀ p_k + Gᵀ ν`. The welds are eliminated first (`S = G M⁻¹ Gᵀ`, which
+//! must be nonsingular: [`FrictionalError::WeldsDependent`]), leaving the Delassus operator
+//! `W = J P Jᵀ` with `P = M⁻¹ − M⁻¹Gᵀ S⁻¹ G M⁻¹`. Each contact's friction set is the square
+//! `|p_t1|, |p_t2| ≤ μ p_n` (the slip rows of [`crate::closed_chain::GraspContact`]), written with
+//! its four vertex generators `d_j = (±1, ±1)`, `p_t = Σ_j β_j d_j`, `Σ_j β_j ≤ μ p_n`. The LCP
+//! (6 unknowns per contact, `z = [p_n; β; λ]`):
+//!
+//! - `0 ≤ p_n ⊥ u_n + φ⁺/h ≥ 0` (non-penetration at the end of the step; `φ⁺ = max(φ, 0)`, so
+//!   an open contact closes exactly and a penetrated one is never pushed out by velocity);
+//! - `0 ≤ β_j ⊥ λ + d_j·u_t ≥ 0` (maximal dissipation: only the generators most opposed to the
+//!   slip carry impulse, and `λ` is the slip's size in their measure);
+//! - `0 ≤ λ ⊥ μ p_n − Σ_j β_j ≥ 0` (slip only on the pyramid's boundary; stick `u_t = 0`).
+//!
+//! The result is checked in the same step ([`LCP_TOLERANCE`]) before `v⁺` is formed.
+//! Every buffer is sized by [`ContactStepper::new`]; a step allocates nothing.
+
+use super::error::FrictionalError;
+use super::lcp::{natural_residual, Lemke};
+
+/// The tolerance of the check of each step's LCP solution: the normalised natural residual
+/// of every row (complementarity, the pyramid, non-penetration at the end of the step; see
+/// [`natural_residual`]) must be at most this. Lemke's pivots leave
+/// residuals of a few ulps times the number of pivots; 1e-9 is far above that and far below any
+/// physical effect.
+pub const LCP_TOLERANCE: f64 = 1e-9;
+
+/// Penetration left alone by the position projection (m): the rounding of positions of order
+/// 1 m is about 1e-16 m, and a projection of such noise would only solve for noise.
+pub const PENETRATION_SLOP: f64 = 1e-12;
+
+/// A suction cup pulls only while its gap is at most this (m): beyond it, it has let go.
+pub const SUCTION_REACH: f64 = 1e-9;
+
+/// The friction generators `d_j`: the vertices of the square `|x|, |y| ≤ 1`.
+pub const GENERATORS: [[f64; 2]; 4] = [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]];
+
+/// How a contact's normal impulse is set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NormalLaw {
+    /// Unilateral: `p_n ≥ 0`, complementary to the gap.
+    Unilateral,
+    /// A suction cup's pull-off force `F` (N): while closed (gap ≤ [`SUCTION_REACH`]),
+    /// `p_n ≥ −F h` complementary to the gap, friction on the preload `μ (p_n + F h)`; open, as
+    /// [`NormalLaw::Unilateral`].
+    Suction {
+        /// Pull-off force (N).
+        pull_off: f64,
+    },
+    /// A force-controlled pad: the normal force is prescribed, `p_n = N h` (the pad follows the
+    /// object along its normal), and friction is bounded by `μ N h`.
+    Pressed {
+        /// The normal force (N).
+        force: f64,
+    },
+}
+
+/// The state of a contact after a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactState {
+    /// No normal impulse.
+    Open,
+    /// Pressing, tangential velocity zero.
+    Stick,
+    /// Pressing and sliding, friction on the pyramid's boundary.
+    Slip,
+}
+
+/// What a contact carried in the last step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactImpulse {
+    /// Normal impulse `p_n` (N·s).
+    pub normal: f64,
+    /// Friction impulse `[p_t1, p_t2]` (N·s).
+    pub friction: [f64; 2],
+    /// Relative velocity at the end of the step `[u_t1, u_t2, u_n]` (m/s).
+    pub velocity: [f64; 3],
+    /// Its state.
+    pub state: ContactState,
+}
+
+/// What the last solve verified.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct SolveReport {
+    /// The LCP's rows (6 per contact).
+    pub rows: usize,
+    /// Lemke pivots.
+    pub pivots: usize,
+    /// Its largest normalised natural residual (≤ [`LCP_TOLERANCE`]).
+    pub residual: f64,
+}
+
+/// The stepper and its workspace (see the module notes).
+#[derive(Clone, Debug)]
+pub struct ContactStepper {
+    n: usize,
+    max_contacts: usize,
+    max_welds: usize,
+    chol: Vec<f64>,
+    contacts: usize,
+    welds: usize,
+    jac: Vec<f64>,
+    offset: Vec<f64>,
+    gap: Vec<f64>,
+    mu: Vec<f64>,
+    law: Vec<NormalLaw>,
+    weld: Vec<f64>,
+    weld_offset: Vec<f64>,
+    // Workspace.
+    y: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+    delassus: Vec<f64>,
+    v0: Vec<f64>,
+    u0: Vec<f64>,
+    pn_offset: Vec<f64>,
+    pc: Vec<f64>,
+    m: Vec<f64>,
+    q: Vec<f64>,
+    lemke: Lemke,
+    impulses: Vec<ContactImpulse>,
+    weld_impulse: Vec<f64>,
+    report: SolveReport,
+}
+
+/// `L` of `A = L Lᵀ` in place (row-major, lower triangle), or the failing pivot.
+fn cholesky(a: &mut [f64], n: usize) -> Result<(), (usize, f64)> {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return Err((j, d));
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut x = a[i * n + j];
+            for k in 0..j {
+                x -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = x / d;
+        }
+    }
+    Ok(())
+}
+
+/// Solve `L Lᵀ x = b` in place.
+fn cholesky_solve(l: &[f64], n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[i * n + k] * x[k];
+        }
+        x[i] = s / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * x[k];
+        }
+        x[i] = s / l[i * n + i];
+    }
+}
+
+fn finite(what: &'static str, x: &[f64]) -> Result<(), FrictionalError> {
+    match x.iter().find(|v| !v.is_finite()) {
+        Some(&value) => Err(FrictionalError::BadNumber { what, rule: "finite", value }),
+        None => Ok(()),
+    }
+}
+
+impl ContactStepper {
+    /// A stepper for `n` coordinates, at most `max_contacts` contacts and `max_weld_rows`
+    /// weld rows; the mass matrix is the identity until [`Self::set_mass`].
+    pub fn new(n: usize, max_contacts: usize, max_weld_rows: usize) -> Self {
+        let rows = 3 * max_contacts;
+        let cols = rows + max_weld_rows;
+        let lcp = 6 * max_contacts;
+        let mut chol = vec![0.0; n * n];
+        for i in 0..n {
+            chol[i * n + i] = 1.0;
+        }
+        ContactStepper {
+            n,
+            max_contacts,
+            max_welds: max_weld_rows,
+            chol,
+            contacts: 0,
+            welds: 0,
+            jac: vec![0.0; rows * n],
+            offset: vec![0.0; rows],
+            gap: vec![0.0; max_contacts],
+            mu: vec![0.0; max_contacts],
+            law: vec![NormalLaw::Unilateral; max_contacts],
+            weld: vec![0.0; max_weld_rows * n],
+            weld_offset: vec![0.0; max_weld_rows],
+            y: vec![0.0; cols * n],
+            s: vec![0.0; max_weld_rows * max_weld_rows],
+            t: vec![0.0; max_weld_rows.max(n)],
+            delassus: vec![0.0; rows * rows],
+            v0: vec![0.0; n],
+            u0: vec![0.0; rows],
+            pn_offset: vec![0.0; max_contacts],
+            pc: vec![0.0; rows],
+            m: vec![0.0; lcp * lcp],
+            q: vec![0.0; lcp],
+            lemke: Lemke::new(lcp),
+            impulses: vec![ContactImpulse { normal: 0.0, friction: [0.0; 2], velocity: [0.0; 3], state: ContactState::Open }; max_contacts],
+            weld_impulse: vec![0.0; max_weld_rows],
+            report: SolveReport::default(),
+        }
+    }
+
+    /// The number of coordinates.
+    pub fn dof(&self) -> usize {
+        self.n
+    }
+
+    /// Set the mass matrix (row-major `n × n`, symmetric positive definite) and factor it.
+    pub fn set_mass(&mut self, mass: &[f64]) -> Result<(), FrictionalError> {
+        let n = self.n;
+        if mass.len() != n * n {
+            return Err(FrictionalError::Capacity { what: "mass matrix entries", requested: mass.len(), capacity: n * n });
+        }
+        finite("mass matrix entry", mass)?;
+        self.chol.copy_from_slice(mass);
+        cholesky(&mut self.chol, n).map_err(|(index, pivot)| FrictionalError::MassNotSpd { index, pivot })
+    }
+
+    /// Remove every contact and weld row.
+    pub fn clear(&mut self) {
+        self.contacts = 0;
+        self.welds = 0;
+    }
+
+    /// The contacts added since [`Self::clear`].
+    pub fn contacts(&self) -> usize {
+        self.contacts
+    }
+
+    /// Add a contact: its rows `[t₁; t₂; n]` (`3 n` numbers, row-major), offsets `c`, gap `φ`,
+    /// friction `μ` and normal law. Returns its index.
+    pub fn add_contact(&mut self, rows: &[f64], offset: [f64; 3], gap: f64, mu: f64, law: NormalLaw) -> Result<usize, FrictionalError> {
+        let n = self.n;
+        if self.contacts >= self.max_contacts {
+            return Err(FrictionalError::Capacity { what: "contacts", requested: self.contacts + 1, capacity: self.max_contacts });
+        }
+        if rows.len() != 3 * n {
+            return Err(FrictionalError::Capacity { what: "contact row entries", requested: rows.len(), capacity: 3 * n });
+        }
+        finite("contact Jacobian entry", rows)?;
+        finite("contact velocity offset", &offset)?;
+        finite("contact gap", &[gap])?;
+        if !(mu >= 0.0) || !mu.is_finite() {
+            return Err(FrictionalError::BadNumber { what: "friction coefficient", rule: "finite and ≥ 0", value: mu });
+        }
+        match law {
+            NormalLaw::Unilateral => {}
+            NormalLaw::Suction { pull_off: f } | NormalLaw::Pressed { force: f } => {
+                if !(f >= 0.0) || !f.is_finite() {
+                    return Err(FrictionalError::BadNumber { what: "contact force", rule: "finite and ≥ 0", value: f });
+                }
+            }
+        }
+        let k = self.contacts;
+        self.jac[3 * k * n..3 * (k + 1) * n].copy_from_slice(rows);
+        self.offset[3 * k..3 * k + 3].copy_from_slice(&offset);
+        self.gap[k] = gap;
+        self.mu[k] = mu;
+        self.law[k] = law;
+        self.contacts += 1;
+        Ok(k)
+    }
+
+    /// Add a weld row `g·v + c = 0` (`n` numbers). Returns its index.
+    pub fn add_weld_row(&mut self, row: &[f64], offset: f64) -> Result<usize, FrictionalError> {
+        let n = self.n;
+        if self.welds >= self.max_welds {
+            return Err(FrictionalError::Capacity { what: "weld rows", requested: self.welds + 1, capacity: self.max_welds });
+        }
+        if row.len() != n {
+            return Err(FrictionalError::Capacity { what: "weld row entries", requested: row.len(), capacity: n });
+        }
+        finite("weld row entry", row)?;
+        finite("weld velocity offset", &[offset])?;
+        let i = self.welds;
+        self.weld[i * n..(i + 1) * n].copy_from_slice(row);
+        self.weld_offset[i] = offset;
+        self.welds += 1;
+        Ok(i)
+    }
+
+    /// The contacts' impulses and velocities of the last solve.
+    pub fn impulses(&self) -> &[ContactImpulse] {
+        &self.impulses[..self.contacts]
+    }
+
+    /// The weld rows' impulses `ν` of the last solve.
+    pub fn weld_impulses(&self) -> &[f64] {
+        &self.weld_impulse[..self.welds]
+    }
+
+    /// What the last solve verified.
+    pub fn report(&self) -> SolveReport {
+        self.report
+    }
+
+    /// The LCP solver (its pivot limit may be set).
+    pub fn lemke_mut(&mut self) -> &mut Lemke {
+        &mut self.lemke
+    }
+
+    /// Columns `M⁻¹ Jᵀ` (contacts) and `M⁻¹ Gᵀ` (welds) into `y` (column c at `y[c n..]`), then
+    /// eliminate the welds: `S = G M⁻¹ Gᵀ` factored, the contact columns made `P Jᵀ`, and
+    /// `v0 = v* − M⁻¹Gᵀ S⁻¹ (G v* + g)`.
+    fn eliminate(&mut self, v_free: Option<&[f64]>) -> Result<(), FrictionalError> {
+        let n = self.n;
+        let (nc, nw) = (3 * self.contacts, self.welds);
+        for c in 0..nc {
+            let col = &mut self.y[c * n..(c + 1) * n];
+            col.copy_from_slice(&self.jac[c * n..(c + 1) * n]);
+            cholesky_solve(&self.chol, n, col);
+        }
+        for w in 0..nw {
+            let col = &mut self.y[(nc + w) * n..(nc + w + 1) * n];
+            col.copy_from_slice(&self.weld[w * n..(w + 1) * n]);
+            cholesky_solve(&self.chol, n, col);
+        }
+        match v_free {
+            Some(v) => self.v0[..n].copy_from_slice(v),
+            None => self.v0[..n].fill(0.0),
+        }
+        if nw == 0 {
+            return Ok(());
+        }
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        for i in 0..nw {
+            for j in 0..nw {
+                self.s[i * nw + j] = dot(&self.weld[i * n..(i + 1) * n], &self.y[(nc + j) * n..(nc + j + 1) * n]);
+            }
+        }
+        cholesky(&mut self.s[..nw * nw], nw).map_err(|(index, pivot)| FrictionalError::WeldsDependent { index, pivot })?;
+        // v0 = v* − Y_G S⁻¹ (G v* + g).
+        if let Some(v) = v_free {
+            for i in 0..nw {
+                self.t[i] = dot(&self.weld[i * n..(i + 1) * n], v) + self.weld_offset[i];
+            }
+            cholesky_solve(&self.s[..nw * nw], nw, &mut self.t[..nw]);
+            for i in 0..nw {
+                let a = self.t[i];
+                for r in 0..n {
+                    self.v0[r] -= self.y[(nc + i) * n + r] * a;
+                }
+            }
+        }
+        // Each contact column y_c ← y_c − Y_G S⁻¹ (G y_c).
+        for c in 0..nc {
+            for i in 0..nw {
+                self.t[i] = dot(&self.weld[i * n..(i + 1) * n], &self.y[c * n..(c + 1) * n]);
+            }
+            cholesky_solve(&self.s[..nw * nw], nw, &mut self.t[..nw]);
+            for i in 0..nw {
+                let a = self.t[i];
+                for r in 0..n {
+                    self.y[c * n + r] -= self.y[(nc + i) * n + r] * a;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of length `h` from the free velocity `v_free`: the impulses, checked, and the
+    /// velocity after the step into `v_out`. On an error `v_out` is untouched.
+    pub fn solve(&mut self, h: f64, v_free: &[f64], v_out: &mut [f64]) -> Result<SolveReport, FrictionalError> {
+        let n = self.n;
+        if !(h > 0.0) || !h.is_finite() {
+            return Err(FrictionalError::BadNumber { what: "time step", rule: "finite and > 0", value: h });
+        }
+        if v_free.len() != n || v_out.len() != n {
+            return Err(FrictionalError::Capacity { what: "velocity entries", requested: v_free.len().max(v_out.len()), capacity: n });
+        }
+        finite("free velocity", v_free)?;
+        self.eliminate(Some(v_free))?;
+        let k = self.contacts;
+        let nc = 3 * k;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        for r in 0..nc {
+            self.u0[r] = dot(&self.jac[r * n..(r + 1) * n], &self.v0[..n]) + self.offset[r];
+            for c in 0..nc {
+                self.delassus[r * nc + c] = dot(&self.jac[r * n..(r + 1) * n], &self.y[c * n..(c + 1) * n]);
+            }
+        }
+        // The normal impulse is p_n = p'_n + a h; friction is bounded by μ (p'_n + b h).
+        for i in 0..k {
+            self.pn_offset[i] = match self.law[i] {
+                NormalLaw::Suction { pull_off } if self.gap[i] <= SUCTION_REACH => -pull_off * h,
+                NormalLaw::Pressed { force } => force * h,
+                _ => 0.0,
+            };
+        }
+        let size = 6 * k;
+        let (m, q) = (&mut self.m[..size * size], &mut self.q[..size]);
+        m.fill(0.0);
+        let w = &self.delassus;
+        // q̃_r = u0_r + Σ_l W_{r, n_l} a_l h.
+        for r in 0..nc {
+            self.pc[r] = self.u0[r] + (0..k).map(|l| w[r * nc + 3 * l + 2] * self.pn_offset[l]).sum::<f64>();
+        }
+        let pn = |i: usize| i;
+        let beta = |i: usize, j: usize| k + 4 * i + j;
+        let lam = |i: usize| 5 * k + i;
+        for i in 0..k {
+            let ni = 3 * i + 2;
+            if let NormalLaw::Pressed { .. } = self.law[i] {
+                m[pn(i) * size + pn(i)] = 1.0;
+                q[pn(i)] = 0.0;
+            } else {
+                for l in 0..k {
+                    m[pn(i) * size + pn(l)] = w[ni * nc + 3 * l + 2];
+                    for (j, d) in GENERATORS.iter().enumerate() {
+                        m[pn(i) * size + beta(l, j)] = w[ni * nc + 3 * l] * d[0] + w[ni * nc + 3 * l + 1] * d[1];
+                    }
+                }
+                q[pn(i)] = self.pc[ni] + self.gap[i].max(0.0) / h;
+            }
+            for (j, d) in GENERATORS.iter().enumerate() {
+                let row = beta(i, j) * size;
+                let (t1, t2) = (3 * i, 3 * i + 1);
+                for l in 0..k {
+                    m[row + pn(l)] = d[0] * w[t1 * nc + 3 * l + 2] + d[1] * w[t2 * nc + 3 * l + 2];
+                    for (jj, e) in GENERATORS.iter().enumerate() {
+                        m[row + beta(l, jj)] = d[0] * (w[t1 * nc + 3 * l] * e[0] + w[t1 * nc + 3 * l + 1] * e[1])
+                            + d[1] * (w[t2 * nc + 3 * l] * e[0] + w[t2 * nc + 3 * l + 1] * e[1]);
+                    }
+                }
+                m[row + lam(i)] = 1.0;
+                q[beta(i, j)] = d[0] * self.pc[t1] + d[1] * self.pc[t2];
+            }
+            let row = lam(i) * size;
+            m[row + pn(i)] = self.mu[i];
+            for j in 0..4 {
+                m[row + beta(i, j)] = -1.0;
+            }
+            let cap_offset = match self.law[i] {
+                NormalLaw::Pressed { force } => force * h,
+                _ => 0.0,
+            };
+            q[lam(i)] = self.mu[i] * cap_offset;
+        }
+        self.lemke.solve(m, q)?;
+        let z = self.lemke.z();
+        let residual = natural_residual(m, q, z);
+        if !(residual <= LCP_TOLERANCE) {
+            return Err(FrictionalError::Unverified { what: "complementarity", residual, tolerance: LCP_TOLERANCE });
+        }
+        // A contact slips when its λ (the slip speed in the generators' measure) is above the
+        // check's tolerance of the problem's velocities.
+        let slip_floor = LCP_TOLERANCE * q.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+        // Contact impulses in their rows, then v⁺ = v0 + P Jᵀ p.
+        for i in 0..k {
+            let mut ft = [0.0; 2];
+            for (j, d) in GENERATORS.iter().enumerate() {
+                ft[0] += z[beta(i, j)] * d[0];
+                ft[1] += z[beta(i, j)] * d[1];
+            }
+            let normal = if let NormalLaw::Pressed { .. } = self.law[i] { self.pn_offset[i] } else { z[pn(i)] + self.pn_offset[i] };
+            self.pc[3 * i] = ft[0];
+            self.pc[3 * i + 1] = ft[1];
+            self.pc[3 * i + 2] = normal;
+        }
+        for r in 0..n {
+            self.t[r] = self.v0[r] + (0..nc).map(|c| self.y[c * n + r] * self.pc[c]).sum::<f64>();
+        }
+        for i in 0..k {
+            let mut u = [0.0; 3];
+            for (c, uc) in u.iter_mut().enumerate() {
+                *uc = dot(&self.jac[(3 * i + c) * n..(3 * i + c + 1) * n], &self.t[..n]) + self.offset[3 * i + c];
+            }
+            let (normal, friction) = (self.pc[3 * i + 2], [self.pc[3 * i], self.pc[3 * i + 1]]);
+            let state = if normal == 0.0 && friction == [0.0, 0.0] {
+                ContactState::Open
+            } else if z[lam(i)] > slip_floor {
+                ContactState::Slip
+            } else {
+                ContactState::Stick
+            };
+            self.impulses[i] = ContactImpulse { normal, friction, velocity: u, state };
+        }
+        // Weld impulses, from M (v⁺ − v*) = Jᵀp + Gᵀν: with r = v⁺ − v* − M⁻¹Jᵀp = M⁻¹Gᵀν,
+        // G r = S ν.
+        let nw = self.welds;
+        if nw > 0 {
+            for c in 0..n {
+                self.v0[c] = (0..nc).map(|row| self.jac[row * n + c] * self.pc[row]).sum::<f64>();
+            }
+            cholesky_solve(&self.chol, n, &mut self.v0[..n]);
+            for c in 0..n {
+                self.v0[c] = self.t[c] - v_free[c] - self.v0[c];
+            }
+            for i in 0..nw {
+                self.weld_impulse[i] = dot(&self.weld[i * n..(i + 1) * n], &self.v0[..n]);
+            }
+            cholesky_solve(&self.s[..nw * nw], nw, &mut self.weld_impulse[..nw]);
+        }
+        v_out.copy_from_slice(&self.t[..n]);
+        self.report = SolveReport { rows: size, pivots: self.lemke.pivots(), residual };
+        Ok(self.report)
+    }
+
+    /// The position correction of the contacts that penetrate: the smallest displacement `δ`
+    /// in the metric of `M` (welds held, `G δ = 0`) with `φ_k + n_k·δ ≥ 0` for every
+    /// non-pressed contact, from the current rows and gaps (an LCP on the normal block of the
+    /// Delassus operator). Into `delta`; `false` (and `δ = 0`) when no contact penetrates by
+    /// more than [`PENETRATION_SLOP`].
+    /// Velocities are not touched: the correction adds no kinetic energy.
+    pub fn projection(&mut self, delta: &mut [f64]) -> Result<bool, FrictionalError> {
+        let n = self.n;
+        if delta.len() != n {
+            return Err(FrictionalError::Capacity { what: "displacement entries", requested: delta.len(), capacity: n });
+        }
+        delta.fill(0.0);
+        let k = self.contacts;
+        let penetrates = (0..k).any(|i| self.gap[i] < -PENETRATION_SLOP && !matches!(self.law[i], NormalLaw::Pressed { .. }));
+        if !penetrates {
+            return Ok(false);
+        }
+        self.eliminate(None)?;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let (m, q) = (&mut self.m[..k * k], &mut self.q[..k]);
+        for i in 0..k {
+            let ni = 3 * i + 2;
+            let pressed = matches!(self.law[i], NormalLaw::Pressed { .. });
+            for l in 0..k {
+                m[i * k + l] = if pressed { if i == l { 1.0 } else { 0.0 } } else { dot(&self.jac[ni * n..(ni + 1) * n], &self.y[(3 * l + 2) * n..(3 * l + 3) * n]) };
+            }
+            q[i] = if pressed { 0.0 } else { self.gap[i] };
+        }
+        self.lemke.solve(m, q)?;
+        let residual = natural_residual(m, q, self.lemke.z());
+        if !(residual <= LCP_TOLERANCE) {
+            return Err(FrictionalError::Unverified { what: "penetration", residual, tolerance: LCP_TOLERANCE });
+        }
+        let z = self.lemke.z();
+        for r in 0..n {
+            delta[r] = (0..k).map(|l| self.y[(3 * l + 2) * n + r] * z[l]).sum::<f64>();
+        }
+        Ok(true)
+    }
+}

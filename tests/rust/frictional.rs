@@ -1,0 +1,374 @@
+//! The frictional grasp plant against analytic answers: the inclined pad, the squeezed box, the
+//! patch's yaw limit, separation, a suction cup, a weld; energy on random runs; the Lemke
+//! solver on random LCPs with known solutions and its typed errors; no allocation in a step.
+
+use crate::alloc::allocations;
+use crate::common::rng;
+use chaindyn::closed_chain::GraspContact;
+use chaindyn::frictional::lcp::natural_residual;
+use chaindyn::frictional::{ContactState, FrictionalError, FrictionalPlant, Grasp, LcpError, Lemke, ObjectState, Tool};
+use chaindyn::spatial::{axis_angle, SE3};
+use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
+
+const G: f64 = 9.81;
+const H: f64 = 1e-3;
+
+fn rot_y(a: f64) -> Matrix3<f64> {
+    axis_angle(&Vector3::y(), a)
+}
+
+/// A solid box's inertia about its centre (half-sides `e`).
+fn box_inertia(m: f64, e: [f64; 3]) -> Matrix3<f64> {
+    let (a, b, c) = (2.0 * e[0], 2.0 * e[1], 2.0 * e[2]);
+    Matrix3::from_diagonal(&Vector3::new(m * (b * b + c * c) / 12.0, m * (a * a + c * c) / 12.0, m * (a * a + b * b) / 12.0))
+}
+
+fn gravity() -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, -G)
+}
+
+fn at_rest(pose: SE3) -> ObjectState {
+    ObjectState { pose, velocity: Vector3::zeros(), omega: Vector3::zeros() }
+}
+
+/// A box of half-sides `e` resting with its bottom face (a patch of the full face) on a fixed
+/// pad tilted by `theta` about y: the pad's x axis points down the slope.
+fn box_on_pad(m: f64, e: [f64; 3], mu: f64, theta: f64) -> FrictionalPlant {
+    let pad = SE3::new(rot_y(theta), Vector3::new(0.1, -0.2, 0.3));
+    let face = SE3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, -e[2]));
+    let object = SE3::new(pad.rotation, pad.translation + pad.rotation * Vector3::new(0.0, 0.0, e[2]));
+    let patch = GraspContact::patch([2.0 * e[0], 2.0 * e[1]], mu).unwrap();
+    let grasps = vec![Grasp { tool: 0, frame: face, contact: patch, press: None }];
+    FrictionalPlant::new(m, box_inertia(m, e), gravity(), at_rest(object), vec![Tool::fixed(pad)], grasps).unwrap()
+}
+
+fn step(p: &mut FrictionalPlant, steps: usize) {
+    for _ in 0..steps {
+        p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+    }
+}
+
+#[test]
+fn inclined_pad_sticks_below_atan_mu_without_creep() {
+    let (m, e, mu) = (1.3, [0.1, 0.08, 0.05], 0.5_f64);
+    let theta = mu.atan() * 0.98;
+    let mut p = box_on_pad(m, e, mu, theta);
+    let start = p.state().pose;
+    for _ in 0..3000 {
+        p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+        assert!(p.impulses().iter().all(|c| c.state != ContactState::Slip && c.velocity.iter().all(|u| u.abs() < 1e-12)), "{:?}", p.impulses());
+    }
+    let s = p.state();
+    assert!((s.pose.translation - start.translation).norm() < 1e-12, "creep {:e}", (s.pose.translation - start.translation).norm());
+    assert!((s.pose.rotation - start.rotation).norm() < 1e-12);
+    assert!(s.velocity.norm() < 1e-12 && s.omega.norm() < 1e-12);
+    // The contacts carry the weight: normal m g cos θ h and friction m g sin θ h, in total.
+    let n: f64 = p.impulses().iter().map(|c| c.normal).sum();
+    let f: f64 = p.impulses().iter().map(|c| c.friction[0]).sum();
+    assert!((n - m * G * theta.cos() * H).abs() < 1e-12 * m * G * H);
+    assert!((f + m * G * theta.sin() * H).abs() < 1e-12 * m * G * H);
+}
+
+#[test]
+fn inclined_pad_slides_above_atan_mu_with_the_coulomb_acceleration() {
+    let (m, e, mu) = (0.7, [0.1, 0.08, 0.03], 0.4_f64);
+    for theta in [mu.atan() * 1.02, 0.6, 1.0] {
+        let mut p = box_on_pad(m, e, mu, theta);
+        let down = rot_y(theta) * Vector3::x();
+        let normal = rot_y(theta) * Vector3::z();
+        let a = G * (theta.sin() - mu * theta.cos());
+        let steps = 1000;
+        let start = p.state().pose.translation;
+        for k in 1..=steps {
+            p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+            let v = p.state().velocity;
+            let exact = a * H * k as f64;
+            assert!((v.dot(&down) - exact).abs() <= 1e-9 * exact, "θ {theta}: step {k}: {} vs {exact}", v.dot(&down));
+            assert!(v.dot(&normal).abs() < 1e-12 && p.state().omega.norm() < 1e-9);
+            // Slip: friction on the pyramid's boundary, opposite the sliding velocity.
+            let (n, f): (f64, f64) = p.impulses().iter().fold((0.0, 0.0), |s, c| (s.0 + c.normal, s.1 + c.friction[0]));
+            assert!((f + mu * n).abs() <= 1e-12 * n, "θ {theta}: friction {f} vs −μ p_n {}", -mu * n);
+            assert!(p.impulses().iter().all(|c| c.state == if c.normal > 0.0 { ContactState::Slip } else { ContactState::Open }));
+        }
+        // Positions from the new velocities: Σ h v_k.
+        let travelled = (p.state().pose.translation - start).dot(&down);
+        let exact = a * H * H * (steps * (steps + 1)) as f64 / 2.0;
+        assert!((travelled - exact).abs() <= 1e-9 * exact);
+    }
+}
+
+/// A box of half-sides `e` between two vertical fixed pads on its ±x faces; the +x pad presses
+/// with the prescribed normal force `press` (a force-controlled finger), the −x pad is held in
+/// place and reacts.
+fn squeezed_box(m: f64, e: [f64; 3], mu: f64, press: f64) -> FrictionalPlant {
+    let left = SE3::new(rot_y(std::f64::consts::FRAC_PI_2), Vector3::new(-e[0], 0.0, 0.0));
+    let right = SE3::new(rot_y(-std::f64::consts::FRAC_PI_2), Vector3::new(e[0], 0.0, 0.0));
+    let patch = GraspContact::patch([2.0 * e[2], 2.0 * e[1]], mu).unwrap();
+    let grasps = vec![Grasp { tool: 0, frame: left, contact: patch, press: None }, Grasp { tool: 1, frame: right, contact: patch, press: Some(press) }];
+    FrictionalPlant::new(m, box_inertia(m, e), gravity(), at_rest(SE3::identity()), vec![Tool::fixed(left), Tool::fixed(right)], grasps).unwrap()
+}
+
+#[test]
+fn squeezed_box_holds_when_two_mu_n_exceeds_its_weight() {
+    let (m, e, mu) = (1.0, [0.04, 0.05, 0.06], 0.6);
+    for press in [m * G / (2.0 * mu) * 1.001, m * G / mu] {
+        let mut p = squeezed_box(m, e, mu, press);
+        step(&mut p, 2000);
+        let s = p.state();
+        assert!(s.pose.translation.norm() < 1e-12, "N {press}: moved {:e}", s.pose.translation.norm());
+        assert!(s.velocity.norm() < 1e-12 && s.omega.norm() < 1e-12);
+        assert!((s.pose.rotation - Matrix3::identity()).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn squeezed_box_falls_with_mg_minus_two_mu_n_over_m() {
+    let (m, e, mu) = (1.0, [0.04, 0.05, 0.06], 0.6);
+    for press in [m * G / (2.0 * mu) * 0.999, 2.0, 0.5] {
+        let mut p = squeezed_box(m, e, mu, press);
+        let a = (m * G - 2.0 * mu * press) / m;
+        for k in 1..=500 {
+            p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+            let v = p.state().velocity;
+            let exact = -a * H * k as f64;
+            assert!((v.z - exact).abs() <= 1e-9 * exact.abs(), "N {press}: step {k}: {} vs {exact}", v.z);
+            assert!(v.x.abs() < 1e-12 && v.y.abs() < 1e-12 && p.state().omega.norm() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn a_torque_about_the_patch_normal_turns_it_above_the_yaw_limit_only() {
+    let (m, e, mu) = (2.0, [0.1, 0.05, 0.025], 0.3);
+    // GraspContact's yaw row at a pure push f_z = m g: |τ_z| ≤ μ (X + Y) f_z.
+    let limit = mu * (e[0] + e[1]) * m * G;
+    let inertia = box_inertia(m, e);
+    for (factor, turns) in [(1.0 - 1e-6, false), (0.5, false), (1.0 + 1e-6, true), (1.01, true), (1.5, true)] {
+        let mut p = box_on_pad(m, e, mu, 0.0);
+        let torque = Vector3::new(0.0, 0.0, factor * limit);
+        p.step(H, &Vector3::zeros(), &torque).unwrap();
+        let wz = p.state().omega.z;
+        if turns {
+            // In rotational slip every corner's friction sits on a vertex of its square, whose
+            // moment is μ (X + Y) p_n: the excess torque accelerates the box.
+            let exact = (factor - 1.0) * limit / inertia[(2, 2)] * H;
+            assert!((wz - exact).abs() <= 1e-9 * exact.abs().max(1e-3 * limit / inertia[(2, 2)] * H), "factor {factor}: ω {wz} vs {exact}");
+            step(&mut p, 10);
+            assert!(p.state().omega.z > 0.0 && p.impulses().iter().all(|c| c.state == ContactState::Slip));
+        } else {
+            for _ in 0..1000 {
+                p.step(H, &Vector3::zeros(), &torque).unwrap();
+            }
+            assert!(p.state().omega.norm() < 1e-12, "factor {factor}: ω {:e}", p.state().omega.norm());
+            assert!((p.state().pose.rotation - rot_y(0.0)).norm() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn a_pad_moving_away_lets_go_and_the_box_falls_freely() {
+    let (m, e, mu) = (0.5, [0.05, 0.05, 0.05], 0.8);
+    let mut p = box_on_pad(m, e, mu, 0.0);
+    let pad = p.tools()[0];
+    p.set_tool(0, Tool { linear: Vector3::new(0.3, 0.0, -2.0), ..pad }).unwrap();
+    let z0 = p.state().pose.translation.z;
+    for k in 1..=150 {
+        p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+        assert!(p.impulses().iter().all(|c| c.normal == 0.0 && c.friction == [0.0, 0.0] && c.state == ContactState::Open));
+        let t = H * k as f64;
+        let s = p.state();
+        assert!((s.velocity.z + G * t).abs() < 1e-12 && s.velocity.x == 0.0);
+        let fallen = G * H * H * (k * (k + 1)) as f64 / 2.0;
+        assert!((s.pose.translation.z - (z0 - fallen)).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn a_suction_cup_holds_up_to_its_pull_off_force() {
+    // A box hanging under a cup on a ceiling tool (the tool's z axis points down, into it).
+    let (m, e) = (1.0, [0.05, 0.05, 0.05]);
+    let tool = SE3::new(rot_y(std::f64::consts::PI), Vector3::zeros());
+    let face = SE3::new(rot_y(std::f64::consts::PI), Vector3::new(0.0, 0.0, e[2]));
+    let object = SE3::from_translation(Vector3::new(0.0, 0.0, -e[2]));
+    for (pull_off, holds) in [(m * G * 1.001, true), (m * G * 0.999, false)] {
+        let cup = GraspContact::suction(0.5, pull_off, 0.1, 0.1).unwrap();
+        let grasps = vec![Grasp { tool: 0, frame: face, contact: cup, press: None }];
+        let mut p = FrictionalPlant::new(m, box_inertia(m, e), gravity(), at_rest(object), vec![Tool::fixed(tool)], grasps).unwrap();
+        p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+        if holds {
+            step(&mut p, 500);
+            assert!((p.state().pose.translation - object.translation).norm() < 1e-12);
+            assert!((p.impulses()[0].normal + m * G * H).abs() < 1e-12);
+        } else {
+            // The cup pulls with its full pull-off force as it lets go.
+            assert!((p.state().velocity.z + (m * G - pull_off) / m * H).abs() < 1e-12);
+            assert!((p.impulses()[0].normal + pull_off * H).abs() < 1e-12);
+            step(&mut p, 10);
+            assert!(p.impulses()[0].normal == 0.0 && p.state().velocity.z < -G * 9.0 * H);
+        }
+    }
+}
+
+#[test]
+fn a_rigid_grasp_is_a_weld_to_its_moving_tool() {
+    let (m, e) = (1.5, [0.1, 0.05, 0.05]);
+    let face = SE3::new(rot_y(0.3), Vector3::new(0.02, 0.0, -e[2]));
+    let tool0 = SE3::new(rot_y(0.3), Vector3::new(0.0, 0.0, 0.5));
+    let object = tool0.compose(&face.inverse());
+    let grasps = vec![Grasp { tool: 0, frame: face, contact: GraspContact::Rigid, press: None }];
+    let twist = Tool { pose: tool0, linear: Vector3::new(0.2, -0.1, 0.3), angular: Vector3::new(0.0, 0.0, 0.5) };
+    let mut p = FrictionalPlant::new(m, box_inertia(m, e), gravity(), at_rest(object), vec![twist], grasps).unwrap();
+    step(&mut p, 400);
+    let tool = p.tools()[0].pose;
+    let held = p.state().pose.compose(&face);
+    assert!((held.translation - tool.translation).norm() < 1e-12 && (held.rotation - tool.rotation).norm() < 1e-12);
+    assert!((p.state().velocity - Vector3::new(0.2, -0.1, 0.3) - Vector3::new(0.0, 0.0, 0.5).cross(&(p.state().pose.translation - tool.translation))).norm() < 1e-9);
+}
+
+#[test]
+fn random_runs_never_create_energy_and_keep_penetration_bounded() {
+    let mut r = rng(71);
+    let mut deepest = 0.0_f64;
+    for case in 0..100 {
+        let m = r.random_range(0.2..3.0);
+        let e = [r.random_range(0.02..0.15), r.random_range(0.02..0.15), r.random_range(0.02..0.15)];
+        let axis = Vector3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)).normalize();
+        let pad = SE3::new(axis_angle(&axis, r.random_range(0.0..1.2)), Vector3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), 0.0));
+        let face = SE3::new(Matrix3::identity(), Vector3::new(0.0, 0.0, -e[2]));
+        let mut grasps = vec![Grasp { tool: 0, frame: face, contact: GraspContact::patch([2.0 * e[0], 2.0 * e[1]], r.random_range(0.05..1.5)).unwrap(), press: None }];
+        let mut tools = vec![Tool::fixed(pad)];
+        let lift = r.random_range(0.0..2e-3);
+        let object = SE3::new(pad.rotation, pad.translation + pad.rotation * Vector3::new(0.0, 0.0, e[2] + lift));
+        if case % 3 == 0 {
+            // A second fixed pad on a side face, a point contact.
+            let side = SE3::new(rot_y(std::f64::consts::FRAC_PI_2), Vector3::new(-e[0], 0.0, 0.0));
+            tools.push(Tool::fixed(object.compose(&side)));
+            grasps.push(Grasp { tool: 1, frame: side, contact: GraspContact::point(r.random_range(0.05..1.5)).unwrap(), press: None });
+        }
+        let state = ObjectState {
+            pose: object,
+            velocity: Vector3::new(r.random_range(-0.5..0.5), r.random_range(-0.5..0.5), r.random_range(-0.5..0.5)),
+            omega: Vector3::new(r.random_range(-3.0..3.0), r.random_range(-3.0..3.0), r.random_range(-3.0..3.0)),
+        };
+        let mut p = FrictionalPlant::new(m, box_inertia(m, e), gravity(), state, tools, grasps).unwrap();
+        let mut energy = p.kinetic_energy() + p.potential_energy();
+        let scale = energy.abs() + m * G * 1.0;
+        for k in 0..200 {
+            let s = p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+            let next = p.kinetic_energy() + p.potential_energy();
+            // The step dissipates; the projection may raise the object by what it corrects,
+            // the potential energy of at most m g times the penetration it removes.
+            assert!(s.projection_energy <= m * G * s.penetration * (1.0 + 1e-9) + 1e-15, "case {case} step {k}: {s:?}");
+            assert!(next - energy <= 1e-12 * scale + s.projection_energy.max(0.0), "case {case} step {k}: energy {energy} → {next} ({s:?})");
+            assert!(s.residual_penetration <= 1e-12, "case {case} step {k}: {s:?}");
+            deepest = deepest.max(s.penetration);
+            energy = next;
+        }
+    }
+    // The penetration the position update leaves (the rotation's curvature over one step,
+    // about ½ h² |ω|² r) before the projection removes it.
+    assert!(deepest < 1e-5, "deepest penetration {deepest:e}");
+    println!("deepest penetration before projection: {deepest:e} m");
+}
+
+/// A random LCP with the solution `(z*, w*)`: `M` positive definite (a P-matrix) or only
+/// positive semidefinite, and some rows degenerate (`z*_i = w*_i = 0`).
+fn random_lcp(r: &mut impl Rng, n: usize, rank: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let a: Vec<f64> = (0..rank * n).map(|_| r.random_range(-1.0..1.0)).collect();
+    let s: Vec<f64> = (0..n * n).map(|_| r.random_range(-1.0..1.0)).collect();
+    let mut m = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            m[i * n + j] = (0..rank).map(|k| a[k * n + i] * a[k * n + j]).sum::<f64>() + if rank == n { s[i * n + j] - s[j * n + i] + if i == j { 0.1 } else { 0.0 } } else { 0.0 };
+        }
+    }
+    let mut z = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n {
+        match r.random_range(0..5) {
+            0 => {}
+            1 | 2 => z[i] = r.random_range(0.1..2.0),
+            _ => w[i] = r.random_range(0.1..2.0),
+        }
+    }
+    let q: Vec<f64> = (0..n).map(|i| w[i] - (0..n).map(|j| m[i * n + j] * z[j]).sum::<f64>()).collect();
+    (m, q, z)
+}
+
+#[test]
+fn lemke_solves_random_lcps_with_known_solutions() {
+    let mut r = rng(5);
+    let mut lemke = Lemke::new(40);
+    let mut worst = 0.0_f64;
+    for case in 0..300 {
+        let n = r.random_range(1..=40);
+        let psd = case % 3 == 2;
+        let rank = if psd { r.random_range(1..=n) } else { n };
+        let (m, q, zs) = random_lcp(&mut r, n, rank);
+        lemke.solve(&m, &q).unwrap_or_else(|err| panic!("case {case} (n {n}, rank {rank}): {err}"));
+        let res = natural_residual(&m, &q, lemke.z());
+        assert!(res <= 1e-12, "case {case}: residual {res:e}");
+        worst = worst.max(res);
+        if !psd {
+            // A P-matrix: the solution is unique.
+            let err = lemke.z().iter().zip(&zs).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(err <= 1e-9, "case {case} (n {n}): |z − z*| {err:e}");
+        }
+        assert!(lemke.pivots() <= lemke.pivot_limit(n));
+    }
+    println!("worst natural residual {worst:e}");
+}
+
+#[test]
+fn lemke_gives_typed_errors_for_bad_input_limits_and_rays() {
+    let mut lemke = Lemke::new(4);
+    let m = [2.0, 1.0, 1.0, 2.0];
+    assert!(matches!(lemke.solve(&m, &[f64::NAN, 1.0]), Err(LcpError::NotFinite { what: "vector", index: 0, .. })));
+    assert!(matches!(lemke.solve(&[2.0, f64::INFINITY, 1.0, 2.0], &[-1.0, 1.0]), Err(LcpError::NotFinite { what: "matrix", index: 1, .. })));
+    assert!(matches!(lemke.solve(&[0.0; 25], &[0.0; 5]), Err(LcpError::TooLarge { size: 5, capacity: 4 })));
+    // w = −z − 1 ≥ 0 has no solution: Lemke's path ends on a ray.
+    assert!(matches!(lemke.solve(&[-1.0], &[-1.0]), Err(LcpError::Ray { .. })));
+    // A problem needing several pivots, against a limit of one.
+    lemke.set_pivot_limit(Some(1));
+    let err = lemke.solve(&[2.0, 1.0, 0.0, 1.0, 2.0, 1.0, 0.0, 1.0, 2.0], &[-1.0, -1.0, -1.0]).unwrap_err();
+    assert_eq!(err, LcpError::PivotLimit { pivots: 1 });
+    assert!(err.to_string().contains("1 pivots"));
+    lemke.set_pivot_limit(None);
+    lemke.solve(&[2.0, 1.0, 0.0, 1.0, 2.0, 1.0, 0.0, 1.0, 2.0], &[-1.0, -1.0, -1.0]).unwrap();
+    assert!(natural_residual(&[2.0, 1.0, 0.0, 1.0, 2.0, 1.0, 0.0, 1.0, 2.0], &[-1.0, -1.0, -1.0], lemke.z()) < 1e-15);
+}
+
+#[test]
+fn plant_inputs_are_checked() {
+    let pad = Tool::fixed(SE3::identity());
+    let grasp = Grasp { tool: 1, frame: SE3::identity(), contact: GraspContact::point(0.5).unwrap(), press: None };
+    let state = at_rest(SE3::identity());
+    let err = FrictionalPlant::new(1.0, Matrix3::identity(), gravity(), state, vec![pad], vec![grasp]).unwrap_err();
+    assert_eq!(err, FrictionalError::NoSuchTool { index: 0, tool: 1, tools: 1 });
+    let bad_mu = Grasp { tool: 0, contact: GraspContact::Point { friction: 0.0 }, ..grasp };
+    assert!(matches!(FrictionalPlant::new(1.0, Matrix3::identity(), gravity(), state, vec![pad], vec![bad_mu]), Err(FrictionalError::Contact { index: 0, .. })));
+    assert!(matches!(FrictionalPlant::new(-1.0, Matrix3::identity(), gravity(), state, vec![pad], vec![]), Err(FrictionalError::BadNumber { .. })));
+    assert!(matches!(FrictionalPlant::new(1.0, -Matrix3::identity(), gravity(), state, vec![pad], vec![]), Err(FrictionalError::MassNotSpd { index: 3, .. })));
+    let mut p = FrictionalPlant::new(1.0, Matrix3::identity(), gravity(), state, vec![pad], vec![Grasp { tool: 0, ..grasp }]).unwrap();
+    let before = *p.state();
+    assert!(matches!(p.step(0.0, &Vector3::zeros(), &Vector3::zeros()), Err(FrictionalError::BadNumber { .. })));
+    assert!(matches!(p.step(H, &Vector3::new(f64::NAN, 0.0, 0.0), &Vector3::zeros()), Err(FrictionalError::BadNumber { .. })));
+    // A pivot limit reached inside a step is a typed error and leaves the plant as it was.
+    p.stepper_mut().lemke_mut().set_pivot_limit(Some(0));
+    assert!(matches!(p.step(H, &Vector3::zeros(), &Vector3::zeros()), Err(FrictionalError::Lcp(LcpError::PivotLimit { .. }))));
+    assert_eq!(*p.state(), before);
+    p.stepper_mut().lemke_mut().set_pivot_limit(None);
+    p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap();
+}
+
+#[test]
+fn a_step_allocates_nothing() {
+    let mut p = squeezed_box(1.0, [0.04, 0.05, 0.06], 0.6, 5.0);
+    step(&mut p, 2);
+    let count = allocations(|| step(&mut p, 20));
+    assert_eq!(count, 0, "a step allocated {count} times");
+    let mut q = box_on_pad(1.0, [0.1, 0.1, 0.05], 0.3, 0.7);
+    step(&mut q, 2);
+    assert_eq!(allocations(|| step(&mut q, 20)), 0);
+}
