@@ -24,7 +24,7 @@ use super::error::LcpError;
 /// Ties in the ratio test: ratios within this relative distance of the smallest.
 const TIE: f64 = 1e-12;
 /// A pivot entry must exceed this fraction of its column's largest magnitude.
-const PIVOT_EPS: f64 = 1e-12;
+const PIVOT_EPS: f64 = 1e-9;
 
 /// The solver and its workspace.
 #[derive(Clone, Debug)]
@@ -115,6 +115,7 @@ impl Lemke {
         }
         let s = self.stride;
         let (z0, rhs) = (2 * n, 2 * n + 1);
+
         // Rows of [I, −M, −e, q]; the columns in use are 0..=2n+1.
         for r in 0..n {
             let row = &mut self.tab[r * s..r * s + 2 * n + 2];
@@ -179,7 +180,7 @@ impl Lemke {
             return None;
         }
         self.ties.clear();
-        let cut = best + TIE * (1.0 + best.abs());
+        let cut = best + TIE * best;
         for r in 0..n {
             let d = self.tab[r * s + col];
             if d > eps && self.tab[r * s + rhs].max(0.0) / d <= cut {

@@ -130,6 +130,7 @@ pub struct ContactStepper {
     m: Vec<f64>,
     q: Vec<f64>,
     lemke: Lemke,
+    diag: Vec<f64>,
     impulses: Vec<ContactImpulse>,
     weld_impulse: Vec<f64>,
     report: SolveReport,
@@ -183,6 +184,55 @@ fn finite(what: &'static str, x: &[f64]) -> Result<(), FrictionalError> {
     }
 }
 
+/// The regularisations tried, relative to the largest diagonal entry of the LCP's matrix,
+/// after the exact problem: Lemke's pivoting on the degenerate contact LCPs (a patch's four
+/// corners on one rigid body, generators that tie) may end on a numerical ray or cycle; the
+/// problem `M + ε 1` is then solved instead, for the smallest ε of this list whose solution
+/// passes the check against the **unregularised** problem.
+pub const REGULARIZATION: [f64; 6] = [1e-14, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9];
+
+/// Solve the LCP `(m, q)` of `size` rows, exactly or with the first regularisation of
+/// [`REGULARIZATION`] whose solution passes [`LCP_TOLERANCE`] on the exact problem; returns
+/// the residual. `diag` is scratch for the diagonal.
+fn solve_regularized(lemke: &mut Lemke, m: &mut [f64], q: &[f64], size: usize, diag: &mut [f64]) -> Result<f64, FrictionalError> {
+    let first = match lemke.solve(m, q) {
+        Ok(()) => {
+            let r = natural_residual(m, q, lemke.z());
+            if r <= LCP_TOLERANCE {
+                return Ok(r);
+            }
+            FrictionalError::Unverified { what: "complementarity", residual: r, tolerance: LCP_TOLERANCE }
+        }
+        Err(e @ super::error::LcpError::NotFinite { .. }) => return Err(e.into()),
+        Err(e) => e.into(),
+    };
+    let scale = (0..size).map(|i| m[i * size + i].abs()).fold(0.0_f64, f64::max);
+    for i in 0..size {
+        diag[i] = m[i * size + i];
+    }
+    let mut last = first;
+    for eps in REGULARIZATION {
+        for i in 0..size {
+            m[i * size + i] = diag[i] + eps * scale;
+        }
+        let outcome = lemke.solve(m, q);
+        for i in 0..size {
+            m[i * size + i] = diag[i];
+        }
+        match outcome {
+            Ok(()) => {
+                let r = natural_residual(m, q, lemke.z());
+                if r <= LCP_TOLERANCE {
+                    return Ok(r);
+                }
+                last = FrictionalError::Unverified { what: "complementarity", residual: r, tolerance: LCP_TOLERANCE };
+            }
+            Err(e) => last = e.into(),
+        }
+    }
+    Err(last)
+}
+
 impl ContactStepper {
     /// A stepper for `n` coordinates, at most `max_contacts` contacts and `max_weld_rows`
     /// weld rows; the mass matrix is the identity until [`Self::set_mass`].
@@ -219,6 +269,7 @@ impl ContactStepper {
             m: vec![0.0; lcp * lcp],
             q: vec![0.0; lcp],
             lemke: Lemke::new(lcp),
+            diag: vec![0.0; lcp],
             impulses: vec![ContactImpulse { normal: 0.0, friction: [0.0; 2], velocity: [0.0; 3], state: ContactState::Open }; max_contacts],
             weld_impulse: vec![0.0; max_weld_rows],
             report: SolveReport::default(),
@@ -461,12 +512,8 @@ impl ContactStepper {
             };
             q[lam(i)] = self.mu[i] * cap_offset;
         }
-        self.lemke.solve(m, q)?;
+        let residual = solve_regularized(&mut self.lemke, m, q, size, &mut self.diag)?;
         let z = self.lemke.z();
-        let residual = natural_residual(m, q, z);
-        if !(residual <= LCP_TOLERANCE) {
-            return Err(FrictionalError::Unverified { what: "complementarity", residual, tolerance: LCP_TOLERANCE });
-        }
         // A contact slips when its λ (the slip speed in the generators' measure) is above the
         // check's tolerance of the problem's velocities.
         let slip_floor = LCP_TOLERANCE * q.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
@@ -549,11 +596,7 @@ impl ContactStepper {
             }
             q[i] = if pressed { 0.0 } else { self.gap[i] };
         }
-        self.lemke.solve(m, q)?;
-        let residual = natural_residual(m, q, self.lemke.z());
-        if !(residual <= LCP_TOLERANCE) {
-            return Err(FrictionalError::Unverified { what: "penetration", residual, tolerance: LCP_TOLERANCE });
-        }
+        solve_regularized(&mut self.lemke, m, q, k, &mut self.diag)?;
         let z = self.lemke.z();
         for r in 0..n {
             delta[r] = (0..k).map(|l| self.y[(3 * l + 2) * n + r] * z[l]).sum::<f64>();
