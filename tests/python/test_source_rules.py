@@ -141,7 +141,7 @@ CORE_LAYERS = [
     ["model"],
     ["data"],
     ["algorithms", "load", "models", "kinematics"],
-    ["closed_chain", "contact"],
+    ["closed_chain", "contact", "frictional"],
     ["control"],
     ["sim"],
     ["batch", "tasks", "state", "scenarios"],

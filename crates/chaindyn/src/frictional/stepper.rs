@@ -519,10 +519,15 @@ impl ContactStepper {
         let slip_floor = LCP_TOLERANCE * q.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
         // Contact impulses in their rows, then v⁺ = v0 + P Jᵀ p.
         for i in 0..k {
+            // The pyramid holds to the check's tolerance; its rounding is cleared by scaling the
+            // weights onto the cap, so that a contact with no cap carries no friction.
+            let cap = self.mu[i] * (z[pn(i)] + if let NormalLaw::Pressed { force } = self.law[i] { force * h } else { 0.0 });
+            let sum: f64 = (0..4).map(|j| z[beta(i, j)]).sum();
+            let shrink = if sum > cap { if cap > 0.0 { cap / sum } else { 0.0 } } else { 1.0 };
             let mut ft = [0.0; 2];
             for (j, d) in GENERATORS.iter().enumerate() {
-                ft[0] += z[beta(i, j)] * d[0];
-                ft[1] += z[beta(i, j)] * d[1];
+                ft[0] += shrink * z[beta(i, j)] * d[0];
+                ft[1] += shrink * z[beta(i, j)] * d[1];
             }
             let normal = if let NormalLaw::Pressed { .. } = self.law[i] { self.pn_offset[i] } else { z[pn(i)] + self.pn_offset[i] };
             self.pc[3 * i] = ft[0];
