@@ -44,8 +44,8 @@ fn arm_algorithms_allocate_nothing() {
             assert_eq!(count, 0, "{name} allocated {count} times (n = {n})");
         }
     }
-    // The counter itself works.
-    assert!(allocations(|| drop(vec![1.0f64; 4])) > 0);
+    // The counter itself works (black_box: the optimiser may drop an unused allocation).
+    assert!(allocations(|| drop(std::hint::black_box(vec![1.0f64; 4]))) > 0);
 }
 
 #[test]
