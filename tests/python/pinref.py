@@ -265,3 +265,14 @@ class PinDualArm:
             residual = max(residual, float(np.max(np.abs(oMc1.homogeneous - oMc2.homogeneous))))
             rotations.append(oMc1.rotation.copy())
         return a[:self.n], obj_acc, lambdas, rotations, residual
+
+
+def dual_arm_reference(setup) -> "PinDualArm":
+    """The Pinocchio reference of a ``dualcase.setup(...)`` result: its two arms and its object
+    (mass, inertia about the centre, grasp poses), one object for every dual-arm oracle test."""
+    import dualcase
+
+    c = setup.case
+    refs = [PinArm(a.path.read_text(), a.tip_link, a.base_link, a.base_pose, a.tool_pose,
+                   a.locked_dict, a.gravity) for a in c.arms]
+    return PinDualArm(refs[0], refs[1], c.mass, dualcase.object_inertia(c), setup.obj.grasp_poses)

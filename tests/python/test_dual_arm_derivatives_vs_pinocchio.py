@@ -47,10 +47,7 @@ LOCAL = pin.ReferenceFrame.LOCAL
 @functools.lru_cache(maxsize=None)
 def _setup(case_id):
     s = dualcase.setup(case_id)
-    c = s.case
-    refs = [pinref.PinArm(a.path.read_text(), a.tip_link, a.base_link, a.base_pose, a.tool_pose,
-                          a.locked_dict, a.gravity) for a in c.arms]
-    p = pinref.PinDualArm(refs[0], refs[1], c.mass, dualcase.object_inertia(c), s.obj.grasp_poses)
+    p = pinref.dual_arm_reference(s)
     # The object frame as arm 1 carries it: tool 1's frame times G1⁻¹.
     g1 = pin.SE3(np.asarray(s.obj.grasp_poses[0], dtype=float))
     fid = p.model.addFrame(pin.Frame("object_by_arm1", p.tool_joints[0], 0,

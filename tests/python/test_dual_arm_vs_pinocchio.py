@@ -28,11 +28,7 @@ C1_VALUES = (0.0, 0.3, 0.5, 1.0)
 @functools.lru_cache(maxsize=None)
 def _setup(case_id):
     s = dualcase.setup(case_id)
-    c = s.case
-    refs = [pinref.PinArm(a.path.read_text(), a.tip_link, a.base_link, a.base_pose, a.tool_pose,
-                          a.locked_dict, a.gravity) for a in c.arms]
-    pin_sys = pinref.PinDualArm(refs[0], refs[1], c.mass, dualcase.object_inertia(c),
-                                s.obj.grasp_poses)
+    pin_sys = pinref.dual_arm_reference(s)
     rng = np.random.default_rng(sum(map(ord, case_id)))
     states = dualcase.consistent_states(s.system(), s.q0, rng, N_STATES)
     return s, pin_sys, states
