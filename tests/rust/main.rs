@@ -17,12 +17,14 @@ static GLOBAL: alloc::Tracking = alloc::Tracking;
 
 mod allocations;
 mod batch;
+mod chain_derivatives;
 mod closed_chain;
 mod contact;
 mod contact_wrist;
 mod control;
 mod derivatives;
 mod force_policy;
+mod frictional;
 mod fuzz_urdf;
 mod grasp_contact;
 mod grasp_slip;
