@@ -23,8 +23,8 @@ def require() -> Any:
     """The ``pyarrow`` module with ``pyarrow.parquet`` imported, or an ``ImportError`` saying
     how to install it."""
     try:
-        import pyarrow
-        import pyarrow.parquet  # noqa: F401
+        import pyarrow  # type: ignore[import-untyped]
+        import pyarrow.parquet  # type: ignore[import-untyped]  # noqa: F401
     except ImportError:
         raise ImportError(
             "a sweep's results table is written and read with pyarrow, which is not installed: "

@@ -5,8 +5,16 @@ above what it already uses, so that an allocation sized by the caller's input fa
 A failure must be a MemoryError naming what could not be allocated, after which the
 interpreter carries on; an abort (``memory allocation of ... failed``), a hang or pyo3's
 PanicException fails the test without taking pytest down with it.
+
+"What it already uses" is the child's own ``VmSize`` after its imports, so the caps do not depend
+on the size of the extension or of anything else it maps. The child's C allocator is told
+(``MALLOC_*``, see ``ALLOCATOR``) to keep one arena and to map every large block on its own, so
+that this figure is not inflated by address space the allocator has reserved or kept but not
+used: a thread's arena reserves 64 MiB, and a raised mmap threshold lets freed blocks be reused
+in place; either let an allocation meant to fail succeed within the reserve.
 """
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -16,6 +24,16 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 
+# The child's glibc malloc: one arena for every thread (no 64 MiB reserve per thread), blocks of
+# 64 KiB or more mapped and unmapped on their own (a fixed threshold: glibc no longer raises it
+# after a free), no padding of the heap, which is trimmed once 128 KiB at its top are free.
+ALLOCATOR = {
+    "MALLOC_ARENA_MAX": "1",
+    "MALLOC_MMAP_THRESHOLD_": str(64 << 10),
+    "MALLOC_TRIM_THRESHOLD_": str(128 << 10),
+    "MALLOC_TOP_PAD_": "0",
+}
+
 # Run first in every child: `cap(headroom)` limits the address space to what the interpreter
 # uses now plus `headroom` bytes; `show` prints how a call ended.
 PRELUDE = """
@@ -23,6 +41,18 @@ import resource
 import numpy as np
 import chaindyn
 import twopandas
+
+def reserved():
+    # Anonymous address space mapped without access (an arena's or a stack's reserve, a guard
+    # page): counted by RLIMIT_AS, usable later without raising VmSize.
+    total = 0
+    with open("/proc/self/maps") as f:
+        for line in f:
+            parts = line.split()
+            if parts[1] == "---p" and len(parts) < 6:
+                lo, hi = (int(x, 16) for x in parts[0].split("-"))
+                total += hi - lo
+    return total
 
 def address_space():
     with open("/proc/self/status") as f:
@@ -58,7 +88,9 @@ def run_capped(code, timeout=60):
     (and any other `label|rest` line). Fails on a crash, a hang or an uncaught exception."""
     script = "import sys\nsys.path.insert(0, %r)\n" % str(HERE) + PRELUDE + textwrap.dedent(code)
     try:
-        p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+        env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
+        p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout,
+                           env={**env, **ALLOCATOR})
     except subprocess.TimeoutExpired:
         pytest.fail(f"the interpreter hung (> {timeout} s)")
     assert p.returncode == 0, f"the interpreter died (exit {p.returncode}):\n{p.stdout}\n{p.stderr}"
@@ -132,17 +164,23 @@ def test_a_record_that_numpy_cannot_copy_raises_memory_error():
 
 
 def test_stacking_batch_records_that_do_not_fit_raises_memory_error():
-    # Two runs of K rows: their records (2 R) are held, stacking them needs 2 R more.
+    # Two runs of K rows: their records (2 R) are held, stacking them needs 2 R more. The cap
+    # leaves 3 R above the child's address space once its worker threads exist; it only means
+    # what it says if the address space reserved but unused then (where the records could be
+    # allocated without raising VmSize) is small beside R, which the child measures.
     got = run_capped("""
         q0 = twopandas.q0()
         sim = chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0))
         row = row_bytes(chaindyn.Simulation(twopandas.system(), chaindyn.DecoupledController(twopandas.system(), q0=q0)).run(0.01))
         sim.run_batch(np.stack([q0, q0]), 0.01, threads=2)
         steps = 30000
+        print("sizes", int(2 * row * steps), reserved(), sep="|")
         cap(1.5 * 2 * row * steps)
         show("run_batch", lambda: sim.run_batch(np.stack([q0, q0]), steps * 1e-3, threads=2))
         print("after", sim.run_batch(np.stack([q0, q0]), 0.01, threads=2)["q"].shape, sep="|")
     """)
+    records, spare = (int(x) for x in got["sizes"].split("|"))
+    assert records > 20 * spare, (records, spare)
     assert got["run_batch"].startswith("MemoryError|run_batch: cannot allocate channel '"), got["run_batch"]
     assert got["after"] == "(2, 11, 14)", got["after"]
 
