@@ -37,7 +37,8 @@
 #              Cargo.lock, crates/, tests/rust/, models/, examples/, benches/); cargo then
 #              rebuilds only what changed;
 #            - pip install . is skipped when the extension's inputs (Cargo.toml, Cargo.lock,
-#              crates/, python/, pyproject.toml) are those of the last install;
+#              crates/ but the CLI's integration tests, python/, pyproject.toml) are those of
+#              the last install (a change to the tests alone does not relink the extension);
 #            - pytest runs every test when the package, a shared helper of tests/python, a
 #              model or an example changed; otherwise only the test files that changed, plus
 #              those that read the documentation when a Markdown file changed; nothing when
@@ -206,7 +207,7 @@ else
 fi
 
 wait_for_deps
-PKG_HASH=$(hash_of Cargo.toml Cargo.lock crates python pyproject.toml)
+PKG_HASH=$(hash_of Cargo.toml Cargo.lock crates python pyproject.toml ':(exclude,glob)crates/*/tests/**')
 phase_begin "pip install . (maturin, release)"
 if [[ $QUICK == 1 && -f "$VENV/.chaindyn-install" && "$(cat "$VENV/.chaindyn-install")" == "$PKG_HASH" ]]; then
     phase_end "skipped: unchanged"
