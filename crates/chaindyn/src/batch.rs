@@ -433,6 +433,8 @@ pub fn dual_arm_forward_dynamics(model: &DualArmModel, q: &[f64], qd: &[f64], ta
     check_rows("qd", b, n, qd.len());
     check_rows("tau", b, n, tau.len());
     check_rows("qdd", b, n, out.qdd.len());
+    // The outputs are those of two arms (f₁, f₂, a 6-vector ε): another k is refused (row 0).
+    model.require_two_arms("the batch forward dynamics").map_err(|source| BatchError { row: 0, source })?;
     let mut widths = [n, 6, 6, 6, 6];
     let eps = optional_rows("eps", out.eps, b, &mut widths[1]);
     let y = optional_rows("y", out.y, b, &mut widths[2]);
@@ -443,9 +445,9 @@ pub fn dual_arm_forward_dynamics(model: &DualArmModel, q: &[f64], qd: &[f64], ta
     for_rows(b, Rows { bufs, widths }, || DualArmData::new(model), |data, i, [qdd, eps, y, f1, f2]| {
         cc::forward_dynamics(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)])?;
         qdd.copy_from_slice(data.qdd.as_slice());
-        for (o, v) in [(eps, &data.eps), (y, &data.y), (f1, &data.f[0]), (f2, &data.f[1])] {
+        for (o, v) in [(eps, data.eps.as_slice()), (y, data.y.as_slice()), (f1, data.f[0].as_slice()), (f2, data.f[1].as_slice())] {
             if !o.is_empty() {
-                o.copy_from_slice(v.as_slice());
+                o.copy_from_slice(v);
             }
         }
         Ok(())

@@ -1,7 +1,7 @@
 //! Closure of the chain (docs/theory.md §7): the closure error, Newton projection of a configuration
 //! onto the constraint manifold and projection of velocities onto `A* q̇ = 0`.
 
-use super::dynamics::rank_of_a_star;
+use super::dynamics::{dyn_cholesky, dyn_llt_solve, rank_of_a_star};
 use super::model::{DualArmData, DualArmModel};
 use super::terms::constraint_jacobians;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
@@ -11,21 +11,43 @@ use crate::closed_chain::ClosedChainError;
 use crate::model::{JointLimitViolation, LimitKind};
 use crate::kinematics::IkOptions;
 use crate::linalg::llt::gram6;
+use crate::linalg::GRAM_PIVOT_TOL;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
 use nalgebra::Matrix6;
 
 /// Closure error: arm 2's tool pose against its grasp frame on the object carried by arm 1,
 /// `X_d = X_E1 G₁⁻¹ G₂`: `e = [p_E2 − p_d; log(R_E2 R_dᵀ)]` (world coordinates). Zero on the
-/// closed chain. Allocates nothing.
+/// closed chain. With k > 2 arms this is arm 2's block; [`closure_errors`] gives every arm's.
+/// Allocates nothing.
 #[track_caller]
 pub fn closure_error(model: &DualArmModel, data: &mut DualArmData, q: &[f64]) -> Vec6 {
     check_len("q", model.dof(), q.len());
-    forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
-    forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
+    for i in 0..model.arm_count() {
+        forward_kinematics(model.arm(i), &mut data.arms[i], &q[model.range(i)]);
+    }
+    arm_closure_error(model, data, 1)
+}
+
+/// The closure error of every arm j = 2…k against arm 1 (as [`closure_error`] for arm 2) into
+/// `out` (6(k − 1), block j − 2 is arm j's). Allocates nothing.
+#[track_caller]
+pub fn closure_errors(model: &DualArmModel, data: &mut DualArmData, q: &[f64], out: &mut [f64]) {
+    check_len("q", model.dof(), q.len());
+    check_len("out", model.constraint_dim(), out.len());
+    for i in 0..model.arm_count() {
+        forward_kinematics(model.arm(i), &mut data.arms[i], &q[model.range(i)]);
+    }
+    for j in 1..model.arm_count() {
+        out[6 * (j - 1)..6 * j].copy_from_slice(arm_closure_error(model, data, j).as_slice());
+    }
+}
+
+/// Arm `j`'s (0-based, ≥ 1) closure error from the arms' current kinematics.
+fn arm_closure_error(model: &DualArmModel, data: &DualArmData, j: usize) -> Vec6 {
     let obj = model.object();
-    let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(1);
-    let x2 = data.arms[1].tool_pose;
-    vec6(&(x2.translation - xd.translation), &log3(&(x2.rotation * xd.rotation.transpose())))
+    let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(j);
+    let xj = data.arms[j].tool_pose;
+    vec6(&(xj.translation - xd.translation), &log3(&(xj.rotation * xd.rotation.transpose())))
 }
 
 /// `A* A*ᵀ`, Cholesky-factored, or the rank of A*. `A* A*ᵀ = Σ_j a_j a_jᵀ` over the
@@ -47,23 +69,49 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
     gram6(m).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
 }
 
+/// `y ← (A* A*ᵀ)⁻¹ y` for more than two arms (6(k − 1) rows): the Gram matrix into
+/// `data.schur`, factored by the right-looking kernel, with the pivot rule of two arms
+/// (`L_kk² > GRAM_PIVOT_TOL · max diag`).
+fn aat_solve_many(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedChainError> {
+    let m = data.a_star.nrows();
+    let g = &mut data.schur;
+    g.fill(0.0);
+    for a in data.a_star.as_slice().chunks_exact(m) {
+        for c in 0..m {
+            for r in c..m {
+                g[(r, c)] += a[r] * a[c];
+            }
+        }
+    }
+    let scale = g.diagonal().max();
+    let ok = dyn_cholesky(g.as_mut_slice(), m).is_ok() && (0..m).all(|k| g[(k, k)] * g[(k, k)] > GRAM_PIVOT_TOL * scale);
+    if !ok {
+        return Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(m - 1) });
+    }
+    dyn_llt_solve(data.schur.as_slice(), m, y);
+    Ok(())
+}
+
 /// Largest joint change of one projection step.
 const MAX_STEP: f64 = 0.3;
 
 /// Newton projection of `q` onto the closed chain: `Δq = −A*ᵀ (A* A*ᵀ)⁻¹ L̃ e` with
-/// `L̃ e = [e_lin + r₂ × e_ang; e_ang]` (the closure error moved to the object's centre of
-/// mass), the minimum-norm step (shortened to at most 0.3 per joint far from the manifold),
-/// until `‖e‖ ≤ tol`. Returns the iterations used. Allocates
-/// nothing.
+/// `L̃ e = [e_lin + r_j × e_ang; e_ang]` per arm j ≥ 2 (the closure error moved to the
+/// object's centre of mass), the minimum-norm step (shortened to at most 0.3 per joint far
+/// from the manifold), until `‖e‖ ≤ tol` (the norm over every arm's block). Returns the
+/// iterations used. Allocates nothing.
 #[track_caller]
 pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    if model.arm_count() != 2 {
+        return project_configuration_many(model, data, q, tol, max_iterations);
+    }
     let e = closure_error(model, data, q);
     project_configuration_from(model, data, q, e, tol, max_iterations)
 }
 
 /// [`project_configuration`] when the arms' kinematics in `data` are at `q` and `e` is the
 /// closure error there (as after [`closure_error`]). On success the kinematics in `data` are
-/// at the projected `q`.
+/// at the projected `q`. Two arms.
 pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], mut e: Vec6, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
     let n = model.dof();
     check_len("q", n, q.len());
@@ -97,10 +145,48 @@ pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualAr
     unreachable!()
 }
 
+/// [`project_configuration`] for more than two arms: the same Newton step on every arm's
+/// block, the closure errors kept in `data.schur_rhs`.
+fn project_configuration_many(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    let n = model.dof();
+    let m = model.constraint_dim();
+    check_len("q", n, q.len());
+    let mut e = std::mem::take(&mut data.schur_rhs);
+    let result = (|| {
+        for it in 0..=max_iterations {
+            closure_errors(model, data, q, e.as_mut_slice());
+            let norm = e.norm();
+            if !norm.is_finite() || (norm > tol && it == max_iterations) {
+                return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
+            }
+            if norm <= tol {
+                return Ok(it);
+            }
+            jacobian_terms(model, data);
+            for j in 1..model.arm_count() {
+                let b = Vec6::from_column_slice(&e.as_slice()[6 * (j - 1)..6 * j]);
+                let el = vec6(&(lin(&b) + data.r[j].cross(&ang(&b))), &ang(&b));
+                e.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(el.as_slice());
+            }
+            aat_solve_many(data, e.as_mut_slice())?;
+            let step = |j: usize| data.a_star.column(j).dot(&e);
+            let largest = (0..n).map(|j| step(j).abs()).fold(0.0, f64::max);
+            let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
+            for (j, qj) in q.iter_mut().enumerate() {
+                *qj -= scale * step(j);
+            }
+        }
+        Err(ClosedChainError::ProjectionFailed { error: f64::NAN, iterations: max_iterations })
+    })();
+    debug_assert_eq!(e.len(), m);
+    data.schur_rhs = e;
+    result
+}
+
 /// `A*` (with `r_i`, `J'_i`, `G`) from the arms' current kinematics: only the Jacobians, no
 /// dynamics terms.
 fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData) {
-    for i in 0..2 {
+    for i in 0..model.arm_count() {
         jacobian_from_kinematics(model.arm(i), &mut data.arms[i]);
     }
     constraint_jacobians(model, data);
@@ -111,8 +197,9 @@ fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData) {
 #[track_caller]
 pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &mut [f64]) -> Result<(), ClosedChainError> {
     check_len("q", model.dof(), q.len());
-    forward_kinematics(model.arm(0), &mut data.arms[0], &q[model.range(0)]);
-    forward_kinematics(model.arm(1), &mut data.arms[1], &q[model.range(1)]);
+    for i in 0..model.arm_count() {
+        forward_kinematics(model.arm(i), &mut data.arms[i], &q[model.range(i)]);
+    }
     project_velocity_from_kinematics(model, data, qd)
 }
 
@@ -122,6 +209,24 @@ pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut 
     let n = model.dof();
     check_len("qd", n, qd.len());
     jacobian_terms(model, data);
+    if model.arm_count() != 2 {
+        let m = model.constraint_dim();
+        let mut y = std::mem::take(&mut data.schur_rhs);
+        y.fill(0.0);
+        for (col, &v) in data.a_star.as_slice().chunks_exact(m).zip(qd.iter()) {
+            for (x, &a) in y.iter_mut().zip(col) {
+                *x += a * v;
+            }
+        }
+        let solved = aat_solve_many(data, y.as_mut_slice());
+        if solved.is_ok() {
+            for j in 0..n {
+                qd[j] -= data.a_star.column(j).dot(&y);
+            }
+        }
+        data.schur_rhs = y;
+        return solved;
+    }
     let ch = aat(data)?;
     let mut aq = Vec6::zeros();
     for j in 0..n {
@@ -137,7 +242,7 @@ pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut 
 /// A joint outside its position limits ([`DualArmModel::joints_outside_limits`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutsideLimits {
-    /// Which arm: 1 or 2.
+    /// Which arm (1-based).
     pub arm: usize,
     /// The joint's name.
     pub joint: String,
@@ -158,7 +263,7 @@ impl DualArmModel {
     pub fn joints_outside_limits(&self, q: &[f64]) -> Vec<OutsideLimits> {
         check_len("q", self.dof(), q.len());
         let mut out = Vec::new();
-        for i in 0..2 {
+        for i in 0..self.arm_count() {
             let r = self.range(i);
             for (j, joint) in self.arm(i).joints().iter().enumerate() {
                 let value = q[r.start + j];
@@ -222,7 +327,7 @@ impl DualArmModel {
                 Err(e) => return Err(e),
             }
         }
-        for held in 0..2 {
+        for held in 0..self.arm_count() {
             crate::algorithms::forward_kinematics(self.arm(held), &mut data.arms[held], &clamped[self.range(held)]);
             poses.push(data.arms[held].tool_pose * self.object().grasp(held).inverse());
         }

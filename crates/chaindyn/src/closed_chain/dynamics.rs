@@ -15,28 +15,36 @@
 //! with the same code at run-time size above.
 
 use super::model::{DualArmData, DualArmModel};
-use super::terms::{kinematic_terms, object_terms};
+use super::terms::{kinematic_terms, object_terms, shared_sum};
 use crate::algorithms::check_len;
 use crate::algorithms::dynamics::factor_mass_matrix;
 use crate::closed_chain::ClosedChainError;
 use crate::linalg::llt::Llt6;
 use crate::linalg::{by_size, RANK_EIGEN_TOL, SCHUR_PIVOT_TOL, SMALL};
 use crate::spatial::{ang, lin, vec6, Vec6};
-use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
+use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen};
 
 /// Rank of `A*` (singular values above `1e-6 σ_max`), for error reports.
 pub(crate) fn rank_of_a_star(data: &DualArmData) -> usize {
-    let aat: Matrix6<f64> = {
+    let rows = data.a_star.nrows();
+    let ev = if rows == 6 {
         let mut m = Matrix6::zeros();
         for r in 0..6 {
             for c in 0..6 {
                 m[(r, c)] = data.a_star.row(r).dot(&data.a_star.row(c));
             }
         }
-        m
+        SymmetricEigen::new(m).eigenvalues.as_slice().to_vec()
+    } else {
+        let mut m = DMatrix::zeros(rows, rows);
+        for r in 0..rows {
+            for c in 0..rows {
+                m[(r, c)] = data.a_star.row(r).dot(&data.a_star.row(c));
+            }
+        }
+        SymmetricEigen::new(m).eigenvalues.as_slice().to_vec()
     };
-    let ev = SymmetricEigen::new(aat).eigenvalues;
-    let max = ev.max().max(0.0);
+    let max = ev.iter().copied().fold(f64::NEG_INFINITY, f64::max).max(0.0);
     ev.iter().filter(|&&e| e > RANK_EIGEN_TOL * max).count()
 }
 
@@ -146,15 +154,19 @@ pub(crate) fn forward_dynamics_from_arm_terms(model: &DualArmModel, data: &mut D
 }
 
 /// [`forward_dynamics`] after [`kinematic_terms`] at the state.
+///
+/// With k arms the same steps run per arm and per constraint block j = 2…k (star basis:
+/// `E₁ = −[1 … 1]`, `E_j = e_j ⊗ 1`): `Q_j = −c₁P₁ + c_jP_j`, the Schur complement's block
+/// (j, l) is `P₁ + δ_jl P_j − X_jᵀ X_l` with `X_j = L_M⁻¹ Q_j`, and arm 1's share of ε is
+/// `E₁ᵀ ε = −Σ_j ε_j`. Two arms factor the 6 × 6 Schur complement on the stack (`Llt6`), more
+/// arms the 6(k − 1) square one in `data.schur` by the same right-looking kernel.
 pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64]) -> Result<(), ClosedChainError> {
     let c = model.c();
-    let sign = [-1.0, 1.0];
-    // w̄ = h_c + Λ (c₁β₁ + c₂β₂): r = τ − C − Gᵀ w̄.
-    let wbar = data.h_c + data.lambda * (data.beta[0] * c[0] + data.beta[1] * c[1]);
+    let k = model.arm_count();
+    // w̄ = h_c + Λ Σ c_iβ_i: r = τ − C − Gᵀ w̄.
+    let wbar = data.h_c + data.lambda * shared_sum(c, &data.beta);
     // Per arm: P_i = J'_i D_i⁻¹ J'_iᵀ, b_i = J'_i D_i⁻¹ (τ_i − C_i), a_i = J'_i D_i⁻¹ r_i = b_i − c_i P_i w̄.
-    let mut p = [Matrix6::zeros(); 2];
-    let mut a = [Vec6::zeros(); 2];
-    for i in 0..2 {
+    for i in 0..k {
         let range = model.range(i);
         let arm = model.arm(i);
         let ad = &mut data.arms[i];
@@ -165,29 +177,38 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
             *r = t - c;
         }
         let (pi, bi) = arm_factors(ni, ad.llt.as_slice(), data.j_prime[i].as_slice(), rhs.as_slice(), &mut data.w_arm[i], data.y_arm[i].as_mut_slice());
-        p[i] = pi;
-        a[i] = bi - pi * wbar * c[i];
+        data.p[i] = pi;
+        data.a[i] = bi - pi * wbar * c[i];
     }
-    // M = Λ⁻¹ + c₁² P₁ + c₂² P₂; Q = A* D_d⁻¹ Gᵀ = −c₁P₁ + c₂P₂.
+    let (p, a) = (&data.p, &data.a);
+    // M = Λ⁻¹ + Σ c_i² P_i; Q_j = A*_j D_d⁻¹ Gᵀ = −c₁P₁ + c_jP_j (each symmetric).
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
     let kc_inv: Matrix3<f64> = kc.try_inverse().ok_or(ClosedChainError::NotSpd { what: "the object's rotational inertia in the world frame" })?;
-    // Lower triangles only where only they are read (Llt6::new); Q in full (it is the
-    // right-hand side of the forward substitution), mirrored from its exact lower triangle.
-    let (c00, c11) = (c[0] * c[0], c[1] * c[1]);
+    // Lower triangles only where only they are read (Llt6::new); Q_j in full (the right-hand
+    // sides of the forward substitution), mirrored from their exact lower triangles.
     let mut mm = Matrix6::zeros();
-    let mut qm = Matrix6::zeros();
     for col in 0..6 {
         for r in col..6 {
-            let (p0, p1) = (p[0][(r, col)], p[1][(r, col)]);
-            mm[(r, col)] = p0 * c00 + p1 * c11;
-            let q = p0 * (-c[0]) + p1 * c[1];
-            qm[(r, col)] = q;
-            qm[(col, r)] = q;
+            let mut v = p[0][(r, col)] * (c[0] * c[0]);
+            for i in 1..k {
+                v += p[i][(r, col)] * (c[i] * c[i]);
+            }
+            mm[(r, col)] = v;
         }
     }
-    for k in 0..3 {
-        mm[(k, k)] += 1.0 / m;
+    for j in 1..k {
+        let qm = &mut data.q_blocks[j - 1];
+        for col in 0..6 {
+            for r in col..6 {
+                let q = p[0][(r, col)] * (-c[0]) + p[j][(r, col)] * c[j];
+                qm[(r, col)] = q;
+                qm[(col, r)] = q;
+            }
+        }
+    }
+    for kk in 0..3 {
+        mm[(kk, kk)] += 1.0 / m;
     }
     for r in 0..3 {
         for s in 0..=r {
@@ -195,50 +216,145 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
         }
     }
     // SPD for any finite state (Λ⁻¹ is, the P_i are Gram matrices); only non-finite numbers fail.
-    let m_ch = Llt6::new(mm, 0.0).ok_or(ClosedChainError::NotSpd { what: "Λ⁻¹ + c₁² P₁ + c₂² P₂" })?;
-    // Schur complement S = A* D*⁻¹ A*ᵀ = P₁ + P₂ − Q M⁻¹ Qᵀ (Q is symmetric), with
-    // Q M⁻¹ Q = Xᵀ X, X = L_M⁻¹ Q: exactly symmetric, as P₁ + P₂ (sums of w wᵀ) are; its lower
-    // triangle only.
-    let x = m_ch.half_solve_matrix(&qm);
-    let mut s = Matrix6::zeros();
-    for col in 0..6 {
-        let xc = x.column(col);
-        for r in col..6 {
-            let xr = x.column(r);
-            let mut d = 0.0;
-            for k in 0..6 {
-                d += xr[k] * xc[k];
-            }
-            s[(r, col)] = (p[0][(r, col)] + p[1][(r, col)]) - d;
-        }
+    let m_ch = Llt6::new(mm, 0.0).ok_or(ClosedChainError::NotSpd { what: if k == 2 { "Λ⁻¹ + c₁² P₁ + c₂² P₂" } else { "Λ⁻¹ + Σ c_i² P_i" } })?;
+    // Schur complement S = A* D*⁻¹ A*ᵀ = A* D_d⁻¹ A*ᵀ − Q M⁻¹ Qᵀ, block (j, l) = P₁ + δ_jl P_j
+    // − X_jᵀ X_l with X_j = L_M⁻¹ Q_j: exactly symmetric, as the P_i (sums of w wᵀ) are; its
+    // lower triangle only.
+    for j in 0..k - 1 {
+        data.x_blocks[j] = m_ch.half_solve_matrix(&data.q_blocks[j]);
     }
-    let s_ch = spd6(s, data)?;
-    // A* D*⁻¹ r + Ȧ* q̇, with A* D_d⁻¹ r = a₂ − a₁ and G D_d⁻¹ r = c₁a₁ + c₂a₂.
-    let a_dd_r = a[1] - a[0];
-    let g_dd_r = a[0] * c[0] + a[1] * c[1];
-    let rhs = a_dd_r - qm * m_ch.solve(&g_dd_r) + data.a_star_dot_qd;
-    let eps = s_ch.solve(&rhs);
+    // A* D*⁻¹ r + Ȧ* q̇, with block j of A* D_d⁻¹ r = a_j − a₁ and G D_d⁻¹ r = Σ c_i a_i.
+    let g_dd_r = shared_sum(c, a);
+    let mg = m_ch.solve(&g_dd_r);
+    let schur_entry = |x: &[Matrix6<f64>], j: usize, l: usize, r: usize, col: usize| {
+        let (xr, xc) = (x[j].column(r), x[l].column(col));
+        let mut d = 0.0;
+        for kk in 0..6 {
+            d += xr[kk] * xc[kk];
+        }
+        let pp = if j == l { p[0][(r, col)] + p[j + 1][(r, col)] } else { p[0][(r, col)] };
+        pp - d
+    };
+    let rhs_block = |j: usize| (a[j + 1] - a[0]) - data.q_blocks[j] * mg + Vec6::from_column_slice(&data.a_star_dot_qd.as_slice()[6 * j..6 * j + 6]);
+    if k == 2 {
+        let mut s = Matrix6::zeros();
+        for col in 0..6 {
+            for r in col..6 {
+                s[(r, col)] = schur_entry(&data.x_blocks, 0, 0, r, col);
+            }
+        }
+        let s_ch = spd6(s, data)?;
+        let eps = s_ch.solve(&rhs_block(0));
+        data.eps.copy_from_slice(eps.as_slice());
+    } else {
+        let dim = 6 * (k - 1);
+        for lb in 0..k - 1 {
+            for col in 0..6 {
+                for jb in lb..k - 1 {
+                    for r in if jb == lb { col } else { 0 }..6 {
+                        data.schur[(6 * jb + r, 6 * lb + col)] = schur_entry(&data.x_blocks, jb, lb, r, col);
+                    }
+                }
+            }
+        }
+        for j in 0..k - 1 {
+            let v = rhs_block(j);
+            data.schur_rhs.as_mut_slice()[6 * j..6 * j + 6].copy_from_slice(v.as_slice());
+        }
+        let scale = data.schur.diagonal().max();
+        let ok = dyn_cholesky(data.schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| data.schur[(kk, kk)] * data.schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
+        if !ok {
+            return Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(dim - 1) });
+        }
+        dyn_llt_solve(data.schur.as_slice(), dim, data.schur_rhs.as_mut_slice());
+        data.eps.copy_from(&data.schur_rhs);
+    }
     // q̈ = D*⁻¹ (r − A*ᵀ ε): with z = M⁻¹ G D_d⁻¹ (r − A*ᵀ ε),
-    // q̈_i = D_i⁻¹ (τ_i − C_i − J'_iᵀ φ_i), φ_i = c_i w̄ + s_i ε + c_i z.
-    let gy = (0..2).fold(Vec6::zeros(), |acc, i| acc + (a[i] - p[i] * eps * sign[i]) * c[i]);
+    // q̈_i = D_i⁻¹ (τ_i − C_i − J'_iᵀ φ_i), φ_i = c_i w̄ + E_iᵀ ε + c_i z, where
+    // E₁ᵀ ε = −Σ_j ε_j and E_jᵀ ε = ε_j.
+    let eps_of = |eps: &[f64], i: usize| -> Vec6 {
+        if i == 0 {
+            let mut sum = Vec6::from_column_slice(&eps[..6]);
+            for b in eps[6..].chunks_exact(6) {
+                sum += Vec6::from_column_slice(b);
+            }
+            sum * -1.0
+        } else {
+            Vec6::from_column_slice(&eps[6 * (i - 1)..6 * i]) * 1.0
+        }
+    };
+    let eps = data.eps.as_slice();
+    let e1 = {
+        let mut sum = Vec6::from_column_slice(&eps[..6]);
+        for b in eps[6..].chunks_exact(6) {
+            sum += Vec6::from_column_slice(b);
+        }
+        sum
+    };
+    let gy = (0..k).fold(Vec6::zeros(), |acc, i| {
+        let pe = if i == 0 { p[0] * e1 * -1.0 } else { p[i] * Vec6::from_column_slice(&eps[6 * (i - 1)..6 * i]) * 1.0 };
+        acc + (a[i] - pe) * c[i]
+    });
     let z = m_ch.solve(&gy);
-    for i in 0..2 {
+    for i in 0..k {
         let range = model.range(i);
-        let phi = wbar * c[i] + eps * sign[i] + z * c[i];
+        let phi = wbar * c[i] + eps_of(eps, i) + z * c[i];
         arm_solve(range.len(), data.arms[i].llt.as_slice(), &data.w_arm[i], data.y_arm[i].as_slice(), &phi, &mut data.qdd.as_mut_slice()[range]);
     }
     // Object acceleration through arm 1, Y, and the contact wrenches.
     let mut acc = data.beta[0];
-    for (k, col) in data.j_prime[0].as_slice().chunks_exact(6).enumerate() {
-        acc += Vec6::from_column_slice(col) * data.qdd[k];
+    for (kk, col) in data.j_prime[0].as_slice().chunks_exact(6).enumerate() {
+        acc += Vec6::from_column_slice(col) * data.qdd[kk];
     }
     let y = data.lambda * acc + data.h_c;
-    data.eps = eps;
     data.y = y;
-    for i in 0..2 {
+    for i in 0..k {
         // f_i = L_i⁻¹ w_i, L⁻¹ [f; n] = [f; n − r × f].
-        let w = y * c[i] + eps * sign[i];
+        let w = y * c[i] + eps_of(data.eps.as_slice(), i);
         data.f[i] = vec6(&lin(&w), &(ang(&w) - data.r[i].cross(&lin(&w))));
     }
     Ok(())
+}
+
+/// In-place lower Cholesky of the column-major n × n `a` (lower triangle read and
+/// overwritten), right-looking as `linalg::llt::small_cholesky` (the same operations in the
+/// same order at any size). `Err(j)` at the first pivot that is not positive.
+pub(crate) fn dyn_cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+    for j in 0..n {
+        let d = a[j * n + j];
+        if !(d > 0.0) {
+            return Err(j);
+        }
+        let ljj = d.sqrt();
+        a[j * n + j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..n {
+            a[j * n + i] *= inv;
+        }
+        for c in j + 1..n {
+            let lcj = a[j * n + c];
+            for i in c..n {
+                a[c * n + i] -= a[j * n + i] * lcj;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `L Lᵀ x = b` in place for the factor of [`dyn_cholesky`].
+pub(crate) fn dyn_llt_solve(l: &[f64], n: usize, x: &mut [f64]) {
+    for j in 0..n {
+        let v = x[j] / l[j * n + j];
+        x[j] = v;
+        for i in j + 1..n {
+            x[i] -= l[j * n + i] * v;
+        }
+    }
+    for j in (0..n).rev() {
+        let mut v = x[j];
+        for i in j + 1..n {
+            v -= l[j * n + i] * x[i];
+        }
+        x[j] = v / l[j * n + j];
+    }
 }

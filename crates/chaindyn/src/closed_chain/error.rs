@@ -75,6 +75,87 @@ pub enum ClosedChainError {
         /// The value given.
         c1: f64,
     },
+    /// A closed chain of k arms was given fewer than two arms.
+    #[error("a closed chain needs at least 2 arms, got {got}")]
+    TooFewArms {
+        /// The number of arms given.
+        got: usize,
+    },
+    /// The load shares do not match the arms: one share per arm.
+    #[error("load shares: expected {expected} (one per arm), got {got}")]
+    SharesLength {
+        /// The number of arms, k.
+        expected: usize,
+        /// The number of shares given.
+        got: usize,
+    },
+    /// A load share `c_i` is outside [0, 1].
+    #[error("load share c{index} must lie in [0, 1], got {}", Num(*.value))]
+    Share {
+        /// Which arm (1-based).
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// The load shares do not sum to 1 within [`crate::DualArmModel::SHARE_SUM_TOL`].
+    #[error("load shares must sum to 1 (within {tol:e}), they sum to {}", Num(*.sum))]
+    ShareSum {
+        /// Their sum.
+        sum: f64,
+        /// The tolerance.
+        tol: f64,
+    },
+    /// The object's grasp count differs from the arm count (arm i holds grasp i).
+    #[error("the object has {grasps} grasp frames, the chain has {arms} arms (one grasp per arm)")]
+    GraspCount {
+        /// The object's grasp frames.
+        grasps: usize,
+        /// The arms, k.
+        arms: usize,
+    },
+    /// An object needs at least two grasp frames.
+    #[error("an object needs at least 2 grasp frames, got {got}")]
+    TooFewGrasps {
+        /// The number given.
+        got: usize,
+    },
+    /// A grasp contact list differs in length from the object's grasps.
+    #[error("grasp contacts: expected {expected} (one per grasp), got {got}")]
+    ContactCount {
+        /// The object's grasp count.
+        expected: usize,
+        /// The number given.
+        got: usize,
+    },
+    /// The arms' gravity vectors differ (arm 1 against arm `arm`), in a chain of more than two.
+    #[error("arm {arm} has a gravity vector ({other:?} m/s²) different from arm 1's ({arm1:?} m/s²)")]
+    GravityMismatchArm {
+        /// The arm that differs from arm 1 (1-based, ≥ 3).
+        arm: usize,
+        /// Arm 1's gravity.
+        arm1: [f64; 3],
+        /// Its gravity.
+        other: [f64; 3],
+    },
+    /// The k arms together have fewer joints than the `6(k − 1)` closure constraints (k > 2).
+    #[error("a closed chain of {arms} arms needs at least {needed} joints, these have {dof}")]
+    TooFewJointsArms {
+        /// The arms, k.
+        arms: usize,
+        /// `6(k − 1)`.
+        needed: usize,
+        /// Their joints together.
+        dof: usize,
+    },
+    /// Something that only exists for two arms (the controller, the simulator, `c1`, ...) was
+    /// asked of a chain of k ≠ 2 arms.
+    #[error("{what} needs exactly 2 arms, got {got}")]
+    NeedsTwoArms {
+        /// What was asked.
+        what: &'static str,
+        /// The chain's arm count, k.
+        got: usize,
+    },
     /// The two arms together have fewer than 6 joints.
     #[error("a closed chain needs at least 6 joints in its two arms, these have {dof}")]
     TooFewJoints {

@@ -7,18 +7,18 @@ use crate::kinematics::{inverse_cancellable, IkOptions, IkWorkspace};
 use crate::spatial::SE3;
 
 /// The buffers of [`DualArmModel::grasp`]: one inverse-kinematics workspace per arm and the
-/// joint vector `[q₁; q₂]`.
+/// joint vector `[q₁; …; q_k]`.
 #[derive(Debug)]
 pub struct GraspWorkspace {
     /// Each arm's inverse-kinematics workspace (name them with `set_arm_name`).
-    pub arms: [IkWorkspace; 2],
+    pub arms: Vec<IkWorkspace>,
     q: Vec<f64>,
 }
 
 impl GraspWorkspace {
-    /// The workspace of `model`; errors name the arms "arm 1" and "arm 2" and their chains.
+    /// The workspace of `model`; errors name the arms "arm 1", "arm 2", … and their chains.
     pub fn new(model: &DualArmModel) -> Self {
-        let mut arms = [IkWorkspace::new(model.arm(0)), IkWorkspace::new(model.arm(1))];
+        let mut arms: Vec<IkWorkspace> = model.arms().iter().map(IkWorkspace::new).collect();
         for (i, ws) in arms.iter_mut().enumerate() {
             let name = format!("{} ({})", i + 1, ws.arm_name());
             ws.set_arm_name(&name);
@@ -62,7 +62,7 @@ impl DualArmModel {
                 return Err(GraspError::SeedLength { expected: self.dof(), got: s.len() });
             }
         }
-        for i in 0..2 {
+        for i in 0..self.arm_count() {
             let target = *object_pose * *self.object().grasp(i);
             let seed = q_seed.map(|s| &s[self.range(i)]);
             let q = inverse_cancellable(self.arm(i), &mut ws.arms[i], &target, seed, options, cancel).map_err(|source| GraspError::Unreachable { arm: i + 1, source })?;

@@ -17,15 +17,20 @@ use nalgebra::{Matrix3, Matrix4, SymmetricEigen};
 pub struct RigidObject {
     mass: f64,
     inertia: Matrix3<f64>,
-    grasps: [SE3; 2],
-    contacts: [GraspContact; 2],
+    grasps: Vec<SE3>,
+    contacts: Vec<GraspContact>,
 }
 
 impl RigidObject {
     /// Check and build. The mass must be positive; the inertia symmetric positive definite and
-    /// physical (principal moments satisfy the triangle inequality).
-    pub fn new(mass: f64, inertia: Matrix3<f64>, grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+    /// physical (principal moments satisfy the triangle inequality); at least two grasps
+    /// (one per arm that will hold it: `[G₁, G₂]` for two arms, a `Vec` for k).
+    pub fn new(mass: f64, inertia: Matrix3<f64>, grasps: impl Into<Vec<SE3>>) -> Result<Self, ClosedChainError> {
+        let grasps = grasps.into();
         Self::check_mass(mass)?;
+        if grasps.len() < 2 {
+            return Err(ClosedChainError::TooFewGrasps { got: grasps.len() });
+        }
         if inertia.iter().any(|x| !x.is_finite()) {
             return Err(ClosedChainError::ObjectInertiaNotFinite);
         }
@@ -44,15 +49,19 @@ impl RigidObject {
         if ev[0] + ev[1] < ev[2] * (1.0 - 1e-9) {
             return Err(ClosedChainError::ObjectTriangleInequality { moments });
         }
-        Ok(Self { mass, inertia, grasps, contacts: [GraspContact::Rigid; 2] })
+        let contacts = vec![GraspContact::Rigid; grasps.len()];
+        Ok(Self { mass, inertia, grasps, contacts })
     }
 
     /// As [`RigidObject::new`], with the grasp poses as 4×4 homogeneous matrices (checked).
-    pub fn from_homogeneous(mass: f64, inertia: Matrix3<f64>, grasps: [Matrix4<f64>; 2]) -> Result<Self, ClosedChainError> {
-        let pose = |index: usize| {
-            SE3::from_homogeneous(&grasps[index]).map_err(|source| ClosedChainError::GraspPose { index: index + 1, source })
-        };
-        Self::new(mass, inertia, [pose(0)?, pose(1)?])
+    pub fn from_homogeneous(mass: f64, inertia: Matrix3<f64>, grasps: impl AsRef<[Matrix4<f64>]>) -> Result<Self, ClosedChainError> {
+        let poses = grasps
+            .as_ref()
+            .iter()
+            .enumerate()
+            .map(|(index, g)| SE3::from_homogeneous(g).map_err(|source| ClosedChainError::GraspPose { index: index + 1, source }))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(mass, inertia, poses)
     }
 
     /// The rule of an object's mass: finite and > 0 ([`ClosedChainError::ObjectMass`]); the
@@ -83,7 +92,7 @@ impl RigidObject {
     /// A solid box of the given mass and side lengths, grasped at the given poses: the mass
     /// and the sides checked ([`Self::check_mass`], [`Self::check_box`]), then the inertia as
     /// by [`Self::new`].
-    pub fn solid_box(mass: f64, size: [f64; 3], grasps: [SE3; 2]) -> Result<Self, ClosedChainError> {
+    pub fn solid_box(mass: f64, size: [f64; 3], grasps: impl Into<Vec<SE3>>) -> Result<Self, ClosedChainError> {
         Self::check_mass(mass)?;
         Self::check_box(mass, size)?;
         let [a, b, c] = size;
@@ -99,36 +108,50 @@ impl RigidObject {
     pub fn inertia(&self) -> &Matrix3<f64> {
         &self.inertia
     }
-    /// Pose of grasp frame `i` (0 or 1) in the object frame.
+    /// The number of grasp frames (one per arm that holds the object).
+    pub fn grasp_count(&self) -> usize {
+        self.grasps.len()
+    }
+    /// Pose of grasp frame `i` (0-based) in the object frame.
     pub fn grasp(&self, i: usize) -> &SE3 {
         &self.grasps[i]
     }
-    /// Both grasp frames' poses in the object frame.
-    pub fn grasps(&self) -> &[SE3; 2] {
+    /// Every grasp frame's pose in the object frame.
+    pub fn grasps(&self) -> &[SE3] {
         &self.grasps
     }
-    /// How grasp `i` (0 or 1) holds the object.
+    /// How grasp `i` (0-based) holds the object.
     pub fn contact(&self, i: usize) -> &GraspContact {
         &self.contacts[i]
     }
-    /// How both grasps hold the object.
-    pub fn contacts(&self) -> &[GraspContact; 2] {
+    /// How every grasp holds the object.
+    pub fn contacts(&self) -> &[GraspContact] {
         &self.contacts
     }
-    /// The same object with these grasp contacts, each checked ([`GraspContact::check`]).
-    pub fn with_contacts(mut self, contacts: [GraspContact; 2]) -> Result<Self, ClosedChainError> {
+    /// The first two grasps' contacts (those of a two-arm chain).
+    pub fn contact_pair(&self) -> [GraspContact; 2] {
+        [self.contacts[0], self.contacts[1]]
+    }
+    /// The same object with these grasp contacts (one per grasp,
+    /// [`ClosedChainError::ContactCount`]), each checked ([`GraspContact::check`]).
+    pub fn with_contacts(mut self, contacts: impl AsRef<[GraspContact]>) -> Result<Self, ClosedChainError> {
+        let contacts = contacts.as_ref();
+        if contacts.len() != self.contacts.len() {
+            return Err(ClosedChainError::ContactCount { expected: self.contacts.len(), got: contacts.len() });
+        }
         for (i, c) in contacts.iter().enumerate() {
             self.set_contact(i, *c)?;
         }
         Ok(self)
     }
-    /// Set how grasp `i` (0 or 1) holds the object, checked: [`ClosedChainError::GraspContact`]
-    /// names the grasp (1 or 2) of a model with a bad figure, and nothing changes.
+    /// Set how grasp `i` (0-based) holds the object, checked: [`ClosedChainError::GraspContact`]
+    /// names the grasp (1-based) of a model with a bad figure, and nothing changes.
     ///
     /// # Panics
-    /// If `i` is neither 0 nor 1.
+    /// If `i` is not below the grasp count.
     pub fn set_contact(&mut self, i: usize, contact: GraspContact) -> Result<(), ClosedChainError> {
-        assert!(i < 2, "grasp index {i} out of range 0..2");
+        let k = self.contacts.len();
+        assert!(i < k, "grasp index {i} out of range 0..{k}");
         contact.check().map_err(|source| ClosedChainError::GraspContact { index: i + 1, source })?;
         self.contacts[i] = contact;
         Ok(())
@@ -136,8 +159,8 @@ impl RigidObject {
 }
 
 impl RigidObject {
-    /// Both grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and the
-    /// tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
+    /// The first two grasps' [`GraspLoad`]s with the object frame at `object_pose` (world) and
+    /// the tools' world wrenches `f` at their origins: grasp `i`'s tool frame is
     /// `object_pose ∘ grasp(i)`. Allocates nothing.
     pub fn grasp_loads(&self, object_pose: &SE3, f: &[Vec6; 2]) -> [GraspLoad; 2] {
         std::array::from_fn(|i| grasp_load(self.contact(i), &(object_pose.rotation * self.grasp(i).rotation), &f[i]))

@@ -73,10 +73,14 @@ pub struct Reduction {
     pub nu: DVector<f64>,
     /// Results of [`reduced_forward_dynamics`]: `ν̇` and `ε`.
     pub nu_dot: DVector<f64>,
-    /// ε (world, at the object's centre of mass).
-    pub eps: Vec6,
+    /// ε (6(k − 1), world, at the object's centre of mass; the star basis of
+    /// [`DualArmData::eps`]).
+    pub eps: DVector<f64>,
     /// `t_inv` holds `T⁻¹` at the state of the factorisation below.
     inverse: bool,
+    /// T is factored by faer's LU in `dense_lu` (a given B, or a chain of more than two
+    /// arms, whose `M_F` is larger than the small LUs).
+    dense: bool,
     /// T's factorisation: the `M_F` LU of [`structured_factor`] (joints: 6 × 6, object: the two
     /// 6 × 6 blocks of [`ArmBlocks`] when six joints of each arm are free, else 12 × 12;
     /// the free joints in `pivots`), or faer's LU of the whole T in `dense_lu`.
@@ -89,6 +93,8 @@ pub struct Reduction {
     qr: DMatrix<f64>,
     pivots: Vec<usize>,
     m_red: DMatrix<f64>,
+    /// The Schur complement of more than two arms (6(k − 1) square; empty for two).
+    m_schur: DMatrix<f64>,
     d_sigma: DMatrix<f64>,
     vec_n: DVector<f64>,
     vec_n2: DVector<f64>,
@@ -99,10 +105,11 @@ impl Reduction {
     /// A workspace sized for `model` (its fields are current only after [`reduce`]).
     pub fn new(model: &DualArmModel) -> Self {
         let n = model.dof();
-        let k = n - 6;
+        let m = model.constraint_dim();
+        let k = n - m;
         let req = StackReq::any_of(&[
             DenseLu::scratch(n),
-            dense_scratch(n, 6),
+            dense_scratch(n, m),
         ]);
         Self {
             kind: ReductionKind::Joints,
@@ -113,16 +120,18 @@ impl Reduction {
             t_inv: DMatrix::zeros(n, n),
             nu: DVector::zeros(k),
             nu_dot: DVector::zeros(k),
-            eps: Vec6::zeros(),
+            eps: DVector::zeros(m),
             inverse: false,
+            dense: false,
             lu6: SmallLu::default(),
             lu12: SmallLu::default(),
             arm_blocks: ArmBlocks::default(),
             split: false,
             dense_lu: DenseLu::new(n),
-            qr: DMatrix::zeros(12, n),
+            qr: DMatrix::zeros(6 * model.arm_count(), n),
             pivots: Vec::with_capacity(n),
             m_red: DMatrix::zeros(k, k),
+            m_schur: DMatrix::zeros(if m > 6 { m } else { 0 }, if m > 6 { m } else { 0 }),
             d_sigma: DMatrix::zeros(n, k),
             vec_n: DVector::zeros(n),
             vec_n2: DVector::zeros(n),
@@ -138,14 +147,15 @@ impl Reduction {
             ReductionKind::Given => BChoice::Given { b: self.b.clone(), b_dot_qd: self.b_dot_qd.clone() },
         }
     }
-    /// `Π` (N12 × 6), as of the last [`reduce`].
+    /// `Π` (N × 6(k − 1); N12 × 6 for two arms), as of the last [`reduce`].
     pub fn pi(&self) -> DMatrixView<'_, f64> {
-        self.t_inv.columns(0, 6)
+        self.t_inv.columns(0, self.eps.len())
     }
-    /// `Σ` (N12 × (N12 − 6)), as of the last [`reduce`].
+    /// `Σ` (N × (N − 6(k − 1)); N12 × (N12 − 6) for two arms), as of the last [`reduce`].
     pub fn sigma(&self) -> DMatrixView<'_, f64> {
         let n = self.t_inv.ncols();
-        self.t_inv.columns(6, n - 6)
+        let m = self.eps.len();
+        self.t_inv.columns(m, n - m)
     }
 }
 
@@ -193,8 +203,11 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
 /// [`Reduction::form_inverse`] completes the reduction.
 pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &[f64], choice: &BChoice, red: &mut Reduction) -> Result<(), ClosedChainError> {
     let n = model.dof();
-    let k = n - 6;
+    let m = model.constraint_dim();
+    let arms = model.arm_count();
+    let k = n - m;
     red.inverse = false;
+    red.dense = false;
     red.b.as_mut_slice().fill(0.0);
     red.b_dot_qd.as_mut_slice().fill(0.0);
     match choice {
@@ -207,8 +220,8 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                     red.selection.extend_from_slice(s);
                 }
                 None => {
-                    red.qr.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
-                    pivot_columns(&mut red.qr, 6, &mut red.pivots).map_err(|rank| ClosedChainError::RankDeficient { rank })?;
+                    red.qr.view_mut((0, 0), (m, n)).copy_from(&data.a_star);
+                    pivot_columns(&mut red.qr, m, &mut red.pivots).map_err(|rank| ClosedChainError::RankDeficient { rank })?;
                     complement(n, &red.pivots, &mut red.selection);
                 }
             }
@@ -218,21 +231,21 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         }
         BChoice::Object(sel) => {
             red.kind = ReductionKind::Object;
-            if n < 12 {
+            if n < 6 * arms {
                 return Err(ClosedChainError::ObjectTwistTooFewJoints { dof: n });
             }
             match sel {
                 Some(s) => {
-                    check_selection(s, n, n - 12, "redundancy joints")?;
+                    check_selection(s, n, n - 6 * arms, "redundancy joints")?;
                     red.selection.clear();
                     red.selection.extend_from_slice(s);
                 }
                 None => {
-                    red.qr.view_mut((0, 0), (6, n)).copy_from(&data.a_star);
-                    red.qr.view_mut((6, 0), (6, n)).copy_from(&data.object_jacobian);
-                    pivot_columns(&mut red.qr, 12, &mut red.pivots).map_err(|rank| {
+                    red.qr.view_mut((0, 0), (m, n)).copy_from(&data.a_star);
+                    red.qr.view_mut((m, 0), (6, n)).copy_from(&data.object_jacobian);
+                    pivot_columns(&mut red.qr, m + 6, &mut red.pivots).map_err(|rank| {
                         let a_rank = super::dynamics::rank_of_a_star(data);
-                        if a_rank < 6 {
+                        if a_rank < m {
                             ClosedChainError::RankDeficient { rank: a_rank }
                         } else {
                             ClosedChainError::ObjectTwistRank { rank }
@@ -245,8 +258,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
             for (row, &j) in red.selection.iter().enumerate() {
                 red.b[(6 + row, j)] = 1.0;
             }
-            let c = model.c();
-            let gdot_qd = data.beta[0] * c[0] + data.beta[1] * c[1];
+            let gdot_qd = super::terms::shared_sum(model.c(), &data.beta);
             red.b_dot_qd.rows_mut(0, 6).copy_from(&gdot_qd);
         }
         BChoice::Given { b, b_dot_qd } => {
@@ -269,20 +281,22 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
     {
         let (t, a, b) = (red.t.as_mut_slice(), data.a_star.as_slice(), red.b.as_slice());
         for j in 0..n {
-            t[j * n..j * n + 6].copy_from_slice(&a[j * 6..j * 6 + 6]);
-            t[j * n + 6..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
+            t[j * n..j * n + m].copy_from_slice(&a[j * m..j * m + m]);
+            t[j * n + m..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
         }
     }
     // max |T_ij| (NaN entries are skipped, as by f64::max; this form vectorises).
     let scale = red.t.as_slice().iter().fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m });
+    red.dense = red.kind == ReductionKind::Given || arms != 2;
     let factored = match red.kind {
+        _ if red.dense => general_factor(red, scale),
         ReductionKind::Joints => structured_factor(&red.t, &red.selection, &mut red.pivots, &mut red.lu6, scale),
         ReductionKind::Object => {
             complement(n, &red.selection, &mut red.pivots);
             let n1 = model.arm(0).dof();
             red.split = red.pivots.len() == 12 && red.pivots[5] < n1 && red.pivots[6] >= n1;
             if red.split {
-                red.arm_blocks.factor(&red.t, n1, &red.pivots, model.c(), scale)
+                red.arm_blocks.factor(&red.t, n1, &red.pivots, [model.c()[0], model.c()[1]], scale)
             } else {
                 structured_factor(&red.t, &red.selection, &mut red.pivots, &mut red.lu12, scale)
             }
@@ -291,7 +305,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
     };
     if let Err(min_pivot) = factored {
         let rank = super::dynamics::rank_of_a_star(data);
-        if rank < 6 {
+        if rank < m {
             return Err(ClosedChainError::RankDeficient { rank });
         }
         return Err(ClosedChainError::TSingular { min_pivot });
@@ -312,13 +326,13 @@ impl Reduction {
     /// Allocates nothing.
     pub(crate) fn solve(&mut self, rhs: &[f64], x: &mut [f64]) {
         match self.kind {
-            ReductionKind::Joints => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu6, rhs, x),
-            ReductionKind::Object if self.split => structured_solve(&self.t, &self.selection, &self.pivots, &self.arm_blocks, rhs, x),
-            ReductionKind::Object => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu12, rhs, x),
-            ReductionKind::Given => {
+            _ if self.dense => {
                 x.copy_from_slice(rhs);
                 self.dense_lu.solve(x, 1, &mut self.mem);
             }
+            ReductionKind::Joints => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu6, rhs, x),
+            ReductionKind::Object if self.split => structured_solve(&self.t, &self.selection, &self.pivots, &self.arm_blocks, rhs, x),
+            ReductionKind::Object | ReductionKind::Given => structured_solve(&self.t, &self.selection, &self.pivots, &self.lu12, rhs, x),
         }
     }
 
@@ -330,13 +344,13 @@ impl Reduction {
         }
         let n = self.t.nrows();
         match self.kind {
-            ReductionKind::Joints => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu6, &mut self.t_inv),
-            ReductionKind::Object if self.split => structured_inverse(&self.t, &self.selection, &self.pivots, &self.arm_blocks, &mut self.t_inv),
-            ReductionKind::Object => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu12, &mut self.t_inv),
-            ReductionKind::Given => {
+            _ if self.dense => {
                 self.t_inv.fill_with_identity();
                 self.dense_lu.solve(self.t_inv.as_mut_slice(), n, &mut self.mem);
             }
+            ReductionKind::Joints => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu6, &mut self.t_inv),
+            ReductionKind::Object if self.split => structured_inverse(&self.t, &self.selection, &self.pivots, &self.arm_blocks, &mut self.t_inv),
+            ReductionKind::Object | ReductionKind::Given => structured_inverse(&self.t, &self.selection, &self.pivots, &self.lu12, &mut self.t_inv),
         }
         self.inverse = true;
     }
@@ -490,7 +504,8 @@ fn pseudo_bias(data: &DualArmData, red: &mut Reduction) {
 #[track_caller]
 pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, tau: &[f64], red: &mut Reduction) -> Result<(), ClosedChainError> {
     let n = model.dof();
-    let k = n - 6;
+    let m = model.constraint_dim();
+    let k = n - m;
     check_len("tau", n, tau.len());
     pseudo_bias(data, red);
     // r = τ − C − H_A* − H_B* q̇.
@@ -499,7 +514,7 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
         r[i] = tau[i] - data.c[i] - data.h_a[i] - data.h_b_qd[i];
     }
     // (20): rhs = Σᵀ {r + D* (Π Ȧ* q̇ + Σ Ḃ q̇)}.
-    let sigma = red.t_inv.columns(6, k);
+    let sigma = red.t_inv.columns(m, k);
     // (Explicit loops: nalgebra's dynamic products go through matrixmultiply, which allocates
     // packing buffers.)
     let v = &red.vec_n2;
@@ -524,17 +539,38 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
     dense_factor(data.d_llt.as_mut_slice(), n, &mut data.mem).map_err(|()| ClosedChainError::NotSpd { what: "D*" })?;
     data.a_star.transpose_to(&mut data.w);
     data.rhs.copy_from(&red.vec_n);
-    dense_solve(data.d_llt.as_slice(), n, data.w.as_mut_slice(), 6, &mut data.mem);
+    dense_solve(data.d_llt.as_slice(), n, data.w.as_mut_slice(), m, &mut data.mem);
     dense_solve(data.d_llt.as_slice(), n, data.rhs.as_mut_slice(), 1, &mut data.mem);
-    let mut s = Matrix6::zeros();
-    let mut rhs6 = data.a_star_dot_qd;
-    for a in 0..6 {
-        for b in 0..6 {
-            s[(a, b)] = data.a_star.row(a).tr_dot(&data.w.column(b));
+    if m == 6 {
+        let mut s = Matrix6::zeros();
+        let mut rhs6 = Vec6::from_column_slice(data.a_star_dot_qd.as_slice());
+        for a in 0..6 {
+            for b in 0..6 {
+                s[(a, b)] = data.a_star.row(a).tr_dot(&data.w.column(b));
+            }
+            rhs6[a] += data.a_star.row(a).tr_dot(&data.rhs);
         }
-        rhs6[a] += data.a_star.row(a).tr_dot(&data.rhs);
+        let s_ch = spd6((s + s.transpose()) * 0.5, data)?;
+        red.eps.copy_from_slice(s_ch.solve(&rhs6).as_slice());
+    } else {
+        // More than two arms: the 6(k − 1) square S in `red.m_schur`, faer's Cholesky.
+        let s = &mut red.m_schur;
+        red.eps.copy_from(&data.a_star_dot_qd);
+        for a in 0..m {
+            for b in 0..m {
+                s[(a, b)] = data.a_star.row(a).tr_dot(&data.w.column(b));
+            }
+            red.eps[a] += data.a_star.row(a).tr_dot(&data.rhs);
+        }
+        for a in 0..m {
+            for b in 0..a {
+                let v = (s[(a, b)] + s[(b, a)]) * 0.5;
+                s[(a, b)] = v;
+                s[(b, a)] = v;
+            }
+        }
+        dense_factor(s.as_mut_slice(), m, &mut red.mem).map_err(|()| ClosedChainError::RankDeficient { rank: super::dynamics::rank_of_a_star(data).min(m - 1) })?;
+        dense_solve(s.as_slice(), m, red.eps.as_mut_slice(), 1, &mut red.mem);
     }
-    let s_ch = spd6((s + s.transpose()) * 0.5, data)?;
-    red.eps = s_ch.solve(&rhs6);
     Ok(())
 }

@@ -19,7 +19,7 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
     let n = model.dof();
     check_len("q", n, q.len());
     check_len("qd", n, qd.len());
-    for i in 0..2 {
+    for i in 0..model.arm_count() {
         let range = model.range(i);
         compute_all_terms(model.arm(i), &mut data.arms[i], &q[range.clone()], &qd[range]);
     }
@@ -30,8 +30,8 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
 /// kinematics and [`crate::algorithms::jacobian::jacobian_from_kinematics`]).
 pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData) {
     let c = model.c();
-    let sign = [-1.0, 1.0];
-    for i in 0..2 {
+    let rows = model.constraint_dim();
+    for i in 0..model.arm_count() {
         let start = model.range(i).start;
         let ad = &data.arms[i];
         let grasp = model.object().grasp(i);
@@ -40,9 +40,11 @@ pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData)
         let mut l = Matrix6::identity();
         l.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&r));
         data.l[i] = l;
-        // J'_i = L_i⁻ᵀ J_i: linear rows gain r × (angular rows).
+        // J'_i = L_i⁻ᵀ J_i: linear rows gain r × (angular rows). A*'s column of a joint of
+        // arm 1 is −J'₁'s in every block row; of arm i > 1, J'_i's in block row i − 1 (the
+        // other entries stay zero).
         let jp = data.j_prime[i].as_mut_slice().chunks_exact_mut(6);
-        let a_star = data.a_star.as_mut_slice()[6 * start..].chunks_exact_mut(6);
+        let a_star = data.a_star.as_mut_slice()[rows * start..].chunks_exact_mut(rows);
         let g = data.object_jacobian.as_mut_slice()[6 * start..].chunks_exact_mut(6);
         for (((col, jp), a), g) in ad.jacobian.as_slice().chunks_exact(6).zip(jp).zip(a_star).zip(g) {
             let w = Vector3::new(col[3], col[4], col[5]);
@@ -50,8 +52,19 @@ pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData)
             let jcol = [v.x, v.y, v.z, w.x, w.y, w.z];
             for k in 0..6 {
                 jp[k] = jcol[k];
-                a[k] = sign[i] * jcol[k];
                 g[k] = c[i] * jcol[k];
+            }
+            if i == 0 {
+                for block in a.chunks_exact_mut(6) {
+                    for k in 0..6 {
+                        block[k] = -1.0 * jcol[k];
+                    }
+                }
+            } else {
+                let block = &mut a[6 * (i - 1)..6 * i];
+                for k in 0..6 {
+                    block[k] = jcol[k];
+                }
             }
         }
     }
@@ -62,7 +75,7 @@ pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f
     constraint_jacobians(model, data);
     let c = model.c();
     let mut omega = Vector3::zeros();
-    for i in 0..2 {
+    for i in 0..model.arm_count() {
         let range = model.range(i);
         let ad = &data.arms[i];
         let r = data.r[i];
@@ -92,11 +105,14 @@ pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f
     lambda.fixed_view_mut::<3, 3>(3, 3).copy_from(&kc);
     data.lambda = lambda;
     data.h_c = vec6(&(-model.gravity() * m), &omega.cross(&(kc * omega)));
-    data.a_star_dot_qd = data.beta[1] - data.beta[0];
+    for j in 1..model.arm_count() {
+        let d = data.beta[j] - data.beta[0];
+        data.a_star_dot_qd.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(d.as_slice());
+    }
 }
 
-/// All terms of eq. (7): [`kinematic_terms`], then `D* = diag(D₁, D₂) + Gᵀ Λ G` (eq. (8),
-/// `d = c`), `C = [C₁; C₂]`, `H_A* = Gᵀ h_c` (10), `H_B* q̇ = Gᵀ Λ (c₁β₁ + c₂β₂)` (11).
+/// All terms of eq. (7): [`kinematic_terms`], then `D* = diag(D₁, …, D_k) + Gᵀ Λ G` (eq. (8),
+/// `d = c`), `C = [C₁; …]`, `H_A* = Gᵀ h_c` (10), `H_B* q̇ = Gᵀ Λ Σ c_iβ_i` (11).
 /// Allocates nothing.
 #[track_caller]
 pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
@@ -108,9 +124,8 @@ pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]
 /// `C = [C₁; C₂]`, `H_A* = Gᵀ h_c` (10) and `H_B* q̇ = Gᵀ Λ (c₁β₁ + c₂β₂)` (11) after
 /// [`kinematic_terms`]: everything of [`terms`] but `D*`. Allocates nothing.
 pub(crate) fn bias_terms(model: &DualArmModel, data: &mut DualArmData) {
-    let c = model.c();
-    let wb = data.lambda * (data.beta[0] * c[0] + data.beta[1] * c[1]);
-    for i in 0..2 {
+    let wb = data.lambda * shared_sum(model.c(), &data.beta);
+    for i in 0..model.arm_count() {
         let range = model.range(i);
         data.c.as_mut_slice()[range].copy_from_slice(data.arms[i].nle.as_slice());
     }
@@ -131,7 +146,7 @@ pub(crate) fn d_star_mul(model: &DualArmModel, data: &DualArmData, u: &[f64], ou
         gu += Vec6::from_column_slice(gj) * uj;
     }
     let w = data.lambda * gu;
-    for i in 0..2 {
+    for i in 0..model.arm_count() {
         let range = model.range(i);
         let ni = range.len();
         let (d, ui) = (data.arms[i].mass.as_slice(), &u[range.clone()]);
@@ -159,7 +174,7 @@ pub(crate) fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) 
         *u = vec6(&(lin(&gb) * m), &(kc * ang(&gb)));
     }
     let ds = data.d_star.as_mut_slice();
-    for i in 0..2 {
+    for i in 0..model.arm_count() {
         let range = model.range(i);
         let d = data.arms[i].mass.as_slice();
         let ni = range.len();
@@ -178,19 +193,20 @@ pub(crate) fn inertia_matrix_into(model: &DualArmModel, data: &mut DualArmData) 
 }
 
 /// `D*` into `data.d_star` for weights `d`.
-fn inertia_matrix_general_into(model: &DualArmModel, data: &mut DualArmData, d: [f64; 2]) {
+fn inertia_matrix_general_into(model: &DualArmModel, data: &mut DualArmData, d: &[f64]) {
     let c = model.c();
+    let k = model.arm_count();
     data.d_star.fill(0.0);
-    for i in 0..2 {
+    for i in 0..k {
         let ri = model.range(i);
         data.d_star.view_mut((ri.start, ri.start), (ri.len(), ri.len())).copy_from(&data.arms[i].mass);
     }
     // Block (i, j) += c_i d_j J'_iᵀ Λ J'_j, column by column to stay allocation-free.
-    for j in 0..2 {
+    for j in 0..k {
         let rj = model.range(j);
         for kj in 0..rj.len() {
             let lj = data.lambda * data.j_prime[j].fixed_view::<6, 1>(0, kj);
-            for i in 0..2 {
+            for i in 0..k {
                 let ri = model.range(i);
                 let w = c[i] * d[j];
                 for ki in 0..ri.len() {
@@ -201,11 +217,27 @@ fn inertia_matrix_general_into(model: &DualArmModel, data: &mut DualArmData, d: 
     }
 }
 
-/// The system inertia matrix of eq. (8) for general weights `d` (`d₁ + d₂ = 1`), after
-/// [`kinematic_terms`]: block (i, j) = `D_i δ_ij + c_i d_j J'_iᵀ Λ J'_j`. Symmetric only for
-/// `d = c`; `d = (1, 0)` is the asymmetric matrix `D'` of eq. (4). Returns a new matrix.
-pub fn inertia_matrix_general(model: &DualArmModel, data: &mut DualArmData, d: [f64; 2]) -> DMatrix<f64> {
+/// The system inertia matrix of eq. (8) for general weights `d` (one per arm, `Σ d_i = 1`),
+/// after [`kinematic_terms`]: block (i, j) = `D_i δ_ij + c_i d_j J'_iᵀ Λ J'_j`. Symmetric only
+/// for `d = c`; `d = (1, 0)` is the asymmetric matrix `D'` of eq. (4). Returns a new matrix.
+///
+/// # Panics
+/// If `d` does not have one weight per arm.
+pub fn inertia_matrix_general(model: &DualArmModel, data: &mut DualArmData, d: impl AsRef<[f64]>) -> DMatrix<f64> {
+    let d = d.as_ref();
+    assert_eq!(d.len(), model.arm_count(), "inertia_matrix_general: one weight per arm");
     let keep = data.d_star.clone();
     inertia_matrix_general_into(model, data, d);
     std::mem::replace(&mut data.d_star, keep)
+}
+
+/// `Σ_i c_i v_i`, the first term first (two arms: `v₁ c₁ + v₂ c₂`, as written before the
+/// k-arm form, so the same operations in the same order).
+#[inline]
+pub(crate) fn shared_sum(c: &[f64], v: &[Vec6]) -> Vec6 {
+    let mut s = v[0] * c[0];
+    for (vi, &ci) in v[1..].iter().zip(&c[1..]) {
+        s += vi * ci;
+    }
+    s
 }

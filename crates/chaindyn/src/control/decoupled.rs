@@ -209,7 +209,9 @@ impl DecoupledController {
     /// A controller for the closed chain `model` (its own model of the plant), with the
     /// pseudovelocities picked at the configuration `q0` and kept fixed. By default it holds
     /// the object where it is at `q0`, commands no internal wrench and keeps `model.c1()`.
+    /// Two arms only: another count is [`ClosedChainError::NeedsTwoArms`].
     pub fn new(model: DualArmModel, kind: MotionReduction, q0: &[f64]) -> Result<Self, ClosedChainError> {
+        model.require_two_arms("the decoupled controller")?;
         let n = model.dof();
         let mut data = DualArmData::new(&model);
         let mut red = Reduction::new(&model);
@@ -390,7 +392,8 @@ impl DecoupledController {
     /// τᵖ of eq. (22) into `self.tau_p`, after [`Self::evaluate`]:
     /// `−D* T⁻¹ [Ȧ* q̇; Ḃ q̇] + H_B* q̇ + C + H_A*`.
     fn primary(&mut self) {
-        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
+        self.t_rhs.rows_mut(0, 6).neg_mut();
         for (x, b) in self.t_rhs.as_mut_slice()[6..].iter_mut().zip(self.red.b_dot_qd.iter()) {
             *x = -b;
         }
@@ -435,11 +438,11 @@ impl DecoupledController {
     /// [`Self::torque`] with each arm's own terms at `(q, q̇)` ([`crate::algorithms::compute_all_terms`])
     /// taken from `arms` instead of recomputed: the caller guarantees that they are those of arms
     /// with this model's dynamics ([`crate::Model::same_dynamics`]). The same torque, bit for bit.
-    pub(crate) fn torque_from_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+    pub(crate) fn torque_from_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         self.control_law(t, q, qd, measured, Some(arms))
     }
 
-    fn control_law(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: Option<&[Data; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
+    fn control_law(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: Option<&[Data]>) -> Result<&DVector<f64>, ClosedChainError> {
         let c1 = self.c1.sample(t);
         self.model.set_c1(c1)?;
         match arms {
@@ -488,7 +491,8 @@ impl DecoupledController {
         let tau1s = eps_desired + g.ki.component_mul(&self.integral);
         // τᵖ + τˢ in one solve with T and one product with D*:
         // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
-        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
+        self.t_rhs.rows_mut(0, 6).neg_mut();
         for k in 0..n - 6 {
             self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }
@@ -524,7 +528,8 @@ impl DecoupledController {
         if eps_measured.is_some() {
             self.last_time = Some(t);
         }
-        self.t_rhs.rows_mut(0, 6).copy_from(&(-self.data.a_star_dot_qd));
+        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
+        self.t_rhs.rows_mut(0, 6).neg_mut();
         for k in 0..n - 6 {
             self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }

@@ -261,7 +261,7 @@ impl ForcePolicy {
     /// ([`crate::closed_chain::RigidObject::contacts`]). The controller's policy starts as
     /// this with the fixed reference and the schedule.
     pub fn for_model(model: &DualArmModel, internal: InternalForcePolicy, load: LoadDistribution) -> Self {
-        ForcePolicy { internal, load, contacts: *model.object().contacts() }
+        ForcePolicy { internal, load, contacts: model.object().contact_pair() }
     }
 
     /// The default law: fixed reference and the schedule, whatever the contacts (they only

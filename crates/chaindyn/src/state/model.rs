@@ -149,7 +149,7 @@ pub(crate) fn object_from_state(kind: StateKind, s: RigidObjectState) -> Result<
 }
 
 pub(crate) fn object_state(o: &RigidObject) -> RigidObjectState {
-    RigidObjectState { mass: o.mass(), inertia: *o.inertia(), grasps: *o.grasps(), contacts: *o.contacts() }
+    RigidObjectState { mass: o.mass(), inertia: *o.inertia(), grasps: [*o.grasp(0), *o.grasp(1)], contacts: o.contact_pair() }
 }
 
 impl Saved for RigidObject {

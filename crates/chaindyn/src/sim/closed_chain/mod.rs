@@ -73,7 +73,7 @@ pub trait Controller {
     // controller of this crate in another crate (the Python bindings' controller enum) must
     // still be able to forward it, which a sealed method would forbid.
     #[doc(hidden)]
-    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         let _ = (plant, arms);
         self.torque(t, q, qd, sensors)
     }
@@ -95,7 +95,7 @@ impl Controller for DecoupledController {
     fn verify_force_policy(&mut self, realised: &[f64; 2]) {
         DecoupledController::verify_force_policy(self, realised);
     }
-    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data; 2]) -> Result<&DVector<f64>, ClosedChainError> {
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         if (0..2).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
             self.torque_from_arm_terms(t, q, qd, sensors, arms)
         } else {
@@ -177,6 +177,7 @@ impl<C: Controller> Simulation<C> {
     /// Start from `(q, q̇)`, projected onto the closed chain first (a configuration that
     /// cannot be closed is an error).
     pub fn new(plant: DualArmModel, controller: C, options: SimOptions, q: &[f64], qd: &[f64]) -> Result<Self, SimError> {
+        plant.require_two_arms("the closed-chain simulator").map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         let n = plant.dof();
         if q.len() != n || qd.len() != n {
             return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
@@ -366,7 +367,7 @@ impl<C: Controller> Simulation<C> {
         self.kinematics_at_q = false;
         let sensors = self.sensors;
         self.sensors_evaluated = sensors;
-        let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors.as_ref(), &self.plant, &self.data.arms).map_err(at)?;
+        let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors.as_ref(), &self.plant, &self.data.arms[..]).map_err(at)?;
         let mut saturated = 0u32;
         for i in 0..n {
             let lim = self.effort[i];
@@ -384,8 +385,8 @@ impl<C: Controller> Simulation<C> {
         self.bounds.flag(&self.q, &self.qd, &mut self.flags);
         // Stage 1 at the current state: also the sensor reading and the record.
         self.acceleration(0, false, true).map_err(at)?;
-        self.sensors = Some(self.data.f);
-        self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &self.data.f);
+        self.sensors = Some([self.data.f[0], self.data.f[1]]);
+        self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &[self.data.f[0], self.data.f[1]]);
         // The plan of this state's controller call against the wrenches the plant realises at
         // the same state (stage 1 above): what the record's `force_policy` says.
         self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
