@@ -226,7 +226,7 @@ mod runs {
     fn lift(mass: f64, dq: f64, diverge: bool) -> Simulation<DecoupledController> {
         let (model, q) = two_pandas_box(0.5);
         let ctrl = chaindyn::scenarios::lift_controller(&model, &q).unwrap();
-        let object = chaindyn::RigidObject::solid_box(mass, [0.2, 0.3, 0.15], *model.object().grasps()).unwrap();
+        let object = chaindyn::RigidObject::solid_box(mass, [0.2, 0.3, 0.15], model.object().grasps().to_vec()).unwrap();
         let plant = model.with_object(object);
         let q0: Vec<f64> = q.iter().enumerate().map(|(i, x)| x + dq * ((i as f64) * 0.9).sin()).collect();
         let options = SimOptions { max_closure_error: if diverge { 1e-300 } else { 1e-3 }, ..Default::default() };

@@ -82,12 +82,12 @@ fn forward_dynamics_solves_the_dense_kkt_system() {
             k.view_mut((n, 0), (6, n)).copy_from(&data.a_star);
             let mut rhs = DVector::zeros(n + 6);
             rhs.rows_mut(0, n).copy_from(&(dv(&tau) - &data.c - &data.h_a - &data.h_b_qd));
-            rhs.rows_mut(n, 6).copy_from(&(-data.a_star_dot_qd));
+            rhs.rows_mut(n, 6).copy_from(&(-&data.a_star_dot_qd));
             let x = k.lu().solve(&rhs).unwrap();
             forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
             assert_close(&format!("{kind} q̈"), data.qdd.as_slice(), x.rows(0, n).as_slice(), 1e-9);
             assert_close(&format!("{kind} ε"), data.eps.as_slice(), x.rows(n, 6).as_slice(), 1e-9);
-            let acc = &data.a_star * &data.qdd + data.a_star_dot_qd;
+            let acc = &data.a_star * &data.qdd + &data.a_star_dot_qd;
             assert!(acc.norm() < 1e-9 * data.qdd.norm().max(1.0), "{kind}: A* q̈ + Ȧ* q̇ = {acc}");
         }
     }
@@ -129,9 +129,9 @@ fn the_load_distribution_changes_epsilon_only() {
                 let c2 = 1.0 - c1;
                 let expect = data.l[1] * data.f[1] - data.y * c2;
                 assert_close("ε = L₂f₂ − c₂Y", data.eps.as_slice(), expect.as_slice(), 1e-9);
-                eps_seen.push(data.eps);
+                eps_seen.push(data.eps.clone());
                 match &reference {
-                    None => reference = Some((data.qdd.clone(), data.f)),
+                    None => reference = Some((data.qdd.clone(), [data.f[0], data.f[1]])),
                     Some((qdd, f)) => {
                         assert_close(&format!("{kind} q̈ at c1 = {c1}"), data.qdd.as_slice(), qdd.as_slice(), 1e-9);
                         for i in 0..2 {
@@ -140,7 +140,7 @@ fn the_load_distribution_changes_epsilon_only() {
                     }
                 }
             }
-            assert!((eps_seen[0] - eps_seen[3]).norm() > 1e-3, "ε must depend on c1");
+            assert!((&eps_seen[0] - &eps_seen[3]).norm() > 1e-3, "ε must depend on c1");
         }
     }
 }
@@ -152,7 +152,7 @@ fn beta_and_a_star_dot_match_finite_differences() {
         let mut data = DualArmData::new(&model);
         for (q, qd, _) in states(&model, &q0, 6) {
             kinematic_terms(&model, &mut data, &q, &qd);
-            let (beta, adot) = (data.beta, data.a_star_dot_qd);
+            let (beta, adot) = ([data.beta[0], data.beta[1]], data.a_star_dot_qd.fixed_rows::<6>(0).into_owned());
             let at = |data: &mut DualArmData, s: f64| {
                 let qs: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + s * b).collect();
                 kinematic_terms(&model, data, &qs, &qd);
@@ -206,7 +206,7 @@ fn reduced_model_reproduces_the_kkt_solution() {
         let mut rr = rng(8);
         for (q, qd, tau) in states(&model, &q0, 8) {
             forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
-            let (qdd, eps) = (data.qdd.clone(), data.eps);
+            let (qdd, eps) = (data.qdd.clone(), data.eps.fixed_rows::<6>(0).into_owned());
             // A user's B: random orthonormal rows spanning the null space of A* (so T is as well
             // conditioned as A*), with an arbitrary Ḃq̇: (15), (19)–(21) hold for any pair used
             // consistently.
@@ -233,7 +233,7 @@ fn reduced_model_reproduces_the_kkt_solution() {
                 assert_close("q̇ = Σν", qd_back.as_slice(), &qd, 1e-9);
                 reduced_forward_dynamics(&model, &mut data, &tau, &mut red).unwrap();
                 // (19): q̈ = Σ ν̇ − Π Ȧ*q̇ − Σ Ḃq̇.
-                let qdd_red = red.sigma() * &red.nu_dot - red.pi() * data.a_star_dot_qd - red.sigma() * &red.b_dot_qd;
+                let qdd_red = red.sigma() * &red.nu_dot - red.pi() * &data.a_star_dot_qd - red.sigma() * &red.b_dot_qd;
                 assert_close(&format!("{kind} {:?} q̈ from (19)–(20)", red.kind), qdd_red.as_slice(), qdd.as_slice(), 1e-9);
                 assert_close(&format!("{kind} {:?} ε from (21)", red.kind), red.eps.as_slice(), eps.as_slice(), 1e-9);
                 // ν̇ = B q̈ + Ḃ q̇ (15).

@@ -187,7 +187,7 @@ fn cross_talk_between_the_channels() {
 #[test]
 fn integral_action_recovers_the_squeeze_with_a_wrong_object_mass() {
     let (plant, q, _) = setup(0.5);
-    let wrong = RigidObject::new(plant.object().mass() * 1.2, *plant.object().inertia(), *plant.object().grasps()).unwrap();
+    let wrong = RigidObject::new(plant.object().mass() * 1.2, *plant.object().inertia(), plant.object().grasps().to_vec()).unwrap();
     let s20 = squeeze(&plant, 20.0);
     let rec = hold(plant.clone(), plant.with_object(wrong), &q, WrenchReference::Constant(s20), None, None, 3.0);
     let err = |k: usize| (eps_at(&rec, k) - Vec6::from_column_slice(Record::row6(&rec.eps_ref, k))).norm() / 20.0;
@@ -300,7 +300,7 @@ fn reusing_the_plants_arm_terms_in_the_controller_changes_nothing() {
     // for bit that of a run whose controller evaluates them itself.
     let (model, q, start) = setup(0.5);
     let o = model.object();
-    let wrong = model.with_object(RigidObject::new(o.mass() * 1.25, *o.inertia(), *o.grasps()).unwrap());
+    let wrong = model.with_object(RigidObject::new(o.mass() * 1.25, *o.inertia(), o.grasps().to_vec()).unwrap());
     let make = || {
         let mut ctrl = DecoupledController::new(wrong.clone(), MotionReduction::Object, &q).unwrap();
         ctrl.pose = lift(&start);

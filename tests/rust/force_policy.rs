@@ -156,7 +156,7 @@ fn two_parametrisations_of_one_force_split_give_the_same_accelerations() {
             let mut plant_a = model.clone();
             plant_a.set_c1(ca).unwrap();
             forward_dynamics(&plant_a, &mut data, &q, &qd, tau_a.as_slice()).unwrap();
-            let (qdd_a, f_a, y) = (data.qdd.clone(), data.f, data.y);
+            let (qdd_a, f_a, y) = (data.qdd.clone(), [data.f[0], data.f[1]], data.y);
             // The same (f₁, f₂) with c₁' = cb: ε' = ε + (c₁' − c₁) Y, given in the object frame.
             let eps_world = rot_wrench(&rot, &eps_a) + y * (cb - ca);
             let mut b = DecoupledController::new(model.clone(), kind, &q0).unwrap();
@@ -290,7 +290,7 @@ fn weak_arm_plant(c1: f64) -> (DualArmModel, Vec<f64>) {
     let scaled = urdf.replace("effort=\"87.0\"", &format!("effort=\"{}\"", 0.35 * 87.0)).replace("effort=\"12.0\"", &format!("effort=\"{}\"", 0.35 * 12.0));
     assert_ne!(scaled, urdf);
     let weak = chaindyn::scenarios::panda(&scaled, *model.arm(0).base_pose()).unwrap();
-    let object = RigidObject::solid_box(3.0, [0.2, 0.3, 0.15], *model.object().grasps()).unwrap();
+    let object = RigidObject::solid_box(3.0, [0.2, 0.3, 0.15], model.object().grasps().to_vec()).unwrap();
     let plant = DualArmModel::new(weak, model.arm(1).clone(), object, c1).unwrap();
     (plant, q)
 }

@@ -335,7 +335,7 @@ pub struct InternalForceSpec {
 /// The grasps' contact models the force policy keeps the wrenches admissible for: the
 /// object's (`object.grasps[i].contact`, rigid without one).
 fn policy_contacts(plant: &DualArmModel) -> [GraspContact; 2] {
-    *plant.object().contacts()
+    plant.object().contact_pair()
 }
 
 fn internal_force(spec: Option<&InternalForceSpec>) -> Result<InternalForcePolicy, String> {
