@@ -30,6 +30,7 @@ mod identities;
 mod inverse_kinematics;
 mod limits;
 mod model_errors;
+mod multi_arm;
 mod qp;
 mod registered;
 mod restore;

@@ -1,0 +1,352 @@
+//! The closed chain of k ≥ 2 arms (docs/theory.md §3): random chains of three and four unlike
+//! arms (the shipped Panda and UR5 and random chains), random bases, grasps and states; the
+//! two-arm chain through the general constructor against `DualArmModel::new`; bad input.
+
+use crate::alloc::allocations;
+use crate::common::*;
+use chaindyn::closed_chain::*;
+use chaindyn::control::{DecoupledController, MotionReduction};
+use chaindyn::spatial::{ang, lin, vec6, Vec6};
+use chaindyn::{ClosedChainError, Model, SE3};
+use nalgebra::{DMatrix, DVector, Matrix3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+const STATES: usize = 6;
+
+fn v3(r: &mut ChaCha8Rng, s: f64) -> [f64; 3] {
+    [r.random_range(-s..s), r.random_range(-s..s), r.random_range(-s..s)]
+}
+
+/// k unlike arms on random bases, at random configurations; the object frame is arm 1's tool
+/// pose moved by a random offset, and grasp i is where tool i is in it, so the chain is closed
+/// at the returned `q` by construction.
+fn chain(k: usize, seed: u64) -> (DualArmModel, Vec<f64>) {
+    let mut r = rng(seed);
+    let mut arms: Vec<Model> = Vec::new();
+    let mut q = Vec::new();
+    for i in 0..k {
+        let base = SE3::from_xyz_rpy(v3(&mut r, 0.6), v3(&mut r, 3.0));
+        let arm = match i {
+            0 => panda(base),
+            1 => ur5(base),
+            _ => {
+                let (m, _) = random_model(&mut r, 7);
+                m.with_base_pose(base).unwrap().with_gravity(nalgebra::Vector3::new(0.0, 0.0, -9.81)).unwrap()
+            }
+        };
+        let qi: Vec<f64> = arm.joints().iter().map(|j| {
+            let (lo, hi) = (j.lower.max(-2.5), j.upper.min(2.5));
+            r.random_range(lo..hi)
+        }).collect();
+        q.extend_from_slice(&qi);
+        arms.push(arm);
+    }
+    // Tool poses at q.
+    let mut poses = Vec::new();
+    let mut start = 0;
+    for arm in &arms {
+        let mut d = chaindyn::Data::new(arm);
+        chaindyn::algorithms::forward_kinematics(arm, &mut d, &q[start..start + arm.dof()]);
+        poses.push(d.tool_pose);
+        start += arm.dof();
+    }
+    let xc = poses[0] * SE3::from_xyz_rpy(v3(&mut r, 0.1), v3(&mut r, 1.0));
+    let grasps: Vec<SE3> = poses.iter().map(|p| xc.inverse() * *p).collect();
+    let inertia = Matrix3::from_diagonal(&nalgebra::Vector3::new(0.05, 0.07, 0.09));
+    let object = RigidObject::new(1.5 + r.random_range(0.0..2.0), inertia, grasps).unwrap();
+    let mut c: Vec<f64> = (0..k).map(|_| r.random_range(0.1..1.0)).collect();
+    let sum: f64 = c.iter().sum();
+    c.iter_mut().for_each(|x| *x /= sum);
+    let last: f64 = c[..k - 1].iter().sum();
+    c[k - 1] = 1.0 - last;
+    (DualArmModel::from_arms(arms, object, c).unwrap(), q)
+}
+
+fn states(model: &DualArmModel, q: &[f64], seed: u64) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let mut r = rng(seed);
+    let mut data = DualArmData::new(model);
+    (0..STATES)
+        .map(|s| {
+            let mut qs = q.to_vec();
+            if s > 0 {
+                qs.iter_mut().for_each(|x| *x += r.random_range(-0.05..0.05));
+                project_configuration(model, &mut data, &mut qs, 1e-13, 100).expect("closes");
+            }
+            let mut qd = random_vec(&mut r, model.dof(), 1.0);
+            project_velocity(model, &mut data, &qs, &mut qd).unwrap();
+            let tau = random_vec(&mut r, model.dof(), 20.0);
+            (qs, qd, tau)
+        })
+        .collect()
+}
+
+fn dv(x: &[f64]) -> DVector<f64> {
+    DVector::from_column_slice(x)
+}
+
+fn cases() -> Vec<(usize, DualArmModel, Vec<f64>)> {
+    [(3, 11), (3, 12), (4, 13), (4, 14)].iter().map(|&(k, seed)| {
+        let (m, q) = chain(k, seed);
+        (k, m, q)
+    }).collect()
+}
+
+#[test]
+fn the_model_has_k_arms_and_6_k_minus_1_constraints() {
+    for (k, model, q) in cases() {
+        assert_eq!(model.arm_count(), k);
+        assert_eq!(model.constraint_dim(), 6 * (k - 1));
+        assert_eq!(model.chain_dof(), model.dof() - 6 * (k - 1));
+        let mut data = DualArmData::new(&model);
+        let mut e = vec![0.0; 6 * (k - 1)];
+        closure_errors(&model, &mut data, &q, &mut e);
+        assert!(dv(&e).norm() < 1e-12, "k = {k}: closure error {e:?} at the constructed state");
+        assert_eq!(closure_error(&model, &mut data, &q).as_slice(), &e[..6]);
+    }
+}
+
+#[test]
+fn projection_closes_every_arm_and_the_velocity_satisfies_the_constraint() {
+    for (k, model, q0) in cases() {
+        let mut data = DualArmData::new(&model);
+        for (q, qd, _) in states(&model, &q0, 1) {
+            let mut e = vec![0.0; 6 * (k - 1)];
+            closure_errors(&model, &mut data, &q, &mut e);
+            assert!(dv(&e).norm() < 1e-12, "k = {k}: closure error {e:?}");
+            terms(&model, &mut data, &q, &qd);
+            let aq = &data.a_star * dv(&qd);
+            assert!(aq.norm() < 1e-12, "k = {k}: A* q̇ = {aq}");
+            // Every arm sees the same object twist.
+            let v1 = &data.j_prime[0] * dv(&qd[model.range(0)]);
+            for i in 1..k {
+                let vi = &data.j_prime[i] * dv(&qd[model.range(i)]);
+                assert_close("object twist", vi.as_slice(), v1.as_slice(), 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn d_star_is_symmetric_positive_definite() {
+    for (k, model, q0) in cases() {
+        let mut data = DualArmData::new(&model);
+        for (q, qd, _) in states(&model, &q0, 2) {
+            terms(&model, &mut data, &q, &qd);
+            let d = data.d_star.clone();
+            assert_eq!(d, d.transpose(), "k = {k}: D* exactly symmetric");
+            let eig = nalgebra::SymmetricEigen::new(d.clone()).eigenvalues;
+            assert!(eig.min() > 1e-12 * eig.max(), "k = {k}: D* not positive definite, eigenvalues {eig}");
+            assert_close("eq. (8) with d = c", inertia_matrix_general(&model, &mut data, model.c()).as_slice(), d.as_slice(), 1e-14);
+            // A* block structure: block j − 1 = [−J'₁, …, J'_j, …].
+            for j in 1..k {
+                let rows = data.a_star.rows(6 * (j - 1), 6);
+                for i in 0..k {
+                    let r = model.range(i);
+                    let block = rows.columns(r.start, r.len()).into_owned();
+                    let expect = if i == 0 { -&data.j_prime[0] } else if i == j { data.j_prime[j].clone() } else { DMatrix::zeros(6, r.len()) };
+                    assert_eq!(block, expect, "k = {k}: A* block ({j}, {i})");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn forward_dynamics_solves_the_dense_kkt_system_and_each_body_obeys_its_equations() {
+    for (k, model, q0) in cases() {
+        let n = model.dof();
+        let m = 6 * (k - 1);
+        let mut data = DualArmData::new(&model);
+        for (q, qd, tau) in states(&model, &q0, 3) {
+            terms(&model, &mut data, &q, &qd);
+            let mut kkt = DMatrix::zeros(n + m, n + m);
+            kkt.view_mut((0, 0), (n, n)).copy_from(&data.d_star);
+            kkt.view_mut((0, n), (n, m)).copy_from(&data.a_star.transpose());
+            kkt.view_mut((n, 0), (m, n)).copy_from(&data.a_star);
+            let mut rhs = DVector::zeros(n + m);
+            rhs.rows_mut(0, n).copy_from(&(dv(&tau) - &data.c - &data.h_a - &data.h_b_qd));
+            rhs.rows_mut(n, m).copy_from(&(-&data.a_star_dot_qd));
+            let x = kkt.lu().solve(&rhs).unwrap();
+            forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
+            assert_close(&format!("k = {k}: q̈"), data.qdd.as_slice(), x.rows(0, n).as_slice(), 1e-9);
+            assert_close(&format!("k = {k}: ε"), data.eps.as_slice(), x.rows(n, m).as_slice(), 1e-9);
+            let acc = &data.a_star * &data.qdd + &data.a_star_dot_qd;
+            assert!(acc.norm() < 1e-12 * data.qdd.norm().max(1.0), "k = {k}: A* q̈ + Ȧ* q̇ = {acc}");
+            // Each arm: τ_i = D_i q̈_i + C_i + J_iᵀ f_i.
+            for i in 0..k {
+                let r = model.range(i);
+                let ad = &data.arms[i];
+                let lhs = &ad.mass * data.qdd.rows(r.start, r.len()) + &ad.nle + ad.jacobian.transpose() * data.f[i];
+                assert_close(&format!("k = {k}: arm {i}"), lhs.as_slice(), &tau[r], 1e-10);
+            }
+            // The object: Σ L_i f_i = Y = Λ v̇_c + h_c, v̇_c the same through every arm.
+            let sum = (0..k).fold(Vec6::zeros(), |s, i| s + data.l[i] * data.f[i]);
+            assert_close("Σ L_i f_i = Y", sum.as_slice(), data.y.as_slice(), 1e-10);
+            for i in 0..k {
+                let r = model.range(i);
+                let a = &data.j_prime[i] * data.qdd.rows(r.start, r.len()) + data.beta[i];
+                assert_close(&format!("Y through arm {i}"), (data.lambda * a + data.h_c).as_slice(), data.y.as_slice(), 1e-10);
+            }
+            // The star basis: ε_j = L_j f_j − c_j Y.
+            for j in 2..=k {
+                let expect = data.l[j - 1] * data.f[j - 1] - data.y * model.c()[j - 1];
+                assert_close("ε_j = L_j f_j − c_j Y", data.eps_block(j).as_slice(), expect.as_slice(), 1e-10);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_reduced_model_agrees_with_the_full_one() {
+    for (k, model, q0) in cases() {
+        let n = model.dof();
+        let m = 6 * (k - 1);
+        let mut data = DualArmData::new(&model);
+        let mut red = Reduction::new(&model);
+        for (q, qd, tau) in states(&model, &q0, 4) {
+            forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
+            let (qdd, eps) = (data.qdd.clone(), data.eps.clone());
+            for choice in [BChoice::Joints(None), BChoice::Object(None)] {
+                reduce(&model, &mut data, &q, &qd, &choice, &mut red).unwrap();
+                assert_eq!(red.b.shape(), (n - m, n));
+                let a_sigma = &data.a_star * red.sigma();
+                assert!(a_sigma.amax() < 1e-12 * red.sigma().amax().max(1.0), "k = {k}: A* Σ = {:.3e}", a_sigma.amax());
+                let t_tinv = &red.t * &red.t_inv;
+                assert!((t_tinv - DMatrix::<f64>::identity(n, n)).amax() < 1e-10, "k = {k}: T T⁻¹ ≠ 1");
+                assert_close("ν = B q̇", red.nu.as_slice(), (&red.b * dv(&qd)).as_slice(), 1e-12);
+                reduced_forward_dynamics(&model, &mut data, &tau, &mut red).unwrap();
+                let qdd_red = red.sigma() * &red.nu_dot - red.pi() * &data.a_star_dot_qd - red.sigma() * &red.b_dot_qd;
+                assert_close(&format!("k = {k}: reduced q̈"), qdd_red.as_slice(), qdd.as_slice(), 1e-8);
+                assert_close(&format!("k = {k}: reduced ε"), red.eps.as_slice(), eps.as_slice(), 1e-8);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_internal_wrench_reads_as_grasp_wrenches_and_tensions_and_back() {
+    for (k, model, q0) in cases() {
+        let m = 6 * (k - 1);
+        let mut data = DualArmData::new(&model);
+        for (q, qd, tau) in states(&model, &q0, 5) {
+            forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
+            // Grasp wrenches: f_i = L_i⁻¹ c_i Y + w_i, Σ L_i w_i = 0, and back to ε.
+            let mut w = vec![Vec6::zeros(); k];
+            internal_grasp_wrenches(&model, &data, data.eps.as_slice(), &mut w);
+            let mut net = Vec6::zeros();
+            for i in 0..k {
+                let share = data.y * model.c()[i];
+                let share_at_tool = vec6(&lin(&share), &(ang(&share) - data.r[i].cross(&lin(&share))));
+                assert_close("f_i = L_i⁻¹ c_i Y + w_i", (share_at_tool + w[i]).as_slice(), data.f[i].as_slice(), 1e-10);
+                net += data.l[i] * w[i];
+            }
+            assert!(net.norm() < 1e-10 * data.eps.norm().max(1.0), "k = {k}: Σ L_i w_i = {net}");
+            let mut back = vec![0.0; m];
+            eps_from_internal_grasp_wrenches(&model, &data, &w, &mut back);
+            assert_close("ε round trip", &back, data.eps.as_slice(), 1e-12);
+        }
+        // A pure squeeze or stretch between the grasp points: the tensions come back exactly.
+        terms(&model, &mut data, &q0, &vec![0.0; model.dof()]);
+        let mut r = rng(6);
+        let pairs: Vec<(usize, usize)> = (0..k).flat_map(|i| (i + 1..k).map(move |j| (i, j))).collect();
+        let t: Vec<f64> = pairs.iter().map(|_| r.random_range(-30.0..30.0)).collect();
+        let mut w = vec![Vec6::zeros(); k];
+        for (&(i, j), &tij) in pairs.iter().zip(&t) {
+            let u = (data.r[j] - data.r[i]).normalize();
+            w[i] -= vec6(&(u * tij), &nalgebra::Vector3::zeros());
+            w[j] += vec6(&(u * tij), &nalgebra::Vector3::zeros());
+        }
+        let mut eps = vec![0.0; m];
+        eps_from_internal_grasp_wrenches(&model, &data, &w, &mut eps);
+        let mut w2 = vec![Vec6::zeros(); k];
+        internal_grasp_wrenches(&model, &data, &eps, &mut w2);
+        for i in 0..k {
+            assert_close("line forces balance", w2[i].as_slice(), w[i].as_slice(), 1e-12);
+        }
+        let (found, residual) = pair_tensions(&model, &data, &w2);
+        assert!(residual < 1e-9, "k = {k}: residual {residual}");
+        let got: Vec<f64> = found.iter().map(|p| p.tension).collect();
+        assert_eq!(found.iter().map(|p| (p.i, p.j)).collect::<Vec<_>>(), pairs);
+        assert_close(&format!("k = {k}: tensions"), &got, &t, 1e-10);
+    }
+}
+
+#[test]
+fn two_arms_through_the_general_constructor_are_the_two_arm_model_bit_for_bit() {
+    for kind in ["panda", "ur5"] {
+        let (model, q0) = dual(kind, 0.4);
+        let general = DualArmModel::from_arms(model.arms().to_vec(), model.object().clone(), vec![0.4, 1.0 - 0.4]).unwrap();
+        assert_eq!(general, model);
+        let (mut d1, mut d2) = (DualArmData::new(&model), DualArmData::new(&general));
+        let mut r = rng(7);
+        for _ in 0..5 {
+            let (q, qd) = closed_state(&model, &mut d1, &q0, &mut r);
+            let tau = random_vec(&mut r, model.dof(), 20.0);
+            forward_dynamics(&model, &mut d1, &q, &qd, &tau).unwrap();
+            forward_dynamics(&general, &mut d2, &q, &qd, &tau).unwrap();
+            assert_eq!(d1.qdd, d2.qdd);
+            assert_eq!(d1.eps, d2.eps);
+            assert_eq!(d1.f, d2.f);
+            assert_eq!(d1.y, d2.y);
+        }
+    }
+}
+
+#[test]
+fn forward_dynamics_of_three_and_four_arms_allocates_nothing() {
+    for (_, model, q0) in cases() {
+        let mut data = DualArmData::new(&model);
+        let (q, qd, tau) = states(&model, &q0, 8).remove(1);
+        forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap();
+        let count = allocations(|| forward_dynamics(&model, &mut data, &q, &qd, &tau).unwrap());
+        assert_eq!(count, 0, "k = {}: forward dynamics allocated", model.arm_count());
+        let mut qd2 = qd.clone();
+        let count = allocations(|| project_velocity(&model, &mut data, &q, &mut qd2).unwrap());
+        assert_eq!(count, 0, "k = {}: velocity projection allocated", model.arm_count());
+    }
+}
+
+#[test]
+fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
+    let (model, _) = chain(3, 21);
+    let arms = model.arms().to_vec();
+    let object = model.object().clone();
+    let e = DualArmModel::from_arms(arms[..1].to_vec(), object.clone(), vec![1.0]).unwrap_err();
+    assert_eq!(e, ClosedChainError::TooFewArms { got: 1 });
+    let e = DualArmModel::from_arms(arms.clone(), object.clone(), vec![0.5, 0.5]).unwrap_err();
+    assert_eq!(e, ClosedChainError::SharesLength { expected: 3, got: 2 });
+    let e = DualArmModel::from_arms(arms.clone(), object.clone(), vec![0.5, 0.4, 0.2]).unwrap_err();
+    assert!(matches!(e, ClosedChainError::ShareSum { sum, .. } if (sum - 1.1).abs() < 1e-12), "{e:?}");
+    assert_eq!(e.to_string(), "load shares must sum to 1 (within 1e-12), they sum to 1.1");
+    let e = DualArmModel::from_arms(arms.clone(), object.clone(), vec![1.2, -0.1, -0.1]).unwrap_err();
+    assert_eq!(e, ClosedChainError::Share { index: 1, value: 1.2 });
+    let two = RigidObject::new(object.mass(), *object.inertia(), object.grasps()[..2].to_vec()).unwrap();
+    let e = DualArmModel::from_arms(arms.clone(), two.clone(), vec![0.3, 0.3, 0.4]).unwrap_err();
+    assert_eq!(e, ClosedChainError::GraspCount { grasps: 2, arms: 3 });
+    let e = DualArmModel::new(arms[0].clone(), arms[1].clone(), object.clone(), 0.5).unwrap_err();
+    assert_eq!(e, ClosedChainError::GraspCount { grasps: 3, arms: 2 });
+    let e = RigidObject::new(1.0, *object.inertia(), object.grasps()[..1].to_vec()).unwrap_err();
+    assert_eq!(e, ClosedChainError::TooFewGrasps { got: 1 });
+    let e = object.clone().with_contacts([GraspContact::Rigid; 2]).unwrap_err();
+    assert_eq!(e, ClosedChainError::ContactCount { expected: 3, got: 2 });
+    // Within tolerance the shares are taken as given.
+    let c = vec![0.3, 0.3, 0.4 + 5e-13];
+    assert_eq!(DualArmModel::from_arms(arms.clone(), object.clone(), c.clone()).unwrap().c(), &c[..]);
+    // What exists for two arms only refuses the others with a typed error.
+    let mut m = model.clone();
+    assert_eq!(m.set_c1(0.5).unwrap_err(), ClosedChainError::NeedsTwoArms { what: "set_c1", got: 3 });
+    m.set_shares(&[0.2, 0.3, 0.5]).unwrap();
+    assert_eq!(m.c(), &[0.2, 0.3, 0.5]);
+    let q = chain(3, 21).1;
+    let e = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap_err();
+    assert_eq!(e.to_string(), "the decoupled controller needs exactly 2 arms, got 3");
+    let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).err().unwrap();
+    assert!(e.to_string().contains("the closed-chain simulator needs exactly 2 arms, got 3"), "{e}");
+    let n = model.dof();
+    let z = vec![0.0; n];
+    let mut qdd = vec![0.0; n];
+    let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: None, y: None, f1: None, f2: None };
+    let e = chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &z, &z, out).unwrap_err();
+    assert_eq!(e.source, ClosedChainError::NeedsTwoArms { what: "the batch forward dynamics", got: 3 });
+}
