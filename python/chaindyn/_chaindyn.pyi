@@ -418,6 +418,11 @@ class RigidObject:
 
     def __new__(cls, mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject": ...
     @staticmethod
+    def for_arms(mass: float, inertia: npt.ArrayLike, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject":
+        """An object held by k ≥ 2 arms: as the constructor, with ``grasp_poses`` a sequence of k
+        (4, 4) poses (grasp i for arm i) and ``contacts`` one GraspContact per grasp (default:
+        all rigid). Fewer than two poses, or a contact count other than k, raises ValueError."""
+    @staticmethod
     def box(mass: float, size: _Vec, grasp_poses: Sequence[_Pose], contacts: Optional[Sequence[GraspContact]] = None) -> "RigidObject":
         """A solid box of uniform density: ``mass`` (kg, > 0) and side lengths ``size`` = (a, b, c)
         (m along the object frame's x, y, z, each > 0), centred on the object frame's origin,
@@ -496,6 +501,9 @@ class DualArmDynamics:
     coordinates [force; torque]: f1 = L1⁻¹ (c1 Y − ε)."""
     f2: _F64
     """Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates."""
+    f: _F64
+    """(k, 6) every arm's tool wrench on the object (rows f1, f2, …; (B, 2, 6) from
+    ``forward_dynamics_batch``)."""
 
 @final
 class DualArmReduction:
@@ -543,6 +551,18 @@ class DualArm:
     def __reduce__(self) -> Tuple[object, ...]: ...
 
     def __new__(cls, arm1: Arm, arm2: Arm, obj: RigidObject, c1: float = 0.5) -> "DualArm": ...
+    @staticmethod
+    def from_arms(arms: Sequence[Arm], obj: RigidObject, c: Optional[Sequence[float]] = None) -> "DualArm":
+        """k ≥ 2 arms holding ``obj`` (a RigidObject with k grasp poses, ``RigidObject.for_arms``),
+        arm i at grasp i, with load shares ``c`` (k values in [0, 1] summing to 1 within
+        1e-12; default: equal shares). Two arms give the model of ``DualArm(arm1, arm2, obj,
+        c[0])``. Raises ModelError for a bad count, share, grasp count or gravity mismatch."""
+    @property
+    def arm_count(self) -> int:
+        """k, the number of arms."""
+    @property
+    def c(self) -> List[float]:
+        """The load shares [c1, …, ck]."""
     @property
     def dof(self) -> int:
         """N12 = arm1.dof + arm2.dof."""
@@ -608,7 +628,8 @@ class DualArm:
         q̈ = Σ ν̇ − Π Ȧ*q̇ − Σ Ḃq̇ (eq. (19))."""
     def closure_error(self, q: _Vec) -> _F64:
         """(6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
-        [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain."""
+        [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain. With k
+        arms (``DualArm.from_arms``), (6(k − 1),): block j − 2 is arm j's."""
     def project(self, q: _Vec, tol: float = 1e-12, max_iterations: int = 50, within_limits: bool = False) -> _F64:
         """(N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)
         until ‖closure_error‖ ≤ tol; a new array (q is not modified). Raises DynamicsError if

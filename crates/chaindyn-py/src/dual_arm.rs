@@ -177,6 +177,21 @@ impl GraspContact {
     }
 }
 
+/// The grasp contacts of a k-grasp object: a sequence of k GraspContact.
+fn contacts_arg_k(obj: &Bound<'_, PyAny>, k: usize) -> PyResult<Vec<cc::GraspContact>> {
+    let n = obj.len().map_err(|_| PyTypeError::new_err(format!("contacts: expected a sequence of {k} chaindyn.GraspContact")))?;
+    if n != k {
+        return Err(PyValueError::new_err(format!("contacts: expected {k} grasp contacts (one per grasp pose), got {n}")));
+    }
+    (0..n)
+        .map(|i| {
+            let item = obj.get_item(i)?;
+            let c = item.cast::<GraspContact>().map_err(|_| PyTypeError::new_err(format!("contacts[{i}]: expected a chaindyn.GraspContact")))?;
+            Ok(c.get().inner)
+        })
+        .collect()
+}
+
 /// The two grasp contacts: a sequence of two GraspContact.
 fn contacts_arg(obj: &Bound<'_, PyAny>) -> PyResult<[cc::GraspContact; 2]> {
     let n = obj.len().map_err(|_| PyTypeError::new_err("contacts: expected a sequence of two chaindyn.GraspContact"))?;
@@ -229,8 +244,40 @@ fn grasp_matrices(obj: &Bound<'_, PyAny>) -> PyResult<[Matrix4<f64>; 2]> {
     Ok([one(0)?, one(1)?])
 }
 
+/// The grasp poses of a k-grasp object: a sequence of at least two (4, 4) finite arrays.
+fn grasp_matrices_k(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Matrix4<f64>>> {
+    let name = "grasp_poses";
+    let n = obj.len().map_err(|_| PyTypeError::new_err(format!("{name}: expected a sequence of (4, 4) poses")))?;
+    if n < 2 {
+        return Err(PyValueError::new_err(format!("{name}: expected at least 2 poses, got {n}")));
+    }
+    (0..n)
+        .map(|i| {
+            let m = matrix(&obj.get_item(i)?, &format!("{name}[{i}]"), 4, 4)?;
+            Ok(Matrix4::from_fn(|r, c| m[(r, c)]))
+        })
+        .collect()
+}
+
 #[pymethods]
 impl RigidObject {
+    /// An object held by k ≥ 2 arms: as the constructor, with ``grasp_poses`` a sequence of k
+    /// (4, 4) poses (grasp i for arm i) and ``contacts`` one GraspContact per grasp (default:
+    /// all rigid). Fewer than two poses, or a contact count other than k, raises ValueError.
+    #[staticmethod]
+    #[pyo3(signature = (mass, inertia, grasp_poses, contacts=None))]
+    fn for_arms(py: Python<'_>, mass: f64, inertia: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>, contacts: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let k = matrix(inertia, "inertia", 3, 3)?;
+        let k = Matrix3::from_fn(|r, c| k[(r, c)]);
+        let grasps = grasp_matrices_k(grasp_poses)?;
+        let contacts = match contacts {
+            Some(c) => contacts_arg_k(c, grasps.len())?,
+            None => vec![cc::GraspContact::Rigid; grasps.len()],
+        };
+        let inner = guard(py, || chaindyn::RigidObject::from_homogeneous(mass, k, &grasps)?.with_contacts(&contacts))?;
+        Ok(RigidObject { inner })
+    }
+
     #[new]
     #[pyo3(signature = (mass, inertia, grasp_poses, contacts=None))]
     fn new(py: Python<'_>, mass: f64, inertia: &Bound<'_, PyAny>, grasp_poses: &Bound<'_, PyAny>, contacts: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -518,6 +565,26 @@ pub struct DualArmDynamics {
     /// Wrench (6,) arm 2's tool exerts on the object at its origin, world coordinates.
     #[pyo3(get)]
     f2: ArrD,
+    /// (k, 6) every arm's tool wrench on the object (rows f1, f2, …; (B, 2, 6) from
+    /// ``forward_dynamics_batch``).
+    #[pyo3(get)]
+    f: ArrD,
+}
+
+/// `[f1; f2]` stacked as (2, 6), or (B, 2, 6) for B rows each.
+fn stack_pair(py: Python<'_>, f1: &[f64], f2: &[f64], batch: Option<usize>) -> PyResult<ArrD> {
+    let rows = batch.unwrap_or(1);
+    let mut all = Vec::with_capacity(12 * rows);
+    for r in 0..rows {
+        all.extend_from_slice(&f1[6 * r..6 * r + 6]);
+        all.extend_from_slice(&f2[6 * r..6 * r + 6]);
+    }
+    let shape = match batch {
+        Some(b) => vec![b, 2, 6],
+        None => vec![2, 6],
+    };
+    let a = numpy::ndarray::ArrayD::from_shape_vec(numpy::ndarray::IxDyn(&shape), all).map_err(|e| PyValueError::new_err(format!("f: {e}")))?;
+    Ok(a.into_pyarray(py).unbind())
 }
 
 #[pymethods]
@@ -530,6 +597,10 @@ impl DualArmDynamics {
             [b, n] => (Some(b), n),
             _ => (None, shape.last().copied().unwrap_or(0)),
         };
+        let arms = r.f.bind(py).shape().iter().rev().nth(1).copied().unwrap_or(2);
+        if arms != 2 {
+            return Err(PyValueError::new_err(format!("DualArmDynamics: pickling needs exactly 2 arms, got {arms}")));
+        }
         let core = ChainDynamics { batch, dof, qdd: flat(&r.qdd), eps: flat(&r.eps), y: flat(&r.y), f1: flat(&r.f1), f2: flat(&r.f2) };
         pickle::reduce_saved(slf, &core)
     }
@@ -543,7 +614,8 @@ impl DualArmDynamics {
             let a = numpy::ndarray::ArrayD::from_shape_vec(numpy::ndarray::IxDyn(&shape), v.to_vec()).map_err(|e| pickle::state_error(C, e))?;
             Ok(a.into_pyarray(py).unbind())
         };
-        Ok(DualArmDynamics { qdd: array(&s.qdd, s.dof)?, eps: array(&s.eps, 6)?, y: array(&s.y, 6)?, f1: array(&s.f1, 6)?, f2: array(&s.f2, 6)? })
+        let f = stack_pair(py, &s.f1, &s.f2, s.batch)?;
+        Ok(DualArmDynamics { qdd: array(&s.qdd, s.dof)?, eps: array(&s.eps, 6)?, y: array(&s.y, 6)?, f1: array(&s.f1, 6)?, f2: array(&s.f2, 6)?, f })
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
@@ -720,6 +792,16 @@ impl DualArm {
         vector(v, name, self.model.dof())
     }
 
+    /// A ValueError for what exists only for two arms, on a chain of k ≠ 2.
+    fn two(&self, what: &str) -> PyResult<()> {
+        let k = self.model.arm_count();
+        if k == 2 {
+            Ok(())
+        } else {
+            Err(PyValueError::new_err(format!("DualArm: {what} needs exactly 2 arms, got {k}")))
+        }
+    }
+
     /// The choice of B from the keyword arguments of `reduction`.
     fn choice(
         &self,
@@ -729,7 +811,7 @@ impl DualArm {
         selection: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<BChoice> {
         let n = self.model.dof();
-        let k = n.saturating_sub(6);
+        let k = n.saturating_sub(self.model.constraint_dim());
         let kind = match kind {
             Some(k) => named(ReductionKind::parse(k), "kind")?,
             None if b.is_some() => ReductionKind::Given,
@@ -773,8 +855,37 @@ impl DualArm {
         Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
     }
 
+    /// k ≥ 2 arms holding ``obj`` (a RigidObject with k grasp poses, ``RigidObject.for_arms``),
+    /// arm i at grasp i, with load shares ``c`` (k values in [0, 1] summing to 1 within
+    /// 1e-12; default: equal shares). Two arms give the model of ``DualArm(arm1, arm2, obj,
+    /// c[0])``. Raises ModelError for a bad count, share, grasp count or gravity mismatch.
+    #[staticmethod]
+    #[pyo3(signature = (arms, obj, c=None))]
+    fn from_arms(py: Python<'_>, arms: Vec<PyRef<'_, Arm>>, obj: PyRef<'_, RigidObject>, c: Option<Vec<f64>>) -> PyResult<Self> {
+        let models: Vec<chaindyn::Model> = arms.iter().map(|a| a.model().clone()).collect();
+        let k = models.len();
+        let c = c.unwrap_or_else(|| vec![1.0 / k.max(1) as f64; k]);
+        let o = obj.inner.clone();
+        let model = guard(py, || DualArmModel::from_arms(models, o, c))?;
+        let (data, red) = guard_ok(py, || (DualArmData::new(&model), Reduction::new(&model)))?;
+        Ok(DualArm { model: Arc::new(model), data, red, grasp: None })
+    }
+
+    /// k, the number of arms.
+    #[getter]
+    fn arm_count(&self) -> usize {
+        self.model.arm_count()
+    }
+
+    /// The load shares [c1, …, ck].
+    #[getter]
+    fn c(&self) -> Vec<f64> {
+        self.model.c().to_vec()
+    }
+
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let me = slf.try_borrow()?;
+        me.two("pickling")?;
         pickle::reduce_saved(slf, &*me.model)
     }
 
@@ -821,6 +932,7 @@ impl DualArm {
 
     /// All terms of eq. (7) at (q, q̇); q, qd: (N12,).
     fn terms(&mut self, py: Python<'_>, q: &Bound<'_, PyAny>, qd: &Bound<'_, PyAny>) -> PyResult<DualArmTerms> {
+        self.two("terms")?;
         let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
         let (m, d) = (&self.model, &mut self.data);
         guard_ok(py, || cc::terms(m, d, &q, &qd))?;
@@ -838,6 +950,7 @@ impl DualArm {
         qd: &Bound<'py, PyAny>,
         d: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.two("inertia_matrix")?;
         let (q, qd) = (self.q(q)?, self.v(qd, "qd")?);
         let w = match d {
             Some(d) => {
@@ -875,6 +988,11 @@ impl DualArm {
             y: v("y", d.y.as_slice())?,
             f1: v("f1", d.f[0].as_slice())?,
             f2: v("f2", d.f[1].as_slice())?,
+            f: {
+                let all: Vec<f64> = d.f.iter().flat_map(|w| w.iter().copied()).collect();
+                let a = numpy::ndarray::ArrayD::from_shape_vec(numpy::ndarray::IxDyn(&[d.f.len(), 6]), all).map_err(|e| PyValueError::new_err(format!("f: {e}")))?;
+                a.into_pyarray(py).unbind()
+            },
         })
     }
 
@@ -903,7 +1021,8 @@ impl DualArm {
             chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &qd, &tau, out)
         })?;
         let v = |name: &str, x: Vec<f64>, w: usize| -> PyResult<ArrD> { Ok(checked_rows(py, name, x, b, [b, w])?.to_dyn().clone().unbind()) };
-        Ok(DualArmDynamics { qdd: v("qdd", qdd, n)?, eps: v("eps", eps, 6)?, y: v("y", y, 6)?, f1: v("f1", f1, 6)?, f2: v("f2", f2, 6)? })
+        let f = stack_pair(py, &f1, &f2, Some(b))?;
+        Ok(DualArmDynamics { qdd: v("qdd", qdd, n)?, eps: v("eps", eps, 6)?, y: v("y", y, 6)?, f1: v("f1", f1, 6)?, f2: v("f2", f2, 6)?, f })
     }
 
     /// Pseudovelocities at (q, q̇) (docs/theory.md §4):
@@ -958,12 +1077,17 @@ impl DualArm {
     }
 
     /// (6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
-    /// [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain.
+    /// [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain. With k
+    /// arms (``DualArm.from_arms``), (6(k − 1),): block j − 2 is arm j's.
     fn closure_error<'py>(&mut self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Vec1<'py>> {
         let q = self.q(q)?;
         let (m, d) = (&self.model, &mut self.data);
-        let e = guard_ok(py, || cc::closure_error(m, d, &q))?;
-        checked_vector(py, "closure_error", e.as_slice())
+        let e = guard_ok(py, || {
+            let mut out = vec![0.0; m.constraint_dim()];
+            cc::closure_errors(m, d, &q, &mut out);
+            out
+        })?;
+        checked_vector(py, "closure_error", &e)
     }
 
     /// (N12,) q moved onto the closed chain by Newton iterations (minimum-norm steps)

@@ -229,6 +229,16 @@ impl IntoPyErr for ClosedChainError {
             | E::GraspContact { .. }
             | E::LoadDistribution { .. }
             | E::TooFewJoints { .. }
+            | E::TooFewArms { .. }
+            | E::SharesLength { .. }
+            | E::Share { .. }
+            | E::ShareSum { .. }
+            | E::GraspCount { .. }
+            | E::TooFewGrasps { .. }
+            | E::ContactCount { .. }
+            | E::GravityMismatchArm { .. }
+            | E::TooFewJointsArms { .. }
+            | E::NeedsTwoArms { .. }
             | E::GravityMismatch { .. }
             | E::SelectionLength { .. }
             | E::SelectionOutOfRange { .. }
