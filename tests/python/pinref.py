@@ -183,9 +183,9 @@ class PinArm:
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
 
-class PinDualArm:
-    """Two arms (each a :class:`PinArm`) holding a rigid object, in one Pinocchio model: the
-    joints of arm 1, then arm 2, then the object as a free-flyer body (its frame at the
+class PinMultiArm:
+    """k ≥ 2 arms (each a :class:`PinArm`) holding a rigid object, in one Pinocchio model: the
+    joints of arm 1, arm 2, …, then the object as a free-flyer body (its frame at the
     centre of mass) welded to each arm's tool frame by a ``CONTACT_6D``
     ``RigidConstraintModel`` (joint1 = the arm's tool joint with the tool placement, joint2 =
     the object with the grasp pose, ``LOCAL`` reference frame). Solved by
@@ -194,12 +194,15 @@ class PinDualArm:
     Pinocchio's free-flyer configuration is [p; quaternion x, y, z, w]; its velocity is the
     object's twist in its own frame, [Rᵀ ṗ_c; Rᵀ ω_c]."""
 
-    def __init__(self, arm1: PinArm, arm2: PinArm, mass: float, inertia, grasp_poses):
+    def __init__(self, arms: Sequence[PinArm], mass: float, inertia, grasp_poses):
+        arms = list(arms)
+        assert len(grasp_poses) == len(arms)
         model = pin.Model()
-        model.gravity = pin.Motion(arm1.model.gravity.vector.copy())
-        assert np.array_equal(arm1.model.gravity.vector, arm2.model.gravity.vector)
+        model.gravity = pin.Motion(arms[0].model.gravity.vector.copy())
+        for arm in arms[1:]:
+            assert np.array_equal(arms[0].model.gravity.vector, arm.model.gravity.vector)
         self.tool_joints, self.tool_placements = [], []
-        for k, arm in enumerate((arm1, arm2)):
+        for k, arm in enumerate(arms):
             m = arm.model
             ids = {0: 0}
             for j in range(1, m.njoints):
@@ -210,7 +213,8 @@ class PinDualArm:
             tool = m.frames[arm.tool_fid]
             self.tool_joints.append(ids[tool.parentJoint])
             self.tool_placements.append(pin.SE3(tool.placement))
-        self.n = arm1.dof + arm2.dof
+        self.k = len(arms)
+        self.n = sum(arm.dof for arm in arms)
         assert model.nv == self.n
         self.ff = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "object")
         model.appendBodyToJoint(self.ff, pin.Inertia(float(mass), np.zeros(3),
@@ -219,7 +223,7 @@ class PinDualArm:
         self.model = model
         self.data = model.createData()
         self.cms = pin.StdVec_RigidConstraintModel()
-        for i in range(2):
+        for i in range(self.k):
             self.cms.append(pin.RigidConstraintModel(
                 pin.ContactType.CONTACT_6D, model, self.tool_joints[i], self.tool_placements[i],
                 self.ff, pin.SE3(np.asarray(grasp_poses[i], dtype=float)),
@@ -241,7 +245,7 @@ class PinDualArm:
         return qf, vf
 
     def forward_dynamics(self, q, qd, tau, object_pose, object_twist):
-        """(q̈ (N12,), object acceleration [p̈_c; ω̇_c] (6,) world, [λ1, λ2], [R_E1, R_E2],
+        """(q̈ (N,), object acceleration [p̈_c; ω̇_c] (6,) world, [λ1, …, λk], [R_E1, …, R_Ek],
         closure residuals): λ_i = ``cds[i].contact_force`` (6,) as Pinocchio gives it, and
         R_Ei the tool frames' rotations."""
         qf, vf = self.free_flyer_state(object_pose, object_twist)
@@ -259,9 +263,16 @@ class PinDualArm:
         pin.forwardKinematics(self.model, self.data, qq)
         rotations = []
         residual = 0.0
-        for i in range(2):
+        for i in range(self.k):
             oMc1 = self.data.oMi[self.tool_joints[i]] * self.tool_placements[i]
             oMc2 = self.data.oMi[self.ff] * self.cms[i].joint2_placement
             residual = max(residual, float(np.max(np.abs(oMc1.homogeneous - oMc2.homogeneous))))
             rotations.append(oMc1.rotation.copy())
         return a[:self.n], obj_acc, lambdas, rotations, residual
+
+
+class PinDualArm(PinMultiArm):
+    """:class:`PinMultiArm` of two arms."""
+
+    def __init__(self, arm1: PinArm, arm2: PinArm, mass: float, inertia, grasp_poses):
+        super().__init__([arm1, arm2], mass, inertia, grasp_poses)
