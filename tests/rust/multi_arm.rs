@@ -350,3 +350,32 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     let e = chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &z, &z, out).unwrap_err();
     assert_eq!(e.source, ClosedChainError::NeedsTwoArms { what: "the batch forward dynamics", got: 3 });
 }
+
+#[test]
+fn a_k_arm_model_and_its_object_round_trip_through_their_saved_bytes() {
+    use chaindyn::state::{Saved, StateKind};
+    for (k, model, q0) in cases() {
+        let bytes = model.to_bytes();
+        assert_eq!(chaindyn::state::peek_kind(&bytes).unwrap(), Ok(StateKind::MultiArmModel));
+        let back = DualArmModel::from_bytes(&bytes).unwrap();
+        assert_eq!(back, model, "k = {k}");
+        let (mut d1, mut d2) = (DualArmData::new(&model), DualArmData::new(&back));
+        let (q, qd, tau) = states(&model, &q0, 9).remove(0);
+        forward_dynamics(&model, &mut d1, &q, &qd, &tau).unwrap();
+        forward_dynamics(&back, &mut d2, &q, &qd, &tau).unwrap();
+        assert_eq!(d1.qdd, d2.qdd);
+        assert_eq!(d1.eps, d2.eps);
+        let obj = model.object().clone().with_contacts(vec![GraspContact::Rigid; k]).unwrap();
+        let ob = obj.to_bytes();
+        assert_eq!(chaindyn::state::peek_kind(&ob).unwrap(), Ok(StateKind::MultiGraspObject));
+        assert_eq!(RigidObject::from_bytes(&ob).unwrap(), obj);
+        // A truncated byte string is refused with a typed error.
+        assert!(DualArmModel::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+    }
+    // Two arms keep the two-arm kind and bytes.
+    let (model, _) = dual("ur5", 0.4);
+    let bytes = model.to_bytes();
+    assert_eq!(chaindyn::state::peek_kind(&bytes).unwrap(), Ok(StateKind::DualArmModel));
+    assert_eq!(bytes, chaindyn::state::encode(StateKind::DualArmModel, &model.to_state()));
+    assert_eq!(DualArmModel::from_bytes(&bytes).unwrap(), model);
+}

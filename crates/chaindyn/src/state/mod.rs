@@ -38,7 +38,7 @@ mod sim;
 
 pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
 pub use control::{ChainControllerState, DecoupledControllerState};
-pub use model::{DualArmModelState, ModelState, RigidObjectState};
+pub use model::{DualArmModelState, ModelState, MultiArmModelState, MultiGraspObjectState, RigidObjectState};
 pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
 pub use sim::{RecordWithSummary, SimulationState};
 
@@ -109,6 +109,8 @@ kinds! {
     ChainReduction = 29 => "ChainReduction",
     RecordWithSummary = 30 => "RecordWithSummary",
     ContactRecordWithSummary = 31 => "ContactRecordWithSummary",
+    MultiGraspObject = 40 => "RigidObject (k grasps)",
+    MultiArmModel = 41 => "DualArmModel (k arms)",
 }
 
 impl std::fmt::Display for StateKind {

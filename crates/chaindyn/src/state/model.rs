@@ -156,6 +156,8 @@ impl Saved for RigidObject {
     const KIND: StateKind = StateKind::RigidObject;
     type State = RigidObjectState;
 
+    /// The first two grasps' (the whole object's for two grasps; [`Saved::to_bytes`] saves an
+    /// object of more grasps as a [`MultiGraspObjectState`]).
     fn to_state(&self) -> RigidObjectState {
         object_state(self)
     }
@@ -165,6 +167,61 @@ impl Saved for RigidObject {
     fn from_state(s: RigidObjectState) -> Result<Self, StateError> {
         object_from_state(Self::KIND, s)
     }
+
+    /// Two grasps: [`RigidObjectState`] (kind `RigidObject`); more: [`MultiGraspObjectState`]
+    /// (kind `RigidObject (k grasps)`).
+    fn to_bytes(&self) -> Vec<u8> {
+        if self.grasp_count() == 2 {
+            super::encode(Self::KIND, &self.to_state())
+        } else {
+            super::encode(StateKind::MultiGraspObject, &multi_object_state(self))
+        }
+    }
+
+    /// Either kind of [`Self::to_bytes`].
+    fn from_bytes(bytes: &[u8]) -> Result<Self, StateError> {
+        if super::peek_kind(bytes)? == Ok(StateKind::MultiGraspObject) {
+            multi_object_from_state(StateKind::MultiGraspObject, super::decode(StateKind::MultiGraspObject, bytes)?)
+        } else {
+            Self::from_state(super::decode(Self::KIND, bytes)?)
+        }
+    }
+}
+
+/// The state of a [`RigidObject`] of any number of grasps (saved so when it has more than two).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MultiGraspObjectState {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Rotational inertia about the centre of mass, object frame.
+    pub inertia: Matrix3<f64>,
+    /// The grasp frames' poses in the object frame.
+    pub grasps: Vec<SE3>,
+    /// How each grasp holds the object (one per grasp).
+    pub contacts: Vec<GraspContact>,
+}
+
+fn multi_object_state(o: &RigidObject) -> MultiGraspObjectState {
+    MultiGraspObjectState { mass: o.mass(), inertia: *o.inertia(), grasps: o.grasps().to_vec(), contacts: o.contacts().to_vec() }
+}
+
+fn multi_object_from_state(kind: StateKind, s: MultiGraspObjectState) -> Result<RigidObject, StateError> {
+    let cc = |source| StateError::ClosedChain { kind, source };
+    for (i, g) in s.grasps.iter().enumerate() {
+        SE3::from_homogeneous(&g.to_homogeneous()).map_err(|source| cc(crate::error::ClosedChainError::GraspPose { index: i + 1, source }))?;
+    }
+    RigidObject::new(s.mass, s.inertia, s.grasps).and_then(|o| o.with_contacts(&s.contacts)).map_err(cc)
+}
+
+/// The state of a [`DualArmModel`] of any number of arms (saved so when it has more than two).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MultiArmModelState {
+    /// Every arm, in order.
+    pub arms: Vec<ModelState>,
+    /// The held object.
+    pub object: MultiGraspObjectState,
+    /// The load shares.
+    pub c: Vec<f64>,
 }
 
 /// The state of a [`DualArmModel`].
@@ -205,5 +262,38 @@ impl Saved for DualArmModel {
     /// [`DualArmModel::new`].
     fn from_state(s: DualArmModelState) -> Result<Self, StateError> {
         dual_arm_from_state(Self::KIND, s)
+    }
+
+    /// Two arms: [`DualArmModelState`] (kind `DualArmModel`, as before k arms); more:
+    /// [`MultiArmModelState`] (kind `DualArmModel (k arms)`).
+    fn to_bytes(&self) -> Vec<u8> {
+        if self.arm_count() == 2 {
+            super::encode(Self::KIND, &self.to_state())
+        } else {
+            let s = MultiArmModelState { arms: self.arms().iter().map(Model::to_state).collect(), object: multi_object_state(self.object()), c: self.c().to_vec() };
+            super::encode(StateKind::MultiArmModel, &s)
+        }
+    }
+
+    /// Either kind of [`Self::to_bytes`]: the arms and the object as for two, then
+    /// [`DualArmModel::from_arms`].
+    fn from_bytes(bytes: &[u8]) -> Result<Self, StateError> {
+        let kind = StateKind::MultiArmModel;
+        if super::peek_kind(bytes)? != Ok(kind) {
+            return Self::from_state(super::decode(Self::KIND, bytes)?);
+        }
+        let s: MultiArmModelState = super::decode(kind, bytes)?;
+        let arms = s
+            .arms
+            .into_iter()
+            .map(|m| {
+                Model::from_state(m).map_err(|e| match e {
+                    StateError::Model { source, .. } => StateError::Model { kind, source },
+                    other => other,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let object = multi_object_from_state(kind, s.object)?;
+        DualArmModel::from_arms(arms, object, s.c).map_err(|source| StateError::ClosedChain { kind, source })
     }
 }
