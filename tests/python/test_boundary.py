@@ -362,6 +362,7 @@ def _more(add):
     grasps = np.stack(twopandas.grasps())
     add("RigidObject", "__new__", chaindyn.RigidObject, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
     add("RigidObject", "box", chaindyn.RigidObject.box, mass=2.0, size=np.array([0.2, 0.3, 0.15]), grasp_poses=grasps)
+    add("RigidObject", "for_arms", chaindyn.RigidObject.for_arms, mass=2.0, inertia=np.diag([0.02, 0.03, 0.03]), grasp_poses=grasps)
     add("GraspContact", "patch", lambda size: chaindyn.GraspContact.patch(size, 0.5), size=np.array([0.04, 0.03]))
     add("GraspContact", "margin", chaindyn.GraspContact.patch((0.04, 0.03), 0.5).margin, w=np.array([0.1, -0.2, 10.0, 0.01, 0.02, 0.0]))
     add("PoseReference", "hold", chaindyn.PoseReference.hold, pose=_pose())
