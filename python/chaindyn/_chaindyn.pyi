@@ -493,7 +493,8 @@ class DualArmDynamics:
     qdd: _F64
     """(N12,) joint accelerations."""
     eps: _F64
-    """(6,) internal wrench ε at the centre of mass: ε = L2 f2 − c2 Y."""
+    """(6,) internal wrench ε at the centre of mass: ε = L2 f2 − c2 Y. With k arms
+    (``DualArm.from_arms``), (6(k − 1),): block j − 2 is ε_j = L_j f_j − c_j Y."""
     Y: _F64
     """(6,) object wrench Λ v̇_c + h_c = L1 f1 + L2 f2."""
     f1: _F64

@@ -13,6 +13,7 @@ object, world, at the tool origin) is −[R_Ei λ_lin; R_Ei λ_ang].
 
 import dataclasses
 import functools
+import pickle
 
 import numpy as np
 import pytest
@@ -137,3 +138,17 @@ def test_k_arm_bad_input_is_a_model_error():
     for name in ("qdd", "eps", "Y", "f1", "f2", "f"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert b.eps.shape == (6,) and b.f.shape == (2, 6)
+
+
+def test_k_arm_model_pickles_bit_for_bit():
+    arms, sys, _, grasps, states = _setup(4, 3)
+    q, qd, tau = states[1]
+    copy = pickle.loads(pickle.dumps(sys))
+    assert copy.arm_count == 4 and copy.c == sys.c
+    a, b = sys.forward_dynamics(q, qd, tau), copy.forward_dynamics(q, qd, tau)
+    for name in ("qdd", "eps", "Y", "f"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    obj = pickle.loads(pickle.dumps(sys.object))
+    assert len(obj.grasp_poses) == 4
+    for g, h in zip(obj.grasp_poses, sys.object.grasp_poses):
+        np.testing.assert_array_equal(g, h)

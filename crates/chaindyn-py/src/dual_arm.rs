@@ -552,7 +552,8 @@ pub struct DualArmDynamics {
     /// (N12,) joint accelerations.
     #[pyo3(get)]
     qdd: ArrD,
-    /// (6,) internal wrench ε at the centre of mass: ε = L2 f2 − c2 Y.
+    /// (6,) internal wrench ε at the centre of mass: ε = L2 f2 − c2 Y. With k arms
+    /// (``DualArm.from_arms``), (6(k − 1),): block j − 2 is ε_j = L_j f_j − c_j Y.
     #[pyo3(get)]
     eps: ArrD,
     /// (6,) object wrench Λ v̇_c + h_c = L1 f1 + L2 f2.
@@ -885,7 +886,6 @@ impl DualArm {
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
         let me = slf.try_borrow()?;
-        me.two("pickling")?;
         pickle::reduce_saved(slf, &*me.model)
     }
 
