@@ -215,7 +215,7 @@ impl IntoPyErr for ClosedChainError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         use ClosedChainError as E;
         match self {
-            E::RankDeficient { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } | E::ObjectTwistRank { .. } | E::NoClosureWithinLimits { .. } => {
+            E::RankDeficient { .. } | E::RankDeficientRows { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } | E::ObjectTwistRank { .. } | E::NoClosureWithinLimits { .. } => {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::ObjectMass { .. }

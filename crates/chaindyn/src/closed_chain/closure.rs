@@ -86,7 +86,7 @@ fn aat_solve_many(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedCha
     let scale = (0..m).map(|k| g[(k, k)]).fold(f64::NEG_INFINITY, f64::max);
     let ok = dyn_cholesky(g.as_mut_slice(), m).is_ok() && (0..m).all(|k| g[(k, k)] * g[(k, k)] > GRAM_PIVOT_TOL * scale);
     if !ok {
-        return Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(m - 1) });
+        return Err(ClosedChainError::RankDeficientRows { rank: rank_of_a_star(data).min(m - 1), rows: m });
     }
     dyn_llt_solve(data.schur.as_slice(), m, y);
     Ok(())

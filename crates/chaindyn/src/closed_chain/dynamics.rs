@@ -264,7 +264,7 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
         let scale = (0..dim).map(|kk| data.schur[(kk, kk)]).fold(f64::NEG_INFINITY, f64::max);
         let ok = dyn_cholesky(data.schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| data.schur[(kk, kk)] * data.schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
         if !ok {
-            return Err(ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(dim - 1) });
+            return Err(ClosedChainError::RankDeficientRows { rank: rank_of_a_star(data).min(dim - 1), rows: dim });
         }
         dyn_llt_solve(data.schur.as_slice(), dim, data.schur_rhs.as_mut_slice());
         data.eps.copy_from(&data.schur_rhs);

@@ -168,6 +168,14 @@ pub enum ClosedChainError {
         /// The rank of `A*` (at most 5).
         rank: usize,
     },
+    /// `A*` of a chain of more than two arms has rank below its 6(k − 1) rows at this state.
+    #[error("the internal-force matrix A* has rank {rank} < {rows} (an arm is at a singularity)")]
+    RankDeficientRows {
+        /// The rank of `A*`.
+        rank: usize,
+        /// Its rows, 6(k − 1).
+        rows: usize,
+    },
     /// An arm's own dynamics failed at this state.
     #[error("arm {arm}: {source}")]
     Arm {

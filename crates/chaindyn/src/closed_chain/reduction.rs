@@ -221,7 +221,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                 }
                 None => {
                     red.qr.view_mut((0, 0), (m, n)).copy_from(&data.a_star);
-                    pivot_columns(&mut red.qr, m, &mut red.pivots).map_err(|rank| ClosedChainError::RankDeficient { rank })?;
+                    pivot_columns(&mut red.qr, m, &mut red.pivots).map_err(|rank| if m == 6 { ClosedChainError::RankDeficient { rank } } else { ClosedChainError::RankDeficientRows { rank, rows: m } })?;
                     complement(n, &red.pivots, &mut red.selection);
                 }
             }
@@ -246,7 +246,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
                     pivot_columns(&mut red.qr, m + 6, &mut red.pivots).map_err(|rank| {
                         let a_rank = super::dynamics::rank_of_a_star(data);
                         if a_rank < m {
-                            ClosedChainError::RankDeficient { rank: a_rank }
+                            if m == 6 { ClosedChainError::RankDeficient { rank: a_rank } } else { ClosedChainError::RankDeficientRows { rank: a_rank, rows: m } }
                         } else {
                             ClosedChainError::ObjectTwistRank { rank }
                         }
@@ -306,7 +306,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
     if let Err(min_pivot) = factored {
         let rank = super::dynamics::rank_of_a_star(data);
         if rank < m {
-            return Err(ClosedChainError::RankDeficient { rank });
+            return Err(if m == 6 { ClosedChainError::RankDeficient { rank } } else { ClosedChainError::RankDeficientRows { rank, rows: m } });
         }
         return Err(ClosedChainError::TSingular { min_pivot });
     }
@@ -569,7 +569,7 @@ pub fn reduced_forward_dynamics(model: &DualArmModel, data: &mut DualArmData, ta
                 s[(b, a)] = v;
             }
         }
-        dense_factor(s.as_mut_slice(), m, &mut red.mem).map_err(|()| ClosedChainError::RankDeficient { rank: super::dynamics::rank_of_a_star(data).min(m - 1) })?;
+        dense_factor(s.as_mut_slice(), m, &mut red.mem).map_err(|()| ClosedChainError::RankDeficientRows { rank: super::dynamics::rank_of_a_star(data).min(m - 1), rows: m })?;
         dense_solve(s.as_slice(), m, red.eps.as_mut_slice(), 1, &mut red.mem);
     }
     Ok(())
