@@ -276,3 +276,14 @@ class PinDualArm(PinMultiArm):
 
     def __init__(self, arm1: PinArm, arm2: PinArm, mass: float, inertia, grasp_poses):
         super().__init__([arm1, arm2], mass, inertia, grasp_poses)
+
+
+def dual_arm_reference(setup) -> "PinDualArm":
+    """The Pinocchio reference of a ``dualcase.setup(...)`` result: its two arms and its object
+    (mass, inertia about the centre, grasp poses), one object for every dual-arm oracle test."""
+    import dualcase
+
+    c = setup.case
+    refs = [PinArm(a.path.read_text(), a.tip_link, a.base_link, a.base_pose, a.tool_pose,
+                   a.locked_dict, a.gravity) for a in c.arms]
+    return PinDualArm(refs[0], refs[1], c.mass, dualcase.object_inertia(c), setup.obj.grasp_poses)

@@ -349,6 +349,9 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     let out = chaindyn::batch::DualArmOut { qdd: &mut qdd, eps: None, y: None, f1: None, f2: None };
     let e = chaindyn::batch::dual_arm_forward_dynamics(&model, &q, &z, &z, out).unwrap_err();
     assert_eq!(e.source, ClosedChainError::NeedsTwoArms { what: "the batch forward dynamics", got: 3 });
+    let mut data = DualArmData::new(&model);
+    let e = forward_dynamics_derivatives(&model, &mut data, &q, &z, &z).unwrap_err();
+    assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "forward_dynamics_derivatives", got: 3 });
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The closed-chain description and its workspace (the Model/Data split of the arm, applied
 //! to the closed chain as Pinocchio does with `RigidConstraintModel`/`RigidConstraintData`).
 
+use super::derivative_data::ChainDerivatives;
 use super::object::RigidObject;
 use crate::data::Data;
 use crate::closed_chain::ClosedChainError;
@@ -238,6 +239,9 @@ pub struct DualArmData {
     pub y: Vec6,
     /// `[f₁, …, f_k]` (world, at each tool's origin).
     pub f: Vec<Vec6>,
+    /// Derivatives of the forward dynamics (after
+    /// [`super::derivatives::forward_dynamics_derivatives`]).
+    pub derivatives: ChainDerivatives,
     // Scratch.
     /// Forward dynamics, per arm: `τ_i − C_i`, the rows `w_k` of `W_i = L_i⁻¹ J'_iᵀ` and
     /// `y_i = L_i⁻¹ (τ_i − C_i)`.
@@ -293,6 +297,7 @@ impl DualArmData {
             eps: DVector::zeros(m),
             y: Vec6::zeros(),
             f: vec![Vec6::zeros(); k],
+            derivatives: ChainDerivatives::new((0..k).map(|i| model.arm(i))),
             u: ns.iter().map(|&ni| DVector::zeros(ni)).collect(),
             w_arm: ns.iter().map(|&ni| vec![Vec6::zeros(); ni]).collect(),
             lambda_g: vec![Vec6::zeros(); n],
