@@ -14,7 +14,7 @@
 //! monomorphised per arm size up to 12 (`linalg::SMALL`) joints (fixed trip counts, no bounds checks),
 //! with the same code at run-time size above.
 
-use super::model::{DualArmData, DualArmModel};
+use super::model::{by_arm_count, DualArmData, DualArmModel};
 use super::terms::{kinematic_terms, object_terms, shared_sum};
 use crate::algorithms::check_len;
 use crate::algorithms::dynamics::factor_mass_matrix;
@@ -54,11 +54,11 @@ pub(crate) fn spd6(m: Matrix6<f64>, data: &DualArmData) -> Result<Llt6, ClosedCh
 }
 
 /// The forward substitution of one arm: with `D_i = L Lᵀ` (`l`, column-major n × n, lower),
-/// `w_k` = row k of `W = L⁻¹ J'ᵀ` (`jp`: J' column-major, 6 × n) and `y = L⁻¹ rhs`; returns
-/// `P = Wᵀ W = J' D⁻¹ J'ᵀ` and `b = Wᵀ y = J' D⁻¹ rhs`. Inlined into a fixed-size copy per
-/// arm size by [`arm_factors`].
+/// `w_k` = row k of `W = L⁻¹ J'ᵀ` (`jp`: J' column-major, 6 × n) and `y = L⁻¹ rhs`; writes
+/// `P = Wᵀ W = J' D⁻¹ J'ᵀ` into `p` and returns `b = Wᵀ y = J' D⁻¹ rhs`. Inlined into a
+/// fixed-size copy per arm size by [`arm_factors`].
 #[inline(always)]
-fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
+fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64], p: &mut Matrix6<f64>) -> Vec6 {
     let (l, jp, rhs, w, y) = (&l[..n * n], &jp[..6 * n], &rhs[..n], &mut w[..n], &mut y[..n]);
     // Column c of the lower triangle of Σ w wᵀ from row `c & !1` (an even row, so that each
     // column is whole pairs of rows: 12 two-lane accumulators; the extra entries above the
@@ -86,25 +86,24 @@ fn arm_factors_n(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y
         }
         b += wj * yj;
     }
-    let mut p = Matrix6::zeros();
     for c in 0..6 {
         for r in c..6 {
             p[(r, c)] = acc[c][r];
             p[(c, r)] = acc[c][r];
         }
     }
-    (p, b)
+    b
 }
 
-fn arm_factors_fixed<const N: usize>(l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
-    arm_factors_n(N, l, jp, rhs, w, y)
+fn arm_factors_fixed<const N: usize>(l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64], p: &mut Matrix6<f64>) -> Vec6 {
+    arm_factors_n(N, l, jp, rhs, w, y, p)
 }
 
-fn arm_factors(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64]) -> (Matrix6<f64>, Vec6) {
+fn arm_factors(n: usize, l: &[f64], jp: &[f64], rhs: &[f64], w: &mut [Vec6], y: &mut [f64], p: &mut Matrix6<f64>) -> Vec6 {
     if (1..=SMALL).contains(&n) {
-        by_size!(n, arm_factors_fixed(l, jp, rhs, w, y))
+        by_size!(n, arm_factors_fixed(l, jp, rhs, w, y, p))
     } else {
-        arm_factors_n(n, l, jp, rhs, w, y)
+        arm_factors_n(n, l, jp, rhs, w, y, p)
     }
 }
 
@@ -159,53 +158,71 @@ pub(crate) fn forward_dynamics_from_arm_terms(model: &DualArmModel, data: &mut D
 /// `E₁ = −[1 … 1]`, `E_j = e_j ⊗ 1`): `Q_j = −c₁P₁ + c_jP_j`, the Schur complement's block
 /// (j, l) is `P₁ + δ_jl P_j − X_jᵀ X_l` with `X_j = L_M⁻¹ Q_j`, and arm 1's share of ε is
 /// `E₁ᵀ ε = −Σ_j ε_j`. Two arms factor the 6 × 6 Schur complement on the stack (`Llt6`), more
-/// arms the 6(k − 1) square one in `data.schur` by the same right-looking kernel.
+/// arms the 6(k − 1) square one in `data.schur` by the same right-looking kernel. One body
+/// for every k, compiled with k fixed for two to four arms ([`by_arm_count`]).
 pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64]) -> Result<(), ClosedChainError> {
-    let c = model.c();
-    let k = model.arm_count();
-    // w̄ = h_c + Λ Σ c_iβ_i: r = τ − C − Gᵀ w̄.
-    let wbar = data.h_c + data.lambda * shared_sum(c, &data.beta);
-    // Per arm: P_i = J'_i D_i⁻¹ J'_iᵀ, b_i = J'_i D_i⁻¹ (τ_i − C_i), a_i = J'_i D_i⁻¹ r_i = b_i − c_i P_i w̄.
-    for i in 0..k {
-        let range = model.range(i);
-        let arm = model.arm(i);
-        let ad = &mut data.arms[i];
-        factor_mass_matrix(arm, ad).map_err(|source| ClosedChainError::Arm { arm: i + 1, source })?;
-        let ni = arm.dof();
-        let rhs = &mut data.u[i];
-        for ((r, &t), &c) in rhs.as_mut_slice()[..ni].iter_mut().zip(&tau[range]).zip(ad.nle.as_slice()) {
-            *r = t - c;
+    by_arm_count!(model.arm_count(), solve_kkt_fixed, solve_kkt_n(model, data, tau))
+}
+
+fn solve_kkt_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData, tau: &[f64]) -> Result<(), ClosedChainError> {
+    solve_kkt_n(K, model, data, tau)
+}
+
+/// The 6 × 6 block `pp − X_jᵀ X_l` of the Schur complement (`pp = P₁ + δ_jl P_j`), its lower
+/// triangle only when `lower` (a diagonal block), else in full.
+#[inline(always)]
+fn schur_block(xj: &Matrix6<f64>, xl: &Matrix6<f64>, pp: &Matrix6<f64>, lower: bool) -> Matrix6<f64> {
+    let mut s = Matrix6::zeros();
+    for col in 0..6 {
+        let xc = xl.column(col);
+        for r in if lower { col } else { 0 }..6 {
+            let xr = xj.column(r);
+            let mut d = 0.0;
+            for kk in 0..6 {
+                d += xr[kk] * xc[kk];
+            }
+            s[(r, col)] = pp[(r, col)] - d;
         }
-        let (pi, bi) = arm_factors(ni, ad.llt.as_slice(), data.j_prime[i].as_slice(), rhs.as_slice(), &mut data.w_arm[i], data.y_arm[i].as_mut_slice());
-        data.p[i] = pi;
-        data.a[i] = bi - pi * wbar * c[i];
     }
-    let (p, a) = (&data.p, &data.a);
-    // M = Λ⁻¹ + Σ c_i² P_i; Q_j = A*_j D_d⁻¹ Gᵀ = −c₁P₁ + c_jP_j (each symmetric).
+    s
+}
+
+#[inline(always)]
+fn solve_kkt_n(k: usize, model: &DualArmModel, data: &mut DualArmData, tau: &[f64]) -> Result<(), ClosedChainError> {
+    // The per-arm slices cut to k once: with k a constant, the loops below index them
+    // without bounds checks.
+    let c = &model.c()[..k];
+    let starts = &model.starts()[..=k];
+    let tau = &tau[..starts[k]];
+    // w̄ = h_c + Λ Σ c_iβ_i: r = τ − C − Gᵀ w̄.
+    let wbar = data.h_c + data.lambda * shared_sum(c, &data.beta[..k]);
+    // Per arm: P_i = J'_i D_i⁻¹ J'_iᵀ, b_i = J'_i D_i⁻¹ (τ_i − C_i), a_i = J'_i D_i⁻¹ r_i = b_i − c_i P_i w̄.
+    {
+        let (arms, u, jp, w_arm, y_arm) = (&mut data.arms[..k], &mut data.u[..k], &data.j_prime[..k], &mut data.w_arm[..k], &mut data.y_arm[..k]);
+        let (p, a) = (&mut data.p[..k], &mut data.a[..k]);
+        for i in 0..k {
+            let arm = model.arm(i);
+            let ad = &mut arms[i];
+            factor_mass_matrix(arm, ad).map_err(|source| ClosedChainError::Arm { arm: i + 1, source })?;
+            let ni = arm.dof();
+            let rhs = &mut u[i];
+            for ((r, &t), &c) in rhs.as_mut_slice()[..ni].iter_mut().zip(&tau[starts[i]..starts[i + 1]]).zip(ad.nle.as_slice()) {
+                *r = t - c;
+            }
+            let bi = arm_factors(ni, ad.llt.as_slice(), jp[i].as_slice(), rhs.as_slice(), &mut w_arm[i], y_arm[i].as_mut_slice(), &mut p[i]);
+            a[i] = bi - p[i] * wbar * c[i];
+        }
+    }
+    let (p, a) = (&data.p[..k], &data.a[..k]);
+    // M = Λ⁻¹ + Σ c_i² P_i; Q_j = A*_j D_d⁻¹ Gᵀ = −c₁P₁ + c_jP_j (each symmetric: the P_i
+    // are exactly, so whole-matrix sums equal their lower triangles mirrored). Only M's
+    // lower triangle is read (Llt6::new).
     let m = model.object().mass();
     let kc = data.lambda.fixed_view::<3, 3>(3, 3).into_owned();
     let kc_inv: Matrix3<f64> = kc.try_inverse().ok_or(ClosedChainError::NotSpd { what: "the object's rotational inertia in the world frame" })?;
-    // Lower triangles only where only they are read (Llt6::new); Q_j in full (the right-hand
-    // sides of the forward substitution), mirrored from their exact lower triangles.
-    let mut mm = Matrix6::zeros();
-    for col in 0..6 {
-        for r in col..6 {
-            let mut v = p[0][(r, col)] * (c[0] * c[0]);
-            for i in 1..k {
-                v += p[i][(r, col)] * (c[i] * c[i]);
-            }
-            mm[(r, col)] = v;
-        }
-    }
-    for j in 1..k {
-        let qm = &mut data.q_blocks[j - 1];
-        for col in 0..6 {
-            for r in col..6 {
-                let q = p[0][(r, col)] * (-c[0]) + p[j][(r, col)] * c[j];
-                qm[(r, col)] = q;
-                qm[(col, r)] = q;
-            }
-        }
+    let mut mm = p[0] * (c[0] * c[0]);
+    for i in 1..k {
+        mm += p[i] * (c[i] * c[i]);
     }
     for kk in 0..3 {
         mm[(kk, kk)] += 1.0 / m;
@@ -219,99 +236,80 @@ pub(crate) fn solve_kkt(model: &DualArmModel, data: &mut DualArmData, tau: &[f64
     let m_ch = Llt6::new(mm, 0.0).ok_or(ClosedChainError::NotSpd { what: if k == 2 { "Λ⁻¹ + c₁² P₁ + c₂² P₂" } else { "Λ⁻¹ + Σ c_i² P_i" } })?;
     // Schur complement S = A* D*⁻¹ A*ᵀ = A* D_d⁻¹ A*ᵀ − Q M⁻¹ Qᵀ, block (j, l) = P₁ + δ_jl P_j
     // − X_jᵀ X_l with X_j = L_M⁻¹ Q_j: exactly symmetric, as the P_i (sums of w wᵀ) are; its
-    // lower triangle only.
-    for j in 0..k - 1 {
-        data.x_blocks[j] = m_ch.half_solve_matrix(&data.q_blocks[j]);
+    // lower triangle only. Its right-hand side A* D*⁻¹ r + Ȧ* q̇ (into `schur_rhs`, ε untouched
+    // until it is solved), block j: (a_j − a₁) − Q_j M⁻¹ G D_d⁻¹ r + (Ȧ* q̇)_j, with G D_d⁻¹ r = Σ c_i a_i. Q_j is
+    // formed in X_j's place and half-solved there.
+    let mg = m_ch.solve(&shared_sum(c, a));
+    {
+        let x_blocks = &mut data.x_blocks[..k - 1];
+        let a_star_dot_qd = &data.a_star_dot_qd.as_slice()[..6 * (k - 1)];
+        let rhs_out = &mut data.schur_rhs.as_mut_slice()[..6 * (k - 1)];
+        for j in 0..k - 1 {
+            let x = &mut x_blocks[j];
+            *x = p[0] * (-c[0]) + p[j + 1] * c[j + 1];
+            let rhs = (a[j + 1] - a[0]) - *x * mg + Vec6::from_column_slice(&a_star_dot_qd[6 * j..6 * j + 6]);
+            rhs_out[6 * j..6 * j + 6].copy_from_slice(rhs.as_slice());
+            m_ch.half_solve_matrix_mut(x);
+        }
     }
-    // A* D*⁻¹ r + Ȧ* q̇, with block j of A* D_d⁻¹ r = a_j − a₁ and G D_d⁻¹ r = Σ c_i a_i.
-    let g_dd_r = shared_sum(c, a);
-    let mg = m_ch.solve(&g_dd_r);
-    let schur_entry = |x: &[Matrix6<f64>], j: usize, l: usize, r: usize, col: usize| {
-        let (xr, xc) = (x[j].column(r), x[l].column(col));
-        let mut d = 0.0;
-        for kk in 0..6 {
-            d += xr[kk] * xc[kk];
-        }
-        let pp = if j == l { p[0][(r, col)] + p[j + 1][(r, col)] } else { p[0][(r, col)] };
-        pp - d
-    };
-    let rhs_block = |j: usize| (a[j + 1] - a[0]) - data.q_blocks[j] * mg + Vec6::from_column_slice(&data.a_star_dot_qd.as_slice()[6 * j..6 * j + 6]);
+    let x_blocks = &data.x_blocks[..k - 1];
     if k == 2 {
-        let mut s = Matrix6::zeros();
-        for col in 0..6 {
-            for r in col..6 {
-                s[(r, col)] = schur_entry(&data.x_blocks, 0, 0, r, col);
-            }
-        }
-        let s_ch = spd6(s, data)?;
-        let eps = s_ch.solve(&rhs_block(0));
-        data.eps.copy_from_slice(eps.as_slice());
+        let s_ch = spd6(schur_block(&x_blocks[0], &x_blocks[0], &(p[0] + p[1]), true), data)?;
+        let eps = s_ch.solve(&Vec6::from_column_slice(&data.schur_rhs.as_slice()[..6]));
+        data.eps.as_mut_slice()[..6].copy_from_slice(eps.as_slice());
     } else {
         let dim = 6 * (k - 1);
+        let schur = &mut data.schur;
         for lb in 0..k - 1 {
-            for col in 0..6 {
-                for jb in lb..k - 1 {
-                    for r in if jb == lb { col } else { 0 }..6 {
-                        data.schur[(6 * jb + r, 6 * lb + col)] = schur_entry(&data.x_blocks, jb, lb, r, col);
-                    }
-                }
+            for jb in lb..k - 1 {
+                let pp = if jb == lb { p[0] + p[jb + 1] } else { p[0] };
+                let s = schur_block(&x_blocks[jb], &x_blocks[lb], &pp, jb == lb);
+                schur.view_mut((6 * jb, 6 * lb), (6, 6)).copy_from(&s);
             }
         }
-        for j in 0..k - 1 {
-            let v = rhs_block(j);
-            data.schur_rhs.as_mut_slice()[6 * j..6 * j + 6].copy_from_slice(v.as_slice());
-        }
-        let scale = (0..dim).map(|kk| data.schur[(kk, kk)]).fold(f64::NEG_INFINITY, f64::max);
-        let ok = dyn_cholesky(data.schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| data.schur[(kk, kk)] * data.schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
+        let scale = (0..dim).map(|kk| schur[(kk, kk)]).fold(f64::NEG_INFINITY, f64::max);
+        let ok = dyn_cholesky(schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| schur[(kk, kk)] * schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
         if !ok {
             return Err(ClosedChainError::RankDeficientRows { rank: rank_of_a_star(data).min(dim - 1), rows: dim });
         }
-        dyn_llt_solve(data.schur.as_slice(), dim, data.schur_rhs.as_mut_slice());
-        data.eps.copy_from(&data.schur_rhs);
+        let rhs = &mut data.schur_rhs.as_mut_slice()[..dim];
+        dyn_llt_solve(schur.as_slice(), dim, rhs);
+        data.eps.as_mut_slice()[..dim].copy_from_slice(rhs);
     }
     // q̈ = D*⁻¹ (r − A*ᵀ ε): with z = M⁻¹ G D_d⁻¹ (r − A*ᵀ ε),
     // q̈_i = D_i⁻¹ (τ_i − C_i − J'_iᵀ φ_i), φ_i = c_i w̄ + E_iᵀ ε + c_i z, where
     // E₁ᵀ ε = −Σ_j ε_j and E_jᵀ ε = ε_j.
-    let eps_of = |eps: &[f64], i: usize| -> Vec6 {
-        if i == 0 {
-            let mut sum = Vec6::from_column_slice(&eps[..6]);
-            for b in eps[6..].chunks_exact(6) {
-                sum += Vec6::from_column_slice(b);
-            }
-            sum * -1.0
-        } else {
-            Vec6::from_column_slice(&eps[6 * (i - 1)..6 * i]) * 1.0
-        }
-    };
-    let eps = data.eps.as_slice();
-    let e1 = {
-        let mut sum = Vec6::from_column_slice(&eps[..6]);
-        for b in eps[6..].chunks_exact(6) {
-            sum += Vec6::from_column_slice(b);
-        }
-        sum
-    };
-    let gy = (0..k).fold(Vec6::zeros(), |acc, i| {
-        let pe = if i == 0 { p[0] * e1 * -1.0 } else { p[i] * Vec6::from_column_slice(&eps[6 * (i - 1)..6 * i]) * 1.0 };
-        acc + (a[i] - pe) * c[i]
-    });
-    let z = m_ch.solve(&gy);
+    let eps = &data.eps.as_slice()[..6 * (k - 1)];
+    let eps_j = |j: usize| Vec6::from_column_slice(&eps[6 * (j - 1)..6 * j]);
+    let mut e1 = eps_j(1);
+    for j in 2..k {
+        e1 += eps_j(j);
+    }
+    let share = |i: usize| if i == 0 { e1 * -1.0 } else { eps_j(i) * 1.0 };
+    let mut gy = Vec6::zeros();
     for i in 0..k {
-        let range = model.range(i);
-        let phi = wbar * c[i] + eps_of(eps, i) + z * c[i];
-        arm_solve(range.len(), data.arms[i].llt.as_slice(), &data.w_arm[i], data.y_arm[i].as_slice(), &phi, &mut data.qdd.as_mut_slice()[range]);
+        let pe = if i == 0 { p[0] * e1 * -1.0 } else { p[i] * eps_j(i) * 1.0 };
+        gy += (a[i] - pe) * c[i];
+    }
+    let z = m_ch.solve(&gy);
+    let (arms, w_arm, y_arm) = (&data.arms[..k], &data.w_arm[..k], &data.y_arm[..k]);
+    let qdd = &mut data.qdd.as_mut_slice()[..starts[k]];
+    for i in 0..k {
+        let phi = wbar * c[i] + share(i) + z * c[i];
+        arm_solve(starts[i + 1] - starts[i], arms[i].llt.as_slice(), &w_arm[i], y_arm[i].as_slice(), &phi, &mut qdd[starts[i]..starts[i + 1]]);
     }
     // Object acceleration through arm 1, Y, and the contact wrenches.
     let mut acc = data.beta[0];
-    for (kk, col) in data.j_prime[0].as_slice().chunks_exact(6).enumerate() {
-        acc += Vec6::from_column_slice(col) * data.qdd[kk];
+    for (col, &qk) in data.j_prime[0].as_slice().chunks_exact(6).zip(&qdd[..starts[1]]) {
+        acc += Vec6::from_column_slice(col) * qk;
     }
     let y = data.lambda * acc + data.h_c;
     data.y = y;
+    let (f, r) = (&mut data.f[..k], &data.r[..k]);
     for i in 0..k {
         // f_i = L_i⁻¹ w_i, L⁻¹ [f; n] = [f; n − r × f].
-        let w = y * c[i] + eps_of(data.eps.as_slice(), i);
-        data.f[i] = vec6(&lin(&w), &(ang(&w) - data.r[i].cross(&lin(&w))));
+        let w = y * c[i] + share(i);
+        f[i] = vec6(&lin(&w), &(ang(&w) - r[i].cross(&lin(&w))));
     }
     Ok(())
 }

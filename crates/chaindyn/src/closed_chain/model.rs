@@ -190,7 +190,29 @@ impl DualArmModel {
     pub fn range(&self, i: usize) -> std::ops::Range<usize> {
         self.starts[i]..self.starts[i + 1]
     }
+    /// Where each arm's joints start in `q`, and N at the end (k + 1 entries): arm i's range
+    /// is `starts[i]..starts[i + 1]`.
+    pub(crate) fn starts(&self) -> &[usize] {
+        &self.starts
+    }
 }
+
+/// `$fixed::<K>(args)` with the arm count `$k` as a compile-time constant for two to four
+/// arms, `$general($k, args)` above. `$fixed::<K>` is `$general(K, args)` inlined
+/// (`#[inline(always)]` on `$general`): one body for every count, whose per-arm loops get
+/// fixed trip counts for the common counts (unrolled, their per-arm slices' bounds checks
+/// folded away), as `linalg::by_size` does for an arm's joints.
+macro_rules! by_arm_count {
+    ($k:expr, $fixed:ident, $general:ident ( $($arg:expr),* )) => {
+        match $k {
+            2 => $fixed::<2>($($arg),*),
+            3 => $fixed::<3>($($arg),*),
+            4 => $fixed::<4>($($arg),*),
+            k => $general(k, $($arg),*),
+        }
+    };
+}
+pub(crate) use by_arm_count;
 
 /// Workspace and results of the closed-chain algorithms. Spatial 6-vectors are
 /// `[linear; angular]`, world coordinates; object quantities are about its centre of mass.
@@ -254,13 +276,12 @@ pub struct DualArmData {
     pub(crate) d_llt: DMatrix<f64>,
     pub(crate) w: DMatrix<f64>,
     pub(crate) mem: MemBuffer,
-    /// Forward dynamics, per arm: `P_i`, `a_i`; per constraint block: `Q_j`, `X_j = L_M⁻¹ Q_j`.
+    /// Forward dynamics, per arm: `P_i`, `a_i`; per constraint block: `X_j = L_M⁻¹ Q_j`.
     pub(crate) p: Vec<Matrix6<f64>>,
     pub(crate) a: Vec<Vec6>,
-    pub(crate) q_blocks: Vec<Matrix6<f64>>,
     pub(crate) x_blocks: Vec<Matrix6<f64>>,
-    /// The Schur complement `A* D*⁻¹ A*ᵀ` (6(k − 1) square; its factor in place) and its
-    /// right-hand side, for k > 2 (two arms keep it on the stack).
+    /// The Schur complement `A* D*⁻¹ A*ᵀ` (6(k − 1) square; its factor in place) for k > 2
+    /// (two arms keep it on the stack), and its right-hand side (6(k − 1)).
     pub(crate) schur: DMatrix<f64>,
     pub(crate) schur_rhs: DVector<f64>,
 }
@@ -308,10 +329,9 @@ impl DualArmData {
             mem: MemBuffer::new(req),
             p: vec![Matrix6::zeros(); k],
             a: vec![Vec6::zeros(); k],
-            q_blocks: vec![Matrix6::zeros(); k - 1],
             x_blocks: vec![Matrix6::zeros(); k - 1],
             schur: DMatrix::zeros(if k > 2 { m } else { 0 }, if k > 2 { m } else { 0 }),
-            schur_rhs: DVector::zeros(if k > 2 { m } else { 0 }),
+            schur_rhs: DVector::zeros(m),
         }
     }
 

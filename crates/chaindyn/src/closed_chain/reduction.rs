@@ -198,6 +198,33 @@ pub fn reduce(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64
     Ok(())
 }
 
+/// `T = [A*; B]` (n × n, column-major) from A*'s `m` rows and B's `n − m`, column by column;
+/// the body of [`fill_t`].
+#[inline(always)]
+fn fill_t_n(m: usize, t: &mut [f64], a: &[f64], b: &[f64], n: usize) {
+    let k = n - m;
+    for j in 0..n {
+        t[j * n..j * n + m].copy_from_slice(&a[j * m..j * m + m]);
+        t[j * n + m..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
+    }
+}
+
+/// [`fill_t_n`] with A*'s rows a constant (not inlined, so that its short copies stay
+/// inline moves rather than merging with the run-time size's call to memcpy).
+#[inline(never)]
+fn fill_t_fixed<const M: usize>(t: &mut [f64], a: &[f64], b: &[f64], n: usize) {
+    fill_t_n(M, t, a, b, n)
+}
+
+/// `T = [A*; B]`: the 6 rows of two arms' A* as a constant, any other count at run time.
+fn fill_t(m: usize, t: &mut [f64], a: &[f64], b: &[f64], n: usize) {
+    if m == 6 {
+        fill_t_fixed::<6>(t, a, b, n)
+    } else {
+        fill_t_n(m, t, a, b, n)
+    }
+}
+
 /// [`reduce`] after [`terms`] at the state, without forming `T⁻¹`: B, `Ḃ q̇`, T, T's
 /// factorisation and ν. Products with `T⁻¹` then come from [`Reduction::solve`];
 /// [`Reduction::form_inverse`] completes the reduction.
@@ -278,13 +305,7 @@ pub(crate) fn reduce_after_terms(model: &DualArmModel, data: &DualArmData, qd: &
         }
     }
     // T = [A*; B] and its factorisation.
-    {
-        let (t, a, b) = (red.t.as_mut_slice(), data.a_star.as_slice(), red.b.as_slice());
-        for j in 0..n {
-            t[j * n..j * n + m].copy_from_slice(&a[j * m..j * m + m]);
-            t[j * n + m..(j + 1) * n].copy_from_slice(&b[j * k..(j + 1) * k]);
-        }
-    }
+    fill_t(m, red.t.as_mut_slice(), data.a_star.as_slice(), red.b.as_slice(), n);
     // max |T_ij| (NaN entries are skipped, as by f64::max; this form vectorises).
     let scale = red.t.as_slice().iter().fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m });
     red.dense = red.kind == ReductionKind::Given || arms != 2;

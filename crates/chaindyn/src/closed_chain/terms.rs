@@ -1,7 +1,7 @@
 //! The terms of the closed-chain joint-space model (docs/theory.md §2–§3, Unseren Part 2 eqs. (3),
 //! (7)–(11)).
 
-use super::model::{DualArmData, DualArmModel};
+use super::model::{by_arm_count, DualArmData, DualArmModel};
 use crate::algorithms::{check_len, compute_all_terms};
 use crate::spatial::{ang, lin, skew, vec6, Vec6};
 use nalgebra::{DMatrix, Matrix6, Vector3};
@@ -19,52 +19,72 @@ pub fn kinematic_terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], 
     let n = model.dof();
     check_len("q", n, q.len());
     check_len("qd", n, qd.len());
-    for i in 0..model.arm_count() {
-        let range = model.range(i);
-        compute_all_terms(model.arm(i), &mut data.arms[i], &q[range.clone()], &qd[range]);
+    by_arm_count!(model.arm_count(), kinematic_terms_fixed, kinematic_terms_n(model, data, q, qd))
+}
+
+fn kinematic_terms_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
+    kinematic_terms_n(K, model, data, q, qd)
+}
+
+/// The body of [`kinematic_terms`] for `k` arms (the per-arm slices cut to k once, so that
+/// with k a constant ([`by_arm_count`]) the loops index them without bounds checks; the
+/// same for the functions below).
+#[inline(always)]
+fn kinematic_terms_n(k: usize, model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]) {
+    let starts = &model.starts()[..=k];
+    let (arms, data_arms) = (&model.arms()[..k], &mut data.arms[..k]);
+    for i in 0..k {
+        let range = starts[i]..starts[i + 1];
+        compute_all_terms(&arms[i], &mut data_arms[i], &q[range.clone()], &qd[range]);
     }
-    object_terms(model, data, qd);
+    object_terms_n(k, model, data, qd);
 }
 
 /// `r_i`, `L_i`, `J'_i`, `A*` and `G` from the arms' tool poses and Jacobians (after their
 /// kinematics and [`crate::algorithms::jacobian::jacobian_from_kinematics`]).
 pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData) {
-    let c = model.c();
-    let rows = model.constraint_dim();
-    for i in 0..model.arm_count() {
-        let start = model.range(i).start;
-        let ad = &data.arms[i];
+    by_arm_count!(model.arm_count(), constraint_jacobians_fixed, constraint_jacobians_n(model, data))
+}
+
+fn constraint_jacobians_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData) {
+    constraint_jacobians_n(K, model, data)
+}
+
+#[inline(always)]
+fn constraint_jacobians_n(k: usize, model: &DualArmModel, data: &mut DualArmData) {
+    let c = &model.c()[..k];
+    let starts = &model.starts()[..=k];
+    let rows = 6 * (k - 1);
+    let (data_arms, rs, ls, jps) = (&data.arms[..k], &mut data.r[..k], &mut data.l[..k], &mut data.j_prime[..k]);
+    for i in 0..k {
+        let start = starts[i];
+        let ad = &data_arms[i];
         let grasp = model.object().grasp(i);
         let r = ad.tool_pose.rotation * grasp.rotation.transpose() * grasp.translation;
-        data.r[i] = r;
+        rs[i] = r;
         let mut l = Matrix6::identity();
         l.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&r));
-        data.l[i] = l;
+        ls[i] = l;
         // J'_i = L_i⁻ᵀ J_i: linear rows gain r × (angular rows). A*'s column of a joint of
         // arm 1 is −J'₁'s in every block row; of arm i > 1, J'_i's in block row i − 1 (the
         // other entries stay zero).
-        let jp = data.j_prime[i].as_mut_slice().chunks_exact_mut(6);
+        let jp = jps[i].as_mut_slice().chunks_exact_mut(6);
         let a_star = data.a_star.as_mut_slice()[rows * start..].chunks_exact_mut(rows);
         let g = data.object_jacobian.as_mut_slice()[6 * start..].chunks_exact_mut(6);
         for (((col, jp), a), g) in ad.jacobian.as_slice().chunks_exact(6).zip(jp).zip(a_star).zip(g) {
             let w = Vector3::new(col[3], col[4], col[5]);
             let v = Vector3::new(col[0], col[1], col[2]) + r.cross(&w);
             let jcol = [v.x, v.y, v.z, w.x, w.y, w.z];
-            for k in 0..6 {
-                jp[k] = jcol[k];
-                g[k] = c[i] * jcol[k];
-            }
-            if i == 0 {
-                for block in a.chunks_exact_mut(6) {
-                    for k in 0..6 {
-                        block[k] = -1.0 * jcol[k];
+            for kk in 0..6 {
+                jp[kk] = jcol[kk];
+                if i == 0 {
+                    for b in 0..k - 1 {
+                        a[6 * b + kk] = -1.0 * jcol[kk];
                     }
+                } else {
+                    a[6 * (i - 1) + kk] = jcol[kk];
                 }
-            } else {
-                let block = &mut a[6 * (i - 1)..6 * i];
-                for k in 0..6 {
-                    block[k] = jcol[k];
-                }
+                g[kk] = c[i] * jcol[kk];
             }
         }
     }
@@ -72,29 +92,42 @@ pub(crate) fn constraint_jacobians(model: &DualArmModel, data: &mut DualArmData)
 
 /// Everything of [`kinematic_terms`] after the arms' own terms ([`compute_all_terms`]).
 pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f64]) {
-    constraint_jacobians(model, data);
-    let c = model.c();
+    by_arm_count!(model.arm_count(), object_terms_fixed, object_terms_n(model, data, qd))
+}
+
+fn object_terms_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData, qd: &[f64]) {
+    object_terms_n(K, model, data, qd)
+}
+
+#[inline(always)]
+fn object_terms_n(k: usize, model: &DualArmModel, data: &mut DualArmData, qd: &[f64]) {
+    constraint_jacobians_n(k, model, data);
+    let c = &model.c()[..k];
+    let starts = &model.starts()[..=k];
+    let qd = &qd[..starts[k]];
     let mut omega = Vector3::zeros();
-    for i in 0..model.arm_count() {
-        let range = model.range(i);
-        let ad = &data.arms[i];
-        let r = data.r[i];
-        // Arm i's tool angular velocity and β_i.
-        let mut w_i = Vector3::zeros();
-        for (col, &qk) in ad.jacobian.as_slice().chunks_exact(6).zip(&qd[range]) {
-            w_i += Vector3::new(col[3], col[4], col[5]) * qk;
+    {
+        let (data_arms, rs, beta) = (&data.arms[..k], &data.r[..k], &mut data.beta[..k]);
+        for i in 0..k {
+            let ad = &data_arms[i];
+            let r = rs[i];
+            // Arm i's tool angular velocity and β_i.
+            let mut w_i = Vector3::zeros();
+            for (col, &qk) in ad.jacobian.as_slice().chunks_exact(6).zip(&qd[starts[i]..starts[i + 1]]) {
+                w_i += Vector3::new(col[3], col[4], col[5]) * qk;
+            }
+            let bias = ad.tool_bias;
+            let (bl, ba) = (lin(&bias), ang(&bias));
+            beta[i] = vec6(&(bl + r.cross(&ba) - w_i.cross(&w_i.cross(&r))), &ba);
+            omega += w_i * c[i];
         }
-        let bias = ad.tool_bias;
-        let (bl, ba) = (lin(&bias), ang(&bias));
-        data.beta[i] = vec6(&(bl + r.cross(&ba) - w_i.cross(&w_i.cross(&r))), &ba);
-        omega += w_i * c[i];
     }
     // The object as carried by arm 1.
     let x1 = data.arms[0].tool_pose;
     let xc = x1 * model.object().grasp(0).inverse();
     data.object_pose = xc;
     let mut twist = Vec6::zeros();
-    for (col, &qk) in data.j_prime[0].as_slice().chunks_exact(6).zip(&qd[model.range(0)]) {
+    for (col, &qk) in data.j_prime[0].as_slice().chunks_exact(6).zip(&qd[..starts[1]]) {
         twist += Vec6::from_column_slice(col) * qk;
     }
     data.object_twist = twist;
@@ -105,9 +138,10 @@ pub(crate) fn object_terms(model: &DualArmModel, data: &mut DualArmData, qd: &[f
     lambda.fixed_view_mut::<3, 3>(3, 3).copy_from(&kc);
     data.lambda = lambda;
     data.h_c = vec6(&(-model.gravity() * m), &omega.cross(&(kc * omega)));
-    for j in 1..model.arm_count() {
-        let d = data.beta[j] - data.beta[0];
-        data.a_star_dot_qd.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(d.as_slice());
+    let (beta, out) = (&data.beta[..k], &mut data.a_star_dot_qd.as_mut_slice()[..6 * (k - 1)]);
+    for j in 1..k {
+        let d = beta[j] - beta[0];
+        out[6 * (j - 1)..6 * j].copy_from_slice(d.as_slice());
     }
 }
 
@@ -124,10 +158,10 @@ pub fn terms(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64]
 /// `C = [C₁; C₂]`, `H_A* = Gᵀ h_c` (10) and `H_B* q̇ = Gᵀ Λ (c₁β₁ + c₂β₂)` (11) after
 /// [`kinematic_terms`]: everything of [`terms`] but `D*`. Allocates nothing.
 pub(crate) fn bias_terms(model: &DualArmModel, data: &mut DualArmData) {
-    let wb = data.lambda * shared_sum(model.c(), &data.beta);
-    for i in 0..model.arm_count() {
-        let range = model.range(i);
-        data.c.as_mut_slice()[range].copy_from_slice(data.arms[i].nle.as_slice());
+    let k = model.arm_count();
+    let wb = data.lambda * shared_sum(model.c(), &data.beta[..k]);
+    for (ad, range) in data.arms[..k].iter().zip(model.starts().windows(2)) {
+        data.c.as_mut_slice()[range[0]..range[1]].copy_from_slice(ad.nle.as_slice());
     }
     for (k, gk) in data.object_jacobian.as_slice().chunks_exact(6).enumerate() {
         let gk = Vec6::from_column_slice(gk);
@@ -146,10 +180,10 @@ pub(crate) fn d_star_mul(model: &DualArmModel, data: &DualArmData, u: &[f64], ou
         gu += Vec6::from_column_slice(gj) * uj;
     }
     let w = data.lambda * gu;
-    for i in 0..model.arm_count() {
-        let range = model.range(i);
+    for (ad, ends) in data.arms[..model.arm_count()].iter().zip(model.starts().windows(2)) {
+        let range = ends[0]..ends[1];
         let ni = range.len();
-        let (d, ui) = (data.arms[i].mass.as_slice(), &u[range.clone()]);
+        let (d, ui) = (ad.mass.as_slice(), &u[range.clone()]);
         // D_i is symmetric: row k is column k (contiguous).
         for (k, o) in out[range].iter_mut().enumerate() {
             let col = &d[k * ni..(k + 1) * ni];

@@ -392,8 +392,9 @@ impl DecoupledController {
     /// τᵖ of eq. (22) into `self.tau_p`, after [`Self::evaluate`]:
     /// `−D* T⁻¹ [Ȧ* q̇; Ḃ q̇] + H_B* q̇ + C + H_A*`.
     fn primary(&mut self) {
-        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
-        self.t_rhs.rows_mut(0, 6).neg_mut();
+        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
+            *x = -v;
+        }
         for (x, b) in self.t_rhs.as_mut_slice()[6..].iter_mut().zip(self.red.b_dot_qd.iter()) {
             *x = -b;
         }
@@ -491,8 +492,9 @@ impl DecoupledController {
         let tau1s = eps_desired + g.ki.component_mul(&self.integral);
         // τᵖ + τˢ in one solve with T and one product with D*:
         // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
-        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
-        self.t_rhs.rows_mut(0, 6).neg_mut();
+        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
+            *x = -v;
+        }
         for k in 0..n - 6 {
             self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }
@@ -528,8 +530,9 @@ impl DecoupledController {
         if eps_measured.is_some() {
             self.last_time = Some(t);
         }
-        self.t_rhs.rows_mut(0, 6).copy_from(&self.data.a_star_dot_qd);
-        self.t_rhs.rows_mut(0, 6).neg_mut();
+        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
+            *x = -v;
+        }
         for k in 0..n - 6 {
             self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }

@@ -211,8 +211,13 @@ impl Llt6 {
     #[inline]
     pub(crate) fn half_solve_matrix(&self, x: &Matrix6<f64>) -> Matrix6<f64> {
         let mut y = *x;
-        small_lower::<6>(self.0.as_slice(), y.as_mut_slice());
+        self.half_solve_matrix_mut(&mut y);
         y
+    }
+    /// `X ← L⁻¹ X` in place ([`Self::half_solve_matrix`] without the copies).
+    #[inline]
+    pub(crate) fn half_solve_matrix_mut(&self, x: &mut Matrix6<f64>) {
+        small_lower::<6>(self.0.as_slice(), x.as_mut_slice());
     }
 }
 
