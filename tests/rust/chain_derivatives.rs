@@ -60,8 +60,8 @@ fn central(x: &[f64], dirs: &DMatrix<f64>, mut f: impl FnMut(&[f64]) -> Vec<f64>
 fn outputs(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: &[f64]) -> Vec<f64> {
     forward_dynamics(model, data, q, qd, tau).expect("forward dynamics");
     let mut v = data.qdd.as_slice().to_vec();
-    for w in [&data.eps, &data.y, &data.f[0], &data.f[1]] {
-        v.extend_from_slice(w.as_slice());
+    for w in [data.eps.as_slice(), data.y.as_slice(), data.f[0].as_slice(), data.f[1].as_slice()] {
+        v.extend_from_slice(w);
     }
     v
 }
@@ -177,7 +177,7 @@ fn chain_derivative_identities() {
         // q̈, ε, Y and f are forward_dynamics' own, bit for bit.
         forward_dynamics(&model, &mut plain, &q, &qd, &tau).unwrap();
         assert_eq!(data.qdd, plain.qdd);
-        assert_eq!((data.eps, data.y, data.f), (plain.eps, plain.y, plain.f));
+        assert_eq!((&data.eps, &data.y, &data.f), (&plain.eps, &plain.y, &plain.f));
         let d = &data.derivatives;
         terms(&model, &mut plain, &q, &qd);
         let (ds, a) = (plain.d_star.clone(), plain.a_star.clone());

@@ -215,7 +215,7 @@ impl IntoPyErr for ClosedChainError {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         use ClosedChainError as E;
         match self {
-            E::RankDeficient { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } | E::ObjectTwistRank { .. } | E::NoClosureWithinLimits { .. } => {
+            E::RankDeficient { .. } | E::RankDeficientRows { .. } | E::Arm { .. } | E::ProjectionFailed { .. } | E::NotSpd { .. } | E::ObjectTwistRank { .. } | E::NoClosureWithinLimits { .. } => {
                 raise(py, &DYNAMICS_ERROR, self.to_string())
             }
             E::ObjectMass { .. }
@@ -229,6 +229,16 @@ impl IntoPyErr for ClosedChainError {
             | E::GraspContact { .. }
             | E::LoadDistribution { .. }
             | E::TooFewJoints { .. }
+            | E::TooFewArms { .. }
+            | E::SharesLength { .. }
+            | E::Share { .. }
+            | E::ShareSum { .. }
+            | E::GraspCount { .. }
+            | E::TooFewGrasps { .. }
+            | E::ContactCount { .. }
+            | E::GravityMismatchArm { .. }
+            | E::TooFewJointsArms { .. }
+            | E::NeedsTwoArms { .. }
             | E::GravityMismatch { .. }
             | E::SelectionLength { .. }
             | E::SelectionOutOfRange { .. }

@@ -38,6 +38,7 @@ struct Factors {
 /// full joint coordinates; along directions tangent to the constraint manifold
 /// (`A* δq = 0`) they do not depend on how the object is eliminated (docs/derivatives.md §7).
 /// Leaves each arm's RNEA derivatives at its `q̈_i` in `data.arms[i]`. Allocates nothing.
+/// Two arms for now: a chain of k ≠ 2 arms is [`ClosedChainError::NeedsTwoArms`].
 #[track_caller]
 pub fn forward_dynamics_derivatives<'d>(
     model: &DualArmModel,
@@ -46,6 +47,7 @@ pub fn forward_dynamics_derivatives<'d>(
     qd: &[f64],
     tau: &[f64],
 ) -> Result<&'d ChainDerivatives, ClosedChainError> {
+    model.require_two_arms("forward_dynamics_derivatives")?;
     forward_dynamics(model, data, q, qd, tau)?;
     let f = factors(model, data)?;
     let mut d = std::mem::take(&mut data.derivatives);
