@@ -20,7 +20,7 @@ import pytest
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 9_000_000  # a regression guard (8.85 MB measured); debug info alone is ~55 MB
+LIMIT = 9_600_000  # a regression guard (9.15 MB measured with the k-arm closed chain); debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:
