@@ -40,5 +40,6 @@ mod shipped_models;
 mod simulator;
 mod state;
 mod state_contact;
+mod step_derivatives;
 mod summary;
 mod typed_errors;

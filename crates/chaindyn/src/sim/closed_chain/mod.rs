@@ -23,6 +23,9 @@ use nalgebra::DVector;
 // Saving and restoring a simulation's state (a separate impl block).
 mod state;
 pub use state::{Evaluation, RestoreError, SimState};
+// The Jacobians of one step (a separate impl block).
+mod step_derivatives;
+pub use step_derivatives::StepDerivatives;
 // The controllers of this crate as one type.
 mod chain_controller;
 pub use chain_controller::ChainController;
