@@ -1167,6 +1167,18 @@ class Simulation:
         """One step of dt: the current state is recorded (unless it already is) and integrated.
         Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
         SlipError with on_slip="stop"."""
+    def step_derivatives(self, tau: _Vec, q: Optional[_Vec] = None, qd: Optional[_Vec] = None) -> Dict[str, _F64]:
+        """The Jacobians of one step of this simulation (docs/derivatives.md §8) with the torque
+        ``tau`` (N12,) held over it, from the state ``(q, qd)`` (N12 each, taken as given: not
+        projected; by default the simulation's current state). The step is the simulator's own
+        (its integrator, dt, plant with its current c1, damping, effort limits, projections),
+        open loop: the controller is not called, and nothing of the simulation changes. A dict:
+        ``q``, ``qd`` (N12,), the state x₊ = (q₊, q̇₊) the step reaches (bit for bit what
+        ``step`` reaches from that state when the controller commands ``tau``); ``dx_dx``
+        (2·N12, 2·N12), ∂x₊/∂x with x = (q, q̇) stacked, and ``dx_du`` (2·N12, N12), ∂x₊/∂u
+        (iLQR's f_x and f_u; row = output entry, column = input entry, as Pinocchio; a column
+        of a torque the effort limit clips is zero). Raises ValueError for a bad argument,
+        SimulationError (with `.record`) if the step diverges or its projection fails."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of

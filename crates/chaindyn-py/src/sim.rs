@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, channel_index, channel_shape, column_array, named, out_vector, try_zeros, vector};
+use crate::convert::{batch_args, channel_index, channel_shape, checked_matrix, column_array, named, out_vector, try_zeros, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
 use crate::pickle;
@@ -461,6 +461,41 @@ impl Simulation {
                 Err(simulation_error(py, e, record.into_any()))
             }
         }
+    }
+
+    /// The Jacobians of one step of this simulation (docs/derivatives.md §8) with the torque
+    /// ``tau`` (N12,) held over it, from the state ``(q, qd)`` (N12 each, taken as given: not
+    /// projected; by default the simulation's current state). The step is the simulator's own
+    /// (its integrator, dt, plant with its current c1, damping, effort limits, projections),
+    /// open loop: the controller is not called, and nothing of the simulation changes. A dict:
+    /// ``q``, ``qd`` (N12,), the state x₊ = (q₊, q̇₊) the step reaches (bit for bit what
+    /// ``step`` reaches from that state when the controller commands ``tau``); ``dx_dx``
+    /// (2·N12, 2·N12), ∂x₊/∂x with x = (q, q̇) stacked, and ``dx_du`` (2·N12, N12), ∂x₊/∂u
+    /// (iLQR's f_x and f_u; row = output entry, column = input entry, as Pinocchio; a column
+    /// of a torque the effort limit clips is zero). Raises ValueError for a bad argument,
+    /// SimulationError (with `.record`) if the step diverges or its projection fails.
+    #[pyo3(signature = (tau, q=None, qd=None))]
+    fn step_derivatives<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>, q: Option<&Bound<'py, PyAny>>, qd: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.inner.plant().dof();
+        let tau = vector(tau, "tau", n)?;
+        let q = q.map(|v| vector(v, "q", n)).transpose()?.unwrap_or_else(|| self.inner.q().to_vec());
+        let qd = qd.map(|v| vector(v, "qd", n)).transpose()?.unwrap_or_else(|| self.inner.qd().to_vec());
+        let sim = &self.inner;
+        let mut ws = sim::StepDerivatives::new(sim.plant());
+        let result = {
+            let ws = &mut ws;
+            detached(py, || sim.step_derivatives_at(&q, &qd, &tau, ws))?
+        };
+        if let Err(e) = result {
+            let record = self.record_object(py)?;
+            return Err(simulation_error(py, e, record.into_any()));
+        }
+        let out = PyDict::new(py);
+        out.set_item("q", out_vector(py, &ws.q))?;
+        out.set_item("qd", out_vector(py, &ws.qd))?;
+        out.set_item("dx_dx", checked_matrix(py, "dx_dx", &ws.dx_dx)?)?;
+        out.set_item("dx_du", checked_matrix(py, "dx_du", &ws.dx_du)?)?;
+        Ok(out)
     }
 
     /// Record the current state as a run's final row (what `run` ends with): the controller
