@@ -9,12 +9,14 @@ use crate::algorithms::frame_derivatives::point_derivatives_after_motion;
 use crate::algorithms::kinematics::velocities_accelerations;
 use crate::algorithms::PointDerivatives;
 use crate::algorithms::check_len;
+use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
+use crate::closed_chain::terms::constraint_jacobians;
 use crate::closed_chain::{closure_error, forward_dynamics_derivatives, ClosedChainError, DualArmData, DualArmModel};
 use crate::linalg::llt::gram6;
 use crate::sim::Integrator;
-use crate::spatial::{ang, cross_force, lin, vec6, Vec6};
-use nalgebra::{DMatrix, Matrix6, Vector3};
+use crate::spatial::{ang, cross_force, lin, skew, vec6, Vec6};
+use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 
 /// One step's Jacobians and the state it reaches, with the buffers that compute them
 /// ([`Simulation::step_derivatives`]). `x = (q, q̇)` stacks the joint positions and velocities
@@ -59,6 +61,7 @@ pub struct StepDerivatives {
     sum_v: DMatrix<f64>,
     fv: DMatrix<f64>,
     g: DMatrix<f64>,
+    c: DMatrix<f64>,
     w: DMatrix<f64>,
     a6: DMatrix<f64>,
     b6: DMatrix<f64>,
@@ -95,6 +98,7 @@ impl StepDerivatives {
             sum_v: m(),
             fv: DMatrix::zeros(n, n),
             g: DMatrix::zeros(n, n),
+            c: DMatrix::zeros(n, n),
             w: m(),
             a6: DMatrix::zeros(6, 3 * n),
             b6: DMatrix::zeros(6, n),
@@ -227,6 +231,7 @@ impl<C: Controller> Simulation<C> {
             return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: e.norm(), max: self.options.max_closure_error } });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
+        newton_step_derivative(&self.plant, ws, &e).map_err(at1)?;
         ws.projection_iterations = project_configuration_from(&self.plant, &mut ws.data, &mut ws.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         ws.v_raw.copy_from_slice(&ws.qd);
         project_velocity_from_kinematics(&self.plant, &mut ws.data, &mut ws.qd).map_err(at1)?;
@@ -276,30 +281,15 @@ fn stage(plant: &DualArmModel, ws: &mut StepDerivatives, s: usize) -> Result<(),
 fn projections(plant: &DualArmModel, ws: &mut StepDerivatives) -> Result<(), ClosedChainError> {
     let n = plant.dof();
     let sign = [-1.0, 1.0];
-    let StepDerivatives { q: _, qd, dx_dx, dx_du, data, points, v_raw, sum_q, sum_v, g, w, a6, b6, .. } = ws;
-    // A* A*ᵀ, as the projections form it.
-    let mut m = Matrix6::<f64>::zeros();
-    for a in data.a_star.as_slice().chunks_exact(6) {
-        for c in 0..6 {
-            for r in c..6 {
-                m[(r, c)] += a[r] * a[c];
-            }
-        }
-    }
-    for c in 0..6 {
-        for r in c + 1..6 {
-            m[(c, r)] = m[(r, c)];
-        }
-    }
+    let StepDerivatives { q: _, qd, dx_dx, dx_du, data, points, v_raw, sum_q, sum_v, g, c, w, a6, b6, .. } = ws;
     // The velocity projection factored the same matrix.
-    let ch = gram6(m).ok_or(ClosedChainError::RankDeficient { rank: 5 })?;
+    let ch = gram(&data.a_star)?;
     let mut aq = Vec6::zeros();
     for j in 0..n {
         aq += data.a_star.fixed_view::<6, 1>(0, j) * v_raw[j];
     }
     let y = ch.solve(&aq);
-    // B and G per arm, from the point fixed on tool i at the object's centre of mass.
-    g.fill(0.0);
+    // B per arm, from the point fixed on tool i at the object's centre of mass; then G.
     let zero = Vec6::zeros();
     for i in 0..2 {
         let range = plant.range(i);
@@ -312,10 +302,69 @@ fn projections(plant: &DualArmModel, ws: &mut StepDerivatives) -> Result<(), Clo
             let col = pt.dvel_dq.fixed_view::<6, 1>(0, j) * sign[i];
             b6.set_column(range.start + j, &col);
         }
+    }
+    constraint_force_derivative(plant, data, &y, g);
+    // Q⁺ = N C Q̃.
+    let cols = 3 * n;
+    w.fill(0.0);
+    mul_add(w, c, sum_q);
+    sum_q.copy_from(w);
+    project_columns(&data.a_star, &ch, sum_q, a6, false);
+    // W = Ṽ − G Q⁺, then V⁺ = W − A*ᵀ M⁻¹ (A* W + B Q⁺).
+    w.copy_from(sum_v);
+    mul_sub(w, g, sum_q);
+    a6.fill(0.0);
+    mul_add(a6, b6, sum_q);
+    project_columns(&data.a_star, &ch, w, a6, true);
+    for col in 0..cols {
+        for r in 0..n {
+            let (dq, dv) = (sum_q[(r, col)], w[(r, col)]);
+            if col < 2 * n {
+                dx_dx[(r, col)] = dq;
+                dx_dx[(n + r, col)] = dv;
+            } else {
+                dx_du[(r, col - 2 * n)] = dq;
+                dx_du[(n + r, col - 2 * n)] = dv;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `A* A*ᵀ` factored, formed as the projections form it (lower triangle over the columns of
+/// `A*`, mirrored), so that it factors exactly when theirs did.
+fn gram(a_star: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
+    let mut m = Matrix6::<f64>::zeros();
+    for a in a_star.as_slice().chunks_exact(6) {
+        for c in 0..6 {
+            for r in c..6 {
+                m[(r, c)] += a[r] * a[c];
+            }
+        }
+    }
+    for c in 0..6 {
+        for r in c + 1..6 {
+            m[(c, r)] = m[(r, c)];
+        }
+    }
+    // The projection just factored the same matrix: a failure here is its own error.
+    gram6(m).ok_or(ClosedChainError::RankDeficient { rank: 5 })
+}
+
+/// `G = ∂(A*ᵀ y)/∂q` at a fixed `y` (N12 × N12, block-diagonal per arm): arm i's columns of
+/// `A*ᵀ y` are `J'_iᵀ φ` with `φ = ±y` a wrench at the object's centre of mass as tool i
+/// carries it; `∂(J'ₖᵀφ)/∂qⱼ = −[k > j] Sₖᵀ (Sⱼ ×_f φ_O) + σₖ · (J'ⱼ,lin × φ_F)`
+/// (docs/derivatives.md §7.2), from the arms' kinematics and `J'_i` in `data`.
+fn constraint_force_derivative(plant: &DualArmModel, data: &DualArmData, y: &Vec6, g: &mut DMatrix<f64>) {
+    let sign = [-1.0, 1.0];
+    g.fill(0.0);
+    for i in 0..2 {
+        let range = plant.range(i);
+        let ad = &data.arms[i];
         let phi = y * sign[i];
-        let pc = pt.position;
+        let pc = ad.tool_pose.translation - data.r[i];
         let phi_o = vec6(&lin(&phi), &(ang(&phi) + pc.cross(&lin(&phi))));
-        let jp = &pt.jacobian;
+        let jp = &data.j_prime[i];
         for j in 0..range.len() {
             let chi = cross_force(&ad.s[j], &phi_o);
             let mu = Vector3::new(jp[(0, j)], jp[(1, j)], jp[(2, j)]).cross(&lin(&phi));
@@ -329,24 +378,51 @@ fn projections(plant: &DualArmModel, ws: &mut StepDerivatives) -> Result<(), Clo
             }
         }
     }
-    // Q⁺ = Q̃ − A*ᵀ M⁻¹ (A* Q̃), in place.
-    let cols = 3 * n;
-    project_columns(&data.a_star, &ch, sum_q, a6, false);
-    // W = Ṽ − G Q⁺, then V⁺ = W − A*ᵀ M⁻¹ (A* W + B Q⁺).
-    w.copy_from(sum_v);
-    mul_sub(w, g, sum_q);
-    a6.fill(0.0);
-    mul_add(a6, b6, sum_q);
-    project_columns(&data.a_star, &ch, w, a6, true);
-    for c in 0..cols {
-        for r in 0..n {
-            let (dq, dv) = (sum_q[(r, c)], w[(r, c)]);
-            if c < 2 * n {
-                dx_dx[(r, c)] = dq;
-                dx_dx[(n + r, c)] = dv;
-            } else {
-                dx_du[(r, c - 2 * n)] = dq;
-                dx_du[(n + r, c - 2 * n)] = dv;
+}
+
+/// `J_l⁻¹(θ)`, the inverse left Jacobian of SO(3): `log(exp(δ) R) = log R + J_l⁻¹(log R) δ`.
+fn left_jacobian_inverse(theta: &Vector3<f64>) -> Matrix3<f64> {
+    let t2 = theta.norm_squared();
+    let t = t2.sqrt();
+    let k = if t < 1e-4 { 1.0 / 12.0 + t2 / 720.0 } else { 1.0 / t2 - (1.0 + t.cos()) / (2.0 * t * t.sin()) };
+    let s = skew(theta);
+    Matrix3::identity() - s * 0.5 + s * s * k
+}
+
+/// `C = ∂T/∂q` at `q̃` modulo `range(A*ᵀ)`, `T(q) = q − A*ᵀ (A* A*ᵀ)⁻¹ L̃ e(q)` the Newton step
+/// of the projection (docs/derivatives.md §8.2): `C = 1 − A*ᵀ (A* A*ᵀ)⁻¹ L̃ ∂e/∂q − G(y_e)`,
+/// `y_e = (A* A*ᵀ)⁻¹ L̃ e`, everything at `q̃` (the arms' kinematics in `ws.data`, as the closure
+/// error left them). The converged projection's derivative is `N C` to O(‖e‖²), with N at
+/// the projected point. Into `ws.c`.
+fn newton_step_derivative(plant: &DualArmModel, ws: &mut StepDerivatives, e: &Vec6) -> Result<(), ClosedChainError> {
+    let n = plant.dof();
+    let StepDerivatives { data, c, g, .. } = ws;
+    for i in 0..2 {
+        jacobian_from_kinematics(plant.arm(i), &mut data.arms[i]);
+    }
+    constraint_jacobians(plant, data);
+    let ch = gram(&data.a_star)?;
+    let r2 = data.r[1];
+    let el = vec6(&(lin(e) + r2.cross(&ang(e))), &ang(e));
+    let ye = ch.solve(&el);
+    constraint_force_derivative(plant, data, &ye, g);
+    // ∂e/∂q: e = [p₂ − p_d; log(R₂ R_dᵀ)], X_d = X_E1 G₁⁻¹ G₂ carried by tool 1.
+    let obj = plant.object();
+    let xd = data.arms[0].tool_pose * obj.grasp(0).inverse() * *obj.grasp(1);
+    let rot = data.arms[1].tool_pose.rotation * xd.rotation.transpose();
+    let jl = left_jacobian_inverse(&ang(e));
+    let lever = xd.translation - data.arms[0].tool_pose.translation;
+    for i in 0..2 {
+        let range = plant.range(i);
+        let jac = &data.arms[i].jacobian;
+        for j in 0..range.len() {
+            let (jl_j, ja_j) = (Vector3::new(jac[(0, j)], jac[(1, j)], jac[(2, j)]), Vector3::new(jac[(3, j)], jac[(4, j)], jac[(5, j)]));
+            let (de_lin, de_ang) = if i == 0 { (-(jl_j + ja_j.cross(&lever)), -(jl * (rot * ja_j))) } else { (jl_j, jl * ja_j) };
+            let col = ch.solve(&vec6(&(de_lin + r2.cross(&de_ang)), &de_ang));
+            let g_col = range.start + j;
+            for k in 0..n {
+                let v = if k == g_col { 1.0 } else { 0.0 };
+                c[(k, g_col)] = v - data.a_star.fixed_view::<6, 1>(0, k).dot(&col) - g[(k, g_col)];
             }
         }
     }
