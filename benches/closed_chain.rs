@@ -121,6 +121,11 @@ fn controlled(c: &mut Criterion) {
             el
         })
     });
+    // The Jacobians of one RK4 step from the simulation's state, open loop (the torque held:
+    // here the controller's at the start), against `rk4_step` above.
+    let tau = ctrl.torque(0.5, &q, &qd, Some(&f)).unwrap().as_slice().to_vec();
+    let mut ws = StepDerivatives::new(&model);
+    g.bench_function("rk4_step_derivatives", |b| b.iter(|| sim.step_derivatives(black_box(&tau), &mut ws).unwrap()));
     g.sample_size(10);
     g.bench_function("run_10s_at_1kHz", |b| {
         b.iter(|| {

@@ -218,3 +218,41 @@ fn step_derivatives_allocate_nothing() {
         assert_eq!(count, 0, "{integrator:?}: step_derivatives allocated {count} times");
     }
 }
+
+#[test]
+fn batched_step_derivatives_are_the_single_calls_bit_for_bit() {
+    use chaindyn::batch::{self, StepDerivativesOut};
+    let (model, q0) = dual("ur5", 0.4);
+    let n = model.dof();
+    let mut data = chaindyn::closed_chain::DualArmData::new(&model);
+    let mut r = rng(28);
+    let b = 5;
+    let (mut q, mut qd, mut u) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..b {
+        let (qi, qdi) = closed_state(&model, &mut data, &q0, &mut r);
+        q.extend(qi);
+        qd.extend(qdi);
+        u.extend(random_vec(&mut r, n, 5.0));
+    }
+    // Row 3 cannot be stepped: the error names it.
+    let mut bad = u.clone();
+    bad[3 * n + 2] = f64::NAN;
+    let sim = Simulation::new(model.clone(), held(&u[..n]), options(Integrator::Rk4, true, n), &q[..n], &qd[..n]).unwrap();
+    let mut ws = StepDerivatives::new(&model);
+    for threads in [1, 3] {
+        let (mut oq, mut oqd, mut ox, mut ou) = (vec![0.0; b * n], vec![0.0; b * n], vec![0.0; b * 4 * n * n], vec![0.0; b * 2 * n * n]);
+        let k = std::num::NonZeroUsize::new(threads);
+        batch::with_threads(k, || batch::step_derivatives(&sim, &q, &qd, &u, StepDerivativesOut { q: &mut oq, qd: &mut oqd, dx_dx: &mut ox, dx_du: &mut ou })).unwrap().unwrap();
+        for i in 0..b {
+            let rg = i * n..(i + 1) * n;
+            sim.step_derivatives_at(&q[rg.clone()], &qd[rg.clone()], &u[rg.clone()], &mut ws).unwrap();
+            assert_eq!(&oq[rg.clone()], &ws.q[..]);
+            assert_eq!(&oqd[rg], &ws.qd[..]);
+            let fx = DMatrix::from_row_slice(2 * n, 2 * n, &ox[i * 4 * n * n..(i + 1) * 4 * n * n]);
+            let fu = DMatrix::from_row_slice(2 * n, n, &ou[i * 2 * n * n..(i + 1) * 2 * n * n]);
+            assert_eq!((fx, fu), (ws.dx_dx.clone(), ws.dx_du.clone()), "row {i}, {threads} threads");
+        }
+        let err = batch::with_threads(k, || batch::step_derivatives(&sim, &q, &qd, &bad, StepDerivativesOut { q: &mut oq, qd: &mut oqd, dx_dx: &mut ox, dx_du: &mut ou })).unwrap().unwrap_err();
+        assert_eq!(err.row, 3);
+    }
+}

@@ -523,6 +523,47 @@ pub fn dual_arm_forward_dynamics_derivatives(model: &DualArmModel, q: &[f64], qd
     })
 }
 
+/// Where [`step_derivatives`] writes, row-major: the state each step reaches and its
+/// Jacobians ([`crate::sim::StepDerivatives`]; each matrix row-major, row = output entry).
+#[derive(Debug, Default)]
+pub struct StepDerivativesOut<'a> {
+    /// `q_{k+1}`, B × N12.
+    pub q: &'a mut [f64],
+    /// `q̇_{k+1}`, B × N12.
+    pub qd: &'a mut [f64],
+    /// `∂x_{k+1}/∂x_k`, B × 2·N12 × 2·N12.
+    pub dx_dx: &'a mut [f64],
+    /// `∂x_{k+1}/∂u`, B × 2·N12 × N12.
+    pub dx_du: &'a mut [f64],
+}
+
+/// The step Jacobians ([`Simulation::step_derivatives_at`]) of `sim` from B states with B
+/// torques: `q`, `qd`, `tau` are B × N12 row-major; results go to `out`. One
+/// [`crate::sim::StepDerivatives`] per thread; allocates nothing per row; each row the single
+/// call, bit for bit. A failure is a [`BatchError`] naming the first failing row.
+#[track_caller]
+pub fn step_derivatives<C: Controller + Sync>(sim: &Simulation<C>, q: &[f64], qd: &[f64], tau: &[f64], out: StepDerivativesOut<'_>) -> Result<(), BatchError<SimError>> {
+    let n = sim.plant().dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    let widths = [n, n, 4 * n * n, 2 * n * n];
+    for (what, len, w) in [("out.q", out.q.len(), widths[0]), ("out.qd", out.qd.len(), widths[1]), ("out.dx_dx", out.dx_dx.len(), widths[2]), ("out.dx_du", out.dx_du.len(), widths[3])] {
+        check_rows(what, b, w, len);
+    }
+    let r = |i: usize| i * n..(i + 1) * n;
+    let bufs = [out.q, out.qd, out.dx_dx, out.dx_du];
+    for_rows(b, Rows { bufs, widths }, || crate::sim::StepDerivatives::new(sim.plant()), |ws, i, outs| {
+        sim.step_derivatives_at(&q[r(i)], &qd[r(i)], &tau[r(i)], ws)?;
+        let [oq, oqd, ox, ou] = outs;
+        oq.copy_from_slice(&ws.q);
+        oqd.copy_from_slice(&ws.qd);
+        copy_rows(ox, &ws.dx_dx);
+        copy_rows(ou, &ws.dx_du);
+        Ok(())
+    })
+}
+
 // --- run batches -----------------------------------------------------------------------
 
 /// `f` of every item, in parallel (one task per item), results in the input order. For
