@@ -94,3 +94,26 @@ def test_step_derivatives_refuse_bad_input():
     q[0] += 0.1
     with pytest.raises(chaindyn.SimulationError, match="closure"):
         sim.step_derivatives(np.zeros(N), q=q)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_the_linear_prediction_is_second_order(integrator):
+    # Tolerance 1e-14 (docs/derivatives.md §8.2): the projected step's offset from the manifold
+    # does not shrink with δ; the default 1e-12 is the size of the second-order term here.
+    sim = chaindyn.Simulation(twopandas.system(), chaindyn.ZeroTorque(N), q0=twopandas.q0(), integrator=integrator,
+                              projection_tol=1e-14)
+    q, qd, u = _state(sim, 5)
+    d = sim.step_derivatives(u, q=q, qd=qd)
+    x1 = np.concatenate([d["q"], d["qd"]])
+    jac = np.hstack([d["dx_dx"], d["dx_du"]])
+    rng = np.random.default_rng(6)
+    z = np.concatenate([q, qd, u])
+    for _ in range(3):
+        direction = rng.uniform(-1.0, 1.0, 3 * N)
+        direction /= np.linalg.norm(direction)
+        res = []
+        for size in (1e-6, 5e-7):
+            zz = z + size * direction
+            m = sim.step_derivatives(zz[2 * N:], q=zz[:N], qd=zz[N:2 * N])
+            res.append(np.linalg.norm(np.concatenate([m["q"], m["qd"]]) - x1 - jac @ (size * direction)))
+        assert 3.0 <= res[0] / res[1] <= 5.0, res
