@@ -1179,6 +1179,15 @@ class Simulation:
         (iLQR's f_x and f_u; row = output entry, column = input entry, as Pinocchio; a column
         of a torque the effort limit clips is zero). Raises ValueError for a bad argument,
         SimulationError (with `.record`) if the step diverges or its projection fails."""
+    def step_derivatives_batch(self, tau: _Vec, q: _Vec, qd: _Vec, threads: _Threads = None) -> Dict[str, _F64]:
+        """``step_derivatives`` of B states with B torques: tau, q, qd (B, N12) → a dict of ``q``,
+        ``qd`` (B, N12), ``dx_dx`` (B, 2·N12, 2·N12) and ``dx_du`` (B, 2·N12, N12); row b is
+        exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory
+        linearised in one call). Runs over ``threads`` threads (None: every core) with the GIL
+        released. Raises ValueError for a bad shape or a non-finite entry (naming its row),
+        SimulationError if a row's step diverges and DynamicsError if its projection fails, each
+        naming the first failing row (message ``row b: ...``, attribute ``.row``), MemoryError
+        if an output cannot be allocated."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of

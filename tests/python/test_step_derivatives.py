@@ -117,3 +117,21 @@ def test_the_linear_prediction_is_second_order(integrator):
             m = sim.step_derivatives(zz[2 * N:], q=zz[:N], qd=zz[N:2 * N])
             res.append(np.linalg.norm(np.concatenate([m["q"], m["qd"]]) - x1 - jac @ (size * direction)))
         assert 3.0 <= res[0] / res[1] <= 5.0, res
+
+
+def test_the_batch_is_the_single_calls():
+    sim = _sim("rk4", damping=np.full(N, 0.3))
+    rows = [_state(sim, s) for s in (7, 8, 9)]
+    q, qd, u = (np.stack([r[k] for r in rows]) for k in range(3))
+    for threads in (1, 2):
+        out = sim.step_derivatives_batch(u, q, qd, threads=threads)
+        assert out["dx_dx"].shape == (3, 2 * N, 2 * N) and out["dx_du"].shape == (3, 2 * N, N)
+        for b in range(3):
+            d = sim.step_derivatives(u[b], q=q[b], qd=qd[b])
+            for key in ("q", "qd", "dx_dx", "dx_du"):
+                assert np.array_equal(out[key][b], d[key]), (key, b)
+    far = q.copy()
+    far[1, 0] += 0.1
+    with pytest.raises(chaindyn.SimulationError, match="row 1") as e:
+        sim.step_derivatives_batch(u, far, qd)
+    assert e.value.row == 1

@@ -6,7 +6,7 @@
 
 use crate::contact::ContactSimulation;
 use crate::control::{DecoupledController, ZeroTorque};
-use crate::convert::{batch_args, channel_index, channel_shape, checked_matrix, column_array, named, out_vector, try_zeros, vector};
+use crate::convert::{batch_args, channel_index, channel_shape, checked_matrix, checked_rows, column_array, named, out_vector, try_zeros, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
 use crate::pickle;
@@ -496,6 +496,33 @@ impl Simulation {
         out.set_item("dx_dx", checked_matrix(py, "dx_dx", &ws.dx_dx)?)?;
         out.set_item("dx_du", checked_matrix(py, "dx_du", &ws.dx_du)?)?;
         Ok(out)
+    }
+
+    /// ``step_derivatives`` of B states with B torques: tau, q, qd (B, N12) → a dict of ``q``,
+    /// ``qd`` (B, N12), ``dx_dx`` (B, 2·N12, 2·N12) and ``dx_du`` (B, 2·N12, N12); row b is
+    /// exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory
+    /// linearised in one call). Runs over ``threads`` threads (None: every core) with the GIL
+    /// released. Raises ValueError for a bad shape or a non-finite entry (naming its row),
+    /// SimulationError if a row's step diverges and DynamicsError if its projection fails, each
+    /// naming the first failing row (message ``row b: ...``, attribute ``.row``), MemoryError
+    /// if an output cannot be allocated.
+    #[pyo3(signature = (tau, q, qd, threads=None))]
+    fn step_derivatives_batch<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>, threads: Option<&Bound<'_, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.inner.plant().dof();
+        let (threads, b, [tau, q, qd]) = batch_args(threads, [(tau, "tau"), (q, "q"), (qd, "qd")], n)?;
+        let zeros = |name: &str, w: usize| try_zeros(b, w, &format!("{name}: cannot allocate the output of {b} rows"));
+        let (mut oq, mut oqd, mut ox, mut ou) = (zeros("q", n)?, zeros("qd", n)?, zeros("dx_dx", 4 * n * n)?, zeros("dx_du", 2 * n * n)?);
+        let sim = &self.inner;
+        crate::errors::batch(py, threads, || {
+            let out = batch::StepDerivativesOut { q: &mut oq, qd: &mut oqd, dx_dx: &mut ox, dx_du: &mut ou };
+            batch::step_derivatives(sim, &q, &qd, &tau, out)
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("q", checked_rows(py, "q", oq, b, [b, n])?)?;
+        d.set_item("qd", checked_rows(py, "qd", oqd, b, [b, n])?)?;
+        d.set_item("dx_dx", checked_rows(py, "dx_dx", ox, b, [b, 2 * n, 2 * n])?)?;
+        d.set_item("dx_du", checked_rows(py, "dx_du", ou, b, [b, 2 * n, n])?)?;
+        Ok(d)
     }
 
     /// Record the current state as a run's final row (what `run` ends with): the controller
