@@ -256,3 +256,24 @@ fn batched_step_derivatives_are_the_single_calls_bit_for_bit() {
         assert_eq!(err.row, 3);
     }
 }
+
+#[test]
+fn step_derivatives_follow_a_controlled_run_bit_for_bit() {
+    // The default lift under the decoupled controller: at each state, the open-loop step with
+    // the torque the controller commands there (the evaluation's, before clipping) reaches the
+    // simulator's next state, and the plant's c1 is the one the controller set.
+    let (model, q) = two_pandas_box(0.5);
+    let n = model.dof();
+    let ctrl = chaindyn::scenarios::lift_controller(&model, &q).unwrap();
+    for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        let mut sim = Simulation::new(model.clone(), ctrl.clone(), options(integrator, false, n), &q, &vec![0.0; n]).unwrap();
+        let mut ws = StepDerivatives::new(&model);
+        for k in 0..30 {
+            sim.record_state().unwrap();
+            let tau = sim.state().evaluation.expect("evaluated").tau_commanded;
+            sim.step_derivatives(&tau, &mut ws).unwrap();
+            sim.step().unwrap();
+            assert_eq!((sim.q(), sim.qd()), (&ws.q[..], &ws.qd[..]), "{integrator:?}, step {k}");
+        }
+    }
+}

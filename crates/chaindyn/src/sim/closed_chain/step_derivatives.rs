@@ -138,6 +138,9 @@ impl<C: Controller> Simulation<C> {
         check_len("qd", n, qd.len());
         check_len("tau", n, tau.len());
         check_len("ws", n, ws.dof());
+        for i in 0..2 {
+            check_len("ws (an arm's joints)", self.plant.arm(i).dof(), ws.points[i].jacobian.ncols());
+        }
         let (t, h) = (self.t, self.options.dt);
         let at = |source| SimError::ClosedChain { time: t, source };
         for i in 0..n {
