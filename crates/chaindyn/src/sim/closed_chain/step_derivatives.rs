@@ -234,7 +234,7 @@ impl<C: Controller> Simulation<C> {
             return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: e.norm(), max: self.options.max_closure_error } });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
-        newton_step_derivative(&self.plant, ws, &e).map_err(at1)?;
+        newton_step_derivative(&self.plant, ws, &e);
         ws.projection_iterations = project_configuration_from(&self.plant, &mut ws.data, &mut ws.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         ws.v_raw.copy_from_slice(&ws.qd);
         project_velocity_from_kinematics(&self.plant, &mut ws.data, &mut ws.qd).map_err(at1)?;
@@ -396,15 +396,20 @@ fn left_jacobian_inverse(theta: &Vector3<f64>) -> Matrix3<f64> {
 /// of the projection (docs/derivatives.md §8.2): `C = 1 − A*ᵀ (A* A*ᵀ)⁻¹ L̃ ∂e/∂q − G(y_e)`,
 /// `y_e = (A* A*ᵀ)⁻¹ L̃ e`, everything at `q̃` (the arms' kinematics in `ws.data`, as the closure
 /// error left them). The converged projection's derivative is `N C` to O(‖e‖²), with N at
-/// the projected point. Into `ws.c`.
-fn newton_step_derivative(plant: &DualArmModel, ws: &mut StepDerivatives, e: &Vec6) -> Result<(), ClosedChainError> {
+/// the projected point. Into `ws.c`. Allocates nothing.
+fn newton_step_derivative(plant: &DualArmModel, ws: &mut StepDerivatives, e: &Vec6) {
     let n = plant.dof();
     let StepDerivatives { data, c, g, .. } = ws;
     for i in 0..2 {
         jacobian_from_kinematics(plant.arm(i), &mut data.arms[i]);
     }
     constraint_jacobians(plant, data);
-    let ch = gram(&data.a_star)?;
+    let Ok(ch) = gram(&data.a_star) else {
+        // A* A*ᵀ singular at q̃: the projections that follow fail on the same matrix, with
+        // their own error (the rank of A*); C is not used.
+        c.fill_with_identity();
+        return;
+    };
     let r2 = data.r[1];
     let el = vec6(&(lin(e) + r2.cross(&ang(e))), &ang(e));
     let ye = ch.solve(&el);
@@ -429,7 +434,6 @@ fn newton_step_derivative(plant: &DualArmModel, ws: &mut StepDerivatives, e: &Ve
             }
         }
     }
-    Ok(())
 }
 
 /// `x ← x − A*ᵀ M⁻¹ (A* x + extra)` for every column of `x` (M = A* A*ᵀ factored by `ch`);
