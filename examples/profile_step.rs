@@ -7,7 +7,8 @@
 //!         target/release/examples/profile_step 1000      # divide by 2000 steps
 //!     # 'profile_step::controller*', 'profile_step::fd*' (constrained forward dynamics) and
 //!     # 'profile_step::crba*', 'profile_step::rnea*', 'profile_step::fwd_derivatives*'
-//!     # (one Panda; the last is `forward_dynamics_derivatives`): divide by 1000 calls
+//!     # (one Panda; the last is `forward_dynamics_derivatives`), 'profile_step::cfd_derivatives*'
+//!     # (the closed chain's `forward_dynamics_derivatives`): divide by 1000 calls
 //!
 //! Without valgrind it prints the wall time per step of the last K steps.
 
@@ -46,6 +47,11 @@ fn fwd_derivatives(model: &chaindyn::Model, data: &mut chaindyn::Data, q: &[f64]
 }
 
 #[inline(never)]
+fn cfd_derivatives(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: &[f64]) -> f64 {
+    forward_dynamics_derivatives(model, data, black_box(q), black_box(qd), black_box(tau)).unwrap().dqdd_dq[(0, 0)]
+}
+
+#[inline(never)]
 fn step<C: Controller>(sim: &mut Simulation<C>) {
     sim.step().unwrap()
 }
@@ -63,6 +69,7 @@ fn main() {
     for _ in 0..k {
         sum += controller(&mut ctrl, &q, &qd, &f);
         fd(&model, &mut data, &q, &qd, &tau);
+        sum += cfd_derivatives(&model, &mut data, &q, &qd, &tau);
     }
     // One Panda: CRBA and RNEA at the first arm's state.
     let arm = model.arm(0);
@@ -92,7 +99,8 @@ fn main() {
     let t_rnea = best(&mut || sum += rnea(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
     let t_fd = best(&mut || fd(&model, &mut data, &q, &qd, &tau));
     let t_zd = best(&mut || sum += fwd_derivatives(arm, &mut arm_data, &q[..n], &qd[..n], &tau[..n]));
-    println!("Panda fd derivatives {:.1} ns", t_zd * 1e9);
+    let t_cfd = best(&mut || sum += cfd_derivatives(&model, &mut data, &q, &qd, &tau));
+    println!("Panda fd derivatives {:.1} ns; two-Panda constrained FD derivatives {:.1} ns", t_zd * 1e9, t_cfd * 1e9);
     println!(
         "Panda crba {:.1} ns, rnea {:.1} ns; UR5 crba {:.1} ns; two-Panda constrained FD {:.1} ns (best of 30 × {k})",
         t_crba * 1e9,

@@ -150,10 +150,10 @@ fn partials(model: &DualArmModel, data: &mut DualArmData, qd: &[f64], d: &mut Ch
         let ni = range.len();
         let jp = &d.points[i].jacobian;
         for (rows, dy) in [(&mut d.r1_dq, &d.y_dq), (&mut d.r1_dqd, &d.y_dqd)] {
-            for g in 0..model.dof() {
-                let col = dy.fixed_view::<6, 1>(0, g);
-                for k in 0..ni {
-                    rows[(range.start + k, g)] = c[i] * jp.fixed_view::<6, 1>(0, k).dot(&col);
+            let n = rows.nrows();
+            for (oc, yc) in rows.as_mut_slice().chunks_exact_mut(n).zip(dy.as_slice().chunks_exact(6)) {
+                for (o, jc) in oc[range.clone()].iter_mut().zip(jp.as_slice().chunks_exact(6)) {
+                    *o = c[i] * jc.iter().zip(yc).fold(0.0, |s, (x, y)| s + x * y);
                 }
             }
         }
@@ -280,20 +280,66 @@ fn combine(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainD
 }
 
 /// `out ← α op(a) b + β out` with `op(a) = a` or `aᵀ` (column-major loops: nalgebra's `gemm`
-/// may allocate packing buffers).
+/// may allocate packing buffers). The sizes are a few dozen, so loop overhead and bounds
+/// checks, not arithmetic, are what cost: for the row counts of the usual chains (6 for the
+/// wrenches, 12 and 14 for two 6- or 7-joint arms) one output column is accumulated in
+/// registers by a kernel of that fixed height, and `aᵀ` with 6 rows of `a` (`Ξᵀ`) by fixed dot
+/// products; other sizes take the general loops.
 fn mul_into(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, transpose: bool, b: &DMatrix<f64>, beta: f64) {
     let (rows, inner) = if transpose { (a.ncols(), a.nrows()) } else { (a.nrows(), a.ncols()) };
-    let cols = b.ncols();
-    let (a, b) = (a.as_slice(), b.as_slice());
+    let (a, b, out) = (a.as_slice(), b.as_slice(), out.as_mut_slice());
+    match (transpose, rows, inner) {
+        (false, 6, _) => columns::<6>(out, alpha, a, b, inner, beta),
+        (false, 12, _) => columns::<12>(out, alpha, a, b, inner, beta),
+        (false, 14, _) => columns::<14>(out, alpha, a, b, inner, beta),
+        (true, _, 6) => dots::<6>(out, alpha, a, b, rows, beta),
+        _ => general(out, alpha, a, transpose, b, rows, inner, beta),
+    }
+}
+
+/// `o ← α v + β o` (β = 0 ignores `o`).
+#[inline(always)]
+fn store(o: &mut f64, alpha: f64, v: f64, beta: f64) {
+    *o = alpha * v + if beta == 0.0 { 0.0 } else { beta * *o };
+}
+
+/// `out ← α a b + β out` for `a` of `M` rows (`inner` columns), column by column.
+#[inline(always)]
+fn columns<const M: usize>(out: &mut [f64], alpha: f64, a: &[f64], b: &[f64], inner: usize, beta: f64) {
+    for (bc, oc) in b.chunks_exact(inner).zip(out.chunks_exact_mut(M)) {
+        let mut acc = [0.0; M];
+        for (ak, &bk) in a.chunks_exact(M).zip(bc) {
+            for (s, &x) in acc.iter_mut().zip(ak) {
+                *s += x * bk;
+            }
+        }
+        for (o, &v) in oc.iter_mut().zip(&acc) {
+            store(o, alpha, v, beta);
+        }
+    }
+}
+
+/// `out ← α aᵀ b + β out` for `a` of `K` rows (`rows` columns): one dot product per entry.
+#[inline(always)]
+fn dots<const K: usize>(out: &mut [f64], alpha: f64, a: &[f64], b: &[f64], rows: usize, beta: f64) {
+    for (bc, oc) in b.chunks_exact(K).zip(out.chunks_exact_mut(rows)) {
+        for (o, ac) in oc.iter_mut().zip(a.chunks_exact(K)) {
+            let dot = ac.iter().zip(bc).fold(0.0, |s, (x, y)| s + x * y);
+            store(o, alpha, dot, beta);
+        }
+    }
+}
+
+/// [`mul_into`] for any sizes.
+#[allow(clippy::too_many_arguments)]
+fn general(out: &mut [f64], alpha: f64, a: &[f64], transpose: bool, b: &[f64], rows: usize, inner: usize, beta: f64) {
     let ar = if transpose { inner } else { rows };
-    for c in 0..cols {
-        let bc = &b[c * inner..(c + 1) * inner];
-        let oc = &mut out.as_mut_slice()[c * rows..(c + 1) * rows];
+    for (bc, oc) in b.chunks_exact(inner).zip(out.chunks_exact_mut(rows)) {
         if transpose {
             for (r, o) in oc.iter_mut().enumerate() {
                 let ac = &a[r * ar..(r + 1) * ar];
                 let dot: f64 = ac.iter().zip(bc).map(|(x, y)| x * y).sum();
-                *o = alpha * dot + if beta == 0.0 { 0.0 } else { beta * *o };
+                store(o, alpha, dot, beta);
             }
         } else {
             if beta == 0.0 {
