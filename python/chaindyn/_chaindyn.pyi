@@ -1189,6 +1189,27 @@ class Simulation:
         """One step of dt: the current state is recorded (unless it already is) and integrated.
         Raises SimulationError (with `.record`) if it diverges, LimitError with limits="stop",
         SlipError with on_slip="stop"."""
+    def step_derivatives(self, tau: _Vec, q: Optional[_Vec] = None, qd: Optional[_Vec] = None) -> Dict[str, _F64]:
+        """The Jacobians of one step of this simulation (docs/derivatives.md §8) with the torque
+        ``tau`` (N12,) held over it, from the state ``(q, qd)`` (N12 each, taken as given: not
+        projected; by default the simulation's current state). The step is the simulator's own
+        (its integrator, dt, plant with its current c1, damping, effort limits, projections),
+        open loop: the controller is not called, and nothing of the simulation changes. A dict:
+        ``q``, ``qd`` (N12,), the state x₊ = (q₊, q̇₊) the step reaches (bit for bit what
+        ``step`` reaches from that state when the controller commands ``tau``); ``dx_dx``
+        (2·N12, 2·N12), ∂x₊/∂x with x = (q, q̇) stacked, and ``dx_du`` (2·N12, N12), ∂x₊/∂u
+        (iLQR's f_x and f_u; row = output entry, column = input entry, as Pinocchio; a column
+        of a torque the effort limit clips is zero). Raises ValueError for a bad argument,
+        SimulationError (with `.record`) if the step diverges or its projection fails."""
+    def step_derivatives_batch(self, tau: _Vec, q: _Vec, qd: _Vec, threads: _Threads = None) -> Dict[str, _F64]:
+        """``step_derivatives`` of B states with B torques: tau, q, qd (B, N12) → a dict of ``q``,
+        ``qd`` (B, N12), ``dx_dx`` (B, 2·N12, 2·N12) and ``dx_du`` (B, 2·N12, N12); row b is
+        exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory
+        linearised in one call). Runs over ``threads`` threads (None: every core) with the GIL
+        released. Raises ValueError for a bad shape or a non-finite entry (naming its row),
+        SimulationError if a row's step diverges and DynamicsError if its projection fails, each
+        naming the first failing row (message ``row b: ...``, attribute ``.row``), MemoryError
+        if an output cannot be allocated."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of
