@@ -6,6 +6,7 @@ use crate::alloc::allocations;
 use crate::common::rng;
 use chaindyn::closed_chain::GraspContact;
 use chaindyn::frictional::lcp::natural_residual;
+use chaindyn::frictional::stepper::LCP_TOLERANCE;
 use chaindyn::frictional::{ContactState, FrictionalError, FrictionalPlant, Grasp, LcpError, Lemke, ObjectState, Tool};
 use chaindyn::spatial::{axis_angle, SE3};
 use nalgebra::{Matrix3, Vector3};
@@ -234,7 +235,7 @@ fn a_rigid_grasp_is_a_weld_to_its_moving_tool() {
 fn random_runs_never_create_energy_and_keep_penetration_bounded() {
     let mut r = rng(71);
     let mut deepest = 0.0_f64;
-    let mut unverified = Vec::new();
+    let (mut steps, mut polished, mut regularized, mut worst) = (0, 0, 0, 0.0_f64);
     for case in 0..100 {
         let m = r.random_range(0.2..3.0);
         let e = [r.random_range(0.02..0.15), r.random_range(0.02..0.15), r.random_range(0.02..0.15)];
@@ -260,15 +261,13 @@ fn random_runs_never_create_energy_and_keep_penetration_bounded() {
         let mut energy = p.kinetic_energy() + p.potential_energy();
         let scale = energy.abs() + m * G * 1.0;
         for k in 0..200 {
-            let s = match p.step(H, &Vector3::zeros(), &Vector3::zeros()) {
-                Ok(s) => s,
-                Err(err @ (FrictionalError::Unverified { .. } | FrictionalError::Lcp(_))) => {
-                    // The solver's result failed its check: a typed error, the plant unchanged.
-                    unverified.push((case, k, err.to_string()));
-                    break;
-                }
-                Err(err) => panic!("case {case} step {k}: {err}"),
-            };
+            // Every step's solution passes its check.
+            let s = p.step(H, &Vector3::zeros(), &Vector3::zeros()).unwrap_or_else(|err| panic!("case {case} step {k}: {err}"));
+            assert!(s.solve.residual <= LCP_TOLERANCE, "case {case} step {k}: {s:?}");
+            steps += 1;
+            polished += s.solve.polished as usize;
+            regularized += (s.solve.regularization > 0.0) as usize;
+            worst = worst.max(s.solve.residual);
             let next = p.kinetic_energy() + p.potential_energy();
             // The step dissipates; the projection may raise the object by what it corrects,
             // the potential energy of at most m g times the penetration it removes.
@@ -282,10 +281,8 @@ fn random_runs_never_create_energy_and_keep_penetration_bounded() {
     // The penetration the position update leaves (the rotation's curvature over one step,
     // about ½ h² |ω|² r) before the projection removes it.
     assert!(deepest < 1e-5, "deepest penetration {deepest:e}");
-    println!("deepest penetration before projection: {deepest:e} m; runs stopped by an unverified step: {unverified:?}");
-    // Known limit: Lemke's pivoting on these degenerate LCPs sometimes fails its check even
-    // after the regularised retries; the step then stops with a typed error. Bound how often.
-    assert!(unverified.len() <= 15, "{} runs stopped: {unverified:?}", unverified.len());
+    println!("deepest penetration before projection: {deepest:e} m; {steps} steps, {polished} polished, {regularized} of them regularised; worst residual {worst:e}");
+    assert_eq!(steps, 100 * 200);
 }
 
 /// A random LCP with the solution `(z*, w*)`: `M` positive definite (a P-matrix) or only

@@ -17,9 +17,43 @@
 //! [`super::stepper`], positive definite and P-matrices) Lemke's method finds a solution
 //! whenever one exists. The solution is returned with negative rounding of its basic
 //! variables cleared to zero and `w` recomputed from `M` and `q`; checking it is the caller's
-//! business ([`natural_residual`]).
+//! business ([`row_residual`], [`natural_residual`]).
+//!
+//! [`Lemke::polish`] refines a solution on its own active set: Newton steps on the equations
+//! `w_i = 0` of the rows whose `z_i` is basic, with minimum-norm corrections (the contact LCPs
+//! are degenerate, their basic submatrices singular but consistent), each followed by clearing
+//! negative `z_i`. It removes the rounding that Lemke's pivots leave on a badly conditioned
+//! tableau, and lets a solution found on a regularised problem be made exact for the
+//! original one; its result is checked like any other.
 
 use super::error::LcpError;
+use crate::linalg::llt::{dense_factor, dense_scratch, dense_solve};
+use faer::dyn_stack::{MemBuffer, StackReq};
+
+/// faer's scratch for the factorisations of this module and of the stepper, sized once; a
+/// clone gets a fresh buffer of the same size.
+pub(crate) struct Scratch {
+    req: StackReq,
+    pub(crate) mem: MemBuffer,
+}
+
+impl Scratch {
+    pub(crate) fn new(req: StackReq) -> Self {
+        Scratch { req, mem: MemBuffer::new(req) }
+    }
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Self {
+        Scratch::new(self.req)
+    }
+}
+
+impl std::fmt::Debug for Scratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Scratch({:?})", self.req)
+    }
+}
 
 /// Ties in the ratio test: ratios within this relative distance of the smallest.
 const TIE: f64 = 1e-12;
@@ -39,7 +73,23 @@ pub struct Lemke {
     n: usize,
     pivots: usize,
     limit: Option<usize>,
+    // The polish's workspace: the active rows, their submatrix, its damped normal matrix, the
+    // right-hand side, faer's scratch.
+    active: Vec<usize>,
+    sub: Vec<f64>,
+    normal: Vec<f64>,
+    rhs: Vec<f64>,
+    scratch: Scratch,
 }
+
+/// Newton steps of [`Lemke::polish`].
+pub const POLISH_STEPS: usize = 4;
+
+/// The damping of the polish's normal equations `(A Aᵀ + τ 1) y = r`, relative to their largest
+/// diagonal entry: it keeps the factorisation of a singular `A Aᵀ` defined while leaving every
+/// direction with a singular value above `1e-5 σ_max` practically undamped (the next step
+/// takes up what it leaves).
+pub const POLISH_DAMPING: f64 = 1e-10;
 
 impl Lemke {
     /// A solver for problems of up to `capacity` rows.
@@ -56,6 +106,11 @@ impl Lemke {
             n: 0,
             pivots: 0,
             limit: None,
+            active: Vec::with_capacity(capacity),
+            sub: vec![0.0; capacity * capacity],
+            normal: vec![0.0; capacity * capacity],
+            rhs: vec![0.0; capacity],
+            scratch: Scratch::new(dense_scratch(capacity, 1)),
         }
     }
 
@@ -163,6 +218,64 @@ impl Lemke {
         Ok(())
     }
 
+    /// Refine the last solution of the LCP `(m, q)` (the same `n` as the last solve, or a
+    /// problem of the same size, e.g. without the regularisation it was solved with):
+    /// [`POLISH_STEPS`] Newton steps on `w_S = 0` for the rows `S` where `z_i > w_i`, each the
+    /// minimum-norm correction `δ = Aᵀ (A Aᵀ + τ 1)⁻¹ (−w_S)` with `A = M_SS`, then `z ← max(z +
+    /// δ, 0)` and `w` recomputed. Stops early when no row is active or the normal matrix fails
+    /// to factor. Allocates nothing.
+    pub fn polish(&mut self, m: &[f64], q: &[f64]) {
+        let n = self.n;
+        if q.len() != n || m.len() != n * n {
+            return;
+        }
+        for _ in 0..POLISH_STEPS {
+            self.active.clear();
+            for i in 0..n {
+                if self.z[i] > self.w[i] {
+                    self.active.push(i);
+                }
+            }
+            let k = self.active.len();
+            if k == 0 {
+                return;
+            }
+            let (sub, normal) = (&mut self.sub[..k * k], &mut self.normal[..k * k]);
+            for (a, &i) in self.active.iter().enumerate() {
+                for (b, &j) in self.active.iter().enumerate() {
+                    sub[a * k + b] = m[i * n + j];
+                }
+                self.rhs[a] = -self.w[i];
+            }
+            let mut largest = 0.0_f64;
+            for a in 0..k {
+                for b in 0..=a {
+                    let x: f64 = (0..k).map(|c| sub[a * k + c] * sub[b * k + c]).sum();
+                    normal[a * k + b] = x;
+                    normal[b * k + a] = x;
+                }
+                largest = largest.max(normal[a * k + a]);
+            }
+            if !(largest > 0.0) || !largest.is_finite() {
+                return;
+            }
+            for a in 0..k {
+                normal[a * k + a] += POLISH_DAMPING * largest;
+            }
+            if dense_factor(normal, k, &mut self.scratch.mem).is_err() {
+                return;
+            }
+            dense_solve(normal, k, &mut self.rhs[..k], 1, &mut self.scratch.mem);
+            for (b, &j) in self.active.iter().enumerate() {
+                let d: f64 = (0..k).map(|a| sub[a * k + b] * self.rhs[a]).sum();
+                self.z[j] = (self.z[j] + d).max(0.0);
+            }
+            for i in 0..n {
+                self.w[i] = q[i] + (0..n).map(|j| m[i * n + j] * self.z[j]).sum::<f64>();
+            }
+        }
+    }
+
     /// The leaving row for the entering column `col`, or `None` on a ray.
     fn ratio_test(&mut self, col: usize) -> Option<usize> {
         let (n, s) = (self.n, self.stride);
@@ -258,4 +371,35 @@ pub fn natural_residual(m: &[f64], q: &[f64], z: &[f64]) -> f64 {
         }
     }
     worst / if largest > 0.0 { largest } else { 1.0 }
+}
+
+/// The natural residual `max_i |min(z_i, w_i)|` of a candidate solution, with `w = M z + q`
+/// recomputed, each row relative to the scale of its **group**: the rows `0..split` are one
+/// physical quantity and the rows `split..n` another (the contact LCP's velocity rows and its
+/// impulse rows), and a group's scale is the largest `|q_i| + Σ_j |M_ij z_j| + |z_i|` of its
+/// rows (1 if 0). Rows of different units are not measured against each other, and within one
+/// quantity a row's rounding is judged against the size of that quantity in the problem (a
+/// row whose every term is rounding noise would fail a purely per-row test). Negative `z_i` or
+/// `w_i` count in full; 0 for an exact solution.
+pub fn row_residual(m: &[f64], q: &[f64], z: &[f64], split: usize) -> f64 {
+    let n = q.len();
+    let mut worst = [0.0_f64; 2];
+    let mut largest = [0.0_f64; 2];
+    for i in 0..n {
+        let g = usize::from(i >= split);
+        let mut w = q[i];
+        let mut scale = q[i].abs() + z[i].abs();
+        for j in 0..n {
+            let t = m[i * n + j] * z[j];
+            w += t;
+            scale += t.abs();
+        }
+        worst[g] = worst[g].max(z[i].min(w).abs());
+        largest[g] = largest[g].max(scale);
+        if !worst[g].is_finite() || !largest[g].is_finite() {
+            return f64::INFINITY;
+        }
+    }
+    let rel = |g: usize| worst[g] / if largest[g] > 0.0 { largest[g] } else { 1.0 };
+    rel(0).max(rel(1))
 }

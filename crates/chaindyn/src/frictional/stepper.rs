@@ -28,13 +28,18 @@
 //! Every buffer is sized by [`ContactStepper::new`]; a step allocates nothing.
 
 use super::error::FrictionalError;
-use super::lcp::{natural_residual, Lemke};
+use super::lcp::{row_residual, Lemke, Scratch};
+use crate::linalg::llt::{dense_scratch, factor_spd, llt_solve_in_place};
+use faer::dyn_stack::StackReq;
 
-/// The tolerance of the check of each step's LCP solution: the normalised natural residual
-/// of every row (complementarity, the pyramid, non-penetration at the end of the step; see
-/// [`natural_residual`]) must be at most this. Lemke's pivots leave
-/// residuals of a few ulps times the number of pivots; 1e-9 is far above that and far below any
-/// physical effect.
+/// The tolerance of the check of each step's LCP solution: the natural residual
+/// ([`row_residual`]) — for every row `|min(z_i, w_i)|`, relative to the largest magnitude
+/// `|q_i| + Σ_j |M_ij z_j| + |z_i|` among the rows of its physical quantity (velocities: the
+/// non-penetration and maximal-dissipation rows; impulses: the pyramid rows) — must be at most
+/// this. The solution is then exact for a problem whose velocity rows differ from the true
+/// ones by at most 1e-9 of the problem's velocities and whose pyramid rows by at most 1e-9 of
+/// its impulses. A verified solve usually ends at a few 1e-16 (the polish
+/// removes what the pivots leave); 1e-9 is far above that and far below any physical effect.
 pub const LCP_TOLERANCE: f64 = 1e-9;
 
 /// Penetration left alone by the position projection (m): the rounding of positions of order
@@ -98,8 +103,13 @@ pub struct SolveReport {
     pub rows: usize,
     /// Lemke pivots.
     pub pivots: usize,
-    /// Its largest normalised natural residual (≤ [`LCP_TOLERANCE`]).
+    /// Its componentwise natural residual ([`row_residual`], ≤ [`LCP_TOLERANCE`]).
     pub residual: f64,
+    /// The regularisation the active set was found with, relative to the largest diagonal
+    /// entry (0: the exact problem; see [`REGULARIZATION`]).
+    pub regularization: f64,
+    /// Whether the solution needed [`Lemke::polish`] to pass the check.
+    pub polished: bool,
 }
 
 /// The stepper and its workspace (see the module notes).
@@ -108,7 +118,9 @@ pub struct ContactStepper {
     n: usize,
     max_contacts: usize,
     max_welds: usize,
+    mass: Vec<f64>,
     chol: Vec<f64>,
+    scratch: Scratch,
     contacts: usize,
     welds: usize,
     jac: Vec<f64>,
@@ -121,6 +133,7 @@ pub struct ContactStepper {
     // Workspace.
     y: Vec<f64>,
     s: Vec<f64>,
+    s_factor: Vec<f64>,
     t: Vec<f64>,
     delassus: Vec<f64>,
     v0: Vec<f64>,
@@ -136,47 +149,6 @@ pub struct ContactStepper {
     report: SolveReport,
 }
 
-/// `L` of `A = L Lᵀ` in place (row-major, lower triangle), or the failing pivot.
-fn cholesky(a: &mut [f64], n: usize) -> Result<(), (usize, f64)> {
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return Err((j, d));
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        for i in j + 1..n {
-            let mut x = a[i * n + j];
-            for k in 0..j {
-                x -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = x / d;
-        }
-    }
-    Ok(())
-}
-
-/// Solve `L Lᵀ x = b` in place.
-fn cholesky_solve(l: &[f64], n: usize, x: &mut [f64]) {
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[i * n + k] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[k * n + i] * x[k];
-        }
-        x[i] = s / l[i * n + i];
-    }
-}
-
 fn finite(what: &'static str, x: &[f64]) -> Result<(), FrictionalError> {
     match x.iter().find(|v| !v.is_finite()) {
         Some(&value) => Err(FrictionalError::BadNumber { what, rule: "finite", value }),
@@ -185,52 +157,58 @@ fn finite(what: &'static str, x: &[f64]) -> Result<(), FrictionalError> {
 }
 
 /// The regularisations tried, relative to the largest diagonal entry of the LCP's matrix,
-/// after the exact problem: Lemke's pivoting on the degenerate contact LCPs (a patch's four
-/// corners on one rigid body, generators that tie) may end on a numerical ray or cycle; the
-/// problem `M + ε 1` is then solved instead, for the smallest ε of this list whose solution
-/// passes the check against the **unregularised** problem.
-pub const REGULARIZATION: [f64; 6] = [1e-14, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9];
+/// after the exact problem: the contact LCPs are degenerate (a patch's four corners on one
+/// rigid body make the Delassus operator singular, rank 6 for 12 rows; the four generators
+/// tie), and on a singular tableau Lemke's pivots may end on a numerical ray or leave a
+/// residual of 1e-8. The problem `M + ε 1` is then solved instead, for each ε in turn; its
+/// solution is taken if it passes the check against the **unregularised** problem, or else
+/// after [`Lemke::polish`] on the unregularised problem has made it exact there (the
+/// regularised problem then only served to find the active set). Either way the check is made
+/// on the unregularised problem, so no accepted result depends on ε beyond the tolerance.
+pub const REGULARIZATION: [f64; 10] = [1e-14, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-4];
 
-/// Solve the LCP `(m, q)` of `size` rows, exactly or with the first regularisation of
-/// [`REGULARIZATION`] whose solution passes [`LCP_TOLERANCE`] on the exact problem; returns
-/// the residual. `diag` is scratch for the diagonal.
-fn solve_regularized(lemke: &mut Lemke, m: &mut [f64], q: &[f64], size: usize, diag: &mut [f64]) -> Result<f64, FrictionalError> {
-    let first = match lemke.solve(m, q) {
-        Ok(()) => {
-            let r = natural_residual(m, q, lemke.z());
-            if r <= LCP_TOLERANCE {
-                return Ok(r);
-            }
-            FrictionalError::Unverified { what: "complementarity", residual: r, tolerance: LCP_TOLERANCE }
-        }
-        Err(e @ super::error::LcpError::NotFinite { .. }) => return Err(e.into()),
-        Err(e) => e.into(),
-    };
+/// Solve the LCP `(m, q)` of `size` rows (`split`: its first impulse row, see
+/// [`row_residual`]) and check it ([`LCP_TOLERANCE`]): Lemke on the exact problem, then on each
+/// regularisation of [`REGULARIZATION`] in turn; each solution is checked on the exact problem
+/// as it is, and if it fails, after [`Lemke::polish`]. Returns the residual, the
+/// regularisation and whether it was polished. `diag` is scratch for the diagonal.
+fn solve_checked(lemke: &mut Lemke, m: &mut [f64], q: &[f64], size: usize, split: usize, diag: &mut [f64]) -> Result<(f64, f64, bool), FrictionalError> {
     let scale = (0..size).map(|i| m[i * size + i].abs()).fold(0.0_f64, f64::max);
     for i in 0..size {
         diag[i] = m[i * size + i];
     }
-    let mut last = first;
-    for eps in REGULARIZATION {
-        for i in 0..size {
-            m[i * size + i] = diag[i] + eps * scale;
+    let mut last = None;
+    for eps in std::iter::once(0.0).chain(REGULARIZATION) {
+        if eps > 0.0 {
+            for i in 0..size {
+                m[i * size + i] = diag[i] + eps * scale;
+            }
         }
         let outcome = lemke.solve(m, q);
-        for i in 0..size {
-            m[i * size + i] = diag[i];
+        if eps > 0.0 {
+            for i in 0..size {
+                m[i * size + i] = diag[i];
+            }
         }
         match outcome {
             Ok(()) => {
-                let r = natural_residual(m, q, lemke.z());
+                let r = row_residual(m, q, lemke.z(), split);
                 if r <= LCP_TOLERANCE {
-                    return Ok(r);
+                    return Ok((r, eps, false));
                 }
-                last = FrictionalError::Unverified { what: "complementarity", residual: r, tolerance: LCP_TOLERANCE };
+                lemke.polish(m, q);
+                let polished = row_residual(m, q, lemke.z(), split);
+                if polished <= LCP_TOLERANCE {
+                    return Ok((polished, eps, true));
+                }
+                last = Some(FrictionalError::Unverified { what: "complementarity", residual: r.min(polished), tolerance: LCP_TOLERANCE });
             }
-            Err(e) => last = e.into(),
+            Err(e @ super::error::LcpError::NotFinite { .. }) => return Err(e.into()),
+            Err(e) => last = Some(e.into()),
         }
     }
-    Err(last)
+    // invariant: the loop runs at least once (the exact problem) and sets `last` or returns.
+    Err(last.expect("one attempt"))
 }
 
 impl ContactStepper {
@@ -240,15 +218,19 @@ impl ContactStepper {
         let rows = 3 * max_contacts;
         let cols = rows + max_weld_rows;
         let lcp = 6 * max_contacts;
-        let mut chol = vec![0.0; n * n];
+        let mut mass = vec![0.0; n * n];
         for i in 0..n {
-            chol[i * n + i] = 1.0;
+            mass[i * n + i] = 1.0;
         }
+        let chol = mass.clone();
+        let scratch = Scratch::new(StackReq::any_of(&[dense_scratch(n, cols), dense_scratch(max_weld_rows, 1)]));
         ContactStepper {
             n,
             max_contacts,
             max_welds: max_weld_rows,
+            mass,
             chol,
+            scratch,
             contacts: 0,
             welds: 0,
             jac: vec![0.0; rows * n],
@@ -260,6 +242,7 @@ impl ContactStepper {
             weld_offset: vec![0.0; max_weld_rows],
             y: vec![0.0; cols * n],
             s: vec![0.0; max_weld_rows * max_weld_rows],
+            s_factor: vec![0.0; max_weld_rows * max_weld_rows],
             t: vec![0.0; max_weld_rows.max(n)],
             delassus: vec![0.0; rows * rows],
             v0: vec![0.0; n],
@@ -281,15 +264,16 @@ impl ContactStepper {
         self.n
     }
 
-    /// Set the mass matrix (row-major `n × n`, symmetric positive definite) and factor it.
+    /// Set the mass matrix (row-major `n × n`, symmetric positive definite) and factor it
+    /// (the crate's Cholesky: a pivot counts as zero unless `L_kk² > 1e-12 |M_kk|`).
     pub fn set_mass(&mut self, mass: &[f64]) -> Result<(), FrictionalError> {
         let n = self.n;
         if mass.len() != n * n {
             return Err(FrictionalError::Capacity { what: "mass matrix entries", requested: mass.len(), capacity: n * n });
         }
         finite("mass matrix entry", mass)?;
-        self.chol.copy_from_slice(mass);
-        cholesky(&mut self.chol, n).map_err(|(index, pivot)| FrictionalError::MassNotSpd { index, pivot })
+        self.mass.copy_from_slice(mass);
+        factor_spd(&self.mass, &mut self.chol, n, &mut self.scratch.mem).map_err(|index| FrictionalError::MassNotSpd { index, pivot: self.chol[index * n + index] })
     }
 
     /// Remove every contact and weld row.
@@ -381,15 +365,10 @@ impl ContactStepper {
     fn eliminate(&mut self, v_free: Option<&[f64]>) -> Result<(), FrictionalError> {
         let n = self.n;
         let (nc, nw) = (3 * self.contacts, self.welds);
-        for c in 0..nc {
-            let col = &mut self.y[c * n..(c + 1) * n];
-            col.copy_from_slice(&self.jac[c * n..(c + 1) * n]);
-            cholesky_solve(&self.chol, n, col);
-        }
-        for w in 0..nw {
-            let col = &mut self.y[(nc + w) * n..(nc + w + 1) * n];
-            col.copy_from_slice(&self.weld[w * n..(w + 1) * n]);
-            cholesky_solve(&self.chol, n, col);
+        self.y[..nc * n].copy_from_slice(&self.jac[..nc * n]);
+        self.y[nc * n..(nc + nw) * n].copy_from_slice(&self.weld[..nw * n]);
+        if nc + nw > 0 {
+            llt_solve_in_place(&self.chol, n, &mut self.y[..(nc + nw) * n], &mut self.scratch.mem);
         }
         match v_free {
             Some(v) => self.v0[..n].copy_from_slice(v),
@@ -404,13 +383,14 @@ impl ContactStepper {
                 self.s[i * nw + j] = dot(&self.weld[i * n..(i + 1) * n], &self.y[(nc + j) * n..(nc + j + 1) * n]);
             }
         }
-        cholesky(&mut self.s[..nw * nw], nw).map_err(|(index, pivot)| FrictionalError::WeldsDependent { index, pivot })?;
+        factor_spd(&self.s[..nw * nw], &mut self.s_factor[..nw * nw], nw, &mut self.scratch.mem)
+            .map_err(|index| FrictionalError::WeldsDependent { index, pivot: self.s_factor[index * nw + index] })?;
         // v0 = v* − Y_G S⁻¹ (G v* + g).
         if let Some(v) = v_free {
             for i in 0..nw {
                 self.t[i] = dot(&self.weld[i * n..(i + 1) * n], v) + self.weld_offset[i];
             }
-            cholesky_solve(&self.s[..nw * nw], nw, &mut self.t[..nw]);
+            llt_solve_in_place(&self.s_factor[..nw * nw], nw, &mut self.t[..nw], &mut self.scratch.mem);
             for i in 0..nw {
                 let a = self.t[i];
                 for r in 0..n {
@@ -423,7 +403,7 @@ impl ContactStepper {
             for i in 0..nw {
                 self.t[i] = dot(&self.weld[i * n..(i + 1) * n], &self.y[c * n..(c + 1) * n]);
             }
-            cholesky_solve(&self.s[..nw * nw], nw, &mut self.t[..nw]);
+            llt_solve_in_place(&self.s_factor[..nw * nw], nw, &mut self.t[..nw], &mut self.scratch.mem);
             for i in 0..nw {
                 let a = self.t[i];
                 for r in 0..n {
@@ -512,7 +492,7 @@ impl ContactStepper {
             };
             q[lam(i)] = self.mu[i] * cap_offset;
         }
-        let residual = solve_regularized(&mut self.lemke, m, q, size, &mut self.diag)?;
+        let (residual, regularization, polished) = solve_checked(&mut self.lemke, m, q, size, 5 * k, &mut self.diag)?;
         let z = self.lemke.z();
         // A contact slips when its λ (the slip speed in the generators' measure) is above the
         // check's tolerance of the problem's velocities.
@@ -559,17 +539,17 @@ impl ContactStepper {
             for c in 0..n {
                 self.v0[c] = (0..nc).map(|row| self.jac[row * n + c] * self.pc[row]).sum::<f64>();
             }
-            cholesky_solve(&self.chol, n, &mut self.v0[..n]);
+            llt_solve_in_place(&self.chol, n, &mut self.v0[..n], &mut self.scratch.mem);
             for c in 0..n {
                 self.v0[c] = self.t[c] - v_free[c] - self.v0[c];
             }
             for i in 0..nw {
                 self.weld_impulse[i] = dot(&self.weld[i * n..(i + 1) * n], &self.v0[..n]);
             }
-            cholesky_solve(&self.s[..nw * nw], nw, &mut self.weld_impulse[..nw]);
+            llt_solve_in_place(&self.s_factor[..nw * nw], nw, &mut self.weld_impulse[..nw], &mut self.scratch.mem);
         }
         v_out.copy_from_slice(&self.t[..n]);
-        self.report = SolveReport { rows: size, pivots: self.lemke.pivots(), residual };
+        self.report = SolveReport { rows: size, pivots: self.lemke.pivots(), residual, regularization, polished };
         Ok(self.report)
     }
 
@@ -601,7 +581,7 @@ impl ContactStepper {
             }
             q[i] = if pressed { 0.0 } else { self.gap[i] };
         }
-        solve_regularized(&mut self.lemke, m, q, k, &mut self.diag)?;
+        solve_checked(&mut self.lemke, m, q, k, k, &mut self.diag)?;
         let z = self.lemke.z();
         for r in 0..n {
             delta[r] = (0..k).map(|l| self.y[(3 * l + 2) * n + r] * z[l]).sum::<f64>();
