@@ -25,6 +25,7 @@ mod control;
 mod derivatives;
 mod force_policy;
 mod frictional;
+mod frictional_arms;
 mod fuzz_urdf;
 mod grasp_contact;
 mod grasp_slip;

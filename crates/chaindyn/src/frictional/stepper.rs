@@ -276,6 +276,15 @@ impl ContactStepper {
         factor_spd(&self.mass, &mut self.chol, n, &mut self.scratch.mem).map_err(|index| FrictionalError::MassNotSpd { index, pivot: self.chol[index * n + index] })
     }
 
+    /// `x ← M⁻¹ x` with the factor of [`Self::set_mass`] (`n` entries).
+    pub fn solve_mass(&mut self, x: &mut [f64]) -> Result<(), FrictionalError> {
+        if x.len() != self.n {
+            return Err(FrictionalError::Capacity { what: "velocity entries", requested: x.len(), capacity: self.n });
+        }
+        llt_solve_in_place(&self.chol, self.n, x, &mut self.scratch.mem);
+        Ok(())
+    }
+
     /// Remove every contact and weld row.
     pub fn clear(&mut self) {
         self.contacts = 0;
