@@ -191,3 +191,4 @@ fn a_patch_grasp_squeezed_too_little_slips_down_with_coulombs_law() {
     let (d, _) = slip(&plant, &start);
     println!("slip after {steps} steps: {d:e} m (Coulomb: {:e}); worst relative speed error {worst:e}, arms' speed {worst_arms:e} rad/s", a * H * H * (steps * (steps + 1)) as f64 / 2.0);
 }
+
