@@ -352,6 +352,10 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     let mut data = DualArmData::new(&model);
     let e = forward_dynamics_derivatives(&model, &mut data, &q, &z, &z).unwrap_err();
     assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "forward_dynamics_derivatives", got: 3 });
+    // The frictional arms' plant is written for two arms.
+    let object = chaindyn::frictional::ObjectState { pose: SE3::identity(), velocity: nalgebra::Vector3::zeros(), omega: nalgebra::Vector3::zeros() };
+    let e = chaindyn::frictional::ArmsPlant::new(model.clone(), &q, &z, object).unwrap_err();
+    assert_eq!(e, chaindyn::frictional::FrictionalError::ClosedChain(ClosedChainError::NeedsTwoArms { what: "the frictional arms' plant", got: 3 }));
 }
 
 #[test]

@@ -68,7 +68,9 @@ pub struct ArmsPlant {
 
 impl ArmsPlant {
     /// The plant at joint positions `q`, rates `qd` (`N12` each) and the object's state.
+    /// A chain of other than two arms is refused ([`FrictionalError::ClosedChain`]).
     pub fn new(model: DualArmModel, q: &[f64], qd: &[f64], object: ObjectState) -> Result<Self, FrictionalError> {
+        model.require_two_arms("the frictional arms' plant")?;
         let n12 = model.dof();
         for (what, x) in [("joint positions", q), ("joint rates", qd)] {
             if x.len() != n12 {

@@ -110,4 +110,8 @@ pub enum FrictionalError {
         /// The number of tools.
         tools: usize,
     },
+    /// The closed chain cannot be coupled: the arms' plant is written for two arms
+    /// ([`ClosedChainError::NeedsTwoArms`] for another count).
+    #[error("{0}")]
+    ClosedChain(#[from] crate::closed_chain::ClosedChainError),
 }
