@@ -22,10 +22,10 @@ import chaindyn
 import pinref
 import robots
 
-# Relative to the reference's largest entry. Measured: at most 6.4e-12 over these states (the
-# goal is 1e-12; chaindyn's own residual of τ_i = D_i q̈_i + C_i + J_iᵀ f_i is ~1e-12 on them,
-# Pinocchio's ~1e-14, so the gap is the Schur-complement solve's rounding, not the model).
-RTOL = 1e-11
+# Relative to the reference's largest entry. Measured: at most 5.0e-14 (k = 3) and 2.9e-13
+# (k = 4) over these states, with the one step of iterative refinement that more than two arms
+# take (without it 4.4e-12 and 1.3e-11: the Schur-complement solve's rounding, not the model).
+RTOL = 1e-12
 N_STATES = 8
 ROBOTS = {c.id: c for c in robots.CASES}
 CHAINS = {

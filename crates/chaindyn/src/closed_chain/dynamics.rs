@@ -280,38 +280,163 @@ fn solve_kkt_n(k: usize, model: &DualArmModel, data: &mut DualArmData, tau: &[f6
     // q̈_i = D_i⁻¹ (τ_i − C_i − J'_iᵀ φ_i), φ_i = c_i w̄ + E_iᵀ ε + c_i z, where
     // E₁ᵀ ε = −Σ_j ε_j and E_jᵀ ε = ε_j.
     let eps = &data.eps.as_slice()[..6 * (k - 1)];
-    let eps_j = |j: usize| Vec6::from_column_slice(&eps[6 * (j - 1)..6 * j]);
-    let mut e1 = eps_j(1);
-    for j in 2..k {
-        e1 += eps_j(j);
-    }
-    let share = |i: usize| if i == 0 { e1 * -1.0 } else { eps_j(i) * 1.0 };
+    let e1 = star_sum(eps, k);
     let mut gy = Vec6::zeros();
     for i in 0..k {
-        let pe = if i == 0 { p[0] * e1 * -1.0 } else { p[i] * eps_j(i) * 1.0 };
+        let pe = if i == 0 { p[0] * e1 * -1.0 } else { p[i] * star_block(eps, i) * 1.0 };
         gy += (a[i] - pe) * c[i];
     }
     let z = m_ch.solve(&gy);
     let (arms, w_arm, y_arm) = (&data.arms[..k], &data.w_arm[..k], &data.y_arm[..k]);
     let qdd = &mut data.qdd.as_mut_slice()[..starts[k]];
     for i in 0..k {
-        let phi = wbar * c[i] + share(i) + z * c[i];
+        let phi = wbar * c[i] + star_share(eps, e1, i) + z * c[i];
         arm_solve(starts[i + 1] - starts[i], arms[i].llt.as_slice(), &w_arm[i], y_arm[i].as_slice(), &phi, &mut qdd[starts[i]..starts[i + 1]]);
     }
+    if k > 2 {
+        refine(k, model, data, &m_ch, &wbar, tau);
+    }
     // Object acceleration through arm 1, Y, and the contact wrenches.
+    let qdd = &data.qdd.as_slice()[..starts[k]];
     let mut acc = data.beta[0];
     for (col, &qk) in data.j_prime[0].as_slice().chunks_exact(6).zip(&qdd[..starts[1]]) {
         acc += Vec6::from_column_slice(col) * qk;
     }
     let y = data.lambda * acc + data.h_c;
     data.y = y;
+    let eps = &data.eps.as_slice()[..6 * (k - 1)];
+    let e1 = star_sum(eps, k);
     let (f, r) = (&mut data.f[..k], &data.r[..k]);
     for i in 0..k {
         // f_i = L_i⁻¹ w_i, L⁻¹ [f; n] = [f; n − r × f].
-        let w = y * c[i] + share(i);
+        let w = y * c[i] + star_share(eps, e1, i);
         f[i] = vec6(&lin(&w), &(ang(&w) - r[i].cross(&lin(&w))));
     }
     Ok(())
+}
+
+/// ε's block of arm j ≥ 1 (0-based) in the star basis, `ε_j`.
+#[inline(always)]
+fn star_block(eps: &[f64], j: usize) -> Vec6 {
+    Vec6::from_column_slice(&eps[6 * (j - 1)..6 * j])
+}
+
+/// `Σ_j ε_j` over the k − 1 blocks of ε (arm 1's share is its negative).
+#[inline(always)]
+fn star_sum(eps: &[f64], k: usize) -> Vec6 {
+    let mut e1 = star_block(eps, 1);
+    for j in 2..k {
+        e1 += star_block(eps, j);
+    }
+    e1
+}
+
+/// Arm i's share `E_iᵀ ε` of the internal wrench: `−Σ_j ε_j` for arm 1 (`e1` = [`star_sum`]),
+/// `ε_i` for the others.
+#[inline(always)]
+fn star_share(eps: &[f64], e1: Vec6, i: usize) -> Vec6 {
+    if i == 0 {
+        e1 * -1.0
+    } else {
+        star_block(eps, i) * 1.0
+    }
+}
+
+/// One step of iterative refinement of the KKT solve for more than two arms: the residual
+/// of both rows in f64 at the solution in `data` (per arm
+/// `ρ_i = τ_i − C_i − D_i q̈_i − J'_iᵀ (c_i (w̄ + Λ G q̈) + E_iᵀ ε)`, per block
+/// `ρ_j = −(β_j − β₁) − (J'_j q̈_j − J'₁ q̈₁)`), solved through the same factors (`L_i`,
+/// `W_i`, `P_i`, M's and the Schur complement's), and the correction added to q̈ and ε.
+/// The k − 1 Schur blocks couple through one shared `P₁`, so the first solve loses more
+/// digits than the two-arm 6 × 6 one; the step recovers them. Allocates nothing (the
+/// per-arm `u_i`, `a_i`, `data.rhs` and `schur_rhs` are the scratch).
+fn refine(k: usize, model: &DualArmModel, data: &mut DualArmData, m_ch: &Llt6, wbar: &Vec6, tau: &[f64]) {
+    let c = &model.c()[..k];
+    let starts = &model.starts()[..=k];
+    let dim = 6 * (k - 1);
+    let qdd = &data.qdd.as_slice()[..starts[k]];
+    let eps = &data.eps.as_slice()[..dim];
+    let e1 = star_sum(eps, k);
+    // G q̈ and each arm's J'_i q̈_i.
+    let (jp, beta) = (&data.j_prime[..k], &data.beta[..k]);
+    let jq = |i: usize| {
+        let mut v = Vec6::zeros();
+        for (col, &x) in jp[i].as_slice().chunks_exact(6).zip(&qdd[starts[i]..starts[i + 1]]) {
+            v += Vec6::from_column_slice(col) * x;
+        }
+        v
+    };
+    let mut gq = Vec6::zeros();
+    for i in 0..k {
+        gq += jq(i) * c[i];
+    }
+    let shared = wbar + data.lambda * gq;
+    // −ρ_j (in the place of Ȧ* q̇ in the Schur right-hand side) into schur_rhs.
+    let jq1 = jq(0);
+    {
+        let out = &mut data.schur_rhs.as_mut_slice()[..dim];
+        for j in 1..k {
+            let v = (beta[j] - beta[0]) + (jq(j) - jq1);
+            out[6 * (j - 1)..6 * j].copy_from_slice(v.as_slice());
+        }
+    }
+    // ρ_i into u_i, then L_i⁻¹ ρ_i in place and a'_i = W_iᵀ L_i⁻¹ ρ_i.
+    for i in 0..k {
+        let ad = &data.arms[i];
+        let ni = starts[i + 1] - starts[i];
+        let (d, nle, qi, ti) = (ad.mass.as_slice(), ad.nle.as_slice(), &qdd[starts[i]..starts[i + 1]], &tau[starts[i]..starts[i + 1]]);
+        let phi = shared * c[i] + star_share(eps, e1, i);
+        let u = &mut data.u[i].as_mut_slice()[..ni];
+        for (row, ((uk, &tk), &ck)) in u.iter_mut().zip(ti).zip(nle).enumerate() {
+            // D_i is symmetric: row `row` is column `row`.
+            let dq: f64 = d[row * ni..(row + 1) * ni].iter().zip(qi).map(|(x, y)| x * y).sum();
+            *uk = tk - ck - dq - Vec6::from_column_slice(&jp[i].as_slice()[6 * row..6 * row + 6]).dot(&phi);
+        }
+        let l = ad.llt.as_slice();
+        let w = &data.w_arm[i][..ni];
+        let mut b = Vec6::zeros();
+        for j in 0..ni {
+            let mut v = u[j];
+            for kk in 0..j {
+                v -= u[kk] * l[kk * ni + j];
+            }
+            v /= l[j * ni + j];
+            u[j] = v;
+            b += w[j] * v;
+        }
+        data.a[i] = b;
+    }
+    // δε = S⁻¹ [(a'_j − a'₁) − Q_j M⁻¹ Σ c_i a'_i − ρ_j].
+    let (p, a) = (&data.p[..k], &data.a[..k]);
+    let mg = m_ch.solve(&shared_sum(c, a));
+    let rhs = &mut data.schur_rhs.as_mut_slice()[..dim];
+    for j in 1..k {
+        let q = p[0] * (-c[0]) + p[j] * c[j];
+        let v = (a[j] - a[0]) - q * mg + Vec6::from_column_slice(&rhs[6 * (j - 1)..6 * j]);
+        rhs[6 * (j - 1)..6 * j].copy_from_slice(v.as_slice());
+    }
+    dyn_llt_solve(data.schur.as_slice(), dim, rhs);
+    let de = &data.schur_rhs.as_slice()[..dim];
+    let de1 = star_sum(de, k);
+    let mut gy = Vec6::zeros();
+    for i in 0..k {
+        let pe = if i == 0 { p[0] * de1 * -1.0 } else { p[i] * star_block(de, i) };
+        gy += (a[i] - pe) * c[i];
+    }
+    let z = m_ch.solve(&gy);
+    // δq̈_i = L_i⁻ᵀ (L_i⁻¹ ρ_i − W_i φ_i), φ_i = E_iᵀ δε + c_i z, into data.rhs; then the sums.
+    let dq = &mut data.rhs.as_mut_slice()[..starts[k]];
+    for i in 0..k {
+        let phi = star_share(de, de1, i) + z * c[i];
+        let ni = starts[i + 1] - starts[i];
+        arm_solve(ni, data.arms[i].llt.as_slice(), &data.w_arm[i], &data.u[i].as_slice()[..ni], &phi, &mut dq[starts[i]..starts[i + 1]]);
+    }
+    for (x, d) in data.qdd.as_mut_slice()[..starts[k]].iter_mut().zip(dq.iter()) {
+        *x += d;
+    }
+    for (x, d) in data.eps.as_mut_slice()[..dim].iter_mut().zip(de) {
+        *x += d;
+    }
 }
 
 /// In-place lower Cholesky of the column-major n × n `a` (lower triangle read and
