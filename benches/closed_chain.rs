@@ -1,6 +1,7 @@
 //! The two-Panda closed chain: terms, constrained forward dynamics and its derivatives, reduced
 //! model; the batch API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s,
-//! by a loop against `chaindyn::batch` on every core).
+//! by a loop against `chaindyn::batch` on every core); `k_pandas/forward_dynamics_k{2,3,4}`:
+//! the constrained forward dynamics of k Pandas around one box (the time per arm against k).
 //! Run with `cargo bench -p chaindyn --bench closed_chain`.
 
 use chaindyn::closed_chain::*;
@@ -57,6 +58,47 @@ fn bench(c: &mut Criterion) {
     g.finish();
     batches(c, &model, &q, &qd, &tau);
     controlled(c);
+    k_pandas(c);
+}
+
+/// k Pandas on a circle of radius 0.55 m facing its centre, each at the two-Panda rows'
+/// configuration turned a little per arm; the object frame is arm 1's tool pose and grasp i is
+/// where tool i is in it (closed by construction), a 2 kg box, equal shares.
+fn k_pandas_chain(k: usize) -> (DualArmModel, Vec<f64>) {
+    let arms: Vec<Model> = (0..k)
+        .map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / k as f64;
+            panda(SE3::from_xyz_rpy([0.55 * a.cos(), 0.55 * a.sin(), 0.0], [0.0, 0.0, a + std::f64::consts::PI]))
+        })
+        .collect();
+    let mut q = Vec::new();
+    let mut poses = Vec::new();
+    for (i, arm) in arms.iter().enumerate() {
+        let qi: Vec<f64> = [0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785].iter().enumerate().map(|(j, x)| x + 0.05 * ((i * 7 + j) as f64).sin()).collect();
+        let mut d = chaindyn::Data::new(arm);
+        chaindyn::algorithms::forward_kinematics(arm, &mut d, &qi);
+        poses.push(d.tool_pose);
+        q.extend_from_slice(&qi);
+    }
+    let grasps: Vec<SE3> = poses.iter().map(|p| poses[0].inverse() * *p).collect();
+    let obj = RigidObject::solid_box(2.0, [0.2, 0.3, 0.15], grasps).unwrap();
+    (DualArmModel::from_arms(arms, obj, vec![1.0 / k as f64; k]).unwrap(), q)
+}
+
+fn k_pandas(c: &mut Criterion) {
+    let mut g = c.benchmark_group("k_pandas");
+    for k in [2, 3, 4] {
+        let (model, q) = k_pandas_chain(k);
+        let n = model.dof();
+        let mut data = DualArmData::new(&model);
+        let mut qd: Vec<f64> = (0..n).map(|i| 0.3 * ((i as f64) * 0.7).sin()).collect();
+        project_velocity(&model, &mut data, &q, &mut qd).unwrap();
+        let tau: Vec<f64> = (0..n).map(|i| 5.0 * ((i as f64) * 1.3).cos()).collect();
+        g.bench_function(format!("forward_dynamics_k{k}"), |b| {
+            b.iter(|| forward_dynamics(&model, &mut data, black_box(&q), black_box(&qd), black_box(&tau)).unwrap())
+        });
+    }
+    g.finish();
 }
 
 /// B = 256 states near `(q, q̇)` (projected onto the chain): constrained forward dynamics by a

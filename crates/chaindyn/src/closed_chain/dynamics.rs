@@ -19,7 +19,7 @@ use super::terms::{kinematic_terms, object_terms, shared_sum};
 use crate::algorithms::check_len;
 use crate::algorithms::dynamics::factor_mass_matrix;
 use crate::closed_chain::ClosedChainError;
-use crate::linalg::llt::Llt6;
+use crate::linalg::llt::{small_cholesky, small_llt_solve, Llt6};
 use crate::linalg::{by_size, RANK_EIGEN_TOL, SCHUR_PIVOT_TOL, SMALL};
 use crate::spatial::{ang, lin, vec6, Vec6};
 use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen};
@@ -268,12 +268,12 @@ fn solve_kkt_n(k: usize, model: &DualArmModel, data: &mut DualArmData, tau: &[f6
             }
         }
         let scale = (0..dim).map(|kk| schur[(kk, kk)]).fold(f64::NEG_INFINITY, f64::max);
-        let ok = dyn_cholesky(schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| schur[(kk, kk)] * schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
+        let ok = schur_cholesky(schur.as_mut_slice(), dim).is_ok() && (0..dim).all(|kk| schur[(kk, kk)] * schur[(kk, kk)] > SCHUR_PIVOT_TOL * scale);
         if !ok {
             return Err(ClosedChainError::RankDeficientRows { rank: rank_of_a_star(data).min(dim - 1), rows: dim });
         }
         let rhs = &mut data.schur_rhs.as_mut_slice()[..dim];
-        dyn_llt_solve(schur.as_slice(), dim, rhs);
+        schur_solve(schur.as_slice(), dim, rhs);
         data.eps.as_mut_slice()[..dim].copy_from_slice(rhs);
     }
     // q̈ = D*⁻¹ (r − A*ᵀ ε): with z = M⁻¹ G D_d⁻¹ (r − A*ᵀ ε),
@@ -415,7 +415,7 @@ fn refine(k: usize, model: &DualArmModel, data: &mut DualArmData, m_ch: &Llt6, w
         let v = (a[j] - a[0]) - q * mg + Vec6::from_column_slice(&rhs[6 * (j - 1)..6 * j]);
         rhs[6 * (j - 1)..6 * j].copy_from_slice(v.as_slice());
     }
-    dyn_llt_solve(data.schur.as_slice(), dim, rhs);
+    schur_solve(data.schur.as_slice(), dim, rhs);
     let de = &data.schur_rhs.as_slice()[..dim];
     let de1 = star_sum(de, k);
     let mut gy = Vec6::zeros();
@@ -439,10 +439,30 @@ fn refine(k: usize, model: &DualArmModel, data: &mut DualArmData, m_ch: &Llt6, w
     }
 }
 
+/// [`dyn_cholesky`] of the Schur complement, by the fixed-size kernel (the same operations in
+/// the same order, with fixed trip counts) for three and four arms (12 and 18 rows).
+fn schur_cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+    match n {
+        12 => small_cholesky::<12>(a),
+        18 => small_cholesky::<18>(a),
+        _ => dyn_cholesky(a, n),
+    }
+}
+
+/// [`dyn_llt_solve`] with the factor of [`schur_cholesky`], fixed-size for 12 and 18 rows.
+fn schur_solve(l: &[f64], n: usize, x: &mut [f64]) {
+    match n {
+        12 => small_llt_solve::<12>(l, &mut x[..12]),
+        18 => small_llt_solve::<18>(l, &mut x[..18]),
+        _ => dyn_llt_solve(l, n, x),
+    }
+}
+
 /// In-place lower Cholesky of the column-major n × n `a` (lower triangle read and
 /// overwritten), right-looking as `linalg::llt::small_cholesky` (the same operations in the
 /// same order at any size). `Err(j)` at the first pivot that is not positive.
 pub(crate) fn dyn_cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+    let a = &mut a[..n * n];
     for j in 0..n {
         let d = a[j * n + j];
         if !(d > 0.0) {
@@ -466,6 +486,7 @@ pub(crate) fn dyn_cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
 
 /// `L Lᵀ x = b` in place for the factor of [`dyn_cholesky`].
 pub(crate) fn dyn_llt_solve(l: &[f64], n: usize, x: &mut [f64]) {
+    let (l, x) = (&l[..n * n], &mut x[..n]);
     for j in 0..n {
         let v = x[j] / l[j * n + j];
         x[j] = v;
