@@ -111,7 +111,7 @@ pub enum FrictionalError {
         tools: usize,
     },
     /// The closed chain cannot be coupled: the arms' plant is written for two arms
-    /// ([`ClosedChainError::NeedsTwoArms`] for another count).
+    /// ([`crate::closed_chain::ClosedChainError::NeedsTwoArms`] for another count).
     #[error("{0}")]
     ClosedChain(#[from] crate::closed_chain::ClosedChainError),
 }
