@@ -7,7 +7,8 @@ MCAP, zstd, TOML, clap) were built for size and the extension linked with identi
 folding; 10.23 MB (wheel 3.97 MB) with fat LTO for the extension (pyproject.toml); 10.32 MB
 with later work, 10.21 MB with the cold crates at opt-level z; 10.31 MB with later work, then
 8.85 MB once the package wrote and read the sweeps' tables with pyarrow (the extension links
-no Parquet code). The goal of 8.0 MB is not reached (docs/performance.md)."""
+no Parquet code); 9.15 MB with the k-arm closed chain, 9.24 MB with the frictional arms' plant
+and the step Jacobians. The goal of 8.0 MB is not reached (docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import pytest
 
 import chaindyn._chaindyn as ext
 
-LIMIT = 9_600_000  # a regression guard (9.15 MB measured with the k-arm closed chain); debug info alone is ~55 MB
+LIMIT = 9_600_000  # a regression guard (9.24 MB measured); debug info alone is ~55 MB
 
 
 def _section_names(data: bytes) -> list[str]:
