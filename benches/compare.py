@@ -14,7 +14,8 @@ the table says why.
    compared on a few random states: RNEA, CRBA (symmetrised), forward dynamics (each
    library's own method: chaindyn CRBA + Cholesky, Pinocchio ABA, MuJoCo ``mj_forward``),
    the tool Jacobian (world-aligned at the tool origin), ``J M⁻¹ Jᵀ`` at the tool, and the
-   constrained forward dynamics of the closed chain (joint accelerations), and the analytic
+   constrained forward dynamics of the closed chain (joint accelerations; also of three Pandas
+   around one box, ``KArm``, against Pinocchio only), and the analytic
    derivatives of RNEA and of the forward dynamics (``[∂/∂q, ∂/∂q̇]``, against Pinocchio's
    ``computeRNEADerivatives`` / ``computeABADerivatives`` only). chaindyn must
    match Pinocchio to 1e-8 (relative, ‖a − b‖∞ / ‖b‖∞): otherwise the exit status is 1.
@@ -99,6 +100,7 @@ ARM_OPS = [
 ]
 DUAL_ROW = ("two Pandas + box", "cfd", "constrained forward dynamics")
 DUAL_DERIV_ROW = ("two Pandas + box", "cfd_deriv", "constrained forward-dynamics derivatives")
+K_ROW = ("three Pandas + box", "cfd", "constrained forward dynamics")
 DERIV_OPS = ("rnea_deriv", "fd_deriv")
 PEERS = ["pinocchio", "mujoco", "dynibo"]
 PEER_TITLES = {"pinocchio": "Pinocchio", "mujoco": "MuJoCo", "dynibo": "dynibo"}
@@ -112,7 +114,8 @@ CRITERION = {("Panda", "rnea"): "panda/rnea", ("Panda", "crba"): "panda/crba",
              ("Panda", "rnea_deriv"): "panda/rnea_derivatives", ("Panda", "fd_deriv"): "panda/forward_dynamics_derivatives",
              ("UR5", "rnea_deriv"): "ur5/rnea_derivatives", ("UR5", "fd_deriv"): "ur5/forward_dynamics_derivatives",
              ("two Pandas + box", "cfd"): "two_pandas/forward_dynamics",
-             ("two Pandas + box", "cfd_deriv"): "two_pandas/forward_dynamics_derivatives"}
+             ("two Pandas + box", "cfd_deriv"): "two_pandas/forward_dynamics_derivatives",
+             ("three Pandas + box", "cfd"): "k_pandas/forward_dynamics_k3"}
 PIN_NATIVE_OPS = {"rnea": "rnea", "crba": "crba", "fd": "aba", "jacobian": "jacobian",
                   "jminvjt": "jminvjt", "cfd": "constraint_dynamics", "cfd_deriv": "constraint_dynamics_derivatives",
                   "rnea_deriv": "rnea_derivatives", "fd_deriv": "aba_derivatives"}
@@ -649,6 +652,89 @@ class Dual:
         return None
 
 
+class KArm:
+    """k Pandas on a circle of radius 0.55 m around one 2 kg box (0.2 × 0.3 × 0.15 m), facing the
+    centre, equal shares: the case of benches/closed_chain.rs ``k_pandas/forward_dynamics_k{k}``
+    (the same bases, joint angles, velocity and torques at its state), in chaindyn
+    (``DualArm.from_arms``) and in Pinocchio (:class:`pinref.PinMultiArm`: the box a free-flyer
+    body welded to each tool by a ``CONTACT_6D`` constraint). The box frame is arm 1's tool
+    frame, each grasp where its tool is at the bench's joint angles. MuJoCo is not built
+    for it."""
+
+    Q_ARM = (0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785)
+
+    def __init__(self, k):
+        self.k = k
+        tool = twopandas.homogeneous(p=(0.0, 0.0, 0.1))
+        arms, refs, q_parts = [], [], []
+        for i in range(k):
+            a = 2.0 * math.pi * i / k
+            base = twopandas.homogeneous(twopandas.rot_z(a + math.pi), (0.55 * math.cos(a), 0.55 * math.sin(a), 0.0))
+            arms.append(chaindyn.Arm.from_urdf(twopandas.PANDA_URDF, "panda_hand", locked=twopandas.LOCKED,
+                                               base_pose=base, tool_pose=tool, gravity=(0.0, 0.0, -9.81)))
+            refs.append(pinref.PinArm(twopandas.PANDA_URDF.read_text(), "panda_hand", locked=twopandas.LOCKED,
+                                      base_pose=base, tool_pose=tool))
+            q_parts.append(np.array([x + 0.05 * math.sin(i * 7 + j) for j, x in enumerate(self.Q_ARM)]))
+        tools = [arm.fk(q) for arm, q in zip(arms, q_parts)]
+        self.grasps = [_inverse(tools[0]) @ t for t in tools]
+        a, b, c = twopandas.SIZE
+        m = twopandas.MASS
+        inertia = np.diag([m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)])
+        self.arms = arms
+        self.cd = chaindyn.DualArm.from_arms(arms, chaindyn.RigidObject.for_arms(m, inertia, self.grasps),
+                                             [1.0 / k] * k)
+        self.pin = pinref.PinMultiArm(refs, m, inertia, self.grasps)
+        self.n = self.cd.dof
+        self.q0 = np.concatenate(q_parts)
+
+    def state(self, rng, s):
+        """s = 0: the bench's state (q̇ projected onto the closed chain); otherwise a random
+        consistent state near it."""
+        n = self.n
+        if s == 0:
+            q = self.q0.copy()
+            qd = self.cd.project_velocity(q, 0.3 * np.sin(0.7 * np.arange(n)))
+            tau = 5.0 * np.cos(1.3 * np.arange(n))
+        else:
+            q = self.cd.project(self.q0 + rng.uniform(-0.05, 0.05, n), tol=1e-13)
+            qd = self.cd.project_velocity(q, rng.uniform(-0.5, 0.5, n))
+            tau = rng.uniform(-10, 10, n)
+        return q, qd, tau
+
+    def object_state(self, q, qd):
+        """The box's pose (carried by arm 1) and its twist [ṗ_c; ω_c] (world)."""
+        n1 = self.arms[0].dof
+        x1 = self.arms[0].fk(q[:n1])
+        x_c = x1 @ _inverse(self.grasps[0])
+        tw = self.arms[0].jacobian(q[:n1]) @ qd[:n1]
+        v, w = tw[:3], tw[3:]
+        return x_c, np.concatenate([v + np.cross(w, x_c[:3, 3] - x1[:3, 3]), w])
+
+    def cd_fd(self, q, qd, tau):
+        return self.cd.forward_dynamics(q, qd, tau).qdd
+
+    def pin_args(self, q, qd, tau):
+        qf, vf = self.pin.free_flyer_state(*self.object_state(q, qd))
+        return np.concatenate([q, qf]), np.concatenate([qd, vf]), np.concatenate([tau, np.zeros(6)])
+
+    def pin_fd(self, q, qd, tau):
+        return self.pin.forward_dynamics(q, qd, tau, *self.object_state(q, qd))[0]
+
+    def timed(self, lib, q, qd, tau):
+        if lib == "chaindyn":
+            return functools.partial(self.cd.forward_dynamics, q, qd, tau)
+        p = self.pin
+        qq, vv, tt = self.pin_args(q, qd, tau)
+        return functools.partial(pin.constraintDynamics, p.model, p.data, qq, vv, tt, p.cms, p.cds, PIN_PROX_TIMED)
+
+
+def _inverse(T):
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
 # ----------------------------------------------------------------------------------------
 # Agreement
 # ----------------------------------------------------------------------------------------
@@ -911,6 +997,7 @@ def main(argv=None):
         if dynibo is not None:
             libs[name]["dynibo"] = DyniboArm(name)
     dual = Dual()
+    karm = KArm(3)
 
     # ---- agreement
     agreement = {}   # "Panda/rnea" -> {"pinocchio": err, ...}
@@ -934,6 +1021,12 @@ def main(argv=None):
             e["mujoco_stiff_welds"] = max(e.get("mujoco_stiff_welds", 0.0), rel_err(a, dual.mj_fd_stiff(q, qd, tau)))
         e = agreement.setdefault("two Pandas + box/cfd_deriv", {})
         e["pinocchio"] = max(e.get("pinocchio", 0.0), rel_err(dual.cd_fd_deriv(q, qd, tau), dual.pin_fd_deriv(q, qd, tau)))
+    krng = np.random.default_rng(args.seed + 3)
+    kstates = [karm.state(krng, s) for s in range(n_states)]
+    kkey = f"{K_ROW[0]}/{K_ROW[1]}"
+    for q, qd, tau in kstates:
+        e = agreement.setdefault(kkey, {})
+        e["pinocchio"] = max(e.get("pinocchio", 0.0), rel_err(karm.cd_fd(q, qd, tau), karm.pin_fd(q, qd, tau)))
     for key, errs in agreement.items():
         if not errs["pinocchio"] <= TOL:
             failures.append(f"{key}: chaindyn vs Pinocchio relative difference {errs['pinocchio']:.2e} > {TOL:g}")
@@ -978,6 +1071,10 @@ def main(argv=None):
     dkey = f"{DUAL_DERIV_ROW[0]}/{DUAL_DERIV_ROW[1]}"
     rows.append((dkey, f"{DUAL_DERIV_ROW[0]}, {DUAL_DERIV_ROW[2]} (∂q̈, ∂λ / ∂q, ∂q̇, ∂τ)"))
     timings[dkey] = time_interleaved({k: f for k, f in funcs.items() if f is not None}, samples, target_ns)
+    kq, kqd, ktau = kstates[0]
+    rows.append((kkey, f"{K_ROW[0]}, {K_ROW[2]}"))
+    timings[kkey] = time_interleaved({lib: karm.timed(lib, kq, kqd, ktau) for lib in ("chaindyn", "pinocchio")},
+                                     samples, target_ns)
     # The harness's own cost: a no-op builtin call, and one with the three array arguments of the
     # Panda RNEA row forwarded through the same partial (slice() only stores its arguments).
     pq, pqd, pqdd, _ = libs["Panda"]["timing_state"]
@@ -998,6 +1095,7 @@ def main(argv=None):
                 q, qd, qdd, tau = ls["timing_state"]
                 cases.append(("arm", name, ls["pinocchio"], q, qd, qdd, tau))
             cases.append(("dual", "dual", dual, dq, dqd, dtau))
+            cases.append(("dual", "karm3", karm, kq, kqd, ktau))
             try:
                 res = run_pin_native(binary, cases, 10 if args.quick else 200, 200 if args.quick else 2000)
             except Exception as exc:  # a broken native run must not hide the Python figures
@@ -1005,10 +1103,15 @@ def main(argv=None):
                 res = []
             inv = {v: k for k, v in PIN_NATIVE_OPS.items()}
             for r in res:
-                name = r["case"] if r["case"] != "dual" else DUAL_ROW[0]
+                name = {"dual": DUAL_ROW[0], "karm3": K_ROW[0]}.get(r["case"], r["case"])
                 op = inv[r["op"]]
                 # the C++ results must be Pinocchio's Python results (same model, same state)
-                if r["case"] == "dual" and op == "cfd_deriv":
+                if r["case"] == "karm3" and op == "cfd_deriv":
+                    continue  # pin_native times the derivatives of every chain; no such row here
+                if r["case"] == "karm3":
+                    ref = karm.pin_fd(kq, kqd, ktau)
+                    chk = np.asarray(r["check"])[:karm.n]
+                elif r["case"] == "dual" and op == "cfd_deriv":
                     ref = dual.pin_fd_deriv(dq, dqd, dtau, PIN_PROX_TIMED)
                     nv = dual.pin.model.nv
                     chk = np.asarray(r["check"]).reshape(nv, nv, order="F")[:dual.n, :dual.n]
@@ -1078,6 +1181,9 @@ def main(argv=None):
         "∂Y, ∂f1, ∂f2 with respect to q, q̇, τ of its N12; docs/derivatives.md §7). Agreement: ∂q̈/∂τ, which "
         "both formulations share (the other derivatives agree along the closed chain's tangent directions "
         "only: tests/python/test_dual_arm_derivatives_vs_pinocchio.py).",
+        "Three Pandas + box: chaindyn's DualArm.from_arms (three arms, equal shares) against Pinocchio's "
+        "constraintDynamics with three CONTACT_6D welds to the box as a free-flyer body, the same ProximalSettings; "
+        "its native column is criterion's k_pandas/forward_dynamics_k3, the very case and state.",
         "dynibo has no closed chains and no operational-space call: those cells are n/a.",
         "Native columns are not interleaved with the Python runs: criterion medians come from the last "
         "`cargo bench` (its closed-chain bench has the bases 1.1 m apart instead of 1.5 m; same sizes); "

@@ -16,9 +16,11 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benches" / "compare.py"
 TOL = 1e-8
 ARM_OPS = ["rnea", "crba", "fd", "jacobian", "jminvjt", "rnea_deriv", "fd_deriv"]
-ROWS = [f"{arm}/{op}" for arm in ("Panda", "UR5") for op in ARM_OPS] + ["two Pandas + box/cfd", "two Pandas + box/cfd_deriv"]
-# The dynamics derivatives are compared with Pinocchio only (MuJoCo and dynibo have none).
-PEER_ROWS = [key for key in ROWS if not key.endswith("_deriv")]
+K_ROW = "three Pandas + box/cfd"
+ROWS = [f"{arm}/{op}" for arm in ("Panda", "UR5") for op in ARM_OPS] + ["two Pandas + box/cfd", "two Pandas + box/cfd_deriv", K_ROW]
+# The dynamics derivatives and the three-arm chain are compared with Pinocchio only (MuJoCo and
+# dynibo have no derivatives; the harness builds no MuJoCo model of three arms).
+PEER_ROWS = [key for key in ROWS if not key.endswith("_deriv") and key != K_ROW]
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +78,16 @@ def test_single_arm_peers_agree_too(run):
         for peer in ("mujoco", "dynibo"):
             if peer in report["agreement"][key]:
                 assert report["agreement"][key][peer] <= TOL, (key, peer)
+
+
+def test_three_arm_row_is_pinocchio_only(run):
+    # the k = 3 chain against Pinocchio's constraintDynamics with three welds: timed side by side
+    # on both, reported against no other peer
+    proc, report = run
+    assert report["row_labels"][K_ROW] == "three Pandas + box, constrained forward dynamics"
+    assert sorted(report["timings"][K_ROW]) == ["chaindyn", "pinocchio"]
+    assert sorted(report["agreement"][K_ROW]) == ["pinocchio"]
+    assert f"| {K_ROW} | " in proc.stdout
 
 
 def test_mujoco_present_or_skipped_with_reason(run):
