@@ -18,7 +18,8 @@ use super::model::{DualArmData, DualArmModel};
 use crate::algorithms::derivatives::rnea_derivatives_after_terms;
 use crate::algorithms::frame_derivatives::point_derivatives_after_motion;
 use crate::closed_chain::ClosedChainError;
-use crate::linalg::llt::Llt6;
+use crate::linalg::llt::{lower_col, upper_col, Llt6};
+use crate::linalg::{by_size, SMALL};
 use crate::spatial::{ang, cross_force, lin, vec6, Vec6};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
 
@@ -191,20 +192,11 @@ fn tau_columns(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut Ch
         for i in 0..2 {
             let range = model.range(i);
             let n = range.len();
-            let l = data.arms[i].llt.as_slice();
-            let w = &data.w_arm[i];
-            let y = d.arm_vec[i].as_mut_slice();
-            y.fill(0.0);
+            let (l, w, y) = arm_solve_parts(data, d, i, n);
             if range.contains(&g) {
-                let j0 = g - range.start;
-                for j in j0..n {
-                    let mut v = if j == j0 { 1.0 } else { 0.0 };
-                    for k in j0..j {
-                        v -= l[k * n + j] * y[k];
-                    }
-                    y[j] = v / l[j * n + j];
-                    a[i] += w[j] * y[j];
-                }
+                a[i] = unit_forward(l, w, y, g - range.start);
+            } else {
+                y.fill(0.0);
             }
         }
         let g_r = a[0] * c[0] + a[1] * c[1];
@@ -217,21 +209,78 @@ fn tau_columns(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut Ch
             let range = model.range(i);
             let n = range.len();
             let phi = eps * sign[i] + z * c[i];
-            let l = data.arms[i].llt.as_slice();
-            let w = &data.w_arm[i];
-            let y = d.arm_vec[i].as_mut_slice();
-            for j in (0..n).rev() {
-                let mut v = y[j] - w[j].dot(&phi);
-                for k in j + 1..n {
-                    v -= l[j * n + k] * y[k];
-                }
-                y[j] = v / l[j * n + j];
-            }
-            for (k, &v) in y.iter().enumerate() {
-                d.dqdd_dtau[(range.start + k, g)] = v;
-            }
+            let (l, w, y) = arm_solve_parts(data, d, i, n);
+            backward(l, w, y, &phi);
+            let n_all = d.dqdd_dtau.nrows();
+            d.dqdd_dtau.as_mut_slice()[g * n_all..][range].copy_from_slice(d.arm_vec[i].as_slice());
         }
     }
+}
+
+/// Arm i's Cholesky factor (column-major, `n × n`), its rows of `W_i` and the work vector,
+/// as slices of exactly the sizes the solves use (so that their loops need no bounds checks).
+#[inline(always)]
+fn arm_solve_parts<'a>(data: &'a DualArmData, d: &'a mut ChainDerivatives, i: usize, n: usize) -> (&'a [f64], &'a [Vec6], &'a mut [f64]) {
+    (&data.arms[i].llt.as_slice()[..n * n], &data.w_arm[i][..n], &mut d.arm_vec[i].as_mut_slice()[..n])
+}
+
+/// `y ← L⁻¹ e_j0` and `W y` for one arm's factor `l` (n × n, column-major) and rows `w` of
+/// `W`: by the fixed-size kernel for the usual arm sizes (unrolled, no bounds checks), else
+/// column by column. Both subtract the same terms in the same order (the fixed-size kernel
+/// also runs the rows above `j0`, which only add zeros), so the results agree to the bit.
+#[inline(always)]
+fn unit_forward(l: &[f64], w: &[Vec6], y: &mut [f64], j0: usize) -> Vec6 {
+    let n = y.len();
+    if (1..=SMALL).contains(&n) {
+        return by_size!(n, unit_forward_n(l, w, y, j0));
+    }
+    y.fill(0.0);
+    y[j0] = 1.0;
+    for (k, lc) in l.chunks_exact(n).enumerate().skip(j0) {
+        let (head, tail) = y.split_at_mut(k + 1);
+        let yk = head[k] / lc[k];
+        head[k] = yk;
+        for (t, &x) in tail.iter_mut().zip(&lc[k + 1..]) {
+            *t -= x * yk;
+        }
+    }
+    w[j0..].iter().zip(&y[j0..]).fold(Vec6::zeros(), |a, (wj, &yj)| a + wj * yj)
+}
+
+/// [`unit_forward`] for `N` joints.
+#[inline(always)]
+fn unit_forward_n<const N: usize>(l: &[f64], w: &[Vec6], y: &mut [f64], j0: usize) -> Vec6 {
+    let mut col = [0.0; N];
+    col[j0] = 1.0;
+    lower_col::<N>(l, &mut col);
+    y[..N].copy_from_slice(&col);
+    w[..N].iter().zip(&col).fold(Vec6::zeros(), |a, (wj, &yj)| a + wj * yj)
+}
+
+/// `y ← L⁻ᵀ (y − W φ)` for one arm (fixed-size kernel as in [`unit_forward`]).
+#[inline(always)]
+fn backward(l: &[f64], w: &[Vec6], y: &mut [f64], phi: &Vec6) {
+    let n = y.len();
+    if (1..=SMALL).contains(&n) {
+        return by_size!(n, backward_n(l, w, y, phi));
+    }
+    // Column j of L (contiguous) against the rows below j.
+    for ((j, lc), wj) in l.chunks_exact(n).enumerate().zip(w).rev() {
+        let (head, tail) = y.split_at_mut(j + 1);
+        let v = tail.iter().zip(&lc[j + 1..]).fold(head[j] - wj.dot(phi), |v, (&yk, &x)| v - x * yk);
+        head[j] = v / lc[j];
+    }
+}
+
+/// [`backward`] for `N` joints.
+#[inline(always)]
+fn backward_n<const N: usize>(l: &[f64], w: &[Vec6], y: &mut [f64], phi: &Vec6) {
+    let mut col = [0.0; N];
+    for ((c, &yj), wj) in col.iter_mut().zip(&y[..N]).zip(&w[..N]) {
+        *c = yj - wj.dot(phi);
+    }
+    upper_col::<N>(l, &mut col);
+    y[..N].copy_from_slice(&col);
 }
 
 /// `∂q̈ = −Ψ ∂R₁ − Ξᵀ ∂R₂`, `∂ε = −Ξ ∂R₁ + S⁻¹ ∂R₂`, `∂Y = ∂Y|_(q̈,ε) + Λ G ∂q̈`,
