@@ -18,7 +18,7 @@ use super::model::{DualArmData, DualArmModel};
 use crate::algorithms::derivatives::rnea_derivatives_after_terms;
 use crate::algorithms::frame_derivatives::point_derivatives_after_motion;
 use crate::closed_chain::ClosedChainError;
-use crate::linalg::llt::{lower_col, upper_col, Llt6};
+use crate::linalg::llt::{upper_col, Llt6};
 use crate::linalg::{by_size, SMALL};
 use crate::spatial::{ang, cross_force, lin, vec6, Vec6};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
@@ -226,8 +226,8 @@ fn arm_solve_parts<'a>(data: &'a DualArmData, d: &'a mut ChainDerivatives, i: us
 
 /// `y ← L⁻¹ e_j0` and `W y` for one arm's factor `l` (n × n, column-major) and rows `w` of
 /// `W`: by the fixed-size kernel for the usual arm sizes (unrolled, no bounds checks), else
-/// column by column. Both subtract the same terms in the same order (the fixed-size kernel
-/// also runs the rows above `j0`, which only add zeros), so the results agree to the bit.
+/// column by column. Both start at row `j0` (above it `y` is zero) and subtract the same
+/// terms in the same order as a row-by-row substitution.
 #[inline(always)]
 fn unit_forward(l: &[f64], w: &[Vec6], y: &mut [f64], j0: usize) -> Vec6 {
     let n = y.len();
@@ -252,9 +252,16 @@ fn unit_forward(l: &[f64], w: &[Vec6], y: &mut [f64], j0: usize) -> Vec6 {
 fn unit_forward_n<const N: usize>(l: &[f64], w: &[Vec6], y: &mut [f64], j0: usize) -> Vec6 {
     let mut col = [0.0; N];
     col[j0] = 1.0;
-    lower_col::<N>(l, &mut col);
+    for (j, lc) in l[..N * N].chunks_exact(N).enumerate().skip(j0) {
+        let lc: &[f64; N] = lc.try_into().expect("chunks of N"); // invariant: chunks_exact(N)
+        let v = col[j] / lc[j];
+        col[j] = v;
+        for i in j + 1..N {
+            col[i] -= lc[i] * v;
+        }
+    }
     y[..N].copy_from_slice(&col);
-    w[..N].iter().zip(&col).fold(Vec6::zeros(), |a, (wj, &yj)| a + wj * yj)
+    w[j0..N].iter().zip(&col[j0..]).fold(Vec6::zeros(), |a, (wj, &yj)| a + wj * yj)
 }
 
 /// `y ← L⁻ᵀ (y − W φ)` for one arm (fixed-size kernel as in [`unit_forward`]).

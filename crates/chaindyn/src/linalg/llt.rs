@@ -51,7 +51,7 @@ pub(crate) fn small_cholesky<const N: usize>(a: &mut [f64]) -> Result<(), usize>
 
 /// `L y = x` in place for one column (forward substitution).
 #[inline(always)]
-pub(crate) fn lower_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
+fn lower_col<const N: usize>(l: &[f64], col: &mut [f64; N]) {
     let l = &l[..N * N];
     for j in 0..N {
         let v = col[j] / l[j * N + j];
