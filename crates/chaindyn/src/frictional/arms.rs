@@ -17,23 +17,14 @@
 //! any penetration (which moves the arms and the object together, in the metric of `M`).
 
 use super::error::FrictionalError;
-use super::plant::{ObjectState, PlantStep};
+use super::plant::{exp3, ObjectState, PlantStep};
 use super::stepper::{ContactImpulse, ContactStepper, NormalLaw};
 use crate::algorithms::dynamics::compute_all_terms;
 use crate::algorithms::jacobian::tool_jacobian;
 use crate::closed_chain::{DualArmModel, GraspContact};
 use crate::data::Data;
-use crate::spatial::{axis_angle, log3, skew, SE3};
-use nalgebra::{Matrix3, Vector3};
-
-fn exp3(w: &Vector3<f64>) -> Matrix3<f64> {
-    let a = w.norm();
-    if a == 0.0 {
-        Matrix3::identity()
-    } else {
-        axis_angle(&(w / a), a)
-    }
-}
+use crate::spatial::{log3, skew, SE3};
+use nalgebra::Vector3;
 
 /// The contact points (object frame) of a grasp frame's face, and how many (0 for a weld).
 fn face_points(frame: &SE3, contact: &GraspContact) -> ([Vector3<f64>; 4], usize) {

@@ -353,24 +353,8 @@ impl Lemke {
 /// recomputed, relative to the problem's scale `max_i (|q_i| + Σ_j |M_ij z_j| + |z_i|)` (1 if
 /// that is 0). Negative `z_i` or `w_i` count in full; 0 for an exact solution.
 pub fn natural_residual(m: &[f64], q: &[f64], z: &[f64]) -> f64 {
-    let n = q.len();
-    let mut worst = 0.0_f64;
-    let mut largest = 0.0_f64;
-    for i in 0..n {
-        let mut w = q[i];
-        let mut scale = q[i].abs() + z[i].abs();
-        for j in 0..n {
-            let t = m[i * n + j] * z[j];
-            w += t;
-            scale += t.abs();
-        }
-        worst = worst.max(z[i].min(w).abs());
-        largest = largest.max(scale);
-        if !worst.is_finite() || !largest.is_finite() {
-            return f64::INFINITY;
-        }
-    }
-    worst / if largest > 0.0 { largest } else { 1.0 }
+    // One group of rows: the whole problem's scale.
+    row_residual(m, q, z, q.len())
 }
 
 /// The natural residual `max_i |min(z_i, w_i)|` of a candidate solution, with `w = M z + q`

@@ -127,7 +127,8 @@ fn contact_points(g: &Grasp) -> ([Vector3<f64>; 4], usize) {
     }
 }
 
-fn exp3(w: &Vector3<f64>) -> Matrix3<f64> {
+/// The rotation `exp([w]×)` of the rotation vector `w` (identity at 0).
+pub(super) fn exp3(w: &Vector3<f64>) -> Matrix3<f64> {
     let a = w.norm();
     if a == 0.0 {
         Matrix3::identity()
