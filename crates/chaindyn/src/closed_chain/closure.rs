@@ -13,7 +13,7 @@ use crate::kinematics::IkOptions;
 use crate::linalg::llt::gram6;
 use crate::linalg::GRAM_PIVOT_TOL;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
-use nalgebra::Matrix6;
+use nalgebra::{DMatrix, Matrix6};
 
 /// Closure error: arm 2's tool pose against its grasp frame on the object carried by arm 1,
 /// `X_d = X_E1 G₁⁻¹ G₂`: `e = [p_E2 − p_d; log(R_E2 R_dᵀ)]` (world coordinates). Zero on the
@@ -50,11 +50,13 @@ fn arm_closure_error(model: &DualArmModel, data: &DualArmData, j: usize) -> Vec6
     vec6(&(xj.translation - xd.translation), &log3(&(xj.rotation * xd.rotation.transpose())))
 }
 
-/// `A* A*ᵀ`, Cholesky-factored, or the rank of A*. `A* A*ᵀ = Σ_j a_j a_jᵀ` over the
-/// (contiguous) columns of A*, lower triangle only, then mirrored.
-fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
+/// `A* A*ᵀ` of a two-arm `A*` (6 rows) as the projections form it: `Σ_j a_j a_jᵀ` over its
+/// (contiguous) columns, lower triangle only, then mirrored (so that another factorisation of
+/// it factors exactly when theirs did).
+#[inline]
+pub(crate) fn a_star_gram(a_star: &DMatrix<f64>) -> Matrix6<f64> {
     let mut m = Matrix6::<f64>::zeros();
-    for a in data.a_star.as_slice().chunks_exact(6) {
+    for a in a_star.as_slice().chunks_exact(6) {
         for c in 0..6 {
             for r in c..6 {
                 m[(r, c)] += a[r] * a[c];
@@ -66,7 +68,13 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
             m[(c, r)] = m[(r, c)];
         }
     }
-    gram6(m).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
+    m
+}
+
+/// `A* A*ᵀ`, Cholesky-factored, or the rank of A*. `A* A*ᵀ = Σ_j a_j a_jᵀ` over the
+/// (contiguous) columns of A*, lower triangle only, then mirrored.
+fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
+    gram6(a_star_gram(&data.a_star)).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
 }
 
 /// `y ← (A* A*ᵀ)⁻¹ y` for more than two arms (6(k − 1) rows): the Gram matrix into

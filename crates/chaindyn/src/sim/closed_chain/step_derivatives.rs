@@ -10,13 +10,13 @@ use crate::algorithms::kinematics::velocities_accelerations;
 use crate::algorithms::PointDerivatives;
 use crate::algorithms::check_len;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
-use crate::closed_chain::closure::{project_configuration_from, project_velocity_from_kinematics};
+use crate::closed_chain::closure::{a_star_gram, project_configuration_from, project_velocity_from_kinematics};
 use crate::closed_chain::terms::constraint_jacobians;
 use crate::closed_chain::{closure_error, forward_dynamics_derivatives, ClosedChainError, DualArmData, DualArmModel};
 use crate::linalg::llt::gram6;
 use crate::sim::Integrator;
 use crate::spatial::{ang, cross_force, lin, skew, vec6, Vec6};
-use nalgebra::{DMatrix, Matrix3, Matrix6, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// One step's Jacobians and the state it reaches, with the buffers that compute them
 /// ([`Simulation::step_derivatives`]). `x = (q, q̇)` stacks the joint positions and velocities
@@ -337,21 +337,8 @@ fn projections(plant: &DualArmModel, ws: &mut StepDerivatives) -> Result<(), Clo
 /// `A* A*ᵀ` factored, formed as the projections form it (lower triangle over the columns of
 /// `A*`, mirrored), so that it factors exactly when theirs did.
 fn gram(a_star: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, ClosedChainError> {
-    let mut m = Matrix6::<f64>::zeros();
-    for a in a_star.as_slice().chunks_exact(6) {
-        for c in 0..6 {
-            for r in c..6 {
-                m[(r, c)] += a[r] * a[c];
-            }
-        }
-    }
-    for c in 0..6 {
-        for r in c + 1..6 {
-            m[(c, r)] = m[(r, c)];
-        }
-    }
     // The projection just factored the same matrix: a failure here is its own error.
-    gram6(m).ok_or(ClosedChainError::RankDeficient { rank: 5 })
+    gram6(a_star_gram(a_star)).ok_or(ClosedChainError::RankDeficient { rank: 5 })
 }
 
 /// `G = ∂(A*ᵀ y)/∂q` at a fixed `y` (N12 × N12, block-diagonal per arm): arm i's columns of
