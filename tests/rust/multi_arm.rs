@@ -128,6 +128,54 @@ fn projection_closes_every_arm_and_the_velocity_satisfies_the_constraint() {
 }
 
 #[test]
+fn the_projections_close_every_arm_from_far_off_and_allocate_nothing() {
+    for (k, model, q0) in cases() {
+        let mut data = DualArmData::new(&model);
+        let mut r = rng(40 + k as u64);
+        for &(spread, tol) in &[(0.02, 1e-12), (0.2, 1e-10)] {
+            let mut q: Vec<f64> = q0.iter().map(|x| x + r.random_range(-spread..spread)).collect();
+            let mut e = vec![0.0; 6 * (k - 1)];
+            closure_errors(&model, &mut data, &q, &mut e);
+            assert!(dv(&e).norm() > 10.0 * tol, "k = {k}: the perturbed state is not off the manifold");
+            let iterations = project_configuration(&model, &mut data, &mut q, tol, 100).unwrap();
+            assert!(iterations >= 1, "k = {k}");
+            closure_errors(&model, &mut data, &q, &mut e);
+            assert!(dv(&e).norm() <= tol, "k = {k}: ‖e‖ = {} after {iterations} iterations", dv(&e).norm());
+            for j in 2..=k {
+                // Arm j's tool at its grasp on the object that arm 1 carries (A* as written).
+                let mut d = chaindyn::Data::new(model.arm(0));
+                chaindyn::algorithms::forward_kinematics(model.arm(0), &mut d, &q[model.range(0)]);
+                let want = d.tool_pose * model.object().grasp(0).inverse() * *model.object().grasp(j - 1);
+                let mut dj = chaindyn::Data::new(model.arm(j - 1));
+                chaindyn::algorithms::forward_kinematics(model.arm(j - 1), &mut dj, &q[model.range(j - 1)]);
+                assert!((dj.tool_pose.translation - want.translation).norm() <= tol, "k = {k}, arm {j}");
+                assert!((dj.tool_pose.rotation - want.rotation).norm() <= 2.0 * tol, "k = {k}, arm {j}");
+            }
+            // A second projection of a closed configuration takes no step.
+            let before = q.clone();
+            assert_eq!(project_configuration(&model, &mut data, &mut q, tol, 100).unwrap(), 0);
+            assert_eq!(q, before);
+            let mut qd = random_vec(&mut r, model.dof(), 1.0);
+            project_velocity(&model, &mut data, &q, &mut qd).unwrap();
+            terms(&model, &mut data, &q, &qd);
+            let aq = &data.a_star * dv(&qd);
+            assert!(aq.norm() <= 1e-12 * dv(&qd).norm().max(1.0), "k = {k}: A* q̇ = {aq}");
+            // The minimum-norm projection leaves a constrained velocity as it is.
+            let mut again = qd.clone();
+            project_velocity(&model, &mut data, &q, &mut again).unwrap();
+            assert_close("projected twice", &again, &qd, 1e-13);
+        }
+        let mut q: Vec<f64> = q0.iter().map(|x| x + 0.01).collect();
+        project_configuration(&model, &mut data, &mut q, 1e-12, 100).unwrap();
+        let mut q: Vec<f64> = q0.iter().map(|x| x + 0.01).collect();
+        let count = allocations(|| {
+            project_configuration(&model, &mut data, &mut q, 1e-12, 100).unwrap();
+        });
+        assert_eq!(count, 0, "k = {k}: the configuration projection allocated");
+    }
+}
+
+#[test]
 fn d_star_is_symmetric_positive_definite() {
     for (k, model, q0) in cases() {
         let mut data = DualArmData::new(&model);

@@ -2,7 +2,7 @@
 //! onto the constraint manifold and projection of velocities onto `A* q̇ = 0`.
 
 use super::dynamics::{dyn_cholesky, dyn_llt_solve, rank_of_a_star};
-use super::model::{DualArmData, DualArmModel};
+use super::model::{by_arm_count, DualArmData, DualArmModel};
 use super::terms::constraint_jacobians;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
 use crate::algorithms::{check_len, forward_kinematics};
@@ -13,7 +13,7 @@ use crate::kinematics::IkOptions;
 use crate::linalg::llt::gram6;
 use crate::linalg::GRAM_PIVOT_TOL;
 use crate::spatial::{ang, lin, log3, vec6, Vec6};
-use nalgebra::{DMatrix, Matrix6};
+use nalgebra::{DMatrix, DVector, Matrix6};
 
 /// Closure error: arm 2's tool pose against its grasp frame on the object carried by arm 1,
 /// `X_d = X_E1 G₁⁻¹ G₂`: `e = [p_E2 − p_d; log(R_E2 R_dᵀ)]` (world coordinates). Zero on the
@@ -77,11 +77,17 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
     gram6(a_star_gram(&data.a_star)).ok_or_else(|| ClosedChainError::RankDeficient { rank: rank_of_a_star(data).min(5) })
 }
 
-/// `y ← (A* A*ᵀ)⁻¹ y` for more than two arms (6(k − 1) rows): the Gram matrix into
-/// `data.schur`, factored by the right-looking kernel, with the pivot rule of two arms
-/// (`L_kk² > GRAM_PIVOT_TOL · max diag`).
-fn aat_solve_many(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedChainError> {
+/// `y ← (A* A*ᵀ)⁻¹ y` (6(k − 1) rows). Two arms' 6 rows factor the Gram matrix on the stack
+/// ([`aat`]); more arms form it in `data.schur` and factor it by the right-looking kernel,
+/// with the same pivot rule (`L_kk² > GRAM_PIVOT_TOL · max diag`).
+#[inline]
+fn aat_solve(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedChainError> {
     let m = data.a_star.nrows();
+    if m == 6 {
+        let solved = aat(data)?.solve(&Vec6::from_column_slice(y));
+        y.copy_from_slice(solved.as_slice());
+        return Ok(());
+    }
     let g = &mut data.schur;
     g.fill(0.0);
     for a in data.a_star.as_slice().chunks_exact(m) {
@@ -104,28 +110,51 @@ fn aat_solve_many(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedCha
 const MAX_STEP: f64 = 0.3;
 
 /// Newton projection of `q` onto the closed chain: `Δq = −A*ᵀ (A* A*ᵀ)⁻¹ L̃ e` with
-/// `L̃ e = [e_lin + r_j × e_ang; e_ang]` per arm j ≥ 2 (the closure error moved to the
+/// `L̃ e = [e_lin + r_j × e_ang; e_ang]` per arm j ≥ 2 (the closure error of every arm j ≥ 2
+/// against its grasp on the object carried by arm 1, [`closure_errors`], moved to the
 /// object's centre of mass), the minimum-norm step (shortened to at most 0.3 per joint far
-/// from the manifold), until `‖e‖ ≤ tol` (the norm over every arm's block). Returns the
-/// iterations used. Allocates nothing.
+/// from the manifold), until `‖e‖ ≤ tol` (the norm over every arm's block). Any k ≥ 2.
+/// Returns the iterations used. Allocates nothing.
 #[track_caller]
 pub fn project_configuration(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
-    if model.arm_count() != 2 {
-        return project_configuration_many(model, data, q, tol, max_iterations);
-    }
-    let e = closure_error(model, data, q);
-    project_configuration_from(model, data, q, e, tol, max_iterations)
+    check_len("q", model.dof(), q.len());
+    let mut e = std::mem::take(&mut data.schur_rhs);
+    closure_errors(model, data, q, e.as_mut_slice());
+    let result = project_errors(model, data, q, &mut e, tol, max_iterations);
+    data.schur_rhs = e;
+    result
 }
 
 /// [`project_configuration`] when the arms' kinematics in `data` are at `q` and `e` is the
-/// closure error there (as after [`closure_error`]). On success the kinematics in `data` are
-/// at the projected `q`. Two arms.
-pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], mut e: Vec6, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+/// closure error of every arm there (6(k − 1), as after [`closure_errors`]). On success the
+/// kinematics in `data` are at the projected `q`.
+pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], e: &[f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    check_len("q", model.dof(), q.len());
+    check_len("e", model.constraint_dim(), e.len());
+    let mut buf = std::mem::take(&mut data.schur_rhs);
+    buf.copy_from_slice(e);
+    let result = project_errors(model, data, q, &mut buf, tol, max_iterations);
+    data.schur_rhs = buf;
+    result
+}
+
+/// The Newton iteration of [`project_configuration`] from the closure errors `e` at `q`
+/// (kinematics in `data` at `q`); `e` is its scratch. One body for every k, compiled with k
+/// fixed for two to four arms ([`by_arm_count`]).
+fn project_errors(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], e: &mut DVector<f64>, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    by_arm_count!(model.arm_count(), project_errors_fixed, project_errors_n(model, data, q, e, tol, max_iterations))
+}
+
+fn project_errors_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], e: &mut DVector<f64>, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
+    project_errors_n(K, model, data, q, e, tol, max_iterations)
+}
+
+#[inline(always)]
+fn project_errors_n(k: usize, model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], e: &mut DVector<f64>, tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
     let n = model.dof();
-    check_len("q", n, q.len());
     for it in 0..=max_iterations {
         if it > 0 {
-            e = closure_error(model, data, q);
+            closure_errors(model, data, q, e.as_mut_slice());
         }
         let norm = e.norm();
         if !norm.is_finite() {
@@ -138,57 +167,22 @@ pub(crate) fn project_configuration_from(model: &DualArmModel, data: &mut DualAr
             return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
         }
         jacobian_terms(model, data);
-        let ch = aat(data)?;
-        let r2 = data.r[1];
-        let el = vec6(&(lin(&e) + r2.cross(&ang(&e))), &ang(&e));
-        let y = ch.solve(&el);
+        for j in 1..k {
+            let block = &mut e.as_mut_slice()[6 * (j - 1)..6 * j];
+            let b = Vec6::from_column_slice(block);
+            let el = vec6(&(lin(&b) + data.r[j].cross(&ang(&b))), &ang(&b));
+            block.copy_from_slice(el.as_slice());
+        }
+        aat_solve(data, e.as_mut_slice())?;
         // Newton step, shortened to at most MAX_STEP (rad or m) per joint far from the manifold.
-        let largest = (0..n).map(|j| data.a_star.column(j).dot(&y).abs()).fold(0.0, f64::max);
+        let largest = (0..n).map(|j| data.a_star.column(j).dot(e).abs()).fold(0.0, f64::max);
         let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
         for j in 0..n {
-            q[j] -= scale * data.a_star.column(j).dot(&y);
+            q[j] -= scale * data.a_star.column(j).dot(e);
         }
     }
     // invariant: the loop returns at `it == max_iterations` at the latest.
     unreachable!()
-}
-
-/// [`project_configuration`] for more than two arms: the same Newton step on every arm's
-/// block, the closure errors kept in `data.schur_rhs`.
-fn project_configuration_many(model: &DualArmModel, data: &mut DualArmData, q: &mut [f64], tol: f64, max_iterations: usize) -> Result<usize, ClosedChainError> {
-    let n = model.dof();
-    let m = model.constraint_dim();
-    check_len("q", n, q.len());
-    let mut e = std::mem::take(&mut data.schur_rhs);
-    let result = (|| {
-        for it in 0..=max_iterations {
-            closure_errors(model, data, q, e.as_mut_slice());
-            let norm = e.norm();
-            if !norm.is_finite() || (norm > tol && it == max_iterations) {
-                return Err(ClosedChainError::ProjectionFailed { error: norm, iterations: it });
-            }
-            if norm <= tol {
-                return Ok(it);
-            }
-            jacobian_terms(model, data);
-            for j in 1..model.arm_count() {
-                let b = Vec6::from_column_slice(&e.as_slice()[6 * (j - 1)..6 * j]);
-                let el = vec6(&(lin(&b) + data.r[j].cross(&ang(&b))), &ang(&b));
-                e.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(el.as_slice());
-            }
-            aat_solve_many(data, e.as_mut_slice())?;
-            let step = |j: usize| data.a_star.column(j).dot(&e);
-            let largest = (0..n).map(|j| step(j).abs()).fold(0.0, f64::max);
-            let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
-            for (j, qj) in q.iter_mut().enumerate() {
-                *qj -= scale * step(j);
-            }
-        }
-        Err(ClosedChainError::ProjectionFailed { error: f64::NAN, iterations: max_iterations })
-    })();
-    debug_assert_eq!(e.len(), m);
-    data.schur_rhs = e;
-    result
 }
 
 /// `A*` (with `r_i`, `J'_i`, `G`) from the arms' current kinematics: only the Jacobians, no
@@ -200,7 +194,8 @@ fn jacobian_terms(model: &DualArmModel, data: &mut DualArmData) {
     constraint_jacobians(model, data);
 }
 
-/// Minimum-norm projection of `q̇` onto `A* q̇ = 0` at `q`: `q̇ ← q̇ − A*ᵀ (A* A*ᵀ)⁻¹ A* q̇`.
+/// Minimum-norm projection of `q̇` onto `A* q̇ = 0` at `q`: `q̇ ← q̇ − A*ᵀ (A* A*ᵀ)⁻¹ A* q̇`
+/// (every arm j ≥ 2's tool moving with its grasp on the object carried by arm 1). Any k ≥ 2.
 /// Allocates nothing.
 #[track_caller]
 pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &mut [f64]) -> Result<(), ClosedChainError> {
@@ -217,34 +212,22 @@ pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut 
     let n = model.dof();
     check_len("qd", n, qd.len());
     jacobian_terms(model, data);
-    if model.arm_count() != 2 {
-        let m = model.constraint_dim();
-        let mut y = std::mem::take(&mut data.schur_rhs);
-        y.fill(0.0);
-        for (col, &v) in data.a_star.as_slice().chunks_exact(m).zip(qd.iter()) {
-            for (x, &a) in y.iter_mut().zip(col) {
-                *x += a * v;
-            }
+    let m = model.constraint_dim();
+    let mut y = std::mem::take(&mut data.schur_rhs);
+    y.fill(0.0);
+    for (col, &v) in data.a_star.as_slice().chunks_exact(m).zip(qd.iter()) {
+        for (x, &a) in y.iter_mut().zip(col) {
+            *x += a * v;
         }
-        let solved = aat_solve_many(data, y.as_mut_slice());
-        if solved.is_ok() {
-            for j in 0..n {
-                qd[j] -= data.a_star.column(j).dot(&y);
-            }
+    }
+    let solved = aat_solve(data, y.as_mut_slice());
+    if solved.is_ok() {
+        for j in 0..n {
+            qd[j] -= data.a_star.column(j).dot(&y);
         }
-        data.schur_rhs = y;
-        return solved;
     }
-    let ch = aat(data)?;
-    let mut aq = Vec6::zeros();
-    for j in 0..n {
-        aq += data.a_star.fixed_view::<6, 1>(0, j) * qd[j];
-    }
-    let y = ch.solve(&aq);
-    for j in 0..n {
-        qd[j] -= data.a_star.column(j).dot(&y);
-    }
-    Ok(())
+    data.schur_rhs = y;
+    solved
 }
 
 /// A joint outside its position limits ([`DualArmModel::joints_outside_limits`]).

@@ -531,7 +531,7 @@ impl<C: Controller> Simulation<C> {
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         // The kinematics of the closure error are reused by the projections.
-        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
+        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e.as_slice(), self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
         self.kinematics_at_q = true;
         self.t = t1;

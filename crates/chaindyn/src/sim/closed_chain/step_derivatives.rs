@@ -235,7 +235,7 @@ impl<C: Controller> Simulation<C> {
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         newton_step_derivative(&self.plant, ws, &e);
-        ws.projection_iterations = project_configuration_from(&self.plant, &mut ws.data, &mut ws.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
+        ws.projection_iterations = project_configuration_from(&self.plant, &mut ws.data, &mut ws.q, e.as_slice(), self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         ws.v_raw.copy_from_slice(&ws.qd);
         project_velocity_from_kinematics(&self.plant, &mut ws.data, &mut ws.qd).map_err(at1)?;
         projections(&self.plant, ws).map_err(at1)
