@@ -5,7 +5,7 @@
 use crate::alloc::allocations;
 use crate::common::*;
 use chaindyn::closed_chain::*;
-use chaindyn::control::{DecoupledController, MotionReduction};
+use chaindyn::control::{DecoupledController, ForcePolicy, ForcePolicyError, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, WrenchReference};
 use chaindyn::spatial::{ang, lin, vec6, Vec6};
 use chaindyn::{ClosedChainError, Model, SE3};
 use nalgebra::{DMatrix, DVector, Matrix3};
@@ -387,8 +387,20 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     m.set_shares(&[0.2, 0.3, 0.5]).unwrap();
     assert_eq!(m.c(), &[0.2, 0.3, 0.5]);
     let q = chain(3, 21).1;
-    let e = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap_err();
-    assert_eq!(e.to_string(), "the decoupled controller needs exactly 2 arms, got 3");
+    // The decoupled controller takes any k; what plans two grasps refuses the others.
+    let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
+    let friction = ForcePolicy::for_model(&model, InternalForcePolicy::Friction { margin: 0.1, objective: chaindyn::control::ForceObjective::Squeeze, reference_weight: 0.0 }, LoadDistribution::Schedule);
+    let e = ctrl.set_force_policy(friction).unwrap_err();
+    assert_eq!(e, ForcePolicyError::NeedsTwoArms { got: 3 });
+    assert_eq!(e.to_string(), "the internal-force policies other than the fixed reference need exactly 2 arms, got 3");
+    let e = ctrl.set_eps_ref(4, WrenchReference::Constant(Vec6::zeros())).unwrap_err();
+    assert_eq!(e, ClosedChainError::ArmIndex { index: 4, arms: 3 });
+    assert_eq!(e.to_string(), "arm 4: the internal wrench has a block for arms 2 to 3");
+    assert_eq!(ctrl.set_eps_ref(1, WrenchReference::Constant(Vec6::zeros())).unwrap_err(), ClosedChainError::ArmIndex { index: 1, arms: 3 });
+    assert!(ctrl.eps_ref_of(1).is_none() && ctrl.eps_ref_of(4).is_none() && ctrl.eps_ref_of(3).is_some());
+    ctrl.c1 = chaindyn::control::Schedule::Constant(0.5);
+    let e = ctrl.torque_measured(0.0, &q, &vec![0.0; model.dof()], None).unwrap_err();
+    assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "a load-distribution schedule", got: 3 });
     let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).err().unwrap();
     assert!(e.to_string().contains("the closed-chain simulator needs exactly 2 arms, got 3"), "{e}");
     let n = model.dof();
@@ -433,4 +445,128 @@ fn a_k_arm_model_and_its_object_round_trip_through_their_saved_bytes() {
     assert_eq!(chaindyn::state::peek_kind(&bytes).unwrap(), Ok(StateKind::DualArmModel));
     assert_eq!(bytes, chaindyn::state::encode(StateKind::DualArmModel, &model.to_state()));
     assert_eq!(DualArmModel::from_bytes(&bytes).unwrap(), model);
+}
+
+/// The object's acceleration `v̇_c = J'₁ q̈₁ + β₁` after a forward dynamics.
+fn object_accel(model: &DualArmModel, data: &DualArmData) -> DVector<f64> {
+    &data.j_prime[0] * data.qdd.rows(model.range(0).start, model.arm(0).dof()) + DVector::from_column_slice(data.beta[0].as_slice())
+}
+
+fn rel(a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    (a - b).norm() / b.norm().max(1.0)
+}
+
+#[test]
+fn the_internal_wrench_of_k_arms_ignores_the_motion_command_and_tracks_its_reference() {
+    for (k, model, q0) in cases() {
+        let m = 6 * (k - 1);
+        for kind in [MotionReduction::Object, MotionReduction::Joints] {
+            let mut ctrl = DecoupledController::new(model.clone(), kind, &q0).unwrap();
+            let mut data = DualArmData::new(&model);
+            let mut r = rng(60 + k as u64);
+            let refs: Vec<Vec6> = (2..=k).map(|_| Vec6::from_column_slice(&random_vec(&mut r, 6, 20.0))).collect();
+            let x0 = ctrl.data().object_pose;
+            let moves = [
+                PoseReference::Hold(x0),
+                PoseReference::Hold(SE3::from_xyz_rpy([0.05, -0.03, 0.02], [0.1, -0.05, 0.2]) * x0),
+                PoseReference::Sinusoid { center: x0, amplitude: vec6(&nalgebra::Vector3::new(0.03, 0.02, -0.04), &nalgebra::Vector3::new(0.1, 0.2, -0.1)), frequency: 1.3, phase: 0.4 },
+                PoseReference::MinimumJerk { from: x0, to: SE3::from_xyz_rpy([0.0, 0.0, 0.1], [0.0, 0.3, 0.0]) * x0, start: 0.0, duration: 1.0 },
+            ];
+            for (s, (q, qd, _)) in states(&model, &q0, 61).into_iter().enumerate() {
+                let t = 0.1 + 0.13 * s as f64;
+                // ε under every motion command, with the internal-wrench references set.
+                for (j, w) in refs.iter().enumerate() {
+                    ctrl.set_eps_ref(j + 2, WrenchReference::Constant(*w)).unwrap();
+                }
+                let mut first: Option<DVector<f64>> = None;
+                for (i, pose) in moves.iter().enumerate() {
+                    ctrl.pose = pose.clone();
+                    ctrl.gains.kp = Vec6::repeat(100.0 + 30.0 * i as f64);
+                    let tau = ctrl.torque_measured(t, &q, &qd, None).unwrap().clone();
+                    let want = dv(ctrl.eps_desired());
+                    assert_eq!(want.len(), m);
+                    // ε_d is each arm's reference turned into world coordinates.
+                    let rot = ctrl.last.as_ref().unwrap().object_pose.rotation;
+                    for (j, w) in refs.iter().enumerate() {
+                        let world = vec6(&(rot * lin(w)), &(rot * ang(w)));
+                        assert_close("ε_d", &want.as_slice()[6 * j..6 * j + 6], world.as_slice(), 1e-14);
+                    }
+                    forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice()).unwrap();
+                    let eps = data.eps.clone();
+                    assert!(rel(&eps, &want) <= 1e-10, "k = {k}, {kind:?}, move {i}: ε misses ε_d by {:.2e}", rel(&eps, &want));
+                    match &first {
+                        None => first = Some(eps),
+                        Some(e0) => assert!(rel(&eps, e0) <= 1e-10, "k = {k}, {kind:?}: ε responds to move {i} ({:.2e})", rel(&eps, e0)),
+                    }
+                    if kind == MotionReduction::Object {
+                        // ν̇ = τ₂ˢ: the object follows the pose servo's acceleration.
+                        let d = ctrl.last.as_ref().unwrap();
+                        let rs = &d.reference;
+                        let twist = DVector::from_column_slice((&data.j_prime[0] * dv(&qd[model.range(0)])).as_slice());
+                        let g = &ctrl.gains;
+                        let servo = DVector::from_fn(6, |a, _| rs.accel[a] + g.kd[a] * (rs.twist[a] - twist[a]) + g.kp[a] * d.pose_error[a]);
+                        let got = object_accel(&model, &data);
+                        assert!(rel(&got, &servo) <= 1e-9, "k = {k}, move {i}: v̇_c misses the servo by {:.2e}", rel(&got, &servo));
+                    }
+                }
+                // The motion does not respond to ε_d: q̈ (and so v̇_c) with and without it.
+                ctrl.pose = moves[2].clone();
+                let tau = ctrl.torque_measured(t, &q, &qd, None).unwrap().clone();
+                forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice()).unwrap();
+                let (qdd, acc) = (data.qdd.clone(), object_accel(&model, &data));
+                for j in 2..=k {
+                    ctrl.set_eps_ref(j, WrenchReference::Constant(Vec6::zeros())).unwrap();
+                }
+                let tau0 = ctrl.torque_measured(t, &q, &qd, None).unwrap().clone();
+                assert!(dv(ctrl.eps_desired()).norm() == 0.0);
+                forward_dynamics(&model, &mut data, &q, &qd, tau0.as_slice()).unwrap();
+                assert!(rel(&object_accel(&model, &data), &acc) <= 1e-10, "k = {k}, {kind:?}: v̇_c responds to ε_d");
+                assert!(rel(&data.qdd, &qdd) <= 1e-10, "k = {k}, {kind:?}: q̈ responds to ε_d");
+                assert!(data.eps.norm() <= 1e-10 * refs.iter().map(|w| w.norm()).sum::<f64>(), "k = {k}: ε without a reference");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_k_arm_integral_drives_each_measured_block_and_the_controller_allocates_nothing() {
+    for (k, model, q0) in cases() {
+        let m = 6 * (k - 1);
+        let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
+        let mut data = DualArmData::new(&model);
+        let (q, qd, _) = states(&model, &q0, 62).remove(1);
+        let w = Vec6::new(3.0, -2.0, 1.0, 0.2, -0.1, 0.3);
+        ctrl.set_eps_ref(k, WrenchReference::Constant(w)).unwrap();
+        // Measured wrenches: those the plant exerts under the controller's own torque.
+        let tau = ctrl.torque_measured(0.0, &q, &qd, None).unwrap().clone();
+        forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice()).unwrap();
+        let f = data.f.clone();
+        assert!(ctrl.eps_measured().is_none());
+        ctrl.torque_measured(0.0, &q, &qd, Some(&f)).unwrap();
+        // ε_m read from the wrenches is the plant's ε (the star basis, the model's shares).
+        assert_close("ε_m", ctrl.eps_measured().unwrap(), data.eps.as_slice(), 1e-10);
+        // Offset one arm's measured wrench: only the integral's blocks it enters grow.
+        let mut off = f.clone();
+        off[k - 1] += Vec6::new(0.0, 0.0, 5.0, 0.0, 0.0, 0.0);
+        ctrl.torque_measured(0.01, &q, &qd, Some(&off)).unwrap();
+        let integral = ctrl.integral().to_vec();
+        assert_eq!(integral.len(), m);
+        let em = ctrl.eps_measured().unwrap().to_vec();
+        for a in 0..m {
+            let want = 0.01 * (ctrl.eps_desired()[a] - em[a]);
+            assert!((integral[a] - want).abs() <= 1e-12 * want.abs().max(1.0), "k = {k}: integral {a}");
+        }
+        assert_eq!(ctrl.integral_state().0.as_slice(), &integral[..6]);
+        let count = allocations(|| {
+            ctrl.torque_measured(0.02, &q, &qd, Some(&off)).unwrap();
+        });
+        assert_eq!(count, 0, "k = {k}: the controller allocated");
+        // A clone continues as the original.
+        let mut copy = ctrl.clone();
+        let a = ctrl.torque_measured(0.03, &q, &qd, Some(&f)).unwrap().clone();
+        let b = copy.torque_measured(0.03, &q, &qd, Some(&f)).unwrap().clone();
+        assert_eq!(a, b);
+        ctrl.reset();
+        assert!(ctrl.integral().iter().all(|&x| x == 0.0) && ctrl.eps_measured().is_none());
+    }
 }

@@ -231,6 +231,7 @@ impl IntoPyErr for ClosedChainError {
             | E::TooFewJoints { .. }
             | E::TooFewArms { .. }
             | E::SharesLength { .. }
+            | E::ArmIndex { .. }
             | E::Share { .. }
             | E::ShareSum { .. }
             | E::GraspCount { .. }

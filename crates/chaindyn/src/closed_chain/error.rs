@@ -81,6 +81,15 @@ pub enum ClosedChainError {
         /// The number of arms given.
         got: usize,
     },
+    /// An arm index (1-based) that names no arm j ≥ 2 of the chain (arm j ≥ 2's internal
+    /// wrench reference).
+    #[error("arm {index}: the internal wrench has a block for arms 2 to {arms}")]
+    ArmIndex {
+        /// The index given.
+        index: usize,
+        /// The chain's arm count, k.
+        arms: usize,
+    },
     /// The load shares do not match the arms: one share per arm.
     #[error("load shares: expected {expected} (one per arm), got {got}")]
     SharesLength {

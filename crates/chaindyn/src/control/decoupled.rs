@@ -6,6 +6,10 @@
 //!
 //! so that with a perfect model `ν̇ = τ₂ˢ` (24) and `ε = τ₁ˢ` (25). Everything is computed from
 //! the controller's own [`DualArmModel`], which may differ from the simulated plant.
+//!
+//! Any k ≥ 2 arms: ε and `τ₁ˢ` have the 6(k − 1) components of the star basis (block j − 2 is
+//! arm j's internal wrench, docs/theory.md §3.6), `τ₂ˢ` the `N − 6(k − 1)` pseudo-accelerations.
+//! One body for every k, compiled with k fixed for two to four arms, as the model's.
 
 use super::internal_force::{self, ForcePolicy, ForcePolicyError, ForceReport, InternalForcePolicy, LoadDistribution, PolicyWorkspace};
 use super::reference::{PoseReference, PoseSample, Schedule, WrenchReference};
@@ -14,9 +18,10 @@ use crate::closed_chain::terms::{bias_terms, d_star_mul, inertia_matrix_into, ob
 use crate::data::Data;
 use crate::closed_chain::{kinematic_terms, reduce, BChoice, DualArmData, DualArmModel, Reduction};
 use crate::closed_chain::ClosedChainError;
+use crate::closed_chain::model::by_arm_count;
 use super::damping::{check_damping, DampingError};
 use crate::spatial::{log3, vec6, Vec6, SE3};
-use nalgebra::DVector;
+use nalgebra::{DVector, DVectorView};
 
 // Saving and restoring a controller's run state (a separate impl block).
 mod state;
@@ -43,7 +48,8 @@ pub struct Gains {
     pub kp: Vec6,
     /// Object pose: the damping gains `K_d` (1/s).
     pub kd: Vec6,
-    /// Internal wrench: `τ₁ˢ = ε_d + K_i ∫ (ε_d − ε_m) dt`.
+    /// Internal wrench: `τ₁ˢ = ε_d + K_i ∫ (ε_d − ε_m) dt` (per axis, the same for every arm
+    /// j ≥ 2's block of ε).
     pub ki: Vec6,
     /// Posture of the redundancy (or independent) joints: `K_p,q (q_ref − q) − K_d,q q̇`.
     pub posture_kp: f64,
@@ -110,7 +116,9 @@ pub struct Diagnostics {
     pub object_pose: SE3,
     /// The object pose error `e`.
     pub pose_error: Vec6,
-    /// `ε_d` (world) and the `ε_m` computed from the measured wrenches, if any.
+    /// `ε_d` (world) and the `ε_m` computed from the measured wrenches, if any. With k > 2 arms
+    /// these three are arm 2's block; every block: [`DecoupledController::eps_desired`],
+    /// [`DecoupledController::eps_measured`], [`DecoupledController::integral`].
     pub eps_desired: Vec6,
     /// `ε_m`, if wrenches were measured.
     pub eps_measured: Option<Vec6>,
@@ -133,19 +141,32 @@ pub struct DecoupledController {
     pub gains: Gains,
     /// The object pose trajectory.
     pub pose: PoseReference,
-    /// The internal-wrench reference `ε_d`.
+    /// The internal-wrench reference `ε_d` (object frame): arm 2's block `ε_2,d` (all of it for
+    /// two arms).
     pub eps_ref: WrenchReference,
-    /// The load distribution `c₁` over time.
+    /// The references of arms 3…k's blocks `ε_j,d` (k − 2 entries; none for two arms), by
+    /// default zero ([`Self::set_eps_ref`]).
+    eps_ref_arms: Vec<WrenchReference>,
+    /// The load distribution `c₁` over time (two arms; with k > 2 the model's shares are kept
+    /// and only their constant `c₁` is accepted).
     pub c1: Schedule,
     /// Targets of the joints B selects (their values at construction).
     pub posture: Vec<f64>,
-    integral: Vec6,
+    /// `∫ (ε_d − ε_m) dt` (6(k − 1), world).
+    integral: DVector<f64>,
     last_time: Option<f64>,
+    /// The last call's `ε_d` (world) and `ε_m` (6(k − 1) each; `ε_m` valid when `measured`),
+    /// and `τ₁ˢ`.
+    eps_d: DVector<f64>,
+    eps_m: DVector<f64>,
+    measured: bool,
+    tau1s: DVector<f64>,
     tau_p: DVector<f64>,
     tau_s: DVector<f64>,
     tau: DVector<f64>,
     tau2s: DVector<f64>,
-    /// `[a; b]` (N12) and `T⁻¹ [a; b]`: the law needs only products with T⁻¹, never Π, Σ.
+    /// `[a; b]` (N, `a` of 6(k − 1)) and `T⁻¹ [a; b]`: the law needs only products with T⁻¹,
+    /// never Π, Σ.
     t_rhs: DVector<f64>,
     t_sol: DVector<f64>,
     /// What the last call saw and commanded.
@@ -184,14 +205,19 @@ impl Clone for DecoupledController {
             gains: self.gains.clone(),
             pose: self.pose.clone(),
             eps_ref: self.eps_ref.clone(),
+            eps_ref_arms: self.eps_ref_arms.clone(),
             c1: self.c1.clone(),
             posture: self.posture.clone(),
-            integral: self.integral,
+            integral: self.integral.clone(),
             last_time: self.last_time,
+            eps_d: self.eps_d.clone(),
+            eps_m: self.eps_m.clone(),
+            measured: self.measured,
+            tau1s: DVector::zeros(self.model.constraint_dim()),
             tau_p: DVector::zeros(n),
             tau_s: DVector::zeros(n),
             tau: DVector::zeros(n),
-            tau2s: DVector::zeros(n - 6),
+            tau2s: DVector::zeros(n - self.model.constraint_dim()),
             t_rhs: DVector::zeros(n),
             t_sol: DVector::zeros(n),
             last: self.last.clone(),
@@ -208,11 +234,11 @@ impl Clone for DecoupledController {
 impl DecoupledController {
     /// A controller for the closed chain `model` (its own model of the plant), with the
     /// pseudovelocities picked at the configuration `q0` and kept fixed. By default it holds
-    /// the object where it is at `q0`, commands no internal wrench and keeps `model.c1()`.
-    /// Two arms only: another count is [`ClosedChainError::NeedsTwoArms`].
+    /// the object where it is at `q0`, commands no internal wrench and keeps `model.c1()` (the
+    /// model's shares with k > 2 arms). Any k ≥ 2.
     pub fn new(model: DualArmModel, kind: MotionReduction, q0: &[f64]) -> Result<Self, ClosedChainError> {
-        model.require_two_arms("the decoupled controller")?;
         let n = model.dof();
+        let m = model.constraint_dim();
         let mut data = DualArmData::new(&model);
         let mut red = Reduction::new(&model);
         let zero = vec![0.0; n];
@@ -233,14 +259,19 @@ impl DecoupledController {
             gains: Gains::default(),
             pose: hold,
             eps_ref: WrenchReference::Constant(Vec6::zeros()),
+            eps_ref_arms: vec![WrenchReference::Constant(Vec6::zeros()); model.arm_count() - 2],
             c1,
             posture,
-            integral: Vec6::zeros(),
+            integral: DVector::zeros(m),
             last_time: None,
+            eps_d: DVector::zeros(m),
+            eps_m: DVector::zeros(m),
+            measured: false,
+            tau1s: DVector::zeros(m),
             tau_p: DVector::zeros(n),
             tau_s: DVector::zeros(n),
             tau: DVector::zeros(n),
-            tau2s: DVector::zeros(n - 6),
+            tau2s: DVector::zeros(n - m),
             t_rhs: DVector::zeros(n),
             t_sol: DVector::zeros(n),
             last: None,
@@ -291,7 +322,8 @@ impl DecoupledController {
     }
     /// Forget the integral of the internal-wrench error.
     pub fn reset(&mut self) {
-        self.integral = Vec6::zeros();
+        self.integral.fill(0.0);
+        self.measured = false;
         self.last_time = None;
         self.last = None;
         self.last_eps_e = None;
@@ -321,9 +353,14 @@ impl DecoupledController {
         }
     }
     /// Set the force policy, after checking its figures. The default ([`ForcePolicy::default`])
-    /// is the fixed reference with the `c1` schedule: the law of eqs. (22)–(23) unchanged.
+    /// is the fixed reference with the `c1` schedule: the law of eqs. (22)–(23) unchanged. The
+    /// other policies plan two grasps: with k ≠ 2 arms they are
+    /// [`ForcePolicyError::NeedsTwoArms`].
     pub fn set_force_policy(&mut self, policy: ForcePolicy) -> Result<(), ForcePolicyError> {
         policy.check()?;
+        if !policy.is_default() && self.model.arm_count() != 2 {
+            return Err(ForcePolicyError::NeedsTwoArms { got: self.model.arm_count() });
+        }
         self.policy = policy;
         self.policy_ws.qp.cold();
         Ok(())
@@ -372,43 +409,48 @@ impl DecoupledController {
         reduce_after_terms(&self.model, &self.data, qd, &self.choice, &mut self.red)
     }
 
-    /// `t_sol = T⁻¹ [a; b]` for `a = t_rhs[..6]`, `b = t_rhs[6..]`.
+    /// `t_sol = T⁻¹ [a; b]` for `a = t_rhs[..6(k − 1)]`, `b` the rest.
     fn solve_t(&mut self) {
         self.red.solve(self.t_rhs.as_slice(), self.t_sol.as_mut_slice());
     }
 
-    /// `D* u + C + H_A* + H_B* q̇ + A*ᵀ τ₁ˢ` into `out` (`D* u` blockwise, [`d_star_mul`]). With `u = T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇]` this is
-    /// the whole law `τᵖ + τˢ`; with `τ₁ˢ = 0` and `u = −(Π Ȧ* q̇ + Σ Ḃ q̇)` it is τᵖ.
-    fn law(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &Vec6, out: &mut DVector<f64>) {
-        d_star_mul(model, data, u.as_slice(), out.as_mut_slice());
-        for (i, (x, a)) in out.iter_mut().zip(data.a_star.as_slice().chunks_exact(6)).enumerate() {
-            *x += Vec6::from_column_slice(a).dot(tau1s);
-            if bias {
-                *x += data.h_b_qd[i] + data.c[i] + data.h_a[i];
-            }
+    /// `D* u + C + H_A* + H_B* q̇ + A*ᵀ τ₁ˢ` into `out` (`D* u` blockwise, [`d_star_mul`];
+    /// `τ₁ˢ` of 6(k − 1)). With `u = T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇]` this is the whole law `τᵖ + τˢ`;
+    /// with `τ₁ˢ = 0` and `u = −(Π Ȧ* q̇ + Σ Ḃ q̇)` it is τᵖ. One body for every k, compiled
+    /// with k fixed for two to four arms ([`by_arm_count`]).
+    fn law(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &[f64], out: &mut DVector<f64>) {
+        by_arm_count!(model.arm_count(), law_fixed, law_n(model, data, u, bias, tau1s, out))
+    }
+
+    /// `-Ȧ* q̇` into `t_rhs[..6(k − 1)]`.
+    fn minus_a_dot_qd(&mut self) {
+        let m = self.model.constraint_dim();
+        for (x, &v) in self.t_rhs.as_mut_slice()[..m].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..m]) {
+            *x = -v;
         }
     }
 
     /// τᵖ of eq. (22) into `self.tau_p`, after [`Self::evaluate`]:
     /// `−D* T⁻¹ [Ȧ* q̇; Ḃ q̇] + H_B* q̇ + C + H_A*`.
     fn primary(&mut self) {
-        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
-            *x = -v;
-        }
-        for (x, b) in self.t_rhs.as_mut_slice()[6..].iter_mut().zip(self.red.b_dot_qd.iter()) {
+        let m = self.model.constraint_dim();
+        self.minus_a_dot_qd();
+        for (x, b) in self.t_rhs.as_mut_slice()[m..].iter_mut().zip(self.red.b_dot_qd.iter()) {
             *x = -b;
         }
         self.solve_t();
-        Self::law(&self.model, &self.data, &self.t_sol, true, &Vec6::zeros(), &mut self.tau_p);
+        self.tau1s.fill(0.0);
+        Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau_p);
     }
 
     /// τˢ of eq. (23) into `self.tau_s`, after [`Self::evaluate`]: `Σ τ₂ˢ = T⁻¹ [0; τ₂ˢ]`, then
     /// `D* (Σ τ₂ˢ) + A*ᵀ τ₁ˢ`.
-    fn secondary(&mut self, tau1s: &Vec6) {
-        self.t_rhs.rows_mut(0, 6).fill(0.0);
-        self.t_rhs.rows_mut(6, self.tau2s.len()).copy_from(&self.tau2s);
+    fn secondary(&mut self) {
+        let m = self.model.constraint_dim();
+        self.t_rhs.rows_mut(0, m).fill(0.0);
+        self.t_rhs.rows_mut(m, self.tau2s.len()).copy_from(&self.tau2s);
         self.solve_t();
-        Self::law(&self.model, &self.data, &self.t_sol, false, tau1s, &mut self.tau_s);
+        Self::law(&self.model, &self.data, &self.t_sol, false, self.tau1s.as_slice(), &mut self.tau_s);
     }
 
     /// `τᵖ` (eq. (22)) at `(q, q̇)`. Allocates nothing.
@@ -418,34 +460,60 @@ impl DecoupledController {
         Ok(&self.tau_p)
     }
 
-    /// `τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ` (eq. (23)) at `(q, q̇)`; `tau1s` (6), `tau2s` (N12 − 6).
-    /// Allocates nothing.
+    /// `τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ` (eq. (23)) at `(q, q̇)`; `tau1s` (6), `tau2s` (N12 − 6): two
+    /// arms' form of [`Self::tau_s_blocks`]. Allocates nothing.
     #[track_caller]
     pub fn tau_s(&mut self, q: &[f64], qd: &[f64], tau1s: &Vec6, tau2s: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
-        crate::algorithms::check_len("tau2s", self.model.dof() - 6, tau2s.len());
+        self.tau_s_blocks(q, qd, tau1s.as_slice(), tau2s)
+    }
+
+    /// `τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ` (eq. (23)) at `(q, q̇)` for any k: `tau1s` (6(k − 1), the star
+    /// basis), `tau2s` (N − 6(k − 1)). Allocates nothing.
+    #[track_caller]
+    pub fn tau_s_blocks(&mut self, q: &[f64], qd: &[f64], tau1s: &[f64], tau2s: &[f64]) -> Result<&DVector<f64>, ClosedChainError> {
+        let m = self.model.constraint_dim();
+        crate::algorithms::check_len("tau1s", m, tau1s.len());
+        crate::algorithms::check_len("tau2s", self.model.dof() - m, tau2s.len());
         self.evaluate(q, qd)?;
         self.tau2s.copy_from_slice(tau2s);
-        self.secondary(tau1s);
+        self.tau1s.copy_from_slice(tau1s);
+        self.secondary();
         Ok(&self.tau_s)
     }
 
     /// The full law at time `t`: references, gains, schedule. `measured` are the wrenches the
     /// arms' wrist sensors report (`f_i`, exerted on the object at the tool, world); without
-    /// them the internal-force integral is not updated. Allocates nothing.
+    /// them the internal-force integral is not updated. Two arms' form of
+    /// [`Self::torque_measured`]. Allocates nothing.
     pub fn torque(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>) -> Result<&DVector<f64>, ClosedChainError> {
+        self.control_law(t, q, qd, measured.map(|m| &m[..]), None)
+    }
+
+    /// [`Self::torque`] for any k: `measured` holds one wrench per arm (k of them; another
+    /// length panics, as a state of the wrong length does). Allocates nothing.
+    #[track_caller]
+    pub fn torque_measured(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6]>) -> Result<&DVector<f64>, ClosedChainError> {
         self.control_law(t, q, qd, measured, None)
     }
 
     /// [`Self::torque`] with each arm's own terms at `(q, q̇)` ([`crate::algorithms::compute_all_terms`])
     /// taken from `arms` instead of recomputed: the caller guarantees that they are those of arms
     /// with this model's dynamics ([`crate::Model::same_dynamics`]). The same torque, bit for bit.
-    pub(crate) fn torque_from_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
+    pub(crate) fn torque_from_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6]>, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         self.control_law(t, q, qd, measured, Some(arms))
     }
 
-    fn control_law(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6; 2]>, arms: Option<&[Data]>) -> Result<&DVector<f64>, ClosedChainError> {
+    fn control_law(&mut self, t: f64, q: &[f64], qd: &[f64], measured: Option<&[Vec6]>, arms: Option<&[Data]>) -> Result<&DVector<f64>, ClosedChainError> {
+        let k = self.model.arm_count();
         let c1 = self.c1.sample(t);
-        self.model.set_c1(c1)?;
+        if k == 2 {
+            self.model.set_c1(c1)?;
+        } else if c1 != self.model.c1() {
+            return Err(ClosedChainError::NeedsTwoArms { what: "a load-distribution schedule", got: k });
+        }
+        if let Some(f) = measured {
+            crate::algorithms::check_len("measured", k, f.len());
+        }
         match arms {
             Some(arms) => {
                 crate::algorithms::check_len("q", self.model.dof(), q.len());
@@ -459,6 +527,7 @@ impl DecoupledController {
             None => self.evaluate(q, qd)?,
         }
         let n = self.model.dof();
+        let m = self.model.constraint_dim();
         let reference = self.pose.sample(t);
         let x = self.data.object_pose;
         let nu = &self.red.nu;
@@ -476,30 +545,56 @@ impl DecoupledController {
         for (k, &j) in self.red.selection.iter().enumerate() {
             self.tau2s[offset + k] = g.posture_kp * (self.posture[k] - q[j]) - g.posture_kd * nu[offset + k];
         }
-        // Internal-force channel: ε_m = L₂f₂ − c₂(L₁f₁ + L₂f₂) = c₁L₂f₂ − c₂L₁f₁.
-        let eps_desired = self.eps_ref.sample_world(t, &x.rotation);
-        let c = self.model.c();
-        let eps_measured = measured.map(|f| self.data.l[1] * f[1] * c[0] - self.data.l[0] * f[0] * c[1]);
+        // Internal-force channel, per arm j ≥ 2: ε_j,d from its reference, and
+        // ε_j,m = L_j f_j − c_j Σ_i L_i f_i = (Σ_{i≠j} c_i) L_j f_j − c_j Σ_{i≠j} L_i f_i
+        // (two arms: c₁L₂f₂ − c₂L₁f₁).
+        for j in 1..k {
+            let r = if j == 1 { &self.eps_ref } else { &self.eps_ref_arms[j - 2] };
+            self.eps_d.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(r.sample_world(t, &x.rotation).as_slice());
+        }
+        self.measured = measured.is_some();
+        if let Some(f) = measured {
+            let c = self.model.c();
+            for j in 1..k {
+                let mut others: Option<(f64, Vec6)> = None;
+                for i in (0..k).filter(|&i| i != j) {
+                    let li = self.data.l[i] * f[i];
+                    others = Some(match others {
+                        None => (c[i], li),
+                        Some((s, w)) => (s + c[i], w + li),
+                    });
+                }
+                // invariant: k ≥ 2, so some arm i ≠ j exists.
+                let (share, wrench) = others.expect("another arm");
+                let e = self.data.l[j] * f[j] * share - wrench * c[j];
+                self.eps_m.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(e.as_slice());
+            }
+        }
+        let block = |v: &DVector<f64>| Vec6::from_column_slice(&v.as_slice()[..6]);
+        let eps_desired = block(&self.eps_d);
+        let eps_measured = measured.map(|_| block(&self.eps_m));
         if !self.policy.is_default() {
             return self.policy_law(t, qd, c1, reference, pose_error, eps_desired, eps_measured);
         }
-        if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
-            self.integral += (eps_desired - em) * (t - t0);
+        if let (true, Some(t0)) = (self.measured, self.last_time) {
+            for ((s, &d), &e) in self.integral.iter_mut().zip(self.eps_d.iter()).zip(self.eps_m.iter()) {
+                *s += (d - e) * (t - t0);
+            }
         }
-        if eps_measured.is_some() {
+        if self.measured {
             self.last_time = Some(t);
         }
-        let tau1s = eps_desired + g.ki.component_mul(&self.integral);
+        for a in 0..m {
+            self.tau1s[a] = self.eps_d[a] + g.ki[a % 6] * self.integral[a];
+        }
         // τᵖ + τˢ in one solve with T and one product with D*:
         // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
-        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
-            *x = -v;
-        }
-        for k in 0..n - 6 {
-            self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
+        self.minus_a_dot_qd();
+        for k in 0..n - m {
+            self.t_rhs[m + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }
         self.solve_t();
-        Self::law(&self.model, &self.data, &self.t_sol, true, &tau1s, &mut self.tau);
+        Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau);
         Self::add_damping(&self.damping, qd, &mut self.tau);
         self.last = Some(Diagnostics {
             time: t,
@@ -509,10 +604,46 @@ impl DecoupledController {
             pose_error,
             eps_desired,
             eps_measured,
-            integral: self.integral,
+            integral: block(&self.integral),
             force: ForceReport { c1, eps: eps_desired, ..ForceReport::default() },
         });
         Ok(&self.tau)
+    }
+
+    /// The internal-wrench reference of arm `j`'s block `ε_j,d` (1-based, 2…k; arm 2's is
+    /// [`Self::eps_ref`]), `None` for another `j`.
+    pub fn eps_ref_of(&self, j: usize) -> Option<&WrenchReference> {
+        match j {
+            2 => Some(&self.eps_ref),
+            _ => self.eps_ref_arms.get(j.checked_sub(3)?),
+        }
+    }
+    /// Set arm `j`'s internal-wrench reference (1-based, 2…k; object frame): arm 2's is the
+    /// field [`Self::eps_ref`]. Another `j` is [`ClosedChainError::ArmIndex`], and nothing
+    /// changes.
+    pub fn set_eps_ref(&mut self, j: usize, reference: WrenchReference) -> Result<(), ClosedChainError> {
+        let k = self.model.arm_count();
+        match j {
+            2 => self.eps_ref = reference,
+            _ if (3..=k).contains(&j) => self.eps_ref_arms[j - 3] = reference,
+            _ => return Err(ClosedChainError::ArmIndex { index: j, arms: k }),
+        }
+        Ok(())
+    }
+
+    /// The last call's internal-wrench reference `ε_d` (6(k − 1), world, the star basis; zeros
+    /// before a call).
+    pub fn eps_desired(&self) -> &[f64] {
+        self.eps_d.as_slice()
+    }
+    /// The last call's `ε_m` from the measured wrenches (6(k − 1)), `None` if none were given.
+    pub fn eps_measured(&self) -> Option<&[f64]> {
+        self.measured.then_some(self.eps_m.as_slice())
+    }
+    /// The integral `∫ (ε_d − ε_m) dt` so far (6(k − 1), world; arm 2's block is
+    /// [`Self::integral_state`]'s).
+    pub fn integral(&self) -> &[f64] {
+        self.integral.as_slice()
     }
 
     /// The law with a non-default force policy, after the motion channel's `τ₂ˢ`: the commanded
@@ -523,21 +654,23 @@ impl DecoupledController {
     #[allow(clippy::too_many_arguments)]
     fn policy_law(&mut self, t: f64, qd: &[f64], c1: f64, reference: PoseSample, pose_error: Vec6, eps_ref: Vec6, eps_measured: Option<Vec6>) -> Result<&DVector<f64>, ClosedChainError> {
         let n = self.model.dof();
+        // Two arms only (`set_force_policy`): ε and the integral are one 6-vector.
+        let mut integral = Vec6::from_column_slice(self.integral.as_slice());
         if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
             let ed = self.last_eps_e.unwrap_or(eps_ref);
-            self.integral += (ed - em) * (t - t0);
+            integral += (ed - em) * (t - t0);
+            self.integral.copy_from_slice(integral.as_slice());
         }
         if eps_measured.is_some() {
             self.last_time = Some(t);
         }
-        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
-            *x = -v;
-        }
+        self.minus_a_dot_qd();
         for k in 0..n - 6 {
             self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
         }
         self.solve_t();
-        Self::law(&self.model, &self.data, &self.t_sol, true, &Vec6::zeros(), &mut self.tau);
+        self.tau1s.fill(0.0);
+        Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau);
         // The damping compensation is part of the torque the program's effort limits see.
         Self::add_damping(&self.damping, qd, &mut self.tau);
         let n1 = self.model.arm(0).dof();
@@ -546,7 +679,7 @@ impl DecoupledController {
             v += Vec6::from_column_slice(&self.data.j_prime[0].as_slice()[6 * k..6 * k + 6]) * self.t_sol[k];
         }
         let y = self.data.lambda * v + self.data.h_c;
-        let ki_int = self.gains.ki.component_mul(&self.integral);
+        let ki_int = self.gains.ki.component_mul(&integral);
         let out = internal_force::choose(
             &mut self.policy_ws,
             &self.policy,
@@ -564,9 +697,27 @@ impl DecoupledController {
             pose_error,
             eps_desired: out.eps_e,
             eps_measured,
-            integral: self.integral,
+            integral,
             force: out.report,
         });
         Ok(&self.tau)
+    }
+}
+
+fn law_fixed<const K: usize>(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &[f64], out: &mut DVector<f64>) {
+    law_n(K, model, data, u, bias, tau1s, out)
+}
+
+/// [`DecoupledController::law`] for k arms (`A*` of 6(k − 1) rows).
+#[inline(always)]
+fn law_n(k: usize, model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &[f64], out: &mut DVector<f64>) {
+    let m = 6 * (k - 1);
+    d_star_mul(model, data, u.as_slice(), out.as_mut_slice());
+    let t1 = DVectorView::from_slice(&tau1s[..m], m);
+    for (i, (x, a)) in out.iter_mut().zip(data.a_star.as_slice().chunks_exact(m)).enumerate() {
+        *x += DVectorView::from_slice(a, m).dot(&t1);
+        if bias {
+            *x += data.h_b_qd[i] + data.c[i] + data.h_a[i];
+        }
     }
 }

@@ -246,6 +246,13 @@ pub enum ForcePolicyError {
     /// The reference weight is negative or not finite.
     #[error("internal-force reference weight must be finite and >= 0, got {0}")]
     ReferenceWeight(f64),
+    /// A policy other than the default asked of a chain of k ≠ 2 arms (the programs plan two
+    /// grasps).
+    #[error("the internal-force policies other than the fixed reference need exactly 2 arms, got {got}")]
+    NeedsTwoArms {
+        /// The chain's arm count, k.
+        got: usize,
+    },
     /// A contact model's figure is bad.
     #[error("grasp {grasp} contact: {source}")]
     Contact {

@@ -10,15 +10,26 @@ use crate::spatial::Vec6;
 
 impl DecoupledController {
     /// The run state [`Self::reset`] forgets, besides [`Self::last`]: the integral
-    /// `∫ (ε_d − ε_m) dt` so far (world) and the time of the last call that was given measured
-    /// wrenches (`None` before the first).
+    /// `∫ (ε_d − ε_m) dt` so far (world; with k > 2 arms arm 2's block, every block is
+    /// [`Self::integral`]) and the time of the last call that was given measured wrenches
+    /// (`None` before the first).
     pub fn integral_state(&self) -> (Vec6, Option<f64>) {
-        (self.integral, self.last_time)
+        (Vec6::from_column_slice(&self.integral.as_slice()[..6]), self.last_time)
     }
 
-    /// Set the run state read by [`Self::integral_state`].
+    /// Set the run state read by [`Self::integral_state`] (arm 2's block of the integral with
+    /// k > 2 arms; every block: [`Self::set_integral`]).
     pub fn set_integral_state(&mut self, integral: Vec6, last_time: Option<f64>) {
-        self.integral = integral;
+        self.integral.as_mut_slice()[..6].copy_from_slice(integral.as_slice());
+        self.last_time = last_time;
+    }
+
+    /// Set the whole integral (6(k − 1), as [`Self::integral`] reads it) and the time of the
+    /// last measured call.
+    #[track_caller]
+    pub fn set_integral(&mut self, integral: &[f64], last_time: Option<f64>) {
+        crate::algorithms::check_len("integral", self.integral.len(), integral.len());
+        self.integral.copy_from_slice(integral);
         self.last_time = last_time;
     }
 

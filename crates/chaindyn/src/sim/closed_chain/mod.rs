@@ -87,7 +87,8 @@ impl Controller for DecoupledController {
         DecoupledController::torque(self, t, q, qd, sensors)
     }
     fn c1(&self, t: f64) -> Option<f64> {
-        Some(self.c1.sample(t))
+        // With k > 2 arms the controller keeps its model's shares (no schedule).
+        (self.model().arm_count() == 2).then(|| self.c1.sample(t))
     }
     fn report(&self) -> (Vec6, Vec6) {
         self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
@@ -99,8 +100,8 @@ impl Controller for DecoupledController {
         DecoupledController::verify_force_policy(self, realised);
     }
     fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
-        if (0..2).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
-            self.torque_from_arm_terms(t, q, qd, sensors, arms)
+        if (0..self.model().arm_count()).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
+            self.torque_from_arm_terms(t, q, qd, sensors.map(|s| &s[..]), arms)
         } else {
             DecoupledController::torque(self, t, q, qd, sensors)
         }
