@@ -401,8 +401,10 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     ctrl.c1 = chaindyn::control::Schedule::Constant(0.5);
     let e = ctrl.torque_measured(0.0, &q, &vec![0.0; model.dof()], None).unwrap_err();
     assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "a load-distribution schedule", got: 3 });
-    let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).err().unwrap();
-    assert!(e.to_string().contains("the closed-chain simulator needs exactly 2 arms, got 3"), "{e}");
+    // The simulator takes any k; a saved simulation state holds two arms.
+    let sim = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).unwrap();
+    let e = chaindyn::sim::Simulation::restore(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), sim.state()).err().unwrap();
+    assert!(e.to_string().contains("restoring a simulation needs exactly 2 arms, got 3"), "{e}");
     let n = model.dof();
     let z = vec![0.0; n];
     let mut qdd = vec![0.0; n];
@@ -568,5 +570,93 @@ fn the_k_arm_integral_drives_each_measured_block_and_the_controller_allocates_no
         assert_eq!(a, b);
         ctrl.reset();
         assert!(ctrl.integral().iter().all(|&x| x == 0.0) && ctrl.eps_measured().is_none());
+    }
+}
+
+/// Three Pandas around a triangular plate (1.5 kg, 0.52 m sides), each tool on the middle of
+/// one edge, at the same joint angles (the chain closed by the 120° symmetry).
+fn three_pandas_plate() -> (DualArmModel, Vec<f64>) {
+    use std::f64::consts::PI;
+    let q_panda = [0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785];
+    let mut arms = Vec::new();
+    let mut tools = Vec::new();
+    for i in 0..3 {
+        let a = -PI / 2.0 + 2.0 * PI / 3.0 * i as f64;
+        let arm = panda(SE3::from_xyz_rpy([0.55 * a.cos(), 0.55 * a.sin(), 0.0], [0.0, 0.0, a + PI]));
+        let mut d = chaindyn::Data::new(&arm);
+        chaindyn::algorithms::forward_kinematics(&arm, &mut d, &q_panda);
+        tools.push(d.tool_pose);
+        arms.push(arm);
+    }
+    let centre = tools.iter().fold(nalgebra::Vector3::zeros(), |s, t| s + t.translation) / 3.0;
+    let xc = SE3::new(Matrix3::identity(), centre);
+    let grasps: Vec<SE3> = tools.iter().map(|t| xc.inverse() * *t).collect();
+    // Each tool sits on an edge's middle: at the inradius from the centre, in the plate's plane.
+    let inradius = grasps[0].translation.norm();
+    let side = 2.0 * 3f64.sqrt() * inradius;
+    let (mass, a2) = (1.5, side * side);
+    let inertia = Matrix3::from_diagonal(&nalgebra::Vector3::new(mass * a2 / 24.0, mass * a2 / 24.0, mass * a2 / 12.0));
+    let object = RigidObject::new(mass, inertia, grasps).unwrap();
+    let model = DualArmModel::from_arms(arms, object, vec![1.0 / 3.0, 1.0 / 3.0, 1.0 - 2.0 / 3.0]).unwrap();
+    (model, [q_panda; 3].concat())
+}
+
+#[test]
+fn three_pandas_lift_a_triangular_plate_and_hold_its_internal_wrench() {
+    use chaindyn::sim::{SimOptions, Simulation};
+    let (model, q0) = three_pandas_plate();
+    let mut data = DualArmData::new(&model);
+    let mut e = vec![0.0; 12];
+    closure_errors(&model, &mut data, &q0, &mut e);
+    assert!(dv(&e).norm() < 1e-12, "closed by construction: {e:?}");
+    for g in model.object().grasps() {
+        assert!((g.translation.z).abs() < 1e-9 && (g.translation.norm() - model.object().grasp(0).translation.norm()).abs() < 1e-9);
+    }
+    let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
+    let x0 = ctrl.data().object_pose;
+    let lift = SE3::new(Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, 0.2)) * x0;
+    ctrl.pose = PoseReference::MinimumJerk { from: x0, to: lift, start: 0.1, duration: 1.0 };
+    // Arms 2 and 3 squeeze by 5 N towards the centre (object frame), beyond their shares.
+    let squeeze: Vec<Vec6> = (1..3).map(|j| {
+        let inward = -model.object().grasp(j).translation.normalize() * 5.0;
+        vec6(&inward, &nalgebra::Vector3::zeros())
+    }).collect();
+    for (j, w) in squeeze.iter().enumerate() {
+        ctrl.set_eps_ref(j + 2, WrenchReference::Constant(*w)).unwrap();
+    }
+    let mut sim = Simulation::new(model.clone(), ctrl, SimOptions::default(), &q0, &vec![0.0; model.dof()]).unwrap();
+    sim.run(1.5).unwrap();
+    let r = sim.record();
+    assert_eq!(r.len(), 1501);
+    // The plate is lifted by 0.2 m and stays level.
+    let pose = sim.plant_data().object_pose;
+    assert!((pose.translation - lift.translation).norm() < 5e-5, "object at {:?}, want {:?}", pose.translation, lift.translation);
+    assert!(chaindyn::spatial::log3(&(pose.rotation * x0.rotation.transpose())).norm() < 1e-6);
+    // Every arm's tool is at its grasp: the projection keeps the chain closed.
+    let q = sim.q().to_vec();
+    closure_errors(&model, &mut data, &q, &mut e);
+    assert!(dv(&e).norm() <= 1e-12, "closure error {:.2e} at the end", dv(&e).norm());
+    let worst = r.closure_error.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(worst < 1e-10, "closure error removed by a step: {worst:.2e}");
+    // ε tracks its reference: every block at the end, arm 2's block (the record's) all along.
+    let want = sim.controller.eps_desired().to_vec();
+    let got = sim.plant_data().eps.as_slice().to_vec();
+    assert_eq!(got.len(), 12);
+    for (j, w) in squeeze.iter().enumerate() {
+        let world = vec6(&(pose.rotation * lin(w)), &(pose.rotation * ang(w)));
+        assert_close("ε_d", &want[6 * j..6 * j + 6], world.as_slice(), 1e-12);
+    }
+    let miss = dv(&got) - dv(&want);
+    assert!(miss.norm() < 1e-2, "ε misses ε_d by {:.3e} N at the end", miss.norm());
+    let worst = (0..r.len()).map(|row| {
+        let a = &r.eps[6 * row..6 * row + 6];
+        let b = &r.eps_ref[6 * row..6 * row + 6];
+        a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+    }).fold(0.0f64, f64::max);
+    assert!(worst < 3e-2, "arm 2's ε misses its reference by {worst:.3e} N during the lift");
+    // Each grasp carries about a third of the weight on top of the squeeze.
+    let weight = model.object().mass() * 9.81;
+    for (i, f) in sim.plant_data().f.iter().enumerate() {
+        assert!((f[2] - weight / 3.0).abs() < 0.01 * weight, "arm {}: lifts {:.3} N of {weight:.3}", i + 1, f[2]);
     }
 }

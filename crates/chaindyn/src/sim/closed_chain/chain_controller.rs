@@ -83,7 +83,7 @@ impl Controller for ChainController {
             ChainController::Zero(c) => c.verify_force_policy(realised),
         }
     }
-    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         match self {
             ChainController::Decoupled(c) => c.torque_given_arm_terms(t, q, qd, sensors, plant, arms),
             ChainController::Zero(c) => c.torque_given_arm_terms(t, q, qd, sensors, plant, arms),

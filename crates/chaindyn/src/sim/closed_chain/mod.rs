@@ -1,9 +1,13 @@
-//! Simulation of the controlled two-arm closed chain.
+//! Simulation of the controlled closed chain of k ≥ 2 arms.
+//!
+//! With k > 2 arms the record keeps its two-arm channels: `eps`, `eps_ref` and
+//! `closure_error` hold arm 2's block, `f1`, `f2` and the `grasp_*` channels arms 1 and 2
+//! (every arm's values are those of [`Simulation::plant_data`] and of the controller).
 
 use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation, LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
 use record::Record;
 use super::slip::SlipPolicy;
-use crate::closed_chain::grasp_contact::{Binding, GraspLoad};
+use crate::closed_chain::grasp_contact::{grasp_load, Binding, GraspLoad};
 use super::simulator::Simulator;
 use super::Integrator;
 use crate::algorithms::energy::{kinetic_energy_from_kinematics, potential_energy_from_kinematics};
@@ -12,7 +16,7 @@ use crate::closed_chain::dynamics::forward_dynamics_from_arm_terms;
 use crate::algorithms::dynamics::terms_after_jacobian;
 use crate::algorithms::forward_kinematics;
 use crate::algorithms::jacobian::jacobian_from_kinematics;
-use crate::closed_chain::{closure_error, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
+use crate::closed_chain::{closure_errors, forward_dynamics, project_configuration, project_velocity, DualArmData, DualArmModel};
 use crate::control::DecoupledController;
 use crate::data::Data;
 use crate::closed_chain::ClosedChainError;
@@ -62,7 +66,8 @@ pub trait Controller {
     /// `grasp_margin`: from the plant object's contacts, +∞ for a rigid grasp), so that a
     /// controller that planned its wrenches can check the plan against them (the decoupled
     /// controller's force policy: [`crate::control::internal_force::verify`]); what
-    /// [`Self::force_policy`] then reports is recorded. The default ignores them.
+    /// [`Self::force_policy`] then reports is recorded (grasps 1 and 2: the force policies plan
+    /// two). The default ignores them.
     fn verify_force_policy(&mut self, realised: &[f64; 2]) {
         let _ = realised;
     }
@@ -70,15 +75,17 @@ pub trait Controller {
     /// [`crate::algorithms::compute_all_terms`] of `plant.arm(i)` at its part of the state. A
     /// model-based controller whose arms have the plant's dynamics
     /// ([`crate::Model::same_dynamics`]; its object may differ) may use them instead of computing
-    /// them again; the torque must be the one [`Self::torque`] returns. The simulation calls this.
+    /// them again; the torque must be the one [`Self::torque`] returns. The simulation calls this,
+    /// with one sensed wrench per arm (k); the default gives [`Self::torque`] those of two arms
+    /// and `None` with k ≠ 2.
     // Hidden rather than sealed: it is a speed hook of the simulation, not part of what a
     // controller must provide (the default forwards to `torque`), but a wrapper around a
     // controller of this crate in another crate (the Python bindings' controller enum) must
     // still be able to forward it, which a sealed method would forbid.
     #[doc(hidden)]
-    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         let _ = (plant, arms);
-        self.torque(t, q, qd, sensors)
+        self.torque(t, q, qd, sensors.and_then(|s| s.try_into().ok()))
     }
 }
 
@@ -99,11 +106,11 @@ impl Controller for DecoupledController {
     fn verify_force_policy(&mut self, realised: &[f64; 2]) {
         DecoupledController::verify_force_policy(self, realised);
     }
-    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6; 2]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
+    fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
         if (0..self.model().arm_count()).all(|i| self.model().arm(i).same_dynamics(plant.arm(i))) {
-            self.torque_from_arm_terms(t, q, qd, sensors.map(|s| &s[..]), arms)
+            self.torque_from_arm_terms(t, q, qd, sensors, arms)
         } else {
-            DecoupledController::torque(self, t, q, qd, sensors)
+            DecoupledController::torque_measured(self, t, q, qd, sensors)
         }
     }
 }
@@ -153,19 +160,24 @@ pub struct Simulation<C: Controller> {
     /// the next step, or the final row of a run, uses that evaluation.
     evaluated: bool,
     /// The sensor reading the current state's evaluation was given (restored if the
-    /// evaluation is dropped by [`Simulation::set_controller`]).
-    sensors_evaluated: Option<[Vec6; 2]>,
+    /// evaluation is dropped by [`Simulation::set_controller`]): one wrench per arm, valid
+    /// when `sensed_evaluated`.
+    sensors_evaluated: Vec<Vec6>,
+    sensed_evaluated: bool,
     /// The step count of the last recorded row, so that no state is recorded twice.
     last_recorded: Option<usize>,
     /// The number of joints clipped at the current state (valid once it is evaluated).
     saturated: u32,
-    /// What each grasp transmits at the current state (valid once it is evaluated).
-    loads: [GraspLoad; 2],
+    /// What each grasp transmits at the current state (valid once it is evaluated; k).
+    loads: Vec<GraspLoad>,
     tau: Vec<f64>,
     tau_applied: Vec<f64>,
-    sensors: Option<[Vec6; 2]>,
-    /// Closure error the last projection removed.
+    /// The wrenches the next evaluation is given (one per arm; valid when `sensed`).
+    sensors: Vec<Vec6>,
+    sensed: bool,
+    /// Closure error the last projection removed (arm 2's block) and every arm's (6(k − 1)).
     closure: Vec6,
+    closure_all: Vec<f64>,
     /// The arms' kinematics and tool Jacobians in `data` are at `q` (as the projection leaves them).
     kinematics_at_q: bool,
     steps: usize,
@@ -179,9 +191,8 @@ pub struct Simulation<C: Controller> {
 
 impl<C: Controller> Simulation<C> {
     /// Start from `(q, q̇)`, projected onto the closed chain first (a configuration that
-    /// cannot be closed is an error).
+    /// cannot be closed is an error). Any k ≥ 2 arms.
     pub fn new(plant: DualArmModel, controller: C, options: SimOptions, q: &[f64], qd: &[f64]) -> Result<Self, SimError> {
-        plant.require_two_arms("the closed-chain simulator").map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         let n = plant.dof();
         if q.len() != n || qd.len() != n {
             return Err(SimError::Options(SimOptionsError::StateLength { expected: n, q: q.len(), qd: qd.len() }));
@@ -212,6 +223,8 @@ impl<C: Controller> Simulation<C> {
         };
         let effort = joints().map(|j| if options.torque_limits { j.effort_limit } else { f64::INFINITY }).collect();
         let z = vec![0.0; n];
+        let k = plant.arm_count();
+        let no_load = GraspLoad { wrench: Vec6::zeros(), margin: crate::closed_chain::ContactMargin { margin: f64::INFINITY, binding: Binding::None }, normal: 0.0, cop: [0.0; 2] };
         Self {
             data,
             controller,
@@ -221,18 +234,21 @@ impl<C: Controller> Simulation<C> {
             qd,
             damping,
             effort,
-            bounds: JointBounds::new(&[plant.arm(0), plant.arm(1)]),
+            bounds: JointBounds::new(&plant.arms().iter().collect::<Vec<_>>()),
             flags: vec![0; n],
             tau_commanded: z.clone(),
             evaluated: false,
-            sensors_evaluated: None,
+            sensors_evaluated: vec![Vec6::zeros(); k],
+            sensed_evaluated: false,
             last_recorded: None,
             saturated: 0,
-            loads: [GraspLoad { wrench: Vec6::zeros(), margin: crate::closed_chain::ContactMargin { margin: f64::INFINITY, binding: Binding::None }, normal: 0.0, cop: [0.0; 2] }; 2],
+            loads: vec![no_load; k],
             tau: z.clone(),
             tau_applied: z.clone(),
-            sensors: None,
+            sensors: vec![Vec6::zeros(); k],
+            sensed: false,
             closure: Vec6::zeros(),
+            closure_all: vec![0.0; plant.constraint_dim()],
             kinematics_at_q,
             steps: 0,
             record: Record::new(n),
@@ -278,7 +294,8 @@ impl<C: Controller> Simulation<C> {
         self.controller = controller;
         if self.evaluated {
             self.evaluated = false;
-            self.sensors = self.sensors_evaluated;
+            self.sensors.copy_from_slice(&self.sensors_evaluated);
+            self.sensed = self.sensed_evaluated;
             if self.last_recorded == Some(self.steps) && self.record.t.last() == Some(&self.t) {
                 let rows = self.record.len() - 1;
                 self.record.truncate(rows);
@@ -315,7 +332,7 @@ impl<C: Controller> Simulation<C> {
     /// the terms of the last forward-dynamics call (at the current state).
     fn energy(&self) -> f64 {
         let mut e = 0.0;
-        for i in 0..2 {
+        for i in 0..self.plant.arm_count() {
             let (arm, ad) = (self.plant.arm(i), &self.data.arms[i]);
             e += kinetic_energy_from_kinematics(arm, ad);
             e += potential_energy_from_kinematics(arm, ad);
@@ -360,7 +377,7 @@ impl<C: Controller> Simulation<C> {
         }
         // The arms' own terms at the current state, from the kinematics the projection left:
         // the controller may take them (same arms), and they serve the first RK4 stage.
-        for i in 0..2 {
+        for i in 0..self.plant.arm_count() {
             let (arm, ad) = (self.plant.arm(i), &mut self.data.arms[i]);
             if !self.kinematics_at_q {
                 forward_kinematics(arm, ad, &self.q[self.plant.range(i)]);
@@ -369,9 +386,10 @@ impl<C: Controller> Simulation<C> {
             terms_after_jacobian(arm, ad, &self.qd[self.plant.range(i)]);
         }
         self.kinematics_at_q = false;
-        let sensors = self.sensors;
-        self.sensors_evaluated = sensors;
-        let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors.as_ref(), &self.plant, &self.data.arms[..]).map_err(at)?;
+        self.sensors_evaluated.copy_from_slice(&self.sensors);
+        self.sensed_evaluated = self.sensed;
+        let sensors = self.sensed.then_some(&self.sensors[..]);
+        let tau = self.controller.torque_given_arm_terms(t, &self.q, &self.qd, sensors, &self.plant, &self.data.arms[..]).map_err(at)?;
         let mut saturated = 0u32;
         for i in 0..n {
             let lim = self.effort[i];
@@ -389,8 +407,12 @@ impl<C: Controller> Simulation<C> {
         self.bounds.flag(&self.q, &self.qd, &mut self.flags);
         // Stage 1 at the current state: also the sensor reading and the record.
         self.acceleration(0, false, true).map_err(at)?;
-        self.sensors = Some([self.data.f[0], self.data.f[1]]);
-        self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &[self.data.f[0], self.data.f[1]]);
+        self.sensors.copy_from_slice(&self.data.f);
+        self.sensed = true;
+        let (object, pose) = (self.plant.object(), &self.data.object_pose);
+        for (i, (load, f)) in self.loads.iter_mut().zip(&self.data.f).enumerate() {
+            *load = grasp_load(object.contact(i), &(pose.rotation * object.grasp(i).rotation), f);
+        }
         // The plan of this state's controller call against the wrenches the plant realises at
         // the same state (stage 1 above): what the record's `force_policy` says.
         self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
@@ -415,7 +437,7 @@ impl<C: Controller> Simulation<C> {
         let m = self.data.object_pose.to_homogeneous();
         r.object_pose.extend(m.transpose().iter());
         r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
-        r.eps.extend_from_slice(self.data.eps.as_slice());
+        r.eps.extend_from_slice(&self.data.eps.as_slice()[..6]);
         r.eps_ref.extend_from_slice(eps_ref.as_slice());
         r.f1.extend_from_slice(self.data.f[0].as_slice());
         r.f2.extend_from_slice(self.data.f[1].as_slice());
@@ -427,7 +449,7 @@ impl<C: Controller> Simulation<C> {
         r.saturated.push(self.saturated);
         r.limits.extend_from_slice(&self.flags);
         r.force_policy.push(force_policy);
-        for l in &self.loads {
+        for l in &self.loads[..2] {
             r.grasp_margin.push(l.margin.margin);
             r.grasp_binding.push(l.margin.binding.index());
             r.grasp_normal.push(l.normal);
@@ -461,10 +483,10 @@ impl<C: Controller> Simulation<C> {
     /// one is flagged).
     #[cold]
     fn limit_error(&self) -> SimError {
-        let n1 = self.plant.arm(0).dof();
         // invariant: the caller found a flagged joint; joint 0 is a placeholder never used.
         let i = self.flags.iter().position(|&f| f != 0).unwrap_or(0);
-        let (arm, j) = if i < n1 { (0, i) } else { (1, i - n1) };
+        let arm = (0..self.plant.arm_count()).rposition(|a| self.plant.range(a).start <= i).unwrap_or(0);
+        let j = i - self.plant.range(arm).start;
         let model = self.plant.arm(arm);
         let joint = &model.joints()[j];
         let f = self.flags[i];
@@ -525,14 +547,15 @@ impl<C: Controller> Simulation<C> {
         if self.q.iter().chain(self.qd.iter()).any(|x| !x.is_finite()) {
             return Err(SimError::Diverged { time: t1, cause: self.non_finite_state() });
         }
-        let e = closure_error(&self.plant, &mut self.data, &self.q);
-        self.closure = e;
-        if !(e.norm() <= self.options.max_closure_error) {
-            return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: e.norm(), max: self.options.max_closure_error } });
+        closure_errors(&self.plant, &mut self.data, &self.q, &mut self.closure_all);
+        self.closure = Vec6::from_column_slice(&self.closure_all[..6]);
+        let norm = nalgebra::DVectorView::from_slice(&self.closure_all, self.closure_all.len()).norm();
+        if !(norm <= self.options.max_closure_error) {
+            return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: norm, max: self.options.max_closure_error } });
         }
         let at1 = |source| SimError::ClosedChain { time: t1, source };
         // The kinematics of the closure error are reused by the projections.
-        project_configuration_from(&self.plant, &mut self.data, &mut self.q, e.as_slice(), self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
+        project_configuration_from(&self.plant, &mut self.data, &mut self.q, &self.closure_all, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
         self.kinematics_at_q = true;
         self.t = t1;
@@ -608,7 +631,7 @@ impl<C: Controller> Simulator for Simulation<C> {
 /// The first joint of the closed chain's state `(q, q̇)` outside its position limits or beyond
 /// its velocity limit, as [`SimError::OutsideLimits`].
 fn check_initial_limits(plant: &DualArmModel, q: &[f64], qd: &[f64], projected: bool) -> Result<(), SimError> {
-    for i in 0..2 {
+    for i in 0..plant.arm_count() {
         let (arm, r) = (plant.arm(i), plant.range(i));
         if let Some(violation) = first_violation(arm, i + 1, &arm_name(arm), r.start, &q[r.clone()], Some(&qd[r])) {
             return Err(SimError::OutsideLimits { projected, violation });

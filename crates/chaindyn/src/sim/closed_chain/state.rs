@@ -94,7 +94,7 @@ impl<C: Controller> Simulation<C> {
             steps: self.steps,
             q: self.q.clone(),
             qd: self.qd.clone(),
-            sensors: self.sensors,
+            sensors: self.sensed.then(|| [self.sensors[0], self.sensors[1]]),
             closure: self.closure,
             last_recorded: self.last_recorded,
             evaluation: self.evaluated.then(|| Evaluation {
@@ -103,7 +103,7 @@ impl<C: Controller> Simulation<C> {
                 flags: self.flags.clone(),
                 saturated: self.saturated,
                 qdd: self.k_v[0].clone(),
-                sensors_evaluated: self.sensors_evaluated,
+                sensors_evaluated: self.sensed_evaluated.then(|| [self.sensors_evaluated[0], self.sensors_evaluated[1]]),
             }),
             record: self.record.clone(),
         }
@@ -114,6 +114,8 @@ impl<C: Controller> Simulation<C> {
     /// options are checked as by [`Self::new`], the state's lengths against the plant; the
     /// state is taken as it is (not projected, no limit check).
     pub fn restore(plant: DualArmModel, controller: C, options: SimOptions, state: SimState) -> Result<Self, RestoreError> {
+        // The state holds two arms' sensed wrenches and closure error.
+        plant.require_two_arms("restoring a simulation").map_err(|source| RestoreError::Options(SimError::ClosedChain { time: 0.0, source }))?;
         let n = plant.dof();
         let opt = |e| RestoreError::Options(SimError::Options(e));
         options.check(n).map_err(opt)?;
@@ -143,8 +145,12 @@ impl<C: Controller> Simulation<C> {
         sim.t = state.t;
         sim.steps = state.steps;
         sim.record = record;
-        sim.sensors = state.sensors;
+        if let Some(f) = state.sensors {
+            sim.sensors.copy_from_slice(&f);
+            sim.sensed = true;
+        }
         sim.closure = state.closure;
+        sim.closure_all.copy_from_slice(state.closure.as_slice());
         sim.last_recorded = state.last_recorded;
         if let Some(e) = state.evaluation {
             for i in 0..n {
@@ -156,13 +162,16 @@ impl<C: Controller> Simulation<C> {
             sim.tau_commanded = e.tau_commanded;
             sim.flags = e.flags;
             sim.saturated = e.saturated;
-            sim.sensors_evaluated = e.sensors_evaluated;
+            if let Some(f) = e.sensors_evaluated {
+                sim.sensors_evaluated.copy_from_slice(&f);
+                sim.sensed_evaluated = true;
+            }
             sim.evaluated = true;
             // The grasp loads of the evaluated state (what a stop on a slip reads): its wrenches
             // are the sensor reading the evaluation left, at the object pose of q.
-            if let Some(f) = sim.sensors {
+            if let Some(f) = state.sensors {
                 crate::closed_chain::kinematic_terms(&sim.plant, &mut sim.data, &sim.q, &sim.qd);
-                sim.loads = sim.plant.object().grasp_loads(&sim.data.object_pose, &f);
+                sim.loads.copy_from_slice(&sim.plant.object().grasp_loads(&sim.data.object_pose, &f));
                 sim.kinematics_at_q = false;
             }
         }
