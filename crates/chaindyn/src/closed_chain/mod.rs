@@ -1,4 +1,4 @@
-//! k ≥ 2 arms (two in the controller and the simulator) rigidly holding one rigid object:
+//! k ≥ 2 arms rigidly holding one rigid object:
 //! Unseren's closed-chain model (docs/theory.md §2–§4, Unseren Part 2).
 //!
 //! - [`object`]: the held object and its grasp frames;

@@ -119,7 +119,7 @@ impl DualArmModel {
         self.arms.len()
     }
     /// `Ok` for a chain of two arms, else [`ClosedChainError::NeedsTwoArms`] naming `what`
-    /// (for the parts that exist only for two arms: the controllers, the simulator, `c₁`).
+    /// (for the parts that exist only for two arms: the derivatives, a saved simulation, `c₁`).
     pub fn require_two_arms(&self, what: &'static str) -> Result<(), ClosedChainError> {
         if self.arms.len() == 2 {
             Ok(())
