@@ -440,6 +440,11 @@ fn a_k_arm_model_and_its_object_round_trip_through_their_saved_bytes() {
         assert_eq!(RigidObject::from_bytes(&ob).unwrap(), obj);
         // A truncated byte string is refused with a typed error.
         assert!(DualArmModel::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+        // A saved controller holds a two-arm model and internal-wrench state: a k-arm one is
+        // refused when read back (a typed error), never restored cut short.
+        let ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
+        let e = DecoupledController::from_bytes(&ctrl.to_bytes()).unwrap_err();
+        assert!(matches!(e, chaindyn::state::StateError::Length { .. }), "{e}");
     }
     // Two arms keep the two-arm kind and bytes.
     let (model, _) = dual("ur5", 0.4);

@@ -648,7 +648,11 @@ scalar: [
         let pose = pose.map(pose_reference).transpose()?;
         let eps = eps.map(eps_reference).transpose()?;
         let c1 = c1.map(|c| c1_schedule(py, c)).transpose()?;
-        let mut inner = guard(py, || ctl::DecoupledController::new(m, kind, &q0))?;
+        // The bindings' controller (wrenches, references, pickling) is written for two arms.
+        let mut inner = guard(py, || {
+            m.require_two_arms("the decoupled controller")?;
+            ctl::DecoupledController::new(m, kind, &q0)
+        })?;
         inner.gains = gains;
         if let Some(p) = pose {
             inner.pose = p;

@@ -330,7 +330,11 @@ impl Simulation {
             None => vec![0.0; n],
         };
         let start = (model.clone(), ctrl.clone());
-        let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
+        // The bindings' records, summaries and pickling are written for two arms.
+        let inner = guard(py, || {
+            model.require_two_arms("the closed-chain simulator").map_err(|source| sim::SimError::ClosedChain { time: 0.0, source })?;
+            sim::Simulation::new(model, ctrl, options, &q0, &qd0)
+        })?;
         Ok(Simulation { inner, start })
     }
 
