@@ -80,7 +80,7 @@ fn aat(data: &DualArmData) -> Result<nalgebra::Cholesky<f64, nalgebra::U6>, Clos
 /// `y ← (A* A*ᵀ)⁻¹ y` (6(k − 1) rows). Two arms' 6 rows factor the Gram matrix on the stack
 /// ([`aat`]); more arms form it in `data.schur` and factor it by the right-looking kernel,
 /// with the same pivot rule (`L_kk² > GRAM_PIVOT_TOL · max diag`).
-#[inline]
+#[inline(always)]
 fn aat_solve(data: &mut DualArmData, y: &mut [f64]) -> Result<(), ClosedChainError> {
     let m = data.a_star.nrows();
     if m == 6 {
@@ -209,10 +209,20 @@ pub fn project_velocity(model: &DualArmModel, data: &mut DualArmData, q: &[f64],
 /// [`project_velocity`] when the arms' kinematics in `data` are current (as after
 /// [`project_configuration_from`]).
 pub(crate) fn project_velocity_from_kinematics(model: &DualArmModel, data: &mut DualArmData, qd: &mut [f64]) -> Result<(), ClosedChainError> {
+    by_arm_count!(model.arm_count(), project_velocity_fixed, project_velocity_n(model, data, qd))
+}
+
+fn project_velocity_fixed<const K: usize>(model: &DualArmModel, data: &mut DualArmData, qd: &mut [f64]) -> Result<(), ClosedChainError> {
+    project_velocity_n(K, model, data, qd)
+}
+
+/// [`project_velocity_from_kinematics`] for k arms (6(k − 1) rows of A*).
+#[inline(always)]
+fn project_velocity_n(k: usize, model: &DualArmModel, data: &mut DualArmData, qd: &mut [f64]) -> Result<(), ClosedChainError> {
     let n = model.dof();
     check_len("qd", n, qd.len());
     jacobian_terms(model, data);
-    let m = model.constraint_dim();
+    let m = 6 * (k - 1);
     let mut y = std::mem::take(&mut data.schur_rhs);
     y.fill(0.0);
     for (col, &v) in data.a_star.as_slice().chunks_exact(m).zip(qd.iter()) {

@@ -548,28 +548,8 @@ impl DecoupledController {
         // Internal-force channel, per arm j ≥ 2: ε_j,d from its reference, and
         // ε_j,m = L_j f_j − c_j Σ_i L_i f_i = (Σ_{i≠j} c_i) L_j f_j − c_j Σ_{i≠j} L_i f_i
         // (two arms: c₁L₂f₂ − c₂L₁f₁).
-        for j in 1..k {
-            let r = if j == 1 { &self.eps_ref } else { &self.eps_ref_arms[j - 2] };
-            self.eps_d.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(r.sample_world(t, &x.rotation).as_slice());
-        }
         self.measured = measured.is_some();
-        if let Some(f) = measured {
-            let c = self.model.c();
-            for j in 1..k {
-                let mut others: Option<(f64, Vec6)> = None;
-                for i in (0..k).filter(|&i| i != j) {
-                    let li = self.data.l[i] * f[i];
-                    others = Some(match others {
-                        None => (c[i], li),
-                        Some((s, w)) => (s + c[i], w + li),
-                    });
-                }
-                // invariant: k ≥ 2, so some arm i ≠ j exists.
-                let (share, wrench) = others.expect("another arm");
-                let e = self.data.l[j] * f[j] * share - wrench * c[j];
-                self.eps_m.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(e.as_slice());
-            }
-        }
+        by_arm_count!(k, internal_wrenches_fixed, internal_wrenches_n(&self.model, &self.data, &self.eps_ref, &self.eps_ref_arms, t, &x.rotation, measured, &mut self.eps_d, &mut self.eps_m));
         let block = |v: &DVector<f64>| Vec6::from_column_slice(&v.as_slice()[..6]);
         let eps_desired = block(&self.eps_d);
         let eps_measured = measured.map(|_| block(&self.eps_m));
@@ -584,8 +564,10 @@ impl DecoupledController {
         if self.measured {
             self.last_time = Some(t);
         }
-        for a in 0..m {
-            self.tau1s[a] = self.eps_d[a] + g.ki[a % 6] * self.integral[a];
+        for ((t1, d), s) in self.tau1s.as_mut_slice().chunks_exact_mut(6).zip(self.eps_d.as_slice().chunks_exact(6)).zip(self.integral.as_slice().chunks_exact(6)) {
+            for a in 0..6 {
+                t1[a] = d[a] + g.ki[a] * s[a];
+            }
         }
         // τᵖ + τˢ in one solve with T and one product with D*:
         // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
@@ -718,6 +700,37 @@ fn law_n(k: usize, model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, b
         *x += DVectorView::from_slice(a, m).dot(&t1);
         if bias {
             *x += data.h_b_qd[i] + data.c[i] + data.h_a[i];
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn internal_wrenches_fixed<const K: usize>(model: &DualArmModel, data: &DualArmData, eps_ref: &WrenchReference, eps_ref_arms: &[WrenchReference], t: f64, r: &nalgebra::Matrix3<f64>, measured: Option<&[Vec6]>, eps_d: &mut DVector<f64>, eps_m: &mut DVector<f64>) {
+    internal_wrenches_n(K, model, data, eps_ref, eps_ref_arms, t, r, measured, eps_d, eps_m)
+}
+
+/// `ε_d` (world) of every arm j ≥ 2 from its reference, and `ε_m` from the measured wrenches:
+/// `ε_j,m = (Σ_{i≠j} c_i) L_j f_j − c_j Σ_{i≠j} L_i f_i`, each sum started at its first term.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn internal_wrenches_n(k: usize, model: &DualArmModel, data: &DualArmData, eps_ref: &WrenchReference, eps_ref_arms: &[WrenchReference], t: f64, r: &nalgebra::Matrix3<f64>, measured: Option<&[Vec6]>, eps_d: &mut DVector<f64>, eps_m: &mut DVector<f64>) {
+    for j in 1..k {
+        let w = if j == 1 { eps_ref } else { &eps_ref_arms[j - 2] };
+        eps_d.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(w.sample_world(t, r).as_slice());
+    }
+    if let Some(f) = measured {
+        let c = model.c();
+        for j in 1..k {
+            // Arm 1 (i = 0) is never j: the sums start with it.
+            let (mut share, mut wrench) = (c[0], data.l[0] * f[0]);
+            for i in 1..k {
+                if i != j {
+                    share += c[i];
+                    wrench += data.l[i] * f[i];
+                }
+            }
+            let e = data.l[j] * f[j] * share - wrench * c[j];
+            eps_m.as_mut_slice()[6 * (j - 1)..6 * j].copy_from_slice(e.as_slice());
         }
     }
 }
