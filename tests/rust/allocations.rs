@@ -64,6 +64,8 @@ fn closed_chain_algorithms_allocate_nothing() {
     let fixed_joints = red.choice();
     let mut qp = q.clone();
     let mut qdp = qd.clone();
+    let reduced = std::cell::RefCell::new(ReducedDerivatives::new(&model));
+    let given = BChoice::Given { b: red.b.map(|x| x + 0.1), b_dot_qd: red.b_dot_qd.map(|x| x + 0.2) };
     let cases: Vec<(&str, Box<dyn Fn(&mut DualArmData, &mut Reduction, &mut [f64], &mut [f64])>)> = vec![
         ("kinematic_terms", Box::new(|d, _, _, _| kinematic_terms(&model, d, &q, &qd))),
         ("terms", Box::new(|d, _, _, _| terms(&model, d, &q, &qd))),
@@ -75,6 +77,15 @@ fn closed_chain_algorithms_allocate_nothing() {
         ("reduced_forward_dynamics", Box::new(|d, red, _, _| {
             reduce(&model, d, &q, &qd, &fixed_object, red).unwrap();
             reduced_forward_dynamics(&model, d, &tau, red).unwrap()
+        })),
+        ("reduced_forward_dynamics_derivatives(object, fixed)", Box::new(|d, red, _, _| {
+            reduced_forward_dynamics_derivatives(&model, d, &q, &qd, &tau, &fixed_object, red, &mut reduced.borrow_mut()).unwrap();
+        })),
+        ("reduced_forward_dynamics_derivatives(joints, fixed)", Box::new(|d, red, _, _| {
+            reduced_forward_dynamics_derivatives(&model, d, &q, &qd, &tau, &fixed_joints, red, &mut reduced.borrow_mut()).unwrap();
+        })),
+        ("reduced_forward_dynamics_derivatives(given)", Box::new(|d, red, _, _| {
+            reduced_forward_dynamics_derivatives(&model, d, &q, &qd, &tau, &given, red, &mut reduced.borrow_mut()).unwrap();
         })),
         ("closure_error", Box::new(|d, _, _, _| { let _ = closure_error(&model, d, &q); })),
         ("project_configuration", Box::new(|d, _, qp, _| { project_configuration(&model, d, qp, 1e-12, 20).unwrap(); })),

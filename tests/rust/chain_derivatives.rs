@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, Vector3};
 /// The finite-difference step of an input value `x`: `h = 1e-6 · max(1, |x|)`. The central
 /// difference's truncation error is O(h²) (about 1e-12 of the entries here) and its rounding
 /// error about ε |f| / h (about 1e-10 of the function's size): both far below the tolerance.
-fn step(x: f64) -> f64 {
+pub(crate) fn step(x: f64) -> f64 {
     1e-6 * x.abs().max(1.0)
 }
 
@@ -23,7 +23,7 @@ fn step(x: f64) -> f64 {
 /// the difference, with a floor for the difference's own rounding (ε · F / h for F the size of
 /// the function's intermediate sums, a few times `f_size`) when a derivative is nearly zero.
 #[track_caller]
-fn assert_fd(what: &str, a: &DMatrix<f64>, fd: &DMatrix<f64>, f_size: f64) {
+pub(crate) fn assert_fd(what: &str, a: &DMatrix<f64>, fd: &DMatrix<f64>, f_size: f64) {
     assert_eq!(a.shape(), fd.shape(), "{what}: shapes differ");
     let scale = fd.amax();
     let err = (a - fd).amax();
@@ -32,7 +32,7 @@ fn assert_fd(what: &str, a: &DMatrix<f64>, fd: &DMatrix<f64>, f_size: f64) {
 
 /// `max |a − b| ≤ tol · max(1, max |b|)`.
 #[track_caller]
-fn assert_near(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
+pub(crate) fn assert_near(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
     let scale = b.amax().max(1.0);
     let err = (a - b).amax();
     assert!(err <= tol * scale, "{what}: error {err:.3e} exceeds {tol:.1e} × {scale:.3e}");
@@ -40,7 +40,7 @@ fn assert_near(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
 
 /// Central differences of `f` (m outputs) along the columns of `dirs` (x + h d, x − h d, with
 /// h from the largest entry of x the direction moves).
-fn central(x: &[f64], dirs: &DMatrix<f64>, mut f: impl FnMut(&[f64]) -> Vec<f64>) -> DMatrix<f64> {
+pub(crate) fn central(x: &[f64], dirs: &DMatrix<f64>, mut f: impl FnMut(&[f64]) -> Vec<f64>) -> DMatrix<f64> {
     let m = f(x).len();
     let mut out = DMatrix::zeros(m, dirs.ncols());
     for j in 0..dirs.ncols() {
@@ -109,7 +109,7 @@ fn check_fd(label: &str, model: &DualArmModel, q: &[f64], qd: &[f64], tau: &[f64
 }
 
 /// Two random chains of 3 to 7 joints holding a random box (off-centre grasps).
-fn random_pairs() -> Vec<(DualArmModel, Vec<f64>, Vec<f64>, Vec<f64>)> {
+pub(crate) fn random_pairs() -> Vec<(DualArmModel, Vec<f64>, Vec<f64>, Vec<f64>)> {
     let mut r = rng(77);
     (0..12)
         .map(|t| {

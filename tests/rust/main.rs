@@ -35,6 +35,7 @@ mod limits;
 mod model_errors;
 mod multi_arm;
 mod qp;
+mod reduced_derivatives;
 mod registered;
 mod restore;
 mod schema;

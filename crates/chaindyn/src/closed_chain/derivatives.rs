@@ -343,7 +343,7 @@ fn combine(model: &DualArmModel, data: &DualArmData, f: &Factors, d: &mut ChainD
 /// wrenches, 12 and 14 for two 6- or 7-joint arms) one output column is accumulated in
 /// registers by a kernel of that fixed height, and `aᵀ` with 6 rows of `a` (`Ξᵀ`) by fixed dot
 /// products; other sizes take the general loops.
-fn mul_into(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, transpose: bool, b: &DMatrix<f64>, beta: f64) {
+pub(crate) fn mul_into(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, transpose: bool, b: &DMatrix<f64>, beta: f64) {
     let (rows, inner) = if transpose { (a.ncols(), a.nrows()) } else { (a.nrows(), a.ncols()) };
     let (a, b, out) = (a.as_slice(), b.as_slice(), out.as_mut_slice());
     match (transpose, rows, inner) {

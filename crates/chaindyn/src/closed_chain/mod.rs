@@ -8,6 +8,8 @@
 //! - [`dynamics`]: forward dynamics by the Schur complement (eq. (21) with eq. (7));
 //! - [`internal`]: the internal wrench ε read as grasp wrenches and tensions between grasps;
 //! - [`reduction`]: pseudovelocities and the reduced-order model (eqs. (14)–(21));
+//! - [`reduced_derivatives`]: analytic derivatives of the reduced-order model
+//!   (docs/derivatives.md §9);
 //! - [`closure`]: closure error and projection onto the constraint manifold (docs/theory.md §7);
 //! - [`grasp`]: the configuration that closes the chain at a given object pose;
 //! - [`grasp_contact`]: what a grasp can transmit (rigid, friction patch, point, suction) and
@@ -23,6 +25,7 @@ pub mod grasp_contact;
 pub mod internal;
 pub mod model;
 pub mod object;
+pub mod reduced_derivatives;
 pub mod reduction;
 pub mod terms;
 
@@ -36,5 +39,6 @@ pub use grasp_contact::{grasp_load, Binding, ContactMargin, GraspContact, GraspL
 pub use internal::{eps_from_internal_grasp_wrenches, internal_grasp_wrenches, pair_tensions, PairTension};
 pub use model::{DualArmData, DualArmModel};
 pub use object::RigidObject;
+pub use reduced_derivatives::{reduced_forward_dynamics_derivatives, ReducedDerivatives};
 pub use reduction::{reduce, reduced_forward_dynamics, BChoice, Reduction};
 pub use terms::{inertia_matrix_general, kinematic_terms, terms};
