@@ -290,12 +290,18 @@ fn batch_rows_allocate_nothing_after_the_workspace() {
     let mut d = DualArmData::new(&dual);
     let (q12, qd12) = closed_state(&dual, &mut d, &q0, &mut r);
     let tau12 = random_vec(&mut r, n12, 10.0);
+    // The object choice with its selection fixed (a picked selection is evaluated per row).
+    let mut red = chaindyn::closed_chain::Reduction::new(&dual);
+    chaindyn::closed_chain::reduce(&dual, &mut d, &q12, &qd12, &chaindyn::closed_chain::BChoice::Object(None), &mut red).unwrap();
+    let choice = red.choice();
     let mut counts = |b: usize| {
         let (q, qd, u) = (random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 2.0), random_vec(&mut r, b * n, 5.0));
         let (q12, qd12, tau12) = (q12.repeat(b), qd12.repeat(b), tau12.repeat(b));
         let (mut out, mut mass, mut qdd12, mut f1) = (vec![0.0; b * n], vec![0.0; b * n * n], vec![0.0; b * n12], vec![0.0; b * 6]);
         let mut dqdd12: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; b * n12 * n12]);
         let mut df: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; b * 6 * n12]);
+        let mut red_out: [Vec<f64>; 2] = std::array::from_fn(|_| vec![0.0; b * n12]);
+        let mut red_d: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; b * n12 * n12]);
         batch::with_threads(std::num::NonZeroUsize::new(1), || {
             [
                 allocations(|| batch::forward_dynamics(&model, &q, &qd, &u, &mut out).unwrap()),
@@ -310,12 +316,20 @@ fn batch_rows_allocate_nothing_after_the_workspace() {
                     let out = batch::DualArmDerivativesOut { qdd: [a, b, c], f2: Some([d, e, f]), ..Default::default() };
                     batch::dual_arm_forward_dynamics_derivatives(&dual, &q12, &qd12, &tau12, out).unwrap()
                 }),
+                allocations(|| {
+                    let k = n12 - 6;
+                    let [nu_dot, eps] = &mut red_out;
+                    let (nu_dot, eps) = (&mut nu_dot[..b * k], &mut eps[..b * 6]);
+                    let [a, c, e] = &mut red_d;
+                    let out = batch::ReducedDerivativesOut { nu_dot, eps, dnu_dot: [&mut a[..b * k * n12], &mut c[..b * k * k], &mut e[..b * k * n12]], ..Default::default() };
+                    batch::dual_arm_reduced_forward_dynamics_derivatives(&dual, &q12, &qd12, &tau12, &choice, out).unwrap()
+                }),
             ]
         })
         .unwrap()
     };
     let (one, many) = (counts(1), counts(200));
-    for (name, (a, b)) in ["forward_dynamics", "rnea", "crba", "dual_arm_forward_dynamics", "dual_arm_forward_dynamics_derivatives"].iter().zip(one.iter().zip(&many)) {
+    for (name, (a, b)) in ["forward_dynamics", "rnea", "crba", "dual_arm_forward_dynamics", "dual_arm_forward_dynamics_derivatives", "dual_arm_reduced_forward_dynamics_derivatives"].iter().zip(one.iter().zip(&many)) {
         assert!(*a > 0, "{name}: the workspace is built inside the batch");
         assert_eq!(a, b, "{name}: a batch of 200 rows allocated {b} times, one row {a} times");
     }

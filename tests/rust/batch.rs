@@ -421,3 +421,47 @@ fn closed_chain_derivative_batch_is_bit_identical_to_a_loop() {
     assert_eq!(err.row, 2);
     assert!(matches!(err.source, ClosedChainError::Arm { arm: 2, .. }), "{err}");
 }
+
+#[test]
+fn reduced_derivative_batch_is_bit_identical_to_a_loop() {
+    let row_major = |m: &nalgebra::DMatrix<f64>| m.transpose().as_slice().to_vec();
+    let (model, q0) = dual("panda", 0.4);
+    let n = model.dof();
+    let k = n - 6;
+    let widths = [k, 6, k * n, k * k, k * n, 6 * n, 6 * k, 6 * n, n * n];
+    for choice in [cc::BChoice::Object(None), cc::BChoice::Joints(None)] {
+        for b in [0, 1, 5] {
+            let (q, qd, tau) = dual_states(&model, &q0, b, 50 + b as u64);
+            let (mut data, mut red, mut ws) = (DualArmData::new(&model), cc::Reduction::new(&model), cc::ReducedDerivatives::new(&model));
+            let mut want: [Vec<f64>; 9] = Default::default();
+            for i in 0..b {
+                let row = i * n..(i + 1) * n;
+                let d = cc::reduced_forward_dynamics_derivatives(&model, &mut data, &q[row.clone()], &qd[row.clone()], &tau[row], &choice, &mut red, &mut ws).unwrap();
+                let mats = [&d.dnu_dot_dq, &d.dnu_dot_dnu, &d.dnu_dot_dtau, &d.deps_dq, &d.deps_dnu, &d.deps_dtau, &d.dqd_dq];
+                want[0].extend(red.nu_dot.iter());
+                want[1].extend(red.eps.iter());
+                for (w, m) in want[2..].iter_mut().zip(mats) {
+                    w.extend(row_major(m));
+                }
+            }
+            for t in THREADS {
+                let mut got: [Vec<f64>; 9] = std::array::from_fn(|s| vec![f64::NAN; b * widths[s]]);
+                let [v, e, a0, a1, a2, e0, e1, e2, dq] = &mut got;
+                pooled(t, || {
+                    let out = batch::ReducedDerivativesOut { nu_dot: v, eps: e, dnu_dot: [a0, a1, a2], deps: Some([e0, e1, e2]), dqd_dq: Some(dq) };
+                    batch::dual_arm_reduced_forward_dynamics_derivatives(&model, &q, &qd, &tau, &choice, out).unwrap()
+                });
+                for (s, (g, w)) in got.iter().zip(&want).enumerate() {
+                    assert_bits(&format!("{choice:?} B = {b}, {t} threads: output {s}"), g, w);
+                }
+            }
+        }
+    }
+    // A failing row is named.
+    let (mut q, qd, tau) = dual_states(&model, &q0, 4, 9);
+    q[n + 3] = f64::NAN;
+    let mut out: [Vec<f64>; 5] = std::array::from_fn(|s| vec![0.0; 4 * widths[s]]);
+    let [v, e, a0, a1, a2] = &mut out;
+    let err = batch::dual_arm_reduced_forward_dynamics_derivatives(&model, &q, &qd, &tau, &cc::BChoice::Joints(None), batch::ReducedDerivativesOut { nu_dot: v, eps: e, dnu_dot: [a0, a1, a2], ..Default::default() }).unwrap_err();
+    assert_eq!(err.row, 1);
+}

@@ -3,7 +3,7 @@
 //! here runs serially on the calling thread, with the same results).
 //!
 //! - Row batches ([`forward_dynamics`], [`rnea`], [`crba`], [`dual_arm_forward_dynamics`],
-//!   [`dual_arm_forward_dynamics_derivatives`]):
+//!   [`dual_arm_forward_dynamics_derivatives`], [`dual_arm_reduced_forward_dynamics_derivatives`]):
 //!   inputs and outputs are row-major slices of B rows (`q[b*n..(b+1)*n]` is row b). The rows
 //!   are cut into contiguous blocks that the pool's threads share out; each thread builds its
 //!   workspace (`Data`, `DualArmData`) once, at its first block, and runs the single-state
@@ -517,6 +517,66 @@ pub fn dual_arm_forward_dynamics_derivatives(model: &DualArmModel, q: &[f64], qd
             &d.df_dq[0], &d.df_dqd[0], &d.df_dtau[0], &d.df_dq[1], &d.df_dqd[1], &d.df_dtau[1],
         ];
         for (o, m) in outs.into_iter().zip(mats) {
+            if !o.is_empty() {
+                copy_rows(o, m);
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Where [`dual_arm_reduced_forward_dynamics_derivatives`] writes, row-major (each matrix in
+/// NumPy's layout, as [`cc::ReducedDerivatives`]; k = N12 − 6 pseudovelocities).
+#[derive(Debug, Default)]
+pub struct ReducedDerivativesOut<'a> {
+    /// ν̇, B × k (the reduced model's own, [`cc::Reduction::nu_dot`]).
+    pub nu_dot: &'a mut [f64],
+    /// ε, B × 6 ([`cc::Reduction::eps`]).
+    pub eps: &'a mut [f64],
+    /// `[∂ν̇/∂q, ∂ν̇/∂ν, ∂ν̇/∂τ]`: B × k × N12, B × k × k, B × k × N12.
+    pub dnu_dot: [&'a mut [f64]; 3],
+    /// `[∂ε/∂q, ∂ε/∂ν, ∂ε/∂τ]` where given: B × 6 × N12, B × 6 × k, B × 6 × N12.
+    pub deps: Option<[&'a mut [f64]; 3]>,
+    /// `∂q̇/∂q` at fixed ν where given, B × N12 × N12.
+    pub dqd_dq: Option<&'a mut [f64]>,
+}
+
+/// The reduced-order model's derivatives ([`cc::reduced_forward_dynamics_derivatives`]) of B
+/// states with the pseudovelocities of `choice` (the same for every row; an automatic
+/// selection is picked at each row's state, as the single call does): `q`, `qd`, `tau` are
+/// B × N12 row-major; results go to `out`. One `DualArmData`, `Reduction` and
+/// `ReducedDerivatives` per thread; allocates nothing per row when the choice holds its
+/// selection or B; each row the single call, bit for bit. A failure is a [`BatchError`]
+/// naming the first failing row.
+#[track_caller]
+pub fn dual_arm_reduced_forward_dynamics_derivatives(model: &DualArmModel, q: &[f64], qd: &[f64], tau: &[f64], choice: &cc::BChoice, out: ReducedDerivativesOut<'_>) -> Result<(), BatchError<ClosedChainError>> {
+    let n = model.dof();
+    let b = rows_of("q", n, q.len());
+    check_rows("qd", b, n, qd.len());
+    check_rows("tau", b, n, tau.len());
+    model.require_two_arms("the batch reduced-model derivatives").map_err(|source| BatchError { row: 0, source })?;
+    let k = n - model.constraint_dim();
+    let [a0, a1, a2] = out.dnu_dot;
+    for (what, buf, w) in [("nu_dot", &*out.nu_dot, k), ("eps", &*out.eps, 6), ("dnu_dot_dq", &*a0, k * n), ("dnu_dot_dnu", &*a1, k * k), ("dnu_dot_dtau", &*a2, k * n)] {
+        check_rows(what, b, w, buf.len());
+    }
+    let mut widths = [k, 6, k * n, k * k, k * n, 6 * n, 6 * k, 6 * n, n * n];
+    let mut bufs: [&mut [f64]; 9] = std::array::from_fn(|_| Default::default());
+    [bufs[0], bufs[1], bufs[2], bufs[3], bufs[4]] = [out.nu_dot, out.eps, a0, a1, a2];
+    let mut deps = out.deps.map(|g| g.map(Some)).unwrap_or([None, None, None]);
+    for (m, (name, buf)) in ["deps_dq", "deps_dnu", "deps_dtau"].into_iter().zip(deps.iter_mut()).enumerate() {
+        bufs[5 + m] = optional_rows(name, buf.take(), b, &mut widths[5 + m]);
+    }
+    bufs[8] = optional_rows("dqd_dq", out.dqd_dq, b, &mut widths[8]);
+    let r = |i: usize| i * n..(i + 1) * n;
+    let init = || (DualArmData::new(model), cc::Reduction::new(model), cc::ReducedDerivatives::new(model));
+    for_rows(b, Rows { bufs, widths }, init, |(data, red, ws), i, outs| {
+        let d = cc::reduced_forward_dynamics_derivatives(model, data, &q[r(i)], &qd[r(i)], &tau[r(i)], choice, red, ws)?;
+        let [nu_dot, eps, rest @ ..] = outs;
+        nu_dot.copy_from_slice(red.nu_dot.as_slice());
+        eps.copy_from_slice(red.eps.as_slice());
+        let mats = [&d.dnu_dot_dq, &d.dnu_dot_dnu, &d.dnu_dot_dtau, &d.deps_dq, &d.deps_dnu, &d.deps_dtau, &d.dqd_dq];
+        for (o, m) in rest.into_iter().zip(mats) {
             if !o.is_empty() {
                 copy_rows(o, m);
             }
