@@ -636,6 +636,21 @@ class DualArm:
         """(ν̇ (k,), ε (6,)) from eqs. (20) and (21) at (q, q̇), with ``red``'s choice of B
         re-evaluated there (same kind and selection, or the same B and Ḃq̇). Then
         q̈ = Σ ν̇ − Π Ȧ*q̇ − Σ Ḃq̇ (eq. (19))."""
+    def reduced_forward_dynamics_derivatives(
+        self, q: _Vec, qd: _Vec, tau: _Vec, red: DualArmReduction
+    ) -> Dict[str, _F64]:
+        """Analytic derivatives of the reduced-order model (docs/derivatives.md §9) at (q, q̇, τ)
+        with ``red``'s choice of B re-evaluated there (as ``reduced_forward_dynamics``): the
+        reduced state is (q, ν), ν = B q̇ (k = N12 − 6 entries), with q̇ = Σ ν on the closed
+        chain. A dict of arrays, row = output entry, column = input entry (Pinocchio's layout):
+        ``nu_dot`` (k,) and ``eps`` (6,), the values of ``reduced_forward_dynamics`` (the same
+        bits); ``dnu_dot_dq`` (k, N12) at fixed ν, ``dnu_dot_dnu`` (k, k), ``dnu_dot_dtau``
+        (k, N12); ``deps_dq`` (6, N12), ``deps_dnu`` (6, k), ``deps_dtau`` (6, N12); and
+        ``dqd_dq`` (N12, N12), how q̇ = T⁻¹ [A* q̇; ν] moves with q at fixed ν. q is in full
+        joint coordinates: the directions tangent to the closed chain are the columns of
+        ``red.Sigma`` (A* Σ = 0). For kind "object" B = [G(q); R] and Ḃq̇ are differentiated;
+        "joints" has a constant B; a given B and its Ḃq̇ are constants. Raises as
+        ``reduced_forward_dynamics``."""
     def closure_error(self, q: _Vec) -> _F64:
         """(6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
         [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain. With k

@@ -319,6 +319,8 @@ def _table():
         q=dq, qd=dqd, B=B, B_dot_qd=np.zeros(k))
     add("DualArm", "reduced_forward_dynamics", lambda q, qd, tau: dual.reduced_forward_dynamics(q, qd, tau, red),
         q=dq, qd=dqd, tau=tau)
+    add("DualArm", "reduced_forward_dynamics_derivatives", lambda q, qd, tau: dual.reduced_forward_dynamics_derivatives(q, qd, tau, red),
+        q=dq, qd=dqd, tau=tau)
     add("DualArm", "closure_error", dual.closure_error, q=dq)
     add("DualArm", "project", dual.project, q=dq)
     add("DualArm", "joints_outside_limits", dual.joints_outside_limits, q=dq)

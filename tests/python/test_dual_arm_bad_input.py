@@ -231,14 +231,15 @@ METHODS = {
     "project": ["q"],
     "project_velocity": ["q", "qd"],
     "reduced_forward_dynamics": ["q", "qd", "tau"],
+    "reduced_forward_dynamics_derivatives": ["q", "qd", "tau"],
 }
 CALLS = [(m, i) for m, args in METHODS.items() for i in range(len(args))]
 
 
 def _call(sys, method, args):
-    if method == "reduced_forward_dynamics":
+    if method in ("reduced_forward_dynamics", "reduced_forward_dynamics_derivatives"):
         q, qd, tau = _state()
-        return sys.reduced_forward_dynamics(*args, sys.reduction(q, qd))
+        return getattr(sys, method)(*args, sys.reduction(q, qd))
     return getattr(sys, method)(*args)
 
 
@@ -455,8 +456,8 @@ def test_extreme_values_never_panic(value):
     for method, names in METHODS.items():
         args = [np.full(n, value) for _ in names]
         try:
-            if method == "reduced_forward_dynamics":
-                sys.reduced_forward_dynamics(*args, red)
+            if method in ("reduced_forward_dynamics", "reduced_forward_dynamics_derivatives"):
+                getattr(sys, method)(*args, red)
             else:
                 getattr(sys, method)(*args)
         except chaindyn.ChaindynError as e:

@@ -1109,6 +1109,43 @@ impl DualArm {
         Ok((checked_vector(py, "nu_dot", self.red.nu_dot.as_slice())?, checked_vector(py, "eps", self.red.eps.as_slice())?))
     }
 
+    /// Analytic derivatives of the reduced-order model (docs/derivatives.md §9) at (q, q̇, τ)
+    /// with ``red``'s choice of B re-evaluated there (as ``reduced_forward_dynamics``): the
+    /// reduced state is (q, ν), ν = B q̇ (k = N12 − 6 entries), with q̇ = Σ ν on the closed
+    /// chain. A dict of arrays, row = output entry, column = input entry (Pinocchio's layout):
+    /// ``nu_dot`` (k,) and ``eps`` (6,), the values of ``reduced_forward_dynamics`` (the same
+    /// bits); ``dnu_dot_dq`` (k, N12) at fixed ν, ``dnu_dot_dnu`` (k, k), ``dnu_dot_dtau``
+    /// (k, N12); ``deps_dq`` (6, N12), ``deps_dnu`` (6, k), ``deps_dtau`` (6, N12); and
+    /// ``dqd_dq`` (N12, N12), how q̇ = T⁻¹ [A* q̇; ν] moves with q at fixed ν. q is in full
+    /// joint coordinates: the directions tangent to the closed chain are the columns of
+    /// ``red.Sigma`` (A* Σ = 0). For kind "object" B = [G(q); R] and Ḃq̇ are differentiated;
+    /// "joints" has a constant B; a given B and its Ḃq̇ are constants. Raises as
+    /// ``reduced_forward_dynamics``.
+    fn reduced_forward_dynamics_derivatives<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        red: PyRef<'py, DualArmReduction>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let (q, qd, tau) = (self.q(q)?, self.v(qd, "qd")?, self.v(tau, "tau")?);
+        let (m, d, r) = (&self.model, &mut self.data, &mut self.red);
+        let mut ws = cc::ReducedDerivatives::new(m);
+        guard(py, || cc::reduced_forward_dynamics_derivatives(m, d, &q, &qd, &tau, &red.choice, r, &mut ws).map(|_| ()))?;
+        let out = pyo3::types::PyDict::new(py);
+        out.set_item("nu_dot", checked_vector(py, "nu_dot", self.red.nu_dot.as_slice())?)?;
+        out.set_item("eps", checked_vector(py, "eps", self.red.eps.as_slice())?)?;
+        let entries = [
+            ("dnu_dot_dq", &ws.dnu_dot_dq), ("dnu_dot_dnu", &ws.dnu_dot_dnu), ("dnu_dot_dtau", &ws.dnu_dot_dtau),
+            ("deps_dq", &ws.deps_dq), ("deps_dnu", &ws.deps_dnu), ("deps_dtau", &ws.deps_dtau), ("dqd_dq", &ws.dqd_dq),
+        ];
+        for (name, m) in entries {
+            out.set_item(name, checked_matrix(py, name, m)?)?;
+        }
+        Ok(out)
+    }
+
     /// (6,) arm 2's tool pose against its grasp frame on the object carried by arm 1:
     /// [p_E2 − p_d; log(R_E2 R_dᵀ)], world coordinates. Zero on the closed chain. With k
     /// arms (``DualArm.from_arms``), (6(k − 1),): block j − 2 is arm j's.
