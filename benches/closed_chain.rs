@@ -1,5 +1,5 @@
 //! The two-Panda closed chain: terms, constrained forward dynamics and its derivatives, reduced
-//! model; the batch API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s,
+//! model and its derivatives; the batch API (`two_pandas_batch/…`: B = 256 states, and 8 controlled runs of 0.5 s,
 //! by a loop against `chaindyn::batch` on every core); `k_pandas/forward_dynamics_k{2,3,4}`:
 //! the constrained forward dynamics of k Pandas around one box (the time per arm against k).
 //! Run with `cargo bench -p chaindyn --bench closed_chain`.
@@ -47,6 +47,13 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("forward_dynamics_derivatives", |b| {
         b.iter(|| forward_dynamics_derivatives(&model, &mut data, black_box(&q), black_box(&qd), black_box(&tau)).unwrap().dqdd_dq[(0, 0)])
+    });
+    let mut reduced = ReducedDerivatives::new(&model);
+    g.bench_function("reduced_forward_dynamics_derivatives", |b| {
+        b.iter(|| {
+            let d = reduced_forward_dynamics_derivatives(&model, &mut data, black_box(&q), black_box(&qd), black_box(&tau), &object, &mut red, &mut reduced).unwrap();
+            d.dnu_dot_dq[(0, 0)]
+        })
     });
     g.bench_function("reduce_object", |b| b.iter(|| reduce(&model, &mut data, black_box(&q), black_box(&qd), &object, &mut red).unwrap()));
     g.bench_function("reduced_forward_dynamics", |b| {
