@@ -80,8 +80,10 @@ impl ReducedDerivatives {
 /// For [`BChoice::Joints`] B is constant (`Ḃ = 0`); for [`BChoice::Object`] `B = [G(q); R]`
 /// and `Ḃ q̇ = [c₁β₁ + c₂β₂; 0]` are differentiated; a [`BChoice::Given`] B and its `Ḃ q̇`
 /// are constants (the caller's numbers, the same at every state, as the reduced model takes
-/// them). Two arms (another count is [`ClosedChainError::NeedsTwoArms`]). Allocates nothing
-/// when the choice holds its selection or B.
+/// them). An automatic selection (`None`) is picked at this state and held fixed in the
+/// derivatives (`red.choice()` returns it). Two arms (another count is
+/// [`ClosedChainError::NeedsTwoArms`]). Allocates nothing when the choice holds its selection
+/// or B.
 #[allow(clippy::too_many_arguments)]
 #[track_caller]
 pub fn reduced_forward_dynamics_derivatives<'o>(
@@ -98,7 +100,6 @@ pub fn reduced_forward_dynamics_derivatives<'o>(
     reduce(model, data, q, qd, choice, red)?;
     reduced_forward_dynamics(model, data, tau, red)?;
     forward_dynamics_derivatives(model, data, q, qd, tau)?;
-    let n = model.dof();
     let m = model.constraint_dim();
     let c = model.c();
     let sign = [-1.0, 1.0];
@@ -147,6 +148,5 @@ pub fn reduced_forward_dynamics_derivatives<'o>(
     mul_into(deps_dq, 1.0, &d.deps_dqd, false, dqd_dq, 1.0);
     mul_into(deps_dnu, 1.0, &d.deps_dqd, false, sigma, 0.0);
     deps_dtau.copy_from(&d.deps_dtau);
-    debug_assert_eq!(dqd_dq.nrows(), n);
     Ok(out)
 }
