@@ -136,6 +136,17 @@ fn reduced_derivatives_keep_the_reduced_models_values_and_errors() {
     let expected = reduce(&model, &mut data, &q0, &qd, &singular, &mut red).unwrap_err();
     assert!(matches!(expected, ClosedChainError::TSingular { .. }), "{expected:?}");
     assert_eq!(reduced_forward_dynamics_derivatives(&model, &mut data, &q0, &qd, &tau, &singular, &mut red, &mut out).unwrap_err(), expected);
+    // Written for two arms: a chain of three is refused with a typed error.
+    let mut r = rng(8);
+    let arms: Vec<_> = (0..3).map(|_| random_model(&mut r, 6).0).collect();
+    let grasps = vec![chaindyn::SE3::from_xyz_rpy([0.1, 0.0, 0.0], [0.0; 3]), chaindyn::SE3::from_xyz_rpy([-0.1, 0.0, 0.0], [0.0; 3]), chaindyn::SE3::from_xyz_rpy([0.0, 0.1, 0.0], [0.0; 3])];
+    let object = RigidObject::new(1.0, nalgebra::Matrix3::identity() * 0.01, grasps).unwrap();
+    let three = DualArmModel::from_arms(arms, object, vec![0.3, 0.3, 0.4]).unwrap();
+    let n3 = three.dof();
+    let (mut data, mut red, mut out) = (DualArmData::new(&three), Reduction::new(&three), ReducedDerivatives::new(&three));
+    let z = vec![0.0; n3];
+    let e = reduced_forward_dynamics_derivatives(&three, &mut data, &z, &z, &z, &BChoice::Joints(None), &mut red, &mut out).unwrap_err();
+    assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "reduced_forward_dynamics_derivatives", got: 3 });
 }
 
 #[test]
