@@ -36,6 +36,7 @@ mod model_errors;
 mod multi_arm;
 mod qp;
 mod registered;
+mod replay;
 mod restore;
 mod schema;
 mod shipped_models;

@@ -247,7 +247,8 @@ impl IntoPyErr for ClosedChainError {
             | E::BShape { .. }
             | E::BDotQdLength { .. }
             | E::BNotFinite
-            | E::TSingular { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            | E::TSingular { .. }
+            | E::ScheduleEnded { .. } => raise(py, &MODEL_ERROR, self.to_string()),
         }
     }
 }

@@ -12,4 +12,5 @@ pub use crate::frictional::{FrictionalError, LcpError};
 pub use crate::kinematics::IkError;
 pub use crate::model::{FileKind, JointLimitViolation, LimitKind, ModelError, NumberRule, ReadFailure, VectorProblem};
 pub use crate::num::Num;
+pub use crate::sim::ReplayError;
 pub use crate::sim::{ContactSimError, ContactSimOptionsError, Divergence, RunLengthError, SimError, SimOptionsError, MAX_RECORD_BYTES, MAX_RUN_STEPS};

@@ -75,6 +75,19 @@ pub enum ClosedChainError {
         /// The value given.
         c1: f64,
     },
+    /// A torque schedule replayed by a simulation (`crate::sim::TorqueReplay`) was asked
+    /// for the torque of a state after the one its last row drives.
+    #[error("the torque schedule has {rows} rows (one per evaluated state, t = 0 to {last_time} s): none for the state at row {row}", last_time = Num((*.rows as f64 - 1.0) * *.dt))]
+    ScheduleEnded {
+        /// The time asked for (s).
+        time: f64,
+        /// The row it falls on, `round(time / dt)`.
+        row: u64,
+        /// The schedule's rows.
+        rows: usize,
+        /// The schedule's step (s).
+        dt: f64,
+    },
     /// A closed chain of k arms was given fewer than two arms.
     #[error("a closed chain needs at least 2 arms, got {got}")]
     TooFewArms {

@@ -1,12 +1,12 @@
 //! The states of the controllers and of their parts: references, schedules, the force policy,
 //! the diagnostics, [`DecoupledController`] (with its run state and the program's warm start),
-//! [`ZeroTorque`] and [`ChainController`].
+//! [`ZeroTorque`], [`TorqueReplay`] and [`ChainController`].
 
 use super::model::{dual_arm_from_state, dual_arm_state, DualArmModelState};
 use super::{finite, length, rigid, Saved, StateError, StateKind};
 use crate::control::decoupled::Diagnostics;
 use crate::control::{DecoupledController, ForcePolicy, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
-use crate::sim::{ChainController, ZeroTorque};
+use crate::sim::{ChainController, TorqueReplay, ZeroTorque};
 use crate::spatial::Vec6;
 use serde::{Deserialize, Serialize};
 
@@ -261,12 +261,55 @@ pub enum ChainControllerState {
     Decoupled(DecoupledControllerState),
     /// Zero torque for this many joints.
     Zero(usize),
+    /// A torque schedule.
+    Replay(TorqueReplayState),
+}
+
+/// The state of a [`TorqueReplay`]: its parts as given to its constructors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TorqueReplayState {
+    /// The step (s).
+    pub dt: f64,
+    /// The number of joints.
+    pub dof: usize,
+    /// The torques (rows × dof).
+    pub tau: Vec<f64>,
+    /// The feedback's gains (rows × dof × 2·dof) and states (rows × 2·dof), if any.
+    pub feedback: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+fn replay_state(r: &TorqueReplay) -> TorqueReplayState {
+    TorqueReplayState { dt: r.dt(), dof: r.dof(), tau: r.tau().to_vec(), feedback: r.feedback().map(|(g, x)| (g.to_vec(), x.to_vec())) }
+}
+
+fn replay_from_state(kind: StateKind, s: TorqueReplayState) -> Result<TorqueReplay, StateError> {
+    let err = |source| StateError::Replay { kind, source };
+    let r = TorqueReplay::new(s.dt, s.dof, s.tau).map_err(err)?;
+    match s.feedback {
+        Some((gains, states)) => r.with_feedback(gains, states).map_err(err),
+        None => Ok(r),
+    }
+}
+
+impl Saved for TorqueReplay {
+    const KIND: StateKind = StateKind::TorqueReplay;
+    type State = TorqueReplayState;
+
+    fn to_state(&self) -> TorqueReplayState {
+        replay_state(self)
+    }
+
+    /// Through [`TorqueReplay::new`] and [`TorqueReplay::with_feedback`], which check it.
+    fn from_state(s: TorqueReplayState) -> Result<Self, StateError> {
+        replay_from_state(Self::KIND, s)
+    }
 }
 
 pub(crate) fn chain_state(c: &ChainController) -> ChainControllerState {
     match c {
         ChainController::Decoupled(c) => ChainControllerState::Decoupled(decoupled_state(c)),
         ChainController::Zero(z) => ChainControllerState::Zero(z.0.len()),
+        ChainController::Replay(r) => ChainControllerState::Replay(replay_state(r)),
     }
 }
 
@@ -274,6 +317,7 @@ pub(crate) fn chain_from_state(kind: StateKind, s: ChainControllerState) -> Resu
     Ok(match s {
         ChainControllerState::Decoupled(d) => ChainController::Decoupled(decoupled_from_state(kind, d)?),
         ChainControllerState::Zero(n) => ChainController::Zero(zero_from_state(kind, n)?),
+        ChainControllerState::Replay(r) => ChainController::Replay(replay_from_state(kind, r)?),
     })
 }
 

@@ -37,7 +37,7 @@ mod results;
 mod sim;
 
 pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
-pub use control::{ChainControllerState, DecoupledControllerState};
+pub use control::{ChainControllerState, DecoupledControllerState, TorqueReplayState};
 pub use model::{DualArmModelState, ModelState, MultiArmModelState, MultiGraspObjectState, RigidObjectState};
 pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
 pub use sim::{RecordWithSummary, SimulationState};
@@ -109,6 +109,7 @@ kinds! {
     ChainReduction = 29 => "ChainReduction",
     RecordWithSummary = 30 => "RecordWithSummary",
     ContactRecordWithSummary = 31 => "ContactRecordWithSummary",
+    TorqueReplay = 32 => "TorqueReplay",
     MultiGraspObject = 40 => "RigidObject (k grasps)",
     MultiArmModel = 41 => "DualArmModel (k arms)",
 }
@@ -299,6 +300,15 @@ pub enum StateError {
         kind: StateKind,
         /// The restore's error.
         source: crate::sim::closed_chain::RestoreError,
+    },
+    /// A torque schedule refused by [`crate::sim::TorqueReplay::new`] or
+    /// [`crate::sim::TorqueReplay::with_feedback`].
+    #[error("{kind} state: {source}")]
+    Replay {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The constructor's error.
+        source: crate::sim::ReplayError,
     },
 }
 

@@ -6,7 +6,7 @@ use super::model::{dual_arm_from_state, dual_arm_state, DualArmModelState};
 use super::{length, Saved, StateError, StateKind};
 use crate::control::DecoupledController;
 use crate::sim::closed_chain::SimState;
-use crate::sim::{ChainController, Controller, Record, SimOptions, Simulation, ZeroTorque};
+use crate::sim::{ChainController, Controller, Record, SimOptions, Simulation, TorqueReplay, ZeroTorque};
 use serde::{Deserialize, Serialize};
 
 impl Saved for SimOptions {
@@ -63,6 +63,12 @@ impl SavedController for DecoupledController {
 impl SavedController for ZeroTorque {
     fn dof(&self) -> usize {
         self.0.len()
+    }
+}
+
+impl SavedController for TorqueReplay {
+    fn dof(&self) -> usize {
+        TorqueReplay::dof(self)
     }
 }
 

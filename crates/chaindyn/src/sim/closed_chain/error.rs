@@ -196,3 +196,47 @@ impl From<DampingError> for SimOptionsError {
         }
     }
 }
+
+/// Why a torque schedule cannot be replayed ([`crate::sim::TorqueReplay::new`],
+/// [`crate::sim::TorqueReplay::with_feedback`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    /// The number of joints is 0 or more than two arms of [`crate::model::MAX_DOF`].
+    #[error("torque schedule: dof must be 1 to {max}, got {dof}")]
+    Dof {
+        /// The number given.
+        dof: usize,
+        /// Two arms of [`crate::model::MAX_DOF`].
+        max: usize,
+    },
+    /// The step is not finite and positive.
+    #[error("torque schedule: dt must be positive, got {}", Num(*.dt))]
+    Dt {
+        /// The step given (s).
+        dt: f64,
+    },
+    /// An array does not hold a whole number of rows, or holds none.
+    #[error("torque schedule: {what} has {got} values, expected a positive multiple of {per_row} (one row per state){}", match rows { Some(r) => format!(" for {r} rows"), None => String::new() })]
+    Length {
+        /// `"tau"`, `"gains"` or `"states"`.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The values of one row (dof, 2·dof·dof or 2·dof).
+        per_row: usize,
+        /// The rows the torques have (for the gains and states), `None` for the torques.
+        rows: Option<usize>,
+    },
+    /// An entry is NaN or infinite.
+    #[error("torque schedule: {what}[{row}][{index}] is not finite ({})", Num(*.value))]
+    NotFinite {
+        /// `"tau"`, `"gains"` or `"states"`.
+        what: &'static str,
+        /// Its row.
+        row: usize,
+        /// The entry within the row.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+}

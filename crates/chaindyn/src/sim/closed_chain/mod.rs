@@ -28,14 +28,14 @@ mod step_derivatives;
 pub use step_derivatives::StepDerivatives;
 // The controllers of this crate as one type.
 mod chain_controller;
-pub use chain_controller::ChainController;
+pub use chain_controller::{ChainController, TorqueReplay};
 // The options, the run's errors, the record and the summary, each in its file (the same
 // split as the contact simulator's).
 mod error;
 mod options;
 pub mod record;
 pub mod summary;
-pub use error::{Divergence, SimError, SimOptionsError};
+pub use error::{Divergence, ReplayError, SimError, SimOptionsError};
 pub use options::SimOptions;
 
 /// Joint torques for the closed chain from the state and the wrist sensors.
