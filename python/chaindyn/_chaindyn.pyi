@@ -977,6 +977,45 @@ class ZeroTorque:
         """N12, the length of the torque it returns."""
 
 @final
+class TorqueReplay:
+    """A torque schedule replayed (docs/derivatives.md §9): row k of ``tau`` is the torque of
+    the state at t = k·dt, held over the step that follows it (zero-order hold), plus, with
+    ``gains`` and ``states``, the feedback K_k (x − x̄_k) on x = (q, q̇) (2·N12,), as iLQR's
+    policy u = ū_k + K_k (x − x̄_k). The simulation asks for row round(t / dt) (its ``dt`` must
+    be this one) and clips the torque to the effort limits as any controller's; a run of S
+    steps evaluates S + 1 states (the record's final row), so it needs S + 1 rows. It keeps
+    the plant's c1 and reports no ε_d or pose error (zeros).
+
+    tau: (R, N12) torques (R ≥ 1); dt > 0 (s); gains: (R, N12, 2·N12), states: (R, 2·N12),
+    both or neither. ValueError for a bad shape, a non-finite entry (naming its row) or a bad
+    dt; MemoryError if a copy cannot be allocated.
+
+    Replaying the torques another controller commanded (``Simulation.step`` and the record's
+    states) reproduces its run bit for bit. Pickles."""
+
+    def __reduce__(self) -> Tuple[object, ...]: ...
+
+    def __new__(cls, tau: npt.ArrayLike, dt: float, gains: Optional[npt.ArrayLike] = None, states: Optional[npt.ArrayLike] = None) -> "TorqueReplay": ...
+    @property
+    def dof(self) -> int:
+        """N12, the length of the torque it returns."""
+    @property
+    def rows(self) -> int:
+        """R, the number of rows (states t = 0 to (R − 1)·dt)."""
+    @property
+    def dt(self) -> float:
+        """The step of the schedule (s)."""
+    @property
+    def tau(self) -> _F64:
+        """(R, N12) the torques (a copy)."""
+    @property
+    def gains(self) -> Optional[_F64]:
+        """(R, N12, 2·N12) the feedback gains (a copy), or None without a feedback."""
+    @property
+    def states(self) -> Optional[_F64]:
+        """(R, 2·N12) the feedback's reference states x̄_k = (q̄_k, q̄̇_k) (a copy), or None."""
+
+@final
 class SimulationRecord:
     """What a simulation recorded: a run of S steps has S + 1 rows (with record_every = 1),
     the state at the **start** of each step with what was applied during it, then the final
@@ -1120,7 +1159,7 @@ class Simulation:
 
     dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
     "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
-    (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
+    (required with ZeroTorque and TorqueReplay); qd0 (N12,): default zeros; both are projected onto the
     closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
     ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
     record_every: record every k-th step (1 to 10¹²). max_closure_error: a closure error before
@@ -1145,7 +1184,7 @@ class Simulation:
     def __new__(
         cls,
         plant: DualArm,
-        controller: Union[DecoupledController, ZeroTorque],
+        controller: Union[DecoupledController, ZeroTorque, TorqueReplay],
         dt: float = 1e-3,
         integrator: str = "rk4",
         q0: Optional[_Vec] = None,
@@ -1163,7 +1202,8 @@ class Simulation:
         record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
         everything up to the failing step, if the run diverges; the simulation should then be
         discarded. Refused before any step: ValueError for a duration that is not finite or
-        is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
+        is negative, or more than 10¹² steps, or for a TorqueReplay controller whose schedule
+        has no row for the run's last state; MemoryError (naming the rows and bytes) if the
         record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
         — pass ``record_every`` to the constructor or run in shorter pieces. After the run,
         MemoryError (naming the channel and the bytes) if numpy cannot allocate the returned
@@ -1207,9 +1247,9 @@ class Simulation:
         exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory
         linearised in one call). Runs over ``threads`` threads (None: every core) with the GIL
         released. Raises ValueError for a bad shape or a non-finite entry (naming its row),
-        SimulationError if a row's step diverges and DynamicsError if its projection fails, each
-        naming the first failing row (message ``row b: ...``, attribute ``.row``), MemoryError
-        if an output cannot be allocated."""
+        and, as ``step_derivatives`` raises it, SimulationError (with `.record`) if a row's step
+        diverges or its projection fails, naming the first failing row (message ``row b: ...``,
+        attribute ``.row``); MemoryError if an output cannot be allocated."""
     def record_state(self) -> None:
         """Record the current state as a run's final row (what `run` ends with): the controller
         is evaluated there once, and the next step applies that torque. After S calls of
@@ -1227,7 +1267,7 @@ class Simulation:
     @property
     def record(self) -> SimulationRecord:
         """The record so far (a new SimulationRecord, copied from the simulation's)."""
-    controller: Union[DecoupledController, ZeroTorque]
+    controller: Union[DecoupledController, ZeroTorque, TorqueReplay]
     """A copy of the simulation's own controller (its integral state, last diagnostics, ...).
     Setting it installs a copy of the given controller (same number of joints) from the
     next step on."""

@@ -135,3 +135,20 @@ def test_the_batch_is_the_single_calls():
     with pytest.raises(chaindyn.SimulationError, match="row 1") as e:
         sim.step_derivatives_batch(u, far, qd)
     assert e.value.row == 1
+
+
+def test_the_batch_raises_the_single_calls_exception_for_a_failure_at_a_state():
+    # Both arms straight up: A* loses rank inside the step. The single call raises a
+    # SimulationError (with the record, the closed-chain failure as its cause); the batch the
+    # same, naming the row.
+    sim = chaindyn.Simulation(twopandas.system(), chaindyn.ZeroTorque(N), q0=twopandas.q0(), max_closure_error=100.0)
+    singular = np.zeros(N)
+    with pytest.raises(chaindyn.SimulationError, match="rank 5 < 6") as single:
+        sim.step_derivatives(np.zeros(N), q=singular, qd=np.zeros(N))
+    with pytest.raises(chaindyn.SimulationError, match=r"^row 1: at t = 0\.0000 s: .*rank 5 < 6") as batch:
+        sim.step_derivatives_batch(np.zeros((2, N)), np.stack([sim.q, singular]), np.zeros((2, N)))
+    assert type(batch.value) is type(single.value)
+    assert batch.value.row == 1
+    assert type(batch.value.__cause__) is type(single.value.__cause__) is chaindyn.DynamicsError
+    assert len(batch.value.record) == len(single.value.record) == 0
+    assert str(batch.value) == "row 1: " + str(single.value)

@@ -940,3 +940,94 @@ impl ZeroTorque {
         format!("ZeroTorque(dof={})", self.dof)
     }
 }
+
+/// A torque schedule replayed (docs/derivatives.md §9): row k of ``tau`` is the torque of
+/// the state at t = k·dt, held over the step that follows it (zero-order hold), plus, with
+/// ``gains`` and ``states``, the feedback K_k (x − x̄_k) on x = (q, q̇) (2·N12,), as iLQR's
+/// policy u = ū_k + K_k (x − x̄_k). The simulation asks for row round(t / dt) (its ``dt`` must
+/// be this one) and clips the torque to the effort limits as any controller's; a run of S
+/// steps evaluates S + 1 states (the record's final row), so it needs S + 1 rows. It keeps
+/// the plant's c1 and reports no ε_d or pose error (zeros).
+///
+/// tau: (R, N12) torques (R ≥ 1); dt > 0 (s); gains: (R, N12, 2·N12), states: (R, 2·N12),
+/// both or neither. ValueError for a bad shape, a non-finite entry (naming its row) or a bad
+/// dt; MemoryError if a copy cannot be allocated.
+///
+/// Replaying the torques another controller commanded (``Simulation.step`` and the record's
+/// states) reproduces its run bit for bit. Pickles.
+#[pyclass(module = "chaindyn", frozen)]
+pub struct TorqueReplay {
+    pub(crate) inner: chaindyn::sim::TorqueReplay,
+}
+
+#[pymethods]
+impl TorqueReplay {
+    #[new]
+    #[pyo3(signature = (tau, dt, gains=None, states=None))]
+    fn new(py: Python<'_>, tau: &Bound<'_, PyAny>, dt: f64, gains: Option<&Bound<'_, PyAny>>, states: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let (shape, tau) = crate::convert::stacked(tau, "tau", 2, None, "(R, N12)")?;
+        let (rows, n) = (shape[0], shape[1]);
+        let replay = guard(py, || chaindyn::sim::TorqueReplay::new(dt, n, tau))?;
+        let inner = match (gains, states) {
+            (None, None) => replay,
+            (Some(g), Some(x)) => {
+                let (_, g) = crate::convert::stacked(g, "gains", 3, Some(&[n, 2 * n]), &format!("({rows}, {n}, {})", 2 * n))?;
+                let (_, x) = crate::convert::stacked(x, "states", 2, Some(&[2 * n]), &format!("({rows}, {})", 2 * n))?;
+                guard(py, || replay.with_feedback(g, x))?
+            }
+            _ => return Err(PyValueError::new_err("gains, states: give both (the feedback K_k (x - x̄_k)) or neither")),
+        };
+        Ok(TorqueReplay { inner })
+    }
+
+    /// N12, the length of the torque it returns.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    /// R, the number of rows (states t = 0 to (R − 1)·dt).
+    #[getter]
+    fn rows(&self) -> usize {
+        self.inner.rows()
+    }
+
+    /// The step of the schedule (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+
+    /// (R, N12) the torques (a copy).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        crate::convert::out_rows(py, self.inner.tau().to_vec(), (self.inner.rows(), self.inner.dof()))
+    }
+
+    /// (R, N12, 2·N12) the feedback gains (a copy), or None without a feedback.
+    #[getter]
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, numpy::PyArray3<f64>>>> {
+        let (r, n) = (self.inner.rows(), self.inner.dof());
+        self.inner.feedback().map(|(g, _)| crate::convert::out_rows(py, g.to_vec(), (r, n, 2 * n))).transpose()
+    }
+
+    /// (R, 2·N12) the feedback's reference states x̄_k = (q̄_k, q̄̇_k) (a copy), or None.
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, numpy::PyArray2<f64>>>> {
+        let (r, n) = (self.inner.rows(), self.inner.dof());
+        self.inner.feedback().map(|(_, x)| crate::convert::out_rows(py, x.to_vec(), (r, 2 * n))).transpose()
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {
+        pickle::reduce_saved(slf, &slf.get().inner)
+    }
+
+    #[classmethod]
+    fn _from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(TorqueReplay { inner: pickle::restore::<chaindyn::sim::TorqueReplay>("TorqueReplay", state)? })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("TorqueReplay(rows={}, dof={}, dt={:?}, feedback={})", self.inner.rows(), self.inner.dof(), self.inner.dt(), if self.inner.feedback().is_some() { "True" } else { "False" })
+    }
+}

@@ -623,6 +623,28 @@ pub fn rows(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<(usize, Ve
     }
 }
 
+/// An array of `ndim` dimensions (any layout, any float64-convertible array-like) copied into
+/// row-major values: its shape and the values, whose finiteness the caller's core check
+/// judges. A wrong number of dimensions, or dimensions after the first other than `tail`
+/// when it is given, is a `ValueError` naming `expected` (checked before the copy); a copy
+/// that cannot be allocated a `MemoryError`.
+pub fn stacked(obj: &Bound<'_, PyAny>, name: &str, ndim: usize, tail: Option<&[usize]>, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let a = array(obj, name)?;
+    let shape = a.shape().to_vec();
+    if shape.len() != ndim || tail.is_some_and(|t| t != &shape[1..]) {
+        return Err(PyValueError::new_err(format!("{name}: expected shape {expected}, got {}", shape_text(&shape))));
+    }
+    let view = a.as_array();
+    let width = shape[1..].iter().try_fold(1usize, |w, &d| w.checked_mul(d));
+    let width = width.ok_or_else(|| alloc_error(&format!("{name}: cannot allocate a copy of the {} input", shape_text(&shape)), f64::INFINITY))?;
+    let mut values = try_with_capacity(shape[0], width, &format!("{name}: cannot allocate a copy of the {} input", shape_text(&shape)))?;
+    match view.as_slice() {
+        Some(s) => values.extend_from_slice(s),
+        None => values.extend(view.iter().copied()),
+    }
+    Ok((shape, values))
+}
+
 /// [`rows`] for the `K` arguments of one batch call, which must all have the same B.
 pub fn batch_rows<const K: usize>(args: [(&Bound<'_, PyAny>, &str); K], n: usize) -> PyResult<(usize, [Vec<f64>; K])> {
     let mut b = None;

@@ -448,6 +448,14 @@ impl<E: IntoPyErr + std::error::Error + 'static> IntoPyErr for BatchError<E> {
     }
 }
 
+/// A torque schedule that cannot be replayed (lengths, values, step): the caller's arrays, a
+/// plain `ValueError`.
+impl IntoPyErr for chaindyn::sim::ReplayError {
+    fn into_py_err(self, _py: Python<'_>) -> PyErr {
+        PyValueError::new_err(self.to_string())
+    }
+}
+
 impl IntoPyErr for Infallible {
     fn into_py_err(self, _py: Python<'_>) -> PyErr {
         match self {}

@@ -5,7 +5,7 @@
 //! - [`arm`]: `Arm`, one serial arm;
 //! - [`dual_arm`]: `RigidObject` and `DualArm`, two arms holding one object (closed chain);
 //! - [`control`]: `DecoupledController` with its references (`PoseReference`,
-//!   `WrenchReference`, `Schedule`), and `ZeroTorque`;
+//!   `WrenchReference`, `Schedule`), `ZeroTorque` and `TorqueReplay`;
 //! - [`sim`]: `Simulation` of the controlled closed chain and its `SimulationRecord`, and
 //!   `run_simulations` (many simulations in parallel);
 //! - [`contact`]: Featherstone's contact model and hybrid control (`ChangeOfBasis`,
@@ -135,6 +135,7 @@ fn _chaindyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
         control::DecoupledController,
         control::ControllerDiagnostics,
         control::ZeroTorque,
+        control::TorqueReplay,
         sim::Simulation,
         sim::SimulationRecord,
         sweep::PySweepPlan,

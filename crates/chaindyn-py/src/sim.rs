@@ -5,7 +5,7 @@
 //! `C`); `Simulation.controller` reads and replaces that copy. A run releases the GIL.
 
 use crate::contact::ContactSimulation;
-use crate::control::{DecoupledController, ZeroTorque};
+use crate::control::{DecoupledController, TorqueReplay, ZeroTorque};
 use crate::convert::{batch_args, channel_index, channel_shape, checked_matrix, checked_rows, column_array, named, out_vector, try_zeros, vector};
 use crate::dual_arm::DualArm;
 use crate::errors::{contact_run_error, detached, guard, indexed, pool_error, run_length_error, sim_options_error, simulation_error, IntoPyErr};
@@ -22,8 +22,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList, PyType};
 
 
-/// A copy of a Python controller for a simulation of `dof` joints.
-fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<ChainController> {
+/// A copy of a Python controller for a simulation of `dof` joints and step `dt` (a torque
+/// schedule's must be the same).
+fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize, dt: f64) -> PyResult<ChainController> {
     let (ctrl, n) = if let Ok(c) = obj.cast::<DecoupledController>() {
         let c = c.try_borrow()?;
         (ChainController::Decoupled(c.inner.clone()), c.inner.model().dof())
@@ -34,8 +35,14 @@ fn controller_arg(obj: &Bound<'_, PyAny>, dof: usize) -> PyResult<ChainControlle
             return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
         }
         (ChainController::Zero(sim::ZeroTorque::new(n)), n)
+    } else if let Ok(r) = obj.cast::<TorqueReplay>() {
+        let r = &r.get().inner;
+        if r.dt() != dt {
+            return Err(PyValueError::new_err(format!("controller: a torque schedule of dt = {:?} s for a simulation of dt = {dt:?} s", r.dt())));
+        }
+        (ChainController::Replay(r.clone()), r.dof())
     } else {
-        return Err(PyTypeError::new_err("controller: expected a chaindyn.DecoupledController or a chaindyn.ZeroTorque"));
+        return Err(PyTypeError::new_err("controller: expected a chaindyn.DecoupledController, a chaindyn.ZeroTorque or a chaindyn.TorqueReplay"));
     };
     if n != dof {
         return Err(PyValueError::new_err(format!("controller: it drives {n} joints, the plant has {dof}")));
@@ -246,7 +253,7 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
 ///
 /// dt > 0 (s). integrator: "rk4" (classical Runge–Kutta, torque held over the step) or
 /// "euler" (semi-implicit: q̇ += h q̈; q += h q̇). q0 (N12,): default the controller's q0
-/// (required with ZeroTorque); qd0 (N12,): default zeros; both are projected onto the
+/// (required with ZeroTorque and TorqueReplay); qd0 (N12,): default zeros; both are projected onto the
 /// closed chain first. damping (N12,) ≥ 0: viscous joint damping (default: the URDF's
 /// ``<dynamics damping>``). torque_limits: clip commands to the URDF effort limits.
 /// record_every: record every k-th step (1 to 10¹²). max_closure_error: a closure error before
@@ -303,7 +310,7 @@ impl Simulation {
     ) -> PyResult<Self> {
         let model = plant.model().clone();
         let n = model.dof();
-        let ctrl = controller_arg(controller, n)?;
+        let ctrl = controller_arg(controller, n, dt)?;
         let integrator = named(Integrator::parse(integrator), "integrator")?;
         let record_every = record_every.within("record_every", 1, chaindyn::MAX_RUN_STEPS as usize)?;
         let damping = damping.map(|d| vector(d, "damping", n)).transpose()?;
@@ -324,6 +331,7 @@ impl Simulation {
             (Some(q), _) => vector(q, "q0", n)?,
             (None, ChainController::Decoupled(c)) => c.q0().to_vec(),
             (None, ChainController::Zero(_)) => return Err(PyValueError::new_err("q0: required with a ZeroTorque controller (it has no q0)")),
+            (None, ChainController::Replay(_)) => return Err(PyValueError::new_err("q0: required with a TorqueReplay controller (it has no q0)")),
         };
         let qd0 = match qd0 {
             Some(v) => vector(v, "qd0", n)?,
@@ -362,12 +370,29 @@ impl Simulation {
     /// record so far (a new SimulationRecord). Raises SimulationError, whose ``record`` holds
     /// everything up to the failing step, if the run diverges; the simulation should then be
     /// discarded. Refused before any step: ValueError for a duration that is not finite or
-    /// is negative, or more than 10¹² steps; MemoryError (naming the rows and bytes) if the
+    /// is negative, or more than 10¹² steps, or for a TorqueReplay controller whose schedule
+    /// has no row for the run's last state; MemoryError (naming the rows and bytes) if the
     /// record would grow past 8 GiB (``chaindyn.MAX_RECORD_BYTES``) or cannot be allocated
     /// — pass ``record_every`` to the constructor or run in shorter pieces. After the run,
     /// MemoryError (naming the channel and the bytes) if numpy cannot allocate the returned
     /// record's arrays; the simulation has then advanced and keeps its record.
     fn run<'py>(&mut self, py: Python<'py>, duration: f64) -> PyResult<Bound<'py, SimulationRecord>> {
+        if let ChainController::Replay(r) = &self.inner.controller {
+            // A schedule too short for the run is refused before any step (the core would stop
+            // at the first state without a row).
+            let dt = self.inner.options().dt;
+            if let Ok(steps) = RunLengthError::steps(duration, dt) {
+                let first = (self.inner.time() / dt).round() as usize;
+                if first.saturating_add(steps) >= r.rows() {
+                    return Err(PyValueError::new_err(format!(
+                        "duration: a run of {steps} steps from row {first} of the torque schedule needs rows up to {}; it has {} (t = 0 to {:?} s)",
+                        first.saturating_add(steps),
+                        r.rows(),
+                        (r.rows() - 1) as f64 * dt
+                    )));
+                }
+            }
+        }
         let sim = &mut self.inner;
         let result = detached(py, || sim.run(duration))?;
         if let Err(sim::SimError::RunLength(e)) = result {
@@ -503,9 +528,9 @@ impl Simulation {
     /// exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory
     /// linearised in one call). Runs over ``threads`` threads (None: every core) with the GIL
     /// released. Raises ValueError for a bad shape or a non-finite entry (naming its row),
-    /// SimulationError if a row's step diverges and DynamicsError if its projection fails, each
-    /// naming the first failing row (message ``row b: ...``, attribute ``.row``), MemoryError
-    /// if an output cannot be allocated.
+    /// and, as ``step_derivatives`` raises it, SimulationError (with `.record`) if a row's step
+    /// diverges or its projection fails, naming the first failing row (message ``row b: ...``,
+    /// attribute ``.row``); MemoryError if an output cannot be allocated.
     #[pyo3(signature = (tau, q, qd, threads=None))]
     fn step_derivatives_batch<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>, threads: Option<&Bound<'_, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
         let n = self.inner.plant().dof();
@@ -513,10 +538,22 @@ impl Simulation {
         let zeros = |name: &str, w: usize| try_zeros(b, w, &format!("{name}: cannot allocate the output of {b} rows"));
         let (mut oq, mut oqd, mut ox, mut ou) = (zeros("q", n)?, zeros("qd", n)?, zeros("dx_dx", 4 * n * n)?, zeros("dx_du", 2 * n * n)?);
         let sim = &self.inner;
-        crate::errors::batch(py, threads, || {
-            let out = batch::StepDerivativesOut { q: &mut oq, qd: &mut oqd, dx_dx: &mut ox, dx_du: &mut ou };
-            batch::step_derivatives(sim, &q, &qd, &tau, out)
+        let result = detached(py, || {
+            batch::with_threads(threads, || {
+                let out = batch::StepDerivativesOut { q: &mut oq, qd: &mut oqd, dx_dx: &mut ox, dx_du: &mut ou };
+                batch::step_derivatives(sim, &q, &qd, &tau, out)
+            })
         })?;
+        match result {
+            Ok(Ok(())) => {}
+            // The failing row's error as the single call raises it (`SimulationError` with the
+            // record, a closed-chain failure as its cause), named by its row.
+            Ok(Err(e)) => {
+                let record = self.record_object(py)?;
+                return Err(indexed(py, simulation_error(py, e.source, record.into_any()), "row", "row", e.row));
+            }
+            Err(e) => return Err(pool_error(e)),
+        }
         let d = PyDict::new(py);
         d.set_item("q", checked_rows(py, "q", oq, b, [b, n])?)?;
         d.set_item("qd", checked_rows(py, "qd", oqd, b, [b, n])?)?;
@@ -572,11 +609,12 @@ impl Simulation {
         match &self.inner.controller {
             ChainController::Decoupled(c) => Ok(Py::new(py, DecoupledController { inner: c.clone() })?.into_any()),
             ChainController::Zero(z) => Ok(Py::new(py, ZeroTorque { dof: z.0.len() })?.into_any()),
+            ChainController::Replay(r) => Ok(Py::new(py, TorqueReplay { inner: r.clone() })?.into_any()),
         }
     }
     #[setter]
     fn set_controller(&mut self, controller: &Bound<'_, PyAny>) -> PyResult<()> {
-        let ctrl = controller_arg(controller, self.inner.plant().dof())?;
+        let ctrl = controller_arg(controller, self.inner.plant().dof(), self.inner.options().dt)?;
         self.start.1 = ctrl.clone();
         self.inner.set_controller(ctrl);
         Ok(())
@@ -604,6 +642,7 @@ impl Simulation {
         let kind = match self.inner.controller {
             ChainController::Decoupled(_) => "DecoupledController",
             ChainController::Zero(_) => "ZeroTorque",
+            ChainController::Replay(_) => "TorqueReplay",
         };
         format!(
             "Simulation(time={:.4}, dt={:?}, integrator='{}', controller={kind}, recorded={})",
