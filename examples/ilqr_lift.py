@@ -124,13 +124,15 @@ def box_qp(H, g, lo, hi, x0, iterations=50):
 @dataclass
 class Result:
     """What ``solve`` found: the policy (torques ``u`` (K, N12), gains (K, N12, 2·N12),
-    states ``x`` (K + 1, 2·N12)), the cost before and after each accepted iteration, the
+    states ``x`` (K + 1, 2·N12)), the internal wrench ``eps`` (K + 1, 6) the plant realised
+    along it (its last rollout's), the cost before and after each accepted iteration, the
     gradient ``‖Q_u‖`` over the torques not held at a bound, at the last iteration's
     linearisation relative to the first's, and the goal."""
 
     u: np.ndarray
     gains: np.ndarray
     x: np.ndarray
+    eps: np.ndarray
     costs: list
     gradient: float
     iterations: int
@@ -210,19 +212,19 @@ class Lift:
     def cost(self, x: np.ndarray, u: np.ndarray) -> float:
         return float(self.dt * (np.sum(u * u) + np.sum(self.running(x[:-1]))) + self.terminal(x[-1]))
 
-    def replay(self, u, gains=None, x=None) -> chaindyn.TorqueReplay:
+    def replay(self, u, gains=None, x=None, eps=None) -> chaindyn.TorqueReplay:
         """The policy as a TorqueReplay of K + 1 rows (the last, for the final state, holds
-        the last torque without feedback)."""
+        the last torque without feedback), reporting ``eps`` (K + 1, 6) as its ε_d if given."""
         u1 = np.vstack([u, u[-1:]])
         if gains is None:
-            return chaindyn.TorqueReplay(u1, self.dt)
+            return chaindyn.TorqueReplay(u1, self.dt, eps_ref=eps)
         g1 = np.concatenate([gains, np.zeros((1,) + gains.shape[1:])])
-        return chaindyn.TorqueReplay(u1, self.dt, g1, x)
+        return chaindyn.TorqueReplay(u1, self.dt, g1, x, eps_ref=eps)
 
-    def rollout(self, u, gains=None, x=None, **options):
+    def rollout(self, u, gains=None, x=None, eps=None, **options):
         """The simulator driven by the policy: (states (K + 1, 2·N12), the torques commanded
         (K, N12), the record)."""
-        sim = chaindyn.Simulation(self.plant, self.replay(u, gains, x), dt=self.dt, q0=self.q0, qd0=self.qd0, **options)
+        sim = chaindyn.Simulation(self.plant, self.replay(u, gains, x, eps), dt=self.dt, q0=self.q0, qd0=self.qd0, **options)
         rec = sim.run(self.steps * self.dt)
         xs = np.hstack([rec.q, rec.qd])
         us = u.copy()
@@ -239,11 +241,12 @@ def _urdf_limits(arm: chaindyn.Arm):
     return ([float(limits[name].get(key)) for name in arm.joint_names] for key in ("effort", "velocity"))
 
 
-def solve(lift: Lift, x_init: np.ndarray, u_init: np.ndarray, verbose: bool = False) -> Result:
-    """iLQR from the trajectory (x_init, u_init) (a feasible lift)."""
+def solve(lift: Lift, x_init: np.ndarray, u_init: np.ndarray, eps_init: np.ndarray, verbose: bool = False) -> Result:
+    """iLQR from the trajectory (x_init, u_init) (a feasible lift, with its internal wrench
+    eps_init)."""
     K, n, dt = lift.steps, lift.n, lift.dt
     lo, hi = -lift.bounds, lift.bounds
-    x, u = x_init, np.clip(u_init, lo, hi)
+    x, u, eps = x_init, np.clip(u_init, lo, hi), eps_init
     J = lift.cost(x, u)
     costs, mu = [J], 0.0
     k_prev = np.zeros((K, n))
@@ -284,7 +287,7 @@ def solve(lift: Lift, x_init: np.ndarray, u_init: np.ndarray, verbose: bool = Fa
         k_prev = kff
         accepted = False
         for alpha in ALPHAS:
-            xn, un, _ = lift.rollout(u + alpha * kff, gains, x)
+            xn, un, rec = lift.rollout(u + alpha * kff, gains, x)
             Jn = lift.cost(xn, un)
             expected = -(alpha * dv1 + alpha * alpha * dv2)
             if expected > 0 and J - Jn > 0.1 * expected:
@@ -300,11 +303,11 @@ def solve(lift: Lift, x_init: np.ndarray, u_init: np.ndarray, verbose: bool = Fa
             continue
         mu = mu / 10.0 if mu > 1e-3 else 0.0
         decrease = (J - Jn) / J
-        x, u, J = xn, un, Jn
+        x, u, J, eps = xn, un, Jn, rec.eps
         costs.append(J)
         if decrease < TOLERANCE:
             break
-    return Result(u=u, gains=gains, x=x, costs=costs, gradient=gradient / grad0, iterations=it,
+    return Result(u=u, gains=gains, x=x, eps=eps, costs=costs, gradient=gradient / grad0, iterations=it,
                   goal=lift.goal, bounds=lift.bounds, dt=dt)
 
 
@@ -314,8 +317,9 @@ def main(verbose: bool = True):
     K, n = lift.steps, lift.n
     x0 = np.hstack([reference.q, reference.qd])
     u0 = reference.tau[:K]  # applied torques (the commands less the joint damping): a start
-    result = solve(lift, x0, u0, verbose=verbose)
-    xs, _, rec = lift.rollout(result.u, result.gains, result.x)
+    result = solve(lift, x0, u0, reference.eps, verbose=verbose)
+    # The replay: the policy, reporting the plan's internal wrench as its ε_d.
+    xs, _, rec = lift.rollout(result.u, result.gains, result.x, result.eps)
     return lift, reference, result, rec
 
 

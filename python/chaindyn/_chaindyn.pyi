@@ -984,18 +984,22 @@ class TorqueReplay:
     policy u = ū_k + K_k (x − x̄_k). The simulation asks for row round(t / dt) (its ``dt`` must
     be this one) and clips the torque to the effort limits as any controller's; a run of S
     steps evaluates S + 1 states (the record's final row), so it needs S + 1 rows. It keeps
-    the plant's c1 and reports no ε_d or pose error (zeros).
+    the plant's c1 and reports no pose error (zeros) and, as ε_d, row k of ``eps_ref`` (the
+    internal wrench a plan expects at that state; zeros without it), so that the record's
+    ``eps - eps_ref`` and the run's checks measure how far the run is from the plan's.
 
     tau: (R, N12) torques (R ≥ 1); dt > 0 (s); gains: (R, N12, 2·N12), states: (R, 2·N12),
-    both or neither. ValueError for a bad shape, a non-finite entry (naming its row) or a bad
-    dt; MemoryError if a copy cannot be allocated.
+    both or neither; eps_ref: (R, 6) (N, N·m; world, at the centre of mass). ValueError for a
+    bad shape, a non-finite entry (naming its row) or a bad dt; MemoryError if a copy cannot
+    be allocated.
 
     Replaying the torques another controller commanded (``Simulation.step`` and the record's
     states) reproduces its run bit for bit. Pickles."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
-    def __new__(cls, tau: npt.ArrayLike, dt: float, gains: Optional[npt.ArrayLike] = None, states: Optional[npt.ArrayLike] = None) -> "TorqueReplay": ...
+    def __new__(cls, tau: npt.ArrayLike, dt: float, gains: Optional[npt.ArrayLike] = None, states: Optional[npt.ArrayLike] = None,
+                eps_ref: Optional[npt.ArrayLike] = None) -> "TorqueReplay": ...
     @property
     def dof(self) -> int:
         """N12, the length of the torque it returns."""
@@ -1014,6 +1018,9 @@ class TorqueReplay:
     @property
     def states(self) -> Optional[_F64]:
         """(R, 2·N12) the feedback's reference states x̄_k = (q̄_k, q̄̇_k) (a copy), or None."""
+    @property
+    def eps_ref(self) -> Optional[_F64]:
+        """(R, 6) the internal wrenches reported as ε_d (a copy), or None."""
 
 @final
 class SimulationRecord:

@@ -391,8 +391,9 @@ def _more(add):
         qd=qd0)
     add("Simulation", "step_derivatives_batch", sim.step_derivatives_batch, tau=np.zeros((2, N)), q=np.stack([sim.q] * 2),
         qd=np.zeros((2, N)))
-    add("TorqueReplay", "__new__", lambda tau, gains, states: chaindyn.TorqueReplay(tau, 1e-3, gains=gains, states=states),
-        tau=np.zeros((3, N)), gains=np.zeros((3, N, 2 * N)), states=np.zeros((3, 2 * N)))
+    add("TorqueReplay", "__new__", lambda tau, gains, states, eps_ref:
+        chaindyn.TorqueReplay(tau, 1e-3, gains=gains, states=states, eps_ref=eps_ref),
+        tau=np.zeros((3, N)), gains=np.zeros((3, N, 2 * N)), states=np.zeros((3, 2 * N)), eps_ref=np.zeros((3, 6)))
     w = tcw.wrist()
     flange, ee = _pose((0.5, 0.0, 0.3)), _pose((0.5, 0.0, 0.35))
     add("CompliantWrist", "__new__", lambda com, inertia, stiffness, damping, rest, gravity:

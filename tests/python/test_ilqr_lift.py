@@ -6,9 +6,9 @@ Asserted: the solver converged (every accepted iteration lowers the cost, the la
 the example's tolerance, and the gradient on the torques not held at a bound fell below 1 % of
 the first linearisation's); the box ends within 2 mm and 0.1° of the goal pose and at rest
 (below 5 mm/s); every torque stays inside its effort limit (none clipped, none above the
-solver's bound of 95 %); the replay passes every check of the summary but the internal-wrench
-tracking check (a replay has no ε_d to track, docs/derivatives.md §9), and its effort is
-reported against the decoupled minimum-jerk lift's, well below it.
+solver's bound of 95 %); the replay passes every check of its summary (the internal-wrench
+check against the plan's internal wrench, docs/derivatives.md §9), and its effort is reported
+against the decoupled minimum-jerk lift's, well below it.
 """
 
 from __future__ import annotations
@@ -59,10 +59,15 @@ def test_the_minimum_effort_lift_converges_and_its_replay_passes_the_checks(caps
     for arm in ("arm1", "arm2"):
         # The record's torque is the command less the joint damping (0.003 N·m·s/rad).
         assert summary[f"{arm}_peak_torque_pct"] <= 95.5
-    # The run's checks: all pass but the tracking of an ε_d, which a replay does not have.
+    # The run's checks, as `chaindyn simulate --strict` makes them: all pass. The replay
+    # reports the plan's internal wrench as its ε_d, so that max_eps_error bounds how far the
+    # run's is from the plan's; without it (ε_d = 0) that check fails, as the least-effort
+    # lift squeezes the box to keep joint 6 inside its bound.
     text = chaindyn.format_summary(summary)
     checks = text.strip().splitlines()[-1]
-    assert re.fullmatch(r"\s*checks: 1 of 8 failed \(max_eps_error\)", checks), checks
+    assert re.fullmatch(r"\s*checks: all 8 passed", checks), text
+    assert np.max(np.abs(rec.eps - rec.eps_ref)) < 0.05  # N, N·m: the replay is not the rollout bit for bit
+    assert 20.0 < np.max(np.linalg.norm(rec.eps[:, :3], axis=1)) < 200.0
     assert summary["max_closure_error_m"] < 1e-6 and summary["max_closure_error_rad"] < 1e-6
     assert reference.summary()["saturated_steps"] == 0
     assert "checks: all 8 passed" in chaindyn.format_summary(reference.summary())

@@ -1,7 +1,7 @@
 """``chaindyn.TorqueReplay`` (docs/derivatives.md §9): a torque schedule replayed by a
 simulation, with or without the feedback ``K_k (x − x̄_k)``: the torques the decoupled
-controller commanded, replayed, reproduce its run bit for bit; bad input; a run longer than the
-schedule; pickling.
+controller commanded, replayed, reproduce its run bit for bit; the internal wrenches given are
+its reported ε_d; bad input; a run longer than the schedule; pickling.
 """
 
 from __future__ import annotations
@@ -63,6 +63,20 @@ def test_the_decoupled_controllers_torques_replayed_give_its_run_bit_for_bit():
     _assert_same(rec, sim.run(STEPS * 1e-3 - 0.05))
 
 
+def test_the_internal_wrenches_given_are_the_reported_reference():
+    plant, q0, rec = _decoupled()
+    replay = chaindyn.TorqueReplay(rec.tau, 1e-3, eps_ref=rec.eps)
+    assert np.array_equal(replay.eps_ref, rec.eps)
+    again = _replay_sim(plant, q0, replay).run(STEPS * 1e-3)
+    _assert_same(rec, again)
+    assert np.array_equal(again.eps_ref, rec.eps)
+    assert again.summary()["max_eps_force_error_n"] == 0.0
+    with pytest.raises(ValueError, match=r"^eps_ref: expected shape \(121, 6\), got \(121, 3\)"):
+        chaindyn.TorqueReplay(rec.tau, 1e-3, eps_ref=rec.eps[:, :3])
+    with pytest.raises(ValueError, match=r"^torque schedule: eps_ref has 6 values, expected a positive multiple of 6 \(one row per state\) for 121 rows"):
+        chaindyn.TorqueReplay(rec.tau, 1e-3, eps_ref=rec.eps[:1])
+
+
 def test_a_run_longer_than_the_schedule_is_refused_before_any_step():
     plant, q0, rec = _decoupled()
     sim = _replay_sim(plant, q0, chaindyn.TorqueReplay(rec.tau[:11], 1e-3))
@@ -119,13 +133,15 @@ def test_bad_schedules_are_value_errors():
 def test_a_replay_and_its_simulation_pickle_bit_for_bit():
     plant, q0, rec = _decoupled()
     x = np.hstack([rec.q, rec.qd])
-    replay = chaindyn.TorqueReplay(rec.tau, 1e-3, np.full((STEPS + 1, N, 2 * N), 0.5), x)
+    replay = chaindyn.TorqueReplay(rec.tau, 1e-3, np.full((STEPS + 1, N, 2 * N), 0.5), x, eps_ref=rec.eps)
     back = pickle.loads(pickle.dumps(replay))
     assert np.array_equal(back.tau, replay.tau) and np.array_equal(back.gains, replay.gains)
+    assert np.array_equal(back.eps_ref, rec.eps)
     assert np.array_equal(back.states, replay.states) and back.dt == replay.dt
     sim = _replay_sim(plant, q0, replay)
     sim.run(0.04)
     copy = pickle.loads(pickle.dumps(sim))
     a, b = sim.run(STEPS * 1e-3 - 0.04), copy.run(STEPS * 1e-3 - 0.04)
     _assert_same(a, b)
+    assert np.array_equal(a.eps_ref, b.eps_ref) and np.array_equal(a.eps_ref, rec.eps)
     _assert_same(rec, a)

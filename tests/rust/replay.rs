@@ -1,7 +1,8 @@
 //! The torque replay (`sim::TorqueReplay`, a `ChainController`): the torques the decoupled
 //! controller commanded, replayed state by state, reproduce its run bit for bit (with and
-//! without a feedback whose reference states are that run's); its errors (bad lengths, values
-//! and steps; a run past the schedule's end) and its saved state.
+//! without a feedback whose reference states are that run's); the internal wrenches it is
+//! given are its reported ε_d; its errors (bad lengths, values and steps; a run past the
+//! schedule's end) and its saved state.
 
 use crate::common::*;
 use chaindyn::closed_chain::{ClosedChainError, DualArmModel};
@@ -91,6 +92,28 @@ fn replaying_the_decoupled_controllers_torques_reproduces_its_run_bit_for_bit() 
 }
 
 #[test]
+fn the_internal_wrenches_given_are_the_recorded_reference() {
+    let (model, q) = two_pandas_box(0.5);
+    let n = model.dof();
+    let options = SimOptions::default();
+    let (reference, tau) = decoupled_run(&model, &q, &options);
+    let open = replay_run(&model, &q, &options, TorqueReplay::new(options.dt, n, tau.clone()).unwrap());
+    assert!(open.eps_ref.iter().all(|&e| e == 0.0) && open.pose_error.iter().all(|&e| e == 0.0));
+    let replay = TorqueReplay::new(options.dt, n, tau).unwrap().with_internal_wrench(reference.eps.clone()).unwrap();
+    assert_eq!(replay.internal_wrench(), Some(&reference.eps[..]));
+    let rec = replay_run(&model, &q, &options, replay);
+    assert_same_run(&reference, &rec, "with the internal wrenches");
+    // Row k's reference is row k's given wrench: here the run's own, so eps − eps_ref is zero.
+    assert_eq!(rec.eps_ref, reference.eps);
+    let e = TorqueReplay::new(options.dt, n, vec![0.0; 3 * n]).unwrap().with_internal_wrench(vec![0.0; 12]).unwrap_err();
+    assert_eq!(e, ReplayError::Length { what: "eps_ref", got: 12, per_row: 6, rows: Some(3) });
+    let mut r = TorqueReplay::new(options.dt, n, vec![0.0; 3 * n]).unwrap();
+    assert_eq!(r.set_last_row(3).unwrap_err(), ReplayError::Row { row: 3, rows: 3 });
+    r.set_last_row(2).unwrap();
+    assert_eq!(r.last_row(), 2);
+}
+
+#[test]
 fn a_run_past_the_schedule_stops_with_a_typed_error() {
     let (model, q) = two_pandas_box(0.5);
     let n = model.dof();
@@ -141,18 +164,26 @@ fn a_replay_and_its_simulation_are_restored_bit_for_bit() {
     let (reference, tau) = decoupled_run(&model, &q, &options);
     let states: Vec<f64> = (0..=STEPS).flat_map(|k| reference.q[k * n..(k + 1) * n].iter().chain(&reference.qd[k * n..(k + 1) * n]).copied().collect::<Vec<_>>()).collect();
     let gains = vec![0.25; (STEPS + 1) * 2 * n * n];
-    let replay = TorqueReplay::new(options.dt, n, tau).unwrap().with_feedback(gains, states).unwrap();
+    let mut replay = TorqueReplay::new(options.dt, n, tau).unwrap().with_feedback(gains, states).unwrap().with_internal_wrench(reference.eps.clone()).unwrap();
+    replay.set_last_row(7).unwrap();
     let back = TorqueReplay::from_bytes(&replay.to_bytes()).unwrap();
     assert_eq!((back.dt(), back.tau(), back.feedback()), (replay.dt(), replay.tau(), replay.feedback()));
+    assert_eq!((back.internal_wrench(), back.last_row()), (replay.internal_wrench(), 7));
+    replay.set_last_row(0).unwrap();
     let mut sim = Simulation::new(model.clone(), ChainController::Replay(replay), options.clone(), &q, &vec![0.0; n]).unwrap();
     sim.run(0.1).unwrap();
     let mut copy = Simulation::<ChainController>::from_bytes(&sim.to_bytes()).unwrap();
     sim.run(STEPS as f64 * options.dt - 0.1).unwrap();
     copy.run(STEPS as f64 * options.dt - 0.1).unwrap();
     assert_same_run(sim.record(), copy.record(), "restored");
+    assert_eq!(sim.record().eps_ref, copy.record().eps_ref, "restored: the reported ε_d");
+    assert_eq!(sim.record().eps_ref, reference.eps);
     assert_same_run(sim.record(), &reference, "against the decoupled run");
     // A saved schedule whose parts do not fit is refused through the constructor's check.
     let mut state = TorqueReplay::new(1e-3, n, vec![0.0; 2 * n]).unwrap().to_state();
     state.tau.pop();
     assert!(matches!(TorqueReplay::from_state(state), Err(chaindyn::state::StateError::Replay { source: ReplayError::Length { .. }, .. })));
+    let mut state = TorqueReplay::new(1e-3, n, vec![0.0; 2 * n]).unwrap().to_state();
+    state.last_row = 2;
+    assert!(matches!(TorqueReplay::from_state(state), Err(chaindyn::state::StateError::Replay { source: ReplayError::Row { row: 2, rows: 2 }, .. })));
 }

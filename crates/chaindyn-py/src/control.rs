@@ -947,11 +947,14 @@ impl ZeroTorque {
 /// policy u = ū_k + K_k (x − x̄_k). The simulation asks for row round(t / dt) (its ``dt`` must
 /// be this one) and clips the torque to the effort limits as any controller's; a run of S
 /// steps evaluates S + 1 states (the record's final row), so it needs S + 1 rows. It keeps
-/// the plant's c1 and reports no ε_d or pose error (zeros).
+/// the plant's c1 and reports no pose error (zeros) and, as ε_d, row k of ``eps_ref`` (the
+/// internal wrench a plan expects at that state; zeros without it), so that the record's
+/// ``eps - eps_ref`` and the run's checks measure how far the run is from the plan's.
 ///
 /// tau: (R, N12) torques (R ≥ 1); dt > 0 (s); gains: (R, N12, 2·N12), states: (R, 2·N12),
-/// both or neither. ValueError for a bad shape, a non-finite entry (naming its row) or a bad
-/// dt; MemoryError if a copy cannot be allocated.
+/// both or neither; eps_ref: (R, 6) (N, N·m; world, at the centre of mass). ValueError for a
+/// bad shape, a non-finite entry (naming its row) or a bad dt; MemoryError if a copy cannot
+/// be allocated.
 ///
 /// Replaying the torques another controller commanded (``Simulation.step`` and the record's
 /// states) reproduces its run bit for bit. Pickles.
@@ -963,8 +966,8 @@ pub struct TorqueReplay {
 #[pymethods]
 impl TorqueReplay {
     #[new]
-    #[pyo3(signature = (tau, dt, gains=None, states=None))]
-    fn new(py: Python<'_>, tau: &Bound<'_, PyAny>, dt: f64, gains: Option<&Bound<'_, PyAny>>, states: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (tau, dt, gains=None, states=None, eps_ref=None))]
+    fn new(py: Python<'_>, tau: &Bound<'_, PyAny>, dt: f64, gains: Option<&Bound<'_, PyAny>>, states: Option<&Bound<'_, PyAny>>, eps_ref: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let (shape, tau) = crate::convert::stacked(tau, "tau", 2, None, "(R, N12)")?;
         let (rows, n) = (shape[0], shape[1]);
         let replay = guard(py, || chaindyn::sim::TorqueReplay::new(dt, n, tau))?;
@@ -976,6 +979,13 @@ impl TorqueReplay {
                 guard(py, || replay.with_feedback(g, x))?
             }
             _ => return Err(PyValueError::new_err("gains, states: give both (the feedback K_k (x - x̄_k)) or neither")),
+        };
+        let inner = match eps_ref {
+            None => inner,
+            Some(e) => {
+                let (_, e) = crate::convert::stacked(e, "eps_ref", 2, Some(&[6]), &format!("({rows}, 6)"))?;
+                guard(py, || inner.with_internal_wrench(e))?
+            }
         };
         Ok(TorqueReplay { inner })
     }
@@ -1016,6 +1026,12 @@ impl TorqueReplay {
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, numpy::PyArray2<f64>>>> {
         let (r, n) = (self.inner.rows(), self.inner.dof());
         self.inner.feedback().map(|(_, x)| crate::convert::out_rows(py, x.to_vec(), (r, 2 * n))).transpose()
+    }
+
+    /// (R, 6) the internal wrenches reported as ε_d (a copy), or None.
+    #[getter]
+    fn eps_ref<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, numpy::PyArray2<f64>>>> {
+        self.inner.internal_wrench().map(|e| crate::convert::out_rows(py, e.to_vec(), (self.inner.rows(), 6))).transpose()
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, pyo3::types::PyBytes>,))> {

@@ -276,19 +276,34 @@ pub struct TorqueReplayState {
     pub tau: Vec<f64>,
     /// The feedback's gains (rows × dof × 2·dof) and states (rows × 2·dof), if any.
     pub feedback: Option<(Vec<f64>, Vec<f64>)>,
+    /// The expected internal wrenches (rows × 6), if any.
+    pub eps_ref: Option<Vec<f64>>,
+    /// The row of the last torque returned.
+    pub last_row: usize,
 }
 
 fn replay_state(r: &TorqueReplay) -> TorqueReplayState {
-    TorqueReplayState { dt: r.dt(), dof: r.dof(), tau: r.tau().to_vec(), feedback: r.feedback().map(|(g, x)| (g.to_vec(), x.to_vec())) }
+    TorqueReplayState {
+        dt: r.dt(),
+        dof: r.dof(),
+        tau: r.tau().to_vec(),
+        feedback: r.feedback().map(|(g, x)| (g.to_vec(), x.to_vec())),
+        eps_ref: r.internal_wrench().map(<[f64]>::to_vec),
+        last_row: r.last_row(),
+    }
 }
 
 fn replay_from_state(kind: StateKind, s: TorqueReplayState) -> Result<TorqueReplay, StateError> {
     let err = |source| StateError::Replay { kind, source };
-    let r = TorqueReplay::new(s.dt, s.dof, s.tau).map_err(err)?;
-    match s.feedback {
-        Some((gains, states)) => r.with_feedback(gains, states).map_err(err),
-        None => Ok(r),
+    let mut r = TorqueReplay::new(s.dt, s.dof, s.tau).map_err(err)?;
+    if let Some((gains, states)) = s.feedback {
+        r = r.with_feedback(gains, states).map_err(err)?;
     }
+    if let Some(eps) = s.eps_ref {
+        r = r.with_internal_wrench(eps).map_err(err)?;
+    }
+    r.set_last_row(s.last_row).map_err(err)?;
+    Ok(r)
 }
 
 impl Saved for TorqueReplay {
@@ -299,7 +314,8 @@ impl Saved for TorqueReplay {
         replay_state(self)
     }
 
-    /// Through [`TorqueReplay::new`] and [`TorqueReplay::with_feedback`], which check it.
+    /// Through [`TorqueReplay::new`], [`TorqueReplay::with_feedback`],
+    /// [`TorqueReplay::with_internal_wrench`] and [`TorqueReplay::set_last_row`], which check it.
     fn from_state(s: TorqueReplayState) -> Result<Self, StateError> {
         replay_from_state(Self::KIND, s)
     }

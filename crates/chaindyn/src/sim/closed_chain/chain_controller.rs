@@ -121,7 +121,8 @@ const MAX_REPLAY_DOF: usize = 2 * crate::model::MAX_DOF;
 /// states (the last one for the record's final row), so it needs K + 1 rows; a state after
 /// the last row is refused with [`ClosedChainError::ScheduleEnded`] (the run stops with it).
 /// The simulation clips the torque to the effort limits as any controller's. It keeps the
-/// plant's load distribution and reports no internal-wrench reference or pose error (zeros).
+/// plant's load distribution and reports no pose error (zeros) and, as its internal-wrench
+/// reference ε_d, the row's of [`Self::with_internal_wrench`] (zeros without one).
 ///
 /// Replaying the torques another controller commanded, state by state, reproduces its run bit
 /// for bit (the recorded channels of the controller's own report aside).
@@ -135,6 +136,10 @@ pub struct TorqueReplay {
     /// The gains (rows × dof × 2·dof, each row's matrix row-major) and the states
     /// (rows × 2·dof) of the feedback.
     feedback: Option<(Vec<f64>, Vec<f64>)>,
+    /// The internal wrench expected at each row (rows × 6), reported as ε_d.
+    eps_ref: Option<Vec<f64>>,
+    /// The row of the last torque asked for (what [`Controller::report`] reports).
+    last_row: usize,
     out: DVector<f64>,
 }
 
@@ -165,7 +170,7 @@ impl TorqueReplay {
             return Err(ReplayError::Dt { dt });
         }
         let rows = check_rows("tau", &tau, dof, None)?;
-        Ok(TorqueReplay { dt, dof, rows, tau, feedback: None, out: DVector::zeros(dof) })
+        Ok(TorqueReplay { dt, dof, rows, tau, feedback: None, eps_ref: None, last_row: 0, out: DVector::zeros(dof) })
     }
 
     /// Add the feedback `K_k (x − x̄_k)`: `gains` (rows × dof × 2·dof: row k's matrix
@@ -177,6 +182,36 @@ impl TorqueReplay {
         check_rows("states", &states, 2 * n, Some(self.rows))?;
         self.feedback = Some((gains, states));
         Ok(self)
+    }
+
+    /// Report `eps_ref` (rows × 6: row k the internal wrench ε, world, at the centre of mass,
+    /// that the schedule expects at the state of row k, e.g. a plan's) as the internal-wrench
+    /// reference ε_d of each state, so that the record's `eps − eps_ref` is how far the run's
+    /// internal wrench is from the plan's. As many rows as the torques, every entry finite.
+    pub fn with_internal_wrench(mut self, eps_ref: Vec<f64>) -> Result<Self, ReplayError> {
+        check_rows("eps_ref", &eps_ref, 6, Some(self.rows))?;
+        self.eps_ref = Some(eps_ref);
+        Ok(self)
+    }
+
+    /// The expected internal wrenches (rows × 6), if given.
+    pub fn internal_wrench(&self) -> Option<&[f64]> {
+        self.eps_ref.as_deref()
+    }
+
+    /// The row of the last torque it returned (0 before any).
+    pub fn last_row(&self) -> usize {
+        self.last_row
+    }
+
+    /// Set the row [`Controller::report`] reports (a restored run's; refused beyond the
+    /// schedule).
+    pub fn set_last_row(&mut self, row: usize) -> Result<(), ReplayError> {
+        if row >= self.rows {
+            return Err(ReplayError::Row { row, rows: self.rows });
+        }
+        self.last_row = row;
+        Ok(())
     }
 
     /// The step of the schedule (s).
@@ -209,6 +244,7 @@ impl Controller for TorqueReplay {
             return Err(ClosedChainError::ScheduleEnded { time: t, row: r as u64, rows: self.rows, dt: self.dt });
         }
         let (k, n) = (r as usize, self.dof);
+        self.last_row = k;
         self.out.as_mut_slice().copy_from_slice(&self.tau[k * n..(k + 1) * n]);
         if let Some((gains, states)) = &self.feedback {
             let xbar = &states[k * 2 * n..(k + 1) * 2 * n];
@@ -227,5 +263,10 @@ impl Controller for TorqueReplay {
             }
         }
         Ok(&self.out)
+    }
+    fn report(&self) -> (Vec6, Vec6) {
+        let k = self.last_row;
+        let eps = self.eps_ref.as_ref().map_or_else(Vec6::zeros, |e| Vec6::from_column_slice(&e[k * 6..(k + 1) * 6]));
+        (eps, Vec6::zeros())
     }
 }

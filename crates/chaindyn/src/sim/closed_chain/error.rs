@@ -198,7 +198,7 @@ impl From<DampingError> for SimOptionsError {
 }
 
 /// Why a torque schedule cannot be replayed ([`crate::sim::TorqueReplay::new`],
-/// [`crate::sim::TorqueReplay::with_feedback`]).
+/// [`crate::sim::TorqueReplay::with_feedback`], [`crate::sim::TorqueReplay::with_internal_wrench`]).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ReplayError {
     /// The number of joints is 0 or more than two arms of [`crate::model::MAX_DOF`].
@@ -218,19 +218,27 @@ pub enum ReplayError {
     /// An array does not hold a whole number of rows, or holds none.
     #[error("torque schedule: {what} has {got} values, expected a positive multiple of {per_row} (one row per state){}", match rows { Some(r) => format!(" for {r} rows"), None => String::new() })]
     Length {
-        /// `"tau"`, `"gains"` or `"states"`.
+        /// `"tau"`, `"gains"`, `"states"` or `"eps_ref"`.
         what: &'static str,
         /// Its length.
         got: usize,
-        /// The values of one row (dof, 2·dof·dof or 2·dof).
+        /// The values of one row (dof, 2·dof·dof, 2·dof or 6).
         per_row: usize,
         /// The rows the torques have (for the gains and states), `None` for the torques.
         rows: Option<usize>,
     },
+    /// A row beyond the schedule's.
+    #[error("torque schedule: row {row} is beyond its {rows} rows")]
+    Row {
+        /// The row given.
+        row: usize,
+        /// The schedule's rows.
+        rows: usize,
+    },
     /// An entry is NaN or infinite.
     #[error("torque schedule: {what}[{row}][{index}] is not finite ({})", Num(*.value))]
     NotFinite {
-        /// `"tau"`, `"gains"` or `"states"`.
+        /// `"tau"`, `"gains"`, `"states"` or `"eps_ref"`.
         what: &'static str,
         /// Its row.
         row: usize,
