@@ -56,6 +56,7 @@ __all__ = [
     "DecoupledController",
     "ControllerDiagnostics",
     "ZeroTorque",
+    "TorqueReplay",
     "Simulation",
     "SimulationRecord",
     "run_simulations",
