@@ -37,6 +37,7 @@ mod multi_arm;
 mod qp;
 mod reduced_derivatives;
 mod registered;
+mod replay;
 mod restore;
 mod schema;
 mod shipped_models;

@@ -247,7 +247,8 @@ impl IntoPyErr for ClosedChainError {
             | E::BShape { .. }
             | E::BDotQdLength { .. }
             | E::BNotFinite
-            | E::TSingular { .. } => raise(py, &MODEL_ERROR, self.to_string()),
+            | E::TSingular { .. }
+            | E::ScheduleEnded { .. } => raise(py, &MODEL_ERROR, self.to_string()),
         }
     }
 }
@@ -444,6 +445,14 @@ impl<E: IntoPyErr + std::error::Error + 'static> IntoPyErr for BatchError<E> {
     fn into_py_err(self, py: Python<'_>) -> PyErr {
         let row = self.row;
         indexed(py, self.source.into_py_err(py), "row", "row", row)
+    }
+}
+
+/// A torque schedule that cannot be replayed (lengths, values, step): the caller's arrays, a
+/// plain `ValueError`.
+impl IntoPyErr for chaindyn::sim::ReplayError {
+    fn into_py_err(self, _py: Python<'_>) -> PyErr {
+        PyValueError::new_err(self.to_string())
     }
 }
 
