@@ -385,3 +385,70 @@ fn a_step_allocates_nothing() {
     step(&mut q, 2);
     assert_eq!(allocations(|| step(&mut q, 20)), 0);
 }
+
+/// The default lift (examples/lift.toml's task: 0.2 m up and 30° about the vertical in 2 s,
+/// then hold) on 4 cm × 4 cm patches with μ = 0.5 under the decoupled controller with the
+/// friction policy at a 10 % margin, without joint damping, on the welded plant (a `Simulation`
+/// with options `opts`) and on the frictional arms' plant driven step by step (the controller's
+/// torque at the state, held over the step of length `h`, its wrist sensors the wrenches the
+/// tools exerted over the step before). Returns, per step of the frictional run, the larger
+/// grasp's slip distance and angle since t = 0, the largest |Δq| against the welded run so far,
+/// and the frictional plant at the end.
+fn frictional_lift(h: f64, duration: f64) -> (chaindyn::frictional::ArmsPlant, Vec<(f64, f64)>, f64) {
+    use chaindyn::control::{ForceObjective, ForcePolicy, InternalForcePolicy, LoadDistribution};
+    use chaindyn::sim::{Integrator, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let controller = || {
+        let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl
+    };
+    // The welded plant under the closest integrator: semi-implicit Euler (velocities first,
+    // then positions from them), the same step, no damping.
+    let opts = SimOptions { integrator: Integrator::SemiImplicitEuler, dt: h, damping: Some(vec![0.0; 14]), ..SimOptions::default() };
+    let mut sim = Simulation::new(plant.clone(), controller(), opts, &q, &[0.0; 14]).unwrap();
+    sim.run(duration).unwrap();
+    let welded = sim.record();
+    let mut ctrl = controller();
+    let object = chaindyn::frictional::ArmsPlant::object_at_grasp(&plant, &q);
+    let mut arms = chaindyn::frictional::ArmsPlant::new(plant, &q, &[0.0; 14], object).unwrap();
+    let steps = (duration / h).round() as usize;
+    let mut slips = Vec::new();
+    let mut dq = 0.0_f64;
+    let mut sensors = None;
+    for k in 0..steps {
+        let tau = ctrl.torque(k as f64 * h, arms.q(), arms.qd(), sensors.as_ref()).unwrap().as_slice().to_vec();
+        let s = arms.step(h, &tau).unwrap_or_else(|e| panic!("step {k}: {e}"));
+        assert!(s.anchor_error <= 1e-12 && s.residual_penetration <= 1e-12, "step {k}: {s:?}");
+        sensors = Some(*arms.tool_wrenches());
+        let (d0, a0) = arms.slip(0);
+        let (d1, a1) = arms.slip(1);
+        slips.push((d0.max(d1), a0.max(a1)));
+        let w = &welded.q[14 * (k + 1)..14 * (k + 2)];
+        dq = dq.max(arms.q().iter().zip(w).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+    }
+    (arms, slips, dq)
+}
+
+/// No creep: over the 4 s of the lift both grasps stay held, each within 1e-9 m and 1e-9 rad of
+/// its pose in the tool at t = 0 at every step (the anchors are held to 1e-12). The joint
+/// angles follow the welded plant's to 1.2e-4 rad at h = 1 ms, and to half of that at half the
+/// step: the two are different first-order schemes (velocity-level against acceleration-level
+/// constraints, the projections in the metric of M against the minimum-norm ones), whose
+/// difference is O(h).
+#[test]
+fn the_default_lift_on_4_cm_patches_holds_without_creep_and_follows_the_welded_plant() {
+    let (arms, slips, dq) = frictional_lift(H, 4.0);
+    let worst = slips.iter().fold((0.0_f64, 0.0_f64), |a, s| (a.0.max(s.0), a.1.max(s.1)));
+    for (k, &(d, a)) in slips.iter().enumerate() {
+        assert!(d <= 1e-9 && a <= 1e-9, "step {}: slip {d:e} m, {a:e} rad", k + 1);
+    }
+    assert!(arms.held(0) && arms.held(1));
+    let (_, _, dq_half) = frictional_lift(H / 2.0, 4.0);
+    println!("frictional lift, 4 s: max slip {:e} m, {:e} rad; max |Δq| against the welded plant {dq:e} rad (h = 1 ms), {dq_half:e} (h = 0.5 ms)", worst.0, worst.1);
+    assert!(dq <= 1.2e-4, "max |Δq| {dq:e}");
+    assert!((1.8..2.2).contains(&(dq / dq_half)), "{dq:e} / {dq_half:e}");
+}

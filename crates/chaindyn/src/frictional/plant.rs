@@ -92,6 +92,9 @@ pub struct PlantStep {
     pub residual_penetration: f64,
     /// The change of potential energy the projection made (J).
     pub projection_energy: f64,
+    /// The largest error of a held grasp's anchor left after the projection (m or rad; 0
+    /// when none is held: [`crate::frictional::ArmsPlant`] only).
+    pub anchor_error: f64,
 }
 
 /// The frictional grasp plant (see the module notes).
@@ -333,6 +336,6 @@ impl FrictionalPlant {
         }
         self.state = ObjectState { pose, velocity, omega };
         self.time += h;
-        Ok(PlantStep { solve, penetration, residual_penetration, projection_energy })
+        Ok(PlantStep { solve, penetration, residual_penetration, projection_energy, anchor_error: 0.0 })
     }
 }

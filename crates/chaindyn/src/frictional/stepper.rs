@@ -110,6 +110,10 @@ pub struct SolveReport {
     pub regularization: f64,
     /// Whether the solution needed [`Lemke::polish`] to pass the check.
     pub polished: bool,
+    /// The velocity resolution of the check: [`LCP_TOLERANCE`] times the largest magnitude
+    /// of the LCP's vector (m/s for contact rows). A contact slips when its slip speed
+    /// exceeds it; a relative velocity within it is zero to the check.
+    pub speed_floor: f64,
 }
 
 /// The stepper and its workspace (see the module notes).
@@ -146,6 +150,8 @@ pub struct ContactStepper {
     diag: Vec<f64>,
     impulses: Vec<ContactImpulse>,
     weld_impulse: Vec<f64>,
+    // The contacts and weld rows of the last solve (rows added since may differ).
+    solved: (usize, usize),
     report: SolveReport,
 }
 
@@ -255,6 +261,7 @@ impl ContactStepper {
             diag: vec![0.0; lcp],
             impulses: vec![ContactImpulse { normal: 0.0, friction: [0.0; 2], velocity: [0.0; 3], state: ContactState::Open }; max_contacts],
             weld_impulse: vec![0.0; max_weld_rows],
+            solved: (0, 0),
             report: SolveReport::default(),
         }
     }
@@ -350,12 +357,17 @@ impl ContactStepper {
 
     /// The contacts' impulses and velocities of the last solve.
     pub fn impulses(&self) -> &[ContactImpulse] {
-        &self.impulses[..self.contacts]
+        &self.impulses[..self.solved.0]
+    }
+
+    /// The contacts' gaps `φ` as added (m, > 0 open).
+    pub fn gaps(&self) -> &[f64] {
+        &self.gap[..self.contacts]
     }
 
     /// The weld rows' impulses `ν` of the last solve.
     pub fn weld_impulses(&self) -> &[f64] {
-        &self.weld_impulse[..self.welds]
+        &self.weld_impulse[..self.solved.1]
     }
 
     /// What the last solve verified.
@@ -558,7 +570,8 @@ impl ContactStepper {
             llt_solve_in_place(&self.s_factor[..nw * nw], nw, &mut self.weld_impulse[..nw], &mut self.scratch.mem);
         }
         v_out.copy_from_slice(&self.t[..n]);
-        self.report = SolveReport { rows: size, pivots: self.lemke.pivots(), residual, regularization, polished };
+        self.solved = (k, nw);
+        self.report = SolveReport { rows: size, pivots: self.lemke.pivots(), residual, regularization, polished, speed_floor: slip_floor };
         Ok(self.report)
     }
 
@@ -596,5 +609,51 @@ impl ContactStepper {
             delta[r] = (0..k).map(|l| self.y[(3 * l + 2) * n + r] * z[l]).sum::<f64>();
         }
         Ok(true)
+    }
+
+    /// The position correction that also closes the welds' position errors: the smallest
+    /// displacement `δ` in the metric of `M` with `G δ + e = 0` (`e` each weld row's offset,
+    /// read here as its position error: the held anchors of a sticking grasp, and 0 for a weld
+    /// held as it is) and `φ_k + n_k·δ ≥ 0` for every non-pressed contact. With `δ₀ =
+    /// −M⁻¹Gᵀ S⁻¹ e`, the contacts that `δ₀` leaves deeper than [`PENETRATION_SLOP`] are
+    /// pushed out by an LCP on the normal block of the Delassus operator (the welds held), as
+    /// in [`Self::projection`]. Into `delta`; velocities are not touched. One linearised
+    /// (Gauss–Newton) step: the caller rebuilds the rows at the moved positions and repeats
+    /// until the errors are within its tolerance.
+    pub fn projection_welded(&mut self, delta: &mut [f64]) -> Result<(), FrictionalError> {
+        let n = self.n;
+        if delta.len() != n {
+            return Err(FrictionalError::Capacity { what: "displacement entries", requested: delta.len(), capacity: n });
+        }
+        delta.fill(0.0);
+        // v0 = −Y_G S⁻¹ e (the free "velocity" zero).
+        self.eliminate(Some(delta))?;
+        let k = self.contacts;
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut penetrates = false;
+        for i in 0..k {
+            let ni = 3 * i + 2;
+            self.pc[i] = self.gap[i] + dot(&self.jac[ni * n..(ni + 1) * n], &self.v0[..n]);
+            penetrates |= self.pc[i] < -PENETRATION_SLOP && !matches!(self.law[i], NormalLaw::Pressed { .. });
+        }
+        delta.copy_from_slice(&self.v0[..n]);
+        if !penetrates {
+            return Ok(());
+        }
+        let (m, q) = (&mut self.m[..k * k], &mut self.q[..k]);
+        for i in 0..k {
+            let ni = 3 * i + 2;
+            let pressed = matches!(self.law[i], NormalLaw::Pressed { .. });
+            for l in 0..k {
+                m[i * k + l] = if pressed { if i == l { 1.0 } else { 0.0 } } else { dot(&self.jac[ni * n..(ni + 1) * n], &self.y[(3 * l + 2) * n..(3 * l + 3) * n]) };
+            }
+            q[i] = if pressed { 0.0 } else { self.pc[i] };
+        }
+        solve_checked(&mut self.lemke, m, q, k, k, &mut self.diag)?;
+        let z = self.lemke.z();
+        for r in 0..n {
+            delta[r] += (0..k).map(|l| self.y[(3 * l + 2) * n + r] * z[l]).sum::<f64>();
+        }
+        Ok(())
     }
 }
