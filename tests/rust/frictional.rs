@@ -452,3 +452,83 @@ fn the_default_lift_on_4_cm_patches_holds_without_creep_and_follows_the_welded_p
     assert!(dq <= 1.2e-4, "max |Δq| {dq:e}");
     assert!((1.8..2.2).contains(&(dq / dq_half)), "{dq:e} / {dq_half:e}");
 }
+
+/// The lift of [`frictional_lift`] as a simulation option: `Simulation` with the frictional
+/// plant steps the same plant with the same torques and sensors (to rounding), records the
+/// frictional object and the tools' wrenches, and the welded default is untouched.
+#[test]
+fn the_simulator_steps_the_frictional_plant_when_asked() {
+    use chaindyn::control::{ForceObjective, ForcePolicy, InternalForcePolicy, LoadDistribution};
+    use chaindyn::sim::{GraspPlant, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let controller = || {
+        let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl
+    };
+    assert_eq!(SimOptions::default().plant, GraspPlant::Welded);
+    let opts = SimOptions { plant: GraspPlant::Frictional, damping: Some(vec![0.0; 14]), ..SimOptions::default() };
+    let mut sim = Simulation::new(plant.clone(), controller(), opts, &q, &[0.0; 14]).unwrap();
+    let steps = 300;
+    sim.run(steps as f64 * H).unwrap();
+    let mut ctrl = controller();
+    let object = chaindyn::frictional::ArmsPlant::object_at_grasp(&plant, &q);
+    let mut arms = chaindyn::frictional::ArmsPlant::new(plant, &q, &[0.0; 14], object).unwrap();
+    let mut sensors = None;
+    let rec = sim.record();
+    assert_eq!(rec.len(), steps + 1);
+    let mut worst = [0.0_f64; 3];
+    for k in 0..steps {
+        let tau = ctrl.torque(k as f64 * H, arms.q(), arms.qd(), sensors.as_ref()).unwrap().as_slice().to_vec();
+        // The simulation's controller call takes the arms' terms it has at hand: the same
+        // torque to rounding.
+        let diff = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f64::max);
+        worst = [worst[0].max(diff(&rec.tau[14 * k..14 * k + 14], &tau)), worst[1], worst[2]];
+        arms.step(H, &tau).unwrap();
+        sensors = Some(*arms.tool_wrenches());
+        worst = [worst[0], worst[1].max(diff(&rec.q[14 * (k + 1)..14 * (k + 2)], arms.q())), worst[2].max(diff(&rec.f1[6 * (k + 1)..6 * (k + 2)], arms.tool_wrenches()[0].as_slice()))];
+    }
+    println!("simulation against the plant stepped by hand: relative differences τ {:e}, q {:e}, f₁ {:e}", worst[0], worst[1], worst[2]);
+    // (The wrenches are impulses over h: their rounding is the velocities' over 1 ms.)
+    assert!(worst[0] <= 1e-8 && worst[1] <= 1e-11 && worst[2] <= 1e-6, "{worst:?}");
+    let fr = sim.frictional().unwrap();
+    assert!((fr.object().pose.translation - arms.object().pose.translation).norm() < 1e-12);
+    assert!(fr.held(0) && fr.held(1));
+    // The recorded margins are those of the tools' wrenches over each step: the policy's
+    // 10 % holds to 1.2e-3 (the plan is made on the welded plant's model; measured 0.0988).
+    let least = rec.grasp_margin[2..].iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    assert!(least >= 0.1 - 2e-3, "least margin {least}");
+}
+
+/// A grasp too weak for the box (μ = 0.1 under the fixed 20 N squeeze: 2 μ N = 4 N against
+/// 19.6 N): on the frictional plant the box slides out of the hands; the run ends with
+/// `Dropped` once a grasp has slid 0.1 m, at once with `on_drop = stop`, after 0.5 s of fall
+/// with `continue`.
+#[test]
+fn an_object_that_slides_out_of_the_hands_ends_the_run_as_dropped() {
+    use chaindyn::sim::{DropPolicy, GraspPlant, SimError, SimOptions, Simulation, DROP_FALL_TIME};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let weak = GraspContact::patch([0.04, 0.04], 0.1).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([weak; 2]).unwrap());
+    let mut ends = Vec::new();
+    for on_drop in [DropPolicy::Stop, DropPolicy::Continue] {
+        let opts = SimOptions { plant: GraspPlant::Frictional, on_drop, ..SimOptions::default() };
+        let ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let mut sim = Simulation::new(plant.clone(), ctrl, opts, &q, &[0.0; 14]).unwrap();
+        let err = sim.run(4.0).unwrap_err();
+        let SimError::Dropped { dropped, time, step } = err else { panic!("{err}") };
+        println!("{on_drop:?}: dropped at {dropped} s, ended at {time} s (step {step}): {err}");
+        assert_eq!(sim.record().t.last(), Some(&time));
+        let fr = sim.frictional().unwrap();
+        assert!(fr.slip(0).0.max(fr.slip(1).0) > chaindyn::sim::DROP_DISTANCE);
+        // The box slides down: its centre is below where it started.
+        assert!(sim.record().object_pose[16 * (sim.record().len() - 1) + 11] < sim.record().object_pose[11]);
+        ends.push((dropped, time));
+    }
+    assert_eq!(ends[0].0, ends[1].0);
+    assert!((ends[0].1 - ends[0].0).abs() < 1.5 * H, "{ends:?}");
+    assert!((ends[1].1 - ends[1].0 - DROP_FALL_TIME).abs() < 1.5 * H, "{ends:?}");
+}

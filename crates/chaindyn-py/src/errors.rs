@@ -261,7 +261,7 @@ impl IntoPyErr for SimError {
             SimError::OutsideLimits { .. } => raise(py, &MODEL_ERROR, self.to_string()),
             SimError::Options(_) => PyValueError::new_err(self.to_string()),
             SimError::ClosedChain { source, .. } => source.into_py_err(py),
-            SimError::Diverged { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+            SimError::Diverged { .. } | SimError::Frictional { .. } | SimError::Dropped { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
             SimError::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
             SimError::Slip { time, step, arm, margin, binding } => slip_error(py, self.to_string(), time, step, arm, margin, binding.name(), None),
             SimError::RunLength(e) => run_length_error(e),
@@ -273,7 +273,7 @@ impl IntoPyErr for SimError {
 /// time), `.record` and `.time`; a closed-chain failure on the way becomes its `__cause__`.
 pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -> PyErr {
     let time = match &e {
-        SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } => *time,
+        SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } | SimError::Frictional { time, .. } | SimError::Dropped { time, .. } => *time,
         SimError::Limit { violation, time, step } => return limit_error(py, e.to_string(), violation, *time, *step, Some(record)),
         SimError::Slip { time, step, arm, margin, binding } => return slip_error(py, e.to_string(), *time, *step, *arm, *margin, binding.name(), Some(record)),
         SimError::Options(_) | SimError::OutsideLimits { .. } | SimError::RunLength(_) => return e.into_py_err(py),

@@ -144,6 +144,61 @@ impl ArmsPlant {
         ObjectState { pose: tool.compose(&model.object().grasp(0).inverse()), velocity: Vector3::zeros(), omega: Vector3::zeros() }
     }
 
+    /// The object's state when it sits exactly at arm 1's grasp and moves with arm 1's tool
+    /// at the joint rates `qd` (`N12`).
+    pub fn object_moving_with_grasp(model: &DualArmModel, q: &[f64], qd: &[f64]) -> ObjectState {
+        let mut data = Data::new(model.arm(0));
+        let range = model.range(0);
+        let tool = *tool_pose(model, &mut data, &q[range.clone()]);
+        let pose = tool.compose(&model.object().grasp(0).inverse());
+        let (mut v, mut w) = (Vector3::zeros(), Vector3::zeros());
+        for (k, &x) in qd[range].iter().enumerate() {
+            v += Vector3::new(data.jacobian[(0, k)], data.jacobian[(1, k)], data.jacobian[(2, k)]) * x;
+            w += Vector3::new(data.jacobian[(3, k)], data.jacobian[(4, k)], data.jacobian[(5, k)]) * x;
+        }
+        ObjectState { pose, velocity: v + w.cross(&(pose.translation - tool.translation)), omega: pose.rotation.transpose() * w }
+    }
+
+    /// The object's energy: kinetic `½ m |ċ|² + ½ ωᵀ K ω` and potential `−m g·c` (J).
+    pub fn object_energy(&self) -> f64 {
+        let (m, k) = (self.model.object().mass(), self.model.object().inertia());
+        let s = &self.object;
+        0.5 * m * s.velocity.norm_squared() + 0.5 * s.omega.dot(&(k * s.omega)) - m * self.model.gravity().dot(&s.pose.translation)
+    }
+
+    /// Whether the object is out of every grasp's reach: no grasp is rigid and every contact
+    /// is open by more than `gap` (m), now.
+    pub fn separated(&self, gap: f64) -> bool {
+        let s = &self.object;
+        (0..2).all(|i| {
+            let frame = self.model.object().grasp(i);
+            let contact = self.model.object().contact(i);
+            let (pts, count) = face_points(frame, contact);
+            let tool = &self.data[i].tool_pose;
+            count > 0 && pts[..count].iter().all(|rb| (tool.rotation.transpose() * (s.pose.translation + s.pose.rotation * rb - tool.translation)).z > gap)
+        })
+    }
+
+    /// The state of each contact of grasp `i` in the last step, as codes (0 stick, 1 slip, 2
+    /// open), in the order of [`Self::impulses`], and how many (4 for a patch, 1 for a point
+    /// or a cup, 0 for a rigid grasp).
+    pub fn contact_modes(&self, i: usize) -> ([u8; 4], usize) {
+        let counts = [0, 1].map(|g| face_points(self.model.object().grasp(g), self.model.object().contact(g)).1);
+        let first = if i == 0 { 0 } else { counts[0] };
+        let mut out = [2; 4];
+        let imp = self.stepper.impulses();
+        for (k, o) in out.iter_mut().enumerate().take(counts[i]) {
+            if let Some(c) = imp.get(first + k) {
+                *o = match c.state {
+                    ContactState::Stick => 0,
+                    ContactState::Slip => 1,
+                    ContactState::Open => 2,
+                };
+            }
+        }
+        (out, counts[i])
+    }
+
     /// The model.
     pub fn model(&self) -> &DualArmModel {
         &self.model
@@ -189,6 +244,11 @@ impl ArmsPlant {
     /// position projection holds its anchor (see the module notes).
     pub fn held(&self, i: usize) -> bool {
         self.anchors[i].is_some()
+    }
+
+    /// Tool `i`'s origin relative to the object's centre, world axes (m), now.
+    pub fn relative_tool_origin(&self, i: usize) -> Vector3<f64> {
+        self.data[i].tool_pose.translation - self.object.pose.translation
     }
 
     /// The pose of the object's grasp frame `i` in tool `i`'s frame, now.

@@ -64,7 +64,7 @@ pub use error::{RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};
 pub use simulator::{Observer, Progress, Simulator, Streamed};
 pub use limits::{LimitCounts, LimitKind, LimitPolicy};
 pub use closed_chain::record::Record;
-pub use slip::SlipPolicy;
+pub use slip::{DropPolicy, GraspPlant, SlipPolicy, DROP_DISTANCE, DROP_FALL_TIME, DROP_GAP};
 pub use checks::{CheckReport, CheckResult, Checks, ContactChecks, ForceBound};
 pub use summary::{ContactRunSummary, RunSummary};
 

@@ -70,6 +70,28 @@ pub enum SimError {
     /// An option or the initial state cannot be used (from [`Simulation::new`]).
     #[error("invalid simulation option: {0}")]
     Options(SimOptionsError),
+    /// A step of the frictional plant failed (its contact solve; the state is the one before
+    /// the step).
+    #[error("at t = {time:.4} s: frictional plant: {source}")]
+    Frictional {
+        /// Time of the step (s).
+        time: f64,
+        /// The failure.
+        source: crate::frictional::FrictionalError,
+    },
+    /// On the frictional plant: the object dropped out of the hands at `dropped` (s; every
+    /// contact open, or a grasp slid away, [`crate::sim::DROP_GAP`],
+    /// [`crate::sim::DROP_DISTANCE`]); the run ended at the row of step `step` (recorded), at
+    /// once or after [`crate::sim::DROP_FALL_TIME`] of fall ([`crate::sim::DropPolicy`]).
+    #[error("object dropped at t = {dropped:.4} s; run ended at t = {time:.4} s (step {step})")]
+    Dropped {
+        /// When the drop was found (s).
+        dropped: f64,
+        /// Time of the last row (s).
+        time: f64,
+        /// Steps taken before that state.
+        step: usize,
+    },
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),

@@ -17,6 +17,8 @@ use crate::control::DecoupledController;
 use crate::data::Data;
 use crate::closed_chain::ClosedChainError;
 use crate::sim::RunLengthError;
+use crate::sim::{DropPolicy, GraspPlant, DROP_DISTANCE, DROP_FALL_TIME, DROP_GAP};
+use crate::frictional::ArmsPlant;
 use crate::spatial::Vec6;
 use nalgebra::DVector;
 
@@ -174,6 +176,11 @@ pub struct Simulation<C: Controller> {
     k_v: [Vec<f64>; 4],
     x_q: Vec<f64>,
     x_v: Vec<f64>,
+    /// The frictional plant, with [`GraspPlant::Frictional`] (the arms' state is mirrored in
+    /// `q`, `qd`).
+    frictional: Option<Box<ArmsPlant>>,
+    /// When the frictional plant's object dropped.
+    dropped: Option<f64>,
 }
 
 impl<C: Controller> Simulation<C> {
@@ -194,7 +201,26 @@ impl<C: Controller> Simulation<C> {
             .map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         project_velocity(&plant, &mut data, &q, &mut qd).map_err(|source| SimError::ClosedChain { time: 0.0, source })?;
         check_initial_limits(&plant, &q, &qd, true)?;
-        Ok(Self::assemble(plant, data, controller, options, q, qd, true))
+        let mut sim = Self::assemble(plant, data, controller, options, q, qd, true);
+        sim.frictional = sim.frictional_plant()?;
+        Ok(sim)
+    }
+
+    /// With [`GraspPlant::Frictional`], the frictional plant at the current `(q, q̇)`, the
+    /// object at arm 1's grasp and moving with it.
+    pub(super) fn frictional_plant(&self) -> Result<Option<Box<ArmsPlant>>, SimError> {
+        if self.options.plant != GraspPlant::Frictional {
+            return Ok(None);
+        }
+        let object = ArmsPlant::object_moving_with_grasp(&self.plant, &self.q, &self.qd);
+        let arms = ArmsPlant::new(self.plant.clone(), &self.q, &self.qd, object).map_err(|source| SimError::Frictional { time: self.t, source })?;
+        Ok(Some(Box::new(arms)))
+    }
+
+    /// The frictional plant, with [`GraspPlant::Frictional`]: the object's state, each
+    /// grasp's slip and contacts.
+    pub fn frictional(&self) -> Option<&ArmsPlant> {
+        self.frictional.as_deref()
     }
 
     /// The one constructor of [`Self::new`] and [`Self::restore`], which check their parts
@@ -239,6 +265,8 @@ impl<C: Controller> Simulation<C> {
             k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
             x_q: z.clone(),
             x_v: z,
+            frictional: None,
+            dropped: None,
             plant,
         }
     }
@@ -386,10 +414,23 @@ impl<C: Controller> Simulation<C> {
         }
         self.saturated = saturated;
         self.bounds.flag(&self.q, &self.qd, &mut self.flags);
-        // Stage 1 at the current state: also the sensor reading and the record.
-        self.acceleration(0, false, true).map_err(at)?;
-        self.sensors = Some([self.data.f[0], self.data.f[1]]);
-        self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &[self.data.f[0], self.data.f[1]]);
+        match self.frictional.as_deref() {
+            // The frictional plant's loads: the tools' wrenches over the step into this state
+            // (which the step also gave the sensors); at its start, the welded plant's below
+            // (the two start alike).
+            Some(fr) if fr.time() > 0.0 => {
+                for i in 0..n {
+                    self.tau_applied[i] = self.tau[i] - self.damping[i] * self.qd[i];
+                }
+                self.loads = self.plant.object().grasp_loads(&fr.object().pose, fr.tool_wrenches());
+            }
+            _ => {
+                // Stage 1 at the current state: also the sensor reading and the record.
+                self.acceleration(0, false, true).map_err(at)?;
+                self.sensors = Some([self.data.f[0], self.data.f[1]]);
+                self.loads = self.plant.object().grasp_loads(&self.data.object_pose, &[self.data.f[0], self.data.f[1]]);
+            }
+        }
         // The plan of this state's controller call against the wrenches the plant realises at
         // the same state (stage 1 above): what the record's `force_policy` says.
         self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
@@ -403,7 +444,14 @@ impl<C: Controller> Simulation<C> {
             return;
         }
         self.last_recorded = Some(self.steps);
-        let energy = self.energy();
+        let frictional = self.frictional.as_deref().filter(|fr| fr.time() > 0.0);
+        let energy = match frictional {
+            Some(fr) => {
+                let arms: f64 = (0..2).map(|i| kinetic_energy_from_kinematics(self.plant.arm(i), &self.data.arms[i]) + potential_energy_from_kinematics(self.plant.arm(i), &self.data.arms[i])).sum();
+                arms + fr.object_energy()
+            }
+            None => self.energy(),
+        };
         let (eps_ref, pose_error) = self.controller.report();
         let force_policy = self.controller.force_policy();
         let r = &mut self.record;
@@ -411,14 +459,36 @@ impl<C: Controller> Simulation<C> {
         r.q.extend_from_slice(&self.q);
         r.qd.extend_from_slice(&self.qd);
         r.tau.extend_from_slice(&self.tau_applied);
-        let m = self.data.object_pose.to_homogeneous();
-        r.object_pose.extend(m.transpose().iter());
-        r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
-        r.eps.extend_from_slice(self.data.eps.as_slice());
-        r.eps_ref.extend_from_slice(eps_ref.as_slice());
-        r.f1.extend_from_slice(self.data.f[0].as_slice());
-        r.f2.extend_from_slice(self.data.f[1].as_slice());
-        r.y.extend_from_slice(self.data.y.as_slice());
+        if let Some(fr) = frictional {
+            // The frictional plant's object and tool wrenches; ε is not defined there (zeros),
+            // Y is the wrenches' sum at the centre.
+            let o = fr.object();
+            r.object_pose.extend(o.pose.to_homogeneous().transpose().iter());
+            let w = o.pose.rotation * o.omega;
+            r.object_twist.extend_from_slice(&[o.velocity.x, o.velocity.y, o.velocity.z, w.x, w.y, w.z]);
+            r.eps.extend_from_slice(&[0.0; 6]);
+            r.eps_ref.extend_from_slice(eps_ref.as_slice());
+            let f = fr.tool_wrenches();
+            r.f1.extend_from_slice(f[0].as_slice());
+            r.f2.extend_from_slice(f[1].as_slice());
+            let mut y = Vec6::zeros();
+            for (i, fi) in f.iter().enumerate() {
+                let lever = fr.relative_tool_origin(i);
+                let force = fi.fixed_rows::<3>(0).into_owned();
+                let torque = fi.fixed_rows::<3>(3) + lever.cross(&force);
+                y += Vec6::new(force.x, force.y, force.z, torque.x, torque.y, torque.z);
+            }
+            r.y.extend_from_slice(y.as_slice());
+        } else {
+            let m = self.data.object_pose.to_homogeneous();
+            r.object_pose.extend(m.transpose().iter());
+            r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
+            r.eps.extend_from_slice(self.data.eps.as_slice());
+            r.eps_ref.extend_from_slice(eps_ref.as_slice());
+            r.f1.extend_from_slice(self.data.f[0].as_slice());
+            r.f2.extend_from_slice(self.data.f[1].as_slice());
+            r.y.extend_from_slice(self.data.y.as_slice());
+        }
         r.c1.push(self.plant.c1());
         r.energy.push(energy);
         r.pose_error.extend_from_slice(pose_error.as_slice());
@@ -452,6 +522,12 @@ impl<C: Controller> Simulation<C> {
         if let Some(i) = slip {
             let m = self.loads[i].margin;
             return Err(SimError::Slip { time: self.t, step: self.steps, arm: i + 1, margin: m.margin, binding: m.binding });
+        }
+        if let Some(dropped) = self.dropped {
+            if self.options.on_drop == DropPolicy::Stop || self.t - dropped >= DROP_FALL_TIME * (1.0 - 1e-12) {
+                self.push_row();
+                return Err(SimError::Dropped { dropped, time: self.t, step: self.steps });
+            }
         }
         Ok(())
     }
@@ -499,6 +575,9 @@ impl<C: Controller> Simulation<C> {
         let at = |source| SimError::ClosedChain { time: t, source };
         self.evaluate_and_record()?;
         self.evaluated = false;
+        if self.frictional.is_some() {
+            return self.step_frictional();
+        }
         match self.options.integrator {
             Integrator::SemiImplicitEuler => {
                 for i in 0..n {
@@ -534,6 +613,30 @@ impl<C: Controller> Simulation<C> {
         project_configuration_from(&self.plant, &mut self.data, &mut self.q, e, self.options.projection_tol, self.options.projection_iterations).map_err(at1)?;
         project_velocity_from_kinematics(&self.plant, &mut self.data, &mut self.qd).map_err(at1)?;
         self.kinematics_at_q = true;
+        self.t = t1;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// [`Self::step`] on the frictional plant, after the evaluation: the held torque less the
+    /// damping over one step of the plant, its arms' state mirrored, a drop noted.
+    fn step_frictional(&mut self) -> Result<(), SimError> {
+        let (t, h) = (self.t, self.options.dt);
+        let t1 = t + h;
+        // invariant: only called when the frictional plant exists.
+        let fr = self.frictional.as_deref_mut().expect("the frictional plant");
+        fr.step(h, &self.tau_applied).map_err(|source| SimError::Frictional { time: t, source })?;
+        self.q.copy_from_slice(fr.q());
+        self.qd.copy_from_slice(fr.qd());
+        self.sensors = Some(*fr.tool_wrenches());
+        let slid = (0..2).any(|i| fr.slip(i).0 > DROP_DISTANCE);
+        if self.dropped.is_none() && (fr.separated(DROP_GAP) || slid) {
+            self.dropped = Some(t1);
+        }
+        if self.q.iter().chain(self.qd.iter()).any(|x| !x.is_finite()) {
+            return Err(SimError::Diverged { time: t1, cause: self.non_finite_state() });
+        }
+        self.kinematics_at_q = false;
         self.t = t1;
         self.steps += 1;
         Ok(())

@@ -3,7 +3,7 @@
 #[cfg(doc)]
 use super::Simulation;
 use crate::sim::SimOptionsError;
-use crate::sim::{Integrator, LimitPolicy, SlipPolicy};
+use crate::sim::{DropPolicy, GraspPlant, Integrator, LimitPolicy, SlipPolicy};
 
 /// Simulation settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,13 +33,18 @@ pub struct SimOptions {
     /// What a recorded row with a grasp's margin below zero does ([`SlipPolicy`]; the grasps'
     /// contact models are the plant object's, [`crate::RigidObject::contacts`]).
     pub on_slip: SlipPolicy,
+    /// The grasps' plant: welded (the closed chain) or frictional ([`GraspPlant`]).
+    pub plant: GraspPlant,
+    /// What a frictional run does once the object has dropped ([`DropPolicy`]).
+    pub on_drop: DropPolicy,
 }
 
 impl SimOptions {
     /// The defaults, the one place they are written (the CLI's scenario keys and the
     /// bindings' keyword arguments take theirs from here): a step of 1 ms, RK4, the URDF's
     /// damping, torque limits on, closure tolerance 1e-12, 50 and 20 projection iterations,
-    /// divergence past a closure error of 1e-3, every step recorded, limits and slips reported.
+    /// divergence past a closure error of 1e-3, every step recorded, limits and slips reported,
+    /// the welded plant, a drop ending the run.
     pub const DEFAULT: SimOptions = SimOptions {
         dt: 1e-3,
         integrator: Integrator::Rk4,
@@ -52,6 +57,8 @@ impl SimOptions {
         record_every: 1,
         limits: LimitPolicy::Report,
         on_slip: SlipPolicy::Report,
+        plant: GraspPlant::Welded,
+        on_drop: DropPolicy::Stop,
     };
 
     /// Check the options for a chain of `dof` (N12) joints: `dt`, `projection_tol` and

@@ -141,6 +141,9 @@ impl<C: Controller> Simulation<C> {
         // The arms' kinematics are recomputed at q by the next evaluation.
         let mut sim = Simulation::assemble(plant, data, controller, options, state.q, state.qd, false);
         sim.t = state.t;
+        // The frictional plant's object is not part of the state: it starts again held at
+        // arm 1's grasp.
+        sim.frictional = sim.frictional_plant().map_err(RestoreError::Options)?;
         sim.steps = state.steps;
         sim.record = record;
         sim.sensors = state.sensors;
