@@ -382,6 +382,8 @@ pub(crate) enum Stop {
     Limit,
     /// A grasp's margin below zero under `simulation.on_slip = "stop"`.
     Slip,
+    /// The object dropped out of the hands on the frictional plant (`simulation.on_drop`).
+    Lost,
     /// Anything else.
     Failed,
 }
@@ -392,6 +394,7 @@ impl Stop {
             chaindyn::sim::SimError::Diverged { .. } => Stop::Diverged,
             chaindyn::sim::SimError::Limit { .. } => Stop::Limit,
             chaindyn::sim::SimError::Slip { .. } => Stop::Slip,
+            chaindyn::sim::SimError::Dropped { .. } => Stop::Lost,
             _ => Stop::Failed,
         }
     }

@@ -10,7 +10,7 @@ use chaindyn::{GraspError, IkError};
 use chaindyn::names::UnknownName;
 use chaindyn::control::internal_force::LOAD_KINDS;
 use chaindyn::control::{DecoupledController, ForcePolicy, Gains, InternalForceArgError, InternalForceArgs, InternalForceKind, InternalForcePolicy, LoadDistribution, MotionReduction, PoseReference, Schedule, WrenchReference};
-use chaindyn::sim::{Checks, ForceBound, Integrator, LimitPolicy, SimOptions, SlipPolicy};
+use chaindyn::sim::{Checks, DropPolicy, ForceBound, GraspPlant, Integrator, LimitPolicy, SimOptions, SlipPolicy};
 use chaindyn::spatial::{axis_angle, Vec6, SE3};
 use chaindyn::{ArmOptions, Model};
 use nalgebra::{Matrix3, Vector3};
@@ -179,6 +179,14 @@ pub struct SimulationSpec {
     /// status 1.
     #[serde(default = "default_on_slip")]
     pub on_slip: String,
+    /// `"welded"` (default): every grasp welded; `"frictional"`: the object held through its
+    /// grasps' contacts with Coulomb friction (docs/frictional_plant.md).
+    #[serde(default = "default_plant")]
+    pub plant: String,
+    /// On the frictional plant, once the object has dropped: `"stop"` (default) ends the run
+    /// there, `"continue"` lets it fall for a bounded time first (exit status 1 either way).
+    #[serde(default = "default_on_drop")]
+    pub on_drop: String,
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
     /// The largest number of steps `duration / dt` accepted (default [`DEFAULT_MAX_STEPS`]).
@@ -209,6 +217,12 @@ pub(crate) fn default_limits() -> String {
 }
 fn default_on_slip() -> String {
     SimOptions::DEFAULT.on_slip.name().into()
+}
+fn default_plant() -> String {
+    SimOptions::DEFAULT.plant.name().into()
+}
+fn default_on_drop() -> String {
+    SimOptions::DEFAULT.on_drop.name().into()
 }
 
 /// A pose as `xyz` (m) and `rpy` (rad, URDF convention).
@@ -1105,7 +1119,9 @@ fn build(s: Scenario, text: &str, dir: &Path) -> Result<Built, String> {
     let damping = sim.damping.clone();
     let limits = LimitPolicy::parse(&sim.limits).map_err(|e| format!("simulation.limits: {e}"))?;
     let on_slip = SlipPolicy::parse(&sim.on_slip).map_err(|e| format!("simulation.on_slip: {e}"))?;
-    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, on_slip, ..SimOptions::default() };
+    let plant_kind = GraspPlant::parse(&sim.plant).map_err(|e| format!("simulation.plant: {e}"))?;
+    let on_drop = DropPolicy::parse(&sim.on_drop).map_err(|e| format!("simulation.on_drop: {e}"))?;
+    let options = SimOptions { dt, integrator, damping, torque_limits: sim.torque_limits, record_every, limits, on_slip, plant: plant_kind, on_drop, ..SimOptions::default() };
 
     // The controller, with its own model of the object.
     let c = &s.controller;

@@ -290,6 +290,7 @@ impl SweepPlan {
                     (Outcome::Failed(e), Stop::Diverged) => ("diverged", e.clone()),
                     (Outcome::Failed(e), Stop::Limit) => ("limit", e.clone()),
                     (Outcome::Failed(e), Stop::Slip) => ("slip", e.clone()),
+                    (Outcome::Failed(e), Stop::Lost) => ("lost", e.clone()),
                     (Outcome::Failed(e), Stop::Failed) => ("failed", e.clone()),
                 };
                 row.extend(summary_cells(&run.summary, &run.names, &run.report.checks, run.t_end / wall.max(1e-9)));
