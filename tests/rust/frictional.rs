@@ -532,3 +532,41 @@ fn an_object_that_slides_out_of_the_hands_ends_the_run_as_dropped() {
     assert!((ends[0].1 - ends[0].0).abs() < 1.5 * H, "{ends:?}");
     assert!((ends[1].1 - ends[1].0 - DROP_FALL_TIME).abs() < 1.5 * H, "{ends:?}");
 }
+
+/// Onset: the lift on 4 cm patches with μ = 0.5 under the fixed 20 N squeeze
+/// (examples/lift_patch.toml), whose welded plant reports both grasps' margins negative from
+/// the first row (the 1.47 N·m of the box's weight on a 0.15 m lever is more than a 4 cm patch
+/// pressed with 20 N bears): on the frictional plant neither grasp is held after the first
+/// step, and each grasp's slip grows from there.
+#[test]
+fn under_the_fixed_squeeze_the_grasps_let_go_within_one_step_of_the_first_negative_margin() {
+    use chaindyn::sim::{GraspPlant, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let run = |opts: SimOptions, steps: usize| {
+        let ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let mut sim = Simulation::new(plant.clone(), ctrl, opts, &q, &[0.0; 14]).unwrap();
+        let mut slips = Vec::new();
+        let mut held = Vec::new();
+        for _ in 0..steps {
+            sim.step().unwrap();
+            if let Some(fr) = sim.frictional() {
+                slips.push([fr.slip(0), fr.slip(1)]);
+                held.push([fr.held(0), fr.held(1)]);
+            }
+        }
+        sim.record_state().unwrap();
+        (sim.record().clone(), slips, held)
+    };
+    let (welded, _, _) = run(SimOptions::default(), 5);
+    let first = (0..welded.len()).find(|&k| welded.grasp_margin_row(k).iter().any(|&m| m < 0.0)).unwrap();
+    assert_eq!(first, 0, "the welded plant's first negative margin");
+    let (_, slips, held) = run(SimOptions { plant: GraspPlant::Frictional, ..SimOptions::default() }, 20);
+    println!("frictional: held after step 1 {:?}; slip after 1, 10, 20 steps {:?} {:?} {:?}", held[0], slips[0], slips[9], slips[19]);
+    assert_eq!(held[0], [false, false]);
+    for i in 0..2 {
+        let moved = |k: usize| slips[k][i].0 + slips[k][i].1 * 0.02;
+        assert!(moved(0) > 0.0 && moved(9) > moved(0) && moved(19) > moved(9), "grasp {i}: {slips:?}");
+    }
+}
