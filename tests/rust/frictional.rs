@@ -385,3 +385,188 @@ fn a_step_allocates_nothing() {
     step(&mut q, 2);
     assert_eq!(allocations(|| step(&mut q, 20)), 0);
 }
+
+/// The default lift (examples/lift.toml's task: 0.2 m up and 30° about the vertical in 2 s,
+/// then hold) on 4 cm × 4 cm patches with μ = 0.5 under the decoupled controller with the
+/// friction policy at a 10 % margin, without joint damping, on the welded plant (a `Simulation`
+/// with options `opts`) and on the frictional arms' plant driven step by step (the controller's
+/// torque at the state, held over the step of length `h`, its wrist sensors the wrenches the
+/// tools exerted over the step before). Returns, per step of the frictional run, the larger
+/// grasp's slip distance and angle since t = 0, the largest |Δq| against the welded run so far,
+/// and the frictional plant at the end.
+fn frictional_lift(h: f64, duration: f64) -> (chaindyn::frictional::ArmsPlant, Vec<(f64, f64)>, f64) {
+    use chaindyn::control::{ForceObjective, ForcePolicy, InternalForcePolicy, LoadDistribution};
+    use chaindyn::sim::{Integrator, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let controller = || {
+        let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl
+    };
+    // The welded plant under the closest integrator: semi-implicit Euler (velocities first,
+    // then positions from them), the same step, no damping.
+    let opts = SimOptions { integrator: Integrator::SemiImplicitEuler, dt: h, damping: Some(vec![0.0; 14]), ..SimOptions::default() };
+    let mut sim = Simulation::new(plant.clone(), controller(), opts, &q, &[0.0; 14]).unwrap();
+    sim.run(duration).unwrap();
+    let welded = sim.record();
+    let mut ctrl = controller();
+    let object = chaindyn::frictional::ArmsPlant::object_at_grasp(&plant, &q);
+    let mut arms = chaindyn::frictional::ArmsPlant::new(plant, &q, &[0.0; 14], object).unwrap();
+    let steps = (duration / h).round() as usize;
+    let mut slips = Vec::new();
+    let mut dq = 0.0_f64;
+    let mut sensors = None;
+    for k in 0..steps {
+        let tau = ctrl.torque(k as f64 * h, arms.q(), arms.qd(), sensors.as_ref()).unwrap().as_slice().to_vec();
+        let s = arms.step(h, &tau).unwrap_or_else(|e| panic!("step {k}: {e}"));
+        assert!(s.anchor_error <= 1e-12 && s.residual_penetration <= 1e-12, "step {k}: {s:?}");
+        sensors = Some(*arms.tool_wrenches());
+        let (d0, a0) = arms.slip(0);
+        let (d1, a1) = arms.slip(1);
+        slips.push((d0.max(d1), a0.max(a1)));
+        let w = &welded.q[14 * (k + 1)..14 * (k + 2)];
+        dq = dq.max(arms.q().iter().zip(w).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+    }
+    (arms, slips, dq)
+}
+
+/// No creep: over the 4 s of the lift both grasps stay held, each within 1e-9 m and 1e-9 rad of
+/// its pose in the tool at t = 0 at every step (the anchors are held to 1e-12). The joint
+/// angles follow the welded plant's to 1.2e-4 rad at h = 1 ms, and to half of that at half the
+/// step: the two are different first-order schemes (velocity-level against acceleration-level
+/// constraints, the projections in the metric of M against the minimum-norm ones), whose
+/// difference is O(h).
+#[test]
+fn the_default_lift_on_4_cm_patches_holds_without_creep_and_follows_the_welded_plant() {
+    let (arms, slips, dq) = frictional_lift(H, 4.0);
+    let worst = slips.iter().fold((0.0_f64, 0.0_f64), |a, s| (a.0.max(s.0), a.1.max(s.1)));
+    for (k, &(d, a)) in slips.iter().enumerate() {
+        assert!(d <= 1e-9 && a <= 1e-9, "step {}: slip {d:e} m, {a:e} rad", k + 1);
+    }
+    assert!(arms.held(0) && arms.held(1));
+    let (_, _, dq_half) = frictional_lift(H / 2.0, 4.0);
+    println!("frictional lift, 4 s: max slip {:e} m, {:e} rad; max |Δq| against the welded plant {dq:e} rad (h = 1 ms), {dq_half:e} (h = 0.5 ms)", worst.0, worst.1);
+    assert!(dq <= 1.2e-4, "max |Δq| {dq:e}");
+    assert!((1.8..2.2).contains(&(dq / dq_half)), "{dq:e} / {dq_half:e}");
+}
+
+/// The lift of [`frictional_lift`] as a simulation option: `Simulation` with the frictional
+/// plant steps the same plant with the same torques and sensors (to rounding), records the
+/// frictional object and the tools' wrenches, and the welded default is untouched.
+#[test]
+fn the_simulator_steps_the_frictional_plant_when_asked() {
+    use chaindyn::control::{ForceObjective, ForcePolicy, InternalForcePolicy, LoadDistribution};
+    use chaindyn::sim::{GraspPlant, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let controller = || {
+        let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl
+    };
+    assert_eq!(SimOptions::default().plant, GraspPlant::Welded);
+    let opts = SimOptions { plant: GraspPlant::Frictional, damping: Some(vec![0.0; 14]), ..SimOptions::default() };
+    let mut sim = Simulation::new(plant.clone(), controller(), opts, &q, &[0.0; 14]).unwrap();
+    let steps = 300;
+    sim.run(steps as f64 * H).unwrap();
+    let mut ctrl = controller();
+    let object = chaindyn::frictional::ArmsPlant::object_at_grasp(&plant, &q);
+    let mut arms = chaindyn::frictional::ArmsPlant::new(plant, &q, &[0.0; 14], object).unwrap();
+    let mut sensors = None;
+    let rec = sim.record();
+    assert_eq!(rec.len(), steps + 1);
+    let mut worst = [0.0_f64; 3];
+    for k in 0..steps {
+        let tau = ctrl.torque(k as f64 * H, arms.q(), arms.qd(), sensors.as_ref()).unwrap().as_slice().to_vec();
+        // The simulation's controller call takes the arms' terms it has at hand: the same
+        // torque to rounding.
+        let diff = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f64::max);
+        worst = [worst[0].max(diff(&rec.tau[14 * k..14 * k + 14], &tau)), worst[1], worst[2]];
+        arms.step(H, &tau).unwrap();
+        sensors = Some(*arms.tool_wrenches());
+        worst = [worst[0], worst[1].max(diff(&rec.q[14 * (k + 1)..14 * (k + 2)], arms.q())), worst[2].max(diff(&rec.f1[6 * (k + 1)..6 * (k + 2)], arms.tool_wrenches()[0].as_slice()))];
+    }
+    println!("simulation against the plant stepped by hand: relative differences τ {:e}, q {:e}, f₁ {:e}", worst[0], worst[1], worst[2]);
+    // (The wrenches are impulses over h: their rounding is the velocities' over 1 ms.)
+    assert!(worst[0] <= 1e-8 && worst[1] <= 1e-11 && worst[2] <= 1e-6, "{worst:?}");
+    let fr = sim.frictional().unwrap();
+    assert!((fr.object().pose.translation - arms.object().pose.translation).norm() < 1e-12);
+    assert!(fr.held(0) && fr.held(1));
+    // The recorded margins are those of the tools' wrenches over each step: the policy's
+    // 10 % holds to 1.2e-3 (the plan is made on the welded plant's model; measured 0.0988).
+    let least = rec.grasp_margin[2..].iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    assert!(least >= 0.1 - 2e-3, "least margin {least}");
+}
+
+/// A grasp too weak for the box (μ = 0.1 under the fixed 20 N squeeze: 2 μ N = 4 N against
+/// 19.6 N): on the frictional plant the box slides out of the hands; the run ends with
+/// `Dropped` once a grasp has slid 0.1 m, at once with `on_drop = stop`, after 0.5 s of fall
+/// with `continue`.
+#[test]
+fn an_object_that_slides_out_of_the_hands_ends_the_run_as_dropped() {
+    use chaindyn::sim::{DropPolicy, GraspPlant, SimError, SimOptions, Simulation, DROP_FALL_TIME};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let weak = GraspContact::patch([0.04, 0.04], 0.1).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([weak; 2]).unwrap());
+    let mut ends = Vec::new();
+    for on_drop in [DropPolicy::Stop, DropPolicy::Continue] {
+        let opts = SimOptions { plant: GraspPlant::Frictional, on_drop, ..SimOptions::default() };
+        let ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let mut sim = Simulation::new(plant.clone(), ctrl, opts, &q, &[0.0; 14]).unwrap();
+        let err = sim.run(4.0).unwrap_err();
+        let SimError::Dropped { dropped, time, step } = err else { panic!("{err}") };
+        println!("{on_drop:?}: dropped at {dropped} s, ended at {time} s (step {step}): {err}");
+        assert_eq!(sim.record().t.last(), Some(&time));
+        let fr = sim.frictional().unwrap();
+        assert!(fr.slip(0).0.max(fr.slip(1).0) > chaindyn::sim::DROP_DISTANCE);
+        // The box slides down: its centre is below where it started.
+        assert!(sim.record().object_pose[16 * (sim.record().len() - 1) + 11] < sim.record().object_pose[11]);
+        ends.push((dropped, time));
+    }
+    assert_eq!(ends[0].0, ends[1].0);
+    assert!((ends[0].1 - ends[0].0).abs() < 1.5 * H, "{ends:?}");
+    assert!((ends[1].1 - ends[1].0 - DROP_FALL_TIME).abs() < 1.5 * H, "{ends:?}");
+}
+
+/// Onset: the lift on 4 cm patches with μ = 0.5 under the fixed 20 N squeeze
+/// (examples/lift_patch.toml), whose welded plant reports both grasps' margins negative from
+/// the first row (the 1.47 N·m of the box's weight on a 0.15 m lever is more than a 4 cm patch
+/// pressed with 20 N bears): on the frictional plant neither grasp is held after the first
+/// step, and each grasp's slip grows from there.
+#[test]
+fn under_the_fixed_squeeze_the_grasps_let_go_within_one_step_of_the_first_negative_margin() {
+    use chaindyn::sim::{GraspPlant, SimOptions, Simulation};
+    let (model, q) = crate::common::two_pandas_box(0.5);
+    let patch = GraspContact::patch([0.04, 0.04], 0.5).unwrap();
+    let plant = model.with_object(model.object().clone().with_contacts([patch; 2]).unwrap());
+    let run = |opts: SimOptions, steps: usize| {
+        let ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
+        let mut sim = Simulation::new(plant.clone(), ctrl, opts, &q, &[0.0; 14]).unwrap();
+        let mut slips = Vec::new();
+        let mut held = Vec::new();
+        for _ in 0..steps {
+            sim.step().unwrap();
+            if let Some(fr) = sim.frictional() {
+                slips.push([fr.slip(0), fr.slip(1)]);
+                held.push([fr.held(0), fr.held(1)]);
+            }
+        }
+        sim.record_state().unwrap();
+        (sim.record().clone(), slips, held)
+    };
+    let (welded, _, _) = run(SimOptions::default(), 5);
+    let first = (0..welded.len()).find(|&k| welded.grasp_margin_row(k).iter().any(|&m| m < 0.0)).unwrap();
+    assert_eq!(first, 0, "the welded plant's first negative margin");
+    let (_, slips, held) = run(SimOptions { plant: GraspPlant::Frictional, ..SimOptions::default() }, 20);
+    println!("frictional: held after step 1 {:?}; slip after 1, 10, 20 steps {:?} {:?} {:?}", held[0], slips[0], slips[9], slips[19]);
+    assert_eq!(held[0], [false, false]);
+    for i in 0..2 {
+        let moved = |k: usize| slips[k][i].0 + slips[k][i].1 * 0.02;
+        assert!(moved(0) > 0.0 && moved(9) > moved(0) && moved(19) > moved(9), "grasp {i}: {slips:?}");
+    }
+}
