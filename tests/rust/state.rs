@@ -151,8 +151,8 @@ fn bytes_of_another_kind_version_or_format_are_refused() {
     b[0] = b'X';
     refused::<Schedule>(&b, |e| matches!(e, StateError::Magic { .. }));
     let mut b = bytes.clone();
-    b[4] = 2;
-    refused::<Schedule>(&b, |e| matches!(e, StateError::Version { found: 2, expected: FORMAT_VERSION }));
+    b[4] = 1;
+    refused::<Schedule>(&b, |e| matches!(e, StateError::Version { found: 1, expected: FORMAT_VERSION }));
     refused::<WrenchReference>(&bytes, |e| matches!(e, StateError::Kind { expected: StateKind::WrenchReference, found } if found == "Schedule"));
     let mut b = bytes.clone();
     b[6] = 200;

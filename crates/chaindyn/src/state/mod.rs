@@ -48,8 +48,10 @@ use serde::Serialize;
 
 /// The first four bytes of every state.
 pub const MAGIC: [u8; 4] = *b"CDST";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The format version this build writes and reads. Version 2: the simulation options gained
+/// the grasps' plant and the drop policy, so a version-1 simulation or options state no
+/// longer decodes and is refused by its version.
+pub const FORMAT_VERSION: u16 = 2;
 /// The length of the header before the payload (magic, version, kind).
 pub const HEADER_LEN: usize = 8;
 
