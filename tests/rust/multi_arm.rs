@@ -405,6 +405,11 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     let sim = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).unwrap();
     let e = chaindyn::sim::Simulation::restore(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), sim.state()).err().unwrap();
     assert!(e.to_string().contains("restoring a simulation needs exactly 2 arms, got 3"), "{e}");
+    // The frictional plant in the simulator likewise.
+    let options = chaindyn::sim::SimOptions { plant: chaindyn::sim::GraspPlant::Frictional, ..Default::default() };
+    let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), options, &q, &vec![0.0; model.dof()]).err().unwrap();
+    assert_eq!(e, chaindyn::sim::SimError::ClosedChain { time: 0.0, source: ClosedChainError::NeedsTwoArms { what: "the frictional plant", got: 3 } });
+    assert_eq!(e.to_string(), "at t = 0.0000 s: the frictional plant needs exactly 2 arms, got 3");
     let n = model.dof();
     let z = vec![0.0; n];
     let mut qdd = vec![0.0; n];

@@ -37,7 +37,7 @@ mod results;
 mod sim;
 
 pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
-pub use control::{ChainControllerState, DecoupledControllerState};
+pub use control::{ChainControllerState, DecoupledControllerState, TorqueReplayState};
 pub use model::{DualArmModelState, ModelState, MultiArmModelState, MultiGraspObjectState, RigidObjectState};
 pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
 pub use sim::{RecordWithSummary, SimulationState};
@@ -48,8 +48,10 @@ use serde::Serialize;
 
 /// The first four bytes of every state.
 pub const MAGIC: [u8; 4] = *b"CDST";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The format version this build writes and reads. Version 2: the simulation options gained
+/// the grasps' plant and the drop policy, so a version-1 simulation or options state no
+/// longer decodes and is refused by its version.
+pub const FORMAT_VERSION: u16 = 2;
 /// The length of the header before the payload (magic, version, kind).
 pub const HEADER_LEN: usize = 8;
 
@@ -109,6 +111,7 @@ kinds! {
     ChainReduction = 29 => "ChainReduction",
     RecordWithSummary = 30 => "RecordWithSummary",
     ContactRecordWithSummary = 31 => "ContactRecordWithSummary",
+    TorqueReplay = 32 => "TorqueReplay",
     MultiGraspObject = 40 => "RigidObject (k grasps)",
     MultiArmModel = 41 => "DualArmModel (k arms)",
 }
@@ -299,6 +302,15 @@ pub enum StateError {
         kind: StateKind,
         /// The restore's error.
         source: crate::sim::closed_chain::RestoreError,
+    },
+    /// A torque schedule refused by [`crate::sim::TorqueReplay::new`] or
+    /// [`crate::sim::TorqueReplay::with_feedback`].
+    #[error("{kind} state: {source}")]
+    Replay {
+        /// The kind being restored.
+        kind: StateKind,
+        /// The constructor's error.
+        source: crate::sim::ReplayError,
     },
 }
 

@@ -70,6 +70,28 @@ pub enum SimError {
     /// An option or the initial state cannot be used (from [`Simulation::new`]).
     #[error("invalid simulation option: {0}")]
     Options(SimOptionsError),
+    /// A step of the frictional plant failed (its contact solve; the state is the one before
+    /// the step).
+    #[error("at t = {time:.4} s: frictional plant: {source}")]
+    Frictional {
+        /// Time of the step (s).
+        time: f64,
+        /// The failure.
+        source: crate::frictional::FrictionalError,
+    },
+    /// On the frictional plant: the object dropped out of the hands at `dropped` (s; every
+    /// contact open, or a grasp slid away, [`crate::sim::DROP_GAP`],
+    /// [`crate::sim::DROP_DISTANCE`]); the run ended at the row of step `step` (recorded), at
+    /// once or after [`crate::sim::DROP_FALL_TIME`] of fall ([`crate::sim::DropPolicy`]).
+    #[error("object dropped at t = {dropped:.4} s; run ended at t = {time:.4} s (step {step})")]
+    Dropped {
+        /// When the drop was found (s).
+        dropped: f64,
+        /// Time of the last row (s).
+        time: f64,
+        /// Steps taken before that state.
+        step: usize,
+    },
     /// A run refused before it starts: a bad duration, too many steps, a record too large.
     #[error("{0}")]
     RunLength(#[from] RunLengthError),
@@ -195,4 +217,56 @@ impl From<DampingError> for SimOptionsError {
             DampingError::Value { joint, value } => SimOptionsError::Damping { joint, value },
         }
     }
+}
+
+/// Why a torque schedule cannot be replayed ([`crate::sim::TorqueReplay::new`],
+/// [`crate::sim::TorqueReplay::with_feedback`], [`crate::sim::TorqueReplay::with_internal_wrench`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    /// The number of joints is 0 or more than two arms of [`crate::model::MAX_DOF`].
+    #[error("torque schedule: dof must be 1 to {max}, got {dof}")]
+    Dof {
+        /// The number given.
+        dof: usize,
+        /// Two arms of [`crate::model::MAX_DOF`].
+        max: usize,
+    },
+    /// The step is not finite and positive.
+    #[error("torque schedule: dt must be positive, got {}", Num(*.dt))]
+    Dt {
+        /// The step given (s).
+        dt: f64,
+    },
+    /// An array does not hold a whole number of rows, or holds none.
+    #[error("torque schedule: {what} has {got} values, expected a positive multiple of {per_row} (one row per state){}", match rows { Some(r) => format!(" for {r} rows"), None => String::new() })]
+    Length {
+        /// `"tau"`, `"gains"`, `"states"` or `"eps_ref"`.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The values of one row (dof, 2·dof·dof, 2·dof or 6).
+        per_row: usize,
+        /// The rows the torques have (for the gains and states), `None` for the torques.
+        rows: Option<usize>,
+    },
+    /// A row beyond the schedule's.
+    #[error("torque schedule: row {row} is beyond its {rows} rows")]
+    Row {
+        /// The row given.
+        row: usize,
+        /// The schedule's rows.
+        rows: usize,
+    },
+    /// An entry is NaN or infinite.
+    #[error("torque schedule: {what}[{row}][{index}] is not finite ({})", Num(*.value))]
+    NotFinite {
+        /// `"tau"`, `"gains"`, `"states"` or `"eps_ref"`.
+        what: &'static str,
+        /// Its row.
+        row: usize,
+        /// The entry within the row.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
 }
