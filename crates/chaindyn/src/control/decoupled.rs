@@ -549,34 +549,50 @@ impl DecoupledController {
         // ε_j,m = L_j f_j − c_j Σ_i L_i f_i = (Σ_{i≠j} c_i) L_j f_j − c_j Σ_{i≠j} L_i f_i
         // (two arms: c₁L₂f₂ − c₂L₁f₁).
         self.measured = measured.is_some();
-        by_arm_count!(k, internal_wrenches_fixed, internal_wrenches_n(&self.model, &self.data, &self.eps_ref, &self.eps_ref_arms, t, &x.rotation, measured, &mut self.eps_d, &mut self.eps_m));
         let block = |v: &DVector<f64>| Vec6::from_column_slice(&v.as_slice()[..6]);
-        let eps_desired = block(&self.eps_d);
-        let eps_measured = measured.map(|_| block(&self.eps_m));
+        let (eps_desired, eps_measured) = if k == 2 {
+            // Two arms: ε is one 6-vector, kept on the stack through the law.
+            let ed = self.eps_ref.sample_world(t, &x.rotation);
+            let c = self.model.c();
+            let em = measured.map(|f| self.data.l[1] * f[1] * c[0] - self.data.l[0] * f[0] * c[1]);
+            self.eps_d.as_mut_slice().copy_from_slice(ed.as_slice());
+            if let Some(em) = &em {
+                self.eps_m.as_mut_slice().copy_from_slice(em.as_slice());
+            }
+            (ed, em)
+        } else {
+            by_arm_count!(k, internal_wrenches_fixed, internal_wrenches_n(&self.model, &self.data, &self.eps_ref, &self.eps_ref_arms, t, &x.rotation, measured, &mut self.eps_d, &mut self.eps_m));
+            (block(&self.eps_d), measured.map(|_| block(&self.eps_m)))
+        };
         if !self.policy.is_default() {
             return self.policy_law(t, qd, c1, reference, pose_error, eps_desired, eps_measured);
         }
-        if let (true, Some(t0)) = (self.measured, self.last_time) {
-            for ((s, &d), &e) in self.integral.iter_mut().zip(self.eps_d.iter()).zip(self.eps_m.iter()) {
-                *s += (d - e) * (t - t0);
+        let integral = if k == 2 {
+            self.two_arm_law(t, eps_desired, eps_measured)
+        } else {
+            if let (true, Some(t0)) = (self.measured, self.last_time) {
+                for ((s, &d), &e) in self.integral.iter_mut().zip(self.eps_d.iter()).zip(self.eps_m.iter()) {
+                    *s += (d - e) * (t - t0);
+                }
             }
-        }
-        if self.measured {
-            self.last_time = Some(t);
-        }
-        for ((t1, d), s) in self.tau1s.as_mut_slice().chunks_exact_mut(6).zip(self.eps_d.as_slice().chunks_exact(6)).zip(self.integral.as_slice().chunks_exact(6)) {
-            for a in 0..6 {
-                t1[a] = d[a] + g.ki[a] * s[a];
+            if self.measured {
+                self.last_time = Some(t);
             }
-        }
-        // τᵖ + τˢ in one solve with T and one product with D*:
-        // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
-        self.minus_a_dot_qd();
-        for k in 0..n - m {
-            self.t_rhs[m + k] = self.tau2s[k] - self.red.b_dot_qd[k];
-        }
-        self.solve_t();
-        Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau);
+            for ((t1, d), s) in self.tau1s.as_mut_slice().chunks_exact_mut(6).zip(self.eps_d.as_slice().chunks_exact(6)).zip(self.integral.as_slice().chunks_exact(6)) {
+                for a in 0..6 {
+                    t1[a] = d[a] + g.ki[a] * s[a];
+                }
+            }
+            // τᵖ + τˢ in one solve with T and one product with D*:
+            // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
+            self.minus_a_dot_qd();
+            for k in 0..n - m {
+                self.t_rhs[m + k] = self.tau2s[k] - self.red.b_dot_qd[k];
+            }
+            self.solve_t();
+            Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau);
+            block(&self.integral)
+        };
         Self::add_damping(&self.damping, qd, &mut self.tau);
         self.last = Some(Diagnostics {
             time: t,
@@ -586,10 +602,38 @@ impl DecoupledController {
             pose_error,
             eps_desired,
             eps_measured,
-            integral: block(&self.integral),
+            integral,
             force: ForceReport { c1, eps: eps_desired, ..ForceReport::default() },
         });
         Ok(&self.tau)
+    }
+
+    /// The default policy's law for two arms into `self.tau` (without the damping
+    /// compensation), after the motion channel's `τ₂ˢ`: the integral (returned), `τ₁ˢ` and the
+    /// law's products on 6-vectors (the general body's arithmetic at k = 2).
+    #[inline(always)]
+    fn two_arm_law(&mut self, t: f64, eps_desired: Vec6, eps_measured: Option<Vec6>) -> Vec6 {
+        let n = self.model.dof();
+        let mut integral = Vec6::from_column_slice(self.integral.as_slice());
+        if let (Some(em), Some(t0)) = (eps_measured, self.last_time) {
+            integral += (eps_desired - em) * (t - t0);
+            self.integral.as_mut_slice().copy_from_slice(integral.as_slice());
+        }
+        if eps_measured.is_some() {
+            self.last_time = Some(t);
+        }
+        let tau1s = eps_desired + self.gains.ki.component_mul(&integral);
+        // τᵖ + τˢ in one solve with T and one product with D*:
+        // −D* (Π Ȧ* q̇ + Σ Ḃ q̇) + D* Σ τ₂ˢ = D* T⁻¹ [−Ȧ* q̇; τ₂ˢ − Ḃ q̇].
+        for (x, &v) in self.t_rhs.as_mut_slice()[..6].iter_mut().zip(&self.data.a_star_dot_qd.as_slice()[..6]) {
+            *x = -v;
+        }
+        for k in 0..n - 6 {
+            self.t_rhs[6 + k] = self.tau2s[k] - self.red.b_dot_qd[k];
+        }
+        self.solve_t();
+        law_two(&self.model, &self.data, &self.t_sol, true, &tau1s, &mut self.tau);
+        integral
     }
 
     /// The internal-wrench reference of arm `j`'s block `ε_j,d` (1-based, 2…k; arm 2's is
@@ -687,7 +731,22 @@ impl DecoupledController {
 }
 
 fn law_fixed<const K: usize>(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &[f64], out: &mut DVector<f64>) {
-    law_n(K, model, data, u, bias, tau1s, out)
+    if K == 2 {
+        law_two(model, data, u, bias, &Vec6::from_column_slice(&tau1s[..6]), out)
+    } else {
+        law_n(K, model, data, u, bias, tau1s, out)
+    }
+}
+
+/// [`DecoupledController::law`] for two arms: `A*ᵀ τ₁ˢ` by 6-vector products.
+fn law_two(model: &DualArmModel, data: &DualArmData, u: &DVector<f64>, bias: bool, tau1s: &Vec6, out: &mut DVector<f64>) {
+    d_star_mul(model, data, u.as_slice(), out.as_mut_slice());
+    for (i, (x, a)) in out.iter_mut().zip(data.a_star.as_slice().chunks_exact(6)).enumerate() {
+        *x += Vec6::from_column_slice(a).dot(tau1s);
+        if bias {
+            *x += data.h_b_qd[i] + data.c[i] + data.h_a[i];
+        }
+    }
 }
 
 /// [`DecoupledController::law`] for k arms (`A*` of 6(k − 1) rows).
