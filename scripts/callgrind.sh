@@ -3,9 +3,9 @@
 #
 #   bash scripts/callgrind.sh [REV ...]        # default: HEAD and the working tree
 #
-# For each revision, builds `examples/profile_step.rs` in release (in a worktree under
-# target/callgrind/<rev>, sharing this checkout's target directory for the dependencies) and
-# counts, per call, the instructions of one RK4 step of the default two-Panda task, the
+# For each revision, builds `examples/profile_step.rs` in release (in a temporary worktree under
+# target/callgrind/src-<rev>, removed at the end, sharing this checkout's target directory for
+# the dependencies) and counts, per call, the instructions of one RK4 step of the default two-Panda task, the
 # decoupled controller, the constrained forward dynamics, and the Panda CRBA and RNEA.
 # The special revision `WORKTREE` is the current working tree, uncommitted changes included.
 # Needs valgrind. Instruction counts do not depend on the machine's load.
@@ -32,6 +32,16 @@ OUT="$ROOT/target/callgrind"
 mkdir -p "$OUT"
 declare -A per_call=([step]=$((2 * K)) [controller]=$K [fd]=$K [crba]=$K [rnea]=$K)
 
+# The revisions' source trees this run checked out, removed (with their git worktree entries)
+# when it ends, however it ends.
+made=()
+cleanup() {
+    local d
+    for d in "${made[@]}"; do git worktree remove --force "$d" 2>/dev/null || true; done
+    git worktree prune 2>/dev/null || true
+}
+trap cleanup EXIT
+
 echo "instructions per call; codegen units: $CGU"
 printf '%-12s %12s %12s %12s %12s %12s\n' revision step controller fd crba rnea
 for rev in "${revs[@]}"; do
@@ -44,6 +54,7 @@ for rev in "${revs[@]}"; do
         src="$OUT/src-$sha"
         if [[ ! -d "$src" ]]; then
             git worktree add --detach -q "$src" "$sha"
+            made+=("$src")
         fi
     fi
     # Each source tree gets its own target dir, seeded from this checkout's so that the
