@@ -842,7 +842,9 @@ class DecoupledController:
     ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
     same configuration and state. A ``Simulation`` runs its own copy.
 
-    model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
+    model: the controller's model (copied), of k ≥ 2 arms (``DualArm.from_arms``; with
+    k > 2 ``eps`` is arm 2's block of ε_d, arms 3…k's are zero, and c1 stays the model's
+    shares). reduction: "object" (ν = [v_c; R q̇], R the
     N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
     velocities). q0 (N12,), required: the configuration at which the pseudovelocities
     (the selection) are picked, kept fixed afterwards, and the default posture targets
@@ -964,13 +966,15 @@ class DecoupledController:
         with the load distribution of the controller's model (``model.c1``: the DualArm's, or
         the last one ``torque`` applied)."""
     def tau_s(self, q: _Vec, qd: _Vec, tau1s: _Vec, tau2s: _Vec) -> _F64:
-        """(N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,). With a
-        perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ and ε = τ₁ˢ."""
+        """(N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,) (with k arms
+        tau1s (6(k − 1),), tau2s (N − 6(k − 1),)). With a perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ
+        and ε = τ₁ˢ."""
     def torque(self, q: _Vec, qd: _Vec, t: float, f: Optional[Sequence[_Vec]] = None) -> _F64:
         """(N12,) the full law at time t: c1 from its schedule, τ₂ˢ from the pose reference and
         the gains, τ₁ˢ from the wrench reference and the integral. f = (f1, f2): the measured
         wrist wrenches (each (6,), exerted on the object at the tool origin, world; or a
-        (2, 6) array); without them the integral is not updated. Updates ``last``."""
+        (2, 6) array; with k arms k of them, or a (k, 6) array); without them the integral is
+        not updated. Updates ``last``."""
     def copy(self) -> "DecoupledController":
         """A copy with the same model, choice of ν, gains, references and integral state."""
     def __copy__(self) -> "DecoupledController": ...
@@ -1053,6 +1057,8 @@ class SimulationRecord:
 
     dof: int
     """N12."""
+    arms: int
+    """The number of arms k (E = 6(k − 1) internal-wrench entries)."""
     t: _F64
     """(K,) time (s)."""
     q: _F64
@@ -1066,20 +1072,23 @@ class SimulationRecord:
     object_twist: _F64
     """(K, 6) [ṗ_c; ω_c] (m/s, rad/s)."""
     eps: _F64
-    """(K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution."""
+    """(K, E) internal wrench ε (N, N·m) of the plant with the controller's load distribution,
+    E = 6(k − 1): one 6-block per arm after the first (the star basis; (K, 6) for two arms)."""
     eps_ref: _F64
-    """(K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque."""
-    f1: _F64
-    """(K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin."""
-    f2: _F64
-    """(K, 6) the same for arm 2 (N, N·m)."""
+    """(K, E) the controller's ε_d (N, N·m; world, the blocks of ``eps``); zeros with
+    ZeroTorque."""
+    f: _F64
+    """(K, k, 6) wrench (N, N·m) each arm's tool exerts on the object, at the tool origin
+    (``f[:, i]``: arm i + 1; ``f1`` and ``f2`` are arms 1 and 2)."""
     y: _F64
-    """(K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m)."""
+    """(K, 6) the object's wrench Y = Σ L_i f_i (N, N·m)."""
     c1: _F64
-    """(K,) load distribution in force."""
+    """(K,) load distribution c1 in force (arm 1's share)."""
+    c: _F64
+    """(K, k) each arm's load share c_i in force (two arms: c1, 1 − c1)."""
     closure_error: _F64
-    """(K, 6) closure error (m, rad) the projection at the end of the previous step removed
-    (zero at the first step)."""
+    """(K, E) closure error (m, rad) the projection at the end of the previous step removed
+    (zero at the first step), the blocks of ``eps``."""
     energy: _F64
     """(K,) kinetic + potential energy of arms and object (J)."""
     pose_error: _F64
@@ -1097,16 +1106,24 @@ class SimulationRecord:
     least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
     the policy's)."""
     grasp_margin: _F64
-    """(K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
-    below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp."""
+    """(K, k) each grasp's margin against its contact model (one per arm, in order): in
+    [-1, 1], below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid
+    grasp."""
     grasp_binding: npt.NDArray[np.uint8]
-    """(K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    """(K, k) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
     1 slip, 2 tilt, 3 yaw, 4 separation."""
     grasp_normal: _F64
-    """(K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses)."""
+    """(K, k) each grasp's normal force f_z (N, contact frame; > 0 presses)."""
     grasp_cop: _F64
-    """(K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    """(K, k, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
     frame); zeros where f_z ≤ 0."""
+    @property
+    def f1(self) -> _F64:
+        """(K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin: a view of
+        ``f[:, 0]``."""
+    @property
+    def f2(self) -> _F64:
+        """(K, 6) the same for arm 2 (N, N·m): a view of ``f[:, 1]``."""
     def __len__(self) -> int: ...
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
@@ -1169,7 +1186,9 @@ class Simulation:
     """Two arms holding an object (``plant``, the true model) driven by a controller,
     integrated at a fixed step dt; after every step the state is projected back onto the
     closed chain (docs/theory.md §7). The controller's measured wrenches are the plant's contact
-    wrenches of the previous step.
+    wrenches of the previous step. A plant of k > 2 arms (``DualArm.from_arms``) runs the same
+    way: its record holds every arm (``f`` (K, k, 6), ``eps`` (K, 6(k − 1)), ...), its summary
+    a ``graspI_*`` and an ``armI_*`` group per arm, and it pickles bit for bit.
 
     The simulation takes a **copy** of the controller at construction (and of the plant):
     changing ``controller`` afterwards does not affect it; ``sim.controller`` gives a copy of
@@ -1242,7 +1261,8 @@ class Simulation:
         Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
         ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau``,
         ``limits`` (B, K, N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``,
-        ``eps_ref``, ``f1``, ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6);
+        ``eps_ref``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6); ``f`` (B, K, 2, 6)
+        (the record's ``f1``, ``f2`` are ``f[:, :, 0]``, ``f[:, :, 1]``); ``c``,
         ``grasp_margin``, ``grasp_binding``, ``grasp_normal`` (B, K, 2); ``grasp_cop``
         (B, K, 2, 2). The first failing run raises (its message starts with ``"run b: "``,
         attribute ``index``): SimulationError with that run's ``record`` if it diverged,
@@ -1458,11 +1478,12 @@ def contact_record_schema() -> List[Dict[str, Any]]:
     compliant wrist fills (a rigid arm's record has rows of no entries there)."""
     ...
 
-def summary_schema() -> List[Dict[str, str]]:
+def summary_schema(arms: int = 2) -> List[Dict[str, str]]:
     """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
     them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
     ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
-    line)."""
+    line). ``arms``: the run's arm count k (each grasp's and each arm's fields once per arm,
+    ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2 or above 64."""
     ...
 
 def contact_summary_schema() -> List[Dict[str, str]]:

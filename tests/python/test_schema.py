@@ -36,8 +36,9 @@ def run():
     return sim, rec, batch
 
 
-def shape_of(c, lead, n):
-    return tuple(lead) + tuple(n if d == "N12" else d for d in c["shape"])
+def shape_of(c, lead, n, arms=2):
+    sizes = {"N12": n, "k": arms, "E": 6 * (arms - 1)}
+    return tuple(lead) + tuple(sizes.get(d, d) for d in c["shape"])
 
 
 def shape_text(c):
@@ -55,7 +56,7 @@ def test_the_schema_is_well_formed():
     assert len(set(names())) == len(schema) == 22
     for c in schema:
         assert c["dtype"] in ("float64", "uint8", "int64")
-        assert all(d == "N12" or (isinstance(d, int) and d > 0) for d in c["shape"]), c
+        assert all(d in ("N12", "k", "E") or (isinstance(d, int) and d > 0) for d in c["shape"]), c
         assert c["unit"] and c["doc"] and "\n" not in c["doc"], c
     for fields in (chaindyn.summary_schema(), chaindyn.contact_summary_schema()):
         assert len({f["name"] for f in fields}) == len(fields)
@@ -70,7 +71,7 @@ def test_the_record_holds_exactly_the_schemas_channels_with_their_shapes_and_dty
     schema = chaindyn.record_schema()
     assert list(rec.to_dict()) == names()
     public = [a for a in dir(chaindyn.SimulationRecord) if not a.startswith("_")]
-    methods = {"limit_counts", "summary", "to_dict", "dof"}
+    methods = {"limit_counts", "summary", "to_dict", "dof", "arms", "f1", "f2"}
     assert sorted(set(public) - methods) == sorted(names())
     for c in schema:
         a = getattr(rec, c["name"])
@@ -166,7 +167,7 @@ def stub_attributes(cls: str):
     return out
 
 
-@pytest.mark.parametrize("cls, schema, sizes", [("SimulationRecord", chaindyn.record_schema, ["dof"]), ("ContactRecord", chaindyn.contact_record_schema, ["d"])])
+@pytest.mark.parametrize("cls, schema, sizes", [("SimulationRecord", chaindyn.record_schema, ["dof", "arms"]), ("ContactRecord", chaindyn.contact_record_schema, ["d"])])
 def test_the_stub_documents_every_channel_with_its_shape_dtype_and_unit(cls, schema, sizes):
     attrs = stub_attributes(cls)
     assert list(attrs)[:len(sizes)] == sizes

@@ -214,8 +214,8 @@ fn changing_the_load_distribution_shifts_the_load_while_the_object_stays_put() {
         let y = Vec6::from_column_slice(Record::row6(&rec.y, k));
         let eps = eps_at(&rec, k);
         // Arm i's share of the load, L_i f_i, is c_i Y −/+ ε.
-        let f1 = Vec6::from_column_slice(Record::row6(&rec.f1, k));
-        let f2 = Vec6::from_column_slice(Record::row6(&rec.f2, k));
+        let f1 = Vec6::from_column_slice(rec.f_row(k, 0));
+        let f2 = Vec6::from_column_slice(rec.f_row(k, 1));
         let l = |r: Vector3<f64>| {
             let mut l = nalgebra::Matrix6::identity();
             l.fixed_view_mut::<3, 3>(3, 0).copy_from(&chaindyn::spatial::skew(&r));

@@ -58,7 +58,7 @@ fn skew(r: &Vector3<f64>) -> Matrix3<f64> {
 
 /// The contact-frame wrench of grasp i at row k, from the recorded world wrench at the tool.
 fn contact_wrench(model: &DualArmModel, rec: &Record, k: usize, i: usize) -> Vec6 {
-    let f = Vec6::from_column_slice(Record::row6(if i == 0 { &rec.f1 } else { &rec.f2 }, k));
+    let f = Vec6::from_column_slice(rec.f_row(k, i));
     let rt = (rotation(rec, k) * model.object().grasp(i).rotation).transpose();
     let lin = rt * f.fixed_rows::<3>(0);
     let ang = rt * f.fixed_rows::<3>(3);
@@ -371,7 +371,7 @@ fn a_rigid_grasp_beside_a_patch_keeps_the_patch_pressed_with_its_margin() {
         assert_eq!(ctrl.last.as_ref().unwrap().force.status, PolicyStatus::Solved);
         let (mut least, mut least_fz) = (f64::INFINITY, f64::INFINITY);
         for k in 0..rec.len() {
-            let [m0, m1] = rec.grasp_margin_row(k);
+            let (m0, m1) = (rec.grasp_margin_row(k)[0], rec.grasp_margin_row(k)[1]);
             let (mp, mr) = if patch == 1 { (m1, m0) } else { (m0, m1) };
             assert!(mr.is_infinite(), "the rigid grasp has no margin");
             least = least.min(mp);
@@ -398,7 +398,7 @@ fn a_plan_the_plant_does_not_realise_is_reported_violated_row_by_row() {
     let tol = internal_force::MARGIN_TOLERANCE;
     let (mut solved, mut violated) = (0, 0);
     for k in 0..rec.len() {
-        let least = rec.grasp_margin_row(k).into_iter().fold(f64::INFINITY, f64::min);
+        let least = rec.grasp_margin_row(k).iter().copied().fold(f64::INFINITY, f64::min);
         match rec.force_policy[k] {
             1 => {
                 solved += 1;
@@ -416,7 +416,7 @@ fn a_plan_the_plant_does_not_realise_is_reported_violated_row_by_row() {
     let last = ctrl.last.as_ref().unwrap().force;
     assert_eq!(last.status.code(), rec.force_policy[rec.len() - 1]);
     if last.status == PolicyStatus::Violated {
-        let least = rec.grasp_margin_row(rec.len() - 1).into_iter().fold(f64::INFINITY, f64::min);
+        let least = rec.grasp_margin_row(rec.len() - 1).iter().copied().fold(f64::INFINITY, f64::min);
         assert!((last.violation - (MARGIN - least)).abs() <= 1e-15, "{} vs {}", last.violation, MARGIN - least);
     }
 }

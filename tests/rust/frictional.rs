@@ -489,7 +489,7 @@ fn the_simulator_steps_the_frictional_plant_when_asked() {
         worst = [worst[0].max(diff(&rec.tau[14 * k..14 * k + 14], &tau)), worst[1], worst[2]];
         arms.step(H, &tau).unwrap();
         sensors = Some(*arms.tool_wrenches());
-        worst = [worst[0], worst[1].max(diff(&rec.q[14 * (k + 1)..14 * (k + 2)], arms.q())), worst[2].max(diff(&rec.f1[6 * (k + 1)..6 * (k + 2)], arms.tool_wrenches()[0].as_slice()))];
+        worst = [worst[0], worst[1].max(diff(&rec.q[14 * (k + 1)..14 * (k + 2)], arms.q())), worst[2].max(diff(rec.f_row(k + 1, 0), arms.tool_wrenches()[0].as_slice()))];
     }
     println!("simulation against the plant stepped by hand: relative differences τ {:e}, q {:e}, f₁ {:e}", worst[0], worst[1], worst[2]);
     // (The wrenches are impulses over h: their rounding is the velocities' over 1 ms.)

@@ -69,7 +69,7 @@ fn contact_wrench(plant: &DualArmModel, rec: &Record, k: usize, i: usize) -> [f6
     let m = &rec.object_pose[16 * k..16 * k + 16];
     let r_obj = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
     let r = r_obj * plant.object().grasp(i).rotation;
-    let f = Record::row6(if i == 0 { &rec.f1 } else { &rec.f2 }, k);
+    let f = rec.f_row(k, i);
     let force = r.transpose() * Vector3::new(f[0], f[1], f[2]);
     let torque = r.transpose() * Vector3::new(f[3], f[4], f[5]);
     [force.x, force.y, force.z, torque.x, torque.y, torque.z]
@@ -145,7 +145,7 @@ fn a_patch_lift_records_every_rows_margin_and_leaves_the_plant_unchanged() {
     ok.unwrap();
     // The contacts change nothing but the grasp channels, bit for bit.
     assert_eq!(rec.len(), 601);
-    for (a, b) in [(&rec.q, &rigid_rec.q), (&rec.qd, &rigid_rec.qd), (&rec.tau, &rigid_rec.tau), (&rec.f1, &rigid_rec.f1), (&rec.f2, &rigid_rec.f2), (&rec.object_pose, &rigid_rec.object_pose)] {
+    for (a, b) in [(&rec.q, &rigid_rec.q), (&rec.qd, &rigid_rec.qd), (&rec.tau, &rigid_rec.tau), (&rec.f, &rigid_rec.f), (&rec.object_pose, &rigid_rec.object_pose)] {
         assert_eq!(a, b);
     }
     assert!(rigid_rec.grasp_margin.iter().all(|&m| m == f64::INFINITY));
@@ -199,7 +199,7 @@ fn on_slip_stop_ends_the_run_at_the_first_negative_margin_and_keeps_that_row() {
         assert_eq!(rec.t, rows.iter().map(|&k| full.t[k]).collect::<Vec<_>>());
         let last = rec.len() - 1;
         assert_eq!(rec.grasp_margin[2 * last..2 * last + 2], full.grasp_margin[2 * first..2 * first + 2]);
-        assert_eq!(Record::row6(&rec.f1, last), Record::row6(&full.f1, first));
+        assert_eq!(rec.f_row(last, 0), full.f_row(first, 0));
     }
 }
 

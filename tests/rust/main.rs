@@ -34,6 +34,7 @@ mod inverse_kinematics;
 mod limits;
 mod model_errors;
 mod multi_arm;
+mod multi_arm_record;
 mod qp;
 mod reduced_derivatives;
 mod registered;

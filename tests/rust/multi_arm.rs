@@ -401,10 +401,7 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     ctrl.c1 = chaindyn::control::Schedule::Constant(0.5);
     let e = ctrl.torque_measured(0.0, &q, &vec![0.0; model.dof()], None).unwrap_err();
     assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "a load-distribution schedule", got: 3 });
-    // The simulator takes any k; a saved simulation state holds two arms.
-    let sim = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).unwrap();
-    let e = chaindyn::sim::Simulation::restore(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), sim.state()).err().unwrap();
-    assert!(e.to_string().contains("restoring a simulation needs exactly 2 arms, got 3"), "{e}");
+    // The simulator takes any k, and so does a saved simulation state (tests/rust/multi_arm_record.rs).
     // The frictional plant in the simulator likewise.
     let options = chaindyn::sim::SimOptions { plant: chaindyn::sim::GraspPlant::Frictional, ..Default::default() };
     let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), options, &q, &vec![0.0; model.dof()]).err().unwrap();
@@ -648,7 +645,7 @@ fn three_pandas_lift_a_triangular_plate_and_hold_its_internal_wrench() {
     assert!(dv(&e).norm() <= 1e-12, "closure error {:.2e} at the end", dv(&e).norm());
     let worst = r.closure_error.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     assert!(worst < 1e-10, "closure error removed by a step: {worst:.2e}");
-    // ε tracks its reference: every block at the end, arm 2's block (the record's) all along.
+    // ε tracks its reference: every block at the end, arm 2's block all along.
     let want = sim.controller.eps_desired().to_vec();
     let got = sim.plant_data().eps.as_slice().to_vec();
     assert_eq!(got.len(), 12);
@@ -659,8 +656,8 @@ fn three_pandas_lift_a_triangular_plate_and_hold_its_internal_wrench() {
     let miss = dv(&got) - dv(&want);
     assert!(miss.norm() < 1e-2, "ε misses ε_d by {:.3e} N at the end", miss.norm());
     let worst = (0..r.len()).map(|row| {
-        let a = &r.eps[6 * row..6 * row + 6];
-        let b = &r.eps_ref[6 * row..6 * row + 6];
+        let a = &r.eps_row(row)[..6];
+        let b = &r.eps_ref_row(row)[..6];
         a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
     }).fold(0.0f64, f64::max);
     assert!(worst < 3e-2, "arm 2's ε misses its reference by {worst:.3e} N during the lift");

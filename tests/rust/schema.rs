@@ -125,7 +125,7 @@ fn kind(v: &FieldValue<'_>) -> FieldType {
 
 #[test]
 fn every_summary_field_is_described_once_and_valued_by_its_type() {
-    for fields in [RunSummary::FIELDS, ContactRunSummary::FIELDS] {
+    for fields in [RunSummary::fields_for(2), ContactRunSummary::FIELDS] {
         let mut names: Vec<&str> = fields.iter().map(|f| f.name).collect();
         names.sort_unstable();
         names.dedup();
@@ -139,11 +139,11 @@ fn every_summary_field_is_described_once_and_valued_by_its_type() {
     let (model, r) = lift_record();
     let s = RunSummary::of(&r, &model).unwrap();
     let values = s.values();
-    assert_eq!(values.len(), RunSummary::FIELDS.len());
-    for (f, v) in RunSummary::FIELDS.iter().zip(&values) {
+    assert_eq!(values.len(), RunSummary::fields_for(2).len());
+    for (f, v) in RunSummary::fields_for(2).iter().zip(&values) {
         assert_eq!(kind(v), f.dtype, "{}", f.name);
     }
-    let value = |n: &str| values[RunSummary::FIELDS.iter().position(|f| f.name == n).unwrap()].clone();
+    let value = |n: &str| values[RunSummary::fields_for(2).iter().position(|f| f.name == n).unwrap()].clone();
     assert_eq!(value("steps"), FieldValue::Int(s.steps));
     assert_eq!(value("max_pose_error_m"), FieldValue::Float(s.max_pose_error_m));
     assert_eq!(value("max_closure_error_rad"), FieldValue::Float(s.max_closure_error_rad));
@@ -267,7 +267,7 @@ fn records_saved_with_their_summaries_come_back_bit_for_bit_and_misfits_are_refu
     let again = |s: &RecordWithSummary<Record>| RecordWithSummary::<Record>::from_bytes(&encode(StateKind::RecordWithSummary, s));
     let mut s = saved.clone();
     s.summary.pop();
-    assert!(matches!(again(&s), Err(StateError::Length { what, expected, .. }) if what == "summary" && expected == RunSummary::FIELDS.len()));
+    assert!(matches!(again(&s), Err(StateError::Length { what, expected, .. }) if what == "summary" && expected == RunSummary::fields_for(2).len()));
     let mut s = saved.clone();
     s.summary[0] = OwnedFieldValue::Str("many".into());
     assert!(matches!(again(&s), Err(StateError::Payload { reason, .. }) if reason.contains("'steps'")));

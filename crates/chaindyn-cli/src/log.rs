@@ -613,8 +613,7 @@ pub const LOGGED_CHANNELS: &[(&str, &[(&str, &str)])] = &[
     ("object_twist", &[("/object/twist", "linear"), ("/object/twist", "angular")]),
     ("eps", &[("/internal_wrench", "force"), ("/internal_wrench", "torque")]),
     ("eps_ref", &[("/internal_wrench", "force_ref"), ("/internal_wrench", "torque_ref")]),
-    ("f1", &[("/contact_wrench/arm1", "force"), ("/contact_wrench/arm1", "torque")]),
-    ("f2", &[("/contact_wrench/arm2", "force"), ("/contact_wrench/arm2", "torque")]),
+    ("f", &[("/contact_wrench/<arm>", "force"), ("/contact_wrench/<arm>", "torque")]),
     ("c1", &[("/internal_wrench", "c1")]),
     ("closure_error", &[("/closure_error", "linear"), ("/closure_error", "angular")]),
     ("energy", &[("/energy", "total")]),
@@ -630,6 +629,7 @@ pub const LOGGED_CHANNELS: &[(&str, &[(&str, &str)])] = &[
 /// (docs/logs.md says the same).
 pub const UNLOGGED_CHANNELS: &[(&str, &str)] = &[
     ("y", "the object's required wrench follows from the two tools' wrenches"),
+    ("c", "each arm's share; arm 1's is `c1`, and two arms share the rest"),
     ("saturated", "the torque flags of `/limits` name each clipped joint"),
     ("force_policy", "the summary counts its rows (`policy:` line), and a fixed policy is the scenario's"),
 ];
@@ -648,8 +648,8 @@ pub struct DualRow {
     object_twist: [f64; 6],
     eps: [f64; 6],
     eps_ref: [f64; 6],
-    f1: [f64; 6],
-    f2: [f64; 6],
+    /// Arms 1 and 2 (the log's two arms).
+    f: [f64; 12],
     c1: f64,
     closure_error: [f64; 6],
     energy: f64,
@@ -676,25 +676,25 @@ impl DualRow {
         copy_into(&mut self.qd, &rec.qd[n * k..n * (k + 1)]);
         copy_into(&mut self.tau, &rec.tau[n * k..n * (k + 1)]);
         self.object_pose.copy_from_slice(&rec.object_pose[16 * k..16 * (k + 1)]);
-        for (dst, src) in [
-            (&mut self.object_twist, &rec.object_twist),
-            (&mut self.eps, &rec.eps),
-            (&mut self.eps_ref, &rec.eps_ref),
-            (&mut self.f1, &rec.f1),
-            (&mut self.f2, &rec.f2),
-            (&mut self.closure_error, &rec.closure_error),
-            (&mut self.pose_error, &rec.pose_error),
-        ] {
+        // The log is written for two arms: arm 2's block of ε and of the closure error, arms 1
+        // and 2 of the per-arm channels.
+        let e = rec.internal;
+        for (dst, src) in [(&mut self.eps, &rec.eps), (&mut self.eps_ref, &rec.eps_ref), (&mut self.closure_error, &rec.closure_error)] {
+            dst.copy_from_slice(&src[e * k..e * k + 6]);
+        }
+        for (dst, src) in [(&mut self.object_twist, &rec.object_twist), (&mut self.pose_error, &rec.pose_error)] {
             dst.copy_from_slice(Record::row6(src, k));
         }
+        self.f.copy_from_slice(&rec.f[6 * rec.arms * k..6 * rec.arms * k + 12]);
         self.c1 = rec.c1[k];
         self.energy = rec.energy[k];
         self.limits.clear();
         self.limits.extend_from_slice(rec.limits_row(k));
-        self.grasp_margin.copy_from_slice(&rec.grasp_margin[2 * k..2 * k + 2]);
-        self.grasp_binding.copy_from_slice(&rec.grasp_binding[2 * k..2 * k + 2]);
-        self.grasp_normal.copy_from_slice(&rec.grasp_normal[2 * k..2 * k + 2]);
-        self.grasp_cop.copy_from_slice(&rec.grasp_cop[4 * k..4 * k + 4]);
+        let a = rec.arms;
+        self.grasp_margin.copy_from_slice(&rec.grasp_margin[a * k..a * k + 2]);
+        self.grasp_binding.copy_from_slice(&rec.grasp_binding[a * k..a * k + 2]);
+        self.grasp_normal.copy_from_slice(&rec.grasp_normal[a * k..a * k + 2]);
+        self.grasp_cop.copy_from_slice(&rec.grasp_cop[2 * a * k..2 * a * k + 4]);
     }
 }
 
@@ -787,7 +787,7 @@ impl RunLog {
         let (e, er) = (&r.eps, &r.eps_ref);
         let iw = InternalWrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&e[..3]), torque: V3::of(&e[3..]), force_ref: V3::of(&er[..3]), torque_ref: V3::of(&er[3..]), c1: r.c1 };
         self.log.write("/internal_wrench", t, &iw)?;
-        for (topic, f) in [(&self.wrench_topics[0], &r.f1), (&self.wrench_topics[1], &r.f2)] {
+        for (topic, f) in [(&self.wrench_topics[0], &r.f[..6]), (&self.wrench_topics[1], &r.f[6..])] {
             self.log.write(topic, t, &WrenchMsg { timestamp: ts, frame_id: "world", force: V3::of(&f[..3]), torque: V3::of(&f[3..]) })?;
         }
         let c = &r.closure_error;

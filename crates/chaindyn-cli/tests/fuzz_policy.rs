@@ -307,7 +307,7 @@ fn load_and_step(text: &str, margin: Option<f64>) -> Outcome {
             for k in 0..rec.len() {
                 let status = rec.force_policy[k];
                 rows[usize::from(status).min(3)] += 1;
-                let least = rec.grasp_margin_row(k).into_iter().map(|m| if m.is_nan() { -1.0 } else { m }).fold(f64::INFINITY, f64::min);
+                let least = rec.grasp_margin_row(k).iter().copied().map(|m| if m.is_nan() { -1.0 } else { m }).fold(f64::INFINITY, f64::min);
                 match (status, margin) {
                     (1, Some(m)) if least < m - MARGIN_TOLERANCE => {
                         broken.get_or_insert(format!("row {k} is solved with a realised margin {least} below the margin {m} − {MARGIN_TOLERANCE:e}"));

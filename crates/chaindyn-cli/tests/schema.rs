@@ -145,14 +145,16 @@ fn each_logged_channel_holds_the_records_values_at_every_row() {
         };
         for k in 0..rows {
             let row = &col[k * width..(k + 1) * width];
-            // Each route once, or once per arm (`<arm>`), in order.
+            // Each route once, or once per arm (`<arm>`: arm by arm, each arm's routes in order).
             let mut got = Vec::new();
-            for (topic, field) in routes.iter() {
-                if topic.contains("<arm>") {
-                    for name in &names {
+            if routes.iter().any(|(topic, _)| topic.contains("<arm>")) {
+                for name in &names {
+                    for (topic, field) in routes.iter() {
                         got.push(values(&log, &topic.replace("<arm>", name), field, k).to_vec());
                     }
-                } else {
+                }
+            } else {
+                for (topic, field) in routes.iter() {
                     got.push(values(&log, topic, field, k).to_vec());
                 }
             }
@@ -180,7 +182,7 @@ fn each_logged_channel_holds_the_records_values_at_every_row() {
 
 #[test]
 fn the_sweep_tables_summary_columns_are_the_summary_schemas_fields() {
-    let fields = RunSummary::FIELDS;
+    let fields = RunSummary::fields_for(2);
     for (name, why) in table::LEFT_OUT {
         assert!(fields.iter().any(|f| f.name == *name), "{name} is not a summary field");
         assert!(!why.is_empty());

@@ -28,7 +28,7 @@ fn the_public_lift_task_is_the_default_scenario() {
     let (a, b): (&Record, &Record) = (sim.record(), cli.record());
     assert_eq!(a.len(), b.len());
     assert!(a.len() > 30, "{} rows", a.len());
-    for (name, x, y) in [("t", &a.t, &b.t), ("q", &a.q, &b.q), ("qd", &a.qd, &b.qd), ("tau", &a.tau, &b.tau), ("eps", &a.eps, &b.eps), ("object_pose", &a.object_pose, &b.object_pose), ("f1", &a.f1, &b.f1), ("f2", &a.f2, &b.f2)] {
+    for (name, x, y) in [("t", &a.t, &b.t), ("q", &a.q, &b.q), ("qd", &a.qd, &b.qd), ("tau", &a.tau, &b.tau), ("eps", &a.eps, &b.eps), ("object_pose", &a.object_pose, &b.object_pose), ("f", &a.f, &b.f)] {
         assert_eq!(bits(x), bits(y), "{name}");
     }
     // The box has started to rise and nothing moved the arms apart.

@@ -542,13 +542,15 @@ impl DecoupledController {
     }
 }
 
-/// The measured wrist wrenches `(f1, f2)`, each (6,) (a pair, or a (2, 6) array).
-fn wrenches(obj: &Bound<'_, PyAny>) -> PyResult<[Vec6; 2]> {
-    let n = obj.len().map_err(|_| PyTypeError::new_err("f: expected a pair (f1, f2) of (6,) wrenches"))?;
-    if n != 2 {
-        return Err(PyValueError::new_err(format!("f: expected a pair (f1, f2) of (6,) wrenches, got {n} items")));
+/// The measured wrist wrenches of `k` arms, each (6,) (`(f1, f2)` for two arms, or a (k, 6)
+/// array).
+fn wrenches(obj: &Bound<'_, PyAny>, k: usize) -> PyResult<Vec<Vec6>> {
+    let what = if k == 2 { "a pair (f1, f2) of (6,) wrenches".to_string() } else { format!("{k} (6,) wrenches (f1, …, f{k})") };
+    let n = obj.len().map_err(|_| PyTypeError::new_err(format!("f: expected {what}")))?;
+    if n != k {
+        return Err(PyValueError::new_err(format!("f: expected {what}, got {n} items")));
     }
-    Ok([vec6(&obj.get_item(0)?, "f1")?, vec6(&obj.get_item(1)?, "f2")?])
+    (0..k).map(|i| vec6(&obj.get_item(i)?, &format!("f{}", i + 1))).collect()
 }
 
 /// The `#[pymethods]` block of `DecoupledController`: for each `name, set_name;` of `vector`
@@ -648,11 +650,7 @@ scalar: [
         let pose = pose.map(pose_reference).transpose()?;
         let eps = eps.map(eps_reference).transpose()?;
         let c1 = c1.map(|c| c1_schedule(py, c)).transpose()?;
-        // The bindings' controller (wrenches, references, pickling) is written for two arms.
-        let mut inner = guard(py, || {
-            m.require_two_arms("the decoupled controller")?;
-            ctl::DecoupledController::new(m, kind, &q0)
-        })?;
+        let mut inner = guard(py, || ctl::DecoupledController::new(m, kind, &q0))?;
         inner.gains = gains;
         if let Some(p) = pose {
             inner.pose = p;
@@ -840,8 +838,9 @@ scalar: [
         checked_vector(py, "tau", tau.as_slice())
     }
 
-    /// (N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,). With a
-    /// perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ and ε = τ₁ˢ.
+    /// (N12,) τˢ = A*ᵀ τ₁ˢ + D* Σ τ₂ˢ (eq. (23)); tau1s (6,), tau2s (N12 − 6,) (with k arms
+    /// tau1s (6(k − 1),), tau2s (N − 6(k − 1),)). With a perfect model, τᵖ + τˢ gives ν̇ = τ₂ˢ
+    /// and ε = τ₁ˢ.
     fn tau_s<'py>(
         &mut self,
         py: Python<'py>,
@@ -851,17 +850,19 @@ scalar: [
         tau2s: &Bound<'py, PyAny>,
     ) -> PyResult<Vec1<'py>> {
         let (q, qd) = self.state(q, qd)?;
-        let tau1s = vec6(tau1s, "tau1s")?;
-        let tau2s = vector(tau2s, "tau2s", self.n() - 6)?;
+        let e = self.inner.model().constraint_dim();
+        let tau1s = if e == 6 { vec6(tau1s, "tau1s")?.as_slice().to_vec() } else { vector(tau1s, "tau1s", e)? };
+        let tau2s = vector(tau2s, "tau2s", self.n() - e)?;
         let c = &mut self.inner;
-        let tau = guard(py, || c.tau_s(&q, &qd, &tau1s, &tau2s).cloned())?;
+        let tau = guard(py, || c.tau_s_blocks(&q, &qd, &tau1s, &tau2s).cloned())?;
         checked_vector(py, "tau", tau.as_slice())
     }
 
     /// (N12,) the full law at time t: c1 from its schedule, τ₂ˢ from the pose reference and
     /// the gains, τ₁ˢ from the wrench reference and the integral. f = (f1, f2): the measured
     /// wrist wrenches (each (6,), exerted on the object at the tool origin, world; or a
-    /// (2, 6) array); without them the integral is not updated. Updates ``last``.
+    /// (2, 6) array; with k arms k of them, or a (k, 6) array); without them the integral is
+    /// not updated. Updates ``last``.
     #[pyo3(signature = (q, qd, t, f=None))]
     fn torque<'py>(
         &mut self,
@@ -873,9 +874,10 @@ scalar: [
     ) -> PyResult<Vec1<'py>> {
         let (q, qd) = self.state(q, qd)?;
         let t = finite(t, "t")?;
-        let f = f.map(wrenches).transpose()?;
+        let k = self.inner.model().arm_count();
+        let f = f.map(|f| wrenches(f, k)).transpose()?;
         let c = &mut self.inner;
-        let tau = guard(py, || c.torque(t, &q, &qd, f.as_ref()).cloned())?;
+        let tau = guard(py, || c.torque_measured(t, &q, &qd, f.as_deref()).cloned())?;
         checked_vector(py, "tau", tau.as_slice())
     }
 

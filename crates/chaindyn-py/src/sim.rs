@@ -65,6 +65,9 @@ pub struct SimulationRecord {
     /// N12.
     #[pyo3(get)]
     dof: usize,
+    /// The number of arms k (E = 6(k − 1) internal-wrench entries).
+    #[pyo3(get)]
+    arms: usize,
     /// K.
     rows: usize,
     /// The run's summary (the values of the dict of ``summary()``), computed with the plant's
@@ -96,7 +99,7 @@ impl SimulationRecord {
             let what = format!("SimulationRecord: cannot allocate channel '{}' of {k} rows", c.name);
             arrays.push(column_array(py, &what, channel_shape(c, &[k], |s| r.size(s)), c.dtype, &[col])?.unbind());
         }
-        Ok(SimulationRecord { dof: r.dof, rows: k, summary, arrays })
+        Ok(SimulationRecord { dof: r.dof, arms: r.arms, rows: k, summary, arrays })
     }
 }
 
@@ -113,20 +116,23 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     object_pose => F64;
     /// (K, 6) [ṗ_c; ω_c] (m/s, rad/s).
     object_twist => F64;
-    /// (K, 6) internal wrench ε (N, N·m) of the plant with the controller's load distribution.
+    /// (K, E) internal wrench ε (N, N·m) of the plant with the controller's load distribution,
+    /// E = 6(k − 1): one 6-block per arm after the first (the star basis; (K, 6) for two arms).
     eps => F64;
-    /// (K, 6) the controller's ε_d (N, N·m; world); zeros with ZeroTorque.
+    /// (K, E) the controller's ε_d (N, N·m; world, the blocks of ``eps``); zeros with
+    /// ZeroTorque.
     eps_ref => F64;
-    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin.
-    f1 => F64;
-    /// (K, 6) the same for arm 2 (N, N·m).
-    f2 => F64;
-    /// (K, 6) the object's wrench Y = L1 f1 + L2 f2 (N, N·m).
+    /// (K, k, 6) wrench (N, N·m) each arm's tool exerts on the object, at the tool origin
+    /// (``f[:, i]``: arm i + 1; ``f1`` and ``f2`` are arms 1 and 2).
+    f => F64;
+    /// (K, 6) the object's wrench Y = Σ L_i f_i (N, N·m).
     y => F64;
-    /// (K,) load distribution in force.
+    /// (K,) load distribution c1 in force (arm 1's share).
     c1 => F64;
-    /// (K, 6) closure error (m, rad) the projection at the end of the previous step removed
-    /// (zero at the first step).
+    /// (K, k) each arm's load share c_i in force (two arms: c1, 1 − c1).
+    c => F64;
+    /// (K, E) closure error (m, rad) the projection at the end of the previous step removed
+    /// (zero at the first step), the blocks of ``eps``.
     closure_error => F64;
     /// (K,) kinetic + potential energy of arms and object (J).
     energy => F64;
@@ -144,18 +150,30 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     /// least-violating point), 3 violated (solved, but a grasp's margin fell more than 1e-4 below
     /// the policy's).
     force_policy => U8;
-    /// (K, 2) each grasp's margin against its contact model (arm 1, arm 2): in [-1, 1],
-    /// below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid grasp.
+    /// (K, k) each grasp's margin against its contact model (one per arm, in order): in
+    /// [-1, 1], below 0 where the grasp cannot hold the wrench its tool exerts; +inf for a rigid
+    /// grasp.
     grasp_margin => F64;
-    /// (K, 2) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
+    /// (K, k) what binds at each grasp, the index into ``chaindyn.GRASP_BINDINGS``: 0 none (a rigid grasp),
     /// 1 slip, 2 tilt, 3 yaw, 4 separation.
     grasp_binding => U8;
-    /// (K, 2) each grasp's normal force f_z (N, contact frame; > 0 presses).
+    /// (K, k) each grasp's normal force f_z (N, contact frame; > 0 presses).
     grasp_normal => F64;
-    /// (K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
+    /// (K, k, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
     /// frame); zeros where f_z ≤ 0.
     grasp_cop => F64;
 ], {
+    /// (K, 6) wrench (N, N·m) arm 1's tool exerts on the object, at the tool origin: a view of
+    /// ``f[:, 0]``.
+    #[getter]
+    fn f1<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.arm_wrench(py, 0)
+    }
+    /// (K, 6) the same for arm 2 (N, N·m): a view of ``f[:, 1]``.
+    #[getter]
+    fn f2<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.arm_wrench(py, 1)
+    }
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``RunSummary`` and the summary that
     /// ``chaindyn simulate`` prints. Errors are norms of the rows: ``pose_error`` and
@@ -205,7 +223,7 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     /// ``chaindyn.format_summary(record.summary())`` turns the dict into the text ``chaindyn
     /// simulate`` prints.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::summary::fields_dict(py, csim::RunSummary::FIELDS, &self.summary)
+        crate::summary::fields_dict(py, csim::RunSummary::fields_for(self.arms), &self.summary)
     }
     /// Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
     /// ``velocity`` and ``torque``, each an (N12,) int64 array.
@@ -215,7 +233,7 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     }
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
         let r = slf.get();
-        let mut record = Record::new(r.dof);
+        let mut record = Record::with_arms(r.dof, r.arms);
         crate::convert::fill_columns(slf.py(), "SimulationRecord", Record::CHANNELS, &r.arrays, record.columns_mut())?;
         pickle::reduce_saved(slf, &RecordWithSummary { record, summary: r.summary.clone() })
     }
@@ -234,6 +252,14 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
         Ok(format!("SimulationRecord(steps={}, dof={}{span})", t.len(), self.dof))
     }
 }}
+
+impl SimulationRecord {
+    /// Arm `i`'s tool wrenches, `f[:, i]` (a view of the channel `f`).
+    fn arm_wrench<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
+        let f = self.arrays[channel_index(Record::CHANNELS, "f")].bind(py);
+        f.get_item((pyo3::types::PySlice::full(py), i))
+    }
+}
 
 // --- the simulation ---------------------------------------------------------------------
 
@@ -338,26 +364,23 @@ impl Simulation {
             None => vec![0.0; n],
         };
         let start = (model.clone(), ctrl.clone());
-        // The bindings' records, summaries and pickling are written for two arms.
-        let inner = guard(py, || {
-            model.require_two_arms("the closed-chain simulator").map_err(|source| sim::SimError::ClosedChain { time: 0.0, source })?;
-            sim::Simulation::new(model, ctrl, options, &q0, &qd0)
-        })?;
+        let inner = guard(py, || sim::Simulation::new(model, ctrl, options, &q0, &qd0))?;
         Ok(Simulation { inner, start })
     }
 
     /// The core's state of the simulation, with what ``run_batch`` starts from: the state of
-    /// the controller last given and the plant's c1 as given.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, f64))> {
+    /// the controller last given and the plant's shares as given (c1 for two arms, every
+    /// arm's share for more).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Vec<f64>))> {
         let py = slf.py();
         let s = slf.try_borrow()?;
         let f = slf.as_any().get_type().into_any().getattr("_from_state")?;
-        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c1())))
+        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c().to_vec())))
     }
 
     /// The simulation of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c1: f64) -> PyResult<Self> {
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c: Vec<f64>) -> PyResult<Self> {
         const C: &str = "Simulation";
         let inner = pickle::restore::<sim::Simulation<ChainController>>(C, state)?;
         let start_ctrl = pickle::restore::<ChainController>(C, start_controller)?;
@@ -366,7 +389,11 @@ impl Simulation {
             return Err(pickle::state_error(C, format!("a starting controller of {} joints for a plant of {n}", start_ctrl.dof())));
         }
         let mut start_plant = inner.plant().clone();
-        guard(py, || start_plant.set_c1(start_c1))?;
+        if start_c.len() != start_plant.arm_count() {
+            return Err(pickle::state_error(C, format!("{} starting shares for a plant of {} arms", start_c.len(), start_plant.arm_count())));
+        }
+        // Two arms: c₁ as given, c₂ = 1 − c₁ (as the plant was built); more: every share.
+        guard(py, || if start_c.len() == 2 { start_plant.set_c1(start_c[0]) } else { start_plant.set_shares(&start_c) })?;
         Ok(Simulation { inner, start: (start_plant, start_ctrl) })
     }
 
@@ -419,7 +446,8 @@ impl Simulation {
     /// Returns the channels of ``SimulationRecord`` stacked over the runs: ``t``, ``c1``,
     /// ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau``,
     /// ``limits`` (B, K, N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``,
-    /// ``eps_ref``, ``f1``, ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6);
+    /// ``eps_ref``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6); ``f`` (B, K, 2, 6)
+    /// (the record's ``f1``, ``f2`` are ``f[:, :, 0]``, ``f[:, :, 1]``); ``c``,
     /// ``grasp_margin``, ``grasp_binding``, ``grasp_normal`` (B, K, 2); ``grasp_cop``
     /// (B, K, 2, 2). The first failing run raises (its message starts with ``"run b: "``,
     /// attribute ``index``): SimulationError with that run's ``record`` if it diverged,
@@ -452,7 +480,7 @@ impl Simulation {
         };
         // The B records, held at once and stacked, must fit together.
         let rows = (steps / options.record_every + 2).saturating_mul(b);
-        RunLengthError::check_record(0, rows, Record::row_bytes(n)).map_err(run_length_error)?;
+        RunLengthError::check_record(0, rows, Record::for_plant(&plant).bytes_per_row()).map_err(run_length_error)?;
         let runs: Vec<usize> = (0..b).collect();
         // A failed run: its error and its record (none if it could not start).
         let run = |&i: &usize| -> Result<Record, Box<(sim::SimError, Option<Record>)>> {
@@ -475,7 +503,7 @@ impl Simulation {
                 }
             }
         }
-        stacked(py, &records, n)
+        stacked(py, &records, n, plant.arm_count())
     }
 
     /// One step of dt: the current state is recorded (unless it already is) and integrated.
@@ -660,12 +688,13 @@ impl Simulation {
 
 /// The channels of `records` (B runs of K recorded steps each) stacked along a leading batch
 /// axis, by the names, shapes and dtypes of the core's schema (those of `SimulationRecord`).
-fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize) -> PyResult<Bound<'py, PyDict>> {
+fn stacked<'py>(py: Python<'py>, records: &[Record], n: usize, arms: usize) -> PyResult<Bound<'py, PyDict>> {
     let (b, k) = (records.len(), records.first().map_or(0, Record::len));
     // Each channel is copied straight into a fresh numpy array (a `MemoryError` naming it if
     // numpy cannot allocate it), with no intermediate Rust buffer.
     let columns: Vec<_> = records.iter().map(Record::columns).collect();
-    let size = |s: &str| Record::new(n).size(s);
+    let shape = Record::with_arms(n, arms);
+    let size = |s: &str| shape.size(s);
     let d = PyDict::new(py);
     for (i, c) in Record::CHANNELS.iter().enumerate() {
         let what = format!("run_batch: cannot allocate channel '{}' of {b} runs of {k} rows", c.name);

@@ -192,10 +192,15 @@ fn fields_list<'py>(py: Python<'py>, fields: &[FieldInfo]) -> PyResult<Bound<'py
 /// The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
 /// them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
 /// ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
-/// line).
+/// line). ``arms``: the run's arm count k (each grasp's and each arm's fields once per arm,
+/// ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2 or above 64.
 #[pyfunction]
-pub fn summary_schema(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyList>> {
-    fields_list(py, RunSummary::FIELDS)
+#[pyo3(signature = (arms=2))]
+pub fn summary_schema(py: Python<'_>, arms: usize) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+    if !(2..=chaindyn::state::MAX_RECORD_ARMS).contains(&arms) {
+        return Err(pyo3::exceptions::PyValueError::new_err(format!("arms: expected 2 to {} arms, got {arms}", chaindyn::state::MAX_RECORD_ARMS)));
+    }
+    fields_list(py, RunSummary::fields_for(arms))
 }
 
 /// The fields of ``ContactRecord.summary()``, as ``summary_schema()`` gives those of a

@@ -341,7 +341,7 @@ fn summary_cells(s: &chaindyn::sim::RunSummary, names: &[String; 2], checks: &ch
         }
     };
     let mut cells = Vec::with_capacity(table::summary_columns().len());
-    for (f, v) in chaindyn::sim::RunSummary::FIELDS.iter().zip(s.values()) {
+    for (f, v) in s.fields().iter().zip(s.values()) {
         if table::LEFT_OUT.iter().any(|(n, _)| *n == f.name) {
             continue;
         }

@@ -72,7 +72,7 @@ impl Cell {
 /// The columns of a table: names and types, in order.
 pub type Columns = Vec<(String, Kind)>;
 
-/// The fields of the core's summary ([`RunSummary::FIELDS`]) that the table leaves out, each
+/// The fields of the core's summary ([`RunSummary::fields`] of two arms) that the table leaves out, each
 /// with the reason.
 pub const LEFT_OUT: &[(&str, &str)] = &[
     ("saturated_joint_name", "the `saturated_joint` column names the joint, with its arm"),
@@ -118,7 +118,7 @@ pub fn field_kind(f: &FieldInfo) -> Kind {
 pub fn summary_columns() -> &'static [(&'static str, Kind)] {
     static COLUMNS: std::sync::OnceLock<Vec<(&'static str, Kind)>> = std::sync::OnceLock::new();
     COLUMNS.get_or_init(|| {
-        let fields = RunSummary::FIELDS.iter().filter(|f| !LEFT_OUT.iter().any(|(n, _)| *n == f.name));
+        let fields = RunSummary::fields_for(2).iter().filter(|f| !LEFT_OUT.iter().any(|(n, _)| *n == f.name));
         fields.map(|f| (f.name, field_kind(f))).chain(RUN_COLUMNS.iter().copied()).collect()
     })
 }

@@ -7,8 +7,8 @@
 //! the order of the fields) and every per-channel operation (reserve, clear, truncate, the
 //! row-length check, `columns()`), so that adding a channel is one entry plus the code that
 //! fills it. Each summary field is written once, in the `summary_fields!` invocation beside
-//! its summary type, with how its value is read ([`super::RunSummary::FIELDS`] and
-//! [`super::RunSummary::values`]). The bindings, the command line's log and sweep table and the
+//! its summary type, with how its value is read ([`super::RunSummary::fields`] and
+//! [`super::RunSummary::values`]; a field of each grasp or arm once for all of them). The bindings, the command line's log and sweep table and the
 //! documentation read these tables or are checked against them.
 //!
 //! A channel may hold its rows as spatial 6-vectors ([`Vec6`], one per row) of which the schema
@@ -452,4 +452,77 @@ macro_rules! summary_fields {
     };
 }
 
+/// The flat fields of a summary with per-item groups (one per grasp, one per arm), each field
+/// written once: the fields before the groups, then each group (its fields repeated for
+/// items 1 to k, named `<prefix><i>_<name>`, a `{}` in the doc replaced by the item's number,
+/// the value read with the 0-based item index bound to the group's identifier), then the fields
+/// after them; `$count` (an expression of the summary `$s`) gives k. Makes `fields_for(k)`,
+/// `fields()` and `values()`.
+///
+/// ```text
+/// summary_fields!(RunSummary, s, s.grasps.len(), {
+///     steps: Int "rows" "K" => s.steps,
+/// } per "grasp" g {
+///     contact: Str "" "arm {}'s contact model" => s.grasps[g].contact,
+/// } after {
+///     last: Int "rows" "…" => s.last,
+/// });
+/// ```
+macro_rules! summary_fields_per_item {
+    ($ty:ident, $s:ident, $count:expr,
+     { $($name:ident: $kind:ident $unit:literal $doc:literal => $val:expr,)* }
+     $(per $prefix:literal $i:ident { $($gname:ident: $gkind:ident $gunit:literal $gdoc:literal => $gval:expr,)* })*
+     after { $($aname:ident: $akind:ident $aunit:literal $adoc:literal => $aval:expr,)* }) => {
+        impl $ty {
+            /// Every field of the summary of a run of `k` arms flattened to one value each, in
+            /// the order of the bindings' dicts: name, type, unit, one line of doc. Built once
+            /// per arm count and kept for the program's life (the names and docs of k items).
+            pub fn fields_for(k: usize) -> &'static [$crate::sim::schema::FieldInfo] {
+                use $crate::sim::schema::{FieldInfo, FieldType};
+                static BUILT: std::sync::Mutex<Vec<(usize, &'static [FieldInfo])>> = std::sync::Mutex::new(Vec::new());
+                let mut built = BUILT.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                if let Some((_, f)) = built.iter().find(|(n, _)| *n == k) {
+                    return f;
+                }
+                let leak = |s: String| -> &'static str { Box::leak(s.into_boxed_str()) };
+                let mut f = vec![$(FieldInfo { name: stringify!($name), dtype: FieldType::$kind, unit: $unit, doc: $doc }),*];
+                $(
+                    for item in 1..=k {
+                        $(f.push(FieldInfo {
+                            name: leak(format!(concat!($prefix, "{}_", stringify!($gname)), item)),
+                            dtype: FieldType::$gkind,
+                            unit: $gunit,
+                            doc: if $gdoc.contains("{}") { leak($gdoc.replacen("{}", &item.to_string(), 1)) } else { $gdoc },
+                        });)*
+                    }
+                )*
+                $(f.push(FieldInfo { name: stringify!($aname), dtype: FieldType::$akind, unit: $aunit, doc: $adoc });)*
+                let f: &'static [FieldInfo] = Box::leak(f.into_boxed_slice());
+                built.push((k, f));
+                f
+            }
+            /// The fields of this summary ([`Self::fields_for`] of its arm count).
+            pub fn fields(&self) -> &'static [$crate::sim::schema::FieldInfo] {
+                let $s = self;
+                Self::fields_for($count)
+            }
+            /// The value of each field of [`Self::fields`], in its order.
+            pub fn values(&self) -> Vec<$crate::sim::schema::FieldValue<'_>> {
+                use $crate::sim::schema::FieldValue;
+                let $s = self;
+                let k: usize = $count;
+                let mut v = vec![$(FieldValue::$kind($val)),*];
+                $(
+                    for $i in 0..k {
+                        $(v.push(FieldValue::$gkind($gval));)*
+                    }
+                )*
+                $(v.push(FieldValue::$akind($aval));)*
+                v
+            }
+        }
+    };
+}
+
 pub(crate) use summary_fields;
+pub(crate) use summary_fields_per_item;

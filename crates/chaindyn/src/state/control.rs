@@ -2,7 +2,7 @@
 //! the diagnostics, [`DecoupledController`] (with its run state and the program's warm start),
 //! [`ZeroTorque`], [`TorqueReplay`] and [`ChainController`].
 
-use super::model::{dual_arm_from_state, dual_arm_state, DualArmModelState};
+use super::model::{chain_plant_from_state, chain_plant_state, ChainPlantState};
 use super::{finite, length, rigid, Saved, StateError, StateKind};
 use crate::control::decoupled::Diagnostics;
 use crate::control::{DecoupledController, ForcePolicy, Gains, MotionReduction, PoseReference, Schedule, WrenchReference};
@@ -111,8 +111,9 @@ fn check_diagnostics(kind: StateKind, d: &Diagnostics) -> Result<(), StateError>
 /// last diagnostics, the policy's last `ε_d` and its program's warm start).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DecoupledControllerState {
-    /// The controller's model of the plant (with the load distribution last applied).
-    pub model: DualArmModelState,
+    /// The controller's model of the plant (with the load distribution last applied; any arm
+    /// count).
+    pub model: ChainPlantState,
     /// Which pseudovelocities it servos.
     pub kind: MotionReduction,
     /// The configuration the pseudovelocities were picked at.
@@ -123,14 +124,20 @@ pub struct DecoupledControllerState {
     pub gains: Gains,
     /// The object pose trajectory.
     pub pose: PoseReference,
-    /// The internal-wrench reference.
+    /// The internal-wrench reference (arm 2's block).
     pub eps_ref: WrenchReference,
+    /// The references of arms 3…k's blocks (k − 2; none for two arms).
+    pub eps_ref_arms: Vec<WrenchReference>,
     /// The load distribution over time.
     pub c1: Schedule,
     /// The posture targets of the selected joints.
     pub posture: Vec<f64>,
-    /// The integral `∫ (ε_d − ε_m) dt` so far.
-    pub integral: Vec6,
+    /// The integral `∫ (ε_d − ε_m) dt` so far (6(k − 1)).
+    pub integral: Vec<f64>,
+    /// The last call's `ε_d` (6(k − 1), world; zeros before a call).
+    pub eps_desired: Vec<f64>,
+    /// The last call's `ε_m` (6(k − 1)), if it was given measured wrenches.
+    pub eps_measured: Option<Vec<f64>>,
     /// The time of the last call given measured wrenches.
     pub last_time: Option<f64>,
     /// What the last call saw and commanded.
@@ -146,8 +153,20 @@ pub struct DecoupledControllerState {
 }
 
 pub(crate) fn decoupled_from_state(kind: StateKind, s: DecoupledControllerState) -> Result<DecoupledController, StateError> {
-    let model = dual_arm_from_state(kind, s.model)?;
+    let model = chain_plant_from_state(kind, s.model)?;
     let n = model.dof();
+    let e = model.constraint_dim();
+    length(kind, "eps_ref_arms", model.arm_count() - 2, s.eps_ref_arms.len())?;
+    length(kind, "integral", e, s.integral.len())?;
+    length(kind, "eps_desired", e, s.eps_desired.len())?;
+    finite(kind, "eps_desired", &s.eps_desired)?;
+    if let Some(m) = &s.eps_measured {
+        length(kind, "eps_measured", e, m.len())?;
+        finite(kind, "eps_measured", m)?;
+    }
+    for r in &s.eps_ref_arms {
+        check_wrench_reference(kind, r)?;
+    }
     length(kind, "q0", n, s.q0.len())?;
     finite(kind, "q0", &s.q0)?;
     let cc = |source| StateError::ClosedChain { kind, source };
@@ -159,7 +178,7 @@ pub(crate) fn decoupled_from_state(kind: StateKind, s: DecoupledControllerState)
     check_wrench_reference(kind, &s.eps_ref)?;
     check_schedule(kind, &s.c1)?;
     s.c1.check_load_distribution().map_err(cc)?;
-    finite(kind, "integral", s.integral.as_slice())?;
+    finite(kind, "integral", &s.integral)?;
     if let Some(t) = s.last_time {
         finite(kind, "last_time", &[t])?;
     }
@@ -173,8 +192,12 @@ pub(crate) fn decoupled_from_state(kind: StateKind, s: DecoupledControllerState)
     c.posture = s.posture;
     c.pose = s.pose;
     c.eps_ref = s.eps_ref;
+    for (j, r) in s.eps_ref_arms.into_iter().enumerate() {
+        c.set_eps_ref(j + 3, r).map_err(cc)?;
+    }
     c.c1 = s.c1;
-    c.set_integral_state(s.integral, s.last_time);
+    c.set_integral(&s.integral, s.last_time);
+    c.set_last_internal(&s.eps_desired, s.eps_measured.as_deref());
     c.last = s.last;
     c.set_force_policy(s.policy).map_err(|source| StateError::ForcePolicy { kind, source })?;
     c.set_policy_state(s.policy_eps, &s.warm_start).map_err(|source| StateError::WarmStart { kind, source })?;
@@ -186,19 +209,23 @@ pub(crate) fn decoupled_from_state(kind: StateKind, s: DecoupledControllerState)
 }
 
 pub(crate) fn decoupled_state(c: &DecoupledController) -> DecoupledControllerState {
-    let (integral, last_time) = c.integral_state();
+    let (_, last_time) = c.integral_state();
     let (policy_eps, warm) = c.policy_state();
+    let k = c.model().arm_count();
     DecoupledControllerState {
-        model: dual_arm_state(c.model()),
+        model: chain_plant_state(c.model()),
         kind: c.kind(),
         q0: c.q0().to_vec(),
         selection: c.selection().to_vec(),
         gains: c.gains.clone(),
         pose: c.pose.clone(),
         eps_ref: c.eps_ref.clone(),
+        eps_ref_arms: (3..=k).filter_map(|j| c.eps_ref_of(j).cloned()).collect(),
         c1: c.c1.clone(),
         posture: c.posture.clone(),
-        integral,
+        integral: c.integral().to_vec(),
+        eps_desired: c.eps_desired().to_vec(),
+        eps_measured: c.eps_measured().map(<[f64]>::to_vec),
         last_time,
         last: c.last.clone(),
         policy: *c.force_policy(),

@@ -38,9 +38,9 @@ mod sim;
 
 pub use contact::{CompliantWristState, ContactSimulationState, ContactState, EnvironmentState, HybridControllerState, SizedHybridController, SizedHybridControllerState, WristRobotState};
 pub use control::{ChainControllerState, DecoupledControllerState, TorqueReplayState};
-pub use model::{DualArmModelState, ModelState, MultiArmModelState, MultiGraspObjectState, RigidObjectState};
+pub use model::{ChainPlantState, DualArmModelState, ModelState, MultiArmModelState, MultiGraspObjectState, RigidObjectState};
 pub use results::{ChainDynamics, ChainReduction, ChainTerms, Dense};
-pub use sim::{RecordWithSummary, SimulationState};
+pub use sim::{RecordWithSummary, SimulationState, MAX_RECORD_ARMS};
 
 use crate::error::{ClosedChainError, ModelError};
 use serde::de::DeserializeOwned;
@@ -50,8 +50,11 @@ use serde::Serialize;
 pub const MAGIC: [u8; 4] = *b"CDST";
 /// The format version this build writes and reads. Version 2: the simulation options gained
 /// the grasps' plant and the drop policy, so a version-1 simulation or options state no
-/// longer decodes and is refused by its version.
-pub const FORMAT_VERSION: u16 = 2;
+/// longer decodes and is refused by its version. Version 3: a closed-chain record holds
+/// every arm (its arm count, one tool wrench and share per arm, the 6(k − 1) internal-wrench
+/// entries) and a simulation's state one sensed wrench per arm and the whole closure error,
+/// so a version-2 record or simulation state is refused by its version.
+pub const FORMAT_VERSION: u16 = 3;
 /// The length of the header before the payload (magic, version, kind).
 pub const HEADER_LEN: usize = 8;
 

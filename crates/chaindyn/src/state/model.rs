@@ -270,8 +270,7 @@ impl Saved for DualArmModel {
         if self.arm_count() == 2 {
             super::encode(Self::KIND, &self.to_state())
         } else {
-            let s = MultiArmModelState { arms: self.arms().iter().map(Model::to_state).collect(), object: multi_object_state(self.object()), c: self.c().to_vec() };
-            super::encode(StateKind::MultiArmModel, &s)
+            super::encode(StateKind::MultiArmModel, &multi_arm_state(self))
         }
     }
 
@@ -282,18 +281,52 @@ impl Saved for DualArmModel {
         if super::peek_kind(bytes)? != Ok(kind) {
             return Self::from_state(super::decode(Self::KIND, bytes)?);
         }
-        let s: MultiArmModelState = super::decode(kind, bytes)?;
-        let arms = s
-            .arms
-            .into_iter()
-            .map(|m| {
-                Model::from_state(m).map_err(|e| match e {
-                    StateError::Model { source, .. } => StateError::Model { kind, source },
-                    other => other,
-                })
+        multi_arm_from_state(kind, super::decode(kind, bytes)?)
+    }
+}
+
+fn multi_arm_state(m: &DualArmModel) -> MultiArmModelState {
+    MultiArmModelState { arms: m.arms().iter().map(Model::to_state).collect(), object: multi_object_state(m.object()), c: m.c().to_vec() }
+}
+
+fn multi_arm_from_state(kind: StateKind, s: MultiArmModelState) -> Result<DualArmModel, StateError> {
+    let arms = s
+        .arms
+        .into_iter()
+        .map(|m| {
+            Model::from_state(m).map_err(|e| match e {
+                StateError::Model { source, .. } => StateError::Model { kind, source },
+                other => other,
             })
-            .collect::<Result<Vec<_>, _>>()?;
-        let object = multi_object_from_state(kind, s.object)?;
-        DualArmModel::from_arms(arms, object, s.c).map_err(|source| StateError::ClosedChain { kind, source })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let object = multi_object_from_state(kind, s.object)?;
+    DualArmModel::from_arms(arms, object, s.c).map_err(|source| StateError::ClosedChain { kind, source })
+}
+
+/// The plant of a saved closed-chain simulation: two arms as [`DualArmModelState`], more as
+/// [`MultiArmModelState`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ChainPlantState {
+    /// Two arms.
+    Two(DualArmModelState),
+    /// k > 2 arms.
+    Many(MultiArmModelState),
+}
+
+/// The state of a plant of any arm count ([`ChainPlantState`]).
+pub(crate) fn chain_plant_state(m: &DualArmModel) -> ChainPlantState {
+    if m.arm_count() == 2 {
+        ChainPlantState::Two(dual_arm_state(m))
+    } else {
+        ChainPlantState::Many(multi_arm_state(m))
+    }
+}
+
+/// The plant of a [`ChainPlantState`], through the checks of its kind's constructor.
+pub(crate) fn chain_plant_from_state(kind: StateKind, s: ChainPlantState) -> Result<DualArmModel, StateError> {
+    match s {
+        ChainPlantState::Two(s) => dual_arm_from_state(kind, s),
+        ChainPlantState::Many(s) => multi_arm_from_state(kind, s),
     }
 }

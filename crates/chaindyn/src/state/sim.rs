@@ -2,7 +2,7 @@
 //! [`Simulation`] (plant, controller, options, run state and record), which continues bit for
 //! bit once restored.
 
-use super::model::{dual_arm_from_state, dual_arm_state, DualArmModelState};
+use super::model::{chain_plant_from_state, chain_plant_state, ChainPlantState};
 use super::{length, Saved, StateError, StateKind};
 use crate::control::DecoupledController;
 use crate::sim::closed_chain::SimState;
@@ -37,16 +37,28 @@ impl Saved for Record {
         self.clone()
     }
 
-    /// At most two arms' joints, and every channel holds the record's rows.
+    /// At least two and at most [`MAX_RECORD_ARMS`] arms, 6(k − 1) internal-wrench entries,
+    /// at most k arms' joints, and every channel holds the record's rows.
     fn from_state(mut r: Record) -> Result<Self, StateError> {
-        let limit = 2 * crate::model::MAX_DOF;
+        let kind = Self::KIND;
+        if r.arms > MAX_RECORD_ARMS {
+            return Err(StateError::TooLarge { kind, what: "record arms".into(), limit: MAX_RECORD_ARMS, got: r.arms });
+        }
+        if r.arms < 2 {
+            return Err(StateError::Length { kind, what: "record arms (at least two)".into(), expected: 2, got: r.arms });
+        }
+        length(kind, "record internal-wrench entries", 6 * (r.arms - 1), r.internal)?;
+        let limit = r.arms * crate::model::MAX_DOF;
         if r.dof > limit {
-            return Err(StateError::TooLarge { kind: Self::KIND, what: "record dof".into(), limit, got: r.dof });
+            return Err(StateError::TooLarge { kind, what: "record dof".into(), limit, got: r.dof });
         }
         check_record(Self::KIND, &mut r)?;
         Ok(r)
     }
 }
+
+/// The most arms a saved closed-chain record may hold.
+pub const MAX_RECORD_ARMS: usize = 64;
 
 /// A controller a saved [`Simulation`] can hold: saved, with its joint count.
 pub trait SavedController: Saved + Controller {
@@ -84,8 +96,8 @@ pub struct SimulationState<S> {
     /// The kind of the controller's state ([`super::StateKind::code`]; first, so that it is
     /// read before the rest).
     pub controller_kind: u16,
-    /// The plant (with the load distribution in force).
-    pub plant: DualArmModelState,
+    /// The plant (with the load distribution in force; any arm count).
+    pub plant: ChainPlantState,
     /// The controller's state.
     pub controller: S,
     /// The options.
@@ -109,7 +121,7 @@ impl<C: SavedController> Saved for Simulation<C> {
     fn to_state(&self) -> Self::State {
         SimulationState {
             controller_kind: C::KIND.code(),
-            plant: dual_arm_state(self.plant()),
+            plant: chain_plant_state(self.plant()),
             controller: self.controller.to_state(),
             options: self.options().clone(),
             run: self.state(),
@@ -129,7 +141,7 @@ impl<C: SavedController> Saved for Simulation<C> {
     fn from_state(s: Self::State) -> Result<Self, StateError> {
         let kind = Self::KIND;
         check_controller_kind::<C>(s.controller_kind)?;
-        let plant = dual_arm_from_state(kind, s.plant)?;
+        let plant = chain_plant_from_state(kind, s.plant)?;
         let controller = C::from_state(s.controller)?;
         length(kind, "controller joints", plant.dof(), controller.dof())?;
         Simulation::restore(plant, controller, s.options, s.run).map_err(|source| StateError::Restore { kind, source })
@@ -215,7 +227,7 @@ impl Saved for RecordWithSummary<Record> {
 
     /// The record's checks ([`Record`]'s state), and one value of its type per summary field.
     fn from_state(s: Self::State) -> Result<Self, StateError> {
-        check_summary(Self::KIND, crate::sim::RunSummary::FIELDS, &s.summary)?;
+        check_summary(Self::KIND, crate::sim::RunSummary::fields_for(s.record.arms), &s.summary)?;
         Ok(RecordWithSummary { record: Record::from_state(s.record)?, summary: s.summary })
     }
 }

@@ -33,6 +33,23 @@ impl DecoupledController {
         self.last_time = last_time;
     }
 
+    /// Set what the last call reports besides [`Self::last`]: its internal-wrench reference
+    /// `ε_d` (6(k − 1), as [`Self::eps_desired`] reads it) and its `ε_m`, if it was given
+    /// measured wrenches ([`Self::eps_measured`]).
+    #[track_caller]
+    pub fn set_last_internal(&mut self, eps_desired: &[f64], eps_measured: Option<&[f64]>) {
+        crate::algorithms::check_len("eps_desired", self.eps_d.len(), eps_desired.len());
+        self.eps_d.copy_from_slice(eps_desired);
+        match eps_measured {
+            Some(m) => {
+                crate::algorithms::check_len("eps_measured", self.eps_m.len(), m.len());
+                self.eps_m.copy_from_slice(m);
+                self.measured = true;
+            }
+            None => self.measured = false,
+        }
+    }
+
     /// The force policy's run state: the `ε_d` it commanded at the last call (the integral's
     /// `ε_d` at the next; `None` before the first call with a non-default policy) and its
     /// program's warm start (the rows active at the last solve's end, in order).

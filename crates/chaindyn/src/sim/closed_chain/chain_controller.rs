@@ -86,6 +86,13 @@ impl Controller for ChainController {
             ChainController::Replay(c) => c.report(),
         }
     }
+    fn internal_reference(&self) -> Option<&[f64]> {
+        match self {
+            ChainController::Decoupled(c) => c.internal_reference(),
+            ChainController::Zero(c) => c.internal_reference(),
+            ChainController::Replay(c) => c.internal_reference(),
+        }
+    }
     fn force_policy(&self) -> u8 {
         match self {
             ChainController::Decoupled(c) => Controller::force_policy(c),

@@ -1,8 +1,8 @@
 //! Simulation of the controlled closed chain of k ≥ 2 arms.
 //!
-//! With k > 2 arms the record keeps its two-arm channels: `eps`, `eps_ref` and
-//! `closure_error` hold arm 2's block, `f1`, `f2` and the `grasp_*` channels arms 1 and 2
-//! (every arm's values are those of [`Simulation::plant_data`] and of the controller).
+//! The record holds every arm: `eps`, `eps_ref` and `closure_error` carry the 6(k − 1)
+//! entries of the star basis (one 6-block per arm after the first), `f` one tool wrench per
+//! arm, `c` the k load shares and the `grasp_*` channels one entry per grasp ([`Record`]).
 
 use super::limits::{arm_name, first_violation, JointBounds, JointLimitViolation, LimitKind, LimitPolicy, POSITION, TORQUE, VELOCITY};
 use record::Record;
@@ -58,6 +58,12 @@ pub trait Controller {
     fn report(&self) -> (Vec6, Vec6) {
         (Vec6::zeros(), Vec6::zeros())
     }
+    /// With k > 2 arms, the whole internal-wrench reference of the last call (6(k − 1), world,
+    /// the star basis), for the record's `eps_ref`; `None` (the default): zeros. Two arms
+    /// record [`Self::report`]'s block.
+    fn internal_reference(&self) -> Option<&[f64]> {
+        None
+    }
     /// How the last call chose its internal wrench, for the record
     /// ([`crate::control::PolicyStatus::code`]: 0 fixed, 1 solved, 2 fallback, 3 violated).
     fn force_policy(&self) -> u8 {
@@ -101,6 +107,9 @@ impl Controller for DecoupledController {
     }
     fn report(&self) -> (Vec6, Vec6) {
         self.last.as_ref().map(|d| (d.eps_desired, d.pose_error)).unwrap_or((Vec6::zeros(), Vec6::zeros()))
+    }
+    fn internal_reference(&self) -> Option<&[f64]> {
+        self.last.is_some().then(|| self.eps_desired())
     }
     fn force_policy(&self) -> u8 {
         self.last.as_ref().map_or(0, |d| d.force.status.code())
@@ -177,8 +186,7 @@ pub struct Simulation<C: Controller> {
     /// The wrenches the next evaluation is given (one per arm; valid when `sensed`).
     sensors: Vec<Vec6>,
     sensed: bool,
-    /// Closure error the last projection removed (arm 2's block) and every arm's (6(k − 1)).
-    closure: Vec6,
+    /// Closure error the last projection removed, every arm's block (6(k − 1)).
     closure_all: Vec<f64>,
     /// The arms' kinematics and tool Jacobians in `data` are at `q` (as the projection leaves them).
     kinematics_at_q: bool,
@@ -278,11 +286,10 @@ impl<C: Controller> Simulation<C> {
             tau_applied: z.clone(),
             sensors: vec![Vec6::zeros(); k],
             sensed: false,
-            closure: Vec6::zeros(),
             closure_all: vec![0.0; plant.constraint_dim()],
             kinematics_at_q,
             steps: 0,
-            record: Record::new(n),
+            record: Record::with_arms(n, k),
             k_q: [z.clone(), z.clone(), z.clone(), z.clone()],
             k_v: [z.clone(), z.clone(), z.clone(), z.clone()],
             x_q: z.clone(),
@@ -358,7 +365,7 @@ impl<C: Controller> Simulation<C> {
     }
     /// Take the record out, leaving an empty one.
     pub fn take_record(&mut self) -> Record {
-        std::mem::replace(&mut self.record, Record::new(self.plant.dof()))
+        std::mem::replace(&mut self.record, Record::for_plant(&self.plant))
     }
 
     /// Total energy of arms and object: kinetic + potential (zero at the world origin), from
@@ -481,6 +488,8 @@ impl<C: Controller> Simulation<C> {
             None => self.energy(),
         };
         let (eps_ref, pose_error) = self.controller.report();
+        // Two arms: the report's block; more: the controller's whole reference, or zeros.
+        let eps_ref_all = if self.plant.arm_count() == 2 { None } else { Some(self.controller.internal_reference()) };
         let force_policy = self.controller.force_policy();
         let r = &mut self.record;
         r.t.push(self.t);
@@ -494,11 +503,13 @@ impl<C: Controller> Simulation<C> {
             r.object_pose.extend(o.pose.to_homogeneous().transpose().iter());
             let w = o.pose.rotation * o.omega;
             r.object_twist.extend_from_slice(&[o.velocity.x, o.velocity.y, o.velocity.z, w.x, w.y, w.z]);
+            // invariant: the frictional plant has two arms (`Simulation::new`), one 6-block.
             r.eps.extend_from_slice(&[0.0; 6]);
             r.eps_ref.extend_from_slice(eps_ref.as_slice());
             let f = fr.tool_wrenches();
-            r.f1.extend_from_slice(f[0].as_slice());
-            r.f2.extend_from_slice(f[1].as_slice());
+            for fi in f {
+                r.f.extend_from_slice(fi.as_slice());
+            }
             let mut y = Vec6::zeros();
             for (i, fi) in f.iter().enumerate() {
                 let lever = fr.relative_tool_origin(i);
@@ -511,20 +522,26 @@ impl<C: Controller> Simulation<C> {
             let m = self.data.object_pose.to_homogeneous();
             r.object_pose.extend(m.transpose().iter());
             r.object_twist.extend_from_slice(self.data.object_twist.as_slice());
-            r.eps.extend_from_slice(&self.data.eps.as_slice()[..6]);
-            r.eps_ref.extend_from_slice(eps_ref.as_slice());
-            r.f1.extend_from_slice(self.data.f[0].as_slice());
-            r.f2.extend_from_slice(self.data.f[1].as_slice());
+            r.eps.extend_from_slice(self.data.eps.as_slice());
+            match eps_ref_all {
+                None => r.eps_ref.extend_from_slice(eps_ref.as_slice()),
+                Some(Some(all)) => r.eps_ref.extend_from_slice(all),
+                Some(None) => r.eps_ref.resize(r.eps_ref.len() + self.closure_all.len(), 0.0),
+            }
+            for fi in &self.data.f {
+                r.f.extend_from_slice(fi.as_slice());
+            }
             r.y.extend_from_slice(self.data.y.as_slice());
         }
         r.c1.push(self.plant.c1());
+        r.c.extend_from_slice(self.plant.c());
         r.energy.push(energy);
         r.pose_error.extend_from_slice(pose_error.as_slice());
-        r.closure_error.extend_from_slice(self.closure.as_slice());
+        r.closure_error.extend_from_slice(&self.closure_all);
         r.saturated.push(self.saturated);
         r.limits.extend_from_slice(&self.flags);
         r.force_policy.push(force_policy);
-        for l in &self.loads[..2] {
+        for l in &self.loads {
             r.grasp_margin.push(l.margin.margin);
             r.grasp_binding.push(l.margin.binding.index());
             r.grasp_normal.push(l.normal);
@@ -632,7 +649,6 @@ impl<C: Controller> Simulation<C> {
             return Err(SimError::Diverged { time: t1, cause: self.non_finite_state() });
         }
         closure_errors(&self.plant, &mut self.data, &self.q, &mut self.closure_all);
-        self.closure = Vec6::from_column_slice(&self.closure_all[..6]);
         let norm = nalgebra::DVectorView::from_slice(&self.closure_all, self.closure_all.len()).norm();
         if !(norm <= self.options.max_closure_error) {
             return Err(SimError::Diverged { time: t1, cause: Divergence::ClosureError { error: norm, max: self.options.max_closure_error } });

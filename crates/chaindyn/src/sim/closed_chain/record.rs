@@ -13,8 +13,12 @@ record! {
     #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
     pub struct Record {
         sizes {
-            /// Joint count N12.
+            /// Joint count N12 (N = Σ N_i for k arms).
             pub dof: usize => N12,
+            /// Arm count k (k ≥ 2).
+            pub arms: usize => k,
+            /// Internal-wrench components E = 6(k − 1).
+            pub internal: usize => E,
         }
         channels {
             /// Simulated time.
@@ -30,21 +34,24 @@ record! {
             /// Object twist `[ṗ_c; ω_c]`.
             pub object_twist: f64 [6] "m/s, rad/s",
             /// Internal wrench ε of the plant with the controller's load distribution, world
-            /// coordinates at the centre of mass.
-            pub eps: f64 [6] "N, N·m",
-            /// The controller's internal-wrench reference ε_d (world); zeros without one.
-            pub eps_ref: f64 [6] "N, N·m",
-            /// Wrench arm 1's tool exerts on the object, at the tool origin, world.
-            pub f1: f64 [6] "N, N·m",
-            /// The same for arm 2.
-            pub f2: f64 [6] "N, N·m",
-            /// The object's required wrench `Y = L₁ f₁ + L₂ f₂`.
+            /// coordinates at the centre of mass: one 6-block per arm after the first (the star
+            /// basis; two arms: one block).
+            pub eps: f64 [E] "N, N·m",
+            /// The controller's internal-wrench reference ε_d (world, the blocks of `eps`); zeros
+            /// without one.
+            pub eps_ref: f64 [E] "N, N·m",
+            /// Wrench each arm's tool exerts on the object, at the tool origin, world (row i:
+            /// arm i + 1).
+            pub f: f64 [k, 6] "N, N·m",
+            /// The object's required wrench `Y = Σ L_i f_i`.
             pub y: f64 [6] "N, N·m",
-            /// The load distribution `c₁` in force.
+            /// The load distribution `c₁` in force (arm 1's share).
             pub c1: f64 [] "1",
+            /// The load shares `c_i` in force, one per arm (two arms: `c₁`, `1 − c₁`).
+            pub c: f64 [k] "1",
             /// Closure error that the projection at the end of the previous step removed (zero
-            /// at the first step).
-            pub closure_error: f64 [6] "m, rad",
+            /// at the first step): one 6-block per arm after the first, as `eps`.
+            pub closure_error: f64 [E] "m, rad",
             /// Total energy (kinetic + potential) of arms and object.
             pub energy: f64 [] "J",
             /// Object pose error `[p_d − p; log(R_d Rᵀ)]` reported by the controller (zeros
@@ -59,25 +66,35 @@ record! {
             /// the fixed reference, 1 the program solved, 2 the program infeasible and its
             /// least-violating point used, 3 solved but missed by the plant's margins.
             pub force_policy: u8 [] "code",
-            /// Each grasp's margin against its contact model (arm 1, arm 2): the smallest
-            /// normalised slack of the wrench the tool exerts, in [−1, 1], negative when the
-            /// wrench is outside what the grasp can hold; +∞ for a rigid grasp.
-            pub grasp_margin: f64 [2] "1",
+            /// Each grasp's margin against its contact model (one per arm, in order): the
+            /// smallest normalised slack of the wrench the tool exerts, in [−1, 1], negative
+            /// when the wrench is outside what the grasp can hold; +∞ for a rigid grasp.
+            pub grasp_margin: f64 [k] "1",
             /// What binds at each grasp (`Binding::index`): 0 none (a rigid grasp), 1 slip, 2
             /// tilt, 3 yaw, 4 separation.
-            pub grasp_binding: u8 [2] "code",
+            pub grasp_binding: u8 [k] "code",
             /// Each grasp's normal force `f_z` (contact frame; positive presses).
-            pub grasp_normal: f64 [2] "N",
+            pub grasp_normal: f64 [k] "N",
             /// Each grasp's centre of pressure `(x, y)` (contact frame); zeros where `f_z ≤ 0`.
-            pub grasp_cop: f64 [2, 2] "m",
+            pub grasp_cop: f64 [k, 2] "m",
         }
     }
 }
 
 impl Record {
-    /// An empty record for `dof` joints.
+    /// An empty record for `dof` joints of two arms.
     pub fn new(dof: usize) -> Self {
-        Record { dof, ..Default::default() }
+        Self::with_arms(dof, 2)
+    }
+    /// An empty record for `dof` joints of `arms` arms (k ≥ 2: E = 6(k − 1) internal-wrench
+    /// components; fewer arms are taken as two).
+    pub fn with_arms(dof: usize, arms: usize) -> Self {
+        let arms = arms.max(2);
+        Record { dof, arms, internal: 6 * (arms - 1), ..Default::default() }
+    }
+    /// An empty record for the runs of `plant`.
+    pub fn for_plant(plant: &crate::closed_chain::DualArmModel) -> Self {
+        Self::with_arms(plant.dof(), plant.arm_count())
     }
     /// Number of recorded steps.
     pub fn len(&self) -> usize {
@@ -99,15 +116,19 @@ impl Record {
             c.clear_elements();
         }
     }
-    /// Bytes of one row of every channel (`dof` joints).
+    /// Bytes of one row of every channel (`dof` joints of two arms).
     pub fn row_bytes(dof: usize) -> usize {
-        Record::new(dof).channels().iter().map(|(c, w)| w * c.element_bytes()).sum()
+        Record::new(dof).bytes_per_row()
+    }
+    /// Bytes of one row of every channel of this record's sizes.
+    pub fn bytes_per_row(&self) -> usize {
+        Record::with_arms(self.dof, self.arms).channels().iter().map(|(c, w)| w * c.element_bytes()).sum()
     }
     /// [`Self::reserve`], refused (before anything is allocated) if the record would grow
     /// past [`crate::error::MAX_RECORD_BYTES`], or if the memory cannot be had.
     pub fn try_reserve(&mut self, steps: usize) -> Result<(), crate::sim::RunLengthError> {
         use crate::sim::RunLengthError;
-        let row_bytes = Self::row_bytes(self.dof);
+        let row_bytes = self.bytes_per_row();
         RunLengthError::check_record(self.len(), steps, row_bytes)?;
         let oom = |_| RunLengthError::OutOfMemory { rows: steps, bytes: steps.saturating_mul(row_bytes) };
         for (c, w) in self.channels() {
@@ -129,9 +150,30 @@ impl Record {
     pub fn limits_row(&self, k: usize) -> &[u8] {
         &self.limits[k * self.dof..(k + 1) * self.dof]
     }
-    /// Row `k` of the grasp margins, `[arm 1, arm 2]`.
-    pub fn grasp_margin_row(&self, k: usize) -> [f64; 2] {
-        [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
+    /// Row `k` of the internal wrench ε (E wide).
+    pub fn eps_row(&self, k: usize) -> &[f64] {
+        &self.eps[k * self.internal..(k + 1) * self.internal]
+    }
+    /// Row `k` of the internal-wrench reference ε_d (E wide).
+    pub fn eps_ref_row(&self, k: usize) -> &[f64] {
+        &self.eps_ref[k * self.internal..(k + 1) * self.internal]
+    }
+    /// Row `k` of the closure error (E wide).
+    pub fn closure_error_row(&self, k: usize) -> &[f64] {
+        &self.closure_error[k * self.internal..(k + 1) * self.internal]
+    }
+    /// Row `k` of arm `arm`'s tool wrench `f_i` (0-based arm; 6 wide).
+    pub fn f_row(&self, k: usize, arm: usize) -> &[f64] {
+        let at = 6 * (k * self.arms + arm);
+        &self.f[at..at + 6]
+    }
+    /// Row `k` of the load shares (k wide).
+    pub fn c_row(&self, k: usize) -> &[f64] {
+        &self.c[k * self.arms..(k + 1) * self.arms]
+    }
+    /// Row `k` of the grasp margins, one per arm (k wide).
+    pub fn grasp_margin_row(&self, k: usize) -> &[f64] {
+        &self.grasp_margin[k * self.arms..(k + 1) * self.arms]
     }
     /// Per-joint counts of the rows with each limit flag.
     pub fn limit_counts(&self) -> crate::sim::limits::LimitCounts {

@@ -23,8 +23,8 @@ pub struct Evaluation {
     /// The plant's joint accelerations at the state under `tau` (minus damping), the first RK4
     /// stage (N12).
     pub qdd: Vec<f64>,
-    /// The sensor reading the evaluation was given.
-    pub sensors_evaluated: Option<[Vec6; 2]>,
+    /// The sensor reading the evaluation was given (one wrench per arm).
+    pub sensors_evaluated: Option<Vec<Vec6>>,
 }
 
 /// A simulation's state besides its plant, controller and options ([`Simulation::state`]).
@@ -39,10 +39,12 @@ pub struct SimState {
     pub q: Vec<f64>,
     /// Joint velocities (N12).
     pub qd: Vec<f64>,
-    /// The sensor reading the next evaluation is given (the wrenches of the last one).
-    pub sensors: Option<[Vec6; 2]>,
-    /// The closure error the last projection removed.
-    pub closure: Vec6,
+    /// The sensor reading the next evaluation is given (the wrenches of the last one, one per
+    /// arm).
+    pub sensors: Option<Vec<Vec6>>,
+    /// The closure error the last projection removed (6(k − 1): one 6-block per arm after
+    /// the first).
+    pub closure: Vec<f64>,
     /// The step count of the last recorded row.
     pub last_recorded: Option<usize>,
     /// The evaluation of the current state, if it is evaluated.
@@ -94,8 +96,8 @@ impl<C: Controller> Simulation<C> {
             steps: self.steps,
             q: self.q.clone(),
             qd: self.qd.clone(),
-            sensors: self.sensed.then(|| [self.sensors[0], self.sensors[1]]),
-            closure: self.closure,
+            sensors: self.sensed.then(|| self.sensors.clone()),
+            closure: self.closure_all.clone(),
             last_recorded: self.last_recorded,
             evaluation: self.evaluated.then(|| Evaluation {
                 tau: self.tau.clone(),
@@ -103,7 +105,7 @@ impl<C: Controller> Simulation<C> {
                 flags: self.flags.clone(),
                 saturated: self.saturated,
                 qdd: self.k_v[0].clone(),
-                sensors_evaluated: self.sensed_evaluated.then(|| [self.sensors_evaluated[0], self.sensors_evaluated[1]]),
+                sensors_evaluated: self.sensed_evaluated.then(|| self.sensors_evaluated.clone()),
             }),
             record: self.record.clone(),
         }
@@ -111,23 +113,33 @@ impl<C: Controller> Simulation<C> {
 
     /// A simulation of `plant` under `controller` with `options` at `state` (from
     /// [`Self::state`] of a simulation with this plant, controller state and options). The
-    /// options are checked as by [`Self::new`], the state's lengths against the plant; the
-    /// state is taken as it is (not projected, no limit check).
+    /// options are checked as by [`Self::new`] (the frictional plant takes two arms), the
+    /// state's lengths against the plant (its joints, its k arms' sensed wrenches and record,
+    /// its 6(k − 1) closure error); the state is taken as it is (not projected, no limit check).
     pub fn restore(plant: DualArmModel, controller: C, options: SimOptions, state: SimState) -> Result<Self, RestoreError> {
-        // The state holds two arms' sensed wrenches and closure error.
-        plant.require_two_arms("restoring a simulation").map_err(|source| RestoreError::Options(SimError::ClosedChain { time: 0.0, source }))?;
         let n = plant.dof();
+        let (k, e) = (plant.arm_count(), plant.constraint_dim());
         let opt = |e| RestoreError::Options(SimError::Options(e));
         options.check(n).map_err(opt)?;
-        let len = |what, got: usize| if got == n { Ok(()) } else { Err(RestoreError::Length { what, expected: n, got }) };
+        let sized = |what, expected: usize, got: usize| if got == expected { Ok(()) } else { Err(RestoreError::Length { what, expected, got }) };
+        let len = |what, got: usize| sized(what, n, got);
         len("q", state.q.len())?;
         len("qd", state.qd.len())?;
         len("record.dof", state.record.dof)?;
-        if let Some(e) = &state.evaluation {
-            len("tau", e.tau.len())?;
-            len("tau_commanded", e.tau_commanded.len())?;
-            len("flags", e.flags.len())?;
-            len("qdd", e.qdd.len())?;
+        sized("record.arms", k, state.record.arms)?;
+        sized("record.internal", e, state.record.internal)?;
+        sized("closure", e, state.closure.len())?;
+        if let Some(f) = &state.sensors {
+            sized("sensors", k, f.len())?;
+        }
+        if let Some(ev) = &state.evaluation {
+            len("tau", ev.tau.len())?;
+            len("tau_commanded", ev.tau_commanded.len())?;
+            len("flags", ev.flags.len())?;
+            len("qdd", ev.qdd.len())?;
+            if let Some(f) = &ev.sensors_evaluated {
+                sized("sensors_evaluated", k, f.len())?;
+            }
         }
         let mut record = state.record;
         if let Err((channel, expected, got)) = record.check_rows() {
@@ -148,12 +160,11 @@ impl<C: Controller> Simulation<C> {
         sim.frictional = sim.frictional_plant().map_err(RestoreError::Options)?;
         sim.steps = state.steps;
         sim.record = record;
-        if let Some(f) = state.sensors {
-            sim.sensors.copy_from_slice(&f);
+        if let Some(f) = &state.sensors {
+            sim.sensors.copy_from_slice(f);
             sim.sensed = true;
         }
-        sim.closure = state.closure;
-        sim.closure_all.copy_from_slice(state.closure.as_slice());
+        sim.closure_all.copy_from_slice(&state.closure);
         sim.last_recorded = state.last_recorded;
         if let Some(e) = state.evaluation {
             for i in 0..n {
@@ -172,9 +183,12 @@ impl<C: Controller> Simulation<C> {
             sim.evaluated = true;
             // The grasp loads of the evaluated state (what a stop on a slip reads): its wrenches
             // are the sensor reading the evaluation left, at the object pose of q.
-            if let Some(f) = state.sensors {
+            if let Some(f) = &state.sensors {
                 crate::closed_chain::kinematic_terms(&sim.plant, &mut sim.data, &sim.q, &sim.qd);
-                sim.loads.copy_from_slice(&sim.plant.object().grasp_loads(&sim.data.object_pose, &f));
+                let (object, pose) = (sim.plant.object(), &sim.data.object_pose);
+                for (i, (load, fi)) in sim.loads.iter_mut().zip(f).enumerate() {
+                    *load = crate::closed_chain::grasp_contact::grasp_load(object.contact(i), &(pose.rotation * object.grasp(i).rotation), fi);
+                }
                 sim.kinematics_at_q = false;
             }
         }

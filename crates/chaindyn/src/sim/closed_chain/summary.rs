@@ -4,7 +4,7 @@ use super::record::Record;
 use crate::closed_chain::grasp_contact::Binding;
 use crate::closed_chain::DualArmModel;
 use crate::sim::summary::{check_len, joint_infos, norm3, ClippedJoint, Headroom, LimitReport, Limits, Series, SummaryError};
-use crate::sim::schema::summary_fields;
+use crate::sim::schema::summary_fields_per_item;
 use crate::sim::summary::{figure_joint, figure_unit, figure_value, worst_excess, worst_index, worst_name, worst_steps};
 
 /// What a closed-chain run did. Errors are those of the record: the controller's object pose
@@ -55,10 +55,10 @@ pub struct RunSummary {
     pub position_limit: LimitReport,
     /// Joint speeds beyond their URDF velocity limits.
     pub velocity_limit: LimitReport,
-    /// Each grasp (arm 1, arm 2) against its contact model.
-    pub grasps: [GraspReport; 2],
-    /// How close each arm (arm 1, arm 2) came to its joint limits.
-    pub headroom: [Headroom; 2],
+    /// Each grasp (one per arm, in order) against its contact model.
+    pub grasps: Vec<GraspReport>,
+    /// How close each arm (in order) came to its joint limits.
+    pub headroom: Vec<Headroom>,
     /// Rows per force-policy code of the record's `force_policy` channel: fixed, solved,
     /// fallback (the program was infeasible), violated (solved, but the plant's margins missed
     /// the plan) ([`crate::control::PolicyStatus`]); codes above 3 count as violated.
@@ -127,6 +127,8 @@ impl GraspReport {
 #[derive(Clone, Debug)]
 pub struct RunTally {
     dof: usize,
+    arms: usize,
+    internal: usize,
     rows: usize,
     t: f64,
     pose: Series,
@@ -138,7 +140,7 @@ pub struct RunTally {
     closure_rad: f64,
     saturated: usize,
     limits: Limits,
-    grasps: [GraspReport; 2],
+    grasps: Vec<GraspReport>,
     policy: [usize; 4],
 }
 
@@ -147,6 +149,8 @@ impl RunTally {
     pub fn new(model: &DualArmModel) -> Self {
         RunTally {
             dof: model.dof(),
+            arms: model.arm_count(),
+            internal: model.constraint_dim(),
             rows: 0,
             t: 0.0,
             pose: Series::default(),
@@ -158,7 +162,7 @@ impl RunTally {
             closure_rad: 0.0,
             saturated: 0,
             limits: Limits::new(joint_infos(model.arms())),
-            grasps: [GraspReport::new(model.object().contact(0).name()), GraspReport::new(model.object().contact(1).name())],
+            grasps: (0..model.arm_count()).map(|i| GraspReport::new(model.object().contact(i).name())).collect(),
             policy: [0; 4],
         }
     }
@@ -169,37 +173,46 @@ impl RunTally {
         if record.dof != self.dof {
             return Err(SummaryError::Joints { record: record.dof, model: self.dof });
         }
-        let n = self.dof;
+        let (n, k, e) = (self.dof, self.arms, self.internal);
         check_len("q", record.q.len(), rows, n)?;
         check_len("qd", record.qd.len(), rows, n)?;
         check_len("pose_error", record.pose_error.len(), rows, 6)?;
-        check_len("eps", record.eps.len(), rows, 6)?;
-        check_len("eps_ref", record.eps_ref.len(), rows, 6)?;
-        check_len("closure_error", record.closure_error.len(), rows, 6)?;
+        check_len("eps", record.eps.len(), rows, e)?;
+        check_len("eps_ref", record.eps_ref.len(), rows, e)?;
+        check_len("closure_error", record.closure_error.len(), rows, e)?;
         check_len("saturated", record.saturated.len(), rows, 1)?;
         check_len("limits", record.limits.len(), rows, n)?;
-        check_len("grasp_margin", record.grasp_margin.len(), rows, 2)?;
-        check_len("grasp_binding", record.grasp_binding.len(), rows, 2)?;
+        check_len("grasp_margin", record.grasp_margin.len(), rows, k)?;
+        check_len("grasp_binding", record.grasp_binding.len(), rows, k)?;
         check_len("tau", record.tau.len(), rows, n)?;
         check_len("force_policy", record.force_policy.len(), rows, 1)?;
         for k in 0..rows {
-            let e = Record::row6(&record.pose_error, k);
-            self.pose.add(norm3(&e[..3]));
-            self.orientation.add(norm3(&e[3..]).to_degrees());
-            let (eps, eps_ref) = (Record::row6(&record.eps, k), Record::row6(&record.eps_ref, k));
-            let d: [f64; 6] = std::array::from_fn(|i| eps[i] - eps_ref[i]);
-            self.eps_force.add(norm3(&d[..3]));
-            self.eps_moment.add(norm3(&d[3..]));
-            self.eps_ref_force = self.eps_ref_force.max(norm3(&eps_ref[..3]));
-            let c = Record::row6(&record.closure_error, k);
-            self.closure_m = self.closure_m.max(norm3(&c[..3]));
-            self.closure_rad = self.closure_rad.max(norm3(&c[3..]));
+            let pe = Record::row6(&record.pose_error, k);
+            self.pose.add(norm3(&pe[..3]));
+            self.orientation.add(norm3(&pe[3..]).to_degrees());
+            let r = k * e..(k + 1) * e;
+            let (eps, eps_ref) = (&record.eps[r.clone()], &record.eps_ref[r.clone()]);
+            // With k > 2 arms a part's norm is that of every block's part together.
+            let (mut force, mut moment) = (0.0, 0.0);
+            for (b, r) in eps.chunks_exact(6).zip(eps_ref.chunks_exact(6)) {
+                let d: [f64; 6] = std::array::from_fn(|i| b[i] - r[i]);
+                force = block_norm(force, norm3(&d[..3]));
+                moment = block_norm(moment, norm3(&d[3..]));
+            }
+            self.eps_force.add(force);
+            self.eps_moment.add(moment);
+            let ref_force = eps_ref.chunks_exact(6).fold(0.0, |a, r| block_norm(a, norm3(&r[..3])));
+            self.eps_ref_force = self.eps_ref_force.max(ref_force);
+            let c = &record.closure_error[r];
+            let (m, rad) = c.chunks_exact(6).fold((0.0, 0.0), |(m, rad), c| (block_norm(m, norm3(&c[..3])), block_norm(rad, norm3(&c[3..]))));
+            self.closure_m = self.closure_m.max(m);
+            self.closure_rad = self.closure_rad.max(rad);
             self.saturated += usize::from(record.saturated[k] > 0);
             let j = k * n..(k + 1) * n;
             self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], Some(&record.tau[j.clone()]), &record.limits[j]);
             self.policy[usize::from(record.force_policy[k]).min(3)] += 1;
             for (i, g) in self.grasps.iter_mut().enumerate() {
-                g.add(record.t[k], record.grasp_margin[2 * k + i], record.grasp_binding[2 * k + i]);
+                g.add(record.t[k], record.grasp_margin[self.arms * k + i], record.grasp_binding[self.arms * k + i]);
             }
             self.t = record.t[k];
             self.rows += 1;
@@ -233,9 +246,20 @@ impl RunTally {
             position_limit: self.limits.position.report(&self.limits.joints),
             velocity_limit: self.limits.velocity.report(&self.limits.joints),
             grasps: self.grasps.clone(),
-            headroom: [self.limits.headroom(0), self.limits.headroom(1)],
+            headroom: (0..self.arms).map(|i| self.limits.headroom(i)).collect(),
             policy_steps: self.policy,
         }
+    }
+}
+
+/// The norm of blocks whose norms so far is `acc` and the next block's is `next`:
+/// `sqrt(acc² + next²)`, exactly `next` for the first block (`acc` = 0), so that two arms' one
+/// block keeps its norm bit for bit.
+fn block_norm(acc: f64, next: f64) -> f64 {
+    if acc == 0.0 {
+        next
+    } else {
+        acc.hypot(next)
     }
 }
 
@@ -249,7 +273,7 @@ impl RunSummary {
 }
 
 // The summary's fields, each once: name, type, unit, doc and value (`crate::sim::schema`).
-summary_fields!(RunSummary, s, {
+summary_fields_per_item!(RunSummary, s, s.grasps.len(), {
     steps: Int "rows" "K, the rows summarised" => s.steps,
     final_time_s: Float "s" "the last row's time" => s.final_time_s,
     max_pose_error_m: Float "m" "peak |p_d − p|" => s.max_pose_error_m,
@@ -281,34 +305,23 @@ summary_fields!(RunSummary, s, {
     velocity_limit_joint_name: OptStr "" "its name" => worst_name(&s.velocity_limit),
     velocity_limit_joint_steps: Int "rows" "its rows beyond" => worst_steps(&s.velocity_limit),
     velocity_limit_excess: Float "rad/s or m/s" "its largest excess (0 when no joint was beyond)" => worst_excess(&s.velocity_limit),
-    grasp1_contact: Str "" "arm 1's contact model" => s.grasps[0].contact,
-    grasp1_min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[0].min_margin,
-    grasp1_min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[0].min_margin_time_s,
-    grasp1_min_margin_binding: Str "" "what binds there" => s.grasps[0].min_margin_binding.name(),
-    grasp1_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[0].slip_steps,
-    grasp1_first_slip_s: OptFloat "s" "the first such row" => s.grasps[0].first_slip_s,
-    grasp1_first_slip_binding: Str "" "what binds there" => s.grasps[0].first_slip_binding.name(),
-    grasp2_contact: Str "" "arm 2's contact model" => s.grasps[1].contact,
-    grasp2_min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[1].min_margin,
-    grasp2_min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[1].min_margin_time_s,
-    grasp2_min_margin_binding: Str "" "what binds there" => s.grasps[1].min_margin_binding.name(),
-    grasp2_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[1].slip_steps,
-    grasp2_first_slip_s: OptFloat "s" "the first such row" => s.grasps[1].first_slip_s,
-    grasp2_first_slip_binding: Str "" "what binds there" => s.grasps[1].first_slip_binding.name(),
-    arm1_peak_torque_pct: OptFloat "%" "arm 1's peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[0].torque_pct),
-    arm1_peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[0].torque_pct),
-    arm1_peak_velocity_pct: OptFloat "%" "arm 1's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[0].velocity_pct),
-    arm1_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[0].velocity_pct),
-    arm1_min_position_margin: OptFloat "rad or m" "arm 1's smallest distance to a position limit" => figure_value(&s.headroom[0].position_margin),
-    arm1_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom[0].position_margin),
-    arm1_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom[0].position_margin),
-    arm2_peak_torque_pct: OptFloat "%" "arm 2's peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[1].torque_pct),
-    arm2_peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[1].torque_pct),
-    arm2_peak_velocity_pct: OptFloat "%" "arm 2's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[1].velocity_pct),
-    arm2_peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[1].velocity_pct),
-    arm2_min_position_margin: OptFloat "rad or m" "arm 2's smallest distance to a position limit" => figure_value(&s.headroom[1].position_margin),
-    arm2_min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom[1].position_margin),
-    arm2_min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom[1].position_margin),
+} per "grasp" g {
+    contact: Str "" "arm {}'s contact model" => s.grasps[g].contact,
+    min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[g].min_margin,
+    min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[g].min_margin_time_s,
+    min_margin_binding: Str "" "what binds there" => s.grasps[g].min_margin_binding.name(),
+    slip_steps: Int "rows" "rows with a negative margin" => s.grasps[g].slip_steps,
+    first_slip_s: OptFloat "s" "the first such row" => s.grasps[g].first_slip_s,
+    first_slip_binding: Str "" "what binds there" => s.grasps[g].first_slip_binding.name(),
+} per "arm" a {
+    peak_torque_pct: OptFloat "%" "arm {}'s peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[a].torque_pct),
+    peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[a].torque_pct),
+    peak_velocity_pct: OptFloat "%" "arm {}'s peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[a].velocity_pct),
+    peak_velocity_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[a].velocity_pct),
+    min_position_margin: OptFloat "rad or m" "arm {}'s smallest distance to a position limit" => figure_value(&s.headroom[a].position_margin),
+    min_position_margin_joint: OptStr "" "the joint where it was smallest" => figure_joint(&s.headroom[a].position_margin),
+    min_position_margin_unit: OptStr "" "its unit, rad or m" => figure_unit(&s.headroom[a].position_margin),
+} after {
     force_policy_solved_steps: Int "rows" "rows whose ε_d the force policy's program chose" => s.policy_steps[1],
     force_policy_fallback_steps: Int "rows" "rows where the program was infeasible" => s.policy_steps[2],
     force_policy_violated_steps: Int "rows" "rows whose solved plan the plant's wrenches missed" => s.policy_steps[3],
