@@ -131,11 +131,8 @@ def test_k_arm_bad_input_is_a_model_error():
         chaindyn.RigidObject.for_arms(2.5, np.eye(3), grasps[:1])
     with pytest.raises(ValueError, match=r"^DualArm: terms needs exactly 2 arms, got 3$"):
         sys.terms(q, qd)
-    # The Python controller and simulation are written for two arms (the core's take k).
-    with pytest.raises(chaindyn.ModelError, match=r"^the decoupled controller needs exactly 2 arms, got 3$"):
-        chaindyn.DecoupledController(sys, q0=q)
-    with pytest.raises(chaindyn.ModelError, match=r"the closed-chain simulator needs exactly 2 arms, got 3"):
-        chaindyn.Simulation(sys, chaindyn.ZeroTorque(sys.dof), q0=q)
+    # The Python controller and simulation take k arms (test_multi_arm_simulation.py).
+    assert chaindyn.Simulation(sys, chaindyn.ZeroTorque(sys.dof), q0=q).run(0.002).f.shape == (3, 3, 6)
     # Two arms through the general constructor: the two-arm model, bit for bit.
     two = chaindyn.RigidObject.for_arms(2.5, np.diag([0.05, 0.07, 0.09]), grasps[:2])
     a = chaindyn.DualArm.from_arms(arms[:2], two, [0.3, 0.7]).forward_dynamics(q[:13], qd[:13], tau[:13])

@@ -215,7 +215,7 @@ mod runs {
 
     fn assert_records(what: &str, a: &Record, b: &Record) {
         assert_eq!(a.len(), b.len(), "{what}: recorded steps");
-        for (name, x, y) in [("t", &a.t, &b.t), ("q", &a.q, &b.q), ("qd", &a.qd, &b.qd), ("tau", &a.tau, &b.tau), ("eps", &a.eps, &b.eps), ("f1", &a.f1, &b.f1), ("energy", &a.energy, &b.energy), ("pose_error", &a.pose_error, &b.pose_error)] {
+        for (name, x, y) in [("t", &a.t, &b.t), ("q", &a.q, &b.q), ("qd", &a.qd, &b.qd), ("tau", &a.tau, &b.tau), ("eps", &a.eps, &b.eps), ("f", &a.f, &b.f), ("energy", &a.energy, &b.energy), ("pose_error", &a.pose_error, &b.pose_error)] {
             assert_bits(&format!("{what}: {name}"), x, y);
         }
         assert_eq!(a, b, "{what}: records");

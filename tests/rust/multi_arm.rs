@@ -442,11 +442,23 @@ fn a_k_arm_model_and_its_object_round_trip_through_their_saved_bytes() {
         assert_eq!(RigidObject::from_bytes(&ob).unwrap(), obj);
         // A truncated byte string is refused with a typed error.
         assert!(DualArmModel::from_bytes(&bytes[..bytes.len() - 3]).is_err());
-        // A saved controller holds a two-arm model and internal-wrench state: a k-arm one is
-        // refused when read back (a typed error), never restored cut short.
-        let ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
-        let e = DecoupledController::from_bytes(&ctrl.to_bytes()).unwrap_err();
-        assert!(matches!(e, chaindyn::state::StateError::Length { .. }), "{e}");
+        // A saved controller holds its k-arm model and every block of its internal-wrench state:
+        // restored mid-run, it commands the same torques bit for bit; a cut-off state is refused.
+        let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
+        ctrl.set_eps_ref(model.arm_count(), WrenchReference::Constant(vec6(&nalgebra::Vector3::new(1.0, -2.0, 0.5), &nalgebra::Vector3::zeros()))).unwrap();
+        let f: Vec<Vec6> = (0..model.arm_count()).map(|i| Vec6::from_element(0.1 * i as f64)).collect();
+        let qd = vec![0.01; model.dof()];
+        ctrl.torque_measured(0.0, &q0, &qd, Some(&f)).unwrap();
+        ctrl.torque_measured(0.001, &q0, &qd, Some(&f)).unwrap();
+        let mut back = DecoupledController::from_bytes(&ctrl.to_bytes()).unwrap();
+        assert_eq!(back.to_bytes(), ctrl.to_bytes());
+        assert_eq!(back.integral(), ctrl.integral());
+        assert_eq!(back.eps_desired(), ctrl.eps_desired());
+        let a = ctrl.torque_measured(0.002, &q0, &qd, Some(&f)).unwrap().clone();
+        let b = back.torque_measured(0.002, &q0, &qd, Some(&f)).unwrap().clone();
+        assert_eq!(a, b);
+        let bytes = ctrl.to_bytes();
+        assert!(DecoupledController::from_bytes(&bytes[..bytes.len() - 3]).is_err());
     }
     // Two arms keep the two-arm kind and bytes.
     let (model, _) = dual("ur5", 0.4);

@@ -204,11 +204,11 @@ fn a_restored_k_arm_simulation_continues_bit_for_bit() {
         // A misfit state is a typed error: another plant's arm count.
         let (other, _) = pandas_plate(if k == 3 { 4 } else { 3 }, None);
         let e = Simulation::restore(other.clone(), ZeroTorque::new(other.dof()), SimOptions::default(), state.clone()).err().unwrap();
-        assert!(matches!(e, chaindyn::sim::RestoreError::Length { .. }), "{e}");
+        assert!(matches!(e, chaindyn::sim::closed_chain::RestoreError::Length { .. }), "{e}");
         let mut bad = state.clone();
         bad.closure.pop();
         let e = Simulation::restore(model.clone(), ZeroTorque::new(model.dof()), SimOptions::default(), bad).err().unwrap();
-        assert_eq!(e, chaindyn::sim::RestoreError::Length { what: "closure", expected: 6 * (k - 1), got: 6 * (k - 1) - 1 });
+        assert_eq!(e, chaindyn::sim::closed_chain::RestoreError::Length { what: "closure", expected: 6 * (k - 1), got: 6 * (k - 1) - 1 });
         let mut bad = state.clone();
         bad.sensors.as_mut().unwrap().pop();
         let e = Simulation::restore(model.clone(), ZeroTorque::new(model.dof()), SimOptions::default(), bad).err().unwrap();

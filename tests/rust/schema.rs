@@ -39,7 +39,7 @@ fn every_channel_is_described_once_with_a_shape_a_unit_and_one_line_of_doc() {
         assert!(!c.doc.is_empty() && !c.doc.contains('\n') && !c.doc.starts_with(' ') && c.doc.ends_with('.'), "{}: doc {:?}", c.name, c.doc);
         for d in c.shape {
             if let Dim::Size(s) = d {
-                assert_eq!(*s, "N12", "{}: a size the closed chain's record does not have", c.name);
+                assert!(["N12", "k", "E"].contains(s), "{}: a size the closed chain's record does not have: {s}", c.name);
             }
         }
     }
@@ -59,10 +59,12 @@ fn the_row_size_and_the_reservations_follow_the_schema() {
         assert_eq!(Record::row_bytes(dof), expect, "dof {dof}");
         assert_eq!(r.size("N12"), dof);
     }
+    let sizes = Record::new(3);
+    assert_eq!((sizes.size("k"), sizes.size("E")), (2, 6));
     let mut r = Record::new(3);
     r.reserve(5);
     for (c, col) in Record::CHANNELS.iter().zip(r.columns_mut()) {
-        let w = c.width(|_| 3);
+        let w = c.width(|s| sizes.size(s));
         let cap = match col {
             ColumnMut::F64(v) => v.capacity(),
             ColumnMut::U8(v) => v.capacity(),

@@ -212,13 +212,16 @@ fn varint(mut v: u64, out: &mut Vec<u8>) {
 
 #[test]
 fn huge_claimed_lengths_allocate_nothing_they_claim() {
-    // A record of 14 joints whose first channel claims 2^60 entries, a model whose joint list
-    // claims 2^40 joints and a string of 2^50 bytes: each refused, within a small budget.
+    // A record of 14 joints of two arms whose first channel claims 2^60 entries, a model whose
+    // joint list claims 2^40 joints and a string of 2^50 bytes: each refused, within a small
+    // budget.
     let mut header = MAGIC.to_vec();
     header.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     let mut rec = header.clone();
     rec.extend_from_slice(&StateKind::Record.code().to_le_bytes());
-    varint(14, &mut rec);
+    for size in [14, 2, 6] {
+        varint(size, &mut rec);
+    }
     varint(1 << 60, &mut rec);
     rec.extend_from_slice(&[0u8; 64]);
     let mut model = header.clone();
@@ -294,13 +297,13 @@ fn states_that_do_not_fit_are_refused_with_typed_errors() {
     s.options.dt = -1.0;
     assert!(matches!(again(&s), Err(StateError::Restore { .. })));
     let mut s = base.clone();
-    s.plant.c1 = 2.0;
+    two_arms(&mut s.plant).c1 = 2.0;
     assert!(matches!(again(&s), Err(StateError::ClosedChain { kind: StateKind::Simulation, source: chaindyn::ClosedChainError::LoadDistribution { .. } })));
     let mut s = base.clone();
-    s.plant.object.mass = -1.0;
+    two_arms(&mut s.plant).object.mass = -1.0;
     assert!(matches!(again(&s), Err(StateError::ClosedChain { source: chaindyn::ClosedChainError::ObjectMass { .. }, .. })));
     let mut s = base.clone();
-    s.plant.object.contacts[1] = GraspContact::Point { friction: -1.0 };
+    two_arms(&mut s.plant).object.contacts[1] = GraspContact::Point { friction: -1.0 };
     assert!(matches!(again(&s), Err(StateError::ClosedChain { source: chaindyn::ClosedChainError::GraspContact { index: 2, .. }, .. })));
     // A model's parts: as the URDF path refuses them.
     let m = chaindyn::models::panda();
@@ -424,4 +427,12 @@ fn closed_chain_results_round_trip_and_misfits_are_refused() {
     r.selection = vec![13];
     assert!(matches!(ChainReduction::from_bytes(&r.to_bytes()), Err(StateError::TooLarge { limit: 12, got: 13, .. })));
     assert!(matches!(ChainTerms::from_bytes(&dynamics.to_bytes()), Err(StateError::Kind { expected: StateKind::ChainTerms, .. })));
+}
+
+/// The two-arm plant of a saved simulation's state.
+fn two_arms(p: &mut chaindyn::state::ChainPlantState) -> &mut chaindyn::state::DualArmModelState {
+    match p {
+        chaindyn::state::ChainPlantState::Two(p) => p,
+        chaindyn::state::ChainPlantState::Many(_) => panic!("a two-arm plant"),
+    }
 }

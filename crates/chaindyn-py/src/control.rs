@@ -502,7 +502,9 @@ fn force_policy(
 /// ``copy()`` / ``copy.copy`` / ``copy.deepcopy`` give an independent controller with the
 /// same configuration and state. A ``Simulation`` runs its own copy.
 ///
-/// model: the controller's model (copied). reduction: "object" (ν = [v_c; R q̇], R the
+/// model: the controller's model (copied), of k ≥ 2 arms (``DualArm.from_arms``; with
+/// k > 2 ``eps`` is arm 2's block of ε_d, arms 3…k's are zero, and c1 stays the model's
+/// shares). reduction: "object" (ν = [v_c; R q̇], R the
 /// N12 − 12 redundancy joints; needs N12 ≥ 12) or "joints" (ν = N12 − 6 independent joint
 /// velocities). q0 (N12,), required: the configuration at which the pseudovelocities
 /// (the selection) are picked, kept fixed afterwards, and the default posture targets

@@ -266,7 +266,9 @@ impl SimulationRecord {
 /// Two arms holding an object (``plant``, the true model) driven by a controller,
 /// integrated at a fixed step dt; after every step the state is projected back onto the
 /// closed chain (docs/theory.md §7). The controller's measured wrenches are the plant's contact
-/// wrenches of the previous step.
+/// wrenches of the previous step. A plant of k > 2 arms (``DualArm.from_arms``) runs the same
+/// way: its record holds every arm (``f`` (K, k, 6), ``eps`` (K, 6(k − 1)), ...), its summary
+/// a ``graspI_*`` and an ``armI_*`` group per arm, and it pickles bit for bit.
 ///
 /// The simulation takes a **copy** of the controller at construction (and of the plant):
 /// changing ``controller`` afterwards does not affect it; ``sim.controller`` gives a copy of
@@ -369,18 +371,20 @@ impl Simulation {
     }
 
     /// The core's state of the simulation, with what ``run_batch`` starts from: the state of
-    /// the controller last given and the plant's shares as given (c1 for two arms, every
-    /// arm's share for more).
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Vec<f64>))> {
+    /// the controller last given and the plant's shares as given (c1, a float, for two arms;
+    /// the list of every arm's share for more).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyAny>))> {
         let py = slf.py();
         let s = slf.try_borrow()?;
         let f = slf.as_any().get_type().into_any().getattr("_from_state")?;
-        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c().to_vec())))
+        let plant = &s.start.0;
+        let shares = if plant.arm_count() == 2 { plant.c1().into_pyobject(py)?.into_any() } else { PyList::new(py, plant.c())?.into_any() };
+        Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), shares)))
     }
 
     /// The simulation of ``__reduce__``'s state, restored by the core.
     #[classmethod]
-    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c: Vec<f64>) -> PyResult<Self> {
+    fn _from_state(_cls: &Bound<'_, PyType>, py: Python<'_>, state: &Bound<'_, PyAny>, start_controller: &Bound<'_, PyAny>, start_c: &Bound<'_, PyAny>) -> PyResult<Self> {
         const C: &str = "Simulation";
         let inner = pickle::restore::<sim::Simulation<ChainController>>(C, state)?;
         let start_ctrl = pickle::restore::<ChainController>(C, start_controller)?;
@@ -389,11 +393,17 @@ impl Simulation {
             return Err(pickle::state_error(C, format!("a starting controller of {} joints for a plant of {n}", start_ctrl.dof())));
         }
         let mut start_plant = inner.plant().clone();
-        if start_c.len() != start_plant.arm_count() {
-            return Err(pickle::state_error(C, format!("{} starting shares for a plant of {} arms", start_c.len(), start_plant.arm_count())));
+        // Two arms: c₁ (c₂ = 1 − c₁, as the plant was built); more: every arm's share.
+        if start_plant.arm_count() == 2 {
+            let c1: f64 = start_c.extract()?;
+            guard(py, || start_plant.set_c1(c1))?;
+        } else {
+            let c: Vec<f64> = start_c.extract()?;
+            if c.len() != start_plant.arm_count() {
+                return Err(pickle::state_error(C, format!("{} starting shares for a plant of {} arms", c.len(), start_plant.arm_count())));
+            }
+            guard(py, || start_plant.set_shares(&c))?;
         }
-        // Two arms: c₁ as given, c₂ = 1 − c₁ (as the plant was built); more: every share.
-        guard(py, || if start_c.len() == 2 { start_plant.set_c1(start_c[0]) } else { start_plant.set_shares(&start_c) })?;
         Ok(Simulation { inner, start: (start_plant, start_ctrl) })
     }
 

@@ -6,10 +6,12 @@
 //! its unit. The same invocation gives the type's `CHANNELS` (a [`ChannelInfo`] per channel, in
 //! the order of the fields) and every per-channel operation (reserve, clear, truncate, the
 //! row-length check, `columns()`), so that adding a channel is one entry plus the code that
-//! fills it. Each summary field is written once, in the `summary_fields!` invocation beside
+//! fills it. Each summary field is written once, in the `summary_fields!` (or, for a summary
+//! with a group of fields per grasp and per arm, `summary_fields_per_item!`) invocation beside
 //! its summary type, with how its value is read ([`super::RunSummary::fields`] and
-//! [`super::RunSummary::values`]; a field of each grasp or arm once for all of them). The bindings, the command line's log and sweep table and the
-//! documentation read these tables or are checked against them.
+//! [`super::RunSummary::values`]; a field of each grasp or arm once for all k of them). The
+//! bindings, the command line's log and sweep table and the documentation read these tables or
+//! are checked against them.
 //!
 //! A channel may hold its rows as spatial 6-vectors ([`Vec6`], one per row) of which the schema
 //! gives the entries that count (`f₂ᶜ`: the first d), and a channel may be optional: filled
