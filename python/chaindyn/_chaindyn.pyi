@@ -1478,12 +1478,13 @@ def contact_record_schema() -> List[Dict[str, Any]]:
     compliant wrist fills (a rigid arm's record has rows of no entries there)."""
     ...
 
-def summary_schema(arms: int = 2) -> List[Dict[str, str]]:
+def summary_schema(arms: Optional[int] = None) -> List[Dict[str, str]]:
     """The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
     them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
     ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
-    line). ``arms``: the run's arm count k (each grasp's and each arm's fields once per arm,
-    ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2 or above 64."""
+    line). ``arms``: the run's arm count k, default two (each grasp's and each arm's fields
+    once per arm, ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2
+    or above 64."""
     ...
 
 def contact_summary_schema() -> List[Dict[str, str]]:

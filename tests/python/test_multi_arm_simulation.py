@@ -25,7 +25,7 @@ def _simulation(k, seed, controller):
     arms, sys, pin_sys, grasps, states = _setup(k, seed)
     q0 = states[0][0]
     if controller == "decoupled":
-        ctrl = chaindyn.DecoupledController(sys, "joints", q0, ki=2.0)
+        ctrl = chaindyn.DecoupledController(sys, "joints", q0=q0, ki=2.0)
     else:
         ctrl = chaindyn.ZeroTorque(sys.dof)
     sim = chaindyn.Simulation(sys, ctrl, dt=1e-3, q0=q0, torque_limits=False)
@@ -64,14 +64,17 @@ def test_a_k_arm_record_holds_every_arm_and_matches_constraint_dynamics(k, seed)
         centre = rec.object_pose[row][:3, 3]
         starts = np.cumsum([0] + [a.dof for a in arms])
         levers = [a.fk(q[starts[i]:starts[i + 1]])[:3, 3] - centre for i, a in enumerate(arms)]
+        # Relative to the row's largest wrench entry (ε itself may be near zero).
+        scale = max(np.abs(rec.f[row]).max(), np.abs(rec.y[row]).max())
         y = sum(_l(levers[i], rec.f[row, i]) for i in range(k))
-        worst["identities"] = max(worst["identities"], _rel(y, rec.y[row]))
+        worst["identities"] = max(worst["identities"], np.abs(y - rec.y[row]).max() / scale)
         for j in range(1, k):
             eps_j = _l(levers[j], rec.f[row, j]) - rec.c[row, j] * rec.y[row]
-            worst["identities"] = max(worst["identities"], _rel(eps_j, rec.eps[row, 6 * (j - 1):6 * j]))
+            worst["identities"] = max(worst["identities"], np.abs(eps_j - rec.eps[row, 6 * (j - 1):6 * j]).max() / scale)
         # The same values as the plant's forward dynamics at the row's state.
         r = sys.forward_dynamics(q, qd, tau)
-        assert _rel(rec.eps[row], r.eps) <= RTOL and _rel(rec.f[row], r.f) <= RTOL and _rel(rec.y[row], r.Y) <= RTOL
+        for got, want in ((rec.eps[row], r.eps), (rec.f[row], r.f), (rec.y[row], r.Y)):
+            assert np.abs(got - want).max() <= RTOL * scale, (row, np.abs(got - want).max() / scale)
     assert worst["identities"] <= RTOL, worst
     print(f"k={k}: against Pinocchio {worst['pinocchio']:.1e}, identities {worst['identities']:.1e}")
     # The summary: a grasp and an arm group per arm, described by summary_schema(arms=k).
@@ -104,7 +107,7 @@ def test_a_k_arm_simulation_pickled_mid_run_continues_bit_for_bit(controller):
 def test_the_k_arm_controller_takes_k_measured_wrenches():
     arms, sys, _, _, states = _setup(3, 1)
     q, qd, _ = states[0]
-    ctrl = chaindyn.DecoupledController(sys, "joints", q)
+    ctrl = chaindyn.DecoupledController(sys, "joints", q0=q)
     f = np.zeros((3, 6))
     tau = ctrl.torque(q, qd, 0.0, f)
     assert tau.shape == (sys.dof,)

@@ -104,6 +104,11 @@ fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
             position_margin: figure(&k("min_position_margin"), &k("min_position_margin_joint"), Some(&k("min_position_margin_unit")))?,
         })
     };
+    // Two arms, or as many as the dict has grasp groups (`grasp3_contact`, …).
+    let mut arms = 2;
+    while d.contains(format!("grasp{}_contact", arms + 1))? {
+        arms += 1;
+    }
     let steps = u("steps")?;
     let (solved, fallback, violated) = (u("force_policy_solved_steps")?, u("force_policy_fallback_steps")?, u("force_policy_violated_steps")?);
     let saturated_joint = match (get::<Option<usize>>(d, "saturated_joint")?, get::<Option<String>>(d, "saturated_joint_name")?) {
@@ -132,8 +137,8 @@ fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
         saturated_joint,
         position_limit: limit("position_limit")?,
         velocity_limit: limit("velocity_limit")?,
-        grasps: [grasp(1)?, grasp(2)?],
-        headroom: [arm(1)?, arm(2)?],
+        grasps: (1..=arms).map(grasp).collect::<PyResult<_>>()?,
+        headroom: (1..=arms).map(arm).collect::<PyResult<_>>()?,
         policy_steps: [steps.saturating_sub(solved + fallback + violated), solved, fallback, violated],
     })
 }
@@ -192,11 +197,14 @@ fn fields_list<'py>(py: Python<'py>, fields: &[FieldInfo]) -> PyResult<Bound<'py
 /// The fields of ``SimulationRecord.summary()``, in the dict's order, as the core describes
 /// them once: a list of dicts with the keys ``name``, ``dtype`` (``"int"``, ``"float"``,
 /// ``"str"``, or one of them ``" or None"``), ``unit`` (``""`` for a name) and ``doc`` (one
-/// line). ``arms``: the run's arm count k (each grasp's and each arm's fields once per arm,
-/// ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2 or above 64.
+/// line). ``arms``: the run's arm count k, default two (each grasp's and each arm's fields
+/// once per arm, ``grasp3_*`` and ``arm3_*`` after those of arms 1 and 2); ValueError below 2
+/// or above 64.
 #[pyfunction]
-#[pyo3(signature = (arms=2))]
-pub fn summary_schema(py: Python<'_>, arms: usize) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+#[pyo3(signature = (arms=None))]
+pub fn summary_schema(py: Python<'_>, arms: Option<usize>) -> PyResult<Bound<'_, pyo3::types::PyList>> {
+    // Two arms unless told (the fields as they were before k arms).
+    let arms = arms.unwrap_or(2);
     if !(2..=chaindyn::state::MAX_RECORD_ARMS).contains(&arms) {
         return Err(pyo3::exceptions::PyValueError::new_err(format!("arms: expected 2 to {} arms, got {arms}", chaindyn::state::MAX_RECORD_ARMS)));
     }

@@ -57,7 +57,7 @@ pub struct RunSummary {
     pub velocity_limit: LimitReport,
     /// Each grasp (one per arm, in order) against its contact model.
     pub grasps: Vec<GraspReport>,
-    /// How close each arm (in order) came to its joint limits.
+    /// How close each arm (in order) came to its joint limits (as many as `grasps`).
     pub headroom: Vec<Headroom>,
     /// Rows per force-policy code of the record's `force_policy` channel: fixed, solved,
     /// fallback (the program was infeasible), violated (solved, but the plant's margins missed
@@ -273,6 +273,8 @@ impl RunSummary {
 }
 
 // The summary's fields, each once: name, type, unit, doc and value (`crate::sim::schema`).
+// invariant: `headroom` has as many entries as `grasps` (one per arm; `RunTally::summary`
+// builds both from the model's arm count), so the arm group reads k headroom reports.
 summary_fields_per_item!(RunSummary, s, s.grasps.len(), {
     steps: Int "rows" "K, the rows summarised" => s.steps,
     final_time_s: Float "s" "the last row's time" => s.final_time_s,
