@@ -213,15 +213,16 @@ def test_state_bytes_claiming_huge_lengths_are_refused_under_a_memory_cap():
         arm = twopandas.panda(0.75, 0.0)
         fa, (arm_state,) = arm.__reduce__()
         t = np.ascontiguousarray(rec.t)
-        marker = bytes([14, len(rec)]) + t[:2].tobytes()
+        # The record's sizes (14 joints, 2 arms, 6 internal-wrench entries), then its rows.
+        marker = bytes([14, 2, 6, len(rec)]) + t[:2].tobytes()
         at = state.rfind(marker)
         assert at > 0
-        rows = state[:at + 1] + varint(2**36) + state[at + 2:]
+        rows = state[:at + 3] + varint(2**36) + state[at + 4:]
         # The records' own states (a record with its summary): the rows of the time claimed.
         fr, (rec_state,) = rec.__reduce__()
         at = rec_state.find(marker)
         assert at == 8
-        rec_rows = rec_state[:at + 1] + varint(2**36) + rec_state[at + 2:]
+        rec_rows = rec_state[:at + 3] + varint(2**36) + rec_state[at + 4:]
         from test_contact_sim import task
         csim = task("fixed")
         crec = csim.run(0.004)

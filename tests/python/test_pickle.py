@@ -353,7 +353,7 @@ def refuses_bad_bytes(obj):
         f({"format": 1}, *rest)
     with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: not a chaindyn state"):
         f(b"XXXX" + state[4:], *rest)
-    with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 2"):
+    with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 3"):
         f(state[:4] + (99).to_bytes(2, "little") + state[6:], *rest)
     kind = int.from_bytes(state[6:8], "little")
     other = 2 if kind == 1 else 1
@@ -404,17 +404,18 @@ def test_states_that_do_not_fit_are_refused_by_the_core():
     # A damaged record in a simulation's state: its channel lengths against its rows.
     rec = sim.record
     t = np.ascontiguousarray(rec.t)
-    marker = bytes([14, len(rec)]) + t[:2].tobytes()
+    # The record's sizes (14 joints, 2 arms, 6 internal-wrench entries), then its rows.
+    marker = bytes([14, 2, 6, len(rec)]) + t[:2].tobytes()
     at = state.rfind(marker)
     assert at > 0
-    bad = state[:at] + bytes([14, len(rec) - 1]) + t[:len(rec) - 1].tobytes() + state[at + 2 + 8 * len(rec):]
+    bad = state[:at] + bytes([14, 2, 6, len(rec) - 1]) + t[:len(rec) - 1].tobytes() + state[at + 4 + 8 * len(rec):]
     k = len(rec)
     with pytest.raises(ValueError, match=f"record channel 1 .* has {14 * k} entries, expected {14 * (k - 1)}"):
         f(bad, start, c1)
     # The same damage in a record's own state (the record with its summary).
     f, (state,) = sim.record.__reduce__()
     assert state.find(marker) == 8
-    bad = state[:8] + bytes([14, k - 1]) + t[:k - 1].tobytes() + state[8 + 2 + 8 * k:]
+    bad = state[:8] + bytes([14, 2, 6, k - 1]) + t[:k - 1].tobytes() + state[8 + 4 + 8 * k:]
     with pytest.raises(ValueError, match=f"^SimulationRecord: cannot unpickle: Record state: record channel 1 .* has {14 * k} entries, expected {14 * (k - 1)}"):
         f(bad)
     # A closed chain's record is not a contact record.
