@@ -401,10 +401,7 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     ctrl.c1 = chaindyn::control::Schedule::Constant(0.5);
     let e = ctrl.torque_measured(0.0, &q, &vec![0.0; model.dof()], None).unwrap_err();
     assert_eq!(e, ClosedChainError::NeedsTwoArms { what: "a load-distribution schedule", got: 3 });
-    // The simulator takes any k; a saved simulation state holds two arms.
-    let sim = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), &q, &vec![0.0; model.dof()]).unwrap();
-    let e = chaindyn::sim::Simulation::restore(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), chaindyn::sim::SimOptions::default(), sim.state()).err().unwrap();
-    assert!(e.to_string().contains("restoring a simulation needs exactly 2 arms, got 3"), "{e}");
+    // The simulator takes any k, and so does a saved simulation state (tests/rust/multi_arm_record.rs).
     // The frictional plant in the simulator likewise.
     let options = chaindyn::sim::SimOptions { plant: chaindyn::sim::GraspPlant::Frictional, ..Default::default() };
     let e = chaindyn::sim::Simulation::new(model.clone(), chaindyn::sim::ZeroTorque::new(model.dof()), options, &q, &vec![0.0; model.dof()]).err().unwrap();
@@ -445,11 +442,23 @@ fn a_k_arm_model_and_its_object_round_trip_through_their_saved_bytes() {
         assert_eq!(RigidObject::from_bytes(&ob).unwrap(), obj);
         // A truncated byte string is refused with a typed error.
         assert!(DualArmModel::from_bytes(&bytes[..bytes.len() - 3]).is_err());
-        // A saved controller holds a two-arm model and internal-wrench state: a k-arm one is
-        // refused when read back (a typed error), never restored cut short.
-        let ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
-        let e = DecoupledController::from_bytes(&ctrl.to_bytes()).unwrap_err();
-        assert!(matches!(e, chaindyn::state::StateError::Length { .. }), "{e}");
+        // A saved controller holds its k-arm model and every block of its internal-wrench state:
+        // restored mid-run, it commands the same torques bit for bit; a cut-off state is refused.
+        let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q0).unwrap();
+        ctrl.set_eps_ref(model.arm_count(), WrenchReference::Constant(vec6(&nalgebra::Vector3::new(1.0, -2.0, 0.5), &nalgebra::Vector3::zeros()))).unwrap();
+        let f: Vec<Vec6> = (0..model.arm_count()).map(|i| Vec6::from_element(0.1 * i as f64)).collect();
+        let qd = vec![0.01; model.dof()];
+        ctrl.torque_measured(0.0, &q0, &qd, Some(&f)).unwrap();
+        ctrl.torque_measured(0.001, &q0, &qd, Some(&f)).unwrap();
+        let mut back = DecoupledController::from_bytes(&ctrl.to_bytes()).unwrap();
+        assert_eq!(back.to_bytes(), ctrl.to_bytes());
+        assert_eq!(back.integral(), ctrl.integral());
+        assert_eq!(back.eps_desired(), ctrl.eps_desired());
+        let a = ctrl.torque_measured(0.002, &q0, &qd, Some(&f)).unwrap().clone();
+        let b = back.torque_measured(0.002, &q0, &qd, Some(&f)).unwrap().clone();
+        assert_eq!(a, b);
+        let bytes = ctrl.to_bytes();
+        assert!(DecoupledController::from_bytes(&bytes[..bytes.len() - 3]).is_err());
     }
     // Two arms keep the two-arm kind and bytes.
     let (model, _) = dual("ur5", 0.4);
@@ -648,7 +657,7 @@ fn three_pandas_lift_a_triangular_plate_and_hold_its_internal_wrench() {
     assert!(dv(&e).norm() <= 1e-12, "closure error {:.2e} at the end", dv(&e).norm());
     let worst = r.closure_error.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     assert!(worst < 1e-10, "closure error removed by a step: {worst:.2e}");
-    // ε tracks its reference: every block at the end, arm 2's block (the record's) all along.
+    // ε tracks its reference: every block at the end, arm 2's block all along.
     let want = sim.controller.eps_desired().to_vec();
     let got = sim.plant_data().eps.as_slice().to_vec();
     assert_eq!(got.len(), 12);
@@ -659,8 +668,8 @@ fn three_pandas_lift_a_triangular_plate_and_hold_its_internal_wrench() {
     let miss = dv(&got) - dv(&want);
     assert!(miss.norm() < 1e-2, "ε misses ε_d by {:.3e} N at the end", miss.norm());
     let worst = (0..r.len()).map(|row| {
-        let a = &r.eps[6 * row..6 * row + 6];
-        let b = &r.eps_ref[6 * row..6 * row + 6];
+        let a = &r.eps_row(row)[..6];
+        let b = &r.eps_ref_row(row)[..6];
         a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
     }).fold(0.0f64, f64::max);
     assert!(worst < 3e-2, "arm 2's ε misses its reference by {worst:.3e} N during the lift");

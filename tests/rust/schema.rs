@@ -39,7 +39,7 @@ fn every_channel_is_described_once_with_a_shape_a_unit_and_one_line_of_doc() {
         assert!(!c.doc.is_empty() && !c.doc.contains('\n') && !c.doc.starts_with(' ') && c.doc.ends_with('.'), "{}: doc {:?}", c.name, c.doc);
         for d in c.shape {
             if let Dim::Size(s) = d {
-                assert_eq!(*s, "N12", "{}: a size the closed chain's record does not have", c.name);
+                assert!(["N12", "k", "E"].contains(s), "{}: a size the closed chain's record does not have: {s}", c.name);
             }
         }
     }
@@ -59,10 +59,12 @@ fn the_row_size_and_the_reservations_follow_the_schema() {
         assert_eq!(Record::row_bytes(dof), expect, "dof {dof}");
         assert_eq!(r.size("N12"), dof);
     }
+    let sizes = Record::new(3);
+    assert_eq!((sizes.size("k"), sizes.size("E")), (2, 6));
     let mut r = Record::new(3);
     r.reserve(5);
     for (c, col) in Record::CHANNELS.iter().zip(r.columns_mut()) {
-        let w = c.width(|_| 3);
+        let w = c.width(|s| sizes.size(s));
         let cap = match col {
             ColumnMut::F64(v) => v.capacity(),
             ColumnMut::U8(v) => v.capacity(),
@@ -125,7 +127,7 @@ fn kind(v: &FieldValue<'_>) -> FieldType {
 
 #[test]
 fn every_summary_field_is_described_once_and_valued_by_its_type() {
-    for fields in [RunSummary::FIELDS, ContactRunSummary::FIELDS] {
+    for fields in [RunSummary::fields_for(2), ContactRunSummary::FIELDS] {
         let mut names: Vec<&str> = fields.iter().map(|f| f.name).collect();
         names.sort_unstable();
         names.dedup();
@@ -139,11 +141,11 @@ fn every_summary_field_is_described_once_and_valued_by_its_type() {
     let (model, r) = lift_record();
     let s = RunSummary::of(&r, &model).unwrap();
     let values = s.values();
-    assert_eq!(values.len(), RunSummary::FIELDS.len());
-    for (f, v) in RunSummary::FIELDS.iter().zip(&values) {
+    assert_eq!(values.len(), RunSummary::fields_for(2).len());
+    for (f, v) in RunSummary::fields_for(2).iter().zip(&values) {
         assert_eq!(kind(v), f.dtype, "{}", f.name);
     }
-    let value = |n: &str| values[RunSummary::FIELDS.iter().position(|f| f.name == n).unwrap()].clone();
+    let value = |n: &str| values[RunSummary::fields_for(2).iter().position(|f| f.name == n).unwrap()].clone();
     assert_eq!(value("steps"), FieldValue::Int(s.steps));
     assert_eq!(value("max_pose_error_m"), FieldValue::Float(s.max_pose_error_m));
     assert_eq!(value("max_closure_error_rad"), FieldValue::Float(s.max_closure_error_rad));
@@ -267,7 +269,7 @@ fn records_saved_with_their_summaries_come_back_bit_for_bit_and_misfits_are_refu
     let again = |s: &RecordWithSummary<Record>| RecordWithSummary::<Record>::from_bytes(&encode(StateKind::RecordWithSummary, s));
     let mut s = saved.clone();
     s.summary.pop();
-    assert!(matches!(again(&s), Err(StateError::Length { what, expected, .. }) if what == "summary" && expected == RunSummary::FIELDS.len()));
+    assert!(matches!(again(&s), Err(StateError::Length { what, expected, .. }) if what == "summary" && expected == RunSummary::fields_for(2).len()));
     let mut s = saved.clone();
     s.summary[0] = OwnedFieldValue::Str("many".into());
     assert!(matches!(again(&s), Err(StateError::Payload { reason, .. }) if reason.contains("'steps'")));
