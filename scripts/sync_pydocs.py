@@ -220,7 +220,7 @@ def current_doc(lines: List[str], item: Item) -> str:
     return "\n".join(out)
 
 
-EXCEPTIONS = {"ChaindynError", "ModelError", "DynamicsError", "SimulationError", "SeparationError", "LimitError", "SlipError"}
+EXCEPTIONS = {"ChaindynError", "ModelError", "DynamicsError", "SimulationError", "SeparationError", "LimitError", "SlipError", "DropError"}
 
 
 def main() -> int:

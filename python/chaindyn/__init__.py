@@ -111,6 +111,7 @@ from ._chaindyn import (
     MAX_THREADS,
     GRASP_BINDINGS,
     SlipError,
+    DropError,
 )
 from .log import Log, read_log
 from .sweeps import sweep
@@ -154,6 +155,7 @@ __all__ = [
     "MAX_THREADS",
     "GRASP_BINDINGS",
     "SlipError",
+    "DropError",
 ]
 
 # Contact with an environment of unknown dynamics (docs/theory.md §6, Featherstone).

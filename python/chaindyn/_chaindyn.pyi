@@ -43,6 +43,7 @@ __all__ = [
     "SeparationError",
     "LimitError",
     "SlipError",
+    "DropError",
     "Arm",
     "GraspContact",
     "RigidObject",
@@ -1107,6 +1108,20 @@ class SimulationRecord:
     grasp_cop: _F64
     """(K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
     frame); zeros where f_z ≤ 0."""
+    grasp_slip_distance: _F64
+    """(K, 2) each grasp's slip since t = 0 on the frictional plant: the distance (m) its
+    grasp frame's origin has moved in the tool frame; zeros on the welded plant."""
+    grasp_slip_angle: _F64
+    """(K, 2) each grasp's slip angle since t = 0 on the frictional plant: the angle (rad) its
+    grasp frame has turned in the tool frame; zeros on the welded plant."""
+    grasp_relative_twist: _F64
+    """(K, 2, 6) each grasp's relative twist [v; ω] (m/s, rad/s) on the frictional plant: the
+    object's grasp origin and rotation relative to the tool, tool axes; zeros on the welded
+    plant."""
+    grasp_contact_mode: npt.NDArray[np.uint8]
+    """(K, 2, 4) each grasp's contact modes in the last step: 0 stick, 1 slip, 2 open, 3 no
+    such contact (a patch has 4 corners, a point or a cup 1, a rigid grasp none); stick on
+    the welded plant."""
     def __len__(self) -> int: ...
     def limit_counts(self) -> Dict[str, npt.NDArray[np.int64]]:
         """Per-joint counts of the rows with each limit flag: a dict with the keys ``position``,
@@ -1143,7 +1158,9 @@ class SimulationRecord:
           rigid grasp): the first row with it; ``G_min_margin_binding`` (str): what binds there
           ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
           grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
-          ``G_first_slip_binding`` (str, "none" without one): what binds there.
+          ``G_first_slip_binding`` (str, "none" without one): what binds there;
+          ``G_final_slip_m`` (m): on the frictional plant the distance the grasp frame slid in
+          its tool by the last row (0.0 on the welded plant).
         - ``force_policy_solved_steps``, ``force_policy_fallback_steps``,
           ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
           chose, rows where it was infeasible, and rows where its plan was solved but the
@@ -1191,7 +1208,13 @@ class Simulation:
     ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
     on_slip: "report" (record each grasp's margin against the plant object's contacts in
     ``record.grasp_margin``) or "stop" (end the run at the first row with a negative margin,
-    raising SlipError).
+    raising SlipError). grasp_plant: "welded" (every grasp a weld: the closed chain) or
+    "frictional" (the object a free rigid body held by its grasps' contacts with Coulomb
+    friction, docs/frictional_plant.md; two arms; ``integrator`` applies to the welded plant
+    only); the record's ``grasp_slip_distance``, ``grasp_slip_angle``,
+    ``grasp_relative_twist`` and ``grasp_contact_mode`` then say how each grasp slips.
+    on_drop: on the frictional plant, once the object has dropped out of the hands, "stop"
+    (raise DropError at that row) or "continue" (let it fall 0.5 s more, then raise DropError).
 
     ValueError naming the argument for a bad option or a controller for another number of
     joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
@@ -1200,7 +1223,9 @@ class Simulation:
 
     Pickles at any point of a run (plant, controller with its state, options, the current
     state with its evaluation, the record, and what ``run_batch`` starts from): the copy
-    continues bit for bit as the original, e.g. in a ``multiprocessing`` worker."""
+    continues bit for bit as the original, e.g. in a ``multiprocessing`` worker. A simulation
+    on the frictional plant refuses to pickle (ValueError): its state does not hold the free
+    object's."""
 
     def __reduce__(self) -> Tuple[object, ...]: ...
 
@@ -1219,6 +1244,8 @@ class Simulation:
         projection_tol: float = 1e-12,
         limits: str = "report",
         on_slip: str = "report",
+        grasp_plant: str = "welded",
+        on_drop: str = "stop",
     ) -> "Simulation": ...
     def run(self, duration: float) -> SimulationRecord:
         """Advance by round(duration / dt) steps, with the GIL released; returns the whole
@@ -1243,8 +1270,9 @@ class Simulation:
         ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau``,
         ``limits`` (B, K, N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``,
         ``eps_ref``, ``f1``, ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6);
-        ``grasp_margin``, ``grasp_binding``, ``grasp_normal`` (B, K, 2); ``grasp_cop``
-        (B, K, 2, 2). The first failing run raises (its message starts with ``"run b: "``,
+        ``grasp_margin``, ``grasp_binding``, ``grasp_normal``, ``grasp_slip_distance``,
+        ``grasp_slip_angle`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2); ``grasp_relative_twist``
+        (B, K, 2, 6); ``grasp_contact_mode`` (B, K, 2, 4). The first failing run raises (its message starts with ``"run b: "``,
         attribute ``index``): SimulationError with that run's ``record`` if it diverged,
         DynamicsError if its q0 cannot be closed; MemoryError if the stacked records cannot
         be allocated."""
@@ -1538,6 +1566,16 @@ class SlipError(SimulationError):
     arm: int
     margin: float
     binding: str
+
+class DropError(SimulationError):
+    """A closed-chain simulation on the frictional plant (grasp_plant="frictional") ended because
+    its object dropped out of the hands (every contact open by more than 1 mm, or a grasp frame
+    moved more than 0.1 m in its tool since t = 0): at that row with on_drop="stop", 0.5 s of
+    fall later with on_drop="continue". Attributes: record (up to and including the last row),
+    time (float, the run's end), step (int), dropped (float, when it dropped)."""
+    record: "SimulationRecord"
+    step: int
+    dropped: float
 
 @final
 class ChangeOfBasis:

@@ -88,7 +88,7 @@ def sweep(
         if not quiet:
             print(
                 f"{counts['variants']} variants in {counts['wall_time']:.2f} s on Ray: {counts['ok']} ok, {counts['checks']} checks, {counts['failed']} failed, "
-                f"{counts['diverged']} diverged, {counts['limit']} stopped at a limit, {counts['slip']} at a lost grasp; results: {outp / 'results.parquet'}"
+                f"{counts['diverged']} diverged, {counts['limit']} stopped at a limit, {counts['slip']} at a lost grasp, {counts['lost']} dropped; results: {outp / 'results.parquet'}"
             )
         return outp / "results.parquet"
     if address is not None or chunk is not None:

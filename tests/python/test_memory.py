@@ -74,7 +74,8 @@ def show(label, f):
 
 CHANNELS = ["t", "q", "qd", "tau", "object_pose", "object_twist", "eps", "eps_ref", "f1", "f2", "y",
             "c1", "closure_error", "energy", "pose_error", "saturated", "limits", "force_policy",
-            "grasp_margin", "grasp_binding", "grasp_normal", "grasp_cop"]
+            "grasp_margin", "grasp_binding", "grasp_normal", "grasp_cop", "grasp_slip_distance", "grasp_slip_angle",
+            "grasp_relative_twist", "grasp_contact_mode"]
 
 def row_bytes(record):
     return sum(getattr(record, c).nbytes for c in CHANNELS) / len(record)

@@ -52,7 +52,7 @@ def names():
 def test_the_schema_is_well_formed():
     schema = chaindyn.record_schema()
     assert [set(c) for c in schema] == [{"name", "shape", "dtype", "unit", "doc"}] * len(schema)
-    assert len(set(names())) == len(schema) == 22
+    assert len(set(names())) == len(schema) == 26
     for c in schema:
         assert c["dtype"] in ("float64", "uint8", "int64")
         assert all(d == "N12" or (isinstance(d, int) and d > 0) for d in c["shape"]), c

@@ -63,13 +63,14 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
               "object_twist": (K, 6), "eps": (K, 6), "eps_ref": (K, 6), "f1": (K, 6), "f2": (K, 6),
               "y": (K, 6), "c1": (K,), "closure_error": (K, 6), "energy": (K,), "pose_error": (K, 6),
               "saturated": (K,), "limits": (K, N), "grasp_margin": (K, 2), "grasp_binding": (K, 2),
-              "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2), "force_policy": (K,)}
+              "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2), "force_policy": (K,), "grasp_slip_distance": (K, 2),
+              "grasp_slip_angle": (K, 2), "grasp_relative_twist": (K, 2, 6), "grasp_contact_mode": (K, 2, 4)}
     channels = rec.to_dict()
     assert set(channels) == set(shapes)
     for name, shape in shapes.items():
         a = getattr(rec, name)
         assert isinstance(a, np.ndarray) and a.shape == shape, (name, a.shape)
-        assert a.dtype == {"saturated": np.int64, "limits": np.uint8, "grasp_binding": np.uint8, "force_policy": np.uint8}.get(name, np.float64), (name, a.dtype)
+        assert a.dtype == {"saturated": np.int64, "limits": np.uint8, "grasp_binding": np.uint8, "force_policy": np.uint8, "grasp_contact_mode": np.uint8}.get(name, np.float64), (name, a.dtype)
         assert channels[name] is a
         # Rigid grasps have no margin (+inf) and nothing binds (0).
         assert np.all(np.isfinite(a)) if name != "grasp_margin" else np.all(a == np.inf), name

@@ -114,6 +114,7 @@ def test_an_attribute_documented_in_the_stub_must_be_a_runtime_descriptor():
     (chaindyn.SeparationError, ["record", "time", "step", "force", "tipping", "center_of_pressure"]),
     (chaindyn.LimitError, ["record", "time", "step", "arm", "joint", "kind", "value", "limit"]),
     (chaindyn.SlipError, ["record", "time", "step", "arm", "margin", "binding"]),
+    (chaindyn.DropError, ["record", "time", "step", "dropped"]),
     (chaindyn.DynamicsError, ["arm", "position_error", "orientation_error", "runs", "best", "arm_index"]),
 ])
 def test_exception_attributes_are_instance_attributes(cls, names):

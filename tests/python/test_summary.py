@@ -34,7 +34,7 @@ DUAL_KEYS = {
     "saturated_steps", "saturated_joint", "saturated_joint_name", "saturated_joint_steps",
     "force_policy_solved_steps", "force_policy_fallback_steps", "force_policy_violated_steps",
 } | {f"{x}_{y}" for x in ("position_limit", "velocity_limit") for y in ("steps", "joint", "joint_name", "joint_steps", "excess")} \
-  | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding")} \
+  | {f"{g}_{y}" for g in ("grasp1", "grasp2") for y in ("contact", "min_margin", "min_margin_time_s", "min_margin_binding", "slip_steps", "first_slip_s", "first_slip_binding", "final_slip_m")} \
   | {f"{a}_{y}" for a in ("arm1", "arm2") for y in HEADROOM}
 
 CONTACT_KEYS = {

@@ -26,6 +26,7 @@ mod derivatives;
 mod force_policy;
 mod frictional;
 mod frictional_arms;
+mod frictional_record;
 mod fuzz_urdf;
 mod grasp_contact;
 mod grasp_slip;

@@ -29,7 +29,7 @@ fn bytes(d: Dtype) -> usize {
 #[test]
 fn every_channel_is_described_once_with_a_shape_a_unit_and_one_line_of_doc() {
     let mut names: Vec<&str> = Record::CHANNELS.iter().map(|c| c.name).collect();
-    assert_eq!(names.len(), 22);
+    assert_eq!(names.len(), 26);
     assert_eq!(names[0], "t", "the first channel is the time, which counts the rows");
     names.sort_unstable();
     names.dedup();

@@ -185,6 +185,18 @@ struct GraspMsg<'a> {
     binding_code: u8,
     normal_force: f64,
     center_of_pressure: [f64; 2],
+    /// The frictional plant's slip fields (absent from a welded run's messages).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    slip: Option<GraspSlipMsg>,
+}
+
+/// The fields of `/grasp/<arm>` that only a run on the frictional plant writes.
+#[derive(Serialize)]
+struct GraspSlipMsg {
+    slip_distance: f64,
+    slip_angle: f64,
+    relative_twist: [f64; 6],
+    contact_modes: [u8; 4],
 }
 
 /// `/limits`: per joint (named `<arm>/<joint>`, in state order), 1 where the row is beyond
@@ -368,7 +380,7 @@ pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
             "chaindyn.GraspMargin",
             object_schema(
                 "chaindyn.GraspMargin",
-                "A grasp against its contact model (contact frame: the tool frame, z into the object): margin of the tool's wrench (1 a pure push, 0 on the edge, below 0 outside what the grasp can hold, at least -1), the kind of constraint that binds (none, slip, tilt, yaw, separation; binding_code 0 to 4), normal force (N) and centre of pressure [x, y] (m; zeros without pressure)",
+                "A grasp against its contact model (contact frame: the tool frame, z into the object): margin of the tool's wrench (1 a pure push, 0 on the edge, below 0 outside what the grasp can hold, at least -1), the kind of constraint that binds (none, slip, tilt, yaw, separation; binding_code 0 to 4), normal force (N) and centre of pressure [x, y] (m; zeros without pressure); on the frictional plant only, the grasp frame's slip in the tool frame since t = 0 (distance m, angle rad), the relative twist [v; ω] of the object's grasp frame w.r.t. the tool (tool axes, m/s and rad/s) and each contact's mode in the last step (0 stick, 1 slip, 2 open, 3 no such contact; 4 per grasp)",
                 vec![
                     ("timestamp", s_time()),
                     ("frame_id", s_str()),
@@ -378,6 +390,10 @@ pub(crate) fn schemas() -> Vec<(&'static str, Value)> {
                     ("binding_code", json!({"type": "integer", "minimum": 0, "maximum": 4})),
                     ("normal_force", s_num()),
                     ("center_of_pressure", s_array(s_num())),
+                    ("slip_distance", s_num()),
+                    ("slip_angle", s_num()),
+                    ("relative_twist", s_array(s_num())),
+                    ("contact_modes", s_array(json!({"type": "integer", "minimum": 0, "maximum": 3}))),
                 ],
             ),
         ),
@@ -624,6 +640,10 @@ pub const LOGGED_CHANNELS: &[(&str, &[(&str, &str)])] = &[
     ("grasp_binding", &[("/grasp/<arm>", "binding_code")]),
     ("grasp_normal", &[("/grasp/<arm>", "normal_force")]),
     ("grasp_cop", &[("/grasp/<arm>", "center_of_pressure")]),
+    ("grasp_slip_distance", &[("/grasp/<arm>", "slip_distance")]),
+    ("grasp_slip_angle", &[("/grasp/<arm>", "slip_angle")]),
+    ("grasp_relative_twist", &[("/grasp/<arm>", "relative_twist")]),
+    ("grasp_contact_mode", &[("/grasp/<arm>", "contact_modes")]),
 ];
 
 /// The channels of a closed-chain [`Record`] that the log leaves out, each with the reason
@@ -659,6 +679,10 @@ pub struct DualRow {
     grasp_binding: [u8; 2],
     grasp_normal: [f64; 2],
     grasp_cop: [f64; 4],
+    grasp_slip_distance: [f64; 2],
+    grasp_slip_angle: [f64; 2],
+    grasp_relative_twist: [f64; 12],
+    grasp_contact_mode: [u8; 8],
 }
 
 /// `dst` = `src` without reallocating once `dst` has grown to its length.
@@ -695,6 +719,10 @@ impl DualRow {
         self.grasp_binding.copy_from_slice(&rec.grasp_binding[2 * k..2 * k + 2]);
         self.grasp_normal.copy_from_slice(&rec.grasp_normal[2 * k..2 * k + 2]);
         self.grasp_cop.copy_from_slice(&rec.grasp_cop[4 * k..4 * k + 4]);
+        self.grasp_slip_distance.copy_from_slice(&rec.grasp_slip_distance[2 * k..2 * k + 2]);
+        self.grasp_slip_angle.copy_from_slice(&rec.grasp_slip_angle[2 * k..2 * k + 2]);
+        self.grasp_relative_twist.copy_from_slice(&rec.grasp_relative_twist[12 * k..12 * k + 12]);
+        self.grasp_contact_mode.copy_from_slice(&rec.grasp_contact_mode[8 * k..8 * k + 8]);
     }
 }
 
@@ -715,6 +743,8 @@ pub struct RunLog {
     /// `/grasp/<name>` of each grasp that is not rigid, with its contact model's name.
     /// and the frame of its contact (`<name>/tool`).
     grasp_topics: [Option<(String, &'static str, String)>; 2],
+    /// Whether the run's plant is frictional: `/grasp/<name>` then carries the slip fields.
+    frictional: bool,
 }
 
 impl RunLog {
@@ -741,7 +771,14 @@ impl RunLog {
             let c = plant.object().contact(i);
             (*c != GraspContact::Rigid).then(|| (format!("/grasp/{}", names[i]), c.name(), format!("{}/tool", names[i])))
         });
-        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]), limit_names, limit_arrays: LimitArrays::default(), grasp_topics }
+        Self { log, names: names.clone(), joint_topics, wrench_topics, frames, arms, data, box_size: box_size.unwrap_or([0.1, 0.1, 0.1]), limit_names, limit_arrays: LimitArrays::default(), grasp_topics, frictional: false }
+    }
+
+    /// Mark the run as one on the frictional plant: each `/grasp/<name>` message then carries
+    /// the grasp's slip, relative twist and contact modes (a welded run's messages do not).
+    pub fn frictional(mut self, frictional: bool) -> Self {
+        self.frictional = frictional;
+        self
     }
 
     fn write<M: Serialize + ?Sized>(&mut self, topic: &str, t: f64, msg: &M) -> Result<(), String> {
@@ -811,6 +848,13 @@ impl RunLog {
                     binding_code: binding.index(),
                     normal_force: r.grasp_normal[i],
                     center_of_pressure: [r.grasp_cop[2 * i], r.grasp_cop[2 * i + 1]],
+                    slip: self.frictional.then(|| {
+                        let mut relative_twist = [0.0; 6];
+                        relative_twist.copy_from_slice(&r.grasp_relative_twist[6 * i..6 * i + 6]);
+                        let mut contact_modes = [0; 4];
+                        contact_modes.copy_from_slice(&r.grasp_contact_mode[4 * i..4 * i + 4]);
+                        GraspSlipMsg { slip_distance: r.grasp_slip_distance[i], slip_angle: r.grasp_slip_angle[i], relative_twist, contact_modes }
+                    }),
                 };
                 self.log.write(topic, t, &msg)?;
             }

@@ -422,7 +422,8 @@ pub(crate) fn run_dual_with(built: scenario::Built, target: Option<Target<'_>>, 
         Some(Target::File(path)) => Some(log::RunLog::create(path, &built.plant, &built.names, built.box_size, meta)?),
         Some(Target::Sink(sink, name)) => Some(log::RunLog::on(sink, name, &built.plant, &built.names, built.box_size, meta)?),
         None => None,
-    };
+    }
+    .map(|l| l.frictional(built.options.plant == chaindyn::sim::GraspPlant::Frictional));
     let steps = built.steps;
     // Room for one row: the record is emptied after each step.
     sim.reserve(1);

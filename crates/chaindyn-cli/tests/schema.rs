@@ -112,11 +112,22 @@ fn values<'a>(log: &'a chaindyn_cli::read::Log, topic: &str, field: &str, k: usi
     &c.data[k * c.width..(k + 1) * c.width]
 }
 
+/// The record's channels that only a run on the frictional plant logs (the slip fields of
+/// `/grasp/<arm>`).
+const FRICTIONAL_ONLY: &[&str] = &["grasp_slip_distance", "grasp_slip_angle", "grasp_relative_twist", "grasp_contact_mode"];
+
 #[test]
 fn each_logged_channel_holds_the_records_values_at_every_row() {
+    for plant in ["welded", "frictional"] {
+        logged_channels_hold_the_records_values(plant);
+    }
+}
+
+fn logged_channels_hold_the_records_values(plant: &str) {
     let text = std::fs::read_to_string(root().join("examples/lift_patch.toml")).unwrap();
     let text = text.replace("duration = 4.0", "duration = 0.05").replace("log_rate = 100.0", "log_rate = 1000.0");
-    assert!(text.contains("duration = 0.05") && text.contains("log_rate = 1000.0"));
+    let text = text.replace("[simulation]\n", &format!("[simulation]\nplant = \"{plant}\"\n"));
+    assert!(text.contains("duration = 0.05") && text.contains("log_rate = 1000.0") && text.contains(&format!("plant = \"{plant}\"")));
     let dir = tempfile::tempdir().unwrap();
     let (file, out) = (dir.path().join("patch.toml"), dir.path().join("patch.mcap"));
     std::fs::write(&file, &text).unwrap();
@@ -129,11 +140,26 @@ fn each_logged_channel_holds_the_records_values_at_every_row() {
     let names = built.names.clone();
     let mut sim = Simulation::new(built.plant, built.controller, built.options, &built.q0, &vec![0.0; built.q0.len()]).unwrap();
     sim.run(built.duration).unwrap();
+    if let Some(fr) = sim.frictional() {
+        // The scene's object (frame-locked to `/tf`'s `object`, written with `/object/pose`
+        // from the same pose) is the frictional plant's free body.
+        let last = log.topics["/tf"]["log_time"].data.len() - 1;
+        assert_eq!(values(&log, "/object/pose", "pose.position", last), fr.object().pose.translation.as_slice());
+    }
     let r = sim.take_record();
     let rows = r.len();
     assert_eq!(log.topics["/tf"]["log_time"].data.len(), rows);
     let columns = r.columns();
     for (channel, routes) in LOGGED_CHANNELS {
+        if plant == "welded" && FRICTIONAL_ONLY.contains(channel) {
+            // A welded run's `/grasp/<arm>` messages are those it always wrote.
+            for (topic, field) in routes.iter() {
+                for name in &names {
+                    assert!(log.topics[&topic.replace("<arm>", name)].get(*field).is_none(), "{channel}: {field} in a welded run's log");
+                }
+            }
+            continue;
+        }
         let i = Record::CHANNELS.iter().position(|c| c.name == *channel).unwrap();
         let width = Record::CHANNELS[i].width(|s| r.size(s));
         let col: Vec<f64> = match columns[i] {

@@ -452,6 +452,41 @@ fn a_lost_grasp_is_a_row_with_its_slip_figures_or_the_slip_status() {
 }
 
 #[test]
+fn a_dropped_object_is_a_lost_row_counted_apart_with_each_grasps_final_slip() {
+    let dir = tempfile::tempdir().unwrap();
+    // The patch-grasp lift on the frictional plant: without a squeeze the box drops out of the
+    // hands (status `lost`); with the 20 N squeeze it tilts and slides but stays held.
+    let spec = file(
+        dir.path(),
+        "drop.toml",
+        &format!(
+            "base = \"{}\"\n[set]\n\"simulation.duration\" = 0.1\n\"simulation.plant\" = \"frictional\"\n\n[[axis]]\nkey = \"reference.squeeze.newtons\"\nvalues = [0.0, 20.0]\n",
+            examples().join("lift_patch.toml").display()
+        ),
+    );
+    let plan = SweepPlan::from_file(&spec).unwrap();
+    let out = dir.path().join("d");
+    let done = run_local(&plan, &out, &LocalOptions { threads: Some(2), quiet: true, ..Default::default() }).unwrap();
+    assert_eq!((done.counts.lost, done.counts.failed), (1, 0), "{:?}", done.counts);
+    let rows = results(&out, &plan);
+    assert_eq!(text(&rows[0][col(&plan, "status")]), "lost");
+    assert_ne!(text(&rows[1][col(&plan, "status")]), "lost");
+    // Each row's final slip is the run's own: its record's last slip distance.
+    for (v, squeeze) in [(0, 0.0), (1, 20.0)] {
+        let built = plan.load(v).unwrap();
+        let mut sim = Simulation::new(built.plant, built.controller, built.options, &built.q0, &vec![0.0; built.q0.len()]).unwrap();
+        let _ = sim.run(built.duration);
+        let r = sim.record();
+        let last = r.grasp_slip_distance_row(r.len() - 1);
+        for (i, want) in last.iter().enumerate() {
+            let got = float(&rows[v][col(&plan, &format!("grasp{}_final_slip_m", i + 1))]);
+            assert_eq!(got.to_bits(), want.to_bits(), "squeeze {squeeze} N, grasp {}", i + 1);
+            assert!(*want > 0.0);
+        }
+    }
+}
+
+#[test]
 fn the_force_policy_counts_are_columns() {
     let dir = tempfile::tempdir().unwrap();
     // The friction policy's margin swept: 0.1 is solved at every row, 0.99 falls back at every

@@ -157,7 +157,7 @@ pub fn sweep<'py>(py: Python<'py>, path: Option<std::path::PathBuf>, spec_json: 
     .map_err(PyValueError::new_err)?;
     let d = PyDict::new(py);
     let c = &done.counts;
-    for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("checks", c.checks), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip), ("resumed", done.resumed)] {
+    for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("checks", c.checks), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip), ("lost", c.lost), ("resumed", done.resumed)] {
         d.set_item(k, v)?;
     }
     d.set_item("interrupted", done.interrupted)?;

@@ -36,6 +36,8 @@ pub fn defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         ("projection_tol", v(&s.projection_tol)),
         ("limits", v(&s.limits.name())),
         ("on_slip", v(&s.on_slip.name())),
+        ("grasp_plant", v(&s.plant.name())),
+        ("on_drop", v(&s.on_drop.name())),
     ])?;
     let c = ContactSimOptions::DEFAULT;
     let contact = [

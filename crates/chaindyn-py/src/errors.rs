@@ -37,6 +37,10 @@
 //!   margin): `.record` (up to and including that row), `.time`, `.step`, `.arm` (1 or 2),
 //!   `.margin`, `.binding` ("slip", "tilt", "yaw" or "separation").
 //!
+//! - `DropError(SimulationError)`: a closed-chain run on the frictional plant
+//!   (`grasp_plant="frictional"`) whose object dropped out of the hands: `.record` (up to and
+//!   including the last row), `.time` (the run's end), `.step`, `.dropped` (when it dropped, s).
+//!
 //! An initial state with a joint outside its position limits or beyond its velocity limit is
 //! the caller's choice, so a `ModelError`.
 //!
@@ -63,6 +67,7 @@ static SIMULATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SEPARATION_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static LIMIT_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SLIP_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static DROP_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 /// A class `name(*bases)` of module `chaindyn` with docstring `doc` (the text of the type
 /// stubs, which `tests/python/test_stubs_docs.py` compares). The attributes an exception
@@ -166,6 +171,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SeparationError", separation.clone_ref(py))?;
     m.add("LimitError", limit.clone_ref(py))?;
     m.add("SlipError", slip.clone_ref(py))?;
+    let dropped = DROP_ERROR.get_or_try_init(py, || {
+        new_class(py, "DropError", PyTuple::new(py, [simulation.bind(py).clone()])?,
+                  "A closed-chain simulation on the frictional plant (grasp_plant=\"frictional\") ended because\n\
+                   its object dropped out of the hands (every contact open by more than 1 mm, or a grasp frame\n\
+                   moved more than 0.1 m in its tool since t = 0): at that row with on_drop=\"stop\", 0.5 s of\n\
+                   fall later with on_drop=\"continue\". Attributes: record (up to and including the last row),\n\
+                   time (float, the run's end), step (int), dropped (float, when it dropped).")
+    })?;
+    m.add("DropError", dropped.clone_ref(py))?;
     Ok(())
 }
 
@@ -263,7 +277,8 @@ impl IntoPyErr for SimError {
             SimError::OutsideLimits { .. } => raise(py, &MODEL_ERROR, self.to_string()),
             SimError::Options(_) => PyValueError::new_err(self.to_string()),
             SimError::ClosedChain { source, .. } => source.into_py_err(py),
-            SimError::Diverged { .. } | SimError::Frictional { .. } | SimError::Dropped { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+            SimError::Diverged { .. } | SimError::Frictional { .. } => raise(py, &SIMULATION_ERROR, self.to_string()),
+            SimError::Dropped { dropped, time, step } => drop_error(py, self.to_string(), dropped, time, step, None),
             SimError::Limit { ref violation, time, step } => limit_error(py, self.to_string(), violation, time, step, None),
             SimError::Slip { time, step, arm, margin, binding } => slip_error(py, self.to_string(), time, step, arm, margin, binding.name(), None),
             SimError::RunLength(e) => run_length_error(e),
@@ -275,7 +290,8 @@ impl IntoPyErr for SimError {
 /// time), `.record` and `.time`; a closed-chain failure on the way becomes its `__cause__`.
 pub fn simulation_error(py: Python<'_>, e: SimError, record: Bound<'_, PyAny>) -> PyErr {
     let time = match &e {
-        SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } | SimError::Frictional { time, .. } | SimError::Dropped { time, .. } => *time,
+        SimError::Diverged { time, .. } | SimError::ClosedChain { time, .. } | SimError::Frictional { time, .. } => *time,
+        SimError::Dropped { dropped, time, step } => return drop_error(py, e.to_string(), *dropped, *time, *step, Some(record)),
         SimError::Limit { violation, time, step } => return limit_error(py, e.to_string(), violation, *time, *step, Some(record)),
         SimError::Slip { time, step, arm, margin, binding } => return slip_error(py, e.to_string(), *time, *step, *arm, *margin, binding.name(), Some(record)),
         SimError::Options(_) | SimError::OutsideLimits { .. } | SimError::RunLength(_) => return e.into_py_err(py),
@@ -417,6 +433,15 @@ fn slip_error(py: Python<'_>, message: String, time: f64, step: usize, arm: usiz
     let err = raise(py, &SLIP_ERROR, message);
     let value = err.value(py);
     let ok = set_stop(py, value, record, time, step).and(value.setattr("arm", arm)).and(value.setattr("margin", margin)).and(value.setattr("binding", binding));
+    with_attributes(py, err, ok)
+}
+
+/// `chaindyn.DropError` with `message`, when the object dropped and when the run ended
+/// (`record` if given).
+fn drop_error(py: Python<'_>, message: String, dropped: f64, time: f64, step: usize, record: Option<Bound<'_, PyAny>>) -> PyErr {
+    let err = raise(py, &DROP_ERROR, message);
+    let value = err.value(py);
+    let ok = set_stop(py, value, record, time, step).and(value.setattr("dropped", dropped));
     with_attributes(py, err, ok)
 }
 

@@ -155,6 +155,20 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     /// (K, 2, 2) each grasp's centre of pressure (x, y) = (−τ_y / f_z, τ_x / f_z) (m, contact
     /// frame); zeros where f_z ≤ 0.
     grasp_cop => F64;
+    /// (K, 2) each grasp's slip since t = 0 on the frictional plant: the distance (m) its
+    /// grasp frame's origin has moved in the tool frame; zeros on the welded plant.
+    grasp_slip_distance => F64;
+    /// (K, 2) each grasp's slip angle since t = 0 on the frictional plant: the angle (rad) its
+    /// grasp frame has turned in the tool frame; zeros on the welded plant.
+    grasp_slip_angle => F64;
+    /// (K, 2, 6) each grasp's relative twist [v; ω] (m/s, rad/s) on the frictional plant: the
+    /// object's grasp origin and rotation relative to the tool, tool axes; zeros on the welded
+    /// plant.
+    grasp_relative_twist => F64;
+    /// (K, 2, 4) each grasp's contact modes in the last step: 0 stick, 1 slip, 2 open, 3 no
+    /// such contact (a patch has 4 corners, a point or a cup 1, a rigid grasp none); stick on
+    /// the welded plant.
+    grasp_contact_mode => U8;
 ], {
     /// The run in figures: a dict of peaks, RMS (sqrt of the mean square over the K rows) and
     /// final values, the same numbers as the core's ``RunSummary`` and the summary that
@@ -187,7 +201,9 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
     ///   rigid grasp): the first row with it; ``G_min_margin_binding`` (str): what binds there
     ///   ("none" for a rigid grasp); ``G_slip_steps`` (int): rows with a negative margin (the
     ///   grasp cannot hold its wrench); ``G_first_slip_s`` (s, or None): the first such row;
-    ///   ``G_first_slip_binding`` (str, "none" without one): what binds there.
+    ///   ``G_first_slip_binding`` (str, "none" without one): what binds there;
+    ///   ``G_final_slip_m`` (m): on the frictional plant the distance the grasp frame slid in
+    ///   its tool by the last row (0.0 on the welded plant).
     /// - ``force_policy_solved_steps``, ``force_policy_fallback_steps``,
     ///   ``force_policy_violated_steps`` (int): rows whose ε_d the force policy's program
     ///   chose, rows where it was infeasible, and rows where its plan was solved but the
@@ -262,7 +278,13 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
 /// ``record.limits``) or "stop" (end the run at the first such row, raising LimitError).
 /// on_slip: "report" (record each grasp's margin against the plant object's contacts in
 /// ``record.grasp_margin``) or "stop" (end the run at the first row with a negative margin,
-/// raising SlipError).
+/// raising SlipError). grasp_plant: "welded" (every grasp a weld: the closed chain) or
+/// "frictional" (the object a free rigid body held by its grasps' contacts with Coulomb
+/// friction, docs/frictional_plant.md; two arms; ``integrator`` applies to the welded plant
+/// only); the record's ``grasp_slip_distance``, ``grasp_slip_angle``,
+/// ``grasp_relative_twist`` and ``grasp_contact_mode`` then say how each grasp slips.
+/// on_drop: on the frictional plant, once the object has dropped out of the hands, "stop"
+/// (raise DropError at that row) or "continue" (let it fall 0.5 s more, then raise DropError).
 ///
 /// ValueError naming the argument for a bad option or a controller for another number of
 /// joints; ModelError naming the arm, joint, value and limit if q0 or qd0 (as given, or
@@ -271,7 +293,9 @@ record_methods! { SimulationRecord, Record::CHANNELS, [
 ///
 /// Pickles at any point of a run (plant, controller with its state, options, the current
 /// state with its evaluation, the record, and what ``run_batch`` starts from): the copy
-/// continues bit for bit as the original, e.g. in a ``multiprocessing`` worker.
+/// continues bit for bit as the original, e.g. in a ``multiprocessing`` worker. A simulation
+/// on the frictional plant refuses to pickle (ValueError): its state does not hold the free
+/// object's.
 #[pyclass(module = "chaindyn")]
 pub struct Simulation {
     inner: sim::Simulation<ChainController>,
@@ -290,7 +314,7 @@ impl Simulation {
     #[new]
     // The defaults are the core's (`SimOptions::DEFAULT`); the text signature shows them to
     // Python (tests/python/test_stubs_docs.py compares it, and the stub, with `_defaults()`).
-    #[pyo3(signature = (plant, controller, dt=SimOptions::DEFAULT.dt, integrator=SimOptions::DEFAULT.integrator.name(), q0=None, qd0=None, damping=None, torque_limits=SimOptions::DEFAULT.torque_limits, record_every=crate::convert::Count::of(SimOptions::DEFAULT.record_every as i64), max_closure_error=SimOptions::DEFAULT.max_closure_error, projection_tol=SimOptions::DEFAULT.projection_tol, limits=SimOptions::DEFAULT.limits.name(), on_slip=SimOptions::DEFAULT.on_slip.name()), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\")")]
+    #[pyo3(signature = (plant, controller, dt=SimOptions::DEFAULT.dt, integrator=SimOptions::DEFAULT.integrator.name(), q0=None, qd0=None, damping=None, torque_limits=SimOptions::DEFAULT.torque_limits, record_every=crate::convert::Count::of(SimOptions::DEFAULT.record_every as i64), max_closure_error=SimOptions::DEFAULT.max_closure_error, projection_tol=SimOptions::DEFAULT.projection_tol, limits=SimOptions::DEFAULT.limits.name(), on_slip=SimOptions::DEFAULT.on_slip.name(), grasp_plant=SimOptions::DEFAULT.plant.name(), on_drop=SimOptions::DEFAULT.on_drop.name()), text_signature = "(plant, controller, dt=1e-3, integrator=\"rk4\", q0=None, qd0=None, damping=None, torque_limits=True, record_every=1, max_closure_error=1e-3, projection_tol=1e-12, limits=\"report\", on_slip=\"report\", grasp_plant=\"welded\", on_drop=\"stop\")")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -307,6 +331,8 @@ impl Simulation {
         projection_tol: f64,
         limits: &str,
         on_slip: &str,
+        grasp_plant: &str,
+        on_drop: &str,
     ) -> PyResult<Self> {
         let model = plant.model().clone();
         let n = model.dof();
@@ -324,6 +350,8 @@ impl Simulation {
             record_every,
             limits: named(csim::LimitPolicy::parse(limits), "limits")?,
             on_slip: named(csim::SlipPolicy::parse(on_slip), "on_slip")?,
+            plant: named(csim::GraspPlant::parse(grasp_plant), "grasp_plant")?,
+            on_drop: named(csim::DropPolicy::parse(on_drop), "on_drop")?,
             ..SimOptions::DEFAULT
         };
         options.check(n).map_err(sim_options_error)?;
@@ -351,6 +379,11 @@ impl Simulation {
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>, Bound<'py, PyBytes>, f64))> {
         let py = slf.py();
         let s = slf.try_borrow()?;
+        if s.inner.frictional().is_some() {
+            return Err(PyValueError::new_err(
+                "Simulation: a run on the frictional plant (grasp_plant=\"frictional\") cannot be pickled: its state does not hold the free object's pose, velocity and stick anchors, so a copy would not continue as the original",
+            ));
+        }
         let f = slf.as_any().get_type().into_any().getattr("_from_state")?;
         Ok((f, (PyBytes::new(py, &s.inner.to_bytes()), PyBytes::new(py, &s.start.1.to_bytes()), s.start.0.c1())))
     }
@@ -420,8 +453,9 @@ impl Simulation {
     /// ``energy``, ``saturated``, ``force_policy`` (B, K); ``q``, ``qd``, ``tau``,
     /// ``limits`` (B, K, N12); ``object_pose`` (B, K, 4, 4); ``object_twist``, ``eps``,
     /// ``eps_ref``, ``f1``, ``f2``, ``y``, ``closure_error``, ``pose_error`` (B, K, 6);
-    /// ``grasp_margin``, ``grasp_binding``, ``grasp_normal`` (B, K, 2); ``grasp_cop``
-    /// (B, K, 2, 2). The first failing run raises (its message starts with ``"run b: "``,
+    /// ``grasp_margin``, ``grasp_binding``, ``grasp_normal``, ``grasp_slip_distance``,
+    /// ``grasp_slip_angle`` (B, K, 2); ``grasp_cop`` (B, K, 2, 2); ``grasp_relative_twist``
+    /// (B, K, 2, 6); ``grasp_contact_mode`` (B, K, 2, 4). The first failing run raises (its message starts with ``"run b: "``,
     /// attribute ``index``): SimulationError with that run's ``record`` if it diverged,
     /// DynamicsError if its q0 cannot be closed; MemoryError if the stacked records cannot
     /// be allocated.

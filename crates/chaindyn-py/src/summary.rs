@@ -86,6 +86,7 @@ fn run_summary_from_dict(d: &Bound<'_, PyDict>) -> PyResult<RunSummary> {
             slip_steps: u(&key("slip_steps"))?,
             first_slip_s: get(d, &key("first_slip_s"))?,
             first_slip_binding: binding(&key("first_slip_binding"))?,
+            final_slip_m: f(&key("final_slip_m"))?,
         })
     };
     let figure = |value: &str, joint: &str, unit: Option<&str>| -> PyResult<Option<JointFigure>> {

@@ -248,7 +248,7 @@ impl PySweepDir {
         let rows = py.detach(|| self.with(|d| d.merge()))?;
         let c = count(&self.plan, &rows);
         let d = PyDict::new(py);
-        for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("checks", c.checks), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip)] {
+        for (k, v) in [("rows", c.rows), ("variants", c.variants), ("ok", c.ok), ("checks", c.checks), ("failed", c.failed), ("diverged", c.diverged), ("limit", c.limit), ("slip", c.slip), ("lost", c.lost)] {
             d.set_item(k, v)?;
         }
         Ok(d)

@@ -64,6 +64,8 @@ pub struct Counts {
     pub limit: usize,
     /// Rows with status `slip` (stopped at a lost grasp by `simulation.on_slip = "stop"`).
     pub slip: usize,
+    /// Rows with status `lost` (the frictional plant's object dropped out of the hands).
+    pub lost: usize,
 }
 
 impl SweepPlan {
@@ -848,6 +850,7 @@ pub fn count(plan: &SweepPlan, rows: &[Vec<Cell>]) -> Counts {
             "diverged" => c.diverged += 1,
             "limit" => c.limit += 1,
             "slip" => c.slip += 1,
+            "lost" => c.lost += 1,
             _ => c.failed += 1,
         }
     }
@@ -930,8 +933,9 @@ pub fn run_local(plan: &SweepPlan, out: &Path, opts: &LocalOptions) -> Result<Sw
                     counts.diverged += c.diverged;
                     counts.limit += c.limit;
                     counts.slip += c.slip;
+                    counts.lost += c.lost;
                     pending.push(row);
-                    let bad = counts.failed + counts.diverged + counts.limit + counts.slip;
+                    let bad = counts.failed + counts.diverged + counts.limit + counts.slip + counts.lost;
                     if let Some(bar) = &bar {
                         bar.show(counts.rows as u64, format!("{bad} not ok"));
                     } else if lines {
@@ -994,7 +998,7 @@ pub fn command(path: &Path, out: &Path, opts: &LocalOptions) -> Result<i32, Stri
     if !opts.quiet {
         let resumed = if done.resumed > 0 { format!(" ({} found done)", done.resumed) } else { String::new() };
         println!(
-            "{} variants in {:.2} s{resumed}: {} ok, {} checks, {} failed, {} diverged, {} stopped at a limit, {} at a lost grasp; results: {}",
+            "{} variants in {:.2} s{resumed}: {} ok, {} checks, {} failed, {} diverged, {} stopped at a limit, {} at a lost grasp, {} dropped; results: {}",
             c.variants,
             done.wall,
             c.ok,
@@ -1003,6 +1007,7 @@ pub fn command(path: &Path, out: &Path, opts: &LocalOptions) -> Result<i32, Stri
             c.diverged,
             c.limit,
             c.slip,
+            c.lost,
             scenario::one_line(&out.join("results.parquet").display().to_string())
         );
     }

@@ -66,6 +66,12 @@ fn face_points(frame: &SE3, contact: &GraspContact) -> ([Vector3<f64>; 4], usize
     }
 }
 
+/// How many contacts a grasp of this model has on the frictional plant: a patch its 4 corners,
+/// a point or a suction cup 1, a rigid grasp (a weld) none.
+pub fn contact_count(contact: &GraspContact) -> usize {
+    face_points(&SE3::identity(), contact).1
+}
+
 /// Two arms and the object they hold through frictional grasps (see the module notes).
 #[derive(Debug)]
 pub struct ArmsPlant {

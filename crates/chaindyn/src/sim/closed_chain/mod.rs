@@ -530,6 +530,21 @@ impl<C: Controller> Simulation<C> {
             r.grasp_normal.push(l.normal);
             r.grasp_cop.extend_from_slice(&l.cop);
         }
+        // The slip channels: the frictional plant's after its first step, else the welded
+        // plant's (no slip, every contact sticking; the two plants start alike).
+        for i in 0..2 {
+            let count = crate::frictional::arms::contact_count(self.plant.object().contact(i));
+            let (modes, (distance, angle), twist) = match frictional {
+                Some(fr) => (fr.contact_modes(i).0, fr.slip(i), fr.relative_twist(i)),
+                None => ([record::CONTACT_STICK; record::CONTACTS_PER_GRASP], (0.0, 0.0), Vec6::zeros()),
+            };
+            r.grasp_slip_distance.push(distance);
+            r.grasp_slip_angle.push(angle);
+            r.grasp_relative_twist.extend_from_slice(twist.as_slice());
+            for (k, &m) in modes.iter().enumerate() {
+                r.grasp_contact_mode.push(if k < count { m } else { record::CONTACT_NONE });
+            }
+        }
     }
 
     /// Evaluate the current state (once) and record it if it falls on the `record_every`

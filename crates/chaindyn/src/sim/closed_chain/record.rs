@@ -5,6 +5,17 @@
 
 use crate::sim::schema::record;
 
+/// `grasp_contact_mode`: the contact sticks (or the grasp is welded).
+pub const CONTACT_STICK: u8 = 0;
+/// `grasp_contact_mode`: the contact slips.
+pub const CONTACT_SLIP: u8 = 1;
+/// `grasp_contact_mode`: the contact is open (separated).
+pub const CONTACT_OPEN: u8 = 2;
+/// `grasp_contact_mode`: no such contact (past the grasp's contact count).
+pub const CONTACT_NONE: u8 = 3;
+/// Contacts recorded per grasp in `grasp_contact_mode` (a patch's four corners).
+pub const CONTACTS_PER_GRASP: usize = 4;
+
 record! {
     /// Channels of a closed-chain run. Row `k` of a channel of width `w` is `data[k*w..(k+1)*w]`.
     /// Row `k` is the state at step `k · record_every` with what the controller commands there
@@ -70,6 +81,21 @@ record! {
             pub grasp_normal: f64 [2] "N",
             /// Each grasp's centre of pressure `(x, y)` (contact frame); zeros where `f_z ≤ 0`.
             pub grasp_cop: f64 [2, 2] "m",
+            /// Each grasp's slip since t = 0 on the frictional plant: the distance its grasp
+            /// frame's origin has moved in the tool frame (zeros on the welded plant).
+            pub grasp_slip_distance: f64 [2] "m",
+            /// Each grasp's slip angle since t = 0 on the frictional plant: the angle its grasp
+            /// frame has turned in the tool frame (zeros on the welded plant).
+            pub grasp_slip_angle: f64 [2] "rad",
+            /// Each grasp's relative twist `[v; ω]` on the frictional plant: the velocity of the
+            /// object's grasp origin relative to the tool's point there and the relative
+            /// angular velocity, tool axes (zeros on the welded plant).
+            pub grasp_relative_twist: f64 [2, 6] "m/s, rad/s",
+            /// Each grasp's contact modes in the last step, 4 per grasp (`CONTACT_STICK` 0,
+            /// `CONTACT_SLIP` 1, `CONTACT_OPEN` 2, and `CONTACT_NONE` 3 past the grasp's
+            /// contacts: a patch has its 4 corners, a point or a cup 1, a rigid grasp none);
+            /// stick on the welded plant.
+            pub grasp_contact_mode: u8 [2, 4] "code",
         }
     }
 }
@@ -132,6 +158,10 @@ impl Record {
     /// Row `k` of the grasp margins, `[arm 1, arm 2]`.
     pub fn grasp_margin_row(&self, k: usize) -> [f64; 2] {
         [self.grasp_margin[2 * k], self.grasp_margin[2 * k + 1]]
+    }
+    /// Row `k` of the slip distances, `[arm 1, arm 2]` (m).
+    pub fn grasp_slip_distance_row(&self, k: usize) -> [f64; 2] {
+        [self.grasp_slip_distance[2 * k], self.grasp_slip_distance[2 * k + 1]]
     }
     /// Per-joint counts of the rows with each limit flag.
     pub fn limit_counts(&self) -> crate::sim::limits::LimitCounts {

@@ -83,14 +83,18 @@ pub struct GraspReport {
     pub first_slip_s: Option<f64>,
     /// What binds at that row ([`Binding::None`] if there is none).
     pub first_slip_binding: Binding,
+    /// The grasp frame's slip distance in the tool at the last row (m; the record's
+    /// `grasp_slip_distance`): 0 on the welded plant and without rows.
+    pub final_slip_m: f64,
 }
 
 impl GraspReport {
     fn new(contact: &'static str) -> Self {
-        GraspReport { contact, min_margin: f64::INFINITY, min_margin_time_s: None, min_margin_binding: Binding::None, slip_steps: 0, first_slip_s: None, first_slip_binding: Binding::None }
+        GraspReport { contact, min_margin: f64::INFINITY, min_margin_time_s: None, min_margin_binding: Binding::None, slip_steps: 0, first_slip_s: None, first_slip_binding: Binding::None, final_slip_m: 0.0 }
     }
-    /// One row at time `t`.
-    fn add(&mut self, t: f64, margin: f64, binding: u8) {
+    /// One row at time `t` with the grasp's slip distance `slip` there.
+    fn add(&mut self, t: f64, margin: f64, binding: u8, slip: f64) {
+        self.final_slip_m = slip;
         let binding = Binding::ALL.get(usize::from(binding)).copied().unwrap_or(Binding::None);
         // A NaN margin (never recorded by the simulator) counts as the worst.
         let margin = if margin.is_nan() { -1.0 } else { margin };
@@ -180,6 +184,7 @@ impl RunTally {
         check_len("limits", record.limits.len(), rows, n)?;
         check_len("grasp_margin", record.grasp_margin.len(), rows, 2)?;
         check_len("grasp_binding", record.grasp_binding.len(), rows, 2)?;
+        check_len("grasp_slip_distance", record.grasp_slip_distance.len(), rows, 2)?;
         check_len("tau", record.tau.len(), rows, n)?;
         check_len("force_policy", record.force_policy.len(), rows, 1)?;
         for k in 0..rows {
@@ -199,7 +204,7 @@ impl RunTally {
             self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], Some(&record.tau[j.clone()]), &record.limits[j]);
             self.policy[usize::from(record.force_policy[k]).min(3)] += 1;
             for (i, g) in self.grasps.iter_mut().enumerate() {
-                g.add(record.t[k], record.grasp_margin[2 * k + i], record.grasp_binding[2 * k + i]);
+                g.add(record.t[k], record.grasp_margin[2 * k + i], record.grasp_binding[2 * k + i], record.grasp_slip_distance[2 * k + i]);
             }
             self.t = record.t[k];
             self.rows += 1;
@@ -288,6 +293,7 @@ summary_fields!(RunSummary, s, {
     grasp1_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[0].slip_steps,
     grasp1_first_slip_s: OptFloat "s" "the first such row" => s.grasps[0].first_slip_s,
     grasp1_first_slip_binding: Str "" "what binds there" => s.grasps[0].first_slip_binding.name(),
+    grasp1_final_slip_m: Float "m" "its slip distance in the tool at the last row (frictional plant; 0 welded)" => s.grasps[0].final_slip_m,
     grasp2_contact: Str "" "arm 2's contact model" => s.grasps[1].contact,
     grasp2_min_margin: Float "1" "its smallest margin (+inf for a rigid grasp)" => s.grasps[1].min_margin,
     grasp2_min_margin_time_s: OptFloat "s" "the first row with it" => s.grasps[1].min_margin_time_s,
@@ -295,6 +301,7 @@ summary_fields!(RunSummary, s, {
     grasp2_slip_steps: Int "rows" "rows with a negative margin" => s.grasps[1].slip_steps,
     grasp2_first_slip_s: OptFloat "s" "the first such row" => s.grasps[1].first_slip_s,
     grasp2_first_slip_binding: Str "" "what binds there" => s.grasps[1].first_slip_binding.name(),
+    grasp2_final_slip_m: Float "m" "its slip distance in the tool at the last row (frictional plant; 0 welded)" => s.grasps[1].final_slip_m,
     arm1_peak_torque_pct: OptFloat "%" "arm 1's peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[0].torque_pct),
     arm1_peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[0].torque_pct),
     arm1_peak_velocity_pct: OptFloat "%" "arm 1's peak |q̇| as a percentage of its velocity limit" => figure_value(&s.headroom[0].velocity_pct),
