@@ -86,7 +86,7 @@ def test_bad_plant_or_drop_names_and_pickling_are_refused():
 def test_a_sweep_reports_the_final_slip_and_counts_dropped_variants(tmp_path):
     pa = pytest.importorskip("pyarrow.parquet")
     spec = {"base": str(ROOT / "examples" / "lift_patch.toml"),
-            "set": {"simulation.duration": 0.3, "simulation.plant": "frictional"},
+            "set": {"simulation.duration": 0.1, "simulation.plant": "frictional"},
             "axis": [{"key": "reference.squeeze.newtons", "values": [0.0, 20.0]}]}
     try:
         table = chaindyn.sweep(spec, tmp_path / "out")

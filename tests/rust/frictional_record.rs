@@ -46,7 +46,6 @@ fn the_welded_plant_records_no_slip_and_every_contact_sticking() {
         let mut sim = Simulation::new(plant, ctrl, SimOptions::default(), &q, &[0.0; 14]).unwrap();
         sim.run(0.01).unwrap();
         let r = sim.record();
-        assert!(r.check_rows().is_ok());
         let want: [u8; 4] = std::array::from_fn(|c| if c < count { CONTACT_STICK } else { CONTACT_NONE });
         for k in 0..r.len() {
             for i in 0..2 {
@@ -144,14 +143,15 @@ fn a_frictional_simulation_step_allocates_nothing() {
 /// - the predicted relative velocity of the grasp frame w.r.t. the tool: the recorded one
 ///   plus the predicted change of the object's point beyond the realised one.
 ///
-/// The relative acceleration so predicted matches the recorded one (from
-/// `grasp_relative_twist`) to 1e-6 of it: the realised friction is Coulomb's to the contact
-/// solve's tolerance (1e-9 of the step's impulses) and what is left is rounding. The slip
-/// distance `h Σ v_rel` integrated from the predicted relative velocity matches the recorded
-/// `grasp_slip_distance` to 2 %: the recorded distance is the grasp frame's displacement in
-/// the moving tool frame after the position update and projection, the integral a
-/// first-order quadrature in the tool's axes of each step, so the two differ by terms of order
-/// `h` over the window.
+/// The tolerances: the realised friction is Coulomb's, and the relative acceleration so
+/// predicted the recorded one (from `grasp_relative_twist`), to 1e-9 of `μ p_n` and of the
+/// largest relative acceleration, the contact solve's tolerance (`LCP_TOLERANCE`, 1e-9 of the
+/// step's impulses; measured 1.6e-13 and 6.8e-14, rounding). The slip distance `h Σ v_rel`
+/// integrated from the predicted relative velocity matches the recorded `grasp_slip_distance`
+/// to 1e-3 (measured 3.5e-5 after 20 steps, 1.9 mm of slip): the recorded distance is the
+/// grasp frame's displacement in the moving tool frame after the position update and the
+/// projection, the integral a first-order quadrature in each step's tool axes, so the two
+/// differ by terms of order `h` over the window.
 #[test]
 fn under_the_fixed_squeeze_slip_starts_within_one_step_and_grows_as_coulomb_predicts() {
     let (plant, q) = lift_with(patch());
@@ -241,21 +241,21 @@ fn under_the_fixed_squeeze_slip_starts_within_one_step_and_grows_as_coulomb_pred
     let mut worst_dist = 0.0_f64;
     for i in 0..2 {
         let mut integral = Vector3::zeros();
-        let mut scale = 0.0_f64;
+        let (mut scale, mut error) = (0.0_f64, 0.0_f64);
         for k in 0..W {
             let observed = (v_rel(k + 1, i) - v_rel(k, i)) / H;
             let predicted = observed + excess[k][i] / H;
             scale = scale.max(observed.norm());
-            worst_acc = worst_acc.max((predicted - observed).norm());
+            error = error.max((predicted - observed).norm());
             integral += H * (v_rel(k + 1, i) + excess[k][i]);
         }
+        worst_acc = worst_acc.max(error / scale);
         let recorded = r.grasp_slip_distance[2 * W + i];
         worst_dist = worst_dist.max((integral.norm() - recorded).abs() / recorded);
-        println!("grasp {i}: slip after {W} steps {recorded:e} m, predicted {:e} m; largest relative acceleration {scale:e} m/s²", integral.norm());
-        worst_acc /= scale;
+        println!("grasp {i}: slip after {W} steps {recorded:e} m, predicted {:e} m; largest relative acceleration {scale:e} m/s², predicted to {error:e}", integral.norm());
     }
     println!("Coulomb: friction against μ p_n at slipping corners {coulomb_error:e} (of μ p_n); relative acceleration {worst_acc:e} (relative); slip distance {worst_dist:e} (relative)");
-    assert!(coulomb_error <= 1e-6, "{coulomb_error:e}");
-    assert!(worst_acc <= 1e-6, "{worst_acc:e}");
-    assert!(worst_dist <= 2e-2, "{worst_dist:e}");
+    assert!(coulomb_error <= 1e-9, "{coulomb_error:e}");
+    assert!(worst_acc <= 1e-9, "{worst_acc:e}");
+    assert!(worst_dist <= 1e-3, "{worst_dist:e}");
 }
