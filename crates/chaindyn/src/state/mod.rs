@@ -52,8 +52,10 @@ pub const MAGIC: [u8; 4] = *b"CDST";
 /// the grasps' plant and the drop policy, so a version-1 simulation or options state no
 /// longer decodes and is refused by its version. Version 3: a closed-chain record holds
 /// every arm (its arm count, one tool wrench and share per arm, the 6(k − 1) internal-wrench
-/// entries) and a simulation's state one sensed wrench per arm and the whole closure error,
-/// so a version-2 record or simulation state is refused by its version.
+/// entries) and the grasps' slip channels, its summary each grasp's final slip, a
+/// simulation's state one sensed wrench per arm and the whole closure error, and a force
+/// policy one contact model per grasp, so a version-2 record, simulation or policy state is
+/// refused by its version.
 pub const FORMAT_VERSION: u16 = 3;
 /// The length of the header before the payload (magic, version, kind).
 pub const HEADER_LEN: usize = 8;

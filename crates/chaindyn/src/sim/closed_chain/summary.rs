@@ -83,14 +83,18 @@ pub struct GraspReport {
     pub first_slip_s: Option<f64>,
     /// What binds at that row ([`Binding::None`] if there is none).
     pub first_slip_binding: Binding,
+    /// The grasp frame's slip distance in the tool at the last row (m; the record's
+    /// `grasp_slip_distance`): 0 on the welded plant and without rows.
+    pub final_slip_m: f64,
 }
 
 impl GraspReport {
     fn new(contact: &'static str) -> Self {
-        GraspReport { contact, min_margin: f64::INFINITY, min_margin_time_s: None, min_margin_binding: Binding::None, slip_steps: 0, first_slip_s: None, first_slip_binding: Binding::None }
+        GraspReport { contact, min_margin: f64::INFINITY, min_margin_time_s: None, min_margin_binding: Binding::None, slip_steps: 0, first_slip_s: None, first_slip_binding: Binding::None, final_slip_m: 0.0 }
     }
-    /// One row at time `t`.
-    fn add(&mut self, t: f64, margin: f64, binding: u8) {
+    /// One row at time `t` with the grasp's slip distance `slip` there.
+    fn add(&mut self, t: f64, margin: f64, binding: u8, slip: f64) {
+        self.final_slip_m = slip;
         let binding = Binding::ALL.get(usize::from(binding)).copied().unwrap_or(Binding::None);
         // A NaN margin (never recorded by the simulator) counts as the worst.
         let margin = if margin.is_nan() { -1.0 } else { margin };
@@ -184,6 +188,7 @@ impl RunTally {
         check_len("limits", record.limits.len(), rows, n)?;
         check_len("grasp_margin", record.grasp_margin.len(), rows, k)?;
         check_len("grasp_binding", record.grasp_binding.len(), rows, k)?;
+        check_len("grasp_slip_distance", record.grasp_slip_distance.len(), rows, k)?;
         check_len("tau", record.tau.len(), rows, n)?;
         check_len("force_policy", record.force_policy.len(), rows, 1)?;
         for k in 0..rows {
@@ -212,7 +217,7 @@ impl RunTally {
             self.limits.add(&record.q[j.clone()], &record.qd[j.clone()], Some(&record.tau[j.clone()]), &record.limits[j]);
             self.policy[usize::from(record.force_policy[k]).min(3)] += 1;
             for (i, g) in self.grasps.iter_mut().enumerate() {
-                g.add(record.t[k], record.grasp_margin[self.arms * k + i], record.grasp_binding[self.arms * k + i]);
+                g.add(record.t[k], record.grasp_margin[self.arms * k + i], record.grasp_binding[self.arms * k + i], record.grasp_slip_distance[self.arms * k + i]);
             }
             self.t = record.t[k];
             self.rows += 1;
@@ -315,6 +320,7 @@ summary_fields_per_item!(RunSummary, s, s.grasps.len(), {
     slip_steps: Int "rows" "rows with a negative margin" => s.grasps[g].slip_steps,
     first_slip_s: OptFloat "s" "the first such row" => s.grasps[g].first_slip_s,
     first_slip_binding: Str "" "what binds there" => s.grasps[g].first_slip_binding.name(),
+    final_slip_m: Float "m" "its slip distance in the tool at the last row (frictional plant; 0 welded)" => s.grasps[g].final_slip_m,
 } per "arm" a {
     peak_torque_pct: OptFloat "%" "arm {}'s peak |τ| as a percentage of its effort limit" => figure_value(&s.headroom[a].torque_pct),
     peak_torque_joint: OptStr "" "the joint where it was highest" => figure_joint(&s.headroom[a].torque_pct),
