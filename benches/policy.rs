@@ -13,7 +13,7 @@ fn bench(c: &mut Criterion) {
     let (model, q) = chaindyn::scenarios::two_pandas_box(&urdf, 0.5).unwrap();
     let qd = vec![0.0; 14];
     let patch = GraspContact::patch([0.1, 0.1], 0.5).unwrap();
-    let friction = |objective, load| ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective, reference_weight: 0.0 }, load, contacts: [patch; 2] };
+    let friction = |objective, load| ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective, reference_weight: 0.0 }, load, contacts: vec![patch; 2] };
     let make = |policy: ForcePolicy| {
         let mut ctrl = chaindyn::scenarios::lift_controller(&model, &q).unwrap();
         ctrl.set_force_policy(policy).unwrap();

@@ -353,7 +353,7 @@ def refuses_bad_bytes(obj):
         f({"format": 1}, *rest)
     with pytest.raises(ValueError, match=f"^{name}: cannot unpickle: state: not a chaindyn state"):
         f(b"XXXX" + state[4:], *rest)
-    with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 2"):
+    with pytest.raises(ValueError, match=r"format version 99, this chaindyn \(.*\) reads version 3"):
         f(state[:4] + (99).to_bytes(2, "little") + state[6:], *rest)
     kind = int.from_bytes(state[6:8], "little")
     other = 2 if kind == 1 else 1

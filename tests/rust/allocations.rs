@@ -113,7 +113,7 @@ fn controller_and_simulation_step_allocate_nothing() {
     let patch = chaindyn::closed_chain::grasp_contact::GraspContact::patch([0.1, 0.1], 0.5).unwrap();
     for internal in [InternalForcePolicy::Fixed, InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Torque, reference_weight: 1e-3 }] {
         for load in [LoadDistribution::Schedule, LoadDistribution::Capacity, LoadDistribution::Optimal] {
-            ctrl.set_force_policy(ForcePolicy { internal, load, contacts: [patch; 2] }).unwrap();
+            ctrl.set_force_policy(ForcePolicy { internal, load, contacts: vec![patch; 2] }).unwrap();
             ctrl.torque(0.002, &q, &qd, Some(&f)).unwrap();
             assert_eq!(allocations(|| { ctrl.torque(0.003, &q, &qd, Some(&f)).unwrap(); }), 0, "controller torque with {internal:?}, {load:?}");
         }

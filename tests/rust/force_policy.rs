@@ -27,7 +27,7 @@ fn patch() -> GraspContact {
 }
 
 fn friction(objective: ForceObjective) -> ForcePolicy {
-    ForcePolicy { internal: InternalForcePolicy::Friction { margin: MARGIN, objective, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: [patch(); 2] }
+    ForcePolicy { internal: InternalForcePolicy::Friction { margin: MARGIN, objective, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: vec![patch(); 2] }
 }
 
 fn lift(model: &DualArmModel, q: &[f64], policy: ForcePolicy) -> DecoupledController {
@@ -249,8 +249,8 @@ fn on_4_cm_patches_with_rk4_and_the_damping_compensated_the_margin_holds_near_th
     let least = |rec: &Record| rec.grasp_margin.iter().fold(f64::INFINITY, |a, &b| a.min(b));
     let fixed = rk4(lift(&plant, &q, ForcePolicy::default()));
     assert!(fixed.grasp_margin[0] < 0.0 && fixed.grasp_margin[1] < 0.0, "the fixed squeeze holds at t = 0");
-    let policy = ForcePolicy { contacts, ..friction(ForceObjective::Squeeze) };
-    let uncompensated = rk4(lift(&plant, &q, policy));
+    let policy = ForcePolicy { contacts: contacts.to_vec(), ..friction(ForceObjective::Squeeze) };
+    let uncompensated = rk4(lift(&plant, &q, policy.clone()));
     let mut ctrl = lift(&plant, &q, policy);
     ctrl.set_damping_compensation(Some(damping)).unwrap();
     let rec = rk4(ctrl);
@@ -323,7 +323,7 @@ fn infeasible_programs_fall_back_and_the_record_says_so() {
     // A grasp that cannot hold the box: friction 0.05 with a 50 % margin.
     let (model, q) = two_pandas_box(0.5);
     let slippery = GraspContact::patch([0.02, 0.02], 0.05).unwrap();
-    let policy = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.5, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: [slippery; 2] };
+    let policy = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.5, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: vec![slippery; 2] };
     let mut ctrl = lift(&model, &q, policy);
     ctrl.torque(0.0, &q, &vec![0.0; 14], None).unwrap();
     let d = ctrl.last.clone().unwrap();
@@ -348,7 +348,7 @@ fn verified_run(contacts: [GraspContact; 2], compensate: bool, duration: f64) ->
     let (model, q) = two_pandas_box(0.5);
     let plant = model.with_object(model.object().clone().with_contacts(contacts).unwrap());
     let damping: Vec<f64> = plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.damping)).collect();
-    let mut ctrl = lift(&plant, &q, ForcePolicy { contacts, ..friction(ForceObjective::Squeeze) });
+    let mut ctrl = lift(&plant, &q, ForcePolicy { contacts: contacts.to_vec(), ..friction(ForceObjective::Squeeze) });
     if compensate {
         ctrl.set_damping_compensation(Some(damping)).unwrap();
     }
@@ -485,7 +485,7 @@ fn contact_figures_outside_the_programs_numerics_are_refused_with_the_bound() {
     let (model, q) = two_pandas_box(0.5);
     assert!(model.object().clone().with_contacts([hand, GraspContact::Rigid]).is_err());
     let mut c = lift(&model, &q, ForcePolicy::default());
-    let bad = ForcePolicy { contacts: [GraspContact::Rigid, GraspContact::Point { friction: 1e12 }], ..friction(ForceObjective::Squeeze) };
+    let bad = ForcePolicy { contacts: vec![GraspContact::Rigid, GraspContact::Point { friction: 1e12 }], ..friction(ForceObjective::Squeeze) };
     assert!(matches!(c.set_force_policy(bad), Err(ForcePolicyError::Contact { grasp: 1, .. })));
     // The smallest margin is accepted, and margin 0 is refused with it named.
     let at = |margin| ForcePolicy { internal: InternalForcePolicy::Friction { margin, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, ..ForcePolicy::default() };

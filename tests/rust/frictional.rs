@@ -403,7 +403,7 @@ fn frictional_lift(h: f64, duration: f64) -> (chaindyn::frictional::ArmsPlant, V
     let controller = || {
         let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
         let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
-        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: vec![patch; 2] }).unwrap();
         ctrl
     };
     // The welded plant under the closest integrator: semi-implicit Euler (velocities first,
@@ -466,7 +466,7 @@ fn the_simulator_steps_the_frictional_plant_when_asked() {
     let controller = || {
         let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
         let internal = InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 };
-        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: [patch; 2] }).unwrap();
+        ctrl.set_force_policy(ForcePolicy { internal, load: LoadDistribution::Schedule, contacts: vec![patch; 2] }).unwrap();
         ctrl
     };
     assert_eq!(SimOptions::default().plant, GraspPlant::Welded);

@@ -24,6 +24,7 @@ mod contact_wrist;
 mod control;
 mod derivatives;
 mod force_policy;
+mod force_policy_k;
 mod frictional;
 mod frictional_arms;
 mod fuzz_urdf;

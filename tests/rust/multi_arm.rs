@@ -387,12 +387,24 @@ fn bad_arm_counts_shares_and_grasps_are_typed_errors() {
     m.set_shares(&[0.2, 0.3, 0.5]).unwrap();
     assert_eq!(m.c(), &[0.2, 0.3, 0.5]);
     let q = chain(3, 21).1;
-    // The decoupled controller takes any k; what plans two grasps refuses the others.
+    // The decoupled controller takes any k, and so do its force policies, up to
+    // MAX_POLICY_ARMS grasps, with one contact model per grasp.
     let mut ctrl = DecoupledController::new(model.clone(), MotionReduction::Object, &q).unwrap();
     let friction = ForcePolicy::for_model(&model, InternalForcePolicy::Friction { margin: 0.1, objective: chaindyn::control::ForceObjective::Squeeze, reference_weight: 0.0 }, LoadDistribution::Schedule);
-    let e = ctrl.set_force_policy(friction).unwrap_err();
-    assert_eq!(e, ForcePolicyError::NeedsTwoArms { got: 3 });
-    assert_eq!(e.to_string(), "the internal-force policies other than the fixed reference need exactly 2 arms, got 3");
+    assert_eq!(friction.contacts.len(), 3);
+    ctrl.set_force_policy(friction.clone()).unwrap();
+    let two = ForcePolicy { contacts: friction.contacts[..2].to_vec(), ..friction.clone() };
+    let e = ctrl.set_force_policy(two).unwrap_err();
+    assert_eq!(e, ForcePolicyError::ContactCount { expected: 3, got: 2 });
+    assert_eq!(e.to_string(), "the force policy has 2 grasp contacts, the chain 3 grasps");
+    assert_eq!(ctrl.force_policy(), &friction, "the error leaves the policy");
+    let (six, q6) = chain(6, 22);
+    let mut ctrl6 = DecoupledController::new(six.clone(), MotionReduction::Object, &q6).unwrap();
+    let e = ctrl6.set_force_policy(ForcePolicy { internal: friction.internal, ..ForcePolicy::default() }).unwrap_err();
+    assert_eq!(e, ForcePolicyError::TooManyArms { got: 6, max: chaindyn::control::internal_force::MAX_POLICY_ARMS });
+    assert_eq!(e.to_string(), "the internal-force policies other than the fixed reference plan at most 5 grasps, got 6 arms");
+    ctrl6.set_force_policy(ForcePolicy::default()).unwrap();
+    assert_eq!(ctrl6.force_policy().contacts, vec![GraspContact::Rigid; 6]);
     let e = ctrl.set_eps_ref(4, WrenchReference::Constant(Vec6::zeros())).unwrap_err();
     assert_eq!(e, ClosedChainError::ArmIndex { index: 4, arms: 3 });
     assert_eq!(e.to_string(), "arm 4: the internal wrench has a block for arms 2 to 3");

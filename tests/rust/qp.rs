@@ -20,6 +20,10 @@ struct Program {
 fn random_program(rng: &mut ChaCha8Rng, feasible: bool) -> Program {
     let n = rng.random_range(2..=7);
     let m = rng.random_range(1..=70);
+    random_program_of(rng, feasible, n, m)
+}
+
+fn random_program_of(rng: &mut ChaCha8Rng, feasible: bool, n: usize, m: usize) -> Program {
     let bm: Vec<Vec<f64>> = (0..n).map(|_| (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()).collect();
     let h: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| (0..n).map(|k| bm[i][k] * bm[j][k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 }).collect()).collect();
     let g: Vec<f64> = (0..n).map(|_| rng.random_range(-10.0..10.0)).collect();
@@ -57,7 +61,7 @@ fn objective(p: &Program, x: &[f64]) -> f64 {
     f
 }
 
-fn ours(p: &Program, qp: &mut Qp) -> QpStatus {
+fn ours<const N: usize>(p: &Program, qp: &mut Qp<N>) -> QpStatus {
     qp.reset(p.n).unwrap();
     for i in 0..p.n {
         qp.g_mut()[i] = p.g[i];
@@ -94,7 +98,7 @@ fn oracle(h: &[Vec<f64>], g: &[f64], a: &[Vec<f64>], b: &[f64]) -> (Vec<f64>, So
 
 /// The KKT conditions at our solution: stationarity, primal feasibility, dual feasibility and
 /// complementarity, each to `tol` (relative to the problem's scale).
-fn check_kkt(p: &Program, qp: &Qp, tol: f64) {
+fn check_kkt<const N: usize>(p: &Program, qp: &Qp<N>, tol: f64) {
     let x = qp.x();
     let scale = 1.0 + p.g.iter().map(|v| v.abs()).fold(0.0, f64::max);
     for i in 0..p.n {
@@ -139,6 +143,43 @@ fn feasible_programs_match_clarabel_and_satisfy_kkt() {
     }
     // The programs are not trivial: rows bind.
     assert!(active_rows > 400, "only {active_rows} active rows in all");
+}
+
+/// The wide workspace of the k-grasp force programs (`Qp<32>`): programs of 8 to 31 variables
+/// and up to 150 rows, against clarabel and the KKT conditions; infeasible ones detected.
+#[test]
+fn wide_programs_match_clarabel_and_satisfy_kkt() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut qp = Qp::<32>::with_rows(160);
+    let mut active_rows = 0;
+    for case in 0..120 {
+        let n = rng.random_range(8..=31);
+        let m = rng.random_range(n..=150);
+        let p = random_program_of(&mut rng, true, n, m);
+        qp.cold();
+        assert_eq!(ours(&p, &mut qp), QpStatus::Optimal, "case {case}");
+        check_kkt(&p, &qp, 1e-9);
+        active_rows += qp.active().len();
+        let (xc, st) = oracle(&p.h, &p.g, &p.a, &p.b);
+        assert_eq!(st, SolverStatus::Solved, "case {case}: clarabel {st:?}");
+        let (fo, fc) = (objective(&p, qp.x()), objective(&p, &xc));
+        assert!((fo - fc).abs() <= 1e-9 * (1.0 + fc.abs()), "case {case}: objective {fo} vs clarabel {fc}");
+        // Warm-started again: the same optimum.
+        assert_eq!(ours(&p, &mut qp), QpStatus::Optimal);
+        assert!((objective(&p, qp.x()) - fo).abs() <= 1e-12 * (1.0 + fo.abs()));
+    }
+    assert!(active_rows > 8 * 120, "only {active_rows} active rows in all");
+    for case in 0..30 {
+        let n = rng.random_range(8..=31);
+        let p = random_program_of(&mut rng, false, n, 40);
+        qp.cold();
+        match ours(&p, &mut qp) {
+            QpStatus::Infeasible { violation } => assert!(violation > 0.0, "case {case}"),
+            other => panic!("case {case}: {other:?}"),
+        }
+    }
+    // Sizes: at most 31 variables.
+    assert_eq!(qp.reset(32), Err(chaindyn::control::qp::QpSizeError::Variables { n: 32, max: 31 }));
 }
 
 #[test]

@@ -23,7 +23,7 @@ fn lift(integrator: Integrator, record_every: usize) -> Simulation<DecoupledCont
     let plant = model.with_object(model.object().clone().with_contacts([patch(); 2]).unwrap());
     let damping: Vec<f64> = plant.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.damping)).collect();
     let mut ctrl = chaindyn::scenarios::lift_controller(&plant, &q).unwrap();
-    let policy = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: [patch(); 2] };
+    let policy = ForcePolicy { internal: InternalForcePolicy::Friction { margin: 0.1, objective: ForceObjective::Squeeze, reference_weight: 0.0 }, load: LoadDistribution::Schedule, contacts: vec![patch(); 2] };
     ctrl.set_force_policy(policy).unwrap();
     ctrl.set_damping_compensation(Some(damping)).unwrap();
     let g = plant.object().grasps();

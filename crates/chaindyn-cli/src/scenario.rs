@@ -348,8 +348,8 @@ pub struct InternalForceSpec {
 
 /// The grasps' contact models the force policy keeps the wrenches admissible for: the
 /// object's (`object.grasps[i].contact`, rigid without one).
-fn policy_contacts(plant: &DualArmModel) -> [GraspContact; 2] {
-    plant.object().contact_pair()
+fn policy_contacts(plant: &DualArmModel) -> Vec<GraspContact> {
+    plant.object().contacts().to_vec()
 }
 
 fn internal_force(spec: Option<&InternalForceSpec>) -> Result<InternalForcePolicy, String> {

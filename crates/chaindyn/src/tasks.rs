@@ -112,7 +112,7 @@ pub fn two_panda_lift_task() -> Result<Task, TaskError> {
     let mut ctrl = DecoupledController::new(plant.with_object(object), MotionReduction::Object, &q0)?;
     ctrl.gains = Gains::default();
     ctrl.c1 = c1;
-    ctrl.set_force_policy(ForcePolicy { internal: InternalForcePolicy::Fixed, load: LoadDistribution::Schedule, contacts: plant.object().contact_pair() })?;
+    ctrl.set_force_policy(ForcePolicy { internal: InternalForcePolicy::Fixed, load: LoadDistribution::Schedule, contacts: plant.object().contacts().to_vec() })?;
     let start = ctrl.data().object_pose;
     // 30° about the world z axis (a rotation vector given in degrees).
     let rv = Vector3::new(0.0, 0.0, 30.0) * PI / 180.0;

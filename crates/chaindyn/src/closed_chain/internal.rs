@@ -12,6 +12,10 @@
 //!   linkage's, Williams & Khatib 1993) that best reproduce the internal grasp forces, with
 //!   what they leave: a pure squeeze or stretch of the object between its grasps has no
 //!   residual and its tensions are recovered exactly (k = 3, or k = 4 grasps not in a plane).
+//!
+//! And two ways to state a squeeze and get its ε, for the controller's references: a force per
+//! grasp towards the object's centre ([`squeeze_towards_centre`], which must balance), or a
+//! tension per pair of grasps ([`eps_from_pair_tensions`], which always does).
 
 use super::model::{DualArmData, DualArmModel};
 use crate::spatial::{ang, lin, vec6, Vec6};
@@ -108,4 +112,129 @@ pub fn pair_tensions(model: &DualArmModel, data: &DualArmData, w: &[Vec6]) -> (V
     let t = svd.solve(&b, 1e-12 * svd.singular_values.max().max(1.0)).unwrap_or_else(|_| DVector::zeros(pairs.len()));
     let residual = (&a * &t - &b).amax();
     (pairs.iter().zip(t.iter()).map(|(&(i, j), &tension)| PairTension { i, j, tension }).collect(), residual)
+}
+
+/// Why a squeeze could not be turned into an internal wrench ([`squeeze_towards_centre`],
+/// [`eps_from_pair_tensions`]).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum SqueezeError {
+    /// The squeezes towards the centre do not balance: their forces sum to `residual` (N, the
+    /// norm), more than `1e-9` of the sum of their magnitudes. An internal wrench exerts no net
+    /// wrench on the object, so only balanced squeezes are one.
+    #[error("the squeezes towards the centre do not balance: their forces sum to {residual:e} N (at most 1e-9 of the {total} N they total)")]
+    Unbalanced {
+        /// `‖Σ_i m_i u_i‖` (N).
+        residual: f64,
+        /// `Σ_i |m_i|` (N).
+        total: f64,
+    },
+    /// Grasp `grasp` (0-based) is at the centre of mass, so it has no direction towards it.
+    #[error("grasp {grasp} is at the object's centre of mass: no direction to squeeze it towards")]
+    AtCentre {
+        /// The grasp (0-based).
+        grasp: usize,
+    },
+    /// A tension between two grasps whose points coincide (no line between them).
+    #[error("grasps {i} and {j} are at the same point: no line to squeeze along")]
+    Coincident {
+        /// The first grasp (0-based).
+        i: usize,
+        /// The second grasp (0-based).
+        j: usize,
+    },
+    /// A pair names a grasp the chain does not have, or a grasp with itself.
+    #[error("pair ({i}, {j}): expected two different grasps in 0..{grasps}")]
+    Pair {
+        /// The first grasp given.
+        i: usize,
+        /// The second grasp given.
+        j: usize,
+        /// The chain's grasp count, k.
+        grasps: usize,
+    },
+}
+
+/// The unit vector from grasp point `i` towards the object's centre of mass.
+fn inward(data: &DualArmData, i: usize) -> Result<Vector3<f64>, SqueezeError> {
+    let r = data.r[i];
+    let len = r.norm();
+    if !(len > 1e-12) {
+        return Err(SqueezeError::AtCentre { grasp: i });
+    }
+    Ok(-r / len)
+}
+
+/// The star-basis ε (6(k − 1), world, into `eps`) of a squeeze of every grasp towards the
+/// object's centre of mass: grasp i's tool pushes its grasp point with the force
+/// `magnitudes[i]` (N; < 0 pulls it outwards) along the line to the centre, `w_i = [m_i u_i; 0]`
+/// at the tool's origin, `u_i` the unit vector from grasp point i to the centre at the last
+/// evaluation in `data` (`data.r`). Forces along lines through the centre have no moment about
+/// it, so the squeeze is an internal wrench when its forces balance, `Σ_i m_i u_i = 0`
+/// ([`SqueezeError::Unbalanced`] otherwise): two opposite grasps with equal magnitudes, three
+/// grasps at 120° with equal magnitudes, or in general any null vector of the 3 × k matrix of
+/// the `u_i`. Then [`internal_grasp_wrenches`] of the result gives back the `w_i`.
+///
+/// The controller's references are in the object frame
+/// ([`crate::control::DecoupledController::set_eps_ref`]): block j − 2 of `eps` is arm j's
+/// reference `ε_j,d` once rotated by `diag(Rᵀ, Rᵀ)`, `R` the object's orientation
+/// (`data.object_pose.rotation`); for a squeeze that keeps its directions in the object, as
+/// here, that reference is constant. Allocates nothing.
+///
+/// # Panics
+/// If `magnitudes` does not have k entries or `eps` 6(k − 1).
+pub fn squeeze_towards_centre(model: &DualArmModel, data: &DualArmData, magnitudes: &[f64], eps: &mut [f64]) -> Result<(), SqueezeError> {
+    let k = model.arm_count();
+    assert_eq!(magnitudes.len(), k, "squeeze_towards_centre: one magnitude per grasp");
+    assert_eq!(eps.len(), model.constraint_dim(), "squeeze_towards_centre: eps has 6(k − 1) entries");
+    let mut sum = Vector3::zeros();
+    let mut total = 0.0;
+    for (i, m) in magnitudes.iter().enumerate() {
+        sum += inward(data, i)? * *m;
+        total += m.abs();
+    }
+    let residual = sum.norm();
+    if !(residual <= 1e-9 * total) && residual > 0.0 {
+        return Err(SqueezeError::Unbalanced { residual, total });
+    }
+    for j in 1..k {
+        let w = vec6(&(inward(data, j)? * magnitudes[j]), &Vector3::zeros());
+        eps[6 * (j - 1)..6 * j].copy_from_slice((data.l[j] * w).as_slice());
+    }
+    Ok(())
+}
+
+/// The star-basis ε (6(k − 1), world, into `eps`) of tensions along the lines between grasp
+/// points, the inverse of [`pair_tensions`]: each [`PairTension`] `(i, j, t)` pulls grasp point
+/// i with `−t u_ij` and grasp point j with `t u_ij` (`u_ij` the unit vector from i to j at the
+/// last evaluation in `data`): `t < 0` squeezes the object between the two grasps, `t > 0`
+/// stretches it. Equal and opposite forces on one line always balance, so any list is an
+/// internal wrench; pairs may repeat (their tensions add). Allocates nothing.
+///
+/// # Panics
+/// If `eps` does not have 6(k − 1) entries.
+pub fn eps_from_pair_tensions(model: &DualArmModel, data: &DualArmData, tensions: &[PairTension], eps: &mut [f64]) -> Result<(), SqueezeError> {
+    let k = model.arm_count();
+    assert_eq!(eps.len(), model.constraint_dim(), "eps_from_pair_tensions: eps has 6(k − 1) entries");
+    for p in tensions {
+        if p.i >= k || p.j >= k || p.i == p.j {
+            return Err(SqueezeError::Pair { i: p.i, j: p.j, grasps: k });
+        }
+        if !((data.r[p.j] - data.r[p.i]).norm() > 1e-12) {
+            return Err(SqueezeError::Coincident { i: p.i, j: p.j });
+        }
+    }
+    eps.fill(0.0);
+    for p in tensions {
+        let d: Vector3<f64> = data.r[p.j] - data.r[p.i];
+        let u = d / d.norm();
+        for (g, f) in [(p.i, -u * p.tension), (p.j, u * p.tension)] {
+            if g > 0 {
+                let l = data.l[g] * vec6(&f, &Vector3::zeros());
+                for (e, v) in eps[6 * (g - 1)..6 * g].iter_mut().zip(l.iter()) {
+                    *e += v;
+                }
+            }
+        }
+    }
+    Ok(())
 }

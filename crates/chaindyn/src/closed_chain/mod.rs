@@ -36,7 +36,7 @@ pub use dynamics::forward_dynamics;
 pub use error::{ClosedChainError, GraspContactError, GraspError};
 pub use grasp::GraspWorkspace;
 pub use grasp_contact::{grasp_load, Binding, ContactMargin, GraspContact, GraspLoad};
-pub use internal::{eps_from_internal_grasp_wrenches, internal_grasp_wrenches, pair_tensions, PairTension};
+pub use internal::{eps_from_internal_grasp_wrenches, eps_from_pair_tensions, internal_grasp_wrenches, pair_tensions, squeeze_towards_centre, PairTension, SqueezeError};
 pub use model::{DualArmData, DualArmModel};
 pub use object::RigidObject;
 pub use reduced_derivatives::{reduced_forward_dynamics_derivatives, ReducedDerivatives};

@@ -222,7 +222,7 @@ impl Clone for DecoupledController {
             t_sol: DVector::zeros(n),
             last: self.last.clone(),
             d_star: false,
-            policy: self.policy,
+            policy: self.policy.clone(),
             policy_ws: self.policy_ws.clone(),
             last_eps_e: self.last_eps_e,
             damping: self.damping.clone(),
@@ -327,7 +327,10 @@ impl DecoupledController {
         self.last_time = None;
         self.last = None;
         self.last_eps_e = None;
-        self.policy_ws.qp.cold();
+        self.policy_ws.cold();
+        if let Some(mw) = self.policy_ws.multi.as_mut() {
+            mw.has_plan = false;
+        }
     }
 
     /// The force policy (how `ε_d` and `c₁` are chosen; [`internal_force`]).
@@ -338,15 +341,33 @@ impl DecoupledController {
     /// (warm-started from that solve; the same answer): what one step's policy costs, for
     /// benchmarks. `None` before a call with a non-default policy. Allocates nothing.
     pub fn resolve_force_policy(&mut self) -> Option<ForceReport> {
-        internal_force::resolve(&mut self.policy_ws, &self.policy, &self.model, &self.data)
+        if self.model.arm_count() == 2 {
+            internal_force::resolve(&mut self.policy_ws, &self.policy, &self.model, &self.data)
+        } else {
+            internal_force::resolve_multi(&mut self.policy_ws, &self.policy, &self.model, &self.data)
+        }
+    }
+    /// The last plan of a non-default force policy with k ≥ 3 arms: the shares `c_i` (k, on the
+    /// simplex) and the internal wrench `ε_d` (6(k − 1), world, star basis) in the
+    /// parametrisation of those shares. `None` for two arms (their plan is the report's `c1` and
+    /// `eps`, [`Diagnostics::force`]) and before the first such call.
+    pub fn force_plan(&self) -> Option<(&[f64], &[f64])> {
+        let mw = self.policy_ws.multi.as_deref()?;
+        mw.has_plan.then_some((mw.shares.as_slice(), mw.eps.as_slice()))
+    }
+    /// The last plan's `ε_d` in the controller model's shares' parametrisation (6(k − 1), world;
+    /// what the law commands before the integral; k ≥ 3 arms, as [`Self::force_plan`]).
+    pub fn force_plan_eps_commanded(&self) -> Option<&[f64]> {
+        let mw = self.policy_ws.multi.as_deref()?;
+        mw.has_plan.then_some(mw.eps_e.as_slice())
     }
     /// Check the last call's plan against the margins the plant realised at that call's state
-    /// (`realised[i]`: grasp i's margin, +∞ for a rigid grasp; [`internal_force::verify`]): a
+    /// (`realised[i]`: grasp i's margin, one per arm, +∞ for a rigid grasp; [`internal_force::verify`]): a
     /// solved plan of the friction policy that a grasp missed by more than
     /// [`internal_force::MARGIN_TOLERANCE`] is reported [`internal_force::PolicyStatus::Violated`]
     /// from then on (`last`, the record). The simulator calls it at every evaluated state;
     /// returns whether the report changed. Allocates nothing.
-    pub fn verify_force_policy(&mut self, realised: &[f64; 2]) -> bool {
+    pub fn verify_force_policy(&mut self, realised: &[f64]) -> bool {
         match self.last.as_mut() {
             Some(d) => internal_force::verify(&mut d.force, &self.policy, realised),
             None => false,
@@ -354,12 +375,21 @@ impl DecoupledController {
     }
     /// Set the force policy, after checking its figures. The default ([`ForcePolicy::default`])
     /// is the fixed reference with the `c1` schedule: the law of eqs. (22)–(23) unchanged. The
-    /// other policies plan two grasps: with k ≠ 2 arms they are
-    /// [`ForcePolicyError::NeedsTwoArms`].
-    pub fn set_force_policy(&mut self, policy: ForcePolicy) -> Result<(), ForcePolicyError> {
+    /// policy's contacts are one per arm (empty: every grasp rigid, filled in here; another
+    /// length is [`ForcePolicyError::ContactCount`]). The other policies plan any k up to
+    /// [`internal_force::MAX_POLICY_ARMS`] grasps ([`ForcePolicyError::TooManyArms`] beyond).
+    /// The error leaves the policy unchanged.
+    pub fn set_force_policy(&mut self, mut policy: ForcePolicy) -> Result<(), ForcePolicyError> {
         policy.check()?;
-        if !policy.is_default() && self.model.arm_count() != 2 {
-            return Err(ForcePolicyError::NeedsTwoArms { got: self.model.arm_count() });
+        let k = self.model.arm_count();
+        if policy.contacts.is_empty() {
+            policy.contacts = vec![crate::closed_chain::GraspContact::Rigid; k];
+        }
+        if policy.contacts.len() != k {
+            return Err(ForcePolicyError::ContactCount { expected: k, got: policy.contacts.len() });
+        }
+        if !policy.is_default() && k > internal_force::MAX_POLICY_ARMS {
+            return Err(ForcePolicyError::TooManyArms { got: k, max: internal_force::MAX_POLICY_ARMS });
         }
         self.policy = policy;
         self.policy_ws.qp.cold();
@@ -565,6 +595,9 @@ impl DecoupledController {
             (block(&self.eps_d), measured.map(|_| block(&self.eps_m)))
         };
         if !self.policy.is_default() {
+            if k != 2 {
+                return self.policy_law_multi(t, qd, c1, reference, pose_error, eps_measured);
+            }
             return self.policy_law(t, qd, c1, reference, pose_error, eps_desired, eps_measured);
         }
         let integral = if k == 2 {
@@ -725,6 +758,72 @@ impl DecoupledController {
             eps_measured,
             integral,
             force: out.report,
+        });
+        Ok(&self.tau)
+    }
+}
+
+impl DecoupledController {
+    /// [`Self::policy_law`] for k ≥ 3 arms (`set_force_policy` bounds k): ε, `ε_m`, the
+    /// integral and `τ₁ˢ` have 6(k − 1) components, the plan's shares are k
+    /// ([`internal_force::choose_multi`]). `self.eps_d` holds the reference, `self.eps_m` the
+    /// measured ε of this call.
+    fn policy_law_multi(&mut self, t: f64, qd: &[f64], c1: f64, reference: PoseSample, pose_error: Vec6, eps_measured: Option<Vec6>) -> Result<&DVector<f64>, ClosedChainError> {
+        let n = self.model.dof();
+        let m = self.model.constraint_dim();
+        // invariant: set_force_policy admits a non-default policy for 3 ≤ k ≤ MAX_POLICY_ARMS
+        // only, for which PolicyWorkspace::new built the k-grasp workspace.
+        let has_plan = self.policy_ws.multi.as_deref().expect("k-grasp workspace").has_plan;
+        if let (true, Some(t0)) = (self.measured, self.last_time) {
+            let mw = self.policy_ws.multi.as_deref().expect("k-grasp workspace");
+            let prev = if has_plan { mw.eps_e.as_slice() } else { self.eps_d.as_slice() };
+            for ((s, &d), &e) in self.integral.iter_mut().zip(prev.iter()).zip(self.eps_m.iter()) {
+                *s += (d - e) * (t - t0);
+            }
+        }
+        if self.measured {
+            self.last_time = Some(t);
+        }
+        self.minus_a_dot_qd();
+        for k in 0..n - m {
+            self.t_rhs[m + k] = self.tau2s[k] - self.red.b_dot_qd[k];
+        }
+        self.solve_t();
+        self.tau1s.fill(0.0);
+        Self::law(&self.model, &self.data, &self.t_sol, true, self.tau1s.as_slice(), &mut self.tau);
+        Self::add_damping(&self.damping, qd, &mut self.tau);
+        let n1 = self.model.arm(0).dof();
+        let mut v = self.data.beta[0];
+        for k in 0..n1 {
+            v += Vec6::from_column_slice(&self.data.j_prime[0].as_slice()[6 * k..6 * k + 6]) * self.t_sol[k];
+        }
+        let y = self.data.lambda * v + self.data.h_c;
+        // τ₁ˢ's buffer holds K_i ∫ while the policy plans.
+        for (r, (x, s)) in self.tau1s.iter_mut().zip(self.integral.iter()).enumerate() {
+            *x = self.gains.ki[r % 6] * s;
+        }
+        let report = internal_force::choose_multi(
+            &mut self.policy_ws,
+            &self.policy,
+            &internal_force::InputsMulti { model: &self.model, data: &self.data, y, tau_base: self.tau.as_slice(), eps_ref: self.eps_d.as_slice(), ki_int: self.tau1s.as_slice() },
+        );
+        let mw = self.policy_ws.multi.as_deref_mut().expect("k-grasp workspace");
+        mw.has_plan = true;
+        self.tau1s.copy_from_slice(&mw.tau1s);
+        for (x, a) in self.tau.iter_mut().zip(self.data.a_star.as_slice().chunks_exact(m)) {
+            *x += DVectorView::from_slice(a, m).dot(&self.tau1s);
+        }
+        let block = |v: &[f64]| Vec6::from_column_slice(&v[..6]);
+        self.last = Some(Diagnostics {
+            time: t,
+            c1,
+            reference,
+            object_pose: self.data.object_pose,
+            pose_error,
+            eps_desired: block(&mw.eps_e),
+            eps_measured,
+            integral: block(self.integral.as_slice()),
+            force: report,
         });
         Ok(&self.tau)
     }

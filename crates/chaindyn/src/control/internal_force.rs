@@ -20,6 +20,15 @@
 //! When the program is infeasible the least-violating point is used and the report says so
 //! ([`PolicyStatus::Fallback`]).
 //!
+//! # More than two arms
+//!
+//! The same policies plan k grasps, up to [`MAX_POLICY_ARMS`] (docs/theory.md §10.6): `ε_d` has
+//! the 6(k − 1) components of the star basis, `optimal` adds the shares `c_2 … c_k` on the
+//! simplex, `capacity` gives every arm the share `s_i / Σ s_l`, and the controller's model
+//! shares `c^s` stay the parametrisation (`ε_e,j = ε_d,j + (c_j − c^s_j) Y`). Two arms keep
+//! their own code and arithmetic (their plans are bit for bit those of the two-arm program);
+//! more arms solve in a wider workspace ([`WIDE_VARS`]), allocated with the controller.
+//!
 //! # What "solved" promises
 //!
 //! The program plans the wrenches the law commands, from the controller's model. The
@@ -225,16 +234,18 @@ pub const LOAD_KINDS: &[&str] = &["constant", "step", "ramp", "capacity", "optim
 
 /// The controller's force policy: the internal-force and load-distribution choices and the
 /// grasps' contact models the program keeps the wrenches admissible for.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ForcePolicy {
     /// How `ε_d` is chosen.
     pub internal: InternalForcePolicy,
     /// How `c₁` is chosen.
     pub load: LoadDistribution,
-    /// The contact model of each grasp (the program's cone rows; [`GraspContact::Rigid`] has
-    /// none).
-    pub contacts: [GraspContact; 2],
+    /// The contact model of each grasp, one per arm (the program's cone rows;
+    /// [`GraspContact::Rigid`] has none). Empty stands for every grasp rigid
+    /// ([`DecoupledController::set_force_policy`](super::DecoupledController::set_force_policy)
+    /// fills it in); another length than the chain's arm count is refused there.
+    pub contacts: Vec<GraspContact>,
 }
 
 /// Why a force policy was refused.
@@ -246,17 +257,27 @@ pub enum ForcePolicyError {
     /// The reference weight is negative or not finite.
     #[error("internal-force reference weight must be finite and >= 0, got {0}")]
     ReferenceWeight(f64),
-    /// A policy other than the default asked of a chain of k ≠ 2 arms (the programs plan two
-    /// grasps).
-    #[error("the internal-force policies other than the fixed reference need exactly 2 arms, got {got}")]
-    NeedsTwoArms {
+    /// A policy other than the default asked of a chain of more than [`MAX_POLICY_ARMS`] arms
+    /// (the program's variables would not fit its workspace).
+    #[error("the internal-force policies other than the fixed reference plan at most {max} grasps, got {got} arms")]
+    TooManyArms {
         /// The chain's arm count, k.
+        got: usize,
+        /// [`MAX_POLICY_ARMS`].
+        max: usize,
+    },
+    /// The policy's contact list does not have one model per arm.
+    #[error("the force policy has {got} grasp contacts, the chain {expected} grasps")]
+    ContactCount {
+        /// The chain's arm count, k.
+        expected: usize,
+        /// The policy's contacts.
         got: usize,
     },
     /// A contact model's figure is bad.
     #[error("grasp {grasp} contact: {source}")]
     Contact {
-        /// 0 or 1.
+        /// The grasp (0-based).
         grasp: usize,
         /// The contact model's error.
         source: crate::closed_chain::GraspContactError,
@@ -268,7 +289,7 @@ impl ForcePolicy {
     /// ([`crate::closed_chain::RigidObject::contacts`]). The controller's policy starts as
     /// this with the fixed reference and the schedule.
     pub fn for_model(model: &DualArmModel, internal: InternalForcePolicy, load: LoadDistribution) -> Self {
-        ForcePolicy { internal, load, contacts: model.object().contact_pair() }
+        ForcePolicy { internal, load, contacts: model.object().contacts().to_vec() }
     }
 
     /// The default law: fixed reference and the schedule, whatever the contacts (they only
@@ -385,13 +406,13 @@ fn max_rows(n: usize) -> usize {
 }
 
 /// Check the plan of the last call against the margins the plant realised at the same state
-/// (`realised[i]`: grasp i's margin, `Record::grasp_margin`, +∞ for a rigid grasp, NaN taken as
-/// the worst). A [`PolicyStatus::Solved`] report of the friction policy whose smallest realised
+/// (`realised[i]`: grasp i's margin, one per grasp, `Record::grasp_margin`, +∞ for a rigid
+/// grasp, NaN taken as the worst). A [`PolicyStatus::Solved`] report of the friction policy whose smallest realised
 /// margin is more than [`MARGIN_TOLERANCE`] below the policy's margin becomes
 /// [`PolicyStatus::Violated`], with the shortfall as its `violation`. Any other report is left
 /// as it is (a fallback already says that the program could not keep the margin; the fixed
 /// policy and `optimal` without friction plan no margin). Returns whether the report changed.
-pub fn verify(report: &mut ForceReport, policy: &ForcePolicy, realised: &[f64; 2]) -> bool {
+pub fn verify(report: &mut ForceReport, policy: &ForcePolicy, realised: &[f64]) -> bool {
     let InternalForcePolicy::Friction { margin, .. } = policy.internal else { return false };
     if report.status != PolicyStatus::Solved {
         return false;
@@ -416,13 +437,26 @@ pub(crate) struct PolicyWorkspace {
     /// `K_i∫`), so that the program can be solved again at that state.
     pub(crate) tau_base: Vec<f64>,
     pub(crate) last: Option<(Vec6, f64, Vec6, Vec6)>,
+    /// The k-grasp program's workspace (k ≥ 3 arms, up to [`MAX_POLICY_ARMS`]; `None` for two
+    /// arms and for more than that bound, where only the default policy runs).
+    pub(crate) multi: Option<Box<MultiWorkspace>>,
 }
 
 impl PolicyWorkspace {
     pub(crate) fn new(model: &DualArmModel) -> Self {
         let effort = model.arms().iter().flat_map(|a| a.joints().iter().map(|j| j.effort_limit)).collect::<Vec<_>>();
         let n = effort.len();
-        PolicyWorkspace { qp: Qp::new(max_rows(n)), effort, tau_base: vec![0.0; n], last: None }
+        let k = model.arm_count();
+        let multi = (3..=MAX_POLICY_ARMS).contains(&k).then(|| Box::new(MultiWorkspace::new(k, n)));
+        PolicyWorkspace { qp: Qp::new(max_rows(n)), effort, tau_base: vec![0.0; n], last: None, multi }
+    }
+
+    /// Forget the warm start (both programs).
+    pub(crate) fn cold(&mut self) {
+        self.qp.cold();
+        if let Some(mw) = self.multi.as_mut() {
+            mw.qp.cold();
+        }
     }
 }
 
@@ -688,6 +722,408 @@ pub(crate) fn resolve(ws: &mut PolicyWorkspace, policy: &ForcePolicy, model: &Du
     let out = choose_again(ws, policy, &Inputs { model, data, y, tau_base: &tau_base, c1e, eps_ref, ki_int });
     ws.tau_base = tau_base;
     Some(out.report)
+}
+
+/// Most arms the policies other than the default plan for: the k-grasp program has 6(k − 1)
+/// internal-wrench variables and, with [`LoadDistribution::Optimal`], k − 1 shares, and its
+/// workspace holds [`WIDE_VARS`] − 1 of them (7 · 4 = 28 at k = 5).
+pub const MAX_POLICY_ARMS: usize = 5;
+
+/// The width of the k-grasp program's workspace ([`Qp`]`<WIDE_VARS>`): `7 (k − 1)` variables and
+/// the least-violation slack for k up to [`MAX_POLICY_ARMS`].
+pub const WIDE_VARS: usize = 32;
+
+// invariant: the widest k-grasp program and its slack fit the wide workspace.
+const _: () = assert!(7 * (MAX_POLICY_ARMS - 1) + 1 <= WIDE_VARS);
+
+/// Most rows of a k-grasp program: k contacts' rows and preloads, two per joint and the k rows
+/// of the shares' simplex.
+fn max_rows_multi(k: usize, n: usize) -> usize {
+    k * crate::closed_chain::grasp_contact::MAX_ROWS + k + 2 * n + k
+}
+
+/// The k-grasp program's workspace (k ≥ 3), allocated with the controller, and its last plan.
+#[derive(Clone, Debug)]
+pub(crate) struct MultiWorkspace {
+    pub(crate) qp: Qp<WIDE_VARS>,
+    k: usize,
+    /// The last call's inputs for [`resolve_multi`]: `Y`, `ε_ref` and `K_i∫` (6(k − 1) each).
+    y: Vec6,
+    eps_ref: Vec<f64>,
+    ki_int: Vec<f64>,
+    has_inputs: bool,
+    /// The last plan: `τ₁ˢ` and `ε_d` in the controller's shares' parametrisation (integral
+    /// included and not), `ε_d` in the plan's own shares, and those shares (k).
+    pub(crate) tau1s: Vec<f64>,
+    pub(crate) eps_e: Vec<f64>,
+    pub(crate) eps: Vec<f64>,
+    pub(crate) shares: Vec<f64>,
+    /// A plan was commanded since the last reset (its `eps_e` is the integral's `ε_d`).
+    pub(crate) has_plan: bool,
+    /// Per grasp: the contact map `M_i` and the constant part of `φ_i` (see [`choose_multi`]).
+    maps: Vec<Matrix6<f64>>,
+    phi0: Vec<Vec6>,
+    /// `e₀` (6(k − 1)) and the capacity of each arm (k).
+    e0: Vec<f64>,
+    cap: Vec<f64>,
+}
+
+impl MultiWorkspace {
+    fn new(k: usize, n: usize) -> Self {
+        let m = 6 * (k - 1);
+        MultiWorkspace {
+            qp: Qp::with_rows(max_rows_multi(k, n)),
+            k,
+            y: Vec6::zeros(),
+            eps_ref: vec![0.0; m],
+            ki_int: vec![0.0; m],
+            has_inputs: false,
+            tau1s: vec![0.0; m],
+            eps_e: vec![0.0; m],
+            eps: vec![0.0; m],
+            shares: vec![0.0; k],
+            has_plan: false,
+            maps: vec![Matrix6::zeros(); k],
+            phi0: vec![Vec6::zeros(); k],
+            e0: vec![0.0; m],
+            cap: vec![0.0; k],
+        }
+    }
+}
+
+/// What the controller passes at a call with k ≥ 3 arms.
+pub(crate) struct InputsMulti<'a> {
+    pub model: &'a DualArmModel,
+    pub data: &'a DualArmData,
+    /// The object wrench `Y` of the commanded motion.
+    pub y: Vec6,
+    /// The law's torque with `τ₁ˢ = 0`.
+    pub tau_base: &'a [f64],
+    /// The reference `ε_ref` (world, star basis, 6(k − 1)), in the model's shares'
+    /// parametrisation.
+    pub eps_ref: &'a [f64],
+    /// `K_i ∫ (ε_d − ε_m) dt` (6(k − 1)).
+    pub ki_int: &'a [f64],
+}
+
+/// Column `j` of `A*` (6(k − 1) entries).
+fn a_col_multi(data: &DualArmData, m: usize, j: usize) -> &[f64] {
+    &data.a_star.as_slice()[m * j..m * j + m]
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The shares from the arms' remaining capacity, k arms, into `shares`: the rule of
+/// [`capacity_c1`] per arm, `s_i` the largest share of `Y` arm i takes before a joint reaches
+/// its effort limit (its torque `τ^pre + s_i J'_iᵀ Y`, `τ^pre` without the object's wrench, with
+/// `A*ᵀ (ε_ref + K_i∫)`), and `c_i = s_i / Σ_l s_l`: every arm uses the same fraction of its
+/// capacity, and no joint passes its limit whenever `Σ s_i ≥ 1`. Edge cases: the arms with
+/// no limit along `Y` (`s_i = ∞`), if any, share `Y` in the proportion of the model's shares
+/// (equally when those are all 0); all capacities 0: equal shares `1/k`. For two arms this is
+/// [`capacity_c1`]'s rule (one arm without a limit takes it all, both: the schedule).
+fn capacity_shares(inp: &InputsMulti<'_>, effort: &[f64], cap: &mut [f64], shares: &mut [f64]) {
+    let (model, data) = (inp.model, inp.data);
+    let k = model.arm_count();
+    let m = model.constraint_dim();
+    let cs = model.c();
+    for i in 0..k {
+        let mut s = f64::INFINITY;
+        let range = model.range(i);
+        let jp = &data.j_prime[i];
+        let col = |c: usize| Vec6::from_column_slice(&jp.as_slice()[6 * c..6 * c + 6]);
+        let gmax = (0..range.len()).map(|c| col(c).dot(&inp.y).abs()).fold(0.0, f64::max);
+        for (c, j) in range.clone().enumerate() {
+            let gj = col(c).dot(&inp.y);
+            let lim = effort[j];
+            if !lim.is_finite() || gj.abs() <= 1e-12 * gmax || gj == 0.0 {
+                continue;
+            }
+            let a = a_col_multi(data, m, j);
+            let eps: f64 = (0..m).map(|r| a[r] * (inp.eps_ref[r] + inp.ki_int[r])).sum();
+            let pre = inp.tau_base[j] - cs[i] * gj + eps;
+            let room = (lim - gj.signum() * pre) / gj.abs();
+            s = s.min(room.max(0.0));
+        }
+        cap[i] = s;
+    }
+    let unlimited = cap.iter().filter(|s| !s.is_finite()).count();
+    if unlimited > 0 {
+        let weight: f64 = (0..k).filter(|&i| !cap[i].is_finite()).map(|i| cs[i]).sum();
+        for i in 0..k {
+            shares[i] = match (cap[i].is_finite(), weight > 0.0) {
+                (true, _) => 0.0,
+                (false, true) => cs[i] / weight,
+                (false, false) => 1.0 / unlimited as f64,
+            };
+        }
+        return;
+    }
+    let total: f64 = cap.iter().sum();
+    for i in 0..k {
+        shares[i] = if total > 0.0 { cap[i] / total } else { 1.0 / k as f64 };
+    }
+}
+
+/// The row `Eᵀ E_iᵀ a` over the program's variables for a 6-vector `a` applied to grasp i's
+/// `φ_i`: `E_i` maps the star-basis ε to grasp i's internal wrench (`−Σ_j ε_j` for grasp 0,
+/// `ε_i` for grasp i ≥ 1), `E` the variables to ε (with the shares: `ε_p,j += c_j Y`).
+fn grasp_row(i: usize, a: &Vec6, m: usize, y: &Vec6, optimal: bool, row: &mut [f64; WIDE_VARS]) {
+    *row = [0.0; WIDE_VARS];
+    let blocks = m / 6;
+    let ay = a.dot(y);
+    if i == 0 {
+        for b in 0..blocks {
+            for c in 0..6 {
+                row[6 * b + c] = -a[c];
+            }
+            if optimal {
+                row[m + b] = -ay;
+            }
+        }
+    } else {
+        for c in 0..6 {
+            row[6 * (i - 1) + c] = a[c];
+        }
+        if optimal {
+            row[m + i - 1] = ay;
+        }
+    }
+}
+
+/// The program of the module notes for k ≥ 3 grasps ([`MAX_POLICY_ARMS`] at most): the plan
+/// goes to the workspace (`tau1s`, `eps_e`, `eps`, `shares`) and the report is returned.
+/// Allocates nothing.
+///
+/// The controller's model has the shares `c^s` (its parametrisation of ε); a plan with shares
+/// `c` and internal wrench `ε_d` gives the same grasp wrenches as `(c^s, ε_e)` with
+/// `ε_e,j = ε_d,j + (c_j − c^s_j) Y` (j = 2…k; arm 1's follows), so the controller commands
+/// `τ₁ˢ = ε_p = ε_e + K_i∫`, and grasp i's wrench about the centre of mass is
+/// `φ_i = c^s_i Y + E_i ε_p`. Variables: `x = ε_d` (6(k − 1)), with
+/// [`LoadDistribution::Optimal`] also `c_2 … c_k` (`c_1 = 1 − Σ_j c_j`), on the simplex
+/// (`c_j ≥ 0`, `Σ_j c_j ≤ 1`). `ε_p = E x + e₀`: `e₀,j = (c_j − c^s_j) Y + K_i∫_j` for fixed
+/// shares, `e₀,j = −c^s_j Y + K_i∫_j` (and `E` adds `c_j Y`) for the optimal ones. Rows in the
+/// two-arm order: every grasp's cone rows with the margin, the torque limits, the simplex, the
+/// preloads last.
+pub(crate) fn choose_multi(ws: &mut PolicyWorkspace, policy: &ForcePolicy, inp: &InputsMulti<'_>) -> ForceReport {
+    // invariant: the controller builds the wide workspace for 3 ≤ k ≤ MAX_POLICY_ARMS and calls
+    // this only then (set_force_policy refuses a non-default policy beyond the bound).
+    let mw = ws.multi.as_deref_mut().expect("k-grasp workspace");
+    mw.y = inp.y;
+    mw.eps_ref.copy_from_slice(inp.eps_ref);
+    mw.ki_int.copy_from_slice(inp.ki_int);
+    mw.has_inputs = true;
+    ws.tau_base.copy_from_slice(inp.tau_base);
+    choose_multi_again(mw, &ws.effort, policy, inp)
+}
+
+fn choose_multi_again(mw: &mut MultiWorkspace, effort: &[f64], policy: &ForcePolicy, inp: &InputsMulti<'_>) -> ForceReport {
+    let (model, data, y) = (inp.model, inp.data, inp.y);
+    let k = mw.k;
+    let m = 6 * (k - 1);
+    let cs = model.c();
+    match policy.load {
+        LoadDistribution::Schedule | LoadDistribution::Optimal => mw.shares.copy_from_slice(cs),
+        LoadDistribution::Capacity => capacity_shares(inp, effort, &mut mw.cap, &mut mw.shares),
+    }
+    // The plan with ε_d = ε_ref at the current shares.
+    let fixed = |mw: &mut MultiWorkspace, status: PolicyStatus, violation: f64| {
+        for j in 1..k {
+            for c in 0..6 {
+                let r = 6 * (j - 1) + c;
+                mw.eps[r] = inp.eps_ref[r];
+                mw.eps_e[r] = inp.eps_ref[r] + (mw.shares[j] - cs[j]) * y[c];
+                mw.tau1s[r] = mw.eps_e[r] + inp.ki_int[r];
+            }
+        }
+        ForceReport { status, violation, c1: mw.shares[0], eps: Vec6::from_column_slice(&mw.eps[..6]), y, iterations: 0 }
+    };
+    let (margin, objective, weight) = match policy.internal {
+        InternalForcePolicy::Fixed if policy.load != LoadDistribution::Optimal => return fixed(mw, PolicyStatus::Fixed, 0.0),
+        InternalForcePolicy::Fixed => (0.0, ForceObjective::Torque, 0.0),
+        InternalForcePolicy::Friction { margin, objective, reference_weight } => (margin, objective, reference_weight),
+    };
+    let cones = !matches!(policy.internal, InternalForcePolicy::Fixed);
+    let optimal = policy.load == LoadDistribution::Optimal;
+    let nv = if optimal { m + k - 1 } else { m };
+    for j in 1..k {
+        let shift = if optimal { -cs[j] } else { mw.shares[j] - cs[j] };
+        for c in 0..6 {
+            let r = 6 * (j - 1) + c;
+            mw.e0[r] = shift * y[c] + inp.ki_int[r];
+        }
+    }
+    // φ_i = c^s_i Y + E_i e₀ + (the variables' part).
+    for i in 0..k {
+        let mut e = Vec6::zeros();
+        if i == 0 {
+            for b in mw.e0.chunks_exact(6) {
+                e -= Vec6::from_column_slice(b);
+            }
+        } else {
+            e = Vec6::from_column_slice(&mw.e0[6 * (i - 1)..6 * i]);
+        }
+        mw.phi0[i] = y * cs[i] + e;
+        mw.maps[i] = contact_map(model, data, i);
+    }
+    let qp = &mut mw.qp;
+    // invariant: 6 ≤ nv ≤ 7 (MAX_POLICY_ARMS − 1) < WIDE_VARS (the const assertion above).
+    qp.reset(nv).expect("fits the wide workspace");
+    let mut row = [0.0; WIDE_VARS];
+    let mut g = [0.0; WIDE_VARS];
+    let mut squeeze_g = [0.0; WIDE_VARS];
+    for i in 0..k {
+        let contact = policy.contacts[i];
+        let mt = mw.maps[i].transpose();
+        if contact != GraspContact::Rigid {
+            let mz: Vec6 = mw.maps[i].row(2).transpose();
+            grasp_row(i, &mz, m, &y, optimal, &mut row);
+            for v in 0..nv {
+                squeeze_g[v] += row[v];
+            }
+        }
+        if !cones {
+            continue;
+        }
+        let rows = contact.rows();
+        for r in 0..rows.len {
+            let mut a = Vec6::from_column_slice(&rows.a[r]);
+            a[2] += margin * rows.cap_fz[r];
+            let b = rows.b[r] - margin * rows.cap_0[r];
+            let coef: Vec6 = mt * a;
+            grasp_row(i, &coef, m, &y, optimal, &mut row);
+            // invariant: the workspace holds max_rows_multi(k, n) rows, the most a program
+            // pushes (k contacts' rows and preloads, two per joint, k for the simplex).
+            qp.push_row(&row[..nv], b - coef.dot(&mw.phi0[i])).expect("rows fit");
+        }
+    }
+    let n = model.dof();
+    let finite_max = effort.iter().copied().filter(|l| l.is_finite()).fold(0.0, f64::max);
+    let mut hh = [[0.0; WIDE_VARS]; WIDE_VARS];
+    for j in 0..n {
+        let a = a_col_multi(data, m, j);
+        row = [0.0; WIDE_VARS];
+        row[..m].copy_from_slice(a);
+        if optimal {
+            for b in 0..k - 1 {
+                row[m + b] = dot(&a[6 * b..6 * b + 6], y.as_slice());
+            }
+        }
+        let tj = inp.tau_base[j] + dot(a, &mw.e0);
+        let lim = effort[j];
+        if lim.is_finite() {
+            // invariant: within max_rows_multi(k, n), as above.
+            qp.push_row(&row[..nv], lim - tj).expect("rows fit");
+            let mut neg = [0.0; WIDE_VARS];
+            for c in 0..nv {
+                neg[c] = -row[c];
+            }
+            // invariant: within max_rows_multi(k, n), as above.
+            qp.push_row(&neg[..nv], lim + tj).expect("rows fit");
+        }
+        if objective == ForceObjective::Torque {
+            let w = if lim.is_finite() && lim > 0.0 { 1.0 / (lim * lim) } else if finite_max > 0.0 { 1.0 / (finite_max * finite_max) } else { 1.0 };
+            for r in 0..nv {
+                g[r] += w * tj * row[r];
+                for c in 0..nv {
+                    hh[r][c] += w * row[r] * row[c];
+                }
+            }
+        }
+    }
+    if optimal {
+        // −c_j ≤ 0 (j = 2…k) and Σ_j c_j ≤ 1 (c_1 ≥ 0).
+        for j in 0..k - 1 {
+            row = [0.0; WIDE_VARS];
+            row[m + j] = -1.0;
+            // invariant: within max_rows_multi(k, n), as above (the k simplex rows).
+            qp.push_row(&row[..nv], 0.0).expect("rows fit");
+        }
+        row = [0.0; WIDE_VARS];
+        for j in 0..k - 1 {
+            row[m + j] = 1.0;
+        }
+        // invariant: within max_rows_multi(k, n), as above.
+        qp.push_row(&row[..nv], 1.0).expect("rows fit");
+    }
+    if cones {
+        for i in 0..k {
+            let pull = match policy.contacts[i] {
+                GraspContact::Rigid => None,
+                GraspContact::Patch { .. } | GraspContact::Point { .. } => Some(0.0),
+                GraspContact::Suction { pull_off, .. } => Some(pull_off),
+            };
+            if let Some(f) = pull {
+                // −f_z ≤ F − MIN_PRELOAD.
+                let coef: Vec6 = -mw.maps[i].row(2).transpose();
+                grasp_row(i, &coef, m, &y, optimal, &mut row);
+                // invariant: within max_rows_multi(k, n), as above (the k preload rows).
+                qp.push_row(&row[..nv], f - MIN_PRELOAD - coef.dot(&mw.phi0[i])).expect("rows fit");
+            }
+        }
+    }
+    let delta = match objective {
+        ForceObjective::Squeeze => {
+            g = squeeze_g;
+            SQUEEZE_REGULARISATION
+        }
+        ForceObjective::Torque => TORQUE_REGULARISATION,
+    };
+    let wr = weight + delta;
+    for v in 0..m {
+        hh[v][v] += wr;
+        g[v] -= wr * inp.eps_ref[v];
+    }
+    if optimal {
+        let dc = delta * (1.0 + y.norm_squared());
+        for j in 0..k - 1 {
+            hh[m + j][m + j] += dc;
+            g[m + j] -= dc * cs[j + 1];
+        }
+    }
+    *qp.h_mut() = hh;
+    *qp.g_mut() = g;
+    let (status, violation) = match qp.solve() {
+        QpStatus::Optimal => (PolicyStatus::Solved, 0.0),
+        QpStatus::Infeasible { violation } => (PolicyStatus::Fallback, violation),
+        QpStatus::NotConvex => return fixed(mw, PolicyStatus::Fallback, f64::NAN),
+    };
+    let iterations = qp.iterations();
+    let x = mw.qp.x();
+    if optimal {
+        let mut rest = 0.0;
+        for j in 1..k {
+            mw.shares[j] = x[m + j - 1];
+            rest += x[m + j - 1];
+        }
+        mw.shares[0] = 1.0 - rest;
+    }
+    for j in 1..k {
+        let cj = if optimal { x[m + j - 1] } else { 0.0 };
+        for c in 0..6 {
+            let r = 6 * (j - 1) + c;
+            mw.eps[r] = x[r];
+            mw.tau1s[r] = x[r] + mw.e0[r] + cj * y[c];
+            mw.eps_e[r] = mw.tau1s[r] - inp.ki_int[r];
+        }
+    }
+    ForceReport { status, violation, c1: mw.shares[0], eps: Vec6::from_column_slice(&mw.eps[..6]), y, iterations }
+}
+
+/// [`resolve`] for k ≥ 3 arms: the program again with the inputs [`choose_multi`] kept.
+pub(crate) fn resolve_multi(ws: &mut PolicyWorkspace, policy: &ForcePolicy, model: &DualArmModel, data: &DualArmData) -> Option<ForceReport> {
+    let mw = ws.multi.as_deref_mut()?;
+    if !mw.has_inputs {
+        return None;
+    }
+    let eps_ref = std::mem::take(&mut mw.eps_ref);
+    let ki_int = std::mem::take(&mut mw.ki_int);
+    let inp = InputsMulti { model, data, y: mw.y, tau_base: &ws.tau_base, eps_ref: &eps_ref, ki_int: &ki_int };
+    let report = choose_multi_again(mw, &ws.effort, policy, &inp);
+    mw.eps_ref = eps_ref;
+    mw.ki_int = ki_int;
+    Some(report)
 }
 
 #[cfg(test)]

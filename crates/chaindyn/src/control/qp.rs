@@ -10,7 +10,8 @@
 //! ```
 //!
 //! with `H` symmetric positive definite (strictly convex: a caller whose objective is linear adds
-//! a small regularisation, see `control::internal_force`) and at most [`MAX_VARS`] variables.
+//! a small regularisation, see `control::internal_force`) and at most `N − 1` variables for a
+//! workspace [`Qp<N>`] ([`MAX_VARS`] − 1 by default).
 //! Each row is scaled to `‖a_i‖ = 1` when it is pushed, so that the tolerances and the
 //! violations are distances in the variables' units.
 //!
@@ -80,43 +81,46 @@ pub enum QpSizeError {
         /// The workspace's capacity.
         max: usize,
     },
-    /// More variables than [`MAX_VARS`] − 1 (or a row of another length than the program's).
+    /// More variables than the workspace's `N` − 1 ([`MAX_VARS`] − 1 by default), or a row of
+    /// another length than the program's.
     #[error("the program has {n} variables; at most {max} are allowed, and every row must have that many")]
     Variables {
         /// Variables asked for.
         n: usize,
-        /// [`MAX_VARS`] − 1.
+        /// The workspace's `N` − 1.
         max: usize,
     },
-    /// A warm start of more than [`MAX_VARS`] rows, a repeated row or a row past the
+    /// A warm start of more than `N` rows (the workspace's [`Qp`] size), a repeated row or a row past the
     /// workspace's capacity.
     #[error("a warm start holds at most {max} distinct rows of the workspace, got {len}")]
     WarmStart {
         /// Rows given.
         len: usize,
-        /// [`MAX_VARS`].
+        /// The workspace's `N`.
         max: usize,
     },
 }
 
-type Vn = [f64; MAX_VARS];
-type Mn = [[f64; MAX_VARS]; MAX_VARS];
+type Vn<const N: usize> = [f64; N];
+type Mn<const N: usize> = [[f64; N]; N];
 
 /// One program and the solver's workspace (see the module notes). Fill the objective with
 /// [`Self::reset`] / [`Self::h_mut`] / [`Self::g_mut`], push the rows with [`Self::push_row`],
-/// then [`Self::solve`]. Allocation-free after [`Self::new`].
+/// then [`Self::solve`]. Allocation-free after [`Self::new`]. `N` bounds the variables (`N − 1`
+/// of a program, one kept for the least-violation slack); the default, [`MAX_VARS`], is the
+/// two-grasp programs' size.
 #[derive(Clone, Debug)]
-pub struct Qp {
+pub struct Qp<const N: usize = MAX_VARS> {
     n: usize,
-    h: Mn,
-    g: Vn,
-    a: Vec<Vn>,
+    h: Mn<N>,
+    g: Vn<N>,
+    a: Vec<Vn<N>>,
     b: Vec<f64>,
     /// The norm each pushed row was divided by.
     scale: Vec<f64>,
     m: usize,
     max_rows: usize,
-    x: Vn,
+    x: Vn<N>,
     /// Multipliers of the scaled rows (0 for inactive rows).
     u_row: Vec<f64>,
     /// The active rows of the last solve, in the order they were added, and their count.
@@ -126,59 +130,67 @@ pub struct Qp {
     n_prev: usize,
     iterations: usize,
     // Working storage of the dual method.
-    j: Mn,
-    r: Mn,
+    j: Mn<N>,
+    r: Mn<N>,
     u: Vec<f64>,
     is_active: Vec<bool>,
     // The least-violation program (n + 1 variables, m + 1 rows) and a saved copy of the
     // caller's objective and bounds.
-    h_save: Mn,
-    g_save: Vn,
+    h_save: Mn<N>,
+    g_save: Vn<N>,
     b_save: Vec<f64>,
 }
 
 impl Qp {
-    /// A workspace for programs of up to `max_rows` rows.
+    /// A workspace for programs of up to `max_rows` rows and [`MAX_VARS`] − 1 variables.
     pub fn new(max_rows: usize) -> Self {
+        Self::with_rows(max_rows)
+    }
+}
+
+impl<const N: usize> Qp<N> {
+    /// A workspace for programs of up to `max_rows` rows and `N − 1` variables (`N` =
+    /// [`MAX_VARS`] for [`Qp::new`]; the programs of more than two grasps use a wider one).
+    pub fn with_rows(max_rows: usize) -> Self {
         let rows = max_rows + 1;
         Qp {
             n: 0,
-            h: [[0.0; MAX_VARS]; MAX_VARS],
-            g: [0.0; MAX_VARS],
-            a: vec![[0.0; MAX_VARS]; rows],
+            h: [[0.0; N]; N],
+            g: [0.0; N],
+            a: vec![[0.0; N]; rows],
             b: vec![0.0; rows],
             scale: vec![1.0; rows],
             m: 0,
             max_rows,
-            x: [0.0; MAX_VARS],
+            x: [0.0; N],
             u_row: vec![0.0; rows],
-            active: vec![0; MAX_VARS],
+            active: vec![0; N],
             n_active: 0,
-            prev: vec![0; MAX_VARS],
+            prev: vec![0; N],
             n_prev: 0,
             iterations: 0,
-            j: [[0.0; MAX_VARS]; MAX_VARS],
-            r: [[0.0; MAX_VARS]; MAX_VARS],
-            u: vec![0.0; MAX_VARS + 1],
+            j: [[0.0; N]; N],
+            r: [[0.0; N]; N],
+            u: vec![0.0; N + 1],
             is_active: vec![false; rows],
-            h_save: [[0.0; MAX_VARS]; MAX_VARS],
-            g_save: [0.0; MAX_VARS],
+            h_save: [[0.0; N]; N],
+            g_save: [0.0; N],
             b_save: vec![0.0; rows],
         }
     }
 
-    /// Start a new program of `n` variables (at most [`MAX_VARS`] − 1): `H = 0`, `g = 0`, no
+    /// Start a new program of `n` variables (at most `N` − 1): `H = 0`, `g = 0`, no
     /// rows. The previous solve's active set is kept for the warm start.
     pub fn reset(&mut self, n: usize) -> Result<(), QpSizeError> {
-        if n == 0 || n >= MAX_VARS {
-            return Err(QpSizeError::Variables { n, max: MAX_VARS - 1 });
+        if n == 0 || n >= N {
+            return Err(QpSizeError::Variables { n, max: N - 1 });
         }
         if n != self.n {
             self.n_prev = 0;
         }
         self.n = n;
-        self.h = [[0.0; MAX_VARS]; MAX_VARS];
-        self.g = [0.0; MAX_VARS];
+        self.h = [[0.0; N]; N];
+        self.g = [0.0; N];
         self.m = 0;
         Ok(())
     }
@@ -192,18 +204,18 @@ impl Qp {
         self.m
     }
     /// The Hessian `H` (row-major, the leading `n × n` block is used; keep it symmetric).
-    pub fn h_mut(&mut self) -> &mut [[f64; MAX_VARS]; MAX_VARS] {
+    pub fn h_mut(&mut self) -> &mut [[f64; N]; N] {
         &mut self.h
     }
     /// The linear term `g` (the leading `n` entries are used).
-    pub fn g_mut(&mut self) -> &mut [f64; MAX_VARS] {
+    pub fn g_mut(&mut self) -> &mut [f64; N] {
         &mut self.g
     }
 
     /// Add the row `aᵀ x ≤ b` (`a` of length `n`). A zero row `0 ≤ b` is kept as it is.
     pub fn push_row(&mut self, a: &[f64], b: f64) -> Result<(), QpSizeError> {
         if a.len() != self.n {
-            return Err(QpSizeError::Variables { n: a.len(), max: MAX_VARS - 1 });
+            return Err(QpSizeError::Variables { n: a.len(), max: N - 1 });
         }
         if self.m >= self.max_rows {
             return Err(QpSizeError::TooManyRows { max: self.max_rows });
@@ -211,7 +223,7 @@ impl Qp {
         let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
         let s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
         let row = &mut self.a[self.m];
-        *row = [0.0; MAX_VARS];
+        *row = [0.0; N];
         for (r, v) in row.iter_mut().zip(a) {
             *r = v * s;
         }
@@ -240,12 +252,12 @@ impl Qp {
     }
     /// Set the warm start to `rows`, as [`Self::active`] returned them (a saved run's): the
     /// next solve tries them first, as it would after the solve that ended with them. At most
-    /// [`MAX_VARS`] distinct rows, each below the workspace's capacity; else
+    /// `N` distinct rows, each below the workspace's capacity; else
     /// [`QpSizeError::WarmStart`], and the warm start is unchanged.
     pub fn set_warm_start(&mut self, rows: &[usize]) -> Result<(), QpSizeError> {
-        let bad = rows.len() > MAX_VARS || rows.iter().any(|&i| i > self.max_rows) || rows.iter().enumerate().any(|(k, i)| rows[..k].contains(i));
+        let bad = rows.len() > N || rows.iter().any(|&i| i > self.max_rows) || rows.iter().enumerate().any(|(k, i)| rows[..k].contains(i));
         if bad {
-            return Err(QpSizeError::WarmStart { len: rows.len(), max: MAX_VARS });
+            return Err(QpSizeError::WarmStart { len: rows.len(), max: N });
         }
         self.active[..rows.len()].copy_from_slice(rows);
         self.n_active = rows.len();
@@ -267,7 +279,7 @@ impl Qp {
         if n == 0 {
             return QpStatus::NotConvex;
         }
-        self.n_prev = self.n_active.min(MAX_VARS);
+        self.n_prev = self.n_active.min(N);
         self.prev[..self.n_prev].copy_from_slice(&self.active[..self.n_prev]);
         match self.dual(n, self.m) {
             Some(true) => QpStatus::Optimal,
@@ -284,8 +296,8 @@ impl Qp {
         self.g_save = self.g;
         self.b_save[..m].copy_from_slice(&self.b[..m]);
         // Phase 1 in (x, s): ½ s² + ½ δ ‖x‖², rows a_iᵀ x − s ≤ b_i and −s ≤ 0.
-        self.h = [[0.0; MAX_VARS]; MAX_VARS];
-        self.g = [0.0; MAX_VARS];
+        self.h = [[0.0; N]; N];
+        self.g = [0.0; N];
         for k in 0..n {
             self.h[k][k] = PHASE1_REGULARISATION;
         }
@@ -293,7 +305,7 @@ impl Qp {
         for i in 0..m {
             self.a[i][n] = -1.0;
         }
-        self.a[m] = [0.0; MAX_VARS];
+        self.a[m] = [0.0; N];
         self.a[m][n] = -1.0;
         self.b[m] = 0.0;
         self.n_prev = 0;
@@ -331,7 +343,7 @@ impl Qp {
     fn dual(&mut self, n: usize, m: usize) -> Option<bool> {
         self.iterations = 0;
         // H = L Lᵀ; J = L⁻ᵀ.
-        let mut l: Mn = [[0.0; MAX_VARS]; MAX_VARS];
+        let mut l: Mn<N> = [[0.0; N]; N];
         for i in 0..n {
             for k in 0..=i {
                 let mut s = self.h[i][k];
@@ -349,7 +361,7 @@ impl Qp {
             }
         }
         // Linv = L⁻¹ (lower), J = Linvᵀ.
-        let mut linv: Mn = [[0.0; MAX_VARS]; MAX_VARS];
+        let mut linv: Mn<N> = [[0.0; N]; N];
         for c in 0..n {
             for i in c..n {
                 let mut s = if i == c { 1.0 } else { 0.0 };
@@ -359,24 +371,24 @@ impl Qp {
                 linv[i][c] = s / l[i][i];
             }
         }
-        self.j = [[0.0; MAX_VARS]; MAX_VARS];
+        self.j = [[0.0; N]; N];
         for i in 0..n {
             for c in 0..n {
                 self.j[i][c] = linv[c][i];
             }
         }
         // x = −H⁻¹ g = −J Jᵀ g.
-        let mut jtg = [0.0; MAX_VARS];
+        let mut jtg = [0.0; N];
         for c in 0..n {
             jtg[c] = (0..n).map(|i| self.j[i][c] * self.g[i]).sum();
         }
         for i in 0..n {
             self.x[i] = -(0..n).map(|c| self.j[i][c] * jtg[c]).sum::<f64>();
         }
-        for k in n..MAX_VARS {
+        for k in n..N {
             self.x[k] = 0.0;
         }
-        self.r = [[0.0; MAX_VARS]; MAX_VARS];
+        self.r = [[0.0; N]; N];
         self.u.fill(0.0);
         self.is_active[..m].fill(false);
         self.u_row[..m].fill(0.0);
@@ -415,7 +427,7 @@ impl Qp {
                 return Some(true);
             }
             // n_p = −a_p (the row as n_pᵀ x ≥ −b_p); slack s_p = b_p − a_pᵀ x < 0.
-            let mut np = [0.0; MAX_VARS];
+            let mut np = [0.0; N];
             for k in 0..n {
                 np[k] = -self.a[p][k];
             }
@@ -429,15 +441,15 @@ impl Qp {
                 }
                 let sp = self.b[p] - dot(&self.a[p][..n], &self.x[..n]);
                 // d = Jᵀ n_p, z = J₂ d₂, r = R⁻¹ d₁.
-                let mut d = [0.0; MAX_VARS];
+                let mut d = [0.0; N];
                 for c in 0..n {
                     d[c] = (0..n).map(|i| self.j[i][c] * np[i]).sum();
                 }
-                let mut z = [0.0; MAX_VARS];
+                let mut z = [0.0; N];
                 for i in 0..n {
                     z[i] = (iq..n).map(|c| self.j[i][c] * d[c]).sum();
                 }
-                let mut rr = [0.0; MAX_VARS];
+                let mut rr = [0.0; N];
                 for i in (0..iq).rev() {
                     let mut s = d[i];
                     for c in i + 1..iq {
@@ -509,7 +521,7 @@ impl Qp {
 
     /// Add the row whose `d = Jᵀ n_p` is given: rotate `d`'s tail into its entry `iq`, then
     /// append it to R.
-    fn add(&mut self, n: usize, iq: &mut usize, d: &mut Vn, r_norm: &mut f64) -> bool {
+    fn add(&mut self, n: usize, iq: &mut usize, d: &mut Vn<N>, r_norm: &mut f64) -> bool {
         let mut jj = n;
         while jj > *iq + 1 {
             jj -= 1;

@@ -201,7 +201,7 @@ pub(crate) fn decoupled_state(c: &DecoupledController) -> DecoupledControllerSta
         integral,
         last_time,
         last: c.last.clone(),
-        policy: *c.force_policy(),
+        policy: c.force_policy().clone(),
         policy_eps,
         warm_start: warm.to_vec(),
         damping: c.damping_compensation().map(<[f64]>::to_vec),

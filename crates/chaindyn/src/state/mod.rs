@@ -50,8 +50,10 @@ use serde::Serialize;
 pub const MAGIC: [u8; 4] = *b"CDST";
 /// The format version this build writes and reads. Version 2: the simulation options gained
 /// the grasps' plant and the drop policy, so a version-1 simulation or options state no
-/// longer decodes and is refused by its version.
-pub const FORMAT_VERSION: u16 = 2;
+/// longer decodes and is refused by its version. Version 3: a force policy holds one grasp
+/// contact per arm (a list of any length instead of a pair), so a version-2 force policy or
+/// controller state no longer decodes.
+pub const FORMAT_VERSION: u16 = 3;
 /// The length of the header before the payload (magic, version, kind).
 pub const HEADER_LEN: usize = 8;
 

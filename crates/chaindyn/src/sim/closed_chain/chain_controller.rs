@@ -93,7 +93,7 @@ impl Controller for ChainController {
             ChainController::Replay(c) => c.force_policy(),
         }
     }
-    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+    fn verify_force_policy(&mut self, realised: &[f64]) {
         match self {
             ChainController::Decoupled(c) => Controller::verify_force_policy(c, realised),
             ChainController::Zero(c) => c.verify_force_policy(realised),

@@ -68,9 +68,9 @@ pub trait Controller {
     /// `grasp_margin`: from the plant object's contacts, +∞ for a rigid grasp), so that a
     /// controller that planned its wrenches can check the plan against them (the decoupled
     /// controller's force policy: [`crate::control::internal_force::verify`]); what
-    /// [`Self::force_policy`] then reports is recorded (grasps 1 and 2: the force policies plan
-    /// two). The default ignores them.
-    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+    /// [`Self::force_policy`] then reports is recorded. One margin per arm (k). The default
+    /// ignores them.
+    fn verify_force_policy(&mut self, realised: &[f64]) {
         let _ = realised;
     }
     /// [`Self::torque`] when the plant's arms' own terms at `(q, q̇)` are at hand: `arms[i]` holds
@@ -105,7 +105,7 @@ impl Controller for DecoupledController {
     fn force_policy(&self) -> u8 {
         self.last.as_ref().map_or(0, |d| d.force.status.code())
     }
-    fn verify_force_policy(&mut self, realised: &[f64; 2]) {
+    fn verify_force_policy(&mut self, realised: &[f64]) {
         DecoupledController::verify_force_policy(self, realised);
     }
     fn torque_given_arm_terms(&mut self, t: f64, q: &[f64], qd: &[f64], sensors: Option<&[Vec6]>, plant: &DualArmModel, arms: &[Data]) -> Result<&DVector<f64>, ClosedChainError> {
@@ -461,7 +461,19 @@ impl<C: Controller> Simulation<C> {
         }
         // The plan of this state's controller call against the wrenches the plant realises at
         // the same state (stage 1 above): what the record's `force_policy` says.
-        self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
+        if self.loads.len() == 2 {
+            self.controller.verify_force_policy(&[self.loads[0].margin.margin, self.loads[1].margin.margin]);
+        } else {
+            // The policies plan at most MAX_POLICY_ARMS grasps; beyond, the controller runs the
+            // default policy, which plans no margin, and the margins are not asked for.
+            const MAX: usize = crate::control::internal_force::MAX_POLICY_ARMS;
+            let mut margins = [f64::INFINITY; MAX];
+            let k = self.loads.len().min(MAX);
+            for (m, load) in margins.iter_mut().zip(&self.loads) {
+                *m = load.margin.margin;
+            }
+            self.controller.verify_force_policy(&margins[..k]);
+        }
         self.evaluated = true;
         Ok(())
     }
