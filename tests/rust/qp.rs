@@ -151,7 +151,7 @@ fn feasible_programs_match_clarabel_and_satisfy_kkt() {
 fn wide_programs_match_clarabel_and_satisfy_kkt() {
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     let mut qp = Qp::<32>::with_rows(160);
-    let mut active_rows = 0;
+    let (mut active_rows, mut compared) = (0, 0);
     for case in 0..120 {
         let n = rng.random_range(8..=31);
         let m = rng.random_range(n..=150);
@@ -160,15 +160,22 @@ fn wide_programs_match_clarabel_and_satisfy_kkt() {
         assert_eq!(ours(&p, &mut qp), QpStatus::Optimal, "case {case}");
         check_kkt(&p, &qp, 1e-9);
         active_rows += qp.active().len();
+        let fo = objective(&p, qp.x());
+        // At these sizes clarabel sometimes stops short of its 1e-12 tolerances
+        // (InsufficientProgress); the programs it solves are compared.
         let (xc, st) = oracle(&p.h, &p.g, &p.a, &p.b);
-        assert_eq!(st, SolverStatus::Solved, "case {case}: clarabel {st:?}");
-        let (fo, fc) = (objective(&p, qp.x()), objective(&p, &xc));
-        assert!((fo - fc).abs() <= 1e-9 * (1.0 + fc.abs()), "case {case}: objective {fo} vs clarabel {fc}");
+        if st == SolverStatus::Solved {
+            let fc = objective(&p, &xc);
+            assert!((fo - fc).abs() <= 1e-9 * (1.0 + fc.abs()), "case {case}: objective {fo} vs clarabel {fc}");
+            compared += 1;
+        }
         // Warm-started again: the same optimum.
         assert_eq!(ours(&p, &mut qp), QpStatus::Optimal);
         assert!((objective(&p, qp.x()) - fo).abs() <= 1e-12 * (1.0 + fo.abs()));
     }
     assert!(active_rows > 8 * 120, "only {active_rows} active rows in all");
+    println!("wide programs: {compared} of 120 compared with clarabel");
+    assert!(compared >= 100, "clarabel solved only {compared} of 120");
     for case in 0..30 {
         let n = rng.random_range(8..=31);
         let p = random_program_of(&mut rng, false, n, 40);
