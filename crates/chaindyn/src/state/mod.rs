@@ -54,7 +54,7 @@ pub const MAGIC: [u8; 4] = *b"CDST";
 /// every arm (its arm count, one tool wrench and share per arm, the 6(k − 1) internal-wrench
 /// entries) and the grasps' slip channels, its summary each grasp's final slip, a
 /// simulation's state one sensed wrench per arm and the whole closure error, and a force
-/// policy one contact model per grasp, so a version-2 record, simulation or policy state is
+/// policy one contact model per grasp (a list of any length instead of a pair), so a version-2 record, simulation or policy state is
 /// refused by its version.
 pub const FORMAT_VERSION: u16 = 3;
 /// The length of the header before the payload (magic, version, kind).
