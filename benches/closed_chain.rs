@@ -175,6 +175,11 @@ fn controlled(c: &mut Criterion) {
     let tau = ctrl.torque(0.5, &q, &qd, Some(&f)).unwrap().as_slice().to_vec();
     let mut ws = StepDerivatives::new(&model);
     g.bench_function("rk4_step_derivatives", |b| b.iter(|| sim.step_derivatives(black_box(&tau), &mut ws).unwrap()));
+    // The closed-loop Jacobians of one RK4 step with the decoupled controller attached (its
+    // torque and ∂τ/∂(x, r, I), then the open-loop step's, then the products), against
+    // `rk4_step`: the state after the steps above, not yet evaluated, as after any step.
+    let mut cws = ControlledStepDerivatives::new(&model, &sim.controller);
+    g.bench_function("rk4_controlled_step_derivatives", |b| b.iter(|| sim.controlled_step_derivatives(&mut cws).unwrap()));
     g.sample_size(10);
     g.bench_function("run_10s_at_1kHz", |b| {
         b.iter(|| {

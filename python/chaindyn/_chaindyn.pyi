@@ -1264,6 +1264,25 @@ class Simulation:
         (iLQR's f_x and f_u; row = output entry, column = input entry, as Pinocchio; a column
         of a torque the effort limit clips is zero). Raises ValueError for a bad argument,
         SimulationError (with `.record`) if the step diverges or its projection fails."""
+    def controlled_step_derivatives(self, q: Optional[_Vec] = None, qd: Optional[_Vec] = None) -> Dict[str, _F64]:
+        """The Jacobians of one closed-loop step with the simulation's decoupled controller
+        attached (docs/derivatives.md §11): the controller is called once, at the step's start,
+        and its torque held over the step, so x₊ = Φ(x, τ(x, r)). From the state ``(q, qd)``
+        (N12 each, taken as given; by default the simulation's current state), at the
+        simulation's time, with the controller's run state (its internal-force integral) and
+        the wrist wrenches the next step's call is given (held fixed). A dict: ``q``, ``qd``
+        (N12,), the state the step reaches; ``tau`` (N12,), the torque the controller commands
+        there; ``dx_dx`` (2·N12, 2·N12), ∂x₊/∂x with the controller in the loop; ``dx_dref``
+        (2·N12, 24), ∂x₊/∂r for the references of the call, columns p_d (3), the orientation
+        as a world rotation vector δθ with R_d ← exp([δθ]×) R_d (3), v_d (6), a_d (6) of the
+        pose sample, then eps_ref (6, object frame); ``dx_dintegral`` (2·N12, 6), ∂x₊/∂I for
+        the integral ∫(ε_d − ε_m)dt the call starts from; ``dtau_dx`` (N12, 2·N12),
+        ``dtau_dref`` (N12, 24), ``dtau_dintegral`` (N12, 6), the controller's; ``dx_dx_open``
+        and ``dx_du``, the open-loop step's Φ_x and Φ_u. Nothing of the simulation changes.
+        Raises ValueError for a bad argument; SimulationError (with `.record`) for a
+        controller other than the decoupled one, a force policy other than the default, a
+        state already evaluated with measured wrenches (after ``run`` or ``record_state``:
+        ``step`` first), or a step that diverges or whose projection fails."""
     def step_derivatives_batch(self, tau: _Vec, q: _Vec, qd: _Vec, threads: _Threads = None) -> Dict[str, _F64]:
         """``step_derivatives`` of B states with B torques: tau, q, qd (B, N12) → a dict of ``q``,
         ``qd`` (B, N12), ``dx_dx`` (B, 2·N12, 2·N12) and ``dx_du`` (B, 2·N12, N12); row b is

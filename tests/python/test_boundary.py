@@ -391,6 +391,8 @@ def _more(add):
     add("Simulation", "run_batch", lambda q0, qd0: sim.run_batch(q0, 0.001, qd0=qd0), q0=q0[None], qd0=qd0[None])
     add("Simulation", "step_derivatives", lambda tau, q, qd: sim.step_derivatives(tau, q=q, qd=qd), tau=np.zeros(N), q=sim.q,
         qd=qd0)
+    add("Simulation", "controlled_step_derivatives", lambda q, qd: sim.controlled_step_derivatives(q=q, qd=qd), q=sim.q,
+        qd=qd0)
     add("Simulation", "step_derivatives_batch", sim.step_derivatives_batch, tau=np.zeros((2, N)), q=np.stack([sim.q] * 2),
         qd=np.zeros((2, N)))
     add("TorqueReplay", "__new__", lambda tau, gains, states, eps_ref:

@@ -22,6 +22,7 @@ mod closed_chain;
 mod contact;
 mod contact_wrist;
 mod control;
+mod controlled_step_derivatives;
 mod derivatives;
 mod force_policy;
 mod frictional;

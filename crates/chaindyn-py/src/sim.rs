@@ -527,6 +527,60 @@ impl Simulation {
         Ok(out)
     }
 
+    /// The Jacobians of one closed-loop step with the simulation's decoupled controller
+    /// attached (docs/derivatives.md §11): the controller is called once, at the step's start,
+    /// and its torque held over the step, so x₊ = Φ(x, τ(x, r)). From the state ``(q, qd)``
+    /// (N12 each, taken as given; by default the simulation's current state), at the
+    /// simulation's time, with the controller's run state (its internal-force integral) and
+    /// the wrist wrenches the next step's call is given (held fixed). A dict: ``q``, ``qd``
+    /// (N12,), the state the step reaches; ``tau`` (N12,), the torque the controller commands
+    /// there; ``dx_dx`` (2·N12, 2·N12), ∂x₊/∂x with the controller in the loop; ``dx_dref``
+    /// (2·N12, 24), ∂x₊/∂r for the references of the call, columns p_d (3), the orientation
+    /// as a world rotation vector δθ with R_d ← exp([δθ]×) R_d (3), v_d (6), a_d (6) of the
+    /// pose sample, then eps_ref (6, object frame); ``dx_dintegral`` (2·N12, 6), ∂x₊/∂I for
+    /// the integral ∫(ε_d − ε_m)dt the call starts from; ``dtau_dx`` (N12, 2·N12),
+    /// ``dtau_dref`` (N12, 24), ``dtau_dintegral`` (N12, 6), the controller's; ``dx_dx_open``
+    /// and ``dx_du``, the open-loop step's Φ_x and Φ_u. Nothing of the simulation changes.
+    /// Raises ValueError for a bad argument; SimulationError (with `.record`) for a
+    /// controller other than the decoupled one, a force policy other than the default, a
+    /// state already evaluated with measured wrenches (after ``run`` or ``record_state``:
+    /// ``step`` first), or a step that diverges or whose projection fails.
+    #[pyo3(signature = (q=None, qd=None))]
+    fn controlled_step_derivatives<'py>(&self, py: Python<'py>, q: Option<&Bound<'py, PyAny>>, qd: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        use chaindyn::sim::Controller as _;
+        let n = self.inner.plant().dof();
+        let q = q.map(|v| vector(v, "q", n)).transpose()?.unwrap_or_else(|| self.inner.q().to_vec());
+        let qd = qd.map(|v| vector(v, "qd", n)).transpose()?.unwrap_or_else(|| self.inner.qd().to_vec());
+        let sim = &self.inner;
+        let Some(controller) = sim.controller.decoupled() else {
+            let e = sim::SimError::ClosedChain { time: sim.time(), source: chaindyn::ClosedChainError::NoDerivatives { what: "a controller other than the decoupled one" } };
+            let record = self.record_object(py)?;
+            return Err(simulation_error(py, e, record.into_any()));
+        };
+        let mut ws = sim::ControlledStepDerivatives::new(sim.plant(), controller);
+        let result = {
+            let ws = &mut ws;
+            detached(py, || sim.controlled_step_derivatives_from(&q, &qd, ws))?
+        };
+        if let Err(e) = result {
+            let record = self.record_object(py)?;
+            return Err(simulation_error(py, e, record.into_any()));
+        }
+        let out = PyDict::new(py);
+        out.set_item("q", out_vector(py, &ws.step.q))?;
+        out.set_item("qd", out_vector(py, &ws.step.qd))?;
+        out.set_item("tau", out_vector(py, ws.control.tau.as_slice()))?;
+        out.set_item("dx_dx", checked_matrix(py, "dx_dx", &ws.dx_dx)?)?;
+        out.set_item("dx_dref", checked_matrix(py, "dx_dref", &ws.dx_dref)?)?;
+        out.set_item("dx_dintegral", checked_matrix(py, "dx_dintegral", &ws.dx_dintegral)?)?;
+        out.set_item("dtau_dx", checked_matrix(py, "dtau_dx", ws.dtau_dx())?)?;
+        out.set_item("dtau_dref", checked_matrix(py, "dtau_dref", &ws.control.dtau_dref)?)?;
+        out.set_item("dtau_dintegral", checked_matrix(py, "dtau_dintegral", &ws.control.dtau_dintegral)?)?;
+        out.set_item("dx_dx_open", checked_matrix(py, "dx_dx_open", &ws.step.dx_dx)?)?;
+        out.set_item("dx_du", checked_matrix(py, "dx_du", &ws.step.dx_du)?)?;
+        Ok(out)
+    }
+
     /// ``step_derivatives`` of B states with B torques: tau, q, qd (B, N12) → a dict of ``q``,
     /// ``qd`` (B, N12), ``dx_dx`` (B, 2·N12, 2·N12) and ``dx_du`` (B, 2·N12, N12); row b is
     /// exactly ``step_derivatives(tau[b], q=q[b], qd=qd[b])`` (e.g. a whole trajectory

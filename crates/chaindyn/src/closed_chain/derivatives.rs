@@ -59,6 +59,21 @@ pub fn forward_dynamics_derivatives<'d>(
     Ok(&data.derivatives)
 }
 
+/// Only the partial derivatives of the KKT residuals at the solution (fixed `(q̈, ε)`; `r1_*`,
+/// `r2_*`, `y_*` and the arms' object points in `data.derivatives`, each arm's RNEA derivatives
+/// at its `q̈_i` in `data.arms[i]`), after [`forward_dynamics`] at `(q, q̇, τ)`: what
+/// [`forward_dynamics_derivatives`] computes before it solves with K. The decoupled
+/// controller's torque derivatives use them as those of the closed chain's inverse dynamics
+/// (docs/derivatives.md §11). Two arms. Allocates nothing.
+pub(crate) fn kkt_partials(model: &DualArmModel, data: &mut DualArmData, q: &[f64], qd: &[f64], tau: &[f64]) -> Result<(), ClosedChainError> {
+    model.require_two_arms("the closed chain's inverse-dynamics derivatives")?;
+    forward_dynamics(model, data, q, qd, tau)?;
+    let mut d = std::mem::take(&mut data.derivatives);
+    partials(model, data, qd, &mut d);
+    data.derivatives = d;
+    Ok(())
+}
+
 /// `P_i = W_iᵀ W_i`, `Q = −c₁P₁ + c₂P₂`, `M = Λ⁻¹ + Σ c_i² P_i` and `S = Σ P_i − Q M⁻¹ Q`
 /// from the rows of `W_i` that [`forward_dynamics`] left.
 fn factors(model: &DualArmModel, data: &DualArmData) -> Result<Factors, ClosedChainError> {

@@ -178,6 +178,14 @@ pub enum ClosedChainError {
         /// The chain's arm count, k.
         got: usize,
     },
+    /// Analytic derivatives were asked of something that has none here: a controller other
+    /// than the decoupled one, a force policy that solves a program, a state whose evaluation
+    /// already changed the controller's run state.
+    #[error("no analytic derivatives for {what}")]
+    NoDerivatives {
+        /// What was asked.
+        what: &'static str,
+    },
     /// The two arms together have fewer than 6 joints.
     #[error("a closed chain needs at least 6 joints in its two arms, these have {dof}")]
     TooFewJoints {

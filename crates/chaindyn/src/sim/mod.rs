@@ -58,7 +58,7 @@ pub enum Integrator {
 
 crate::names::named!(Integrator { Rk4 => "rk4", SemiImplicitEuler => "euler" });
 
-pub use closed_chain::{ChainController, Controller, Divergence, SimError, SimOptions, SimOptionsError, Simulation, StepDerivatives, ZeroTorque};
+pub use closed_chain::{ChainController, ControlledStepDerivatives, Controller, Divergence, SimError, SimOptions, SimOptionsError, Simulation, StepDerivatives, ZeroTorque};
 pub use closed_chain::{ReplayError, TorqueReplay};
 pub use contact::{ContactRecord, ContactRestoreError, ContactSimError, ContactSimOptions, ContactSimOptionsError, ContactSimState, ContactSimulation, OnSeparation, StepInfo};
 pub use error::{RunLengthError, MAX_RECORD_BYTES, MAX_RUN_STEPS};

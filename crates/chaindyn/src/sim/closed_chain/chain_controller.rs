@@ -107,6 +107,12 @@ impl Controller for ChainController {
             ChainController::Replay(c) => c.torque_given_arm_terms(t, q, qd, sensors, plant, arms),
         }
     }
+    fn decoupled(&self) -> Option<&DecoupledController> {
+        match self {
+            ChainController::Decoupled(c) => Some(c),
+            _ => None,
+        }
+    }
 }
 
 /// The most joints a schedule may drive: two arms of [`crate::model::MAX_DOF`].

@@ -32,6 +32,9 @@ pub use state::{Evaluation, RestoreError, SimState};
 // The Jacobians of one step (a separate impl block).
 mod step_derivatives;
 pub use step_derivatives::StepDerivatives;
+// The Jacobians of one step with the decoupled controller attached (closed loop).
+mod controlled_step_derivatives;
+pub use controlled_step_derivatives::ControlledStepDerivatives;
 // The controllers of this crate as one type.
 mod chain_controller;
 pub use chain_controller::{ChainController, TorqueReplay};
@@ -89,6 +92,12 @@ pub trait Controller {
         let _ = (plant, arms);
         self.torque(t, q, qd, sensors.and_then(|s| s.try_into().ok()))
     }
+    /// The decoupled controller this controller is, if it is one: what
+    /// [`Simulation::controlled_step_derivatives`] differentiates. The default is `None`.
+    #[doc(hidden)]
+    fn decoupled(&self) -> Option<&DecoupledController> {
+        None
+    }
 }
 
 impl Controller for DecoupledController {
@@ -114,6 +123,9 @@ impl Controller for DecoupledController {
         } else {
             DecoupledController::torque_measured(self, t, q, qd, sensors)
         }
+    }
+    fn decoupled(&self) -> Option<&DecoupledController> {
+        Some(self)
     }
 }
 
