@@ -240,6 +240,7 @@ impl IntoPyErr for ClosedChainError {
             | E::GravityMismatchArm { .. }
             | E::TooFewJointsArms { .. }
             | E::NeedsTwoArms { .. }
+            | E::NoDerivatives { .. }
             | E::GravityMismatch { .. }
             | E::SelectionLength { .. }
             | E::SelectionOutOfRange { .. }
