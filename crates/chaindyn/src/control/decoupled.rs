@@ -26,8 +26,7 @@ use nalgebra::{DVector, DVectorView};
 // Saving and restoring a controller's run state (a separate impl block).
 mod state;
 // The exact derivatives of the law's torque (a separate impl block).
-mod derivatives;
-pub use derivatives::{ControllerDerivatives, POSE_INPUTS};
+pub mod derivatives;
 
 /// Which pseudovelocities the motion channel servos.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

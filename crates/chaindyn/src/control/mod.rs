@@ -17,7 +17,8 @@ pub mod reference;
 pub mod wrist;
 
 pub use damping::{check_damping, DampingError};
-pub use decoupled::{ControllerDerivatives, DecoupledController, GainError, Gains, MotionReduction, POSE_INPUTS};
+pub use decoupled::derivatives::{ControllerDerivatives, POSE_INPUTS};
+pub use decoupled::{DecoupledController, GainError, Gains, MotionReduction};
 pub use internal_force::{ForceObjective, ForcePolicy, ForcePolicyError, ForceReport, InternalForceArgError, InternalForceArgs, InternalForceKind, InternalForcePolicy, LoadDistribution, PolicyStatus};
 pub use hybrid::{hybrid_force, AnyTrajectory, Circle, ControlOutput, ForceProfile, HybridController, HybridGains, MotionFrame, MotionTarget, Posture, relative_acceleration_bias, Trajectory};
 pub use reference::{min_jerk, PoseReference, PoseSample, Schedule, WrenchReference};
