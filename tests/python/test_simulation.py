@@ -60,12 +60,17 @@ def test_two_pandas_lift_and_turn_a_box_while_squeezing():
 
     # Shapes and dtypes.
     shapes = {"t": (K,), "q": (K, N), "qd": (K, N), "tau": (K, N), "object_pose": (K, 4, 4),
-              "object_twist": (K, 6), "eps": (K, 6), "eps_ref": (K, 6), "f1": (K, 6), "f2": (K, 6),
-              "y": (K, 6), "c1": (K,), "closure_error": (K, 6), "energy": (K,), "pose_error": (K, 6),
+              "object_twist": (K, 6), "eps": (K, 6), "eps_ref": (K, 6), "f": (K, 2, 6),
+              "y": (K, 6), "c1": (K,), "c": (K, 2), "closure_error": (K, 6), "energy": (K,), "pose_error": (K, 6),
               "saturated": (K,), "limits": (K, N), "grasp_margin": (K, 2), "grasp_binding": (K, 2),
               "grasp_normal": (K, 2), "grasp_cop": (K, 2, 2), "force_policy": (K,)}
     channels = rec.to_dict()
     assert set(channels) == set(shapes)
+    # Arms 1 and 2's wrenches, as before the k-arm channel: views of it.
+    assert rec.f1.shape == rec.f2.shape == (K, 6)
+    np.testing.assert_array_equal(rec.f1, rec.f[:, 0])
+    np.testing.assert_array_equal(rec.f2, rec.f[:, 1])
+    np.testing.assert_array_equal(rec.c, np.stack([rec.c1, 1.0 - rec.c1], axis=1))
     for name, shape in shapes.items():
         a = getattr(rec, name)
         assert isinstance(a, np.ndarray) and a.shape == shape, (name, a.shape)
