@@ -176,7 +176,8 @@ fn a_k_arm_record_holds_every_arms_wrench_and_the_whole_internal_wrench_at_every
         let fields = s.fields();
         let values = s.values();
         assert_eq!(fields.len(), values.len());
-        assert_eq!(fields.len(), RunSummary::fields_for(2).len() + (k - 2) * 14);
+        // (Per extra arm: the grasp group's 8 fields and the arm group's 7.)
+        assert_eq!(fields.len(), RunSummary::fields_for(2).len() + (k - 2) * 15);
         let at = |name: &str| fields.iter().position(|f| f.name == name).unwrap_or_else(|| panic!("{name}"));
         let last = format!("grasp{k}_min_margin");
         assert_eq!(values[at(&last)], chaindyn::sim::schema::FieldValue::Float(s.grasps[k - 1].min_margin));
