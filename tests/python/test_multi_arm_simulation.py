@@ -80,7 +80,7 @@ def test_a_k_arm_record_holds_every_arm_and_matches_constraint_dynamics(k, seed)
     # The summary: a grasp and an arm group per arm, described by summary_schema(arms=k).
     s = rec.summary()
     assert list(s) == [f["name"] for f in chaindyn.summary_schema(arms=k)]
-    assert len(s) == len(chaindyn.summary_schema()) + 14 * (k - 2)
+    assert len(s) == len(chaindyn.summary_schema()) + 15 * (k - 2)  # 8 grasp and 7 arm fields per arm
     assert s[f"grasp{k}_contact"] == "rigid" and s[f"grasp{k}_min_margin"] == np.inf
     assert s[f"arm{k}_peak_velocity_pct"] is not None
     names = list(s)

@@ -777,6 +777,7 @@ impl DecoupledController {
         // only, for which PolicyWorkspace::new built the k-grasp workspace.
         let has_plan = self.policy_ws.multi.as_deref().expect("k-grasp workspace").has_plan;
         if let (true, Some(t0)) = (self.measured, self.last_time) {
+            // invariant: as above, the k-grasp workspace exists.
             let mw = self.policy_ws.multi.as_deref().expect("k-grasp workspace");
             let prev = if has_plan { mw.eps_e.as_slice() } else { self.eps_d.as_slice() };
             for ((s, &d), &e) in self.integral.iter_mut().zip(prev.iter()).zip(self.eps_m.iter()) {
@@ -809,6 +810,7 @@ impl DecoupledController {
             &self.policy,
             &internal_force::InputsMulti { model: &self.model, data: &self.data, y, tau_base: self.tau.as_slice(), eps_ref: self.eps_d.as_slice(), ki_int: self.tau1s.as_slice() },
         );
+        // invariant: `choose_multi` ran on the k-grasp workspace, which therefore exists.
         let mw = self.policy_ws.multi.as_deref_mut().expect("k-grasp workspace");
         mw.has_plan = true;
         self.tau1s.copy_from_slice(&mw.tau1s);
